@@ -1,0 +1,50 @@
+cmake_minimum_required(VERSION 3.25)
+project(smarttaxi VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
+  set(SMARTTAXI_TOP_LEVEL ON)
+else()
+  set(SMARTTAXI_TOP_LEVEL OFF)
+endif()
+option(SMARTTAXI_BUILD_TESTS "Build the tests" ${SMARTTAXI_TOP_LEVEL})
+option(SMARTTAXI_BUILD_BENCH "Build the benchmarks" ${SMARTTAXI_TOP_LEVEL})
+option(SMARTTAXI_BUILD_CLI "Build the smart-taxi command-line tool" ON)
+option(SMARTTAXI_WERROR "Treat warnings as errors" OFF)
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+
+find_package(fmt REQUIRED)
+find_package(Threads REQUIRED)
+
+# Warnings for the project's own targets only.
+add_library(smarttaxi_warnings INTERFACE)
+target_compile_options(smarttaxi_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
+  -Wno-sign-conversion $<$<BOOL:${SMARTTAXI_WERROR}>:-Werror>)
+
+# The library: every source under src/.
+file(GLOB_RECURSE SMARTTAXI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
+add_library(smarttaxi ${SMARTTAXI_SOURCES})
+add_library(smarttaxi::smarttaxi ALIAS smarttaxi)
+target_include_directories(smarttaxi PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
+target_link_libraries(smarttaxi PUBLIC fmt::fmt Threads::Threads PRIVATE smarttaxi_warnings)
+target_compile_options(smarttaxi PRIVATE $<$<CONFIG:Release>:-O3>)
+
+if(SMARTTAXI_BUILD_CLI)
+  add_subdirectory(apps)
+endif()
+if(SMARTTAXI_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(SMARTTAXI_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

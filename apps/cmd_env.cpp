@@ -1,0 +1,134 @@
+// rollout, render, table: the environment as a process that scripts can drive.
+#include <unistd.h>
+
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <string>
+
+#include <fmt/format.h>
+
+#include "cli.hpp"
+#include "smarttaxi/env.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/format.hpp"
+#include "smarttaxi/render.hpp"
+
+namespace smarttaxi::cli {
+
+namespace {
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t' || s.front() == '\r')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+  return s;
+}
+
+void run_rollout(const EnvFlags& flags) {
+  TaxiEnv env(flags.config());
+  fmt::memory_buffer out;
+  auto flush = [&] {
+    std::fwrite(out.data(), 1, out.size(), stdout);
+    std::fflush(stdout);
+    out.clear();
+  };
+  fmt::format_to(std::back_inserter(out), "t,action,obs,reward,terminated,truncated,prob,action_mask\n");
+  std::string line;
+  long line_no = 0;
+  try {
+    while (std::getline(std::cin, line)) {
+      ++line_no;
+      const std::string_view cmd = trim(line);
+      if (cmd.empty()) continue;
+      if (cmd == "reset" || cmd.starts_with("reset ") || cmd.starts_with("reset\t")) {
+        const std::string_view arg = trim(cmd.substr(5));
+        const ResetResult r = arg.empty() ? env.reset() : env.reset(Seed::parse(arg));
+        fmt::format_to(std::back_inserter(out), "0,-1,{},0,0,0,{},{}\n", r.obs, python_float_repr(r.prob),
+                       mask_string(r.action_mask));
+      } else {
+        const int a = parse_action(cmd);
+        const StepResult r = env.step(a);
+        fmt::format_to(std::back_inserter(out), "{},{},{},{},{:d},{:d},{},{}\n", env.elapsed_steps(), a, r.obs,
+                       number_repr(r.reward), r.terminated, r.truncated, python_float_repr(r.prob),
+                       mask_string(r.action_mask));
+      }
+      if (out.size() > (1U << 16)) flush();
+    }
+  } catch (const Error& e) {
+    flush();
+    throw Error(fmt::format("line {}: {}", line_no, e.what()));
+  }
+  flush();
+}
+
+}  // namespace
+
+void add_rollout(CLI::App& app) {
+  auto flags = std::make_shared<EnvFlags>();
+  CLI::App* cmd = app.add_subcommand(
+      "rollout",
+      "Drive the environment from standard input, one command a line, and write CSV to standard output.\n"
+      "Commands: 'reset SEED' (new generator from SEED, as reset(seed=SEED)), 'reset' (the generator\n"
+      "continues), or an action 0..5 (0 South, 1 North, 2 East, 3 West, 4 Pickup, 5 Dropoff).\n"
+      "Blank lines are skipped. Output header: t,action,obs,reward,terminated,truncated,prob,action_mask\n"
+      "(reset rows have t 0 and action -1). A malformed line stops the run with its line number on\n"
+      "stderr and exit status 1; rows already written stay valid.\n\n"
+      "Example:\n  printf 'reset 0\\n3\\n1\\n' | smart-taxi rollout --version v4 --rainy");
+  flags->add_to(*cmd);
+  cmd->callback([flags] { run_rollout(*flags); });
+}
+
+void add_render(CLI::App& app) {
+  struct Opts {
+    long long state = -1;
+    int last_action = -1;
+    std::string color = "auto";
+  };
+  auto o = std::make_shared<Opts>();
+  CLI::App* cmd = app.add_subcommand(
+      "render",
+      "Print Gymnasium's ANSI render of a state (byte-exact with render() in 'ansi' mode with\n"
+      "--color always; the same text without escape codes with --color never).\n\n"
+      "Example:\n  smart-taxi render --state 328 --last-action 1 --color always");
+  cmd->add_option("--state", o->state, "State id 0..499")->required();
+  cmd->add_option("--last-action", o->last_action, "Last action 0..5 (-1 or absent: none, as after reset)")
+      ->capture_default_str();
+  cmd->add_option("--color", o->color, "Colour codes: auto (when stdout is a terminal), always, never")
+      ->check(CLI::IsMember({"auto", "always", "never"}))
+      ->capture_default_str();
+  cmd->callback([o] {
+    const TaxiModel model(TaxiConfig{});
+    if (o->state < 0) throw Error(fmt::format("state {} is out of range: states are 0..499", o->state));
+    model.check_state(static_cast<std::uint64_t>(o->state));
+    const bool color = o->color == "always" || (o->color == "auto" && isatty(STDOUT_FILENO));
+    const std::string text = render_ansi(model, static_cast<std::uint32_t>(o->state), o->last_action, color);
+    std::fwrite(text.data(), 1, text.size(), stdout);
+  });
+}
+
+void add_table(CLI::App& app) {
+  auto flags = std::make_shared<EnvFlags>();
+  CLI::App* cmd = app.add_subcommand(
+      "table",
+      "Print the transition table P as CSV: s,a,prob,next_s,reward,terminated, one row per entry of\n"
+      "Gymnasium's P[s][a] list, in its order (the format of P_default.csv / P_rainy.csv).\n\n"
+      "Example:\n  smart-taxi table --version v4 --rainy > P_rainy_v4.csv");
+  flags->add_to(*cmd, /*with_fickle=*/false, /*with_time_limit=*/false);
+  cmd->callback([flags] {
+    const TaxiModel model(flags->config());
+    const TabularMdp& m = model.mdp();
+    fmt::memory_buffer out;
+    fmt::format_to(std::back_inserter(out), "s,a,prob,next_s,reward,terminated\n");
+    for (std::uint32_t s = 0; s < m.num_states; ++s) {
+      for (std::uint32_t a = 0; a < m.num_actions; ++a) {
+        for (const Outcome& o : m.at(s, a)) {
+          fmt::format_to(std::back_inserter(out), "{},{},{},{},{},{:d}\n", s, a, python_float_repr(o.prob), o.next,
+                         number_repr(o.reward), o.terminated);
+        }
+      }
+    }
+    std::fwrite(out.data(), 1, out.size(), stdout);
+  });
+}
+
+}  // namespace smarttaxi::cli

@@ -1,0 +1,40 @@
+// smart-taxi: reinforcement learning on Gymnasium's Taxi, exact and fast.
+#include <cstdio>
+#include <exception>
+
+#include <fmt/format.h>
+
+#include "cli.hpp"
+#include "smarttaxi/error.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "smart-taxi: reinforcement learning on Gymnasium's Taxi (v3 of Gymnasium 1.2.3, v4 of 1.3+),\n"
+      "step for step and seed for seed, in C++.\n\n"
+      "Example:\n"
+      "  printf 'reset 42\\n1\\n4\\n' | smart-taxi rollout\n"
+      "  smart-taxi render --state 328 --last-action 1",
+      "smart-taxi"};
+  app.require_subcommand(1);
+  app.failure_message([](const CLI::App* a, const CLI::Error& e) {
+    std::string cmd = a->get_name();
+    return fmt::format("smart-taxi: error: {} (see '{} --help')\n", e.what(), cmd.empty() ? "smart-taxi" : cmd);
+  });
+  smarttaxi::cli::add_rollout(app);
+  smarttaxi::cli::add_render(app);
+  smarttaxi::cli::add_table(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const smarttaxi::Error& e) {
+    std::fflush(stdout);
+    fmt::print(stderr, "smart-taxi: error: {}\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    std::fflush(stdout);
+    fmt::print(stderr, "smart-taxi: internal error: {}\n", e.what());
+    return 3;
+  }
+  return 0;
+}

@@ -1,0 +1,122 @@
+/// @file env.hpp
+/// The Taxi simulator: Gymnasium's `gymnasium.make("Taxi-v3")` (TimeLimit → OrderEnforcing →
+/// TaxiEnv), step for step and seed for seed. The dynamics come from the constant TaxiModel;
+/// the env holds only the small mutable episode state and its NumPy-exact generator.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+
+#include "smarttaxi/rng.hpp"
+#include "smarttaxi/taxi.hpp"
+
+namespace smarttaxi {
+
+/// What `step` returns (Gymnasium's 5-tuple; info = prob and action_mask).
+struct StepResult {
+  std::uint32_t obs = 0;
+  double reward = 0;
+  bool terminated = false;
+  bool truncated = false;
+  double prob = 1.0;            ///< info["prob"]: probability of the drawn table entry
+  std::uint8_t action_mask = 0;  ///< info["action_mask"], bit a = action a
+};
+
+/// What `reset` returns.
+struct ResetResult {
+  std::uint32_t obs = 0;
+  double prob = 1.0;
+  std::uint8_t action_mask = 0;
+};
+
+/// The Taxi environment with its time limit. Cheap to copy; shares the model.
+class TaxiEnv {
+ public:
+  explicit TaxiEnv(const TaxiConfig& config = {});
+  explicit TaxiEnv(TaxiModelPtr model);
+
+  /// `reset(seed=seed)`: a new generator from the seed, then one episode start.
+  ResetResult reset(const Seed& seed);
+  /// `reset()`: the generator continues. Before any seeded reset the generator is seeded from
+  /// OS entropy (as Gymnasium does); pass a seed for reproducible runs.
+  ResetResult reset();
+
+  /// `step(action)`. Throws smarttaxi::Error for an action outside 0..5 or a step before reset.
+  StepResult step(int action) {
+    if (static_cast<unsigned>(action) >= kNumActions) [[unlikely]] throw_bad_action(action);
+    if (!has_reset_) [[unlikely]] throw_reset_needed();
+    return step_unchecked(static_cast<std::uint32_t>(action));
+  }
+
+  /// `step` without the argument checks (the caller guarantees 0 <= a < 6 and a prior reset).
+  StepResult step_unchecked(std::uint32_t a) {
+    const TabularMdp& m = *mdp_;
+    const std::uint32_t k = state_ * kNumActions + a;
+    const std::uint32_t b = m.begin[k];
+    const std::uint32_t n = m.begin[k + 1] - b;
+    const double u = rng_.random();  // exactly one draw per step, as Gymnasium
+    const Outcome* o = m.outcomes.data() + b;
+    if (n > 1) o += sample_outcome(o, n, u);
+    std::uint32_t next = o->next;
+    if (fickle_step_) [[unlikely]] next = apply_fickle(next);
+    state_ = next;
+    last_action_ = static_cast<int>(a);
+    ++elapsed_;
+    return {next, o->reward, o->terminated, max_steps_ > 0 && elapsed_ >= max_steps_, o->prob,
+            model_->action_mask(next)};
+  }
+
+  /// Current state (Gymnasium's `env.unwrapped.s`).
+  std::uint32_t state() const { return state_; }
+  /// Last action, or -1 after reset (Gymnasium's `lastaction = None`).
+  int last_action() const { return last_action_; }
+  /// Steps since the last reset (TimeLimit's counter).
+  int elapsed_steps() const { return elapsed_; }
+  bool has_reset() const { return has_reset_; }
+  /// Fickle destination change still pending this episode.
+  bool fickle_pending() const { return fickle_step_; }
+
+  const TaxiModel& model() const { return *model_; }
+  const TaxiModelPtr& model_ptr() const { return model_; }
+  const TabularMdp& mdp() const { return *mdp_; }
+  std::uint32_t num_states() const { return mdp_->num_states; }
+  std::uint32_t num_actions() const { return kNumActions; }
+
+  /// The env's generator (for checkpoints and tests).
+  Pcg64& rng() { return rng_; }
+  const Pcg64& rng() const { return rng_; }
+
+  /// Everything that changes, for checkpoints.
+  struct Snapshot {
+    Pcg64::State rng;
+    std::uint32_t state = 0;
+    int last_action = -1;
+    int elapsed = 0;
+    bool fickle_step = false;
+    bool has_reset = false;
+    bool has_rng = false;
+  };
+  Snapshot snapshot() const;
+  void restore(const Snapshot& s);
+
+ private:
+  ResetResult start_episode();
+  std::uint32_t apply_fickle(std::uint32_t next);
+  [[noreturn]] static void throw_bad_action(int action);
+  [[noreturn]] static void throw_reset_needed();
+
+  TaxiModelPtr model_;
+  const TabularMdp* mdp_ = nullptr;
+  Pcg64 rng_;
+  std::uint32_t state_ = 0;
+  int last_action_ = -1;
+  int elapsed_ = 0;
+  int max_steps_ = 200;
+  double fickle_threshold_ = 0.3;
+  bool fickle_ = false;
+  bool fickle_step_ = false;
+  bool has_reset_ = false;
+  bool has_rng_ = false;
+};
+
+}  // namespace smarttaxi

@@ -1,0 +1,21 @@
+/// @file format.hpp
+/// Text forms shared by every CSV the tool writes, matching the conformance files.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+namespace smarttaxi {
+
+/// Python's `repr(float)`: shortest round-trip digits, `1.0` not `1`, scientific below 1e-4
+/// and from 1e16 on (`1e-05`, `1e+16`), `inf`, `-inf`, `nan`.
+std::string python_float_repr(double x);
+
+/// A number as the CSV files write it: integral values as integers (`-1`, `20`), others in
+/// Python's shortest round-trip form.
+std::string number_repr(double x);
+
+/// Six 0/1 characters, action 0 first (as `info["action_mask"]` in the conformance files).
+std::string mask_string(std::uint8_t mask, int num_actions = 6);
+
+}  // namespace smarttaxi

@@ -1,0 +1,70 @@
+/// @file mdp.hpp
+/// A finite MDP as one constant, flat table: every (state, action) pair lists its outcomes
+/// (probability, next state, reward, terminated) in a fixed order, with the running sums that
+/// Gymnasium's `categorical_sample` compares against. The simulator, the planners (value and
+/// policy iteration, exact evaluation) and the model-based agents all read this one table.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace smarttaxi {
+
+/// One outcome of taking an action in a state.
+struct Outcome {
+  double prob = 0;      ///< probability of this entry (entries are not merged)
+  double cum = 0;       ///< running sum of `prob` up to and including this entry
+  double reward = 0;    ///< reward received
+  std::uint32_t next = 0;  ///< next state
+  bool terminated = false;  ///< the episode ends on this outcome
+};
+
+/// A constant tabular MDP. Outcome lists are stored back to back; `begin` has S*A+1 offsets.
+struct TabularMdp {
+  std::uint32_t num_states = 0;
+  std::uint32_t num_actions = 0;
+  std::vector<std::uint32_t> begin;  ///< offsets into `outcomes`, indexed by s*A + a
+  std::vector<Outcome> outcomes;
+  std::vector<double> initial;      ///< initial-state probabilities
+  std::vector<double> initial_cum;  ///< their running sums (sequential double additions)
+
+  /// The outcomes of (s, a), in table order.
+  std::span<const Outcome> at(std::uint32_t s, std::uint32_t a) const {
+    const std::uint32_t k = s * num_actions + a;
+    return {outcomes.data() + begin[k], outcomes.data() + begin[k + 1]};
+  }
+  /// States with a non-zero initial probability, in increasing order.
+  std::vector<std::uint32_t> start_states() const;
+};
+
+/// Builds a TabularMdp row by row: call `add` for each outcome of (s, a) in order, pairs in
+/// increasing s*A + a order, then `finish`.
+class MdpBuilder {
+ public:
+  MdpBuilder(std::uint32_t num_states, std::uint32_t num_actions);
+  /// Starts the outcome list of the next (s, a) pair.
+  void next_pair();
+  void add(double prob, std::uint32_t next, double reward, bool terminated);
+  /// Sets the initial distribution (running sums are computed here) and returns the table.
+  /// Checks that every pair has at least one outcome and that probabilities are in [0, 1].
+  TabularMdp finish(std::vector<double> initial);
+
+ private:
+  TabularMdp mdp_;
+  double running_ = 0;
+};
+
+/// Gymnasium's `categorical_sample` over n outcomes: the first index whose running sum is > u,
+/// or 0 if there is none (NumPy's argmax of an all-false array).
+inline std::uint32_t sample_outcome(const Outcome* o, std::uint32_t n, double u) {
+  for (std::uint32_t i = 0; i < n; ++i) {
+    if (o[i].cum > u) return i;
+  }
+  return 0;
+}
+
+/// The same rule over a plain array of running sums (the initial distribution).
+std::uint32_t sample_cumulative(const std::vector<double>& cum, double u);
+
+}  // namespace smarttaxi

@@ -1,0 +1,143 @@
+/// @file rng.hpp
+/// Random number generators.
+///
+/// * `Pcg64` is bit-exact with NumPy's `Generator(PCG64(SeedSequence(seed)))` for every call
+///   Gymnasium's Taxi makes: `random()` and `choice()` of a small list through NumPy's buffered
+///   32-bit Lemire path (NumPy 1.24, `numpy/random/_pcg64.pyx`, `distributions.c`).
+/// * `FastRng` (xoshiro256++, seeded through SplitMix64) is the agents' own generator: not
+///   NumPy-compatible, much cheaper, and independent of the env's stream.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace smarttaxi {
+
+/// A non-negative integer seed of any size, as NumPy's SeedSequence sees it: little-endian
+/// 32-bit words (0 is one word, 0).
+class Seed {
+ public:
+  Seed() : words_{0} {}
+  Seed(std::uint64_t value);  // NOLINT(google-explicit-constructor): a seed is a number
+  /// Parses a decimal seed of any size. Throws smarttaxi::Error for a negative or malformed seed.
+  static Seed parse(std::string_view text);
+  const std::vector<std::uint32_t>& words() const { return words_; }
+  /// Decimal form.
+  std::string to_string() const;
+  bool operator==(const Seed&) const = default;
+
+ private:
+  std::vector<std::uint32_t> words_;
+};
+
+/// NumPy's `SeedSequence(seed).generate_state(n, uint64)` (no spawn key, pool size 4).
+std::vector<std::uint64_t> seed_sequence_state(const Seed& seed, std::size_t n_words64);
+
+/// NumPy's PCG64 bit generator plus the `Generator` methods Taxi needs.
+class Pcg64 {
+ public:
+  __extension__ using u128 = unsigned __int128;
+  /// State 0, as a placeholder; seed before use.
+  Pcg64() = default;
+  /// `Generator(PCG64(SeedSequence(seed)))`.
+  explicit Pcg64(const Seed& seed);
+  /// PCG64 with an explicit 128-bit state and increment (as NumPy's `state` dict).
+  Pcg64(u128 state, u128 inc) : state_(state), inc_(inc) {}
+
+  /// Next 64-bit output (advance, then XSL-RR).
+  std::uint64_t next_u64() {
+    state_ = state_ * kMultiplier + inc_;
+    const auto hi = static_cast<std::uint64_t>(state_ >> 64);
+    const auto lo = static_cast<std::uint64_t>(state_);
+    const unsigned rot = static_cast<unsigned>(state_ >> 122);
+    const std::uint64_t x = hi ^ lo;
+    return (x >> rot) | (x << ((64U - rot) & 63U));
+  }
+  /// Buffered 32-bit output: low half of a fresh 64-bit word, then its stored high half.
+  std::uint32_t next_u32() {
+    if (has_u32_) {
+      has_u32_ = false;
+      return buffered_u32_;
+    }
+    const std::uint64_t v = next_u64();
+    has_u32_ = true;
+    buffered_u32_ = static_cast<std::uint32_t>(v >> 32);
+    return static_cast<std::uint32_t>(v);
+  }
+  /// `Generator.random()`: a double in [0, 1) with 53 random bits.
+  double random() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53; }
+  /// `Generator.integers(0, n)` for 1 <= n <= 2^32 through the buffered 32-bit Lemire method,
+  /// which is what `Generator.choice(list_of_n)` draws.
+  std::uint32_t integers_u32(std::uint32_t n);
+
+  /// Raw state, for checkpoints.
+  struct State {
+    u128 state = 0;
+    u128 inc = 0;
+    bool has_u32 = false;
+    std::uint32_t buffered_u32 = 0;
+    bool operator==(const State&) const = default;
+  };
+  State get_state() const { return {state_, inc_, has_u32_, buffered_u32_}; }
+  void set_state(const State& s) {
+    state_ = s.state;
+    inc_ = s.inc;
+    has_u32_ = s.has_u32;
+    buffered_u32_ = s.buffered_u32;
+  }
+
+  static constexpr u128 kMultiplier =
+      (static_cast<u128>(0x2360ED051FC65DA4ULL) << 64) | 0x4385DF649FCCF645ULL;
+
+ private:
+  u128 state_ = 0;
+  u128 inc_ = 1;
+  bool has_u32_ = false;
+  std::uint32_t buffered_u32_ = 0;
+};
+
+/// SplitMix64 step (used to expand one 64-bit seed into generator state).
+inline std::uint64_t splitmix64(std::uint64_t& x) {
+  std::uint64_t z = (x += 0x9E3779B97F4A7C15ULL);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
+}
+
+/// xoshiro256++ (Blackman & Vigna): the agents' fast generator. Deterministic for a seed.
+class FastRng {
+ public:
+  explicit FastRng(std::uint64_t seed = 0) { seed_with(seed); }
+  void seed_with(std::uint64_t seed) {
+    for (auto& w : s_) w = splitmix64(seed);
+  }
+  std::uint64_t next_u64() {
+    const std::uint64_t result = rotl(s_[0] + s_[3], 23) + s_[0];
+    const std::uint64_t t = s_[1] << 17;
+    s_[2] ^= s_[0];
+    s_[3] ^= s_[1];
+    s_[1] ^= s_[2];
+    s_[0] ^= s_[3];
+    s_[2] ^= t;
+    s_[3] = rotl(s_[3], 45);
+    return result;
+  }
+  /// Uniform double in [0, 1).
+  double uniform() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53; }
+  /// Uniform integer in [0, n), n >= 1 (Lemire's multiply-shift; bias below 2^-32 for small n).
+  std::uint32_t below(std::uint32_t n) {
+    return static_cast<std::uint32_t>(((next_u64() >> 32) * static_cast<std::uint64_t>(n)) >> 32);
+  }
+  using State = std::array<std::uint64_t, 4>;
+  const State& get_state() const { return s_; }
+  void set_state(const State& s) { s_ = s; }
+
+ private:
+  static std::uint64_t rotl(std::uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
+  State s_{};
+};
+
+}  // namespace smarttaxi

@@ -1,0 +1,11 @@
+/// @file smarttaxi.hpp
+/// Umbrella header: everything public in Smart Taxi.
+#pragma once
+
+#include "smarttaxi/env.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/format.hpp"
+#include "smarttaxi/mdp.hpp"
+#include "smarttaxi/render.hpp"
+#include "smarttaxi/rng.hpp"
+#include "smarttaxi/taxi.hpp"

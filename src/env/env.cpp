@@ -1,0 +1,81 @@
+#include "smarttaxi/env.hpp"
+
+#include <random>
+
+#include <fmt/format.h>
+
+#include "smarttaxi/error.hpp"
+
+namespace smarttaxi {
+
+TaxiEnv::TaxiEnv(const TaxiConfig& config) : TaxiEnv(make_taxi_model(config)) {}
+
+TaxiEnv::TaxiEnv(TaxiModelPtr model) : model_(std::move(model)) {
+  SMARTTAXI_CHECK(model_ != nullptr);
+  mdp_ = &model_->mdp();
+  const TaxiConfig& c = model_->config();
+  max_steps_ = c.max_episode_steps;
+  fickle_ = c.fickle_passenger;
+  fickle_threshold_ = c.version == TaxiVersion::v4 ? c.fickle_probability : 0.3;
+}
+
+ResetResult TaxiEnv::reset(const Seed& seed) {
+  rng_ = Pcg64(seed);
+  has_rng_ = true;
+  return start_episode();
+}
+
+ResetResult TaxiEnv::reset() {
+  if (!has_rng_) {
+    // Gymnasium seeds from OS entropy when reset() comes first without a seed.
+    std::random_device rd;
+    const std::uint64_t entropy = (static_cast<std::uint64_t>(rd()) << 32) | rd();
+    rng_ = Pcg64(Seed(entropy));
+    has_rng_ = true;
+  }
+  return start_episode();
+}
+
+ResetResult TaxiEnv::start_episode() {
+  state_ = sample_cumulative(mdp_->initial_cum, rng_.random());
+  last_action_ = -1;
+  elapsed_ = 0;
+  fickle_step_ = fickle_ && rng_.random() < fickle_threshold_;
+  has_reset_ = true;
+  return {state_, 1.0, model_->action_mask(state_)};
+}
+
+std::uint32_t TaxiEnv::apply_fickle(std::uint32_t next) {
+  // Gymnasium 1.2+: on the first step that moves the taxi with the passenger aboard (judged on
+  // the previous state), the destination is redrawn among the other letters.
+  if (!model_->on_board(state_) || model_->cell(state_) == model_->cell(next)) return next;
+  fickle_step_ = false;
+  const int old = model_->dest(state_);
+  const auto L = static_cast<std::uint32_t>(model_->map().num_locs());
+  int pick = static_cast<int>(rng_.integers_u32(L - 1));
+  if (pick >= old) ++pick;  // candidates are the other destinations in increasing order
+  return model_->with_dest(next, pick);
+}
+
+TaxiEnv::Snapshot TaxiEnv::snapshot() const {
+  return {rng_.get_state(), state_, last_action_, elapsed_, fickle_step_, has_reset_, has_rng_};
+}
+
+void TaxiEnv::restore(const Snapshot& s) {
+  model_->check_state(s.state);
+  rng_.set_state(s.rng);
+  state_ = s.state;
+  last_action_ = s.last_action;
+  elapsed_ = s.elapsed;
+  fickle_step_ = s.fickle_step;
+  has_reset_ = s.has_reset;
+  has_rng_ = s.has_rng;
+}
+
+void TaxiEnv::throw_bad_action(int action) {
+  throw Error(fmt::format("invalid action {}: actions are 0..5 (South, North, East, West, Pickup, Dropoff)", action));
+}
+
+void TaxiEnv::throw_reset_needed() { throw Error("step() called before reset(): reset the environment first"); }
+
+}  // namespace smarttaxi

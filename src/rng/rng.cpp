@@ -1,0 +1,152 @@
+// NumPy-exact SeedSequence and PCG64 (numpy/random/bit_generator.pyx, _pcg64.pyx,
+// src/distributions/distributions.c of NumPy 1.24).
+#include "smarttaxi/rng.hpp"
+
+#include <algorithm>
+
+#include <fmt/format.h>
+
+#include "smarttaxi/error.hpp"
+
+namespace smarttaxi {
+
+Seed::Seed(std::uint64_t value) {
+  words_.push_back(static_cast<std::uint32_t>(value));
+  if (value >> 32) words_.push_back(static_cast<std::uint32_t>(value >> 32));
+}
+
+Seed Seed::parse(std::string_view text) {
+  if (text.empty()) throw Error("seed is empty: expected a non-negative integer");
+  if (text.front() == '-') throw Error(fmt::format("seed '{}' is negative: seeds are integers >= 0", text));
+  if (text.size() > 4096) throw Error("seed is too long (more than 4096 digits)");
+  Seed seed;
+  seed.words_.assign(1, 0);
+  for (char ch : text) {
+    if (ch < '0' || ch > '9') {
+      throw Error(fmt::format("seed '{}' is not a non-negative decimal integer", text));
+    }
+    // words = words * 10 + digit, little-endian base 2^32.
+    std::uint64_t carry = static_cast<std::uint64_t>(ch - '0');
+    for (auto& w : seed.words_) {
+      const std::uint64_t v = static_cast<std::uint64_t>(w) * 10U + carry;
+      w = static_cast<std::uint32_t>(v);
+      carry = v >> 32;
+    }
+    if (carry) seed.words_.push_back(static_cast<std::uint32_t>(carry));
+  }
+  return seed;
+}
+
+std::string Seed::to_string() const {
+  std::vector<std::uint32_t> w = words_;
+  std::string digits;
+  auto is_zero = [&] { return std::all_of(w.begin(), w.end(), [](std::uint32_t x) { return x == 0; }); };
+  if (is_zero()) return "0";
+  while (!is_zero()) {
+    std::uint64_t rem = 0;
+    for (auto it = w.rbegin(); it != w.rend(); ++it) {
+      const std::uint64_t cur = (rem << 32) | *it;
+      *it = static_cast<std::uint32_t>(cur / 10U);
+      rem = cur % 10U;
+    }
+    digits.push_back(static_cast<char>('0' + rem));
+  }
+  std::reverse(digits.begin(), digits.end());
+  return digits;
+}
+
+namespace {
+
+constexpr std::uint32_t kInitA = 0x43b0d7e5;
+constexpr std::uint32_t kMultA = 0x931e8875;
+constexpr std::uint32_t kInitB = 0x8b51f9dd;
+constexpr std::uint32_t kMultB = 0x58f38ded;
+constexpr std::uint32_t kMixMultL = 0xca01f9dd;
+constexpr std::uint32_t kMixMultR = 0x4973f715;
+constexpr unsigned kXShift = 16;
+constexpr std::size_t kPoolSize = 4;
+
+std::uint32_t hashmix(std::uint32_t value, std::uint32_t& hash_const) {
+  value ^= hash_const;
+  hash_const *= kMultA;
+  value *= hash_const;
+  value ^= value >> kXShift;
+  return value;
+}
+
+std::uint32_t mix(std::uint32_t x, std::uint32_t y) {
+  std::uint32_t result = kMixMultL * x - kMixMultR * y;
+  result ^= result >> kXShift;
+  return result;
+}
+
+}  // namespace
+
+std::vector<std::uint64_t> seed_sequence_state(const Seed& seed, std::size_t n_words64) {
+  const auto& entropy = seed.words();
+  // SeedSequence.mix_entropy
+  std::array<std::uint32_t, kPoolSize> pool{};
+  std::uint32_t hash_const = kInitA;
+  for (std::size_t i = 0; i < kPoolSize; ++i) {
+    pool[i] = hashmix(i < entropy.size() ? entropy[i] : 0U, hash_const);
+  }
+  for (std::size_t src = 0; src < kPoolSize; ++src) {
+    for (std::size_t dst = 0; dst < kPoolSize; ++dst) {
+      if (src != dst) pool[dst] = mix(pool[dst], hashmix(pool[src], hash_const));
+    }
+  }
+  for (std::size_t src = kPoolSize; src < entropy.size(); ++src) {
+    for (std::size_t dst = 0; dst < kPoolSize; ++dst) {
+      pool[dst] = mix(pool[dst], hashmix(entropy[src], hash_const));
+    }
+  }
+  // SeedSequence.generate_state(n, uint64): 2n 32-bit words, paired low word first.
+  std::vector<std::uint64_t> out(n_words64);
+  std::uint32_t hc = kInitB;
+  for (std::size_t i = 0; i < 2 * n_words64; ++i) {
+    std::uint32_t v = pool[i % kPoolSize];
+    v ^= hc;
+    hc *= kMultB;
+    v *= hc;
+    v ^= v >> kXShift;
+    if (i % 2 == 0) {
+      out[i / 2] = v;
+    } else {
+      out[i / 2] |= static_cast<std::uint64_t>(v) << 32;
+    }
+  }
+  return out;
+}
+
+Pcg64::Pcg64(const Seed& seed) {
+  const auto w = seed_sequence_state(seed, 4);
+  const u128 initstate = (static_cast<u128>(w[0]) << 64) | w[1];
+  const u128 initseq = (static_cast<u128>(w[2]) << 64) | w[3];
+  // pcg_setseq_128_srandom_r
+  state_ = 0;
+  inc_ = (initseq << 1) | 1U;
+  state_ = state_ * kMultiplier + inc_;
+  state_ += initstate;
+  state_ = state_ * kMultiplier + inc_;
+}
+
+std::uint32_t Pcg64::integers_u32(std::uint32_t n) {
+  SMARTTAXI_CHECK(n >= 1);
+  if (n == 1) return 0;  // NumPy returns `low` without drawing when the range is empty.
+  const std::uint32_t rng = n - 1;
+  if (rng == 0xFFFFFFFFU) return next_u32();
+  // buffered_bounded_lemire_uint32
+  const std::uint64_t rng_excl = static_cast<std::uint64_t>(rng) + 1U;
+  std::uint64_t m = static_cast<std::uint64_t>(next_u32()) * rng_excl;
+  auto leftover = static_cast<std::uint32_t>(m);
+  if (leftover < rng_excl) {
+    const auto threshold = static_cast<std::uint32_t>((0xFFFFFFFFU - rng) % rng_excl);
+    while (leftover < threshold) {
+      m = static_cast<std::uint64_t>(next_u32()) * rng_excl;
+      leftover = static_cast<std::uint32_t>(m);
+    }
+  }
+  return static_cast<std::uint32_t>(m >> 32);
+}
+
+}  // namespace smarttaxi

@@ -1,0 +1,10 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+file(GLOB_RECURSE SMARTTAXI_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+add_executable(smarttaxi_tests ${SMARTTAXI_TEST_SOURCES})
+target_link_libraries(smarttaxi_tests PRIVATE smarttaxi::smarttaxi GTest::gtest GTest::gtest_main smarttaxi_warnings)
+target_compile_definitions(smarttaxi_tests PRIVATE
+  SMARTTAXI_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  SMARTTAXI_CLI="$<TARGET_FILE:smart-taxi>")
+add_dependencies(smarttaxi_tests smart-taxi)
+gtest_discover_tests(smarttaxi_tests DISCOVERY_TIMEOUT 60)
