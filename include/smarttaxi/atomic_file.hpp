@@ -1,0 +1,24 @@
+/// @file atomic_file.hpp
+/// Files written whole or not at all: the content goes to a temporary name in the same folder,
+/// is flushed to disk (fsync), then renamed over the target, and the folder is synced. A crash,
+/// a full disk or a kill at any moment leaves either the old file or the new one, never a part.
+#pragma once
+
+#include <filesystem>
+#include <string_view>
+
+namespace smarttaxi {
+
+/// Writes `content` to `path` atomically. Throws smarttaxi::Error with the path and the system's
+/// reason (e.g. "No space left on device", "Permission denied") if anything fails; the temporary
+/// file is removed and an existing file at `path` is left unchanged.
+void write_file_atomic(const std::filesystem::path& path, std::string_view content);
+
+/// Reads a whole file. Throws smarttaxi::Error if it cannot be opened or read.
+std::string read_file(const std::filesystem::path& path);
+
+/// Creates `dir` (and parents) if missing and checks that it is a writable folder.
+/// Throws smarttaxi::Error otherwise.
+void ensure_writable_dir(const std::filesystem::path& dir);
+
+}  // namespace smarttaxi
