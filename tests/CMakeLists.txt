@@ -7,4 +7,8 @@ target_compile_definitions(smarttaxi_tests PRIVATE
   SMARTTAXI_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
   SMARTTAXI_CLI="$<TARGET_FILE:smart-taxi>")
 add_dependencies(smarttaxi_tests smart-taxi)
+# Test support headers (tests/support/) and SHA-256 of the copied conformance data (libcrypto).
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
+target_include_directories(smarttaxi_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(smarttaxi_tests PRIVATE OpenSSL::Crypto)
 gtest_discover_tests(smarttaxi_tests DISCOVERY_TIMEOUT 60)
