@@ -23,6 +23,7 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 
 find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
+find_package(SQLite3 REQUIRED)
 
 # Warnings for the project's own targets only.
 add_library(smarttaxi_warnings INTERFACE)
@@ -35,7 +36,7 @@ add_library(smarttaxi ${SMARTTAXI_SOURCES})
 add_library(smarttaxi::smarttaxi ALIAS smarttaxi)
 target_include_directories(smarttaxi PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
-target_link_libraries(smarttaxi PUBLIC fmt::fmt Threads::Threads PRIVATE smarttaxi_warnings)
+target_link_libraries(smarttaxi PUBLIC fmt::fmt Threads::Threads PRIVATE SQLite::SQLite3 smarttaxi_warnings)
 target_compile_options(smarttaxi PRIVATE $<$<CONFIG:Release>:-O3>)
 
 if(SMARTTAXI_BUILD_CLI)

@@ -9,6 +9,7 @@ packages=(
   libfmt-dev libcli11-dev nlohmann-json3-dev libtomlplusplus-dev
   libsqlite3-dev libpng-dev libgif-dev
   libssl-dev
+  gnuplot-nox
 )
 
 missing=()

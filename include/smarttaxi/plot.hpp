@@ -1,0 +1,72 @@
+/// @file plot.hpp
+/// PNG plots and animated GIFs drawn by gnuplot (Debian's gnuplot-nox, pngcairo and gif
+/// terminals): the data goes to a temporary folder, gnuplot draws, the picture is renamed into
+/// place whole. Throws smarttaxi::Error if gnuplot is missing or fails.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace smarttaxi {
+
+/// One line of a line plot, optionally with a shaded band (lo..hi) around it.
+struct PlotSeries {
+  std::string label;
+  std::vector<double> x;
+  std::vector<double> y;
+  std::vector<double> lo;  ///< band lower edge (empty: no band)
+  std::vector<double> hi;  ///< band upper edge
+  bool points = false;     ///< draw faint points instead of a line
+};
+
+/// A line plot with axes, labels (with units) and a legend.
+struct LinePlot {
+  std::string title;
+  std::string xlabel;
+  std::string ylabel;
+  std::vector<PlotSeries> series;
+  int width = 1000;
+  int height = 600;
+};
+
+/// Draws `plot` to `png`.
+void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png);
+
+/// A heatmap: values[row][col], one row per y label, one column per x label.
+struct Heatmap {
+  std::string title;
+  std::string xlabel;
+  std::string ylabel;
+  std::string zlabel;
+  std::vector<std::string> xticks;
+  std::vector<std::string> yticks;
+  std::vector<std::vector<double>> values;
+  int width = 900;
+  int height = 700;
+};
+
+/// Draws `map` to `png`, each cell labelled with its value.
+void draw_heatmap(const Heatmap& map, const std::filesystem::path& png);
+
+/// Runs a gnuplot script (the caller writes its data files into `workdir`). Throws
+/// smarttaxi::Error with gnuplot's first error line on failure.
+void run_gnuplot(const std::string& script, const std::filesystem::path& workdir);
+
+/// A fresh temporary folder, removed when the object goes out of scope.
+class TempDir {
+ public:
+  TempDir();
+  ~TempDir();
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
+};
+
+/// A moving average over a window (the first points average what is available).
+std::vector<double> moving_average(const std::vector<double>& y, std::size_t window);
+
+}  // namespace smarttaxi

@@ -1,0 +1,105 @@
+/// @file store.hpp
+/// The experiment store: one SQLite database (WAL mode, every write in a transaction) with the
+/// runs (config, seed, command line, version, status, timings), their per-episode metrics and
+/// their trips. Several processes (sweep shards) may write to one database at once; within one
+/// process, share one Store between threads (its methods lock).
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+struct sqlite3;
+
+namespace smarttaxi {
+
+/// One row of per-episode metrics.
+struct EpisodeRow {
+  std::int64_t episode = 0;
+  double ret = 0;
+  std::int64_t steps = 0;
+  std::int64_t penalties = 0;
+  bool success = false;
+  bool truncated = false;
+  double epsilon = 0;
+  double fare = 0;
+  double income = 0;
+  std::string weather;  ///< empty when the env has no weather
+};
+
+/// One completed trip, as the ledger writes it (the columns that the store keeps).
+struct TripRow {
+  std::int64_t episode = 0;
+  std::int64_t pickup_step = 0;
+  std::int64_t dropoff_step = 0;
+  std::string origin;
+  std::string destination;
+  std::string original_destination;
+  std::int64_t cells = 0;
+  std::int64_t steps_on_board = 0;
+  double fare = 0;
+  double cost = 0;
+  std::string weather;
+};
+
+/// What the store knows of a run.
+struct RunRecord {
+  std::int64_t id = 0;
+  std::string name;         ///< unique, e.g. the run folder's name
+  std::string kind;         ///< train, compare, sweep
+  std::string group_name;   ///< the compare/sweep it belongs to ("" for a lone run)
+  std::string algo;
+  std::string seed;
+  std::string config_toml;  ///< the complete resolved config
+  std::string command_line;
+  std::string tool_version;
+  std::string status;       ///< running, finished, failed
+  std::string started_at;   ///< ISO 8601 UTC
+  std::string finished_at;
+  double wall_seconds = 0;
+  std::string summary_json;
+  std::string folder;
+};
+
+/// The SQLite experiment store.
+class Store {
+ public:
+  /// Opens (creating if needed) the database at `path`. Throws smarttaxi::Error if it cannot be
+  /// opened or is not a Smart Taxi store (e.g. a corrupt file or another database).
+  explicit Store(const std::filesystem::path& path);
+  ~Store();
+  Store(const Store&) = delete;
+  Store& operator=(const Store&) = delete;
+
+  /// Records a new run with status "running"; returns its id. `name` must be new.
+  std::int64_t begin_run(const RunRecord& run);
+  /// Adds episodes and trips of a run and marks it finished (or failed), in one transaction.
+  void finish_run(std::int64_t id, const std::string& status, double wall_seconds, const std::string& summary_json,
+                  const std::vector<EpisodeRow>& episodes, const std::vector<TripRow>& trips);
+  /// The run named `name`, if any.
+  std::optional<RunRecord> find_run(const std::string& name);
+  /// All runs, newest first (optionally of one group).
+  std::vector<RunRecord> list_runs(const std::string& group_name = "");
+  /// Per-episode metrics of a run, in episode order.
+  std::vector<EpisodeRow> episodes(std::int64_t run_id);
+  /// Trips of a run.
+  std::vector<TripRow> trips(std::int64_t run_id);
+  /// Marks runs still "running" whose process is gone as "interrupted"; returns how many.
+  int mark_interrupted(const std::string& group_name);
+
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  void exec(const char* sql);
+  std::filesystem::path path_;
+  sqlite3* db_ = nullptr;
+  std::mutex mu_;
+};
+
+/// Current time in ISO 8601 UTC ("2026-12-14T01:02:03Z").
+std::string utc_now();
+
+}  // namespace smarttaxi

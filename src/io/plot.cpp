@@ -1,0 +1,152 @@
+#include "smarttaxi/plot.hpp"
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+
+#include <fmt/format.h>
+
+#include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/error.hpp"
+
+namespace smarttaxi {
+
+namespace {
+
+// gnuplot string literal (single quotes; a quote is doubled).
+std::string q(const std::string& s) {
+  std::string out = "'";
+  for (char c : s) {
+    if (c == '\'') out += "''";
+    else out += c;
+  }
+  return out + "'";
+}
+
+constexpr const char* kColors[] = {"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd",
+                                   "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"};
+
+void publish(const std::filesystem::path& tmp_png, const std::filesystem::path& png) {
+  write_file_atomic(png, read_file(tmp_png));
+}
+
+}  // namespace
+
+TempDir::TempDir() {
+  std::string templ = (std::filesystem::temp_directory_path() / "smart-taxi-XXXXXX").string();
+  if (::mkdtemp(templ.data()) == nullptr) throw Error("cannot create a temporary folder");
+  path_ = templ;
+}
+
+TempDir::~TempDir() {
+  std::error_code ec;
+  std::filesystem::remove_all(path_, ec);
+}
+
+void run_gnuplot(const std::string& script, const std::filesystem::path& workdir) {
+  const auto script_path = workdir / "plot.gp";
+  {
+    std::ofstream out(script_path);
+    out << script;
+    if (!out) throw Error(fmt::format("cannot write '{}'", script_path.string()));
+  }
+  const std::string cmd = fmt::format("cd {} && gnuplot plot.gp > gnuplot.log 2>&1", q(workdir.string()));
+  const int rc = std::system(cmd.c_str());
+  if (rc == -1 || !WIFEXITED(rc) || WEXITSTATUS(rc) != 0) {
+    std::string log;
+    try {
+      log = read_file(workdir / "gnuplot.log");
+    } catch (const Error&) {
+    }
+    if (WIFEXITED(rc) && WEXITSTATUS(rc) == 127) {
+      throw Error("gnuplot is not installed (run scripts/install-deps.sh or apt-get install gnuplot-nox)");
+    }
+    std::string first;
+    for (std::size_t i = 0; i < log.size() && log[i] != '\n'; ++i) first += log[i];
+    const auto pos = log.find("line ");
+    if (pos != std::string::npos) first = log.substr(pos, log.find('\n', pos) - pos);
+    throw Error(fmt::format("gnuplot failed: {}", first.empty() ? "no output" : first));
+  }
+}
+
+std::vector<double> moving_average(const std::vector<double>& y, std::size_t window) {
+  std::vector<double> out(y.size());
+  double sum = 0;
+  for (std::size_t i = 0; i < y.size(); ++i) {
+    sum += y[i];
+    if (i >= window) sum -= y[i - window];
+    out[i] = sum / static_cast<double>(std::min(i + 1, window));
+  }
+  return out;
+}
+
+void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png) {
+  TempDir dir;
+  std::string cmds;
+  for (std::size_t k = 0; k < plot.series.size(); ++k) {
+    const PlotSeries& s = plot.series[k];
+    std::string data;
+    const bool band = !s.lo.empty() && s.lo.size() == s.x.size() && s.hi.size() == s.x.size();
+    for (std::size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
+      data += band ? fmt::format("{} {} {} {}\n", s.x[i], s.y[i], s.lo[i], s.hi[i]) : fmt::format("{} {}\n", s.x[i], s.y[i]);
+    }
+    const std::string file = fmt::format("series{}.dat", k);
+    write_file_atomic(dir.path() / file, data);
+    const char* color = kColors[k % std::size(kColors)];
+    if (band) {
+      cmds += fmt::format("{} using 1:3:4 with filledcurves fc rgb '{}' fs transparent solid 0.2 noborder notitle, ",
+                          q(file), color);
+    }
+    if (s.points) {
+      cmds += fmt::format("{} using 1:2 with points pt 7 ps 0.3 lc rgb '{}' title {}, ", q(file), color, q(s.label));
+    } else {
+      cmds += fmt::format("{} using 1:2 with lines lw 2 lc rgb '{}' title {}, ", q(file), color, q(s.label));
+    }
+  }
+  if (cmds.empty()) throw Error("nothing to plot");
+  cmds.resize(cmds.size() - 2);
+  const std::string script = fmt::format(
+      "set terminal pngcairo size {},{} enhanced font 'Sans,11'\n"
+      "set output 'out.png'\n"
+      "set title {} noenhanced\nset xlabel {} noenhanced\nset ylabel {} noenhanced\n"
+      "set grid lc rgb '#dddddd'\nset key outside right top box opaque noenhanced\n"
+      "set border lw 1\n"
+      "plot {}\n",
+      plot.width, plot.height, q(plot.title), q(plot.xlabel), q(plot.ylabel), cmds);
+  run_gnuplot(script, dir.path());
+  publish(dir.path() / "out.png", png);
+}
+
+void draw_heatmap(const Heatmap& map, const std::filesystem::path& png) {
+  if (map.values.empty() || map.values.size() != map.yticks.size()) throw Error("heatmap: rows do not match the y labels");
+  TempDir dir;
+  std::string data;
+  for (std::size_t r = 0; r < map.values.size(); ++r) {
+    if (map.values[r].size() != map.xticks.size()) throw Error("heatmap: columns do not match the x labels");
+    for (std::size_t c = 0; c < map.values[r].size(); ++c) data += fmt::format("{} {} {}\n", c, r, map.values[r][c]);
+    data += "\n";
+  }
+  write_file_atomic(dir.path() / "grid.dat", data);
+  std::string xt, yt;
+  for (std::size_t c = 0; c < map.xticks.size(); ++c) xt += fmt::format("{}{} {}", c ? ", " : "", q(map.xticks[c]), c);
+  for (std::size_t r = 0; r < map.yticks.size(); ++r) yt += fmt::format("{}{} {}", r ? ", " : "", q(map.yticks[r]), r);
+  const std::string script = fmt::format(
+      "set terminal pngcairo size {},{} enhanced font 'Sans,11'\n"
+      "set output 'out.png'\n"
+      "set title {} noenhanced\nset xlabel {} noenhanced\nset ylabel {} noenhanced\n"
+      "set cblabel {} noenhanced\n"
+      "set xtics ({})\nset ytics ({})\n"
+      "set xrange [-0.5:{}]\nset yrange [-0.5:{}]\n"
+      "set palette defined (0 '#440154', 1 '#31688e', 2 '#35b779', 3 '#fde725')\n"
+      "plot 'grid.dat' using 1:2:3 with image notitle, "
+      "'grid.dat' using 1:2:(sprintf('%.3g',$3)) with labels tc rgb 'white' font 'Sans,10' notitle\n",
+      map.width, map.height, q(map.title), q(map.xlabel), q(map.ylabel), q(map.zlabel), xt, yt,
+      static_cast<double>(map.xticks.size()) - 0.5, static_cast<double>(map.yticks.size()) - 0.5);
+  run_gnuplot(script, dir.path());
+  publish(dir.path() / "out.png", png);
+}
+
+}  // namespace smarttaxi
