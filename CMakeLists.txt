@@ -24,11 +24,14 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
 find_package(SQLite3 REQUIRED)
+find_package(ZLIB REQUIRED)
 
 # Warnings for the project's own targets only.
 add_library(smarttaxi_warnings INTERFACE)
 target_compile_options(smarttaxi_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
-  -Wno-sign-conversion $<$<BOOL:${SMARTTAXI_WERROR}>:-Werror>)
+  -Wno-sign-conversion $<$<BOOL:${SMARTTAXI_WERROR}>:-Werror>
+  # GCC 12 reports false -Wrestrict positives inside std::string's operator+ (GCC bug 105651).
+  $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-restrict>)
 
 # The library: every source under src/.
 file(GLOB_RECURSE SMARTTAXI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
@@ -36,7 +39,7 @@ add_library(smarttaxi ${SMARTTAXI_SOURCES})
 add_library(smarttaxi::smarttaxi ALIAS smarttaxi)
 target_include_directories(smarttaxi PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
-target_link_libraries(smarttaxi PUBLIC fmt::fmt Threads::Threads PRIVATE SQLite::SQLite3 smarttaxi_warnings)
+target_link_libraries(smarttaxi PUBLIC fmt::fmt Threads::Threads PRIVATE SQLite::SQLite3 ZLIB::ZLIB smarttaxi_warnings)
 target_compile_options(smarttaxi PRIVATE $<$<CONFIG:Release>:-O3>)
 
 if(SMARTTAXI_BUILD_CLI)

@@ -7,7 +7,7 @@ packages=(
   cmake make g++ pkg-config
   libgtest-dev libgmock-dev libbenchmark-dev
   libfmt-dev libcli11-dev nlohmann-json3-dev libtomlplusplus-dev
-  libsqlite3-dev libpng-dev libgif-dev
+  libsqlite3-dev libpng-dev libgif-dev zlib1g-dev
   libssl-dev
   gnuplot-nox
 )

@@ -1,0 +1,91 @@
+/// @file binfile.hpp
+/// Smart Taxi's binary files (Q-tables, checkpoints): a fixed header with a magic, a format
+/// version, the kind of file, the environment's identity and sizes, then the payload, then a
+/// CRC-32 (zlib) of everything before it. A file for another environment, a truncated file or a
+/// flipped byte is refused with a message that says which.
+#pragma once
+
+#include <cstdint>
+#include <cstring>
+#include <type_traits>
+#include <filesystem>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace smarttaxi {
+
+/// What a binary file holds.
+enum class BinKind : std::uint32_t { qtable = 1, checkpoint = 2 };
+
+/// The header fields that identify a file.
+struct BinHeader {
+  BinKind kind = BinKind::qtable;
+  std::string env_id;  ///< e.g. "taxi-v3" or "taxi-v4-rainy"
+  std::uint32_t num_states = 0;
+  std::uint32_t num_actions = 0;
+};
+
+inline constexpr std::uint32_t kBinFormatVersion = 1;
+
+/// Serializes header + payload into the file bytes.
+std::string encode_binfile(const BinHeader& header, std::string_view payload);
+
+/// Checks and splits file bytes. `what` names the file in messages. Throws smarttaxi::Error:
+/// "not a Smart Taxi file", "format version N is not supported", "is truncated",
+/// "is corrupt (checksum mismatch)", "is a checkpoint, not a Q-table", ... Returns the payload.
+std::string decode_binfile(std::string_view bytes, const std::string& what, BinHeader& header);
+
+/// Q-table as binary: S*A little-endian doubles. Refuses NaN or infinite values.
+std::string encode_qtable_binary(const std::string& env_id, std::uint32_t S, std::uint32_t A, const std::vector<double>& q);
+/// Loads a binary Q-table, checking it is for `env_id` with S states and A actions.
+std::vector<double> decode_qtable_binary(std::string_view bytes, const std::string& what, const std::string& env_id,
+                                         std::uint32_t S, std::uint32_t A);
+
+/// Q-table as CSV: header `s,q0,...,q{A-1}`, one row per state, values in full precision.
+std::string encode_qtable_csv(std::uint32_t S, std::uint32_t A, const std::vector<double>& q);
+/// Parses a CSV Q-table with S rows and A columns. Throws smarttaxi::Error naming the line.
+std::vector<double> decode_qtable_csv(std::string_view text, const std::string& what, std::uint32_t S, std::uint32_t A);
+
+/// Little helpers for payloads: append / read fixed-size little-endian values.
+class ByteWriter {
+ public:
+  template <class T>
+  void put(const T& v) {
+    static_assert(std::is_trivially_copyable_v<T>);
+    bytes_.append(reinterpret_cast<const char*>(&v), sizeof v);
+  }
+  void put_string(std::string_view s) {
+    put(static_cast<std::uint64_t>(s.size()));
+    bytes_.append(s);
+  }
+  const std::string& bytes() const { return bytes_; }
+
+ private:
+  std::string bytes_;
+};
+
+/// Reads what ByteWriter wrote; throws smarttaxi::Error if the payload is too short.
+class ByteReader {
+ public:
+  ByteReader(std::string_view bytes, std::string what) : bytes_(bytes), what_(std::move(what)) {}
+  template <class T>
+  T get() {
+    static_assert(std::is_trivially_copyable_v<T>);
+    need(sizeof(T));
+    T v;
+    std::memcpy(&v, bytes_.data() + pos_, sizeof v);
+    pos_ += sizeof v;
+    return v;
+  }
+  std::string get_string();
+  bool at_end() const { return pos_ == bytes_.size(); }
+  void need(std::size_t n) const;
+
+ private:
+  std::string_view bytes_;
+  std::string what_;
+  std::size_t pos_ = 0;
+};
+
+}  // namespace smarttaxi
