@@ -1,0 +1,130 @@
+/// @file ledger.hpp
+/// Income tracking: a `FareMeter` watches an episode step by step (taxi state before and after,
+/// action, termination, weather) and keeps per-episode, cumulative and per-weather income plus a
+/// trip ledger with one row per completed trip. All money is integer cents, so the ledger's totals
+/// reconcile exactly with the episode and cumulative totals.
+///
+/// Meter rules (docs/fares-and-weather.md):
+/// * A trip starts at a pickup. Each step that starts with the passenger aboard counts as a step
+///   on board. A move that changes the taxi's cell is a cell driven (distance rate); any other step
+///   aboard (a wall bump, a slip in place, an illegal pickup or drop-off) is an idle minute (time
+///   rate), except the drop-off itself.
+/// * The fare (flag drop + distance + time + weather surcharge + tip) is charged only on the
+///   successful drop-off, with the weather of that step.
+/// * A drop-off at a wrong letter (Gymnasium's -1, the passenger is left there) pauses the trip:
+///   the next pickup of that passenger resumes the same trip (same row, same pickup step and
+///   origin). A trip still open when the episode ends is unpaid and counted in `unpaid_trips`.
+/// * A destination change while aboard (fickle passenger) keeps the trip; the row records the
+///   original and the final destination.
+/// * Operating cost: `cost_per_move` for every move action (0..3), with or without a passenger.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "smarttaxi/fare.hpp"
+#include "smarttaxi/taxi.hpp"
+
+namespace smarttaxi {
+
+/// One completed trip.
+struct TripRecord {
+  long long episode = 0;      ///< episode index (0-based, in the meter's count)
+  int pickup_step = 0;        ///< step number (1-based, as the env's elapsed steps) of the first pickup
+  int dropoff_step = 0;       ///< step number of the successful drop-off
+  char origin = '?';          ///< letter the passenger was first picked up at
+  char destination = '?';     ///< letter the passenger was delivered to
+  char original_destination = '?';  ///< destination at the first pickup (differs if it changed)
+  int cells_driven = 0;       ///< cells driven with the passenger aboard
+  int steps_on_board = 0;     ///< steps that started with the passenger aboard
+  int idle_steps = 0;         ///< of those, steps charged at the time rate
+  int interruptions = 0;      ///< drop-offs at a wrong letter during the trip
+  Weather pickup_weather = Weather::sunny;   ///< weather at the first pickup
+  Weather dropoff_weather = Weather::sunny;  ///< weather of the drop-off step (surcharge, bonus)
+  FareBreakdown fare;         ///< every fare component
+  /// True if the destination changed during the trip.
+  bool destination_changed() const { return destination != original_destination; }
+};
+
+/// Money and counts of a span of steps (an episode, a weather, everything).
+struct IncomeTotals {
+  long long steps = 0;
+  long long trips = 0;         ///< completed trips
+  long long unpaid_trips = 0;  ///< trips open when their episode ended
+  Cents fare = 0;              ///< fares charged
+  Cents cost = 0;              ///< operating costs
+  /// Net income.
+  Cents net() const { return fare - cost; }
+  /// Net income per 100 steps (the taxi's "hourly" view: 100 minutes); 0 if no steps.
+  double net_per_100_steps() const {
+    return steps == 0 ? 0.0 : static_cast<double>(net()) * 100.0 / static_cast<double>(steps);
+  }
+  /// Adds another span.
+  IncomeTotals& operator+=(const IncomeTotals& o);
+  bool operator==(const IncomeTotals&) const = default;
+};
+
+/// Per-episode income.
+struct EpisodeIncome {
+  long long episode = 0;
+  IncomeTotals totals;
+};
+
+/// The fare meter. Cheap per step: no allocation except one ledger row per completed trip (and
+/// one episode row per episode).
+class FareMeter {
+ public:
+  /// The meter keeps a pointer to `model` (geometry only), which must outlive it.
+  FareMeter(const TaxiModel& model, const Tariff& tariff);
+
+  /// Starts an episode (closing the previous one if still open).
+  void begin_episode();
+  /// Observes one step: taxi states (0..taxi states-1) before and after, the action, whether it
+  /// terminated, and the weather during the step. `step` is the env's step count after the step.
+  void observe(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, Weather w, int step);
+  /// Ends the current episode: an open trip becomes unpaid; the episode row is stored.
+  void end_episode();
+
+  /// Fare charged on the last observed step (0 unless it was a successful drop-off).
+  Cents last_fare() const { return last_fare_; }
+  /// Net income of the last observed step (fare minus operating cost).
+  Cents last_net() const { return last_fare_ - last_cost_; }
+  /// Totals of the current (or last) episode.
+  const IncomeTotals& episode() const { return episode_; }
+  /// Totals over every observed step.
+  const IncomeTotals& cumulative() const { return cumulative_; }
+  /// Totals by weather (steps and costs by the step's weather, fares and trips by drop-off weather,
+  /// unpaid trips by the weather at the episode's end).
+  const PerWeather<IncomeTotals>& by_weather() const { return by_weather_; }
+  /// Completed trips, in order.
+  const std::vector<TripRecord>& ledger() const { return ledger_; }
+  /// Closed episodes, in order.
+  const std::vector<EpisodeIncome>& episodes() const { return episodes_; }
+  /// Sum of the ledger rows' fares (for reconciliation).
+  Cents ledger_fare_total() const;
+  const Tariff& tariff() const { return tariff_; }
+  /// A trip is open (passenger aboard or paused after a wrong-letter drop-off).
+  bool trip_open() const { return open_; }
+
+ private:
+  const TaxiModel* model_;
+  Tariff tariff_;
+  long long episode_index_ = -1;
+  bool in_episode_ = false;
+  bool open_ = false;
+  TripRecord trip_;
+  Weather last_weather_ = Weather::sunny;
+  Cents last_fare_ = 0;
+  Cents last_cost_ = 0;
+  IncomeTotals episode_;
+  IncomeTotals cumulative_;
+  PerWeather<IncomeTotals> by_weather_{};
+  std::vector<TripRecord> ledger_;
+  std::vector<EpisodeIncome> episodes_;
+};
+
+/// The ledger as CSV (header + one row per trip); money in dollars with two decimals.
+std::string ledger_csv(const std::vector<TripRecord>& ledger);
+
+}  // namespace smarttaxi
