@@ -1,0 +1,112 @@
+#include "smarttaxi/picture.hpp"
+
+#include <fmt/format.h>
+
+#include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/plot.hpp"
+
+namespace smarttaxi {
+
+namespace {
+
+constexpr const char* kLetterColors[] = {"#f4b6b6", "#b6e3b6", "#f4ecb0", "#b6c8f4", "#e0c8f0", "#c8f0f0"};
+
+// gnuplot commands that draw one frame (the grid has y growing downwards: row 0 at the top).
+std::string frame_commands(const TaxiModel& model, const EpisodeFrame& f) {
+  const TaxiMap& map = model.map();
+  const int R = map.rows(), C = map.cols(), L = map.num_locs();
+  const TaxiState t = model.decode(f.taxi_state);
+  std::string g = "unset object\nunset label\nunset arrow\n";
+  int obj = 1;
+  const std::string sky = f.weather == "rainy" ? "#dfe8f2" : f.weather == "snowy" ? "#f4f7fb" : "#ffffff";
+  g += fmt::format("set object {} rect from 0,0 to {},{} fc rgb '{}' fs solid 1.0 noborder behind\n", obj++, C, R, sky);
+  for (int i = 0; i < L; ++i) {
+    auto [r, c] = map.loc(i);
+    g += fmt::format("set object {} rect from {},{} to {},{} fc rgb '{}' fs solid 1.0 noborder behind\n", obj++, c, r,
+                     c + 1, r + 1, kLetterColors[i % 6]);
+    g += fmt::format("set label {} '{}' at {},{} left font 'Sans Bold,14' tc rgb '#555555' front\n", obj++,
+                     map.loc_letter(i), c + 0.06, r + 0.2);
+  }
+  // Destination: a magenta frame around its stand.
+  auto [dr, dc] = map.loc(t.dest);
+  g += fmt::format("set object {} rect from {},{} to {},{} fs empty border lc rgb '#c000c0' lw 5 front\n", obj++,
+                   dc + 0.05, dr + 0.05, dc + 0.95, dr + 0.95);
+  // Grid lines and walls.
+  int arrow = 1;
+  for (int r = 0; r <= R; ++r) {
+    g += fmt::format("set arrow {} from 0,{} to {},{} nohead lc rgb '{}' lw {} front\n", arrow++, r, C, r,
+                     (r == 0 || r == R) ? "#222222" : "#dddddd", (r == 0 || r == R) ? 6 : 1);
+  }
+  for (int c = 0; c <= C; ++c) {
+    for (int r = 0; r < R; ++r) {
+      const bool wall = c == 0 || c == C || !map.open_east(r, c - 1);
+      g += fmt::format("set arrow {} from {},{} to {},{} nohead lc rgb '{}' lw {} front\n", arrow++, c, r, c, r + 1,
+                       wall ? "#222222" : "#dddddd", wall ? 6 : 1);
+    }
+  }
+  // Taxi and passenger.
+  const bool aboard = t.pass == L;
+  g += fmt::format("set object {} rect from {},{} to {},{} fc rgb '{}' fs solid 1.0 border lc rgb '#333333' lw 2 front\n",
+                   obj++, t.col + 0.22, t.row + 0.3, t.col + 0.78, t.row + 0.72, aboard ? "#2ca02c" : "#ffcc00");
+  g += fmt::format("set label {} 'TAXI' at {},{} center font 'Sans Bold,9' tc rgb '#222222' front\n", obj++,
+                   t.col + 0.5, t.row + 0.51);
+  if (!aboard) {
+    auto [pr, pc] = map.loc(t.pass);
+    g += fmt::format("set object {} circle at {},{} size 0.13 fc rgb '#1f4fd6' fs solid 1.0 front\n", obj++, pc + 0.78,
+                     pr + 0.8);
+  }
+  std::string title = fmt::format("step {}", f.step);
+  if (f.last_action >= 0) {
+    title += fmt::format("   {}   reward {}", kActionNames[static_cast<std::size_t>(f.last_action)], f.reward);
+  }
+  title += fmt::format("   return {}", f.ret);
+  if (!f.weather.empty()) title += fmt::format("   weather: {}", f.weather);
+  g += fmt::format("set title '{}' font 'Sans,12'\n", title);
+  g += "plot -10 notitle\n";
+  return g;
+}
+
+std::string preamble(const TaxiModel& model) {
+  const TaxiMap& map = model.map();
+  return fmt::format(
+      "unset key\nunset tics\nunset border\nset size ratio -1\nset bmargin 3\n"
+      "set xrange [-0.05:{}]\nset yrange [{}:-0.05]\n"
+      "set label 1000 'yellow taxi: empty   green taxi: passenger aboard   blue dot: waiting passenger   "
+      "magenta frame: destination' at screen 0.5,0.03 center font 'Sans,9'\n",
+      map.cols() + 0.05, map.rows() + 0.05);
+}
+
+}  // namespace
+
+void draw_episode_gif(const TaxiModel& model, const std::vector<EpisodeFrame>& frames, const std::filesystem::path& gif,
+                      int delay_ms) {
+  if (frames.empty()) throw Error("no frames to draw");
+  TempDir dir;
+  std::string script = fmt::format("set terminal gif animate delay {} loop 0 size 560,520 font 'Sans,10'\nset output 'out.gif'\n",
+                                   std::max(1, delay_ms / 10));
+  script += preamble(model);
+  for (const EpisodeFrame& f : frames) script += frame_commands(model, f);
+  script += "set output\n";
+  run_gnuplot(script, dir.path());
+  write_file_atomic(gif, read_file(dir.path() / "out.gif"));
+}
+
+void draw_episode_pngs(const TaxiModel& model, const std::vector<EpisodeFrame>& frames, const std::filesystem::path& dir) {
+  if (frames.empty()) throw Error("no frames to draw");
+  ensure_writable_dir(dir);
+  TempDir tmp;
+  std::string script = "set terminal pngcairo size 560,520 font 'Sans,10'\n" + preamble(model);
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    script += fmt::format("set output 'frame_{:03d}.png'\n", i);
+    script += frame_commands(model, frames[i]);
+  }
+  script += "set output\n";
+  run_gnuplot(script, tmp.path());
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    const std::string name = fmt::format("frame_{:03d}.png", i);
+    write_file_atomic(dir / name, read_file(tmp.path() / name));
+  }
+}
+
+}  // namespace smarttaxi
