@@ -1,0 +1,59 @@
+/// @file run_config.hpp
+/// The complete, resolved configuration of one training run, and its TOML form. Writing a run's
+/// config and feeding it back with `--config` reproduces the run bit for bit: every value is
+/// written (doubles in shortest round-trip form), and reading refuses unknown keys, wrong types
+/// and out-of-range values with one line naming the file and the key.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+#include "smarttaxi/agents/config.hpp"
+#include "smarttaxi/fare.hpp"
+#include "smarttaxi/taxi.hpp"
+#include "smarttaxi/weather.hpp"
+
+namespace smarttaxi {
+
+/// Which environment a run trains on.
+enum class EnvKind : std::uint8_t {
+  taxi,           ///< Gymnasium's Taxi (TaxiEnv)
+  weather,        ///< the weather env, weather in the observation (1,500 states)
+  weather_blind,  ///< the weather env seen without the weather (500 observations)
+};
+/// "taxi" / "weather" / "weather-blind". Throws smarttaxi::Error otherwise.
+EnvKind parse_env_kind(std::string_view text);
+const char* env_kind_name(EnvKind k);
+
+/// Everything that defines a run.
+struct RunConfig {
+  std::string preset = "tuned";  ///< the preset the values started from ("paper", "tuned", "custom")
+  EnvKind env_kind = EnvKind::taxi;
+  TaxiConfig taxi;               ///< the Taxi env (env_kind taxi)
+  RewardMode reward = RewardMode::gym;  ///< taxi env: Gymnasium's rewards or money
+  Tariff tariff;                 ///< the fare model (income rewards and the meter)
+  WeatherConfig weather;         ///< the weather env (its `tariff` and `reward` follow the two above)
+  AgentConfig agent;
+  TrainConfig train;
+  /// Checkpoint every this many episodes (0 = never).
+  std::int64_t checkpoint_every = 0;
+
+  /// Throws smarttaxi::Error on any bad value.
+  void validate() const;
+  /// An identity of the environment, stored in Q-table and checkpoint files
+  /// ("taxi-v3", "taxi-v4-rainy-fickle", "weather-1500", "weather-blind-500", "+income").
+  std::string env_id() const;
+  /// True if the env's dynamics are stochastic (rainy, fickle, or weather).
+  bool stochastic() const;
+};
+
+/// The config as TOML (every key written).
+std::string to_toml(const RunConfig& config);
+/// Applies a TOML document on top of `config` (keys not written keep their value) and validates.
+/// `source` names the document in messages.
+void apply_toml(RunConfig& config, std::string_view text, std::string_view source);
+/// Reads and applies a config file. Throws smarttaxi::Error if it is missing or bad.
+void load_toml(RunConfig& config, const std::string& path);
+
+}  // namespace smarttaxi

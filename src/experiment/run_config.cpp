@@ -1,0 +1,280 @@
+#include "smarttaxi/run_config.hpp"
+
+#include <toml++/toml.h>
+
+#include <fmt/format.h>
+
+#include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/fare_config.hpp"
+#include "smarttaxi/format.hpp"
+
+namespace smarttaxi {
+
+EnvKind parse_env_kind(std::string_view text) {
+  if (text == "taxi") return EnvKind::taxi;
+  if (text == "weather") return EnvKind::weather;
+  if (text == "weather-blind") return EnvKind::weather_blind;
+  throw Error(fmt::format("unknown env '{}': expected taxi, weather or weather-blind", text));
+}
+
+const char* env_kind_name(EnvKind k) {
+  switch (k) {
+    case EnvKind::taxi: return "taxi";
+    case EnvKind::weather: return "weather";
+    case EnvKind::weather_blind: return "weather-blind";
+  }
+  return "?";
+}
+
+void RunConfig::validate() const {
+  if (preset != "paper" && preset != "tuned" && preset != "custom") {
+    throw Error(fmt::format("unknown preset '{}': expected paper, tuned or custom", preset));
+  }
+  taxi.validate();
+  tariff.validate();
+  weather.validate();
+  agent.validate();
+  train.validate();
+  if (checkpoint_every < 0) throw Error(fmt::format("checkpoint_every must be >= 0, got {}", checkpoint_every));
+  if (env_kind != EnvKind::taxi && agent.algo == Algo::shortest_path) {
+    throw Error("shortest-path works only on the taxi env");
+  }
+}
+
+std::string RunConfig::env_id() const {
+  std::string id;
+  if (env_kind == EnvKind::taxi) {
+    id = fmt::format("taxi-{}", version_name(taxi.version));
+    if (taxi.is_rainy) id += "-rainy";
+    if (taxi.fickle_passenger) id += "-fickle";
+  } else {
+    id = env_kind == EnvKind::weather ? "weather-1500" : "weather-blind-500";
+  }
+  if (reward == RewardMode::income) id += "+income";
+  return id;
+}
+
+bool RunConfig::stochastic() const {
+  return env_kind != EnvKind::taxi || taxi.is_rainy || taxi.fickle_passenger;
+}
+
+namespace {
+
+std::string num(double x) { return python_float_repr(x); }
+std::string b(bool v) { return v ? "true" : "false"; }
+
+std::string schedule_toml(const Schedule& s) {
+  return fmt::format("{{ kind = \"{}\", start = {}, floor = {}, decay = {}, episodes = {} }}", schedule_kind_name(s.kind),
+                     num(s.start), num(s.floor), num(s.decay), s.episodes);
+}
+
+// Typed access to one table of the document, refusing unknown keys and wrong types.
+class TableReader {
+ public:
+  TableReader(const toml::table& t, std::string prefix, std::string_view source)
+      : t_(t), prefix_(std::move(prefix)), source_(source) {}
+
+  void known(std::initializer_list<std::string_view> keys) const {
+    for (const auto& [k, v] : t_) {
+      bool ok = false;
+      for (auto key : keys) ok = ok || k.str() == key;
+      if (!ok) fail(std::string(k.str()), "is not a known key");
+    }
+  }
+  void get(std::string_view key, bool& out) const {
+    if (const auto* n = t_.get(key)) {
+      if (!n->is_boolean()) fail(key, "must be true or false");
+      out = n->as_boolean()->get();
+    }
+  }
+  void get(std::string_view key, double& out) const {
+    if (const auto* n = t_.get(key)) {
+      if (n->is_floating_point()) out = n->as_floating_point()->get();
+      else if (n->is_integer()) out = static_cast<double>(n->as_integer()->get());
+      else fail(key, "must be a number");
+    }
+  }
+  void get(std::string_view key, std::int64_t& out) const {
+    if (const auto* n = t_.get(key)) {
+      if (!n->is_integer()) fail(key, "must be an integer");
+      out = n->as_integer()->get();
+    }
+  }
+  void get(std::string_view key, int& out) const {
+    std::int64_t v = out;
+    get(key, v);
+    if (v < -2147483647 || v > 2147483647) fail(key, "is out of range");
+    out = static_cast<int>(v);
+  }
+  void get(std::string_view key, std::uint64_t& out) const {
+    std::int64_t v = static_cast<std::int64_t>(out);
+    const bool present = t_.get(key) != nullptr;
+    get(key, v);
+    if (present && v < 0) fail(key, "must be >= 0");
+    out = static_cast<std::uint64_t>(v);
+  }
+  template <class F>
+  void get_str(std::string_view key, F&& apply) const {
+    if (const auto* n = t_.get(key)) {
+      if (!n->is_string()) fail(key, "must be a string");
+      try {
+        apply(std::string_view(n->as_string()->get()));
+      } catch (const Error& e) {
+        fail(key, e.what());
+      }
+    }
+  }
+  void get(std::string_view key, Schedule& s) const {
+    const auto* n = t_.get(key);
+    if (!n) return;
+    if (n->is_floating_point() || n->is_integer()) {  // a plain number = constant
+      double v = 0;
+      get(key, v);
+      s = Schedule::constant(v);
+      return;
+    }
+    if (!n->is_table()) fail(key, "must be a number or a table { kind, start, floor, decay, episodes }");
+    TableReader sub(*n->as_table(), prefix_ + std::string(key) + ".", source_);
+    sub.known({"kind", "start", "floor", "decay", "episodes"});
+    sub.get_str("kind", [&](std::string_view v) { s.kind = parse_schedule_kind(v); });
+    sub.get("start", s.start);
+    sub.get("floor", s.floor);
+    sub.get("decay", s.decay);
+    sub.get("episodes", s.episodes);
+    if (s.kind == Schedule::Kind::constant) s.floor = s.start;
+  }
+  [[noreturn]] void fail(std::string_view key, std::string_view why) const {
+    throw Error(fmt::format("{}: {}{} {}", source_, prefix_, key, why));
+  }
+
+ private:
+  const toml::table& t_;
+  std::string prefix_;
+  std::string_view source_;
+};
+
+const toml::table& sub_table(const toml::table& doc, std::string_view name, std::string_view source) {
+  static const toml::table empty;
+  const auto* n = doc.get(name);
+  if (!n) return empty;
+  if (!n->is_table()) throw Error(fmt::format("{}: [{}] must be a table", source, name));
+  return *n->as_table();
+}
+
+}  // namespace
+
+std::string to_toml(const RunConfig& c) {
+  const AgentConfig& a = c.agent;
+  const TrainConfig& t = c.train;
+  std::string out = "# smart-taxi run config: feed it back with --config to reproduce the run bit for bit.\n";
+  out += fmt::format("preset = \"{}\"\n\n", c.preset);
+  out += "[env]\n";
+  out += fmt::format("kind = \"{}\"            # taxi, weather or weather-blind\n", env_kind_name(c.env_kind));
+  out += fmt::format("version = \"{}\"\n", version_name(c.taxi.version));
+  out += fmt::format("rainy = {}\n", b(c.taxi.is_rainy));
+  out += fmt::format("fickle = {}\n", b(c.taxi.fickle_passenger));
+  out += fmt::format("rainy_probability = {}\n", num(c.taxi.rainy_probability));
+  out += fmt::format("fickle_probability = {}\n", num(c.taxi.fickle_probability));
+  out += fmt::format("max_episode_steps = {}\n", c.taxi.max_episode_steps);
+  out += fmt::format("reward = \"{}\"            # gym or income\n\n", reward_mode_name(c.reward));
+  out += "[agent]\n";
+  out += fmt::format("algo = \"{}\"\n", algo_name(a.algo));
+  out += fmt::format("alpha = {}\n", schedule_toml(a.alpha));
+  out += fmt::format("epsilon = {}\n", schedule_toml(a.epsilon));
+  out += fmt::format("gamma = {}\n", num(a.gamma));
+  out += fmt::format("initial_q = {}\n", num(a.initial_q));
+  out += fmt::format("explore = \"{}\"          # all, gym or study\n", mask_kind_name(a.explore));
+  out += fmt::format("exploit = \"{}\"\n", mask_kind_name(a.exploit));
+  out += fmt::format("random_ties = {}\n", b(a.random_ties));
+  out += fmt::format("planning_steps = {}\n", a.planning_steps);
+  out += fmt::format("model = \"{}\"     # deterministic or counts\n", model_kind_name(a.model));
+  out += fmt::format("kappa = {}\n", num(a.kappa));
+  out += fmt::format("priority_threshold = {}\n", num(a.priority_threshold));
+  out += fmt::format("tolerance = {}\n\n", num(a.tolerance));
+  out += "[train]\n";
+  out += fmt::format("episodes = {}\n", t.episodes);
+  out += fmt::format("max_steps = {}            # per episode, on top of the env's time limit; 0 = none\n", t.max_steps);
+  out += fmt::format("env_seed = {}\n", t.env_seed);
+  out += fmt::format("agent_seed = {}\n", t.agent_seed);
+  out += fmt::format("checkpoint_every = {}   # episodes; 0 = no checkpoints\n\n", c.checkpoint_every);
+  out += fare_weather_toml(c.tariff, c.weather);
+  return out;
+}
+
+void apply_toml(RunConfig& c, std::string_view text, std::string_view source) {
+  toml::table doc;
+  try {
+    doc = toml::parse(text, source);
+  } catch (const toml::parse_error& e) {
+    throw Error(fmt::format("{}: line {}: {}", source, e.source().begin.line, e.description()));
+  }
+  for (const auto& [k, v] : doc) {
+    const auto key = k.str();
+    if (key != "preset" && key != "env" && key != "agent" && key != "train" && key != "fare" && key != "weather") {
+      throw Error(fmt::format("{}: '{}' is not a known key or table (expected preset, [env], [agent], [train], [fare], "
+                              "[weather])",
+                              source, key));
+    }
+  }
+  TableReader top(doc, "", source);
+  top.get_str("preset", [&](std::string_view v) { c.preset = std::string(v); });
+
+  TableReader env(sub_table(doc, "env", source), "env.", source);
+  env.known({"kind", "version", "rainy", "fickle", "rainy_probability", "fickle_probability", "max_episode_steps", "reward"});
+  env.get_str("kind", [&](std::string_view v) { c.env_kind = parse_env_kind(v); });
+  env.get_str("version", [&](std::string_view v) { c.taxi.version = parse_version(v); });
+  env.get("rainy", c.taxi.is_rainy);
+  env.get("fickle", c.taxi.fickle_passenger);
+  env.get("rainy_probability", c.taxi.rainy_probability);
+  env.get("fickle_probability", c.taxi.fickle_probability);
+  env.get("max_episode_steps", c.taxi.max_episode_steps);
+  env.get_str("reward", [&](std::string_view v) { c.reward = parse_reward_mode(v); });
+
+  TableReader ag(sub_table(doc, "agent", source), "agent.", source);
+  ag.known({"algo", "alpha", "epsilon", "gamma", "initial_q", "explore", "exploit", "random_ties", "planning_steps", "model",
+            "kappa", "priority_threshold", "tolerance"});
+  AgentConfig& a = c.agent;
+  ag.get_str("algo", [&](std::string_view v) { a.algo = parse_algo(v); });
+  ag.get("alpha", a.alpha);
+  ag.get("epsilon", a.epsilon);
+  ag.get("gamma", a.gamma);
+  ag.get("initial_q", a.initial_q);
+  ag.get_str("explore", [&](std::string_view v) { a.explore = parse_mask_kind(v); });
+  ag.get_str("exploit", [&](std::string_view v) { a.exploit = parse_mask_kind(v); });
+  ag.get("random_ties", a.random_ties);
+  ag.get("planning_steps", a.planning_steps);
+  ag.get_str("model", [&](std::string_view v) { a.model = parse_model_kind(v); });
+  ag.get("kappa", a.kappa);
+  ag.get("priority_threshold", a.priority_threshold);
+  ag.get("tolerance", a.tolerance);
+
+  TableReader tr(sub_table(doc, "train", source), "train.", source);
+  tr.known({"episodes", "max_steps", "env_seed", "agent_seed", "checkpoint_every"});
+  tr.get("episodes", c.train.episodes);
+  tr.get("max_steps", c.train.max_steps);
+  tr.get("env_seed", c.train.env_seed);
+  tr.get("agent_seed", c.train.agent_seed);
+  tr.get("checkpoint_every", c.checkpoint_every);
+
+  if (doc.get("fare") || doc.get("weather")) {
+    apply_fare_weather_toml(text, source, c.tariff, c.weather, /*allow_other_tables=*/true);
+  }
+  try {
+    c.validate();
+  } catch (const Error& e) {
+    throw Error(fmt::format("{}: {}", source, e.what()));
+  }
+}
+
+void load_toml(RunConfig& config, const std::string& path) {
+  std::string text;
+  try {
+    text = read_file(path);
+  } catch (const Error&) {
+    throw Error(fmt::format("cannot read config file '{}': no such file or not readable", path));
+  }
+  apply_toml(config, text, path);
+}
+
+}  // namespace smarttaxi
