@@ -32,10 +32,10 @@ const char* weather_change_name(WeatherChange c);
 
 /// Options of the weather environment, with documented defaults. Validated by `validate()`.
 struct WeatherConfig {
-  /// Weather Markov chain, row = today, column = next: P(next | current). Default: weather
-  /// persists for a long time (a change every 50-100 steps on average); rain is the usual step
-  /// between sun and snow. Stationary distribution of the default: about 57% sunny, 29% rainy,
-  /// 14% snowy. Every row must sum to 1 within 1e-12.
+  /// Weather Markov chain, row = current, column = next: P(next | current). Default: weather
+  /// persists (sun lasts 50 steps on average, rain and snow 25, i.e. a few episodes); rain is
+  /// the usual step between sun and snow. Stationary distribution of the default: exactly 4/7
+  /// sunny, 2/7 rainy, 1/7 snowy. Every row must sum to 1 within 1e-12.
   std::array<PerWeather<double>, kNumWeathers> transition = {{
       {0.98, 0.015, 0.005},
       {0.03, 0.96, 0.01},

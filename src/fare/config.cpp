@@ -1,0 +1,206 @@
+// [fare] and [weather] TOML tables (see fare_config.hpp).
+#include "smarttaxi/fare_config.hpp"
+
+#include <fstream>
+#include <sstream>
+
+#include <fmt/format.h>
+#include <toml++/toml.h>
+
+#include "smarttaxi/error.hpp"
+
+namespace smarttaxi {
+
+namespace {
+
+struct Ctx {
+  std::string_view source;
+  std::string where(std::string_view table, std::string_view key) const {
+    return fmt::format("{}: [{}] {}", source, table, key);
+  }
+};
+
+double number(const Ctx& c, std::string_view table, std::string_view key, const toml::node& n) {
+  if (auto v = n.value_exact<double>()) return *v;
+  if (auto i = n.value_exact<std::int64_t>()) return static_cast<double>(*i);
+  throw Error(fmt::format("{} must be a number", c.where(table, key)));
+}
+
+std::string text(const Ctx& c, std::string_view table, std::string_view key, const toml::node& n) {
+  if (auto v = n.value_exact<std::string>()) return *v;
+  throw Error(fmt::format("{} must be a string", c.where(table, key)));
+}
+
+// Re-throws a value error with the file and key in front.
+template <class F>
+auto with_key(const Ctx& c, std::string_view table, std::string_view key, F&& f) {
+  try {
+    return f();
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    if (msg.starts_with(std::string(c.source))) throw;
+    throw Error(fmt::format("{}: {}", c.where(table, key), msg));
+  }
+}
+
+template <class T, class Convert>
+void per_weather(const Ctx& c, std::string_view table, std::string_view key, const toml::node& n, PerWeather<T>& out,
+                 Convert&& convert) {
+  const toml::table* t = n.as_table();
+  if (t == nullptr) {
+    throw Error(fmt::format("{} must be a table {{ sunny = ..., rainy = ..., snowy = ... }}", c.where(table, key)));
+  }
+  for (auto&& [k, v] : *t) {
+    const std::string full = fmt::format("{}.{}", key, k.str());
+    const Weather w = with_key(c, table, full, [&] { return parse_weather(k.str()); });
+    out[static_cast<std::size_t>(weather_index(w))] = convert(full, number(c, table, full, v));
+  }
+}
+
+void apply_fare(const Ctx& c, const toml::table& t, Tariff& f) {
+  constexpr std::string_view T = "fare";
+  auto money = [&](std::string_view key, double dollars) { return dollars_to_cents(dollars, c.where(T, key)); };
+  for (auto&& [k, v] : t) {
+    const std::string_view key = k.str();
+    if (key == "flag_drop") {
+      f.flag_drop = money(key, number(c, T, key, v));
+    } else if (key == "per_cell") {
+      f.per_cell = money(key, number(c, T, key, v));
+    } else if (key == "per_idle_step") {
+      f.per_idle_step = money(key, number(c, T, key, v));
+    } else if (key == "weather_surcharge") {
+      per_weather(c, T, key, v, f.weather_surcharge, [&](const std::string& full, double x) { return money(full, x); });
+    } else if (key == "tip_share") {
+      f.tip_share = number(c, T, key, v);
+    } else if (key == "cost_per_move") {
+      f.cost_per_move = money(key, number(c, T, key, v));
+    } else if (key == "illegal_fine") {
+      f.illegal_fine = money(key, number(c, T, key, v));
+    } else {
+      throw Error(fmt::format("{}: unknown key '{}' in [fare] (known: flag_drop, per_cell, per_idle_step, "
+                              "weather_surcharge, tip_share, cost_per_move, illegal_fine)",
+                              c.source, key));
+    }
+  }
+  with_key(c, T, "", [&] {
+    f.validate();
+    return 0;
+  });
+}
+
+void apply_weather(const Ctx& c, const toml::table& t, WeatherConfig& w) {
+  constexpr std::string_view T = "weather";
+  auto same = [](const std::string&, double x) { return x; };
+  for (auto&& [k, v] : t) {
+    const std::string_view key = k.str();
+    if (key == "change") {
+      const std::string s = text(c, T, key, v);
+      w.change = with_key(c, T, key, [&] { return parse_weather_change(s); });
+    } else if (key == "fixed") {
+      const std::string s = text(c, T, key, v);
+      if (s == "none") {
+        w.fixed.reset();
+      } else {
+        w.fixed = with_key(c, T, key, [&] { return parse_weather(s); });
+      }
+    } else if (key == "transition") {
+      const toml::array* rows = v.as_array();
+      if (rows == nullptr || rows->size() != 3) {
+        throw Error(fmt::format("{} must be an array of 3 rows of 3 numbers", c.where(T, key)));
+      }
+      for (std::size_t i = 0; i < 3; ++i) {
+        const toml::array* row = rows->get(i)->as_array();
+        if (row == nullptr || row->size() != 3) {
+          throw Error(fmt::format("{} must be an array of 3 rows of 3 numbers", c.where(T, key)));
+        }
+        for (std::size_t j = 0; j < 3; ++j) w.transition[i][j] = number(c, T, key, *row->get(j));
+      }
+    } else if (key == "forward") {
+      per_weather(c, T, key, v, w.forward, same);
+    } else if (key == "fickle") {
+      per_weather(c, T, key, v, w.fickle, same);
+    } else if (key == "dropoff_bonus") {
+      per_weather(c, T, key, v, w.dropoff_bonus, same);
+    } else {
+      throw Error(fmt::format("{}: unknown key '{}' in [weather] (known: change, fixed, transition, forward, "
+                              "fickle, dropoff_bonus)",
+                              c.source, key));
+    }
+  }
+  with_key(c, T, "", [&] {
+    w.validate();
+    return 0;
+  });
+}
+
+}  // namespace
+
+void apply_fare_weather_toml(std::string_view text_in, std::string_view source, Tariff& tariff, WeatherConfig& weather,
+                             bool allow_other_tables) {
+  const Ctx c{source};
+  toml::table doc;
+  try {
+    doc = toml::parse(text_in, source);
+  } catch (const toml::parse_error& e) {
+    throw Error(fmt::format("{}:{}:{}: malformed TOML: {}", source, e.source().begin.line, e.source().begin.column,
+                            e.description()));
+  }
+  Tariff f = tariff;
+  WeatherConfig w = weather;
+  for (auto&& [k, v] : doc) {
+    const std::string_view key = k.str();
+    if (key == "fare" || key == "weather") {
+      const toml::table* t = v.as_table();
+      if (t == nullptr) throw Error(fmt::format("{}: '{}' must be a table ([{}])", source, key, key));
+      if (key == "fare") {
+        apply_fare(c, *t, f);
+      } else {
+        apply_weather(c, *t, w);
+      }
+    } else if (!allow_other_tables) {
+      throw Error(fmt::format("{}: unknown top-level key '{}' (expected the tables [fare] and [weather])", source, key));
+    }
+  }
+  tariff = f;
+  weather = w;
+}
+
+void load_fare_weather_toml(const std::string& path, Tariff& tariff, WeatherConfig& weather, bool allow_other_tables) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(fmt::format("cannot read config file '{}'", path));
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  if (in.bad()) throw Error(fmt::format("cannot read config file '{}'", path));
+  apply_fare_weather_toml(ss.str(), path, tariff, weather, allow_other_tables);
+}
+
+std::string fare_weather_toml(const Tariff& f, const WeatherConfig& w) {
+  auto dollars = [](Cents c) { return format_dollars(c); };
+  auto pw_money = [&](const PerWeather<Cents>& v) {
+    return fmt::format("{{ sunny = {}, rainy = {}, snowy = {} }}", dollars(v[0]), dollars(v[1]), dollars(v[2]));
+  };
+  auto pw = [](const PerWeather<double>& v) {
+    return fmt::format("{{ sunny = {:.17g}, rainy = {:.17g}, snowy = {:.17g} }}", v[0], v[1], v[2]);
+  };
+  fmt::memory_buffer out;
+  auto put = [&](std::string_view spec, auto&&... args) {
+    fmt::format_to(std::back_inserter(out), fmt::runtime(spec), std::forward<decltype(args)>(args)...);
+  };
+  put("[fare]\n");
+  put("flag_drop = {}\nper_cell = {}\nper_idle_step = {}\n", dollars(f.flag_drop), dollars(f.per_cell),
+      dollars(f.per_idle_step));
+  put("weather_surcharge = {}\n", pw_money(f.weather_surcharge));
+  put("tip_share = {:.17g}\ncost_per_move = {}\nillegal_fine = {}\n\n", f.tip_share, dollars(f.cost_per_move),
+      dollars(f.illegal_fine));
+  put("[weather]\n");
+  put("change = \"{}\"\nfixed = \"{}\"\n", weather_change_name(w.change), w.fixed ? weather_name(*w.fixed) : "none");
+  put("transition = [");
+  for (std::size_t i = 0; i < 3; ++i) {
+    put("{}[{:.17g}, {:.17g}, {:.17g}]", i ? ", " : "", w.transition[i][0], w.transition[i][1], w.transition[i][2]);
+  }
+  put("]\n");
+  put("forward = {}\nfickle = {}\ndropoff_bonus = {}\n", pw(w.forward), pw(w.fickle), pw(w.dropoff_bonus));
+  return fmt::to_string(out);
+}
+
+}  // namespace smarttaxi
