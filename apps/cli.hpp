@@ -31,5 +31,8 @@ struct EnvFlags {
 void add_rollout(CLI::App& app);
 void add_render(CLI::App& app);
 void add_table(CLI::App& app);
+/// Adds the `bench` subcommand (with its `learning` sub-subcommand) and returns it, so other
+/// benchmarks can add their own sub-subcommands.
+CLI::App* add_bench(CLI::App& app);
 
 }  // namespace smarttaxi::cli

@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   smarttaxi::cli::add_rollout(app);
   smarttaxi::cli::add_render(app);
   smarttaxi::cli::add_table(app);
+  smarttaxi::cli::add_bench(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,0 +1,295 @@
+// bench: performance and learning benchmarks. `bench learning` trains every algorithm over many
+// seeds and measures, exactly, how fast each reaches the optimum. Other engineers add their own
+// sub-subcommands to the CLI::App returned by add_bench.
+#include <algorithm>
+#include <cstdio>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "cli.hpp"
+#include "smarttaxi/agents.hpp"
+#include "smarttaxi/env.hpp"
+#include "smarttaxi/error.hpp"
+
+namespace smarttaxi::cli {
+
+namespace {
+
+struct LearningFlags {
+  int seeds = 30;
+  std::string algos =
+      "paper,sarsa,expected-sarsa,q-learning,double-q,dyna-q,dyna-q-n10,prioritized-sweeping,random,shortest-path,"
+      "value-iteration,policy-iteration";
+  std::string rainy_algos = "dyna-q,prioritized-sweeping,q-learning,expected-sarsa,sarsa";
+  std::int64_t episodes = 0;
+  bool json = false;
+  bool no_rainy = false;
+};
+
+// One entry of --algos: an algorithm name, "paper" (the study's SARSA), or a model-based
+// algorithm with "-n<k>" planning steps.
+struct Entry {
+  std::string label;
+  Preset preset;
+};
+
+Entry parse_entry(const std::string& name, bool stochastic) {
+  if (name == "paper") return {name, paper_preset(Algo::sarsa)};
+  std::string base = name;
+  int n = -1;
+  const auto pos = name.rfind("-n");
+  if (pos != std::string::npos && pos + 2 < name.size() &&
+      name.find_first_not_of("0123456789", pos + 2) == std::string::npos) {
+    base = name.substr(0, pos);
+    n = std::stoi(name.substr(pos + 2));
+  }
+  Entry e{name, tuned_preset(parse_algo(base), stochastic)};
+  if (n >= 0) {
+    if (e.preset.agent.algo != Algo::dyna_q && e.preset.agent.algo != Algo::prioritized_sweeping) {
+      throw Error(fmt::format("'{}': -n<steps> applies to dyna-q and prioritized-sweeping only", name));
+    }
+    e.preset.agent.planning_steps = n;
+    if (n == 10 && e.preset.agent.algo == Algo::dyna_q && !stochastic) e.preset.train.episodes = 1000;
+  }
+  return e;
+}
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
+
+template <class T>
+double median(std::vector<T> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 == 1 ? static_cast<double>(v[n / 2]) : 0.5 * (static_cast<double>(v[n / 2 - 1]) + static_cast<double>(v[n / 2]));
+}
+
+struct Stats {
+  std::string label;
+  std::string env;
+  int seeds = 0;
+  int seeds_optimal = 0;
+  std::vector<std::int64_t> steps_to_opt;
+  std::vector<std::int64_t> episodes_to_opt;
+  std::vector<double> final_return;
+  std::vector<double> train_mean_return;
+  double optimum = 0;
+  std::int64_t total_steps = 0;
+  double total_seconds = 0;
+  std::int64_t budget_episodes = 0;
+  int max_steps = 0;
+};
+
+// Default table: train each seed, checking after every episode whether the greedy policy is
+// exactly optimal from all starts.
+Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override) {
+  TaxiEnv env;
+  const TabularMdp& mdp = env.mdp();
+  const PlanningResult vi = value_iteration(mdp);
+  const std::vector<std::uint32_t> starts = mdp.start_states();
+  Stats st;
+  st.label = e.label;
+  st.env = "v3";
+  st.optimum = initial_mean(mdp, vi.v);
+  Preset p = e.preset;
+  if (episodes_override > 0) p.train.episodes = episodes_override;
+  st.budget_episodes = p.train.episodes;
+  st.max_steps = p.train.max_steps;
+  const ActionMasks exploit = resolve_masks(taxi_masks(env.model(), p.agent.exploit), mdp.num_states, mdp.num_actions);
+  Policy pi(mdp.num_states);
+  const int runs = is_learning_algo(p.agent.algo) ? seeds : 1;
+  for (int seed = 0; seed < runs; ++seed) {
+    p.train.env_seed = static_cast<std::uint64_t>(seed);
+    p.train.agent_seed = static_cast<std::uint64_t>(seed) + 1000;
+    std::int64_t first_steps = -1;
+    std::int64_t first_episodes = -1;
+    std::int64_t step_count = 0;
+    const ProgressFn check = [&](const EpisodeRecord& rec, const QTable& q) {
+      step_count = rec.total_steps;
+      if (first_steps >= 0) return true;
+      for (std::uint32_t s = 0; s < mdp.num_states; ++s) pi[s] = q.argmax(s, exploit[s]);
+      if (is_exactly_optimal(mdp, pi, vi.v, starts)) {
+        first_steps = rec.total_steps;
+        first_episodes = rec.episode + 1;
+      }
+      return true;
+    };
+    TrainResult r = train_taxi(env, p.agent, p.train, is_learning_algo(p.agent.algo) ? check : ProgressFn{});
+    const GreedyEvaluation ev = evaluate_deterministic(mdp, r.policy, vi.v);
+    if (!is_learning_algo(p.agent.algo) && ev.optimal()) {
+      first_steps = 0;
+      first_episodes = 0;
+    }
+    ++st.seeds;
+    if (first_steps >= 0) {
+      ++st.seeds_optimal;
+      st.steps_to_opt.push_back(first_steps);
+      st.episodes_to_opt.push_back(first_episodes);
+    }
+    st.final_return.push_back(ev.mean_return);
+    double tr = 0;
+    for (const EpisodeRecord& rec : r.episodes) tr += rec.ret;
+    st.train_mean_return.push_back(r.episodes.empty() ? 0 : tr / static_cast<double>(r.episodes.size()));
+    st.total_steps += r.summary.steps;
+    st.total_seconds += r.train_seconds;
+  }
+  return st;
+}
+
+// Rainy table: the learned greedy policy's exact expected return (infinite horizon,
+// undiscounted) against value iteration's optimum.
+Stats run_rainy(const Entry& e, TaxiVersion version, int seeds) {
+  TaxiConfig c;
+  c.version = version;
+  c.is_rainy = true;
+  TaxiEnv env(c);
+  const TabularMdp& mdp = env.mdp();
+  const PlanningResult vi = value_iteration(mdp);
+  Stats st;
+  st.label = e.label;
+  st.env = fmt::format("{}-rainy", version_name(version));
+  st.optimum = initial_mean(mdp, vi.v);
+  Preset p = e.preset;
+  st.budget_episodes = p.train.episodes;
+  st.max_steps = p.train.max_steps;
+  for (int seed = 0; seed < seeds; ++seed) {
+    p.train.env_seed = static_cast<std::uint64_t>(seed);
+    p.train.agent_seed = static_cast<std::uint64_t>(seed) + 1000;
+    TrainResult r = train_taxi(env, p.agent, p.train);
+    const double ret = expected_return(mdp, r.policy);
+    ++st.seeds;
+    if (ret >= 0.99 * st.optimum) ++st.seeds_optimal;
+    st.final_return.push_back(ret);
+    st.total_steps += r.summary.steps;
+    st.total_seconds += r.train_seconds;
+  }
+  return st;
+}
+
+std::string range_str(const std::vector<std::int64_t>& v) {
+  if (v.empty()) return "-";
+  const auto [lo, hi] = std::minmax_element(v.begin(), v.end());
+  return fmt::format("{:.0f} [{}..{}]", median(v), *lo, *hi);
+}
+
+void print_row(const Stats& s, bool json) {
+  const double sps = s.total_seconds > 0 ? static_cast<double>(s.total_steps) / s.total_seconds : 0.0;
+  const bool rainy = s.env.find("rainy") != std::string::npos;
+  if (json) {
+    nlohmann::json j;
+    j["algo"] = s.label;
+    j["env"] = s.env;
+    j["seeds"] = s.seeds;
+    j["seeds_optimal"] = s.seeds_optimal;
+    j["optimum"] = s.optimum;
+    j["budget_episodes"] = s.budget_episodes;
+    if (!rainy && !s.steps_to_opt.empty()) {
+      j["steps_to_optimal_median"] = median(s.steps_to_opt);
+      j["steps_to_optimal_min"] = *std::min_element(s.steps_to_opt.begin(), s.steps_to_opt.end());
+      j["steps_to_optimal_max"] = *std::max_element(s.steps_to_opt.begin(), s.steps_to_opt.end());
+      j["episodes_to_optimal_median"] = median(s.episodes_to_opt);
+      j["episodes_to_optimal_min"] = *std::min_element(s.episodes_to_opt.begin(), s.episodes_to_opt.end());
+      j["episodes_to_optimal_max"] = *std::max_element(s.episodes_to_opt.begin(), s.episodes_to_opt.end());
+    } else {
+      j["steps_to_optimal_median"] = nullptr;
+    }
+    j["final_exact_return_median"] = median(s.final_return);
+    j["final_exact_return_min"] = s.final_return.empty() ? 0.0 : *std::min_element(s.final_return.begin(), s.final_return.end());
+    if (rainy) j["final_fraction_of_optimum_min"] = j["final_exact_return_min"].get<double>() / s.optimum;
+    if (!s.train_mean_return.empty()) j["train_mean_return_median"] = median(s.train_mean_return);
+    j["steps_per_second"] = sps;
+    fmt::print("{}\n", j.dump());
+    return;
+  }
+  if (rainy) {
+    const double mn = *std::min_element(s.final_return.begin(), s.final_return.end());
+    fmt::print("{:<24} {:<9} {:>5}/{:<3} {:>10.4f} {:>10.4f} {:>8.2f}% {:>9} {:>10.2f}M\n", s.label, s.env,
+               s.seeds_optimal, s.seeds, median(s.final_return), s.optimum, 100.0 * mn / s.optimum,
+               s.budget_episodes, sps / 1e6);
+    return;
+  }
+  fmt::print("{:<24} {:>5}/{:<3} {:>26} {:>20} {:>9.4f} {:>9.2f} {:>8} {:>10.2f}M\n", s.label, s.seeds_optimal, s.seeds,
+             range_str(s.steps_to_opt), range_str(s.episodes_to_opt), median(s.final_return),
+             s.train_mean_return.empty() ? 0.0 : median(s.train_mean_return), s.budget_episodes, sps / 1e6);
+}
+
+void run_learning(const LearningFlags& f) {
+  if (f.seeds < 1) throw Error(fmt::format("--seeds must be >= 1, got {}", f.seeds));
+  std::vector<Entry> entries;
+  for (const std::string& n : split_list(f.algos)) entries.push_back(parse_entry(n, false));
+  std::vector<Entry> rainy;
+  if (!f.no_rainy) {
+    for (const std::string& n : split_list(f.rainy_algos)) {
+      Entry e = parse_entry(n, true);
+      if (!is_learning_algo(e.preset.agent.algo)) continue;
+      rainy.push_back(std::move(e));
+    }
+  }
+  if (!f.json) {
+    fmt::print("Learning benchmark on Taxi-v3 (deterministic): {} seeds, tuned presets ('paper' = the study's SARSA).\n"
+               "Optimal = greedy policy's undiscounted return equals V* from all 300 starts (checked after every\n"
+               "episode). steps/s = training env steps per second on one core, evaluation checks excluded.\n\n",
+               f.seeds);
+    fmt::print("{:<24} {:>9} {:>26} {:>20} {:>9} {:>9} {:>8} {:>11}\n", "algo", "optimal", "steps to opt: med [range]",
+               "episodes: med [rng]", "final", "train", "budget", "steps/s");
+  }
+  for (const Entry& e : entries) {
+    print_row(run_default(e, f.seeds, f.episodes), f.json);
+    std::fflush(stdout);
+  }
+  if (rainy.empty()) return;
+  if (!f.json) {
+    fmt::print("\nRainy: exact expected return (undiscounted, infinite horizon) of the learned greedy policy;\n"
+               "'>=99%' = seeds reaching 99% of the optimum; 'worst' = the lowest seed as % of the optimum.\n\n");
+    fmt::print("{:<24} {:<9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>11}\n", "algo", "env", ">=99%", "median", "optimum",
+               "worst", "budget", "steps/s");
+  }
+  for (const TaxiVersion v : {TaxiVersion::v3, TaxiVersion::v4}) {
+    for (const Entry& e : rainy) {
+      print_row(run_rainy(e, v, f.seeds), f.json);
+      std::fflush(stdout);
+    }
+  }
+}
+
+}  // namespace
+
+CLI::App* add_bench(CLI::App& app) {
+  CLI::App* bench = app.add_subcommand("bench", "Benchmarks (see the sub-subcommands)");
+  bench->require_subcommand(1);
+  auto f = std::make_shared<LearningFlags>();
+  CLI::App* learning = bench->add_subcommand(
+      "learning",
+      "Train every algorithm over N seeds on Taxi-v3 and report, exactly, how fast each reaches the optimum:\n"
+      "median and range of env steps and episodes until the greedy policy's return equals V* from all 300\n"
+      "starts, seeds that got there within the budget, the exact mean return at the end, the mean training\n"
+      "return, and training env steps per second. Then the rainy tables (v3 and v4): the learned policy's exact\n"
+      "expected return against the optimum.\n"
+      "Entries: an algorithm name, 'paper' (the study's SARSA setup) or dyna-q-n<K> /\n"
+      "prioritized-sweeping-n<K> (K planning steps).\n\n"
+      "Example:\n  smart-taxi bench learning --seeds 10 --algos dyna-q,q-learning --json");
+  learning->add_option("--seeds", f->seeds, "Seeds per algorithm (env seed i, agent seed 1000+i)")->capture_default_str();
+  learning->add_option("--algos", f->algos, "Comma-separated entries for the deterministic table")->capture_default_str();
+  learning->add_option("--rainy-algos", f->rainy_algos, "Comma-separated entries for the rainy tables")
+      ->capture_default_str();
+  learning->add_option("--episodes", f->episodes, "Override every preset's episode budget (0 = preset's)");
+  learning->add_flag("--no-rainy", f->no_rainy, "Skip the rainy runs");
+  learning->add_flag("--json", f->json, "One JSON object per algorithm per line instead of the table");
+  learning->callback([f] { run_learning(*f); });
+  return bench;
+}
+
+}  // namespace smarttaxi::cli

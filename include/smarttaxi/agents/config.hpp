@@ -1,0 +1,108 @@
+/// @file config.hpp
+/// Typed configuration of every agent: one `AgentConfig` (all hyperparameters, documented
+/// defaults, `validate()`) and one `TrainConfig` (budget and seeds). Plain structs, so the tool
+/// can write them to and read them from TOML.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+#include "smarttaxi/agents/schedule.hpp"
+
+namespace smarttaxi {
+
+/// The algorithms, by the names `parse_algo` accepts.
+enum class Algo : std::uint8_t {
+  sarsa,                 ///< "sarsa": on-policy TD control, S&B §6.4
+  expected_sarsa,        ///< "expected-sarsa": S&B §6.6
+  q_learning,            ///< "q-learning": off-policy TD control, S&B §6.5
+  double_q,              ///< "double-q": Double Q-learning, S&B §6.7
+  dyna_q,                ///< "dyna-q": Dyna-Q / Dyna-Q+, S&B §8.2–8.3
+  prioritized_sweeping,  ///< "prioritized-sweeping": S&B §8.4
+  random,                ///< "random": uniform over the explore mask, never learns
+  shortest_path,         ///< "shortest-path": BFS on the Taxi map (non-RL baseline)
+  value_iteration,       ///< "value-iteration": planning on the known table, S&B §4.4
+  policy_iteration,      ///< "policy-iteration": planning on the known table, S&B §4.3
+};
+inline constexpr int kNumAlgos = 10;
+
+/// Parses an algorithm name. Throws smarttaxi::Error listing the valid names otherwise.
+Algo parse_algo(std::string_view text);
+/// The name of `a` as `parse_algo` accepts it.
+const char* algo_name(Algo a);
+/// All names, comma separated (for help texts and error messages).
+std::string algo_names();
+/// True for the algorithms that learn from episodes (everything but the planners and the
+/// shortest-path heuristic).
+bool is_learning_algo(Algo a);
+
+/// Which actions a policy may choose in a state.
+enum class MaskKind : std::uint8_t {
+  all,    ///< "all": every action
+  gym,    ///< "gym": Gymnasium's info["action_mask"] (actions that change the state)
+  study,  ///< "study": the study's allowed set (see study_allowed_masks)
+};
+/// "all" / "gym" / "study". Throws smarttaxi::Error otherwise.
+MaskKind parse_mask_kind(std::string_view text);
+const char* mask_kind_name(MaskKind k);
+
+/// The model a Dyna-Q / prioritized-sweeping agent learns.
+enum class ModelKind : std::uint8_t {
+  deterministic,  ///< "deterministic": the last outcome seen for (s, a) (S&B's tabular Dyna-Q)
+  counts,         ///< "counts": outcome counts per (s, a); planning does expected updates over them
+};
+/// "deterministic" / "counts". Throws smarttaxi::Error otherwise.
+ModelKind parse_model_kind(std::string_view text);
+const char* model_kind_name(ModelKind k);
+
+/// Every hyperparameter of every algorithm family, with defaults. Fields an algorithm does not
+/// use are ignored by it.
+struct AgentConfig {
+  Algo algo = Algo::q_learning;
+  /// Step size α per episode, in (0, 1].
+  Schedule alpha = Schedule::constant(0.1);
+  /// Exploration rate ε per episode, in [0, 1].
+  Schedule epsilon = Schedule::constant(0.1);
+  /// Discount γ in [0, 1] (1 is fine for this episodic task).
+  double gamma = 0.99;
+  /// Initial value of every Q entry (optimistic if above the returns).
+  double initial_q = 0.0;
+  /// Actions drawn when exploring.
+  MaskKind explore = MaskKind::all;
+  /// Actions the greedy choice ranges over (also in targets: max over this mask).
+  MaskKind exploit = MaskKind::all;
+  /// Break argmax ties at random (else the lowest index, as NumPy).
+  bool random_ties = false;
+  /// Dyna-Q / prioritized sweeping: model updates per real step, >= 0.
+  int planning_steps = 50;
+  /// Dyna-Q / prioritized sweeping: which model is learnt.
+  ModelKind model = ModelKind::deterministic;
+  /// Dyna-Q+: exploration bonus κ·sqrt(τ) in planning (τ = real steps since (s,a) was tried);
+  /// 0 = plain Dyna-Q. >= 0.
+  double kappa = 0.0;
+  /// Prioritized sweeping: minimum priority θ >= 0 for a pair to enter the queue.
+  double priority_threshold = 1e-9;
+  /// Value / policy iteration: stop when the largest change of a sweep is <= this (0 = exact
+  /// fixed point). >= 0.
+  double tolerance = 1e-12;
+
+  /// Throws smarttaxi::Error naming the first out-of-range value.
+  void validate() const;
+};
+
+/// Budget and seeds of one training run.
+struct TrainConfig {
+  /// Episodes to train, >= 1.
+  std::int64_t episodes = 1000;
+  /// Cap on steps per episode on top of the env's own TimeLimit; 0 = only the env's limit.
+  int max_steps = 0;
+  /// Seed of the env's first reset (later resets continue the generator, as Gymnasium).
+  std::uint64_t env_seed = 0;
+  /// Seed of the agent's own generator (exploration, tie-breaks, planning draws).
+  std::uint64_t agent_seed = 0;
+  /// Throws smarttaxi::Error on an out-of-range value.
+  void validate() const;
+};
+
+}  // namespace smarttaxi

@@ -1,0 +1,256 @@
+/// @file dyna.hpp
+/// Model-based agents that learn a table model from experience and plan on it: Dyna-Q and
+/// Dyna-Q+ (S&B §8.2–8.3) and prioritized sweeping (S&B §8.4). The model is flat (no hash maps):
+/// pairs are indexed s·A + a and the pairs seen so far are kept in one vector for uniform draws.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <queue>
+#include <utility>
+#include <vector>
+
+#include "smarttaxi/agents/tabular.hpp"
+
+namespace smarttaxi {
+
+/// A learnt model of (s, a) → (reward, next, terminated).
+/// * deterministic: the last outcome observed (S&B's tabular Dyna-Q model);
+/// * counts: every distinct outcome with its count; a backup is the expectation under the
+///   empirical distribution (an expected update, S&B §8.5).
+class LearnedModel {
+ public:
+  /// One outcome of a pair and how often it was seen.
+  struct Entry {
+    std::uint32_t next = 0;
+    std::uint32_t count = 0;
+    double reward = 0;
+    bool terminated = false;
+  };
+
+  LearnedModel(std::uint32_t num_states, std::uint32_t num_actions, ModelKind kind)
+      : kind_(kind),
+        num_actions_(num_actions),
+        det_(static_cast<std::size_t>(num_states) * num_actions),
+        seen_flag_(static_cast<std::size_t>(num_states) * num_actions, 0) {
+    if (kind_ == ModelKind::counts) {
+      counts_.resize(det_.size());
+      total_.assign(det_.size(), 0);
+    }
+    seen_.reserve(det_.size());
+  }
+
+  /// Records one real transition of pair k = s·A + a. Returns true if (next, reward,
+  /// terminated) is new for this pair.
+  bool observe(std::uint32_t k, double reward, std::uint32_t next, bool terminated) {
+    if (seen_flag_[k] == 0) {
+      seen_flag_[k] = 1;
+      seen_.push_back(k);
+    }
+    if (kind_ == ModelKind::deterministic) {
+      Entry& e = det_[k];
+      const bool fresh = e.count == 0 || e.next != next || e.reward != reward || e.terminated != terminated;
+      e = {next, 1, reward, terminated};
+      return fresh;
+    }
+    ++total_[k];
+    for (Entry& e : counts_[k]) {
+      if (e.next == next && e.reward == reward && e.terminated == terminated) {
+        ++e.count;
+        return false;
+      }
+    }
+    counts_[k].push_back({next, 1, reward, terminated});  // only on a new outcome
+    return true;
+  }
+
+  /// The backup target of pair k on `q`: r + γ max_{a' ∈ mask(s')} Q(s', a') (0 after a
+  /// terminal outcome), averaged over the empirical distribution for the counts model. The pair
+  /// must have been observed.
+  double target(std::uint32_t k, const QTable& q, const ActionMasks& exploit, double gamma) const {
+    if (kind_ == ModelKind::deterministic) {
+      const Entry& e = det_[k];
+      return e.terminated ? e.reward : e.reward + gamma * q.max(e.next, exploit[e.next]);
+    }
+    double sum = 0;
+    for (const Entry& e : counts_[k]) {
+      const double v = e.terminated ? e.reward : e.reward + gamma * q.max(e.next, exploit[e.next]);
+      sum += static_cast<double>(e.count) * v;
+    }
+    return sum / static_cast<double>(total_[k]);
+  }
+
+  /// The distinct next states recorded for pair k (calls f(next) for each).
+  template <class F>
+  void for_each_next(std::uint32_t k, F&& f) const {
+    if (kind_ == ModelKind::deterministic) {
+      f(det_[k].next);
+    } else {
+      for (const Entry& e : counts_[k]) f(e.next);
+    }
+  }
+
+  /// Pairs observed so far, in order of first observation.
+  const std::vector<std::uint32_t>& seen_pairs() const { return seen_; }
+  bool seen(std::uint32_t k) const { return seen_flag_[k] != 0; }
+  ModelKind kind() const { return kind_; }
+  std::uint32_t num_actions() const { return num_actions_; }
+
+ private:
+  ModelKind kind_;
+  std::uint32_t num_actions_;
+  std::vector<Entry> det_;
+  std::vector<std::vector<Entry>> counts_;
+  std::vector<std::uint32_t> total_;
+  std::vector<std::uint8_t> seen_flag_;
+  std::vector<std::uint32_t> seen_;
+};
+
+/// Dyna-Q (S&B §8.2, tabular Dyna-Q box): after each real step, (d) a Q-learning update,
+/// (e) the model update, (f) `planning_steps` updates of pairs drawn uniformly from those seen,
+/// Q(k) += α (model target(k) − Q(k)). With κ > 0 it is Dyna-Q+ (S&B §8.3): planning rewards get
+/// the bonus κ·sqrt(τ), τ = real steps since the pair was last tried. The next action is chosen
+/// after planning.
+class DynaQAgent : public TabularAgentBase {
+ public:
+  DynaQAgent(std::uint32_t num_states, std::uint32_t num_actions, const AgentConfig& config,
+             const ActionMasks& explore = {}, const ActionMasks& exploit = {}, std::uint64_t seed = 0)
+      : TabularAgentBase(num_states, num_actions, config, explore, exploit, seed),
+        model_(num_states, num_actions, config.model),
+        n_(config.planning_steps),
+        kappa_(config.kappa) {
+    if (kappa_ > 0) last_tried_.assign(static_cast<std::size_t>(num_states) * num_actions, 0);
+  }
+
+  /// Learns from the real step, plans, and returns the next action.
+  std::uint32_t step(std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated,
+                     bool truncated) {
+    const std::uint32_t A = q_.num_actions();
+    const std::uint32_t k = s * A + a;
+    double& qsa = q_(s, a);
+    const double target = terminated ? r : r + gamma_ * q_.max(s2, policy_.exploit[s2]);
+    qsa += alpha_ * (target - qsa);
+    model_.observe(k, r, s2, terminated);
+    ++time_;
+    if (kappa_ > 0) last_tried_[k] = time_;
+    plan();
+    if (terminated || truncated) return 0;
+    return next_action(s2);
+  }
+
+  const LearnedModel& model() const { return model_; }
+  /// Real steps so far.
+  std::uint64_t time() const { return time_; }
+
+ private:
+  void plan() {
+    const std::vector<std::uint32_t>& seen = model_.seen_pairs();
+    const auto m = static_cast<std::uint32_t>(seen.size());
+    double* q = q_.values().data();
+    for (int i = 0; i < n_; ++i) {
+      const std::uint32_t k = seen[rng_.below(m)];
+      double target = model_.target(k, q_, policy_.exploit, gamma_);
+      if (kappa_ > 0) target += kappa_ * std::sqrt(static_cast<double>(time_ - last_tried_[k]));
+      q[k] += alpha_ * (target - q[k]);
+    }
+  }
+
+  LearnedModel model_;
+  int n_;
+  double kappa_;
+  std::uint64_t time_ = 0;
+  std::vector<std::uint64_t> last_tried_;
+};
+
+/// Prioritized sweeping for a deterministic or counts model (S&B §8.4 box): after each real
+/// step the model is updated and the pair enters the queue with priority |target − Q| if that
+/// exceeds θ; then up to `planning_steps` times the highest-priority pair k is popped,
+/// Q(k) += α (target(k) − Q(k)), and every known predecessor pair of k's state is queued by its
+/// own priority. A pair is in the queue at most once (a higher priority replaces the old one).
+/// Ties in priority pop the lower pair index first. The real step itself makes no direct Q update.
+class PrioritizedSweepingAgent : public TabularAgentBase {
+ public:
+  PrioritizedSweepingAgent(std::uint32_t num_states, std::uint32_t num_actions, const AgentConfig& config,
+                           const ActionMasks& explore = {}, const ActionMasks& exploit = {}, std::uint64_t seed = 0)
+      : TabularAgentBase(num_states, num_actions, config, explore, exploit, seed),
+        model_(num_states, num_actions, config.model),
+        predecessors_(num_states),
+        priority_(static_cast<std::size_t>(num_states) * num_actions, 0.0),
+        n_(config.planning_steps),
+        theta_(config.priority_threshold) {
+    std::vector<Item> storage;
+    storage.reserve(static_cast<std::size_t>(num_states) * num_actions * 2);
+    queue_ = Queue(Less{}, std::move(storage));
+    last_updates_.reserve(static_cast<std::size_t>(n_ > 0 ? n_ : 0));
+  }
+
+  /// Learns from the real step, sweeps, and returns the next action.
+  std::uint32_t step(std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated,
+                     bool truncated) {
+    const std::uint32_t k = s * q_.num_actions() + a;
+    if (model_.observe(k, r, s2, terminated)) add_predecessor(s2, k);
+    push(k);
+    sweep();
+    if (terminated || truncated) return 0;
+    return next_action(s2);
+  }
+
+  const LearnedModel& model() const { return model_; }
+  /// Pairs currently queued.
+  std::size_t queue_size() const { return queue_.size(); }
+  /// The pairs the last `step` updated, in order (for tests; cleared at each step).
+  const std::vector<std::uint32_t>& last_updates() const { return last_updates_; }
+
+ private:
+  struct Item {
+    double priority;
+    std::uint32_t k;
+  };
+  struct Less {
+    bool operator()(const Item& x, const Item& y) const {
+      return x.priority < y.priority || (x.priority == y.priority && x.k > y.k);
+    }
+  };
+  using Queue = std::priority_queue<Item, std::vector<Item>, Less>;
+
+  void add_predecessor(std::uint32_t s2, std::uint32_t k) {
+    std::vector<std::uint32_t>& p = predecessors_[s2];
+    for (std::uint32_t x : p) {
+      if (x == k) return;
+    }
+    p.push_back(k);  // only when the model learns a new outcome
+  }
+  void push(std::uint32_t k) {
+    const double p = std::fabs(model_.target(k, q_, policy_.exploit, gamma_) - q_.values()[k]);
+    if (p > theta_ && p > priority_[k]) {
+      priority_[k] = p;
+      queue_.push({p, k});
+    }
+  }
+  void sweep() {
+    last_updates_.clear();
+    const std::uint32_t A = q_.num_actions();
+    double* q = q_.values().data();
+    for (int i = 0; i < n_ && !queue_.empty();) {
+      const Item top = queue_.top();
+      queue_.pop();
+      if (top.priority != priority_[top.k]) continue;  // stale: replaced by a higher priority
+      priority_[top.k] = 0;
+      q[top.k] += alpha_ * (model_.target(top.k, q_, policy_.exploit, gamma_) - q[top.k]);
+      last_updates_.push_back(top.k);
+      ++i;
+      const std::uint32_t st = top.k / A;
+      for (std::uint32_t pk : predecessors_[st]) push(pk);
+    }
+  }
+
+  LearnedModel model_;
+  std::vector<std::vector<std::uint32_t>> predecessors_;
+  std::vector<double> priority_;  ///< priority of the queued entry of each pair (0 = not queued)
+  Queue queue_;
+  int n_;
+  double theta_;
+  std::vector<std::uint32_t> last_updates_;
+};
+
+}  // namespace smarttaxi

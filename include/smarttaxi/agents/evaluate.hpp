@@ -1,0 +1,104 @@
+/// @file evaluate.hpp
+/// Exact evaluation of a deterministic policy on a known table, with a sampled estimate beside it.
+///
+/// * Deterministic table: the policy is rolled out from every start state (each start is one
+///   exact return); compared start by start with V*.
+/// * Stochastic table: iterative policy evaluation (S&B §4.1), undiscounted by default, mean
+///   over the initial distribution. The infinite-horizon value is the default; pass a horizon
+///   (e.g. the TimeLimit, 200) for the expected return of at most that many steps. The issue's
+///   rainy optima 4.4349 (v3) and 3.9546 (v4) are the infinite-horizon figures; the 200-step
+///   values agree with them to about 1e-9 (docs/agents.md).
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "smarttaxi/agents/qtable.hpp"
+#include "smarttaxi/env.hpp"
+#include "smarttaxi/mdp.hpp"
+#include "smarttaxi/rng.hpp"
+
+namespace smarttaxi {
+
+/// Undiscounted return of following `policy` from `start` on a deterministic table for at
+/// most `max_steps` steps (or until termination). `steps`, if given, receives the length.
+double rollout_return(const TabularMdp& mdp, const Policy& policy, std::uint32_t start, int max_steps = 200,
+                      int* steps = nullptr);
+
+/// Greedy policy against the optimum on a deterministic table, start by start.
+struct GreedyEvaluation {
+  double mean_return = 0;     ///< exact mean return over the start states (weighted by `initial`)
+  double optimal_mean = 0;    ///< mean of V* over the same starts
+  double gap = 0;             ///< optimal_mean − mean_return (>= 0 up to rounding)
+  std::uint32_t num_starts = 0;
+  std::uint32_t num_optimal = 0;  ///< starts whose return equals V*(start) exactly
+  std::vector<double> returns;    ///< return per start, in start_states() order
+  /// True if the policy's return equals V* from every start.
+  bool optimal() const { return num_optimal == num_starts; }
+};
+
+/// Rolls `policy` out from every start state of a deterministic table (checked) and compares
+/// with `v_star` (one value per state, undiscounted). `max_steps` is the TimeLimit.
+GreedyEvaluation evaluate_deterministic(const TabularMdp& mdp, const Policy& policy, std::span<const double> v_star,
+                                        int max_steps = 200);
+
+/// Fast check: true iff the policy's undiscounted return equals v_star from every start state
+/// (stops at the first start that falls short). Deterministic tables only.
+bool is_exactly_optimal(const TabularMdp& mdp, const Policy& policy, std::span<const double> v_star,
+                        const std::vector<std::uint32_t>& starts, int max_steps = 200);
+
+/// Options of exact policy evaluation.
+struct PolicyEvalOptions {
+  double gamma = 1.0;        ///< discount
+  int horizon = 0;           ///< 0 = infinite horizon, else exactly `horizon` backups from V = 0
+  double tolerance = 1e-12;  ///< infinite horizon: stop when max |ΔV| <= tolerance
+  int max_sweeps = 1000000;  ///< cap (an improper policy with γ = 1 never converges)
+};
+
+/// V^π for every state by iterative policy evaluation.
+std::vector<double> policy_values(const TabularMdp& mdp, const Policy& policy, const PolicyEvalOptions& options = {});
+
+/// The exact expected return of `policy`: Σ_s initial(s) V^π(s).
+double expected_return(const TabularMdp& mdp, const Policy& policy, const PolicyEvalOptions& options = {});
+
+/// Σ_s initial(s) v(s).
+double initial_mean(const TabularMdp& mdp, std::span<const double> v);
+
+/// Mean and 95% confidence interval of sampled episode returns.
+struct SampledEstimate {
+  double mean = 0;
+  double half_width = 0;  ///< 1.96 · sample sd / sqrt(n)
+  std::int64_t episodes = 0;
+};
+
+/// Runs `episodes` episodes of `policy` on a real env (first reset seeded with `seed`, then
+/// unseeded resets) and returns the mean undiscounted return with a 95% normal CI.
+template <class Env>
+SampledEstimate sample_return(Env& env, const Policy& policy, std::int64_t episodes, const Seed& seed) {
+  double sum = 0;
+  double sq = 0;
+  for (std::int64_t i = 0; i < episodes; ++i) {
+    std::uint32_t s = i == 0 ? env.reset(seed).obs : env.reset().obs;
+    double ret = 0;
+    for (;;) {
+      const StepResult x = env.step_unchecked(policy[s]);
+      ret += x.reward;
+      s = x.obs;
+      if (x.terminated || x.truncated) break;
+    }
+    sum += ret;
+    sq += ret * ret;
+  }
+  SampledEstimate e;
+  e.episodes = episodes;
+  if (episodes == 0) return e;
+  const auto n = static_cast<double>(episodes);
+  e.mean = sum / n;
+  const double var = episodes > 1 ? std::max(0.0, (sq - n * e.mean * e.mean) / (n - 1)) : 0.0;
+  e.half_width = 1.96 * std::sqrt(var / n);
+  return e;
+}
+
+}  // namespace smarttaxi

@@ -1,0 +1,50 @@
+/// @file masks.hpp
+/// Action restrictions as data: one bitmask per state (bit a = action a may be chosen). An agent
+/// explores uniformly over its explore mask and takes the argmax over its exploit mask. An empty
+/// `ActionMasks` means "all actions" and is expanded by `resolve_masks`.
+#pragma once
+
+#include <bit>
+#include <cstdint>
+#include <vector>
+
+#include "smarttaxi/rng.hpp"
+
+namespace smarttaxi {
+
+class TaxiModel;
+
+/// One action bitmask per state (at most 8 actions).
+using ActionMasks = std::vector<std::uint8_t>;
+
+/// The mask with all `num_actions` bits set.
+inline std::uint8_t full_mask(std::uint32_t num_actions) {
+  return static_cast<std::uint8_t>((1U << num_actions) - 1U);
+}
+
+/// `masks` checked for size S and non-empty, in-range masks; empty input becomes all actions.
+/// Throws smarttaxi::Error on a wrong size or an empty mask for some state.
+ActionMasks resolve_masks(const ActionMasks& masks, std::uint32_t num_states, std::uint32_t num_actions);
+
+/// Gymnasium's `info["action_mask"]` for every state (an action is allowed if it changes the
+/// state under the deterministic geometry; see TAXI_SEMANTICS.md).
+ActionMasks gym_masks(const TaxiModel& model);
+
+/// The study's allowed set: only Dropoff when the passenger is aboard and the taxi is on its
+/// destination; only Pickup when the taxi is on the waiting passenger's cell; otherwise the four
+/// moves.
+ActionMasks study_allowed_masks(const TaxiModel& model);
+
+/// The index of the i-th set bit of `mask` (0-based, lowest first); i < popcount(mask).
+inline std::uint32_t nth_set_bit(std::uint8_t mask, std::uint32_t i) {
+  unsigned m = mask;
+  for (; i > 0; --i) m &= m - 1U;  // clear the lowest set bit i times
+  return static_cast<std::uint32_t>(std::countr_zero(m));
+}
+
+/// A uniformly random action among the bits of `mask` (one draw of `rng.below`).
+inline std::uint32_t uniform_action(std::uint8_t mask, FastRng& rng) {
+  return nth_set_bit(mask, rng.below(static_cast<std::uint32_t>(std::popcount(static_cast<unsigned>(mask)))));
+}
+
+}  // namespace smarttaxi

@@ -1,0 +1,90 @@
+/// @file qtable.hpp
+/// A dense, flat action-value table Q[s·A + a] with NumPy's tie rule for argmax (lowest index)
+/// and an optional random tie-break.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "smarttaxi/agents/masks.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/rng.hpp"
+
+namespace smarttaxi {
+
+/// A deterministic policy: one action per state.
+using Policy = std::vector<std::uint32_t>;
+
+/// Lowest-index argmax of q[a] over the actions in `mask` (NumPy's `argmax` on the masked row).
+/// `mask` must be non-empty.
+inline std::uint32_t argmax_masked(const double* q, std::uint32_t num_actions, std::uint8_t mask) {
+  std::uint32_t best = 0;
+  double best_v = 0;
+  bool found = false;
+  for (std::uint32_t a = 0; a < num_actions; ++a) {
+    if (((mask >> a) & 1U) == 0) continue;
+    if (!found || q[a] > best_v) {
+      best = a;
+      best_v = q[a];
+      found = true;
+    }
+  }
+  return best;
+}
+
+/// Dense S×A table of doubles, row-major.
+class QTable {
+ public:
+  QTable() = default;
+  /// S×A table filled with `initial` (an optimistic value encourages exploration, S&B §2.6).
+  QTable(std::uint32_t num_states, std::uint32_t num_actions, double initial = 0.0)
+      : S_(num_states), A_(num_actions), q_(static_cast<std::size_t>(num_states) * num_actions, initial) {
+    SMARTTAXI_CHECK(num_actions >= 1 && num_actions <= 8);
+  }
+
+  std::uint32_t num_states() const { return S_; }
+  std::uint32_t num_actions() const { return A_; }
+  /// Row of state s (A values).
+  double* row(std::uint32_t s) { return q_.data() + static_cast<std::size_t>(s) * A_; }
+  const double* row(std::uint32_t s) const { return q_.data() + static_cast<std::size_t>(s) * A_; }
+  double& operator()(std::uint32_t s, std::uint32_t a) { return q_[static_cast<std::size_t>(s) * A_ + a]; }
+  double operator()(std::uint32_t s, std::uint32_t a) const { return q_[static_cast<std::size_t>(s) * A_ + a]; }
+  /// All values, index s·A + a.
+  const std::vector<double>& values() const { return q_; }
+  std::vector<double>& values() { return q_; }
+  void fill(double v) { q_.assign(q_.size(), v); }
+
+  /// Lowest-index argmax over the actions in `mask` (default: all).
+  std::uint32_t argmax(std::uint32_t s, std::uint8_t mask = 0xFF) const {
+    return argmax_masked(row(s), A_, mask);
+  }
+  /// Argmax over `mask` with ties broken uniformly at random (one `rng.below` draw, only when
+  /// there is a tie).
+  std::uint32_t argmax_random(std::uint32_t s, std::uint8_t mask, FastRng& rng) const {
+    const double* q = row(s);
+    const std::uint32_t a0 = argmax_masked(q, A_, mask);
+    std::uint8_t ties = 0;
+    for (std::uint32_t a = a0; a < A_; ++a) {
+      if (((mask >> a) & 1U) != 0 && q[a] == q[a0]) ties = static_cast<std::uint8_t>(ties | (1U << a));
+    }
+    if ((ties & (ties - 1U)) == 0) return a0;  // a single best action
+    return uniform_action(ties, rng);
+  }
+  /// max over the actions in `mask`.
+  double max(std::uint32_t s, std::uint8_t mask = 0xFF) const { return row(s)[argmax(s, mask)]; }
+
+  bool operator==(const QTable&) const = default;
+
+ private:
+  std::uint32_t S_ = 0;
+  std::uint32_t A_ = 0;
+  std::vector<double> q_;
+};
+
+/// The greedy policy of `q` with lowest-index ties, restricted to `exploit` (empty = all).
+Policy greedy_policy(const QTable& q, const ActionMasks& exploit = {});
+
+/// FNV-1a (64-bit) of the table's bytes: a fingerprint for determinism checks.
+std::uint64_t fnv1a_hash(const QTable& q);
+
+}  // namespace smarttaxi

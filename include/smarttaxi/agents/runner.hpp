@@ -1,0 +1,182 @@
+/// @file runner.hpp
+/// The one episode loop every learning agent runs in, and the environment and agent concepts
+/// it needs. Templates, so the env step and the agent update inline into one loop: no virtual
+/// calls, no allocation per step.
+#pragma once
+
+#include <concepts>
+#include <cstdint>
+#include <optional>
+#include <type_traits>
+
+#include "smarttaxi/env.hpp"
+#include "smarttaxi/mdp.hpp"
+#include "smarttaxi/rng.hpp"
+
+namespace smarttaxi {
+
+/// An environment with discrete states and actions and a known transition table
+/// (TaxiEnv, TabularEnv, the weather env).
+template <class E>
+concept Environment = requires(E& e, const E& ce, const Seed& seed, std::uint32_t a) {
+  { e.reset(seed).obs } -> std::convertible_to<std::uint32_t>;
+  { e.reset().obs } -> std::convertible_to<std::uint32_t>;
+  { e.step_unchecked(a) } -> std::same_as<StepResult>;
+  { ce.num_states() } -> std::convertible_to<std::uint32_t>;
+  { ce.num_actions() } -> std::convertible_to<std::uint32_t>;
+  { ce.mdp() } -> std::convertible_to<const TabularMdp&>;
+};
+
+/// A learning agent as the runner drives it.
+template <class A>
+concept LearningAgent = requires(A& ag, std::uint32_t s, double r, bool b, std::int64_t ep, std::uint64_t seed) {
+  ag.seed(seed);                                              // reseed its own generator
+  ag.begin_episode(ep);                                       // schedules for episode ep
+  { ag.begin(s) } -> std::convertible_to<std::uint32_t>;      // first action
+  { ag.step(s, s, r, s, b, b) } -> std::convertible_to<std::uint32_t>;  // learn, next action
+  ag.end_episode();
+  { ag.epsilon() } -> std::convertible_to<double>;
+  { ag.alpha() } -> std::convertible_to<double>;
+};
+
+/// How `train` runs.
+struct TrainOptions {
+  std::int64_t episodes = 1000;  ///< episodes to run
+  int max_steps = 0;             ///< extra cap on steps per episode (0 = only the env's TimeLimit)
+  /// Seed of the first reset; later resets continue the env's generator. nullopt = no seeded
+  /// reset at all (for a resumed run).
+  std::optional<Seed> env_seed = Seed(0);
+  /// Reseed the agent's generator before the first episode; nullopt = keep its state.
+  std::optional<std::uint64_t> agent_seed = 0;
+  std::int64_t first_episode = 0;  ///< schedule index of the first episode (resumed runs)
+};
+
+/// What happened in one episode.
+struct EpisodeRecord {
+  std::int64_t episode = 0;      ///< schedule index
+  double ret = 0;                ///< undiscounted return
+  int steps = 0;                 ///< env steps
+  int penalties = 0;             ///< number of −10 rewards (illegal pickup / dropoff)
+  bool success = false;          ///< ended by termination (passenger delivered)
+  bool truncated = false;        ///< ended by the time limit
+  double epsilon = 0;            ///< ε used in the episode
+  double alpha = 0;              ///< α used in the episode
+  std::int64_t total_steps = 0;  ///< env steps since the start of this `train` call
+};
+
+/// Totals of a `train` call.
+struct TrainSummary {
+  std::int64_t episodes = 0;
+  std::int64_t steps = 0;
+  bool stopped = false;  ///< the callback asked to stop
+};
+
+/// Runs `options.episodes` episodes of `agent` on `env`. After each episode `callback(record)`
+/// is called; if it returns false (a bool-returning callback), training stops.
+/// Truncation (time limit or `max_steps`) is passed to the agent as `truncated`, which
+/// bootstraps from the next state; only termination cuts the return (S&B §3.4, time limits
+/// are not part of the task).
+template <Environment Env, LearningAgent Agent, class Callback>
+TrainSummary train(Env& env, Agent& agent, const TrainOptions& options, Callback&& callback) {
+  TrainSummary sum;
+  if (options.agent_seed) agent.seed(*options.agent_seed);
+  const int cap = options.max_steps > 0 ? options.max_steps : 0x7fffffff;
+  for (std::int64_t i = 0; i < options.episodes; ++i) {
+    const std::int64_t ep = options.first_episode + i;
+    agent.begin_episode(ep);
+    std::uint32_t s = (i == 0 && options.env_seed) ? env.reset(*options.env_seed).obs : env.reset().obs;
+    std::uint32_t a = agent.begin(s);
+    EpisodeRecord rec;
+    rec.episode = ep;
+    rec.epsilon = agent.epsilon();
+    rec.alpha = agent.alpha();
+    double ret = 0;
+    int steps = 0;
+    int penalties = 0;
+    for (;;) {
+      const StepResult x = env.step_unchecked(a);
+      ret += x.reward;
+      penalties += x.reward == -10.0 ? 1 : 0;
+      ++steps;
+      const bool trunc = x.truncated || steps >= cap;
+      const std::uint32_t a2 = agent.step(s, a, x.reward, x.obs, x.terminated, trunc);
+      if (x.terminated || trunc) {
+        rec.success = x.terminated;
+        rec.truncated = trunc;
+        break;
+      }
+      s = x.obs;
+      a = a2;
+    }
+    agent.end_episode();
+    sum.steps += steps;
+    ++sum.episodes;
+    rec.ret = ret;
+    rec.steps = steps;
+    rec.penalties = penalties;
+    rec.total_steps = sum.steps;
+    if constexpr (std::is_same_v<std::invoke_result_t<Callback&, const EpisodeRecord&>, bool>) {
+      if (!callback(static_cast<const EpisodeRecord&>(rec))) {
+        sum.stopped = true;
+        break;
+      }
+    } else {
+      callback(static_cast<const EpisodeRecord&>(rec));
+    }
+  }
+  return sum;
+}
+
+/// `train` without a callback.
+template <Environment Env, LearningAgent Agent>
+TrainSummary train(Env& env, Agent& agent, const TrainOptions& options) {
+  return train(env, agent, options, [](const EpisodeRecord&) {});
+}
+
+/// Simulates any TabularMdp with a NumPy-exact generator (one `random()` per reset and per
+/// step, as Gymnasium's toy-text envs) and a time limit. For hand-made MDPs and generic use.
+class TabularEnv {
+ public:
+  /// `mdp` must outlive the env. `max_episode_steps` 0 = no limit.
+  explicit TabularEnv(const TabularMdp& mdp, int max_episode_steps = 200)
+      : mdp_(&mdp), max_steps_(max_episode_steps) {}
+
+  /// New generator from `seed`, then a start state from the initial distribution.
+  ResetResult reset(const Seed& seed) {
+    rng_ = Pcg64(seed);
+    return reset();
+  }
+  /// Start state from the initial distribution; the generator continues.
+  ResetResult reset() {
+    state_ = sample_cumulative(mdp_->initial_cum, rng_.random());
+    elapsed_ = 0;
+    return {state_, 1.0, all_mask()};
+  }
+  /// One step; the caller guarantees a < num_actions().
+  StepResult step_unchecked(std::uint32_t a) {
+    const TabularMdp& m = *mdp_;
+    const std::uint32_t k = state_ * m.num_actions + a;
+    const std::uint32_t b = m.begin[k];
+    const std::uint32_t n = m.begin[k + 1] - b;
+    const double u = rng_.random();
+    const Outcome* o = m.outcomes.data() + b;
+    if (n > 1) o += sample_outcome(o, n, u);
+    state_ = o->next;
+    ++elapsed_;
+    return {o->next, o->reward, o->terminated, max_steps_ > 0 && elapsed_ >= max_steps_, o->prob, all_mask()};
+  }
+  std::uint32_t state() const { return state_; }
+  std::uint32_t num_states() const { return mdp_->num_states; }
+  std::uint32_t num_actions() const { return mdp_->num_actions; }
+  const TabularMdp& mdp() const { return *mdp_; }
+
+ private:
+  std::uint8_t all_mask() const { return static_cast<std::uint8_t>((1U << mdp_->num_actions) - 1U); }
+  const TabularMdp* mdp_;
+  Pcg64 rng_{Seed(0)};
+  std::uint32_t state_ = 0;
+  int elapsed_ = 0;
+  int max_steps_ = 200;
+};
+
+}  // namespace smarttaxi

@@ -1,0 +1,179 @@
+/// @file tabular.hpp
+/// Model-free tabular agents: SARSA, Expected SARSA, Q-learning (one template, the rule is a
+/// compile-time parameter), Double Q-learning and a random agent. Each is its update rule; the
+/// episode loop is `train` (runner.hpp) and action selection is EpsilonGreedy (explore.hpp).
+#pragma once
+
+#include <cstdint>
+#include <utility>
+
+#include "smarttaxi/agents/config.hpp"
+#include "smarttaxi/agents/explore.hpp"
+#include "smarttaxi/agents/masks.hpp"
+#include "smarttaxi/agents/qtable.hpp"
+#include "smarttaxi/rng.hpp"
+
+namespace smarttaxi {
+
+/// What the tabular agents share: the Q table, ε-greedy selection, schedules, γ and the
+/// agent's own generator (separate from the env's).
+class TabularAgentBase {
+ public:
+  /// `explore` / `exploit`: one mask per state, or empty for all actions.
+  TabularAgentBase(std::uint32_t num_states, std::uint32_t num_actions, const AgentConfig& config,
+                   const ActionMasks& explore = {}, const ActionMasks& exploit = {}, std::uint64_t seed = 0)
+      : q_(num_states, num_actions, config.initial_q),
+        alpha_schedule_(config.alpha),
+        epsilon_schedule_(config.epsilon),
+        gamma_(config.gamma),
+        rng_(seed) {
+    config.validate();
+    policy_.explore = resolve_masks(explore, num_states, num_actions);
+    policy_.exploit = resolve_masks(exploit, num_states, num_actions);
+    policy_.random_ties = config.random_ties;
+    begin_episode(0);
+  }
+
+  /// Reseeds the agent's generator.
+  void seed(std::uint64_t s) { rng_.seed_with(s); }
+  /// Sets α and ε for episode `episode` from the schedules.
+  void begin_episode(std::int64_t episode) {
+    alpha_ = alpha_schedule_.at(episode);
+    policy_.epsilon = epsilon_schedule_.at(episode);
+  }
+  /// The first action of an episode: ε-greedy in s.
+  std::uint32_t begin(std::uint32_t s) { return policy_.select(q_, s, rng_); }
+  /// Nothing to do at the end of an episode for these agents.
+  void end_episode() {}
+
+  double epsilon() const { return policy_.epsilon; }
+  double alpha() const { return alpha_; }
+  double gamma() const { return gamma_; }
+  /// The table the agent acts greedily on.
+  const QTable& q() const { return q_; }
+  QTable& q() { return q_; }
+  const EpsilonGreedy& policy() const { return policy_; }
+  /// The greedy policy (lowest-index ties, exploit mask).
+  Policy greedy() const { return greedy_policy(q_, policy_.exploit); }
+  FastRng& rng() { return rng_; }
+
+ protected:
+  /// The greedy action in s2 after learning, then ε-greedy on it.
+  std::uint32_t next_action(std::uint32_t s2) {
+    if (rng_.uniform() < policy_.epsilon) return uniform_action(policy_.explore[s2], rng_);
+    return policy_.greedy(q_, s2, rng_);
+  }
+
+  QTable q_;
+  EpsilonGreedy policy_;
+  Schedule alpha_schedule_;
+  Schedule epsilon_schedule_;
+  double alpha_ = 0.1;
+  double gamma_ = 0.99;
+  FastRng rng_;
+};
+
+/// Which one-step TD target a TdAgent uses.
+enum class TdRule : std::uint8_t { sarsa, expected_sarsa, q_learning };
+
+/// One-step TD control. Update Q(s,a) += α (target − Q(s,a)) with target
+/// r + γ·X(s') (X = 0 if s' is terminal), where X is
+/// * SARSA (S&B §6.4): Q(s', a') for the next action a' chosen ε-greedily *before* the update
+///   (and returned, so the agent then takes it);
+/// * Expected SARSA (S&B §6.6): E_π Q(s', ·) under the ε-greedy policy;
+/// * Q-learning (S&B §6.5): max over the exploit mask of Q(s', ·).
+/// For Expected SARSA and Q-learning the next action is chosen after the update.
+/// On truncation the target still bootstraps; the returned action is then unused.
+template <TdRule Rule>
+class TdAgent : public TabularAgentBase {
+ public:
+  using TabularAgentBase::TabularAgentBase;
+
+  /// Learns from (s, a, r, s2) and returns the next action.
+  std::uint32_t step(std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated,
+                     bool truncated) {
+    double& qsa = q_(s, a);
+    if constexpr (Rule == TdRule::sarsa) {
+      const std::uint32_t a2 = terminated ? 0 : policy_.select(q_, s2, rng_);
+      const double target = terminated ? r : r + gamma_ * q_(s2, a2);
+      qsa += alpha_ * (target - qsa);
+      return a2;
+    } else if constexpr (Rule == TdRule::expected_sarsa) {
+      const double target = terminated ? r : r + gamma_ * policy_.expected_value(q_, s2);
+      qsa += alpha_ * (target - qsa);
+      if (terminated || truncated) return 0;
+      return next_action(s2);
+    } else {
+      if (terminated) {
+        qsa += alpha_ * (r - qsa);
+        return 0;
+      }
+      std::uint32_t g = q_.argmax(s2, policy_.exploit[s2]);
+      qsa += alpha_ * (r + gamma_ * q_(s2, g) - qsa);
+      if (truncated) return 0;
+      if (rng_.uniform() < policy_.epsilon) return uniform_action(policy_.explore[s2], rng_);
+      if (policy_.random_ties) return q_.argmax_random(s2, policy_.exploit[s2], rng_);
+      if (s2 == s) g = q_.argmax(s2, policy_.exploit[s2]);  // the update may have changed the row
+      return g;
+    }
+  }
+};
+
+/// SARSA (S&B §6.4).
+using SarsaAgent = TdAgent<TdRule::sarsa>;
+/// Expected SARSA (S&B §6.6).
+using ExpectedSarsaAgent = TdAgent<TdRule::expected_sarsa>;
+/// Q-learning (S&B §6.5).
+using QLearningAgent = TdAgent<TdRule::q_learning>;
+
+/// Double Q-learning (S&B §6.7): two tables; a fair coin (the top bit of one generator draw,
+/// taken first in each step) picks the one updated: with heads Q1(s,a) += α (r + γ Q2(s',
+/// argmax_a Q1(s', a)) − Q1(s,a)), with tails the same with 1 and 2 swapped. Acts ε-greedily
+/// on Q1 + Q2, which `q()` holds (kept up to date entry by entry).
+class DoubleQAgent : public TabularAgentBase {
+ public:
+  DoubleQAgent(std::uint32_t num_states, std::uint32_t num_actions, const AgentConfig& config,
+               const ActionMasks& explore = {}, const ActionMasks& exploit = {}, std::uint64_t seed = 0)
+      : TabularAgentBase(num_states, num_actions, config, explore, exploit, seed),
+        q1_(num_states, num_actions, config.initial_q),
+        q2_(num_states, num_actions, config.initial_q) {
+    q_.fill(2.0 * config.initial_q);
+  }
+
+  /// Learns from (s, a, r, s2) and returns the next action (ε-greedy on Q1 + Q2).
+  std::uint32_t step(std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated,
+                     bool truncated) {
+    const bool heads = (rng_.next_u64() >> 63) != 0;
+    QTable& upd = heads ? q1_ : q2_;
+    const QTable& other = heads ? q2_ : q1_;
+    double target = r;
+    if (!terminated) target += gamma_ * other(s2, upd.argmax(s2, policy_.exploit[s2]));
+    double& x = upd(s, a);
+    x += alpha_ * (target - x);
+    q_(s, a) = q1_(s, a) + q2_(s, a);
+    if (terminated || truncated) return 0;
+    return next_action(s2);
+  }
+  /// The first table (updated on heads).
+  const QTable& q1() const { return q1_; }
+  /// The second table (updated on tails).
+  const QTable& q2() const { return q2_; }
+
+ private:
+  QTable q1_;
+  QTable q2_;
+};
+
+/// Uniformly random actions over the explore mask; learns nothing (its Q stays at initial_q).
+class RandomAgent : public TabularAgentBase {
+ public:
+  using TabularAgentBase::TabularAgentBase;
+  /// A uniform action in s.
+  std::uint32_t begin(std::uint32_t s) { return uniform_action(policy_.explore[s], rng_); }
+  /// A uniform action in s2.
+  std::uint32_t step(std::uint32_t, std::uint32_t, double, std::uint32_t s2, bool, bool) {
+    return uniform_action(policy_.explore[s2], rng_);
+  }
+};
+
+}  // namespace smarttaxi

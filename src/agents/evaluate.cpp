@@ -1,0 +1,117 @@
+// Exact evaluation of policies on a known table (Sutton & Barto 2018, §4.1).
+#include "smarttaxi/agents/evaluate.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <fmt/format.h>
+
+#include "smarttaxi/agents/planning.hpp"
+#include "smarttaxi/error.hpp"
+
+namespace smarttaxi {
+
+double rollout_return(const TabularMdp& mdp, const Policy& policy, std::uint32_t start, int max_steps, int* steps) {
+  SMARTTAXI_CHECK(policy.size() == mdp.num_states);
+  std::uint32_t s = start;
+  double ret = 0;
+  int t = 0;
+  while (t < max_steps) {
+    const Outcome& o = mdp.outcomes[mdp.begin[s * mdp.num_actions + policy[s]]];
+    ret += o.reward;
+    ++t;
+    if (o.terminated) break;
+    s = o.next;
+  }
+  if (steps != nullptr) *steps = t;
+  return ret;
+}
+
+GreedyEvaluation evaluate_deterministic(const TabularMdp& mdp, const Policy& policy, std::span<const double> v_star,
+                                        int max_steps) {
+  if (!is_deterministic(mdp)) throw Error("evaluate_deterministic needs a deterministic table");
+  SMARTTAXI_CHECK(v_star.size() == mdp.num_states);
+  GreedyEvaluation e;
+  double w = 0;
+  for (std::uint32_t s = 0; s < mdp.num_states; ++s) {
+    const double p = mdp.initial[s];
+    if (!(p > 0)) continue;
+    const double ret = rollout_return(mdp, policy, s, max_steps);
+    e.returns.push_back(ret);
+    ++e.num_starts;
+    if (ret == v_star[s]) ++e.num_optimal;
+    e.mean_return += p * ret;
+    e.optimal_mean += p * v_star[s];
+    w += p;
+  }
+  if (w > 0) {
+    e.mean_return /= w;
+    e.optimal_mean /= w;
+  }
+  e.gap = e.optimal_mean - e.mean_return;
+  return e;
+}
+
+bool is_exactly_optimal(const TabularMdp& mdp, const Policy& policy, std::span<const double> v_star,
+                        const std::vector<std::uint32_t>& starts, int max_steps) {
+  for (std::uint32_t s0 : starts) {
+    std::uint32_t s = s0;
+    double ret = 0;
+    bool done = false;
+    for (int t = 0; t < max_steps; ++t) {
+      const Outcome& o = mdp.outcomes[mdp.begin[s * mdp.num_actions + policy[s]]];
+      ret += o.reward;
+      if (o.terminated) {
+        done = true;
+        break;
+      }
+      s = o.next;
+    }
+    if (!done || ret != v_star[s0]) return false;
+  }
+  return true;
+}
+
+std::vector<double> policy_values(const TabularMdp& mdp, const Policy& policy, const PolicyEvalOptions& o) {
+  SMARTTAXI_CHECK(policy.size() == mdp.num_states);
+  const std::uint32_t S = mdp.num_states;
+  std::vector<double> v(S, 0.0);
+  std::vector<double> next(S);
+  const int limit = o.horizon > 0 ? o.horizon : o.max_sweeps;
+  for (int it = 0; it < limit; ++it) {
+    double delta = 0;
+    for (std::uint32_t s = 0; s < S; ++s) {
+      const std::uint32_t k = s * mdp.num_actions + policy[s];
+      double x = 0;
+      for (std::uint32_t i = mdp.begin[k]; i < mdp.begin[k + 1]; ++i) {
+        const Outcome& out = mdp.outcomes[i];
+        x += out.prob * (out.terminated ? out.reward : out.reward + o.gamma * v[out.next]);
+      }
+      delta = std::max(delta, std::fabs(x - v[s]));
+      next[s] = x;
+    }
+    v.swap(next);
+    if (o.horizon == 0 && delta <= o.tolerance) break;
+  }
+  return v;
+}
+
+double initial_mean(const TabularMdp& mdp, std::span<const double> v) {
+  // Normalised by the total weight (Taxi's initial probabilities sum to 0.9999999999999961).
+  double x = 0;
+  double w = 0;
+  for (std::uint32_t s = 0; s < mdp.num_states; ++s) {
+    if (mdp.initial[s] > 0) {
+      x += mdp.initial[s] * v[s];
+      w += mdp.initial[s];
+    }
+  }
+  return w > 0 ? x / w : 0.0;
+}
+
+double expected_return(const TabularMdp& mdp, const Policy& policy, const PolicyEvalOptions& options) {
+  const std::vector<double> v = policy_values(mdp, policy, options);
+  return initial_mean(mdp, v);
+}
+
+}  // namespace smarttaxi

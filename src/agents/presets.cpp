@@ -1,0 +1,123 @@
+// The paper and tuned presets, and the Taxi entry point that trains any algorithm by name.
+#include "smarttaxi/agents/presets.hpp"
+
+#include <fmt/format.h>
+
+#include "smarttaxi/agents/shortest_path.hpp"
+
+namespace smarttaxi {
+
+Preset paper_preset(Algo algo) {
+  Preset p;
+  p.name = "paper";
+  p.description = "the study's setup: eps 0.1 x0.99/episode over the allowed set, argmax over all, "
+                  "alpha 0.1, gamma 0.95, 1000 episodes of <= 30 steps";
+  AgentConfig& a = p.agent;
+  a.algo = algo;
+  a.alpha = Schedule::constant(0.1);
+  a.epsilon = Schedule::exponential(0.1, 0.99, 0.0);
+  a.gamma = 0.95;
+  a.initial_q = 0.0;
+  a.explore = MaskKind::study;
+  a.exploit = MaskKind::all;
+  a.planning_steps = 50;
+  p.train.episodes = 1000;
+  p.train.max_steps = 30;
+  return p;
+}
+
+Preset tuned_preset(Algo algo, bool stochastic) {
+  Preset p;
+  p.name = "tuned";
+  AgentConfig& a = p.agent;
+  a.algo = algo;
+  // Shared by all tuned presets: ε-greedy over Gymnasium's action mask (exploration and
+  // exploitation), lowest-index ties, the env's own TimeLimit (200).
+  a.explore = MaskKind::gym;
+  a.exploit = MaskKind::gym;
+  a.gamma = 0.99;
+  a.alpha = Schedule::constant(0.1);
+  a.epsilon = Schedule::constant(0.1);
+  p.train.max_steps = 0;
+  switch (algo) {
+    case Algo::sarsa:
+      a.alpha = Schedule::constant(stochastic ? 0.1 : 0.5);
+      a.epsilon = Schedule::exponential(0.1, 0.99, stochastic ? 0.001 : 0.0);
+      a.gamma = 1.0;
+      p.train.episodes = stochastic ? 20000 : 1000;
+      break;
+    case Algo::expected_sarsa:
+      a.alpha = Schedule::constant(stochastic ? 0.1 : 0.5);
+      a.epsilon = Schedule::constant(0.1);
+      a.gamma = 1.0;
+      p.train.episodes = stochastic ? 20000 : 2000;
+      break;
+    case Algo::q_learning:
+      // The reference settings: α 0.1, γ 0.99, ε 0.1.
+      p.train.episodes = stochastic ? 20000 : 10000;
+      break;
+    case Algo::double_q:
+      a.alpha = Schedule::constant(0.5);
+      a.gamma = 1.0;
+      p.train.episodes = stochastic ? 20000 : 4000;
+      break;
+    case Algo::dyna_q:
+      a.alpha = Schedule::constant(stochastic ? 0.5 : 1.0);
+      a.gamma = 0.99;
+      a.planning_steps = 50;
+      a.model = stochastic ? ModelKind::counts : ModelKind::deterministic;
+      p.train.episodes = stochastic ? 3000 : 500;
+      break;
+    case Algo::prioritized_sweeping:
+      a.alpha = Schedule::constant(1.0);
+      a.gamma = 0.99;
+      a.planning_steps = 50;
+      a.model = stochastic ? ModelKind::counts : ModelKind::deterministic;
+      p.train.episodes = stochastic ? 3000 : 500;
+      break;
+    case Algo::random:
+      a.explore = MaskKind::all;
+      a.exploit = MaskKind::all;
+      p.train.episodes = 1000;
+      break;
+    case Algo::shortest_path:
+    case Algo::value_iteration:
+    case Algo::policy_iteration:
+      a.gamma = 1.0;
+      a.explore = MaskKind::all;
+      a.exploit = MaskKind::all;
+      p.train.episodes = 1;
+      break;
+  }
+  p.description = fmt::format("tuned {}{}", algo_name(algo), stochastic ? " (stochastic env)" : "");
+  return p;
+}
+
+Preset make_preset(std::string_view name, Algo algo, bool stochastic) {
+  if (name == "paper") return paper_preset(algo);
+  if (name == "tuned") return tuned_preset(algo, stochastic);
+  throw Error(fmt::format("unknown preset '{}': expected paper or tuned", name));
+}
+
+ActionMasks taxi_masks(const TaxiModel& model, MaskKind k) {
+  switch (k) {
+    case MaskKind::all: return {};
+    case MaskKind::gym: return gym_masks(model);
+    case MaskKind::study: return study_allowed_masks(model);
+  }
+  return {};
+}
+
+TrainResult train_taxi(TaxiEnv& env, const AgentConfig& cfg, const TrainConfig& tc, const ProgressFn& progress) {
+  if (cfg.algo == Algo::shortest_path) {
+    cfg.validate();
+    TrainResult r;
+    r.algo = cfg.algo;
+    r.policy = shortest_path_policy(env.model());
+    return r;
+  }
+  return train_agent(env, cfg, tc, taxi_masks(env.model(), cfg.explore), taxi_masks(env.model(), cfg.exploit),
+                     progress);
+}
+
+}  // namespace smarttaxi
