@@ -1,0 +1,106 @@
+// [fare] and [weather] from TOML.
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/fare_config.hpp"
+
+namespace smarttaxi {
+namespace {
+
+std::string message_of(const std::string& toml) {
+  Tariff t;
+  WeatherConfig w;
+  try {
+    apply_fare_weather_toml(toml, "test.toml", t, w);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(FareConfig, ReadsEveryKey) {
+  Tariff t;
+  WeatherConfig w;
+  apply_fare_weather_toml(R"([fare]
+flag_drop = 2.5
+per_cell = 0.5
+per_idle_step = 1
+weather_surcharge = { rainy = 0.75 }
+tip_share = 0.1
+cost_per_move = 0.04
+illegal_fine = 5
+[weather]
+change = "episode"
+fixed = "snowy"
+transition = [[0.9, 0.1, 0], [0.1, 0.8, 0.1], [0, 0.5, 0.5]]
+forward = { snowy = 0.5 }
+fickle = { sunny = 0.01, rainy = 0.02, snowy = 0.03 }
+dropoff_bonus = { snowy = 7 }
+)",
+                          "test.toml", t, w);
+  EXPECT_EQ(t.flag_drop, 250);
+  EXPECT_EQ(t.per_cell, 50);
+  EXPECT_EQ(t.per_idle_step, 100);
+  EXPECT_EQ(t.weather_surcharge[1], 75);
+  EXPECT_EQ(t.weather_surcharge[2], 250);  // untouched default
+  EXPECT_DOUBLE_EQ(t.tip_share, 0.1);
+  EXPECT_EQ(t.cost_per_move, 4);
+  EXPECT_EQ(t.illegal_fine, 500);
+  EXPECT_EQ(w.change, WeatherChange::per_episode);
+  ASSERT_TRUE(w.fixed.has_value());
+  EXPECT_EQ(*w.fixed, Weather::snowy);
+  EXPECT_EQ(w.transition[2][1], 0.5);
+  EXPECT_EQ(w.forward[2], 0.5);
+  EXPECT_EQ(w.forward[1], 0.8);
+  EXPECT_EQ(w.fickle[0], 0.01);
+  EXPECT_EQ(w.dropoff_bonus[2], 7.0);
+}
+
+TEST(FareConfig, RoundTrips) {
+  Tariff t;
+  t.tip_share = 0.125;
+  t.weather_surcharge = {10, 20, 30};
+  WeatherConfig w;
+  w.fixed = Weather::rainy;
+  w.forward = {1.0, 0.7, 0.1};
+  Tariff t2;
+  WeatherConfig w2;
+  apply_fare_weather_toml(fare_weather_toml(t, w), "round", t2, w2);
+  EXPECT_EQ(t, t2);
+  EXPECT_EQ(w2.fixed, w.fixed);
+  EXPECT_EQ(w2.forward, w.forward);
+  EXPECT_EQ(w2.transition, w.transition);
+  EXPECT_EQ(w2.fickle, w.fickle);
+}
+
+TEST(FareConfig, RefusesBadInputWithOneClearLine) {
+  auto has = [](const std::string& msg, const std::string& part) {
+    return msg.find(part) != std::string::npos && msg.find('\n') == std::string::npos;
+  };
+  EXPECT_TRUE(has(message_of("[fare]\nper_cell = -0.7\n"), "per_cell must be >= 0"));
+  EXPECT_TRUE(has(message_of("[fare]\nper_cell = 0.701\n"), "whole number of cents"));
+  EXPECT_TRUE(has(message_of("[fare]\nper_mile = 1\n"), "unknown key 'per_mile'"));
+  EXPECT_TRUE(has(message_of("[fare]\nper_cell = \"a\"\n"), "must be a number"));
+  EXPECT_TRUE(has(message_of("[weather]\nfixed = \"foggy\"\n"), "unknown weather 'foggy'"));
+  EXPECT_TRUE(has(message_of("[weather]\nforward = { foggy = 0.5 }\n"), "unknown weather 'foggy'"));
+  EXPECT_TRUE(has(message_of("[weather]\ntransition = [[0.5, 0.5, 0.5], [0, 1, 0], [0, 0, 1]]\n"),
+                  "row 'sunny' sums to"));
+  EXPECT_TRUE(has(message_of("[weather]\ntransition = [[1, 0], [0, 1, 0], [0, 0, 1]]\n"), "3 rows of 3"));
+  EXPECT_TRUE(has(message_of("[weather]\nforward = { snowy = 1.5 }\n"), "forward.snowy must be in [0, 1]"));
+  EXPECT_TRUE(has(message_of("[wether]\n"), "unknown top-level key 'wether'"));
+  EXPECT_TRUE(has(message_of("[fare\nper_cell = 1\n"), "test.toml:1:"));
+  Tariff t;
+  WeatherConfig w;
+  EXPECT_THROW(load_fare_weather_toml("/nonexistent/smart-taxi.toml", t, w), Error);
+  // Other tables are allowed when the caller owns them.
+  EXPECT_NO_THROW(apply_fare_weather_toml("[train]\nepisodes = 5\n", "x", t, w, true));
+  // A refused file changes nothing.
+  const Tariff before = t;
+  EXPECT_THROW(apply_fare_weather_toml("[fare]\nflag_drop = 9\nper_cell = -1\n", "x", t, w), Error);
+  EXPECT_EQ(t, before);
+}
+
+}  // namespace
+}  // namespace smarttaxi
