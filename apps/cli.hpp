@@ -4,9 +4,12 @@
 
 #include <CLI/CLI.hpp>
 
+#include <optional>
 #include <string>
 
+#include "smarttaxi/fare.hpp"
 #include "smarttaxi/taxi.hpp"
+#include "smarttaxi/weather.hpp"
 
 namespace smarttaxi::cli {
 
@@ -34,5 +37,48 @@ void add_table(CLI::App& app);
 /// Adds the `bench` subcommand (with its `learning` sub-subcommand) and returns it, so other
 /// benchmarks can add their own sub-subcommands.
 CLI::App* add_bench(CLI::App& app);
+
+/// Fare, weather and reward flags (apps/fare_flags.cpp): --weather, --weather-fixed,
+/// --weather-change, --reward, --config FILE ([fare] and [weather] TOML tables) and the tariff
+/// flags. Flags override the file; the file overrides the defaults.
+struct BusinessFlags {
+  bool weather = false;
+  std::string weather_fixed;
+  std::string weather_change;
+  std::string reward = "gym";
+  std::string config_file;
+  std::optional<double> flag_drop, per_cell, per_idle_step, tip_share, cost_per_move, illegal_fine;
+  std::optional<double> surcharge_rainy, surcharge_snowy;
+  bool reward_set = false;
+
+  /// Adds --weather, --weather-fixed, --weather-change, --reward and --config.
+  void add_env_options(CLI::App& cmd);
+  /// Adds --config (if not added yet) and the tariff flags.
+  void add_tariff_options(CLI::App& cmd);
+  /// True if any of these options was given (the base commands' output is then extended).
+  bool active() const {
+    return weather || !weather_fixed.empty() || !weather_change.empty() || reward_set || !config_file.empty() ||
+           flag_drop || per_cell || per_idle_step || tip_share || cost_per_move || illegal_fine || surcharge_rainy ||
+           surcharge_snowy;
+  }
+  /// The tariff: defaults, then the config file, then the flags. Validated.
+  Tariff tariff() const;
+  /// The weather config (tariff and reward mode included), time limit `max_steps`. Validated.
+  WeatherConfig weather_config(int max_steps) const;
+  /// The reward mode.
+  RewardMode reward_mode() const { return parse_reward_mode(reward); }
+
+ private:
+  bool config_added_ = false;
+};
+
+/// `rollout` with --weather and/or --reward income (apps/fare_flags.cpp).
+void run_business_rollout(const EnvFlags& env, const BusinessFlags& biz);
+/// `table` with --weather and/or --reward income (apps/fare_flags.cpp).
+void run_business_table(const EnvFlags& env, const BusinessFlags& biz);
+/// The `fare` subcommand (apps/cmd_fare.cpp).
+void add_fare(CLI::App& app);
+/// `bench weather` (apps/cmd_bench_weather.cpp), added to the `bench` subcommand.
+void add_bench_weather(CLI::App& bench);
 
 }  // namespace smarttaxi::cli

@@ -75,7 +75,16 @@ void add_rollout(CLI::App& app) {
       "stderr and exit status 1; rows already written stay valid.\n\n"
       "Example:\n  printf 'reset 0\\n3\\n1\\n' | smart-taxi rollout --version v4 --rainy");
   flags->add_to(*cmd);
-  cmd->callback([flags] { run_rollout(*flags); });
+  auto biz = std::make_shared<BusinessFlags>();
+  biz->add_env_options(*cmd);
+  biz->add_tariff_options(*cmd);
+  cmd->callback([flags, biz] {
+    if (biz->active()) {
+      run_business_rollout(*flags, *biz);  // adds the columns weather (with --weather), fare, income
+    } else {
+      run_rollout(*flags);
+    }
+  });
 }
 
 void add_render(CLI::App& app) {
@@ -114,7 +123,14 @@ void add_table(CLI::App& app) {
       "Gymnasium's P[s][a] list, in its order (the format of P_default.csv / P_rainy.csv).\n\n"
       "Example:\n  smart-taxi table --version v4 --rainy > P_rainy_v4.csv");
   flags->add_to(*cmd, /*with_fickle=*/false, /*with_time_limit=*/false);
-  cmd->callback([flags] {
+  auto biz = std::make_shared<BusinessFlags>();
+  biz->add_env_options(*cmd);
+  biz->add_tariff_options(*cmd);
+  cmd->callback([flags, biz] {
+    if (biz->active()) {
+      run_business_table(*flags, *biz);
+      return;
+    }
     const TaxiModel model(flags->config());
     const TabularMdp& m = model.mdp();
     fmt::memory_buffer out;

@@ -23,7 +23,8 @@ int main(int argc, char** argv) {
   smarttaxi::cli::add_rollout(app);
   smarttaxi::cli::add_render(app);
   smarttaxi::cli::add_table(app);
-  smarttaxi::cli::add_bench(app);
+  smarttaxi::cli::add_bench_weather(*smarttaxi::cli::add_bench(app));
+  smarttaxi::cli::add_fare(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,0 +1,209 @@
+// Fare, weather and reward flags, and the rollout/table variants they select.
+#include <cstdio>
+#include <iostream>
+#include <string>
+
+#include <fmt/format.h>
+
+#include "cli.hpp"
+#include "smarttaxi/env.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/fare_config.hpp"
+#include "smarttaxi/format.hpp"
+#include "smarttaxi/ledger.hpp"
+
+namespace smarttaxi::cli {
+
+void BusinessFlags::add_env_options(CLI::App& cmd) {
+  cmd.add_flag("--weather", weather,
+               "Weather env: state = weather*500 + taxi state (1,500 states); weather sets road conditions, "
+               "fickleness, fare surcharge and a drop-off bonus (docs/fares-and-weather.md)");
+  cmd.add_option("--weather-fixed", weather_fixed, "Keep the weather fixed: sunny, rainy or snowy (implies --weather)")
+      ->check(CLI::IsMember({"sunny", "rainy", "snowy"}));
+  cmd.add_option("--weather-change", weather_change,
+                 "When the weather changes: step (Markov chain after every step, default) or episode (drawn at "
+                 "reset from the chain's stationary distribution); implies --weather")
+      ->check(CLI::IsMember({"step", "episode"}));
+  cmd.add_option("--reward", reward,
+                 "Reward: gym (Gymnasium's, plus the weather bonus) or income (money in dollars: upfront fare at "
+                 "drop-off minus operating cost and fines)")
+      ->check(CLI::IsMember({"gym", "income"}))
+      ->capture_default_str()
+      ->each([this](const std::string&) { reward_set = true; });
+  if (!config_added_) {
+    cmd.add_option("--config", config_file, "TOML file with [fare] and [weather] tables (flags override it)")
+        ->check(CLI::ExistingFile);
+    config_added_ = true;
+  }
+}
+
+void BusinessFlags::add_tariff_options(CLI::App& cmd) {
+  if (!config_added_) {
+    cmd.add_option("--config", config_file, "TOML file with [fare] and [weather] tables (flags override it)")
+        ->check(CLI::ExistingFile);
+    config_added_ = true;
+  }
+  cmd.add_option("--flag-drop", flag_drop, "Initial charge in dollars (default 3.00)");
+  cmd.add_option("--per-cell", per_cell, "Distance rate in dollars per cell (1/5 mile) aboard (default 0.70)");
+  cmd.add_option("--per-idle-step", per_idle_step,
+                 "Time rate in dollars per step (minute) aboard without moving (default 0.70)");
+  cmd.add_option("--surcharge-rainy", surcharge_rainy, "Weather surcharge per trip in rain, dollars (default 1.00)");
+  cmd.add_option("--surcharge-snowy", surcharge_snowy, "Weather surcharge per trip in snow, dollars (default 2.50)");
+  cmd.add_option("--tip-share", tip_share, "Tip as a share of the metered fare, in [0, 1] (default 0)");
+  cmd.add_option("--cost-per-move", cost_per_move, "Operating cost in dollars per move action (default 0.05)");
+  cmd.add_option("--illegal-fine", illegal_fine,
+                 "Income reward: fine in dollars for an illegal pickup or drop-off (default 10.00)");
+}
+
+Tariff BusinessFlags::tariff() const {
+  Tariff t;
+  WeatherConfig w;
+  if (!config_file.empty()) load_fare_weather_toml(config_file, t, w);
+  auto money = [](const std::optional<double>& v, const char* flag, Cents& out) {
+    if (v) out = dollars_to_cents(*v, flag);
+  };
+  money(flag_drop, "--flag-drop", t.flag_drop);
+  money(per_cell, "--per-cell", t.per_cell);
+  money(per_idle_step, "--per-idle-step", t.per_idle_step);
+  money(surcharge_rainy, "--surcharge-rainy", t.weather_surcharge[1]);
+  money(surcharge_snowy, "--surcharge-snowy", t.weather_surcharge[2]);
+  money(cost_per_move, "--cost-per-move", t.cost_per_move);
+  money(illegal_fine, "--illegal-fine", t.illegal_fine);
+  if (tip_share) t.tip_share = *tip_share;
+  t.validate();
+  return t;
+}
+
+WeatherConfig BusinessFlags::weather_config(int max_steps) const {
+  Tariff t;
+  WeatherConfig w;
+  if (!config_file.empty()) load_fare_weather_toml(config_file, t, w);
+  w.tariff = tariff();
+  if (!weather_fixed.empty()) w.fixed = parse_weather(weather_fixed);
+  if (!weather_change.empty()) w.change = parse_weather_change(weather_change);
+  w.reward = reward_mode();
+  w.max_episode_steps = max_steps;
+  w.validate();
+  return w;
+}
+
+namespace {
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t' || s.front() == '\r')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+  return s;
+}
+
+bool weather_on(const BusinessFlags& b) { return b.weather || !b.weather_fixed.empty() || !b.weather_change.empty(); }
+
+void check_weather_combination(const EnvFlags& env) {
+  if (env.rainy || env.fickle) {
+    throw Error(
+        "--rainy and --fickle do not apply with --weather: the weather sets the road conditions and the "
+        "passenger's fickleness (see [weather] in --config)");
+  }
+  if (env.version != "v3" || env.rainy_probability_set || env.fickle_probability_set) {
+    throw Error("--version, --rainy-probability and --fickle-probability do not apply with --weather "
+                "(its slips follow Taxi-v4's corrected model; set [weather] forward in --config)");
+  }
+}
+
+Weather env_weather(const WeatherEnv& e) { return e.weather(); }
+Weather env_weather(const TaxiEnv&) { return Weather::sunny; }
+
+// The rollout loop over either env: `reward(s, a, result, weather)` gives the reward column; the
+// meter adds the fare and income columns.
+template <class Env, class Reward>
+void rollout_loop(Env& env, const TaxiModel& geometry, const Tariff& tariff, bool show_weather, Reward&& reward) {
+  FareMeter meter(geometry, tariff);
+  fmt::memory_buffer out;
+  auto flush = [&] {
+    std::fwrite(out.data(), 1, out.size(), stdout);
+    std::fflush(stdout);
+    out.clear();
+  };
+  fmt::format_to(std::back_inserter(out), "t,action,obs,reward,terminated,truncated,prob,action_mask{},fare,income\n",
+                 show_weather ? ",weather" : "");
+  auto weather_col = [&](Weather w) { return show_weather ? fmt::format(",{}", weather_name(w)) : std::string(); };
+  std::string line;
+  long line_no = 0;
+  try {
+    while (std::getline(std::cin, line)) {
+      ++line_no;
+      const std::string_view cmd = trim(line);
+      if (cmd.empty()) continue;
+      if (cmd == "reset" || cmd.starts_with("reset ") || cmd.starts_with("reset\t")) {
+        const std::string_view arg = trim(cmd.substr(5));
+        const ResetResult r = arg.empty() ? env.reset() : env.reset(Seed::parse(arg));
+        meter.begin_episode();
+        fmt::format_to(std::back_inserter(out), "0,-1,{},0,0,0,{},{}{},0.00,0.00\n", r.obs, python_float_repr(r.prob),
+                       mask_string(r.action_mask), weather_col(env_weather(env)));
+      } else {
+        const int a = parse_action(cmd);
+        if (!env.has_reset()) env.step(a);  // throws the env's own "reset first" error
+        const std::uint32_t s = env.state();
+        const Weather w = env_weather(env);
+        const StepResult r = env.step(a);
+        const double rew = reward(s, static_cast<std::uint32_t>(a), r, w);
+        meter.observe(s % geometry.num_states(), static_cast<std::uint32_t>(a), r.obs % geometry.num_states(),
+                      r.terminated, w, env.elapsed_steps());
+        fmt::format_to(std::back_inserter(out), "{},{},{},{},{:d},{:d},{},{}{},{},{}\n", env.elapsed_steps(), a, r.obs,
+                       number_repr(rew), r.terminated, r.truncated, python_float_repr(r.prob),
+                       mask_string(r.action_mask), weather_col(env_weather(env)), format_dollars(meter.last_fare()),
+                       format_dollars(meter.last_net()));
+      }
+      if (out.size() > (1U << 16)) flush();
+    }
+  } catch (const Error& e) {
+    flush();
+    throw Error(fmt::format("line {}: {}", line_no, e.what()));
+  }
+  flush();
+}
+
+void print_table(const TabularMdp& m) {
+  fmt::memory_buffer out;
+  fmt::format_to(std::back_inserter(out), "s,a,prob,next_s,reward,terminated\n");
+  for (std::uint32_t s = 0; s < m.num_states; ++s) {
+    for (std::uint32_t a = 0; a < m.num_actions; ++a) {
+      for (const Outcome& o : m.at(s, a)) {
+        fmt::format_to(std::back_inserter(out), "{},{},{},{},{},{:d}\n", s, a, python_float_repr(o.prob), o.next,
+                       number_repr(o.reward), o.terminated);
+      }
+    }
+  }
+  std::fwrite(out.data(), 1, out.size(), stdout);
+}
+
+}  // namespace
+
+void run_business_rollout(const EnvFlags& flags, const BusinessFlags& biz) {
+  if (weather_on(biz)) {
+    check_weather_combination(flags);
+    WeatherEnv env(biz.weather_config(flags.max_steps));
+    rollout_loop(env, env.model().geometry(), env.model().config().tariff, true,
+                 [](std::uint32_t, std::uint32_t, const StepResult& r, Weather) { return r.reward; });
+    return;
+  }
+  TaxiEnv env(flags.config());
+  const Tariff tariff = biz.tariff();
+  const IncomeRewards income(env.model(), tariff);
+  const bool money = biz.reward_mode() == RewardMode::income;
+  rollout_loop(env, env.model(), tariff, false, [&](std::uint32_t s, std::uint32_t a, const StepResult& r, Weather w) {
+    return money ? income.income(s, a, r.obs, r.terminated, w) : r.reward;
+  });
+}
+
+void run_business_table(const EnvFlags& flags, const BusinessFlags& biz) {
+  if (weather_on(biz)) {
+    check_weather_combination(flags);
+    const WeatherModel model(biz.weather_config(200));
+    print_table(model.mdp());
+    return;
+  }
+  const TaxiModel model(flags.config());
+  print_table(money_table(model.mdp(), model, biz.tariff()));
+}
+
+}  // namespace smarttaxi::cli
