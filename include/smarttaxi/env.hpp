@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <optional>
 
+#include "smarttaxi/binfile.hpp"
 #include "smarttaxi/rng.hpp"
 #include "smarttaxi/taxi.hpp"
 
@@ -97,7 +98,12 @@ class TaxiEnv {
     bool has_rng = false;
   };
   Snapshot snapshot() const;
+  /// Restores a snapshot. Throws smarttaxi::Error if it names a state outside the model.
   void restore(const Snapshot& s);
+  /// Appends the snapshot to a checkpoint payload.
+  void save_state(ByteWriter& w) const;
+  /// Reads what save_state wrote. Throws smarttaxi::Error on a damaged payload.
+  void load_state(ByteReader& r);
 
  private:
   ResetResult start_episode();

@@ -99,6 +99,13 @@ class Pcg64 {
   std::uint32_t buffered_u32_ = 0;
 };
 
+class ByteWriter;
+class ByteReader;
+/// Writes a Pcg64 state to a checkpoint payload (fixed layout, no padding).
+void save_pcg64(ByteWriter& w, const Pcg64::State& s);
+/// Reads what save_pcg64 wrote.
+Pcg64::State load_pcg64(ByteReader& r);
+
 /// SplitMix64 step (used to expand one 64-bit seed into generator state).
 inline std::uint64_t splitmix64(std::uint64_t& x) {
   std::uint64_t z = (x += 0x9E3779B97F4A7C15ULL);

@@ -72,6 +72,31 @@ void TaxiEnv::restore(const Snapshot& s) {
   has_rng_ = s.has_rng;
 }
 
+void TaxiEnv::save_state(ByteWriter& w) const {
+  save_pcg64(w, rng_.get_state());
+  w.put(state_);
+  w.put(static_cast<std::int32_t>(last_action_));
+  w.put(static_cast<std::int32_t>(elapsed_));
+  w.put(static_cast<std::uint8_t>(fickle_step_));
+  w.put(static_cast<std::uint8_t>(has_reset_));
+  w.put(static_cast<std::uint8_t>(has_rng_));
+}
+
+void TaxiEnv::load_state(ByteReader& r) {
+  Snapshot s;
+  s.rng = load_pcg64(r);
+  s.state = r.get<std::uint32_t>();
+  s.last_action = r.get<std::int32_t>();
+  s.elapsed = r.get<std::int32_t>();
+  s.fickle_step = r.get<std::uint8_t>() != 0;
+  s.has_reset = r.get<std::uint8_t>() != 0;
+  s.has_rng = r.get<std::uint8_t>() != 0;
+  if (s.last_action < -1 || s.last_action >= static_cast<int>(kNumActions) || s.elapsed < 0) {
+    throw Error("checkpoint holds an invalid env state");
+  }
+  restore(s);
+}
+
 void TaxiEnv::throw_bad_action(int action) {
   throw Error(fmt::format("invalid action {}: actions are 0..5 (South, North, East, West, Pickup, Dropoff)", action));
 }

@@ -6,6 +6,7 @@
 
 #include <fmt/format.h>
 
+#include "smarttaxi/binfile.hpp"
 #include "smarttaxi/error.hpp"
 
 namespace smarttaxi {
@@ -147,6 +148,28 @@ std::uint32_t Pcg64::integers_u32(std::uint32_t n) {
     }
   }
   return static_cast<std::uint32_t>(m >> 32);
+}
+
+void save_pcg64(ByteWriter& w, const Pcg64::State& s) {
+  w.put(static_cast<std::uint64_t>(s.state >> 64));
+  w.put(static_cast<std::uint64_t>(s.state));
+  w.put(static_cast<std::uint64_t>(s.inc >> 64));
+  w.put(static_cast<std::uint64_t>(s.inc));
+  w.put(static_cast<std::uint8_t>(s.has_u32));
+  w.put(s.buffered_u32);
+}
+
+Pcg64::State load_pcg64(ByteReader& r) {
+  Pcg64::State s;
+  const auto sh = r.get<std::uint64_t>();
+  const auto sl = r.get<std::uint64_t>();
+  const auto ih = r.get<std::uint64_t>();
+  const auto il = r.get<std::uint64_t>();
+  s.state = (static_cast<Pcg64::u128>(sh) << 64) | sl;
+  s.inc = (static_cast<Pcg64::u128>(ih) << 64) | il;
+  s.has_u32 = r.get<std::uint8_t>() != 0;
+  s.buffered_u32 = r.get<std::uint32_t>();
+  return s;
 }
 
 }  // namespace smarttaxi
