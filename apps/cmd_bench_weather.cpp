@@ -24,6 +24,8 @@ struct WeatherBenchFlags {
   int seeds = 5;
   std::string algo = "dyna-q";
   std::int64_t episodes = 0;
+  double alpha = 0;
+  int planning_steps = -1;
   int horizon = 200;
   std::int64_t sample_episodes = 20000;
   BusinessFlags biz;
@@ -141,6 +143,8 @@ void run_weather_bench(const WeatherBenchFlags& f) {
   Preset p = tuned_preset(parse_algo(f.algo), /*stochastic=*/true);
   if (!is_learning_algo(p.agent.algo)) throw Error(fmt::format("--algo must be a learning algorithm, got {}", f.algo));
   if (f.episodes > 0) p.train.episodes = f.episodes;
+  if (f.alpha > 0) p.agent.alpha = Schedule::constant(f.alpha);
+  if (f.planning_steps >= 0) p.agent.planning_steps = f.planning_steps;
   const ActionMasks explore500 = taxi_masks(model->geometry(), p.agent.explore);
   const ActionMasks exploit500 = taxi_masks(model->geometry(), p.agent.exploit);
   const ActionMasks explore1500 = replicate(explore500, kNumWeathers);
@@ -152,8 +156,8 @@ void run_weather_bench(const WeatherBenchFlags& f) {
   fmt::print("road forward sunny {} rainy {} snowy {}; fickle per move {} {} {}; drop-off bonus {} {} {}; reward {}.\n",
              wc.forward[0], wc.forward[1], wc.forward[2], wc.fickle[0], wc.fickle[1], wc.fickle[2], wc.dropoff_bonus[0],
              wc.dropoff_bonus[1], wc.dropoff_bonus[2], reward_mode_name(wc.reward));
-  fmt::print("Agents: {} ({}), {} episodes, seeds 0..{} (env seed i, agent seed 1000+i), same for both views.\n",
-             algo_name(p.agent.algo), p.description, p.train.episodes, f.seeds - 1);
+  fmt::print("Agents: {} ({}, alpha {}, {} planning steps), {} episodes, seeds 0..{} (env seed i, agent seed 1000+i), same for both views.\n",
+             algo_name(p.agent.algo), p.description, p.agent.alpha.at(0), p.agent.planning_steps, p.train.episodes, f.seeds - 1);
   fmt::print("Exact: policy evaluation on the 1,500-state table over {} steps (TimeLimit); the blind policy maps\n"
              "each weather state to the action of its taxi state. Income = meter's expected net (fare - operating\n"
              "cost) per trip, by the weather at the start of the episode. V* (value iteration, infinite horizon) = {:.6f}.\n\n",
@@ -254,6 +258,8 @@ void add_bench_weather(CLI::App& bench) {
   cmd->add_option("--seeds", f->seeds, "Seeds (env seed i, agent seed 1000+i)")->capture_default_str();
   cmd->add_option("--algo", f->algo, "Learning algorithm (its tuned stochastic preset)")->capture_default_str();
   cmd->add_option("--episodes", f->episodes, "Override the preset's episode budget (0 = preset's)");
+  cmd->add_option("--alpha", f->alpha, "Override the preset's step size with a constant (0 = preset's)");
+  cmd->add_option("--planning-steps", f->planning_steps, "Override the preset's planning steps (-1 = preset's)");
   cmd->add_option("--horizon", f->horizon, "TimeLimit of the env and of exact evaluation")->capture_default_str();
   cmd->add_option("--sample-episodes", f->sample_episodes, "Episodes of the sampled meter check (0 = skip)")
       ->capture_default_str();
