@@ -16,6 +16,7 @@ namespace {
 struct Ctx {
   std::string_view source;
   std::string where(std::string_view table, std::string_view key) const {
+    if (key.empty()) return fmt::format("{}: [{}]", source, table);
     return fmt::format("{}: [{}] {}", source, table, key);
   }
 };
