@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <map>
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -20,6 +21,8 @@ struct TableCase {
   TaxiVersion version;
   bool rainy;
 };
+
+void PrintTo(const TableCase& c, std::ostream* os) { *os << c.name; }
 
 class PTableTest : public ::testing::TestWithParam<TableCase> {};
 

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <map>
+#include <ostream>
 #include <string>
 
 #include "smarttaxi/env.hpp"
@@ -36,6 +37,8 @@ struct TrajectoryCase {
   TaxiVersion version;
   std::size_t rows;  // manifest row count
 };
+
+void PrintTo(const TrajectoryCase& c, std::ostream* os) { *os << c.name; }
 
 class TrajectoryTest : public ::testing::TestWithParam<TrajectoryCase> {};
 

@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <deque>
+#include <ostream>
+#include <string>
 #include <vector>
 
 #include "smarttaxi/env.hpp"
@@ -191,10 +193,16 @@ TEST(TaxiEnv, ActionOutside0To5IsAnErrorAndChangesNothing) {
   }
 }
 
-class SnapshotTest : public ::testing::TestWithParam<TaxiConfig> {};
+struct SnapshotCase {
+  const char* name;
+  TaxiConfig config;
+};
+void PrintTo(const SnapshotCase& c, std::ostream* os) { *os << c.name; }
+
+class SnapshotTest : public ::testing::TestWithParam<SnapshotCase> {};
 
 TEST_P(SnapshotTest, RestoreContinuesIdentically) {
-  TaxiEnv env(GetParam());
+  TaxiEnv env(GetParam().config);
   env.reset(Seed(2024));
   const auto warmup = actions_from(1, 37);
   for (int a : warmup) {
@@ -238,9 +246,10 @@ TaxiConfig make_config(TaxiVersion v, bool rainy, bool fickle) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Variants, SnapshotTest,
-                         ::testing::Values(make_config(TaxiVersion::v3, false, false),
-                                           make_config(TaxiVersion::v3, true, true),
-                                           make_config(TaxiVersion::v4, true, true)));
+                         ::testing::Values(SnapshotCase{"v3_default", make_config(TaxiVersion::v3, false, false)},
+                                           SnapshotCase{"v3_rainy_fickle", make_config(TaxiVersion::v3, true, true)},
+                                           SnapshotCase{"v4_rainy_fickle", make_config(TaxiVersion::v4, true, true)}),
+                         [](const auto& p) { return std::string(p.param.name); });
 
 TEST(TaxiEnv, RestoreRejectsABadState) {
   TaxiEnv env;

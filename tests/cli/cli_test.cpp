@@ -1,0 +1,326 @@
+// The smart-taxi CLI as scripts drive it: run the built binary through /bin/sh with standard
+// input from a temporary file, and compare its output with the Gymnasium data byte for byte.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <algorithm>
+#include <map>
+#include <set>
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include "support/csv.hpp"
+
+namespace smarttaxi::test {
+namespace {
+
+struct CliResult {
+  int status = -1;  ///< exit status (-1 if the process did not exit normally)
+  std::string out;
+  std::string err;
+};
+
+/// A temporary directory, removed with everything in it at scope exit.
+class TempDir {
+ public:
+  TempDir() {
+    const char* tmp = std::getenv("TMPDIR");
+    std::string templ = std::string(tmp && *tmp ? tmp : "/tmp") + "/smarttaxi-cli-test-XXXXXX";
+    if (mkdtemp(templ.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
+    path_ = templ;
+  }
+  ~TempDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  std::string file(const char* name) const { return path_ + "/" + name; }
+
+ private:
+  std::string path_;
+};
+
+/// Runs `smart-taxi <args>` (args are shell words, already quoted where needed).
+CliResult run_cli(const std::string& args, const std::string& input = "") {
+  const TempDir dir;
+  {
+    std::ofstream in(dir.file("stdin"), std::ios::binary);
+    in << input;
+  }
+  const std::string cmd = "'" + std::string(SMARTTAXI_CLI) + "' " + args + " < '" + dir.file("stdin") + "' > '" +
+                          dir.file("stdout") + "' 2> '" + dir.file("stderr") + "'";
+  const int raw = std::system(cmd.c_str());
+  CliResult r;
+  r.status = raw != -1 && WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  r.out = read_file_bytes(dir.file("stdout"));
+  r.err = read_file_bytes(dir.file("stderr"));
+  return r;
+}
+
+std::size_t count_lines(const std::string& s) {
+  std::size_t n = 0;
+  for (char c : s) n += c == '\n';
+  return n;
+}
+
+/// An error run: exit status 1 (a CLI11 parse error may use another non-zero code), and stderr
+/// is exactly one line starting with "smart-taxi: error: ".
+void expect_one_line_error(const CliResult& r, const std::string& must_contain = "") {
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.status, -1) << "the process must exit, not crash";
+  EXPECT_EQ(count_lines(r.err), 1U) << "stderr: " << r.err;
+  EXPECT_FALSE(r.err.empty() || r.err.back() != '\n') << r.err;
+  EXPECT_EQ(r.err.rfind("smart-taxi: error: ", 0), 0U) << r.err;
+  if (!must_contain.empty()) {
+    EXPECT_NE(r.err.find(must_contain), std::string::npos) << r.err;
+  }
+}
+
+const std::string kRolloutHeaderLine = "t,action,obs,reward,terminated,truncated,prob,action_mask\n";
+
+/// The rollout input and expected output for the trajectory rows selected by `keep`.
+template <typename Keep>
+std::pair<std::string, std::string> rollout_script(const CsvFile& file, Keep keep) {
+  std::string input, expected = kRolloutHeaderLine;
+  for (const CsvRow& r : file) {
+    if (!keep(r)) continue;
+    if (r[4] == "0") {
+      input += r[3] == "0" ? "reset " + r[2] + "\n" : "reset\n";
+    } else {
+      input += r[5] + "\n";
+    }
+    // The row from `t` on: drop variant,policy,seed,episode.
+    std::size_t pos = 0;
+    for (int k = 0; k < 4; ++k) pos = r.line.find(',', pos) + 1;
+    expected += r.line.substr(pos) + "\n";
+  }
+  return {input, expected};
+}
+
+const char* variant_flags(const std::string& variant) {
+  if (variant == "default") return "";
+  if (variant == "rainy") return " --rainy";
+  if (variant == "fickle") return " --fickle";
+  return " --rainy --fickle";
+}
+
+TEST(CliRollout, OneRainyFickleChainSeedReplayedByteExact) {
+  const CsvFile file(gymnasium_data("trajectories.csv"), kTrajectoryHeader);
+  const auto [input, expected] = rollout_script(
+      file, [](const CsvRow& r) { return r[0] == "rainy_fickle" && r[1] == "greedy80_chain" && r[2] == "7"; });
+  ASSERT_EQ(count_lines(input), count_lines(expected) - 1);
+  ASSERT_GT(count_lines(input), 20U);
+  ASSERT_NE(input.find("reset\n"), std::string::npos) << "the slice includes unseeded resets";
+  const CliResult r = run_cli("rollout --rainy --fickle", input);
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(r.err, "");
+  EXPECT_EQ(r.out, expected);
+}
+
+struct ReplayCase {
+  const char* name;
+  const char* file;
+  const char* version_flag;
+};
+
+void PrintTo(const ReplayCase& c, std::ostream* os) { *os << c.name; }
+
+class CliReplayTest : public ::testing::TestWithParam<ReplayCase> {};
+
+// Every trajectory row of both files, one CLI process per variant (seeds in sequence).
+TEST_P(CliReplayTest, EveryVariantByteExact) {
+  const ReplayCase& c = GetParam();
+  const CsvFile file(gymnasium_data(c.file), kTrajectoryHeader);
+  std::size_t rows = 0;
+  for (const std::string variant : {"default", "rainy", "fickle", "rainy_fickle"}) {
+    const auto [input, expected] = rollout_script(file, [&](const CsvRow& r) { return r[0] == variant; });
+    rows += count_lines(input);
+    const CliResult r = run_cli(std::string("rollout ") + c.version_flag + variant_flags(variant), input);
+    EXPECT_EQ(r.status, 0) << variant << ": " << r.err;
+    EXPECT_TRUE(r.out == expected) << variant << ": output differs from " << c.file;
+  }
+  EXPECT_EQ(rows, file.size());
+}
+
+INSTANTIATE_TEST_SUITE_P(Gymnasium, CliReplayTest,
+                         ::testing::Values(ReplayCase{"v3", "trajectories.csv", "--version v3"},
+                                           ReplayCase{"v4", "taxi_v4/trajectories.csv", "--version v4"}),
+                         [](const auto& p) { return std::string(p.param.name); });
+
+TEST(CliRollout, MalformedLineStopsWithItsLineNumberAndKeepsEarlierRows) {
+  const std::string prefix = "reset 0\n1\n\n2\n";  // the blank line 3 is skipped but counted
+  const CliResult good = run_cli("rollout", prefix);
+  ASSERT_EQ(good.status, 0) << good.err;
+  ASSERT_EQ(count_lines(good.out), 4U);  // header + 3 rows
+  for (const std::string bad : {"7", "-1", "6", "100", "reset -1", "reset abc", "reset 1.5", "reset 1 2", "foo",
+                                "1 2", "resetx", "4.0"}) {
+    SCOPED_TRACE("bad line '" + bad + "'");
+    const CliResult r = run_cli("rollout", prefix + bad + "\n3\n");
+    expect_one_line_error(r, "line 5");
+    EXPECT_EQ(r.out, good.out) << "rows before the error are complete";
+    const CsvFile parsed(r.out, "stdout", kRolloutHeader);
+    EXPECT_EQ(parsed.size(), 3U);
+  }
+}
+
+TEST(CliRollout, StepBeforeResetIsAnError) {
+  const CliResult r = run_cli("rollout", "3\n");
+  expect_one_line_error(r, "line 1");
+  EXPECT_EQ(r.out, kRolloutHeaderLine);
+}
+
+TEST(CliRollout, BigSeedsAndUnseededResetsAndCrLf) {
+  // A seed above 2^128 is accepted; CRLF line ends and surrounding blanks are tolerated.
+  const CliResult r = run_cli("rollout", "reset 340282366920938463463374607431768211457\r\n  2 \r\nreset\n5\n");
+  EXPECT_EQ(r.status, 0) << r.err;
+  const CsvFile parsed(r.out, "stdout", kRolloutHeader);
+  ASSERT_EQ(parsed.size(), 4U);
+  EXPECT_EQ(parsed[0][0], "0");
+  EXPECT_EQ(parsed[1][0], "1");
+  EXPECT_EQ(parsed[2][0], "0");
+  EXPECT_EQ(parsed[3][0], "1");
+}
+
+TEST(CliRollout, TimeLimitFlag) {
+  std::string input = "reset 3\n";
+  for (int i = 0; i < 5; ++i) input += "5\n";  // Dropoff without a passenger: never terminates
+  const CliResult r = run_cli("rollout --max-steps 3", input);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const CsvFile parsed(r.out, "stdout", kRolloutHeader);
+  ASSERT_EQ(parsed.size(), 6U);
+  const char* truncated[] = {"0", "0", "0", "1", "1", "1"};
+  for (std::size_t i = 0; i < 6; ++i) EXPECT_EQ(parsed[i][5], truncated[i]) << i;
+  expect_one_line_error(run_cli("rollout --max-steps -1", "reset 0\n"));
+}
+
+TEST(CliRollout, V4OnlyProbabilitiesAndRanges) {
+  expect_one_line_error(run_cli("rollout --fickle --fickle-probability 0.5", "reset 0\n"), "v4");
+  expect_one_line_error(run_cli("rollout --version v4 --fickle --fickle-probability -0.1", "reset 0\n"));
+  expect_one_line_error(run_cli("rollout --version v4 --rainy --rainy-probability nan", "reset 0\n"));
+  const CliResult ok = run_cli("rollout --version v4 --rainy --rainy-probability 1 --fickle-probability 0", "reset 0\n2\n");
+  EXPECT_EQ(ok.status, 0) << ok.err;
+}
+
+struct AnsiFile {
+  std::string name;
+  std::string state;
+  std::string action;  // empty: none
+};
+
+std::vector<AnsiFile> ansi_files() {
+  std::vector<AnsiFile> out;
+  for (const auto& e : std::filesystem::directory_iterator(gymnasium_data("ansi"))) {
+    const std::string name = e.path().filename().string();
+    const std::size_t us = name.find("_a");
+    AnsiFile f{name, name.substr(1, us - 1), name.substr(us + 2, name.size() - 4 - us - 2)};
+    if (f.action == "none") f.action.clear();
+    out.push_back(f);
+  }
+  return out;
+}
+
+// Process start-up is slow on this machine (~15 ms), so the CLI renders a sample of the files
+// (every eighth, plus the first file of each last action); tests/conformance/ansi_test.cpp
+// checks all 80 through the library.
+TEST(CliRender, ColorAlwaysEqualsAnsiFiles) {
+  auto files = ansi_files();
+  ASSERT_EQ(files.size(), 80U);
+  std::sort(files.begin(), files.end(), [](const AnsiFile& a, const AnsiFile& b) { return a.name < b.name; });
+  std::set<std::string> actions;
+  int checked = 0;
+  for (std::size_t i = 0; i < files.size(); ++i) {
+    const AnsiFile& f = files[i];
+    if (!actions.insert(f.action).second && i % 8 != 0) continue;
+    ++checked;
+    const std::string args =
+        "render --state " + f.state + (f.action.empty() ? "" : " --last-action " + f.action) + " --color always";
+    const CliResult r = run_cli(args);
+    EXPECT_EQ(r.status, 0) << args << ": " << r.err;
+    EXPECT_EQ(r.out, read_file_bytes(gymnasium_data("ansi/" + f.name))) << args;
+  }
+  EXPECT_EQ(actions.size(), 7U) << "none and 0..5";
+  EXPECT_GE(checked, 12);
+}
+
+TEST(CliRender, ColorNeverAndAutoOffATerminalAreThePlainText) {
+  for (const AnsiFile& f : ansi_files()) {
+    if (f.state != "410" && f.state != "0" && f.state != "16") continue;
+    const std::string base = "render --state " + f.state + (f.action.empty() ? "" : " --last-action " + f.action);
+    const std::string plain = strip_ansi(read_file_bytes(gymnasium_data("ansi/" + f.name)));
+    EXPECT_EQ(run_cli(base + " --color never").out, plain) << base;
+    EXPECT_EQ(run_cli(base).out, plain) << base << " (stdout is a file: auto = no colour)";
+  }
+}
+
+TEST(CliRender, BadStateOrActionFailsWithOneLine) {
+  expect_one_line_error(run_cli("render --state 500"), "500");
+  expect_one_line_error(run_cli("render --state -1"), "-1");
+  expect_one_line_error(run_cli("render --state 99999999999999999999999"));
+  expect_one_line_error(run_cli("render --state abc"));
+  expect_one_line_error(run_cli("render --state 1 --last-action 6"));
+  expect_one_line_error(run_cli("render --state 1 --color sometimes"));
+  expect_one_line_error(run_cli("render"));  // --state is required
+  EXPECT_EQ(run_cli("render --state 499 --last-action 5").status, 0);
+}
+
+TEST(CliTable, EqualsEveryPFile) {
+  const std::pair<const char*, const char*> cases[] = {
+      {"table", "P_default.csv"},
+      {"table --rainy", "P_rainy.csv"},
+      {"table --version v4", "taxi_v4/P_default.csv"},
+      {"table --rainy --version v4", "taxi_v4/P_rainy.csv"},
+  };
+  for (const auto& [args, file] : cases) {
+    const CliResult r = run_cli(args);
+    EXPECT_EQ(r.status, 0) << args << ": " << r.err;
+    EXPECT_TRUE(r.out == read_file_bytes(gymnasium_data(file))) << args << " differs from " << file;
+  }
+}
+
+TEST(CliTable, RainyProbabilityRules) {
+  expect_one_line_error(run_cli("table --rainy-probability 0.7"), "v4");  // v3 has no such argument
+  expect_one_line_error(run_cli("table --rainy --rainy-probability 0.7"), "v4");
+  expect_one_line_error(run_cli("table --rainy-probability 1.5 --version v4"), "1.5");
+  expect_one_line_error(run_cli("table --rainy-probability -0.5 --version v4"));
+  expect_one_line_error(run_cli("table --version v5"));
+  const CliResult r = run_cli("table --rainy --version v4 --rainy-probability 0.6");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const CsvFile parsed(r.out, "stdout", kPTableHeader);
+  EXPECT_EQ(parsed.size(), 7000U);
+  EXPECT_EQ(parsed[0][2], "0.6");
+  EXPECT_EQ(parsed[1][2], "0.2");
+}
+
+TEST(Cli, UnknownFlagsAndCommandsFail) {
+  expect_one_line_error(run_cli("table --foo"));
+  expect_one_line_error(run_cli("rollout --bogus", "reset 0\n"));
+  expect_one_line_error(run_cli("render --state 1 --colour always"));
+  expect_one_line_error(run_cli("frobnicate"));
+  expect_one_line_error(run_cli(""));  // a subcommand is required
+}
+
+TEST(Cli, HelpOfEveryCommandExitsZeroWithAnExample) {
+  for (const char* args : {"--help", "rollout --help", "render --help", "table --help"}) {
+    const CliResult r = run_cli(args);
+    EXPECT_EQ(r.status, 0) << args;
+    EXPECT_NE(r.out.find("Example"), std::string::npos) << args;
+    EXPECT_EQ(r.err, "") << args;
+  }
+  const CliResult r = run_cli("rollout --help");
+  for (const char* flag : {"--version", "--rainy", "--fickle", "--rainy-probability", "--fickle-probability",
+                           "--max-steps"}) {
+    EXPECT_NE(r.out.find(flag), std::string::npos) << flag;
+  }
+  const CliResult t = run_cli("render --help");
+  for (const char* flag : {"--state", "--last-action", "--color"}) EXPECT_NE(t.out.find(flag), std::string::npos) << flag;
+}
+
+}  // namespace
+}  // namespace smarttaxi::test
