@@ -69,6 +69,7 @@ void AgentConfig::validate() const {
   epsilon.validate("epsilon", 0.0, 1.0, false);
   if (!(gamma >= 0.0 && gamma <= 1.0)) throw Error(fmt::format("gamma must be in [0, 1], got {}", gamma));
   if (!std::isfinite(initial_q)) throw Error(fmt::format("initial_q must be finite, got {}", initial_q));
+  if (!(lambda >= 0.0 && lambda < 1.0)) throw Error(fmt::format("lambda must be in [0, 1), got {}", lambda));
   if (planning_steps < 0) throw Error(fmt::format("planning_steps must be >= 0, got {}", planning_steps));
   if (!(kappa >= 0.0 && std::isfinite(kappa))) throw Error(fmt::format("kappa must be >= 0, got {}", kappa));
   if (!(priority_threshold >= 0.0 && std::isfinite(priority_threshold))) {

@@ -41,41 +41,48 @@ Preset tuned_preset(Algo algo, bool stochastic) {
   p.train.max_steps = 0;
   switch (algo) {
     case Algo::sarsa:
-      a.alpha = Schedule::constant(stochastic ? 0.1 : 0.5);
-      a.epsilon = Schedule::exponential(0.1, 0.99, stochastic ? 0.001 : 0.0);
+      // Greedy SARSA with optimistic initial values (S&B §2.6): Q0 = 20 is above every return,
+      // so untried actions are tried systematically; α = 1 suits the deterministic table.
+      // Stochastic envs: α 0.1, ε 0.1 decayed to a 0.001 floor, Q0 = 0.
+      a.alpha = Schedule::constant(stochastic ? 0.1 : 1.0);
+      a.epsilon = stochastic ? Schedule::exponential(0.1, 0.999, 0.001) : Schedule::constant(0.0);
+      a.initial_q = stochastic ? 0.0 : 20.0;
       a.gamma = 1.0;
       p.train.episodes = stochastic ? 20000 : 1000;
       break;
     case Algo::expected_sarsa:
-      a.alpha = Schedule::constant(stochastic ? 0.1 : 0.5);
+      a.alpha = Schedule::constant(stochastic ? 0.1 : 1.0);
       a.epsilon = Schedule::constant(0.1);
-      a.gamma = 1.0;
-      p.train.episodes = stochastic ? 20000 : 2000;
+      a.initial_q = stochastic ? 0.0 : 20.0;
+      p.train.episodes = stochastic ? 20000 : 4000;
       break;
     case Algo::q_learning:
-      // The reference settings: α 0.1, γ 0.99, ε 0.1.
+      // The reference settings: α 0.1, γ 0.99, ε 0.1 (constant), Q0 = 0.
       p.train.episodes = stochastic ? 20000 : 10000;
       break;
     case Algo::double_q:
-      a.alpha = Schedule::constant(0.5);
-      a.gamma = 1.0;
-      p.train.episodes = stochastic ? 20000 : 4000;
+      a.alpha = Schedule::constant(stochastic ? 0.1 : 0.5);
+      p.train.episodes = stochastic ? 20000 : 10000;
       break;
     case Algo::dyna_q:
-      a.alpha = Schedule::constant(stochastic ? 0.5 : 1.0);
-      a.gamma = 0.99;
+      // Optimistic Q0 = 20 plus 50 planning updates per step spread the optimism through the
+      // model; α = 1 on the deterministic table; counts model with expected updates when noisy.
+      // Noisy tables: Q0 = 0 (optimism left on rarely tried pairs misleads the greedy policy).
+      a.alpha = Schedule::constant(1.0);
+      a.initial_q = stochastic ? 0.0 : 20.0;
       a.planning_steps = 50;
       a.model = stochastic ? ModelKind::counts : ModelKind::deterministic;
       p.train.episodes = stochastic ? 3000 : 500;
       break;
     case Algo::prioritized_sweeping:
       a.alpha = Schedule::constant(1.0);
-      a.gamma = 0.99;
+      a.initial_q = stochastic ? 0.0 : 20.0;
       a.planning_steps = 50;
       a.model = stochastic ? ModelKind::counts : ModelKind::deterministic;
-      p.train.episodes = stochastic ? 3000 : 500;
+      p.train.episodes = stochastic ? 2000 : 500;
       break;
     case Algo::random:
+      a.gamma = 0.99;
       a.explore = MaskKind::all;
       a.exploit = MaskKind::all;
       p.train.episodes = 1000;
@@ -89,6 +96,9 @@ Preset tuned_preset(Algo algo, bool stochastic) {
       p.train.episodes = 1;
       break;
   }
+  // The optimum that counts is undiscounted: on noisy tables a discounted agent prefers a
+  // different (worse undiscounted) policy, so stochastic presets learn with γ = 1.
+  if (stochastic) a.gamma = 1.0;
   p.description = fmt::format("tuned {}{}", algo_name(algo), stochastic ? " (stochastic env)" : "");
   return p;
 }

@@ -74,6 +74,9 @@ struct AgentConfig {
   MaskKind exploit = MaskKind::all;
   /// Break argmax ties at random (else the lowest index, as NumPy).
   bool random_ties = false;
+  /// SARSA only: trace decay λ in [0, 1) of SARSA(λ) with replacing traces (S&B §12.7);
+  /// 0 = one-step SARSA.
+  double lambda = 0.0;
   /// Dyna-Q / prioritized sweeping: model updates per real step, >= 0.
   int planning_steps = 50;
   /// Dyna-Q / prioritized sweeping: which model is learnt.

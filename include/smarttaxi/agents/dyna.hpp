@@ -106,8 +106,8 @@ class LearnedModel {
   std::vector<std::uint32_t> seen_;
 };
 
-/// Dyna-Q (S&B §8.2, tabular Dyna-Q box): after each real step, (d) a Q-learning update,
-/// (e) the model update, (f) `planning_steps` updates of pairs drawn uniformly from those seen,
+/// Dyna-Q (S&B §8.2, tabular Dyna-Q box): after each real step, (e) the model update,
+/// (d) a Q-learning update (with the counts model: the expected update over the model), (f) `planning_steps` updates of pairs drawn uniformly from those seen,
 /// Q(k) += α (model target(k) − Q(k)). With κ > 0 it is Dyna-Q+ (S&B §8.3): planning rewards get
 /// the bonus κ·sqrt(τ), τ = real steps since the pair was last tried. The next action is chosen
 /// after planning.
@@ -128,9 +128,12 @@ class DynaQAgent : public TabularAgentBase {
     const std::uint32_t A = q_.num_actions();
     const std::uint32_t k = s * A + a;
     double& qsa = q_(s, a);
-    const double target = terminated ? r : r + gamma_ * q_.max(s2, policy_.exploit[s2]);
-    qsa += alpha_ * (target - qsa);
     model_.observe(k, r, s2, terminated);
+    // (d) direct RL: the sample target; with the counts model the expected target over it.
+    const double target = model_.kind() == ModelKind::counts
+                              ? model_.target(k, q_, policy_.exploit, gamma_)
+                              : (terminated ? r : r + gamma_ * q_.max(s2, policy_.exploit[s2]));
+    qsa += alpha_ * (target - qsa);
     ++time_;
     if (kappa_ > 0) last_tried_[k] = time_;
     plan();

@@ -3,6 +3,7 @@
 /// and an optional random tie-break.
 #pragma once
 
+#include <bit>
 #include <cstdint>
 #include <vector>
 
@@ -18,16 +19,12 @@ using Policy = std::vector<std::uint32_t>;
 /// Lowest-index argmax of q[a] over the actions in `mask` (NumPy's `argmax` on the masked row).
 /// `mask` must be non-empty.
 inline std::uint32_t argmax_masked(const double* q, std::uint32_t num_actions, std::uint8_t mask) {
-  std::uint32_t best = 0;
-  double best_v = 0;
-  bool found = false;
-  for (std::uint32_t a = 0; a < num_actions; ++a) {
-    if (((mask >> a) & 1U) == 0) continue;
-    if (!found || q[a] > best_v) {
-      best = a;
-      best_v = q[a];
-      found = true;
-    }
+  std::uint32_t best = static_cast<std::uint32_t>(std::countr_zero(static_cast<unsigned>(mask)));
+  double best_v = q[best];
+  for (std::uint32_t a = best + 1; a < num_actions; ++a) {
+    const bool take = ((mask >> a) & 1U) != 0 && q[a] > best_v;  // strict: ties keep the lower index
+    best = take ? a : best;
+    best_v = take ? q[a] : best_v;
   }
   return best;
 }

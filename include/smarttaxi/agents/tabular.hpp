@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <utility>
+#include <vector>
 
 #include "smarttaxi/agents/config.hpp"
 #include "smarttaxi/agents/explore.hpp"
@@ -84,10 +85,23 @@ enum class TdRule : std::uint8_t { sarsa, expected_sarsa, q_learning };
 /// * Q-learning (S&B §6.5): max over the exploit mask of Q(s', ·).
 /// For Expected SARSA and Q-learning the next action is chosen after the update.
 /// On truncation the target still bootstraps; the returned action is then unused.
+/// SARSA with λ > 0 is SARSA(λ) with replacing traces (S&B §12.7): the TD error
+/// δ = target − Q(s,a) updates every traced pair by α δ e, the pair (s,a) gets e = 1, traces
+/// decay by γλ per step, are dropped below 1e-6 and cleared at the end of each episode.
 template <TdRule Rule>
 class TdAgent : public TabularAgentBase {
  public:
-  using TabularAgentBase::TabularAgentBase;
+  TdAgent(std::uint32_t num_states, std::uint32_t num_actions, const AgentConfig& config,
+          const ActionMasks& explore = {}, const ActionMasks& exploit = {}, std::uint64_t seed = 0)
+      : TabularAgentBase(num_states, num_actions, config, explore, exploit, seed) {
+    if constexpr (Rule == TdRule::sarsa) {
+      lambda_ = config.lambda;
+      if (lambda_ > 0) {
+        trace_.assign(q_.values().size(), 0.0);
+        active_.reserve(q_.values().size());
+      }
+    }
+  }
 
   /// Learns from (s, a, r, s2) and returns the next action.
   std::uint32_t step(std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated,
@@ -96,6 +110,10 @@ class TdAgent : public TabularAgentBase {
     if constexpr (Rule == TdRule::sarsa) {
       const std::uint32_t a2 = terminated ? 0 : policy_.select(q_, s2, rng_);
       const double target = terminated ? r : r + gamma_ * q_(s2, a2);
+      if (lambda_ > 0) {
+        trace_update(s * q_.num_actions() + a, target - qsa);
+        return a2;
+      }
       qsa += alpha_ * (target - qsa);
       return a2;
     } else if constexpr (Rule == TdRule::expected_sarsa) {
@@ -117,6 +135,37 @@ class TdAgent : public TabularAgentBase {
       return g;
     }
   }
+
+  /// Clears the eligibility traces (SARSA(λ)).
+  void end_episode() {
+    for (std::uint32_t k : active_) trace_[k] = 0;
+    active_.clear();
+  }
+
+ private:
+  void trace_update(std::uint32_t k, double delta) {
+    if (trace_[k] == 0) active_.push_back(k);
+    trace_[k] = 1.0;  // replacing trace
+    double* q = q_.values().data();
+    const double ad = alpha_ * delta;
+    const double decay = gamma_ * lambda_;
+    for (std::size_t i = 0; i < active_.size();) {
+      const std::uint32_t j = active_[i];
+      q[j] += ad * trace_[j];
+      trace_[j] *= decay;
+      if (trace_[j] < 1e-6) {
+        trace_[j] = 0;
+        active_[i] = active_.back();
+        active_.pop_back();
+      } else {
+        ++i;
+      }
+    }
+  }
+
+  double lambda_ = 0;
+  std::vector<double> trace_;
+  std::vector<std::uint32_t> active_;
 };
 
 /// SARSA (S&B §6.4).
@@ -153,6 +202,13 @@ class DoubleQAgent : public TabularAgentBase {
     q_(s, a) = q1_(s, a) + q2_(s, a);
     if (terminated || truncated) return 0;
     return next_action(s2);
+  }
+  /// Replaces both tables (for tests and checkpoints); Q1 + Q2 is recomputed.
+  void set_tables(const QTable& q1, const QTable& q2) {
+    SMARTTAXI_CHECK(q1.values().size() == q_.values().size() && q2.values().size() == q_.values().size());
+    q1_ = q1;
+    q2_ = q2;
+    for (std::size_t i = 0; i < q_.values().size(); ++i) q_.values()[i] = q1_.values()[i] + q2_.values()[i];
   }
   /// The first table (updated on heads).
   const QTable& q1() const { return q1_; }

@@ -1,0 +1,100 @@
+// Dyna-Q model replay and prioritized sweeping's queue order on hand-made chains.
+#include "smarttaxi/agents/dyna.hpp"
+
+#include <gtest/gtest.h>
+
+namespace smarttaxi {
+namespace {
+
+AgentConfig config(int n) {
+  AgentConfig c;
+  c.alpha = Schedule::constant(1.0);
+  c.gamma = 1.0;
+  c.epsilon = Schedule::constant(0.0);
+  c.planning_steps = n;
+  return c;
+}
+
+TEST(LearnedModel, DeterministicAndCounts) {
+  LearnedModel det(3, 1, ModelKind::deterministic);
+  QTable q(3, 1);
+  q(1, 0) = 2.0;
+  const ActionMasks all(3, 1);
+  EXPECT_TRUE(det.observe(0, -1.0, 1, false));
+  EXPECT_FALSE(det.observe(0, -1.0, 1, false));
+  EXPECT_DOUBLE_EQ(det.target(0, q, all, 0.5), -1.0 + 0.5 * 2.0);
+  EXPECT_TRUE(det.observe(0, 3.0, 2, true));  // the last outcome replaces the old one
+  EXPECT_DOUBLE_EQ(det.target(0, q, all, 0.5), 3.0);
+
+  LearnedModel cnt(3, 1, ModelKind::counts);
+  cnt.observe(0, -1.0, 1, false);
+  cnt.observe(0, -1.0, 1, false);
+  cnt.observe(0, 3.0, 2, true);
+  // 2/3 · (−1 + 1·2) + 1/3 · 3 = 2/3 + 1 = 5/3.
+  EXPECT_NEAR(cnt.target(0, q, all, 1.0), 5.0 / 3.0, 1e-15);
+  EXPECT_EQ(cnt.seen_pairs(), (std::vector<std::uint32_t>{0}));
+}
+
+TEST(DynaQ, PlanningReplaysTheModel) {
+  // Chain 0 → 1 → 2 (terminal, reward 1), one action. After the second real step only
+  // planning can carry the reward back to Q(0).
+  DynaQAgent ag(3, 1, config(20), {}, {}, 4);
+  ag.step(0, 0, 0.0, 1, false, false);
+  EXPECT_DOUBLE_EQ(ag.q()(0, 0), 0.0);
+  ag.step(1, 0, 1.0, 2, true, false);
+  EXPECT_DOUBLE_EQ(ag.q()(1, 0), 1.0);
+  EXPECT_DOUBLE_EQ(ag.q()(0, 0), 1.0);  // 20 uniform draws over 2 pairs hit pair 0 (fixed seed)
+  EXPECT_EQ(ag.model().seen_pairs(), (std::vector<std::uint32_t>{0, 1}));
+
+  DynaQAgent none(3, 1, config(0));
+  none.step(0, 0, 0.0, 1, false, false);
+  none.step(1, 0, 1.0, 2, true, false);
+  EXPECT_DOUBLE_EQ(none.q()(0, 0), 0.0);  // no planning: plain Q-learning
+}
+
+TEST(DynaQ, PlusBonus) {
+  // One pair, tried at time 1; after real steps of another pair the bonus κ·sqrt(τ) enters.
+  AgentConfig c = config(1);
+  c.kappa = 0.5;
+  c.alpha = Schedule::constant(1.0);
+  DynaQAgent ag(2, 1, c);
+  ag.step(0, 0, 0.0, 1, true, false);  // time 1: planning on pair 0 with τ = 0
+  EXPECT_DOUBLE_EQ(ag.q()(0, 0), 0.0);
+  // Pair 1 seen at time 2; planning draws from {0, 1}: pair 0 gets 0 + 0.5·sqrt(1) if drawn.
+  ag.step(1, 0, 0.0, 0, true, false);
+  const double q0 = ag.q()(0, 0);
+  EXPECT_TRUE(q0 == 0.0 || q0 == 0.5);
+}
+
+TEST(PrioritizedSweeping, QueueOrderFollowsPredecessors) {
+  // Chain 0 → 1 → 2 → 3 (terminal, reward 1). The first two real steps have priority 0.
+  PrioritizedSweepingAgent ag(4, 1, config(10));
+  ag.step(0, 0, 0.0, 1, false, false);
+  ag.step(1, 0, 0.0, 2, false, false);
+  EXPECT_TRUE(ag.last_updates().empty());
+  ag.step(2, 0, 1.0, 3, true, false);
+  // Pair 2 (priority 1), then its predecessor 1, then 0.
+  EXPECT_EQ(ag.last_updates(), (std::vector<std::uint32_t>{2, 1, 0}));
+  EXPECT_DOUBLE_EQ(ag.q()(0, 0), 1.0);
+  EXPECT_EQ(ag.queue_size(), 0U);
+}
+
+TEST(PrioritizedSweeping, HigherPriorityFirst) {
+  // Two terminal pairs with rewards 1 and 5, then one planning step each: the larger error
+  // (pair 1, |5 − 0|) is swept first when both are queued.
+  AgentConfig c = config(1);
+  PrioritizedSweepingAgent ag(3, 2, c);
+  // Real step: (0, 0) → terminal reward 1: queued and swept.
+  ag.step(0, 0, 1.0, 2, true, false);
+  EXPECT_EQ(ag.last_updates(), (std::vector<std::uint32_t>{0}));
+  // (1, 0) → state 0 reward 0: priority |0 + max Q(0) − 0| = 1; (0, 1) → terminal 5.
+  ag.step(1, 0, 0.0, 0, false, false);
+  EXPECT_EQ(ag.last_updates(), (std::vector<std::uint32_t>{2}));  // pair index 1·2 + 0
+  ag.step(0, 1, 5.0, 2, true, false);
+  EXPECT_EQ(ag.last_updates(), (std::vector<std::uint32_t>{1}));
+  // Q(0, 1) = 5 changed V(0): its predecessor (1, 0) is queued with priority 4.
+  EXPECT_EQ(ag.queue_size(), 1U);
+}
+
+}  // namespace
+}  // namespace smarttaxi

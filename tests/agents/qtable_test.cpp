@@ -1,0 +1,126 @@
+#include "smarttaxi/agents/qtable.hpp"
+
+#include <gtest/gtest.h>
+
+#include "smarttaxi/agents/masks.hpp"
+#include "smarttaxi/agents/schedule.hpp"
+#include "smarttaxi/env.hpp"
+#include "smarttaxi/error.hpp"
+
+namespace smarttaxi {
+namespace {
+
+TEST(QTable, ArgmaxTakesLowestIndexOnTies) {
+  QTable q(1, 6);
+  q(0, 2) = 3;
+  q(0, 4) = 3;
+  EXPECT_EQ(q.argmax(0), 2U);
+  EXPECT_EQ(q.argmax(0, 0b110000), 4U);  // mask {4, 5}
+  EXPECT_EQ(q.argmax(0, 0b000001), 0U);  // only action 0 allowed
+  q(0, 5) = 3.5;
+  EXPECT_EQ(q.argmax(0), 5U);
+  EXPECT_DOUBLE_EQ(q.max(0, 0b011111), 3.0);
+}
+
+TEST(QTable, ArgmaxAllEqualIsZero) {
+  QTable q(2, 6, 1.5);
+  EXPECT_EQ(q.argmax(1), 0U);
+  EXPECT_EQ(q.argmax(1, 0b101000), 3U);
+}
+
+TEST(QTable, RandomTieBreakPicksOnlyAmongTies) {
+  QTable q(1, 6);
+  q(0, 1) = 2;
+  q(0, 3) = 2;
+  q(0, 5) = 2;
+  FastRng rng(5);
+  int count[6] = {};
+  for (int i = 0; i < 3000; ++i) ++count[q.argmax_random(0, 0x3F, rng)];
+  EXPECT_EQ(count[0] + count[2] + count[4], 0);
+  for (int a : {1, 3, 5}) EXPECT_GT(count[a], 800);
+  // Action 5 masked out: only 1 and 3 tie.
+  for (int i = 0; i < 50; ++i) {
+    const std::uint32_t a = q.argmax_random(0, 0b001010, rng);
+    EXPECT_TRUE(a == 1 || a == 3);
+  }
+  // A single best action: no draw at all.
+  const FastRng::State before = rng.get_state();
+  q(0, 3) = 9;
+  EXPECT_EQ(q.argmax_random(0, 0x3F, rng), 3U);
+  EXPECT_EQ(rng.get_state(), before);
+}
+
+TEST(QTable, GreedyPolicyAndHash) {
+  QTable q(2, 3);
+  q(0, 2) = 1;
+  q(1, 1) = -1;
+  EXPECT_EQ(greedy_policy(q), (Policy{2, 0}));
+  EXPECT_EQ(greedy_policy(q, {0b011, 0b010}), (Policy{0, 1}));
+  const std::uint64_t h = fnv1a_hash(q);
+  q(1, 1) = -1.0000000000000002;
+  EXPECT_NE(fnv1a_hash(q), h);
+  EXPECT_EQ(fnv1a_hash(QTable(0, 1)), 0xcbf29ce484222325ULL);  // FNV offset basis: no bytes
+}
+
+TEST(Masks, NthBitAndUniform) {
+  EXPECT_EQ(nth_set_bit(0b101100, 0), 2U);
+  EXPECT_EQ(nth_set_bit(0b101100, 1), 3U);
+  EXPECT_EQ(nth_set_bit(0b101100, 2), 5U);
+  FastRng rng(1);
+  for (int i = 0; i < 200; ++i) {
+    const std::uint32_t a = uniform_action(0b100100, rng);
+    EXPECT_TRUE(a == 2 || a == 5);
+  }
+}
+
+TEST(Masks, GymAndStudyMasks) {
+  const TaxiModel model(TaxiConfig{});
+  const ActionMasks gym = gym_masks(model);
+  const ActionMasks study = study_allowed_masks(model);
+  ASSERT_EQ(gym.size(), 500U);
+  for (std::uint32_t s = 0; s < 500; ++s) EXPECT_EQ(gym[s], model.action_mask(s));
+  // Taxi on R with the passenger waiting at R, destination G: only Pickup.
+  EXPECT_EQ(study[model.encode({0, 0, 0, 1})], 1U << kPickup);
+  // Passenger aboard on its destination G (0,4): only Dropoff.
+  EXPECT_EQ(study[model.encode({0, 4, 4, 1})], 1U << kDropoff);
+  // Aboard on a wrong letter (Y): the four moves (Dropoff is not allowed by the study).
+  EXPECT_EQ(study[model.encode({4, 0, 4, 1})], 0x0FU);
+  EXPECT_EQ(gym[model.encode({4, 0, 4, 1})] & (1U << kDropoff), 1U << kDropoff);
+  // Elsewhere: the four moves.
+  EXPECT_EQ(study[model.encode({2, 2, 0, 1})], 0x0FU);
+}
+
+TEST(Masks, ResolveChecks) {
+  EXPECT_EQ(resolve_masks({}, 3, 6), (ActionMasks{0x3F, 0x3F, 0x3F}));
+  EXPECT_THROW(resolve_masks({1, 2}, 3, 6), Error);
+  EXPECT_THROW(resolve_masks({1, 0, 2}, 3, 6), Error);
+  EXPECT_THROW(resolve_masks({1, 0x40, 2}, 3, 6), Error);
+}
+
+TEST(Schedule, Values) {
+  EXPECT_DOUBLE_EQ(Schedule::constant(0.3).at(1000), 0.3);
+  const Schedule e = Schedule::exponential(0.1, 0.99, 0.05);
+  EXPECT_DOUBLE_EQ(e.at(0), 0.1);
+  EXPECT_DOUBLE_EQ(e.at(2), 0.1 * 0.99 * 0.99);
+  EXPECT_DOUBLE_EQ(e.at(100), 0.05);  // 0.1 · 0.99^100 ≈ 0.0366 is below the floor
+  const Schedule l = Schedule::linear(1.0, 0.2, 4);
+  EXPECT_DOUBLE_EQ(l.at(0), 1.0);
+  EXPECT_DOUBLE_EQ(l.at(1), 0.8);
+  EXPECT_DOUBLE_EQ(l.at(2), 0.6);
+  EXPECT_DOUBLE_EQ(l.at(4), 0.2);
+  EXPECT_DOUBLE_EQ(l.at(40), 0.2);
+}
+
+TEST(Schedule, Validate) {
+  EXPECT_NO_THROW(Schedule::exponential(0.1, 0.99).validate("epsilon", 0, 1, false));
+  EXPECT_THROW(Schedule::constant(1.5).validate("epsilon", 0, 1, false), Error);
+  EXPECT_THROW(Schedule::constant(0.0).validate("alpha", 0, 1, true), Error);
+  EXPECT_THROW(Schedule::exponential(0.1, 0.0).validate("epsilon", 0, 1, false), Error);
+  EXPECT_THROW(Schedule::exponential(0.1, 1.01).validate("epsilon", 0, 1, false), Error);
+  EXPECT_THROW(Schedule::linear(0.5, 0.1, 0).validate("epsilon", 0, 1, false), Error);
+  EXPECT_EQ(parse_schedule_kind("linear"), Schedule::Kind::linear);
+  EXPECT_THROW(parse_schedule_kind("cosine"), Error);
+}
+
+}  // namespace
+}  // namespace smarttaxi

@@ -1,0 +1,141 @@
+// The episode runner, determinism, presets and the train-by-name entry point.
+#include "smarttaxi/agents/runner.hpp"
+
+#include <gtest/gtest.h>
+
+#include "smarttaxi/agents.hpp"
+#include "test_mdps.hpp"
+
+namespace smarttaxi {
+namespace {
+
+TEST(Runner, RecordsReturnStepsPenaltiesAndStops) {
+  TaxiEnv env;
+  AgentConfig c;
+  c.epsilon = Schedule::exponential(0.5, 0.9);
+  RandomAgent ag(env.num_states(), env.num_actions(), c, {}, {}, 1);
+  TrainOptions o;
+  o.episodes = 50;
+  o.max_steps = 30;
+  std::vector<EpisodeRecord> recs;
+  const TrainSummary sum = train(env, ag, o, [&](const EpisodeRecord& r) {
+    recs.push_back(r);
+    return recs.size() < 20;
+  });
+  EXPECT_TRUE(sum.stopped);
+  ASSERT_EQ(recs.size(), 20U);
+  std::int64_t total = 0;
+  for (const EpisodeRecord& r : recs) {
+    total += r.steps;
+    EXPECT_LE(r.steps, 30);
+    EXPECT_TRUE(r.success || (r.truncated && r.steps == 30));
+    EXPECT_LE(r.ret, 20.0 - (r.steps - 1) - 9.0 * r.penalties);
+    EXPECT_EQ(r.total_steps, total);
+  }
+  EXPECT_EQ(sum.steps, total);
+  EXPECT_DOUBLE_EQ(recs[2].epsilon, 0.5 * 0.9 * 0.9);
+}
+
+TEST(Runner, TabularEnvChain) {
+  const TabularMdp m = testing::chain_mdp(4);
+  TabularEnv env(m, 0);
+  AgentConfig c;
+  c.alpha = Schedule::constant(1.0);
+  c.gamma = 1.0;
+  c.epsilon = Schedule::constant(0.0);
+  QLearningAgent ag(m.num_states, 1, c);
+  TrainOptions o;
+  o.episodes = 4;
+  std::vector<EpisodeRecord> recs;
+  train(env, ag, o, [&](const EpisodeRecord& r) { recs.push_back(r); });
+  for (const EpisodeRecord& r : recs) {
+    EXPECT_EQ(r.steps, 4);
+    EXPECT_DOUBLE_EQ(r.ret, 1.0);
+    EXPECT_TRUE(r.success);
+  }
+  // One backup per episode travels one state back: after 4 episodes Q(0) = 1.
+  EXPECT_DOUBLE_EQ(ag.q()(0, 0), 1.0);
+}
+
+TrainResult short_run(Algo algo) {
+  TaxiEnv env;
+  Preset p = tuned_preset(algo);
+  p.train.episodes = algo == Algo::dyna_q ? 30 : 200;
+  p.train.env_seed = 7;
+  p.train.agent_seed = 8;
+  return train_taxi(env, p.agent, p.train);
+}
+
+TEST(Determinism, SameSeedSameTable) {
+  for (Algo a : {Algo::sarsa, Algo::q_learning, Algo::expected_sarsa, Algo::double_q, Algo::dyna_q,
+                 Algo::prioritized_sweeping}) {
+    const TrainResult r1 = short_run(a);
+    const TrainResult r2 = short_run(a);
+    EXPECT_EQ(fnv1a_hash(r1.q), fnv1a_hash(r2.q)) << algo_name(a);
+    EXPECT_EQ(r1.q, r2.q) << algo_name(a);
+  }
+}
+
+TEST(Determinism, PinnedHashes) {
+  // Changes here mean the RNG use or an update rule changed: intentional changes re-pin.
+  EXPECT_EQ(fnv1a_hash(short_run(Algo::q_learning).q), 18049253880254433127ULL);
+  EXPECT_EQ(fnv1a_hash(short_run(Algo::sarsa).q), 3814524519607841717ULL);
+  EXPECT_EQ(fnv1a_hash(short_run(Algo::dyna_q).q), 4285979633289924599ULL);
+}
+
+TEST(Presets, ParseAndValidate) {
+  for (int i = 0; i < kNumAlgos; ++i) {
+    const Algo a = static_cast<Algo>(i);
+    EXPECT_EQ(parse_algo(algo_name(a)), a);
+    EXPECT_NO_THROW(tuned_preset(a).agent.validate());
+    EXPECT_NO_THROW(tuned_preset(a, true).agent.validate());
+  }
+  try {
+    parse_algo("monte-carlo");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("prioritized-sweeping"), std::string::npos);
+  }
+  EXPECT_THROW(make_preset("best", Algo::sarsa), Error);
+  const Preset p = paper_preset();
+  EXPECT_EQ(p.agent.algo, Algo::sarsa);
+  EXPECT_DOUBLE_EQ(p.agent.gamma, 0.95);
+  EXPECT_DOUBLE_EQ(p.agent.epsilon.at(1), 0.1 * 0.99);
+  EXPECT_EQ(p.agent.explore, MaskKind::study);
+  EXPECT_EQ(p.agent.exploit, MaskKind::all);
+  EXPECT_EQ(p.train.episodes, 1000);
+  EXPECT_EQ(p.train.max_steps, 30);
+  EXPECT_EQ(parse_mask_kind("gym"), MaskKind::gym);
+  EXPECT_THROW(parse_mask_kind("none"), Error);
+  EXPECT_THROW(parse_model_kind("neural"), Error);
+  TrainConfig t;
+  t.episodes = 0;
+  EXPECT_THROW(t.validate(), Error);
+}
+
+TEST(Presets, EveryAlgorithmTrainsByName) {
+  TaxiEnv env;
+  const PlanningResult vi = value_iteration(env.mdp());
+  for (int i = 0; i < kNumAlgos; ++i) {
+    Preset p = tuned_preset(static_cast<Algo>(i));
+    p.train.episodes = std::min<std::int64_t>(p.train.episodes, 20);
+    const TrainResult r = train_taxi(env, p.agent, p.train);
+    EXPECT_EQ(r.policy.size(), 500U) << algo_name(p.agent.algo);
+    if (!is_learning_algo(p.agent.algo)) {
+      EXPECT_TRUE(evaluate_deterministic(env.mdp(), r.policy, vi.v).optimal()) << algo_name(p.agent.algo);
+    } else {
+      EXPECT_EQ(r.episodes.size(), 20U);
+    }
+  }
+}
+
+TEST(Presets, DynaQReachesTheOptimum) {
+  TaxiEnv env;
+  const PlanningResult vi = value_iteration(env.mdp());
+  const Preset p = tuned_preset(Algo::dyna_q);
+  const TrainResult r = train_taxi(env, p.agent, p.train);
+  EXPECT_TRUE(evaluate_deterministic(env.mdp(), r.policy, vi.v).optimal());
+}
+
+}  // namespace
+}  // namespace smarttaxi
