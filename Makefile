@@ -24,6 +24,7 @@ test: build
 
 bench: build
 	@$(BUILD)/bin/smart-taxi-bench --benchmark_counters_tabular=true
+	@$(BUILD)/bin/smart-taxi bench learning
 
 clean:
 	@rm -rf $(BUILD)
