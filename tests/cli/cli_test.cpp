@@ -92,14 +92,15 @@ std::pair<std::string, std::string> rollout_script(const CsvFile& file, Keep kee
   for (const CsvRow& r : file) {
     if (!keep(r)) continue;
     if (r[4] == "0") {
-      input += r[3] == "0" ? "reset " + r[2] + "\n" : "reset\n";
+      input += r[3] == "0" ? "reset " + r.str(2) + "\n" : "reset\n";
     } else {
-      input += r[5] + "\n";
+      input += r.str(5) + "\n";
     }
     // The row from `t` on: drop variant,policy,seed,episode.
     std::size_t pos = 0;
     for (int k = 0; k < 4; ++k) pos = r.line.find(',', pos) + 1;
-    expected += r.line.substr(pos) + "\n";
+    expected += r.line.substr(pos);
+    expected += '\n';
   }
   return {input, expected};
 }

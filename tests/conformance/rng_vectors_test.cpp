@@ -19,7 +19,7 @@ TEST(RngVectors, SeedSequenceStateAndRawOutputs) {
                       "raw_4", "raw_5"});
   ASSERT_EQ(file.size(), 20U);
   for (const CsvRow& r : file) {
-    SCOPED_TRACE("seed " + r[0]);
+    SCOPED_TRACE("seed " + r.str(0));
     const Seed seed = Seed::parse(r[0]);
     EXPECT_EQ(seed.to_string(), r[0]);
     const std::vector<std::uint64_t> words = seed_sequence_state(seed, 4);
@@ -37,10 +37,11 @@ TEST(RngVectors, RandomAndChoiceCallSequence) {
   std::map<std::string, long long> next_index;
   int randoms = 0, choices = 0;
   for (const CsvRow& r : file) {
-    SCOPED_TRACE("line " + std::to_string(r.line_no) + ": " + r.line);
-    auto it = gens.find(r[0]);
-    if (it == gens.end()) it = gens.emplace(r[0], Pcg64(Seed::parse(r[0]))).first;
-    ASSERT_EQ(r.integer(1), next_index[r[0]]++) << "calls are numbered from 0 per seed";
+    SCOPED_TRACE("line " + std::to_string(r.line_no) + ": " + std::string(r.line));
+    const std::string seed = r.str(0);
+    auto it = gens.find(seed);
+    if (it == gens.end()) it = gens.emplace(seed, Pcg64(Seed::parse(seed))).first;
+    ASSERT_EQ(r.integer(1), next_index[seed]++) << "calls are numbered from 0 per seed";
     Pcg64& rng = it->second;
     if (r[2] == "random") {
       const double u = rng.random();

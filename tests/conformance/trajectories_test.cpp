@@ -55,7 +55,7 @@ TEST_P(TrajectoryTest, EveryRowEveryField) {
   int failures = 0;
   bool episode_over = true;
   for (const CsvRow& r : file) {
-    const std::string& variant = r[0];
+    const std::string variant = r.str(0);
     auto it = envs.find(variant);
     if (it == envs.end()) it = envs.emplace(variant, TaxiEnv(variant_config(variant, c.version))).first;
     TaxiEnv& env = it->second;
@@ -74,7 +74,7 @@ TEST_P(TrajectoryTest, EveryRowEveryField) {
       obs = res.obs;
       prob = res.prob;
       mask = res.action_mask;
-      ++resets_per_policy[variant + "/" + r[1]];
+      ++resets_per_policy[variant + "/" + r.str(1)];
       episode_over = false;
     } else {
       ASSERT_FALSE(episode_over) << c.file << ":" << r.line_no << ": step row after the episode ended";
@@ -126,7 +126,7 @@ TEST(Trajectories, V4DefaultAndFickleRowsEqualV3) {
   const CsvFile v3(gymnasium_data("trajectories.csv"), kTrajectoryHeader);
   const CsvFile v4(gymnasium_data("taxi_v4/trajectories.csv"), kTrajectoryHeader);
   auto lines = [](const CsvFile& f, const std::string& variant) {
-    std::vector<std::string> out;
+    std::vector<std::string_view> out;
     for (const CsvRow& r : f) {
       if (r[0] == variant) out.push_back(r.line);
     }

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <fstream>
 #include <iterator>
+#include <memory>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -34,9 +35,10 @@ inline std::string read_file_bytes(const std::string& path) {
   return std::move(ss).str();
 }
 
-/// Splits `line` at commas (no quoting: the conformance files never need it).
-inline std::vector<std::string> split_csv_line(std::string_view line) {
-  std::vector<std::string> out;
+/// Splits `line` at commas (no quoting: the conformance files never need it). The fields view
+/// into `line`.
+inline std::vector<std::string_view> split_csv_line(std::string_view line) {
+  std::vector<std::string_view> out;
   std::size_t start = 0;
   while (true) {
     const std::size_t comma = line.find(',', start);
@@ -82,19 +84,21 @@ inline std::uint64_t parse_hex_u64(std::string_view text) {
   return v;
 }
 
-/// One CSV row: its fields and the raw line (for byte-exact comparisons and messages).
+/// One CSV row: its fields and the raw line (for byte-exact comparisons and messages), as views
+/// into the text owned by its CsvFile.
 struct CsvRow {
-  std::vector<std::string> fields;
-  std::string line;
+  std::vector<std::string_view> fields;
+  std::string_view line;
   std::size_t line_no = 0;  ///< 1-based line number in the file (the header is line 1)
 
-  const std::string& operator[](std::size_t i) const { return fields.at(i); }
+  std::string_view operator[](std::size_t i) const { return fields.at(i); }
+  std::string str(std::size_t i) const { return std::string(fields.at(i)); }
   long long integer(std::size_t i) const { return parse_int(fields.at(i)); }
   double number(std::size_t i) const { return parse_double(fields.at(i)); }
   /// 0/1 column as bool; throws on anything else.
   bool flag(std::size_t i) const {
-    const std::string& f = fields.at(i);
-    if (f != "0" && f != "1") throw std::runtime_error("not a 0/1 flag: '" + f + "'");
+    const std::string_view f = fields.at(i);
+    if (f != "0" && f != "1") throw std::runtime_error("not a 0/1 flag: '" + std::string(f) + "'");
     return f == "1";
   }
 };
@@ -107,8 +111,10 @@ class CsvFile {
       : CsvFile(read_file_bytes(path), path, expected_header) {}
 
   /// From text already in memory (`name` is used in messages).
-  CsvFile(const std::string& text, const std::string& name, const std::vector<std::string>& expected_header)
-      : header_(expected_header) {
+  CsvFile(std::string text_in, const std::string& name, const std::vector<std::string>& expected_header)
+      : text_(std::make_unique<const std::string>(std::move(text_in))), header_(expected_header) {
+    const std::string& text = *text_;
+    const std::vector<std::string_view> header_views(header_.begin(), header_.end());
     if (text.empty() || text.back() != '\n') throw std::runtime_error(name + ": empty or no final newline");
     std::size_t pos = 0;
     std::size_t line_no = 0;
@@ -118,15 +124,15 @@ class CsvFile {
       pos = nl + 1;
       ++line_no;
       if (line_no == 1) {
-        if (split_csv_line(line) != expected_header) {
+        if (split_csv_line(line) != header_views) {
           throw std::runtime_error(name + ": unexpected header '" + std::string(line) + "'");
         }
         continue;
       }
-      CsvRow row{split_csv_line(line), std::string(line), line_no};
+      CsvRow row{split_csv_line(line), line, line_no};
       if (row.fields.size() != header_.size()) {
         throw std::runtime_error(name + ":" + std::to_string(line_no) + ": expected " +
-                                 std::to_string(header_.size()) + " fields: '" + row.line + "'");
+                                 std::to_string(header_.size()) + " fields: '" + std::string(line) + "'");
       }
       rows_.push_back(std::move(row));
     }
@@ -149,6 +155,7 @@ class CsvFile {
   }
 
  private:
+  std::unique_ptr<const std::string> text_;  // stable address: rows view into it
   std::vector<std::string> header_;
   std::vector<CsvRow> rows_;
 };
