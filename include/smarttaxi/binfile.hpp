@@ -59,6 +59,13 @@ class ByteWriter {
     put(static_cast<std::uint64_t>(s.size()));
     bytes_.append(s);
   }
+  /// A vector of padding-free trivially copyable values (count, then the raw values).
+  template <class T>
+  void put_vector(const std::vector<T>& v) {
+    static_assert(std::is_arithmetic_v<T>, "plain numbers only: structs may carry padding");
+    put(static_cast<std::uint64_t>(v.size()));
+    bytes_.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
+  }
   const std::string& bytes() const { return bytes_; }
 
  private:
@@ -79,8 +86,23 @@ class ByteReader {
     return v;
   }
   std::string get_string();
+  /// Reads what put_vector wrote; the count must be `expected` (or at most `expected` if
+  /// `exact` is false).
+  template <class T>
+  std::vector<T> get_vector(std::size_t expected, bool exact = true) {
+    const auto n = get<std::uint64_t>();
+    if (exact ? n != expected : n > expected) bad_count(n, expected);
+    need(n * sizeof(T));
+    std::vector<T> v(n);
+    std::memcpy(v.data(), bytes_.data() + pos_, n * sizeof(T));
+    pos_ += n * sizeof(T);
+    return v;
+  }
+  /// Like get_vector<double>, refusing NaN and infinite values.
+  std::vector<double> get_finite_doubles(std::size_t expected);
   bool at_end() const { return pos_ == bytes_.size(); }
   void need(std::size_t n) const;
+  [[noreturn]] void bad_count(std::uint64_t got, std::size_t expected) const;
 
  private:
   std::string_view bytes_;

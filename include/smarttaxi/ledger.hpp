@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "smarttaxi/binfile.hpp"
 #include "smarttaxi/fare.hpp"
 #include "smarttaxi/taxi.hpp"
 
@@ -106,6 +107,12 @@ class FareMeter {
   const Tariff& tariff() const { return tariff_; }
   /// A trip is open (passenger aboard or paused after a wrong-letter drop-off).
   bool trip_open() const { return open_; }
+
+  /// Appends the meter (totals, ledger, episode rows) to a checkpoint payload. Only between
+  /// episodes (after end_episode), when no trip is open.
+  void save_state(ByteWriter& w) const;
+  /// Reads what save_state wrote. Throws smarttaxi::Error on a damaged payload.
+  void load_state(ByteReader& r);
 
  private:
   const TaxiModel* model_;

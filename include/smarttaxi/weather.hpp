@@ -12,7 +12,10 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <string>
+#include <vector>
 
+#include "smarttaxi/binfile.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/fare.hpp"
 #include "smarttaxi/mdp.hpp"
@@ -29,6 +32,35 @@ enum class WeatherChange : std::uint8_t {
 /// "step" / "episode". Throws smarttaxi::Error otherwise.
 WeatherChange parse_weather_change(std::string_view text);
 const char* weather_change_name(WeatherChange c);
+
+/// A road segment that a weather closes: the street between cell (row, col) and cell
+/// (row, col + 1). Taxi's map only has walls between east–west neighbours, so a closure turns the
+/// open separator ':' east of the cell into a wall '|' (moves and slips across it bump, as at any
+/// wall). Rows and columns count from 0 at the top left.
+struct ClosedSegment {
+  int row = 0;
+  int col = 0;
+  bool operator==(const ClosedSegment&) const = default;
+};
+
+/// Segments closed in one weather.
+using Closures = std::vector<ClosedSegment>;
+
+/// The default closures: none in sun and rain; snow closes the one crossing of the middle row
+/// between columns 1 and 2 (row 2, the only open street there besides the two southern rows), so
+/// cross-town trips in snow detour through row 3 (two more moves). See docs/fares-and-weather.md.
+PerWeather<Closures> default_closures();
+
+/// `map` with `closed` segments turned into walls. Throws smarttaxi::Error naming the segment if
+/// one is outside the grid or not an open separator (an outer edge or an existing wall), and if the
+/// closures cut the map into parts (some cell could no longer reach another).
+TaxiMap close_segments(const TaxiMap& map, const Closures& closed);
+
+/// "row,col" pairs separated by spaces or semicolons ("2,1 3,3"); empty = none. Throws
+/// smarttaxi::Error on malformed text (the range is checked by `close_segments`).
+Closures parse_closures(std::string_view text);
+/// The inverse of `parse_closures` ("2,1 3,3"; "" for none).
+std::string closures_string(const Closures& closed);
 
 /// Options of the weather environment, with documented defaults. Validated by `validate()`.
 struct WeatherConfig {
@@ -49,10 +81,18 @@ struct WeatherConfig {
   /// evenly between the two lateral slips of Gymnasium v4's corrected rainy model (walls
   /// respected); exactly 1 gives the deterministic table (one entry per move).
   PerWeather<double> forward = {1.0, 0.8, 0.6};
+  /// Road conditions: segments closed in each weather (turned into walls on Gymnasium's map).
+  /// Default: snow closes row 2 between columns 1 and 2 (`default_closures()`).
+  PerWeather<Closures> closed = default_closures();
   /// Demand: probability, per move that changes the taxi's cell with the passenger aboard, that
   /// the passenger changes destination (uniformly to one of the other letters). Any number of
   /// changes per trip is possible; it is part of the table, so the MDP stays exact.
   PerWeather<double> fickle = {0.0, 0.02, 0.05};
+  /// Demand: relative weights of the four letters (R, G, Y, B) as the passenger's start, by
+  /// weather; the destination is uniform over the other letters and the taxi cell uniform, as in
+  /// Gymnasium. Weights >= 0 with a positive sum, normalised. Default: equal weights in every
+  /// weather, which is Gymnasium's start distribution exactly.
+  PerWeather<std::array<double, 4>> passenger_start = {{{1, 1, 1, 1}, {1, 1, 1, 1}, {1, 1, 1, 1}}};
   /// Gym reward mode only: bonus added to the +20 of a successful drop-off, by weather.
   PerWeather<double> dropoff_bonus = {0.0, 2.0, 5.0};
   /// Gym rewards (with the bonus) or money (IncomeRewards::income, whose bad-weather premium is
@@ -64,7 +104,7 @@ struct WeatherConfig {
   int max_episode_steps = 200;
 
   /// Throws smarttaxi::Error on a row not summing to 1 within 1e-12, a probability outside [0, 1],
-  /// a negative bonus, a bad tariff or a negative time limit.
+  /// a negative bonus, a bad closure (see `close_segments`), a bad tariff or a negative time limit.
   void validate() const;
   /// Weather distribution at reset: the chain's stationary distribution, or the fixed weather.
   PerWeather<double> initial_distribution() const;
@@ -107,14 +147,22 @@ class WeatherModel {
   }
   /// Running sums of the initial weather distribution.
   const PerWeather<double>& weather_cum() const { return weather_cum_; }
+  /// Running sums of the taxi start distribution (500 states) in weather w: Gymnasium's own
+  /// unless `passenger_start` of w is uneven.
+  const std::vector<double>& start_cum(Weather w) const { return start_cum_[static_cast<std::size_t>(weather_index(w))]; }
+  /// Gymnasium's action mask of combined state s on its weather's road map (a closed segment
+  /// masks the move across it).
+  std::uint8_t action_mask(std::uint32_t s) const { return mask_[s]; }
   /// Throws smarttaxi::Error if s is not a state id.
   void check_state(std::uint64_t s) const;
 
  private:
   WeatherConfig config_;
+  std::vector<std::uint8_t> mask_;
   std::array<TaxiModelPtr, kNumWeathers> taxi_;
   std::uint32_t taxi_states_ = 0;
   PerWeather<double> weather_cum_{};
+  PerWeather<std::vector<double>> start_cum_;
   TabularMdp mdp_;
   TabularMdp metered_;
 };
@@ -159,7 +207,7 @@ class WeatherEnv {
     last_action_ = static_cast<int>(a);
     ++elapsed_;
     return {state_, o->reward, o->terminated, max_steps_ > 0 && elapsed_ >= max_steps_, o->prob,
-            geometry_->action_mask(state_ % taxi_states_)};
+            model_->action_mask(state_)};
   }
 
   /// Current combined state.
@@ -179,6 +227,11 @@ class WeatherEnv {
   std::uint32_t num_actions() const { return kNumActions; }
   Pcg64& rng() { return rng_; }
   const Pcg64& rng() const { return rng_; }
+
+  /// Appends the episode state and generator to a checkpoint payload.
+  void save_state(ByteWriter& w) const;
+  /// Reads what save_state wrote. Throws smarttaxi::Error on a damaged payload.
+  void load_state(ByteReader& r);
 
  private:
   ResetResult start_episode();
@@ -227,6 +280,10 @@ class WeatherBlindEnv {
   std::uint32_t num_actions() const { return kNumActions; }
   /// The underlying 1,500-state table (see the class comment).
   const TabularMdp& mdp() const { return env_.mdp(); }
+  /// Checkpoint of the env underneath.
+  void save_state(ByteWriter& w) const { env_.save_state(w); }
+  /// Reads what save_state wrote.
+  void load_state(ByteReader& r) { env_.load_state(r); }
   /// The full env underneath (weather, state, model).
   const WeatherEnv& inner() const { return env_; }
   WeatherEnv& inner() { return env_; }

@@ -191,7 +191,8 @@ std::string to_toml(const RunConfig& c) {
   out += fmt::format("model = \"{}\"     # deterministic or counts\n", model_kind_name(a.model));
   out += fmt::format("kappa = {}\n", num(a.kappa));
   out += fmt::format("priority_threshold = {}\n", num(a.priority_threshold));
-  out += fmt::format("tolerance = {}\n\n", num(a.tolerance));
+  out += fmt::format("tolerance = {}\n", num(a.tolerance));
+  out += fmt::format("lambda = {}            # SARSA(lambda) trace decay; 0 = one-step SARSA\n\n", num(a.lambda));
   out += "[train]\n";
   out += fmt::format("episodes = {}\n", t.episodes);
   out += fmt::format("max_steps = {}            # per episode, on top of the env's time limit; 0 = none\n", t.max_steps);
@@ -233,7 +234,7 @@ void apply_toml(RunConfig& c, std::string_view text, std::string_view source) {
 
   TableReader ag(sub_table(doc, "agent", source), "agent.", source);
   ag.known({"algo", "alpha", "epsilon", "gamma", "initial_q", "explore", "exploit", "random_ties", "planning_steps", "model",
-            "kappa", "priority_threshold", "tolerance"});
+            "kappa", "priority_threshold", "tolerance", "lambda"});
   AgentConfig& a = c.agent;
   ag.get_str("algo", [&](std::string_view v) { a.algo = parse_algo(v); });
   ag.get("alpha", a.alpha);
@@ -248,6 +249,7 @@ void apply_toml(RunConfig& c, std::string_view text, std::string_view source) {
   ag.get("kappa", a.kappa);
   ag.get("priority_threshold", a.priority_threshold);
   ag.get("tolerance", a.tolerance);
+  ag.get("lambda", a.lambda);
 
   TableReader tr(sub_table(doc, "train", source), "train.", source);
   tr.known({"episodes", "max_steps", "env_seed", "agent_seed", "checkpoint_every"});

@@ -127,4 +127,111 @@ std::string ledger_csv(const std::vector<TripRecord>& ledger) {
   return fmt::to_string(out);
 }
 
+namespace {
+
+void put_totals(ByteWriter& w, const IncomeTotals& t) {
+  w.put(static_cast<std::int64_t>(t.steps));
+  w.put(static_cast<std::int64_t>(t.trips));
+  w.put(static_cast<std::int64_t>(t.unpaid_trips));
+  w.put(static_cast<std::int64_t>(t.fare));
+  w.put(static_cast<std::int64_t>(t.cost));
+}
+
+IncomeTotals get_totals(ByteReader& r) {
+  IncomeTotals t;
+  t.steps = r.get<std::int64_t>();
+  t.trips = r.get<std::int64_t>();
+  t.unpaid_trips = r.get<std::int64_t>();
+  t.fare = r.get<std::int64_t>();
+  t.cost = r.get<std::int64_t>();
+  return t;
+}
+
+}  // namespace
+
+void FareMeter::save_state(ByteWriter& w) const {
+  SMARTTAXI_CHECK(!in_episode_ && !open_);
+  w.put(static_cast<std::int64_t>(episode_index_));
+  w.put(static_cast<std::uint8_t>(weather_index(last_weather_)));
+  put_totals(w, episode_);
+  put_totals(w, cumulative_);
+  for (const IncomeTotals& t : by_weather_) put_totals(w, t);
+  w.put(static_cast<std::uint64_t>(ledger_.size()));
+  for (const TripRecord& t : ledger_) {
+    w.put(static_cast<std::int64_t>(t.episode));
+    w.put(static_cast<std::int32_t>(t.pickup_step));
+    w.put(static_cast<std::int32_t>(t.dropoff_step));
+    w.put(t.origin);
+    w.put(t.destination);
+    w.put(t.original_destination);
+    w.put(static_cast<std::int32_t>(t.cells_driven));
+    w.put(static_cast<std::int32_t>(t.steps_on_board));
+    w.put(static_cast<std::int32_t>(t.idle_steps));
+    w.put(static_cast<std::int32_t>(t.interruptions));
+    w.put(static_cast<std::uint8_t>(weather_index(t.pickup_weather)));
+    w.put(static_cast<std::uint8_t>(weather_index(t.dropoff_weather)));
+    w.put(static_cast<std::int64_t>(t.fare.flag_drop));
+    w.put(static_cast<std::int64_t>(t.fare.distance));
+    w.put(static_cast<std::int64_t>(t.fare.time));
+    w.put(static_cast<std::int64_t>(t.fare.surcharge));
+    w.put(static_cast<std::int64_t>(t.fare.tip));
+  }
+  w.put(static_cast<std::uint64_t>(episodes_.size()));
+  for (const EpisodeIncome& e : episodes_) {
+    w.put(static_cast<std::int64_t>(e.episode));
+    put_totals(w, e.totals);
+  }
+}
+
+void FareMeter::load_state(ByteReader& r) {
+  auto weather_of = [](std::uint8_t i) {
+    if (i >= kNumWeathers) throw Error("checkpoint holds a damaged fare meter (weather)");
+    return weather_from_index(i);
+  };
+  episode_index_ = r.get<std::int64_t>();
+  last_weather_ = weather_of(r.get<std::uint8_t>());
+  episode_ = get_totals(r);
+  cumulative_ = get_totals(r);
+  for (IncomeTotals& t : by_weather_) t = get_totals(r);
+  const auto trips = r.get<std::uint64_t>();
+  r.need(trips * 50);
+  ledger_.clear();
+  ledger_.reserve(trips);
+  for (std::uint64_t i = 0; i < trips; ++i) {
+    TripRecord t;
+    t.episode = r.get<std::int64_t>();
+    t.pickup_step = r.get<std::int32_t>();
+    t.dropoff_step = r.get<std::int32_t>();
+    t.origin = r.get<char>();
+    t.destination = r.get<char>();
+    t.original_destination = r.get<char>();
+    t.cells_driven = r.get<std::int32_t>();
+    t.steps_on_board = r.get<std::int32_t>();
+    t.idle_steps = r.get<std::int32_t>();
+    t.interruptions = r.get<std::int32_t>();
+    t.pickup_weather = weather_of(r.get<std::uint8_t>());
+    t.dropoff_weather = weather_of(r.get<std::uint8_t>());
+    t.fare.flag_drop = r.get<std::int64_t>();
+    t.fare.distance = r.get<std::int64_t>();
+    t.fare.time = r.get<std::int64_t>();
+    t.fare.surcharge = r.get<std::int64_t>();
+    t.fare.tip = r.get<std::int64_t>();
+    ledger_.push_back(t);
+  }
+  const auto eps = r.get<std::uint64_t>();
+  r.need(eps * 48);
+  episodes_.clear();
+  episodes_.reserve(eps);
+  for (std::uint64_t i = 0; i < eps; ++i) {
+    EpisodeIncome e;
+    e.episode = r.get<std::int64_t>();
+    e.totals = get_totals(r);
+    episodes_.push_back(e);
+  }
+  in_episode_ = false;
+  open_ = false;
+  last_fare_ = 0;
+  last_cost_ = 0;
+}
+
 }  // namespace smarttaxi

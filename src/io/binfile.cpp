@@ -39,6 +39,18 @@ std::string ByteReader::get_string() {
   return s;
 }
 
+void ByteReader::bad_count(std::uint64_t got, std::size_t expected) const {
+  throw Error(fmt::format("{} is corrupt or for another setup ({} values where {} were expected)", what_, got, expected));
+}
+
+std::vector<double> ByteReader::get_finite_doubles(std::size_t expected) {
+  std::vector<double> v = get_vector<double>(expected);
+  for (double x : v) {
+    if (!std::isfinite(x)) throw Error(fmt::format("{} holds a non-finite value", what_));
+  }
+  return v;
+}
+
 void ByteReader::need(std::size_t n) const {
   if (bytes_.size() - pos_ < n) throw Error(fmt::format("{} is truncated or malformed (payload too short)", what_));
 }

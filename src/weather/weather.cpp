@@ -1,12 +1,15 @@
 // The weather environment (see weather.hpp and docs/fares-and-weather.md).
 #include "smarttaxi/weather.hpp"
 
+#include <charconv>
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include <fmt/format.h>
 
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/fare.hpp"
 
 namespace smarttaxi {
 
@@ -17,6 +20,72 @@ WeatherChange parse_weather_change(std::string_view text) {
 }
 
 const char* weather_change_name(WeatherChange c) { return c == WeatherChange::per_step ? "step" : "episode"; }
+
+PerWeather<Closures> default_closures() {
+  PerWeather<Closures> c;
+  c[2] = {{2, 1}};  // snow: the middle-row crossing between columns 1 and 2
+  return c;
+}
+
+TaxiMap close_segments(const TaxiMap& map, const Closures& closed) {
+  std::vector<std::string> lines = map.lines();
+  for (const ClosedSegment& seg : closed) {
+    if (seg.row < 0 || seg.row >= map.rows() || seg.col < 0 || seg.col + 1 >= map.cols()) {
+      throw Error(fmt::format("closed segment ({}, {}) is outside the map: row 0..{}, column 0..{} (the street "
+                              "between column col and col + 1)",
+                              seg.row, seg.col, map.rows() - 1, map.cols() - 2));
+    }
+    char& sep = lines[static_cast<std::size_t>(1 + seg.row)][static_cast<std::size_t>(2 * seg.col + 2)];
+    if (sep != ':') {
+      throw Error(fmt::format("closed segment ({}, {}): there is no open street east of that cell (already a wall)",
+                              seg.row, seg.col));
+    }
+    sep = '|';
+  }
+  TaxiMap out(lines);
+  const std::vector<std::uint16_t> d = road_distances(out);
+  for (std::uint16_t x : d) {
+    if (x == std::numeric_limits<std::uint16_t>::max()) {
+      throw Error(fmt::format("closed segments {} cut the map in two: every cell must stay reachable",
+                              closures_string(closed)));
+    }
+  }
+  return out;
+}
+
+Closures parse_closures(std::string_view text) {
+  Closures out;
+  std::size_t i = 0;
+  auto is_sep = [](char ch) { return ch == ' ' || ch == ';' || ch == '\t'; };
+  auto bad = [&] {
+    return Error(fmt::format("bad closed segments '{}': expected row,col pairs such as \"2,1 3,3\"", text));
+  };
+  auto read_int = [&](int& v) {
+    const char* b = text.data() + i;
+    const char* e = text.data() + text.size();
+    const auto [ptr, ec] = std::from_chars(b, e, v);
+    if (ec != std::errc() || ptr == b) throw bad();
+    i += static_cast<std::size_t>(ptr - b);
+  };
+  for (;;) {
+    while (i < text.size() && is_sep(text[i])) ++i;
+    if (i == text.size()) break;
+    ClosedSegment seg;
+    read_int(seg.row);
+    if (i == text.size() || text[i] != ',') throw bad();
+    ++i;
+    read_int(seg.col);
+    if (i < text.size() && !is_sep(text[i])) throw bad();
+    out.push_back(seg);
+  }
+  return out;
+}
+
+std::string closures_string(const Closures& closed) {
+  std::string out;
+  for (const ClosedSegment& seg : closed) out += fmt::format("{}{},{}", out.empty() ? "" : " ", seg.row, seg.col);
+  return out;
+}
 
 void WeatherConfig::validate() const {
   auto check_prob = [](const std::string& name, double p) {
@@ -38,6 +107,19 @@ void WeatherConfig::validate() const {
     check_prob(fmt::format("fickle.{}", wn), fickle[ui]);
     if (!(dropoff_bonus[ui] >= 0.0 && std::isfinite(dropoff_bonus[ui]))) {
       throw Error(fmt::format("weather dropoff_bonus.{} must be a finite number >= 0, got {}", wn, dropoff_bonus[ui]));
+    }
+    double weights = 0;
+    for (double x : passenger_start[ui]) {
+      if (!(x >= 0.0 && std::isfinite(x))) {
+        throw Error(fmt::format("weather passenger_start.{} weights must be finite numbers >= 0, got {}", wn, x));
+      }
+      weights += x;
+    }
+    if (!(weights > 0.0)) throw Error(fmt::format("weather passenger_start.{} weights must not all be 0", wn));
+    try {
+      (void)close_segments(TaxiMap::gymnasium(), closed[ui]);
+    } catch (const Error& e) {
+      throw Error(fmt::format("weather closed.{}: {}", wn, e.what()));
     }
   }
   tariff.validate();
@@ -87,7 +169,8 @@ WeatherModel::WeatherModel(const WeatherConfig& config) : config_(config) {
       tc.is_rainy = true;
       tc.rainy_probability = p;
     }
-    taxi_[static_cast<std::size_t>(w)] = make_taxi_model(tc);
+    const TaxiMap map = close_segments(TaxiMap::gymnasium(), config_.closed[static_cast<std::size_t>(w)]);
+    taxi_[static_cast<std::size_t>(w)] = std::make_shared<const TaxiModel>(tc, map);
   }
   const TaxiModel& geo = *taxi_[0];
   taxi_states_ = geo.num_states();
@@ -137,9 +220,36 @@ WeatherModel::WeatherModel(const WeatherConfig& config) : config_(config) {
       }
     }
   }
-  std::vector<double> initial(S, 0.0);
+  // Start states: Gymnasium's distribution, or re-weighted by the passenger's letter.
   const std::vector<double>& base_init = geo.mdp().initial;
-  for (std::uint32_t s = 0; s < S; ++s) initial[s] = w0[s / taxi_states_] * base_init[s % taxi_states_];
+  PerWeather<std::vector<double>> start;
+  for (std::size_t w = 0; w < 3; ++w) {
+    const std::array<double, 4>& wt = config_.passenger_start[w];
+    const bool even = wt[0] == wt[1] && wt[1] == wt[2] && wt[2] == wt[3];
+    if (even || L != 4) {
+      start[w] = base_init;
+      start_cum_[w] = geo.mdp().initial_cum;
+      continue;
+    }
+    const double total = wt[0] + wt[1] + wt[2] + wt[3];
+    const double cells = static_cast<double>(geo.map().rows() * geo.map().cols());
+    start[w].assign(taxi_states_, 0.0);
+    start_cum_[w].assign(taxi_states_, 0.0);
+    double acc = 0;
+    for (std::uint32_t ts = 0; ts < taxi_states_; ++ts) {
+      // Gymnasium's start: any cell, passenger at a letter, destination another letter (uniform).
+      if (base_init[ts] > 0.0) {
+        const TaxiState t = geo.decode(ts);
+        start[w][ts] = wt[static_cast<std::size_t>(t.pass)] / total / (static_cast<double>(L - 1) * cells);
+      }
+      acc += start[w][ts];
+      start_cum_[w][ts] = acc;
+    }
+  }
+  std::vector<double> initial(S, 0.0);
+  for (std::uint32_t s = 0; s < S; ++s) initial[s] = w0[s / taxi_states_] * start[s / taxi_states_][s % taxi_states_];
+  mask_.resize(S);
+  for (std::uint32_t s = 0; s < S; ++s) mask_[s] = taxi_[s / taxi_states_]->action_mask(s % taxi_states_);
   TabularMdp gym = b.finish(std::move(initial));
   metered_ = money_table(gym, geo, config_.tariff, /*metered=*/true);
   mdp_ = config_.reward == RewardMode::income ? money_table(gym, geo, config_.tariff) : std::move(gym);
@@ -194,12 +304,12 @@ ResetResult WeatherEnv::start_episode() {
     while (w < 3 && !(cum[w] > u)) ++w;
     if (w == 3) w = 0;  // Gymnasium's categorical_sample fallback
   }
-  const std::uint32_t ts = sample_cumulative(geometry_->mdp().initial_cum, rng_.random());
+  const std::uint32_t ts = sample_cumulative(model_->start_cum(weather_from_index(static_cast<int>(w))), rng_.random());
   state_ = w * taxi_states_ + ts;
   last_action_ = -1;
   elapsed_ = 0;
   has_reset_ = true;
-  return {state_, 1.0, geometry_->action_mask(ts)};
+  return {state_, 1.0, model_->action_mask(state_)};
 }
 
 void WeatherEnv::throw_bad_action(int action) {
@@ -213,6 +323,34 @@ std::vector<std::uint32_t> lift_blind_policy(const std::vector<std::uint32_t>& b
   std::vector<std::uint32_t> out(model.num_states());
   for (std::uint32_t s = 0; s < model.num_states(); ++s) out[s] = blind[model.taxi_state(s)];
   return out;
+}
+
+void WeatherEnv::save_state(ByteWriter& w) const {
+  save_pcg64(w, rng_.get_state());
+  w.put(state_);
+  w.put(static_cast<std::int32_t>(last_action_));
+  w.put(static_cast<std::int32_t>(elapsed_));
+  w.put(static_cast<std::uint8_t>(has_reset_));
+  w.put(static_cast<std::uint8_t>(has_rng_));
+}
+
+void WeatherEnv::load_state(ByteReader& r) {
+  const Pcg64::State rng = load_pcg64(r);
+  const auto state = r.get<std::uint32_t>();
+  const auto last = r.get<std::int32_t>();
+  const auto elapsed = r.get<std::int32_t>();
+  const bool has_reset = r.get<std::uint8_t>() != 0;
+  const bool has_rng = r.get<std::uint8_t>() != 0;
+  model_->check_state(state);
+  if (last < -1 || last >= static_cast<int>(kNumActions) || elapsed < 0) {
+    throw Error("checkpoint holds an invalid weather env state");
+  }
+  rng_.set_state(rng);
+  state_ = state;
+  last_action_ = last;
+  elapsed_ = elapsed;
+  has_reset_ = has_reset;
+  has_rng_ = has_rng;
 }
 
 }  // namespace smarttaxi

@@ -90,6 +90,41 @@ class LearnedModel {
     }
   }
 
+  /// Appends the model to a checkpoint payload.
+  void save_state(ByteWriter& w) const {
+    w.put_vector(seen_);
+    for (std::uint32_t k : seen_) {
+      if (kind_ == ModelKind::deterministic) {
+        put_entry(w, det_[k]);
+      } else {
+        w.put(static_cast<std::uint64_t>(counts_[k].size()));
+        for (const Entry& e : counts_[k]) put_entry(w, e);
+      }
+    }
+  }
+  /// Reads what save_state wrote (into a fresh model of the same size and kind).
+  void load_state(ByteReader& r) {
+    const std::size_t pairs = det_.size();
+    seen_ = r.get_vector<std::uint32_t>(pairs, /*exact=*/false);
+    seen_flag_.assign(pairs, 0);
+    for (std::uint32_t k : seen_) {
+      if (k >= pairs || seen_flag_[k] != 0) throw Error("checkpoint holds a damaged model (pair index)");
+      seen_flag_[k] = 1;
+      if (kind_ == ModelKind::deterministic) {
+        det_[k] = get_entry(r, pairs);
+      } else {
+        const auto n = r.get<std::uint64_t>();
+        if (n == 0 || n > 64) throw Error("checkpoint holds a damaged model (outcome count)");
+        counts_[k].clear();
+        total_[k] = 0;
+        for (std::uint64_t i = 0; i < n; ++i) {
+          counts_[k].push_back(get_entry(r, pairs));
+          total_[k] += counts_[k].back().count;
+        }
+      }
+    }
+  }
+
   /// Pairs observed so far, in order of first observation.
   const std::vector<std::uint32_t>& seen_pairs() const { return seen_; }
   bool seen(std::uint32_t k) const { return seen_flag_[k] != 0; }
@@ -97,6 +132,24 @@ class LearnedModel {
   std::uint32_t num_actions() const { return num_actions_; }
 
  private:
+  static void put_entry(ByteWriter& w, const Entry& e) {
+    w.put(e.next);
+    w.put(e.count);
+    w.put(e.reward);
+    w.put(static_cast<std::uint8_t>(e.terminated));
+  }
+  Entry get_entry(ByteReader& r, std::size_t pairs) const {
+    Entry e;
+    e.next = r.get<std::uint32_t>();
+    e.count = r.get<std::uint32_t>();
+    e.reward = r.get<double>();
+    e.terminated = r.get<std::uint8_t>() != 0;
+    if (e.next >= pairs / num_actions_ || e.count == 0 || !std::isfinite(e.reward)) {
+      throw Error("checkpoint holds a damaged model (outcome)");
+    }
+    return e;
+  }
+
   ModelKind kind_;
   std::uint32_t num_actions_;
   std::vector<Entry> det_;
@@ -144,6 +197,21 @@ class DynaQAgent : public TabularAgentBase {
   const LearnedModel& model() const { return model_; }
   /// Real steps so far.
   std::uint64_t time() const { return time_; }
+
+  /// Checkpoint: the base state, the model, the step counter and Dyna-Q+'s last-tried times.
+  void save_state(ByteWriter& w) const {
+    TabularAgentBase::save_state(w);
+    model_.save_state(w);
+    w.put(time_);
+    w.put_vector(last_tried_);
+  }
+  /// Reads what save_state wrote.
+  void load_state(ByteReader& r) {
+    TabularAgentBase::load_state(r);
+    model_.load_state(r);
+    time_ = r.get<std::uint64_t>();
+    last_tried_ = r.get_vector<std::uint64_t>(last_tried_.size());
+  }
 
  private:
   void plan() {
@@ -201,6 +269,38 @@ class PrioritizedSweepingAgent : public TabularAgentBase {
   const LearnedModel& model() const { return model_; }
   /// Pairs currently queued.
   std::size_t queue_size() const { return queue_.size(); }
+
+  /// Checkpoint: the base state, the model, predecessors, priorities and the queue's entries.
+  void save_state(ByteWriter& w) const {
+    TabularAgentBase::save_state(w);
+    model_.save_state(w);
+    for (const auto& p : predecessors_) w.put_vector(p);
+    w.put_vector(priority_);
+    Queue copy = queue_;
+    w.put(static_cast<std::uint64_t>(copy.size()));
+    while (!copy.empty()) {
+      w.put(copy.top().priority);
+      w.put(copy.top().k);
+      copy.pop();
+    }
+  }
+  /// Reads what save_state wrote. The queue pops in the same order afterwards: its order is a
+  /// strict total order on (priority, pair).
+  void load_state(ByteReader& r) {
+    TabularAgentBase::load_state(r);
+    model_.load_state(r);
+    for (auto& p : predecessors_) p = r.get_vector<std::uint32_t>(priority_.size(), /*exact=*/false);
+    priority_ = r.get_vector<double>(priority_.size());
+    queue_ = Queue();
+    const auto n = r.get<std::uint64_t>();
+    if (n > 4 * priority_.size() + 16) throw Error("checkpoint holds a damaged queue");
+    for (std::uint64_t i = 0; i < n; ++i) {
+      const auto p = r.get<double>();
+      const auto k = r.get<std::uint32_t>();
+      if (k >= priority_.size()) throw Error("checkpoint holds a damaged queue");
+      queue_.push({p, k});
+    }
+  }
   /// The pairs the last `step` updated, in order (for tests; cleared at each step).
   const std::vector<std::uint32_t>& last_updates() const { return last_updates_; }
 

@@ -12,6 +12,7 @@
 #include "smarttaxi/agents/explore.hpp"
 #include "smarttaxi/agents/masks.hpp"
 #include "smarttaxi/agents/qtable.hpp"
+#include "smarttaxi/binfile.hpp"
 #include "smarttaxi/rng.hpp"
 
 namespace smarttaxi {
@@ -57,6 +58,20 @@ class TabularAgentBase {
   /// The greedy policy (lowest-index ties, exploit mask).
   Policy greedy() const { return greedy_policy(q_, policy_.exploit); }
   FastRng& rng() { return rng_; }
+
+  /// Appends the learnt state (Q table, generator) to a checkpoint payload. α and ε are not
+  /// stored: they follow from the schedules and the episode index.
+  void save_state(ByteWriter& w) const {
+    w.put_vector(q_.values());
+    for (std::uint64_t x : rng_.get_state()) w.put(x);
+  }
+  /// Reads what save_state wrote. Throws smarttaxi::Error on a damaged payload.
+  void load_state(ByteReader& r) {
+    q_.values() = r.get_finite_doubles(q_.values().size());
+    FastRng::State st;
+    for (auto& x : st) x = r.get<std::uint64_t>();
+    rng_.set_state(st);
+  }
 
  protected:
   /// The greedy action in s2 after learning, then ε-greedy on it.
@@ -209,6 +224,18 @@ class DoubleQAgent : public TabularAgentBase {
     q1_ = q1;
     q2_ = q2;
     for (std::size_t i = 0; i < q_.values().size(); ++i) q_.values()[i] = q1_.values()[i] + q2_.values()[i];
+  }
+  /// Checkpoint: the base state plus both tables.
+  void save_state(ByteWriter& w) const {
+    TabularAgentBase::save_state(w);
+    w.put_vector(q1_.values());
+    w.put_vector(q2_.values());
+  }
+  /// Reads what save_state wrote.
+  void load_state(ByteReader& r) {
+    TabularAgentBase::load_state(r);
+    q1_.values() = r.get_finite_doubles(q1_.values().size());
+    q2_.values() = r.get_finite_doubles(q2_.values().size());
   }
   /// The first table (updated on heads).
   const QTable& q1() const { return q1_; }

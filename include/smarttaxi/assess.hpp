@@ -1,0 +1,47 @@
+/// @file assess.hpp
+/// How good a trained policy is, measured exactly: on a deterministic table, the greedy policy
+/// from every start state against value iteration's optimum; on a stochastic one, the policy's
+/// exact expected return by policy evaluation on the table, with a sampled estimate beside it.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "smarttaxi/agents/evaluate.hpp"
+#include "smarttaxi/agents/qtable.hpp"
+#include "smarttaxi/mdp.hpp"
+#include "smarttaxi/run_config.hpp"
+
+namespace smarttaxi {
+
+/// The optimum of an env (value iteration, undiscounted), computed once per env id and cached.
+struct Optimum {
+  std::vector<double> v;     ///< V* per state
+  Policy policy;             ///< optimal policy (lowest-index ties)
+  double mean = 0;           ///< Σ initial(s) V*(s)
+  bool deterministic = false;
+};
+/// The optimum of `config`'s env (thread-safe cache keyed by config.env_id() and its settings).
+const Optimum& optimum_for(const RunConfig& config, const TabularMdp& mdp);
+
+/// The assessment of one policy.
+struct Assessment {
+  bool deterministic = false;
+  double optimum = 0;        ///< mean optimal return over the start distribution
+  double exact_return = 0;   ///< the policy's exact mean return
+  double gap = 0;            ///< optimum − exact_return
+  std::uint32_t num_starts = 0;
+  std::uint32_t num_optimal = 0;  ///< deterministic: starts where the policy is optimal
+  SampledEstimate sampled;   ///< sampled episodes on the real env (stochastic envs)
+  /// Greedy policy is optimal from every start (deterministic) / within 1e-9 (stochastic).
+  bool optimal() const;
+};
+
+/// Assesses `policy` (over the agent's observations: 500 or 1,500) on `config`'s env, whose
+/// table is `mdp`. `sample_episodes` episodes (seeded with `sample_seed`) give the sampled
+/// estimate on stochastic envs (0 = none).
+Assessment assess_policy(const RunConfig& config, const TabularMdp& mdp, const Policy& policy,
+                         std::int64_t sample_episodes = 1000, std::uint64_t sample_seed = 20261214);
+
+}  // namespace smarttaxi

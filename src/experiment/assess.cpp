@@ -1,0 +1,94 @@
+#include "smarttaxi/assess.hpp"
+
+#include <map>
+#include <mutex>
+
+#include "smarttaxi/agents/planning.hpp"
+#include "smarttaxi/env.hpp"
+#include "smarttaxi/weather.hpp"
+
+namespace smarttaxi {
+
+bool Assessment::optimal() const {
+  if (deterministic) return num_optimal == num_starts && num_starts > 0;
+  return gap <= 1e-9;
+}
+
+const Optimum& optimum_for(const RunConfig& config, const TabularMdp& mdp) {
+  static std::mutex mu;
+  static std::map<std::string, Optimum> cache;
+  // The key is everything that shapes the table: the env part of the config file.
+  std::string key = config.env_id() + "|" + std::to_string(config.taxi.rainy_probability) + "|" +
+                    std::to_string(mdp.num_states) + "|" + std::to_string(mdp.outcomes.size());
+  if (config.env_kind != EnvKind::taxi || config.reward != RewardMode::gym) {
+    RunConfig env_only;
+    env_only.env_kind = config.env_kind;
+    env_only.taxi = config.taxi;
+    env_only.reward = config.reward;
+    env_only.tariff = config.tariff;
+    env_only.weather = config.weather;
+    key += "|" + to_toml(env_only);
+  }
+  std::lock_guard lock(mu);
+  auto it = cache.find(key);
+  if (it != cache.end()) return it->second;
+  Optimum o;
+  ValueIterationOptions vo;
+  vo.gamma = 1.0;
+  vo.tolerance = 0.0;  // exact fixed point
+  vo.max_iterations = 100000;
+  PlanningResult p = value_iteration(mdp, vo);
+  if (!p.converged) {
+    vo.tolerance = 1e-12;
+    p = value_iteration(mdp, vo);
+  }
+  o.v = std::move(p.v);
+  o.policy = std::move(p.policy);
+  o.mean = initial_mean(mdp, o.v);
+  o.deterministic = is_deterministic(mdp);
+  return cache.emplace(key, std::move(o)).first->second;
+}
+
+Assessment assess_policy(const RunConfig& config, const TabularMdp& mdp, const Policy& policy,
+                         std::int64_t sample_episodes, std::uint64_t sample_seed) {
+  const Optimum& opt = optimum_for(config, mdp);
+  Assessment a;
+  a.deterministic = opt.deterministic;
+  a.optimum = opt.mean;
+  // A weather-blind policy acts on the taxi part of the state.
+  Policy full = policy;
+  if (policy.size() != mdp.num_states) {
+    full.resize(mdp.num_states);
+    for (std::uint32_t s = 0; s < mdp.num_states; ++s) full[s] = policy[s % policy.size()];
+  }
+  const int horizon = config.env_kind == EnvKind::taxi ? config.taxi.max_episode_steps : config.weather.max_episode_steps;
+  if (opt.deterministic) {
+    const GreedyEvaluation g = evaluate_deterministic(mdp, full, opt.v, horizon > 0 ? horizon : 100000);
+    a.exact_return = g.mean_return;
+    a.num_starts = g.num_starts;
+    a.num_optimal = g.num_optimal;
+  } else {
+    PolicyEvalOptions po;
+    po.gamma = 1.0;
+    po.tolerance = 1e-12;
+    po.max_sweeps = 200000;
+    a.exact_return = expected_return(mdp, full, po);
+    a.num_starts = static_cast<std::uint32_t>(mdp.start_states().size());
+    if (sample_episodes > 0) {
+      if (config.env_kind == EnvKind::taxi) {
+        TaxiEnv env(config.taxi);
+        a.sampled = sample_return(env, full, sample_episodes, Seed(sample_seed));
+      } else {
+        WeatherConfig w = config.weather;
+        w.tariff = config.tariff;
+        w.reward = config.reward;
+        WeatherEnv env(w);
+        a.sampled = sample_return(env, full, sample_episodes, Seed(sample_seed));
+      }
+    }
+  }
+  a.gap = a.optimum - a.exact_return;
+  return a;
+}
+
+}  // namespace smarttaxi

@@ -1,0 +1,259 @@
+#include "smarttaxi/session.hpp"
+
+#include <chrono>
+#include <variant>
+
+#include <fmt/format.h>
+
+#include "smarttaxi/agents/dyna.hpp"
+#include "smarttaxi/agents/masks.hpp"
+#include "smarttaxi/agents/presets.hpp"
+#include "smarttaxi/agents/tabular.hpp"
+#include "smarttaxi/binfile.hpp"
+#include "smarttaxi/env.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/weather.hpp"
+
+namespace smarttaxi {
+
+namespace {
+
+using EnvVariant = std::variant<TaxiEnv, WeatherEnv, WeatherBlindEnv>;
+using AgentVariant = std::variant<SarsaAgent, ExpectedSarsaAgent, QLearningAgent, DoubleQAgent, DynaQAgent,
+                                  PrioritizedSweepingAgent, RandomAgent>;
+
+// Taxi part and weather of an env's current state, for the fare meter.
+std::uint32_t taxi_state(const TaxiEnv& e) { return e.state(); }
+std::uint32_t taxi_state(const WeatherEnv& e) { return e.taxi_state(); }
+std::uint32_t taxi_state(const WeatherBlindEnv& e) { return e.inner().taxi_state(); }
+Weather weather_of(const TaxiEnv&) { return Weather::sunny; }
+Weather weather_of(const WeatherEnv& e) { return e.weather(); }
+Weather weather_of(const WeatherBlindEnv& e) { return e.inner().weather(); }
+int elapsed(const TaxiEnv& e) { return e.elapsed_steps(); }
+int elapsed(const WeatherEnv& e) { return e.elapsed_steps(); }
+int elapsed(const WeatherBlindEnv& e) { return e.inner().elapsed_steps(); }
+int weather_index_of(const TaxiEnv&) { return -1; }
+int weather_index_of(const WeatherEnv& e) { return weather_index(e.weather()); }
+int weather_index_of(const WeatherBlindEnv& e) { return weather_index(e.inner().weather()); }
+
+/// An env that shows every step to the fare meter (an Environment itself).
+template <class Env>
+class Metered {
+ public:
+  Metered(Env& env, FareMeter& meter) : env_(env), meter_(meter) {}
+  ResetResult reset(const Seed& seed) {
+    meter_.begin_episode();
+    const ResetResult r = env_.reset(seed);
+    start_weather_ = weather_index_of(env_);
+    return r;
+  }
+  ResetResult reset() {
+    meter_.begin_episode();
+    const ResetResult r = env_.reset();
+    start_weather_ = weather_index_of(env_);
+    return r;
+  }
+  /// Weather at the start of the current episode (-1 without weather).
+  int start_weather() const { return start_weather_; }
+  StepResult step_unchecked(std::uint32_t a) {
+    const std::uint32_t before = taxi_state(env_);
+    const Weather w = weather_of(env_);
+    const StepResult r = env_.step_unchecked(a);
+    meter_.observe(before, a, taxi_state(env_), r.terminated, w, elapsed(env_));
+    return r;
+  }
+  std::uint32_t num_states() const { return env_.num_states(); }
+  std::uint32_t num_actions() const { return env_.num_actions(); }
+  const TabularMdp& mdp() const { return env_.mdp(); }
+
+ private:
+  Env& env_;
+  FareMeter& meter_;
+  int start_weather_ = -1;
+};
+
+WeatherConfig weather_config(const RunConfig& c) {
+  WeatherConfig w = c.weather;
+  w.tariff = c.tariff;
+  w.reward = c.reward;
+  return w;
+}
+
+EnvVariant make_env(const RunConfig& c) {
+  switch (c.env_kind) {
+    case EnvKind::taxi:
+      if (c.reward != RewardMode::gym) throw Error("--reward income is available on the weather env only for now");
+      return EnvVariant(std::in_place_type<TaxiEnv>, c.taxi);
+    case EnvKind::weather: return EnvVariant(std::in_place_type<WeatherEnv>, weather_config(c));
+    case EnvKind::weather_blind: return EnvVariant(std::in_place_type<WeatherBlindEnv>, weather_config(c));
+  }
+  throw InternalError("unknown env kind");
+}
+
+const TaxiModel& geometry(const EnvVariant& env) {
+  if (const auto* t = std::get_if<TaxiEnv>(&env)) return t->model();
+  if (const auto* w = std::get_if<WeatherEnv>(&env)) return w->model().geometry();
+  return std::get<WeatherBlindEnv>(env).inner().model().geometry();
+}
+
+// Masks of a kind for the env's observations: the Taxi masks, repeated for each weather.
+ActionMasks masks_for(const EnvVariant& env, std::uint32_t num_obs, MaskKind kind) {
+  const ActionMasks base = taxi_masks(geometry(env), kind);
+  if (base.empty()) return base;
+  ActionMasks out(num_obs);
+  for (std::uint32_t s = 0; s < num_obs; ++s) out[s] = base[s % base.size()];
+  return out;
+}
+
+AgentVariant make_agent(const RunConfig& c, std::uint32_t S, const ActionMasks& explore, const ActionMasks& exploit) {
+  const AgentConfig& a = c.agent;
+  const std::uint64_t seed = c.train.agent_seed;
+  constexpr std::uint32_t A = kNumActions;
+  switch (a.algo) {
+    case Algo::sarsa: return AgentVariant(std::in_place_type<SarsaAgent>, S, A, a, explore, exploit, seed);
+    case Algo::expected_sarsa:
+      return AgentVariant(std::in_place_type<ExpectedSarsaAgent>, S, A, a, explore, exploit, seed);
+    case Algo::q_learning: return AgentVariant(std::in_place_type<QLearningAgent>, S, A, a, explore, exploit, seed);
+    case Algo::double_q: return AgentVariant(std::in_place_type<DoubleQAgent>, S, A, a, explore, exploit, seed);
+    case Algo::dyna_q: return AgentVariant(std::in_place_type<DynaQAgent>, S, A, a, explore, exploit, seed);
+    case Algo::prioritized_sweeping:
+      return AgentVariant(std::in_place_type<PrioritizedSweepingAgent>, S, A, a, explore, exploit, seed);
+    case Algo::random: return AgentVariant(std::in_place_type<RandomAgent>, S, A, a, explore, exploit, seed);
+    default: break;
+  }
+  throw Error(fmt::format("{} is a planner or a heuristic, not a learning agent: it has no training episodes",
+                          algo_name(a.algo)));
+}
+
+constexpr std::string_view kCheckpointTag = "smart-taxi training session v1";
+
+}  // namespace
+
+struct TrainingSession::Impl {
+  EnvVariant env;
+  AgentVariant agent;
+  FareMeter meter;
+  std::vector<EpisodeMetrics> episodes;
+  bool seeded = false;
+  double seconds = 0;
+
+  Impl(const RunConfig& c, EnvVariant e)
+      : env(std::move(e)),
+        agent(make_agent(c, std::visit([](const auto& x) { return x.num_states(); }, env),
+                         masks_for(env, std::visit([](const auto& x) { return x.num_states(); }, env), c.agent.explore),
+                         masks_for(env, std::visit([](const auto& x) { return x.num_states(); }, env), c.agent.exploit))),
+        meter(geometry(env), c.tariff) {}
+};
+
+TrainingSession::TrainingSession(const RunConfig& config) : config_(config) {
+  config_.validate();
+  impl_ = std::make_unique<Impl>(config_, make_env(config_));
+}
+
+TrainingSession::TrainingSession(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+TrainingSession::~TrainingSession() = default;
+TrainingSession::TrainingSession(TrainingSession&&) noexcept = default;
+TrainingSession& TrainingSession::operator=(TrainingSession&&) noexcept = default;
+
+std::int64_t TrainingSession::episodes_done() const { return static_cast<std::int64_t>(impl_->episodes.size()); }
+double TrainingSession::train_seconds() const { return impl_->seconds; }
+const std::vector<EpisodeMetrics>& TrainingSession::episodes() const { return impl_->episodes; }
+const FareMeter& TrainingSession::meter() const { return impl_->meter; }
+
+const QTable& TrainingSession::q() const {
+  return std::visit([](const auto& a) -> const QTable& { return a.q(); }, impl_->agent);
+}
+
+Policy TrainingSession::greedy() const {
+  return std::visit([](const auto& a) { return a.greedy(); }, impl_->agent);
+}
+
+const TabularMdp& TrainingSession::mdp() const {
+  return std::visit([](const auto& e) -> const TabularMdp& { return e.mdp(); }, impl_->env);
+}
+
+std::uint32_t TrainingSession::num_states() const {
+  return std::visit([](const auto& e) { return e.num_states(); }, impl_->env);
+}
+
+std::int64_t TrainingSession::run(std::int64_t max_episodes, const std::function<void(const EpisodeMetrics&)>& on_episode) {
+  const std::int64_t left = config_.train.episodes - episodes_done();
+  const std::int64_t n = std::min(left, max_episodes);
+  if (n <= 0) return 0;
+  Impl& im = *impl_;
+  TrainOptions o;
+  o.episodes = n;
+  o.max_steps = config_.train.max_steps;
+  o.first_episode = episodes_done();
+  if (!im.seeded) {
+    o.env_seed = Seed(config_.train.env_seed);
+    o.agent_seed = config_.train.agent_seed;
+  } else {
+    o.env_seed = std::nullopt;
+    o.agent_seed = std::nullopt;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  std::visit(
+      [&](auto& env, auto& agent) {
+        Metered metered(env, im.meter);
+        train(metered, agent, o, [&](const EpisodeRecord& rec) {
+          im.meter.end_episode();
+          EpisodeMetrics m;
+          m.rec = rec;
+          m.fare = im.meter.episode().fare;
+          m.cost = im.meter.episode().cost;
+          m.weather = metered.start_weather();
+          im.episodes.push_back(m);
+          if (on_episode) on_episode(im.episodes.back());
+        });
+      },
+      im.env, im.agent);
+  im.seeded = true;
+  im.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return n;
+}
+
+std::string TrainingSession::checkpoint() const {
+  const Impl& im = *impl_;
+  ByteWriter w;
+  w.put_string(kCheckpointTag);
+  w.put_string(to_toml(config_));
+  w.put(static_cast<std::uint8_t>(im.seeded));
+  w.put(im.seconds);
+  std::visit([&](const auto& env) { env.save_state(w); }, im.env);
+  std::visit([&](const auto& agent) { agent.save_state(w); }, im.agent);
+  im.meter.save_state(w);
+  w.put(static_cast<std::uint64_t>(im.episodes.size()));
+  for (const EpisodeMetrics& m : im.episodes) w.put(m);
+  return encode_binfile({BinKind::checkpoint, config_.env_id(), num_states(), kNumActions}, w.bytes());
+}
+
+TrainingSession TrainingSession::resume(const RunConfig& config, std::string_view bytes, const std::string& what) {
+  TrainingSession s(config);
+  BinHeader h;
+  const std::string payload = decode_binfile(bytes, what, h);
+  if (h.kind != BinKind::checkpoint) throw Error(fmt::format("{} is not a checkpoint", what));
+  if (h.env_id != config.env_id() || h.num_states != s.num_states() || h.num_actions != kNumActions) {
+    throw Error(fmt::format("{} is a checkpoint for environment '{}' ({} states), not '{}' ({} states)", what, h.env_id,
+                            h.num_states, config.env_id(), s.num_states()));
+  }
+  ByteReader r(payload, what);
+  if (r.get_string() != kCheckpointTag) throw Error(fmt::format("{} is a checkpoint of another format", what));
+  if (r.get_string() != to_toml(s.config_)) {
+    throw Error(fmt::format("{} was written by a run with another config", what));
+  }
+  Impl& im = *s.impl_;
+  im.seeded = r.get<std::uint8_t>() != 0;
+  im.seconds = r.get<double>();
+  std::visit([&](auto& env) { env.load_state(r); }, im.env);
+  std::visit([&](auto& agent) { agent.load_state(r); }, im.agent);
+  im.meter.load_state(r);
+  const auto n = r.get<std::uint64_t>();
+  if (n > static_cast<std::uint64_t>(config.train.episodes)) throw Error(fmt::format("{} holds too many episodes", what));
+  im.episodes.resize(n);
+  for (auto& m : im.episodes) m = r.get<EpisodeMetrics>();
+  if (!r.at_end()) throw Error(fmt::format("{} has unexpected trailing data", what));
+  return s;
+}
+
+}  // namespace smarttaxi
