@@ -25,6 +25,7 @@ find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(ZLIB REQUIRED)
+find_package(nlohmann_json REQUIRED)
 
 # Warnings for the project's own targets only.
 add_library(smarttaxi_warnings INTERFACE)
@@ -39,7 +40,7 @@ add_library(smarttaxi ${SMARTTAXI_SOURCES})
 add_library(smarttaxi::smarttaxi ALIAS smarttaxi)
 target_include_directories(smarttaxi PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
-target_link_libraries(smarttaxi PUBLIC fmt::fmt Threads::Threads PRIVATE SQLite::SQLite3 ZLIB::ZLIB smarttaxi_warnings)
+target_link_libraries(smarttaxi PUBLIC fmt::fmt Threads::Threads PRIVATE SQLite::SQLite3 ZLIB::ZLIB nlohmann_json::nlohmann_json smarttaxi_warnings)
 target_compile_options(smarttaxi PRIVATE $<$<CONFIG:Release>:-O3>)
 
 if(SMARTTAXI_BUILD_CLI)

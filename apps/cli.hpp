@@ -80,5 +80,7 @@ void run_business_table(const EnvFlags& env, const BusinessFlags& biz);
 void add_fare(CLI::App& app);
 /// `bench weather` (apps/cmd_bench_weather.cpp), added to the `bench` subcommand.
 void add_bench_weather(CLI::App& bench);
+/// `train` (apps/cmd_train.cpp).
+void add_train(CLI::App& app);
 
 }  // namespace smarttaxi::cli

@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include "cli.hpp"
+#include "run_flags.hpp"
 #include "smarttaxi/error.hpp"
 
 int main(int argc, char** argv) {
@@ -25,6 +26,8 @@ int main(int argc, char** argv) {
   smarttaxi::cli::add_table(app);
   smarttaxi::cli::add_bench_weather(*smarttaxi::cli::add_bench(app));
   smarttaxi::cli::add_fare(app);
+  smarttaxi::cli::add_train(app);
+  smarttaxi::cli::g_command_line = smarttaxi::cli::command_line_string(argc, argv);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -36,8 +36,8 @@ struct RunConfig {
   WeatherConfig weather;         ///< the weather env (its `tariff` and `reward` follow the two above)
   AgentConfig agent;
   TrainConfig train;
-  /// Checkpoint every this many episodes (0 = never).
-  std::int64_t checkpoint_every = 0;
+  /// `smart-taxi train` writes a checkpoint every this many episodes (0 = never).
+  std::int64_t checkpoint_every = 100;
 
   /// Throws smarttaxi::Error on any bad value.
   void validate() const;

@@ -46,7 +46,7 @@ class TrainingSession {
   std::int64_t episodes_done() const;
   /// All episodes are done.
   bool finished() const { return episodes_done() >= config_.train.episodes; }
-  /// Wall time spent in `run` (summed over sessions for a resumed run).
+  /// Wall time spent training in `run`, callbacks excluded (summed over a resumed run).
   double train_seconds() const;
 
   /// The checkpoint file bytes (binfile kind checkpoint, env id and sizes in the header).

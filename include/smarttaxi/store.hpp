@@ -40,9 +40,8 @@ struct TripRow {
   std::string original_destination;
   std::int64_t cells = 0;
   std::int64_t steps_on_board = 0;
-  double fare = 0;
-  double cost = 0;
-  std::string weather;
+  double fare = 0;  ///< total fare in dollars
+  std::string weather;  ///< weather of the drop-off
 };
 
 /// What the store knows of a run.

@@ -192,7 +192,9 @@ std::int64_t TrainingSession::run(std::int64_t max_episodes, const std::function
     o.env_seed = std::nullopt;
     o.agent_seed = std::nullopt;
   }
-  const auto t0 = std::chrono::steady_clock::now();
+  using Clock = std::chrono::steady_clock;
+  Clock::duration in_callback{};
+  const auto t0 = Clock::now();
   std::visit(
       [&](auto& env, auto& agent) {
         Metered metered(env, im.meter);
@@ -204,12 +206,16 @@ std::int64_t TrainingSession::run(std::int64_t max_episodes, const std::function
           m.cost = im.meter.episode().cost;
           m.weather = metered.start_weather();
           im.episodes.push_back(m);
-          if (on_episode) on_episode(im.episodes.back());
+          if (on_episode) {
+            const auto c0 = Clock::now();
+            on_episode(im.episodes.back());
+            in_callback += Clock::now() - c0;
+          }
         });
       },
       im.env, im.agent);
   im.seeded = true;
-  im.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  im.seconds += std::chrono::duration<double>(Clock::now() - t0 - in_callback).count();
   return n;
 }
 

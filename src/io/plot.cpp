@@ -112,7 +112,7 @@ void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png) {
       "set terminal pngcairo size {},{} enhanced font 'Sans,11'\n"
       "set output 'out.png'\n"
       "set title {} noenhanced\nset xlabel {} noenhanced\nset ylabel {} noenhanced\n"
-      "set grid lc rgb '#dddddd'\nset key outside right top box opaque noenhanced\n"
+      "set grid lc rgb '#dddddd'\nset key inside right bottom box opaque noenhanced\n"
       "set border lw 1\n"
       "plot {}\n",
       plot.width, plot.height, q(plot.title), q(plot.xlabel), q(plot.ylabel), cmds);

@@ -59,7 +59,6 @@ CREATE TABLE IF NOT EXISTS trips (
   cells INTEGER NOT NULL,
   steps_on_board INTEGER NOT NULL,
   fare REAL NOT NULL,
-  cost REAL NOT NULL,
   weather TEXT NOT NULL,
   PRIMARY KEY (run_id, trip)
 ) WITHOUT ROWID;
@@ -235,12 +234,12 @@ void Store::finish_run(std::int64_t id, const std::string& status, double wall_s
       ep.step();
       ep.reset();
     }
-    Stmt tr(db_, "INSERT INTO trips VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?)");
+    Stmt tr(db_, "INSERT INTO trips VALUES (?,?,?,?,?,?,?,?,?,?,?,?)");
     std::int64_t k = 0;
     for (const TripRow& t : trips) {
       tr.bind(1, id).bind(2, k++).bind(3, t.episode).bind(4, t.pickup_step).bind(5, t.dropoff_step);
       tr.bind(6, t.origin).bind(7, t.destination).bind(8, t.original_destination).bind(9, t.cells);
-      tr.bind(10, t.steps_on_board).bind(11, t.fare).bind(12, t.cost).bind(13, t.weather);
+      tr.bind(10, t.steps_on_board).bind(11, t.fare).bind(12, t.weather);
       tr.step();
       tr.reset();
     }
@@ -303,7 +302,7 @@ std::vector<TripRow> Store::trips(std::int64_t run_id) {
   std::vector<TripRow> out;
   Stmt st(db_,
           "SELECT episode, pickup_step, dropoff_step, origin, destination, original_destination, cells, "
-          "steps_on_board, fare, cost, weather FROM trips WHERE run_id=? ORDER BY trip");
+          "steps_on_board, fare, weather FROM trips WHERE run_id=? ORDER BY trip");
   st.bind(1, run_id);
   while (st.step()) {
     TripRow t;
@@ -316,8 +315,7 @@ std::vector<TripRow> Store::trips(std::int64_t run_id) {
     t.cells = st.i64(6);
     t.steps_on_board = st.i64(7);
     t.fare = st.f64(8);
-    t.cost = st.f64(9);
-    t.weather = st.text(10);
+    t.weather = st.text(9);
     out.push_back(std::move(t));
   }
   return out;

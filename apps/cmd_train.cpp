@@ -1,0 +1,184 @@
+// smart-taxi train: one agent on one environment, with a run folder, the store, checkpoints
+// and --resume.
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <functional>
+#include <memory>
+
+#include <fmt/format.h>
+
+#include "cli.hpp"
+#include "run_common.hpp"
+#include "run_flags.hpp"
+#include "smarttaxi/agents/evaluate.hpp"
+#include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/progress.hpp"
+#include "smarttaxi/session.hpp"
+
+namespace smarttaxi::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct TrainOpts {
+  RunFlags run;
+  std::string out;
+  std::string db = kDefaultDb;
+  bool no_db = false;
+  std::string resume;
+  bool quiet = false;
+  bool no_plots = false;
+};
+
+std::string store_name(const fs::path& dir) {
+  const fs::path abs = fs::absolute(dir).lexically_normal();
+  const fs::path runs = fs::absolute("runs").lexically_normal();
+  if (abs.parent_path() == runs) return abs.filename().string();
+  return abs.string();
+}
+
+void train_main(const TrainOpts& o) {
+  RunConfig config;
+  fs::path dir;
+  std::unique_ptr<TrainingSession> session;
+  RunMeta meta;
+  meta.command_line = g_command_line;
+  meta.started_at = utc_now();
+
+  if (!o.resume.empty()) {
+    if (o.run.any_given()) throw Error("--resume continues a run exactly as it was: give no other run settings");
+    dir = find_run_folder(o.resume);
+    load_toml(config, (dir / "config.toml").string());
+    std::error_code ec;
+    if (fs::exists(dir / "summary.json", ec)) {
+      throw Error(fmt::format("run '{}' has already finished (see {}/summary.json)", o.resume, dir.string()));
+    }
+    if (fs::exists(dir / "checkpoint.bin", ec)) {
+      session = std::make_unique<TrainingSession>(TrainingSession::resume(
+          config, read_file(dir / "checkpoint.bin"), (dir / "checkpoint.bin").string()));
+    } else {
+      session = std::make_unique<TrainingSession>(config);  // killed before its first checkpoint
+    }
+  } else {
+    config = o.run.resolve();
+    if (!is_learning_algo(config.agent.algo)) {
+      throw Error(fmt::format("{} does not learn from episodes: use 'smart-taxi solve' (value/policy iteration) or "
+                              "'smart-taxi bench learning --algos {}'",
+                              algo_name(config.agent.algo), algo_name(config.agent.algo)));
+    }
+    if (o.out.empty()) {
+      dir = fresh_folder("runs", fmt::format("{}-{}-seed{}-{}", algo_name(config.agent.algo), config.env_id(),
+                                             config.train.env_seed, utc_now().substr(0, 19)));
+      std::string name = dir.filename().string();
+      for (char& ch : name) {
+        if (ch == ':') ch = '-';
+      }
+      dir = fresh_folder("runs", name);
+    } else {
+      dir = o.out;
+      std::error_code ec;
+      if (fs::exists(dir / "config.toml", ec)) {
+        throw Error(fmt::format("'{}' already holds a run: continue it with --resume {} or choose another --out",
+                                dir.string(), dir.string()));
+      }
+    }
+    ensure_writable_dir(dir);
+    write_file_atomic(dir / "config.toml", to_toml(config));
+    session = std::make_unique<TrainingSession>(config);
+  }
+  meta.name = store_name(dir);
+
+  std::unique_ptr<Store> store;
+  std::int64_t run_id = 0;
+  if (!o.no_db) {
+    store = std::make_unique<Store>(o.db);
+    if (auto r = store->find_run(meta.name)) {
+      run_id = r->id;
+      meta.started_at = r->started_at;
+    } else {
+      RunRecord rec;
+      rec.name = meta.name;
+      rec.kind = "train";
+      rec.algo = algo_name(config.agent.algo);
+      rec.seed = std::to_string(config.train.env_seed);
+      rec.config_toml = to_toml(config);
+      rec.command_line = meta.command_line;
+      rec.tool_version = tool_version();
+      rec.started_at = meta.started_at;
+      rec.folder = fs::absolute(dir).string();
+      run_id = store->begin_run(rec);
+    }
+  }
+
+  // Exact check of the greedy policy after each episode (deterministic env only: cheap).
+  const bool deterministic = !config.stochastic();
+  std::int64_t first_optimal = -1;
+  std::vector<double> v_star;
+  std::vector<std::uint32_t> starts;
+  if (deterministic) {
+    v_star = optimum_for(config, session->mdp()).v;
+    starts = session->mdp().start_states();
+  }
+  const std::int64_t total = config.train.episodes;
+  Progress progress(total, "train", "episodes", !o.quiet);
+  progress.add(session->episodes_done());
+  const std::int64_t chunk = config.checkpoint_every > 0 ? config.checkpoint_every : total;
+  while (!session->finished()) {
+    session->run(chunk, [&](const EpisodeMetrics& m) {
+      progress.add(1);
+      if (deterministic && first_optimal < 0 &&
+          is_exactly_optimal(session->mdp(), session->greedy(), v_star, starts, config.taxi.max_episode_steps)) {
+        first_optimal = m.rec.episode;
+      }
+    });
+    if (config.checkpoint_every > 0) write_file_atomic(dir / "checkpoint.bin", session->checkpoint());
+  }
+  progress.finish();
+
+  meta.finished_at = utc_now();
+  const RunSummary summary = summarize(*session, first_optimal);
+  write_file_atomic(dir / "checkpoint.bin", session->checkpoint());
+  write_run_outputs(dir, *session, meta, summary, !o.no_plots);
+  if (store) {
+    store->finish_run(run_id, "finished", summary.train_seconds, summary_json(config, meta, summary),
+                      episode_rows(*session), trip_rows(*session));
+  }
+  print_summary(stdout, config, summary);
+  fmt::print("\nwrote {}/: config.toml metrics.csv summary.json q_table.csv q_table.bin trips.csv checkpoint.bin{}\n",
+             dir.string(), o.no_plots ? "" : " learning_curve.png steps.png income.png");
+  if (store) fmt::print("stored as run '{}' in {}\n", meta.name, o.db);
+}
+
+}  // namespace
+
+void add_train(CLI::App& app) {
+  auto o = std::make_shared<TrainOpts>();
+  CLI::App* cmd = app.add_subcommand(
+      "train",
+      "Train one agent on one environment. Values come from the preset of the algorithm (tuned or\n"
+      "paper), then the --config file, then the flags. Writes a run folder (config, metrics, summary,\n"
+      "Q-table, trips, plots, checkpoint), records the run in the store, and prints a summary with\n"
+      "the exact evaluation of the greedy policy against the optimum. A killed run continues with\n"
+      "--resume and ends bit-identical to an uninterrupted one.\n\n"
+      "Examples:\n"
+      "  smart-taxi train                                  # tuned SARSA on Taxi-v3, 1000 episodes\n"
+      "  smart-taxi train --preset paper                   # the study's setup, reported honestly\n"
+      "  smart-taxi train --algo dyna-q --planning-steps 50 --episodes 300 --seed 7\n"
+      "  smart-taxi train --algo q-learning --version v4 --rainy --episodes 20000 --out runs/rainy\n"
+      "  smart-taxi train --resume runs/rainy              # after a crash or Ctrl-C");
+  o->run.add_to(*cmd);
+  cmd->add_option("--out", o->out, "Run folder (default: a new folder under runs/)");
+  cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str();
+  cmd->add_flag("--no-db", o->no_db, "Do not record the run in the store");
+  cmd->add_option("--resume", o->resume, "Continue the run in this folder (or runs/NAME) from its checkpoint");
+  cmd->add_flag("--quiet,-q", o->quiet, "No progress display");
+  cmd->add_flag("--no-plots", o->no_plots, "Do not draw the PNG plots");
+  cmd->callback([o] { train_main(*o); });
+}
+
+}  // namespace smarttaxi::cli

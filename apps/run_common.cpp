@@ -1,0 +1,78 @@
+#include "run_common.hpp"
+
+#include <fmt/format.h>
+
+#include "smarttaxi/error.hpp"
+
+namespace smarttaxi::cli {
+
+std::filesystem::path find_run_folder(const std::string& run) {
+  namespace fs = std::filesystem;
+  for (const fs::path& p : {fs::path(run), fs::path("runs") / run}) {
+    std::error_code ec;
+    if (fs::is_directory(p, ec) && fs::exists(p / "config.toml", ec)) return p;
+  }
+  throw Error(fmt::format("no run '{}': expected a run folder (with config.toml), as a path or a name under runs/", run));
+}
+
+std::filesystem::path fresh_folder(const std::filesystem::path& parent, const std::string& base) {
+  namespace fs = std::filesystem;
+  fs::path p = parent / base;
+  for (int i = 2; fs::exists(p); ++i) p = parent / fmt::format("{}-{}", base, i);
+  return p;
+}
+
+std::string format_seconds(double s) {
+  if (s < 1e-3) return fmt::format("{:.0f} us", s * 1e6);
+  if (s < 1) return fmt::format("{:.1f} ms", s * 1e3);
+  return fmt::format("{:.2f} s", s);
+}
+
+void print_summary(std::FILE* out, const RunConfig& c, const RunSummary& s) {
+  auto row = [&](std::string_view k, const std::string& v) { fmt::print(out, "  {:<28} {}\n", k, v); };
+  auto money = [](Cents x) { return fmt::format("${}", format_dollars(x)); };
+  fmt::print(out, "\n{} ({} preset) on {}, {} episodes\n", algo_name(c.agent.algo), c.preset, c.env_id(), s.episodes);
+  if (s.episodes > 0) {
+    row("mean return", fmt::format("{:.3f}", s.mean_return));
+    row("last-100 mean return", fmt::format("{:.3f}", s.last100_mean_return));
+    row("steps", fmt::format("{} ({:.1f} per episode)", s.total_steps, s.mean_steps));
+    row("penalties (-10 rewards)", fmt::format("{}", s.penalties));
+    row("success rate", fmt::format("{:.1f}%", 100 * s.success_rate));
+    if (s.train_seconds > 0) {
+      row("training time", fmt::format("{} ({:.1f}M steps/s)", format_seconds(s.train_seconds),
+                                       static_cast<double>(s.total_steps) / s.train_seconds / 1e6));
+    }
+  }
+  const Assessment& e = s.exact;
+  if (e.deterministic) {
+    row("greedy policy, exact", fmt::format("{:.4f} mean return over {} starts", e.exact_return, e.num_starts));
+    row("optimum (value iteration)", fmt::format("{:.4f}", e.optimum));
+    row("gap to the optimum", fmt::format("{:.4f} ({} of {} starts optimal{})", e.gap, e.num_optimal, e.num_starts,
+                                          e.optimal() ? ": exactly optimal" : ""));
+  } else {
+    row("greedy policy, exact", fmt::format("{:.4f} expected return (policy evaluation)", e.exact_return));
+    row("optimum (value iteration)", fmt::format("{:.4f}", e.optimum));
+    row("gap to the optimum", fmt::format("{:.4f} ({:.2f}% of the optimum)", e.gap,
+                                          e.optimum != 0 ? 100 * e.exact_return / e.optimum : 0.0));
+    if (e.sampled.episodes > 0) {
+      row("greedy policy, sampled", fmt::format("{:.3f} +/- {:.3f} (95% CI, {} episodes)", e.sampled.mean,
+                                                e.sampled.half_width, e.sampled.episodes));
+    }
+  }
+  if (s.first_optimal_episode >= 0) row("first exactly optimal", fmt::format("after episode {}", s.first_optimal_episode + 1));
+  const IncomeTotals& t = s.income;
+  row("income: fares", fmt::format("{} from {} trips ({} unpaid)", money(t.fare), t.trips, t.unpaid_trips));
+  row("income: operating cost", money(t.cost));
+  row("income: net", fmt::format("{} ({} per trip, {} per 100 steps)", money(t.net()),
+                                 t.trips > 0 ? money(t.net() / t.trips) : "-",
+                                 fmt::format("${:.2f}", t.net_per_100_steps() / 100.0)));
+  if (c.env_kind != EnvKind::taxi) {
+    for (int w = 0; w < kNumWeathers; ++w) {
+      const IncomeTotals& x = s.income_by_weather[static_cast<std::size_t>(w)];
+      row(fmt::format("income in {} weather", weather_name(weather_from_index(w))),
+          fmt::format("{} net, {} trips, {} steps", money(x.net()), x.trips, x.steps));
+    }
+  }
+}
+
+}  // namespace smarttaxi::cli

@@ -1,0 +1,220 @@
+#include "smarttaxi/run_folder.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <fmt/format.h>
+
+#include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/binfile.hpp"
+#include "smarttaxi/format.hpp"
+#include "smarttaxi/plot.hpp"
+
+namespace smarttaxi {
+
+std::string tool_version() { return "smart-taxi 0.1.0"; }
+
+namespace {
+
+double dollars(Cents c) { return static_cast<double>(c) / 100.0; }
+
+nlohmann::json totals_json(const IncomeTotals& t) {
+  return {{"steps", t.steps},
+          {"trips", t.trips},
+          {"unpaid_trips", t.unpaid_trips},
+          {"fare", dollars(t.fare)},
+          {"cost", dollars(t.cost)},
+          {"net", dollars(t.net())},
+          {"net_per_trip", t.trips > 0 ? dollars(t.net()) / static_cast<double>(t.trips) : 0.0},
+          {"net_per_100_steps", t.net_per_100_steps() / 100.0}};
+}
+
+}  // namespace
+
+RunSummary summarize(const TrainingSession& session, std::int64_t first_optimal_episode) {
+  RunSummary s;
+  const auto& eps = session.episodes();
+  s.episodes = static_cast<std::int64_t>(eps.size());
+  double sum = 0, last = 0, steps = 0, succ = 0;
+  const std::size_t tail = std::min<std::size_t>(100, eps.size());
+  for (std::size_t i = 0; i < eps.size(); ++i) {
+    const EpisodeRecord& r = eps[i].rec;
+    sum += r.ret;
+    steps += r.steps;
+    succ += r.success ? 1 : 0;
+    s.penalties += r.penalties;
+    if (i + tail >= eps.size()) last += r.ret;
+  }
+  s.total_steps = static_cast<std::int64_t>(steps);
+  if (!eps.empty()) {
+    const auto n = static_cast<double>(eps.size());
+    s.mean_return = sum / n;
+    s.mean_steps = steps / n;
+    s.success_rate = succ / n;
+    s.last100_mean_return = last / static_cast<double>(tail);
+  }
+  s.exact = assess_policy(session.config(), session.mdp(), session.greedy());
+  s.income = session.meter().cumulative();
+  s.income_by_weather = session.meter().by_weather();
+  s.train_seconds = session.train_seconds();
+  s.first_optimal_episode = first_optimal_episode;
+  return s;
+}
+
+std::string summary_json(const RunConfig& c, const RunMeta& meta, const RunSummary& s) {
+  nlohmann::json j;
+  j["name"] = meta.name;
+  j["tool_version"] = tool_version();
+  j["command_line"] = meta.command_line;
+  j["started_at"] = meta.started_at;
+  j["finished_at"] = meta.finished_at;
+  j["algo"] = algo_name(c.agent.algo);
+  j["preset"] = c.preset;
+  j["env"] = c.env_id();
+  j["env_seed"] = c.train.env_seed;
+  j["agent_seed"] = c.train.agent_seed;
+  j["episodes"] = s.episodes;
+  j["total_steps"] = s.total_steps;
+  j["mean_return"] = s.mean_return;
+  j["last100_mean_return"] = s.last100_mean_return;
+  j["mean_steps"] = s.mean_steps;
+  j["penalties"] = s.penalties;
+  j["success_rate"] = s.success_rate;
+  j["train_seconds"] = s.train_seconds;
+  j["steps_per_second"] = s.train_seconds > 0 ? static_cast<double>(s.total_steps) / s.train_seconds : 0.0;
+  j["first_optimal_episode"] = s.first_optimal_episode;
+  nlohmann::json ex;
+  ex["deterministic_env"] = s.exact.deterministic;
+  ex["optimal_mean_return"] = s.exact.optimum;
+  ex["greedy_mean_return"] = s.exact.exact_return;
+  ex["gap"] = s.exact.gap;
+  ex["starts"] = s.exact.num_starts;
+  if (s.exact.deterministic) ex["optimal_starts"] = s.exact.num_optimal;
+  ex["optimal"] = s.exact.optimal();
+  if (s.exact.sampled.episodes > 0) {
+    ex["sampled_mean_return"] = s.exact.sampled.mean;
+    ex["sampled_ci95_half_width"] = s.exact.sampled.half_width;
+    ex["sampled_episodes"] = s.exact.sampled.episodes;
+  }
+  j["exact_evaluation"] = ex;
+  nlohmann::json inc = totals_json(s.income);
+  if (c.env_kind != EnvKind::taxi) {
+    for (int w = 0; w < kNumWeathers; ++w) {
+      inc["by_weather"][weather_name(weather_from_index(w))] = totals_json(s.income_by_weather[static_cast<std::size_t>(w)]);
+    }
+  }
+  j["income"] = inc;
+  return j.dump(2) + "\n";
+}
+
+std::string metrics_csv(const std::vector<EpisodeMetrics>& episodes) {
+  fmt::memory_buffer out;
+  fmt::format_to(std::back_inserter(out), "episode,return,steps,penalties,success,truncated,epsilon,alpha,fare,income,weather\n");
+  for (const EpisodeMetrics& m : episodes) {
+    const EpisodeRecord& r = m.rec;
+    fmt::format_to(std::back_inserter(out), "{},{},{},{},{:d},{:d},{},{},{},{},{}\n", r.episode, number_repr(r.ret), r.steps,
+                   r.penalties, r.success, r.truncated, python_float_repr(r.epsilon), python_float_repr(r.alpha),
+                   format_dollars(m.fare), format_dollars(m.fare - m.cost),
+                   m.weather < 0 ? "" : weather_name(weather_from_index(m.weather)));
+  }
+  return fmt::to_string(out);
+}
+
+std::string trips_csv(const FareMeter& meter) { return ledger_csv(meter.ledger()); }
+
+void write_run_plots(const std::filesystem::path& dir, const std::string& title, const std::vector<EpisodeMetrics>& eps) {
+  if (eps.empty()) return;
+  std::vector<double> x, ret, steps, income, cumulative;
+  double cum = 0;
+  for (const EpisodeMetrics& m : eps) {
+    x.push_back(static_cast<double>(m.rec.episode + 1));
+    ret.push_back(m.rec.ret);
+    steps.push_back(m.rec.steps);
+    income.push_back(dollars(m.fare - m.cost));
+    cum += dollars(m.fare - m.cost);
+    cumulative.push_back(cum);
+  }
+  const std::size_t window = std::max<std::size_t>(10, eps.size() / 50);
+  {
+    LinePlot p;
+    p.title = title + ": return per episode (the study's Figure 3)";
+    p.xlabel = "episode";
+    p.ylabel = "return (sum of rewards)";
+    p.series.push_back({"return of each episode", x, ret, {}, {}, true});
+    p.series.push_back({fmt::format("moving average ({} episodes)", window), x, moving_average(ret, window), {}, {}, false});
+    draw_line_plot(p, dir / "learning_curve.png");
+  }
+  {
+    LinePlot p;
+    p.title = title + ": steps per episode";
+    p.xlabel = "episode";
+    p.ylabel = "steps (env steps in the episode)";
+    p.series.push_back({"steps of each episode", x, steps, {}, {}, true});
+    p.series.push_back({fmt::format("moving average ({} episodes)", window), x, moving_average(steps, window), {}, {}, false});
+    draw_line_plot(p, dir / "steps.png");
+  }
+  {
+    LinePlot p;
+    p.title = title + ": income over training";
+    p.xlabel = "episode";
+    p.ylabel = "net income (US dollars)";
+    p.series.push_back({"cumulative net income", x, cumulative, {}, {}, false});
+    p.series.push_back({fmt::format("net income per episode, moving average ({})", window), x, moving_average(income, window),
+                        {}, {}, false});
+    draw_line_plot(p, dir / "income.png");
+  }
+}
+
+std::vector<EpisodeRow> episode_rows(const TrainingSession& session) {
+  std::vector<EpisodeRow> rows;
+  rows.reserve(session.episodes().size());
+  for (const EpisodeMetrics& m : session.episodes()) {
+    EpisodeRow e;
+    e.episode = m.rec.episode;
+    e.ret = m.rec.ret;
+    e.steps = m.rec.steps;
+    e.penalties = m.rec.penalties;
+    e.success = m.rec.success;
+    e.truncated = m.rec.truncated;
+    e.epsilon = m.rec.epsilon;
+    e.fare = dollars(m.fare);
+    e.income = dollars(m.fare - m.cost);
+    e.weather = m.weather < 0 ? "" : weather_name(weather_from_index(m.weather));
+    rows.push_back(std::move(e));
+  }
+  return rows;
+}
+
+std::vector<TripRow> trip_rows(const TrainingSession& session) {
+  std::vector<TripRow> rows;
+  for (const TripRecord& t : session.meter().ledger()) {
+    TripRow r;
+    r.episode = t.episode;
+    r.pickup_step = t.pickup_step;
+    r.dropoff_step = t.dropoff_step;
+    r.origin = std::string(1, t.origin);
+    r.destination = std::string(1, t.destination);
+    r.original_destination = std::string(1, t.original_destination);
+    r.cells = t.cells_driven;
+    r.steps_on_board = t.steps_on_board;
+    r.fare = dollars(t.fare.total());
+    r.weather = weather_name(t.dropoff_weather);
+    rows.push_back(std::move(r));
+  }
+  return rows;
+}
+
+void write_run_outputs(const std::filesystem::path& dir, const TrainingSession& session, const RunMeta& meta,
+                       const RunSummary& summary, bool plots) {
+  const RunConfig& c = session.config();
+  const QTable& q = session.q();
+  write_file_atomic(dir / "config.toml", to_toml(c));
+  write_file_atomic(dir / "metrics.csv", metrics_csv(session.episodes()));
+  write_file_atomic(dir / "q_table.csv", encode_qtable_csv(q.num_states(), q.num_actions(), q.values()));
+  write_file_atomic(dir / "q_table.bin", encode_qtable_binary(c.env_id(), q.num_states(), q.num_actions(), q.values()));
+  write_file_atomic(dir / "trips.csv", trips_csv(session.meter()));
+  if (plots) write_run_plots(dir, fmt::format("{} on {}", algo_name(c.agent.algo), c.env_id()), session.episodes());
+  // Last: its presence marks a complete run folder.
+  write_file_atomic(dir / "summary.json", summary_json(c, meta, summary));
+}
+
+}  // namespace smarttaxi
