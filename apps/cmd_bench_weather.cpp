@@ -46,38 +46,58 @@ struct Exact {
   double ret = 0;                  // expected return (the table's reward)
   double income = 0;               // expected metered net income per episode
   double trips = 0;                // expected completed trips per episode
+  double steps = 0;                // expected steps per episode
   PerWeather<double> income_per_trip{};  // by starting weather
   PerWeather<double> ret_by_weather{};
+  // Net per 100 steps (the "hourly" rate): expected income / expected steps.
+  double net_per_100_steps() const { return steps > 0 ? 100.0 * income / steps : 0.0; }
 };
 
-TabularMdp trip_table(const TabularMdp& m) {
+// The table with reward 1 on the outcomes `count` selects (trips: terminations; steps: all).
+template <class Count>
+TabularMdp counting_table(const TabularMdp& m, Count&& count) {
   TabularMdp t = m;
-  for (Outcome& o : t.outcomes) o.reward = o.terminated ? 1.0 : 0.0;
+  for (Outcome& o : t.outcomes) o.reward = count(o) ? 1.0 : 0.0;
   return t;
 }
 
-Exact evaluate(const WeatherModel& model, const TabularMdp& trips_mdp, const Policy& policy, int horizon) {
+struct CountTables {
+  TabularMdp trips, steps;
+  explicit CountTables(const TabularMdp& m)
+      : trips(counting_table(m, [](const Outcome& o) { return o.terminated; })),
+        steps(counting_table(m, [](const Outcome&) { return true; })) {}
+};
+
+Exact evaluate(const WeatherModel& model, const CountTables& tables, const Policy& policy, int horizon) {
   PolicyEvalOptions o;
   o.horizon = horizon;
-  const std::vector<double> v = policy_values(model.mdp(), policy, o);
+  const TabularMdp& m = model.mdp();
+  const std::vector<double> v = policy_values(m, policy, o);
   const std::vector<double> money = policy_values(model.metered_mdp(), policy, o);
-  const std::vector<double> trips = policy_values(trips_mdp, policy, o);
+  const std::vector<double> trips = policy_values(tables.trips, policy, o);
+  const std::vector<double> steps = policy_values(tables.steps, policy, o);
   Exact e;
-  e.ret = initial_mean(model.mdp(), v);
-  e.income = initial_mean(model.mdp(), money);
-  e.trips = initial_mean(model.mdp(), trips);
+  e.ret = initial_mean(m, v);
+  e.income = initial_mean(m, money);
+  e.trips = initial_mean(m, trips);
+  e.steps = initial_mean(m, steps);
+  // By starting weather: the start distribution of that weather (the base one for a weather the
+  // episode never starts in, e.g. with a fixed weather).
   const std::uint32_t T = model.taxi_states();
-  const std::vector<double>& init = model.geometry().mdp().initial;
   for (int w = 0; w < kNumWeathers; ++w) {
-    double r = 0, m = 0, t = 0;
+    const std::uint32_t off = static_cast<std::uint32_t>(w) * T;
+    double mass = 0;
+    for (std::uint32_t s = 0; s < T; ++s) mass += m.initial[off + s];
+    const std::vector<double>& base = model.geometry().mdp().initial;
+    double r = 0, mo = 0, t = 0;
     for (std::uint32_t s = 0; s < T; ++s) {
-      const std::uint32_t ws = static_cast<std::uint32_t>(w) * T + s;
-      r += init[s] * v[ws];
-      m += init[s] * money[ws];
-      t += init[s] * trips[ws];
+      const double p = mass > 0 ? m.initial[off + s] / mass : base[s];
+      r += p * v[off + s];
+      mo += p * money[off + s];
+      t += p * trips[off + s];
     }
     e.ret_by_weather[static_cast<std::size_t>(w)] = r;
-    e.income_per_trip[static_cast<std::size_t>(w)] = t > 0 ? m / t : 0.0;
+    e.income_per_trip[static_cast<std::size_t>(w)] = t > 0 ? mo / t : 0.0;
   }
   return e;
 }
@@ -245,6 +265,8 @@ nlohmann::json exact_json(const std::string& name, const Exact& e, double opt) {
   j["fraction_of_optimum"] = e.ret / opt;
   j["income_per_episode"] = e.income;
   j["trips_per_episode"] = e.trips;
+  j["steps_per_episode"] = e.steps;
+  j["net_per_100_steps"] = e.net_per_100_steps();
   j["return_by_weather"] = by_weather(e.ret_by_weather);
   j["income_per_trip_by_weather"] = by_weather(e.income_per_trip);
   return j;
@@ -256,7 +278,7 @@ void run_weather_bench(const WeatherBenchFlags& f) {
   if (f.threads < 0) throw Error(fmt::format("--threads must be >= 0 (0 = all cores), got {}", f.threads));
   const WeatherConfig wc = f.biz.weather_config(f.horizon);
   const auto model = make_weather_model(wc);
-  const TabularMdp trips_mdp = trip_table(model->mdp());
+  const CountTables tables(model->mdp());
   const Preset p = bench_preset(f);
   const auto clock0 = std::chrono::steady_clock::now();
 
@@ -264,7 +286,7 @@ void run_weather_bench(const WeatherBenchFlags& f) {
   const PlanningResult vi = value_iteration(model->mdp());
   if (!vi.converged) throw Error("value iteration did not converge on the weather table");
   const double v_star = initial_mean(model->mdp(), vi.v);
-  const Exact opt = evaluate(*model, trips_mdp, vi.policy, f.horizon);
+  const Exact opt = evaluate(*model, tables, vi.policy, f.horizon);
 
   // The learners: the same preset, budget and seeds; one sees the weather, one does not. The
   // (seed, view) runs are independent and deterministic, so they run on worker threads.
@@ -316,8 +338,8 @@ void run_weather_bench(const WeatherBenchFlags& f) {
     aware_steps += aware[i].summary.steps;
     blind_steps += blind[i].summary.steps;
     blind_lifted.push_back(lift_blind_policy(blind[i].policy, *model));
-    aware_ex.push_back(evaluate(*model, trips_mdp, aware[i].policy, f.horizon));
-    blind_ex.push_back(evaluate(*model, trips_mdp, blind_lifted.back(), f.horizon));
+    aware_ex.push_back(evaluate(*model, tables, aware[i].policy, f.horizon));
+    blind_ex.push_back(evaluate(*model, tables, blind_lifted.back(), f.horizon));
     aware_ret.push_back(aware_ex.back().ret);
     blind_ret.push_back(blind_ex.back().ret);
     aware_inc.push_back(aware_ex.back().income);
@@ -341,7 +363,7 @@ void run_weather_bench(const WeatherBenchFlags& f) {
       if (r.ret > best_blind.ret) best_blind = std::move(r);
     }
   }
-  const Exact best_blind_ex = evaluate(*model, trips_mdp, lift_blind_policy(best_blind.policy, *model), f.horizon);
+  const Exact best_blind_ex = evaluate(*model, tables, lift_blind_policy(best_blind.policy, *model), f.horizon);
 
   // The median seed of each view, for the by-weather columns.
   auto median_index = [](const std::vector<double>& v) {
@@ -426,6 +448,8 @@ void run_weather_bench(const WeatherBenchFlags& f) {
     value["learnt_income_per_episode"] = median(aware_inc) - median(blind_inc);
     value["planned_return"] = opt.ret - best_blind_ex.ret;
     value["planned_income_per_episode"] = opt.income - best_blind_ex.income;
+    value["learnt_net_per_100_steps"] = aware_ex[am].net_per_100_steps() - blind_ex[bm].net_per_100_steps();
+    value["planned_net_per_100_steps"] = opt.net_per_100_steps() - best_blind_ex.net_per_100_steps();
     value["train_seconds_aware"] = aware_secs;
     value["train_seconds_blind"] = blind_secs;
     value["wall_seconds"] = wall;
@@ -466,19 +490,21 @@ void run_weather_bench(const WeatherBenchFlags& f) {
                100.0 * aware_ret[i] / opt.ret, blind_ret[i], 100.0 * blind_ret[i] / opt.ret);
   }
 
-  fmt::print("\n{:<30} {:>9} {:>8} {:>9} {:>6} | {:>21} | {:>21}\n", "policy", "return", "% opt", "income", "trips",
-             "return by weather", "income/trip by weather");
-  fmt::print("{:<30} {:>9} {:>8} {:>9} {:>6} | {:>6} {:>6} {:>7} | {:>6} {:>6} {:>7}\n", "", "(exact)", "", "$/episode",
-             "/ep", "sunny", "rainy", "snowy", "sunny", "rainy", "snowy");
+  fmt::print("\n{:<30} {:>8} {:>8} {:>8} {:>6} {:>6} {:>7} | {:>21} | {:>21}\n", "policy", "return", "% opt", "income",
+             "trips", "steps", "net", "return by weather", "income/trip by weather");
+  fmt::print("{:<30} {:>8} {:>8} {:>8} {:>6} {:>6} {:>7} | {:>6} {:>6} {:>7} | {:>6} {:>6} {:>7}\n", "", "(exact)", "",
+             "$/ep", "/ep", "/ep", "$/100st", "sunny", "rainy", "snowy", "sunny", "rainy", "snowy");
   auto row = [&](const std::string& name, const Exact& e) {
-    fmt::print("{:<30} {:>9.4f} {:>7.2f}% {:>9.4f} {:>6.4f} | {:>6.3f} {:>6.3f} {:>7.3f} | {:>6.3f} {:>6.3f} {:>7.3f}\n", name,
-               e.ret, 100.0 * e.ret / opt.ret, e.income, e.trips, e.ret_by_weather[0], e.ret_by_weather[1],
-               e.ret_by_weather[2], e.income_per_trip[0], e.income_per_trip[1], e.income_per_trip[2]);
+    fmt::print("{:<30} {:>8.4f} {:>7.2f}% {:>8.4f} {:>6.4f} {:>6.2f} {:>7.3f} | {:>6.3f} {:>6.3f} {:>7.3f} | {:>6.3f} {:>6.3f} "
+               "{:>7.3f}\n",
+               name, e.ret, 100.0 * e.ret / opt.ret, e.income, e.trips, e.steps, e.net_per_100_steps(),
+               e.ret_by_weather[0], e.ret_by_weather[1], e.ret_by_weather[2], e.income_per_trip[0],
+               e.income_per_trip[1], e.income_per_trip[2]);
   };
   row("optimal (value iteration)", opt);
   row(fmt::format("weather-aware {} (median)", algo), aware_ex[am]);
   row(fmt::format("weather-blind {} (median)", algo), blind_ex[bm]);
-  row("best blind policy (search)", best_blind_ex);
+  row("blind policy search (bound)", best_blind_ex);
   const auto [amin, amax] = std::minmax_element(aware_ret.begin(), aware_ret.end());
   const auto [bmin, bmax] = std::minmax_element(blind_ret.begin(), blind_ret.end());
   fmt::print("\nweather-aware: median {:.4f} = {:.2f}% of the optimum (range {:.4f}..{:.4f}); seeds >= 99%: {}/{}\n",
@@ -486,10 +512,13 @@ void run_weather_bench(const WeatherBenchFlags& f) {
   fmt::print("weather-blind: median {:.4f} = {:.2f}% of the optimum (range {:.4f}..{:.4f})\n", median(blind_ret),
              100.0 * median(blind_ret) / opt.ret, *bmin, *bmax);
   fmt::print("value of the weather observation:\n"
-             "  learnt  (median aware - median blind):      return {:+.4f}, income {:+.4f} $/episode\n"
-             "  planned (optimum - best blind policy found): return {:+.4f}, income {:+.4f} $/episode ({} search rounds)\n",
-             median(aware_ret) - median(blind_ret), median(aware_inc) - median(blind_inc), opt.ret - best_blind_ex.ret,
-             opt.income - best_blind_ex.income, best_blind.rounds);
+             "  learnt  (median aware - median blind):       return {:+.4f}, income {:+.4f} $/episode, {:+.3f} $/100 steps\n"
+             "  planned (optimum - best blind policy found): return {:+.4f}, income {:+.4f} $/episode, {:+.3f} $/100 steps\n"
+             "  (blind policy search: {} improving rounds; a lower bound on the best blind policy, not its optimum)\n",
+             median(aware_ret) - median(blind_ret), median(aware_inc) - median(blind_inc),
+             aware_ex[am].net_per_100_steps() - blind_ex[bm].net_per_100_steps(), opt.ret - best_blind_ex.ret,
+             opt.income - best_blind_ex.income, opt.net_per_100_steps() - best_blind_ex.net_per_100_steps(),
+             best_blind.rounds);
   fmt::print("training: aware {:.2f} s ({} steps), blind {:.2f} s ({} steps) over {} seeds; wall {:.2f} s\n", aware_secs,
              aware_steps, blind_secs, blind_steps, f.seeds, wall);
 

@@ -31,16 +31,16 @@ void BusinessFlags::add_env_options(CLI::App& cmd) {
       ->capture_default_str()
       ->each([this](const std::string&) { reward_set = true; });
   if (!config_added_) {
-    cmd.add_option("--config", config_file, "TOML file with [fare] and [weather] tables (flags override it)")
-        ->check(CLI::ExistingFile);
+    // No CLI::ExistingFile check: a missing file is reported by the reader (one line, exit 1).
+    cmd.add_option("--config", config_file, "TOML file with [fare] and [weather] tables (flags override it)");
     config_added_ = true;
   }
 }
 
 void BusinessFlags::add_tariff_options(CLI::App& cmd) {
   if (!config_added_) {
-    cmd.add_option("--config", config_file, "TOML file with [fare] and [weather] tables (flags override it)")
-        ->check(CLI::ExistingFile);
+    // No CLI::ExistingFile check: a missing file is reported by the reader (one line, exit 1).
+    cmd.add_option("--config", config_file, "TOML file with [fare] and [weather] tables (flags override it)");
     config_added_ = true;
   }
   cmd.add_option("--flag-drop", flag_drop, "Initial charge in dollars (default 3.00)");

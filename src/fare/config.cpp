@@ -1,6 +1,7 @@
 // [fare] and [weather] TOML tables (see fare_config.hpp).
 #include "smarttaxi/fare_config.hpp"
 
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -89,6 +90,24 @@ void apply_fare(const Ctx& c, const toml::table& t, Tariff& f) {
   });
 }
 
+// A per-weather inline table of arrays: `closed = { snowy = [[2, 1], [3, 3]] }` (row, col pairs)
+// or `passenger_start = { snowy = [1, 1, 2, 1] }` (four weights).
+template <class T, class Convert>
+void per_weather_array(const Ctx& c, std::string_view table, std::string_view key, const toml::node& n,
+                       PerWeather<T>& out, std::string_view shape, Convert&& convert) {
+  const toml::table* t = n.as_table();
+  if (t == nullptr) {
+    throw Error(fmt::format("{} must be a table {{ sunny = {}, ... }}", c.where(table, key), shape));
+  }
+  for (auto&& [k, v] : *t) {
+    const std::string full = fmt::format("{}.{}", key, k.str());
+    const Weather w = with_key(c, table, full, [&] { return parse_weather(k.str()); });
+    const toml::array* a = v.as_array();
+    if (a == nullptr) throw Error(fmt::format("{} must be an array {}", c.where(table, full), shape));
+    out[static_cast<std::size_t>(weather_index(w))] = convert(full, *a);
+  }
+}
+
 void apply_weather(const Ctx& c, const toml::table& t, WeatherConfig& w) {
   constexpr std::string_view T = "weather";
   auto same = [](const std::string&, double x) { return x; };
@@ -122,9 +141,33 @@ void apply_weather(const Ctx& c, const toml::table& t, WeatherConfig& w) {
       per_weather(c, T, key, v, w.fickle, same);
     } else if (key == "dropoff_bonus") {
       per_weather(c, T, key, v, w.dropoff_bonus, same);
+    } else if (key == "closed") {
+      per_weather_array(c, T, key, v, w.closed, "[[row, col], ...]", [&](const std::string& full, const toml::array& a) {
+        Closures out;
+        for (const toml::node& item : a) {
+          const toml::array* pair = item.as_array();
+          const auto r = pair && pair->size() == 2 ? pair->get(0)->value_exact<std::int64_t>() : std::nullopt;
+          const auto col = pair && pair->size() == 2 ? pair->get(1)->value_exact<std::int64_t>() : std::nullopt;
+          if (!r || !col || *r < -1000 || *r > 1000 || *col < -1000 || *col > 1000) {
+            throw Error(fmt::format("{} must be an array of [row, col] integer pairs", c.where(T, full)));
+          }
+          out.push_back({static_cast<int>(*r), static_cast<int>(*col)});
+        }
+        return out;
+      });
+    } else if (key == "passenger_start") {
+      per_weather_array(c, T, key, v, w.passenger_start, "[R, G, Y, B] (four weights)",
+                        [&](const std::string& full, const toml::array& a) {
+                          if (a.size() != 4) {
+                            throw Error(fmt::format("{} must be 4 weights [R, G, Y, B], got {}", c.where(T, full), a.size()));
+                          }
+                          std::array<double, 4> out{};
+                          for (std::size_t i = 0; i < 4; ++i) out[i] = number(c, T, full, *a.get(i));
+                          return out;
+                        });
     } else {
       throw Error(fmt::format("{}: unknown key '{}' in [weather] (known: change, fixed, transition, forward, "
-                              "fickle, dropoff_bonus)",
+                              "fickle, dropoff_bonus, closed, passenger_start)",
                               c.source, key));
     }
   }
@@ -167,6 +210,9 @@ void apply_fare_weather_toml(std::string_view text_in, std::string_view source, 
 }
 
 void load_fare_weather_toml(const std::string& path, Tariff& tariff, WeatherConfig& weather, bool allow_other_tables) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) throw Error(fmt::format("config file '{}' does not exist", path));
+  if (std::filesystem::is_directory(path, ec)) throw Error(fmt::format("config file '{}' is a directory", path));
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(fmt::format("cannot read config file '{}'", path));
   std::ostringstream ss;
@@ -201,6 +247,22 @@ std::string fare_weather_toml(const Tariff& f, const WeatherConfig& w) {
   }
   put("]\n");
   put("forward = {}\nfickle = {}\ndropoff_bonus = {}\n", pw(w.forward), pw(w.fickle), pw(w.dropoff_bonus));
+  put("closed = {{");
+  for (std::size_t i = 0; i < 3; ++i) {
+    put("{} {} = [", i ? "," : "", weather_name(weather_from_index(static_cast<int>(i))));
+    for (std::size_t j = 0; j < w.closed[i].size(); ++j) {
+      put("{}[{}, {}]", j ? ", " : "", w.closed[i][j].row, w.closed[i][j].col);
+    }
+    put("]");
+  }
+  put(" }}\n");
+  put("passenger_start = {{");
+  for (std::size_t i = 0; i < 3; ++i) {
+    const std::array<double, 4>& p = w.passenger_start[i];
+    put("{} {} = [{:.17g}, {:.17g}, {:.17g}, {:.17g}]", i ? "," : "", weather_name(weather_from_index(static_cast<int>(i))),
+        p[0], p[1], p[2], p[3]);
+  }
+  put(" }}\n");
   return fmt::to_string(out);
 }
 
