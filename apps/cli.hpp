@@ -82,5 +82,9 @@ void add_fare(CLI::App& app);
 void add_bench_weather(CLI::App& bench);
 /// `train` (apps/cmd_train.cpp).
 void add_train(CLI::App& app);
+/// `compare` (apps/cmd_compare.cpp).
+void add_compare(CLI::App& app);
+/// `sweep` (apps/cmd_sweep.cpp).
+void add_sweep(CLI::App& app);
 
 }  // namespace smarttaxi::cli

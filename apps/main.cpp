@@ -27,6 +27,8 @@ int main(int argc, char** argv) {
   smarttaxi::cli::add_bench_weather(*smarttaxi::cli::add_bench(app));
   smarttaxi::cli::add_fare(app);
   smarttaxi::cli::add_train(app);
+  smarttaxi::cli::add_compare(app);
+  smarttaxi::cli::add_sweep(app);
   smarttaxi::cli::g_command_line = smarttaxi::cli::command_line_string(argc, argv);
   try {
     app.parse(argc, argv);

@@ -23,7 +23,7 @@ std::string command_line_string(int argc, char** argv) {
   return s;
 }
 
-void RunFlags::add_to(CLI::App& cmd, bool with_algo) {
+void RunFlags::add_to(CLI::App& cmd, bool with_algo, bool with_hyper) {
   if (with_algo) {
     cmd.add_option("--algo", algo, "Algorithm: " + algo_names() + " (default sarsa)");
   }
@@ -34,13 +34,15 @@ void RunFlags::add_to(CLI::App& cmd, bool with_algo) {
   cmd.add_option("--episodes", episodes, "Training episodes (>= 1)");
   cmd.add_option("--max-steps", max_steps, "Cap on steps per episode on top of the time limit (0 = none; the study: 30)");
   cmd.add_option("--time-limit", time_limit, "The env's TimeLimit in steps (Gymnasium: 200; 0 = none)");
-  cmd.add_option("--alpha", alpha, "Step size alpha in (0, 1] (constant)");
-  cmd.add_option("--gamma", gamma, "Discount gamma in [0, 1]");
-  cmd.add_option("--epsilon", epsilon, "Exploration rate epsilon in [0, 1] at episode 0");
-  cmd.add_option("--epsilon-decay", epsilon_decay, "Multiply epsilon by this after each episode, in (0, 1]");
+  if (with_hyper) {
+    cmd.add_option("--alpha", alpha, "Step size alpha in (0, 1] (constant)");
+    cmd.add_option("--gamma", gamma, "Discount gamma in [0, 1]");
+    cmd.add_option("--epsilon", epsilon, "Exploration rate epsilon in [0, 1] at episode 0");
+    cmd.add_option("--epsilon-decay", epsilon_decay, "Multiply epsilon by this after each episode, in (0, 1]");
+    cmd.add_option("--initial-q", initial_q, "Initial value of every Q entry (optimistic if high)");
+    cmd.add_option("--planning-steps", planning_steps, "Dyna-Q / prioritized sweeping: model updates per real step");
+  }
   cmd.add_option("--epsilon-min", epsilon_min, "Floor of the decayed epsilon, in [0, 1]");
-  cmd.add_option("--initial-q", initial_q, "Initial value of every Q entry (optimistic if high)");
-  cmd.add_option("--planning-steps", planning_steps, "Dyna-Q / prioritized sweeping: model updates per real step");
   cmd.add_option("--explore", explore, "Actions tried when exploring: all, gym (Gymnasium's action_mask) or study")
       ->check(CLI::IsMember({"all", "gym", "study"}));
   cmd.add_option("--exploit", exploit, "Actions the greedy choice ranges over: all, gym or study")

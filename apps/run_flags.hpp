@@ -33,8 +33,10 @@ struct RunFlags {
   std::optional<std::int64_t> checkpoint_every;
   std::string config_file;
 
-  /// Adds the flags. `with_algo` false leaves out --algo (compare takes --algos).
-  void add_to(CLI::App& cmd, bool with_algo = true);
+  /// Adds the flags. `with_algo` false leaves out --algo (compare takes --algos);
+  /// `with_hyper` false leaves out --alpha, --gamma, --epsilon, --epsilon-decay, --planning-steps
+  /// and --initial-q (sweep takes lists of them).
+  void add_to(CLI::App& cmd, bool with_algo = true, bool with_hyper = true);
   /// True if any flag that changes the run was given (refused together with --resume).
   bool any_given() const;
   /// The resolved, validated config for algorithm `algo_override` (or --algo / the file's / sarsa).

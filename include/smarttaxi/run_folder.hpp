@@ -38,10 +38,13 @@ struct RunSummary {
   double train_seconds = 0;
   /// Episodes until the greedy policy was first exactly optimal (-1 if not recorded / never).
   std::int64_t first_optimal_episode = -1;
+  /// Env steps until then (-1 if not recorded / never).
+  std::int64_t steps_to_optimal = -1;
 };
 
 /// Computes the summary of a session (its assessment included).
-RunSummary summarize(const TrainingSession& session, std::int64_t first_optimal_episode = -1);
+RunSummary summarize(const TrainingSession& session, std::int64_t first_optimal_episode = -1,
+                     std::int64_t steps_to_optimal = -1);
 
 /// The version string of this build ("smart-taxi 0.1.0").
 std::string tool_version();

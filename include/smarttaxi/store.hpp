@@ -73,7 +73,8 @@ class Store {
   Store(const Store&) = delete;
   Store& operator=(const Store&) = delete;
 
-  /// Records a new run with status "running"; returns its id. `name` must be new.
+  /// Records a new run with status "running"; returns its id. A run of the same name that did
+  /// not finish (killed) is replaced; a finished one makes this throw smarttaxi::Error.
   std::int64_t begin_run(const RunRecord& run);
   /// Adds episodes and trips of a run and marks it finished (or failed), in one transaction.
   void finish_run(std::int64_t id, const std::string& status, double wall_seconds, const std::string& summary_json,

@@ -30,7 +30,7 @@ nlohmann::json totals_json(const IncomeTotals& t) {
 
 }  // namespace
 
-RunSummary summarize(const TrainingSession& session, std::int64_t first_optimal_episode) {
+RunSummary summarize(const TrainingSession& session, std::int64_t first_optimal_episode, std::int64_t steps_to_optimal) {
   RunSummary s;
   const auto& eps = session.episodes();
   s.episodes = static_cast<std::int64_t>(eps.size());
@@ -57,6 +57,7 @@ RunSummary summarize(const TrainingSession& session, std::int64_t first_optimal_
   s.income_by_weather = session.meter().by_weather();
   s.train_seconds = session.train_seconds();
   s.first_optimal_episode = first_optimal_episode;
+  s.steps_to_optimal = steps_to_optimal;
   return s;
 }
 
@@ -82,6 +83,7 @@ std::string summary_json(const RunConfig& c, const RunMeta& meta, const RunSumma
   j["train_seconds"] = s.train_seconds;
   j["steps_per_second"] = s.train_seconds > 0 ? static_cast<double>(s.total_steps) / s.train_seconds : 0.0;
   j["first_optimal_episode"] = s.first_optimal_episode;
+  j["steps_to_optimal"] = s.steps_to_optimal;
   nlohmann::json ex;
   ex["deterministic_env"] = s.exact.deterministic;
   ex["optimal_mean_return"] = s.exact.optimum;

@@ -207,6 +207,11 @@ void Store::exec(const char* sql) {
 
 std::int64_t Store::begin_run(const RunRecord& run) {
   std::lock_guard lock(mu_);
+  // A run of that name that never finished (killed) is started again from scratch.
+  {
+    Stmt del(db_, "DELETE FROM runs WHERE name=? AND status!='finished'");
+    del.bind(1, run.name).step();
+  }
   Stmt st(db_,
           "INSERT INTO runs (name, kind, group_name, algo, seed, config_toml, command_line, tool_version, status, "
           "started_at, folder) VALUES (?,?,?,?,?,?,?,?,'running',?,?)");

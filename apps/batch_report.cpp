@@ -1,0 +1,148 @@
+#include "batch_report.hpp"
+
+#include <cmath>
+#include <map>
+
+#include <fmt/format.h>
+
+#include "smarttaxi/format.hpp"
+#include "smarttaxi/plot.hpp"
+
+namespace smarttaxi::cli {
+
+std::vector<BatchGroup> group_by_label(const std::vector<BatchRun>& runs) {
+  std::vector<BatchGroup> groups;
+  std::map<std::string, std::size_t> index;
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    auto [it, fresh] = index.emplace(runs[i].label, groups.size());
+    if (fresh) groups.push_back({runs[i].label, {}});
+    groups[it->second].runs.push_back(i);
+  }
+  return groups;
+}
+
+std::vector<GroupStats> group_stats(const std::vector<BatchGroup>& groups, const std::vector<BatchResult>& results) {
+  std::vector<GroupStats> out;
+  for (const BatchGroup& g : groups) {
+    GroupStats s;
+    s.label = g.label;
+    std::vector<double> ret, eps, steps, last, trip;
+    for (std::size_t i : g.runs) {
+      const BatchResult& r = results[i];
+      if (!r.done) continue;
+      ++s.seeds;
+      s.optimal += r.optimal ? 1 : 0;
+      ret.push_back(r.exact_return);
+      last.push_back(r.last100_mean_return);
+      trip.push_back(r.net_per_trip);
+      s.seconds += r.train_seconds;
+      if (r.first_optimal_episode >= 0) {
+        eps.push_back(static_cast<double>(r.first_optimal_episode + 1));
+        steps.push_back(static_cast<double>(r.steps_to_optimal));
+      }
+    }
+    s.exact_return = median_ci(ret);
+    s.episodes_to_optimal = median_ci(eps);
+    s.steps_to_optimal = median_ci(steps);
+    s.last100 = median_ci(last);
+    s.net_per_trip = median_ci(trip);
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+namespace {
+
+std::string ci(const MedianCi& m, const char* f) {
+  if (m.n == 0) return "-";
+  return fmt::format("{} [{}, {}]", fmt::format(fmt::runtime(f), m.median), fmt::format(fmt::runtime(f), m.lo),
+                     fmt::format(fmt::runtime(f), m.hi));
+}
+
+}  // namespace
+
+void print_group_table(std::FILE* out, const std::vector<GroupStats>& stats, bool deterministic) {
+  std::size_t w = 5;
+  for (const auto& s : stats) w = std::max(w, s.label.size());
+  fmt::print(out, "\nmedians over seeds [95% CI of the median]\n");
+  fmt::print(out, "{:<{}}  {:>7}  {:<28}  {:<28}  {:<26}  {:<24}\n", "", w, "optimal", "exact return (greedy)",
+             deterministic ? "episodes to exact optimum" : "last-100 mean return", "env steps to exact optimum",
+             "net income per trip ($)");
+  for (const auto& s : stats) {
+    fmt::print(out, "{:<{}}  {:>7}  {:<28}  {:<28}  {:<26}  {:<24}\n", s.label, w,
+               fmt::format("{}/{}", s.optimal, s.seeds), ci(s.exact_return, "{:.4f}"),
+               deterministic ? ci(s.episodes_to_optimal, "{:.0f}") : ci(s.last100, "{:.3f}"),
+               deterministic ? ci(s.steps_to_optimal, "{:.0f}") : "-", ci(s.net_per_trip, "{:.2f}"));
+  }
+}
+
+std::string results_csv(const std::vector<BatchRun>& runs, const std::vector<BatchResult>& results,
+                        const std::vector<std::string>& param_names, const std::vector<std::vector<double>>& params) {
+  std::string out = "name,label,algo,env,env_seed,agent_seed";
+  for (const auto& p : param_names) out += "," + p;
+  out += ",exact_return,optimum,optimal,first_optimal_episode,steps_to_optimal,mean_return,last100_mean_return,"
+         "total_steps,net_income,net_per_trip,train_seconds\n";
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    const BatchRun& b = runs[i];
+    const BatchResult& r = results[i];
+    if (!r.done) continue;
+    out += fmt::format("{},\"{}\",{},{},{},{}", b.name, b.label, algo_name(b.config.agent.algo), b.config.env_id(),
+                       b.config.train.env_seed, b.config.train.agent_seed);
+    for (std::size_t k = 0; k < param_names.size(); ++k) out += "," + python_float_repr(params[i][k]);
+    out += fmt::format(",{},{},{:d},{},{},{},{},{},{},{},{}\n", python_float_repr(r.exact_return), python_float_repr(r.optimum),
+                       r.optimal, r.first_optimal_episode, r.steps_to_optimal, python_float_repr(r.mean_return),
+                       python_float_repr(r.last100_mean_return), r.total_steps, python_float_repr(r.net_income),
+                       python_float_repr(r.net_per_trip), python_float_repr(r.train_seconds));
+  }
+  return out;
+}
+
+std::string groups_csv(const std::vector<GroupStats>& stats) {
+  std::string out =
+      "label,seeds,optimal,exact_return_median,exact_return_lo,exact_return_hi,episodes_to_optimal_median,"
+      "episodes_to_optimal_lo,episodes_to_optimal_hi,steps_to_optimal_median,last100_median,net_per_trip_median,"
+      "train_seconds\n";
+  auto n = [](double x) { return std::isnan(x) ? std::string() : python_float_repr(x); };
+  for (const auto& s : stats) {
+    out += fmt::format("\"{}\",{},{},{},{},{},{},{},{},{},{},{},{}\n", s.label, s.seeds, s.optimal, n(s.exact_return.median),
+                       n(s.exact_return.lo), n(s.exact_return.hi), n(s.episodes_to_optimal.median),
+                       n(s.episodes_to_optimal.lo), n(s.episodes_to_optimal.hi), n(s.steps_to_optimal.median),
+                       n(s.last100.median), n(s.net_per_trip.median), python_float_repr(s.seconds));
+  }
+  return out;
+}
+
+void draw_learning_curves(const std::vector<BatchGroup>& groups, const std::vector<BatchResult>& results,
+                          const std::string& title, const std::filesystem::path& png) {
+  LinePlot p;
+  p.title = title;
+  p.xlabel = "episode";
+  p.ylabel = "return (moving average of 20 episodes)";
+  for (const BatchGroup& g : groups) {
+    std::vector<std::vector<double>> smooth;
+    std::size_t len = 0;
+    for (std::size_t i : g.runs) {
+      if (results[i].returns.empty()) continue;
+      smooth.push_back(moving_average(results[i].returns, 20));
+      len = std::max(len, smooth.back().size());
+    }
+    if (smooth.empty()) continue;
+    PlotSeries s;
+    s.label = fmt::format("{} (median of {} seeds, band: 25-75%)", g.label, smooth.size());
+    std::vector<double> col;
+    for (std::size_t e = 0; e < len; ++e) {
+      col.clear();
+      for (const auto& v : smooth) {
+        if (e < v.size()) col.push_back(v[e]);
+      }
+      s.x.push_back(static_cast<double>(e + 1));
+      s.y.push_back(quantile(col, 0.5));
+      s.lo.push_back(quantile(col, 0.25));
+      s.hi.push_back(quantile(col, 0.75));
+    }
+    p.series.push_back(std::move(s));
+  }
+  if (!p.series.empty()) draw_line_plot(p, png);
+}
+
+}  // namespace smarttaxi::cli

@@ -1,0 +1,48 @@
+// Tables, CSV files and plots of a batch of runs (compare, sweep, report).
+#pragma once
+
+#include <cstdio>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "smarttaxi/batch.hpp"
+
+namespace smarttaxi::cli {
+
+/// Runs grouped under one label (an algorithm, a parameter point).
+struct BatchGroup {
+  std::string label;
+  std::vector<std::size_t> runs;  ///< indices into the batch
+};
+
+/// Groups runs by label, in order of first appearance.
+std::vector<BatchGroup> group_by_label(const std::vector<BatchRun>& runs);
+
+/// One row of per-group statistics.
+struct GroupStats {
+  std::string label;
+  std::size_t seeds = 0;
+  std::size_t optimal = 0;
+  MedianCi exact_return;
+  MedianCi episodes_to_optimal;  ///< over the seeds that got there
+  MedianCi steps_to_optimal;
+  MedianCi last100;
+  MedianCi net_per_trip;
+  double seconds = 0;
+};
+std::vector<GroupStats> group_stats(const std::vector<BatchGroup>& groups, const std::vector<BatchResult>& results);
+
+/// Prints the table of groups (median [95% CI]).
+void print_group_table(std::FILE* out, const std::vector<GroupStats>& stats, bool deterministic);
+/// results.csv: one row per run.
+std::string results_csv(const std::vector<BatchRun>& runs, const std::vector<BatchResult>& results,
+                        const std::vector<std::string>& param_names = {}, const std::vector<std::vector<double>>& params = {});
+/// summary.csv: one row per group.
+std::string groups_csv(const std::vector<GroupStats>& stats);
+/// Learning curves: per group the median over seeds of the moving-average return, with the
+/// interquartile band.
+void draw_learning_curves(const std::vector<BatchGroup>& groups, const std::vector<BatchResult>& results,
+                          const std::string& title, const std::filesystem::path& png);
+
+}  // namespace smarttaxi::cli

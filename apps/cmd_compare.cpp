@@ -1,0 +1,135 @@
+// smart-taxi compare: several algorithms x N seeds, in parallel, with medians, intervals and
+// learning curves.
+#include <filesystem>
+#include <memory>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "batch_report.hpp"
+#include "cli.hpp"
+#include "run_common.hpp"
+#include "run_flags.hpp"
+#include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/progress.hpp"
+
+namespace smarttaxi::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct CompareOpts {
+  RunFlags run;
+  std::string algos = "sarsa,q-learning,expected-sarsa,dyna-q";
+  int seeds = 30;
+  int jobs = 0;
+  std::string name;
+  std::string out;
+  std::string db = kDefaultDb;
+  bool no_db = false;
+  bool no_plots = false;
+  bool quiet = false;
+};
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
+
+void compare_main(const CompareOpts& o) {
+  if (o.seeds < 1) throw Error(fmt::format("--seeds must be >= 1, got {}", o.seeds));
+  if (o.jobs < 0) throw Error(fmt::format("--jobs must be >= 0 (0 = all cores), got {}", o.jobs));
+  const std::vector<std::string> algos = split_list(o.algos);
+  if (algos.empty()) throw Error("--algos is empty");
+  const std::string group = o.name.empty() ? fmt::format("compare-{}", utc_now()) : o.name;
+  const std::uint64_t base_seed = o.run.seed.value_or(0);
+  std::vector<BatchRun> runs;
+  for (const std::string& a : algos) {
+    RunConfig c = o.run.resolve(a);
+    if (!is_learning_algo(c.agent.algo)) throw Error(fmt::format("{} does not learn from episodes: compare takes learning algorithms", a));
+    for (int s = 0; s < o.seeds; ++s) {
+      BatchRun r;
+      r.config = c;
+      r.config.train.env_seed = base_seed + static_cast<std::uint64_t>(s);
+      r.config.train.agent_seed = base_seed + static_cast<std::uint64_t>(s);
+      r.name = fmt::format("{}/{}-seed{}", group, algo_name(c.agent.algo), r.config.train.env_seed);
+      r.label = algo_name(c.agent.algo);
+      runs.push_back(std::move(r));
+    }
+  }
+  fs::path dir = o.out.empty() ? fs::path("runs") / group : fs::path(o.out);
+  std::string dir_name = dir.string();
+  for (char& ch : dir_name) {
+    if (ch == ':') ch = '-';
+  }
+  dir = dir_name;
+  ensure_writable_dir(dir);
+  std::unique_ptr<Store> store;
+  if (!o.no_db) store = std::make_unique<Store>(o.db);
+
+  BatchOptions bo;
+  bo.jobs = o.jobs;
+  bo.group = group;
+  bo.kind = "compare";
+  bo.keep_returns = !o.no_plots;
+  bo.command_line = g_command_line;
+  Progress progress(static_cast<std::int64_t>(runs.size()), "compare", "runs", !o.quiet);
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::vector<BatchResult> results = run_batch(runs, bo, store.get(), [&](std::size_t) { progress.add(1); });
+  progress.finish();
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  const auto groups = group_by_label(runs);
+  const auto stats = group_stats(groups, results);
+  const bool deterministic = !runs.front().config.stochastic();
+  fmt::print("compare '{}': {} algorithms x {} seeds x {} episodes on {} in {} ({} runs skipped: already in the store)\n",
+             group, algos.size(), o.seeds, runs.front().config.train.episodes, runs.front().config.env_id(),
+             format_seconds(wall), std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.skipped; }));
+  print_group_table(stdout, stats, deterministic);
+  write_file_atomic(dir / "results.csv", results_csv(runs, results));
+  write_file_atomic(dir / "summary.csv", groups_csv(stats));
+  std::string written = "results.csv summary.csv";
+  if (!o.no_plots) {
+    draw_learning_curves(groups, results, fmt::format("{} seeds on {}", o.seeds, runs.front().config.env_id()),
+                         dir / "learning_curves.png");
+    written += " learning_curves.png";
+  }
+  fmt::print("\nwrote {}/: {}\n", dir.string(), written);
+  if (store) fmt::print("stored {} runs in {} (group '{}')\n", runs.size(), o.db, group);
+}
+
+}  // namespace
+
+void add_compare(CLI::App& app) {
+  auto o = std::make_shared<CompareOpts>();
+  CLI::App* cmd = app.add_subcommand(
+      "compare",
+      "Train several algorithms x N seeds in parallel (all cores), each from its tuned preset (or\n"
+      "--preset), and report per algorithm the medians with 95% intervals of the exact return of the\n"
+      "greedy policy, the episodes and env steps until it was exactly optimal, and the income; plus\n"
+      "learning curves with bands in one plot. Run i uses seed --seed + i for the env and the agent,\n"
+      "so results are the same whatever --jobs is. Runs go to the store; running the same --name\n"
+      "again skips the runs already finished.\n\n"
+      "Example:\n"
+      "  smart-taxi compare --algos sarsa,q-learning,expected-sarsa,dyna-q --seeds 30 --episodes 1000");
+  o->run.add_to(*cmd, /*with_algo=*/false);
+  cmd->add_option("--algos", o->algos, "Comma-separated algorithms: " + algo_names())->capture_default_str();
+  cmd->add_option("--seeds", o->seeds, "Seeds per algorithm (>= 1)")->capture_default_str();
+  cmd->add_option("--jobs,-j", o->jobs, "Worker threads (0 = all cores)")->capture_default_str();
+  cmd->add_option("--name", o->name, "Name of this comparison in the store (default: compare-<time>)");
+  cmd->add_option("--out", o->out, "Folder for results.csv, summary.csv and the plot (default runs/<name>)");
+  cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str();
+  cmd->add_flag("--no-db", o->no_db, "Do not record the runs in the store");
+  cmd->add_flag("--no-plots", o->no_plots, "Do not draw the learning curves");
+  cmd->add_flag("--quiet,-q", o->quiet, "No progress display");
+  cmd->callback([o] { compare_main(*o); });
+}
+
+}  // namespace smarttaxi::cli

@@ -1,0 +1,340 @@
+// smart-taxi sweep: a grid (or random search) over hyperparameters x seeds, in parallel, ranked
+// with intervals, a heatmap for two parameters, shards for cluster job arrays.
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <numeric>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "batch_report.hpp"
+#include "cli.hpp"
+#include "run_common.hpp"
+#include "run_flags.hpp"
+#include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/format.hpp"
+#include "smarttaxi/plot.hpp"
+#include "smarttaxi/progress.hpp"
+#include "smarttaxi/rng.hpp"
+
+namespace smarttaxi::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct SweepOpts {
+  RunFlags run;
+  // The swept parameters, as comma-separated lists.
+  std::string alpha, gamma, epsilon, epsilon_decay, planning_steps, initial_q;
+  int random = 0;
+  std::uint64_t sweep_seed = 0;
+  int seeds = 10;
+  int jobs = 0;
+  std::string shard;
+  std::string name;
+  std::string heatmap;
+  std::string out;
+  std::string db = kDefaultDb;
+  bool no_db = false;
+  bool no_plots = false;
+  bool quiet = false;
+  int top = 10;
+};
+
+struct Param {
+  std::string name;  // as the flag: alpha, gamma, epsilon, epsilon-decay, planning-steps, initial-q
+  std::vector<double> values;
+};
+
+std::vector<double> parse_list(const std::string& flag, const std::string& text) {
+  std::vector<double> out;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    char* end = nullptr;
+    const double v = std::strtod(item.c_str(), &end);
+    if (item.empty() || end != item.c_str() + item.size() || !std::isfinite(v)) {
+      throw Error(fmt::format("--{}: '{}' is not a number (expected a comma-separated list like 0.1,0.5)", flag, item));
+    }
+    out.push_back(v);
+  }
+  if (out.empty()) throw Error(fmt::format("--{} is empty", flag));
+  return out;
+}
+
+void apply_param(RunConfig& c, const std::string& name, double v) {
+  AgentConfig& a = c.agent;
+  if (name == "alpha") a.alpha = Schedule::constant(v);
+  else if (name == "gamma") a.gamma = v;
+  else if (name == "epsilon") {
+    if (a.epsilon.kind == Schedule::Kind::constant) a.epsilon = Schedule::constant(v);
+    else a.epsilon.start = v;
+  } else if (name == "epsilon-decay") {
+    a.epsilon = Schedule::exponential(a.epsilon.start, v, a.epsilon.kind == Schedule::Kind::exponential ? a.epsilon.floor : 0.0);
+  } else if (name == "planning-steps") {
+    if (v < 0 || v != std::floor(v)) throw Error(fmt::format("--planning-steps: {} is not a whole number >= 0", v));
+    a.planning_steps = static_cast<int>(v);
+  } else if (name == "initial-q") a.initial_q = v;
+}
+
+std::pair<int, int> parse_shard(const std::string& text) {
+  int i = 0, n = 1;
+  if (!text.empty()) {
+    char slash = 0;
+    std::stringstream ss(text);
+    if (!(ss >> i >> slash >> n) || slash != '/' || !ss.eof() || n < 1 || i < 0 || i >= n) {
+      throw Error(fmt::format("--shard '{}': expected I/N with 0 <= I < N (e.g. 0/4)", text));
+    }
+    return {i, n};
+  }
+  // A Slurm job array runs the sweep unchanged: one shard per array task.
+  const char* id = std::getenv("SLURM_ARRAY_TASK_ID");
+  const char* count = std::getenv("SLURM_ARRAY_TASK_COUNT");
+  if (id && count) {
+    const char* min = std::getenv("SLURM_ARRAY_TASK_MIN");
+    i = std::atoi(id) - (min ? std::atoi(min) : 0);
+    n = std::atoi(count);
+    if (n < 1 || i < 0 || i >= n) {
+      throw Error(fmt::format("SLURM_ARRAY_TASK_ID={} does not fit SLURM_ARRAY_TASK_COUNT={}", id, count));
+    }
+  }
+  return {i, n};
+}
+
+std::string point_label(const std::vector<Param>& params, const std::vector<double>& point) {
+  std::string s;
+  for (std::size_t k = 0; k < params.size(); ++k) {
+    if (k) s += ' ';
+    s += fmt::format("{}={}", params[k].name, number_repr(point[k]));
+  }
+  return s;
+}
+
+void sweep_main(const SweepOpts& o) {
+  if (o.seeds < 1) throw Error(fmt::format("--seeds must be >= 1, got {}", o.seeds));
+  if (o.random < 0) throw Error("--random must be >= 0");
+  std::vector<Param> params;
+  auto add = [&](const char* name, const std::string& text) {
+    if (!text.empty()) params.push_back({name, parse_list(name, text)});
+  };
+  add("alpha", o.alpha);
+  add("gamma", o.gamma);
+  add("epsilon", o.epsilon);
+  add("epsilon-decay", o.epsilon_decay);
+  add("planning-steps", o.planning_steps);
+  add("initial-q", o.initial_q);
+  if (params.empty()) throw Error("nothing to sweep: give at least one of --alpha, --gamma, --epsilon, --epsilon-decay, "
+                                  "--planning-steps, --initial-q (comma-separated values)");
+  // The points: the full grid, or --random N points uniform in each parameter's [min, max].
+  std::vector<std::vector<double>> points;
+  if (o.random > 0) {
+    FastRng rng(o.sweep_seed);
+    for (int i = 0; i < o.random; ++i) {
+      std::vector<double> p;
+      for (const Param& q : params) {
+        const auto [lo, hi] = std::minmax_element(q.values.begin(), q.values.end());
+        double v = *lo + (*hi - *lo) * rng.uniform();
+        if (q.name == "planning-steps") v = std::round(v);
+        p.push_back(v);
+      }
+      points.push_back(std::move(p));
+    }
+  } else {
+    points.emplace_back();
+    for (const Param& q : params) {
+      std::vector<std::vector<double>> next;
+      for (const auto& p : points) {
+        for (double v : q.values) {
+          auto x = p;
+          x.push_back(v);
+          next.push_back(std::move(x));
+        }
+      }
+      points = std::move(next);
+    }
+  }
+  const auto [shard_i, shard_n] = parse_shard(o.shard);
+  const RunConfig base = o.run.resolve();
+  if (!is_learning_algo(base.agent.algo)) throw Error("sweep takes a learning algorithm (--algo)");
+  for (const Param& q : params) {
+    if (q.name == "epsilon-decay" && base.agent.epsilon.start == 0 && o.epsilon.empty()) {
+      fmt::print(stderr, "smart-taxi: note: the {} preset of {} starts with epsilon 0, so --epsilon-decay has no effect; "
+                         "give --epsilon (or --preset paper)\n", base.preset, algo_name(base.agent.algo));
+    }
+  }
+  const std::string group = o.name.empty() ? fmt::format("sweep-{}", utc_now()) : o.name;
+  const std::uint64_t base_seed = o.run.seed.value_or(0);
+  std::vector<BatchRun> runs;
+  std::vector<std::vector<double>> run_params;
+  for (std::size_t p = 0; p < points.size(); ++p) {
+    RunConfig c = base;
+    for (std::size_t k = 0; k < params.size(); ++k) apply_param(c, params[k].name, points[p][k]);
+    try {
+      c.validate();
+    } catch (const Error& e) {
+      throw Error(fmt::format("point {} ({}): {}", p, point_label(params, points[p]), e.what()));
+    }
+    for (int s = 0; s < o.seeds; ++s) {
+      BatchRun r;
+      r.config = c;
+      r.config.train.env_seed = base_seed + static_cast<std::uint64_t>(s);
+      r.config.train.agent_seed = base_seed + static_cast<std::uint64_t>(s);
+      r.name = fmt::format("{}/p{:04d}-seed{}", group, p, r.config.train.env_seed);
+      r.label = point_label(params, points[p]);
+      runs.push_back(std::move(r));
+      run_params.push_back(points[p]);
+    }
+  }
+  fs::path dir = o.out.empty() ? fs::path("runs") / group : fs::path(o.out);
+  std::string dir_name = dir.string();
+  for (char& ch : dir_name) {
+    if (ch == ':') ch = '-';
+  }
+  dir = dir_name;
+  ensure_writable_dir(dir);
+  std::unique_ptr<Store> store;
+  if (!o.no_db) store = std::make_unique<Store>(o.db);
+  if (shard_n > 1 && !store) throw Error("--shard needs the store (the shards' results merge there): drop --no-db");
+
+  BatchOptions bo;
+  bo.jobs = o.jobs;
+  bo.group = group;
+  bo.kind = "sweep";
+  bo.command_line = g_command_line;
+  bo.shard_index = shard_i;
+  bo.shard_count = shard_n;
+  const auto mine = static_cast<std::int64_t>((runs.size() + static_cast<std::size_t>(shard_n - 1 - shard_i)) /
+                                              static_cast<std::size_t>(shard_n));
+  Progress progress(mine, shard_n > 1 ? fmt::format("sweep {}/{}", shard_i, shard_n) : "sweep", "runs", !o.quiet);
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::vector<BatchResult> results = run_batch(runs, bo, store.get(), [&](std::size_t i) {
+    if (static_cast<int>(i % static_cast<std::size_t>(shard_n)) == shard_i) progress.add(1);
+  });
+  progress.finish();
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const std::size_t done = static_cast<std::size_t>(std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.done; }));
+  const std::size_t skipped =
+      static_cast<std::size_t>(std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.skipped; }));
+
+  // Rank the points: median exact return (higher first), then median episodes to the optimum.
+  const auto groups = group_by_label(runs);
+  auto stats = group_stats(groups, results);
+  std::vector<std::size_t> order(stats.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    const auto& x = stats[a];
+    const auto& y = stats[b];
+    if (x.seeds == 0 || y.seeds == 0) return x.seeds > y.seeds;
+    if (x.exact_return.median != y.exact_return.median) return x.exact_return.median > y.exact_return.median;
+    if (x.optimal != y.optimal) return x.optimal > y.optimal;
+    const double ex = x.episodes_to_optimal.n ? x.episodes_to_optimal.median : INFINITY;
+    const double ey = y.episodes_to_optimal.n ? y.episodes_to_optimal.median : INFINITY;
+    return ex < ey;
+  });
+  std::vector<GroupStats> ranked;
+  for (std::size_t i : order) ranked.push_back(stats[i]);
+  const bool deterministic = !base.stochastic();
+  fmt::print("sweep '{}' of {}: {} points x {} seeds = {} runs on {}, {} in this process in {} ({} done in all, {} "
+             "taken from the store)\n",
+             group, algo_name(base.agent.algo), points.size(), o.seeds, runs.size(), base.env_id(), mine,
+             format_seconds(wall), done, skipped);
+  std::vector<GroupStats> top(ranked.begin(), ranked.begin() + static_cast<std::ptrdiff_t>(std::min<std::size_t>(ranked.size(), static_cast<std::size_t>(std::max(1, o.top)))));
+  fmt::print("\nbest {} of {} points, ranked by the median exact return of the greedy policy", top.size(), ranked.size());
+  print_group_table(stdout, top, deterministic);
+
+  std::vector<std::string> names;
+  for (const Param& q : params) names.push_back(q.name);
+  write_file_atomic(dir / "results.csv", results_csv(runs, results, names, run_params));
+  write_file_atomic(dir / "points.csv", groups_csv(ranked));
+  std::string written = "results.csv points.csv";
+
+  // Heatmap of two parameters (the first two swept, or --heatmap A,B): the median exact return
+  // per cell, averaged over the other parameters.
+  if (!o.no_plots && params.size() >= 2 && o.random == 0 && done > 0) {
+    std::size_t ka = 0, kb = 1;
+    if (!o.heatmap.empty()) {
+      const auto comma = o.heatmap.find(',');
+      auto find = [&](const std::string& n) {
+        for (std::size_t k = 0; k < params.size(); ++k) {
+          if (params[k].name == n) return k;
+        }
+        throw Error(fmt::format("--heatmap: '{}' is not a swept parameter", n));
+      };
+      if (comma == std::string::npos) throw Error("--heatmap takes two swept parameters, e.g. alpha,gamma");
+      ka = find(o.heatmap.substr(0, comma));
+      kb = find(o.heatmap.substr(comma + 1));
+      if (ka == kb) throw Error("--heatmap takes two different parameters");
+    }
+    Heatmap h;
+    h.title = fmt::format("{} on {}: median exact return of the greedy policy ({} seeds)", algo_name(base.agent.algo),
+                          base.env_id(), o.seeds);
+    h.xlabel = params[ka].name;
+    h.ylabel = params[kb].name;
+    h.zlabel = "median exact return";
+    for (double v : params[ka].values) h.xticks.push_back(number_repr(v));
+    for (double v : params[kb].values) h.yticks.push_back(number_repr(v));
+    std::vector<std::vector<double>> sum(params[kb].values.size(), std::vector<double>(params[ka].values.size(), 0));
+    auto cnt = sum;
+    for (std::size_t g = 0; g < groups.size(); ++g) {
+      if (stats[g].seeds == 0) continue;
+      const auto& pt = run_params[groups[g].runs.front()];
+      const auto xa = static_cast<std::size_t>(std::find(params[ka].values.begin(), params[ka].values.end(), pt[ka]) - params[ka].values.begin());
+      const auto yb = static_cast<std::size_t>(std::find(params[kb].values.begin(), params[kb].values.end(), pt[kb]) - params[kb].values.begin());
+      sum[yb][xa] += stats[g].exact_return.median;
+      cnt[yb][xa] += 1;
+    }
+    h.values = sum;
+    for (std::size_t r = 0; r < sum.size(); ++r) {
+      for (std::size_t c = 0; c < sum[r].size(); ++c) h.values[r][c] = cnt[r][c] > 0 ? sum[r][c] / cnt[r][c] : NAN;
+    }
+    draw_heatmap(h, dir / "heatmap.png");
+    written += " heatmap.png";
+  }
+  fmt::print("\nwrote {}/: {}\n", dir.string(), written);
+  if (store) fmt::print("stored in {} (group '{}')\n", o.db, group);
+}
+
+}  // namespace
+
+void add_sweep(CLI::App& app) {
+  auto o = std::make_shared<SweepOpts>();
+  CLI::App* cmd = app.add_subcommand(
+      "sweep",
+      "Sweep hyperparameters x seeds in parallel: the grid of the given lists (or --random N points\n"
+      "drawn uniformly between each list's min and max), each point trained with --seeds seeds,\n"
+      "ranked by the median exact return of the greedy policy with 95% intervals, and a heatmap of\n"
+      "two parameters. Every run goes to the store; the same --name again skips finished runs, and\n"
+      "--shard I/N (or a Slurm job array's SLURM_ARRAY_TASK_ID/COUNT) runs one part, the report\n"
+      "covering every shard finished so far.\n\n"
+      "Example (800 runs):\n"
+      "  smart-taxi sweep --algo sarsa --alpha 0.1,0.3,0.5,0.7,0.9 --gamma 0.9,0.95,0.99,1 \\\n"
+      "      --epsilon-decay 0.9,0.95,0.99,0.999 --seeds 10 --episodes 1000");
+  o->run.add_to(*cmd, /*with_algo=*/true, /*with_hyper=*/false);
+  cmd->add_option("--alpha", o->alpha, "Step sizes to sweep, e.g. 0.1,0.5,0.9 (constant alpha)")->take_last();
+  cmd->add_option("--gamma", o->gamma, "Discounts to sweep")->take_last();
+  cmd->add_option("--epsilon", o->epsilon, "Starting epsilons to sweep")->take_last();
+  cmd->add_option("--epsilon-decay", o->epsilon_decay, "Per-episode epsilon decays to sweep")->take_last();
+  cmd->add_option("--planning-steps", o->planning_steps, "Planning steps to sweep (Dyna-Q, prioritized sweeping)")->take_last();
+  cmd->add_option("--initial-q", o->initial_q, "Initial Q values to sweep")->take_last();
+  cmd->add_option("--random", o->random, "Random search: N points instead of the grid (0 = grid)")->capture_default_str();
+  cmd->add_option("--sweep-seed", o->sweep_seed, "Seed of the random search's points")->capture_default_str();
+  cmd->add_option("--seeds", o->seeds, "Seeds per point (>= 1)")->capture_default_str();
+  cmd->add_option("--jobs,-j", o->jobs, "Worker threads (0 = all cores)")->capture_default_str();
+  cmd->add_option("--shard", o->shard, "Run only shard I of N (I/N, 0-based); default: Slurm's array task, else all");
+  cmd->add_option("--name", o->name, "Name of this sweep in the store (default: sweep-<time>)");
+  cmd->add_option("--heatmap", o->heatmap, "Two swept parameters for the heatmap, e.g. alpha,gamma (default: the first two)");
+  cmd->add_option("--top", o->top, "How many points the table shows")->capture_default_str();
+  cmd->add_option("--out", o->out, "Folder for results.csv, points.csv and heatmap.png (default runs/<name>)");
+  cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str();
+  cmd->add_flag("--no-db", o->no_db, "Do not record the runs in the store");
+  cmd->add_flag("--no-plots", o->no_plots, "Do not draw the heatmap");
+  cmd->add_flag("--quiet,-q", o->quiet, "No progress display");
+  cmd->callback([o] { sweep_main(*o); });
+}
+
+}  // namespace smarttaxi::cli

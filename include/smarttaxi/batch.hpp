@@ -1,0 +1,76 @@
+/// @file batch.hpp
+/// Many training runs at once (compare, sweep): a pool of worker threads takes runs in order,
+/// each run is one TrainingSession from its own seeds, so the results do not depend on how many
+/// workers there are. Finished runs stream to the store as they end (memory stays flat), and a
+/// batch started again skips the runs the store already has as finished.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "smarttaxi/run_config.hpp"
+#include "smarttaxi/store.hpp"
+
+namespace smarttaxi {
+
+/// One run of a batch.
+struct BatchRun {
+  RunConfig config;
+  std::string name;   ///< unique in the store, e.g. "sweep1/p003-seed7"
+  std::string label;  ///< what it stands for in reports ("sarsa", "alpha=0.1 gamma=0.99")
+};
+
+/// The figures a batch keeps of each run.
+struct BatchResult {
+  bool done = false;                   ///< the run finished (now or in an earlier batch)
+  bool skipped = false;                ///< it was finished in the store already
+  double exact_return = 0;             ///< exact mean return of the final greedy policy
+  double optimum = 0;
+  bool optimal = false;                ///< the final greedy policy is exactly optimal
+  std::int64_t first_optimal_episode = -1;  ///< deterministic envs: first episode after which it was optimal
+  std::int64_t steps_to_optimal = -1;  ///< env steps until then
+  double mean_return = 0;
+  double last100_mean_return = 0;
+  std::int64_t total_steps = 0;
+  double net_income = 0;               ///< dollars
+  double net_per_trip = 0;
+  double train_seconds = 0;
+  std::vector<double> returns;         ///< per-episode returns (only with keep_returns)
+};
+
+/// How a batch runs.
+struct BatchOptions {
+  int jobs = 0;                 ///< worker threads; 0 = all cores
+  std::string group;            ///< the store group of these runs
+  std::string kind = "compare"; ///< the store's kind column
+  bool keep_returns = false;    ///< keep per-episode returns (learning curves)
+  int optimal_check_every = 1;  ///< check the greedy policy every this many episodes (deterministic envs)
+  std::string command_line;
+  /// Shards: this process runs only the runs with index % shard_count == shard_index; the others
+  /// are taken from the store if another shard finished them.
+  int shard_index = 0;
+  int shard_count = 1;
+};
+
+/// Runs `runs` (skipping those finished in `store` already, if a store is given). `on_done` is
+/// called (from a worker, serialized) after each run with its index. Throws smarttaxi::Error if
+/// a run's config is bad (before starting any run).
+std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const BatchOptions& options, Store* store,
+                                   const std::function<void(std::size_t)>& on_done = {});
+
+/// Median and a distribution-free 95% confidence interval of the median (order statistics of
+/// the binomial(n, 1/2); for n < 6 the interval is the range).
+struct MedianCi {
+  double median = 0;
+  double lo = 0;
+  double hi = 0;
+  std::size_t n = 0;
+};
+MedianCi median_ci(std::vector<double> values);
+
+/// The p-quantile (0..1) of `values` by linear interpolation (NumPy's default).
+double quantile(std::vector<double> values, double p);
+
+}  // namespace smarttaxi

@@ -1,0 +1,208 @@
+#include "smarttaxi/batch.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <exception>
+#include <mutex>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include <fmt/format.h>
+
+#include "smarttaxi/agents/evaluate.hpp"
+#include "smarttaxi/assess.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/run_folder.hpp"
+#include "smarttaxi/session.hpp"
+
+namespace smarttaxi {
+
+namespace {
+
+BatchResult from_summary(const RunSummary& s) {
+  BatchResult r;
+  r.done = true;
+  r.exact_return = s.exact.exact_return;
+  r.optimum = s.exact.optimum;
+  r.optimal = s.exact.optimal();
+  r.first_optimal_episode = s.first_optimal_episode;
+  r.steps_to_optimal = s.steps_to_optimal;
+  r.mean_return = s.mean_return;
+  r.last100_mean_return = s.last100_mean_return;
+  r.total_steps = s.total_steps;
+  r.net_income = static_cast<double>(s.income.net()) / 100.0;
+  r.net_per_trip = s.income.trips > 0 ? r.net_income / static_cast<double>(s.income.trips) : 0.0;
+  r.train_seconds = s.train_seconds;
+  return r;
+}
+
+BatchResult from_json(const std::string& text) {
+  const auto j = nlohmann::json::parse(text);
+  BatchResult r;
+  r.done = true;
+  r.skipped = true;
+  const auto& ex = j.at("exact_evaluation");
+  r.exact_return = ex.at("greedy_mean_return").get<double>();
+  r.optimum = ex.at("optimal_mean_return").get<double>();
+  r.optimal = ex.at("optimal").get<bool>();
+  r.first_optimal_episode = j.at("first_optimal_episode").get<std::int64_t>();
+  r.steps_to_optimal = j.value("steps_to_optimal", std::int64_t{-1});
+  r.mean_return = j.at("mean_return").get<double>();
+  r.last100_mean_return = j.at("last100_mean_return").get<double>();
+  r.total_steps = j.at("total_steps").get<std::int64_t>();
+  r.net_income = j.at("income").at("net").get<double>();
+  r.net_per_trip = j.at("income").at("net_per_trip").get<double>();
+  r.train_seconds = j.at("train_seconds").get<double>();
+  return r;
+}
+
+BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
+  const RunConfig& c = run.config;
+  RunMeta meta;
+  meta.name = run.name;
+  meta.command_line = o.command_line;
+  meta.started_at = utc_now();
+  std::int64_t id = 0;
+  if (store) {
+    RunRecord rec;
+    rec.name = run.name;
+    rec.kind = o.kind;
+    rec.group_name = o.group;
+    rec.algo = algo_name(c.agent.algo);
+    rec.seed = std::to_string(c.train.env_seed);
+    rec.config_toml = to_toml(c);
+    rec.command_line = o.command_line;
+    rec.tool_version = tool_version();
+    rec.started_at = meta.started_at;
+    id = store->begin_run(rec);
+  }
+  TrainingSession s(c);
+  const bool deterministic = !c.stochastic();
+  std::vector<double> v_star;
+  std::vector<std::uint32_t> starts;
+  if (deterministic) {
+    v_star = optimum_for(c, s.mdp()).v;
+    starts = s.mdp().start_states();
+  }
+  std::int64_t first = -1, steps_to = -1, steps = 0;
+  const int every = std::max(1, o.optimal_check_every);
+  std::vector<double> returns;
+  if (o.keep_returns) returns.reserve(static_cast<std::size_t>(c.train.episodes));
+  s.run(c.train.episodes, [&](const EpisodeMetrics& m) {
+    steps += m.rec.steps;
+    if (o.keep_returns) returns.push_back(m.rec.ret);
+    if (deterministic && first < 0 && (m.rec.episode + 1) % every == 0 &&
+        is_exactly_optimal(s.mdp(), s.greedy(), v_star, starts, c.taxi.max_episode_steps)) {
+      first = m.rec.episode;
+      steps_to = steps;
+    }
+  });
+  const RunSummary summary = summarize(s, first, steps_to);
+  meta.finished_at = utc_now();
+  if (store) {
+    store->finish_run(id, "finished", summary.train_seconds, summary_json(c, meta, summary), episode_rows(s),
+                      trip_rows(s));
+  }
+  BatchResult r = from_summary(summary);
+  r.returns = std::move(returns);
+  return r;
+}
+
+}  // namespace
+
+std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const BatchOptions& o, Store* store,
+                                   const std::function<void(std::size_t)>& on_done) {
+  for (const BatchRun& r : runs) r.config.validate();
+  if (o.shard_count < 1 || o.shard_index < 0 || o.shard_index >= o.shard_count) {
+    throw Error(fmt::format("shard {}/{} is out of range: expected I/N with 0 <= I < N", o.shard_index, o.shard_count));
+  }
+  std::vector<BatchResult> results(runs.size());
+  if (store) {
+    for (std::size_t i = 0; i < runs.size(); ++i) {
+      if (auto rec = store->find_run(runs[i].name); rec && rec->status == "finished") {
+        results[i] = from_json(rec->summary_json);
+        if (o.keep_returns) {
+          for (const EpisodeRow& e : store->episodes(rec->id)) results[i].returns.push_back(e.ret);
+        }
+      }
+    }
+  }
+  unsigned jobs = o.jobs > 0 ? static_cast<unsigned>(o.jobs) : std::max(1U, std::thread::hardware_concurrency());
+  jobs = std::min<unsigned>(jobs, static_cast<unsigned>(std::max<std::size_t>(1, runs.size())));
+  std::atomic<std::size_t> next{0};
+  std::atomic<bool> failed{false};
+  std::exception_ptr error;
+  std::mutex mu;
+  auto worker = [&] {
+    for (;;) {
+      const std::size_t i = next.fetch_add(1);
+      if (i >= runs.size() || failed.load()) return;
+      const bool mine = static_cast<int>(i % static_cast<std::size_t>(std::max(1, o.shard_count))) == o.shard_index;
+      if (!results[i].done && mine) {
+        try {
+          results[i] = run_one(runs[i], o, store);
+        } catch (...) {
+          std::lock_guard lock(mu);
+          if (!error) error = std::current_exception();
+          failed = true;
+          return;
+        }
+      }
+      if (on_done) {
+        std::lock_guard lock(mu);
+        on_done(i);
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (unsigned t = 1; t < jobs; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+  return results;
+}
+
+double quantile(std::vector<double> v, double p) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  const double pos = p * static_cast<double>(v.size() - 1);
+  const auto lo = static_cast<std::size_t>(std::floor(pos));
+  const std::size_t hi = std::min(lo + 1, v.size() - 1);
+  return v[lo] + (pos - static_cast<double>(lo)) * (v[hi] - v[lo]);
+}
+
+MedianCi median_ci(std::vector<double> v) {
+  MedianCi m;
+  m.n = v.size();
+  if (v.empty()) {
+    m.median = m.lo = m.hi = NAN;
+    return m;
+  }
+  std::sort(v.begin(), v.end());
+  m.median = quantile(v, 0.5);
+  const std::size_t n = v.size();
+  if (n < 6) {
+    m.lo = v.front();
+    m.hi = v.back();
+    return m;
+  }
+  // Largest k with P(Binomial(n, 1/2) < k) <= 2.5%: the interval [x_(k), x_(n-k+1)] (1-based)
+  // covers the median with probability >= 95%.
+  double cdf = 0;
+  double pmf = std::pow(0.5, static_cast<double>(n));  // P(X = 0)
+  std::size_t k = 0;
+  for (std::size_t j = 0; j < n; ++j) {
+    if (cdf + pmf > 0.025) break;
+    cdf += pmf;
+    pmf *= static_cast<double>(n - j) / static_cast<double>(j + 1);
+    k = j + 1;
+  }
+  k = std::max<std::size_t>(k, 1);
+  m.lo = v[k - 1];
+  m.hi = v[n - k];
+  return m;
+}
+
+}  // namespace smarttaxi
