@@ -12,6 +12,7 @@
 #include "smarttaxi/binfile.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/metered.hpp"
 #include "smarttaxi/weather.hpp"
 
 namespace smarttaxi {
@@ -21,56 +22,6 @@ namespace {
 using EnvVariant = std::variant<TaxiEnv, WeatherEnv, WeatherBlindEnv>;
 using AgentVariant = std::variant<SarsaAgent, ExpectedSarsaAgent, QLearningAgent, DoubleQAgent, DynaQAgent,
                                   PrioritizedSweepingAgent, RandomAgent>;
-
-// Taxi part and weather of an env's current state, for the fare meter.
-std::uint32_t taxi_state(const TaxiEnv& e) { return e.state(); }
-std::uint32_t taxi_state(const WeatherEnv& e) { return e.taxi_state(); }
-std::uint32_t taxi_state(const WeatherBlindEnv& e) { return e.inner().taxi_state(); }
-Weather weather_of(const TaxiEnv&) { return Weather::sunny; }
-Weather weather_of(const WeatherEnv& e) { return e.weather(); }
-Weather weather_of(const WeatherBlindEnv& e) { return e.inner().weather(); }
-int elapsed(const TaxiEnv& e) { return e.elapsed_steps(); }
-int elapsed(const WeatherEnv& e) { return e.elapsed_steps(); }
-int elapsed(const WeatherBlindEnv& e) { return e.inner().elapsed_steps(); }
-int weather_index_of(const TaxiEnv&) { return -1; }
-int weather_index_of(const WeatherEnv& e) { return weather_index(e.weather()); }
-int weather_index_of(const WeatherBlindEnv& e) { return weather_index(e.inner().weather()); }
-
-/// An env that shows every step to the fare meter (an Environment itself).
-template <class Env>
-class Metered {
- public:
-  Metered(Env& env, FareMeter& meter) : env_(env), meter_(meter) {}
-  ResetResult reset(const Seed& seed) {
-    meter_.begin_episode();
-    const ResetResult r = env_.reset(seed);
-    start_weather_ = weather_index_of(env_);
-    return r;
-  }
-  ResetResult reset() {
-    meter_.begin_episode();
-    const ResetResult r = env_.reset();
-    start_weather_ = weather_index_of(env_);
-    return r;
-  }
-  /// Weather at the start of the current episode (-1 without weather).
-  int start_weather() const { return start_weather_; }
-  StepResult step_unchecked(std::uint32_t a) {
-    const std::uint32_t before = taxi_state(env_);
-    const Weather w = weather_of(env_);
-    const StepResult r = env_.step_unchecked(a);
-    meter_.observe(before, a, taxi_state(env_), r.terminated, w, elapsed(env_));
-    return r;
-  }
-  std::uint32_t num_states() const { return env_.num_states(); }
-  std::uint32_t num_actions() const { return env_.num_actions(); }
-  const TabularMdp& mdp() const { return env_.mdp(); }
-
- private:
-  Env& env_;
-  FareMeter& meter_;
-  int start_weather_ = -1;
-};
 
 WeatherConfig weather_config(const RunConfig& c) {
   WeatherConfig w = c.weather;
