@@ -25,6 +25,7 @@ test: build
 bench: build
 	@$(BUILD)/bin/smart-taxi-bench --benchmark_counters_tabular=true
 	@$(BUILD)/bin/smart-taxi bench learning
+	@$(BUILD)/bin/smart-taxi bench weather
 
 clean:
 	@rm -rf $(BUILD)

@@ -102,5 +102,69 @@ TEST(FareConfig, RefusesBadInputWithOneClearLine) {
   EXPECT_EQ(t, before);
 }
 
+TEST(FareConfig, ReadsClosuresAndPassengerStart) {
+  Tariff t;
+  WeatherConfig w;
+  apply_fare_weather_toml(R"([weather]
+closed = { rainy = [[3, 1]], snowy = [] }
+passenger_start = { snowy = [2, 1, 1, 0] }
+)",
+                          "test.toml", t, w);
+  EXPECT_TRUE(w.closed[0].empty());
+  ASSERT_EQ(w.closed[1].size(), 1U);
+  EXPECT_EQ(w.closed[1][0], (ClosedSegment{3, 1}));
+  EXPECT_TRUE(w.closed[2].empty());  // the default closure of snow removed
+  EXPECT_EQ(w.passenger_start[2], (std::array<double, 4>{2, 1, 1, 0}));
+  EXPECT_EQ(w.passenger_start[0], (std::array<double, 4>{1, 1, 1, 1}));
+  // Unwritten keys keep the default: snow closes row 2 between columns 1 and 2.
+  WeatherConfig d;
+  apply_fare_weather_toml("[weather]\nchange = \"step\"\n", "test.toml", t, d);
+  ASSERT_EQ(d.closed[2].size(), 1U);
+  EXPECT_EQ(d.closed[2][0], (ClosedSegment{2, 1}));
+}
+
+TEST(FareConfig, ClosuresAndPassengerStartRoundTrip) {
+  Tariff t;
+  WeatherConfig w;
+  w.closed = {Closures{}, Closures{{3, 3}, {0, 0}}, Closures{{2, 1}}};
+  w.passenger_start[1] = {0.5, 0.25, 0.125, 0.125};
+  Tariff t2;
+  WeatherConfig w2;
+  w2.closed = {};
+  apply_fare_weather_toml(fare_weather_toml(t, w), "round", t2, w2);
+  EXPECT_EQ(w2.closed, w.closed);
+  EXPECT_EQ(w2.passenger_start, w.passenger_start);
+}
+
+TEST(FareConfig, RefusesBadClosuresAndStartWeights) {
+  auto has = [](const std::string& msg, const std::string& part) {
+    return msg.find(part) != std::string::npos && msg.find('\n') == std::string::npos;
+  };
+  EXPECT_TRUE(has(message_of("[weather]\nclosed = { snowy = [[2]] }\n"), "[row, col] integer pairs"));
+  EXPECT_TRUE(has(message_of("[weather]\nclosed = { snowy = [[2, 1.5]] }\n"), "[row, col] integer pairs"));
+  EXPECT_TRUE(has(message_of("[weather]\nclosed = { snowy = 3 }\n"), "closed.snowy must be an array"));
+  EXPECT_TRUE(has(message_of("[weather]\nclosed = { foggy = [] }\n"), "unknown weather 'foggy'"));
+  // (0, 1) is a wall on Gymnasium's map already; (5, 0) is off the grid.
+  EXPECT_TRUE(has(message_of("[weather]\nclosed = { snowy = [[0, 1]] }\n"), "closed.snowy"));
+  EXPECT_TRUE(has(message_of("[weather]\nclosed = { snowy = [[0, 1]] }\n"), "already a wall"));
+  EXPECT_TRUE(has(message_of("[weather]\nclosed = { rainy = [[5, 0]] }\n"), "outside the map"));
+  EXPECT_TRUE(has(message_of("[weather]\nclosed = { snowy = [[2, 1], [3, 1], [4, 1]] }\n"), "cut the map in two"));
+  EXPECT_TRUE(has(message_of("[weather]\npassenger_start = { snowy = [1, 1, 1] }\n"), "must be 4 weights"));
+  EXPECT_TRUE(has(message_of("[weather]\npassenger_start = { snowy = [1, -1, 1, 1] }\n"), "weights must be finite"));
+  EXPECT_TRUE(has(message_of("[weather]\npassenger_start = { snowy = [0, 0, 0, 0] }\n"), "must not all be 0"));
+}
+
+TEST(FareConfig, MissingFileIsOneClearLine) {
+  Tariff t;
+  WeatherConfig w;
+  try {
+    load_fare_weather_toml("/nonexistent/smart-taxi.toml", t, w);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()), "config file '/nonexistent/smart-taxi.toml' does not exist");
+  }
+  EXPECT_THROW(load_fare_weather_toml("/", t, w), Error);  // a directory
+}
+
 }  // namespace
 }  // namespace smarttaxi

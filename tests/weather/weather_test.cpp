@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
 
 #include "smarttaxi/agents/planning.hpp"
 #include "smarttaxi/env.hpp"
@@ -263,6 +264,173 @@ TEST(WeatherPlanning, FullWeatherMdpConvergesAndBadWeatherPaysMore) {
   EXPECT_NEAR(r.v[500 + ts], 22.0, 1e-9);
   // Metered table: values are finite for the optimal (proper) policy.
   EXPECT_TRUE(std::isfinite(mean_start_value(wm.mdp(), r.v)));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Road closures and the passenger start by weather.
+
+// A config with every weather deterministic and no fickleness or bonus: hand-computable.
+WeatherConfig plain(Weather fixed) {
+  WeatherConfig c;
+  c.fixed = fixed;
+  c.forward = {1.0, 1.0, 1.0};
+  c.fickle = {0, 0, 0};
+  c.dropoff_bonus = {0, 0, 0};
+  return c;
+}
+
+TEST(WeatherClosures, CloseSegmentsTurnsOneSeparatorIntoAWall) {
+  const TaxiMap& g = TaxiMap::gymnasium();
+  const TaxiMap m = close_segments(g, {{2, 1}});
+  EXPECT_EQ(m.lines()[3], "| : | : : |");  // row 2 was "| : : : : |"
+  EXPECT_FALSE(m.open_east(2, 1));
+  EXPECT_FALSE(m.open_west(2, 2));
+  for (int r = 0; r < 7; ++r) {
+    if (r != 3) {
+      EXPECT_EQ(m.lines()[static_cast<std::size_t>(r)], g.lines()[static_cast<std::size_t>(r)]);
+    }
+  }
+  // (2,1) -> (2,2) now detours: south, east, north.
+  const std::vector<std::uint16_t> d = road_distances(m);
+  EXPECT_EQ(d[static_cast<std::size_t>(2 * 5 + 1) * 25 + (2 * 5 + 2)], 3);
+  EXPECT_EQ(road_distances(g)[static_cast<std::size_t>(2 * 5 + 1) * 25 + (2 * 5 + 2)], 1);
+  EXPECT_THROW(close_segments(g, {{0, 1}}), Error);   // already a wall
+  EXPECT_THROW(close_segments(g, {{2, 4}}), Error);   // the outer edge
+  EXPECT_THROW(close_segments(g, {{-1, 0}}), Error);  // outside
+  EXPECT_THROW(close_segments(g, {{2, 1}, {3, 1}, {4, 1}}), Error);  // no way left from column 1 to 2
+  EXPECT_NO_THROW(close_segments(g, {{2, 1}, {3, 1}}));
+}
+
+TEST(WeatherClosures, ParseAndPrint) {
+  EXPECT_EQ(parse_closures("2,1 3,3"), (Closures{{2, 1}, {3, 3}}));
+  EXPECT_EQ(parse_closures(" 2,1;0,0 "), (Closures{{2, 1}, {0, 0}}));
+  EXPECT_TRUE(parse_closures("").empty());
+  EXPECT_EQ(closures_string({{2, 1}, {3, 3}}), "2,1 3,3");
+  EXPECT_EQ(parse_closures(closures_string({{4, 2}, {0, 3}})), (Closures{{4, 2}, {0, 3}}));
+  for (const char* bad : {"2", "2,", ",1", "a,1", "2,1x", "2;1"}) EXPECT_THROW(parse_closures(bad), Error) << bad;
+}
+
+TEST(WeatherClosures, DefaultSnowClosesTheMiddleCrossingOnly) {
+  const WeatherModel m{WeatherConfig{}};
+  EXPECT_EQ(m.taxi(Weather::sunny).map().lines(), TaxiMap::gymnasium().lines());
+  EXPECT_EQ(m.taxi(Weather::rainy).map().lines(), TaxiMap::gymnasium().lines());
+  EXPECT_FALSE(m.taxi(Weather::snowy).map().open_east(2, 1));
+  EXPECT_TRUE(TaxiMap::gymnasium().open_east(2, 1));
+}
+
+TEST(WeatherClosures, SnowBlocksTheMoveAndItsMask) {
+  const WeatherModel snow(plain(Weather::snowy));
+  const WeatherModel sun(plain(Weather::sunny));
+  const TaxiModel& g = snow.geometry();
+  const std::uint32_t ts = g.encode({2, 1, 4, 1});  // aboard at (2,1), destination G
+  // Snow: East bumps into the closure (state unchanged, -1); the mask drops East.
+  const std::uint32_t s = snow.encode(Weather::snowy, ts);
+  ASSERT_EQ(snow.mdp().at(s, kEast).size(), 1U);
+  EXPECT_EQ(snow.mdp().at(s, kEast)[0].next, s);
+  EXPECT_EQ(snow.mdp().at(s, kEast)[0].reward, -1.0);
+  EXPECT_EQ(snow.action_mask(s) & (1U << kEast), 0U);
+  EXPECT_NE(snow.action_mask(s) & (1U << kSouth), 0U);
+  // Sun: East goes to (2,2).
+  const std::uint32_t s0 = sun.encode(Weather::sunny, ts);
+  EXPECT_EQ(sun.mdp().at(s0, kEast)[0].next, sun.encode(Weather::sunny, g.encode({2, 2, 4, 1})));
+  EXPECT_NE(sun.action_mask(s0) & (1U << kEast), 0U);
+  // The env reports the weather's own mask.
+  WeatherEnv env(plain(Weather::snowy));
+  env.reset(Seed(0));
+  EXPECT_EQ(env.model().action_mask(s), snow.action_mask(s));
+}
+
+TEST(WeatherClosures, SnowyMovesAtTheClosure) {
+  WeatherConfig c = plain(Weather::snowy);
+  c.forward[2] = 0.6;
+  const WeatherModel m(c);
+  const TaxiModel& g = m.geometry();
+  const std::uint32_t s = m.encode(Weather::snowy, g.encode({2, 1, 4, 1}));
+  // East is blocked: as at any wall in Taxi-v4's rainy model, the three entries (0.6 forward,
+  // 0.2 and 0.2 lateral) all stay put, so no slip gets the taxi across or around.
+  const auto east = m.mdp().at(s, kEast);
+  ASSERT_EQ(east.size(), 3U);
+  for (const Outcome& o : east) EXPECT_EQ(o.next, s);
+  EXPECT_NEAR(east[0].prob, 0.6, 1e-15);
+  // West is open: forward to (2,0) 0.6, slips south to (3,1) and north to (1,1), 0.2 each.
+  std::map<std::uint32_t, double> p;
+  for (const Outcome& o : m.mdp().at(s, kWest)) p[o.next] += o.prob;
+  ASSERT_EQ(p.size(), 3U);
+  EXPECT_NEAR(p[m.encode(Weather::snowy, g.encode({2, 0, 4, 1}))], 0.6, 1e-15);
+  EXPECT_NEAR(p[m.encode(Weather::snowy, g.encode({1, 1, 4, 1}))], 0.2, 1e-15);
+  EXPECT_NEAR(p[m.encode(Weather::snowy, g.encode({3, 1, 4, 1}))], 0.2, 1e-15);
+  // In the open map the same East move goes forward to (2,2).
+  WeatherConfig open = c;
+  open.closed = {};
+  const WeatherModel o(open);
+  EXPECT_EQ(o.mdp().at(s, kEast)[0].next, o.encode(Weather::snowy, g.encode({2, 2, 4, 1})));
+}
+
+TEST(WeatherClosures, ValueIterationTakesTheDetourInSnow) {
+  // Aboard at (2,1) for G (0,4). Sun: east 3, north 2, drop off: 20 - 5 = 15. Snow: south, east,
+  // north to (2,2), east 2, north 2, drop off: 20 - 7 = 13.
+  const WeatherModel sun(plain(Weather::sunny));
+  const WeatherModel snow(plain(Weather::snowy));
+  const std::uint32_t ts = sun.geometry().encode({2, 1, 4, 1});
+  const PlanningResult a = value_iteration(sun.mdp());
+  const PlanningResult b = value_iteration(snow.mdp());
+  ASSERT_TRUE(a.converged && b.converged);
+  EXPECT_NEAR(a.v[sun.encode(Weather::sunny, ts)], 15.0, 1e-9);
+  EXPECT_NEAR(b.v[snow.encode(Weather::snowy, ts)], 13.0, 1e-9);
+  EXPECT_EQ(a.policy[sun.encode(Weather::sunny, ts)], kEast);
+  EXPECT_EQ(b.policy[snow.encode(Weather::snowy, ts)], kSouth);
+}
+
+TEST(WeatherClosures, ValidateNamesTheWeather) {
+  WeatherConfig c;
+  c.closed[1] = {{0, 1}};
+  try {
+    c.validate();
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("closed.rainy"), std::string::npos) << e.what();
+  }
+}
+
+TEST(WeatherStart, EqualWeightsAreGymnasiumsStartExactly) {
+  const WeatherModel m{WeatherConfig{}};
+  for (const Weather w : {Weather::sunny, Weather::rainy, Weather::snowy}) {
+    EXPECT_EQ(m.start_cum(w), m.geometry().mdp().initial_cum);
+  }
+}
+
+TEST(WeatherStart, WeightsByLetter) {
+  // Snow: R twice as likely as G or Y, never B. P(taxi cell, R, dest) = 2/4 / (25 * 3) = 1/150.
+  WeatherConfig c = plain(Weather::snowy);
+  c.passenger_start[2] = {2, 1, 1, 0};
+  const WeatherModel m(c);
+  const TaxiModel& g = m.geometry();
+  EXPECT_NEAR(m.mdp().initial[m.encode(Weather::snowy, g.encode({3, 3, 0, 1}))], 1.0 / 150, 1e-15);
+  EXPECT_NEAR(m.mdp().initial[m.encode(Weather::snowy, g.encode({3, 3, 1, 0}))], 1.0 / 300, 1e-15);
+  EXPECT_EQ(m.mdp().initial[m.encode(Weather::snowy, g.encode({3, 3, 3, 0}))], 0.0);
+  EXPECT_EQ(m.mdp().initial[m.encode(Weather::snowy, g.encode({3, 3, 0, 0}))], 0.0);  // dest = origin
+  double total = 0;
+  for (double p : m.mdp().initial) total += p;
+  EXPECT_NEAR(total, 1.0, 1e-12);
+  EXPECT_NEAR(m.start_cum(Weather::snowy).back(), 1.0, 1e-12);
+  // Sampled resets follow it.
+  WeatherEnv env(c);
+  int at_r = 0, at_b = 0;
+  const int n = 6000;
+  for (int i = 0; i < n; ++i) {
+    const TaxiState t = g.decode((i == 0 ? env.reset(Seed(3)) : env.reset()).obs % 500);
+    at_r += t.pass == 0;
+    at_b += t.pass == 3;
+    ASSERT_NE(t.pass, t.dest);
+  }
+  EXPECT_EQ(at_b, 0);
+  EXPECT_NEAR(at_r / static_cast<double>(n), 0.5, 0.03);
+  // Validation.
+  WeatherConfig bad;
+  bad.passenger_start[0] = {0, 0, 0, 0};
+  EXPECT_THROW(bad.validate(), Error);
+  bad.passenger_start[0] = {1, 1, -0.5, 1};
+  EXPECT_THROW(bad.validate(), Error);
 }
 
 }  // namespace
