@@ -86,5 +86,15 @@ void add_train(CLI::App& app);
 void add_compare(CLI::App& app);
 /// `sweep` (apps/cmd_sweep.cpp).
 void add_sweep(CLI::App& app);
+/// `report` (apps/cmd_report.cpp).
+void add_report(CLI::App& app);
+/// `eval` (apps/cmd_eval.cpp).
+void add_eval(CLI::App& app);
+/// `solve` (apps/cmd_solve.cpp).
+void add_solve(CLI::App& app);
+/// `play` (apps/cmd_play.cpp).
+void add_play(CLI::App& app);
+/// `runs` (apps/cmd_runs.cpp).
+void add_runs(CLI::App& app);
 
 }  // namespace smarttaxi::cli

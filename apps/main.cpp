@@ -29,6 +29,11 @@ int main(int argc, char** argv) {
   smarttaxi::cli::add_train(app);
   smarttaxi::cli::add_compare(app);
   smarttaxi::cli::add_sweep(app);
+  smarttaxi::cli::add_report(app);
+  smarttaxi::cli::add_eval(app);
+  smarttaxi::cli::add_solve(app);
+  smarttaxi::cli::add_play(app);
+  smarttaxi::cli::add_runs(app);
   smarttaxi::cli::g_command_line = smarttaxi::cli::command_line_string(argc, argv);
   try {
     app.parse(argc, argv);

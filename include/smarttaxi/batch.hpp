@@ -60,6 +60,10 @@ struct BatchOptions {
 std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const BatchOptions& options, Store* store,
                                    const std::function<void(std::size_t)>& on_done = {});
 
+/// A BatchResult from a run's summary.json text (as the store keeps it). Throws
+/// smarttaxi::Error if the text is not such a summary.
+BatchResult batch_result_from_summary(const std::string& summary_json);
+
 /// Median and a distribution-free 95% confidence interval of the median (order statistics of
 /// the binomial(n, 1/2); for n < 6 the interval is the range).
 struct MedianCi {

@@ -61,6 +61,7 @@ struct RunRecord {
   double wall_seconds = 0;
   std::string summary_json;
   std::string folder;
+  std::string label;        ///< what the run stands for in its group ("sarsa", "alpha=0.1 gamma=0.99")
 };
 
 /// The SQLite experiment store.

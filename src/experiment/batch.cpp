@@ -38,8 +38,7 @@ BatchResult from_summary(const RunSummary& s) {
   return r;
 }
 
-BatchResult from_json(const std::string& text) {
-  const auto j = nlohmann::json::parse(text);
+BatchResult from_json_checked(const nlohmann::json& j) {
   BatchResult r;
   r.done = true;
   r.skipped = true;
@@ -57,6 +56,26 @@ BatchResult from_json(const std::string& text) {
   r.train_seconds = j.at("train_seconds").get<double>();
   return r;
 }
+
+BatchResult from_json(const std::string& text) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception&) {
+    throw Error("a run summary is not valid JSON");
+  }
+  try {
+    return from_json_checked(j);
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(fmt::format("a run summary lacks a field: {}", e.what()));
+  }
+}
+
+}  // namespace
+
+BatchResult batch_result_from_summary(const std::string& summary_json) { return from_json(summary_json); }
+
+namespace {
 
 BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
   const RunConfig& c = run.config;
@@ -76,6 +95,7 @@ BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
     rec.command_line = o.command_line;
     rec.tool_version = tool_version();
     rec.started_at = meta.started_at;
+    rec.label = run.label;
     id = store->begin_run(rec);
   }
   TrainingSession s(c);

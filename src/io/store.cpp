@@ -20,6 +20,7 @@ CREATE TABLE IF NOT EXISTS runs (
   name TEXT NOT NULL UNIQUE,
   kind TEXT NOT NULL,
   group_name TEXT NOT NULL DEFAULT '',
+  label TEXT NOT NULL DEFAULT '',
   algo TEXT NOT NULL,
   seed TEXT NOT NULL,
   config_toml TEXT NOT NULL,
@@ -111,7 +112,7 @@ class Stmt {
 
 constexpr const char* kRunColumns =
     "id, name, kind, group_name, algo, seed, config_toml, command_line, tool_version, status, started_at, "
-    "finished_at, wall_seconds, summary_json, folder";
+    "finished_at, wall_seconds, summary_json, folder, label";
 
 RunRecord read_run(const Stmt& st) {
   RunRecord r;
@@ -130,6 +131,7 @@ RunRecord read_run(const Stmt& st) {
   r.wall_seconds = st.f64(12);
   r.summary_json = st.text(13);
   r.folder = st.text(14);
+  r.label = st.text(15);
   return r;
 }
 
@@ -214,10 +216,10 @@ std::int64_t Store::begin_run(const RunRecord& run) {
   }
   Stmt st(db_,
           "INSERT INTO runs (name, kind, group_name, algo, seed, config_toml, command_line, tool_version, status, "
-          "started_at, folder) VALUES (?,?,?,?,?,?,?,?,'running',?,?)");
+          "started_at, folder, label) VALUES (?,?,?,?,?,?,?,?,'running',?,?,?)");
   st.bind(1, run.name).bind(2, run.kind).bind(3, run.group_name).bind(4, run.algo).bind(5, run.seed);
   st.bind(6, run.config_toml).bind(7, run.command_line).bind(8, run.tool_version);
-  st.bind(9, run.started_at.empty() ? utc_now() : run.started_at).bind(10, run.folder);
+  st.bind(9, run.started_at.empty() ? utc_now() : run.started_at).bind(10, run.folder).bind(11, run.label);
   st.step();
   return sqlite3_last_insert_rowid(db_);
 }

@@ -1,0 +1,191 @@
+// smart-taxi report: tables and plots from run folders, or from a group of runs in the store.
+#include <filesystem>
+#include <memory>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include <fmt/format.h>
+
+#include "batch_report.hpp"
+#include "cli.hpp"
+#include "run_common.hpp"
+#include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/format.hpp"
+#include "smarttaxi/plot.hpp"
+
+namespace smarttaxi::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct ReportOpts {
+  std::vector<std::string> runs;
+  std::string group;
+  std::string db = kDefaultDb;
+  std::string out;
+  bool no_plots = false;
+};
+
+// The return column of a run folder's metrics.csv.
+std::vector<double> read_returns(const fs::path& metrics) {
+  const std::string text = read_file(metrics);
+  std::vector<double> out;
+  std::istringstream in(text);
+  std::string line;
+  std::getline(in, line);
+  if (line.rfind("episode,return,", 0) != 0) throw Error(fmt::format("{} is not a metrics file (header)", metrics.string()));
+  long n = 1;
+  while (std::getline(in, line)) {
+    ++n;
+    const auto a = line.find(',');
+    const auto b = a == std::string::npos ? a : line.find(',', a + 1);
+    if (b == std::string::npos) throw Error(fmt::format("{}: line {} is malformed", metrics.string(), n));
+    char* end = nullptr;
+    const std::string field = line.substr(a + 1, b - a - 1);
+    const double v = std::strtod(field.c_str(), &end);
+    if (field.empty() || *end != '\0') throw Error(fmt::format("{}: line {}: return '{}' is not a number", metrics.string(), n, field));
+    out.push_back(v);
+  }
+  return out;
+}
+
+void report_folders(const ReportOpts& o) {
+  struct Row {
+    std::string name, algo, env;
+    nlohmann::json s;
+    std::vector<double> returns;
+  };
+  std::vector<Row> rows;
+  for (const std::string& r : o.runs) {
+    const fs::path dir = find_run_folder(r);
+    if (!fs::exists(dir / "summary.json")) throw Error(fmt::format("run '{}' has not finished (no summary.json): resume it first", r));
+    Row row;
+    try {
+      row.s = nlohmann::json::parse(read_file(dir / "summary.json"));
+      row.name = dir.filename().string();
+      row.algo = row.s.at("algo").get<std::string>();
+      row.env = row.s.at("env").get<std::string>();
+    } catch (const nlohmann::json::exception&) {
+      throw Error(fmt::format("{}/summary.json is damaged", dir.string()));
+    }
+    row.returns = read_returns(dir / "metrics.csv");
+    rows.push_back(std::move(row));
+  }
+  std::size_t w = 4;
+  for (const auto& r : rows) w = std::max(w, r.name.size());
+  fmt::print("{:<{}}  {:<22} {:<14} {:>8} {:>12} {:>12} {:>12} {:>10} {:>12}\n", "run", w, "algo", "env", "episodes",
+             "mean return", "last-100", "exact greedy", "gap", "net income");
+  std::string csv = "run,algo,env,episodes,mean_return,last100_mean_return,exact_return,optimum,gap,optimal,net_income\n";
+  for (const auto& r : rows) {
+    const auto& ex = r.s.at("exact_evaluation");
+    fmt::print("{:<{}}  {:<22} {:<14} {:>8} {:>12.3f} {:>12.3f} {:>12.4f} {:>10.4f} {:>12.2f}\n", r.name, w, r.algo, r.env,
+               r.s.at("episodes").get<long>(), r.s.at("mean_return").get<double>(),
+               r.s.at("last100_mean_return").get<double>(), ex.at("greedy_mean_return").get<double>(),
+               ex.at("gap").get<double>(), r.s.at("income").at("net").get<double>());
+    csv += fmt::format("{},{},{},{},{},{},{},{},{},{:d},{}\n", r.name, r.algo, r.env, r.s.at("episodes").get<long>(),
+                       python_float_repr(r.s.at("mean_return").get<double>()),
+                       python_float_repr(r.s.at("last100_mean_return").get<double>()),
+                       python_float_repr(ex.at("greedy_mean_return").get<double>()),
+                       python_float_repr(ex.at("optimal_mean_return").get<double>()),
+                       python_float_repr(ex.at("gap").get<double>()), ex.at("optimal").get<bool>(),
+                       python_float_repr(r.s.at("income").at("net").get<double>()));
+  }
+  const fs::path dir = o.out.empty() ? fs::path("runs") / "report" : fs::path(o.out);
+  ensure_writable_dir(dir);
+  write_file_atomic(dir / "report.csv", csv);
+  std::string written = "report.csv";
+  if (!o.no_plots) {
+    LinePlot p;
+    p.title = "learning curves";
+    p.xlabel = "episode";
+    p.ylabel = "return (moving average of 20 episodes)";
+    for (const auto& r : rows) {
+      PlotSeries s;
+      s.label = fmt::format("{} ({})", r.name, r.algo);
+      for (std::size_t i = 0; i < r.returns.size(); ++i) s.x.push_back(static_cast<double>(i + 1));
+      s.y = moving_average(r.returns, 20);
+      p.series.push_back(std::move(s));
+    }
+    draw_line_plot(p, dir / "learning_curves.png");
+    written += " learning_curves.png";
+  }
+  fmt::print("\nwrote {}/: {}\n", dir.string(), written);
+}
+
+void report_group(const ReportOpts& o) {
+  if (!fs::exists(o.db)) throw Error(fmt::format("no store at '{}' (train, compare or sweep create it; or give --db)", o.db));
+  Store store(o.db);
+  std::vector<RunRecord> recs = store.list_runs(o.group);
+  if (recs.empty()) throw Error(fmt::format("the store '{}' has no runs in group '{}' (see 'smart-taxi runs')", o.db, o.group));
+  std::reverse(recs.begin(), recs.end());  // oldest first: the order they were planned in
+  std::vector<BatchRun> runs;
+  std::vector<BatchResult> results;
+  std::size_t unfinished = 0;
+  for (const RunRecord& r : recs) {
+    if (r.status != "finished") {
+      ++unfinished;
+      continue;
+    }
+    BatchRun b;
+    b.name = r.name;
+    b.label = r.label.empty() ? r.algo : r.label;
+    apply_toml(b.config, r.config_toml, r.name);
+    BatchResult res = batch_result_from_summary(r.summary_json);
+    if (!o.no_plots) {
+      for (const EpisodeRow& e : store.episodes(r.id)) res.returns.push_back(e.ret);
+    }
+    runs.push_back(std::move(b));
+    results.push_back(std::move(res));
+  }
+  if (runs.empty()) throw Error(fmt::format("no run of group '{}' has finished yet", o.group));
+  const auto groups = group_by_label(runs);
+  const auto stats = group_stats(groups, results);
+  fmt::print("group '{}' in {}: {} finished runs{} on {}\n", o.group, o.db, runs.size(),
+             unfinished ? fmt::format(" ({} not finished: interrupted or still running)", unfinished) : "",
+             runs.front().config.env_id());
+  print_group_table(stdout, stats, !runs.front().config.stochastic());
+  std::string dir_name = (o.out.empty() ? fs::path("runs") / ("report-" + o.group) : fs::path(o.out)).string();
+  for (char& ch : dir_name) {
+    if (ch == ':') ch = '-';
+  }
+  const fs::path dir = dir_name;
+  ensure_writable_dir(dir);
+  write_file_atomic(dir / "results.csv", results_csv(runs, results));
+  write_file_atomic(dir / "summary.csv", groups_csv(stats));
+  std::string written = "results.csv summary.csv";
+  if (!o.no_plots && groups.size() <= 12) {
+    draw_learning_curves(groups, results, fmt::format("group {}", o.group), dir / "learning_curves.png");
+    written += " learning_curves.png";
+  }
+  fmt::print("\nwrote {}/: {}\n", dir.string(), written);
+}
+
+}  // namespace
+
+void add_report(CLI::App& app) {
+  auto o = std::make_shared<ReportOpts>();
+  CLI::App* cmd = app.add_subcommand(
+      "report",
+      "Tables and plots from finished runs: give run folders (or names under runs/) for a table of\n"
+      "their summaries and their learning curves in one plot, or --group NAME for a comparison or\n"
+      "sweep in the store (all its shards): per label the medians with 95% intervals, as compare and\n"
+      "sweep print them, and the learning curves with bands.\n\n"
+      "Examples:\n"
+      "  smart-taxi report runs/sarsa-run runs/dyna-run\n"
+      "  smart-taxi report --group my-sweep");
+  cmd->add_option("runs", o->runs, "Run folders (or names under runs/)");
+  cmd->add_option("--group", o->group, "A compare or sweep group in the store");
+  cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str();
+  cmd->add_option("--out", o->out, "Folder for the report's files (default runs/report or runs/report-<group>)");
+  cmd->add_flag("--no-plots", o->no_plots, "Do not draw plots");
+  cmd->callback([o] {
+    if (o->runs.empty() == o->group.empty()) throw Error("give run folders or --group NAME (one of the two)");
+    if (!o->group.empty()) report_group(*o);
+    else report_folders(*o);
+  });
+}
+
+}  // namespace smarttaxi::cli
