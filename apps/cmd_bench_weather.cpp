@@ -5,6 +5,7 @@
 #include <array>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -251,6 +252,14 @@ Preset bench_preset(const WeatherBenchFlags& f) {
   return p;
 }
 
+// A return as a fraction of the optimum: 1 − (optimum − r) / |optimum|, which is r / optimum for a
+// positive optimum and still reads "1 = optimal, lower = worse" when the optimum is negative (e.g.
+// with the weather fixed to snow).
+double fraction_of(double r, double opt) {
+  if (opt == 0.0) return r == 0.0 ? 1.0 : 1.0 + r;
+  return 1.0 - (opt - r) / std::fabs(opt);
+}
+
 nlohmann::json by_weather(const PerWeather<double>& v) {
   nlohmann::json j;
   for (int w = 0; w < kNumWeathers; ++w) j[weather_name(weather_from_index(w))] = v[static_cast<std::size_t>(w)];
@@ -262,7 +271,7 @@ nlohmann::json exact_json(const std::string& name, const Exact& e, double opt) {
   j["row"] = "policy";
   j["policy"] = name;
   j["return"] = e.ret;
-  j["fraction_of_optimum"] = e.ret / opt;
+  j["fraction_of_optimum"] = fraction_of(e.ret, opt);
   j["income_per_episode"] = e.income;
   j["trips_per_episode"] = e.trips;
   j["steps_per_episode"] = e.steps;
@@ -373,7 +382,7 @@ void run_weather_bench(const WeatherBenchFlags& f) {
     return idx[(idx.size() - 1) / 2];
   };
   const std::size_t am = median_index(aware_ret), bm = median_index(blind_ret);
-  const auto at99 = std::count_if(aware_ret.begin(), aware_ret.end(), [&](double r) { return r >= 0.99 * opt.ret; });
+  const auto at99 = std::count_if(aware_ret.begin(), aware_ret.end(), [&](double r) { return fraction_of(r, opt.ret) >= 0.99; });
 
   // Sampled check through the fare meter and the trip ledger (median seeds).
   Sampled sa, sb, so;
@@ -434,7 +443,7 @@ void run_weather_bench(const WeatherBenchFlags& f) {
       j["return_median"] = median(r);
       j["return_min"] = *std::min_element(r.begin(), r.end());
       j["return_max"] = *std::max_element(r.begin(), r.end());
-      j["fraction_of_optimum_median"] = median(r) / opt.ret;
+      j["fraction_of_optimum_median"] = fraction_of(median(r), opt.ret);
       j["per_seed_return"] = r;
       if (is_aware) j["seeds_at_99_percent"] = at99;
       fmt::print("{}\n", j.dump());
@@ -483,11 +492,12 @@ void run_weather_bench(const WeatherBenchFlags& f) {
              p.agent.planning_steps, f.epsilon_start, f.epsilon_end, p.train.episodes, f.seeds - 1);
   fmt::print("Exact: policy evaluation on the 1,500-state table over {} steps (TimeLimit); a blind policy maps each\n"
              "weather state to the action of its taxi state. Income = the meter's expected net (fare - operating\n"
-             "cost); by weather = episodes starting in that weather. V* (value iteration, infinite horizon) = {:.6f}.\n\n",
+             "cost); by weather = episodes starting in that weather. % opt = 1 - (optimum - return) / |optimum|.\n"
+             "V* (value iteration, infinite horizon) = {:.6f}.\n\n",
              f.horizon, v_star);
   for (std::size_t i = 0; i < n; ++i) {
     fmt::print("  seed {}: aware {:.4f} ({:.2f}% of opt)   blind {:.4f} ({:.2f}%)\n", i, aware_ret[i],
-               100.0 * aware_ret[i] / opt.ret, blind_ret[i], 100.0 * blind_ret[i] / opt.ret);
+               100.0 * fraction_of(aware_ret[i], opt.ret), blind_ret[i], 100.0 * fraction_of(blind_ret[i], opt.ret));
   }
 
   fmt::print("\n{:<30} {:>8} {:>8} {:>8} {:>6} {:>6} {:>7} | {:>21} | {:>21}\n", "policy", "return", "% opt", "income",
@@ -497,20 +507,20 @@ void run_weather_bench(const WeatherBenchFlags& f) {
   auto row = [&](const std::string& name, const Exact& e) {
     fmt::print("{:<30} {:>8.4f} {:>7.2f}% {:>8.4f} {:>6.4f} {:>6.2f} {:>7.3f} | {:>6.3f} {:>6.3f} {:>7.3f} | {:>6.3f} {:>6.3f} "
                "{:>7.3f}\n",
-               name, e.ret, 100.0 * e.ret / opt.ret, e.income, e.trips, e.steps, e.net_per_100_steps(),
+               name, e.ret, 100.0 * fraction_of(e.ret, opt.ret), e.income, e.trips, e.steps, e.net_per_100_steps(),
                e.ret_by_weather[0], e.ret_by_weather[1], e.ret_by_weather[2], e.income_per_trip[0],
                e.income_per_trip[1], e.income_per_trip[2]);
   };
   row("optimal (value iteration)", opt);
-  row(fmt::format("weather-aware {} (median)", algo), aware_ex[am]);
-  row(fmt::format("weather-blind {} (median)", algo), blind_ex[bm]);
+  row(fmt::format("weather-aware {} (median seed)", algo), aware_ex[am]);
+  row(fmt::format("weather-blind {} (median seed)", algo), blind_ex[bm]);
   row("blind policy search (bound)", best_blind_ex);
   const auto [amin, amax] = std::minmax_element(aware_ret.begin(), aware_ret.end());
   const auto [bmin, bmax] = std::minmax_element(blind_ret.begin(), blind_ret.end());
   fmt::print("\nweather-aware: median {:.4f} = {:.2f}% of the optimum (range {:.4f}..{:.4f}); seeds >= 99%: {}/{}\n",
-             median(aware_ret), 100.0 * median(aware_ret) / opt.ret, *amin, *amax, at99, f.seeds);
+             median(aware_ret), 100.0 * fraction_of(median(aware_ret), opt.ret), *amin, *amax, at99, f.seeds);
   fmt::print("weather-blind: median {:.4f} = {:.2f}% of the optimum (range {:.4f}..{:.4f})\n", median(blind_ret),
-             100.0 * median(blind_ret) / opt.ret, *bmin, *bmax);
+             100.0 * fraction_of(median(blind_ret), opt.ret), *bmin, *bmax);
   fmt::print("value of the weather observation:\n"
              "  learnt  (median aware - median blind):       return {:+.4f}, income {:+.4f} $/episode, {:+.3f} $/100 steps\n"
              "  planned (optimum - best blind policy found): return {:+.4f}, income {:+.4f} $/episode, {:+.3f} $/100 steps\n"
