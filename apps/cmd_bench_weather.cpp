@@ -500,12 +500,12 @@ void run_weather_bench(const WeatherBenchFlags& f) {
                100.0 * fraction_of(aware_ret[i], opt.ret), blind_ret[i], 100.0 * fraction_of(blind_ret[i], opt.ret));
   }
 
-  fmt::print("\n{:<30} {:>8} {:>8} {:>8} {:>6} {:>6} {:>7} | {:>21} | {:>21}\n", "policy", "return", "% opt", "income",
+  fmt::print("\n{:<34} {:>8} {:>8} {:>8} {:>6} {:>6} {:>7} | {:>21} | {:>21}\n", "policy", "return", "% opt", "income",
              "trips", "steps", "net", "return by weather", "income/trip by weather");
-  fmt::print("{:<30} {:>8} {:>8} {:>8} {:>6} {:>6} {:>7} | {:>6} {:>6} {:>7} | {:>6} {:>6} {:>7}\n", "", "(exact)", "",
+  fmt::print("{:<34} {:>8} {:>8} {:>8} {:>6} {:>6} {:>7} | {:>6} {:>6} {:>7} | {:>6} {:>6} {:>7}\n", "", "(exact)", "",
              "$/ep", "/ep", "/ep", "$/100st", "sunny", "rainy", "snowy", "sunny", "rainy", "snowy");
   auto row = [&](const std::string& name, const Exact& e) {
-    fmt::print("{:<30} {:>8.4f} {:>7.2f}% {:>8.4f} {:>6.4f} {:>6.2f} {:>7.3f} | {:>6.3f} {:>6.3f} {:>7.3f} | {:>6.3f} {:>6.3f} "
+    fmt::print("{:<34} {:>8.4f} {:>7.2f}% {:>8.4f} {:>6.4f} {:>6.2f} {:>7.3f} | {:>6.3f} {:>6.3f} {:>7.3f} | {:>6.3f} {:>6.3f} "
                "{:>7.3f}\n",
                name, e.ret, 100.0 * fraction_of(e.ret, opt.ret), e.income, e.trips, e.steps, e.net_per_100_steps(),
                e.ret_by_weather[0], e.ret_by_weather[1], e.ret_by_weather[2], e.income_per_trip[0],
