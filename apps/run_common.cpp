@@ -2,6 +2,9 @@
 
 #include <fmt/format.h>
 
+#include "smarttaxi/agents/presets.hpp"
+#include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/binfile.hpp"
 #include "smarttaxi/error.hpp"
 
 namespace smarttaxi::cli {
@@ -28,10 +31,14 @@ std::string format_seconds(double s) {
   return fmt::format("{:.2f} s", s);
 }
 
-void print_summary(std::FILE* out, const RunConfig& c, const RunSummary& s) {
+void print_summary(std::FILE* out, const RunConfig& c, const RunSummary& s, std::string_view heading) {
   auto row = [&](std::string_view k, const std::string& v) { fmt::print(out, "  {:<28} {}\n", k, v); };
   auto money = [](Cents x) { return fmt::format("${}", format_dollars(x)); };
-  fmt::print(out, "\n{} ({} preset) on {}, {} episodes\n", algo_name(c.agent.algo), c.preset, c.env_id(), s.episodes);
+  if (heading.empty()) {
+    fmt::print(out, "\n{} ({} preset) on {}, {} episodes\n", algo_name(c.agent.algo), c.preset, c.env_id(), s.episodes);
+  } else {
+    fmt::print(out, "\n{}\n", heading);
+  }
   if (s.episodes > 0) {
     row("mean return", fmt::format("{:.3f}", s.mean_return));
     row("last-100 mean return", fmt::format("{:.3f}", s.last100_mean_return));
@@ -73,6 +80,56 @@ void print_summary(std::FILE* out, const RunConfig& c, const RunSummary& s) {
           fmt::format("{} net, {} trips, {} steps", money(x.net()), x.trips, x.steps));
     }
   }
+}
+
+WeatherConfig run_weather_config(const RunConfig& c) {
+  WeatherConfig w = c.weather;
+  w.tariff = c.tariff;
+  w.reward = c.reward;
+  return w;
+}
+
+RunEnv make_run_env(const RunConfig& c) {
+  switch (c.env_kind) {
+    case EnvKind::taxi:
+      if (c.reward != RewardMode::gym) throw Error("--reward income is available on the weather env only for now");
+      return RunEnv(std::in_place_type<TaxiEnv>, c.taxi);
+    case EnvKind::weather: return RunEnv(std::in_place_type<WeatherEnv>, run_weather_config(c));
+    case EnvKind::weather_blind: return RunEnv(std::in_place_type<WeatherBlindEnv>, run_weather_config(c));
+  }
+  throw InternalError("unknown env kind");
+}
+
+const TaxiModel& run_geometry(const RunEnv& env) {
+  if (const auto* t = std::get_if<TaxiEnv>(&env)) return t->model();
+  if (const auto* w = std::get_if<WeatherEnv>(&env)) return w->model().geometry();
+  return std::get<WeatherBlindEnv>(env).inner().model().geometry();
+}
+
+LoadedRun load_run(const std::string& run) {
+  namespace fs = std::filesystem;
+  LoadedRun r;
+  r.dir = find_run_folder(run);
+  load_toml(r.config, (r.dir / "config.toml").string());
+  const fs::path qpath = r.dir / "q_table.bin";
+  std::error_code ec;
+  if (!fs::exists(qpath, ec)) {
+    throw Error(fmt::format("run '{}' has no q_table.bin (not finished yet? continue it with 'smart-taxi train --resume {}')",
+                            run, r.dir.string()));
+  }
+  const RunEnv env = make_run_env(r.config);
+  const std::uint32_t S = std::visit([](const auto& e) { return e.num_states(); }, env);
+  r.q = QTable(S, kNumActions);
+  r.q.values() = decode_qtable_binary(read_file(qpath), qpath.string(), r.config.env_id(), S, kNumActions);
+  // The exploit mask of the run, repeated for each weather (as the session builds it).
+  const ActionMasks base = taxi_masks(run_geometry(env), r.config.agent.exploit);
+  ActionMasks exploit;
+  if (!base.empty()) {
+    exploit.resize(S);
+    for (std::uint32_t s = 0; s < S; ++s) exploit[s] = base[s % base.size()];
+  }
+  r.policy = greedy_policy(r.q, exploit);
+  return r;
 }
 
 }  // namespace smarttaxi::cli

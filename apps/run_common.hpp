@@ -5,9 +5,14 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <string_view>
+#include <variant>
 
+#include "smarttaxi/agents/qtable.hpp"
+#include "smarttaxi/env.hpp"
 #include "smarttaxi/run_folder.hpp"
 #include "smarttaxi/store.hpp"
+#include "smarttaxi/weather.hpp"
 
 namespace smarttaxi::cli {
 
@@ -21,8 +26,30 @@ std::filesystem::path find_run_folder(const std::string& run);
 /// A new, unused folder name under `parent` from `base` (base, base-2, base-3, ...).
 std::filesystem::path fresh_folder(const std::filesystem::path& parent, const std::string& base);
 
-/// Prints the summary table of a run (what `train` and `eval` end with).
-void print_summary(std::FILE* out, const RunConfig& config, const RunSummary& s);
+/// Prints the summary table of a run (what `train` and `eval` end with). `heading` replaces the
+/// first line ("sarsa (tuned preset) on taxi-v3, 1000 episodes") when given.
+void print_summary(std::FILE* out, const RunConfig& config, const RunSummary& s, std::string_view heading = {});
+
+/// The env a run trains on.
+using RunEnv = std::variant<TaxiEnv, WeatherEnv, WeatherBlindEnv>;
+/// The weather env's config of a run (its tariff and reward mode are the run's).
+WeatherConfig run_weather_config(const RunConfig& config);
+/// A fresh env of a run's config. Throws smarttaxi::Error for a combination no env supports.
+RunEnv make_run_env(const RunConfig& config);
+/// The Taxi model of an env's geometry (the sunny map of a weather env).
+const TaxiModel& run_geometry(const RunEnv& env);
+
+/// A finished run loaded from its folder: config.toml and q_table.bin, and the greedy policy the
+/// agent acts on (lowest-index ties over the run's exploit mask, as TrainingSession::greedy).
+struct LoadedRun {
+  std::filesystem::path dir;
+  RunConfig config;
+  QTable q;
+  Policy policy;
+};
+/// Loads `run` (a folder path or a name under runs/). Throws smarttaxi::Error if the folder, its
+/// config or its Q-table is missing, corrupt or for another environment.
+LoadedRun load_run(const std::string& run);
 
 /// "12.3 ms", "4.56 s".
 std::string format_seconds(double s);

@@ -1,7 +1,8 @@
 /// @file picture.hpp
 /// Pictures of an episode on the Taxi grid (drawn by gnuplot): the map with its walls and
 /// lettered stands, the taxi (yellow when empty, green with the passenger aboard), the waiting
-/// passenger, the destination, the weather, the step, the last action and the return so far.
+/// passenger, the destination, the weather (tinted sky, its name, roads it closes), the episode,
+/// the step, the last action and the return so far, with a legend.
 #pragma once
 
 #include <cstdint>
@@ -21,6 +22,11 @@ struct EpisodeFrame {
   double reward = 0;             ///< reward of the last step
   double ret = 0;                ///< return so far
   std::string weather;           ///< "" when the env has no weather
+  int episode = -1;              ///< episode number shown in the title (1-based); -1 = not shown
+  /// The road map of this frame when it differs from the drawing's model (a weather's closures,
+  /// e.g. `WeatherModel::taxi(Weather::snowy)`); null = the drawing's model. Segments that are
+  /// walls here but open on the drawing's map are drawn as closed roads. Must outlive the call.
+  const TaxiModel* roads = nullptr;
 };
 
 /// Writes an animated GIF of the frames (`delay_ms` per frame) to `gif`, whole or not at all.

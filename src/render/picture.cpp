@@ -12,12 +12,27 @@ namespace {
 
 constexpr const char* kLetterColors[] = {"#f4b6b6", "#b6e3b6", "#f4ecb0", "#b6c8f4", "#e0c8f0", "#c8f0f0"};
 
+// The legend under the grid (set in every frame: each frame starts with `unset label`).
+std::string legend(bool weather) {
+  std::string g =
+      "set label 1000 'yellow taxi: empty   green taxi: passenger aboard   blue dot: waiting passenger' "
+      "at screen 0.5,0.055 center font 'Sans,9'\n";
+  g += fmt::format("set label 1001 'magenta frame: destination{}' at screen 0.5,0.02 center font 'Sans,9'\n",
+                   weather ? "   red wall: road closed by the weather" : "");
+  return g;
+}
+
 // gnuplot commands that draw one frame (the grid has y growing downwards: row 0 at the top).
 std::string frame_commands(const TaxiModel& model, const EpisodeFrame& f) {
-  const TaxiMap& map = model.map();
+  const TaxiMap& base = model.map();
+  const TaxiMap& map = f.roads ? f.roads->map() : base;
+  if (map.rows() != base.rows() || map.cols() != base.cols() || map.num_locs() != base.num_locs()) {
+    throw Error("episode picture: a frame's road map has another grid than the drawing's");
+  }
   const int R = map.rows(), C = map.cols(), L = map.num_locs();
   const TaxiState t = model.decode(f.taxi_state);
   std::string g = "unset object\nunset label\nunset arrow\n";
+  g += legend(f.roads != nullptr);
   int obj = 1;
   const std::string sky = f.weather == "rainy" ? "#dfe8f2" : f.weather == "snowy" ? "#f4f7fb" : "#ffffff";
   g += fmt::format("set object {} rect from 0,0 to {},{} fc rgb '{}' fs solid 1.0 noborder behind\n", obj++, C, R, sky);
@@ -41,8 +56,9 @@ std::string frame_commands(const TaxiModel& model, const EpisodeFrame& f) {
   for (int c = 0; c <= C; ++c) {
     for (int r = 0; r < R; ++r) {
       const bool wall = c == 0 || c == C || !map.open_east(r, c - 1);
+      const bool closed = wall && c > 0 && c < C && base.open_east(r, c - 1);  // closed by the weather
       g += fmt::format("set arrow {} from {},{} to {},{} nohead lc rgb '{}' lw {} front\n", arrow++, c, r, c, r + 1,
-                       wall ? "#222222" : "#dddddd", wall ? 6 : 1);
+                       closed ? "#d62728" : wall ? "#222222" : "#dddddd", wall ? 6 : 1);
     }
   }
   // Taxi and passenger.
@@ -56,13 +72,13 @@ std::string frame_commands(const TaxiModel& model, const EpisodeFrame& f) {
     g += fmt::format("set object {} circle at {},{} size 0.13 fc rgb '#1f4fd6' fs solid 1.0 front\n", obj++, pc + 0.78,
                      pr + 0.8);
   }
-  std::string title = fmt::format("step {}", f.step);
+  std::string title = f.episode >= 0 ? fmt::format("episode {}   step {}", f.episode, f.step) : fmt::format("step {}", f.step);
   if (f.last_action >= 0) {
-    title += fmt::format("   {}   reward {}", kActionNames[static_cast<std::size_t>(f.last_action)], f.reward);
+    title += fmt::format("   {}  reward {:g}", kActionNames[static_cast<std::size_t>(f.last_action)], f.reward);
   }
-  title += fmt::format("   return {}", f.ret);
+  title += fmt::format("   return {:g}", f.ret);
   if (!f.weather.empty()) title += fmt::format("   weather: {}", f.weather);
-  g += fmt::format("set title '{}' font 'Sans,12'\n", title);
+  g += fmt::format("set title '{}' font 'Sans,11'\n", title);
   g += "plot -10 notitle\n";
   return g;
 }
@@ -71,9 +87,7 @@ std::string preamble(const TaxiModel& model) {
   const TaxiMap& map = model.map();
   return fmt::format(
       "unset key\nunset tics\nunset border\nset size ratio -1\nset bmargin 3\n"
-      "set xrange [-0.05:{}]\nset yrange [{}:-0.05]\n"
-      "set label 1000 'yellow taxi: empty   green taxi: passenger aboard   blue dot: waiting passenger   "
-      "magenta frame: destination' at screen 0.5,0.03 center font 'Sans,9'\n",
+      "set xrange [-0.05:{}]\nset yrange [{}:-0.05]\n",
       map.cols() + 0.05, map.rows() + 0.05);
 }
 
