@@ -1,7 +1,10 @@
 #include "smarttaxi/agents/qtable.hpp"
 
+#include <cmath>
+
 #include <gtest/gtest.h>
 
+#include "smarttaxi/agents/explore.hpp"
 #include "smarttaxi/agents/masks.hpp"
 #include "smarttaxi/agents/schedule.hpp"
 #include "smarttaxi/env.hpp"
@@ -120,6 +123,41 @@ TEST(Schedule, Validate) {
   EXPECT_THROW(Schedule::linear(0.5, 0.1, 0).validate("epsilon", 0, 1, false), Error);
   EXPECT_EQ(parse_schedule_kind("linear"), Schedule::Kind::linear);
   EXPECT_THROW(parse_schedule_kind("cosine"), Error);
+}
+
+
+TEST(Argmax, UnrolledSixMatchesTheGenericScan) {
+  // Rows with ties, signed zeros and every mask: the unrolled 6-action argmax and max agree
+  // with a plain lowest-index scan.
+  FastRng rng(7);
+  const double vals[] = {-1.0, 0.0, -0.0, 2.0, 2.0, -10.0};
+  for (int trial = 0; trial < 2000; ++trial) {
+    double q[6];
+    for (double& x : q) x = vals[rng.below(6)];
+    const auto mask = static_cast<std::uint8_t>(1 + rng.below(63));
+    std::uint32_t want = 99;
+    for (std::uint32_t a = 0; a < 6; ++a) {
+      if (((mask >> a) & 1U) != 0 && (want == 99 || q[a] > q[want])) want = a;
+    }
+    ASSERT_EQ(argmax_masked(q, 6, mask), want);
+    ASSERT_EQ(std::signbit(max_masked_n<6>(q, mask)), std::signbit(q[want]));
+    ASSERT_EQ(max_masked_n<6>(q, mask), q[want]);
+  }
+}
+
+TEST(EpsilonGreedy, IntegerCoinEqualsUniformCompare) {
+  // The precomputed threshold gives exactly `uniform() < ε` for the same draw, at the edges too.
+  for (double eps : {0.0, 1e-300, 0.1, 0.5, 0.3333333333333333, 0.999999999, 1.0}) {
+    EpsilonGreedy p;
+    p.set_epsilon(eps);
+    FastRng a(11);
+    FastRng b(11);
+    for (int i = 0; i < 20000; ++i) ASSERT_EQ(p.explores(a), b.uniform() < eps) << eps;
+  }
+  // Draws on the boundary: k·2^-53 < ε with ε = 3·2^-53 holds for k = 2, not for k = 3.
+  EXPECT_EQ(EpsilonGreedy::coin_threshold(0x3p-53), 3U);
+  EXPECT_EQ(EpsilonGreedy::coin_threshold(0x2.8p-53), 3U);
+  EXPECT_EQ(EpsilonGreedy::coin_threshold(1.0), std::uint64_t{1} << 53);
 }
 
 }  // namespace

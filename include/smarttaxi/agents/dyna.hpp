@@ -68,16 +68,19 @@ class LearnedModel {
   /// terminal outcome), averaged over the empirical distribution for the counts model. The pair
   /// must have been observed.
   double target(std::uint32_t k, const QTable& q, const ActionMasks& exploit, double gamma) const {
-    if (kind_ == ModelKind::deterministic) {
-      const Entry& e = det_[k];
-      return e.terminated ? e.reward : e.reward + gamma * q.max(e.next, exploit[e.next]);
-    }
+    if (kind_ == ModelKind::deterministic) return deterministic_target(k, q, exploit, gamma);
     double sum = 0;
     for (const Entry& e : counts_[k]) {
       const double v = e.terminated ? e.reward : e.reward + gamma * q.max(e.next, exploit[e.next]);
       sum += static_cast<double>(e.count) * v;
     }
     return sum / static_cast<double>(total_[k]);
+  }
+
+  /// `target` for the deterministic model (the caller knows the kind).
+  double deterministic_target(std::uint32_t k, const QTable& q, const ActionMasks& exploit, double gamma) const {
+    const Entry& e = det_[k];
+    return e.terminated ? e.reward : e.reward + gamma * q.max(e.next, exploit[e.next]);
   }
 
   /// The distinct next states recorded for pair k (calls f(next) for each).
@@ -214,15 +217,29 @@ class DynaQAgent : public TabularAgentBase {
   }
 
  private:
+  // The planning loop, specialised on the model kind and on the Dyna-Q+ bonus so neither is
+  // tested per update.
   void plan() {
+    const bool det = model_.kind() == ModelKind::deterministic;
+    if (kappa_ > 0) {
+      det ? plan_loop<true, true>() : plan_loop<false, true>();
+    } else {
+      det ? plan_loop<true, false>() : plan_loop<false, false>();
+    }
+  }
+  template <bool Det, bool Bonus>
+  void plan_loop() {
     const std::vector<std::uint32_t>& seen = model_.seen_pairs();
     const auto m = static_cast<std::uint32_t>(seen.size());
+    const std::uint32_t* pairs = seen.data();
     double* q = q_.values().data();
+    const double alpha = alpha_;
     for (int i = 0; i < n_; ++i) {
-      const std::uint32_t k = seen[rng_.below(m)];
-      double target = model_.target(k, q_, policy_.exploit, gamma_);
-      if (kappa_ > 0) target += kappa_ * std::sqrt(static_cast<double>(time_ - last_tried_[k]));
-      q[k] += alpha_ * (target - q[k]);
+      const std::uint32_t k = pairs[rng_.below(m)];
+      double target = Det ? model_.deterministic_target(k, q_, policy_.exploit, gamma_)
+                          : model_.target(k, q_, policy_.exploit, gamma_);
+      if constexpr (Bonus) target += kappa_ * std::sqrt(static_cast<double>(time_ - last_tried_[k]));
+      q[k] += alpha * (target - q[k]);
     }
   }
 

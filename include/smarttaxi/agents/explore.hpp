@@ -5,6 +5,7 @@
 #pragma once
 
 #include <bit>
+#include <cmath>
 #include <cstdint>
 
 #include "smarttaxi/agents/masks.hpp"
@@ -14,27 +15,49 @@
 namespace smarttaxi {
 
 /// ε-greedy over masks. `explore` and `exploit` hold one mask per state (resolved, non-empty).
+/// ε is set with `set_epsilon`, which also precomputes the integer threshold the coin is
+/// compared with (see `explores`).
 struct EpsilonGreedy {
   ActionMasks explore;   ///< actions drawn uniformly when exploring
   ActionMasks exploit;   ///< actions the argmax is taken over
-  double epsilon = 0.1;  ///< probability of exploring
   bool random_ties = false;  ///< break argmax ties at random instead of lowest index
+
+  EpsilonGreedy() { set_epsilon(0.1); }
+
+  /// Sets the probability of exploring, ε in [0, 1].
+  void set_epsilon(double eps) {
+    epsilon_ = eps;
+    threshold_ = coin_threshold(eps);
+  }
+  /// The probability of exploring.
+  double epsilon() const { return epsilon_; }
+
+  /// The integer T with (x >> 11) < T exactly when (x >> 11)·2⁻⁵³ < ε, i.e. when
+  /// `FastRng::uniform() < ε` for the same draw x: T = ⌈ε·2⁵³⌉ (ε·2⁵³ is exact, a power-of-two
+  /// scaling). Comparing integers skips the int→double conversion and keeps results bit-identical.
+  static std::uint64_t coin_threshold(double eps) {
+    if (!(eps > 0)) return 0;
+    if (eps >= 1) return std::uint64_t{1} << 53;
+    return static_cast<std::uint64_t>(std::ceil(eps * 0x1p53));
+  }
+  /// One coin draw: true with probability ε (the same outcome as `rng.uniform() < ε`).
+  bool explores(FastRng& rng) const { return (rng.next_u64() >> 11) < threshold_; }
 
   /// The greedy action in s (over the exploit mask).
   std::uint32_t greedy(const QTable& q, std::uint32_t s, FastRng& rng) const {
     if (random_ties) return q.argmax_random(s, exploit[s], rng);
     return q.argmax(s, exploit[s]);
   }
-  /// ε-greedy given the greedy action already computed: one `uniform()` draw, plus one
-  /// `below()` draw when exploring.
+  /// ε-greedy given the greedy action already computed: one coin draw, plus one `below()`
+  /// draw when exploring.
   std::uint32_t explore_or(std::uint32_t s, std::uint32_t greedy_action, FastRng& rng) const {
-    if (rng.uniform() < epsilon) return uniform_action(explore[s], rng);
+    if (explores(rng)) return uniform_action(explore[s], rng);
     return greedy_action;
   }
   /// ε-greedy action in s. The exploration coin is drawn first; the greedy action (and its
   /// random tie-break, if any) only when not exploring.
   std::uint32_t select(const QTable& q, std::uint32_t s, FastRng& rng) const {
-    if (rng.uniform() < epsilon) return uniform_action(explore[s], rng);
+    if (explores(rng)) return uniform_action(explore[s], rng);
     return greedy(q, s, rng);
   }
   /// Expected value of Q(s, ·) under this policy (Expected SARSA's target, S&B §6.6):
@@ -48,8 +71,12 @@ struct EpsilonGreedy {
       if (((m >> a) & 1U) != 0) sum += row[a];
     }
     const double mean = sum / static_cast<double>(std::popcount(static_cast<unsigned>(m)));
-    return epsilon * mean + (1.0 - epsilon) * row[q.argmax(s, exploit[s])];
+    return epsilon_ * mean + (1.0 - epsilon_) * row[q.argmax(s, exploit[s])];
   }
+
+ private:
+  double epsilon_ = 0.1;
+  std::uint64_t threshold_ = 0;
 };
 
 }  // namespace smarttaxi

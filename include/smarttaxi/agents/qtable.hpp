@@ -16,9 +16,38 @@ namespace smarttaxi {
 /// A deterministic policy: one action per state.
 using Policy = std::vector<std::uint32_t>;
 
+/// Lowest-index argmax over the actions in `mask` for a row of exactly N actions, unrolled and
+/// branchless (the mask bit and the comparison are combined with `&`, every q[a] is loaded).
+/// Starting the scan at action 1 is the same as at the lowest mask bit + 1: bits below it are 0.
+template <std::uint32_t N>
+inline std::uint32_t argmax_masked_n(const double* q, std::uint8_t mask) {
+  std::uint32_t best = static_cast<std::uint32_t>(std::countr_zero(static_cast<unsigned>(mask)));
+  double best_v = q[best];
+  for (std::uint32_t a = 1; a < N; ++a) {
+    const bool take = (((mask >> a) & 1U) != 0) & (q[a] > best_v);  // strict: ties keep the lower index
+    best = take ? a : best;
+    best_v = take ? q[a] : best_v;
+  }
+  return best;
+}
+
+/// max of q[a] over the actions in `mask` for a row of exactly N actions: the value at
+/// `argmax_masked_n` (same comparisons, so the same bits, signed zeros included), without
+/// tracking the index.
+template <std::uint32_t N>
+inline double max_masked_n(const double* q, std::uint8_t mask) {
+  double best_v = q[std::countr_zero(static_cast<unsigned>(mask))];
+  for (std::uint32_t a = 1; a < N; ++a) {
+    const bool take = (((mask >> a) & 1U) != 0) & (q[a] > best_v);
+    best_v = take ? q[a] : best_v;
+  }
+  return best_v;
+}
+
 /// Lowest-index argmax of q[a] over the actions in `mask` (NumPy's `argmax` on the masked row).
-/// `mask` must be non-empty.
+/// `mask` must be non-empty. Taxi's six actions take the unrolled path.
 inline std::uint32_t argmax_masked(const double* q, std::uint32_t num_actions, std::uint8_t mask) {
+  if (num_actions == 6) return argmax_masked_n<6>(q, mask);
   std::uint32_t best = static_cast<std::uint32_t>(std::countr_zero(static_cast<unsigned>(mask)));
   double best_v = q[best];
   for (std::uint32_t a = best + 1; a < num_actions; ++a) {
@@ -68,7 +97,10 @@ class QTable {
     return uniform_action(ties, rng);
   }
   /// max over the actions in `mask`.
-  double max(std::uint32_t s, std::uint8_t mask = 0xFF) const { return row(s)[argmax(s, mask)]; }
+  double max(std::uint32_t s, std::uint8_t mask = 0xFF) const {
+    if (A_ == 6) return max_masked_n<6>(row(s), mask);
+    return row(s)[argmax(s, mask)];
+  }
 
   bool operator==(const QTable&) const = default;
 

@@ -41,14 +41,14 @@ class TabularAgentBase {
   /// Sets α and ε for episode `episode` from the schedules.
   void begin_episode(std::int64_t episode) {
     alpha_ = alpha_schedule_.at(episode);
-    policy_.epsilon = epsilon_schedule_.at(episode);
+    policy_.set_epsilon(epsilon_schedule_.at(episode));
   }
   /// The first action of an episode: ε-greedy in s.
   std::uint32_t begin(std::uint32_t s) { return policy_.select(q_, s, rng_); }
   /// Nothing to do at the end of an episode for these agents.
   void end_episode() {}
 
-  double epsilon() const { return policy_.epsilon; }
+  double epsilon() const { return policy_.epsilon(); }
   double alpha() const { return alpha_; }
   double gamma() const { return gamma_; }
   /// The table the agent acts greedily on.
@@ -76,7 +76,7 @@ class TabularAgentBase {
  protected:
   /// The greedy action in s2 after learning, then ε-greedy on it.
   std::uint32_t next_action(std::uint32_t s2) {
-    if (rng_.uniform() < policy_.epsilon) return uniform_action(policy_.explore[s2], rng_);
+    if (policy_.explores(rng_)) return uniform_action(policy_.explore[s2], rng_);
     return policy_.greedy(q_, s2, rng_);
   }
 
@@ -144,7 +144,7 @@ class TdAgent : public TabularAgentBase {
       std::uint32_t g = q_.argmax(s2, policy_.exploit[s2]);
       qsa += alpha_ * (r + gamma_ * q_(s2, g) - qsa);
       if (truncated) return 0;
-      if (rng_.uniform() < policy_.epsilon) return uniform_action(policy_.explore[s2], rng_);
+      if (policy_.explores(rng_)) return uniform_action(policy_.explore[s2], rng_);
       if (policy_.random_ties) return q_.argmax_random(s2, policy_.exploit[s2], rng_);
       if (s2 == s) g = q_.argmax(s2, policy_.exploit[s2]);  // the update may have changed the row
       return g;
