@@ -1,5 +1,7 @@
 #include "smarttaxi/mdp.hpp"
 
+#include <algorithm>
+
 #include <fmt/format.h>
 
 #include "smarttaxi/error.hpp"
@@ -15,10 +17,9 @@ std::vector<std::uint32_t> TabularMdp::start_states() const {
 }
 
 std::uint32_t sample_cumulative(const std::vector<double>& cum, double u) {
-  for (std::uint32_t i = 0; i < cum.size(); ++i) {
-    if (cum[i] > u) return i;
-  }
-  return 0;
+  // Running sums never decrease, so the first one > u is found by binary search.
+  const auto it = std::upper_bound(cum.begin(), cum.end(), u);
+  return it == cum.end() ? 0U : static_cast<std::uint32_t>(it - cum.begin());
 }
 
 MdpBuilder::MdpBuilder(std::uint32_t num_states, std::uint32_t num_actions) {
