@@ -131,7 +131,7 @@ void add_eval(CLI::App& app) {
   cmd->add_option("RUN", o->run, "The run: a run folder, or a run name under runs/")->required();
   cmd->add_option("--episodes", o->episodes, "Sampled episodes for the estimate and the income (>= 1)")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(positive_count());
   cmd->add_option("--seed", o->seed,
                   "Seed of the first sampled reset (later resets continue its generator; the default is the "
                   "seed of train's summary, so the figures agree)")

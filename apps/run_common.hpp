@@ -1,6 +1,8 @@
 // Pieces shared by the commands that train and report (train, eval, compare, sweep, report).
 #pragma once
 
+#include <CLI/CLI.hpp>
+
 #include <cstdio>
 #include <filesystem>
 #include <optional>
@@ -29,6 +31,17 @@ std::filesystem::path fresh_folder(const std::filesystem::path& parent, const st
 /// Prints the summary table of a run (what `train` and `eval` end with). `heading` replaces the
 /// first line ("sarsa (tuned preset) on taxi-v3, 1000 episodes") when given.
 void print_summary(std::FILE* out, const RunConfig& config, const RunSummary& s, std::string_view heading = {});
+
+/// A CLI11 check for a count that must be a whole number >= 1 (a one-line message otherwise).
+inline CLI::Validator positive_count() {
+  return CLI::Validator(
+      [](std::string& s) -> std::string {
+        long long v = 0;
+        if (!CLI::detail::lexical_cast(s, v) || v < 1) return "must be a whole number >= 1, got '" + s + "'";
+        return {};
+      },
+      "INT>=1");
+}
 
 /// The env a run trains on.
 using RunEnv = std::variant<TaxiEnv, WeatherEnv, WeatherBlindEnv>;

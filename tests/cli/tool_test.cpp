@@ -1,0 +1,479 @@
+// The run tools of the smart-taxi CLI (eval, solve, play, runs) on a small trained run: their
+// outputs parse, their figures agree with the library, bad input gets one line and a non-zero
+// exit status, and eval/play leave the run folder as it was.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "smarttaxi/agents/evaluate.hpp"
+#include "smarttaxi/agents/planning.hpp"
+#include "smarttaxi/agents/presets.hpp"
+#include "smarttaxi/assess.hpp"
+#include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/binfile.hpp"
+#include "smarttaxi/env.hpp"
+#include "smarttaxi/run_config.hpp"
+#include "support/csv.hpp"
+
+namespace smarttaxi::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CliResult {
+  int status = -1;  ///< exit status (-1 if the process did not exit normally)
+  std::string out;
+  std::string err;
+};
+
+/// Runs `smart-taxi <args>` (shell words, quoted where needed) with stdin from /dev/null, so
+/// stdout is never a terminal (no delay, no colour unless asked).
+CliResult run_cli(const std::string& args, const fs::path& scratch) {
+  const std::string out = (scratch / "stdout").string();
+  const std::string err = (scratch / "stderr").string();
+  const std::string cmd = "'" + std::string(SMARTTAXI_CLI) + "' " + args + " < /dev/null > '" + out + "' 2> '" + err + "'";
+  const int raw = std::system(cmd.c_str());
+  CliResult r;
+  r.status = raw != -1 && WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  r.out = read_file_bytes(out);
+  r.err = read_file_bytes(err);
+  return r;
+}
+
+std::size_t count_lines(const std::string& s) {
+  std::size_t n = 0;
+  for (char c : s) n += c == '\n';
+  return n;
+}
+
+/// An error run: a non-zero exit (not a crash), and stderr is one line "smart-taxi: error: ...".
+void expect_one_line_error(const CliResult& r, const std::string& must_contain = "") {
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.status, -1) << "the process must exit, not crash";
+  EXPECT_EQ(count_lines(r.err), 1U) << "stderr: " << r.err;
+  EXPECT_EQ(r.err.rfind("smart-taxi: error: ", 0), 0U) << r.err;
+  if (!must_contain.empty()) {
+    EXPECT_NE(r.err.find(must_contain), std::string::npos) << r.err;
+  }
+}
+
+std::vector<std::string> lines_of(const std::string& text) {
+  std::vector<std::string> out;
+  std::size_t pos = 0;
+  while (pos < text.size()) {
+    const std::size_t nl = text.find('\n', pos);
+    out.push_back(text.substr(pos, nl - pos));
+    if (nl == std::string::npos) break;
+    pos = nl + 1;
+  }
+  return out;
+}
+
+/// Every file of a folder with its bytes and modification time.
+std::map<std::string, std::pair<std::string, fs::file_time_type>> snapshot(const fs::path& dir) {
+  std::map<std::string, std::pair<std::string, fs::file_time_type>> m;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    m[e.path().filename().string()] = {read_file_bytes(e.path().string()), fs::last_write_time(e.path())};
+  }
+  return m;
+}
+
+/// One 50-episode training run (deterministic Taxi-v3) shared by the tests of this file.
+class ToolTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    const char* tmp = std::getenv("TMPDIR");
+    std::string templ = std::string(tmp && *tmp ? tmp : "/tmp") + "/smarttaxi-tool-test-XXXXXX";
+    ASSERT_NE(mkdtemp(templ.data()), nullptr);
+    root_ = new fs::path(templ);
+    const CliResult r = run_cli("train --episodes 50 --seed 3 --no-plots -q --out '" + run_dir().string() + "' --db '" +
+                                    db().string() + "'",
+                                *root_);
+    ASSERT_EQ(r.status, 0) << r.err;
+  }
+  static void TearDownTestSuite() {
+    std::error_code ec;
+    fs::remove_all(*root_, ec);
+    delete root_;
+    root_ = nullptr;
+  }
+  static fs::path run_dir() { return *root_ / "run"; }
+  static fs::path db() { return *root_ / "store.db"; }
+  static fs::path scratch() { return *root_; }
+  static std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
+
+  /// The run's config and its greedy policy as the library computes it from q_table.bin.
+  static RunConfig config() {
+    RunConfig c;
+    load_toml(c, (run_dir() / "config.toml").string());
+    return c;
+  }
+  static Policy library_policy(const RunConfig& c, const TaxiEnv& env) {
+    QTable table(env.num_states(), kNumActions);
+    table.values() = decode_qtable_binary(read_file(run_dir() / "q_table.bin"), "q_table.bin", c.env_id(),
+                                          env.num_states(), kNumActions);
+    return greedy_policy(table, taxi_masks(env.model(), c.agent.exploit));
+  }
+
+  /// A copy of the run whose q_table.bin holds Q* (value iteration): an optimal greedy policy.
+  static fs::path solved_run() {
+    const fs::path dir = *root_ / "solved";
+    fs::create_directories(dir);
+    fs::copy_file(run_dir() / "config.toml", dir / "config.toml", fs::copy_options::overwrite_existing);
+    const TaxiEnv env(config().taxi);
+    const PlanningResult p = value_iteration(env.mdp());
+    write_file_atomic(dir / "q_table.bin", encode_qtable_binary(config().env_id(), 500, 6, p.q.values()));
+    return dir;
+  }
+
+  static fs::path* root_;
+};
+
+fs::path* ToolTest::root_ = nullptr;
+
+// ---- eval ----------------------------------------------------------------------------------
+
+TEST_F(ToolTest, EvalJsonAgreesWithTheLibraryAndTheTrainingSummary) {
+  const CliResult r = run_cli("eval " + q(run_dir()) + " --json --episodes 200 --seed 11", scratch());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  const RunConfig c = config();
+  const TaxiEnv env(c.taxi);
+  const Policy pi = library_policy(c, env);
+  const Assessment a = assess_policy(c, env.mdp(), pi, 0);
+  const nlohmann::json& ex = j.at("exact_evaluation");
+  EXPECT_TRUE(ex.at("deterministic_env").get<bool>());
+  EXPECT_DOUBLE_EQ(ex.at("greedy_mean_return").get<double>(), a.exact_return);
+  EXPECT_DOUBLE_EQ(ex.at("optimal_mean_return").get<double>(), a.optimum);
+  EXPECT_NEAR(ex.at("optimal_mean_return").get<double>(), 7.93, 1e-9);
+  EXPECT_EQ(ex.at("optimal_starts").get<std::uint32_t>(), a.num_optimal);
+  EXPECT_EQ(ex.at("starts").get<int>(), 300);
+  // The policy eval rebuilds from q_table.bin is the one the trained session acted on.
+  const nlohmann::json summary = nlohmann::json::parse(read_file(run_dir() / "summary.json"));
+  EXPECT_DOUBLE_EQ(ex.at("greedy_mean_return").get<double>(),
+                   summary.at("exact_evaluation").at("greedy_mean_return").get<double>());
+  EXPECT_EQ(ex.at("optimal_starts"), summary.at("exact_evaluation").at("optimal_starts"));
+
+  // Sampled: the library's sampler with the same seed and count.
+  TaxiEnv sampler(c.taxi);
+  const SampledEstimate est = sample_return(sampler, pi, 200, Seed(11));
+  const nlohmann::json& s = j.at("sampled");
+  EXPECT_EQ(s.at("episodes").get<int>(), 200);
+  EXPECT_DOUBLE_EQ(s.at("mean_return").get<double>(), est.mean);
+  EXPECT_DOUBLE_EQ(s.at("ci95_half_width").get<double>(), est.half_width);
+
+  // Income of those episodes: net = fares - cost; steps are those of the sampled episodes.
+  const nlohmann::json& inc = j.at("income");
+  EXPECT_NEAR(inc.at("net").get<double>(), inc.at("fare").get<double>() - inc.at("cost").get<double>(), 1e-9);
+  EXPECT_LE(inc.at("trips").get<int>(), 200);
+  EXPECT_GT(inc.at("steps").get<int>(), 0);
+  EXPECT_LE(inc.at("steps").get<int>(), 200 * 200);
+}
+
+TEST_F(ToolTest, EvalOfAnOptimalQTableReportsTheOptimum) {
+  const CliResult r = run_cli("eval " + q(solved_run()) + " --json --episodes 300", scratch());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  const nlohmann::json& ex = j.at("exact_evaluation");
+  EXPECT_TRUE(ex.at("optimal").get<bool>());
+  EXPECT_EQ(ex.at("optimal_starts").get<int>(), 300);
+  EXPECT_NEAR(ex.at("greedy_mean_return").get<double>(), 7.93, 1e-9);
+  EXPECT_NEAR(ex.at("gap").get<double>(), 0.0, 1e-9);
+  // Every sampled episode of the optimal policy delivers its passenger: one paid trip each.
+  EXPECT_EQ(j.at("income").at("trips").get<int>(), 300);
+  EXPECT_EQ(j.at("income").at("unpaid_trips").get<int>(), 0);
+  EXPECT_GT(j.at("income").at("fare").get<double>(), 300 * 3.0);  // at least the flag drop per trip
+}
+
+TEST_F(ToolTest, EvalTableShowsTheExactFiguresAndTheIncome) {
+  const CliResult r = run_cli("eval " + q(run_dir()) + " --episodes 50", scratch());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const nlohmann::json summary = nlohmann::json::parse(read_file(run_dir() / "summary.json"));
+  char exact[64];
+  std::snprintf(exact, sizeof exact, "%.4f mean return over 300 starts",
+                summary.at("exact_evaluation").at("greedy_mean_return").get<double>());
+  EXPECT_NE(r.out.find(exact), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("optimum (value iteration)    7.9300"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("income: fares"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("(95% CI, 50 episodes)"), std::string::npos) << r.out;
+}
+
+TEST_F(ToolTest, EvalAndPlayLeaveTheRunFolderAsItWas) {
+  const auto before = snapshot(run_dir());
+  ASSERT_TRUE(before.count("q_table.bin"));
+  ASSERT_EQ(run_cli("eval " + q(run_dir()) + " --episodes 20", scratch()).status, 0);
+  ASSERT_EQ(run_cli("eval " + q(run_dir()) + " --episodes 20 --json", scratch()).status, 0);
+  ASSERT_EQ(run_cli("play " + q(run_dir()) + " --episodes 2 --color always", scratch()).status, 0);
+  EXPECT_EQ(snapshot(run_dir()), before);
+}
+
+TEST_F(ToolTest, EvalRefusesAMissingRunACorruptOrForeignQTableAndBadFlags) {
+  expect_one_line_error(run_cli("eval " + q(scratch() / "no-such-run"), scratch()), "no run");
+
+  // A copy of the run with one flipped byte in q_table.bin.
+  const fs::path bad = scratch() / "flipped";
+  fs::create_directories(bad);
+  fs::copy_file(run_dir() / "config.toml", bad / "config.toml", fs::copy_options::overwrite_existing);
+  std::string bytes = read_file(run_dir() / "q_table.bin");
+  bytes[bytes.size() / 2] = static_cast<char>(bytes[bytes.size() / 2] ^ 0x10);
+  write_file_atomic(bad / "q_table.bin", bytes);
+  expect_one_line_error(run_cli("eval " + q(bad), scratch()), "corrupt");
+  expect_one_line_error(run_cli("play " + q(bad), scratch()), "corrupt");
+
+  // A valid Q-table, but for another environment.
+  const fs::path foreign = scratch() / "foreign";
+  fs::create_directories(foreign);
+  fs::copy_file(run_dir() / "config.toml", foreign / "config.toml", fs::copy_options::overwrite_existing);
+  write_file_atomic(foreign / "q_table.bin", encode_qtable_binary("taxi-v4", 500, 6, std::vector<double>(3000, 0.0)));
+  expect_one_line_error(run_cli("eval " + q(foreign), scratch()), "taxi-v4");
+
+  // A run folder without a Q-table (killed before it finished).
+  const fs::path unfinished = scratch() / "unfinished";
+  fs::create_directories(unfinished);
+  fs::copy_file(run_dir() / "config.toml", unfinished / "config.toml", fs::copy_options::overwrite_existing);
+  expect_one_line_error(run_cli("eval " + q(unfinished), scratch()), "no q_table.bin");
+
+  expect_one_line_error(run_cli("eval " + q(run_dir()) + " --episodes 0", scratch()), "--episodes");
+  expect_one_line_error(run_cli("eval " + q(run_dir()) + " --no-such-flag", scratch()), "--no-such-flag");
+  expect_one_line_error(run_cli("eval", scratch()), "RUN");
+}
+
+// ---- solve ---------------------------------------------------------------------------------
+
+TEST_F(ToolTest, SolveFindsTheKnownOptimumOfTaxiV3) {
+  const CliResult r = run_cli("solve --json", scratch());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_NEAR(j.at("mean").get<double>(), 7.93, 1e-9);  // TAXI_SEMANTICS.md
+  EXPECT_EQ(j.at("min").get<double>(), 3.0);
+  EXPECT_EQ(j.at("max").get<double>(), 15.0);
+  EXPECT_EQ(j.at("start_states").get<int>(), 300);
+  EXPECT_TRUE(j.at("converged").get<bool>());
+  EXPECT_EQ(j.at("env").get<std::string>(), "taxi-v3");
+
+  const CliResult pi = run_cli("solve --json --algo policy-iteration", scratch());
+  ASSERT_EQ(pi.status, 0) << pi.err;
+  EXPECT_NEAR(nlohmann::json::parse(pi.out).at("mean").get<double>(), 7.93, 1e-9);
+
+  const CliResult text = run_cli("solve", scratch());
+  ASSERT_EQ(text.status, 0) << text.err;
+  EXPECT_NE(text.out.find("7.9300"), std::string::npos) << text.out;
+  EXPECT_NE(text.out.find("3 / 15"), std::string::npos) << text.out;
+}
+
+TEST_F(ToolTest, SolveUsesTrainsEnvFlags) {
+  // The rainy optima of docs/agents.md (infinite horizon, undiscounted).
+  const CliResult v4 = run_cli("solve --json --version v4 --rainy", scratch());
+  ASSERT_EQ(v4.status, 0) << v4.err;
+  EXPECT_NEAR(nlohmann::json::parse(v4.out).at("mean").get<double>(), 3.9546, 5e-5);
+  EXPECT_EQ(nlohmann::json::parse(v4.out).at("env").get<std::string>(), "taxi-v4-rainy");
+  const CliResult v3 = run_cli("solve --json --rainy", scratch());
+  ASSERT_EQ(v3.status, 0) << v3.err;
+  EXPECT_NEAR(nlohmann::json::parse(v3.out).at("mean").get<double>(), 4.4349, 5e-5);
+  // A run's config.toml selects its env.
+  const CliResult cfg = run_cli("solve --json --config " + q(run_dir() / "config.toml"), scratch());
+  ASSERT_EQ(cfg.status, 0) << cfg.err;
+  EXPECT_NEAR(nlohmann::json::parse(cfg.out).at("mean").get<double>(), 7.93, 1e-9);
+}
+
+TEST_F(ToolTest, SolveWritesThePolicyAndQStarAsTheLibraryComputesThem) {
+  const fs::path pol = scratch() / "policy.csv";
+  const fs::path qf = scratch() / "q_star.csv";
+  const CliResult r = run_cli("solve --out " + q(pol) + " --q-out " + q(qf), scratch());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const TaxiEnv env;
+  const PlanningResult p = value_iteration(env.mdp());
+  const std::vector<std::string> rows = lines_of(read_file(pol));
+  ASSERT_EQ(rows.size(), 501U);
+  EXPECT_EQ(rows[0], "s,action,v,row,col,passenger,destination");
+  for (std::uint32_t s = 0; s < 500; ++s) {
+    const auto f = split_csv_line(rows[s + 1]);
+    ASSERT_EQ(f.size(), 7U) << rows[s + 1];
+    const TaxiState t = env.model().decode(s);
+    EXPECT_EQ(parse_int(f[0]), s);
+    EXPECT_EQ(parse_int(f[1]), p.policy[s]) << "state " << s;
+    EXPECT_EQ(parse_double(f[2]), p.v[s]) << "state " << s;
+    EXPECT_EQ(parse_int(f[3]), t.row);
+    EXPECT_EQ(parse_int(f[4]), t.col);
+    EXPECT_EQ(parse_int(f[5]), t.pass);
+    EXPECT_EQ(parse_int(f[6]), t.dest);
+  }
+  // State 328 = (3, 1, 2, 0) as in Gymnasium's docs.
+  EXPECT_EQ(rows[329].substr(0, 4), "328,");
+  EXPECT_NE(rows[329].find(",3,1,2,0"), std::string::npos) << rows[329];
+  EXPECT_EQ(decode_qtable_csv(read_file(qf), "q_star.csv", 500, 6), p.q.values());
+}
+
+TEST_F(ToolTest, SolveOnTheWeatherEnvWritesTheWeatherColumn) {
+  const fs::path pol = scratch() / "policy_weather.csv";
+  const CliResult r = run_cli("solve --weather --out " + q(pol), scratch());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const std::vector<std::string> rows = lines_of(read_file(pol));
+  ASSERT_EQ(rows.size(), 1501U);
+  EXPECT_EQ(rows[0], "s,action,v,row,col,passenger,destination,weather");
+  EXPECT_EQ(split_csv_line(rows[1]).back(), "sunny");
+  EXPECT_EQ(split_csv_line(rows[501]).back(), "rainy");
+  EXPECT_EQ(split_csv_line(rows[1500]).back(), "snowy");
+  EXPECT_EQ(split_csv_line(rows[1000 + 328 + 1])[3], "3");  // state 1328: snowy, taxi state 328 (row 3)
+}
+
+TEST_F(ToolTest, SolveRefusesBadInputAndLeavesAnExistingFileAlone) {
+  expect_one_line_error(run_cli("solve --algo sarsa", scratch()), "--algo");
+  expect_one_line_error(run_cli("solve --gamma 1.5", scratch()), "--gamma");
+  expect_one_line_error(run_cli("solve --alpha 0.1", scratch()), "--alpha");  // not a solve flag
+  expect_one_line_error(run_cli("solve --weather --rainy", scratch()), "--rainy");
+  expect_one_line_error(run_cli("solve --out " + q(scratch() / "no-such-dir" / "p.csv"), scratch()), "p.csv");
+  // A bad run after a good one leaves the good file whole.
+  const fs::path pol = scratch() / "kept.csv";
+  ASSERT_EQ(run_cli("solve --out " + q(pol), scratch()).status, 0);
+  const std::string good = read_file(pol);
+  expect_one_line_error(run_cli("solve --out " + q(pol) + " --config " + q(scratch() / "missing.toml"), scratch()),
+                        "missing.toml");
+  EXPECT_EQ(read_file(pol), good);
+}
+
+// ---- play ----------------------------------------------------------------------------------
+
+TEST_F(ToolTest, PlayDrivesTheGreedyPolicyAsTheLibraryDoes) {
+  const CliResult r = run_cli("play " + q(run_dir()) + " --episodes 2 --seed 5 --color never", scratch());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(r.out.find('\x1b'), std::string::npos) << "no colour codes with --color never";
+  // The library's episodes: first reset seeded, the second continues the generator.
+  const RunConfig c = config();
+  TaxiEnv env(c.taxi);
+  const Policy pi = library_policy(c, env);
+  std::vector<std::string> expected;
+  for (int ep = 0; ep < 2; ++ep) {
+    std::uint32_t s = ep == 0 ? env.reset(Seed(5)).obs : env.reset().obs;
+    double ret = 0;
+    int steps = 0;
+    for (;;) {
+      const StepResult x = env.step(static_cast<int>(pi[s]));
+      ret += x.reward;
+      ++steps;
+      s = x.obs;
+      if (x.terminated || x.truncated) break;
+    }
+    expected.push_back("episode " + std::to_string(ep + 1) + ": return " + std::to_string(static_cast<int>(ret)) +
+                       " in " + std::to_string(steps) + " steps");
+  }
+  std::vector<std::string> got;
+  int status_lines = 0;
+  for (const std::string& line : lines_of(r.out)) {
+    if (line.rfind("episode ", 0) == 0 && line.find(": return ") != std::string::npos) got.push_back(line);
+    if (line.rfind("episode ", 0) == 0 && line.find("  step ") != std::string::npos) ++status_lines;
+  }
+  ASSERT_EQ(got.size(), 2U) << r.out;
+  for (int i = 0; i < 2; ++i) EXPECT_EQ(got[static_cast<std::size_t>(i)].rfind(expected[static_cast<std::size_t>(i)], 0), 0U) << got[static_cast<std::size_t>(i)];
+  EXPECT_GT(status_lines, 2);  // one per frame: the reset and every step
+}
+
+TEST_F(ToolTest, PlayColourAlwaysUsesGymnasiumsEscapeCodes) {
+  const CliResult r = run_cli("play " + q(run_dir()) + " --color always --seed 1", scratch());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("\x1b[43m"), std::string::npos);  // the empty taxi's yellow background
+}
+
+TEST_F(ToolTest, PlayWritesAGifAndOnePngPerFrame) {
+  // The run's config with Q* from value iteration: episodes are short (few frames to draw).
+  const fs::path solved = solved_run();
+  const RunConfig c = config();
+  TaxiEnv env(c.taxi);
+  const Policy pi = value_iteration(env.mdp()).policy;
+  const int seed = 2;
+  std::uint32_t s = env.reset(Seed(seed)).obs;
+  std::size_t frames = 1;  // the reset and each step
+  for (;;) {
+    const StepResult x = env.step(static_cast<int>(pi[s]));
+    ++frames;
+    s = x.obs;
+    if (x.terminated || x.truncated) break;
+  }
+  ASSERT_LE(frames, 19U);
+  const fs::path gif = scratch() / "episode.gif";
+  const fs::path png = scratch() / "frames";
+  const CliResult r = run_cli("play " + q(solved) + " --quiet --seed " + std::to_string(seed) + " --gif " + q(gif) +
+                                  " --png " + q(png),
+                              scratch());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("delivered"), std::string::npos) << r.out;
+  ASSERT_TRUE(fs::exists(gif));
+  EXPECT_EQ(read_file(gif).substr(0, 6), "GIF89a");
+  std::size_t pngs = 0;
+  for (const auto& e : fs::directory_iterator(png)) {
+    ++pngs;
+    EXPECT_EQ(read_file(e.path()).substr(0, 8), "\x89PNG\r\n\x1a\n") << e.path();
+  }
+  EXPECT_EQ(pngs, frames);
+  EXPECT_TRUE(fs::exists(png / "frame_000.png"));
+}
+
+TEST_F(ToolTest, PlayRefusesBadFlags) {
+  expect_one_line_error(run_cli("play " + q(run_dir()) + " --episodes 0", scratch()), "--episodes");
+  expect_one_line_error(run_cli("play " + q(run_dir()) + " --color pink", scratch()), "--color");
+  expect_one_line_error(run_cli("play " + q(scratch() / "no-such-run"), scratch()), "no run");
+}
+
+// ---- runs ----------------------------------------------------------------------------------
+
+TEST_F(ToolTest, RunsListsTheStoredRunAsCsvAndTable) {
+  const CliResult r = run_cli("runs --csv --db " + q(db()), scratch());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const std::vector<std::string> rows = lines_of(r.out);
+  ASSERT_EQ(rows.size(), 2U) << r.out;
+  EXPECT_EQ(rows[0],
+            "name,kind,group,label,algo,env,seed,status,episodes,exact_return,optimum,optimal,wall_seconds,started_at,"
+            "finished_at,folder");
+  const auto f = split_csv_line(rows[1]);
+  ASSERT_EQ(f.size(), 16U) << rows[1];
+  const nlohmann::json summary = nlohmann::json::parse(read_file(run_dir() / "summary.json"));
+  EXPECT_EQ(f[1], "train");
+  EXPECT_EQ(f[4], "sarsa");
+  EXPECT_EQ(f[5], "taxi-v3");
+  EXPECT_EQ(f[6], "3");
+  EXPECT_EQ(f[7], "finished");
+  EXPECT_EQ(f[8], "50");
+  EXPECT_EQ(parse_double(f[9]), summary.at("exact_evaluation").at("greedy_mean_return").get<double>());
+  EXPECT_NEAR(parse_double(f[10]), 7.93, 1e-9);
+  EXPECT_EQ(fs::path(std::string(f[15])), fs::absolute(run_dir()));
+
+  const CliResult t = run_cli("runs --db " + q(db()), scratch());
+  ASSERT_EQ(t.status, 0) << t.err;
+  EXPECT_NE(t.out.find("taxi-v3"), std::string::npos) << t.out;
+  EXPECT_NE(t.out.find("1 run in"), std::string::npos) << t.out;
+
+  const CliResult g = run_cli("runs --csv --group no-such-group --db " + q(db()), scratch());
+  ASSERT_EQ(g.status, 0) << g.err;
+  EXPECT_EQ(count_lines(g.out), 1U) << g.out;
+}
+
+TEST_F(ToolTest, RunsRefusesAMissingOrCorruptStore) {
+  const fs::path missing = scratch() / "missing.db";
+  expect_one_line_error(run_cli("runs --db " + q(missing), scratch()), "no store at");
+  EXPECT_FALSE(fs::exists(missing)) << "runs must not create a store";
+  const fs::path junk = scratch() / "junk.db";
+  write_file_atomic(junk, std::string(4096, 'x'));
+  expect_one_line_error(run_cli("runs --db " + q(junk), scratch()), "junk.db");
+}
+
+TEST_F(ToolTest, EveryToolHasHelpWithAnExample) {
+  for (const char* cmd : {"eval", "solve", "play", "runs"}) {
+    const CliResult r = run_cli(std::string(cmd) + " --help", scratch());
+    EXPECT_EQ(r.status, 0) << cmd;
+    EXPECT_NE(r.out.find("Example"), std::string::npos) << cmd;
+    EXPECT_NE(r.out.find(std::string("smart-taxi ") + cmd), std::string::npos) << cmd;
+  }
+}
+
+}  // namespace
+}  // namespace smarttaxi::test
