@@ -2,8 +2,10 @@
 BUILD ?= build
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
+FUZZ_SECONDS ?= 60
+KILL_ROUNDS ?= 50
 
-.PHONY: all deps configure build run test bench clean
+.PHONY: all deps configure build run test bench clean test-asan test-tsan test-kill fuzz fuzz-build
 
 all: build
 
@@ -26,6 +28,32 @@ bench: build
 	@$(BUILD)/bin/smart-taxi-bench --benchmark_counters_tabular=true
 	@$(BUILD)/bin/smart-taxi bench learning
 	@$(BUILD)/bin/smart-taxi bench weather
+
+# The whole test suite under AddressSanitizer + UndefinedBehaviorSanitizer (build-asan/) and
+# ThreadSanitizer (build-tsan/): see CMakePresets.json. Any report fails the test.
+test-asan: deps
+	@cmake --preset asan >/dev/null
+	@cmake --build --preset asan -j $(JOBS)
+	@ctest --preset asan -j $(JOBS)
+
+test-tsan: deps
+	@cmake --preset tsan >/dev/null
+	@cmake --build --preset tsan -j $(JOBS)
+	@ctest --preset tsan -j $(JOBS)
+
+# Kill-and-resume of training with KILL_ROUNDS random SIGKILLs (seeded; see
+# tests/cli/kill_resume_test.cpp).
+test-kill: build
+	@cd $(BUILD) && SMARTTAXI_KILL_ROUNDS=$(KILL_ROUNDS) ctest --output-on-failure -R KillResume
+
+# libFuzzer targets (fuzz/): built with clang in build-fuzz/, each run FUZZ_SECONDS seconds.
+fuzz-build:
+	@./scripts/install-deps.sh fuzz
+	@cmake -S fuzz -B build-fuzz -DCMAKE_CXX_COMPILER=clang++-14 >/dev/null
+	@cmake --build build-fuzz -j $(JOBS)
+
+fuzz: fuzz-build
+	@./fuzz/run.sh build-fuzz $(FUZZ_SECONDS)
 
 clean:
 	@rm -rf $(BUILD)

@@ -13,52 +13,15 @@
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/format.hpp"
 #include "smarttaxi/render.hpp"
+#include "smarttaxi/rollout.hpp"
 
 namespace smarttaxi::cli {
 
 namespace {
 
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t' || s.front() == '\r')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
-  return s;
-}
-
 void run_rollout(const EnvFlags& flags) {
   TaxiEnv env(flags.config());
-  fmt::memory_buffer out;
-  auto flush = [&] {
-    std::fwrite(out.data(), 1, out.size(), stdout);
-    std::fflush(stdout);
-    out.clear();
-  };
-  fmt::format_to(std::back_inserter(out), "t,action,obs,reward,terminated,truncated,prob,action_mask\n");
-  std::string line;
-  long line_no = 0;
-  try {
-    while (std::getline(std::cin, line)) {
-      ++line_no;
-      const std::string_view cmd = trim(line);
-      if (cmd.empty()) continue;
-      if (cmd == "reset" || cmd.starts_with("reset ") || cmd.starts_with("reset\t")) {
-        const std::string_view arg = trim(cmd.substr(5));
-        const ResetResult r = arg.empty() ? env.reset() : env.reset(Seed::parse(arg));
-        fmt::format_to(std::back_inserter(out), "0,-1,{},0,0,0,{},{}\n", r.obs, python_float_repr(r.prob),
-                       mask_string(r.action_mask));
-      } else {
-        const int a = parse_action(cmd);
-        const StepResult r = env.step(a);
-        fmt::format_to(std::back_inserter(out), "{},{},{},{},{:d},{:d},{},{}\n", env.elapsed_steps(), a, r.obs,
-                       number_repr(r.reward), r.terminated, r.truncated, python_float_repr(r.prob),
-                       mask_string(r.action_mask));
-      }
-      if (out.size() > (1U << 16)) flush();
-    }
-  } catch (const Error& e) {
-    flush();
-    throw Error(fmt::format("line {}: {}", line_no, e.what()));
-  }
-  flush();
+  smarttaxi::run_rollout(env, std::cin, std::cout);
 }
 
 }  // namespace

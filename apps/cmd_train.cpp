@@ -143,11 +143,14 @@ void train_main(const TrainOpts& o) {
   meta.finished_at = utc_now();
   const RunSummary summary = summarize(*session, first_optimal);
   write_file_atomic(dir / "checkpoint.bin", session->checkpoint());
-  write_run_outputs(dir, *session, meta, summary, !o.no_plots);
+  // The store first, the run folder (summary.json last) after: a kill in between leaves a
+  // folder without summary.json, which --resume completes. The other order would leave the
+  // store's run "running" for good, as --resume refuses a folder with a summary.
   if (store) {
     store->finish_run(run_id, "finished", summary.train_seconds, summary_json(config, meta, summary),
                       episode_rows(*session), trip_rows(*session));
   }
+  write_run_outputs(dir, *session, meta, summary, !o.no_plots);
   print_summary(stdout, config, summary);
   fmt::print("\nwrote {}/: config.toml metrics.csv summary.json q_table.csv q_table.bin trips.csv checkpoint.bin{}\n",
              dir.string(), o.no_plots ? "" : " learning_curve.png steps.png income.png");

@@ -7,6 +7,7 @@
 #include "smarttaxi/agents/presets.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/toml_text.hpp"
 
 namespace smarttaxi::cli {
 
@@ -136,7 +137,7 @@ RunConfig RunFlags::resolve(const std::optional<std::string>& algo_override) con
       throw Error(fmt::format("cannot read config file '{}': no such file or not readable", config_file));
     }
     try {
-      const toml::table doc = toml::parse(text, config_file);
+      const toml::table doc = toml::parse(guard_toml_text(text, config_file), config_file);
       if (auto v = doc["agent"]["algo"].value<std::string>()) file_algo = *v;
       if (auto v = doc["preset"].value<std::string>()) file_preset = *v;
     } catch (const toml::parse_error& e) {

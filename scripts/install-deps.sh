@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Install the Debian packages Smart Taxi needs, only those that are missing.
 # Runs `apt-get update` and `apt-get install -y` only when something is missing.
+#   install-deps.sh        what the build and `make test` need
+#   install-deps.sh fuzz   that and clang 14 with libFuzzer (`make fuzz`, fuzz/)
 set -euo pipefail
 
 packages=(
@@ -11,6 +13,11 @@ packages=(
   libssl-dev
   gnuplot-nox
 )
+# The sanitizer builds (make test-asan / test-tsan) use g++'s libasan, libubsan and libtsan,
+# which come with g++. The fuzz targets need clang and its libFuzzer runtime.
+if [ "${1:-}" = "fuzz" ]; then
+  packages+=(clang-14 libclang-rt-14-dev)
+fi
 
 missing=()
 for p in "${packages[@]}"; do

@@ -94,7 +94,7 @@ class ByteReader {
     if (exact ? n != expected : n > expected) bad_count(n, expected);
     need(n * sizeof(T));
     std::vector<T> v(n);
-    std::memcpy(v.data(), bytes_.data() + pos_, n * sizeof(T));
+    if (n != 0) std::memcpy(v.data(), bytes_.data() + pos_, n * sizeof(T));  // data() may be null
     pos_ += n * sizeof(T);
     return v;
   }

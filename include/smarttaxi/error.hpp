@@ -9,10 +9,13 @@
 
 namespace smarttaxi {
 
-/// Bad input from a user: a flag, a file, an action id, a config value.
+/// Bad input from a user: a flag, a file, an action id, a config value. The message is always
+/// one line: line breaks and other control characters in it (quoted from a bad file, say) are
+/// written as escapes (`\n`, `\r`, `\t`, `\xNN`).
 class Error : public std::runtime_error {
  public:
-  using std::runtime_error::runtime_error;
+  explicit Error(const std::string& what);
+  explicit Error(const char* what) : Error(std::string(what)) {}
 };
 
 /// A broken internal contract (a bug in Smart Taxi, not in the input).

@@ -8,6 +8,7 @@
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/fare_config.hpp"
 #include "smarttaxi/format.hpp"
+#include "smarttaxi/toml_text.hpp"
 
 namespace smarttaxi {
 
@@ -206,7 +207,7 @@ std::string to_toml(const RunConfig& c) {
 void apply_toml(RunConfig& c, std::string_view text, std::string_view source) {
   toml::table doc;
   try {
-    doc = toml::parse(text, source);
+    doc = toml::parse(guard_toml_text(text, source), source);
   } catch (const toml::parse_error& e) {
     throw Error(fmt::format("{}: line {}: {}", source, e.source().begin.line, e.description()));
   }

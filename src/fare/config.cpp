@@ -9,6 +9,7 @@
 #include <toml++/toml.h>
 
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/toml_text.hpp"
 
 namespace smarttaxi {
 
@@ -54,7 +55,8 @@ void per_weather(const Ctx& c, std::string_view table, std::string_view key, con
   }
   for (auto&& [k, v] : *t) {
     const std::string full = fmt::format("{}.{}", key, k.str());
-    const Weather w = with_key(c, table, full, [&] { return parse_weather(k.str()); });
+    const std::string_view name = k.str();  // clang 14 cannot capture a structured binding
+    const Weather w = with_key(c, table, full, [&] { return parse_weather(name); });
     out[static_cast<std::size_t>(weather_index(w))] = convert(full, number(c, table, full, v));
   }
 }
@@ -101,7 +103,8 @@ void per_weather_array(const Ctx& c, std::string_view table, std::string_view ke
   }
   for (auto&& [k, v] : *t) {
     const std::string full = fmt::format("{}.{}", key, k.str());
-    const Weather w = with_key(c, table, full, [&] { return parse_weather(k.str()); });
+    const std::string_view name = k.str();  // clang 14 cannot capture a structured binding
+    const Weather w = with_key(c, table, full, [&] { return parse_weather(name); });
     const toml::array* a = v.as_array();
     if (a == nullptr) throw Error(fmt::format("{} must be an array {}", c.where(table, full), shape));
     out[static_cast<std::size_t>(weather_index(w))] = convert(full, *a);
@@ -184,7 +187,7 @@ void apply_fare_weather_toml(std::string_view text_in, std::string_view source, 
   const Ctx c{source};
   toml::table doc;
   try {
-    doc = toml::parse(text_in, source);
+    doc = toml::parse(guard_toml_text(text_in, source), source);
   } catch (const toml::parse_error& e) {
     throw Error(fmt::format("{}:{}:{}: malformed TOML: {}", source, e.source().begin.line, e.source().begin.column,
                             e.description()));

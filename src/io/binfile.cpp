@@ -72,6 +72,10 @@ std::string encode_binfile(const BinHeader& h, std::string_view payload) {
 }
 
 std::string decode_binfile(std::string_view bytes, const std::string& what, BinHeader& header) {
+  // Shorter than the magic but its beginning (an empty file too): cut short, not foreign.
+  if (bytes.size() < sizeof kMagic && bytes == std::string_view(kMagic, bytes.size())) {
+    throw Error(fmt::format("{} is truncated ({} bytes)", what, bytes.size()));
+  }
   if (bytes.size() < sizeof kMagic || bytes.substr(0, sizeof kMagic) != std::string_view(kMagic, sizeof kMagic)) {
     throw Error(fmt::format("{} is not a Smart Taxi binary file (bad magic)", what));
   }

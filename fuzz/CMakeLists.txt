@@ -1,0 +1,35 @@
+# libFuzzer targets, one per parser or loader, built with clang and
+# -fsanitize=fuzzer,address,undefined (the library too). Configure this folder on its own:
+#   cmake -S fuzz -B build-fuzz -DCMAKE_CXX_COMPILER=clang++-14
+# `make fuzz` does that and runs each target (fuzz/run.sh); see fuzz/README.md.
+cmake_minimum_required(VERSION 3.25)
+project(smarttaxi_fuzz LANGUAGES CXX)
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+
+if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "the fuzz targets need clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++-14")
+endif()
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+# Everything, the library included, is instrumented for coverage and the sanitizers; a UBSan
+# report aborts (a finding) instead of printing and going on.
+string(APPEND CMAKE_CXX_FLAGS
+  " -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer")
+set(SMARTTAXI_BUILD_CLI OFF CACHE BOOL "" FORCE)
+set(SMARTTAXI_BUILD_TESTS OFF CACHE BOOL "" FORCE)
+set(SMARTTAXI_BUILD_BENCH OFF CACHE BOOL "" FORCE)
+set(SMARTTAXI_WERROR ON CACHE BOOL "" FORCE)
+add_subdirectory(${CMAKE_CURRENT_SOURCE_DIR}/.. smarttaxi)
+
+find_package(ZLIB REQUIRED)
+set(SMARTTAXI_FUZZ_TARGETS run_config fare_config qtable_csv qtable_binary checkpoint rollout store map)
+foreach(t IN LISTS SMARTTAXI_FUZZ_TARGETS)
+  add_executable(fuzz_${t} ${t}_fuzz.cpp)
+  target_link_libraries(fuzz_${t} PRIVATE smarttaxi::smarttaxi ZLIB::ZLIB smarttaxi_warnings)
+  target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer,address,undefined)
+endforeach()
+target_compile_definitions(fuzz_checkpoint PRIVATE SMARTTAXI_FUZZ_CONFIG_DIR="${CMAKE_CURRENT_SOURCE_DIR}/configs")

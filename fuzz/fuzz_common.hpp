@@ -1,0 +1,51 @@
+// Shared pieces of the fuzz targets: every target feeds bytes to one parser or loader and
+// accepts exactly two outcomes, success or a one-line smarttaxi::Error. Anything else (another
+// exception, a crash, a leak, a sanitizer report, a message of several lines) is a finding.
+#pragma once
+
+#include <zlib.h>
+
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <string_view>
+
+#include "smarttaxi/error.hpp"
+
+namespace smarttaxi::fuzz {
+
+/// Aborts (a libFuzzer finding) unless the message of a refused input is one non-empty line.
+inline void check_message(const Error& e) {
+  const std::string_view msg = e.what();
+  if (msg.empty() || msg.find('\n') != std::string_view::npos) {
+    std::fprintf(stderr, "error message is not one line: [%s]\n", e.what());
+    std::abort();
+  }
+}
+
+/// Aborts with `what` if `cond` is false (a property of the parser that must hold).
+inline void require(bool cond, const char* what) {
+  if (!cond) {
+    std::fprintf(stderr, "property violated: %s\n", what);
+    std::abort();
+  }
+}
+
+/// The bytes with their last four replaced by the CRC-32 of the rest, as a Smart Taxi binary
+/// file ends: lets the fuzzer reach the payload decoders behind the checksum.
+inline std::string reseal(std::string_view bytes) {
+  std::string out(bytes);
+  if (out.size() < 4) return out;
+  const auto c = static_cast<std::uint32_t>(
+      crc32(0L, reinterpret_cast<const Bytef*>(out.data()), static_cast<uInt>(out.size() - 4)));
+  std::memcpy(out.data() + out.size() - 4, &c, 4);
+  return out;
+}
+
+inline std::string_view as_text(const std::uint8_t* data, std::size_t size) {
+  return {reinterpret_cast<const char*>(data), size};
+}
+
+}  // namespace smarttaxi::fuzz
