@@ -1,5 +1,7 @@
 #include "run_common.hpp"
 
+#include <cmath>
+
 #include <fmt/format.h>
 
 #include "smarttaxi/agents/presets.hpp"
@@ -60,7 +62,7 @@ void print_summary(std::FILE* out, const RunConfig& c, const RunSummary& s, std:
     row("greedy policy, exact", fmt::format("{:.4f} expected return (policy evaluation)", e.exact_return));
     row("optimum (value iteration)", fmt::format("{:.4f}", e.optimum));
     row("gap to the optimum", fmt::format("{:.4f} ({:.2f}% of the optimum)", e.gap,
-                                          e.optimum != 0 ? 100 * e.exact_return / e.optimum : 0.0));
+                                          e.optimum != 0 ? 100 * (1 - e.gap / std::fabs(e.optimum)) : 0.0));
     if (e.sampled.episodes > 0) {
       row("greedy policy, sampled", fmt::format("{:.3f} +/- {:.3f} (95% CI, {} episodes)", e.sampled.mean,
                                                 e.sampled.half_width, e.sampled.episodes));

@@ -16,6 +16,9 @@
 namespace smarttaxi {
 
 /// The optimum of an env (value iteration, undiscounted), computed once per env id and cached.
+/// On stochastic envs V* is the optimum within the env's time limit (exactly that many
+/// backups), the horizon every policy is evaluated with; on Taxi's rainy tables it agrees with
+/// the infinite-horizon optimum (4.4349 v3, 3.9546 v4) to about 1e-6.
 struct Optimum {
   std::vector<double> v;     ///< V* per state
   Policy policy;             ///< optimal policy (lowest-index ties)

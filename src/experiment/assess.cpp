@@ -42,6 +42,16 @@ const Optimum& optimum_for(const RunConfig& config, const TabularMdp& mdp) {
     vo.tolerance = 1e-12;
     p = value_iteration(mdp, vo);
   }
+  // Stochastic envs: the optimum under the time limit (exactly `horizon` backups), the same
+  // horizon the policies are evaluated with (an improper policy has no infinite-horizon value).
+  const int horizon = config.env_kind == EnvKind::taxi ? config.taxi.max_episode_steps : config.weather.max_episode_steps;
+  if (!is_deterministic(mdp) && horizon > 0) {
+    ValueIterationOptions fo;
+    fo.gamma = 1.0;
+    fo.horizon = horizon;
+    PlanningResult f = value_iteration(mdp, fo);
+    p.v = std::move(f.v);
+  }
   o.v = std::move(p.v);
   o.policy = std::move(p.policy);
   o.mean = initial_mean(mdp, o.v);
@@ -72,6 +82,7 @@ Assessment assess_policy(const RunConfig& config, const TabularMdp& mdp, const P
     po.gamma = 1.0;
     po.tolerance = 1e-12;
     po.max_sweeps = 200000;
+    po.horizon = horizon;  // the TimeLimit: exact expected return of an episode as the env runs it
     a.exact_return = expected_return(mdp, full, po);
     a.num_starts = static_cast<std::uint32_t>(mdp.start_states().size());
     if (sample_episodes > 0) {

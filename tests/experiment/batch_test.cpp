@@ -1,0 +1,113 @@
+#include "smarttaxi/batch.hpp"
+
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <filesystem>
+
+#include <fmt/format.h>
+
+#include "smarttaxi/agents/presets.hpp"
+#include "smarttaxi/error.hpp"
+
+namespace smarttaxi {
+namespace {
+
+std::vector<BatchRun> small_batch() {
+  std::vector<BatchRun> runs;
+  for (Algo a : {Algo::sarsa, Algo::dyna_q, Algo::q_learning}) {
+    for (std::uint64_t seed = 0; seed < 3; ++seed) {
+      BatchRun r;
+      const Preset p = tuned_preset(a);
+      r.config.agent = p.agent;
+      r.config.train = p.train;
+      r.config.agent.planning_steps = 5;
+      r.config.train.episodes = 40;
+      r.config.train.env_seed = seed;
+      r.config.train.agent_seed = seed;
+      r.name = fmt::format("t/{}-{}", algo_name(a), seed);
+      r.label = algo_name(a);
+      runs.push_back(r);
+    }
+  }
+  return runs;
+}
+
+TEST(Batch, ResultsDoNotDependOnTheNumberOfWorkers) {
+  const auto runs = small_batch();
+  BatchOptions one;
+  one.jobs = 1;
+  one.keep_returns = true;
+  BatchOptions three = one;
+  three.jobs = 3;
+  const auto a = run_batch(runs, one, nullptr);
+  const auto b = run_batch(runs, three, nullptr);
+  ASSERT_EQ(a.size(), runs.size());
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    EXPECT_TRUE(a[i].done && b[i].done);
+    EXPECT_EQ(a[i].returns, b[i].returns) << runs[i].name;
+    EXPECT_EQ(a[i].exact_return, b[i].exact_return) << runs[i].name;
+    EXPECT_EQ(a[i].first_optimal_episode, b[i].first_optimal_episode) << runs[i].name;
+  }
+  // Different seeds give different runs (the test would pass trivially otherwise).
+  EXPECT_NE(a[0].returns, a[1].returns);
+}
+
+TEST(Batch, FinishedRunsInTheStoreAreSkipped) {
+  const auto dir = std::filesystem::temp_directory_path() / fmt::format("st-batch-{}", ::getpid());
+  std::filesystem::remove_all(dir);
+  {
+    Store store(dir / "s.db");
+    auto runs = small_batch();
+    runs.resize(4);
+    BatchOptions o;
+    o.jobs = 2;
+    o.group = "t";
+    const auto first = run_batch(runs, o, &store);
+    const auto again = run_batch(runs, o, &store);
+    for (std::size_t i = 0; i < runs.size(); ++i) {
+      EXPECT_FALSE(first[i].skipped);
+      EXPECT_TRUE(again[i].skipped);
+      EXPECT_EQ(again[i].exact_return, first[i].exact_return);
+      EXPECT_EQ(again[i].first_optimal_episode, first[i].first_optimal_episode);
+    }
+    EXPECT_EQ(store.list_runs("t").size(), runs.size());
+    // Shards: each runs its part; together they cover the batch.
+    auto more = small_batch();
+    for (auto& r : more) r.name = "u/" + r.name;
+    BatchOptions s0 = o, s1 = o;
+    s0.group = s1.group = "u";
+    s0.shard_count = s1.shard_count = 2;
+    s1.shard_index = 1;
+    const auto part0 = run_batch(more, s0, &store);
+    std::size_t done0 = 0;
+    for (const auto& r : part0) done0 += r.done ? 1 : 0;
+    EXPECT_EQ(done0, (more.size() + 1) / 2);
+    const auto part1 = run_batch(more, s1, &store);
+    for (const auto& r : part1) EXPECT_TRUE(r.done);
+    BatchOptions bad = o;
+    bad.shard_index = 2;
+    bad.shard_count = 2;
+    EXPECT_THROW(run_batch(more, bad, &store), Error);
+  }
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Batch, MedianIntervalUsesOrderStatistics) {
+  std::vector<double> v;
+  for (int i = 1; i <= 30; ++i) v.push_back(i);
+  const MedianCi m = median_ci(v);
+  EXPECT_DOUBLE_EQ(m.median, 15.5);
+  // n = 30: P(Binomial(30, 1/2) <= 9) = 0.0214 <= 2.5% < P(<= 10): the interval is [x(10), x(21)].
+  EXPECT_DOUBLE_EQ(m.lo, 10);
+  EXPECT_DOUBLE_EQ(m.hi, 21);
+  const MedianCi small = median_ci({3, 1, 2});
+  EXPECT_DOUBLE_EQ(small.median, 2);
+  EXPECT_DOUBLE_EQ(small.lo, 1);
+  EXPECT_DOUBLE_EQ(small.hi, 3);
+  EXPECT_DOUBLE_EQ(quantile({0, 10}, 0.25), 2.5);
+}
+
+}  // namespace
+}  // namespace smarttaxi
