@@ -40,7 +40,10 @@ class TaxiEnv {
   ResetResult reset(const Seed& seed);
   /// `reset()`: the generator continues. Before any seeded reset the generator is seeded from
   /// OS entropy (as Gymnasium does); pass a seed for reproducible runs.
-  ResetResult reset();
+  ResetResult reset() {
+    if (!has_rng_) [[unlikely]] seed_from_entropy();
+    return start_episode();
+  }
 
   /// `step(action)`. Throws smarttaxi::Error for an action outside 0..5 or a step before reset.
   StepResult step(int action) {
@@ -53,8 +56,8 @@ class TaxiEnv {
   StepResult step_unchecked(std::uint32_t a) {
     const TabularMdp& m = *mdp_;
     const std::uint32_t k = state_ * kNumActions + a;
-    const std::uint32_t b = m.begin[k];
-    const std::uint32_t n = m.begin[k + 1] - b;
+    const std::uint32_t b = m.one_outcome_each ? k : m.begin[k];
+    const std::uint32_t n = m.one_outcome_each ? 1U : m.begin[k + 1] - b;
     const double u = rng_.random();  // exactly one draw per step, as Gymnasium
     const Outcome* o = m.outcomes.data() + b;
     if (n > 1) o += sample_outcome(o, n, u);
@@ -106,7 +109,16 @@ class TaxiEnv {
   void load_state(ByteReader& r);
 
  private:
-  ResetResult start_episode();
+  /// A new episode: the start state, then (fickle) whether the destination will change.
+  ResetResult start_episode() {
+    state_ = sample_cumulative(mdp_->initial_cum, mdp_->initial_index, rng_.random());
+    last_action_ = -1;
+    elapsed_ = 0;
+    fickle_step_ = fickle_ && rng_.random() < fickle_threshold_;
+    has_reset_ = true;
+    return {state_, 1.0, model_->action_mask(state_)};
+  }
+  void seed_from_entropy();
   std::uint32_t apply_fickle(std::uint32_t next);
   [[noreturn]] static void throw_bad_action(int action);
   [[noreturn]] static void throw_reset_needed();

@@ -28,6 +28,10 @@ struct TabularMdp {
   std::vector<Outcome> outcomes;
   std::vector<double> initial;      ///< initial-state probabilities
   std::vector<double> initial_cum;  ///< their running sums (sequential double additions)
+  std::vector<std::uint32_t> initial_index;  ///< bucket index of initial_cum (cumulative_index)
+  /// Every pair has exactly one outcome (a deterministic table): outcome k is pair k's, so the
+  /// simulator skips the `begin` lookup.
+  bool one_outcome_each = false;
 
   /// The outcomes of (s, a), in table order.
   std::span<const Outcome> at(std::uint32_t s, std::uint32_t a) const {
@@ -66,5 +70,25 @@ inline std::uint32_t sample_outcome(const Outcome* o, std::uint32_t n, double u)
 
 /// The same rule over a plain array of running sums (the initial distribution).
 std::uint32_t sample_cumulative(const std::vector<double>& cum, double u);
+
+/// Bits of u that pick a bucket of `cumulative_index`.
+inline constexpr int kCumulativeIndexBits = 12;
+
+/// A bucket index for `sample_cumulative`: entry b is the answer's lower bound for every u in
+/// [b·2⁻¹², (b+1)·2⁻¹²), i.e. the first i with cum[i] > b·2⁻¹² (cum.size() if none); one more
+/// entry closes the last bucket. Bucket edges are exact doubles, so searching from the entry
+/// gives bit for bit the binary search's answer.
+std::vector<std::uint32_t> cumulative_index(const std::vector<double>& cum);
+
+/// `sample_cumulative(cum, u)` in a few comparisons: start at u's bucket of `index` (made by
+/// `cumulative_index(cum)`) and scan forward. The same result for every u in [0, 1).
+inline std::uint32_t sample_cumulative(const std::vector<double>& cum, const std::vector<std::uint32_t>& index,
+                                       double u) {
+  const auto b = static_cast<std::size_t>(u * static_cast<double>(1U << kCumulativeIndexBits));
+  const std::size_t n = cum.size();
+  std::size_t i = index[b];
+  while (i < n && cum[i] <= u) ++i;
+  return i == n ? 0U : static_cast<std::uint32_t>(i);
+}
 
 }  // namespace smarttaxi

@@ -22,6 +22,16 @@ std::uint32_t sample_cumulative(const std::vector<double>& cum, double u) {
   return it == cum.end() ? 0U : static_cast<std::uint32_t>(it - cum.begin());
 }
 
+std::vector<std::uint32_t> cumulative_index(const std::vector<double>& cum) {
+  constexpr std::uint32_t kBuckets = 1U << kCumulativeIndexBits;
+  std::vector<std::uint32_t> index(kBuckets + 1);
+  for (std::uint32_t b = 0; b <= kBuckets; ++b) {
+    const double edge = static_cast<double>(b) / static_cast<double>(kBuckets);  // exact
+    index[b] = static_cast<std::uint32_t>(std::upper_bound(cum.begin(), cum.end(), edge) - cum.begin());
+  }
+  return index;
+}
+
 MdpBuilder::MdpBuilder(std::uint32_t num_states, std::uint32_t num_actions) {
   mdp_.num_states = num_states;
   mdp_.num_actions = num_actions;
@@ -56,6 +66,8 @@ TabularMdp MdpBuilder::finish(std::vector<double> initial) {
     run += mdp_.initial[s];  // NumPy cumsum: plain sequential additions
     mdp_.initial_cum[s] = run;
   }
+  mdp_.initial_index = cumulative_index(mdp_.initial_cum);
+  mdp_.one_outcome_each = mdp_.outcomes.size() == pairs;
   return std::move(mdp_);
 }
 

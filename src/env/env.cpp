@@ -25,24 +25,12 @@ ResetResult TaxiEnv::reset(const Seed& seed) {
   return start_episode();
 }
 
-ResetResult TaxiEnv::reset() {
-  if (!has_rng_) {
-    // Gymnasium seeds from OS entropy when reset() comes first without a seed.
-    std::random_device rd;
-    const std::uint64_t entropy = (static_cast<std::uint64_t>(rd()) << 32) | rd();
-    rng_ = Pcg64(Seed(entropy));
-    has_rng_ = true;
-  }
-  return start_episode();
-}
-
-ResetResult TaxiEnv::start_episode() {
-  state_ = sample_cumulative(mdp_->initial_cum, rng_.random());
-  last_action_ = -1;
-  elapsed_ = 0;
-  fickle_step_ = fickle_ && rng_.random() < fickle_threshold_;
-  has_reset_ = true;
-  return {state_, 1.0, model_->action_mask(state_)};
+void TaxiEnv::seed_from_entropy() {
+  // Gymnasium seeds from OS entropy when reset() comes first without a seed.
+  std::random_device rd;
+  const std::uint64_t entropy = (static_cast<std::uint64_t>(rd()) << 32) | rd();
+  rng_ = Pcg64(Seed(entropy));
+  has_rng_ = true;
 }
 
 std::uint32_t TaxiEnv::apply_fickle(std::uint32_t next) {

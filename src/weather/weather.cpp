@@ -246,6 +246,7 @@ WeatherModel::WeatherModel(const WeatherConfig& config) : config_(config) {
       start_cum_[w][ts] = acc;
     }
   }
+  for (std::size_t w = 0; w < 3; ++w) start_index_[w] = cumulative_index(start_cum_[w]);
   std::vector<double> initial(S, 0.0);
   for (std::uint32_t s = 0; s < S; ++s) initial[s] = w0[s / taxi_states_] * start[s / taxi_states_][s % taxi_states_];
   mask_.resize(S);
@@ -304,7 +305,8 @@ ResetResult WeatherEnv::start_episode() {
     while (w < 3 && !(cum[w] > u)) ++w;
     if (w == 3) w = 0;  // Gymnasium's categorical_sample fallback
   }
-  const std::uint32_t ts = sample_cumulative(model_->start_cum(weather_from_index(static_cast<int>(w))), rng_.random());
+  const std::uint32_t ts = sample_cumulative(model_->start_cum(weather_from_index(static_cast<int>(w))),
+                                               model_->start_index(weather_from_index(static_cast<int>(w))), rng_.random());
   state_ = w * taxi_states_ + ts;
   last_action_ = -1;
   elapsed_ = 0;

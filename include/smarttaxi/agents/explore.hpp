@@ -70,7 +70,7 @@ struct EpsilonGreedy {
     for (std::uint32_t a = 0; a < q.num_actions(); ++a) {
       if (((m >> a) & 1U) != 0) sum += row[a];
     }
-    const double mean = sum / static_cast<double>(std::popcount(static_cast<unsigned>(m)));
+    const double mean = sum / static_cast<double>(mask_count(m));
     return epsilon_ * mean + (1.0 - epsilon_) * row[q.argmax(s, exploit[s])];
   }
 

@@ -35,16 +35,33 @@ ActionMasks gym_masks(const TaxiModel& model);
 /// moves.
 ActionMasks study_allowed_masks(const TaxiModel& model);
 
+/// Per-mask tables for the 256 masks: the number of set bits and the index of the i-th set
+/// bit. Lookups, because a portable x86-64 build has no popcnt instruction (std::popcount
+/// becomes a library call there).
+struct MaskTables {
+  std::uint8_t count[256] = {};
+  std::uint8_t nth[256][8] = {};
+  constexpr MaskTables() {
+    for (unsigned m = 0; m < 256; ++m) {
+      unsigned c = 0;
+      for (unsigned a = 0; a < 8; ++a) {
+        if (((m >> a) & 1U) != 0) nth[m][c++] = static_cast<std::uint8_t>(a);
+      }
+      count[m] = static_cast<std::uint8_t>(c);
+    }
+  }
+};
+inline constexpr MaskTables kMaskTables{};
+
+/// The number of actions in `mask`.
+inline std::uint32_t mask_count(std::uint8_t mask) { return kMaskTables.count[mask]; }
+
 /// The index of the i-th set bit of `mask` (0-based, lowest first); i < popcount(mask).
-inline std::uint32_t nth_set_bit(std::uint8_t mask, std::uint32_t i) {
-  unsigned m = mask;
-  for (; i > 0; --i) m &= m - 1U;  // clear the lowest set bit i times
-  return static_cast<std::uint32_t>(std::countr_zero(m));
-}
+inline std::uint32_t nth_set_bit(std::uint8_t mask, std::uint32_t i) { return kMaskTables.nth[mask][i & 7U]; }
 
 /// A uniformly random action among the bits of `mask` (one draw of `rng.below`).
 inline std::uint32_t uniform_action(std::uint8_t mask, FastRng& rng) {
-  return nth_set_bit(mask, rng.below(static_cast<std::uint32_t>(std::popcount(static_cast<unsigned>(mask)))));
+  return nth_set_bit(mask, rng.below(mask_count(mask)));
 }
 
 }  // namespace smarttaxi

@@ -16,32 +16,57 @@ namespace smarttaxi {
 /// A deterministic policy: one action per state.
 using Policy = std::vector<std::uint32_t>;
 
+/// One match of a left-biased tournament: the right entry wins only if strictly greater, so
+/// ties keep the lower index.
+struct ArgmaxEntry {
+  double v;
+  std::uint32_t i;
+};
+inline ArgmaxEntry argmax_match(ArgmaxEntry l, ArgmaxEntry r) {
+  const bool take = r.v > l.v;
+  return {take ? r.v : l.v, take ? r.i : l.i};
+}
+
+/// Lowest-index argmax (index and value) over the actions in `mask` of a row of exactly 6
+/// actions, as a branchless tournament (depth 3 instead of a chain of 5 comparisons: the argmax
+/// is on the critical path of every training step). Actions outside the mask enter as −∞, so
+/// for the finite Q values the agents keep (loaded tables are checked finite) the result is the
+/// lowest-index scan's, signed zeros included. `mask` must be non-empty.
+inline ArgmaxEntry argmax_masked6(const double* q, std::uint8_t mask) {
+  constexpr double kOut = -__builtin_inf();
+  ArgmaxEntry e[6];
+  for (std::uint32_t a = 0; a < 6; ++a) e[a] = {((mask >> a) & 1U) != 0 ? q[a] : kOut, a};
+  return argmax_match(argmax_match(argmax_match(e[0], e[1]), argmax_match(e[2], e[3])), argmax_match(e[4], e[5]));
+}
+
 /// Lowest-index argmax over the actions in `mask` for a row of exactly N actions, unrolled and
 /// branchless (the mask bit and the comparison are combined with `&`, every q[a] is loaded).
 /// Starting the scan at action 1 is the same as at the lowest mask bit + 1: bits below it are 0.
 template <std::uint32_t N>
 inline std::uint32_t argmax_masked_n(const double* q, std::uint8_t mask) {
-  std::uint32_t best = static_cast<std::uint32_t>(std::countr_zero(static_cast<unsigned>(mask)));
-  double best_v = q[best];
-  for (std::uint32_t a = 1; a < N; ++a) {
-    const bool take = (((mask >> a) & 1U) != 0) & (q[a] > best_v);  // strict: ties keep the lower index
-    best = take ? a : best;
-    best_v = take ? q[a] : best_v;
+  if constexpr (N == 6) {
+    return argmax_masked6(q, mask).i;
+  } else {
+    std::uint32_t best = static_cast<std::uint32_t>(std::countr_zero(static_cast<unsigned>(mask)));
+    double best_v = q[best];
+    for (std::uint32_t a = 1; a < N; ++a) {
+      const bool take = (((mask >> a) & 1U) != 0) & (q[a] > best_v);  // strict: ties keep the lower index
+      best = take ? a : best;
+      best_v = take ? q[a] : best_v;
+    }
+    return best;
   }
-  return best;
 }
 
 /// max of q[a] over the actions in `mask` for a row of exactly N actions: the value at
-/// `argmax_masked_n` (same comparisons, so the same bits, signed zeros included), without
-/// tracking the index.
+/// `argmax_masked_n` (same comparisons, so the same bits, signed zeros included).
 template <std::uint32_t N>
 inline double max_masked_n(const double* q, std::uint8_t mask) {
-  double best_v = q[std::countr_zero(static_cast<unsigned>(mask))];
-  for (std::uint32_t a = 1; a < N; ++a) {
-    const bool take = (((mask >> a) & 1U) != 0) & (q[a] > best_v);
-    best_v = take ? q[a] : best_v;
+  if constexpr (N == 6) {
+    return argmax_masked6(q, mask).v;
+  } else {
+    return q[argmax_masked_n<N>(q, mask)];
   }
-  return best_v;
 }
 
 /// Lowest-index argmax of q[a] over the actions in `mask` (NumPy's `argmax` on the masked row).

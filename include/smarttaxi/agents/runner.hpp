@@ -148,7 +148,7 @@ class TabularEnv {
   }
   /// Start state from the initial distribution; the generator continues.
   ResetResult reset() {
-    state_ = sample_cumulative(mdp_->initial_cum, rng_.random());
+    state_ = sample_cumulative(mdp_->initial_cum, mdp_->initial_index, rng_.random());
     elapsed_ = 0;
     return {state_, 1.0, all_mask()};
   }

@@ -123,9 +123,27 @@ class TdAgent : public TabularAgentBase {
                      bool truncated) {
     double& qsa = q_(s, a);
     if constexpr (Rule == TdRule::sarsa) {
-      const std::uint32_t a2 = terminated ? 0 : policy_.select(q_, s2, rng_);
-      const double target = terminated ? r : r + gamma_ * q_(s2, a2);
-      if (lambda_ > 0) {
+      std::uint32_t a2 = 0;
+      double q2 = 0;
+      if (!terminated) {
+        if (policy_.random_ties) [[unlikely]] {
+          a2 = policy_.select(q_, s2, rng_);
+          q2 = q_(s2, a2);
+        } else {
+          // The greedy entry first (off the coin's branch), then the coin: the same draws and
+          // the same action as select().
+          const ArgmaxEntry g = argmax_of(s2);
+          if (policy_.explores(rng_)) {
+            a2 = uniform_action(policy_.explore[s2], rng_);
+            q2 = q_(s2, a2);
+          } else {
+            a2 = g.i;
+            q2 = g.v;
+          }
+        }
+      }
+      const double target = terminated ? r : r + gamma_ * q2;
+      if (lambda_ > 0) [[unlikely]] {
         trace_update(s * q_.num_actions() + a, target - qsa);
         return a2;
       }
@@ -176,6 +194,15 @@ class TdAgent : public TabularAgentBase {
         ++i;
       }
     }
+  }
+
+  /// Lowest-index argmax of Q(s2, ·) over the exploit mask, with its value.
+  ArgmaxEntry argmax_of(std::uint32_t s2) const {
+    const double* row = q_.row(s2);
+    const std::uint8_t m = policy_.exploit[s2];
+    if (q_.num_actions() == 6) return argmax_masked6(row, m);
+    const std::uint32_t i = argmax_masked(row, q_.num_actions(), m);
+    return {row[i], i};
   }
 
   double lambda_ = 0;
