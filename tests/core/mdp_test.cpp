@@ -7,6 +7,7 @@
 
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/mdp.hpp"
+#include "smarttaxi/rng.hpp"
 #include "smarttaxi/taxi.hpp"
 
 namespace smarttaxi {
@@ -37,6 +38,37 @@ TEST(SampleCumulative, FallsBackToIndexZeroWhenUIsAtOrAboveTheLastSum) {
   EXPECT_EQ(sample_cumulative(init, std::nextafter(last, 0.0)), 494U);
   EXPECT_EQ(m.encode({4, 4, 3, 2}), 494U);
   EXPECT_EQ(sample_cumulative(init, 0.0), 1U);  // state 0 has probability 0; state 1 is first
+}
+
+TEST(SampleCumulative, BucketIndexGivesTheBinarySearchAnswerForEveryDraw) {
+  // The indexed search must agree with the binary search for every u: random draws, every
+  // bucket edge and its neighbours, the running sums themselves and their neighbours, and the
+  // fallback above the last sum. Taxi's table (zero-probability runs, sum below 1) and a
+  // skewed table with several sums inside one bucket and empty buckets.
+  const TaxiModel m(TaxiConfig{});
+  std::vector<double> skewed;
+  double run = 0;
+  for (int i = 0; i < 40; ++i) {
+    run += i < 30 ? 1e-5 : (1.0 - 3e-4) / 10;
+    skewed.push_back(run);
+  }
+  for (const std::vector<double>* cum : std::vector<const std::vector<double>*>{&m.mdp().initial_cum, &skewed}) {
+    const std::vector<std::uint32_t> index = cumulative_index(*cum);
+    std::vector<double> us;
+    for (std::uint32_t b = 0; b < (1U << kCumulativeIndexBits); ++b) {
+      const double edge = b / static_cast<double>(1U << kCumulativeIndexBits);
+      us.insert(us.end(), {edge, std::nextafter(edge, 1.0), std::nextafter(edge, 0.0)});
+    }
+    for (double c : *cum) us.insert(us.end(), {c, std::nextafter(c, 0.0), std::nextafter(c, 1.0)});
+    Pcg64 rng(Seed(3));
+    for (int i = 0; i < 100000; ++i) us.push_back(rng.random());
+    us.push_back(std::nextafter(1.0, 0.0));
+    for (double u : us) {
+      if (!(u >= 0.0 && u < 1.0)) continue;
+      ASSERT_EQ(sample_cumulative(*cum, index, u), sample_cumulative(*cum, u)) << u;
+    }
+  }
+  EXPECT_EQ(m.mdp().initial_index, cumulative_index(m.mdp().initial_cum));
 }
 
 TEST(SampleOutcome, SameRuleOverOutcomes) {
