@@ -18,6 +18,7 @@ struct PlotSeries {
   std::vector<double> lo;  ///< band lower edge (empty: no band)
   std::vector<double> hi;  ///< band upper edge
   bool points = false;     ///< draw faint points instead of a line
+  bool right_axis = false; ///< plot against the right-hand y axis (LinePlot::y2label)
 };
 
 /// A line plot with axes, labels (with units) and a legend.
@@ -25,6 +26,7 @@ struct LinePlot {
   std::string title;
   std::string xlabel;
   std::string ylabel;
+  std::string y2label;  ///< label of the right-hand y axis, drawn when a series uses it
   std::vector<PlotSeries> series;
   int width = 1000;
   int height = 600;

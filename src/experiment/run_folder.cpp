@@ -158,10 +158,11 @@ void write_run_plots(const std::filesystem::path& dir, const std::string& title,
     LinePlot p;
     p.title = title + ": income over training";
     p.xlabel = "episode";
-    p.ylabel = "net income (US dollars)";
-    p.series.push_back({"cumulative net income", x, cumulative, {}, {}, false});
-    p.series.push_back({fmt::format("net income per episode, moving average ({})", window), x, moving_average(income, window),
-                        {}, {}, false});
+    p.ylabel = "cumulative net income (US dollars)";
+    p.y2label = "net income per episode (US dollars)";
+    p.series.push_back({"cumulative net income (left axis)", x, cumulative, {}, {}, false});
+    p.series.push_back({fmt::format("net income per episode, moving average of {} (right axis)", window), x,
+                        moving_average(income, window), {}, {}, false, true});
     draw_line_plot(p, dir / "income.png");
   }
 }

@@ -86,8 +86,11 @@ std::vector<double> moving_average(const std::vector<double>& y, std::size_t win
 void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png) {
   TempDir dir;
   std::string cmds;
+  bool y2 = false;
   for (std::size_t k = 0; k < plot.series.size(); ++k) {
     const PlotSeries& s = plot.series[k];
+    const char* axes = s.right_axis ? " axes x1y2" : "";
+    y2 = y2 || s.right_axis;
     std::string data;
     const bool band = !s.lo.empty() && s.lo.size() == s.x.size() && s.hi.size() == s.x.size();
     for (std::size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
@@ -97,13 +100,13 @@ void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png) {
     write_file_atomic(dir.path() / file, data);
     const char* color = kColors[k % std::size(kColors)];
     if (band) {
-      cmds += fmt::format("{} using 1:3:4 with filledcurves fc rgb '{}' fs transparent solid 0.2 noborder notitle, ",
-                          q(file), color);
+      cmds += fmt::format("{} using 1:3:4{} with filledcurves fc rgb '{}' fs transparent solid 0.2 noborder notitle, ",
+                          q(file), axes, color);
     }
     if (s.points) {
-      cmds += fmt::format("{} using 1:2 with points pt 7 ps 0.3 lc rgb '{}' title {}, ", q(file), color, q(s.label));
+      cmds += fmt::format("{} using 1:2{} with points pt 7 ps 0.3 lc rgb '{}' title {}, ", q(file), axes, color, q(s.label));
     } else {
-      cmds += fmt::format("{} using 1:2 with lines lw 2 lc rgb '{}' title {}, ", q(file), color, q(s.label));
+      cmds += fmt::format("{} using 1:2{} with lines lw 2 lc rgb '{}' title {}, ", q(file), axes, color, q(s.label));
     }
   }
   if (cmds.empty()) throw Error("nothing to plot");
@@ -114,8 +117,10 @@ void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png) {
       "set title {} noenhanced\nset xlabel {} noenhanced\nset ylabel {} noenhanced\n"
       "set grid lc rgb '#dddddd'\nset key inside right bottom box opaque noenhanced\n"
       "set border lw 1\n"
+      "{}"
       "plot {}\n",
-      plot.width, plot.height, q(plot.title), q(plot.xlabel), q(plot.ylabel), cmds);
+      plot.width, plot.height, q(plot.title), q(plot.xlabel), q(plot.ylabel),
+      y2 ? fmt::format("set y2label {} noenhanced\nset y2tics\nset ytics nomirror\n", q(plot.y2label)) : std::string(), cmds);
   run_gnuplot(script, dir.path());
   publish(dir.path() / "out.png", png);
 }
