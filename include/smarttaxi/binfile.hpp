@@ -26,7 +26,10 @@ struct BinHeader {
   std::uint32_t num_actions = 0;
 };
 
-inline constexpr std::uint32_t kBinFormatVersion = 1;
+/// Version 2: checkpoints hold the agents' SplitMix64 state (version 1 held xoshiro256++'s; such
+/// a checkpoint cannot be resumed bit-identically and is refused). Q-tables are the same in both
+/// versions, and version 1 Q-tables are read.
+inline constexpr std::uint32_t kBinFormatVersion = 2;
 
 /// Serializes header + payload into the file bytes.
 std::string encode_binfile(const BinHeader& header, std::string_view payload);

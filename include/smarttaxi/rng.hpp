@@ -4,7 +4,7 @@
 /// * `Pcg64` is bit-exact with NumPy's `Generator(PCG64(SeedSequence(seed)))` for every call
 ///   Gymnasium's Taxi makes: `random()` and `choice()` of a small list through NumPy's buffered
 ///   32-bit Lemire path (NumPy 1.24, `numpy/random/_pcg64.pyx`, `distributions.c`).
-/// * `FastRng` (xoshiro256++, seeded through SplitMix64) is the agents' own generator: not
+/// * `FastRng` (SplitMix64) is the agents' own generator: not
 ///   NumPy-compatible, much cheaper, and independent of the env's stream.
 #pragma once
 
@@ -114,36 +114,26 @@ inline std::uint64_t splitmix64(std::uint64_t& x) {
   return z ^ (z >> 31);
 }
 
-/// xoshiro256++ (Blackman & Vigna): the agents' fast generator. Deterministic for a seed.
+/// SplitMix64 (Steele, Lea & Flood 2014; Java's SplittableRandom): the agents' fast generator.
+/// One 64-bit word of state, so a draw is one load, one store and a few multiplies in the
+/// training loop (xoshiro256++, used before, loads and stores four words a draw).
+/// Period 2⁶⁴, passes BigCrush; deterministic for a seed.
 class FastRng {
  public:
   explicit FastRng(std::uint64_t seed = 0) { seed_with(seed); }
-  void seed_with(std::uint64_t seed) {
-    for (auto& w : s_) w = splitmix64(seed);
-  }
-  std::uint64_t next_u64() {
-    const std::uint64_t result = rotl(s_[0] + s_[3], 23) + s_[0];
-    const std::uint64_t t = s_[1] << 17;
-    s_[2] ^= s_[0];
-    s_[3] ^= s_[1];
-    s_[1] ^= s_[2];
-    s_[0] ^= s_[3];
-    s_[2] ^= t;
-    s_[3] = rotl(s_[3], 45);
-    return result;
-  }
+  void seed_with(std::uint64_t seed) { s_[0] = seed; }
+  std::uint64_t next_u64() { return splitmix64(s_[0]); }
   /// Uniform double in [0, 1).
   double uniform() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53; }
   /// Uniform integer in [0, n), n >= 1 (Lemire's multiply-shift; bias below 2^-32 for small n).
   std::uint32_t below(std::uint32_t n) {
     return static_cast<std::uint32_t>(((next_u64() >> 32) * static_cast<std::uint64_t>(n)) >> 32);
   }
-  using State = std::array<std::uint64_t, 4>;
+  using State = std::array<std::uint64_t, 1>;
   const State& get_state() const { return s_; }
   void set_state(const State& s) { s_ = s; }
 
  private:
-  static std::uint64_t rotl(std::uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
   State s_{};
 };
 

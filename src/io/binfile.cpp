@@ -82,7 +82,7 @@ std::string decode_binfile(std::string_view bytes, const std::string& what, BinH
   if (bytes.size() < sizeof kMagic + 4) throw Error(fmt::format("{} is truncated", what));
   ByteReader r(bytes.substr(sizeof kMagic), what);
   const auto version = r.get<std::uint32_t>();
-  if (version != kBinFormatVersion) {
+  if (version != kBinFormatVersion && version != 1) {
     throw Error(fmt::format("{} has format version {}; this smart-taxi reads version {}", what, version, kBinFormatVersion));
   }
   if (bytes.size() < sizeof kMagic + 4 + 4 + 8 + 4 + 4 + 8 + 4) throw Error(fmt::format("{} is truncated", what));
@@ -92,6 +92,11 @@ std::string decode_binfile(std::string_view bytes, const std::string& what, BinH
   r.need(id_len);
   ByteReader ids(bytes.substr(sizeof kMagic + 8), what);
   header.kind = static_cast<BinKind>(kind);
+  if (version != kBinFormatVersion && header.kind != BinKind::qtable) {
+    throw Error(fmt::format("{} has format version {}; this smart-taxi reads version {} (a checkpoint of an older "
+                            "smart-taxi cannot be resumed)",
+                            what, version, kBinFormatVersion));
+  }
   header.env_id = ids.get_string();
   header.num_states = ids.get<std::uint32_t>();
   header.num_actions = ids.get<std::uint32_t>();

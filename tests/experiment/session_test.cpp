@@ -2,8 +2,12 @@
 #include "smarttaxi/session.hpp"
 
 #include <gtest/gtest.h>
+#include <zlib.h>
+
+#include <string>
 
 #include "smarttaxi/agents/presets.hpp"
+#include "smarttaxi/binfile.hpp"
 #include "smarttaxi/error.hpp"
 
 namespace smarttaxi {
@@ -109,6 +113,33 @@ TEST(Session, EpisodeMoneyMatchesTheMeter) {
   Cents ledger = 0;
   for (const auto& t : s.meter().ledger()) ledger += t.fare.total();
   EXPECT_EQ(ledger, fare);
+}
+
+TEST(Checkpoint, OfAnOlderFormatIsRefusedSayingSo) {
+  // A version-1 checkpoint holds another agent generator's state: resuming it could not be
+  // bit-identical, so it is refused (with a valid checksum, so only the version speaks), while a
+  // version-1 Q-table, whose layout did not change, is still read.
+  const RunConfig c = config_for(Algo::q_learning);
+  TrainingSession s(c);
+  s.run(3);
+  std::string bytes = s.checkpoint();
+  ASSERT_EQ(static_cast<unsigned char>(bytes[8]), kBinFormatVersion);
+  bytes[8] = 1;
+  const auto crc = static_cast<std::uint32_t>(
+      crc32(0L, reinterpret_cast<const Bytef*>(bytes.data()), static_cast<uInt>(bytes.size() - 4)));
+  for (int i = 0; i < 4; ++i) bytes[bytes.size() - 4 + i] = static_cast<char>((crc >> (8 * i)) & 0xFFU);
+  try {
+    (void)TrainingSession::resume(c, bytes, "old.bin");
+    FAIL() << "a version-1 checkpoint was resumed";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("older smart-taxi"), std::string::npos) << e.what();
+  }
+  std::string q = encode_qtable_binary("taxi-v3", 500, 6, s.q().values());
+  q[8] = 1;
+  const auto qcrc = static_cast<std::uint32_t>(
+      crc32(0L, reinterpret_cast<const Bytef*>(q.data()), static_cast<uInt>(q.size() - 4)));
+  for (int i = 0; i < 4; ++i) q[q.size() - 4 + i] = static_cast<char>((qcrc >> (8 * i)) & 0xFFU);
+  EXPECT_EQ(decode_qtable_binary(q, "q.bin", "taxi-v3", 500, 6), s.q().values());
 }
 
 }  // namespace
