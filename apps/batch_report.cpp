@@ -36,10 +36,11 @@ std::vector<GroupStats> group_stats(const std::vector<BatchGroup>& groups, const
       last.push_back(r.last100_mean_return);
       trip.push_back(r.net_per_trip);
       s.seconds += r.train_seconds;
-      if (r.first_optimal_episode >= 0) {
-        eps.push_back(static_cast<double>(r.first_optimal_episode + 1));
-        steps.push_back(static_cast<double>(r.steps_to_optimal));
-      }
+      // A run that never got there counts as beyond the budget (+inf), so the median is over
+      // every seed, not only over the lucky ones.
+      const bool got = r.first_optimal_episode >= 0;
+      eps.push_back(got ? static_cast<double>(r.first_optimal_episode + 1) : HUGE_VAL);
+      steps.push_back(got ? static_cast<double>(r.steps_to_optimal) : HUGE_VAL);
     }
     s.exact_return = median_ci(ret);
     s.episodes_to_optimal = median_ci(eps);
@@ -55,8 +56,10 @@ namespace {
 
 std::string ci(const MedianCi& m, const char* f) {
   if (m.n == 0) return "-";
-  return fmt::format("{} [{}, {}]", fmt::format(fmt::runtime(f), m.median), fmt::format(fmt::runtime(f), m.lo),
-                     fmt::format(fmt::runtime(f), m.hi));
+  // +inf: beyond the training budget (runs that never got there).
+  auto v = [f](double x) { return std::isinf(x) ? std::string(">budget") : fmt::format(fmt::runtime(f), x); };
+  if (std::isinf(m.lo)) return ">budget";
+  return fmt::format("{} [{}, {}]", v(m.median), v(m.lo), v(m.hi));
 }
 
 }  // namespace

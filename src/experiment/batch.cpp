@@ -190,7 +190,9 @@ double quantile(std::vector<double> v, double p) {
   const double pos = p * static_cast<double>(v.size() - 1);
   const auto lo = static_cast<std::size_t>(std::floor(pos));
   const std::size_t hi = std::min(lo + 1, v.size() - 1);
-  return v[lo] + (pos - static_cast<double>(lo)) * (v[hi] - v[lo]);
+  const double frac = pos - static_cast<double>(lo);
+  if (frac == 0 || v[hi] == v[lo]) return v[lo];  // also keeps +inf (a censored value) from giving NaN
+  return v[lo] + frac * (v[hi] - v[lo]);
 }
 
 MedianCi median_ci(std::vector<double> v) {

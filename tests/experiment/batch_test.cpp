@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include <unistd.h>
 
 #include <filesystem>
@@ -107,6 +109,16 @@ TEST(Batch, MedianIntervalUsesOrderStatistics) {
   EXPECT_DOUBLE_EQ(small.lo, 1);
   EXPECT_DOUBLE_EQ(small.hi, 3);
   EXPECT_DOUBLE_EQ(quantile({0, 10}, 0.25), 2.5);
+}
+
+TEST(Batch, MedianCountsRunsBeyondTheBudget) {
+  // Runs that never reached the optimum enter as +inf: the median is over every seed.
+  const double inf = HUGE_VAL;
+  EXPECT_DOUBLE_EQ(median_ci({900, 950, 1000, inf, inf}).median, 1000);
+  EXPECT_TRUE(std::isinf(median_ci({900, 950, inf, inf, inf}).median));
+  EXPECT_TRUE(std::isinf(median_ci({900, 950, inf, inf}).median));  // between 950 and inf: beyond
+  EXPECT_DOUBLE_EQ(quantile({5, inf}, 0.0), 5);                      // not inf * 0 = NaN
+  EXPECT_DOUBLE_EQ(quantile({5, 5, inf}, 0.5), 5);
 }
 
 }  // namespace
