@@ -3,7 +3,9 @@
 // sub-subcommands to the CLI::App returned by add_bench.
 #include <algorithm>
 #include <cstdio>
+#include <limits>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -27,6 +29,7 @@ struct LearningFlags {
       "value-iteration,policy-iteration";
   std::string rainy_algos = "dyna-q,prioritized-sweeping,q-learning,expected-sarsa,sarsa";
   std::int64_t episodes = 0;
+  std::uint64_t seed_offset = 0;
   bool json = false;
   bool no_rainy = false;
 };
@@ -77,15 +80,29 @@ double median(std::vector<T> v) {
   return n % 2 == 1 ? static_cast<double>(v[n / 2]) : 0.5 * (static_cast<double>(v[n / 2 - 1]) + static_cast<double>(v[n / 2]));
 }
 
+// The median over all `seeds` runs when `reached` holds the figures of the runs that got there
+// and the others count as beyond the budget: nullopt if the median falls on such a run.
+std::optional<double> censored_median(std::vector<std::int64_t> reached, int seeds) {
+  if (seeds <= 0 || static_cast<int>(reached.size()) > seeds) return std::nullopt;
+  std::sort(reached.begin(), reached.end());
+  const auto n = static_cast<std::size_t>(seeds);
+  const std::size_t hi = n / 2;                   // the upper middle element (0-based)
+  const std::size_t lo = n % 2 == 1 ? hi : hi - 1;
+  if (hi >= reached.size()) return std::nullopt;  // the median needs a run that did not get there
+  return 0.5 * (static_cast<double>(reached[lo]) + static_cast<double>(reached[hi]));
+}
+
 struct Stats {
   std::string label;
   std::string env;
   int seeds = 0;
   int seeds_optimal = 0;
-  std::vector<std::int64_t> steps_to_opt;
-  std::vector<std::int64_t> episodes_to_opt;
+  std::vector<std::int64_t> steps_to_opt;     // runs that got there only
+  std::vector<std::int64_t> episodes_to_opt;  // runs that got there only
   std::vector<double> final_return;
   std::vector<double> train_mean_return;
+  std::vector<std::int64_t> train_steps;      // env steps of each run
+  int horizon = 0;                            // rainy: the TimeLimit the returns are computed within
   double optimum = 0;
   std::int64_t total_steps = 0;
   double total_seconds = 0;
@@ -95,7 +112,7 @@ struct Stats {
 
 // Default table: train each seed, checking after every episode whether the greedy policy is
 // exactly optimal from all starts.
-Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override) {
+Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std::uint64_t offset) {
   TaxiEnv env;
   const TabularMdp& mdp = env.mdp();
   const PlanningResult vi = value_iteration(mdp);
@@ -111,9 +128,10 @@ Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override) {
   const ActionMasks exploit = resolve_masks(taxi_masks(env.model(), p.agent.exploit), mdp.num_states, mdp.num_actions);
   Policy pi(mdp.num_states);
   const int runs = is_learning_algo(p.agent.algo) ? seeds : 1;
-  for (int seed = 0; seed < runs; ++seed) {
-    p.train.env_seed = static_cast<std::uint64_t>(seed);
-    p.train.agent_seed = static_cast<std::uint64_t>(seed) + 1000;
+  for (int i = 0; i < runs; ++i) {
+    const std::uint64_t seed = offset + static_cast<std::uint64_t>(i);
+    p.train.env_seed = seed;
+    p.train.agent_seed = seed + 1000;
     std::int64_t first_steps = -1;
     std::int64_t first_episodes = -1;
     std::int64_t step_count = 0;
@@ -143,51 +161,72 @@ Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override) {
     double tr = 0;
     for (const EpisodeRecord& rec : r.episodes) tr += rec.ret;
     st.train_mean_return.push_back(r.episodes.empty() ? 0 : tr / static_cast<double>(r.episodes.size()));
+    st.train_steps.push_back(r.summary.steps);
     st.total_steps += r.summary.steps;
     st.total_seconds += r.train_seconds;
   }
   return st;
 }
 
-// Rainy table: the learned greedy policy's exact expected return (infinite horizon,
-// undiscounted) against value iteration's optimum.
-Stats run_rainy(const Entry& e, TaxiVersion version, int seeds) {
+// Rainy table: the learned greedy policy's exact expected return (undiscounted) within the env's
+// TimeLimit (200 steps, as the env runs an episode and as `assess` evaluates it: an improper
+// policy gets a finite value) against the optimum under the same horizon (finite-horizon value
+// iteration; it agrees with the infinite-horizon 4.4349 / 3.9546 to better than 1e-6).
+Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t offset) {
   TaxiConfig c;
   c.version = version;
   c.is_rainy = true;
   TaxiEnv env(c);
   const TabularMdp& mdp = env.mdp();
-  const PlanningResult vi = value_iteration(mdp);
+  ValueIterationOptions vo;
+  vo.gamma = 1.0;
+  vo.horizon = c.max_episode_steps;
+  const PlanningResult vi = value_iteration(mdp, vo);
+  PolicyEvalOptions po;
+  po.gamma = 1.0;
+  po.horizon = c.max_episode_steps;
   Stats st;
   st.label = e.label;
   st.env = fmt::format("{}-rainy", version_name(version));
   st.optimum = initial_mean(mdp, vi.v);
+  st.horizon = c.max_episode_steps;
   Preset p = e.preset;
   st.budget_episodes = p.train.episodes;
   st.max_steps = p.train.max_steps;
-  for (int seed = 0; seed < seeds; ++seed) {
-    p.train.env_seed = static_cast<std::uint64_t>(seed);
-    p.train.agent_seed = static_cast<std::uint64_t>(seed) + 1000;
+  for (int i = 0; i < seeds; ++i) {
+    const std::uint64_t seed = offset + static_cast<std::uint64_t>(i);
+    p.train.env_seed = seed;
+    p.train.agent_seed = seed + 1000;
     TrainResult r = train_taxi(env, p.agent, p.train);
-    const double ret = expected_return(mdp, r.policy);
+    const double ret = expected_return(mdp, r.policy, po);
     ++st.seeds;
     if (ret >= 0.99 * st.optimum) ++st.seeds_optimal;
     st.final_return.push_back(ret);
+    st.train_steps.push_back(r.summary.steps);
     st.total_steps += r.summary.steps;
     st.total_seconds += r.train_seconds;
   }
   return st;
 }
 
-std::string range_str(const std::vector<std::int64_t>& v) {
-  if (v.empty()) return "-";
+// "median [min..max]" over all runs; a run that did not get there counts as beyond the budget
+// (">B"): the median is ">B" when it falls on such a run, the max is ">B" when any run failed.
+std::string range_str(const std::vector<std::int64_t>& v, int seeds, const std::string& beyond) {
+  if (v.empty()) return fmt::format("{} [-]", beyond);
   const auto [lo, hi] = std::minmax_element(v.begin(), v.end());
-  return fmt::format("{:.0f} [{}..{}]", median(v), *lo, *hi);
+  const std::optional<double> med = censored_median(v, seeds);
+  const std::string m = med ? fmt::format("{:.0f}", *med) : beyond;
+  const std::string mx = static_cast<int>(v.size()) < seeds ? beyond : fmt::format("{}", *hi);
+  return fmt::format("{} [{}..{}]", m, *lo, mx);
 }
+
+// JSON number or null.
+nlohmann::json opt_json(const std::optional<double>& x) { return x ? nlohmann::json(*x) : nlohmann::json(nullptr); }
 
 void print_row(const Stats& s, bool json) {
   const double sps = s.total_seconds > 0 ? static_cast<double>(s.total_steps) / s.total_seconds : 0.0;
   const bool rainy = s.env.find("rainy") != std::string::npos;
+  const double fin_min = s.final_return.empty() ? 0.0 : *std::min_element(s.final_return.begin(), s.final_return.end());
   if (json) {
     nlohmann::json j;
     j["algo"] = s.label;
@@ -197,32 +236,42 @@ void print_row(const Stats& s, bool json) {
     j["optimum"] = s.optimum;
     j["budget_episodes"] = s.budget_episodes;
     if (!rainy && !s.steps_to_opt.empty()) {
-      j["steps_to_optimal_median"] = median(s.steps_to_opt);
+      // Medians over all seeds (a seed that did not get there counts as beyond the budget; null
+      // if the median falls on one); min / max over the seeds that got there (max null unless all did).
+      const bool all = static_cast<int>(s.steps_to_opt.size()) == s.seeds;
+      j["steps_to_optimal_median"] = opt_json(censored_median(s.steps_to_opt, s.seeds));
       j["steps_to_optimal_min"] = *std::min_element(s.steps_to_opt.begin(), s.steps_to_opt.end());
-      j["steps_to_optimal_max"] = *std::max_element(s.steps_to_opt.begin(), s.steps_to_opt.end());
-      j["episodes_to_optimal_median"] = median(s.episodes_to_opt);
+      j["steps_to_optimal_max"] =
+          all ? nlohmann::json(*std::max_element(s.steps_to_opt.begin(), s.steps_to_opt.end())) : nlohmann::json(nullptr);
+      j["episodes_to_optimal_median"] = opt_json(censored_median(s.episodes_to_opt, s.seeds));
       j["episodes_to_optimal_min"] = *std::min_element(s.episodes_to_opt.begin(), s.episodes_to_opt.end());
-      j["episodes_to_optimal_max"] = *std::max_element(s.episodes_to_opt.begin(), s.episodes_to_opt.end());
+      j["episodes_to_optimal_max"] = all ? nlohmann::json(*std::max_element(s.episodes_to_opt.begin(), s.episodes_to_opt.end()))
+                                         : nlohmann::json(nullptr);
     } else {
       j["steps_to_optimal_median"] = nullptr;
     }
     j["final_exact_return_median"] = median(s.final_return);
-    j["final_exact_return_min"] = s.final_return.empty() ? 0.0 : *std::min_element(s.final_return.begin(), s.final_return.end());
-    if (rainy) j["final_fraction_of_optimum_min"] = j["final_exact_return_min"].get<double>() / s.optimum;
+    j["final_exact_return_min"] = fin_min;
+    if (rainy) {
+      j["horizon"] = s.horizon;
+      j["final_fraction_of_optimum_median"] = median(s.final_return) / s.optimum;
+      j["final_fraction_of_optimum_min"] = fin_min / s.optimum;
+      j["train_steps_median"] = median(s.train_steps);
+    }
     if (!s.train_mean_return.empty()) j["train_mean_return_median"] = median(s.train_mean_return);
     j["steps_per_second"] = sps;
     fmt::print("{}\n", j.dump());
     return;
   }
   if (rainy) {
-    const double mn = *std::min_element(s.final_return.begin(), s.final_return.end());
-    fmt::print("{:<24} {:<9} {:>5}/{:<3} {:>10.4f} {:>10.4f} {:>8.2f}% {:>9} {:>10.2f}M\n", s.label, s.env,
-               s.seeds_optimal, s.seeds, median(s.final_return), s.optimum, 100.0 * mn / s.optimum,
-               s.budget_episodes, sps / 1e6);
+    fmt::print("{:<24} {:<9} {:>5}/{:<3} {:>10.4f} {:>10.4f} {:>8.2f}% {:>8.2f}% {:>9} {:>11.0f} {:>10.2f}M\n", s.label, s.env,
+               s.seeds_optimal, s.seeds, median(s.final_return), s.optimum, 100.0 * median(s.final_return) / s.optimum,
+               100.0 * fin_min / s.optimum, s.budget_episodes, median(s.train_steps), sps / 1e6);
     return;
   }
+  const std::string beyond = fmt::format(">{}", s.budget_episodes);
   fmt::print("{:<24} {:>5}/{:<3} {:>26} {:>20} {:>9.4f} {:>9.2f} {:>8} {:>10.2f}M\n", s.label, s.seeds_optimal, s.seeds,
-             range_str(s.steps_to_opt), range_str(s.episodes_to_opt), median(s.final_return),
+             range_str(s.steps_to_opt, s.seeds, ">B"), range_str(s.episodes_to_opt, s.seeds, beyond), median(s.final_return),
              s.train_mean_return.empty() ? 0.0 : median(s.train_mean_return), s.budget_episodes, sps / 1e6);
 }
 
@@ -239,27 +288,30 @@ void run_learning(const LearningFlags& f) {
     }
   }
   if (!f.json) {
-    fmt::print("Learning benchmark on Taxi-v3 (deterministic): {} seeds, tuned presets ('paper' = the study's SARSA).\n"
-               "Optimal = greedy policy's undiscounted return equals V* from all 300 starts (checked after every\n"
-               "episode). steps/s = training env steps per second on one core, evaluation checks excluded.\n\n",
-               f.seeds);
+    fmt::print("Learning benchmark on Taxi-v3 (deterministic): {} seeds (env seed {}+i, agent seed 1000+{}+i), tuned\n"
+               "presets ('paper' = the study's SARSA). Optimal = greedy policy's undiscounted return equals V* from all\n"
+               "300 starts (checked after every episode). Medians over all seeds: a seed that did not get there counts\n"
+               "as beyond the budget ('>B' in steps, '>N' in episodes for a budget of N); ranges: fastest .. slowest seed.\n"
+               "steps/s = training env steps per second on one core, evaluation checks excluded.\n\n",
+               f.seeds, f.seed_offset, f.seed_offset);
     fmt::print("{:<24} {:>9} {:>26} {:>20} {:>9} {:>9} {:>8} {:>11}\n", "algo", "optimal", "steps to opt: med [range]",
                "episodes: med [rng]", "final", "train", "budget", "steps/s");
   }
   for (const Entry& e : entries) {
-    print_row(run_default(e, f.seeds, f.episodes), f.json);
+    print_row(run_default(e, f.seeds, f.episodes, f.seed_offset), f.json);
     std::fflush(stdout);
   }
   if (rainy.empty()) return;
   if (!f.json) {
-    fmt::print("\nRainy: exact expected return (undiscounted, infinite horizon) of the learned greedy policy;\n"
-               "'>=99%' = seeds reaching 99% of the optimum; 'worst' = the lowest seed as % of the optimum.\n\n");
-    fmt::print("{:<24} {:<9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>11}\n", "algo", "env", ">=99%", "median", "optimum",
-               "worst", "budget", "steps/s");
+    fmt::print("\nRainy: exact expected return (undiscounted, within the 200-step TimeLimit) of the learned greedy\n"
+               "policy against the optimum under the same limit; '>=99%' = seeds reaching 99% of the optimum; 'med %' /\n"
+               "'worst %' = the median / lowest seed as % of the optimum; 'env steps' = training steps per seed (median).\n\n");
+    fmt::print("{:<24} {:<9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>9} {:>11} {:>11}\n", "algo", "env", ">=99%", "median",
+               "optimum", "med %", "worst %", "budget", "env steps", "steps/s");
   }
   for (const TaxiVersion v : {TaxiVersion::v3, TaxiVersion::v4}) {
     for (const Entry& e : rainy) {
-      print_row(run_rainy(e, v, f.seeds), f.json);
+      print_row(run_rainy(e, v, f.seeds, f.seed_offset), f.json);
       std::fflush(stdout);
     }
   }
@@ -286,6 +338,10 @@ CLI::App* add_bench(CLI::App& app) {
   learning->add_option("--rainy-algos", f->rainy_algos, "Comma-separated entries for the rainy tables")
       ->capture_default_str();
   learning->add_option("--episodes", f->episodes, "Override every preset's episode budget (0 = preset's)");
+  learning->add_option("--seed-offset", f->seed_offset,
+                       "First seed: run i uses env seed OFFSET+i and agent seed 1000+OFFSET+i (to check a preset on seeds it "
+                       "was not tuned on)")
+      ->capture_default_str();
   learning->add_flag("--no-rainy", f->no_rainy, "Skip the rainy runs");
   learning->add_flag("--json", f->json, "One JSON object per algorithm per line instead of the table");
   learning->callback([f] { run_learning(*f); });
