@@ -65,8 +65,8 @@ Preset tuned_preset(Algo algo, bool stochastic) {
       // Q_other(s', argmax Q_own(s')) stays below max Q(s') until both tables agree on every action
       // of s', and each real step updates only one of them: with ε 0.1 the non-greedy actions are
       // tried too rarely for that, and an optimal action left underestimated is never chosen
-      // greedily (the former α 0.5, ε 0.1, Q0 0 ended at 7.8933, 294/300 starts optimal). Off-policy,
-      // so heavy exploration costs nothing in the greedy policy (docs/agents.md).
+      // greedily (the former α 0.5, ε 0.1, Q0 0 ended at a median 7.8967, 1/30 seeds optimal).
+      // Off-policy, so heavy exploration costs nothing in the greedy policy (docs/agents.md).
       a.alpha = Schedule::constant(stochastic ? 0.1 : 0.7);
       if (!stochastic) {
         a.epsilon = Schedule::constant(0.7);
@@ -80,7 +80,7 @@ Preset tuned_preset(Algo algo, bool stochastic) {
       // Noisy tables: Q0 = 0 (optimism left on rarely tried pairs misleads the greedy policy) and
       // ε 0.5 for 5000 episodes: the greedy policy is the optimum of the *empirical* model, so its
       // loss comes from pairs with few samples; ε 0.1 left ~2.5% of the optimum on the table, ε 0.5
-      // samples every pair of the 400 live states often enough for >= 99% (docs/agents.md).
+      // samples the pairs off the greedy path often enough for >= 99% (docs/agents.md).
       a.alpha = Schedule::constant(1.0);
       a.initial_q = stochastic ? 0.0 : 20.0;
       a.planning_steps = 50;
