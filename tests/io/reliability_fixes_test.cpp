@@ -51,6 +51,28 @@ TEST(ReliabilityFixes, NonAsciiBetweenTokensIsRefusedBeforeTheTomlParser) {
   EXPECT_NE(error_of([&] { (void)guard_toml_text("a = \"x\"\n\xc3\xa9", "x"); }).find("line 2"), std::string::npos);
 }
 
+TEST(ReliabilityFixes, AQuoteInsideAValueDoesNotHideNonAsciiFromTheGuard) {
+  // The parser reads `0."""01` as one bad number and scans on to the non-ASCII character: the
+  // guard took the quotes for a string's start and let U+033E through to __builtin_unreachable()
+  // (fuzz/corpus/run_config/run_config-crash-5ad4e307...).
+  RunConfig c;
+  const char* crash = "[weather]\ntransition = [[0.98, 0.\"\"\"01\xcc\xbe" "9, 0.005], [0.03, 0.96, 0]]\n";
+  EXPECT_EQ(error_of([&] { apply_toml(c, crash, "c.toml"); }),
+            "c.toml: line 2: a non-ASCII character outside a string or comment");
+  for (const char* text :
+       {"a = 1\"\xc3\xa9\"\n", "a = 1'\xc3\xa9'\n", "a = \"x\"\"\xc3\xa9\"\n", "a = [1 \"\xc3\xa9\"]\n"}) {
+    EXPECT_NE(error_of([&] { (void)guard_toml_text(text, "x"); }).find("non-ASCII"), std::string::npos) << text;
+  }
+  // Strings where TOML starts them still hold any UTF-8: values, array items (on later lines
+  // too), inline tables, quoted keys and table names.
+  for (const char* text : {"a = \"\xc3\xa9\"\n", "a = [\"x\", '\xc3\xa9']\n",
+                           "a = [\n  \"\xc3\xa9\",\n  \"y\" ]\nb = \"\xc3\xa9\"\n", "a = { b = \"\xc3\xa9\" }\n",
+                           "\"\xc3\xa9\" = 1\n", "[t.\"\xc3\xa9\"]\nk = 1\n", "a.'\xc3\xa9' = 1\n",
+                           "a = \"\"\"\n\xc3\xa9\n\"\"\"\n"}) {
+    EXPECT_EQ(guard_toml_text(text, "x"), text);
+  }
+}
+
 TEST(ReliabilityFixes, AnEmptyVectorInAPayloadIsReadWithoutTouchingNull) {
   ByteWriter w;
   w.put_vector(std::vector<std::uint64_t>{});
