@@ -1,11 +1,23 @@
 // Fuzz target: the binary Q-table (decode_qtable_binary), as q_table.bin; each input is tried as
 // it is and with its checksum recomputed, so the header and payload checks behind it are reached.
 #include <cmath>
+#include <cstring>
+#include <string>
 
 #include "fuzz_common.hpp"
 #include "smarttaxi/binfile.hpp"
 
 namespace {
+
+// The file as this smart-taxi would write it: an accepted Q-table of format version 1 (read for
+// compatibility) is written as the current version, the rest unchanged, with its checksum.
+std::string current_version_of(std::string_view bytes) {
+  std::string out(bytes);
+  constexpr std::size_t kVersionAt = 8;  // after the 8-byte magic
+  const std::uint32_t v = smarttaxi::kBinFormatVersion;
+  if (out.size() >= kVersionAt + 4) std::memcpy(out.data() + kVersionAt, &v, 4);
+  return smarttaxi::fuzz::reseal(out);
+}
 
 void try_decode(std::string_view bytes) {
   using namespace smarttaxi;
@@ -20,8 +32,9 @@ void try_decode(std::string_view bytes) {
     }
     fuzz::require(q.size() == S * 6U, "S*A values");
     for (double x : q) fuzz::require(std::isfinite(x), "finite values only");
-    // An accepted file is canonical: encoding its values gives the same bytes.
-    fuzz::require(encode_qtable_binary(env_id, S, 6, q) == bytes, "binary Q-table is canonical");
+    // An accepted file is canonical: encoding its values gives the same bytes (up to the format
+    // version, for a version 1 file).
+    fuzz::require(encode_qtable_binary(env_id, S, 6, q) == current_version_of(bytes), "binary Q-table is canonical");
   }
   BinHeader h;
   try {
