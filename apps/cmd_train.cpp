@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <exception>
 #include <filesystem>
 #include <functional>
 #include <memory>
@@ -95,11 +96,13 @@ void train_main(const TrainOpts& o) {
 
   std::unique_ptr<Store> store;
   std::int64_t run_id = 0;
+  bool stored_finished = false;  // the store has it finished (the run folder was not complete)
   if (!o.no_db) {
     store = std::make_unique<Store>(o.db);
     if (auto r = store->find_run(meta.name)) {
       run_id = r->id;
       meta.started_at = r->started_at;
+      stored_finished = r->status == "finished";
     } else {
       RunRecord rec;
       rec.name = meta.name;
@@ -114,6 +117,20 @@ void train_main(const TrainOpts& o) {
       run_id = store->begin_run(rec);
     }
   }
+  // An error (a full disk, ...) before the store has the run finished marks it failed there, if
+  // the store can still take it; --resume continues it as after a kill.
+  struct MarkFailed {
+    Store* store;
+    std::int64_t id;
+    int exceptions = std::uncaught_exceptions();
+    ~MarkFailed() {
+      if (store == nullptr || std::uncaught_exceptions() <= exceptions) return;
+      try {
+        store->set_status(id, "failed");
+      } catch (...) {
+      }
+    }
+  } mark_failed{stored_finished ? nullptr : store.get(), run_id};
 
   // Exact check of the greedy policy after each episode (deterministic env only: cheap).
   const bool deterministic = !config.stochastic();
@@ -149,6 +166,7 @@ void train_main(const TrainOpts& o) {
   if (store) {
     store->finish_run(run_id, "finished", summary.train_seconds, summary_json(config, meta, summary),
                       episode_rows(*session), trip_rows(*session));
+    mark_failed.store = nullptr;
   }
   write_run_outputs(dir, *session, meta, summary, !o.no_plots);
   print_summary(stdout, config, summary);

@@ -80,6 +80,8 @@ class Store {
   /// Adds episodes and trips of a run and marks it finished (or failed), in one transaction.
   void finish_run(std::int64_t id, const std::string& status, double wall_seconds, const std::string& summary_json,
                   const std::vector<EpisodeRow>& episodes, const std::vector<TripRow>& trips);
+  /// Sets the status of a run (e.g. "failed" when its process met an error before it finished).
+  void set_status(std::int64_t id, const std::string& status);
   /// The run named `name`, if any.
   std::optional<RunRecord> find_run(const std::string& name);
   /// All runs, newest first (optionally of one group).

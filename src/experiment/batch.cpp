@@ -98,36 +98,48 @@ BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
     rec.label = run.label;
     id = store->begin_run(rec);
   }
-  TrainingSession s(c);
-  const bool deterministic = !c.stochastic();
-  std::vector<double> v_star;
-  std::vector<std::uint32_t> starts;
-  if (deterministic) {
-    v_star = optimum_for(c, s.mdp()).v;
-    starts = s.mdp().start_states();
-  }
-  std::int64_t first = -1, steps_to = -1, steps = 0;
-  const int every = std::max(1, o.optimal_check_every);
-  std::vector<double> returns;
-  if (o.keep_returns) returns.reserve(static_cast<std::size_t>(c.train.episodes));
-  s.run(c.train.episodes, [&](const EpisodeMetrics& m) {
-    steps += m.rec.steps;
-    if (o.keep_returns) returns.push_back(m.rec.ret);
-    if (deterministic && first < 0 && (m.rec.episode + 1) % every == 0 &&
-        is_exactly_optimal(s.mdp(), s.greedy(), v_star, starts, c.taxi.max_episode_steps)) {
-      first = m.rec.episode;
-      steps_to = steps;
+  try {
+    TrainingSession s(c);
+    const bool deterministic = !c.stochastic();
+    std::vector<double> v_star;
+    std::vector<std::uint32_t> starts;
+    if (deterministic) {
+      v_star = optimum_for(c, s.mdp()).v;
+      starts = s.mdp().start_states();
     }
-  });
-  const RunSummary summary = summarize(s, first, steps_to);
-  meta.finished_at = utc_now();
-  if (store) {
-    store->finish_run(id, "finished", summary.train_seconds, summary_json(c, meta, summary), episode_rows(s),
-                      trip_rows(s));
+    std::int64_t first = -1, steps_to = -1, steps = 0;
+    const int every = std::max(1, o.optimal_check_every);
+    std::vector<double> returns;
+    if (o.keep_returns) returns.reserve(static_cast<std::size_t>(c.train.episodes));
+    s.run(c.train.episodes, [&](const EpisodeMetrics& m) {
+      steps += m.rec.steps;
+      if (o.keep_returns) returns.push_back(m.rec.ret);
+      if (deterministic && first < 0 && (m.rec.episode + 1) % every == 0 &&
+          is_exactly_optimal(s.mdp(), s.greedy(), v_star, starts, c.taxi.max_episode_steps)) {
+        first = m.rec.episode;
+        steps_to = steps;
+      }
+    });
+    const RunSummary summary = summarize(s, first, steps_to);
+    meta.finished_at = utc_now();
+    if (store) {
+      store->finish_run(id, "finished", summary.train_seconds, summary_json(c, meta, summary), episode_rows(s),
+                        trip_rows(s));
+    }
+    BatchResult r = from_summary(summary);
+    r.returns = std::move(returns);
+    return r;
+  } catch (...) {
+    // An error (a full disk, ...) before the run finished: marked failed if the store can still
+    // take it; the same sweep run again replaces it.
+    if (store) {
+      try {
+        store->set_status(id, "failed");
+      } catch (...) {
+      }
+    }
+    throw;
   }
-  BatchResult r = from_summary(summary);
-  r.returns = std::move(returns);
-  return r;
 }
 
 }  // namespace

@@ -65,11 +65,19 @@ CREATE TABLE IF NOT EXISTS trips (
 ) WITHOUT ROWID;
 )sql";
 
+// "store 'FILE': WHAT", WHAT being SQLite's message (e.g. "database or disk is full"). The Store
+// constructor turns it into "cannot use the store ...". (No errno is added: SQLite keeps none for
+// a full disk, and sqlite3_system_errno() can be stale.)
+std::string store_error(sqlite3* db, const std::string& what) {
+  const char* file = sqlite3_db_filename(db, "main");
+  return fmt::format("store '{}': {}", file != nullptr && *file != '\0' ? file : "?", what);
+}
+
 class Stmt {
  public:
   Stmt(sqlite3* db, const char* sql) : db_(db) {
     if (sqlite3_prepare_v2(db, sql, -1, &st_, nullptr) != SQLITE_OK) {
-      throw Error(fmt::format("store: {}", sqlite3_errmsg(db)));
+      throw Error(store_error(db, sqlite3_errmsg(db)));
     }
   }
   ~Stmt() { sqlite3_finalize(st_); }
@@ -92,7 +100,7 @@ class Stmt {
     const int rc = sqlite3_step(st_);
     if (rc == SQLITE_ROW) return true;
     if (rc == SQLITE_DONE) return false;
-    throw Error(fmt::format("store: {}", sqlite3_errmsg(db_)));
+    throw Error(store_error(db_, sqlite3_errmsg(db_)));
   }
   void reset() {
     sqlite3_reset(st_);
@@ -191,7 +199,10 @@ Store::Store(const std::filesystem::path& path) : path_(path) {
     sqlite3_close(db_);
     db_ = nullptr;
     std::string msg = e.what();
-    if (msg.rfind("store: ", 0) == 0) msg = fmt::format("cannot use the store '{}': {}", path.string(), msg.substr(7));
+    const std::string prefix = "store '";
+    if (const auto end = msg.find("': "); msg.rfind(prefix, 0) == 0 && end != std::string::npos) {
+      msg = fmt::format("cannot use the store '{}': {}", path.string(), msg.substr(end + 3));
+    }
     throw Error(msg);
   }
 }
@@ -203,7 +214,7 @@ void Store::exec(const char* sql) {
   if (sqlite3_exec(db_, sql, nullptr, nullptr, &err) != SQLITE_OK) {
     std::string msg = err ? err : "unknown error";
     sqlite3_free(err);
-    throw Error(fmt::format("store: {}", msg));
+    throw Error(store_error(db_, msg));
   }
 }
 
@@ -258,6 +269,12 @@ void Store::finish_run(std::int64_t id, const std::string& status, double wall_s
     sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
     throw;
   }
+}
+
+void Store::set_status(std::int64_t id, const std::string& status) {
+  std::lock_guard lock(mu_);
+  Stmt st(db_, "UPDATE runs SET status=? WHERE id=?");
+  st.bind(1, status).bind(2, id).step();
 }
 
 std::optional<RunRecord> Store::find_run(const std::string& name) {

@@ -271,8 +271,8 @@ TEST(Corruption, DamagedStoresAreRefusedWithOneLineOrStillRead) {
     if (!msg.empty()) {
       ++refused;
       ASSERT_TRUE(one_line(msg)) << what << ": " << msg;
-      // Refused on opening (the message names the file) or on reading ("store: ...").
-      ASSERT_TRUE(msg.find("copy.db") != std::string::npos || msg.starts_with("store: ")) << what << ": " << msg;
+      // Refused on opening or on reading, the message naming the file either way.
+      ASSERT_NE(msg.find("copy.db"), std::string::npos) << what << ": " << msg;
     }
   };
   for (std::size_t pos = 0; pos < good.size(); pos += pos < 100 ? 1 : 401) {
