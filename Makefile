@@ -4,6 +4,7 @@ JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 FUZZ_SECONDS ?= 60
 KILL_ROUNDS ?= 50
+SWEEP_KILL_ROUNDS ?= 20
 
 .PHONY: all deps configure build run test bench clean test-asan test-tsan test-kill fuzz fuzz-build
 
@@ -41,10 +42,13 @@ test-tsan: deps
 	@cmake --build --preset tsan -j $(JOBS)
 	@ctest --preset tsan -j $(JOBS)
 
-# Kill-and-resume of training with KILL_ROUNDS random SIGKILLs (seeded; see
-# tests/cli/kill_resume_test.cpp).
+# Kill-and-resume with random SIGKILLs (seeded): KILL_ROUNDS of training
+# (tests/cli/kill_resume_test.cpp) and SWEEP_KILL_ROUNDS of a sweep writing the store
+# (tests/cli/sweep_kill_test.cpp); -V shows the counts each test reached.
+# make test-kill BUILD=build-kill builds and runs them outside build/.
 test-kill: build
-	@cd $(BUILD) && SMARTTAXI_KILL_ROUNDS=$(KILL_ROUNDS) ctest --output-on-failure -R KillResume
+	@cd $(BUILD) && SMARTTAXI_KILL_ROUNDS=$(KILL_ROUNDS) SMARTTAXI_SWEEP_KILL_ROUNDS=$(SWEEP_KILL_ROUNDS) \
+	  ctest --output-on-failure -V -R KillResume
 
 # libFuzzer targets (fuzz/): built with clang in build-fuzz/, each run FUZZ_SECONDS seconds.
 fuzz-build:

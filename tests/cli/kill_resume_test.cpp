@@ -2,78 +2,33 @@
 // with --resume, possibly killed again, ends with q_table.bin and metrics.csv byte-identical to
 // an uninterrupted run, and the store holds the run finished and readable.
 // SMARTTAXI_KILL_ROUNDS (default 5; `make test-kill` and CI: 50) is the number of SIGKILLs to
-// reach (a run may finish before its kill moment: rounds go on, at most 3x that many, until the
-// count is reached); SMARTTAXI_KILL_SECONDS (default 300) bounds the time spent.
-#include <fcntl.h>
-#include <signal.h>
-#include <stdlib.h>
+// reach (a run may finish before its kill moment: rounds go on, at most 3x that many + 3, until
+// the count is reached); SMARTTAXI_KILL_SECONDS (default 300) bounds the time spent. Kill moments:
+// see KillMoments in tests/support/process.hpp.
 #include <sys/wait.h>
-#include <unistd.h>
 
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
-#include <random>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
 
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/store.hpp"
+#include "support/process.hpp"
 
 namespace smarttaxi {
 namespace {
 
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
+using test::env_long;
+using test::KillMoments;
+using test::run_cli_maybe_killed;
 
-long env_long(const char* name, long fallback) {
-  const char* v = std::getenv(name);
-  return v != nullptr && *v != '\0' ? std::strtol(v, nullptr, 10) : fallback;
-}
-
-// Starts the CLI with `args`, output to `log`.
-pid_t spawn(const std::vector<std::string>& args, const fs::path& log) {
-  std::vector<char*> argv;
-  std::string exe = SMARTTAXI_CLI;
-  argv.push_back(exe.data());
-  std::vector<std::string> copy = args;
-  for (std::string& a : copy) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  const pid_t pid = fork();
-  if (pid == 0) {
-    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-    if (fd >= 0) {
-      dup2(fd, STDOUT_FILENO);
-      dup2(fd, STDERR_FILENO);
-    }
-    execv(argv[0], argv.data());
-    _exit(127);
-  }
-  return pid;
-}
-
-// Waits for `pid`, killing it with SIGKILL after `kill_after` if it is still running.
-// Returns true if it was killed, and its exit status in `status`.
-bool wait_or_kill(pid_t pid, std::chrono::microseconds kill_after, int& status) {
-  const auto deadline = Clock::now() + kill_after;
-  while (Clock::now() < deadline) {
-    if (waitpid(pid, &status, WNOHANG) == pid) return false;
-    std::this_thread::sleep_for(std::chrono::microseconds(500));
-  }
-  if (waitpid(pid, &status, WNOHANG) == pid) return false;
-  kill(pid, SIGKILL);
-  waitpid(pid, &status, 0);
-  return true;
-}
-
-int run_to_end(const std::vector<std::string>& args, const fs::path& log) {
-  int status = 0;
-  waitpid(spawn(args, log), &status, 0);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128;
-}
+int run_to_end(const std::vector<std::string>& args, const fs::path& log) { return test::run_cli_to_end(args, log); }
 
 std::vector<std::string> train_args(const fs::path& out, const fs::path& db) {
   return {"train",      "--algo",       "q-learning", "--version", "v4",     "--rainy",      "--episodes",
@@ -96,28 +51,30 @@ TEST(KillResume, TrainingKilledAtRandomMomentsEndsBitIdentical) {
   const std::string ref_q = read_file(tmp / "ref" / "q_table.bin");
   const std::string ref_metrics = read_file(tmp / "ref" / "metrics.csv");
 
-  std::mt19937_64 rng(20261214);
-  std::uniform_int_distribution<long> when(0, full.count() * 11 / 10);
+  KillMoments moments(20261214, full);
   long kills = 0, resumes = 0, done_rounds = 0;
   const fs::path db = tmp / "killed.db";
   const auto start = Clock::now();
-  for (long r = 0; kills < rounds && r < 3 * rounds; ++r) {
+  for (long r = 0; kills < rounds && r < 3 * rounds + 3; ++r) {
     if (Clock::now() - start > std::chrono::seconds(budget_s)) break;
     const fs::path dir = tmp / ("run" + std::to_string(r));
     int status = 0;
-    if (wait_or_kill(spawn(train_args(dir, db), log), std::chrono::microseconds(when(rng)), status)) ++kills;
+    if (run_cli_maybe_killed(train_args(dir, db), log, moments, true, true, status)) {
+      ++kills;
+    } else {
+      ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "round " << r << ": " << read_file(log);
+    }
     // Resume (killing the resume too, half the time, at most 3 times) until it finishes.
     for (int attempt = 0; attempt < 20; ++attempt) {
       if (fs::exists(dir / "summary.json")) break;
       // Killed before config.toml was written: nothing was started, so start again.
+      const bool started = fs::exists(dir / "config.toml");
       const std::vector<std::string> args =
-          fs::exists(dir / "config.toml")
-              ? std::vector<std::string>{"train", "--resume", dir.string(), "--db", db.string(), "--no-plots", "-q"}
-              : train_args(dir, db);
+          started ? std::vector<std::string>{"train", "--resume", dir.string(), "--db", db.string(), "--no-plots", "-q"}
+                  : train_args(dir, db);
       ++resumes;
-      const bool kill_again = attempt < 3 && rng() % 2 == 0;
-      const auto delay = kill_again ? std::chrono::microseconds(when(rng)) : std::chrono::hours(1);
-      const bool killed = wait_or_kill(spawn(args, log), delay, status);
+      const bool kill_again = attempt < 3 && moments.coin();
+      const bool killed = run_cli_maybe_killed(args, log, moments, kill_again, !started, status);
       kills += killed;
       if (!killed) {
         ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "round " << r << ": " << read_file(log);
@@ -138,8 +95,9 @@ TEST(KillResume, TrainingKilledAtRandomMomentsEndsBitIdentical) {
     EXPECT_TRUE(found) << "round " << r << ": the run is not in the store";
     ++done_rounds;
   }
-  std::printf("kill-and-resume: %ld rounds, %ld SIGKILLs, %ld resumes (uninterrupted run %.2f s)\n", done_rounds,
-              kills, resumes, static_cast<double>(full.count()) / 1e6);
+  std::printf("kill-and-resume: %ld rounds, %ld SIGKILLs, %ld resumes (uninterrupted run %.2f s, kill window at "
+              "the end %.2f s)\n",
+              done_rounds, kills, resumes, static_cast<double>(full.count()) / 1e6, moments.window_seconds());
   RecordProperty("kills", static_cast<int>(kills));
   EXPECT_GE(done_rounds, std::min(rounds, 1L));
   EXPECT_GT(kills, 0);
