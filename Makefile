@@ -3,6 +3,7 @@ BUILD ?= build
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 FUZZ_SECONDS ?= 60
+FUZZ_JOBS ?= 1
 KILL_ROUNDS ?= 50
 SWEEP_KILL_ROUNDS ?= 20
 
@@ -50,14 +51,15 @@ test-kill: build
 	@cd $(BUILD) && SMARTTAXI_KILL_ROUNDS=$(KILL_ROUNDS) SMARTTAXI_SWEEP_KILL_ROUNDS=$(SWEEP_KILL_ROUNDS) \
 	  ctest --output-on-failure -V -R KillResume
 
-# libFuzzer targets (fuzz/): built with clang in build-fuzz/, each run FUZZ_SECONDS seconds.
+# libFuzzer targets (fuzz/): built with clang in build-fuzz/, each run FUZZ_SECONDS seconds,
+# FUZZ_JOBS of them at a time.
 fuzz-build:
 	@./scripts/install-deps.sh fuzz
 	@cmake -S fuzz -B build-fuzz -DCMAKE_CXX_COMPILER=clang++-14 >/dev/null
 	@cmake --build build-fuzz -j $(JOBS)
 
 fuzz: fuzz-build
-	@./fuzz/run.sh build-fuzz $(FUZZ_SECONDS)
+	@FUZZ_JOBS=$(FUZZ_JOBS) ./fuzz/run.sh build-fuzz $(FUZZ_SECONDS)
 
 clean:
 	@rm -rf $(BUILD)

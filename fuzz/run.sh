@@ -4,6 +4,8 @@
 # leak, a timeout or a sanitizer error; the input that did it is saved in BUILD/artifacts/.
 # New inputs the fuzzer finds go to BUILD/corpus/<target>/, never to the committed corpus.
 #   fuzz/run.sh [BUILD [SECONDS [TARGET...]]]     (defaults: build-fuzz, 60, every target)
+# FUZZ_JOBS=N runs N targets at a time (default 1; each target is one process on one core, so
+# N = the number of cores gives every target the same SECONDS in less wall time).
 set -uo pipefail
 build=${1:-build-fuzz}
 seconds=${2:-60}
@@ -17,23 +19,40 @@ fi
 export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1}"
 mkdir -p "$build/artifacts" "$build/logs"
-failed=()
-printf '%-14s %10s %12s %8s %s\n' target seconds executions exec/s result
+jobs=${FUZZ_JOBS:-1}
+run_one() {
+  local t=$1 exe="$build/fuzz_$1" log="$build/logs/$1.log"
+  "$exe" -max_total_time="$seconds" -print_final_stats=1 -timeout=20 -rss_limit_mb=2048 \
+    -artifact_prefix="$build/artifacts/$t-" "$build/corpus/$t" "$src/corpus/$t" >"$log" 2>&1
+  echo $? >"$build/logs/$t.rc"
+}
 for t in "${targets[@]}"; do
-  exe="$build/fuzz_$t"
-  if [ ! -x "$exe" ]; then
-    echo "fuzz: $exe is missing (build with: cmake -S fuzz -B $build -DCMAKE_CXX_COMPILER=clang++-14)" >&2
+  if [ ! -x "$build/fuzz_$t" ]; then
+    echo "fuzz: $build/fuzz_$t is missing (build with: cmake -S fuzz -B $build -DCMAKE_CXX_COMPILER=clang++-14)" >&2
     exit 2
   fi
   mkdir -p "$build/corpus/$t"
+  rm -f "$build/logs/$t.rc"
+done
+running=0
+for t in "${targets[@]}"; do
+  if [ "$running" -ge "$jobs" ]; then
+    wait -n
+    running=$((running - 1))
+  fi
+  run_one "$t" &
+  running=$((running + 1))
+done
+wait
+failed=()
+printf '%-14s %10s %12s %8s %s\n' target seconds executions exec/s result
+for t in "${targets[@]}"; do
   log="$build/logs/$t.log"
-  "$exe" -max_total_time="$seconds" -print_final_stats=1 -timeout=20 -rss_limit_mb=2048 \
-    -artifact_prefix="$build/artifacts/$t-" "$build/corpus/$t" "$src/corpus/$t" >"$log" 2>&1
-  rc=$?
+  rc=$(cat "$build/logs/$t.rc" 2>/dev/null || echo "?")
   execs=$(awk '/stat::number_of_executed_units/ {print $2}' "$log" | tail -1)
   rate=$(awk '/stat::average_exec_per_sec/ {print $2}' "$log" | tail -1)
   result=ok
-  if [ $rc -ne 0 ] || grep -qE 'ERROR: (AddressSanitizer|LeakSanitizer|libFuzzer)|runtime error:|SUMMARY: ' "$log"; then
+  if [ "$rc" != 0 ] || grep -qE 'ERROR: (AddressSanitizer|LeakSanitizer|libFuzzer)|runtime error:|SUMMARY: ' "$log"; then
     result="FAILED (exit $rc, see $log)"
     failed+=("$t")
   fi
