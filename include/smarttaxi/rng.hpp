@@ -9,6 +9,7 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <string>
 #include <string_view>
@@ -36,6 +37,29 @@ class Seed {
 /// NumPy's `SeedSequence(seed).generate_state(n, uint64)` (no spawn key, pool size 4).
 std::vector<std::uint64_t> seed_sequence_state(const Seed& seed, std::size_t n_words64);
 
+namespace detail {
+__extension__ using pcg_u128 = unsigned __int128;
+inline constexpr pcg_u128 kPcgMultiplier =
+    (static_cast<pcg_u128>(0x2360ED051FC65DA4ULL) << 64) | 0x4385DF649FCCF645ULL;
+/// Jump-ahead coefficients of PCG64's LCG: n advances take s to mult·s + sum·inc, with
+/// mult = M^n and sum = M^0 + ... + M^(n−1) (mod 2^128).
+struct PcgJump {
+  pcg_u128 mult;
+  pcg_u128 sum;
+};
+inline constexpr std::size_t kPcgJumpTable = 256;
+constexpr std::array<PcgJump, kPcgJumpTable> make_pcg_jumps() {
+  std::array<PcgJump, kPcgJumpTable> t{};
+  t[0] = {1, 0};
+  for (std::size_t n = 1; n < kPcgJumpTable; ++n) {
+    t[n] = {t[n - 1].mult * kPcgMultiplier, t[n - 1].sum * kPcgMultiplier + 1};
+  }
+  return t;
+}
+/// One entry for each n below kPcgJumpTable.
+inline constexpr std::array<PcgJump, kPcgJumpTable> kPcgJumps = make_pcg_jumps();
+}  // namespace detail
+
 /// NumPy's PCG64 bit generator plus the `Generator` methods Taxi needs.
 class Pcg64 {
  public:
@@ -49,6 +73,7 @@ class Pcg64 {
 
   /// Next 64-bit output (advance, then XSL-RR).
   std::uint64_t next_u64() {
+    if (skipped_ != 0) [[unlikely]] catch_up();
     state_ = state_ * kMultiplier + inc_;
     const auto hi = static_cast<std::uint64_t>(state_ >> 64);
     const auto lo = static_cast<std::uint64_t>(state_);
@@ -73,6 +98,12 @@ class Pcg64 {
   /// which is what `Generator.choice(list_of_n)` draws.
   std::uint32_t integers_u32(std::uint32_t n);
 
+  /// Skips one 64-bit output (one `random()` whose value is not needed) without computing it:
+  /// the skipped advances are applied together, by jumping ahead, before the next draw or state
+  /// read, so the stream is exactly the one of drawing. The env calls this for the draw
+  /// Gymnasium makes on a step with a single outcome (every step of the deterministic table).
+  void skip() { ++skipped_; }
+
   /// Raw state, for checkpoints.
   struct State {
     u128 state = 0;
@@ -81,20 +112,40 @@ class Pcg64 {
     std::uint32_t buffered_u32 = 0;
     bool operator==(const State&) const = default;
   };
-  State get_state() const { return {state_, inc_, has_u32_, buffered_u32_}; }
+  State get_state() const { return {jumped(state_, skipped_), inc_, has_u32_, buffered_u32_}; }
   void set_state(const State& s) {
+    skipped_ = 0;
     state_ = s.state;
     inc_ = s.inc;
     has_u32_ = s.has_u32;
     buffered_u32_ = s.buffered_u32;
   }
 
-  static constexpr u128 kMultiplier =
-      (static_cast<u128>(0x2360ED051FC65DA4ULL) << 64) | 0x4385DF649FCCF645ULL;
+  static constexpr u128 kMultiplier = detail::kPcgMultiplier;
+
 
  private:
+  static constexpr std::size_t kJumpTable = detail::kPcgJumpTable;
+  static constexpr const auto& kJumps = detail::kPcgJumps;
+
+  /// The state after n more advances (table steps of at most kJumpTable − 1).
+  u128 jumped(u128 s, std::uint64_t n) const {
+    while (n >= kJumpTable) {
+      const detail::PcgJump& j = kJumps[kJumpTable - 1];
+      s = j.mult * s + j.sum * inc_;
+      n -= kJumpTable - 1;
+    }
+    const detail::PcgJump& j = kJumps[n];
+    return j.mult * s + j.sum * inc_;
+  }
+  void catch_up() {
+    state_ = jumped(state_, skipped_);
+    skipped_ = 0;
+  }
+
   u128 state_ = 0;
   u128 inc_ = 1;
+  std::uint64_t skipped_ = 0;  ///< advances owed (skip), applied before the state is used
   bool has_u32_ = false;
   std::uint32_t buffered_u32_ = 0;
 };

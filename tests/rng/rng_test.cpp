@@ -159,6 +159,54 @@ TEST(Pcg64, StateRoundTrip) {
   EXPECT_EQ(e.next_u64(), a.next_u64());
 }
 
+TEST(Pcg64, SkippedDrawsLeaveTheStreamOfDrawing) {
+  // n skips then a draw is the (n+1)-th draw, across the jump table's edge (255, 256) and
+  // beyond it; the state read after skips is the state after drawing.
+  for (std::uint64_t n : {0ULL, 1ULL, 2ULL, 254ULL, 255ULL, 256ULL, 257ULL, 511ULL, 1000ULL, 123457ULL}) {
+    Pcg64 drawn(Seed(20261216));
+    Pcg64 skipped(Seed(20261216));
+    for (std::uint64_t i = 0; i < n; ++i) {
+      drawn.random();
+      skipped.skip();
+    }
+    EXPECT_EQ(skipped.get_state(), drawn.get_state()) << n;
+    EXPECT_EQ(skipped.next_u64(), drawn.next_u64()) << n;
+    EXPECT_EQ(skipped.get_state(), drawn.get_state()) << n;
+  }
+}
+
+TEST(Pcg64, SkipKeepsTheBufferedHalfAsRandomDoes) {
+  Pcg64 drawn(Seed(5));
+  Pcg64 skipped(Seed(5));
+  EXPECT_EQ(drawn.next_u32(), skipped.next_u32());
+  drawn.random();
+  skipped.skip();
+  EXPECT_EQ(drawn.next_u32(), skipped.next_u32());  // the stored high half
+  EXPECT_EQ(drawn.next_u32(), skipped.next_u32());  // then a new word
+  EXPECT_EQ(drawn.integers_u32(6), skipped.integers_u32(6));
+}
+
+TEST(Pcg64, SetStateDropsPendingSkips) {
+  Pcg64 a(Seed(9));
+  const Pcg64::State st = a.get_state();
+  a.skip();
+  a.skip();
+  a.set_state(st);
+  Pcg64 b(Seed(9));
+  EXPECT_EQ(a.next_u64(), b.next_u64());
+}
+
+TEST(Pcg64, DeterministicStepsSkipTheirDrawAndTheEnvStreamIsUnchanged) {
+  // Every step of the default table has one outcome: the env skips the draw Gymnasium makes
+  // and discards. After a reset and 7 steps the generator is where 8 draws leave it.
+  TaxiEnv env;
+  env.reset(Seed(3));
+  for (int i = 0; i < 7; ++i) env.step(i % 4);
+  Pcg64 ref(Seed(3));
+  for (int i = 0; i < 8; ++i) ref.random();
+  EXPECT_EQ(env.rng().get_state(), ref.get_state());
+}
+
 TEST(Pcg64, BufferedHalfSurvivesUnseededResetAndSeededResetDiscardsIt) {
   TaxiEnv env;
   env.reset(Seed(1));
