@@ -1,6 +1,10 @@
 // Training throughput: env steps per second of the episode runner with SARSA, Q-learning and
-// Dyna-Q (50 planning updates per step) on the default Taxi-v3 table, one core.
+// Dyna-Q (50 planning updates per step) on the default Taxi-v3 table, one core, and of a minimal
+// hand-written SARSA loop on the same table as the reference for what this machine can do.
 #include <benchmark/benchmark.h>
+
+#include <cstdint>
+#include <vector>
 
 #include "smarttaxi/agents.hpp"
 
@@ -44,7 +48,62 @@ void BM_Train_DynaQ50(benchmark::State& state) {
   run_training<DynaQAgent>(state, c, 10);
 }
 
+// The reference the issue compares with: a minimal hand-written SARSA loop on the same table
+// (next state, reward and termination in flat arrays, Q0 = 0, α 0.1, γ 0.99, ε 0.1 over all six
+// actions, argmax over all six, a uniform start among the 300 from a SplitMix64 draw, the
+// 200-step limit) with none of the runner's work: no Gymnasium generator, masks, episode records
+// or callbacks. BM_Train_Sarsa / BM_Train_MinimalSarsa on one machine is what the runner costs.
+void BM_Train_MinimalSarsa(benchmark::State& state) {
+  const TaxiEnv env;
+  const TabularMdp& m = env.mdp();
+  const std::size_t n = static_cast<std::size_t>(m.num_states) * m.num_actions;
+  std::vector<std::uint32_t> next(n);
+  std::vector<double> reward(n);
+  std::vector<std::uint8_t> done(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    const Outcome& o = m.outcomes[m.begin[k]];
+    next[k] = o.next;
+    reward[k] = o.reward;
+    done[k] = o.terminated ? 1 : 0;
+  }
+  const std::vector<std::uint32_t> starts = m.start_states();
+  std::vector<double> q(n, 0.0);
+  std::uint64_t rng = 1;
+  const double alpha = 0.1;
+  const double gamma = 0.99;
+  const auto explore_below = static_cast<std::uint64_t>(0.1 * 0x1p53);
+  const auto argmax = [&](std::uint32_t s) {
+    const double* row = q.data() + static_cast<std::size_t>(s) * 6;
+    std::uint32_t best = 0;
+    for (std::uint32_t a = 1; a < 6; ++a) best = row[a] > row[best] ? a : best;
+    return best;
+  };
+  std::int64_t steps = 0;
+  for (auto _ : state) {
+    for (int ep = 0; ep < 100; ++ep) {
+      std::uint32_t s = starts[((splitmix64(rng) >> 32) * starts.size()) >> 32];
+      std::uint32_t a = argmax(s);
+      for (int t = 0; t < 200; ++t) {
+        const std::uint32_t k = s * 6 + a;
+        const std::uint32_t s2 = next[k];
+        ++steps;
+        const std::uint32_t a2 = (splitmix64(rng) >> 11) < explore_below
+                                     ? static_cast<std::uint32_t>(((splitmix64(rng) >> 32) * 6) >> 32)
+                                     : argmax(s2);
+        const double target = done[k] != 0 ? reward[k] : reward[k] + gamma * q[s2 * 6 + a2];
+        q[k] += alpha * (target - q[k]);
+        if (done[k] != 0) break;
+        s = s2;
+        a = a2;
+      }
+    }
+  }
+  benchmark::DoNotOptimize(q.data());
+  state.SetItemsProcessed(steps);
+}
+
 BENCHMARK(BM_Train_Sarsa);
+BENCHMARK(BM_Train_MinimalSarsa);
 BENCHMARK(BM_Train_QLearning);
 BENCHMARK(BM_Train_DynaQ50);
 
