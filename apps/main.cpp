@@ -17,9 +17,15 @@ int main(int argc, char** argv) {
       "  smart-taxi render --state 328 --last-action 1",
       "smart-taxi"};
   app.require_subcommand(1);
+  // The hint names the help of the (sub)command that was being parsed: "smart-taxi train --help"
+  // for a bad flag of train, "smart-taxi bench weather --help" for one of bench weather.
   app.failure_message([](const CLI::App* a, const CLI::Error& e) {
-    std::string cmd = a->get_name();
-    return fmt::format("smart-taxi: error: {} (see '{} --help')\n", e.what(), cmd.empty() ? "smart-taxi" : cmd);
+    std::string cmd = "smart-taxi";
+    for (const CLI::App* cur = a; !cur->get_subcommands().empty();) {
+      cur = cur->get_subcommands().front();
+      cmd += " " + cur->get_name();
+    }
+    return fmt::format("smart-taxi: error: {} (see '{} --help')\n", e.what(), cmd);
   });
   smarttaxi::cli::add_rollout(app);
   smarttaxi::cli::add_render(app);

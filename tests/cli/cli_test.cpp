@@ -171,6 +171,13 @@ TEST(CliRollout, MalformedLineStopsWithItsLineNumberAndKeepsEarlierRows) {
   }
 }
 
+TEST(CliErrors, AParseErrorPointsToTheHelpOfTheCommandBeingParsed) {
+  expect_one_line_error(run_cli("train --no-such-flag"), "(see 'smart-taxi train --help')");
+  expect_one_line_error(run_cli("bench weather --no-such-flag"), "(see 'smart-taxi bench weather --help')");
+  expect_one_line_error(run_cli("sweep --seeds x"), "(see 'smart-taxi sweep --help')");
+  expect_one_line_error(run_cli(""), "(see 'smart-taxi --help')");
+}
+
 TEST(CliRollout, StepBeforeResetIsAnError) {
   const CliResult r = run_cli("rollout", "3\n");
   expect_one_line_error(r, "line 1");
