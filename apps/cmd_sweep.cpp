@@ -158,7 +158,11 @@ void sweep_main(const SweepOpts& o) {
       points = std::move(next);
     }
   }
-  const auto [shard_i, shard_n] = parse_shard(o.shard);
+  // Plain variables, not a structured binding: the progress lambda below captures them, which
+  // clang 14 (the ASan+UBSan and fuzz builds) does not allow for bindings.
+  const std::pair<int, int> shard = parse_shard(o.shard);
+  const int shard_i = shard.first;
+  const int shard_n = shard.second;
   const RunConfig base = o.run.resolve();
   if (!is_learning_algo(base.agent.algo)) throw Error("sweep takes a learning algorithm (--algo)");
   for (const Param& q : params) {
