@@ -41,7 +41,12 @@ add_library(smarttaxi::smarttaxi ALIAS smarttaxi)
 target_include_directories(smarttaxi PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 target_link_libraries(smarttaxi PUBLIC fmt::fmt Threads::Threads PRIVATE SQLite::SQLite3 ZLIB::ZLIB nlohmann_json::nlohmann_json smarttaxi_warnings)
-target_compile_options(smarttaxi PRIVATE $<$<CONFIG:Release>:-O3>)
+# SMARTTAXI_LIBRARY_FLAGS: extra compile flags for the library only. The sanitizer presets build
+# everything at -O0 (the tool and the tests compile twice as fast) and the library, where the
+# tests spend their time, at -O1 through this (CMakePresets.json).
+set(SMARTTAXI_LIBRARY_FLAGS "" CACHE STRING "Extra compile flags for the library target only")
+separate_arguments(SMARTTAXI_LIBRARY_FLAGS_LIST UNIX_COMMAND "${SMARTTAXI_LIBRARY_FLAGS}")
+target_compile_options(smarttaxi PRIVATE $<$<CONFIG:Release>:-O3> ${SMARTTAXI_LIBRARY_FLAGS_LIST})
 
 if(SMARTTAXI_BUILD_CLI)
   add_subdirectory(apps)

@@ -31,9 +31,10 @@ bench: build
 	@$(BUILD)/bin/smart-taxi bench learning
 	@$(BUILD)/bin/smart-taxi bench weather
 
-# The whole test suite under AddressSanitizer + UndefinedBehaviorSanitizer (build-asan/) and
-# ThreadSanitizer (build-tsan/): see CMakePresets.json. Any report fails the test.
-test-asan: deps
+# The whole test suite under AddressSanitizer + UndefinedBehaviorSanitizer (build-asan/, clang)
+# and ThreadSanitizer (build-tsan/, GCC): see CMakePresets.json. Any report fails the test.
+test-asan:
+	@./scripts/install-deps.sh asan
 	@cmake --preset asan >/dev/null
 	@cmake --build --preset asan -j $(JOBS)
 	@ctest --preset asan -j $(JOBS)

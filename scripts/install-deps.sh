@@ -3,6 +3,7 @@
 # Runs `apt-get update` and `apt-get install -y` only when something is missing.
 #   install-deps.sh        what the build and `make test` need
 #   install-deps.sh fuzz   that and clang 14 with libFuzzer (`make fuzz`, fuzz/)
+#   install-deps.sh asan   the same as fuzz (`make test-asan` builds with clang 14)
 set -euo pipefail
 
 packages=(
@@ -13,9 +14,9 @@ packages=(
   libssl-dev
   gnuplot-nox
 )
-# The sanitizer builds (make test-asan / test-tsan) use g++'s libasan, libubsan and libtsan,
-# which come with g++. The fuzz targets need clang and its libFuzzer runtime.
-if [ "${1:-}" = "fuzz" ]; then
+# The ThreadSanitizer build (make test-tsan) uses g++'s libtsan, which comes with g++. The
+# ASan+UBSan build (make test-asan) and the fuzz targets need clang and its runtimes (libFuzzer).
+if [ "${1:-}" = "fuzz" ] || [ "${1:-}" = "asan" ]; then
   packages+=(clang-14 libclang-rt-14-dev)
 fi
 
