@@ -6,7 +6,6 @@
 #include <limits>
 #include <memory>
 #include <optional>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -14,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli.hpp"
+#include "run_common.hpp"
 #include "smarttaxi/agents.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
@@ -60,16 +60,6 @@ Entry parse_entry(const std::string& name, bool stochastic) {
     if (n == 10 && e.preset.agent.algo == Algo::dyna_q && !stochastic) e.preset.train.episodes = 1000;
   }
   return e;
-}
-
-std::vector<std::string> split_list(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
 }
 
 template <class T>

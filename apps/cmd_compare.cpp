@@ -2,7 +2,6 @@
 // learning curves.
 #include <filesystem>
 #include <memory>
-#include <sstream>
 
 #include <fmt/format.h>
 
@@ -32,16 +31,6 @@ struct CompareOpts {
   bool no_plots = false;
   bool quiet = false;
 };
-
-std::vector<std::string> split_list(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
 
 void compare_main(const CompareOpts& o) {
   if (o.seeds < 1) throw Error(fmt::format("--seeds must be >= 1, got {}", o.seeds));

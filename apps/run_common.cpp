@@ -1,6 +1,9 @@
 #include "run_common.hpp"
 
 #include <cmath>
+#include <sstream>
+#include <string>
+#include <vector>
 
 #include <fmt/format.h>
 
@@ -132,6 +135,16 @@ LoadedRun load_run(const std::string& run) {
   }
   r.policy = greedy_policy(r.q, exploit);
   return r;
+}
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
 }
 
 }  // namespace smarttaxi::cli

@@ -9,6 +9,7 @@
 #include <string>
 #include <string_view>
 #include <variant>
+#include <vector>
 
 #include "smarttaxi/agents/qtable.hpp"
 #include "smarttaxi/env.hpp"
@@ -66,5 +67,8 @@ LoadedRun load_run(const std::string& run);
 
 /// "12.3 ms", "4.56 s".
 std::string format_seconds(double s);
+
+/// The non-empty items of a comma-separated list ("a,,b" gives a and b).
+std::vector<std::string> split_list(const std::string& s);
 
 }  // namespace smarttaxi::cli
