@@ -21,9 +21,8 @@ int main(int argc, char** argv) {
   // for a bad flag of train, "smart-taxi bench weather --help" for one of bench weather.
   app.failure_message([](const CLI::App* a, const CLI::Error& e) {
     std::string cmd = "smart-taxi";
-    for (const CLI::App* cur = a; !cur->get_subcommands().empty();) {
-      cur = cur->get_subcommands().front();
-      cmd += " " + cur->get_name();
+    for (auto subs = a->get_subcommands(); !subs.empty(); subs = subs.front()->get_subcommands()) {
+      cmd += " " + subs.front()->get_name();
     }
     return fmt::format("smart-taxi: error: {} (see '{} --help')\n", e.what(), cmd);
   });

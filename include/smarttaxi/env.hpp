@@ -58,14 +58,7 @@ class TaxiEnv {
     const std::uint32_t k = state_ * kNumActions + a;
     const std::uint32_t b = m.one_outcome_each ? k : m.begin[k];
     const std::uint32_t n = m.one_outcome_each ? 1U : m.begin[k + 1] - b;
-    // Exactly one draw per step, as Gymnasium; with a single outcome its value is not needed,
-    // so it is skipped (the generator jumps ahead over it later: the same stream).
-    const Outcome* o = m.outcomes.data() + b;
-    if (n > 1) {
-      o += sample_outcome(o, n, rng_.random());
-    } else {
-      rng_.skip();
-    }
+    const Outcome* o = step_outcome(m.outcomes.data() + b, n, rng_);
     std::uint32_t next = o->next;
     if (fickle_step_) [[unlikely]] next = apply_fickle(next);
     state_ = next;

@@ -9,6 +9,8 @@
 #include <span>
 #include <vector>
 
+#include "smarttaxi/rng.hpp"
+
 namespace smarttaxi {
 
 /// One outcome of taking an action in a state.
@@ -66,6 +68,17 @@ inline std::uint32_t sample_outcome(const Outcome* o, std::uint32_t n, double u)
     if (o[i].cum > u) return i;
   }
   return 0;
+}
+
+/// The outcome a step takes, with Gymnasium's one `random()` per step: drawn among n outcomes,
+/// or, when there is a single one, skipped (its value is not needed; `Pcg64::skip` keeps the
+/// stream the one of drawing). Every env's step goes through this.
+inline const Outcome* step_outcome(const Outcome* o, std::uint32_t n, Pcg64& rng) {
+  if (n == 1) {
+    rng.skip();
+    return o;
+  }
+  return o + sample_outcome(o, n, rng.random());
 }
 
 /// The same rule over a plain array of running sums (the initial distribution).

@@ -123,19 +123,12 @@ class Pcg64 {
 
   static constexpr u128 kMultiplier = detail::kPcgMultiplier;
 
-
  private:
-  static constexpr std::size_t kJumpTable = detail::kPcgJumpTable;
-  static constexpr const auto& kJumps = detail::kPcgJumps;
-
-  /// The state after n more advances (table steps of at most kJumpTable − 1).
+  /// The state after n more advances (table steps of at most kPcgJumpTable − 1).
   u128 jumped(u128 s, std::uint64_t n) const {
-    while (n >= kJumpTable) {
-      const detail::PcgJump& j = kJumps[kJumpTable - 1];
-      s = j.mult * s + j.sum * inc_;
-      n -= kJumpTable - 1;
-    }
-    const detail::PcgJump& j = kJumps[n];
+    constexpr std::size_t kLast = detail::kPcgJumpTable - 1;
+    for (; n > kLast; n -= kLast) s = detail::kPcgJumps[kLast].mult * s + detail::kPcgJumps[kLast].sum * inc_;
+    const detail::PcgJump& j = detail::kPcgJumps[n];
     return j.mult * s + j.sum * inc_;
   }
   void catch_up() {

@@ -205,9 +205,7 @@ class WeatherEnv {
     const std::uint32_t k = state_ * kNumActions + a;
     const std::uint32_t b = m.begin[k];
     const std::uint32_t n = m.begin[k + 1] - b;
-    const double u = rng_.random();  // exactly one draw per step
-    const Outcome* o = m.outcomes.data() + b;
-    if (n > 1) o += sample_outcome(o, n, u);
+    const Outcome* o = step_outcome(m.outcomes.data() + b, n, rng_);
     state_ = o->next;
     last_action_ = static_cast<int>(a);
     ++elapsed_;

@@ -158,9 +158,7 @@ class TabularEnv {
     const std::uint32_t k = state_ * m.num_actions + a;
     const std::uint32_t b = m.begin[k];
     const std::uint32_t n = m.begin[k + 1] - b;
-    const double u = rng_.random();
-    const Outcome* o = m.outcomes.data() + b;
-    if (n > 1) o += sample_outcome(o, n, u);
+    const Outcome* o = step_outcome(m.outcomes.data() + b, n, rng_);
     state_ = o->next;
     ++elapsed_;
     return {o->next, o->reward, o->terminated, max_steps_ > 0 && elapsed_ >= max_steps_, o->prob, all_mask()};
