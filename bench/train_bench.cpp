@@ -32,8 +32,11 @@ void run_training(benchmark::State& state, AgentConfig cfg, std::int64_t episode
 
 void BM_Train_Sarsa(benchmark::State& state) {
   AgentConfig c = tuned_preset(Algo::sarsa).agent;
-  c.epsilon = Schedule::constant(0.1);  // keep exploring so episodes stay varied
+  // The settings of BM_Train_QLearning and BM_Train_MinimalSarsa (α 0.1, γ 0.99, ε 0.1, Q0 0),
+  // so the three compare: ε stays on so episodes stay varied.
+  c.epsilon = Schedule::constant(0.1);
   c.alpha = Schedule::constant(0.1);
+  c.gamma = 0.99;
   c.initial_q = 0;
   run_training<SarsaAgent>(state, c, 100);
 }

@@ -111,6 +111,7 @@ class TdAgent : public TabularAgentBase {
       : TabularAgentBase(num_states, num_actions, config, explore, exploit, seed) {
     if constexpr (Rule == TdRule::sarsa) {
       lambda_ = config.lambda;
+      plain_ = !(lambda_ > 0) && !config.random_ties;
       if (lambda_ > 0) {
         trace_.assign(q_.values().size(), 0.0);
         active_.reserve(q_.values().size());
@@ -123,31 +124,21 @@ class TdAgent : public TabularAgentBase {
                      bool truncated) {
     double& qsa = q_(s, a);
     if constexpr (Rule == TdRule::sarsa) {
-      std::uint32_t a2 = 0;
-      double q2 = 0;
-      if (!terminated) {
-        if (policy_.random_ties) [[unlikely]] {
-          a2 = policy_.select(q_, s2, rng_);
-          q2 = q_(s2, a2);
-        } else {
-          // The greedy entry first (off the coin's branch), then the coin: the same draws and
-          // the same action as select().
-          const ArgmaxEntry g = argmax_of(s2);
-          if (policy_.explores(rng_)) {
-            a2 = uniform_action(policy_.explore[s2], rng_);
-            q2 = q_(s2, a2);
-          } else {
-            a2 = g.i;
-            q2 = g.v;
-          }
-        }
+      if (!plain_) [[unlikely]] return sarsa_general(qsa, s, a, r, s2, terminated);
+      if (terminated) {
+        qsa += alpha_ * (r - qsa);
+        return 0;
       }
-      const double target = terminated ? r : r + gamma_ * q2;
-      if (lambda_ > 0) [[unlikely]] {
-        trace_update(s * q_.num_actions() + a, target - qsa);
-        return a2;
+      // The greedy entry first (off the coin's branch), then the coin: the same draws and
+      // the same action as select().
+      const ArgmaxEntry g = argmax_of(s2);
+      std::uint32_t a2 = g.i;
+      double q2 = g.v;
+      if (policy_.explores(rng_)) {
+        a2 = uniform_action(policy_.explore[s2], rng_);
+        q2 = q_(s2, a2);
       }
-      qsa += alpha_ * (target - qsa);
+      qsa += alpha_ * (r + gamma_ * q2 - qsa);
       return a2;
     } else if constexpr (Rule == TdRule::expected_sarsa) {
       const double target = terminated ? r : r + gamma_ * policy_.expected_value(q_, s2);
@@ -167,6 +158,25 @@ class TdAgent : public TabularAgentBase {
       if (s2 == s) g = q_.argmax(s2, policy_.exploit[s2]);  // the update may have changed the row
       return g;
     }
+  }
+
+  /// SARSA with random ties or eligibility traces; `step` inlines the plain case, which gives
+  /// the same result as this with lowest-index ties and no traces.
+  std::uint32_t sarsa_general(double& qsa, std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2,
+                              bool terminated) {
+    std::uint32_t a2 = 0;
+    double q2 = 0;
+    if (!terminated) {
+      a2 = policy_.select(q_, s2, rng_);
+      q2 = q_(s2, a2);
+    }
+    const double target = terminated ? r : r + gamma_ * q2;
+    if (lambda_ > 0) {
+      trace_update(s * q_.num_actions() + a, target - qsa);
+    } else {
+      qsa += alpha_ * (target - qsa);
+    }
+    return a2;
   }
 
   /// Clears the eligibility traces (SARSA(λ)).
@@ -206,6 +216,7 @@ class TdAgent : public TabularAgentBase {
   }
 
   double lambda_ = 0;
+  bool plain_ = true;  ///< no random ties, no traces: the inlined path of `step`
   std::vector<double> trace_;
   std::vector<std::uint32_t> active_;
 };
