@@ -39,6 +39,31 @@ TEST(Sarsa, UsesTheExploratoryNextAction) {
   }
 }
 
+TEST(Sarsa, RandomTiesPickAmongTheTiedGreedyActions) {
+  // ε = 0, random ties: a' is 1 or 2 (tied at 3), never 0; the target uses the returned action's
+  // value, so Q(0,0) = -1 + 3 after every step; both tied actions turn up.
+  AgentConfig c = config(1.0, 1.0, 0.0);
+  c.random_ties = true;
+  SarsaAgent ag(2, 3, c, {}, {}, 5);
+  ag.q()(1, 0) = 1.0;
+  ag.q()(1, 1) = 3.0;
+  ag.q()(1, 2) = 3.0;
+  int seen[3] = {0, 0, 0};
+  for (int i = 0; i < 40; ++i) {
+    const std::uint32_t a2 = ag.step(0, 0, -1.0, 1, false, false);
+    ASSERT_LT(a2, 3U);
+    ++seen[a2];
+    EXPECT_DOUBLE_EQ(ag.q()(0, 0), 2.0);
+  }
+  EXPECT_EQ(seen[0], 0);
+  EXPECT_GT(seen[1], 0);
+  EXPECT_GT(seen[2], 0);
+  // Lowest-index ties (the default) always return action 1.
+  SarsaAgent plain(2, 3, config(1.0, 1.0, 0.0));
+  plain.q() = ag.q();
+  for (int i = 0; i < 5; ++i) EXPECT_EQ(plain.step(0, 0, -1.0, 1, false, false), 1U);
+}
+
 TEST(SarsaLambda, TracesSpreadTheError) {
   AgentConfig c = config(0.5, 1.0, 0.0);
   c.lambda = 0.5;
