@@ -30,19 +30,6 @@ struct EvalOpts {
   bool json = false;
 };
 
-double dollars(Cents c) { return static_cast<double>(c) / 100.0; }
-
-nlohmann::json totals_json(const IncomeTotals& t) {
-  return {{"steps", t.steps},
-          {"trips", t.trips},
-          {"unpaid_trips", t.unpaid_trips},
-          {"fare", dollars(t.fare)},
-          {"cost", dollars(t.cost)},
-          {"net", dollars(t.net())},
-          {"net_per_trip", t.trips > 0 ? dollars(t.net()) / static_cast<double>(t.trips) : 0.0},
-          {"net_per_100_steps", t.net_per_100_steps() / 100.0}};
-}
-
 void eval_main(const EvalOpts& o) {
   if (o.seed > static_cast<std::uint64_t>(INT64_MAX)) throw Error("--seed must be below 2^63");
   const LoadedRun run = load_run(o.run);
@@ -75,27 +62,13 @@ void eval_main(const EvalOpts& o) {
     j["preset"] = c.preset;
     j["env"] = c.env_id();
     j["train_episodes"] = c.train.episodes;
-    nlohmann::json ex;
-    ex["deterministic_env"] = s.exact.deterministic;
-    ex["optimal_mean_return"] = s.exact.optimum;
-    ex["greedy_mean_return"] = s.exact.exact_return;
-    ex["gap"] = s.exact.gap;
-    ex["starts"] = s.exact.num_starts;
-    if (s.exact.deterministic) ex["optimal_starts"] = s.exact.num_optimal;
-    ex["optimal"] = s.exact.optimal();
-    j["exact_evaluation"] = ex;
+    // The objects of summary.json, from the library's own writer (the sampled figures apart).
+    j["exact_evaluation"] = nlohmann::json::parse(exact_evaluation_json(s.exact));
     j["sampled"] = {{"episodes", est.episodes},
                     {"seed", o.seed},
                     {"mean_return", est.mean},
                     {"ci95_half_width", est.half_width}};
-    nlohmann::json inc = totals_json(s.income);
-    if (c.env_kind != EnvKind::taxi) {
-      for (int w = 0; w < kNumWeathers; ++w) {
-        inc["by_weather"][weather_name(weather_from_index(w))] =
-            totals_json(s.income_by_weather[static_cast<std::size_t>(w)]);
-      }
-    }
-    j["income"] = inc;
+    j["income"] = nlohmann::json::parse(income_json(c, s));
     fmt::print("{}\n", j.dump(2));
     return;
   }

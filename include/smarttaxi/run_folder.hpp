@@ -51,6 +51,12 @@ std::string tool_version();
 
 /// summary.json's text.
 std::string summary_json(const RunConfig& config, const RunMeta& meta, const RunSummary& s);
+/// summary.json's "exact_evaluation" object without its sampled_* keys, as compact JSON text
+/// (`eval --json` shows the same object).
+std::string exact_evaluation_json(const Assessment& a);
+/// summary.json's "income" object (the totals; per weather on a weather env), as compact JSON
+/// text (`eval --json` shows the same object).
+std::string income_json(const RunConfig& config, const RunSummary& s);
 /// metrics.csv's text: episode,return,steps,penalties,success,truncated,epsilon,alpha,fare,income,weather
 std::string metrics_csv(const std::vector<EpisodeMetrics>& episodes);
 /// trips.csv's text (the fare meter's ledger).

@@ -28,7 +28,33 @@ nlohmann::json totals_json(const IncomeTotals& t) {
           {"net_per_100_steps", t.net_per_100_steps() / 100.0}};
 }
 
+nlohmann::json exact_object(const Assessment& a) {
+  nlohmann::json ex;
+  ex["deterministic_env"] = a.deterministic;
+  ex["optimal_mean_return"] = a.optimum;
+  ex["greedy_mean_return"] = a.exact_return;
+  ex["gap"] = a.gap;
+  ex["starts"] = a.num_starts;
+  if (a.deterministic) ex["optimal_starts"] = a.num_optimal;
+  ex["optimal"] = a.optimal();
+  return ex;
+}
+
+nlohmann::json income_object(const RunConfig& c, const RunSummary& s) {
+  nlohmann::json inc = totals_json(s.income);
+  if (c.env_kind != EnvKind::taxi) {
+    for (int w = 0; w < kNumWeathers; ++w) {
+      inc["by_weather"][weather_name(weather_from_index(w))] = totals_json(s.income_by_weather[static_cast<std::size_t>(w)]);
+    }
+  }
+  return inc;
+}
+
 }  // namespace
+
+std::string exact_evaluation_json(const Assessment& a) { return exact_object(a).dump(); }
+
+std::string income_json(const RunConfig& config, const RunSummary& s) { return income_object(config, s).dump(); }
 
 RunSummary summarize(const TrainingSession& session, std::int64_t first_optimal_episode, std::int64_t steps_to_optimal) {
   RunSummary s;
@@ -84,27 +110,14 @@ std::string summary_json(const RunConfig& c, const RunMeta& meta, const RunSumma
   j["steps_per_second"] = s.train_seconds > 0 ? static_cast<double>(s.total_steps) / s.train_seconds : 0.0;
   j["first_optimal_episode"] = s.first_optimal_episode;
   j["steps_to_optimal"] = s.steps_to_optimal;
-  nlohmann::json ex;
-  ex["deterministic_env"] = s.exact.deterministic;
-  ex["optimal_mean_return"] = s.exact.optimum;
-  ex["greedy_mean_return"] = s.exact.exact_return;
-  ex["gap"] = s.exact.gap;
-  ex["starts"] = s.exact.num_starts;
-  if (s.exact.deterministic) ex["optimal_starts"] = s.exact.num_optimal;
-  ex["optimal"] = s.exact.optimal();
+  nlohmann::json ex = exact_object(s.exact);
   if (s.exact.sampled.episodes > 0) {
     ex["sampled_mean_return"] = s.exact.sampled.mean;
     ex["sampled_ci95_half_width"] = s.exact.sampled.half_width;
     ex["sampled_episodes"] = s.exact.sampled.episodes;
   }
   j["exact_evaluation"] = ex;
-  nlohmann::json inc = totals_json(s.income);
-  if (c.env_kind != EnvKind::taxi) {
-    for (int w = 0; w < kNumWeathers; ++w) {
-      inc["by_weather"][weather_name(weather_from_index(w))] = totals_json(s.income_by_weather[static_cast<std::size_t>(w)]);
-    }
-  }
-  j["income"] = inc;
+  j["income"] = income_object(c, s);
   return j.dump(2) + "\n";
 }
 
