@@ -5,10 +5,28 @@
 
 #include <fmt/format.h>
 
+#include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/format.hpp"
 #include "smarttaxi/plot.hpp"
 
 namespace smarttaxi::cli {
+
+BatchRun seeded_run(const RunConfig& config, std::uint64_t base_seed, int index) {
+  BatchRun r;
+  r.config = config;
+  r.config.train.env_seed = base_seed + static_cast<std::uint64_t>(index);
+  r.config.train.agent_seed = base_seed + static_cast<std::uint64_t>(index);
+  return r;
+}
+
+std::filesystem::path batch_output_dir(const std::string& out, const std::string& default_name) {
+  std::string dir = (out.empty() ? std::filesystem::path("runs") / default_name : std::filesystem::path(out)).string();
+  for (char& ch : dir) {
+    if (ch == ':') ch = '-';
+  }
+  ensure_writable_dir(dir);
+  return dir;
+}
 
 std::vector<BatchGroup> group_by_label(const std::vector<BatchRun>& runs) {
   std::vector<BatchGroup> groups;

@@ -1,6 +1,7 @@
 // Tables, CSV files and plots of a batch of runs (compare, sweep, report).
 #pragma once
 
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <string>
@@ -9,6 +10,15 @@
 #include "smarttaxi/batch.hpp"
 
 namespace smarttaxi::cli {
+
+/// Run `index` of a batch over seeds: `config` with the env and the agent seeded base_seed +
+/// index (so the results do not depend on --jobs). The caller names and labels it.
+BatchRun seeded_run(const RunConfig& config, std::uint64_t base_seed, int index);
+
+/// The folder a batch writes its tables and plots to: `out` if given, else runs/<default_name>,
+/// with every ':' (the UTC time of a default name has them) turned into '-'. Created if missing;
+/// throws smarttaxi::Error if it is not a writable folder.
+std::filesystem::path batch_output_dir(const std::string& out, const std::string& default_name);
 
 /// Runs grouped under one label (an algorithm, a parameter point).
 struct BatchGroup {

@@ -44,22 +44,13 @@ void compare_main(const CompareOpts& o) {
     RunConfig c = o.run.resolve(a);
     if (!is_learning_algo(c.agent.algo)) throw Error(fmt::format("{} does not learn from episodes: compare takes learning algorithms", a));
     for (int s = 0; s < o.seeds; ++s) {
-      BatchRun r;
-      r.config = c;
-      r.config.train.env_seed = base_seed + static_cast<std::uint64_t>(s);
-      r.config.train.agent_seed = base_seed + static_cast<std::uint64_t>(s);
+      BatchRun r = seeded_run(c, base_seed, s);
       r.name = fmt::format("{}/{}-seed{}", group, algo_name(c.agent.algo), r.config.train.env_seed);
       r.label = algo_name(c.agent.algo);
       runs.push_back(std::move(r));
     }
   }
-  fs::path dir = o.out.empty() ? fs::path("runs") / group : fs::path(o.out);
-  std::string dir_name = dir.string();
-  for (char& ch : dir_name) {
-    if (ch == ':') ch = '-';
-  }
-  dir = dir_name;
-  ensure_writable_dir(dir);
+  const fs::path dir = batch_output_dir(o.out, group);
   std::unique_ptr<Store> store;
   if (!o.no_db) store = std::make_unique<Store>(o.db);
 

@@ -147,12 +147,7 @@ void report_group(const ReportOpts& o) {
              unfinished ? fmt::format(" ({} not finished: interrupted or still running)", unfinished) : "",
              runs.front().config.env_id());
   print_group_table(stdout, stats, !runs.front().config.stochastic());
-  std::string dir_name = (o.out.empty() ? fs::path("runs") / ("report-" + o.group) : fs::path(o.out)).string();
-  for (char& ch : dir_name) {
-    if (ch == ':') ch = '-';
-  }
-  const fs::path dir = dir_name;
-  ensure_writable_dir(dir);
+  const fs::path dir = batch_output_dir(o.out, "report-" + o.group);
   write_file_atomic(dir / "results.csv", results_csv(runs, results));
   write_file_atomic(dir / "summary.csv", groups_csv(stats));
   std::string written = "results.csv summary.csv";

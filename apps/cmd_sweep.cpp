@@ -184,23 +184,14 @@ void sweep_main(const SweepOpts& o) {
       throw Error(fmt::format("point {} ({}): {}", p, point_label(params, points[p]), e.what()));
     }
     for (int s = 0; s < o.seeds; ++s) {
-      BatchRun r;
-      r.config = c;
-      r.config.train.env_seed = base_seed + static_cast<std::uint64_t>(s);
-      r.config.train.agent_seed = base_seed + static_cast<std::uint64_t>(s);
+      BatchRun r = seeded_run(c, base_seed, s);
       r.name = fmt::format("{}/p{:04d}-seed{}", group, p, r.config.train.env_seed);
       r.label = point_label(params, points[p]);
       runs.push_back(std::move(r));
       run_params.push_back(points[p]);
     }
   }
-  fs::path dir = o.out.empty() ? fs::path("runs") / group : fs::path(o.out);
-  std::string dir_name = dir.string();
-  for (char& ch : dir_name) {
-    if (ch == ':') ch = '-';
-  }
-  dir = dir_name;
-  ensure_writable_dir(dir);
+  const fs::path dir = batch_output_dir(o.out, group);
   std::unique_ptr<Store> store;
   if (!o.no_db) store = std::make_unique<Store>(o.db);
   if (shard_n > 1 && !store) throw Error("--shard needs the store (the shards' results merge there): drop --no-db");
