@@ -76,6 +76,9 @@ struct BusinessFlags {
 void run_business_rollout(const EnvFlags& env, const BusinessFlags& biz);
 /// `table` with --weather and/or --reward income (apps/fare_flags.cpp).
 void run_business_table(const EnvFlags& env, const BusinessFlags& biz);
+/// Writes `m` to standard output as `table` prints it: s,a,prob,next_s,reward,terminated, one row
+/// per entry of Gymnasium's P[s][a] list, in its order (apps/cmd_env.cpp).
+void print_transition_table(const TabularMdp& m);
 /// The `fare` subcommand (apps/cmd_fare.cpp).
 void add_fare(CLI::App& app);
 /// `bench weather` (apps/cmd_bench_weather.cpp), added to the `bench` subcommand.

@@ -26,6 +26,20 @@ void run_rollout(const EnvFlags& flags) {
 
 }  // namespace
 
+void print_transition_table(const TabularMdp& m) {
+  fmt::memory_buffer out;
+  fmt::format_to(std::back_inserter(out), "s,a,prob,next_s,reward,terminated\n");
+  for (std::uint32_t s = 0; s < m.num_states; ++s) {
+    for (std::uint32_t a = 0; a < m.num_actions; ++a) {
+      for (const Outcome& o : m.at(s, a)) {
+        fmt::format_to(std::back_inserter(out), "{},{},{},{},{},{:d}\n", s, a, python_float_repr(o.prob), o.next,
+                       number_repr(o.reward), o.terminated);
+      }
+    }
+  }
+  std::fwrite(out.data(), 1, out.size(), stdout);
+}
+
 void add_rollout(CLI::App& app) {
   auto flags = std::make_shared<EnvFlags>();
   CLI::App* cmd = app.add_subcommand(
@@ -95,18 +109,7 @@ void add_table(CLI::App& app) {
       return;
     }
     const TaxiModel model(flags->config());
-    const TabularMdp& m = model.mdp();
-    fmt::memory_buffer out;
-    fmt::format_to(std::back_inserter(out), "s,a,prob,next_s,reward,terminated\n");
-    for (std::uint32_t s = 0; s < m.num_states; ++s) {
-      for (std::uint32_t a = 0; a < m.num_actions; ++a) {
-        for (const Outcome& o : m.at(s, a)) {
-          fmt::format_to(std::back_inserter(out), "{},{},{},{},{},{:d}\n", s, a, python_float_repr(o.prob), o.next,
-                         number_repr(o.reward), o.terminated);
-        }
-      }
-    }
-    std::fwrite(out.data(), 1, out.size(), stdout);
+    print_transition_table(model.mdp());
   });
 }
 

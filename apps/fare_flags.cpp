@@ -162,20 +162,6 @@ void rollout_loop(Env& env, const TaxiModel& geometry, const Tariff& tariff, boo
   flush();
 }
 
-void print_table(const TabularMdp& m) {
-  fmt::memory_buffer out;
-  fmt::format_to(std::back_inserter(out), "s,a,prob,next_s,reward,terminated\n");
-  for (std::uint32_t s = 0; s < m.num_states; ++s) {
-    for (std::uint32_t a = 0; a < m.num_actions; ++a) {
-      for (const Outcome& o : m.at(s, a)) {
-        fmt::format_to(std::back_inserter(out), "{},{},{},{},{},{:d}\n", s, a, python_float_repr(o.prob), o.next,
-                       number_repr(o.reward), o.terminated);
-      }
-    }
-  }
-  std::fwrite(out.data(), 1, out.size(), stdout);
-}
-
 }  // namespace
 
 void run_business_rollout(const EnvFlags& flags, const BusinessFlags& biz) {
@@ -199,11 +185,11 @@ void run_business_table(const EnvFlags& flags, const BusinessFlags& biz) {
   if (weather_on(biz)) {
     check_weather_combination(flags);
     const WeatherModel model(biz.weather_config(200));
-    print_table(model.mdp());
+    print_transition_table(model.mdp());
     return;
   }
   const TaxiModel model(flags.config());
-  print_table(money_table(model.mdp(), model, biz.tariff()));
+  print_transition_table(money_table(model.mdp(), model, biz.tariff()));
 }
 
 }  // namespace smarttaxi::cli
