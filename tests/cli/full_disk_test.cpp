@@ -19,6 +19,7 @@
 
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/store.hpp"
+#include "support/csv.hpp"
 #include "support/process.hpp"
 
 namespace smarttaxi::test {
@@ -178,20 +179,6 @@ void train_on_a_full_disk(SmallDisk::Kind kind) {
 std::vector<std::string> sweep_args(const fs::path& out, const fs::path& db, const std::string& name, int episodes) {
   return {"sweep", "--algo", "q-learning", "--alpha", "0.5,0.9", "--seeds", "2", "--episodes", std::to_string(episodes),
           "--jobs", "2", "--name", name, "--out", out.string(), "--db", db.string(), "--no-plots", "-q"};
-}
-
-// A CSV without its last column (train_seconds, a wall time).
-std::string without_last_column(const std::string& csv) {
-  std::string out;
-  std::size_t pos = 0;
-  while (pos < csv.size()) {
-    std::size_t nl = csv.find('\n', pos);
-    if (nl == std::string::npos) nl = csv.size();
-    const std::string line = csv.substr(pos, nl - pos);
-    out += line.substr(0, line.rfind(',')) + '\n';
-    pos = nl + 1;
-  }
-  return out;
 }
 
 void sweep_on_a_full_disk(SmallDisk::Kind kind) {

@@ -23,6 +23,7 @@
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/batch.hpp"
 #include "smarttaxi/store.hpp"
+#include "support/csv.hpp"
 #include "support/process.hpp"
 
 namespace smarttaxi::test {
@@ -38,20 +39,6 @@ std::vector<std::string> sweep_args(const fs::path& out, const fs::path& db) {
   return {"sweep",    "--algo",     "q-learning", "--alpha", "0.5,0.9", "--gamma", "0.95,0.99", "--seeds",
           "2",        "--episodes", "3000",       "--jobs",  "2",       "--name",  kGroup,      "--out",
           out.string(), "--db",     db.string(),  "--no-plots", "-q"};
-}
-
-// A CSV without its last column (the wall time of a run or point, train_seconds).
-std::string without_last_column(const std::string& csv) {
-  std::string out;
-  std::size_t pos = 0;
-  while (pos < csv.size()) {
-    std::size_t nl = csv.find('\n', pos);
-    if (nl == std::string::npos) nl = csv.size();
-    const std::string line = csv.substr(pos, nl - pos);
-    out += line.substr(0, line.rfind(',')) + '\n';
-    pos = nl + 1;
-  }
-  return out;
 }
 
 // Everything the store keeps of a finished run except its wall times: the figures of its

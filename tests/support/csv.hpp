@@ -1,5 +1,5 @@
 /// @file csv.hpp
-/// Test support: the paths of the copied Gymnasium data, whole-file reads, and one small CSV
+/// Test support: the paths of the copied Gymnasium data, whole-file reads, one small CSV
 /// reader with a checked header (the conformance CSVs are comma separated, one header line,
 /// `\n` line ends, no quoting). Header-only so that the tests' `*_test.cpp` glob stays the
 /// whole build recipe.
@@ -168,6 +168,21 @@ inline const std::vector<std::string> kTrajectoryHeader = {"variant", "policy", 
 /// Header of `smart-taxi rollout` output (the trajectory columns from `t` on).
 inline const std::vector<std::string> kRolloutHeader = {"t",         "action",    "obs",  "reward",
                                                         "terminated", "truncated", "prob", "action_mask"};
+
+/// A CSV without its last column (the fault tests drop train_seconds, a wall time, before
+/// comparing results.csv and points.csv with an uninterrupted run's).
+inline std::string without_last_column(const std::string& csv) {
+  std::string out;
+  std::size_t pos = 0;
+  while (pos < csv.size()) {
+    std::size_t nl = csv.find('\n', pos);
+    if (nl == std::string::npos) nl = csv.size();
+    const std::string line = csv.substr(pos, nl - pos);
+    out += line.substr(0, line.rfind(',')) + '\n';
+    pos = nl + 1;
+  }
+  return out;
+}
 
 /// Removes ANSI colour escape sequences (`ESC [ ... m`).
 inline std::string strip_ansi(std::string_view text) {
