@@ -15,16 +15,11 @@
 #include <string>
 #include <vector>
 
+#include "support/cli.hpp"
 #include "support/csv.hpp"
 
 namespace smarttaxi::test {
 namespace {
-
-struct CliResult {
-  int status = -1;  ///< exit status (-1 if the process did not exit normally)
-  std::string out;
-  std::string err;
-};
 
 /// A temporary directory, removed with everything in it at scope exit.
 class TempDir {
@@ -54,33 +49,7 @@ CliResult run_cli(const std::string& args, const std::string& input = "") {
     std::ofstream in(dir.file("stdin"), std::ios::binary);
     in << input;
   }
-  const std::string cmd = "'" + std::string(SMARTTAXI_CLI) + "' " + args + " < '" + dir.file("stdin") + "' > '" +
-                          dir.file("stdout") + "' 2> '" + dir.file("stderr") + "'";
-  const int raw = std::system(cmd.c_str());
-  CliResult r;
-  r.status = raw != -1 && WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  r.out = read_file_bytes(dir.file("stdout"));
-  r.err = read_file_bytes(dir.file("stderr"));
-  return r;
-}
-
-std::size_t count_lines(const std::string& s) {
-  std::size_t n = 0;
-  for (char c : s) n += c == '\n';
-  return n;
-}
-
-/// An error run: exit status 1 (a CLI11 parse error may use another non-zero code), and stderr
-/// is exactly one line starting with "smart-taxi: error: ".
-void expect_one_line_error(const CliResult& r, const std::string& must_contain = "") {
-  EXPECT_NE(r.status, 0);
-  EXPECT_NE(r.status, -1) << "the process must exit, not crash";
-  EXPECT_EQ(count_lines(r.err), 1U) << "stderr: " << r.err;
-  EXPECT_FALSE(r.err.empty() || r.err.back() != '\n') << r.err;
-  EXPECT_EQ(r.err.rfind("smart-taxi: error: ", 0), 0U) << r.err;
-  if (!must_contain.empty()) {
-    EXPECT_NE(r.err.find(must_contain), std::string::npos) << r.err;
-  }
+  return run_cli_redirected(args, dir.file("stdin"), dir.file("stdout"), dir.file("stderr"));
 }
 
 const std::string kRolloutHeaderLine = "t,action,obs,reward,terminated,truncated,prob,action_mask\n";

@@ -19,6 +19,7 @@
 
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/store.hpp"
+#include "support/cli.hpp"
 #include "support/csv.hpp"
 #include "support/process.hpp"
 
@@ -100,12 +101,6 @@ std::vector<std::string> temp_files(const fs::path& dir) {
     if (e.path().filename().string().find(".tmp-") != std::string::npos) out.push_back(e.path().string());
   }
   return out;
-}
-
-std::size_t count_lines(const std::string& s) {
-  std::size_t n = 0;
-  for (char c : s) n += c == '\n';
-  return n;
 }
 
 // The failed command's stderr: one line, "smart-taxi: error: ...", with the system's reason.

@@ -23,6 +23,7 @@
 #include "smarttaxi/binfile.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/run_config.hpp"
+#include "support/cli.hpp"
 #include "support/csv.hpp"
 
 namespace smarttaxi::test {
@@ -30,41 +31,10 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct CliResult {
-  int status = -1;  ///< exit status (-1 if the process did not exit normally)
-  std::string out;
-  std::string err;
-};
-
 /// Runs `smart-taxi <args>` (shell words, quoted where needed) with stdin from /dev/null, so
 /// stdout is never a terminal (no delay, no colour unless asked).
 CliResult run_cli(const std::string& args, const fs::path& scratch) {
-  const std::string out = (scratch / "stdout").string();
-  const std::string err = (scratch / "stderr").string();
-  const std::string cmd = "'" + std::string(SMARTTAXI_CLI) + "' " + args + " < /dev/null > '" + out + "' 2> '" + err + "'";
-  const int raw = std::system(cmd.c_str());
-  CliResult r;
-  r.status = raw != -1 && WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-  r.out = read_file_bytes(out);
-  r.err = read_file_bytes(err);
-  return r;
-}
-
-std::size_t count_lines(const std::string& s) {
-  std::size_t n = 0;
-  for (char c : s) n += c == '\n';
-  return n;
-}
-
-/// An error run: a non-zero exit (not a crash), and stderr is one line "smart-taxi: error: ...".
-void expect_one_line_error(const CliResult& r, const std::string& must_contain = "") {
-  EXPECT_NE(r.status, 0);
-  EXPECT_NE(r.status, -1) << "the process must exit, not crash";
-  EXPECT_EQ(count_lines(r.err), 1U) << "stderr: " << r.err;
-  EXPECT_EQ(r.err.rfind("smart-taxi: error: ", 0), 0U) << r.err;
-  if (!must_contain.empty()) {
-    EXPECT_NE(r.err.find(must_contain), std::string::npos) << r.err;
-  }
+  return run_cli_redirected(args, "/dev/null", (scratch / "stdout").string(), (scratch / "stderr").string());
 }
 
 std::vector<std::string> lines_of(const std::string& text) {
