@@ -20,6 +20,7 @@
 #include "smarttaxi/run_config.hpp"
 #include "smarttaxi/session.hpp"
 #include "smarttaxi/store.hpp"
+#include "support/error_of.hpp"
 
 namespace smarttaxi {
 namespace {
@@ -55,16 +56,7 @@ RunConfig small_config() {
   return c;
 }
 
-// The message of the smarttaxi::Error that `f` throws ("" if it throws none).
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using test::error_of;
 
 bool one_line(const std::string& msg) { return !msg.empty() && msg.find('\n') == std::string::npos; }
 

@@ -9,19 +9,12 @@
 #include "smarttaxi/fare_config.hpp"
 #include "smarttaxi/run_config.hpp"
 #include "smarttaxi/toml_text.hpp"
+#include "support/error_of.hpp"
 
 namespace smarttaxi {
 namespace {
 
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using test::error_of;
 
 TEST(ReliabilityFixes, ErrorMessagesAreOneLine) {
   const Error e(std::string("line 8: expected 'false', saw 'fa\n'\r\t\x01"));
