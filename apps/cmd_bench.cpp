@@ -32,6 +32,7 @@ struct LearningFlags {
   std::uint64_t seed_offset = 0;
   bool json = false;
   bool no_rainy = false;
+  std::string start_order = "env";
 };
 
 // One entry of --algos: an algorithm name, "paper" (the study's SARSA), or a model-based
@@ -98,11 +99,12 @@ struct Stats {
   double total_seconds = 0;
   std::int64_t budget_episodes = 0;
   int max_steps = 0;
+  StartOrder start_order = StartOrder::env;
 };
 
 // Default table: train each seed, checking after every episode whether the greedy policy is
 // exactly optimal from all starts.
-Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std::uint64_t offset) {
+Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std::uint64_t offset, StartOrder order) {
   TaxiEnv env;
   const TabularMdp& mdp = env.mdp();
   const PlanningResult vi = value_iteration(mdp);
@@ -112,6 +114,8 @@ Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std
   st.env = "v3";
   st.optimum = initial_mean(mdp, vi.v);
   Preset p = e.preset;
+  p.train.start_order = order;
+  st.start_order = order;
   if (episodes_override > 0) p.train.episodes = episodes_override;
   st.budget_episodes = p.train.episodes;
   st.max_steps = p.train.max_steps;
@@ -162,7 +166,7 @@ Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std
 // TimeLimit (200 steps, as the env runs an episode and as `assess` evaluates it: an improper
 // policy gets a finite value) against the optimum under the same horizon (finite-horizon value
 // iteration; it agrees with the infinite-horizon 4.4349 / 3.9546 to better than 1e-6).
-Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t offset) {
+Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t offset, StartOrder order) {
   TaxiConfig c;
   c.version = version;
   c.is_rainy = true;
@@ -181,6 +185,8 @@ Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t of
   st.optimum = initial_mean(mdp, vi.v);
   st.horizon = c.max_episode_steps;
   Preset p = e.preset;
+  p.train.start_order = order;
+  st.start_order = order;
   st.budget_episodes = p.train.episodes;
   st.max_steps = p.train.max_steps;
   for (int i = 0; i < seeds; ++i) {
@@ -222,6 +228,7 @@ void print_row(const Stats& s, bool json) {
     j["algo"] = s.label;
     j["env"] = s.env;
     j["seeds"] = s.seeds;
+    j["start_order"] = s.start_order == StartOrder::shuffled ? "shuffled" : "env";
     j["seeds_optimal"] = s.seeds_optimal;
     j["optimum"] = s.optimum;
     j["budget_episodes"] = s.budget_episodes;
@@ -267,6 +274,7 @@ void print_row(const Stats& s, bool json) {
 
 void run_learning(const LearningFlags& f) {
   if (f.seeds < 1) throw Error(fmt::format("--seeds must be >= 1, got {}", f.seeds));
+  const StartOrder order = f.start_order == "shuffled" ? StartOrder::shuffled : StartOrder::env;
   std::vector<Entry> entries;
   for (const std::string& n : split_list(f.algos)) entries.push_back(parse_entry(n, false));
   std::vector<Entry> rainy;
@@ -282,13 +290,17 @@ void run_learning(const LearningFlags& f) {
                "presets ('paper' = the study's SARSA). Optimal = greedy policy's undiscounted return equals V* from all\n"
                "300 starts (checked after every episode). Medians over all seeds: a seed that did not get there counts\n"
                "as beyond the budget ('>B' in steps, '>N' in episodes for a budget of N); ranges: fastest .. slowest seed.\n"
-               "steps/s = training env steps per second on one core, evaluation checks excluded.\n\n",
-               f.seeds, f.seed_offset, f.seed_offset);
+               "steps/s = training env steps per second on one core, evaluation checks excluded.\n{}\n",
+               f.seeds, f.seed_offset, f.seed_offset,
+               order == StartOrder::shuffled
+                   ? "Training starts: shuffled cycles through the 300 start states (each once per 300 episodes), not\n"
+                     "Gymnasium's random reset.\n"
+                   : "");
     fmt::print("{:<24} {:>9} {:>26} {:>20} {:>9} {:>9} {:>8} {:>11}\n", "algo", "optimal", "steps to opt: med [range]",
                "episodes: med [rng]", "final", "train", "budget", "steps/s");
   }
   for (const Entry& e : entries) {
-    print_row(run_default(e, f.seeds, f.episodes, f.seed_offset), f.json);
+    print_row(run_default(e, f.seeds, f.episodes, f.seed_offset, order), f.json);
     std::fflush(stdout);
   }
   if (rainy.empty()) return;
@@ -301,7 +313,7 @@ void run_learning(const LearningFlags& f) {
   }
   for (const TaxiVersion v : {TaxiVersion::v3, TaxiVersion::v4}) {
     for (const Entry& e : rainy) {
-      print_row(run_rainy(e, v, f.seeds, f.seed_offset), f.json);
+      print_row(run_rainy(e, v, f.seeds, f.seed_offset, order), f.json);
       std::fflush(stdout);
     }
   }
@@ -333,6 +345,11 @@ CLI::App* add_bench(CLI::App& app) {
                        "was not tuned on)")
       ->capture_default_str();
   learning->add_flag("--no-rainy", f->no_rainy, "Skip the rainy runs");
+  learning->add_option("--start-order", f->start_order,
+                       "Where training episodes start: 'env' (Gymnasium's random reset) or 'shuffled' (after each reset the "
+                       "episode moves to the next of a shuffled cycle through all start states, each once per cycle)")
+      ->check(CLI::IsMember({"env", "shuffled"}))
+      ->capture_default_str();
   learning->add_flag("--json", f->json, "One JSON object per algorithm per line instead of the table");
   learning->callback([f] { run_learning(*f); });
   return bench;

@@ -48,6 +48,10 @@ void RunFlags::add_to(CLI::App& cmd, bool with_algo, bool with_hyper) {
       ->check(CLI::IsMember({"all", "gym", "study"}));
   cmd.add_option("--exploit", exploit, "Actions the greedy choice ranges over: all, gym or study")
       ->check(CLI::IsMember({"all", "gym", "study"}));
+  cmd.add_option("--start-order", start_order,
+                 "Where training episodes start: env (Gymnasium's random reset; default) or shuffled (after each "
+                 "reset the episode moves to the next of a shuffled cycle through the 300 starts, each once per cycle)")
+      ->check(CLI::IsMember({"env", "shuffled"}));
   cmd.add_option("--seed", seed, "Seed of the env's first reset and of the agent's generator (default 0)");
   cmd.add_option("--version", version, "Taxi version: v3 (Gymnasium 1.2.3) or v4 (Gymnasium 1.3+)")
       ->check(CLI::IsMember({"v3", "v4"}));
@@ -69,7 +73,7 @@ void RunFlags::add_to(CLI::App& cmd, bool with_algo, bool with_hyper) {
 
 bool RunFlags::any_given() const {
   return algo || preset || episodes || max_steps || time_limit || alpha || gamma || epsilon || epsilon_decay ||
-         epsilon_min || initial_q || planning_steps || seed || explore || exploit || version || rainy || fickle ||
+         epsilon_min || initial_q || planning_steps || seed || explore || exploit || start_order || version || rainy || fickle ||
          rainy_probability || fickle_probability || weather || weather_blind || weather_fixed || reward ||
          checkpoint_every || !config_file.empty();
 }
@@ -117,6 +121,7 @@ void apply_agent_flags(const RunFlags& f, RunConfig& c) {
   if (f.exploit) a.exploit = parse_mask_kind(*f.exploit);
   if (f.episodes) c.train.episodes = *f.episodes;
   if (f.max_steps) c.train.max_steps = *f.max_steps;
+  if (f.start_order) c.train.start_order = parse_start_order(*f.start_order);
   if (f.seed) {
     if (*f.seed > static_cast<std::uint64_t>(INT64_MAX)) throw Error("--seed must be below 2^63");
     c.train.env_seed = *f.seed;

@@ -22,6 +22,7 @@ struct RunFlags {
   std::optional<int> planning_steps;
   std::optional<std::uint64_t> seed;
   std::optional<std::string> explore, exploit;
+  std::optional<std::string> start_order;
   std::optional<std::string> version;
   bool rainy = false;
   bool fickle = false;

@@ -68,6 +68,11 @@ class TaxiEnv {
             model_->action_mask(next)};
   }
 
+  /// Moves the episode just reset to start state s instead (Gymnasium's `env.unwrapped.s = s`
+  /// after `reset()`): the generator, the step counter and a pending fickle change are those of
+  /// the reset. Throws smarttaxi::Error for a state outside the model or before any reset.
+  ResetResult set_start(std::uint32_t s);
+
   /// Current state (Gymnasium's `env.unwrapped.s`).
   std::uint32_t state() const { return state_; }
   /// Last action, or -1 after reset (Gymnasium's `lastaction = None`).

@@ -49,6 +49,12 @@ class Metered {
     start_weather_ = metered_weather_index(env_);
     return r;
   }
+  /// Moves the episode just reset to start state s (envs with `set_start`: TaxiEnv).
+  ResetResult set_start(std::uint32_t s)
+    requires requires(Env& e) { e.set_start(s); }
+  {
+    return env_.set_start(s);
+  }
   /// Weather at the start of the current episode (-1 without weather).
   int start_weather() const { return start_weather_; }
   StepResult step_unchecked(std::uint32_t a) {

@@ -63,6 +63,14 @@ ModelKind parse_model_kind(std::string_view text) {
 
 const char* model_kind_name(ModelKind k) { return k == ModelKind::counts ? "counts" : "deterministic"; }
 
+StartOrder parse_start_order(std::string_view text) {
+  if (text == "env") return StartOrder::env;
+  if (text == "shuffled") return StartOrder::shuffled;
+  throw Error(fmt::format("unknown start order '{}': expected env or shuffled", text));
+}
+
+const char* start_order_name(StartOrder o) { return o == StartOrder::shuffled ? "shuffled" : "env"; }
+
 void AgentConfig::validate() const {
   if (static_cast<int>(algo) >= kNumAlgos) throw Error("unknown algorithm id");
   alpha.validate("alpha", 0.0, 1.0, true);

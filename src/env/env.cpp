@@ -45,6 +45,13 @@ std::uint32_t TaxiEnv::apply_fickle(std::uint32_t next) {
   return model_->with_dest(next, pick);
 }
 
+ResetResult TaxiEnv::set_start(std::uint32_t s) {
+  if (!has_reset_) throw Error("set_start() called before reset(): reset the environment first");
+  model_->check_state(s);
+  state_ = s;
+  return {state_, 1.0, model_->action_mask(state_)};
+}
+
 TaxiEnv::Snapshot TaxiEnv::snapshot() const {
   return {rng_.get_state(), state_, last_action_, elapsed_, fickle_step_, has_reset_, has_rng_};
 }

@@ -38,6 +38,9 @@ void RunConfig::validate() const {
   agent.validate();
   train.validate();
   if (checkpoint_every < 0) throw Error(fmt::format("checkpoint_every must be >= 0, got {}", checkpoint_every));
+  if (env_kind != EnvKind::taxi && train.start_order == StartOrder::shuffled) {
+    throw Error("start order 'shuffled' works only on the taxi env (the weather env's start draws the weather too)");
+  }
   if (env_kind != EnvKind::taxi && agent.algo == Algo::shortest_path) {
     throw Error("shortest-path works only on the taxi env");
   }
@@ -199,6 +202,8 @@ std::string to_toml(const RunConfig& c) {
   out += fmt::format("max_steps = {}            # per episode, on top of the env's time limit; 0 = none\n", t.max_steps);
   out += fmt::format("env_seed = {}\n", t.env_seed);
   out += fmt::format("agent_seed = {}\n", t.agent_seed);
+  out += fmt::format("start_order = \"{}\"   # env (Gymnasium's reset) or shuffled (each start once per cycle)\n",
+                     start_order_name(t.start_order));
   out += fmt::format("checkpoint_every = {}   # episodes; 0 = no checkpoints\n\n", c.checkpoint_every);
   out += fare_weather_toml(c.tariff, c.weather);
   return out;
@@ -253,11 +258,12 @@ void apply_toml(RunConfig& c, std::string_view text, std::string_view source) {
   ag.get("lambda", a.lambda);
 
   TableReader tr(sub_table(doc, "train", source), "train.", source);
-  tr.known({"episodes", "max_steps", "env_seed", "agent_seed", "checkpoint_every"});
+  tr.known({"episodes", "max_steps", "env_seed", "agent_seed", "start_order", "checkpoint_every"});
   tr.get("episodes", c.train.episodes);
   tr.get("max_steps", c.train.max_steps);
   tr.get("env_seed", c.train.env_seed);
   tr.get("agent_seed", c.train.agent_seed);
+  tr.get_str("start_order", [&](std::string_view v) { c.train.start_order = parse_start_order(v); });
   tr.get("checkpoint_every", c.checkpoint_every);
 
   if (doc.get("fare") || doc.get("weather")) {

@@ -136,6 +136,8 @@ std::int64_t TrainingSession::run(std::int64_t max_episodes, const std::function
   o.episodes = n;
   o.max_steps = config_.train.max_steps;
   o.first_episode = episodes_done();
+  o.start_order = config_.train.start_order;
+  o.start_seed = config_.train.env_seed;
   if (!im.seeded) {
     o.env_seed = Seed(config_.train.env_seed);
     o.agent_seed = config_.train.agent_seed;

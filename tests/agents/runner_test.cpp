@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "smarttaxi/agents.hpp"
 #include "test_mdps.hpp"
 
@@ -34,6 +36,73 @@ TEST(Runner, RecordsReturnStepsPenaltiesAndStops) {
   }
   EXPECT_EQ(sum.steps, total);
   EXPECT_DOUBLE_EQ(recs[2].epsilon, 0.5 * 0.9 * 0.9);
+}
+
+TEST(Runner, ShuffledStartsVisitEveryStartOncePerCycle) {
+  TaxiEnv env;
+  const std::vector<std::uint32_t> starts = env.mdp().start_states();
+  ASSERT_EQ(starts.size(), 300U);
+  AgentConfig c;
+  RandomAgent ag(env.num_states(), env.num_actions(), c, {}, {}, 1);
+  TrainOptions o;
+  o.episodes = 900;
+  o.max_steps = 5;
+  o.start_order = StartOrder::shuffled;
+  o.start_seed = 7;
+  std::vector<std::uint32_t> seen;
+  train(env, ag, o, [&](const EpisodeRecord& r) { seen.push_back(r.start); });
+  ASSERT_EQ(seen.size(), 900U);
+  for (int cyc = 0; cyc < 3; ++cyc) {
+    std::vector<std::uint32_t> block(seen.begin() + cyc * 300, seen.begin() + (cyc + 1) * 300);
+    std::sort(block.begin(), block.end());
+    EXPECT_EQ(block, starts) << "cycle " << cyc;  // each start exactly once
+  }
+  // Cycles are shuffled differently, and not in table order.
+  EXPECT_FALSE(std::equal(seen.begin(), seen.begin() + 300, seen.begin() + 300));
+  EXPECT_FALSE(std::equal(seen.begin(), seen.begin() + 300, starts.begin()));
+
+  // A resumed run (first_episode = 450) continues the same order; another seed gives another.
+  TaxiEnv env2;
+  RandomAgent ag2(env2.num_states(), env2.num_actions(), c, {}, {}, 1);
+  o.episodes = 450;
+  o.first_episode = 450;
+  std::vector<std::uint32_t> tail;
+  train(env2, ag2, o, [&](const EpisodeRecord& r) { tail.push_back(r.start); });
+  EXPECT_TRUE(std::equal(tail.begin(), tail.end(), seen.begin() + 450));
+  o.first_episode = 0;
+  o.start_seed = 8;
+  std::vector<std::uint32_t> other;
+  train(env2, ag2, o, [&](const EpisodeRecord& r) { other.push_back(r.start); });
+  EXPECT_FALSE(std::equal(other.begin(), other.end(), seen.begin()));
+}
+
+TEST(Runner, EnvStartOrderRecordsTheResetState) {
+  // The default order is the env's reset: the recorded start is what reset(seed) returns.
+  TaxiEnv env;
+  AgentConfig c;
+  RandomAgent ag(env.num_states(), env.num_actions(), c, {}, {}, 1);
+  TrainOptions o;
+  o.episodes = 1;
+  o.env_seed = Seed(42);
+  std::uint32_t start = 999;
+  train(env, ag, o, [&](const EpisodeRecord& r) { start = r.start; });
+  TaxiEnv ref;
+  EXPECT_EQ(start, ref.reset(Seed(42)).obs);
+}
+
+TEST(TaxiEnv, SetStartMovesTheResetEpisode) {
+  TaxiEnv env;
+  EXPECT_THROW(env.set_start(0), Error);  // before any reset
+  env.reset(Seed(3));
+  const TaxiEnv::Snapshot before = env.snapshot();
+  const std::uint32_t s = env.model().encode(TaxiState{4, 1, 0, 2});
+  const ResetResult r = env.set_start(s);
+  EXPECT_EQ(r.obs, s);
+  EXPECT_EQ(r.action_mask, env.model().action_mask(s));
+  EXPECT_EQ(env.state(), s);
+  EXPECT_EQ(env.snapshot().rng, before.rng);  // the generator is untouched
+  EXPECT_EQ(env.step(1).obs, env.model().encode(TaxiState{3, 1, 0, 2}));  // north from (4,1)
+  EXPECT_THROW(env.set_start(500), Error);
 }
 
 TEST(Runner, TabularEnvChain) {

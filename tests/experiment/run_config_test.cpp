@@ -19,6 +19,7 @@ TEST(RunConfig, TomlRoundTripIsExact) {
   c.train.env_seed = 123456789012345ULL;
   c.checkpoint_every = 250;
   c.tariff.per_cell = 80;
+  c.train.start_order = StartOrder::shuffled;
   const std::string text = to_toml(c);
   RunConfig back;
   apply_toml(back, text, "test.toml");
@@ -30,6 +31,10 @@ TEST(RunConfig, TomlRoundTripIsExact) {
   EXPECT_EQ(back.train.env_seed, 123456789012345ULL);
   EXPECT_EQ(back.tariff.per_cell, 80);
   EXPECT_EQ(back.agent.explore, MaskKind::study);
+  EXPECT_EQ(back.train.start_order, StartOrder::shuffled);
+  RunConfig plain;
+  apply_toml(plain, "[train]\nepisodes = 5\n", "p.toml");
+  EXPECT_EQ(plain.train.start_order, StartOrder::env);  // older files: Gymnasium's reset
 }
 
 TEST(RunConfig, PartialFileKeepsOtherValues) {
@@ -63,6 +68,8 @@ TEST(RunConfig, BadFilesAreRefusedWithTheKey) {
   expect_error("[nonsense]\n", "nonsense");
   expect_error("[agent\n", "line 1");
   expect_error("[agent]\nepsilon = { kind = \"cosine\" }\n", "cosine");
+  expect_error("[train]\nstart_order = \"sorted\"\n", "sorted");
+  expect_error("[env]\nkind = \"weather\"\n[train]\nstart_order = \"shuffled\"\n", "taxi env");
 }
 
 TEST(RunConfig, MissingFileIsOneLine) {

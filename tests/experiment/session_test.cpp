@@ -63,6 +63,23 @@ TEST(Session, ResumeIsBitIdenticalForEveryLearningAgent) {
   }
 }
 
+TEST(Session, ShuffledStartsResumeBitIdenticalAndChangeTheRun) {
+  RunConfig c = config_for(Algo::sarsa);
+  c.train.start_order = StartOrder::shuffled;
+  expect_resume_identical(c);
+  TrainingSession shuffled(c);
+  shuffled.run(c.train.episodes);
+  c.train.start_order = StartOrder::env;
+  TrainingSession plain(c);
+  plain.run(c.train.episodes);
+  ASSERT_EQ(shuffled.episodes().size(), plain.episodes().size());
+  std::size_t other = 0;
+  for (std::size_t i = 0; i < plain.episodes().size(); ++i) {
+    other += shuffled.episodes()[i].rec.start != plain.episodes()[i].rec.start ? 1 : 0;
+  }
+  EXPECT_GT(other, plain.episodes().size() / 2);  // the starts are not the env's draws
+}
+
 TEST(Session, ResumeIsBitIdenticalOnStochasticEnvs) {
   RunConfig rainy = config_for(Algo::dyna_q, EnvKind::taxi, true);
   rainy.agent.planning_steps = 5;

@@ -9,6 +9,7 @@
 #include <string_view>
 
 #include "smarttaxi/agents/schedule.hpp"
+#include "smarttaxi/agents/start_order.hpp"
 
 namespace smarttaxi {
 
@@ -54,6 +55,9 @@ enum class ModelKind : std::uint8_t {
 };
 /// "deterministic" / "counts". Throws smarttaxi::Error otherwise.
 ModelKind parse_model_kind(std::string_view text);
+/// "env" or "shuffled"; throws smarttaxi::Error for anything else.
+StartOrder parse_start_order(std::string_view text);
+const char* start_order_name(StartOrder o);
 const char* model_kind_name(ModelKind k);
 
 /// Every hyperparameter of every algorithm family, with defaults. Fields an algorithm does not
@@ -104,6 +108,9 @@ struct TrainConfig {
   std::uint64_t env_seed = 0;
   /// Seed of the agent's own generator (exploration, tie-breaks, planning draws).
   std::uint64_t agent_seed = 0;
+  /// Where episodes start: the env's reset (Gymnasium's) or a shuffled cycle through all start
+  /// states (runner.hpp's StartOrder; its order is seeded with env_seed).
+  StartOrder start_order = StartOrder::env;
   /// Throws smarttaxi::Error on an out-of-range value.
   void validate() const;
 };

@@ -71,6 +71,8 @@ TrainResult run_learning(Env& env, Agent& agent, Algo algo, const TrainConfig& t
   o.max_steps = tc.max_steps;
   o.env_seed = Seed(tc.env_seed);
   o.agent_seed = tc.agent_seed;
+  o.start_order = tc.start_order;
+  o.start_seed = tc.env_seed;
   using Clock = std::chrono::steady_clock;
   Clock::duration in_callback{};
   const auto t0 = Clock::now();

@@ -8,8 +8,11 @@
 #include <cstdint>
 #include <optional>
 #include <type_traits>
+#include <vector>
 
+#include "smarttaxi/agents/start_order.hpp"
 #include "smarttaxi/env.hpp"
+#include "smarttaxi/error.hpp"
 #include "smarttaxi/mdp.hpp"
 #include "smarttaxi/rng.hpp"
 
@@ -39,6 +42,13 @@ concept LearningAgent = requires(A& ag, std::uint32_t s, double r, bool b, std::
   { ag.alpha() } -> std::convertible_to<double>;
 };
 
+/// Start `episode` of the shuffled order: cycle c = episode / n of the n `starts` is a
+/// Fisher–Yates shuffle drawn from a FastRng seeded with splitmix64 of `seed` and c, so any
+/// episode's start follows from (seed, episode) alone and a resumed run continues the order.
+/// `cycle` (size n) caches the shuffle of `cached_cycle`; pass -1 to force a refill.
+std::uint32_t shuffled_start(const std::vector<std::uint32_t>& starts, std::uint64_t seed, std::int64_t episode,
+                             std::vector<std::uint32_t>& cycle, std::int64_t& cached_cycle);
+
 /// How `train` runs.
 struct TrainOptions {
   std::int64_t episodes = 1000;  ///< episodes to run
@@ -49,11 +59,14 @@ struct TrainOptions {
   /// Reseed the agent's generator before the first episode; nullopt = keep its state.
   std::optional<std::uint64_t> agent_seed = 0;
   std::int64_t first_episode = 0;  ///< schedule index of the first episode (resumed runs)
+  StartOrder start_order = StartOrder::env;  ///< where episodes start
+  std::uint64_t start_seed = 0;  ///< seed of the shuffled order (StartOrder::shuffled)
 };
 
 /// What happened in one episode.
 struct EpisodeRecord {
   std::int64_t episode = 0;      ///< schedule index
+  std::uint32_t start = 0;       ///< start state
   double ret = 0;                ///< undiscounted return
   int steps = 0;                 ///< env steps
   int penalties = 0;             ///< number of −10 rewards (illegal pickup / dropoff)
@@ -81,13 +94,27 @@ TrainSummary train(Env& env, Agent& agent, const TrainOptions& options, Callback
   TrainSummary sum;
   if (options.agent_seed) agent.seed(*options.agent_seed);
   const int cap = options.max_steps > 0 ? options.max_steps : 0x7fffffff;
+  const bool shuffled = options.start_order == StartOrder::shuffled;
+  std::vector<std::uint32_t> starts;
+  std::vector<std::uint32_t> cycle;
+  std::int64_t cached_cycle = -1;
+  if (shuffled) {
+    if constexpr (!requires(Env& e, std::uint32_t x) { e.set_start(x); }) {
+      throw Error("start order 'shuffled' needs an environment that can set its start state");
+    }
+    starts = env.mdp().start_states();
+  }
   for (std::int64_t i = 0; i < options.episodes; ++i) {
     const std::int64_t ep = options.first_episode + i;
     agent.begin_episode(ep);
     std::uint32_t s = (i == 0 && options.env_seed) ? env.reset(*options.env_seed).obs : env.reset().obs;
+    if constexpr (requires(Env& e, std::uint32_t x) { e.set_start(x); }) {
+      if (shuffled) s = env.set_start(shuffled_start(starts, options.start_seed, ep, cycle, cached_cycle)).obs;
+    }
     std::uint32_t a = agent.begin(s);
     EpisodeRecord rec;
     rec.episode = ep;
+    rec.start = s;
     rec.epsilon = agent.epsilon();
     rec.alpha = agent.alpha();
     double ret = 0;
@@ -150,6 +177,12 @@ class TabularEnv {
   ResetResult reset() {
     state_ = sample_cumulative(mdp_->initial_cum, mdp_->initial_index, rng_.random());
     elapsed_ = 0;
+    return {state_, 1.0, all_mask()};
+  }
+  /// Moves the episode just reset to state s (s < num_states()).
+  ResetResult set_start(std::uint32_t s) {
+    SMARTTAXI_CHECK(s < mdp_->num_states);
+    state_ = s;
     return {state_, 1.0, all_mask()};
   }
   /// One step; the caller guarantees a < num_actions().
