@@ -135,6 +135,9 @@ void train_main(const TrainOpts& o) {
   // Exact check of the greedy policy after each episode (deterministic env only: cheap).
   const bool deterministic = !config.stochastic();
   std::int64_t first_optimal = -1;
+  std::int64_t steps_to_optimal = -1;
+  std::int64_t steps = 0;  // env steps so far, the episodes before a resume included
+  for (const EpisodeMetrics& m : session->episodes()) steps += m.rec.steps;
   std::vector<double> v_star;
   std::vector<std::uint32_t> starts;
   if (deterministic) {
@@ -148,9 +151,11 @@ void train_main(const TrainOpts& o) {
   while (!session->finished()) {
     session->run(chunk, [&](const EpisodeMetrics& m) {
       progress.add(1);
+      steps += m.rec.steps;
       if (deterministic && first_optimal < 0 &&
           is_exactly_optimal(session->mdp(), session->greedy(), v_star, starts, config.taxi.max_episode_steps)) {
         first_optimal = m.rec.episode;
+        steps_to_optimal = steps;
       }
     });
     if (config.checkpoint_every > 0) write_file_atomic(dir / "checkpoint.bin", session->checkpoint());
@@ -158,7 +163,7 @@ void train_main(const TrainOpts& o) {
   progress.finish();
 
   meta.finished_at = utc_now();
-  const RunSummary summary = summarize(*session, first_optimal);
+  const RunSummary summary = summarize(*session, first_optimal, steps_to_optimal);
   write_file_atomic(dir / "checkpoint.bin", session->checkpoint());
   // The store first, the run folder (summary.json last) after: a kill in between leaves a
   // folder without summary.json, which --resume completes. The other order would leave the

@@ -113,6 +113,32 @@ fs::path* ToolTest::root_ = nullptr;
 
 // ---- eval ----------------------------------------------------------------------------------
 
+TEST_F(ToolTest, TrainSummaryCountsTheStepsToTheOptimumAndKeepsTheStartOrder) {
+  // Dyna-Q gets there within 200 episodes; the start order is written to config.toml.
+  const fs::path dir = scratch() / "shuffled";
+  const CliResult r = run_cli("train --algo dyna-q --episodes 200 --seed 5 --start-order shuffled --no-plots -q --out " +
+                                  q(dir) + " --db " + q(scratch() / "shuffled.db"),
+                              scratch());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(read_file(dir / "config.toml").find("start_order = \"shuffled\""), std::string::npos);
+  const nlohmann::json summary = nlohmann::json::parse(read_file(dir / "summary.json"));
+  const auto first = summary.at("first_optimal_episode").get<std::int64_t>();
+  ASSERT_GE(first, 0);
+  // steps_to_optimal = the steps of episodes 0..first in metrics.csv (column "steps").
+  std::ifstream csv(dir / "metrics.csv");
+  std::string line;
+  std::getline(csv, line);
+  const std::vector<std::string_view> head = split_csv_line(line);
+  ASSERT_GE(head.size(), 3U);
+  ASSERT_EQ(head[2], "steps");
+  std::int64_t steps = 0;
+  for (std::int64_t e = 0; e <= first && std::getline(csv, line); ++e) {
+    steps += std::stoll(std::string(split_csv_line(line)[2]));
+  }
+  EXPECT_EQ(summary.at("steps_to_optimal").get<std::int64_t>(), steps);
+  EXPECT_GT(steps, first);
+}
+
 TEST_F(ToolTest, EvalJsonAgreesWithTheLibraryAndTheTrainingSummary) {
   const CliResult r = run_cli("eval " + q(run_dir()) + " --json --episodes 200 --seed 11", scratch());
   ASSERT_EQ(r.status, 0) << r.err;
