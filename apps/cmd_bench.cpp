@@ -228,7 +228,7 @@ void print_row(const Stats& s, bool json) {
     j["algo"] = s.label;
     j["env"] = s.env;
     j["seeds"] = s.seeds;
-    j["start_order"] = s.start_order == StartOrder::shuffled ? "shuffled" : "env";
+    j["start_order"] = start_order_name(s.start_order);
     j["seeds_optimal"] = s.seeds_optimal;
     j["optimum"] = s.optimum;
     j["budget_episodes"] = s.budget_episodes;
@@ -274,7 +274,7 @@ void print_row(const Stats& s, bool json) {
 
 void run_learning(const LearningFlags& f) {
   if (f.seeds < 1) throw Error(fmt::format("--seeds must be >= 1, got {}", f.seeds));
-  const StartOrder order = f.start_order == "shuffled" ? StartOrder::shuffled : StartOrder::env;
+  const StartOrder order = parse_start_order(f.start_order);
   std::vector<Entry> entries;
   for (const std::string& n : split_list(f.algos)) entries.push_back(parse_entry(n, false));
   std::vector<Entry> rainy;

@@ -68,9 +68,10 @@ class TaxiEnv {
             model_->action_mask(next)};
   }
 
-  /// Moves the episode just reset to start state s instead (Gymnasium's `env.unwrapped.s = s`
-  /// after `reset()`): the generator, the step counter and a pending fickle change are those of
-  /// the reset. Throws smarttaxi::Error for a state outside the model or before any reset.
+  /// Sets the current state to s (Gymnasium's `env.unwrapped.s = s`); meant right after
+  /// `reset()`, to start the episode elsewhere. Only the state changes: the generator, the step
+  /// counter and a pending fickle change stay as they are. Throws smarttaxi::Error for a state
+  /// outside the model or before any reset.
   ResetResult set_start(std::uint32_t s);
 
   /// Current state (Gymnasium's `env.unwrapped.s`).

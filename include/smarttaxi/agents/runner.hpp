@@ -95,11 +95,12 @@ TrainSummary train(Env& env, Agent& agent, const TrainOptions& options, Callback
   if (options.agent_seed) agent.seed(*options.agent_seed);
   const int cap = options.max_steps > 0 ? options.max_steps : 0x7fffffff;
   const bool shuffled = options.start_order == StartOrder::shuffled;
+  constexpr bool kCanSetStart = requires(Env& e, std::uint32_t x) { e.set_start(x); };
   std::vector<std::uint32_t> starts;
   std::vector<std::uint32_t> cycle;
   std::int64_t cached_cycle = -1;
   if (shuffled) {
-    if constexpr (!requires(Env& e, std::uint32_t x) { e.set_start(x); }) {
+    if constexpr (!kCanSetStart) {
       throw Error("start order 'shuffled' needs an environment that can set its start state");
     }
     starts = env.mdp().start_states();
@@ -108,7 +109,7 @@ TrainSummary train(Env& env, Agent& agent, const TrainOptions& options, Callback
     const std::int64_t ep = options.first_episode + i;
     agent.begin_episode(ep);
     std::uint32_t s = (i == 0 && options.env_seed) ? env.reset(*options.env_seed).obs : env.reset().obs;
-    if constexpr (requires(Env& e, std::uint32_t x) { e.set_start(x); }) {
+    if constexpr (kCanSetStart) {
       if (shuffled) s = env.set_start(shuffled_start(starts, options.start_seed, ep, cycle, cached_cycle)).obs;
     }
     std::uint32_t a = agent.begin(s);

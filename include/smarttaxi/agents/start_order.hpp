@@ -12,7 +12,7 @@ enum class StartOrder : std::uint8_t {
   shuffled,  ///< stratified starts: after the env's reset (its generator advances as usual) the
              ///< episode is moved to the next state of a shuffled cycle through all start states,
              ///< so each start begins one episode in every cycle (a form of exploring starts,
-             ///< S&B §5.3). Needs an env with `set_start` (TaxiEnv, TabularEnv).
+             ///< S&B §5.3). Needs an env with `set_start` (TaxiEnv, TabularEnv, Metered<TaxiEnv>).
 };
 
 }  // namespace smarttaxi
