@@ -133,37 +133,19 @@ void train_main(const TrainOpts& o) {
   } mark_failed{stored_finished ? nullptr : store.get(), run_id};
 
   // Exact check of the greedy policy after each episode (deterministic env only: cheap).
-  const bool deterministic = !config.stochastic();
-  std::int64_t first_optimal = -1;
-  std::int64_t steps_to_optimal = -1;
-  std::int64_t steps = 0;  // env steps so far, the episodes before a resume included
-  for (const EpisodeMetrics& m : session->episodes()) steps += m.rec.steps;
-  std::vector<double> v_star;
-  std::vector<std::uint32_t> starts;
-  if (deterministic) {
-    v_star = optimum_for(config, session->mdp()).v;
-    starts = session->mdp().start_states();
-  }
+  session->track_first_optimal(1);
   const std::int64_t total = config.train.episodes;
   Progress progress(total, "train", "episodes", !o.quiet);
   progress.add(session->episodes_done());
   const std::int64_t chunk = config.checkpoint_every > 0 ? config.checkpoint_every : total;
   while (!session->finished()) {
-    session->run(chunk, [&](const EpisodeMetrics& m) {
-      progress.add(1);
-      steps += m.rec.steps;
-      if (deterministic && first_optimal < 0 &&
-          is_exactly_optimal(session->mdp(), session->greedy(), v_star, starts, config.taxi.max_episode_steps)) {
-        first_optimal = m.rec.episode;
-        steps_to_optimal = steps;
-      }
-    });
+    session->run(chunk, [&](const EpisodeMetrics&) { progress.add(1); });
     if (config.checkpoint_every > 0) write_file_atomic(dir / "checkpoint.bin", session->checkpoint());
   }
   progress.finish();
 
   meta.finished_at = utc_now();
-  const RunSummary summary = summarize(*session, first_optimal, steps_to_optimal);
+  const RunSummary summary = summarize(*session);
   write_file_atomic(dir / "checkpoint.bin", session->checkpoint());
   // The store first, the run folder (summary.json last) after: a kill in between leaves a
   // folder without summary.json, which --resume completes. The other order would leave the

@@ -27,9 +27,11 @@ struct BinHeader {
 };
 
 /// Version 2: checkpoints hold the agents' SplitMix64 state (version 1 held xoshiro256++'s; such
-/// a checkpoint cannot be resumed bit-identically and is refused). Q-tables are the same in both
-/// versions, and version 1 Q-tables are read.
-inline constexpr std::uint32_t kBinFormatVersion = 2;
+/// a checkpoint cannot be resumed bit-identically and is refused). Version 3: each episode record
+/// in a checkpoint holds its start state, and the checkpoint ends with the first optimal episode
+/// and its steps. A checkpoint of an older version is refused; Q-tables are the same in all
+/// versions, and older Q-tables are read.
+inline constexpr std::uint32_t kBinFormatVersion = 3;
 
 /// Serializes header + payload into the file bytes.
 std::string encode_binfile(const BinHeader& header, std::string_view payload);

@@ -42,9 +42,9 @@ struct RunSummary {
   std::int64_t steps_to_optimal = -1;
 };
 
-/// Computes the summary of a session (its assessment included).
-RunSummary summarize(const TrainingSession& session, std::int64_t first_optimal_episode = -1,
-                     std::int64_t steps_to_optimal = -1);
+/// Computes the summary of a session (its assessment included; the first optimal episode and its
+/// steps as the session tracked them, see TrainingSession::track_first_optimal).
+RunSummary summarize(const TrainingSession& session);
 
 /// The version string of this build ("smart-taxi 0.1.0").
 std::string tool_version();

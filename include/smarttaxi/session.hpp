@@ -42,6 +42,17 @@ class TrainingSession {
   /// Trains up to `max_episodes` more episodes (never past config.train.episodes); calls
   /// `on_episode` after each. Returns the number run.
   std::int64_t run(std::int64_t max_episodes, const std::function<void(const EpisodeMetrics&)>& on_episode = {});
+  /// On a deterministic env, checks after every `every`-th episode (episode index + 1 a
+  /// multiple of `every`) whether the greedy policy is exactly optimal from every start, until it
+  /// is; 0 = no checks (the default; stochastic envs are never checked). The check's time is not
+  /// training time. The result is kept in checkpoints, so a resumed run reports what the
+  /// uninterrupted one would (call this again after `resume`).
+  void track_first_optimal(int every = 1);
+  /// Index of the first checked episode after which the greedy policy was exactly optimal; -1 if
+  /// none (yet) or not tracked.
+  std::int64_t first_optimal_episode() const;
+  /// Env steps up to and including that episode; -1 likewise.
+  std::int64_t steps_to_optimal() const;
   /// Episodes trained so far.
   std::int64_t episodes_done() const;
   /// All episodes are done.

@@ -100,27 +100,13 @@ BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
   }
   try {
     TrainingSession s(c);
-    const bool deterministic = !c.stochastic();
-    std::vector<double> v_star;
-    std::vector<std::uint32_t> starts;
-    if (deterministic) {
-      v_star = optimum_for(c, s.mdp()).v;
-      starts = s.mdp().start_states();
-    }
-    std::int64_t first = -1, steps_to = -1, steps = 0;
-    const int every = std::max(1, o.optimal_check_every);
+    s.track_first_optimal(std::max(1, o.optimal_check_every));
     std::vector<double> returns;
     if (o.keep_returns) returns.reserve(static_cast<std::size_t>(c.train.episodes));
     s.run(c.train.episodes, [&](const EpisodeMetrics& m) {
-      steps += m.rec.steps;
       if (o.keep_returns) returns.push_back(m.rec.ret);
-      if (deterministic && first < 0 && (m.rec.episode + 1) % every == 0 &&
-          is_exactly_optimal(s.mdp(), s.greedy(), v_star, starts, c.taxi.max_episode_steps)) {
-        first = m.rec.episode;
-        steps_to = steps;
-      }
     });
-    const RunSummary summary = summarize(s, first, steps_to);
+    const RunSummary summary = summarize(s);
     meta.finished_at = utc_now();
     if (store) {
       store->finish_run(id, "finished", summary.train_seconds, summary_json(c, meta, summary), episode_rows(s),

@@ -56,7 +56,7 @@ std::string exact_evaluation_json(const Assessment& a) { return exact_object(a).
 
 std::string income_json(const RunConfig& config, const RunSummary& s) { return income_object(config, s).dump(); }
 
-RunSummary summarize(const TrainingSession& session, std::int64_t first_optimal_episode, std::int64_t steps_to_optimal) {
+RunSummary summarize(const TrainingSession& session) {
   RunSummary s;
   const auto& eps = session.episodes();
   s.episodes = static_cast<std::int64_t>(eps.size());
@@ -82,8 +82,8 @@ RunSummary summarize(const TrainingSession& session, std::int64_t first_optimal_
   s.income = session.meter().cumulative();
   s.income_by_weather = session.meter().by_weather();
   s.train_seconds = session.train_seconds();
-  s.first_optimal_episode = first_optimal_episode;
-  s.steps_to_optimal = steps_to_optimal;
+  s.first_optimal_episode = session.first_optimal_episode();
+  s.steps_to_optimal = session.steps_to_optimal();
   return s;
 }
 
@@ -98,6 +98,7 @@ std::string summary_json(const RunConfig& c, const RunMeta& meta, const RunSumma
   j["preset"] = c.preset;
   j["env"] = c.env_id();
   j["env_seed"] = c.train.env_seed;
+  j["start_order"] = start_order_name(c.train.start_order);
   j["agent_seed"] = c.train.agent_seed;
   j["episodes"] = s.episodes;
   j["total_steps"] = s.total_steps;

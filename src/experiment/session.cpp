@@ -6,9 +6,11 @@
 #include <fmt/format.h>
 
 #include "smarttaxi/agents/dyna.hpp"
+#include "smarttaxi/agents/evaluate.hpp"
 #include "smarttaxi/agents/masks.hpp"
 #include "smarttaxi/agents/presets.hpp"
 #include "smarttaxi/agents/tabular.hpp"
+#include "smarttaxi/assess.hpp"
 #include "smarttaxi/binfile.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
@@ -76,7 +78,7 @@ AgentVariant make_agent(const RunConfig& c, std::uint32_t S, const ActionMasks& 
                           algo_name(a.algo)));
 }
 
-constexpr std::string_view kCheckpointTag = "smart-taxi training session v1";
+constexpr std::string_view kCheckpointTag = "smart-taxi training session v2";
 
 }  // namespace
 
@@ -87,6 +89,13 @@ struct TrainingSession::Impl {
   std::vector<EpisodeMetrics> episodes;
   bool seeded = false;
   double seconds = 0;
+  // First exact optimum (track_first_optimal): checked every `check_every` episodes, 0 = off.
+  int check_every = 0;
+  std::int64_t first_optimal = -1;
+  std::int64_t steps_to_optimal = -1;
+  std::int64_t steps = 0;  // env steps of all episodes so far
+  std::vector<double> v_star;
+  std::vector<std::uint32_t> starts;
 
   Impl(const RunConfig& c, EnvVariant e)
       : env(std::move(e)),
@@ -105,6 +114,18 @@ TrainingSession::TrainingSession(std::unique_ptr<Impl> impl) : impl_(std::move(i
 TrainingSession::~TrainingSession() = default;
 TrainingSession::TrainingSession(TrainingSession&&) noexcept = default;
 TrainingSession& TrainingSession::operator=(TrainingSession&&) noexcept = default;
+
+void TrainingSession::track_first_optimal(int every) {
+  Impl& im = *impl_;
+  im.check_every = every > 0 && !config_.stochastic() ? every : 0;
+  if (im.check_every > 0 && im.v_star.empty()) {
+    im.v_star = optimum_for(config_, mdp()).v;
+    im.starts = mdp().start_states();
+  }
+}
+
+std::int64_t TrainingSession::first_optimal_episode() const { return impl_->first_optimal; }
+std::int64_t TrainingSession::steps_to_optimal() const { return impl_->steps_to_optimal; }
 
 std::int64_t TrainingSession::episodes_done() const { return static_cast<std::int64_t>(impl_->episodes.size()); }
 double TrainingSession::train_seconds() const { return impl_->seconds; }
@@ -159,11 +180,15 @@ std::int64_t TrainingSession::run(std::int64_t max_episodes, const std::function
           m.cost = im.meter.episode().cost;
           m.weather = metered.start_weather();
           im.episodes.push_back(m);
-          if (on_episode) {
-            const auto c0 = Clock::now();
-            on_episode(im.episodes.back());
-            in_callback += Clock::now() - c0;
+          im.steps += rec.steps;
+          const auto c0 = Clock::now();
+          if (im.check_every > 0 && im.first_optimal < 0 && (rec.episode + 1) % im.check_every == 0 &&
+              is_exactly_optimal(env.mdp(), agent.greedy(), im.v_star, im.starts, config_.taxi.max_episode_steps)) {
+            im.first_optimal = rec.episode;
+            im.steps_to_optimal = im.steps;
           }
+          if (on_episode) on_episode(im.episodes.back());
+          in_callback += Clock::now() - c0;
         });
       },
       im.env, im.agent);
@@ -184,6 +209,8 @@ std::string TrainingSession::checkpoint() const {
   im.meter.save_state(w);
   w.put(static_cast<std::uint64_t>(im.episodes.size()));
   for (const EpisodeMetrics& m : im.episodes) w.put(m);
+  w.put(im.first_optimal);
+  w.put(im.steps_to_optimal);
   return encode_binfile({BinKind::checkpoint, config_.env_id(), num_states(), kNumActions}, w.bytes());
 }
 
@@ -210,7 +237,16 @@ TrainingSession TrainingSession::resume(const RunConfig& config, std::string_vie
   const auto n = r.get<std::uint64_t>();
   if (n > static_cast<std::uint64_t>(config.train.episodes)) throw Error(fmt::format("{} holds too many episodes", what));
   im.episodes.resize(n);
-  for (auto& m : im.episodes) m = r.get<EpisodeMetrics>();
+  for (auto& m : im.episodes) {
+    m = r.get<EpisodeMetrics>();
+    im.steps += m.rec.steps;
+  }
+  im.first_optimal = r.get<std::int64_t>();
+  im.steps_to_optimal = r.get<std::int64_t>();
+  if (im.first_optimal < -1 || im.first_optimal >= static_cast<std::int64_t>(n) || im.steps_to_optimal < -1 ||
+      im.steps_to_optimal > im.steps || (im.first_optimal < 0) != (im.steps_to_optimal < 0)) {
+    throw Error(fmt::format("{} is corrupt (first optimal episode)", what));
+  }
   if (!r.at_end()) throw Error(fmt::format("{} has unexpected trailing data", what));
   return s;
 }

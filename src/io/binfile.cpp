@@ -82,7 +82,7 @@ std::string decode_binfile(std::string_view bytes, const std::string& what, BinH
   if (bytes.size() < sizeof kMagic + 4) throw Error(fmt::format("{} is truncated", what));
   ByteReader r(bytes.substr(sizeof kMagic), what);
   const auto version = r.get<std::uint32_t>();
-  if (version != kBinFormatVersion && version != 1) {
+  if (version < 1 || version > kBinFormatVersion) {
     throw Error(fmt::format("{} has format version {}; this smart-taxi reads version {}", what, version, kBinFormatVersion));
   }
   if (bytes.size() < sizeof kMagic + 4 + 4 + 8 + 4 + 4 + 8 + 4) throw Error(fmt::format("{} is truncated", what));

@@ -80,6 +80,45 @@ TEST(Session, ShuffledStartsResumeBitIdenticalAndChangeTheRun) {
   EXPECT_GT(other, plain.episodes().size() / 2);  // the starts are not the env's draws
 }
 
+TEST(Session, FirstOptimalEpisodeSurvivesAResume) {
+  // Dyna-Q gets exactly optimal within a few dozen episodes; a run resumed after that point
+  // reports the episode and steps of the uninterrupted run, not the first check after the resume.
+  RunConfig c = config_for(Algo::dyna_q);
+  c.agent.planning_steps = 20;
+  c.train.episodes = 300;
+  TrainingSession whole(c);
+  whole.track_first_optimal(1);
+  whole.run(c.train.episodes);
+  const std::int64_t first = whole.first_optimal_episode();
+  ASSERT_GE(first, 0);
+  ASSERT_LT(first + 10, c.train.episodes);
+  std::int64_t steps = 0;
+  for (std::int64_t e = 0; e <= first; ++e) steps += whole.episodes()[static_cast<std::size_t>(e)].rec.steps;
+  EXPECT_EQ(whole.steps_to_optimal(), steps);
+
+  TrainingSession part(c);
+  part.track_first_optimal(1);
+  part.run(first + 5);
+  TrainingSession rest = TrainingSession::resume(c, part.checkpoint(), "ck");
+  EXPECT_EQ(rest.first_optimal_episode(), first);
+  rest.track_first_optimal(1);
+  rest.run(c.train.episodes);
+  EXPECT_EQ(rest.first_optimal_episode(), first);
+  EXPECT_EQ(rest.steps_to_optimal(), whole.steps_to_optimal());
+
+  // Checks every 7th episode only: the first multiple of 7 at or after it.
+  TrainingSession sparse(c);
+  sparse.track_first_optimal(7);
+  sparse.run(c.train.episodes);
+  EXPECT_GE(sparse.first_optimal_episode(), first);
+  EXPECT_EQ((sparse.first_optimal_episode() + 1) % 7, 0);
+  // Not tracked: -1.
+  TrainingSession untracked(c);
+  untracked.run(c.train.episodes);
+  EXPECT_EQ(untracked.first_optimal_episode(), -1);
+  EXPECT_EQ(untracked.steps_to_optimal(), -1);
+}
+
 TEST(Session, ResumeIsBitIdenticalOnStochasticEnvs) {
   RunConfig rainy = config_for(Algo::dyna_q, EnvKind::taxi, true);
   rainy.agent.planning_steps = 5;
@@ -132,31 +171,36 @@ TEST(Session, EpisodeMoneyMatchesTheMeter) {
   EXPECT_EQ(ledger, fare);
 }
 
+// Sets the format version byte of a binfile and recomputes its checksum, so only the version speaks.
+std::string with_version(std::string b, unsigned char version) {
+  b[8] = static_cast<char>(version);
+  const auto crc = static_cast<std::uint32_t>(
+      crc32(0L, reinterpret_cast<const Bytef*>(b.data()), static_cast<uInt>(b.size() - 4)));
+  for (int i = 0; i < 4; ++i) b[b.size() - 4 + i] = static_cast<char>((crc >> (8 * i)) & 0xFFU);
+  return b;
+}
+
 TEST(Checkpoint, OfAnOlderFormatIsRefusedSayingSo) {
-  // A version-1 checkpoint holds another agent generator's state: resuming it could not be
-  // bit-identical, so it is refused (with a valid checksum, so only the version speaks), while a
-  // version-1 Q-table, whose layout did not change, is still read.
+  // Older checkpoints hold another layout (version 1: another agent generator's state; version
+  // 2: episode records without the start state, no first optimal episode): resuming them could
+  // not be bit-identical, so they are refused, while older Q-tables, whose layout did not
+  // change, are still read.
   const RunConfig c = config_for(Algo::q_learning);
   TrainingSession s(c);
   s.run(3);
-  std::string bytes = s.checkpoint();
+  const std::string bytes = s.checkpoint();
   ASSERT_EQ(static_cast<unsigned char>(bytes[8]), kBinFormatVersion);
-  bytes[8] = 1;
-  const auto crc = static_cast<std::uint32_t>(
-      crc32(0L, reinterpret_cast<const Bytef*>(bytes.data()), static_cast<uInt>(bytes.size() - 4)));
-  for (int i = 0; i < 4; ++i) bytes[bytes.size() - 4 + i] = static_cast<char>((crc >> (8 * i)) & 0xFFU);
-  try {
-    (void)TrainingSession::resume(c, bytes, "old.bin");
-    FAIL() << "a version-1 checkpoint was resumed";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("older smart-taxi"), std::string::npos) << e.what();
+  const std::string q = encode_qtable_binary("taxi-v3", 500, 6, s.q().values());
+  for (unsigned char old = 1; old < kBinFormatVersion; ++old) {
+    try {
+      (void)TrainingSession::resume(c, with_version(bytes, old), "old.bin");
+      ADD_FAILURE() << "a version-" << int{old} << " checkpoint was resumed";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("older smart-taxi"), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(decode_qtable_binary(with_version(q, old), "q.bin", "taxi-v3", 500, 6), s.q().values());
   }
-  std::string q = encode_qtable_binary("taxi-v3", 500, 6, s.q().values());
-  q[8] = 1;
-  const auto qcrc = static_cast<std::uint32_t>(
-      crc32(0L, reinterpret_cast<const Bytef*>(q.data()), static_cast<uInt>(q.size() - 4)));
-  for (int i = 0; i < 4; ++i) q[q.size() - 4 + i] = static_cast<char>((qcrc >> (8 * i)) & 0xFFU);
-  EXPECT_EQ(decode_qtable_binary(q, "q.bin", "taxi-v3", 500, 6), s.q().values());
+  EXPECT_THROW(decode_qtable_binary(with_version(q, kBinFormatVersion + 1), "q.bin", "taxi-v3", 500, 6), Error);
 }
 
 }  // namespace

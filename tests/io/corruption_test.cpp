@@ -87,8 +87,14 @@ constexpr std::size_t kMagicLen = 8;
 constexpr std::size_t kHeaderLen = 8 + 4 + 4 + 8 + 7 /* "taxi-v3" */ + 4 + 4 + 8;
 
 // The problem a flipped bit at `pos` of a binary file must be reported as.
-std::string expected_problem(std::size_t pos) {
+// What a file with bit (pos % 8) of byte pos flipped is refused for. A Q-table's version flipped
+// to an older one that is still read (1 .. current) is caught by the checksum instead.
+std::string expected_problem(std::size_t pos, bool qtable = false) {
   if (pos < kMagicLen) return "not a Smart Taxi";
+  if (pos == kMagicLen && qtable) {
+    const unsigned flipped = kBinFormatVersion ^ (1U << (pos % 8));
+    return flipped >= 1 && flipped <= kBinFormatVersion ? "checksum mismatch" : "format version";
+  }
   if (pos < kMagicLen + 4) return "format version";
   if (pos >= kHeaderLen) return "checksum mismatch";
   return "";  // kind, id length, id, sizes: checksum, truncated or a bad header, all fine
@@ -103,7 +109,7 @@ TEST(Corruption, EveryFlippedBitOfAQTableIsRefusedSayingWhich) {
     bad[pos] = static_cast<char>(bad[pos] ^ (1 << (pos % 8)));
     const std::string msg = error_of([&] { (void)decode_qtable_binary(bad, "q_table.bin", env, 500, 6); });
     ASSERT_TRUE(one_line(msg)) << "byte " << pos << ": '" << msg << "'";
-    const std::string want = expected_problem(pos);
+    const std::string want = expected_problem(pos, /*qtable=*/true);
     if (!want.empty()) {
       ASSERT_NE(msg.find(want), std::string::npos) << "byte " << pos << ": " << msg;
     }
