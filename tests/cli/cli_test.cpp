@@ -140,6 +140,14 @@ TEST(CliRollout, MalformedLineStopsWithItsLineNumberAndKeepsEarlierRows) {
   }
 }
 
+TEST(CliErrors, StartOrderIsCheckedBeforeAnythingIsWritten) {
+  // The folders do not exist: the start order is refused before the tool gets to them.
+  const std::string where = " --out /nonexistent-smart-taxi/r --db /nonexistent-smart-taxi/db";
+  expect_one_line_error(run_cli("train --weather --start-order shuffled" + where), "works only on the taxi env");
+  expect_one_line_error(run_cli("train --start-order sideways" + where), "sideways");
+  expect_one_line_error(run_cli("bench learning --start-order sideways"), "sideways");
+}
+
 TEST(CliErrors, AParseErrorPointsToTheHelpOfTheCommandBeingParsed) {
   expect_one_line_error(run_cli("train --no-such-flag"), "(see 'smart-taxi train --help')");
   expect_one_line_error(run_cli("bench weather --no-such-flag"), "(see 'smart-taxi bench weather --help')");
