@@ -9,7 +9,7 @@
 
 namespace {
 
-// The file as this smart-taxi would write it: an accepted Q-table of format version 1 (read for
+// The file as this smart-taxi would write it: an accepted Q-table of an older format version (read for
 // compatibility) is written as the current version, the rest unchanged, with its checksum.
 std::string current_version_of(std::string_view bytes) {
   std::string out(bytes);
@@ -33,7 +33,7 @@ void try_decode(std::string_view bytes) {
     fuzz::require(q.size() == S * 6U, "S*A values");
     for (double x : q) fuzz::require(std::isfinite(x), "finite values only");
     // An accepted file is canonical: encoding its values gives the same bytes (up to the format
-    // version, for a version 1 file).
+    // version, for an older-version file).
     fuzz::require(encode_qtable_binary(env_id, S, 6, q) == current_version_of(bytes), "binary Q-table is canonical");
   }
   BinHeader h;
