@@ -128,6 +128,18 @@ BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
   }
 }
 
+// A stored run's config is the one asked for: the same text once both are written by this
+// smart-taxi (a config stored by an older one may lack keys that have defaults now).
+bool same_config(const std::string& stored_toml, const RunConfig& config) {
+  RunConfig back;
+  try {
+    apply_toml(back, stored_toml, "the store");
+  } catch (const Error&) {
+    return false;
+  }
+  return to_toml(back) == to_toml(config);
+}
+
 }  // namespace
 
 std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const BatchOptions& o, Store* store,
@@ -140,6 +152,11 @@ std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const Batc
   if (store) {
     for (std::size_t i = 0; i < runs.size(); ++i) {
       if (auto rec = store->find_run(runs[i].name); rec && rec->status == "finished") {
+        if (!same_config(rec->config_toml, runs[i].config)) {
+          throw Error(fmt::format("run '{}' is already in the store with another config: use another --name (or "
+                                  "--db) for these settings",
+                                  runs[i].name));
+        }
         results[i] = from_json(rec->summary_json);
         if (o.keep_returns) {
           for (const EpisodeRow& e : store->episodes(rec->id)) results[i].returns.push_back(e.ret);

@@ -56,6 +56,35 @@ TEST(Batch, ResultsDoNotDependOnTheNumberOfWorkers) {
   EXPECT_NE(a[0].returns, a[1].returns);
 }
 
+TEST(Batch, AStoredRunOfTheSameNameButAnotherConfigIsRefusedNotReused) {
+  const auto dir = std::filesystem::temp_directory_path() / fmt::format("st-batch-cfg-{}", ::getpid());
+  std::filesystem::remove_all(dir);
+  {
+    Store store(dir / "s.db");
+    auto runs = small_batch();
+    runs.resize(2);
+    BatchOptions o;
+    o.jobs = 1;
+    o.group = "t";
+    const auto first = run_batch(runs, o, &store);
+    auto changed = runs;
+    changed[1].config.train.start_order = StartOrder::shuffled;
+    try {
+      (void)run_batch(changed, o, &store);
+      ADD_FAILURE() << "a run of another config was taken from the store";
+    } catch (const Error& e) {
+      const std::string msg = e.what();
+      EXPECT_NE(msg.find(runs[1].name), std::string::npos) << msg;
+      EXPECT_NE(msg.find("another config"), std::string::npos) << msg;
+    }
+    EXPECT_EQ(store.list_runs("t").size(), runs.size());  // nothing added or lost
+    const auto again = run_batch(runs, o, &store);  // the same config is still taken
+    EXPECT_TRUE(again[0].skipped && again[1].skipped);
+    EXPECT_EQ(again[1].exact_return, first[1].exact_return);
+  }
+  std::filesystem::remove_all(dir);
+}
+
 TEST(Batch, FinishedRunsInTheStoreAreSkipped) {
   const auto dir = std::filesystem::temp_directory_path() / fmt::format("st-batch-{}", ::getpid());
   std::filesystem::remove_all(dir);
