@@ -60,6 +60,7 @@ void compare_main(const CompareOpts& o) {
   bo.kind = "compare";
   bo.keep_returns = !o.no_plots;
   bo.command_line = g_command_line;
+  if (store) check_stored_runs(runs, *store);
   Progress progress(static_cast<std::int64_t>(runs.size()), "compare", "runs", !o.quiet);
   const auto t0 = std::chrono::steady_clock::now();
   const std::vector<BatchResult> results = run_batch(runs, bo, store.get(), [&](std::size_t) { progress.add(1); });

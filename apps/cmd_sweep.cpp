@@ -205,6 +205,7 @@ void sweep_main(const SweepOpts& o) {
   bo.shard_count = shard_n;
   const auto mine = static_cast<std::int64_t>((runs.size() + static_cast<std::size_t>(shard_n - 1 - shard_i)) /
                                               static_cast<std::size_t>(shard_n));
+  if (store) check_stored_runs(runs, *store);
   Progress progress(mine, shard_n > 1 ? fmt::format("sweep {}/{}", shard_i, shard_n) : "sweep", "runs", !o.quiet);
   const auto t0 = std::chrono::steady_clock::now();
   const std::vector<BatchResult> results = run_batch(runs, bo, store.get(), [&](std::size_t i) {

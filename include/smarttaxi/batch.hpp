@@ -54,9 +54,15 @@ struct BatchOptions {
   int shard_count = 1;
 };
 
+/// Throws smarttaxi::Error (one line naming the run) if a run of `runs` is finished in `store`
+/// with another config than the one asked for: run_batch would otherwise take its results. Call
+/// it before showing progress; run_batch calls it too.
+void check_stored_runs(const std::vector<BatchRun>& runs, Store& store);
+
 /// Runs `runs` (skipping those finished in `store` already, if a store is given). `on_done` is
 /// called (from a worker, serialized) after each run with its index. Throws smarttaxi::Error if
-/// a run's config is bad (before starting any run).
+/// a run's config is bad, or a finished run of the same name has another config (before
+/// starting any run).
 std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const BatchOptions& options, Store* store,
                                    const std::function<void(std::size_t)>& on_done = {});
 

@@ -142,6 +142,16 @@ bool same_config(const std::string& stored_toml, const RunConfig& config) {
 
 }  // namespace
 
+void check_stored_runs(const std::vector<BatchRun>& runs, Store& store) {
+  for (const BatchRun& r : runs) {
+    if (auto rec = store.find_run(r.name); rec && rec->status == "finished" && !same_config(rec->config_toml, r.config)) {
+      throw Error(fmt::format("run '{}' is already in the store with another config: use another --name (or --db) "
+                              "for these settings",
+                              r.name));
+    }
+  }
+}
+
 std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const BatchOptions& o, Store* store,
                                    const std::function<void(std::size_t)>& on_done) {
   for (const BatchRun& r : runs) r.config.validate();
@@ -150,13 +160,9 @@ std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const Batc
   }
   std::vector<BatchResult> results(runs.size());
   if (store) {
+    check_stored_runs(runs, *store);
     for (std::size_t i = 0; i < runs.size(); ++i) {
       if (auto rec = store->find_run(runs[i].name); rec && rec->status == "finished") {
-        if (!same_config(rec->config_toml, runs[i].config)) {
-          throw Error(fmt::format("run '{}' is already in the store with another config: use another --name (or "
-                                  "--db) for these settings",
-                                  runs[i].name));
-        }
         results[i] = from_json(rec->summary_json);
         if (o.keep_returns) {
           for (const EpisodeRow& e : store->episodes(rec->id)) results[i].returns.push_back(e.ret);
