@@ -345,11 +345,7 @@ CLI::App* add_bench(CLI::App& app) {
                        "was not tuned on)")
       ->capture_default_str();
   learning->add_flag("--no-rainy", f->no_rainy, "Skip the rainy runs");
-  learning->add_option("--start-order", f->start_order,
-                       "Where training episodes start: 'env' (Gymnasium's random reset) or 'shuffled' (after each reset the "
-                       "episode moves to the next of a shuffled cycle through all start states, each once per cycle)")
-      ->check(CLI::IsMember({"env", "shuffled"}))
-      ->capture_default_str();
+  learning->add_option("--start-order", f->start_order, kStartOrderHelp)->check(start_order_check());
   learning->add_flag("--json", f->json, "One JSON object per algorithm per line instead of the table");
   learning->callback([f] { run_learning(*f); });
   return bench;

@@ -44,6 +44,12 @@ inline CLI::Validator positive_count() {
       "INT>=1");
 }
 
+/// --start-order (train, sweep, compare, bench learning): its help and its check.
+inline constexpr const char* kStartOrderHelp =
+    "Where training episodes start: env (Gymnasium's random reset; default) or shuffled (after each reset the "
+    "episode moves to the next of a shuffled cycle through the 300 start states, each once per cycle)";
+inline CLI::Validator start_order_check() { return CLI::IsMember({"env", "shuffled"}); }
+
 /// The env a run trains on.
 using RunEnv = std::variant<TaxiEnv, WeatherEnv, WeatherBlindEnv>;
 /// The weather env's config of a run (its tariff and reward mode are the run's).

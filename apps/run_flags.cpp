@@ -4,6 +4,7 @@
 
 #include <fmt/format.h>
 
+#include "run_common.hpp"
 #include "smarttaxi/agents/presets.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/error.hpp"
@@ -48,10 +49,7 @@ void RunFlags::add_to(CLI::App& cmd, bool with_algo, bool with_hyper) {
       ->check(CLI::IsMember({"all", "gym", "study"}));
   cmd.add_option("--exploit", exploit, "Actions the greedy choice ranges over: all, gym or study")
       ->check(CLI::IsMember({"all", "gym", "study"}));
-  cmd.add_option("--start-order", start_order,
-                 "Where training episodes start: env (Gymnasium's random reset; default) or shuffled (after each "
-                 "reset the episode moves to the next of a shuffled cycle through the 300 starts, each once per cycle)")
-      ->check(CLI::IsMember({"env", "shuffled"}));
+  cmd.add_option("--start-order", start_order, kStartOrderHelp)->check(start_order_check());
   cmd.add_option("--seed", seed, "Seed of the env's first reset and of the agent's generator (default 0)");
   cmd.add_option("--version", version, "Taxi version: v3 (Gymnasium 1.2.3) or v4 (Gymnasium 1.3+)")
       ->check(CLI::IsMember({"v3", "v4"}));

@@ -55,8 +55,8 @@ struct BatchOptions {
 };
 
 /// Throws smarttaxi::Error (one line naming the run) if a run of `runs` is finished in `store`
-/// with another config than the one asked for: run_batch would otherwise take its results. Call
-/// it before showing progress; run_batch calls it too.
+/// with another config than the one asked for (run_batch refuses such a batch the same way, before
+/// starting any run). For a refusal before anything else is shown, such as a progress line.
 void check_stored_runs(const std::vector<BatchRun>& runs, Store& store);
 
 /// Runs `runs` (skipping those finished in `store` already, if a store is given). `on_done` is

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <exception>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include <nlohmann/json.hpp>
@@ -140,16 +141,23 @@ bool same_config(const std::string& stored_toml, const RunConfig& config) {
   return to_toml(back) == to_toml(config);
 }
 
+// The run of the store with this run's name if it is finished (its results can be taken), or
+// nullopt. Throws smarttaxi::Error if it is finished with another config.
+std::optional<RunRecord> finished_in_store(Store& store, const BatchRun& run) {
+  std::optional<RunRecord> rec = store.find_run(run.name);
+  if (!rec || rec->status != "finished") return std::nullopt;
+  if (!same_config(rec->config_toml, run.config)) {
+    throw Error(fmt::format("run '{}' is already in the store with another config: use another --name (or --db) "
+                            "for these settings",
+                            run.name));
+  }
+  return rec;
+}
+
 }  // namespace
 
 void check_stored_runs(const std::vector<BatchRun>& runs, Store& store) {
-  for (const BatchRun& r : runs) {
-    if (auto rec = store.find_run(r.name); rec && rec->status == "finished" && !same_config(rec->config_toml, r.config)) {
-      throw Error(fmt::format("run '{}' is already in the store with another config: use another --name (or --db) "
-                              "for these settings",
-                              r.name));
-    }
-  }
+  for (const BatchRun& r : runs) (void)finished_in_store(store, r);
 }
 
 std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const BatchOptions& o, Store* store,
@@ -160,9 +168,9 @@ std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const Batc
   }
   std::vector<BatchResult> results(runs.size());
   if (store) {
-    check_stored_runs(runs, *store);
+    // A finished run of another config throws here, before any run starts.
     for (std::size_t i = 0; i < runs.size(); ++i) {
-      if (auto rec = store->find_run(runs[i].name); rec && rec->status == "finished") {
+      if (auto rec = finished_in_store(*store, runs[i])) {
         results[i] = from_json(rec->summary_json);
         if (o.keep_returns) {
           for (const EpisodeRow& e : store->episodes(rec->id)) results[i].returns.push_back(e.ret);

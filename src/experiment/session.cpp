@@ -78,7 +78,14 @@ AgentVariant make_agent(const RunConfig& c, std::uint32_t S, const ActionMasks& 
                           algo_name(a.algo)));
 }
 
-constexpr std::string_view kCheckpointTag = "smart-taxi training session v2";
+constexpr std::string_view kCheckpointTag = "smart-taxi training session v1";
+
+// Env steps of all the episodes.
+std::int64_t total_steps(const std::vector<EpisodeMetrics>& episodes) {
+  std::int64_t n = 0;
+  for (const EpisodeMetrics& m : episodes) n += m.rec.steps;
+  return n;
+}
 
 }  // namespace
 
@@ -93,7 +100,6 @@ struct TrainingSession::Impl {
   int check_every = 0;
   std::int64_t first_optimal = -1;
   std::int64_t steps_to_optimal = -1;
-  std::int64_t steps = 0;  // env steps of all episodes so far
   std::vector<double> v_star;
   std::vector<std::uint32_t> starts;
 
@@ -180,12 +186,11 @@ std::int64_t TrainingSession::run(std::int64_t max_episodes, const std::function
           m.cost = im.meter.episode().cost;
           m.weather = metered.start_weather();
           im.episodes.push_back(m);
-          im.steps += rec.steps;
           const auto c0 = Clock::now();
           if (im.check_every > 0 && im.first_optimal < 0 && (rec.episode + 1) % im.check_every == 0 &&
               is_exactly_optimal(env.mdp(), agent.greedy(), im.v_star, im.starts, config_.taxi.max_episode_steps)) {
             im.first_optimal = rec.episode;
-            im.steps_to_optimal = im.steps;
+            im.steps_to_optimal = total_steps(im.episodes);
           }
           if (on_episode) on_episode(im.episodes.back());
           in_callback += Clock::now() - c0;
@@ -237,14 +242,11 @@ TrainingSession TrainingSession::resume(const RunConfig& config, std::string_vie
   const auto n = r.get<std::uint64_t>();
   if (n > static_cast<std::uint64_t>(config.train.episodes)) throw Error(fmt::format("{} holds too many episodes", what));
   im.episodes.resize(n);
-  for (auto& m : im.episodes) {
-    m = r.get<EpisodeMetrics>();
-    im.steps += m.rec.steps;
-  }
+  for (auto& m : im.episodes) m = r.get<EpisodeMetrics>();
   im.first_optimal = r.get<std::int64_t>();
   im.steps_to_optimal = r.get<std::int64_t>();
   if (im.first_optimal < -1 || im.first_optimal >= static_cast<std::int64_t>(n) || im.steps_to_optimal < -1 ||
-      im.steps_to_optimal > im.steps || (im.first_optimal < 0) != (im.steps_to_optimal < 0)) {
+      im.steps_to_optimal > total_steps(im.episodes) || (im.first_optimal < 0) != (im.steps_to_optimal < 0)) {
     throw Error(fmt::format("{} is corrupt (first optimal episode)", what));
   }
   if (!r.at_end()) throw Error(fmt::format("{} has unexpected trailing data", what));

@@ -56,16 +56,28 @@ TEST(Batch, ResultsDoNotDependOnTheNumberOfWorkers) {
   EXPECT_NE(a[0].returns, a[1].returns);
 }
 
-TEST(Batch, AStoredRunOfTheSameNameButAnotherConfigIsRefusedNotReused) {
-  const auto dir = std::filesystem::temp_directory_path() / fmt::format("st-batch-cfg-{}", ::getpid());
+// An empty temporary folder for a store, unique to this process.
+std::filesystem::path fresh_dir(const char* tag) {
+  const auto dir = std::filesystem::temp_directory_path() / fmt::format("{}-{}", tag, ::getpid());
   std::filesystem::remove_all(dir);
+  return dir;
+}
+
+// Options of a batch written to a store, in group "t".
+BatchOptions store_options(int jobs) {
+  BatchOptions o;
+  o.jobs = jobs;
+  o.group = "t";
+  return o;
+}
+
+TEST(Batch, AStoredRunOfTheSameNameButAnotherConfigIsRefusedNotReused) {
+  const auto dir = fresh_dir("st-batch-cfg");
   {
     Store store(dir / "s.db");
     auto runs = small_batch();
     runs.resize(2);
-    BatchOptions o;
-    o.jobs = 1;
-    o.group = "t";
+    const BatchOptions o = store_options(1);
     const auto first = run_batch(runs, o, &store);
     auto changed = runs;
     changed[1].config.train.start_order = StartOrder::shuffled;
@@ -86,15 +98,12 @@ TEST(Batch, AStoredRunOfTheSameNameButAnotherConfigIsRefusedNotReused) {
 }
 
 TEST(Batch, FinishedRunsInTheStoreAreSkipped) {
-  const auto dir = std::filesystem::temp_directory_path() / fmt::format("st-batch-{}", ::getpid());
-  std::filesystem::remove_all(dir);
+  const auto dir = fresh_dir("st-batch");
   {
     Store store(dir / "s.db");
     auto runs = small_batch();
     runs.resize(4);
-    BatchOptions o;
-    o.jobs = 2;
-    o.group = "t";
+    const BatchOptions o = store_options(2);
     const auto first = run_batch(runs, o, &store);
     const auto again = run_batch(runs, o, &store);
     for (std::size_t i = 0; i < runs.size(); ++i) {
