@@ -110,6 +110,7 @@ std::string summary_json(const RunConfig& c, const RunMeta& meta, const RunSumma
   j["train_seconds"] = s.train_seconds;
   j["steps_per_second"] = s.train_seconds > 0 ? static_cast<double>(s.total_steps) / s.train_seconds : 0.0;
   j["first_optimal_episode"] = s.first_optimal_episode;
+  j["episodes_to_optimal"] = s.first_optimal_episode < 0 ? -1 : s.first_optimal_episode + 1;
   j["steps_to_optimal"] = s.steps_to_optimal;
   nlohmann::json ex = exact_object(s.exact);
   if (s.exact.sampled.episodes > 0) {
@@ -124,13 +125,13 @@ std::string summary_json(const RunConfig& c, const RunMeta& meta, const RunSumma
 
 std::string metrics_csv(const std::vector<EpisodeMetrics>& episodes) {
   fmt::memory_buffer out;
-  fmt::format_to(std::back_inserter(out), "episode,return,steps,penalties,success,truncated,epsilon,alpha,fare,income,weather\n");
+  fmt::format_to(std::back_inserter(out), "episode,return,steps,penalties,success,truncated,epsilon,alpha,fare,income,weather,start\n");
   for (const EpisodeMetrics& m : episodes) {
     const EpisodeRecord& r = m.rec;
-    fmt::format_to(std::back_inserter(out), "{},{},{},{},{:d},{:d},{},{},{},{},{}\n", r.episode, number_repr(r.ret), r.steps,
+    fmt::format_to(std::back_inserter(out), "{},{},{},{},{:d},{:d},{},{},{},{},{},{}\n", r.episode, number_repr(r.ret), r.steps,
                    r.penalties, r.success, r.truncated, python_float_repr(r.epsilon), python_float_repr(r.alpha),
                    format_dollars(m.fare), format_dollars(m.fare - m.cost),
-                   m.weather < 0 ? "" : weather_name(weather_from_index(m.weather)));
+                   m.weather < 0 ? "" : weather_name(weather_from_index(m.weather)), r.start);
   }
   return fmt::to_string(out);
 }

@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -137,6 +138,41 @@ TEST_F(ToolTest, TrainSummaryCountsTheStepsToTheOptimumAndKeepsTheStartOrder) {
   }
   EXPECT_EQ(summary.at("steps_to_optimal").get<std::int64_t>(), steps);
   EXPECT_GT(steps, first);
+  EXPECT_EQ(summary.at("episodes_to_optimal").get<std::int64_t>(), first + 1);
+}
+
+// metrics.csv's last column, `start`, as integers (the header checked).
+std::vector<std::uint32_t> metrics_starts(const fs::path& metrics) {
+  std::ifstream csv(metrics);
+  std::string line;
+  std::getline(csv, line);
+  const std::vector<std::string_view> head = split_csv_line(line);
+  EXPECT_EQ(head.back(), "start");
+  std::vector<std::uint32_t> out;
+  while (std::getline(csv, line)) out.push_back(static_cast<std::uint32_t>(std::stoul(std::string(split_csv_line(line).back()))));
+  return out;
+}
+
+TEST_F(ToolTest, MetricsStartColumnIsTheResetStateAndFollowsTheShuffledOrder) {
+  // Gymnasium's order: episode 0 starts where reset(seed) puts the taxi; every start is one of the 300.
+  const RunConfig c = config();
+  TaxiEnv env(c.taxi);
+  const std::vector<std::uint32_t> valid = env.mdp().start_states();
+  const std::vector<std::uint32_t> starts = metrics_starts(run_dir() / "metrics.csv");
+  ASSERT_EQ(starts.size(), 50U);
+  EXPECT_EQ(starts[0], env.reset(Seed(c.train.env_seed)).obs);
+  for (std::uint32_t s : starts) EXPECT_TRUE(std::find(valid.begin(), valid.end(), s) != valid.end()) << s;
+  // Shuffled: the first 200 episodes start in 200 different start states.
+  const fs::path dir = scratch() / "shuffled-starts";
+  const CliResult r = run_cli("train --episodes 200 --seed 8 --start-order shuffled --no-plots -q --out " + q(dir) +
+                                  " --db " + q(scratch() / "shuffled-starts.db"),
+                              scratch());
+  ASSERT_EQ(r.status, 0) << r.err;
+  std::vector<std::uint32_t> shuffled = metrics_starts(dir / "metrics.csv");
+  ASSERT_EQ(shuffled.size(), 200U);
+  std::sort(shuffled.begin(), shuffled.end());
+  EXPECT_TRUE(std::adjacent_find(shuffled.begin(), shuffled.end()) == shuffled.end());
+  for (std::uint32_t s : shuffled) EXPECT_TRUE(std::binary_search(valid.begin(), valid.end(), s)) << s;
 }
 
 TEST_F(ToolTest, EvalJsonAgreesWithTheLibraryAndTheTrainingSummary) {
