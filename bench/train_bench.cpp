@@ -41,6 +41,12 @@ void BM_Train_Sarsa(benchmark::State& state) {
   run_training<SarsaAgent>(state, c, 100);
 }
 
+// The tuned SARSA preset as `smart-taxi train --algo sarsa` runs it (greedy with Q0 20, α 1,
+// γ 1): no exploration coin, so after the first episodes it runs the greedy policy's episodes.
+void BM_Train_SarsaTuned(benchmark::State& state) {
+  run_training<SarsaAgent>(state, tuned_preset(Algo::sarsa).agent, 100);
+}
+
 void BM_Train_QLearning(benchmark::State& state) {
   run_training<QLearningAgent>(state, tuned_preset(Algo::q_learning).agent, 100);
 }
@@ -106,6 +112,7 @@ void BM_Train_MinimalSarsa(benchmark::State& state) {
 }
 
 BENCHMARK(BM_Train_Sarsa);
+BENCHMARK(BM_Train_SarsaTuned);
 BENCHMARK(BM_Train_MinimalSarsa);
 BENCHMARK(BM_Train_QLearning);
 BENCHMARK(BM_Train_DynaQ50);
