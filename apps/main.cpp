@@ -1,12 +1,34 @@
 // smart-taxi: reinforcement learning on Gymnasium's Taxi, exact and fast.
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <exception>
+#include <iostream>
+#include <string>
+#include <system_error>
 
 #include <fmt/format.h>
 
 #include "cli.hpp"
 #include "run_flags.hpp"
 #include "smarttaxi/error.hpp"
+
+namespace {
+
+// Flushes standard output. If any write to it failed (a full disk behind `> FILE`, /dev/full),
+// returns the line to print, else an empty string: output the user redirected to a file and did
+// not get whole must not end with status 0.
+std::string stdout_failure() {
+  std::cout.flush();
+  errno = 0;
+  const bool flush_failed = std::fflush(stdout) != 0;
+  const int err = errno;
+  if (!flush_failed && !std::ferror(stdout) && !std::cout.fail()) return {};
+  return flush_failed && err != 0 ? fmt::format("cannot write to standard output: {}", std::strerror(err))
+                                  : std::string("cannot write to standard output");
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{
@@ -45,13 +67,22 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   } catch (const smarttaxi::Error& e) {
-    std::fflush(stdout);
-    fmt::print(stderr, "smart-taxi: error: {}\n", e.what());
+    const std::string out = stdout_failure();
+    fmt::print(stderr, "smart-taxi: error: {}\n", out.empty() ? e.what() : out);
     return 1;
+  } catch (const std::system_error& e) {
+    // fmt::print throws this when a write to stdout fails.
+    const std::string out = stdout_failure();
+    fmt::print(stderr, "smart-taxi: {}: {}\n", out.empty() ? "internal error" : "error", out.empty() ? e.what() : out);
+    return out.empty() ? 3 : 1;
   } catch (const std::exception& e) {
     std::fflush(stdout);
     fmt::print(stderr, "smart-taxi: internal error: {}\n", e.what());
     return 3;
+  }
+  if (const std::string out = stdout_failure(); !out.empty()) {
+    fmt::print(stderr, "smart-taxi: error: {}\n", out);
+    return 1;
   }
   return 0;
 }

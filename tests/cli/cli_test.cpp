@@ -148,6 +148,26 @@ TEST(CliErrors, StartOrderIsCheckedBeforeAnythingIsWritten) {
   expect_one_line_error(run_cli("bench learning --start-order sideways"), "sideways");
 }
 
+TEST(CliErrors, AFailedWriteToStandardOutputIsAnError) {
+  // /dev/full fails every write with ENOSPC, as a full disk behind `> FILE` does: the output is
+  // not whole, so the status must not be 0 (stderr alone is captured: /dev/full reads as zeros).
+  if (access("/dev/full", W_OK) != 0) GTEST_SKIP() << "no /dev/full";
+  const TempDir dir;
+  for (const std::string args : {"table", "solve --json", "render --state 328", "fare --cells 3"}) {
+    const std::string cmd =
+        "'" + std::string(SMARTTAXI_CLI) + "' " + args + " < /dev/null > /dev/full 2> '" + dir.file("err") + "'";
+    const int raw = std::system(cmd.c_str());
+    CliResult r;
+    r.status = raw != -1 && WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+    r.err = read_file_bytes(dir.file("err"));
+    SCOPED_TRACE(args);
+    expect_one_line_error(r, "cannot write to standard output");
+  }
+  // The same commands with a working stdout succeed.
+  EXPECT_EQ(run_cli("table").status, 0);
+  EXPECT_EQ(run_cli("fare --cells 3").status, 0);
+}
+
 TEST(CliErrors, AParseErrorPointsToTheHelpOfTheCommandBeingParsed) {
   expect_one_line_error(run_cli("train --no-such-flag"), "(see 'smart-taxi train --help')");
   expect_one_line_error(run_cli("bench weather --no-such-flag"), "(see 'smart-taxi bench weather --help')");
