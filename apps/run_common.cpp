@@ -36,9 +36,15 @@ std::string format_seconds(double s) {
   return fmt::format("{:.2f} s", s);
 }
 
+std::string format_rate(double r) {
+  if (r >= 1e6) return fmt::format("{:.1f}M", r / 1e6);
+  if (r >= 1e3) return fmt::format("{:.1f}k", r / 1e3);
+  return fmt::format("{:.0f}", r);
+}
+
 void print_summary(std::FILE* out, const RunConfig& c, const RunSummary& s, std::string_view heading) {
   auto row = [&](std::string_view k, const std::string& v) { fmt::print(out, "  {:<28} {}\n", k, v); };
-  auto money = [](Cents x) { return fmt::format("${}", format_dollars(x)); };
+  auto money = [](Cents x) { return format_money(x); };
   if (heading.empty()) {
     fmt::print(out, "\n{} ({} preset) on {}, {} episodes\n", algo_name(c.agent.algo), c.preset, c.env_id(), s.episodes);
   } else {
@@ -51,8 +57,8 @@ void print_summary(std::FILE* out, const RunConfig& c, const RunSummary& s, std:
     row("penalties (-10 rewards)", fmt::format("{}", s.penalties));
     row("success rate", fmt::format("{:.1f}%", 100 * s.success_rate));
     if (s.train_seconds > 0) {
-      row("training time", fmt::format("{} ({:.1f}M steps/s)", format_seconds(s.train_seconds),
-                                       static_cast<double>(s.total_steps) / s.train_seconds / 1e6));
+      row("training time", fmt::format("{} ({} steps/s)", format_seconds(s.train_seconds),
+                                       format_rate(static_cast<double>(s.total_steps) / s.train_seconds)));
     }
   }
   const Assessment& e = s.exact;
@@ -64,25 +70,30 @@ void print_summary(std::FILE* out, const RunConfig& c, const RunSummary& s, std:
   } else {
     row("greedy policy, exact", fmt::format("{:.4f} expected return (policy evaluation)", e.exact_return));
     row("optimum (value iteration)", fmt::format("{:.4f}", e.optimum));
-    row("gap to the optimum", fmt::format("{:.4f} ({:.2f}% of the optimum)", e.gap,
-                                          e.optimum != 0 ? 100 * (1 - e.gap / std::fabs(e.optimum)) : 0.0));
+    // "x% of the optimum" means something only for a return and an optimum above 0.
+    row("gap to the optimum", e.optimum > 0 && e.exact_return >= 0 ? fmt::format("{:.4f} (the policy gets {:.2f}% of the optimum)", e.gap,
+                                                          100 * (1 - e.gap / e.optimum))
+                                            : fmt::format("{:.4f}", e.gap));
     if (e.sampled.episodes > 0) {
       row("greedy policy, sampled", fmt::format("{:.3f} +/- {:.3f} (95% CI, {} episodes)", e.sampled.mean,
                                                 e.sampled.half_width, e.sampled.episodes));
     }
   }
-  if (s.first_optimal_episode >= 0) row("first exactly optimal", fmt::format("after episode {}", s.first_optimal_episode + 1));
+  if (s.first_optimal_episode >= 0) {
+    row("first exactly optimal", fmt::format("after {} episodes (episode {} in metrics.csv)", s.first_optimal_episode + 1,
+                                             s.first_optimal_episode));
+  }
   const IncomeTotals& t = s.income;
-  row("income: fares", fmt::format("{} from {} trips ({} unpaid)", money(t.fare), t.trips, t.unpaid_trips));
+  row("income: fares", fmt::format("{} from {} trip{} ({} unpaid)", money(t.fare), t.trips, t.trips == 1 ? "" : "s", t.unpaid_trips));
   row("income: operating cost", money(t.cost));
   row("income: net", fmt::format("{} ({} per trip, {} per 100 steps)", money(t.net()),
                                  t.trips > 0 ? money(t.net() / t.trips) : "-",
-                                 fmt::format("${:.2f}", t.net_per_100_steps() / 100.0)));
+                                 format_money(static_cast<Cents>(std::llround(t.net_per_100_steps())))));
   if (c.env_kind != EnvKind::taxi) {
     for (int w = 0; w < kNumWeathers; ++w) {
       const IncomeTotals& x = s.income_by_weather[static_cast<std::size_t>(w)];
       row(fmt::format("income in {} weather", weather_name(weather_from_index(w))),
-          fmt::format("{} net, {} trips, {} steps", money(x.net()), x.trips, x.steps));
+          fmt::format("{} net, {} trip{}, {} steps", money(x.net()), x.trips, x.trips == 1 ? "" : "s", x.steps));
     }
   }
 }

@@ -74,6 +74,9 @@ LoadedRun load_run(const std::string& run);
 /// "12.3 ms", "4.56 s".
 std::string format_seconds(double s);
 
+/// A rate for people: "38.9k", "72.4M", "950".
+std::string format_rate(double per_second);
+
 /// The non-empty items of a comma-separated list ("a,,b" gives a and b).
 std::vector<std::string> split_list(const std::string& s);
 

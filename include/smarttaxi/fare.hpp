@@ -38,6 +38,8 @@ inline int weather_index(Weather w) { return static_cast<int>(w); }
 
 /// Cents as dollars with two decimals: 370 -> "3.70", -5 -> "-0.05".
 std::string format_dollars(Cents c);
+/// `c` as money for people: "$12.30", "-$4.05" (the sign before the dollar sign).
+std::string format_money(Cents c);
 /// Dollars (as a config file or a flag writes them) to cents. Throws smarttaxi::Error if the
 /// value is not finite or not a whole number of cents; `what` names the setting in the message.
 Cents dollars_to_cents(double dollars, std::string_view what);

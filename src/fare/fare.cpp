@@ -33,6 +33,11 @@ std::string format_dollars(Cents c) {
   return fmt::format("{}{}.{:02d}", c < 0 ? "-" : "", a / 100, a % 100);
 }
 
+std::string format_money(Cents c) {
+  const std::string d = format_dollars(c);
+  return c < 0 ? "-$" + d.substr(1) : "$" + d;
+}
+
 Cents dollars_to_cents(double dollars, std::string_view what) {
   if (!std::isfinite(dollars) || std::fabs(dollars) > 1e12) {
     throw Error(fmt::format("{} must be a finite amount of dollars, got {}", what, dollars));

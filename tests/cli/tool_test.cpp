@@ -139,6 +139,10 @@ TEST_F(ToolTest, TrainSummaryCountsTheStepsToTheOptimumAndKeepsTheStartOrder) {
   EXPECT_EQ(summary.at("steps_to_optimal").get<std::int64_t>(), steps);
   EXPECT_GT(steps, first);
   EXPECT_EQ(summary.at("episodes_to_optimal").get<std::int64_t>(), first + 1);
+  // The printed summary counts the same way: episodes trained, and the metrics.csv row.
+  const std::string said = "after " + std::to_string(first + 1) + " episodes (episode " + std::to_string(first) +
+                           " in metrics.csv)";
+  EXPECT_NE(r.out.find(said), std::string::npos) << r.out;
 }
 
 // metrics.csv's last column, `start`, as integers (the header checked).

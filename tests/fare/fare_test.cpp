@@ -77,6 +77,9 @@ TEST(Fare, PriceTripEachWeather) {
 TEST(Money, DollarsAndCents) {
   EXPECT_EQ(format_dollars(370), "3.70");
   EXPECT_EQ(format_dollars(-5), "-0.05");
+  EXPECT_EQ(format_money(370), "$3.70");
+  EXPECT_EQ(format_money(-24210), "-$242.10");
+  EXPECT_EQ(format_money(0), "$0.00");
   EXPECT_EQ(dollars_to_cents(0.7, "x"), 70);
   EXPECT_EQ(dollars_to_cents(3, "x"), 300);
   EXPECT_THROW(dollars_to_cents(0.701, "x"), Error);
