@@ -113,7 +113,7 @@ void print_csv(const std::vector<RunRow>& rows) {
 
 void print_table(const std::vector<RunRow>& rows, const std::string& db) {
   std::vector<std::array<std::string, 10>> cells;
-  cells.push_back({"name", "kind", "algo", "env", "seed", "status", "episodes", "exact / optimum", "wall", "started"});
+  cells.push_back({"name", "kind", "algo", "env", "seed", "status", "episodes", "exact / optimum", "train time", "started"});
   for (const RunRow& w : rows) {
     const RunRecord& r = *w.rec;
     std::string exact = "-";
@@ -167,8 +167,10 @@ void add_runs(CLI::App& app) {
       "runs",
       "List the runs recorded in the experiment store, newest first: name, kind (train, compare,\n"
       "sweep), algorithm, env, seed, status (running, finished, failed, interrupted), episodes, the\n"
-      "greedy policy's exact return beside the optimum, wall time and start time (UTC). --csv gives\n"
-      "the same with full precision and the group, label, finish time and folder, for pandas\n"
+      "greedy policy's exact return beside the optimum, the training time (the learning itself, as\n"
+      "in summary.json's train_seconds: without writing files or checkpoints, so less than from\n"
+      "started to finished) and the start time (UTC). --csv gives the same with full precision (the\n"
+      "training time as wall_seconds) and the group, label, finish time and folder, for pandas\n"
       "(pd.read_csv). No run is changed.\n\n"
       "Examples:\n"
       "  smart-taxi runs\n"

@@ -58,7 +58,7 @@ struct RunRecord {
   std::string status;       ///< running, finished, failed
   std::string started_at;   ///< ISO 8601 UTC
   std::string finished_at;
-  double wall_seconds = 0;
+  double wall_seconds = 0;  ///< wall-clock time of the training itself (summary.json's train_seconds)
   std::string summary_json;
   std::string folder;
   std::string label;        ///< what the run stands for in its group ("sarsa", "alpha=0.1 gamma=0.99")

@@ -26,8 +26,13 @@ void Schedule::validate(std::string_view name, double lo, double hi, bool open_l
   auto in_range = [&](double x) { return (open_lo ? x > lo : x >= lo) && x <= hi; };
   const char* lb = open_lo ? "(" : "[";
   if (!in_range(start)) throw Error(fmt::format("{} must be in {}{}, {}], got {}", name, lb, lo, hi, start));
-  if (kind != Kind::constant && !in_range(floor) && !(kind == Kind::exponential && floor == 0.0)) {
+  // A constant schedule ignores its floor, but a floor out of range is still a mistake to report
+  // (e.g. --epsilon-min 2 with a constant epsilon).
+  if (!in_range(floor) && !(kind != Kind::linear && floor == 0.0)) {
     throw Error(fmt::format("{} floor must be in {}{}, {}], got {}", name, lb, lo, hi, floor));
+  }
+  if (kind == Kind::exponential && floor > start) {
+    throw Error(fmt::format("{} floor ({}) is above its start ({}): the decay would never be used", name, floor, start));
   }
   if (kind == Kind::exponential && !(decay > 0.0 && decay <= 1.0)) {
     throw Error(fmt::format("{} decay must be in (0, 1], got {}", name, decay));

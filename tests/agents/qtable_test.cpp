@@ -121,6 +121,14 @@ TEST(Schedule, Validate) {
   EXPECT_THROW(Schedule::exponential(0.1, 0.0).validate("epsilon", 0, 1, false), Error);
   EXPECT_THROW(Schedule::exponential(0.1, 1.01).validate("epsilon", 0, 1, false), Error);
   EXPECT_THROW(Schedule::linear(0.5, 0.1, 0).validate("epsilon", 0, 1, false), Error);
+  // A constant schedule's floor is unused, but out of range it is still refused.
+  Schedule c = Schedule::constant(0.1);
+  c.floor = 2;
+  EXPECT_THROW(c.validate("epsilon", 0, 1, false), Error);
+  // An exponential floor above the start would hold the value at the floor from episode 0.
+  EXPECT_THROW(Schedule::exponential(0.5, 0.99, 0.7).validate("epsilon", 0, 1, false), Error);
+  EXPECT_NO_THROW(Schedule::exponential(0.5, 0.99, 0.5).validate("epsilon", 0, 1, false));
+  EXPECT_NO_THROW(Schedule::linear(0.1, 0.5, 10).validate("epsilon", 0, 1, false));  // linear may rise
   EXPECT_EQ(parse_schedule_kind("linear"), Schedule::Kind::linear);
   EXPECT_THROW(parse_schedule_kind("cosine"), Error);
 }
