@@ -1,9 +1,12 @@
 // smart-taxi train: one agent on one environment, with a run folder, the store, checkpoints
 // and --resume.
+#include <signal.h>
 #include <unistd.h>
 
 #include <chrono>
+#include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <filesystem>
 #include <functional>
@@ -36,6 +39,40 @@ struct TrainOpts {
   bool no_plots = false;
 };
 
+// Set by SIGINT/SIGTERM: training stops at the next episode boundary, checkpoints and exits 130.
+volatile std::sig_atomic_t g_stop = 0;
+
+extern "C" void on_stop_signal(int) { g_stop = 1; }
+
+// SIGINT and SIGTERM set g_stop while it lives (a second signal gets the default action: it kills,
+// which the checkpoint survives like any kill); the previous handlers come back after.
+class StopSignals {
+ public:
+  StopSignals() {
+    g_stop = 0;
+    struct sigaction sa {};
+    sa.sa_handler = on_stop_signal;
+    sigemptyset(&sa.sa_mask);
+    sa.sa_flags = SA_RESETHAND;
+    sigaction(SIGINT, &sa, &old_int_);
+    sigaction(SIGTERM, &sa, &old_term_);
+  }
+  ~StopSignals() {
+    sigaction(SIGINT, &old_int_, nullptr);
+    sigaction(SIGTERM, &old_term_, nullptr);
+  }
+  StopSignals(const StopSignals&) = delete;
+  StopSignals& operator=(const StopSignals&) = delete;
+  static bool requested() { return g_stop != 0; }
+
+ private:
+  struct sigaction old_int_ {};
+  struct sigaction old_term_ {};
+};
+
+// The exit status of an interrupted train (128 + SIGINT, as a shell reports a Ctrl-C).
+constexpr int kInterruptedStatus = 130;
+
 std::string store_name(const fs::path& dir) {
   const fs::path abs = fs::absolute(dir).lexically_normal();
   const fs::path runs = fs::absolute("runs").lexically_normal();
@@ -43,7 +80,10 @@ std::string store_name(const fs::path& dir) {
   return abs.string();
 }
 
-void train_main(const TrainOpts& o) {
+// Returns 0, or kInterruptedStatus if a signal stopped it (the run checkpointed, the store's run
+// marked interrupted).
+int train_main(const TrainOpts& o) {
+  const StopSignals stop_signals;
   RunConfig config;
   fs::path dir;
   std::unique_ptr<TrainingSession> session;
@@ -103,6 +143,7 @@ void train_main(const TrainOpts& o) {
       run_id = r->id;
       meta.started_at = r->started_at;
       stored_finished = r->status == "finished";
+      if (!stored_finished && r->status != "running") store->set_status(run_id, "running");  // resumed
     } else {
       RunRecord rec;
       rec.name = meta.name;
@@ -138,11 +179,25 @@ void train_main(const TrainOpts& o) {
   Progress progress(total, "train", "episodes", !o.quiet);
   progress.add(session->episodes_done());
   const std::int64_t chunk = config.checkpoint_every > 0 ? config.checkpoint_every : total;
-  while (!session->finished()) {
-    session->run(chunk, [&](const EpisodeMetrics&) { progress.add(1); });
+  while (!session->finished() && !StopSignals::requested()) {
+    session->run_while(chunk, [&](const EpisodeMetrics&) {
+      progress.add(1);
+      return !StopSignals::requested();
+    });
     if (config.checkpoint_every > 0) write_file_atomic(dir / "checkpoint.bin", session->checkpoint());
   }
   progress.finish();
+  if (!session->finished()) {  // stopped by SIGINT/SIGTERM at an episode boundary
+    write_file_atomic(dir / "checkpoint.bin", session->checkpoint());
+    if (store && !stored_finished) store->set_status(run_id, "interrupted");
+    mark_failed.store = nullptr;
+    std::string again = "smart-taxi train --resume " + dir.string();
+    if (o.no_db) again += " --no-db";
+    else if (o.db != kDefaultDb) again += " --db " + o.db;
+    std::fflush(stdout);
+    fmt::print(stderr, "smart-taxi: interrupted after episode {}; continue with: {}\n", session->episodes_done(), again);
+    return kInterruptedStatus;
+  }
 
   meta.finished_at = utc_now();
   const RunSummary summary = summarize(*session);
@@ -160,6 +215,7 @@ void train_main(const TrainOpts& o) {
   fmt::print("\nwrote {}/: config.toml metrics.csv summary.json q_table.csv q_table.bin trips.csv checkpoint.bin{}\n",
              dir.string(), o.no_plots ? "" : " learning_curve.png steps.png income.png");
   if (store) fmt::print("stored as run '{}' in {}\n", meta.name, o.db);
+  return 0;
 }
 
 }  // namespace
@@ -186,7 +242,13 @@ void add_train(CLI::App& app) {
   cmd->add_option("--resume", o->resume, "Continue the run in this folder (or runs/NAME) from its checkpoint");
   cmd->add_flag("--quiet,-q", o->quiet, "No progress display");
   cmd->add_flag("--no-plots", o->no_plots, "Do not draw the PNG plots");
-  cmd->callback([o] { train_main(*o); });
+  cmd->callback([o] {
+    const int status = train_main(*o);
+    if (status != 0) {
+      std::fflush(stdout);
+      std::exit(status);
+    }
+  });
 }
 
 }  // namespace smarttaxi::cli

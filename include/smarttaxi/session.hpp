@@ -42,6 +42,9 @@ class TrainingSession {
   /// Trains up to `max_episodes` more episodes (never past config.train.episodes); calls
   /// `on_episode` after each. Returns the number run.
   std::int64_t run(std::int64_t max_episodes, const std::function<void(const EpisodeMetrics&)>& on_episode = {});
+  /// As `run`, but stops after the first episode for which `keep_going` returns false (an
+  /// episode boundary: a checkpoint then resumes to the same result). Returns the number run.
+  std::int64_t run_while(std::int64_t max_episodes, const std::function<bool(const EpisodeMetrics&)>& keep_going);
   /// On a deterministic env, checks after every `every`-th episode (episode index + 1 a
   /// multiple of `every`) whether the greedy policy is exactly optimal from every start, until it
   /// is; 0 = no checks (the default; stochastic envs are never checked). The check's time is not

@@ -155,6 +155,14 @@ std::uint32_t TrainingSession::num_states() const {
 }
 
 std::int64_t TrainingSession::run(std::int64_t max_episodes, const std::function<void(const EpisodeMetrics&)>& on_episode) {
+  return run_while(max_episodes, [&](const EpisodeMetrics& m) {
+    if (on_episode) on_episode(m);
+    return true;
+  });
+}
+
+std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
+                                        const std::function<bool(const EpisodeMetrics&)>& keep_going) {
   const std::int64_t left = config_.train.episodes - episodes_done();
   const std::int64_t n = std::min(left, max_episodes);
   if (n <= 0) return 0;
@@ -192,14 +200,15 @@ std::int64_t TrainingSession::run(std::int64_t max_episodes, const std::function
             im.first_optimal = rec.episode;
             im.steps_to_optimal = total_steps(im.episodes);
           }
-          if (on_episode) on_episode(im.episodes.back());
+          const bool go = !keep_going || keep_going(im.episodes.back());
           in_callback += Clock::now() - c0;
+          return go;
         });
       },
       im.env, im.agent);
   im.seeded = true;
   im.seconds += std::chrono::duration<double>(Clock::now() - t0 - in_callback).count();
-  return n;
+  return episodes_done() - o.first_episode;
 }
 
 std::string TrainingSession::checkpoint() const {
