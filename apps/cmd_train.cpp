@@ -93,6 +93,7 @@ int train_main(const TrainOpts& o) {
 
   if (!o.resume.empty()) {
     if (o.run.any_given()) throw Error("--resume continues a run exactly as it was: give no other run settings");
+    if (!o.out.empty()) throw Error("--resume continues a run in its own folder: give no --out");
     dir = find_run_folder(o.resume);
     load_toml(config, (dir / "config.toml").string());
     std::error_code ec;
@@ -128,17 +129,22 @@ int train_main(const TrainOpts& o) {
                                 dir.string(), dir.string()));
       }
     }
-    ensure_writable_dir(dir);
-    write_file_atomic(dir / "config.toml", to_toml(config));
     session = std::make_unique<TrainingSession>(config);
   }
   meta.name = store_name(dir);
 
+  // The session and the store come first, the new run folder after: a bad config or --db leaves
+  // no half-made folder that a retry with the same --out would find taken.
   std::unique_ptr<Store> store;
+  if (!o.no_db) store = std::make_unique<Store>(o.db);
+  if (o.resume.empty()) {
+    ensure_writable_dir(dir);
+    write_file_atomic(dir / "config.toml", to_toml(config));
+  }
+
   std::int64_t run_id = 0;
   bool stored_finished = false;  // the store has it finished (the run folder was not complete)
-  if (!o.no_db) {
-    store = std::make_unique<Store>(o.db);
+  if (store) {
     if (auto r = store->find_run(meta.name)) {
       run_id = r->id;
       meta.started_at = r->started_at;

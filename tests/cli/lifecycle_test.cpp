@@ -1,0 +1,72 @@
+// A run's life in the CLI where a user's mistake must not leave a trap: a bad --db leaves no
+// half-made run folder, --resume refuses --out.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include "support/cli.hpp"
+
+namespace smarttaxi::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+class LifecycleTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const char* tmp = std::getenv("TMPDIR");
+    std::string templ = std::string(tmp && *tmp ? tmp : "/tmp") + "/smarttaxi-life-test-XXXXXX";
+    ASSERT_NE(mkdtemp(templ.data()), nullptr);
+    root_ = templ;
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(root_, ec);
+  }
+  CliResult run(const std::string& args) {
+    return run_cli_redirected(args, "/dev/null", (root_ / "stdout").string(), (root_ / "stderr").string());
+  }
+  static std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
+  /// A finished 30-episode run in `dir`.
+  void train(const fs::path& dir) {
+    const CliResult r = run("train --episodes 30 --seed 2 --no-plots -q --out " + q(dir) + " --db " + q(root_ / "s.db"));
+    ASSERT_EQ(r.status, 0) << r.err;
+  }
+  fs::path root_;
+};
+
+TEST_F(LifecycleTest, ABadDbLeavesNoRunFolderAndTheRetrySucceeds) {
+  const fs::path dir = root_ / "run";
+  // A folder is not a store: refused before anything is written.
+  const CliResult bad = run("train --episodes 10 --no-plots -q --db " + q(root_) + " --out " + q(dir));
+  expect_one_line_error(bad, "cannot open the store");
+  EXPECT_FALSE(fs::exists(dir / "config.toml"));
+  EXPECT_FALSE(fs::exists(dir));
+  const CliResult good = run("train --episodes 10 --no-plots -q --db " + q(root_ / "s.db") + " --out " + q(dir));
+  EXPECT_EQ(good.status, 0) << good.err;
+  EXPECT_TRUE(fs::exists(dir / "summary.json"));
+}
+
+TEST_F(LifecycleTest, ABadConfigLeavesNoRunFolder) {
+  // Income rewards exist on the weather env only: the session refuses it before the folder is made.
+  const fs::path dir = root_ / "run";
+  const CliResult r = run("train --episodes 10 --reward income --no-plots -q --no-db --out " + q(dir));
+  expect_one_line_error(r);
+  EXPECT_FALSE(fs::exists(dir));
+}
+
+TEST_F(LifecycleTest, ResumeRefusesOut) {
+  const fs::path dir = root_ / "run";
+  const CliResult first = run("train --episodes 10 --no-plots -q --no-db --out " + q(dir));
+  ASSERT_EQ(first.status, 0) << first.err;
+  fs::remove(dir / "summary.json");  // as if killed before the end
+  const CliResult r = run("train --resume " + q(dir) + " --out " + q(root_ / "other") + " --no-db -q --no-plots");
+  expect_one_line_error(r, "--out");
+  EXPECT_FALSE(fs::exists(root_ / "other"));
+  EXPECT_FALSE(fs::exists(dir / "summary.json"));
+}
+
+}  // namespace
+}  // namespace smarttaxi::test
