@@ -134,11 +134,7 @@ RunConfig RunFlags::resolve(const std::optional<std::string>& algo_override) con
   std::string text;
   std::string file_algo, file_preset;
   if (!config_file.empty()) {
-    try {
-      text = read_file(config_file);
-    } catch (const Error&) {
-      throw Error(fmt::format("cannot read config file '{}': no such file or not readable", config_file));
-    }
+    text = read_config_file(config_file);
     try {
       const toml::table doc = toml::parse(guard_toml_text(text, config_file), config_file);
       if (auto v = doc["agent"]["algo"].value<std::string>()) file_algo = *v;

@@ -53,7 +53,10 @@ std::string to_toml(const RunConfig& config);
 /// Applies a TOML document on top of `config` (keys not written keep their value) and validates.
 /// `source` names the document in messages.
 void apply_toml(RunConfig& config, std::string_view text, std::string_view source);
-/// Reads and applies a config file. Throws smarttaxi::Error if it is missing or bad.
+/// Reads and applies a config file. Throws smarttaxi::Error if it is missing, a directory or bad.
 void load_toml(RunConfig& config, const std::string& path);
+/// The text of the config file `path`. Throws smarttaxi::Error (one line naming it) if it does
+/// not exist, is a directory or cannot be read.
+std::string read_config_file(const std::string& path);
 
 }  // namespace smarttaxi

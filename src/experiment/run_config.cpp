@@ -1,5 +1,7 @@
 #include "smarttaxi/run_config.hpp"
 
+#include <filesystem>
+
 #include <toml++/toml.h>
 
 #include <fmt/format.h>
@@ -276,14 +278,17 @@ void apply_toml(RunConfig& c, std::string_view text, std::string_view source) {
   }
 }
 
-void load_toml(RunConfig& config, const std::string& path) {
-  std::string text;
+std::string read_config_file(const std::string& path) {
+  std::error_code ec;
+  // An ifstream opens a directory and reads nothing: say so instead of running with defaults.
+  if (std::filesystem::is_directory(path, ec)) throw Error(fmt::format("config file '{}' is a directory", path));
   try {
-    text = read_file(path);
+    return read_file(path);
   } catch (const Error&) {
     throw Error(fmt::format("cannot read config file '{}': no such file or not readable", path));
   }
-  apply_toml(config, text, path);
 }
+
+void load_toml(RunConfig& config, const std::string& path) { apply_toml(config, read_config_file(path), path); }
 
 }  // namespace smarttaxi

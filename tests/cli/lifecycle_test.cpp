@@ -1,5 +1,5 @@
 // A run's life in the CLI where a user's mistake must not leave a trap: a bad --db leaves no
-// half-made run folder, --resume refuses --out.
+// half-made run folder, --resume refuses --out, a directory given as --config is refused.
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -66,6 +66,16 @@ TEST_F(LifecycleTest, ResumeRefusesOut) {
   expect_one_line_error(r, "--out");
   EXPECT_FALSE(fs::exists(root_ / "other"));
   EXPECT_FALSE(fs::exists(dir / "summary.json"));
+}
+
+TEST_F(LifecycleTest, ADirectoryAsConfigIsRefusedByTrainAndSolve) {
+  const std::string want = "config file '" + root_.string() + "' is a directory";
+  const CliResult t = run("train --episodes 10 --no-plots -q --no-db --config " + q(root_) + " --out " + q(root_ / "run"));
+  expect_one_line_error(t, want);
+  EXPECT_FALSE(fs::exists(root_ / "run"));
+  const CliResult s = run("solve --config " + q(root_));
+  expect_one_line_error(s, want);
+  EXPECT_TRUE(s.out.empty()) << s.out;
 }
 
 }  // namespace
