@@ -95,7 +95,7 @@ int train_main(const TrainOpts& o) {
     if (o.run.any_given()) throw Error("--resume continues a run exactly as it was: give no other run settings");
     if (!o.out.empty()) throw Error("--resume continues a run in its own folder: give no --out");
     dir = find_run_folder(o.resume);
-    load_toml(config, (dir / "config.toml").string());
+    load_complete_toml(config, (dir / "config.toml").string());
     std::error_code ec;
     if (fs::exists(dir / "summary.json", ec)) {
       throw Error(fmt::format("run '{}' has already finished (see {}/summary.json)", o.resume, dir.string()));

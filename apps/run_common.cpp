@@ -126,7 +126,7 @@ LoadedRun load_run(const std::string& run) {
   namespace fs = std::filesystem;
   LoadedRun r;
   r.dir = find_run_folder(run);
-  load_toml(r.config, (r.dir / "config.toml").string());
+  load_complete_toml(r.config, (r.dir / "config.toml").string());
   const fs::path qpath = r.dir / "q_table.bin";
   std::error_code ec;
   if (!fs::exists(qpath, ec)) {

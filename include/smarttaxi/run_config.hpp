@@ -55,6 +55,10 @@ std::string to_toml(const RunConfig& config);
 void apply_toml(RunConfig& config, std::string_view text, std::string_view source);
 /// Reads and applies a config file. Throws smarttaxi::Error if it is missing, a directory or bad.
 void load_toml(RunConfig& config, const std::string& path);
+/// As load_toml, for a config that must be complete (a run folder's config.toml, which to_toml
+/// wrote): also throws smarttaxi::Error, naming the file and the table, if a table that to_toml
+/// writes ([env], [agent], [train], [fare], [weather]) is missing (a file cut short).
+void load_complete_toml(RunConfig& config, const std::string& path);
 /// The text of the config file `path`. Throws smarttaxi::Error (one line naming it) if it does
 /// not exist, is a directory or cannot be read.
 std::string read_config_file(const std::string& path);

@@ -291,4 +291,24 @@ std::string read_config_file(const std::string& path) {
 
 void load_toml(RunConfig& config, const std::string& path) { apply_toml(config, read_config_file(path), path); }
 
+void load_complete_toml(RunConfig& config, const std::string& path) {
+  const std::string text = read_config_file(path);
+  toml::table doc;
+  try {
+    doc = toml::parse(guard_toml_text(text, path), path);
+  } catch (const toml::parse_error& e) {
+    throw Error(fmt::format("{}: line {}: {}", path, e.source().begin.line, e.description()));
+  }
+  // The tables to_toml writes, in its order.
+  static const toml::table written = toml::parse(to_toml(RunConfig{}));
+  for (const auto& [k, v] : written) {
+    if (v.is_table() && !doc.get(k.str())) {
+      throw Error(fmt::format("{}: no [{}] table: a run folder's config.toml holds every table (this one is cut short "
+                              "or edited)",
+                              path, k.str()));
+    }
+  }
+  apply_toml(config, text, path);
+}
+
 }  // namespace smarttaxi

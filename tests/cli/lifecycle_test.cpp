@@ -1,11 +1,13 @@
 // A run's life in the CLI where a user's mistake must not leave a trap: a bad --db leaves no
-// half-made run folder, --resume refuses --out, a directory given as --config is refused.
+// half-made run folder, --resume refuses --out, a directory given as --config is refused, and a
+// run folder whose config.toml is cut short is refused instead of read as defaults.
 #include <gtest/gtest.h>
 
 #include <cstdlib>
 #include <filesystem>
 #include <string>
 
+#include "smarttaxi/atomic_file.hpp"
 #include "support/cli.hpp"
 
 namespace smarttaxi::test {
@@ -76,6 +78,34 @@ TEST_F(LifecycleTest, ADirectoryAsConfigIsRefusedByTrainAndSolve) {
   const CliResult s = run("solve --config " + q(root_));
   expect_one_line_error(s, want);
   EXPECT_TRUE(s.out.empty()) << s.out;
+}
+
+TEST_F(LifecycleTest, ARunFolderWithACutShortConfigIsRefusedByEvalPlayAndResume) {
+  const fs::path dir = root_ / "run";
+  train(dir);
+  ASSERT_EQ(run("eval " + q(dir)).status, 0);
+  const std::string full = read_file(dir / "config.toml");
+  const fs::path cut = root_ / "cut";
+  fs::copy(dir, cut);
+  // Cut inside [env] (the review's `head -c 300`): [agent] is the first table missing.
+  write_file_atomic(cut / "config.toml", full.substr(0, 300));
+  const std::string file = (cut / "config.toml").string();
+  const CliResult e = run("eval " + q(cut));
+  expect_one_line_error(e, file + ": no [agent] table");
+  EXPECT_TRUE(e.out.empty()) << e.out;
+  expect_one_line_error(run("play " + q(cut)), file + ": no [agent] table");
+  fs::remove(cut / "summary.json");
+  expect_one_line_error(run("train --resume " + q(cut) + " --no-db -q --no-plots"), file + ": no [agent] table");
+  EXPECT_FALSE(fs::exists(cut / "summary.json"));
+  // Cut just before the last table: [weather] is named.
+  const std::size_t at = full.find("[weather]");
+  ASSERT_NE(at, std::string::npos);
+  write_file_atomic(cut / "config.toml", full.substr(0, at));
+  expect_one_line_error(run("eval " + q(cut)), file + ": no [weather] table");
+  // A --config file need not be complete: the same cut file still works as --config.
+  const CliResult c = run("train --config " + q(cut / "config.toml") + " --episodes 5 --no-plots -q --no-db --out " +
+                          q(root_ / "from-cut"));
+  EXPECT_EQ(c.status, 0) << c.err;
 }
 
 }  // namespace
