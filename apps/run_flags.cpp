@@ -112,7 +112,12 @@ void apply_agent_flags(const RunFlags& f, RunConfig& c) {
     if (a.epsilon.kind == Schedule::Kind::constant) a.epsilon = Schedule::constant(*f.epsilon);
     else a.epsilon.start = *f.epsilon;
   }
-  if (f.epsilon_min) a.epsilon.floor = *f.epsilon_min;
+  if (f.epsilon_min) {
+    if (a.epsilon.kind == Schedule::Kind::constant) {
+      throw Error("--epsilon-min is the floor of a decaying epsilon, and this epsilon is constant: add --epsilon-decay");
+    }
+    a.epsilon.floor = *f.epsilon_min;
+  }
   if (f.initial_q) a.initial_q = *f.initial_q;
   if (f.planning_steps) a.planning_steps = *f.planning_steps;
   if (f.explore) a.explore = parse_mask_kind(*f.explore);

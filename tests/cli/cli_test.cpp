@@ -168,6 +168,14 @@ TEST(CliErrors, AFailedWriteToStandardOutputIsAnError) {
   EXPECT_EQ(run_cli("fare --cells 3").status, 0);
 }
 
+TEST(CliErrors, EpsilonMinNeedsADecayingEpsilon) {
+  // The tuned SARSA's epsilon is constant (0): a floor would be silently unused.
+  const std::string where = " --episodes 5 --no-db --out /nonexistent-smart-taxi/r";
+  expect_one_line_error(run_cli("train --algo sarsa --epsilon-min 0.01" + where), "add --epsilon-decay");
+  expect_one_line_error(run_cli("train --epsilon-min 2 --epsilon-decay 0.99" + where), "epsilon floor must be in [0, 1]");
+  expect_one_line_error(run_cli("train --epsilon 0.5 --epsilon-decay 0.99 --epsilon-min 0.7" + where), "above its start");
+}
+
 TEST(CliErrors, AParseErrorPointsToTheHelpOfTheCommandBeingParsed) {
   expect_one_line_error(run_cli("train --no-such-flag"), "(see 'smart-taxi train --help')");
   expect_one_line_error(run_cli("bench weather --no-such-flag"), "(see 'smart-taxi bench weather --help')");
