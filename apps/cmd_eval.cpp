@@ -108,7 +108,8 @@ void add_eval(CLI::App& app) {
   cmd->add_option("--seed", o->seed,
                   "Seed of the first sampled reset (later resets continue its generator; the default is the "
                   "seed of train's summary, so the figures agree)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(seed_check());
   cmd->add_flag("--json", o->json, "Print one JSON object instead of the table");
   cmd->callback([o] { eval_main(*o); });
 }

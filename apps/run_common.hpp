@@ -44,6 +44,29 @@ inline CLI::Validator positive_count() {
       "INT>=1");
 }
 
+/// A CLI11 check for a count that must be a whole number >= 0.
+inline CLI::Validator non_negative_count() {
+  return CLI::Validator(
+      [](std::string& s) -> std::string {
+        long long v = 0;
+        if (!CLI::detail::lexical_cast(s, v) || v < 0) return "must be a whole number >= 0, got '" + s + "'";
+        return {};
+      },
+      "INT>=0");
+}
+
+/// A CLI11 check for a seed: a whole number in [0, 2^63) (a negative one would otherwise wrap
+/// around to a huge unsigned value).
+inline CLI::Validator seed_check() {
+  return CLI::Validator(
+      [](std::string& s) -> std::string {
+        long long v = 0;
+        if (!CLI::detail::lexical_cast(s, v) || v < 0) return "must be a whole number in [0, 2^63), got '" + s + "'";
+        return {};
+      },
+      "SEED");
+}
+
 /// --start-order (train, sweep, compare, bench learning): its help and its check.
 inline constexpr const char* kStartOrderHelp =
     "Where training episodes start: env (Gymnasium's random reset; default) or shuffled (after each reset the "

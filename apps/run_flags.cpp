@@ -33,9 +33,11 @@ void RunFlags::add_to(CLI::App& cmd, bool with_algo, bool with_hyper) {
                  "Starting values: tuned (per algorithm, reaches the optimum; default) or paper (the study's "
                  "setup: SARSA, eps 0.1 x0.99/episode, alpha 0.1, gamma 0.95, 1000 episodes of <= 30 steps)")
       ->check(CLI::IsMember({"tuned", "paper"}));
-  cmd.add_option("--episodes", episodes, "Training episodes (>= 1)");
-  cmd.add_option("--max-steps", max_steps, "Cap on steps per episode on top of the time limit (0 = none; the study: 30)");
-  cmd.add_option("--time-limit", time_limit, "The env's TimeLimit in steps (Gymnasium: 200; 0 = none)");
+  cmd.add_option("--episodes", episodes, "Training episodes (>= 1)")->check(positive_count());
+  cmd.add_option("--max-steps", max_steps, "Cap on steps per episode on top of the time limit (0 = none; the study: 30)")
+      ->check(non_negative_count());
+  cmd.add_option("--time-limit", time_limit, "The env's TimeLimit in steps (Gymnasium: 200; 0 = none)")
+      ->check(non_negative_count());
   if (with_hyper) {
     cmd.add_option("--alpha", alpha, "Step size alpha in (0, 1] (constant)");
     cmd.add_option("--gamma", gamma, "Discount gamma in [0, 1]");
@@ -50,7 +52,8 @@ void RunFlags::add_to(CLI::App& cmd, bool with_algo, bool with_hyper) {
   cmd.add_option("--exploit", exploit, "Actions the greedy choice ranges over: all, gym or study")
       ->check(CLI::IsMember({"all", "gym", "study"}));
   cmd.add_option("--start-order", start_order, kStartOrderHelp)->check(start_order_check());
-  cmd.add_option("--seed", seed, "Seed of the env's first reset and of the agent's generator (default 0)");
+  cmd.add_option("--seed", seed, "Seed of the env's first reset and of the agent's generator (default 0)")
+      ->check(seed_check());
   cmd.add_option("--version", version, "Taxi version: v3 (Gymnasium 1.2.3) or v4 (Gymnasium 1.3+)")
       ->check(CLI::IsMember({"v3", "v4"}));
   cmd.add_flag("--rainy", rainy, "Slippery roads (is_rainy=True)");

@@ -89,8 +89,8 @@ void AgentConfig::validate() const {
 }
 
 void TrainConfig::validate() const {
-  if (episodes < 1) throw Error(fmt::format("episodes must be >= 1, got {}", episodes));
-  if (max_steps < 0) throw Error(fmt::format("max_steps must be >= 0 (0 = the env's limit), got {}", max_steps));
+  if (episodes < 1) throw Error(fmt::format("train.episodes must be >= 1, got {}", episodes));
+  if (max_steps < 0) throw Error(fmt::format("train.max_steps must be >= 0 (0 = the env's limit), got {}", max_steps));
 }
 
 }  // namespace smarttaxi

@@ -168,6 +168,15 @@ TEST(CliErrors, AFailedWriteToStandardOutputIsAnError) {
   EXPECT_EQ(run_cli("fare --cells 3").status, 0);
 }
 
+TEST(CliErrors, CountsAndSeedsAreCheckedAsTheFlagTheUserTyped) {
+  const std::string where = " --no-db --out /nonexistent-smart-taxi/r";
+  expect_one_line_error(run_cli("train --time-limit -1" + where), "--time-limit: must be a whole number >= 0");
+  expect_one_line_error(run_cli("train --max-steps -2" + where), "--max-steps: must be a whole number >= 0");
+  expect_one_line_error(run_cli("train --episodes 0" + where), "--episodes: must be a whole number >= 1");
+  expect_one_line_error(run_cli("train --seed -1" + where), "--seed: must be a whole number in [0, 2^63)");
+  expect_one_line_error(run_cli("eval /nonexistent-smart-taxi/r --seed -1"), "--seed: must be a whole number in [0, 2^63)");
+}
+
 TEST(CliErrors, EpsilonMinNeedsADecayingEpsilon) {
   // The tuned SARSA's epsilon is constant (0): a floor would be silently unused.
   const std::string where = " --episodes 5 --no-db --out /nonexistent-smart-taxi/r";
