@@ -27,7 +27,9 @@ std::string command_line_string(int argc, char** argv) {
 
 void RunFlags::add_to(CLI::App& cmd, bool with_algo, bool with_hyper) {
   if (with_algo) {
-    cmd.add_option("--algo", algo, "Algorithm: " + algo_names() + " (default sarsa)");
+    cmd.add_option("--algo", algo,
+                   "Algorithm: " + learning_algo_names() +
+                       " (default sarsa; the planners and shortest-path are in 'smart-taxi solve')");
   }
   cmd.add_option("--preset", preset,
                  "Starting values: tuned (per algorithm, reaches the optimum; default) or paper (the study's "

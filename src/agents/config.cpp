@@ -35,6 +35,16 @@ std::string algo_names() {
   return s;
 }
 
+std::string learning_algo_names() {
+  std::string s;
+  for (int i = 0; i < kNumAlgos; ++i) {
+    if (!is_learning_algo(static_cast<Algo>(i))) continue;
+    if (!s.empty()) s += ", ";
+    s += kAlgoNames[static_cast<std::size_t>(i)];
+  }
+  return s;
+}
+
 bool is_learning_algo(Algo a) {
   return a != Algo::shortest_path && a != Algo::value_iteration && a != Algo::policy_iteration;
 }

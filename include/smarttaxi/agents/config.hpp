@@ -34,6 +34,8 @@ Algo parse_algo(std::string_view text);
 const char* algo_name(Algo a);
 /// All names, comma separated (for help texts and error messages).
 std::string algo_names();
+/// The names of the algorithms that learn from episodes (train, compare, sweep), comma separated.
+std::string learning_algo_names();
 /// True for the algorithms that learn from episodes (everything but the planners and the
 /// shortest-path heuristic).
 bool is_learning_algo(Algo a);
