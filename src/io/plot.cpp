@@ -115,7 +115,8 @@ void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png) {
       "set terminal pngcairo size {},{} enhanced font 'Sans,11'\n"
       "set output 'out.png'\n"
       "set title {} noenhanced\nset xlabel {} noenhanced\nset ylabel {} noenhanced\n"
-      "set grid lc rgb '#dddddd'\nset key inside right bottom box opaque noenhanced\n"
+      "set grid lc rgb '#dddddd'\nset key outside below center horizontal noenhanced\nset bmargin 6\n"
+      "set offsets graph 0, graph 0, graph 0.04, graph 0.04\n"
       "set border lw 1\n"
       "{}"
       "plot {}\n",
