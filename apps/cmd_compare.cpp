@@ -37,6 +37,13 @@ void compare_main(const CompareOpts& o) {
   if (o.jobs < 0) throw Error(fmt::format("--jobs must be >= 0 (0 = all cores), got {}", o.jobs));
   const std::vector<std::string> algos = split_list(o.algos);
   if (algos.empty()) throw Error("--algos is empty");
+  // Each algorithm once: a second entry would train the same runs again under the same names.
+  for (std::size_t i = 0; i < algos.size(); ++i) {
+    const std::string a = algo_name(o.run.resolve(algos[i]).agent.algo);
+    for (std::size_t j = 0; j < i; ++j) {
+      if (algo_name(o.run.resolve(algos[j]).agent.algo) == a) throw Error(fmt::format("--algos lists {} twice", a));
+    }
+  }
   const std::string group = o.name.empty() ? fmt::format("compare-{}", utc_now()) : o.name;
   const std::uint64_t base_seed = o.run.seed.value_or(0);
   std::vector<BatchRun> runs;

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstdint>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <optional>
 #include <string>
@@ -60,6 +61,14 @@ std::string money(Cents c) { return fmt::format("${}", format_dollars(c)); }
 
 void play_main(const PlayOpts& o) {
   if (o.seed > static_cast<std::uint64_t>(INT64_MAX)) throw Error("--seed must be below 2^63");
+  if (!o.gif.empty()) {
+    // Checked before playing, not after the episodes have been shown.
+    const std::filesystem::path folder = std::filesystem::path(o.gif).parent_path();
+    std::error_code ec;
+    if (!folder.empty() && !std::filesystem::is_directory(folder, ec)) {
+      throw Error(fmt::format("--gif {}: the folder {} does not exist", o.gif, folder.string()));
+    }
+  }
   const LoadedRun run = load_run(o.run);
   const RunConfig& c = run.config;
   RunEnv env = make_run_env(c);

@@ -1,5 +1,7 @@
 // smart-taxi sweep: a grid (or random search) over hyperparameters x seeds, in parallel, ranked
 // with intervals, a heatmap for two parameters, shards for cluster job arrays.
+#include <cerrno>
+#include <climits>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -61,6 +63,8 @@ std::vector<double> parse_list(const std::string& flag, const std::string& text)
     if (item.empty() || end != item.c_str() + item.size() || !std::isfinite(v)) {
       throw Error(fmt::format("--{}: '{}' is not a number (expected a comma-separated list like 0.1,0.5)", flag, item));
     }
+    // The same value twice would be one point trained twice under two names, its seeds pooled.
+    if (std::find(out.begin(), out.end(), v) != out.end()) throw Error(fmt::format("--{} lists {} twice", flag, number_repr(v)));
     out.push_back(v);
   }
   if (out.empty()) throw Error(fmt::format("--{} is empty", flag));
@@ -96,11 +100,23 @@ std::pair<int, int> parse_shard(const std::string& text) {
   const char* id = std::getenv("SLURM_ARRAY_TASK_ID");
   const char* count = std::getenv("SLURM_ARRAY_TASK_COUNT");
   if (id && count) {
+    // A whole number >= 0, or one error line naming the variable (atoi would read "x" as 0).
+    auto read = [](const char* var, const char* value) {
+      char* end = nullptr;
+      errno = 0;
+      const long long v = std::strtoll(value, &end, 10);
+      if (*value == '\0' || *end != '\0' || errno != 0 || v < 0 || v > INT_MAX) {
+        throw Error(fmt::format("{}='{}' is not a whole number >= 0", var, value));
+      }
+      return static_cast<int>(v);
+    };
     const char* min = std::getenv("SLURM_ARRAY_TASK_MIN");
-    i = std::atoi(id) - (min ? std::atoi(min) : 0);
-    n = std::atoi(count);
+    const int first = min ? read("SLURM_ARRAY_TASK_MIN", min) : 0;
+    i = read("SLURM_ARRAY_TASK_ID", id) - first;
+    n = read("SLURM_ARRAY_TASK_COUNT", count);
     if (n < 1 || i < 0 || i >= n) {
-      throw Error(fmt::format("SLURM_ARRAY_TASK_ID={} does not fit SLURM_ARRAY_TASK_COUNT={}", id, count));
+      throw Error(fmt::format("SLURM_ARRAY_TASK_ID={} does not fit SLURM_ARRAY_TASK_COUNT={}{} (expected {} <= ID < {} + COUNT)", id,
+                              count, min ? fmt::format(" and SLURM_ARRAY_TASK_MIN={}", min) : "", first, first));
     }
   }
   return {i, n};
@@ -157,6 +173,22 @@ void sweep_main(const SweepOpts& o) {
       }
       points = std::move(next);
     }
+  }
+  if (o.top < 1) throw Error(fmt::format("--top must be >= 1, got {}", o.top));
+  // The heatmap's axes (the first two swept, or --heatmap A,B), checked before any run trains.
+  std::size_t ka = 0, kb = 1;
+  if (!o.heatmap.empty()) {
+    const auto comma = o.heatmap.find(',');
+    auto find = [&](const std::string& n) {
+      for (std::size_t k = 0; k < params.size(); ++k) {
+        if (params[k].name == n) return k;
+      }
+      throw Error(fmt::format("--heatmap: '{}' is not a swept parameter", n));
+    };
+    if (comma == std::string::npos) throw Error("--heatmap takes two swept parameters, e.g. alpha,gamma");
+    ka = find(o.heatmap.substr(0, comma));
+    kb = find(o.heatmap.substr(comma + 1));
+    if (ka == kb) throw Error("--heatmap takes two different parameters");
   }
   // Plain variables, not a structured binding: the progress lambda below captures them, which
   // clang 14 (the ASan+UBSan and fuzz builds) does not allow for bindings.
@@ -239,7 +271,7 @@ void sweep_main(const SweepOpts& o) {
              "taken from the store)\n",
              group, algo_name(base.agent.algo), points.size(), o.seeds, runs.size(), base.env_id(), mine,
              format_seconds(wall), done, skipped);
-  std::vector<GroupStats> top(ranked.begin(), ranked.begin() + static_cast<std::ptrdiff_t>(std::min<std::size_t>(ranked.size(), static_cast<std::size_t>(std::max(1, o.top)))));
+  std::vector<GroupStats> top(ranked.begin(), ranked.begin() + static_cast<std::ptrdiff_t>(std::min<std::size_t>(ranked.size(), static_cast<std::size_t>(o.top))));
   fmt::print("\nbest {} of {} points, ranked by the median exact return of the greedy policy", top.size(), ranked.size());
   print_group_table(stdout, top, deterministic);
 
@@ -252,20 +284,6 @@ void sweep_main(const SweepOpts& o) {
   // Heatmap of two parameters (the first two swept, or --heatmap A,B): the median exact return
   // per cell, averaged over the other parameters.
   if (!o.no_plots && params.size() >= 2 && o.random == 0 && done > 0) {
-    std::size_t ka = 0, kb = 1;
-    if (!o.heatmap.empty()) {
-      const auto comma = o.heatmap.find(',');
-      auto find = [&](const std::string& n) {
-        for (std::size_t k = 0; k < params.size(); ++k) {
-          if (params[k].name == n) return k;
-        }
-        throw Error(fmt::format("--heatmap: '{}' is not a swept parameter", n));
-      };
-      if (comma == std::string::npos) throw Error("--heatmap takes two swept parameters, e.g. alpha,gamma");
-      ka = find(o.heatmap.substr(0, comma));
-      kb = find(o.heatmap.substr(comma + 1));
-      if (ka == kb) throw Error("--heatmap takes two different parameters");
-    }
     Heatmap h;
     h.title = fmt::format("{} on {}: median exact return of the greedy policy ({} seeds)", algo_name(base.agent.algo),
                           base.env_id(), o.seeds);

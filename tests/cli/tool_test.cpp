@@ -454,6 +454,10 @@ TEST_F(ToolTest, PlayRefusesBadFlags) {
   expect_one_line_error(run_cli("play " + q(run_dir()) + " --episodes 0", scratch()), "--episodes");
   expect_one_line_error(run_cli("play " + q(run_dir()) + " --color pink", scratch()), "--color");
   expect_one_line_error(run_cli("play " + q(scratch() / "no-such-run"), scratch()), "no run");
+  // A GIF into a missing folder is refused before any episode is played.
+  const CliResult gif = run_cli("play " + q(run_dir()) + " --quiet --gif /nonexistent-smart-taxi/x.gif", scratch());
+  expect_one_line_error(gif, "/nonexistent-smart-taxi does not exist");
+  EXPECT_EQ(gif.out, "") << "nothing played";
 }
 
 // ---- runs ----------------------------------------------------------------------------------
