@@ -8,6 +8,7 @@
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/format.hpp"
 #include "smarttaxi/plot.hpp"
+#include "smarttaxi/store.hpp"
 
 namespace smarttaxi::cli {
 
@@ -17,6 +18,14 @@ BatchRun seeded_run(const RunConfig& config, std::uint64_t base_seed, int index)
   r.config.train.env_seed = base_seed + static_cast<std::uint64_t>(index);
   r.config.train.agent_seed = base_seed + static_cast<std::uint64_t>(index);
   return r;
+}
+
+std::string default_batch_name(const std::string& prefix) {
+  std::string name = prefix + "-" + utc_now();
+  for (char& ch : name) {
+    if (ch == ':') ch = '-';
+  }
+  return name;
 }
 
 std::filesystem::path batch_output_dir(const std::string& out, const std::string& default_name) {

@@ -15,6 +15,10 @@ namespace smarttaxi::cli {
 /// index (so the results do not depend on --jobs). The caller names and labels it.
 BatchRun seeded_run(const RunConfig& config, std::uint64_t base_seed, int index);
 
+/// The default name of a batch: "<prefix>-<UTC time>" with the time's ':' written '-', so the
+/// name in the store is also the name of its folder under runs/ (report --group takes either).
+std::string default_batch_name(const std::string& prefix);
+
 /// The folder a batch writes its tables and plots to: `out` if given, else runs/<default_name>,
 /// with every ':' (the UTC time of a default name has them) turned into '-'. Created if missing;
 /// throws smarttaxi::Error if it is not a writable folder.

@@ -44,7 +44,7 @@ void compare_main(const CompareOpts& o) {
       if (algo_name(o.run.resolve(algos[j]).agent.algo) == a) throw Error(fmt::format("--algos lists {} twice", a));
     }
   }
-  const std::string group = o.name.empty() ? fmt::format("compare-{}", utc_now()) : o.name;
+  const std::string group = o.name.empty() ? default_batch_name("compare") : o.name;
   const std::uint64_t base_seed = o.run.seed.value_or(0);
   std::vector<BatchRun> runs;
   for (const std::string& a : algos) {

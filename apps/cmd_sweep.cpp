@@ -203,7 +203,7 @@ void sweep_main(const SweepOpts& o) {
                          "give --epsilon (or --preset paper)\n", base.preset, algo_name(base.agent.algo));
     }
   }
-  const std::string group = o.name.empty() ? fmt::format("sweep-{}", utc_now()) : o.name;
+  const std::string group = o.name.empty() ? default_batch_name("sweep") : o.name;
   const std::uint64_t base_seed = o.run.seed.value_or(0);
   std::vector<BatchRun> runs;
   std::vector<std::vector<double>> run_params;

@@ -1,5 +1,5 @@
 // compare and sweep as a user drives them: bad input refused with one line before any run
-// trains (nothing written).
+// trains (nothing written), and the default group name usable by report --group.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -101,6 +101,25 @@ TEST_F(BatchCliTest, SweepRefusesABadSlurmArrayTask) {
     expect_one_line_error(run("sweep" + flags), "does not fit");
   }
   expect_nothing_written();
+}
+
+TEST_F(BatchCliTest, DefaultGroupNameIsTheFolderNameAndReportFindsIt) {
+  // The default output folder is runs/<group> under the working directory.
+  const fs::path cwd = fs::current_path();
+  fs::current_path(dir_);
+  const CliResult r = run("compare --algos sarsa --seeds 1 --episodes 5 --no-plots -q -j 1 --db store.db");
+  fs::current_path(cwd);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const std::string prefix = "compare '";
+  ASSERT_EQ(r.out.rfind(prefix, 0), 0U) << r.out;
+  const std::string group = r.out.substr(prefix.size(), r.out.find('\'', prefix.size()) - prefix.size());
+  EXPECT_EQ(group.rfind("compare-", 0), 0U) << group;
+  EXPECT_EQ(group.find(':'), std::string::npos) << group;
+  EXPECT_TRUE(fs::is_directory(dir_ / "runs" / group)) << group;
+  const CliResult rep = run("report --group " + group + " --no-plots --db '" + db().string() + "' --out '" +
+                            (dir_ / "rep").string() + "'");
+  ASSERT_EQ(rep.status, 0) << rep.err;
+  EXPECT_NE(rep.out.find("group '" + group + "'"), std::string::npos) << rep.out;
 }
 
 }  // namespace
