@@ -61,7 +61,7 @@ std::vector<GroupStats> group_stats(const std::vector<BatchGroup>& groups, const
       s.optimal += r.optimal ? 1 : 0;
       ret.push_back(r.exact_return);
       last.push_back(r.last100_mean_return);
-      trip.push_back(r.net_per_trip);
+      if (!std::isnan(r.net_per_trip)) trip.push_back(r.net_per_trip);  // NaN: no trips
       s.seconds += r.train_seconds;
       // A run that never got there counts as beyond the budget (+inf), so the median is over
       // every seed, not only over the lucky ones.
@@ -92,17 +92,38 @@ std::string ci(const MedianCi& m, const char* f) {
 }  // namespace
 
 void print_group_table(std::FILE* out, const std::vector<GroupStats>& stats, bool deterministic) {
-  std::size_t w = 5;
-  for (const auto& s : stats) w = std::max(w, s.label.size());
-  fmt::print(out, "\nmedians over seeds [95% CI of the median]\n");
-  fmt::print(out, "{:<{}}  {:>7}  {:<28}  {:<28}  {:<26}  {:<24}\n", "", w, "optimal", "exact return (greedy)",
-             deterministic ? "episodes to exact optimum" : "last-100 mean return", "env steps to exact optimum",
-             "net income per trip ($)");
+  // median_ci gives a 95% interval from 6 seeds on; below that its bounds are the min and max.
+  std::size_t few = 0, many = 0;
   for (const auto& s : stats) {
-    fmt::print(out, "{:<{}}  {:>7}  {:<28}  {:<28}  {:<26}  {:<24}\n", s.label, w,
-               fmt::format("{}/{}", s.optimal, s.seeds), ci(s.exact_return, "{:.4f}"),
-               deterministic ? ci(s.episodes_to_optimal, "{:.0f}") : ci(s.last100, "{:.3f}"),
-               deterministic ? ci(s.steps_to_optimal, "{:.0f}") : "-", ci(s.net_per_trip, "{:.2f}"));
+    if (s.seeds == 0) continue;
+    (s.seeds < 6 ? few : many) += 1;
+  }
+  if (few > 0 && many == 0) fmt::print(out, "\nmedians over seeds [min, max] (fewer than 6 seeds: the range, not a 95% CI)\n");
+  else if (few > 0) fmt::print(out, "\nmedians over seeds [95% CI of the median; the min-max range for rows of fewer than 6 seeds]\n");
+  else fmt::print(out, "\nmedians over seeds [95% CI of the median]\n");
+  std::vector<std::vector<std::string>> rows;
+  rows.push_back({"", "optimal", "exact return (greedy)",
+                  deterministic ? "episodes to exact optimum" : "last-100 mean return", "env steps to exact optimum",
+                  "net income per trip ($)"});
+  for (const auto& s : stats) {
+    rows.push_back({s.label, fmt::format("{}/{}", s.optimal, s.seeds), ci(s.exact_return, "{:.4f}"),
+                    deterministic ? ci(s.episodes_to_optimal, "{:.0f}") : ci(s.last100, "{:.3f}"),
+                    deterministic ? ci(s.steps_to_optimal, "{:.0f}") : "-", ci(s.net_per_trip, "{:.2f}")});
+  }
+  // Every column as wide as its widest cell (header included), so no cell shifts the rest.
+  std::vector<std::size_t> w(rows.front().size(), 0);
+  for (const auto& r : rows) {
+    for (std::size_t c = 0; c < r.size(); ++c) w[c] = std::max(w[c], r[c].size());
+  }
+  w[0] = std::max<std::size_t>(w[0], 5);
+  for (const auto& r : rows) {
+    std::string line;
+    for (std::size_t c = 0; c < r.size(); ++c) {
+      if (c) line += "  ";
+      line += c == 1 ? fmt::format("{:>{}}", r[c], w[c]) : fmt::format("{:<{}}", r[c], w[c]);
+    }
+    while (!line.empty() && line.back() == ' ') line.pop_back();
+    fmt::print(out, "{}\n", line);
   }
 }
 
@@ -122,7 +143,8 @@ std::string results_csv(const std::vector<BatchRun>& runs, const std::vector<Bat
     out += fmt::format(",{},{},{:d},{},{},{},{},{},{},{},{}\n", python_float_repr(r.exact_return), python_float_repr(r.optimum),
                        r.optimal, r.first_optimal_episode, r.steps_to_optimal, python_float_repr(r.mean_return),
                        python_float_repr(r.last100_mean_return), r.total_steps, python_float_repr(r.net_income),
-                       python_float_repr(r.net_per_trip), python_float_repr(r.train_seconds));
+                       std::isnan(r.net_per_trip) ? std::string() : python_float_repr(r.net_per_trip),
+                       python_float_repr(r.train_seconds));
   }
   return out;
 }

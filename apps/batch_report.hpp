@@ -47,7 +47,8 @@ struct GroupStats {
 };
 std::vector<GroupStats> group_stats(const std::vector<BatchGroup>& groups, const std::vector<BatchResult>& results);
 
-/// Prints the table of groups (median [95% CI]).
+/// Prints the table of groups (median [95% CI], or [min, max] for groups of fewer than 6 seeds,
+/// as median_ci gives), each column as wide as its widest cell.
 void print_group_table(std::FILE* out, const std::vector<GroupStats>& stats, bool deterministic);
 /// results.csv: one row per run.
 std::string results_csv(const std::vector<BatchRun>& runs, const std::vector<BatchResult>& results,

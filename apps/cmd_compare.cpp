@@ -77,9 +77,11 @@ void compare_main(const CompareOpts& o) {
   const auto groups = group_by_label(runs);
   const auto stats = group_stats(groups, results);
   const bool deterministic = !runs.front().config.stochastic();
-  fmt::print("compare '{}': {} algorithms x {} seeds x {} episodes on {} in {} ({} runs skipped: already in the store)\n",
-             group, algos.size(), o.seeds, runs.front().config.train.episodes, runs.front().config.env_id(),
-             format_seconds(wall), std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.skipped; }));
+  const auto skipped = std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.skipped; });
+  fmt::print("compare '{}': {} algorithm{} x {} seed{} x {} episodes on {} in {}{}\n", group, algos.size(),
+             algos.size() == 1 ? "" : "s", o.seeds, o.seeds == 1 ? "" : "s", runs.front().config.train.episodes,
+             runs.front().config.env_id(), format_seconds(wall),
+             store ? fmt::format(" ({} run{} skipped: already in the store)", skipped, skipped == 1 ? "" : "s") : "");
   print_group_table(stdout, stats, deterministic);
   write_file_atomic(dir / "results.csv", results_csv(runs, results));
   write_file_atomic(dir / "summary.csv", groups_csv(stats));

@@ -35,7 +35,7 @@ struct BatchResult {
   double last100_mean_return = 0;
   std::int64_t total_steps = 0;
   double net_income = 0;               ///< dollars
-  double net_per_trip = 0;
+  double net_per_trip = 0;             ///< dollars; NaN if the run made no trips
   double train_seconds = 0;
   std::vector<double> returns;         ///< per-episode returns (only with keep_returns)
 };

@@ -34,7 +34,7 @@ BatchResult from_summary(const RunSummary& s) {
   r.last100_mean_return = s.last100_mean_return;
   r.total_steps = s.total_steps;
   r.net_income = static_cast<double>(s.income.net()) / 100.0;
-  r.net_per_trip = s.income.trips > 0 ? r.net_income / static_cast<double>(s.income.trips) : 0.0;
+  r.net_per_trip = s.income.trips > 0 ? r.net_income / static_cast<double>(s.income.trips) : NAN;
   r.train_seconds = s.train_seconds;
   return r;
 }
@@ -53,7 +53,8 @@ BatchResult from_json_checked(const nlohmann::json& j) {
   r.last100_mean_return = j.at("last100_mean_return").get<double>();
   r.total_steps = j.at("total_steps").get<std::int64_t>();
   r.net_income = j.at("income").at("net").get<double>();
-  r.net_per_trip = j.at("income").at("net_per_trip").get<double>();
+  // No trips: no income per trip (the summary writes 0 there).
+  r.net_per_trip = j.at("income").value("trips", std::int64_t{1}) > 0 ? j.at("income").at("net_per_trip").get<double>() : NAN;
   r.train_seconds = j.at("train_seconds").get<double>();
   return r;
 }

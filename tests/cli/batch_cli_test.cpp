@@ -1,5 +1,5 @@
 // compare and sweep as a user drives them: bad input refused with one line before any run
-// trains (nothing written), and the default group name usable by report --group.
+// trains (nothing written), the default group name usable by report --group, and the table.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -43,6 +43,14 @@ class BatchCliTest : public ::testing::Test {
   }
   fs::path dir_;
 };
+
+std::vector<std::string> lines_of(const std::string& text) {
+  std::vector<std::string> out;
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line)) out.push_back(line);
+  return out;
+}
 
 /// An environment variable set for one scope.
 struct ScopedEnv {
@@ -120,6 +128,48 @@ TEST_F(BatchCliTest, DefaultGroupNameIsTheFolderNameAndReportFindsIt) {
                             (dir_ / "rep").string() + "'");
   ASSERT_EQ(rep.status, 0) << rep.err;
   EXPECT_NE(rep.out.find("group '" + group + "'"), std::string::npos) << rep.out;
+}
+
+TEST_F(BatchCliTest, TableWithoutTripsFewSeedsAndWideCells) {
+  // One step per episode: no passenger is ever delivered, and the greedy policy is far from the
+  // optimum (cells like "-200.0000 [-200.0000, -200.0000]", wider than a fixed column).
+  const CliResult r = run("compare --algos sarsa,q-learning --seeds 2 --episodes 2 --max-steps 1 --no-plots -q -j 1 --no-db --out '" +
+                          (dir_ / "out").string() + "'");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("2 algorithms x 2 seeds x 2 episodes"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("already in the store"), std::string::npos) << "--no-db: no store to skip runs from";
+  // Two seeds: the interval is the range, not a 95% CI.
+  EXPECT_NE(r.out.find("[min, max] (fewer than 6 seeds: the range, not a 95% CI)"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("95% CI of the median]"), std::string::npos) << r.out;
+  const auto lines = lines_of(r.out);
+  std::size_t h = 0;
+  while (h < lines.size() && lines[h].find("exact return (greedy)") == std::string::npos) ++h;
+  ASSERT_LT(h + 2, lines.size()) << r.out;
+  const std::string& header = lines[h];
+  for (const char* col : {"episodes to exact optimum", "env steps to exact optimum", "net income per trip ($)"}) {
+    const std::size_t at = header.find(col);
+    ASSERT_NE(at, std::string::npos) << col;
+    for (std::size_t row = h + 1; row <= h + 2; ++row) {
+      const std::string& line = lines[row];
+      ASSERT_GT(line.size(), at) << line;
+      EXPECT_EQ(line.substr(at - 2, 2), "  ") << "column '" << col << "' is shifted in: " << line << "\n" << header;
+      EXPECT_NE(line[at], ' ') << "column '" << col << "' is shifted in: " << line << "\n" << header;
+    }
+  }
+  for (std::size_t row = h + 1; row <= h + 2; ++row) {
+    const std::string& line = lines[row];
+    EXPECT_EQ(line.substr(line.size() - 2), " -") << "no trips: no income per trip: " << line;
+  }
+  const std::string results = read_file_bytes((dir_ / "out" / "results.csv").string());
+  const auto rows = lines_of(results);
+  ASSERT_EQ(rows.size(), 5U) << results;
+  for (std::size_t i = 1; i < rows.size(); ++i) {
+    // ...,net_income,net_per_trip,train_seconds: the next-to-last field is empty.
+    const std::string& row = rows[i];
+    const std::size_t last = row.rfind(',');
+    ASSERT_NE(last, std::string::npos);
+    EXPECT_EQ(row[last - 1], ',') << "net_per_trip must be empty without trips: " << row;
+  }
 }
 
 }  // namespace
