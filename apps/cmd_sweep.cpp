@@ -267,10 +267,10 @@ void sweep_main(const SweepOpts& o) {
   std::vector<GroupStats> ranked;
   for (std::size_t i : order) ranked.push_back(stats[i]);
   const bool deterministic = !base.stochastic();
-  fmt::print("sweep '{}' of {}: {} points x {} seeds = {} runs on {}, {} in this process in {} ({} done in all, {} "
-             "taken from the store)\n",
-             group, algo_name(base.agent.algo), points.size(), o.seeds, runs.size(), base.env_id(), mine,
-             format_seconds(wall), done, skipped);
+  fmt::print("sweep '{}' of {}: {} point{} x {} seed{} = {} runs on {}, {} in this process in {} ({} done in all{})\n",
+             group, algo_name(base.agent.algo), points.size(), points.size() == 1 ? "" : "s", o.seeds,
+             o.seeds == 1 ? "" : "s", runs.size(), base.env_id(), mine, format_seconds(wall), done,
+             store ? fmt::format(", {} taken from the store", skipped) : "");
   std::vector<GroupStats> top(ranked.begin(), ranked.begin() + static_cast<std::ptrdiff_t>(std::min<std::size_t>(ranked.size(), static_cast<std::size_t>(o.top))));
   fmt::print("\nbest {} of {} points, ranked by the median exact return of the greedy policy", top.size(), ranked.size());
   print_group_table(stdout, top, deterministic);
@@ -285,8 +285,13 @@ void sweep_main(const SweepOpts& o) {
   // per cell, averaged over the other parameters.
   if (!o.no_plots && params.size() >= 2 && o.random == 0 && done > 0) {
     Heatmap h;
-    h.title = fmt::format("{} on {}: median exact return of the greedy policy ({} seeds)", algo_name(base.agent.algo),
-                          base.env_id(), o.seeds);
+    // A cell pools the points that differ only in the parameters off the axes: say so.
+    std::string others;
+    for (std::size_t k = 0; k < params.size(); ++k) {
+      if (k != ka && k != kb) others += (others.empty() ? "" : ", ") + params[k].name;
+    }
+    h.title = fmt::format("{} on {}: median exact return of the greedy policy ({} seeds){}", algo_name(base.agent.algo),
+                          base.env_id(), o.seeds, others.empty() ? "" : ", mean over " + others);
     h.xlabel = params[ka].name;
     h.ylabel = params[kb].name;
     h.zlabel = "median exact return";
