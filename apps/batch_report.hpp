@@ -15,6 +15,10 @@ namespace smarttaxi::cli {
 /// index (so the results do not depend on --jobs). The caller names and labels it.
 BatchRun seeded_run(const RunConfig& config, std::uint64_t base_seed, int index);
 
+/// The default name of a batch: "<prefix>-<UTC time>" with the time's ':' written '-', so the
+/// name in the store is also the name of its folder under runs/ (report --group takes either).
+std::string default_batch_name(const std::string& prefix);
+
 /// The folder a batch writes its tables and plots to: `out` if given, else runs/<default_name>,
 /// with every ':' (the UTC time of a default name has them) turned into '-'. Created if missing;
 /// throws smarttaxi::Error if it is not a writable folder.
@@ -43,7 +47,8 @@ struct GroupStats {
 };
 std::vector<GroupStats> group_stats(const std::vector<BatchGroup>& groups, const std::vector<BatchResult>& results);
 
-/// Prints the table of groups (median [95% CI]).
+/// Prints the table of groups (median [95% CI], or [min, max] for groups of fewer than 6 seeds,
+/// as median_ci gives), each column as wide as its widest cell.
 void print_group_table(std::FILE* out, const std::vector<GroupStats>& stats, bool deterministic);
 /// results.csv: one row per run.
 std::string results_csv(const std::vector<BatchRun>& runs, const std::vector<BatchResult>& results,

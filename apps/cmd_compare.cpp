@@ -37,7 +37,14 @@ void compare_main(const CompareOpts& o) {
   if (o.jobs < 0) throw Error(fmt::format("--jobs must be >= 0 (0 = all cores), got {}", o.jobs));
   const std::vector<std::string> algos = split_list(o.algos);
   if (algos.empty()) throw Error("--algos is empty");
-  const std::string group = o.name.empty() ? fmt::format("compare-{}", utc_now()) : o.name;
+  // Each algorithm once: a second entry would train the same runs again under the same names.
+  for (std::size_t i = 0; i < algos.size(); ++i) {
+    const std::string a = algo_name(o.run.resolve(algos[i]).agent.algo);
+    for (std::size_t j = 0; j < i; ++j) {
+      if (algo_name(o.run.resolve(algos[j]).agent.algo) == a) throw Error(fmt::format("--algos lists {} twice", a));
+    }
+  }
+  const std::string group = o.name.empty() ? default_batch_name("compare") : o.name;
   const std::uint64_t base_seed = o.run.seed.value_or(0);
   std::vector<BatchRun> runs;
   for (const std::string& a : algos) {
@@ -70,9 +77,11 @@ void compare_main(const CompareOpts& o) {
   const auto groups = group_by_label(runs);
   const auto stats = group_stats(groups, results);
   const bool deterministic = !runs.front().config.stochastic();
-  fmt::print("compare '{}': {} algorithms x {} seeds x {} episodes on {} in {} ({} runs skipped: already in the store)\n",
-             group, algos.size(), o.seeds, runs.front().config.train.episodes, runs.front().config.env_id(),
-             format_seconds(wall), std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.skipped; }));
+  const auto skipped = std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.skipped; });
+  fmt::print("compare '{}': {} algorithm{} x {} seed{} x {} episodes on {} in {}{}\n", group, algos.size(),
+             algos.size() == 1 ? "" : "s", o.seeds, o.seeds == 1 ? "" : "s", runs.front().config.train.episodes,
+             runs.front().config.env_id(), format_seconds(wall),
+             store ? fmt::format(" ({} run{} skipped: already in the store)", skipped, skipped == 1 ? "" : "s") : "");
   print_group_table(stdout, stats, deterministic);
   write_file_atomic(dir / "results.csv", results_csv(runs, results));
   write_file_atomic(dir / "summary.csv", groups_csv(stats));

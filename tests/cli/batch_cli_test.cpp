@@ -1,0 +1,176 @@
+// compare and sweep as a user drives them: bad input refused with one line before any run
+// trains (nothing written), the default group name usable by report --group, and the table.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "support/cli.hpp"
+#include "support/csv.hpp"
+
+namespace smarttaxi::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+/// A scratch folder per test, removed at the end.
+class BatchCliTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const char* tmp = std::getenv("TMPDIR");
+    std::string templ = std::string(tmp && *tmp ? tmp : "/tmp") + "/smarttaxi-batch-cli-XXXXXX";
+    ASSERT_NE(mkdtemp(templ.data()), nullptr);
+    dir_ = templ;
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+  /// Runs `smart-taxi <args>` with stdin from /dev/null.
+  CliResult run(const std::string& args) const {
+    return run_cli_redirected(args, "/dev/null", (dir_ / "stdout").string(), (dir_ / "stderr").string());
+  }
+  /// --db and --out inside the scratch folder, to check nothing was written.
+  std::string where() const { return " --db '" + db().string() + "' --out '" + (dir_ / "out").string() + "'"; }
+  fs::path db() const { return dir_ / "store.db"; }
+  void expect_nothing_written() const {
+    EXPECT_FALSE(fs::exists(db())) << "refused before the store is opened";
+    EXPECT_FALSE(fs::exists(dir_ / "out")) << "refused before the output folder is made";
+  }
+  fs::path dir_;
+};
+
+std::vector<std::string> lines_of(const std::string& text) {
+  std::vector<std::string> out;
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line)) out.push_back(line);
+  return out;
+}
+
+/// An environment variable set for one scope.
+struct ScopedEnv {
+  ScopedEnv(const char* n, const char* v) : name(n) { setenv(n, v, 1); }
+  ~ScopedEnv() { unsetenv(name); }
+  ScopedEnv(const ScopedEnv&) = delete;
+  ScopedEnv& operator=(const ScopedEnv&) = delete;
+  const char* name;
+};
+
+TEST_F(BatchCliTest, CompareRefusesAnAlgorithmListedTwice) {
+  const std::string flags = " --seeds 2 --episodes 10 -q" + where();
+  expect_one_line_error(run("compare --algos sarsa,sarsa" + flags), "--algos lists sarsa twice");
+  expect_one_line_error(run("compare --algos sarsa,q-learning,sarsa" + flags), "--algos lists sarsa twice");
+  expect_nothing_written();
+}
+
+TEST_F(BatchCliTest, SweepRefusesAValueListedTwiceComparingTheNumbers) {
+  const std::string flags = " --seeds 2 --episodes 10 -q" + where();
+  expect_one_line_error(run("sweep --alpha 0.1,0.1" + flags), "--alpha lists 0.1 twice");
+  expect_one_line_error(run("sweep --alpha 0.1,0.10" + flags), "--alpha lists 0.1 twice");
+  expect_one_line_error(run("sweep --alpha 0.1,0.5 --gamma 1,0.9,1.0" + flags), "--gamma lists 1 twice");
+  expect_nothing_written();
+}
+
+TEST_F(BatchCliTest, SweepChecksHeatmapAndTopBeforeTraining) {
+  const std::string flags = " --alpha 0.1,0.5 --gamma 0.9,0.99 --seeds 1 --episodes 10 -q" + where();
+  expect_one_line_error(run("sweep" + flags + " --heatmap alpha,foo"), "--heatmap: 'foo' is not a swept parameter");
+  expect_one_line_error(run("sweep" + flags + " --heatmap alpha"), "--heatmap takes two");
+  expect_one_line_error(run("sweep" + flags + " --heatmap gamma,gamma"), "two different");
+  expect_one_line_error(run("sweep" + flags + " --top 0"), "--top must be >= 1");
+  expect_one_line_error(run("sweep" + flags + " --top -1"), "--top must be >= 1");
+  expect_nothing_written();
+}
+
+TEST_F(BatchCliTest, SweepRefusesABadSlurmArrayTask) {
+  const std::string flags = " --alpha 0.1,0.5 --seeds 1 --episodes 10 -q" + where();
+  {
+    ScopedEnv id("SLURM_ARRAY_TASK_ID", "x");
+    ScopedEnv count("SLURM_ARRAY_TASK_COUNT", "2");
+    expect_one_line_error(run("sweep" + flags), "SLURM_ARRAY_TASK_ID='x'");
+  }
+  {
+    ScopedEnv id("SLURM_ARRAY_TASK_ID", "0");
+    ScopedEnv count("SLURM_ARRAY_TASK_COUNT", "two");
+    expect_one_line_error(run("sweep" + flags), "SLURM_ARRAY_TASK_COUNT='two'");
+  }
+  {
+    ScopedEnv id("SLURM_ARRAY_TASK_ID", "-1");
+    ScopedEnv count("SLURM_ARRAY_TASK_COUNT", "2");
+    expect_one_line_error(run("sweep" + flags), "SLURM_ARRAY_TASK_ID='-1'");
+  }
+  {
+    ScopedEnv id("SLURM_ARRAY_TASK_ID", "2");
+    ScopedEnv count("SLURM_ARRAY_TASK_COUNT", "2");
+    expect_one_line_error(run("sweep" + flags), "does not fit");
+  }
+  expect_nothing_written();
+}
+
+TEST_F(BatchCliTest, DefaultGroupNameIsTheFolderNameAndReportFindsIt) {
+  // The default output folder is runs/<group> under the working directory.
+  const fs::path cwd = fs::current_path();
+  fs::current_path(dir_);
+  const CliResult r = run("compare --algos sarsa --seeds 1 --episodes 5 --no-plots -q -j 1 --db store.db");
+  fs::current_path(cwd);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const std::string prefix = "compare '";
+  ASSERT_EQ(r.out.rfind(prefix, 0), 0U) << r.out;
+  const std::string group = r.out.substr(prefix.size(), r.out.find('\'', prefix.size()) - prefix.size());
+  EXPECT_EQ(group.rfind("compare-", 0), 0U) << group;
+  EXPECT_EQ(group.find(':'), std::string::npos) << group;
+  EXPECT_TRUE(fs::is_directory(dir_ / "runs" / group)) << group;
+  const CliResult rep = run("report --group " + group + " --no-plots --db '" + db().string() + "' --out '" +
+                            (dir_ / "rep").string() + "'");
+  ASSERT_EQ(rep.status, 0) << rep.err;
+  EXPECT_NE(rep.out.find("group '" + group + "'"), std::string::npos) << rep.out;
+}
+
+TEST_F(BatchCliTest, TableWithoutTripsFewSeedsAndWideCells) {
+  // One step per episode: no passenger is ever delivered, and the greedy policy is far from the
+  // optimum (cells like "-200.0000 [-200.0000, -200.0000]", wider than a fixed column).
+  const CliResult r = run("compare --algos sarsa,q-learning --seeds 2 --episodes 2 --max-steps 1 --no-plots -q -j 1 --no-db --out '" +
+                          (dir_ / "out").string() + "'");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("2 algorithms x 2 seeds x 2 episodes"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("already in the store"), std::string::npos) << "--no-db: no store to skip runs from";
+  // Two seeds: the interval is the range, not a 95% CI.
+  EXPECT_NE(r.out.find("[min, max] (fewer than 6 seeds: the range, not a 95% CI)"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("95% CI of the median]"), std::string::npos) << r.out;
+  const auto lines = lines_of(r.out);
+  std::size_t h = 0;
+  while (h < lines.size() && lines[h].find("exact return (greedy)") == std::string::npos) ++h;
+  ASSERT_LT(h + 2, lines.size()) << r.out;
+  const std::string& header = lines[h];
+  for (const char* col : {"episodes to exact optimum", "env steps to exact optimum", "net income per trip ($)"}) {
+    const std::size_t at = header.find(col);
+    ASSERT_NE(at, std::string::npos) << col;
+    for (std::size_t row = h + 1; row <= h + 2; ++row) {
+      const std::string& line = lines[row];
+      ASSERT_GT(line.size(), at) << line;
+      EXPECT_EQ(line.substr(at - 2, 2), "  ") << "column '" << col << "' is shifted in: " << line << "\n" << header;
+      EXPECT_NE(line[at], ' ') << "column '" << col << "' is shifted in: " << line << "\n" << header;
+    }
+  }
+  for (std::size_t row = h + 1; row <= h + 2; ++row) {
+    const std::string& line = lines[row];
+    EXPECT_EQ(line.substr(line.size() - 2), " -") << "no trips: no income per trip: " << line;
+  }
+  const std::string results = read_file_bytes((dir_ / "out" / "results.csv").string());
+  const auto rows = lines_of(results);
+  ASSERT_EQ(rows.size(), 5U) << results;
+  for (std::size_t i = 1; i < rows.size(); ++i) {
+    // ...,net_income,net_per_trip,train_seconds: the next-to-last field is empty.
+    const std::string& row = rows[i];
+    const std::size_t last = row.rfind(',');
+    ASSERT_NE(last, std::string::npos);
+    EXPECT_EQ(row[last - 1], ',') << "net_per_trip must be empty without trips: " << row;
+  }
+}
+
+}  // namespace
+}  // namespace smarttaxi::test
