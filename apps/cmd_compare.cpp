@@ -110,7 +110,7 @@ void add_compare(CLI::App& app) {
       "Example:\n"
       "  smart-taxi compare --algos sarsa,q-learning,expected-sarsa,dyna-q --seeds 30 --episodes 1000");
   o->run.add_to(*cmd, /*with_algo=*/false);
-  cmd->add_option("--algos", o->algos, "Comma-separated algorithms: " + algo_names())->capture_default_str();
+  cmd->add_option("--algos", o->algos, "Comma-separated learning algorithms: " + learning_algo_names())->capture_default_str();
   cmd->add_option("--seeds", o->seeds, "Seeds per algorithm (>= 1)")->capture_default_str();
   cmd->add_option("--jobs,-j", o->jobs, "Worker threads (0 = all cores)")->capture_default_str();
   cmd->add_option("--name", o->name, "Name of this comparison in the store (default: compare-<time>)");

@@ -159,7 +159,8 @@ void play_main(const PlayOpts& o) {
   }
   if (!o.png.empty()) {
     draw_episode_pngs(geometry, frames, o.png);
-    fmt::print("wrote {}/frame_000.png .. frame_{:03d}.png\n", o.png, frames.size() - 1);
+    fmt::print("wrote {} .. frame_{:03d}.png\n", (std::filesystem::path(o.png) / "frame_000.png").lexically_normal().string(),
+               frames.size() - 1);
   }
 }
 
@@ -181,7 +182,8 @@ void add_play(CLI::App& app) {
   cmd->add_option("RUN", o->run, "The run: a run folder, or a run name under runs/")->required();
   cmd->add_option("--episodes", o->episodes, "Episodes to drive (>= 1)")->capture_default_str()->check(positive_count());
   cmd->add_option("--seed", o->seed, "Seed of the first reset (later episodes continue its generator)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(seed_check());
   cmd->add_option("--delay", o->delay,
                   "Milliseconds to wait after each frame (default 300 on a terminal, 0 otherwise); also the GIF's "
                   "frame time when given (else 500)")

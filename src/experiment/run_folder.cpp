@@ -24,7 +24,8 @@ nlohmann::json totals_json(const IncomeTotals& t) {
           {"fare", dollars(t.fare)},
           {"cost", dollars(t.cost)},
           {"net", dollars(t.net())},
-          {"net_per_trip", t.trips > 0 ? dollars(t.net()) / static_cast<double>(t.trips) : 0.0},
+          // null without trips: there is no net income per trip to speak of (0 would read as break-even)
+          {"net_per_trip", t.trips > 0 ? nlohmann::json(dollars(t.net()) / static_cast<double>(t.trips)) : nlohmann::json()},
           {"net_per_100_steps", t.net_per_100_steps() / 100.0}};
 }
 

@@ -145,6 +145,17 @@ TEST_F(ToolTest, TrainSummaryCountsTheStepsToTheOptimumAndKeepsTheStartOrder) {
   EXPECT_NE(r.out.find(said), std::string::npos) << r.out;
 }
 
+TEST_F(ToolTest, SummaryHasNoNetIncomePerTripWithoutTrips) {
+  // One step per episode never delivers a passenger: no trips, so no per-trip figure (not 0).
+  const fs::path dir = scratch() / "no-trips";
+  const CliResult r = run_cli("train --episodes 3 --max-steps 1 --no-plots -q --no-db --out " + q(dir), scratch());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const nlohmann::json income = nlohmann::json::parse(read_file(dir / "summary.json")).at("income");
+  EXPECT_EQ(income.at("trips").get<int>(), 0);
+  EXPECT_TRUE(income.at("net_per_trip").is_null()) << income.dump();
+  EXPECT_NE(r.out.find("- per trip"), std::string::npos) << r.out;
+}
+
 // metrics.csv's last column, `start`, as integers (the header checked).
 std::vector<std::uint32_t> metrics_starts(const fs::path& metrics) {
   std::ifstream csv(metrics);
