@@ -1,5 +1,7 @@
 // smart-taxi compare: several algorithms x N seeds, in parallel, with medians, intervals and
 // learning curves.
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <memory>
 
@@ -10,6 +12,7 @@
 #include "run_common.hpp"
 #include "run_flags.hpp"
 #include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/batch.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/progress.hpp"
 
@@ -32,7 +35,8 @@ struct CompareOpts {
   bool quiet = false;
 };
 
-void compare_main(const CompareOpts& o) {
+// Returns 0, or kInterruptedStatus if SIGINT/SIGTERM stopped it (no result files written).
+int compare_main(const CompareOpts& o) {
   if (o.seeds < 1) throw Error(fmt::format("--seeds must be >= 1, got {}", o.seeds));
   if (o.jobs < 0) throw Error(fmt::format("--jobs must be >= 0 (0 = all cores), got {}", o.jobs));
   const std::vector<std::string> algos = split_list(o.algos);
@@ -70,7 +74,15 @@ void compare_main(const CompareOpts& o) {
   if (store) check_stored_runs(runs, *store);
   Progress progress(static_cast<std::int64_t>(runs.size()), "compare", "runs", !o.quiet);
   const auto t0 = std::chrono::steady_clock::now();
-  const std::vector<BatchResult> results = run_batch(runs, bo, store.get(), [&](std::size_t) { progress.add(1); });
+  const StopSignals stop_signals;
+  bo.stop_requested = [] { return StopSignals::requested(); };
+  std::vector<BatchResult> results;
+  try {
+    results = run_batch(runs, bo, store.get(), [&](std::size_t) { progress.add(1); });
+  } catch (const BatchInterrupted& e) {
+    progress.finish();
+    return report_interrupted(e.finished(), e.total(), store != nullptr);
+  }
   progress.finish();
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
@@ -93,6 +105,7 @@ void compare_main(const CompareOpts& o) {
   }
   fmt::print("\nwrote {}/: {}\n", dir.string(), written);
   if (store) fmt::print("stored {} runs in {} (group '{}')\n", runs.size(), o.db, group);
+  return 0;
 }
 
 }  // namespace
@@ -119,7 +132,13 @@ void add_compare(CLI::App& app) {
   cmd->add_flag("--no-db", o->no_db, "Do not record the runs in the store");
   cmd->add_flag("--no-plots", o->no_plots, "Do not draw the learning curves");
   cmd->add_flag("--quiet,-q", o->quiet, "No progress display");
-  cmd->callback([o] { compare_main(*o); });
+  cmd->callback([o] {
+    const int status = compare_main(*o);
+    if (status != 0) {
+      std::fflush(stdout);
+      std::exit(status);
+    }
+  });
 }
 
 }  // namespace smarttaxi::cli

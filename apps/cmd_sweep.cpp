@@ -17,6 +17,7 @@
 #include "run_common.hpp"
 #include "run_flags.hpp"
 #include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/batch.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/format.hpp"
 #include "smarttaxi/plot.hpp"
@@ -131,7 +132,8 @@ std::string point_label(const std::vector<Param>& params, const std::vector<doub
   return s;
 }
 
-void sweep_main(const SweepOpts& o) {
+// Returns 0, or kInterruptedStatus if SIGINT/SIGTERM stopped it (no result files written).
+int sweep_main(const SweepOpts& o) {
   if (o.seeds < 1) throw Error(fmt::format("--seeds must be >= 1, got {}", o.seeds));
   if (o.random < 0) throw Error("--random must be >= 0");
   std::vector<Param> params;
@@ -240,9 +242,17 @@ void sweep_main(const SweepOpts& o) {
   if (store) check_stored_runs(runs, *store);
   Progress progress(mine, shard_n > 1 ? fmt::format("sweep {}/{}", shard_i, shard_n) : "sweep", "runs", !o.quiet);
   const auto t0 = std::chrono::steady_clock::now();
-  const std::vector<BatchResult> results = run_batch(runs, bo, store.get(), [&](std::size_t i) {
-    if (static_cast<int>(i % static_cast<std::size_t>(shard_n)) == shard_i) progress.add(1);
-  });
+  const StopSignals stop_signals;
+  bo.stop_requested = [] { return StopSignals::requested(); };
+  std::vector<BatchResult> results;
+  try {
+    results = run_batch(runs, bo, store.get(), [&](std::size_t i) {
+      if (static_cast<int>(i % static_cast<std::size_t>(shard_n)) == shard_i) progress.add(1);
+    });
+  } catch (const BatchInterrupted& e) {
+    progress.finish();
+    return report_interrupted(e.finished(), e.total(), store != nullptr);
+  }
   progress.finish();
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const std::size_t done = static_cast<std::size_t>(std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.done; }));
@@ -316,6 +326,7 @@ void sweep_main(const SweepOpts& o) {
   }
   fmt::print("\nwrote {}/: {}\n", dir.string(), written);
   if (store) fmt::print("stored in {} (group '{}')\n", o.db, group);
+  return 0;
 }
 
 }  // namespace
@@ -353,7 +364,13 @@ void add_sweep(CLI::App& app) {
   cmd->add_flag("--no-db", o->no_db, "Do not record the runs in the store");
   cmd->add_flag("--no-plots", o->no_plots, "Do not draw the heatmap");
   cmd->add_flag("--quiet,-q", o->quiet, "No progress display");
-  cmd->callback([o] { sweep_main(*o); });
+  cmd->callback([o] {
+    const int status = sweep_main(*o);
+    if (status != 0) {
+      std::fflush(stdout);
+      std::exit(status);
+    }
+  });
 }
 
 }  // namespace smarttaxi::cli

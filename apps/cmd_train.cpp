@@ -1,10 +1,6 @@
 // smart-taxi train: one agent on one environment, with a run folder, the store, checkpoints
 // and --resume.
-#include <signal.h>
-#include <unistd.h>
-
 #include <chrono>
-#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
@@ -38,40 +34,6 @@ struct TrainOpts {
   bool quiet = false;
   bool no_plots = false;
 };
-
-// Set by SIGINT/SIGTERM: training stops at the next episode boundary, checkpoints and exits 130.
-volatile std::sig_atomic_t g_stop = 0;
-
-extern "C" void on_stop_signal(int) { g_stop = 1; }
-
-// SIGINT and SIGTERM set g_stop while it lives (a second signal gets the default action: it kills,
-// which the checkpoint survives like any kill); the previous handlers come back after.
-class StopSignals {
- public:
-  StopSignals() {
-    g_stop = 0;
-    struct sigaction sa {};
-    sa.sa_handler = on_stop_signal;
-    sigemptyset(&sa.sa_mask);
-    sa.sa_flags = SA_RESETHAND;
-    sigaction(SIGINT, &sa, &old_int_);
-    sigaction(SIGTERM, &sa, &old_term_);
-  }
-  ~StopSignals() {
-    sigaction(SIGINT, &old_int_, nullptr);
-    sigaction(SIGTERM, &old_term_, nullptr);
-  }
-  StopSignals(const StopSignals&) = delete;
-  StopSignals& operator=(const StopSignals&) = delete;
-  static bool requested() { return g_stop != 0; }
-
- private:
-  struct sigaction old_int_ {};
-  struct sigaction old_term_ {};
-};
-
-// The exit status of an interrupted train (128 + SIGINT, as a shell reports a Ctrl-C).
-constexpr int kInterruptedStatus = 130;
 
 std::string store_name(const fs::path& dir) {
   const fs::path abs = fs::absolute(dir).lexically_normal();

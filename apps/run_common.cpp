@@ -1,5 +1,6 @@
 #include "run_common.hpp"
 
+#include <atomic>
 #include <cmath>
 #include <sstream>
 #include <string>
@@ -13,6 +14,41 @@
 #include "smarttaxi/error.hpp"
 
 namespace smarttaxi::cli {
+
+namespace {
+
+// Set by SIGINT/SIGTERM, read by the training loops (of any thread): a lock-free atomic is safe
+// in a signal handler and between threads.
+std::atomic<bool> g_stop{false};
+static_assert(std::atomic<bool>::is_always_lock_free);
+
+extern "C" void on_stop_signal(int) { g_stop.store(true, std::memory_order_relaxed); }
+
+}  // namespace
+
+StopSignals::StopSignals() {
+  g_stop.store(false);
+  struct sigaction sa {};
+  sa.sa_handler = on_stop_signal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = SA_RESETHAND;
+  sigaction(SIGINT, &sa, &old_int_);
+  sigaction(SIGTERM, &sa, &old_term_);
+}
+
+StopSignals::~StopSignals() {
+  sigaction(SIGINT, &old_int_, nullptr);
+  sigaction(SIGTERM, &old_term_, nullptr);
+}
+
+bool StopSignals::requested() { return g_stop.load(std::memory_order_relaxed); }
+
+int report_interrupted(std::size_t finished, std::size_t total, bool stored) {
+  std::fflush(stdout);
+  fmt::print(stderr, "smart-taxi: interrupted: {} of {} runs finished; {}\n", finished, total,
+             stored ? "run the same command again to continue" : "nothing is kept with --no-db");
+  return kInterruptedStatus;
+}
 
 std::filesystem::path find_run_folder(const std::string& run) {
   namespace fs = std::filesystem;

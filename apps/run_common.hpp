@@ -1,6 +1,8 @@
 // Pieces shared by the commands that train and report (train, eval, compare, sweep, report).
 #pragma once
 
+#include <signal.h>
+
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
@@ -18,6 +20,33 @@
 #include "smarttaxi/weather.hpp"
 
 namespace smarttaxi::cli {
+
+/// The exit status of a command stopped by SIGINT/SIGTERM (128 + SIGINT, as a shell reports a
+/// Ctrl-C).
+inline constexpr int kInterruptedStatus = 130;
+
+/// While it lives, SIGINT and SIGTERM ask for a stop (requested() turns true) instead of killing
+/// the process; the command stops at its next safe point (an episode boundary, the next run of a
+/// batch). A second signal gets the default action (SA_RESETHAND): it kills, which the commands
+/// survive like any kill. The previous handlers come back after. One at a time.
+class StopSignals {
+ public:
+  StopSignals();
+  ~StopSignals();
+  StopSignals(const StopSignals&) = delete;
+  StopSignals& operator=(const StopSignals&) = delete;
+  /// A stop was asked for (safe from any thread).
+  static bool requested();
+
+ private:
+  struct sigaction old_int_ {};
+  struct sigaction old_term_ {};
+};
+
+/// What compare and sweep say when a signal stopped them (one stderr line: how many runs are
+/// finished, and that the same command continues if the runs are `stored`); returns
+/// kInterruptedStatus.
+int report_interrupted(std::size_t finished, std::size_t total, bool stored);
 
 /// Where the store is: --db, else runs/smart-taxi.db.
 inline constexpr const char* kDefaultDb = "runs/smart-taxi.db";

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "smarttaxi/error.hpp"
 #include "smarttaxi/run_config.hpp"
 #include "smarttaxi/store.hpp"
 
@@ -52,6 +53,25 @@ struct BatchOptions {
   /// are taken from the store if another shard finished them.
   int shard_index = 0;
   int shard_count = 1;
+  /// Asked (from the workers, so it must be thread-safe) between episodes and before each run:
+  /// once it returns true, the runs under way stop at their next episode boundary and are marked
+  /// "interrupted" in the store (no results), no further run starts, and run_batch throws
+  /// BatchInterrupted. Empty: never stop.
+  std::function<bool()> stop_requested;
+};
+
+/// What run_batch throws when BatchOptions::stop_requested stopped it before all of its runs
+/// (of this shard) finished. The finished runs are in the store; the same batch run again takes
+/// them from there and runs the others from scratch.
+class BatchInterrupted : public Error {
+ public:
+  BatchInterrupted(std::size_t finished, std::size_t total);
+  std::size_t finished() const { return finished_; }  ///< runs finished (now or before), of all
+  std::size_t total() const { return total_; }        ///< runs of the batch, of all shards
+
+ private:
+  std::size_t finished_;
+  std::size_t total_;
 };
 
 /// Throws smarttaxi::Error (one line naming the run) if a run of `runs` is finished in `store`
@@ -62,7 +82,7 @@ void check_stored_runs(const std::vector<BatchRun>& runs, Store& store);
 /// Runs `runs` (skipping those finished in `store` already, if a store is given). `on_done` is
 /// called (from a worker, serialized) after each run with its index. Throws smarttaxi::Error if
 /// a run's config is bad, or a finished run of the same name has another config (before
-/// starting any run).
+/// starting any run); BatchInterrupted if options.stop_requested stopped it.
 std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const BatchOptions& options, Store* store,
                                    const std::function<void(std::size_t)>& on_done = {});
 

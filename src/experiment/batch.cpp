@@ -77,8 +77,15 @@ BatchResult from_json(const std::string& text) {
 
 BatchResult batch_result_from_summary(const std::string& summary_json) { return from_json(summary_json); }
 
+BatchInterrupted::BatchInterrupted(std::size_t finished, std::size_t total)
+    : Error(fmt::format("interrupted: {} of {} runs finished", finished, total)), finished_(finished), total_(total) {}
+
 namespace {
 
+bool stop_asked(const BatchOptions& o) { return o.stop_requested && o.stop_requested(); }
+
+// The result of the run, not done (and the store's run marked "interrupted") if
+// o.stop_requested stopped it at an episode boundary.
 BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
   const RunConfig& c = run.config;
   RunMeta meta;
@@ -105,9 +112,14 @@ BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
     s.track_first_optimal(std::max(1, o.optimal_check_every));
     std::vector<double> returns;
     if (o.keep_returns) returns.reserve(static_cast<std::size_t>(c.train.episodes));
-    s.run(c.train.episodes, [&](const EpisodeMetrics& m) {
+    s.run_while(c.train.episodes, [&](const EpisodeMetrics& m) {
       if (o.keep_returns) returns.push_back(m.rec.ret);
+      return !stop_asked(o);
     });
+    if (!s.finished()) {  // stopped between two episodes: nothing of it is kept
+      if (store) store->set_status(id, "interrupted");
+      return BatchResult{};
+    }
     const RunSummary summary = summarize(s);
     meta.finished_at = utc_now();
     if (store) {
@@ -188,11 +200,12 @@ std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const Batc
   auto worker = [&] {
     for (;;) {
       const std::size_t i = next.fetch_add(1);
-      if (i >= runs.size() || failed.load()) return;
+      if (i >= runs.size() || failed.load() || stop_asked(o)) return;
       const bool mine = static_cast<int>(i % static_cast<std::size_t>(std::max(1, o.shard_count))) == o.shard_index;
       if (!results[i].done && mine) {
         try {
           results[i] = run_one(runs[i], o, store);
+          if (!results[i].done) return;  // interrupted
         } catch (...) {
           std::lock_guard lock(mu);
           if (!error) error = std::current_exception();
@@ -211,6 +224,16 @@ std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const Batc
   worker();
   for (auto& t : pool) t.join();
   if (error) std::rethrow_exception(error);
+  if (stop_asked(o)) {
+    // Stopped before every run of this shard was done: no results, only the count.
+    bool all_mine_done = true;
+    std::size_t finished = 0;
+    for (std::size_t i = 0; i < runs.size(); ++i) {
+      if (results[i].done) ++finished;
+      else if (static_cast<int>(i % static_cast<std::size_t>(o.shard_count)) == o.shard_index) all_mine_done = false;
+    }
+    if (!all_mine_done) throw BatchInterrupted(finished, runs.size());
+  }
   return results;
 }
 
