@@ -171,6 +171,9 @@ Store::Store(const std::filesystem::path& path) : path_(path) {
   try {
     // A file that is not a database fails here ("file is not a database").
     int user_version = 0;
+    // One read transaction for both reads: another process creating the store at the same moment
+    // commits its tables and their version together, so both are seen or neither.
+    exec("BEGIN");
     {
       Stmt st(db_, "PRAGMA user_version");
       if (st.step()) user_version = static_cast<int>(st.i64(0));
@@ -184,6 +187,7 @@ Store::Store(const std::filesystem::path& path) : path_(path) {
                                 user_version, kSchemaVersion));
       }
     }
+    exec("COMMIT");
     exec("PRAGMA journal_mode=WAL");
     exec("PRAGMA synchronous=NORMAL");
     exec("PRAGMA foreign_keys=ON");

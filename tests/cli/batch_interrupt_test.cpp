@@ -80,7 +80,7 @@ void interrupt_and_continue(const std::vector<std::string>& args, const std::str
       ended = true;
       break;
     }
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));  // each look opens the store
   }
   ASSERT_FALSE(ended) << "the batch ended before the signal: " << read_file(tmp / (group + "-log1.txt"))
                        << read_file(tmp / (group + "-err1.txt"));
