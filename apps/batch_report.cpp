@@ -1,5 +1,6 @@
 #include "batch_report.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 
@@ -22,17 +23,13 @@ BatchRun seeded_run(const RunConfig& config, std::uint64_t base_seed, int index)
 
 std::string default_batch_name(const std::string& prefix) {
   std::string name = prefix + "-" + utc_now();
-  for (char& ch : name) {
-    if (ch == ':') ch = '-';
-  }
+  std::replace(name.begin(), name.end(), ':', '-');
   return name;
 }
 
 std::filesystem::path batch_output_dir(const std::string& out, const std::string& default_name) {
   std::string dir = (out.empty() ? std::filesystem::path("runs") / default_name : std::filesystem::path(out)).string();
-  for (char& ch : dir) {
-    if (ch == ':') ch = '-';
-  }
+  std::replace(dir.begin(), dir.end(), ':', '-');
   ensure_writable_dir(dir);
   return dir;
 }

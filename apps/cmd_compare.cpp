@@ -1,7 +1,7 @@
 // smart-taxi compare: several algorithms x N seeds, in parallel, with medians, intervals and
 // learning curves.
 #include <cstdio>
-#include <cstdlib>
+#include <algorithm>
 #include <filesystem>
 #include <memory>
 
@@ -42,11 +42,11 @@ int compare_main(const CompareOpts& o) {
   const std::vector<std::string> algos = split_list(o.algos);
   if (algos.empty()) throw Error("--algos is empty");
   // Each algorithm once: a second entry would train the same runs again under the same names.
-  for (std::size_t i = 0; i < algos.size(); ++i) {
-    const std::string a = algo_name(o.run.resolve(algos[i]).agent.algo);
-    for (std::size_t j = 0; j < i; ++j) {
-      if (algo_name(o.run.resolve(algos[j]).agent.algo) == a) throw Error(fmt::format("--algos lists {} twice", a));
-    }
+  std::vector<std::string> seen;
+  for (const std::string& entry : algos) {
+    const std::string a = algo_name(o.run.resolve(entry).agent.algo);
+    if (std::find(seen.begin(), seen.end(), a) != seen.end()) throw Error(fmt::format("--algos lists {} twice", a));
+    seen.push_back(a);
   }
   const std::string group = o.name.empty() ? default_batch_name("compare") : o.name;
   const std::uint64_t base_seed = o.run.seed.value_or(0);
@@ -90,10 +90,10 @@ int compare_main(const CompareOpts& o) {
   const auto stats = group_stats(groups, results);
   const bool deterministic = !runs.front().config.stochastic();
   const auto skipped = std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.skipped; });
-  fmt::print("compare '{}': {} algorithm{} x {} seed{} x {} episodes on {} in {}{}\n", group, algos.size(),
-             algos.size() == 1 ? "" : "s", o.seeds, o.seeds == 1 ? "" : "s", runs.front().config.train.episodes,
-             runs.front().config.env_id(), format_seconds(wall),
-             store ? fmt::format(" ({} run{} skipped: already in the store)", skipped, skipped == 1 ? "" : "s") : "");
+  fmt::print("compare '{}': {} x {} x {} episodes on {} in {}{}\n", group,
+             count_of(static_cast<long long>(algos.size()), "algorithm"), count_of(o.seeds, "seed"),
+             runs.front().config.train.episodes, runs.front().config.env_id(), format_seconds(wall),
+             store ? fmt::format(" ({} skipped: already in the store)", count_of(skipped, "run")) : "");
   print_group_table(stdout, stats, deterministic);
   write_file_atomic(dir / "results.csv", results_csv(runs, results));
   write_file_atomic(dir / "summary.csv", groups_csv(stats));
@@ -132,13 +132,7 @@ void add_compare(CLI::App& app) {
   cmd->add_flag("--no-db", o->no_db, "Do not record the runs in the store");
   cmd->add_flag("--no-plots", o->no_plots, "Do not draw the learning curves");
   cmd->add_flag("--quiet,-q", o->quiet, "No progress display");
-  cmd->callback([o] {
-    const int status = compare_main(*o);
-    if (status != 0) {
-      std::fflush(stdout);
-      std::exit(status);
-    }
-  });
+  cmd->callback([o] { exit_with(compare_main(*o)); });
 }
 
 }  // namespace smarttaxi::cli

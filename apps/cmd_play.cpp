@@ -57,7 +57,6 @@ std::size_t count_lines(const std::string& s) {
   return n;
 }
 
-std::string money(Cents c) { return fmt::format("${}", format_dollars(c)); }
 
 void play_main(const PlayOpts& o) {
   if (o.seed > static_cast<std::uint64_t>(INT64_MAX)) throw Error("--seed must be below 2^63");
@@ -117,7 +116,7 @@ void play_main(const PlayOpts& o) {
                                     t.pass == map.num_locs() ? std::string("in taxi") : std::string(1, map.loc_letter(t.pass)),
                                     map.loc_letter(t.dest));
               }
-              if (fare != 0) text += fmt::format("  fare {}", money(fare));
+              if (fare != 0) text += fmt::format("  fare {}", format_money(fare));
               text += '\n';
               if (redraw && shown_lines > 0) fmt::print("\x1b[{}A\x1b[J", shown_lines);
               fmt::print("{}", text);
@@ -140,14 +139,14 @@ void play_main(const PlayOpts& o) {
           const IncomeTotals& t = meter.episode();
           shown_lines = 0;  // keep the finished episode on screen
           fmt::print("episode {}: return {} in {} steps, {}, fares {}, net {}\n", ep + 1, number_repr(ret), step,
-                     delivered ? "delivered" : "not delivered (time limit)", money(t.fare), money(t.net()));
+                     delivered ? "delivered" : "not delivered (time limit)", format_money(t.fare), format_money(t.net()));
         }
       },
       env);
   if (o.episodes > 1) {
     const IncomeTotals& t = meter.cumulative();
     fmt::print("{} episodes: mean return {:.3f}, {} trips, fares {}, net {}\n", o.episodes,
-               total_return / static_cast<double>(o.episodes), t.trips, money(t.fare), money(t.net()));
+               total_return / static_cast<double>(o.episodes), t.trips, format_money(t.fare), format_money(t.net()));
   }
 
   // Pictures: the taxi part of each state on the sunny map, with each frame's weather (its name,

@@ -277,9 +277,9 @@ int sweep_main(const SweepOpts& o) {
   std::vector<GroupStats> ranked;
   for (std::size_t i : order) ranked.push_back(stats[i]);
   const bool deterministic = !base.stochastic();
-  fmt::print("sweep '{}' of {}: {} point{} x {} seed{} = {} runs on {}, {} in this process in {} ({} done in all{})\n",
-             group, algo_name(base.agent.algo), points.size(), points.size() == 1 ? "" : "s", o.seeds,
-             o.seeds == 1 ? "" : "s", runs.size(), base.env_id(), mine, format_seconds(wall), done,
+  fmt::print("sweep '{}' of {}: {} x {} = {} runs on {}, {} in this process in {} ({} done in all{})\n", group,
+             algo_name(base.agent.algo), count_of(static_cast<long long>(points.size()), "point"),
+             count_of(o.seeds, "seed"), runs.size(), base.env_id(), mine, format_seconds(wall), done,
              store ? fmt::format(", {} taken from the store", skipped) : "");
   std::vector<GroupStats> top(ranked.begin(), ranked.begin() + static_cast<std::ptrdiff_t>(std::min<std::size_t>(ranked.size(), static_cast<std::size_t>(o.top))));
   fmt::print("\nbest {} of {} points, ranked by the median exact return of the greedy policy", top.size(), ranked.size());
@@ -364,13 +364,7 @@ void add_sweep(CLI::App& app) {
   cmd->add_flag("--no-db", o->no_db, "Do not record the runs in the store");
   cmd->add_flag("--no-plots", o->no_plots, "Do not draw the heatmap");
   cmd->add_flag("--quiet,-q", o->quiet, "No progress display");
-  cmd->callback([o] {
-    const int status = sweep_main(*o);
-    if (status != 0) {
-      std::fflush(stdout);
-      std::exit(status);
-    }
-  });
+  cmd->callback([o] { exit_with(sweep_main(*o)); });
 }
 
 }  // namespace smarttaxi::cli

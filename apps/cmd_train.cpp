@@ -2,7 +2,6 @@
 // and --resume.
 #include <chrono>
 #include <cstdio>
-#include <cstdlib>
 #include <exception>
 #include <filesystem>
 #include <functional>
@@ -210,13 +209,7 @@ void add_train(CLI::App& app) {
   cmd->add_option("--resume", o->resume, "Continue the run in this folder (or runs/NAME) from its checkpoint");
   cmd->add_flag("--quiet,-q", o->quiet, "No progress display");
   cmd->add_flag("--no-plots", o->no_plots, "Do not draw the PNG plots");
-  cmd->callback([o] {
-    const int status = train_main(*o);
-    if (status != 0) {
-      std::fflush(stdout);
-      std::exit(status);
-    }
-  });
+  cmd->callback([o] { exit_with(train_main(*o)); });
 }
 
 }  // namespace smarttaxi::cli

@@ -10,6 +10,7 @@
 #include <fmt/format.h>
 
 #include "cli.hpp"
+#include "run_common.hpp"
 #include "run_flags.hpp"
 #include "smarttaxi/error.hpp"
 
@@ -66,6 +67,9 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const smarttaxi::cli::ExitStatus& e) {
+    if (const std::string out = stdout_failure(); !out.empty()) fmt::print(stderr, "smart-taxi: error: {}\n", out);
+    return e.status;
   } catch (const smarttaxi::Error& e) {
     const std::string out = stdout_failure();
     fmt::print(stderr, "smart-taxi: error: {}\n", out.empty() ? e.what() : out);

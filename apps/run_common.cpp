@@ -80,7 +80,6 @@ std::string format_rate(double r) {
 
 void print_summary(std::FILE* out, const RunConfig& c, const RunSummary& s, std::string_view heading) {
   auto row = [&](std::string_view k, const std::string& v) { fmt::print(out, "  {:<28} {}\n", k, v); };
-  auto money = [](Cents x) { return format_money(x); };
   if (heading.empty()) {
     fmt::print(out, "\n{} ({} preset) on {}, {} episodes\n", algo_name(c.agent.algo), c.preset, c.env_id(), s.episodes);
   } else {
@@ -120,16 +119,16 @@ void print_summary(std::FILE* out, const RunConfig& c, const RunSummary& s, std:
                                              s.first_optimal_episode));
   }
   const IncomeTotals& t = s.income;
-  row("income: fares", fmt::format("{} from {} trip{} ({} unpaid)", money(t.fare), t.trips, t.trips == 1 ? "" : "s", t.unpaid_trips));
-  row("income: operating cost", money(t.cost));
-  row("income: net", fmt::format("{} ({} per trip, {} per 100 steps)", money(t.net()),
-                                 t.trips > 0 ? money(t.net() / t.trips) : "-",
+  row("income: fares", fmt::format("{} from {} ({} unpaid)", format_money(t.fare), count_of(t.trips, "trip"), t.unpaid_trips));
+  row("income: operating cost", format_money(t.cost));
+  row("income: net", fmt::format("{} ({} per trip, {} per 100 steps)", format_money(t.net()),
+                                 t.trips > 0 ? format_money(t.net() / t.trips) : "-",
                                  format_money(static_cast<Cents>(std::llround(t.net_per_100_steps())))));
   if (c.env_kind != EnvKind::taxi) {
     for (int w = 0; w < kNumWeathers; ++w) {
       const IncomeTotals& x = s.income_by_weather[static_cast<std::size_t>(w)];
       row(fmt::format("income in {} weather", weather_name(weather_from_index(w))),
-          fmt::format("{} net, {} trip{}, {} steps", money(x.net()), x.trips, x.trips == 1 ? "" : "s", x.steps));
+          fmt::format("{} net, {}, {} steps", format_money(x.net()), count_of(x.trips, "trip"), x.steps));
     }
   }
 }

@@ -43,6 +43,21 @@ class StopSignals {
   struct sigaction old_term_ {};
 };
 
+/// Thrown by `exit_with` and caught in main: a command's exit status other than 0 that is not an
+/// error (a stop asked for by a signal), returned after main's usual end-of-run checks.
+struct ExitStatus {
+  int status;
+};
+/// Ends the command with `status` if it is not 0 (through main, so its output checks still run).
+inline void exit_with(int status) {
+  if (status != 0) throw ExitStatus{status};
+}
+
+/// "1 trip", "3 trips": `n` and `noun`, with an "s" unless n is 1.
+inline std::string count_of(long long n, std::string_view noun) {
+  return std::to_string(n) + " " + std::string(noun) + (n == 1 ? "" : "s");
+}
+
 /// What compare and sweep say when a signal stopped them (one stderr line: how many runs are
 /// finished, and that the same command continues if the runs are `stored`); returns
 /// kInterruptedStatus.
@@ -62,39 +77,25 @@ std::filesystem::path fresh_folder(const std::filesystem::path& parent, const st
 /// first line ("sarsa (tuned preset) on taxi-v3, 1000 episodes") when given.
 void print_summary(std::FILE* out, const RunConfig& config, const RunSummary& s, std::string_view heading = {});
 
-/// A CLI11 check for a count that must be a whole number >= 1 (a one-line message otherwise).
-inline CLI::Validator positive_count() {
+/// A CLI11 check for a whole number >= `lo` (CLI11's own integer syntax), written `what` in its
+/// message ("must be a whole number >= 1, got 'x'").
+inline CLI::Validator whole_number_check(long long lo, std::string what, std::string name) {
   return CLI::Validator(
-      [](std::string& s) -> std::string {
+      [lo, what](std::string& s) -> std::string {
         long long v = 0;
-        if (!CLI::detail::lexical_cast(s, v) || v < 1) return "must be a whole number >= 1, got '" + s + "'";
+        if (!CLI::detail::lexical_cast(s, v) || v < lo) return "must be a whole number " + what + ", got '" + s + "'";
         return {};
       },
-      "INT>=1");
+      std::move(name));
 }
 
-/// A CLI11 check for a count that must be a whole number >= 0.
-inline CLI::Validator non_negative_count() {
-  return CLI::Validator(
-      [](std::string& s) -> std::string {
-        long long v = 0;
-        if (!CLI::detail::lexical_cast(s, v) || v < 0) return "must be a whole number >= 0, got '" + s + "'";
-        return {};
-      },
-      "INT>=0");
-}
-
-/// A CLI11 check for a seed: a whole number in [0, 2^63) (a negative one would otherwise wrap
-/// around to a huge unsigned value).
-inline CLI::Validator seed_check() {
-  return CLI::Validator(
-      [](std::string& s) -> std::string {
-        long long v = 0;
-        if (!CLI::detail::lexical_cast(s, v) || v < 0) return "must be a whole number in [0, 2^63), got '" + s + "'";
-        return {};
-      },
-      "SEED");
-}
+/// A count that must be a whole number >= 1.
+inline CLI::Validator positive_count() { return whole_number_check(1, ">= 1", "INT>=1"); }
+/// A count that must be a whole number >= 0.
+inline CLI::Validator non_negative_count() { return whole_number_check(0, ">= 0", "INT>=0"); }
+/// A seed: a whole number in [0, 2^63) (a negative one would otherwise wrap around to a huge
+/// unsigned value; the commands still refuse one of 2^63 or more after parsing).
+inline CLI::Validator seed_check() { return whole_number_check(0, "in [0, 2^63)", "SEED"); }
 
 /// --start-order (train, sweep, compare, bench learning): its help and its check.
 inline constexpr const char* kStartOrderHelp =

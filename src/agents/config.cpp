@@ -26,24 +26,27 @@ Algo parse_algo(std::string_view text) {
 
 const char* algo_name(Algo a) { return kAlgoNames[static_cast<std::size_t>(a)]; }
 
-std::string algo_names() {
-  std::string s;
-  for (const char* n : kAlgoNames) {
-    if (!s.empty()) s += ", ";
-    s += n;
-  }
-  return s;
-}
+namespace {
 
-std::string learning_algo_names() {
+// The names of the algorithms `keep` accepts, comma separated, in enum order.
+template <class Keep>
+std::string joined_algo_names(Keep keep) {
   std::string s;
   for (int i = 0; i < kNumAlgos; ++i) {
-    if (!is_learning_algo(static_cast<Algo>(i))) continue;
+    if (!keep(static_cast<Algo>(i))) continue;
     if (!s.empty()) s += ", ";
     s += kAlgoNames[static_cast<std::size_t>(i)];
   }
   return s;
 }
+
+}  // namespace
+
+std::string algo_names() {
+  return joined_algo_names([](Algo) { return true; });
+}
+
+std::string learning_algo_names() { return joined_algo_names(is_learning_algo); }
 
 bool is_learning_algo(Algo a) {
   return a != Algo::shortest_path && a != Algo::value_iteration && a != Algo::policy_iteration;

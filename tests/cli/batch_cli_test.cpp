@@ -11,6 +11,7 @@
 
 #include "support/cli.hpp"
 #include "support/csv.hpp"
+#include "support/scratch.hpp"
 
 namespace smarttaxi::test {
 namespace {
@@ -20,16 +21,6 @@ namespace fs = std::filesystem;
 /// A scratch folder per test, removed at the end.
 class BatchCliTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    const char* tmp = std::getenv("TMPDIR");
-    std::string templ = std::string(tmp && *tmp ? tmp : "/tmp") + "/smarttaxi-batch-cli-XXXXXX";
-    ASSERT_NE(mkdtemp(templ.data()), nullptr);
-    dir_ = templ;
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
   /// Runs `smart-taxi <args>` with stdin from /dev/null.
   CliResult run(const std::string& args) const {
     return run_cli_redirected(args, "/dev/null", (dir_ / "stdout").string(), (dir_ / "stderr").string());
@@ -41,7 +32,8 @@ class BatchCliTest : public ::testing::Test {
     EXPECT_FALSE(fs::exists(db())) << "refused before the store is opened";
     EXPECT_FALSE(fs::exists(dir_ / "out")) << "refused before the output folder is made";
   }
-  fs::path dir_;
+  ScratchDir scratch_{"smarttaxi-batch-cli"};
+  const fs::path& dir_ = scratch_.path();
 };
 
 std::vector<std::string> lines_of(const std::string& text) {

@@ -21,6 +21,7 @@
 #include "smarttaxi/store.hpp"
 #include "support/cli.hpp"
 #include "support/process.hpp"
+#include "support/scratch.hpp"
 
 namespace smarttaxi {
 namespace {
@@ -123,26 +124,18 @@ void interrupt_and_continue(const std::vector<std::string>& args, const std::str
   EXPECT_NE(log2.find(fmt::format(fmt::runtime(taken), finished)), std::string::npos) << log2;
 }
 
-fs::path make_tmp() {
-  std::string templ = (fs::temp_directory_path() / "smarttaxi-batch-interrupt-XXXXXX").string();
-  if (mkdtemp(templ.data()) == nullptr) throw Error("mkdtemp failed");
-  return templ;
-}
-
 TEST(BatchInterrupt, SweepStoppedWithSigintMarksUnfinishedRunsInterruptedAndContinues) {
-  const fs::path tmp = make_tmp();
+  const test::ScratchDir scratch("smarttaxi-batch-interrupt");
+  const fs::path& tmp = scratch.path();
   interrupt_and_continue(sweep_args(tmp / "out", tmp / "store.db"), "int-sweep", tmp / "out", tmp / "store.db", tmp,
                          SIGINT, ", {} taken from the store");
-  std::error_code ec;
-  fs::remove_all(tmp, ec);
 }
 
 TEST(BatchInterrupt, CompareStoppedWithSigtermMarksUnfinishedRunsInterruptedAndContinues) {
-  const fs::path tmp = make_tmp();
+  const test::ScratchDir scratch("smarttaxi-batch-interrupt");
+  const fs::path& tmp = scratch.path();
   interrupt_and_continue(compare_args(tmp / "out", tmp / "store.db"), "int-compare", tmp / "out", tmp / "store.db",
                          tmp, SIGTERM, "({} run");
-  std::error_code ec;
-  fs::remove_all(tmp, ec);
 }
 
 }  // namespace

@@ -17,6 +17,7 @@
 #include "smarttaxi/store.hpp"
 #include "support/cli.hpp"
 #include "support/process.hpp"
+#include "support/scratch.hpp"
 
 namespace smarttaxi {
 namespace {
@@ -60,9 +61,8 @@ std::string status_in_store(const fs::path& db, const fs::path& dir) {
 }
 
 TEST(Interrupt, SigintAndSigtermCheckpointMarkTheRunInterruptedAndResumeBitIdentical) {
-  std::string templ = (fs::temp_directory_path() / "smarttaxi-interrupt-XXXXXX").string();
-  ASSERT_NE(mkdtemp(templ.data()), nullptr);
-  const fs::path tmp = templ;
+  const test::ScratchDir scratch("smarttaxi-interrupt");
+  const fs::path& tmp = scratch.path();
   const fs::path log = tmp / "log.txt";
   const fs::path err = tmp / "err.txt";
   const fs::path db = tmp / "store.db";
@@ -114,8 +114,6 @@ TEST(Interrupt, SigintAndSigtermCheckpointMarkTheRunInterruptedAndResumeBitIdent
     ASSERT_TRUE(rec.has_value());
     EXPECT_EQ(store.episodes(rec->id).size(), 3000U);
   }
-  std::error_code ec;
-  fs::remove_all(tmp, ec);
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 
 #include "smarttaxi/atomic_file.hpp"
 #include "support/cli.hpp"
+#include "support/scratch.hpp"
 
 namespace smarttaxi::test {
 namespace {
@@ -17,16 +18,6 @@ namespace fs = std::filesystem;
 
 class LifecycleTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    const char* tmp = std::getenv("TMPDIR");
-    std::string templ = std::string(tmp && *tmp ? tmp : "/tmp") + "/smarttaxi-life-test-XXXXXX";
-    ASSERT_NE(mkdtemp(templ.data()), nullptr);
-    root_ = templ;
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(root_, ec);
-  }
   CliResult run(const std::string& args) {
     return run_cli_redirected(args, "/dev/null", (root_ / "stdout").string(), (root_ / "stderr").string());
   }
@@ -36,7 +27,8 @@ class LifecycleTest : public ::testing::Test {
     const CliResult r = run("train --episodes 30 --seed 2 --no-plots -q --out " + q(dir) + " --db " + q(root_ / "s.db"));
     ASSERT_EQ(r.status, 0) << r.err;
   }
-  fs::path root_;
+  ScratchDir scratch_{"smarttaxi-life-test"};
+  const fs::path& root_ = scratch_.path();
 };
 
 TEST_F(LifecycleTest, ABadDbLeavesNoRunFolderAndTheRetrySucceeds) {
