@@ -52,7 +52,7 @@ void try_resume(std::string_view bytes) {
       double sum = 0;
       for (const EpisodeMetrics& m : s.episodes()) {
         sum += m.rec.ret + m.rec.steps + m.rec.penalties + (m.rec.success ? 1 : 0) + (m.rec.truncated ? 1 : 0) +
-               static_cast<double>(m.fare + m.cost + m.weather);
+               static_cast<double>(m.fare + m.cost + m.weather);  // resume checked these add up
       }
       (void)sum;
       (void)s.meter();

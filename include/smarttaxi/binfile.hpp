@@ -29,9 +29,10 @@ struct BinHeader {
 /// Version 2: checkpoints hold the agents' SplitMix64 state (version 1 held xoshiro256++'s; such
 /// a checkpoint cannot be resumed bit-identically and is refused). Version 3: each episode record
 /// in a checkpoint holds its start state, and the checkpoint ends with the first optimal episode
-/// and its steps. A checkpoint of an older version is refused; Q-tables are the same in all
-/// versions, and older Q-tables are read.
-inline constexpr std::uint32_t kBinFormatVersion = 3;
+/// and its steps. Version 4: the episode records are written field by field (version 3 wrote the
+/// structs, padding and all). A checkpoint of an older version is refused; Q-tables are the same
+/// in all versions, and older Q-tables are read.
+inline constexpr std::uint32_t kBinFormatVersion = 4;
 
 /// Serializes header + payload into the file bytes.
 std::string encode_binfile(const BinHeader& header, std::string_view payload);
@@ -107,6 +108,8 @@ class ByteReader {
   std::vector<double> get_finite_doubles(std::size_t expected);
   bool at_end() const { return pos_ == bytes_.size(); }
   void need(std::size_t n) const;
+  /// Throws unless `count` items of `item_size` bytes are left (no overflow for a huge count).
+  void need_items(std::uint64_t count, std::size_t item_size) const;
   [[noreturn]] void bad_count(std::uint64_t got, std::size_t expected) const;
 
  private:

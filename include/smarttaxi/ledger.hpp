@@ -115,6 +115,9 @@ class FareMeter {
   void load_state(ByteReader& r);
 
  private:
+  /// Throws smarttaxi::Error unless what load_state read reconciles.
+  void check_loaded() const;
+
   const TaxiModel* model_;
   Tariff tariff_;
   long long episode_index_ = -1;

@@ -1,6 +1,7 @@
 #include "smarttaxi/session.hpp"
 
 #include <chrono>
+#include <cmath>
 #include <variant>
 
 #include <fmt/format.h>
@@ -85,6 +86,54 @@ std::int64_t total_steps(const std::vector<EpisodeMetrics>& episodes) {
   std::int64_t n = 0;
   for (const EpisodeMetrics& m : episodes) n += m.rec.steps;
   return n;
+}
+
+// An episode's record in a checkpoint, field by field (a struct's padding would carry
+// whatever bytes were in memory).
+void put_metrics(ByteWriter& w, const EpisodeMetrics& m) {
+  w.put(static_cast<std::int64_t>(m.rec.episode));
+  w.put(static_cast<std::uint32_t>(m.rec.start));
+  w.put(m.rec.ret);
+  w.put(static_cast<std::int32_t>(m.rec.steps));
+  w.put(static_cast<std::int32_t>(m.rec.penalties));
+  w.put(static_cast<std::uint8_t>(m.rec.success));
+  w.put(static_cast<std::uint8_t>(m.rec.truncated));
+  w.put(m.rec.epsilon);
+  w.put(m.rec.alpha);
+  w.put(static_cast<std::int64_t>(m.rec.total_steps));
+  w.put(static_cast<std::int64_t>(m.fare));
+  w.put(static_cast<std::int64_t>(m.cost));
+  w.put(static_cast<std::int32_t>(m.weather));
+}
+constexpr std::size_t kMetricsBytes = 8 + 4 + 8 + 4 + 4 + 1 + 1 + 8 + 8 + 8 + 8 + 8 + 4;
+
+// Reads what put_metrics wrote for episode `index` of a run on `num_states` states, refusing a
+// record that no run could have written.
+EpisodeMetrics get_metrics(ByteReader& r, std::int64_t index, std::uint32_t num_states, const std::string& what) {
+  EpisodeMetrics m;
+  m.rec.episode = r.get<std::int64_t>();
+  m.rec.start = r.get<std::uint32_t>();
+  m.rec.ret = r.get<double>();
+  m.rec.steps = r.get<std::int32_t>();
+  m.rec.penalties = r.get<std::int32_t>();
+  const auto success = r.get<std::uint8_t>();
+  const auto truncated = r.get<std::uint8_t>();
+  m.rec.epsilon = r.get<double>();
+  m.rec.alpha = r.get<double>();
+  m.rec.total_steps = r.get<std::int64_t>();
+  m.fare = r.get<std::int64_t>();
+  m.cost = r.get<std::int64_t>();
+  m.weather = r.get<std::int32_t>();
+  m.rec.success = success != 0;
+  m.rec.truncated = truncated != 0;
+  auto in_unit = [](double x) { return x >= 0.0 && x <= 1.0; };  // false for NaN
+  if (m.rec.episode != index || m.rec.start >= num_states || !std::isfinite(m.rec.ret) || m.rec.steps < 0 ||
+      m.rec.penalties < 0 || m.rec.penalties > m.rec.steps || success > 1 || truncated > 1 || !in_unit(m.rec.epsilon) || !in_unit(m.rec.alpha) ||
+      m.rec.total_steps < m.rec.steps || m.fare < 0 || m.cost < 0 || m.weather < -1 ||
+      m.weather >= static_cast<int>(kNumWeathers)) {
+    throw Error(fmt::format("{} is corrupt (the record of episode {})", what, index));
+  }
+  return m;
 }
 
 }  // namespace
@@ -222,7 +271,7 @@ std::string TrainingSession::checkpoint() const {
   std::visit([&](const auto& agent) { agent.save_state(w); }, im.agent);
   im.meter.save_state(w);
   w.put(static_cast<std::uint64_t>(im.episodes.size()));
-  for (const EpisodeMetrics& m : im.episodes) w.put(m);
+  for (const EpisodeMetrics& m : im.episodes) put_metrics(w, m);
   w.put(im.first_optimal);
   w.put(im.steps_to_optimal);
   return encode_binfile({BinKind::checkpoint, config_.env_id(), num_states(), kNumActions}, w.bytes());
@@ -245,13 +294,28 @@ TrainingSession TrainingSession::resume(const RunConfig& config, std::string_vie
   Impl& im = *s.impl_;
   im.seeded = r.get<std::uint8_t>() != 0;
   im.seconds = r.get<double>();
+  if (!std::isfinite(im.seconds) || im.seconds < 0) throw Error(fmt::format("{} is corrupt (training time)", what));
   std::visit([&](auto& env) { env.load_state(r); }, im.env);
   std::visit([&](auto& agent) { agent.load_state(r); }, im.agent);
   im.meter.load_state(r);
   const auto n = r.get<std::uint64_t>();
   if (n > static_cast<std::uint64_t>(config.train.episodes)) throw Error(fmt::format("{} holds too many episodes", what));
-  im.episodes.resize(n);
-  for (auto& m : im.episodes) m = r.get<EpisodeMetrics>();
+  r.need_items(n, kMetricsBytes);
+  im.episodes.reserve(n);
+  // The records add up to the meter's totals (checked sums: later sums of them cannot overflow).
+  IncomeTotals sums;
+  for (std::uint64_t i = 0; i < n; ++i) {
+    const EpisodeMetrics& m = im.episodes.emplace_back(get_metrics(r, static_cast<std::int64_t>(i), s.num_states(), what));
+    if (__builtin_add_overflow(sums.steps, m.rec.steps, &sums.steps) || __builtin_add_overflow(sums.fare, m.fare, &sums.fare) ||
+        __builtin_add_overflow(sums.cost, m.cost, &sums.cost)) {
+      throw Error(fmt::format("{} is corrupt (episode totals)", what));
+    }
+  }
+  const IncomeTotals& metered = im.meter.cumulative();
+  if (static_cast<std::uint64_t>(im.meter.episodes().size()) != n || sums.steps != metered.steps ||
+      sums.fare != metered.fare || sums.cost != metered.cost) {
+    throw Error(fmt::format("{} is corrupt (the episodes do not match the fare meter)", what));
+  }
   im.first_optimal = r.get<std::int64_t>();
   im.steps_to_optimal = r.get<std::int64_t>();
   if (im.first_optimal < -1 || im.first_optimal >= static_cast<std::int64_t>(n) || im.steps_to_optimal < -1 ||

@@ -194,7 +194,7 @@ void FareMeter::load_state(ByteReader& r) {
   cumulative_ = get_totals(r);
   for (IncomeTotals& t : by_weather_) t = get_totals(r);
   const auto trips = r.get<std::uint64_t>();
-  r.need(trips * 50);
+  r.need_items(trips, 50);
   ledger_.clear();
   ledger_.reserve(trips);
   for (std::uint64_t i = 0; i < trips; ++i) {
@@ -219,7 +219,7 @@ void FareMeter::load_state(ByteReader& r) {
     ledger_.push_back(t);
   }
   const auto eps = r.get<std::uint64_t>();
-  r.need(eps * 48);
+  r.need_items(eps, 48);
   episodes_.clear();
   episodes_.reserve(eps);
   for (std::uint64_t i = 0; i < eps; ++i) {
@@ -232,6 +232,73 @@ void FareMeter::load_state(ByteReader& r) {
   open_ = false;
   last_fare_ = 0;
   last_cost_ = 0;
+  check_loaded();
+}
+
+namespace {
+
+// Headroom left by a loaded total: training on from it cannot overflow.
+constexpr long long kMaxLoadedTotal = 1LL << 60;
+
+// acc += x for a non-negative x, false on a negative x or an overflow.
+template <class T>
+bool add_checked(T& acc, T x) {
+  return x >= 0 && !__builtin_add_overflow(acc, x, &acc);
+}
+
+bool add_checked(IncomeTotals& acc, const IncomeTotals& x) {
+  return add_checked(acc.steps, x.steps) && add_checked(acc.trips, x.trips) &&
+         add_checked(acc.unpaid_trips, x.unpaid_trips) && add_checked(acc.fare, x.fare) && add_checked(acc.cost, x.cost);
+}
+
+bool within_bounds(const IncomeTotals& t) {
+  auto ok = [](auto v) { return v >= 0 && v <= kMaxLoadedTotal; };
+  return ok(t.steps) && ok(t.trips) && ok(t.unpaid_trips) && ok(t.fare) && ok(t.cost);
+}
+
+}  // namespace
+
+void FareMeter::check_loaded() const {
+  // What the meter keeps reconciles exactly (every figure non-negative, no sum overflowing):
+  // the episode rows and the weathers each add up to the cumulative totals, the ledger to its
+  // trips and fares, and the current episode is the last row.
+  auto damaged = [](const char* what) { throw Error(fmt::format("checkpoint holds a damaged fare meter ({})", what)); };
+  if (!within_bounds(cumulative_)) damaged("totals");
+  IncomeTotals rows;
+  for (std::size_t i = 0; i < episodes_.size(); ++i) {
+    if (episodes_[i].episode != static_cast<long long>(i)) damaged("episode numbers");
+    if (!add_checked(rows, episodes_[i].totals)) damaged("episode totals");
+  }
+  if (rows != cumulative_) damaged("episode totals");
+  if (episode_index_ != static_cast<long long>(episodes_.size()) - 1) damaged("episode count");
+  if (episode_ != (episodes_.empty() ? IncomeTotals{} : episodes_.back().totals)) damaged("last episode");
+  IncomeTotals weathers;
+  for (const IncomeTotals& t : by_weather_) {
+    if (!add_checked(weathers, t)) damaged("weather totals");
+  }
+  if (weathers != cumulative_) damaged("weather totals");
+  if (static_cast<long long>(ledger_.size()) != cumulative_.trips) damaged("trip count");
+  const TaxiMap& map = model_->map();
+  auto is_letter = [&](char c) {
+    for (int i = 0; i < map.num_locs(); ++i) {
+      if (map.loc_letter(i) == c) return true;
+    }
+    return false;
+  };
+  Cents fares = 0;
+  for (const TripRecord& t : ledger_) {
+    const bool sane = t.episode >= 0 && t.episode <= episode_index_ && t.pickup_step >= 1 &&
+                      t.dropoff_step > t.pickup_step && is_letter(t.origin) && is_letter(t.destination) &&
+                      is_letter(t.original_destination) && t.cells_driven >= 0 && t.idle_steps >= 0 &&
+                      t.interruptions >= 0 && t.steps_on_board >= t.cells_driven && t.steps_on_board - t.cells_driven >= t.idle_steps;
+    Cents total = 0;
+    if (!sane || !add_checked(total, t.fare.flag_drop) || !add_checked(total, t.fare.distance) ||
+        !add_checked(total, t.fare.time) || !add_checked(total, t.fare.surcharge) || !add_checked(total, t.fare.tip) ||
+        !add_checked(fares, total)) {
+      damaged("trip ledger");
+    }
+  }
+  if (fares != cumulative_.fare) damaged("trip ledger");
 }
 
 }  // namespace smarttaxi

@@ -55,6 +55,10 @@ void ByteReader::need(std::size_t n) const {
   if (bytes_.size() - pos_ < n) throw Error(fmt::format("{} is truncated or malformed (payload too short)", what_));
 }
 
+void ByteReader::need_items(std::uint64_t count, std::size_t item_size) const {
+  if (count > (bytes_.size() - pos_) / item_size) need(bytes_.size() - pos_ + 1);
+}
+
 std::string encode_binfile(const BinHeader& h, std::string_view payload) {
   ByteWriter w;
   std::string out(kMagic, sizeof kMagic);
