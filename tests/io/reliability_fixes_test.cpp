@@ -1,13 +1,18 @@
 // Regression tests of the bugs the fuzz targets found (their inputs are kept in fuzz/corpus/).
+#include <cmath>
+#include <cstring>
+#include <limits>
 #include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
 
+#include "smarttaxi/agents/presets.hpp"
 #include "smarttaxi/binfile.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/fare_config.hpp"
 #include "smarttaxi/run_config.hpp"
+#include "smarttaxi/session.hpp"
 #include "smarttaxi/toml_text.hpp"
 #include "support/error_of.hpp"
 
@@ -30,39 +35,46 @@ TEST(ReliabilityFixes, NonAsciiBetweenTokensIsRefusedBeforeTheTomlParser) {
   // 'é' where whitespace may stand reached __builtin_unreachable() in tomlplusplus 3.3.
   RunConfig c;
   EXPECT_EQ(error_of([&] { apply_toml(c, "preset = \"tuned\"\n[env]\xc3\xa9 \n", "config.toml"); }),
-            "config.toml: line 2: a non-ASCII character outside a string or comment");
+            "config.toml: line 2: a non-ASCII character outside a comment (keys and values are ASCII)");
   Tariff t;
   WeatherConfig w;
   EXPECT_NE(error_of([&] { apply_fare_weather_toml("[fare]\n\xc2\xa1" "flag_drop = 3.0\n", "fare.toml", t, w); })
                 .find("fare.toml: line 2: a non-ASCII"),
             std::string::npos);
-  // Comments and strings may hold any UTF-8; the value read is unchanged.
+  // Comments may hold any UTF-8 (blanked); the value read is unchanged.
   EXPECT_EQ(error_of([&] { apply_toml(c, "# \xce\xb1 = 0.1, \xce\xb5 decays\npreset = \"tuned\" # \xc3\xa9\n", "c.toml"); }),
             "");
-  EXPECT_EQ(guard_toml_text("a = \"\xc3\xa9 # not a comment\" # \xc3\xa9\n", "x"), "a = \"\xc3\xa9 # not a comment\" #   \n");
-  EXPECT_EQ(guard_toml_text("a = '''x\xc3\xa9'''''\nb = \"\"\"\\\"\"\"\"\n", "x"), "a = '''x\xc3\xa9'''''\nb = \"\"\"\\\"\"\"\"\n");
+  EXPECT_EQ(c.preset, "tuned");
+  EXPECT_EQ(guard_toml_text("a = \"# not a comment\" # \xc3\xa9\n", "x"), "a = \"# not a comment\" #   \n");
+  EXPECT_EQ(guard_toml_text("a = '''x#'''''\nb = \"\"\"\\\"\"\"\"\n# \xc3\xa9", "x"),
+            "a = '''x#'''''\nb = \"\"\"\\\"\"\"\"\n#   ");
   EXPECT_NE(error_of([&] { (void)guard_toml_text("a = \"x\"\n\xc3\xa9", "x"); }).find("line 2"), std::string::npos);
 }
 
-TEST(ReliabilityFixes, AQuoteInsideAValueDoesNotHideNonAsciiFromTheGuard) {
+TEST(ReliabilityFixes, TheTomlParserIsHandedAsciiOnly) {
   // The parser reads `0."""01` as one bad number and scans on to the non-ASCII character: the
   // guard took the quotes for a string's start and let U+033E through to __builtin_unreachable()
-  // (fuzz/corpus/run_config/run_config-crash-5ad4e307...).
+  // (fuzz/corpus/run_config/run_config-crash-5ad4e307...); then `0.""{"01` and U+033E
+  // (run_config-crash-0f5cfb42...), after the guard had learnt where TOML starts a string. Now
+  // no non-ASCII byte outside a comment reaches the parser, in a string or not.
   RunConfig c;
-  const char* crash = "[weather]\ntransition = [[0.98, 0.\"\"\"01\xcc\xbe" "9, 0.005], [0.03, 0.96, 0]]\n";
-  EXPECT_EQ(error_of([&] { apply_toml(c, crash, "c.toml"); }),
-            "c.toml: line 2: a non-ASCII character outside a string or comment");
-  for (const char* text :
-       {"a = 1\"\xc3\xa9\"\n", "a = 1'\xc3\xa9'\n", "a = \"x\"\"\xc3\xa9\"\n", "a = [1 \"\xc3\xa9\"]\n"}) {
+  for (const char* crash : {"[weather]\ntransition = [[0.98, 0.\"\"\"01\xcc\xbe" "9, 0.005], [0.03, 0.96, 0]]\n",
+                            "[weather]\ntransition = [[0.98, 0.\"\"{\"01\xcc\xbe" "9, 0.005], [0.03, 0.96, 0]]\n"}) {
+    EXPECT_EQ(error_of([&] { apply_toml(c, crash, "c.toml"); }),
+              "c.toml: line 2: a non-ASCII character outside a comment (keys and values are ASCII)");
+  }
+  for (const char* text : {"a = 1\"\xc3\xa9\"\n", "a = 1'\xc3\xa9'\n", "a = \"x\"\"\xc3\xa9\"\n", "a = [1 \"\xc3\xa9\"]\n",
+                           "a = \"\xc3\xa9\"\n", "a = [\"x\", '\xc3\xa9']\n", "a = { b = \"\xc3\xa9\" }\n", "\"\xc3\xa9\" = 1\n",
+                           "[t.\"\xc3\xa9\"]\nk = 1\n", "a = \"\"\"\n\xc3\xa9\n\"\"\"\n", "a = \"#\xc3\xa9\"\n"}) {
     EXPECT_NE(error_of([&] { (void)guard_toml_text(text, "x"); }).find("non-ASCII"), std::string::npos) << text;
   }
-  // Strings where TOML starts them still hold any UTF-8: values, array items (on later lines
-  // too), inline tables, quoted keys and table names.
-  for (const char* text : {"a = \"\xc3\xa9\"\n", "a = [\"x\", '\xc3\xa9']\n",
-                           "a = [\n  \"\xc3\xa9\",\n  \"y\" ]\nb = \"\xc3\xa9\"\n", "a = { b = \"\xc3\xa9\" }\n",
-                           "\"\xc3\xa9\" = 1\n", "[t.\"\xc3\xa9\"]\nk = 1\n", "a.'\xc3\xa9' = 1\n",
-                           "a = \"\"\"\n\xc3\xa9\n\"\"\"\n"}) {
-    EXPECT_EQ(guard_toml_text(text, "x"), text);
+  // Whatever the scan makes of the quotes, what it returns is ASCII.
+  for (const char* text : {"a = 0.\"\"{\"# \xcc\xbe\n", "a = '# \xcc\xbe\n", "# \"\xcc\xbe\n", "a = 1 # '\n\xcc\xbe"}) {
+    try {
+      for (char ch : guard_toml_text(text, "x")) EXPECT_LT(static_cast<unsigned char>(ch), 0x80) << text;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("non-ASCII"), std::string::npos) << text;
+    }
   }
 }
 
@@ -80,6 +92,84 @@ TEST(ReliabilityFixes, AFileCutInsideTheMagicIsTruncatedNotForeign) {
   EXPECT_EQ(error_of([&] { (void)decode_binfile("", "q.bin", h); }), "q.bin is truncated (0 bytes)");
   EXPECT_EQ(error_of([&] { (void)decode_binfile(file.substr(0, 5), "q.bin", h); }), "q.bin is truncated (5 bytes)");
   EXPECT_NE(error_of([&] { (void)decode_binfile("SMTAXY", "q.bin", h); }).find("not a Smart Taxi"), std::string::npos);
+}
+
+
+// A checkpoint of a weather run (fares, weathers), its payload, and the payload re-sealed: a
+// run's numbers can be changed behind the checksum, as the fuzz target's reseal does.
+struct CheckpointPayload {
+  RunConfig config;
+  BinHeader header;
+  std::string payload;
+  std::int64_t episodes = 0;
+
+  CheckpointPayload() {
+    const Preset p = tuned_preset(Algo::q_learning, true);
+    config.env_kind = EnvKind::weather;
+    config.agent = p.agent;
+    config.train = p.train;
+    config.train.episodes = 40;
+    TrainingSession s(config);
+    episodes = s.run(12);
+    payload = decode_binfile(s.checkpoint(), "checkpoint.bin", header);
+  }
+  // The payload ends with the episode records (74 bytes each), then the first optimal episode
+  // and its steps (8 bytes each); before the records, their count, and before that the fare
+  // meter's episode rows (48 bytes each: the episode, then steps, trips, unpaid, fare, cost).
+  std::size_t record(std::int64_t i) const {
+    return payload.size() - 16 - static_cast<std::size_t>(episodes - i) * 74;
+  }
+  std::size_t meter_row(std::int64_t i) const { return record(0) - 8 - static_cast<std::size_t>(episodes - i) * 48; }
+  // The message of resuming with `value` written at `at` (and `value2` at `at2`, if given).
+  template <class T>
+  std::string resume_with(std::size_t at, T value, std::size_t at2 = 0, T value2 = {}) const {
+    std::string p = payload;
+    std::memcpy(p.data() + at, &value, sizeof value);
+    if (at2 != 0) std::memcpy(p.data() + at2, &value2, sizeof value2);
+    return error_of([&] { (void)TrainingSession::resume(config, encode_binfile(header, p), "checkpoint.bin"); });
+  }
+};
+
+TEST(ReliabilityFixes, ACheckpointHoldingNumbersNoRunWritesIsRefused) {
+  // The fuzz target summed a record's fare and cost after a resume and overflowed: a record or
+  // a fare meter total behind a valid checksum was taken as it was.
+  const CheckpointPayload ck;
+  ASSERT_EQ(ck.episodes, 12);
+  std::int64_t fare3 = 0;
+  std::memcpy(&fare3, ck.payload.data() + ck.record(3) + 54, 8);
+  std::int64_t row3 = 0;
+  std::memcpy(&row3, ck.payload.data() + ck.meter_row(3) + 32, 8);
+  ASSERT_EQ(fare3, row3) << "the layout this test pokes at has moved";
+  EXPECT_EQ(ck.resume_with(ck.record(3) + 54, fare3), "");  // the same bytes resume
+
+  const std::string bad_record = "checkpoint.bin is corrupt (the record of episode 3)";
+  EXPECT_EQ(ck.resume_with(ck.record(3), std::int64_t{4}), bad_record);                        // episode
+  EXPECT_EQ(ck.resume_with(ck.record(3) + 8, std::uint32_t{1u << 30}), bad_record);            // start
+  EXPECT_EQ(ck.resume_with(ck.record(3) + 12, std::nan("")), bad_record);                      // return
+  EXPECT_EQ(ck.resume_with(ck.record(3) + 20, std::int32_t{-1}), bad_record);                  // steps
+  EXPECT_EQ(ck.resume_with(ck.record(3) + 28, std::uint8_t{2}), bad_record);                   // success
+  EXPECT_EQ(ck.resume_with(ck.record(3) + 30, 1.5), bad_record);                               // epsilon
+  EXPECT_EQ(ck.resume_with(ck.record(3) + 54, std::int64_t{-1}), bad_record);                  // fare
+  EXPECT_EQ(ck.resume_with(ck.record(3) + 70, std::int32_t{3}), bad_record);                   // weather
+  constexpr auto kMax = std::numeric_limits<std::int64_t>::max();
+  EXPECT_EQ(ck.resume_with(ck.record(3) + 54, kMax, ck.record(4) + 54, kMax), "checkpoint.bin is corrupt (episode totals)");
+  EXPECT_EQ(ck.resume_with(ck.record(3) + 54, fare3 + 1),
+            "checkpoint.bin is corrupt (the episodes do not match the fare meter)");
+  // The meter's rows must add up to its totals.
+  EXPECT_EQ(ck.resume_with(ck.meter_row(3) + 32, row3 + 1), "checkpoint holds a damaged fare meter (episode totals)");
+  EXPECT_EQ(ck.resume_with(ck.meter_row(3) + 32, kMax, ck.meter_row(4) + 32, kMax),
+            "checkpoint holds a damaged fare meter (episode totals)");
+  EXPECT_EQ(ck.resume_with(ck.meter_row(3), std::int64_t{7}), "checkpoint holds a damaged fare meter (episode numbers)");
+}
+
+TEST(ReliabilityFixes, AHugeCountCannotWrapTheLengthCheck) {
+  // 50 * count wrapped to a small number and passed the check before reserve(count).
+  const std::string bytes(100, '\0');
+  ByteReader r(bytes, "payload");
+  EXPECT_NO_THROW(r.need_items(2, 50));
+  EXPECT_THROW(r.need_items(3, 50), Error);
+  EXPECT_THROW(r.need_items(std::numeric_limits<std::uint64_t>::max() / 50 + 1, 50), Error);
+  EXPECT_THROW(r.need_items(std::numeric_limits<std::uint64_t>::max(), 48), Error);
 }
 
 }  // namespace
