@@ -7,7 +7,7 @@ FUZZ_JOBS ?= 1
 KILL_ROUNDS ?= 50
 SWEEP_KILL_ROUNDS ?= 20
 
-.PHONY: all deps configure build run test bench clean test-asan test-tsan test-kill fuzz fuzz-build
+.PHONY: all deps configure build run test bench clean test-asan test-tsan test-kill fuzz fuzz-ci fuzz-build
 
 all: build
 
@@ -52,8 +52,8 @@ test-kill: build
 	@cd $(BUILD) && SMARTTAXI_KILL_ROUNDS=$(KILL_ROUNDS) SMARTTAXI_SWEEP_KILL_ROUNDS=$(SWEEP_KILL_ROUNDS) \
 	  ctest --output-on-failure -V -R KillResume
 
-# libFuzzer targets (fuzz/): built with clang in build-fuzz/, each run FUZZ_SECONDS seconds,
-# FUZZ_JOBS of them at a time.
+# libFuzzer targets (fuzz/): built with clang in build-fuzz/, each run FUZZ_SECONDS seconds from a
+# random seed (exploring), FUZZ_JOBS of them at a time.
 fuzz-build:
 	@./scripts/install-deps.sh fuzz
 	@cmake -S fuzz -B build-fuzz -DCMAKE_CXX_COMPILER=clang++-14 >/dev/null
@@ -61,6 +61,10 @@ fuzz-build:
 
 fuzz: fuzz-build
 	@FUZZ_JOBS=$(FUZZ_JOBS) ./fuzz/run.sh build-fuzz $(FUZZ_SECONDS)
+
+# The CI gate: each target a fixed number of inputs from a fixed seed (fuzz/run.sh, "ci").
+fuzz-ci: fuzz-build
+	@FUZZ_JOBS=$(FUZZ_JOBS) ./fuzz/run.sh build-fuzz ci
 
 clean:
 	@rm -rf $(BUILD)

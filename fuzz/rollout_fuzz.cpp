@@ -3,6 +3,8 @@
 #include <sstream>
 
 #include "fuzz_common.hpp"
+#include "smarttaxi/env.hpp"
+#include "smarttaxi/rng.hpp"
 #include "smarttaxi/rollout.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
@@ -14,6 +16,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   config.fickle_passenger = (data[0] & 4) != 0;
   config.max_episode_steps = (data[0] & 8) ? 0 : 200;
   TaxiEnv env(config);
+  // A reset without a seed draws on a fixed generator, not OS entropy, so that an input runs the
+  // same way every time (CI's fuzz stage replays the same inputs); a step before any reset is
+  // still refused.
+  TaxiEnv::Snapshot fixed = env.snapshot();
+  fixed.rng = Pcg64(Seed(0)).get_state();
+  fixed.has_rng = true;
+  env.restore(fixed);
   std::istringstream in(std::string(fuzz::as_text(data + 1, size - 1)));
   std::ostringstream out;
   try {

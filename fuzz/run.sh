@@ -6,9 +6,15 @@
 #   fuzz/run.sh [BUILD [SECONDS [TARGET...]]]     (defaults: build-fuzz, 60, every target)
 # FUZZ_JOBS=N runs N targets at a time (default 1; each target is one process on one core, so
 # N = the number of cores gives every target the same SECONDS in less wall time).
+# SECONDS = ci: the CI gate instead. Each target runs a fixed number of inputs (the table below,
+# about 15 s each on the 2-core VM) from a fixed seed, so a run's result depends on the code and
+# the committed corpus only, never on the machine's speed or luck: exploring for new findings is
+# what the timed runs are for (random seeds), and what they find is fixed and kept in the corpus.
 set -uo pipefail
 build=${1:-build-fuzz}
 seconds=${2:-60}
+declare -A ci_runs=([run_config]=60000 [fare_config]=30000 [qtable_csv]=60000 [qtable_binary]=120000
+  [checkpoint]=1200 [rollout]=4000 [store]=6000 [map]=200000)
 shift $(( $# < 2 ? $# : 2 ))
 src=$(cd "$(dirname "$0")" && pwd)
 targets=("$@")
@@ -22,10 +28,29 @@ mkdir -p "$build/artifacts" "$build/logs"
 jobs=${FUZZ_JOBS:-1}
 run_one() {
   local t=$1 exe="$build/fuzz_$1" log="$build/logs/$1.log"
-  "$exe" -max_total_time="$seconds" -print_final_stats=1 -timeout=20 -rss_limit_mb=2048 \
-    -artifact_prefix="$build/artifacts/$t-" "$build/corpus/$t" "$src/corpus/$t" >"$log" 2>&1
+  local budget=(-max_total_time="$seconds") corpus=("$build/corpus/$t" "$src/corpus/$t") launch=(env)
+  if [ "$seconds" = ci ]; then
+    # From the committed corpus alone, into a fresh folder; without address randomization and
+    # with the same environment and relative paths (the process's stack then starts at the same
+    # address: the comparison tracing feeds compared addresses to the mutator); without
+    # rereading the folder on a timer. So the same inputs run on every machine of a kind.
+    rm -rf "$build/corpus-ci/$t" && mkdir -p "$build/corpus-ci/$t"
+    budget=(-runs="${ci_runs[$t]}" -seed=1 -reload=0)
+    corpus=("$build/corpus-ci/$t" "$(realpath --relative-to=. "$src")/corpus/$t")
+    launch=(env -i PATH=/usr/bin:/bin ASAN_OPTIONS="$ASAN_OPTIONS" UBSAN_OPTIONS="$UBSAN_OPTIONS")
+  fi
+  "${launch[@]}" SMARTTAXI_FUZZ_WORK="$build/work/$t" "${no_aslr[@]}" "$exe" "${budget[@]}" -print_final_stats=1 -timeout=20 \
+    -rss_limit_mb=2048 -artifact_prefix="$build/artifacts/$t-" "${corpus[@]}" >"$log" 2>&1
   echo $? >"$build/logs/$t.rc"
 }
+no_aslr=()
+if [ "$seconds" = ci ]; then
+  if setarch "$(uname -m)" -R true 2>/dev/null; then
+    no_aslr=(setarch "$(uname -m)" -R)
+  else
+    echo "fuzz: setarch -R is not allowed here: inputs may differ from run to run" >&2
+  fi
+fi
 for t in "${targets[@]}"; do
   if [ ! -x "$build/fuzz_$t" ]; then
     echo "fuzz: $build/fuzz_$t is missing (build with: cmake -S fuzz -B $build -DCMAKE_CXX_COMPILER=clang++-14)" >&2
@@ -45,7 +70,7 @@ for t in "${targets[@]}"; do
 done
 wait
 failed=()
-printf '%-14s %10s %12s %8s %s\n' target seconds executions exec/s result
+printf '%-14s %10s %12s %8s %s\n' target budget executions exec/s result
 for t in "${targets[@]}"; do
   log="$build/logs/$t.log"
   rc=$(cat "$build/logs/$t.rc" 2>/dev/null || echo "?")

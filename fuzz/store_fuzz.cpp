@@ -2,6 +2,7 @@
 // (as `smart-taxi runs` / `report` and train's --db do) and every run, episode and trip listed.
 #include <unistd.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 
@@ -10,8 +11,15 @@
 
 namespace {
 
+// The database file: in the folder SMARTTAXI_FUZZ_WORK names (fuzz/run.sh gives a path relative
+// to the checkout, so the same input makes the same string comparisons on every machine), else in
+// a folder of this process's own under the temp directory.
 std::filesystem::path db_path() {
   static const std::filesystem::path p = [] {
+    if (const char* work = std::getenv("SMARTTAXI_FUZZ_WORK")) {
+      std::filesystem::create_directories(work);
+      return std::filesystem::path(work) / "fuzz.db";
+    }
     const auto dir = std::filesystem::temp_directory_path() / ("smarttaxi-store-fuzz-" + std::to_string(getpid()));
     std::filesystem::create_directories(dir);
     return dir / "fuzz.db";
