@@ -135,11 +135,19 @@ TEST(ReliabilityFixes, ACheckpointHoldingNumbersNoRunWritesIsRefused) {
   // a fare meter total behind a valid checksum was taken as it was.
   const CheckpointPayload ck;
   ASSERT_EQ(ck.episodes, 12);
-  std::int64_t fare3 = 0;
-  std::memcpy(&fare3, ck.payload.data() + ck.record(3) + 54, 8);
-  std::int64_t row3 = 0;
-  std::memcpy(&row3, ck.payload.data() + ck.meter_row(3) + 32, 8);
-  ASSERT_EQ(fare3, row3) << "the layout this test pokes at has moved";
+  auto int64_at = [&](std::size_t at) {
+    std::int64_t v = 0;
+    std::memcpy(&v, ck.payload.data() + at, 8);
+    return v;
+  };
+  // The layout this test pokes at: each record and meter row starts with its episode number.
+  for (std::int64_t i = 0; i < ck.episodes; ++i) {
+    ASSERT_EQ(int64_at(ck.record(i)), i);
+    ASSERT_EQ(int64_at(ck.meter_row(i)), i);
+  }
+  const std::int64_t fare3 = int64_at(ck.record(3) + 54);
+  const std::int64_t row3 = int64_at(ck.meter_row(3) + 32);
+  ASSERT_EQ(fare3, row3);
   EXPECT_EQ(ck.resume_with(ck.record(3) + 54, fare3), "");  // the same bytes resume
 
   const std::string bad_record = "checkpoint.bin is corrupt (the record of episode 3)";
