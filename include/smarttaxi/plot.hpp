@@ -28,6 +28,7 @@ struct LinePlot {
   std::string ylabel;
   std::string y2label;  ///< label of the right-hand y axis, drawn when a series uses it
   std::vector<PlotSeries> series;
+  bool y_from_zero = false;  ///< counts: the left y axis starts at 0, not below it
   int width = 1000;
   int height = 600;
 };

@@ -166,6 +166,7 @@ void write_run_plots(const std::filesystem::path& dir, const std::string& title,
     p.title = title + ": steps per episode";
     p.xlabel = "episode";
     p.ylabel = "steps (env steps in the episode)";
+    p.y_from_zero = true;
     p.series.push_back({"steps of each episode", x, steps, {}, {}, true});
     p.series.push_back({fmt::format("moving average ({} episodes)", window), x, moving_average(steps, window), {}, {}, false});
     draw_line_plot(p, dir / "steps.png");
