@@ -27,11 +27,18 @@ std::string default_batch_name(const std::string& prefix) {
   return name;
 }
 
-std::filesystem::path batch_output_dir(const std::string& out, const std::string& default_name) {
+BatchOutputDir::BatchOutputDir(const std::string& out, const std::string& default_name) {
   std::string dir = (out.empty() ? std::filesystem::path("runs") / default_name : std::filesystem::path(out)).string();
   std::replace(dir.begin(), dir.end(), ':', '-');
-  ensure_writable_dir(dir);
-  return dir;
+  path_ = dir;
+  std::error_code ec;
+  made_ = !std::filesystem::exists(path_, ec) && !ec;
+  ensure_writable_dir(path_);
+}
+
+BatchOutputDir::~BatchOutputDir() {
+  std::error_code ec;
+  if (made_ && std::filesystem::is_empty(path_, ec) && !ec) std::filesystem::remove(path_, ec);
 }
 
 std::vector<BatchGroup> group_by_label(const std::vector<BatchRun>& runs) {

@@ -20,9 +20,23 @@ BatchRun seeded_run(const RunConfig& config, std::uint64_t base_seed, int index)
 std::string default_batch_name(const std::string& prefix);
 
 /// The folder a batch writes its tables and plots to: `out` if given, else runs/<default_name>,
-/// with every ':' (the UTC time of a default name has them) turned into '-'. Created if missing;
-/// throws smarttaxi::Error if it is not a writable folder.
-std::filesystem::path batch_output_dir(const std::string& out, const std::string& default_name);
+/// with every ':' (the UTC time of a default name has them) turned into '-'. Made at once if
+/// missing, so that a batch does not train for an hour to fail on its folder (throws
+/// smarttaxi::Error if it is not a writable folder); removed again when this goes out of scope if
+/// it was made here and nothing was written to it (an interrupted or failed batch leaves no empty
+/// folder behind).
+class BatchOutputDir {
+ public:
+  BatchOutputDir(const std::string& out, const std::string& default_name);
+  ~BatchOutputDir();
+  BatchOutputDir(const BatchOutputDir&) = delete;
+  BatchOutputDir& operator=(const BatchOutputDir&) = delete;
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
+  bool made_ = false;
+};
 
 /// Runs grouped under one label (an algorithm, a parameter point).
 struct BatchGroup {

@@ -61,7 +61,8 @@ int compare_main(const CompareOpts& o) {
       runs.push_back(std::move(r));
     }
   }
-  const fs::path dir = batch_output_dir(o.out, group);
+  const BatchOutputDir out_dir(o.out, group);
+  const fs::path& dir = out_dir.path();
   std::unique_ptr<Store> store;
   if (!o.no_db) store = std::make_unique<Store>(o.db);
 

@@ -147,7 +147,8 @@ void report_group(const ReportOpts& o) {
              unfinished ? fmt::format(" ({} not finished: interrupted or still running)", unfinished) : "",
              runs.front().config.env_id());
   print_group_table(stdout, stats, !runs.front().config.stochastic());
-  const fs::path dir = batch_output_dir(o.out, "report-" + o.group);
+  const BatchOutputDir out_dir(o.out, "report-" + o.group);
+  const fs::path& dir = out_dir.path();
   write_file_atomic(dir / "results.csv", results_csv(runs, results));
   write_file_atomic(dir / "summary.csv", groups_csv(stats));
   std::string written = "results.csv summary.csv";

@@ -225,7 +225,8 @@ int sweep_main(const SweepOpts& o) {
       run_params.push_back(points[p]);
     }
   }
-  const fs::path dir = batch_output_dir(o.out, group);
+  const BatchOutputDir out_dir(o.out, group);
+  const fs::path& dir = out_dir.path();
   std::unique_ptr<Store> store;
   if (!o.no_db) store = std::make_unique<Store>(o.db);
   if (shard_n > 1 && !store) throw Error("--shard needs the store (the shards' results merge there): drop --no-db");

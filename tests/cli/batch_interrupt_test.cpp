@@ -1,8 +1,8 @@
 // `smart-taxi sweep` and `compare` stopped with SIGINT (Ctrl-C) or SIGTERM stop their runs at an
 // episode boundary, start no further run, mark the unfinished runs "interrupted" in the store (none
-// stays "running"), write none of their result files, say so in one line and exit 130; the same
-// command run again takes the finished runs from the store, runs the others and ends with exit 0
-// and every run finished.
+// stays "running"), leave no output folder (it was made at the start, and stays empty), say so in
+// one line and exit 130; the same command run again takes the finished runs from the store, runs
+// the others and ends with exit 0 and every run finished.
 #include <signal.h>
 #include <sys/wait.h>
 
@@ -102,9 +102,7 @@ void interrupt_and_continue(const std::vector<std::string>& args, const std::str
   EXPECT_EQ(count_status(after, "running"), 0U);
   EXPECT_GE(count_status(after, "interrupted"), 1U);
   EXPECT_EQ(count_status(after, "finished") + count_status(after, "interrupted"), after.size());
-  EXPECT_FALSE(fs::exists(out / "results.csv"));
-  EXPECT_FALSE(fs::exists(out / "summary.csv"));
-  EXPECT_FALSE(fs::exists(out / "points.csv"));
+  EXPECT_FALSE(fs::exists(out)) << "the output folder was made for the batch and nothing was written to it";
   {  // `smart-taxi runs` shows them so
     const test::CliResult r = test::run_cli_redirected("runs --db '" + db.string() + "' --csv", "/dev/null",
                                                        (tmp / "runs-out.txt").string(), (tmp / "runs-err.txt").string());
