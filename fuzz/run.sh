@@ -28,7 +28,8 @@ mkdir -p "$build/artifacts" "$build/logs"
 jobs=${FUZZ_JOBS:-1}
 run_one() {
   local t=$1 exe="$build/fuzz_$1" log="$build/logs/$1.log"
-  local budget=(-max_total_time="$seconds") corpus=("$build/corpus/$t" "$src/corpus/$t") launch=(env)
+  local budget=(-max_total_time="$seconds") corpus=("$build/corpus/$t" "$src/corpus/$t") launch=(env) wrap=()
+  local work="$build/work/$t"
   if [ "$seconds" = ci ]; then
     # From the committed corpus alone, into a fresh folder; without address randomization and
     # with the same environment and relative paths (the process's stack then starts at the same
@@ -38,8 +39,13 @@ run_one() {
     budget=(-runs="${ci_runs[$t]}" -seed=1 -reload=0)
     corpus=("$build/corpus-ci/$t" "$(realpath --relative-to=. "$src")/corpus/$t")
     launch=(env -i PATH=/usr/bin:/bin ASAN_OPTIONS="$ASAN_OPTIONS" UBSAN_OPTIONS="$UBSAN_OPTIONS")
+    # Files a target writes go to one fixed absolute folder (SQLite makes a relative path
+    # absolute, and the checkout's path would reach the comparisons), one run at a time.
+    work="/tmp/smarttaxi-fuzz-ci/$t"
+    mkdir -p /tmp/smarttaxi-fuzz-ci
+    wrap=(flock "/tmp/smarttaxi-fuzz-ci/$t.lock" "${no_aslr[@]}")
   fi
-  "${launch[@]}" SMARTTAXI_FUZZ_WORK="$build/work/$t" "${no_aslr[@]}" "$exe" "${budget[@]}" -print_final_stats=1 -timeout=20 \
+  "${launch[@]}" SMARTTAXI_FUZZ_WORK="$work" "${wrap[@]}" "$exe" "${budget[@]}" -print_final_stats=1 -timeout=20 \
     -rss_limit_mb=2048 -artifact_prefix="$build/artifacts/$t-" "${corpus[@]}" >"$log" 2>&1
   echo $? >"$build/logs/$t.rc"
 }
