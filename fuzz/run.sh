@@ -42,7 +42,6 @@ run_one() {
     # Files a target writes go to one fixed absolute folder (SQLite makes a relative path
     # absolute, and the checkout's path would reach the comparisons), one run at a time.
     work="/tmp/smarttaxi-fuzz-ci/$t"
-    mkdir -p /tmp/smarttaxi-fuzz-ci
     wrap=(flock "/tmp/smarttaxi-fuzz-ci/$t.lock" "${no_aslr[@]}")
   fi
   "${launch[@]}" SMARTTAXI_FUZZ_WORK="$work" "${wrap[@]}" "$exe" "${budget[@]}" -print_final_stats=1 -timeout=20 \
@@ -51,6 +50,7 @@ run_one() {
 }
 no_aslr=()
 if [ "$seconds" = ci ]; then
+  mkdir -p /tmp/smarttaxi-fuzz-ci
   if setarch "$(uname -m)" -R true 2>/dev/null; then
     no_aslr=(setarch "$(uname -m)" -R)
   else

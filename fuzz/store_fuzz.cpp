@@ -11,9 +11,9 @@
 
 namespace {
 
-// The database file: in the folder SMARTTAXI_FUZZ_WORK names (fuzz/run.sh gives a path relative
-// to the checkout, so the same input makes the same string comparisons on every machine), else in
-// a folder of this process's own under the temp directory.
+// The database file: in the folder SMARTTAXI_FUZZ_WORK names (fuzz/run.sh ci gives one fixed
+// absolute folder, so the same input makes the same string comparisons on every machine: SQLite
+// makes a relative path absolute), else in a folder of this process's own under the temp directory.
 std::filesystem::path db_path() {
   static const std::filesystem::path p = [] {
     if (const char* work = std::getenv("SMARTTAXI_FUZZ_WORK")) {

@@ -113,6 +113,8 @@ class ByteReader {
   [[noreturn]] void bad_count(std::uint64_t got, std::size_t expected) const;
 
  private:
+  [[noreturn]] void too_short() const;
+
   std::string_view bytes_;
   std::string what_;
   std::size_t pos_ = 0;

@@ -63,6 +63,9 @@ struct IncomeTotals {
   }
   /// Adds another span.
   IncomeTotals& operator+=(const IncomeTotals& o);
+  /// Adds another span if every figure of it is non-negative and no sum overflows; returns
+  /// false (this partly updated) otherwise. For totals read from a file.
+  bool add_checked(const IncomeTotals& o);
   bool operator==(const IncomeTotals&) const = default;
 };
 

@@ -105,7 +105,15 @@ void put_metrics(ByteWriter& w, const EpisodeMetrics& m) {
   w.put(static_cast<std::int64_t>(m.cost));
   w.put(static_cast<std::int32_t>(m.weather));
 }
-constexpr std::size_t kMetricsBytes = 8 + 4 + 8 + 4 + 4 + 1 + 1 + 8 + 8 + 8 + 8 + 8 + 4;
+// Bytes of one record as put_metrics writes it.
+std::size_t metrics_bytes() {
+  static const std::size_t n = [] {
+    ByteWriter w;
+    put_metrics(w, EpisodeMetrics{});
+    return w.bytes().size();
+  }();
+  return n;
+}
 
 // Reads what put_metrics wrote for episode `index` of a run on `num_states` states, refusing a
 // record that no run could have written.
@@ -128,9 +136,9 @@ EpisodeMetrics get_metrics(ByteReader& r, std::int64_t index, std::uint32_t num_
   m.rec.truncated = truncated != 0;
   auto in_unit = [](double x) { return x >= 0.0 && x <= 1.0; };  // false for NaN
   if (m.rec.episode != index || m.rec.start >= num_states || !std::isfinite(m.rec.ret) || m.rec.steps < 0 ||
-      m.rec.penalties < 0 || m.rec.penalties > m.rec.steps || success > 1 || truncated > 1 || !in_unit(m.rec.epsilon) || !in_unit(m.rec.alpha) ||
-      m.rec.total_steps < m.rec.steps || m.fare < 0 || m.cost < 0 || m.weather < -1 ||
-      m.weather >= static_cast<int>(kNumWeathers)) {
+      m.rec.penalties < 0 || m.rec.penalties > m.rec.steps || success > 1 || truncated > 1 ||
+      !in_unit(m.rec.epsilon) || !in_unit(m.rec.alpha) || m.rec.total_steps < m.rec.steps || m.fare < 0 || m.cost < 0 ||
+      m.weather < -1 || m.weather >= static_cast<int>(kNumWeathers)) {
     throw Error(fmt::format("{} is corrupt (the record of episode {})", what, index));
   }
   return m;
@@ -300,16 +308,17 @@ TrainingSession TrainingSession::resume(const RunConfig& config, std::string_vie
   im.meter.load_state(r);
   const auto n = r.get<std::uint64_t>();
   if (n > static_cast<std::uint64_t>(config.train.episodes)) throw Error(fmt::format("{} holds too many episodes", what));
-  r.need_items(n, kMetricsBytes);
+  r.need_items(n, metrics_bytes());
   im.episodes.reserve(n);
   // The records add up to the meter's totals (checked sums: later sums of them cannot overflow).
   IncomeTotals sums;
   for (std::uint64_t i = 0; i < n; ++i) {
     const EpisodeMetrics& m = im.episodes.emplace_back(get_metrics(r, static_cast<std::int64_t>(i), s.num_states(), what));
-    if (__builtin_add_overflow(sums.steps, m.rec.steps, &sums.steps) || __builtin_add_overflow(sums.fare, m.fare, &sums.fare) ||
-        __builtin_add_overflow(sums.cost, m.cost, &sums.cost)) {
-      throw Error(fmt::format("{} is corrupt (episode totals)", what));
-    }
+    IncomeTotals e;
+    e.steps = m.rec.steps;
+    e.fare = m.fare;
+    e.cost = m.cost;
+    if (!sums.add_checked(e)) throw Error(fmt::format("{} is corrupt (episode totals)", what));
   }
   const IncomeTotals& metered = im.meter.cumulative();
   if (static_cast<std::uint64_t>(im.meter.episodes().size()) != n || sums.steps != metered.steps ||
@@ -319,7 +328,7 @@ TrainingSession TrainingSession::resume(const RunConfig& config, std::string_vie
   im.first_optimal = r.get<std::int64_t>();
   im.steps_to_optimal = r.get<std::int64_t>();
   if (im.first_optimal < -1 || im.first_optimal >= static_cast<std::int64_t>(n) || im.steps_to_optimal < -1 ||
-      im.steps_to_optimal > total_steps(im.episodes) || (im.first_optimal < 0) != (im.steps_to_optimal < 0)) {
+      im.steps_to_optimal > sums.steps || (im.first_optimal < 0) != (im.steps_to_optimal < 0)) {
     throw Error(fmt::format("{} is corrupt (first optimal episode)", what));
   }
   if (!r.at_end()) throw Error(fmt::format("{} has unexpected trailing data", what));

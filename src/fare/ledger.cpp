@@ -246,17 +246,18 @@ bool add_checked(T& acc, T x) {
   return x >= 0 && !__builtin_add_overflow(acc, x, &acc);
 }
 
-bool add_checked(IncomeTotals& acc, const IncomeTotals& x) {
-  return add_checked(acc.steps, x.steps) && add_checked(acc.trips, x.trips) &&
-         add_checked(acc.unpaid_trips, x.unpaid_trips) && add_checked(acc.fare, x.fare) && add_checked(acc.cost, x.cost);
-}
-
 bool within_bounds(const IncomeTotals& t) {
   auto ok = [](auto v) { return v >= 0 && v <= kMaxLoadedTotal; };
   return ok(t.steps) && ok(t.trips) && ok(t.unpaid_trips) && ok(t.fare) && ok(t.cost);
 }
 
 }  // namespace
+
+bool IncomeTotals::add_checked(const IncomeTotals& o) {
+  using smarttaxi::add_checked;
+  return add_checked(steps, o.steps) && add_checked(trips, o.trips) && add_checked(unpaid_trips, o.unpaid_trips) &&
+         add_checked(fare, o.fare) && add_checked(cost, o.cost);
+}
 
 void FareMeter::check_loaded() const {
   // What the meter keeps reconciles exactly (every figure non-negative, no sum overflowing):
@@ -267,14 +268,14 @@ void FareMeter::check_loaded() const {
   IncomeTotals rows;
   for (std::size_t i = 0; i < episodes_.size(); ++i) {
     if (episodes_[i].episode != static_cast<long long>(i)) damaged("episode numbers");
-    if (!add_checked(rows, episodes_[i].totals)) damaged("episode totals");
+    if (!rows.add_checked(episodes_[i].totals)) damaged("episode totals");
   }
   if (rows != cumulative_) damaged("episode totals");
   if (episode_index_ != static_cast<long long>(episodes_.size()) - 1) damaged("episode count");
   if (episode_ != (episodes_.empty() ? IncomeTotals{} : episodes_.back().totals)) damaged("last episode");
   IncomeTotals weathers;
   for (const IncomeTotals& t : by_weather_) {
-    if (!add_checked(weathers, t)) damaged("weather totals");
+    if (!weathers.add_checked(t)) damaged("weather totals");
   }
   if (weathers != cumulative_) damaged("weather totals");
   if (static_cast<long long>(ledger_.size()) != cumulative_.trips) damaged("trip count");

@@ -51,12 +51,16 @@ std::vector<double> ByteReader::get_finite_doubles(std::size_t expected) {
   return v;
 }
 
+void ByteReader::too_short() const {
+  throw Error(fmt::format("{} is truncated or malformed (payload too short)", what_));
+}
+
 void ByteReader::need(std::size_t n) const {
-  if (bytes_.size() - pos_ < n) throw Error(fmt::format("{} is truncated or malformed (payload too short)", what_));
+  if (bytes_.size() - pos_ < n) too_short();
 }
 
 void ByteReader::need_items(std::uint64_t count, std::size_t item_size) const {
-  if (count > (bytes_.size() - pos_) / item_size) need(bytes_.size() - pos_ + 1);
+  if (count > (bytes_.size() - pos_) / item_size) too_short();
 }
 
 std::string encode_binfile(const BinHeader& h, std::string_view payload) {

@@ -116,12 +116,13 @@ void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png) {
       "set output 'out.png'\n"
       "set title {} noenhanced\nset xlabel {} noenhanced\nset ylabel {} noenhanced\n"
       "set grid lc rgb '#dddddd'\nset key outside below center horizontal noenhanced\nset bmargin 6\n"
-      "set offsets graph 0, graph 0, graph 0.04, graph {}\n"
+      "{}"
       "set border lw 1\n"
-      "{}{}"
+      "{}"
       "plot {}\n",
-      plot.width, plot.height, q(plot.title), q(plot.xlabel), q(plot.ylabel), plot.y_from_zero ? "0" : "0.04",
-      plot.y_from_zero ? "set yrange [0:*]\n" : "",
+      plot.width, plot.height, q(plot.title), q(plot.xlabel), q(plot.ylabel),
+      plot.y_from_zero ? "set offsets graph 0, graph 0, graph 0.04, graph 0\nset yrange [0:*]\n"
+                       : "set offsets graph 0, graph 0, graph 0.04, graph 0.04\n",
       y2 ? fmt::format("set y2label {} noenhanced\nset y2tics\nset ytics nomirror\n", q(plot.y2label)) : std::string(), cmds);
   run_gnuplot(script, dir.path());
   publish(dir.path() / "out.png", png);
