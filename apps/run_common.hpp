@@ -15,6 +15,7 @@
 
 #include "smarttaxi/agents/qtable.hpp"
 #include "smarttaxi/env.hpp"
+#include "smarttaxi/run_config_read.hpp"
 #include "smarttaxi/run_folder.hpp"
 #include "smarttaxi/store.hpp"
 #include "smarttaxi/weather.hpp"

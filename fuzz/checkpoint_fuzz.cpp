@@ -8,7 +8,7 @@
 
 #include "fuzz_common.hpp"
 #include "smarttaxi/binfile.hpp"
-#include "smarttaxi/run_config.hpp"
+#include "smarttaxi/run_config_read.hpp"
 #include "smarttaxi/session.hpp"
 
 #ifndef SMARTTAXI_FUZZ_CONFIG_DIR

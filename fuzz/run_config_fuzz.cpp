@@ -1,6 +1,6 @@
 // Fuzz target: the run config TOML (apply_toml), as `smart-taxi train --config` and --resume read it.
 #include "fuzz_common.hpp"
-#include "smarttaxi/run_config.hpp"
+#include "smarttaxi/run_config_read.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace smarttaxi;

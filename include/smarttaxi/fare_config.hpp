@@ -5,13 +5,15 @@
 /// (`transition = [[0.98, 0.015, 0.005], [0.03, 0.96, 0.01], [0.02, 0.02, 0.96]]`).
 /// Keys not written keep the value they had. Unknown keys, wrong types and bad values are
 /// refused with one smarttaxi::Error naming the file, the key and the reason.
-/// See docs/fares-and-weather.md for every key.
+/// See docs/fares-and-weather.md for every key. Part of smarttaxi::tool; writing the tables
+/// (fare_weather_toml) is the core's, in smarttaxi/fare_weather_toml.hpp.
 #pragma once
 
 #include <string>
 #include <string_view>
 
 #include "smarttaxi/fare.hpp"
+#include "smarttaxi/fare_weather_toml.hpp"
 #include "smarttaxi/weather.hpp"
 
 namespace smarttaxi {
@@ -28,9 +30,5 @@ void apply_fare_weather_toml(std::string_view text, std::string_view source, Tar
 /// file is missing or unreadable.
 void load_fare_weather_toml(const std::string& path, Tariff& tariff, WeatherConfig& weather,
                             bool allow_other_tables = false);
-
-/// The settings as a TOML document with `[fare]` and `[weather]` tables (round-trips through
-/// `apply_fare_weather_toml`).
-std::string fare_weather_toml(const Tariff& tariff, const WeatherConfig& weather);
 
 }  // namespace smarttaxi

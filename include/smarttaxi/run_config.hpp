@@ -2,7 +2,8 @@
 /// The complete, resolved configuration of one training run, and its TOML form. Writing a run's
 /// config and feeding it back with `--config` reproduces the run bit for bit: every value is
 /// written (doubles in shortest round-trip form), and reading refuses unknown keys, wrong types
-/// and out-of-range values with one line naming the file and the key.
+/// and out-of-range values with one line naming the file and the key. Reading is the tool's
+/// (smarttaxi/run_config_read.hpp, tomlplusplus); writing is the core's.
 #pragma once
 
 #include <cstdint>
@@ -50,17 +51,5 @@ struct RunConfig {
 
 /// The config as TOML (every key written).
 std::string to_toml(const RunConfig& config);
-/// Applies a TOML document on top of `config` (keys not written keep their value) and validates.
-/// `source` names the document in messages.
-void apply_toml(RunConfig& config, std::string_view text, std::string_view source);
-/// Reads and applies a config file. Throws smarttaxi::Error if it is missing, a directory or bad.
-void load_toml(RunConfig& config, const std::string& path);
-/// As load_toml, for a config that must be complete (a run folder's config.toml, which to_toml
-/// wrote): also throws smarttaxi::Error, naming the file and the table, if a table that to_toml
-/// writes ([env], [agent], [train], [fare], [weather]) is missing (a file cut short).
-void load_complete_toml(RunConfig& config, const std::string& path);
-/// The text of the config file `path`. Throws smarttaxi::Error (one line naming it) if it does
-/// not exist, is a directory or cannot be read.
-std::string read_config_file(const std::string& path);
 
 }  // namespace smarttaxi

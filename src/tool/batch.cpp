@@ -15,6 +15,7 @@
 #include "smarttaxi/agents/evaluate.hpp"
 #include "smarttaxi/assess.hpp"
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/run_config_read.hpp"
 #include "smarttaxi/run_folder.hpp"
 #include "smarttaxi/session.hpp"
 

@@ -23,7 +23,7 @@
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/binfile.hpp"
 #include "smarttaxi/env.hpp"
-#include "smarttaxi/run_config.hpp"
+#include "smarttaxi/run_config_read.hpp"
 #include "support/cli.hpp"
 #include "support/csv.hpp"
 

@@ -1,4 +1,4 @@
-#include "smarttaxi/run_config.hpp"
+#include "smarttaxi/run_config_read.hpp"
 
 #include <gtest/gtest.h>
 

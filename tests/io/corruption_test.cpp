@@ -17,7 +17,7 @@
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/binfile.hpp"
 #include "smarttaxi/error.hpp"
-#include "smarttaxi/run_config.hpp"
+#include "smarttaxi/run_config_read.hpp"
 #include "smarttaxi/session.hpp"
 #include "smarttaxi/store.hpp"
 #include "support/error_of.hpp"

@@ -11,7 +11,7 @@
 #include "smarttaxi/binfile.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/fare_config.hpp"
-#include "smarttaxi/run_config.hpp"
+#include "smarttaxi/run_config_read.hpp"
 #include "smarttaxi/session.hpp"
 #include "smarttaxi/toml_text.hpp"
 #include "support/error_of.hpp"
