@@ -1,8 +1,8 @@
 /// @file binfile.hpp
 /// Smart Taxi's binary files (Q-tables, checkpoints): a fixed header with a magic, a format
 /// version, the kind of file, the environment's identity and sizes, then the payload, then a
-/// CRC-32 (zlib) of everything before it. A file for another environment, a truncated file or a
-/// flipped byte is refused with a message that says which.
+/// CRC-32 (zlib's, computed by smarttaxi/crc32.hpp) of everything before it. A file for another
+/// environment, a truncated file or a flipped byte is refused with a message that says which.
 #pragma once
 
 #include <cstdint>

@@ -1,12 +1,11 @@
 #include "smarttaxi/binfile.hpp"
 
-#include <zlib.h>
-
 #include <charconv>
 #include <cmath>
 
 #include <fmt/format.h>
 
+#include "smarttaxi/crc32.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/format.hpp"
 
@@ -16,10 +15,7 @@ namespace {
 
 constexpr char kMagic[8] = {'S', 'M', 'T', 'A', 'X', 'I', '\x1a', '\n'};
 
-std::uint32_t crc(std::string_view bytes) {
-  return static_cast<std::uint32_t>(
-      crc32(0L, reinterpret_cast<const Bytef*>(bytes.data()), static_cast<uInt>(bytes.size())));
-}
+std::uint32_t crc(std::string_view bytes) { return crc32(bytes); }
 
 const char* kind_name(std::uint32_t k) {
   switch (k) {

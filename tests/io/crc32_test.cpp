@@ -1,0 +1,48 @@
+// The core's CRC-32 (smarttaxi/crc32.hpp) is zlib's: the standard check value, and zlib's crc32
+// on random buffers of every length up to 300 and a few large ones, whole and in pieces, so
+// binary files written while the library used zlib still read.
+#include <gtest/gtest.h>
+
+#include <zlib.h>
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+#include "smarttaxi/crc32.hpp"
+#include "smarttaxi/rng.hpp"
+
+namespace smarttaxi {
+namespace {
+
+std::uint32_t zlib_crc(std::string_view bytes, std::uint32_t crc = 0) {
+  return static_cast<std::uint32_t>(
+      ::crc32(crc, reinterpret_cast<const Bytef*>(bytes.data()), static_cast<uInt>(bytes.size())));
+}
+
+TEST(Crc32, StandardCheckValue) {
+  EXPECT_EQ(crc32("123456789"), 0xCBF43926U);
+  EXPECT_EQ(crc32(""), 0U);
+  EXPECT_EQ(crc32(std::string_view("\0", 1)), 0xD202EF8DU);
+  EXPECT_EQ(crc32("The quick brown fox jumps over the lazy dog"), 0x414FA339U);
+}
+
+TEST(Crc32, MatchesZlibOnRandomBuffers) {
+  FastRng rng(20261218);
+  std::string bytes;
+  auto check = [&](std::size_t n) {
+    bytes.resize(n);
+    for (char& c : bytes) c = static_cast<char>(rng.next_u64() & 0xFF);
+    ASSERT_EQ(crc32(bytes), zlib_crc(bytes)) << "length " << n;
+    const std::size_t cut = n == 0 ? 0 : static_cast<std::size_t>(rng.next_u64() % n);
+    const std::string_view all(bytes);
+    // Continuing from the CRC of a prefix, as zlib's first argument does.
+    EXPECT_EQ(crc32(all.substr(cut), crc32(all.substr(0, cut))), zlib_crc(bytes)) << "length " << n << " cut " << cut;
+    EXPECT_EQ(crc32(all, 0x12345678U), zlib_crc(bytes, 0x12345678U)) << "length " << n;
+  };
+  for (std::size_t n = 0; n <= 300; ++n) check(n);
+  for (std::size_t n : {4096U, 65537U, 1000003U}) check(n);
+}
+
+}  // namespace
+}  // namespace smarttaxi
