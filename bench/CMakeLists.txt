@@ -1,5 +1,5 @@
 find_package(benchmark REQUIRED)
 file(GLOB SMARTTAXI_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(smart-taxi-bench ${SMARTTAXI_BENCH_SOURCES})
-target_link_libraries(smart-taxi-bench PRIVATE smarttaxi::smarttaxi benchmark::benchmark smarttaxi_warnings)
+target_link_libraries(smart-taxi-bench PRIVATE smarttaxi::tool benchmark::benchmark smarttaxi_warnings)
 target_compile_options(smart-taxi-bench PRIVATE -O3)
