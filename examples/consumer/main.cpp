@@ -1,6 +1,7 @@
 // Smart Taxi as a library, through its installed CMake package and the core alone: the README's
 // "Using the library" snippet, then a short training run (q-learning on Taxi-v3 with the tuned
-// settings, 300 episodes) and the exact evaluation of its greedy policy from all 300 starts.
+// settings, 3000 episodes: about 60,000 steps, milliseconds) and the exact evaluation of its
+// greedy policy from all 300 starts (the optimum is 7.93).
 #include <smarttaxi/smarttaxi.hpp>
 
 #include <exception>
@@ -22,7 +23,7 @@ int main() {
     const smarttaxi::Preset preset = smarttaxi::tuned_preset(smarttaxi::Algo::q_learning, config.stochastic());
     config.agent = preset.agent;
     config.train = preset.train;
-    config.train.episodes = 300;
+    config.train.episodes = 3000;
     smarttaxi::TrainingSession session(config);
     session.run(config.train.episodes);
     const smarttaxi::Assessment a =

@@ -22,7 +22,7 @@ find_package(smarttaxi 0.1 REQUIRED COMPONENTS tool)
 add_executable(tool_consumer main.cpp)
 target_link_libraries(tool_consumer PRIVATE smarttaxi::tool)
 """
-TOOL_PROJECT_MAIN = """#include <smarttaxi/tool.hpp>
+TOOL_PROJECT_MAIN = """#include <smarttaxi/tool.hpp>  // the umbrella compiles on its own, installed
 #include <cstdio>
 int main() {
   smarttaxi::RunConfig c;
@@ -84,8 +84,8 @@ def main():
     if not m or int(m.group(1)) != RESET_OBS_SEED_42:
         errors.append(f"reset(seed=42) should give obs {RESET_OBS_SEED_42} (Gymnasium's)")
     m = re.search(r"^trained (\d+) episodes of q-learning on taxi-v3$", out, re.M)
-    if not m or int(m.group(1)) != 300:
-        errors.append("expected 'trained 300 episodes of q-learning on taxi-v3'")
+    if not m or int(m.group(1)) != 3000:
+        errors.append("expected 'trained 3000 episodes of q-learning on taxi-v3'")
     m = re.search(r"^exact return (\S+) \(optimum (\S+)\), optimal from (\d+) of (\d+) starts$", out, re.M)
     if not m:
         errors.append("no 'exact return' line")
