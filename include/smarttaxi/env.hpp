@@ -9,6 +9,7 @@
 
 #include "smarttaxi/binfile.hpp"
 #include "smarttaxi/rng.hpp"
+#include "smarttaxi/table_sim.hpp"
 #include "smarttaxi/taxi.hpp"
 
 namespace smarttaxi {
@@ -54,18 +55,11 @@ class TaxiEnv {
 
   /// `step` without the argument checks (the caller guarantees 0 <= a < 6 and a prior reset).
   StepResult step_unchecked(std::uint32_t a) {
-    const TabularMdp& m = *mdp_;
-    const std::uint32_t k = state_ * kNumActions + a;
-    const std::uint32_t b = m.one_outcome_each ? k : m.begin[k];
-    const std::uint32_t n = m.one_outcome_each ? 1U : m.begin[k + 1] - b;
-    const Outcome* o = step_outcome(m.outcomes.data() + b, n, rng_);
-    std::uint32_t next = o->next;
-    if (fickle_step_) [[unlikely]] next = apply_fickle(next);
-    state_ = next;
+    const std::uint32_t before = sim_.state;
+    const Outcome& o = sim_.advance(a, rng_);
+    if (fickle_step_) [[unlikely]] sim_.state = apply_fickle(before, sim_.state);
     last_action_ = static_cast<int>(a);
-    ++elapsed_;
-    return {next, o->reward, o->terminated, max_steps_ > 0 && elapsed_ >= max_steps_, o->prob,
-            model_->action_mask(next)};
+    return {sim_.state, o.reward, o.terminated, sim_.truncated(), o.prob, model_->action_mask(sim_.state)};
   }
 
   /// Sets the current state to s (Gymnasium's `env.unwrapped.s = s`); meant right after
@@ -75,19 +69,19 @@ class TaxiEnv {
   ResetResult set_start(std::uint32_t s);
 
   /// Current state (Gymnasium's `env.unwrapped.s`).
-  std::uint32_t state() const { return state_; }
+  std::uint32_t state() const { return sim_.state; }
   /// Last action, or -1 after reset (Gymnasium's `lastaction = None`).
   int last_action() const { return last_action_; }
   /// Steps since the last reset (TimeLimit's counter).
-  int elapsed_steps() const { return elapsed_; }
+  int elapsed_steps() const { return sim_.elapsed; }
   bool has_reset() const { return has_reset_; }
   /// Fickle destination change still pending this episode.
   bool fickle_pending() const { return fickle_step_; }
 
   const TaxiModel& model() const { return *model_; }
   const TaxiModelPtr& model_ptr() const { return model_; }
-  const TabularMdp& mdp() const { return *mdp_; }
-  std::uint32_t num_states() const { return mdp_->num_states; }
+  const TabularMdp& mdp() const { return *sim_.mdp; }
+  std::uint32_t num_states() const { return sim_.mdp->num_states; }
   std::uint32_t num_actions() const { return kNumActions; }
 
   /// The env's generator (for checkpoints and tests).
@@ -115,25 +109,22 @@ class TaxiEnv {
  private:
   /// A new episode: the start state, then (fickle) whether the destination will change.
   ResetResult start_episode() {
-    state_ = sample_cumulative(mdp_->initial_cum, mdp_->initial_index, rng_.random());
+    sim_.start_from_initial(rng_);
     last_action_ = -1;
-    elapsed_ = 0;
     fickle_step_ = fickle_ && rng_.random() < fickle_threshold_;
     has_reset_ = true;
-    return {state_, 1.0, model_->action_mask(state_)};
+    return {sim_.state, 1.0, model_->action_mask(sim_.state)};
   }
   void seed_from_entropy();
-  std::uint32_t apply_fickle(std::uint32_t next);
+  /// The fickle passenger's destination change on the step from `before` to `next`.
+  std::uint32_t apply_fickle(std::uint32_t before, std::uint32_t next);
   [[noreturn]] static void throw_bad_action(int action);
   [[noreturn]] static void throw_reset_needed();
 
   TaxiModelPtr model_;
-  const TabularMdp* mdp_ = nullptr;
+  TableSim sim_;
   Pcg64 rng_;
-  std::uint32_t state_ = 0;
   int last_action_ = -1;
-  int elapsed_ = 0;
-  int max_steps_ = 200;
   double fickle_threshold_ = 0.3;
   bool fickle_ = false;
   bool fickle_step_ = false;

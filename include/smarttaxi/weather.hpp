@@ -20,6 +20,7 @@
 #include "smarttaxi/fare.hpp"
 #include "smarttaxi/mdp.hpp"
 #include "smarttaxi/rng.hpp"
+#include "smarttaxi/table_sim.hpp"
 #include "smarttaxi/taxi.hpp"
 
 namespace smarttaxi {
@@ -201,32 +202,25 @@ class WeatherEnv {
   }
   /// Step without the checks (0 <= a < 6 and a prior reset guaranteed by the caller).
   StepResult step_unchecked(std::uint32_t a) {
-    const TabularMdp& m = *mdp_;
-    const std::uint32_t k = state_ * kNumActions + a;
-    const std::uint32_t b = m.begin[k];
-    const std::uint32_t n = m.begin[k + 1] - b;
-    const Outcome* o = step_outcome(m.outcomes.data() + b, n, rng_);
-    state_ = o->next;
+    const Outcome& o = sim_.advance(a, rng_);
     last_action_ = static_cast<int>(a);
-    ++elapsed_;
-    return {state_, o->reward, o->terminated, max_steps_ > 0 && elapsed_ >= max_steps_, o->prob,
-            model_->action_mask(state_)};
+    return {sim_.state, o.reward, o.terminated, sim_.truncated(), o.prob, model_->action_mask(sim_.state)};
   }
 
   /// Current combined state.
-  std::uint32_t state() const { return state_; }
+  std::uint32_t state() const { return sim_.state; }
   /// Current weather.
-  Weather weather() const { return model_->weather(state_); }
+  Weather weather() const { return model_->weather(sim_.state); }
   /// Taxi part of the current state (0..499).
-  std::uint32_t taxi_state() const { return state_ % taxi_states_; }
+  std::uint32_t taxi_state() const { return sim_.state % taxi_states_; }
   int last_action() const { return last_action_; }
-  int elapsed_steps() const { return elapsed_; }
+  int elapsed_steps() const { return sim_.elapsed; }
   bool has_reset() const { return has_reset_; }
 
   const WeatherModel& model() const { return *model_; }
   const WeatherModelPtr& model_ptr() const { return model_; }
-  const TabularMdp& mdp() const { return *mdp_; }
-  std::uint32_t num_states() const { return mdp_->num_states; }
+  const TabularMdp& mdp() const { return *sim_.mdp; }
+  std::uint32_t num_states() const { return sim_.mdp->num_states; }
   std::uint32_t num_actions() const { return kNumActions; }
   Pcg64& rng() { return rng_; }
   const Pcg64& rng() const { return rng_; }
@@ -242,14 +236,11 @@ class WeatherEnv {
   [[noreturn]] static void throw_reset_needed();
 
   WeatherModelPtr model_;
-  const TabularMdp* mdp_ = nullptr;
+  TableSim sim_;
   const TaxiModel* geometry_ = nullptr;
   std::uint32_t taxi_states_ = 500;
   Pcg64 rng_;
-  std::uint32_t state_ = 0;
   int last_action_ = -1;
-  int elapsed_ = 0;
-  int max_steps_ = 200;
   bool has_reset_ = false;
   bool has_rng_ = false;
 };

@@ -12,9 +12,9 @@ TaxiEnv::TaxiEnv(const TaxiConfig& config) : TaxiEnv(make_taxi_model(config)) {}
 
 TaxiEnv::TaxiEnv(TaxiModelPtr model) : model_(std::move(model)) {
   SMARTTAXI_CHECK(model_ != nullptr);
-  mdp_ = &model_->mdp();
+  sim_.mdp = &model_->mdp();
   const TaxiConfig& c = model_->config();
-  max_steps_ = c.max_episode_steps;
+  sim_.max_steps = c.max_episode_steps;
   fickle_ = c.fickle_passenger;
   fickle_threshold_ = c.version == TaxiVersion::v4 ? c.fickle_probability : 0.3;
 }
@@ -33,12 +33,12 @@ void TaxiEnv::seed_from_entropy() {
   has_rng_ = true;
 }
 
-std::uint32_t TaxiEnv::apply_fickle(std::uint32_t next) {
+std::uint32_t TaxiEnv::apply_fickle(std::uint32_t before, std::uint32_t next) {
   // Gymnasium 1.2+: on the first step that moves the taxi with the passenger aboard (judged on
   // the previous state), the destination is redrawn among the other letters.
-  if (!model_->on_board(state_) || model_->cell(state_) == model_->cell(next)) return next;
+  if (!model_->on_board(before) || model_->cell(before) == model_->cell(next)) return next;
   fickle_step_ = false;
-  const int old = model_->dest(state_);
+  const int old = model_->dest(before);
   const auto L = static_cast<std::uint32_t>(model_->map().num_locs());
   int pick = static_cast<int>(rng_.integers_u32(L - 1));
   if (pick >= old) ++pick;  // candidates are the other destinations in increasing order
@@ -48,20 +48,20 @@ std::uint32_t TaxiEnv::apply_fickle(std::uint32_t next) {
 ResetResult TaxiEnv::set_start(std::uint32_t s) {
   if (!has_reset_) throw Error("set_start() called before reset(): reset the environment first");
   model_->check_state(s);
-  state_ = s;
-  return {state_, 1.0, model_->action_mask(state_)};
+  sim_.state = s;
+  return {s, 1.0, model_->action_mask(s)};
 }
 
 TaxiEnv::Snapshot TaxiEnv::snapshot() const {
-  return {rng_.get_state(), state_, last_action_, elapsed_, fickle_step_, has_reset_, has_rng_};
+  return {rng_.get_state(), sim_.state, last_action_, sim_.elapsed, fickle_step_, has_reset_, has_rng_};
 }
 
 void TaxiEnv::restore(const Snapshot& s) {
   model_->check_state(s.state);
   rng_.set_state(s.rng);
-  state_ = s.state;
+  sim_.state = s.state;
   last_action_ = s.last_action;
-  elapsed_ = s.elapsed;
+  sim_.elapsed = s.elapsed;
   fickle_step_ = s.fickle_step;
   has_reset_ = s.has_reset;
   has_rng_ = s.has_rng;
@@ -69,9 +69,9 @@ void TaxiEnv::restore(const Snapshot& s) {
 
 void TaxiEnv::save_state(ByteWriter& w) const {
   save_pcg64(w, rng_.get_state());
-  w.put(state_);
+  w.put(sim_.state);
   w.put(static_cast<std::int32_t>(last_action_));
-  w.put(static_cast<std::int32_t>(elapsed_));
+  w.put(static_cast<std::int32_t>(sim_.elapsed));
   w.put(static_cast<std::uint8_t>(fickle_step_));
   w.put(static_cast<std::uint8_t>(has_reset_));
   w.put(static_cast<std::uint8_t>(has_rng_));

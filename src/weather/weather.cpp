@@ -271,10 +271,10 @@ WeatherEnv::WeatherEnv(const WeatherConfig& config) : WeatherEnv(make_weather_mo
 
 WeatherEnv::WeatherEnv(WeatherModelPtr model) : model_(std::move(model)) {
   SMARTTAXI_CHECK(model_ != nullptr);
-  mdp_ = &model_->mdp();
+  sim_.mdp = &model_->mdp();
   geometry_ = &model_->geometry();
   taxi_states_ = model_->taxi_states();
-  max_steps_ = model_->config().max_episode_steps;
+  sim_.max_steps = model_->config().max_episode_steps;
 }
 
 ResetResult WeatherEnv::reset(const Seed& seed) {
@@ -307,11 +307,10 @@ ResetResult WeatherEnv::start_episode() {
   }
   const std::uint32_t ts = sample_cumulative(model_->start_cum(weather_from_index(static_cast<int>(w))),
                                                model_->start_index(weather_from_index(static_cast<int>(w))), rng_.random());
-  state_ = w * taxi_states_ + ts;
+  sim_.start(w * taxi_states_ + ts);
   last_action_ = -1;
-  elapsed_ = 0;
   has_reset_ = true;
-  return {state_, 1.0, model_->action_mask(state_)};
+  return {sim_.state, 1.0, model_->action_mask(sim_.state)};
 }
 
 void WeatherEnv::throw_bad_action(int action) {
@@ -329,9 +328,9 @@ std::vector<std::uint32_t> lift_blind_policy(const std::vector<std::uint32_t>& b
 
 void WeatherEnv::save_state(ByteWriter& w) const {
   save_pcg64(w, rng_.get_state());
-  w.put(state_);
+  w.put(sim_.state);
   w.put(static_cast<std::int32_t>(last_action_));
-  w.put(static_cast<std::int32_t>(elapsed_));
+  w.put(static_cast<std::int32_t>(sim_.elapsed));
   w.put(static_cast<std::uint8_t>(has_reset_));
   w.put(static_cast<std::uint8_t>(has_rng_));
 }
@@ -348,9 +347,9 @@ void WeatherEnv::load_state(ByteReader& r) {
     throw Error("checkpoint holds an invalid weather env state");
   }
   rng_.set_state(rng);
-  state_ = state;
+  sim_.state = state;
   last_action_ = last;
-  elapsed_ = elapsed;
+  sim_.elapsed = elapsed;
   has_reset_ = has_reset;
   has_rng_ = has_rng;
 }

@@ -1,6 +1,6 @@
 /// @file runner.hpp
-/// The one episode loop every learning agent runs in, and the environment and agent concepts
-/// it needs. Templates, so the env step and the agent update inline into one loop: no virtual
+/// The one episode loop every learning agent runs in, and the agent concept it needs (the
+/// environment concept is environment.hpp's). Templates, so the env step and the agent update inline into one loop: no virtual
 /// calls, no allocation per step.
 #pragma once
 
@@ -11,24 +11,12 @@
 #include <vector>
 
 #include "smarttaxi/agents/start_order.hpp"
-#include "smarttaxi/env.hpp"
+#include "smarttaxi/environment.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/mdp.hpp"
 #include "smarttaxi/rng.hpp"
 
 namespace smarttaxi {
-
-/// An environment with discrete states and actions and a known transition table
-/// (TaxiEnv, TabularEnv, the weather env).
-template <class E>
-concept Environment = requires(E& e, const E& ce, const Seed& seed, std::uint32_t a) {
-  { e.reset(seed).obs } -> std::convertible_to<std::uint32_t>;
-  { e.reset().obs } -> std::convertible_to<std::uint32_t>;
-  { e.step_unchecked(a) } -> std::same_as<StepResult>;
-  { ce.num_states() } -> std::convertible_to<std::uint32_t>;
-  { ce.num_actions() } -> std::convertible_to<std::uint32_t>;
-  { ce.mdp() } -> std::convertible_to<const TabularMdp&>;
-};
 
 /// A learning agent as the runner drives it.
 template <class A>
@@ -95,7 +83,7 @@ TrainSummary train(Env& env, Agent& agent, const TrainOptions& options, Callback
   if (options.agent_seed) agent.seed(*options.agent_seed);
   const int cap = options.max_steps > 0 ? options.max_steps : 0x7fffffff;
   const bool shuffled = options.start_order == StartOrder::shuffled;
-  constexpr bool kCanSetStart = requires(Env& e, std::uint32_t x) { e.set_start(x); };
+  constexpr bool kCanSetStart = StartSettable<Env>;
   std::vector<std::uint32_t> starts;
   std::vector<std::uint32_t> cycle;
   std::int64_t cached_cycle = -1;
@@ -160,55 +148,5 @@ template <Environment Env, LearningAgent Agent>
 TrainSummary train(Env& env, Agent& agent, const TrainOptions& options) {
   return train(env, agent, options, [](const EpisodeRecord&) {});
 }
-
-/// Simulates any TabularMdp with a NumPy-exact generator (one `random()` per reset and per
-/// step, as Gymnasium's toy-text envs) and a time limit. For hand-made MDPs and generic use.
-class TabularEnv {
- public:
-  /// `mdp` must outlive the env. `max_episode_steps` 0 = no limit.
-  explicit TabularEnv(const TabularMdp& mdp, int max_episode_steps = 200)
-      : mdp_(&mdp), max_steps_(max_episode_steps) {}
-
-  /// New generator from `seed`, then a start state from the initial distribution.
-  ResetResult reset(const Seed& seed) {
-    rng_ = Pcg64(seed);
-    return reset();
-  }
-  /// Start state from the initial distribution; the generator continues.
-  ResetResult reset() {
-    state_ = sample_cumulative(mdp_->initial_cum, mdp_->initial_index, rng_.random());
-    elapsed_ = 0;
-    return {state_, 1.0, all_mask()};
-  }
-  /// Moves the episode just reset to state s (s < num_states()).
-  ResetResult set_start(std::uint32_t s) {
-    SMARTTAXI_CHECK(s < mdp_->num_states);
-    state_ = s;
-    return {state_, 1.0, all_mask()};
-  }
-  /// One step; the caller guarantees a < num_actions().
-  StepResult step_unchecked(std::uint32_t a) {
-    const TabularMdp& m = *mdp_;
-    const std::uint32_t k = state_ * m.num_actions + a;
-    const std::uint32_t b = m.begin[k];
-    const std::uint32_t n = m.begin[k + 1] - b;
-    const Outcome* o = step_outcome(m.outcomes.data() + b, n, rng_);
-    state_ = o->next;
-    ++elapsed_;
-    return {o->next, o->reward, o->terminated, max_steps_ > 0 && elapsed_ >= max_steps_, o->prob, all_mask()};
-  }
-  std::uint32_t state() const { return state_; }
-  std::uint32_t num_states() const { return mdp_->num_states; }
-  std::uint32_t num_actions() const { return mdp_->num_actions; }
-  const TabularMdp& mdp() const { return *mdp_; }
-
- private:
-  std::uint8_t all_mask() const { return static_cast<std::uint8_t>((1U << mdp_->num_actions) - 1U); }
-  const TabularMdp* mdp_;
-  Pcg64 rng_{Seed(0)};
-  std::uint32_t state_ = 0;
-  int elapsed_ = 0;
-  int max_steps_ = 200;
-};
 
 }  // namespace smarttaxi

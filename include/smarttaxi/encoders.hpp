@@ -1,0 +1,83 @@
+/// @file encoders.hpp
+/// Observation encoders: the seam between the envs' discrete observations and function
+/// approximators. A network needs features, not an index: `one_hot` gives one input per
+/// observation (SB3's preprocessing of a Discrete space), `factored` one one-hot block per factor
+/// of the state (taxi row, taxi column, passenger location, destination, and the weather where the
+/// env has one), which grows with the sum of the factor sizes instead of their product. `index`
+/// (the observation as one number) is there for tabular code and for completeness; feeding it to
+/// a network as one scalar is the trap CleanRL's DQN falls into, and the deep agents refuse it.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "smarttaxi/taxi.hpp"
+
+namespace smarttaxi {
+
+class WeatherModel;
+
+/// How an observation becomes features.
+enum class Encoding : std::uint8_t {
+  index,     ///< "index": one feature, the observation id as a float
+  one_hot,   ///< "one-hot": num_observations features, a 1 at the observation's id
+  factored,  ///< "factored": one one-hot block per state factor
+};
+/// "index" / "one-hot" / "factored". Throws smarttaxi::Error otherwise.
+Encoding parse_encoding(std::string_view text);
+const char* encoding_name(Encoding e);
+
+/// One factor of a factored observation.
+struct Factor {
+  std::string name;       ///< "row", "col", "passenger", "destination", "weather"
+  std::uint32_t size = 0; ///< number of values (the width of its one-hot block)
+};
+
+/// Turns observation ids into feature vectors (float32, row-major for batches). Built once per
+/// env from its constant model; encoding is a table lookup and a few stores, no allocation.
+class ObservationEncoder {
+ public:
+  /// Taxi observations: factors row (rows), col (cols), passenger (L + 1 values: a stand, or L =
+  /// in the taxi) and destination (L), as TaxiModel::decode gives them.
+  static ObservationEncoder taxi(const TaxiModel& model, Encoding encoding);
+  /// Weather-env observations: the taxi factors and weather (3: sunny, rainy, snowy); with
+  /// `blind`, the weather-blind env's observations (the taxi part only).
+  static ObservationEncoder weather(const WeatherModel& model, Encoding encoding, bool blind = false);
+  /// Any tabular env with `num_observations` ids: index or one-hot (a plain table has no factors:
+  /// factored throws smarttaxi::Error).
+  static ObservationEncoder tabular(std::uint32_t num_observations, Encoding encoding);
+
+  Encoding encoding() const { return encoding_; }
+  std::uint32_t num_observations() const { return num_obs_; }
+  /// Features per observation: 1 (index), num_observations (one-hot), the sum of the factor
+  /// sizes (factored).
+  std::uint32_t size() const { return size_; }
+  /// The factors, in feature order (empty for a tabular encoder).
+  const std::vector<Factor>& factors() const { return factors_; }
+  /// The factor values of `obs` (factors().size() of them). Throws smarttaxi::Error for an
+  /// observation out of range or an encoder without factors.
+  std::span<const std::uint16_t> values(std::uint32_t obs) const;
+
+  /// Writes the features of `obs` into `out` (size() floats). Throws smarttaxi::Error for an
+  /// observation out of range or a span of another size.
+  void encode(std::uint32_t obs, std::span<float> out) const;
+  /// Writes obs.size() rows of size() features each into `out` (obs.size() * size() floats).
+  void encode_batch(std::span<const std::uint32_t> obs, std::span<float> out) const;
+
+ private:
+  ObservationEncoder(Encoding encoding, std::uint32_t num_obs, std::vector<Factor> factors,
+                     std::vector<std::uint16_t> values);
+  void encode_unchecked(std::uint32_t obs, float* out) const;
+
+  Encoding encoding_ = Encoding::one_hot;
+  std::uint32_t num_obs_ = 0;
+  std::uint32_t size_ = 0;
+  std::vector<Factor> factors_;
+  std::vector<std::uint32_t> offsets_;  ///< first feature of each factor's block
+  std::vector<std::uint16_t> values_;   ///< num_obs * factors values, row per observation
+};
+
+}  // namespace smarttaxi

@@ -1,0 +1,132 @@
+// Observation encoders (encoders.hpp).
+#include "smarttaxi/encoders.hpp"
+
+#include <algorithm>
+
+#include <fmt/format.h>
+
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/weather.hpp"
+
+namespace smarttaxi {
+
+Encoding parse_encoding(std::string_view text) {
+  if (text == "index") return Encoding::index;
+  if (text == "one-hot") return Encoding::one_hot;
+  if (text == "factored") return Encoding::factored;
+  throw Error(fmt::format("unknown encoding '{}': expected index, one-hot or factored", text));
+}
+
+const char* encoding_name(Encoding e) {
+  switch (e) {
+    case Encoding::index: return "index";
+    case Encoding::one_hot: return "one-hot";
+    case Encoding::factored: return "factored";
+  }
+  return "?";
+}
+
+namespace {
+
+std::vector<Factor> taxi_factors(const TaxiModel& m) {
+  const auto rows = static_cast<std::uint32_t>(m.map().rows());
+  const auto cols = static_cast<std::uint32_t>(m.map().cols());
+  const auto locs = static_cast<std::uint32_t>(m.map().num_locs());
+  return {{"row", rows}, {"col", cols}, {"passenger", locs + 1}, {"destination", locs}};
+}
+
+void push_taxi_values(const TaxiModel& m, std::uint32_t taxi_state, std::vector<std::uint16_t>& out) {
+  const TaxiState t = m.decode(taxi_state);
+  for (int v : {t.row, t.col, t.pass, t.dest}) out.push_back(static_cast<std::uint16_t>(v));
+}
+
+}  // namespace
+
+ObservationEncoder::ObservationEncoder(Encoding encoding, std::uint32_t num_obs, std::vector<Factor> factors,
+                                       std::vector<std::uint16_t> values)
+    : encoding_(encoding), num_obs_(num_obs), factors_(std::move(factors)), values_(std::move(values)) {
+  std::uint32_t width = 0;
+  for (const Factor& f : factors_) {
+    offsets_.push_back(width);
+    width += f.size;
+  }
+  switch (encoding_) {
+    case Encoding::index: size_ = 1; break;
+    case Encoding::one_hot: size_ = num_obs_; break;
+    case Encoding::factored:
+      if (factors_.empty()) throw Error("a plain tabular env has no state factors: use the one-hot or index encoding");
+      size_ = width;
+      break;
+  }
+  SMARTTAXI_CHECK(values_.size() == static_cast<std::size_t>(num_obs_) * factors_.size());
+}
+
+ObservationEncoder ObservationEncoder::taxi(const TaxiModel& model, Encoding encoding) {
+  std::vector<std::uint16_t> values;
+  values.reserve(model.num_states() * 4U);
+  for (std::uint32_t s = 0; s < model.num_states(); ++s) push_taxi_values(model, s, values);
+  return ObservationEncoder(encoding, model.num_states(), taxi_factors(model), std::move(values));
+}
+
+ObservationEncoder ObservationEncoder::weather(const WeatherModel& model, Encoding encoding, bool blind) {
+  const TaxiModel& geo = model.geometry();
+  if (blind) return taxi(geo, encoding);
+  std::vector<Factor> factors = taxi_factors(geo);
+  factors.push_back({"weather", kNumWeathers});
+  std::vector<std::uint16_t> values;
+  values.reserve(model.num_states() * 5U);
+  for (std::uint32_t s = 0; s < model.num_states(); ++s) {
+    push_taxi_values(geo, model.taxi_state(s), values);
+    values.push_back(static_cast<std::uint16_t>(weather_index(model.weather(s))));
+  }
+  return ObservationEncoder(encoding, model.num_states(), std::move(factors), std::move(values));
+}
+
+ObservationEncoder ObservationEncoder::tabular(std::uint32_t num_observations, Encoding encoding) {
+  if (num_observations == 0) throw Error("an env needs at least one observation");
+  return ObservationEncoder(encoding, num_observations, {}, {});
+}
+
+std::span<const std::uint16_t> ObservationEncoder::values(std::uint32_t obs) const {
+  if (factors_.empty()) throw Error("this encoder's observations have no state factors");
+  if (obs >= num_obs_) throw Error(fmt::format("observation {} is out of range: there are {}", obs, num_obs_));
+  return {values_.data() + static_cast<std::size_t>(obs) * factors_.size(), factors_.size()};
+}
+
+void ObservationEncoder::encode_unchecked(std::uint32_t obs, float* out) const {
+  switch (encoding_) {
+    case Encoding::index: out[0] = static_cast<float>(obs); return;
+    case Encoding::one_hot:
+      std::fill(out, out + size_, 0.0F);
+      out[obs] = 1.0F;
+      return;
+    case Encoding::factored: {
+      std::fill(out, out + size_, 0.0F);
+      const std::uint16_t* v = values_.data() + static_cast<std::size_t>(obs) * factors_.size();
+      for (std::size_t f = 0; f < factors_.size(); ++f) out[offsets_[f] + v[f]] = 1.0F;
+      return;
+    }
+  }
+}
+
+void ObservationEncoder::encode(std::uint32_t obs, std::span<float> out) const {
+  if (obs >= num_obs_) throw Error(fmt::format("observation {} is out of range: there are {}", obs, num_obs_));
+  if (out.size() != size_) {
+    throw Error(fmt::format("the feature buffer holds {} floats, the {} encoding writes {}", out.size(),
+                            encoding_name(encoding_), size_));
+  }
+  encode_unchecked(obs, out.data());
+}
+
+void ObservationEncoder::encode_batch(std::span<const std::uint32_t> obs, std::span<float> out) const {
+  if (out.size() != obs.size() * static_cast<std::size_t>(size_)) {
+    throw Error(fmt::format("the feature buffer holds {} floats, {} observations of the {} encoding need {}", out.size(),
+                            obs.size(), encoding_name(encoding_), obs.size() * static_cast<std::size_t>(size_)));
+  }
+  for (std::uint32_t o : obs) {
+    if (o >= num_obs_) throw Error(fmt::format("observation {} is out of range: there are {}", o, num_obs_));
+  }
+  for (std::size_t i = 0; i < obs.size(); ++i) encode_unchecked(obs[i], out.data() + i * size_);
+}
+
+}  // namespace smarttaxi

@@ -1,0 +1,16 @@
+// Every env models the one env interface (environment.hpp), checked at compile time here.
+#include "smarttaxi/environment.hpp"
+
+#include "smarttaxi/metered.hpp"
+#include "smarttaxi/weather.hpp"
+
+namespace smarttaxi {
+
+static_assert(Environment<TaxiEnv> && StartSettable<TaxiEnv>);
+static_assert(Environment<WeatherEnv> && !StartSettable<WeatherEnv>);
+static_assert(Environment<WeatherBlindEnv>);
+static_assert(Environment<TabularEnv> && StartSettable<TabularEnv>);
+static_assert(Environment<Metered<TaxiEnv>> && StartSettable<Metered<TaxiEnv>>);
+static_assert(Environment<Metered<WeatherEnv>> && Environment<Metered<WeatherBlindEnv>>);
+
+}  // namespace smarttaxi
