@@ -6,10 +6,11 @@
                                   core must not use (TOML, SQLite, JSON, zlib)
 
 A module is a folder of src/ (agents, env, fare, weather, ..., tool). A header belongs to the
-module whose sources implement it (a source's first include is its own header:
-src/weather/fare_weather_toml.cpp implements smarttaxi/fare_weather_toml.hpp); a header no source
-implements belongs to its folder under include/smarttaxi/ (agents/dyna.hpp: agents) or, at the
-top, to a module of its own name (metered.hpp: metered). Module A depends on module B if a header
+module whose sources implement it: a source implements the header it includes first if it is
+named after it (src/weather/fare_weather_toml.cpp implements smarttaxi/fare_weather_toml.hpp,
+src/experiment/run_config_core.cpp smarttaxi/run_config.hpp). A header no source implements
+belongs to its folder under include/smarttaxi/ (agents/dyna.hpp: agents) or, at the top, to a
+module of its own name (metered.hpp: metered). Module A depends on module B if a header
 or a source of A includes a header of B. The tool's headers are those of the module "tool" (the
 sources in src/tool/); everything else is the core's.
 """
@@ -58,7 +59,9 @@ def header_modules(headers, sources):
     implemented = collections.defaultdict(set)
     for rel, (module, _, _, first) in sources.items():
         if first in headers:
-            implemented[first].add((module, rel))
+            stem, own = os.path.splitext(os.path.basename(rel))[0], os.path.splitext(os.path.basename(first))[0]
+            if stem == own or stem.startswith(own + "_"):
+                implemented[first].add((module, rel))
     module_of, problems = {}, []
     for h in headers:
         mods = {m for m, _ in implemented.get(h, ())}
