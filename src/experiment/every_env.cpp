@@ -1,4 +1,5 @@
-// Every env models the one env interface (environment.hpp), checked at compile time here.
+// Every env models the one env interface (environment.hpp), checked at compile time here, in the
+// layer that sees every env (in src/env/ these checks made env depend on weather and metered).
 #include "smarttaxi/environment.hpp"
 
 #include "smarttaxi/metered.hpp"
