@@ -19,7 +19,7 @@ option(SMARTTAXI_BUILD_TESTS "Build the tests" ${SMARTTAXI_TOP_LEVEL})
 option(SMARTTAXI_BUILD_BENCH "Build the benchmarks" ${SMARTTAXI_TOP_LEVEL})
 option(SMARTTAXI_BUILD_CLI "Build the smart-taxi command-line tool" ON)
 option(SMARTTAXI_WERROR "Treat warnings as errors" OFF)
-option(SMARTTAXI_UNITY_BUILD "Compile the library and the tool as a few unity files (about half the build time; the tests are compiled file by file)" ON)
+option(SMARTTAXI_UNITY_BUILD "Compile the libraries and the CLI as a few unity files (about half the build time; the tests are compiled file by file)" ON)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 
@@ -47,7 +47,7 @@ separate_arguments(SMARTTAXI_LIBRARY_FLAGS_LIST UNIX_COMMAND "${SMARTTAXI_LIBRAR
 # SQLite, zlib, JSON, TOML or plotting (tests/layering/ checks). The tool (src/tool/): configs
 # read from TOML, run folders, batches, the store, plots, progress; the CLI links it.
 # Unity build: on 2 cores, parsing fmt, nlohmann/json, SQLite and (in the CLI) CLI11 once per few
-# files instead of once per file halves the build (library 50 s -> 28 s, tool 126 s -> 58 s).
+# files instead of once per file halves the build (library 50 s -> 28 s, CLI 126 s -> 58 s).
 file(GLOB_RECURSE SMARTTAXI_CORE_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
 list(FILTER SMARTTAXI_CORE_SOURCES EXCLUDE REGEX "^${PROJECT_SOURCE_DIR}/src/tool/")
 file(GLOB_RECURSE SMARTTAXI_TOOL_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/tool/*.cpp)
@@ -56,6 +56,9 @@ add_library(smarttaxi_core ${SMARTTAXI_CORE_SOURCES})
 add_library(smarttaxi::core ALIAS smarttaxi_core)
 target_link_libraries(smarttaxi_core PUBLIC fmt::fmt Threads::Threads PRIVATE $<BUILD_INTERFACE:smarttaxi_warnings>)
 set_target_properties(smarttaxi_core PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME core)
+# PIC without its cost: a global function may still be inlined within the library (-fPIC alone
+# lets GCC assume another shared object can replace it).
+target_compile_options(smarttaxi_core PRIVATE -fno-semantic-interposition)
 
 add_library(smarttaxi_tool ${SMARTTAXI_TOOL_SOURCES})
 add_library(smarttaxi::tool ALIAS smarttaxi_tool)
