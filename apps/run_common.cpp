@@ -12,6 +12,7 @@
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/binfile.hpp"
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/weather_masks.hpp"
 
 namespace smarttaxi::cli {
 
@@ -172,13 +173,8 @@ LoadedRun load_run(const std::string& run) {
   const std::uint32_t S = std::visit([](const auto& e) { return e.num_states(); }, env);
   r.q = QTable(S, kNumActions);
   r.q.values() = decode_qtable_binary(read_file(qpath), qpath.string(), r.config.env_id(), S, kNumActions);
-  // The exploit mask of the run, repeated for each weather (as the session builds it).
-  const ActionMasks base = taxi_masks(run_geometry(env), r.config.agent.exploit);
-  ActionMasks exploit;
-  if (!base.empty()) {
-    exploit.resize(S);
-    for (std::uint32_t s = 0; s < S; ++s) exploit[s] = base[s % base.size()];
-  }
+  // The exploit mask of the run, as the session builds it.
+  const ActionMasks exploit = std::visit([&](const auto& e) { return env_masks(e, r.config.agent.exploit); }, env);
   r.policy = greedy_policy(r.q, exploit);
   return r;
 }

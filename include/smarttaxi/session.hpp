@@ -13,6 +13,7 @@
 #include <string_view>
 #include <vector>
 
+#include "smarttaxi/agents/masks.hpp"
 #include "smarttaxi/agents/qtable.hpp"
 #include "smarttaxi/agents/runner.hpp"
 #include "smarttaxi/fare.hpp"
@@ -79,6 +80,10 @@ class TrainingSession {
   const std::vector<EpisodeMetrics>& episodes() const;
   /// The fare meter (ledger, cumulative and per-weather income).
   const FareMeter& meter() const;
+  /// The masks the agent explores and exploits with, one per observation (empty = all actions):
+  /// `env_masks` of the env for the config's mask kinds (weather_masks.hpp).
+  const ActionMasks& explore_masks() const;
+  const ActionMasks& exploit_masks() const;
   /// The env's table (for exact evaluation of the greedy policy).
   const TabularMdp& mdp() const;
   /// Number of observations the agent sees (500 or 1,500).

@@ -17,6 +17,7 @@
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/metered.hpp"
 #include "smarttaxi/weather.hpp"
+#include "smarttaxi/weather_masks.hpp"
 
 namespace smarttaxi {
 
@@ -50,13 +51,9 @@ const TaxiModel& geometry(const EnvVariant& env) {
   return std::get<WeatherBlindEnv>(env).inner().model().geometry();
 }
 
-// Masks of a kind for the env's observations: the Taxi masks, repeated for each weather.
-ActionMasks masks_for(const EnvVariant& env, std::uint32_t num_obs, MaskKind kind) {
-  const ActionMasks base = taxi_masks(geometry(env), kind);
-  if (base.empty()) return base;
-  ActionMasks out(num_obs);
-  for (std::uint32_t s = 0; s < num_obs; ++s) out[s] = base[s % base.size()];
-  return out;
+// Masks of a kind for the env's observations: the one definition (weather_masks.hpp).
+ActionMasks masks_for(const EnvVariant& env, MaskKind kind) {
+  return std::visit([&](const auto& e) { return env_masks(e, kind); }, env);
 }
 
 AgentVariant make_agent(const RunConfig& c, std::uint32_t S, const ActionMasks& explore, const ActionMasks& exploit) {
@@ -148,6 +145,7 @@ EpisodeMetrics get_metrics(ByteReader& r, std::int64_t index, std::uint32_t num_
 
 struct TrainingSession::Impl {
   EnvVariant env;
+  ActionMasks explore, exploit;  // as the agent got them (empty = all actions)
   AgentVariant agent;
   FareMeter meter;
   std::vector<EpisodeMetrics> episodes;
@@ -162,9 +160,9 @@ struct TrainingSession::Impl {
 
   Impl(const RunConfig& c, EnvVariant e)
       : env(std::move(e)),
-        agent(make_agent(c, std::visit([](const auto& x) { return x.num_states(); }, env),
-                         masks_for(env, std::visit([](const auto& x) { return x.num_states(); }, env), c.agent.explore),
-                         masks_for(env, std::visit([](const auto& x) { return x.num_states(); }, env), c.agent.exploit))),
+        explore(masks_for(env, c.agent.explore)),
+        exploit(masks_for(env, c.agent.exploit)),
+        agent(make_agent(c, std::visit([](const auto& x) { return x.num_states(); }, env), explore, exploit)),
         meter(geometry(env), c.tariff) {}
 };
 
@@ -194,6 +192,8 @@ std::int64_t TrainingSession::episodes_done() const { return static_cast<std::in
 double TrainingSession::train_seconds() const { return impl_->seconds; }
 const std::vector<EpisodeMetrics>& TrainingSession::episodes() const { return impl_->episodes; }
 const FareMeter& TrainingSession::meter() const { return impl_->meter; }
+const ActionMasks& TrainingSession::explore_masks() const { return impl_->explore; }
+const ActionMasks& TrainingSession::exploit_masks() const { return impl_->exploit; }
 
 const QTable& TrainingSession::q() const {
   return std::visit([](const auto& a) -> const QTable& { return a.q(); }, impl_->agent);
