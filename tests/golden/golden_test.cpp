@@ -99,8 +99,9 @@ const Golden kGolden[] = {
     {"q-learning v4 rainy", "q-learning", "v4-rainy", 300, "375b502f11abd8968ab309941e2404df06e0bf35ba6a4e89337c93312798822b", "3850db61a05432338840ecb9922304db874975a29332f3a08967605a2e9bf412"},
     {"dyna-q v4 rainy (counts model)", "dyna-q", "v4-rainy", 100, "b28a9f7a40cde90999b01a3e27f13bb71408ecce751dda7c77e110e53ab7afd5", "dc3720d7e804753c3b9850a3a005dab9382f12e936c67615ac6c428a89fcb2ed"},
     {"expected-sarsa v3 fickle", "expected-sarsa", "v3-fickle", 300, "8b8400292fa4c92c57bb00243e74012c6555507ce001c2a2a92df3d8483f093d", "9ca7c376836ec224a2e92c832332ff390f40598826c3d968cd0ef92a78038dee"},
-    {"sarsa weather", "sarsa", "weather", 300, "87816577d6bc676afff48684648e6101b44ed490d489c26d816603c6ba20dac6", "580b3fa7e89a35ed83dedc8077d4011652c1bf0c2e8f82dd84780aa1ee805c39"},
-    {"dyna-q weather", "dyna-q", "weather", 100, "b055e26a9d03207526207bef6883fe7c7f2fa073933e44d19fb0cc0936f8a1d6", "bde367d3a99affba9ef33d323a1335b344f432e2e9828a1496a91dbc1532698c"},
+    // weather: each weather's own map's masks (weather_masks.hpp; training used to repeat the sunny ones).
+    {"sarsa weather", "sarsa", "weather", 300, "f940965ab631e9f7ca5d327313c403e150a38f1dcaa22abef43f812267dbb5cc", "82af87b5c742b41587ea2716bbe8d0f08b8a4ea1898dd97d9e383dcebe96e481"},
+    {"dyna-q weather", "dyna-q", "weather", 100, "168cb0d822a9b9d5a52217e75bf410126ec8a103283c7acdeeaa6012df79c8ea", "6ae495d5c127997faccb68f1bd6a5e894c6de3e5f6e08e32ee11e3f9c81d2a61"},
 };
 // clang-format on
 
