@@ -256,6 +256,23 @@ TEST(WeatherStudy, TheStudyTrainsThroughTheSession) {
 
 }
 
+// With the weather fixed the blind view loses nothing: its observations are the fixed weather's
+// states one to one, and with the same masks (the one rule: the union over the possible weathers is
+// that weather's map) it is the same agent, draw for draw. (With the sunny masks it used to get in
+// snow, it trained differently.)
+TEST(WeatherStudy, WithTheWeatherFixedTheBlindAgentIsTheAwareOne) {
+  WeatherStudyConfig sc = small_study();
+  sc.weather.fixed = Weather::snowy;
+  sc.sample_episodes = 0;
+  const WeatherStudy st = run_weather_study(sc);
+  for (std::size_t i = 0; i < 2; ++i) {
+    EXPECT_EQ(block(st.aware[i].policy, Weather::snowy), st.blind[i].policy);
+    EXPECT_EQ(st.aware[i].steps, st.blind[i].steps);
+    EXPECT_EQ(st.aware[i].exact.ret, st.blind[i].exact.ret);
+  }
+  EXPECT_FALSE(st.sampled);
+}
+
 TEST(WeatherStudy, BadSettingsAreRefused) {
   WeatherStudyConfig sc = small_study();
   sc.seeds = 0;
