@@ -8,7 +8,8 @@
 A module is a folder of src/ (agents, env, fare, weather, ..., tool). A header belongs to the
 module whose sources implement it: a source implements the header it includes first if it is
 named after it (src/weather/fare_weather_toml.cpp implements smarttaxi/fare_weather_toml.hpp,
-src/experiment/run_config_core.cpp smarttaxi/run_config.hpp). A header no source implements
+src/experiment/run_config_core.cpp smarttaxi/run_config.hpp, src/weather/masks.cpp
+smarttaxi/weather_masks.hpp). A header no source implements
 belongs to its folder under include/smarttaxi/ (agents/dyna.hpp: agents) or, at the top, to a
 module of its own name (metered.hpp: metered). Module A depends on module B if a header
 or a source of A includes a header of B. The tool's headers are those of the module "tool" (the
@@ -60,7 +61,8 @@ def header_modules(headers, sources):
     for rel, (module, _, _, first) in sources.items():
         if first in headers:
             stem, own = os.path.splitext(os.path.basename(rel))[0], os.path.splitext(os.path.basename(first))[0]
-            if stem == own or stem.startswith(own + "_"):
+            folder = os.path.basename(os.path.dirname(rel))
+            if stem == own or stem.startswith(own + "_") or own == f"{folder}_{stem}":
                 implemented[first].add((module, rel))
     module_of, problems = {}, []
     for h in headers:
