@@ -179,7 +179,7 @@ int train_main(const TrainOpts& o) {
   }
   write_run_outputs(dir, *session, meta, summary, !o.no_plots);
   print_summary(stdout, config, summary);
-  fmt::print("\nwrote {}/: config.toml metrics.csv summary.json q_table.csv q_table.bin trips.csv checkpoint.bin{}\n",
+  fmt::print("\nwrote {}/: config.toml metrics.csv summary.json q_table.csv q_table.bin policy.csv trips.csv checkpoint.bin{}\n",
              dir.string(), o.no_plots ? "" : " learning_curve.png steps.png income.png");
   if (store) fmt::print("stored as run '{}' in {}\n", meta.name, o.db);
   return 0;

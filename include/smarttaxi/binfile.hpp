@@ -51,7 +51,13 @@ std::vector<double> decode_qtable_binary(std::string_view bytes, const std::stri
 /// Q-table as CSV: header `s,q0,...,q{A-1}`, one row per state, values in full precision.
 std::string encode_qtable_csv(std::uint32_t S, std::uint32_t A, const std::vector<double>& q);
 /// Parses a CSV Q-table with S rows and A columns. Throws smarttaxi::Error naming the line.
-std::vector<double> decode_qtable_csv(std::string_view text, const std::string& what, std::uint32_t S, std::uint32_t A);
+/// `exploit` (ActionMasks: one mask per state, or empty for all actions) is the exploit mask of
+/// the run that wrote it: q_table.csv is an exploit_view, so `-inf` is accepted exactly for the
+/// actions outside `exploit[s]` and refused anywhere else; NaN and +inf are always refused.
+/// Finite values outside the mask are accepted (files written before the view held the raw
+/// values there).
+std::vector<double> decode_qtable_csv(std::string_view text, const std::string& what, std::uint32_t S, std::uint32_t A,
+                                      const std::vector<std::uint8_t>& exploit = {});
 
 /// Little helpers for payloads: append / read fixed-size little-endian values.
 class ByteWriter {

@@ -1,8 +1,9 @@
 /// @file run_folder.hpp
 /// What a training run leaves behind, in its folder: the resolved config (config.toml), the
-/// per-episode metrics (metrics.csv), a summary (summary.json), the Q-table (q_table.csv and
-/// q_table.bin), the trip ledger (trips.csv), plots (learning_curve.png, steps.png, income.png)
-/// and the latest checkpoint (checkpoint.bin). Every file is written whole or not at all.
+/// per-episode metrics (metrics.csv), a summary (summary.json), the Q-table (q_table.csv, its
+/// argmax-safe view, and q_table.bin, the real values), the greedy policy (policy.csv), the trip
+/// ledger (trips.csv), plots (learning_curve.png, steps.png, income.png) and the latest
+/// checkpoint (checkpoint.bin). Every file is written whole or not at all.
 #pragma once
 
 #include <filesystem>
@@ -61,6 +62,11 @@ std::string income_json(const RunConfig& config, const RunSummary& s);
 std::string metrics_csv(const std::vector<EpisodeMetrics>& episodes);
 /// trips.csv's text (the fare meter's ledger).
 std::string trips_csv(const FareMeter& meter);
+/// q_table.csv's text: the session's exploit_view (actions outside the exploit mask are -inf),
+/// so that the lowest-index argmax of each row is the session's greedy policy.
+std::string q_table_csv(const TrainingSession& session);
+/// policy.csv's text: header `s,action`, one row per observation, the greedy action.
+std::string policy_csv(const Policy& policy);
 
 /// Writes every output file of a finished session into `dir` (which must exist). With `plots`
 /// false the PNG plots are skipped (sweeps of many runs).

@@ -75,6 +75,9 @@ class TrainingSession {
   const QTable& q() const;
   /// The greedy policy (lowest-index ties, exploit mask).
   Policy greedy() const;
+  /// The agent's exploit masks, resolved (one non-empty mask per observation): what `greedy`
+  /// ranges over, and what `exploit_view(q(), exploit_masks())` (q_table.csv) masks with −∞.
+  const ActionMasks& exploit_masks() const;
   /// Per-episode records, in order.
   const std::vector<EpisodeMetrics>& episodes() const;
   /// The fare meter (ledger, cumulative and per-weather income).

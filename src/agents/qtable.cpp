@@ -1,6 +1,7 @@
 #include "smarttaxi/agents/qtable.hpp"
 
 #include <cstring>
+#include <limits>
 
 namespace smarttaxi {
 
@@ -9,6 +10,20 @@ Policy greedy_policy(const QTable& q, const ActionMasks& exploit) {
   Policy pi(q.num_states());
   for (std::uint32_t s = 0; s < q.num_states(); ++s) pi[s] = q.argmax(s, m[s]);
   return pi;
+}
+
+QTable exploit_view(const QTable& q, const ActionMasks& exploit) {
+  QTable view = q;
+  if (exploit.empty()) return view;
+  const ActionMasks m = resolve_masks(exploit, q.num_states(), q.num_actions());
+  constexpr double kOut = -std::numeric_limits<double>::infinity();
+  for (std::uint32_t s = 0; s < q.num_states(); ++s) {
+    double* row = view.row(s);
+    for (std::uint32_t a = 0; a < q.num_actions(); ++a) {
+      if (((m[s] >> a) & 1U) == 0) row[a] = kOut;
+    }
+  }
+  return view;
 }
 
 std::uint64_t fnv1a_hash(const QTable& q) {

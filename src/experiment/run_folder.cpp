@@ -139,6 +139,18 @@ std::string metrics_csv(const std::vector<EpisodeMetrics>& episodes) {
 
 std::string trips_csv(const FareMeter& meter) { return ledger_csv(meter.ledger()); }
 
+std::string q_table_csv(const TrainingSession& session) {
+  const QTable view = exploit_view(session.q(), session.exploit_masks());
+  return encode_qtable_csv(view.num_states(), view.num_actions(), view.values());
+}
+
+std::string policy_csv(const Policy& policy) {
+  fmt::memory_buffer out;
+  fmt::format_to(std::back_inserter(out), "s,action\n");
+  for (std::size_t s = 0; s < policy.size(); ++s) fmt::format_to(std::back_inserter(out), "{},{}\n", s, policy[s]);
+  return fmt::to_string(out);
+}
+
 void write_run_plots(const std::filesystem::path& dir, const std::string& title, const std::vector<EpisodeMetrics>& eps) {
   if (eps.empty()) return;
   std::vector<double> x, ret, steps, income, cumulative;
@@ -229,8 +241,11 @@ void write_run_outputs(const std::filesystem::path& dir, const TrainingSession& 
   const QTable& q = session.q();
   write_file_atomic(dir / "config.toml", to_toml(c));
   write_file_atomic(dir / "metrics.csv", metrics_csv(session.episodes()));
-  write_file_atomic(dir / "q_table.csv", encode_qtable_csv(q.num_states(), q.num_actions(), q.values()));
+  // q_table.csv is the argmax-safe view (what users read with np.argmax); q_table.bin keeps the
+  // real values (eval and play read it, with the run's exploit mask).
+  write_file_atomic(dir / "q_table.csv", q_table_csv(session));
   write_file_atomic(dir / "q_table.bin", encode_qtable_binary(c.env_id(), q.num_states(), q.num_actions(), q.values()));
+  write_file_atomic(dir / "policy.csv", policy_csv(session.greedy()));
   write_file_atomic(dir / "trips.csv", trips_csv(session.meter()));
   if (plots) write_run_plots(dir, fmt::format("{} on {}", algo_name(c.agent.algo), c.env_id()), session.episodes());
   // Last: its presence marks a complete run folder.

@@ -4,6 +4,7 @@
 
 #include <charconv>
 #include <cmath>
+#include <limits>
 
 #include <fmt/format.h>
 
@@ -165,7 +166,11 @@ std::string encode_qtable_csv(std::uint32_t S, std::uint32_t A, const std::vecto
   return out;
 }
 
-std::vector<double> decode_qtable_csv(std::string_view text, const std::string& what, std::uint32_t S, std::uint32_t A) {
+std::vector<double> decode_qtable_csv(std::string_view text, const std::string& what, std::uint32_t S, std::uint32_t A,
+                                      const std::vector<std::uint8_t>& exploit) {
+  if (!exploit.empty() && exploit.size() != S) {
+    throw Error(fmt::format("{}: the exploit mask has {} states, the table {}", what, exploit.size(), S));
+  }
   std::string expected_header = "s";
   for (std::uint32_t a = 0; a < A; ++a) expected_header += fmt::format(",q{}", a);
   std::vector<double> q(static_cast<std::size_t>(S) * A);
@@ -210,7 +215,15 @@ std::vector<double> decode_qtable_csv(std::string_view text, const std::string& 
       if (ec2 != std::errc() || p2 != v.data() + v.size()) {
         throw Error(fmt::format("{}: line {}: '{}' is not a number", what, line_no, v));
       }
-      if (!std::isfinite(x)) throw Error(fmt::format("{}: line {}: non-finite value '{}'", what, line_no, v));
+      if (x == -std::numeric_limits<double>::infinity() && !exploit.empty()) {
+        if (((exploit[s] >> a) & 1U) != 0) {
+          throw Error(fmt::format("{}: line {}: '{}' for action {} of state {}, which the exploit mask allows (only "
+                                  "actions outside it are written as -inf)",
+                                  what, line_no, v, a, s));
+        }
+      } else if (!std::isfinite(x)) {
+        throw Error(fmt::format("{}: line {}: non-finite value '{}'", what, line_no, v));
+      }
       q[static_cast<std::size_t>(s) * A + a] = x;
     }
     ++rows;

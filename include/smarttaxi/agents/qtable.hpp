@@ -138,6 +138,15 @@ class QTable {
 /// The greedy policy of `q` with lowest-index ties, restricted to `exploit` (empty = all).
 Policy greedy_policy(const QTable& q, const ActionMasks& exploit = {});
 
+/// The argmax-safe view of `q` under the exploit masks a user reads (q_table.csv, the Python
+/// package): `q` with every action outside its row's exploit mask set to −∞. The plain
+/// lowest-index argmax over all actions of each row (NumPy's `np.argmax(q[s])`) is then exactly
+/// `greedy_policy(q, exploit)`: agents never update masked actions, so their values (Q0) would
+/// otherwise win the argmax. `exploit` empty means all actions (the view is `q` itself); every
+/// row's mask is non-empty (resolve_masks refuses an empty one), so every row keeps at least one
+/// finite value. Throws smarttaxi::Error on masks of the wrong size or an empty mask.
+QTable exploit_view(const QTable& q, const ActionMasks& exploit = {});
+
 /// FNV-1a (64-bit) of the table's bytes: a fingerprint for determinism checks.
 std::uint64_t fnv1a_hash(const QTable& q);
 
