@@ -84,7 +84,10 @@ void solve_main(const SolveOpts& o) {
 
   if (!o.out.empty()) write_file_atomic(o.out, policy_csv(env, p));
   if (!o.q_out.empty()) {
-    write_file_atomic(o.q_out, encode_qtable_csv(p.q.num_states(), p.q.num_actions(), p.q.values()));
+    // The argmax-safe view: actions tied within the planner's tolerance share the row's best
+    // value, so the lowest-index argmax of each row is the --out policy.
+    const QTable view = planner_view(p.q, p.optimal_actions);
+    write_file_atomic(o.q_out, encode_qtable_csv(view.num_states(), view.num_actions(), view.values()));
   }
 
   if (o.json) {
@@ -156,7 +159,10 @@ void add_solve(CLI::App& app) {
   cmd->add_option("--out", o->out,
                   "Write the optimal policy here as CSV: s,action,v,row,col,passenger,destination[,weather] "
                   "(passenger 4 = in the taxi), written whole or not at all");
-  cmd->add_option("--q-out", o->q_out, "Write Q* here in the q_table.csv format (s,q0,...,q5)");
+  cmd->add_option("--q-out", o->q_out,
+                  "Write Q* here in the q_table.csv format (s,q0,...,q5); actions within the tie tolerance (1e-9) "
+                  "of a row's best are written as the best, so the lowest-index argmax of each row is the --out "
+                  "policy");
   cmd->add_flag("--json", o->json, "Print one JSON object instead of the table");
   cmd->callback([o] { solve_main(*o); });
 }

@@ -3,6 +3,8 @@
 #include <cstring>
 #include <limits>
 
+#include "smarttaxi/error.hpp"
+
 namespace smarttaxi {
 
 Policy greedy_policy(const QTable& q, const ActionMasks& exploit) {
@@ -21,6 +23,20 @@ QTable exploit_view(const QTable& q, const ActionMasks& exploit) {
     double* row = view.row(s);
     for (std::uint32_t a = 0; a < q.num_actions(); ++a) {
       if (((m[s] >> a) & 1U) == 0) row[a] = kOut;
+    }
+  }
+  return view;
+}
+
+QTable planner_view(const QTable& q, const std::vector<std::uint8_t>& ties) {
+  if (ties.empty()) throw Error("planner_view needs the planner's optimal actions (one mask per state)");
+  const ActionMasks m = resolve_masks(ties, q.num_states(), q.num_actions());
+  QTable view = q;
+  for (std::uint32_t s = 0; s < q.num_states(); ++s) {
+    double* row = view.row(s);
+    const double best = q.max(s);
+    for (std::uint32_t a = 0; a < q.num_actions(); ++a) {
+      if (((m[s] >> a) & 1U) != 0) row[a] = best;
     }
   }
   return view;

@@ -147,6 +147,15 @@ Policy greedy_policy(const QTable& q, const ActionMasks& exploit = {});
 /// finite value. Throws smarttaxi::Error on masks of the wrong size or an empty mask.
 QTable exploit_view(const QTable& q, const ActionMasks& exploit = {});
 
+/// The argmax-safe view of a planner's Q* (solve --q-out): `q` with every action of `ties[s]`
+/// (PlanningResult::optimal_actions: the actions within the planner's tie tolerance of the row's
+/// best) written as the row's best value. The plain lowest-index argmax of each row is then the
+/// planner's policy (the lowest-index optimal action), not whichever of two equally good actions
+/// came out a rounding error ahead (the weather env has such rows). Values move by at most the
+/// tie tolerance, and only within ties; rows with exact ties are unchanged. Throws
+/// smarttaxi::Error if `ties` has not one non-empty mask per state.
+QTable planner_view(const QTable& q, const std::vector<std::uint8_t>& ties);
+
 /// FNV-1a (64-bit) of the table's bytes: a fingerprint for determinism checks.
 std::uint64_t fnv1a_hash(const QTable& q);
 
