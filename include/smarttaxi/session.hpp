@@ -76,15 +76,13 @@ class TrainingSession {
   const QTable& q() const;
   /// The greedy policy (lowest-index ties, exploit mask).
   Policy greedy() const;
-  /// The agent's exploit masks, resolved (one non-empty mask per observation): what `greedy`
-  /// ranges over, and what `exploit_view(q(), exploit_masks())` (q_table.csv) masks with −∞.
-  const ActionMasks& exploit_masks() const;
   /// Per-episode records, in order.
   const std::vector<EpisodeMetrics>& episodes() const;
   /// The fare meter (ledger, cumulative and per-weather income).
   const FareMeter& meter() const;
   /// The masks the agent explores and exploits with, one per observation (empty = all actions):
-  /// `env_masks` of the env for the config's mask kinds (weather_masks.hpp).
+  /// `env_masks` of the env for the config's mask kinds (weather_masks.hpp). q_table.csv is
+  /// `exploit_view(q(), exploit_masks())`.
   const ActionMasks& explore_masks() const;
   const ActionMasks& exploit_masks() const;
   /// The env's table (for exact evaluation of the greedy policy).

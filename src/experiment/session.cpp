@@ -203,10 +203,6 @@ Policy TrainingSession::greedy() const {
   return std::visit([](const auto& a) { return a.greedy(); }, impl_->agent);
 }
 
-const ActionMasks& TrainingSession::exploit_masks() const {
-  return std::visit([](const auto& a) -> const ActionMasks& { return a.policy().exploit; }, impl_->agent);
-}
-
 const TabularMdp& TrainingSession::mdp() const {
   return std::visit([](const auto& e) -> const TabularMdp& { return e.mdp(); }, impl_->env);
 }

@@ -15,6 +15,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "smarttaxi/agents/masks.hpp"
 #include "smarttaxi/assess.hpp"
 #include "smarttaxi/run_config.hpp"
 #include "smarttaxi/run_folder.hpp"
@@ -123,7 +124,7 @@ TEST_P(PresetQTableFiles, PlainArgmaxOfQTableCsvIsEvalsPolicyAndPolicyCsv) {
   const CsvQ q = read_q_csv(dir / "q_table.csv");
   ASSERT_EQ(q.rows.size(), S);
   // -inf exactly outside the exploit mask, finite inside it.
-  const ActionMasks& exploit = fresh.exploit_masks();
+  const ActionMasks exploit = resolve_masks(fresh.exploit_masks(), S, 6);  // empty = all actions
   int masked = 0;
   for (std::uint32_t s = 0; s < S; ++s) {
     for (std::uint32_t a = 0; a < 6; ++a) {
