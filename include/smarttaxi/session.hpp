@@ -81,7 +81,8 @@ class TrainingSession {
   /// The fare meter (ledger, cumulative and per-weather income).
   const FareMeter& meter() const;
   /// The masks the agent explores and exploits with, one per observation (empty = all actions):
-  /// `env_masks` of the env for the config's mask kinds (weather_masks.hpp).
+  /// `env_masks` of the env for the config's mask kinds (weather_masks.hpp). q_table.csv is
+  /// `exploit_view(q(), exploit_masks())`.
   const ActionMasks& explore_masks() const;
   const ActionMasks& exploit_masks() const;
   /// The env's table (for exact evaluation of the greedy policy).
