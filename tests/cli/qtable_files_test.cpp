@@ -17,7 +17,7 @@
 
 #include "smarttaxi/agents/masks.hpp"
 #include "smarttaxi/assess.hpp"
-#include "smarttaxi/run_config.hpp"
+#include "smarttaxi/run_config_read.hpp"
 #include "smarttaxi/run_folder.hpp"
 #include "smarttaxi/session.hpp"
 #include "support/cli.hpp"
