@@ -141,7 +141,7 @@ std::string results_csv(const std::vector<BatchRun>& runs, const std::vector<Bat
     const BatchRun& b = runs[i];
     const BatchResult& r = results[i];
     if (!r.done) continue;
-    out += fmt::format("{},\"{}\",{},{},{},{}", b.name, b.label, algo_name(b.config.agent.algo), b.config.env_id(),
+    out += fmt::format("{},\"{}\",{},{},{},{}", b.name, b.label, b.config.agent.algo, b.config.env_id(),
                        b.config.train.env_seed, b.config.train.agent_seed);
     for (std::size_t k = 0; k < param_names.size(); ++k) out += "," + python_float_repr(params[i][k]);
     out += fmt::format(",{},{},{:d},{},{},{},{},{},{},{},{}\n", python_float_repr(r.exact_return), python_float_repr(r.optimum),

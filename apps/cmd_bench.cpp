@@ -2,6 +2,7 @@
 // seeds and measures, exactly, how fast each reaches the optimum. Other engineers add their own
 // sub-subcommands to the CLI::App returned by add_bench.
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <limits>
 #include <memory>
@@ -17,6 +18,7 @@
 #include "smarttaxi/agents.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/session.hpp"
 
 namespace smarttaxi::cli {
 
@@ -42,8 +44,31 @@ struct Entry {
   Preset preset;
 };
 
+// The algorithms that read planning_steps (the ones "-n<k>" applies to), "a, b and c".
+std::string planning_algo_names() {
+  std::vector<std::string> names;
+  for (const AlgorithmInfo* a : algorithms()) {
+    for (const ParamInfo& p : a->params) {
+      if (p.name == "planning_steps") names.push_back(a->name);
+    }
+  }
+  std::string s;
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    if (i > 0) s += i + 1 == names.size() ? " and " : ", ";
+    s += names[i];
+  }
+  return s;
+}
+
+bool reads_planning_steps(const std::string& algo) {
+  for (const ParamInfo& p : find_algorithm(algo).params) {
+    if (p.name == "planning_steps") return true;
+  }
+  return false;
+}
+
 Entry parse_entry(const std::string& name, bool stochastic) {
-  if (name == "paper") return {name, paper_preset(Algo::sarsa)};
+  if (name == "paper") return {name, paper_preset("sarsa")};
   std::string base = name;
   int n = -1;
   const auto pos = name.rfind("-n");
@@ -52,13 +77,13 @@ Entry parse_entry(const std::string& name, bool stochastic) {
     base = name.substr(0, pos);
     n = std::stoi(name.substr(pos + 2));
   }
-  Entry e{name, tuned_preset(parse_algo(base), stochastic)};
+  Entry e{name, tuned_preset(base, stochastic)};
   if (n >= 0) {
-    if (e.preset.agent.algo != Algo::dyna_q && e.preset.agent.algo != Algo::prioritized_sweeping) {
-      throw Error(fmt::format("'{}': -n<steps> applies to dyna-q and prioritized-sweeping only", name));
+    if (!reads_planning_steps(e.preset.agent.algo)) {
+      throw Error(fmt::format("'{}': -n<steps> applies to {} only", name, planning_algo_names()));
     }
     e.preset.agent.planning_steps = n;
-    if (n == 10 && e.preset.agent.algo == Algo::dyna_q && !stochastic) e.preset.train.episodes = 1000;
+    if (n == 10 && e.preset.agent.algo == "dyna-q" && !stochastic) e.preset.train.episodes = 1000;
   }
   return e;
 }
@@ -102,6 +127,50 @@ struct Stats {
   StartOrder start_order = StartOrder::env;
 };
 
+// One run of a bench entry.
+struct Trained {
+  Policy policy;
+  std::int64_t episodes = 0;
+  std::int64_t steps = 0;
+  double return_sum = 0;                   // of the training episodes
+  double seconds = 0;                      // training time, checks excluded
+  std::int64_t first_optimal_episode = -1;  // track_optimal: the session's first exact optimum
+  std::int64_t steps_to_optimal = -1;
+};
+
+// A learning entry through the one training path (the TrainingSession `train` runs), on Taxi
+// with `taxi`; `track_optimal`: check after every episode whether the greedy policy is exactly
+// optimal from all starts.
+Trained train_on_taxi(const Preset& p, const TaxiConfig& taxi, bool track_optimal) {
+  RunConfig c;
+  c.preset = p.name;
+  c.taxi = taxi;
+  c.agent = p.agent;
+  c.train = p.train;
+  TrainingSession session(c);
+  if (track_optimal) session.track_first_optimal(1);
+  Trained t;
+  session.run(c.train.episodes, [&](const EpisodeMetrics& m) {
+    t.return_sum += m.rec.ret;
+    t.steps += m.rec.steps;
+    ++t.episodes;
+  });
+  t.policy = session.greedy();
+  t.seconds = session.train_seconds();
+  t.first_optimal_episode = session.first_optimal_episode();
+  t.steps_to_optimal = session.steps_to_optimal();
+  return t;
+}
+
+// A planner or heuristic entry through its registry entry's solve.
+Trained solve_on_taxi(const AlgorithmInfo& algo, const Preset& p, const TaxiEnv& env) {
+  const auto t0 = std::chrono::steady_clock::now();
+  Trained t;
+  t.policy = algo.solve(SolveArgs{env.mdp(), p.agent, &env.model()}).policy;
+  t.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return t;
+}
+
 // Default table: train each seed, checking after every episode whether the greedy policy is
 // exactly optimal from all starts.
 Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std::uint64_t offset, StartOrder order) {
@@ -119,29 +188,22 @@ Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std
   if (episodes_override > 0) p.train.episodes = episodes_override;
   st.budget_episodes = p.train.episodes;
   st.max_steps = p.train.max_steps;
-  const ActionMasks exploit = resolve_masks(taxi_masks(env.model(), p.agent.exploit), mdp.num_states, mdp.num_actions);
-  Policy pi(mdp.num_states);
-  const int runs = is_learning_algo(p.agent.algo) ? seeds : 1;
+  const AlgorithmInfo& algo = find_algorithm(p.agent.algo);
+  const bool learning = algo.kind == AlgoKind::learning;
+  const int runs = learning ? seeds : 1;
   for (int i = 0; i < runs; ++i) {
     const std::uint64_t seed = offset + static_cast<std::uint64_t>(i);
     p.train.env_seed = seed;
     p.train.agent_seed = seed + 1000;
     std::int64_t first_steps = -1;
     std::int64_t first_episodes = -1;
-    std::int64_t step_count = 0;
-    const ProgressFn check = [&](const EpisodeRecord& rec, const QTable& q) {
-      step_count = rec.total_steps;
-      if (first_steps >= 0) return true;
-      for (std::uint32_t s = 0; s < mdp.num_states; ++s) pi[s] = q.argmax(s, exploit[s]);
-      if (is_exactly_optimal(mdp, pi, vi.v, starts)) {
-        first_steps = rec.total_steps;
-        first_episodes = rec.episode + 1;
-      }
-      return true;
-    };
-    TrainResult r = train_taxi(env, p.agent, p.train, is_learning_algo(p.agent.algo) ? check : ProgressFn{});
+    const Trained r = learning ? train_on_taxi(p, TaxiConfig{}, /*track_optimal=*/true) : solve_on_taxi(algo, p, env);
     const GreedyEvaluation ev = evaluate_deterministic(mdp, r.policy, vi.v);
-    if (!is_learning_algo(p.agent.algo) && ev.optimal()) {
+    if (learning && r.first_optimal_episode >= 0) {
+      first_steps = r.steps_to_optimal;
+      first_episodes = r.first_optimal_episode + 1;
+    }
+    if (!learning && ev.optimal()) {
       first_steps = 0;
       first_episodes = 0;
     }
@@ -152,12 +214,10 @@ Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std
       st.episodes_to_opt.push_back(first_episodes);
     }
     st.final_return.push_back(ev.mean_return);
-    double tr = 0;
-    for (const EpisodeRecord& rec : r.episodes) tr += rec.ret;
-    st.train_mean_return.push_back(r.episodes.empty() ? 0 : tr / static_cast<double>(r.episodes.size()));
-    st.train_steps.push_back(r.summary.steps);
-    st.total_steps += r.summary.steps;
-    st.total_seconds += r.train_seconds;
+    st.train_mean_return.push_back(r.episodes == 0 ? 0 : r.return_sum / static_cast<double>(r.episodes));
+    st.train_steps.push_back(r.steps);
+    st.total_steps += r.steps;
+    st.total_seconds += r.seconds;
   }
   return st;
 }
@@ -189,18 +249,20 @@ Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t of
   st.start_order = order;
   st.budget_episodes = p.train.episodes;
   st.max_steps = p.train.max_steps;
+  const AlgorithmInfo& algo = find_algorithm(p.agent.algo);
   for (int i = 0; i < seeds; ++i) {
     const std::uint64_t seed = offset + static_cast<std::uint64_t>(i);
     p.train.env_seed = seed;
     p.train.agent_seed = seed + 1000;
-    TrainResult r = train_taxi(env, p.agent, p.train);
+    const Trained r =
+        algo.kind == AlgoKind::learning ? train_on_taxi(p, c, /*track_optimal=*/false) : solve_on_taxi(algo, p, env);
     const double ret = expected_return(mdp, r.policy, po);
     ++st.seeds;
     if (ret >= 0.99 * st.optimum) ++st.seeds_optimal;
     st.final_return.push_back(ret);
-    st.train_steps.push_back(r.summary.steps);
-    st.total_steps += r.summary.steps;
-    st.total_seconds += r.train_seconds;
+    st.train_steps.push_back(r.steps);
+    st.total_steps += r.steps;
+    st.total_seconds += r.seconds;
   }
   return st;
 }
@@ -333,7 +395,9 @@ CLI::App* add_bench(CLI::App& app) {
       "return, and training env steps per second. Then the rainy tables (v3 and v4): the learned policy's exact\n"
       "expected return against the optimum.\n"
       "Entries: an algorithm name, 'paper' (the study's SARSA setup) or dyna-q-n<K> /\n"
-      "prioritized-sweeping-n<K> (K planning steps).\n\n"
+      "prioritized-sweeping-n<K> (K planning steps). The algorithms:\n" +
+          algorithm_help(AlgoKind::learning) + algorithm_help(AlgoKind::heuristic) + algorithm_help(AlgoKind::planner) +
+          "\n"
       "Example:\n  smart-taxi bench learning --seeds 10 --algos dyna-q,q-learning --json");
   learning->add_option("--seeds", f->seeds, "Seeds per algorithm (env seed i, agent seed 1000+i)")->capture_default_str();
   learning->add_option("--algos", f->algos, "Comma-separated entries for the deterministic table")->capture_default_str();

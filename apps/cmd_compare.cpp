@@ -11,6 +11,7 @@
 #include "cli.hpp"
 #include "run_common.hpp"
 #include "run_flags.hpp"
+#include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/batch.hpp"
 #include "smarttaxi/error.hpp"
@@ -44,7 +45,7 @@ int compare_main(const CompareOpts& o) {
   // Each algorithm once: a second entry would train the same runs again under the same names.
   std::vector<std::string> seen;
   for (const std::string& entry : algos) {
-    const std::string a = algo_name(o.run.resolve(entry).agent.algo);
+    const std::string a = o.run.resolve(entry).agent.algo;
     if (std::find(seen.begin(), seen.end(), a) != seen.end()) throw Error(fmt::format("--algos lists {} twice", a));
     seen.push_back(a);
   }
@@ -56,8 +57,8 @@ int compare_main(const CompareOpts& o) {
     if (!is_learning_algo(c.agent.algo)) throw Error(fmt::format("{} does not learn from episodes: compare takes learning algorithms", a));
     for (int s = 0; s < o.seeds; ++s) {
       BatchRun r = seeded_run(c, base_seed, s);
-      r.name = fmt::format("{}/{}-seed{}", group, algo_name(c.agent.algo), r.config.train.env_seed);
-      r.label = algo_name(c.agent.algo);
+      r.name = fmt::format("{}/{}-seed{}", group, c.agent.algo, r.config.train.env_seed);
+      r.label = c.agent.algo;
       runs.push_back(std::move(r));
     }
   }
@@ -124,7 +125,7 @@ void add_compare(CLI::App& app) {
       "Example:\n"
       "  smart-taxi compare --algos sarsa,q-learning,expected-sarsa,dyna-q --seeds 30 --episodes 1000");
   o->run.add_to(*cmd, /*with_algo=*/false);
-  cmd->add_option("--algos", o->algos, "Comma-separated learning algorithms: " + learning_algo_names())->capture_default_str();
+  cmd->add_option("--algos", o->algos, "Comma-separated learning algorithms:\n" + algorithm_help(AlgoKind::learning))->capture_default_str();
   cmd->add_option("--seeds", o->seeds, "Seeds per algorithm (>= 1)")->capture_default_str();
   cmd->add_option("--jobs,-j", o->jobs, "Worker threads (0 = all cores)")->capture_default_str();
   cmd->add_option("--name", o->name, "Name of this comparison in the store (default: compare-<time>)");

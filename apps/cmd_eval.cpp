@@ -58,7 +58,7 @@ void eval_main(const EvalOpts& o) {
     nlohmann::json j;
     j["run"] = o.run;
     j["folder"] = run.dir.string();
-    j["algo"] = algo_name(c.agent.algo);
+    j["algo"] = c.agent.algo;
     j["preset"] = c.preset;
     j["env"] = c.env_id();
     j["train_episodes"] = c.train.episodes;
@@ -73,7 +73,7 @@ void eval_main(const EvalOpts& o) {
     return;
   }
   print_summary(stdout, c, s,
-                fmt::format("{} ({} preset, {} training episodes) on {}: {}", algo_name(c.agent.algo), c.preset,
+                fmt::format("{} ({} preset, {} training episodes) on {}: {}", c.agent.algo, c.preset,
                             c.train.episodes, c.env_id(), run.dir.string()));
   if (s.exact.deterministic) {
     // print_summary shows the sampled estimate for stochastic envs only.

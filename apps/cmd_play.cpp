@@ -79,7 +79,7 @@ void play_main(const PlayOpts& o) {
   std::vector<EpisodeFrame> frames;
   std::size_t shown_lines = 0;
 
-  fmt::print("{} ({} preset) on {}: {} episode{} of the greedy policy from seed {}\n", algo_name(c.agent.algo),
+  fmt::print("{} ({} preset) on {}: {} episode{} of the greedy policy from seed {}\n", c.agent.algo,
              c.preset, c.env_id(), o.episodes, o.episodes == 1 ? "" : "s", o.seed);
   double total_return = 0;
   std::visit(

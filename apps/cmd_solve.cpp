@@ -6,6 +6,7 @@
 #include <limits>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -16,6 +17,7 @@
 #include "run_flags.hpp"
 #include "smarttaxi/agents/evaluate.hpp"
 #include "smarttaxi/agents/planning.hpp"
+#include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/binfile.hpp"
 #include "smarttaxi/error.hpp"
@@ -60,17 +62,16 @@ void solve_main(const SolveOpts& o) {
   const RunEnv env = make_run_env(c);
   const TabularMdp& mdp = std::visit([](const auto& e) -> const TabularMdp& { return e.mdp(); }, env);
 
-  const auto t0 = std::chrono::steady_clock::now();
-  PlanningResult p;
-  if (o.algo == "value-iteration") {
-    ValueIterationOptions vo;
-    vo.gamma = o.gamma;
-    p = value_iteration(mdp, vo);
-  } else {
-    PolicyIterationOptions po;
-    po.gamma = o.gamma;
-    p = policy_iteration(mdp, po);
+  const AlgorithmInfo& planner = find_algorithm(o.algo);
+  if (planner.kind != AlgoKind::planner) {
+    throw Error(fmt::format("{} is a {}, not a planner: solve takes {}", planner.name, algo_kind_name(planner.kind),
+                            algorithm_names(AlgoKind::planner)));
   }
+  AgentConfig ac;
+  ac.algo = planner.name;
+  ac.gamma = o.gamma;
+  const auto t0 = std::chrono::steady_clock::now();
+  const PlanningResult p = planner.solve(SolveArgs{mdp, ac, &run_geometry(env)});
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   const std::vector<std::uint32_t> starts = mdp.start_states();
@@ -108,12 +109,16 @@ void solve_main(const SolveOpts& o) {
     return;
   }
   auto row = [](std::string_view k, const std::string& v) { fmt::print("  {:<30} {}\n", k, v); };
-  fmt::print("{} on {} (gamma {}, {} states, {})\n", o.algo == "value-iteration" ? "value iteration" : "policy iteration",
+  std::string label = planner.name;
+  std::replace(label.begin(), label.end(), '-', ' ');
+  fmt::print("{} on {} (gamma {}, {} states, {})\n", label,
              c.env_id(), o.gamma, mdp.num_states, is_deterministic(mdp) ? "deterministic" : "stochastic");
   row(o.gamma == 1.0 ? "optimum: mean return" : "optimum: mean discounted return",
       fmt::format("{:.4f} over the start distribution ({} start states)", mean, starts.size()));
   row("optimum: min / max over starts", fmt::format("{} / {}", number_repr(lo), number_repr(hi)));
-  row(o.algo == "value-iteration" ? "iterations (sweeps)" : "iterations (improvement rounds)",
+  row(o.algo == "value-iteration"    ? "iterations (sweeps)"
+      : o.algo == "policy-iteration" ? "iterations (improvement rounds)"
+                                     : "iterations",
       fmt::format("{} ({}, last max |dV| {})", p.iterations, p.converged ? "converged" : "NOT converged",
                   number_repr(p.residual)));
   row("time", format_seconds(seconds));
@@ -147,9 +152,13 @@ void add_solve(CLI::App& app) {
                            "--exploit", "--seed", "--start-order", "--checkpoint-every", "--weather-blind"}) {
     if (CLI::Option* opt = cmd->get_option_no_throw(name)) cmd->remove_option(opt);
   }
-  cmd->add_option("--algo", o->algo, "Planner: value-iteration or policy-iteration")
+  std::vector<std::string> planners;
+  for (const AlgorithmInfo* a : algorithms()) {
+    if (a->kind == AlgoKind::planner) planners.push_back(a->name);
+  }
+  cmd->add_option("--algo", o->algo, "Planner:\n" + algorithm_help(AlgoKind::planner))
       ->capture_default_str()
-      ->check(CLI::IsMember({"value-iteration", "policy-iteration"}));
+      ->check(CLI::IsMember(planners));
   cmd->add_option("--gamma", o->gamma, "Discount in [0, 1] (1: the undiscounted optimum that train and eval report)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));

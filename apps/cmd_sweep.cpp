@@ -1,5 +1,6 @@
 // smart-taxi sweep: a grid (or random search) over hyperparameters x seeds, in parallel, ranked
 // with intervals, a heatmap for two parameters, shards for cluster job arrays.
+#include <algorithm>
 #include <cerrno>
 #include <climits>
 #include <cmath>
@@ -16,6 +17,7 @@
 #include "cli.hpp"
 #include "run_common.hpp"
 #include "run_flags.hpp"
+#include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/batch.hpp"
 #include "smarttaxi/error.hpp"
@@ -199,10 +201,25 @@ int sweep_main(const SweepOpts& o) {
   const int shard_n = shard.second;
   const RunConfig base = o.run.resolve();
   if (!is_learning_algo(base.agent.algo)) throw Error("sweep takes a learning algorithm (--algo)");
+  // Each axis must be a parameter the algorithm reads (its registry entry's parameters).
+  const AlgorithmInfo& algo = find_algorithm(base.agent.algo);
+  for (const Param& q : params) {
+    std::string field = q.name == "epsilon-decay" ? "epsilon" : q.name;
+    std::replace(field.begin(), field.end(), '-', '_');
+    std::string reads;
+    bool found = false;
+    for (const ParamInfo& p : algo.params) {
+      found = found || p.name == field;
+      reads += (reads.empty() ? "" : ", ") + p.name;
+    }
+    if (!found) {
+      throw Error(fmt::format("--{}: {} does not read {} (its parameters: {})", q.name, algo.name, field, reads));
+    }
+  }
   for (const Param& q : params) {
     if (q.name == "epsilon-decay" && base.agent.epsilon.start == 0 && o.epsilon.empty()) {
       fmt::print(stderr, "smart-taxi: note: the {} preset of {} starts with epsilon 0, so --epsilon-decay has no effect; "
-                         "give --epsilon (or --preset paper)\n", base.preset, algo_name(base.agent.algo));
+                         "give --epsilon (or --preset paper)\n", base.preset, base.agent.algo);
     }
   }
   const std::string group = o.name.empty() ? default_batch_name("sweep") : o.name;
@@ -279,7 +296,7 @@ int sweep_main(const SweepOpts& o) {
   for (std::size_t i : order) ranked.push_back(stats[i]);
   const bool deterministic = !base.stochastic();
   fmt::print("sweep '{}' of {}: {} x {} = {} runs on {}, {} in this process in {} ({} done in all{})\n", group,
-             algo_name(base.agent.algo), count_of(static_cast<long long>(points.size()), "point"),
+             base.agent.algo, count_of(static_cast<long long>(points.size()), "point"),
              count_of(o.seeds, "seed"), runs.size(), base.env_id(), mine, format_seconds(wall), done,
              store ? fmt::format(", {} taken from the store", skipped) : "");
   std::vector<GroupStats> top(ranked.begin(), ranked.begin() + static_cast<std::ptrdiff_t>(std::min<std::size_t>(ranked.size(), static_cast<std::size_t>(o.top))));
@@ -301,7 +318,7 @@ int sweep_main(const SweepOpts& o) {
     for (std::size_t k = 0; k < params.size(); ++k) {
       if (k != ka && k != kb) others += (others.empty() ? "" : ", ") + params[k].name;
     }
-    h.title = fmt::format("{} on {}: median exact return of the greedy policy ({} seeds){}", algo_name(base.agent.algo),
+    h.title = fmt::format("{} on {}: median exact return of the greedy policy ({} seeds){}", base.agent.algo,
                           base.env_id(), o.seeds, others.empty() ? "" : ", mean over " + others);
     h.xlabel = params[ka].name;
     h.ylabel = params[kb].name;

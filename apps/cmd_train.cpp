@@ -13,6 +13,7 @@
 #include "run_common.hpp"
 #include "run_flags.hpp"
 #include "smarttaxi/agents/evaluate.hpp"
+#include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/progress.hpp"
@@ -72,10 +73,10 @@ int train_main(const TrainOpts& o) {
     if (!is_learning_algo(config.agent.algo)) {
       throw Error(fmt::format("{} does not learn from episodes: use 'smart-taxi solve' (value/policy iteration) or "
                               "'smart-taxi bench learning --algos {}'",
-                              algo_name(config.agent.algo), algo_name(config.agent.algo)));
+                              config.agent.algo, config.agent.algo));
     }
     if (o.out.empty()) {
-      dir = fresh_folder("runs", fmt::format("{}-{}-seed{}-{}", algo_name(config.agent.algo), config.env_id(),
+      dir = fresh_folder("runs", fmt::format("{}-{}-seed{}-{}", config.agent.algo, config.env_id(),
                                              config.train.env_seed, utc_now().substr(0, 19)));
       std::string name = dir.filename().string();
       for (char& ch : name) {
@@ -115,7 +116,7 @@ int train_main(const TrainOpts& o) {
       RunRecord rec;
       rec.name = meta.name;
       rec.kind = "train";
-      rec.algo = algo_name(config.agent.algo);
+      rec.algo = config.agent.algo;
       rec.seed = std::to_string(config.train.env_seed);
       rec.config_toml = to_toml(config);
       rec.command_line = meta.command_line;

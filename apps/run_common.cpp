@@ -81,7 +81,7 @@ std::string format_rate(double r) {
 void print_summary(std::FILE* out, const RunConfig& c, const RunSummary& s, std::string_view heading) {
   auto row = [&](std::string_view k, const std::string& v) { fmt::print(out, "  {:<28} {}\n", k, v); };
   if (heading.empty()) {
-    fmt::print(out, "\n{} ({} preset) on {}, {} episodes\n", algo_name(c.agent.algo), c.preset, c.env_id(), s.episodes);
+    fmt::print(out, "\n{} ({} preset) on {}, {} episodes\n", c.agent.algo, c.preset, c.env_id(), s.episodes);
   } else {
     fmt::print(out, "\n{}\n", heading);
   }

@@ -6,6 +6,7 @@
 
 #include "run_common.hpp"
 #include "smarttaxi/agents/presets.hpp"
+#include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/toml_text.hpp"
@@ -28,8 +29,8 @@ std::string command_line_string(int argc, char** argv) {
 void RunFlags::add_to(CLI::App& cmd, bool with_algo, bool with_hyper) {
   if (with_algo) {
     cmd.add_option("--algo", algo,
-                   "Algorithm: " + learning_algo_names() +
-                       " (default sarsa; the planners and shortest-path are in 'smart-taxi solve')");
+                   "Algorithm (default sarsa; the planners and shortest-path are in 'smart-taxi solve'):\n" +
+                       algorithm_help(AlgoKind::learning));
   }
   cmd.add_option("--preset", preset,
                  "Starting values: tuned (per algorithm, reaches the optimum; default) or paper (the study's "
@@ -158,7 +159,7 @@ RunConfig RunFlags::resolve(const std::optional<std::string>& algo_override) con
   if (!text.empty()) apply_toml(c, text, config_file);
   apply_env_flags(*this, c);
   const std::string algo_name_s = algo_override ? *algo_override : algo ? *algo : !file_algo.empty() ? file_algo : "sarsa";
-  const Algo a = parse_algo(algo_name_s);
+  const std::string a = find_algorithm(algo_name_s).name;
   const std::string preset_name = preset ? *preset : !file_preset.empty() ? file_preset : "tuned";
   if (preset_name != "custom") {
     const Preset p = make_preset(preset_name, a, c.stochastic());

@@ -31,7 +31,7 @@ void run_training(benchmark::State& state, AgentConfig cfg, std::int64_t episode
 }
 
 void BM_Train_Sarsa(benchmark::State& state) {
-  AgentConfig c = tuned_preset(Algo::sarsa).agent;
+  AgentConfig c = tuned_preset("sarsa").agent;
   // The settings of BM_Train_QLearning and BM_Train_MinimalSarsa (α 0.1, γ 0.99, ε 0.1, Q0 0),
   // so the three compare: ε stays on so episodes stay varied.
   c.epsilon = Schedule::constant(0.1);
@@ -44,15 +44,15 @@ void BM_Train_Sarsa(benchmark::State& state) {
 // The tuned SARSA preset as `smart-taxi train --algo sarsa` runs it (greedy with Q0 20, α 1,
 // γ 1): no exploration coin, so after the first episodes it runs the greedy policy's episodes.
 void BM_Train_SarsaTuned(benchmark::State& state) {
-  run_training<SarsaAgent>(state, tuned_preset(Algo::sarsa).agent, 100);
+  run_training<SarsaAgent>(state, tuned_preset("sarsa").agent, 100);
 }
 
 void BM_Train_QLearning(benchmark::State& state) {
-  run_training<QLearningAgent>(state, tuned_preset(Algo::q_learning).agent, 100);
+  run_training<QLearningAgent>(state, tuned_preset("q-learning").agent, 100);
 }
 
 void BM_Train_DynaQ50(benchmark::State& state) {
-  AgentConfig c = tuned_preset(Algo::dyna_q).agent;
+  AgentConfig c = tuned_preset("dyna-q").agent;
   c.planning_steps = 50;
   run_training<DynaQAgent>(state, c, 10);
 }

@@ -32,8 +32,9 @@ struct EpisodeMetrics {
 /// A training run in progress.
 class TrainingSession {
  public:
-  /// A fresh run of `config` (validated). Planners and shortest-path are not sessions: use
-  /// train_taxi / solve for those. Throws smarttaxi::Error on a bad config.
+  /// A fresh run of `config` (validated); the agent is the learner its registry entry makes
+  /// (registry.hpp). Planners and heuristics are not sessions: their registry entry's `solve`
+  /// gives their policy. Throws smarttaxi::Error on a bad config.
   explicit TrainingSession(const RunConfig& config);
   ~TrainingSession();
   TrainingSession(TrainingSession&&) noexcept;

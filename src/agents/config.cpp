@@ -1,56 +1,13 @@
 #include "smarttaxi/agents/config.hpp"
 
-#include <array>
 #include <cmath>
 
 #include <fmt/format.h>
 
+#include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/error.hpp"
 
 namespace smarttaxi {
-
-namespace {
-
-constexpr std::array<const char*, kNumAlgos> kAlgoNames = {
-    "sarsa", "expected-sarsa", "q-learning", "double-q", "dyna-q", "prioritized-sweeping",
-    "random", "shortest-path", "value-iteration", "policy-iteration"};
-
-}  // namespace
-
-Algo parse_algo(std::string_view text) {
-  for (int i = 0; i < kNumAlgos; ++i) {
-    if (text == kAlgoNames[static_cast<std::size_t>(i)]) return static_cast<Algo>(i);
-  }
-  throw Error(fmt::format("unknown algorithm '{}': expected one of {}", text, algo_names()));
-}
-
-const char* algo_name(Algo a) { return kAlgoNames[static_cast<std::size_t>(a)]; }
-
-namespace {
-
-// The names of the algorithms `keep` accepts, comma separated, in enum order.
-template <class Keep>
-std::string joined_algo_names(Keep keep) {
-  std::string s;
-  for (int i = 0; i < kNumAlgos; ++i) {
-    if (!keep(static_cast<Algo>(i))) continue;
-    if (!s.empty()) s += ", ";
-    s += kAlgoNames[static_cast<std::size_t>(i)];
-  }
-  return s;
-}
-
-}  // namespace
-
-std::string algo_names() {
-  return joined_algo_names([](Algo) { return true; });
-}
-
-std::string learning_algo_names() { return joined_algo_names(is_learning_algo); }
-
-bool is_learning_algo(Algo a) {
-  return a != Algo::shortest_path && a != Algo::value_iteration && a != Algo::policy_iteration;
-}
 
 MaskKind parse_mask_kind(std::string_view text) {
   if (text == "all") return MaskKind::all;
@@ -85,7 +42,7 @@ StartOrder parse_start_order(std::string_view text) {
 const char* start_order_name(StartOrder o) { return o == StartOrder::shuffled ? "shuffled" : "env"; }
 
 void AgentConfig::validate() const {
-  if (static_cast<int>(algo) >= kNumAlgos) throw Error("unknown algorithm id");
+  const AlgorithmInfo& info = find_algorithm(algo);
   alpha.validate("alpha", 0.0, 1.0, true);
   epsilon.validate("epsilon", 0.0, 1.0, false);
   if (!(gamma >= 0.0 && gamma <= 1.0)) throw Error(fmt::format("gamma must be in [0, 1], got {}", gamma));
@@ -98,6 +55,16 @@ void AgentConfig::validate() const {
   }
   if (!(tolerance >= 0.0 && std::isfinite(tolerance))) {
     throw Error(fmt::format("tolerance must be >= 0, got {}", tolerance));
+  }
+  for (const auto& [name, value] : params) {
+    const ParamInfo* p = nullptr;
+    for (const ParamInfo& q : info.params) {
+      if (q.own && q.name == name) p = &q;
+    }
+    if (!p) throw Error(fmt::format("{} has no parameter '{}'", algo, name));
+    if (!(value >= p->min && value <= p->max)) {
+      throw Error(fmt::format("{} must be in {}, got {}", name, p->range, value));
+    }
   }
 }
 

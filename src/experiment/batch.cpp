@@ -98,7 +98,7 @@ BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
     rec.name = run.name;
     rec.kind = o.kind;
     rec.group_name = o.group;
-    rec.algo = algo_name(c.agent.algo);
+    rec.algo = c.agent.algo;
     rec.seed = std::to_string(c.train.env_seed);
     rec.config_toml = to_toml(c);
     rec.command_line = o.command_line;

@@ -1,11 +1,15 @@
 #include "smarttaxi/run_config.hpp"
 
+#include <algorithm>
 #include <filesystem>
+#include <iterator>
+#include <vector>
 
 #include <toml++/toml.h>
 
 #include <fmt/format.h>
 
+#include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/fare_config.hpp"
@@ -43,8 +47,8 @@ void RunConfig::validate() const {
   if (env_kind != EnvKind::taxi && train.start_order == StartOrder::shuffled) {
     throw Error("start order 'shuffled' works only on the taxi env (the weather env's start draws the weather too)");
   }
-  if (env_kind != EnvKind::taxi && agent.algo == Algo::shortest_path) {
-    throw Error("shortest-path works only on the taxi env");
+  if (env_kind != EnvKind::taxi && find_algorithm(agent.algo).taxi_only) {
+    throw Error(fmt::format("{} works only on the taxi env", agent.algo));
   }
 }
 
@@ -185,7 +189,7 @@ std::string to_toml(const RunConfig& c) {
   out += fmt::format("max_episode_steps = {}\n", c.taxi.max_episode_steps);
   out += fmt::format("reward = \"{}\"            # gym or income\n\n", reward_mode_name(c.reward));
   out += "[agent]\n";
-  out += fmt::format("algo = \"{}\"\n", algo_name(a.algo));
+  out += fmt::format("algo = \"{}\"\n", a.algo);
   out += fmt::format("alpha = {}\n", schedule_toml(a.alpha));
   out += fmt::format("epsilon = {}\n", schedule_toml(a.epsilon));
   out += fmt::format("gamma = {}\n", num(a.gamma));
@@ -198,6 +202,7 @@ std::string to_toml(const RunConfig& c) {
   out += fmt::format("kappa = {}\n", num(a.kappa));
   out += fmt::format("priority_threshold = {}\n", num(a.priority_threshold));
   out += fmt::format("tolerance = {}\n", num(a.tolerance));
+  for (const auto& [name, value] : a.params) out += fmt::format("{} = {}\n", name, num(value));  // the algorithm's own
   out += fmt::format("lambda = {}            # SARSA(lambda) trace decay; 0 = one-step SARSA\n\n", num(a.lambda));
   out += "[train]\n";
   out += fmt::format("episodes = {}\n", t.episodes);
@@ -240,11 +245,33 @@ void apply_toml(RunConfig& c, std::string_view text, std::string_view source) {
   env.get("max_episode_steps", c.taxi.max_episode_steps);
   env.get_str("reward", [&](std::string_view v) { c.reward = parse_reward_mode(v); });
 
-  TableReader ag(sub_table(doc, "agent", source), "agent.", source);
-  ag.known({"algo", "alpha", "epsilon", "gamma", "initial_q", "explore", "exploit", "random_ties", "planning_steps", "model",
-            "kappa", "priority_threshold", "tolerance", "lambda"});
+  const toml::table& agent_table = sub_table(doc, "agent", source);
+  TableReader ag(agent_table, "agent.", source);
+  // The AgentConfig fields, and the own parameters (ParamInfo::own) of every registered algorithm.
+  std::vector<std::string> own;
+  for (const AlgorithmInfo* info : algorithms()) {
+    for (const ParamInfo& p : info->params) {
+      if (p.own) own.push_back(p.name);
+    }
+  }
+  for (const auto& [k, v] : agent_table) {
+    static constexpr std::string_view kFields[] = {"algo",  "alpha",          "epsilon", "gamma", "initial_q",
+                                                   "explore", "exploit",      "random_ties", "planning_steps",
+                                                   "model", "kappa", "priority_threshold", "tolerance", "lambda"};
+    const std::string_view key = k.str();
+    if (std::find(std::begin(kFields), std::end(kFields), key) == std::end(kFields) &&
+        std::find(own.begin(), own.end(), key) == own.end()) {
+      ag.fail(key, "is not a known key");
+    }
+  }
   AgentConfig& a = c.agent;
-  ag.get_str("algo", [&](std::string_view v) { a.algo = parse_algo(v); });
+  ag.get_str("algo", [&](std::string_view v) { a.algo = find_algorithm(v).name; });
+  for (const std::string& name : own) {
+    if (!agent_table.get(name)) continue;
+    double value = 0;
+    ag.get(name, value);
+    a.params[name] = value;
+  }
   ag.get("alpha", a.alpha);
   ag.get("epsilon", a.epsilon);
   ag.get("gamma", a.gamma);

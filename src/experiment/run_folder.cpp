@@ -95,7 +95,7 @@ std::string summary_json(const RunConfig& c, const RunMeta& meta, const RunSumma
   j["command_line"] = meta.command_line;
   j["started_at"] = meta.started_at;
   j["finished_at"] = meta.finished_at;
-  j["algo"] = algo_name(c.agent.algo);
+  j["algo"] = c.agent.algo;
   j["preset"] = c.preset;
   j["env"] = c.env_id();
   j["env_seed"] = c.train.env_seed;
@@ -232,7 +232,7 @@ void write_run_outputs(const std::filesystem::path& dir, const TrainingSession& 
   write_file_atomic(dir / "q_table.csv", encode_qtable_csv(q.num_states(), q.num_actions(), q.values()));
   write_file_atomic(dir / "q_table.bin", encode_qtable_binary(c.env_id(), q.num_states(), q.num_actions(), q.values()));
   write_file_atomic(dir / "trips.csv", trips_csv(session.meter()));
-  if (plots) write_run_plots(dir, fmt::format("{} on {}", algo_name(c.agent.algo), c.env_id()), session.episodes());
+  if (plots) write_run_plots(dir, fmt::format("{} on {}", c.agent.algo, c.env_id()), session.episodes());
   // Last: its presence marks a complete run folder.
   write_file_atomic(dir / "summary.json", summary_json(c, meta, summary));
 }

@@ -6,11 +6,10 @@
 
 #include <fmt/format.h>
 
-#include "smarttaxi/agents/dyna.hpp"
 #include "smarttaxi/agents/evaluate.hpp"
 #include "smarttaxi/agents/masks.hpp"
 #include "smarttaxi/agents/presets.hpp"
-#include "smarttaxi/agents/tabular.hpp"
+#include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/assess.hpp"
 #include "smarttaxi/binfile.hpp"
 #include "smarttaxi/env.hpp"
@@ -23,8 +22,6 @@ namespace smarttaxi {
 namespace {
 
 using EnvVariant = std::variant<TaxiEnv, WeatherEnv, WeatherBlindEnv>;
-using AgentVariant = std::variant<SarsaAgent, ExpectedSarsaAgent, QLearningAgent, DoubleQAgent, DynaQAgent,
-                                  PrioritizedSweepingAgent, RandomAgent>;
 
 WeatherConfig weather_config(const RunConfig& c) {
   WeatherConfig w = c.weather;
@@ -59,24 +56,17 @@ ActionMasks masks_for(const EnvVariant& env, std::uint32_t num_obs, MaskKind kin
   return out;
 }
 
-AgentVariant make_agent(const RunConfig& c, std::uint32_t S, const ActionMasks& explore, const ActionMasks& exploit) {
-  const AgentConfig& a = c.agent;
-  const std::uint64_t seed = c.train.agent_seed;
-  constexpr std::uint32_t A = kNumActions;
-  switch (a.algo) {
-    case Algo::sarsa: return AgentVariant(std::in_place_type<SarsaAgent>, S, A, a, explore, exploit, seed);
-    case Algo::expected_sarsa:
-      return AgentVariant(std::in_place_type<ExpectedSarsaAgent>, S, A, a, explore, exploit, seed);
-    case Algo::q_learning: return AgentVariant(std::in_place_type<QLearningAgent>, S, A, a, explore, exploit, seed);
-    case Algo::double_q: return AgentVariant(std::in_place_type<DoubleQAgent>, S, A, a, explore, exploit, seed);
-    case Algo::dyna_q: return AgentVariant(std::in_place_type<DynaQAgent>, S, A, a, explore, exploit, seed);
-    case Algo::prioritized_sweeping:
-      return AgentVariant(std::in_place_type<PrioritizedSweepingAgent>, S, A, a, explore, exploit, seed);
-    case Algo::random: return AgentVariant(std::in_place_type<RandomAgent>, S, A, a, explore, exploit, seed);
-    default: break;
+// The session's learner, from the algorithm's registry entry.
+std::unique_ptr<Learner> make_agent(const RunConfig& c, std::uint32_t S, const ActionMasks& explore,
+                                    const ActionMasks& exploit) {
+  const AlgorithmInfo& info = find_algorithm(c.agent.algo);
+  if (info.kind != AlgoKind::learning) {
+    throw Error(fmt::format("{} is a planner or a heuristic, not a learning agent: it has no training episodes",
+                            info.name));
   }
-  throw Error(fmt::format("{} is a planner or a heuristic, not a learning agent: it has no training episodes",
-                          algo_name(a.algo)));
+  std::unique_ptr<Learner> agent = info.make(LearnerArgs{S, kNumActions, c.agent, explore, exploit, c.train.agent_seed});
+  if (!agent) throw Error(fmt::format("the factory of {} made no agent", info.name));
+  return agent;
 }
 
 constexpr std::string_view kCheckpointTag = "smart-taxi training session v1";
@@ -148,7 +138,7 @@ EpisodeMetrics get_metrics(ByteReader& r, std::int64_t index, std::uint32_t num_
 
 struct TrainingSession::Impl {
   EnvVariant env;
-  AgentVariant agent;
+  std::unique_ptr<Learner> agent;
   FareMeter meter;
   std::vector<EpisodeMetrics> episodes;
   bool seeded = false;
@@ -195,13 +185,9 @@ double TrainingSession::train_seconds() const { return impl_->seconds; }
 const std::vector<EpisodeMetrics>& TrainingSession::episodes() const { return impl_->episodes; }
 const FareMeter& TrainingSession::meter() const { return impl_->meter; }
 
-const QTable& TrainingSession::q() const {
-  return std::visit([](const auto& a) -> const QTable& { return a.q(); }, impl_->agent);
-}
+const QTable& TrainingSession::q() const { return impl_->agent->q(); }
 
-Policy TrainingSession::greedy() const {
-  return std::visit([](const auto& a) { return a.greedy(); }, impl_->agent);
-}
+Policy TrainingSession::greedy() const { return impl_->agent->greedy(); }
 
 const TabularMdp& TrainingSession::mdp() const {
   return std::visit([](const auto& e) -> const TabularMdp& { return e.mdp(); }, impl_->env);
@@ -241,9 +227,9 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
   Clock::duration in_callback{};
   const auto t0 = Clock::now();
   std::visit(
-      [&](auto& env, auto& agent) {
+      [&](auto& env) {
         Metered metered(env, im.meter);
-        train(metered, agent, o, [&](const EpisodeRecord& rec) {
+        im.agent->train(metered, o, [&](const EpisodeRecord& rec) {
           im.meter.end_episode();
           EpisodeMetrics m;
           m.rec = rec;
@@ -253,7 +239,7 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
           im.episodes.push_back(m);
           const auto c0 = Clock::now();
           if (im.check_every > 0 && im.first_optimal < 0 && (rec.episode + 1) % im.check_every == 0 &&
-              is_exactly_optimal(env.mdp(), agent.greedy(), im.v_star, im.starts, config_.taxi.max_episode_steps)) {
+              is_exactly_optimal(env.mdp(), im.agent->greedy(), im.v_star, im.starts, config_.taxi.max_episode_steps)) {
             im.first_optimal = rec.episode;
             im.steps_to_optimal = total_steps(im.episodes);
           }
@@ -262,7 +248,7 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
           return go;
         });
       },
-      im.env, im.agent);
+      im.env);
   im.seeded = true;
   im.seconds += std::chrono::duration<double>(Clock::now() - t0 - in_callback).count();
   return episodes_done() - o.first_episode;
@@ -276,7 +262,7 @@ std::string TrainingSession::checkpoint() const {
   w.put(static_cast<std::uint8_t>(im.seeded));
   w.put(im.seconds);
   std::visit([&](const auto& env) { env.save_state(w); }, im.env);
-  std::visit([&](const auto& agent) { agent.save_state(w); }, im.agent);
+  im.agent->save_state(w);
   im.meter.save_state(w);
   w.put(static_cast<std::uint64_t>(im.episodes.size()));
   for (const EpisodeMetrics& m : im.episodes) put_metrics(w, m);
@@ -304,7 +290,7 @@ TrainingSession TrainingSession::resume(const RunConfig& config, std::string_vie
   im.seconds = r.get<double>();
   if (!std::isfinite(im.seconds) || im.seconds < 0) throw Error(fmt::format("{} is corrupt (training time)", what));
   std::visit([&](auto& env) { env.load_state(r); }, im.env);
-  std::visit([&](auto& agent) { agent.load_state(r); }, im.agent);
+  im.agent->load_state(r);
   im.meter.load_state(r);
   const auto n = r.get<std::uint64_t>();
   if (n > static_cast<std::uint64_t>(config.train.episodes)) throw Error(fmt::format("{} holds too many episodes", what));

@@ -3,6 +3,7 @@
 
 #include "smarttaxi/agents.hpp"
 #include "smarttaxi/env.hpp"
+#include "smarttaxi/session.hpp"
 
 namespace smarttaxi {
 namespace {
@@ -12,9 +13,13 @@ TEST(Presets, DoubleQReachesTheOptimumWithinItsBudget) {
   // end of its budget, and stays so under its constant exploration (it is off-policy).
   TaxiEnv env;
   const PlanningResult vi = value_iteration(env.mdp());
-  const Preset p = tuned_preset(Algo::double_q);
-  const TrainResult r = train_taxi(env, p.agent, p.train);
-  const GreedyEvaluation ev = evaluate_deterministic(env.mdp(), r.policy, vi.v);
+  const Preset p = tuned_preset("double-q");
+  RunConfig c;
+  c.agent = p.agent;
+  c.train = p.train;
+  TrainingSession s(c);
+  s.run(c.train.episodes);
+  const GreedyEvaluation ev = evaluate_deterministic(env.mdp(), s.greedy(), vi.v);
   EXPECT_TRUE(ev.optimal()) << ev.num_optimal << "/300 starts, mean " << ev.mean_return;
 }
 

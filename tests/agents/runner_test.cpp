@@ -1,4 +1,4 @@
-// The episode runner, determinism, presets and the train-by-name entry point.
+// The episode runner, determinism, presets and training any registered algorithm by name.
 #include "smarttaxi/agents/runner.hpp"
 
 #include <gtest/gtest.h>
@@ -6,6 +6,7 @@
 #include <algorithm>
 
 #include "smarttaxi/agents.hpp"
+#include "smarttaxi/session.hpp"
 #include "test_mdps.hpp"
 
 namespace smarttaxi {
@@ -126,22 +127,32 @@ TEST(Runner, TabularEnvChain) {
   EXPECT_DOUBLE_EQ(ag.q()(0, 0), 1.0);
 }
 
-TrainResult short_run(Algo algo) {
-  TaxiEnv env;
-  Preset p = tuned_preset(algo);
-  p.train.episodes = algo == Algo::dyna_q ? 30 : 200;
-  p.train.env_seed = 7;
-  p.train.agent_seed = 8;
-  return train_taxi(env, p.agent, p.train);
+// A tuned preset of `algo` on Taxi-v3 as `smart-taxi train` runs it: a TrainingSession.
+RunConfig taxi_run(const std::string& algo, std::int64_t episodes, std::uint64_t env_seed, std::uint64_t agent_seed) {
+  const Preset p = tuned_preset(algo);
+  RunConfig c;
+  c.agent = p.agent;
+  c.train = p.train;
+  c.train.episodes = episodes;
+  c.train.env_seed = env_seed;
+  c.train.agent_seed = agent_seed;
+  return c;
 }
 
+QTable trained_q(const RunConfig& c) {
+  TrainingSession s(c);
+  s.run(c.train.episodes);
+  return s.q();
+}
+
+QTable short_run(const std::string& algo) { return trained_q(taxi_run(algo, algo == "dyna-q" ? 30 : 200, 7, 8)); }
+
 TEST(Determinism, SameSeedSameTable) {
-  for (Algo a : {Algo::sarsa, Algo::q_learning, Algo::expected_sarsa, Algo::double_q, Algo::dyna_q,
-                 Algo::prioritized_sweeping}) {
-    const TrainResult r1 = short_run(a);
-    const TrainResult r2 = short_run(a);
-    EXPECT_EQ(fnv1a_hash(r1.q), fnv1a_hash(r2.q)) << algo_name(a);
-    EXPECT_EQ(r1.q, r2.q) << algo_name(a);
+  for (const std::string a : {"sarsa", "q-learning", "expected-sarsa", "double-q", "dyna-q", "prioritized-sweeping"}) {
+    const QTable q1 = short_run(a);
+    const QTable q2 = short_run(a);
+    EXPECT_EQ(fnv1a_hash(q1), fnv1a_hash(q2)) << a;
+    EXPECT_EQ(q1, q2) << a;
   }
 }
 
@@ -154,33 +165,25 @@ TEST(Determinism, AgentGeneratorIsTheReferenceSplitMix64) {
     EXPECT_EQ(rng.next_u64(), want);
   }
   // Different seeds, different tables; a reseed restarts the stream.
-  TaxiEnv env;
-  Preset p = tuned_preset(Algo::q_learning);
-  p.train.episodes = 200;
-  p.train.env_seed = 7;
-  p.train.agent_seed = 8;
-  const TrainResult a = train_taxi(env, p.agent, p.train);
-  p.train.agent_seed = 9;
-  const TrainResult b = train_taxi(env, p.agent, p.train);
-  EXPECT_NE(a.q, b.q);
+  EXPECT_NE(trained_q(taxi_run("q-learning", 200, 7, 8)), trained_q(taxi_run("q-learning", 200, 7, 9)));
 }
 
 TEST(Presets, ParseAndValidate) {
-  for (int i = 0; i < kNumAlgos; ++i) {
-    const Algo a = static_cast<Algo>(i);
-    EXPECT_EQ(parse_algo(algo_name(a)), a);
-    EXPECT_NO_THROW(tuned_preset(a).agent.validate());
-    EXPECT_NO_THROW(tuned_preset(a, true).agent.validate());
+  for (const AlgorithmInfo* a : algorithms()) {
+    EXPECT_EQ(&find_algorithm(a->name), a);
+    EXPECT_EQ(tuned_preset(a->name).agent.algo, a->name);
+    EXPECT_NO_THROW(tuned_preset(a->name).agent.validate());
+    EXPECT_NO_THROW(tuned_preset(a->name, true).agent.validate());
   }
   try {
-    parse_algo("monte-carlo");
+    tuned_preset("monte-carlo");
     FAIL();
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("prioritized-sweeping"), std::string::npos);
   }
-  EXPECT_THROW(make_preset("best", Algo::sarsa), Error);
+  EXPECT_THROW(make_preset("best", "sarsa"), Error);
   const Preset p = paper_preset();
-  EXPECT_EQ(p.agent.algo, Algo::sarsa);
+  EXPECT_EQ(p.agent.algo, "sarsa");
   EXPECT_DOUBLE_EQ(p.agent.gamma, 0.95);
   EXPECT_DOUBLE_EQ(p.agent.epsilon.at(1), 0.1 * 0.99);
   EXPECT_EQ(p.agent.explore, MaskKind::study);
@@ -196,17 +199,24 @@ TEST(Presets, ParseAndValidate) {
 }
 
 TEST(Presets, EveryAlgorithmTrainsByName) {
+  // Learning agents through the session, planners and the heuristic through their solve.
   TaxiEnv env;
   const PlanningResult vi = value_iteration(env.mdp());
-  for (int i = 0; i < kNumAlgos; ++i) {
-    Preset p = tuned_preset(static_cast<Algo>(i));
-    p.train.episodes = std::min<std::int64_t>(p.train.episodes, 20);
-    const TrainResult r = train_taxi(env, p.agent, p.train);
-    EXPECT_EQ(r.policy.size(), 500U) << algo_name(p.agent.algo);
-    if (!is_learning_algo(p.agent.algo)) {
-      EXPECT_TRUE(evaluate_deterministic(env.mdp(), r.policy, vi.v).optimal()) << algo_name(p.agent.algo);
+  for (const AlgorithmInfo* a : algorithms()) {
+    Preset p = tuned_preset(a->name);
+    if (a->kind == AlgoKind::learning) {
+      RunConfig c;
+      c.agent = p.agent;
+      c.train = p.train;
+      c.train.episodes = std::min<std::int64_t>(p.train.episodes, 20);
+      TrainingSession s(c);
+      EXPECT_EQ(s.run(100), 20) << a->name;
+      EXPECT_EQ(s.greedy().size(), 500U) << a->name;
+      EXPECT_EQ(s.episodes().size(), 20U);
     } else {
-      EXPECT_EQ(r.episodes.size(), 20U);
+      const PlanningResult r = a->solve(SolveArgs{env.mdp(), p.agent, &env.model()});
+      EXPECT_EQ(r.policy.size(), 500U) << a->name;
+      EXPECT_TRUE(evaluate_deterministic(env.mdp(), r.policy, vi.v).optimal()) << a->name;
     }
   }
 }
@@ -214,9 +224,13 @@ TEST(Presets, EveryAlgorithmTrainsByName) {
 TEST(Presets, DynaQReachesTheOptimum) {
   TaxiEnv env;
   const PlanningResult vi = value_iteration(env.mdp());
-  const Preset p = tuned_preset(Algo::dyna_q);
-  const TrainResult r = train_taxi(env, p.agent, p.train);
-  EXPECT_TRUE(evaluate_deterministic(env.mdp(), r.policy, vi.v).optimal());
+  const Preset p = tuned_preset("dyna-q");
+  RunConfig c;
+  c.agent = p.agent;
+  c.train = p.train;
+  TrainingSession s(c);
+  s.run(c.train.episodes);
+  EXPECT_TRUE(evaluate_deterministic(env.mdp(), s.greedy(), vi.v).optimal());
 }
 
 }  // namespace

@@ -17,6 +17,7 @@
 
 #include "smarttaxi/agents.hpp"
 #include "smarttaxi/env.hpp"
+#include "smarttaxi/session.hpp"
 
 namespace smarttaxi {
 namespace {
@@ -43,17 +44,21 @@ std::int64_t sarsa_episodes_to_optimal(std::uint64_t seed, std::int64_t budget) 
   const TabularMdp& mdp = env.mdp();
   const PlanningResult vi = value_iteration(mdp);
   const std::vector<std::uint32_t> starts = mdp.start_states();
-  Preset p = tuned_preset(Algo::sarsa);
-  p.train.episodes = budget;
-  p.train.env_seed = seed;
-  p.train.agent_seed = seed + 1000;
+  const Preset p = tuned_preset("sarsa");
+  RunConfig c;
+  c.agent = p.agent;
+  c.train = p.train;
+  c.train.episodes = budget;
+  c.train.env_seed = seed;
+  c.train.agent_seed = seed + 1000;
   const ActionMasks exploit = resolve_masks(taxi_masks(env.model(), p.agent.exploit), mdp.num_states, mdp.num_actions);
   std::int64_t first = -1;
   Policy pi(mdp.num_states);
-  train_taxi(env, p.agent, p.train, [&](const EpisodeRecord& rec, const QTable& q) {
-    for (std::uint32_t s = 0; s < mdp.num_states; ++s) pi[s] = q.argmax(s, exploit[s]);
+  TrainingSession session(c);
+  session.run_while(budget, [&](const EpisodeMetrics& m) {
+    for (std::uint32_t s = 0; s < mdp.num_states; ++s) pi[s] = session.q().argmax(s, exploit[s]);
     if (is_exactly_optimal(mdp, pi, vi.v, starts)) {
-      first = rec.episode + 1;
+      first = m.rec.episode + 1;
       return false;
     }
     return true;

@@ -18,7 +18,7 @@ namespace {
 
 std::vector<BatchRun> small_batch() {
   std::vector<BatchRun> runs;
-  for (Algo a : {Algo::sarsa, Algo::dyna_q, Algo::q_learning}) {
+  for (const std::string a : {"sarsa", "dyna-q", "q-learning"}) {
     for (std::uint64_t seed = 0; seed < 3; ++seed) {
       BatchRun r;
       const Preset p = tuned_preset(a);
@@ -28,8 +28,8 @@ std::vector<BatchRun> small_batch() {
       r.config.train.episodes = 40;
       r.config.train.env_seed = seed;
       r.config.train.agent_seed = seed;
-      r.name = fmt::format("t/{}-{}", algo_name(a), seed);
-      r.label = algo_name(a);
+      r.name = fmt::format("t/{}-{}", a, seed);
+      r.label = a;
       runs.push_back(r);
     }
   }

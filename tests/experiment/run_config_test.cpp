@@ -10,7 +10,7 @@ namespace {
 
 TEST(RunConfig, TomlRoundTripIsExact) {
   RunConfig c;
-  c.agent = paper_preset(Algo::sarsa).agent;
+  c.agent = paper_preset("sarsa").agent;
   c.agent.gamma = 0.1 + 0.2;  // 0.30000000000000004: needs all 17 digits
   c.agent.alpha = Schedule::linear(0.5, 0.01, 300);
   c.taxi.version = TaxiVersion::v4;

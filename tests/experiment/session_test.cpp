@@ -13,7 +13,7 @@
 namespace smarttaxi {
 namespace {
 
-RunConfig config_for(Algo algo, EnvKind kind = EnvKind::taxi, bool rainy = false) {
+RunConfig config_for(const std::string& algo, EnvKind kind = EnvKind::taxi, bool rainy = false) {
   RunConfig c;
   c.env_kind = kind;
   c.taxi.is_rainy = rainy;
@@ -43,7 +43,7 @@ void expect_resume_identical(const RunConfig& c) {
   third.run(1000);
   ASSERT_TRUE(third.finished());
 
-  EXPECT_EQ(third.q(), whole.q()) << algo_name(c.agent.algo);
+  EXPECT_EQ(third.q(), whole.q()) << c.agent.algo;
   ASSERT_EQ(third.episodes().size(), whole.episodes().size());
   for (std::size_t i = 0; i < whole.episodes().size(); ++i) {
     EXPECT_EQ(third.episodes()[i].rec.ret, whole.episodes()[i].rec.ret) << "episode " << i;
@@ -55,16 +55,16 @@ void expect_resume_identical(const RunConfig& c) {
 }
 
 TEST(Session, ResumeIsBitIdenticalForEveryLearningAgent) {
-  for (Algo a : {Algo::sarsa, Algo::expected_sarsa, Algo::q_learning, Algo::double_q, Algo::dyna_q,
-                 Algo::prioritized_sweeping, Algo::random}) {
+  for (const std::string a : {"sarsa", "expected-sarsa", "q-learning", "double-q", "dyna-q",
+                 "prioritized-sweeping", "random"}) {
     RunConfig c = config_for(a);
-    if (a == Algo::dyna_q || a == Algo::prioritized_sweeping) c.agent.planning_steps = 5;
+    if (a == "dyna-q" || a == "prioritized-sweeping") c.agent.planning_steps = 5;
     expect_resume_identical(c);
   }
 }
 
 TEST(Session, ShuffledStartsResumeBitIdenticalAndChangeTheRun) {
-  RunConfig c = config_for(Algo::sarsa);
+  RunConfig c = config_for("sarsa");
   c.train.start_order = StartOrder::shuffled;
   expect_resume_identical(c);
   TrainingSession shuffled(c);
@@ -83,7 +83,7 @@ TEST(Session, ShuffledStartsResumeBitIdenticalAndChangeTheRun) {
 TEST(Session, FirstOptimalEpisodeSurvivesAResume) {
   // Dyna-Q gets exactly optimal within a few dozen episodes; a run resumed after that point
   // reports the episode and steps of the uninterrupted run, not the first check after the resume.
-  RunConfig c = config_for(Algo::dyna_q);
+  RunConfig c = config_for("dyna-q");
   c.agent.planning_steps = 20;
   c.train.episodes = 300;
   TrainingSession whole(c);
@@ -120,18 +120,18 @@ TEST(Session, FirstOptimalEpisodeSurvivesAResume) {
 }
 
 TEST(Session, ResumeIsBitIdenticalOnStochasticEnvs) {
-  RunConfig rainy = config_for(Algo::dyna_q, EnvKind::taxi, true);
+  RunConfig rainy = config_for("dyna-q", EnvKind::taxi, true);
   rainy.agent.planning_steps = 5;
   expect_resume_identical(rainy);
-  RunConfig weather = config_for(Algo::q_learning, EnvKind::weather);
+  RunConfig weather = config_for("q-learning", EnvKind::weather);
   expect_resume_identical(weather);
-  RunConfig blind = config_for(Algo::prioritized_sweeping, EnvKind::weather_blind);
+  RunConfig blind = config_for("prioritized-sweeping", EnvKind::weather_blind);
   blind.agent.planning_steps = 5;
   expect_resume_identical(blind);
 }
 
 TEST(Session, CheckpointOfAnotherRunIsRefused) {
-  const RunConfig a = config_for(Algo::sarsa);
+  const RunConfig a = config_for("sarsa");
   TrainingSession s(a);
   s.run(3);
   const std::string ck = s.checkpoint();
@@ -150,12 +150,12 @@ TEST(Session, CheckpointOfAnotherRunIsRefused) {
 
 TEST(Session, PlannersAreNotSessions) {
   RunConfig c;
-  c.agent.algo = Algo::value_iteration;
+  c.agent.algo = "value-iteration";
   EXPECT_THROW(TrainingSession{c}, Error);
 }
 
 TEST(Session, EpisodeMoneyMatchesTheMeter) {
-  RunConfig c = config_for(Algo::q_learning, EnvKind::weather);
+  RunConfig c = config_for("q-learning", EnvKind::weather);
   TrainingSession s(c);
   s.run(40);
   Cents fare = 0, cost = 0;
@@ -185,7 +185,7 @@ TEST(Checkpoint, OfAnOlderFormatIsRefusedSayingSo) {
   // 2: episode records without the start state, no first optimal episode): resuming them could
   // not be bit-identical, so they are refused, while older Q-tables, whose layout did not
   // change, are still read.
-  const RunConfig c = config_for(Algo::q_learning);
+  const RunConfig c = config_for("q-learning");
   TrainingSession s(c);
   s.run(3);
   const std::string bytes = s.checkpoint();

@@ -48,7 +48,7 @@ class TempDir {
 
 RunConfig small_config() {
   RunConfig c;
-  const Preset p = tuned_preset(Algo::q_learning, false);
+  const Preset p = tuned_preset("q-learning", false);
   c.agent = p.agent;
   c.train = p.train;
   c.train.episodes = 5;

@@ -104,7 +104,7 @@ struct CheckpointPayload {
   std::int64_t episodes = 0;
 
   CheckpointPayload() {
-    const Preset p = tuned_preset(Algo::q_learning, true);
+    const Preset p = tuned_preset("q-learning", true);
     config.env_kind = EnvKind::weather;
     config.agent = p.agent;
     config.train = p.train;

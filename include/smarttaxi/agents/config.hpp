@@ -1,10 +1,12 @@
 /// @file config.hpp
-/// Typed configuration of every agent: one `AgentConfig` (all hyperparameters, documented
-/// defaults, `validate()`) and one `TrainConfig` (budget and seeds). Plain structs, so the tool
+/// Typed configuration of every agent: one `AgentConfig` (the algorithm's registered name, all
+/// hyperparameters, documented defaults, `validate()`) and one `TrainConfig` (budget and seeds). Plain structs, so the tool
 /// can write them to and read them from TOML.
 #pragma once
 
 #include <cstdint>
+#include <functional>
+#include <map>
 #include <string>
 #include <string_view>
 
@@ -12,33 +14,6 @@
 #include "smarttaxi/agents/start_order.hpp"
 
 namespace smarttaxi {
-
-/// The algorithms, by the names `parse_algo` accepts.
-enum class Algo : std::uint8_t {
-  sarsa,                 ///< "sarsa": on-policy TD control, S&B §6.4
-  expected_sarsa,        ///< "expected-sarsa": S&B §6.6
-  q_learning,            ///< "q-learning": off-policy TD control, S&B §6.5
-  double_q,              ///< "double-q": Double Q-learning, S&B §6.7
-  dyna_q,                ///< "dyna-q": Dyna-Q / Dyna-Q+, S&B §8.2–8.3
-  prioritized_sweeping,  ///< "prioritized-sweeping": S&B §8.4
-  random,                ///< "random": uniform over the explore mask, never learns
-  shortest_path,         ///< "shortest-path": BFS on the Taxi map (non-RL baseline)
-  value_iteration,       ///< "value-iteration": planning on the known table, S&B §4.4
-  policy_iteration,      ///< "policy-iteration": planning on the known table, S&B §4.3
-};
-inline constexpr int kNumAlgos = 10;
-
-/// Parses an algorithm name. Throws smarttaxi::Error listing the valid names otherwise.
-Algo parse_algo(std::string_view text);
-/// The name of `a` as `parse_algo` accepts it.
-const char* algo_name(Algo a);
-/// All names, comma separated (for help texts and error messages).
-std::string algo_names();
-/// The names of the algorithms that learn from episodes (train, compare, sweep), comma separated.
-std::string learning_algo_names();
-/// True for the algorithms that learn from episodes (everything but the planners and the
-/// shortest-path heuristic).
-bool is_learning_algo(Algo a);
 
 /// Which actions a policy may choose in a state.
 enum class MaskKind : std::uint8_t {
@@ -65,7 +40,8 @@ const char* model_kind_name(ModelKind k);
 /// Every hyperparameter of every algorithm family, with defaults. Fields an algorithm does not
 /// use are ignored by it.
 struct AgentConfig {
-  Algo algo = Algo::q_learning;
+  /// The algorithm: a name in the registry (registry.hpp), e.g. "q-learning".
+  std::string algo = "q-learning";
   /// Step size α per episode, in (0, 1].
   Schedule alpha = Schedule::constant(0.1);
   /// Exploration rate ε per episode, in [0, 1].
@@ -95,8 +71,12 @@ struct AgentConfig {
   /// Value / policy iteration: stop when the largest change of a sweep is <= this (0 = exact
   /// fixed point). >= 0.
   double tolerance = 1e-12;
+  /// The algorithm's own parameters (those it declares with ParamInfo::own), by name; an absent
+  /// one has its registered default (own_param in registry.hpp).
+  std::map<std::string, double, std::less<>> params;
 
-  /// Throws smarttaxi::Error naming the first out-of-range value.
+  /// Throws smarttaxi::Error naming the first out-of-range value, an unregistered algorithm
+  /// (listing the registered ones) or a parameter the algorithm does not declare.
   void validate() const;
 };
 

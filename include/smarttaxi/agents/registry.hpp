@@ -1,0 +1,177 @@
+/// @file registry.hpp
+/// The algorithm registry: every algorithm the tool knows, by name. An entry holds a one-line
+/// description, its kind (learning agent, planner, heuristic), the parameters it reads (name,
+/// help, default, range), its tuned preset (deterministic and stochastic envs), and either a
+/// factory for the session's learner (learning agents) or a `solve` function (planners and
+/// heuristics). `train`, `compare`, `sweep`, `solve`, `bench learning`, TOML validation and the
+/// help texts read it; adding an algorithm is one new file plus one entry
+/// (docs/adding-an-algorithm.md).
+///
+/// Type erasure sits at the episode boundary: a `Learner` is one virtual call per batch of
+/// episodes, inside which the templated runner (runner.hpp's `train`) inlines the env step and
+/// the agent update into one loop, with no virtual call per step.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include "smarttaxi/agents/config.hpp"
+#include "smarttaxi/agents/explore.hpp"
+#include "smarttaxi/agents/planning.hpp"
+#include "smarttaxi/agents/qtable.hpp"
+#include "smarttaxi/agents/runner.hpp"
+#include "smarttaxi/binfile.hpp"
+#include "smarttaxi/metered.hpp"
+#include "smarttaxi/taxi.hpp"
+
+namespace smarttaxi {
+
+struct Preset;  // presets.hpp
+
+/// What an algorithm is.
+enum class AlgoKind : std::uint8_t {
+  learning,   ///< learns from episodes (train, compare, sweep): a TrainingSession
+  planner,    ///< computes its policy from the known table (solve)
+  heuristic,  ///< a fixed, non-RL policy (solve)
+};
+/// "learning agent" / "planner" / "heuristic".
+const char* algo_kind_name(AlgoKind k);
+
+/// One parameter an algorithm reads.
+struct ParamInfo {
+  std::string name;          ///< the [agent] key in a run config
+  std::string help;          ///< one line
+  std::string default_text;  ///< the default as help texts show it
+  std::string range;         ///< the valid values as help texts show them, e.g. "[0, 1]"
+  /// True for a parameter of the algorithm's own (not an AgentConfig field): its value lives in
+  /// AgentConfig::params under `name`, `default_value` when absent, and must lie in [min, max].
+  bool own = false;
+  double default_value = 0;
+  double min = -std::numeric_limits<double>::infinity();
+  double max = std::numeric_limits<double>::infinity();
+};
+
+/// Called by a learner after each episode; return false to stop after it.
+using EpisodeCallback = std::function<bool(const EpisodeRecord&)>;
+
+/// A learning agent as a session holds it: one virtual call trains a batch of episodes on one
+/// of the session's envs (each shown to the fare meter).
+class Learner {
+ public:
+  virtual ~Learner() = default;
+  /// Runs runner.hpp's `train(env, agent, options, callback)`.
+  virtual TrainSummary train(Metered<TaxiEnv>& env, const TrainOptions& options, const EpisodeCallback& callback) = 0;
+  virtual TrainSummary train(Metered<WeatherEnv>& env, const TrainOptions& options, const EpisodeCallback& callback) = 0;
+  virtual TrainSummary train(Metered<WeatherBlindEnv>& env, const TrainOptions& options,
+                             const EpisodeCallback& callback) = 0;
+  /// The table the agent acts greedily on.
+  virtual const QTable& q() const = 0;
+  /// The greedy policy (lowest-index ties, exploit mask).
+  virtual Policy greedy() const = 0;
+  /// Everything that changes while training (for checkpoints).
+  virtual void save_state(ByteWriter& w) const = 0;
+  /// Reads what save_state wrote. Throws smarttaxi::Error on a damaged payload.
+  virtual void load_state(ByteReader& r) = 0;
+};
+
+/// The `Learner` of any LearningAgent type with q(), greedy(), save_state() and load_state().
+template <class Agent>
+class LearnerOf final : public Learner {
+ public:
+  template <class... Args>
+  explicit LearnerOf(Args&&... args) : agent_(std::forward<Args>(args)...) {}
+  TrainSummary train(Metered<TaxiEnv>& env, const TrainOptions& o, const EpisodeCallback& cb) override {
+    return run(env, o, cb);
+  }
+  TrainSummary train(Metered<WeatherEnv>& env, const TrainOptions& o, const EpisodeCallback& cb) override {
+    return run(env, o, cb);
+  }
+  TrainSummary train(Metered<WeatherBlindEnv>& env, const TrainOptions& o, const EpisodeCallback& cb) override {
+    return run(env, o, cb);
+  }
+  const QTable& q() const override { return agent_.q(); }
+  Policy greedy() const override { return agent_.greedy(); }
+  void save_state(ByteWriter& w) const override { agent_.save_state(w); }
+  void load_state(ByteReader& r) override { agent_.load_state(r); }
+  Agent& agent() { return agent_; }
+
+ private:
+  template <class Env>
+  TrainSummary run(Env& env, const TrainOptions& o, const EpisodeCallback& cb) {
+    if (!cb) return smarttaxi::train(env, agent_, o);
+    return smarttaxi::train(env, agent_, o, [&cb](const EpisodeRecord& r) -> bool { return cb(r); });
+  }
+  Agent agent_;
+};
+
+/// What a learner factory gets.
+struct LearnerArgs {
+  std::uint32_t num_states = 0;
+  std::uint32_t num_actions = 0;
+  const AgentConfig& config;
+  const ActionMasks& explore;  ///< empty = all actions
+  const ActionMasks& exploit;  ///< empty = all actions
+  std::uint64_t seed = 0;      ///< the agent's generator
+};
+
+/// The factory of an agent constructed as Agent(S, A, config, explore, exploit, seed), as every
+/// built-in learner is.
+template <class Agent>
+std::unique_ptr<Learner> make_learner(const LearnerArgs& a) {
+  return std::make_unique<LearnerOf<Agent>>(a.num_states, a.num_actions, a.config, a.explore, a.exploit, a.seed);
+}
+
+/// What a planner's or heuristic's `solve` gets.
+struct SolveArgs {
+  const TabularMdp& mdp;
+  const AgentConfig& config;      ///< gamma, tolerance, ...
+  const TaxiModel* taxi = nullptr;  ///< the Taxi map (nullptr on other envs)
+};
+
+/// One registered algorithm.
+struct AlgorithmInfo {
+  std::string name;         ///< as --algo and the [agent] algo key take it
+  std::string description;  ///< one line for help texts
+  AlgoKind kind = AlgoKind::learning;
+  std::vector<ParamInfo> params;  ///< the parameters it reads
+  /// The tuned preset: applied on top of the settings every tuned preset shares (gym masks,
+  /// gamma 0.99, alpha and epsilon 0.1 constant, the env's time limit); `stochastic` = for a
+  /// rainy, fickle or weather env. Empty = the shared settings as they are.
+  std::function<void(Preset& p, bool stochastic)> tune;
+  /// Learning agents: the session's learner.
+  std::function<std::unique_ptr<Learner>(const LearnerArgs&)> make;
+  /// Planners and heuristics: the policy (and, for planners, V and Q) of the env's table.
+  std::function<PlanningResult(const SolveArgs&)> solve;
+  /// True if it needs the Taxi map (SolveArgs::taxi), i.e. works on the taxi env only.
+  bool taxi_only = false;
+};
+
+/// Adds an algorithm (a program's own, at run time). Throws smarttaxi::Error if the name is
+/// taken or empty, or the entry lacks the factory (learning) or `solve` (planner, heuristic)
+/// its kind needs. Not thread-safe: register before training starts.
+void register_algorithm(AlgorithmInfo info);
+/// The algorithm called `name`. Throws smarttaxi::Error ("unknown algorithm 'x': expected one of
+/// ...", listing every registered name) otherwise; never returns null.
+const AlgorithmInfo& find_algorithm(std::string_view name);
+/// True if `name` is registered.
+bool is_registered_algorithm(std::string_view name);
+/// Every registered algorithm, built-ins first, in registration order (the pointers stay valid).
+std::vector<const AlgorithmInfo*> algorithms();
+/// The names, comma separated: all of them, or those of one kind.
+std::string algorithm_names();
+std::string algorithm_names(AlgoKind kind);
+/// One line per algorithm of `kind`: "  name  description" (for --help).
+std::string algorithm_help(AlgoKind kind);
+/// True if the registered algorithm `name` learns from episodes; throws for an unknown name.
+bool is_learning_algo(std::string_view name);
+/// The algorithm's own parameter `param` (ParamInfo::own): AgentConfig::params' value or the
+/// registered default. Throws smarttaxi::Error if the algorithm declares no such parameter.
+double own_param(const AgentConfig& config, std::string_view param);
+
+}  // namespace smarttaxi

@@ -1,0 +1,328 @@
+// The algorithm registry and its built-in entries (one explicit list: static registration from
+// a static library would be dropped by the linker). Each entry's tuned preset is documented here
+// and in docs/agents.md.
+#include "smarttaxi/agents/registry.hpp"
+
+#include <algorithm>
+#include <deque>
+
+#include <fmt/format.h>
+
+#include "smarttaxi/agents/dyna.hpp"
+#include "smarttaxi/agents/presets.hpp"
+#include "smarttaxi/agents/shortest_path.hpp"
+#include "smarttaxi/agents/tabular.hpp"
+#include "smarttaxi/error.hpp"
+
+namespace smarttaxi {
+
+namespace {
+
+// A parameter that is an AgentConfig field.
+ParamInfo param_field(std::string name, std::string help, std::string default_text, std::string range) {
+  ParamInfo p;
+  p.name = std::move(name);
+  p.help = std::move(help);
+  p.default_text = std::move(default_text);
+  p.range = std::move(range);
+  return p;
+}
+
+// The parameters every tabular learner reads.
+std::vector<ParamInfo> td_param_list() {
+  return {
+      param_field("alpha", "step size per episode (a number or a schedule table)", "0.1", "(0, 1]"),
+      param_field("epsilon", "exploration rate per episode (a number or a schedule table)", "0.1", "[0, 1]"),
+      param_field("gamma", "discount", "0.99", "[0, 1]"),
+      param_field("initial_q", "initial value of every Q entry (optimistic if above the returns)", "0", "finite"),
+      param_field("explore", "actions drawn when exploring", "all", "all, gym, study"),
+      param_field("exploit", "actions the greedy choice and the targets range over", "all", "all, gym, study"),
+      param_field("random_ties", "break argmax ties at random (else the lowest index)", "false", "true, false"),
+  };
+}
+
+std::vector<ParamInfo> params_with(std::vector<ParamInfo> base, std::initializer_list<ParamInfo> more) {
+  base.insert(base.end(), more);
+  return base;
+}
+
+std::vector<ParamInfo> model_param_list() {
+  return params_with(td_param_list(), {
+                               param_field("planning_steps", "model updates per real step", "50", ">= 0"),
+                               param_field("model", "the model learnt", "deterministic", "deterministic, counts"),
+                           });
+}
+
+std::vector<ParamInfo> planner_param_list() {
+  return {param_field("gamma", "discount", "1 (tuned)", "[0, 1]"),
+          param_field("tolerance", "stop when the largest change of a sweep is <= this (0 = exact fixed point)", "1e-12", ">= 0")};
+}
+
+// Settings shared by the planners and the heuristic.
+void tune_solver_preset(Preset& p, bool) {
+  p.agent.gamma = 1.0;
+  p.agent.explore = MaskKind::all;
+  p.agent.exploit = MaskKind::all;
+  p.train.episodes = 1;
+}
+
+std::deque<AlgorithmInfo> builtin_algorithms() {
+  std::deque<AlgorithmInfo> v;
+  AlgorithmInfo a;
+
+  a = {};
+  a.name = "sarsa";
+  a.description = "SARSA, on-policy TD control (S&B 6.4); SARSA(lambda) with lambda > 0 (S&B 12.7)";
+  a.params = params_with(td_param_list(), {param_field("lambda", "trace decay of SARSA(lambda), replacing traces; 0 = one-step", "0", "[0, 1)")});
+  a.tune = [](Preset& p, bool stochastic) {
+    // Greedy SARSA with optimistic initial values (S&B §2.6): Q0 = 20 is above every return,
+    // so untried actions are tried systematically; α = 1 suits the deterministic table.
+    // Stochastic envs: α 0.1, ε 0.1 decayed to a 0.001 floor, Q0 = 0.
+    AgentConfig& ag = p.agent;
+    ag.alpha = Schedule::constant(stochastic ? 0.1 : 1.0);
+    ag.epsilon = stochastic ? Schedule::exponential(0.1, 0.999, 0.001) : Schedule::constant(0.0);
+    ag.initial_q = stochastic ? 0.0 : 20.0;
+    ag.gamma = 1.0;
+    p.train.episodes = stochastic ? 20000 : 1000;
+  };
+  a.make = make_learner<SarsaAgent>;
+  v.push_back(a);
+
+  a = {};
+  a.name = "expected-sarsa";
+  a.description = "Expected SARSA: the target averages over the epsilon-greedy policy (S&B 6.6)";
+  a.params = td_param_list();
+  a.tune = [](Preset& p, bool stochastic) {
+    AgentConfig& ag = p.agent;
+    ag.alpha = Schedule::constant(stochastic ? 0.1 : 1.0);
+    ag.epsilon = Schedule::constant(0.1);
+    ag.initial_q = stochastic ? 0.0 : 20.0;
+    p.train.episodes = stochastic ? 20000 : 4000;
+  };
+  a.make = make_learner<ExpectedSarsaAgent>;
+  v.push_back(a);
+
+  a = {};
+  a.name = "q-learning";
+  a.description = "Q-learning, off-policy TD control (S&B 6.5)";
+  a.params = td_param_list();
+  a.tune = [](Preset& p, bool stochastic) {
+    // The reference settings: α 0.1, γ 0.99, ε 0.1 (constant), Q0 = 0.
+    p.train.episodes = stochastic ? 20000 : 10000;
+  };
+  a.make = make_learner<QLearningAgent>;
+  v.push_back(a);
+
+  a = {};
+  a.name = "double-q";
+  a.description = "Double Q-learning: two tables, each bootstraps from the other (S&B 6.7)";
+  a.params = td_param_list();
+  a.tune = [](Preset& p, bool stochastic) {
+    // Deterministic table: α 0.7, ε 0.7 (constant), Q0 = 20, γ 0.99. The double estimator
+    // Q_other(s', argmax Q_own(s')) stays below max Q(s') until both tables agree on every action
+    // of s', and each real step updates only one of them: with ε 0.1 the non-greedy actions are
+    // tried too rarely for that, and an optimal action left underestimated is never chosen
+    // greedily (the former α 0.5, ε 0.1, Q0 0 ended at a median 7.8967, 1/30 seeds optimal).
+    // Off-policy, so heavy exploration costs nothing in the greedy policy (docs/agents.md).
+    AgentConfig& ag = p.agent;
+    ag.alpha = Schedule::constant(stochastic ? 0.1 : 0.7);
+    if (!stochastic) {
+      ag.epsilon = Schedule::constant(0.7);
+      ag.initial_q = 20.0;
+    }
+    p.train.episodes = stochastic ? 20000 : 10000;
+  };
+  a.make = make_learner<DoubleQAgent>;
+  v.push_back(a);
+
+  a = {};
+  a.name = "dyna-q";
+  a.description = "Dyna-Q / Dyna-Q+: Q-learning plus planning updates from a learnt model (S&B 8.2-8.3)";
+  a.params = params_with(model_param_list(), {param_field("kappa", "Dyna-Q+ exploration bonus kappa*sqrt(tau) in planning; 0 = Dyna-Q", "0",
+                                    ">= 0")});
+  a.tune = [](Preset& p, bool stochastic) {
+    // Optimistic Q0 = 20 plus 50 planning updates per step spread the optimism through the
+    // model; α = 1 on the deterministic table; counts model with expected updates when noisy.
+    // Noisy tables: Q0 = 0 (optimism left on rarely tried pairs misleads the greedy policy) and
+    // ε 0.5 for 5000 episodes: the greedy policy is the optimum of the *empirical* model, so its
+    // loss comes from pairs with few samples; ε 0.1 left ~2.5% of the optimum on the table, ε 0.5
+    // samples the pairs off the greedy path often enough for >= 99% (docs/agents.md).
+    AgentConfig& ag = p.agent;
+    ag.alpha = Schedule::constant(1.0);
+    ag.initial_q = stochastic ? 0.0 : 20.0;
+    ag.planning_steps = 50;
+    ag.model = stochastic ? ModelKind::counts : ModelKind::deterministic;
+    if (stochastic) ag.epsilon = Schedule::constant(0.5);
+    p.train.episodes = stochastic ? 5000 : 500;
+  };
+  a.make = make_learner<DynaQAgent>;
+  v.push_back(a);
+
+  a = {};
+  a.name = "prioritized-sweeping";
+  a.description = "prioritized sweeping: planning updates ordered by priority (S&B 8.4)";
+  a.params = params_with(model_param_list(),
+                  {param_field("priority_threshold", "minimum priority for a pair to enter the queue", "1e-9", ">= 0")});
+  a.tune = [](Preset& p, bool stochastic) {
+    AgentConfig& ag = p.agent;
+    ag.alpha = Schedule::constant(1.0);
+    ag.initial_q = stochastic ? 0.0 : 20.0;
+    ag.planning_steps = 50;
+    ag.model = stochastic ? ModelKind::counts : ModelKind::deterministic;
+    p.train.episodes = stochastic ? 2000 : 500;
+  };
+  a.make = make_learner<PrioritizedSweepingAgent>;
+  v.push_back(a);
+
+  a = {};
+  a.name = "random";
+  a.description = "uniform over the explore mask, never learns (a baseline)";
+  a.params = {param_field("explore", "actions drawn", "all", "all, gym, study")};
+  a.tune = [](Preset& p, bool) {
+    p.agent.gamma = 0.99;
+    p.agent.explore = MaskKind::all;
+    p.agent.exploit = MaskKind::all;
+    p.train.episodes = 1000;
+  };
+  a.make = make_learner<RandomAgent>;
+  v.push_back(a);
+
+  a = {};
+  a.name = "shortest-path";
+  a.description = "BFS on the Taxi map: to the passenger, then to the destination (non-RL baseline)";
+  a.kind = AlgoKind::heuristic;
+  a.taxi_only = true;
+  a.tune = tune_solver_preset;
+  a.solve = [](const SolveArgs& s) {
+    if (!s.taxi) throw Error("shortest-path works only on the taxi env");
+    PlanningResult r;
+    r.policy = shortest_path_policy(*s.taxi);
+    return r;
+  };
+  v.push_back(a);
+
+  a = {};
+  a.name = "value-iteration";
+  a.description = "value iteration on the known table (S&B 4.4)";
+  a.kind = AlgoKind::planner;
+  a.params = planner_param_list();
+  a.tune = tune_solver_preset;
+  a.solve = [](const SolveArgs& s) {
+    ValueIterationOptions vo;
+    vo.gamma = s.config.gamma;
+    vo.tolerance = s.config.tolerance;
+    return value_iteration(s.mdp, vo);
+  };
+  v.push_back(a);
+
+  a = {};
+  a.name = "policy-iteration";
+  a.description = "policy iteration on the known table (S&B 4.3)";
+  a.kind = AlgoKind::planner;
+  a.params = planner_param_list();
+  a.tune = tune_solver_preset;
+  a.solve = [](const SolveArgs& s) {
+    PolicyIterationOptions po;
+    po.gamma = s.config.gamma;
+    po.tolerance = s.config.tolerance;
+    return policy_iteration(s.mdp, po);
+  };
+  v.push_back(a);
+  return v;
+}
+
+// Built-ins first; a deque, so the references handed out stay valid when a program registers more.
+std::deque<AlgorithmInfo>& registry_table() {
+  static std::deque<AlgorithmInfo> t = builtin_algorithms();
+  return t;
+}
+
+const AlgorithmInfo* find_entry(std::string_view name) {
+  for (const AlgorithmInfo& a : registry_table()) {
+    if (a.name == name) return &a;
+  }
+  return nullptr;
+}
+
+template <class Keep>
+std::string joined_names(Keep keep) {
+  std::string s;
+  for (const AlgorithmInfo& a : registry_table()) {
+    if (!keep(a)) continue;
+    if (!s.empty()) s += ", ";
+    s += a.name;
+  }
+  return s;
+}
+
+}  // namespace
+
+const char* algo_kind_name(AlgoKind k) {
+  switch (k) {
+    case AlgoKind::learning: return "learning agent";
+    case AlgoKind::planner: return "planner";
+    case AlgoKind::heuristic: return "heuristic";
+  }
+  return "?";
+}
+
+void register_algorithm(AlgorithmInfo info) {
+  if (info.name.empty()) throw Error("register_algorithm: the algorithm needs a name");
+  if (find_entry(info.name)) throw Error(fmt::format("register_algorithm: '{}' is already registered", info.name));
+  if (info.kind == AlgoKind::learning && !info.make) {
+    throw Error(fmt::format("register_algorithm: learning agent '{}' needs a factory (make)", info.name));
+  }
+  if (info.kind != AlgoKind::learning && !info.solve) {
+    throw Error(fmt::format("register_algorithm: {} '{}' needs a solve function", algo_kind_name(info.kind), info.name));
+  }
+  registry_table().push_back(std::move(info));
+}
+
+const AlgorithmInfo& find_algorithm(std::string_view name) {
+  if (const AlgorithmInfo* a = find_entry(name)) return *a;
+  throw Error(fmt::format("unknown algorithm '{}': expected one of {}", name, algorithm_names()));
+}
+
+bool is_registered_algorithm(std::string_view name) { return find_entry(name) != nullptr; }
+
+std::vector<const AlgorithmInfo*> algorithms() {
+  std::vector<const AlgorithmInfo*> v;
+  for (const AlgorithmInfo& a : registry_table()) v.push_back(&a);
+  return v;
+}
+
+std::string algorithm_names() {
+  return joined_names([](const AlgorithmInfo&) { return true; });
+}
+
+std::string algorithm_names(AlgoKind kind) {
+  return joined_names([kind](const AlgorithmInfo& a) { return a.kind == kind; });
+}
+
+std::string algorithm_help(AlgoKind kind) {
+  std::size_t w = 0;
+  for (const AlgorithmInfo& a : registry_table()) {
+    if (a.kind == kind) w = std::max(w, a.name.size());
+  }
+  std::string s;
+  for (const AlgorithmInfo& a : registry_table()) {
+    if (a.kind != kind) continue;
+    s += fmt::format("  {:<{}}  {}\n", a.name, w, a.description);
+  }
+  return s;
+}
+
+bool is_learning_algo(std::string_view name) { return find_algorithm(name).kind == AlgoKind::learning; }
+
+double own_param(const AgentConfig& config, std::string_view param) {
+  const AlgorithmInfo& info = find_algorithm(config.algo);
+  for (const ParamInfo& p : info.params) {
+    if (p.own && p.name == param) {
+      const auto it = config.params.find(param);
+      return it != config.params.end() ? it->second : p.default_value;
+    }
+  }
+  throw Error(fmt::format("{} has no parameter '{}'", config.algo, param));
+}
+
+}  // namespace smarttaxi

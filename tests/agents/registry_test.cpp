@@ -1,0 +1,212 @@
+// The algorithm registry: a toy algorithm defined in this one file and added with one registry
+// entry trains through the path `smart-taxi train` uses (a TrainingSession from a RunConfig that
+// names it, with checkpoint and resume), and an unknown name is one clear error.
+// docs/adding-an-algorithm.md walks through this file.
+#include "smarttaxi/agents/registry.hpp"
+
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "smarttaxi/agents/presets.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/run_config.hpp"
+#include "smarttaxi/session.hpp"
+
+namespace smarttaxi {
+namespace {
+
+// The toy: always takes the same action (its one parameter, "action"), and counts in its table
+// how often it took each action in each state. A LearningAgent as runner.hpp's `train` drives it,
+// plus q(), greedy() and save_state() / load_state() for the session.
+class AlwaysActionAgent {
+ public:
+  AlwaysActionAgent(std::uint32_t num_states, std::uint32_t num_actions, const AgentConfig& config,
+                    const ActionMasks& /*explore*/, const ActionMasks& /*exploit*/, std::uint64_t /*seed*/)
+      : action_(static_cast<std::uint32_t>(own_param(config, "action"))), counts_(num_states, num_actions, 0.0) {}
+
+  void seed(std::uint64_t) {}
+  void begin_episode(std::int64_t) {}
+  std::uint32_t begin(std::uint32_t s) { return take(s); }
+  std::uint32_t step(std::uint32_t, std::uint32_t, double, std::uint32_t next, bool, bool) { return take(next); }
+  void end_episode() {}
+  double epsilon() const { return 0.0; }
+  double alpha() const { return 0.0; }
+
+  const QTable& q() const { return counts_; }
+  Policy greedy() const { return Policy(counts_.num_states(), action_); }
+  void save_state(ByteWriter& w) const { w.put_vector(counts_.values()); }
+  void load_state(ByteReader& r) { counts_.values() = r.get_finite_doubles(counts_.values().size()); }
+
+ private:
+  std::uint32_t take(std::uint32_t s) {
+    counts_(s, action_) += 1.0;
+    return action_;
+  }
+  std::uint32_t action_;
+  QTable counts_;
+};
+
+// The one registry entry.
+void register_toy() {
+  static const bool once = [] {
+    AlgorithmInfo a;
+    a.name = "always-action";
+    a.description = "a toy: always the same action (the registry test's example)";
+    a.kind = AlgoKind::learning;
+    ParamInfo action;
+    action.name = "action";
+    action.help = "the action taken in every state (0 = South)";
+    action.default_text = "0";
+    action.range = "[0, 5]";
+    action.own = true;
+    action.default_value = 0;
+    action.min = 0;
+    action.max = 5;
+    a.params = {action};
+    a.tune = [](Preset& p, bool) {
+      p.agent.explore = MaskKind::all;
+      p.agent.exploit = MaskKind::all;
+      p.train.episodes = 5;
+    };
+    a.make = make_learner<AlwaysActionAgent>;
+    register_algorithm(a);
+    return true;
+  }();
+  (void)once;
+}
+
+// A run of the toy as `smart-taxi train --algo always-action` resolves it: the tuned preset, then
+// the values given.
+RunConfig toy_run(double action) {
+  register_toy();
+  const Preset p = tuned_preset("always-action");
+  RunConfig c;
+  c.agent = p.agent;
+  c.train = p.train;
+  c.agent.params["action"] = action;
+  c.train.env_seed = 3;
+  return c;
+}
+
+TEST(Registry, AToyAlgorithmTrainsThroughTheSession) {
+  const RunConfig c = toy_run(1);  // always North: -1 a step, never delivers
+  EXPECT_EQ(find_algorithm("always-action").kind, AlgoKind::learning);
+  EXPECT_NE(algorithm_help(AlgoKind::learning).find("always-action  a toy"), std::string::npos);
+  TrainingSession s(c);
+  EXPECT_EQ(s.run(100), 5);
+  ASSERT_EQ(s.episodes().size(), 5U);
+  for (const EpisodeMetrics& m : s.episodes()) {
+    EXPECT_EQ(m.rec.steps, 200);  // the env's TimeLimit
+    EXPECT_DOUBLE_EQ(m.rec.ret, -200.0);
+    EXPECT_TRUE(m.rec.truncated);
+    EXPECT_FALSE(m.rec.success);
+    EXPECT_EQ(m.rec.penalties, 0);
+  }
+  double north = 0, other = 0;
+  for (std::uint32_t st = 0; st < s.q().num_states(); ++st) {
+    for (std::uint32_t a = 0; a < s.q().num_actions(); ++a) (a == 1 ? north : other) += s.q()(st, a);
+  }
+  EXPECT_DOUBLE_EQ(north, 1000.0);  // one count per step: 5 episodes x 200
+  EXPECT_DOUBLE_EQ(other, 0.0);
+  EXPECT_EQ(s.greedy(), Policy(500, 1));
+}
+
+TEST(Registry, AToyRunResumesFromItsCheckpointBitIdentically) {
+  const RunConfig c = toy_run(0);
+  TrainingSession whole(c);
+  whole.run(5);
+
+  TrainingSession first(c);
+  first.run(2);
+  const std::string bytes = first.checkpoint();
+  TrainingSession rest = TrainingSession::resume(c, bytes, "checkpoint.bin");
+  EXPECT_EQ(rest.episodes_done(), 2);
+  rest.run(5);
+  EXPECT_EQ(rest.q(), whole.q());
+  ASSERT_EQ(rest.episodes().size(), whole.episodes().size());
+  for (std::size_t i = 0; i < whole.episodes().size(); ++i) {
+    EXPECT_EQ(rest.episodes()[i].rec.start, whole.episodes()[i].rec.start) << i;
+    EXPECT_EQ(rest.episodes()[i].rec.ret, whole.episodes()[i].rec.ret) << i;
+  }
+  // Another value of its parameter is another run: the checkpoint does not fit it.
+  EXPECT_THROW(TrainingSession::resume(toy_run(1), bytes, "checkpoint.bin"), Error);
+}
+
+TEST(Registry, AToyParameterRoundTripsThroughTomlAndIsValidated) {
+  const RunConfig c = toy_run(2);
+  const std::string text = to_toml(c);
+  EXPECT_NE(text.find("algo = \"always-action\""), std::string::npos);
+  EXPECT_NE(text.find("action = 2.0"), std::string::npos);
+  RunConfig back;
+  apply_toml(back, text, "config.toml");
+  EXPECT_EQ(back.agent.algo, "always-action");
+  EXPECT_DOUBLE_EQ(own_param(back.agent, "action"), 2.0);
+  EXPECT_EQ(to_toml(back), text);
+
+  RunConfig bad = c;
+  bad.agent.params["action"] = 9;
+  EXPECT_THROW(bad.validate(), Error);
+  RunConfig other = c;
+  other.agent.algo = "q-learning";  // q-learning has no parameter 'action'
+  try {
+    other.validate();
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("q-learning has no parameter 'action'"), std::string::npos) << e.what();
+  }
+  // A config without the toy's parameters writes exactly what it wrote before the registry.
+  EXPECT_EQ(to_toml(RunConfig{}).find("action ="), std::string::npos);
+}
+
+TEST(Registry, AnUnknownNameIsOneClearErrorListingTheRegisteredNames) {
+  register_toy();
+  RunConfig c;
+  c.agent.algo = "monte-carlo";
+  try {
+    TrainingSession s(c);
+    FAIL();
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("unknown algorithm 'monte-carlo'"), std::string::npos) << m;
+    for (const AlgorithmInfo* a : algorithms()) EXPECT_NE(m.find(a->name), std::string::npos) << m;
+  }
+  EXPECT_THROW(find_algorithm(""), Error);
+  EXPECT_FALSE(is_registered_algorithm("monte-carlo"));
+  RunConfig from_file;
+  try {
+    apply_toml(from_file, "[agent]\nalgo = \"monte-carlo\"\n", "run.toml");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("run.toml: agent.algo unknown algorithm 'monte-carlo'"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(Registry, RegistrationRefusesDuplicatesAndIncompleteEntries) {
+  register_toy();
+  AlgorithmInfo dup = find_algorithm("always-action");
+  EXPECT_THROW(register_algorithm(dup), Error);
+  AlgorithmInfo no_factory;
+  no_factory.name = "no-factory";
+  EXPECT_THROW(register_algorithm(no_factory), Error);
+  AlgorithmInfo no_solve;
+  no_solve.name = "no-solve";
+  no_solve.kind = AlgoKind::planner;
+  EXPECT_THROW(register_algorithm(no_solve), Error);
+  EXPECT_FALSE(is_registered_algorithm("no-factory"));
+}
+
+TEST(Registry, PlannersAndHeuristicsSolveAndAreNotSessions) {
+  for (const char* name : {"value-iteration", "policy-iteration", "shortest-path"}) {
+    EXPECT_NE(find_algorithm(name).kind, AlgoKind::learning) << name;
+    RunConfig c;
+    c.agent = tuned_preset(name).agent;
+    EXPECT_THROW(TrainingSession s(c), Error) << name;
+  }
+  EXPECT_EQ(algorithm_names(AlgoKind::planner), "value-iteration, policy-iteration");
+  EXPECT_EQ(algorithm_names(AlgoKind::heuristic), "shortest-path");
+}
+
+}  // namespace
+}  // namespace smarttaxi
