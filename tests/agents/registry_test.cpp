@@ -28,7 +28,10 @@ class AlwaysActionAgent {
   void seed(std::uint64_t) {}
   void begin_episode(std::int64_t) {}
   std::uint32_t begin(std::uint32_t s) { return take(s); }
-  std::uint32_t step(std::uint32_t, std::uint32_t, double, std::uint32_t next, bool, bool) { return take(next); }
+  // After the episode's last step the returned action is never taken: not counted.
+  std::uint32_t step(std::uint32_t, std::uint32_t, double, std::uint32_t next, bool terminated, bool truncated) {
+    return terminated || truncated ? action_ : take(next);
+  }
   void end_episode() {}
   double epsilon() const { return 0.0; }
   double alpha() const { return 0.0; }
@@ -92,7 +95,7 @@ RunConfig toy_run(double action) {
 TEST(Registry, AToyAlgorithmTrainsThroughTheSession) {
   const RunConfig c = toy_run(1);  // always North: -1 a step, never delivers
   EXPECT_EQ(find_algorithm("always-action").kind, AlgoKind::learning);
-  EXPECT_NE(algorithm_help(AlgoKind::learning).find("always-action  a toy"), std::string::npos);
+  EXPECT_NE(algorithm_help(AlgoKind::learning).find("a toy: always the same action"), std::string::npos);
   TrainingSession s(c);
   EXPECT_EQ(s.run(100), 5);
   ASSERT_EQ(s.episodes().size(), 5U);

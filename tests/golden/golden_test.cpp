@@ -49,7 +49,7 @@ RunConfig config_of(const Golden& g) {
     c.taxi.is_rainy = env.find("rainy") != std::string::npos;
     c.taxi.fickle_passenger = env.find("fickle") != std::string::npos;
   }
-  const Preset p = tuned_preset(parse_algo(g.algo), c.stochastic());
+  const Preset p = tuned_preset(g.algo, c.stochastic());
   c.agent = p.agent;
   c.train = p.train;
   c.train.episodes = g.episodes;

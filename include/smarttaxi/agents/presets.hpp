@@ -57,10 +57,7 @@ inline const std::string dyna_q = "dyna-q";
 inline const std::string prioritized_sweeping = "prioritized-sweeping";
 }  // namespace Algo
 /// The registered name `name` (throws the registry's error for an unknown one).
-inline const std::string& parse_algo(const std::string& name) {
-  (void)find_algorithm(name);
-  return name;
-}
+inline std::string parse_algo(std::string_view name) { return find_algorithm(name).name; }
 inline const std::string& algo_name(const std::string& algo) { return algo; }
 /// What train_agent returns.
 struct TrainResult {
