@@ -302,7 +302,7 @@ std::string algorithm_names(AlgoKind kind) {
 std::string algorithm_help(AlgoKind kind) {
   std::size_t w = 0;
   for (const AlgorithmInfo& a : registry_table()) {
-    if (a.kind == kind) w = std::max(w, a.name.size());
+    w = std::max(w, a.name.size());  // one column for every kind, so lists of several kinds align
   }
   std::string s;
   for (const AlgorithmInfo& a : registry_table()) {

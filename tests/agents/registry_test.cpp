@@ -6,12 +6,15 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <string>
+#include <unistd.h>
 
 #include "smarttaxi/agents/presets.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/run_config.hpp"
 #include "smarttaxi/session.hpp"
+#include "support/cli.hpp"
 
 namespace smarttaxi {
 namespace {
@@ -209,6 +212,48 @@ TEST(Registry, PlannersAndHeuristicsSolveAndAreNotSessions) {
   }
   EXPECT_EQ(algorithm_names(AlgoKind::planner), "value-iteration, policy-iteration");
   EXPECT_EQ(algorithm_names(AlgoKind::heuristic), "shortest-path");
+}
+
+// `smart-taxi <args>` with its output in temporary files.
+test::CliResult cli(const std::string& args) {
+  const std::filesystem::path tmp = std::filesystem::temp_directory_path();
+  const std::string tag = "smarttaxi-registry-test-" + std::to_string(::getpid());
+  test::CliResult r = test::run_cli_redirected(args, "/dev/null", (tmp / (tag + ".out")).string(),
+                                               (tmp / (tag + ".err")).string());
+  std::filesystem::remove(tmp / (tag + ".out"));
+  std::filesystem::remove(tmp / (tag + ".err"));
+  return r;
+}
+
+TEST(Registry, HelpTextsListTheRegisteredAlgorithms) {
+  // train, compare and sweep list the learning agents with their descriptions, solve the
+  // planners, bench learning all of them: from the registry, not from a list of their own.
+  for (const char* cmd : {"train --help", "compare --help", "sweep --help", "solve --help", "bench learning --help"}) {
+    const test::CliResult r = cli(cmd);
+    ASSERT_EQ(r.status, 0) << cmd << r.err;
+    const std::string text = r.out;
+    for (const AlgorithmInfo* a : algorithms()) {
+      if (a->name == "always-action") continue;  // this binary's own, not the CLI's
+      const bool listed = std::string(cmd).rfind("bench", 0) == 0 ||
+                          (std::string(cmd).rfind("solve", 0) == 0 ? a->kind == AlgoKind::planner
+                                                                    : a->kind == AlgoKind::learning);
+      if (listed) {
+        EXPECT_NE(text.find(a->description), std::string::npos) << cmd << ": " << a->name << "\n" << text;
+      }
+    }
+  }
+}
+
+TEST(Registry, AnUnknownAlgoOnTheCommandLineIsOneLine) {
+  for (const char* cmd : {"train --algo monte-carlo --no-db -q", "compare --algos sarsa,monte-carlo --no-db -q",
+                          "bench learning --algos monte-carlo --no-rainy"}) {
+    const test::CliResult r = cli(cmd);
+    test::expect_one_line_error(r, "unknown algorithm 'monte-carlo': expected one of sarsa, expected-sarsa");
+  }
+  // A planner is not a session; a learner is not a planner.
+  test::expect_one_line_error(cli("train --algo value-iteration --no-db -q"), "does not learn from episodes");
+  test::expect_one_line_error(cli("sweep --algo sarsa --planning-steps 5,10 --no-db -q"),
+                              "sarsa does not read planning_steps");
 }
 
 }  // namespace
