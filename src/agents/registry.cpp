@@ -86,6 +86,7 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
     p.train.episodes = stochastic ? 20000 : 1000;
   };
   a.make = make_learner<SarsaAgent>;
+  a.updates_visited_rows_only = true;
   v.push_back(a);
 
   a = {};
@@ -100,6 +101,7 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
     p.train.episodes = stochastic ? 20000 : 4000;
   };
   a.make = make_learner<ExpectedSarsaAgent>;
+  a.updates_visited_rows_only = true;
   v.push_back(a);
 
   a = {};
@@ -111,6 +113,7 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
     p.train.episodes = stochastic ? 20000 : 10000;
   };
   a.make = make_learner<QLearningAgent>;
+  a.updates_visited_rows_only = true;
   v.push_back(a);
 
   a = {};
@@ -133,6 +136,7 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
     p.train.episodes = stochastic ? 20000 : 10000;
   };
   a.make = make_learner<DoubleQAgent>;
+  a.updates_visited_rows_only = true;
   v.push_back(a);
 
   a = {};
@@ -185,6 +189,7 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
     p.train.episodes = 1000;
   };
   a.make = make_learner<RandomAgent>;
+  a.updates_visited_rows_only = true;
   v.push_back(a);
 
   a = {};

@@ -74,6 +74,8 @@ class Learner {
   virtual const QTable& q() const = 0;
   /// The greedy policy (lowest-index ties, exploit mask).
   virtual Policy greedy() const = 0;
+  /// The masks the greedy choice ranges over (empty = all actions).
+  virtual const ActionMasks& exploit_masks() const = 0;
   /// Everything that changes while training (for checkpoints).
   virtual void save_state(ByteWriter& w) const = 0;
   /// Reads what save_state wrote. Throws smarttaxi::Error on a damaged payload.
@@ -97,6 +99,14 @@ class LearnerOf final : public Learner {
   }
   const QTable& q() const override { return agent_.q(); }
   Policy greedy() const override { return agent_.greedy(); }
+  const ActionMasks& exploit_masks() const override {
+    if constexpr (requires(const Agent& a) { a.policy().exploit; }) {
+      return agent_.policy().exploit;
+    } else {
+      static const ActionMasks all;
+      return all;
+    }
+  }
   void save_state(ByteWriter& w) const override { agent_.save_state(w); }
   void load_state(ByteReader& r) override { agent_.load_state(r); }
   Agent& agent() { return agent_; }
@@ -150,6 +160,9 @@ struct AlgorithmInfo {
   std::function<PlanningResult(const SolveArgs&)> solve;
   /// True if it needs the Taxi map (SolveArgs::taxi), i.e. works on the taxi env only.
   bool taxi_only = false;
+  /// Learning agents: true if an update changes only the Q row of the state it steps from (no
+  /// planning), so an incremental check of the greedy policy may look at the visited rows only.
+  bool updates_visited_rows_only = false;
 };
 
 /// Adds an algorithm (a program's own, at run time). Throws smarttaxi::Error if the name is
