@@ -9,8 +9,6 @@
 ///   in presets.cpp and docs/agents.md).
 #pragma once
 
-#include <algorithm>
-#include <chrono>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -21,8 +19,6 @@
 #include "smarttaxi/agents/runner.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
-#include "smarttaxi/ledger.hpp"
-#include "smarttaxi/metered.hpp"
 
 namespace smarttaxi {
 
@@ -49,9 +45,9 @@ Preset make_preset(std::string_view name, std::string_view algo, bool stochastic
 ActionMasks taxi_masks(const TaxiModel& model, MaskKind k);
 
 // ---------------------------------------------------------------------------------------------
-// Transitional, for apps/cmd_bench_weather.cpp only, until it trains through TrainingSession
-// (helper "weather" converts it): the former names of the algorithm enum and train_agent, as
-// thin wrappers over the registry. Nothing else uses them; remove them with that change.
+// Transitional, for apps/cmd_bench_weather.cpp only (its owner edits it; three lines use these):
+// the former enum's names as registered names. Remove them when that file says "dyna-q",
+// find_algorithm(f.algo).name and p.agent.algo instead.
 namespace Algo {
 inline const std::string dyna_q = "dyna-q";
 inline const std::string prioritized_sweeping = "prioritized-sweeping";
@@ -59,49 +55,6 @@ inline const std::string prioritized_sweeping = "prioritized-sweeping";
 /// The registered name `name` (throws the registry's error for an unknown one).
 inline std::string parse_algo(std::string_view name) { return find_algorithm(name).name; }
 inline const std::string& algo_name(const std::string& algo) { return algo; }
-/// What train_agent returns.
-struct TrainResult {
-  std::string algo;
-  QTable q;
-  Policy policy;
-  std::vector<EpisodeRecord> episodes;
-  TrainSummary summary;
-  double train_seconds = 0;
-};
-/// Trains `cfg.algo` (a learning agent) on a weather env through the registry's learner.
-template <class Env>
-TrainResult train_agent(Env& env, const AgentConfig& cfg, const TrainConfig& tc, const ActionMasks& explore,
-                        const ActionMasks& exploit) {
-  cfg.validate();
-  tc.validate();
-  const AlgorithmInfo& info = find_algorithm(cfg.algo);
-  if (info.kind != AlgoKind::learning) throw Error(cfg.algo + " is not a learning agent");
-  auto learner = info.make(LearnerArgs{env.num_states(), env.num_actions(), cfg, explore, exploit, tc.agent_seed});
-  const TaxiModel* geometry = nullptr;
-  if constexpr (requires { env.inner(); }) geometry = &env.inner().model().geometry();
-  else geometry = &env.model().geometry();
-  FareMeter meter(*geometry, Tariff{});
-  Metered<Env> metered(env, meter);
-  TrainOptions o;
-  o.episodes = tc.episodes;
-  o.max_steps = tc.max_steps;
-  o.env_seed = Seed(tc.env_seed);
-  o.agent_seed = tc.agent_seed;
-  o.start_order = tc.start_order;
-  o.start_seed = tc.env_seed;
-  TrainResult r;
-  r.algo = cfg.algo;
-  r.episodes.reserve(static_cast<std::size_t>(std::min<std::int64_t>(tc.episodes, 1 << 20)));
-  const auto t0 = std::chrono::steady_clock::now();
-  r.summary = learner->train(metered, o, [&](const EpisodeRecord& rec) {
-    r.episodes.push_back(rec);
-    return true;
-  });
-  r.train_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  r.q = learner->q();
-  r.policy = learner->greedy();
-  return r;
-}
 // ---------------------------------------------------------------------------------------------
 
 }  // namespace smarttaxi
