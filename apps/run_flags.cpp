@@ -1,5 +1,8 @@
 #include "run_flags.hpp"
 
+#include <exception>
+#include <string>
+
 #include <toml++/toml.h>
 
 #include <fmt/format.h>
@@ -70,6 +73,10 @@ void RunFlags::add_to(CLI::App& cmd, bool with_algo, bool with_hyper) {
   cmd.add_option("--reward", reward, "Reward: gym (Gymnasium's) or income (money, weather env)")
       ->check(CLI::IsMember({"gym", "income"}));
   cmd.add_option("--checkpoint-every", checkpoint_every, "Write a checkpoint every N episodes (0 = never; default 100)");
+  cmd.add_option("--param", params,
+                 "NAME=VALUE: a parameter of the algorithm's own, one its registry entry declares (repeatable; "
+                 "written to [agent] in config.toml)")
+      ->take_all();
   cmd.add_option("--config", config_file,
                  "A run config (TOML: [env], [agent], [train], [fare], [weather]); a run folder's config.toml "
                  "reproduces that run bit for bit. Flags override it.");
@@ -79,7 +86,7 @@ bool RunFlags::any_given() const {
   return algo || preset || episodes || max_steps || time_limit || alpha || gamma || epsilon || epsilon_decay ||
          epsilon_min || initial_q || planning_steps || seed || explore || exploit || start_order || version || rainy || fickle ||
          rainy_probability || fickle_probability || weather || weather_blind || weather_fixed || reward ||
-         checkpoint_every || !config_file.empty();
+         checkpoint_every || !config_file.empty() || !params.empty();
 }
 
 namespace {
@@ -137,6 +144,21 @@ void apply_agent_flags(const RunFlags& f, RunConfig& c) {
     c.train.agent_seed = *f.seed;
   }
   if (f.checkpoint_every) c.checkpoint_every = *f.checkpoint_every;
+  for (const std::string& p : f.params) {
+    const auto eq = p.find('=');
+    if (eq == std::string::npos || eq == 0) throw Error(fmt::format("--param takes NAME=VALUE, got '{}'", p));
+    const std::string name = p.substr(0, eq);
+    const std::string text = p.substr(eq + 1);
+    std::size_t used = 0;
+    double v = 0;
+    try {
+      v = std::stod(text, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != text.size()) throw Error(fmt::format("--param {}: '{}' is not a number", name, text));
+    c.agent.params[name] = v;  // validate() refuses a name the algorithm does not declare
+  }
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "smarttaxi/run_config.hpp"
 
@@ -33,6 +34,8 @@ struct RunFlags {
   std::optional<std::string> reward;
   std::optional<std::int64_t> checkpoint_every;
   std::string config_file;
+  /// --param NAME=VALUE (repeatable): an algorithm's own parameter (ParamInfo::own).
+  std::vector<std::string> params;
 
   /// Adds the flags. `with_algo` false leaves out --algo (compare takes --algos);
   /// `with_hyper` false leaves out --alpha, --gamma, --epsilon, --epsilon-decay, --planning-steps

@@ -254,6 +254,9 @@ TEST(Registry, AnUnknownAlgoOnTheCommandLineIsOneLine) {
   test::expect_one_line_error(cli("train --algo value-iteration --no-db -q"), "does not learn from episodes");
   test::expect_one_line_error(cli("sweep --algo sarsa --planning-steps 5,10 --no-db -q"),
                               "sarsa does not read planning_steps");
+  // --param sets an algorithm's own parameter: none of the built-ins declares one.
+  test::expect_one_line_error(cli("train --algo sarsa --param action=1 --no-db -q"), "sarsa has no parameter 'action'");
+  test::expect_one_line_error(cli("train --param action --no-db -q"), "--param takes NAME=VALUE");
 }
 
 }  // namespace
