@@ -8,6 +8,8 @@
 
 #include <filesystem>
 #include <string>
+#include <vector>
+
 #include <unistd.h>
 
 #include "smarttaxi/agents/presets.hpp"
@@ -100,9 +102,10 @@ TEST(Registry, AToyAlgorithmTrainsThroughTheSession) {
   EXPECT_EQ(find_algorithm("always-action").kind, AlgoKind::learning);
   EXPECT_NE(algorithm_help(AlgoKind::learning).find("a toy: always the same action"), std::string::npos);
   TrainingSession s(c);
-  EXPECT_EQ(s.run(100), 5);
-  ASSERT_EQ(s.episodes().size(), 5U);
-  for (const EpisodeMetrics& m : s.episodes()) {
+  std::vector<EpisodeMetrics> records;  // as train's run loop sees them
+  EXPECT_EQ(s.run(100, [&](const EpisodeMetrics& m) { records.push_back(m); }), 5);
+  ASSERT_EQ(records.size(), 5U);
+  for (const EpisodeMetrics& m : records) {
     EXPECT_EQ(m.rec.steps, 200);  // the env's TimeLimit
     EXPECT_DOUBLE_EQ(m.rec.ret, -200.0);
     EXPECT_TRUE(m.rec.truncated);
@@ -120,20 +123,24 @@ TEST(Registry, AToyAlgorithmTrainsThroughTheSession) {
 
 TEST(Registry, AToyRunResumesFromItsCheckpointBitIdentically) {
   const RunConfig c = toy_run(0);
+  std::vector<EpisodeMetrics> all, pieces;
+  auto keep = [](std::vector<EpisodeMetrics>& v) { return [&v](const EpisodeMetrics& m) { v.push_back(m); }; };
   TrainingSession whole(c);
-  whole.run(5);
+  whole.run(5, keep(all));
 
   TrainingSession first(c);
-  first.run(2);
+  first.run(2, keep(pieces));
   const std::string bytes = first.checkpoint();
   TrainingSession rest = TrainingSession::resume(c, bytes, "checkpoint.bin");
   EXPECT_EQ(rest.episodes_done(), 2);
-  rest.run(5);
+  rest.run(5, keep(pieces));
   EXPECT_EQ(rest.q(), whole.q());
-  ASSERT_EQ(rest.episodes().size(), whole.episodes().size());
-  for (std::size_t i = 0; i < whole.episodes().size(); ++i) {
-    EXPECT_EQ(rest.episodes()[i].rec.start, whole.episodes()[i].rec.start) << i;
-    EXPECT_EQ(rest.episodes()[i].rec.ret, whole.episodes()[i].rec.ret) << i;
+  ASSERT_EQ(pieces.size(), all.size());
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    EXPECT_EQ(pieces[i].rec.episode, all[i].rec.episode) << i;
+    EXPECT_EQ(pieces[i].rec.start, all[i].rec.start) << i;
+    EXPECT_EQ(pieces[i].rec.ret, all[i].rec.ret) << i;
+    EXPECT_EQ(pieces[i].rec.steps, all[i].rec.steps) << i;
   }
   // Another value of its parameter is another run: the checkpoint does not fit it.
   EXPECT_THROW(TrainingSession::resume(toy_run(1), bytes, "checkpoint.bin"), Error);

@@ -212,7 +212,7 @@ TEST(Presets, EveryAlgorithmTrainsByName) {
       TrainingSession s(c);
       EXPECT_EQ(s.run(100), 20) << a->name;
       EXPECT_EQ(s.greedy().size(), 500U) << a->name;
-      EXPECT_EQ(s.episodes().size(), 20U);
+      EXPECT_EQ(s.episodes_done(), 20);
     } else {
       const PlanningResult r = a->solve(SolveArgs{env.mdp(), p.agent, &env.model()});
       EXPECT_EQ(r.policy.size(), 500U) << a->name;
