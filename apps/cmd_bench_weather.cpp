@@ -12,6 +12,7 @@
 
 #include "cli.hpp"
 #include "smarttaxi/agents.hpp"
+#include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/fare_config.hpp"
 #include "smarttaxi/weather.hpp"
@@ -40,12 +41,15 @@ struct WeatherBenchFlags {
 // The agent settings of the bench: the algorithm's tuned stochastic preset, then the bench's
 // budget and exploration (see the help text and docs/fares-and-weather.md).
 Preset bench_preset(const WeatherBenchFlags& f) {
-  Preset p = tuned_preset(parse_algo(f.algo), /*stochastic=*/true);
+  const AlgorithmInfo& info = find_algorithm(f.algo);
+  Preset p = tuned_preset(info.name, /*stochastic=*/true);
   if (!is_learning_algo(p.agent.algo)) throw Error(fmt::format("--algo must be a learning algorithm, got {}", f.algo));
   if (f.episodes < 1) throw Error(fmt::format("--episodes must be >= 1, got {}", f.episodes));
   p.train.episodes = f.episodes;
   p.agent.epsilon = Schedule::linear(f.epsilon_start, f.epsilon_end, f.episodes);
-  if (p.agent.algo == Algo::dyna_q || p.agent.algo == Algo::prioritized_sweeping) {
+  const bool plans = std::any_of(info.params.begin(), info.params.end(),
+                                 [](const ParamInfo& q) { return q.name == "planning_steps"; });
+  if (plans) {
     p.agent.planning_steps = f.planning_steps;
   } else if (f.planning_steps_set) {
     throw Error(fmt::format("--planning-steps applies to dyna-q and prioritized-sweeping, not {}", f.algo));
@@ -113,7 +117,7 @@ void run_weather_bench(const WeatherBenchFlags& f) {
   const int at99 = st.aware_at(0.99);
   const SampledIncome &sa = st.sampled_aware, &sb = st.sampled_blind, &so = st.sampled_optimal;
   const double wall = st.wall_seconds;
-  const std::string algo = algo_name(p.agent.algo);
+  const std::string& algo = p.agent.algo;
 
   if (f.json) {
     nlohmann::json env;

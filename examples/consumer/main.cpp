@@ -20,7 +20,7 @@ int main() {
 
     // A training run: q-learning on Taxi-v3 (the default env) with the tuned preset.
     smarttaxi::RunConfig config;
-    const smarttaxi::Preset preset = smarttaxi::tuned_preset(smarttaxi::Algo::q_learning, config.stochastic());
+    const smarttaxi::Preset preset = smarttaxi::tuned_preset("q-learning", config.stochastic());
     config.agent = preset.agent;
     config.train = preset.train;
     config.train.episodes = 3000;
@@ -28,7 +28,7 @@ int main() {
     session.run(config.train.episodes);
     const smarttaxi::Assessment a =
         smarttaxi::assess_policy(config, session.mdp(), session.greedy(), /*sample_episodes=*/0);
-    fmt::print("trained {} episodes of {} on {}\n", session.episodes_done(), smarttaxi::algo_name(config.agent.algo),
+    fmt::print("trained {} episodes of {} on {}\n", session.episodes_done(), config.agent.algo,
                config.env_id());
     fmt::print("exact return {:.17g} (optimum {:.17g}), optimal from {} of {} starts\n", a.exact_return, a.optimum,
                a.num_optimal, a.num_starts);

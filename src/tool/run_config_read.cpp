@@ -1,11 +1,15 @@
 #include "smarttaxi/run_config_read.hpp"
 
+#include <algorithm>
 #include <filesystem>
+#include <iterator>
+#include <vector>
 
 #include <toml++/toml.h>
 
 #include <fmt/format.h>
 
+#include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/fare_config.hpp"
@@ -139,11 +143,33 @@ void apply_toml(RunConfig& c, std::string_view text, std::string_view source) {
   env.get("max_episode_steps", c.taxi.max_episode_steps);
   env.get_str("reward", [&](std::string_view v) { c.reward = parse_reward_mode(v); });
 
-  TableReader ag(sub_table(doc, "agent", source), "agent.", source);
-  ag.known({"algo", "alpha", "epsilon", "gamma", "initial_q", "explore", "exploit", "random_ties", "planning_steps", "model",
-            "kappa", "priority_threshold", "tolerance", "lambda"});
+  const toml::table& agent_table = sub_table(doc, "agent", source);
+  TableReader ag(agent_table, "agent.", source);
+  // The AgentConfig fields, and the own parameters (ParamInfo::own) of every registered algorithm.
+  std::vector<std::string> own;
+  for (const AlgorithmInfo* info : algorithms()) {
+    for (const ParamInfo& p : info->params) {
+      if (p.own) own.push_back(p.name);
+    }
+  }
+  for (const auto& [k, v] : agent_table) {
+    static constexpr std::string_view kFields[] = {"algo",  "alpha",          "epsilon", "gamma", "initial_q",
+                                                   "explore", "exploit",      "random_ties", "planning_steps",
+                                                   "model", "kappa", "priority_threshold", "tolerance", "lambda"};
+    const std::string_view key = k.str();
+    if (std::find(std::begin(kFields), std::end(kFields), key) == std::end(kFields) &&
+        std::find(own.begin(), own.end(), key) == own.end()) {
+      ag.fail(key, "is not a known key");
+    }
+  }
   AgentConfig& a = c.agent;
-  ag.get_str("algo", [&](std::string_view v) { a.algo = parse_algo(v); });
+  ag.get_str("algo", [&](std::string_view v) { a.algo = find_algorithm(v).name; });
+  for (const std::string& name : own) {
+    if (!agent_table.get(name)) continue;
+    double value = 0;
+    ag.get(name, value);
+    a.params[name] = value;
+  }
   ag.get("alpha", a.alpha);
   ag.get("epsilon", a.epsilon);
   ag.get("gamma", a.gamma);

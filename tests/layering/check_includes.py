@@ -8,7 +8,7 @@
 A module is a folder of src/ (agents, env, fare, weather, ..., tool). A header belongs to the
 module whose sources implement it: a source implements the header it includes first if it is
 named after it (src/weather/fare_weather_toml.cpp implements smarttaxi/fare_weather_toml.hpp,
-src/experiment/run_config_core.cpp smarttaxi/run_config.hpp, src/weather/masks.cpp
+src/experiment/run_config_core.cpp smarttaxi/run_config.hpp, src/experiment/weather_masks.cpp
 smarttaxi/weather_masks.hpp). A header no source implements
 belongs to its folder under include/smarttaxi/ (agents/dyna.hpp: agents) or, at the top, to a
 module of its own name (metered.hpp: metered). Module A depends on module B if a header
