@@ -16,6 +16,7 @@
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/progress.hpp"
+#include "smarttaxi/run_folder.hpp"
 #include "smarttaxi/session.hpp"
 
 namespace smarttaxi::cli {
@@ -48,6 +49,7 @@ int train_main(const TrainOpts& o) {
   RunConfig config;
   fs::path dir;
   std::unique_ptr<TrainingSession> session;
+  std::unique_ptr<RunWriter> writer;  // the run's logs and checkpoints
   RunMeta meta;
   meta.command_line = g_command_line;
   meta.started_at = utc_now();
@@ -62,8 +64,10 @@ int train_main(const TrainOpts& o) {
       throw Error(fmt::format("run '{}' has already finished (see {}/summary.json)", o.resume, dir.string()));
     }
     if (fs::exists(dir / "checkpoint.bin", ec)) {
+      LogPositions logs;
       session = std::make_unique<TrainingSession>(TrainingSession::resume(
-          config, read_file(dir / "checkpoint.bin"), (dir / "checkpoint.bin").string()));
+          config, read_file(dir / "checkpoint.bin"), (dir / "checkpoint.bin").string(), &logs));
+      writer = std::make_unique<RunWriter>(RunWriter::resume(dir, logs));
     } else {
       session = std::make_unique<TrainingSession>(config);  // killed before its first checkpoint
     }
@@ -102,6 +106,7 @@ int train_main(const TrainOpts& o) {
     ensure_writable_dir(dir);
     write_file_atomic(dir / "config.toml", to_toml(config));
   }
+  if (!writer) writer = std::make_unique<RunWriter>(RunWriter::start(dir));
 
   std::int64_t run_id = 0;
   bool stored_finished = false;  // the store has it finished (the run folder was not complete)
@@ -140,22 +145,18 @@ int train_main(const TrainOpts& o) {
     }
   } mark_failed{stored_finished ? nullptr : store.get(), run_id};
 
-  // Exact check of the greedy policy after each episode (deterministic env only: cheap).
+  // Exact check of the greedy policy after each episode (deterministic env only; incremental).
   session->track_first_optimal(1);
   const std::int64_t total = config.train.episodes;
   Progress progress(total, "train", "episodes", !o.quiet);
   progress.add(session->episodes_done());
-  const std::int64_t chunk = config.checkpoint_every > 0 ? config.checkpoint_every : total;
-  while (!session->finished() && !StopSignals::requested()) {
-    session->run_while(chunk, [&](const EpisodeMetrics&) {
-      progress.add(1);
-      return !StopSignals::requested();
-    });
-    if (config.checkpoint_every > 0) write_file_atomic(dir / "checkpoint.bin", session->checkpoint());
-  }
+  writer->train(*session, total, [&](const EpisodeMetrics&) {
+    progress.add(1);
+    return !StopSignals::requested();
+  });
   progress.finish();
   if (!session->finished()) {  // stopped by SIGINT/SIGTERM at an episode boundary
-    write_file_atomic(dir / "checkpoint.bin", session->checkpoint());
+    writer->checkpoint(*session, true);
     if (store && !stored_finished) store->set_status(run_id, "interrupted");
     mark_failed.store = nullptr;
     std::string again = "smart-taxi train --resume " + dir.string();
@@ -168,16 +169,17 @@ int train_main(const TrainOpts& o) {
 
   meta.finished_at = utc_now();
   const RunSummary summary = summarize(*session);
-  write_file_atomic(dir / "checkpoint.bin", session->checkpoint());
+  writer->checkpoint(*session, true);
   // The store first, the run folder (summary.json last) after: a kill in between leaves a
   // folder without summary.json, which --resume completes. The other order would leave the
-  // store's run "running" for good, as --resume refuses a folder with a summary.
+  // store's run "running" for good, as --resume refuses a folder with a summary. The store's
+  // rows are read back from the logs.
   if (store) {
     store->finish_run(run_id, "finished", summary.train_seconds, summary_json(config, meta, summary),
-                      episode_rows(*session), trip_rows(*session));
+                      episode_rows(writer->metrics_path()), trip_rows(writer->trips_path()));
     mark_failed.store = nullptr;
   }
-  write_run_outputs(dir, *session, meta, summary, !o.no_plots);
+  write_run_outputs(dir, *session, *writer, meta, summary, !o.no_plots);
   print_summary(stdout, config, summary);
   fmt::print("\nwrote {}/: config.toml metrics.csv summary.json q_table.csv q_table.bin trips.csv checkpoint.bin{}\n",
              dir.string(), o.no_plots ? "" : " learning_curve.png steps.png income.png");

@@ -47,13 +47,12 @@ void try_resume(std::string_view bytes) {
   for (const RunConfig& config : configs()) {
     if (h.env_id != config.env_id()) continue;
     try {
-      TrainingSession s = TrainingSession::resume(config, bytes, "checkpoint.bin");
-      // Read back everything a resumed run reads: the records, the ledger, the table.
-      double sum = 0;
-      for (const EpisodeMetrics& m : s.episodes()) {
-        sum += m.rec.ret + m.rec.steps + m.rec.penalties + (m.rec.success ? 1 : 0) + (m.rec.truncated ? 1 : 0) +
-               static_cast<double>(m.fare + m.cost + m.weather);  // resume checked these add up
-      }
+      LogPositions logs;
+      TrainingSession s = TrainingSession::resume(config, bytes, "checkpoint.bin", &logs);
+      // Read back everything a resumed run reads: the sums, the log positions, the table.
+      const EpisodeStats& st = s.stats();
+      double sum = st.return_sum() + st.tail_sum() + static_cast<double>(st.steps() + st.successes() + st.penalties()) +
+                   static_cast<double>(logs.metrics.bytes + logs.metrics.rows + logs.trips.bytes + logs.trips.rows);
       (void)sum;
       (void)s.meter();
       (void)s.greedy();

@@ -21,6 +21,7 @@
 
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "smarttaxi/binfile.hpp"
@@ -75,12 +76,15 @@ struct EpisodeIncome {
   IncomeTotals totals;
 };
 
-/// The fare meter. Cheap per step: no allocation except one ledger row per completed trip (and
-/// one episode row per episode).
+/// The fare meter. Cheap per step: no allocation except one row per completed trip of the
+/// current episode (and, keeping its history, one ledger row per trip and one row per episode).
 class FareMeter {
  public:
+  /// Whether the meter keeps every trip and episode row (`ledger()`, `episodes()`): its memory
+  /// then grows with the episodes. Without, it keeps the totals and the current episode's trips.
+  enum class History : std::uint8_t { keep, none };
   /// The meter keeps a pointer to `model` (geometry only), which must outlive it.
-  FareMeter(const TaxiModel& model, const Tariff& tariff);
+  FareMeter(const TaxiModel& model, const Tariff& tariff, History history = History::keep);
 
   /// Starts an episode (closing the previous one if still open).
   void begin_episode();
@@ -101,20 +105,24 @@ class FareMeter {
   /// Totals by weather (steps and costs by the step's weather, fares and trips by drop-off weather,
   /// unpaid trips by the weather at the episode's end).
   const PerWeather<IncomeTotals>& by_weather() const { return by_weather_; }
-  /// Completed trips, in order.
+  /// Trips completed in the current (or last) episode, in order.
+  const std::vector<TripRecord>& episode_trips() const { return episode_trips_; }
+  /// Episodes closed so far.
+  long long episodes_closed() const { return episode_index_ + (in_episode_ ? 0 : 1); }
+  /// Completed trips, in order (History::keep; empty otherwise).
   const std::vector<TripRecord>& ledger() const { return ledger_; }
-  /// Closed episodes, in order.
+  /// Closed episodes, in order (History::keep; empty otherwise).
   const std::vector<EpisodeIncome>& episodes() const { return episodes_; }
-  /// Sum of the ledger rows' fares (for reconciliation).
+  /// Sum of the ledger rows' fares (for reconciliation; History::keep).
   Cents ledger_fare_total() const;
   const Tariff& tariff() const { return tariff_; }
   /// A trip is open (passenger aboard or paused after a wrong-letter drop-off).
   bool trip_open() const { return open_; }
 
-  /// Appends the meter (totals, ledger, episode rows) to a checkpoint payload. Only between
-  /// episodes (after end_episode), when no trip is open.
+  /// Appends the meter (its totals: a History::none meter has no rows to save) to a checkpoint
+  /// payload. Only between episodes (after end_episode), when no trip is open.
   void save_state(ByteWriter& w) const;
-  /// Reads what save_state wrote. Throws smarttaxi::Error on a damaged payload.
+  /// Reads what save_state wrote (History::none). Throws smarttaxi::Error on a damaged payload.
   void load_state(ByteReader& r);
 
  private:
@@ -123,6 +131,7 @@ class FareMeter {
 
   const TaxiModel* model_;
   Tariff tariff_;
+  History history_;
   long long episode_index_ = -1;
   bool in_episode_ = false;
   bool open_ = false;
@@ -133,11 +142,19 @@ class FareMeter {
   IncomeTotals episode_;
   IncomeTotals cumulative_;
   PerWeather<IncomeTotals> by_weather_{};
+  std::vector<TripRecord> episode_trips_;
   std::vector<TripRecord> ledger_;
   std::vector<EpisodeIncome> episodes_;
 };
 
 /// The ledger as CSV (header + one row per trip); money in dollars with two decimals.
 std::string ledger_csv(const std::vector<TripRecord>& ledger);
+/// ledger_csv's header line (with its line break).
+std::string_view ledger_csv_header();
+/// Appends one ledger_csv row (with its line break) to `out`: the same text, fast (no
+/// allocation once `out` has room), for logs written as trips end.
+void append_ledger_csv_row(std::string& out, const TripRecord& r);
+/// Appends `c` as format_dollars writes it ("-1.05", "12.30").
+void append_dollars(std::string& out, Cents c);
 
 }  // namespace smarttaxi

@@ -3,9 +3,17 @@
 /// per-episode metrics (metrics.csv), a summary (summary.json), the Q-table (q_table.csv and
 /// q_table.bin), the trip ledger (trips.csv), plots (learning_curve.png, steps.png, income.png)
 /// and the latest checkpoint (checkpoint.bin). Every file is written whole or not at all.
+///
+/// While a run trains, its records go as episodes end to two append-only logs,
+/// metrics.csv.part and trips.csv.part (the rows so far; a reader of a run in progress reads
+/// those), renamed to metrics.csv and trips.csv when the run has finished. A checkpoint holds
+/// where the logs stood; a resume cuts them back there and appends, so a run killed at any
+/// moment and resumed writes the same files as an uninterrupted one.
 #pragma once
 
+#include <chrono>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -43,7 +51,8 @@ struct RunSummary {
 };
 
 /// Computes the summary of a session (its assessment included; the first optimal episode and its
-/// steps as the session tracked them, see TrainingSession::track_first_optimal).
+/// steps as the session tracked them, see TrainingSession::track_first_optimal), from its running
+/// sums.
 RunSummary summarize(const TrainingSession& session);
 
 /// The version string of this build ("smart-taxi 0.1.0").
@@ -57,21 +66,110 @@ std::string exact_evaluation_json(const Assessment& a);
 /// summary.json's "income" object (the totals; per weather on a weather env), as compact JSON
 /// text (`eval --json` shows the same object).
 std::string income_json(const RunConfig& config, const RunSummary& s);
-/// metrics.csv's text: episode,return,steps,penalties,success,truncated,epsilon,alpha,fare,income,weather
+/// metrics.csv's text: episode,return,steps,penalties,success,truncated,epsilon,alpha,fare,income,weather,start
 std::string metrics_csv(const std::vector<EpisodeMetrics>& episodes);
-/// trips.csv's text (the fare meter's ledger).
-std::string trips_csv(const FareMeter& meter);
+/// metrics.csv's header line (with its line break).
+std::string_view metrics_csv_header();
+/// Appends metrics.csv rows to a string, fast (the formatted ε and α of the previous row are
+/// reused while they stay the same).
+class MetricsRowWriter {
+ public:
+  void append(std::string& out, const EpisodeMetrics& m);
 
-/// Writes every output file of a finished session into `dir` (which must exist). With `plots`
-/// false the PNG plots are skipped (sweeps of many runs).
-void write_run_outputs(const std::filesystem::path& dir, const TrainingSession& session, const RunMeta& meta,
-                       const RunSummary& summary, bool plots = true);
+ private:
+  double epsilon_ = 0, alpha_ = 0;
+  std::string epsilon_text_ = "0.0", alpha_text_ = "0.0";
+};
 
-/// Writes the learning curve, steps and income plots of `episodes` into `dir`.
-void write_run_plots(const std::filesystem::path& dir, const std::string& title, const std::vector<EpisodeMetrics>& episodes);
+/// A row of metrics.csv as read back (money in cents).
+struct MetricsRow {
+  std::int64_t episode = 0;
+  double ret = 0;
+  std::int64_t steps = 0;
+  std::int64_t penalties = 0;
+  bool success = false;
+  bool truncated = false;
+  double epsilon = 0;
+  double alpha = 0;
+  Cents fare = 0;
+  Cents income = 0;
+  std::string weather;
+  std::int64_t start = 0;
+};
+/// Calls `f` with each row of the metrics log or file at `path`, in order. Throws
+/// smarttaxi::Error naming the file and line on a row this tool does not write.
+void for_each_metrics_row(const std::filesystem::path& path, const std::function<void(const MetricsRow&)>& f);
+/// Calls `f` with each row of the trips log or file at `path` (as a store row), in order.
+void for_each_trip_row(const std::filesystem::path& path, const std::function<void(const TripRow&)>& f);
 
-/// The store rows of a session (episodes and trips).
-std::vector<EpisodeRow> episode_rows(const TrainingSession& session);
-std::vector<TripRow> trip_rows(const TrainingSession& session);
+/// The logs and checkpoints of a run training in its folder.
+class RunWriter {
+ public:
+  /// Durable checkpoints (logs, checkpoint and folder flushed to disk) at most this far apart
+  /// while training; every checkpoint survives a kill of the process.
+  static constexpr std::chrono::seconds kDurableEvery{5};
+
+  /// Starts the logs of a fresh run in `dir` (which must exist); logs of an earlier start that
+  /// was killed before its first checkpoint are replaced.
+  static RunWriter start(const std::filesystem::path& dir);
+  /// Continues the logs of a run resumed from a checkpoint that recorded `at`: they are cut back
+  /// to it. Throws smarttaxi::Error if a log is missing or does not hold what the checkpoint says.
+  static RunWriter resume(const std::filesystem::path& dir, const LogPositions& at);
+  RunWriter(RunWriter&& o) noexcept;
+  RunWriter& operator=(RunWriter&&) = delete;
+  ~RunWriter();
+
+  /// Appends an episode's records (its metrics row and its trips).
+  void append(const EpisodeMetrics& m, const std::vector<TripRecord>& trips);
+  /// Where the logs stand, rows not yet written out included.
+  LogPositions positions() const;
+  /// Writes the rows kept in memory out to the logs.
+  void flush();
+  /// Flushes the logs and writes `session`'s checkpoint.bin with their positions. `durable`: on
+  /// disk before returning (else only if the last durable one is kDurableEvery old).
+  void checkpoint(const TrainingSession& session, bool durable);
+  /// Trains up to `max_episodes` more episodes of `session`, every record appended, a checkpoint
+  /// after each config.checkpoint_every episodes (none if 0); stops after an episode for which
+  /// `keep_going` returns false. Returns the episodes run.
+  std::int64_t train(TrainingSession& session, std::int64_t max_episodes,
+                     const std::function<bool(const EpisodeMetrics&)>& keep_going = {});
+  /// The run has finished: the logs are flushed to disk and become metrics.csv and trips.csv.
+  void finish();
+  /// The logs' current paths (metrics.csv.part / trips.csv.part, after finish metrics.csv / trips.csv).
+  std::filesystem::path metrics_path() const;
+  std::filesystem::path trips_path() const;
+
+ private:
+  struct Log {
+    std::filesystem::path part, final;
+    int fd = -1;
+    std::string buffer;  // rows not yet written to fd
+    LogMark mark;        // buffer included
+    bool finished = false;
+  };
+  explicit RunWriter(const std::filesystem::path& dir);
+  void write_out(Log& log);
+
+  std::filesystem::path dir_;
+  Log metrics_, trips_;
+  MetricsRowWriter rows_;
+  std::chrono::steady_clock::time_point last_durable_;
+};
+
+/// Writes every output file of a finished session into `dir` (which must exist) except the
+/// logs, which `writer` finishes (metrics.csv, trips.csv). With `plots` false the PNG plots are
+/// skipped (sweeps of many runs).
+void write_run_outputs(const std::filesystem::path& dir, const TrainingSession& session, RunWriter& writer,
+                       const RunMeta& meta, const RunSummary& summary, bool plots = true);
+
+/// Writes the learning curve, steps and income plots of the metrics file `metrics` into `dir`.
+void write_run_plots(const std::filesystem::path& dir, const std::string& title, const std::filesystem::path& metrics);
+
+/// The store rows of a run from its logs (episodes and trips).
+std::vector<EpisodeRow> episode_rows(const std::filesystem::path& metrics);
+std::vector<TripRow> trip_rows(const std::filesystem::path& trips);
+/// A store row of an episode's metrics, and of a trip.
+EpisodeRow episode_row(const EpisodeMetrics& m);
+TripRow trip_row(const TripRecord& t);
 
 }  // namespace smarttaxi

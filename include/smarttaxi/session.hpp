@@ -1,11 +1,14 @@
 /// @file session.hpp
 /// One training run that can stop and go on: the env (Taxi, weather or weather-blind), the
-/// agent, the fare meter and the per-episode records, with a checkpoint of everything that
-/// changes (Q-tables, every generator's state, the learnt model, counters, metrics). Training N
-/// episodes, checkpointing, and resuming the rest gives a Q-table bit-identical to training all
-/// at once.
+/// agent, the fare meter and running sums over the episodes, with a checkpoint of everything
+/// that changes (Q-tables, every generator's state, the learnt model, counters, sums, and where
+/// the run's append-only logs stood). Training N episodes, checkpointing, and resuming the rest
+/// gives a Q-table bit-identical to training all at once. The session keeps no history: each
+/// episode's record (and its trips) goes to the caller as the episode ends, so its memory is
+/// bounded by the agent and the world, not by the episodes.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -14,6 +17,7 @@
 #include <vector>
 
 #include "smarttaxi/agents/qtable.hpp"
+#include "smarttaxi/binfile.hpp"
 #include "smarttaxi/agents/runner.hpp"
 #include "smarttaxi/fare.hpp"
 #include "smarttaxi/ledger.hpp"
@@ -29,6 +33,53 @@ struct EpisodeMetrics {
   int weather = -1; ///< weather at the episode's start (0..2), -1 without weather
 };
 
+/// Sums over a run's episodes, in episode order: what a summary needs of the history (the same
+/// additions in the same order as summing the records afterwards).
+class EpisodeStats {
+ public:
+  /// Episodes whose returns `tail_sum` adds up.
+  static constexpr std::size_t kTail = 100;
+  void add(const EpisodeRecord& r);
+  std::int64_t episodes() const { return episodes_; }
+  /// Sum of the returns, first episode first.
+  double return_sum() const { return return_sum_; }
+  std::int64_t steps() const { return steps_; }
+  std::int64_t successes() const { return successes_; }
+  std::int64_t penalties() const { return penalties_; }
+  /// Episodes in the tail: min(100, episodes).
+  std::size_t tail_size() const;
+  /// Sum of the last tail_size() returns, oldest first (0.0 plus each in turn).
+  double tail_sum() const;
+
+  /// Checkpoint payload.
+  void save_state(ByteWriter& w) const;
+  /// Reads what save_state wrote; throws smarttaxi::Error (naming `what`) unless it is sane.
+  void load_state(ByteReader& r, const std::string& what);
+
+ private:
+  std::int64_t episodes_ = 0;
+  double return_sum_ = 0;
+  std::int64_t steps_ = 0;
+  std::int64_t successes_ = 0;
+  std::int64_t penalties_ = 0;
+  std::array<double, kTail> tail_{};  // ring: episode e's return at e % kTail
+};
+
+/// Where one append-only log of a run stood: its length in bytes and its data rows.
+struct LogMark {
+  std::uint64_t bytes = 0;
+  std::uint64_t rows = 0;
+  bool operator==(const LogMark&) const = default;
+};
+/// Where a run's logs (metrics.csv: one row per episode, trips.csv: one per trip) stood when a
+/// checkpoint was taken, so that a resume cuts them back there and appends.
+struct LogPositions {
+  bool kept = false;  ///< the run keeps logs (false: both marks are zero)
+  LogMark metrics;
+  LogMark trips;
+  bool operator==(const LogPositions&) const = default;
+};
+
 /// A training run in progress.
 class TrainingSession {
  public:
@@ -40,15 +91,17 @@ class TrainingSession {
   TrainingSession& operator=(TrainingSession&&) noexcept;
 
   /// Trains up to `max_episodes` more episodes (never past config.train.episodes); calls
-  /// `on_episode` after each. Returns the number run.
+  /// `on_episode` after each (meter().episode_trips() then holds the episode's trips). Returns
+  /// the number run.
   std::int64_t run(std::int64_t max_episodes, const std::function<void(const EpisodeMetrics&)>& on_episode = {});
   /// As `run`, but stops after the first episode for which `keep_going` returns false (an
   /// episode boundary: a checkpoint then resumes to the same result). Returns the number run.
   std::int64_t run_while(std::int64_t max_episodes, const std::function<bool(const EpisodeMetrics&)>& keep_going);
   /// On a deterministic env, checks after every `every`-th episode (episode index + 1 a
   /// multiple of `every`) whether the greedy policy is exactly optimal from every start, until it
-  /// is; 0 = no checks (the default; stochastic envs are never checked). The check's time is not
-  /// training time. The result is kept in checkpoints, so a resumed run reports what the
+  /// is; 0 = no checks (the default; stochastic envs are never checked). The check is
+  /// incremental (GreedyOptimalityTracker: only the starts whose greedy path an update changed
+  /// are rolled out again) with the answer of a full check. Its time is not training time. The result is kept in checkpoints, so a resumed run reports what the
   /// uninterrupted one would (call this again after `resume`).
   void track_first_optimal(int every = 1);
   /// Index of the first checked episode after which the greedy policy was exactly optimal; -1 if
@@ -57,27 +110,33 @@ class TrainingSession {
   /// Env steps up to and including that episode; -1 likewise.
   std::int64_t steps_to_optimal() const;
   /// Episodes trained so far.
-  std::int64_t episodes_done() const;
+  std::int64_t episodes_done() const { return stats().episodes(); }
+  /// Sums over the episodes so far.
+  const EpisodeStats& stats() const;
   /// All episodes are done.
   bool finished() const { return episodes_done() >= config_.train.episodes; }
   /// Wall time spent training in `run`, callbacks excluded (summed over a resumed run).
   double train_seconds() const;
 
-  /// The checkpoint file bytes (binfile kind checkpoint, env id and sizes in the header).
-  std::string checkpoint() const;
-  /// Restores a session from a checkpoint of a run with the same `config`. Throws
-  /// smarttaxi::Error if the file is not a checkpoint of this run (env, sizes, algorithm,
-  /// config) or is damaged.
-  static TrainingSession resume(const RunConfig& config, std::string_view bytes, const std::string& what);
+  /// The checkpoint file bytes (binfile kind checkpoint, env id and sizes in the header), with
+  /// where the run's logs stand (`logs.kept`: their rows must be one per episode and one per
+  /// trip so far). Between episodes only.
+  std::string checkpoint(const LogPositions& logs = {}) const;
+  /// Restores a session from a checkpoint of a run with the same `config`, and where its logs
+  /// stood (into `logs` if given). Throws smarttaxi::Error if the file is not a checkpoint of
+  /// this run (env, sizes, algorithm, config) or is damaged.
+  static TrainingSession resume(const RunConfig& config, std::string_view bytes, const std::string& what,
+                                LogPositions* logs = nullptr);
 
   const RunConfig& config() const { return config_; }
   /// The agent's table (what it acts greedily on).
   const QTable& q() const;
   /// The greedy policy (lowest-index ties, exploit mask).
   Policy greedy() const;
-  /// Per-episode records, in order.
-  const std::vector<EpisodeMetrics>& episodes() const;
-  /// The fare meter (ledger, cumulative and per-weather income).
+  /// The record of the last episode trained (all zero before the first).
+  const EpisodeMetrics& last_episode() const;
+  /// The fare meter (cumulative and per-weather income, the last episode's trips; it keeps no
+  /// ledger: the trips go to the caller as episodes end).
   const FareMeter& meter() const;
   /// The env's table (for exact evaluation of the greedy policy).
   const TabularMdp& mdp() const;

@@ -112,8 +112,15 @@ BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
     s.track_first_optimal(std::max(1, o.optimal_check_every));
     std::vector<double> returns;
     if (o.keep_returns) returns.reserve(static_cast<std::size_t>(c.train.episodes));
+    // The store's rows, as the episodes end (the session keeps no history).
+    std::vector<EpisodeRow> episodes;
+    std::vector<TripRow> trips;
     s.run_while(c.train.episodes, [&](const EpisodeMetrics& m) {
       if (o.keep_returns) returns.push_back(m.rec.ret);
+      if (store) {
+        episodes.push_back(episode_row(m));
+        for (const TripRecord& t : s.meter().episode_trips()) trips.push_back(trip_row(t));
+      }
       return !stop_asked(o);
     });
     if (!s.finished()) {  // stopped between two episodes: nothing of it is kept
@@ -123,8 +130,7 @@ BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
     const RunSummary summary = summarize(s);
     meta.finished_at = utc_now();
     if (store) {
-      store->finish_run(id, "finished", summary.train_seconds, summary_json(c, meta, summary), episode_rows(s),
-                        trip_rows(s));
+      store->finish_run(id, "finished", summary.train_seconds, summary_json(c, meta, summary), episodes, trips);
     }
     BatchResult r = from_summary(summary);
     r.returns = std::move(returns);

@@ -1,11 +1,24 @@
 #include "smarttaxi/run_folder.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <bit>
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <random>
+
 #include <nlohmann/json.hpp>
 
 #include <fmt/format.h>
 
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/binfile.hpp"
+#include "smarttaxi/error.hpp"
 #include "smarttaxi/format.hpp"
 #include "smarttaxi/plot.hpp"
 
@@ -59,25 +72,17 @@ std::string income_json(const RunConfig& config, const RunSummary& s) { return i
 
 RunSummary summarize(const TrainingSession& session) {
   RunSummary s;
-  const auto& eps = session.episodes();
-  s.episodes = static_cast<std::int64_t>(eps.size());
-  double sum = 0, last = 0, steps = 0, succ = 0;
-  const std::size_t tail = std::min<std::size_t>(100, eps.size());
-  for (std::size_t i = 0; i < eps.size(); ++i) {
-    const EpisodeRecord& r = eps[i].rec;
-    sum += r.ret;
-    steps += r.steps;
-    succ += r.success ? 1 : 0;
-    s.penalties += r.penalties;
-    if (i + tail >= eps.size()) last += r.ret;
-  }
-  s.total_steps = static_cast<std::int64_t>(steps);
-  if (!eps.empty()) {
-    const auto n = static_cast<double>(eps.size());
-    s.mean_return = sum / n;
-    s.mean_steps = steps / n;
-    s.success_rate = succ / n;
-    s.last100_mean_return = last / static_cast<double>(tail);
+  const EpisodeStats& st = session.stats();
+  s.episodes = st.episodes();
+  s.total_steps = st.steps();
+  s.penalties = st.penalties();
+  if (s.episodes > 0) {
+    // The sums as a loop over the records makes them: steps and successes are exact in a double.
+    const auto n = static_cast<double>(s.episodes);
+    s.mean_return = st.return_sum() / n;
+    s.mean_steps = static_cast<double>(st.steps()) / n;
+    s.success_rate = static_cast<double>(st.successes()) / n;
+    s.last100_mean_return = st.tail_sum() / static_cast<double>(st.tail_size());
   }
   s.exact = assess_policy(session.config(), session.mdp(), session.greedy());
   s.income = session.meter().cumulative();
@@ -124,34 +129,254 @@ std::string summary_json(const RunConfig& c, const RunMeta& meta, const RunSumma
   return j.dump(2) + "\n";
 }
 
-std::string metrics_csv(const std::vector<EpisodeMetrics>& episodes) {
-  fmt::memory_buffer out;
-  fmt::format_to(std::back_inserter(out), "episode,return,steps,penalties,success,truncated,epsilon,alpha,fare,income,weather,start\n");
-  for (const EpisodeMetrics& m : episodes) {
-    const EpisodeRecord& r = m.rec;
-    fmt::format_to(std::back_inserter(out), "{},{},{},{},{:d},{:d},{},{},{},{},{},{}\n", r.episode, number_repr(r.ret), r.steps,
-                   r.penalties, r.success, r.truncated, python_float_repr(r.epsilon), python_float_repr(r.alpha),
-                   format_dollars(m.fare), format_dollars(m.fare - m.cost),
-                   m.weather < 0 ? "" : weather_name(weather_from_index(m.weather)), r.start);
-  }
-  return fmt::to_string(out);
+std::string_view metrics_csv_header() {
+  return "episode,return,steps,penalties,success,truncated,epsilon,alpha,fare,income,weather,start\n";
 }
 
-std::string trips_csv(const FareMeter& meter) { return ledger_csv(meter.ledger()); }
+namespace {
 
-void write_run_plots(const std::filesystem::path& dir, const std::string& title, const std::vector<EpisodeMetrics>& eps) {
-  if (eps.empty()) return;
+void append_metrics_int(std::string& out, long long v) {
+  char buf[24];
+  const auto res = std::to_chars(buf, buf + sizeof buf, v);
+  out.append(buf, res.ptr);
+}
+
+}  // namespace
+
+void MetricsRowWriter::append(std::string& out, const EpisodeMetrics& m) {
+  // The row "{},{},{},{},{:d},{:d},{},{},{},{},{},{}" of the episode, number_repr(return),
+  // steps, penalties, success, truncated, python_float_repr(ε), python_float_repr(α), the fare
+  // and the income in dollars, the weather's name (empty without weather) and the start.
+  const EpisodeRecord& r = m.rec;
+  auto sep = [&] { out.push_back(','); };
+  append_metrics_int(out, r.episode);
+  sep();
+  if (std::isfinite(r.ret) && r.ret == std::floor(r.ret) && std::fabs(r.ret) < 1e15) {
+    append_metrics_int(out, static_cast<long long>(r.ret));
+  } else {
+    out.append(number_repr(r.ret));
+  }
+  sep();
+  append_metrics_int(out, r.steps);
+  sep();
+  append_metrics_int(out, r.penalties);
+  sep();
+  out.push_back(r.success ? '1' : '0');
+  sep();
+  out.push_back(r.truncated ? '1' : '0');
+  sep();
+  // The same bits give the same text (+0.0 and -0.0 differ in bits, so are never mixed up).
+  if (std::bit_cast<std::uint64_t>(r.epsilon) != std::bit_cast<std::uint64_t>(epsilon_)) {
+    epsilon_ = r.epsilon;
+    epsilon_text_ = python_float_repr(r.epsilon);
+  }
+  out.append(epsilon_text_);
+  sep();
+  if (std::bit_cast<std::uint64_t>(r.alpha) != std::bit_cast<std::uint64_t>(alpha_)) {
+    alpha_ = r.alpha;
+    alpha_text_ = python_float_repr(r.alpha);
+  }
+  out.append(alpha_text_);
+  sep();
+  append_dollars(out, m.fare);
+  sep();
+  append_dollars(out, m.fare - m.cost);
+  sep();
+  if (m.weather >= 0) out.append(weather_name(weather_from_index(m.weather)));
+  sep();
+  append_metrics_int(out, r.start);
+  out.push_back('\n');
+}
+
+std::string metrics_csv(const std::vector<EpisodeMetrics>& episodes) {
+  std::string out(metrics_csv_header());
+  MetricsRowWriter w;
+  for (const EpisodeMetrics& m : episodes) w.append(out, m);
+  return out;
+}
+
+namespace {
+
+// Reads a CSV file line by line, fields split at commas, and names the file and line in errors.
+class CsvReader {
+ public:
+  CsvReader(const std::filesystem::path& path, std::string_view header) : path_(path), in_(path, std::ios::binary) {
+    if (!in_) throw Error(fmt::format("cannot open '{}': {}", path.string(), std::strerror(errno ? errno : ENOENT)));
+    std::string line;
+    if (!std::getline(in_, line) || line + "\n" != header) bad("header");
+  }
+  // The next row's fields (false at the end).
+  bool next(std::size_t expected_fields) {
+    if (!std::getline(in_, line_)) {
+      if (in_.bad()) throw Error(fmt::format("cannot read '{}'", path_.string()));
+      return false;
+    }
+    ++line_no_;
+    fields_.clear();
+    std::size_t b = 0;
+    for (;;) {
+      const std::size_t e = line_.find(',', b);
+      fields_.emplace_back(line_.data() + b, (e == std::string::npos ? line_.size() : e) - b);
+      if (e == std::string::npos) break;
+      b = e + 1;
+    }
+    if (fields_.size() != expected_fields) bad("row");
+    return true;
+  }
+  std::string_view field(std::size_t i) const { return fields_[i]; }
+  std::int64_t integer(std::size_t i) {
+    std::int64_t v = 0;
+    const std::string_view f = fields_[i];
+    const auto res = std::from_chars(f.data(), f.data() + f.size(), v);
+    if (res.ec != std::errc() || res.ptr != f.data() + f.size()) bad("number");
+    return v;
+  }
+  double real(std::size_t i) {
+    double v = 0;
+    const std::string_view f = fields_[i];
+    const auto res = std::from_chars(f.data(), f.data() + f.size(), v);
+    if (res.ec != std::errc() || res.ptr != f.data() + f.size()) bad("number");
+    return v;
+  }
+  bool flag(std::size_t i) {
+    if (fields_[i] != "0" && fields_[i] != "1") bad("flag");
+    return fields_[i] == "1";
+  }
+  // Dollars with two decimals, as format_dollars writes them, in cents.
+  Cents cents(std::size_t i) {
+    std::string_view f = fields_[i];
+    const bool neg = !f.empty() && f[0] == '-';
+    if (neg) f.remove_prefix(1);
+    const std::size_t dot = f.find('.');
+    if (dot == std::string_view::npos || f.size() != dot + 3) bad("amount");
+    Cents whole = 0;
+    const auto res = std::from_chars(f.data(), f.data() + dot, whole);
+    if (res.ec != std::errc() || res.ptr != f.data() + dot || whole < 0) bad("amount");
+    const char c1 = f[dot + 1], c2 = f[dot + 2];
+    if (c1 < '0' || c1 > '9' || c2 < '0' || c2 > '9') bad("amount");
+    const Cents c = whole * 100 + (c1 - '0') * 10 + (c2 - '0');
+    return neg ? -c : c;
+  }
+  [[noreturn]] void bad(const char* what) const {
+    throw Error(fmt::format("{} line {}: not a {} this tool writes", path_.string(), line_no_ + 1, what));
+  }
+
+ private:
+  std::filesystem::path path_;
+  std::ifstream in_;
+  std::string line_;
+  std::vector<std::string_view> fields_;
+  std::size_t line_no_ = 0;
+};
+
+}  // namespace
+
+void for_each_metrics_row(const std::filesystem::path& path, const std::function<void(const MetricsRow&)>& f) {
+  CsvReader in(path, metrics_csv_header());
+  MetricsRow m;
+  while (in.next(12)) {
+    m.episode = in.integer(0);
+    m.ret = in.real(1);
+    m.steps = in.integer(2);
+    m.penalties = in.integer(3);
+    m.success = in.flag(4);
+    m.truncated = in.flag(5);
+    m.epsilon = in.real(6);
+    m.alpha = in.real(7);
+    m.fare = in.cents(8);
+    m.income = in.cents(9);
+    m.weather.assign(in.field(10));
+    m.start = in.integer(11);
+    f(m);
+  }
+}
+
+void for_each_trip_row(const std::filesystem::path& path, const std::function<void(const TripRow&)>& f) {
+  CsvReader in(path, ledger_csv_header());
+  TripRow t;
+  while (in.next(19)) {
+    t.episode = in.integer(0);
+    t.pickup_step = in.integer(1);
+    t.dropoff_step = in.integer(2);
+    t.origin.assign(in.field(3));
+    t.destination.assign(in.field(4));
+    t.original_destination.assign(in.field(5));
+    t.cells = in.integer(7);
+    t.steps_on_board = in.integer(8);
+    t.weather.assign(in.field(12));
+    t.fare = dollars(in.cents(18));
+    f(t);
+  }
+}
+
+EpisodeRow episode_row(const EpisodeMetrics& m) {
+  EpisodeRow e;
+  e.episode = m.rec.episode;
+  e.ret = m.rec.ret;
+  e.steps = m.rec.steps;
+  e.penalties = m.rec.penalties;
+  e.success = m.rec.success;
+  e.truncated = m.rec.truncated;
+  e.epsilon = m.rec.epsilon;
+  e.fare = dollars(m.fare);
+  e.income = dollars(m.fare - m.cost);
+  e.weather = m.weather < 0 ? "" : weather_name(weather_from_index(m.weather));
+  return e;
+}
+
+TripRow trip_row(const TripRecord& t) {
+  TripRow r;
+  r.episode = t.episode;
+  r.pickup_step = t.pickup_step;
+  r.dropoff_step = t.dropoff_step;
+  r.origin = std::string(1, t.origin);
+  r.destination = std::string(1, t.destination);
+  r.original_destination = std::string(1, t.original_destination);
+  r.cells = t.cells_driven;
+  r.steps_on_board = t.steps_on_board;
+  r.fare = dollars(t.fare.total());
+  r.weather = weather_name(t.dropoff_weather);
+  return r;
+}
+
+std::vector<EpisodeRow> episode_rows(const std::filesystem::path& metrics) {
+  std::vector<EpisodeRow> rows;
+  for_each_metrics_row(metrics, [&](const MetricsRow& m) {
+    EpisodeRow e;
+    e.episode = m.episode;
+    e.ret = m.ret;
+    e.steps = m.steps;
+    e.penalties = m.penalties;
+    e.success = m.success;
+    e.truncated = m.truncated;
+    e.epsilon = m.epsilon;
+    e.fare = dollars(m.fare);
+    e.income = dollars(m.income);
+    e.weather = m.weather;
+    rows.push_back(std::move(e));
+  });
+  return rows;
+}
+
+std::vector<TripRow> trip_rows(const std::filesystem::path& trips) {
+  std::vector<TripRow> rows;
+  for_each_trip_row(trips, [&](const TripRow& t) { rows.push_back(t); });
+  return rows;
+}
+
+void write_run_plots(const std::filesystem::path& dir, const std::string& title, const std::filesystem::path& metrics) {
   std::vector<double> x, ret, steps, income, cumulative;
   double cum = 0;
-  for (const EpisodeMetrics& m : eps) {
-    x.push_back(static_cast<double>(m.rec.episode + 1));
-    ret.push_back(m.rec.ret);
-    steps.push_back(m.rec.steps);
-    income.push_back(dollars(m.fare - m.cost));
-    cum += dollars(m.fare - m.cost);
+  for_each_metrics_row(metrics, [&](const MetricsRow& m) {
+    x.push_back(static_cast<double>(m.episode + 1));
+    ret.push_back(m.ret);
+    steps.push_back(static_cast<double>(m.steps));
+    income.push_back(dollars(m.income));
+    cum += dollars(m.income);
     cumulative.push_back(cum);
-  }
-  const std::size_t window = std::max<std::size_t>(10, eps.size() / 50);
+  });
+  if (x.empty()) return;
+  const std::size_t window = std::max<std::size_t>(10, x.size() / 50);
   {
     LinePlot p;
     p.title = title + ": return per episode (the study's Figure 3)";
@@ -184,55 +409,215 @@ void write_run_plots(const std::filesystem::path& dir, const std::string& title,
   }
 }
 
-std::vector<EpisodeRow> episode_rows(const TrainingSession& session) {
-  std::vector<EpisodeRow> rows;
-  rows.reserve(session.episodes().size());
-  for (const EpisodeMetrics& m : session.episodes()) {
-    EpisodeRow e;
-    e.episode = m.rec.episode;
-    e.ret = m.rec.ret;
-    e.steps = m.rec.steps;
-    e.penalties = m.rec.penalties;
-    e.success = m.rec.success;
-    e.truncated = m.rec.truncated;
-    e.epsilon = m.rec.epsilon;
-    e.fare = dollars(m.fare);
-    e.income = dollars(m.fare - m.cost);
-    e.weather = m.weather < 0 ? "" : weather_name(weather_from_index(m.weather));
-    rows.push_back(std::move(e));
-  }
-  return rows;
+// ---- RunWriter
+
+namespace {
+
+[[noreturn]] void file_error(const std::filesystem::path& path, const char* what, int err) {
+  throw Error(fmt::format("cannot {} '{}': {}", what, path.string(), std::strerror(err)));
 }
 
-std::vector<TripRow> trip_rows(const TrainingSession& session) {
-  std::vector<TripRow> rows;
-  for (const TripRecord& t : session.meter().ledger()) {
-    TripRow r;
-    r.episode = t.episode;
-    r.pickup_step = t.pickup_step;
-    r.dropoff_step = t.dropoff_step;
-    r.origin = std::string(1, t.origin);
-    r.destination = std::string(1, t.destination);
-    r.original_destination = std::string(1, t.original_destination);
-    r.cells = t.cells_driven;
-    r.steps_on_board = t.steps_on_board;
-    r.fare = dollars(t.fare.total());
-    r.weather = weather_name(t.dropoff_weather);
-    rows.push_back(std::move(r));
+void write_all(int fd, const std::filesystem::path& path, std::string_view data) {
+  while (!data.empty()) {
+    const ssize_t n = ::write(fd, data.data(), data.size());
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      file_error(path, "write", errno);
+    }
+    data.remove_prefix(static_cast<std::size_t>(n));
   }
-  return rows;
 }
 
-void write_run_outputs(const std::filesystem::path& dir, const TrainingSession& session, const RunMeta& meta,
-                       const RunSummary& summary, bool plots) {
+// write_file_atomic without the flushes to disk: the old file or the new one after a kill of
+// the process at any moment (not after a crash of the system: see RunWriter::kDurableEvery).
+void replace_file(const std::filesystem::path& path, std::string_view content) {
+  const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
+  std::random_device rd;
+  const std::filesystem::path tmp = dir / fmt::format(".{}.tmp-{}-{:08x}", path.filename().string(), getpid(), rd());
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+  if (fd < 0) file_error(path, "write", errno);
+  try {
+    write_all(fd, path, content);
+  } catch (...) {
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    throw;
+  }
+  if (::close(fd) != 0 || ::rename(tmp.c_str(), path.c_str()) != 0) {
+    const int err = errno;
+    ::unlink(tmp.c_str());
+    file_error(path, "write", err);
+  }
+}
+
+constexpr std::size_t kFlushBytes = 1 << 20;  // rows kept in memory before they are written out
+
+}  // namespace
+
+RunWriter::RunWriter(const std::filesystem::path& dir) : dir_(dir), last_durable_(std::chrono::steady_clock::now()) {
+  metrics_.part = dir / "metrics.csv.part";
+  metrics_.final = dir / "metrics.csv";
+  trips_.part = dir / "trips.csv.part";
+  trips_.final = dir / "trips.csv";
+}
+
+RunWriter::RunWriter(RunWriter&& o) noexcept
+    : dir_(std::move(o.dir_)),
+      metrics_(std::move(o.metrics_)),
+      trips_(std::move(o.trips_)),
+      rows_(std::move(o.rows_)),
+      last_durable_(o.last_durable_) {
+  o.metrics_.fd = -1;
+  o.trips_.fd = -1;
+}
+
+RunWriter::~RunWriter() {
+  if (metrics_.fd >= 0) ::close(metrics_.fd);
+  if (trips_.fd >= 0) ::close(trips_.fd);
+}
+
+RunWriter RunWriter::start(const std::filesystem::path& dir) {
+  RunWriter w(dir);
+  for (Log* log : {&w.metrics_, &w.trips_}) {
+    log->fd = ::open(log->part.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (log->fd < 0) file_error(log->part, "write", errno);
+    log->buffer = std::string(log == &w.metrics_ ? metrics_csv_header() : ledger_csv_header());
+    log->mark = {log->buffer.size(), 0};
+  }
+  return w;
+}
+
+RunWriter RunWriter::resume(const std::filesystem::path& dir, const LogPositions& at) {
+  if (!at.kept) throw Error(fmt::format("{}/checkpoint.bin holds no log positions: it is not a run folder's", dir.string()));
+  RunWriter w(dir);
+  for (Log* log : {&w.metrics_, &w.trips_}) {
+    const LogMark& mark = log == &w.metrics_ ? at.metrics : at.trips;
+    const std::string_view header = log == &w.metrics_ ? metrics_csv_header() : ledger_csv_header();
+    std::error_code ec;
+    // Killed after the log became the finished file (and before summary.json): a log again.
+    if (!std::filesystem::exists(log->part, ec) && std::filesystem::exists(log->final, ec)) {
+      if (::rename(log->final.c_str(), log->part.c_str()) != 0) file_error(log->final, "rename", errno);
+    }
+    log->fd = ::open(log->part.c_str(), O_RDWR | O_CLOEXEC);
+    if (log->fd < 0) file_error(log->part, "open", errno);
+    // What the checkpoint counted is there: the header, then `rows` whole rows in `bytes` bytes.
+    const std::string text = read_file(log->part);
+    if (text.size() < mark.bytes) {
+      throw Error(fmt::format("'{}' is shorter than the checkpoint says ({} bytes, {} expected): the run folder is "
+                              "damaged",
+                              log->part.string(), text.size(), mark.bytes));
+    }
+    const std::string_view kept(text.data(), mark.bytes);
+    if (kept.substr(0, header.size()) != header || kept.back() != '\n' ||
+        static_cast<std::uint64_t>(std::count(kept.begin(), kept.end(), '\n')) != mark.rows + 1) {
+      throw Error(fmt::format("'{}' does not hold the {} rows the checkpoint counted: the run folder is damaged",
+                              log->part.string(), mark.rows));
+    }
+    // Rows written after the checkpoint are cut off: the resumed run writes them again.
+    if (::ftruncate(log->fd, static_cast<off_t>(mark.bytes)) != 0) file_error(log->part, "write", errno);
+    if (::lseek(log->fd, 0, SEEK_END) < 0) file_error(log->part, "write", errno);
+    log->mark = mark;
+  }
+  return w;
+}
+
+void RunWriter::append(const EpisodeMetrics& m, const std::vector<TripRecord>& trips) {
+  const std::size_t before = metrics_.buffer.size();
+  rows_.append(metrics_.buffer, m);
+  metrics_.mark.bytes += metrics_.buffer.size() - before;
+  ++metrics_.mark.rows;
+  if (!trips.empty()) {
+    const std::size_t tb = trips_.buffer.size();
+    for (const TripRecord& t : trips) append_ledger_csv_row(trips_.buffer, t);
+    trips_.mark.bytes += trips_.buffer.size() - tb;
+    trips_.mark.rows += trips.size();
+  }
+  if (metrics_.buffer.size() >= kFlushBytes) write_out(metrics_);
+  if (trips_.buffer.size() >= kFlushBytes) write_out(trips_);
+}
+
+void RunWriter::write_out(Log& log) {
+  SMARTTAXI_CHECK(!log.finished);
+  write_all(log.fd, log.part, log.buffer);
+  log.buffer.clear();
+}
+
+LogPositions RunWriter::positions() const {
+  LogPositions p;
+  p.kept = true;
+  p.metrics = metrics_.mark;
+  p.trips = trips_.mark;
+  return p;
+}
+
+void RunWriter::flush() {
+  write_out(metrics_);
+  write_out(trips_);
+}
+
+void RunWriter::checkpoint(const TrainingSession& session, bool durable) {
+  flush();
+  const auto now = std::chrono::steady_clock::now();
+  durable = durable || now - last_durable_ >= kDurableEvery;
+  const std::string bytes = session.checkpoint(positions());
+  if (durable) {
+    // The rows before the checkpoint that counts them.
+    for (Log* log : {&metrics_, &trips_}) {
+      if (::fdatasync(log->fd) != 0) file_error(log->part, "write", errno);
+    }
+    write_file_atomic(dir_ / "checkpoint.bin", bytes);
+    last_durable_ = now;
+  } else {
+    replace_file(dir_ / "checkpoint.bin", bytes);
+  }
+}
+
+std::int64_t RunWriter::train(TrainingSession& session, std::int64_t max_episodes,
+                              const std::function<bool(const EpisodeMetrics&)>& keep_going) {
+  const std::int64_t every = session.config().checkpoint_every;
+  std::int64_t done = 0;
+  bool go = true;
+  while (go && done < max_episodes && !session.finished()) {
+    const std::int64_t n = every > 0 ? std::min<std::int64_t>(every, max_episodes - done) : max_episodes - done;
+    done += session.run_while(n, [&](const EpisodeMetrics& m) {
+      append(m, session.meter().episode_trips());
+      go = !keep_going || keep_going(m);
+      return go;
+    });
+    if (every > 0) checkpoint(session, false);
+  }
+  return done;
+}
+
+void RunWriter::finish() {
+  for (Log* log : {&metrics_, &trips_}) {
+    if (log->finished) continue;
+    write_out(*log);
+    if (::fsync(log->fd) != 0) file_error(log->part, "write", errno);
+    if (::close(log->fd) != 0) file_error(log->part, "write", errno);
+    log->fd = -1;
+    if (::rename(log->part.c_str(), log->final.c_str()) != 0) file_error(log->final, "write", errno);
+    log->finished = true;
+  }
+  const int dfd = ::open(dir_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd >= 0) {
+    ::fsync(dfd);
+    ::close(dfd);
+  }
+}
+
+std::filesystem::path RunWriter::metrics_path() const { return metrics_.finished ? metrics_.final : metrics_.part; }
+std::filesystem::path RunWriter::trips_path() const { return trips_.finished ? trips_.final : trips_.part; }
+
+void write_run_outputs(const std::filesystem::path& dir, const TrainingSession& session, RunWriter& writer,
+                       const RunMeta& meta, const RunSummary& summary, bool plots) {
   const RunConfig& c = session.config();
   const QTable& q = session.q();
   write_file_atomic(dir / "config.toml", to_toml(c));
-  write_file_atomic(dir / "metrics.csv", metrics_csv(session.episodes()));
+  writer.finish();  // metrics.csv and trips.csv
   write_file_atomic(dir / "q_table.csv", encode_qtable_csv(q.num_states(), q.num_actions(), q.values()));
   write_file_atomic(dir / "q_table.bin", encode_qtable_binary(c.env_id(), q.num_states(), q.num_actions(), q.values()));
-  write_file_atomic(dir / "trips.csv", trips_csv(session.meter()));
-  if (plots) write_run_plots(dir, fmt::format("{} on {}", algo_name(c.agent.algo), c.env_id()), session.episodes());
+  if (plots) write_run_plots(dir, fmt::format("{} on {}", algo_name(c.agent.algo), c.env_id()), writer.metrics_path());
   // Last: its presence marks a complete run folder.
   write_file_atomic(dir / "summary.json", summary_json(c, meta, summary));
 }

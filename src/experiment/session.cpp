@@ -2,12 +2,14 @@
 
 #include <chrono>
 #include <cmath>
+#include <type_traits>
 #include <variant>
 
 #include <fmt/format.h>
 
 #include "smarttaxi/agents/dyna.hpp"
 #include "smarttaxi/agents/evaluate.hpp"
+#include "smarttaxi/agents/greedy_tracker.hpp"
 #include "smarttaxi/agents/masks.hpp"
 #include "smarttaxi/agents/presets.hpp"
 #include "smarttaxi/agents/tabular.hpp"
@@ -79,70 +81,88 @@ AgentVariant make_agent(const RunConfig& c, std::uint32_t S, const ActionMasks& 
                           algo_name(a.algo)));
 }
 
-constexpr std::string_view kCheckpointTag = "smart-taxi training session v1";
+constexpr std::string_view kCheckpointTag = "smart-taxi training session v2";
 
-// Env steps of all the episodes.
-std::int64_t total_steps(const std::vector<EpisodeMetrics>& episodes) {
-  std::int64_t n = 0;
-  for (const EpisodeMetrics& m : episodes) n += m.rec.steps;
-  return n;
-}
+// The agents whose updates change only the Q rows of the states they step from (SARSA, Expected
+// SARSA, Q-learning, Double Q-learning, random): for them the first-optimal tracking looks again
+// at the visited rows only. Any other agent (planning: Dyna-Q, prioritized sweeping) may change
+// any row, and every row is looked at again.
+template <class A>
+constexpr bool kUpdatesVisitedRowsOnly =
+    std::is_same_v<A, SarsaAgent> || std::is_same_v<A, ExpectedSarsaAgent> || std::is_same_v<A, QLearningAgent> ||
+    std::is_same_v<A, DoubleQAgent> || std::is_same_v<A, RandomAgent>;
 
-// An episode's record in a checkpoint, field by field (a struct's padding would carry
-// whatever bytes were in memory).
-void put_metrics(ByteWriter& w, const EpisodeMetrics& m) {
-  w.put(static_cast<std::int64_t>(m.rec.episode));
-  w.put(static_cast<std::uint32_t>(m.rec.start));
-  w.put(m.rec.ret);
-  w.put(static_cast<std::int32_t>(m.rec.steps));
-  w.put(static_cast<std::int32_t>(m.rec.penalties));
-  w.put(static_cast<std::uint8_t>(m.rec.success));
-  w.put(static_cast<std::uint8_t>(m.rec.truncated));
-  w.put(m.rec.epsilon);
-  w.put(m.rec.alpha);
-  w.put(static_cast<std::int64_t>(m.rec.total_steps));
-  w.put(static_cast<std::int64_t>(m.fare));
-  w.put(static_cast<std::int64_t>(m.cost));
-  w.put(static_cast<std::int32_t>(m.weather));
-}
-// Bytes of one record as put_metrics writes it.
-std::size_t metrics_bytes() {
-  static const std::size_t n = [] {
-    ByteWriter w;
-    put_metrics(w, EpisodeMetrics{});
-    return w.bytes().size();
-  }();
-  return n;
-}
-
-// Reads what put_metrics wrote for episode `index` of a run on `num_states` states, refusing a
-// record that no run could have written.
-EpisodeMetrics get_metrics(ByteReader& r, std::int64_t index, std::uint32_t num_states, const std::string& what) {
-  EpisodeMetrics m;
-  m.rec.episode = r.get<std::int64_t>();
-  m.rec.start = r.get<std::uint32_t>();
-  m.rec.ret = r.get<double>();
-  m.rec.steps = r.get<std::int32_t>();
-  m.rec.penalties = r.get<std::int32_t>();
-  const auto success = r.get<std::uint8_t>();
-  const auto truncated = r.get<std::uint8_t>();
-  m.rec.epsilon = r.get<double>();
-  m.rec.alpha = r.get<double>();
-  m.rec.total_steps = r.get<std::int64_t>();
-  m.fare = r.get<std::int64_t>();
-  m.cost = r.get<std::int64_t>();
-  m.weather = r.get<std::int32_t>();
-  m.rec.success = success != 0;
-  m.rec.truncated = truncated != 0;
-  auto in_unit = [](double x) { return x >= 0.0 && x <= 1.0; };  // false for NaN
-  if (m.rec.episode != index || m.rec.start >= num_states || !std::isfinite(m.rec.ret) || m.rec.steps < 0 ||
-      m.rec.penalties < 0 || m.rec.penalties > m.rec.steps || success > 1 || truncated > 1 ||
-      !in_unit(m.rec.epsilon) || !in_unit(m.rec.alpha) || m.rec.total_steps < m.rec.steps || m.fare < 0 || m.cost < 0 ||
-      m.weather < -1 || m.weather >= static_cast<int>(kNumWeathers)) {
-    throw Error(fmt::format("{} is corrupt (the record of episode {})", what, index));
+// The agent as the runner drives it, telling the tracker (if any) each row it updates.
+template <class Agent>
+class Touching {
+ public:
+  Touching(Agent& agent, GreedyOptimalityTracker* tracker) : agent_(agent), tracker_(tracker) {}
+  void seed(std::uint64_t s) { agent_.seed(s); }
+  void begin_episode(std::int64_t ep) { agent_.begin_episode(ep); }
+  std::uint32_t begin(std::uint32_t s) { return agent_.begin(s); }
+  std::uint32_t step(std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated, bool truncated) {
+    if (tracker_ != nullptr) tracker_->touch(s);
+    return agent_.step(s, a, r, s2, terminated, truncated);
   }
-  return m;
+  void end_episode() { agent_.end_episode(); }
+  double epsilon() const { return agent_.epsilon(); }
+  double alpha() const { return agent_.alpha(); }
+
+ private:
+  Agent& agent_;
+  GreedyOptimalityTracker* tracker_;
+};
+
+}  // namespace
+
+void EpisodeStats::add(const EpisodeRecord& r) {
+  return_sum_ += r.ret;
+  steps_ += r.steps;
+  successes_ += r.success ? 1 : 0;
+  penalties_ += r.penalties;
+  tail_[static_cast<std::size_t>(episodes_) % kTail] = r.ret;
+  ++episodes_;
 }
+
+std::size_t EpisodeStats::tail_size() const {
+  return static_cast<std::size_t>(std::min<std::int64_t>(episodes_, static_cast<std::int64_t>(kTail)));
+}
+
+double EpisodeStats::tail_sum() const {
+  double sum = 0;
+  const std::size_t n = tail_size();
+  for (std::size_t k = 0; k < n; ++k) {
+    sum += tail_[static_cast<std::size_t>(episodes_ - static_cast<std::int64_t>(n) + static_cast<std::int64_t>(k)) % kTail];
+  }
+  return sum;
+}
+
+void EpisodeStats::save_state(ByteWriter& w) const {
+  w.put(episodes_);
+  w.put(return_sum_);
+  w.put(steps_);
+  w.put(successes_);
+  w.put(penalties_);
+  for (double x : tail_) w.put(x);
+}
+
+void EpisodeStats::load_state(ByteReader& r, const std::string& what) {
+  episodes_ = r.get<std::int64_t>();
+  return_sum_ = r.get<double>();
+  steps_ = r.get<std::int64_t>();
+  successes_ = r.get<std::int64_t>();
+  penalties_ = r.get<std::int64_t>();
+  for (double& x : tail_) x = r.get<double>();
+  // Every episode takes at least one step; a penalty is a step; the ring's unused slots are 0.
+  bool ok = episodes_ >= 0 && steps_ >= episodes_ && successes_ >= 0 && successes_ <= episodes_ && penalties_ >= 0 &&
+            penalties_ <= steps_ && std::isfinite(return_sum_);
+  for (std::size_t k = 0; k < kTail; ++k) {
+    ok = ok && std::isfinite(tail_[k]) && (static_cast<std::int64_t>(k) < episodes_ || tail_[k] == 0.0);
+  }
+  if (!ok) throw Error(fmt::format("{} is corrupt (episode sums)", what));
+}
+
+namespace {
 
 }  // namespace
 
@@ -150,22 +170,24 @@ struct TrainingSession::Impl {
   EnvVariant env;
   AgentVariant agent;
   FareMeter meter;
-  std::vector<EpisodeMetrics> episodes;
+  EpisodeStats stats;
+  EpisodeMetrics last;
+  std::string config_toml;  // the config as checkpoints hold it
   bool seeded = false;
   double seconds = 0;
   // First exact optimum (track_first_optimal): checked every `check_every` episodes, 0 = off.
   int check_every = 0;
   std::int64_t first_optimal = -1;
   std::int64_t steps_to_optimal = -1;
-  std::vector<double> v_star;
-  std::vector<std::uint32_t> starts;
+  std::unique_ptr<GreedyOptimalityTracker> tracker;
 
   Impl(const RunConfig& c, EnvVariant e)
       : env(std::move(e)),
         agent(make_agent(c, std::visit([](const auto& x) { return x.num_states(); }, env),
                          masks_for(env, std::visit([](const auto& x) { return x.num_states(); }, env), c.agent.explore),
                          masks_for(env, std::visit([](const auto& x) { return x.num_states(); }, env), c.agent.exploit))),
-        meter(geometry(env), c.tariff) {}
+        meter(geometry(env), c.tariff, FareMeter::History::none),
+        config_toml(to_toml(c)) {}
 };
 
 TrainingSession::TrainingSession(const RunConfig& config) : config_(config) {
@@ -181,18 +203,20 @@ TrainingSession& TrainingSession::operator=(TrainingSession&&) noexcept = defaul
 void TrainingSession::track_first_optimal(int every) {
   Impl& im = *impl_;
   im.check_every = every > 0 && !config_.stochastic() ? every : 0;
-  if (im.check_every > 0 && im.v_star.empty()) {
-    im.v_star = optimum_for(config_, mdp()).v;
-    im.starts = mdp().start_states();
+  if (im.check_every > 0 && !im.tracker) {
+    im.tracker = std::make_unique<GreedyOptimalityTracker>(mdp(), optimum_for(config_, mdp()).v, mdp().start_states(),
+                                                           config_.taxi.max_episode_steps);
   }
+  // Rows updated while it was off went untold: the next check starts from scratch.
+  if (im.tracker) im.tracker->reset();
 }
 
 std::int64_t TrainingSession::first_optimal_episode() const { return impl_->first_optimal; }
 std::int64_t TrainingSession::steps_to_optimal() const { return impl_->steps_to_optimal; }
 
-std::int64_t TrainingSession::episodes_done() const { return static_cast<std::int64_t>(impl_->episodes.size()); }
+const EpisodeStats& TrainingSession::stats() const { return impl_->stats; }
 double TrainingSession::train_seconds() const { return impl_->seconds; }
-const std::vector<EpisodeMetrics>& TrainingSession::episodes() const { return impl_->episodes; }
+const EpisodeMetrics& TrainingSession::last_episode() const { return impl_->last; }
 const FareMeter& TrainingSession::meter() const { return impl_->meter; }
 
 const QTable& TrainingSession::q() const {
@@ -242,22 +266,27 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
   const auto t0 = Clock::now();
   std::visit(
       [&](auto& env, auto& agent) {
+        using A = std::remove_cvref_t<decltype(agent)>;
+        const bool tracking = im.check_every > 0 && im.first_optimal < 0;
+        Touching<A> touching(agent, tracking && kUpdatesVisitedRowsOnly<A> ? im.tracker.get() : nullptr);
         Metered metered(env, im.meter);
-        train(metered, agent, o, [&](const EpisodeRecord& rec) {
+        train(metered, touching, o, [&](const EpisodeRecord& rec) {
           im.meter.end_episode();
-          EpisodeMetrics m;
+          EpisodeMetrics& m = im.last;
           m.rec = rec;
           m.fare = im.meter.episode().fare;
           m.cost = im.meter.episode().cost;
           m.weather = metered.start_weather();
-          im.episodes.push_back(m);
+          im.stats.add(rec);
           const auto c0 = Clock::now();
-          if (im.check_every > 0 && im.first_optimal < 0 && (rec.episode + 1) % im.check_every == 0 &&
-              is_exactly_optimal(env.mdp(), agent.greedy(), im.v_star, im.starts, config_.taxi.max_episode_steps)) {
-            im.first_optimal = rec.episode;
-            im.steps_to_optimal = total_steps(im.episodes);
+          if (im.check_every > 0 && im.first_optimal < 0 && (rec.episode + 1) % im.check_every == 0) {
+            if constexpr (!kUpdatesVisitedRowsOnly<A>) im.tracker->touch_all();
+            if (im.tracker->check(agent.q(), agent.policy().exploit)) {
+              im.first_optimal = rec.episode;
+              im.steps_to_optimal = im.stats.steps();
+            }
           }
-          const bool go = !keep_going || keep_going(im.episodes.back());
+          const bool go = !keep_going || keep_going(m);
           in_callback += Clock::now() - c0;
           return go;
         });
@@ -268,24 +297,32 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
   return episodes_done() - o.first_episode;
 }
 
-std::string TrainingSession::checkpoint() const {
+std::string TrainingSession::checkpoint(const LogPositions& logs) const {
   const Impl& im = *impl_;
+  SMARTTAXI_CHECK(!logs.kept || (logs.metrics.rows == static_cast<std::uint64_t>(episodes_done()) &&
+                                 logs.trips.rows == static_cast<std::uint64_t>(im.meter.cumulative().trips)));
+  SMARTTAXI_CHECK(logs.kept || logs == LogPositions{});
   ByteWriter w;
   w.put_string(kCheckpointTag);
-  w.put_string(to_toml(config_));
+  w.put_string(im.config_toml);
   w.put(static_cast<std::uint8_t>(im.seeded));
   w.put(im.seconds);
   std::visit([&](const auto& env) { env.save_state(w); }, im.env);
   std::visit([&](const auto& agent) { agent.save_state(w); }, im.agent);
   im.meter.save_state(w);
-  w.put(static_cast<std::uint64_t>(im.episodes.size()));
-  for (const EpisodeMetrics& m : im.episodes) put_metrics(w, m);
+  im.stats.save_state(w);
   w.put(im.first_optimal);
   w.put(im.steps_to_optimal);
+  w.put(static_cast<std::uint8_t>(logs.kept));
+  w.put(logs.metrics.bytes);
+  w.put(logs.metrics.rows);
+  w.put(logs.trips.bytes);
+  w.put(logs.trips.rows);
   return encode_binfile({BinKind::checkpoint, config_.env_id(), num_states(), kNumActions}, w.bytes());
 }
 
-TrainingSession TrainingSession::resume(const RunConfig& config, std::string_view bytes, const std::string& what) {
+TrainingSession TrainingSession::resume(const RunConfig& config, std::string_view bytes, const std::string& what,
+                                        LogPositions* logs) {
   TrainingSession s(config);
   BinHeader h;
   const std::string payload = decode_binfile(bytes, what, h);
@@ -296,42 +333,48 @@ TrainingSession TrainingSession::resume(const RunConfig& config, std::string_vie
   }
   ByteReader r(payload, what);
   if (r.get_string() != kCheckpointTag) throw Error(fmt::format("{} is a checkpoint of another format", what));
-  if (r.get_string() != to_toml(s.config_)) {
-    throw Error(fmt::format("{} was written by a run with another config", what));
-  }
   Impl& im = *s.impl_;
-  im.seeded = r.get<std::uint8_t>() != 0;
+  if (r.get_string() != im.config_toml) throw Error(fmt::format("{} was written by a run with another config", what));
+  const auto seeded = r.get<std::uint8_t>();
+  if (seeded > 1) throw Error(fmt::format("{} is corrupt (seeded flag)", what));
+  im.seeded = seeded != 0;
   im.seconds = r.get<double>();
   if (!std::isfinite(im.seconds) || im.seconds < 0) throw Error(fmt::format("{} is corrupt (training time)", what));
   std::visit([&](auto& env) { env.load_state(r); }, im.env);
   std::visit([&](auto& agent) { agent.load_state(r); }, im.agent);
   im.meter.load_state(r);
-  const auto n = r.get<std::uint64_t>();
-  if (n > static_cast<std::uint64_t>(config.train.episodes)) throw Error(fmt::format("{} holds too many episodes", what));
-  r.need_items(n, metrics_bytes());
-  im.episodes.reserve(n);
-  // The records add up to the meter's totals (checked sums: later sums of them cannot overflow).
-  IncomeTotals sums;
-  for (std::uint64_t i = 0; i < n; ++i) {
-    const EpisodeMetrics& m = im.episodes.emplace_back(get_metrics(r, static_cast<std::int64_t>(i), s.num_states(), what));
-    IncomeTotals e;
-    e.steps = m.rec.steps;
-    e.fare = m.fare;
-    e.cost = m.cost;
-    if (!sums.add_checked(e)) throw Error(fmt::format("{} is corrupt (episode totals)", what));
-  }
+  im.stats.load_state(r, what);
+  const std::int64_t n = im.stats.episodes();
+  if (n > config.train.episodes) throw Error(fmt::format("{} holds too many episodes", what));
+  // The sums agree with the fare meter's counts; a run that trained has seeded its generators.
   const IncomeTotals& metered = im.meter.cumulative();
-  if (static_cast<std::uint64_t>(im.meter.episodes().size()) != n || sums.steps != metered.steps ||
-      sums.fare != metered.fare || sums.cost != metered.cost) {
+  if (im.meter.episodes_closed() != n || metered.steps != im.stats.steps() || im.seeded != (n > 0)) {
     throw Error(fmt::format("{} is corrupt (the episodes do not match the fare meter)", what));
   }
   im.first_optimal = r.get<std::int64_t>();
   im.steps_to_optimal = r.get<std::int64_t>();
-  if (im.first_optimal < -1 || im.first_optimal >= static_cast<std::int64_t>(n) || im.steps_to_optimal < -1 ||
-      im.steps_to_optimal > sums.steps || (im.first_optimal < 0) != (im.steps_to_optimal < 0)) {
+  if (im.first_optimal < -1 || im.first_optimal >= n || im.steps_to_optimal < -1 ||
+      im.steps_to_optimal > im.stats.steps() || (im.first_optimal < 0) != (im.steps_to_optimal < 0) ||
+      (im.first_optimal >= 0 && im.steps_to_optimal < im.first_optimal + 1)) {
     throw Error(fmt::format("{} is corrupt (first optimal episode)", what));
   }
+  LogPositions at;
+  const auto kept = r.get<std::uint8_t>();
+  at.kept = kept == 1;
+  at.metrics.bytes = r.get<std::uint64_t>();
+  at.metrics.rows = r.get<std::uint64_t>();
+  at.trips.bytes = r.get<std::uint64_t>();
+  at.trips.rows = r.get<std::uint64_t>();
+  // A log holds a header line and at least one byte per row; its rows are the episodes and the trips.
+  const bool logs_ok =
+      kept <= 1 && (at.kept ? at.metrics.rows == static_cast<std::uint64_t>(n) &&
+                                  at.trips.rows == static_cast<std::uint64_t>(metered.trips) &&
+                                  at.metrics.bytes > at.metrics.rows && at.trips.bytes > at.trips.rows &&
+                                  at.metrics.bytes <= (std::uint64_t{1} << 62) && at.trips.bytes <= (std::uint64_t{1} << 62)
+                            : at == LogPositions{});
+  if (!logs_ok) throw Error(fmt::format("{} is corrupt (log positions)", what));
   if (!r.at_end()) throw Error(fmt::format("{} has unexpected trailing data", what));
+  if (logs != nullptr) *logs = at;
   return s;
 }
 

@@ -1,6 +1,8 @@
 // The fare meter and trip ledger (see ledger.hpp for the rules).
 #include "smarttaxi/ledger.hpp"
 
+#include <charconv>
+
 #include <fmt/format.h>
 
 #include "smarttaxi/error.hpp"
@@ -16,7 +18,8 @@ IncomeTotals& IncomeTotals::operator+=(const IncomeTotals& o) {
   return *this;
 }
 
-FareMeter::FareMeter(const TaxiModel& model, const Tariff& tariff) : model_(&model), tariff_(tariff) {
+FareMeter::FareMeter(const TaxiModel& model, const Tariff& tariff, History history)
+    : model_(&model), tariff_(tariff), history_(history) {
   tariff_.validate();
 }
 
@@ -26,6 +29,7 @@ void FareMeter::begin_episode() {
   in_episode_ = true;
   open_ = false;
   episode_ = {};
+  episode_trips_.clear();
   last_fare_ = 0;
   last_cost_ = 0;
 }
@@ -38,7 +42,7 @@ void FareMeter::end_episode() {
     ++by_weather_[static_cast<std::size_t>(weather_index(last_weather_))].unpaid_trips;
     open_ = false;
   }
-  episodes_.push_back({episode_index_, episode_});
+  if (history_ == History::keep) episodes_.push_back({episode_index_, episode_});
   in_episode_ = false;
 }
 
@@ -89,7 +93,8 @@ void FareMeter::observe(std::uint32_t s, std::uint32_t a, std::uint32_t next, bo
     ++episode_.trips;
     ++cumulative_.trips;
     ++wt.trips;
-    ledger_.push_back(trip_);
+    episode_trips_.push_back(trip_);
+    if (history_ == History::keep) ledger_.push_back(trip_);
     open_ = false;
     return;
   }
@@ -110,21 +115,72 @@ Cents FareMeter::ledger_fare_total() const {
   return total;
 }
 
-std::string ledger_csv(const std::vector<TripRecord>& ledger) {
-  fmt::memory_buffer out;
-  fmt::format_to(std::back_inserter(out),
-                 "episode,pickup_step,dropoff_step,origin,destination,original_destination,destination_changed,"
-                 "cells_driven,steps_on_board,idle_steps,interruptions,pickup_weather,dropoff_weather,flag_drop,"
-                 "distance,time,surcharge,tip,fare\n");
-  for (const TripRecord& r : ledger) {
-    fmt::format_to(std::back_inserter(out), "{},{},{},{},{},{},{:d},{},{},{},{},{},{},{},{},{},{},{},{}\n", r.episode,
-                   r.pickup_step, r.dropoff_step, r.origin, r.destination, r.original_destination,
-                   r.destination_changed(), r.cells_driven, r.steps_on_board, r.idle_steps, r.interruptions,
-                   weather_name(r.pickup_weather), weather_name(r.dropoff_weather), format_dollars(r.fare.flag_drop),
-                   format_dollars(r.fare.distance), format_dollars(r.fare.time), format_dollars(r.fare.surcharge),
-                   format_dollars(r.fare.tip), format_dollars(r.fare.total()));
+std::string_view ledger_csv_header() {
+  return "episode,pickup_step,dropoff_step,origin,destination,original_destination,destination_changed,"
+         "cells_driven,steps_on_board,idle_steps,interruptions,pickup_weather,dropoff_weather,flag_drop,"
+         "distance,time,surcharge,tip,fare\n";
+}
+
+namespace {
+
+void append_ledger_int(std::string& out, long long v) {
+  char buf[24];
+  const auto res = std::to_chars(buf, buf + sizeof buf, v);
+  out.append(buf, res.ptr);
+}
+
+}  // namespace
+
+void append_dollars(std::string& out, Cents c) {
+  // format_dollars: "{}{}.{:02d}" of the sign, the whole dollars and the cents.
+  const unsigned long long a = c < 0 ? 0ULL - static_cast<unsigned long long>(c) : static_cast<unsigned long long>(c);
+  if (c < 0) out.push_back('-');
+  char buf[24];
+  const auto res = std::to_chars(buf, buf + sizeof buf, a / 100);
+  out.append(buf, res.ptr);
+  out.push_back('.');
+  out.push_back(static_cast<char>('0' + (a % 100) / 10));
+  out.push_back(static_cast<char>('0' + a % 10));
+}
+
+void append_ledger_csv_row(std::string& out, const TripRecord& r) {
+  auto sep = [&] { out.push_back(','); };
+  append_ledger_int(out, r.episode);
+  sep();
+  append_ledger_int(out, r.pickup_step);
+  sep();
+  append_ledger_int(out, r.dropoff_step);
+  sep();
+  out.push_back(r.origin);
+  sep();
+  out.push_back(r.destination);
+  sep();
+  out.push_back(r.original_destination);
+  sep();
+  out.push_back(r.destination_changed() ? '1' : '0');
+  sep();
+  append_ledger_int(out, r.cells_driven);
+  sep();
+  append_ledger_int(out, r.steps_on_board);
+  sep();
+  append_ledger_int(out, r.idle_steps);
+  sep();
+  append_ledger_int(out, r.interruptions);
+  sep();
+  out.append(weather_name(r.pickup_weather));
+  sep();
+  out.append(weather_name(r.dropoff_weather));
+  for (Cents c : {r.fare.flag_drop, r.fare.distance, r.fare.time, r.fare.surcharge, r.fare.tip, r.fare.total()}) {
+    sep();
+    append_dollars(out, c);
   }
-  return fmt::to_string(out);
+  out.push_back('\n');
+}
+
+std::string ledger_csv(const std::vector<TripRecord>& ledger) {
+  std::string out(ledger_csv_header());
+  for (const TripRecord& r : ledger) append_ledger_csv_row(out, r);
+  return out;
 }
 
 namespace {
@@ -150,84 +206,26 @@ IncomeTotals get_totals(ByteReader& r) {
 }  // namespace
 
 void FareMeter::save_state(ByteWriter& w) const {
-  SMARTTAXI_CHECK(!in_episode_ && !open_);
+  SMARTTAXI_CHECK(!in_episode_ && !open_ && history_ == History::none);
   w.put(static_cast<std::int64_t>(episode_index_));
   w.put(static_cast<std::uint8_t>(weather_index(last_weather_)));
   put_totals(w, episode_);
   put_totals(w, cumulative_);
   for (const IncomeTotals& t : by_weather_) put_totals(w, t);
-  w.put(static_cast<std::uint64_t>(ledger_.size()));
-  for (const TripRecord& t : ledger_) {
-    w.put(static_cast<std::int64_t>(t.episode));
-    w.put(static_cast<std::int32_t>(t.pickup_step));
-    w.put(static_cast<std::int32_t>(t.dropoff_step));
-    w.put(t.origin);
-    w.put(t.destination);
-    w.put(t.original_destination);
-    w.put(static_cast<std::int32_t>(t.cells_driven));
-    w.put(static_cast<std::int32_t>(t.steps_on_board));
-    w.put(static_cast<std::int32_t>(t.idle_steps));
-    w.put(static_cast<std::int32_t>(t.interruptions));
-    w.put(static_cast<std::uint8_t>(weather_index(t.pickup_weather)));
-    w.put(static_cast<std::uint8_t>(weather_index(t.dropoff_weather)));
-    w.put(static_cast<std::int64_t>(t.fare.flag_drop));
-    w.put(static_cast<std::int64_t>(t.fare.distance));
-    w.put(static_cast<std::int64_t>(t.fare.time));
-    w.put(static_cast<std::int64_t>(t.fare.surcharge));
-    w.put(static_cast<std::int64_t>(t.fare.tip));
-  }
-  w.put(static_cast<std::uint64_t>(episodes_.size()));
-  for (const EpisodeIncome& e : episodes_) {
-    w.put(static_cast<std::int64_t>(e.episode));
-    put_totals(w, e.totals);
-  }
 }
 
 void FareMeter::load_state(ByteReader& r) {
-  auto weather_of = [](std::uint8_t i) {
-    if (i >= kNumWeathers) throw Error("checkpoint holds a damaged fare meter (weather)");
-    return weather_from_index(i);
-  };
+  SMARTTAXI_CHECK(history_ == History::none);
   episode_index_ = r.get<std::int64_t>();
-  last_weather_ = weather_of(r.get<std::uint8_t>());
+  const auto w = r.get<std::uint8_t>();
+  if (w >= kNumWeathers) throw Error("checkpoint holds a damaged fare meter (weather)");
+  last_weather_ = weather_from_index(w);
   episode_ = get_totals(r);
   cumulative_ = get_totals(r);
   for (IncomeTotals& t : by_weather_) t = get_totals(r);
-  const auto trips = r.get<std::uint64_t>();
-  r.need_items(trips, 50);
   ledger_.clear();
-  ledger_.reserve(trips);
-  for (std::uint64_t i = 0; i < trips; ++i) {
-    TripRecord t;
-    t.episode = r.get<std::int64_t>();
-    t.pickup_step = r.get<std::int32_t>();
-    t.dropoff_step = r.get<std::int32_t>();
-    t.origin = r.get<char>();
-    t.destination = r.get<char>();
-    t.original_destination = r.get<char>();
-    t.cells_driven = r.get<std::int32_t>();
-    t.steps_on_board = r.get<std::int32_t>();
-    t.idle_steps = r.get<std::int32_t>();
-    t.interruptions = r.get<std::int32_t>();
-    t.pickup_weather = weather_of(r.get<std::uint8_t>());
-    t.dropoff_weather = weather_of(r.get<std::uint8_t>());
-    t.fare.flag_drop = r.get<std::int64_t>();
-    t.fare.distance = r.get<std::int64_t>();
-    t.fare.time = r.get<std::int64_t>();
-    t.fare.surcharge = r.get<std::int64_t>();
-    t.fare.tip = r.get<std::int64_t>();
-    ledger_.push_back(t);
-  }
-  const auto eps = r.get<std::uint64_t>();
-  r.need_items(eps, 48);
   episodes_.clear();
-  episodes_.reserve(eps);
-  for (std::uint64_t i = 0; i < eps; ++i) {
-    EpisodeIncome e;
-    e.episode = r.get<std::int64_t>();
-    e.totals = get_totals(r);
-    episodes_.push_back(e);
-  }
+  episode_trips_.clear();
   in_episode_ = false;
   open_ = false;
   last_fare_ = 0;
@@ -260,46 +258,23 @@ bool IncomeTotals::add_checked(const IncomeTotals& o) {
 }
 
 void FareMeter::check_loaded() const {
-  // What the meter keeps reconciles exactly (every figure non-negative, no sum overflowing):
-  // the episode rows and the weathers each add up to the cumulative totals, the ledger to its
-  // trips and fares, and the current episode is the last row.
+  // What the meter keeps reconciles exactly (every figure non-negative and bounded, no sum
+  // overflowing): the weathers add up to the cumulative totals, the last episode is part of
+  // them, and every closed episode took at least one step.
   auto damaged = [](const char* what) { throw Error(fmt::format("checkpoint holds a damaged fare meter ({})", what)); };
   if (!within_bounds(cumulative_)) damaged("totals");
-  IncomeTotals rows;
-  for (std::size_t i = 0; i < episodes_.size(); ++i) {
-    if (episodes_[i].episode != static_cast<long long>(i)) damaged("episode numbers");
-    if (!rows.add_checked(episodes_[i].totals)) damaged("episode totals");
+  if (episode_index_ < -1 || episode_index_ >= kMaxLoadedTotal) damaged("episode count");
+  if (cumulative_.steps < episode_index_ + 1) damaged("episode count");
+  if (!within_bounds(episode_) || episode_.steps > cumulative_.steps || episode_.trips > cumulative_.trips ||
+      episode_.unpaid_trips > cumulative_.unpaid_trips || episode_.fare > cumulative_.fare ||
+      episode_.cost > cumulative_.cost || (episode_index_ < 0 ? episode_ != IncomeTotals{} : episode_.steps < 1)) {
+    damaged("last episode");
   }
-  if (rows != cumulative_) damaged("episode totals");
-  if (episode_index_ != static_cast<long long>(episodes_.size()) - 1) damaged("episode count");
-  if (episode_ != (episodes_.empty() ? IncomeTotals{} : episodes_.back().totals)) damaged("last episode");
   IncomeTotals weathers;
   for (const IncomeTotals& t : by_weather_) {
     if (!weathers.add_checked(t)) damaged("weather totals");
   }
   if (weathers != cumulative_) damaged("weather totals");
-  if (static_cast<long long>(ledger_.size()) != cumulative_.trips) damaged("trip count");
-  const TaxiMap& map = model_->map();
-  auto is_letter = [&](char c) {
-    for (int i = 0; i < map.num_locs(); ++i) {
-      if (map.loc_letter(i) == c) return true;
-    }
-    return false;
-  };
-  Cents fares = 0;
-  for (const TripRecord& t : ledger_) {
-    const bool sane = t.episode >= 0 && t.episode <= episode_index_ && t.pickup_step >= 1 &&
-                      t.dropoff_step > t.pickup_step && is_letter(t.origin) && is_letter(t.destination) &&
-                      is_letter(t.original_destination) && t.cells_driven >= 0 && t.idle_steps >= 0 &&
-                      t.interruptions >= 0 && t.steps_on_board >= t.cells_driven && t.steps_on_board - t.cells_driven >= t.idle_steps;
-    Cents total = 0;
-    if (!sane || !add_checked(total, t.fare.flag_drop) || !add_checked(total, t.fare.distance) ||
-        !add_checked(total, t.fare.time) || !add_checked(total, t.fare.surcharge) || !add_checked(total, t.fare.tip) ||
-        !add_checked(fares, total)) {
-      damaged("trip ledger");
-    }
-  }
-  if (fares != cumulative_.fare) damaged("trip ledger");
 }
 
 }  // namespace smarttaxi

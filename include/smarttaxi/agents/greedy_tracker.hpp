@@ -1,0 +1,70 @@
+/// @file greedy_tracker.hpp
+/// Whether a learning agent's greedy policy is exactly optimal from every start of a
+/// deterministic table, kept up to date as the agent learns: after each check only the rows the
+/// agent touched are looked at again, and only the starts whose greedy path passes a state whose
+/// greedy action changed are rolled out again. The answer is always the one of
+/// `is_exactly_optimal(mdp, greedy_policy(q, exploit), v_star, starts, max_steps)`.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "smarttaxi/agents/masks.hpp"
+#include "smarttaxi/agents/qtable.hpp"
+#include "smarttaxi/mdp.hpp"
+
+namespace smarttaxi {
+
+class GreedyOptimalityTracker {
+ public:
+  /// `mdp` must outlive the tracker (a deterministic table: each pair's first outcome is the one
+  /// followed, as in is_exactly_optimal); `v_star` one value per state, `starts` the start
+  /// states, `max_steps` the time limit.
+  GreedyOptimalityTracker(const TabularMdp& mdp, std::vector<double> v_star, std::vector<std::uint32_t> starts,
+                          int max_steps);
+
+  /// Row `s` of the table may have changed since the last check. No allocation.
+  void touch(std::uint32_t s) {
+    if (touched_mark_[s] == 0) {
+      touched_mark_[s] = 1;
+      touched_.push_back(s);
+    }
+  }
+  /// Any row may have changed (agents that plan update rows they do not visit).
+  void touch_all() { all_touched_ = true; }
+  /// Forgets what it knows: the next check starts from scratch.
+  void reset();
+
+  /// True iff the greedy policy of `q` (lowest-index argmax within `exploit`, one mask per
+  /// state) is exactly optimal from every start. Every row that changed since the previous
+  /// check must have been touched.
+  bool check(const QTable& q, const ActionMasks& exploit);
+
+  /// Starts rolled out again by the checks so far (for tests and benchmarks).
+  std::int64_t rollouts() const { return rollouts_; }
+
+ private:
+  enum Status : std::uint8_t { kDirty, kOptimal, kShort };
+  void update_row(const QTable& q, const ActionMasks& exploit, std::uint32_t s);
+  void mark_dirty(std::uint32_t i);
+  void roll_out(std::uint32_t i);
+
+  const TabularMdp* mdp_;
+  std::vector<double> v_star_;
+  std::vector<std::uint32_t> starts_;
+  int max_steps_;
+  std::size_t words_;                    // 64-bit words per state in passes_
+  bool built_ = false;
+  std::vector<std::uint32_t> pi_;        // greedy action of every state, as of the last check
+  std::vector<std::uint64_t> passes_;    // bit i of state s's words: start i's path passes s
+  std::vector<Status> status_;           // per start
+  std::vector<std::vector<std::uint32_t>> paths_;  // per start: the states its path consults
+  std::vector<std::uint32_t> dirty_;     // the starts whose status is kDirty
+  std::size_t short_ = 0;                // starts known not to be optimal
+  std::vector<std::uint8_t> touched_mark_;
+  std::vector<std::uint32_t> touched_;
+  bool all_touched_ = false;
+  std::int64_t rollouts_ = 0;
+};
+
+}  // namespace smarttaxi

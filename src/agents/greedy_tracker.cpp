@@ -1,0 +1,124 @@
+// Incremental exact-optimality check of a greedy policy (see greedy_tracker.hpp).
+//
+// What it keeps, as of the last check: the greedy action of every state (pi_), and per start
+// its status (optimal, short of optimal, or dirty = to be rolled out again) with the states its
+// greedy path consults, also as a bitset per state over the starts (passes_). A clean start's
+// status stays true as long as no state on its path changes its greedy action, because the
+// path and its return depend on those actions only. A check therefore recomputes the greedy
+// action of the touched rows, marks dirty the starts whose path passes a state whose action
+// changed, and answers: not optimal if a clean start is short; else it rolls out the dirty
+// starts until one is short (the answer is then no) or none is left (yes). Dirty starts left
+// over stay dirty for the next check.
+#include "smarttaxi/agents/greedy_tracker.hpp"
+
+#include <algorithm>
+#include <bit>
+
+#include "smarttaxi/error.hpp"
+
+namespace smarttaxi {
+
+GreedyOptimalityTracker::GreedyOptimalityTracker(const TabularMdp& mdp, std::vector<double> v_star,
+                                                 std::vector<std::uint32_t> starts, int max_steps)
+    : mdp_(&mdp),
+      v_star_(std::move(v_star)),
+      starts_(std::move(starts)),
+      max_steps_(max_steps),
+      words_((starts_.size() + 63) / 64) {
+  SMARTTAXI_CHECK(v_star_.size() == mdp.num_states);
+  for (std::uint32_t s : starts_) SMARTTAXI_CHECK(s < mdp.num_states);
+  pi_.assign(mdp.num_states, 0);
+  passes_.assign(static_cast<std::size_t>(mdp.num_states) * words_, 0);
+  status_.assign(starts_.size(), kDirty);
+  paths_.resize(starts_.size());
+  dirty_.reserve(starts_.size());
+  touched_mark_.assign(mdp.num_states, 0);
+  touched_.reserve(mdp.num_states);
+}
+
+void GreedyOptimalityTracker::reset() {
+  built_ = false;
+  for (std::uint32_t s : touched_) touched_mark_[s] = 0;
+  touched_.clear();
+  all_touched_ = false;
+}
+
+void GreedyOptimalityTracker::mark_dirty(std::uint32_t i) {
+  if (status_[i] == kDirty) return;
+  if (status_[i] == kShort) --short_;
+  status_[i] = kDirty;
+  dirty_.push_back(i);
+}
+
+void GreedyOptimalityTracker::update_row(const QTable& q, const ActionMasks& exploit, std::uint32_t s) {
+  const std::uint32_t a = q.argmax(s, exploit[s]);
+  if (a == pi_[s]) return;
+  pi_[s] = a;
+  const std::uint64_t* w = passes_.data() + static_cast<std::size_t>(s) * words_;
+  for (std::size_t k = 0; k < words_; ++k) {
+    for (std::uint64_t bits = w[k]; bits != 0; bits &= bits - 1) {
+      mark_dirty(static_cast<std::uint32_t>(k * 64 + static_cast<std::size_t>(std::countr_zero(bits))));
+    }
+  }
+}
+
+void GreedyOptimalityTracker::roll_out(std::uint32_t i) {
+  const std::size_t word = i / 64;
+  const std::uint64_t bit = std::uint64_t{1} << (i % 64);
+  std::vector<std::uint32_t>& path = paths_[i];
+  for (std::uint32_t s : path) passes_[static_cast<std::size_t>(s) * words_ + word] &= ~bit;
+  path.clear();
+  // The rollout of is_exactly_optimal, step for step.
+  const TabularMdp& m = *mdp_;
+  const std::uint32_t s0 = starts_[i];
+  std::uint32_t s = s0;
+  double ret = 0;
+  bool done = false;
+  for (int t = 0; t < max_steps_; ++t) {
+    path.push_back(s);
+    const Outcome& o = m.outcomes[m.begin[s * m.num_actions + pi_[s]]];
+    ret += o.reward;
+    if (o.terminated) {
+      done = true;
+      break;
+    }
+    s = o.next;
+  }
+  for (std::uint32_t p : path) passes_[static_cast<std::size_t>(p) * words_ + word] |= bit;
+  status_[i] = done && ret == v_star_[s0] ? kOptimal : kShort;
+  if (status_[i] == kShort) ++short_;
+  ++rollouts_;
+}
+
+bool GreedyOptimalityTracker::check(const QTable& q, const ActionMasks& exploit) {
+  const std::uint32_t S = mdp_->num_states;
+  SMARTTAXI_CHECK(q.num_states() == S && q.num_actions() == mdp_->num_actions && exploit.size() == S);
+  if (!built_) {
+    // From scratch: every action, every start dirty, no path known.
+    for (std::uint32_t s = 0; s < S; ++s) pi_[s] = q.argmax(s, exploit[s]);
+    std::fill(passes_.begin(), passes_.end(), 0);
+    for (auto& p : paths_) p.clear();
+    std::fill(status_.begin(), status_.end(), kDirty);
+    dirty_.clear();
+    for (std::uint32_t i = static_cast<std::uint32_t>(starts_.size()); i-- > 0;) dirty_.push_back(i);
+    short_ = 0;
+    built_ = true;
+  } else if (all_touched_) {
+    for (std::uint32_t s = 0; s < S; ++s) update_row(q, exploit, s);
+  } else {
+    for (std::uint32_t s : touched_) update_row(q, exploit, s);
+  }
+  for (std::uint32_t s : touched_) touched_mark_[s] = 0;
+  touched_.clear();
+  all_touched_ = false;
+  if (short_ > 0) return false;
+  while (!dirty_.empty()) {
+    const std::uint32_t i = dirty_.back();
+    dirty_.pop_back();
+    roll_out(i);
+    if (short_ > 0) return false;
+  }
+  return true;
+}
+
+}  // namespace smarttaxi
