@@ -1,12 +1,18 @@
 // Training throughput: env steps per second of the episode runner with SARSA, Q-learning and
 // Dyna-Q (50 planning updates per step) on the default Taxi-v3 table, one core, and of a minimal
-// hand-written SARSA loop on the same table as the reference for what this machine can do.
+// hand-written SARSA loop on the same table as the reference for what this machine can do; and
+// of the whole `train` path for Q-learning (BM_Train_QLearning_Run).
 #include <benchmark/benchmark.h>
+#include <stdlib.h>
 
 #include <cstdint>
+#include <filesystem>
+#include <string>
 #include <vector>
 
 #include "smarttaxi/agents.hpp"
+#include "smarttaxi/run_folder.hpp"
+#include "smarttaxi/session.hpp"
 
 namespace {
 
@@ -49,6 +55,37 @@ void BM_Train_SarsaTuned(benchmark::State& state) {
 
 void BM_Train_QLearning(benchmark::State& state) {
   run_training<QLearningAgent>(state, tuned_preset(Algo::q_learning).agent, 100);
+}
+
+// The whole path of `smart-taxi train --algo q-learning` (the tuned preset on Taxi-v3) after its
+// setup, 100 episodes per iteration as BM_Train_QLearning: the TrainingSession with its records
+// (metrics and trips rows appended to the run's logs in a real folder under /tmp), the
+// first-optimal tracking (checked after every episode until the greedy policy is exactly
+// optimal) and a checkpoint every 100 episodes (durable every RunWriter::kDurableEvery).
+void BM_Train_QLearning_Run(benchmark::State& state) {
+  RunConfig c;
+  const Preset p = tuned_preset(Algo::q_learning);
+  c.agent = p.agent;
+  c.train = p.train;
+  c.train.episodes = 1'000'000'000;  // never finishes here
+  c.checkpoint_every = 100;
+  std::string templ = (std::filesystem::temp_directory_path() / "smarttaxi-bench-XXXXXX").string();
+  if (mkdtemp(templ.data()) == nullptr) {
+    state.SkipWithError("cannot make a folder under /tmp");
+    return;
+  }
+  const std::filesystem::path dir = templ;
+  {
+    TrainingSession session(c);
+    session.track_first_optimal(1);
+    RunWriter writer = RunWriter::start(dir);
+    for (auto _ : state) writer.train(session, 100);
+    benchmark::DoNotOptimize(session.q().values().data());
+    state.SetItemsProcessed(session.stats().steps());
+    state.counters["first_optimal_episode"] = static_cast<double>(session.first_optimal_episode());
+  }
+  std::error_code ec;
+  std::filesystem::remove_all(dir, ec);
 }
 
 void BM_Train_DynaQ50(benchmark::State& state) {
@@ -115,6 +152,7 @@ BENCHMARK(BM_Train_Sarsa);
 BENCHMARK(BM_Train_SarsaTuned);
 BENCHMARK(BM_Train_MinimalSarsa);
 BENCHMARK(BM_Train_QLearning);
+BENCHMARK(BM_Train_QLearning_Run);
 BENCHMARK(BM_Train_DynaQ50);
 
 }  // namespace

@@ -30,9 +30,11 @@ struct BinHeader {
 /// a checkpoint cannot be resumed bit-identically and is refused). Version 3: each episode record
 /// in a checkpoint holds its start state, and the checkpoint ends with the first optimal episode
 /// and its steps. Version 4: the episode records are written field by field (version 3 wrote the
-/// structs, padding and all). A checkpoint of an older version is refused; Q-tables are the same
-/// in all versions, and older Q-tables are read.
-inline constexpr std::uint32_t kBinFormatVersion = 4;
+/// structs, padding and all). Version 5: a checkpoint holds running sums over the episodes and
+/// where the run's logs stood (metrics.csv, trips.csv), not the episode records and the trip
+/// ledger. A checkpoint of an older version is refused; Q-tables are the same in all versions,
+/// and older Q-tables are read.
+inline constexpr std::uint32_t kBinFormatVersion = 5;
 
 /// Serializes header + payload into the file bytes.
 std::string encode_binfile(const BinHeader& header, std::string_view payload);

@@ -5,6 +5,7 @@
 #include <zlib.h>
 
 #include <string>
+#include <vector>
 
 #include "smarttaxi/agents/presets.hpp"
 #include "smarttaxi/binfile.hpp"
@@ -26,32 +27,58 @@ RunConfig config_for(Algo algo, EnvKind kind = EnvKind::taxi, bool rainy = false
   return c;
 }
 
+// Every episode's record and trips, as a session hands them out.
+struct Recorded {
+  std::vector<EpisodeMetrics> episodes;
+  std::vector<TripRecord> trips;
+  void run(TrainingSession& s, std::int64_t n) {
+    s.run(n, [&](const EpisodeMetrics& m) {
+      episodes.push_back(m);
+      for (const TripRecord& t : s.meter().episode_trips()) trips.push_back(t);
+    });
+  }
+};
+
 // Trains `c` at once, and in three pieces with a checkpoint and a fresh session in between.
 void expect_resume_identical(const RunConfig& c) {
   TrainingSession whole(c);
-  whole.run(c.train.episodes);
+  Recorded all;
+  all.run(whole, c.train.episodes);
   ASSERT_TRUE(whole.finished());
 
+  Recorded pieces;
   TrainingSession first(c);
-  first.run(17);
+  pieces.run(first, 17);
   const std::string ck1 = first.checkpoint();
   TrainingSession second = TrainingSession::resume(c, ck1, "checkpoint");
   EXPECT_EQ(second.episodes_done(), 17);
-  second.run(25);
+  pieces.run(second, 25);
   const std::string ck2 = second.checkpoint();
   TrainingSession third = TrainingSession::resume(c, ck2, "checkpoint");
-  third.run(1000);
+  pieces.run(third, 1000);
   ASSERT_TRUE(third.finished());
 
   EXPECT_EQ(third.q(), whole.q()) << algo_name(c.agent.algo);
-  ASSERT_EQ(third.episodes().size(), whole.episodes().size());
-  for (std::size_t i = 0; i < whole.episodes().size(); ++i) {
-    EXPECT_EQ(third.episodes()[i].rec.ret, whole.episodes()[i].rec.ret) << "episode " << i;
-    EXPECT_EQ(third.episodes()[i].rec.steps, whole.episodes()[i].rec.steps) << "episode " << i;
-    EXPECT_EQ(third.episodes()[i].fare, whole.episodes()[i].fare) << "episode " << i;
+  ASSERT_EQ(pieces.episodes.size(), all.episodes.size());
+  for (std::size_t i = 0; i < all.episodes.size(); ++i) {
+    EXPECT_EQ(pieces.episodes[i].rec.ret, all.episodes[i].rec.ret) << "episode " << i;
+    EXPECT_EQ(pieces.episodes[i].rec.steps, all.episodes[i].rec.steps) << "episode " << i;
+    EXPECT_EQ(pieces.episodes[i].fare, all.episodes[i].fare) << "episode " << i;
   }
   EXPECT_EQ(third.meter().cumulative(), whole.meter().cumulative());
-  EXPECT_EQ(third.meter().ledger().size(), whole.meter().ledger().size());
+  EXPECT_EQ(ledger_csv(pieces.trips), ledger_csv(all.trips));
+  // The running sums are the sums of the records, added in order.
+  double sum = 0, tail = 0;
+  std::int64_t steps = 0;
+  for (std::size_t i = 0; i < all.episodes.size(); ++i) {
+    sum += all.episodes[i].rec.ret;
+    steps += all.episodes[i].rec.steps;
+    if (i + 100 >= all.episodes.size()) tail += all.episodes[i].rec.ret;
+  }
+  EXPECT_EQ(third.stats().return_sum(), sum);
+  EXPECT_EQ(whole.stats().return_sum(), sum);
+  EXPECT_EQ(third.stats().tail_sum(), tail);
+  EXPECT_EQ(third.stats().steps(), steps);
 }
 
 TEST(Session, ResumeIsBitIdenticalForEveryLearningAgent) {
@@ -68,16 +95,18 @@ TEST(Session, ShuffledStartsResumeBitIdenticalAndChangeTheRun) {
   c.train.start_order = StartOrder::shuffled;
   expect_resume_identical(c);
   TrainingSession shuffled(c);
-  shuffled.run(c.train.episodes);
+  Recorded a;
+  a.run(shuffled, c.train.episodes);
   c.train.start_order = StartOrder::env;
   TrainingSession plain(c);
-  plain.run(c.train.episodes);
-  ASSERT_EQ(shuffled.episodes().size(), plain.episodes().size());
+  Recorded b;
+  b.run(plain, c.train.episodes);
+  ASSERT_EQ(a.episodes.size(), b.episodes.size());
   std::size_t other = 0;
-  for (std::size_t i = 0; i < plain.episodes().size(); ++i) {
-    other += shuffled.episodes()[i].rec.start != plain.episodes()[i].rec.start ? 1 : 0;
+  for (std::size_t i = 0; i < b.episodes.size(); ++i) {
+    other += a.episodes[i].rec.start != b.episodes[i].rec.start ? 1 : 0;
   }
-  EXPECT_GT(other, plain.episodes().size() / 2);  // the starts are not the env's draws
+  EXPECT_GT(other, b.episodes.size() / 2);  // the starts are not the env's draws
 }
 
 TEST(Session, FirstOptimalEpisodeSurvivesAResume) {
@@ -88,12 +117,13 @@ TEST(Session, FirstOptimalEpisodeSurvivesAResume) {
   c.train.episodes = 300;
   TrainingSession whole(c);
   whole.track_first_optimal(1);
-  whole.run(c.train.episodes);
+  Recorded rec;
+  rec.run(whole, c.train.episodes);
   const std::int64_t first = whole.first_optimal_episode();
   ASSERT_GE(first, 0);
   ASSERT_LT(first + 10, c.train.episodes);
   std::int64_t steps = 0;
-  for (std::int64_t e = 0; e <= first; ++e) steps += whole.episodes()[static_cast<std::size_t>(e)].rec.steps;
+  for (std::int64_t e = 0; e <= first; ++e) steps += rec.episodes[static_cast<std::size_t>(e)].rec.steps;
   EXPECT_EQ(whole.steps_to_optimal(), steps);
 
   TrainingSession part(c);
@@ -157,9 +187,10 @@ TEST(Session, PlannersAreNotSessions) {
 TEST(Session, EpisodeMoneyMatchesTheMeter) {
   RunConfig c = config_for(Algo::q_learning, EnvKind::weather);
   TrainingSession s(c);
-  s.run(40);
+  Recorded r;
+  r.run(s, 40);
   Cents fare = 0, cost = 0;
-  for (const auto& e : s.episodes()) {
+  for (const auto& e : r.episodes) {
     fare += e.fare;
     cost += e.cost;
     EXPECT_GE(e.weather, 0);
@@ -167,8 +198,10 @@ TEST(Session, EpisodeMoneyMatchesTheMeter) {
   EXPECT_EQ(fare, s.meter().cumulative().fare);
   EXPECT_EQ(cost, s.meter().cumulative().cost);
   Cents ledger = 0;
-  for (const auto& t : s.meter().ledger()) ledger += t.fare.total();
+  for (const auto& t : r.trips) ledger += t.fare.total();
   EXPECT_EQ(ledger, fare);
+  EXPECT_EQ(static_cast<long long>(r.trips.size()), s.meter().cumulative().trips);
+  EXPECT_TRUE(s.meter().ledger().empty());  // the session's meter keeps no history
 }
 
 // Sets the format version byte of a binfile and recomputes its checksum, so only the version speaks.

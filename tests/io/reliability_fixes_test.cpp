@@ -102,6 +102,7 @@ struct CheckpointPayload {
   BinHeader header;
   std::string payload;
   std::int64_t episodes = 0;
+  std::int64_t trips = 0;
 
   CheckpointPayload() {
     const Preset p = tuned_preset(Algo::q_learning, true);
@@ -111,15 +112,23 @@ struct CheckpointPayload {
     config.train.episodes = 40;
     TrainingSession s(config);
     episodes = s.run(12);
-    payload = decode_binfile(s.checkpoint(), "checkpoint.bin", header);
+    trips = s.meter().cumulative().trips;
+    LogPositions logs;
+    logs.kept = true;
+    logs.metrics = {1000, static_cast<std::uint64_t>(episodes)};
+    logs.trips = {500, static_cast<std::uint64_t>(trips)};
+    payload = decode_binfile(s.checkpoint(logs), "checkpoint.bin", header);
   }
-  // The payload ends with the episode records (74 bytes each), then the first optimal episode
-  // and its steps (8 bytes each); before the records, their count, and before that the fare
-  // meter's episode rows (48 bytes each: the episode, then steps, trips, unpaid, fare, cost).
-  std::size_t record(std::int64_t i) const {
-    return payload.size() - 16 - static_cast<std::size_t>(episodes - i) * 74;
-  }
-  std::size_t meter_row(std::int64_t i) const { return record(0) - 8 - static_cast<std::size_t>(episodes - i) * 48; }
+  // The payload ends with the log positions (a kept flag, then bytes and rows of metrics.csv
+  // and of trips.csv, 8 bytes each); before them the first optimal episode and its steps (8
+  // bytes each); before those the episode sums (episodes, return sum, steps, successes,
+  // penalties, then 100 returns: 840 bytes); before those the fare meter (episode index 8,
+  // weather 1, the last episode's totals, the cumulative totals, 3 weathers' totals: 40 each).
+  std::size_t logs() const { return payload.size() - 33; }
+  std::size_t first_optimal() const { return logs() - 16; }
+  std::size_t stats() const { return first_optimal() - 840; }
+  std::size_t meter() const { return stats() - 209; }
+  std::size_t cumulative() const { return meter() + 49; }
   // The message of resuming with `value` written at `at` (and `value2` at `at2`, if given).
   template <class T>
   std::string resume_with(std::size_t at, T value, std::size_t at2 = 0, T value2 = {}) const {
@@ -131,8 +140,8 @@ struct CheckpointPayload {
 };
 
 TEST(ReliabilityFixes, ACheckpointHoldingNumbersNoRunWritesIsRefused) {
-  // The fuzz target summed a record's fare and cost after a resume and overflowed: a record or
-  // a fare meter total behind a valid checksum was taken as it was.
+  // The fuzz target summed a record's fare and cost after a resume and overflowed: sums or a
+  // fare meter total behind a valid checksum were taken as they were.
   const CheckpointPayload ck;
   ASSERT_EQ(ck.episodes, 12);
   auto int64_at = [&](std::size_t at) {
@@ -140,34 +149,50 @@ TEST(ReliabilityFixes, ACheckpointHoldingNumbersNoRunWritesIsRefused) {
     std::memcpy(&v, ck.payload.data() + at, 8);
     return v;
   };
-  // The layout this test pokes at: each record and meter row starts with its episode number.
-  for (std::int64_t i = 0; i < ck.episodes; ++i) {
-    ASSERT_EQ(int64_at(ck.record(i)), i);
-    ASSERT_EQ(int64_at(ck.meter_row(i)), i);
-  }
-  const std::int64_t fare3 = int64_at(ck.record(3) + 54);
-  const std::int64_t row3 = int64_at(ck.meter_row(3) + 32);
-  ASSERT_EQ(fare3, row3);
-  EXPECT_EQ(ck.resume_with(ck.record(3) + 54, fare3), "");  // the same bytes resume
+  // The layout this test pokes at.
+  ASSERT_EQ(int64_at(ck.stats()), 12);
+  ASSERT_EQ(int64_at(ck.meter()), 11);  // the last episode's index
+  ASSERT_EQ(int64_at(ck.cumulative()), int64_at(ck.stats() + 16));  // steps
+  ASSERT_EQ(int64_at(ck.logs() + 9), 12);
+  ASSERT_EQ(int64_at(ck.logs() + 25), ck.trips);
+  const std::int64_t fare = int64_at(ck.cumulative() + 24);
+  EXPECT_EQ(ck.resume_with(ck.cumulative() + 24, fare), "");  // the same bytes resume
 
-  const std::string bad_record = "checkpoint.bin is corrupt (the record of episode 3)";
-  EXPECT_EQ(ck.resume_with(ck.record(3), std::int64_t{4}), bad_record);                        // episode
-  EXPECT_EQ(ck.resume_with(ck.record(3) + 8, std::uint32_t{1u << 30}), bad_record);            // start
-  EXPECT_EQ(ck.resume_with(ck.record(3) + 12, std::nan("")), bad_record);                      // return
-  EXPECT_EQ(ck.resume_with(ck.record(3) + 20, std::int32_t{-1}), bad_record);                  // steps
-  EXPECT_EQ(ck.resume_with(ck.record(3) + 28, std::uint8_t{2}), bad_record);                   // success
-  EXPECT_EQ(ck.resume_with(ck.record(3) + 30, 1.5), bad_record);                               // epsilon
-  EXPECT_EQ(ck.resume_with(ck.record(3) + 54, std::int64_t{-1}), bad_record);                  // fare
-  EXPECT_EQ(ck.resume_with(ck.record(3) + 70, std::int32_t{3}), bad_record);                   // weather
+  const std::string sums = "checkpoint.bin is corrupt (episode sums)";
+  const std::string mismatch = "checkpoint.bin is corrupt (the episodes do not match the fare meter)";
+  EXPECT_EQ(ck.resume_with(ck.stats() + 8, std::nan("")), sums);                    // return sum
+  EXPECT_EQ(ck.resume_with(ck.stats() + 8, HUGE_VAL), sums);
+  EXPECT_EQ(ck.resume_with(ck.stats() + 16, std::int64_t{5}), sums);                // steps < episodes
+  EXPECT_EQ(ck.resume_with(ck.stats() + 24, std::int64_t{13}), sums);               // successes
+  EXPECT_EQ(ck.resume_with(ck.stats() + 32, std::int64_t{-1}), sums);               // penalties
+  EXPECT_EQ(ck.resume_with(ck.stats() + 40 + 8 * 3, std::nan("")), sums);           // a return
+  EXPECT_EQ(ck.resume_with(ck.stats() + 40 + 8 * 50, 1.0), sums);                   // an unused slot
+  EXPECT_EQ(ck.resume_with(ck.stats(), std::int64_t{13}), mismatch);                // episodes
+  EXPECT_EQ(ck.resume_with(ck.stats(), std::int64_t{41}), "checkpoint.bin holds too many episodes");
+  EXPECT_EQ(ck.resume_with(ck.stats() + 16, int64_at(ck.stats() + 16) + 1), mismatch);  // steps
+  // The meter's totals are bounded and add up.
   constexpr auto kMax = std::numeric_limits<std::int64_t>::max();
-  EXPECT_EQ(ck.resume_with(ck.record(3) + 54, kMax, ck.record(4) + 54, kMax), "checkpoint.bin is corrupt (episode totals)");
-  EXPECT_EQ(ck.resume_with(ck.record(3) + 54, fare3 + 1),
-            "checkpoint.bin is corrupt (the episodes do not match the fare meter)");
-  // The meter's rows must add up to its totals.
-  EXPECT_EQ(ck.resume_with(ck.meter_row(3) + 32, row3 + 1), "checkpoint holds a damaged fare meter (episode totals)");
-  EXPECT_EQ(ck.resume_with(ck.meter_row(3) + 32, kMax, ck.meter_row(4) + 32, kMax),
-            "checkpoint holds a damaged fare meter (episode totals)");
-  EXPECT_EQ(ck.resume_with(ck.meter_row(3), std::int64_t{7}), "checkpoint holds a damaged fare meter (episode numbers)");
+  EXPECT_EQ(ck.resume_with(ck.cumulative() + 24, kMax), "checkpoint holds a damaged fare meter (totals)");
+  EXPECT_EQ(ck.resume_with(ck.cumulative() + 24, std::int64_t{-1}), "checkpoint holds a damaged fare meter (totals)");
+  EXPECT_EQ(ck.resume_with(ck.cumulative() + 24, fare + 1), "checkpoint holds a damaged fare meter (weather totals)");
+  EXPECT_EQ(ck.resume_with(ck.meter() + 8, std::uint8_t{3}), "checkpoint holds a damaged fare meter (weather)");
+  EXPECT_EQ(ck.resume_with(ck.meter() + 9, kMax), "checkpoint holds a damaged fare meter (last episode)");
+  EXPECT_EQ(ck.resume_with(ck.meter(), std::int64_t{-2}), "checkpoint holds a damaged fare meter (episode count)");
+  EXPECT_EQ(ck.resume_with(ck.meter(), std::int64_t{7}), mismatch);
+  // The first optimal episode is one of the run's, with its steps.
+  const std::string first = "checkpoint.bin is corrupt (first optimal episode)";
+  EXPECT_EQ(ck.resume_with(ck.first_optimal(), std::int64_t{12}, ck.first_optimal() + 8, std::int64_t{12}), first);
+  EXPECT_EQ(ck.resume_with(ck.first_optimal(), std::int64_t{3}), first);  // without its steps
+  EXPECT_EQ(ck.resume_with(ck.first_optimal(), std::int64_t{3}, ck.first_optimal() + 8, std::int64_t{2}), first);
+  EXPECT_EQ(ck.resume_with(ck.first_optimal(), std::int64_t{3}, ck.first_optimal() + 8, std::int64_t{4}), "");
+  // The logs' rows are the episodes and the trips.
+  const std::string logs = "checkpoint.bin is corrupt (log positions)";
+  EXPECT_EQ(ck.resume_with(ck.logs(), std::uint8_t{2}), logs);
+  EXPECT_EQ(ck.resume_with(ck.logs(), std::uint8_t{0}), logs);  // not kept, yet positions
+  EXPECT_EQ(ck.resume_with(ck.logs() + 9, std::uint64_t{13}), logs);
+  EXPECT_EQ(ck.resume_with(ck.logs() + 25, static_cast<std::uint64_t>(ck.trips + 1)), logs);
+  EXPECT_EQ(ck.resume_with(ck.logs() + 1, std::uint64_t{12}), logs);  // 12 rows need more than 12 bytes
+  EXPECT_EQ(ck.resume_with(ck.logs() + 1, std::uint64_t{1} << 63), logs);
 }
 
 TEST(ReliabilityFixes, AHugeCountCannotWrapTheLengthCheck) {

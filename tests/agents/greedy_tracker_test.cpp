@@ -1,0 +1,152 @@
+// The incremental first-optimal check gives the answers of the full check
+// (is_exactly_optimal over every start): on random Q-tables changed a few rows at a time, and
+// on real runs of every learning algorithm (first optimal episode and its steps).
+#include "smarttaxi/agents/greedy_tracker.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <vector>
+
+#include "smarttaxi/agents/evaluate.hpp"
+#include "smarttaxi/agents/masks.hpp"
+#include "smarttaxi/agents/presets.hpp"
+#include "smarttaxi/assess.hpp"
+#include "smarttaxi/env.hpp"
+#include "smarttaxi/rng.hpp"
+#include "smarttaxi/session.hpp"
+
+namespace smarttaxi {
+namespace {
+
+// Q* of a deterministic table from V* (undiscounted): r + V*(s') unless terminal.
+QTable q_star(const TabularMdp& m, const std::vector<double>& v) {
+  QTable q(m.num_states, m.num_actions);
+  for (std::uint32_t s = 0; s < m.num_states; ++s) {
+    for (std::uint32_t a = 0; a < m.num_actions; ++a) {
+      const Outcome& o = m.outcomes[m.begin[s * m.num_actions + a]];
+      q(s, a) = o.terminated ? o.reward : o.reward + v[o.next];
+    }
+  }
+  return q;
+}
+
+void random_tables_agree(const ActionMasks& exploit_in, std::uint64_t seed) {
+  const TaxiEnv env;
+  const TabularMdp& m = env.mdp();
+  RunConfig config;
+  const std::vector<double> v = optimum_for(config, m).v;
+  const std::vector<std::uint32_t> starts = m.start_states();
+  const ActionMasks exploit = resolve_masks(exploit_in, m.num_states, m.num_actions);
+  const QTable star = q_star(m, v);
+  QTable q = star;
+  GreedyOptimalityTracker tracker(m, v, starts, 200);
+  FastRng rng(seed);
+  int yes = 0, no = 0;
+  for (int round = 0; round < 4000; ++round) {
+    // A few rows change: back to Q*, or a random row (ties now and then), or a small nudge.
+    const int rows = 1 + static_cast<int>(rng.below(4));
+    for (int k = 0; k < rows; ++k) {
+      const auto s = static_cast<std::uint32_t>(rng.below(m.num_states));
+      const std::uint64_t kind = rng.below(10);
+      for (std::uint32_t a = 0; a < m.num_actions; ++a) {
+        if (kind < 6) q(s, a) = star(s, a);
+        else if (kind < 8) q(s, a) = static_cast<double>(rng.below(3));  // ties
+        else q(s, a) = star(s, a) + (rng.below(5) == 0 ? 1.5 : 0.0);
+      }
+      tracker.touch(s);
+    }
+    if (rng.below(50) == 0) {  // a row changed back unchanged, a touch with no change
+      tracker.touch(static_cast<std::uint32_t>(rng.below(m.num_states)));
+    }
+    const bool want = is_exactly_optimal(m, greedy_policy(q, exploit), v, starts, 200);
+    ASSERT_EQ(tracker.check(q, exploit), want) << "round " << round;
+    (want ? yes : no) += 1;
+    // Now and then, everything back to Q* (optimal), so both answers come often.
+    if (rng.below(20) == 0) {
+      q = star;
+      tracker.touch_all();
+    }
+  }
+  EXPECT_GT(yes, 100);
+  EXPECT_GT(no, 100);
+  EXPECT_LT(tracker.rollouts(), 4000LL * static_cast<std::int64_t>(starts.size()) / 4);  // incremental
+}
+
+TEST(GreedyTracker, AgreesWithTheFullCheckOnRandomTables) {
+  random_tables_agree({}, 1);
+  random_tables_agree(gym_masks(TaxiEnv().model()), 2);
+}
+
+TEST(GreedyTracker, ResetStartsAfresh) {
+  const TaxiEnv env;
+  const TabularMdp& m = env.mdp();
+  const std::vector<double> v = optimum_for(RunConfig{}, m).v;
+  const ActionMasks all = resolve_masks({}, m.num_states, m.num_actions);
+  GreedyOptimalityTracker tracker(m, v, m.start_states(), 200);
+  QTable q = q_star(m, v);
+  EXPECT_TRUE(tracker.check(q, all));
+  q = QTable(m.num_states, m.num_actions, 0.0);  // changed without a touch, then reset
+  tracker.reset();
+  EXPECT_FALSE(tracker.check(q, all));
+}
+
+// The first optimal episode as the full check finds it, checking after every `every`-th episode.
+struct FullCheck {
+  std::int64_t first = -1, steps = -1;
+};
+FullCheck full_check(const RunConfig& c, int every) {
+  TrainingSession s(c);
+  const std::vector<double>& v = optimum_for(c, s.mdp()).v;
+  const std::vector<std::uint32_t> starts = s.mdp().start_states();
+  FullCheck r;
+  std::int64_t steps = 0;
+  s.run(c.train.episodes, [&](const EpisodeMetrics& m) {
+    steps += m.rec.steps;
+    if (r.first < 0 && (m.rec.episode + 1) % every == 0 &&
+        is_exactly_optimal(s.mdp(), s.greedy(), v, starts, c.taxi.max_episode_steps)) {
+      r.first = m.rec.episode;
+      r.steps = steps;
+    }
+  });
+  return r;
+}
+
+TEST(GreedyTracker, RealRunsFindTheFirstOptimalEpisodeOfTheFullCheck) {
+  int found = 0;
+  for (Algo algo : {Algo::sarsa, Algo::expected_sarsa, Algo::q_learning, Algo::double_q, Algo::dyna_q,
+                    Algo::prioritized_sweeping, Algo::random}) {
+    for (std::uint64_t seed : {1, 2}) {
+      RunConfig c;
+      const Preset p = tuned_preset(algo, false);
+      c.agent = p.agent;
+      c.train = p.train;
+      c.train.episodes = algo == Algo::dyna_q || algo == Algo::prioritized_sweeping ? 150 : 1500;
+      if (algo == Algo::dyna_q || algo == Algo::prioritized_sweeping) c.agent.planning_steps = 10;
+      c.train.env_seed = seed;
+      c.train.agent_seed = seed + 10;
+      for (int every : {1, 7}) {
+        const FullCheck want = full_check(c, every);
+        TrainingSession s(c);
+        s.track_first_optimal(every);
+        // In pieces through checkpoints: the tracker starts afresh after each resume.
+        s.run(c.train.episodes / 3);
+        TrainingSession rest = TrainingSession::resume(c, s.checkpoint(), "ck");
+        rest.track_first_optimal(every);
+        rest.run(c.train.episodes);
+        EXPECT_EQ(rest.first_optimal_episode(), want.first) << algo_name(algo) << " seed " << seed << " every " << every;
+        EXPECT_EQ(rest.steps_to_optimal(), want.steps) << algo_name(algo) << " seed " << seed << " every " << every;
+        TrainingSession whole(c);
+        whole.track_first_optimal(every);
+        whole.run(c.train.episodes);
+        EXPECT_EQ(whole.first_optimal_episode(), want.first) << algo_name(algo) << " seed " << seed;
+        EXPECT_EQ(whole.steps_to_optimal(), want.steps) << algo_name(algo) << " seed " << seed;
+        found += want.first >= 0 ? 1 : 0;
+      }
+    }
+  }
+  EXPECT_GE(found, 10);  // most runs get there: the comparison is not only of -1s
+}
+
+}  // namespace
+}  // namespace smarttaxi
