@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <optional>
 
 #include <fmt/format.h>
 
@@ -63,11 +64,9 @@ int train_main(const TrainOpts& o) {
     if (fs::exists(dir / "summary.json", ec)) {
       throw Error(fmt::format("run '{}' has already finished (see {}/summary.json)", o.resume, dir.string()));
     }
-    if (fs::exists(dir / "checkpoint.bin", ec)) {
-      LogPositions logs;
-      session = std::make_unique<TrainingSession>(TrainingSession::resume(
-          config, read_file(dir / "checkpoint.bin"), (dir / "checkpoint.bin").string(), &logs));
-      writer = std::make_unique<RunWriter>(RunWriter::resume(dir, logs));
+    if (std::optional<ResumedRun> r = resume_run(dir, config)) {
+      session = std::make_unique<TrainingSession>(std::move(r->session));
+      writer = std::make_unique<RunWriter>(std::move(r->writer));
     } else {
       session = std::make_unique<TrainingSession>(config);  // killed before its first checkpoint
     }

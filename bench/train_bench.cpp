@@ -61,14 +61,15 @@ void BM_Train_QLearning(benchmark::State& state) {
 // setup, 100 episodes per iteration as BM_Train_QLearning: the TrainingSession with its records
 // (metrics and trips rows appended to the run's logs in a real folder under /tmp), the
 // first-optimal tracking (checked after every episode until the greedy policy is exactly
-// optimal) and a checkpoint every 100 episodes (durable every RunWriter::kDurableEvery).
+// optimal) and a checkpoint every 100 episodes (durable every RunWriter::kDurableEvery); the
+// argument is --checkpoint-every (/0: no checkpoints, what they cost).
 void BM_Train_QLearning_Run(benchmark::State& state) {
   RunConfig c;
   const Preset p = tuned_preset(Algo::q_learning);
   c.agent = p.agent;
   c.train = p.train;
   c.train.episodes = 1'000'000'000;  // never finishes here
-  c.checkpoint_every = 100;
+  c.checkpoint_every = state.range(0);
   std::string templ = (std::filesystem::temp_directory_path() / "smarttaxi-bench-XXXXXX").string();
   if (mkdtemp(templ.data()) == nullptr) {
     state.SkipWithError("cannot make a folder under /tmp");
@@ -152,7 +153,7 @@ BENCHMARK(BM_Train_Sarsa);
 BENCHMARK(BM_Train_SarsaTuned);
 BENCHMARK(BM_Train_MinimalSarsa);
 BENCHMARK(BM_Train_QLearning);
-BENCHMARK(BM_Train_QLearning_Run);
+BENCHMARK(BM_Train_QLearning_Run)->Arg(100)->Arg(0);
 BENCHMARK(BM_Train_DynaQ50);
 
 }  // namespace

@@ -154,7 +154,8 @@ std::string_view ledger_csv_header();
 /// Appends one ledger_csv row (with its line break) to `out`: the same text, fast (no
 /// allocation once `out` has room), for logs written as trips end.
 void append_ledger_csv_row(std::string& out, const TripRecord& r);
-/// Appends `c` as format_dollars writes it ("-1.05", "12.30").
-void append_dollars(std::string& out, Cents c);
+/// Writes `c` as format_dollars writes it ("-1.05", "12.30") at `p` (room for 24 characters);
+/// returns the end.
+char* write_dollars(char* p, Cents c);
 
 }  // namespace smarttaxi

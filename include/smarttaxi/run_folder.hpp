@@ -14,6 +14,7 @@
 #include <chrono>
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -102,11 +103,14 @@ void for_each_metrics_row(const std::filesystem::path& path, const std::function
 /// Calls `f` with each row of the trips log or file at `path` (as a store row), in order.
 void for_each_trip_row(const std::filesystem::path& path, const std::function<void(const TripRow&)>& f);
 
-/// The logs and checkpoints of a run training in its folder.
+/// The logs and checkpoints of a run training in its folder. Checkpoints between durable ones
+/// are written in place to checkpoint.bin.part (a few microseconds: replacing a file by a rename
+/// costs about 100 microseconds of the system's time on ext4); durable ones (flushed to disk) go
+/// to checkpoint.bin. A resume takes the newer of the two that is whole (resume_run).
 class RunWriter {
  public:
   /// Durable checkpoints (logs, checkpoint and folder flushed to disk) at most this far apart
-  /// while training; every checkpoint survives a kill of the process.
+  /// while training (and the first one); every checkpoint survives a kill of the process.
   static constexpr std::chrono::seconds kDurableEvery{5};
 
   /// Starts the logs of a fresh run in `dir` (which must exist); logs of an earlier start that
@@ -125,15 +129,16 @@ class RunWriter {
   LogPositions positions() const;
   /// Writes the rows kept in memory out to the logs.
   void flush();
-  /// Flushes the logs and writes `session`'s checkpoint.bin with their positions. `durable`: on
-  /// disk before returning (else only if the last durable one is kDurableEvery old).
+  /// Flushes the logs and writes `session`'s checkpoint with their positions. `durable`: on disk
+  /// (checkpoint.bin) before returning, else only if the last durable one is kDurableEvery old.
   void checkpoint(const TrainingSession& session, bool durable);
   /// Trains up to `max_episodes` more episodes of `session`, every record appended, a checkpoint
   /// after each config.checkpoint_every episodes (none if 0); stops after an episode for which
   /// `keep_going` returns false. Returns the episodes run.
   std::int64_t train(TrainingSession& session, std::int64_t max_episodes,
                      const std::function<bool(const EpisodeMetrics&)>& keep_going = {});
-  /// The run has finished: the logs are flushed to disk and become metrics.csv and trips.csv.
+  /// The run has finished (its final checkpoint written durable): the logs are flushed to disk
+  /// and become metrics.csv and trips.csv; checkpoint.bin.part is removed.
   void finish();
   /// The logs' current paths (metrics.csv.part / trips.csv.part, after finish metrics.csv / trips.csv).
   std::filesystem::path metrics_path() const;
@@ -154,7 +159,20 @@ class RunWriter {
   Log metrics_, trips_;
   MetricsRowWriter rows_;
   std::chrono::steady_clock::time_point last_durable_;
+  bool durable_once_ = false;
+  int slot_fd_ = -1;  // checkpoint.bin.part
+  std::size_t slot_size_ = 0;
 };
+
+/// A run resumed from its folder: the session and its logs.
+struct ResumedRun {
+  TrainingSession session;
+  RunWriter writer;
+};
+/// Resumes the run of `config` in `dir` from the newer whole checkpoint of checkpoint.bin and
+/// checkpoint.bin.part; nullopt if it has none (killed before its first checkpoint). Throws
+/// smarttaxi::Error (checkpoint.bin's, else checkpoint.bin.part's) if none resumes.
+std::optional<ResumedRun> resume_run(const std::filesystem::path& dir, const RunConfig& config);
 
 /// Writes every output file of a finished session into `dir` (which must exist) except the
 /// logs, which `writer` finishes (metrics.csv, trips.csv). With `plots` false the PNG plots are

@@ -10,7 +10,6 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
-#include <random>
 
 #include <nlohmann/json.hpp>
 
@@ -133,59 +132,51 @@ std::string_view metrics_csv_header() {
   return "episode,return,steps,penalties,success,truncated,epsilon,alpha,fare,income,weather,start\n";
 }
 
-namespace {
-
-void append_metrics_int(std::string& out, long long v) {
-  char buf[24];
-  const auto res = std::to_chars(buf, buf + sizeof buf, v);
-  out.append(buf, res.ptr);
-}
-
-}  // namespace
-
 void MetricsRowWriter::append(std::string& out, const EpisodeMetrics& m) {
   // The row "{},{},{},{},{:d},{:d},{},{},{},{},{},{}" of the episode, number_repr(return),
   // steps, penalties, success, truncated, python_float_repr(ε), python_float_repr(α), the fare
-  // and the income in dollars, the weather's name (empty without weather) and the start.
+  // and the income in dollars, the weather's name (empty without weather) and the start,
+  // written into a buffer on the stack (each field is at most 32 characters).
   const EpisodeRecord& r = m.rec;
-  auto sep = [&] { out.push_back(','); };
-  append_metrics_int(out, r.episode);
-  sep();
+  char buf[512];
+  char* p = buf;
+  auto num = [&](long long v) {
+    p = std::to_chars(p, p + 24, v).ptr;
+    *p++ = ',';
+  };
+  auto text = [&](std::string_view t) {
+    p = std::copy(t.begin(), t.end(), p);
+    *p++ = ',';
+  };
+  num(r.episode);
   if (std::isfinite(r.ret) && r.ret == std::floor(r.ret) && std::fabs(r.ret) < 1e15) {
-    append_metrics_int(out, static_cast<long long>(r.ret));
+    num(static_cast<long long>(r.ret));
   } else {
-    out.append(number_repr(r.ret));
+    text(number_repr(r.ret));
   }
-  sep();
-  append_metrics_int(out, r.steps);
-  sep();
-  append_metrics_int(out, r.penalties);
-  sep();
-  out.push_back(r.success ? '1' : '0');
-  sep();
-  out.push_back(r.truncated ? '1' : '0');
-  sep();
+  num(r.steps);
+  num(r.penalties);
+  num(r.success ? 1 : 0);
+  num(r.truncated ? 1 : 0);
   // The same bits give the same text (+0.0 and -0.0 differ in bits, so are never mixed up).
   if (std::bit_cast<std::uint64_t>(r.epsilon) != std::bit_cast<std::uint64_t>(epsilon_)) {
     epsilon_ = r.epsilon;
     epsilon_text_ = python_float_repr(r.epsilon);
   }
-  out.append(epsilon_text_);
-  sep();
+  text(epsilon_text_);
   if (std::bit_cast<std::uint64_t>(r.alpha) != std::bit_cast<std::uint64_t>(alpha_)) {
     alpha_ = r.alpha;
     alpha_text_ = python_float_repr(r.alpha);
   }
-  out.append(alpha_text_);
-  sep();
-  append_dollars(out, m.fare);
-  sep();
-  append_dollars(out, m.fare - m.cost);
-  sep();
-  if (m.weather >= 0) out.append(weather_name(weather_from_index(m.weather)));
-  sep();
-  append_metrics_int(out, r.start);
-  out.push_back('\n');
+  text(alpha_text_);
+  p = write_dollars(p, m.fare);
+  *p++ = ',';
+  p = write_dollars(p, m.fare - m.cost);
+  *p++ = ',';
+  text(m.weather >= 0 ? weather_name(weather_from_index(m.weather)) : "");
+  p = std::to_chars(p, p + 24, static_cast<long long>(r.start)).ptr;
+  *p++ = '\n';
+  out.append(buf, p);
 }
 
 std::string metrics_csv(const std::vector<EpisodeMetrics>& episodes) {
@@ -428,28 +419,6 @@ void write_all(int fd, const std::filesystem::path& path, std::string_view data)
   }
 }
 
-// write_file_atomic without the flushes to disk: the old file or the new one after a kill of
-// the process at any moment (not after a crash of the system: see RunWriter::kDurableEvery).
-void replace_file(const std::filesystem::path& path, std::string_view content) {
-  const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
-  std::random_device rd;
-  const std::filesystem::path tmp = dir / fmt::format(".{}.tmp-{}-{:08x}", path.filename().string(), getpid(), rd());
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
-  if (fd < 0) file_error(path, "write", errno);
-  try {
-    write_all(fd, path, content);
-  } catch (...) {
-    ::close(fd);
-    ::unlink(tmp.c_str());
-    throw;
-  }
-  if (::close(fd) != 0 || ::rename(tmp.c_str(), path.c_str()) != 0) {
-    const int err = errno;
-    ::unlink(tmp.c_str());
-    file_error(path, "write", err);
-  }
-}
-
 constexpr std::size_t kFlushBytes = 1 << 20;  // rows kept in memory before they are written out
 
 }  // namespace
@@ -466,14 +435,19 @@ RunWriter::RunWriter(RunWriter&& o) noexcept
       metrics_(std::move(o.metrics_)),
       trips_(std::move(o.trips_)),
       rows_(std::move(o.rows_)),
-      last_durable_(o.last_durable_) {
+      last_durable_(o.last_durable_),
+      durable_once_(o.durable_once_),
+      slot_fd_(o.slot_fd_),
+      slot_size_(o.slot_size_) {
   o.metrics_.fd = -1;
   o.trips_.fd = -1;
+  o.slot_fd_ = -1;
 }
 
 RunWriter::~RunWriter() {
-  if (metrics_.fd >= 0) ::close(metrics_.fd);
-  if (trips_.fd >= 0) ::close(trips_.fd);
+  for (int fd : {metrics_.fd, trips_.fd, slot_fd_}) {
+    if (fd >= 0) ::close(fd);
+  }
 }
 
 RunWriter RunWriter::start(const std::filesystem::path& dir) {
@@ -558,7 +532,7 @@ void RunWriter::flush() {
 void RunWriter::checkpoint(const TrainingSession& session, bool durable) {
   flush();
   const auto now = std::chrono::steady_clock::now();
-  durable = durable || now - last_durable_ >= kDurableEvery;
+  durable = durable || !durable_once_ || now - last_durable_ >= kDurableEvery;
   const std::string bytes = session.checkpoint(positions());
   if (durable) {
     // The rows before the checkpoint that counts them.
@@ -567,8 +541,31 @@ void RunWriter::checkpoint(const TrainingSession& session, bool durable) {
     }
     write_file_atomic(dir_ / "checkpoint.bin", bytes);
     last_durable_ = now;
-  } else {
-    replace_file(dir_ / "checkpoint.bin", bytes);
+    durable_once_ = true;
+    return;
+  }
+  // In place: a kill in the middle of it leaves a part that resume_run sees is not whole (it
+  // then takes checkpoint.bin).
+  const std::filesystem::path slot = dir_ / "checkpoint.bin.part";
+  if (slot_fd_ < 0) {
+    slot_fd_ = ::open(slot.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC, 0644);
+    if (slot_fd_ < 0) file_error(slot, "write", errno);
+    slot_size_ = static_cast<std::size_t>(-1);
+  }
+  std::string_view left = bytes;
+  auto offset = static_cast<off_t>(0);
+  while (!left.empty()) {
+    const ssize_t n = ::pwrite(slot_fd_, left.data(), left.size(), offset);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      file_error(slot, "write", errno);
+    }
+    left.remove_prefix(static_cast<std::size_t>(n));
+    offset += n;
+  }
+  if (bytes.size() != slot_size_) {
+    if (::ftruncate(slot_fd_, static_cast<off_t>(bytes.size())) != 0) file_error(slot, "write", errno);
+    slot_size_ = bytes.size();
   }
 }
 
@@ -599,11 +596,44 @@ void RunWriter::finish() {
     if (::rename(log->part.c_str(), log->final.c_str()) != 0) file_error(log->final, "write", errno);
     log->finished = true;
   }
+  if (slot_fd_ >= 0) {
+    ::close(slot_fd_);
+    slot_fd_ = -1;
+  }
+  const std::filesystem::path slot = dir_ / "checkpoint.bin.part";
+  if (::unlink(slot.c_str()) != 0 && errno != ENOENT) file_error(slot, "remove", errno);
   const int dfd = ::open(dir_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (dfd >= 0) {
     ::fsync(dfd);
     ::close(dfd);
   }
+}
+
+std::optional<ResumedRun> resume_run(const std::filesystem::path& dir, const RunConfig& config) {
+  std::optional<TrainingSession> best;
+  LogPositions best_logs;
+  std::string first_error;
+  bool any = false;
+  for (const char* name : {"checkpoint.bin", "checkpoint.bin.part"}) {
+    const std::filesystem::path path = dir / name;
+    std::error_code ec;
+    if (!std::filesystem::exists(path, ec)) continue;
+    any = true;
+    try {
+      LogPositions logs;
+      TrainingSession s = TrainingSession::resume(config, read_file(path), path.string(), &logs);
+      if (!best || s.episodes_done() > best->episodes_done()) {
+        best.emplace(std::move(s));
+        best_logs = logs;
+      }
+    } catch (const Error& e) {
+      if (first_error.empty()) first_error = e.what();
+    }
+  }
+  if (!any) return std::nullopt;
+  if (!best) throw Error(first_error);
+  RunWriter w = RunWriter::resume(dir, best_logs);
+  return ResumedRun{std::move(*best), std::move(w)};
 }
 
 std::filesystem::path RunWriter::metrics_path() const { return metrics_.finished ? metrics_.final : metrics_.part; }

@@ -121,60 +121,53 @@ std::string_view ledger_csv_header() {
          "distance,time,surcharge,tip,fare\n";
 }
 
-namespace {
-
-void append_ledger_int(std::string& out, long long v) {
-  char buf[24];
-  const auto res = std::to_chars(buf, buf + sizeof buf, v);
-  out.append(buf, res.ptr);
-}
-
-}  // namespace
-
-void append_dollars(std::string& out, Cents c) {
+char* write_dollars(char* p, Cents c) {
   // format_dollars: "{}{}.{:02d}" of the sign, the whole dollars and the cents.
   const unsigned long long a = c < 0 ? 0ULL - static_cast<unsigned long long>(c) : static_cast<unsigned long long>(c);
-  if (c < 0) out.push_back('-');
-  char buf[24];
-  const auto res = std::to_chars(buf, buf + sizeof buf, a / 100);
-  out.append(buf, res.ptr);
-  out.push_back('.');
-  out.push_back(static_cast<char>('0' + (a % 100) / 10));
-  out.push_back(static_cast<char>('0' + a % 10));
+  if (c < 0) *p++ = '-';
+  p = std::to_chars(p, p + 21, a / 100).ptr;
+  *p++ = '.';
+  *p++ = static_cast<char>('0' + (a % 100) / 10);
+  *p++ = static_cast<char>('0' + a % 10);
+  return p;
 }
 
 void append_ledger_csv_row(std::string& out, const TripRecord& r) {
-  auto sep = [&] { out.push_back(','); };
-  append_ledger_int(out, r.episode);
-  sep();
-  append_ledger_int(out, r.pickup_step);
-  sep();
-  append_ledger_int(out, r.dropoff_step);
-  sep();
-  out.push_back(r.origin);
-  sep();
-  out.push_back(r.destination);
-  sep();
-  out.push_back(r.original_destination);
-  sep();
-  out.push_back(r.destination_changed() ? '1' : '0');
-  sep();
-  append_ledger_int(out, r.cells_driven);
-  sep();
-  append_ledger_int(out, r.steps_on_board);
-  sep();
-  append_ledger_int(out, r.idle_steps);
-  sep();
-  append_ledger_int(out, r.interruptions);
-  sep();
-  out.append(weather_name(r.pickup_weather));
-  sep();
-  out.append(weather_name(r.dropoff_weather));
+  // The row "{},{},{},{},{},{},{:d},{},{},{},{},{},{},{},{},{},{},{},{}" of ledger_csv, written
+  // into a buffer on the stack (each field is at most 24 characters).
+  char buf[512];
+  char* p = buf;
+  auto num = [&](long long v) {
+    p = std::to_chars(p, p + 24, v).ptr;
+    *p++ = ',';
+  };
+  auto chr = [&](char c) {
+    *p++ = c;
+    *p++ = ',';
+  };
+  auto str = [&](const char* t) {
+    while (*t != '\0') *p++ = *t++;
+    *p++ = ',';
+  };
+  num(r.episode);
+  num(r.pickup_step);
+  num(r.dropoff_step);
+  chr(r.origin);
+  chr(r.destination);
+  chr(r.original_destination);
+  chr(r.destination_changed() ? '1' : '0');
+  num(r.cells_driven);
+  num(r.steps_on_board);
+  num(r.idle_steps);
+  num(r.interruptions);
+  str(weather_name(r.pickup_weather));
+  str(weather_name(r.dropoff_weather));
   for (Cents c : {r.fare.flag_drop, r.fare.distance, r.fare.time, r.fare.surcharge, r.fare.tip, r.fare.total()}) {
-    sep();
-    append_dollars(out, c);
+    p = write_dollars(p, c);
+    *p++ = ',';
   }
-  out.push_back('\n');
+  p[-1] = '\n';
+  out.append(buf, p);
 }
 
 std::string ledger_csv(const std::vector<TripRecord>& ledger) {
