@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "smarttaxi/binfile.hpp"
+#include "smarttaxi/error.hpp"
 #include "smarttaxi/fare.hpp"
 #include "smarttaxi/taxi.hpp"
 
@@ -90,7 +91,21 @@ class FareMeter {
   void begin_episode();
   /// Observes one step: taxi states (0..taxi states-1) before and after, the action, whether it
   /// terminated, and the weather during the step. `step` is the env's step count after the step.
-  void observe(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, Weather w, int step);
+  void observe(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, Weather w, int step) {
+    // Inline: every step's counts and costs; the rest only around a passenger aboard.
+    SMARTTAXI_CHECK(in_episode_);
+    IncomeTotals& wt = by_weather_[static_cast<std::size_t>(weather_index(w))];
+    last_weather_ = w;
+    last_fare_ = 0;
+    last_cost_ = a < 4 ? tariff_.cost_per_move : 0;
+    ++episode_.steps;
+    ++cumulative_.steps;
+    ++wt.steps;
+    episode_.cost += last_cost_;
+    cumulative_.cost += last_cost_;
+    wt.cost += last_cost_;
+    if (model_->on_board(s) || model_->on_board(next)) observe_trip(s, a, next, terminated, w, step);
+  }
   /// Ends the current episode: an open trip becomes unpaid; the episode row is stored.
   void end_episode();
 
@@ -128,6 +143,8 @@ class FareMeter {
  private:
   /// Throws smarttaxi::Error unless what load_state read reconciles.
   void check_loaded() const;
+  /// The part of observe around a trip (a passenger aboard before or after the step).
+  void observe_trip(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, Weather w, int step);
 
   const TaxiModel* model_;
   Tariff tariff_;

@@ -150,6 +150,7 @@ class RunWriter {
     int fd = -1;
     std::string buffer;  // rows not yet written to fd
     LogMark mark;        // buffer included
+    std::uint64_t checkpointed = 0;  // bytes the last checkpoint counts
     bool finished = false;
   };
   explicit RunWriter(const std::filesystem::path& dir);

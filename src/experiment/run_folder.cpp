@@ -457,6 +457,7 @@ RunWriter RunWriter::start(const std::filesystem::path& dir) {
     if (log->fd < 0) file_error(log->part, "write", errno);
     log->buffer = std::string(log == &w.metrics_ ? metrics_csv_header() : ledger_csv_header());
     log->mark = {log->buffer.size(), 0};
+    log->checkpointed = 0;
   }
   return w;
 }
@@ -491,6 +492,7 @@ RunWriter RunWriter::resume(const std::filesystem::path& dir, const LogPositions
     if (::ftruncate(log->fd, static_cast<off_t>(mark.bytes)) != 0) file_error(log->part, "write", errno);
     if (::lseek(log->fd, 0, SEEK_END) < 0) file_error(log->part, "write", errno);
     log->mark = mark;
+    log->checkpointed = mark.bytes;
   }
   return w;
 }
@@ -512,7 +514,16 @@ void RunWriter::append(const EpisodeMetrics& m, const std::vector<TripRecord>& t
 
 void RunWriter::write_out(Log& log) {
   SMARTTAXI_CHECK(!log.finished);
-  write_all(log.fd, log.part, log.buffer);
+  try {
+    write_all(log.fd, log.part, log.buffer);
+  } catch (const Error&) {
+    // A full disk: the rows after the last checkpoint are cut off again (a resume writes them
+    // anew), which gives back the room they took.
+    for (Log* l : {&metrics_, &trips_}) {
+      if (l->fd >= 0 && !l->finished) (void)::ftruncate(l->fd, static_cast<off_t>(l->checkpointed));
+    }
+    throw;
+  }
   log.buffer.clear();
 }
 
@@ -534,6 +545,8 @@ void RunWriter::checkpoint(const TrainingSession& session, bool durable) {
   const auto now = std::chrono::steady_clock::now();
   durable = durable || !durable_once_ || now - last_durable_ >= kDurableEvery;
   const std::string bytes = session.checkpoint(positions());
+  metrics_.checkpointed = metrics_.mark.bytes;
+  trips_.checkpointed = trips_.mark.bytes;
   if (durable) {
     // The rows before the checkpoint that counts them.
     for (Log* log : {&metrics_, &trips_}) {

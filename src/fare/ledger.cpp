@@ -46,20 +46,10 @@ void FareMeter::end_episode() {
   in_episode_ = false;
 }
 
-void FareMeter::observe(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, Weather w, int step) {
-  SMARTTAXI_CHECK(in_episode_);
+void FareMeter::observe_trip(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, Weather w,
+                             int step) {
   const TaxiModel& m = *model_;
   IncomeTotals& wt = by_weather_[static_cast<std::size_t>(weather_index(w))];
-  last_weather_ = w;
-  last_fare_ = 0;
-  last_cost_ = a < 4 ? tariff_.cost_per_move : 0;
-  ++episode_.steps;
-  ++cumulative_.steps;
-  ++wt.steps;
-  episode_.cost += last_cost_;
-  cumulative_.cost += last_cost_;
-  wt.cost += last_cost_;
-
   const bool was_aboard = m.on_board(s);
   const bool is_aboard = m.on_board(next);
   const TaxiMap& map = m.map();

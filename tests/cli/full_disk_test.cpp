@@ -135,8 +135,9 @@ void train_on_a_full_disk(SmallDisk::Kind kind) {
   ASSERT_FALSE(tmp.path().empty());
   const fs::path log = tmp.path() / "log.txt";
   const fs::path err = tmp.path() / "err.txt";
-  // The reference: the second run, uninterrupted, on a normal disk.
-  ASSERT_EQ(run_cli_to_end(train_args(tmp.path() / "ref", tmp.path() / "ref.db", 3000, 2), log), 0) << read_file(log);
+  // The reference: the second run, uninterrupted, on a normal disk. Its metrics.csv (about 70
+  // bytes an episode) is larger than the small disk.
+  ASSERT_EQ(run_cli_to_end(train_args(tmp.path() / "ref", tmp.path() / "ref.db", 10000, 2), log), 0) << read_file(log);
 
   SmallDisk disk(kind, tmp.path() / "small", 512 * 1024);
   if (!disk.usable()) GTEST_SKIP() << "cannot mount a 512 KiB tmpfs here (needs root / CAP_SYS_ADMIN)";
@@ -147,7 +148,7 @@ void train_on_a_full_disk(SmallDisk::Kind kind) {
   const auto runs_before = store_runs(d / "s.db");
 
   // A longer run fills the disk.
-  const int status = run_cli_to_end(train_args(d / "b", d / "s.db", 3000, 2), log, err, disk.fsize_limit());
+  const int status = run_cli_to_end(train_args(d / "b", d / "s.db", 10000, 2), log, err, disk.fsize_limit());
   expect_full_disk_error(status, err, disk);
   EXPECT_EQ(snapshot(d / "a"), before) << "the earlier run folder changed";
   EXPECT_TRUE(temp_files(d).empty()) << temp_files(d).front();
@@ -168,7 +169,7 @@ void train_on_a_full_disk(SmallDisk::Kind kind) {
   EXPECT_EQ(snapshot(d / "a"), before);
   runs_after = store_runs(d / "s.db");
   EXPECT_EQ(runs_after.size(), 2U);
-  EXPECT_EQ(runs_after[fs::absolute(d / "b").string()].rfind("finished 3000 ", 0), 0U);
+  EXPECT_EQ(runs_after[fs::absolute(d / "b").string()].rfind("finished 10000 ", 0), 0U);
 }
 
 std::vector<std::string> sweep_args(const fs::path& out, const fs::path& db, const std::string& name, int episodes) {
