@@ -19,6 +19,7 @@
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/metered.hpp"
 #include "smarttaxi/weather.hpp"
+#include "smarttaxi/weather_masks.hpp"
 
 namespace smarttaxi {
 
@@ -52,13 +53,9 @@ const TaxiModel& geometry(const EnvVariant& env) {
   return std::get<WeatherBlindEnv>(env).inner().model().geometry();
 }
 
-// Masks of a kind for the env's observations: the Taxi masks, repeated for each weather.
-ActionMasks masks_for(const EnvVariant& env, std::uint32_t num_obs, MaskKind kind) {
-  const ActionMasks base = taxi_masks(geometry(env), kind);
-  if (base.empty()) return base;
-  ActionMasks out(num_obs);
-  for (std::uint32_t s = 0; s < num_obs; ++s) out[s] = base[s % base.size()];
-  return out;
+// Masks of a kind for the env's observations: the one definition (weather_masks.hpp).
+ActionMasks masks_for(const EnvVariant& env, MaskKind kind) {
+  return std::visit([&](const auto& e) { return env_masks(e, kind); }, env);
 }
 
 AgentVariant make_agent(const RunConfig& c, std::uint32_t S, const ActionMasks& explore, const ActionMasks& exploit) {
@@ -168,6 +165,7 @@ namespace {
 
 struct TrainingSession::Impl {
   EnvVariant env;
+  ActionMasks explore, exploit;  // as the agent got them (empty = all actions)
   AgentVariant agent;
   FareMeter meter;
   EpisodeStats stats;
@@ -183,9 +181,9 @@ struct TrainingSession::Impl {
 
   Impl(const RunConfig& c, EnvVariant e)
       : env(std::move(e)),
-        agent(make_agent(c, std::visit([](const auto& x) { return x.num_states(); }, env),
-                         masks_for(env, std::visit([](const auto& x) { return x.num_states(); }, env), c.agent.explore),
-                         masks_for(env, std::visit([](const auto& x) { return x.num_states(); }, env), c.agent.exploit))),
+        explore(masks_for(env, c.agent.explore)),
+        exploit(masks_for(env, c.agent.exploit)),
+        agent(make_agent(c, std::visit([](const auto& x) { return x.num_states(); }, env), explore, exploit)),
         meter(geometry(env), c.tariff, FareMeter::History::none),
         config_toml(to_toml(c)) {}
 };
@@ -218,6 +216,8 @@ const EpisodeStats& TrainingSession::stats() const { return impl_->stats; }
 double TrainingSession::train_seconds() const { return impl_->seconds; }
 const EpisodeMetrics& TrainingSession::last_episode() const { return impl_->last; }
 const FareMeter& TrainingSession::meter() const { return impl_->meter; }
+const ActionMasks& TrainingSession::explore_masks() const { return impl_->explore; }
+const ActionMasks& TrainingSession::exploit_masks() const { return impl_->exploit; }
 
 const QTable& TrainingSession::q() const {
   return std::visit([](const auto& a) -> const QTable& { return a.q(); }, impl_->agent);
