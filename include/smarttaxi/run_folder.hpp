@@ -150,11 +150,13 @@ class RunWriter {
     int fd = -1;
     std::string buffer;  // rows not yet written to fd
     LogMark mark;        // buffer included
-    std::uint64_t checkpointed = 0;  // bytes the last checkpoint counts
+    std::uint64_t checkpointed = 0;  // bytes the last durable checkpoint counts
     bool finished = false;
   };
   explicit RunWriter(const std::filesystem::path& dir);
   void write_out(Log& log);
+  void write_checkpoint(const TrainingSession& session, bool durable);
+  void cut_back();
 
   std::filesystem::path dir_;
   Log metrics_, trips_;

@@ -517,14 +517,23 @@ void RunWriter::write_out(Log& log) {
   try {
     write_all(log.fd, log.part, log.buffer);
   } catch (const Error&) {
-    // A full disk: the rows after the last checkpoint are cut off again (a resume writes them
-    // anew), which gives back the room they took.
-    for (Log* l : {&metrics_, &trips_}) {
-      if (l->fd >= 0 && !l->finished) (void)::ftruncate(l->fd, static_cast<off_t>(l->checkpointed));
-    }
+    cut_back();
     throw;
   }
   log.buffer.clear();
+}
+
+void RunWriter::cut_back() {
+  // A full disk: the logs are cut back to the last durable checkpoint (checkpoint.bin; a resume
+  // writes the rows after it anew) and checkpoint.bin.part, which may count rows after that, is
+  // emptied: that gives back the room they took.
+  for (Log* l : {&metrics_, &trips_}) {
+    if (l->fd >= 0 && !l->finished) (void)::ftruncate(l->fd, static_cast<off_t>(l->checkpointed));
+  }
+  if (slot_fd_ >= 0) {
+    (void)::ftruncate(slot_fd_, 0);
+    slot_size_ = 0;
+  }
 }
 
 LogPositions RunWriter::positions() const {
@@ -542,11 +551,18 @@ void RunWriter::flush() {
 
 void RunWriter::checkpoint(const TrainingSession& session, bool durable) {
   flush();
+  try {
+    write_checkpoint(session, durable);
+  } catch (const Error&) {
+    cut_back();
+    throw;
+  }
+}
+
+void RunWriter::write_checkpoint(const TrainingSession& session, bool durable) {
   const auto now = std::chrono::steady_clock::now();
   durable = durable || !durable_once_ || now - last_durable_ >= kDurableEvery;
   const std::string bytes = session.checkpoint(positions());
-  metrics_.checkpointed = metrics_.mark.bytes;
-  trips_.checkpointed = trips_.mark.bytes;
   if (durable) {
     // The rows before the checkpoint that counts them.
     for (Log* log : {&metrics_, &trips_}) {
@@ -555,6 +571,8 @@ void RunWriter::checkpoint(const TrainingSession& session, bool durable) {
     write_file_atomic(dir_ / "checkpoint.bin", bytes);
     last_durable_ = now;
     durable_once_ = true;
+    metrics_.checkpointed = metrics_.mark.bytes;
+    trips_.checkpointed = trips_.mark.bytes;
     return;
   }
   // In place: a kill in the middle of it leaves a part that resume_run sees is not whole (it
@@ -565,20 +583,25 @@ void RunWriter::checkpoint(const TrainingSession& session, bool durable) {
     if (slot_fd_ < 0) file_error(slot, "write", errno);
     slot_size_ = static_cast<std::size_t>(-1);
   }
-  std::string_view left = bytes;
-  auto offset = static_cast<off_t>(0);
-  while (!left.empty()) {
-    const ssize_t n = ::pwrite(slot_fd_, left.data(), left.size(), offset);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      file_error(slot, "write", errno);
+  try {
+    std::string_view left = bytes;
+    auto offset = static_cast<off_t>(0);
+    while (!left.empty()) {
+      const ssize_t n = ::pwrite(slot_fd_, left.data(), left.size(), offset);
+      if (n < 0) {
+        if (errno == EINTR) continue;
+        file_error(slot, "write", errno);
+      }
+      left.remove_prefix(static_cast<std::size_t>(n));
+      offset += n;
     }
-    left.remove_prefix(static_cast<std::size_t>(n));
-    offset += n;
-  }
-  if (bytes.size() != slot_size_) {
-    if (::ftruncate(slot_fd_, static_cast<off_t>(bytes.size())) != 0) file_error(slot, "write", errno);
-    slot_size_ = bytes.size();
+    if (bytes.size() != slot_size_) {
+      if (::ftruncate(slot_fd_, static_cast<off_t>(bytes.size())) != 0) file_error(slot, "write", errno);
+      slot_size_ = bytes.size();
+    }
+  } catch (const Error&) {
+    // Not whole: emptied by cut_back (checkpoint.bin is the one to resume from).
+    throw;
   }
 }
 
