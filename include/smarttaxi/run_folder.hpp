@@ -1,8 +1,9 @@
 /// @file run_folder.hpp
 /// What a training run leaves behind, in its folder: the resolved config (config.toml), the
-/// per-episode metrics (metrics.csv), a summary (summary.json), the Q-table (q_table.csv and
-/// q_table.bin), the trip ledger (trips.csv), plots (learning_curve.png, steps.png, income.png)
-/// and the latest checkpoint (checkpoint.bin). Every file is written whole or not at all.
+/// per-episode metrics (metrics.csv), a summary (summary.json), the Q-table (q_table.csv, its
+/// argmax-safe view, and q_table.bin, the real values), the greedy policy (policy.csv), the trip
+/// ledger (trips.csv), plots (learning_curve.png, steps.png, income.png) and the latest
+/// checkpoint (checkpoint.bin). Every file is written whole or not at all.
 ///
 /// While a run trains, its records go as episodes end to two append-only logs,
 /// metrics.csv.part and trips.csv.part (the rows so far; a reader of a run in progress reads
@@ -69,6 +70,11 @@ std::string exact_evaluation_json(const Assessment& a);
 std::string income_json(const RunConfig& config, const RunSummary& s);
 /// metrics.csv's text: episode,return,steps,penalties,success,truncated,epsilon,alpha,fare,income,weather,start
 std::string metrics_csv(const std::vector<EpisodeMetrics>& episodes);
+/// q_table.csv's text: the session's exploit_view (actions outside the exploit mask are -inf),
+/// so that the lowest-index argmax of each row is the session's greedy policy.
+std::string q_table_csv(const TrainingSession& session);
+/// policy.csv's text: header `s,action`, one row per observation, the greedy action.
+std::string policy_csv(const Policy& policy);
 /// metrics.csv's header line (with its line break).
 std::string_view metrics_csv_header();
 /// Appends metrics.csv rows to a string, fast (the formatted ε and α of the previous row are
