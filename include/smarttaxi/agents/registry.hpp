@@ -23,6 +23,7 @@
 
 #include "smarttaxi/agents/config.hpp"
 #include "smarttaxi/agents/explore.hpp"
+#include "smarttaxi/agents/greedy_tracker.hpp"
 #include "smarttaxi/agents/planning.hpp"
 #include "smarttaxi/agents/qtable.hpp"
 #include "smarttaxi/agents/runner.hpp"
@@ -65,11 +66,14 @@ using EpisodeCallback = std::function<bool(const EpisodeRecord&)>;
 class Learner {
  public:
   virtual ~Learner() = default;
-  /// Runs runner.hpp's `train(env, agent, options, callback)`.
-  virtual TrainSummary train(Metered<TaxiEnv>& env, const TrainOptions& options, const EpisodeCallback& callback) = 0;
-  virtual TrainSummary train(Metered<WeatherEnv>& env, const TrainOptions& options, const EpisodeCallback& callback) = 0;
+  /// Runs runner.hpp's `train(env, agent, options, callback)`; with `touched`, the agent tells it
+  /// the row of each state it steps from (an inlined call, for the incremental first-optimal check).
+  virtual TrainSummary train(Metered<TaxiEnv>& env, const TrainOptions& options, const EpisodeCallback& callback,
+                             GreedyOptimalityTracker* touched = nullptr) = 0;
+  virtual TrainSummary train(Metered<WeatherEnv>& env, const TrainOptions& options, const EpisodeCallback& callback,
+                             GreedyOptimalityTracker* touched = nullptr) = 0;
   virtual TrainSummary train(Metered<WeatherBlindEnv>& env, const TrainOptions& options,
-                             const EpisodeCallback& callback) = 0;
+                             const EpisodeCallback& callback, GreedyOptimalityTracker* touched = nullptr) = 0;
   /// The table the agent acts greedily on.
   virtual const QTable& q() const = 0;
   /// The greedy policy (lowest-index ties, exploit mask).
@@ -82,20 +86,44 @@ class Learner {
   virtual void load_state(ByteReader& r) = 0;
 };
 
+/// An agent as the runner drives it, telling the tracker each row it steps from.
+template <class Agent>
+class Touching {
+ public:
+  Touching(Agent& agent, GreedyOptimalityTracker& tracker) : agent_(agent), tracker_(tracker) {}
+  void seed(std::uint64_t s) { agent_.seed(s); }
+  void begin_episode(std::int64_t ep) { agent_.begin_episode(ep); }
+  std::uint32_t begin(std::uint32_t s) { return agent_.begin(s); }
+  std::uint32_t step(std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated, bool truncated) {
+    tracker_.touch(s);
+    return agent_.step(s, a, r, s2, terminated, truncated);
+  }
+  void end_episode() { agent_.end_episode(); }
+  double epsilon() const { return agent_.epsilon(); }
+  double alpha() const { return agent_.alpha(); }
+
+ private:
+  Agent& agent_;
+  GreedyOptimalityTracker& tracker_;
+};
+
 /// The `Learner` of any LearningAgent type with q(), greedy(), save_state() and load_state().
 template <class Agent>
 class LearnerOf final : public Learner {
  public:
   template <class... Args>
   explicit LearnerOf(Args&&... args) : agent_(std::forward<Args>(args)...) {}
-  TrainSummary train(Metered<TaxiEnv>& env, const TrainOptions& o, const EpisodeCallback& cb) override {
-    return run(env, o, cb);
+  TrainSummary train(Metered<TaxiEnv>& env, const TrainOptions& o, const EpisodeCallback& cb,
+                     GreedyOptimalityTracker* touched) override {
+    return run(env, o, cb, touched);
   }
-  TrainSummary train(Metered<WeatherEnv>& env, const TrainOptions& o, const EpisodeCallback& cb) override {
-    return run(env, o, cb);
+  TrainSummary train(Metered<WeatherEnv>& env, const TrainOptions& o, const EpisodeCallback& cb,
+                     GreedyOptimalityTracker* touched) override {
+    return run(env, o, cb, touched);
   }
-  TrainSummary train(Metered<WeatherBlindEnv>& env, const TrainOptions& o, const EpisodeCallback& cb) override {
-    return run(env, o, cb);
+  TrainSummary train(Metered<WeatherBlindEnv>& env, const TrainOptions& o, const EpisodeCallback& cb,
+                     GreedyOptimalityTracker* touched) override {
+    return run(env, o, cb, touched);
   }
   const QTable& q() const override { return agent_.q(); }
   Policy greedy() const override { return agent_.greedy(); }
@@ -113,9 +141,13 @@ class LearnerOf final : public Learner {
 
  private:
   template <class Env>
-  TrainSummary run(Env& env, const TrainOptions& o, const EpisodeCallback& cb) {
-    if (!cb) return smarttaxi::train(env, agent_, o);
-    return smarttaxi::train(env, agent_, o, [&cb](const EpisodeRecord& r) -> bool { return cb(r); });
+  TrainSummary run(Env& env, const TrainOptions& o, const EpisodeCallback& cb, GreedyOptimalityTracker* touched) {
+    auto each = [&cb](const EpisodeRecord& r) -> bool { return !cb || cb(r); };
+    if (touched) {
+      Touching<Agent> t(agent_, *touched);
+      return smarttaxi::train(env, t, o, each);
+    }
+    return smarttaxi::train(env, agent_, o, each);
   }
   Agent agent_;
 };
