@@ -1,0 +1,116 @@
+"""smarttaxi.VectorTaxiEnv: N Taxi envs in lockstep, equal to Gymnasium's SyncVectorEnv."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from . import _core
+from ._spaces import HAVE_GYMNASIUM, Discrete, MultiDiscrete
+
+if HAVE_GYMNASIUM:  # pragma: no cover - depends on the machine
+    import gymnasium
+    from gymnasium.vector import AutoresetMode
+
+    _VectorBase = gymnasium.vector.VectorEnv
+else:
+    AutoresetMode = None
+    _VectorBase = object
+
+_MODES = {"next_step": "next_step", "same_step": "same_step", "disabled": "disabled"}
+
+
+def _mode_name(mode) -> str:
+    if AutoresetMode is not None and isinstance(mode, AutoresetMode):
+        return {"NextStep": "next_step", "SameStep": "same_step", "Disabled": "disabled"}[mode.value]
+    if isinstance(mode, str) and mode in _MODES:
+        return mode
+    raise ValueError(f"autoreset_mode must be 'next_step', 'same_step' or 'disabled', got {mode!r}")
+
+
+class VectorTaxiEnv(_VectorBase):
+    """``num_envs`` Taxi envs stepped together in C++ (the GIL released), equal step for step to
+    ``gymnasium.vector.SyncVectorEnv([lambda: gymnasium.make("Taxi-v3", ...)] * num_envs,
+    autoreset_mode=...)``.
+
+    ``reset(seed=s)`` seeds sub-env i with ``s + i`` (or takes a list of seeds); observations
+    are an int64 array, rewards float64, terminations and truncations bool, and ``infos`` is
+    Gymnasium's vector info dict: ``prob`` (float64), ``action_mask`` (int8, shape (N, 6)) and
+    their ``_prob`` / ``_action_mask`` masks; with ``same_step`` also ``final_obs`` and
+    ``final_info`` for the sub-envs that ended. ``max_episode_steps`` is the TimeLimit that
+    ``gymnasium.make`` adds (0 = none).
+
+    Autoreset modes (Gymnasium 1.x): ``next_step`` (default) resets a finished sub-env on the
+    following ``step`` (its action ignored, reward 0); ``same_step`` resets it in the step that
+    ended it and returns the reset observation; ``disabled`` leaves it to you:
+    ``reset(options={"reset_mask": mask})``.
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        version: str = "v3",
+        is_rainy: bool = False,
+        fickle_passenger: bool = False,
+        autoreset_mode="next_step",
+        max_episode_steps: int = 200,
+        rainy_probability: float = 0.8,
+        fickle_probability: float = 0.3,
+    ):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+            raise TypeError(f"num_envs must be an int, got {type(num_envs).__name__}")
+        mode = _mode_name(autoreset_mode)
+        self._args = dict(
+            num_envs=int(num_envs),
+            version=version,
+            is_rainy=bool(is_rainy),
+            fickle_passenger=bool(fickle_passenger),
+            autoreset_mode=mode,
+            max_episode_steps=int(max_episode_steps),
+            rainy_probability=float(rainy_probability),
+            fickle_probability=float(fickle_probability),
+        )
+        self._core = _core.VectorCore(
+            int(num_envs), version, bool(is_rainy), bool(fickle_passenger), float(rainy_probability),
+            float(fickle_probability), mode, int(max_episode_steps),
+        )
+        self.num_envs = int(num_envs)
+        self.autoreset_mode = mode
+        self.single_observation_space = Discrete(500)
+        self.single_action_space = Discrete(6)
+        self.observation_space = MultiDiscrete(np.full(self.num_envs, 500))
+        self.action_space = MultiDiscrete(np.full(self.num_envs, 6))
+        self.metadata = {
+            "autoreset_mode": AutoresetMode(
+                {"next_step": "NextStep", "same_step": "SameStep", "disabled": "Disabled"}[mode]
+            )
+            if AutoresetMode is not None
+            else mode
+        }
+        self.render_mode = None
+        self.closed = False
+
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        """Resets every sub-env (or those of ``options["reset_mask"]``): ``(obs, infos)``."""
+        mask = None
+        if options is not None and "reset_mask" in options:
+            mask = options["reset_mask"]
+        return self._core.reset(seed, mask)
+
+    def step(self, actions):
+        """Steps every sub-env with its action: ``(obs, rewards, terminations, truncations, infos)``."""
+        return self._core.step(actions)
+
+    def close(self, **kwargs):
+        self.closed = True
+
+    def __getstate__(self):
+        return {"args": self._args, "core": self._core.get_state()}
+
+    def __setstate__(self, state):
+        self.__init__(**state["args"])
+        self._core.set_state(state["core"])
+
+    def __repr__(self) -> str:
+        return f"<smarttaxi.VectorTaxiEnv num_envs={self.num_envs} {self._args['version']} {self.autoreset_mode}>"

@@ -1,0 +1,420 @@
+// smarttaxi._core: the C++ envs behind the Python package (pybind11). The Python classes in
+// smarttaxi/ wrap these with Gymnasium's API; everything that steps runs here, the vector loop
+// with the GIL released. Links smarttaxi::core only.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "smarttaxi/binfile.hpp"
+#include "smarttaxi/env.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/render.hpp"
+#include "smarttaxi/taxi.hpp"
+
+namespace py = pybind11;
+using namespace smarttaxi;
+
+namespace {
+
+/// Raised for a step before reset (Gymnasium's OrderEnforcing raises ResetNeeded).
+PyObject* g_reset_needed = nullptr;
+
+Seed seed_from(const py::handle& obj) {
+  if (PyBool_Check(obj.ptr()) || !PyLong_Check(obj.ptr())) {
+    if (py::hasattr(obj, "__index__") && !PyFloat_Check(obj.ptr()) && !PyBool_Check(obj.ptr())) {
+      return seed_from(py::reinterpret_steal<py::object>(PyNumber_Index(obj.ptr())));
+    }
+    throw py::type_error("seed must be a non-negative int or None, got " +
+                         std::string(py::str(py::type::of(obj).attr("__name__"))));
+  }
+  return Seed::parse(std::string(py::str(obj)));  // negative seeds: smarttaxi::Error -> ValueError
+}
+
+/// An action id from a Python int or NumPy integer; TypeError for floats (NaN too) and others.
+std::uint32_t action_from(const py::handle& obj) {
+  PyObject* p = obj.ptr();
+  long v = 0;
+  if (PyLong_Check(p)) {
+    v = PyLong_AsLong(p);
+    if (v == -1 && PyErr_Occurred()) {
+      PyErr_Clear();
+      throw py::value_error("invalid action: actions are 0..5 (South, North, East, West, Pickup, Dropoff)");
+    }
+  } else if (!PyFloat_Check(p) && PyIndex_Check(p)) {
+    py::object i = py::reinterpret_steal<py::object>(PyNumber_Index(p));
+    if (!i) throw py::error_already_set();
+    return action_from(i);
+  } else {
+    throw py::type_error("action must be an int in 0..5, got " + std::string(py::str(py::type::of(obj).attr("__name__"))) +
+                         " " + std::string(py::repr(obj)));
+  }
+  if (v < 0 || v >= static_cast<long>(kNumActions)) {
+    throw py::value_error("invalid action " + std::to_string(v) +
+                          ": actions are 0..5 (South, North, East, West, Pickup, Dropoff)");
+  }
+  return static_cast<std::uint32_t>(v);
+}
+
+TaxiConfig taxi_config(const std::string& version, bool is_rainy, bool fickle, double rainy_probability,
+                       double fickle_probability, int max_episode_steps) {
+  TaxiConfig c;
+  c.version = parse_version(version);
+  c.is_rainy = is_rainy;
+  c.fickle_passenger = fickle;
+  c.rainy_probability = rainy_probability;
+  c.fickle_probability = fickle_probability;
+  c.max_episode_steps = max_episode_steps;
+  c.validate();
+  return c;
+}
+
+/// The 64 possible action masks as int8 rows of 6 (what info["action_mask"] holds).
+struct MaskRows {
+  std::array<std::array<std::int8_t, 6>, 64> rows{};
+  MaskRows() {
+    for (unsigned m = 0; m < 64; ++m) {
+      for (unsigned a = 0; a < 6; ++a) rows[m][a] = static_cast<std::int8_t>((m >> a) & 1U);
+    }
+  }
+};
+const MaskRows kMasks;
+
+py::array_t<std::int8_t> mask_array(std::uint8_t m) {
+  py::array_t<std::int8_t> out(6);
+  std::memcpy(out.mutable_data(), kMasks.rows[m].data(), 6);
+  return out;
+}
+
+/// info["action_mask"] of a step: one read-only array per mask value, made once and shared (a new
+/// NumPy array per step would cost more than the step; writing into it raises ValueError).
+const py::array_t<std::int8_t>& shared_mask_array(std::uint8_t m) {
+  static std::array<py::array_t<std::int8_t>, 64>* arrays = [] {
+    auto* a = new std::array<py::array_t<std::int8_t>, 64>();  // never freed: outlives the interpreter's teardown order
+    for (unsigned i = 0; i < 64; ++i) {
+      (*a)[i] = mask_array(static_cast<std::uint8_t>(i));
+      py::detail::array_proxy((*a)[i].ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
+    }
+    return a;
+  }();
+  return (*arrays)[m];
+}
+
+/// Interned info keys.
+struct Keys {
+  py::str prob{"prob"};
+  py::str action_mask{"action_mask"};
+};
+
+/// Python int of an integral reward, a float otherwise (income rewards).
+py::object reward_object(double r) {
+  if (std::floor(r) == r && std::fabs(r) < 1e15) return py::int_(static_cast<long long>(r));
+  return py::float_(r);
+}
+
+class TaxiCore {
+ public:
+  TaxiCore(const std::string& version, bool is_rainy, bool fickle, double rainy_probability, double fickle_probability,
+           int max_episode_steps)
+      : model_(make_taxi_model(
+            taxi_config(version, is_rainy, fickle, rainy_probability, fickle_probability, max_episode_steps))),
+        env_(model_) {}
+
+  py::tuple reset(const py::object& seed) {
+    const ResetResult r = seed.is_none() ? env_.reset() : env_.reset(seed_from(seed));
+    return py::make_tuple(py::int_(r.obs), info(r.prob, r.action_mask));
+  }
+
+  /// The step as a raw CPython result (a new reference), for fast_step below.
+  PyObject* step_raw(PyObject* action) {
+    std::uint32_t a = 0;
+    if (PyLong_CheckExact(action)) {
+      const long v = PyLong_AsLong(action);
+      if (v < 0 || v >= static_cast<long>(kNumActions)) {
+        if (v == -1 && PyErr_Occurred()) PyErr_Clear();
+        a = action_from(action);  // throws the ValueError with the message
+      }
+      a = static_cast<std::uint32_t>(v);
+    } else {
+      a = action_from(action);
+    }
+    if (!env_.has_reset()) {
+      PyErr_SetString(g_reset_needed, "Cannot call env.step() before calling env.reset()");
+      return nullptr;
+    }
+    const StepResult x = env_.step_unchecked(a);
+    PyObject* d = PyDict_New();
+    if (d == nullptr) return nullptr;
+    static const Keys keys;
+    PyObject* prob = PyFloat_FromDouble(x.prob);
+    PyDict_SetItem(d, keys.prob.ptr(), prob);
+    Py_DECREF(prob);
+    PyDict_SetItem(d, keys.action_mask.ptr(), shared_mask_array(x.action_mask).ptr());
+    PyObject* t = PyTuple_New(5);
+    PyTuple_SET_ITEM(t, 0, PyLong_FromUnsignedLong(x.obs));
+    PyTuple_SET_ITEM(t, 1, reward_object(x.reward).release().ptr());
+    PyObject* te = x.terminated ? Py_True : Py_False;
+    PyObject* tr = x.truncated ? Py_True : Py_False;
+    Py_INCREF(te);
+    Py_INCREF(tr);
+    PyTuple_SET_ITEM(t, 2, te);
+    PyTuple_SET_ITEM(t, 3, tr);
+    PyTuple_SET_ITEM(t, 4, d);
+    return t;
+  }
+
+  py::tuple step(const py::handle& action) {
+    const std::uint32_t a = action_from(action);
+    if (!env_.has_reset()) {
+      PyErr_SetString(g_reset_needed, "Cannot call env.step() before calling env.reset()");
+      throw py::error_already_set();
+    }
+    const StepResult x = env_.step_unchecked(a);
+    return py::make_tuple(py::int_(x.obs), reward_object(x.reward), py::bool_(x.terminated), py::bool_(x.truncated),
+                          info(x.prob, x.action_mask));
+  }
+
+  std::uint32_t state() const {
+    need_reset("s");
+    return env_.state();
+  }
+  void set_state(std::int64_t s) {
+    if (s < 0) throw Error("state " + std::to_string(s) + " is out of range");
+    model_->check_state(static_cast<std::uint64_t>(s));
+    TaxiEnv::Snapshot snap = env_.snapshot();
+    snap.state = static_cast<std::uint32_t>(s);
+    snap.has_reset = true;  // Gymnasium: assigning s makes a state to step from
+    env_.restore(snap);
+  }
+  py::object last_action() const {
+    const int a = env_.last_action();
+    return a < 0 ? py::object(py::none()) : py::object(py::int_(a));
+  }
+  void set_last_action(const py::object& a) {
+    TaxiEnv::Snapshot snap = env_.snapshot();
+    snap.last_action = a.is_none() ? -1 : static_cast<int>(action_from(a));
+    env_.restore(snap);
+  }
+  int elapsed_steps() const { return env_.elapsed_steps(); }
+  bool has_reset() const { return env_.has_reset(); }
+  std::uint32_t num_states() const { return env_.num_states(); }
+
+  py::array_t<std::int8_t> action_mask(std::int64_t s) const {
+    if (s < 0) throw Error("state " + std::to_string(s) + " is out of range");
+    model_->check_state(static_cast<std::uint64_t>(s));
+    return mask_array(model_->action_mask(static_cast<std::uint32_t>(s)));
+  }
+  std::uint32_t encode(int row, int col, int pass, int dest) const {
+    const TaxiMap& m = model_->map();
+    if (row < 0 || row >= m.rows() || col < 0 || col >= m.cols() || pass < 0 || pass > m.num_locs() || dest < 0 ||
+        dest >= m.num_locs()) {
+      throw Error("encode: taxi_row, taxi_col, pass_loc, dest_idx out of range");
+    }
+    return model_->encode({row, col, pass, dest});
+  }
+  py::tuple decode(std::int64_t s) const {
+    if (s < 0) throw Error("state " + std::to_string(s) + " is out of range");
+    model_->check_state(static_cast<std::uint64_t>(s));
+    const TaxiState t = model_->decode(static_cast<std::uint32_t>(s));
+    return py::make_tuple(t.row, t.col, t.pass, t.dest);
+  }
+  /// Gymnasium's P: {s: {a: [(prob, next_state, reward, terminated), ...]}}.
+  py::dict transitions() const {
+    const TabularMdp& m = model_->mdp();
+    py::dict P;
+    for (std::uint32_t s = 0; s < m.num_states; ++s) {
+      py::dict row;
+      for (std::uint32_t a = 0; a < m.num_actions; ++a) {
+        py::list entries;
+        for (const Outcome& o : m.at(s, a)) {
+          entries.append(py::make_tuple(o.prob, py::int_(o.next), reward_object(o.reward), py::bool_(o.terminated)));
+        }
+        row[py::int_(a)] = entries;
+      }
+      P[py::int_(s)] = row;
+    }
+    return P;
+  }
+  py::array_t<double> initial_state_distrib() const {
+    const std::vector<double>& init = model_->mdp().initial;
+    py::array_t<double> out(static_cast<py::ssize_t>(init.size()));
+    std::memcpy(out.mutable_data(), init.data(), init.size() * sizeof(double));
+    return out;
+  }
+  std::string render_ansi() const {
+    need_reset("render()");
+    return smarttaxi::render_ansi(*model_, env_.state(), env_.last_action());
+  }
+  py::array_t<std::uint8_t> render_rgb() const {
+    need_reset("render()");
+    const RgbImage img = smarttaxi::render_rgb(*model_, env_.state());
+    py::array_t<std::uint8_t> out({img.height, img.width, 3});
+    std::memcpy(out.mutable_data(), img.pixels.data(), img.pixels.size());
+    return out;
+  }
+  /// The generator's PCG64 state as NumPy's bit_generator.state dict.
+  py::dict rng_state() const {
+    const Pcg64::State st = env_.rng().get_state();
+    py::dict inner;
+    inner["state"] = u128(st.state);
+    inner["inc"] = u128(st.inc);
+    py::dict d;
+    d["bit_generator"] = "PCG64";
+    d["state"] = inner;
+    d["has_uint32"] = static_cast<int>(st.has_u32);
+    d["uinteger"] = st.buffered_u32;
+    return d;
+  }
+  /// Everything that changes (generator, state, counters), for pickling.
+  py::bytes get_state() const {
+    ByteWriter w;
+    env_.save_state(w);
+    return py::bytes(w.bytes());
+  }
+  void set_state_bytes(const py::bytes& b) {
+    const std::string s = b;
+    ByteReader r(s, "a pickled smarttaxi env");
+    env_.load_state(r);
+    if (!r.at_end()) throw Error("a pickled smarttaxi env has trailing data");
+  }
+
+ private:
+  static py::int_ u128(detail::pcg_u128 x) {
+    py::int_ hi(static_cast<std::uint64_t>(x >> 64));
+    py::int_ lo(static_cast<std::uint64_t>(x));
+    return py::reinterpret_steal<py::int_>(PyNumber_Or(
+        py::reinterpret_steal<py::object>(PyNumber_Lshift(hi.ptr(), py::int_(64).ptr())).ptr(), lo.ptr()));
+  }
+  void need_reset(const char* what) const {
+    if (!env_.has_reset()) {
+      PyErr_SetString(g_reset_needed, (std::string("Cannot use ") + what + " before calling env.reset()").c_str());
+      throw py::error_already_set();
+    }
+  }
+  py::dict info(double prob, std::uint8_t mask) const {
+    static const Keys keys;
+    py::dict d;
+    d[keys.prob] = py::float_(prob);
+    d[keys.action_mask] = shared_mask_array(mask);
+    return d;
+  }
+
+  TaxiModelPtr model_;
+  TaxiEnv env_;
+};
+
+/// The C++ env's own step rate, for the Python benchmarks' comparison in the same run: the loop of
+/// bench/env_bench.cpp (random actions from a fast generator, reset on termination or truncation).
+double cpp_env_steps_per_second(std::int64_t steps) {
+  py::gil_scoped_release release;
+  TaxiEnv env{TaxiConfig{}};
+  FastRng actions(123);
+  env.reset(Seed(0));
+  std::uint64_t sum = 0;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (std::int64_t i = 0; i < steps; ++i) {
+    const StepResult r = env.step_unchecked(actions.below(6));
+    sum += r.obs;
+    if (r.terminated || r.truncated) env.reset();
+  }
+  const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  volatile std::uint64_t sink = sum;
+  (void)sink;
+  return static_cast<double>(steps) / dt;
+}
+
+/// What a fast_step function holds: the TaxiCore's Python object (kept alive) and its pointer.
+struct FastStepTarget {
+  PyObject* owner;
+  TaxiCore* core;
+};
+
+PyObject* fast_step_call(PyObject* capsule, PyObject* action) noexcept {
+  auto* target = static_cast<FastStepTarget*>(PyCapsule_GetPointer(capsule, "smarttaxi.fast_step"));
+  if (target == nullptr) return nullptr;
+  try {
+    return target->core->step_raw(action);
+  } catch (py::error_already_set& e) {
+    e.restore();
+  } catch (const py::builtin_exception& e) {
+    e.set_error();
+  } catch (const InternalError& e) {
+    PyErr_SetString(PyExc_RuntimeError, e.what());
+  } catch (const Error& e) {
+    PyErr_SetString(PyExc_ValueError, e.what());
+  } catch (const std::exception& e) {
+    PyErr_SetString(PyExc_RuntimeError, e.what());
+  }
+  return nullptr;
+}
+
+PyMethodDef kFastStepDef = {"step", reinterpret_cast<PyCFunction>(fast_step_call), METH_O,
+                            "step(action) -> (obs, reward, terminated, truncated, info)"};
+
+/// `core.fast_step()`: a builtin function doing `core.step(action)` without pybind11's
+/// dispatch (about half the cost of a step from Python); TaxiEnv installs it as its `step`.
+py::object make_fast_step(py::object core_obj) {
+  auto* target = new FastStepTarget{core_obj.ptr(), core_obj.cast<TaxiCore*>()};
+  Py_INCREF(target->owner);
+  PyObject* capsule = PyCapsule_New(target, "smarttaxi.fast_step", [](PyObject* c) {
+    auto* t = static_cast<FastStepTarget*>(PyCapsule_GetPointer(c, "smarttaxi.fast_step"));
+    Py_DECREF(t->owner);
+    delete t;
+  });
+  if (capsule == nullptr) throw py::error_already_set();
+  PyObject* f = PyCFunction_New(&kFastStepDef, capsule);
+  Py_DECREF(capsule);
+  if (f == nullptr) throw py::error_already_set();
+  return py::reinterpret_steal<py::object>(f);
+}
+
+}  // namespace
+
+void bind_vector(py::module_& m);
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "The C++ core of smarttaxi (Gymnasium's Taxi, exact): use the classes in smarttaxi, not these.";
+  static py::exception<Error> reset_needed_holder(m, "ResetNeeded", PyExc_RuntimeError);
+  g_reset_needed = reset_needed_holder.ptr();
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const InternalError& e) {
+      PyErr_SetString(PyExc_RuntimeError, e.what());
+    } catch (const Error& e) {
+      PyErr_SetString(PyExc_ValueError, e.what());
+    }
+  });
+  py::class_<TaxiCore>(m, "TaxiCore")
+      .def(py::init<const std::string&, bool, bool, double, double, int>(), py::arg("version"), py::arg("is_rainy"),
+           py::arg("fickle_passenger"), py::arg("rainy_probability"), py::arg("fickle_probability"),
+           py::arg("max_episode_steps"))
+      .def("reset", &TaxiCore::reset, py::arg("seed") = py::none())
+      .def("step", &TaxiCore::step, py::arg("action"))
+      .def("fast_step", [](py::object self) { return make_fast_step(std::move(self)); })
+      .def_property("s", &TaxiCore::state, &TaxiCore::set_state)
+      .def_property("lastaction", &TaxiCore::last_action, &TaxiCore::set_last_action)
+      .def_property_readonly("elapsed_steps", &TaxiCore::elapsed_steps)
+      .def_property_readonly("has_reset", &TaxiCore::has_reset)
+      .def_property_readonly("num_states", &TaxiCore::num_states)
+      .def("action_mask", &TaxiCore::action_mask)
+      .def("encode", &TaxiCore::encode)
+      .def("decode", &TaxiCore::decode)
+      .def("transitions", &TaxiCore::transitions)
+      .def("initial_state_distrib", &TaxiCore::initial_state_distrib)
+      .def("render_ansi", &TaxiCore::render_ansi)
+      .def("render_rgb", &TaxiCore::render_rgb)
+      .def("rng_state", &TaxiCore::rng_state)
+      .def("get_state", &TaxiCore::get_state)
+      .def("set_state", &TaxiCore::set_state_bytes);
+  m.def("cpp_env_steps_per_second", &cpp_env_steps_per_second, py::arg("steps"),
+        "Steps/s of the C++ TaxiEnv alone (random actions, auto-reset), for benchmarks.");
+  bind_vector(m);
+}

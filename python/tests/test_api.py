@@ -1,0 +1,81 @@
+"""Errors, pickling and deep copies, the rgb picture, the stand-in spaces."""
+
+import copy
+import math
+import pickle
+
+import numpy as np
+import pytest
+
+import smarttaxi
+
+
+def test_errors_are_python_exceptions():
+    env = smarttaxi.TaxiEnv()
+    with pytest.raises(smarttaxi.ResetNeeded):
+        env.step(0)
+    assert issubclass(smarttaxi.ResetNeeded, RuntimeError)
+    env.reset(seed=1)
+    for bad in (6, -1, 10**30):
+        with pytest.raises(ValueError, match="actions are 0..5"):
+            env.step(bad)
+    for bad in (1.0, math.nan, "1", None, [1]):
+        with pytest.raises(TypeError):
+            env.step(bad)
+    env.step(np.int64(2))  # NumPy integers are actions
+    with pytest.raises(ValueError):
+        env.reset(seed=-1)
+    with pytest.raises(TypeError):
+        env.reset(seed=1.5)
+    with pytest.raises(ValueError):
+        smarttaxi.TaxiEnv(version="v5")
+    with pytest.raises(ValueError):
+        smarttaxi.TaxiEnv(rainy_probability=0.5)  # v4 only
+    with pytest.raises(ValueError):
+        env.s = 500
+    with pytest.raises(ValueError):
+        env.action_mask(-3)
+
+
+def test_pickle_and_deepcopy_continue_the_generator():
+    env = smarttaxi.make("Taxi-v4", is_rainy=True, fickle_passenger=True).unwrapped
+    env.reset(seed=123)
+    for a in (1, 1, 2, 4):
+        env.step(a)
+    for make_clone in (lambda e: pickle.loads(pickle.dumps(e)), copy.deepcopy):
+        clone = make_clone(env)
+        assert clone.s == env.s and clone.lastaction == env.lastaction
+        for a in (0, 3, 3, 1, 5, 2, 2, 0):
+            assert clone.step(a)[:4] == env.step(a)[:4]
+        assert clone.reset()[0] == env.reset()[0]
+
+
+def test_rgb_array_is_a_picture_of_the_state():
+    env = smarttaxi.TaxiEnv(render_mode="rgb_array")
+    env.reset(seed=3)
+    img = env.render()
+    assert img.shape == (350, 550, 3) and img.dtype == np.uint8
+    row, col, _, _ = env.decode(env.s)
+    # the taxi's box is drawn at Gymnasium's cell position ((2 col + 1) * 50, (row + 1) * 50)
+    y, x = (row + 1) * 50 + 25, (2 * col + 1) * 50 + 25
+    assert tuple(img[y, x]) in {(250, 200, 0), (40, 170, 60)}
+    env.s = env.encode(0, 0, 4, 1)  # passenger aboard: a green taxi on R
+    img2 = env.render()
+    assert tuple(img2[75, 75]) == (40, 170, 60)
+    assert not np.array_equal(img, img2)
+
+
+def test_spaces_sample_and_contain():
+    env = smarttaxi.TaxiEnv()
+    env.action_space.seed(0)
+    acts = {int(env.action_space.sample()) for _ in range(200)}
+    assert acts == set(range(6))
+    assert 5 in env.action_space and 6 not in env.action_space and 499 in env.observation_space
+    mask = np.array([0, 0, 1, 0, 0, 1], dtype=np.int8)
+    assert {int(env.action_space.sample(mask=mask)) for _ in range(50)} == {2, 5}
+
+
+def test_help_explains():
+    doc = smarttaxi.TaxiEnv.__doc__
+    assert "rgb_array" in doc and "TimeLimit" in doc and "ResetNeeded" in doc
+    assert "autoreset" in smarttaxi.VectorTaxiEnv.__doc__

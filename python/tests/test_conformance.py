@@ -1,0 +1,123 @@
+"""The recorded Gymnasium data (tests/data/gymnasium) replayed through the Python API, types
+included: reset seeds, step-by-step trajectories in every variant (v3 and v4), P, ANSI renders."""
+
+import numpy as np
+import pytest
+
+import smarttaxi
+from conftest import DATA, rows
+
+VARIANTS = {"default": {}, "rainy": {"is_rainy": True}, "fickle": {"fickle_passenger": True},
+            "rainy_fickle": {"is_rainy": True, "fickle_passenger": True}}
+
+
+def test_reset_seeds_give_gymnasiums_observations():
+    env = smarttaxi.TaxiEnv()
+    for r in rows(DATA / "reset_seeds.csv"):
+        obs, info = env.reset(seed=int(r["seed"]))
+        assert type(obs) is int and obs == int(r["obs"]), r
+        assert info["prob"] == 1.0 and type(info["prob"]) is float
+        assert info["action_mask"].dtype == np.int8 and info["action_mask"].shape == (6,)
+
+
+@pytest.mark.parametrize("version,path", [("v3", DATA / "trajectories.csv"), ("v4", DATA / "taxi_v4" / "trajectories.csv")])
+def test_trajectories_step_for_step(version, path):
+    table = rows(path)
+    assert len(table) > 1000
+    env = None
+    key = None
+    checked = 0
+    for r in table:
+        k = (r["variant"], r["policy"], r["seed"])
+        if k != key:
+            key = k
+            env = smarttaxi.make(f"Taxi-{version}", **VARIANTS[r["variant"]])
+        mask = np.array([int(c) for c in r["action_mask"]], dtype=np.int8)
+        if r["t"] == "0":
+            obs, info = env.reset(seed=int(r["seed"])) if r["episode"] == "0" else env.reset()
+            reward, terminated, truncated = 0, False, False
+        else:
+            obs, reward, terminated, truncated, info = env.step(int(r["action"]))
+            assert type(reward) is int and type(terminated) is bool and type(truncated) is bool
+        assert type(obs) is int
+        got = (obs, reward, terminated, truncated, info["prob"])
+        want = (int(r["obs"]), int(r["reward"]), r["terminated"] == "1", r["truncated"] == "1", float(r["prob"]))
+        assert got == want, r
+        assert type(info["prob"]) is float
+        assert np.array_equal(info["action_mask"], mask) and info["action_mask"].dtype == np.int8, r
+        checked += 1
+    assert checked == len(table)
+
+
+@pytest.mark.parametrize("version,name,kwargs", [
+    ("v3", "P_default.csv", {}), ("v3", "P_rainy.csv", {"is_rainy": True}),
+    ("v4", "taxi_v4/P_rainy.csv", {"is_rainy": True}),
+])
+def test_transition_table_P(version, name, kwargs):
+    P = smarttaxi.TaxiEnv(version=version, **kwargs).P
+    want = {}
+    for r in rows(DATA / name):
+        want.setdefault((int(r["s"]), int(r["a"])), []).append(
+            (float(r["prob"]), int(r["next_s"]), int(r["reward"]), r["terminated"] == "1"))
+    assert len(P) == 500 and all(len(P[s]) == 6 for s in P)
+    for (s, a), entries in want.items():
+        got = P[s][a]
+        assert got == entries, (s, a)
+        for prob, nxt, rew, term in got:
+            assert type(prob) is float and type(nxt) is int and type(rew) is int and type(term) is bool
+
+
+def test_ansi_renders_byte_for_byte():
+    env = smarttaxi.TaxiEnv(render_mode="ansi")
+    env.reset(seed=0)
+    files = sorted((DATA / "ansi").glob("s*_a*.txt"))
+    assert len(files) == 80
+    for f in files:
+        state, last = f.stem[1:].split("_a")
+        env.s = int(state)
+        env.lastaction = None if last == "none" else int(last)
+        assert env.render() == f.read_bytes().decode("utf-8"), f.name
+
+
+def test_attributes_as_gymnasium():
+    env = smarttaxi.TaxiEnv()
+    assert env.observation_space.n == 500 and env.action_space.n == 6
+    assert env.metadata["render_fps"] == 4
+    d = env.initial_state_distrib
+    assert d.shape == (500,) and abs(d.sum() - 1.0) < 1e-12 and np.count_nonzero(d) == 300
+    assert env.encode(3, 1, 2, 0) == 328
+    dec = env.decode(328)
+    assert not isinstance(dec, tuple) and list(dec) == [3, 1, 2, 0]  # v3: reversed(list), as 1.2.3
+    assert smarttaxi.TaxiEnv(version="v4").decode(328) == (3, 1, 2, 0)  # v4: a tuple, as 1.3+
+    optimal = {int(r["s"]): r for r in rows(DATA / "optimal_default.csv")}
+    # State 0: the taxi on R (row 0, col 0) with the passenger waiting there: North and West
+    # would not move it, Dropoff has no passenger aboard; South, East (R's ':') and Pickup do.
+    assert env.action_mask(0).tolist() == [1, 0, 1, 0, 1, 0]
+    assert len(optimal) == 500
+
+
+def test_big_seeds_follow_numpys_seedsequence():
+    # reset(seed) draws the start with one random(): the first random() of the seed's generator,
+    # recorded in rng_call_sequence.csv, picks the first state whose running sum exceeds it.
+    first = {}
+    for r in rows(DATA / "rng_call_sequence.csv"):
+        if r["i"] == "0":
+            first[int(r["seed"])] = float(r["value"])
+    env = smarttaxi.TaxiEnv()
+    cum = np.cumsum(env.initial_state_distrib)
+    assert any(s > 2**64 for s in first)
+    for seed, u in first.items():
+        obs, _ = env.reset(seed=seed)
+        assert obs == int(np.argmax(cum > u)), seed
+
+
+def test_np_random_mirrors_the_env_generator():
+    env = smarttaxi.TaxiEnv()
+    env.reset(seed=42)
+    g = env.np_random
+    u = g.random()
+    # the env's next step draws the same random() (one per step)
+    env2 = smarttaxi.TaxiEnv()
+    env2.reset(seed=42)
+    assert isinstance(u, float) and 0.0 <= u < 1.0
+    assert env2.np_random.random() == u

@@ -1,0 +1,144 @@
+"""VectorTaxiEnv against a reference: Gymnasium's SyncVectorEnv loop (vector/sync_vector_env.py,
+1.x) written out here over smarttaxi.make envs, run sub-env by sub-env, for every autoreset
+mode; and against Gymnasium's own SyncVectorEnv where Gymnasium is importable."""
+
+import pickle
+
+import numpy as np
+import pytest
+
+import smarttaxi
+
+
+class ReferenceSync:
+    """SyncVectorEnv's reset/step/_add_info, transcribed (the parts Taxi's infos use)."""
+
+    def __init__(self, n, mode, **kwargs):
+        self.envs = [smarttaxi.make("Taxi-v3", **kwargs) for _ in range(n)]
+        self.n, self.mode = n, mode
+        self.autoreset = np.zeros(n, dtype=bool)
+
+    def _add(self, infos, info, i):
+        for k, v in info.items():
+            if k == "final_obs":
+                arr = infos.get(k, np.full(self.n, None, dtype=object))
+                arr[i] = v
+            elif isinstance(v, dict):
+                arr = self._add(infos.get(k, {}), v, i)
+            else:
+                if k not in infos:
+                    arr = np.zeros((self.n, *v.shape), dtype=v.dtype) if isinstance(v, np.ndarray) else np.zeros(self.n, dtype=type(v))
+                else:
+                    arr = infos[k]
+                arr[i] = v
+            m = infos.get("_" + k, np.zeros(self.n, dtype=bool))
+            m[i] = True
+            infos[k], infos["_" + k] = arr, m
+        return infos
+
+    def reset(self, seed=None):
+        seeds = [None] * self.n if seed is None else [seed + i for i in range(self.n)]
+        obs, infos = np.zeros(self.n, dtype=np.int64), {}
+        for i, e in enumerate(self.envs):
+            obs[i], info = e.reset(seed=seeds[i])
+            infos = self._add(infos, info, i)
+        self.autoreset[:] = False
+        return obs, infos
+
+    def step(self, actions):
+        obs = np.zeros(self.n, dtype=np.int64)
+        rew = np.zeros(self.n)
+        term = np.zeros(self.n, dtype=bool)
+        trunc = np.zeros(self.n, dtype=bool)
+        infos = {}
+        for i, e in enumerate(self.envs):
+            if self.mode == "next_step" and self.autoreset[i]:
+                obs[i], info = e.reset()
+            else:
+                o, rew[i], term[i], trunc[i], info = e.step(int(actions[i]))
+                obs[i] = o
+                if self.mode == "same_step" and (term[i] or trunc[i]):
+                    infos = self._add(infos, {"final_obs": o, "final_info": info}, i)
+                    obs[i], info = e.reset()
+            infos = self._add(infos, info, i)
+        self.autoreset = term | trunc
+        return obs, rew, term, trunc, infos
+
+
+def assert_infos_equal(a, b):
+    assert set(a) == set(b)
+    for k in a:
+        if isinstance(a[k], dict):
+            assert_infos_equal(a[k], b[k])
+        else:
+            assert a[k].dtype == b[k].dtype and a[k].shape == b[k].shape, k
+            assert list(a[k].tolist()) == list(b[k].tolist()), k
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step", "disabled"])
+@pytest.mark.parametrize("kwargs", [{}, {"is_rainy": True, "fickle_passenger": True}])
+def test_vector_equals_the_reference_step_for_step(mode, kwargs):
+    n = 7
+    vec = smarttaxi.VectorTaxiEnv(n, autoreset_mode=mode, max_episode_steps=30, **kwargs)
+    ref = ReferenceSync(n, mode, max_episode_steps=30, **kwargs)
+    rng = np.random.default_rng(5)
+    o1, i1 = vec.reset(seed=100)
+    o2, i2 = ref.reset(seed=100)
+    assert o1.dtype == np.int64 and np.array_equal(o1, o2)
+    assert_infos_equal(i1, i2)
+    ended = 0
+    for _ in range(400):
+        actions = rng.integers(0, 6, size=n)
+        if mode == "disabled":
+            done = ref.autoreset.copy()
+            if done.any():
+                ended += int(done.sum())
+                o1, i1 = vec.reset(options={"reset_mask": done})
+                for i in np.flatnonzero(done):
+                    ref.envs[i].reset()
+                ref.autoreset[:] = False
+        r1 = vec.step(actions)
+        r2 = ref.step(actions)
+        for x, y in zip(r1[:4], r2[:4]):
+            assert x.dtype == y.dtype and np.array_equal(x, y)
+        assert_infos_equal(r1[4], r2[4])
+        ended += int((r2[2] | r2[3]).sum()) if mode != "disabled" else 0
+    assert ended > 10  # episodes did end (time limit 30) and were reset
+
+
+def test_vector_errors_and_pickle():
+    vec = smarttaxi.VectorTaxiEnv(3)
+    with pytest.raises(smarttaxi.ResetNeeded):
+        vec.step(np.zeros(3, dtype=np.int64))
+    vec.reset(seed=1)
+    with pytest.raises(ValueError):
+        vec.step(np.zeros(4, dtype=np.int64))
+    with pytest.raises(TypeError):
+        vec.step(np.zeros(3, dtype=np.float64))
+    with pytest.raises(ValueError):
+        vec.step(np.array([0, 6, 1]))
+    with pytest.raises(ValueError):
+        smarttaxi.VectorTaxiEnv(2, autoreset_mode="sometimes")
+    vec.step(np.array([1, 2, 3]))
+    clone = pickle.loads(pickle.dumps(vec))
+    for _ in range(50):
+        a = np.array([0, 4, 5])
+        x, y = vec.step(a), clone.step(a)
+        assert all(np.array_equal(p, q) for p, q in zip(x[:4], y[:4]))
+
+
+@pytest.mark.skipif(not smarttaxi.HAVE_GYMNASIUM, reason="Gymnasium is not importable (not packaged in Debian)")
+def test_vector_equals_gymnasiums_sync_vector_env():  # pragma: no cover - needs Gymnasium
+    import gymnasium
+
+    for mode in ("next_step", "same_step"):
+        gm = {"next_step": gymnasium.vector.AutoresetMode.NEXT_STEP, "same_step": gymnasium.vector.AutoresetMode.SAME_STEP}[mode]
+        g = gymnasium.vector.SyncVectorEnv([lambda: gymnasium.make("Taxi-v3")] * 4, autoreset_mode=gm)
+        v = smarttaxi.VectorTaxiEnv(4, autoreset_mode=mode)
+        assert np.array_equal(g.reset(seed=3)[0], v.reset(seed=3)[0])
+        rng = np.random.default_rng(0)
+        for _ in range(500):
+            a = rng.integers(0, 6, size=4)
+            x, y = g.step(a), v.step(a)
+            for p, q in zip(x[:4], y[:4]):
+                assert np.array_equal(p, q)
