@@ -6,6 +6,8 @@ FUZZ_SECONDS ?= 60
 FUZZ_JOBS ?= 1
 KILL_ROUNDS ?= 50
 SWEEP_KILL_ROUNDS ?= 20
+# Debian's Python, the one with python3-numpy (the python3 first on PATH may be another).
+PYTHON ?= /usr/bin/python3
 
 .PHONY: all deps configure build run test bench clean test-asan test-tsan test-kill fuzz fuzz-ci fuzz-build
 
@@ -30,6 +32,7 @@ bench: build
 	@$(BUILD)/bin/smart-taxi-bench --benchmark_counters_tabular=true
 	@$(BUILD)/bin/smart-taxi bench learning
 	@$(BUILD)/bin/smart-taxi bench weather
+	@PYTHONPATH=$(BUILD)/python $(PYTHON) bench/python/bench_envs.py
 
 # The whole test suite under AddressSanitizer + UndefinedBehaviorSanitizer (build-asan/, clang)
 # and ThreadSanitizer (build-tsan/, GCC): see CMakePresets.json. Any report fails the test.

@@ -1,6 +1,9 @@
 """Tabular Q-learning in NumPy on smarttaxi.TaxiEnv: Gymnasium's Taxi tutorial, judged exactly.
 
-The agent is the tutorial's (epsilon-greedy, a NumPy Q-table, one update per step); the judgement
+The agent is the tutorial's (epsilon-greedy, a NumPy Q-table, one update per step) with two
+changes that make it reach the exact optimum in about 1,000-1,300 episodes (seeds 0-5) instead of
+never within 3,000: optimistic initial values (Q = 20, above every return, so untried actions
+get tried: S&B section 2.6) and alpha = 1 (the table is deterministic). The judgement
 is not a noisy 100-episode mean but exact: value iteration on env.P gives the optimal return of
 every one of the 300 start states (their mean is 7.93), and the greedy policy is followed from
 each start on the deterministic table. The greedy choice ranges over Gymnasium's action mask
@@ -40,11 +43,11 @@ def greedy_return(P, policy, start, limit=200):
     return ret
 
 
-def train(episodes, seed, alpha=0.5, gamma=1.0, epsilon=0.1):
+def train(episodes, seed, alpha=1.0, gamma=1.0, epsilon=0.1, q0=20.0):
     env = smarttaxi.make("Taxi-v3")
     masks = np.array([env.unwrapped.action_mask(s) for s in range(500)], dtype=bool)
-    q = np.zeros((500, 6))
-    q[~masks] = -np.inf  # masked actions are never greedy (and np.argmax reads the table right)
+    # Masked actions are -inf: never greedy, and np.argmax of a row is the greedy action.
+    q = np.where(masks, q0, -np.inf)
     rng = np.random.default_rng(seed)
     obs, info = env.reset(seed=seed)
     for _ in range(episodes):

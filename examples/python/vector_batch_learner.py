@@ -27,10 +27,10 @@ def main():
     vec = smarttaxi.VectorTaxiEnv(n, autoreset_mode="same_step")
     single = smarttaxi.TaxiEnv()
     masks = np.array([single.action_mask(s) for s in range(500)], dtype=bool)
-    q = np.where(masks, 0.0, -np.inf)
+    q = np.where(masks, 20.0, -np.inf)  # optimistic, as q_learning_numpy.py
     rng = np.random.default_rng(args.seed)
     obs, info = vec.reset(seed=args.seed)
-    alpha, epsilon = 0.5, 0.1
+    alpha, epsilon = 1.0, 0.1
     idx = np.arange(n)
     for _ in range(args.steps):
         greedy = np.argmax(q[obs], axis=1)
