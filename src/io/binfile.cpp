@@ -1,12 +1,12 @@
 #include "smarttaxi/binfile.hpp"
 
-#include <zlib.h>
-
 #include <charconv>
 #include <cmath>
+#include <limits>
 
 #include <fmt/format.h>
 
+#include "smarttaxi/crc32.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/format.hpp"
 
@@ -16,10 +16,7 @@ namespace {
 
 constexpr char kMagic[8] = {'S', 'M', 'T', 'A', 'X', 'I', '\x1a', '\n'};
 
-std::uint32_t crc(std::string_view bytes) {
-  return static_cast<std::uint32_t>(
-      crc32(0L, reinterpret_cast<const Bytef*>(bytes.data()), static_cast<uInt>(bytes.size())));
-}
+std::uint32_t crc(std::string_view bytes) { return crc32(bytes); }
 
 const char* kind_name(std::uint32_t k) {
   switch (k) {
@@ -165,7 +162,11 @@ std::string encode_qtable_csv(std::uint32_t S, std::uint32_t A, const std::vecto
   return out;
 }
 
-std::vector<double> decode_qtable_csv(std::string_view text, const std::string& what, std::uint32_t S, std::uint32_t A) {
+std::vector<double> decode_qtable_csv(std::string_view text, const std::string& what, std::uint32_t S, std::uint32_t A,
+                                      const std::vector<std::uint8_t>& exploit) {
+  if (!exploit.empty() && exploit.size() != S) {
+    throw Error(fmt::format("{}: the exploit mask has {} states, the table {}", what, exploit.size(), S));
+  }
   std::string expected_header = "s";
   for (std::uint32_t a = 0; a < A; ++a) expected_header += fmt::format(",q{}", a);
   std::vector<double> q(static_cast<std::size_t>(S) * A);
@@ -210,7 +211,15 @@ std::vector<double> decode_qtable_csv(std::string_view text, const std::string& 
       if (ec2 != std::errc() || p2 != v.data() + v.size()) {
         throw Error(fmt::format("{}: line {}: '{}' is not a number", what, line_no, v));
       }
-      if (!std::isfinite(x)) throw Error(fmt::format("{}: line {}: non-finite value '{}'", what, line_no, v));
+      if (x == -std::numeric_limits<double>::infinity() && !exploit.empty()) {
+        if (((exploit[s] >> a) & 1U) != 0) {
+          throw Error(fmt::format("{}: line {}: '{}' for action {} of state {}, which the exploit mask allows (only "
+                                  "actions outside it are written as -inf)",
+                                  what, line_no, v, a, s));
+        }
+      } else if (!std::isfinite(x)) {
+        throw Error(fmt::format("{}: line {}: non-finite value '{}'", what, line_no, v));
+      }
       q[static_cast<std::size_t>(s) * A + a] = x;
     }
     ++rows;
