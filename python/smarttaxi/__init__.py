@@ -3,6 +3,8 @@
 * ``smarttaxi.TaxiEnv``: a drop-in for ``gymnasium.envs.toy_text.taxi.TaxiEnv`` (v3 and v4).
 * ``smarttaxi.VectorTaxiEnv``: N envs in lockstep, equal to Gymnasium's ``SyncVectorEnv``.
 * ``smarttaxi.make("Taxi-v3", ...)``: the env with the 200-step TimeLimit, as ``gymnasium.make``.
+* ``smarttaxi.train(algo=..., env=..., episodes=..., seed=...)``, ``solve(env)``, ``evaluate(q, env)``,
+  ``load_run("runs/NAME")``: the core's training path and exact evaluation, NumPy arrays out.
 * With Gymnasium installed, ``import smarttaxi`` registers ``"smarttaxi/Taxi-v3"`` and
   ``"smarttaxi/Taxi-v4"`` (200-step TimeLimit), so ``gymnasium.make("smarttaxi/Taxi-v3")`` works.
   Without it the package works alone, with its own ``Discrete`` spaces.
@@ -12,8 +14,10 @@ from ._spaces import HAVE_GYMNASIUM
 from .env import ResetNeeded, TaxiEnv
 from .vector import VectorTaxiEnv
 from .wrappers import TimeLimit, make
+from .training import TrainResult, algorithms, evaluate, load_run, solve, train
 
-__all__ = ["TaxiEnv", "VectorTaxiEnv", "TimeLimit", "make", "ResetNeeded", "HAVE_GYMNASIUM"]
+__all__ = ["TaxiEnv", "VectorTaxiEnv", "TimeLimit", "make", "ResetNeeded", "HAVE_GYMNASIUM", "train", "solve",
+           "evaluate", "load_run", "algorithms", "TrainResult"]
 __version__ = "0.1.0"
 
 if HAVE_GYMNASIUM:  # pragma: no cover - depends on the machine

@@ -378,6 +378,7 @@ py::object make_fast_step(py::object core_obj) {
 }  // namespace
 
 void bind_vector(py::module_& m);
+void bind_train(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "The C++ core of smarttaxi (Gymnasium's Taxi, exact): use the classes in smarttaxi, not these.";
@@ -417,4 +418,5 @@ PYBIND11_MODULE(_core, m) {
   m.def("cpp_env_steps_per_second", &cpp_env_steps_per_second, py::arg("steps"),
         "Steps/s of the C++ TaxiEnv alone (random actions, auto-reset), for benchmarks.");
   bind_vector(m);
+  bind_train(m);
 }

@@ -1,0 +1,144 @@
+"""Training, planning and exact evaluation from Python, through the core's one training path (the
+C++ TrainingSession and the algorithm registry's presets), and run folders the CLI wrote."""
+
+from __future__ import annotations
+
+import csv
+import json
+import pathlib
+import tomllib
+from typing import Any, Callable
+
+import numpy as np
+
+from . import _core
+
+
+def _env_args(env) -> tuple[str, bool, bool]:
+    if env is None:
+        return "v3", False, False
+    inner = getattr(env, "unwrapped", env)
+    if not hasattr(inner, "version"):
+        raise TypeError(f"env must be a smarttaxi.TaxiEnv (or None for Taxi-v3), got {type(env).__name__}")
+    if inner.version == "v4" and (inner.rainy_probability != 0.8 or inner.fickle_probability != 0.3):
+        raise ValueError("train/solve/evaluate take v4 envs with the default rainy_probability and fickle_probability")
+    return inner.version, inner.is_rainy, inner.fickle_passenger
+
+
+class TrainResult:
+    """What ``smarttaxi.train`` returns.
+
+    Attributes:
+        algo: the registered algorithm name.
+        config: the run's complete config as TOML text (``smart-taxi train --config`` reproduces it).
+        q_table: Q-values, shape (500, 6), argmax-safe: actions outside the exploit mask are
+            ``-inf``, so ``np.argmax(q_table, axis=1)`` is exactly ``policy``.
+        q_values: the same table with the raw values of masked actions.
+        policy: the greedy action per state (int64, lowest-index ties).
+        metrics: per-episode NumPy arrays (episode, return, steps, penalties, success, truncated,
+            epsilon, alpha, fare, cost, weather, start); ``to_pandas()`` makes a DataFrame.
+        evaluation: the exact evaluation of the greedy policy (optimum, exact_return, gap,
+            num_starts, num_optimal, optimal).
+        first_optimal_episode / steps_to_optimal: when the greedy policy first became exactly
+            optimal from every start (deterministic envs; -1 if never).
+    """
+
+    def __init__(self, d: dict[str, Any]):
+        self.__dict__.update(d)
+
+    def to_pandas(self):
+        """The metrics as a pandas DataFrame (pandas must be importable)."""
+        import pandas as pd
+
+        return pd.DataFrame(self.metrics)
+
+    def __repr__(self) -> str:
+        e = self.evaluation
+        return (f"<TrainResult {self.algo}: {len(self.metrics['episode'])} episodes, exact return "
+                f"{e['exact_return']:.4f} of {e['optimum']:.4f}, optimal from {e['num_optimal']} of {e['num_starts']} starts>")
+
+
+def train(algo: str = "sarsa", env=None, episodes: int | None = None, seed: int = 0, preset: str = "tuned",
+          agent_seed: int | None = None, callback: Callable[[int, float, int], bool | None] | None = None,
+          **params) -> TrainResult:
+    """Trains ``algo`` (a registered name: ``smarttaxi.algorithms()``) as ``smart-taxi train`` does.
+
+    The preset (``"tuned"`` or ``"paper"``) gives every setting; ``episodes`` and keyword
+    parameters (``alpha``, ``epsilon``, ``gamma``, ``initial_q``, ``planning_steps``, ``lambda_``,
+    ``kappa``, ``explore``, ``exploit``, ``model``, ``max_steps``, ``start_order``, or the
+    algorithm's own) override it. ``seed`` seeds the env's first reset and, unless
+    ``agent_seed`` is given, the agent. The same config and seeds give the CLI's results bit for
+    bit. ``callback(episode, ret, steps)`` is called after each episode; returning False stops.
+    Ctrl-C stops at the episode boundary and raises KeyboardInterrupt. The GIL is released while
+    training.
+    """
+    version, rainy, fickle = _env_args(env)
+    return TrainResult(_core.train(algo, preset, version, rainy, fickle, episodes, int(seed), agent_seed, params, callback))
+
+
+def solve(env=None) -> dict[str, Any]:
+    """Value iteration on the env's table (undiscounted; on rainy or fickle envs within the
+    200-step time limit): ``{"v": V*, "policy": optimal actions, "optimum": mean over the starts}``."""
+    return _core.solve(*_env_args(env))
+
+
+def evaluate(q_or_policy, env=None) -> dict[str, Any]:
+    """The exact evaluation of a policy (shape (500,)) or of the greedy policy of a Q-table (shape
+    (500, 6), lowest-index argmax): the exact mean return against the optimum, and how many of the
+    300 starts it is optimal from (deterministic envs), or its exact expected return (stochastic)."""
+    a = np.asarray(q_or_policy)
+    if a.ndim == 2:
+        a = np.argmax(a, axis=1)
+    if not np.issubdtype(a.dtype, np.integer):
+        raise TypeError("a policy holds integer actions; pass a Q-table of shape (500, 6) or a policy of shape (500,)")
+    return _core.evaluate(a.astype(np.int64), *_env_args(env))
+
+
+def algorithms() -> list[dict[str, str]]:
+    """The registered algorithms: name, description and kind (learning agent, planner, heuristic)."""
+    return _core.algorithms()
+
+
+class Run:
+    """A run folder the CLI wrote (``smarttaxi.load_run``)."""
+
+    def __init__(self, path: pathlib.Path):
+        self.path = path
+        with open(path / "config.toml", "rb") as f:
+            self.config = tomllib.load(f)
+        self.summary = json.loads((path / "summary.json").read_text()) if (path / "summary.json").exists() else None
+        self.metrics = _read_columns(path / "metrics.csv")
+        q = _read_columns(path / "q_table.csv")
+        self.q_table = np.stack([q[f"q{a}"] for a in range(6)], axis=1)
+        self.policy = _read_columns(path / "policy.csv")["action"].astype(np.int64) if (path / "policy.csv").exists() else None
+        self.trips = _read_columns(path / "trips.csv") if (path / "trips.csv").exists() else None
+
+    def __repr__(self) -> str:
+        return f"<smarttaxi.Run {self.path}>"
+
+
+def _read_columns(path: pathlib.Path) -> dict[str, np.ndarray]:
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    header, body = rows[0], rows[1:]
+    out = {}
+    for i, name in enumerate(header):
+        col = [r[i] for r in body]
+        try:
+            out[name] = np.array([int(x) for x in col], dtype=np.int64)
+        except ValueError:
+            try:
+                out[name] = np.array([float(x) for x in col], dtype=np.float64)
+            except ValueError:
+                out[name] = np.array(col, dtype=object)
+    return out
+
+
+def load_run(path) -> Run:
+    """Reads a run folder ``smart-taxi train`` wrote: ``config`` (dict from config.toml),
+    ``summary`` (summary.json), ``metrics`` (columns of metrics.csv as arrays), ``q_table``
+    (500 x 6, -inf where masked, as q_table.csv), ``policy`` and ``trips`` (the ledger)."""
+    p = pathlib.Path(path)
+    if not (p / "config.toml").exists():
+        raise FileNotFoundError(f"{p} is not a run folder (no config.toml)")
+    return Run(p)

@@ -1,0 +1,285 @@
+// smarttaxi._core.train / solve / evaluate: the core's one training path (TrainingSession, the
+// algorithm registry's presets) and its exact evaluation, for Python. Long calls release the GIL;
+// Ctrl-C stops a training at an episode boundary and raises KeyboardInterrupt.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cmath>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "smarttaxi/agents/planning.hpp"
+#include "smarttaxi/agents/presets.hpp"
+#include "smarttaxi/agents/qtable.hpp"
+#include "smarttaxi/agents/registry.hpp"
+#include "smarttaxi/assess.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/run_config.hpp"
+#include "smarttaxi/session.hpp"
+
+namespace py = pybind11;
+using namespace smarttaxi;
+
+namespace {
+
+RunConfig env_config(const std::string& version, bool is_rainy, bool fickle) {
+  RunConfig c;
+  c.taxi.version = parse_version(version);
+  c.taxi.is_rainy = is_rainy;
+  c.taxi.fickle_passenger = fickle;
+  return c;
+}
+
+double number(const py::handle& v, const std::string& name) {
+  if (PyBool_Check(v.ptr()) || !(PyFloat_Check(v.ptr()) || PyLong_Check(v.ptr()))) {
+    throw py::type_error(name + " must be a number, got " + std::string(py::str(py::type::of(v).attr("__name__"))));
+  }
+  return v.cast<double>();
+}
+
+/// Sets a parameter by the name its [agent] / [train] key has in a run config.
+void set_param(RunConfig& c, const std::string& name, const py::handle& v) {
+  AgentConfig& a = c.agent;
+  if (name == "alpha") {
+    a.alpha = Schedule::constant(number(v, name));
+  } else if (name == "epsilon") {
+    a.epsilon = Schedule::constant(number(v, name));
+  } else if (name == "gamma") {
+    a.gamma = number(v, name);
+  } else if (name == "initial_q") {
+    a.initial_q = number(v, name);
+  } else if (name == "lambda_" || name == "lambda") {
+    a.lambda = number(v, name);
+  } else if (name == "kappa") {
+    a.kappa = number(v, name);
+  } else if (name == "priority_threshold") {
+    a.priority_threshold = number(v, name);
+  } else if (name == "planning_steps") {
+    a.planning_steps = static_cast<int>(number(v, name));
+  } else if (name == "random_ties") {
+    a.random_ties = v.cast<bool>();
+  } else if (name == "explore") {
+    a.explore = parse_mask_kind(v.cast<std::string>());
+  } else if (name == "exploit") {
+    a.exploit = parse_mask_kind(v.cast<std::string>());
+  } else if (name == "model") {
+    a.model = parse_model_kind(v.cast<std::string>());
+  } else if (name == "max_steps") {
+    c.train.max_steps = static_cast<int>(number(v, name));
+  } else if (name == "start_order") {
+    c.train.start_order = parse_start_order(v.cast<std::string>());
+  } else {
+    const AlgorithmInfo& info = find_algorithm(a.algo);
+    for (const ParamInfo& p : info.params) {
+      if (p.own && p.name == name) {
+        a.params[name] = number(v, name);
+        return;
+      }
+    }
+    std::string known = "alpha, epsilon, gamma, initial_q, lambda_, kappa, priority_threshold, planning_steps, "
+                        "random_ties, explore, exploit, model, max_steps, start_order";
+    for (const ParamInfo& p : info.params) {
+      if (p.own) known += ", " + p.name;
+    }
+    throw py::value_error("unknown parameter '" + name + "' for " + a.algo + ": expected one of " + known);
+  }
+}
+
+template <class T>
+py::array_t<T> to_array(const std::vector<T>& v) {
+  py::array_t<T> out(static_cast<py::ssize_t>(v.size()));
+  if (!v.empty()) std::memcpy(out.mutable_data(), v.data(), v.size() * sizeof(T));
+  return out;
+}
+
+py::array_t<double> q_array(const QTable& q) {
+  py::array_t<double> out({static_cast<py::ssize_t>(q.num_states()), static_cast<py::ssize_t>(q.num_actions())});
+  std::memcpy(out.mutable_data(), q.values().data(), q.values().size() * sizeof(double));
+  return out;
+}
+
+py::dict assessment_dict(const Assessment& a) {
+  py::dict d;
+  d["optimum"] = a.optimum;
+  d["exact_return"] = a.exact_return;
+  d["gap"] = a.gap;
+  d["num_starts"] = a.num_starts;
+  d["num_optimal"] = a.num_optimal;
+  d["optimal"] = a.optimal();
+  d["deterministic"] = a.deterministic;
+  return d;
+}
+
+struct Records {
+  std::vector<std::int64_t> episode;
+  std::vector<std::uint32_t> start;
+  std::vector<double> ret;
+  std::vector<std::int32_t> steps, penalties, weather;
+  std::vector<std::uint8_t> success, truncated;
+  std::vector<double> epsilon, alpha, fare, cost;
+  void add(const EpisodeMetrics& m) {
+    episode.push_back(m.rec.episode);
+    start.push_back(m.rec.start);
+    ret.push_back(m.rec.ret);
+    steps.push_back(m.rec.steps);
+    penalties.push_back(m.rec.penalties);
+    success.push_back(m.rec.success ? 1 : 0);
+    truncated.push_back(m.rec.truncated ? 1 : 0);
+    epsilon.push_back(m.rec.epsilon);
+    alpha.push_back(m.rec.alpha);
+    fare.push_back(static_cast<double>(m.fare) / 100.0);
+    cost.push_back(static_cast<double>(m.cost) / 100.0);
+    weather.push_back(m.weather);
+  }
+  py::dict arrays() const {
+    py::dict d;
+    d["episode"] = to_array(episode);
+    d["return"] = to_array(ret);
+    d["steps"] = to_array(steps);
+    d["penalties"] = to_array(penalties);
+    d["success"] = to_array(success).attr("astype")("bool");
+    d["truncated"] = to_array(truncated).attr("astype")("bool");
+    d["epsilon"] = to_array(epsilon);
+    d["alpha"] = to_array(alpha);
+    d["fare"] = to_array(fare);
+    d["cost"] = to_array(cost);
+    d["weather"] = to_array(weather);
+    d["start"] = to_array(start);
+    return d;
+  }
+};
+
+/// Trains through TrainingSession: the preset of `algo` on the env, `params` on top.
+py::dict py_train(const std::string& algo, const std::string& preset, const std::string& version, bool is_rainy,
+               bool fickle, py::object episodes, std::uint64_t seed, py::object agent_seed, const py::dict& params,
+               py::object callback) {
+  RunConfig c = env_config(version, is_rainy, fickle);
+  const AlgorithmInfo& info = find_algorithm(algo);
+  if (info.kind != AlgoKind::learning) {
+    throw py::value_error(info.name + " is a " + algo_kind_name(info.kind) + ", not a learning agent: use smarttaxi.solve");
+  }
+  const Preset p = make_preset(preset, info.name, c.stochastic());
+  c.preset = preset;
+  c.agent = p.agent;
+  c.train = p.train;
+  c.train.env_seed = seed;
+  c.train.agent_seed = agent_seed.is_none() ? seed : agent_seed.cast<std::uint64_t>();
+  if (!episodes.is_none()) c.train.episodes = static_cast<std::int64_t>(number(episodes, "episodes"));
+  for (const auto& [k, v] : params) set_param(c, k.cast<std::string>(), v);
+  if (!params.empty()) c.preset = "custom";
+  c.validate();
+  TrainingSession s(c);
+  s.track_first_optimal(1);
+  Records rec;
+  bool interrupted = false;
+  bool stopped_by_callback = false;
+  std::exception_ptr callback_error;
+  {
+    py::gil_scoped_release release;
+    std::int64_t n = 0;
+    s.run_while(c.train.episodes, [&](const EpisodeMetrics& m) {
+      rec.add(m);
+      ++n;
+      if (!callback.is_none() || n % 256 == 0) {
+        py::gil_scoped_acquire acquire;
+        if (PyErr_CheckSignals() != 0) {
+          PyErr_Clear();
+          interrupted = true;
+          return false;
+        }
+        if (!callback.is_none()) {
+          try {
+            py::object r = callback(py::int_(m.rec.episode), m.rec.ret, m.rec.steps);
+            if (!r.is_none() && !r.cast<bool>()) {
+              stopped_by_callback = true;
+              return false;
+            }
+          } catch (...) {
+            callback_error = std::current_exception();
+            return false;
+          }
+        }
+      }
+      return true;
+    });
+  }
+  if (callback_error) std::rethrow_exception(callback_error);
+  if (interrupted) {
+    PyErr_SetString(PyExc_KeyboardInterrupt, ("training stopped after " + std::to_string(rec.episode.size()) +
+                                              " episodes (Ctrl-C)").c_str());
+    throw py::error_already_set();
+  }
+  const Policy pol = s.greedy();
+  const Assessment a = assess_policy(c, s.mdp(), pol);
+  py::dict out;
+  out["algo"] = c.agent.algo;
+  out["config"] = to_toml(c);
+  out["q_table"] = q_array(exploit_view(s.q(), s.exploit_masks()));
+  out["q_values"] = q_array(s.q());
+  out["policy"] = to_array(std::vector<std::uint32_t>(pol.begin(), pol.end())).attr("astype")("int64");
+  out["metrics"] = rec.arrays();
+  out["evaluation"] = assessment_dict(a);
+  out["first_optimal_episode"] = s.first_optimal_episode();
+  out["steps_to_optimal"] = s.steps_to_optimal();
+  out["train_seconds"] = s.train_seconds();
+  out["stopped"] = stopped_by_callback;
+  return out;
+}
+
+py::dict py_solve(const std::string& version, bool is_rainy, bool fickle) {
+  const RunConfig c = env_config(version, is_rainy, fickle);
+  const TaxiModelPtr model = make_taxi_model(c.taxi);
+  py::gil_scoped_release release;
+  const Optimum& o = optimum_for(c, model->mdp());
+  py::gil_scoped_acquire acquire;
+  py::dict d;
+  d["v"] = to_array(o.v);
+  d["policy"] = to_array(std::vector<std::uint32_t>(o.policy.begin(), o.policy.end())).attr("astype")("int64");
+  d["optimum"] = o.mean;
+  d["deterministic"] = o.deterministic;
+  return d;
+}
+
+py::dict py_evaluate(py::array_t<std::int64_t, py::array::c_style | py::array::forcecast> policy, const std::string& version,
+                  bool is_rainy, bool fickle) {
+  const RunConfig c = env_config(version, is_rainy, fickle);
+  const TaxiModelPtr model = make_taxi_model(c.taxi);
+  if (policy.ndim() != 1 || static_cast<std::uint32_t>(policy.shape(0)) != model->num_states()) {
+    throw py::value_error("a policy is one action per state: shape (" + std::to_string(model->num_states()) + ",)");
+  }
+  Policy p(model->num_states());
+  for (std::uint32_t s = 0; s < model->num_states(); ++s) {
+    const std::int64_t a = policy.at(s);
+    if (a < 0 || a >= static_cast<std::int64_t>(kNumActions)) {
+      throw py::value_error("policy[" + std::to_string(s) + "] = " + std::to_string(a) + ": actions are 0..5");
+    }
+    p[s] = static_cast<std::uint32_t>(a);
+  }
+  py::gil_scoped_release release;
+  const Assessment a = assess_policy(c, model->mdp(), p);
+  py::gil_scoped_acquire acquire;
+  return assessment_dict(a);
+}
+
+}  // namespace
+
+void bind_train(py::module_& m) {
+  m.def("train", &py_train, py::arg("algo"), py::arg("preset"), py::arg("version"), py::arg("is_rainy"),
+        py::arg("fickle_passenger"), py::arg("episodes"), py::arg("seed"), py::arg("agent_seed"), py::arg("params"),
+        py::arg("callback"));
+  m.def("solve", &py_solve, py::arg("version"), py::arg("is_rainy"), py::arg("fickle_passenger"));
+  m.def("evaluate", &py_evaluate, py::arg("policy"), py::arg("version"), py::arg("is_rainy"), py::arg("fickle_passenger"));
+  m.def("algorithms", [] {
+    py::list out;
+    for (const AlgorithmInfo* a : algorithms()) {
+      py::dict d;
+      d["name"] = a->name;
+      d["description"] = a->description;
+      d["kind"] = algo_kind_name(a->kind);
+      out.append(d);
+    }
+    return out;
+  });
+}

@@ -1,0 +1,89 @@
+"""smarttaxi.train / solve / evaluate / load_run: the core's training path from Python, equal to
+the CLI's for the same config and seeds; Ctrl-C and callbacks; the pandas example."""
+
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import smarttaxi
+
+CLI = os.environ.get("SMARTTAXI_CLI")
+EXAMPLES = pathlib.Path(os.environ.get("SMARTTAXI_SOURCE_DIR", pathlib.Path(__file__).resolve().parents[2])) / "examples" / "python"
+
+
+@pytest.mark.skipif(CLI is None, reason="run by ctest, which names the CLI (SMARTTAXI_CLI)")
+@pytest.mark.parametrize("algo,episodes,extra", [("dyna-q", 300, []), ("sarsa", 400, []),
+                                                 ("q-learning", 300, ["--version", "v4", "--rainy"])])
+def test_train_equals_the_cli(tmp_path, algo, episodes, extra):
+    out = tmp_path / "run"
+    subprocess.run([CLI, "train", "--algo", algo, "--episodes", str(episodes), "--seed", "7", *extra,
+                    "--no-db", "--no-plots", "--quiet", "--out", str(out)], check=True, capture_output=True)
+    env = smarttaxi.TaxiEnv(version="v4", is_rainy=True) if extra else None
+    r = smarttaxi.train(algo, env=env, episodes=episodes, seed=7)
+    run = smarttaxi.load_run(out)
+    assert np.array_equal(run.q_table, r.q_table)  # -inf where masked, same bits elsewhere
+    assert np.array_equal(run.policy, r.policy)
+    assert np.array_equal(run.metrics["return"], r.metrics["return"])
+    assert np.array_equal(run.metrics["steps"], r.metrics["steps"])
+    assert run.summary["exact_evaluation"]["greedy_mean_return"] == pytest.approx(r.evaluation["exact_return"], abs=1e-12)
+    assert np.array_equal(np.argmax(r.q_table, axis=1), r.policy)
+
+
+def test_solve_and_evaluate_are_exact():
+    s = smarttaxi.solve()
+    assert s["v"].shape == (500,) and round(s["optimum"], 4) == 7.93
+    e = smarttaxi.evaluate(s["policy"])
+    assert e["optimal"] and e["num_optimal"] == 300
+    worse = s["policy"].copy()
+    worse[:] = 0  # always South: never delivers
+    e2 = smarttaxi.evaluate(worse)
+    assert e2["num_optimal"] == 0 and e2["exact_return"] == pytest.approx(-200.0, abs=1e-9)  # a mean of 300 terms
+    with pytest.raises(ValueError):
+        smarttaxi.evaluate(np.zeros(10, dtype=np.int64))
+    with pytest.raises(TypeError):
+        smarttaxi.evaluate(np.zeros(500))
+
+
+def test_bad_parameters_and_algorithms():
+    with pytest.raises(ValueError, match="unknown algorithm"):
+        smarttaxi.train("sarza")
+    with pytest.raises(ValueError, match="unknown parameter"):
+        smarttaxi.train("sarsa", episodes=10, alhpa=0.1)
+    with pytest.raises(ValueError):
+        smarttaxi.train("sarsa", episodes=10, alpha=1.5)
+    with pytest.raises(TypeError):
+        smarttaxi.train("sarsa", episodes=10, alpha="fast")
+    with pytest.raises(ValueError, match="not a learning agent"):
+        smarttaxi.train("value-iteration")
+    assert "dyna-q" in [a["name"] for a in smarttaxi.algorithms()]
+
+
+def test_callback_stops_and_ctrl_c_raises():
+    seen = []
+    r = smarttaxi.train("q-learning", episodes=500, seed=1, callback=lambda ep, ret, steps: seen.append(ep) or ep < 19)
+    assert r.stopped and len(r.metrics["episode"]) == 20 and seen == list(range(20))
+
+    def interrupt(ep, ret, steps):
+        if ep == 5:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(KeyboardInterrupt):
+        smarttaxi.train("q-learning", episodes=100000, seed=1, callback=interrupt)
+
+
+def test_to_pandas_and_the_plot_example(tmp_path):
+    pd = pytest.importorskip("pandas")
+    r = smarttaxi.train("dyna-q", episodes=50, seed=2)
+    df = r.to_pandas()
+    assert isinstance(df, pd.DataFrame) and len(df) == 50 and list(df["episode"]) == list(range(50))
+    pytest.importorskip("matplotlib")
+    png = tmp_path / "curve.png"
+    p = subprocess.run([sys.executable, str(EXAMPLES / "train_pandas_plot.py"), "--episodes", "300", "--out", str(png)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10000
