@@ -50,7 +50,7 @@ setup(
     package_data={"smarttaxi": ["*.pyi", "py.typed"]},
     ext_modules=[CMakeExtension("smarttaxi._core")],
     cmdclass={"build_ext": CMakeBuild},
-    python_requires=">=3.9",
+    python_requires=">=3.11",
     install_requires=["numpy"],
     zip_safe=False,
 )
