@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "common.hpp"
 #include "smarttaxi/binfile.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
@@ -21,6 +22,23 @@
 
 namespace py = pybind11;
 using namespace smarttaxi;
+
+namespace smarttaxi::python {
+
+TaxiConfig taxi_config(const std::string& version, bool is_rainy, bool fickle, double rainy_probability,
+                       double fickle_probability, int max_episode_steps) {
+  TaxiConfig c;
+  c.version = parse_version(version);
+  c.is_rainy = is_rainy;
+  c.fickle_passenger = fickle;
+  c.rainy_probability = rainy_probability;
+  c.fickle_probability = fickle_probability;
+  c.max_episode_steps = max_episode_steps;
+  c.validate();
+  return c;
+}
+
+}  // namespace smarttaxi::python
 
 namespace {
 
@@ -61,19 +79,6 @@ std::uint32_t action_from(const py::handle& obj) {
                           ": actions are 0..5 (South, North, East, West, Pickup, Dropoff)");
   }
   return static_cast<std::uint32_t>(v);
-}
-
-TaxiConfig taxi_config(const std::string& version, bool is_rainy, bool fickle, double rainy_probability,
-                       double fickle_probability, int max_episode_steps) {
-  TaxiConfig c;
-  c.version = parse_version(version);
-  c.is_rainy = is_rainy;
-  c.fickle_passenger = fickle;
-  c.rainy_probability = rainy_probability;
-  c.fickle_probability = fickle_probability;
-  c.max_episode_steps = max_episode_steps;
-  c.validate();
-  return c;
 }
 
 /// The 64 possible action masks as int8 rows of 6 (what info["action_mask"] holds).
@@ -124,7 +129,7 @@ class TaxiCore {
   TaxiCore(const std::string& version, bool is_rainy, bool fickle, double rainy_probability, double fickle_probability,
            int max_episode_steps)
       : model_(make_taxi_model(
-            taxi_config(version, is_rainy, fickle, rainy_probability, fickle_probability, max_episode_steps))),
+            python::taxi_config(version, is_rainy, fickle, rainy_probability, fickle_probability, max_episode_steps))),
         env_(model_) {}
 
   py::tuple reset(const py::object& seed) {

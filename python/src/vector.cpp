@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "common.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/taxi.hpp"
@@ -60,16 +61,9 @@ class VectorCore {
              double fickle_probability, const std::string& autoreset_mode, int max_episode_steps)
       : mode_(parse_autoreset(autoreset_mode)) {
     if (num_envs < 1) throw Error("num_envs must be >= 1, got " + std::to_string(num_envs));
-    TaxiConfig c;
-    c.version = parse_version(version);
-    c.is_rainy = is_rainy;
-    c.fickle_passenger = fickle;
-    c.rainy_probability = rainy_probability;
-    c.fickle_probability = fickle_probability;
     if (max_episode_steps < 0) throw Error("max_episode_steps must be >= 0 (0 = no time limit)");
-    c.max_episode_steps = max_episode_steps;
-    c.validate();
-    const TaxiModelPtr model = make_taxi_model(c);
+    const TaxiModelPtr model = make_taxi_model(
+        python::taxi_config(version, is_rainy, fickle, rainy_probability, fickle_probability, max_episode_steps));
     envs_.assign(static_cast<std::size_t>(num_envs), TaxiEnv(model));
     done_.assign(envs_.size(), 0);
   }
