@@ -1,5 +1,6 @@
 // smart-taxi report: tables and plots from run folders, or from a group of runs in the store.
 #include <filesystem>
+#include <initializer_list>
 #include <memory>
 #include <sstream>
 
@@ -52,10 +53,30 @@ std::vector<double> read_returns(const fs::path& metrics) {
   return out;
 }
 
+// The value at `keys` (nested objects) of a run's summary.json: a missing key or a value of the
+// wrong type is one clear error naming the file and the key.
+template <class T>
+T summary_value(const nlohmann::json& s, const fs::path& file, std::initializer_list<const char*> keys) {
+  const nlohmann::json* j = &s;
+  std::string name;
+  for (const char* k : keys) {
+    name += name.empty() ? std::string(k) : fmt::format(".{}", k);
+    if (!j->is_object() || !j->contains(k)) throw Error(fmt::format("{} lacks the key '{}'", file.string(), name));
+    j = &j->at(k);
+  }
+  try {
+    return j->get<T>();
+  } catch (const nlohmann::json::exception&) {
+    throw Error(fmt::format("{}: the key '{}' has a value of the wrong type", file.string(), name));
+  }
+}
+
 void report_folders(const ReportOpts& o) {
   struct Row {
     std::string name, algo, env;
-    nlohmann::json s;
+    long episodes = 0;
+    double mean = 0, last100 = 0, greedy = 0, optimum = 0, gap = 0, net = 0;
+    bool optimal = false;
     std::vector<double> returns;
   };
   std::vector<Row> rows;
@@ -63,14 +84,24 @@ void report_folders(const ReportOpts& o) {
     const fs::path dir = find_run_folder(r);
     if (!fs::exists(dir / "summary.json")) throw Error(fmt::format("run '{}' has not finished (no summary.json): resume it first", r));
     Row row;
+    const fs::path file = dir / "summary.json";
+    nlohmann::json s;
     try {
-      row.s = nlohmann::json::parse(read_file(dir / "summary.json"));
-      row.name = dir.filename().string();
-      row.algo = row.s.at("algo").get<std::string>();
-      row.env = row.s.at("env").get<std::string>();
+      s = nlohmann::json::parse(read_file(file));
     } catch (const nlohmann::json::exception&) {
       throw Error(fmt::format("{}/summary.json is damaged", dir.string()));
     }
+    row.name = dir.filename().string();
+    row.algo = summary_value<std::string>(s, file, {"algo"});
+    row.env = summary_value<std::string>(s, file, {"env"});
+    row.episodes = summary_value<long>(s, file, {"episodes"});
+    row.mean = summary_value<double>(s, file, {"mean_return"});
+    row.last100 = summary_value<double>(s, file, {"last100_mean_return"});
+    row.greedy = summary_value<double>(s, file, {"exact_evaluation", "greedy_mean_return"});
+    row.optimum = summary_value<double>(s, file, {"exact_evaluation", "optimal_mean_return"});
+    row.gap = summary_value<double>(s, file, {"exact_evaluation", "gap"});
+    row.optimal = summary_value<bool>(s, file, {"exact_evaluation", "optimal"});
+    row.net = summary_value<double>(s, file, {"income", "net"});
     row.returns = read_returns(dir / "metrics.csv");
     rows.push_back(std::move(row));
   }
@@ -80,18 +111,11 @@ void report_folders(const ReportOpts& o) {
              "mean return", "last-100", "exact greedy", "gap", "net income");
   std::string csv = "run,algo,env,episodes,mean_return,last100_mean_return,exact_return,optimum,gap,optimal,net_income\n";
   for (const auto& r : rows) {
-    const auto& ex = r.s.at("exact_evaluation");
     fmt::print("{:<{}}  {:<22} {:<14} {:>8} {:>12.3f} {:>12.3f} {:>12.4f} {:>10.4f} {:>12.2f}\n", r.name, w, r.algo, r.env,
-               r.s.at("episodes").get<long>(), r.s.at("mean_return").get<double>(),
-               r.s.at("last100_mean_return").get<double>(), ex.at("greedy_mean_return").get<double>(),
-               ex.at("gap").get<double>(), r.s.at("income").at("net").get<double>());
-    csv += fmt::format("{},{},{},{},{},{},{},{},{},{:d},{}\n", r.name, r.algo, r.env, r.s.at("episodes").get<long>(),
-                       python_float_repr(r.s.at("mean_return").get<double>()),
-                       python_float_repr(r.s.at("last100_mean_return").get<double>()),
-                       python_float_repr(ex.at("greedy_mean_return").get<double>()),
-                       python_float_repr(ex.at("optimal_mean_return").get<double>()),
-                       python_float_repr(ex.at("gap").get<double>()), ex.at("optimal").get<bool>(),
-                       python_float_repr(r.s.at("income").at("net").get<double>()));
+               r.episodes, r.mean, r.last100, r.greedy, r.gap, r.net);
+    csv += fmt::format("{},{},{},{},{},{},{},{},{},{:d},{}\n", r.name, r.algo, r.env, r.episodes, python_float_repr(r.mean),
+                       python_float_repr(r.last100), python_float_repr(r.greedy), python_float_repr(r.optimum),
+                       python_float_repr(r.gap), r.optimal, python_float_repr(r.net));
   }
   const fs::path dir = o.out.empty() ? fs::path("runs") / "report" : fs::path(o.out);
   ensure_writable_dir(dir);

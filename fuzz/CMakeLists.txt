@@ -26,7 +26,7 @@ set(SMARTTAXI_WERROR ON CACHE BOOL "" FORCE)
 add_subdirectory(${CMAKE_CURRENT_SOURCE_DIR}/.. smarttaxi)
 
 find_package(ZLIB REQUIRED)
-set(SMARTTAXI_FUZZ_TARGETS run_config fare_config qtable_csv qtable_binary checkpoint rollout store map)
+set(SMARTTAXI_FUZZ_TARGETS run_config fare_config qtable_csv qtable_binary checkpoint rollout store store_roundtrip map)
 foreach(t IN LISTS SMARTTAXI_FUZZ_TARGETS)
   add_executable(fuzz_${t} ${t}_fuzz.cpp)
   target_link_libraries(fuzz_${t} PRIVATE smarttaxi::smarttaxi ZLIB::ZLIB smarttaxi_warnings)

@@ -12,3 +12,7 @@ find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 target_include_directories(smarttaxi_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(smarttaxi_tests PRIVATE OpenSSL::Crypto)
 gtest_discover_tests(smarttaxi_tests DISCOVERY_TIMEOUT 60)
+# Plots and pictures read back (tests/support/image.hpp): libpng and giflib, as the deps list them.
+find_package(PNG REQUIRED)
+find_package(GIF REQUIRED)
+target_link_libraries(smarttaxi_tests PRIVATE PNG::PNG GIF::GIF)

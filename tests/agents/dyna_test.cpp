@@ -66,6 +66,26 @@ TEST(DynaQ, PlusBonus) {
   EXPECT_TRUE(q0 == 0.0 || q0 == 0.5);
 }
 
+TEST(DynaQ, PlusBonusGrowsWithTheTimeSinceTried) {
+  // Pair 0 (state 0 → terminal, reward 0) is tried once at time 1; then pair 1 (state 1 →
+  // terminal, reward 0) at times 2..5. α = 1 and 200 planning draws over the two seen pairs
+  // (fixed seed) replay pair 0 each time, so after the real step at time t its value is the
+  // bonus alone, κ·sqrt(t − 1): 0.5·1 = 0.5 at t = 2 and 0.5·2 = 1 at t = 5. Pair 1 was tried
+  // at the same time it is planned (τ = 0): it stays 0. Without the bonus everything stays 0.
+  AgentConfig c = config(200);
+  c.kappa = 0.5;
+  DynaQAgent ag(3, 1, c, {}, {}, 9);
+  ag.step(0, 0, 0.0, 2, true, false);
+  EXPECT_DOUBLE_EQ(ag.q()(0, 0), 0.0);
+  ag.step(1, 0, 0.0, 2, true, false);
+  EXPECT_DOUBLE_EQ(ag.q()(0, 0), 0.5);
+  EXPECT_DOUBLE_EQ(ag.q()(1, 0), 0.0);
+  for (int t = 3; t <= 5; ++t) ag.step(1, 0, 0.0, 2, true, false);
+  EXPECT_EQ(ag.time(), 5U);
+  EXPECT_DOUBLE_EQ(ag.q()(0, 0), 1.0);
+  EXPECT_DOUBLE_EQ(ag.q()(1, 0), 0.0);
+}
+
 TEST(PrioritizedSweeping, QueueOrderFollowsPredecessors) {
   // Chain 0 → 1 → 2 → 3 (terminal, reward 1). The first two real steps have priority 0.
   PrioritizedSweepingAgent ag(4, 1, config(10));

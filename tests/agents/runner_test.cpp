@@ -38,6 +38,30 @@ TEST(Runner, RecordsReturnStepsPenaltiesAndStops) {
   EXPECT_DOUBLE_EQ(recs[2].epsilon, 0.5 * 0.9 * 0.9);
 }
 
+TEST(Runner, PenaltiesCountEveryMinusTenReward) {
+  // Taxi's rewards are −1 a step, −10 for an illegal pickup / dropoff and +20 for the delivery
+  // (TAXI_SEMANTICS.md), so an episode's return is 20·success − (steps − penalties − success)
+  // − 10·penalties: penalties = (21·success − steps − return) / 9 exactly. A random walk makes
+  // many illegal moves, so the count cannot be a constant.
+  TaxiEnv env;
+  AgentConfig c;
+  c.epsilon = Schedule::constant(1.0);
+  RandomAgent ag(env.num_states(), env.num_actions(), c, {}, {}, 3);
+  TrainOptions o;
+  o.episodes = 40;
+  o.max_steps = 60;
+  std::int64_t total = 0;
+  std::int64_t with = 0;
+  train(env, ag, o, [&](const EpisodeRecord& r) {
+    const double from_return = (21.0 * (r.success ? 1 : 0) - r.steps - r.ret) / 9.0;
+    EXPECT_DOUBLE_EQ(from_return, static_cast<double>(r.penalties)) << "episode " << r.episode;
+    total += r.penalties;
+    with += r.penalties > 0 ? 1 : 0;
+  });
+  EXPECT_GT(total, 40);
+  EXPECT_GT(with, 20);
+}
+
 TEST(Runner, ShuffledStartsVisitEveryStartOncePerCycle) {
   TaxiEnv env;
   const std::vector<std::uint32_t> starts = env.mdp().start_states();

@@ -78,6 +78,34 @@ TEST(SarsaLambda, TracesSpreadTheError) {
   EXPECT_DOUBLE_EQ(ag.q()(2, 0), 0.5);
 }
 
+TEST(SarsaLambda, TracesDecayByGammaLambdaOnAChain) {
+  // Chain s0 → s1 → s2 → terminal (one action, reward 1 on the last step), α = 0.5, γ = 0.5,
+  // λ = 0.8, replacing traces: γλ = 0.4. By hand: the first two steps have δ = 0 and leave
+  // e(s0) = 0.4² = 0.16, e(s1) = 0.4; the last step has δ = 1 with e(s2) = 1, so
+  // Q(s2) = 0.5·1 = 0.5, Q(s1) = 0.5·0.4 = 0.2, Q(s0) = 0.5·0.16 = 0.08.
+  // (A trace decaying by λ alone would give Q(s1) = 0.4, Q(s0) = 0.32.)
+  AgentConfig c = config(0.5, 0.5, 0.0);
+  c.lambda = 0.8;
+  SarsaAgent ag(4, 1, c);
+  ag.step(0, 0, 0.0, 1, false, false);
+  ag.step(1, 0, 0.0, 2, false, false);
+  ag.step(2, 0, 1.0, 3, true, false);
+  EXPECT_DOUBLE_EQ(ag.q()(2, 0), 0.5);
+  EXPECT_DOUBLE_EQ(ag.q()(1, 0), 0.2);
+  EXPECT_DOUBLE_EQ(ag.q()(0, 0), 0.08);
+  ag.end_episode();
+  // Second episode, first step: δ = 0 + 0.5·Q(s1) − Q(s0) = 0.1 − 0.08 = 0.02 on s0 alone
+  // (traces cleared): Q(s0) = 0.08 + 0.5·0.02 = 0.09.
+  ag.step(0, 0, 0.0, 1, false, false);
+  EXPECT_NEAR(ag.q()(0, 0), 0.09, 1e-15);
+  EXPECT_DOUBLE_EQ(ag.q()(1, 0), 0.2);
+  // Second step: δ = 0 + 0.5·0.5 − 0.2 = 0.05; e(s1) = 1, e(s0) = 0.4:
+  // Q(s1) = 0.2 + 0.025 = 0.225, Q(s0) = 0.09 + 0.5·0.05·0.4 = 0.1.
+  ag.step(1, 0, 0.0, 2, false, false);
+  EXPECT_NEAR(ag.q()(1, 0), 0.225, 1e-15);
+  EXPECT_NEAR(ag.q()(0, 0), 0.1, 1e-15);
+}
+
 TEST(ExpectedSarsa, ExpectationUnderEpsilonGreedyWithTies) {
   ExpectedSarsaAgent ag(2, 3, config(1.0, 1.0, 0.3));
   ag.q()(1, 0) = 1.0;

@@ -100,15 +100,23 @@ void interrupt_and_continue(const std::vector<std::string>& args, const std::str
   EXPECT_GE(finished, 1U);
   EXPECT_LT(finished, kRuns) << "every run finished before the signal";
   EXPECT_EQ(count_status(after, "running"), 0U);
-  EXPECT_GE(count_status(after, "interrupted"), 1U);
   EXPECT_EQ(count_status(after, "finished") + count_status(after, "interrupted"), after.size());
   EXPECT_FALSE(fs::exists(out)) << "the output folder was made for the batch and nothing was written to it";
-  {  // `smart-taxi runs` shows them so
-    const test::CliResult r = test::run_cli_redirected("runs --db '" + db.string() + "' --csv", "/dev/null",
-                                                       (tmp / "runs-out.txt").string(), (tmp / "runs-err.txt").string());
-    ASSERT_EQ(r.status, 0) << r.err;
-    EXPECT_EQ(r.out.find(",running"), std::string::npos) << r.out;
-    EXPECT_NE(r.out.find("interrupted"), std::string::npos) << r.out;
+  // Where the signal lands is not up to the test, and two outcomes are right, each checked for
+  // itself: (a) a run was under way: it is stopped and marked interrupted; (b) the signal came
+  // between two runs (a worker had finished one and not begun the next): no run is interrupted,
+  // and no run was begun after the signal, so the store holds exactly the finished runs.
+  const std::size_t interrupted = count_status(after, "interrupted");
+  const test::CliResult runs = test::run_cli_redirected("runs --db '" + db.string() + "' --csv", "/dev/null",
+                                                        (tmp / "runs-out.txt").string(), (tmp / "runs-err.txt").string());
+  ASSERT_EQ(runs.status, 0) << runs.err;
+  EXPECT_EQ(runs.out.find(",running"), std::string::npos) << runs.out;
+  if (interrupted > 0) {  // (a): at most one run per job was under way
+    EXPECT_LE(interrupted, 2U);
+    EXPECT_NE(runs.out.find("interrupted"), std::string::npos) << runs.out;
+  } else {  // (b)
+    EXPECT_EQ(after.size(), finished);
+    EXPECT_EQ(runs.out.find("interrupted"), std::string::npos) << runs.out;
   }
 
   // The same command again finishes, taking the finished runs from the store.

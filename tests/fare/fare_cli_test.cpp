@@ -61,6 +61,99 @@ TEST(FareCli, MissingConfigFileIsOneLineAndExitStatus1) {
   }
 }
 
+// The lines "  label   value   detail" of `smart-taxi fare` by label: value and the detail.
+std::map<std::string, std::pair<std::string, std::string>> fare_lines(const std::string& out) {
+  std::map<std::string, std::pair<std::string, std::string>> m;
+  for (const std::string& l : lines(out)) {
+    if (l.rfind("  ", 0) != 0) continue;
+    const std::size_t end = l.find("  ", 2);
+    if (end == std::string::npos) continue;
+    const std::string label = l.substr(2, end - 2);
+    std::istringstream rest(l.substr(end));
+    std::string value;
+    rest >> value;
+    std::string detail;
+    std::getline(rest, detail);
+    const std::size_t b = detail.find_first_not_of(' ');
+    m[label] = {value, b == std::string::npos ? "" : detail.substr(b)};
+  }
+  return m;
+}
+
+TEST(FareCli, DocExampleMatchesTheTariffTable) {
+  // docs/fares-and-weather.md: 8 cells, 10 steps on board (1 idle minute), rainy:
+  // 3.00 + 8·0.70 + 1·0.70 + 1.00 = 10.30; 9 moves at 0.05 = 0.45; net 9.85.
+  const CliRun r = run_cli("fare --cells 8 --steps 10 --weather rainy");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(lines(r.out).at(0), "trip: 8 cells (1.6 miles), 10 steps on board (1 idle minutes), weather rainy");
+  const auto f = fare_lines(r.out);
+  EXPECT_EQ(f.at("flag drop").first, "3.00");
+  EXPECT_EQ(f.at("distance").first, "5.60");
+  EXPECT_EQ(f.at("distance").second, "8 cells x 0.70");
+  EXPECT_EQ(f.at("time").first, "0.70");
+  EXPECT_EQ(f.at("surcharge").first, "1.00");
+  EXPECT_EQ(f.at("tip").first, "0.00");
+  EXPECT_EQ(f.at("fare").first, "10.30");
+  EXPECT_EQ(f.at("cost").first, "-0.45");
+  EXPECT_EQ(f.at("cost").second, "9 moves aboard x 0.05");
+  EXPECT_EQ(f.at("net").first, "9.85");
+}
+
+TEST(FareCli, TariffFlagsPriceTheTripByHand) {
+  // Every tariff flag set: 5 cells, 9 steps on board → 9 − 5 − 1 = 3 idle minutes, snow.
+  // flag 2.52 + distance 5·0.40 = 2.00 + time 3·0.30 = 0.90 → metered 5.42; tip 25% of 5.42 =
+  // 135.5 cents → 1.36 (halves up); surcharge 1.75 (snowy); fare 5.42 + 1.75 + 1.36 = 8.53;
+  // cost 8 moves · 0.10 = 0.80; net 7.73.
+  const CliRun r = run_cli(
+      "fare --cells 5 --steps 9 --weather snowy --flag-drop 2.52 --per-cell 0.40 --per-idle-step 0.30 "
+      "--surcharge-rainy 0.60 --surcharge-snowy 1.75 --tip-share 0.25 --cost-per-move 0.10");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto f = fare_lines(r.out);
+  EXPECT_EQ(f.at("flag drop").first, "2.52");
+  EXPECT_EQ(f.at("distance").first, "2.00");
+  EXPECT_EQ(f.at("distance").second, "5 cells x 0.40");
+  EXPECT_EQ(f.at("time").first, "0.90");
+  EXPECT_EQ(f.at("time").second, "3 min x 0.30");
+  EXPECT_EQ(f.at("surcharge").first, "1.75");
+  EXPECT_EQ(f.at("tip").first, "1.36");
+  EXPECT_EQ(f.at("tip").second, "25% of 5.42");
+  EXPECT_EQ(f.at("fare").first, "8.53");
+  EXPECT_EQ(f.at("cost").first, "-0.80");
+  EXPECT_EQ(f.at("cost").second, "8 moves aboard x 0.10");
+  EXPECT_EQ(f.at("net").first, "7.73");
+}
+
+TEST(FareCli, SurchargeFlagsApplyOnlyInTheirWeather) {
+  // 2 cells, default steps (3: no idle minute): metered 3.00 + 1.40 = 4.40; cost 2·0.05.
+  const std::string base = "fare --cells 2 --surcharge-rainy 0.60 --surcharge-snowy 3.10 --weather ";
+  const struct {
+    const char* weather;
+    const char* surcharge;
+    const char* fare;
+    const char* net;
+  } cases[] = {{"sunny", "0.00", "4.40", "4.30"}, {"rainy", "0.60", "5.00", "4.90"}, {"snowy", "3.10", "7.50", "7.40"}};
+  for (const auto& c : cases) {
+    const CliRun r = run_cli(base + c.weather);
+    ASSERT_EQ(r.status, 0) << r.err;
+    const auto f = fare_lines(r.out);
+    EXPECT_EQ(f.at("time").first, "0.00") << c.weather;
+    EXPECT_EQ(f.at("surcharge").first, c.surcharge) << c.weather;
+    EXPECT_EQ(f.at("surcharge").second, c.weather);
+    EXPECT_EQ(f.at("fare").first, c.fare) << c.weather;
+    EXPECT_EQ(f.at("net").first, c.net) << c.weather;
+  }
+  // The tariff table's defaults: rainy 1.00, snowy 2.50.
+  EXPECT_EQ(fare_lines(run_cli("fare --cells 2 --weather snowy").out).at("surcharge").first, "2.50");
+  EXPECT_EQ(fare_lines(run_cli("fare --cells 2 --weather rainy").out).at("fare").first, "5.40");
+}
+
+TEST(FareCli, BadTariffFlagIsRefused) {
+  const CliRun r = run_cli("fare --cells 2 --tip-share 1.5");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("tip_share"), std::string::npos) << r.err;
+  EXPECT_TRUE(r.out.empty());
+}
+
 TEST(FareCli, BenchWeatherJsonIsOneObjectPerLine) {
   const CliRun r = run_cli("bench weather --seeds 2 --episodes 200 --sample-episodes 100 --threads 2 --json");
   ASSERT_EQ(r.status, 0) << r.err;

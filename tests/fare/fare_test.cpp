@@ -74,6 +74,68 @@ TEST(Fare, PriceTripEachWeather) {
   EXPECT_THROW(price_trip(t, -1, 0, Weather::sunny), Error);
 }
 
+TEST(Fare, TipIsRoundedToTheCentHalvesUp) {
+  // tip = round(share × metered), halves up (docs/fares-and-weather.md). Shares that are exact in
+  // binary, so the halves are exact halves: 0.5·861 = 430.5 → 431 (rounding to even would give
+  // 430, truncating too), 0.25·862 = 215.5 → 216, 0.25·861 = 215.25 → 215,
+  // 0.75·863 = 647.25 → 647, 0.125·860 = 107.5 → 108, 0.375·861 = 322.875 → 323; and
+  // 0.15·860 = 129 exactly in cents.
+  struct Case {
+    double share;
+    Cents metered, tip;
+  };
+  for (const Case& c : {Case{0.5, 861, 431}, Case{0.25, 862, 216}, Case{0.25, 861, 215}, Case{0.75, 863, 647},
+                        Case{0.125, 860, 108}, Case{0.375, 861, 323}, Case{0.15, 860, 129}, Case{0.5, 1, 1},
+                        Case{0.0, 999, 0}, Case{1.0, 861, 861}}) {
+    Tariff t;
+    t.tip_share = c.share;
+    EXPECT_EQ(t.tip_on(c.metered), c.tip) << c.share << " of " << c.metered;
+  }
+  // Through price_trip: 1 cell, no idle minute, flag 3.01: metered 3.71; half of it is 185.5 → 186.
+  Tariff t;
+  t.flag_drop = 301;
+  t.tip_share = 0.5;
+  const FareBreakdown f = price_trip(t, 1, 0, Weather::sunny);
+  EXPECT_EQ(f.metered(), 371);
+  EXPECT_EQ(f.tip, 186);
+  EXPECT_EQ(f.total(), 371 + 186);
+}
+
+TEST(FareMeter, SurchargeGoesByTheWeatherOfTheDropOffStep) {
+  // The trip of FickleChangeIsOneTripEachWeather without the change (R → Y, 4 cells), with the
+  // weather changing on the way: the surcharge (tariff table: sunny 0, rainy 1.00, snowy 2.50) is
+  // that of the drop-off step, whatever the pickup's weather or the steps between; the trip's
+  // fare counts in that weather's totals.
+  const TaxiModel& m = base_model();
+  struct Case {
+    Weather pickup, between, dropoff;
+    Cents surcharge;
+  };
+  for (const Case& c : {Case{Weather::sunny, Weather::sunny, Weather::snowy, 250},
+                        Case{Weather::snowy, Weather::snowy, Weather::sunny, 0},
+                        Case{Weather::snowy, Weather::sunny, Weather::rainy, 100},
+                        Case{Weather::rainy, Weather::snowy, Weather::sunny, 0}}) {
+    FareMeter meter(m, Tariff{});
+    meter.begin_episode();
+    meter.observe(st(0, 0, 0, 2), 4, st(0, 0, 4, 2), false, c.pickup, 1);
+    meter.observe(st(0, 0, 4, 2), 0, st(1, 0, 4, 2), false, c.between, 2);
+    meter.observe(st(1, 0, 4, 2), 0, st(2, 0, 4, 2), false, c.between, 3);
+    meter.observe(st(2, 0, 4, 2), 0, st(3, 0, 4, 2), false, c.between, 4);
+    meter.observe(st(3, 0, 4, 2), 0, st(4, 0, 4, 2), false, c.between, 5);
+    meter.observe(st(4, 0, 4, 2), 5, st(4, 0, 2, 2), true, c.dropoff, 6);
+    meter.end_episode();
+    ASSERT_EQ(meter.ledger().size(), 1U);
+    const TripRecord& r = meter.ledger()[0];
+    EXPECT_EQ(r.pickup_weather, c.pickup);
+    EXPECT_EQ(r.dropoff_weather, c.dropoff);
+    EXPECT_EQ(r.fare.surcharge, c.surcharge);
+    EXPECT_EQ(r.fare.total(), 300 + 4 * 70 + c.surcharge);
+    const auto di = static_cast<std::size_t>(weather_index(c.dropoff));
+    EXPECT_EQ(meter.by_weather()[di].fare, r.fare.total());
+    EXPECT_EQ(meter.by_weather()[di].trips, 1);
+  }
+}
+
 TEST(Money, DollarsAndCents) {
   EXPECT_EQ(format_dollars(370), "3.70");
   EXPECT_EQ(format_dollars(-5), "-0.05");

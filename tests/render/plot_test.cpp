@@ -1,0 +1,143 @@
+// Plots and pictures drawn from known data and read back: their size, that they are not blank,
+// the colours the code gives each series, heatmap cell or taxi where they can be predicted, the
+// number of GIF frames, and the moving average against a hand computation.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <vector>
+
+#include "smarttaxi/picture.hpp"
+#include "smarttaxi/plot.hpp"
+#include "smarttaxi/taxi.hpp"
+#include "support/image.hpp"
+#include "support/scratch.hpp"
+
+namespace smarttaxi {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr std::uint32_t kWhite = 0xffffff;
+constexpr std::uint32_t kBlue = 0x1f77b4;  // the first series (plot.cpp's kColors)
+constexpr std::uint32_t kRed = 0xd62728;   // the second
+
+TEST(MovingAverage, HandComputed) {
+  // Window 3; the first points average what is there: 1, (1+2)/2, (1+2+3)/3, then (2+3+7)/3...
+  const std::vector<double> y = {1, 2, 3, 7, -2, 4};
+  const std::vector<double> want = {1, 1.5, 2, 4, 8.0 / 3.0, 3};
+  const std::vector<double> got = moving_average(y, 3);
+  ASSERT_EQ(got.size(), want.size());
+  for (std::size_t i = 0; i < want.size(); ++i) EXPECT_NEAR(got[i], want[i], 1e-12) << i;
+  EXPECT_EQ(moving_average(y, 1), y);
+  // A window longer than the data: the running mean.
+  const std::vector<double> run = moving_average(y, 100);
+  EXPECT_NEAR(run.back(), 15.0 / 6.0, 1e-12);
+  EXPECT_TRUE(moving_average({}, 5).empty());
+}
+
+TEST(LinePlot, SizeSeriesColoursAndBand) {
+  const test::ScratchDir scratch("smarttaxi-plot");
+  LinePlot p;
+  p.title = "known data";
+  p.xlabel = "episode";
+  p.ylabel = "return";
+  p.width = 640;
+  p.height = 480;
+  PlotSeries a{"a", {}, {}, {}, {}, false, false};
+  for (int i = 0; i < 50; ++i) {
+    a.x.push_back(i);
+    a.y.push_back(i % 10);
+  }
+  p.series.push_back(a);
+  const fs::path one = scratch.path() / "one.png";
+  draw_line_plot(p, one);
+  const test::Rgb img1 = test::read_png(one.string());
+  EXPECT_EQ(img1.width, 640);
+  EXPECT_EQ(img1.height, 480);
+  EXPECT_EQ(img1.at(0, 0), kWhite);  // the background at the corner
+  EXPECT_GT(img1.count_not(kWhite), 640U * 480U / 100U) << "not blank";
+  EXPECT_GT(img1.count(kBlue, 8), 200U) << "the first series is drawn in its colour";
+  EXPECT_EQ(img1.count(kRed, 8), 0U) << "no second series";
+
+  // A second series with a band: its line in the second colour, and the band a light tint of it
+  // (20% of the colour over white: #f7d3d4).
+  PlotSeries b{"b", a.x, {}, {}, {}, false, false};
+  for (int i = 0; i < 50; ++i) {
+    b.y.push_back(20 - (i % 10));
+    b.lo.push_back(b.y.back() - 1);
+    b.hi.push_back(b.y.back() + 1);
+  }
+  p.series.push_back(b);
+  const fs::path two = scratch.path() / "two.png";
+  draw_line_plot(p, two);
+  const test::Rgb img2 = test::read_png(two.string());
+  EXPECT_GT(img2.count(kBlue, 8), 200U);
+  EXPECT_GT(img2.count(kRed, 8), 200U);
+  EXPECT_GT(img2.count(0xf7d3d4, 4), 2000U) << "the band is filled";
+}
+
+TEST(Heatmap, EndsOfThePaletteAreTheSmallestAndLargestCells) {
+  const test::ScratchDir scratch("smarttaxi-plot");
+  Heatmap h;
+  h.title = "known grid";
+  h.xlabel = "alpha";
+  h.ylabel = "gamma";
+  h.zlabel = "value";
+  h.xticks = {"0.1", "0.5", "0.9"};
+  h.yticks = {"0.9", "0.99"};
+  h.values = {{0, 1, 2}, {3, 4, 5}};
+  const fs::path png = scratch.path() / "h.png";
+  draw_heatmap(h, png);
+  const test::Rgb img = test::read_png(png.string());
+  EXPECT_EQ(img.width, 900);
+  EXPECT_EQ(img.height, 700);
+  EXPECT_EQ(img.at(0, 0), kWhite);
+  // Six cells of roughly (600/3)·(500/2) pixels: the smallest value is the palette's first colour,
+  // the largest its last (plot.cpp's viridis-like palette), each over a whole cell.
+  EXPECT_GT(img.count(0x440154, 3), 10000U) << "the cell of the smallest value";
+  EXPECT_GT(img.count(0xfde725, 3), 10000U) << "the cell of the largest value";
+  // A flat grid is one colour: no cell is the largest's yellow unless it is the top.
+  h.values = {{1, 1, 1}, {1, 1, 2}};
+  draw_heatmap(h, png);
+  const test::Rgb img2 = test::read_png(png.string());
+  EXPECT_GT(img2.count(0x440154, 3), 5U * 10000U) << "five cells at the minimum";
+  EXPECT_GT(img2.count(0xfde725, 3), 10000U);
+}
+
+TEST(EpisodeGif, OneFramePerStepAndTheTaxiColourFollowsThePassenger) {
+  const test::ScratchDir scratch("smarttaxi-plot");
+  const TaxiModel m{TaxiConfig{}};
+  // Taxi at (1,0), passenger waiting at R (0,0), destination G: North, Pickup, East.
+  std::vector<EpisodeFrame> frames;
+  const std::uint32_t states[] = {m.encode({1, 0, 0, 1}), m.encode({0, 0, 0, 1}), m.encode({0, 0, 4, 1}),
+                                  m.encode({0, 1, 4, 1})};
+  const int actions[] = {-1, 1, 4, 2};
+  double ret = 0;
+  for (int i = 0; i < 4; ++i) {
+    EpisodeFrame f;
+    f.taxi_state = states[i];
+    f.step = i;
+    f.last_action = actions[i];
+    f.reward = i == 0 ? 0 : -1;
+    ret += f.reward;
+    f.ret = ret;
+    f.episode = 1;
+    frames.push_back(f);
+  }
+  const fs::path gif = scratch.path() / "e.gif";
+  draw_episode_gif(m, frames, gif, 100);
+  const std::vector<test::Rgb> shown = test::read_gif_frames(gif.string());
+  ASSERT_EQ(shown.size(), 4U);
+  constexpr std::uint32_t kEmpty = 0xffcc00, kAboard = 0x2ca02c, kPassenger = 0x1f4fd6;
+  for (std::size_t i = 0; i < shown.size(); ++i) {
+    EXPECT_EQ(shown[i].width, 560);
+    EXPECT_EQ(shown[i].height, 520);
+    const bool aboard = i >= 2;
+    EXPECT_EQ(shown[i].count(kEmpty, 6) > 300, !aboard) << "frame " << i;
+    EXPECT_EQ(shown[i].count(kAboard, 6) > 300, aboard) << "frame " << i;
+    EXPECT_EQ(shown[i].count(kPassenger, 6) > 50, !aboard) << "the waiting passenger, frame " << i;
+  }
+}
+
+}  // namespace
+}  // namespace smarttaxi
