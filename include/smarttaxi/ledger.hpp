@@ -21,9 +21,11 @@
 
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "smarttaxi/binfile.hpp"
+#include "smarttaxi/error.hpp"
 #include "smarttaxi/fare.hpp"
 #include "smarttaxi/taxi.hpp"
 
@@ -75,18 +77,35 @@ struct EpisodeIncome {
   IncomeTotals totals;
 };
 
-/// The fare meter. Cheap per step: no allocation except one ledger row per completed trip (and
-/// one episode row per episode).
+/// The fare meter. Cheap per step: no allocation except one row per completed trip of the
+/// current episode (and, keeping its history, one ledger row per trip and one row per episode).
 class FareMeter {
  public:
+  /// Whether the meter keeps every trip and episode row (`ledger()`, `episodes()`): its memory
+  /// then grows with the episodes. Without, it keeps the totals and the current episode's trips.
+  enum class History : std::uint8_t { keep, none };
   /// The meter keeps a pointer to `model` (geometry only), which must outlive it.
-  FareMeter(const TaxiModel& model, const Tariff& tariff);
+  FareMeter(const TaxiModel& model, const Tariff& tariff, History history = History::keep);
 
   /// Starts an episode (closing the previous one if still open).
   void begin_episode();
   /// Observes one step: taxi states (0..taxi states-1) before and after, the action, whether it
   /// terminated, and the weather during the step. `step` is the env's step count after the step.
-  void observe(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, Weather w, int step);
+  void observe(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, Weather w, int step) {
+    // Inline: every step's counts and costs; the rest only around a passenger aboard.
+    SMARTTAXI_CHECK(in_episode_);
+    IncomeTotals& wt = by_weather_[static_cast<std::size_t>(weather_index(w))];
+    last_weather_ = w;
+    last_fare_ = 0;
+    last_cost_ = a < 4 ? tariff_.cost_per_move : 0;
+    ++episode_.steps;
+    ++cumulative_.steps;
+    ++wt.steps;
+    episode_.cost += last_cost_;
+    cumulative_.cost += last_cost_;
+    wt.cost += last_cost_;
+    if (model_->on_board(s) || model_->on_board(next)) observe_trip(s, a, next, terminated, w, step);
+  }
   /// Ends the current episode: an open trip becomes unpaid; the episode row is stored.
   void end_episode();
 
@@ -101,28 +120,35 @@ class FareMeter {
   /// Totals by weather (steps and costs by the step's weather, fares and trips by drop-off weather,
   /// unpaid trips by the weather at the episode's end).
   const PerWeather<IncomeTotals>& by_weather() const { return by_weather_; }
-  /// Completed trips, in order.
+  /// Trips completed in the current (or last) episode, in order.
+  const std::vector<TripRecord>& episode_trips() const { return episode_trips_; }
+  /// Episodes closed so far.
+  long long episodes_closed() const { return episode_index_ + (in_episode_ ? 0 : 1); }
+  /// Completed trips, in order (History::keep; empty otherwise).
   const std::vector<TripRecord>& ledger() const { return ledger_; }
-  /// Closed episodes, in order.
+  /// Closed episodes, in order (History::keep; empty otherwise).
   const std::vector<EpisodeIncome>& episodes() const { return episodes_; }
-  /// Sum of the ledger rows' fares (for reconciliation).
+  /// Sum of the ledger rows' fares (for reconciliation; History::keep).
   Cents ledger_fare_total() const;
   const Tariff& tariff() const { return tariff_; }
   /// A trip is open (passenger aboard or paused after a wrong-letter drop-off).
   bool trip_open() const { return open_; }
 
-  /// Appends the meter (totals, ledger, episode rows) to a checkpoint payload. Only between
-  /// episodes (after end_episode), when no trip is open.
+  /// Appends the meter (its totals: a History::none meter has no rows to save) to a checkpoint
+  /// payload. Only between episodes (after end_episode), when no trip is open.
   void save_state(ByteWriter& w) const;
-  /// Reads what save_state wrote. Throws smarttaxi::Error on a damaged payload.
+  /// Reads what save_state wrote (History::none). Throws smarttaxi::Error on a damaged payload.
   void load_state(ByteReader& r);
 
  private:
   /// Throws smarttaxi::Error unless what load_state read reconciles.
   void check_loaded() const;
+  /// The part of observe around a trip (a passenger aboard before or after the step).
+  void observe_trip(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, Weather w, int step);
 
   const TaxiModel* model_;
   Tariff tariff_;
+  History history_;
   long long episode_index_ = -1;
   bool in_episode_ = false;
   bool open_ = false;
@@ -133,11 +159,20 @@ class FareMeter {
   IncomeTotals episode_;
   IncomeTotals cumulative_;
   PerWeather<IncomeTotals> by_weather_{};
+  std::vector<TripRecord> episode_trips_;
   std::vector<TripRecord> ledger_;
   std::vector<EpisodeIncome> episodes_;
 };
 
 /// The ledger as CSV (header + one row per trip); money in dollars with two decimals.
 std::string ledger_csv(const std::vector<TripRecord>& ledger);
+/// ledger_csv's header line (with its line break).
+std::string_view ledger_csv_header();
+/// Appends one ledger_csv row (with its line break) to `out`: the same text, fast (no
+/// allocation once `out` has room), for logs written as trips end.
+void append_ledger_csv_row(std::string& out, const TripRecord& r);
+/// Writes `c` as format_dollars writes it ("-1.05", "12.30") at `p` (room for 24 characters);
+/// returns the end.
+char* write_dollars(char* p, Cents c);
 
 }  // namespace smarttaxi

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/fare_weather_toml.hpp"
 #include "smarttaxi/format.hpp"
@@ -37,8 +38,8 @@ void RunConfig::validate() const {
   if (env_kind != EnvKind::taxi && train.start_order == StartOrder::shuffled) {
     throw Error("start order 'shuffled' works only on the taxi env (the weather env's start draws the weather too)");
   }
-  if (env_kind != EnvKind::taxi && agent.algo == Algo::shortest_path) {
-    throw Error("shortest-path works only on the taxi env");
+  if (env_kind != EnvKind::taxi && find_algorithm(agent.algo).taxi_only) {
+    throw Error(fmt::format("{} works only on the taxi env", agent.algo));
   }
 }
 
@@ -86,7 +87,7 @@ std::string to_toml(const RunConfig& c) {
   out += fmt::format("max_episode_steps = {}\n", c.taxi.max_episode_steps);
   out += fmt::format("reward = \"{}\"            # gym or income\n\n", reward_mode_name(c.reward));
   out += "[agent]\n";
-  out += fmt::format("algo = \"{}\"\n", algo_name(a.algo));
+  out += fmt::format("algo = \"{}\"\n", a.algo);
   out += fmt::format("alpha = {}\n", schedule_toml(a.alpha));
   out += fmt::format("epsilon = {}\n", schedule_toml(a.epsilon));
   out += fmt::format("gamma = {}\n", num(a.gamma));
@@ -99,6 +100,7 @@ std::string to_toml(const RunConfig& c) {
   out += fmt::format("kappa = {}\n", num(a.kappa));
   out += fmt::format("priority_threshold = {}\n", num(a.priority_threshold));
   out += fmt::format("tolerance = {}\n", num(a.tolerance));
+  for (const auto& [name, value] : a.params) out += fmt::format("{} = {}\n", name, num(value));  // the algorithm's own
   out += fmt::format("lambda = {}            # SARSA(lambda) trace decay; 0 = one-step SARSA\n\n", num(a.lambda));
   out += "[train]\n";
   out += fmt::format("episodes = {}\n", t.episodes);
