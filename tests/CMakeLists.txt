@@ -14,6 +14,10 @@ target_link_libraries(smarttaxi_tests PRIVATE OpenSSL::Crypto)
 # zlib: the core's CRC-32 is checked against zlib's crc32 (the core itself does not link zlib).
 find_package(ZLIB REQUIRED)
 target_link_libraries(smarttaxi_tests PRIVATE ZLIB::ZLIB)
+# Plots and pictures read back (tests/support/image.hpp): libpng and giflib, as the deps list them.
+find_package(PNG REQUIRED)
+find_package(GIF REQUIRED)
+target_link_libraries(smarttaxi_tests PRIVATE PNG::PNG GIF::GIF)
 gtest_discover_tests(smarttaxi_tests DISCOVERY_TIMEOUT 60)
 
 # Layering (tests/layering/): no include cycles among the headers or the modules of src/; the
