@@ -117,15 +117,7 @@ int train_main(const TrainOpts& o) {
       stored_finished = r->status == "finished";
       if (!stored_finished && r->status != "running") store->set_status(run_id, "running");  // resumed
     } else {
-      RunRecord rec;
-      rec.name = meta.name;
-      rec.kind = "train";
-      rec.algo = config.agent.algo;
-      rec.seed = std::to_string(config.train.env_seed);
-      rec.config_toml = to_toml(config);
-      rec.command_line = meta.command_line;
-      rec.tool_version = tool_version();
-      rec.started_at = meta.started_at;
+      RunRecord rec = new_run_record(config, meta, "train");
       rec.folder = fs::absolute(dir).string();
       run_id = store->begin_run(rec);
     }

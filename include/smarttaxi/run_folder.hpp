@@ -33,6 +33,11 @@ struct RunMeta {
   std::string finished_at;
 };
 
+/// The store's record of a run starting now: name, algorithm, seed, config, command line, tool
+/// version and start time from `config` and `meta`, with the store's `kind` ("train", "compare",
+/// "sweep"); group, label and folder are the caller's.
+RunRecord new_run_record(const RunConfig& config, const RunMeta& meta, const std::string& kind);
+
 /// The figures of a finished run, as the summary table and summary.json show them.
 struct RunSummary {
   std::int64_t episodes = 0;

@@ -81,20 +81,9 @@ std::uint32_t action_from(const py::handle& obj) {
   return static_cast<std::uint32_t>(v);
 }
 
-/// The 64 possible action masks as int8 rows of 6 (what info["action_mask"] holds).
-struct MaskRows {
-  std::array<std::array<std::int8_t, 6>, 64> rows{};
-  MaskRows() {
-    for (unsigned m = 0; m < 64; ++m) {
-      for (unsigned a = 0; a < 6; ++a) rows[m][a] = static_cast<std::int8_t>((m >> a) & 1U);
-    }
-  }
-};
-const MaskRows kMasks;
-
 py::array_t<std::int8_t> mask_array(std::uint8_t m) {
   py::array_t<std::int8_t> out(6);
-  std::memcpy(out.mutable_data(), kMasks.rows[m].data(), 6);
+  python::write_mask_row(out.mutable_data(), m);
   return out;
 }
 
@@ -139,17 +128,7 @@ class TaxiCore {
 
   /// The step as a raw CPython result (a new reference), for fast_step below.
   PyObject* step_raw(PyObject* action) {
-    std::uint32_t a = 0;
-    if (PyLong_CheckExact(action)) {
-      const long v = PyLong_AsLong(action);
-      if (v < 0 || v >= static_cast<long>(kNumActions)) {
-        if (v == -1 && PyErr_Occurred()) PyErr_Clear();
-        a = action_from(action);  // throws the ValueError with the message
-      }
-      a = static_cast<std::uint32_t>(v);
-    } else {
-      a = action_from(action);
-    }
+    const std::uint32_t a = action_from(action);
     if (!env_.has_reset()) {
       PyErr_SetString(g_reset_needed, "Cannot call env.step() before calling env.reset()");
       return nullptr;
@@ -176,14 +155,9 @@ class TaxiCore {
   }
 
   py::tuple step(const py::handle& action) {
-    const std::uint32_t a = action_from(action);
-    if (!env_.has_reset()) {
-      PyErr_SetString(g_reset_needed, "Cannot call env.step() before calling env.reset()");
-      throw py::error_already_set();
-    }
-    const StepResult x = env_.step_unchecked(a);
-    return py::make_tuple(py::int_(x.obs), reward_object(x.reward), py::bool_(x.terminated), py::bool_(x.truncated),
-                          info(x.prob, x.action_mask));
+    PyObject* t = step_raw(action.ptr());
+    if (t == nullptr) throw py::error_already_set();
+    return py::reinterpret_steal<py::tuple>(t);
   }
 
   std::uint32_t state() const {

@@ -29,11 +29,7 @@ Autoreset parse_autoreset(const std::string& s) {
   throw Error("unknown autoreset_mode '" + s + "': expected next_step, same_step or disabled");
 }
 
-std::int8_t mask_bit(std::uint8_t m, unsigned a) { return static_cast<std::int8_t>((m >> a) & 1U); }
-
-void write_mask(std::int8_t* row, std::uint8_t m) {
-  for (unsigned a = 0; a < 6; ++a) row[a] = mask_bit(m, a);
-}
+using python::write_mask_row;
 
 py::array_t<bool> copy_bools(const py::array_t<bool>& a) {
   py::array_t<bool> c(a.size());
@@ -123,7 +119,7 @@ class VectorCore {
       obs_[i] = r.obs;
       done_[i] = 0;
       prob.mutable_data()[i] = r.prob;
-      write_mask(mask.mutable_data() + i * 6, r.action_mask);
+      write_mask_row(mask.mutable_data() + i * 6, r.action_mask);
       present.mutable_data()[i] = true;
     }
     py::array_t<std::int64_t> obs(N);
@@ -192,7 +188,7 @@ class VectorCore {
           te[i] = false;
           tr[i] = false;
           p[i] = x.prob;
-          write_mask(mk + i * 6, x.action_mask);
+          write_mask_row(mk + i * 6, x.action_mask);
           done_[i] = 0;
           continue;
         }
@@ -206,13 +202,13 @@ class VectorCore {
           const ResetResult y = e.reset();
           o[i] = y.obs;
           p[i] = y.prob;
-          write_mask(mk + i * 6, y.action_mask);
+          write_mask_row(mk + i * 6, y.action_mask);
           done_[i] = 0;
           continue;
         }
         o[i] = x.obs;
         p[i] = x.prob;
-        write_mask(mk + i * 6, x.action_mask);
+        write_mask_row(mk + i * 6, x.action_mask);
       }
     }
     py::dict infos;
@@ -239,7 +235,7 @@ class VectorCore {
         slots[x.i] = v.ptr();
         has_final.mutable_data()[x.i] = true;
         fprob.mutable_data()[x.i] = x.prob;
-        write_mask(fmask.mutable_data() + x.i * 6, x.mask);
+        write_mask_row(fmask.mutable_data() + x.i * 6, x.mask);
       }
       py::dict final_info;
       final_info["prob"] = fprob;

@@ -95,16 +95,8 @@ BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
   meta.started_at = utc_now();
   std::int64_t id = 0;
   if (store) {
-    RunRecord rec;
-    rec.name = run.name;
-    rec.kind = o.kind;
+    RunRecord rec = new_run_record(c, meta, o.kind);
     rec.group_name = o.group;
-    rec.algo = c.agent.algo;
-    rec.seed = std::to_string(c.train.env_seed);
-    rec.config_toml = to_toml(c);
-    rec.command_line = o.command_line;
-    rec.tool_version = tool_version();
-    rec.started_at = meta.started_at;
     rec.label = run.label;
     id = store->begin_run(rec);
   }

@@ -330,6 +330,19 @@ TripRow trip_row(const TripRecord& t) {
   return r;
 }
 
+RunRecord new_run_record(const RunConfig& config, const RunMeta& meta, const std::string& kind) {
+  RunRecord rec;
+  rec.name = meta.name;
+  rec.kind = kind;
+  rec.algo = config.agent.algo;
+  rec.seed = std::to_string(config.train.env_seed);
+  rec.config_toml = to_toml(config);
+  rec.command_line = meta.command_line;
+  rec.tool_version = tool_version();
+  rec.started_at = meta.started_at;
+  return rec;
+}
+
 std::vector<EpisodeRow> episode_rows(const std::filesystem::path& metrics) {
   std::vector<EpisodeRow> rows;
   for_each_metrics_row(metrics, [&](const MetricsRow& m) {
