@@ -13,18 +13,9 @@ namespace smarttaxi {
 
 double rollout_return(const TabularMdp& mdp, const Policy& policy, std::uint32_t start, int max_steps, int* steps) {
   SMARTTAXI_CHECK(policy.size() == mdp.num_states);
-  std::uint32_t s = start;
-  double ret = 0;
-  int t = 0;
-  while (t < max_steps) {
-    const Outcome& o = mdp.outcomes[mdp.begin[s * mdp.num_actions + policy[s]]];
-    ret += o.reward;
-    ++t;
-    if (o.terminated) break;
-    s = o.next;
-  }
-  if (steps != nullptr) *steps = t;
-  return ret;
+  const PolicyRollout r = follow_policy(mdp, policy, start, max_steps, [](std::uint32_t) {});
+  if (steps != nullptr) *steps = r.steps;
+  return r.ret;
 }
 
 GreedyEvaluation evaluate_deterministic(const TabularMdp& mdp, const Policy& policy, std::span<const double> v_star,
@@ -55,19 +46,8 @@ GreedyEvaluation evaluate_deterministic(const TabularMdp& mdp, const Policy& pol
 bool is_exactly_optimal(const TabularMdp& mdp, const Policy& policy, std::span<const double> v_star,
                         const std::vector<std::uint32_t>& starts, int max_steps) {
   for (std::uint32_t s0 : starts) {
-    std::uint32_t s = s0;
-    double ret = 0;
-    bool done = false;
-    for (int t = 0; t < max_steps; ++t) {
-      const Outcome& o = mdp.outcomes[mdp.begin[s * mdp.num_actions + policy[s]]];
-      ret += o.reward;
-      if (o.terminated) {
-        done = true;
-        break;
-      }
-      s = o.next;
-    }
-    if (!done || ret != v_star[s0]) return false;
+    const PolicyRollout r = follow_policy(mdp, policy, s0, max_steps, [](std::uint32_t) {});
+    if (!r.terminated || r.ret != v_star[s0]) return false;
   }
   return true;
 }

@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <bit>
 
+#include "smarttaxi/agents/evaluate.hpp"
 #include "smarttaxi/error.hpp"
 
 namespace smarttaxi {
@@ -68,24 +69,11 @@ void GreedyOptimalityTracker::roll_out(std::uint32_t i) {
   std::vector<std::uint32_t>& path = paths_[i];
   for (std::uint32_t s : path) passes_[static_cast<std::size_t>(s) * words_ + word] &= ~bit;
   path.clear();
-  // The rollout of is_exactly_optimal, step for step.
-  const TabularMdp& m = *mdp_;
+  // The rollout of is_exactly_optimal, recording the states it passes.
   const std::uint32_t s0 = starts_[i];
-  std::uint32_t s = s0;
-  double ret = 0;
-  bool done = false;
-  for (int t = 0; t < max_steps_; ++t) {
-    path.push_back(s);
-    const Outcome& o = m.outcomes[m.begin[s * m.num_actions + pi_[s]]];
-    ret += o.reward;
-    if (o.terminated) {
-      done = true;
-      break;
-    }
-    s = o.next;
-  }
+  const PolicyRollout r = follow_policy(*mdp_, pi_, s0, max_steps_, [&](std::uint32_t s) { path.push_back(s); });
   for (std::uint32_t p : path) passes_[static_cast<std::size_t>(p) * words_ + word] |= bit;
-  status_[i] = done && ret == v_star_[s0] ? kOptimal : kShort;
+  status_[i] = r.terminated && r.ret == v_star_[s0] ? kOptimal : kShort;
   if (status_[i] == kShort) ++short_;
   ++rollouts_;
 }

@@ -22,6 +22,35 @@
 
 namespace smarttaxi {
 
+/// Where following a policy on a deterministic table ended.
+struct PolicyRollout {
+  double ret = 0;           ///< undiscounted return
+  int steps = 0;            ///< steps taken
+  bool terminated = false;  ///< ended by termination (else by the step limit)
+};
+
+/// Follows `policy` from `start` on a deterministic table (each pair's first outcome) for at
+/// most `max_steps` steps or until termination, calling `visit(s)` for each state it acts in.
+/// The one rollout of the exact evaluation, the optimality check and its incremental tracker.
+template <class Visit>
+PolicyRollout follow_policy(const TabularMdp& mdp, const Policy& policy, std::uint32_t start, int max_steps,
+                            Visit&& visit) {
+  PolicyRollout r;
+  std::uint32_t s = start;
+  while (r.steps < max_steps) {
+    visit(s);
+    const Outcome& o = mdp.outcomes[mdp.begin[s * mdp.num_actions + policy[s]]];
+    r.ret += o.reward;
+    ++r.steps;
+    if (o.terminated) {
+      r.terminated = true;
+      break;
+    }
+    s = o.next;
+  }
+  return r;
+}
+
 /// Undiscounted return of following `policy` from `start` on a deterministic table for at
 /// most `max_steps` steps (or until termination). `steps`, if given, receives the length.
 double rollout_return(const TabularMdp& mdp, const Policy& policy, std::uint32_t start, int max_steps = 200,
