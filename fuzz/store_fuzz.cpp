@@ -11,26 +11,12 @@
 
 namespace {
 
-// The database file: in the folder SMARTTAXI_FUZZ_WORK names (fuzz/run.sh ci gives one fixed
-// absolute folder, so the same input makes the same string comparisons on every machine: SQLite
-// makes a relative path absolute), else in a folder of this process's own under the temp directory.
 std::filesystem::path db_path() {
-  static const std::filesystem::path p = [] {
-    if (const char* work = std::getenv("SMARTTAXI_FUZZ_WORK")) {
-      std::filesystem::create_directories(work);
-      return std::filesystem::path(work) / "fuzz.db";
-    }
-    const auto dir = std::filesystem::temp_directory_path() / ("smarttaxi-store-fuzz-" + std::to_string(getpid()));
-    std::filesystem::create_directories(dir);
-    return dir / "fuzz.db";
-  }();
+  static const std::filesystem::path p = smarttaxi::fuzz::store_db_path("store-fuzz");
   return p;
 }
 
-void remove_db(const std::filesystem::path& p) {
-  std::error_code ec;
-  for (const char* suffix : {"", "-wal", "-shm", "-journal"}) std::filesystem::remove(p.string() + suffix, ec);
-}
+using smarttaxi::fuzz::remove_db;
 
 }  // namespace
 
