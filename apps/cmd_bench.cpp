@@ -15,6 +15,7 @@
 
 #include "cli.hpp"
 #include "run_common.hpp"
+#include "run_flags.hpp"
 #include "smarttaxi/agents.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
@@ -187,7 +188,7 @@ Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std
   st.start_order = order;
   if (episodes_override > 0) p.train.episodes = episodes_override;
   st.budget_episodes = p.train.episodes;
-  st.max_steps = p.train.max_steps;
+  st.max_steps = p.train.step_cap;
   const AlgorithmInfo& algo = find_algorithm(p.agent.algo);
   const bool learning = algo.kind == AlgoKind::learning;
   const int runs = learning ? seeds : 1;
@@ -248,7 +249,7 @@ Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t of
   p.train.start_order = order;
   st.start_order = order;
   st.budget_episodes = p.train.episodes;
-  st.max_steps = p.train.max_steps;
+  st.max_steps = p.train.step_cap;
   const AlgorithmInfo& algo = find_algorithm(p.agent.algo);
   for (int i = 0; i < seeds; ++i) {
     const std::uint64_t seed = offset + static_cast<std::uint64_t>(i);
@@ -399,17 +400,20 @@ CLI::App* add_bench(CLI::App& app) {
           algorithm_help(AlgoKind::learning) + algorithm_help(AlgoKind::heuristic) + algorithm_help(AlgoKind::planner) +
           "\n"
       "Example:\n  smart-taxi bench learning --seeds 10 --algos dyna-q,q-learning --json");
-  learning->add_option("--seeds", f->seeds, "Seeds per algorithm (env seed i, agent seed 1000+i)")->capture_default_str();
+  learning->add_option("--seeds", f->seeds, "Seeds per algorithm (env seed i, agent seed 1000+i), in [1, 10^4]")
+      ->capture_default_str()
+      ->check(count_check(1, kMaxSeeds, "[1, 10^4]"));
   learning->add_option("--algos", f->algos, "Comma-separated entries for the deterministic table")->capture_default_str();
   learning->add_option("--rainy-algos", f->rainy_algos, "Comma-separated entries for the rainy tables")
       ->capture_default_str();
-  learning->add_option("--episodes", f->episodes, "Override every preset's episode budget (0 = preset's)");
+  learning->add_option("--episodes", f->episodes, "Override every preset's episode budget, in [0, 10^9] (0 = preset's)")
+      ->check(count_check(0, kMaxEpisodes, "[0, 10^9]"));
   learning->add_option("--seed-offset", f->seed_offset,
                        "First seed: run i uses env seed OFFSET+i and agent seed 1000+OFFSET+i (to check a preset on seeds it "
                        "was not tuned on)")
       ->capture_default_str();
   learning->add_flag("--no-rainy", f->no_rainy, "Skip the rainy runs");
-  learning->add_option("--start-order", f->start_order, kStartOrderHelp)->check(start_order_check());
+  add_field_option(*learning, "--start-order", f->start_order);
   learning->add_flag("--json", f->json, "One JSON object per algorithm per line instead of the table");
   learning->callback([f] { run_learning(*f); });
   return bench;

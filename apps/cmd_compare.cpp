@@ -50,7 +50,7 @@ int compare_main(const CompareOpts& o) {
     seen.push_back(a);
   }
   const std::string group = o.name.empty() ? default_batch_name("compare") : o.name;
-  const std::uint64_t base_seed = o.run.seed.value_or(0);
+  const std::uint64_t base_seed = o.run.seed_or(0);
   std::vector<BatchRun> runs;
   for (const std::string& a : algos) {
     RunConfig c = o.run.resolve(a);
@@ -126,8 +126,12 @@ void add_compare(CLI::App& app) {
       "  smart-taxi compare --algos sarsa,q-learning,expected-sarsa,dyna-q --seeds 30 --episodes 1000");
   o->run.add_to(*cmd, /*with_algo=*/false);
   cmd->add_option("--algos", o->algos, "Comma-separated learning algorithms:\n" + algorithm_help(AlgoKind::learning))->capture_default_str();
-  cmd->add_option("--seeds", o->seeds, "Seeds per algorithm (>= 1)")->capture_default_str();
-  cmd->add_option("--jobs,-j", o->jobs, "Worker threads (0 = all cores)")->capture_default_str();
+  cmd->add_option("--seeds", o->seeds, "Seeds per algorithm, in [1, 10^4]")
+      ->capture_default_str()
+      ->check(count_check(1, kMaxSeeds, "[1, 10^4]"));
+  cmd->add_option("--jobs,-j", o->jobs, "Worker threads, in [0, 1024] (0 = all cores)")
+      ->capture_default_str()
+      ->check(count_check(0, kMaxJobs, "[0, 1024]"));
   cmd->add_option("--name", o->name, "Name of this comparison in the store (default: compare-<time>)");
   cmd->add_option("--out", o->out, "Folder for results.csv, summary.csv and the plot (default runs/<name>)");
   cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str();

@@ -102,9 +102,9 @@ void add_eval(CLI::App& app) {
       "  smart-taxi eval rainy --episodes 10000 --seed 7      # runs/rainy\n"
       "  smart-taxi eval runs/rainy --json | jq .exact_evaluation.gap");
   cmd->add_option("RUN", o->run, "The run: a run folder, or a run name under runs/")->required();
-  cmd->add_option("--episodes", o->episodes, "Sampled episodes for the estimate and the income (>= 1)")
+  cmd->add_option("--episodes", o->episodes, "Sampled episodes for the estimate and the income, in [1, 10^9]")
       ->capture_default_str()
-      ->check(positive_count());
+      ->check(count_check(1, kMaxEvalEpisodes, "[1, 10^9]"));
   cmd->add_option("--seed", o->seed,
                   "Seed of the first sampled reset (later resets continue its generator; the default is the "
                   "seed of train's summary, so the figures agree)")

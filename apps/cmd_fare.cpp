@@ -6,10 +6,18 @@
 #include <fmt/format.h>
 
 #include "cli.hpp"
+#include "run_common.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/fare.hpp"
 
 namespace smarttaxi::cli {
+
+namespace {
+// A trip of at most 10^6 cells (200,000 miles) and 10^7 steps: its fare stays far inside the cents'
+// 64 bits.
+constexpr std::int64_t kMaxFareCells = 1'000'000;
+constexpr std::int64_t kMaxFareSteps = 10'000'000;
+}  // namespace
 
 void add_fare(CLI::App& app) {
   struct Opts {
@@ -36,8 +44,12 @@ void add_fare(CLI::App& app) {
       "the drop-off included, as the trip ledger counts them) has M - N - 1 idle minutes.\n"
       "Settings come from --config FILE ([fare] table, docs/fares-and-weather.md) and the flags below.\n\n"
       "Example:\n  smart-taxi fare --cells 8 --steps 10 --weather rainy");
-  cmd->add_option("--cells", o->cells, "Cells driven with the passenger aboard (>= 0)")->required();
-  cmd->add_option("--steps", o->steps, "Steps on board, drop-off included (default cells + 1: no idle minute)");
+  cmd->add_option("--cells", o->cells, "Cells driven with the passenger aboard, in [0, 10^6]")
+      ->required()
+      ->check(count_check(0, kMaxFareCells, "[0, 10^6]"));
+  cmd->add_option("--steps", o->steps,
+                  "Steps on board, drop-off included, in [cells + 1, 10^7] (default cells + 1: no idle minute)")
+      ->check(count_check(1, kMaxFareSteps, "[1, 10^7]"));
   cmd->add_option("--weather", o->weather, "Weather at the drop-off: sunny, rainy or snowy")->capture_default_str();
   o->biz.add_tariff_options(*cmd);
   cmd->callback([o] {

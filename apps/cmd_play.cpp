@@ -179,7 +179,9 @@ void add_play(CLI::App& app) {
       "  smart-taxi play rainy --episodes 3 --seed 7 --delay 100     # runs/rainy\n"
       "  smart-taxi play runs/weather --quiet --gif episode.gif --png frames/");
   cmd->add_option("RUN", o->run, "The run: a run folder, or a run name under runs/")->required();
-  cmd->add_option("--episodes", o->episodes, "Episodes to drive (>= 1)")->capture_default_str()->check(positive_count());
+  cmd->add_option("--episodes", o->episodes, "Episodes to drive, in [1, 10^6]")
+      ->capture_default_str()
+      ->check(count_check(1, kMaxPlayEpisodes, "[1, 10^6]"));
   cmd->add_option("--seed", o->seed, "Seed of the first reset (later episodes continue its generator)")
       ->capture_default_str()
       ->check(seed_check());

@@ -150,7 +150,7 @@ void add_solve(CLI::App& app) {
       "  smart-taxi solve --config runs/rainy/config.toml --gamma 0.99");
   o->env.add_to(*cmd, /*with_algo=*/false);
   // solve needs only the env part of a run's flags: drop the agent and training ones.
-  for (const char* name : {"--preset", "--episodes", "--max-steps", "--time-limit", "--alpha", "--gamma", "--epsilon",
+  for (const char* name : {"--preset", "--episodes", "--max-steps", "--step-cap", "--alpha", "--gamma", "--epsilon",
                            "--epsilon-decay", "--epsilon-min", "--initial-q", "--planning-steps", "--explore",
                            "--exploit", "--seed", "--start-order", "--checkpoint-every", "--weather-blind", "--param"}) {
     if (CLI::Option* opt = cmd->get_option_no_throw(name)) cmd->remove_option(opt);

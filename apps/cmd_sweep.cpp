@@ -20,6 +20,7 @@
 #include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/batch.hpp"
+#include "smarttaxi/config_fields.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/format.hpp"
 #include "smarttaxi/plot.hpp"
@@ -34,8 +35,8 @@ namespace {
 
 struct SweepOpts {
   RunFlags run;
-  // The swept parameters, as comma-separated lists.
-  std::string alpha, gamma, epsilon, epsilon_decay, planning_steps, initial_q;
+  // The swept parameters, as comma-separated lists, by axis (the flag without "--").
+  std::map<std::string, std::string> lists;
   int random = 0;
   std::uint64_t sweep_seed = 0;
   int seeds = 10;
@@ -51,20 +52,43 @@ struct SweepOpts {
   int top = 10;
 };
 
+// The sweep axes: the fields of the table (config_fields.hpp) with a sweep_param, in its order.
+std::vector<const ConfigField*> sweep_axes() {
+  std::vector<const ConfigField*> out;
+  for (const ConfigField& f : config_fields()) {
+    if (*f.sweep_param != '\0') out.push_back(&f);
+  }
+  return out;
+}
+
 struct Param {
   std::string name;  // as the flag: alpha, gamma, epsilon, epsilon-decay, planning-steps, initial-q
+  const ConfigField* field = nullptr;
   std::vector<double> values;
 };
 
-std::vector<double> parse_list(const std::string& flag, const std::string& text) {
+// A value of axis `field` as a number (integers exactly: the bounds keep them below 2^53).
+double axis_value(const ConfigField& field, const std::string& item) {
+  const FieldValue v = parse_field_text(field, field.flag_type(), item);
+  return field.flag_type() == FieldType::integer ? static_cast<double>(std::get<std::int64_t>(v)) : std::get<double>(v);
+}
+
+// Applies a value of axis `field` as its flag does.
+void apply_axis(RunConfig& c, const ConfigField& field, double v) {
+  if (field.flag_type() == FieldType::integer) field.apply_flag(c, static_cast<std::int64_t>(v));
+  else field.apply_flag(c, v);
+}
+
+std::vector<double> parse_list(const ConfigField& field, const std::string& flag, const std::string& text) {
   std::vector<double> out;
   std::stringstream ss(text);
   std::string item;
   while (std::getline(ss, item, ',')) {
-    char* end = nullptr;
-    const double v = std::strtod(item.c_str(), &end);
-    if (item.empty() || end != item.c_str() + item.size() || !std::isfinite(v)) {
-      throw Error(fmt::format("--{}: '{}' is not a number (expected a comma-separated list like 0.1,0.5)", flag, item));
+    double v = 0;
+    try {
+      v = axis_value(field, item);
+    } catch (const Error& e) {
+      throw Error(fmt::format("--{}: {} (a comma-separated list like 0.1,0.5)", flag, e.what()));
     }
     // The same value twice would be one point trained twice under two names, its seeds pooled.
     if (std::find(out.begin(), out.end(), v) != out.end()) throw Error(fmt::format("--{} lists {} twice", flag, number_repr(v)));
@@ -72,21 +96,6 @@ std::vector<double> parse_list(const std::string& flag, const std::string& text)
   }
   if (out.empty()) throw Error(fmt::format("--{} is empty", flag));
   return out;
-}
-
-void apply_param(RunConfig& c, const std::string& name, double v) {
-  AgentConfig& a = c.agent;
-  if (name == "alpha") a.alpha = Schedule::constant(v);
-  else if (name == "gamma") a.gamma = v;
-  else if (name == "epsilon") {
-    if (a.epsilon.kind == Schedule::Kind::constant) a.epsilon = Schedule::constant(v);
-    else a.epsilon.start = v;
-  } else if (name == "epsilon-decay") {
-    a.epsilon = Schedule::exponential(a.epsilon.start, v, a.epsilon.kind == Schedule::Kind::exponential ? a.epsilon.floor : 0.0);
-  } else if (name == "planning-steps") {
-    if (v < 0 || v != std::floor(v)) throw Error(fmt::format("--planning-steps: {} is not a whole number >= 0", v));
-    a.planning_steps = static_cast<int>(v);
-  } else if (name == "initial-q") a.initial_q = v;
 }
 
 std::pair<int, int> parse_shard(const std::string& text) {
@@ -139,17 +148,23 @@ int sweep_main(const SweepOpts& o) {
   if (o.seeds < 1) throw Error(fmt::format("--seeds must be >= 1, got {}", o.seeds));
   if (o.random < 0) throw Error("--random must be >= 0");
   std::vector<Param> params;
-  auto add = [&](const char* name, const std::string& text) {
-    if (!text.empty()) params.push_back({name, parse_list(name, text)});
-  };
-  add("alpha", o.alpha);
-  add("gamma", o.gamma);
-  add("epsilon", o.epsilon);
-  add("epsilon-decay", o.epsilon_decay);
-  add("planning-steps", o.planning_steps);
-  add("initial-q", o.initial_q);
-  if (params.empty()) throw Error("nothing to sweep: give at least one of --alpha, --gamma, --epsilon, --epsilon-decay, "
-                                  "--planning-steps, --initial-q (comma-separated values)");
+  std::string axes;
+  for (const ConfigField* f : sweep_axes()) {
+    const std::string name = std::string(f->flag).substr(2);
+    axes += (axes.empty() ? "" : ", ") + std::string(f->flag);
+    const auto it = o.lists.find(name);
+    if (it != o.lists.end() && !it->second.empty()) params.push_back({name, f, parse_list(*f, name, it->second)});
+  }
+  if (params.empty()) throw Error(fmt::format("nothing to sweep: give at least one of {} (comma-separated values)", axes));
+  // The runs of one sweep are bounded (each is a config in memory and a row in the store).
+  double grid = o.random > 0 ? static_cast<double>(o.random) : 1.0;
+  if (o.random == 0) {
+    for (const Param& q : params) grid *= static_cast<double>(q.values.size());
+  }
+  if (grid * o.seeds > static_cast<double>(kMaxBatchRuns)) {
+    throw Error(fmt::format("{} points x {} seeds is more than the 10^6 runs a sweep may have: split it (--name per part)",
+                            number_repr(grid), o.seeds));
+  }
   // The points: the full grid, or --random N points uniform in each parameter's [min, max].
   std::vector<std::vector<double>> points;
   if (o.random > 0) {
@@ -159,7 +174,7 @@ int sweep_main(const SweepOpts& o) {
       for (const Param& q : params) {
         const auto [lo, hi] = std::minmax_element(q.values.begin(), q.values.end());
         double v = *lo + (*hi - *lo) * rng.uniform();
-        if (q.name == "planning-steps") v = std::round(v);
+        if (q.field->flag_type() == FieldType::integer) v = std::round(v);
         p.push_back(v);
       }
       points.push_back(std::move(p));
@@ -204,8 +219,7 @@ int sweep_main(const SweepOpts& o) {
   // Each axis must be a parameter the algorithm reads (its registry entry's parameters).
   const AlgorithmInfo& algo = find_algorithm(base.agent.algo);
   for (const Param& q : params) {
-    std::string field = q.name == "epsilon-decay" ? "epsilon" : q.name;
-    std::replace(field.begin(), field.end(), '-', '_');
+    const std::string field = q.field->sweep_param;
     std::string reads;
     bool found = false;
     for (const ParamInfo& p : algo.params) {
@@ -217,18 +231,18 @@ int sweep_main(const SweepOpts& o) {
     }
   }
   for (const Param& q : params) {
-    if (q.name == "epsilon-decay" && base.agent.epsilon.start == 0 && o.epsilon.empty()) {
+    if (q.name == "epsilon-decay" && base.agent.epsilon.start == 0 && !o.lists.count("epsilon")) {
       fmt::print(stderr, "smart-taxi: note: the {} preset of {} starts with epsilon 0, so --epsilon-decay has no effect; "
                          "give --epsilon (or --preset paper)\n", base.preset, base.agent.algo);
     }
   }
   const std::string group = o.name.empty() ? default_batch_name("sweep") : o.name;
-  const std::uint64_t base_seed = o.run.seed.value_or(0);
+  const std::uint64_t base_seed = o.run.seed_or(0);
   std::vector<BatchRun> runs;
   std::vector<std::vector<double>> run_params;
   for (std::size_t p = 0; p < points.size(); ++p) {
     RunConfig c = base;
-    for (std::size_t k = 0; k < params.size(); ++k) apply_param(c, params[k].name, points[p][k]);
+    for (std::size_t k = 0; k < params.size(); ++k) apply_axis(c, *params[k].field, points[p][k]);
     try {
       c.validate();
     } catch (const Error& e) {
@@ -363,20 +377,45 @@ void add_sweep(CLI::App& app) {
       "  smart-taxi sweep --algo sarsa --alpha 0.1,0.3,0.5,0.7,0.9 --gamma 0.9,0.95,0.99,1 \\\n"
       "      --epsilon-decay 0.9,0.95,0.99,0.999 --seeds 10 --episodes 1000");
   o->run.add_to(*cmd, /*with_algo=*/true, /*with_hyper=*/false);
-  cmd->add_option("--alpha", o->alpha, "Step sizes to sweep, e.g. 0.1,0.5,0.9 (constant alpha)")->take_last();
-  cmd->add_option("--gamma", o->gamma, "Discounts to sweep")->take_last();
-  cmd->add_option("--epsilon", o->epsilon, "Starting epsilons to sweep")->take_last();
-  cmd->add_option("--epsilon-decay", o->epsilon_decay, "Per-episode epsilon decays to sweep")->take_last();
-  cmd->add_option("--planning-steps", o->planning_steps, "Planning steps to sweep (Dyna-Q, prioritized sweeping)")->take_last();
-  cmd->add_option("--initial-q", o->initial_q, "Initial Q values to sweep")->take_last();
-  cmd->add_option("--random", o->random, "Random search: N points instead of the grid (0 = grid)")->capture_default_str();
-  cmd->add_option("--sweep-seed", o->sweep_seed, "Seed of the random search's points")->capture_default_str();
-  cmd->add_option("--seeds", o->seeds, "Seeds per point (>= 1)")->capture_default_str();
-  cmd->add_option("--jobs,-j", o->jobs, "Worker threads (0 = all cores)")->capture_default_str();
+  // One list flag per sweep axis of the field table, its values checked as the flag's.
+  for (const ConfigField* f : sweep_axes()) {
+    const std::string name = std::string(f->flag).substr(2);
+    auto check = CLI::Validator(
+        [f](std::string& text) -> std::string {
+          std::stringstream ss(text);
+          std::string item;
+          while (std::getline(ss, item, ',')) {
+            try {
+              (void)axis_value(*f, item);
+            } catch (const Error& e) {
+              return e.what();
+            }
+          }
+          return {};
+        },
+        "");
+    cmd->add_option(f->flag, o->lists[name], fmt::format("Values to sweep, comma-separated: {}", f->help))
+        ->take_last()
+        ->check(check);
+  }
+  cmd->add_option("--random", o->random, "Random search: N points instead of the grid, in [0, 10^6] (0 = grid)")
+      ->capture_default_str()
+      ->check(count_check(0, kMaxBatchRuns, "[0, 10^6]"));
+  cmd->add_option("--sweep-seed", o->sweep_seed, "Seed of the random search's points, in [0, 2^63)")
+      ->capture_default_str()
+      ->check(seed_check());
+  cmd->add_option("--seeds", o->seeds, "Seeds per point, in [1, 10^4]")
+      ->capture_default_str()
+      ->check(count_check(1, kMaxSeeds, "[1, 10^4]"));
+  cmd->add_option("--jobs,-j", o->jobs, "Worker threads, in [0, 1024] (0 = all cores)")
+      ->capture_default_str()
+      ->check(count_check(0, kMaxJobs, "[0, 1024]"));
   cmd->add_option("--shard", o->shard, "Run only shard I of N (I/N, 0-based); default: Slurm's array task, else all");
   cmd->add_option("--name", o->name, "Name of this sweep in the store (default: sweep-<time>)");
   cmd->add_option("--heatmap", o->heatmap, "Two swept parameters for the heatmap, e.g. alpha,gamma (default: the first two)");
-  cmd->add_option("--top", o->top, "How many points the table shows")->capture_default_str();
+  cmd->add_option("--top", o->top, "How many points the table shows, in [1, 10^6]")
+      ->capture_default_str()
+      ->check(count_check(1, kMaxBatchRuns, "[1, 10^6]"));
   cmd->add_option("--out", o->out, "Folder for results.csv, points.csv and heatmap.png (default runs/<name>)");
   cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str();
   cmd->add_flag("--no-db", o->no_db, "Do not record the runs in the store");

@@ -66,7 +66,9 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // --help prints and exits 0; every usage error (an unknown flag, a value out of its bounds)
+    // exits 1, as every other refused input does (README).
+    return app.exit(e) == 0 ? 0 : 1;
   } catch (const smarttaxi::cli::ExitStatus& e) {
     if (const std::string out = stdout_failure(); !out.empty()) fmt::print(stderr, "smart-taxi: error: {}\n", out);
     return e.status;

@@ -5,6 +5,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <optional>
@@ -14,7 +15,9 @@
 #include <vector>
 
 #include "smarttaxi/agents/qtable.hpp"
+#include "smarttaxi/config_fields.hpp"
 #include "smarttaxi/env.hpp"
+#include "smarttaxi/error.hpp"
 #include "smarttaxi/run_config_read.hpp"
 #include "smarttaxi/run_folder.hpp"
 #include "smarttaxi/store.hpp"
@@ -78,31 +81,30 @@ std::filesystem::path fresh_folder(const std::filesystem::path& parent, const st
 /// first line ("sarsa (tuned preset) on taxi-v3, 1000 episodes") when given.
 void print_summary(std::FILE* out, const RunConfig& config, const RunSummary& s, std::string_view heading = {});
 
-/// A CLI11 check for a whole number >= `lo` (CLI11's own integer syntax), written `what` in its
-/// message ("must be a whole number >= 1, got 'x'").
-inline CLI::Validator whole_number_check(long long lo, std::string what, std::string name) {
+/// A CLI11 check for a count or size: a whole number in [lo, hi] (`bounds` as the message and the
+/// help say it, "[1, 10^4]"), refused as typed: "must be a whole number in [1, 10^4], got 'x'"
+/// (a number beyond 64 bits too, rather than saturated).
+inline CLI::Validator count_check(std::int64_t lo, std::int64_t hi, std::string bounds) {
   return CLI::Validator(
-      [lo, what](std::string& s) -> std::string {
-        long long v = 0;
-        if (!CLI::detail::lexical_cast(s, v) || v < lo) return "must be a whole number " + what + ", got '" + s + "'";
+      [lo, hi, bounds](std::string& s) -> std::string {
+        try {
+          (void)parse_whole_number(s, lo, hi, bounds);
+        } catch (const Error& e) {
+          return e.what();
+        }
         return {};
       },
-      std::move(name));
+      "");
 }
+/// A seed: a whole number in [0, 2^63).
+inline CLI::Validator seed_check() { return count_check(0, INT64_MAX, "[0, 2^63)"); }
 
-/// A count that must be a whole number >= 1.
-inline CLI::Validator positive_count() { return whole_number_check(1, ">= 1", "INT>=1"); }
-/// A count that must be a whole number >= 0.
-inline CLI::Validator non_negative_count() { return whole_number_check(0, ">= 0", "INT>=0"); }
-/// A seed: a whole number in [0, 2^63) (a negative one would otherwise wrap around to a huge
-/// unsigned value; the commands still refuse one of 2^63 or more after parsing).
-inline CLI::Validator seed_check() { return whole_number_check(0, "in [0, 2^63)", "SEED"); }
-
-/// --start-order (train, sweep, compare, bench learning): its help and its check.
-inline constexpr const char* kStartOrderHelp =
-    "Where training episodes start: env (Gymnasium's random reset; default) or shuffled (after each reset the "
-    "episode moves to the next of a shuffled cycle through the 300 start states, each once per cycle)";
-inline CLI::Validator start_order_check() { return CLI::IsMember({"env", "shuffled"}); }
+/// Bounds of the batch and evaluation counts (the help texts say them).
+inline constexpr std::int64_t kMaxSeeds = 10'000;             ///< compare / sweep / bench learning --seeds
+inline constexpr std::int64_t kMaxJobs = 1'024;               ///< --jobs
+inline constexpr std::int64_t kMaxBatchRuns = 1'000'000;      ///< runs of one compare or sweep
+inline constexpr std::int64_t kMaxEvalEpisodes = 1'000'000'000;  ///< eval --episodes
+inline constexpr std::int64_t kMaxPlayEpisodes = 1'000'000;   ///< play --episodes
 
 /// The env a run trains on.
 using RunEnv = std::variant<TaxiEnv, WeatherEnv, WeatherBlindEnv>;

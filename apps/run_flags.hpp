@@ -5,44 +5,46 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdint>
+#include <functional>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "smarttaxi/config_fields.hpp"
 #include "smarttaxi/run_config.hpp"
 
 namespace smarttaxi::cli {
 
+/// The CLI11 check of a flag of the field table: its value parsed as `type` (the flag's own by
+/// default) within the table's bounds, as typed ("must be a whole number in [1, 10^9], got 'x'").
+CLI::Validator field_check(const ConfigField& field, std::optional<FieldType> type = std::nullopt);
+/// The type CLI11's help shows for a field's flag: INT, NUM or NAME.
+const char* field_type_name(const ConfigField& field);
+/// Adds the field table's flag `flag` to `cmd` with the table's help and check, stored in `out`
+/// (typed: the command's own storage).
+template <class T>
+CLI::Option* add_field_option(CLI::App& cmd, std::string_view flag, T& out) {
+  const ConfigField& f = flag_field(flag);
+  return cmd.add_option(std::string(flag), out, f.help)->check(field_check(f))->type_name(field_type_name(f));
+}
+
 struct RunFlags {
-  std::optional<std::string> algo;
-  std::optional<std::string> preset;
-  std::optional<std::int64_t> episodes;
-  std::optional<int> max_steps;
-  std::optional<int> time_limit;
-  std::optional<double> alpha, gamma, epsilon, epsilon_decay, epsilon_min, initial_q;
-  std::optional<int> planning_steps;
-  std::optional<std::uint64_t> seed;
-  std::optional<std::string> explore, exploit;
-  std::optional<std::string> start_order;
-  std::optional<std::string> version;
-  bool rainy = false;
-  bool fickle = false;
-  std::optional<double> rainy_probability, fickle_probability;
-  bool weather = false;
-  bool weather_blind = false;
-  std::optional<std::string> weather_fixed;
-  std::optional<std::string> reward;
-  std::optional<std::int64_t> checkpoint_every;
+  /// The flags of the field table (config_fields.hpp) given, by flag ("--episodes"), as typed
+  /// (checked against the table's bounds while parsing; a flag without a value is "true").
+  std::map<std::string, std::string, std::less<>> given;
   std::string config_file;
   /// --param NAME=VALUE (repeatable): an algorithm's own parameter (ParamInfo::own).
   std::vector<std::string> params;
 
-  /// Adds the flags. `with_algo` false leaves out --algo (compare takes --algos);
-  /// `with_hyper` false leaves out --alpha, --gamma, --epsilon, --epsilon-decay, --planning-steps
-  /// and --initial-q (sweep takes lists of them).
+  /// Adds the flags: every flag of the field table but those of the sweep axes if `with_hyper`
+  /// is false (sweep takes lists of them), and --algo only if `with_algo` (compare takes --algos);
+  /// then --param and --config.
   void add_to(CLI::App& cmd, bool with_algo = true, bool with_hyper = true);
   /// True if any flag that changes the run was given (refused together with --resume).
-  bool any_given() const;
+  bool any_given() const { return !given.empty() || !config_file.empty() || !params.empty(); }
+  /// --seed, or `otherwise`.
+  std::uint64_t seed_or(std::uint64_t otherwise) const;
   /// The resolved, validated config for algorithm `algo_override` (or --algo / the file's / sarsa).
   RunConfig resolve(const std::optional<std::string>& algo_override = std::nullopt) const;
 };

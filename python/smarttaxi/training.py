@@ -65,7 +65,7 @@ def train(algo: str = "sarsa", env=None, episodes: int | None = None, seed: int 
 
     The preset (``"tuned"`` or ``"paper"``) gives every setting; ``episodes`` and keyword
     parameters (``alpha``, ``epsilon``, ``gamma``, ``initial_q``, ``planning_steps``, ``lambda_``,
-    ``kappa``, ``explore``, ``exploit``, ``model``, ``max_steps``, ``start_order``, or the
+    ``kappa``, ``explore``, ``exploit``, ``model``, ``step_cap``, ``start_order``, or the
     algorithm's own) override it. ``seed`` seeds the env's first reset and, unless
     ``agent_seed`` is given, the agent. The same config and seeds give the CLI's results bit for
     bit. ``callback(episode, ret, steps)`` is called after each episode; returning False stops.

@@ -15,6 +15,7 @@
 #include "smarttaxi/agents/qtable.hpp"
 #include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/assess.hpp"
+#include "smarttaxi/config_fields.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/run_config.hpp"
 #include "smarttaxi/session.hpp"
@@ -39,52 +40,65 @@ double number(const py::handle& v, const std::string& name) {
   return v.cast<double>();
 }
 
-/// Sets a parameter by the name its [agent] / [train] key has in a run config.
+/// A whole number in `field`'s bounds (a float that is whole is accepted: 50.0).
+std::int64_t whole(const py::handle& v, const std::string& name, const ConfigField& field) {
+  const double x = number(v, name);
+  if (!(x >= static_cast<double>(field.bounds.ilo) && x <= static_cast<double>(field.bounds.ihi)) || x != std::floor(x)) {
+    throw py::value_error(name + " must be a whole number in " + field.bounds.text + ", got " + std::string(py::repr(v)));
+  }
+  return static_cast<std::int64_t>(x);
+}
+
+/// Sets a parameter by the name its [agent] / [train] key has in a run config: the field table's
+/// type, bounds and setter (config_fields.hpp), or an algorithm's own parameter.
 void set_param(RunConfig& c, const std::string& name, const py::handle& v) {
   AgentConfig& a = c.agent;
-  if (name == "alpha") {
-    a.alpha = Schedule::constant(number(v, name));
-  } else if (name == "epsilon") {
-    a.epsilon = Schedule::constant(number(v, name));
-  } else if (name == "gamma") {
-    a.gamma = number(v, name);
-  } else if (name == "initial_q") {
-    a.initial_q = number(v, name);
-  } else if (name == "lambda_" || name == "lambda") {
-    a.lambda = number(v, name);
-  } else if (name == "kappa") {
-    a.kappa = number(v, name);
-  } else if (name == "priority_threshold") {
-    a.priority_threshold = number(v, name);
-  } else if (name == "planning_steps") {
-    a.planning_steps = static_cast<int>(number(v, name));
-  } else if (name == "random_ties") {
-    a.random_ties = v.cast<bool>();
-  } else if (name == "explore") {
-    a.explore = parse_mask_kind(v.cast<std::string>());
-  } else if (name == "exploit") {
-    a.exploit = parse_mask_kind(v.cast<std::string>());
-  } else if (name == "model") {
-    a.model = parse_model_kind(v.cast<std::string>());
-  } else if (name == "max_steps") {
-    c.train.max_steps = static_cast<int>(number(v, name));
-  } else if (name == "start_order") {
-    c.train.start_order = parse_start_order(v.cast<std::string>());
-  } else {
-    const AlgorithmInfo& info = find_algorithm(a.algo);
-    for (const ParamInfo& p : info.params) {
-      if (p.own && p.name == name) {
-        a.params[name] = number(v, name);
-        return;
-      }
-    }
-    std::string known = "alpha, epsilon, gamma, initial_q, lambda_, kappa, priority_threshold, planning_steps, "
-                        "random_ties, explore, exploit, model, max_steps, start_order";
-    for (const ParamInfo& p : info.params) {
-      if (p.own) known += ", " + p.name;
-    }
-    throw py::value_error("unknown parameter '" + name + "' for " + a.algo + ": expected one of " + known);
+  if (name == "max_steps") {
+    // The CLI's --max-steps is the env's time limit; the training cut this name meant is step_cap.
+    throw py::value_error("max_steps is now step_cap (each training episode cut after this many steps, below the "
+                          "env's 200-step time limit)");
   }
+  const std::string key = name == "lambda_" ? "lambda" : name;
+  const ConfigField* f = key == "algo" ? nullptr : find_field("agent", key);
+  if (!f && (key == "step_cap" || key == "start_order")) f = find_field("train", key);
+  if (f) {
+    FieldValue value;
+    switch (f->type) {
+      case FieldType::flag:
+      case FieldType::boolean:
+        if (!PyBool_Check(v.ptr())) throw py::type_error(name + " must be True or False");
+        value = v.cast<bool>();
+        break;
+      case FieldType::integer: value = whole(v, name, *f); break;
+      case FieldType::number: value = number(v, name); break;
+      case FieldType::schedule: value = Schedule::constant(number(v, name)); break;
+      case FieldType::choice:
+        if (!py::isinstance<py::str>(v)) throw py::type_error(name + " must be a string");
+        value = v.cast<std::string>();
+        break;
+    }
+    check_field_value(*f, value, name);  // smarttaxi::Error: ValueError, naming the bound
+    f->set(c, value);
+    return;
+  }
+  const AlgorithmInfo& info = find_algorithm(a.algo);
+  for (const ParamInfo& p : info.params) {
+    if (p.own && p.name == name) {
+      a.params[name] = number(v, name);
+      return;
+    }
+  }
+  std::string known;
+  for (const ConfigField& field : config_fields()) {
+    if (field.table == std::string("agent") && field.get && field.key != std::string("algo")) {
+      known += (known.empty() ? "" : ", ") + std::string(field.key == std::string("lambda") ? "lambda_" : field.key);
+    }
+  }
+  known += ", step_cap, start_order";
+  for (const ParamInfo& p : info.params) {
+    if (p.own) known += ", " + p.name;
+  }
+  throw py::value_error("unknown parameter '" + name + "' for " + a.algo + ": expected one of " + known);
 }
 
 template <class T>
@@ -166,7 +180,7 @@ py::dict py_train(const std::string& algo, const std::string& preset, const std:
   c.train = p.train;
   c.train.env_seed = seed;
   c.train.agent_seed = agent_seed.is_none() ? seed : agent_seed.cast<std::uint64_t>();
-  if (!episodes.is_none()) c.train.episodes = static_cast<std::int64_t>(number(episodes, "episodes"));
+  if (!episodes.is_none()) c.train.episodes = whole(episodes, "episodes", *find_field("train", "episodes"));
   for (const auto& [k, v] : params) set_param(c, k.cast<std::string>(), v);
   if (!params.empty()) c.preset = "custom";
   c.validate();

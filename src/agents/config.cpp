@@ -46,9 +46,13 @@ void AgentConfig::validate() const {
   alpha.validate("alpha", 0.0, 1.0, true);
   epsilon.validate("epsilon", 0.0, 1.0, false);
   if (!(gamma >= 0.0 && gamma <= 1.0)) throw Error(fmt::format("gamma must be in [0, 1], got {}", gamma));
-  if (!std::isfinite(initial_q)) throw Error(fmt::format("initial_q must be finite, got {}", initial_q));
+  if (!(std::abs(initial_q) <= kMaxAbsInitialQ)) {
+    throw Error(fmt::format("initial_q must be in [-10^6, 10^6], got {}", initial_q));
+  }
   if (!(lambda >= 0.0 && lambda < 1.0)) throw Error(fmt::format("lambda must be in [0, 1), got {}", lambda));
-  if (planning_steps < 0) throw Error(fmt::format("planning_steps must be >= 0, got {}", planning_steps));
+  if (planning_steps < 0 || planning_steps > kMaxPlanningSteps) {
+    throw Error(fmt::format("planning_steps must be in [0, 10^5], got {}", planning_steps));
+  }
   if (!(kappa >= 0.0 && std::isfinite(kappa))) throw Error(fmt::format("kappa must be >= 0, got {}", kappa));
   if (!(priority_threshold >= 0.0 && std::isfinite(priority_threshold))) {
     throw Error(fmt::format("priority_threshold must be >= 0, got {}", priority_threshold));
@@ -69,8 +73,12 @@ void AgentConfig::validate() const {
 }
 
 void TrainConfig::validate() const {
-  if (episodes < 1) throw Error(fmt::format("train.episodes must be >= 1, got {}", episodes));
-  if (max_steps < 0) throw Error(fmt::format("train.max_steps must be >= 0 (0 = the env's limit), got {}", max_steps));
+  if (episodes < 1 || episodes > kMaxEpisodes) {
+    throw Error(fmt::format("train.episodes must be in [1, 10^9], got {}", episodes));
+  }
+  if (step_cap < 0 || step_cap > kMaxEpisodeSteps) {
+    throw Error(fmt::format("train.step_cap must be in [0, 10^6] (0 = the env's time limit alone), got {}", step_cap));
+  }
 }
 
 }  // namespace smarttaxi

@@ -22,7 +22,7 @@ Preset paper_preset(std::string_view algo) {
   a.exploit = MaskKind::all;
   a.planning_steps = 50;
   p.train.episodes = 1000;
-  p.train.max_steps = 30;
+  p.train.step_cap = 30;
   return p;
 }
 
@@ -40,7 +40,7 @@ Preset tuned_preset(std::string_view algo, bool stochastic) {
   a.gamma = 0.99;
   a.alpha = Schedule::constant(0.1);
   a.epsilon = Schedule::constant(0.1);
-  p.train.max_steps = 0;
+  p.train.step_cap = 0;
   if (info.tune) info.tune(p, stochastic);
   // The optimum that counts is undiscounted: on noisy tables a discounted agent prefers a
   // different (worse undiscounted) policy, so stochastic presets learn with γ = 1.

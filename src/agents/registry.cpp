@@ -34,7 +34,7 @@ std::vector<ParamInfo> td_param_list() {
       param_field("alpha", "step size per episode (a number or a schedule table)", "0.1", "(0, 1]"),
       param_field("epsilon", "exploration rate per episode (a number or a schedule table)", "0.1", "[0, 1]"),
       param_field("gamma", "discount", "0.99", "[0, 1]"),
-      param_field("initial_q", "initial value of every Q entry (optimistic if above the returns)", "0", "finite"),
+      param_field("initial_q", "initial value of every Q entry (optimistic if above the returns)", "0", "[-10^6, 10^6]"),
       param_field("explore", "actions drawn when exploring", "all", "all, gym, study"),
       param_field("exploit", "actions the greedy choice and the targets range over", "all", "all, gym, study"),
       param_field("random_ties", "break argmax ties at random (else the lowest index)", "false", "true, false"),
@@ -48,14 +48,14 @@ std::vector<ParamInfo> params_with(std::vector<ParamInfo> base, std::initializer
 
 std::vector<ParamInfo> model_param_list() {
   return params_with(td_param_list(), {
-                               param_field("planning_steps", "model updates per real step", "50", ">= 0"),
+                               param_field("planning_steps", "model updates per real step", "50", "[0, 10^5]"),
                                param_field("model", "the model learnt", "deterministic", "deterministic, counts"),
                            });
 }
 
 std::vector<ParamInfo> planner_param_list() {
   return {param_field("gamma", "discount", "1 (tuned)", "[0, 1]"),
-          param_field("tolerance", "stop when the largest change of a sweep is <= this (0 = exact fixed point)", "1e-12", ">= 0")};
+          param_field("tolerance", "stop when the largest change of a sweep is <= this (0 = exact fixed point)", "1e-12", "[0, 1]")};
 }
 
 // Settings shared by the planners and the heuristic.
@@ -143,7 +143,7 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
   a.name = "dyna-q";
   a.description = "Dyna-Q / Dyna-Q+: Q-learning plus planning updates from a learnt model (S&B 8.2-8.3)";
   a.params = params_with(model_param_list(), {param_field("kappa", "Dyna-Q+ exploration bonus kappa*sqrt(tau) in planning; 0 = Dyna-Q", "0",
-                                    ">= 0")});
+                                    "[0, 10^6]")});
   a.tune = [](Preset& p, bool stochastic) {
     // Optimistic Q0 = 20 plus 50 planning updates per step spread the optimism through the
     // model; α = 1 on the deterministic table; counts model with expected updates when noisy.
@@ -166,7 +166,7 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
   a.name = "prioritized-sweeping";
   a.description = "prioritized sweeping: planning updates ordered by priority (S&B 8.4)";
   a.params = params_with(model_param_list(),
-                  {param_field("priority_threshold", "minimum priority for a pair to enter the queue", "1e-9", ">= 0")});
+                  {param_field("priority_threshold", "minimum priority for a pair to enter the queue", "1e-9", "[0, 10^6]")});
   a.tune = [](Preset& p, bool stochastic) {
     AgentConfig& ag = p.agent;
     ag.alpha = Schedule::constant(1.0);

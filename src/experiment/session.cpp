@@ -206,7 +206,7 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
   Impl& im = *impl_;
   TrainOptions o;
   o.episodes = n;
-  o.max_steps = config_.train.max_steps;
+  o.max_steps = config_.train.step_cap;
   o.first_episode = episodes_done();
   o.start_order = config_.train.start_order;
   o.start_seed = config_.train.env_seed;

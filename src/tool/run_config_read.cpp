@@ -11,6 +11,7 @@
 
 #include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/config_fields.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/fare_config.hpp"
 #include "smarttaxi/toml_text.hpp"
@@ -18,6 +19,9 @@
 namespace smarttaxi {
 
 namespace {
+
+// The key train.step_cap had before --max-steps became the time limit everywhere.
+constexpr std::string_view kOldStepCapKey = "max_steps";
 
 // Typed access to one table of the document, refusing unknown keys and wrong types.
 class TableReader {
@@ -51,19 +55,6 @@ class TableReader {
       out = n->as_integer()->get();
     }
   }
-  void get(std::string_view key, int& out) const {
-    std::int64_t v = out;
-    get(key, v);
-    if (v < -2147483647 || v > 2147483647) fail(key, "is out of range");
-    out = static_cast<int>(v);
-  }
-  void get(std::string_view key, std::uint64_t& out) const {
-    std::int64_t v = static_cast<std::int64_t>(out);
-    const bool present = t_.get(key) != nullptr;
-    get(key, v);
-    if (present && v < 0) fail(key, "must be >= 0");
-    out = static_cast<std::uint64_t>(v);
-  }
   template <class F>
   void get_str(std::string_view key, F&& apply) const {
     if (const auto* n = t_.get(key)) {
@@ -93,6 +84,32 @@ class TableReader {
     sub.get("decay", s.decay);
     sub.get("episodes", s.episodes);
     if (s.kind == Schedule::Kind::constant) s.floor = s.start;
+  }
+  // Reads field `f` from key `key` (default: its own) if present: its type, then its bounds.
+  void read(const ConfigField& f, RunConfig& c, std::string_view key = {}) const {
+    if (key.empty()) key = f.key;
+    const auto* n = t_.get(key);
+    if (!n) return;
+    FieldValue v = f.get(c);
+    switch (f.type) {
+      case FieldType::flag:
+      case FieldType::boolean: get(key, std::get<bool>(v)); break;
+      case FieldType::integer: get(key, std::get<std::int64_t>(v)); break;
+      case FieldType::number: get(key, std::get<double>(v)); break;
+      case FieldType::schedule: get(key, std::get<Schedule>(v)); break;
+      case FieldType::choice:
+        if (!n->is_string()) fail(key, "must be a string");
+        v = std::string(n->as_string()->get());
+        break;
+    }
+    try {
+      check_field_value(f, v, "");
+      f.set(c, v);
+    } catch (const Error& e) {
+      std::string why = e.what();
+      if (!why.empty() && why[0] == ' ') why.erase(0, 1);  // check_field_value's "NAME must ..." with NAME empty
+      fail(key, why);
+    }
   }
   [[noreturn]] void fail(std::string_view key, std::string_view why) const {
     throw Error(fmt::format("{}: {}{} {}", source_, prefix_, key, why));
@@ -129,69 +146,43 @@ void apply_toml(RunConfig& c, std::string_view text, std::string_view source) {
                               source, key));
     }
   }
-  TableReader top(doc, "", source);
-  top.get_str("preset", [&](std::string_view v) { c.preset = std::string(v); });
-
-  TableReader env(sub_table(doc, "env", source), "env.", source);
-  env.known({"kind", "version", "rainy", "fickle", "rainy_probability", "fickle_probability", "max_episode_steps", "reward"});
-  env.get_str("kind", [&](std::string_view v) { c.env_kind = parse_env_kind(v); });
-  env.get_str("version", [&](std::string_view v) { c.taxi.version = parse_version(v); });
-  env.get("rainy", c.taxi.is_rainy);
-  env.get("fickle", c.taxi.fickle_passenger);
-  env.get("rainy_probability", c.taxi.rainy_probability);
-  env.get("fickle_probability", c.taxi.fickle_probability);
-  env.get("max_episode_steps", c.taxi.max_episode_steps);
-  env.get_str("reward", [&](std::string_view v) { c.reward = parse_reward_mode(v); });
-
-  const toml::table& agent_table = sub_table(doc, "agent", source);
-  TableReader ag(agent_table, "agent.", source);
-  // The AgentConfig fields, and the own parameters (ParamInfo::own) of every registered algorithm.
+  // Every key of the field table (config_fields.hpp), by table; [agent] also takes the own
+  // parameters (ParamInfo::own) of every registered algorithm, [train] the old name of step_cap.
   std::vector<std::string> own;
   for (const AlgorithmInfo* info : algorithms()) {
     for (const ParamInfo& p : info->params) {
       if (p.own) own.push_back(p.name);
     }
   }
-  for (const auto& [k, v] : agent_table) {
-    static constexpr std::string_view kFields[] = {"algo",  "alpha",          "epsilon", "gamma", "initial_q",
-                                                   "explore", "exploit",      "random_ties", "planning_steps",
-                                                   "model", "kappa", "priority_threshold", "tolerance", "lambda"};
-    const std::string_view key = k.str();
-    if (std::find(std::begin(kFields), std::end(kFields), key) == std::end(kFields) &&
-        std::find(own.begin(), own.end(), key) == own.end()) {
-      ag.fail(key, "is not a known key");
+  for (const std::string_view table : {"", "env", "agent", "train"}) {
+    const toml::table& t = table.empty() ? doc : sub_table(doc, table, source);
+    const TableReader r(t, table.empty() ? std::string() : std::string(table) + ".", source);
+    if (!table.empty()) {
+      for (const auto& [k, v] : t) {
+        const std::string_view key = k.str();
+        const bool known = find_field(table, key) != nullptr ||
+                           (table == "agent" && std::find(own.begin(), own.end(), key) != own.end()) ||
+                           (table == "train" && key == kOldStepCapKey);
+        if (!known) r.fail(key, "is not a known key");
+      }
+    }
+    for (const ConfigField& f : config_fields()) {
+      if (f.table == table && f.set) r.read(f, c);
+    }
+    if (table == "agent") {
+      for (const std::string& name : own) {
+        if (!t.get(name)) continue;
+        double value = 0;
+        r.get(name, value);
+        c.agent.params[name] = value;
+      }
+    }
+    if (table == "train" && t.get(kOldStepCapKey)) {
+      // Files written before step_cap had its name: the same meaning (the training cut).
+      if (t.get("step_cap")) r.fail(kOldStepCapKey, "is the old name of train.step_cap: give only step_cap");
+      r.read(*find_field("train", "step_cap"), c, kOldStepCapKey);
     }
   }
-  AgentConfig& a = c.agent;
-  ag.get_str("algo", [&](std::string_view v) { a.algo = find_algorithm(v).name; });
-  for (const std::string& name : own) {
-    if (!agent_table.get(name)) continue;
-    double value = 0;
-    ag.get(name, value);
-    a.params[name] = value;
-  }
-  ag.get("alpha", a.alpha);
-  ag.get("epsilon", a.epsilon);
-  ag.get("gamma", a.gamma);
-  ag.get("initial_q", a.initial_q);
-  ag.get_str("explore", [&](std::string_view v) { a.explore = parse_mask_kind(v); });
-  ag.get_str("exploit", [&](std::string_view v) { a.exploit = parse_mask_kind(v); });
-  ag.get("random_ties", a.random_ties);
-  ag.get("planning_steps", a.planning_steps);
-  ag.get_str("model", [&](std::string_view v) { a.model = parse_model_kind(v); });
-  ag.get("kappa", a.kappa);
-  ag.get("priority_threshold", a.priority_threshold);
-  ag.get("tolerance", a.tolerance);
-  ag.get("lambda", a.lambda);
-
-  TableReader tr(sub_table(doc, "train", source), "train.", source);
-  tr.known({"episodes", "max_steps", "env_seed", "agent_seed", "start_order", "checkpoint_every"});
-  tr.get("episodes", c.train.episodes);
-  tr.get("max_steps", c.train.max_steps);
-  tr.get("env_seed", c.train.env_seed);
-  tr.get("agent_seed", c.train.agent_seed);
-  tr.get_str("start_order", [&](std::string_view v) { c.train.start_order = parse_start_order(v); });
-  tr.get("checkpoint_every", c.checkpoint_every);
 
   if (doc.get("fare") || doc.get("weather")) {
     apply_fare_weather_toml(text, source, c.tariff, c.weather, /*allow_other_tables=*/true);

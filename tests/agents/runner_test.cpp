@@ -213,7 +213,7 @@ TEST(Presets, ParseAndValidate) {
   EXPECT_EQ(p.agent.explore, MaskKind::study);
   EXPECT_EQ(p.agent.exploit, MaskKind::all);
   EXPECT_EQ(p.train.episodes, 1000);
-  EXPECT_EQ(p.train.max_steps, 30);
+  EXPECT_EQ(p.train.step_cap, 30);
   EXPECT_EQ(parse_mask_kind("gym"), MaskKind::gym);
   EXPECT_THROW(parse_mask_kind("none"), Error);
   EXPECT_THROW(parse_model_kind("neural"), Error);

@@ -73,8 +73,8 @@ TEST_F(BatchCliTest, SweepChecksHeatmapAndTopBeforeTraining) {
   expect_one_line_error(run("sweep" + flags + " --heatmap alpha,foo"), "--heatmap: 'foo' is not a swept parameter");
   expect_one_line_error(run("sweep" + flags + " --heatmap alpha"), "--heatmap takes two");
   expect_one_line_error(run("sweep" + flags + " --heatmap gamma,gamma"), "two different");
-  expect_one_line_error(run("sweep" + flags + " --top 0"), "--top must be >= 1");
-  expect_one_line_error(run("sweep" + flags + " --top -1"), "--top must be >= 1");
+  expect_one_line_error(run("sweep" + flags + " --top 0"), "--top: must be a whole number in [1, 10^6], got '0'");
+  expect_one_line_error(run("sweep" + flags + " --top -1"), "--top: must be a whole number in [1, 10^6]");
   expect_nothing_written();
 }
 
@@ -125,7 +125,7 @@ TEST_F(BatchCliTest, DefaultGroupNameIsTheFolderNameAndReportFindsIt) {
 TEST_F(BatchCliTest, TableWithoutTripsFewSeedsAndWideCells) {
   // One step per episode: no passenger is ever delivered, and the greedy policy is far from the
   // optimum (cells like "-200.0000 [-200.0000, -200.0000]", wider than a fixed column).
-  const CliResult r = run("compare --algos sarsa,q-learning --seeds 2 --episodes 2 --max-steps 1 --no-plots -q -j 1 --no-db --out '" +
+  const CliResult r = run("compare --algos sarsa,q-learning --seeds 2 --episodes 2 --step-cap 1 --no-plots -q -j 1 --no-db --out '" +
                           (dir_ / "out").string() + "'");
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("2 algorithms x 2 seeds x 2 episodes"), std::string::npos) << r.out;

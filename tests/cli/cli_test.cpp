@@ -170,10 +170,12 @@ TEST(CliErrors, AFailedWriteToStandardOutputIsAnError) {
 
 TEST(CliErrors, CountsAndSeedsAreCheckedAsTheFlagTheUserTyped) {
   const std::string where = " --no-db --out /nonexistent-smart-taxi/r";
-  expect_one_line_error(run_cli("train --time-limit -1" + where), "--time-limit: must be a whole number >= 0");
-  expect_one_line_error(run_cli("train --max-steps -2" + where), "--max-steps: must be a whole number >= 0");
-  expect_one_line_error(run_cli("train --episodes 0" + where), "--episodes: must be a whole number >= 1");
+  expect_one_line_error(run_cli("train --max-steps -1" + where), "--max-steps: must be a whole number in [0, 10^6]");
+  expect_one_line_error(run_cli("train --step-cap -2" + where), "--step-cap: must be a whole number in [0, 10^6]");
+  expect_one_line_error(run_cli("train --episodes 0" + where), "--episodes: must be a whole number in [1, 10^9]");
   expect_one_line_error(run_cli("train --seed -1" + where), "--seed: must be a whole number in [0, 2^63)");
+  // --time-limit was the time limit's second name: --max-steps is the time limit everywhere now.
+  expect_one_line_error(run_cli("train --time-limit 50" + where), "--time-limit");
   expect_one_line_error(run_cli("eval /nonexistent-smart-taxi/r --seed -1"), "--seed: must be a whole number in [0, 2^63)");
 }
 
@@ -181,7 +183,7 @@ TEST(CliErrors, EpsilonMinNeedsADecayingEpsilon) {
   // The tuned SARSA's epsilon is constant (0): a floor would be silently unused.
   const std::string where = " --episodes 5 --no-db --out /nonexistent-smart-taxi/r";
   expect_one_line_error(run_cli("train --algo sarsa --epsilon-min 0.01" + where), "add --epsilon-decay");
-  expect_one_line_error(run_cli("train --epsilon-min 2 --epsilon-decay 0.99" + where), "epsilon floor must be in [0, 1]");
+  expect_one_line_error(run_cli("train --epsilon-min 2 --epsilon-decay 0.99" + where), "--epsilon-min: must be a number in [0, 1]");
   expect_one_line_error(run_cli("train --epsilon 0.5 --epsilon-decay 0.99 --epsilon-min 0.7" + where), "above its start");
 }
 

@@ -148,7 +148,7 @@ TEST_F(ToolTest, TrainSummaryCountsTheStepsToTheOptimumAndKeepsTheStartOrder) {
 TEST_F(ToolTest, SummaryHasNoNetIncomePerTripWithoutTrips) {
   // One step per episode never delivers a passenger: no trips, so no per-trip figure (not 0).
   const fs::path dir = scratch() / "no-trips";
-  const CliResult r = run_cli("train --episodes 3 --max-steps 1 --no-plots -q --no-db --out " + q(dir), scratch());
+  const CliResult r = run_cli("train --episodes 3 --step-cap 1 --no-plots -q --no-db --out " + q(dir), scratch());
   ASSERT_EQ(r.status, 0) << r.err;
   const nlohmann::json income = nlohmann::json::parse(read_file(dir / "summary.json")).at("income");
   EXPECT_EQ(income.at("trips").get<int>(), 0);

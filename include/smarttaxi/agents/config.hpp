@@ -15,6 +15,12 @@
 
 namespace smarttaxi {
 
+/// The largest counts and sizes a run config accepts (config_fields.hpp's help lines say them).
+inline constexpr std::int64_t kMaxEpisodes = 1'000'000'000;  ///< train.episodes, checkpoint_every, schedule episodes
+inline constexpr std::int64_t kMaxEpisodeSteps = 1'000'000;  ///< env.max_episode_steps, train.step_cap
+inline constexpr std::int64_t kMaxPlanningSteps = 100'000;   ///< agent.planning_steps
+inline constexpr double kMaxAbsInitialQ = 1e6;               ///< |agent.initial_q|
+
 /// Which actions a policy may choose in a state.
 enum class MaskKind : std::uint8_t {
   all,    ///< "all": every action
@@ -48,7 +54,7 @@ struct AgentConfig {
   Schedule epsilon = Schedule::constant(0.1);
   /// Discount γ in [0, 1] (1 is fine for this episodic task).
   double gamma = 0.99;
-  /// Initial value of every Q entry (optimistic if above the returns).
+  /// Initial value of every Q entry (optimistic if above the returns), |initial_q| <= kMaxAbsInitialQ.
   double initial_q = 0.0;
   /// Actions drawn when exploring.
   MaskKind explore = MaskKind::all;
@@ -59,7 +65,7 @@ struct AgentConfig {
   /// SARSA only: trace decay λ in [0, 1) of SARSA(λ) with replacing traces (S&B §12.7);
   /// 0 = one-step SARSA.
   double lambda = 0.0;
-  /// Dyna-Q / prioritized sweeping: model updates per real step, >= 0.
+  /// Dyna-Q / prioritized sweeping: model updates per real step, in [0, kMaxPlanningSteps].
   int planning_steps = 50;
   /// Dyna-Q / prioritized sweeping: which model is learnt.
   ModelKind model = ModelKind::deterministic;
@@ -82,10 +88,13 @@ struct AgentConfig {
 
 /// Budget and seeds of one training run.
 struct TrainConfig {
-  /// Episodes to train, >= 1.
+  /// Episodes to train, in [1, kMaxEpisodes].
   std::int64_t episodes = 1000;
-  /// Cap on steps per episode on top of the env's own TimeLimit; 0 = only the env's limit.
-  int max_steps = 0;
+  /// Training only: each training episode is cut (truncated) after this many steps, below the
+  /// env's own TimeLimit, in [0, kMaxEpisodeSteps]; 0 = only the env's limit (the paper preset:
+  /// 30). The exact evaluation and `eval` keep the env's time limit. TOML `train.step_cap`
+  /// (`train.max_steps` in older files).
+  int step_cap = 0;
   /// Seed of the env's first reset (later resets continue the generator, as Gymnasium).
   std::uint64_t env_seed = 0;
   /// Seed of the agent's own generator (exploration, tie-breaks, planning draws).
