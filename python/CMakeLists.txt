@@ -31,7 +31,7 @@ set(PYBIND11_FINDPYTHON ON)
 find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
 find_package(pybind11 CONFIG REQUIRED)
 
-pybind11_add_module(smarttaxi_python MODULE src/module.cpp src/vector.cpp src/train.cpp)
+pybind11_add_module(smarttaxi_python MODULE src/module.cpp src/vector.cpp src/train.cpp src/weather.cpp)
 set_target_properties(smarttaxi_python PROPERTIES OUTPUT_NAME _core
   LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/python/smarttaxi)
 target_link_libraries(smarttaxi_python PRIVATE smarttaxi::core smarttaxi_warnings)

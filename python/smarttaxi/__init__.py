@@ -1,22 +1,25 @@
 """Smart Taxi: Gymnasium's Taxi in C++, exact step for step and seed for seed, with NumPy out.
 
 * ``smarttaxi.TaxiEnv``: a drop-in for ``gymnasium.envs.toy_text.taxi.TaxiEnv`` (v3 and v4).
+* ``smarttaxi.WeatherTaxiEnv``: the weather env (1,500 states: weather x taxi), fare meter and
+  income reward, with the same conventions.
 * ``smarttaxi.VectorTaxiEnv``: N envs in lockstep, equal to Gymnasium's ``SyncVectorEnv``.
 * ``smarttaxi.make("Taxi-v3", ...)``: the env with the 200-step TimeLimit, as ``gymnasium.make``.
 * ``smarttaxi.train(algo=..., env=..., episodes=..., seed=...)``, ``solve(env)``, ``evaluate(q, env)``,
   ``load_run("runs/NAME")``: the core's training path and exact evaluation, NumPy arrays out.
 * With Gymnasium installed, ``import smarttaxi`` registers ``"smarttaxi/Taxi-v3"`` and
-  ``"smarttaxi/Taxi-v4"`` (200-step TimeLimit), so ``gymnasium.make("smarttaxi/Taxi-v3")`` works.
+  ``"smarttaxi/Taxi-v4"`` and ``"smarttaxi/WeatherTaxi-v0"`` (200-step TimeLimit), so ``gymnasium.make("smarttaxi/Taxi-v3")`` works.
   Without it the package works alone, with its own ``Discrete`` spaces.
 """
 
 from ._spaces import HAVE_GYMNASIUM
 from .env import ResetNeeded, TaxiEnv
 from .vector import VectorTaxiEnv
+from .weather import TARIFF_DEFAULTS, WEATHERS, WeatherTaxiEnv
 from .wrappers import TimeLimit, make
 from .training import TrainResult, algorithms, evaluate, load_run, solve, train
 
-__all__ = ["TaxiEnv", "VectorTaxiEnv", "TimeLimit", "make", "ResetNeeded", "HAVE_GYMNASIUM", "train", "solve",
+__all__ = ["TaxiEnv", "WeatherTaxiEnv", "WEATHERS", "TARIFF_DEFAULTS", "VectorTaxiEnv", "TimeLimit", "make", "ResetNeeded", "HAVE_GYMNASIUM", "train", "solve",
            "evaluate", "load_run", "algorithms", "TrainResult"]
 __version__ = "0.1.0"
 
@@ -33,3 +36,6 @@ if HAVE_GYMNASIUM:  # pragma: no cover - depends on the machine
                 reward_threshold=8,
                 kwargs={"version": _version},
             )
+    if "smarttaxi/WeatherTaxi-v0" not in _gymnasium.registry:
+        _gymnasium.register(id="smarttaxi/WeatherTaxi-v0", entry_point="smarttaxi.weather:WeatherTaxiEnv",
+                            max_episode_steps=200)

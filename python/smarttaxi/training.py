@@ -14,15 +14,20 @@ import numpy as np
 from . import _core
 
 
-def _env_args(env) -> tuple[str, bool, bool]:
+def _env_spec(env) -> dict[str, Any]:
+    """The env part of a run config, from a smarttaxi env (wrapped or not) or None (Taxi-v3)."""
     if env is None:
-        return "v3", False, False
+        return {"kind": "taxi", "version": "v3", "is_rainy": False, "fickle_passenger": False}
     inner = getattr(env, "unwrapped", env)
-    if not hasattr(inner, "version"):
-        raise TypeError(f"env must be a smarttaxi.TaxiEnv (or None for Taxi-v3), got {type(env).__name__}")
+    from .weather import WeatherTaxiEnv
+
+    if isinstance(inner, WeatherTaxiEnv):
+        return {"kind": "weather", **inner._settings}
+    if not hasattr(inner, "version") or not hasattr(inner, "fickle_passenger"):
+        raise TypeError(f"env must be a smarttaxi.TaxiEnv or WeatherTaxiEnv (or None for Taxi-v3), got {type(env).__name__}")
     if inner.version == "v4" and (inner.rainy_probability != 0.8 or inner.fickle_probability != 0.3):
         raise ValueError("train/solve/evaluate take v4 envs with the default rainy_probability and fickle_probability")
-    return inner.version, inner.is_rainy, inner.fickle_passenger
+    return {"kind": "taxi", "version": inner.version, "is_rainy": inner.is_rainy, "fickle_passenger": inner.fickle_passenger}
 
 
 class TrainResult:
@@ -31,14 +36,21 @@ class TrainResult:
     Attributes:
         algo: the registered algorithm name.
         config: the run's complete config as TOML text (``smart-taxi train --config`` reproduces it).
-        q_table: Q-values, shape (500, 6), argmax-safe: actions outside the exploit mask are
+        q_table: Q-values, shape (S, 6) (S = 500, or 1,500 on the weather env), argmax-safe: actions outside the exploit mask are
             ``-inf``, so ``np.argmax(q_table, axis=1)`` is exactly ``policy``.
         q_values: the same table with the raw values of masked actions.
         policy: the greedy action per state (int64, lowest-index ties).
         metrics: per-episode NumPy arrays (episode, return, steps, penalties, success, truncated,
             epsilon, alpha, fare, cost, weather, start); ``to_pandas()`` makes a DataFrame.
         evaluation: the exact evaluation of the greedy policy (optimum, exact_return, gap,
-            num_starts, num_optimal, optimal).
+            num_starts, num_optimal, optimal; on stochastic envs also the sampled mean return of
+            1,000 episodes); on the weather env also its exact expected metered net income
+            (``income_per_episode``, dollars), ``trips_per_episode``, ``steps_per_episode``,
+            ``net_per_100_steps`` and ``by_weather`` (return and income per trip by the starting
+            weather), within the 200-step time limit.
+        income: the fare meter's totals over the training episodes, as summary.json's ``income``
+            (steps, trips, unpaid_trips, fare, cost, net, net_per_trip, net_per_100_steps, and
+            ``by_weather`` on the weather env), in dollars.
         first_optimal_episode / steps_to_optimal: when the greedy policy first became exactly
             optimal from every start (deterministic envs; -1 if never).
     """
@@ -71,27 +83,35 @@ def train(algo: str = "sarsa", env=None, episodes: int | None = None, seed: int 
     bit. ``callback(episode, ret, steps)`` is called after each episode; returning False stops.
     Ctrl-C stops at the episode boundary and raises KeyboardInterrupt. The GIL is released while
     training.
+
+    ``env``: None (Taxi-v3), a ``TaxiEnv`` or a ``WeatherTaxiEnv`` (wrapped or not): its settings
+    are the run's env (``smart-taxi train --weather`` / ``--weather-blind``, ``--weather-fixed``,
+    ``--reward income`` and the ``[weather]`` / ``[fare]`` tables of ``--config``), with the
+    200-step time limit of the CLI.
     """
-    version, rainy, fickle = _env_args(env)
-    return TrainResult(_core.train(algo, preset, version, rainy, fickle, episodes, int(seed), agent_seed, params, callback))
+    return TrainResult(_core.train(algo, preset, _env_spec(env), episodes, int(seed), agent_seed, params, callback))
 
 
 def solve(env=None) -> dict[str, Any]:
-    """Value iteration on the env's table (undiscounted; on rainy or fickle envs within the
-    200-step time limit): ``{"v": V*, "policy": optimal actions, "optimum": mean over the starts}``."""
-    return _core.solve(*_env_args(env))
+    """Value iteration on the env's table (undiscounted; on rainy, fickle and weather envs within
+    the 200-step time limit): ``{"v": V*, "policy": optimal actions, "optimum": mean over the
+    starts}``. On a weather-blind ``WeatherTaxiEnv`` this is the optimum with the weather seen
+    (1,500 states), the bound a blind policy is measured against."""
+    return _core.solve(_env_spec(env))
 
 
 def evaluate(q_or_policy, env=None) -> dict[str, Any]:
-    """The exact evaluation of a policy (shape (500,)) or of the greedy policy of a Q-table (shape
-    (500, 6), lowest-index argmax): the exact mean return against the optimum, and how many of the
-    300 starts it is optimal from (deterministic envs), or its exact expected return (stochastic)."""
+    """The exact evaluation of a policy (shape (S,), S = the env's observations: 500, or 1,500 on
+    the weather env) or of the greedy policy of a Q-table (shape (S, 6), lowest-index argmax): the
+    exact mean return against the optimum, and how many of the 300 starts it is optimal from
+    (deterministic envs), or its exact expected return (stochastic). On a ``WeatherTaxiEnv`` also
+    the exact expected metered income per episode and the other figures of ``TrainResult.evaluation``."""
     a = np.asarray(q_or_policy)
     if a.ndim == 2:
         a = np.argmax(a, axis=1)
     if not np.issubdtype(a.dtype, np.integer):
-        raise TypeError("a policy holds integer actions; pass a Q-table of shape (500, 6) or a policy of shape (500,)")
-    return _core.evaluate(a.astype(np.int64), *_env_args(env))
+        raise TypeError("a policy holds integer actions; pass a Q-table of shape (S, 6) or a policy of shape (S,)")
+    return _core.evaluate(a.astype(np.int64), _env_spec(env))
 
 
 def algorithms() -> list[dict[str, str]]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ._spaces import HAVE_GYMNASIUM
 from .env import ResetNeeded, TaxiEnv
+from .weather import WeatherTaxiEnv
 
 
 class TimeLimit:
@@ -51,17 +52,17 @@ class TimeLimit:
 
 
 def make(env_id: str = "Taxi-v3", max_episode_steps: int | None = 200, **kwargs):
-    """``gymnasium.make`` for this package's two envs: ``"Taxi-v3"`` / ``"Taxi-v4"`` (also
-    spelled ``"smarttaxi/Taxi-v3"``), keyword arguments as ``TaxiEnv``'s, wrapped in the 200-step
-    ``TimeLimit``. With Gymnasium installed this is ``gymnasium.make("smarttaxi/Taxi-vN", ...)``
-    (its wrappers, env checker included); without, ``TimeLimit(TaxiEnv(...))``."""
+    """``gymnasium.make`` for this package's envs: ``"Taxi-v3"`` / ``"Taxi-v4"`` (keyword
+    arguments as ``TaxiEnv``'s) and ``"WeatherTaxi-v0"`` (as ``WeatherTaxiEnv``'s), also spelled
+    ``"smarttaxi/Taxi-v3"``, wrapped in the 200-step ``TimeLimit``. With Gymnasium installed this
+    is ``gymnasium.make("smarttaxi/...", ...)`` (its wrappers, env checker included); without,
+    ``TimeLimit(TaxiEnv(...))``."""
     name = env_id.split("/")[-1]
-    if name not in ("Taxi-v3", "Taxi-v4"):
-        raise ValueError(f"unknown env id {env_id!r}: expected 'Taxi-v3' or 'Taxi-v4'")
-    version = name[-2:]
+    if name not in ("Taxi-v3", "Taxi-v4", "WeatherTaxi-v0"):
+        raise ValueError(f"unknown env id {env_id!r}: expected 'Taxi-v3', 'Taxi-v4' or 'WeatherTaxi-v0'")
     if HAVE_GYMNASIUM:  # pragma: no cover - depends on the machine
         import gymnasium
 
         return gymnasium.make(f"smarttaxi/{name}", max_episode_steps=max_episode_steps, **kwargs)
-    env = TaxiEnv(version=version, **kwargs)
+    env = WeatherTaxiEnv(**kwargs) if name == "WeatherTaxi-v0" else TaxiEnv(version=name[-2:], **kwargs)
     return TimeLimit(env, max_episode_steps) if max_episode_steps else env

@@ -1,20 +1,63 @@
-// What the binding files of smarttaxi._core share.
+// What the binding files of smarttaxi._core share: argument conversion, info arrays and the
+// fast step (defined in module.cpp), the env configs of the Python constructors.
 #pragma once
+
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
 
 #include <cstdint>
 #include <string>
 
+#include "smarttaxi/rng.hpp"
+#include "smarttaxi/run_config.hpp"
 #include "smarttaxi/taxi.hpp"
+#include "smarttaxi/weather.hpp"
 
 namespace smarttaxi::python {
+
+namespace py = pybind11;
 
 /// The TaxiConfig of the Python constructors' arguments, validated (smarttaxi::Error otherwise).
 TaxiConfig taxi_config(const std::string& version, bool is_rainy, bool fickle, double rainy_probability,
                        double fickle_probability, int max_episode_steps);
 
+/// The weather env of a WeatherTaxiEnv's settings (the dict `smarttaxi.WeatherTaxiEnv._settings`:
+/// weather "changing"/"sunny"/"rainy"/"snowy", weather_change "step"/"episode", reward
+/// "gym"/"income", weather_blind, and the tariff in dollars: flag_drop, per_cell, per_idle_step,
+/// surcharge_rainy, surcharge_snowy, tip_share, cost_per_move, illegal_fine), written into a run
+/// config as `smart-taxi train --weather ... --config` would (env kind, [weather], [fare], reward).
+/// Throws smarttaxi::Error (ValueError) with the setting's name on a bad value.
+void apply_weather_settings(const py::dict& settings, RunConfig& config);
+/// The WeatherConfig a WeatherEnv of those settings runs with (tariff and reward included).
+WeatherConfig weather_config(const py::dict& settings, int max_episode_steps);
+
 /// An action mask (bit a = action a) as Gymnasium's info["action_mask"] row: 6 int8 of 0/1.
 inline void write_mask_row(std::int8_t* row, std::uint8_t mask) {
   for (unsigned a = 0; a < 6; ++a) row[a] = static_cast<std::int8_t>((mask >> a) & 1U);
 }
+
+/// smarttaxi._core.ResetNeeded (a RuntimeError), set when the module loads.
+extern PyObject* g_reset_needed;
+
+/// A seed from a Python int of any size (or an __index__ object); TypeError for other types,
+/// ValueError (smarttaxi::Error) for a negative one.
+Seed seed_from(const py::handle& obj);
+/// An action id from a Python int or NumPy integer; TypeError for floats (NaN too) and others,
+/// ValueError outside 0..5.
+std::uint32_t action_from(const py::handle& obj);
+/// A new int8 array of 6 for a mask.
+py::array_t<std::int8_t> mask_array(std::uint8_t m);
+/// info["action_mask"]: one shared read-only array per mask value.
+const py::array_t<std::int8_t>& shared_mask_array(std::uint8_t m);
+/// Python int of an integral reward, a float otherwise.
+py::object reward_object(double r);
+/// The generator's state as NumPy's PCG64 bit_generator.state dict.
+py::dict pcg64_state_dict(const Pcg64::State& st);
+
+/// A builtin function `step(action)` calling `fn(core, action)` directly (no pybind11 dispatch):
+/// `owner` is the Python object of `core`, kept alive by the function. `fn` returns a new
+/// reference, or nullptr with a Python error set (it may also throw: translated here).
+using RawStep = PyObject* (*)(void* core, PyObject* action);
+py::object make_fast_step(py::object owner, void* core, RawStep fn);
 
 }  // namespace smarttaxi::python

@@ -40,7 +40,7 @@ TaxiConfig taxi_config(const std::string& version, bool is_rainy, bool fickle, d
 
 }  // namespace smarttaxi::python
 
-namespace {
+namespace smarttaxi::python {
 
 /// Raised for a step before reset (Gymnasium's OrderEnforcing raises ResetNeeded).
 PyObject* g_reset_needed = nullptr;
@@ -83,7 +83,7 @@ std::uint32_t action_from(const py::handle& obj) {
 
 py::array_t<std::int8_t> mask_array(std::uint8_t m) {
   py::array_t<std::int8_t> out(6);
-  python::write_mask_row(out.mutable_data(), m);
+  write_mask_row(out.mutable_data(), m);
   return out;
 }
 
@@ -101,17 +101,41 @@ const py::array_t<std::int8_t>& shared_mask_array(std::uint8_t m) {
   return (*arrays)[m];
 }
 
-/// Interned info keys.
-struct Keys {
-  py::str prob{"prob"};
-  py::str action_mask{"action_mask"};
-};
-
 /// Python int of an integral reward, a float otherwise (income rewards).
 py::object reward_object(double r) {
   if (std::floor(r) == r && std::fabs(r) < 1e15) return py::int_(static_cast<long long>(r));
   return py::float_(r);
 }
+
+py::dict pcg64_state_dict(const Pcg64::State& st) {
+  auto u128 = [](detail::pcg_u128 x) {
+    py::int_ hi(static_cast<std::uint64_t>(x >> 64));
+    py::int_ lo(static_cast<std::uint64_t>(x));
+    return py::reinterpret_steal<py::int_>(PyNumber_Or(
+        py::reinterpret_steal<py::object>(PyNumber_Lshift(hi.ptr(), py::int_(64).ptr())).ptr(), lo.ptr()));
+  };
+  py::dict inner;
+  inner["state"] = u128(st.state);
+  inner["inc"] = u128(st.inc);
+  py::dict d;
+  d["bit_generator"] = "PCG64";
+  d["state"] = inner;
+  d["has_uint32"] = static_cast<int>(st.has_u32);
+  d["uinteger"] = st.buffered_u32;
+  return d;
+}
+
+}  // namespace smarttaxi::python
+
+namespace {
+
+using namespace smarttaxi::python;
+
+/// Interned info keys.
+struct Keys {
+  py::str prob{"prob"};
+  py::str action_mask{"action_mask"};
+};
 
 class TaxiCore {
  public:
@@ -239,18 +263,7 @@ class TaxiCore {
     return out;
   }
   /// The generator's PCG64 state as NumPy's bit_generator.state dict.
-  py::dict rng_state() const {
-    const Pcg64::State st = env_.rng().get_state();
-    py::dict inner;
-    inner["state"] = u128(st.state);
-    inner["inc"] = u128(st.inc);
-    py::dict d;
-    d["bit_generator"] = "PCG64";
-    d["state"] = inner;
-    d["has_uint32"] = static_cast<int>(st.has_u32);
-    d["uinteger"] = st.buffered_u32;
-    return d;
-  }
+  py::dict rng_state() const { return pcg64_state_dict(env_.rng().get_state()); }
   /// Everything that changes (generator, state, counters), for pickling.
   py::bytes get_state() const {
     ByteWriter w;
@@ -265,12 +278,6 @@ class TaxiCore {
   }
 
  private:
-  static py::int_ u128(detail::pcg_u128 x) {
-    py::int_ hi(static_cast<std::uint64_t>(x >> 64));
-    py::int_ lo(static_cast<std::uint64_t>(x));
-    return py::reinterpret_steal<py::int_>(PyNumber_Or(
-        py::reinterpret_steal<py::object>(PyNumber_Lshift(hi.ptr(), py::int_(64).ptr())).ptr(), lo.ptr()));
-  }
   void need_reset(const char* what) const {
     if (!env_.has_reset()) {
       PyErr_SetString(g_reset_needed, (std::string("Cannot use ") + what + " before calling env.reset()").c_str());
@@ -309,17 +316,24 @@ double cpp_env_steps_per_second(std::int64_t steps) {
   return static_cast<double>(steps) / dt;
 }
 
-/// What a fast_step function holds: the TaxiCore's Python object (kept alive) and its pointer.
+}  // namespace
+
+namespace smarttaxi::python {
+
+namespace {
+
+/// What a fast_step function holds: the core's Python object (kept alive), its pointer and step.
 struct FastStepTarget {
   PyObject* owner;
-  TaxiCore* core;
+  void* core;
+  RawStep step;
 };
 
 PyObject* fast_step_call(PyObject* capsule, PyObject* action) noexcept {
   auto* target = static_cast<FastStepTarget*>(PyCapsule_GetPointer(capsule, "smarttaxi.fast_step"));
   if (target == nullptr) return nullptr;
   try {
-    return target->core->step_raw(action);
+    return target->step(target->core, action);
   } catch (py::error_already_set& e) {
     e.restore();
   } catch (const py::builtin_exception& e) {
@@ -337,10 +351,12 @@ PyObject* fast_step_call(PyObject* capsule, PyObject* action) noexcept {
 PyMethodDef kFastStepDef = {"step", reinterpret_cast<PyCFunction>(fast_step_call), METH_O,
                             "step(action) -> (obs, reward, terminated, truncated, info)"};
 
+}  // namespace
+
 /// `core.fast_step()`: a builtin function doing `core.step(action)` without pybind11's
-/// dispatch (about half the cost of a step from Python); TaxiEnv installs it as its `step`.
-py::object make_fast_step(py::object core_obj) {
-  auto* target = new FastStepTarget{core_obj.ptr(), core_obj.cast<TaxiCore*>()};
+/// dispatch (about half the cost of a step from Python); the envs install it as their `step`.
+py::object make_fast_step(py::object owner, void* core, RawStep fn) {
+  auto* target = new FastStepTarget{owner.ptr(), core, fn};
   Py_INCREF(target->owner);
   PyObject* capsule = PyCapsule_New(target, "smarttaxi.fast_step", [](PyObject* c) {
     auto* t = static_cast<FastStepTarget*>(PyCapsule_GetPointer(c, "smarttaxi.fast_step"));
@@ -354,15 +370,16 @@ py::object make_fast_step(py::object core_obj) {
   return py::reinterpret_steal<py::object>(f);
 }
 
-}  // namespace
+}  // namespace smarttaxi::python
 
 void bind_vector(py::module_& m);
 void bind_train(py::module_& m);
+void bind_weather(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "The C++ core of smarttaxi (Gymnasium's Taxi, exact): use the classes in smarttaxi, not these.";
   static py::exception<Error> reset_needed_holder(m, "ResetNeeded", PyExc_RuntimeError);
-  g_reset_needed = reset_needed_holder.ptr();
+  python::g_reset_needed = reset_needed_holder.ptr();
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
@@ -378,7 +395,13 @@ PYBIND11_MODULE(_core, m) {
            py::arg("max_episode_steps"))
       .def("reset", &TaxiCore::reset, py::arg("seed") = py::none())
       .def("step", &TaxiCore::step, py::arg("action"))
-      .def("fast_step", [](py::object self) { return make_fast_step(std::move(self)); })
+      .def("fast_step",
+           [](py::object self) {
+             auto* core = self.cast<TaxiCore*>();
+             return python::make_fast_step(std::move(self), core, [](void* c, PyObject* action) {
+               return static_cast<TaxiCore*>(c)->step_raw(action);
+             });
+           })
       .def_property("s", &TaxiCore::state, &TaxiCore::set_state)
       .def_property("lastaction", &TaxiCore::last_action, &TaxiCore::set_last_action)
       .def_property_readonly("elapsed_steps", &TaxiCore::elapsed_steps)
@@ -398,4 +421,5 @@ PYBIND11_MODULE(_core, m) {
         "Steps/s of the C++ TaxiEnv alone (random actions, auto-reset), for benchmarks.");
   bind_vector(m);
   bind_train(m);
+  bind_weather(m);
 }

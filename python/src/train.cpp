@@ -18,18 +18,46 @@
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/run_config.hpp"
 #include "smarttaxi/session.hpp"
+#include "smarttaxi/weather.hpp"
+#include "smarttaxi/weather_study.hpp"
+
+#include "common.hpp"
 
 namespace py = pybind11;
 using namespace smarttaxi;
 
 namespace {
 
-RunConfig env_config(const std::string& version, bool is_rainy, bool fickle) {
+/// The run config's env part of a Python env's spec (smarttaxi.training._env_spec): {"kind":
+/// "taxi", "version", "is_rainy", "fickle_passenger"} or {"kind": "weather", the WeatherTaxiEnv's
+/// settings}.
+RunConfig env_config(const py::dict& env) {
   RunConfig c;
-  c.taxi.version = parse_version(version);
-  c.taxi.is_rainy = is_rainy;
-  c.taxi.fickle_passenger = fickle;
+  const std::string kind = py::str(env["kind"]);
+  if (kind == "taxi") {
+    c.taxi.version = parse_version(env["version"].cast<std::string>());
+    c.taxi.is_rainy = env["is_rainy"].cast<bool>();
+    c.taxi.fickle_passenger = env["fickle_passenger"].cast<bool>();
+  } else if (kind == "weather") {
+    python::apply_weather_settings(env, c);
+  } else {
+    throw InternalError("unknown env kind '" + kind + "'");
+  }
   return c;
+}
+
+/// The weather env a run config trains on (its tariff and reward, as TrainingSession makes it).
+WeatherConfig run_weather_config(const RunConfig& c) {
+  WeatherConfig w = c.weather;
+  w.tariff = c.tariff;
+  w.reward = c.reward;
+  return w;
+}
+
+/// The env's table, as TrainingSession builds it (for solve and evaluate).
+TabularMdp env_table(const RunConfig& c) {
+  if (c.env_kind == EnvKind::taxi) return make_taxi_model(c.taxi)->mdp();
+  return WeatherModel(run_weather_config(c)).mdp();
 }
 
 double number(const py::handle& v, const std::string& name) {
@@ -109,6 +137,49 @@ py::dict assessment_dict(const Assessment& a) {
   d["num_optimal"] = a.num_optimal;
   d["optimal"] = a.optimal();
   d["deterministic"] = a.deterministic;
+  if (a.sampled.episodes > 0) {
+    d["sampled_mean_return"] = a.sampled.mean;
+    d["sampled_ci95_half_width"] = a.sampled.half_width;
+    d["sampled_episodes"] = a.sampled.episodes;
+  }
+  return d;
+}
+
+/// The weather env's exact income figures of a policy (over the observations: 1,500, or 500
+/// weather-blind, lifted) within the time limit: WeatherEvaluator, as `smart-taxi bench weather`.
+void add_income_figures(py::dict& d, const RunConfig& c, const Policy& policy) {
+  if (c.env_kind == EnvKind::taxi) return;
+  const WeatherModel model(run_weather_config(c));
+  const WeatherEvaluator ev(model, c.weather.max_episode_steps > 0 ? c.weather.max_episode_steps : 200);
+  const Policy full = policy.size() == model.num_states() ? policy : lift_blind_policy(policy, model);
+  const PolicyFigures f = ev.evaluate(full);
+  d["income_per_episode"] = f.income;
+  d["trips_per_episode"] = f.trips;
+  d["steps_per_episode"] = f.steps;
+  d["net_per_100_steps"] = f.net_per_100_steps();
+  py::dict by;
+  for (int w = 0; w < kNumWeathers; ++w) {
+    py::dict x;
+    x["return"] = f.ret_by_weather[static_cast<std::size_t>(w)];
+    x["income_per_trip"] = f.income_per_trip[static_cast<std::size_t>(w)];
+    by[weather_name(weather_from_index(w))] = x;
+  }
+  d["by_weather"] = by;
+}
+
+double dollars(Cents c) { return static_cast<double>(c) / 100.0; }
+
+/// The meter's totals as summary.json's "income" writes them.
+py::dict totals_dict(const IncomeTotals& t) {
+  py::dict d;
+  d["steps"] = t.steps;
+  d["trips"] = t.trips;
+  d["unpaid_trips"] = t.unpaid_trips;
+  d["fare"] = dollars(t.fare);
+  d["cost"] = dollars(t.cost);
+  d["net"] = dollars(t.net());
+  d["net_per_trip"] = t.trips > 0 ? py::object(py::float_(dollars(t.net()) / static_cast<double>(t.trips))) : py::object(py::none());
+  d["net_per_100_steps"] = t.net_per_100_steps() / 100.0;
   return d;
 }
 
@@ -152,10 +223,9 @@ struct Records {
 };
 
 /// Trains through TrainingSession: the preset of `algo` on the env, `params` on top.
-py::dict py_train(const std::string& algo, const std::string& preset, const std::string& version, bool is_rainy,
-               bool fickle, py::object episodes, std::uint64_t seed, py::object agent_seed, const py::dict& params,
-               py::object callback) {
-  RunConfig c = env_config(version, is_rainy, fickle);
+py::dict py_train(const std::string& algo, const std::string& preset, const py::dict& env, py::object episodes,
+                  std::uint64_t seed, py::object agent_seed, const py::dict& params, py::object callback) {
+  RunConfig c = env_config(env);
   const AlgorithmInfo& info = find_algorithm(algo);
   if (info.kind != AlgoKind::learning) {
     throw py::value_error(info.name + " is a " + algo_kind_name(info.kind) + ", not a learning agent: use smarttaxi.solve");
@@ -220,7 +290,18 @@ py::dict py_train(const std::string& algo, const std::string& preset, const std:
   out["q_values"] = q_array(s.q());
   out["policy"] = to_array(std::vector<std::uint32_t>(pol.begin(), pol.end())).attr("astype")("int64");
   out["metrics"] = rec.arrays();
-  out["evaluation"] = assessment_dict(a);
+  py::dict evaluation = assessment_dict(a);
+  add_income_figures(evaluation, c, pol);
+  out["evaluation"] = evaluation;
+  py::dict income = totals_dict(s.meter().cumulative());
+  if (c.env_kind != EnvKind::taxi) {
+    py::dict by;
+    for (int w = 0; w < kNumWeathers; ++w) {
+      by[weather_name(weather_from_index(w))] = totals_dict(s.meter().by_weather()[static_cast<std::size_t>(w)]);
+    }
+    income["by_weather"] = by;
+  }
+  out["income"] = income;
   out["first_optimal_episode"] = s.first_optimal_episode();
   out["steps_to_optimal"] = s.steps_to_optimal();
   out["train_seconds"] = s.train_seconds();
@@ -228,11 +309,11 @@ py::dict py_train(const std::string& algo, const std::string& preset, const std:
   return out;
 }
 
-py::dict py_solve(const std::string& version, bool is_rainy, bool fickle) {
-  const RunConfig c = env_config(version, is_rainy, fickle);
-  const TaxiModelPtr model = make_taxi_model(c.taxi);
+py::dict py_solve(const py::dict& env) {
+  const RunConfig c = env_config(env);
+  const TabularMdp mdp = env_table(c);
   py::gil_scoped_release release;
-  const Optimum& o = optimum_for(c, model->mdp());
+  const Optimum& o = optimum_for(c, mdp);
   py::gil_scoped_acquire acquire;
   py::dict d;
   d["v"] = to_array(o.v);
@@ -242,35 +323,40 @@ py::dict py_solve(const std::string& version, bool is_rainy, bool fickle) {
   return d;
 }
 
-py::dict py_evaluate(py::array_t<std::int64_t, py::array::c_style | py::array::forcecast> policy, const std::string& version,
-                  bool is_rainy, bool fickle) {
-  const RunConfig c = env_config(version, is_rainy, fickle);
-  const TaxiModelPtr model = make_taxi_model(c.taxi);
-  if (policy.ndim() != 1 || static_cast<std::uint32_t>(policy.shape(0)) != model->num_states()) {
-    throw py::value_error("a policy is one action per state: shape (" + std::to_string(model->num_states()) + ",)");
+py::dict py_evaluate(py::array_t<std::int64_t, py::array::c_style | py::array::forcecast> policy, const py::dict& env) {
+  const RunConfig c = env_config(env);
+  const TabularMdp mdp = env_table(c);
+  // The agent's observations: 500 on Taxi and the weather-blind view, 1,500 with the weather.
+  const std::uint32_t S = c.env_kind == EnvKind::weather ? mdp.num_states : 500;
+  if (policy.ndim() != 1 || static_cast<std::uint32_t>(policy.shape(0)) != S) {
+    throw py::value_error("a policy is one action per observation: shape (" + std::to_string(S) + ",)");
   }
-  Policy p(model->num_states());
-  for (std::uint32_t s = 0; s < model->num_states(); ++s) {
+  Policy p(S);
+  for (std::uint32_t s = 0; s < S; ++s) {
     const std::int64_t a = policy.at(s);
     if (a < 0 || a >= static_cast<std::int64_t>(kNumActions)) {
       throw py::value_error("policy[" + std::to_string(s) + "] = " + std::to_string(a) + ": actions are 0..5");
     }
     p[s] = static_cast<std::uint32_t>(a);
   }
-  py::gil_scoped_release release;
-  const Assessment a = assess_policy(c, model->mdp(), p);
-  py::gil_scoped_acquire acquire;
-  return assessment_dict(a);
+  py::dict d;
+  {
+    py::gil_scoped_release release;
+    const Assessment a = assess_policy(c, mdp, p);
+    py::gil_scoped_acquire acquire;
+    d = assessment_dict(a);
+  }
+  add_income_figures(d, c, p);
+  return d;
 }
 
 }  // namespace
 
 void bind_train(py::module_& m) {
-  m.def("train", &py_train, py::arg("algo"), py::arg("preset"), py::arg("version"), py::arg("is_rainy"),
-        py::arg("fickle_passenger"), py::arg("episodes"), py::arg("seed"), py::arg("agent_seed"), py::arg("params"),
-        py::arg("callback"));
-  m.def("solve", &py_solve, py::arg("version"), py::arg("is_rainy"), py::arg("fickle_passenger"));
-  m.def("evaluate", &py_evaluate, py::arg("policy"), py::arg("version"), py::arg("is_rainy"), py::arg("fickle_passenger"));
+  m.def("train", &py_train, py::arg("algo"), py::arg("preset"), py::arg("env"), py::arg("episodes"), py::arg("seed"),
+        py::arg("agent_seed"), py::arg("params"), py::arg("callback"));
+  m.def("solve", &py_solve, py::arg("env"));
+  m.def("evaluate", &py_evaluate, py::arg("policy"), py::arg("env"));
   m.def("algorithms", [] {
     py::list out;
     for (const AlgorithmInfo* a : algorithms()) {
