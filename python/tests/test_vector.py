@@ -1,6 +1,6 @@
 """VectorTaxiEnv against a reference: Gymnasium's SyncVectorEnv loop (vector/sync_vector_env.py,
 1.x) written out here over smarttaxi.make envs, run sub-env by sub-env, for every autoreset
-mode; and against Gymnasium's own SyncVectorEnv where Gymnasium is importable."""
+mode (against Gymnasium's own SyncVectorEnv: test_gymnasium.py, where Gymnasium is importable)."""
 
 import pickle
 
@@ -125,20 +125,3 @@ def test_vector_errors_and_pickle():
         a = np.array([0, 4, 5])
         x, y = vec.step(a), clone.step(a)
         assert all(np.array_equal(p, q) for p, q in zip(x[:4], y[:4]))
-
-
-@pytest.mark.skipif(not smarttaxi.HAVE_GYMNASIUM, reason="Gymnasium is not importable (not packaged in Debian)")
-def test_vector_equals_gymnasiums_sync_vector_env():  # pragma: no cover - needs Gymnasium
-    import gymnasium
-
-    for mode in ("next_step", "same_step"):
-        gm = {"next_step": gymnasium.vector.AutoresetMode.NEXT_STEP, "same_step": gymnasium.vector.AutoresetMode.SAME_STEP}[mode]
-        g = gymnasium.vector.SyncVectorEnv([lambda: gymnasium.make("Taxi-v3")] * 4, autoreset_mode=gm)
-        v = smarttaxi.VectorTaxiEnv(4, autoreset_mode=mode)
-        assert np.array_equal(g.reset(seed=3)[0], v.reset(seed=3)[0])
-        rng = np.random.default_rng(0)
-        for _ in range(500):
-            a = rng.integers(0, 6, size=4)
-            x, y = g.step(a), v.step(a)
-            for p, q in zip(x[:4], y[:4]):
-                assert np.array_equal(p, q)
