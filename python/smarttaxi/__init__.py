@@ -2,7 +2,7 @@
 
 * ``smarttaxi.TaxiEnv``: a drop-in for ``gymnasium.envs.toy_text.taxi.TaxiEnv`` (v3 and v4).
 * ``smarttaxi.WeatherTaxiEnv``: the weather env (1,500 states: weather x taxi), fare meter and
-  income reward, with the same conventions.
+  income reward, with the same conventions; ``smarttaxi.VectorWeatherTaxiEnv`` steps N of them.
 * ``smarttaxi.VectorTaxiEnv``: N envs in lockstep, equal to Gymnasium's ``SyncVectorEnv``.
 * ``smarttaxi.make("Taxi-v3", ...)``: the env with the 200-step TimeLimit, as ``gymnasium.make``.
 * ``smarttaxi.train(algo=..., env=..., episodes=..., seed=...)``, ``solve(env)``, ``evaluate(q, env)``,
@@ -14,12 +14,12 @@
 
 from ._spaces import HAVE_GYMNASIUM
 from .env import ResetNeeded, TaxiEnv
-from .vector import VectorTaxiEnv
+from .vector import VectorTaxiEnv, VectorWeatherTaxiEnv
 from .weather import TARIFF_DEFAULTS, WEATHERS, WeatherTaxiEnv
 from .wrappers import TimeLimit, make
 from .training import TrainResult, algorithms, evaluate, load_run, solve, train
 
-__all__ = ["TaxiEnv", "WeatherTaxiEnv", "WEATHERS", "TARIFF_DEFAULTS", "VectorTaxiEnv", "TimeLimit", "make", "ResetNeeded", "HAVE_GYMNASIUM", "train", "solve",
+__all__ = ["TaxiEnv", "WeatherTaxiEnv", "WEATHERS", "TARIFF_DEFAULTS", "VectorTaxiEnv", "VectorWeatherTaxiEnv", "TimeLimit", "make", "ResetNeeded", "HAVE_GYMNASIUM", "train", "solve",
            "evaluate", "load_run", "algorithms", "TrainResult"]
 __version__ = "0.1.0"
 

@@ -114,3 +114,68 @@ class VectorTaxiEnv(_VectorBase):
 
     def __repr__(self) -> str:
         return f"<smarttaxi.VectorTaxiEnv num_envs={self.num_envs} {self._args['version']} {self.autoreset_mode}>"
+
+
+class VectorWeatherTaxiEnv(_VectorBase):
+    """``num_envs`` weather envs (``smarttaxi.WeatherTaxiEnv``) stepped together in C++ (the GIL
+    released), equal step for step to ``gymnasium.vector.SyncVectorEnv([lambda:
+    gymnasium.make("smarttaxi/WeatherTaxi-v0", **kwargs)] * num_envs, autoreset_mode=...)``.
+
+    The keyword arguments are ``WeatherTaxiEnv``'s (weather, weather_change, reward,
+    weather_blind, the tariff); ``autoreset_mode``, ``max_episode_steps`` and seeding as
+    ``VectorTaxiEnv``. Observations int64 (0..1499, or 0..499 weather-blind), rewards float64,
+    and ``infos`` holds ``prob``, ``action_mask``, ``weather`` (int64), ``fare`` and ``income``
+    (float64, dollars) with their ``_`` masks; with ``same_step`` also ``final_obs`` and
+    ``final_info``. Pickling keeps every sub-env's generator and open trip.
+    """
+
+    def __init__(self, num_envs: int, autoreset_mode="next_step", max_episode_steps: int = 200, **kwargs):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+            raise TypeError(f"num_envs must be an int, got {type(num_envs).__name__}")
+        from .weather import WeatherTaxiEnv
+
+        kwargs.pop("render_mode", None)
+        settings = WeatherTaxiEnv(**kwargs)._settings  # the same checks and messages
+        mode = _mode_name(autoreset_mode)
+        self._args = dict(num_envs=int(num_envs), autoreset_mode=mode, max_episode_steps=int(max_episode_steps), **settings)
+        self._core = _core.VectorWeatherCore(int(num_envs), settings, mode, int(max_episode_steps))
+        self.num_envs = int(num_envs)
+        self.autoreset_mode = mode
+        n_obs = 500 if settings["weather_blind"] else 1500
+        self.single_observation_space = Discrete(n_obs)
+        self.single_action_space = Discrete(6)
+        self.observation_space = MultiDiscrete(np.full(self.num_envs, n_obs))
+        self.action_space = MultiDiscrete(np.full(self.num_envs, 6))
+        self.metadata = {
+            "autoreset_mode": AutoresetMode(
+                {"next_step": "NextStep", "same_step": "SameStep", "disabled": "Disabled"}[mode]
+            )
+            if AutoresetMode is not None
+            else mode
+        }
+        self.render_mode = None
+        self.closed = False
+
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        """Resets every sub-env (or those of ``options["reset_mask"]``): ``(obs, infos)``."""
+        mask = None
+        if options is not None and "reset_mask" in options:
+            mask = options["reset_mask"]
+        return self._core.reset(seed, mask)
+
+    def step(self, actions):
+        """Steps every sub-env with its action: ``(obs, rewards, terminations, truncations, infos)``."""
+        return self._core.step(actions)
+
+    def close(self, **kwargs):
+        self.closed = True
+
+    def __getstate__(self):
+        return {"args": self._args, "core": self._core.get_state()}
+
+    def __setstate__(self, state):
+        self.__init__(**state["args"])
+        self._core.set_state(state["core"])
+
+    def __repr__(self) -> str:
+        return f"<smarttaxi.VectorWeatherTaxiEnv num_envs={self.num_envs} {self._args['weather']} {self.autoreset_mode}>"

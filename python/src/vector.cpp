@@ -1,6 +1,6 @@
-// smarttaxi._core.VectorCore: N Taxi envs stepped in lockstep with Gymnasium's SyncVectorEnv
-// semantics (autoreset modes next_step, same_step, disabled), the loop in C++ without the GIL,
-// writing straight into the NumPy arrays it returns.
+// smarttaxi._core.VectorCore / VectorWeatherCore: N Taxi (or weather) envs stepped in lockstep
+// with Gymnasium's SyncVectorEnv semantics (autoreset modes next_step, same_step, disabled), the
+// loop in C++ without the GIL, writing straight into the NumPy arrays it returns.
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
@@ -13,7 +13,9 @@
 #include "common.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/ledger.hpp"
 #include "smarttaxi/taxi.hpp"
+#include "smarttaxi/weather.hpp"
 
 namespace py = pybind11;
 using namespace smarttaxi;
@@ -51,16 +53,139 @@ Seed seed_of(const py::handle& obj) {
   return Seed::parse(std::string(py::str(i)));
 }
 
-class VectorCore {
+/// A Taxi sub-env.
+struct TaxiSub {
+  static constexpr bool kWeather = false;
+  TaxiEnv env;
+  ResetResult reset(const Seed& seed) { return env.reset(seed); }
+  ResetResult reset() { return env.reset(); }
+  StepResult step(std::uint32_t a) { return env.step_unchecked(a); }
+  void save_state(ByteWriter& w) const { env.save_state(w); }
+  void load_state(ByteReader& r) { env.load_state(r); }
+};
+
+/// A weather sub-env with its fare meter, as smarttaxi.WeatherTaxiEnv: the observation (the
+/// state, or its taxi part weather-blind), and per step the weather, the fare and the income.
+/// Pickling replays the episode from its start (a copy of the env at the reset) to rebuild the
+/// meter's open trip: no allocation per step (the actions' buffer holds a time limit's worth).
+struct WeatherSub {
+  static constexpr bool kWeather = true;
+  WeatherEnv env;
+  FareMeter meter;
+  bool blind = false;
+  WeatherEnv start;                    // the env right after the episode's reset
+  std::vector<std::uint8_t> actions;   // the actions since
+
+  WeatherSub(const WeatherModelPtr& model, bool blind_view, int max_steps)
+      : env(model), meter(model->geometry(), model->config().tariff, FareMeter::History::none), blind(blind_view),
+        start(model) {
+    actions.reserve(static_cast<std::size_t>(std::max(max_steps, 255)) + 1);
+  }
+  std::uint32_t obs(std::uint32_t s) const { return blind ? s % env.model().taxi_states() : s; }
+  ResetResult begin(ResetResult r) {
+    start = env;
+    actions.clear();
+    meter.begin_episode();
+    r.obs = obs(r.obs);
+    return r;
+  }
+  ResetResult reset(const Seed& seed) { return begin(env.reset(seed)); }
+  ResetResult reset() { return begin(env.reset()); }
+  StepResult advance(std::uint32_t a) {
+    const std::uint32_t s = env.state();
+    const Weather w = env.weather();
+    StepResult x = env.step_unchecked(a);
+    const std::uint32_t ts = env.model().taxi_states();
+    meter.observe(s % ts, a, x.obs % ts, x.terminated, w, env.elapsed_steps());
+    x.obs = obs(x.obs);
+    return x;
+  }
+  StepResult step(std::uint32_t a) {
+    actions.push_back(static_cast<std::uint8_t>(a));
+    return advance(a);
+  }
+  std::int64_t weather() const { return weather_index(env.weather()); }
+  void save_state(ByteWriter& w) const {
+    env.save_state(w);
+    w.put(static_cast<std::uint8_t>(env.has_reset()));
+    if (env.has_reset()) {
+      start.save_state(w);
+      w.put_vector(actions);
+    }
+  }
+  void load_state(ByteReader& r) {
+    WeatherEnv now(env.model_ptr());
+    now.load_state(r);
+    const bool episode = r.get<std::uint8_t>() != 0;
+    if (episode != now.has_reset()) throw Error("a pickled smarttaxi weather vector env is damaged (episode flag)");
+    if (episode) {
+      start.load_state(r);
+      std::vector<std::uint8_t> replay = r.get_vector<std::uint8_t>(std::size_t{1} << 40, false);
+      env = start;
+      meter.begin_episode();
+      for (std::uint8_t a : replay) {
+        if (a >= kNumActions) throw Error("a pickled smarttaxi weather vector env is damaged (action out of range)");
+        advance(a);
+      }
+      actions = std::move(replay);
+    }
+    env = now;
+  }
+};
+
+/// The extra info values of a weather sub-env's step (none for Taxi).
+struct Extra {
+  std::int64_t weather = 0;
+  double fare = 0;
+  double income = 0;
+};
+
+/// info["weather"], ["fare"], ["income"] of a weather vector env (int64, float64, float64 as
+/// SyncVectorEnv makes them of the sub-envs' int and float values), with their "_" masks.
+struct ExtraArrays {
+  py::array_t<std::int64_t> weather;
+  py::array_t<double> fare;
+  py::array_t<double> income;
+  explicit ExtraArrays(py::ssize_t n) : weather(n), fare(n), income(n) {
+    std::fill(weather.mutable_data(), weather.mutable_data() + n, std::int64_t{0});
+    std::fill(fare.mutable_data(), fare.mutable_data() + n, 0.0);
+    std::fill(income.mutable_data(), income.mutable_data() + n, 0.0);
+  }
+  void set(std::size_t i, const Extra& e) {
+    weather.mutable_data()[i] = e.weather;
+    fare.mutable_data()[i] = e.fare;
+    income.mutable_data()[i] = e.income;
+  }
+  void add_to(py::dict& infos, const py::array_t<bool>& present) const {
+    infos["weather"] = weather;
+    infos["_weather"] = copy_bools(present);
+    infos["fare"] = fare;
+    infos["_fare"] = copy_bools(present);
+    infos["income"] = income;
+    infos["_income"] = copy_bools(present);
+  }
+};
+
+template <class Sub>
+class VectorCoreT {
  public:
-  VectorCore(int num_envs, const std::string& version, bool is_rainy, bool fickle, double rainy_probability,
-             double fickle_probability, const std::string& autoreset_mode, int max_episode_steps)
+  /// Taxi sub-envs.
+  VectorCoreT(int num_envs, const std::string& version, bool is_rainy, bool fickle, double rainy_probability,
+              double fickle_probability, const std::string& autoreset_mode, int max_episode_steps)
       : mode_(parse_autoreset(autoreset_mode)) {
-    if (num_envs < 1) throw Error("num_envs must be >= 1, got " + std::to_string(num_envs));
-    if (max_episode_steps < 0) throw Error("max_episode_steps must be >= 0 (0 = no time limit)");
+    check_sizes(num_envs, max_episode_steps);
     const TaxiModelPtr model = make_taxi_model(
         python::taxi_config(version, is_rainy, fickle, rainy_probability, fickle_probability, max_episode_steps));
-    envs_.assign(static_cast<std::size_t>(num_envs), TaxiEnv(model));
+    envs_.assign(static_cast<std::size_t>(num_envs), Sub{TaxiEnv(model)});
+    done_.assign(envs_.size(), 0);
+  }
+  /// Weather sub-envs of a WeatherTaxiEnv's settings.
+  VectorCoreT(int num_envs, const py::dict& settings, const std::string& autoreset_mode, int max_episode_steps)
+      : mode_(parse_autoreset(autoreset_mode)) {
+    check_sizes(num_envs, max_episode_steps);
+    const WeatherModelPtr model = make_weather_model(python::weather_config(settings, max_episode_steps));
+    const bool blind = settings["weather_blind"].cast<bool>();
+    envs_.assign(static_cast<std::size_t>(num_envs), Sub(model, blind, max_episode_steps));
     done_.assign(envs_.size(), 0);
   }
 
@@ -113,6 +238,8 @@ class VectorCore {
     std::fill(mask.mutable_data(), mask.mutable_data() + N * 6, std::int8_t{0});
     std::fill(present.mutable_data(), present.mutable_data() + N, false);
     if (obs_.empty()) obs_.assign(n, 0);
+    std::optional<ExtraArrays> extra;
+    if constexpr (Sub::kWeather) extra.emplace(N);
     for (std::size_t i = 0; i < n; ++i) {
       if (!which[i]) continue;
       const ResetResult r = seeds[i] ? envs_[i].reset(*seeds[i]) : envs_[i].reset();
@@ -121,6 +248,7 @@ class VectorCore {
       prob.mutable_data()[i] = r.prob;
       write_mask_row(mask.mutable_data() + i * 6, r.action_mask);
       present.mutable_data()[i] = true;
+      if constexpr (Sub::kWeather) extra->set(i, Extra{envs_[i].weather(), 0.0, 0.0});
     }
     py::array_t<std::int64_t> obs(N);
     for (std::size_t i = 0; i < n; ++i) obs.mutable_data()[i] = obs_[i];
@@ -129,6 +257,7 @@ class VectorCore {
     infos["_prob"] = present;
     infos["action_mask"] = mask;
     infos["_action_mask"] = copy_bools(present);
+    if (extra) extra->add_to(infos, present);
     reset_once_ = true;
     return py::make_tuple(obs, infos);
   }
@@ -177,10 +306,20 @@ class VectorCore {
     double* p = prob.mutable_data();
     std::int8_t* mk = mask.mutable_data();
     ended_.clear();
+    std::optional<ExtraArrays> extra;
+    std::int64_t* ew = nullptr;
+    double* ef = nullptr;
+    double* ei = nullptr;
+    if constexpr (Sub::kWeather) {
+      extra.emplace(N);
+      ew = extra->weather.mutable_data();
+      ef = extra->fare.mutable_data();
+      ei = extra->income.mutable_data();
+    }
     {
       py::gil_scoped_release release;
       for (std::size_t i = 0; i < n; ++i) {
-        TaxiEnv& e = envs_[i];
+        Sub& e = envs_[i];
         if (mode_ == Autoreset::next_step && done_[i]) {
           const ResetResult x = e.reset();
           o[i] = x.obs;
@@ -189,26 +328,46 @@ class VectorCore {
           tr[i] = false;
           p[i] = x.prob;
           write_mask_row(mk + i * 6, x.action_mask);
+          if constexpr (Sub::kWeather) {
+            ew[i] = e.weather();
+            ef[i] = 0.0;
+            ei[i] = 0.0;
+          }
           done_[i] = 0;
           continue;
         }
-        const StepResult x = e.step_unchecked(static_cast<std::uint32_t>(act[i]));
+        const StepResult x = e.step(static_cast<std::uint32_t>(act[i]));
+        Extra xe;
+        if constexpr (Sub::kWeather) {
+          xe = Extra{e.weather(), static_cast<double>(e.meter.last_fare()) / 100.0,
+                     static_cast<double>(e.meter.last_net()) / 100.0};
+        }
         r[i] = x.reward;
         te[i] = x.terminated;
         tr[i] = x.truncated;
         done_[i] = (x.terminated || x.truncated) ? 1 : 0;
         if (mode_ == Autoreset::same_step && done_[i]) {
-          ended_.push_back({i, x.obs, x.prob, x.action_mask});
+          ended_.push_back({i, x.obs, x.prob, x.action_mask, xe});
           const ResetResult y = e.reset();
           o[i] = y.obs;
           p[i] = y.prob;
           write_mask_row(mk + i * 6, y.action_mask);
+          if constexpr (Sub::kWeather) {
+            ew[i] = e.weather();
+            ef[i] = 0.0;
+            ei[i] = 0.0;
+          }
           done_[i] = 0;
           continue;
         }
         o[i] = x.obs;
         p[i] = x.prob;
         write_mask_row(mk + i * 6, x.action_mask);
+        if constexpr (Sub::kWeather) {
+          ew[i] = xe.weather;
+          ef[i] = xe.fare;
+          ei[i] = xe.income;
+        }
       }
     }
     py::dict infos;
@@ -242,6 +401,11 @@ class VectorCore {
       final_info["_prob"] = copy_bools(has_final);
       final_info["action_mask"] = fmask;
       final_info["_action_mask"] = copy_bools(has_final);
+      if constexpr (Sub::kWeather) {
+        ExtraArrays fextra(N);
+        for (const Ended& x : ended_) fextra.set(x.i, x.extra);
+        fextra.add_to(final_info, has_final);
+      }
       infos["final_obs"] = final_obs;
       infos["_final_obs"] = copy_bools(has_final);
       infos["final_info"] = final_info;
@@ -251,6 +415,7 @@ class VectorCore {
     infos["_prob"] = all_true(N);
     infos["action_mask"] = mask;
     infos["_action_mask"] = all_true(N);
+    if (extra) extra->add_to(infos, all_true(N));
     return py::make_tuple(obs, rew, term, trunc, infos);
   }
 
@@ -286,16 +451,25 @@ class VectorCore {
     std::uint32_t obs;
     double prob;
     std::uint8_t mask;
+    Extra extra;
   };
 
+  static void check_sizes(int num_envs, int max_episode_steps) {
+    if (num_envs < 1) throw Error("num_envs must be >= 1, got " + std::to_string(num_envs));
+    if (max_episode_steps < 0) throw Error("max_episode_steps must be >= 0 (0 = no time limit)");
+  }
+
   Autoreset mode_;
-  std::vector<TaxiEnv> envs_;
+  std::vector<Sub> envs_;
   std::vector<char> done_;
   std::vector<std::uint32_t> obs_;
   std::vector<Ended> ended_;
   bool reset_once_ = false;
   py::object reset_needed_ = py::module_::import("builtins").attr("RuntimeError");
 };
+
+using VectorCore = VectorCoreT<TaxiSub>;
+using VectorWeatherCore = VectorCoreT<WeatherSub>;
 
 }  // namespace
 
@@ -315,4 +489,16 @@ void bind_vector(py::module_& m) {
       .def("step", &VectorCore::step, py::arg("actions"))
       .def("get_state", &VectorCore::get_state)
       .def("set_state", &VectorCore::set_state);
+  py::class_<VectorWeatherCore>(m, "VectorWeatherCore")
+      .def(py::init([m](int n, const py::dict& settings, const std::string& mode, int max_steps) {
+             auto v = std::make_unique<VectorWeatherCore>(n, settings, mode, max_steps);
+             v->set_reset_needed(m.attr("ResetNeeded"));
+             return v;
+           }),
+           py::arg("num_envs"), py::arg("settings"), py::arg("autoreset_mode"), py::arg("max_episode_steps"))
+      .def_property_readonly("num_envs", &VectorWeatherCore::num_envs)
+      .def("reset", &VectorWeatherCore::reset, py::arg("seed") = py::none(), py::arg("reset_mask") = py::none())
+      .def("step", &VectorWeatherCore::step, py::arg("actions"))
+      .def("get_state", &VectorWeatherCore::get_state)
+      .def("set_state", &VectorWeatherCore::set_state);
 }

@@ -150,3 +150,29 @@ def test_made_envs_pickle_with_their_generator(env_id, kwargs):
         assert x[:4] == y[:4] and x[4]["prob"] == y[4]["prob"]
         if x[2] or x[3]:
             assert env.reset()[0] == clone.reset()[0]
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step", "disabled"])
+def test_weather_vector_equals_gymnasiums_sync_vector_env(mode):
+    gm = {"next_step": gymnasium.vector.AutoresetMode.NEXT_STEP, "same_step": gymnasium.vector.AutoresetMode.SAME_STEP,
+          "disabled": gymnasium.vector.AutoresetMode.DISABLED}[mode]
+    n, kwargs = 4, {"reward": "income"}
+    g = gymnasium.vector.SyncVectorEnv([lambda: gymnasium.make("smarttaxi/WeatherTaxi-v0", max_episode_steps=25, **kwargs)] * n,
+                                       autoreset_mode=gm)
+    v = smarttaxi.VectorWeatherTaxiEnv(n, autoreset_mode=mode, max_episode_steps=25, **kwargs)
+    x, y = g.reset(seed=21), v.reset(seed=21)
+    assert np.array_equal(x[0], y[0])
+    assert_infos_equal(x[1], y[1])
+    rng = np.random.default_rng(3)
+    done = np.zeros(n, dtype=bool)
+    for _ in range(300):
+        if mode == "disabled" and done.any():
+            x, y = g.reset(options={"reset_mask": done}), v.reset(options={"reset_mask": done})
+            assert np.array_equal(x[0], y[0])
+            assert_infos_equal(x[1], y[1])
+        a = rng.integers(0, 6, size=n)
+        x, y = g.step(a), v.step(a)
+        for p, q in zip(x[:4], y[:4]):
+            assert p.dtype == q.dtype and np.array_equal(p, q)
+        assert_infos_equal(x[4], y[4])
+        done = x[2] | x[3]

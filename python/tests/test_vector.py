@@ -13,8 +13,8 @@ import smarttaxi
 class ReferenceSync:
     """SyncVectorEnv's reset/step/_add_info, transcribed (the parts Taxi's infos use)."""
 
-    def __init__(self, n, mode, **kwargs):
-        self.envs = [smarttaxi.make("Taxi-v3", **kwargs) for _ in range(n)]
+    def __init__(self, n, mode, env_id="Taxi-v3", **kwargs):
+        self.envs = [smarttaxi.make(env_id, **kwargs) for _ in range(n)]
         self.n, self.mode = n, mode
         self.autoreset = np.zeros(n, dtype=bool)
 
@@ -125,3 +125,42 @@ def test_vector_errors_and_pickle():
         a = np.array([0, 4, 5])
         x, y = vec.step(a), clone.step(a)
         assert all(np.array_equal(p, q) for p, q in zip(x[:4], y[:4]))
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step", "disabled"])
+@pytest.mark.parametrize("kwargs", [{}, {"reward": "income", "weather_blind": True, "weather_change": "episode"}])
+def test_weather_vector_equals_the_reference_step_for_step(mode, kwargs):
+    n = 6
+    vec = smarttaxi.VectorWeatherTaxiEnv(n, autoreset_mode=mode, max_episode_steps=30, **kwargs)
+    ref = ReferenceSync(n, mode, "WeatherTaxi-v0", max_episode_steps=30, **kwargs)
+    rng = np.random.default_rng(8)
+    o1, i1 = vec.reset(seed=50)
+    o2, i2 = ref.reset(seed=50)
+    assert np.array_equal(o1, o2) and set(i1) >= {"weather", "fare", "income", "_weather"}
+    assert_infos_equal(i1, i2)
+    aware = {k: v for k, v in kwargs.items() if k != "weather_blind"}
+    policy = smarttaxi.solve(smarttaxi.WeatherTaxiEnv(**aware))["policy"]  # mostly optimal actions: trips get paid
+    paid = 0
+    for t in range(500):
+        actions = np.array([policy[e.unwrapped.s] for e in ref.envs])
+        explore = rng.random(n) < 0.2
+        actions[explore] = rng.integers(0, 6, size=int(explore.sum()))
+        if mode == "disabled":
+            done = ref.autoreset.copy()
+            if done.any():
+                o1, i1 = vec.reset(options={"reset_mask": done})
+                for i in np.flatnonzero(done):
+                    ref.envs[i].reset()
+                ref.autoreset[:] = False
+        if t == 250:
+            vec = pickle.loads(pickle.dumps(vec))  # mid-episode: generators and open trips go along
+        r1 = vec.step(actions)
+        r2 = ref.step(actions)
+        for x, y in zip(r1[:4], r2[:4]):
+            assert x.dtype == y.dtype and np.array_equal(x, y)
+        assert_infos_equal(r1[4], r2[4])
+        paid += int((r1[4]["fare"] > 0).sum())
+        if "final_info" in r1[4]:  # same_step: the drop-off's info is the final info
+            paid += int((r1[4]["final_info"]["fare"] > 0).sum())
+    assert paid > 0
+    assert vec.single_observation_space.n == (500 if kwargs else 1500)
