@@ -1,5 +1,6 @@
 """Python benchmarks of the package (run by `make bench`): TaxiEnv.step steps/s from Python,
 VectorTaxiEnv.step env steps/s at 1, 64 and 4096 envs, and the C++ env's steps/s in the same run;
+WeatherTaxiEnv.step (with its fare meter) and VectorWeatherTaxiEnv at 4096 envs;
 Gymnasium's own TaxiEnv.step too when Gymnasium is importable. Random actions drawn beforehand,
 one process, best of 3 timings (the machine is shared: the best is the least disturbed).
 
@@ -37,8 +38,8 @@ def single_env_rate(env, steps):
     return best_of(run)
 
 
-def vector_rate(n, total_steps):
-    vec = smarttaxi.VectorTaxiEnv(n)
+def vector_rate(n, total_steps, make=smarttaxi.VectorTaxiEnv):
+    vec = make(n)
     vec.reset(seed=0)
     calls = max(1, total_steps // n)
     acts = [np.random.default_rng(i).integers(0, 6, size=n) for i in range(min(calls, 64))]
@@ -69,6 +70,10 @@ def main():
         rows.append(("gymnasium TaxiEnv.step (unwrapped)", single_env_rate(GymTaxi(), steps // 10)))
     for n in (1, 64, 4096):
         rows.append((f"smarttaxi.VectorTaxiEnv.step, {n} envs (env steps/s)", vector_rate(n, steps * (1 if n == 1 else 20))))
+    vec4096 = rows[-1][1]
+    rows.append(("smarttaxi.WeatherTaxiEnv.step from Python", single_env_rate(smarttaxi.WeatherTaxiEnv(), steps)))
+    rows.append(("smarttaxi.VectorWeatherTaxiEnv.step, 4096 envs (env steps/s)",
+                 vector_rate(4096, steps * 20, smarttaxi.VectorWeatherTaxiEnv)))
     print(f"Python benchmarks: {platform.python_implementation()} {platform.python_version()} ({sys.executable}), "
           f"NumPy {np.__version__}, {platform.machine()}")
     width = max(len(r[0]) for r in rows)
@@ -76,7 +81,7 @@ def main():
         print(f"  {name:<{width}}  {rate / 1e6:10.3f} M steps/s")
     print(f"  single-env step from Python: {single / 185e3:.1f}x Gymnasium's 185 thousand steps/s (the issue's figure "
           f"for this machine{'; measured above' if smarttaxi.HAVE_GYMNASIUM else ', Gymnasium is not importable here'})")
-    print(f"  VectorTaxiEnv at 4096 envs: {rows[-1][1] / cpp:.2f}x the C++ env's steps/s")
+    print(f"  VectorTaxiEnv at 4096 envs: {vec4096 / cpp:.2f}x the C++ env's steps/s")
 
 
 if __name__ == "__main__":

@@ -79,3 +79,6 @@ def test_help_explains():
     doc = smarttaxi.TaxiEnv.__doc__
     assert "rgb_array" in doc and "TimeLimit" in doc and "ResetNeeded" in doc
     assert "autoreset" in smarttaxi.VectorTaxiEnv.__doc__
+    doc = smarttaxi.WeatherTaxiEnv.__doc__
+    assert "Discrete(1500)" in doc and "income" in doc and "TimeLimit" in doc and "weather_blind" in doc
+    assert "fare" in smarttaxi.VectorWeatherTaxiEnv.__doc__
