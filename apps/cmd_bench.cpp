@@ -410,8 +410,9 @@ CLI::App* add_bench(CLI::App& app) {
       ->check(count_check(0, kMaxEpisodes, "[0, 10^9]"));
   learning->add_option("--seed-offset", f->seed_offset,
                        "First seed: run i uses env seed OFFSET+i and agent seed 1000+OFFSET+i (to check a preset on seeds it "
-                       "was not tuned on)")
-      ->capture_default_str();
+                       "was not tuned on), in [0, 2^63)")
+      ->capture_default_str()
+      ->check(seed_check());
   learning->add_flag("--no-rainy", f->no_rainy, "Skip the rainy runs");
   add_field_option(*learning, "--start-order", f->start_order);
   learning->add_flag("--json", f->json, "One JSON object per algorithm per line instead of the table");

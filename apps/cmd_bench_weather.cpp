@@ -11,6 +11,8 @@
 #include <nlohmann/json.hpp>
 
 #include "cli.hpp"
+#include "run_common.hpp"
+#include "run_flags.hpp"
 #include "smarttaxi/agents.hpp"
 #include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/error.hpp"
@@ -82,7 +84,7 @@ nlohmann::json exact_json(const std::string& name, const PolicyFigures& e, doubl
 
 void run_weather_bench(const WeatherBenchFlags& f) {
   if (f.seeds < 1) throw Error(fmt::format("--seeds must be >= 1, got {}", f.seeds));
-  if (f.horizon < 1) throw Error(fmt::format("--horizon must be >= 1, got {}", f.horizon));
+  if (f.horizon < 1) throw Error(fmt::format("--max-steps must be >= 1 here (the exact evaluation's horizon), got {}", f.horizon));
   if (f.threads < 0) throw Error(fmt::format("--threads must be >= 0 (0 = all cores), got {}", f.threads));
   if (f.sample_episodes < 0) throw Error(fmt::format("--sample-episodes must be >= 0, got {}", f.sample_episodes));
   WeatherStudyConfig sc;
@@ -284,21 +286,30 @@ void add_bench_weather(CLI::App& bench) {
       "gamma 1, Q0 0) with the bench's budget and exploration: --episodes, epsilon linear from --epsilon-start\n"
       "to --epsilon-end over the budget, --planning-steps for the model-based agents.\n\n"
       "Example:\n  smart-taxi bench weather --seeds 5 --algo dyna-q --json");
-  cmd->add_option("--seeds", f->seeds, "Seeds (env seed i, agent seed 1000+i)")->capture_default_str();
+  cmd->add_option("--seeds", f->seeds, "Seeds (env seed i, agent seed 1000+i), in [1, 10^4]")
+      ->capture_default_str()
+      ->check(count_check(1, kMaxSeeds, "[1, 10^4]"));
   cmd->add_option("--algo", f->algo, "Learning algorithm (its tuned stochastic preset)")->capture_default_str();
-  cmd->add_option("--episodes", f->episodes, "Training episodes per agent")->capture_default_str();
+  cmd->add_option("--episodes", f->episodes, "Training episodes per agent, in [1, 10^9]")
+      ->capture_default_str()
+      ->check(count_check(1, kMaxEpisodes, "[1, 10^9]"));
   cmd->add_option("--epsilon-start", f->epsilon_start, "Exploration rate in the first episode")->capture_default_str();
   cmd->add_option("--epsilon-end", f->epsilon_end, "Exploration rate in the last episode (linear in between)")
       ->capture_default_str();
   cmd->add_option("--alpha", f->alpha, "Constant step size instead of the preset's (0 = preset's)");
-  cmd->add_option("--planning-steps", f->planning_steps, "Planning updates per real step (dyna-q, prioritized-sweeping)")
+  cmd->add_option("--planning-steps", f->planning_steps, "Planning updates per real step (dyna-q, prioritized-sweeping), in [0, 10^5]")
       ->capture_default_str()
+      ->check(count_check(0, kMaxPlanningSteps, "[0, 10^5]"))
       ->each([f](const std::string&) { f->planning_steps_set = true; });
-  cmd->add_option("--horizon", f->horizon, "TimeLimit of the env and of exact evaluation")->capture_default_str();
-  cmd->add_option("--sample-episodes", f->sample_episodes, "Episodes of the sampled meter check (0 = skip)")
-      ->capture_default_str();
-  cmd->add_option("--threads", f->threads, "Worker threads for the training runs (0 = one per core; results do not depend on it)")
-      ->capture_default_str();
+  // The time limit is --max-steps in every command (the field table's flag; here it must be >= 1).
+  add_field_option(*cmd, "--max-steps", f->horizon)->capture_default_str();
+  cmd->add_option("--sample-episodes", f->sample_episodes, "Episodes of the sampled meter check, in [0, 10^9] (0 = skip)")
+      ->capture_default_str()
+      ->check(count_check(0, kMaxEvalEpisodes, "[0, 10^9]"));
+  cmd->add_option("--threads", f->threads,
+                  "Worker threads for the training runs, in [0, 1024] (0 = one per core; results do not depend on it)")
+      ->capture_default_str()
+      ->check(count_check(0, kMaxJobs, "[0, 1024]"));
   cmd->add_flag("--json", f->json, "One JSON object per line (env, optimum, each seed, medians, best blind, value, sampled)");
   f->biz.add_env_options(*cmd);
   f->biz.add_tariff_options(*cmd);

@@ -128,6 +128,9 @@ TEST_F(FieldsCliTest, BatchCountsAreBounded) {
   expect_refused(run("sweep --initial-q 0,2e6" + w), "--initial-q: must be a number in [-10^6, 10^6], got '2e6'");
   expect_refused(run("sweep --alpha 0.1,0" + w), "--alpha: must be a number in (0, 1], got '0'");
   expect_refused(run("bench learning --seeds 0"), "--seeds: must be a whole number in [1, 10^4]");
+  expect_refused(run("bench weather --episodes 99999999999999999999"), "--episodes: must be a whole number in [1, 10^9]");
+  expect_refused(run("bench weather --max-steps 1000001"), "--max-steps: must be a whole number in [0, 10^6]");
+  expect_refused(run("bench weather --max-steps 0"), "--max-steps must be >= 1 here");
   expect_nothing_written();
 }
 
