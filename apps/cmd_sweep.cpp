@@ -231,7 +231,7 @@ int sweep_main(const SweepOpts& o) {
     }
   }
   for (const Param& q : params) {
-    if (q.name == "epsilon-decay" && base.agent.epsilon.start == 0 && !o.lists.count("epsilon")) {
+    if (q.name == "epsilon-decay" && base.agent.epsilon.start == 0 && (!o.lists.count("epsilon") || o.lists.at("epsilon").empty())) {
       fmt::print(stderr, "smart-taxi: note: the {} preset of {} starts with epsilon 0, so --epsilon-decay has no effect; "
                          "give --epsilon (or --preset paper)\n", base.preset, base.agent.algo);
     }

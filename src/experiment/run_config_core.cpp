@@ -58,6 +58,20 @@ bool RunConfig::stochastic() const {
   return env_kind != EnvKind::taxi || taxi.is_rainy || taxi.fickle_passenger;
 }
 
+namespace {
+
+// The registry's help line of an algorithm's own parameter `name` (ParamInfo::own), with its range.
+std::string own_param_help(std::string_view name) {
+  for (const AlgorithmInfo* info : algorithms()) {
+    for (const ParamInfo& p : info->params) {
+      if (p.own && p.name == name) return fmt::format("{}: {}, in {} (default {})", info->name, p.help, p.range, p.default_text);
+    }
+  }
+  return "the algorithm's own parameter";
+}
+
+}  // namespace
+
 std::string to_toml(const RunConfig& c) {
   // Every field of the table (config_fields.hpp), each with its help line as a comment; the
   // algorithm's own parameters (the registry's) after the [agent] fields.
@@ -68,7 +82,7 @@ std::string to_toml(const RunConfig& c) {
     if (f.table != table) {
       if (table == "agent") {
         for (const auto& [name, value] : c.agent.params) {
-          out += fmt::format("{} = {}  # the algorithm's own parameter\n", name, python_float_repr(value));
+          out += fmt::format("{} = {}  # {}\n", name, python_float_repr(value), own_param_help(name));
         }
       }
       table = f.table;

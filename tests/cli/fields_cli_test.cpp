@@ -145,6 +145,17 @@ TEST_F(FieldsCliTest, EvalPlayAndFareCountsAreBounded) {
   EXPECT_EQ(ok.status, 0) << ok.err;
 }
 
+TEST_F(FieldsCliTest, SweepNotesAnEpsilonDecayWithoutEffectOnlyWithoutEpsilonValues) {
+  // The tuned SARSA starts with epsilon 0: decaying it changes nothing unless --epsilon is swept too.
+  const std::string flags = " --seeds 1 --episodes 2 --no-db --no-plots -q -j 1 --out '" + (dir_ / "s").string() + "'";
+  const CliResult a = run("sweep --epsilon-decay 0.9,0.99" + flags);
+  ASSERT_EQ(a.status, 0) << a.err;
+  EXPECT_NE(a.err.find("--epsilon-decay has no effect"), std::string::npos) << a.err;
+  const CliResult b = run("sweep --epsilon 0.1,0.2 --epsilon-decay 0.9,0.99" + flags);
+  ASSERT_EQ(b.status, 0) << b.err;
+  EXPECT_EQ(b.err.find("has no effect"), std::string::npos) << b.err;
+}
+
 TEST_F(FieldsCliTest, UsageErrorsExitWithStatusOne) {
   expect_refused(run("train --no-such-flag"), "--no-such-flag");
   expect_refused(run("rollout --max-steps x"), "--max-steps: must be a whole number in [0, 10^6]");
