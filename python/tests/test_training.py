@@ -49,6 +49,20 @@ def test_solve_and_evaluate_are_exact():
         smarttaxi.evaluate(np.zeros(500))
 
 
+def test_parameters_are_the_config_fields_with_their_bounds():
+    # step_cap cuts training episodes (the CLI's --step-cap); max_steps is the CLI's time limit, not this.
+    r = smarttaxi.train("sarsa", episodes=5, seed=1, step_cap=3)
+    assert int(np.max(r.metrics["steps"])) <= 3
+    with pytest.raises(ValueError, match="step_cap"):
+        smarttaxi.train("sarsa", episodes=5, max_steps=3)
+    with pytest.raises(ValueError, match=r"\[0, 10\^5\]"):
+        smarttaxi.train("dyna-q", episodes=5, planning_steps=1.5)
+    with pytest.raises(ValueError, match=r"\[-10\^6, 10\^6\]"):
+        smarttaxi.train("sarsa", episodes=5, initial_q=1e308)
+    with pytest.raises(ValueError, match=r"\[1, 10\^9\]"):
+        smarttaxi.train("sarsa", episodes=1e30)
+
+
 def test_bad_parameters_and_algorithms():
     with pytest.raises(ValueError, match="unknown algorithm"):
         smarttaxi.train("sarza")
