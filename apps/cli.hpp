@@ -99,5 +99,7 @@ void add_solve(CLI::App& app);
 void add_play(CLI::App& app);
 /// `runs` (apps/cmd_runs.cpp).
 void add_runs(CLI::App& app);
+/// `merge` (apps/cmd_merge.cpp).
+void add_merge(CLI::App& app);
 
 }  // namespace smarttaxi::cli

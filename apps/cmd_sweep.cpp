@@ -17,6 +17,7 @@
 #include "cli.hpp"
 #include "run_common.hpp"
 #include "run_flags.hpp"
+#include "sweep_cluster.hpp"
 #include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/batch.hpp"
@@ -25,6 +26,7 @@
 #include "smarttaxi/plot.hpp"
 #include "smarttaxi/progress.hpp"
 #include "smarttaxi/rng.hpp"
+#include "smarttaxi/store_merge.hpp"
 
 namespace smarttaxi::cli {
 
@@ -41,6 +43,7 @@ struct SweepOpts {
   int seeds = 10;
   int jobs = 0;
   std::string shard;
+  ClusterFlags cluster;
   std::string name;
   std::string heatmap;
   std::string out;
@@ -87,42 +90,6 @@ void apply_param(RunConfig& c, const std::string& name, double v) {
     if (v < 0 || v != std::floor(v)) throw Error(fmt::format("--planning-steps: {} is not a whole number >= 0", v));
     a.planning_steps = static_cast<int>(v);
   } else if (name == "initial-q") a.initial_q = v;
-}
-
-std::pair<int, int> parse_shard(const std::string& text) {
-  int i = 0, n = 1;
-  if (!text.empty()) {
-    char slash = 0;
-    std::stringstream ss(text);
-    if (!(ss >> i >> slash >> n) || slash != '/' || !ss.eof() || n < 1 || i < 0 || i >= n) {
-      throw Error(fmt::format("--shard '{}': expected I/N with 0 <= I < N (e.g. 0/4)", text));
-    }
-    return {i, n};
-  }
-  // A Slurm job array runs the sweep unchanged: one shard per array task.
-  const char* id = std::getenv("SLURM_ARRAY_TASK_ID");
-  const char* count = std::getenv("SLURM_ARRAY_TASK_COUNT");
-  if (id && count) {
-    // A whole number >= 0, or one error line naming the variable (atoi would read "x" as 0).
-    auto read = [](const char* var, const char* value) {
-      char* end = nullptr;
-      errno = 0;
-      const long long v = std::strtoll(value, &end, 10);
-      if (*value == '\0' || *end != '\0' || errno != 0 || v < 0 || v > INT_MAX) {
-        throw Error(fmt::format("{}='{}' is not a whole number >= 0", var, value));
-      }
-      return static_cast<int>(v);
-    };
-    const char* min = std::getenv("SLURM_ARRAY_TASK_MIN");
-    const int first = min ? read("SLURM_ARRAY_TASK_MIN", min) : 0;
-    i = read("SLURM_ARRAY_TASK_ID", id) - first;
-    n = read("SLURM_ARRAY_TASK_COUNT", count);
-    if (n < 1 || i < 0 || i >= n) {
-      throw Error(fmt::format("SLURM_ARRAY_TASK_ID={} does not fit SLURM_ARRAY_TASK_COUNT={}{} (expected {} <= ID < {} + COUNT)", id,
-                              count, min ? fmt::format(" and SLURM_ARRAY_TASK_MIN={}", min) : "", first, first));
-    }
-  }
-  return {i, n};
 }
 
 std::string point_label(const std::vector<Param>& params, const std::vector<double>& point) {
@@ -196,9 +163,10 @@ int sweep_main(const SweepOpts& o) {
   }
   // Plain variables, not a structured binding: the progress lambda below captures them, which
   // clang 14 (the ASan+UBSan and fuzz builds) does not allow for bindings.
-  const std::pair<int, int> shard = parse_shard(o.shard);
-  const int shard_i = shard.first;
-  const int shard_n = shard.second;
+  o.cluster.check(o.shard);
+  const ShardChoice shard = o.cluster.submit.empty() ? choose_shard(o.shard, o.cluster.shards) : ShardChoice{};
+  const int shard_i = shard.index;
+  const int shard_n = shard.count;
   const RunConfig base = o.run.resolve();
   if (!is_learning_algo(base.agent.algo)) throw Error("sweep takes a learning algorithm (--algo)");
   // Each axis must be a parameter the algorithm reads (its registry entry's parameters).
@@ -244,9 +212,22 @@ int sweep_main(const SweepOpts& o) {
   }
   const BatchOutputDir out_dir(o.out, group);
   const fs::path& dir = out_dir.path();
+  if (!o.cluster.submit.empty()) {
+    if (o.no_db) throw Error("--submit needs the store (the shards' results merge there): drop --no-db");
+    // A finished run of another config under these names: refused now, not by the merge at the end.
+    if (fs::exists(o.db)) {
+      Store main(o.db);
+      check_stored_runs(runs, main);
+    }
+    submit_sweep(o.cluster, {group, dir, o.db, runs.size(), o.jobs, o.no_plots});
+    return 0;
+  }
+  // A shard writes its own store (one writer per file, whatever the filesystem); `merge` folds
+  // the shard stores into the main store.
+  const fs::path shard_db = shard.sharded ? shard_store_path(dir, shard_i, shard_n) : fs::path();
   std::unique_ptr<Store> store;
-  if (!o.no_db) store = std::make_unique<Store>(o.db);
-  if (shard_n > 1 && !store) throw Error("--shard needs the store (the shards' results merge there): drop --no-db");
+  if (shard.sharded && o.no_db) throw Error("a shard needs its store (the shards' results merge from there): drop --no-db");
+  if (!o.no_db) store = std::make_unique<Store>(shard.sharded ? shard_db : fs::path(o.db));
 
   BatchOptions bo;
   bo.jobs = o.jobs;
@@ -302,6 +283,15 @@ int sweep_main(const SweepOpts& o) {
   std::vector<GroupStats> top(ranked.begin(), ranked.begin() + static_cast<std::ptrdiff_t>(std::min<std::size_t>(ranked.size(), static_cast<std::size_t>(o.top))));
   fmt::print("\nbest {} of {} points, ranked by the median exact return of the greedy policy", top.size(), ranked.size());
   print_group_table(stdout, top, deterministic);
+  if (shard.sharded) {
+    // The sweep's files (results.csv, points.csv, the heatmap) come from the merged store.
+    const std::string db_flag = o.db == kDefaultDb ? "" : fmt::format(" --db {}", o.db);
+    fmt::print("\nshard {} of {}: {} of its {} runs finished, stored in {}\nonce every shard has finished: smart-taxi merge "
+               "--name {}{}{}, then smart-taxi report --group {}{}\n",
+               shard_i, shard_n, done, mine, shard_db.string(), group, o.out.empty() ? "" : fmt::format(" --out {}", o.out),
+               db_flag, group, db_flag);
+    return 0;
+  }
 
   std::vector<std::string> names;
   for (const Param& q : params) names.push_back(q.name);
@@ -356,12 +346,15 @@ void add_sweep(CLI::App& app) {
       "Sweep hyperparameters x seeds in parallel: the grid of the given lists (or --random N points\n"
       "drawn uniformly between each list's min and max), each point trained with --seeds seeds,\n"
       "ranked by the median exact return of the greedy policy with 95% intervals, and a heatmap of\n"
-      "two parameters. Every run goes to the store; the same --name again skips finished runs, and\n"
-      "--shard I/N (or a Slurm job array's SLURM_ARRAY_TASK_ID/COUNT) runs one part, the report\n"
-      "covering every shard finished so far.\n\n"
+      "two parameters. Every run goes to the store; the same --name again skips finished runs.\n"
+      "--shard I/N (or a Slurm array task: SLURM_ARRAY_TASK_ID is the shard, 0..N-1) runs one part\n"
+      "into its own store runs/<name>/shards/shard-I-of-N.db, which `merge` folds into --db;\n"
+      "--submit slurm --shards N submits the whole sweep as a job array with a merge job after it\n"
+      "(docs/cluster.md).\n\n"
       "Example (800 runs):\n"
       "  smart-taxi sweep --algo sarsa --alpha 0.1,0.3,0.5,0.7,0.9 --gamma 0.9,0.95,0.99,1 \\\n"
-      "      --epsilon-decay 0.9,0.95,0.99,0.999 --seeds 10 --episodes 1000");
+      "      --epsilon-decay 0.9,0.95,0.99,0.999 --seeds 10 --episodes 1000\n"
+      "  (the same with --name big --submit slurm --shards 4 --max-concurrent 2: on a Slurm cluster)");
   o->run.add_to(*cmd, /*with_algo=*/true, /*with_hyper=*/false);
   cmd->add_option("--alpha", o->alpha, "Step sizes to sweep, e.g. 0.1,0.5,0.9 (constant alpha)")->take_last();
   cmd->add_option("--gamma", o->gamma, "Discounts to sweep")->take_last();
@@ -373,7 +366,9 @@ void add_sweep(CLI::App& app) {
   cmd->add_option("--sweep-seed", o->sweep_seed, "Seed of the random search's points")->capture_default_str();
   cmd->add_option("--seeds", o->seeds, "Seeds per point (>= 1)")->capture_default_str();
   cmd->add_option("--jobs,-j", o->jobs, "Worker threads (0 = all cores)")->capture_default_str();
-  cmd->add_option("--shard", o->shard, "Run only shard I of N (I/N, 0-based); default: Slurm's array task, else all");
+  cmd->add_option("--shard", o->shard,
+                  "Run only shard I of N (I/N, 0-based) into its own store; default: Slurm's array task, else all");
+  o->cluster.add_to(*cmd);
   cmd->add_option("--name", o->name, "Name of this sweep in the store (default: sweep-<time>)");
   cmd->add_option("--heatmap", o->heatmap, "Two swept parameters for the heatmap, e.g. alpha,gamma (default: the first two)");
   cmd->add_option("--top", o->top, "How many points the table shows")->capture_default_str();

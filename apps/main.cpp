@@ -62,6 +62,7 @@ int main(int argc, char** argv) {
   smarttaxi::cli::add_solve(app);
   smarttaxi::cli::add_play(app);
   smarttaxi::cli::add_runs(app);
+  smarttaxi::cli::add_merge(app);
   smarttaxi::cli::g_command_line = smarttaxi::cli::command_line_string(argc, argv);
   try {
     app.parse(argc, argv);

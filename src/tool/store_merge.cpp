@@ -1,0 +1,133 @@
+#include "smarttaxi/store_merge.hpp"
+
+#include <algorithm>
+#include <cstdlib>
+#include <map>
+#include <memory>
+
+#include <fmt/format.h>
+
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/run_config_read.hpp"
+
+namespace smarttaxi {
+
+namespace fs = std::filesystem;
+
+bool same_stored_config(const std::string& a, const std::string& b) {
+  if (a == b) return true;
+  RunConfig x, y;
+  try {
+    apply_toml(x, a, "the store");
+    apply_toml(y, b, "the store");
+  } catch (const Error&) {
+    return false;
+  }
+  return to_toml(x) == to_toml(y);
+}
+
+fs::path shard_store_path(const fs::path& sweep_dir, int index, int count) {
+  return sweep_dir / "shards" / fmt::format("shard-{}-of-{}.db", index, count);
+}
+
+std::optional<std::pair<int, int>> parse_shard_store_name(const std::string& name) {
+  // shard-<I>-of-<N>.db, I and N plain decimal numbers with 0 <= I < N.
+  const std::string head = "shard-", mid = "-of-", tail = ".db";
+  if (name.size() <= head.size() + mid.size() + tail.size() || name.rfind(head, 0) != 0 ||
+      name.compare(name.size() - tail.size(), tail.size(), tail) != 0) {
+    return std::nullopt;
+  }
+  const std::string body = name.substr(head.size(), name.size() - head.size() - tail.size());
+  const auto m = body.find(mid);
+  if (m == std::string::npos) return std::nullopt;
+  auto number = [](const std::string& s) -> std::optional<int> {
+    if (s.empty() || s.size() > 9 || s.find_first_not_of("0123456789") != std::string::npos) return std::nullopt;
+    return std::atoi(s.c_str());
+  };
+  const auto i = number(body.substr(0, m));
+  const auto n = number(body.substr(m + mid.size()));
+  if (!i || !n || *n < 1 || *i >= *n) return std::nullopt;
+  return std::make_pair(*i, *n);
+}
+
+MergeCounts merge_stores(const std::vector<fs::path>& shards, Store& main, const std::function<void()>& on_run) {
+  struct Source {
+    fs::path path;
+    std::unique_ptr<Store> store;
+    std::vector<RunRecord> finished;  // in the order the shard started them
+  };
+  MergeCounts counts;
+  std::vector<Source> sources;
+  for (const fs::path& p : shards) {
+    std::error_code ec;
+    if (!fs::is_regular_file(p, ec)) throw Error(fmt::format("no shard store '{}'", p.string()));
+    if (fs::equivalent(p, main.path(), ec)) {
+      throw Error(fmt::format("'{}' is the main store itself: merge shard stores into another one", p.string()));
+    }
+    Source s;
+    s.path = p;
+    s.store = std::make_unique<Store>(p);
+    std::vector<RunRecord> all = s.store->list_runs();
+    std::reverse(all.begin(), all.end());  // list_runs is newest first
+    for (RunRecord& r : all) {
+      if (r.status == "finished") s.finished.push_back(std::move(r));
+      else ++counts.unfinished;
+    }
+    sources.push_back(std::move(s));
+  }
+  // The plan, checked whole before anything is written: round-robin over the shards (a sweep
+  // deals its runs out to the shards in turn, so this is the sweep's order again).
+  struct Planned {
+    const Source* source;
+    const RunRecord* run;
+  };
+  std::map<std::string, const Planned*> seen;  // by run name: the first shard's copy
+  std::vector<Planned> order;
+  for (std::size_t k = 0;; ++k) {
+    bool any = false;
+    for (const Source& s : sources) {
+      if (k < s.finished.size()) {
+        order.push_back({&s, &s.finished[k]});
+        any = true;
+      }
+    }
+    if (!any) break;
+  }
+  std::vector<bool> copy(order.size(), false);
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    const Planned& p = order[k];
+    const RunRecord& r = *p.run;
+    if (const auto it = seen.find(r.name); it != seen.end()) {
+      if (!same_stored_config(it->second->run->config_toml, r.config_toml)) {
+        throw Error(fmt::format("run '{}' is in '{}' and in '{}' with two different configs: these shards are not of one sweep",
+                                r.name, it->second->source->path.string(), p.source->path.string()));
+      }
+      continue;  // the same run twice (shards of two shard counts): counted as skipped below
+    }
+    seen.emplace(r.name, &p);
+    if (const std::optional<RunRecord> there = main.find_run(r.name); there && there->status == "finished") {
+      if (!same_stored_config(there->config_toml, r.config_toml)) {
+        throw Error(fmt::format("run '{}' of '{}' is already in the store '{}' with another config: merge into another "
+                                "store (--db), or give the sweep another --name",
+                                r.name, p.source->path.string(), main.path().string()));
+      }
+      continue;
+    }
+    copy[k] = true;
+  }
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    if (!copy[k]) {
+      ++counts.skipped;
+    } else {
+      const RunRecord& r = *order[k].run;
+      Store& from = *order[k].source->store;
+      const std::int64_t id = main.begin_run(r);  // replaces an unfinished run of that name
+      main.finish_run(id, "finished", r.wall_seconds, r.summary_json, from.episodes(r.id), from.trips(r.id));
+      ++counts.merged;
+    }
+    if (on_run) on_run();
+  }
+  return counts;
+}
+
+}  // namespace smarttaxi
