@@ -9,7 +9,7 @@ SWEEP_KILL_ROUNDS ?= 20
 # Debian's Python, the one with python3-numpy (the python3 first on PATH may be another).
 PYTHON ?= /usr/bin/python3
 
-.PHONY: all deps configure build run test bench clean test-asan test-tsan test-kill fuzz fuzz-ci fuzz-build
+.PHONY: all deps configure build run test bench clean test-asan test-tsan test-kill test-cluster fuzz fuzz-ci fuzz-build
 
 all: build
 
@@ -33,6 +33,7 @@ bench: build
 	@$(BUILD)/bin/smart-taxi bench learning
 	@$(BUILD)/bin/smart-taxi bench weather
 	@PYTHONPATH=$(BUILD)/python $(PYTHON) bench/python/bench_envs.py
+	@PYTHONPATH=$(BUILD)/python $(PYTHON) bench/python/bench_optuna.py
 
 # The whole test suite under AddressSanitizer + UndefinedBehaviorSanitizer (build-asan/, clang)
 # and ThreadSanitizer (build-tsan/, GCC): see CMakePresets.json. Any report fails the test.
@@ -54,6 +55,14 @@ test-tsan: deps
 test-kill: build
 	@cd $(BUILD) && SMARTTAXI_KILL_ROUNDS=$(KILL_ROUNDS) SMARTTAXI_SWEEP_KILL_ROUNDS=$(SWEEP_KILL_ROUNDS) \
 	  ctest --output-on-failure -V -R KillResume
+
+# A real Slurm cluster on this machine (scripts/test-cluster.sh, root): munged, slurmctld and
+# slurmd started in a temporary folder, a sweep submitted as a 4-task job array with its merge
+# job and checked run for run against one process, a task cancelled and resubmitted; the daemons
+# stopped at the end. CLUSTER_SWEEP=800 runs the 800-run sweep instead of the small one.
+CLUSTER_SWEEP ?= ci
+test-cluster: build
+	@CLUSTER_SWEEP=$(CLUSTER_SWEEP) ./scripts/test-cluster.sh $(BUILD)/bin/smart-taxi
 
 # libFuzzer targets (fuzz/): built with clang in build-fuzz/, each run FUZZ_SECONDS seconds from a
 # random seed (exploring), FUZZ_JOBS of them at a time.

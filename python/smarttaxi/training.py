@@ -94,8 +94,10 @@ def evaluate(q_or_policy, env=None) -> dict[str, Any]:
     return _core.evaluate(a.astype(np.int64), *_env_args(env))
 
 
-def algorithms() -> list[dict[str, str]]:
-    """The registered algorithms: name, description and kind (learning agent, planner, heuristic)."""
+def algorithms() -> list[dict[str, Any]]:
+    """The registered algorithms: name, description, kind (learning agent, planner, heuristic) and
+    params (the registry's parameters: name, help, default, range as help texts show it, own, and
+    min/max for the algorithm's own parameters)."""
     return _core.algorithms()
 
 

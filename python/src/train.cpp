@@ -278,6 +278,20 @@ void bind_train(py::module_& m) {
       d["name"] = a->name;
       d["description"] = a->description;
       d["kind"] = algo_kind_name(a->kind);
+      // The registry's parameters (smarttaxi.optuna builds search spaces from them).
+      py::list params;
+      for (const ParamInfo& p : a->params) {
+        py::dict q;
+        q["name"] = p.name;
+        q["help"] = p.help;
+        q["default"] = p.default_text;
+        q["range"] = p.range;
+        q["own"] = p.own;
+        q["min"] = p.min;
+        q["max"] = p.max;
+        params.append(q);
+      }
+      d["params"] = params;
       out.append(d);
     }
     return out;
