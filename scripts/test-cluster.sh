@@ -203,8 +203,9 @@ submit() {  # db, out: submits the sweep; sets array_id and merge_id
   [ -n "$array_id" ] && [ -n "$merge_id" ] || fail "no job ids in the submission's output"
 }
 compare() {  # db: the merged store equals the reference, run for run
-  "$python" "$repo/scripts/store_digest.py" --compare "$1" "$work/ref.db" "$name" "$runs" | sed 's/^/   /'
-  [ "${PIPESTATUS[0]}" -eq 0 ] || fail "the merged store $1 differs from the one-process sweep"
+  if ! "$python" "$repo/scripts/store_digest.py" --compare "$1" "$work/ref.db" "$name" "$runs" | sed 's/^/   /'; then
+    fail "the merged store $1 differs from the one-process sweep"
+  fi
 }
 work="$tmp/work"
 cd "$work"
@@ -212,7 +213,8 @@ cd "$work"
 # --- the reference: the same sweep in one process ---------------------------------------------
 say "the sweep in one process: ${sweep[*]} ($runs runs)"
 t0=$SECONDS
-"$bin" sweep "${sweep[@]}" --name "$name" --db ref.db --out ref --no-plots -q | head -1 | sed 's/^/   /'
+"$bin" sweep "${sweep[@]}" --name "$name" --db ref.db --out ref --no-plots -q >ref.out
+head -1 ref.out | sed 's/^/   /'
 t_ref=$((SECONDS - t0))
 
 # --- the same sweep through Slurm -------------------------------------------------------------
@@ -225,7 +227,7 @@ job_table "$array_id" "$merge_id"
 for s in $(job_states "$array_id") $(job_states "$merge_id"); do
   [ "$s" = COMPLETED ] || { tail -5 cluster/slurm/logs/*.log >&2; fail "a job ended $s (logs above)"; }
 done
-sed 's/^/   merge log: /' cluster/slurm/logs/merge-job"$merge_id".log | head -3
+head -3 cluster/slurm/logs/merge-job"$merge_id".log | sed 's/^/   merge log: /'
 compare main.db
 say "Slurm sweep: array job $array_id and merge job $merge_id in $t_cluster s (one process: $t_ref s)"
 
