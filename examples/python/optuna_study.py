@@ -15,7 +15,7 @@ ones early. Each search's best setting is printed beside the grid's, with how ma
 to come within 1% of the grid's best.
 
     PYTHONPATH=build/python /usr/bin/python3 examples/python/optuna_study.py [--algo sarsa]
-        [--episodes 600] [--workers 2] [--out DIR]
+        [--episodes 1500] [--workers 2] [--out DIR]
 """
 
 import argparse
@@ -23,6 +23,7 @@ import itertools
 import multiprocessing
 import pathlib
 import tempfile
+import warnings
 
 import optuna
 
@@ -38,7 +39,7 @@ def objective(args):
 
 
 def label(params):
-    return " ".join(f"{k}={v:.3g}" for k, v in params.items())
+    return " ".join(f"{k}={params[k]:.3g}" for k in GRID if k in params)
 
 
 def grid_search(args):
@@ -49,7 +50,14 @@ def grid_search(args):
     return points, scores, best
 
 
+def quiet():
+    """Optuna's per-trial log lines off, and its note that JournalStorage is new in 3.1."""
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+
+
 def worker(study_name, journal, rank, args, trials):
+    quiet()
     storage = optuna.storages.JournalStorage(optuna.storages.JournalFileStorage(journal))
     study = optuna.load_study(study_name=study_name, storage=storage,
                               sampler=optuna.samplers.TPESampler(seed=args.seed + rank, n_startup_trials=4),
@@ -71,7 +79,7 @@ def report(name, study, target, direction):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--algo", default="sarsa")
-    ap.add_argument("--episodes", type=int, default=600)
+    ap.add_argument("--episodes", type=int, default=1500)
     ap.add_argument("--trials", type=int, default=0, help="trials per study (default: the grid's size)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
@@ -79,7 +87,7 @@ def main():
     args = ap.parse_args()
     out = pathlib.Path(args.out or tempfile.mkdtemp(prefix="smarttaxi-optuna-"))
     out.mkdir(parents=True, exist_ok=True)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    quiet()
 
     points, scores, best = grid_search(args)
     target = scores[best]

@@ -7,6 +7,7 @@ import os
 import pathlib
 import subprocess
 import sys
+import warnings
 
 import pytest
 
@@ -87,6 +88,8 @@ def test_the_example_runs_sqlite_and_a_journal_with_two_workers(tmp_path):
     assert "TPE, SQLite, 1 process: best alpha=" in out, out
     assert "TPE, journal file, 2 processes: best alpha=" in out, out
     assert (tmp_path / "study.db").exists() and (tmp_path / "journal.log").exists()
-    storage = optuna.storages.JournalStorage(optuna.storages.JournalFileStorage(str(tmp_path / "journal.log")))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        storage = optuna.storages.JournalStorage(optuna.storages.JournalFileStorage(str(tmp_path / "journal.log")))
     study = optuna.load_study(study_name="smarttaxi-sarsa", storage=storage)
     assert len(study.trials) >= 6
