@@ -235,11 +235,11 @@ TEST_F(ClusterCliTest, DryRunWritesJobScriptsThatRunTheSweepAndMergeIt) {
   const std::string s = read_text(sweep);
   const std::string m = read_text(merge);
   for (const char* line : {"#SBATCH --array=0-2%2\n", "#SBATCH --partition=short\n", "#SBATCH --time=0:30:00\n",
-                           "#SBATCH --cpus-per-task=1\n", "shard-%a-job%A.log\n"}) {
+                           "#SBATCH --cpus-per-task=2\n", "shard-%a-job%A.log\n"}) {
     EXPECT_NE(s.find(line), std::string::npos) << line << " in\n" << s;
   }
   EXPECT_NE(s.find(" --name g --out "), std::string::npos) << s;
-  EXPECT_NE(s.find(" --shards 3 --jobs 1 --quiet"), std::string::npos) << s;
+  EXPECT_NE(s.find(" --shards 3 --jobs 2 --quiet"), std::string::npos) << s;  // -j 2: two CPUs per task
   for (const char* gone : {"--submit", "--dry-run", "--max-concurrent", "--partition short", "-j 2"}) {
     EXPECT_EQ(s.substr(s.find("exec ")).find(gone), std::string::npos) << gone << " in the task's command:\n" << s;
   }
