@@ -8,7 +8,7 @@ runs in its own order (the sweep's); TPE gets the same 80 runs, with and without
 several sampler seeds (its result depends on them). A pruned trial counts as a run (it costs part of
 one). One process, in memory.
 
-    PYTHONPATH=build/python /usr/bin/python3 bench/python/bench_optuna.py [--episodes 1000] [--tpe-seeds 3]
+    PYTHONPATH=build/python /usr/bin/python3 bench/python/bench_optuna.py [--episodes 2000] [--tpe-seeds 5]
 """
 
 import argparse
@@ -26,8 +26,8 @@ GRID = {"alpha": [0.1, 0.3, 0.5, 0.7, 0.9], "gamma": [0.9, 0.95, 0.99, 1.0], "ep
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--algo", default="sarsa")
-    ap.add_argument("--episodes", type=int, default=1000)
-    ap.add_argument("--tpe-seeds", type=int, default=3)
+    ap.add_argument("--episodes", type=int, default=2000)
+    ap.add_argument("--tpe-seeds", type=int, default=5)
     args = ap.parse_args()
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     space = {k: ("float", min(v), max(v), False) for k, v in GRID.items()}
@@ -40,7 +40,7 @@ def main():
     target = scores[best]
     budget = len(points)
     n_grid = so.runs_to_within(scores, target, "maximize")
-    print(f"grid: {budget} runs in {time.perf_counter() - t0:.1f} s, best {points[best]} exact return {target:.4f}; "
+    print(f"grid: {budget} runs of {args.algo}, {args.episodes} episodes, in {time.perf_counter() - t0:.1f} s, best {points[best]} exact return {target:.4f}; "
           f"within 1% after {n_grid} runs")
 
     for prune in (False, True):
@@ -58,9 +58,9 @@ def main():
             bests.append(study.best_value)
         shown = ", ".join(str(n) if n else "never" for n in found)
         hit = [n for n in found if n]
-        print(f"TPE{' + median pruning' if prune else ''}: within 1% of the grid's best after {shown} runs "
-              f"(seeds 0-{args.tpe_seeds - 1}; median {statistics.median(hit) if hit else 'never'}), best "
-              f"{max(bests):.4f}, {statistics.median(secs):.1f} s per study")
+        print(f"TPE{' + median pruning' if prune else ''}, {budget} trials: runs to within 1% of the grid's best: {shown} "
+              f"(sampler seeds 0-{args.tpe_seeds - 1}; {len(hit)} of {len(found)} got there), best exact return "
+              f"{max(bests):.4f} (median {statistics.median(bests):.4f}), {statistics.median(secs):.1f} s per study")
 
 
 if __name__ == "__main__":
