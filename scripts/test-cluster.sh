@@ -135,9 +135,16 @@ daemon_logs() {
   local f
   for f in "$tmp"/log/*; do
     echo "--- $f (errors and last lines)"
-    grep -iE 'error|fatal|fail' "$f" | tail -5
-    tail -3 "$f"
+    { grep -iE 'error|fatal|fail' "$f" | tail -5; tail -3 "$f"; } || true
   done
+}
+# The line of the daemons' logs that says why (a fatal error first; not the harmless pmix and
+# MailProg complaints of a minimal install).
+log_reason() {
+  local files=("$tmp"/log/*) r
+  r=$(grep -hiE 'fatal' "${files[@]}" 2>/dev/null | tail -1 || true)
+  [ -n "$r" ] || r=$(grep -hiE 'error' "${files[@]}" 2>/dev/null | grep -v -e pmix -e MailProg | tail -1 || true)
+  echo "${r:-no error in the logs}"
 }
 start_daemon() {  # name, command...: in the foreground of a background job, so its pid is ours
   local what=$1
@@ -145,7 +152,10 @@ start_daemon() {  # name, command...: in the foreground of a background job, so 
   "$@" >"$tmp/log/$what.out" 2>&1 &
   pids+=($!)
   sleep 0.5
-  kill -0 $! 2>/dev/null || { daemon_logs >&2; fail "$what did not start: $(tail -1 "$tmp/log/$what.out" "$tmp/log/$what.log" 2>/dev/null | grep -v '^==' | grep . | tail -1)"; }
+  if ! kill -0 $! 2>/dev/null; then
+    daemon_logs >&2
+    fail "$what did not start: $(log_reason)"
+  fi
 }
 t0=$SECONDS
 start_daemon munged /usr/sbin/munged --foreground --force --socket="$tmp/munge/munge.socket" --key-file="$tmp/munge/munge.key" \
@@ -160,8 +170,7 @@ for _ in $(seq 1 150); do
 done
 if [ "$state" != idle ]; then
   daemon_logs >&2
-  reason=$(grep -hiE 'error|fatal' "$tmp"/log/*.log "$tmp"/log/*.out 2>/dev/null | grep -v pmix | tail -1)
-  fail "the node did not become idle in 30 s (state '${state:-none}'): ${reason:-see the logs above}"
+  fail "the node did not become idle in 30 s (state '${state:-none}'): $(log_reason)"
 fi
 say "munged, slurmctld, slurmd up (pids ${pids[*]}), node idle after $((SECONDS - t0)) s"
 sinfo
