@@ -11,6 +11,12 @@ namespace smarttaxi {
 
 /// The CRC-32 of `bytes`, continuing from `crc` (the value for the bytes before; 0 to start),
 /// like zlib's `crc32(crc, bytes, size)`: crc32(b, crc32(a)) == crc32(a + b).
+/// Uses carry-less multiplication where the CPU has it (x86-64 PCLMULQDQ), else tables.
 std::uint32_t crc32(std::string_view bytes, std::uint32_t crc = 0) noexcept;
+
+namespace detail {
+/// crc32 by the tables alone, whatever the CPU (for the tests: both give the same value).
+std::uint32_t crc32_portable(std::string_view bytes, std::uint32_t crc = 0) noexcept;
+}  // namespace detail
 
 }  // namespace smarttaxi

@@ -1,6 +1,7 @@
 // The core's CRC-32 (smarttaxi/crc32.hpp) is zlib's: the standard check value, and zlib's crc32
-// on random buffers of every length up to 300 and a few large ones, whole and in pieces, so
-// binary files written while the library used zlib still read.
+// on random buffers of every length up to 300 and a few large ones, whole and in pieces, at
+// every alignment, by the folding path and by the tables alone, so binary files written while
+// the library used zlib still read.
 #include <gtest/gtest.h>
 
 #include <zlib.h>
@@ -39,9 +40,27 @@ TEST(Crc32, MatchesZlibOnRandomBuffers) {
     // Continuing from the CRC of a prefix, as zlib's first argument does.
     EXPECT_EQ(crc32(all.substr(cut), crc32(all.substr(0, cut))), zlib_crc(bytes)) << "length " << n << " cut " << cut;
     EXPECT_EQ(crc32(all, 0x12345678U), zlib_crc(bytes, 0x12345678U)) << "length " << n;
+    EXPECT_EQ(detail::crc32_portable(bytes), zlib_crc(bytes)) << "length " << n;
+    EXPECT_EQ(detail::crc32_portable(all.substr(cut), detail::crc32_portable(all.substr(0, cut))), zlib_crc(bytes))
+        << "length " << n << " cut " << cut;
   };
   for (std::size_t n = 0; n <= 300; ++n) check(n);
-  for (std::size_t n : {4096U, 65537U, 1000003U}) check(n);
+  for (std::size_t n : {1023U, 4096U, 27121U, 65537U, 1000003U}) check(n);
+}
+
+TEST(Crc32, MatchesZlibAtEveryAlignment) {
+  FastRng rng(7);
+  std::string bytes(2000, '\0');
+  for (char& c : bytes) c = static_cast<char>(rng.next_u64() & 0xFF);
+  const std::string_view all(bytes);
+  for (std::size_t off = 0; off < 16; ++off) {
+    for (std::size_t n : {0U, 1U, 15U, 63U, 64U, 65U, 79U, 80U, 127U, 128U, 129U, 1000U, 1983U}) {
+      const std::string_view b = all.substr(off, n);
+      ASSERT_EQ(crc32(b), zlib_crc(b)) << "offset " << off << " length " << n;
+      ASSERT_EQ(detail::crc32_portable(b), zlib_crc(b)) << "offset " << off << " length " << n;
+      ASSERT_EQ(crc32(b, 0xFFFFFFFFU), zlib_crc(b, 0xFFFFFFFFU)) << "offset " << off << " length " << n;
+    }
+  }
 }
 
 }  // namespace
