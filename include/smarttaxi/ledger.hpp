@@ -19,7 +19,9 @@
 /// * Operating cost: `cost_per_move` for every move action (0..3), with or without a passenger.
 #pragma once
 
+#include <charconv>
 #include <cstdint>
+#include <cstring>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -174,5 +176,46 @@ void append_ledger_csv_row(std::string& out, const TripRecord& r);
 /// Writes `c` as format_dollars writes it ("-1.05", "12.30") at `p` (room for 24 characters);
 /// returns the end.
 char* write_dollars(char* p, Cents c);
+
+namespace detail {
+/// "00" to "99".
+inline constexpr char kTwoDigits[] =
+    "00010203040506070809101112131415161718192021222324252627282930313233343536373839"
+    "40414243444546474849505152535455565758596061626364656667686970717273747576777879"
+    "8081828384858687888990919293949596979899";
+}  // namespace detail
+
+/// Writes `v` in decimal as std::to_chars does at `p` (room for 20 characters); returns the
+/// end. Fast for the small numbers of the logs' rows (steps, cells, cents).
+inline char* write_uint(char* p, std::uint64_t v) {
+  if (v < 100) {
+    if (v < 10) {
+      *p = static_cast<char>('0' + v);
+      return p + 1;
+    }
+    std::memcpy(p, detail::kTwoDigits + 2 * v, 2);
+    return p + 2;
+  }
+  if (v < 10000) {
+    const std::uint64_t hi = v / 100, lo = v % 100;
+    if (hi < 10) {
+      *p++ = static_cast<char>('0' + hi);
+    } else {
+      std::memcpy(p, detail::kTwoDigits + 2 * hi, 2);
+      p += 2;
+    }
+    std::memcpy(p, detail::kTwoDigits + 2 * lo, 2);
+    return p + 2;
+  }
+  return std::to_chars(p, p + 20, v).ptr;
+}
+/// The same for a signed value.
+inline char* write_int(char* p, long long v) {
+  if (v < 0) {
+    *p++ = '-';
+    return write_uint(p, 0ULL - static_cast<unsigned long long>(v));
+  }
+  return write_uint(p, static_cast<std::uint64_t>(v));
+}
 
 }  // namespace smarttaxi

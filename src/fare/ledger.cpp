@@ -115,11 +115,10 @@ char* write_dollars(char* p, Cents c) {
   // format_dollars: "{}{}.{:02d}" of the sign, the whole dollars and the cents.
   const unsigned long long a = c < 0 ? 0ULL - static_cast<unsigned long long>(c) : static_cast<unsigned long long>(c);
   if (c < 0) *p++ = '-';
-  p = std::to_chars(p, p + 21, a / 100).ptr;
+  p = write_uint(p, a / 100);
   *p++ = '.';
-  *p++ = static_cast<char>('0' + (a % 100) / 10);
-  *p++ = static_cast<char>('0' + a % 10);
-  return p;
+  std::memcpy(p, detail::kTwoDigits + 2 * (a % 100), 2);
+  return p + 2;
 }
 
 void append_ledger_csv_row(std::string& out, const TripRecord& r) {
@@ -128,7 +127,7 @@ void append_ledger_csv_row(std::string& out, const TripRecord& r) {
   char buf[512];
   char* p = buf;
   auto num = [&](long long v) {
-    p = std::to_chars(p, p + 24, v).ptr;
+    p = write_int(p, v);
     *p++ = ',';
   };
   auto chr = [&](char c) {

@@ -1,6 +1,10 @@
 // Fares of hand-computed trips, the meter's rules and the ledger's reconciliation.
 #include <gtest/gtest.h>
 
+#include <charconv>
+#include <string_view>
+#include <vector>
+
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/fare.hpp"
@@ -145,6 +149,24 @@ TEST(Money, DollarsAndCents) {
   EXPECT_EQ(dollars_to_cents(0.7, "x"), 70);
   EXPECT_EQ(dollars_to_cents(3, "x"), 300);
   EXPECT_THROW(dollars_to_cents(0.701, "x"), Error);
+}
+
+// The logs' fast number writers give std::to_chars's and format_dollars's text.
+TEST(Money, FastWritersMatchToCharsAndFormatDollars) {
+  std::vector<long long> values;
+  for (long long v = -20100; v <= 20100; ++v) values.push_back(v);
+  for (long long v : {99999LL, 100000LL, 123456789LL, 9223372036854775807LL, -9223372036854775807LL - 1}) {
+    values.push_back(v);
+  }
+  for (long long v : values) {
+    char a[32], b[32];
+    const std::string_view fast(a, static_cast<std::size_t>(write_int(a, v) - a));
+    const std::string_view ref(b, static_cast<std::size_t>(std::to_chars(b, b + sizeof b, v).ptr - b));
+    ASSERT_EQ(fast, ref) << v;
+    if (v > -9223372036854775807LL) {
+      ASSERT_EQ(std::string_view(a, static_cast<std::size_t>(write_dollars(a, v) - a)), format_dollars(v)) << v;
+    }
+  }
 }
 
 TEST(FareMeter, TripWithWallBump) {
