@@ -38,6 +38,13 @@ inline constexpr std::uint32_t kBinFormatVersion = 5;
 
 /// Serializes header + payload into the file bytes.
 std::string encode_binfile(const BinHeader& header, std::string_view payload);
+/// encode_binfile in place, for a payload appended straight after the header: `out` becomes
+/// the header (with room for the payload's length) and the returned offset is where the payload
+/// starts; after appending the payload, end_binfile(out, offset) fills in its length and appends
+/// the CRC. The same bytes as encode_binfile, without copying the payload (`out`'s capacity is
+/// reused).
+std::size_t begin_binfile(std::string& out, const BinHeader& header);
+void end_binfile(std::string& out, std::size_t payload_at);
 
 /// Checks and splits file bytes. `what` names the file in messages. Throws smarttaxi::Error:
 /// "not a Smart Taxi file", "format version N is not supported", "is truncated",
@@ -64,6 +71,9 @@ std::vector<double> decode_qtable_csv(std::string_view text, const std::string& 
 /// Little helpers for payloads: append / read fixed-size little-endian values.
 class ByteWriter {
  public:
+  ByteWriter() = default;
+  /// Appends to `buffer` (its bytes kept, its capacity reused); release() gives it back.
+  explicit ByteWriter(std::string&& buffer) : bytes_(std::move(buffer)) {}
   template <class T>
   void put(const T& v) {
     static_assert(std::is_trivially_copyable_v<T>);
@@ -81,6 +91,8 @@ class ByteWriter {
     bytes_.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
   }
   const std::string& bytes() const { return bytes_; }
+  /// The bytes written, the writer left empty.
+  std::string release() { return std::move(bytes_); }
 
  private:
   std::string bytes_;

@@ -115,9 +115,11 @@ void for_each_metrics_row(const std::filesystem::path& path, const std::function
 void for_each_trip_row(const std::filesystem::path& path, const std::function<void(const TripRow&)>& f);
 
 /// The logs and checkpoints of a run training in its folder. Checkpoints between durable ones
-/// are written in place to checkpoint.bin.part (a few microseconds: replacing a file by a rename
-/// costs about 100 microseconds of the system's time on ext4); durable ones (flushed to disk) go
-/// to checkpoint.bin. A resume takes the newer of the two that is whole (resume_run).
+/// are written in place to checkpoint.bin.part, through a shared mapping of the file (a copy in
+/// memory, no system call: replacing a file by a rename costs about 100 microseconds of the
+/// system's time on ext4, a write of it a few); durable ones (flushed to disk) go to
+/// checkpoint.bin. A resume takes the newer of the two that is whole (resume_run). The logs'
+/// rows are written out at each checkpoint (the checkpoint counts them), else in batches.
 class RunWriter {
  public:
   /// Durable checkpoints (logs, checkpoint and folder flushed to disk) at most this far apart
@@ -174,8 +176,11 @@ class RunWriter {
   MetricsRowWriter rows_;
   std::chrono::steady_clock::time_point last_durable_;
   bool durable_once_ = false;
+  void unmap_slot();
   int slot_fd_ = -1;  // checkpoint.bin.part
   std::size_t slot_size_ = 0;
+  char* slot_map_ = nullptr;  // its shared mapping (slot_size_ bytes), if mapped
+  std::string bytes_;         // the last checkpoint's bytes (the buffer reused)
 };
 
 /// A run resumed from its folder: the session and its logs.

@@ -117,13 +117,18 @@ class TrainingSession {
   const EpisodeStats& stats() const;
   /// All episodes are done.
   bool finished() const { return episodes_done() >= config_.train.episodes; }
-  /// Wall time spent training in `run`, callbacks excluded (summed over a resumed run).
+  /// Wall time spent training in `run`, callbacks excluded (summed over a resumed run). The
+  /// first-optimal checks are timed whenever they run; the callbacks' time is estimated from a
+  /// random sample of about one episode in 32 (reading the clock after every episode would cost
+  /// about as much as the training of a short episode).
   double train_seconds() const;
 
   /// The checkpoint file bytes (binfile kind checkpoint, env id and sizes in the header), with
   /// where the run's logs stand (`logs.kept`: their rows must be one per episode and one per
   /// trip so far). Between episodes only.
   std::string checkpoint(const LogPositions& logs = {}) const;
+  /// The same bytes into `out` (its capacity reused: no allocation once it has room).
+  void checkpoint_to(std::string& out, const LogPositions& logs = {}) const;
   /// Restores a session from a checkpoint of a run with the same `config`, and where its logs
   /// stood (into `logs` if given). Throws smarttaxi::Error if the file is not a checkpoint of
   /// this run (env, sizes, algorithm, config) or is damaged.

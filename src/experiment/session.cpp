@@ -138,6 +138,15 @@ struct TrainingSession::Impl {
   std::int64_t first_optimal = -1;
   std::int64_t steps_to_optimal = -1;
   std::unique_ptr<GreedyOptimalityTracker> tracker;
+  bool rows_only = false;  // the algorithm's updates change the visited rows only
+  // Timing the caller's callbacks (which train_seconds leaves out) on a sample of the episodes:
+  // reading the clock costs about as much as a short episode's training here (30-100 ns on a
+  // VM). The callback of one episode in about 32, drawn at random (no aliasing with callers
+  // that do something every N episodes), is timed and stands for the episodes since the
+  // previously timed one; the tracker's checks are timed whenever they run.
+  std::uint64_t timing_rng = 0x5EED0F7157A11CEULL;
+  std::int64_t timing_left = 1;    // episodes until the next timed callback (this one included)
+  std::int64_t timing_weight = 1;  // episodes the next timed callback stands for
 
   Impl(const RunConfig& c, EnvVariant e)
       : env(std::move(e)),
@@ -145,7 +154,8 @@ struct TrainingSession::Impl {
         exploit(masks_for(env, c.agent.exploit)),
         agent(make_agent(c, std::visit([](const auto& x) { return x.num_states(); }, env), explore, exploit)),
         meter(geometry(env), c.tariff, FareMeter::History::none),
-        config_toml(to_toml(c)) {}
+        config_toml(to_toml(c)),
+        rows_only(find_algorithm(c.agent.algo).updates_visited_rows_only) {}
 };
 
 TrainingSession::TrainingSession(const RunConfig& config) : config_(config) {
@@ -218,13 +228,12 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
     o.agent_seed = std::nullopt;
   }
   using Clock = std::chrono::steady_clock;
-  Clock::duration in_callback{};
+  Clock::duration excluded{};  // the tracker's checks, and the callbacks as their sample estimates them
   const auto t0 = Clock::now();
   std::visit(
       [&](auto& env) {
         // Rows-only agents report each row they update, so the check looks at those again only.
         const bool tracking = im.check_every > 0 && im.first_optimal < 0;
-        const bool rows_only = find_algorithm(config_.agent.algo).updates_visited_rows_only;
         Metered metered(env, im.meter);
         im.agent->train(metered, o, [&](const EpisodeRecord& rec) {
           im.meter.end_episode();
@@ -234,31 +243,46 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
           m.cost = im.meter.episode().cost;
           m.weather = metered.start_weather();
           im.stats.add(rec);
-          const auto c0 = Clock::now();
-          if (im.check_every > 0 && im.first_optimal < 0 && (rec.episode + 1) % im.check_every == 0) {
-            if (!rows_only) im.tracker->touch_all();
+          if (im.check_every > 0 && im.first_optimal < 0 && (rec.episode + 1) % im.check_every == 0) [[unlikely]] {
+            const auto c0 = Clock::now();
+            if (!im.rows_only) im.tracker->touch_all();
             if (im.tracker->check(im.agent->q(), im.agent->exploit_masks())) {
               im.first_optimal = rec.episode;
               im.steps_to_optimal = im.stats.steps();
             }
+            excluded += Clock::now() - c0;
           }
-          const bool go = !keep_going || keep_going(m);
-          in_callback += Clock::now() - c0;
+          if (!keep_going) return true;
+          if (--im.timing_left > 0) [[likely]] return keep_going(m);
+          const auto c0 = Clock::now();
+          const bool go = keep_going(m);
+          excluded += (Clock::now() - c0) * im.timing_weight;
+          // The next stride: 1..63 episodes, uniform (mean 32).
+          im.timing_weight = im.timing_left = 1 + static_cast<std::int64_t>(splitmix64(im.timing_rng) % 63);
           return go;
-        }, tracking && rows_only ? im.tracker.get() : nullptr);
+        }, tracking && im.rows_only ? im.tracker.get() : nullptr);
       },
       im.env);
   im.seeded = true;
-  im.seconds += std::chrono::duration<double>(Clock::now() - t0 - in_callback).count();
+  // The estimate of the callbacks' time may exceed the wall time by chance (a slow callback
+  // standing for many): never below zero.
+  im.seconds += std::max(0.0, std::chrono::duration<double>(Clock::now() - t0 - excluded).count());
   return episodes_done() - o.first_episode;
 }
 
 std::string TrainingSession::checkpoint(const LogPositions& logs) const {
+  std::string out;
+  checkpoint_to(out, logs);
+  return out;
+}
+
+void TrainingSession::checkpoint_to(std::string& out, const LogPositions& logs) const {
   const Impl& im = *impl_;
   SMARTTAXI_CHECK(!logs.kept || (logs.metrics.rows == static_cast<std::uint64_t>(episodes_done()) &&
                                  logs.trips.rows == static_cast<std::uint64_t>(im.meter.cumulative().trips)));
   SMARTTAXI_CHECK(logs.kept || logs == LogPositions{});
-  ByteWriter w;
+  const std::size_t payload_at = begin_binfile(out, {BinKind::checkpoint, config_.env_id(), num_states(), kNumActions});
+  ByteWriter w(std::move(out));
   w.put_string(kCheckpointTag);
   w.put_string(im.config_toml);
   w.put(static_cast<std::uint8_t>(im.seeded));
@@ -274,7 +298,8 @@ std::string TrainingSession::checkpoint(const LogPositions& logs) const {
   w.put(logs.metrics.rows);
   w.put(logs.trips.bytes);
   w.put(logs.trips.rows);
-  return encode_binfile({BinKind::checkpoint, config_.env_id(), num_states(), kNumActions}, w.bytes());
+  out = w.release();
+  end_binfile(out, payload_at);
 }
 
 TrainingSession TrainingSession::resume(const RunConfig& config, std::string_view bytes, const std::string& what,

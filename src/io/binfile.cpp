@@ -60,19 +60,33 @@ void ByteReader::need_items(std::uint64_t count, std::size_t item_size) const {
   if (count > (bytes_.size() - pos_) / item_size) too_short();
 }
 
-std::string encode_binfile(const BinHeader& h, std::string_view payload) {
-  ByteWriter w;
-  std::string out(kMagic, sizeof kMagic);
+std::size_t begin_binfile(std::string& out, const BinHeader& h) {
+  out.assign(kMagic, sizeof kMagic);
+  ByteWriter w(std::move(out));
   w.put(kBinFormatVersion);
   w.put(static_cast<std::uint32_t>(h.kind));
   w.put_string(h.env_id);
   w.put(h.num_states);
   w.put(h.num_actions);
-  w.put(static_cast<std::uint64_t>(payload.size()));
-  out += w.bytes();
-  out.append(payload);
+  w.put(std::uint64_t{0});  // the payload's length, filled in by end_binfile
+  out = w.release();
+  return out.size();
+}
+
+void end_binfile(std::string& out, std::size_t payload_at) {
+  SMARTTAXI_CHECK(payload_at >= sizeof(std::uint64_t) && payload_at <= out.size());
+  const auto n = static_cast<std::uint64_t>(out.size() - payload_at);
+  std::memcpy(out.data() + payload_at - sizeof n, &n, sizeof n);
   const std::uint32_t c = crc(out);
   out.append(reinterpret_cast<const char*>(&c), sizeof c);
+}
+
+std::string encode_binfile(const BinHeader& h, std::string_view payload) {
+  std::string out;
+  out.reserve(sizeof kMagic + 40 + h.env_id.size() + payload.size());
+  const std::size_t at = begin_binfile(out, h);
+  out.append(payload);
+  end_binfile(out, at);
   return out;
 }
 

@@ -1,6 +1,7 @@
 #include "smarttaxi/run_folder.hpp"
 
 #include <fcntl.h>
+#include <sys/mman.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -141,7 +142,7 @@ void MetricsRowWriter::append(std::string& out, const EpisodeMetrics& m) {
   char buf[512];
   char* p = buf;
   auto num = [&](long long v) {
-    p = std::to_chars(p, p + 24, v).ptr;
+    p = write_int(p, v);
     *p++ = ',';
   };
   auto text = [&](std::string_view t) {
@@ -174,7 +175,7 @@ void MetricsRowWriter::append(std::string& out, const EpisodeMetrics& m) {
   p = write_dollars(p, m.fare - m.cost);
   *p++ = ',';
   text(m.weather >= 0 ? weather_name(weather_from_index(m.weather)) : "");
-  p = std::to_chars(p, p + 24, static_cast<long long>(r.start)).ptr;
+  p = write_uint(p, r.start);
   *p++ = '\n';
   out.append(buf, p);
 }
@@ -444,7 +445,13 @@ void write_all(int fd, const std::filesystem::path& path, std::string_view data)
   }
 }
 
-constexpr std::size_t kFlushBytes = 1 << 20;  // rows kept in memory before they are written out
+// Rows kept in memory before they are written out between batches of episodes (small enough to
+// be in the cache still when they are copied to the kernel: a 1 MB write costs about twice as
+// much per byte as a 256 KB one on the 2-core VM), and the most kept while an episode ends.
+constexpr std::size_t kFlushBytes = 256 << 10;
+constexpr std::size_t kMaxBufferBytes = 4 << 20;
+// Episodes trained between looks at the buffers when no checkpoint comes sooner.
+constexpr std::int64_t kBatchEpisodes = 1000;
 
 }  // namespace
 
@@ -463,16 +470,25 @@ RunWriter::RunWriter(RunWriter&& o) noexcept
       last_durable_(o.last_durable_),
       durable_once_(o.durable_once_),
       slot_fd_(o.slot_fd_),
-      slot_size_(o.slot_size_) {
+      slot_size_(o.slot_size_),
+      slot_map_(o.slot_map_),
+      bytes_(std::move(o.bytes_)) {
   o.metrics_.fd = -1;
   o.trips_.fd = -1;
   o.slot_fd_ = -1;
+  o.slot_map_ = nullptr;
 }
 
 RunWriter::~RunWriter() {
+  unmap_slot();
   for (int fd : {metrics_.fd, trips_.fd, slot_fd_}) {
     if (fd >= 0) ::close(fd);
   }
+}
+
+void RunWriter::unmap_slot() {
+  if (slot_map_ != nullptr) ::munmap(slot_map_, slot_size_);
+  slot_map_ = nullptr;
 }
 
 RunWriter RunWriter::start(const std::filesystem::path& dir) {
@@ -533,8 +549,9 @@ void RunWriter::append(const EpisodeMetrics& m, const std::vector<TripRecord>& t
     trips_.mark.bytes += trips_.buffer.size() - tb;
     trips_.mark.rows += trips.size();
   }
-  if (metrics_.buffer.size() >= kFlushBytes) write_out(metrics_);
-  if (trips_.buffer.size() >= kFlushBytes) write_out(trips_);
+  // Written out between batches (train); here only if the rows of a batch outgrow memory.
+  if (metrics_.buffer.size() >= kMaxBufferBytes) write_out(metrics_);
+  if (trips_.buffer.size() >= kMaxBufferBytes) write_out(trips_);
 }
 
 void RunWriter::write_out(Log& log) {
@@ -556,6 +573,7 @@ void RunWriter::cut_back() {
     if (l->fd >= 0 && !l->finished) (void)::ftruncate(l->fd, static_cast<off_t>(l->checkpointed));
   }
   if (slot_fd_ >= 0) {
+    unmap_slot();
     (void)::ftruncate(slot_fd_, 0);
     slot_size_ = 0;
   }
@@ -587,62 +605,80 @@ void RunWriter::checkpoint(const TrainingSession& session, bool durable) {
 void RunWriter::write_checkpoint(const TrainingSession& session, bool durable) {
   const auto now = std::chrono::steady_clock::now();
   durable = durable || !durable_once_ || now - last_durable_ >= kDurableEvery;
-  const std::string bytes = session.checkpoint(positions());
+  session.checkpoint_to(bytes_, positions());
   if (durable) {
     // The rows before the checkpoint that counts them.
     for (Log* log : {&metrics_, &trips_}) {
       if (::fdatasync(log->fd) != 0) file_error(log->part, "write", errno);
     }
-    write_file_atomic(dir_ / "checkpoint.bin", bytes);
+    write_file_atomic(dir_ / "checkpoint.bin", bytes_);
     last_durable_ = now;
     durable_once_ = true;
     metrics_.checkpointed = metrics_.mark.bytes;
     trips_.checkpointed = trips_.mark.bytes;
     return;
   }
-  // In place: a kill in the middle of it leaves a part that resume_run sees is not whole (it
-  // then takes checkpoint.bin).
+  // In place, through a shared mapping of the file (a copy in memory: no system call while the
+  // size stays the same, and every checkpoint of a run has the same size). What is copied is in
+  // the file for any process that reads it, and survives a kill of this one; a kill in the
+  // middle of the copy leaves a part that resume_run sees is not whole (it then takes
+  // checkpoint.bin).
   const std::filesystem::path slot = dir_ / "checkpoint.bin.part";
   if (slot_fd_ < 0) {
-    slot_fd_ = ::open(slot.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC, 0644);
+    slot_fd_ = ::open(slot.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
     if (slot_fd_ < 0) file_error(slot, "write", errno);
-    slot_size_ = static_cast<std::size_t>(-1);
+    slot_size_ = 0;
+    slot_map_ = nullptr;
   }
-  try {
-    std::string_view left = bytes;
-    auto offset = static_cast<off_t>(0);
-    while (!left.empty()) {
-      const ssize_t n = ::pwrite(slot_fd_, left.data(), left.size(), offset);
-      if (n < 0) {
-        if (errno == EINTR) continue;
-        file_error(slot, "write", errno);
+  if (slot_map_ == nullptr || bytes_.size() != slot_size_) {
+    unmap_slot();
+    // The room is taken now (a full disk is an error here, not a fault when the mapping is
+    // written to).
+    if (::ftruncate(slot_fd_, static_cast<off_t>(bytes_.size())) != 0) file_error(slot, "write", errno);
+    slot_size_ = bytes_.size();
+    const int err = ::posix_fallocate(slot_fd_, 0, static_cast<off_t>(bytes_.size()));
+    if (err != 0 && err != EOPNOTSUPP && err != EINVAL) file_error(slot, "write", err);
+    void* map = ::mmap(nullptr, bytes_.size(), PROT_READ | PROT_WRITE, MAP_SHARED, slot_fd_, 0);
+    if (map == MAP_FAILED || err != 0) {
+      // No mapping (or no way to take the room ahead): written with pwrite.
+      if (map != MAP_FAILED) ::munmap(map, bytes_.size());
+      std::string_view left = bytes_;
+      auto offset = static_cast<off_t>(0);
+      while (!left.empty()) {
+        const ssize_t n = ::pwrite(slot_fd_, left.data(), left.size(), offset);
+        if (n < 0) {
+          if (errno == EINTR) continue;
+          file_error(slot, "write", errno);
+        }
+        left.remove_prefix(static_cast<std::size_t>(n));
+        offset += n;
       }
-      left.remove_prefix(static_cast<std::size_t>(n));
-      offset += n;
+      return;
     }
-    if (bytes.size() != slot_size_) {
-      if (::ftruncate(slot_fd_, static_cast<off_t>(bytes.size())) != 0) file_error(slot, "write", errno);
-      slot_size_ = bytes.size();
-    }
-  } catch (const Error&) {
-    // Not whole: emptied by cut_back (checkpoint.bin is the one to resume from).
-    throw;
+    slot_map_ = static_cast<char*>(map);
   }
+  std::memcpy(slot_map_, bytes_.data(), bytes_.size());
 }
 
 std::int64_t RunWriter::train(TrainingSession& session, std::int64_t max_episodes,
                               const std::function<bool(const EpisodeMetrics&)>& keep_going) {
   const std::int64_t every = session.config().checkpoint_every;
-  std::int64_t done = 0;
   bool go = true;
+  const std::function<bool(const EpisodeMetrics&)> each = [&](const EpisodeMetrics& m) {
+    append(m, session.meter().episode_trips());
+    go = !keep_going || keep_going(m);
+    return go;
+  };
+  std::int64_t done = 0;
   while (go && done < max_episodes && !session.finished()) {
-    const std::int64_t n = every > 0 ? std::min<std::int64_t>(every, max_episodes - done) : max_episodes - done;
-    done += session.run_while(n, [&](const EpisodeMetrics& m) {
-      append(m, session.meter().episode_trips());
-      go = !keep_going || keep_going(m);
-      return go;
-    });
-    if (every > 0) checkpoint(session, false);
+    const std::int64_t n = std::min<std::int64_t>(every > 0 ? every : kBatchEpisodes, max_episodes - done);
+    done += session.run_while(n, each);
+    if (every > 0) {
+      checkpoint(session, false);
+    } else {
+      if (metrics_.buffer.size() >= kFlushBytes) write_out(metrics_);
+      if (trips_.buffer.size() >= kFlushBytes) write_out(trips_);
+    }
   }
   return done;
 }
@@ -658,6 +694,7 @@ void RunWriter::finish() {
     log->finished = true;
   }
   if (slot_fd_ >= 0) {
+    unmap_slot();
     ::close(slot_fd_);
     slot_fd_ = -1;
   }
