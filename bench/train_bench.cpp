@@ -1,7 +1,8 @@
 // Training throughput: env steps per second of the episode runner with SARSA, Q-learning and
 // Dyna-Q (50 planning updates per step) on the default Taxi-v3 table, one core, and of a minimal
 // hand-written SARSA loop on the same table as the reference for what this machine can do; and
-// of the whole `train` path for Q-learning (BM_Train_QLearning_Run).
+// of the whole `train` path for Q-learning (BM_Train_QLearning_Run) and of its session's loop
+// alone (BM_Train_QLearning_Session).
 #include <benchmark/benchmark.h>
 #include <stdlib.h>
 
@@ -89,6 +90,23 @@ void BM_Train_QLearning_Run(benchmark::State& state) {
   std::filesystem::remove_all(dir, ec);
 }
 
+// The session's own training loop, what BM_Train_QLearning_Run costs without its records: the
+// tuned Q-learning preset through TrainingSession::run (the agent behind the registry's Learner,
+// every step shown to the fare meter), no callback, no first-optimal tracking, no logs or
+// checkpoints. BM_Train_QLearning_Session / BM_Train_QLearning is what the session's loop costs;
+// BM_Train_QLearning_Run / BM_Train_QLearning_Session what the records cost.
+void BM_Train_QLearning_Session(benchmark::State& state) {
+  RunConfig c;
+  const Preset p = tuned_preset("q-learning");
+  c.agent = p.agent;
+  c.train = p.train;
+  c.train.episodes = 1'000'000'000;
+  TrainingSession session(c);
+  for (auto _ : state) session.run(100);
+  benchmark::DoNotOptimize(session.q().values().data());
+  state.SetItemsProcessed(session.stats().steps());
+}
+
 void BM_Train_DynaQ50(benchmark::State& state) {
   AgentConfig c = tuned_preset("dyna-q").agent;
   c.planning_steps = 50;
@@ -154,6 +172,7 @@ BENCHMARK(BM_Train_SarsaTuned);
 BENCHMARK(BM_Train_MinimalSarsa);
 BENCHMARK(BM_Train_QLearning);
 BENCHMARK(BM_Train_QLearning_Run)->Arg(100)->Arg(0);
+BENCHMARK(BM_Train_QLearning_Session);
 BENCHMARK(BM_Train_DynaQ50);
 
 }  // namespace
