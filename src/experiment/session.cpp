@@ -315,7 +315,8 @@ TrainingSession TrainingSession::resume(const RunConfig& config, std::string_vie
   ByteReader r(payload, what);
   if (r.get_string() != kCheckpointTag) throw Error(fmt::format("{} is a checkpoint of another format", what));
   Impl& im = *s.impl_;
-  if (r.get_string() != im.config_toml) throw Error(fmt::format("{} was written by a run with another config", what));
+  if (r.get_string() != im.config_toml) throw Error(fmt::format("{} was written by a run with another config (or by an older smart-taxi, whose config text differs): "
+                            "train it anew under another --out", what));
   const auto seeded = r.get<std::uint8_t>();
   if (seeded > 1) throw Error(fmt::format("{} is corrupt (seeded flag)", what));
   im.seeded = seeded != 0;
