@@ -38,6 +38,18 @@ BatchOutputDir::BatchOutputDir(const std::string& out, const std::string& defaul
 
 BatchOutputDir::~BatchOutputDir() {
   std::error_code ec;
+  // A folder made for the batch that holds nothing but lock files (nothing was written): removed.
+  if (made_) {
+    bool only_locks = true;
+    std::vector<std::filesystem::path> locks;
+    for (const auto& e : std::filesystem::directory_iterator(path_, ec)) {
+      if (e.path().filename().string().rfind(".lock", 0) != 0) only_locks = false;
+      locks.push_back(e.path());
+    }
+    if (only_locks && !ec) {
+      for (const auto& p : locks) std::filesystem::remove(p, ec);
+    }
+  }
   if (made_ && std::filesystem::is_empty(path_, ec) && !ec) std::filesystem::remove(path_, ec);
 }
 

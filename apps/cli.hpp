@@ -97,7 +97,9 @@ void add_eval(CLI::App& app);
 void add_solve(CLI::App& app);
 /// `play` (apps/cmd_play.cpp).
 void add_play(CLI::App& app);
-/// `runs` (apps/cmd_runs.cpp).
+/// `runs` and `runs rm` (apps/cmd_runs.cpp).
 void add_runs(CLI::App& app);
+/// `store check` and `store vacuum` (apps/cmd_runs.cpp).
+void add_store(CLI::App& app);
 
 }  // namespace smarttaxi::cli

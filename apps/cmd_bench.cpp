@@ -34,6 +34,8 @@ struct LearningFlags {
   std::uint64_t seed_offset = 0;
   bool json = false;
   bool no_rainy = false;
+  bool algos_given = false;        // --algos was given
+  bool rainy_algos_given = false;  // --rainy-algos was given
   std::string start_order = "env";
 };
 
@@ -341,7 +343,9 @@ void run_learning(const LearningFlags& f) {
   for (const std::string& n : split_list(f.algos)) entries.push_back(parse_entry(n, false));
   std::vector<Entry> rainy;
   if (!f.no_rainy) {
-    for (const std::string& n : split_list(f.rainy_algos)) {
+    // --algos alone names the algorithms of both parts (the learning ones in the rainy part).
+    const std::string& names = f.algos_given && !f.rainy_algos_given ? f.algos : f.rainy_algos;
+    for (const std::string& n : split_list(names)) {
       Entry e = parse_entry(n, true);
       if (!is_learning_algo(e.preset.agent.algo)) continue;
       rainy.push_back(std::move(e));
@@ -400,9 +404,12 @@ CLI::App* add_bench(CLI::App& app) {
           "\n"
       "Example:\n  smart-taxi bench learning --seeds 10 --algos dyna-q,q-learning --json");
   learning->add_option("--seeds", f->seeds, "Seeds per algorithm (env seed i, agent seed 1000+i)")->capture_default_str();
-  learning->add_option("--algos", f->algos, "Comma-separated entries for the deterministic table")->capture_default_str();
-  learning->add_option("--rainy-algos", f->rainy_algos, "Comma-separated entries for the rainy tables")
-      ->capture_default_str();
+  CLI::Option* algos_opt =
+      learning->add_option("--algos", f->algos, "Comma-separated entries for the deterministic table (and, without "
+                                                "--rainy-algos, the learning ones of them for the rainy tables)")
+          ->capture_default_str();
+  CLI::Option* rainy_opt = learning->add_option("--rainy-algos", f->rainy_algos, "Comma-separated entries for the rainy tables")
+                               ->capture_default_str();
   learning->add_option("--episodes", f->episodes, "Override every preset's episode budget (0 = preset's)");
   learning->add_option("--seed-offset", f->seed_offset,
                        "First seed: run i uses env seed OFFSET+i and agent seed 1000+OFFSET+i (to check a preset on seeds it "
@@ -411,7 +418,11 @@ CLI::App* add_bench(CLI::App& app) {
   learning->add_flag("--no-rainy", f->no_rainy, "Skip the rainy runs");
   learning->add_option("--start-order", f->start_order, kStartOrderHelp)->check(start_order_check());
   learning->add_flag("--json", f->json, "One JSON object per algorithm per line instead of the table");
-  learning->callback([f] { run_learning(*f); });
+  learning->callback([f, algos_opt, rainy_opt] {
+    f->algos_given = algos_opt->count() > 0;
+    f->rainy_algos_given = rainy_opt->count() > 0;
+    run_learning(*f);
+  });
   return bench;
 }
 

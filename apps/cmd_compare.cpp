@@ -15,7 +15,9 @@
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/batch.hpp"
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/plot.hpp"
 #include "smarttaxi/progress.hpp"
+#include "smarttaxi/run_lock.hpp"
 
 namespace smarttaxi::cli {
 
@@ -62,8 +64,12 @@ int compare_main(const CompareOpts& o) {
       runs.push_back(std::move(r));
     }
   }
+  if (!o.no_plots) require_gnuplot("compare");
   const BatchOutputDir out_dir(o.out, group);
   const fs::path& dir = out_dir.path();
+  // One writer per batch folder, before anything is written (two compares of one --name started
+  // together: the second is refused here, in one line).
+  const FolderLock lock(dir, g_command_line);
   std::unique_ptr<Store> store;
   if (!o.no_db) store = std::make_unique<Store>(o.db);
 
@@ -73,6 +79,7 @@ int compare_main(const CompareOpts& o) {
   bo.kind = "compare";
   bo.keep_returns = !o.no_plots;
   bo.command_line = g_command_line;
+  bo.folder = fs::absolute(dir).lexically_normal().string();
   if (store) check_stored_runs(runs, *store);
   Progress progress(static_cast<std::int64_t>(runs.size()), "compare", "runs", !o.quiet);
   const auto t0 = std::chrono::steady_clock::now();

@@ -41,8 +41,9 @@ void eval_main(const EvalOpts& o) {
   RunSummary s;
   s.exact = assess_policy(c, mdp, run.policy, 0);
 
-  // Sampled episodes on the real env, watched by the fare meter.
-  FareMeter meter(run_geometry(env), c.tariff);
+  // Sampled episodes on the real env, watched by the fare meter (its totals only: a ledger of
+  // every trip would grow with the episodes).
+  FareMeter meter(run_geometry(env), c.tariff, FareMeter::History::none);
   const SampledEstimate est = std::visit(
       [&](auto& e) {
         Metered metered(e, meter);

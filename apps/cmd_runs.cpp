@@ -16,6 +16,7 @@
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/format.hpp"
 #include "smarttaxi/run_config.hpp"
+#include "smarttaxi/run_lock.hpp"
 #include "smarttaxi/store.hpp"
 
 namespace smarttaxi::cli {
@@ -25,12 +26,35 @@ namespace {
 struct RunsOpts {
   std::string db = kDefaultDb;
   std::string group;
+  std::string kind;
+  std::string status;
+  std::int64_t limit = 0;
   bool csv = false;
+  std::vector<std::string> remove;  // runs rm NAME...
 };
+
+// What a run's status is now: "running" in the store but the lock of its folder is free means
+// its process died (SIGKILL, a crash, a power cut): "stale".
+std::string shown_status(const RunRecord& r) {
+  if (r.status == "running" && !r.folder.empty()) {
+    std::error_code ec;
+    if (!std::filesystem::is_directory(r.folder, ec) || !FolderLock::held(r.folder)) return "stale";
+  }
+  return r.status;
+}
+
+Store open_existing(const std::string& db) {
+  std::error_code ec;
+  if (!std::filesystem::exists(db, ec)) {
+    throw Error(fmt::format("no store at {} (train a run first, or choose one with --db)", db));
+  }
+  return Store(db);
+}
 
 // What a row shows, taken from the record, its config and its summary.
 struct RunRow {
   const RunRecord* rec = nullptr;
+  std::string status;                    // the store's, or "stale"
   std::string env;                       // "" if the config cannot be read
   std::optional<std::int64_t> episodes;  // finished runs: episodes trained
   std::optional<double> exact, optimum;  // the greedy policy's exact return and the optimum
@@ -40,6 +64,7 @@ struct RunRow {
 RunRow describe(const RunRecord& r) {
   RunRow row;
   row.rec = &r;
+  row.status = shown_status(r);
   try {
     RunConfig c;
     apply_toml(c, r.config_toml, "the stored config");
@@ -93,7 +118,7 @@ void print_csv(const std::vector<RunRow>& rows) {
         r.algo,
         w.env,
         r.seed,
-        r.status,
+        w.status,
         w.episodes ? std::to_string(*w.episodes) : "",
         opt_number(w.exact),
         opt_number(w.optimum),
@@ -120,7 +145,7 @@ void print_table(const std::vector<RunRow>& rows, const std::string& db) {
     if (w.exact && w.optimum) {
       exact = fmt::format("{:.3f} / {:.3f}{}", *w.exact, *w.optimum, w.optimal && *w.optimal ? " (optimal)" : "");
     }
-    cells.push_back({r.name, r.kind.empty() ? "-" : r.kind, r.algo, w.env.empty() ? "?" : w.env, r.seed, r.status,
+    cells.push_back({r.name, r.kind.empty() ? "-" : r.kind, r.algo, w.env.empty() ? "?" : w.env, r.seed, w.status,
                      w.episodes ? std::to_string(*w.episodes) : "-", exact,
                      r.status == "finished" ? format_seconds(r.wall_seconds) : "-", r.started_at});
   }
@@ -143,15 +168,23 @@ void print_table(const std::vector<RunRow>& rows, const std::string& db) {
 }
 
 void runs_main(const RunsOpts& o) {
-  std::error_code ec;
-  if (!std::filesystem::exists(o.db, ec)) {
-    throw Error(fmt::format("no store at {} (train a run first, or choose one with --db)", o.db));
-  }
-  Store store(o.db);
-  const std::vector<RunRecord> runs = store.list_runs(o.group);
+  if (o.limit < 0) throw Error(fmt::format("--limit must be >= 0 (0 = all), got {}", o.limit));
+  Store store = open_existing(o.db);
+  RunFilter f;
+  f.group_name = o.group;
+  f.kind = o.kind;
+  // "stale" is "running" in the store with its lock free: selected after reading.
+  f.status = o.status == "stale" ? "running" : o.status;
+  f.limit = o.status == "stale" || o.status == "running" ? 0 : o.limit;
+  const std::vector<RunRecord> runs = store.list_runs(f);
   std::vector<RunRow> rows;
   rows.reserve(runs.size());
-  for (const RunRecord& r : runs) rows.push_back(describe(r));
+  for (const RunRecord& r : runs) {
+    RunRow row = describe(r);
+    if (!o.status.empty() && row.status != o.status) continue;
+    if (o.limit > 0 && static_cast<std::int64_t>(rows.size()) >= o.limit) break;
+    rows.push_back(std::move(row));
+  }
   if (o.csv) {
     print_csv(rows);
   } else {
@@ -159,7 +192,64 @@ void runs_main(const RunsOpts& o) {
   }
 }
 
+void runs_rm_main(const RunsOpts& o) {
+  Store store = open_existing(o.db);
+  // All checked first: one unknown or busy name removes nothing.
+  for (const std::string& name : o.remove) {
+    const std::optional<RunRecord> r = store.find_run(name);
+    if (!r) throw Error(fmt::format("no run '{}' in {} (see 'smart-taxi runs')", name, o.db));
+    if (r->status == "running" && shown_status(*r) == "running") {
+      throw Error(fmt::format("run '{}' is running (its folder {} is in use): stop it first", name, r->folder));
+    }
+  }
+  for (const std::string& name : o.remove) store.remove_run(name);
+  fmt::print("removed {} from {}\n", count_of(static_cast<long long>(o.remove.size()), "run"), o.db);
+}
+
+// `runs rm` runs its own callback: the listing is skipped then.
+bool cmd_rm_given(const std::shared_ptr<RunsOpts>& o) { return !o->remove.empty(); }
+
+void store_check_main(const std::string& db) {
+  Store store = open_existing(db);
+  const std::vector<std::string> problems = store.check();
+  if (problems.empty()) {
+    fmt::print("{}: ok ({})\n", db, count_of(static_cast<long long>(store.list_runs().size()), "run"));
+    return;
+  }
+  throw Error(fmt::format("the store '{}' is damaged: {}{}", db, problems.front(),
+                          problems.size() > 1 ? fmt::format(" (and {} more problems)", problems.size() - 1) : ""));
+}
+
+void store_vacuum_main(const std::string& db) {
+  Store store = open_existing(db);
+  std::error_code ec;
+  const auto before = std::filesystem::file_size(db, ec);
+  store.vacuum();
+  const auto after = std::filesystem::file_size(db, ec);
+  fmt::print("{}: {:.1f} MB -> {:.1f} MB\n", db, static_cast<double>(before) / 1e6, static_cast<double>(after) / 1e6);
+}
+
 }  // namespace
+
+void add_store(CLI::App& app) {
+  auto db = std::make_shared<std::string>(kDefaultDb);
+  CLI::App* cmd = app.add_subcommand(
+      "store",
+      "Look after the experiment store: `check` runs the full integrity check (SQLite's, and every\n"
+      "stored chunk of episodes and trips; opening the store checks it only after a crash),\n"
+      "`vacuum` gives the space of removed runs back (and moves the rows of a store written by an\n"
+      "older smart-taxi into the compact form).\n\n"
+      "Examples:\n"
+      "  smart-taxi store check\n"
+      "  smart-taxi store vacuum --db /scratch/smart-taxi.db");
+  cmd->require_subcommand(1);
+  CLI::App* check = cmd->add_subcommand("check", "Check the store's integrity (exit 1 and one line if damaged)");
+  check->add_option("--db", *db, "The experiment store (SQLite)")->capture_default_str();
+  check->callback([db] { store_check_main(*db); });
+  CLI::App* vacuum = cmd->add_subcommand("vacuum", "Give the space of removed runs back to the file system");
+  vacuum->add_option("--db", *db, "The experiment store (SQLite)")->capture_default_str();
+  vacuum->callback([db] { store_vacuum_main(*db); });
+}
 
 void add_runs(CLI::App& app) {
   auto o = std::make_shared<RunsOpts>();
@@ -178,8 +268,25 @@ void add_runs(CLI::App& app) {
       "  smart-taxi runs --csv > runs.csv");
   cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str();
   cmd->add_option("--group", o->group, "Only the runs of this compare or sweep group");
+  cmd->add_option("--kind", o->kind, "Only the runs of this kind")->check(CLI::IsMember({"train", "compare", "sweep"}));
+  cmd->add_option("--status", o->status, "Only the runs with this status (stale: running in the store, its process gone)")
+      ->check(CLI::IsMember({"running", "stale", "finished", "failed", "interrupted"}));
+  cmd->add_option("--limit", o->limit, "Only the newest N runs (0 = all)")->check(non_negative_count());
   cmd->add_flag("--csv", o->csv, "Print CSV (header row, one row per run) instead of the table");
-  cmd->callback([o] { runs_main(*o); });
+  cmd->callback([o] {
+    if (cmd_rm_given(o)) return;
+    runs_main(*o);
+  });
+  CLI::App* rm = cmd->add_subcommand(
+      "rm",
+      "Remove runs from the store (with their episodes and trips; their folders stay). A run whose\n"
+      "folder is in use by a smart-taxi that is writing it is refused. `smart-taxi store vacuum`\n"
+      "gives the space back to the file system.\n\n"
+      "Example:\n"
+      "  smart-taxi runs rm sweep1/p0003-seed7 my-run");
+  rm->fallthrough();  // runs rm NAME --db FILE
+  rm->add_option("RUN", o->remove, "Run names, as `smart-taxi runs` lists them")->required();
+  rm->callback([o] { runs_rm_main(*o); });
 }
 
 }  // namespace smarttaxi::cli

@@ -118,7 +118,7 @@ void solve_main(const SolveOpts& o) {
              c.env_id(), o.gamma, mdp.num_states, is_deterministic(mdp) ? "deterministic" : "stochastic");
   row(o.gamma == 1.0 ? "optimum: mean return" : "optimum: mean discounted return",
       fmt::format("{:.4f} over the start distribution ({} start states)", mean, starts.size()));
-  row("optimum: min / max over starts", fmt::format("{} / {}", number_repr(lo), number_repr(hi)));
+  row("optimum: min / max over starts", fmt::format("{:.4f} / {:.4f}", lo, hi));  // the mean's precision
   row(o.algo == "value-iteration"    ? "iterations (sweeps)"
       : o.algo == "policy-iteration" ? "iterations (improvement rounds)"
                                      : "iterations",

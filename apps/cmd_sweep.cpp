@@ -23,7 +23,9 @@
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/format.hpp"
 #include "smarttaxi/plot.hpp"
+#include "smarttaxi/plot.hpp"
 #include "smarttaxi/progress.hpp"
+#include "smarttaxi/run_lock.hpp"
 #include "smarttaxi/rng.hpp"
 
 namespace smarttaxi::cli {
@@ -242,8 +244,13 @@ int sweep_main(const SweepOpts& o) {
       run_params.push_back(points[p]);
     }
   }
+  if (!o.no_plots && params.size() >= 2 && o.random == 0) require_gnuplot("sweep");
   const BatchOutputDir out_dir(o.out, group);
   const fs::path& dir = out_dir.path();
+  // One writer per batch folder (each shard of a sharded sweep its own), before anything is written.
+  const FolderLock lock(dir, g_command_line,
+                        shard_n > 1 ? fmt::format("{}-shard{}of{}", FolderLock::kFileName, shard_i, shard_n)
+                                    : std::string(FolderLock::kFileName));
   std::unique_ptr<Store> store;
   if (!o.no_db) store = std::make_unique<Store>(o.db);
   if (shard_n > 1 && !store) throw Error("--shard needs the store (the shards' results merge there): drop --no-db");
@@ -255,6 +262,7 @@ int sweep_main(const SweepOpts& o) {
   bo.command_line = g_command_line;
   bo.shard_index = shard_i;
   bo.shard_count = shard_n;
+  if (shard_n == 1) bo.folder = fs::absolute(dir).lexically_normal().string();
   const auto mine = static_cast<std::int64_t>((runs.size() + static_cast<std::size_t>(shard_n - 1 - shard_i)) /
                                               static_cast<std::size_t>(shard_n));
   if (store) check_stored_runs(runs, *store);

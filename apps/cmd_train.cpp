@@ -8,6 +8,8 @@
 #include <memory>
 #include <optional>
 
+#include <nlohmann/json.hpp>
+
 #include <fmt/format.h>
 
 #include "cli.hpp"
@@ -17,7 +19,9 @@
 #include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/plot.hpp"
 #include "smarttaxi/progress.hpp"
+#include "smarttaxi/run_lock.hpp"
 #include "smarttaxi/run_folder.hpp"
 #include "smarttaxi/session.hpp"
 
@@ -37,17 +41,48 @@ struct TrainOpts {
   bool no_plots = false;
 };
 
+// "runs/x/" and "runs/x" are one run: the path without trailing separators.
+fs::path without_trailing_slash(const std::string& p) {
+  std::string s = p;
+  while (s.size() > 1 && s.back() == '/') s.pop_back();
+  return s;
+}
+
 std::string store_name(const fs::path& dir) {
-  const fs::path abs = fs::absolute(dir).lexically_normal();
+  fs::path abs = fs::absolute(dir).lexically_normal();
+  if (!abs.has_filename() && abs.has_parent_path()) abs = abs.parent_path();
   const fs::path runs = fs::absolute("runs").lexically_normal();
   if (abs.parent_path() == runs) return abs.filename().string();
   return abs.string();
 }
 
+// A run folder with its summary.json whose store record is not finished (killed in between):
+// the store gets its rows and summary from the folder. False if the store has no such record.
+bool complete_stored_run(const fs::path& dir, const std::string& db) {
+  std::error_code ec;
+  if (!fs::exists(db, ec)) return false;
+  Store store(db);
+  const std::optional<RunRecord> r = store.find_run(store_name(dir));
+  if (!r || r->status == "finished") return false;
+  const std::string summary = read_file(dir / "summary.json");
+  double train_seconds = 0;
+  try {
+    train_seconds = nlohmann::json::parse(summary).at("train_seconds").get<double>();
+  } catch (const nlohmann::json::exception&) {
+    throw Error(fmt::format("'{}' is damaged: it is not a run summary", (dir / "summary.json").string()));
+  }
+  store.finish_run(r->id, "finished", train_seconds, summary, store_rows(dir / "metrics.csv", dir / "trips.csv"));
+  fmt::print("run '{}' had finished; its record in {} is now complete\n", r->name, db);
+  return true;
+}
+
 // Returns 0, or kInterruptedStatus if a signal stopped it (the run checkpointed, the store's run
 // marked interrupted).
 int train_main(const TrainOpts& o) {
+  // Plots are drawn at the end: a missing gnuplot is found before any training.
+  if (!o.no_plots) require_gnuplot("train");
   const StopSignals stop_signals;
+  std::unique_ptr<FolderLock> lock;  // the run folder's, held until the end
   RunConfig config;
   fs::path dir;
   std::unique_ptr<TrainingSession> session;
@@ -59,10 +94,13 @@ int train_main(const TrainOpts& o) {
   if (!o.resume.empty()) {
     if (o.run.any_given()) throw Error("--resume continues a run exactly as it was: give no other run settings");
     if (!o.out.empty()) throw Error("--resume continues a run in its own folder: give no --out");
-    dir = find_run_folder(o.resume);
+    dir = without_trailing_slash(find_run_folder(o.resume).string());
     load_complete_toml(config, (dir / "config.toml").string());
+    lock = std::make_unique<FolderLock>(dir, g_command_line);
     std::error_code ec;
     if (fs::exists(dir / "summary.json", ec)) {
+      // Killed after its last file and before the store had it finished: the store catches up.
+      if (!o.no_db && complete_stored_run(dir, o.db)) return 0;
       throw Error(fmt::format("run '{}' has already finished (see {}/summary.json)", o.resume, dir.string()));
     }
     if (std::optional<ResumedRun> r = resume_run(dir, config)) {
@@ -87,7 +125,7 @@ int train_main(const TrainOpts& o) {
       }
       dir = fresh_folder("runs", name);
     } else {
-      dir = o.out;
+      dir = without_trailing_slash(o.out);
       std::error_code ec;
       if (fs::exists(dir / "config.toml", ec)) {
         throw Error(fmt::format("'{}' already holds a run: continue it with --resume {} or choose another --out",
@@ -104,6 +142,14 @@ int train_main(const TrainOpts& o) {
   if (!o.no_db) store = std::make_unique<Store>(o.db);
   if (o.resume.empty()) {
     ensure_writable_dir(dir);
+    // One writer per folder, from before its first file: a second train with the same --out
+    // started at the same moment is refused here (the lock goes with this process, however it ends).
+    lock = std::make_unique<FolderLock>(dir, g_command_line);
+    std::error_code ec;
+    if (fs::exists(dir / "config.toml", ec)) {
+      throw Error(fmt::format("'{}' already holds a run: continue it with --resume {} or choose another --out",
+                              dir.string(), dir.string()));
+    }
     write_file_atomic(dir / "config.toml", to_toml(config));
   }
   if (!writer) writer = std::make_unique<RunWriter>(RunWriter::start(dir));
@@ -162,16 +208,18 @@ int train_main(const TrainOpts& o) {
   meta.finished_at = utc_now();
   const RunSummary summary = summarize(*session);
   writer->checkpoint(*session, true);
-  // The store first, the run folder (summary.json last) after: a kill in between leaves a
-  // folder without summary.json, which --resume completes. The other order would leave the
-  // store's run "running" for good, as --resume refuses a folder with a summary. The store's
-  // rows are read back from the logs.
+  // The run folder first (summary.json last), the store after: the store says "finished" only
+  // when every file is written. A kill in between leaves the store's run "running" with its lock
+  // free ("stale" in `runs`), which --resume completes from the folder. The store's rows are
+  // read back from the logs as a stream.
+  write_run_outputs(dir, *session, *writer, meta, summary, !o.no_plots);
   if (store) {
-    store->finish_run(run_id, "finished", summary.train_seconds, summary_json(config, meta, summary),
-                      episode_rows(writer->metrics_path()), trip_rows(writer->trips_path()));
+    if (!stored_finished) {
+      store->finish_run(run_id, "finished", summary.train_seconds, summary_json(config, meta, summary),
+                        store_rows(writer->metrics_path(), writer->trips_path()));
+    }
     mark_failed.store = nullptr;
   }
-  write_run_outputs(dir, *session, *writer, meta, summary, !o.no_plots);
   print_summary(stdout, config, summary);
   fmt::print("\nwrote {}/: config.toml metrics.csv summary.json q_table.csv q_table.bin policy.csv trips.csv checkpoint.bin{}\n",
              dir.string(), o.no_plots ? "" : " learning_curve.png steps.png income.png");

@@ -116,7 +116,7 @@ Weather env_weather(const TaxiEnv&) { return Weather::sunny; }
 // meter adds the fare and income columns.
 template <class Env, class Reward>
 void rollout_loop(Env& env, const TaxiModel& geometry, const Tariff& tariff, bool show_weather, Reward&& reward) {
-  FareMeter meter(geometry, tariff);
+  FareMeter meter(geometry, tariff, FareMeter::History::none);
   fmt::memory_buffer out;
   auto flush = [&] {
     std::fwrite(out.data(), 1, out.size(), stdout);
@@ -153,7 +153,8 @@ void rollout_loop(Env& env, const TaxiModel& geometry, const Tariff& tariff, boo
                        mask_string(r.action_mask), weather_col(env_weather(env)), format_dollars(meter.last_fare()),
                        format_dollars(meter.last_net()));
       }
-      if (out.size() > (1U << 16)) flush();
+      // Each answer out once no further command is waiting (a program drives it step by step).
+      if (out.size() > (1U << 16) || std::cin.rdbuf()->in_avail() <= 0) flush();
     }
   } catch (const Error& e) {
     flush();

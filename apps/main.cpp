@@ -6,6 +6,8 @@
 #include <iostream>
 #include <string>
 #include <system_error>
+#include <algorithm>
+#include <vector>
 
 #include <fmt/format.h>
 
@@ -13,6 +15,7 @@
 #include "run_common.hpp"
 #include "run_flags.hpp"
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/run_folder.hpp"
 
 namespace {
 
@@ -27,6 +30,40 @@ std::string stdout_failure() {
   if (!flush_failed && !std::ferror(stdout) && !std::cout.fail()) return {};
   return flush_failed && err != 0 ? fmt::format("cannot write to standard output: {}", std::strerror(err))
                                   : std::string("cannot write to standard output");
+}
+
+// Levenshtein distance (for "did you mean").
+std::size_t edit_distance(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diag = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t up = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diag = up;
+    }
+  }
+  return row[b.size()];
+}
+
+// The line for a first word that is no command ("smart-taxi trian"), or "" if it is one (or a flag).
+std::string unknown_command(const CLI::App& app, const std::string& word) {
+  if (word.empty() || word[0] == '-') return {};
+  std::string best;
+  std::size_t best_d = static_cast<std::size_t>(-1);
+  for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; })) {
+    if (sub->get_name() == word) return {};
+    const std::size_t d = edit_distance(word, sub->get_name());
+    if (d < best_d) {
+      best_d = d;
+      best = sub->get_name();
+    }
+  }
+  return best_d <= std::max<std::size_t>(2, word.size() / 3)
+             ? fmt::format("unknown command '{}': did you mean '{}'? (see 'smart-taxi --help')", word, best)
+             : fmt::format("unknown command '{}' (see 'smart-taxi --help' for the commands)", word);
 }
 
 }  // namespace
@@ -62,11 +99,22 @@ int main(int argc, char** argv) {
   smarttaxi::cli::add_solve(app);
   smarttaxi::cli::add_play(app);
   smarttaxi::cli::add_runs(app);
+  smarttaxi::cli::add_store(app);
+  app.set_version_flag("--version", smarttaxi::tool_version(), "Print the version and exit");
   smarttaxi::cli::g_command_line = smarttaxi::cli::command_line_string(argc, argv);
+  if (argc >= 2) {
+    if (const std::string line = unknown_command(app, argv[1]); !line.empty()) {
+      fmt::print(stderr, "smart-taxi: error: {}\n", line);
+      return smarttaxi::cli::kUsageStatus;
+    }
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // --help and --version end with 0; every usage error (an unknown flag, a bad value, a missing
+    // argument) with kUsageStatus, as the README says (CLI11's own codes are 101-114).
+    const int code = app.exit(e);
+    return code == 0 ? 0 : smarttaxi::cli::kUsageStatus;
   } catch (const smarttaxi::cli::ExitStatus& e) {
     if (const std::string out = stdout_failure(); !out.empty()) fmt::print(stderr, "smart-taxi: error: {}\n", out);
     return e.status;

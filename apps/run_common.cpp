@@ -79,6 +79,12 @@ std::string format_rate(double r) {
   return fmt::format("{:.0f}", r);
 }
 
+Cents rounded_div(Cents a, std::int64_t b) {
+  // To the nearest cent, halves away from zero (integer division would cut $7.196 to $7.19).
+  const Cents half = b / 2;
+  return a >= 0 ? (a + half) / b : -((-a + half) / b);
+}
+
 void print_summary(std::FILE* out, const RunConfig& c, const RunSummary& s, std::string_view heading) {
   auto row = [&](std::string_view k, const std::string& v) { fmt::print(out, "  {:<28} {}\n", k, v); };
   if (heading.empty()) {
@@ -123,7 +129,7 @@ void print_summary(std::FILE* out, const RunConfig& c, const RunSummary& s, std:
   row("income: fares", fmt::format("{} from {} ({} unpaid)", format_money(t.fare), count_of(t.trips, "trip"), t.unpaid_trips));
   row("income: operating cost", format_money(t.cost));
   row("income: net", fmt::format("{} ({} per trip, {} per 100 steps)", format_money(t.net()),
-                                 t.trips > 0 ? format_money(t.net() / t.trips) : "-",
+                                 t.trips > 0 ? format_money(rounded_div(t.net(), t.trips)) : "-",
                                  format_money(static_cast<Cents>(std::llround(t.net_per_100_steps())))));
   if (c.env_kind != EnvKind::taxi) {
     for (int w = 0; w < kNumWeathers; ++w) {

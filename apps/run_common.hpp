@@ -25,6 +25,9 @@ namespace smarttaxi::cli {
 /// The exit status of a command stopped by SIGINT/SIGTERM (128 + SIGINT, as a shell reports a
 /// Ctrl-C).
 inline constexpr int kInterruptedStatus = 130;
+/// The exit status of a usage error: an unknown command or flag, a bad or missing value of a flag
+/// (errors in what the flags name, such as a missing run folder or a damaged file, exit with 1).
+inline constexpr int kUsageStatus = 2;
 
 /// While it lives, SIGINT and SIGTERM ask for a stop (requested() turns true) instead of killing
 /// the process; the command stops at its next safe point (an episode boundary, the next run of a
@@ -124,6 +127,9 @@ struct LoadedRun {
 /// Loads `run` (a folder path or a name under runs/). Throws smarttaxi::Error if the folder, its
 /// config or its Q-table is missing, corrupt or for another environment.
 LoadedRun load_run(const std::string& run);
+
+/// a / b (b > 0) to the nearest integer, halves away from zero: money per trip, in cents.
+Cents rounded_div(Cents a, std::int64_t b);
 
 /// "12.3 ms", "4.56 s".
 std::string format_seconds(double s);

@@ -49,6 +49,9 @@ struct BatchOptions {
   bool keep_returns = false;    ///< keep per-episode returns (learning curves)
   int optimal_check_every = 1;  ///< check the greedy policy every this many episodes (deterministic envs)
   std::string command_line;
+  /// The folder whose lock (FolderLock) this batch holds, kept as each run's folder in the store:
+  /// a run left "running" there by a killed batch shows as stale once the lock is free. "" = none.
+  std::string folder;
   /// Shards: this process runs only the runs with index % shard_count == shard_index; the others
   /// are taken from the store if another shard finished them.
   int shard_index = 0;

@@ -33,6 +33,18 @@ struct LinePlot {
   int height = 600;
 };
 
+/// Where a line plot's key goes: below the x label, in `columns` columns (as many as fit the
+/// picture's width), `rows` rows; the bottom margin (in character heights) and the picture's
+/// height grown to hold them; labels longer than `max_label_chars` are cut to fit.
+struct KeyLayout {
+  int columns = 1;
+  int rows = 0;
+  int bottom_margin = 4;
+  int height = 0;
+  std::size_t max_label_chars = 0;
+};
+KeyLayout key_layout(const LinePlot& plot);
+
 /// Draws `plot` to `png`.
 void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png);
 
@@ -51,6 +63,12 @@ struct Heatmap {
 
 /// Draws `map` to `png`, each cell labelled with its value.
 void draw_heatmap(const Heatmap& map, const std::filesystem::path& png);
+
+/// gnuplot is on PATH (an executable file named gnuplot in one of its folders).
+bool gnuplot_available();
+/// Throws smarttaxi::Error naming `command` and --no-plots unless gnuplot is on PATH: the
+/// commands that draw call it before they train, not after.
+void require_gnuplot(const std::string& command);
 
 /// Runs a gnuplot script (the caller writes its data files into `workdir`). Throws
 /// smarttaxi::Error with gnuplot's first error line on failure.

@@ -43,7 +43,8 @@ struct RunConfig {
   /// Throws smarttaxi::Error on any bad value.
   void validate() const;
   /// An identity of the environment, stored in Q-table and checkpoint files
-  /// ("taxi-v3", "taxi-v4-rainy-fickle", "weather-1500", "weather-blind-500", "+income").
+  /// ("taxi-v3", "taxi-v4-rainy-fickle", "weather-1500", "weather-blind-500", "weather-1500-fixed-snowy",
+  /// "+income").
   std::string env_id() const;
   /// True if the env's dynamics are stochastic (rainy, fickle, or weather).
   bool stochastic() const;

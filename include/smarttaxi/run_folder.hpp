@@ -197,6 +197,9 @@ void write_run_outputs(const std::filesystem::path& dir, const TrainingSession& 
 /// Writes the learning curve, steps and income plots of the metrics file `metrics` into `dir`.
 void write_run_plots(const std::filesystem::path& dir, const std::string& title, const std::filesystem::path& metrics);
 
+/// The store rows of a run from its logs, in the store's compact form (read as a stream: no
+/// row object per episode is kept).
+StoreRows store_rows(const std::filesystem::path& metrics, const std::filesystem::path& trips);
 /// The store rows of a run from its logs (episodes and trips).
 std::vector<EpisodeRow> episode_rows(const std::filesystem::path& metrics);
 std::vector<TripRow> trip_rows(const std::filesystem::path& trips);

@@ -1,8 +1,14 @@
 /// @file store.hpp
 /// The experiment store: one SQLite database (WAL mode, every write in a transaction) with the
-/// runs (config, seed, command line, version, status, timings), their per-episode metrics and
-/// their trips. Several processes (sweep shards) may write to one database at once; within one
-/// process, share one Store between threads (its methods lock).
+/// runs (config, seed, command line, version, status, timings; indexed by name, group, kind and
+/// status), and their per-episode metrics and trips kept compact: chunks of StoreRows::kChunk
+/// rows, each one blob of varint-coded rows with a CRC-32 (about 20 bytes per episode instead of
+/// a SQLite row of about 90). Several processes (sweep shards) may write to one database at once;
+/// within one process, share one Store between threads (its methods lock).
+///
+/// The integrity check (PRAGMA quick_check) runs only where it is needed: on opening a store
+/// that a process left with its write-ahead log behind (a crash: a clean close removes it) when
+/// no other process has it open (a lock file `<db>.lock` tells), and in `check()`.
 #pragma once
 
 #include <cstdint>
@@ -10,6 +16,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 struct sqlite3;
@@ -42,6 +49,43 @@ struct TripRow {
   std::int64_t steps_on_board = 0;
   double fare = 0;  ///< total fare in dollars
   std::string weather;  ///< weather of the drop-off
+};
+
+/// A run's episodes and trips in the store's compact form, built as the episodes end (about 20
+/// bytes per episode and per trip in memory, not a row object each).
+class StoreRows {
+ public:
+  /// Rows per chunk (one blob in the store).
+  static constexpr std::uint32_t kChunk = 4096;
+  void add(const EpisodeRow& e);
+  void add(const TripRow& t);
+  std::int64_t num_episodes() const { return episodes_.rows; }
+  std::int64_t num_trips() const { return trips_.rows; }
+
+  /// The rows of one chunk blob (`what` names it in errors). Throws smarttaxi::Error if the blob
+  /// is damaged (its CRC, its length or a value).
+  static std::vector<EpisodeRow> decode_episodes(std::string_view blob, const std::string& what);
+  static std::vector<TripRow> decode_trips(std::string_view blob, const std::string& what);
+
+ private:
+  friend class Store;
+  struct Chunks {
+    std::vector<std::string> sealed;  // whole chunks, encoded with their header
+    std::string open;                 // rows of the chunk being filled
+    std::uint32_t open_rows = 0;
+    std::int64_t rows = 0;
+    std::int64_t last_episode = -1;
+    void seal();
+  };
+  Chunks episodes_, trips_;
+};
+
+/// Which runs `Store::list_runs` gives.
+struct RunFilter {
+  std::string group_name;  ///< "" = any
+  std::string kind;        ///< "" = any
+  std::string status;      ///< "" = any
+  std::int64_t limit = 0;  ///< the newest `limit` runs; 0 = all
 };
 
 /// What the store knows of a run.
@@ -78,6 +122,9 @@ class Store {
   /// not finish (killed) is replaced; a finished one makes this throw smarttaxi::Error.
   std::int64_t begin_run(const RunRecord& run);
   /// Adds episodes and trips of a run and marks it finished (or failed), in one transaction.
+  /// Throws smarttaxi::Error if the run is no longer in the store (removed by another process).
+  void finish_run(std::int64_t id, const std::string& status, double wall_seconds, const std::string& summary_json,
+                  const StoreRows& rows);
   void finish_run(std::int64_t id, const std::string& status, double wall_seconds, const std::string& summary_json,
                   const std::vector<EpisodeRow>& episodes, const std::vector<TripRow>& trips);
   /// Sets the status of a run (e.g. "failed" when its process met an error before it finished).
@@ -86,6 +133,18 @@ class Store {
   std::optional<RunRecord> find_run(const std::string& name);
   /// All runs, newest first (optionally of one group).
   std::vector<RunRecord> list_runs(const std::string& group_name = "");
+  /// The runs `filter` selects, newest first.
+  std::vector<RunRecord> list_runs(const RunFilter& filter);
+  /// Removes the run named `name` with its episodes and trips; false if there is none.
+  bool remove_run(const std::string& name);
+  /// Reclaims the space of removed runs (VACUUM), after moving the rows of a store written by an
+  /// older smart-taxi (one SQLite row per episode) into the compact form.
+  void vacuum();
+  /// The full integrity check (SQLite's integrity_check, then every chunk's CRC and rows): the
+  /// problems found, empty if none.
+  std::vector<std::string> check();
+  /// The integrity check ran when the store was opened (a process had crashed with it open).
+  bool checked_on_open() const { return checked_on_open_; }
   /// Per-episode metrics of a run, in episode order.
   std::vector<EpisodeRow> episodes(std::int64_t run_id);
   /// Trips of a run.
@@ -97,8 +156,11 @@ class Store {
 
  private:
   void exec(const char* sql);
+  bool has_legacy_rows_table(const char* table);
   std::filesystem::path path_;
   sqlite3* db_ = nullptr;
+  int lock_fd_ = -1;  // <db>.lock, shared while open
+  bool checked_on_open_ = false;
   std::mutex mu_;
 };
 

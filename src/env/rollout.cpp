@@ -53,7 +53,10 @@ void run_rollout(TaxiEnv& env, std::istream& in, std::ostream& out) {
     while (std::getline(in, line)) {
       ++line_no;
       rollout_command(env, line, buf);
-      if (buf.size() > (1U << 16)) flush();
+      // Each answer goes out once no further command is waiting in the input: a program that
+      // writes one action and reads one line gets it at once; a file of commands is answered in
+      // large writes.
+      if (buf.size() > (1U << 16) || in.rdbuf()->in_avail() <= 0) flush();
     }
   } catch (const Error& e) {
     flush();

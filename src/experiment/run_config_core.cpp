@@ -51,6 +51,8 @@ std::string RunConfig::env_id() const {
     if (taxi.fickle_passenger) id += "-fickle";
   } else {
     id = env_kind == EnvKind::weather ? "weather-1500" : "weather-blind-500";
+    // A fixed weather is another env (another table) than the changing one: its own id.
+    if (weather.fixed) id += fmt::format("-fixed-{}", weather_name(*weather.fixed));
   }
   if (reward == RewardMode::income) id += "+income";
   return id;

@@ -98,6 +98,7 @@ BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
     RunRecord rec = new_run_record(c, meta, o.kind);
     rec.group_name = o.group;
     rec.label = run.label;
+    rec.folder = o.folder;
     id = store->begin_run(rec);
   }
   try {
@@ -105,14 +106,14 @@ BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
     s.track_first_optimal(std::max(1, o.optimal_check_every));
     std::vector<double> returns;
     if (o.keep_returns) returns.reserve(static_cast<std::size_t>(c.train.episodes));
-    // The store's rows, as the episodes end (the session keeps no history).
-    std::vector<EpisodeRow> episodes;
-    std::vector<TripRow> trips;
+    // The store's rows, as the episodes end (the session keeps no history), in the store's
+    // compact form (about 20 bytes an episode).
+    StoreRows rows;
     s.run_while(c.train.episodes, [&](const EpisodeMetrics& m) {
       if (o.keep_returns) returns.push_back(m.rec.ret);
       if (store) {
-        episodes.push_back(episode_row(m));
-        for (const TripRecord& t : s.meter().episode_trips()) trips.push_back(trip_row(t));
+        rows.add(episode_row(m));
+        for (const TripRecord& t : s.meter().episode_trips()) rows.add(trip_row(t));
       }
       return !stop_asked(o);
     });
@@ -123,7 +124,7 @@ BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
     const RunSummary summary = summarize(s);
     meta.finished_at = utc_now();
     if (store) {
-      store->finish_run(id, "finished", summary.train_seconds, summary_json(c, meta, summary), episodes, trips);
+      store->finish_run(id, "finished", summary.train_seconds, summary_json(c, meta, summary), rows);
     }
     BatchResult r = from_summary(summary);
     r.returns = std::move(returns);

@@ -3,6 +3,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -46,6 +47,27 @@ TempDir::~TempDir() {
   std::filesystem::remove_all(path_, ec);
 }
 
+bool gnuplot_available() {
+  const char* path = std::getenv("PATH");
+  std::string dirs = path != nullptr ? path : "/usr/bin:/bin";
+  std::size_t start = 0;
+  while (start <= dirs.size()) {
+    const std::size_t end = std::min(dirs.find(':', start), dirs.size());
+    const std::string d = end > start ? dirs.substr(start, end - start) : ".";
+    const std::string exe = d + "/gnuplot";
+    if (::access(exe.c_str(), X_OK) == 0) return true;
+    start = end + 1;
+  }
+  return false;
+}
+
+void require_gnuplot(const std::string& command) {
+  if (gnuplot_available()) return;
+  throw Error(fmt::format("gnuplot is not installed, and {} draws its plots with it: install it (scripts/install-deps.sh "
+                          "or apt-get install gnuplot-nox) or add --no-plots",
+                          command));
+}
+
 void run_gnuplot(const std::string& script, const std::filesystem::path& workdir) {
   const auto script_path = workdir / "plot.gp";
   {
@@ -62,7 +84,7 @@ void run_gnuplot(const std::string& script, const std::filesystem::path& workdir
     } catch (const Error&) {
     }
     if (WIFEXITED(rc) && WEXITSTATUS(rc) == 127) {
-      throw Error("gnuplot is not installed (run scripts/install-deps.sh or apt-get install gnuplot-nox)");
+      throw Error("gnuplot is not installed (run scripts/install-deps.sh or apt-get install gnuplot-nox, or add --no-plots)");
     }
     std::string first;
     for (std::size_t i = 0; i < log.size() && log[i] != '\n'; ++i) first += log[i];
@@ -83,7 +105,35 @@ std::vector<double> moving_average(const std::vector<double>& y, std::size_t win
   return out;
 }
 
+KeyLayout key_layout(const LinePlot& plot) {
+  KeyLayout k;
+  std::size_t entries = 0, longest = 0;
+  for (const PlotSeries& s : plot.series) {
+    ++entries;
+    longest = std::max(longest, s.label.size());
+  }
+  if (entries == 0) return k;
+  // About 8 pixels a character at Sans 11, the line sample and gaps about 7 characters more.
+  constexpr int kCharPx = 8;
+  const int usable = std::max(kCharPx * 20, plot.width - 4 * kCharPx);
+  k.max_label_chars = static_cast<std::size_t>(usable / kCharPx - 7);
+  const std::size_t label = std::min(longest, k.max_label_chars);
+  const int entry_px = static_cast<int>(label + 7) * kCharPx;
+  k.columns = std::max(1, std::min(static_cast<int>(entries), usable / entry_px));
+  k.rows = static_cast<int>((entries + static_cast<std::size_t>(k.columns) - 1) / static_cast<std::size_t>(k.columns));
+  // Below the plot: the tic labels, the x label, then the key's rows (character heights).
+  k.bottom_margin = 4 + k.rows;
+  k.height = plot.height + std::max(0, k.rows - 1) * 18;
+  return k;
+}
+
 void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png) {
+  const KeyLayout key = key_layout(plot);
+  auto title_of = [&](const std::string& label) {
+    // A label too long for the picture is cut (its end kept: run folders differ there).
+    if (label.size() <= key.max_label_chars) return label;
+    return "..." + label.substr(label.size() - (key.max_label_chars - 3));
+  };
   TempDir dir;
   std::string cmds;
   bool y2 = false;
@@ -104,9 +154,11 @@ void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png) {
                           q(file), axes, color);
     }
     if (s.points) {
-      cmds += fmt::format("{} using 1:2{} with points pt 7 ps 0.3 lc rgb '{}' title {}, ", q(file), axes, color, q(s.label));
+      cmds += fmt::format("{} using 1:2{} with points pt 7 ps 0.3 lc rgb '{}' title {}, ", q(file), axes, color,
+                          q(title_of(s.label)));
     } else {
-      cmds += fmt::format("{} using 1:2{} with lines lw 2 lc rgb '{}' title {}, ", q(file), axes, color, q(s.label));
+      cmds += fmt::format("{} using 1:2{} with lines lw 2 lc rgb '{}' title {}, ", q(file), axes, color,
+                          q(title_of(s.label)));
     }
   }
   if (cmds.empty()) throw Error("nothing to plot");
@@ -115,12 +167,15 @@ void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png) {
       "set terminal pngcairo size {},{} enhanced font 'Sans,11'\n"
       "set output 'out.png'\n"
       "set title {} noenhanced\nset xlabel {} noenhanced\nset ylabel {} noenhanced\n"
-      "set grid lc rgb '#dddddd'\nset key outside below center horizontal noenhanced\nset bmargin 6\n"
+      "set grid lc rgb '#dddddd'\n"
+      // The key below the x label, in as many columns as fit the width, the bottom margin
+      // grown by its rows (it neither covers the x label nor runs off the right edge).
+      "set key outside below center horizontal maxcols {} noenhanced\nset bmargin {}\n"
       "{}"
       "set border lw 1\n"
       "{}"
       "plot {}\n",
-      plot.width, plot.height, q(plot.title), q(plot.xlabel), q(plot.ylabel),
+      plot.width, key.height, q(plot.title), q(plot.xlabel), q(plot.ylabel), key.columns, key.bottom_margin,
       plot.y_from_zero ? "set offsets graph 0, graph 0, graph 0.04, graph 0\nset yrange [0:*]\n"
                        : "set offsets graph 0, graph 0, graph 0.04, graph 0.04\n",
       y2 ? fmt::format("set y2label {} noenhanced\nset y2tics\nset ytics nomirror\n", q(plot.y2label)) : std::string(), cmds);

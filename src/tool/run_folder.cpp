@@ -343,6 +343,30 @@ RunRecord new_run_record(const RunConfig& config, const RunMeta& meta, const std
   return rec;
 }
 
+namespace {
+EpisodeRow store_row(const MetricsRow& m) {
+  EpisodeRow e;
+  e.episode = m.episode;
+  e.ret = m.ret;
+  e.steps = m.steps;
+  e.penalties = m.penalties;
+  e.success = m.success;
+  e.truncated = m.truncated;
+  e.epsilon = m.epsilon;
+  e.fare = dollars(m.fare);
+  e.income = dollars(m.income);
+  e.weather = m.weather;
+  return e;
+}
+}  // namespace
+
+StoreRows store_rows(const std::filesystem::path& metrics, const std::filesystem::path& trips) {
+  StoreRows rows;
+  for_each_metrics_row(metrics, [&](const MetricsRow& m) { rows.add(store_row(m)); });
+  for_each_trip_row(trips, [&](const TripRow& t) { rows.add(t); });
+  return rows;
+}
+
 std::vector<EpisodeRow> episode_rows(const std::filesystem::path& metrics) {
   std::vector<EpisodeRow> rows;
   for_each_metrics_row(metrics, [&](const MetricsRow& m) {
@@ -381,25 +405,51 @@ std::string policy_csv(const Policy& policy) {
 }
 
 void write_run_plots(const std::filesystem::path& dir, const std::string& title, const std::filesystem::path& metrics) {
-  std::vector<double> x, ret, steps, income, cumulative;
+  // Two passes over the log, memory bounded: the count, then the points. A run of more than
+  // kMaxPoints episodes is drawn at every k-th episode (the moving averages over all of them).
+  constexpr std::size_t kMaxPoints = 20000;
+  std::size_t n = 0;
+  for_each_metrics_row(metrics, [&](const MetricsRow&) { ++n; });
+  if (n == 0) return;
+  const std::size_t window = std::max<std::size_t>(10, n / 50);
+  const std::size_t every = (n + kMaxPoints - 1) / kMaxPoints;
+  std::vector<double> x, ret, steps, cumulative, ma_ret, ma_steps, ma_income;
+  struct Moving {  // moving_average, one value at a time (the same additions in the same order)
+    std::vector<double> ring;
+    double sum = 0;
+    double add(std::size_t i, double y) {
+      double& slot = ring[i % ring.size()];
+      sum += y;
+      if (i >= ring.size()) sum -= slot;
+      slot = y;
+      return sum / static_cast<double>(std::min(i + 1, ring.size()));
+    }
+  };
+  Moving mr{std::vector<double>(window)}, ms{std::vector<double>(window)}, mi{std::vector<double>(window)};
   double cum = 0;
+  std::size_t i = 0;
   for_each_metrics_row(metrics, [&](const MetricsRow& m) {
-    x.push_back(static_cast<double>(m.episode + 1));
-    ret.push_back(m.ret);
-    steps.push_back(static_cast<double>(m.steps));
-    income.push_back(dollars(m.income));
-    cum += dollars(m.income);
-    cumulative.push_back(cum);
+    const double inc = dollars(m.income);
+    cum += inc;
+    const double a = mr.add(i, m.ret), b = ms.add(i, static_cast<double>(m.steps)), c = mi.add(i, inc);
+    if (i % every == 0 || i + 1 == n) {
+      x.push_back(static_cast<double>(m.episode + 1));
+      ret.push_back(m.ret);
+      steps.push_back(static_cast<double>(m.steps));
+      cumulative.push_back(cum);
+      ma_ret.push_back(a);
+      ma_steps.push_back(b);
+      ma_income.push_back(c);
+    }
+    ++i;
   });
-  if (x.empty()) return;
-  const std::size_t window = std::max<std::size_t>(10, x.size() / 50);
   {
     LinePlot p;
     p.title = title + ": return per episode (the study's Figure 3)";
     p.xlabel = "episode";
     p.ylabel = "return (sum of rewards)";
     p.series.push_back({"return of each episode", x, ret, {}, {}, true});
-    p.series.push_back({fmt::format("moving average ({} episodes)", window), x, moving_average(ret, window), {}, {}, false});
+    p.series.push_back({fmt::format("moving average ({} episodes)", window), x, ma_ret, {}, {}, false});
     draw_line_plot(p, dir / "learning_curve.png");
   }
   {
@@ -409,7 +459,7 @@ void write_run_plots(const std::filesystem::path& dir, const std::string& title,
     p.ylabel = "steps (env steps in the episode)";
     p.y_from_zero = true;
     p.series.push_back({"steps of each episode", x, steps, {}, {}, true});
-    p.series.push_back({fmt::format("moving average ({} episodes)", window), x, moving_average(steps, window), {}, {}, false});
+    p.series.push_back({fmt::format("moving average ({} episodes)", window), x, ma_steps, {}, {}, false});
     draw_line_plot(p, dir / "steps.png");
   }
   {
@@ -420,7 +470,7 @@ void write_run_plots(const std::filesystem::path& dir, const std::string& title,
     p.y2label = "net income per episode (US dollars)";
     p.series.push_back({"cumulative net income (left axis)", x, cumulative, {}, {}, false});
     p.series.push_back({fmt::format("net income per episode, moving average of {} (right axis)", window), x,
-                        moving_average(income, window), {}, {}, false, true});
+                        ma_income, {}, {}, false, true});
     draw_line_plot(p, dir / "income.png");
   }
 }

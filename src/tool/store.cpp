@@ -2,17 +2,27 @@
 
 #include <sqlite3.h>
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstring>
 #include <ctime>
 
 #include <fmt/format.h>
 
+#include "smarttaxi/crc32.hpp"
 #include "smarttaxi/error.hpp"
 
 namespace smarttaxi {
 
 namespace {
 
-constexpr int kSchemaVersion = 1;
+// Version 1 kept one SQLite row per episode and per trip (tables episodes and trips); version
+// 2 keeps them in chunks. A version-1 store is upgraded on opening (its old rows stay readable
+// until `vacuum` moves them).
+constexpr int kSchemaVersion = 2;
 
 constexpr const char* kSchema = R"sql(
 CREATE TABLE IF NOT EXISTS runs (
@@ -34,36 +44,137 @@ CREATE TABLE IF NOT EXISTS runs (
   folder TEXT NOT NULL DEFAULT ''
 );
 CREATE INDEX IF NOT EXISTS runs_group ON runs(group_name);
-CREATE TABLE IF NOT EXISTS episodes (
+CREATE INDEX IF NOT EXISTS runs_kind ON runs(kind);
+CREATE INDEX IF NOT EXISTS runs_status ON runs(status);
+CREATE TABLE IF NOT EXISTS episode_chunks (
   run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
-  episode INTEGER NOT NULL,
-  return REAL NOT NULL,
-  steps INTEGER NOT NULL,
-  penalties INTEGER NOT NULL,
-  success INTEGER NOT NULL,
-  truncated INTEGER NOT NULL,
-  epsilon REAL NOT NULL,
-  fare REAL NOT NULL,
-  income REAL NOT NULL,
-  weather TEXT NOT NULL,
-  PRIMARY KEY (run_id, episode)
+  chunk INTEGER NOT NULL,
+  rows INTEGER NOT NULL,
+  data BLOB NOT NULL,
+  PRIMARY KEY (run_id, chunk)
 ) WITHOUT ROWID;
-CREATE TABLE IF NOT EXISTS trips (
+CREATE TABLE IF NOT EXISTS trip_chunks (
   run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
-  trip INTEGER NOT NULL,
-  episode INTEGER NOT NULL,
-  pickup_step INTEGER NOT NULL,
-  dropoff_step INTEGER NOT NULL,
-  origin TEXT NOT NULL,
-  destination TEXT NOT NULL,
-  original_destination TEXT NOT NULL,
-  cells INTEGER NOT NULL,
-  steps_on_board INTEGER NOT NULL,
-  fare REAL NOT NULL,
-  weather TEXT NOT NULL,
-  PRIMARY KEY (run_id, trip)
+  chunk INTEGER NOT NULL,
+  rows INTEGER NOT NULL,
+  data BLOB NOT NULL,
+  PRIMARY KEY (run_id, chunk)
 ) WITHOUT ROWID;
 )sql";
+
+// ---- the compact rows: a chunk is "STR1", u32 rows, u32 CRC-32 of the rest, then the rows.
+
+void put_varint(std::string& out, std::uint64_t v) {
+  while (v >= 0x80) {
+    out.push_back(static_cast<char>((v & 0x7f) | 0x80));
+    v >>= 7;
+  }
+  out.push_back(static_cast<char>(v));
+}
+void put_int(std::string& out, std::int64_t v) {
+  put_varint(out, (static_cast<std::uint64_t>(v) << 1) ^ static_cast<std::uint64_t>(v >> 63));  // zigzag
+}
+void put_text(std::string& out, const std::string& s) {
+  put_varint(out, s.size());
+  out += s;
+}
+// A number: tag 0 and an integer if it is one, tag 1 and cents if it is a dollar amount, else
+// tag 2 and its 8 bytes.
+void put_num(std::string& out, double x) {
+  constexpr double kBig = 9007199254740992.0;  // 2^53
+  if (x == x && std::fabs(x) <= kBig && !std::signbit(x == 0 ? x : 1.0)) {
+    if (x == std::trunc(x)) {
+      out.push_back(0);
+      put_int(out, static_cast<std::int64_t>(x));
+      return;
+    }
+    const double c = std::round(x * 100);
+    if (std::fabs(c) <= kBig && c / 100.0 == x) {
+      out.push_back(1);
+      put_int(out, static_cast<std::int64_t>(c));
+      return;
+    }
+  }
+  out.push_back(2);
+  std::uint64_t bits = 0;
+  std::memcpy(&bits, &x, sizeof x);
+  for (int i = 0; i < 8; ++i) out.push_back(static_cast<char>((bits >> (8 * i)) & 0xff));
+}
+
+class RowReader {
+ public:
+  RowReader(std::string_view data, const std::string& what) : p_(data), what_(what) {}
+  [[noreturn]] void bad() const { throw Error(fmt::format("{} is damaged", what_)); }
+  std::uint64_t varint() {
+    std::uint64_t v = 0;
+    for (int shift = 0; shift < 64; shift += 7) {
+      if (p_.empty()) bad();
+      const auto b = static_cast<unsigned char>(p_.front());
+      p_.remove_prefix(1);
+      v |= static_cast<std::uint64_t>(b & 0x7f) << shift;
+      if ((b & 0x80) == 0) return v;
+    }
+    bad();
+  }
+  std::int64_t integer() {
+    const std::uint64_t z = varint();
+    return static_cast<std::int64_t>((z >> 1) ^ (~(z & 1) + 1));
+  }
+  std::string text() {
+    const std::uint64_t n = varint();
+    if (n > p_.size()) bad();
+    std::string s(p_.substr(0, n));
+    p_.remove_prefix(n);
+    return s;
+  }
+  std::uint8_t byte() {
+    if (p_.empty()) bad();
+    const auto b = static_cast<std::uint8_t>(p_.front());
+    p_.remove_prefix(1);
+    return b;
+  }
+  double num() {
+    switch (byte()) {
+      case 0: return static_cast<double>(integer());
+      case 1: return static_cast<double>(integer()) / 100.0;
+      case 2: {
+        if (p_.size() < 8) bad();
+        std::uint64_t bits = 0;
+        for (int i = 0; i < 8; ++i) bits |= static_cast<std::uint64_t>(static_cast<unsigned char>(p_[i])) << (8 * i);
+        p_.remove_prefix(8);
+        double x = 0;
+        std::memcpy(&x, &bits, sizeof x);
+        return x;
+      }
+      default: bad();
+    }
+  }
+  bool done() const { return p_.empty(); }
+
+ private:
+  std::string_view p_;
+  const std::string& what_;
+};
+
+constexpr std::string_view kChunkMagic = "STR1";
+
+void put_u32(std::string& out, std::uint32_t v) {
+  for (int i = 0; i < 4; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xff));
+}
+std::uint32_t get_u32(std::string_view p) {
+  std::uint32_t v = 0;
+  for (int i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(static_cast<unsigned char>(p[static_cast<std::size_t>(i)])) << (8 * i);
+  return v;
+}
+
+// The rows of a chunk blob after its header is checked; the row count in `rows`.
+std::string_view chunk_body(std::string_view blob, const std::string& what, std::uint32_t& rows) {
+  if (blob.size() < 12 || blob.substr(0, 4) != kChunkMagic) throw Error(fmt::format("{} is damaged", what));
+  rows = get_u32(blob.substr(4));
+  const std::string_view body = blob.substr(12);
+  if (crc32(body) != get_u32(blob.substr(8))) throw Error(fmt::format("{} is damaged (CRC mismatch)", what));
+  return body;
+}
 
 // "store 'FILE': WHAT", WHAT being SQLite's message (e.g. "database or disk is full"). The Store
 // constructor turns it into "cannot use the store ...". (No errno is added: SQLite keeps none for
@@ -112,6 +223,12 @@ class Stmt {
   }
   std::int64_t i64(int i) const { return sqlite3_column_int64(st_, i); }
   double f64(int i) const { return sqlite3_column_double(st_, i); }
+  std::string_view blob(int i) const {
+    const void* p = sqlite3_column_blob(st_, i);
+    return p ? std::string_view(static_cast<const char*>(p), static_cast<std::size_t>(sqlite3_column_bytes(st_, i)))
+             : std::string_view();
+  }
+  sqlite3_stmt* get() const { return st_; }
 
  private:
   sqlite3* db_;
@@ -154,6 +271,105 @@ std::string utc_now() {
   return buf;
 }
 
+void StoreRows::Chunks::seal() {
+  if (open_rows == 0) return;
+  std::string blob(kChunkMagic);
+  put_u32(blob, open_rows);
+  put_u32(blob, crc32(open));
+  blob += open;
+  sealed.push_back(std::move(blob));
+  open.clear();
+  open_rows = 0;
+  last_episode = -1;
+}
+
+void StoreRows::add(const EpisodeRow& e) {
+  Chunks& c = episodes_;
+  std::string& o = c.open;
+  put_int(o, e.episode - c.last_episode);
+  c.last_episode = e.episode;
+  put_num(o, e.ret);
+  put_int(o, e.steps);
+  put_int(o, e.penalties);
+  o.push_back(static_cast<char>((e.success ? 1 : 0) | (e.truncated ? 2 : 0)));
+  put_num(o, e.epsilon);
+  put_num(o, e.fare);
+  put_num(o, e.income);
+  put_text(o, e.weather);
+  ++c.rows;
+  if (++c.open_rows == kChunk) c.seal();
+}
+
+void StoreRows::add(const TripRow& t) {
+  Chunks& c = trips_;
+  std::string& o = c.open;
+  put_int(o, t.episode - c.last_episode);
+  c.last_episode = t.episode;
+  put_int(o, t.pickup_step);
+  put_int(o, t.dropoff_step);
+  put_text(o, t.origin);
+  put_text(o, t.destination);
+  put_text(o, t.original_destination);
+  put_int(o, t.cells);
+  put_int(o, t.steps_on_board);
+  put_num(o, t.fare);
+  put_text(o, t.weather);
+  ++c.rows;
+  if (++c.open_rows == kChunk) c.seal();
+}
+
+std::vector<EpisodeRow> StoreRows::decode_episodes(std::string_view blob, const std::string& what) {
+  std::uint32_t n = 0;
+  RowReader r(chunk_body(blob, what, n), what);
+  std::vector<EpisodeRow> out;
+  out.reserve(std::min<std::uint32_t>(n, kChunk));
+  std::int64_t last = -1;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    EpisodeRow e;
+    e.episode = last + r.integer();
+    last = e.episode;
+    e.ret = r.num();
+    e.steps = r.integer();
+    e.penalties = r.integer();
+    const std::uint8_t flags = r.byte();
+    if (flags > 3) r.bad();
+    e.success = (flags & 1) != 0;
+    e.truncated = (flags & 2) != 0;
+    e.epsilon = r.num();
+    e.fare = r.num();
+    e.income = r.num();
+    e.weather = r.text();
+    out.push_back(std::move(e));
+  }
+  if (!r.done()) r.bad();
+  return out;
+}
+
+std::vector<TripRow> StoreRows::decode_trips(std::string_view blob, const std::string& what) {
+  std::uint32_t n = 0;
+  RowReader r(chunk_body(blob, what, n), what);
+  std::vector<TripRow> out;
+  out.reserve(std::min<std::uint32_t>(n, kChunk));
+  std::int64_t last = -1;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    TripRow t;
+    t.episode = last + r.integer();
+    last = t.episode;
+    t.pickup_step = r.integer();
+    t.dropoff_step = r.integer();
+    t.origin = r.text();
+    t.destination = r.text();
+    t.original_destination = r.text();
+    t.cells = r.integer();
+    t.steps_on_board = r.integer();
+    t.fare = r.num();
+    t.weather = r.text();
+    out.push_back(std::move(t));
+  }
+  if (!r.done()) r.bad();
+  return out;
+}
+
 Store::Store(const std::filesystem::path& path) : path_(path) {
   if (path.has_parent_path()) {
     std::error_code ec;
@@ -168,6 +384,22 @@ Store::Store(const std::filesystem::path& path) : path_(path) {
     throw Error(fmt::format("cannot open the store '{}': {}", path.string(), msg));
   }
   sqlite3_busy_timeout(db_, 30000);
+  // Alone with the store (no other process holds its lock file) and its write-ahead log is
+  // there: the last process that had it open did not close it (a crash), so it is checked below.
+  // Otherwise no check: a clean close removes the log. A store whose folder takes no lock
+  // file (read-only) is used without the check.
+  bool crashed = false;
+  {
+    const std::string lock_path = path.string() + ".lock";
+    lock_fd_ = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (lock_fd_ >= 0) {
+      if (::flock(lock_fd_, LOCK_EX | LOCK_NB) == 0) {
+        std::error_code ec;
+        const std::filesystem::path wal = path.string() + "-wal";
+        crashed = std::filesystem::exists(wal, ec) && std::filesystem::file_size(wal, ec) > 0 && !ec;
+      }
+    }
+  }
   try {
     // A file that is not a database fails here ("file is not a database").
     int user_version = 0;
@@ -182,7 +414,8 @@ Store::Store(const std::filesystem::path& path) : path_(path) {
       Stmt st(db_, "SELECT count(*) FROM sqlite_master WHERE type='table'");
       st.step();
       const std::int64_t tables = st.i64(0);
-      if (tables > 0 && user_version != kSchemaVersion) {
+      // Version 1 (per-episode rows) is upgraded below: its tables stay, the chunk tables are added.
+      if (tables > 0 && user_version != kSchemaVersion && user_version != 1) {
         throw Error(fmt::format("'{}' is not a Smart Taxi store (schema version {}, expected {})", path.string(),
                                 user_version, kSchemaVersion));
       }
@@ -195,13 +428,20 @@ Store::Store(const std::filesystem::path& path) : path_(path) {
     exec(kSchema);
     exec(fmt::format("PRAGMA user_version={}", kSchemaVersion).c_str());
     exec("COMMIT");
-    Stmt check(db_, "PRAGMA quick_check");
-    if (check.step() && check.text(0) != "ok") {
-      throw Error(fmt::format("the store '{}' is corrupt: {}", path.string(), check.text(0)));
+    if (crashed) {
+      checked_on_open_ = true;
+      Stmt check(db_, "PRAGMA quick_check");
+      if (check.step() && check.text(0) != "ok") {
+        throw Error(fmt::format("the store '{}' is corrupt: {}", path.string(), check.text(0)));
+      }
     }
+    // Others may open it now (they wait for this while it checks).
+    if (lock_fd_ >= 0) ::flock(lock_fd_, LOCK_SH);
   } catch (const Error& e) {
     sqlite3_close(db_);
     db_ = nullptr;
+    if (lock_fd_ >= 0) ::close(lock_fd_);
+    lock_fd_ = -1;
     std::string msg = e.what();
     const std::string prefix = "store '";
     if (const auto end = msg.find("': "); msg.rfind(prefix, 0) == 0 && end != std::string::npos) {
@@ -211,7 +451,10 @@ Store::Store(const std::filesystem::path& path) : path_(path) {
   }
 }
 
-Store::~Store() { sqlite3_close(db_); }
+Store::~Store() {
+  sqlite3_close(db_);
+  if (lock_fd_ >= 0) ::close(lock_fd_);
+}
 
 void Store::exec(const char* sql) {
   char* err = nullptr;
@@ -224,47 +467,83 @@ void Store::exec(const char* sql) {
 
 std::int64_t Store::begin_run(const RunRecord& run) {
   std::lock_guard lock(mu_);
-  // A run of that name that never finished (killed) is started again from scratch.
-  {
-    Stmt del(db_, "DELETE FROM runs WHERE name=? AND status!='finished'");
-    del.bind(1, run.name).step();
+  // One transaction: two processes beginning the same name at once do not both delete and insert.
+  exec("BEGIN IMMEDIATE");
+  try {
+    {
+      Stmt there(db_, "SELECT status FROM runs WHERE name=?");
+      there.bind(1, run.name);
+      if (there.step() && there.text(0) == "finished") {
+        throw Error(fmt::format("store '{}': run '{}' has already finished", path_.string(), run.name));
+      }
+    }
+    // A run of that name that never finished (killed) is started again from scratch.
+    {
+      Stmt del(db_, "DELETE FROM runs WHERE name=? AND status!='finished'");
+      del.bind(1, run.name).step();
+    }
+    Stmt st(db_,
+            "INSERT INTO runs (name, kind, group_name, algo, seed, config_toml, command_line, tool_version, status, "
+            "started_at, folder, label) VALUES (?,?,?,?,?,?,?,?,'running',?,?,?)");
+    st.bind(1, run.name).bind(2, run.kind).bind(3, run.group_name).bind(4, run.algo).bind(5, run.seed);
+    st.bind(6, run.config_toml).bind(7, run.command_line).bind(8, run.tool_version);
+    st.bind(9, run.started_at.empty() ? utc_now() : run.started_at).bind(10, run.folder).bind(11, run.label);
+    st.step();
+    const std::int64_t id = sqlite3_last_insert_rowid(db_);
+    exec("COMMIT");
+    return id;
+  } catch (...) {
+    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+    throw;
   }
-  Stmt st(db_,
-          "INSERT INTO runs (name, kind, group_name, algo, seed, config_toml, command_line, tool_version, status, "
-          "started_at, folder, label) VALUES (?,?,?,?,?,?,?,?,'running',?,?,?)");
-  st.bind(1, run.name).bind(2, run.kind).bind(3, run.group_name).bind(4, run.algo).bind(5, run.seed);
-  st.bind(6, run.config_toml).bind(7, run.command_line).bind(8, run.tool_version);
-  st.bind(9, run.started_at.empty() ? utc_now() : run.started_at).bind(10, run.folder).bind(11, run.label);
-  st.step();
-  return sqlite3_last_insert_rowid(db_);
 }
 
 void Store::finish_run(std::int64_t id, const std::string& status, double wall_seconds, const std::string& summary_json,
                        const std::vector<EpisodeRow>& episodes, const std::vector<TripRow>& trips) {
+  StoreRows rows;
+  for (const EpisodeRow& e : episodes) rows.add(e);
+  for (const TripRow& t : trips) rows.add(t);
+  finish_run(id, status, wall_seconds, summary_json, rows);
+}
+
+void Store::finish_run(std::int64_t id, const std::string& status, double wall_seconds, const std::string& summary_json,
+                       const StoreRows& rows) {
   std::lock_guard lock(mu_);
   exec("BEGIN IMMEDIATE");
   try {
-    Stmt del_e(db_, "DELETE FROM episodes WHERE run_id=?");
-    del_e.bind(1, id).step();
-    Stmt del_t(db_, "DELETE FROM trips WHERE run_id=?");
-    del_t.bind(1, id).step();
-    Stmt ep(db_, "INSERT INTO episodes VALUES (?,?,?,?,?,?,?,?,?,?,?)");
-    for (const EpisodeRow& e : episodes) {
-      ep.bind(1, id).bind(2, e.episode).bind(3, e.ret).bind(4, e.steps).bind(5, e.penalties);
-      ep.bind(6, static_cast<std::int64_t>(e.success)).bind(7, static_cast<std::int64_t>(e.truncated));
-      ep.bind(8, e.epsilon).bind(9, e.fare).bind(10, e.income).bind(11, e.weather);
-      ep.step();
-      ep.reset();
+    {
+      // Another process may have replaced the run (same name) since it began: its rows are not ours.
+      Stmt there(db_, "SELECT name FROM runs WHERE id=?");
+      there.bind(1, id);
+      if (!there.step()) {
+        throw Error(fmt::format("store '{}': the run being finished was removed or replaced by another process",
+                                path_.string()));
+      }
     }
-    Stmt tr(db_, "INSERT INTO trips VALUES (?,?,?,?,?,?,?,?,?,?,?,?)");
-    std::int64_t k = 0;
-    for (const TripRow& t : trips) {
-      tr.bind(1, id).bind(2, k++).bind(3, t.episode).bind(4, t.pickup_step).bind(5, t.dropoff_step);
-      tr.bind(6, t.origin).bind(7, t.destination).bind(8, t.original_destination).bind(9, t.cells);
-      tr.bind(10, t.steps_on_board).bind(11, t.fare).bind(12, t.weather);
-      tr.step();
-      tr.reset();
+    for (const char* table : {"episode_chunks", "trip_chunks"}) {
+      Stmt del(db_, fmt::format("DELETE FROM {} WHERE run_id=?", table).c_str());
+      del.bind(1, id).step();
     }
+    auto insert = [&](const char* table, const StoreRows::Chunks& c) {
+      Stmt ins(db_, fmt::format("INSERT INTO {} (run_id, chunk, rows, data) VALUES (?,?,?,?)", table).c_str());
+      std::int64_t k = 0;
+      auto one = [&](const std::string& blob, std::int64_t n) {
+        ins.bind(1, id).bind(2, k++).bind(3, n);
+        sqlite3_bind_blob(ins.get(), 4, blob.data(), static_cast<int>(blob.size()), SQLITE_STATIC);
+        ins.step();
+        ins.reset();
+      };
+      for (const std::string& blob : c.sealed) one(blob, StoreRows::kChunk);
+      if (c.open_rows > 0) {
+        StoreRows::Chunks last;  // the open chunk, sealed (a copy of one chunk at most)
+        last.open = c.open;
+        last.open_rows = c.open_rows;
+        last.seal();
+        one(last.sealed.front(), c.open_rows);
+      }
+    };
+    insert("episode_chunks", rows.episodes_);
+    insert("trip_chunks", rows.trips_);
     Stmt up(db_, "UPDATE runs SET status=?, finished_at=?, wall_seconds=?, summary_json=? WHERE id=?");
     up.bind(1, status).bind(2, utc_now()).bind(3, wall_seconds).bind(4, summary_json).bind(5, id);
     up.step();
@@ -290,20 +569,53 @@ std::optional<RunRecord> Store::find_run(const std::string& name) {
 }
 
 std::vector<RunRecord> Store::list_runs(const std::string& group_name) {
+  RunFilter f;
+  f.group_name = group_name;
+  return list_runs(f);
+}
+
+std::vector<RunRecord> Store::list_runs(const RunFilter& f) {
   std::lock_guard lock(mu_);
   std::vector<RunRecord> out;
-  const std::string sql = group_name.empty()
-                              ? fmt::format("SELECT {} FROM runs ORDER BY id DESC", kRunColumns)
-                              : fmt::format("SELECT {} FROM runs WHERE group_name=? ORDER BY id DESC", kRunColumns);
+  std::string where;
+  std::vector<std::string> args;
+  auto cond = [&](const char* column, const std::string& value) {
+    if (value.empty()) return;
+    where += where.empty() ? " WHERE " : " AND ";
+    where += fmt::format("{}=?", column);
+    args.push_back(value);
+  };
+  cond("group_name", f.group_name);
+  cond("kind", f.kind);
+  cond("status", f.status);
+  std::string sql = fmt::format("SELECT {} FROM runs{} ORDER BY id DESC", kRunColumns, where);
+  if (f.limit > 0) sql += fmt::format(" LIMIT {}", f.limit);
   Stmt st(db_, sql.c_str());
-  if (!group_name.empty()) st.bind(1, group_name);
+  for (std::size_t i = 0; i < args.size(); ++i) st.bind(static_cast<int>(i + 1), args[i]);
   while (st.step()) out.push_back(read_run(st));
   return out;
+}
+
+bool Store::has_legacy_rows_table(const char* table) {
+  Stmt st(db_, "SELECT count(*) FROM sqlite_master WHERE type='table' AND name=?");
+  st.bind(1, std::string(table)).step();
+  return st.i64(0) > 0;
 }
 
 std::vector<EpisodeRow> Store::episodes(std::int64_t run_id) {
   std::lock_guard lock(mu_);
   std::vector<EpisodeRow> out;
+  {
+    Stmt st(db_, "SELECT chunk, data FROM episode_chunks WHERE run_id=? ORDER BY chunk");
+    st.bind(1, run_id);
+    while (st.step()) {
+      const std::vector<EpisodeRow> rows =
+          StoreRows::decode_episodes(st.blob(1), store_error(db_, fmt::format("episode chunk {} of run {}", st.i64(0), run_id)));
+      out.insert(out.end(), rows.begin(), rows.end());
+    }
+  }
+  if (!out.empty() || !has_legacy_rows_table("episodes")) return out;
+  // A run stored by smart-taxi before the chunks (schema version 1).
   Stmt st(db_,
           "SELECT episode, return, steps, penalties, success, truncated, epsilon, fare, income, weather FROM episodes "
           "WHERE run_id=? ORDER BY episode");
@@ -328,6 +640,16 @@ std::vector<EpisodeRow> Store::episodes(std::int64_t run_id) {
 std::vector<TripRow> Store::trips(std::int64_t run_id) {
   std::lock_guard lock(mu_);
   std::vector<TripRow> out;
+  {
+    Stmt st(db_, "SELECT chunk, data FROM trip_chunks WHERE run_id=? ORDER BY chunk");
+    st.bind(1, run_id);
+    while (st.step()) {
+      const std::vector<TripRow> rows =
+          StoreRows::decode_trips(st.blob(1), store_error(db_, fmt::format("trip chunk {} of run {}", st.i64(0), run_id)));
+      out.insert(out.end(), rows.begin(), rows.end());
+    }
+  }
+  if (!out.empty() || !has_legacy_rows_table("trips")) return out;
   Stmt st(db_,
           "SELECT episode, pickup_step, dropoff_step, origin, destination, original_destination, cells, "
           "steps_on_board, fare, weather FROM trips WHERE run_id=? ORDER BY trip");
@@ -347,6 +669,77 @@ std::vector<TripRow> Store::trips(std::int64_t run_id) {
     out.push_back(std::move(t));
   }
   return out;
+}
+
+bool Store::remove_run(const std::string& name) {
+  std::lock_guard lock(mu_);
+  Stmt st(db_, "DELETE FROM runs WHERE name=?");
+  st.bind(1, name).step();
+  return sqlite3_changes(db_) > 0;
+}
+
+void Store::vacuum() {
+  // Rows of a version-1 store move into chunks first, run by run.
+  if (has_legacy_rows_table("episodes") || has_legacy_rows_table("trips")) {
+    std::vector<std::int64_t> ids;
+    {
+      std::lock_guard lock(mu_);
+      Stmt st(db_, "SELECT id FROM runs ORDER BY id");
+      while (st.step()) ids.push_back(st.i64(0));
+    }
+    for (const std::int64_t id : ids) {
+      std::optional<RunRecord> rec;
+      {
+        std::lock_guard lock(mu_);
+        Stmt n(db_, "SELECT count(*) FROM episode_chunks WHERE run_id=?");
+        n.bind(1, id).step();
+        if (n.i64(0) > 0) continue;
+        Stmt st(db_, fmt::format("SELECT {} FROM runs WHERE id=?", kRunColumns).c_str());
+        st.bind(1, id);
+        if (st.step()) rec = read_run(st);
+      }
+      if (!rec) continue;
+      const std::vector<EpisodeRow> eps = episodes(id);
+      const std::vector<TripRow> trs = trips(id);
+      if (eps.empty() && trs.empty()) continue;
+      StoreRows rows;
+      for (const EpisodeRow& e : eps) rows.add(e);
+      for (const TripRow& t : trs) rows.add(t);
+      finish_run(id, rec->status, rec->wall_seconds, rec->summary_json, rows);
+    }
+    std::lock_guard lock(mu_);
+    exec("BEGIN IMMEDIATE");
+    exec("DROP TABLE IF EXISTS episodes; DROP TABLE IF EXISTS trips;");
+    exec("COMMIT");
+  }
+  std::lock_guard lock(mu_);
+  exec("VACUUM");
+}
+
+std::vector<std::string> Store::check() {
+  std::vector<std::string> problems;
+  {
+    std::lock_guard lock(mu_);
+    Stmt st(db_, "PRAGMA integrity_check");
+    while (st.step()) {
+      if (st.text(0) != "ok") problems.push_back(st.text(0));
+    }
+  }
+  std::vector<std::int64_t> ids;
+  {
+    std::lock_guard lock(mu_);
+    Stmt st(db_, "SELECT id FROM runs ORDER BY id");
+    while (st.step()) ids.push_back(st.i64(0));
+  }
+  for (const std::int64_t id : ids) {
+    try {
+      (void)episodes(id);
+      (void)trips(id);
+    } catch (const Error& e) {
+      problems.emplace_back(e.what());
+    }
+  }
+  return problems;
 }
 
 int Store::mark_interrupted(const std::string& group_name) {

@@ -35,6 +35,39 @@ TEST(MovingAverage, HandComputed) {
   EXPECT_TRUE(moving_average({}, 5).empty());
 }
 
+TEST(LinePlot, ALongKeyStaysInsideThePictureBelowTheXLabel) {
+  // report runs/A runs/B: long run-folder labels. The key used to go in one row past the right
+  // edge, and over the x label when it took two rows.
+  const test::ScratchDir scratch("smarttaxi-plot-key");
+  LinePlot p;
+  p.title = "key";
+  p.xlabel = "episode";
+  p.ylabel = "return";
+  for (int k = 0; k < 5; ++k) {
+    PlotSeries s{"runs/q-learning-taxi-v3-seed" + std::to_string(k) + "-2026-12-18T17-34-04 (median of 30 seeds)",
+                 {0, 1, 2}, {0, 1, static_cast<double>(k)}, {}, {}, false, false};
+    p.series.push_back(s);
+  }
+  const KeyLayout key = key_layout(p);
+  EXPECT_GE(key.columns * key.rows, 5);
+  EXPECT_GE(key.bottom_margin, key.rows + 4) << "room for the tic labels and the x label above the key";
+  EXPECT_GT(key.height, p.height) << "the picture grows with the key's rows";
+  const fs::path png = scratch.path() / "key.png";
+  draw_line_plot(p, png);
+  const test::Rgb img = test::read_png(png.string());
+  EXPECT_EQ(img.height, key.height);
+  for (int y = 0; y < img.height; ++y) {
+    for (int x = img.width - 4; x < img.width; ++x) ASSERT_EQ(img.at(x, y), kWhite) << "drawn at the right edge: " << x << "," << y;
+  }
+  // Two short labels: one row, the picture as asked.
+  LinePlot two = p;
+  two.series.resize(2);
+  two.series[0].label = "a";
+  two.series[1].label = "b";
+  EXPECT_EQ(key_layout(two).rows, 1);
+  EXPECT_EQ(key_layout(two).height, p.height);
+}
+
 TEST(LinePlot, SizeSeriesColoursAndBand) {
   const test::ScratchDir scratch("smarttaxi-plot");
   LinePlot p;

@@ -1,0 +1,535 @@
+// A day of real use (issue 18): one writer per run folder and per batch (a lock the test holds
+// itself, and two processes started together), run states that are true (stale, finished only
+// with every file, gnuplot checked before training), a store that is checked only after a crash
+// and can be listed, pruned and vacuumed, memory bounded by the agent and the world, and the
+// smaller ones (unknown commands, --version, usage exit status, money per trip rounded, fixed
+// weather labelled, a trailing slash, solve's precision, bench learning's rainy part).
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/file.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <regex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/run_lock.hpp"
+#include "smarttaxi/store.hpp"
+#include "support/cli.hpp"
+#include "support/process.hpp"
+#include "support/scratch.hpp"
+
+namespace smarttaxi::test {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+class RealUseTest : public ::testing::Test {
+ protected:
+  CliResult run(const std::string& args) {
+    return run_cli_redirected(args, "/dev/null", (root_ / "stdout").string(), (root_ / "stderr").string());
+  }
+  static std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
+  std::string db() const { return q(root_ / "s.db"); }
+  ScratchDir scratch_{"smarttaxi-real-use-test"};
+  const fs::path& root_ = scratch_.path();
+};
+
+// The lock of a folder, held by the test as another smart-taxi would hold it.
+class HeldLock {
+ public:
+  explicit HeldLock(const fs::path& dir) {
+    fs::create_directories(dir);
+    fd_ = ::open((dir / ".lock").c_str(), O_RDWR | O_CREAT, 0644);
+    EXPECT_GE(fd_, 0);
+    EXPECT_EQ(::flock(fd_, LOCK_EX | LOCK_NB), 0);
+    const std::string who = fmt::format("pid {} (smart-taxi train --out {}), since 2026-12-18T00:00:00Z\n", ::getpid(), dir.string());
+    EXPECT_EQ(::ftruncate(fd_, 0), 0);
+    EXPECT_EQ(::pwrite(fd_, who.data(), who.size(), 0), static_cast<ssize_t>(who.size()));
+  }
+  ~HeldLock() { release(); }
+  void release() {
+    if (fd_ >= 0) ::close(fd_);
+    fd_ = -1;
+  }
+
+ private:
+  int fd_ = -1;
+};
+
+// ---- one writer per run folder and per batch
+
+TEST_F(RealUseTest, ASecondTrainInAHeldFolderIsRefusedSayingWhoHoldsIt) {
+  const fs::path dir = root_ / "run";
+  HeldLock held(dir);
+  const CliResult r = run("train --episodes 10 --no-plots -q --db " + db() + " --out " + q(dir));
+  expect_one_line_error(r, "is in use by another smart-taxi: pid " + std::to_string(::getpid()));
+  EXPECT_NE(r.err.find("since 2026-12-18T00:00:00Z"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "config.toml")) << "nothing is written before the lock";
+  held.release();  // as when the holder dies: the OS releases it
+  const CliResult ok = run("train --episodes 10 --no-plots -q --db " + db() + " --out " + q(dir));
+  EXPECT_EQ(ok.status, 0) << ok.err;
+}
+
+TEST_F(RealUseTest, AResumeOfAHeldRunIsRefusedAndAKilledRunsLockNeverBlocksItsResume) {
+  const fs::path dir = root_ / "run";
+  ASSERT_EQ(run("train --episodes 40 --checkpoint-every 10 --no-plots -q --db " + db() + " --out " + q(dir)).status, 0);
+  fs::remove(dir / "summary.json");  // as if killed before the end
+  {
+    HeldLock held(dir);
+    expect_one_line_error(run("train --resume " + q(dir) + " --db " + db() + " -q --no-plots"), "is in use by another");
+  }
+  // A SIGKILLed train: its lock goes with it.
+  const pid_t pid = spawn_cli({"train", "--episodes", "100000000", "--no-plots", "-q", "--db", (root_ / "k.db").string(),
+                               "--out", (root_ / "killed").string()},
+                              root_ / "killed.log");
+  const auto deadline = Clock::now() + std::chrono::seconds(60);
+  while (Clock::now() < deadline && !fs::exists(root_ / "killed" / "metrics.csv.part")) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_TRUE(FolderLock::held(root_ / "killed"));
+  kill(pid, SIGKILL);
+  int st = 0;
+  waitpid(pid, &st, 0);
+  EXPECT_FALSE(FolderLock::held(root_ / "killed"));
+  // The store's run is "running" with its lock free: stale.
+  const CliResult runs = run("runs --csv --db " + q(root_ / "k.db"));
+  ASSERT_EQ(runs.status, 0) << runs.err;
+  EXPECT_NE(runs.out.find(",stale,"), std::string::npos) << runs.out;
+  EXPECT_EQ(runs.out.find(",running,"), std::string::npos) << runs.out;
+  const CliResult stale = run("runs --status stale --db " + q(root_ / "k.db"));
+  EXPECT_NE(stale.out.find("1 run in"), std::string::npos) << stale.out;
+  EXPECT_EQ(run("train --resume " + q(dir) + " --db " + db() + " -q --no-plots").status, 0);
+}
+
+TEST_F(RealUseTest, TwoTrainsStartedTogetherInOneFolderLeaveOneRunAndAStoreRowOfItsOwn) {
+  const fs::path dir = root_ / "run";
+  const fs::path store = root_ / "s.db";
+  { Store made(store); }
+  const pid_t a = spawn_cli({"train", "--algo", "sarsa", "--episodes", "300", "--no-plots", "-q", "--db", store.string(),
+                             "--out", dir.string()},
+                            root_ / "a.log");
+  const pid_t b = spawn_cli({"train", "--algo", "q-learning", "--episodes", "300", "--no-plots", "-q", "--db",
+                             store.string(), "--out", dir.string()},
+                            root_ / "b.log");
+  int sa = 0, sb = 0;
+  waitpid(a, &sa, 0);
+  waitpid(b, &sb, 0);
+  ASSERT_TRUE(WIFEXITED(sa) && WIFEXITED(sb));
+  const std::string logs = read_file(root_ / "a.log") + read_file(root_ / "b.log");
+  EXPECT_EQ((WEXITSTATUS(sa) == 0 ? 1 : 0) + (WEXITSTATUS(sb) == 0 ? 1 : 0), 1) << logs;
+  EXPECT_TRUE(logs.find("is in use by another smart-taxi") != std::string::npos ||
+              logs.find("already holds a run") != std::string::npos)
+      << logs;
+  // The store's row is the folder's run: its config, its algorithm and its summary.
+  Store s(store);
+  const std::vector<RunRecord> all = s.list_runs();
+  ASSERT_EQ(all.size(), 1U);
+  EXPECT_EQ(all[0].status, "finished");
+  EXPECT_EQ(all[0].config_toml, read_file(dir / "config.toml"));
+  EXPECT_EQ(all[0].summary_json, read_file(dir / "summary.json"));
+  EXPECT_EQ(all[0].command_line.find(all[0].algo == "sarsa" ? "q-learning" : "sarsa"), std::string::npos)
+      << all[0].command_line;
+}
+
+TEST_F(RealUseTest, ASecondCompareOfOneNameIsRefusedInOneLineNotWithAForeignKeyError) {
+  const std::string args = "compare --algos sarsa --seeds 2 --episodes 20 --jobs 1 --no-plots -q --name dup --db " + db();
+  {
+    HeldLock held(root_ / "runs-dup");
+    const CliResult r = run(args + " --out " + q(root_ / "runs-dup"));
+    expect_one_line_error(r, "is in use by another smart-taxi");
+    EXPECT_EQ(r.err.find("FOREIGN KEY"), std::string::npos) << r.err;
+  }
+  // Started together: one line or success each, never SQLite's raw error.
+  const std::vector<std::string> argv = {"compare", "--algos", "sarsa,q-learning", "--seeds", "3", "--episodes", "200",
+                                         "--jobs", "1", "--no-plots", "-q", "--name", "dup2", "--db",
+                                         (root_ / "s.db").string(), "--out", (root_ / "dup2").string()};
+  const pid_t a = spawn_cli(argv, root_ / "a.log");
+  const pid_t b = spawn_cli(argv, root_ / "b.log");
+  int sa = 0, sb = 0;
+  waitpid(a, &sa, 0);
+  waitpid(b, &sb, 0);
+  const std::string logs = read_file(root_ / "a.log") + read_file(root_ / "b.log");
+  EXPECT_EQ(logs.find("FOREIGN KEY"), std::string::npos) << logs;
+  EXPECT_EQ(logs.find("internal error"), std::string::npos) << logs;
+  EXPECT_TRUE(WEXITSTATUS(sa) == 0 || WEXITSTATUS(sb) == 0) << logs;
+  Store s(root_ / "s.db");
+  for (const RunRecord& r : s.list_runs("dup2")) EXPECT_EQ(r.status, "finished") << r.name;
+}
+
+// ---- run states that are true
+
+TEST_F(RealUseTest, AMissingGnuplotIsFoundBeforeTrainingAndTheErrorNamesNoPlots) {
+  const fs::path dir = root_ / "run";
+  const std::string path = std::getenv("PATH") != nullptr ? std::getenv("PATH") : "";
+  ::setenv("PATH", root_.c_str(), 1);  // no gnuplot there (the shell and the CLI are named by full path)
+  const CliResult r = run_cli_redirected("train --episodes 10 -q --db " + db() + " --out " + q(dir), "/dev/null",
+                                         (root_ / "stdout").string(), (root_ / "stderr").string());
+  ::setenv("PATH", path.c_str(), 1);
+  expect_one_line_error(r, "--no-plots");
+  EXPECT_NE(r.err.find("gnuplot"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "config.toml"));
+  EXPECT_FALSE(fs::exists(root_ / "s.db")) << "refused before the store is touched";
+}
+
+TEST_F(RealUseTest, AStoreRecordIsFinishedOnlyWithItsSummaryAndAResumeCompletesIt) {
+  const fs::path dir = root_ / "run";
+  ASSERT_EQ(run("train --episodes 30 --no-plots -q --db " + db() + " --out " + q(dir)).status, 0);
+  Store s(root_ / "s.db");
+  const std::vector<RunRecord> all = s.list_runs();
+  ASSERT_EQ(all.size(), 1U);
+  EXPECT_EQ(all[0].status, "finished");
+  EXPECT_EQ(all[0].summary_json, read_file(dir / "summary.json"));
+  s.set_status(all[0].id, "running");  // as if killed after the folder's last file, before the store
+  const CliResult again = run("train --resume " + q(dir) + " --db " + db() + " -q --no-plots");
+  EXPECT_EQ(again.status, 0) << again.err;
+  EXPECT_NE(again.out.find("its record in"), std::string::npos) << again.out;
+  EXPECT_EQ(s.find_run(all[0].name)->status, "finished");
+  EXPECT_EQ(s.episodes(all[0].id).size(), 30U);
+  // Once complete, --resume says it has finished.
+  expect_one_line_error(run("train --resume " + q(dir) + " --db " + db() + " -q --no-plots"), "already finished");
+}
+
+// ---- the store
+
+TEST_F(RealUseTest, RunsFiltersRemovesAndTheStoreIsCheckedAndVacuumed) {
+  for (int i = 0; i < 3; ++i) {
+    ASSERT_EQ(run(fmt::format("train --episodes 10 --seed {} --no-plots -q --db {} --out {}", i, db(),
+                              q(root_ / "runs" / fmt::format("r{}", i))))
+                  .status,
+              0);
+  }
+  ASSERT_EQ(run("compare --algos sarsa --seeds 2 --episodes 10 --no-plots -q --name g --db " + db() + " --out " +
+                q(root_ / "g"))
+                .status,
+            0);
+  auto lines_of = [](const std::string& csv) { return count_lines(csv) - 1; };  // without the header
+  EXPECT_EQ(lines_of(run("runs --csv --db " + db()).out), 5U);
+  EXPECT_EQ(lines_of(run("runs --csv --limit 2 --db " + db()).out), 2U);
+  EXPECT_EQ(lines_of(run("runs --csv --kind compare --db " + db()).out), 2U);
+  EXPECT_EQ(lines_of(run("runs --csv --kind train --limit 1 --db " + db()).out), 1U);
+  EXPECT_EQ(lines_of(run("runs --csv --status finished --group g --db " + db()).out), 2U);
+  EXPECT_EQ(lines_of(run("runs --csv --status failed --db " + db()).out), 0U);
+  const CliResult bad = run("runs --status nonsense --db " + db());
+  EXPECT_EQ(bad.status, 2) << bad.err;
+
+  // runs rm: every name checked first; one unknown name removes nothing.
+  Store s(root_ / "s.db");
+  const std::string r0 = s.list_runs(RunFilter{.kind = "train"}).back().name;
+  expect_one_line_error(run("runs rm " + q(r0) + " nosuch --db " + db()), "no run 'nosuch'");
+  EXPECT_TRUE(s.find_run(r0).has_value());
+  const CliResult rm = run("runs rm " + q(r0) + " g/sarsa-seed0 --db " + db());
+  EXPECT_EQ(rm.status, 0) << rm.err;
+  EXPECT_EQ(rm.out, fmt::format("removed 2 runs from {}\n", (root_ / "s.db").string()));
+  EXPECT_FALSE(s.find_run(r0).has_value());
+  EXPECT_EQ(s.list_runs().size(), 3U);
+
+  const CliResult check = run("store check --db " + db());
+  EXPECT_EQ(check.status, 0) << check.err;
+  EXPECT_NE(check.out.find(": ok (3 runs)"), std::string::npos) << check.out;
+  const CliResult vac = run("store vacuum --db " + db());
+  EXPECT_EQ(vac.status, 0) << vac.err;
+  EXPECT_NE(vac.out.find("MB ->"), std::string::npos) << vac.out;
+}
+
+TEST(RealUseStore, TheIntegrityCheckRunsOnOpeningOnlyAfterACrash) {
+  const ScratchDir scratch("smarttaxi-store-crash-test");
+  const fs::path path = scratch.path() / "s.db";
+  {
+    Store s(path);
+    EXPECT_FALSE(s.checked_on_open()) << "a new store";
+    RunRecord r;
+    r.name = "a";
+    r.kind = "train";
+    r.algo = "sarsa";
+    r.seed = "0";
+    r.config_toml = "x";
+    s.begin_run(r);
+  }
+  {
+    Store s(path);
+    EXPECT_FALSE(s.checked_on_open()) << "closed cleanly";
+    Store second(path);  // a second opener while the first has it open: no check either
+    EXPECT_FALSE(second.checked_on_open());
+  }
+  // A process that dies with the store open leaves its write-ahead log behind.
+  const pid_t pid = fork();
+  if (pid == 0) {
+    try {
+      auto* s = new Store(path);  // never closed
+      RunRecord r;
+      r.name = "b";
+      r.kind = "train";
+      r.algo = "sarsa";
+      r.seed = "0";
+      r.config_toml = "x";
+      s->begin_run(r);
+    } catch (...) {
+      _exit(1);
+    }
+    _exit(0);
+  }
+  int st = 0;
+  waitpid(pid, &st, 0);
+  ASSERT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0);
+  Store s(path);
+  EXPECT_TRUE(s.checked_on_open());
+  EXPECT_EQ(s.list_runs().size(), 2U);
+  EXPECT_TRUE(s.check().empty());
+}
+
+TEST(RealUseStore, EpisodesAndTripsAreKeptCompactAndReadBackAsWritten) {
+  const ScratchDir scratch("smarttaxi-store-compact-test");
+  const fs::path path = scratch.path() / "s.db";
+  std::vector<EpisodeRow> eps;
+  std::vector<TripRow> trips;
+  for (int i = 0; i < 10000; ++i) {
+    EpisodeRow e;
+    e.episode = i;
+    e.ret = i % 7 == 0 ? -200 : 20 - i % 13;
+    e.steps = 13 + i % 200;
+    e.penalties = i % 3;
+    e.success = i % 7 != 0;
+    e.truncated = i % 7 == 0;
+    e.epsilon = std::pow(0.999, i);
+    e.fare = (i % 900) / 100.0;
+    e.income = -e.fare + 0.37;
+    e.weather = i % 2 ? "rainy" : "";
+    eps.push_back(e);
+    TripRow t;
+    t.episode = i;
+    t.pickup_step = i % 10;
+    t.dropoff_step = 20 + i % 10;
+    t.origin = "R";
+    t.destination = "G";
+    t.original_destination = "B";
+    t.cells = 7;
+    t.steps_on_board = 9;
+    t.fare = 7.25;
+    t.weather = "sunny";
+    trips.push_back(t);
+  }
+  {
+    Store s(path);
+    RunRecord r;
+    r.name = "big";
+    r.kind = "train";
+    r.algo = "sarsa";
+    r.seed = "0";
+    r.config_toml = "x";
+    const std::int64_t id = s.begin_run(r);
+    s.finish_run(id, "finished", 1.0, "{}", eps, trips);
+    s.vacuum();
+  }
+  // About 20 bytes an episode and a trip: the file is far below one SQLite row each (~90 bytes).
+  EXPECT_LT(fs::file_size(path), 20000U * 30U);
+  Store s(path);
+  const auto id = s.find_run("big")->id;
+  const std::vector<EpisodeRow> back = s.episodes(id);
+  ASSERT_EQ(back.size(), eps.size());
+  for (std::size_t i = 0; i < eps.size(); ++i) {
+    ASSERT_EQ(back[i].ret, eps[i].ret) << i;
+    ASSERT_EQ(back[i].epsilon, eps[i].epsilon) << i;
+    ASSERT_EQ(back[i].fare, eps[i].fare) << i;
+    ASSERT_EQ(back[i].income, eps[i].income) << i;
+    ASSERT_EQ(back[i].weather, eps[i].weather) << i;
+    ASSERT_EQ(back[i].steps, eps[i].steps) << i;
+    ASSERT_EQ(back[i].truncated, eps[i].truncated) << i;
+  }
+  const std::vector<TripRow> tb = s.trips(id);
+  ASSERT_EQ(tb.size(), trips.size());
+  EXPECT_EQ(tb.back().fare, 7.25);
+  EXPECT_EQ(tb.back().episode, 9999);
+}
+
+// ---- memory bounded by the agent and the world
+
+// Runs the CLI with its address space limited to `kib` KiB (RLIMIT_AS).
+int run_limited(const std::vector<std::string>& args, rlim_t kib, const fs::path& log) {
+  std::vector<std::string> copy{SMARTTAXI_CLI};
+  copy.insert(copy.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (std::string& a : copy) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    dup2(fd, STDOUT_FILENO);
+    dup2(fd, STDERR_FILENO);
+    const rlimit lim{kib * 1024, kib * 1024};
+    setrlimit(RLIMIT_AS, &lim);
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  int st = 0;
+  waitpid(pid, &st, 0);
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+TEST_F(RealUseTest, EvalAndTrainMemoryDoesNotGrowWithTheEpisodes) {
+  const fs::path dir = root_ / "run";
+  ASSERT_EQ(run("train --episodes 300 --algo q-learning --no-plots -q --no-db --out " + q(dir)).status, 0);
+  // 2M sampled episodes kept 171 bytes each before (342 MB); 120 MB of address space is plenty now.
+  EXPECT_EQ(run_limited({"eval", dir.string(), "--episodes", "2000000"}, 120 * 1024, root_ / "eval.log"), 0)
+      << read_file(root_ / "eval.log");
+  // 200k episodes with the store: 165 MB before (a row object per episode for the store).
+  EXPECT_EQ(run_limited({"train", "--algo", "q-learning", "--episodes", "200000", "--no-plots", "-q", "--db",
+                         (root_ / "s.db").string(), "--out", (root_ / "big").string()},
+                        150 * 1024, root_ / "train.log"),
+            0)
+      << read_file(root_ / "train.log");
+}
+
+// ---- rollout, driven by a program one action at a time
+
+TEST(RealUseRollout, ARolloutAnswersEachLineBeforeTheNextIsWritten) {
+  int to_child[2], from_child[2];
+  ASSERT_EQ(pipe(to_child), 0);
+  ASSERT_EQ(pipe(from_child), 0);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    dup2(to_child[0], STDIN_FILENO);
+    dup2(from_child[1], STDOUT_FILENO);
+    close(to_child[1]);
+    close(from_child[0]);
+    execl(SMARTTAXI_CLI, SMARTTAXI_CLI, "rollout", static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  close(to_child[0]);
+  close(from_child[1]);
+  std::string pending;
+  // One line from the child; "" if none came within a minute (it would hang for ever before).
+  auto read_line = [&]() -> std::string {
+    const auto deadline = Clock::now() + std::chrono::seconds(60);
+    while (pending.find('\n') == std::string::npos && Clock::now() < deadline) {
+      pollfd p{from_child[0], POLLIN, 0};
+      if (poll(&p, 1, 100) <= 0) continue;
+      char buf[256];
+      const ssize_t n = ::read(from_child[0], buf, sizeof buf);
+      if (n <= 0) break;
+      pending.append(buf, static_cast<std::size_t>(n));
+    }
+    const auto nl = pending.find('\n');
+    if (nl == std::string::npos) return {};
+    std::string line = pending.substr(0, nl);
+    pending.erase(0, nl + 1);
+    return line;
+  };
+  auto send = [&](const std::string& s) { ASSERT_EQ(::write(to_child[1], s.data(), s.size()), static_cast<ssize_t>(s.size())); };
+  send("reset 42\n");
+  EXPECT_EQ(read_line().rfind("t,action,obs", 0), 0U);
+  const std::string reset = read_line();
+  EXPECT_EQ(reset.rfind("0,-1,", 0), 0U) << reset;
+  send("1\n");
+  const std::string step1 = read_line();
+  EXPECT_EQ(step1.rfind("1,1,", 0), 0U) << step1;
+  send("4\n");
+  const std::string step2 = read_line();
+  EXPECT_EQ(step2.rfind("2,4,", 0), 0U) << step2;
+  close(to_child[1]);
+  int st = 0;
+  waitpid(pid, &st, 0);
+  close(from_child[0]);
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0);
+}
+
+// ---- the smaller ones
+
+TEST_F(RealUseTest, AnUnknownCommandIsNamedWithTheClosestAndUsageErrorsExitWith2) {
+  const CliResult r = run("trian");
+  expect_one_line_error(r, "unknown command 'trian': did you mean 'train'?");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_EQ(run("train --no-such-flag").status, 2);
+  EXPECT_EQ(run("train --episodes 0 --no-db").status, 2);
+  // An error in what the flags name (no such run) is bad input: 1.
+  const CliResult missing = run("eval " + q(root_ / "nosuch"));
+  expect_one_line_error(missing, "no run");
+  EXPECT_EQ(missing.status, 1);
+  const CliResult v = run("--version");
+  EXPECT_EQ(v.status, 0);
+  EXPECT_EQ(v.out, "smart-taxi 0.1.0\n");
+}
+
+TEST_F(RealUseTest, MoneyPerTripIsRoundedToTheCent) {
+  // eval's sampled income: net and trips from --json, the table's "per trip" beside them.
+  const fs::path dir = root_ / "run";
+  ASSERT_EQ(run("train --episodes 300 --algo q-learning --no-plots -q --no-db --out " + q(dir)).status, 0);
+  bool told = false;
+  for (int seed = 1; seed < 40 && !told; ++seed) {
+    const CliResult j = run(fmt::format("eval {} --episodes 7 --seed {} --json", q(dir), seed));
+    ASSERT_EQ(j.status, 0) << j.err;
+    const nlohmann::json income = nlohmann::json::parse(j.out).at("income");
+    const auto cents = static_cast<long long>(std::llround(income.at("net").get<double>() * 100));
+    const long long trips = income.at("trips").get<long long>();
+    if (trips == 0 || (cents % trips) * 2 < trips) continue;  // rounding and cutting agree here
+    told = true;
+    const long long rounded = (cents + trips / 2) / trips;
+    const CliResult t = run(fmt::format("eval {} --episodes 7 --seed {}", q(dir), seed));
+    EXPECT_NE(t.out.find(fmt::format("(${}.{:02d} per trip", rounded / 100, rounded % 100)), std::string::npos)
+        << t.out << " net " << cents << " trips " << trips;
+  }
+  EXPECT_TRUE(told) << "no seed where rounding and cutting differ";
+}
+
+TEST_F(RealUseTest, FixedWeatherRunsAreLabelledAsSuch) {
+  const CliResult r = run("train --weather-fixed snowy --episodes 5 --no-plots -q --no-db --out " + q(root_ / "w"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("on weather-1500-fixed-snowy"), std::string::npos) << r.out;
+  const CliResult c = run("train --weather --episodes 5 --no-plots -q --no-db --out " + q(root_ / "c"));
+  EXPECT_NE(c.out.find("on weather-1500,"), std::string::npos) << c.out;
+}
+
+TEST_F(RealUseTest, ATrailingSlashIsNotPartOfTheStoredName) {
+  fs::create_directories(root_ / "runs");
+  const CliResult r = run_cli_redirected("train --episodes 5 --no-plots -q --db " + db() + " --out " +
+                                             q(root_ / "runs" / "x") + "/",
+                                         "/dev/null", (root_ / "stdout").string(), (root_ / "stderr").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  Store s(root_ / "s.db");
+  const std::vector<RunRecord> all = s.list_runs();
+  ASSERT_EQ(all.size(), 1U);
+  EXPECT_NE(all[0].name.back(), '/') << all[0].name;
+  EXPECT_EQ(fs::path(all[0].name).filename(), "x") << all[0].name;
+}
+
+TEST_F(RealUseTest, SolvePrintsMinAndMaxWithTheMeansPrecision) {
+  const CliResult r = run("solve");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(std::regex_search(r.out, std::regex(R"(min / max over starts\s+-?\d+\.\d{4} / -?\d+\.\d{4}\n)"))) << r.out;
+}
+
+TEST_F(RealUseTest, BenchLearningsAlgosAreTheAlgorithmsOfItsRainyPartToo) {
+  const CliResult r = run("bench learning --algos sarsa --seeds 1 --episodes 5 --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  std::size_t rows = 0;
+  std::size_t pos = 0;
+  while (pos < r.out.size()) {
+    const std::size_t nl = r.out.find('\n', pos);
+    const std::string line = r.out.substr(pos, nl - pos);
+    pos = nl == std::string::npos ? r.out.size() : nl + 1;
+    if (line.empty() || line[0] != '{') continue;
+    const nlohmann::json j = nlohmann::json::parse(line);
+    EXPECT_NE(j.dump().find("sarsa"), std::string::npos) << line;
+    EXPECT_EQ(j.dump().find("dyna-q"), std::string::npos) << line;
+    ++rows;
+  }
+  EXPECT_EQ(rows, 3U) << "the deterministic table and the two rainy ones: " << r.out;
+}
+
+}  // namespace
+}  // namespace smarttaxi::test
