@@ -113,8 +113,8 @@ KeyLayout key_layout(const LinePlot& plot) {
     longest = std::max(longest, s.label.size());
   }
   if (entries == 0) return k;
-  // About 8 pixels a character at Sans 11, the line sample and gaps about 7 characters more.
-  constexpr int kCharPx = 8;
+  // About 7 pixels a character at Sans 11, the line sample and gaps about 7 characters more.
+  constexpr int kCharPx = 7;
   const int usable = std::max(kCharPx * 20, plot.width - 4 * kCharPx);
   k.max_label_chars = static_cast<std::size_t>(usable / kCharPx - 7);
   const std::size_t label = std::min(longest, k.max_label_chars);

@@ -158,6 +158,14 @@ class RowReader {
 
 constexpr std::string_view kChunkMagic = "STR1";
 
+// Episode numbers are coded as the difference to the previous row's (wrapping, so any int64 works).
+std::int64_t delta(std::int64_t x, std::int64_t prev) {
+  return static_cast<std::int64_t>(static_cast<std::uint64_t>(x) - static_cast<std::uint64_t>(prev));
+}
+std::int64_t undelta(std::int64_t prev, std::int64_t d) {
+  return static_cast<std::int64_t>(static_cast<std::uint64_t>(prev) + static_cast<std::uint64_t>(d));
+}
+
 void put_u32(std::string& out, std::uint32_t v) {
   for (int i = 0; i < 4; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xff));
 }
@@ -286,7 +294,7 @@ void StoreRows::Chunks::seal() {
 void StoreRows::add(const EpisodeRow& e) {
   Chunks& c = episodes_;
   std::string& o = c.open;
-  put_int(o, e.episode - c.last_episode);
+  put_int(o, delta(e.episode, c.last_episode));
   c.last_episode = e.episode;
   put_num(o, e.ret);
   put_int(o, e.steps);
@@ -303,7 +311,7 @@ void StoreRows::add(const EpisodeRow& e) {
 void StoreRows::add(const TripRow& t) {
   Chunks& c = trips_;
   std::string& o = c.open;
-  put_int(o, t.episode - c.last_episode);
+  put_int(o, delta(t.episode, c.last_episode));
   c.last_episode = t.episode;
   put_int(o, t.pickup_step);
   put_int(o, t.dropoff_step);
@@ -326,7 +334,7 @@ std::vector<EpisodeRow> StoreRows::decode_episodes(std::string_view blob, const 
   std::int64_t last = -1;
   for (std::uint32_t i = 0; i < n; ++i) {
     EpisodeRow e;
-    e.episode = last + r.integer();
+    e.episode = undelta(last, r.integer());
     last = e.episode;
     e.ret = r.num();
     e.steps = r.integer();
@@ -353,7 +361,7 @@ std::vector<TripRow> StoreRows::decode_trips(std::string_view blob, const std::s
   std::int64_t last = -1;
   for (std::uint32_t i = 0; i < n; ++i) {
     TripRow t;
-    t.episode = last + r.integer();
+    t.episode = undelta(last, r.integer());
     last = t.episode;
     t.pickup_step = r.integer();
     t.dropoff_step = r.integer();

@@ -178,11 +178,14 @@ std::vector<std::string> sweep_args(const fs::path& out, const fs::path& db, con
 }
 
 void sweep_on_a_full_disk(SmallDisk::Kind kind) {
+  // Enough episodes that the big sweep's runs fill the disk in the store's compact form (about
+  // 20 bytes an episode and a trip).
+  constexpr int kBigEpisodes = 20000;
   const TempDir tmp;
   ASSERT_FALSE(tmp.path().empty());
   const fs::path log = tmp.path() / "log.txt";
   const fs::path err = tmp.path() / "err.txt";
-  ASSERT_EQ(run_cli_to_end(sweep_args(tmp.path() / "ref", tmp.path() / "ref.db", "big", 2000), log), 0)
+  ASSERT_EQ(run_cli_to_end(sweep_args(tmp.path() / "ref", tmp.path() / "ref.db", "big", kBigEpisodes), log), 0)
       << read_file(log);
 
   SmallDisk disk(kind, tmp.path() / "small", 512 * 1024);
@@ -195,7 +198,7 @@ void sweep_on_a_full_disk(SmallDisk::Kind kind) {
   ASSERT_EQ(runs_before.size(), 4U);
 
   // A bigger sweep fills the disk (its runs go to the store).
-  const int status = run_cli_to_end(sweep_args(d / "big", d / "s.db", "big", 2000), log, err, disk.fsize_limit());
+  const int status = run_cli_to_end(sweep_args(d / "big", d / "s.db", "big", kBigEpisodes), log, err, disk.fsize_limit());
   expect_full_disk_error(status, err, disk);
   EXPECT_EQ(snapshot(d / "first"), before) << "the earlier sweep's results changed";
   EXPECT_TRUE(temp_files(d).empty()) << temp_files(d).front();
@@ -206,7 +209,7 @@ void sweep_on_a_full_disk(SmallDisk::Kind kind) {
   std::size_t finished = 0, unfinished = 0;
   for (const auto& [name, what] : runs_after) {
     if (runs_before.count(name)) continue;
-    finished += what.rfind("finished 2000 ", 0) == 0;
+    finished += what.rfind(fmt::format("finished {} ", kBigEpisodes), 0) == 0;
     unfinished += what == "failed 0 " || what == "running 0 ";
   }
   EXPECT_GE(unfinished, 1U);
@@ -215,7 +218,7 @@ void sweep_on_a_full_disk(SmallDisk::Kind kind) {
   // With room again, the same sweep ends as an uninterrupted one.
   ASSERT_TRUE(disk.grow());
   const fs::path out = tmp.path() / "out.txt";
-  ASSERT_EQ(run_cli_to_end(sweep_args(d / "big", d / "s.db", "big", 2000), out, err, disk.fsize_limit()), 0)
+  ASSERT_EQ(run_cli_to_end(sweep_args(d / "big", d / "s.db", "big", kBigEpisodes), out, err, disk.fsize_limit()), 0)
       << read_file(err);
   // The runs finished before the disk filled are taken from the store, not run again.
   EXPECT_NE(read_file(out).find(fmt::format("(4 done in all, {} taken from the store)", finished)), std::string::npos)

@@ -65,8 +65,18 @@ TEST(KillResume, TrainingKilledAtRandomMomentsEndsBitIdentical) {
       ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "round " << r << ": " << read_file(log);
     }
     // Resume (killing the resume too, half the time, at most 3 times) until it finishes.
+    // A kill after the folder's last file and before the store had it finished leaves the store's
+    // run "running" (stale): --resume brings the store up to date then.
+    auto stored_finished = [&] {
+      if (!fs::exists(db)) return false;
+      Store store(db);
+      for (const RunRecord& rec : store.list_runs()) {
+        if (fs::path(rec.folder) == fs::absolute(dir)) return rec.status == "finished";
+      }
+      return false;
+    };
     for (int attempt = 0; attempt < 20; ++attempt) {
-      if (fs::exists(dir / "summary.json")) break;
+      if (fs::exists(dir / "summary.json") && stored_finished()) break;
       // Killed before config.toml was written: nothing was started, so start again.
       const bool started = fs::exists(dir / "config.toml");
       const std::vector<std::string> args =

@@ -230,7 +230,7 @@ TEST_F(RealUseTest, RunsFiltersRemovesAndTheStoreIsCheckedAndVacuumed) {
 
   // runs rm: every name checked first; one unknown name removes nothing.
   Store s(root_ / "s.db");
-  const std::string r0 = s.list_runs(RunFilter{.kind = "train"}).back().name;
+  const std::string r0 = s.list_runs(RunFilter{.group_name = "", .kind = "train", .status = "", .limit = 0}).back().name;
   expect_one_line_error(run("runs rm " + q(r0) + " nosuch --db " + db()), "no run 'nosuch'");
   EXPECT_TRUE(s.find_run(r0).has_value());
   const CliResult rm = run("runs rm " + q(r0) + " g/sarsa-seed0 --db " + db());
@@ -468,7 +468,7 @@ TEST_F(RealUseTest, AnUnknownCommandIsNamedWithTheClosestAndUsageErrorsExitWith2
 TEST_F(RealUseTest, MoneyPerTripIsRoundedToTheCent) {
   // eval's sampled income: net and trips from --json, the table's "per trip" beside them.
   const fs::path dir = root_ / "run";
-  ASSERT_EQ(run("train --episodes 300 --algo q-learning --no-plots -q --no-db --out " + q(dir)).status, 0);
+  ASSERT_EQ(run("train --episodes 2000 --algo q-learning --no-plots -q --no-db --out " + q(dir)).status, 0);
   bool told = false;
   for (int seed = 1; seed < 40 && !told; ++seed) {
     const CliResult j = run(fmt::format("eval {} --episodes 7 --seed {} --json", q(dir), seed));
@@ -476,7 +476,7 @@ TEST_F(RealUseTest, MoneyPerTripIsRoundedToTheCent) {
     const nlohmann::json income = nlohmann::json::parse(j.out).at("income");
     const auto cents = static_cast<long long>(std::llround(income.at("net").get<double>() * 100));
     const long long trips = income.at("trips").get<long long>();
-    if (trips == 0 || (cents % trips) * 2 < trips) continue;  // rounding and cutting agree here
+    if (cents <= 0 || trips == 0 || (cents % trips) * 2 < trips) continue;  // rounding and cutting agree here
     told = true;
     const long long rounded = (cents + trips / 2) / trips;
     const CliResult t = run(fmt::format("eval {} --episodes 7 --seed {}", q(dir), seed));

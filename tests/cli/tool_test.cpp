@@ -315,7 +315,7 @@ TEST_F(ToolTest, SolveFindsTheKnownOptimumOfTaxiV3) {
   const CliResult text = run_cli("solve", scratch());
   ASSERT_EQ(text.status, 0) << text.err;
   EXPECT_NE(text.out.find("7.9300"), std::string::npos) << text.out;
-  EXPECT_NE(text.out.find("3 / 15"), std::string::npos) << text.out;
+  EXPECT_NE(text.out.find("3.0000 / 15.0000"), std::string::npos) << text.out;
 }
 
 TEST_F(ToolTest, SolveUsesTrainsEnvFlags) {
