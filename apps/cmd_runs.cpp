@@ -1,6 +1,8 @@
 // smart-taxi runs: the runs recorded in the experiment store, as a table or as CSV.
 #include <algorithm>
 #include <array>
+#include <map>
+#include <string_view>
 #include <filesystem>
 #include <memory>
 #include <optional>
@@ -61,16 +63,40 @@ struct RunRow {
   std::optional<bool> optimal;
 };
 
+// The parts of a stored config that name its env: every table but [agent] and [train] (the
+// runs of a sweep share them, so the config is read once per env, not once per run).
+std::string env_part(const std::string& toml) {
+  std::string out;
+  bool keep = true;
+  std::size_t pos = 0;
+  while (pos < toml.size()) {
+    std::size_t nl = toml.find('\n', pos);
+    if (nl == std::string::npos) nl = toml.size();
+    const std::string_view line(toml.data() + pos, nl - pos);
+    if (line.starts_with("[")) keep = !line.starts_with("[agent]") && !line.starts_with("[train]");
+    if (keep) out.append(line).push_back('\n');
+    pos = nl + 1;
+  }
+  return out;
+}
+
 RunRow describe(const RunRecord& r) {
+  static std::map<std::string, std::string> env_of;  // env_part -> env id
   RunRow row;
   row.rec = &r;
   row.status = shown_status(r);
-  try {
-    RunConfig c;
-    apply_toml(c, r.config_toml, "the stored config");
-    row.env = c.env_id();
-  } catch (const Error&) {
-    // A config this version cannot read: the row shows "?".
+  const std::string key = env_part(r.config_toml);
+  if (const auto it = env_of.find(key); it != env_of.end()) {
+    row.env = it->second;
+  } else {
+    try {
+      RunConfig c;
+      apply_toml(c, r.config_toml, "the stored config");
+      row.env = c.env_id();
+      env_of.emplace(key, row.env);
+    } catch (const Error&) {
+      // A config this version cannot read: the row shows "?".
+    }
   }
   if (!r.summary_json.empty()) {
     const nlohmann::json j = nlohmann::json::parse(r.summary_json, nullptr, /*allow_exceptions=*/false);

@@ -174,6 +174,29 @@ TEST_F(RealUseTest, ASecondCompareOfOneNameIsRefusedInOneLineNotWithAForeignKeyE
 
 // ---- run states that are true
 
+TEST_F(RealUseTest, ABatchKilledWithItsRunsUnderWayShowsThemStaleNotRunning) {
+  const fs::path store = root_ / "s.db";
+  { Store made(store); }
+  const pid_t pid = spawn_cli({"compare", "--algos", "dyna-q", "--planning-steps", "200", "--episodes", "100000",
+                               "--seeds", "2", "--jobs", "1", "--no-plots", "-q", "--name", "k", "--db", store.string(),
+                               "--out", (root_ / "k").string()},
+                              root_ / "k.log");
+  auto running = [&] {
+    Store s(store);
+    return s.list_runs("k").size();
+  };
+  const auto deadline = Clock::now() + std::chrono::seconds(60);
+  while (Clock::now() < deadline && running() == 0) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  const CliResult live = run("runs --csv --db " + db());
+  EXPECT_NE(live.out.find(",running,"), std::string::npos) << live.out;
+  kill(pid, SIGKILL);
+  int st = 0;
+  waitpid(pid, &st, 0);
+  const CliResult after = run("runs --csv --db " + db());
+  EXPECT_NE(after.out.find(",stale,"), std::string::npos) << after.out;
+  EXPECT_EQ(after.out.find(",running,"), std::string::npos) << after.out;
+}
+
 TEST_F(RealUseTest, AMissingGnuplotIsFoundBeforeTrainingAndTheErrorNamesNoPlots) {
   const fs::path dir = root_ / "run";
   const std::string path = std::getenv("PATH") != nullptr ? std::getenv("PATH") : "";
