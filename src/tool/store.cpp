@@ -714,6 +714,9 @@ void Store::vacuum() {
       for (const EpisodeRow& e : eps) rows.add(e);
       for (const TripRow& t : trs) rows.add(t);
       finish_run(id, rec->status, rec->wall_seconds, rec->summary_json, rows);
+      std::lock_guard lock(mu_);
+      Stmt keep(db_, "UPDATE runs SET finished_at=? WHERE id=?");  // the run's own, not now
+      keep.bind(1, rec->finished_at).bind(2, id).step();
     }
     std::lock_guard lock(mu_);
     exec("BEGIN IMMEDIATE");

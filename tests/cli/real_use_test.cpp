@@ -21,6 +21,8 @@
 #include <thread>
 #include <vector>
 
+#include <sqlite3.h>
+
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -378,6 +380,65 @@ TEST(RealUseStore, EpisodesAndTripsAreKeptCompactAndReadBackAsWritten) {
   ASSERT_EQ(tb.size(), trips.size());
   EXPECT_EQ(tb.back().fare, 7.25);
   EXPECT_EQ(tb.back().episode, 9999);
+}
+
+TEST(RealUseStore, AStoreOfTheOlderSchemaIsUpgradedReadAndCompactedByVacuum) {
+  const ScratchDir scratch("smarttaxi-store-v1-test");
+  const fs::path path = scratch.path() / "old.db";
+  {
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+    const char* v1 = R"sql(
+      CREATE TABLE runs (id INTEGER PRIMARY KEY, name TEXT NOT NULL UNIQUE, kind TEXT NOT NULL,
+        group_name TEXT NOT NULL DEFAULT '', label TEXT NOT NULL DEFAULT '', algo TEXT NOT NULL, seed TEXT NOT NULL,
+        config_toml TEXT NOT NULL, command_line TEXT NOT NULL, tool_version TEXT NOT NULL, status TEXT NOT NULL,
+        started_at TEXT NOT NULL, finished_at TEXT NOT NULL DEFAULT '', wall_seconds REAL NOT NULL DEFAULT 0,
+        summary_json TEXT NOT NULL DEFAULT '', folder TEXT NOT NULL DEFAULT '');
+      CREATE INDEX runs_group ON runs(group_name);
+      CREATE TABLE episodes (run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE, episode INTEGER NOT NULL,
+        return REAL NOT NULL, steps INTEGER NOT NULL, penalties INTEGER NOT NULL, success INTEGER NOT NULL,
+        truncated INTEGER NOT NULL, epsilon REAL NOT NULL, fare REAL NOT NULL, income REAL NOT NULL,
+        weather TEXT NOT NULL, PRIMARY KEY (run_id, episode)) WITHOUT ROWID;
+      CREATE TABLE trips (run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE, trip INTEGER NOT NULL,
+        episode INTEGER NOT NULL, pickup_step INTEGER NOT NULL, dropoff_step INTEGER NOT NULL, origin TEXT NOT NULL,
+        destination TEXT NOT NULL, original_destination TEXT NOT NULL, cells INTEGER NOT NULL,
+        steps_on_board INTEGER NOT NULL, fare REAL NOT NULL, weather TEXT NOT NULL, PRIMARY KEY (run_id, trip)) WITHOUT ROWID;
+      INSERT INTO runs VALUES (1, 'old', 'train', '', '', 'sarsa', '0', 'x', 'c', 'v', 'finished', 't', 't', 1.5, '{}', '');
+      INSERT INTO episodes VALUES (1, 0, -200, 200, 3, 0, 1, 0.5, 0, -2, ''), (1, 1, 9, 12, 0, 1, 0, 0.25, 7.5, 7.38, '');
+      INSERT INTO trips VALUES (1, 0, 1, 2, 11, 'R', 'G', 'G', 6, 9, 7.5, 'sunny');
+      PRAGMA user_version=1;)sql";
+    ASSERT_EQ(sqlite3_exec(db, v1, nullptr, nullptr, nullptr), SQLITE_OK) << sqlite3_errmsg(db);
+    sqlite3_close(db);
+  }
+  auto expect_old_rows = [](Store& s) {
+    const std::vector<EpisodeRow> e = s.episodes(1);
+    ASSERT_EQ(e.size(), 2U);
+    EXPECT_EQ(e[0].ret, -200);
+    EXPECT_TRUE(e[0].truncated);
+    EXPECT_EQ(e[1].income, 7.38);
+    const std::vector<TripRow> t = s.trips(1);
+    ASSERT_EQ(t.size(), 1U);
+    EXPECT_EQ(t[0].destination, "G");
+    EXPECT_EQ(t[0].fare, 7.5);
+  };
+  {
+    Store s(path);  // upgraded: the old rows are still read
+    expect_old_rows(s);
+    s.vacuum();  // moves them into chunks
+    expect_old_rows(s);
+    EXPECT_EQ(s.find_run("old")->finished_at, "t");
+    EXPECT_EQ(s.find_run("old")->status, "finished");
+    EXPECT_TRUE(s.check().empty());
+  }
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  sqlite3_stmt* st = nullptr;
+  ASSERT_EQ(sqlite3_prepare_v2(db, "SELECT count(*) FROM sqlite_master WHERE name IN ('episodes', 'trips')", -1, &st, nullptr),
+            SQLITE_OK);
+  ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
+  EXPECT_EQ(sqlite3_column_int(st, 0), 0) << "the old tables are gone after vacuum";
+  sqlite3_finalize(st);
+  sqlite3_close(db);
 }
 
 // ---- memory bounded by the agent and the world
