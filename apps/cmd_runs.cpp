@@ -297,7 +297,7 @@ void add_runs(CLI::App& app) {
   cmd->add_option("--kind", o->kind, "Only the runs of this kind")->check(CLI::IsMember({"train", "compare", "sweep"}));
   cmd->add_option("--status", o->status, "Only the runs with this status (stale: running in the store, its process gone)")
       ->check(CLI::IsMember({"running", "stale", "finished", "failed", "interrupted"}));
-  cmd->add_option("--limit", o->limit, "Only the newest N runs (0 = all)")->check(non_negative_count());
+  cmd->add_option("--limit", o->limit, "Only the newest N runs, in [0, 2^63) (0 = all)")->check(count_check(0, INT64_MAX, "[0, 2^63)"));
   cmd->add_flag("--csv", o->csv, "Print CSV (header row, one row per run) instead of the table");
   cmd->callback([o] {
     if (cmd_rm_given(o)) return;

@@ -111,10 +111,9 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    // --help and --version end with 0; every usage error (an unknown flag, a bad value, a missing
-    // argument) with kUsageStatus, as the README says (CLI11's own codes are 101-114).
-    const int code = app.exit(e);
-    return code == 0 ? 0 : smarttaxi::cli::kUsageStatus;
+    // --help and --version print and exit 0; every usage error (an unknown flag, a value out of
+    // its bounds) exits with kUsageStatus (1), as every other refused input does (README).
+    return app.exit(e) == 0 ? 0 : smarttaxi::cli::kUsageStatus;
   } catch (const smarttaxi::cli::ExitStatus& e) {
     if (const std::string out = stdout_failure(); !out.empty()) fmt::print(stderr, "smart-taxi: error: {}\n", out);
     return e.status;

@@ -251,7 +251,7 @@ TEST_F(RealUseTest, RunsFiltersRemovesAndTheStoreIsCheckedAndVacuumed) {
   EXPECT_EQ(lines_of(run("runs --csv --status finished --group g --db " + db()).out), 2U);
   EXPECT_EQ(lines_of(run("runs --csv --status failed --db " + db()).out), 0U);
   const CliResult bad = run("runs --status nonsense --db " + db());
-  EXPECT_EQ(bad.status, 2) << bad.err;
+  EXPECT_EQ(bad.status, 1) << bad.err;
 
   // runs rm: every name checked first; one unknown name removes nothing.
   Store s(root_ / "s.db");
@@ -534,13 +534,13 @@ TEST(RealUseRollout, ARolloutAnswersEachLineBeforeTheNextIsWritten) {
 
 // ---- the smaller ones
 
-TEST_F(RealUseTest, AnUnknownCommandIsNamedWithTheClosestAndUsageErrorsExitWith2) {
+TEST_F(RealUseTest, AnUnknownCommandIsNamedWithTheClosestAndUsageErrorsExitWith1) {
   const CliResult r = run("trian");
   expect_one_line_error(r, "unknown command 'trian': did you mean 'train'?");
-  EXPECT_EQ(r.status, 2);
-  EXPECT_EQ(run("train --no-such-flag").status, 2);
-  EXPECT_EQ(run("train --episodes 0 --no-db").status, 2);
-  // An error in what the flags name (no such run) is bad input: 1.
+  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(run("train --no-such-flag").status, 1);
+  EXPECT_EQ(run("train --episodes 0 --no-db").status, 1);
+  // An error in what the flags name (no such run): 1 too, as the README says.
   const CliResult missing = run("eval " + q(root_ / "nosuch"));
   expect_one_line_error(missing, "no run");
   EXPECT_EQ(missing.status, 1);
