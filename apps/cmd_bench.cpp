@@ -35,6 +35,8 @@ struct LearningFlags {
   std::uint64_t seed_offset = 0;
   bool json = false;
   bool no_rainy = false;
+  bool algos_given = false;        // --algos was given
+  bool rainy_algos_given = false;  // --rainy-algos was given
   std::string start_order = "env";
 };
 
@@ -342,7 +344,9 @@ void run_learning(const LearningFlags& f) {
   for (const std::string& n : split_list(f.algos)) entries.push_back(parse_entry(n, false));
   std::vector<Entry> rainy;
   if (!f.no_rainy) {
-    for (const std::string& n : split_list(f.rainy_algos)) {
+    // --algos alone names the algorithms of both parts (the learning ones in the rainy part).
+    const std::string& names = f.algos_given && !f.rainy_algos_given ? f.algos : f.rainy_algos;
+    for (const std::string& n : split_list(names)) {
       Entry e = parse_entry(n, true);
       if (!is_learning_algo(e.preset.agent.algo)) continue;
       rainy.push_back(std::move(e));
@@ -403,9 +407,12 @@ CLI::App* add_bench(CLI::App& app) {
   learning->add_option("--seeds", f->seeds, "Seeds per algorithm (env seed i, agent seed 1000+i), in [1, 10^4]")
       ->capture_default_str()
       ->check(count_check(1, kMaxSeeds, "[1, 10^4]"));
-  learning->add_option("--algos", f->algos, "Comma-separated entries for the deterministic table")->capture_default_str();
-  learning->add_option("--rainy-algos", f->rainy_algos, "Comma-separated entries for the rainy tables")
-      ->capture_default_str();
+  CLI::Option* algos_opt =
+      learning->add_option("--algos", f->algos, "Comma-separated entries for the deterministic table (and, without "
+                                                "--rainy-algos, the learning ones of them for the rainy tables)")
+          ->capture_default_str();
+  CLI::Option* rainy_opt = learning->add_option("--rainy-algos", f->rainy_algos, "Comma-separated entries for the rainy tables")
+                               ->capture_default_str();
   learning->add_option("--episodes", f->episodes, "Override every preset's episode budget, in [0, 10^9] (0 = preset's)")
       ->check(count_check(0, kMaxEpisodes, "[0, 10^9]"));
   learning->add_option("--seed-offset", f->seed_offset,
@@ -416,7 +423,11 @@ CLI::App* add_bench(CLI::App& app) {
   learning->add_flag("--no-rainy", f->no_rainy, "Skip the rainy runs");
   add_field_option(*learning, "--start-order", f->start_order);
   learning->add_flag("--json", f->json, "One JSON object per algorithm per line instead of the table");
-  learning->callback([f] { run_learning(*f); });
+  learning->callback([f, algos_opt, rainy_opt] {
+    f->algos_given = algos_opt->count() > 0;
+    f->rainy_algos_given = rainy_opt->count() > 0;
+    run_learning(*f);
+  });
   return bench;
 }
 
