@@ -83,6 +83,8 @@ void print_transition_table(const TabularMdp& m);
 void add_fare(CLI::App& app);
 /// `bench weather` (apps/cmd_bench_weather.cpp), added to the `bench` subcommand.
 void add_bench_weather(CLI::App& bench);
+/// `bench worlds` (apps/cmd_bench_worlds.cpp), added to the `bench` subcommand.
+void add_bench_worlds(CLI::App& bench);
 /// `train` (apps/cmd_train.cpp).
 void add_train(CLI::App& app);
 /// `compare` (apps/cmd_compare.cpp).

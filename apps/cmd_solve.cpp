@@ -22,6 +22,9 @@
 #include "smarttaxi/binfile.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/format.hpp"
+#include "smarttaxi/progress.hpp"
+#include "smarttaxi/taxi.hpp"
+#include "smarttaxi/world_vi.hpp"
 
 namespace smarttaxi::cli {
 
@@ -34,6 +37,12 @@ struct SolveOpts {
   std::string out;
   std::string q_out;
   bool json = false;
+  // A world (docs/worlds.md): --map and/or --passengers select value iteration on the fly.
+  std::string map;
+  int passengers = 0;
+  int threads = 2;
+  std::string precision = "auto";
+  bool quiet = false;
 };
 
 // The policy file: one row per state, the state decoded as Gymnasium's `decode` does
@@ -54,7 +63,85 @@ std::string policy_csv(const RunEnv& env, const PlanningResult& p) {
   return fmt::to_string(out);
 }
 
+// solve --map/--passengers: value iteration in place with the transitions computed from the
+// factored state (solve_world), for worlds of any size up to 2^32 states.
+void solve_world_main(const SolveOpts& o) {
+  const RunConfig c = o.env.resolve(o.algo);
+  if (c.env_kind != EnvKind::taxi || c.reward != RewardMode::gym) {
+    throw Error("--map/--passengers: only the taxi env with Gymnasium's rewards for now (no --weather, no income)");
+  }
+  if (o.algo != "value-iteration") throw Error("--map/--passengers: solve by value-iteration only for now");
+  if (o.gamma != 1.0) throw Error("--map/--passengers: undiscounted only (--gamma 1)");
+  if (!o.out.empty() || !o.q_out.empty()) throw Error("--map/--passengers: --out and --q-out are not available yet");
+  const std::string map_name = o.map.empty() ? "taxi5x5" : o.map;
+  const int passengers = o.passengers == 0 ? 1 : o.passengers;
+  const TaxiMap map = load_map(map_name);
+  const auto t_model = std::chrono::steady_clock::now();
+  const TaxiModel model(c.taxi, map, passengers, /*with_table=*/false);
+  WorldSolveOptions wo;
+  wo.threads = o.threads;
+  wo.precision = o.precision == "f32"   ? ValuePrecision::f32
+                 : o.precision == "f64" ? ValuePrecision::f64
+                                        : ValuePrecision::automatic;
+  // The bar fills with the states the last sweep left unchanged (it ends full at the fixed point).
+  Progress progress(model.num_states(), "value iteration", "states settled", !o.quiet && !o.json);
+  std::int64_t shown = 0;
+  wo.on_sweep = [&](int, std::uint64_t changed, double) {
+    const std::int64_t settled = static_cast<std::int64_t>(model.num_states() - changed);
+    if (settled > shown) {
+      progress.add(settled - shown);
+      shown = settled;
+    }
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  const WorldSolveResult r = solve_world(model, wo);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double model_seconds = std::chrono::duration<double>(t0 - t_model).count();
+  progress.finish();
+  const std::string world = fmt::format("{} ({}x{}, {} stands), {} passenger{}, {}{}{}", map_name, map.rows(), map.cols(),
+                                        map.num_locs(), passengers, passengers == 1 ? "" : "s",
+                                        version_name(c.taxi.version), c.taxi.is_rainy ? " rainy" : "",
+                                        c.taxi.fickle_passenger ? " (fickle ignored: VI plans on the table)" : "");
+  if (o.json) {
+    nlohmann::json j;
+    j["map"] = map_name;
+    j["rows"] = map.rows();
+    j["cols"] = map.cols();
+    j["stands"] = map.num_locs();
+    j["passengers"] = passengers;
+    j["env"] = c.env_id();
+    j["states"] = model.num_states();
+    j["start_states"] = r.start_states;
+    j["mean"] = r.mean;
+    j["min"] = r.min;
+    j["max"] = r.max;
+    j["sweeps"] = r.sweeps;
+    j["converged"] = r.converged;
+    j["residual"] = r.residual;
+    j["values"] = r.float32 ? "float32" : "float64";
+    j["value_bytes"] = r.value_bytes();
+    j["threads"] = o.threads;
+    j["seconds"] = seconds;
+    fmt::print("{}\n", j.dump(2));
+    return;
+  }
+  auto row = [](std::string_view k, const std::string& v) { fmt::print("  {:<30} {}\n", k, v); };
+  fmt::print("value iteration (in place, transitions on the fly) on {}\n", world);
+  row("states", fmt::format("{} ({} start states)", model.num_states(), r.start_states));
+  row("optimum: mean return", fmt::format("{:.6f} over the start states (each equally likely)", r.mean));
+  row("optimum: min / max over starts", fmt::format("{} / {}", number_repr(r.min), number_repr(r.max)));
+  row("sweeps", fmt::format("{} ({}, last max |dV| {})", r.sweeps, r.converged ? "converged" : "NOT converged",
+                            number_repr(r.residual)));
+  row("values", fmt::format("{} ({:.1f} MB)", r.float32 ? "float32 (exact: integer values below 2^24)" : "float64",
+                            static_cast<double>(r.value_bytes()) / 1e6));
+  row("time", fmt::format("{} ({} threads; model {})", format_seconds(seconds), o.threads, format_seconds(model_seconds)));
+}
+
 void solve_main(const SolveOpts& o) {
+  if (!o.map.empty() || o.passengers != 0) {
+    solve_world_main(o);
+    return;
+  }
   const RunConfig c = o.env.resolve(o.algo);
   if (c.env_kind == EnvKind::weather_blind) {
     throw Error("the weather-blind env has no table over its observations: solve the weather env (--weather)");
@@ -173,6 +260,20 @@ void add_solve(CLI::App& app) {
                   "of a row's best are written as the best, so the lowest-index argmax of each row is the --out "
                   "policy");
   cmd->add_flag("--json", o->json, "Print one JSON object instead of the table");
+  cmd->add_option("--map", o->map,
+                  "A world's map (docs/worlds.md): taxi5x5 (Gymnasium's), taxi10x10, city:ROWSxCOLS:STANDS:SEED or a "
+                  "file in Gymnasium's text grammar. With --map or --passengers, solve runs value iteration in place "
+                  "with the transitions computed on the fly (any world up to 2^32 states)");
+  cmd->add_option("--passengers", o->passengers, "Passengers K of the world, 1 to 4 (default 1)")->check(CLI::Range(1, 4));
+  cmd->add_option("--threads", o->threads, "Worker threads of --map/--passengers value iteration (the result does not depend on them)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 64));
+  cmd->add_option("--precision", o->precision,
+                  "Values of --map/--passengers value iteration: auto (float32 on deterministic worlds, where the values "
+                  "are integers and exact, float64 on rainy ones), f32 or f64")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"auto", "f32", "f64"}));
+  cmd->add_flag("--quiet,-q", o->quiet, "No progress bar");
   cmd->callback([o] { solve_main(*o); });
 }
 

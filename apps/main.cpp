@@ -52,7 +52,11 @@ int main(int argc, char** argv) {
   smarttaxi::cli::add_rollout(app);
   smarttaxi::cli::add_render(app);
   smarttaxi::cli::add_table(app);
-  smarttaxi::cli::add_bench_weather(*smarttaxi::cli::add_bench(app));
+  {
+    CLI::App* bench = smarttaxi::cli::add_bench(app);
+    smarttaxi::cli::add_bench_weather(*bench);
+    smarttaxi::cli::add_bench_worlds(*bench);
+  }
   smarttaxi::cli::add_fare(app);
   smarttaxi::cli::add_train(app);
   smarttaxi::cli::add_compare(app);

@@ -38,11 +38,12 @@ std::uint32_t TaxiEnv::apply_fickle(std::uint32_t before, std::uint32_t next) {
   // the previous state), the destination is redrawn among the other letters.
   if (!model_->on_board(before) || model_->cell(before) == model_->cell(next)) return next;
   fickle_step_ = false;
-  const int old = model_->dest(before);
+  const int who = model_->carried(before);  // the one passenger in the taxi (0 with one passenger)
+  const int old = model_->dest_of(before, who);
   const auto L = static_cast<std::uint32_t>(model_->map().num_locs());
   int pick = static_cast<int>(rng_.integers_u32(L - 1));
   if (pick >= old) ++pick;  // candidates are the other destinations in increasing order
-  return model_->with_dest(next, pick);
+  return model_->with_dest_of(next, who, pick);
 }
 
 ResetResult TaxiEnv::set_start(std::uint32_t s) {
