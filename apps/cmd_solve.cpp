@@ -234,7 +234,10 @@ void add_solve(CLI::App& app) {
       "  smart-taxi solve                                   # Taxi-v3: mean 7.93, min 3, max 15\n"
       "  smart-taxi solve --version v4 --rainy --out policy_rainy.csv\n"
       "  smart-taxi solve --weather --algo policy-iteration --q-out q_star.csv\n"
-      "  smart-taxi solve --config runs/rainy/config.toml --gamma 0.99");
+      "  smart-taxi solve --config runs/rainy/config.toml --gamma 0.99\n"
+      "  smart-taxi solve --map taxi10x10                   # 7,200 states: mean -1.636071 (docs/worlds.md)\n"
+      "  smart-taxi solve --map taxi10x10 --passengers 3    # 51.2 million states, in place on the fly\n"
+      "  smart-taxi solve --map city:32x32:8:1 --passengers 2");
   o->env.add_to(*cmd, /*with_algo=*/false);
   // solve needs only the env part of a run's flags: drop the agent and training ones.
   for (const char* name : {"--preset", "--episodes", "--max-steps", "--time-limit", "--alpha", "--gamma", "--epsilon",

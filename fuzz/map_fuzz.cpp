@@ -1,5 +1,6 @@
-// Fuzz target: the map parser (TaxiMap from text lines). An accepted map must give a model whose
-// every table row is a probability distribution over valid states, and an env that steps on it.
+// Fuzz target: the map parser (TaxiMap::parse, check_connected; docs/worlds.md). An accepted map
+// must give a model (1 or 2 passengers) whose every table row is a probability distribution over
+// valid states, equal to the transitions on the fly, and an env that steps on it.
 #include <cmath>
 #include <string>
 #include <vector>
@@ -11,32 +12,35 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace smarttaxi;
   if (size == 0) return 0;
-  std::vector<std::string> lines;
-  std::string cur;
-  for (std::size_t i = 1; i < size; ++i) {
-    if (data[i] == '\n') {
-      lines.push_back(cur);
-      cur.clear();
-    } else {
-      cur.push_back(static_cast<char>(data[i]));
-    }
-  }
-  if (!cur.empty()) lines.push_back(cur);
+  const std::string text(reinterpret_cast<const char*>(data) + 1, size - 1);
   try {
-    const TaxiMap map(lines);
+    // The text form (docs/worlds.md): a bad map is one Error naming its line and column.
+    const TaxiMap map = TaxiMap::parse(text);
+    fuzz::require(TaxiMap::parse(map.text()).lines() == map.lines(), "text() parses back to the same map");
+    map.check_connected();
+    const int passengers = 1 + ((data[0] >> 3) & 1);
     TaxiConfig config;
     config.version = (data[0] & 1) ? TaxiVersion::v4 : TaxiVersion::v3;
     config.is_rainy = (data[0] & 2) != 0;
     config.fickle_passenger = (data[0] & 4) != 0;
-    auto model = std::make_shared<const TaxiModel>(config, map);
+    auto model = std::make_shared<const TaxiModel>(config, map, passengers);
     const TabularMdp& m = model->mdp();
-    fuzz::require(m.num_states == static_cast<std::uint32_t>(map.rows() * map.cols() * (map.num_locs() + 1) * map.num_locs()),
-                  "num_states = rows*cols*(L+1)*L");
+    const int lv = passengers == 1 ? map.num_locs() + 1 : map.num_locs() + 2;
+    fuzz::require(m.num_states == static_cast<std::uint32_t>(map.rows() * map.cols() *
+                                                             (passengers == 1 ? 1 : lv * map.num_locs()) * lv *
+                                                             map.num_locs()),
+                  "num_states = cells * (Lv*N)^K");
     for (std::uint32_t s = 0; s < m.num_states; ++s) {
       for (std::uint32_t a = 0; a < m.num_actions; ++a) {
         double total = 0;
+        Outcome fly[TaxiModel::kMaxOutcomes];
+        const std::uint32_t n = model->outcomes(s, a, fly);
+        fuzz::require(n == m.at(s, a).size(), "on the fly: as many outcomes as the table");
+        std::uint32_t k = 0;
         for (const Outcome& o : m.at(s, a)) {
           fuzz::require(o.next < m.num_states, "next state in range");
+          fuzz::require(fly[k].next == o.next && fly[k].reward == o.reward && fly[k].cum == o.cum, "on the fly = table");
+          ++k;
           total += o.prob;
         }
         fuzz::require(std::abs(total - 1.0) < 1e-9, "probabilities sum to 1");

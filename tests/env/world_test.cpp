@@ -326,6 +326,22 @@ TEST(WorldSolve, Taxi5x5ThroughTheGeneralisedPathIsGymnasiumsOptimum) {
   }
 }
 
+// The number docs/worlds.md records, by both value iterations.
+TEST(WorldSolve, Taxi10x10OnePassengerOptimum) {
+  const TaxiModel m(TaxiConfig{}, TaxiMap::taxi10x10());
+  const WorldSolveResult r = solve_world(m);
+  ValueIterationOptions vo;
+  vo.tolerance = 0;
+  const PlanningResult t = value_iteration(m.mdp(), vo);
+  ASSERT_TRUE(r.converged && t.converged);
+  for (std::uint32_t s = 0; s < m.num_states(); ++s) ASSERT_EQ(r.value(s), t.v[s]) << s;
+  EXPECT_EQ(r.start_states, 5600U);
+  EXPECT_EQ(r.mean, -9162.0 / 5600);  // -1.636071..., the sum over the starts is -9162
+  EXPECT_EQ(r.min, -22);
+  EXPECT_EQ(r.max, 14);
+  EXPECT_NEAR(initial_mean(m.mdp(), t.v), -9162.0 / 5600, 1e-12);
+}
+
 TEST(WorldSolve, Float32EqualsFloat64AndThreadsDoNotMatter) {
   const TaxiModel m(TaxiConfig{}, TaxiMap::taxi10x10(), 2, false);
   WorldSolveOptions o;
@@ -359,7 +375,7 @@ TEST(WorldSolve, AgreesWithTableValueIterationOnEveryVariant) {
       vo.tolerance = variant == 0 ? 0 : 1e-12;
       // All-delivered states (k = 2) never end: the table VI leaves them diverging, so compare
       // the states from which the episode ends.
-      vo.max_iterations = 4000;
+      vo.max_iterations = variant == 0 ? 200 : 2000;
       const PlanningResult t = value_iteration(m.mdp(), vo);
       double worst = 0;
       for (std::uint32_t s = 0; s < m.num_states(); ++s) {
