@@ -77,7 +77,7 @@ def train(algo: str = "sarsa", env=None, episodes: int | None = None, seed: int 
 
     The preset (``"tuned"`` or ``"paper"``) gives every setting; ``episodes`` and keyword
     parameters (``alpha``, ``epsilon``, ``gamma``, ``initial_q``, ``planning_steps``, ``lambda_``,
-    ``kappa``, ``explore``, ``exploit``, ``model``, ``max_steps``, ``start_order``, or the
+    ``kappa``, ``explore``, ``exploit``, ``model``, ``step_cap``, ``start_order``, or the
     algorithm's own) override it. ``seed`` seeds the env's first reset and, unless
     ``agent_seed`` is given, the agent. The same config and seeds give the CLI's results bit for
     bit. ``callback(episode, ret, steps)`` is called after each episode; returning False stops.
@@ -114,8 +114,10 @@ def evaluate(q_or_policy, env=None) -> dict[str, Any]:
     return _core.evaluate(a.astype(np.int64), _env_spec(env))
 
 
-def algorithms() -> list[dict[str, str]]:
-    """The registered algorithms: name, description and kind (learning agent, planner, heuristic)."""
+def algorithms() -> list[dict[str, Any]]:
+    """The registered algorithms: name, description, kind (learning agent, planner, heuristic) and
+    params (the registry's parameters: name, help, default, range as help texts show it, own, and
+    min/max for the algorithm's own parameters)."""
     return _core.algorithms()
 
 
