@@ -1,15 +1,12 @@
 // smart-taxi report: tables and plots from run folders, or from a group of runs in the store.
 #include <filesystem>
-#include <initializer_list>
 #include <memory>
-#include <sstream>
-
-#include <nlohmann/json.hpp>
 
 #include <fmt/format.h>
 
 #include "batch_report.hpp"
 #include "cli.hpp"
+#include "report_folder.hpp"
 #include "run_common.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/error.hpp"
@@ -30,80 +27,12 @@ struct ReportOpts {
   bool no_plots = false;
 };
 
-// The return column of a run folder's metrics.csv.
-std::vector<double> read_returns(const fs::path& metrics) {
-  const std::string text = read_file(metrics);
-  std::vector<double> out;
-  std::istringstream in(text);
-  std::string line;
-  std::getline(in, line);
-  if (line.rfind("episode,return,", 0) != 0) throw Error(fmt::format("{} is not a metrics file (header)", metrics.string()));
-  long n = 1;
-  while (std::getline(in, line)) {
-    ++n;
-    const auto a = line.find(',');
-    const auto b = a == std::string::npos ? a : line.find(',', a + 1);
-    if (b == std::string::npos) throw Error(fmt::format("{}: line {} is malformed", metrics.string(), n));
-    char* end = nullptr;
-    const std::string field = line.substr(a + 1, b - a - 1);
-    const double v = std::strtod(field.c_str(), &end);
-    if (field.empty() || *end != '\0') throw Error(fmt::format("{}: line {}: return '{}' is not a number", metrics.string(), n, field));
-    out.push_back(v);
-  }
-  return out;
-}
-
-// The value at `keys` (nested objects) of a run's summary.json: a missing key or a value of the
-// wrong type is one clear error naming the file and the key.
-template <class T>
-T summary_value(const nlohmann::json& s, const fs::path& file, std::initializer_list<const char*> keys) {
-  const nlohmann::json* j = &s;
-  std::string name;
-  for (const char* k : keys) {
-    name += name.empty() ? std::string(k) : fmt::format(".{}", k);
-    if (!j->is_object() || !j->contains(k)) throw Error(fmt::format("{} lacks the key '{}'", file.string(), name));
-    j = &j->at(k);
-  }
-  try {
-    return j->get<T>();
-  } catch (const nlohmann::json::exception&) {
-    throw Error(fmt::format("{}: the key '{}' has a value of the wrong type", file.string(), name));
-  }
-}
-
 void report_folders(const ReportOpts& o) {
-  struct Row {
-    std::string name, algo, env;
-    long episodes = 0;
-    double mean = 0, last100 = 0, greedy = 0, optimum = 0, gap = 0, net = 0;
-    bool optimal = false;
-    std::vector<double> returns;
-  };
-  std::vector<Row> rows;
+  std::vector<ReportRow> rows;
   for (const std::string& r : o.runs) {
     const fs::path dir = find_run_folder(r);
     if (!fs::exists(dir / "summary.json")) throw Error(fmt::format("run '{}' has not finished (no summary.json): resume it first", r));
-    Row row;
-    const fs::path file = dir / "summary.json";
-    nlohmann::json s;
-    try {
-      s = nlohmann::json::parse(read_file(file));
-    } catch (const nlohmann::json::exception&) {
-      throw Error(fmt::format("{}/summary.json is damaged", dir.string()));
-    }
-    row.name = dir.filename().string();
-    row.algo = summary_value<std::string>(s, file, {"algo"});
-    row.env = summary_value<std::string>(s, file, {"env"});
-    row.episodes = summary_value<long>(s, file, {"episodes"});
-    row.mean = summary_value<double>(s, file, {"mean_return"});
-    row.last100 = summary_value<double>(s, file, {"last100_mean_return"});
-    row.greedy = summary_value<double>(s, file, {"exact_evaluation", "greedy_mean_return"});
-    row.optimum = summary_value<double>(s, file, {"exact_evaluation", "optimal_mean_return"});
-    row.gap = summary_value<double>(s, file, {"exact_evaluation", "gap"});
-    row.optimal = summary_value<bool>(s, file, {"exact_evaluation", "optimal"});
-    row.net = summary_value<double>(s, file, {"income", "net"});
-    row.returns = read_returns(dir / "metrics.csv");
-    rows.push_back(std::move(row));
+    rows.push_back(read_report_row(dir));
   }
   std::size_t w = 4;
   for (const auto& r : rows) w = std::max(w, r.name.size());

@@ -17,6 +17,7 @@
 #include "cli.hpp"
 #include "run_common.hpp"
 #include "run_flags.hpp"
+#include "value_list.hpp"
 #include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/batch.hpp"
@@ -55,24 +56,6 @@ struct Param {
   std::string name;  // as the flag: alpha, gamma, epsilon, epsilon-decay, planning-steps, initial-q
   std::vector<double> values;
 };
-
-std::vector<double> parse_list(const std::string& flag, const std::string& text) {
-  std::vector<double> out;
-  std::stringstream ss(text);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    char* end = nullptr;
-    const double v = std::strtod(item.c_str(), &end);
-    if (item.empty() || end != item.c_str() + item.size() || !std::isfinite(v)) {
-      throw Error(fmt::format("--{}: '{}' is not a number (expected a comma-separated list like 0.1,0.5)", flag, item));
-    }
-    // The same value twice would be one point trained twice under two names, its seeds pooled.
-    if (std::find(out.begin(), out.end(), v) != out.end()) throw Error(fmt::format("--{} lists {} twice", flag, number_repr(v)));
-    out.push_back(v);
-  }
-  if (out.empty()) throw Error(fmt::format("--{} is empty", flag));
-  return out;
-}
 
 void apply_param(RunConfig& c, const std::string& name, double v) {
   AgentConfig& a = c.agent;
@@ -140,7 +123,7 @@ int sweep_main(const SweepOpts& o) {
   if (o.random < 0) throw Error("--random must be >= 0");
   std::vector<Param> params;
   auto add = [&](const char* name, const std::string& text) {
-    if (!text.empty()) params.push_back({name, parse_list(name, text)});
+    if (!text.empty()) params.push_back({name, parse_value_list(name, text)});
   };
   add("alpha", o.alpha);
   add("gamma", o.gamma);

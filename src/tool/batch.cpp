@@ -40,6 +40,14 @@ BatchResult from_summary(const RunSummary& s) {
   return r;
 }
 
+// A whole number of a summary: nlohmann would convert a float (1e300) to an integer, which is
+// undefined behaviour beyond the integer's range.
+std::int64_t whole(const nlohmann::json& j, const char* key) {
+  const nlohmann::json& v = j.at(key);
+  if (!v.is_number_integer()) throw Error(fmt::format("a run summary's field '{}' is not a whole number", key));
+  return v.get<std::int64_t>();
+}
+
 BatchResult from_json_checked(const nlohmann::json& j) {
   BatchResult r;
   r.done = true;
@@ -48,14 +56,14 @@ BatchResult from_json_checked(const nlohmann::json& j) {
   r.exact_return = ex.at("greedy_mean_return").get<double>();
   r.optimum = ex.at("optimal_mean_return").get<double>();
   r.optimal = ex.at("optimal").get<bool>();
-  r.first_optimal_episode = j.at("first_optimal_episode").get<std::int64_t>();
-  r.steps_to_optimal = j.value("steps_to_optimal", std::int64_t{-1});
+  r.first_optimal_episode = whole(j, "first_optimal_episode");
+  r.steps_to_optimal = j.contains("steps_to_optimal") ? whole(j, "steps_to_optimal") : -1;
   r.mean_return = j.at("mean_return").get<double>();
   r.last100_mean_return = j.at("last100_mean_return").get<double>();
-  r.total_steps = j.at("total_steps").get<std::int64_t>();
+  r.total_steps = whole(j, "total_steps");
   r.net_income = j.at("income").at("net").get<double>();
   // No trips: no income per trip (the summary writes 0 there).
-  r.net_per_trip = j.at("income").value("trips", std::int64_t{1}) > 0 ? j.at("income").at("net_per_trip").get<double>() : NAN;
+  r.net_per_trip = (j.at("income").contains("trips") ? whole(j.at("income"), "trips") : 1) > 0 ? j.at("income").at("net_per_trip").get<double>() : NAN;
   r.train_seconds = j.at("train_seconds").get<double>();
   return r;
 }
