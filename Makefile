@@ -9,7 +9,7 @@ SWEEP_KILL_ROUNDS ?= 20
 # Debian's Python, the one with python3-numpy (the python3 first on PATH may be another).
 PYTHON ?= /usr/bin/python3
 
-.PHONY: all deps configure build run test bench clean test-asan test-tsan test-kill fuzz fuzz-ci fuzz-build
+.PHONY: all deps configure build run test bench clean test-asan test-tsan test-kill fuzz fuzz-ci fuzz-build mutate
 
 all: build
 
@@ -68,6 +68,14 @@ fuzz: fuzz-build
 # The CI gate: each target a fixed number of inputs from a fixed seed (fuzz/run.sh, "ci").
 fuzz-ci: fuzz-build
 	@FUZZ_JOBS=$(FUZZ_JOBS) ./fuzz/run.sh build-fuzz ci
+
+# Mutation check: each planted bug of tests/mutants/ (a small patch; mutants.tsv says what it
+# plants) applied in turn to a scratch copy outside the checkout (/tmp/smarttaxi-mutate-<uid>/,
+# one incremental build), the suite run, a table printed (mutant, the first failing test or NOT
+# CAUGHT, time); fails if a mutant that is not equivalent survives. Not part of .ci/run: it
+# takes about MUTATE_MINUTES on the 2-core VM (see README). MUTATE_ARGS=NAME runs a few.
+mutate: deps
+	@$(PYTHON) scripts/mutate.py --jobs $(JOBS) $(MUTATE_ARGS)
 
 clean:
 	@rm -rf $(BUILD)
