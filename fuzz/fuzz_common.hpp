@@ -51,19 +51,22 @@ inline std::string_view as_text(const std::uint8_t* data, std::size_t size) {
   return {reinterpret_cast<const char*>(data), size};
 }
 
-/// The database file of a store target: in the folder SMARTTAXI_FUZZ_WORK names (fuzz/run.sh ci
+/// The folder a target writes its files in: the one SMARTTAXI_FUZZ_WORK names (fuzz/run.sh ci
 /// gives one fixed absolute folder, so the same input makes the same string comparisons on every
-/// machine: SQLite makes a relative path absolute), else in a folder of this process's own under
-/// the temp directory, `smarttaxi-<target>-<pid>`.
-inline std::filesystem::path store_db_path(const char* target) {
+/// machine: SQLite makes a relative path absolute), else a folder of this process's own under the
+/// temp directory, `smarttaxi-<target>-<pid>`.
+inline std::filesystem::path work_dir(const char* target) {
   if (const char* work = std::getenv("SMARTTAXI_FUZZ_WORK")) {
     std::filesystem::create_directories(work);
-    return std::filesystem::path(work) / "fuzz.db";
+    return work;
   }
   const auto dir = std::filesystem::temp_directory_path() / (std::string("smarttaxi-") + target + "-" + std::to_string(getpid()));
   std::filesystem::create_directories(dir);
-  return dir / "fuzz.db";
+  return dir;
 }
+
+/// The database file of a store target, in its work_dir.
+inline std::filesystem::path store_db_path(const char* target) { return work_dir(target) / "fuzz.db"; }
 
 /// Removes a database file and SQLite's companions of it.
 inline void remove_db(const std::filesystem::path& p) {
