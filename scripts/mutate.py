@@ -12,7 +12,7 @@ revert the patch. Prints a table: mutant, the first failing
 test ("caught by") or NOT CAUGHT, and the time. Exit 1 if a non-equivalent mutant survives (or
 does not build, or the unmutated suite fails), else 0.
 
-  scripts/mutate.py [--jobs N] [--no-baseline] [--run-equivalent] [NAME-SUBSTRING...]
+  scripts/mutate.py [--jobs N] [--no-baseline] [--run-equivalent] [--first A,B] [NAME-SUBSTRING...]
 
 Equivalent mutants are listed without a run unless --run-equivalent. The scratch build leaves
 out the Python package and the benchmarks (the C++ suite is what is judged) and compiles file by
@@ -132,11 +132,16 @@ def main():
     ap.add_argument("--no-baseline", action="store_true", help="skip the unmutated run of the suite")
     ap.add_argument("--run-equivalent", action="store_true", help="run the equivalent mutants too")
     ap.add_argument("--timeout", type=int, default=300, help="ctest's per-test timeout (s) under a mutant")
+    ap.add_argument("--first", default="", help="comma-separated name parts: run these mutants first")
     ap.add_argument("only", nargs="*", help="run only the mutants whose name contains one of these")
     a = ap.parse_args()
     rows = read_table()
     if a.only:
         rows = [r for r in rows if any(s in r["name"] for s in a.only)]
+    if a.first:
+        firsts = [x for x in a.first.split(",") if x]
+        rank = lambda r: next((i for i, x in enumerate(firsts) if x in r["name"]), len(firsts))
+        rows.sort(key=rank)  # stable: the table's order otherwise
     work = os.environ.get("MUTATE_DIR") or os.path.join(
         "/tmp", f"smarttaxi-mutate-{os.getuid()}", hashlib.sha1(REPO.encode()).hexdigest()[:10])
     # The copy's build folder is tree/build, as build/ is in a checkout: the same relative paths,

@@ -101,6 +101,34 @@ TEST(Runner, ShuffledStartsVisitEveryStartOncePerCycle) {
   EXPECT_FALSE(std::equal(other.begin(), other.end(), seen.begin()));
 }
 
+// Each cycle of the shuffled order is a uniformly random permutation (a Fisher-Yates shuffle):
+// over 2,000 cycles of 10 starts every start lands on every position about 200 times, and a
+// cycle leaves about one start in its own place (the expected number of fixed points of a
+// uniform permutation is 1; a shuffle that never leaves one, Sattolo's, is not uniform). The
+// seed is fixed: the counts are the same on every run, and far inside the bounds (6 sigma).
+TEST(Runner, ShuffledCyclesAreUniformPermutations) {
+  std::vector<std::uint32_t> starts(10);
+  for (std::uint32_t i = 0; i < 10; ++i) starts[i] = 100 + i;
+  std::vector<std::uint32_t> cycle;
+  std::int64_t cached = -1;
+  std::vector<std::vector<int>> at(10, std::vector<int>(10, 0));
+  int fixed = 0;
+  for (std::int64_t e = 0; e < 2000 * 10; ++e) {
+    const std::uint32_t s = shuffled_start(starts, 11, e, cycle, cached);
+    const auto pos = static_cast<std::size_t>(e % 10);
+    ++at[s - 100][pos];
+    fixed += s == starts[pos] ? 1 : 0;
+  }
+  for (std::size_t k = 0; k < 10; ++k) {
+    for (std::size_t pos = 0; pos < 10; ++pos) {
+      EXPECT_GT(at[k][pos], 120) << "start " << k << " at position " << pos;
+      EXPECT_LT(at[k][pos], 280) << "start " << k << " at position " << pos;
+    }
+  }
+  EXPECT_GT(fixed, 1730);
+  EXPECT_LT(fixed, 2270);
+}
+
 TEST(Runner, EnvStartOrderRecordsTheResetState) {
   // The default order is the env's reset: the recorded start is what reset(seed) returns.
   TaxiEnv env;

@@ -200,6 +200,14 @@ TEST_F(ResultsCliTest, ReportOnASummaryLackingAKeyIsOneLineNamingFileAndKey) {
     expect_one_line_error(r, "'episodes' has a value of the wrong type");
     EXPECT_TRUE(r.out.empty()) << r.out;
   }
+  for (const char* episodes : {"1e300", "5.5"}) {  // a whole number written as a float (1e300 overflows a long)
+    nlohmann::json s = whole;
+    s["episodes"] = std::stod(episodes);
+    std::ofstream(file, std::ios::binary | std::ios::trunc) << s.dump(2);
+    const CliResult r = run(report);
+    expect_one_line_error(r, "'episodes' has a value of the wrong type");
+    EXPECT_TRUE(r.out.empty()) << r.out;
+  }
 }
 
 constexpr std::uint32_t kWhite = 0xffffff;

@@ -159,5 +159,37 @@ TEST(Batch, MedianCountsRunsBeyondTheBudget) {
   EXPECT_DOUBLE_EQ(quantile({5, 5, inf}, 0.5), 5);
 }
 
+// A stored summary (the store's summary_json) read back: the fields it names, no income per trip
+// without trips, and a whole number written as a float refused in one line (1e300 would overflow
+// the integer: undefined behaviour before).
+TEST(BatchResultFromSummary, ReadsTheFieldsAndRefusesAFloatWhereAWholeNumberIs) {
+  const std::string summary = R"({"exact_evaluation": {"greedy_mean_return": 7.5, "optimal_mean_return": 8.25, "optimal": false},
+    "first_optimal_episode": -1, "steps_to_optimal": -1, "mean_return": -120.5, "last100_mean_return": -99.0,
+    "total_steps": 4321, "income": {"net": 12.5, "trips": 3, "net_per_trip": 4.25}, "train_seconds": 0.5})";
+  const BatchResult r = batch_result_from_summary(summary);
+  EXPECT_TRUE(r.done && r.skipped);
+  EXPECT_EQ(r.exact_return, 7.5);
+  EXPECT_EQ(r.optimum, 8.25);
+  EXPECT_FALSE(r.optimal);
+  EXPECT_EQ(r.total_steps, 4321);
+  EXPECT_EQ(r.mean_return, -120.5);
+  EXPECT_EQ(r.last100_mean_return, -99.0);
+  EXPECT_EQ(r.net_income, 12.5);
+  EXPECT_EQ(r.net_per_trip, 4.25);
+  std::string no_trips = summary;
+  no_trips.replace(no_trips.find("\"trips\": 3"), 10, "\"trips\": 0");
+  EXPECT_TRUE(std::isnan(batch_result_from_summary(no_trips).net_per_trip));
+  for (const char* bad : {"1e300", "4321.5"}) {
+    std::string s = summary;
+    s.replace(s.find("4321"), 4, bad);
+    try {
+      (void)batch_result_from_summary(s);
+      ADD_FAILURE() << bad << " accepted";
+    } catch (const Error& e) {
+      EXPECT_STREQ(e.what(), "a run summary's field 'total_steps' is not a whole number");
+    }
+  }
+}
+
 }  // namespace
 }  // namespace smarttaxi

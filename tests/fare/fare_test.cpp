@@ -316,5 +316,29 @@ TEST(IncomeRewards, PotentialTermTelescopesToTheShortestRoute) {
   EXPECT_DOUBLE_EQ(ir.income(st(2, 2, 0, 1), 4, st(2, 2, 0, 1), false, Weather::sunny), -10.0);
 }
 
+// With a tip and in rain, the income rewards of the trip above add up to the trip's upfront fare
+// by the tariff's own price_trip (flag drop, 8 cells of the shortest route, the rainy surcharge,
+// the tip on the metered part), less the 9 moves' operating cost: the tip is on the flag drop too.
+TEST(IncomeRewards, ATippedRainyTripEarnsItsUpfrontFareLessTheMoves) {
+  const TaxiModel& m = base_model();
+  Tariff t;
+  t.tip_share = 0.2;
+  const IncomeRewards ir(m, t);
+  TaxiEnv env{TaxiConfig{}};
+  TaxiEnv::Snapshot snap = env.snapshot();
+  snap.state = st(0, 0, 0, 1);
+  snap.has_reset = snap.has_rng = true;
+  env.restore(snap);
+  double total = 0;
+  for (int a : {4, 3, 0, 0, 2, 2, 2, 2, 1, 1, 5}) {
+    const std::uint32_t s = env.state();
+    const StepResult r = env.step(a);
+    total += ir.income(s, static_cast<std::uint32_t>(a), r.obs, r.terminated, Weather::rainy);
+  }
+  const FareBreakdown upfront = price_trip(t, 8, 0, Weather::rainy);
+  EXPECT_EQ(upfront.total(), 300 + 8 * 70 + 100 + 172);  // 20% of 8.60 = 1.72
+  EXPECT_NEAR(total, static_cast<double>(upfront.total()) / 100.0 - 9 * 0.05, 1e-9);
+}
+
 }  // namespace
 }  // namespace smarttaxi

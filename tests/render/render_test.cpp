@@ -2,6 +2,7 @@
 // and its errors. (Byte-exact comparisons with Gymnasium's files: conformance/ansi_test.cpp.)
 #include <gtest/gtest.h>
 
+#include <array>
 #include <string>
 
 #include "smarttaxi/error.hpp"
@@ -80,6 +81,39 @@ TEST(Render, BadStateOrActionIsAnError) {
   EXPECT_THROW(render_ansi(model(), 0, 6), Error);
   EXPECT_THROW(render_ansi(model(), 0, -2), Error);
   EXPECT_NO_THROW(render_ansi(model(), 499, 5));
+}
+
+// The rgb_array picture as render.hpp describes it: Gymnasium's 350 x 550 for its map (50 pixels
+// per map character), the stands in Gymnasium's locs_colors (R red ... B blue), the taxi a
+// yellow box, green with its passenger aboard, the waiting passenger a blue square on its stand.
+TEST(RenderRgb, GymnasiumShapeStandColoursAndTheTaxiYellowOrGreen) {
+  const auto px = [](const RgbImage& im, int y, int x) {
+    const std::size_t i = (static_cast<std::size_t>(y) * static_cast<std::size_t>(im.width) + static_cast<std::size_t>(x)) * 3;
+    return std::array<int, 3>{im.pixels[i], im.pixels[i + 1], im.pixels[i + 2]};
+  };
+  // The centre of map cell (r, c): line r + 1, character 2c + 1.
+  const auto centre = [&](const RgbImage& im, int r, int c) { return px(im, (r + 1) * 50 + 25, (2 * c + 1) * 50 + 25); };
+  const auto corner = [&](const RgbImage& im, int r, int c) { return px(im, (r + 1) * 50 + 2, (2 * c + 1) * 50 + 8); };
+  // Taxi at (2, 2) empty, passenger waiting at B (4, 3), destination G (0, 4).
+  const RgbImage empty = render_rgb(model(), model().encode({2, 2, 3, 1}));
+  ASSERT_EQ(empty.height, 350);
+  ASSERT_EQ(empty.width, 550);
+  ASSERT_EQ(empty.pixels.size(), 350U * 550U * 3U);
+  const auto yellow = centre(empty, 2, 2);
+  EXPECT_GT(yellow[0], 200);
+  EXPECT_GT(yellow[1], 150);
+  EXPECT_LT(yellow[2], 60);
+  const auto waiting = centre(empty, 4, 3);  // blue square on the blue stand B
+  EXPECT_GT(waiting[2], waiting[0] + 100);
+  EXPECT_EQ(corner(empty, 0, 0), (std::array<int, 3>{255, 0, 0}));  // R, no frame there (not the destination)
+  EXPECT_EQ(corner(empty, 4, 0), (std::array<int, 3>{255, 255, 0}));  // Y
+  // The same cells with the passenger aboard: the taxi turns green.
+  const RgbImage full = render_rgb(model(), model().encode({2, 2, 4, 1}));
+  const auto green = centre(full, 2, 2);
+  EXPECT_GT(green[1], green[0] + 80);
+  EXPECT_GT(green[1], green[2] + 80);
+  EXPECT_NE(green, yellow);
+  EXPECT_EQ(corner(full, 4, 3), (std::array<int, 3>{0, 0, 255}));  // B, no passenger waiting now
 }
 
 }  // namespace
