@@ -155,10 +155,12 @@ TEST_F(ResultsCliTest, StoredRowsEqualTheRunFilesTheyComeFrom) {
 }
 
 TEST_F(ResultsCliTest, ReportOnASummaryLackingAKeyIsOneLineNamingFileAndKey) {
-  const CliResult t = run("train --algo sarsa --episodes 30 --out " + in_dir("run") + " --no-db -q --no-plots");
+  // 150 episodes: the mean and the last-100 mean differ, so report.csv cannot swap them unseen.
+  const CliResult t = run("train --algo sarsa --episodes 150 --out " + in_dir("run") + " --no-db -q --no-plots");
   ASSERT_EQ(t.status, 0) << t.err;
   const fs::path file = dir_ / "run" / "summary.json";
   const nlohmann::json whole = read_json(file);
+  ASSERT_NE(whole.at("mean_return").get<double>(), whole.at("last100_mean_return").get<double>());
   const std::string report = "report " + in_dir("run") + " --no-plots --out " + in_dir("rep");
 
   // Intact: report.csv's numbers are summary.json's.
