@@ -12,6 +12,7 @@
 #include "smarttaxi/agents/evaluate.hpp"
 #include "smarttaxi/agents/runner.hpp"
 #include "smarttaxi/agents/shortest_path.hpp"
+#include "smarttaxi/assess.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/format.hpp"
 
@@ -140,6 +141,31 @@ TEST(Evaluate, WorsePolicyHasKnownValue) {
   EXPECT_LT(e2.num_optimal, 300U);
   EXPECT_FALSE(e2.optimal());
   EXPECT_GE(e2.gap, (vi.v[s0] + 200.0) / 300.0 - 1e-12);
+}
+
+// The assessment a run's summary reports: always South never delivers, so its exact return is
+// -200 (the TimeLimit's 200 steps of -1) from every start, on Taxi-v3 and on the rainy v4, and
+// its gap is the optimum minus that (7.93 + 200 on v3): positive, not optimal.
+TEST(AssessPolicy, GapIsTheOptimumMinusThePolicysReturn) {
+  const Policy south(500, kSouth);
+  for (const bool rainy : {false, true}) {
+    SCOPED_TRACE(rainy ? "v4 rainy" : "v3");
+    RunConfig c;
+    if (rainy) {
+      c.taxi.version = TaxiVersion::v4;
+      c.taxi.is_rainy = true;
+    }
+    const TaxiEnv env(c.taxi);
+    const Assessment a = assess_policy(c, env.mdp(), south, 0);
+    EXPECT_EQ(a.deterministic, !rainy);
+    EXPECT_NEAR(a.exact_return, -200.0, 1e-9);
+    if (!rainy) {
+      EXPECT_NEAR(a.optimum, 7.93, 1e-9);
+    }
+    EXPECT_GT(a.optimum, -200.0);
+    EXPECT_NEAR(a.gap, a.optimum + 200.0, 1e-9);
+    EXPECT_FALSE(a.optimal());
+  }
 }
 
 TEST(Evaluate, StochasticPolicyExactAndSampled) {
