@@ -149,6 +149,10 @@ TEST_F(ResultsCliTest, StoredRowsEqualTheRunFilesTheyComeFrom) {
     EXPECT_EQ(s.steps_on_board, integer(t, "steps_on_board")) << i;
     EXPECT_NEAR(s.fare, num(t, "fare"), 1e-9) << i;
     EXPECT_EQ(s.weather, t.at("dropoff_weather")) << i;
+    // The tariff's own rule (0.70 a cell driven, 0.70 a minute aboard without moving): the
+    // counts are in their columns (the store's rows are read from this file, so cannot tell).
+    EXPECT_NEAR(num(t, "distance"), 0.70 * static_cast<double>(integer(t, "cells_driven")), 1e-9) << i;
+    EXPECT_NEAR(num(t, "time"), 0.70 * static_cast<double>(integer(t, "idle_steps")), 1e-9) << i;
     fares += num(t, "fare");
   }
   EXPECT_NEAR(summary.at("income").at("fare").get<double>(), fares, 1e-6);
