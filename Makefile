@@ -73,7 +73,7 @@ fuzz-ci: fuzz-build
 # plants) applied in turn to a scratch copy outside the checkout (/tmp/smarttaxi-mutate-<uid>/,
 # one incremental build), the suite run, a table printed (mutant, the first failing test or NOT
 # CAUGHT, time); fails if a mutant that is not equivalent survives. Not part of .ci/run: it
-# takes about MUTATE_MINUTES on the 2-core VM (see README). MUTATE_ARGS=NAME runs a few.
+# took 40 min on the 2-core VM with other builds running (see README). MUTATE_ARGS=NAME runs a few.
 mutate: deps
 	@$(PYTHON) scripts/mutate.py --jobs $(JOBS) $(MUTATE_ARGS)
 
