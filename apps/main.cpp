@@ -62,11 +62,14 @@ int main(int argc, char** argv) {
   smarttaxi::cli::add_solve(app);
   smarttaxi::cli::add_play(app);
   smarttaxi::cli::add_runs(app);
+  smarttaxi::cli::add_merge(app);
   smarttaxi::cli::g_command_line = smarttaxi::cli::command_line_string(argc, argv);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // --help prints and exits 0; every usage error (an unknown flag, a value out of its bounds)
+    // exits 1, as every other refused input does (README).
+    return app.exit(e) == 0 ? 0 : 1;
   } catch (const smarttaxi::cli::ExitStatus& e) {
     if (const std::string out = stdout_failure(); !out.empty()) fmt::print(stderr, "smart-taxi: error: {}\n", out);
     return e.status;

@@ -2,9 +2,8 @@
 #include "value_list.hpp"
 
 #include <algorithm>
-#include <cmath>
-#include <cstdlib>
 #include <sstream>
+#include <variant>
 
 #include <fmt/format.h>
 
@@ -13,15 +12,21 @@
 
 namespace smarttaxi::cli {
 
-std::vector<double> parse_value_list(const std::string& flag, const std::string& text) {
+double axis_value(const ConfigField& field, const std::string& item) {
+  const FieldValue v = parse_field_text(field, field.flag_type(), item);
+  return field.flag_type() == FieldType::integer ? static_cast<double>(std::get<std::int64_t>(v)) : std::get<double>(v);
+}
+
+std::vector<double> parse_value_list(const ConfigField& field, const std::string& flag, const std::string& text) {
   std::vector<double> out;
   std::stringstream ss(text);
   std::string item;
   while (std::getline(ss, item, ',')) {
-    char* end = nullptr;
-    const double v = std::strtod(item.c_str(), &end);
-    if (item.empty() || end != item.c_str() + item.size() || !std::isfinite(v)) {
-      throw Error(fmt::format("--{}: '{}' is not a number (expected a comma-separated list like 0.1,0.5)", flag, item));
+    double v = 0;
+    try {
+      v = axis_value(field, item);
+    } catch (const Error& e) {
+      throw Error(fmt::format("--{}: {} (a comma-separated list like 0.1,0.5)", flag, e.what()));
     }
     // The same value twice would be one point trained twice under two names, its seeds pooled.
     if (std::find(out.begin(), out.end(), v) != out.end()) throw Error(fmt::format("--{} lists {} twice", flag, number_repr(v)));

@@ -5,10 +5,15 @@
 #include <string>
 #include <vector>
 
+#include "smarttaxi/config_fields.hpp"
+
 namespace smarttaxi::cli {
 
-/// The comma-separated finite numbers of `text` for the flag --`flag`, each once: an empty list
-/// or item, a non-number, a non-finite number or a value listed twice is one clear Error.
-std::vector<double> parse_value_list(const std::string& flag, const std::string& text);
+/// A value of sweep axis `field` as a number (integers exactly: the bounds keep them below 2^53).
+double axis_value(const ConfigField& field, const std::string& item);
+
+/// The comma-separated values of `text` for the flag --`flag` of axis `field`, each once: an
+/// empty list or item, a value the field refuses, or a value listed twice is one clear Error.
+std::vector<double> parse_value_list(const ConfigField& field, const std::string& flag, const std::string& text);
 
 }  // namespace smarttaxi::cli

@@ -1,6 +1,7 @@
-// Fuzz target: a value list of `smart-taxi sweep` ("--alpha 0.1,0.5"; parse_value_list). An
-// accepted list holds distinct finite numbers, and written back (number_repr, comma-separated)
-// it parses to the same values.
+// Fuzz target: a value list of `smart-taxi sweep` ("--alpha 0.1,0.5"; parse_value_list). The
+// first byte's low bit picks the axis (--alpha, a number, or --planning-steps, a whole number),
+// the rest is the list. An accepted list holds distinct finite numbers, and written back
+// (number_repr, comma-separated) it parses to the same values.
 #include <algorithm>
 #include <cmath>
 
@@ -10,9 +11,11 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace smarttaxi;
+  if (size == 0) return 0;
+  const ConfigField& field = flag_field((data[0] & 1U) != 0 ? "--planning-steps" : "--alpha");
   std::vector<double> v;
   try {
-    v = cli::parse_value_list("alpha", std::string(fuzz::as_text(data, size)));
+    v = cli::parse_value_list(field, "axis", std::string(fuzz::as_text(data + 1, size - 1)));
   } catch (const Error& e) {
     fuzz::check_message(e);
     return 0;
@@ -25,7 +28,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   std::string text;
   for (double x : v) text += (text.empty() ? "" : ",") + number_repr(x);
-  const std::vector<double> again = cli::parse_value_list("alpha", text);
+  const std::vector<double> again = cli::parse_value_list(field, "axis", text);
   fuzz::require(again == v, "the list written back with number_repr parses to the same values");
   return 0;
 }

@@ -15,21 +15,50 @@
 #include "smarttaxi/agents/qtable.hpp"
 #include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/assess.hpp"
+#include "smarttaxi/config_fields.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/run_config.hpp"
 #include "smarttaxi/session.hpp"
+#include "smarttaxi/weather.hpp"
+#include "smarttaxi/weather_study.hpp"
+
+#include "common.hpp"
 
 namespace py = pybind11;
 using namespace smarttaxi;
 
 namespace {
 
-RunConfig env_config(const std::string& version, bool is_rainy, bool fickle) {
+/// The run config's env part of a Python env's spec (smarttaxi.training._env_spec): {"kind":
+/// "taxi", "version", "is_rainy", "fickle_passenger"} or {"kind": "weather", the WeatherTaxiEnv's
+/// settings}.
+RunConfig env_config(const py::dict& env) {
   RunConfig c;
-  c.taxi.version = parse_version(version);
-  c.taxi.is_rainy = is_rainy;
-  c.taxi.fickle_passenger = fickle;
+  const std::string kind = py::str(env["kind"]);
+  if (kind == "taxi") {
+    c.taxi.version = parse_version(env["version"].cast<std::string>());
+    c.taxi.is_rainy = env["is_rainy"].cast<bool>();
+    c.taxi.fickle_passenger = env["fickle_passenger"].cast<bool>();
+  } else if (kind == "weather") {
+    python::apply_weather_settings(env, c);
+  } else {
+    throw InternalError("unknown env kind '" + kind + "'");
+  }
   return c;
+}
+
+/// The weather env a run config trains on (its tariff and reward, as TrainingSession makes it).
+WeatherConfig run_weather_config(const RunConfig& c) {
+  WeatherConfig w = c.weather;
+  w.tariff = c.tariff;
+  w.reward = c.reward;
+  return w;
+}
+
+/// The env's table, as TrainingSession builds it (for solve and evaluate).
+TabularMdp env_table(const RunConfig& c) {
+  if (c.env_kind == EnvKind::taxi) return make_taxi_model(c.taxi)->mdp();
+  return WeatherModel(run_weather_config(c)).mdp();
 }
 
 double number(const py::handle& v, const std::string& name) {
@@ -39,52 +68,65 @@ double number(const py::handle& v, const std::string& name) {
   return v.cast<double>();
 }
 
-/// Sets a parameter by the name its [agent] / [train] key has in a run config.
+/// A whole number in `field`'s bounds (a float that is whole is accepted: 50.0).
+std::int64_t whole(const py::handle& v, const std::string& name, const ConfigField& field) {
+  const double x = number(v, name);
+  if (!(x >= static_cast<double>(field.bounds.ilo) && x <= static_cast<double>(field.bounds.ihi)) || x != std::floor(x)) {
+    throw py::value_error(name + " must be a whole number in " + field.bounds.text + ", got " + std::string(py::repr(v)));
+  }
+  return static_cast<std::int64_t>(x);
+}
+
+/// Sets a parameter by the name its [agent] / [train] key has in a run config: the field table's
+/// type, bounds and setter (config_fields.hpp), or an algorithm's own parameter.
 void set_param(RunConfig& c, const std::string& name, const py::handle& v) {
   AgentConfig& a = c.agent;
-  if (name == "alpha") {
-    a.alpha = Schedule::constant(number(v, name));
-  } else if (name == "epsilon") {
-    a.epsilon = Schedule::constant(number(v, name));
-  } else if (name == "gamma") {
-    a.gamma = number(v, name);
-  } else if (name == "initial_q") {
-    a.initial_q = number(v, name);
-  } else if (name == "lambda_" || name == "lambda") {
-    a.lambda = number(v, name);
-  } else if (name == "kappa") {
-    a.kappa = number(v, name);
-  } else if (name == "priority_threshold") {
-    a.priority_threshold = number(v, name);
-  } else if (name == "planning_steps") {
-    a.planning_steps = static_cast<int>(number(v, name));
-  } else if (name == "random_ties") {
-    a.random_ties = v.cast<bool>();
-  } else if (name == "explore") {
-    a.explore = parse_mask_kind(v.cast<std::string>());
-  } else if (name == "exploit") {
-    a.exploit = parse_mask_kind(v.cast<std::string>());
-  } else if (name == "model") {
-    a.model = parse_model_kind(v.cast<std::string>());
-  } else if (name == "max_steps") {
-    c.train.max_steps = static_cast<int>(number(v, name));
-  } else if (name == "start_order") {
-    c.train.start_order = parse_start_order(v.cast<std::string>());
-  } else {
-    const AlgorithmInfo& info = find_algorithm(a.algo);
-    for (const ParamInfo& p : info.params) {
-      if (p.own && p.name == name) {
-        a.params[name] = number(v, name);
-        return;
-      }
-    }
-    std::string known = "alpha, epsilon, gamma, initial_q, lambda_, kappa, priority_threshold, planning_steps, "
-                        "random_ties, explore, exploit, model, max_steps, start_order";
-    for (const ParamInfo& p : info.params) {
-      if (p.own) known += ", " + p.name;
-    }
-    throw py::value_error("unknown parameter '" + name + "' for " + a.algo + ": expected one of " + known);
+  if (name == "max_steps") {
+    // The CLI's --max-steps is the env's time limit; the training cut this name meant is step_cap.
+    throw py::value_error("max_steps is now step_cap (each training episode cut after this many steps, below the "
+                          "env's 200-step time limit)");
   }
+  const std::string key = name == "lambda_" ? "lambda" : name;
+  const ConfigField* f = key == "algo" ? nullptr : find_field("agent", key);
+  if (!f && (key == "step_cap" || key == "start_order")) f = find_field("train", key);
+  if (f) {
+    FieldValue value;
+    switch (f->type) {
+      case FieldType::flag:
+      case FieldType::boolean:
+        if (!PyBool_Check(v.ptr())) throw py::type_error(name + " must be True or False");
+        value = v.cast<bool>();
+        break;
+      case FieldType::integer: value = whole(v, name, *f); break;
+      case FieldType::number: value = number(v, name); break;
+      case FieldType::schedule: value = Schedule::constant(number(v, name)); break;
+      case FieldType::choice:
+        if (!py::isinstance<py::str>(v)) throw py::type_error(name + " must be a string");
+        value = v.cast<std::string>();
+        break;
+    }
+    check_field_value(*f, value, name);  // smarttaxi::Error: ValueError, naming the bound
+    f->set(c, value);
+    return;
+  }
+  const AlgorithmInfo& info = find_algorithm(a.algo);
+  for (const ParamInfo& p : info.params) {
+    if (p.own && p.name == name) {
+      a.params[name] = number(v, name);
+      return;
+    }
+  }
+  std::string known;
+  for (const ConfigField& field : config_fields()) {
+    if (field.table == std::string("agent") && field.get && field.key != std::string("algo")) {
+      known += (known.empty() ? "" : ", ") + std::string(field.key == std::string("lambda") ? "lambda_" : field.key);
+    }
+  }
+  known += ", step_cap, start_order";
+  for (const ParamInfo& p : info.params) {
+    if (p.own) known += ", " + p.name;
+  }
+  throw py::value_error("unknown parameter '" + name + "' for " + a.algo + ": expected one of " + known);
 }
 
 template <class T>
@@ -109,6 +151,49 @@ py::dict assessment_dict(const Assessment& a) {
   d["num_optimal"] = a.num_optimal;
   d["optimal"] = a.optimal();
   d["deterministic"] = a.deterministic;
+  if (a.sampled.episodes > 0) {
+    d["sampled_mean_return"] = a.sampled.mean;
+    d["sampled_ci95_half_width"] = a.sampled.half_width;
+    d["sampled_episodes"] = a.sampled.episodes;
+  }
+  return d;
+}
+
+/// The weather env's exact income figures of a policy (over the observations: 1,500, or 500
+/// weather-blind, lifted) within the time limit: WeatherEvaluator, as `smart-taxi bench weather`.
+void add_income_figures(py::dict& d, const RunConfig& c, const Policy& policy) {
+  if (c.env_kind == EnvKind::taxi) return;
+  const WeatherModel model(run_weather_config(c));
+  const WeatherEvaluator ev(model, c.weather.max_episode_steps > 0 ? c.weather.max_episode_steps : 200);
+  const Policy full = policy.size() == model.num_states() ? policy : lift_blind_policy(policy, model);
+  const PolicyFigures f = ev.evaluate(full);
+  d["income_per_episode"] = f.income;
+  d["trips_per_episode"] = f.trips;
+  d["steps_per_episode"] = f.steps;
+  d["net_per_100_steps"] = f.net_per_100_steps();
+  py::dict by;
+  for (int w = 0; w < kNumWeathers; ++w) {
+    py::dict x;
+    x["return"] = f.ret_by_weather[static_cast<std::size_t>(w)];
+    x["income_per_trip"] = f.income_per_trip[static_cast<std::size_t>(w)];
+    by[weather_name(weather_from_index(w))] = x;
+  }
+  d["by_weather"] = by;
+}
+
+double dollars(Cents c) { return static_cast<double>(c) / 100.0; }
+
+/// The meter's totals as summary.json's "income" writes them.
+py::dict totals_dict(const IncomeTotals& t) {
+  py::dict d;
+  d["steps"] = t.steps;
+  d["trips"] = t.trips;
+  d["unpaid_trips"] = t.unpaid_trips;
+  d["fare"] = dollars(t.fare);
+  d["cost"] = dollars(t.cost);
+  d["net"] = dollars(t.net());
+  d["net_per_trip"] = t.trips > 0 ? py::object(py::float_(dollars(t.net()) / static_cast<double>(t.trips))) : py::object(py::none());
+  d["net_per_100_steps"] = t.net_per_100_steps() / 100.0;
   return d;
 }
 
@@ -152,10 +237,9 @@ struct Records {
 };
 
 /// Trains through TrainingSession: the preset of `algo` on the env, `params` on top.
-py::dict py_train(const std::string& algo, const std::string& preset, const std::string& version, bool is_rainy,
-               bool fickle, py::object episodes, std::uint64_t seed, py::object agent_seed, const py::dict& params,
-               py::object callback) {
-  RunConfig c = env_config(version, is_rainy, fickle);
+py::dict py_train(const std::string& algo, const std::string& preset, const py::dict& env, py::object episodes,
+                  std::uint64_t seed, py::object agent_seed, const py::dict& params, py::object callback) {
+  RunConfig c = env_config(env);
   const AlgorithmInfo& info = find_algorithm(algo);
   if (info.kind != AlgoKind::learning) {
     throw py::value_error(info.name + " is a " + algo_kind_name(info.kind) + ", not a learning agent: use smarttaxi.solve");
@@ -166,7 +250,7 @@ py::dict py_train(const std::string& algo, const std::string& preset, const std:
   c.train = p.train;
   c.train.env_seed = seed;
   c.train.agent_seed = agent_seed.is_none() ? seed : agent_seed.cast<std::uint64_t>();
-  if (!episodes.is_none()) c.train.episodes = static_cast<std::int64_t>(number(episodes, "episodes"));
+  if (!episodes.is_none()) c.train.episodes = whole(episodes, "episodes", *find_field("train", "episodes"));
   for (const auto& [k, v] : params) set_param(c, k.cast<std::string>(), v);
   if (!params.empty()) c.preset = "custom";
   c.validate();
@@ -220,7 +304,18 @@ py::dict py_train(const std::string& algo, const std::string& preset, const std:
   out["q_values"] = q_array(s.q());
   out["policy"] = to_array(std::vector<std::uint32_t>(pol.begin(), pol.end())).attr("astype")("int64");
   out["metrics"] = rec.arrays();
-  out["evaluation"] = assessment_dict(a);
+  py::dict evaluation = assessment_dict(a);
+  add_income_figures(evaluation, c, pol);
+  out["evaluation"] = evaluation;
+  py::dict income = totals_dict(s.meter().cumulative());
+  if (c.env_kind != EnvKind::taxi) {
+    py::dict by;
+    for (int w = 0; w < kNumWeathers; ++w) {
+      by[weather_name(weather_from_index(w))] = totals_dict(s.meter().by_weather()[static_cast<std::size_t>(w)]);
+    }
+    income["by_weather"] = by;
+  }
+  out["income"] = income;
   out["first_optimal_episode"] = s.first_optimal_episode();
   out["steps_to_optimal"] = s.steps_to_optimal();
   out["train_seconds"] = s.train_seconds();
@@ -228,11 +323,11 @@ py::dict py_train(const std::string& algo, const std::string& preset, const std:
   return out;
 }
 
-py::dict py_solve(const std::string& version, bool is_rainy, bool fickle) {
-  const RunConfig c = env_config(version, is_rainy, fickle);
-  const TaxiModelPtr model = make_taxi_model(c.taxi);
+py::dict py_solve(const py::dict& env) {
+  const RunConfig c = env_config(env);
+  const TabularMdp mdp = env_table(c);
   py::gil_scoped_release release;
-  const Optimum& o = optimum_for(c, model->mdp());
+  const Optimum& o = optimum_for(c, mdp);
   py::gil_scoped_acquire acquire;
   py::dict d;
   d["v"] = to_array(o.v);
@@ -242,35 +337,40 @@ py::dict py_solve(const std::string& version, bool is_rainy, bool fickle) {
   return d;
 }
 
-py::dict py_evaluate(py::array_t<std::int64_t, py::array::c_style | py::array::forcecast> policy, const std::string& version,
-                  bool is_rainy, bool fickle) {
-  const RunConfig c = env_config(version, is_rainy, fickle);
-  const TaxiModelPtr model = make_taxi_model(c.taxi);
-  if (policy.ndim() != 1 || static_cast<std::uint32_t>(policy.shape(0)) != model->num_states()) {
-    throw py::value_error("a policy is one action per state: shape (" + std::to_string(model->num_states()) + ",)");
+py::dict py_evaluate(py::array_t<std::int64_t, py::array::c_style | py::array::forcecast> policy, const py::dict& env) {
+  const RunConfig c = env_config(env);
+  const TabularMdp mdp = env_table(c);
+  // The agent's observations: 500 on Taxi and the weather-blind view, 1,500 with the weather.
+  const std::uint32_t S = c.env_kind == EnvKind::weather ? mdp.num_states : 500;
+  if (policy.ndim() != 1 || static_cast<std::uint32_t>(policy.shape(0)) != S) {
+    throw py::value_error("a policy is one action per observation: shape (" + std::to_string(S) + ",)");
   }
-  Policy p(model->num_states());
-  for (std::uint32_t s = 0; s < model->num_states(); ++s) {
+  Policy p(S);
+  for (std::uint32_t s = 0; s < S; ++s) {
     const std::int64_t a = policy.at(s);
     if (a < 0 || a >= static_cast<std::int64_t>(kNumActions)) {
       throw py::value_error("policy[" + std::to_string(s) + "] = " + std::to_string(a) + ": actions are 0..5");
     }
     p[s] = static_cast<std::uint32_t>(a);
   }
-  py::gil_scoped_release release;
-  const Assessment a = assess_policy(c, model->mdp(), p);
-  py::gil_scoped_acquire acquire;
-  return assessment_dict(a);
+  py::dict d;
+  {
+    py::gil_scoped_release release;
+    const Assessment a = assess_policy(c, mdp, p);
+    py::gil_scoped_acquire acquire;
+    d = assessment_dict(a);
+  }
+  add_income_figures(d, c, p);
+  return d;
 }
 
 }  // namespace
 
 void bind_train(py::module_& m) {
-  m.def("train", &py_train, py::arg("algo"), py::arg("preset"), py::arg("version"), py::arg("is_rainy"),
-        py::arg("fickle_passenger"), py::arg("episodes"), py::arg("seed"), py::arg("agent_seed"), py::arg("params"),
-        py::arg("callback"));
-  m.def("solve", &py_solve, py::arg("version"), py::arg("is_rainy"), py::arg("fickle_passenger"));
-  m.def("evaluate", &py_evaluate, py::arg("policy"), py::arg("version"), py::arg("is_rainy"), py::arg("fickle_passenger"));
+  m.def("train", &py_train, py::arg("algo"), py::arg("preset"), py::arg("env"), py::arg("episodes"), py::arg("seed"),
+        py::arg("agent_seed"), py::arg("params"), py::arg("callback"));
+  m.def("solve", &py_solve, py::arg("env"));
+  m.def("evaluate", &py_evaluate, py::arg("policy"), py::arg("env"));
   m.def("algorithms", [] {
     py::list out;
     for (const AlgorithmInfo* a : algorithms()) {
@@ -278,6 +378,20 @@ void bind_train(py::module_& m) {
       d["name"] = a->name;
       d["description"] = a->description;
       d["kind"] = algo_kind_name(a->kind);
+      // The registry's parameters (smarttaxi.optuna builds search spaces from them).
+      py::list params;
+      for (const ParamInfo& p : a->params) {
+        py::dict q;
+        q["name"] = p.name;
+        q["help"] = p.help;
+        q["default"] = p.default_text;
+        q["range"] = p.range;
+        q["own"] = p.own;
+        q["min"] = p.min;
+        q["max"] = p.max;
+        params.append(q);
+      }
+      d["params"] = params;
       out.append(d);
     }
     return out;
