@@ -18,6 +18,7 @@
 #include "run_common.hpp"
 #include "run_flags.hpp"
 #include "sweep_cluster.hpp"
+#include "value_list.hpp"
 #include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/batch.hpp"
@@ -72,35 +73,10 @@ struct Param {
   std::vector<double> values;
 };
 
-// A value of axis `field` as a number (integers exactly: the bounds keep them below 2^53).
-double axis_value(const ConfigField& field, const std::string& item) {
-  const FieldValue v = parse_field_text(field, field.flag_type(), item);
-  return field.flag_type() == FieldType::integer ? static_cast<double>(std::get<std::int64_t>(v)) : std::get<double>(v);
-}
-
 // Applies a value of axis `field` as its flag does.
 void apply_axis(RunConfig& c, const ConfigField& field, double v) {
   if (field.flag_type() == FieldType::integer) field.apply_flag(c, static_cast<std::int64_t>(v));
   else field.apply_flag(c, v);
-}
-
-std::vector<double> parse_list(const ConfigField& field, const std::string& flag, const std::string& text) {
-  std::vector<double> out;
-  std::stringstream ss(text);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    double v = 0;
-    try {
-      v = axis_value(field, item);
-    } catch (const Error& e) {
-      throw Error(fmt::format("--{}: {} (a comma-separated list like 0.1,0.5)", flag, e.what()));
-    }
-    // The same value twice would be one point trained twice under two names, its seeds pooled.
-    if (std::find(out.begin(), out.end(), v) != out.end()) throw Error(fmt::format("--{} lists {} twice", flag, number_repr(v)));
-    out.push_back(v);
-  }
-  if (out.empty()) throw Error(fmt::format("--{} is empty", flag));
-  return out;
 }
 
 std::string point_label(const std::vector<Param>& params, const std::vector<double>& point) {
@@ -122,7 +98,7 @@ int sweep_main(const SweepOpts& o) {
     const std::string name = std::string(f->flag).substr(2);
     axes += (axes.empty() ? "" : ", ") + std::string(f->flag);
     const auto it = o.lists.find(name);
-    if (it != o.lists.end() && !it->second.empty()) params.push_back({name, f, parse_list(*f, name, it->second)});
+    if (it != o.lists.end() && !it->second.empty()) params.push_back({name, f, parse_value_list(*f, name, it->second)});
   }
   if (params.empty()) throw Error(fmt::format("nothing to sweep: give at least one of {} (comma-separated values)", axes));
   // The runs of one sweep are bounded (each is a config in memory and a row in the store).

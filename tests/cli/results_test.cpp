@@ -149,16 +149,22 @@ TEST_F(ResultsCliTest, StoredRowsEqualTheRunFilesTheyComeFrom) {
     EXPECT_EQ(s.steps_on_board, integer(t, "steps_on_board")) << i;
     EXPECT_NEAR(s.fare, num(t, "fare"), 1e-9) << i;
     EXPECT_EQ(s.weather, t.at("dropoff_weather")) << i;
+    // The tariff's own rule (0.70 a cell driven, 0.70 a minute aboard without moving): the
+    // counts are in their columns (the store's rows are read from this file, so cannot tell).
+    EXPECT_NEAR(num(t, "distance"), 0.70 * static_cast<double>(integer(t, "cells_driven")), 1e-9) << i;
+    EXPECT_NEAR(num(t, "time"), 0.70 * static_cast<double>(integer(t, "idle_steps")), 1e-9) << i;
     fares += num(t, "fare");
   }
   EXPECT_NEAR(summary.at("income").at("fare").get<double>(), fares, 1e-6);
 }
 
 TEST_F(ResultsCliTest, ReportOnASummaryLackingAKeyIsOneLineNamingFileAndKey) {
-  const CliResult t = run("train --algo sarsa --episodes 30 --out " + in_dir("run") + " --no-db -q --no-plots");
+  // 150 episodes: the mean and the last-100 mean differ, so report.csv cannot swap them unseen.
+  const CliResult t = run("train --algo sarsa --episodes 150 --out " + in_dir("run") + " --no-db -q --no-plots");
   ASSERT_EQ(t.status, 0) << t.err;
   const fs::path file = dir_ / "run" / "summary.json";
   const nlohmann::json whole = read_json(file);
+  ASSERT_NE(whole.at("mean_return").get<double>(), whole.at("last100_mean_return").get<double>());
   const std::string report = "report " + in_dir("run") + " --no-plots --out " + in_dir("rep");
 
   // Intact: report.csv's numbers are summary.json's.
@@ -195,6 +201,14 @@ TEST_F(ResultsCliTest, ReportOnASummaryLackingAKeyIsOneLineNamingFileAndKey) {
   {  // A value of the wrong type.
     nlohmann::json s = whole;
     s["episodes"] = "many";
+    std::ofstream(file, std::ios::binary | std::ios::trunc) << s.dump(2);
+    const CliResult r = run(report);
+    expect_one_line_error(r, "'episodes' has a value of the wrong type");
+    EXPECT_TRUE(r.out.empty()) << r.out;
+  }
+  for (const char* episodes : {"1e300", "5.5"}) {  // a whole number written as a float (1e300 overflows a long)
+    nlohmann::json s = whole;
+    s["episodes"] = std::stod(episodes);
     std::ofstream(file, std::ios::binary | std::ios::trunc) << s.dump(2);
     const CliResult r = run(report);
     expect_one_line_error(r, "'episodes' has a value of the wrong type");
