@@ -465,7 +465,20 @@ int run_limited(const std::vector<std::string>& args, rlim_t kib, const fs::path
   return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
 }
 
+// The sanitizers' runtimes reserve terabytes of address space (shadow memory): a CLI built with
+// them cannot start under an RLIMIT_AS of a few hundred MB, so this test runs in plain builds only.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define SMARTTAXI_SANITIZED 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+#define SMARTTAXI_SANITIZED 1
+#endif
+#endif
+
 TEST_F(RealUseTest, EvalAndTrainMemoryDoesNotGrowWithTheEpisodes) {
+#ifdef SMARTTAXI_SANITIZED
+  GTEST_SKIP() << "an address-space limit cannot hold a sanitizer's shadow memory";
+#endif
   const fs::path dir = root_ / "run";
   ASSERT_EQ(run("train --episodes 300 --algo q-learning --no-plots -q --no-db --out " + q(dir)).status, 0);
   // 2M sampled episodes kept 171 bytes each before (342 MB); 120 MB of address space is plenty now.
