@@ -7,7 +7,7 @@
 
 A run's digest is a SHA-256 over its config (TOML), its summary without what differs from one
 process to the next (timings, timestamps, the command line) and every episode row and trip row
-of it, floats written exactly (repr): equal digests mean bit-identical training. Only Python's
+of it (the compact chunks' bytes in a schema-2 store), floats written exactly (repr): equal digests mean bit-identical training. Only Python's
 standard library (sqlite3, opened read-only).
 """
 import hashlib
@@ -22,6 +22,7 @@ VOLATILE = {"command_line", "started_at", "finished_at", "train_seconds", "steps
 def digests(path, group):
     db = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
     out = {}
+    tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
     runs = db.execute(
         "SELECT id, name, config_toml, summary_json FROM runs WHERE group_name=? AND status='finished'", (group,)
     ).fetchall()
@@ -32,10 +33,17 @@ def digests(path, group):
         for k in VOLATILE:
             s.pop(k, None)
         h.update(json.dumps(s, sort_keys=True).encode())
-        for row in db.execute("SELECT * FROM episodes WHERE run_id=? ORDER BY episode", (run_id,)):
-            h.update(repr(row[1:]).encode())
-        for row in db.execute("SELECT * FROM trips WHERE run_id=? ORDER BY trip", (run_id,)):
-            h.update(repr(row[1:]).encode())
+        # Schema 2 keeps the rows in compact chunks (the same rows encode to the same bytes, in
+        # chunks of a fixed size); a schema-1 store, or one not yet vacuumed, has row tables too.
+        for table in ("episode_chunks", "trip_chunks"):
+            if table in tables:
+                for rows, data in db.execute(f"SELECT rows, data FROM {table} WHERE run_id=? ORDER BY chunk", (run_id,)):
+                    h.update(repr(rows).encode())
+                    h.update(data)
+        for table, key in (("episodes", "episode"), ("trips", "trip")):
+            if table in tables:
+                for row in db.execute(f"SELECT * FROM {table} WHERE run_id=? ORDER BY {key}", (run_id,)):
+                    h.update(repr(row[1:]).encode())
         out[name] = h.hexdigest()
     db.close()
     return out
