@@ -6,6 +6,13 @@
 #include <sstream>
 
 #include <fmt/format.h>
+// toml++ asserts its parser's own invariants (TOML_ASSERT_ASSUME) where a damaged file can still
+// reach: a byte-flipped config.toml aborted a debug build in parse_key, where the parser's next
+// lines report a parse error. Release builds (NDEBUG) have no assertion; this makes debug and
+// sanitizer builds take the same error path. The same definition wherever toml++ is included.
+#ifndef TOML_ASSERT
+#define TOML_ASSERT(expr) static_cast<void>(0)
+#endif
 #include <toml++/toml.h>
 
 #include "smarttaxi/error.hpp"
