@@ -15,9 +15,10 @@ packages=(
   libssl-dev
   gnuplot-nox
   # The Python package (python/): pybind11, Debian's Python with NumPy, pytest, and what
-  # `pip install --no-build-isolation .` into a venv needs; pandas and matplotlib for its examples.
+  # `pip install --no-build-isolation .` into a venv needs; pandas and matplotlib for its examples;
+  # Optuna for smarttaxi.optuna and its example (python/tests/test_optuna.py runs it).
   python3-dev pybind11-dev python3-numpy python3-pytest python3-venv python3-pip python3-setuptools python3-wheel
-  python3-pandas python3-matplotlib
+  python3-pandas python3-matplotlib python3-optuna
 )
 # The ThreadSanitizer build (make test-tsan) uses g++'s libtsan, which comes with g++. The
 # ASan+UBSan build (make test-asan) and the fuzz targets need clang and its runtimes (libFuzzer).
