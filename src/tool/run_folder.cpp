@@ -370,20 +370,7 @@ StoreRows store_rows(const std::filesystem::path& metrics, const std::filesystem
 
 std::vector<EpisodeRow> episode_rows(const std::filesystem::path& metrics) {
   std::vector<EpisodeRow> rows;
-  for_each_metrics_row(metrics, [&](const MetricsRow& m) {
-    EpisodeRow e;
-    e.episode = m.episode;
-    e.ret = m.ret;
-    e.steps = m.steps;
-    e.penalties = m.penalties;
-    e.success = m.success;
-    e.truncated = m.truncated;
-    e.epsilon = m.epsilon;
-    e.fare = dollars(m.fare);
-    e.income = dollars(m.income);
-    e.weather = m.weather;
-    rows.push_back(std::move(e));
-  });
+  for_each_metrics_row(metrics, [&](const MetricsRow& m) { rows.push_back(store_row(m)); });
   return rows;
 }
 
