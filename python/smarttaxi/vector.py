@@ -29,7 +29,50 @@ def _mode_name(mode) -> str:
     raise ValueError(f"autoreset_mode must be 'next_step', 'same_step' or 'disabled', got {mode!r}")
 
 
-class VectorTaxiEnv(_VectorBase):
+class _CoreVectorEnv(_VectorBase):
+    """What both vector envs share: spaces and metadata, and reset/step/pickling through
+    ``self._core`` (a C++ VectorCore or VectorWeatherCore) and ``self._args``."""
+
+    def _set_spaces(self, num_envs: int, mode: str, n_obs: int) -> None:
+        self.num_envs = num_envs
+        self.autoreset_mode = mode
+        self.single_observation_space = Discrete(n_obs)
+        self.single_action_space = Discrete(6)
+        self.observation_space = MultiDiscrete(np.full(num_envs, n_obs))
+        self.action_space = MultiDiscrete(np.full(num_envs, 6))
+        self.metadata = {
+            "autoreset_mode": AutoresetMode(
+                {"next_step": "NextStep", "same_step": "SameStep", "disabled": "Disabled"}[mode]
+            )
+            if AutoresetMode is not None
+            else mode
+        }
+        self.render_mode = None
+        self.closed = False
+
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        """Resets every sub-env (or those of ``options["reset_mask"]``): ``(obs, infos)``."""
+        mask = None
+        if options is not None and "reset_mask" in options:
+            mask = options["reset_mask"]
+        return self._core.reset(seed, mask)
+
+    def step(self, actions):
+        """Steps every sub-env with its action: ``(obs, rewards, terminations, truncations, infos)``."""
+        return self._core.step(actions)
+
+    def close(self, **kwargs):
+        self.closed = True
+
+    def __getstate__(self):
+        return {"args": self._args, "core": self._core.get_state()}
+
+    def __setstate__(self, state):
+        self.__init__(**state["args"])
+        self._core.set_state(state["core"])
+
+
+class VectorTaxiEnv(_CoreVectorEnv):
     """``num_envs`` Taxi envs stepped together in C++ (the GIL released), equal step for step to
     ``gymnasium.vector.SyncVectorEnv([lambda: gymnasium.make("Taxi-v3", ...)] * num_envs,
     autoreset_mode=...)``.
@@ -75,48 +118,14 @@ class VectorTaxiEnv(_VectorBase):
             int(num_envs), version, bool(is_rainy), bool(fickle_passenger), float(rainy_probability),
             float(fickle_probability), mode, int(max_episode_steps),
         )
-        self.num_envs = int(num_envs)
-        self.autoreset_mode = mode
-        self.single_observation_space = Discrete(500)
-        self.single_action_space = Discrete(6)
-        self.observation_space = MultiDiscrete(np.full(self.num_envs, 500))
-        self.action_space = MultiDiscrete(np.full(self.num_envs, 6))
-        self.metadata = {
-            "autoreset_mode": AutoresetMode(
-                {"next_step": "NextStep", "same_step": "SameStep", "disabled": "Disabled"}[mode]
-            )
-            if AutoresetMode is not None
-            else mode
-        }
-        self.render_mode = None
-        self.closed = False
+        self._set_spaces(int(num_envs), mode, 500)
 
-    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
-        """Resets every sub-env (or those of ``options["reset_mask"]``): ``(obs, infos)``."""
-        mask = None
-        if options is not None and "reset_mask" in options:
-            mask = options["reset_mask"]
-        return self._core.reset(seed, mask)
-
-    def step(self, actions):
-        """Steps every sub-env with its action: ``(obs, rewards, terminations, truncations, infos)``."""
-        return self._core.step(actions)
-
-    def close(self, **kwargs):
-        self.closed = True
-
-    def __getstate__(self):
-        return {"args": self._args, "core": self._core.get_state()}
-
-    def __setstate__(self, state):
-        self.__init__(**state["args"])
-        self._core.set_state(state["core"])
 
     def __repr__(self) -> str:
         return f"<smarttaxi.VectorTaxiEnv num_envs={self.num_envs} {self._args['version']} {self.autoreset_mode}>"
 
 
-class VectorWeatherTaxiEnv(_VectorBase):
+class VectorWeatherTaxiEnv(_CoreVectorEnv):
     """``num_envs`` weather envs (``smarttaxi.WeatherTaxiEnv``) stepped together in C++ (the GIL
     released), equal step for step to ``gymnasium.vector.SyncVectorEnv([lambda:
     gymnasium.make("smarttaxi/WeatherTaxi-v0", **kwargs)] * num_envs, autoreset_mode=...)``.
@@ -139,43 +148,8 @@ class VectorWeatherTaxiEnv(_VectorBase):
         mode = _mode_name(autoreset_mode)
         self._args = dict(num_envs=int(num_envs), autoreset_mode=mode, max_episode_steps=int(max_episode_steps), **settings)
         self._core = _core.VectorWeatherCore(int(num_envs), settings, mode, int(max_episode_steps))
-        self.num_envs = int(num_envs)
-        self.autoreset_mode = mode
-        n_obs = 500 if settings["weather_blind"] else 1500
-        self.single_observation_space = Discrete(n_obs)
-        self.single_action_space = Discrete(6)
-        self.observation_space = MultiDiscrete(np.full(self.num_envs, n_obs))
-        self.action_space = MultiDiscrete(np.full(self.num_envs, 6))
-        self.metadata = {
-            "autoreset_mode": AutoresetMode(
-                {"next_step": "NextStep", "same_step": "SameStep", "disabled": "Disabled"}[mode]
-            )
-            if AutoresetMode is not None
-            else mode
-        }
-        self.render_mode = None
-        self.closed = False
+        self._set_spaces(int(num_envs), mode, 500 if settings["weather_blind"] else 1500)
 
-    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
-        """Resets every sub-env (or those of ``options["reset_mask"]``): ``(obs, infos)``."""
-        mask = None
-        if options is not None and "reset_mask" in options:
-            mask = options["reset_mask"]
-        return self._core.reset(seed, mask)
-
-    def step(self, actions):
-        """Steps every sub-env with its action: ``(obs, rewards, terminations, truncations, infos)``."""
-        return self._core.step(actions)
-
-    def close(self, **kwargs):
-        self.closed = True
-
-    def __getstate__(self):
-        return {"args": self._args, "core": self._core.get_state()}
-
-    def __setstate__(self, state):
-        self.__init__(**state["args"])
-        self._core.set_state(state["core"])
 
     def __repr__(self) -> str:
         return f"<smarttaxi.VectorWeatherTaxiEnv num_envs={self.num_envs} {self._args['weather']} {self.autoreset_mode}>"
