@@ -7,19 +7,14 @@ from typing import Any
 import numpy as np
 
 from . import _core
-from ._spaces import HAVE_GYMNASIUM, Discrete
+from ._base import CoreEnv
+from ._spaces import Discrete
 
-if HAVE_GYMNASIUM:  # pragma: no cover - depends on the machine
-    import gymnasium
-
-    _EnvBase = gymnasium.Env
-else:
-    _EnvBase = object
 
 ResetNeeded = _core.ResetNeeded
 
 
-class TaxiEnv(_EnvBase):
+class TaxiEnv(CoreEnv):
     """Gymnasium's ``TaxiEnv`` (``gymnasium.envs.toy_text.taxi``), step for step and seed for seed.
 
     The same constructor, attributes and return values as Gymnasium's unwrapped env: like it,
@@ -107,37 +102,7 @@ class TaxiEnv(_EnvBase):
         ``(obs, reward, terminated, truncated, info)``."""
         return self._core.step(action)
 
-    def render(self):
-        """The text (``"ansi"``) or picture (``"rgb_array"``) of the current state; None without a
-        render mode (Gymnasium warns there; this returns None)."""
-        if self.render_mode == "ansi":
-            return self._core.render_ansi()
-        if self.render_mode == "rgb_array":
-            return self._core.render_rgb()
-        return None
-
-    def close(self):
-        """Nothing to release (no window)."""
-
     # -- Gymnasium's attributes -----------------------------------------------------------------
-
-    @property
-    def s(self) -> int:
-        """The current state (Gymnasium's ``env.unwrapped.s``); assignable."""
-        return self._core.s
-
-    @s.setter
-    def s(self, value: int) -> None:
-        self._core.s = int(value)
-
-    @property
-    def lastaction(self) -> int | None:
-        """The last action, or None after reset; assignable (it changes the render's last line)."""
-        return self._core.lastaction
-
-    @lastaction.setter
-    def lastaction(self, value: int | None) -> None:
-        self._core.lastaction = value
 
     @property
     def P(self) -> dict[int, dict[int, list[tuple[float, int, int, bool]]]]:  # noqa: N802
@@ -153,22 +118,6 @@ class TaxiEnv(_EnvBase):
         if self._initial is None:
             self._initial = self._core.initial_state_distrib()
         return self._initial
-
-    @property
-    def np_random(self) -> np.random.Generator:
-        """A NumPy ``Generator`` in the env generator's current state (a copy: drawing from it does
-        not move the env's generator)."""
-        bg = np.random.PCG64()
-        bg.state = self._core.rng_state()
-        return np.random.Generator(bg)
-
-    @property
-    def _np_random(self):  # what Gymnasium's env checker inspects
-        return self.np_random
-
-    @property
-    def unwrapped(self):
-        return self
 
     def encode(self, taxi_row: int, taxi_col: int, pass_loc: int, dest_idx: int) -> int:
         """The state id of (taxi row, taxi column, passenger location 0..4, destination 0..3)."""

@@ -8,14 +8,9 @@ from typing import Any
 import numpy as np
 
 from . import _core
-from ._spaces import HAVE_GYMNASIUM, Discrete
+from ._base import CoreEnv
+from ._spaces import Discrete
 
-if HAVE_GYMNASIUM:  # pragma: no cover - depends on the machine
-    import gymnasium
-
-    _EnvBase = gymnasium.Env
-else:
-    _EnvBase = object
 
 #: The weathers in the order of the state (state = weather * 500 + taxi state) and of info["weather"].
 WEATHERS = ("sunny", "rainy", "snowy")
@@ -50,7 +45,7 @@ def _amount(name: str, value) -> float:
     return v
 
 
-class WeatherTaxiEnv(_EnvBase):
+class WeatherTaxiEnv(CoreEnv):
     """The weather env of Smart Taxi with Gymnasium's API: Taxi in sun, rain and snow, with a
     fare meter and an optional money reward (``docs/fares-and-weather.md``). Step for step the
     C++ ``WeatherEnv`` that ``smart-taxi rollout --weather`` and ``smart-taxi train --weather``
@@ -171,38 +166,7 @@ class WeatherTaxiEnv(_EnvBase):
         ``(obs, reward, terminated, truncated, info)``."""
         return self._core.step(action)
 
-    def render(self):
-        """The text (``"ansi"``) or picture (``"rgb_array"``) of the current state on the current
-        weather's map; None without a render mode."""
-        if self.render_mode == "ansi":
-            return self._core.render_ansi()
-        if self.render_mode == "rgb_array":
-            return self._core.render_rgb()
-        return None
-
-    def close(self):
-        """Nothing to release."""
-
     # -- attributes -----------------------------------------------------------------------------
-
-    @property
-    def s(self) -> int:
-        """The current state 0..1499 (weather included, in both views); assignable: the episode
-        goes on from there and the fare meter starts afresh (a passenger aboard starts a trip)."""
-        return self._core.s
-
-    @s.setter
-    def s(self, value: int) -> None:
-        self._core.s = int(value)
-
-    @property
-    def lastaction(self) -> int | None:
-        """The last action, or None after reset; assignable (it changes the render)."""
-        return self._core.lastaction
-
-    @lastaction.setter
-    def lastaction(self, value: int | None) -> None:
-        self._core.lastaction = value
 
     @property
     def weather(self) -> str:
@@ -232,21 +196,6 @@ class WeatherTaxiEnv(_EnvBase):
         if self._initial is None:
             self._initial = self._core.initial_state_distrib()
         return self._initial
-
-    @property
-    def np_random(self) -> np.random.Generator:
-        """A NumPy ``Generator`` in the env generator's current state (a copy)."""
-        bg = np.random.PCG64()
-        bg.state = self._core.rng_state()
-        return np.random.Generator(bg)
-
-    @property
-    def _np_random(self):  # what Gymnasium's env checker inspects
-        return self.np_random
-
-    @property
-    def unwrapped(self):
-        return self
 
     def encode(self, taxi_row: int, taxi_col: int, pass_loc: int, dest_idx: int, weather: int | str | None = None) -> int:
         """The observation of (taxi row, column, passenger location 0..4, destination 0..3,

@@ -1,0 +1,69 @@
+"""What smarttaxi.TaxiEnv and smarttaxi.WeatherTaxiEnv share: the Gymnasium attributes read
+through ``self._core`` (a C++ TaxiCore or WeatherCore)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._spaces import HAVE_GYMNASIUM
+
+if HAVE_GYMNASIUM:  # pragma: no cover - depends on the machine
+    import gymnasium
+
+    _EnvBase = gymnasium.Env
+else:
+    _EnvBase = object
+
+
+class CoreEnv(_EnvBase):
+    """Render, the assignable ``s`` and ``lastaction``, ``np_random`` and ``unwrapped`` over
+    ``self._core``; the subclass sets ``self._core`` and ``self.render_mode``."""
+
+    def render(self):
+        """The text (``"ansi"``, Gymnasium's byte for byte) or picture (``"rgb_array"``) of the
+        current state (the weather env: on the current weather's map); None without a render
+        mode (Gymnasium warns there; this returns None)."""
+        if self.render_mode == "ansi":
+            return self._core.render_ansi()
+        if self.render_mode == "rgb_array":
+            return self._core.render_rgb()
+        return None
+
+    def close(self):
+        """Nothing to release (no window)."""
+
+    @property
+    def s(self) -> int:
+        """The current state (Gymnasium's ``env.unwrapped.s``; the weather env: 0..1499, weather
+        included, in both views); assignable: the episode goes on from there (the weather env's
+        fare meter starts afresh, a passenger aboard starting a trip)."""
+        return self._core.s
+
+    @s.setter
+    def s(self, value: int) -> None:
+        self._core.s = int(value)
+
+    @property
+    def lastaction(self) -> int | None:
+        """The last action, or None after reset; assignable (it changes the render's last line)."""
+        return self._core.lastaction
+
+    @lastaction.setter
+    def lastaction(self, value: int | None) -> None:
+        self._core.lastaction = value
+
+    @property
+    def np_random(self) -> np.random.Generator:
+        """A NumPy ``Generator`` in the env generator's current state (a copy: drawing from it does
+        not move the env's generator)."""
+        bg = np.random.PCG64()
+        bg.state = self._core.rng_state()
+        return np.random.Generator(bg)
+
+    @property
+    def _np_random(self):  # what Gymnasium's env checker inspects
+        return self.np_random
+
+    @property
+    def unwrapped(self):
+        return self
