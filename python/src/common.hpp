@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <string>
 
+#include "smarttaxi/error.hpp"
 #include "smarttaxi/rng.hpp"
 #include "smarttaxi/run_config.hpp"
 #include "smarttaxi/taxi.hpp"
@@ -35,6 +36,40 @@ WeatherConfig weather_config(const py::dict& settings, int max_episode_steps);
 inline void write_mask_row(std::int8_t* row, std::uint8_t mask) {
   for (unsigned a = 0; a < 6; ++a) row[a] = static_cast<std::int8_t>((mask >> a) & 1U);
 }
+
+/// A Python state id checked against a model (TaxiModel or WeatherModel): Error (ValueError)
+/// when negative or past the model's states.
+template <class Model>
+std::uint32_t checked_state(const Model& model, std::int64_t s) {
+  if (s < 0) throw Error("state " + std::to_string(s) + " is out of range");
+  model.check_state(static_cast<std::uint64_t>(s));
+  return static_cast<std::uint32_t>(s);
+}
+
+/// Gymnasium's step result `(obs, reward, terminated, truncated, info)` as a new tuple; it
+/// steals the references `obs`, `reward` and `info`.
+inline PyObject* step_tuple(PyObject* obs, PyObject* reward, bool terminated, bool truncated, PyObject* info) {
+  PyObject* t = PyTuple_New(5);
+  PyTuple_SET_ITEM(t, 0, obs);
+  PyTuple_SET_ITEM(t, 1, reward);
+  PyObject* te = terminated ? Py_True : Py_False;
+  PyObject* tr = truncated ? Py_True : Py_False;
+  Py_INCREF(te);
+  Py_INCREF(tr);
+  PyTuple_SET_ITEM(t, 2, te);
+  PyTuple_SET_ITEM(t, 3, tr);
+  PyTuple_SET_ITEM(t, 4, info);
+  return t;
+}
+
+/// The tuple of a raw step (`step_raw`'s new reference), or the Python error it set, thrown.
+inline py::tuple step_result(PyObject* t) {
+  if (t == nullptr) throw py::error_already_set();
+  return py::reinterpret_steal<py::tuple>(t);
+}
+
+/// Gymnasium's `lastaction`: None before the first step (-1 here), else the action.
+inline py::object last_action_object(int a) { return a < 0 ? py::object(py::none()) : py::object(py::int_(a)); }
 
 /// smarttaxi._core.ResetNeeded (a RuntimeError), set when the module loads.
 extern PyObject* g_reset_needed;

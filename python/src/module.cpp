@@ -165,23 +165,12 @@ class TaxiCore {
     PyDict_SetItem(d, keys.prob.ptr(), prob);
     Py_DECREF(prob);
     PyDict_SetItem(d, keys.action_mask.ptr(), shared_mask_array(x.action_mask).ptr());
-    PyObject* t = PyTuple_New(5);
-    PyTuple_SET_ITEM(t, 0, PyLong_FromUnsignedLong(x.obs));
-    PyTuple_SET_ITEM(t, 1, reward_object(x.reward).release().ptr());
-    PyObject* te = x.terminated ? Py_True : Py_False;
-    PyObject* tr = x.truncated ? Py_True : Py_False;
-    Py_INCREF(te);
-    Py_INCREF(tr);
-    PyTuple_SET_ITEM(t, 2, te);
-    PyTuple_SET_ITEM(t, 3, tr);
-    PyTuple_SET_ITEM(t, 4, d);
-    return t;
+    return step_tuple(PyLong_FromUnsignedLong(x.obs), reward_object(x.reward).release().ptr(), x.terminated,
+                      x.truncated, d);
   }
 
   py::tuple step(const py::handle& action) {
-    PyObject* t = step_raw(action.ptr());
-    if (t == nullptr) throw py::error_already_set();
-    return py::reinterpret_steal<py::tuple>(t);
+    return step_result(step_raw(action.ptr()));
   }
 
   std::uint32_t state() const {
@@ -189,16 +178,13 @@ class TaxiCore {
     return env_.state();
   }
   void set_state(std::int64_t s) {
-    if (s < 0) throw Error("state " + std::to_string(s) + " is out of range");
-    model_->check_state(static_cast<std::uint64_t>(s));
     TaxiEnv::Snapshot snap = env_.snapshot();
-    snap.state = static_cast<std::uint32_t>(s);
+    snap.state = checked_state(*model_, s);
     snap.has_reset = true;  // Gymnasium: assigning s makes a state to step from
     env_.restore(snap);
   }
   py::object last_action() const {
-    const int a = env_.last_action();
-    return a < 0 ? py::object(py::none()) : py::object(py::int_(a));
+    return last_action_object(env_.last_action());
   }
   void set_last_action(const py::object& a) {
     TaxiEnv::Snapshot snap = env_.snapshot();
@@ -210,9 +196,7 @@ class TaxiCore {
   std::uint32_t num_states() const { return env_.num_states(); }
 
   py::array_t<std::int8_t> action_mask(std::int64_t s) const {
-    if (s < 0) throw Error("state " + std::to_string(s) + " is out of range");
-    model_->check_state(static_cast<std::uint64_t>(s));
-    return mask_array(model_->action_mask(static_cast<std::uint32_t>(s)));
+    return mask_array(model_->action_mask(checked_state(*model_, s)));
   }
   std::uint32_t encode(int row, int col, int pass, int dest) const {
     const TaxiMap& m = model_->map();
@@ -223,9 +207,7 @@ class TaxiCore {
     return model_->encode({row, col, pass, dest});
   }
   py::tuple decode(std::int64_t s) const {
-    if (s < 0) throw Error("state " + std::to_string(s) + " is out of range");
-    model_->check_state(static_cast<std::uint64_t>(s));
-    const TaxiState t = model_->decode(static_cast<std::uint32_t>(s));
+    const TaxiState t = model_->decode(checked_state(*model_, s));
     return py::make_tuple(t.row, t.col, t.pass, t.dest);
   }
   /// Gymnasium's P: {s: {a: [(prob, next_state, reward, terminated), ...]}}.

@@ -188,23 +188,12 @@ class WeatherCore {
     const StepResult x = advance(a);
     actions_.push_back(static_cast<std::uint8_t>(a));
     PyObject* reward = integral_ ? reward_object(x.reward).release().ptr() : PyFloat_FromDouble(x.reward);
-    PyObject* t = PyTuple_New(5);
-    PyTuple_SET_ITEM(t, 0, PyLong_FromUnsignedLong(observation(x.obs)));
-    PyTuple_SET_ITEM(t, 1, reward);
-    PyObject* te = x.terminated ? Py_True : Py_False;
-    PyObject* tr = x.truncated ? Py_True : Py_False;
-    Py_INCREF(te);
-    Py_INCREF(tr);
-    PyTuple_SET_ITEM(t, 2, te);
-    PyTuple_SET_ITEM(t, 3, tr);
-    PyTuple_SET_ITEM(t, 4, info(x.prob, x.action_mask, meter_.last_fare(), meter_.last_net()).release().ptr());
-    return t;
+    return step_tuple(PyLong_FromUnsignedLong(observation(x.obs)), reward, x.terminated, x.truncated,
+                      info(x.prob, x.action_mask, meter_.last_fare(), meter_.last_net()).release().ptr());
   }
 
   py::tuple step(const py::handle& action) {
-    PyObject* t = step_raw(action.ptr());
-    if (t == nullptr) throw py::error_already_set();
-    return py::reinterpret_steal<py::tuple>(t);
+    return step_result(step_raw(action.ptr()));
   }
 
   std::uint32_t state() const {
@@ -214,17 +203,14 @@ class WeatherCore {
   /// Gymnasium's `env.unwrapped.s = s`: the episode goes on from state s (0..1499, weather
   /// included, in both views); the fare meter starts afresh there (a passenger aboard starts a trip).
   void set_state(std::int64_t s) {
-    if (s < 0) throw Error("state " + std::to_string(s) + " is out of range");
-    model_->check_state(static_cast<std::uint64_t>(s));
     EnvFields f = EnvFields::of(env_);
-    f.state = static_cast<std::uint32_t>(s);
+    f.state = checked_state(*model_, s);
     f.has_reset = 1;
     f.apply_to(env_);
     rebase();
   }
   py::object last_action() const {
-    const int a = env_.last_action();
-    return a < 0 ? py::object(py::none()) : py::object(py::int_(a));
+    return last_action_object(env_.last_action());
   }
   void set_last_action(const py::object& a) {
     EnvFields f = EnvFields::of(env_);
