@@ -140,20 +140,13 @@ void print_summary(std::FILE* out, const RunConfig& c, const RunSummary& s, std:
   }
 }
 
-WeatherConfig run_weather_config(const RunConfig& c) {
-  WeatherConfig w = c.weather;
-  w.tariff = c.tariff;
-  w.reward = c.reward;
-  return w;
-}
-
 RunEnv make_run_env(const RunConfig& c) {
   switch (c.env_kind) {
     case EnvKind::taxi:
       if (c.reward != RewardMode::gym) throw Error("--reward income is available on the weather env only for now");
       return RunEnv(std::in_place_type<TaxiEnv>, c.taxi);
-    case EnvKind::weather: return RunEnv(std::in_place_type<WeatherEnv>, run_weather_config(c));
-    case EnvKind::weather_blind: return RunEnv(std::in_place_type<WeatherBlindEnv>, run_weather_config(c));
+    case EnvKind::weather: return RunEnv(std::in_place_type<WeatherEnv>, c.weather_env_config());
+    case EnvKind::weather_blind: return RunEnv(std::in_place_type<WeatherBlindEnv>, c.weather_env_config());
   }
   throw InternalError("unknown env kind");
 }

@@ -111,8 +111,6 @@ inline constexpr std::int64_t kMaxPlayEpisodes = 1'000'000;   ///< play --episod
 
 /// The env a run trains on.
 using RunEnv = std::variant<TaxiEnv, WeatherEnv, WeatherBlindEnv>;
-/// The weather env's config of a run (its tariff and reward mode are the run's).
-WeatherConfig run_weather_config(const RunConfig& config);
 /// A fresh env of a run's config. Throws smarttaxi::Error for a combination no env supports.
 RunEnv make_run_env(const RunConfig& config);
 /// The Taxi model of an env's geometry (the sunny map of a weather env).

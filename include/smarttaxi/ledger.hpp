@@ -94,7 +94,8 @@ class FareMeter {
   /// Observes one step: taxi states (0..taxi states-1) before and after, the action, whether it
   /// terminated, and the weather during the step. `step` is the env's step count after the step.
   void observe(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, Weather w, int step) {
-    // Inline: every step's counts and costs; the rest only around a passenger aboard.
+    // Inline: every step's counts and costs, and the steps of a trip under way; the rest (a
+    // pickup, a drop-off) out of line.
     SMARTTAXI_CHECK(in_episode_);
     IncomeTotals& wt = by_weather_[static_cast<std::size_t>(weather_index(w))];
     last_weather_ = w;
@@ -106,7 +107,21 @@ class FareMeter {
     episode_.cost += last_cost_;
     cumulative_.cost += last_cost_;
     wt.cost += last_cost_;
-    if (model_->on_board(s) || model_->on_board(next)) observe_trip(s, a, next, terminated, w, step);
+    const bool was_aboard = model_->on_board(s);
+    const bool is_aboard = model_->on_board(next);
+    if (!was_aboard && !is_aboard) return;
+    if (was_aboard && is_aboard && !terminated) [[likely]] {
+      // A step of a trip under way (as observe_trip counts it): a cell driven or an idle minute.
+      SMARTTAXI_CHECK(open_);
+      ++trip_.steps_on_board;
+      if (a < 4 && model_->cell(next) != model_->cell(s)) {
+        ++trip_.cells_driven;
+      } else {
+        ++trip_.idle_steps;
+      }
+      return;
+    }
+    observe_trip(s, a, next, terminated, w, step);  // a pickup, a drop-off or a wrong-letter drop-off
   }
   /// Ends the current episode: an open trip becomes unpaid; the episode row is stored.
   void end_episode();

@@ -48,6 +48,9 @@ struct RunConfig {
   std::string env_id() const;
   /// True if the env's dynamics are stochastic (rainy, fickle, or weather).
   bool stochastic() const;
+  /// The weather env's config: `weather` with the run's `tariff` and `reward` (what every env,
+  /// table and session of a weather run is built from).
+  WeatherConfig weather_env_config() const;
 };
 
 /// The config as TOML (every key written).

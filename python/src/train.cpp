@@ -47,18 +47,10 @@ RunConfig env_config(const py::dict& env) {
   return c;
 }
 
-/// The weather env a run config trains on (its tariff and reward, as TrainingSession makes it).
-WeatherConfig run_weather_config(const RunConfig& c) {
-  WeatherConfig w = c.weather;
-  w.tariff = c.tariff;
-  w.reward = c.reward;
-  return w;
-}
-
 /// The env's table, as TrainingSession builds it (for solve and evaluate).
 TabularMdp env_table(const RunConfig& c) {
   if (c.env_kind == EnvKind::taxi) return make_taxi_model(c.taxi)->mdp();
-  return WeatherModel(run_weather_config(c)).mdp();
+  return WeatherModel(c.weather_env_config()).mdp();
 }
 
 double number(const py::handle& v, const std::string& name) {
@@ -163,7 +155,7 @@ py::dict assessment_dict(const Assessment& a) {
 /// weather-blind, lifted) within the time limit: WeatherEvaluator, as `smart-taxi bench weather`.
 void add_income_figures(py::dict& d, const RunConfig& c, const Policy& policy) {
   if (c.env_kind == EnvKind::taxi) return;
-  const WeatherModel model(run_weather_config(c));
+  const WeatherModel model(c.weather_env_config());
   const WeatherEvaluator ev(model, c.weather.max_episode_steps > 0 ? c.weather.max_episode_steps : 200);
   const Policy full = policy.size() == model.num_states() ? policy : lift_blind_policy(policy, model);
   const PolicyFigures f = ev.evaluate(full);

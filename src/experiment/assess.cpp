@@ -90,10 +90,7 @@ Assessment assess_policy(const RunConfig& config, const TabularMdp& mdp, const P
         TaxiEnv env(config.taxi);
         a.sampled = sample_return(env, full, sample_episodes, Seed(sample_seed));
       } else {
-        WeatherConfig w = config.weather;
-        w.tariff = config.tariff;
-        w.reward = config.reward;
-        WeatherEnv env(w);
+        WeatherEnv env(config.weather_env_config());
         a.sampled = sample_return(env, full, sample_episodes, Seed(sample_seed));
       }
     }

@@ -60,6 +60,13 @@ bool RunConfig::stochastic() const {
   return env_kind != EnvKind::taxi || taxi.is_rainy || taxi.fickle_passenger;
 }
 
+WeatherConfig RunConfig::weather_env_config() const {
+  WeatherConfig w = weather;
+  w.tariff = tariff;
+  w.reward = reward;
+  return w;
+}
+
 namespace {
 
 // The registry's help line of an algorithm's own parameter `name` (ParamInfo::own), with its range.

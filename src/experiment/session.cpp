@@ -26,20 +26,13 @@ namespace {
 
 using EnvVariant = std::variant<TaxiEnv, WeatherEnv, WeatherBlindEnv>;
 
-WeatherConfig weather_config(const RunConfig& c) {
-  WeatherConfig w = c.weather;
-  w.tariff = c.tariff;
-  w.reward = c.reward;
-  return w;
-}
-
 EnvVariant make_env(const RunConfig& c) {
   switch (c.env_kind) {
     case EnvKind::taxi:
       if (c.reward != RewardMode::gym) throw Error("--reward income is available on the weather env only for now");
       return EnvVariant(std::in_place_type<TaxiEnv>, c.taxi);
-    case EnvKind::weather: return EnvVariant(std::in_place_type<WeatherEnv>, weather_config(c));
-    case EnvKind::weather_blind: return EnvVariant(std::in_place_type<WeatherBlindEnv>, weather_config(c));
+    case EnvKind::weather: return EnvVariant(std::in_place_type<WeatherEnv>, c.weather_env_config());
+    case EnvKind::weather_blind: return EnvVariant(std::in_place_type<WeatherBlindEnv>, c.weather_env_config());
   }
   throw InternalError("unknown env kind");
 }

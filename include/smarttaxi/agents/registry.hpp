@@ -140,8 +140,13 @@ class LearnerOf final : public Learner {
   Agent& agent() { return agent_; }
 
  private:
+  // Flattened: everything the loop calls is inlined into it, as in a loop written for one agent
+  // and env. Without it GCC, instantiating every learner for every env in the registry's file,
+  // left the agent's step, its argmax and the metered env step as calls there:
+  // BM_Train_QLearning_Session ran at 0.36-0.5x BM_Train_QLearning's steps/s, with it 0.65x.
   template <class Env>
-  TrainSummary run(Env& env, const TrainOptions& o, const EpisodeCallback& cb, GreedyOptimalityTracker* touched) {
+  [[gnu::flatten]] TrainSummary run(Env& env, const TrainOptions& o, const EpisodeCallback& cb,
+                                    GreedyOptimalityTracker* touched) {
     auto each = [&cb](const EpisodeRecord& r) -> bool { return !cb || cb(r); };
     if (touched) {
       Touching<Agent> t(agent_, *touched);
