@@ -119,7 +119,9 @@ void for_each_trip_row(const std::filesystem::path& path, const std::function<vo
 /// memory, no system call: replacing a file by a rename costs about 100 microseconds of the
 /// system's time on ext4, a write of it a few); durable ones (flushed to disk) go to
 /// checkpoint.bin. A resume takes the newer of the two that is whole (resume_run). The logs'
-/// rows are written out at each checkpoint (the checkpoint counts them), else in batches.
+/// rows are written out in batches: the rows a checkpoint.bin.part counts that are not in the
+/// logs yet are in that file with it (the log tails), and a resume from it appends them to the
+/// logs; a durable checkpoint writes every row out first.
 class RunWriter {
  public:
   /// Durable checkpoints (logs, checkpoint and folder flushed to disk) at most this far apart
@@ -164,11 +166,14 @@ class RunWriter {
     std::string buffer;  // rows not yet written to fd
     LogMark mark;        // buffer included
     std::uint64_t checkpointed = 0;  // bytes the last durable checkpoint counts
+    std::size_t in_slot = 0;         // bytes of buffer copied to its tail in checkpoint.bin.part
+    std::uint32_t slot_crc = 0;      // their CRC-32
     bool finished = false;
   };
   explicit RunWriter(const std::filesystem::path& dir);
   void write_out(Log& log);
   void write_checkpoint(const TrainingSession& session, bool durable);
+  void write_slot();
   void cut_back();
 
   std::filesystem::path dir_;

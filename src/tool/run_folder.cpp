@@ -5,6 +5,8 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
+#include <atomic>
 #include <bit>
 #include <cerrno>
 #include <charconv>
@@ -18,6 +20,7 @@
 
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/binfile.hpp"
+#include "smarttaxi/crc32.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/format.hpp"
 #include "smarttaxi/plot.hpp"
@@ -490,6 +493,101 @@ constexpr std::size_t kMaxBufferBytes = 4 << 20;
 // Episodes trained between looks at the buffers when no checkpoint comes sooner.
 constexpr std::int64_t kBatchEpisodes = 1000;
 
+// checkpoint.bin.part: a header, each log's tail (its rows not yet written to the log, at most
+// kTailBytes: more are written out at the checkpoint) and the checkpoint. Writing the rows of
+// 100 episodes to the two logs at every checkpoint took two system calls, about 8 microseconds
+// on the 2-core VM, half the checkpoint's cost; in the mapped file they are a copy in memory.
+// The header, little-endian u64 unless said: the magic, then the checkpoint's offset and
+// length, the metrics tail's offset in the file, its offset in the log and its length, the
+// same three for the trips tail, then three u32: the CRC-32 of each tail and of the header's
+// bytes before it.
+constexpr char kSlotMagic[8] = {'S', 'T', 'X', 'S', 'L', 'O', 'T', '1'};
+constexpr std::size_t kSlotHeaderFields = 8;
+constexpr std::size_t kSlotHeaderBytes = sizeof kSlotMagic + kSlotHeaderFields * 8 + 3 * 4;
+constexpr std::size_t kTailBytes = 32 << 10;
+constexpr std::size_t kSlotTailsAt = 128;  // the metrics tail's room, then the trips tail's
+constexpr std::size_t kSlotCheckpointAt = kSlotTailsAt + 2 * kTailBytes;
+static_assert(kSlotHeaderBytes <= kSlotTailsAt);
+
+// A checkpoint.bin.part as read back: the checkpoint, and each log's tail (from: where in the
+// log its bytes go; crc_ok: they are whole).
+struct LogTail {
+  std::uint64_t from = 0;
+  std::string_view bytes;
+  bool crc_ok = false;
+};
+struct Slot {
+  std::string_view checkpoint;
+  LogTail metrics, trips;
+};
+
+std::uint64_t get_u64(std::string_view b, std::size_t at) {
+  std::uint64_t v = 0;
+  std::memcpy(&v, b.data() + at, sizeof v);
+  return v;
+}
+std::uint32_t get_u32(std::string_view b, std::size_t at) {
+  std::uint32_t v = 0;
+  std::memcpy(&v, b.data() + at, sizeof v);
+  return v;
+}
+
+// Reads a checkpoint.bin.part; one without the slot header is the checkpoint alone (as earlier
+// versions wrote it). Throws smarttaxi::Error if the header is damaged.
+Slot read_slot(std::string_view bytes, const std::string& what) {
+  Slot slot;
+  if (bytes.size() < sizeof kSlotMagic || bytes.substr(0, sizeof kSlotMagic) != std::string_view(kSlotMagic, sizeof kSlotMagic)) {
+    slot.checkpoint = bytes;
+    return slot;
+  }
+  if (bytes.size() < kSlotHeaderBytes) throw Error(fmt::format("{} is truncated", what));
+  const std::size_t crc_at = kSlotHeaderBytes - 4;
+  if (crc32(bytes.substr(0, crc_at)) != get_u32(bytes, crc_at)) throw Error(fmt::format("{} is not whole", what));
+  std::uint64_t f[kSlotHeaderFields];
+  for (std::size_t i = 0; i < kSlotHeaderFields; ++i) f[i] = get_u64(bytes, sizeof kSlotMagic + 8 * i);
+  auto inside = [&](std::uint64_t at, std::uint64_t n) { return at <= bytes.size() && n <= bytes.size() - at; };
+  if (!inside(f[0], f[1]) || !inside(f[2], f[4]) || !inside(f[5], f[7])) throw Error(fmt::format("{} is corrupt (slot)", what));
+  slot.checkpoint = bytes.substr(f[0], f[1]);
+  const std::size_t crcs = sizeof kSlotMagic + kSlotHeaderFields * 8;
+  slot.metrics = {f[3], bytes.substr(f[2], f[4]), false};
+  slot.trips = {f[6], bytes.substr(f[5], f[7]), false};
+  slot.metrics.crc_ok = crc32(slot.metrics.bytes) == get_u32(bytes, crcs);
+  slot.trips.crc_ok = crc32(slot.trips.bytes) == get_u32(bytes, crcs + 4);
+  return slot;
+}
+
+// The log at `part` holds what `mark` counts, or will once `tail` is appended at its place.
+bool tail_restores(const std::filesystem::path& part, const LogMark& mark, const LogTail& tail) {
+  std::error_code ec;
+  const std::uint64_t size = std::filesystem::file_size(part, ec);
+  if (ec) return true;  // no log (killed after it became the finished file, which is whole): resume checks
+  if (size >= mark.bytes) return true;
+  return tail.crc_ok && tail.from <= size && tail.from + tail.bytes.size() == mark.bytes;
+}
+
+// Appends `tail` to the log at `part` where it belongs, if the log is shorter than `mark`
+// (tail_restores said it may).
+void restore_tail(const std::filesystem::path& part, const LogMark& mark, const LogTail& tail) {
+  std::error_code ec;
+  const std::uint64_t size = std::filesystem::file_size(part, ec);
+  if (ec || size >= mark.bytes) return;
+  SMARTTAXI_CHECK(tail.from <= size && tail.from + tail.bytes.size() == mark.bytes);
+  const int fd = ::open(part.c_str(), O_WRONLY | O_CLOEXEC);
+  if (fd < 0) file_error(part, "open", errno);
+  bool ok = ::ftruncate(fd, static_cast<off_t>(tail.from)) == 0 && ::lseek(fd, 0, SEEK_END) >= 0;
+  const int err = errno;
+  if (ok) {
+    try {
+      write_all(fd, part, tail.bytes);
+    } catch (const Error&) {
+      ::close(fd);
+      throw;
+    }
+  }
+  ::close(fd);
+  if (!ok) file_error(part, "write", err);
+}
+
 }  // namespace
 
 RunWriter::RunWriter(const std::filesystem::path& dir) : dir_(dir), last_durable_(std::chrono::steady_clock::now()) {
@@ -600,6 +698,8 @@ void RunWriter::write_out(Log& log) {
     throw;
   }
   log.buffer.clear();
+  log.in_slot = 0;
+  log.slot_crc = 0;
 }
 
 void RunWriter::cut_back() {
@@ -608,6 +708,8 @@ void RunWriter::cut_back() {
   // emptied: that gives back the room they took.
   for (Log* l : {&metrics_, &trips_}) {
     if (l->fd >= 0 && !l->finished) (void)::ftruncate(l->fd, static_cast<off_t>(l->checkpointed));
+    l->in_slot = 0;
+    l->slot_crc = 0;
   }
   if (slot_fd_ >= 0) {
     unmap_slot();
@@ -630,7 +732,6 @@ void RunWriter::flush() {
 }
 
 void RunWriter::checkpoint(const TrainingSession& session, bool durable) {
-  flush();
   try {
     write_checkpoint(session, durable);
   } catch (const Error&) {
@@ -642,9 +743,10 @@ void RunWriter::checkpoint(const TrainingSession& session, bool durable) {
 void RunWriter::write_checkpoint(const TrainingSession& session, bool durable) {
   const auto now = std::chrono::steady_clock::now();
   durable = durable || !durable_once_ || now - last_durable_ >= kDurableEvery;
-  session.checkpoint_to(bytes_, positions());
   if (durable) {
-    // The rows before the checkpoint that counts them.
+    // Every row written out and on disk before the checkpoint that counts them.
+    flush();
+    session.checkpoint_to(bytes_, positions());
     for (Log* log : {&metrics_, &trips_}) {
       if (::fdatasync(log->fd) != 0) file_error(log->part, "write", errno);
     }
@@ -655,46 +757,92 @@ void RunWriter::write_checkpoint(const TrainingSession& session, bool durable) {
     trips_.checkpointed = trips_.mark.bytes;
     return;
   }
+  // A log's rows beyond its tail's room are written out; the others go into the slot.
+  for (Log* log : {&metrics_, &trips_}) {
+    if (log->buffer.size() > kTailBytes) write_out(*log);
+  }
+  session.checkpoint_to(bytes_, positions());
+  write_slot();
+}
+
+void RunWriter::write_slot() {
   // In place, through a shared mapping of the file (a copy in memory: no system call while the
   // size stays the same, and every checkpoint of a run has the same size). What is copied is in
-  // the file for any process that reads it, and survives a kill of this one; a kill in the
-  // middle of the copy leaves a part that resume_run sees is not whole (it then takes
-  // checkpoint.bin).
+  // the file for any process that reads it, and survives a kill of this one. The tails' new
+  // rows first (after the rows already there, which stay as they were), then the checkpoint,
+  // then the header: a kill in the middle leaves a header that does not check, or one that
+  // describes the previous checkpoint, whole, and its tails, or a checkpoint whose marks the
+  // header's tails do not reach; resume_run then takes checkpoint.bin.
   const std::filesystem::path slot = dir_ / "checkpoint.bin.part";
+  const std::size_t size = kSlotCheckpointAt + bytes_.size();
   if (slot_fd_ < 0) {
     slot_fd_ = ::open(slot.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
     if (slot_fd_ < 0) file_error(slot, "write", errno);
     slot_size_ = 0;
     slot_map_ = nullptr;
   }
-  if (slot_map_ == nullptr || bytes_.size() != slot_size_) {
+  char header[kSlotHeaderBytes];
+  auto make_header = [&] {
+    std::uint64_t f[kSlotHeaderFields] = {kSlotCheckpointAt, bytes_.size(),
+                                          kSlotTailsAt, metrics_.mark.bytes - metrics_.buffer.size(), metrics_.in_slot,
+                                          kSlotTailsAt + kTailBytes, trips_.mark.bytes - trips_.buffer.size(), trips_.in_slot};
+    std::memcpy(header, kSlotMagic, sizeof kSlotMagic);
+    std::memcpy(header + sizeof kSlotMagic, f, sizeof f);
+    const std::size_t crcs = sizeof kSlotMagic + sizeof f;
+    std::memcpy(header + crcs, &metrics_.slot_crc, 4);
+    std::memcpy(header + crcs + 4, &trips_.slot_crc, 4);
+    const std::uint32_t c = crc32(std::string_view(header, crcs + 8));
+    std::memcpy(header + crcs + 8, &c, 4);
+  };
+  if (slot_map_ == nullptr || size != slot_size_) {
     unmap_slot();
+    for (Log* log : {&metrics_, &trips_}) {
+      log->in_slot = 0;
+      log->slot_crc = 0;
+    }
     // The room is taken now (a full disk is an error here, not a fault when the mapping is
     // written to).
-    if (::ftruncate(slot_fd_, static_cast<off_t>(bytes_.size())) != 0) file_error(slot, "write", errno);
-    slot_size_ = bytes_.size();
-    const int err = ::posix_fallocate(slot_fd_, 0, static_cast<off_t>(bytes_.size()));
+    if (::ftruncate(slot_fd_, static_cast<off_t>(size)) != 0) file_error(slot, "write", errno);
+    slot_size_ = size;
+    const int err = ::posix_fallocate(slot_fd_, 0, static_cast<off_t>(size));
     if (err != 0 && err != EOPNOTSUPP && err != EINVAL) file_error(slot, "write", err);
-    void* map = ::mmap(nullptr, bytes_.size(), PROT_READ | PROT_WRITE, MAP_SHARED, slot_fd_, 0);
+    void* map = ::mmap(nullptr, size, PROT_READ | PROT_WRITE, MAP_SHARED, slot_fd_, 0);
     if (map == MAP_FAILED || err != 0) {
-      // No mapping (or no way to take the room ahead): written with pwrite.
-      if (map != MAP_FAILED) ::munmap(map, bytes_.size());
-      std::string_view left = bytes_;
-      auto offset = static_cast<off_t>(0);
-      while (!left.empty()) {
-        const ssize_t n = ::pwrite(slot_fd_, left.data(), left.size(), offset);
-        if (n < 0) {
-          if (errno == EINTR) continue;
-          file_error(slot, "write", errno);
+      // No mapping (or no way to take the room ahead): the rows are written out and the
+      // checkpoint, then the header (empty tails), written with pwrite.
+      if (map != MAP_FAILED) ::munmap(map, size);
+      flush();
+      make_header();
+      auto put = [&](std::string_view left, off_t offset) {
+        while (!left.empty()) {
+          const ssize_t n = ::pwrite(slot_fd_, left.data(), left.size(), offset);
+          if (n < 0) {
+            if (errno == EINTR) continue;
+            file_error(slot, "write", errno);
+          }
+          left.remove_prefix(static_cast<std::size_t>(n));
+          offset += n;
         }
-        left.remove_prefix(static_cast<std::size_t>(n));
-        offset += n;
-      }
+      };
+      put(bytes_, static_cast<off_t>(kSlotCheckpointAt));
+      put(std::string_view(header, sizeof header), 0);
       return;
     }
     slot_map_ = static_cast<char*>(map);
   }
-  std::memcpy(slot_map_, bytes_.data(), bytes_.size());
+  std::size_t at = kSlotTailsAt;
+  for (Log* log : {&metrics_, &trips_}) {
+    const std::string_view fresh = std::string_view(log->buffer).substr(log->in_slot);
+    std::memcpy(slot_map_ + at + log->in_slot, fresh.data(), fresh.size());
+    log->slot_crc = crc32(fresh, log->slot_crc);
+    log->in_slot = log->buffer.size();
+    at += kTailBytes;
+  }
+  std::atomic_signal_fence(std::memory_order_seq_cst);
+  std::memcpy(slot_map_ + kSlotCheckpointAt, bytes_.data(), bytes_.size());
+  std::atomic_signal_fence(std::memory_order_seq_cst);
+  make_header();
+  std::memcpy(slot_map_, header, sizeof header);
 }
 
 std::int64_t RunWriter::train(TrainingSession& session, std::int64_t max_episodes,
@@ -747,6 +895,9 @@ void RunWriter::finish() {
 std::optional<ResumedRun> resume_run(const std::filesystem::path& dir, const RunConfig& config) {
   std::optional<TrainingSession> best;
   LogPositions best_logs;
+  bool best_is_slot = false;
+  std::array<std::string, 2> best_tails;  // the chosen checkpoint.bin.part's log tails (metrics, trips)
+  std::array<std::uint64_t, 2> best_from{};
   std::string first_error;
   bool any = false;
   for (const char* name : {"checkpoint.bin", "checkpoint.bin.part"}) {
@@ -756,10 +907,22 @@ std::optional<ResumedRun> resume_run(const std::filesystem::path& dir, const Run
     any = true;
     try {
       LogPositions logs;
-      TrainingSession s = TrainingSession::resume(config, read_file(path), path.string(), &logs);
+      const std::string bytes = read_file(path);
+      const bool is_slot = std::string_view(name) == "checkpoint.bin.part";
+      Slot slot = is_slot ? read_slot(bytes, path.string()) : Slot{bytes, {}, {}};
+      TrainingSession s = TrainingSession::resume(config, slot.checkpoint, path.string(), &logs);
+      // The rows it counts are in the logs, or in its tails.
+      if (is_slot && logs.kept &&
+          (!tail_restores(dir / "metrics.csv.part", logs.metrics, slot.metrics) ||
+           !tail_restores(dir / "trips.csv.part", logs.trips, slot.trips))) {
+        throw Error(fmt::format("{} counts rows that neither its logs nor it holds whole", path.string()));
+      }
       if (!best || s.episodes_done() > best->episodes_done()) {
         best.emplace(std::move(s));
         best_logs = logs;
+        best_is_slot = is_slot;
+        best_tails = {std::string(slot.metrics.bytes), std::string(slot.trips.bytes)};
+        best_from = {slot.metrics.from, slot.trips.from};
       }
     } catch (const Error& e) {
       if (first_error.empty()) first_error = e.what();
@@ -767,6 +930,10 @@ std::optional<ResumedRun> resume_run(const std::filesystem::path& dir, const Run
   }
   if (!any) return std::nullopt;
   if (!best) throw Error(first_error);
+  if (best_is_slot && best_logs.kept) {
+    restore_tail(dir / "metrics.csv.part", best_logs.metrics, {best_from[0], best_tails[0], true});
+    restore_tail(dir / "trips.csv.part", best_logs.trips, {best_from[1], best_tails[1], true});
+  }
   RunWriter w = RunWriter::resume(dir, best_logs);
   return ResumedRun{std::move(*best), std::move(w)};
 }

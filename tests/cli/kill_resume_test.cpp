@@ -1,6 +1,6 @@
 // `smart-taxi train` killed with SIGKILL at random moments (seeded, reproducible) and resumed
-// with --resume, possibly killed again, ends with q_table.bin and metrics.csv byte-identical to
-// an uninterrupted run, and the store holds the run finished and readable.
+// with --resume, possibly killed again, ends with q_table.bin, metrics.csv and trips.csv
+// byte-identical to an uninterrupted run, and the store holds the run finished and readable.
 // SMARTTAXI_KILL_ROUNDS (default 5; `make test-kill` and CI: 50) is the number of SIGKILLs to
 // reach (a run may finish before its kill moment: rounds go on, at most 3x that many + 3, until
 // the count is reached); SMARTTAXI_KILL_SECONDS (default 300) bounds the time spent. Kill moments:
@@ -50,6 +50,7 @@ TEST(KillResume, TrainingKilledAtRandomMomentsEndsBitIdentical) {
   const auto full = std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - t0);
   const std::string ref_q = read_file(tmp / "ref" / "q_table.bin");
   const std::string ref_metrics = read_file(tmp / "ref" / "metrics.csv");
+  const std::string ref_trips = read_file(tmp / "ref" / "trips.csv");
 
   KillMoments moments(20261214, full);
   long kills = 0, resumes = 0, done_rounds = 0;
@@ -93,6 +94,7 @@ TEST(KillResume, TrainingKilledAtRandomMomentsEndsBitIdentical) {
     ASSERT_TRUE(fs::exists(dir / "summary.json")) << "round " << r;
     ASSERT_EQ(read_file(dir / "q_table.bin"), ref_q) << "round " << r;
     ASSERT_EQ(read_file(dir / "metrics.csv"), ref_metrics) << "round " << r;
+    ASSERT_EQ(read_file(dir / "trips.csv"), ref_trips) << "round " << r;
     // The store has the run, finished, with every episode.
     Store store(db);
     bool found = false;

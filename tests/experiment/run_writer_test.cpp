@@ -1,0 +1,108 @@
+// RunWriter's log tails: between durable checkpoints the rows a checkpoint counts stay out of the
+// logs, in checkpoint.bin.part with it; a run resumed from the files as a kill leaves them (the
+// writer's memory lost) appends them and ends with the logs of an uninterrupted run, and a
+// damaged tail makes the resume take checkpoint.bin instead.
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include "smarttaxi/agents/presets.hpp"
+#include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/run_folder.hpp"
+#include "smarttaxi/session.hpp"
+#include "support/scratch.hpp"
+
+namespace smarttaxi::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+RunConfig config() {
+  RunConfig c;
+  const Preset p = tuned_preset("q-learning");
+  c.agent = p.agent;
+  c.train = p.train;
+  c.train.episodes = 700;
+  c.train.env_seed = 11;
+  c.checkpoint_every = 100;
+  return c;
+}
+
+struct Logs {
+  std::string metrics, trips;
+};
+
+// Trains `session` to its end in `writer`'s folder, as `train` does: a final durable checkpoint,
+// then the logs finished.
+Logs finish(TrainingSession& session, RunWriter& writer) {
+  writer.train(session, session.config().train.episodes);
+  writer.checkpoint(session, true);
+  writer.finish();
+  return {read_file(writer.metrics_path()), read_file(writer.trips_path())};
+}
+
+// Copies the run folder's files as they are now (what a SIGKILL of the writer would leave).
+void copy_folder(const fs::path& from, const fs::path& to) {
+  fs::create_directories(to);
+  for (const auto& e : fs::directory_iterator(from)) fs::copy_file(e.path(), to / e.path().filename());
+}
+
+std::int64_t count_lines(const std::string& text) {
+  std::int64_t n = 0;
+  for (char ch : text) n += ch == '\n' ? 1 : 0;
+  return n;
+}
+
+// Trains config() in `dir`/run for 300 episodes, with checkpoints at 100 (the first: durable),
+// 200 and 300 (in checkpoint.bin.part: well within kDurableEvery); copies the folder to
+// `dir`/killed, then trains the run to its end. Returns its logs.
+Logs train_and_copy_at_300(const fs::path& dir) {
+  TrainingSession session(config());
+  fs::create_directories(dir / "run");
+  RunWriter writer = RunWriter::start(dir / "run");
+  EXPECT_EQ(writer.train(session, 300), 300);
+  copy_folder(dir / "run", dir / "killed");
+  return finish(session, writer);
+}
+
+// Resumes the run in `dir`, expecting it to continue after `episodes`, and trains it to its end:
+// its logs are `reference`.
+void expect_resumed_run_ends_as(const fs::path& dir, std::int64_t episodes, const Logs& reference) {
+  std::optional<ResumedRun> resumed = resume_run(dir, config());
+  ASSERT_TRUE(resumed.has_value());
+  EXPECT_EQ(resumed->session.episodes_done(), episodes);
+  const Logs after = finish(resumed->session, resumed->writer);
+  EXPECT_EQ(after.metrics, reference.metrics);
+  EXPECT_EQ(after.trips, reference.trips);
+}
+
+TEST(RunWriterTails, AResumeFromTheSlotAppendsTheRowsTheLogsHadNotGot) {
+  const ScratchDir scratch("smarttaxi-tails");
+  const Logs reference = train_and_copy_at_300(scratch.path());
+  ASSERT_EQ(count_lines(reference.metrics), 701);
+
+  // The logs on disk lag behind the checkpoint: the rows since the durable one are in the slot.
+  const fs::path killed = scratch.path() / "killed";
+  EXPECT_LT(count_lines(read_file(killed / "metrics.csv.part")), 301);
+  expect_resumed_run_ends_as(killed, 300, reference);
+}
+
+TEST(RunWriterTails, ADamagedTailMakesTheResumeTakeTheDurableCheckpoint) {
+  const ScratchDir scratch("smarttaxi-tails");
+  const Logs reference = train_and_copy_at_300(scratch.path());
+
+  // A byte of the first metrics row kept in the slot flipped: its rows cannot be trusted, and
+  // the logs do not hold them.
+  const fs::path killed = scratch.path() / "killed";
+  std::string slot = read_file(killed / "checkpoint.bin.part");
+  ASSERT_GT(slot.size(), 200U);
+  slot[128] = static_cast<char>(slot[128] ^ 0x20);
+  write_file_atomic(killed / "checkpoint.bin.part", slot);
+  expect_resumed_run_ends_as(killed, 100, reference);
+}
+
+}  // namespace
+}  // namespace smarttaxi::test
