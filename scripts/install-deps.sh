@@ -5,6 +5,7 @@
 #   install-deps.sh fuzz   that and clang 14 with libFuzzer (`make fuzz`, fuzz/)
 #   install-deps.sh asan   the same as fuzz (`make test-asan` builds with clang 14)
 #   install-deps.sh cluster  that and Slurm with munge (`make test-cluster`, a single-node cluster)
+#   install-deps.sh bench  that and hyperfine (timing whole commands, e.g. `train` at N and 4N episodes)
 set -euo pipefail
 
 packages=(
@@ -24,6 +25,9 @@ packages=(
 # ASan+UBSan build (make test-asan) and the fuzz targets need clang and its runtimes (libFuzzer).
 if [ "${1:-}" = "fuzz" ] || [ "${1:-}" = "asan" ]; then
   packages+=(clang-14 libclang-rt-14-dev)
+fi
+if [ "${1:-}" = "bench" ]; then
+  packages+=(hyperfine)
 fi
 # make test-cluster (scripts/test-cluster.sh): Slurm's controller, node daemon and commands, and munge.
 if [ "${1:-}" = "cluster" ]; then
