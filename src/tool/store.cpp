@@ -604,79 +604,85 @@ std::vector<RunRecord> Store::list_runs(const RunFilter& f) {
   return out;
 }
 
-bool Store::has_legacy_rows_table(const char* table) {
-  Stmt st(db_, "SELECT count(*) FROM sqlite_master WHERE type='table' AND name=?");
+
+namespace {
+
+bool table_exists(sqlite3* db, const char* table) {
+  Stmt st(db, "SELECT count(*) FROM sqlite_master WHERE type='table' AND name=?");
   st.bind(1, std::string(table)).step();
   return st.i64(0) > 0;
 }
 
-std::vector<EpisodeRow> Store::episodes(std::int64_t run_id) {
-  std::lock_guard lock(mu_);
-  std::vector<EpisodeRow> out;
+// A run's rows: its compact chunks in order (`decode` checks each: damage is one error naming
+// the chunk), or, for a run stored before the chunks (schema version 1), the rows of
+// `legacy_sql` read by `read_legacy` when the store still has that table.
+template <class Row, class Decode, class ReadLegacy>
+std::vector<Row> read_rows(sqlite3* db, std::int64_t run_id, const char* chunk_sql, const char* what, Decode decode,
+                           bool (*has_legacy)(sqlite3*), const char* legacy_sql, ReadLegacy read_legacy) {
+  std::vector<Row> out;
   {
-    Stmt st(db_, "SELECT chunk, data FROM episode_chunks WHERE run_id=? ORDER BY chunk");
+    Stmt st(db, chunk_sql);
     st.bind(1, run_id);
     while (st.step()) {
-      const std::vector<EpisodeRow> rows =
-          StoreRows::decode_episodes(st.blob(1), store_error(db_, fmt::format("episode chunk {} of run {}", st.i64(0), run_id)));
+      const std::vector<Row> rows = decode(st.blob(1), store_error(db, fmt::format("{} chunk {} of run {}", what, st.i64(0), run_id)));
       out.insert(out.end(), rows.begin(), rows.end());
     }
   }
-  if (!out.empty() || !has_legacy_rows_table("episodes")) return out;
-  // A run stored by smart-taxi before the chunks (schema version 1).
-  Stmt st(db_,
-          "SELECT episode, return, steps, penalties, success, truncated, epsilon, fare, income, weather FROM episodes "
-          "WHERE run_id=? ORDER BY episode");
+  if (!out.empty() || !has_legacy(db)) return out;
+  Stmt st(db, legacy_sql);
   st.bind(1, run_id);
-  while (st.step()) {
-    EpisodeRow e;
-    e.episode = st.i64(0);
-    e.ret = st.f64(1);
-    e.steps = st.i64(2);
-    e.penalties = st.i64(3);
-    e.success = st.i64(4) != 0;
-    e.truncated = st.i64(5) != 0;
-    e.epsilon = st.f64(6);
-    e.fare = st.f64(7);
-    e.income = st.f64(8);
-    e.weather = st.text(9);
-    out.push_back(std::move(e));
-  }
+  while (st.step()) out.push_back(read_legacy(st));
   return out;
+}
+
+}  // namespace
+
+bool Store::has_legacy_rows_table(const char* table) { return table_exists(db_, table); }
+
+std::vector<EpisodeRow> Store::episodes(std::int64_t run_id) {
+  std::lock_guard lock(mu_);
+  return read_rows<EpisodeRow>(
+      db_, run_id, "SELECT chunk, data FROM episode_chunks WHERE run_id=? ORDER BY chunk", "episode",
+      StoreRows::decode_episodes, [](sqlite3* db) { return table_exists(db, "episodes"); },
+      "SELECT episode, return, steps, penalties, success, truncated, epsilon, fare, income, weather FROM episodes "
+      "WHERE run_id=? ORDER BY episode",
+      [](Stmt& st) {
+        EpisodeRow e;
+        e.episode = st.i64(0);
+        e.ret = st.f64(1);
+        e.steps = st.i64(2);
+        e.penalties = st.i64(3);
+        e.success = st.i64(4) != 0;
+        e.truncated = st.i64(5) != 0;
+        e.epsilon = st.f64(6);
+        e.fare = st.f64(7);
+        e.income = st.f64(8);
+        e.weather = st.text(9);
+        return e;
+      });
 }
 
 std::vector<TripRow> Store::trips(std::int64_t run_id) {
   std::lock_guard lock(mu_);
-  std::vector<TripRow> out;
-  {
-    Stmt st(db_, "SELECT chunk, data FROM trip_chunks WHERE run_id=? ORDER BY chunk");
-    st.bind(1, run_id);
-    while (st.step()) {
-      const std::vector<TripRow> rows =
-          StoreRows::decode_trips(st.blob(1), store_error(db_, fmt::format("trip chunk {} of run {}", st.i64(0), run_id)));
-      out.insert(out.end(), rows.begin(), rows.end());
-    }
-  }
-  if (!out.empty() || !has_legacy_rows_table("trips")) return out;
-  Stmt st(db_,
-          "SELECT episode, pickup_step, dropoff_step, origin, destination, original_destination, cells, "
-          "steps_on_board, fare, weather FROM trips WHERE run_id=? ORDER BY trip");
-  st.bind(1, run_id);
-  while (st.step()) {
-    TripRow t;
-    t.episode = st.i64(0);
-    t.pickup_step = st.i64(1);
-    t.dropoff_step = st.i64(2);
-    t.origin = st.text(3);
-    t.destination = st.text(4);
-    t.original_destination = st.text(5);
-    t.cells = st.i64(6);
-    t.steps_on_board = st.i64(7);
-    t.fare = st.f64(8);
-    t.weather = st.text(9);
-    out.push_back(std::move(t));
-  }
-  return out;
+  return read_rows<TripRow>(
+      db_, run_id, "SELECT chunk, data FROM trip_chunks WHERE run_id=? ORDER BY chunk", "trip", StoreRows::decode_trips,
+      [](sqlite3* db) { return table_exists(db, "trips"); },
+      "SELECT episode, pickup_step, dropoff_step, origin, destination, original_destination, cells, "
+      "steps_on_board, fare, weather FROM trips WHERE run_id=? ORDER BY trip",
+      [](Stmt& st) {
+        TripRow t;
+        t.episode = st.i64(0);
+        t.pickup_step = st.i64(1);
+        t.dropoff_step = st.i64(2);
+        t.origin = st.text(3);
+        t.destination = st.text(4);
+        t.original_destination = st.text(5);
+        t.cells = st.i64(6);
+        t.steps_on_board = st.i64(7);
+        t.fare = st.f64(8);
+        t.weather = st.text(9);
+        return t;
+      });
 }
 
 bool Store::remove_run(const std::string& name) {
