@@ -38,6 +38,7 @@ struct LearningFlags {
   bool algos_given = false;        // --algos was given
   bool rainy_algos_given = false;  // --rainy-algos was given
   std::string start_order = "env";
+  std::string map = "taxi5x5";  // --map: the world (one passenger), as a run config keeps it
 };
 
 // One entry of --algos: an algorithm name, "paper" (the study's SARSA), or a model-based
@@ -144,10 +145,11 @@ struct Trained {
 // A learning entry through the one training path (the TrainingSession `train` runs), on Taxi
 // with `taxi`; `track_optimal`: check after every episode whether the greedy policy is exactly
 // optimal from all starts.
-Trained train_on_taxi(const Preset& p, const TaxiConfig& taxi, bool track_optimal) {
+Trained train_on_taxi(const Preset& p, const TaxiConfig& taxi, const std::string& map, bool track_optimal) {
   RunConfig c;
   c.preset = p.name;
   c.taxi = taxi;
+  c.map = map;
   c.agent = p.agent;
   c.train = p.train;
   TrainingSession session(c);
@@ -176,18 +178,21 @@ Trained solve_on_taxi(const AlgorithmInfo& algo, const Preset& p, const TaxiEnv&
 
 // Default table: train each seed, checking after every episode whether the greedy policy is
 // exactly optimal from all starts.
-Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std::uint64_t offset, StartOrder order) {
-  TaxiEnv env;
+Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std::uint64_t offset, StartOrder order,
+                  const std::string& map) {
+  const TaxiEnv env(make_taxi_model(TaxiConfig{}, map, 1));
   const TabularMdp& mdp = env.mdp();
   const PlanningResult vi = value_iteration(mdp);
   const std::vector<std::uint32_t> starts = mdp.start_states();
   Stats st;
   st.label = e.label;
-  st.env = "v3";
+  st.env = map == "taxi5x5" ? "v3" : fmt::format("{} v3", map_label(map));
   st.optimum = initial_mean(mdp, vi.v);
   Preset p = e.preset;
   p.train.start_order = order;
   st.start_order = order;
+  // The tuned budgets grow with the world (world_budget), as `train --map` has them.
+  if (e.preset.name == "tuned" && map != "taxi5x5") p.train.episodes = world_budget(p.train.episodes, mdp.num_states);
   if (episodes_override > 0) p.train.episodes = episodes_override;
   st.budget_episodes = p.train.episodes;
   st.max_steps = p.train.step_cap;
@@ -200,7 +205,7 @@ Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std
     p.train.agent_seed = seed + 1000;
     std::int64_t first_steps = -1;
     std::int64_t first_episodes = -1;
-    const Trained r = learning ? train_on_taxi(p, TaxiConfig{}, /*track_optimal=*/true) : solve_on_taxi(algo, p, env);
+    const Trained r = learning ? train_on_taxi(p, TaxiConfig{}, map, /*track_optimal=*/true) : solve_on_taxi(algo, p, env);
     const GreedyEvaluation ev = evaluate_deterministic(mdp, r.policy, vi.v);
     if (learning && r.first_optimal_episode >= 0) {
       first_steps = r.steps_to_optimal;
@@ -229,11 +234,12 @@ Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std
 // TimeLimit (200 steps, as the env runs an episode and as `assess` evaluates it: an improper
 // policy gets a finite value) against the optimum under the same horizon (finite-horizon value
 // iteration; it agrees with the infinite-horizon 4.4349 / 3.9546 to better than 1e-6).
-Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t offset, StartOrder order) {
+Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t offset, StartOrder order,
+                const std::string& map) {
   TaxiConfig c;
   c.version = version;
   c.is_rainy = true;
-  TaxiEnv env(c);
+  const TaxiEnv env(make_taxi_model(c, map, 1));
   const TabularMdp& mdp = env.mdp();
   ValueIterationOptions vo;
   vo.gamma = 1.0;
@@ -244,7 +250,7 @@ Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t of
   po.horizon = c.max_episode_steps;
   Stats st;
   st.label = e.label;
-  st.env = fmt::format("{}-rainy", version_name(version));
+  st.env = fmt::format("{}{}-rainy", map == "taxi5x5" ? "" : map_label(map) + " ", version_name(version));
   st.optimum = initial_mean(mdp, vi.v);
   st.horizon = c.max_episode_steps;
   Preset p = e.preset;
@@ -258,7 +264,7 @@ Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t of
     p.train.env_seed = seed;
     p.train.agent_seed = seed + 1000;
     const Trained r =
-        algo.kind == AlgoKind::learning ? train_on_taxi(p, c, /*track_optimal=*/false) : solve_on_taxi(algo, p, env);
+        algo.kind == AlgoKind::learning ? train_on_taxi(p, c, map, /*track_optimal=*/false) : solve_on_taxi(algo, p, env);
     const double ret = expected_return(mdp, r.policy, po);
     ++st.seeds;
     if (ret >= 0.99 * st.optimum) ++st.seeds_optimal;
@@ -340,6 +346,8 @@ void print_row(const Stats& s, bool json) {
 void run_learning(const LearningFlags& f) {
   if (f.seeds < 1) throw Error(fmt::format("--seeds must be >= 1, got {}", f.seeds));
   const StartOrder order = parse_start_order(f.start_order);
+  const std::string map = resolve_map_spec(f.map);
+  const std::uint64_t starts = TaxiModel(TaxiConfig{}, load_map(map), 1, /*with_table=*/false).num_start_states();
   std::vector<Entry> entries;
   for (const std::string& n : split_list(f.algos)) entries.push_back(parse_entry(n, false));
   std::vector<Entry> rainy;
@@ -353,21 +361,23 @@ void run_learning(const LearningFlags& f) {
     }
   }
   if (!f.json) {
-    fmt::print("Learning benchmark on Taxi-v3 (deterministic): {} seeds (env seed {}+i, agent seed 1000+{}+i), tuned\n"
+    fmt::print("Learning benchmark on {} (deterministic): {} seeds (env seed {}+i, agent seed 1000+{}+i), tuned\n"
                "presets ('paper' = the study's SARSA). Optimal = greedy policy's undiscounted return equals V* from all\n"
-               "300 starts (checked after every episode). Medians over all seeds: a seed that did not get there counts\n"
+               "{} starts (checked after every episode). Medians over all seeds: a seed that did not get there counts\n"
                "as beyond the budget ('>B' in steps, '>N' in episodes for a budget of N); ranges: fastest .. slowest seed.\n"
                "steps/s = training env steps per second on one core, evaluation checks excluded.\n{}\n",
-               f.seeds, f.seed_offset, f.seed_offset,
+               map == "taxi5x5" ? std::string("Taxi-v3") : map_label(map) + " (v3 rules)", f.seeds, f.seed_offset,
+               f.seed_offset, starts,
                order == StartOrder::shuffled
-                   ? "Training starts: shuffled cycles through the 300 start states (each once per 300 episodes), not\n"
-                     "Gymnasium's random reset.\n"
+                   ? fmt::format("Training starts: shuffled cycles through the {0} start states (each once per {0} "
+                                 "episodes), not\nGymnasium's random reset.\n",
+                                 starts)
                    : "");
     fmt::print("{:<24} {:>9} {:>26} {:>20} {:>9} {:>9} {:>8} {:>11}\n", "algo", "optimal", "steps to opt: med [range]",
                "episodes: med [rng]", "final", "train", "budget", "steps/s");
   }
   for (const Entry& e : entries) {
-    print_row(run_default(e, f.seeds, f.episodes, f.seed_offset, order), f.json);
+    print_row(run_default(e, f.seeds, f.episodes, f.seed_offset, order, map), f.json);
     std::fflush(stdout);
   }
   if (rainy.empty()) return;
@@ -380,7 +390,7 @@ void run_learning(const LearningFlags& f) {
   }
   for (const TaxiVersion v : {TaxiVersion::v3, TaxiVersion::v4}) {
     for (const Entry& e : rainy) {
-      print_row(run_rainy(e, v, f.seeds, f.seed_offset, order), f.json);
+      print_row(run_rainy(e, v, f.seeds, f.seed_offset, order, map), f.json);
       std::fflush(stdout);
     }
   }
@@ -422,6 +432,7 @@ CLI::App* add_bench(CLI::App& app) {
       ->check(seed_check());
   learning->add_flag("--no-rainy", f->no_rainy, "Skip the rainy runs");
   add_field_option(*learning, "--start-order", f->start_order);
+  add_field_option(*learning, "--map", f->map)->capture_default_str();
   learning->add_flag("--json", f->json, "One JSON object per algorithm per line instead of the table");
   learning->callback([f, algos_opt, rainy_opt] {
     f->algos_given = algos_opt->count() > 0;

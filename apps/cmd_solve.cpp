@@ -37,9 +37,8 @@ struct SolveOpts {
   std::string out;
   std::string q_out;
   bool json = false;
-  // A world (docs/worlds.md): --map and/or --passengers select value iteration on the fly.
-  std::string map;
-  int passengers = 0;
+  // A world (docs/worlds.md): --map and/or --passengers (the field table's) select value
+  // iteration on the fly.
   int threads = 2;
   std::string precision = "auto";
   bool quiet = false;
@@ -66,16 +65,23 @@ std::string policy_csv(const RunEnv& env, const PlanningResult& p) {
 // solve --map/--passengers: value iteration in place with the transitions computed from the
 // factored state (solve_world), for worlds of any size up to 2^32 states.
 void solve_world_main(const SolveOpts& o) {
-  const RunConfig c = o.env.resolve(o.algo);
+  // The world needs no table here: --passengers is set after the config is resolved (a run
+  // config refuses a world too large for a table).
+  RunFlags flags = o.env;
+  int passengers = 1;
+  if (const auto it = flags.given.find("--passengers"); it != flags.given.end()) {
+    passengers = static_cast<int>(std::get<std::int64_t>(parse_field_text(flag_field("--passengers"), FieldType::integer, it->second)));
+    flags.given.erase(it);
+  }
+  const RunConfig c = flags.resolve(o.algo);
   if (c.env_kind != EnvKind::taxi || c.reward != RewardMode::gym) {
     throw Error("--map/--passengers: only the taxi env with Gymnasium's rewards for now (no --weather, no income)");
   }
   if (o.algo != "value-iteration") throw Error("--map/--passengers: solve by value-iteration only for now");
   if (o.gamma != 1.0) throw Error("--map/--passengers: undiscounted only (--gamma 1)");
   if (!o.out.empty() || !o.q_out.empty()) throw Error("--map/--passengers: --out and --q-out are not available yet");
-  const std::string map_name = o.map.empty() ? "taxi5x5" : o.map;
-  const int passengers = o.passengers == 0 ? 1 : o.passengers;
-  const TaxiMap map = load_map(map_name);
+  const std::string map_name = map_label(c.map);
+  const TaxiMap map = load_map(c.map);
   const auto t_model = std::chrono::steady_clock::now();
   const TaxiModel model(c.taxi, map, passengers, /*with_table=*/false);
   WorldSolveOptions wo;
@@ -138,7 +144,7 @@ void solve_world_main(const SolveOpts& o) {
 }
 
 void solve_main(const SolveOpts& o) {
-  if (!o.map.empty() || o.passengers != 0) {
+  if (o.env.given.count("--map") > 0 || o.env.given.count("--passengers") > 0) {
     solve_world_main(o);
     return;
   }
@@ -263,11 +269,6 @@ void add_solve(CLI::App& app) {
                   "of a row's best are written as the best, so the lowest-index argmax of each row is the --out "
                   "policy");
   cmd->add_flag("--json", o->json, "Print one JSON object instead of the table");
-  cmd->add_option("--map", o->map,
-                  "A world's map (docs/worlds.md): taxi5x5 (Gymnasium's), taxi10x10, city:ROWSxCOLS:STANDS:SEED or a "
-                  "file in Gymnasium's text grammar. With --map or --passengers, solve runs value iteration in place "
-                  "with the transitions computed on the fly (any world up to 2^32 states)");
-  cmd->add_option("--passengers", o->passengers, "Passengers K of the world, 1 to 4 (default 1)")->check(CLI::Range(1, 4));
   cmd->add_option("--threads", o->threads, "Worker threads of --map/--passengers value iteration (the result does not depend on them)")
       ->capture_default_str()
       ->check(CLI::Range(1, 64));

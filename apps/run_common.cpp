@@ -151,7 +151,7 @@ RunEnv make_run_env(const RunConfig& c) {
   switch (c.env_kind) {
     case EnvKind::taxi:
       if (c.reward != RewardMode::gym) throw Error("--reward income is available on the weather env only for now");
-      return RunEnv(std::in_place_type<TaxiEnv>, c.taxi);
+      return RunEnv(std::in_place_type<TaxiEnv>, make_run_taxi_model(c));
     case EnvKind::weather: return RunEnv(std::in_place_type<WeatherEnv>, run_weather_config(c));
     case EnvKind::weather_blind: return RunEnv(std::in_place_type<WeatherBlindEnv>, run_weather_config(c));
   }

@@ -175,6 +175,8 @@ RunConfig RunFlags::resolve(const std::optional<std::string>& algo_override) con
     const Preset p = make_preset(preset_name, a, c.stochastic());
     c.agent = p.agent;
     c.train = p.train;
+    // The tuned budgets are for Gymnasium's world: a bigger world gets more episodes.
+    if (preset_name == "tuned" && !c.gymnasium_world()) c.train.episodes = world_budget(c.train.episodes, c.world_states());
   }
   c.preset = preset_name;
   // Then the file's own values on top of the preset, then the flags.

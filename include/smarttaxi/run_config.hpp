@@ -32,6 +32,11 @@ struct RunConfig {
   std::string preset = "tuned";  ///< the preset the values started from ("paper", "tuned", "custom")
   EnvKind env_kind = EnvKind::taxi;
   TaxiConfig taxi;               ///< the Taxi env (env_kind taxi)
+  /// The world's map (docs/worlds.md): "taxi5x5" (Gymnasium's), "taxi10x10", a city spec, or a
+  /// map's text (what `resolve_map_spec` keeps of a file). The taxi env only.
+  std::string map = "taxi5x5";
+  /// Passengers K of the world (1..kMaxPassengers); the world must fit a table (kMaxTableStates).
+  int passengers = 1;
   RewardMode reward = RewardMode::gym;  ///< taxi env: Gymnasium's rewards or money
   Tariff tariff;                 ///< the fare model (income rewards and the meter)
   WeatherConfig weather;         ///< the weather env (its `tariff` and `reward` follow the two above)
@@ -48,7 +53,17 @@ struct RunConfig {
   std::string env_id() const;
   /// True if the env's dynamics are stochastic (rainy, fickle, or weather).
   bool stochastic() const;
+  /// Gymnasium's world: the map taxi5x5 with one passenger.
+  bool gymnasium_world() const { return map == "taxi5x5" && passengers == 1; }
+  /// States of the taxi world (500 for Gymnasium's). Throws smarttaxi::Error for an impossible world.
+  std::uint32_t world_states() const;
+  /// The world for people: "taxi10x10", "taxi10x10, 2 passengers", "map 7x9" (Gymnasium's: "taxi5x5").
+  std::string world_label() const;
 };
+
+/// The Taxi model of a run's world (env_kind taxi): `config.taxi` on its map with its passengers,
+/// with the table. Throws smarttaxi::Error with one clear line.
+TaxiModelPtr make_run_taxi_model(const RunConfig& config);
 
 /// The config as TOML (every key written).
 std::string to_toml(const RunConfig& config);

@@ -89,9 +89,19 @@ class TaxiMap {
 };
 
 /// A map by name or file: "taxi5x5" (Gymnasium's), "taxi10x10", "city:ROWSxCOLS:STANDS:SEED"
-/// (city_map), else the path of a text file in Gymnasium's grammar. The map is checked
+/// (city_map), a map's text itself (a spec with a newline in it: what a run config keeps of a
+/// file map), else the path of a text file in Gymnasium's grammar. The map is checked
 /// connected. Throws smarttaxi::Error with one clear line.
 TaxiMap load_map(std::string_view spec);
+/// What a run config keeps of `spec` (RunConfig::map): a name or city spec as given, a file's
+/// map as its text (`TaxiMap::text()`, so the config does not depend on the file), checked as
+/// `load_map` checks it. Throws smarttaxi::Error with one clear line.
+std::string resolve_map_spec(std::string_view spec);
+/// The map of `spec` for people: the name or city spec, or "map RxC" for a map given as text.
+std::string map_label(std::string_view spec);
+/// The map of `spec` in an env id or a folder name: "taxi10x10", "city-32x32-8-1", or for a map
+/// given as text "map-RxC-" and the CRC-32 of its text in hex.
+std::string map_tag(std::string_view spec);
 /// Wall density of the city generator: the share of interior separators that are walls.
 inline constexpr double kCityWallDensity = 0.3;
 /// A generated connected city of rows x cols with `stands` stands lettered A.. in reading order,
@@ -222,6 +232,9 @@ class TaxiModel {
 /// Shared immutable model, for envs and agents that keep it alive.
 using TaxiModelPtr = std::shared_ptr<const TaxiModel>;
 TaxiModelPtr make_taxi_model(const TaxiConfig& config);
+/// The model of a world with its table: `config` on the map of `map_spec` (load_map) with
+/// `passengers`. Throws smarttaxi::Error with one clear line.
+TaxiModelPtr make_taxi_model(const TaxiConfig& config, std::string_view map_spec, int passengers);
 
 /// "v3" / "v4". Throws smarttaxi::Error on anything else.
 TaxiVersion parse_version(std::string_view text);

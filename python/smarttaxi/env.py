@@ -34,6 +34,10 @@ class TaxiEnv(_EnvBase):
         version: ``"v3"`` (Gymnasium 1.2.3) or ``"v4"`` (Gymnasium 1.3 and later).
         rainy_probability: v4 only, the chance a move goes forward (Gymnasium's default 0.8).
         fickle_probability: v4 only, the chance the passenger is fickle (default 0.3).
+        map: the world's map, one passenger (docs/worlds.md): ``"taxi5x5"`` (Gymnasium's, the
+            default), ``"taxi10x10"``, ``"city:ROWSxCOLS:STANDS:SEED"``, a file in Gymnasium's
+            text grammar, or such a text itself. Other maps than taxi5x5 are not Gymnasium's:
+            the same rules on a bigger grid (observations ``Discrete(rows*cols*(N+1)*N)``).
 
     ``reset(seed=...)`` and ``step(action)`` return what Gymnasium's return: ``obs`` and
     ``reward`` as Python ints, the flags as bools, and ``info = {"prob": float, "action_mask":
@@ -58,6 +62,7 @@ class TaxiEnv(_EnvBase):
         version: str = "v3",
         rainy_probability: float = 0.8,
         fickle_probability: float = 0.3,
+        map: str = "taxi5x5",
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None, 'ansi' or 'rgb_array', got {render_mode!r}")
@@ -70,19 +75,22 @@ class TaxiEnv(_EnvBase):
             version=version,
             rainy_probability=float(rainy_probability),
             fickle_probability=float(fickle_probability),
+            map=str(map),
         )
         self._core = _core.TaxiCore(
-            version, bool(is_rainy), bool(fickle_passenger), float(rainy_probability), float(fickle_probability), 0
+            version, bool(is_rainy), bool(fickle_passenger), float(rainy_probability), float(fickle_probability), 0, str(map)
         )
+        self.map = str(map)
         self.version = version
         self.render_mode = render_mode
         self.is_rainy = bool(is_rainy)
         self.fickle_passenger = bool(fickle_passenger)
         self.rainy_probability = float(rainy_probability)
         self.fickle_probability = float(fickle_probability)
-        self.observation_space = Discrete(500)
+        self.observation_space = Discrete(self._core.num_states)
         self.action_space = Discrete(6)
-        self.locs = [(0, 0), (0, 4), (4, 0), (4, 3)]
+        self.locs = self._core.locs()
+        self.desc = np.asarray(self._core.map_lines(), dtype="c")
         self.locs_colors = [(255, 0, 0), (0, 255, 0), (255, 255, 0), (0, 0, 255)]
         self._P = None
         self._initial = None
@@ -195,4 +203,5 @@ class TaxiEnv(_EnvBase):
             self._core.set_state(state["core"])
 
     def __repr__(self) -> str:
-        return f"<smarttaxi.TaxiEnv {self.version}{' rainy' if self.is_rainy else ''}{' fickle' if self.fickle_passenger else ''}>"
+        where = "" if self.map == "taxi5x5" else f" on {self.map if chr(10) not in self.map else 'a map'}"
+        return f"<smarttaxi.TaxiEnv {self.version}{where}{' rainy' if self.is_rainy else ''}{' fickle' if self.fickle_passenger else ''}>"

@@ -140,10 +140,24 @@ struct Keys {
 class TaxiCore {
  public:
   TaxiCore(const std::string& version, bool is_rainy, bool fickle, double rainy_probability, double fickle_probability,
-           int max_episode_steps)
+           int max_episode_steps, const std::string& map)
       : model_(make_taxi_model(
-            python::taxi_config(version, is_rainy, fickle, rainy_probability, fickle_probability, max_episode_steps))),
+            python::taxi_config(version, is_rainy, fickle, rainy_probability, fickle_probability, max_episode_steps),
+            resolve_map_spec(map), 1)),
         env_(model_) {}
+
+  /// (row, col) of each stand, in the map's reading order.
+  py::list locs() const {
+    py::list out;
+    for (int i = 0; i < model_->map().num_locs(); ++i) out.append(py::make_tuple(model_->map().loc(i).first, model_->map().loc(i).second));
+    return out;
+  }
+  /// The map's text, one string per line (Gymnasium's `desc` rows).
+  py::list map_lines() const {
+    py::list out;
+    for (const std::string& line : model_->map().lines()) out.append(line);
+    return out;
+  }
 
   py::tuple reset(const py::object& seed) {
     const ResetResult r = seed.is_none() ? env_.reset() : env_.reset(seed_from(seed));
@@ -390,9 +404,11 @@ PYBIND11_MODULE(_core, m) {
     }
   });
   py::class_<TaxiCore>(m, "TaxiCore")
-      .def(py::init<const std::string&, bool, bool, double, double, int>(), py::arg("version"), py::arg("is_rainy"),
-           py::arg("fickle_passenger"), py::arg("rainy_probability"), py::arg("fickle_probability"),
-           py::arg("max_episode_steps"))
+      .def(py::init<const std::string&, bool, bool, double, double, int, const std::string&>(), py::arg("version"),
+           py::arg("is_rainy"), py::arg("fickle_passenger"), py::arg("rainy_probability"), py::arg("fickle_probability"),
+           py::arg("max_episode_steps"), py::arg("map") = "taxi5x5")
+      .def("locs", &TaxiCore::locs)
+      .def("map_lines", &TaxiCore::map_lines)
       .def("reset", &TaxiCore::reset, py::arg("seed") = py::none())
       .def("step", &TaxiCore::step, py::arg("action"))
       .def("fast_step",

@@ -57,7 +57,7 @@ WeatherConfig run_weather_config(const RunConfig& c) {
 
 /// The env's table, as TrainingSession builds it (for solve and evaluate).
 TabularMdp env_table(const RunConfig& c) {
-  if (c.env_kind == EnvKind::taxi) return make_taxi_model(c.taxi)->mdp();
+  if (c.env_kind == EnvKind::taxi) return make_run_taxi_model(c)->mdp();
   return WeatherModel(run_weather_config(c)).mdp();
 }
 

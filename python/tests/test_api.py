@@ -82,3 +82,37 @@ def test_help_explains():
     doc = smarttaxi.WeatherTaxiEnv.__doc__
     assert "Discrete(1500)" in doc and "income" in doc and "TimeLimit" in doc and "weather_blind" in doc
     assert "fare" in smarttaxi.VectorWeatherTaxiEnv.__doc__
+
+
+def test_other_maps_one_passenger():
+    # taxi10x10 (docs/worlds.md): 100 cells x 9 passenger places x 8 destinations.
+    env = smarttaxi.TaxiEnv(map="taxi10x10")
+    assert env.observation_space.n == 7200
+    assert len(env.locs) == 8 and env.locs[0] == (0, 0)
+    assert env.desc.shape == (12, 21)
+    assert env.initial_state_distrib.sum() == pytest.approx(1.0)
+    assert np.count_nonzero(env.initial_state_distrib) == 100 * 8 * 7
+    obs, info = env.reset(seed=3)
+    row, col, pas, dest = env.decode(obs)
+    assert pas < 8 and dest < 8 and pas != dest and 0 <= row < 10 and 0 <= col < 10
+    assert env.encode(row, col, pas, dest) == obs
+    # Every transition of the table is what step gives from that state (deterministic map).
+    for a in range(6):
+        env.s = obs
+        o, r, term, trunc, _ = env.step(a)
+        (p, nxt, rew, done), = env.P[obs][a]
+        assert (o, r, term) == (nxt, rew, done)
+    text = smarttaxi.TaxiEnv(map="taxi10x10", render_mode="ansi")
+    text.reset(seed=0)
+    assert text.render().splitlines()[0] == "+-------------------+"
+    rgb = smarttaxi.TaxiEnv(map="taxi10x10", render_mode="rgb_array")
+    rgb.reset(seed=0)
+    assert rgb.render().shape == (12 * 50, 21 * 50, 3)
+    # The default is Gymnasium's map, and a bad map is one ValueError.
+    assert smarttaxi.TaxiEnv().observation_space.n == 500
+    with pytest.raises(ValueError, match="walled off"):
+        smarttaxi.TaxiEnv(map="+-----+\n|A: |B|\n+-----+\n")
+    with pytest.raises(ValueError, match="no such file"):
+        smarttaxi.TaxiEnv(map="/nonexistent/map.txt")
+    clone = pickle.loads(pickle.dumps(env))
+    assert clone.observation_space.n == 7200 and clone.s == env.s

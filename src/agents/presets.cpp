@@ -55,6 +55,11 @@ Preset make_preset(std::string_view name, std::string_view algo, bool stochastic
   throw Error(fmt::format("unknown preset '{}': expected paper or tuned", name));
 }
 
+std::int64_t world_budget(std::int64_t episodes, std::uint32_t states) {
+  const std::int64_t times = (static_cast<std::int64_t>(states) + kTunedWorldStates - 1) / kTunedWorldStates;
+  return std::min<std::int64_t>(episodes * std::max<std::int64_t>(1, times), kMaxEpisodes);
+}
+
 ActionMasks taxi_masks(const TaxiModel& model, MaskKind k) {
   switch (k) {
     case MaskKind::all: return {};

@@ -9,6 +9,7 @@
 
 #include <fmt/format.h>
 
+#include "smarttaxi/crc32.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/rng.hpp"
 
@@ -262,6 +263,24 @@ int parse_int_field(std::string_view spec, std::string_view text, const char* wh
   return static_cast<int>(v);
 }
 
+// A built-in name or a generated city (what a config keeps as given).
+bool is_named_map(std::string_view spec) {
+  return spec == "taxi5x5" || spec == "taxi10x10" || spec.substr(0, 5) == "city:";
+}
+
+// The text of a map file (at most 1 MiB), or one clear line.
+std::string read_map_file(std::string_view spec) {
+  std::ifstream in{std::string(spec), std::ios::binary};
+  if (!in) {
+    throw Error(fmt::format("map '{}': not a built-in map (taxi5x5, taxi10x10, city:ROWSxCOLS:STANDS:SEED) and no such "
+                            "file",
+                            spec));
+  }
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (text.size() > 1U << 20) throw Error(fmt::format("map file '{}' is larger than 1 MiB", spec));
+  return text;
+}
+
 }  // namespace
 
 TaxiMap load_map(std::string_view spec) {
@@ -288,14 +307,12 @@ TaxiMap load_map(std::string_view spec) {
     }
     return city_map(rows, cols, stands, seed);
   }
-  std::ifstream in{std::string(spec), std::ios::binary};
-  if (!in) {
-    throw Error(fmt::format("map '{}': not a built-in map (taxi5x5, taxi10x10, city:ROWSxCOLS:STANDS:SEED) and no such "
-                            "file",
-                            spec));
+  if (spec.find('\n') != std::string_view::npos) {
+    TaxiMap map = TaxiMap::parse(spec);
+    map.check_connected();
+    return map;
   }
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (text.size() > 1U << 20) throw Error(fmt::format("map file '{}' is larger than 1 MiB", spec));
+  const std::string text = read_map_file(spec);
   try {
     TaxiMap map = TaxiMap::parse(text);
     map.check_connected();
@@ -303,6 +320,30 @@ TaxiMap load_map(std::string_view spec) {
   } catch (const Error& e) {
     throw Error(fmt::format("{}: {}", spec, e.what()));
   }
+}
+
+std::string resolve_map_spec(std::string_view spec) {
+  if (is_named_map(spec)) {
+    (void)load_map(spec);
+    return std::string(spec);
+  }
+  return load_map(spec).text();
+}
+
+std::string map_label(std::string_view spec) {
+  if (is_named_map(spec)) return std::string(spec);
+  const TaxiMap map = TaxiMap::parse(spec);
+  return fmt::format("map {}x{}", map.rows(), map.cols());
+}
+
+std::string map_tag(std::string_view spec) {
+  if (is_named_map(spec)) {
+    std::string tag(spec);
+    std::replace(tag.begin(), tag.end(), ':', '-');
+    return tag;
+  }
+  const TaxiMap map = TaxiMap::parse(spec);
+  return fmt::format("map-{}x{}-{:08x}", map.rows(), map.cols(), crc32(map.text()));
 }
 
 int TaxiMap::loc_at(int r, int c) const {
@@ -355,6 +396,11 @@ TaxiModel::TaxiModel(const TaxiConfig& config, const TaxiMap& map, int passenger
 }
 
 TaxiModelPtr make_taxi_model(const TaxiConfig& config) { return std::make_shared<const TaxiModel>(config); }
+
+TaxiModelPtr make_taxi_model(const TaxiConfig& config, std::string_view map_spec, int passengers) {
+  if (map_spec == "taxi5x5" && passengers == 1) return make_taxi_model(config);
+  return std::make_shared<const TaxiModel>(config, load_map(map_spec), passengers);
+}
 
 std::uint64_t TaxiModel::num_start_states() const {
   const auto N = static_cast<std::uint64_t>(map_.num_locs());

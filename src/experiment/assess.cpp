@@ -87,7 +87,7 @@ Assessment assess_policy(const RunConfig& config, const TabularMdp& mdp, const P
     a.num_starts = static_cast<std::uint32_t>(mdp.start_states().size());
     if (sample_episodes > 0) {
       if (config.env_kind == EnvKind::taxi) {
-        TaxiEnv env(config.taxi);
+        TaxiEnv env(make_run_taxi_model(config));
         a.sampled = sample_return(env, full, sample_episodes, Seed(sample_seed));
       } else {
         WeatherConfig w = config.weather;

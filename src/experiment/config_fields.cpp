@@ -61,6 +61,17 @@ std::vector<ConfigField> make_fields() {
   f.push_back({"env", "", "--weather-blind", "The weather env seen without the weather (500 observations)", T::flag,
                kNone, "", "", nullptr, nullptr,
                [](RunConfig& c, const FieldValue&) { c.env_kind = EnvKind::weather_blind; }});
+  f.push_back({"env", "map", "--map",
+               "The world's map (docs/worlds.md): taxi5x5 (Gymnasium's; default), taxi10x10, "
+               "city:ROWSxCOLS:STANDS:SEED or a file in Gymnasium's text grammar (config.toml keeps its text). "
+               "The taxi env only",
+               T::choice, kNone, "", "", [](const RunConfig& c) -> FieldValue { return c.map; },
+               [](RunConfig& c, const FieldValue& v) { c.map = resolve_map_spec(as_text(v)); }});
+  f.push_back({"env", "passengers", "--passengers",
+               "Passengers of the world, in [1, 4] (default 1); runs take 1 for now, solve any",
+               T::integer, ints(1, kMaxPassengers, "[1, 4]"), "", "",
+               [](const RunConfig& c) -> FieldValue { return std::int64_t{c.passengers}; },
+               [](RunConfig& c, const FieldValue& v) { c.passengers = as_i32(v); }});
   f.push_back({"env", "version", "--version", "Taxi version: v3 (Gymnasium 1.2.3; default) or v4 (Gymnasium 1.3+)",
                T::choice, kNone, "v3|v4", "",
                [](const RunConfig& c) -> FieldValue { return std::string(version_name(c.taxi.version)); },
@@ -359,7 +370,18 @@ std::string field_toml(const FieldValue& v) {
     std::string operator()(bool b) const { return b ? "true" : "false"; }
     std::string operator()(std::int64_t i) const { return std::to_string(i); }
     std::string operator()(double x) const { return python_float_repr(x); }
-    std::string operator()(const std::string& s) const { return fmt::format("\"{}\"", s); }
+    std::string operator()(const std::string& s) const {
+      // A TOML basic string: a map's text has newlines (names have nothing to escape).
+      std::string out = "\"";
+      for (const char ch : s) {
+        const auto u = static_cast<unsigned char>(ch);
+        if (ch == '"' || ch == '\\') out += fmt::format("\\{}", ch);
+        else if (ch == '\n') out += "\\n";
+        else if (u < 0x20 || u == 0x7f) out += fmt::format("\\u{:04X}", u);
+        else out += ch;
+      }
+      return out + "\"";
+    }
     std::string operator()(const Schedule& s) const {
       return fmt::format("{{ kind = \"{}\", start = {}, floor = {}, decay = {}, episodes = {} }}",
                          schedule_kind_name(s.kind), python_float_repr(s.start), python_float_repr(s.floor),

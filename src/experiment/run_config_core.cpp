@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include "smarttaxi/agents/presets.hpp"
 #include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/config_fields.hpp"
 #include "smarttaxi/error.hpp"
@@ -39,12 +40,46 @@ void RunConfig::validate() const {
   if (env_kind != EnvKind::taxi && find_algorithm(agent.algo).taxi_only) {
     throw Error(fmt::format("{} works only on the taxi env", agent.algo));
   }
+  if (!gymnasium_world()) {
+    if (env_kind != EnvKind::taxi) {
+      throw Error(fmt::format("the weather env is built on taxi5x5 with one passenger (its closures and passenger starts "
+                              "are that map's), not on {}: drop --map/--passengers or the weather",
+                              world_label()));
+    }
+    if (passengers != 1) {
+      throw Error(fmt::format("passengers = {}: runs (train, eval, play, compare, sweep) take worlds with one passenger "
+                              "for now (the fare meter, the trip log and the pictures count one); 'smart-taxi solve "
+                              "--passengers {}' solves the world",
+                              passengers, passengers));
+    }
+    // The world must exist (the map checked as load_map checks it) and fit a table.
+    const std::uint32_t states = world_states();
+    if (states > kMaxTableStates) {
+      throw Error(fmt::format("{} has {} states: training and evaluation need its transition table, which holds at most "
+                              "{} ('smart-taxi solve' computes such a world's optimum on the fly)",
+                              world_label(), states, kMaxTableStates));
+    }
+  }
 }
+
+std::uint32_t RunConfig::world_states() const {
+  if (gymnasium_world()) return kTunedWorldStates;
+  return TaxiModel(taxi, load_map(map), passengers, /*with_table=*/false).num_states();
+}
+
+std::string RunConfig::world_label() const {
+  return passengers == 1 ? map_label(map) : fmt::format("{}, {} passengers", map_label(map), passengers);
+}
+
+TaxiModelPtr make_run_taxi_model(const RunConfig& c) { return make_taxi_model(c.taxi, c.map, c.passengers); }
 
 std::string RunConfig::env_id() const {
   std::string id;
   if (env_kind == EnvKind::taxi) {
-    id = fmt::format("taxi-{}", version_name(taxi.version));
+    // Gymnasium's world keeps its old id; another world names its map (and passengers).
+    const std::string world =
+        gymnasium_world() ? "taxi" : map_tag(map) + (passengers == 1 ? "" : fmt::format("-{}p", passengers));
+    id = fmt::format("{}-{}", world, version_name(taxi.version));
     if (taxi.is_rainy) id += "-rainy";
     if (taxi.fickle_passenger) id += "-fickle";
   } else {

@@ -37,7 +37,7 @@ EnvVariant make_env(const RunConfig& c) {
   switch (c.env_kind) {
     case EnvKind::taxi:
       if (c.reward != RewardMode::gym) throw Error("--reward income is available on the weather env only for now");
-      return EnvVariant(std::in_place_type<TaxiEnv>, c.taxi);
+      return EnvVariant(std::in_place_type<TaxiEnv>, make_run_taxi_model(c));
     case EnvKind::weather: return EnvVariant(std::in_place_type<WeatherEnv>, weather_config(c));
     case EnvKind::weather_blind: return EnvVariant(std::in_place_type<WeatherBlindEnv>, weather_config(c));
   }

@@ -1,5 +1,7 @@
 #include "smarttaxi/picture.hpp"
 
+#include <algorithm>
+
 #include <fmt/format.h>
 
 #include "smarttaxi/atomic_file.hpp"
@@ -83,6 +85,15 @@ std::string frame_commands(const TaxiModel& model, const EpisodeFrame& f) {
   return g;
 }
 
+// The picture's size in pixels, sized to the map: cells of 96 px on maps up to 6x6 (560 x 520
+// for Gymnasium's 5x5), smaller on bigger maps (down to 16 px), with room for the title and the
+// legend.
+std::string picture_size(const TaxiModel& model) {
+  const TaxiMap& map = model.map();
+  const int cell = std::clamp(640 / std::max(map.rows(), map.cols()), 16, 96);
+  return fmt::format("size {},{}", std::max(560, cell * map.cols() + 80), cell * map.rows() + 40);
+}
+
 std::string preamble(const TaxiModel& model) {
   const TaxiMap& map = model.map();
   return fmt::format(
@@ -97,8 +108,8 @@ void draw_episode_gif(const TaxiModel& model, const std::vector<EpisodeFrame>& f
                       int delay_ms) {
   if (frames.empty()) throw Error("no frames to draw");
   TempDir dir;
-  std::string script = fmt::format("set terminal gif animate delay {} loop 0 size 560,520 font 'Sans,10'\nset output 'out.gif'\n",
-                                   std::max(1, delay_ms / 10));
+  std::string script = fmt::format("set terminal gif animate delay {} loop 0 {} font 'Sans,10'\nset output 'out.gif'\n",
+                                   std::max(1, delay_ms / 10), picture_size(model));
   script += preamble(model);
   for (const EpisodeFrame& f : frames) script += frame_commands(model, f);
   script += "set output\n";
@@ -110,7 +121,7 @@ void draw_episode_pngs(const TaxiModel& model, const std::vector<EpisodeFrame>& 
   if (frames.empty()) throw Error("no frames to draw");
   ensure_writable_dir(dir);
   TempDir tmp;
-  std::string script = "set terminal pngcairo size 560,520 font 'Sans,10'\n" + preamble(model);
+  std::string script = fmt::format("set terminal pngcairo {} font 'Sans,10'\n", picture_size(model)) + preamble(model);
   for (std::size_t i = 0; i < frames.size(); ++i) {
     script += fmt::format("set output 'frame_{:03d}.png'\n", i);
     script += frame_commands(model, frames[i]);

@@ -103,6 +103,8 @@ std::string summary_json(const RunConfig& c, const RunMeta& meta, const RunSumma
   j["algo"] = c.agent.algo;
   j["preset"] = c.preset;
   j["env"] = c.env_id();
+  j["map"] = map_label(c.map);
+  j["passengers"] = c.passengers;
   j["env_seed"] = c.train.env_seed;
   j["start_order"] = start_order_name(c.train.start_order);
   j["agent_seed"] = c.train.agent_seed;

@@ -41,6 +41,13 @@ Preset tuned_preset(std::string_view algo, bool stochastic = false);
 /// "paper" or "tuned" by name. Throws smarttaxi::Error on anything else.
 Preset make_preset(std::string_view name, std::string_view algo, bool stochastic = false);
 
+/// The states of the world the tuned budgets are for: Gymnasium's Taxi.
+inline constexpr std::uint32_t kTunedWorldStates = 500;
+/// A tuned preset's episode budget on a world of `states` states: `episodes` (the budget on
+/// Gymnasium's 500 states) times ceil(states / 500), so taxi10x10 (7,200 states) gets 15 times
+/// the episodes (docs/worlds.md: what Dyna-Q and prioritized sweeping take there).
+std::int64_t world_budget(std::int64_t episodes, std::uint32_t states);
+
 /// The masks of kind `k` for a Taxi model (empty = all actions).
 ActionMasks taxi_masks(const TaxiModel& model, MaskKind k);
 
