@@ -1,12 +1,16 @@
 // Fuzz target: the map parser (TaxiMap::parse, check_connected; docs/worlds.md). An accepted map
 // must give a model (1 or 2 passengers) whose every table row is a probability distribution over
-// valid states, equal to the transitions on the fly, and an env that steps on it.
+// valid states, equal to the transitions on the fly, and an env that steps on it. The same text
+// as a run config's map (`[env] map`, what config.toml keeps of a map file): load_map and
+// resolve_map_spec take it as parse does, and the config's TOML gives it back unchanged.
 #include <cmath>
 #include <string>
 #include <vector>
 
 #include "fuzz_common.hpp"
 #include "smarttaxi/env.hpp"
+#include "smarttaxi/run_config.hpp"
+#include "smarttaxi/run_config_read.hpp"
 #include "smarttaxi/taxi.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
@@ -18,6 +22,19 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const TaxiMap map = TaxiMap::parse(text);
     fuzz::require(TaxiMap::parse(map.text()).lines() == map.lines(), "text() parses back to the same map");
     map.check_connected();
+    // The run config's form of the map: its text, through load_map (a spec with a newline is
+    // the text itself), resolve_map_spec and config.toml.
+    const std::string spec = resolve_map_spec(map.text());
+    fuzz::require(spec == map.text(), "resolve_map_spec keeps a map's text as text() writes it");
+    fuzz::require(load_map(spec).lines() == map.lines(), "load_map of the text is the parsed map");
+    {
+      RunConfig c;
+      c.map = spec;
+      c.validate();
+      RunConfig back;
+      apply_toml(back, to_toml(c), "fuzz.toml");
+      fuzz::require(back.map == c.map && back.env_id() == c.env_id(), "config.toml gives the map back");
+    }
     const int passengers = 1 + ((data[0] >> 3) & 1);
     TaxiConfig config;
     config.version = (data[0] & 1) ? TaxiVersion::v4 : TaxiVersion::v3;

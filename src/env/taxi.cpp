@@ -276,8 +276,12 @@ std::string read_map_file(std::string_view spec) {
                             "file",
                             spec));
   }
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (text.size() > 1U << 20) throw Error(fmt::format("map file '{}' is larger than 1 MiB", spec));
+  // At most 1 MiB and one byte is read: a device or an endless file (/dev/zero) ends here too.
+  constexpr std::size_t kMaxMapFile = std::size_t{1} << 20;
+  std::string text(kMaxMapFile + 1, '\0');
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  text.resize(static_cast<std::size_t>(in.gcount()));
+  if (text.size() > kMaxMapFile) throw Error(fmt::format("map file '{}' is larger than 1 MiB", spec));
   return text;
 }
 

@@ -131,6 +131,7 @@ TEST_F(WorldsCliTest, ImpossibleWorldsAndWhatDoesNotApplyAreOneLineEach) {
     EXPECT_EQ(r.status, 1);
   };
   refused("train --map " + path("nosuch.txt"), "no such file");
+  refused("train --map /dev/zero", "map file '/dev/zero' is larger than 1 MiB");  // read up to the bound, not to its end
   refused("train --map " + write("none.txt", "+---+\n| : |\n+---+\n"), "map has 0 stand(s)");
   refused("train --map " + write("one.txt", "+---+\n|A: |\n+---+\n"), "map has 1 stand(s) (letters A-Z): a world needs at least 2");
   refused("train --map " + write("walled.txt", "+-----+\n|A: |B|\n+-----+\n"),
