@@ -27,7 +27,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const std::string spec = resolve_map_spec(map.text());
     fuzz::require(spec == map.text(), "resolve_map_spec keeps a map's text as text() writes it");
     fuzz::require(load_map(spec).lines() == map.lines(), "load_map of the text is the parsed map");
-    {
+    if (data[0] & 16) {  // on half the inputs: the TOML round trip costs more than the rest
       RunConfig c;
       c.map = spec;
       c.validate();

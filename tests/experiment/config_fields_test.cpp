@@ -39,6 +39,7 @@ FieldValue other_value(const ConfigField& f, const RunConfig& c) {
     case FieldType::choice: {
       const std::string now = std::get<std::string>(v);
       if (f.key == std::string("algo")) return std::string(now == "q-learning" ? "expected-sarsa" : "q-learning");
+      if (f.key == std::string("map")) return std::string(now == "taxi10x10" ? "city:4x4:3:1" : "taxi10x10");
       std::string choices = f.choices;
       std::string first = choices.substr(0, choices.find('|'));
       std::string second = choices.substr(choices.find('|') + 1);
@@ -98,6 +99,8 @@ TEST(ConfigFields, EveryFieldRoundTripsThroughToml) {
     SCOPED_TRACE(f.name());
     RunConfig c;
     const std::string key = f.key;
+    // Runs take one passenger for now: any other count is refused (WorldsCliTest has the line).
+    if (key == "passengers") continue;
     if (key == "rainy_probability" || key == "fickle_probability") c.taxi.version = TaxiVersion::v4;  // v4 only
     if (key == "reward") c.env_kind = EnvKind::weather;  // income: the weather env
     const FieldValue v = other_value(f, c);
