@@ -23,12 +23,15 @@ struct EnvFlags {
   int max_steps = 200;
   bool rainy_probability_set = false;
   bool fickle_probability_set = false;
+  std::string map = "taxi5x5";  ///< --map (the field table's), one passenger
 
-  /// Adds --version, --rainy, --fickle, --rainy-probability, --fickle-probability and (if
+  /// Adds --version, --rainy, --fickle, --rainy-probability, --fickle-probability, --map and (if
   /// `with_time_limit`) --max-steps to `cmd`.
   void add_to(CLI::App& cmd, bool with_fickle = true, bool with_time_limit = true);
   /// The validated config. Throws smarttaxi::Error on a bad combination.
   TaxiConfig config() const;
+  /// The model of `config()` on --map with one passenger. Throws smarttaxi::Error with one line.
+  TaxiModelPtr model() const { return make_taxi_model(config(), resolve_map_spec(map), 1); }
 };
 
 void add_rollout(CLI::App& app);

@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 
 #include "cli.hpp"
+#include "run_flags.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/format.hpp"
@@ -20,7 +21,7 @@ namespace smarttaxi::cli {
 namespace {
 
 void run_rollout(const EnvFlags& flags) {
-  TaxiEnv env(flags.config());
+  TaxiEnv env(flags.model());
   smarttaxi::run_rollout(env, std::cin, std::cout);
 }
 
@@ -69,6 +70,7 @@ void add_render(CLI::App& app) {
     long long state = -1;
     int last_action = -1;
     std::string color = "auto";
+    std::string map = "taxi5x5";
   };
   auto o = std::make_shared<Opts>();
   CLI::App* cmd = app.add_subcommand(
@@ -76,15 +78,18 @@ void add_render(CLI::App& app) {
       "Print Gymnasium's ANSI render of a state (byte-exact with render() in 'ansi' mode with\n"
       "--color always; the same text without escape codes with --color never).\n\n"
       "Example:\n  smart-taxi render --state 328 --last-action 1 --color always");
-  cmd->add_option("--state", o->state, "State id 0..499")->required();
+  cmd->add_option("--state", o->state, "State id (0..499 on taxi5x5)")->required();
   cmd->add_option("--last-action", o->last_action, "Last action 0..5 (-1 or absent: none, as after reset)")
       ->capture_default_str();
   cmd->add_option("--color", o->color, "Colour codes: auto (when stdout is a terminal), always, never")
       ->check(CLI::IsMember({"auto", "always", "never"}))
       ->capture_default_str();
+  add_field_option(*cmd, "--map", o->map)->capture_default_str();
   cmd->callback([o] {
-    const TaxiModel model(TaxiConfig{});
-    if (o->state < 0) throw Error(fmt::format("state {} is out of range: states are 0..499", o->state));
+    const TaxiModel model(TaxiConfig{}, load_map(resolve_map_spec(o->map)), 1);
+    if (o->state < 0) {
+      throw Error(fmt::format("state {} is out of range: states are 0..{}", o->state, model.num_states() - 1));
+    }
     model.check_state(static_cast<std::uint64_t>(o->state));
     const bool color = o->color == "always" || (o->color == "auto" && isatty(STDOUT_FILENO));
     const std::string text = render_ansi(model, static_cast<std::uint32_t>(o->state), o->last_action, color);
@@ -108,8 +113,7 @@ void add_table(CLI::App& app) {
       run_business_table(*flags, *biz);
       return;
     }
-    const TaxiModel model(flags->config());
-    print_transition_table(model.mdp());
+    print_transition_table(flags->model()->mdp());
   });
 }
 

@@ -19,6 +19,7 @@ void EnvFlags::add_to(CLI::App& cmd, bool with_fickle, bool with_time_limit) {
         ->each([this](const std::string&) { fickle_probability_set = true; });
   }
   if (with_time_limit) add_field_option(cmd, "--max-steps", max_steps)->capture_default_str();
+  add_field_option(cmd, "--map", map)->capture_default_str();
 }
 
 TaxiConfig EnvFlags::config() const {

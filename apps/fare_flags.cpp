@@ -103,6 +103,9 @@ void check_weather_combination(const EnvFlags& env) {
         "--rainy and --fickle do not apply with --weather: the weather sets the road conditions and the "
         "passenger's fickleness (see [weather] in --config)");
   }
+  if (env.map != "taxi5x5") {
+    throw Error(fmt::format("--map {} does not apply with --weather: the weather env is built on taxi5x5", env.map));
+  }
   if (env.version != "v3" || env.rainy_probability_set || env.fickle_probability_set) {
     throw Error("--version, --rainy-probability and --fickle-probability do not apply with --weather "
                 "(its slips follow Taxi-v4's corrected model; set [weather] forward in --config)");
@@ -173,7 +176,7 @@ void run_business_rollout(const EnvFlags& flags, const BusinessFlags& biz) {
                  [](std::uint32_t, std::uint32_t, const StepResult& r, Weather) { return r.reward; });
     return;
   }
-  TaxiEnv env(flags.config());
+  TaxiEnv env(flags.model());
   const Tariff tariff = biz.tariff();
   const IncomeRewards income(env.model(), tariff);
   const bool money = biz.reward_mode() == RewardMode::income;
@@ -189,8 +192,8 @@ void run_business_table(const EnvFlags& flags, const BusinessFlags& biz) {
     print_transition_table(model.mdp());
     return;
   }
-  const TaxiModel model(flags.config());
-  print_transition_table(money_table(model.mdp(), model, biz.tariff()));
+  const TaxiModelPtr model = flags.model();
+  print_transition_table(money_table(model->mdp(), *model, biz.tariff()));
 }
 
 }  // namespace smarttaxi::cli

@@ -151,5 +151,21 @@ TEST_F(WorldsCliTest, ImpossibleWorldsAndWhatDoesNotApplyAreOneLineEach) {
   EXPECT_FALSE(fs::exists(path("store.db")));
 }
 
+TEST_F(WorldsCliTest, RolloutRenderAndTableTakeTheMap) {
+  const std::string in = write("commands", "reset 0\n0\n");
+  const CliResult r = run_cli_redirected("rollout --map taxi10x10", in, path("stdout"), path("stderr"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(count_lines(r.out), 3U) << r.out;  // header, the reset, one step
+  const CliResult table = run("table --map taxi10x10");
+  ASSERT_EQ(table.status, 0) << table.err;
+  EXPECT_EQ(count_lines(table.out), 1U + 7200U * 6U) << "deterministic: one entry per (state, action), and a header";
+  const CliResult text = run("render --map taxi10x10 --state 7199 --color never");
+  ASSERT_EQ(text.status, 0) << text.err;
+  EXPECT_EQ(text.out.substr(0, text.out.find('\n')), "+-------------------+");
+  expect_one_line_error(run("render --map taxi10x10 --state 7200"), "out of range");
+  expect_one_line_error(run("rollout --map taxi10x10 --weather"), "--map taxi10x10 does not apply with --weather");
+  expect_one_line_error(run("table --map " + write("one.txt", "+---+\n|A: |\n+---+\n")), "map has 1 stand(s)");
+}
+
 }  // namespace
 }  // namespace smarttaxi::test
