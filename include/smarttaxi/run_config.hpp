@@ -59,6 +59,9 @@ struct RunConfig {
   std::uint32_t world_states() const;
   /// The world for people: "taxi10x10", "taxi10x10, 2 passengers", "map 7x9" (Gymnasium's: "taxi5x5").
   std::string world_label() const;
+  /// The weather env's config: `weather` with the run's `tariff` and `reward` (what every env,
+  /// table and session of a weather run is built from).
+  WeatherConfig weather_env_config() const;
 };
 
 /// The Taxi model of a run's world (env_kind taxi): `config.taxi` on its map with its passengers,
