@@ -49,7 +49,7 @@ RunConfig env_config(const py::dict& env) {
 
 /// The env's table, as TrainingSession builds it (for solve and evaluate).
 TabularMdp env_table(const RunConfig& c) {
-  if (c.env_kind == EnvKind::taxi) return make_taxi_model(c.taxi)->mdp();
+  if (c.env_kind == EnvKind::taxi) return make_run_taxi_model(c)->mdp();
   return WeatherModel(c.weather_env_config()).mdp();
 }
 
