@@ -6,6 +6,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "smarttaxi/fare.hpp"
 #include "smarttaxi/taxi.hpp"
@@ -85,6 +86,15 @@ void add_fare(CLI::App& app);
 void add_bench_weather(CLI::App& bench);
 /// `bench worlds` (apps/cmd_bench_worlds.cpp), added to the `bench` subcommand.
 void add_bench_worlds(CLI::App& bench);
+/// A world of a bench list: a map (as --map takes it) and its passengers.
+struct WorldSpec {
+  std::string map;
+  int passengers = 1;
+};
+/// "MAP/K,MAP/K,..." (apps/cmd_bench_worlds.cpp). Throws smarttaxi::Error with one line.
+std::vector<WorldSpec> parse_world_list(const std::string& text);
+/// `bench deep` (apps/cmd_bench_deep.cpp), added to the `bench` subcommand.
+void add_bench_deep(CLI::App& bench);
 /// `train` (apps/cmd_train.cpp).
 void add_train(CLI::App& app);
 /// `compare` (apps/cmd_compare.cpp).

@@ -22,21 +22,7 @@
 
 namespace smarttaxi::cli {
 
-namespace {
-
-struct WorldsFlags {
-  std::string worlds = "taxi5x5/1,taxi10x10/1,taxi10x10/2,taxi10x10/3,city:32x32:8:1/2";
-  int threads = 2;
-  std::int64_t steps = 5'000'000;
-  bool json = false;
-};
-
-struct WorldSpec {
-  std::string map;
-  int passengers = 1;
-};
-
-std::vector<WorldSpec> parse_worlds(const std::string& text) {
+std::vector<WorldSpec> parse_world_list(const std::string& text) {
   std::vector<WorldSpec> out;
   std::stringstream in(text);
   std::string item;
@@ -50,6 +36,15 @@ std::vector<WorldSpec> parse_worlds(const std::string& text) {
   if (out.empty()) throw Error("--worlds is empty");
   return out;
 }
+
+namespace {
+
+struct WorldsFlags {
+  std::string worlds = "taxi5x5/1,taxi10x10/1,taxi10x10/2,taxi10x10/3,city:32x32:8:1/2";
+  int threads = 2;
+  std::int64_t steps = 5'000'000;
+  bool json = false;
+};
 
 // Peak resident memory of this process so far (ru_maxrss, kB on Linux), in MB.
 double peak_rss_mb() {
@@ -95,7 +90,7 @@ double table_steps_per_second(const TaxiModelPtr& model, std::int64_t steps) {
 }
 
 void run_worlds(const WorldsFlags& f) {
-  const std::vector<WorldSpec> worlds = parse_worlds(f.worlds);
+  const std::vector<WorldSpec> worlds = parse_world_list(f.worlds);
   if (!f.json) {
     fmt::print("bench worlds: value iteration in place (red-black Gauss-Seidel, {} threads, transitions on the fly)\n",
                f.threads);

@@ -93,6 +93,7 @@ int main(int argc, char** argv) {
     CLI::App* bench = smarttaxi::cli::add_bench(app);
     smarttaxi::cli::add_bench_weather(*bench);
     smarttaxi::cli::add_bench_worlds(*bench);
+    smarttaxi::cli::add_bench_deep(*bench);
   }
   smarttaxi::cli::add_fare(app);
   smarttaxi::cli::add_train(app);

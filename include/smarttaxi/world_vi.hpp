@@ -55,6 +55,11 @@ struct WorldSolveResult {
 /// Throws smarttaxi::Error on bad options.
 WorldSolveResult solve_world(const TaxiModel& model, const WorldSolveOptions& options = {});
 
+/// Start state number `k` (0 <= k < num_start_states()) in increasing state order: k is decoded
+/// as the taxi's cell, then per passenger (the first most significant) its origin and
+/// destination (the destinations other than the origin in increasing order).
+std::uint32_t world_start_state(const TaxiModel& model, std::uint64_t k);
+
 /// A world stepped on the fly (no table): the episode state over a TaxiModel, one `random()` per
 /// step as Gymnasium's (the outcome drawn by `step_outcome`). Starts are drawn uniformly over the
 /// start states with one `random()` (not Gymnasium's reset stream: for worlds without a table).
@@ -64,8 +69,7 @@ struct WorldSim {
   int elapsed = 0;
   int max_steps = 200;  ///< TimeLimit; 0 = no limit
 
-  /// Draws a start state: start index floor(u * starts), decoded as cell, then per passenger its
-  /// origin and destination (the destinations other than the origin in increasing order).
+  /// Draws a start state: start number floor(u * starts) (`world_start_state`).
   std::uint32_t reset(Pcg64& rng);
   /// Takes action a (< 6, unchecked). Returns the outcome taken.
   Outcome step(std::uint32_t a, Pcg64& rng) {

@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 
 #include "smarttaxi/agents/dyna.hpp"
+#include "smarttaxi/agents/factored_rmax.hpp"
 #include "smarttaxi/agents/presets.hpp"
 #include "smarttaxi/agents/shortest_path.hpp"
 #include "smarttaxi/agents/tabular.hpp"
@@ -177,6 +178,8 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
   };
   a.make = make_learner<PrioritizedSweepingAgent>;
   v.push_back(a);
+
+  v.push_back(factored_rmax_algorithm());  // agents/factored_rmax.cpp
 
   a = {};
   a.name = "random";

@@ -230,12 +230,8 @@ WorldSolveResult solve_world(const TaxiModel& model, const WorldSolveOptions& o)
   return r;
 }
 
-std::uint32_t WorldSim::reset(Pcg64& rng) {
-  const TaxiModel& m = *model;
+std::uint32_t world_start_state(const TaxiModel& m, std::uint64_t idx) {
   const auto N = static_cast<std::uint64_t>(m.map().num_locs());
-  const std::uint64_t starts = m.num_start_states();
-  auto idx = static_cast<std::uint64_t>(rng.random() * static_cast<double>(starts));
-  if (idx >= starts) idx = starts - 1;
   WorldState w;
   for (int i = m.passengers() - 1; i >= 0; --i) {
     const std::uint64_t pair = idx % (N * (N - 1));
@@ -248,7 +244,14 @@ std::uint32_t WorldSim::reset(Pcg64& rng) {
   }
   w.row = static_cast<int>(idx) / m.map().cols();
   w.col = static_cast<int>(idx) % m.map().cols();
-  state = m.encode_world(w);
+  return m.encode_world(w);
+}
+
+std::uint32_t WorldSim::reset(Pcg64& rng) {
+  const std::uint64_t starts = model->num_start_states();
+  auto idx = static_cast<std::uint64_t>(rng.random() * static_cast<double>(starts));
+  if (idx >= starts) idx = starts - 1;
+  state = world_start_state(*model, idx);
   elapsed = 0;
   return state;
 }

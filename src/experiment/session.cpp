@@ -56,14 +56,17 @@ ActionMasks masks_for(const EnvVariant& env, MaskKind kind) {
 }
 
 // The session's learner, from the algorithm's registry entry.
-std::unique_ptr<Learner> make_agent(const RunConfig& c, std::uint32_t S, const ActionMasks& explore,
+std::unique_ptr<Learner> make_agent(const RunConfig& c, const EnvVariant& env, const ActionMasks& explore,
                                     const ActionMasks& exploit) {
+  const std::uint32_t S = std::visit([](const auto& x) { return x.num_states(); }, env);
+  const auto* taxi = std::get_if<TaxiEnv>(&env);
   const AlgorithmInfo& info = find_algorithm(c.agent.algo);
   if (info.kind != AlgoKind::learning) {
     throw Error(fmt::format("{} is a planner or a heuristic, not a learning agent: it has no training episodes",
                             info.name));
   }
-  std::unique_ptr<Learner> agent = info.make(LearnerArgs{S, kNumActions, c.agent, explore, exploit, c.train.agent_seed});
+  std::unique_ptr<Learner> agent = info.make(LearnerArgs{S, kNumActions, c.agent, explore, exploit, c.train.agent_seed,
+                                                              taxi ? &taxi->model() : nullptr});
   if (!agent) throw Error(fmt::format("the factory of {} made no agent", info.name));
   return agent;
 }
@@ -152,7 +155,7 @@ struct TrainingSession::Impl {
       : env(std::move(e)),
         explore(masks_for(env, c.agent.explore)),
         exploit(masks_for(env, c.agent.exploit)),
-        agent(make_agent(c, std::visit([](const auto& x) { return x.num_states(); }, env), explore, exploit)),
+        agent(make_agent(c, env, explore, exploit)),
         meter(geometry(env), c.tariff, FareMeter::History::none),
         config_toml(to_toml(c)),
         rows_only(find_algorithm(c.agent.algo).updates_visited_rows_only) {}

@@ -160,6 +160,7 @@ struct LearnerArgs {
   const ActionMasks& explore;  ///< empty = all actions
   const ActionMasks& exploit;  ///< empty = all actions
   std::uint64_t seed = 0;      ///< the agent's generator
+  const TaxiModel* taxi = nullptr;  ///< the Taxi world (nullptr on the weather envs), for factored agents
 };
 
 /// The factory of an agent constructed as Agent(S, A, config, explore, exploit, seed), as every

@@ -1,0 +1,371 @@
+// bench deep: learning at scale (issue 16). Per agent and world, over seeds: env steps until the
+// greedy policy is exactly optimal from every start (worlds with a table), or the fraction of
+// the exact optimum reached (worlds without one), and the wall time, beside tabular Q-learning
+// and Dyna-Q in the same run. The agents are one list (kAgents below): an engineer adding an
+// agent adds one entry with its own run function (docs/deep.md).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "cli.hpp"
+#include "smarttaxi/agents.hpp"
+#include "smarttaxi/agents/factored_rmax.hpp"
+#include "smarttaxi/env.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/taxi.hpp"
+#include "smarttaxi/world_env.hpp"
+#include "smarttaxi/world_vi.hpp"
+
+namespace smarttaxi::cli {
+
+namespace {
+
+struct DeepFlags {
+  std::string worlds = "taxi5x5/1,taxi10x10/1,taxi10x10/3";
+  std::string agents = "factored-rmax,q-learning,dyna-q";
+  int seeds = 10;
+  std::uint64_t seed_offset = 0;
+  std::int64_t budget = 0;  // env steps per run; 0 = the agent's default for the world
+  int threads = 2;          // value iteration of the exact optimum (big worlds)
+  bool json = false;
+};
+
+// A world as the agents see it: the model (with a table where it fits), the exact optimum.
+struct World {
+  WorldSpec spec;
+  TaxiModelPtr model;            // with a table where the world has at most kMaxTableStates states
+  std::vector<double> v_star;    // table worlds: V* per state
+  std::vector<std::uint32_t> starts;
+  WorldSolveResult solved;       // big worlds: V* on the fly
+  bool table() const { return model->has_table(); }
+  std::string name() const { return fmt::format("{}/{}", spec.map, spec.passengers); }
+};
+
+// What one run of one agent on one world gave.
+struct RunResult {
+  std::int64_t steps_to_optimal = -1;  // table worlds: env steps until exactly optimal (-1: not within budget)
+  double fraction = std::nan("");      // big worlds: mean greedy return / optimum at the end
+  std::int64_t steps = 0;              // env steps run
+  double seconds = 0;
+  std::string note;
+};
+
+using RunFn = std::function<RunResult(World&, std::uint64_t seed, std::int64_t budget)>;
+
+struct AgentEntry {
+  std::string name;
+  std::function<std::int64_t(const World&)> default_budget;
+  RunFn run;  // empty result note "n/a: ..." where the agent does not run on a world
+};
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// factored-rmax on a table world: the session agent, stepped here so that the greedy policy is
+// checked after every plan (it changes only then).
+RunResult factored_on_table(World& w, std::uint64_t seed, std::int64_t budget) {
+  RunResult out;
+  const auto t0 = std::chrono::steady_clock::now();
+  TaxiEnv env(w.model);
+  FactoredRmaxAgent agent(*w.model, tuned_preset("factored-rmax").agent, seed);
+  std::uint64_t plans = 0;
+  for (std::int64_t ep = 0; out.steps < budget && out.steps_to_optimal < 0; ++ep) {
+    std::uint32_t s = ep == 0 ? env.reset(Seed(seed)).obs : env.reset().obs;
+    std::uint32_t a = agent.begin(s);
+    for (;;) {
+      const StepResult x = env.step_unchecked(a);
+      ++out.steps;
+      const std::uint32_t a2 = agent.step(s, a, x.reward, x.obs, x.terminated, x.truncated);
+      if (agent.plans() != plans) {
+        plans = agent.plans();
+        if (is_exactly_optimal(w.model->mdp(), agent.greedy(), w.v_star, w.starts)) {
+          out.steps_to_optimal = out.steps;
+          break;
+        }
+      }
+      if (x.terminated || x.truncated || out.steps >= budget) break;
+      s = x.obs;
+      a = a2;
+    }
+  }
+  out.seconds = seconds_since(t0);
+  return out;
+}
+
+// The plan of a learnt model that predicts as `key` does: value iteration on it gives the same
+// values, so it runs once per distinct model (with its check against the truth).
+struct BigPlan {
+  double mean = 0;     // mean of the plan's values over the start states
+  bool exact = false;  // the values equal V* at every state and the model's predictions the truth
+  std::string note;
+};
+std::map<std::string, BigPlan>& plan_cache() {
+  static std::map<std::string, BigPlan> cache;
+  return cache;
+}
+
+// factored-rmax on a world without a table (FactoredRmaxWorldAgent on WorldEnv): runs until the
+// agent has planned on a model with nothing unknown reachable (or the budget), then measures
+// the plan: its mean value over the starts against the optimum; the greedy policy's exact
+// return equals that mean when the plan equals V* everywhere and every prediction the policy
+// follows is the true outcome, which is checked pair by pair against TaxiModel::outcomes.
+RunResult factored_on_big(World& w, std::uint64_t seed, std::int64_t budget) {
+  RunResult out;
+  const auto t0 = std::chrono::steady_clock::now();
+  WorldEnv env(w.model);
+  FactoredRmaxWorldAgent agent(*w.model, tuned_preset("factored-rmax").agent, seed);
+  for (std::int64_t ep = 0; out.steps < budget && !agent.planned(); ++ep) {
+    std::uint32_t s = ep == 0 ? env.reset(Seed(seed)).obs : env.reset().obs;
+    std::uint32_t a = agent.begin(s);
+    for (;;) {
+      const StepResult x = env.step_unchecked(a);
+      ++out.steps;
+      const std::uint32_t a2 = agent.step(s, a, x.reward, x.obs, x.terminated, x.truncated);
+      if (x.terminated || x.truncated || out.steps >= budget || agent.planned()) break;
+      s = x.obs;
+      a = a2;
+    }
+  }
+  const std::string key = agent.model().prediction_key();
+  auto it = plan_cache().find(key);
+  if (it == plan_cache().end()) {
+    if (!agent.planned()) agent.plan();  // budget spent: plan on what it knows
+    const std::vector<float>& v = agent.values();
+    BigPlan p;
+    double sum = 0;
+    std::uint64_t n = 0;
+    std::uint64_t differ = 0;
+    for (std::uint32_t s = 0; s < w.model->num_states(); ++s) {
+      if (w.solved.value(s) != static_cast<double>(v[s]) && !w.model->all_delivered(s)) ++differ;
+      if (!w.model->is_start(s)) continue;
+      sum += v[s];
+      ++n;
+    }
+    p.mean = sum / static_cast<double>(n);
+    std::uint64_t wrong = 0;
+    std::uint64_t unknown = 0;
+    Outcome pr[FactoredTaxiModel::kMaxOutcomes];
+    Outcome tr[TaxiModel::kMaxOutcomes];
+    for (std::uint32_t s = 0; s < w.model->num_states(); ++s) {
+      for (std::uint32_t a = 0; a < kNumActions; ++a) {
+        const std::uint32_t k = agent.model().predict(s, a, pr);
+        if (k == 0) {
+          ++unknown;
+          continue;
+        }
+        const std::uint32_t m = w.model->outcomes(s, a, tr);
+        if (k != m || pr[0].next != tr[0].next || pr[0].reward != tr[0].reward ||
+            pr[0].terminated != tr[0].terminated) {
+          ++wrong;
+        }
+      }
+    }
+    p.exact = differ == 0 && wrong == 0;
+    p.note = fmt::format("plan: {} sweeps; states whose value differs from V*: {}; pairs predicted wrong: {}, "
+                         "unknown: {}",
+                         agent.last_sweeps(), differ, wrong, unknown);
+    it = plan_cache().emplace(key, p).first;
+  }
+  out.fraction = it->second.exact ? it->second.mean / w.solved.mean : std::nan("");
+  out.note = it->second.note + (it->second.exact ? "" : " (not exact: no fraction)");
+  out.seconds = seconds_since(t0);
+  return out;
+}
+
+// A tabular learner of the registry (its tuned preset) through runner.hpp's loop; the greedy
+// policy is checked every `every` episodes (so steps to optimal are rounded up to a check).
+template <class Agent>
+RunResult tabular_on_table(World& w, const std::string& algo, std::uint64_t seed, std::int64_t budget, int every) {
+  RunResult out;
+  const auto t0 = std::chrono::steady_clock::now();
+  const Preset p = tuned_preset(algo);
+  const ActionMasks explore = taxi_masks(*w.model, p.agent.explore);
+  const ActionMasks exploit = taxi_masks(*w.model, p.agent.exploit);
+  TaxiEnv env(w.model);
+  Agent agent(w.model->num_states(), kNumActions, p.agent, explore, exploit, seed);
+  TrainOptions o;
+  o.episodes = 1LL << 40;
+  o.env_seed = Seed(seed);
+  o.agent_seed = seed;
+  std::int64_t episodes = 0;
+  train(env, agent, o, [&](const EpisodeRecord& r) -> bool {
+    out.steps += r.steps;
+    ++episodes;
+    if (episodes % every == 0 &&
+        is_exactly_optimal(w.model->mdp(), greedy_policy(agent.q(), exploit), w.v_star, w.starts)) {
+      out.steps_to_optimal = out.steps;
+      return false;
+    }
+    return out.steps < budget;
+  });
+  out.seconds = seconds_since(t0);
+  return out;
+}
+
+RunResult not_available(const char* why) {
+  RunResult r;
+  r.note = why;
+  return r;
+}
+
+std::vector<AgentEntry> agent_list() {
+  std::vector<AgentEntry> v;
+  v.push_back({"factored-rmax", [](const World& w) -> std::int64_t { return w.table() ? 100'000 : 100'000; },
+               [](World& w, std::uint64_t seed, std::int64_t budget) {
+                 return w.table() ? factored_on_table(w, seed, budget) : factored_on_big(w, seed, budget);
+               }});
+  v.push_back({"q-learning", [](const World& w) -> std::int64_t { return w.model->num_states() <= 500 ? 2'000'000 : 5'000'000; },
+               [](World& w, std::uint64_t seed, std::int64_t budget) {
+                 if (!w.table()) return not_available("n/a: no table (51.2M states x 6 doubles = 2.4 GB)");
+                 return tabular_on_table<QLearningAgent>(w, "q-learning", seed, budget, 10);
+               }});
+  v.push_back({"dyna-q", [](const World& w) -> std::int64_t { return w.model->num_states() <= 500 ? 200'000 : 1'000'000; },
+               [](World& w, std::uint64_t seed, std::int64_t budget) {
+                 if (!w.table()) return not_available("n/a: no table");
+                 return tabular_on_table<DynaQAgent>(w, "dyna-q", seed, budget, 1);
+               }});
+  return v;
+}
+
+World make_world(const WorldSpec& spec, int threads) {
+  World w;
+  w.spec = spec;
+  const TaxiMap map = load_map(spec.map);
+  const TaxiModel probe(TaxiConfig{}, map, spec.passengers, /*with_table=*/false);
+  const bool table = probe.num_states() <= kMaxTableStates;
+  w.model = std::make_shared<const TaxiModel>(TaxiConfig{}, map, spec.passengers, table);
+  if (table) {
+    w.v_star = value_iteration(w.model->mdp()).v;
+    w.starts = w.model->mdp().start_states();
+  } else {
+    WorldSolveOptions o;
+    o.threads = threads;
+    w.solved = solve_world(*w.model, o);
+  }
+  return w;
+}
+
+double median(std::vector<double> x) {
+  std::sort(x.begin(), x.end());
+  const std::size_t n = x.size();
+  return n % 2 == 1 ? x[n / 2] : 0.5 * (x[n / 2 - 1] + x[n / 2]);
+}
+
+void run_deep(const DeepFlags& f) {
+  const std::vector<WorldSpec> specs = parse_world_list(f.worlds);
+  const std::vector<AgentEntry> all = agent_list();
+  std::vector<const AgentEntry*> agents;
+  std::stringstream in(f.agents);
+  std::string name;
+  while (std::getline(in, name, ',')) {
+    const auto it = std::find_if(all.begin(), all.end(), [&](const AgentEntry& e) { return e.name == name; });
+    if (it == all.end()) {
+      std::string known;
+      for (const AgentEntry& e : all) known += (known.empty() ? "" : ", ") + e.name;
+      throw Error(fmt::format("--agents: unknown agent '{}': expected one of {}", name, known));
+    }
+    agents.push_back(&*it);
+  }
+  if (agents.empty()) throw Error("--agents is empty");
+  if (!f.json) {
+    fmt::print("bench deep: {} seeds from {}; steps to optimal = env steps until the greedy policy is exactly optimal from\n"
+               "every start (its exact evaluation equals value iteration's optimum); fraction = exact mean greedy return\n"
+               "over the start distribution / the optimum\n",
+               f.seeds, f.seed_offset);
+    fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8}\n", "agent", "world", "seeds", "budget",
+               "median steps", "reached", "fraction", "median s");
+  }
+  for (const WorldSpec& spec : specs) {
+    World w = make_world(spec, f.threads);
+    for (const AgentEntry* a : agents) {
+      const std::int64_t budget = f.budget > 0 ? f.budget : a->default_budget(w);
+      std::vector<double> steps, fractions, secs;
+      int reached = 0;
+      std::string note;
+      for (int i = 0; i < f.seeds; ++i) {
+        const std::uint64_t seed = f.seed_offset + static_cast<std::uint64_t>(i);
+        const RunResult r = a->run(w, seed, budget);
+        note = r.note;
+        if (r.note.rfind("n/a", 0) == 0) break;
+        secs.push_back(r.seconds);
+        if (r.steps_to_optimal >= 0) ++reached;
+        // A run that never got there counts as the budget (+1): the median is then an upper bound.
+        steps.push_back(r.steps_to_optimal >= 0 ? static_cast<double>(r.steps_to_optimal) : static_cast<double>(budget + 1));
+        if (!std::isnan(r.fraction)) fractions.push_back(r.fraction);
+        if (f.json) {
+          nlohmann::json j;
+          j["agent"] = a->name;
+          j["world"] = w.name();
+          j["seed"] = seed;
+          j["budget"] = budget;
+          j["steps"] = r.steps;
+          if (w.table()) j["steps_to_optimal"] = r.steps_to_optimal;
+          if (!std::isnan(r.fraction)) j["fraction_of_optimum"] = r.fraction;
+          j["seconds"] = r.seconds;
+          if (!r.note.empty()) j["note"] = r.note;
+          fmt::print("{}\n", j.dump());
+          std::fflush(stdout);
+        }
+        if (!w.table()) steps.back() = static_cast<double>(r.steps);
+      }
+      if (f.json) continue;
+      if (secs.empty()) {
+        fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8}   {}\n", a->name, w.name(), "-", "-", "-", "-", "-",
+                   "-", note);
+      } else if (w.table()) {
+        const double m = median(steps);
+        fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8.2f}\n", a->name, w.name(), secs.size(), budget,
+                   m > static_cast<double>(budget) ? fmt::format("> {}", budget) : fmt::format("{:.0f}", m),
+                   fmt::format("{}/{}", reached, secs.size()), "1 if opt.", median(secs));
+      } else {
+        fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8.2f}   {}\n", a->name, w.name(), secs.size(), budget,
+                   fmt::format("{:.0f} run", median(steps)), "-",
+                   fractions.empty() ? std::string("-") : fmt::format("{:.6f}", median(fractions)), median(secs), note);
+      }
+      std::fflush(stdout);
+    }
+  }
+  if (!f.json) {
+    fmt::print("table worlds: median steps = median over seeds of the env steps until exactly optimal (a run that is\n"
+               "not within the budget counts as budget+1; q-learning checks every 10 episodes, dyna-q every episode,\n"
+               "factored-rmax after every plan); big worlds: env steps run until the agent planned on a model with\n"
+               "nothing unknown reachable, and the fraction of the optimum of its greedy policy\n");
+  }
+}
+
+}  // namespace
+
+void add_bench_deep(CLI::App& bench) {
+  auto f = std::make_shared<DeepFlags>();
+  CLI::App* cmd = bench.add_subcommand(
+      "deep",
+      "Learning at scale (docs/deep.md): per agent and world (MAP/K), over seeds, the median env steps until the\n"
+      "greedy policy is exactly optimal from every start (worlds with a table) or the fraction of the exact optimum\n"
+      "its greedy policy reaches (worlds without one), beside tabular Q-learning and Dyna-Q.\n\n"
+      "Example:\n  smart-taxi bench deep --worlds taxi5x5/1,taxi10x10/1 --agents factored-rmax --seeds 10");
+  cmd->add_option("--worlds", f->worlds, "Comma-separated MAP/K entries (MAP as solve --map)")->capture_default_str();
+  cmd->add_option("--agents", f->agents, "Comma-separated agents")->capture_default_str();
+  cmd->add_option("--seeds", f->seeds, "Seeds per agent and world")->capture_default_str()->check(CLI::Range(1, 10000));
+  cmd->add_option("--seed-offset", f->seed_offset, "First seed")->capture_default_str();
+  cmd->add_option("--budget", f->budget, "Env steps per run (0 = each agent's default for the world)")
+      ->capture_default_str()
+      ->check(CLI::Range(static_cast<std::int64_t>(0), static_cast<std::int64_t>(1'000'000'000'000)));
+  cmd->add_option("--threads", f->threads, "Value iteration threads for the exact optimum of big worlds")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 64));
+  cmd->add_flag("--json", f->json, "One JSON object per run per line");
+  cmd->callback([f] { run_deep(*f); });
+}
+
+}  // namespace smarttaxi::cli
