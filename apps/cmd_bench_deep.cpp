@@ -143,21 +143,32 @@ RunResult factored_on_big(World& w, std::uint64_t seed, std::int64_t budget) {
     if (!agent.planned()) agent.plan();  // budget spent: plan on what it knows
     const std::vector<float>& v = agent.values();
     BigPlan p;
+    // The states an episode can be in: at most one passenger aboard, none waiting at its own
+    // destination, not all delivered. They are closed under the dynamics and hold every start,
+    // so V* there depends only on them (the other encodings are never reached).
+    const int N = w.model->map().num_locs();
+    auto reachable = [&](std::uint32_t s) {
+      const WorldState ws = w.model->decode_world(s);
+      int aboard = 0;
+      for (int i = 0; i < w.model->passengers(); ++i) {
+        const auto k = static_cast<std::size_t>(i);
+        aboard += ws.loc[k] == N ? 1 : 0;
+        if (ws.loc[k] == ws.dest[k]) return false;
+      }
+      return aboard <= 1 && !w.model->all_delivered(s);
+    };
     double sum = 0;
-    std::uint64_t n = 0;
-    std::uint64_t differ = 0;
-    for (std::uint32_t s = 0; s < w.model->num_states(); ++s) {
-      if (w.solved.value(s) != static_cast<double>(v[s]) && !w.model->all_delivered(s)) ++differ;
-      if (!w.model->is_start(s)) continue;
-      sum += v[s];
-      ++n;
-    }
-    p.mean = sum / static_cast<double>(n);
-    std::uint64_t wrong = 0;
-    std::uint64_t unknown = 0;
+    std::uint64_t n = 0, differ = 0, wrong = 0, unknown = 0, states = 0;
     Outcome pr[FactoredTaxiModel::kMaxOutcomes];
     Outcome tr[TaxiModel::kMaxOutcomes];
     for (std::uint32_t s = 0; s < w.model->num_states(); ++s) {
+      if (!reachable(s)) continue;
+      ++states;
+      if (w.solved.value(s) != static_cast<double>(v[s])) ++differ;
+      if (w.model->is_start(s)) {
+        sum += v[s];
+        ++n;
+      }
       for (std::uint32_t a = 0; a < kNumActions; ++a) {
         const std::uint32_t k = agent.model().predict(s, a, pr);
         if (k == 0) {
@@ -171,10 +182,11 @@ RunResult factored_on_big(World& w, std::uint64_t seed, std::int64_t budget) {
         }
       }
     }
-    p.exact = differ == 0 && wrong == 0;
-    p.note = fmt::format("plan: {} sweeps; states whose value differs from V*: {}; pairs predicted wrong: {}, "
-                         "unknown: {}",
-                         agent.last_sweeps(), differ, wrong, unknown);
+    p.mean = sum / static_cast<double>(n);
+    p.exact = differ == 0 && wrong == 0 && unknown == 0;
+    p.note = fmt::format("plan: {} sweeps; of the {} states an episode can reach: value differs from V* in {}, "
+                         "pairs predicted wrong {}, unknown {}",
+                         agent.last_sweeps(), states, differ, wrong, unknown);
     it = plan_cache().emplace(key, p).first;
   }
   out.fraction = it->second.exact ? it->second.mean / w.solved.mean : std::nan("");
@@ -327,7 +339,7 @@ void run_deep(const DeepFlags& f) {
         const double m = median(steps);
         fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8.2f}\n", a->name, w.name(), secs.size(), budget,
                    m > static_cast<double>(budget) ? fmt::format("> {}", budget) : fmt::format("{:.0f}", m),
-                   fmt::format("{}/{}", reached, secs.size()), "1 if opt.", median(secs));
+                   fmt::format("{}/{}", reached, secs.size()), "-", median(secs));
       } else {
         fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8.2f}   {}\n", a->name, w.name(), secs.size(), budget,
                    fmt::format("{:.0f} run", median(steps)), "-",

@@ -127,25 +127,37 @@ FactoredTaxiModel::Change FactoredTaxiModel::observe(std::uint32_t s, std::uint3
       changed = i;
     }
   }
-  auto learn = [&](int i, std::uint8_t effect) -> Change {
+  // Learns context i: `effect` with the reward (with_reward) or "none" without one.
+  auto learn = [&](int i, std::uint8_t effect, bool with_reward) -> Change {
     const std::uint32_t c = context(a, here, loc, dst, i);
     Context& x = ctx_[c];
-    if (x.known != 0) return {};  // deterministic: the first observation is the outcome
-    x = {1, effect, static_cast<std::uint8_t>(terminated), reward};
+    if (x.known != 0) {
+      // Deterministic: the first observation is the outcome; only a missing reward is added.
+      if (!with_reward || x.reward_known != 0 || x.effect != effect) return {};
+      x.reward_known = 1;
+      x.reward = reward;
+      x.terminated = static_cast<std::uint8_t>(terminated);
+      return {Change::context, c};
+    }
+    x.known = 1;
+    x.effect = effect;
+    x.reward_known = with_reward ? 1 : 0;
+    x.reward = with_reward ? reward : 0.0;
+    x.terminated = with_reward ? static_cast<std::uint8_t>(terminated) : 0;
     return {Change::context, c};
   };
-  if (changed < 0) {
-    Change out;
-    for (int i = 0; i < K_; ++i) {
-      const Change c = learn(i, 0);
-      if (c.kind != Change::none) out = c;
-    }
-    return out;
+  Change out;
+  const int last = changed < 0 ? K_ : changed;
+  for (int i = 0; i < last; ++i) {
+    const Change c = learn(i, 0, changed < 0);
+    if (c.kind != Change::none) out = c;
   }
+  if (changed < 0) return out;
   const int l2 = loc2[static_cast<std::size_t>(changed)];
   const std::uint8_t effect = l2 == N_ ? 1 : (l2 == here ? 2 : (l2 == N_ + 1 ? 3 : 0));
-  if (effect == 0) return {};
-  return learn(changed, effect);
+  if (effect == 0) return out;
+  const Change c = learn(changed, effect, true);
+  return c.kind != Change::none ? c : out;
 }
 
 std::uint32_t FactoredTaxiModel::predict(std::uint32_t s, std::uint32_t a, Outcome* out) const {
@@ -170,16 +182,12 @@ std::uint32_t FactoredTaxiModel::predict(std::uint32_t s, std::uint32_t a, Outco
   std::array<int, kMaxPassengers> loc{}, dst{};
   digits(s, c0, loc, dst);
   const int here = stand_at_[static_cast<std::size_t>(cell)];
-  double none_reward = 0;
-  bool none_term = false;
+  const Context* none = nullptr;  // the first "none" context that knows its reward
   for (int i = 0; i < K_; ++i) {
     const Context& x = ctx_[context(a, here, loc, dst, i)];
     if (x.known == 0) return 0;
     if (x.effect == 0) {
-      if (i == 0) {
-        none_reward = x.reward;
-        none_term = x.terminated != 0;
-      }
+      if (none == nullptr && x.reward_known != 0) none = &x;
       continue;
     }
     const auto k = static_cast<std::size_t>(i);
@@ -190,7 +198,8 @@ std::uint32_t FactoredTaxiModel::predict(std::uint32_t s, std::uint32_t a, Outco
     out[0] = Outcome{1.0, 1.0, x.reward, next, x.terminated != 0};
     return 1;
   }
-  out[0] = Outcome{1.0, 1.0, none_reward, s, none_term};
+  if (none == nullptr) return 0;  // nothing changes, but no reward for it has been seen here
+  out[0] = Outcome{1.0, 1.0, none->reward, s, none->terminated != 0};
   return 1;
 }
 
@@ -239,6 +248,7 @@ void FactoredTaxiModel::save_state(ByteWriter& w) const {
     w.put(c.known);
     w.put(c.effect);
     w.put(c.terminated);
+    w.put(c.reward_known);
     w.put(c.reward);
   }
 }
@@ -256,8 +266,9 @@ void FactoredTaxiModel::load_state(ByteReader& r) {
     c.known = r.get<std::uint8_t>();
     c.effect = r.get<std::uint8_t>();
     c.terminated = r.get<std::uint8_t>();
+    c.reward_known = r.get<std::uint8_t>();
     c.reward = r.get<double>();
-    if (c.known > 1 || c.effect > 3 || c.terminated > 1 || !std::isfinite(c.reward)) {
+    if (c.known > 1 || c.effect > 3 || c.terminated > 1 || c.reward_known > 1 || !std::isfinite(c.reward)) {
       throw Error("checkpoint holds a damaged factored model (contexts)");
     }
   }
@@ -459,7 +470,9 @@ std::string FactoredTaxiModel::prediction_key() const {
     key += fmt::format("{}:{}:{};", known ? 1 : 0, known ? move_next(static_cast<int>(m / 4), static_cast<std::uint32_t>(m % 4)) : -1,
                        known ? reward_sum_[m] / static_cast<double>(total_[m]) : 0.0);
   }
-  for (const Context& c : ctx_) key += fmt::format("{}{}{}:{};", c.known, c.effect, c.terminated, c.reward);
+  for (const Context& c : ctx_) {
+    key += fmt::format("{}{}{}{}:{};", c.known, c.effect, c.terminated, c.reward_known, c.reward);
+  }
   return key;
 }
 

@@ -16,8 +16,10 @@
 ///   here), whether another passenger is in the taxi and whether every other passenger is
 ///   delivered. The contexts are shared by all passengers and configurations: 96 in all.
 ///   Combination rule: the first passenger (lowest number) whose context predicts a change is the
-///   one the action changes; if none does, nothing changes. A context is known after one
-///   observation (the world's Pickup and Dropoff are deterministic).
+///   one the action changes; if none does, nothing changes. So when passenger j changes, the
+///   contexts of passengers before j learn "none" (with no reward: the reward seen was j's); a
+///   transition that changes nobody teaches every passenger's context "none" and its reward.
+///   A context is known after one observation (the world's Pickup and Dropoff are deterministic).
 /// An unknown pair (s, a) is worth `optimism` x K (R-max: every passenger delivered at once).
 #pragma once
 
@@ -98,6 +100,7 @@ class FactoredTaxiModel {
     std::uint8_t known = 0;
     std::uint8_t effect = 0;  // 0 none, 1 boards, 2 left at this stand, 3 delivered
     std::uint8_t terminated = 0;
+    std::uint8_t reward_known = 0;  // a "none" learnt from a later passenger's change has no reward yet
     double reward = 0;
   };
   std::size_t move_index(int cell, std::uint32_t a) const { return static_cast<std::size_t>(cell) * 4 + a; }
