@@ -18,7 +18,8 @@
 
 namespace smarttaxi {
 
-/// A Taxi world simulated on the fly. Models `Environment` (environment.hpp); `mdp()` is the
+/// A Taxi world simulated on the fly. Models `Environment` (environment.hpp; checked in
+/// src/experiment/every_env.cpp); `mdp()` is the
 /// model's table, empty on a model built without one. No fickle passenger (refused).
 class WorldEnv {
  public:

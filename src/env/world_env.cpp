@@ -5,12 +5,9 @@
 
 #include <fmt/format.h>
 
-#include "smarttaxi/environment.hpp"
 #include "smarttaxi/error.hpp"
 
 namespace smarttaxi {
-
-static_assert(Environment<WorldEnv>);
 
 WorldEnv::WorldEnv(TaxiModelPtr model) : model_(std::move(model)) {
   if (!model_) throw Error("WorldEnv needs a model");

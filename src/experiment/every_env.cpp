@@ -4,12 +4,14 @@
 
 #include "smarttaxi/metered.hpp"
 #include "smarttaxi/weather.hpp"
+#include "smarttaxi/world_env.hpp"
 
 namespace smarttaxi {
 
 static_assert(Environment<TaxiEnv> && StartSettable<TaxiEnv>);
 static_assert(Environment<WeatherEnv> && !StartSettable<WeatherEnv>);
 static_assert(Environment<WeatherBlindEnv>);
+static_assert(Environment<WorldEnv> && !StartSettable<WorldEnv>);
 static_assert(Environment<TabularEnv> && StartSettable<TabularEnv>);
 static_assert(Environment<Metered<TaxiEnv>> && StartSettable<Metered<TaxiEnv>>);
 static_assert(Environment<Metered<WeatherEnv>> && Environment<Metered<WeatherBlindEnv>>);
