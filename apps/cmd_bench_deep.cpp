@@ -2,7 +2,7 @@
 // greedy policy is exactly optimal from every start (worlds with a table), or the fraction of
 // the exact optimum reached (worlds without one), and the wall time, beside tabular Q-learning
 // and Dyna-Q in the same run. The agents are one list (kAgents below): an engineer adding an
-// agent adds one entry with its own run function (docs/deep.md).
+// agent adds one entry with its own run function (docs/worlds.md, "Learning at scale").
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -116,7 +116,7 @@ std::map<std::string, BigPlan>& plan_cache() {
 }
 
 // factored-rmax on a world without a table (FactoredRmaxWorldAgent on WorldEnv): runs until the
-// agent has planned on a model with nothing unknown reachable (or the budget), then measures
+// agent has a plan at the start of an episode (nothing unknown reachable; or the budget), then measures
 // the plan: its mean value over the starts against the optimum; the greedy policy's exact
 // return equals that mean when the plan equals V* everywhere and every prediction the policy
 // follows is the true outcome, which is checked pair by pair against TaxiModel::outcomes.
@@ -125,14 +125,17 @@ RunResult factored_on_big(World& w, std::uint64_t seed, std::int64_t budget) {
   const auto t0 = std::chrono::steady_clock::now();
   WorldEnv env(w.model);
   FactoredRmaxWorldAgent agent(*w.model, tuned_preset("factored-rmax").agent, seed);
-  for (std::int64_t ep = 0; out.steps < budget && !agent.planned(); ++ep) {
+  // Until the agent has a plan at the start of an episode: nothing unknown is reachable from a
+  // start any more (mid-episode, what is left may only be unreachable from where it is).
+  for (std::int64_t ep = 0; out.steps < budget; ++ep) {
     std::uint32_t s = ep == 0 ? env.reset(Seed(seed)).obs : env.reset().obs;
     std::uint32_t a = agent.begin(s);
+    if (agent.planned()) break;
     for (;;) {
       const StepResult x = env.step_unchecked(a);
       ++out.steps;
       const std::uint32_t a2 = agent.step(s, a, x.reward, x.obs, x.terminated, x.truncated);
-      if (x.terminated || x.truncated || out.steps >= budget || agent.planned()) break;
+      if (x.terminated || x.truncated || out.steps >= budget) break;
       s = x.obs;
       a = a2;
     }
@@ -362,7 +365,7 @@ void add_bench_deep(CLI::App& bench) {
   auto f = std::make_shared<DeepFlags>();
   CLI::App* cmd = bench.add_subcommand(
       "deep",
-      "Learning at scale (docs/deep.md): per agent and world (MAP/K), over seeds, the median env steps until the\n"
+      "Learning at scale (docs/worlds.md): per agent and world (MAP/K), over seeds, the median env steps until the\n"
       "greedy policy is exactly optimal from every start (worlds with a table) or the fraction of the exact optimum\n"
       "its greedy policy reaches (worlds without one), beside tabular Q-learning and Dyna-Q.\n\n"
       "Example:\n  smart-taxi bench deep --worlds taxi5x5/1,taxi10x10/1 --agents factored-rmax --seeds 10");

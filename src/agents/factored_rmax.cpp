@@ -127,36 +127,29 @@ FactoredTaxiModel::Change FactoredTaxiModel::observe(std::uint32_t s, std::uint3
       changed = i;
     }
   }
-  // Learns context i: `effect` with the reward (with_reward) or "none" without one.
-  auto learn = [&](int i, std::uint8_t effect, bool with_reward) -> Change {
+  // Learns context i (deterministic: the first observation is the outcome).
+  auto learn = [&](int i, std::uint8_t effect) -> Change {
     const std::uint32_t c = context(a, here, loc, dst, i);
     Context& x = ctx_[c];
-    if (x.known != 0) {
-      // Deterministic: the first observation is the outcome; only a missing reward is added.
-      if (!with_reward || x.reward_known != 0 || x.effect != effect) return {};
-      x.reward_known = 1;
-      x.reward = reward;
-      x.terminated = static_cast<std::uint8_t>(terminated);
-      return {Change::context, c};
-    }
-    x.known = 1;
-    x.effect = effect;
-    x.reward_known = with_reward ? 1 : 0;
-    x.reward = with_reward ? reward : 0.0;
-    x.terminated = with_reward ? static_cast<std::uint8_t>(terminated) : 0;
+    if (x.known != 0) return {};
+    x = {1, effect, static_cast<std::uint8_t>(effect != 0 && terminated), effect != 0 ? reward : 0.0};
     return {Change::context, c};
   };
   Change out;
+  if (changed < 0 && nothing_[a - 4].known == 0) {
+    nothing_[a - 4] = {1, 0, static_cast<std::uint8_t>(terminated), reward};
+    out = {Change::context, (a - 4) * 48};  // any context of the action: every pair of it is refreshed
+  }
   const int last = changed < 0 ? K_ : changed;
   for (int i = 0; i < last; ++i) {
-    const Change c = learn(i, 0, changed < 0);
+    const Change c = learn(i, 0);
     if (c.kind != Change::none) out = c;
   }
   if (changed < 0) return out;
   const int l2 = loc2[static_cast<std::size_t>(changed)];
   const std::uint8_t effect = l2 == N_ ? 1 : (l2 == here ? 2 : (l2 == N_ + 1 ? 3 : 0));
   if (effect == 0) return out;
-  const Change c = learn(changed, effect, true);
+  const Change c = learn(changed, effect);
   return c.kind != Change::none ? c : out;
 }
 
@@ -182,14 +175,10 @@ std::uint32_t FactoredTaxiModel::predict(std::uint32_t s, std::uint32_t a, Outco
   std::array<int, kMaxPassengers> loc{}, dst{};
   digits(s, c0, loc, dst);
   const int here = stand_at_[static_cast<std::size_t>(cell)];
-  const Context* none = nullptr;  // the first "none" context that knows its reward
   for (int i = 0; i < K_; ++i) {
     const Context& x = ctx_[context(a, here, loc, dst, i)];
     if (x.known == 0) return 0;
-    if (x.effect == 0) {
-      if (none == nullptr && x.reward_known != 0) none = &x;
-      continue;
-    }
+    if (x.effect == 0) continue;
     const auto k = static_cast<std::size_t>(i);
     const int l2 = x.effect == 1 ? N_ : (x.effect == 2 ? here : N_ + 1);
     if (l2 < 0 || (x.effect == 3 && K_ == 1)) return 0;  // no stand here / no "delivered" value: cannot apply
@@ -198,8 +187,9 @@ std::uint32_t FactoredTaxiModel::predict(std::uint32_t s, std::uint32_t a, Outco
     out[0] = Outcome{1.0, 1.0, x.reward, next, x.terminated != 0};
     return 1;
   }
-  if (none == nullptr) return 0;  // nothing changes, but no reward for it has been seen here
-  out[0] = Outcome{1.0, 1.0, none->reward, s, none->terminated != 0};
+  const Context& none = nothing_[a - 4];
+  if (none.known == 0) return 0;
+  out[0] = Outcome{1.0, 1.0, none.reward, s, none.terminated != 0};
   return 1;
 }
 
@@ -244,12 +234,14 @@ void FactoredTaxiModel::save_state(ByteWriter& w) const {
   w.put_vector(counts_);
   w.put_vector(total_);
   w.put_vector(reward_sum_);
-  for (const Context& c : ctx_) {
-    w.put(c.known);
-    w.put(c.effect);
-    w.put(c.terminated);
-    w.put(c.reward_known);
-    w.put(c.reward);
+  for (const auto* list : {&ctx_[0], &nothing_[0]}) {
+    const std::size_t n = list == &ctx_[0] ? ctx_.size() : nothing_.size();
+    for (std::size_t i = 0; i < n; ++i) {
+      w.put(list[i].known);
+      w.put(list[i].effect);
+      w.put(list[i].terminated);
+      w.put(list[i].reward);
+    }
   }
 }
 
@@ -262,16 +254,17 @@ void FactoredTaxiModel::load_state(ByteReader& r) {
     for (std::size_t k = 0; k < kSlots; ++k) sum += counts_[m * kSlots + k];
     if (sum != total_[m] || !std::isfinite(reward_sum_[m])) throw Error("checkpoint holds a damaged factored model (moves)");
   }
-  for (Context& c : ctx_) {
+  auto get = [&r](Context& c) {
     c.known = r.get<std::uint8_t>();
     c.effect = r.get<std::uint8_t>();
     c.terminated = r.get<std::uint8_t>();
-    c.reward_known = r.get<std::uint8_t>();
     c.reward = r.get<double>();
-    if (c.known > 1 || c.effect > 3 || c.terminated > 1 || c.reward_known > 1 || !std::isfinite(c.reward)) {
+    if (c.known > 1 || c.effect > 3 || c.terminated > 1 || !std::isfinite(c.reward)) {
       throw Error("checkpoint holds a damaged factored model (contexts)");
     }
-  }
+  };
+  for (Context& c : ctx_) get(c);
+  for (Context& c : nothing_) get(c);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -470,8 +463,8 @@ std::string FactoredTaxiModel::prediction_key() const {
     key += fmt::format("{}:{}:{};", known ? 1 : 0, known ? move_next(static_cast<int>(m / 4), static_cast<std::uint32_t>(m % 4)) : -1,
                        known ? reward_sum_[m] / static_cast<double>(total_[m]) : 0.0);
   }
-  for (const Context& c : ctx_) {
-    key += fmt::format("{}{}{}{}:{};", c.known, c.effect, c.terminated, c.reward_known, c.reward);
+  for (const auto& list : {std::vector<Context>(ctx_.begin(), ctx_.end()), std::vector<Context>(nothing_.begin(), nothing_.end())}) {
+    for (const Context& c : list) key += fmt::format("{}{}{}:{};", c.known, c.effect, c.terminated, c.reward);
   }
   return key;
 }

@@ -12,6 +12,7 @@
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/session.hpp"
 #include "smarttaxi/world_env.hpp"
+#include "smarttaxi/world_vi.hpp"
 #include "support/error_of.hpp"
 
 namespace smarttaxi {
@@ -100,6 +101,40 @@ TEST(FactoredRmax, SharesContextsAcrossPassengersOnTwoPassengerWorlds) {
     predicted += agent.model().predict(s, kDropoff, o) > 0 ? 1 : 0;
   }
   EXPECT_GT(predicted, 2U * 30U * 200U * 2U);
+}
+
+TEST(FactoredRmax, WorldAgentExploresThenPlansTheOptimumOnTwoPassengers) {
+  // The agent for worlds without a Q table, on taxi5x5 with 2 passengers stepped on the fly:
+  // it explores until nothing unknown is reachable from a start, plans, and its values are V* (exact
+  // value iteration on the true model) at every start; its greedy actions then follow V*.
+  TaxiConfig c;
+  const auto world = std::make_shared<const TaxiModel>(c, TaxiMap::gymnasium(), 2, false);
+  WorldEnv env(world);
+  FactoredRmaxWorldAgent agent(*world, tuned_config(), 9, 1U << 16);
+  std::int64_t steps = 0;
+  bool planned_at_start = false;
+  for (int ep = 0; ep < 200 && !planned_at_start; ++ep) {
+    std::uint32_t s = ep == 0 ? env.reset(Seed(9)).obs : env.reset().obs;
+    std::uint32_t a = agent.begin(s);
+    planned_at_start = agent.planned();
+    for (; !planned_at_start;) {
+      const StepResult x = env.step_unchecked(a);
+      ++steps;
+      a = agent.step(s, a, x.reward, x.obs, x.terminated, x.truncated);
+      if (x.terminated || x.truncated) break;
+      s = x.obs;
+    }
+  }
+  ASSERT_TRUE(planned_at_start) << steps << " steps";
+  const WorldSolveResult vi = solve_world(*world);
+  Outcome o[TaxiModel::kMaxOutcomes];
+  for (std::uint32_t s = 0; s < world->num_states(); ++s) {
+    if (!world->is_start(s)) continue;
+    ASSERT_EQ(static_cast<double>(agent.values()[s]), vi.value(s)) << "start " << s;
+    const std::uint32_t a = agent.greedy_action(s);
+    ASSERT_EQ(world->outcomes(s, a, o), 1U);
+    ASSERT_EQ(o[0].reward + (o[0].terminated ? 0.0 : vi.value(o[0].next)), vi.value(s)) << "start " << s;
+  }
 }
 
 TEST(FactoredRmax, TunedPresetIsExactlyOptimalOnTaxiV3ThroughTheSession) {

@@ -16,9 +16,10 @@
 ///   here), whether another passenger is in the taxi and whether every other passenger is
 ///   delivered. The contexts are shared by all passengers and configurations: 96 in all.
 ///   Combination rule: the first passenger (lowest number) whose context predicts a change is the
-///   one the action changes; if none does, nothing changes. So when passenger j changes, the
-///   contexts of passengers before j learn "none" (with no reward: the reward seen was j's); a
-///   transition that changes nobody teaches every passenger's context "none" and its reward.
+///   one the action changes; if none does, nothing changes, with the reward (and termination) of
+///   a Pickup / Dropoff that changes nothing, a factor of its own per action. So when passenger j
+///   changes, the contexts of the passengers before j learn "none"; a transition that changes
+///   nobody teaches every passenger's context "none" and the action's no-change reward.
 ///   A context is known after one observation (the world's Pickup and Dropoff are deterministic).
 /// An unknown pair (s, a) is worth `optimism` x K (R-max: every passenger delivered at once).
 #pragma once
@@ -72,6 +73,8 @@ class FactoredTaxiModel {
   std::uint32_t context_of(std::uint32_t s, std::uint32_t a, int i) const;
   bool context_known(std::uint32_t c) const { return ctx_[c].known != 0; }
   static constexpr std::uint32_t kContexts = 96;
+  /// The no-change outcome of action a (4 or 5) is known.
+  bool nothing_known(std::uint32_t a) const { return nothing_[a - 4].known != 0; }
   /// Every move factor and every context known.
   std::uint32_t known_moves() const;
   std::uint32_t known_contexts() const;
@@ -100,8 +103,7 @@ class FactoredTaxiModel {
     std::uint8_t known = 0;
     std::uint8_t effect = 0;  // 0 none, 1 boards, 2 left at this stand, 3 delivered
     std::uint8_t terminated = 0;
-    std::uint8_t reward_known = 0;  // a "none" learnt from a later passenger's change has no reward yet
-    double reward = 0;
+    double reward = 0;  // of a change (a "none" has the action's no-change reward)
   };
   std::size_t move_index(int cell, std::uint32_t a) const { return static_cast<std::size_t>(cell) * 4 + a; }
   void digits(std::uint32_t s, int& cell, std::array<int, kMaxPassengers>& loc,
@@ -124,6 +126,7 @@ class FactoredTaxiModel {
   std::vector<std::uint32_t> total_;
   std::vector<double> reward_sum_;
   std::array<Context, kContexts> ctx_{};
+  std::array<Context, 2> nothing_{};  // Pickup / Dropoff changing nothing: known, reward, terminated
 };
 
 /// The factored R-max agent on a world small enough for a Q table (num_states <= 2^21): the
