@@ -2,10 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <map>
+#include <numeric>
 
 #include <fmt/format.h>
 
+#include "smarttaxi/agents/presets.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/format.hpp"
 #include "smarttaxi/plot.hpp"
@@ -51,6 +54,27 @@ BatchOutputDir::~BatchOutputDir() {
     }
   }
   if (made_ && std::filesystem::is_empty(path_, ec) && !ec) std::filesystem::remove(path_, ec);
+}
+
+void note_short_budgets(const std::vector<RunConfig>& configs) {
+  std::string which;
+  std::string preset;
+  std::int64_t episodes = 0;
+  std::size_t n = 0;
+  for (const RunConfig& c : configs) {
+    if (c.preset == "custom") continue;
+    const std::int64_t budget = make_preset(c.preset, c.agent.algo, c.stochastic()).train.episodes;
+    if (c.train.episodes >= budget) continue;
+    which += fmt::format("{}{} ({})", which.empty() ? "" : ", ", c.agent.algo, budget);
+    preset = c.preset;
+    episodes = c.train.episodes;
+    ++n;
+  }
+  if (n == 0) return;
+  fmt::print(stderr,
+             "smart-taxi: note: {} episodes is below the budget of the {} preset{} of {}: {} results fall short of what "
+             "the preset reaches (see --algo in --help)\n",
+             episodes, preset, n > 1 ? "s" : "", which, n > 1 ? "their" : "its");
 }
 
 std::vector<BatchGroup> group_by_label(const std::vector<BatchRun>& runs) {
@@ -180,36 +204,140 @@ std::string groups_csv(const std::vector<GroupStats>& stats) {
   return out;
 }
 
+std::vector<std::size_t> rank_points(const std::vector<GroupStats>& stats) {
+  std::vector<std::size_t> order(stats.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    const auto& x = stats[a];
+    const auto& y = stats[b];
+    if (x.seeds == 0 || y.seeds == 0) return x.seeds > y.seeds;
+    if (x.exact_return.median != y.exact_return.median) return x.exact_return.median > y.exact_return.median;
+    if (x.optimal != y.optimal) return x.optimal > y.optimal;
+    const double ex = x.episodes_to_optimal.n ? x.episodes_to_optimal.median : INFINITY;
+    const double ey = y.episodes_to_optimal.n ? y.episodes_to_optimal.median : INFINITY;
+    return ex < ey;
+  });
+  return order;
+}
+
+bool sweep_points_from_labels(const std::vector<BatchRun>& runs, std::vector<SweepAxis>& axes,
+                              std::vector<std::vector<double>>& run_params) {
+  std::vector<SweepAxis> ax;
+  std::vector<std::vector<double>> params;
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    std::vector<double> point;
+    std::size_t k = 0;
+    std::size_t at = 0;
+    const std::string& label = runs[i].label;
+    while (at <= label.size()) {
+      std::size_t end = label.find(' ', at);
+      if (end == std::string::npos) end = label.size();
+      const std::string item = label.substr(at, end - at);
+      const std::size_t eq = item.find('=');
+      if (eq == std::string::npos || eq == 0) return false;
+      const std::string name = item.substr(0, eq);
+      const std::string text = item.substr(eq + 1);
+      char* stop = nullptr;
+      const double v = std::strtod(text.c_str(), &stop);
+      if (text.empty() || stop != text.c_str() + text.size() || !std::isfinite(v)) return false;
+      if (i == 0) ax.push_back({name, {}});
+      if (k >= ax.size() || ax[k].name != name) return false;
+      if (std::find(ax[k].values.begin(), ax[k].values.end(), v) == ax[k].values.end()) ax[k].values.push_back(v);
+      point.push_back(v);
+      ++k;
+      at = end + 1;
+    }
+    if (k != ax.size()) return false;
+    params.push_back(std::move(point));
+  }
+  if (ax.empty()) return false;
+  // Ascending, whatever order the runs were stored in (the heatmap's ticks).
+  for (SweepAxis& a : ax) std::sort(a.values.begin(), a.values.end());
+  axes = std::move(ax);
+  run_params = std::move(params);
+  return true;
+}
+
+bool is_full_grid(const std::vector<SweepAxis>& axes, std::size_t points) {
+  std::size_t n = 1;
+  for (const SweepAxis& a : axes) n *= a.values.size();
+  return n == points;
+}
+
+void draw_sweep_heatmap(const std::vector<SweepAxis>& axes, std::size_t ka, std::size_t kb,
+                        const std::vector<BatchGroup>& groups, const std::vector<GroupStats>& stats,
+                        const std::vector<std::vector<double>>& run_params, const std::string& what, int seeds,
+                        const std::filesystem::path& png) {
+  Heatmap h;
+  // A cell pools the points that differ only in the parameters off the axes: say so.
+  std::string others;
+  for (std::size_t k = 0; k < axes.size(); ++k) {
+    if (k != ka && k != kb) others += (others.empty() ? "" : ", ") + axes[k].name;
+  }
+  h.title = fmt::format("{}: median exact return of the greedy policy ({} seeds){}", what, seeds,
+                        others.empty() ? "" : ", mean over " + others);
+  h.xlabel = axes[ka].name;
+  h.ylabel = axes[kb].name;
+  h.zlabel = "median exact return";
+  for (double v : axes[ka].values) h.xticks.push_back(number_repr(v));
+  for (double v : axes[kb].values) h.yticks.push_back(number_repr(v));
+  std::vector<std::vector<double>> sum(axes[kb].values.size(), std::vector<double>(axes[ka].values.size(), 0));
+  auto cnt = sum;
+  for (std::size_t g = 0; g < groups.size(); ++g) {
+    if (stats[g].seeds == 0) continue;
+    const auto& pt = run_params[groups[g].runs.front()];
+    const auto& xs = axes[ka].values;
+    const auto& ys = axes[kb].values;
+    const auto xa = static_cast<std::size_t>(std::find(xs.begin(), xs.end(), pt[ka]) - xs.begin());
+    const auto yb = static_cast<std::size_t>(std::find(ys.begin(), ys.end(), pt[kb]) - ys.begin());
+    sum[yb][xa] += stats[g].exact_return.median;
+    cnt[yb][xa] += 1;
+  }
+  h.values = sum;
+  for (std::size_t r = 0; r < sum.size(); ++r) {
+    for (std::size_t c = 0; c < sum[r].size(); ++c) h.values[r][c] = cnt[r][c] > 0 ? sum[r][c] / cnt[r][c] : NAN;
+  }
+  draw_heatmap(h, png);
+}
+
 void draw_learning_curves(const std::vector<BatchGroup>& groups, const std::vector<BatchResult>& results,
                           const std::string& title, const std::filesystem::path& png) {
   LinePlot p;
   p.title = title;
   p.xlabel = "episode";
-  p.ylabel = "return (moving average of 20 episodes)";
+  bool binned = false;
   for (const BatchGroup& g : groups) {
     std::vector<std::vector<double>> smooth;
     std::size_t len = 0;
+    std::int64_t bin = 1;
     for (std::size_t i : g.runs) {
-      if (results[i].returns.empty()) continue;
-      smooth.push_back(moving_average(results[i].returns, 20));
+      const ReturnCurve& c = results[i].curve;
+      if (c.empty()) continue;
+      smooth.push_back(moving_average(c.means, 20));
       len = std::max(len, smooth.back().size());
+      bin = std::max(bin, c.bin);
     }
     if (smooth.empty()) continue;
+    binned = binned || bin > 1;
     PlotSeries s;
-    s.label = fmt::format("{} (median of {} seeds, band: 25-75%)", g.label, smooth.size());
+    s.label = fmt::format("{} (median of {} seeds, band: 25-75%{})", g.label, smooth.size(),
+                          bin > 1 ? fmt::format("; a point: {} episodes", bin) : "");
     std::vector<double> col;
     for (std::size_t e = 0; e < len; ++e) {
       col.clear();
       for (const auto& v : smooth) {
         if (e < v.size()) col.push_back(v[e]);
       }
-      s.x.push_back(static_cast<double>(e + 1));
+      // A point stands for episodes e*bin+1 .. (e+1)*bin: drawn at the last of them.
+      s.x.push_back(static_cast<double>((static_cast<std::int64_t>(e) + 1) * bin));
       s.y.push_back(quantile(col, 0.5));
       s.lo.push_back(quantile(col, 0.25));
       s.hi.push_back(quantile(col, 0.75));
     }
     p.series.push_back(std::move(s));
   }
+  p.ylabel = binned ? "return (moving average of 20 points, a point the mean of its episodes)"
+                    : "return (moving average of 20 episodes)";
   if (!p.series.empty()) draw_line_plot(p, png);
 }
 

@@ -38,6 +38,11 @@ class BatchOutputDir {
   bool made_ = false;
 };
 
+/// Prints one note line to stderr if some of `configs` (one per algorithm of a batch) train fewer
+/// episodes than their preset's budget (an --episodes below it): their results then fall short
+/// of what the preset reaches. Nothing for presets "custom".
+void note_short_budgets(const std::vector<RunConfig>& configs);
+
 /// Runs grouped under one label (an algorithm, a parameter point).
 struct BatchGroup {
   std::string label;
@@ -60,6 +65,35 @@ struct GroupStats {
   double seconds = 0;
 };
 std::vector<GroupStats> group_stats(const std::vector<BatchGroup>& groups, const std::vector<BatchResult>& results);
+
+/// The ranking of a sweep's points (indices into `stats`): median exact return (higher first),
+/// then seeds optimal, then median episodes to the optimum; points with no finished run last.
+std::vector<std::size_t> rank_points(const std::vector<GroupStats>& stats);
+
+/// A swept parameter: its name as the flag without "--" (alpha, epsilon-decay) and its values in
+/// the order of the sweep.
+struct SweepAxis {
+  std::string name;
+  std::vector<double> values;
+};
+
+/// The axes of a sweep and each run's values on them, read back from the labels sweep gives its
+/// runs ("alpha=0.5 gamma=1", values in shortest round-trip form): false (and nothing set) if the
+/// labels are not all of that form with the same names, as in a compare.
+bool sweep_points_from_labels(const std::vector<BatchRun>& runs, std::vector<SweepAxis>& axes,
+                              std::vector<std::vector<double>>& run_params);
+
+/// True if the points are the full grid of the axes' values (every combination once), so a
+/// heatmap of two of them has no hole that is not a failed point.
+bool is_full_grid(const std::vector<SweepAxis>& axes, std::size_t points);
+
+/// heatmap.png of a sweep over axes `ka` (x) and `kb` (y): the median exact return per cell,
+/// averaged over the points that differ in the other axes only. `what` names the sweep ("sarsa
+/// on taxi-v3"), `seeds` the seeds per point.
+void draw_sweep_heatmap(const std::vector<SweepAxis>& axes, std::size_t ka, std::size_t kb,
+                        const std::vector<BatchGroup>& groups, const std::vector<GroupStats>& stats,
+                        const std::vector<std::vector<double>>& run_params, const std::string& what, int seeds,
+                        const std::filesystem::path& png);
 
 /// Prints the table of groups (median [95% CI], or [min, max] for groups of fewer than 6 seeds,
 /// as median_ci gives), each column as wide as its widest cell.

@@ -37,7 +37,7 @@ struct LearningFlags {
   bool no_rainy = false;
   bool algos_given = false;        // --algos was given
   bool rainy_algos_given = false;  // --rainy-algos was given
-  std::string start_order = "env";
+  std::string start_order;  // empty: each preset's own
 };
 
 // One entry of --algos: an algorithm name, "paper" (the study's SARSA), or a model-based
@@ -176,7 +176,8 @@ Trained solve_on_taxi(const AlgorithmInfo& algo, const Preset& p, const TaxiEnv&
 
 // Default table: train each seed, checking after every episode whether the greedy policy is
 // exactly optimal from all starts.
-Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std::uint64_t offset, StartOrder order) {
+Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std::uint64_t offset,
+                  std::optional<StartOrder> order) {
   TaxiEnv env;
   const TabularMdp& mdp = env.mdp();
   const PlanningResult vi = value_iteration(mdp);
@@ -186,8 +187,8 @@ Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std
   st.env = "v3";
   st.optimum = initial_mean(mdp, vi.v);
   Preset p = e.preset;
-  p.train.start_order = order;
-  st.start_order = order;
+  if (order) p.train.start_order = *order;
+  st.start_order = p.train.start_order;
   if (episodes_override > 0) p.train.episodes = episodes_override;
   st.budget_episodes = p.train.episodes;
   st.max_steps = p.train.step_cap;
@@ -229,7 +230,7 @@ Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std
 // TimeLimit (200 steps, as the env runs an episode and as `assess` evaluates it: an improper
 // policy gets a finite value) against the optimum under the same horizon (finite-horizon value
 // iteration; it agrees with the infinite-horizon 4.4349 / 3.9546 to better than 1e-6).
-Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t offset, StartOrder order) {
+Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t offset, std::optional<StartOrder> order) {
   TaxiConfig c;
   c.version = version;
   c.is_rainy = true;
@@ -248,8 +249,8 @@ Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t of
   st.optimum = initial_mean(mdp, vi.v);
   st.horizon = c.max_episode_steps;
   Preset p = e.preset;
-  p.train.start_order = order;
-  st.start_order = order;
+  if (order) p.train.start_order = *order;
+  st.start_order = p.train.start_order;
   st.budget_episodes = p.train.episodes;
   st.max_steps = p.train.step_cap;
   const AlgorithmInfo& algo = find_algorithm(p.agent.algo);
@@ -332,14 +333,17 @@ void print_row(const Stats& s, bool json) {
     return;
   }
   const std::string beyond = fmt::format(">{}", s.budget_episodes);
-  fmt::print("{:<24} {:>5}/{:<3} {:>26} {:>20} {:>9.4f} {:>9.2f} {:>8} {:>10.2f}M\n", s.label, s.seeds_optimal, s.seeds,
+  const std::string label = s.start_order == StartOrder::shuffled ? s.label + " (shuffled)" : s.label;
+  fmt::print("{:<24} {:>5}/{:<3} {:>26} {:>20} {:>9.4f} {:>9.2f} {:>8} {:>10.2f}M\n", label, s.seeds_optimal, s.seeds,
              range_str(s.steps_to_opt, s.seeds, ">B"), range_str(s.episodes_to_opt, s.seeds, beyond), median(s.final_return),
              s.train_mean_return.empty() ? 0.0 : median(s.train_mean_return), s.budget_episodes, sps / 1e6);
 }
 
 void run_learning(const LearningFlags& f) {
   if (f.seeds < 1) throw Error(fmt::format("--seeds must be >= 1, got {}", f.seeds));
-  const StartOrder order = parse_start_order(f.start_order);
+  // --start-order forces one order on every entry; without it each preset trains with its own.
+  std::optional<StartOrder> order;
+  if (!f.start_order.empty()) order = parse_start_order(f.start_order);
   std::vector<Entry> entries;
   for (const std::string& n : split_list(f.algos)) entries.push_back(parse_entry(n, false));
   std::vector<Entry> rainy;
@@ -362,7 +366,9 @@ void run_learning(const LearningFlags& f) {
                order == StartOrder::shuffled
                    ? "Training starts: shuffled cycles through the 300 start states (each once per 300 episodes), not\n"
                      "Gymnasium's random reset.\n"
-                   : "");
+               : order ? ""
+                       : "'(shuffled)': the preset trains with shuffled starts (each of the 300 start states once per 300\n"
+                         "episodes), not Gymnasium's random reset; the others with Gymnasium's reset.\n");
     fmt::print("{:<24} {:>9} {:>26} {:>20} {:>9} {:>9} {:>8} {:>11}\n", "algo", "optimal", "steps to opt: med [range]",
                "episodes: med [rng]", "final", "train", "budget", "steps/s");
   }
@@ -421,7 +427,8 @@ CLI::App* add_bench(CLI::App& app) {
       ->capture_default_str()
       ->check(seed_check());
   learning->add_flag("--no-rainy", f->no_rainy, "Skip the rainy runs");
-  add_field_option(*learning, "--start-order", f->start_order);
+  CLI::Option* order_opt = add_field_option(*learning, "--start-order", f->start_order);
+  order_opt->description(order_opt->get_description() + " (default: each preset's own)");
   learning->add_flag("--json", f->json, "One JSON object per algorithm per line instead of the table");
   learning->callback([f, algos_opt, rainy_opt] {
     f->algos_given = algos_opt->count() > 0;

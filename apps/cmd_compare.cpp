@@ -54,8 +54,10 @@ int compare_main(const CompareOpts& o) {
   const std::string group = o.name.empty() ? default_batch_name("compare") : o.name;
   const std::uint64_t base_seed = o.run.seed_or(0);
   std::vector<BatchRun> runs;
-  for (const std::string& a : algos) {
-    RunConfig c = o.run.resolve(a);
+  std::vector<RunConfig> configs;
+  for (const std::string& a : algos) configs.push_back(o.run.resolve(a));
+  for (RunConfig& c : configs) {
+    const std::string& a = c.agent.algo;
     if (!is_learning_algo(c.agent.algo)) throw Error(fmt::format("{} does not learn from episodes: compare takes learning algorithms", a));
     for (int s = 0; s < o.seeds; ++s) {
       BatchRun r = seeded_run(c, base_seed, s);
@@ -70,6 +72,7 @@ int compare_main(const CompareOpts& o) {
   // One writer per batch folder, before anything is written (two compares of one --name started
   // together: the second is refused here, in one line).
   const FolderLock lock(dir, g_command_line);
+  note_short_budgets(configs);
   std::unique_ptr<Store> store;
   if (!o.no_db) store = std::make_unique<Store>(o.db);
 

@@ -1,5 +1,7 @@
 // smart-taxi report: tables and plots from run folders, or from a group of runs in the store.
+#include <algorithm>
 #include <filesystem>
+#include <numeric>
 #include <memory>
 
 #include <fmt/format.h>
@@ -18,6 +20,9 @@ namespace smarttaxi::cli {
 namespace fs = std::filesystem;
 
 namespace {
+
+// The points a sweep's report shows in its table and its learning curves (the best first).
+constexpr std::size_t kBestPoints = 10;
 
 struct ReportOpts {
   std::vector<std::string> runs;
@@ -88,7 +93,7 @@ void report_group(const ReportOpts& o) {
     apply_toml(b.config, r.config_toml, r.name);
     BatchResult res = batch_result_from_summary(r.summary_json);
     if (!o.no_plots) {
-      for (const EpisodeRow& e : store.episodes(r.id)) res.returns.push_back(e.ret);
+      res.curve = stored_curve(store, r);
     }
     runs.push_back(std::move(b));
     results.push_back(std::move(res));
@@ -99,14 +104,50 @@ void report_group(const ReportOpts& o) {
   fmt::print("group '{}' in {}: {} finished runs{} on {}\n", o.group, o.db, runs.size(),
              unfinished ? fmt::format(" ({} not finished: interrupted or still running)", unfinished) : "",
              runs.front().config.env_id());
-  print_group_table(stdout, stats, !runs.front().config.stochastic());
+  const bool deterministic = !runs.front().config.stochastic();
+  // A sweep's runs are labelled with their point ("alpha=0.5 gamma=1"): then what sweep writes,
+  // from the store (the best points, points.csv, one column per swept parameter, the heatmap),
+  // and the curves of the best points; otherwise what compare writes.
+  std::vector<SweepAxis> axes;
+  std::vector<std::vector<double>> run_params;
+  const bool sweep = sweep_points_from_labels(runs, axes, run_params);
+  std::vector<std::size_t> order(stats.size());
+  std::iota(order.begin(), order.end(), 0);
+  if (sweep) order = rank_points(stats);
+  const std::size_t shown = sweep ? std::min<std::size_t>(order.size(), kBestPoints) : order.size();
+  std::vector<GroupStats> ranked;
+  std::vector<BatchGroup> best;
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    ranked.push_back(stats[order[k]]);
+    if (k < shown) best.push_back(groups[order[k]]);
+  }
+  if (sweep) {
+    fmt::print("\nbest {} of {} points, ranked by the median exact return of the greedy policy", shown, ranked.size());
+  }
+  print_group_table(stdout, std::vector<GroupStats>(ranked.begin(), ranked.begin() + static_cast<std::ptrdiff_t>(shown)),
+                    deterministic);
   const BatchOutputDir out_dir(o.out, "report-" + o.group);
   const fs::path& dir = out_dir.path();
-  write_file_atomic(dir / "results.csv", results_csv(runs, results));
+  std::vector<std::string> names;
+  for (const SweepAxis& a : axes) names.push_back(a.name);
+  write_file_atomic(dir / "results.csv", results_csv(runs, results, names, run_params));
   write_file_atomic(dir / "summary.csv", groups_csv(stats));
   std::string written = "results.csv summary.csv";
-  if (!o.no_plots && groups.size() <= 12) {
-    draw_learning_curves(groups, results, fmt::format("group {}", o.group), dir / "learning_curves.png");
+  if (sweep) {
+    write_file_atomic(dir / "points.csv", groups_csv(ranked));  // as sweep writes it: the best first
+    written += " points.csv";
+  }
+  if (!o.no_plots) {
+    const std::string what = fmt::format("{} on {}", runs.front().config.agent.algo, runs.front().config.env_id());
+    if (sweep && axes.size() >= 2 && is_full_grid(axes, groups.size())) {
+      const int seeds = static_cast<int>(groups.front().runs.size());
+      draw_sweep_heatmap(axes, 0, 1, groups, stats, run_params, what, seeds, dir / "heatmap.png");
+      written += " heatmap.png";
+    }
+    draw_learning_curves(best, results,
+                         sweep && shown < groups.size() ? fmt::format("group {}: the best {} of {} points", o.group, shown, groups.size())
+                                                        : fmt::format("group {}", o.group),
+                         dir / "learning_curves.png");
     written += " learning_curves.png";
   }
   fmt::print("\nwrote {}/: {}\n", dir.string(), written);
@@ -121,7 +162,9 @@ void add_report(CLI::App& app) {
       "Tables and plots from finished runs: give run folders (or names under runs/) for a table of\n"
       "their summaries and their learning curves in one plot, or --group NAME for a comparison or\n"
       "sweep in the store (all its shards): per label the medians with 95% intervals, as compare and\n"
-      "sweep print them, and the learning curves with bands.\n\n"
+      "sweep print them, and the learning curves with bands; of a sweep what sweep writes (the best\n"
+      "points, points.csv, results.csv with a column per swept parameter, heatmap.png) and the\n"
+      "learning curves of its best 10 points.\n\n"
       "Examples:\n"
       "  smart-taxi report runs/sarsa-run runs/dyna-run\n"
       "  smart-taxi report --group my-sweep");

@@ -209,6 +209,7 @@ int sweep_main(const SweepOpts& o) {
   const FolderLock lock(dir, g_command_line,
                         shard_n > 1 ? fmt::format("{}-shard{}of{}", FolderLock::kFileName, shard_i, shard_n)
                                     : std::string(FolderLock::kFileName));
+  note_short_budgets({base});
   if (!o.cluster.submit.empty()) {
     if (o.no_db) throw Error("--submit needs the store (the shards' results merge there): drop --no-db");
     // A finished run of another config under these names: refused now, not by the merge at the end.
@@ -259,18 +260,7 @@ int sweep_main(const SweepOpts& o) {
   // Rank the points: median exact return (higher first), then median episodes to the optimum.
   const auto groups = group_by_label(runs);
   auto stats = group_stats(groups, results);
-  std::vector<std::size_t> order(stats.size());
-  std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-    const auto& x = stats[a];
-    const auto& y = stats[b];
-    if (x.seeds == 0 || y.seeds == 0) return x.seeds > y.seeds;
-    if (x.exact_return.median != y.exact_return.median) return x.exact_return.median > y.exact_return.median;
-    if (x.optimal != y.optimal) return x.optimal > y.optimal;
-    const double ex = x.episodes_to_optimal.n ? x.episodes_to_optimal.median : INFINITY;
-    const double ey = y.episodes_to_optimal.n ? y.episodes_to_optimal.median : INFINITY;
-    return ex < ey;
-  });
+  const std::vector<std::size_t> order = rank_points(stats);
   std::vector<GroupStats> ranked;
   for (std::size_t i : order) ranked.push_back(stats[i]);
   const bool deterministic = !base.stochastic();
@@ -300,34 +290,10 @@ int sweep_main(const SweepOpts& o) {
   // Heatmap of two parameters (the first two swept, or --heatmap A,B): the median exact return
   // per cell, averaged over the other parameters.
   if (!o.no_plots && params.size() >= 2 && o.random == 0 && done > 0) {
-    Heatmap h;
-    // A cell pools the points that differ only in the parameters off the axes: say so.
-    std::string others;
-    for (std::size_t k = 0; k < params.size(); ++k) {
-      if (k != ka && k != kb) others += (others.empty() ? "" : ", ") + params[k].name;
-    }
-    h.title = fmt::format("{} on {}: median exact return of the greedy policy ({} seeds){}", base.agent.algo,
-                          base.env_id(), o.seeds, others.empty() ? "" : ", mean over " + others);
-    h.xlabel = params[ka].name;
-    h.ylabel = params[kb].name;
-    h.zlabel = "median exact return";
-    for (double v : params[ka].values) h.xticks.push_back(number_repr(v));
-    for (double v : params[kb].values) h.yticks.push_back(number_repr(v));
-    std::vector<std::vector<double>> sum(params[kb].values.size(), std::vector<double>(params[ka].values.size(), 0));
-    auto cnt = sum;
-    for (std::size_t g = 0; g < groups.size(); ++g) {
-      if (stats[g].seeds == 0) continue;
-      const auto& pt = run_params[groups[g].runs.front()];
-      const auto xa = static_cast<std::size_t>(std::find(params[ka].values.begin(), params[ka].values.end(), pt[ka]) - params[ka].values.begin());
-      const auto yb = static_cast<std::size_t>(std::find(params[kb].values.begin(), params[kb].values.end(), pt[kb]) - params[kb].values.begin());
-      sum[yb][xa] += stats[g].exact_return.median;
-      cnt[yb][xa] += 1;
-    }
-    h.values = sum;
-    for (std::size_t r = 0; r < sum.size(); ++r) {
-      for (std::size_t c = 0; c < sum[r].size(); ++c) h.values[r][c] = cnt[r][c] > 0 ? sum[r][c] / cnt[r][c] : NAN;
-    }
-    draw_heatmap(h, dir / "heatmap.png");
+    std::vector<SweepAxis> axes;
+    for (const Param& q : params) axes.push_back({q.name, q.values});
+    draw_sweep_heatmap(axes, ka, kb, groups, stats, run_params, fmt::format("{} on {}", base.agent.algo, base.env_id()),
+                       o.seeds, dir / "heatmap.png");
     written += " heatmap.png";
   }
   fmt::print("\nwrote {}/: {}\n", dir.string(), written);

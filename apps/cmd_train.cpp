@@ -101,7 +101,9 @@ int train_main(const TrainOpts& o) {
     if (fs::exists(dir / "summary.json", ec)) {
       // Killed after its last file and before the store had it finished: the store catches up.
       if (!o.no_db && complete_stored_run(dir, o.db)) return 0;
-      throw Error(fmt::format("run '{}' has already finished (see {}/summary.json)", o.resume, dir.string()));
+      // Nothing left to do, as a batch run again skips its finished runs: said, not an error.
+      fmt::print("run '{}' has already finished: nothing to resume (see {}/summary.json)\n", o.resume, dir.string());
+      return 0;
     }
     if (std::optional<ResumedRun> r = resume_run(dir, config)) {
       session = std::make_unique<TrainingSession>(std::move(r->session));
@@ -185,6 +187,7 @@ int train_main(const TrainOpts& o) {
 
   // Exact check of the greedy policy after each episode (deterministic env only; incremental).
   session->track_first_optimal(1);
+  session->track_exact_curve();  // metrics.csv's greedy_exact
   const std::int64_t total = config.train.episodes;
   Progress progress(total, "train", "episodes", !o.quiet);
   progress.add(session->episodes_done());

@@ -62,7 +62,7 @@ void BM_Train_QLearning(benchmark::State& state) {
 // setup, 100 episodes per iteration as BM_Train_QLearning: the TrainingSession with its records
 // (metrics and trips rows appended to the run's logs in a real folder under /tmp), the
 // first-optimal tracking (checked after every episode until the greedy policy is exactly
-// optimal) and a checkpoint every 100 episodes (durable every RunWriter::kDurableEvery); the
+// optimal) with the exact learning curve of metrics.csv, and a checkpoint every 100 episodes (durable every RunWriter::kDurableEvery); the
 // argument is --checkpoint-every (/0: no checkpoints, what they cost).
 void BM_Train_QLearning_Run(benchmark::State& state) {
   RunConfig c;
@@ -80,6 +80,7 @@ void BM_Train_QLearning_Run(benchmark::State& state) {
   {
     TrainingSession session(c);
     session.track_first_optimal(1);
+    session.track_exact_curve();
     RunWriter writer = RunWriter::start(dir);
     for (auto _ : state) writer.train(session, 100);
     benchmark::DoNotOptimize(session.q().values().data());

@@ -23,6 +23,40 @@ struct BatchRun {
   std::string label;  ///< what it stands for in reports ("sarsa", "alpha=0.1 gamma=0.99")
 };
 
+/// A run's learning curve in at most kMaxPoints points of equal width (the mean return of each
+/// `bin` episodes, the last bin possibly shorter), so that a batch's memory does not grow with the
+/// episodes. Up to kMaxPoints episodes, each point is one episode's return.
+struct ReturnCurve {
+  static constexpr std::int64_t kMaxPoints = 2000;
+  std::int64_t bin = 1;       ///< episodes per point
+  std::vector<double> means;  ///< one per bin, in episode order
+
+  /// An empty curve for a run of `episodes` episodes.
+  explicit ReturnCurve(std::int64_t episodes = 0);
+  /// The next episode's return.
+  void add(double ret) {
+    sum_ += ret;
+    if (++count_ == bin) flush();
+  }
+  /// Closes a partial last bin (after the last episode).
+  void finish() {
+    if (count_ > 0) flush();
+  }
+  bool empty() const { return means.empty(); }
+
+ private:
+  void flush() {
+    means.push_back(sum_ / static_cast<double>(count_));
+    sum_ = 0;
+    count_ = 0;
+  }
+  double sum_ = 0;
+  std::int64_t count_ = 0;
+};
+
+/// The learning curve of a run of the store (its episodes read once).
+ReturnCurve stored_curve(Store& store, const RunRecord& run);
+
 /// The figures a batch keeps of each run.
 struct BatchResult {
   bool done = false;                   ///< the run finished (now or in an earlier batch)
@@ -38,7 +72,7 @@ struct BatchResult {
   double net_income = 0;               ///< dollars
   double net_per_trip = 0;             ///< dollars; NaN if the run made no trips
   double train_seconds = 0;
-  std::vector<double> returns;         ///< per-episode returns (only with keep_returns)
+  ReturnCurve curve;                   ///< the learning curve (only with keep_returns)
 };
 
 /// How a batch runs.
@@ -46,7 +80,7 @@ struct BatchOptions {
   int jobs = 0;                 ///< worker threads; 0 = all cores
   std::string group;            ///< the store group of these runs
   std::string kind = "compare"; ///< the store's kind column
-  bool keep_returns = false;    ///< keep per-episode returns (learning curves)
+  bool keep_returns = false;    ///< keep each run's ReturnCurve (learning curves)
   int optimal_check_every = 1;  ///< check the greedy policy every this many episodes (deterministic envs)
   std::string command_line;
   /// The folder whose lock (FolderLock) this batch holds, kept as each run's folder in the store:

@@ -14,6 +14,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <limits>
 #include <functional>
 #include <optional>
 #include <string>
@@ -107,6 +108,7 @@ struct MetricsRow {
   Cents income = 0;
   std::string weather;
   std::int64_t start = 0;
+  double greedy_exact = 0;  ///< NaN where the row's cell is empty
 };
 /// Calls `f` with each row of the metrics log or file at `path`, in order. Throws
 /// smarttaxi::Error naming the file and line on a row this tool does not write.
@@ -200,7 +202,10 @@ void write_run_outputs(const std::filesystem::path& dir, const TrainingSession& 
                        const RunMeta& meta, const RunSummary& summary, bool plots = true);
 
 /// Writes the learning curve, steps and income plots of the metrics file `metrics` into `dir`.
-void write_run_plots(const std::filesystem::path& dir, const std::string& title, const std::filesystem::path& metrics);
+/// The learning curve draws the greedy policy's exact mean return (the greedy_exact column, where
+/// present) beside the sampled returns, and `optimum` (the optimal mean return; NaN = none) as a line.
+void write_run_plots(const std::filesystem::path& dir, const std::string& title, const std::filesystem::path& metrics,
+                     double optimum = std::numeric_limits<double>::quiet_NaN());
 
 /// The store rows of a run from its logs, in the store's compact form (read as a stream: no
 /// row object per episode is kept).

@@ -11,6 +11,7 @@
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -32,6 +33,9 @@ struct EpisodeMetrics {
   Cents fare = 0;   ///< fares charged in the episode
   Cents cost = 0;   ///< operating cost of the episode
   int weather = -1; ///< weather at the episode's start (0..2), -1 without weather
+  /// The greedy policy's exact mean return after this episode (as `assess_policy` gives it at the
+  /// end), NaN where it was not computed (TrainingSession::track_first_optimal says where).
+  double greedy_exact = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// Sums over a run's episodes, in episode order: what a summary needs of the history (the same
@@ -106,6 +110,15 @@ class TrainingSession {
   /// are rolled out again) with the answer of a full check. Its time is not training time. The result is kept in checkpoints, so a resumed run reports what the
   /// uninterrupted one would (call this again after `resume`).
   void track_first_optimal(int every = 1);
+  /// Turns on the exact learning curve (EpisodeMetrics::greedy_exact; `train` writes it to
+  /// metrics.csv): on a deterministic env with track_first_optimal after every checked episode
+  /// until the first optimum (each check then rolls out every start whose greedy path changed
+  /// instead of stopping at the first short one), and after that every K-th episode, K =
+  /// ceil(episodes / 1000); on a stochastic env of at most 500 observations (rainy, fickle) the
+  /// exact expected return by policy evaluation every ceil(episodes / 20) episodes; on the
+  /// weather envs never (a policy evaluation of 1,500 states costs more than the training). Its
+  /// time is not training time. Call it again after `resume`.
+  void track_exact_curve();
   /// Index of the first checked episode after which the greedy policy was exactly optimal; -1 if
   /// none (yet) or not tracked.
   std::int64_t first_optimal_episode() const;

@@ -146,6 +146,9 @@ def _read_columns(path: pathlib.Path) -> dict[str, np.ndarray]:
     out = {}
     for i, name in enumerate(header):
         col = [r[i] for r in body]
+        if name == "greedy_exact":  # the exact learning curve: NaN where it was not computed
+            out[name] = np.array([float(x) if x else np.nan for x in col], dtype=np.float64)
+            continue
         try:
             out[name] = np.array([int(x) for x in col], dtype=np.int64)
         except ValueError:

@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <bit>
+#include <cmath>
 
 #include "smarttaxi/agents/evaluate.hpp"
 #include "smarttaxi/error.hpp"
@@ -31,6 +32,10 @@ GreedyOptimalityTracker::GreedyOptimalityTracker(const TabularMdp& mdp, std::vec
   pi_.assign(mdp.num_states, 0);
   passes_.assign(static_cast<std::size_t>(mdp.num_states) * words_, 0);
   status_.assign(starts_.size(), kDirty);
+  ret_.assign(starts_.size(), 0.0);
+  seen_.assign(mdp.num_states, 0);
+  first_step_.assign(mdp.num_states, 0);
+  rewards_.reserve(static_cast<std::size_t>(std::max(0, max_steps)));
   paths_.resize(starts_.size());
   dirty_.reserve(starts_.size());
   touched_mark_.assign(mdp.num_states, 0);
@@ -69,16 +74,72 @@ void GreedyOptimalityTracker::roll_out(std::uint32_t i) {
   std::vector<std::uint32_t>& path = paths_[i];
   for (std::uint32_t s : path) passes_[static_cast<std::size_t>(s) * words_ + word] &= ~bit;
   path.clear();
-  // The rollout of is_exactly_optimal, recording the states it passes.
+  // The rollout of is_exactly_optimal (follow_policy), recording each state it acts in once. A
+  // state met again means the greedy path loops until the time limit: the start is short, and
+  // its return is the rest of the loop's rewards added in turn (with whole-number rewards, every
+  // partial sum is exact, so the loop's sum times its repeats is the same number).
   const std::uint32_t s0 = starts_[i];
-  const PolicyRollout r = follow_policy(*mdp_, pi_, s0, max_steps_, [&](std::uint32_t s) { path.push_back(s); });
+  if (++stamp_ == 0) {  // wrapped: no state may look seen by this rollout
+    std::fill(seen_.begin(), seen_.end(), 0);
+    stamp_ = 1;
+  }
+  rewards_.clear();
+  double ret = 0;
+  bool terminated = false;
+  std::uint32_t s = s0;
+  int steps = 0;
+  while (steps < max_steps_) {
+    if (seen_[s] == stamp_) {
+      const std::size_t from = first_step_[s];
+      const std::size_t cycle = rewards_.size() - from;
+      const auto left = static_cast<std::size_t>(max_steps_ - steps);
+      double sum = 0;
+      bool whole = true;
+      for (std::size_t k = from; k < rewards_.size(); ++k) {
+        sum += rewards_[k];
+        whole = whole && rewards_[k] == std::floor(rewards_[k]) && std::fabs(rewards_[k]) < 1e9;
+      }
+      if (whole) {
+        ret += static_cast<double>(left / cycle) * sum;
+        for (std::size_t k = 0; k < left % cycle; ++k) ret += rewards_[from + k];
+      } else {
+        for (std::size_t k = 0; k < left; ++k) ret += rewards_[from + k % cycle];
+      }
+      break;
+    }
+    seen_[s] = stamp_;
+    first_step_[s] = static_cast<std::uint32_t>(rewards_.size());
+    path.push_back(s);
+    const Outcome& o = mdp_->outcomes[mdp_->begin[static_cast<std::size_t>(s) * mdp_->num_actions + pi_[s]]];
+    rewards_.push_back(o.reward);
+    ret += o.reward;
+    ++steps;
+    if (o.terminated) {
+      terminated = true;
+      break;
+    }
+    s = o.next;
+  }
   for (std::uint32_t p : path) passes_[static_cast<std::size_t>(p) * words_ + word] |= bit;
-  status_[i] = r.terminated && r.ret == v_star_[s0] ? kOptimal : kShort;
+  status_[i] = terminated && ret == v_star_[s0] ? kOptimal : kShort;
+  ret_[i] = ret;
   if (status_[i] == kShort) ++short_;
   ++rollouts_;
 }
 
-bool GreedyOptimalityTracker::check(const QTable& q, const ActionMasks& exploit) {
+double GreedyOptimalityTracker::mean_return() const {
+  SMARTTAXI_CHECK(built_ && dirty_.empty());
+  // evaluate_deterministic's sum: the starts in state order, each weighted by its probability.
+  double sum = 0, w = 0;
+  for (std::size_t i = 0; i < starts_.size(); ++i) {
+    const double p = mdp_->initial[starts_[i]];
+    sum += p * ret_[i];
+    w += p;
+  }
+  return w > 0 ? sum / w : 0.0;
+}
+
+bool GreedyOptimalityTracker::check_impl(const QTable& q, const ActionMasks& exploit, bool all) {
   const std::uint32_t S = mdp_->num_states;
   SMARTTAXI_CHECK(q.num_states() == S && q.num_actions() == mdp_->num_actions && exploit.size() == S);
   if (!built_) {
@@ -99,14 +160,14 @@ bool GreedyOptimalityTracker::check(const QTable& q, const ActionMasks& exploit)
   for (std::uint32_t s : touched_) touched_mark_[s] = 0;
   touched_.clear();
   all_touched_ = false;
-  if (short_ > 0) return false;
+  if (short_ > 0 && !all) return false;
   while (!dirty_.empty()) {
     const std::uint32_t i = dirty_.back();
     dirty_.pop_back();
     roll_out(i);
-    if (short_ > 0) return false;
+    if (short_ > 0 && !all) return false;
   }
-  return true;
+  return short_ == 0;
 }
 
 }  // namespace smarttaxi

@@ -72,18 +72,23 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
 
   a = {};
   a.name = "sarsa";
+  a.reaches = "Taxi-v3: 29/30 seeds exactly optimal within its 1000 episodes, with shuffled starts (Gymnasium's reset: 8/30); rainy: 93% of the optimum";
   a.description = "SARSA, on-policy TD control (S&B 6.4); SARSA(lambda) with lambda > 0 (S&B 12.7)";
   a.params = params_with(td_param_list(), {param_field("lambda", "trace decay of SARSA(lambda), replacing traces; 0 = one-step", "0", "[0, 1)")});
   a.tune = [](Preset& p, bool stochastic) {
     // Greedy SARSA with optimistic initial values (S&B §2.6): Q0 = 20 is above every return,
     // so untried actions are tried systematically; α = 1 suits the deterministic table.
     // Stochastic envs: α 0.1, ε 0.1 decayed to a 0.001 floor, Q0 = 0.
+    // Deterministic table: shuffled starts (each start once per 300 episodes). With Gymnasium's
+    // reset only 8/30 seeds are exactly optimal within 1000 episodes (the last starts wait to be
+    // drawn); shuffled, 29/30 (`bench learning`, docs/agents.md).
     AgentConfig& ag = p.agent;
     ag.alpha = Schedule::constant(stochastic ? 0.1 : 1.0);
     ag.epsilon = stochastic ? Schedule::exponential(0.1, 0.999, 0.001) : Schedule::constant(0.0);
     ag.initial_q = stochastic ? 0.0 : 20.0;
     ag.gamma = 1.0;
     p.train.episodes = stochastic ? 20000 : 1000;
+    if (!stochastic) p.train.start_order = StartOrder::shuffled;
   };
   a.make = make_learner<SarsaAgent>;
   a.updates_visited_rows_only = true;
@@ -91,6 +96,7 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
 
   a = {};
   a.name = "expected-sarsa";
+  a.reaches = "Taxi-v3: 30/30 seeds exactly optimal within its 4000 episodes (median 2130); rainy: 97% of the optimum";
   a.description = "Expected SARSA: the target averages over the epsilon-greedy policy (S&B 6.6)";
   a.params = td_param_list();
   a.tune = [](Preset& p, bool stochastic) {
@@ -106,11 +112,15 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
 
   a = {};
   a.name = "q-learning";
+  a.reaches = "Taxi-v3: 30/30 seeds exactly optimal within its 10000 episodes (median 2036), with shuffled starts (Gymnasium's reset: 28/30); rainy: 97%";
   a.description = "Q-learning, off-policy TD control (S&B 6.5)";
   a.params = td_param_list();
   a.tune = [](Preset& p, bool stochastic) {
-    // The reference settings: α 0.1, γ 0.99, ε 0.1 (constant), Q0 = 0.
+    // The reference settings: α 0.1, γ 0.99, ε 0.1 (constant), Q0 = 0. Deterministic
+    // table: shuffled starts; with Gymnasium's reset 2 of 30 seeds still miss one start after
+    // 10000 episodes, shuffled all 30 get there by 2343 (`bench learning`).
     p.train.episodes = stochastic ? 20000 : 10000;
+    if (!stochastic) p.train.start_order = StartOrder::shuffled;
   };
   a.make = make_learner<QLearningAgent>;
   a.updates_visited_rows_only = true;
@@ -118,6 +128,7 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
 
   a = {};
   a.name = "double-q";
+  a.reaches = "Taxi-v3: 30/30 seeds exactly optimal within its 10000 episodes (median 848)";
   a.description = "Double Q-learning: two tables, each bootstraps from the other (S&B 6.7)";
   a.params = td_param_list();
   a.tune = [](Preset& p, bool stochastic) {
@@ -141,6 +152,7 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
 
   a = {};
   a.name = "dyna-q";
+  a.reaches = "Taxi-v3: 30/30 seeds exactly optimal within its 500 episodes (median 52); rainy: >= 99% of the optimum on 30/30 (v3), 27/30 (v4)";
   a.description = "Dyna-Q / Dyna-Q+: Q-learning plus planning updates from a learnt model (S&B 8.2-8.3)";
   a.params = params_with(model_param_list(), {param_field("kappa", "Dyna-Q+ exploration bonus kappa*sqrt(tau) in planning; 0 = Dyna-Q", "0",
                                     "[0, 10^6]")});
@@ -164,6 +176,7 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
 
   a = {};
   a.name = "prioritized-sweeping";
+  a.reaches = "Taxi-v3: 30/30 seeds exactly optimal within its 500 episodes (median 31); rainy: 94-95% of the optimum";
   a.description = "prioritized sweeping: planning updates ordered by priority (S&B 8.4)";
   a.params = params_with(model_param_list(),
                   {param_field("priority_threshold", "minimum priority for a pair to enter the queue", "1e-9", "[0, 10^6]")});
@@ -180,6 +193,7 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
 
   a = {};
   a.name = "random";
+  a.reaches = "never optimal (a baseline)";
   a.description = "uniform over the explore mask, never learns (a baseline)";
   a.params = {param_field("explore", "actions drawn", "all", "all, gym, study")};
   a.tune = [](Preset& p, bool) {
@@ -313,6 +327,7 @@ std::string algorithm_help(AlgoKind kind) {
   for (const AlgorithmInfo& a : registry_table()) {
     if (a.kind != kind) continue;
     s += fmt::format("  {:<{}}  {}\n", a.name, w, a.description);
+    if (!a.reaches.empty()) s += fmt::format("  {:<{}}  tuned: {}\n", "", w, a.reaches);
   }
   return s;
 }

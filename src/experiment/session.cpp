@@ -138,6 +138,10 @@ struct TrainingSession::Impl {
   std::int64_t first_optimal = -1;
   std::int64_t steps_to_optimal = -1;
   std::unique_ptr<GreedyOptimalityTracker> tracker;
+  // The exact learning curve (track_exact_curve): at each check until the first optimum, then
+  // every `exact_every` episodes (on stochastic envs always every `exact_every`; 0 = never).
+  bool exact_curve = false;
+  std::int64_t exact_every = 0;
   bool rows_only = false;  // the algorithm's updates change the visited rows only
   // Timing the caller's callbacks (which train_seconds leaves out) on a sample of the episodes:
   // reading the clock costs about as much as a short episode's training here (30-100 ns on a
@@ -177,6 +181,13 @@ void TrainingSession::track_first_optimal(int every) {
   }
   // Rows updated while it was off went untold: the next check starts from scratch.
   if (im.tracker) im.tracker->reset();
+}
+
+void TrainingSession::track_exact_curve() {
+  Impl& im = *impl_;
+  const std::int64_t n = config_.train.episodes;
+  im.exact_curve = true;
+  im.exact_every = !config_.stochastic() ? (n + 999) / 1000 : num_states() <= 500 ? (n + 19) / 20 : 0;
 }
 
 std::int64_t TrainingSession::first_optimal_episode() const { return impl_->first_optimal; }
@@ -243,12 +254,30 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
           m.cost = im.meter.episode().cost;
           m.weather = metered.start_weather();
           im.stats.add(rec);
+          m.greedy_exact = std::numeric_limits<double>::quiet_NaN();
           if (im.check_every > 0 && im.first_optimal < 0 && (rec.episode + 1) % im.check_every == 0) [[unlikely]] {
+            // Until the first optimum: every start whose greedy path changed is rolled out again,
+            // which gives the exact mean return too.
             const auto c0 = Clock::now();
             if (!im.rows_only) im.tracker->touch_all();
-            if (im.tracker->check(im.agent->q(), im.agent->exploit_masks())) {
+            const bool optimal = im.exact_curve ? im.tracker->check_all(im.agent->q(), im.agent->exploit_masks())
+                                                : im.tracker->check(im.agent->q(), im.agent->exploit_masks());
+            if (optimal) {
               im.first_optimal = rec.episode;
               im.steps_to_optimal = im.stats.steps();
+            }
+            if (im.exact_curve) m.greedy_exact = im.tracker->mean_return();
+            excluded += Clock::now() - c0;
+          } else if (im.exact_every > 0 && (rec.episode + 1) % im.exact_every == 0 &&
+                     (im.check_every == 0 || im.first_optimal >= 0)) [[unlikely]] {
+            const auto c0 = Clock::now();
+            if (im.tracker) {
+              // After the first optimum the rows are no longer reported: all may have changed.
+              im.tracker->touch_all();
+              im.tracker->check_all(im.agent->q(), im.agent->exploit_masks());
+              m.greedy_exact = im.tracker->mean_return();
+            } else {
+              m.greedy_exact = assess_policy(config_, mdp(), im.agent->greedy(), 0).exact_return;
             }
             excluded += Clock::now() - c0;
           }

@@ -86,6 +86,17 @@ BatchResult from_json(const std::string& text) {
 
 BatchResult batch_result_from_summary(const std::string& summary_json) { return from_json(summary_json); }
 
+ReturnCurve::ReturnCurve(std::int64_t episodes)
+    : bin(std::max<std::int64_t>(1, (episodes + kMaxPoints - 1) / kMaxPoints)) {}
+
+ReturnCurve stored_curve(Store& store, const RunRecord& run) {
+  const std::vector<EpisodeRow> rows = store.episodes(run.id);
+  ReturnCurve curve(static_cast<std::int64_t>(rows.size()));
+  for (const EpisodeRow& e : rows) curve.add(e.ret);
+  curve.finish();
+  return curve;
+}
+
 BatchInterrupted::BatchInterrupted(std::size_t finished, std::size_t total)
     : Error(fmt::format("interrupted: {} of {} runs finished", finished, total)), finished_(finished), total_(total) {}
 
@@ -112,13 +123,12 @@ BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
   try {
     TrainingSession s(c);
     s.track_first_optimal(std::max(1, o.optimal_check_every));
-    std::vector<double> returns;
-    if (o.keep_returns) returns.reserve(static_cast<std::size_t>(c.train.episodes));
+    ReturnCurve curve(c.train.episodes);
     // The store's rows, as the episodes end (the session keeps no history), in the store's
     // compact form (about 20 bytes an episode).
     StoreRows rows;
     s.run_while(c.train.episodes, [&](const EpisodeMetrics& m) {
-      if (o.keep_returns) returns.push_back(m.rec.ret);
+      if (o.keep_returns) curve.add(m.rec.ret);
       if (store) {
         rows.add(episode_row(m));
         for (const TripRecord& t : s.meter().episode_trips()) rows.add(trip_row(t));
@@ -135,7 +145,8 @@ BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
       store->finish_run(id, "finished", summary.train_seconds, summary_json(c, meta, summary), rows);
     }
     BatchResult r = from_summary(summary);
-    r.returns = std::move(returns);
+    curve.finish();
+    r.curve = std::move(curve);
     return r;
   } catch (...) {
     // An error (a full disk, ...) before the run finished: marked failed if the store can still
@@ -193,9 +204,7 @@ std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const Batc
     for (std::size_t i = 0; i < runs.size(); ++i) {
       if (auto rec = finished_in_store(*store, runs[i])) {
         results[i] = from_json(rec->summary_json);
-        if (o.keep_returns) {
-          for (const EpisodeRow& e : store->episodes(rec->id)) results[i].returns.push_back(e.ret);
-        }
+        if (o.keep_returns) results[i].curve = stored_curve(*store, *rec);
       }
     }
   }

@@ -9,6 +9,7 @@
 #include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <limits>
 #include <cstring>
 #include <fstream>
 
@@ -130,14 +131,15 @@ std::string summary_json(const RunConfig& c, const RunMeta& meta, const RunSumma
 }
 
 std::string_view metrics_csv_header() {
-  return "episode,return,steps,penalties,success,truncated,epsilon,alpha,fare,income,weather,start\n";
+  return "episode,return,steps,penalties,success,truncated,epsilon,alpha,fare,income,weather,start,greedy_exact\n";
 }
 
 void MetricsRowWriter::append(std::string& out, const EpisodeMetrics& m) {
-  // The row "{},{},{},{},{:d},{:d},{},{},{},{},{},{}" of the episode, number_repr(return),
+  // The row "{},{},{},{},{:d},{:d},{},{},{},{},{},{},{}" of the episode, number_repr(return),
   // steps, penalties, success, truncated, python_float_repr(ε), python_float_repr(α), the fare
   // and the income in dollars, the weather's name (empty without weather) and the start,
-  // written into a buffer on the stack (each field is at most 32 characters).
+  // and the greedy policy's exact mean return (empty if not computed), written into a buffer on
+  // the stack (each field is at most 32 characters).
   const EpisodeRecord& r = m.rec;
   char buf[512];
   char* p = buf;
@@ -176,6 +178,12 @@ void MetricsRowWriter::append(std::string& out, const EpisodeMetrics& m) {
   *p++ = ',';
   text(m.weather >= 0 ? weather_name(weather_from_index(m.weather)) : "");
   p = write_uint(p, r.start);
+  *p++ = ',';
+  // The exact learning curve: empty where the session did not compute it.
+  if (!std::isnan(m.greedy_exact)) [[unlikely]] {
+    const std::string g = number_repr(m.greedy_exact);
+    p = std::copy(g.begin(), g.end(), p);
+  }
   *p++ = '\n';
   out.append(buf, p);
 }
@@ -266,7 +274,7 @@ class CsvReader {
 void for_each_metrics_row(const std::filesystem::path& path, const std::function<void(const MetricsRow&)>& f) {
   CsvReader in(path, metrics_csv_header());
   MetricsRow m;
-  while (in.next(12)) {
+  while (in.next(13)) {
     m.episode = in.integer(0);
     m.ret = in.real(1);
     m.steps = in.integer(2);
@@ -279,6 +287,7 @@ void for_each_metrics_row(const std::filesystem::path& path, const std::function
     m.income = in.cents(9);
     m.weather.assign(in.field(10));
     m.start = in.integer(11);
+    m.greedy_exact = in.field(12).empty() ? std::numeric_limits<double>::quiet_NaN() : in.real(12);
     f(m);
   }
 }
@@ -392,7 +401,8 @@ std::string policy_csv(const Policy& policy) {
   return fmt::to_string(out);
 }
 
-void write_run_plots(const std::filesystem::path& dir, const std::string& title, const std::filesystem::path& metrics) {
+void write_run_plots(const std::filesystem::path& dir, const std::string& title, const std::filesystem::path& metrics,
+                     double optimum) {
   // Two passes over the log, memory bounded: the count, then the points. A run of more than
   // kMaxPoints episodes is drawn at every k-th episode (the moving averages over all of them).
   constexpr std::size_t kMaxPoints = 20000;
@@ -401,7 +411,7 @@ void write_run_plots(const std::filesystem::path& dir, const std::string& title,
   if (n == 0) return;
   const std::size_t window = std::max<std::size_t>(10, n / 50);
   const std::size_t every = (n + kMaxPoints - 1) / kMaxPoints;
-  std::vector<double> x, ret, steps, cumulative, ma_ret, ma_steps, ma_income;
+  std::vector<double> x, ret, steps, cumulative, ma_ret, ma_steps, ma_income, exact_x, exact;
   struct Moving {  // moving_average, one value at a time (the same additions in the same order)
     std::vector<double> ring;
     double sum = 0;
@@ -416,7 +426,13 @@ void write_run_plots(const std::filesystem::path& dir, const std::string& title,
   Moving mr{std::vector<double>(window)}, ms{std::vector<double>(window)}, mi{std::vector<double>(window)};
   double cum = 0;
   std::size_t i = 0;
+  std::size_t exact_at = 0;  // the episode after the last exact point kept (at most one in `every`)
   for_each_metrics_row(metrics, [&](const MetricsRow& m) {
+    if (!std::isnan(m.greedy_exact) && (exact.empty() || i >= exact_at)) {
+      exact_x.push_back(static_cast<double>(m.episode + 1));
+      exact.push_back(m.greedy_exact);
+      exact_at = i + every;
+    }
     const double inc = dollars(m.income);
     cum += inc;
     const double a = mr.add(i, m.ret), b = ms.add(i, static_cast<double>(m.steps)), c = mi.add(i, inc);
@@ -438,6 +454,13 @@ void write_run_plots(const std::filesystem::path& dir, const std::string& title,
     p.ylabel = "return (sum of rewards)";
     p.series.push_back({"return of each episode", x, ret, {}, {}, true});
     p.series.push_back({fmt::format("moving average ({} episodes)", window), x, ma_ret, {}, {}, false});
+    if (!exact.empty()) {
+      p.series.push_back({"greedy policy, exact (all starts)", exact_x, exact, {}, {}, false});
+    }
+    if (!std::isnan(optimum)) {
+      p.series.push_back({fmt::format("optimum {:.4f} (value iteration)", optimum), {x.front(), x.back()},
+                          {optimum, optimum}, {}, {}, false});
+    }
     draw_line_plot(p, dir / "learning_curve.png");
   }
   {
@@ -785,7 +808,7 @@ void write_run_outputs(const std::filesystem::path& dir, const TrainingSession& 
   write_file_atomic(dir / "q_table.csv", q_table_csv(session));
   write_file_atomic(dir / "q_table.bin", encode_qtable_binary(c.env_id(), q.num_states(), q.num_actions(), q.values()));
   write_file_atomic(dir / "policy.csv", policy_csv(session.greedy()));
-  if (plots) write_run_plots(dir, fmt::format("{} on {}", c.agent.algo, c.env_id()), writer.metrics_path());
+  if (plots) write_run_plots(dir, fmt::format("{} on {}", c.agent.algo, c.env_id()), writer.metrics_path(), summary.exact.optimum);
   // Last: its presence marks a complete run folder.
   write_file_atomic(dir / "summary.json", summary_json(c, meta, summary));
 }

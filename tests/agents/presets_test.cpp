@@ -23,5 +23,22 @@ TEST(Presets, DoubleQReachesTheOptimumWithinItsBudget) {
   EXPECT_TRUE(ev.optimal()) << ev.num_optimal << "/300 starts, mean " << ev.mean_return;
 }
 
+// The presets that need them train with shuffled starts on the deterministic table only (the
+// weather env cannot shuffle its starts; the noisy presets are judged on Gymnasium's reset), and
+// say what they reach in the registry's help.
+TEST(Presets, SarsaAndQLearningShuffleTheirStartsOnTheDeterministicTableOnly) {
+  for (const char* a : {"sarsa", "q-learning"}) {
+    EXPECT_EQ(tuned_preset(a, false).train.start_order, StartOrder::shuffled) << a;
+    EXPECT_EQ(tuned_preset(a, true).train.start_order, StartOrder::env) << a;
+  }
+  for (const char* a : {"expected-sarsa", "double-q", "dyna-q", "prioritized-sweeping"}) {
+    EXPECT_EQ(tuned_preset(a, false).train.start_order, StartOrder::env) << a;
+  }
+  const std::string help = algorithm_help(AlgoKind::learning);
+  EXPECT_NE(help.find("tuned: Taxi-v3: 29/30 seeds exactly optimal within its 1000 episodes, with shuffled starts"),
+            std::string::npos)
+      << help;
+}
+
 }  // namespace
 }  // namespace smarttaxi

@@ -226,8 +226,13 @@ TEST_F(RealUseTest, AStoreRecordIsFinishedOnlyWithItsSummaryAndAResumeCompletesI
   EXPECT_NE(again.out.find("its record in"), std::string::npos) << again.out;
   EXPECT_EQ(s.find_run(all[0].name)->status, "finished");
   EXPECT_EQ(s.episodes(all[0].id).size(), 30U);
-  // Once complete, --resume says it has finished.
-  expect_one_line_error(run("train --resume " + q(dir) + " --db " + db() + " -q --no-plots"), "already finished");
+  // Once complete, --resume says it has finished, and succeeds (the README's `train --resume
+  // runs/dyna`, run in order after the run that made runs/dyna): nothing is written.
+  const std::string before = read_file(dir / "summary.json");
+  const CliResult done = run("train --resume " + q(dir) + " --db " + db() + " -q --no-plots");
+  EXPECT_EQ(done.status, 0) << done.err;
+  EXPECT_NE(done.out.find("already finished: nothing to resume"), std::string::npos) << done.out;
+  EXPECT_EQ(read_file(dir / "summary.json"), before);
 }
 
 // ---- the store
@@ -543,6 +548,96 @@ TEST(RealUseRollout, ARolloutAnswersEachLineBeforeTheNextIsWritten) {
   waitpid(pid, &st, 0);
   close(from_child[0]);
   EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0);
+}
+
+// ---- first runs that show what the presets promise, and reports that draw what batches draw
+
+// Lines of a text (without their newlines).
+std::vector<std::string> lines_of(const std::string& text) {
+  std::vector<std::string> out;
+  std::size_t at = 0;
+  while (at < text.size()) {
+    const std::size_t nl = text.find('\n', at);
+    out.push_back(text.substr(at, nl == std::string::npos ? std::string::npos : nl - at));
+    at = nl == std::string::npos ? text.size() : nl + 1;
+  }
+  return out;
+}
+
+// `make run`'s main job (scripts/run-main-job.sh: a plain `train`) ends exactly optimal; it
+// ended at 296 of 300 starts with Gymnasium's reset for the tuned SARSA's 1000 episodes.
+TEST_F(RealUseTest, TheMainJobOfMakeRunEndsExactlyOptimal) {
+  const CliResult r = run("train --no-plots -q --no-db --out " + q(root_ / "main"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("(300 of 300 starts optimal: exactly optimal)"), std::string::npos) << r.out;
+  EXPECT_NE(read_file(root_ / "main" / "config.toml").find("start_order = \"shuffled\""), std::string::npos);
+}
+
+// --episodes below a preset's budget is said in one line (compare and sweep); at the budget, nothing.
+TEST_F(RealUseTest, AnEpisodesBelowAPresetsBudgetPrintsOneNoteLine) {
+  const CliResult c = run("compare --algos q-learning,dyna-q --seeds 1 --episodes 20 --no-db --no-plots -q --out " +
+                          q(root_ / "c1"));
+  ASSERT_EQ(c.status, 0) << c.err;
+  const std::vector<std::string> notes = lines_of(c.err);
+  ASSERT_EQ(notes.size(), 1U) << c.err;
+  EXPECT_NE(notes[0].find("note: 20 episodes is below the budget of the tuned presets of q-learning (10000), dyna-q (500)"),
+            std::string::npos)
+      << c.err;
+  const CliResult at = run("compare --algos dyna-q --seeds 1 --episodes 500 --no-db --no-plots -q --out " + q(root_ / "c2"));
+  ASSERT_EQ(at.status, 0) << at.err;
+  EXPECT_EQ(at.err, "");
+  const CliResult sw = run("sweep --algo dyna-q --alpha 0.5,1 --seeds 1 --episodes 20 --no-db --no-plots -q --out " +
+                           q(root_ / "s1"));
+  ASSERT_EQ(sw.status, 0) << sw.err;
+  ASSERT_EQ(lines_of(sw.err).size(), 1U) << sw.err;
+  EXPECT_NE(sw.err.find("below the budget of the tuned preset of dyna-q (500): its results"), std::string::npos) << sw.err;
+}
+
+// report --group of a sweep writes what the sweep wrote (results.csv with a column per swept
+// parameter, points.csv ranked, heatmap.png) and the best points' learning curves; before, it drew
+// nothing above 12 points and its results.csv had the label string only.
+TEST_F(RealUseTest, AReportOfASweepGroupDrawsAndWritesWhatTheSweepDid) {
+  const fs::path sweep = root_ / "sweep";
+  const CliResult s = run("sweep --algo sarsa --alpha 0.25,0.5,0.75,1 --gamma 0.9,0.95,0.99,1 --seeds 2 --episodes 40 "
+                          "--jobs 1 -q --name sw --db " + db() + " --out " + q(sweep));
+  ASSERT_EQ(s.status, 0) << s.err;
+  const fs::path rep = root_ / "report";
+  const CliResult r = run("report --group sw --db " + db() + " --out " + q(rep));
+  ASSERT_EQ(r.status, 0) << r.err;
+  for (const char* f : {"results.csv", "points.csv", "heatmap.png", "learning_curves.png"}) {
+    EXPECT_TRUE(fs::exists(rep / f)) << f << "\n" << r.out;
+  }
+  EXPECT_NE(r.out.find("best 10 of 16 points"), std::string::npos) << r.out;
+  // The same rows, the swept values as numbers in their own columns.
+  const std::string results = read_file(rep / "results.csv");
+  EXPECT_EQ(results, read_file(sweep / "results.csv"));
+  EXPECT_EQ(results.rfind("name,label,algo,env,env_seed,agent_seed,alpha,gamma,exact_return", 0), 0U) << results;
+  EXPECT_NE(results.find(",\"alpha=0.75 gamma=0.95\",sarsa,taxi-v3,1,1,0.75,0.95,"), std::string::npos) << results;
+  EXPECT_EQ(read_file(rep / "points.csv"), read_file(sweep / "points.csv"));
+}
+
+// metrics.csv's greedy_exact: the greedy policy's exact mean return after each episode until the
+// first optimum (the row of first_optimal_episode holds the optimum), and the last row's value is
+// the summary's exact evaluation.
+TEST_F(RealUseTest, MetricsHoldTheGreedyPolicysExactReturnAfterEachEpisode) {
+  const fs::path dir = root_ / "dyna";
+  ASSERT_EQ(run("train --algo dyna-q --planning-steps 20 --episodes 300 --seed 7 --no-plots -q --no-db --out " + q(dir)).status, 0);
+  const nlohmann::json sum = nlohmann::json::parse(read_file(dir / "summary.json"));
+  const std::int64_t first = sum["first_optimal_episode"].get<std::int64_t>();
+  ASSERT_GE(first, 0);
+  const std::vector<std::string> rows = lines_of(read_file(dir / "metrics.csv"));
+  ASSERT_EQ(rows.size(), 301U);
+  EXPECT_EQ(rows[0], "episode,return,steps,penalties,success,truncated,epsilon,alpha,fare,income,weather,start,greedy_exact");
+  auto exact_of = [](const std::string& row) { return row.substr(row.rfind(',') + 1); };
+  const double optimum = sum["exact_evaluation"]["optimal_mean_return"].get<double>();
+  for (std::int64_t e = 0; e <= first; ++e) {
+    const std::string v = exact_of(rows[static_cast<std::size_t>(e) + 1]);
+    ASSERT_FALSE(v.empty()) << "episode " << e;
+    if (e < first) EXPECT_LT(std::stod(v), optimum - 1e-9) << "episode " << e;
+  }
+  // (the optimum as value iteration's mean; the same sum over the starts, up to its last bits)
+  EXPECT_DOUBLE_EQ(std::stod(exact_of(rows[static_cast<std::size_t>(first) + 1])), optimum);
+  EXPECT_EQ(std::stod(exact_of(rows.back())), sum["exact_evaluation"]["greedy_mean_return"].get<double>());
 }
 
 // ---- the smaller ones

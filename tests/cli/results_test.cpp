@@ -237,7 +237,10 @@ void expect_plot(const fs::path& png, int w, int h, int series) {
 TEST_F(ResultsCliTest, TrainReportAndPlayDrawTheirPictures) {
   const CliResult t = run("train --algo q-learning --episodes 3000 --seed 1 --out " + in_dir("run") + " --no-db -q");
   ASSERT_EQ(t.status, 0) << t.err;
-  for (const char* f : {"learning_curve.png", "steps.png", "income.png"}) expect_plot(dir_ / "run" / f, 1000, 600, 2);
+  for (const char* f : {"steps.png", "income.png"}) expect_plot(dir_ / "run" / f, 1000, 600, 2);
+  // The learning curve's key has four entries (returns, their moving average, the exact curve, the
+  // optimum) in two rows: the picture is one row (18 px) taller.
+  expect_plot(dir_ / "run" / "learning_curve.png", 1000, 618, 2);
   const CliResult rep = run("report " + in_dir("run") + " --out " + in_dir("rep"));
   ASSERT_EQ(rep.status, 0) << rep.err;
   expect_plot(dir_ / "rep" / "learning_curves.png", 1000, 600, 1);

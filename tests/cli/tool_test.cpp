@@ -67,7 +67,7 @@ class ToolTest : public ::testing::Test {
     std::string templ = std::string(tmp && *tmp ? tmp : "/tmp") + "/smarttaxi-tool-test-XXXXXX";
     ASSERT_NE(mkdtemp(templ.data()), nullptr);
     root_ = new fs::path(templ);
-    const CliResult r = run_cli("train --episodes 50 --seed 3 --no-plots -q --out '" + run_dir().string() + "' --db '" +
+    const CliResult r = run_cli("train --episodes 50 --seed 3 --start-order env --no-plots -q --out '" + run_dir().string() + "' --db '" +
                                     db().string() + "'",
                                 *root_);
     ASSERT_EQ(r.status, 0) << r.err;
@@ -156,15 +156,19 @@ TEST_F(ToolTest, SummaryHasNoNetIncomePerTripWithoutTrips) {
   EXPECT_NE(r.out.find("- per trip"), std::string::npos) << r.out;
 }
 
-// metrics.csv's last column, `start`, as integers (the header checked).
+// metrics.csv's column `start` (the next to last, before greedy_exact), as integers (the header checked).
 std::vector<std::uint32_t> metrics_starts(const fs::path& metrics) {
   std::ifstream csv(metrics);
   std::string line;
   std::getline(csv, line);
   const std::vector<std::string_view> head = split_csv_line(line);
-  EXPECT_EQ(head.back(), "start");
+  EXPECT_EQ(head[head.size() - 2], "start");
+  EXPECT_EQ(head.back(), "greedy_exact");
   std::vector<std::uint32_t> out;
-  while (std::getline(csv, line)) out.push_back(static_cast<std::uint32_t>(std::stoul(std::string(split_csv_line(line).back()))));
+  while (std::getline(csv, line)) {
+    const std::vector<std::string_view> row = split_csv_line(line);
+    out.push_back(static_cast<std::uint32_t>(std::stoul(std::string(row[row.size() - 2]))));
+  }
   return out;
 }
 

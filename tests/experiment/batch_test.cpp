@@ -48,12 +48,12 @@ TEST(Batch, ResultsDoNotDependOnTheNumberOfWorkers) {
   ASSERT_EQ(a.size(), runs.size());
   for (std::size_t i = 0; i < runs.size(); ++i) {
     EXPECT_TRUE(a[i].done && b[i].done);
-    EXPECT_EQ(a[i].returns, b[i].returns) << runs[i].name;
+    EXPECT_EQ(a[i].curve.means, b[i].curve.means) << runs[i].name;
     EXPECT_EQ(a[i].exact_return, b[i].exact_return) << runs[i].name;
     EXPECT_EQ(a[i].first_optimal_episode, b[i].first_optimal_episode) << runs[i].name;
   }
   // Different seeds give different runs (the test would pass trivially otherwise).
-  EXPECT_NE(a[0].returns, a[1].returns);
+  EXPECT_NE(a[0].curve.means, a[1].curve.means);
 }
 
 // An empty temporary folder for a store, unique to this process.
@@ -80,7 +80,8 @@ TEST(Batch, AStoredRunOfTheSameNameButAnotherConfigIsRefusedNotReused) {
     const BatchOptions o = store_options(1);
     const auto first = run_batch(runs, o, &store);
     auto changed = runs;
-    changed[1].config.train.start_order = StartOrder::shuffled;
+    changed[1].config.train.start_order =
+        runs[1].config.train.start_order == StartOrder::shuffled ? StartOrder::env : StartOrder::shuffled;
     try {
       (void)run_batch(changed, o, &store);
       ADD_FAILURE() << "a run of another config was taken from the store";
@@ -189,6 +190,29 @@ TEST(BatchResultFromSummary, ReadsTheFieldsAndRefusesAFloatWhereAWholeNumberIs) 
       EXPECT_STREQ(e.what(), "a run summary's field 'total_steps' is not a whole number");
     }
   }
+}
+
+
+// A learning curve keeps at most kMaxPoints points whatever the episodes: up to that many each
+// point is one episode's return; beyond, the mean of `bin` consecutive ones (the last bin shorter).
+TEST(Batch, TheLearningCurveIsBoundedAndItsPointsAreTheMeansOfTheirEpisodes) {
+  ReturnCurve small(2000);
+  for (int e = 0; e < 2000; ++e) small.add(static_cast<double>(e % 7));
+  small.finish();
+  ASSERT_EQ(small.bin, 1);
+  ASSERT_EQ(small.means.size(), 2000U);
+  EXPECT_EQ(small.means[9], 2.0);
+
+  const std::int64_t n = 1'000'001;  // bin ceil(n / 2000) = 501; 1997 points, the last of 5 episodes
+  ReturnCurve big(n);
+  for (std::int64_t e = 0; e < n; ++e) big.add(static_cast<double>(e));
+  big.finish();
+  EXPECT_EQ(big.bin, 501);
+  ASSERT_EQ(big.means.size(), 1997U);
+  EXPECT_LE(static_cast<std::int64_t>(big.means.size()), ReturnCurve::kMaxPoints);
+  EXPECT_DOUBLE_EQ(big.means[0], 250.0);                        // mean of 0..500
+  EXPECT_DOUBLE_EQ(big.means[1], 501.0 + 250.0);                // mean of 501..1001
+  EXPECT_DOUBLE_EQ(big.means.back(), (999'996.0 + 1'000'000.0) / 2);  // 999996..1000000
 }
 
 }  // namespace

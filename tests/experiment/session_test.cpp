@@ -4,10 +4,13 @@
 #include <gtest/gtest.h>
 #include <zlib.h>
 
+#include <cmath>
 #include <string>
 #include <vector>
 
+#include "smarttaxi/agents/evaluate.hpp"
 #include "smarttaxi/agents/presets.hpp"
+#include "smarttaxi/assess.hpp"
 #include "smarttaxi/binfile.hpp"
 #include "smarttaxi/error.hpp"
 
@@ -147,6 +150,55 @@ TEST(Session, FirstOptimalEpisodeSurvivesAResume) {
   untracked.run(c.train.episodes);
   EXPECT_EQ(untracked.first_optimal_episode(), -1);
   EXPECT_EQ(untracked.steps_to_optimal(), -1);
+}
+
+// The exact learning curve (EpisodeMetrics::greedy_exact): where the session gives a value it is
+// the greedy policy's exact mean return after that episode, as a full evaluation of the policy
+// computes it independently of the incremental tracker (evaluate_deterministic); on the
+// deterministic table after every episode until the first optimum, then every ceil(n/1000)-th.
+TEST(Session, TheExactLearningCurveIsTheGreedyPolicysExactReturnAfterTheEpisode) {
+  for (const std::string a : {"q-learning", "dyna-q"}) {
+    RunConfig c = config_for(a);
+    if (a == "dyna-q") c.agent.planning_steps = 5;
+    c.train.episodes = 4000;  // K = 4
+    TrainingSession s(c);
+    s.track_first_optimal(1);
+    s.track_exact_curve();
+    const Optimum& opt = optimum_for(c, s.mdp());
+    std::int64_t before = 0, after = 0;
+    s.run(c.train.episodes, [&](const EpisodeMetrics& m) {
+      const std::int64_t e = m.rec.episode;
+      const bool searching = s.first_optimal_episode() < 0 || e <= s.first_optimal_episode();
+      const bool expected = searching || (e + 1) % 4 == 0;
+      ASSERT_EQ(!std::isnan(m.greedy_exact), expected) << a << " episode " << e;
+      if (!expected) return;
+      const GreedyEvaluation ev = evaluate_deterministic(s.mdp(), s.greedy(), opt.v, c.taxi.max_episode_steps);
+      ASSERT_EQ(m.greedy_exact, ev.mean_return) << a << " episode " << e;
+      ++(searching ? before : after);
+    });
+    ASSERT_GE(s.first_optimal_episode(), 0) << a;
+    EXPECT_EQ(before, s.first_optimal_episode() + 1) << a;
+    EXPECT_GT(after, 0) << a;  // it went on after the first optimum
+  }
+  // Rainy: the exact expected return every ceil(n/20) episodes; the weather env: never.
+  RunConfig rainy = config_for("q-learning", EnvKind::taxi, true);
+  rainy.train.episodes = 200;
+  TrainingSession r(rainy);
+  r.track_first_optimal(1);
+  r.track_exact_curve();
+  int values = 0;
+  r.run(rainy.train.episodes, [&](const EpisodeMetrics& m) {
+    ASSERT_EQ(!std::isnan(m.greedy_exact), (m.rec.episode + 1) % 10 == 0) << m.rec.episode;
+    if (std::isnan(m.greedy_exact)) return;
+    EXPECT_EQ(m.greedy_exact, assess_policy(rainy, r.mdp(), r.greedy(), 0).exact_return);
+    ++values;
+  });
+  EXPECT_EQ(values, 20);
+  RunConfig w = config_for("sarsa", EnvKind::weather);
+  TrainingSession ws(w);
+  ws.track_first_optimal(1);
+  ws.track_exact_curve();
+  ws.run(w.train.episodes, [&](const EpisodeMetrics& m) { EXPECT_TRUE(std::isnan(m.greedy_exact)); });
 }
 
 TEST(Session, ResumeIsBitIdenticalOnStochasticEnvs) {

@@ -86,14 +86,16 @@ Hashes train_and_hash(const RunConfig& c) {
 
 // clang-format off
 const Golden kGolden[] = {
-    {"sarsa v3", "sarsa", "v3", 300, "f929eb9a3034dfdd7f4aa1b1421be86be27d902467c5822f247034afaddb1678", "c450eb7a044457835ab4a9ae343ec3f1e43167e6c49b6afc0e48957b8a77ba93"},
+    // sarsa and q-learning on the deterministic tables: the tuned presets train with shuffled starts
+    // since 2026-12-23 (issue 18: each preset's own budget reaches the optimum on >= 29/30 seeds).
+    {"sarsa v3", "sarsa", "v3", 300, "745020af35c584b99900c7bcb32d5324d9c1c55b68477f5775e5b56233fc9b1f", "963a7be107e1b9d87a6931d5e4378743fe6a2b198b2a73b85cbb1505495d6ec7"},
     {"expected-sarsa v3", "expected-sarsa", "v3", 300, "bd0835ae535cd33525e0db8f3a16b05bd416c5dce645487ceee201723f455440", "699ce9f4115d4468b57a2c7c822c1263378cff04a2386bf44d53e4cc3e20aead"},
-    {"q-learning v3", "q-learning", "v3", 300, "56a145ac19654a9d7d6326dd4579fc75ee30efd044bc77c567ef57f2787fbe7a", "ac7b6ebeab3f0adbfe9e79f089ad26591192d47939ea2c8cc54755b8c57509e9"},
+    {"q-learning v3", "q-learning", "v3", 300, "27c080c79cfaf00abe5e9876f2e605359f9a7d7a5b4e841c1387bbf3af6ba4b1", "55093fc069d9c41411f6cb29e2b2e1f9d72bfad74b9f30a60b53408dd9437ae4"},
     {"double-q v3", "double-q", "v3", 300, "0bc55a982b0b027268e64d2658dab9369a69928a6e6d0101571ceca3f91f2755", "f5bc8adbeb0f045be5a3edd1296793ace49bea23bf3ca8086a208ec9cf5f9f39"},
     {"dyna-q v3", "dyna-q", "v3", 200, "0928db57ed407e67b39ebd6589de3fabe551b0d46c27e364bbc64ffe8ce4c996", "bc1eaaa71023952bd7ed9171ad59cb17b540f0658777cd6ffa970d36e3c9e0cc"},
     {"prioritized-sweeping v3", "prioritized-sweeping", "v3", 200, "e0aa5e9a2415a4422ca2bc3657ee675af1baf771a1cc9a6bea3fc2d40bab87b2", "36e56b8a1bec08c3505b4a2925e7a2b060b66b1dfb4eb9a2e9513c2332bed140"},
     {"random v3", "random", "v3", 100, "151ff79f29e96d211576b9a2e3e78f518b26109916616945d50cdee82dd2ba8b", "2a1abeb5dd389ca0449defa8b75701f44c0d2b1cbec6f1280a3c8d7750788fa2"},
-    {"sarsa v4", "sarsa", "v4", 300, "f929eb9a3034dfdd7f4aa1b1421be86be27d902467c5822f247034afaddb1678", "c450eb7a044457835ab4a9ae343ec3f1e43167e6c49b6afc0e48957b8a77ba93"},
+    {"sarsa v4", "sarsa", "v4", 300, "745020af35c584b99900c7bcb32d5324d9c1c55b68477f5775e5b56233fc9b1f", "963a7be107e1b9d87a6931d5e4378743fe6a2b198b2a73b85cbb1505495d6ec7"},
     {"q-learning v3 rainy", "q-learning", "v3-rainy", 300, "6f30ad58177defdc5e745e91337b64c1551b12394de927093c32ad633273129d", "be45c3117538ce1945bcef508d26b94a3d751240ba459c8e551ab7fa8318585b"},
     {"sarsa v4 fickle", "sarsa", "v4-fickle", 300, "016cff30e3abc56045610dbe97d856261811f9f84cb365e409d1d0efea744311", "d4e0b4f7607298644d810999b8fb1e665ecaa899afb7193c9c9b614eba9e08de"},
     {"q-learning v4 rainy", "q-learning", "v4-rainy", 300, "375b502f11abd8968ab309941e2404df06e0bf35ba6a4e89337c93312798822b", "3850db61a05432338840ecb9922304db874975a29332f3a08967605a2e9bf412"},

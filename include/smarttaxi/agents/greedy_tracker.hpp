@@ -38,13 +38,20 @@ class GreedyOptimalityTracker {
   /// True iff the greedy policy of `q` (lowest-index argmax within `exploit`, one mask per
   /// state) is exactly optimal from every start. Every row that changed since the previous
   /// check must have been touched.
-  bool check(const QTable& q, const ActionMasks& exploit);
+  bool check(const QTable& q, const ActionMasks& exploit) { return check_impl(q, exploit, false); }
+  /// As check, but rolls out every start whose path changed (no early answer), so that
+  /// mean_return() is then the greedy policy's exact mean return.
+  bool check_all(const QTable& q, const ActionMasks& exploit) { return check_impl(q, exploit, true); }
+  /// The exact mean return over the starts (weighted by the table's start distribution, as
+  /// evaluate_deterministic computes it) of the greedy policy as of the last check_all.
+  double mean_return() const;
 
   /// Starts rolled out again by the checks so far (for tests and benchmarks).
   std::int64_t rollouts() const { return rollouts_; }
 
  private:
   enum Status : std::uint8_t { kDirty, kOptimal, kShort };
+  bool check_impl(const QTable& q, const ActionMasks& exploit, bool all);
   void update_row(const QTable& q, const ActionMasks& exploit, std::uint32_t s);
   void mark_dirty(std::uint32_t i);
   void roll_out(std::uint32_t i);
@@ -58,6 +65,11 @@ class GreedyOptimalityTracker {
   std::vector<std::uint32_t> pi_;        // greedy action of every state, as of the last check
   std::vector<std::uint64_t> passes_;    // bit i of state s's words: start i's path passes s
   std::vector<Status> status_;           // per start
+  std::vector<double> ret_;              // per start: the return of its last rollout
+  std::vector<std::uint32_t> seen_;      // per state: the rollout (stamp_) that last acted in it
+  std::vector<std::uint32_t> first_step_;  // per state: the step at which that rollout did
+  std::vector<double> rewards_;          // the current rollout's rewards, step by step
+  std::uint32_t stamp_ = 0;
   std::vector<std::vector<std::uint32_t>> paths_;  // per start: the states its path consults
   std::vector<std::uint32_t> dirty_;     // the starts whose status is kDirty
   std::size_t short_ = 0;                // starts known not to be optimal

@@ -186,6 +186,9 @@ struct AlgorithmInfo {
   /// gamma 0.99, alpha and epsilon 0.1 constant, the env's time limit); `stochastic` = for a
   /// rainy, fickle or weather env. Empty = the shared settings as they are.
   std::function<void(Preset& p, bool stochastic)> tune;
+  /// What the tuned preset reaches, as measured (`smart-taxi bench learning`, seeds 0-29): one
+  /// line for help texts; empty = not stated.
+  std::string reaches;
   /// Learning agents: the session's learner.
   std::function<std::unique_ptr<Learner>(const LearnerArgs&)> make;
   /// Planners and heuristics: the policy (and, for planners, V and Q) of the env's table.
