@@ -72,7 +72,6 @@ int compare_main(const CompareOpts& o) {
   // One writer per batch folder, before anything is written (two compares of one --name started
   // together: the second is refused here, in one line).
   const FolderLock lock(dir, g_command_line);
-  note_short_budgets(configs);
   std::unique_ptr<Store> store;
   if (!o.no_db) store = std::make_unique<Store>(o.db);
 
@@ -84,6 +83,7 @@ int compare_main(const CompareOpts& o) {
   bo.command_line = g_command_line;
   bo.folder = fs::absolute(dir).lexically_normal().string();
   if (store) check_stored_runs(runs, *store);
+  note_short_budgets(configs);
   Progress progress(static_cast<std::int64_t>(runs.size()), "compare", "runs", !o.quiet);
   const auto t0 = std::chrono::steady_clock::now();
   const StopSignals stop_signals;

@@ -209,7 +209,6 @@ int sweep_main(const SweepOpts& o) {
   const FolderLock lock(dir, g_command_line,
                         shard_n > 1 ? fmt::format("{}-shard{}of{}", FolderLock::kFileName, shard_i, shard_n)
                                     : std::string(FolderLock::kFileName));
-  note_short_budgets({base});
   if (!o.cluster.submit.empty()) {
     if (o.no_db) throw Error("--submit needs the store (the shards' results merge there): drop --no-db");
     // A finished run of another config under these names: refused now, not by the merge at the end.
@@ -238,6 +237,7 @@ int sweep_main(const SweepOpts& o) {
   const auto mine = static_cast<std::int64_t>((runs.size() + static_cast<std::size_t>(shard_n - 1 - shard_i)) /
                                               static_cast<std::size_t>(shard_n));
   if (store) check_stored_runs(runs, *store);
+  note_short_budgets({base});
   Progress progress(mine, shard_n > 1 ? fmt::format("sweep {}/{}", shard_i, shard_n) : "sweep", "runs", !o.quiet);
   const auto t0 = std::chrono::steady_clock::now();
   const StopSignals stop_signals;

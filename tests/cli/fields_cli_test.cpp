@@ -37,7 +37,8 @@ class FieldsCliTest : public ::testing::Test {
 };
 
 const std::vector<std::string> kMetricsHeader = {"episode", "return",  "steps", "penalties", "success", "truncated",
-                                                 "epsilon", "alpha",   "fare",  "income",    "weather", "start"};
+                                                 "epsilon", "alpha",   "fare",  "income",    "weather", "start",
+                                                 "greedy_exact"};
 
 // A refused command: one line naming the flag and its bound, exit status 1 (README).
 void expect_refused(const CliResult& r, const std::string& must_contain) {
