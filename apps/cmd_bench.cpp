@@ -37,7 +37,7 @@ struct LearningFlags {
   bool no_rainy = false;
   bool algos_given = false;        // --algos was given
   bool rainy_algos_given = false;  // --rainy-algos was given
-  std::string start_order = "env";
+  std::string start_order;       // empty: each preset's own
   std::string map = "taxi5x5";  // --map: the world (one passenger), as a run config keeps it
 };
 
@@ -178,8 +178,8 @@ Trained solve_on_taxi(const AlgorithmInfo& algo, const Preset& p, const TaxiEnv&
 
 // Default table: train each seed, checking after every episode whether the greedy policy is
 // exactly optimal from all starts.
-Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std::uint64_t offset, StartOrder order,
-                  const std::string& map) {
+Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std::uint64_t offset,
+                  std::optional<StartOrder> order, const std::string& map) {
   const TaxiEnv env(make_taxi_model(TaxiConfig{}, map, 1));
   const TabularMdp& mdp = env.mdp();
   const PlanningResult vi = value_iteration(mdp);
@@ -189,8 +189,8 @@ Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std
   st.env = map == "taxi5x5" ? "v3" : fmt::format("{} v3", map_label(map));
   st.optimum = initial_mean(mdp, vi.v);
   Preset p = e.preset;
-  p.train.start_order = order;
-  st.start_order = order;
+  if (order) p.train.start_order = *order;
+  st.start_order = p.train.start_order;
   // The tuned budgets grow with the world (world_budget), as `train --map` has them.
   if (e.preset.name == "tuned" && map != "taxi5x5") p.train.episodes = world_budget(p.train.episodes, mdp.num_states);
   if (episodes_override > 0) p.train.episodes = episodes_override;
@@ -234,7 +234,7 @@ Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std
 // TimeLimit (200 steps, as the env runs an episode and as `assess` evaluates it: an improper
 // policy gets a finite value) against the optimum under the same horizon (finite-horizon value
 // iteration; it agrees with the infinite-horizon 4.4349 / 3.9546 to better than 1e-6).
-Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t offset, StartOrder order,
+Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t offset, std::optional<StartOrder> order,
                 const std::string& map) {
   TaxiConfig c;
   c.version = version;
@@ -254,8 +254,8 @@ Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t of
   st.optimum = initial_mean(mdp, vi.v);
   st.horizon = c.max_episode_steps;
   Preset p = e.preset;
-  p.train.start_order = order;
-  st.start_order = order;
+  if (order) p.train.start_order = *order;
+  st.start_order = p.train.start_order;
   st.budget_episodes = p.train.episodes;
   st.max_steps = p.train.step_cap;
   const AlgorithmInfo& algo = find_algorithm(p.agent.algo);
@@ -338,14 +338,17 @@ void print_row(const Stats& s, bool json) {
     return;
   }
   const std::string beyond = fmt::format(">{}", s.budget_episodes);
-  fmt::print("{:<24} {:>5}/{:<3} {:>26} {:>20} {:>9.4f} {:>9.2f} {:>8} {:>10.2f}M\n", s.label, s.seeds_optimal, s.seeds,
+  const std::string label = s.start_order == StartOrder::shuffled ? s.label + " (shuffled)" : s.label;
+  fmt::print("{:<24} {:>5}/{:<3} {:>26} {:>20} {:>9.4f} {:>9.2f} {:>8} {:>10.2f}M\n", label, s.seeds_optimal, s.seeds,
              range_str(s.steps_to_opt, s.seeds, ">B"), range_str(s.episodes_to_opt, s.seeds, beyond), median(s.final_return),
              s.train_mean_return.empty() ? 0.0 : median(s.train_mean_return), s.budget_episodes, sps / 1e6);
 }
 
 void run_learning(const LearningFlags& f) {
   if (f.seeds < 1) throw Error(fmt::format("--seeds must be >= 1, got {}", f.seeds));
-  const StartOrder order = parse_start_order(f.start_order);
+  // --start-order forces one order on every entry; without it each preset trains with its own.
+  std::optional<StartOrder> order;
+  if (!f.start_order.empty()) order = parse_start_order(f.start_order);
   const std::string map = resolve_map_spec(f.map);
   const std::uint64_t starts = TaxiModel(TaxiConfig{}, load_map(map), 1, /*with_table=*/false).num_start_states();
   std::vector<Entry> entries;
@@ -372,7 +375,11 @@ void run_learning(const LearningFlags& f) {
                    ? fmt::format("Training starts: shuffled cycles through the {0} start states (each once per {0} "
                                  "episodes), not\nGymnasium's random reset.\n",
                                  starts)
-                   : "");
+               : order ? std::string()
+                       : fmt::format("'(shuffled)': the preset trains with shuffled starts (each of the {0} start "
+                                     "states once per {0}\nepisodes), not Gymnasium's random reset; the others with "
+                                     "Gymnasium's reset.\n",
+                                     starts));
     fmt::print("{:<24} {:>9} {:>26} {:>20} {:>9} {:>9} {:>8} {:>11}\n", "algo", "optimal", "steps to opt: med [range]",
                "episodes: med [rng]", "final", "train", "budget", "steps/s");
   }
@@ -431,7 +438,8 @@ CLI::App* add_bench(CLI::App& app) {
       ->capture_default_str()
       ->check(seed_check());
   learning->add_flag("--no-rainy", f->no_rainy, "Skip the rainy runs");
-  add_field_option(*learning, "--start-order", f->start_order);
+  CLI::Option* order_opt = add_field_option(*learning, "--start-order", f->start_order);
+  order_opt->description(order_opt->get_description() + " (default: each preset's own)");
   add_field_option(*learning, "--map", f->map)->capture_default_str();
   learning->add_flag("--json", f->json, "One JSON object per algorithm per line instead of the table");
   learning->callback([f, algos_opt, rainy_opt] {

@@ -54,8 +54,10 @@ int compare_main(const CompareOpts& o) {
   const std::string group = o.name.empty() ? default_batch_name("compare") : o.name;
   const std::uint64_t base_seed = o.run.seed_or(0);
   std::vector<BatchRun> runs;
-  for (const std::string& a : algos) {
-    RunConfig c = o.run.resolve(a);
+  std::vector<RunConfig> configs;
+  for (const std::string& a : algos) configs.push_back(o.run.resolve(a));
+  for (RunConfig& c : configs) {
+    const std::string& a = c.agent.algo;
     if (!is_learning_algo(c.agent.algo)) throw Error(fmt::format("{} does not learn from episodes: compare takes learning algorithms", a));
     for (int s = 0; s < o.seeds; ++s) {
       BatchRun r = seeded_run(c, base_seed, s);
@@ -81,6 +83,7 @@ int compare_main(const CompareOpts& o) {
   bo.command_line = g_command_line;
   bo.folder = fs::absolute(dir).lexically_normal().string();
   if (store) check_stored_runs(runs, *store);
+  note_short_budgets(configs);
   Progress progress(static_cast<std::int64_t>(runs.size()), "compare", "runs", !o.quiet);
   const auto t0 = std::chrono::steady_clock::now();
   const StopSignals stop_signals;
