@@ -50,7 +50,7 @@ separate_arguments(SMARTTAXI_LIBRARY_FLAGS_LIST UNIX_COMMAND "${SMARTTAXI_LIBRAR
 # Unity build: on 2 cores, parsing fmt, nlohmann/json, SQLite and (in the CLI) CLI11 once per few
 # files instead of once per file halves the build (library 50 s -> 28 s, CLI 126 s -> 58 s).
 file(GLOB_RECURSE SMARTTAXI_CORE_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
-list(FILTER SMARTTAXI_CORE_SOURCES EXCLUDE REGEX "^${PROJECT_SOURCE_DIR}/src/tool/")
+list(FILTER SMARTTAXI_CORE_SOURCES EXCLUDE REGEX "^${PROJECT_SOURCE_DIR}/src/(tool|deep)/")
 file(GLOB_RECURSE SMARTTAXI_TOOL_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/tool/*.cpp)
 
 add_library(smarttaxi_core ${SMARTTAXI_CORE_SOURCES})
@@ -75,6 +75,8 @@ foreach(lib smarttaxi_core smarttaxi_tool)
 endforeach()
 
 include(${PROJECT_SOURCE_DIR}/cmake/install.cmake)
+# The deep agents (src/deep/, smarttaxi::deep) when libtorch is found (cmake/deep.cmake).
+include(${PROJECT_SOURCE_DIR}/cmake/deep.cmake)
 
 if(SMARTTAXI_BUILD_CLI)
   add_subdirectory(apps)

@@ -30,6 +30,7 @@ test: build
 
 bench: build
 	@$(BUILD)/bin/smart-taxi-bench --benchmark_counters_tabular=true
+	@if [ -x $(BUILD)/bin/smart-taxi-bench-deep ]; then $(BUILD)/bin/smart-taxi-bench-deep --benchmark_counters_tabular=true; fi
 	@$(BUILD)/bin/smart-taxi bench learning
 	@$(BUILD)/bin/smart-taxi bench weather
 	@PYTHONPATH=$(BUILD)/python $(PYTHON) bench/python/bench_envs.py

@@ -4,3 +4,8 @@ file(GLOB SMARTTAXI_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.
 add_executable(smart-taxi ${SMARTTAXI_CLI_SOURCES})
 target_link_libraries(smart-taxi PRIVATE smarttaxi::tool CLI11::CLI11 nlohmann_json::nlohmann_json smarttaxi_warnings)
 set_target_properties(smart-taxi PROPERTIES UNITY_BUILD ${SMARTTAXI_UNITY_BUILD} UNITY_BUILD_BATCH_SIZE 9)
+# The deep agents (cmake/deep.cmake): main() registers them when the library was built.
+if(SMARTTAXI_HAVE_DEEP)
+  target_link_libraries(smart-taxi PRIVATE smarttaxi::deep)
+  target_compile_definitions(smart-taxi PRIVATE SMARTTAXI_HAVE_DEEP)
+endif()

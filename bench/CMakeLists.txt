@@ -3,3 +3,9 @@ file(GLOB SMARTTAXI_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/
 add_executable(smart-taxi-bench ${SMARTTAXI_BENCH_SOURCES})
 target_link_libraries(smart-taxi-bench PRIVATE smarttaxi::tool benchmark::benchmark smarttaxi_warnings)
 target_compile_options(smart-taxi-bench PRIVATE -O3)
+# The deep agents' throughput (bench/deep/): a binary of its own that links libtorch.
+if(SMARTTAXI_HAVE_DEEP)
+  add_executable(smart-taxi-bench-deep ${CMAKE_CURRENT_SOURCE_DIR}/deep/dqn_bench.cpp)
+  target_link_libraries(smart-taxi-bench-deep PRIVATE smarttaxi::deep benchmark::benchmark smarttaxi_warnings)
+  target_compile_options(smart-taxi-bench-deep PRIVATE -O3)
+endif()

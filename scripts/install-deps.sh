@@ -19,6 +19,8 @@ packages=(
   # Optuna for smarttaxi.optuna and its example (python/tests/test_optuna.py runs it).
   python3-dev pybind11-dev python3-numpy python3-pytest python3-venv python3-pip python3-setuptools python3-wheel
   python3-pandas python3-matplotlib python3-optuna
+  # The deep agents (smarttaxi::deep, src/deep/): libtorch 1.13, CPU (docs/deep.md).
+  libtorch-dev
 )
 # The ThreadSanitizer build (make test-tsan) uses g++'s libtsan, which comes with g++. The
 # ASan+UBSan build (make test-asan) and the fuzz targets need clang and its runtimes (libFuzzer).

@@ -1,6 +1,7 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 file(GLOB_RECURSE SMARTTAXI_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+list(FILTER SMARTTAXI_TEST_SOURCES EXCLUDE REGEX "/tests/deep/")  # their own binary, below
 add_executable(smarttaxi_tests ${SMARTTAXI_TEST_SOURCES})
 target_link_libraries(smarttaxi_tests PRIVATE smarttaxi::tool GTest::gtest GTest::gtest_main smarttaxi_warnings)
 target_compile_definitions(smarttaxi_tests PRIVATE
@@ -19,6 +20,19 @@ find_package(PNG REQUIRED)
 find_package(GIF REQUIRED)
 target_link_libraries(smarttaxi_tests PRIVATE PNG::PNG GIF::GIF)
 gtest_discover_tests(smarttaxi_tests DISCOVERY_TIMEOUT 60)
+
+# The deep agents' tests (tests/deep/): a binary of their own that links libtorch, so the main
+# test binary does not.
+if(SMARTTAXI_HAVE_DEEP)
+  file(GLOB SMARTTAXI_DEEP_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/deep/*_test.cpp)
+  add_executable(smarttaxi_deep_tests ${SMARTTAXI_DEEP_TEST_SOURCES})
+  target_link_libraries(smarttaxi_deep_tests PRIVATE smarttaxi::deep smarttaxi::tool GTest::gtest GTest::gtest_main
+    smarttaxi_warnings)
+  target_include_directories(smarttaxi_deep_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(smarttaxi_deep_tests PRIVATE SMARTTAXI_CLI="$<TARGET_FILE:smart-taxi>")
+  add_dependencies(smarttaxi_deep_tests smart-taxi)
+  gtest_discover_tests(smarttaxi_deep_tests DISCOVERY_TIMEOUT 60)
+endif()
 
 # Layering (tests/layering/): no include cycles among the headers or the modules of src/; the
 # core includes nothing of the tool; the core archive holds no SQLite, zlib, JSON, TOML or

@@ -127,6 +127,8 @@ class ByteReader {
   /// Like get_vector<double>, refusing NaN and infinite values.
   std::vector<double> get_finite_doubles(std::size_t expected);
   bool at_end() const { return pos_ == bytes_.size(); }
+  /// The name of what is read (for error messages).
+  const std::string& what() const { return what_; }
   void need(std::size_t n) const;
   /// Throws unless `count` items of `item_size` bytes are left (no overflow for a huge count).
   void need_items(std::uint64_t count, std::size_t item_size) const;

@@ -14,6 +14,7 @@
 #include <memory>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "smarttaxi/agents/masks.hpp"
@@ -140,6 +141,8 @@ class TrainingSession {
   const QTable& q() const;
   /// The greedy policy (lowest-index ties, exploit mask).
   Policy greedy() const;
+  /// Files the agent adds to a run folder, as (name, bytes) (Learner::files: a deep agent's network).
+  std::vector<std::pair<std::string, std::string>> learner_files() const;
   /// The record of the last episode trained (all zero before the first).
   const EpisodeMetrics& last_episode() const;
   /// The fare meter (cumulative and per-weather income, the last episode's trips; it keeps no

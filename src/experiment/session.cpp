@@ -56,14 +56,21 @@ ActionMasks masks_for(const EnvVariant& env, MaskKind kind) {
 }
 
 // The session's learner, from the algorithm's registry entry.
-std::unique_ptr<Learner> make_agent(const RunConfig& c, std::uint32_t S, const ActionMasks& explore,
-                                    const ActionMasks& exploit) {
+std::unique_ptr<Learner> make_agent(const RunConfig& c, const EnvVariant& env, std::uint32_t S,
+                                    const ActionMasks& explore, const ActionMasks& exploit) {
   const AlgorithmInfo& info = find_algorithm(c.agent.algo);
   if (info.kind != AlgoKind::learning) {
     throw Error(fmt::format("{} is a planner or a heuristic, not a learning agent: it has no training episodes",
                             info.name));
   }
-  std::unique_ptr<Learner> agent = info.make(LearnerArgs{S, kNumActions, c.agent, explore, exploit, c.train.agent_seed});
+  // The env's encoder of the agent's choice (the network agents read features, not ids).
+  auto encoder = [&env](Encoding e) {
+    if (const auto* t = std::get_if<TaxiEnv>(&env)) return ObservationEncoder::taxi(t->model(), e);
+    if (const auto* w = std::get_if<WeatherEnv>(&env)) return ObservationEncoder::weather(w->model(), e);
+    return ObservationEncoder::weather(std::get<WeatherBlindEnv>(env).inner().model(), e, true);
+  };
+  std::unique_ptr<Learner> agent =
+      info.make(LearnerArgs{S, kNumActions, c.agent, explore, exploit, c.train.agent_seed, encoder});
   if (!agent) throw Error(fmt::format("the factory of {} made no agent", info.name));
   return agent;
 }
@@ -152,7 +159,7 @@ struct TrainingSession::Impl {
       : env(std::move(e)),
         explore(masks_for(env, c.agent.explore)),
         exploit(masks_for(env, c.agent.exploit)),
-        agent(make_agent(c, std::visit([](const auto& x) { return x.num_states(); }, env), explore, exploit)),
+        agent(make_agent(c, env, std::visit([](const auto& x) { return x.num_states(); }, env), explore, exploit)),
         meter(geometry(env), c.tariff, FareMeter::History::none),
         config_toml(to_toml(c)),
         rows_only(find_algorithm(c.agent.algo).updates_visited_rows_only) {}
@@ -192,6 +199,10 @@ const ActionMasks& TrainingSession::exploit_masks() const { return impl_->exploi
 const QTable& TrainingSession::q() const { return impl_->agent->q(); }
 
 Policy TrainingSession::greedy() const { return impl_->agent->greedy(); }
+
+std::vector<std::pair<std::string, std::string>> TrainingSession::learner_files() const {
+  return impl_->agent->files();
+}
 
 const TabularMdp& TrainingSession::mdp() const {
   return std::visit([](const auto& e) -> const TabularMdp& { return e.mdp(); }, impl_->env);

@@ -785,6 +785,7 @@ void write_run_outputs(const std::filesystem::path& dir, const TrainingSession& 
   write_file_atomic(dir / "q_table.csv", q_table_csv(session));
   write_file_atomic(dir / "q_table.bin", encode_qtable_binary(c.env_id(), q.num_states(), q.num_actions(), q.values()));
   write_file_atomic(dir / "policy.csv", policy_csv(session.greedy()));
+  for (const auto& [name, bytes] : session.learner_files()) write_file_atomic(dir / name, bytes);
   if (plots) write_run_plots(dir, fmt::format("{} on {}", c.agent.algo, c.env_id()), writer.metrics_path());
   // Last: its presence marks a complete run folder.
   write_file_atomic(dir / "summary.json", summary_json(c, meta, summary));

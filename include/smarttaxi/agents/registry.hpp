@@ -28,6 +28,7 @@
 #include "smarttaxi/agents/qtable.hpp"
 #include "smarttaxi/agents/runner.hpp"
 #include "smarttaxi/binfile.hpp"
+#include "smarttaxi/encoders.hpp"
 #include "smarttaxi/metered.hpp"
 #include "smarttaxi/taxi.hpp"
 
@@ -84,6 +85,8 @@ class Learner {
   virtual void save_state(ByteWriter& w) const = 0;
   /// Reads what save_state wrote. Throws smarttaxi::Error on a damaged payload.
   virtual void load_state(ByteReader& r) = 0;
+  /// Files it adds to a run folder beside the Q-table, as (name, bytes): a deep agent's network.
+  virtual std::vector<std::pair<std::string, std::string>> files() const { return {}; }
 };
 
 /// An agent as the runner drives it, telling the tracker each row it steps from.
@@ -130,6 +133,8 @@ class LearnerOf final : public Learner {
   const ActionMasks& exploit_masks() const override {
     if constexpr (requires(const Agent& a) { a.policy().exploit; }) {
       return agent_.policy().exploit;
+    } else if constexpr (requires(const Agent& a) { a.exploit_masks(); }) {
+      return agent_.exploit_masks();
     } else {
       static const ActionMasks all;
       return all;
@@ -137,6 +142,13 @@ class LearnerOf final : public Learner {
   }
   void save_state(ByteWriter& w) const override { agent_.save_state(w); }
   void load_state(ByteReader& r) override { agent_.load_state(r); }
+  std::vector<std::pair<std::string, std::string>> files() const override {
+    if constexpr (requires(const Agent& a) { a.files(); }) {
+      return agent_.files();
+    } else {
+      return {};
+    }
+  }
   Agent& agent() { return agent_; }
 
  private:
@@ -160,6 +172,9 @@ struct LearnerArgs {
   const ActionMasks& explore;  ///< empty = all actions
   const ActionMasks& exploit;  ///< empty = all actions
   std::uint64_t seed = 0;      ///< the agent's generator
+  /// The env's observation encoder for an encoding (for function approximation); the session
+  /// sets it, empty where no env is known.
+  std::function<ObservationEncoder(Encoding)> encoder = {};
 };
 
 /// The factory of an agent constructed as Agent(S, A, config, explore, exploit, seed), as every

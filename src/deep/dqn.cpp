@@ -1,0 +1,503 @@
+// DQN (Mnih et al. 2015) and Double DQN (van Hasselt et al. 2016) on libtorch, with dueling
+// heads (Wang et al. 2016), n-step returns and prioritized replay (Schaul et al. 2016) as options.
+// The only file of the project that includes a torch header.
+#include <sstream>
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <fmt/format.h>
+
+#include "smarttaxi/agents/masks.hpp"
+#include "smarttaxi/agents/presets.hpp"
+#include "smarttaxi/agents/qtable.hpp"
+#include "smarttaxi/agents/registry.hpp"
+#include "smarttaxi/deep.hpp"
+#include "smarttaxi/deep/replay.hpp"
+#include "smarttaxi/encoders.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/rng.hpp"
+
+namespace smarttaxi {
+
+namespace {
+
+// An own parameter that must be a whole number.
+std::uint32_t whole_param(const AgentConfig& c, const char* name) {
+  const double v = own_param(c, name);
+  if (v != std::floor(v) || v < 0 || v > 4e9) throw Error(fmt::format("{} = {}: expected a whole number", name, v));
+  return static_cast<std::uint32_t>(v);
+}
+
+// What a DQN agent reads from its config (the registry lists these as its own parameters).
+struct DqnSettings {
+  bool double_q = false;
+  Encoding encoding = Encoding::one_hot;
+  std::uint32_t hidden = 64, layers = 1;
+  bool dueling = false;
+  double lr = 1e-3;
+  std::uint32_t batch = 64, buffer = 100'000, learning_starts = 1000, train_every = 4;
+  std::uint32_t target_every = 250;  // gradient updates between hard target copies; 0 = Polyak
+  double tau = 0.005;                // Polyak: target <- (1 - tau) target + tau online, every update
+  std::uint32_t n_step = 1;
+  bool prioritized = false;
+  double priority_alpha = 0.6, priority_beta = 0.4;
+  double huber_delta = 1.0;
+  double grad_clip = 10.0;  // max global gradient norm; 0 = none
+
+  DqnSettings(const AgentConfig& c, bool dq) : double_q(dq) {
+    const std::uint32_t e = whole_param(c, "encoding");
+    if (e == 0) {
+      throw Error(
+          "encoding 0 (index) would feed the observation id to the network as one scalar, which makes "
+          "neighbouring ids look alike (CleanRL's DQN on Taxi does): use 1 (one-hot) or 2 (factored)");
+    }
+    encoding = e == 1 ? Encoding::one_hot : Encoding::factored;
+    hidden = whole_param(c, "hidden");
+    layers = whole_param(c, "layers");
+    dueling = own_param(c, "dueling") != 0;
+    lr = own_param(c, "lr");
+    batch = whole_param(c, "batch");
+    buffer = whole_param(c, "buffer");
+    learning_starts = whole_param(c, "learning_starts");
+    train_every = whole_param(c, "train_every");
+    target_every = whole_param(c, "target_every");
+    tau = own_param(c, "tau");
+    n_step = whole_param(c, "n_step");
+    prioritized = own_param(c, "prioritized") != 0;
+    priority_alpha = own_param(c, "priority_alpha");
+    priority_beta = own_param(c, "priority_beta");
+    huber_delta = own_param(c, "huber_delta");
+    grad_clip = own_param(c, "grad_clip");
+    if (target_every == 0 && !(tau > 0)) throw Error("target_every = 0 (Polyak updates) needs tau > 0");
+  }
+};
+
+// The Q network: a first layer over the encoder's 0/1 features (computed as the sum of the weight
+// rows of the active features: the product with the feature vector, without multiplying zeros),
+// `layers` - 1 more hidden layers, ReLU, and a linear or dueling head. Its own tensors, so that
+// the online and target nets and the file are plain lists of them.
+struct QNet {
+  std::vector<std::string> names;
+  std::vector<torch::Tensor> params;
+  bool dueling = false;
+  std::uint32_t layers = 1;
+
+  QNet() = default;
+  QNet(std::uint32_t features, std::uint32_t hidden, std::uint32_t layers_, std::uint32_t actions, bool dueling_,
+       FastRng& rng)
+      : dueling(dueling_), layers(layers_) {
+    // PyTorch's default Linear init, U(-1/sqrt(fan_in), 1/sqrt(fan_in)), drawn from the agent's
+    // generator (not torch's global one), so construction is deterministic and thread-safe.
+    auto add = [&](std::string name, std::vector<std::int64_t> shape, double fan_in) {
+      torch::Tensor t = torch::empty(shape, torch::kFloat32);
+      float* p = t.data_ptr<float>();
+      const double bound = 1.0 / std::sqrt(fan_in);
+      for (std::int64_t i = 0; i < t.numel(); ++i) p[i] = static_cast<float>((2 * rng.uniform() - 1) * bound);
+      t.set_requires_grad(true);
+      names.push_back(std::move(name));
+      params.push_back(t);
+    };
+    const auto H = static_cast<std::int64_t>(hidden), A = static_cast<std::int64_t>(actions);
+    add("w1", {static_cast<std::int64_t>(features), H}, features);  // rows: one per feature
+    add("b1", {H}, features);
+    for (std::uint32_t l = 1; l < layers; ++l) {
+      add(fmt::format("w{}", l + 1), {H, H}, static_cast<double>(H));
+      add(fmt::format("b{}", l + 1), {H}, static_cast<double>(H));
+    }
+    if (dueling) {
+      add("value_w", {1, H}, static_cast<double>(H));
+      add("value_b", {1}, static_cast<double>(H));
+    }
+    add(dueling ? "advantage_w" : "q_w", {A, H}, static_cast<double>(H));
+    add(dueling ? "advantage_b" : "q_b", {A}, static_cast<double>(H));
+  }
+
+  // Q values [B, A] of observations given by their active features `idx` [B, K].
+  torch::Tensor forward(const torch::Tensor& idx) const {
+    const std::int64_t B = idx.size(0), K = idx.size(1);
+    torch::Tensor h = K == 1 ? torch::embedding(params[0], idx.view({B})) : torch::embedding(params[0], idx).sum(1);
+    h = torch::relu(h + params[1]);
+    std::size_t p = 2;
+    for (std::uint32_t l = 1; l < layers; ++l, p += 2) h = torch::relu(torch::linear(h, params[p], params[p + 1]));
+    if (!dueling) return torch::linear(h, params[p], params[p + 1]);
+    const torch::Tensor v = torch::linear(h, params[p], params[p + 1]);
+    const torch::Tensor a = torch::linear(h, params[p + 2], params[p + 3]);
+    return v + a - a.mean(1, true);
+  }
+
+  void copy_from(const QNet& o) {
+    torch::NoGradGuard ng;
+    for (std::size_t i = 0; i < params.size(); ++i) params[i].copy_(o.params[i]);
+  }
+  QNet clone() const {
+    QNet n = *this;
+    for (torch::Tensor& t : n.params) t = t.detach().clone();  // no gradients: a target net
+    return n;
+  }
+  void save(torch::serialize::OutputArchive& ar, const std::string& prefix) const {
+    for (std::size_t i = 0; i < params.size(); ++i) ar.write(prefix + names[i], params[i].detach());
+  }
+  // Reads tensors of the same names and shapes into the parameters; throws smarttaxi::Error.
+  void load(torch::serialize::InputArchive& ar, const std::string& prefix, const std::string& what) {
+    torch::NoGradGuard ng;
+    for (std::size_t i = 0; i < params.size(); ++i) {
+      torch::Tensor t;
+      if (!ar.try_read(prefix + names[i], t)) throw Error(fmt::format("{} lacks the tensor '{}'", what, prefix + names[i]));
+      if (t.sizes() != params[i].sizes() || t.scalar_type() != torch::kFloat32) {
+        throw Error(fmt::format("{}: tensor '{}' has shape {} (expected {} of float32)", what, prefix + names[i],
+                                fmt::join(t.sizes(), "x"), fmt::join(params[i].sizes(), "x")));
+      }
+      if (!torch::isfinite(t).all().item<bool>()) {
+        throw Error(fmt::format("{}: tensor '{}' holds NaN or infinite values", what, prefix + names[i]));
+      }
+      params[i].copy_(t);
+    }
+  }
+};
+
+// The bytes of an archive, and an archive from bytes (torch's own format: a zip of tensors).
+std::string archive_bytes(torch::serialize::OutputArchive& ar) {
+  std::ostringstream out;
+  ar.save_to(out);
+  return std::move(out).str();
+}
+
+class DqnAgent {
+ public:
+  DqnAgent(const LearnerArgs& args, bool double_q)
+      : S_(args.num_states),
+        A_(args.num_actions),
+        s_(args.config, double_q),
+        epsilon_schedule_(args.config.epsilon),
+        gamma_(args.config.gamma),
+        rng_(args.seed),
+        replay_(replay_options(s_, args.config.gamma)),
+        q_(args.num_states, args.num_actions, 0.0) {
+    args.config.validate();
+    torch::set_num_threads(1);
+    explore_ = resolve_masks(args.explore, S_, A_);
+    exploit_ = resolve_masks(args.exploit, S_, A_);
+    if (!args.encoder) throw Error(fmt::format("{} needs the env's observation encoder (train it through a session)", args.config.algo));
+    build_features(args.encoder(s_.encoding));
+    online_ = QNet(features_, s_.hidden, s_.layers, A_, s_.dueling, rng_);
+    target_ = online_.clone();
+    opt_ = std::make_unique<torch::optim::Adam>(online_.params, torch::optim::AdamOptions(s_.lr));
+    // The exploit masks as additive terms of the targets' max: 0 allowed, -1e9 not (finite, so a
+    // terminal's discount 0 times it stays 0).
+    mask_add_.resize(static_cast<std::size_t>(S_) * A_);
+    for (std::uint32_t s = 0; s < S_; ++s) {
+      for (std::uint32_t a = 0; a < A_; ++a) mask_add_[s * A_ + a] = ((exploit_[s] >> a) & 1U) ? 0.0f : -1e9f;
+    }
+    const std::int64_t B = s_.batch, K = K_;
+    obs_idx_.resize(B * K);
+    next_idx_.resize(B * K);
+    act_.resize(B);
+    ret_.resize(B);
+    disc_.resize(B);
+    next_mask_.resize(B * A_);
+    t_obs_ = torch::from_blob(obs_idx_.data(), {B, K}, torch::kInt64);
+    t_next_ = torch::from_blob(next_idx_.data(), {B, K}, torch::kInt64);
+    t_act_ = torch::from_blob(act_.data(), {B, 1}, torch::kInt64);
+    t_ret_ = torch::from_blob(ret_.data(), {B}, torch::kFloat32);
+    t_disc_ = torch::from_blob(disc_.data(), {B}, torch::kFloat32);
+    t_next_mask_ = torch::from_blob(next_mask_.data(), {B, static_cast<std::int64_t>(A_)}, torch::kFloat32);
+    one_idx_.resize(K);
+    t_one_ = torch::from_blob(one_idx_.data(), {1, K}, torch::kInt64);
+    begin_episode(0);
+  }
+
+  // LearningAgent (runner.hpp).
+  void seed(std::uint64_t s) { rng_.seed_with(s); }
+  void begin_episode(std::int64_t episode) { epsilon_ = epsilon_schedule_.at(episode); }
+  std::uint32_t begin(std::uint32_t s) { return act(s); }
+  std::uint32_t step(std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated, bool truncated) {
+    replay_.add(0, s, a, r, s2, terminated, truncated);
+    ++env_steps_;
+    if (env_steps_ >= s_.learning_starts && env_steps_ % s_.train_every == 0) update();
+    if (terminated || truncated) return 0;
+    return act(s2);
+  }
+  void end_episode() {}
+  double epsilon() const { return epsilon_; }
+  double alpha() const { return s_.lr; }
+
+  // For the session.
+  const QTable& q() const {
+    if (q_stale_) {
+      refresh_q();
+      q_stale_ = false;
+    }
+    return q_;
+  }
+  Policy greedy() const { return greedy_policy(q(), exploit_); }
+  const ActionMasks& exploit_masks() const { return exploit_; }
+
+  std::vector<std::pair<std::string, std::string>> files() const {
+    torch::serialize::OutputArchive ar;
+    online_.save(ar, "");
+    return {{"network.pt", archive_bytes(ar)}};
+  }
+
+  void save_state(ByteWriter& w) const {
+    w.put(env_steps_);
+    w.put(updates_);
+    for (std::uint64_t x : rng_.get_state()) w.put(x);
+    replay_.save_state(w);
+    torch::serialize::OutputArchive ar;
+    online_.save(ar, "online.");
+    target_.save(ar, "target.");
+    torch::serialize::OutputArchive opt;
+    opt_->save(opt);
+    ar.write("optimizer", opt);
+    w.put_string(archive_bytes(ar));
+  }
+  void load_state(ByteReader& r) {
+    env_steps_ = r.get<std::uint64_t>();
+    updates_ = r.get<std::uint64_t>();
+    FastRng::State st;
+    for (auto& x : st) x = r.get<std::uint64_t>();
+    rng_.set_state(st);
+    replay_.load_state(r);
+    for (std::uint32_t row = 0; row < replay_.size(); ++row) {
+      if (replay_.obs(row) >= S_ || replay_.next(row) >= S_ || replay_.action(row) >= A_) {
+        throw Error(fmt::format("{} is corrupt (replay memory: a transition out of range)", r.what()));
+      }
+    }
+    const std::string bytes = r.get_string();
+    const std::string what = r.what() + " (networks)";
+    try {
+      torch::serialize::InputArchive ar;
+      ar.load_from(bytes.data(), bytes.size());
+      online_.load(ar, "online.", what);
+      target_.load(ar, "target.", what);
+      torch::serialize::InputArchive opt;
+      if (!ar.try_read("optimizer", opt)) throw Error(fmt::format("{} lacks the optimizer state", what));
+      opt_->load(opt);
+    } catch (const c10::Error& e) {
+      throw Error(fmt::format("{} is damaged: {}", what, first_line(e.what_without_backtrace())));
+    }
+    q_stale_ = true;
+  }
+
+  std::uint64_t updates() const { return updates_; }
+
+ private:
+  static ReplayOptions replay_options(const DqnSettings& s, double gamma) {
+    ReplayOptions o;
+    o.capacity = s.buffer;
+    o.n_step = s.n_step;
+    o.gamma = gamma;
+    o.prioritized = s.prioritized;
+    o.priority_alpha = s.priority_alpha;
+    o.priority_beta = s.priority_beta;
+    return o;
+  }
+  static std::string first_line(const char* text) {
+    std::string t(text);
+    return t.substr(0, t.find('\n'));
+  }
+
+  // The active features of every observation, from the encoder: the network's input is the
+  // encoder's feature vector, whose entries are all 0 or 1 (one-hot and factored encodings).
+  void build_features(const ObservationEncoder& enc) {
+    if (enc.num_observations() != S_) {
+      throw InternalError(fmt::format("encoder of {} observations for {} states", enc.num_observations(), S_));
+    }
+    features_ = enc.size();
+    std::vector<float> x(features_);
+    for (std::uint32_t s = 0; s < S_; ++s) {
+      enc.encode(s, x);
+      std::uint32_t k = 0;
+      for (std::uint32_t f = 0; f < features_; ++f) {
+        if (x[f] == 0.0f) continue;
+        if (x[f] != 1.0f) throw InternalError("the DQN's first layer needs 0/1 features");
+        active_.push_back(f);
+        ++k;
+      }
+      if (s == 0) K_ = k;
+      if (k != K_ || k == 0) throw InternalError("every observation needs the same number of active features");
+    }
+  }
+
+  std::uint32_t act(std::uint32_t s) {
+    if (rng_.uniform() < epsilon_) return uniform_action(explore_[s], rng_);
+    return greedy_action(s);
+  }
+
+  // The lowest-index argmax over the exploit mask of the network's Q(s, ·).
+  std::uint32_t greedy_action(std::uint32_t s) {
+    std::copy_n(active_.begin() + static_cast<std::ptrdiff_t>(s) * K_, K_, one_idx_.begin());
+    double row[8];
+    {
+      c10::InferenceMode guard;
+      const torch::Tensor qv = online_.forward(t_one_);
+      const float* p = qv.data_ptr<float>();
+      for (std::uint32_t a = 0; a < A_; ++a) row[a] = p[a];
+    }
+    return argmax_masked(row, A_, exploit_[s]);
+  }
+
+  void refresh_q() const {
+    std::vector<std::int64_t> all(active_.begin(), active_.end());
+    c10::InferenceMode guard;
+    const torch::Tensor idx = torch::from_blob(all.data(), {static_cast<std::int64_t>(S_), static_cast<std::int64_t>(K_)}, torch::kInt64);
+    const torch::Tensor qv = online_.forward(idx).contiguous();
+    const float* p = qv.data_ptr<float>();
+    for (std::size_t i = 0; i < q_.values().size(); ++i) q_.values()[i] = p[i];
+  }
+
+  void update() {
+    replay_.sample(s_.batch, rng_, batch_);
+    for (std::uint32_t k = 0; k < s_.batch; ++k) {
+      const std::uint32_t row = batch_.rows[k];
+      const std::uint32_t o = replay_.obs(row), n = replay_.next(row);
+      std::copy_n(active_.begin() + static_cast<std::ptrdiff_t>(o) * K_, K_, obs_idx_.begin() + k * K_);
+      std::copy_n(active_.begin() + static_cast<std::ptrdiff_t>(n) * K_, K_, next_idx_.begin() + k * K_);
+      act_[k] = replay_.action(row);
+      ret_[k] = replay_.ret(row);
+      disc_[k] = replay_.discount(row);
+      std::copy_n(mask_add_.begin() + static_cast<std::ptrdiff_t>(n) * A_, A_, next_mask_.begin() + k * A_);
+    }
+    torch::Tensor y;
+    {
+      torch::NoGradGuard ng;
+      const torch::Tensor qt = target_.forward(t_next_);
+      torch::Tensor best;
+      if (s_.double_q) {
+        // Double DQN: the online net picks the action, the target net values it.
+        const torch::Tensor pick = (online_.forward(t_next_) + t_next_mask_).argmax(1, true);
+        best = qt.gather(1, pick).squeeze(1);
+      } else {
+        best = (qt + t_next_mask_).amax(1);
+      }
+      y = torch::addcmul(t_ret_, t_disc_, best);
+    }
+    const torch::Tensor q = online_.forward(t_obs_).gather(1, t_act_).squeeze(1);
+    torch::Tensor loss;
+    if (s_.prioritized) {
+      const torch::Tensor w = torch::from_blob(batch_.weights.data(), {static_cast<std::int64_t>(s_.batch)}, torch::kFloat32);
+      loss = (torch::huber_loss(q, y, at::Reduction::None, s_.huber_delta) * w).mean();
+    } else {
+      loss = torch::huber_loss(q, y, at::Reduction::Mean, s_.huber_delta);
+    }
+    opt_->zero_grad();
+    loss.backward();
+    if (s_.grad_clip > 0) torch::nn::utils::clip_grad_norm_(online_.params, s_.grad_clip);
+    opt_->step();
+    if (s_.prioritized) {
+      const torch::Tensor td = (q.detach() - y).contiguous();
+      replay_.update_priorities(batch_.rows, std::span<const float>(td.data_ptr<float>(), s_.batch));
+    }
+    ++updates_;
+    if (s_.target_every > 0) {
+      if (updates_ % s_.target_every == 0) target_.copy_from(online_);
+    } else {
+      torch::NoGradGuard ng;
+      for (std::size_t i = 0; i < target_.params.size(); ++i) target_.params[i].lerp_(online_.params[i], s_.tau);
+    }
+    q_stale_ = true;
+  }
+
+  std::uint32_t S_, A_;
+  DqnSettings s_;
+  Schedule epsilon_schedule_;
+  double gamma_;
+  double epsilon_ = 0;
+  FastRng rng_;
+  ActionMasks explore_, exploit_;
+  NStepReplay replay_;
+  std::uint32_t features_ = 0, K_ = 0;
+  std::vector<std::int64_t> active_;  // S x K feature indices
+  QNet online_, target_;
+  std::unique_ptr<torch::optim::Adam> opt_;
+  std::vector<float> mask_add_;
+  std::uint64_t env_steps_ = 0, updates_ = 0;
+  // The batch, in buffers the tensors below view (no allocation per update for the inputs).
+  ReplayBatch batch_;
+  std::vector<std::int64_t> obs_idx_, next_idx_, act_, one_idx_;
+  std::vector<float> ret_, disc_, next_mask_;
+  torch::Tensor t_obs_, t_next_, t_act_, t_ret_, t_disc_, t_next_mask_, t_one_;
+  mutable QTable q_;
+  mutable bool q_stale_ = true;
+};
+
+ParamInfo field(std::string name, std::string help, std::string default_text, std::string range) {
+  ParamInfo p;
+  p.name = std::move(name);
+  p.help = std::move(help);
+  p.default_text = std::move(default_text);
+  p.range = std::move(range);
+  return p;
+}
+
+ParamInfo own(std::string name, std::string help, double def, double lo, double hi) {
+  ParamInfo p = field(std::move(name), std::move(help), fmt::format("{}", def), fmt::format("[{}, {}]", lo, hi));
+  p.own = true;
+  p.default_value = def;
+  p.min = lo;
+  p.max = hi;
+  return p;
+}
+
+std::vector<ParamInfo> dqn_params() {
+  return {
+      field("epsilon", "exploration rate per episode (a number or a schedule table)", "tuned: linear 1 -> 0.02", "[0, 1]"),
+      field("gamma", "discount", "0.99", "[0, 1]"),
+      field("explore", "actions drawn when exploring", "gym (tuned)", "all, gym, study"),
+      field("exploit", "actions the greedy choice and the targets' max range over", "gym (tuned)", "all, gym, study"),
+      own("encoding", "network input: 1 = one-hot, 2 = factored one-hots (0 = index is refused)", 1, 0, 2),
+      own("hidden", "units per hidden layer", 64, 1, 4096),
+      own("layers", "hidden layers", 1, 1, 4),
+      own("dueling", "1 = dueling head V + A - mean A", 0, 0, 1),
+      own("lr", "Adam's learning rate", 1e-3, 1e-7, 1),
+      own("batch", "transitions per gradient update", 64, 1, 65536),
+      own("buffer", "replay capacity (transitions)", 100000, 1, 1e8),
+      own("learning_starts", "env steps before the first update", 1000, 0, 1e9),
+      own("train_every", "env steps per gradient update", 4, 1, 1e6),
+      own("target_every", "updates between hard target-net copies; 0 = Polyak with tau", 250, 0, 1e9),
+      own("tau", "Polyak rate of the target net (target_every = 0)", 0.005, 0, 1),
+      own("n_step", "steps per return (n-step targets)", 1, 1, 64),
+      own("prioritized", "1 = proportional prioritized replay", 0, 0, 1),
+      own("priority_alpha", "prioritized replay: p = (|td| + 1e-3)^alpha", 0.6, 0, 1),
+      own("priority_beta", "prioritized replay: importance weight exponent", 0.4, 0, 1),
+      own("huber_delta", "Huber loss threshold", 1, 1e-6, 1e6),
+      own("grad_clip", "max global gradient norm; 0 = none", 10, 0, 1e6),
+  };
+}
+
+AlgorithmInfo dqn_entry(const char* name, const char* description, bool double_q) {
+  AlgorithmInfo a;
+  a.name = name;
+  a.description = description;
+  a.params = dqn_params();
+  a.tune = [](Preset& p, bool stochastic) {
+    // docs/deep.md: exactly optimal from all 300 Taxi-v3 starts well within 300,000 env steps.
+    AgentConfig& ag = p.agent;
+    ag.epsilon = Schedule::linear(1.0, 0.02, 200);
+    ag.gamma = 0.99;
+    p.train.episodes = stochastic ? 4000 : 2000;
+  };
+  a.make = [double_q](const LearnerArgs& args) -> std::unique_ptr<Learner> {
+    return std::make_unique<LearnerOf<DqnAgent>>(args, double_q);
+  };
+  return a;
+}
+
+}  // namespace
+
+void register_deep_algorithms() {
+  torch::set_num_threads(1);
+  if (is_registered_algorithm("dqn")) return;
+  register_algorithm(dqn_entry("dqn", "DQN: a Q network trained from replay with a target network (Mnih et al. 2015)", false));
+  register_algorithm(dqn_entry("double-dqn", "Double DQN: DQN whose targets let the online net pick the action (van Hasselt et al. 2016)", true));
+}
+
+std::string torch_version() { return TORCH_VERSION; }
+
+}  // namespace smarttaxi

@@ -1,0 +1,149 @@
+// The DQN agents through the one training path (TrainingSession): refused inputs, determinism on
+// one thread, checkpoints that resume bit-identically, and the greedy network policy's exact
+// evaluation.
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include "smarttaxi/agents/evaluate.hpp"
+#include "smarttaxi/agents/presets.hpp"
+#include "smarttaxi/agents/registry.hpp"
+#include "smarttaxi/deep.hpp"
+#include "smarttaxi/error.hpp"
+#include "smarttaxi/session.hpp"
+
+namespace smarttaxi {
+namespace {
+
+RunConfig dqn_config(const std::string& algo, std::int64_t episodes) {
+  register_deep_algorithms();
+  RunConfig c;
+  const Preset p = tuned_preset(algo);
+  c.agent = p.agent;
+  c.train = p.train;
+  c.train.episodes = episodes;
+  c.train.env_seed = 3;
+  c.train.agent_seed = 5;
+  c.agent.params["learning_starts"] = 200;  // updates from the first episode on
+  c.agent.params["buffer"] = 5000;
+  return c;
+}
+
+std::string error_of(const RunConfig& c) {
+  try {
+    TrainingSession s(c);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Dqn, RegistersBothAlgorithmsOnce) {
+  register_deep_algorithms();
+  register_deep_algorithms();  // a second call does nothing
+  EXPECT_TRUE(is_learning_algo("dqn"));
+  EXPECT_TRUE(is_learning_algo("double-dqn"));
+  EXPECT_NE(torch_version().find('.'), std::string::npos);
+}
+
+TEST(Dqn, RefusesTheIndexAsOneScalar) {
+  RunConfig c = dqn_config("dqn", 5);
+  c.agent.params["encoding"] = 0;
+  EXPECT_NE(error_of(c).find("one scalar"), std::string::npos) << error_of(c);
+  c.agent.params["encoding"] = 1.5;
+  EXPECT_NE(error_of(c).find("whole number"), std::string::npos) << error_of(c);
+  c.agent.params["encoding"] = 1;
+  c.agent.params["target_every"] = 0;
+  c.agent.params["tau"] = 0;
+  EXPECT_NE(error_of(c).find("tau"), std::string::npos) << error_of(c);
+}
+
+// Bit-identical runs from the same seeds on one thread; another agent seed gives another net.
+TEST(Dqn, DeterministicOnOneThread) {
+  for (const char* algo : {"dqn", "double-dqn"}) {
+    SCOPED_TRACE(algo);
+    RunConfig c = dqn_config(algo, 25);
+    c.agent.params["dueling"] = 1;
+    c.agent.params["n_step"] = 3;
+    c.agent.params["prioritized"] = 1;
+    TrainingSession a(c), b(c);
+    a.run(c.train.episodes);
+    b.run(c.train.episodes);
+    EXPECT_EQ(a.stats().steps(), b.stats().steps());
+    EXPECT_EQ(a.q().values(), b.q().values());
+    c.train.agent_seed = 6;
+    TrainingSession other(c);
+    other.run(c.train.episodes);
+    EXPECT_NE(a.q().values(), other.q().values());
+  }
+}
+
+// Killed and resumed from a checkpoint (network, target, Adam, replay, generators), a run ends
+// as the uninterrupted one, bit for bit.
+TEST(Dqn, CheckpointResumesBitIdentical) {
+  for (bool polyak : {false, true}) {
+    SCOPED_TRACE(polyak);
+    RunConfig c = dqn_config("double-dqn", 30);
+    c.agent.params["n_step"] = 2;
+    if (polyak) c.agent.params["target_every"] = 0;
+    TrainingSession whole(c);
+    whole.run(c.train.episodes);
+    TrainingSession first(c);
+    first.run(13);
+    const std::string ck = first.checkpoint();
+    TrainingSession second = TrainingSession::resume(c, ck, "checkpoint.bin");
+    second.run(c.train.episodes);
+    ASSERT_TRUE(second.finished());
+    EXPECT_EQ(whole.stats().steps(), second.stats().steps());
+    EXPECT_EQ(whole.q().values(), second.q().values());
+    EXPECT_EQ(whole.learner_files(), second.learner_files());
+  }
+}
+
+TEST(Dqn, DamagedCheckpointIsOneError) {
+  RunConfig c = dqn_config("dqn", 5);
+  TrainingSession s(c);
+  s.run(5);
+  const std::string ck = s.checkpoint();
+  for (std::size_t cut : {ck.size() / 3, ck.size() - 100, ck.size() - 1}) {
+    EXPECT_THROW(TrainingSession::resume(c, ck.substr(0, cut), "checkpoint.bin"), Error) << cut;
+  }
+  std::string flipped = ck;
+  flipped[flipped.size() - 200] ^= 0x5a;
+  EXPECT_THROW(TrainingSession::resume(c, flipped, "checkpoint.bin"), Error);
+}
+
+// The network file is torch's own archive (a zip), written next to the config.
+TEST(Dqn, NetworkFileIsTorchArchive) {
+  RunConfig c = dqn_config("dqn", 3);
+  TrainingSession s(c);
+  s.run(3);
+  const auto files = s.learner_files();
+  ASSERT_EQ(files.size(), 1u);
+  EXPECT_EQ(files[0].first, "network.pt");
+  EXPECT_EQ(files[0].second.substr(0, 2), "PK");
+}
+
+// The greedy policy and the table the session judges are the network's: after training, the
+// greedy action of each state is the argmax of its Q row over the exploit mask, and the exact
+// evaluation runs on it from every start.
+TEST(Dqn, GreedyPolicyIsTheNetworksArgmax) {
+  RunConfig c = dqn_config("dqn", 20);
+  TrainingSession s(c);
+  s.run(c.train.episodes);
+  const QTable& q = s.q();
+  const Policy p = s.greedy();
+  const ActionMasks& m = s.exploit_masks();
+  ASSERT_EQ(m.size(), q.num_states());
+  std::uint32_t differs_from_unmasked = 0;
+  for (std::uint32_t st = 0; st < q.num_states(); ++st) {
+    EXPECT_EQ(p[st], q.argmax(st, m[st])) << st;
+    EXPECT_NE((m[st] >> p[st]) & 1U, 0U) << st;
+    differs_from_unmasked += p[st] != q.argmax(st) ? 1 : 0;
+  }
+  EXPECT_GT(differs_from_unmasked, 0u);  // the mask matters: not the plain argmax
+}
+
+}  // namespace
+}  // namespace smarttaxi
