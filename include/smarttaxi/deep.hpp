@@ -8,7 +8,13 @@
 /// it trains (the CLI does at start, when built with Torch). No torch header appears here.
 #pragma once
 
+#include <cstdint>
 #include <string>
+#include <string_view>
+
+#include "smarttaxi/agents/config.hpp"
+#include "smarttaxi/agents/qtable.hpp"
+#include "smarttaxi/encoders.hpp"
 
 namespace smarttaxi {
 
@@ -18,5 +24,12 @@ void register_deep_algorithms();
 
 /// The libtorch version this library was built with, e.g. "1.13.1".
 std::string torch_version();
+
+/// The Q table of a saved network (a run folder's network.pt, torch's own archive) for every
+/// observation of `encoder`, computed by libtorch's forward pass; `agent` is the run's agent config
+/// (its hidden, layers, dueling and encoding). Throws smarttaxi::Error naming `what` for a file
+/// that is damaged or holds another network.
+QTable network_q_table(std::string_view bytes, const AgentConfig& agent, const ObservationEncoder& encoder,
+                       std::uint32_t num_actions, const std::string& what);
 
 }  // namespace smarttaxi

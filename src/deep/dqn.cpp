@@ -80,42 +80,74 @@ struct DqnSettings {
 
 // The Q network: a first layer over the encoder's 0/1 features (computed as the sum of the weight
 // rows of the active features: the product with the feature vector, without multiplying zeros),
-// `layers` - 1 more hidden layers, ReLU, and a linear or dueling head. Its own tensors, so that
-// the online and target nets and the file are plain lists of them.
+// `layers` - 1 more hidden layers, ReLU, and a linear or dueling head.
+//
+// All parameters are views into one flat tensor, and the online net's gradients views into one
+// flat gradient: Adam, the target copies and Polyak averaging are then a few whole-vector ops
+// instead of a few per parameter tensor (libtorch's per-op overhead, not arithmetic, bounds the
+// update of a net this small; docs/deep.md).
 struct QNet {
-  std::vector<std::string> names;
-  std::vector<torch::Tensor> params;
+  struct Slot {
+    std::string name;
+    std::vector<std::int64_t> shape;
+    std::int64_t offset = 0, size = 0;
+  };
+  std::vector<Slot> slots;
+  torch::Tensor flat;                 // every parameter
+  std::vector<torch::Tensor> params;  // views of flat (leaves that require grad in the online net)
+  torch::Tensor grad;                 // online net: the flat gradient the params' grads view
   bool dueling = false;
-  std::uint32_t layers = 1;
+  std::uint32_t layers = 1, hidden = 0, actions = 0;
 
   QNet() = default;
-  QNet(std::uint32_t features, std::uint32_t hidden, std::uint32_t layers_, std::uint32_t actions, bool dueling_,
+  QNet(std::uint32_t features, std::uint32_t hidden_, std::uint32_t layers_, std::uint32_t actions_, bool dueling_,
        FastRng& rng)
-      : dueling(dueling_), layers(layers_) {
-    // PyTorch's default Linear init, U(-1/sqrt(fan_in), 1/sqrt(fan_in)), drawn from the agent's
-    // generator (not torch's global one), so construction is deterministic and thread-safe.
-    auto add = [&](std::string name, std::vector<std::int64_t> shape, double fan_in) {
-      torch::Tensor t = torch::empty(shape, torch::kFloat32);
-      float* p = t.data_ptr<float>();
-      const double bound = 1.0 / std::sqrt(fan_in);
-      for (std::int64_t i = 0; i < t.numel(); ++i) p[i] = static_cast<float>((2 * rng.uniform() - 1) * bound);
-      t.set_requires_grad(true);
-      names.push_back(std::move(name));
-      params.push_back(t);
-    };
+      : dueling(dueling_), layers(layers_), hidden(hidden_), actions(actions_) {
     const auto H = static_cast<std::int64_t>(hidden), A = static_cast<std::int64_t>(actions);
-    add("w1", {static_cast<std::int64_t>(features), H}, features);  // rows: one per feature
-    add("b1", {H}, features);
+    std::vector<double> fan_in;
+    auto slot = [&](std::string name, std::vector<std::int64_t> shape, double fan) {
+      Slot sl{std::move(name), shape, slots.empty() ? 0 : slots.back().offset + slots.back().size, 1};
+      for (std::int64_t d : shape) sl.size *= d;
+      slots.push_back(std::move(sl));
+      fan_in.push_back(fan);
+    };
+    slot("w1", {static_cast<std::int64_t>(features), H}, features);  // rows: one per feature
+    slot("b1", {H}, features);
     for (std::uint32_t l = 1; l < layers; ++l) {
-      add(fmt::format("w{}", l + 1), {H, H}, static_cast<double>(H));
-      add(fmt::format("b{}", l + 1), {H}, static_cast<double>(H));
+      slot(fmt::format("w{}", l + 1), {H, H}, static_cast<double>(H));
+      slot(fmt::format("b{}", l + 1), {H}, static_cast<double>(H));
     }
     if (dueling) {
-      add("value_w", {1, H}, static_cast<double>(H));
-      add("value_b", {1}, static_cast<double>(H));
+      slot("value_w", {1, H}, static_cast<double>(H));
+      slot("value_b", {1}, static_cast<double>(H));
     }
-    add(dueling ? "advantage_w" : "q_w", {A, H}, static_cast<double>(H));
-    add(dueling ? "advantage_b" : "q_b", {A}, static_cast<double>(H));
+    slot(dueling ? "advantage_w" : "q_w", {A, H}, static_cast<double>(H));
+    slot(dueling ? "advantage_b" : "q_b", {A}, static_cast<double>(H));
+    flat = torch::empty({slots.back().offset + slots.back().size}, torch::kFloat32);
+    // PyTorch's default Linear init, U(-1/sqrt(fan_in), 1/sqrt(fan_in)), drawn from the agent's
+    // generator (not torch's global one), so construction is deterministic and thread-safe.
+    float* p = flat.data_ptr<float>();
+    for (std::size_t i = 0; i < slots.size(); ++i) {
+      const double bound = 1.0 / std::sqrt(fan_in[i]);
+      for (std::int64_t k = 0; k < slots[i].size; ++k) {
+        p[slots[i].offset + k] = static_cast<float>((2 * rng.uniform() - 1) * bound);
+      }
+    }
+    make_views(true);
+  }
+
+  void make_views(bool trainable) {
+    params.clear();
+    if (trainable) grad = torch::zeros_like(flat);
+    for (const Slot& sl : slots) {
+      torch::Tensor v = flat.narrow(0, sl.offset, sl.size).view(sl.shape);
+      if (trainable) {
+        v = v.detach().requires_grad_(true);
+        // Autograd adds into a defined gradient in place: into the flat one.
+        v.mutable_grad() = grad.narrow(0, sl.offset, sl.size).view(sl.shape);
+      }
+      params.push_back(v);
+    }
   }
 
   // Q values [B, A] of observations given by their active features `idx` [B, K].
@@ -131,33 +163,117 @@ struct QNet {
     return v + a - a.mean(1, true);
   }
 
-  void copy_from(const QNet& o) {
-    torch::NoGradGuard ng;
-    for (std::size_t i = 0; i < params.size(); ++i) params[i].copy_(o.params[i]);
+  // The same function for one observation in plain C++ over the weights (acting and the greedy
+  // table: no torch dispatch per env step). Agrees with forward() to rounding (the sums run in
+  // another order); tests/deep/dqn_test.cpp compares them.
+  void forward_one(const std::int64_t* active, std::uint32_t K, float* q, float* h, float* h2) const {
+    const float* w = flat.data_ptr<float>();
+    const std::uint32_t H = hidden;
+    const float* b1 = w + slots[1].offset;
+    for (std::uint32_t j = 0; j < H; ++j) h[j] = b1[j];
+    for (std::uint32_t k = 0; k < K; ++k) {
+      const float* row = w + slots[0].offset + active[k] * H;
+      for (std::uint32_t j = 0; j < H; ++j) h[j] += row[j];
+    }
+    for (std::uint32_t j = 0; j < H; ++j) h[j] = std::max(h[j], 0.0f);
+    std::size_t p = 2;
+    for (std::uint32_t l = 1; l < layers; ++l, p += 2) {
+      const float* W = w + slots[p].offset;
+      const float* b = w + slots[p + 1].offset;
+      for (std::uint32_t o = 0; o < H; ++o) {
+        float acc = 0;
+        for (std::uint32_t j = 0; j < H; ++j) acc += W[o * H + j] * h[j];
+        h2[o] = std::max(acc + b[o], 0.0f);
+      }
+      std::copy_n(h2, H, h);
+    }
+    auto linear = [&](std::size_t slot, std::uint32_t outs, float* out) {
+      const float* W = w + slots[slot].offset;
+      const float* b = w + slots[slot + 1].offset;
+      for (std::uint32_t o = 0; o < outs; ++o) {
+        float acc = 0;
+        for (std::uint32_t j = 0; j < H; ++j) acc += W[o * H + j] * h[j];
+        out[o] = acc + b[o];
+      }
+    };
+    if (!dueling) {
+      linear(p, actions, q);
+      return;
+    }
+    float v = 0;
+    linear(p, 1, &v);
+    linear(p + 2, actions, q);
+    float mean = 0;
+    for (std::uint32_t a = 0; a < actions; ++a) mean += q[a];
+    mean /= static_cast<float>(actions);
+    for (std::uint32_t a = 0; a < actions; ++a) q[a] = v + q[a] - mean;
   }
+
+  // A copy without gradients (a target net).
   QNet clone() const {
     QNet n = *this;
-    for (torch::Tensor& t : n.params) t = t.detach().clone();  // no gradients: a target net
+    n.flat = flat.detach().clone();
+    n.grad = torch::Tensor();
+    n.make_views(false);
     return n;
   }
   void save(torch::serialize::OutputArchive& ar, const std::string& prefix) const {
-    for (std::size_t i = 0; i < params.size(); ++i) ar.write(prefix + names[i], params[i].detach());
+    for (std::size_t i = 0; i < slots.size(); ++i) ar.write(prefix + slots[i].name, params[i].detach());
   }
   // Reads tensors of the same names and shapes into the parameters; throws smarttaxi::Error.
   void load(torch::serialize::InputArchive& ar, const std::string& prefix, const std::string& what) {
     torch::NoGradGuard ng;
-    for (std::size_t i = 0; i < params.size(); ++i) {
+    for (std::size_t i = 0; i < slots.size(); ++i) {
+      const std::string key = prefix + slots[i].name;
       torch::Tensor t;
-      if (!ar.try_read(prefix + names[i], t)) throw Error(fmt::format("{} lacks the tensor '{}'", what, prefix + names[i]));
+      if (!ar.try_read(key, t)) throw Error(fmt::format("{} lacks the tensor '{}'", what, key));
       if (t.sizes() != params[i].sizes() || t.scalar_type() != torch::kFloat32) {
-        throw Error(fmt::format("{}: tensor '{}' has shape {} (expected {} of float32)", what, prefix + names[i],
+        throw Error(fmt::format("{}: tensor '{}' has shape {} (expected {} of float32)", what, key,
                                 fmt::join(t.sizes(), "x"), fmt::join(params[i].sizes(), "x")));
       }
-      if (!torch::isfinite(t).all().item<bool>()) {
-        throw Error(fmt::format("{}: tensor '{}' holds NaN or infinite values", what, prefix + names[i]));
-      }
-      params[i].copy_(t);
+      if (!torch::isfinite(t).all().item<bool>()) throw Error(fmt::format("{}: tensor '{}' holds NaN or infinite values", what, key));
+      flat.narrow(0, slots[i].offset, slots[i].size).copy_(t.reshape({-1}));
     }
+  }
+};
+
+// Adam (Kingma & Ba 2015) on a flat parameter vector: torch::optim::Adam's update (1.13, no
+// weight decay, no AMSGrad) as whole-vector ops.
+struct FlatAdam {
+  double lr = 1e-3, beta1 = 0.9, beta2 = 0.999, eps = 1e-8;
+  std::int64_t step = 0;
+  torch::Tensor m, v;
+
+  FlatAdam() = default;
+  FlatAdam(const torch::Tensor& like, double lr_) : lr(lr_), m(torch::zeros_like(like)), v(torch::zeros_like(like)) {}
+  void update(torch::Tensor& p, const torch::Tensor& g) {
+    torch::NoGradGuard ng;
+    ++step;
+    const double bc1 = 1 - std::pow(beta1, static_cast<double>(step));
+    const double bc2 = 1 - std::pow(beta2, static_cast<double>(step));
+    m.mul_(beta1).add_(g, 1 - beta1);
+    v.mul_(beta2).addcmul_(g, g, 1 - beta2);
+    const torch::Tensor denom = (v.sqrt() / std::sqrt(bc2)).add_(eps);
+    p.addcdiv_(m, denom, -lr / bc1);
+  }
+  void save(torch::serialize::OutputArchive& ar) const {
+    ar.write("adam.step", torch::tensor({step}, torch::kInt64));
+    ar.write("adam.m", m);
+    ar.write("adam.v", v);
+  }
+  void load(torch::serialize::InputArchive& ar, const std::string& what) {
+    torch::Tensor st, mm, vv;
+    if (!ar.try_read("adam.step", st) || !ar.try_read("adam.m", mm) || !ar.try_read("adam.v", vv)) {
+      throw Error(fmt::format("{} lacks the optimizer state", what));
+    }
+    if (st.numel() != 1 || st.scalar_type() != torch::kInt64 || st.item<std::int64_t>() < 0 || mm.sizes() != m.sizes() ||
+        vv.sizes() != v.sizes() || mm.scalar_type() != torch::kFloat32 || vv.scalar_type() != torch::kFloat32 ||
+        !torch::isfinite(mm).all().item<bool>() || !(vv >= 0).all().item<bool>()) {
+      throw Error(fmt::format("{}: the optimizer state is damaged", what));
+    }
+    step = st.item<std::int64_t>();
+    m.copy_(mm);
+    v.copy_(vv);
   }
 };
 
@@ -166,6 +282,27 @@ std::string archive_bytes(torch::serialize::OutputArchive& ar) {
   std::ostringstream out;
   ar.save_to(out);
   return std::move(out).str();
+}
+
+// The active features of every observation, from the encoder (K per observation, row-major):
+// the network's input is the encoder's feature vector, whose entries are all 0 or 1 (one-hot and
+// factored encodings), so the first layer sums the weight rows of the active ones.
+std::vector<std::int64_t> active_features(const ObservationEncoder& enc, std::uint32_t& K) {
+  std::vector<std::int64_t> active;
+  std::vector<float> x(enc.size());
+  for (std::uint32_t s = 0; s < enc.num_observations(); ++s) {
+    enc.encode(s, x);
+    std::uint32_t k = 0;
+    for (std::uint32_t f = 0; f < enc.size(); ++f) {
+      if (x[f] == 0.0f) continue;
+      if (x[f] != 1.0f) throw InternalError("the DQN's first layer needs 0/1 features");
+      active.push_back(f);
+      ++k;
+    }
+    if (s == 0) K = k;
+    if (k != K || k == 0) throw InternalError("every observation needs the same number of active features");
+  }
+  return active;
 }
 
 class DqnAgent {
@@ -184,10 +321,18 @@ class DqnAgent {
     explore_ = resolve_masks(args.explore, S_, A_);
     exploit_ = resolve_masks(args.exploit, S_, A_);
     if (!args.encoder) throw Error(fmt::format("{} needs the env's observation encoder (train it through a session)", args.config.algo));
-    build_features(args.encoder(s_.encoding));
+    {
+      const ObservationEncoder enc = args.encoder(s_.encoding);
+      if (enc.num_observations() != S_) {
+        throw InternalError(fmt::format("encoder of {} observations for {} states", enc.num_observations(), S_));
+      }
+      features_ = enc.size();
+      active_ = active_features(enc, K_);
+    }
     online_ = QNet(features_, s_.hidden, s_.layers, A_, s_.dueling, rng_);
     target_ = online_.clone();
-    opt_ = std::make_unique<torch::optim::Adam>(online_.params, torch::optim::AdamOptions(s_.lr));
+    adam_ = FlatAdam(online_.flat, s_.lr);
+    h_.resize(2 * static_cast<std::size_t>(s_.hidden));
     // The exploit masks as additive terms of the targets' max: 0 allowed, -1e9 not (finite, so a
     // terminal's discount 0 times it stays 0).
     mask_add_.resize(static_cast<std::size_t>(S_) * A_);
@@ -207,8 +352,6 @@ class DqnAgent {
     t_ret_ = torch::from_blob(ret_.data(), {B}, torch::kFloat32);
     t_disc_ = torch::from_blob(disc_.data(), {B}, torch::kFloat32);
     t_next_mask_ = torch::from_blob(next_mask_.data(), {B, static_cast<std::int64_t>(A_)}, torch::kFloat32);
-    one_idx_.resize(K);
-    t_one_ = torch::from_blob(one_idx_.data(), {1, K}, torch::kInt64);
     begin_episode(0);
   }
 
@@ -252,9 +395,7 @@ class DqnAgent {
     torch::serialize::OutputArchive ar;
     online_.save(ar, "online.");
     target_.save(ar, "target.");
-    torch::serialize::OutputArchive opt;
-    opt_->save(opt);
-    ar.write("optimizer", opt);
+    adam_.save(ar);
     w.put_string(archive_bytes(ar));
   }
   void load_state(ByteReader& r) {
@@ -276,9 +417,7 @@ class DqnAgent {
       ar.load_from(bytes.data(), bytes.size());
       online_.load(ar, "online.", what);
       target_.load(ar, "target.", what);
-      torch::serialize::InputArchive opt;
-      if (!ar.try_read("optimizer", opt)) throw Error(fmt::format("{} lacks the optimizer state", what));
-      opt_->load(opt);
+      adam_.load(ar, what);
     } catch (const c10::Error& e) {
       throw Error(fmt::format("{} is damaged: {}", what, first_line(e.what_without_backtrace())));
     }
@@ -303,28 +442,6 @@ class DqnAgent {
     return t.substr(0, t.find('\n'));
   }
 
-  // The active features of every observation, from the encoder: the network's input is the
-  // encoder's feature vector, whose entries are all 0 or 1 (one-hot and factored encodings).
-  void build_features(const ObservationEncoder& enc) {
-    if (enc.num_observations() != S_) {
-      throw InternalError(fmt::format("encoder of {} observations for {} states", enc.num_observations(), S_));
-    }
-    features_ = enc.size();
-    std::vector<float> x(features_);
-    for (std::uint32_t s = 0; s < S_; ++s) {
-      enc.encode(s, x);
-      std::uint32_t k = 0;
-      for (std::uint32_t f = 0; f < features_; ++f) {
-        if (x[f] == 0.0f) continue;
-        if (x[f] != 1.0f) throw InternalError("the DQN's first layer needs 0/1 features");
-        active_.push_back(f);
-        ++k;
-      }
-      if (s == 0) K_ = k;
-      if (k != K_ || k == 0) throw InternalError("every observation needs the same number of active features");
-    }
-  }
-
   std::uint32_t act(std::uint32_t s) {
     if (rng_.uniform() < epsilon_) return uniform_action(explore_[s], rng_);
     return greedy_action(s);
@@ -332,24 +449,19 @@ class DqnAgent {
 
   // The lowest-index argmax over the exploit mask of the network's Q(s, ·).
   std::uint32_t greedy_action(std::uint32_t s) {
-    std::copy_n(active_.begin() + static_cast<std::ptrdiff_t>(s) * K_, K_, one_idx_.begin());
+    float qf[8];
+    online_.forward_one(active_.data() + static_cast<std::size_t>(s) * K_, K_, qf, h_.data(), h_.data() + s_.hidden);
     double row[8];
-    {
-      c10::InferenceMode guard;
-      const torch::Tensor qv = online_.forward(t_one_);
-      const float* p = qv.data_ptr<float>();
-      for (std::uint32_t a = 0; a < A_; ++a) row[a] = p[a];
-    }
+    for (std::uint32_t a = 0; a < A_; ++a) row[a] = qf[a];
     return argmax_masked(row, A_, exploit_[s]);
   }
 
   void refresh_q() const {
-    std::vector<std::int64_t> all(active_.begin(), active_.end());
-    c10::InferenceMode guard;
-    const torch::Tensor idx = torch::from_blob(all.data(), {static_cast<std::int64_t>(S_), static_cast<std::int64_t>(K_)}, torch::kInt64);
-    const torch::Tensor qv = online_.forward(idx).contiguous();
-    const float* p = qv.data_ptr<float>();
-    for (std::size_t i = 0; i < q_.values().size(); ++i) q_.values()[i] = p[i];
+    float qf[8];
+    for (std::uint32_t s = 0; s < S_; ++s) {
+      online_.forward_one(active_.data() + static_cast<std::size_t>(s) * K_, K_, qf, h_.data(), h_.data() + s_.hidden);
+      for (std::uint32_t a = 0; a < A_; ++a) q_(s, a) = qf[a];
+    }
   }
 
   void update() {
@@ -386,20 +498,24 @@ class DqnAgent {
     } else {
       loss = torch::huber_loss(q, y, at::Reduction::Mean, s_.huber_delta);
     }
-    opt_->zero_grad();
+    online_.grad.zero_();
     loss.backward();
-    if (s_.grad_clip > 0) torch::nn::utils::clip_grad_norm_(online_.params, s_.grad_clip);
-    opt_->step();
+    if (s_.grad_clip > 0) {
+      // The global norm clipped to grad_clip (torch::nn::utils::clip_grad_norm_ on one vector).
+      const double norm = online_.grad.norm().item<double>();
+      if (norm > s_.grad_clip) online_.grad.mul_(s_.grad_clip / (norm + 1e-6));
+    }
+    adam_.update(online_.flat, online_.grad);
     if (s_.prioritized) {
       const torch::Tensor td = (q.detach() - y).contiguous();
       replay_.update_priorities(batch_.rows, std::span<const float>(td.data_ptr<float>(), s_.batch));
     }
     ++updates_;
+    torch::NoGradGuard ng;
     if (s_.target_every > 0) {
-      if (updates_ % s_.target_every == 0) target_.copy_from(online_);
+      if (updates_ % s_.target_every == 0) target_.flat.copy_(online_.flat);
     } else {
-      torch::NoGradGuard ng;
-      for (std::size_t i = 0; i < target_.params.size(); ++i) target_.params[i].lerp_(online_.params[i], s_.tau);
+      target_.flat.lerp_(online_.flat, s_.tau);
     }
     q_stale_ = true;
   }
@@ -415,14 +531,15 @@ class DqnAgent {
   std::uint32_t features_ = 0, K_ = 0;
   std::vector<std::int64_t> active_;  // S x K feature indices
   QNet online_, target_;
-  std::unique_ptr<torch::optim::Adam> opt_;
+  FlatAdam adam_;
+  mutable std::vector<float> h_;  // forward_one's hidden units
   std::vector<float> mask_add_;
   std::uint64_t env_steps_ = 0, updates_ = 0;
   // The batch, in buffers the tensors below view (no allocation per update for the inputs).
   ReplayBatch batch_;
-  std::vector<std::int64_t> obs_idx_, next_idx_, act_, one_idx_;
+  std::vector<std::int64_t> obs_idx_, next_idx_, act_;
   std::vector<float> ret_, disc_, next_mask_;
-  torch::Tensor t_obs_, t_next_, t_act_, t_ret_, t_disc_, t_next_mask_, t_one_;
+  torch::Tensor t_obs_, t_next_, t_act_, t_ret_, t_disc_, t_next_mask_;
   mutable QTable q_;
   mutable bool q_stale_ = true;
 };
@@ -499,5 +616,30 @@ void register_deep_algorithms() {
 }
 
 std::string torch_version() { return TORCH_VERSION; }
+
+QTable network_q_table(std::string_view bytes, const AgentConfig& agent, const ObservationEncoder& encoder,
+                       std::uint32_t num_actions, const std::string& what) {
+  const DqnSettings s(agent, false);
+  std::uint32_t K = 0;
+  std::vector<std::int64_t> active = active_features(encoder, K);
+  FastRng rng(0);
+  QNet net(encoder.size(), s.hidden, s.layers, num_actions, s.dueling, rng);
+  const std::uint32_t S = encoder.num_observations();
+  QTable q(S, num_actions, 0.0);
+  try {
+    torch::serialize::InputArchive ar;
+    ar.load_from(bytes.data(), bytes.size());
+    net.load(ar, "", what);
+    c10::InferenceMode guard;
+    const torch::Tensor idx = torch::from_blob(active.data(), {static_cast<std::int64_t>(S), static_cast<std::int64_t>(K)}, torch::kInt64);
+    const torch::Tensor qv = net.forward(idx).contiguous();
+    const float* p = qv.data_ptr<float>();
+    for (std::size_t i = 0; i < q.values().size(); ++i) q.values()[i] = p[i];
+  } catch (const c10::Error& e) {
+    std::string t = e.what_without_backtrace();
+    throw Error(fmt::format("{} is not a network file of this agent: {}", what, t.substr(0, t.find('\n'))));
+  }
+  return q;
+}
 
 }  // namespace smarttaxi

@@ -3,6 +3,8 @@
 // evaluation.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -10,6 +12,8 @@
 #include "smarttaxi/agents/presets.hpp"
 #include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/deep.hpp"
+#include "smarttaxi/encoders.hpp"
+#include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/session.hpp"
 
@@ -114,15 +118,44 @@ TEST(Dqn, DamagedCheckpointIsOneError) {
   EXPECT_THROW(TrainingSession::resume(c, flipped, "checkpoint.bin"), Error);
 }
 
-// The network file is torch's own archive (a zip), written next to the config.
-TEST(Dqn, NetworkFileIsTorchArchive) {
-  RunConfig c = dqn_config("dqn", 3);
-  TrainingSession s(c);
-  s.run(3);
-  const auto files = s.learner_files();
-  ASSERT_EQ(files.size(), 1u);
-  EXPECT_EQ(files[0].first, "network.pt");
-  EXPECT_EQ(files[0].second.substr(0, 2), "PK");
+// The network file is torch's own archive (a zip) of the online net. Read back and run by
+// libtorch's forward pass, it gives the Q table the agent acts on and the session judges (its own
+// C++ forward pass over the same weights), to float rounding; for each architecture option.
+TEST(Dqn, NetworkFileGivesTheAgentsQTable) {
+  for (int variant = 0; variant < 3; ++variant) {
+    SCOPED_TRACE(variant);
+    RunConfig c = dqn_config("dqn", 8);
+    if (variant == 1) c.agent.params["dueling"] = 1;
+    if (variant == 2) {
+      c.agent.params["layers"] = 2;
+      c.agent.params["encoding"] = 2;  // factored
+    }
+    TrainingSession s(c);
+    s.run(c.train.episodes);
+    const auto files = s.learner_files();
+    ASSERT_EQ(files.size(), 1u);
+    EXPECT_EQ(files[0].first, "network.pt");
+    EXPECT_EQ(files[0].second.substr(0, 2), "PK");
+    const ObservationEncoder enc =
+        ObservationEncoder::taxi(TaxiEnv(c.taxi).model(), variant == 2 ? Encoding::factored : Encoding::one_hot);
+    const QTable q = network_q_table(files[0].second, c.agent, enc, 6, "network.pt");
+    ASSERT_EQ(q.values().size(), s.q().values().size());
+    double worst = 0, spread = 0;
+    for (std::size_t i = 0; i < q.values().size(); ++i) {
+      worst = std::max(worst, std::abs(q.values()[i] - s.q().values()[i]));
+      spread = std::max(spread, std::abs(q.values()[i]));
+    }
+    EXPECT_LT(worst, 1e-5 * std::max(1.0, spread));
+    EXPECT_GT(spread, 0.1);  // a trained net, not zeros
+
+    // Another architecture, a cut file, flipped bytes: one smarttaxi::Error each.
+    AgentConfig wider = c.agent;
+    wider.params["hidden"] = 32;
+    EXPECT_THROW(network_q_table(files[0].second, wider, enc, 6, "network.pt"), Error);
+    EXPECT_THROW(network_q_table(files[0].second.substr(0, files[0].second.size() / 2), c.agent, enc, 6, "network.pt"),
+                 Error);
+    EXPECT_THROW(network_q_table("not a zip", c.agent, enc, 6, "network.pt"), Error);
+  }
 }
 
 // The greedy policy and the table the session judges are the network's: after training, the
