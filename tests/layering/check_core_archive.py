@@ -1,9 +1,9 @@
 #!/usr/bin/python3
-"""The core library links no SQLite, zlib, JSON, TOML or plotting code, and is position-independent.
+"""The core library links no SQLite, zlib, JSON, TOML, libtorch or plotting code, and is position-independent.
 
   check_core_archive.py symbols ARCHIVE NM
       nm: the archive defines and references no sqlite3_* symbol, no zlib symbol (crc32, adler32,
-      inflate*, deflate*, gz*, ...), nothing of nlohmann or toml (demangled), and its bytes hold
+      inflate*, deflate*, gz*, ...), nothing of nlohmann, toml or libtorch (demangled), and its bytes hold
       no "gnuplot" (the plots call gnuplot by name).
   check_core_archive.py pic ARCHIVE CXX OUT_DIR FMT_LIBRARY [FLAGS...]
       the whole archive linked into a shared library (-Wl,--whole-archive) succeeds, which needs
@@ -51,6 +51,9 @@ def check_symbols(archive, tool):
     for name, _ in demangled:
         if name.startswith("toml::") or "toml::v" in name or "(toml::" in name or "<toml::" in name:
             hit("tomlplusplus", name)
+        # libtorch (the deep agents' library links it, the core must not).
+        if re.match(r"^(at|c10|torch|caffe2)::", name) or re.search(r"[(<, ](at|c10|torch)::", name):
+            hit("libtorch", name)
     errors = [f"{archive} defines or references {len(set(v))} {what} symbols, e.g. {sorted(set(v))[0][:120]}"
               for what, v in sorted(found.items())]
     with open(archive, "rb") as f:
