@@ -29,7 +29,8 @@ if(SMARTTAXI_HAVE_DEEP)
   target_link_libraries(smarttaxi_deep_tests PRIVATE smarttaxi::deep smarttaxi::tool GTest::gtest GTest::gtest_main
     smarttaxi_warnings)
   target_include_directories(smarttaxi_deep_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  target_compile_definitions(smarttaxi_deep_tests PRIVATE SMARTTAXI_CLI="$<TARGET_FILE:smart-taxi>")
+  target_compile_definitions(smarttaxi_deep_tests PRIVATE SMARTTAXI_CLI="$<TARGET_FILE:smart-taxi>"
+    SMARTTAXI_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
   add_dependencies(smarttaxi_deep_tests smart-taxi)
   gtest_discover_tests(smarttaxi_deep_tests DISCOVERY_TIMEOUT 60)
 endif()
