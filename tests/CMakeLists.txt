@@ -25,6 +25,9 @@ gtest_discover_tests(smarttaxi_tests DISCOVERY_TIMEOUT 60)
 # test binary does not.
 if(SMARTTAXI_HAVE_DEEP)
   file(GLOB SMARTTAXI_DEEP_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/deep/*_test.cpp)
+  if(NOT SMARTTAXI_CLI_DEEP)  # the CLI without the deep agents (apps/CMakeLists.txt)
+    list(FILTER SMARTTAXI_DEEP_TEST_SOURCES EXCLUDE REGEX "_cli_test\\.cpp$")
+  endif()
   add_executable(smarttaxi_deep_tests ${SMARTTAXI_DEEP_TEST_SOURCES})
   target_link_libraries(smarttaxi_deep_tests PRIVATE smarttaxi::deep smarttaxi::tool GTest::gtest GTest::gtest_main
     smarttaxi_warnings)
