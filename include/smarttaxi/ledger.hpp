@@ -94,19 +94,19 @@ class FareMeter {
   /// Observes one step: taxi states (0..taxi states-1) before and after, the action, whether it
   /// terminated, and the weather during the step. `step` is the env's step count after the step.
   void observe(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, Weather w, int step) {
-    // Inline: every step's counts and costs, and the steps of a trip under way; the rest (a
-    // pickup, a drop-off) out of line.
+    // Inline: every step's count and cost, and the steps of a trip under way; the rest (a
+    // pickup, a drop-off) out of line. A step counts in the open span (the steps since the
+    // weather last changed or the episode began), which fold_span adds to the episode,
+    // cumulative and weather totals: two sums a step instead of six.
     SMARTTAXI_CHECK(in_episode_);
-    IncomeTotals& wt = by_weather_[static_cast<std::size_t>(weather_index(w))];
-    last_weather_ = w;
+    if (w != last_weather_) [[unlikely]] {
+      fold_span();
+      last_weather_ = w;
+    }
     last_fare_ = 0;
     last_cost_ = a < 4 ? tariff_.cost_per_move : 0;
-    ++episode_.steps;
-    ++cumulative_.steps;
-    ++wt.steps;
-    episode_.cost += last_cost_;
-    cumulative_.cost += last_cost_;
-    wt.cost += last_cost_;
+    ++span_steps_;
+    span_cost_ += last_cost_;
     const bool was_aboard = model_->on_board(s);
     const bool is_aboard = model_->on_board(next);
     if (!was_aboard && !is_aboard) return;
@@ -131,12 +131,17 @@ class FareMeter {
   /// Net income of the last observed step (fare minus operating cost).
   Cents last_net() const { return last_fare_ - last_cost_; }
   /// Totals of the current (or last) episode.
-  const IncomeTotals& episode() const { return episode_; }
+  IncomeTotals episode() const { return with_span(episode_); }
   /// Totals over every observed step.
-  const IncomeTotals& cumulative() const { return cumulative_; }
+  IncomeTotals cumulative() const { return with_span(cumulative_); }
   /// Totals by weather (steps and costs by the step's weather, fares and trips by drop-off weather,
   /// unpaid trips by the weather at the episode's end).
-  const PerWeather<IncomeTotals>& by_weather() const { return by_weather_; }
+  PerWeather<IncomeTotals> by_weather() const {
+    PerWeather<IncomeTotals> b = by_weather_;
+    const auto w = static_cast<std::size_t>(weather_index(last_weather_));
+    b[w] = with_span(b[w]);
+    return b;
+  }
   /// Trips completed in the current (or last) episode, in order.
   const std::vector<TripRecord>& episode_trips() const { return episode_trips_; }
   /// Episodes closed so far.
@@ -160,6 +165,21 @@ class FareMeter {
  private:
   /// Throws smarttaxi::Error unless what load_state read reconciles.
   void check_loaded() const;
+  /// Adds the open span's steps and cost to the episode, cumulative and weather totals.
+  void fold_span() {
+    for (IncomeTotals* t : {&episode_, &cumulative_, &by_weather_[static_cast<std::size_t>(weather_index(last_weather_))]}) {
+      t->steps += span_steps_;
+      t->cost += span_cost_;
+    }
+    span_steps_ = 0;
+    span_cost_ = 0;
+  }
+  /// `t` with the open span's steps and cost.
+  IncomeTotals with_span(IncomeTotals t) const {
+    t.steps += span_steps_;
+    t.cost += span_cost_;
+    return t;
+  }
   /// The part of observe around a trip (a passenger aboard before or after the step).
   void observe_trip(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, Weather w, int step);
 
@@ -173,6 +193,8 @@ class FareMeter {
   Weather last_weather_ = Weather::sunny;
   Cents last_fare_ = 0;
   Cents last_cost_ = 0;
+  long long span_steps_ = 0;  // steps of the open span (all in last_weather_)
+  Cents span_cost_ = 0;       // their operating cost
   IncomeTotals episode_;
   IncomeTotals cumulative_;
   PerWeather<IncomeTotals> by_weather_{};

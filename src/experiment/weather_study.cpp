@@ -132,7 +132,7 @@ SampledIncome sample_income(const WeatherModelPtr& model, const Policy& policy, 
     }
   }
   for (std::size_t w = 0; w < r.trips.size(); ++w) {
-    const IncomeTotals& t = meter.by_weather()[w];
+    const IncomeTotals t = meter.by_weather()[w];
     r.trips[w] = t.trips;
     r.fare_per_trip[w] = t.trips ? static_cast<double>(t.fare) / 100.0 / static_cast<double>(t.trips) : 0.0;
   }

@@ -36,6 +36,7 @@ void FareMeter::begin_episode() {
 
 void FareMeter::end_episode() {
   if (!in_episode_) return;
+  fold_span();
   if (open_) {
     ++episode_.unpaid_trips;
     ++cumulative_.unpaid_trips;
@@ -212,6 +213,8 @@ void FareMeter::load_state(ByteReader& r) {
   open_ = false;
   last_fare_ = 0;
   last_cost_ = 0;
+  span_steps_ = 0;
+  span_cost_ = 0;
   check_loaded();
 }
 

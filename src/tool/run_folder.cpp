@@ -497,6 +497,8 @@ constexpr std::int64_t kBatchEpisodes = 1000;
 // kTailBytes: more are written out at the checkpoint) and the checkpoint. Writing the rows of
 // 100 episodes to the two logs at every checkpoint took two system calls, about 8 microseconds
 // on the 2-core VM, half the checkpoint's cost; in the mapped file they are a copy in memory.
+// A tail holds as much as a batch's buffer (kFlushBytes): the rows go to the log in writes of
+// that size, not of 32 KB (a third of the kernel's cost per byte on the VM).
 // The header, little-endian u64 unless said: the magic, then the checkpoint's offset and
 // length, the metrics tail's offset in the file, its offset in the log and its length, the
 // same three for the trips tail, then three u32: the CRC-32 of each tail and of the header's
@@ -504,7 +506,7 @@ constexpr std::int64_t kBatchEpisodes = 1000;
 constexpr char kSlotMagic[8] = {'S', 'T', 'X', 'S', 'L', 'O', 'T', '1'};
 constexpr std::size_t kSlotHeaderFields = 8;
 constexpr std::size_t kSlotHeaderBytes = sizeof kSlotMagic + kSlotHeaderFields * 8 + 3 * 4;
-constexpr std::size_t kTailBytes = 32 << 10;
+constexpr std::size_t kTailBytes = kFlushBytes;
 constexpr std::size_t kSlotTailsAt = 128;  // the metrics tail's room, then the trips tail's
 constexpr std::size_t kSlotCheckpointAt = kSlotTailsAt + 2 * kTailBytes;
 static_assert(kSlotHeaderBytes <= kSlotTailsAt);

@@ -1,6 +1,6 @@
 // The core's CRC-32 (smarttaxi/crc32.hpp) is zlib's: the standard check value, and zlib's crc32
 // on random buffers of every length up to 300 and a few large ones, whole and in pieces, at
-// every alignment, by the folding path and by the tables alone, so binary files written while
+// every alignment, by the folding paths and by the tables alone, so binary files written while
 // the library used zlib still read.
 #include <gtest/gtest.h>
 
@@ -54,7 +54,9 @@ TEST(Crc32, MatchesZlibAtEveryAlignment) {
   for (char& c : bytes) c = static_cast<char>(rng.next_u64() & 0xFF);
   const std::string_view all(bytes);
   for (std::size_t off = 0; off < 16; ++off) {
-    for (std::size_t n : {0U, 1U, 15U, 63U, 64U, 65U, 79U, 80U, 127U, 128U, 129U, 1000U, 1983U}) {
+    // 255..767: the 512-bit folding path (from 256 bytes), then 64- and 16-byte blocks and single bytes.
+    for (std::size_t n : {0U, 1U, 15U, 63U, 64U, 65U, 79U, 80U, 127U, 128U, 129U, 255U, 256U, 257U, 271U, 303U, 319U,
+                          511U, 512U, 527U, 767U, 1000U, 1983U}) {
       const std::string_view b = all.substr(off, n);
       ASSERT_EQ(crc32(b), zlib_crc(b)) << "offset " << off << " length " << n;
       ASSERT_EQ(detail::crc32_portable(b), zlib_crc(b)) << "offset " << off << " length " << n;
