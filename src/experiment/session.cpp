@@ -93,7 +93,7 @@ void EpisodeStats::save_state(ByteWriter& w) const {
   w.put(steps_);
   w.put(successes_);
   w.put(penalties_);
-  for (double x : tail_) w.put(x);
+  w.put(tail_);  // the ring's doubles, one append (as a put each would write them)
 }
 
 void EpisodeStats::load_state(ByteReader& r, const std::string& what) {

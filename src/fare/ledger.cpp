@@ -62,7 +62,9 @@ void FareMeter::observe_trip(std::uint32_t s, std::uint32_t a, std::uint32_t nex
         trip_ = TripRecord{};
         trip_.episode = episode_index_;
         trip_.pickup_step = step;
-        trip_.origin = map.loc_letter(m.decode(s).pass);
+        // decode(s).pass, without the divisions for the row and column.
+        const auto L = static_cast<std::uint32_t>(map.num_locs());
+        trip_.origin = map.loc_letter(static_cast<int>(s / L % (L + 1)));
         trip_.original_destination = map.loc_letter(m.dest(s));
         trip_.pickup_weather = w;
       }
@@ -122,7 +124,9 @@ char* write_dollars(char* p, Cents c) {
   return p + 2;
 }
 
-void append_ledger_csv_row(std::string& out, const TripRecord& r) {
+// Flattened: write_int and write_dollars (19 fields a trip) inline, not calls (perf showed
+// them as calls of their own beside it).
+[[gnu::flatten]] void append_ledger_csv_row(std::string& out, const TripRecord& r) {
   // The row "{},{},{},{},{},{},{:d},{},{},{},{},{},{},{},{},{},{},{},{}" of ledger_csv, written
   // into a buffer on the stack (each field is at most 24 characters).
   char buf[512];

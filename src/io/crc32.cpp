@@ -129,8 +129,10 @@ SMARTTAXI_VCLMUL inline __m512i fold512(__m512i x, __m512i k, __m512i next) {
 }
 
 SMARTTAXI_VCLMUL std::uint32_t crc_vclmul(const unsigned char* p, std::size_t n, std::uint32_t c) noexcept {
-  const __m512i k2048 = _mm512_broadcast_i32x4(_mm_set_epi64x(0x01322d1430LL, 0x011542778aLL));
-  const __m512i k512 = _mm512_broadcast_i32x4(_mm_set_epi64x(0x01c6e41596LL, 0x0154442bd4LL));
+  const __m512i k2048 = _mm512_set_epi64(0x01322d1430LL, 0x011542778aLL, 0x01322d1430LL, 0x011542778aLL,
+                                         0x01322d1430LL, 0x011542778aLL, 0x01322d1430LL, 0x011542778aLL);
+  const __m512i k512 = _mm512_set_epi64(0x01c6e41596LL, 0x0154442bd4LL, 0x01c6e41596LL, 0x0154442bd4LL,
+                                        0x01c6e41596LL, 0x0154442bd4LL, 0x01c6e41596LL, 0x0154442bd4LL);
   __m512i a0 = _mm512_xor_si512(load512(p), _mm512_zextsi128_si512(_mm_cvtsi32_si128(static_cast<int>(c))));
   __m512i a1 = load512(p + 64);
   __m512i a2 = load512(p + 128);
@@ -148,8 +150,9 @@ SMARTTAXI_VCLMUL std::uint32_t crc_vclmul(const unsigned char* p, std::size_t n,
   a0 = fold512(a0, k512, a1);
   a0 = fold512(a0, k512, a2);
   a0 = fold512(a0, k512, a3);
-  return crc_clmul_finish(_mm512_extracti32x4_epi32(a0, 0), _mm512_extracti32x4_epi32(a0, 1),
-                          _mm512_extracti32x4_epi32(a0, 2), _mm512_extracti32x4_epi32(a0, 3), p, n);
+  alignas(64) unsigned char lanes[64];
+  _mm512_store_si512(lanes, a0);
+  return crc_clmul_finish(load(lanes), load(lanes + 16), load(lanes + 32), load(lanes + 48), p, n);
 }
 
 #undef SMARTTAXI_VCLMUL
