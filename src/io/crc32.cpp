@@ -1,8 +1,8 @@
 // CRC-32 (zlib's): carry-less multiplication folding (PCLMULQDQ) on x86-64 CPUs that have it,
 // about 0.1 cycle per byte (from 256 bytes on four times the lanes where AVX-512 has
-// VPCLMULQDQ: a 29 KB checkpoint in 2.8 instead of 4.8 microseconds on the 2-core VM), else
-// slicing-by-8 tables, about 1 cycle per byte; all give the bytes' CRC exactly as the
-// one-table loop (and zlib) does. A checkpoint is about 27 KB and is
+// VPCLMULQDQ: a 29 KB checkpoint in 0.5 instead of 2.0 microseconds on the 2-core VM, 100,000
+// crc32 calls in a loop), else slicing-by-8 tables, about 1 cycle per byte; all give the
+// bytes' CRC exactly as the one-table loop (and zlib) does. A checkpoint is about 29 KB and is
 // written every 100 episodes, so its checksum is part of the cost of every run.
 #include "smarttaxi/crc32.hpp"
 
