@@ -137,7 +137,7 @@ BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
     });
     if (!s.finished()) {  // stopped between two episodes: nothing of it is kept
       if (store) store->set_status(id, "interrupted");
-      return BatchResult{};
+      return BatchResult();
     }
     const RunSummary summary = summarize(s);
     meta.finished_at = utc_now();

@@ -633,7 +633,9 @@ TEST_F(RealUseTest, MetricsHoldTheGreedyPolicysExactReturnAfterEachEpisode) {
   for (std::int64_t e = 0; e <= first; ++e) {
     const std::string v = exact_of(rows[static_cast<std::size_t>(e) + 1]);
     ASSERT_FALSE(v.empty()) << "episode " << e;
-    if (e < first) EXPECT_LT(std::stod(v), optimum - 1e-9) << "episode " << e;
+    if (e < first) {
+      EXPECT_LT(std::stod(v), optimum - 1e-9) << "episode " << e;
+    }
   }
   // (the optimum as value iteration's mean; the same sum over the starts, up to its last bits)
   EXPECT_DOUBLE_EQ(std::stod(exact_of(rows[static_cast<std::size_t>(first) + 1])), optimum);

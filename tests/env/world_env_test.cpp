@@ -95,7 +95,9 @@ TEST(WorldEnv, StartsFollowGymnasiumsCategoricalSample) {
     us.push_back(std::nextafter(static_cast<double>(k) * w, 0.0));
   }
   for (double u : us) EXPECT_EQ(fly.start_for(u), gymnasium(u)) << u;
-  if (last < 1.0) EXPECT_EQ(fly.start_for(last), 0U);  // Gymnasium's fallback
+  if (last < 1.0) {
+    EXPECT_EQ(fly.start_for(last), 0U);  // Gymnasium's fallback
+  }
 }
 
 TEST(WorldEnv, RunsAWorldWithoutATable) {
