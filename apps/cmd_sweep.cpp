@@ -290,9 +290,9 @@ int sweep_main(const SweepOpts& o) {
   // Heatmap of two parameters (the first two swept, or --heatmap A,B): the median exact return
   // per cell, averaged over the other parameters.
   if (!o.no_plots && params.size() >= 2 && o.random == 0 && done > 0) {
-    std::vector<SweepAxis> axes;
-    for (const Param& q : params) axes.push_back({q.name, q.values});
-    draw_sweep_heatmap(axes, ka, kb, groups, stats, run_params, fmt::format("{} on {}", base.agent.algo, base.env_id()),
+    std::vector<SweepAxis> heat_axes;
+    for (const Param& q : params) heat_axes.push_back({q.name, q.values});
+    draw_sweep_heatmap(heat_axes, ka, kb, groups, stats, run_params, fmt::format("{} on {}", base.agent.algo, base.env_id()),
                        o.seeds, dir / "heatmap.png");
     written += " heatmap.png";
   }
