@@ -1,7 +1,7 @@
 // smart-taxi compare: several algorithms x N seeds, in parallel, with medians, intervals and
 // learning curves.
-#include <cstdio>
 #include <algorithm>
+#include <cstdio>
 #include <filesystem>
 #include <memory>
 
@@ -102,9 +102,15 @@ int compare_main(const CompareOpts& o) {
   const auto stats = group_stats(groups, results);
   const bool deterministic = !runs.front().config.stochastic();
   const auto skipped = std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.skipped; });
-  fmt::print("compare '{}': {} x {} x {} episodes on {} in {}{}\n", group,
+  // The episodes of every run, or, where the presets' budgets differ, that each has its own.
+  const bool one_budget = std::all_of(runs.begin(), runs.end(), [&](const BatchRun& r) {
+    return r.config.train.episodes == runs.front().config.train.episodes;
+  });
+  fmt::print("compare '{}': {} x {} x {} on {} in {}{}\n", group,
              count_of(static_cast<long long>(algos.size()), "algorithm"), count_of(o.seeds, "seed"),
-             runs.front().config.train.episodes, runs.front().config.env_id(), format_seconds(wall),
+             one_budget ? fmt::format("{} episodes", runs.front().config.train.episodes)
+                        : std::string("each preset's budget of episodes"),
+             runs.front().config.env_id(), format_seconds(wall),
              store ? fmt::format(" ({} skipped: already in the store)", count_of(skipped, "run")) : "");
   print_group_table(stdout, stats, deterministic);
   write_file_atomic(dir / "results.csv", results_csv(runs, results));
