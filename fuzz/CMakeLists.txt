@@ -23,6 +23,8 @@ set(SMARTTAXI_BUILD_CLI OFF CACHE BOOL "" FORCE)
 set(SMARTTAXI_BUILD_TESTS OFF CACHE BOOL "" FORCE)
 set(SMARTTAXI_BUILD_BENCH OFF CACHE BOOL "" FORCE)
 set(SMARTTAXI_WERROR ON CACHE BOOL "" FORCE)
+# The deep agents (libtorch) are not fuzzed here: Debian's libtorch headers do not build with clang 14.
+set(SMARTTAXI_DEEP OFF CACHE BOOL "" FORCE)
 add_subdirectory(${CMAKE_CURRENT_SOURCE_DIR}/.. smarttaxi)
 
 find_package(ZLIB REQUIRED)
