@@ -101,7 +101,11 @@ TEST_F(RealUseTest, AResumeOfAHeldRunIsRefusedAndAKilledRunsLockNeverBlocksItsRe
                                "--out", (root_ / "killed").string()},
                               root_ / "killed.log");
   const auto deadline = Clock::now() + std::chrono::seconds(60);
-  while (Clock::now() < deadline && !fs::exists(root_ / "killed" / "metrics.csv.part")) {
+  // Killed once training is under way and the store holds its row (the log file appears before
+  // the row is written: waiting for the file alone let the kill land before the row now and then).
+  while (Clock::now() < deadline &&
+         (!fs::exists(root_ / "killed" / "metrics.csv.part") ||
+          run("runs --csv --db " + q(root_ / "k.db")).out.find(",running,") == std::string::npos)) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   EXPECT_TRUE(FolderLock::held(root_ / "killed"));
