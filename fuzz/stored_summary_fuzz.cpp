@@ -25,7 +25,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     return 0;
   }
   fuzz::require(r.done && r.skipped, "a stored summary is a finished run, not run again");
-  fuzz::require(r.returns.empty(), "a stored summary holds no returns");
+  fuzz::require(r.curve.empty(), "a stored summary holds no learning curve");
   const bool trips = !std::isnan(r.net_per_trip);
   // JSON has no inf (1e400 reads as one, and is written as null): such a summary is not written back.
   for (double x : {r.exact_return, r.optimum, r.mean_return, r.last100_mean_return, r.net_income, r.train_seconds,
