@@ -407,30 +407,14 @@ AlgorithmInfo factored_rmax_algorithm() {
   AlgorithmInfo a;
   a.name = "factored-rmax";
   a.description = "factored R-max: a Taxi model learnt per factor, value iteration on it, optimism where unknown";
-  ParamInfo known;
-  known.name = "known";
-  known.help = "tries of a move (cell, action) before its outcome counts are trusted";
-  known.default_text = "1";
-  known.range = "[1, 10^6]";
-  known.own = true;
-  known.default_value = 1;
-  known.min = 1;
-  known.max = 1e6;
-  ParamInfo optimism;
-  optimism.name = "optimism";
-  optimism.help = "value of a pair the model does not know yet, per passenger (R-max's bound)";
-  optimism.default_text = "20";
-  optimism.range = "[0, 10^6]";
-  optimism.own = true;
-  optimism.default_value = 20;
-  optimism.min = 0;
-  optimism.max = 1e6;
-  ParamInfo tolerance;
-  tolerance.name = "tolerance";
-  tolerance.help = "value iteration stops when the largest change of a sweep is <= this (0 = 1e-9)";
-  tolerance.default_text = "1e-12";
-  tolerance.range = "[0, 1]";
-  a.params = {known, optimism, tolerance};
+  a.params = {
+      ParamInfo::own_number("known", "tries of a move (cell, action) before its outcome counts are trusted", 1, 1, 1e6,
+                            "[1, 10^6]"),
+      ParamInfo::own_number("optimism", "value of a pair the model does not know yet, per passenger (R-max's bound)",
+                            20, 0, 1e6, "[0, 10^6]"),
+      ParamInfo::field("tolerance", "value iteration stops when the largest change of a sweep is <= this (0 = 1e-9)",
+                       "1e-12", "[0, 1]"),
+  };
   a.tune = [](Preset& p, bool stochastic) {
     // Deterministic Taxi: one try of a factor is its outcome; 10 episodes are far more than the
     // model needs (docs/agents.md). Noisy moves: 30 tries per (cell, move) before trusting them.

@@ -17,10 +17,7 @@
 
 namespace smarttaxi {
 
-namespace {
-
-// A parameter that is an AgentConfig field.
-ParamInfo param_field(std::string name, std::string help, std::string default_text, std::string range) {
+ParamInfo ParamInfo::field(std::string name, std::string help, std::string default_text, std::string range) {
   ParamInfo p;
   p.name = std::move(name);
   p.help = std::move(help);
@@ -29,16 +26,29 @@ ParamInfo param_field(std::string name, std::string help, std::string default_te
   return p;
 }
 
+ParamInfo ParamInfo::own_number(std::string name, std::string help, double def, double lo, double hi,
+                                std::string range_text) {
+  ParamInfo p = field(std::move(name), std::move(help), fmt::format("{}", def),
+                      range_text.empty() ? fmt::format("[{}, {}]", lo, hi) : std::move(range_text));
+  p.own = true;
+  p.default_value = def;
+  p.min = lo;
+  p.max = hi;
+  return p;
+}
+
+namespace {
+
 // The parameters every tabular learner reads.
 std::vector<ParamInfo> td_param_list() {
   return {
-      param_field("alpha", "step size per episode (a number or a schedule table)", "0.1", "(0, 1]"),
-      param_field("epsilon", "exploration rate per episode (a number or a schedule table)", "0.1", "[0, 1]"),
-      param_field("gamma", "discount", "0.99", "[0, 1]"),
-      param_field("initial_q", "initial value of every Q entry (optimistic if above the returns)", "0", "[-10^6, 10^6]"),
-      param_field("explore", "actions drawn when exploring", "all", "all, gym, study"),
-      param_field("exploit", "actions the greedy choice and the targets range over", "all", "all, gym, study"),
-      param_field("random_ties", "break argmax ties at random (else the lowest index)", "false", "true, false"),
+      ParamInfo::field("alpha", "step size per episode (a number or a schedule table)", "0.1", "(0, 1]"),
+      ParamInfo::field("epsilon", "exploration rate per episode (a number or a schedule table)", "0.1", "[0, 1]"),
+      ParamInfo::field("gamma", "discount", "0.99", "[0, 1]"),
+      ParamInfo::field("initial_q", "initial value of every Q entry (optimistic if above the returns)", "0", "[-10^6, 10^6]"),
+      ParamInfo::field("explore", "actions drawn when exploring", "all", "all, gym, study"),
+      ParamInfo::field("exploit", "actions the greedy choice and the targets range over", "all", "all, gym, study"),
+      ParamInfo::field("random_ties", "break argmax ties at random (else the lowest index)", "false", "true, false"),
   };
 }
 
@@ -49,14 +59,14 @@ std::vector<ParamInfo> params_with(std::vector<ParamInfo> base, std::initializer
 
 std::vector<ParamInfo> model_param_list() {
   return params_with(td_param_list(), {
-                               param_field("planning_steps", "model updates per real step", "50", "[0, 10^5]"),
-                               param_field("model", "the model learnt", "deterministic", "deterministic, counts"),
+                               ParamInfo::field("planning_steps", "model updates per real step", "50", "[0, 10^5]"),
+                               ParamInfo::field("model", "the model learnt", "deterministic", "deterministic, counts"),
                            });
 }
 
 std::vector<ParamInfo> planner_param_list() {
-  return {param_field("gamma", "discount", "1 (tuned)", "[0, 1]"),
-          param_field("tolerance", "stop when the largest change of a sweep is <= this (0 = exact fixed point)", "1e-12", "[0, 1]")};
+  return {ParamInfo::field("gamma", "discount", "1 (tuned)", "[0, 1]"),
+          ParamInfo::field("tolerance", "stop when the largest change of a sweep is <= this (0 = exact fixed point)", "1e-12", "[0, 1]")};
 }
 
 // Settings shared by the planners and the heuristic.
@@ -75,7 +85,7 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
   a.name = "sarsa";
   a.reaches = "Taxi-v3: 29/30 seeds exactly optimal within its 1000 episodes, with shuffled starts (Gymnasium's reset: 8/30); rainy: 93% of the optimum";
   a.description = "SARSA, on-policy TD control (S&B 6.4); SARSA(lambda) with lambda > 0 (S&B 12.7)";
-  a.params = params_with(td_param_list(), {param_field("lambda", "trace decay of SARSA(lambda), replacing traces; 0 = one-step", "0", "[0, 1)")});
+  a.params = params_with(td_param_list(), {ParamInfo::field("lambda", "trace decay of SARSA(lambda), replacing traces; 0 = one-step", "0", "[0, 1)")});
   a.tune = [](Preset& p, bool stochastic) {
     // Greedy SARSA with optimistic initial values (S&B §2.6): Q0 = 20 is above every return,
     // so untried actions are tried systematically; α = 1 suits the deterministic table.
@@ -155,7 +165,7 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
   a.name = "dyna-q";
   a.reaches = "Taxi-v3: 30/30 seeds exactly optimal within its 500 episodes (median 52); rainy: >= 99% of the optimum on 30/30 (v3), 27/30 (v4)";
   a.description = "Dyna-Q / Dyna-Q+: Q-learning plus planning updates from a learnt model (S&B 8.2-8.3)";
-  a.params = params_with(model_param_list(), {param_field("kappa", "Dyna-Q+ exploration bonus kappa*sqrt(tau) in planning; 0 = Dyna-Q", "0",
+  a.params = params_with(model_param_list(), {ParamInfo::field("kappa", "Dyna-Q+ exploration bonus kappa*sqrt(tau) in planning; 0 = Dyna-Q", "0",
                                     "[0, 10^6]")});
   a.tune = [](Preset& p, bool stochastic) {
     // Optimistic Q0 = 20 plus 50 planning updates per step spread the optimism through the
@@ -180,7 +190,7 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
   a.reaches = "Taxi-v3: 30/30 seeds exactly optimal within its 500 episodes (median 31); rainy: 94-95% of the optimum";
   a.description = "prioritized sweeping: planning updates ordered by priority (S&B 8.4)";
   a.params = params_with(model_param_list(),
-                  {param_field("priority_threshold", "minimum priority for a pair to enter the queue", "1e-9", "[0, 10^6]")});
+                  {ParamInfo::field("priority_threshold", "minimum priority for a pair to enter the queue", "1e-9", "[0, 10^6]")});
   a.tune = [](Preset& p, bool stochastic) {
     AgentConfig& ag = p.agent;
     ag.alpha = Schedule::constant(1.0);
@@ -198,7 +208,7 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
   a.name = "random";
   a.reaches = "never optimal (a baseline)";
   a.description = "uniform over the explore mask, never learns (a baseline)";
-  a.params = {param_field("explore", "actions drawn", "all", "all, gym, study")};
+  a.params = {ParamInfo::field("explore", "actions drawn", "all", "all, gym, study")};
   a.tune = [](Preset& p, bool) {
     p.agent.gamma = 0.99;
     p.agent.explore = MaskKind::all;

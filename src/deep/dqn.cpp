@@ -544,47 +544,29 @@ class DqnAgent {
   mutable bool q_stale_ = true;
 };
 
-ParamInfo field(std::string name, std::string help, std::string default_text, std::string range) {
-  ParamInfo p;
-  p.name = std::move(name);
-  p.help = std::move(help);
-  p.default_text = std::move(default_text);
-  p.range = std::move(range);
-  return p;
-}
-
-ParamInfo own(std::string name, std::string help, double def, double lo, double hi) {
-  ParamInfo p = field(std::move(name), std::move(help), fmt::format("{}", def), fmt::format("[{}, {}]", lo, hi));
-  p.own = true;
-  p.default_value = def;
-  p.min = lo;
-  p.max = hi;
-  return p;
-}
-
 std::vector<ParamInfo> dqn_params() {
   return {
-      field("epsilon", "exploration rate per episode (a number or a schedule table)", "tuned: linear 1 -> 0.02", "[0, 1]"),
-      field("gamma", "discount", "0.99", "[0, 1]"),
-      field("explore", "actions drawn when exploring", "gym (tuned)", "all, gym, study"),
-      field("exploit", "actions the greedy choice and the targets' max range over", "gym (tuned)", "all, gym, study"),
-      own("encoding", "network input: 1 = one-hot, 2 = factored one-hots (0 = index is refused)", 1, 0, 2),
-      own("hidden", "units per hidden layer", 64, 1, 4096),
-      own("layers", "hidden layers", 1, 1, 4),
-      own("dueling", "1 = dueling head V + A - mean A", 0, 0, 1),
-      own("lr", "Adam's learning rate", 1e-3, 1e-7, 1),
-      own("batch", "transitions per gradient update", 64, 1, 65536),
-      own("buffer", "replay capacity (transitions)", 100000, 1, 1e8),
-      own("learning_starts", "env steps before the first update", 1000, 0, 1e9),
-      own("train_every", "env steps per gradient update", 4, 1, 1e6),
-      own("target_every", "updates between hard target-net copies; 0 = Polyak with tau", 250, 0, 1e9),
-      own("tau", "Polyak rate of the target net (target_every = 0)", 0.005, 0, 1),
-      own("n_step", "steps per return (n-step targets)", 1, 1, 64),
-      own("prioritized", "1 = proportional prioritized replay", 0, 0, 1),
-      own("priority_alpha", "prioritized replay: p = (|td| + 1e-3)^alpha", 0.6, 0, 1),
-      own("priority_beta", "prioritized replay: importance weight exponent", 0.4, 0, 1),
-      own("huber_delta", "Huber loss threshold", 1, 1e-6, 1e6),
-      own("grad_clip", "max global gradient norm; 0 = none", 10, 0, 1e6),
+      ParamInfo::field("epsilon", "exploration rate per episode (a number or a schedule table)", "tuned: linear 1 -> 0.02", "[0, 1]"),
+      ParamInfo::field("gamma", "discount", "0.99", "[0, 1]"),
+      ParamInfo::field("explore", "actions drawn when exploring", "gym (tuned)", "all, gym, study"),
+      ParamInfo::field("exploit", "actions the greedy choice and the targets' max range over", "gym (tuned)", "all, gym, study"),
+      ParamInfo::own_number("encoding", "network input: 1 = one-hot, 2 = factored one-hots (0 = index is refused)", 1, 0, 2),
+      ParamInfo::own_number("hidden", "units per hidden layer", 64, 1, 4096),
+      ParamInfo::own_number("layers", "hidden layers", 1, 1, 4),
+      ParamInfo::own_number("dueling", "1 = dueling head V + A - mean A", 0, 0, 1),
+      ParamInfo::own_number("lr", "Adam's learning rate", 1e-3, 1e-7, 1),
+      ParamInfo::own_number("batch", "transitions per gradient update", 64, 1, 65536),
+      ParamInfo::own_number("buffer", "replay capacity (transitions)", 100000, 1, 1e8),
+      ParamInfo::own_number("learning_starts", "env steps before the first update", 1000, 0, 1e9),
+      ParamInfo::own_number("train_every", "env steps per gradient update", 4, 1, 1e6),
+      ParamInfo::own_number("target_every", "updates between hard target-net copies; 0 = Polyak with tau", 250, 0, 1e9),
+      ParamInfo::own_number("tau", "Polyak rate of the target net (target_every = 0)", 0.005, 0, 1),
+      ParamInfo::own_number("n_step", "steps per return (n-step targets)", 1, 1, 64),
+      ParamInfo::own_number("prioritized", "1 = proportional prioritized replay", 0, 0, 1),
+      ParamInfo::own_number("priority_alpha", "prioritized replay: p = (|td| + 1e-3)^alpha", 0.6, 0, 1),
+      ParamInfo::own_number("priority_beta", "prioritized replay: importance weight exponent", 0.4, 0, 1),
+      ParamInfo::own_number("huber_delta", "Huber loss threshold", 1, 1e-6, 1e6),
+      ParamInfo::own_number("grad_clip", "max global gradient norm; 0 = none", 10, 0, 1e6),
   };
 }
 

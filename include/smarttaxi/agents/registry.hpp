@@ -57,6 +57,13 @@ struct ParamInfo {
   double default_value = 0;
   double min = -std::numeric_limits<double>::infinity();
   double max = std::numeric_limits<double>::infinity();
+
+  /// A parameter that is an AgentConfig field.
+  static ParamInfo field(std::string name, std::string help, std::string default_text, std::string range);
+  /// An algorithm's own number in [lo, hi] with default `def`; the help shows the default as
+  /// `{}` formats it and the range as "[lo, hi]" unless `range_text` is given.
+  static ParamInfo own_number(std::string name, std::string help, double def, double lo, double hi,
+                              std::string range_text = {});
 };
 
 /// Called by a learner after each episode; return false to stop after it.
