@@ -30,7 +30,7 @@ add_subdirectory(${CMAKE_CURRENT_SOURCE_DIR}/.. smarttaxi)
 find_package(ZLIB REQUIRED)
 find_package(nlohmann_json REQUIRED)
 set(SMARTTAXI_FUZZ_TARGETS run_config fare_config qtable_csv qtable_binary checkpoint rollout store store_roundtrip map
-  report_run stored_summary value_list)
+  report_run stored_summary value_list replay_state)
 foreach(t IN LISTS SMARTTAXI_FUZZ_TARGETS)
   add_executable(fuzz_${t} ${t}_fuzz.cpp)
   target_link_libraries(fuzz_${t} PRIVATE smarttaxi::tool ZLIB::ZLIB smarttaxi_warnings)
@@ -40,6 +40,8 @@ target_compile_definitions(fuzz_checkpoint PRIVATE SMARTTAXI_FUZZ_CONFIG_DIR="${
 # The run folder reader of `report` and the value lists of `sweep` live in apps/: compiled in.
 target_sources(fuzz_report_run PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../apps/report_folder.cpp)
 target_sources(fuzz_value_list PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../apps/value_list.cpp)
+# The deep agents' replay memory is torch-free: compiled in (the deep library is off here).
+target_sources(fuzz_replay_state PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../src/deep/replay.cpp)
 foreach(t report_run value_list)
   target_include_directories(fuzz_${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../apps)
 endforeach()

@@ -15,13 +15,13 @@ build=${1:-build-fuzz}
 seconds=${2:-60}
 declare -A ci_runs=([run_config]=60000 [fare_config]=30000 [qtable_csv]=60000 [qtable_binary]=120000
   [checkpoint]=1200 [rollout]=4000 [store]=6000 [store_roundtrip]=300 [map]=200000
-  [report_run]=1000 [stored_summary]=20000 [value_list]=40000)
+  [report_run]=1000 [stored_summary]=20000 [value_list]=40000 [replay_state]=400000)
 shift $(( $# < 2 ? $# : 2 ))
 src=$(cd "$(dirname "$0")" && pwd)
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
   targets=(run_config fare_config qtable_csv qtable_binary checkpoint rollout store store_roundtrip map report_run
-    stored_summary value_list)
+    stored_summary value_list replay_state)
 fi
 
 export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}"

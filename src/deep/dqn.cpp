@@ -404,12 +404,7 @@ class DqnAgent {
     FastRng::State st;
     for (auto& x : st) x = r.get<std::uint64_t>();
     rng_.set_state(st);
-    replay_.load_state(r);
-    for (std::uint32_t row = 0; row < replay_.size(); ++row) {
-      if (replay_.obs(row) >= S_ || replay_.next(row) >= S_ || replay_.action(row) >= A_) {
-        throw Error(fmt::format("{} is corrupt (replay memory: a transition out of range)", r.what()));
-      }
-    }
+    replay_.load_state(r, S_, A_);
     const std::string bytes = r.get_string();
     const std::string what = r.what() + " (networks)";
     try {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include <fmt/format.h>
 
@@ -157,7 +158,7 @@ void NStepReplay::save_state(ByteWriter& w) const {
   }
 }
 
-void NStepReplay::load_state(ByteReader& r) {
+void NStepReplay::load_state(ByteReader& r, std::uint32_t num_observations, std::uint32_t num_actions) {
   const auto bad = [&](const char* what) { return Error(fmt::format("{} is corrupt (replay memory: {})", r.what(), what)); };
   if (r.get<std::uint32_t>() != o_.capacity || r.get<std::uint32_t>() != o_.n_step ||
       r.get<std::uint32_t>() != o_.num_envs || r.get<std::uint8_t>() != static_cast<std::uint8_t>(o_.prioritized)) {
@@ -166,7 +167,10 @@ void NStepReplay::load_state(ByteReader& r) {
   size_ = r.get<std::uint32_t>();
   head_ = r.get<std::uint32_t>();
   added_ = r.get<std::uint64_t>();
-  if (size_ > o_.capacity || head_ >= o_.capacity || added_ < size_) throw bad("size");
+  // Until the ring is full the next row is the first empty one (the rows past size are unread).
+  if (size_ > o_.capacity || head_ >= o_.capacity || added_ < size_ || (size_ < o_.capacity && head_ != size_)) {
+    throw bad("size");
+  }
   obs_ = r.get_vector<std::uint32_t>(o_.capacity);
   next_ = r.get_vector<std::uint32_t>(o_.capacity);
   ret_ = r.get_vector<float>(o_.capacity);
@@ -177,6 +181,9 @@ void NStepReplay::load_state(ByteReader& r) {
     if (steps_[row] < 1 || steps_[row] > o_.n_step || flags_[row] > kTruncated || !std::isfinite(ret_[row])) {
       throw bad("a transition");
     }
+    if (obs_[row] >= num_observations || next_[row] >= num_observations || action_[row] >= num_actions) {
+      throw bad("a transition out of range");
+    }
   }
   for (std::uint32_t e = 0; e < o_.num_envs; ++e) {
     window_start_[e] = r.get<std::uint32_t>();
@@ -186,14 +193,33 @@ void NStepReplay::load_state(ByteReader& r) {
       p.s = r.get<std::uint32_t>();
       p.a = r.get<std::uint32_t>();
       p.r = r.get<double>();
-      if (!std::isfinite(p.r)) throw bad("a window");
+      // Its return is stored as a float: n such rewards (discount <= 1) must stay in its range.
+      if (!(std::abs(p.r) <= static_cast<double>(std::numeric_limits<float>::max()) / o_.n_step)) throw bad("a window");
+    }
+    // The pending steps (the others are stale slots, overwritten before they are read).
+    for (std::uint32_t k = 0; k < window_len_[e]; ++k) {
+      const Pending& p = window_[e][(window_start_[e] + k) % o_.n_step];
+      if (p.s >= num_observations || p.a >= num_actions) throw bad("a pending step out of range");
     }
   }
   if (o_.prioritized) {
     tree_ = r.get_vector<double>(tree_.size());
     max_priority_ = r.get<double>();
-    bool ok = std::isfinite(max_priority_) && max_priority_ > 0;
+    // Priorities are 1 (new rows) or (|TD error| + eps)^alpha of a float TD error, and the
+    // largest seen starts at 1: so it lies in [1, float max], and each filled row's priority in
+    // [eps^alpha, largest] (halved and doubled: room for the rounding of the tree's updates).
+    bool ok = max_priority_ >= 1 && max_priority_ <= std::numeric_limits<float>::max();
     for (double x : tree_) ok = ok && std::isfinite(x) && x >= 0;
+    // Sampling walks the tree by its inner sums and weighs a row by its leaf over the root: a
+    // filled row needs a leaf in that range, an empty one a zero leaf (else it could be drawn),
+    // and each inner node the sum of its children (up to the rounding its delta updates add).
+    const double smallest = std::pow(o_.priority_eps, o_.priority_alpha);
+    for (std::uint32_t row = 0; ok && row < tree_leaves_; ++row) {
+      const double leaf = tree_[tree_leaves_ + row];
+      ok = row < size_ ? leaf >= 0.5 * smallest && leaf <= 2 * max_priority_ : leaf == 0;
+    }
+    const double tolerance = 1e-6 * tree_[1];
+    for (std::size_t i = 1; ok && i < tree_leaves_; ++i) ok = std::abs(tree_[i] - (tree_[2 * i] + tree_[2 * i + 1])) <= tolerance;
     if (!ok) throw bad("priorities");
   }
 }

@@ -1,6 +1,8 @@
 #include "smarttaxi/deep/replay.hpp"
 
 #include <cmath>
+#include <cstring>
+#include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -158,7 +160,7 @@ TEST(Replay, StateRoundTripsAndRefusesDamage) {
   a.save_state(w);
   NStepReplay b(o);
   ByteReader r(w.bytes(), "test state");
-  b.load_state(r);
+  b.load_state(r, 200, 6);
   EXPECT_TRUE(r.at_end());
   // Both go on alike: the pending window completes, samples agree.
   for (NStepReplay* m : {&a, &b}) m->add(0, id(1, 1), 3, -1, id(1, 2), true, false);
@@ -175,10 +177,96 @@ TEST(Replay, StateRoundTripsAndRefusesDamage) {
   // Other options, a cut payload, a bad step count: one smarttaxi::Error each.
   NStepReplay other(opts(3, 0.9, 16));
   ByteReader r2(w.bytes(), "test state");
-  EXPECT_THROW(other.load_state(r2), Error);
+  EXPECT_THROW(other.load_state(r2, 200, 6), Error);
   ByteReader r3(std::string_view(w.bytes()).substr(0, w.bytes().size() / 2), "test state");
   NStepReplay c(o);
-  EXPECT_THROW(c.load_state(r3), Error);
+  EXPECT_THROW(c.load_state(r3, 200, 6), Error);
+}
+
+// Where save_state puts each field (capacity 16, n_step 2, one env, prioritized): the layout of
+// replay.cpp's save_state, written out by hand.
+struct Layout {
+  static constexpr std::size_t kHeader = 4 + 4 + 4 + 1 + 4 + 4 + 8;  // options, size, head, added
+  static constexpr std::size_t kCap = 16, kN = 2, kLeaves = 16;
+  static constexpr std::size_t kHead = 4 + 4 + 4 + 1 + 4;
+  static constexpr std::size_t obs(std::size_t row) { return kHeader + 8 + 4 * row; }
+  static constexpr std::size_t next_start = kHeader + 8 + 4 * kCap;
+  static constexpr std::size_t action(std::size_t row) { return next_start + (8 + 4 * kCap) + (8 + 4 * kCap) + 8 + row; }
+  static constexpr std::size_t window = next_start + 2 * (8 + 4 * kCap) + 3 * (8 + kCap);
+  static constexpr std::size_t pending_s(std::size_t slot) { return window + 8 + 16 * slot; }
+  static constexpr std::size_t tree(std::size_t i) { return window + 8 + 16 * kN + 8 + 8 * i; }
+};
+
+TEST(Replay, LoadRefusesStepsOutOfRangeAndABrokenSumTree) {
+  ReplayOptions o = opts(2, 0.9, 16);
+  o.prioritized = true;
+  NStepReplay a(o);
+  episode(a, 0, 0, 5, true);                          // rows 0..4: observations 0..4, actions 0..4
+  a.add(0, id(1, 0), 2, -1, id(1, 1), false, false);  // pending in slot 0: observation 100
+  ByteWriter w;
+  a.save_state(w);
+  const std::string good = w.bytes();
+  const auto load = [&](const std::string& bytes, std::uint32_t num_obs) {
+    NStepReplay m(o);
+    ByteReader r(bytes, "test state");
+    m.load_state(r, num_obs, 6);
+    return r.at_end();
+  };
+  ASSERT_TRUE(load(good, 200));
+  // The layout is the one save_state wrote: the fields read back where Layout says.
+  const auto u32_at = [&](std::size_t at) {
+    std::uint32_t v;
+    std::memcpy(&v, good.data() + at, 4);
+    return v;
+  };
+  ASSERT_EQ(u32_at(Layout::obs(3)), 3u);
+  ASSERT_EQ(static_cast<unsigned char>(good[Layout::action(4)]), 4u);
+  ASSERT_EQ(u32_at(Layout::pending_s(0)), 100u);
+  const auto with = [&](std::size_t at, auto value) {
+    std::string bytes = good;
+    std::memcpy(bytes.data() + at, &value, sizeof value);
+    return bytes;
+  };
+  // The largest observation is 100 (pending): 101 observations suffice, 100 do not.
+  EXPECT_TRUE(load(good, 101));
+  EXPECT_THROW(load(good, 100), Error);
+  EXPECT_THROW(load(with(Layout::obs(3), std::uint32_t{200}), 200), Error);
+  EXPECT_THROW(load(with(Layout::action(4), std::uint8_t{6}), 200), Error);
+  EXPECT_THROW(load(with(Layout::pending_s(0), std::uint32_t{200}), 200), Error);
+  // A stale slot past the pending one is not read: any value passes.
+  EXPECT_TRUE(load(with(Layout::pending_s(1), std::uint32_t{999}), 200));
+  // The sum tree: a priority on an empty row (row 9), a zero on a filled one (row 2), each with
+  // every inner sum above it mended (so only the leaf rule refuses it); a root that is not the
+  // sum of its children.
+  const auto node = [&](const std::string& bytes, std::size_t i) {
+    double v;
+    std::memcpy(&v, bytes.data() + Layout::tree(i), 8);
+    return v;
+  };
+  const auto set_leaf = [&](std::size_t row, double p) {
+    std::string bytes = good;
+    const double delta = p - node(good, Layout::kLeaves + row);
+    for (std::size_t i = Layout::kLeaves + row; i >= 1; i /= 2) {
+      const double v = node(bytes, i) + delta;
+      std::memcpy(bytes.data() + Layout::tree(i), &v, 8);
+    }
+    return bytes;
+  };
+  const double root = node(good, 1);
+  ASSERT_GT(root, 0);
+  EXPECT_TRUE(load(set_leaf(2, 0.5), 200));  // a mended change of a filled row's priority is fine
+  EXPECT_THROW(load(set_leaf(9, 1.0), 200), Error);
+  EXPECT_THROW(load(set_leaf(2, 0.0), 200), Error);
+  EXPECT_THROW(load(with(Layout::tree(1), 2 * root), 200), Error);
+  EXPECT_TRUE(load(with(Layout::tree(1), root * (1 + 1e-9)), 200));  // rounding drift is not damage
+  // Found by fuzz/replay_state_fuzz.cpp: a ring not yet full whose next row is not the first
+  // empty one (its next store would make an unread row count); a pending reward whose return
+  // overflows the stored float; priorities beyond what TD errors give (the largest below 1, a
+  // leaf far above the largest: weights then overflow to NaN).
+  EXPECT_THROW(load(with(Layout::kHead, std::uint32_t{3}), 200), Error);
+  EXPECT_THROW(load(with(Layout::pending_s(0) + 8, 1e300), 200), Error);
+  EXPECT_THROW(load(with(Layout::tree(2 * Layout::kLeaves), 0.5), 200), Error);
+  EXPECT_THROW(load(set_leaf(2, 1e300), 200), Error);
 }
 
 TEST(Replay, RefusesBadOptions) {

@@ -81,8 +81,12 @@ class NStepReplay {
 
   /// Every stored byte (transitions, windows, priorities).
   void save_state(ByteWriter& w) const;
-  /// Reads what save_state wrote; throws smarttaxi::Error on damage or other options.
-  void load_state(ByteReader& r);
+  /// Reads what save_state wrote; throws smarttaxi::Error on damage or other options: a stored
+  /// or pending step with an observation >= `num_observations` or an action >= `num_actions`, a
+  /// step count or flag out of range, a value that is not finite, or (prioritized) a sum tree
+  /// whose filled rows are not all positive, whose empty rows are not zero, or whose inner sums
+  /// do not add up (to a relative 1e-6 of the total, the drift of its incremental updates).
+  void load_state(ByteReader& r, std::uint32_t num_observations, std::uint32_t num_actions);
 
  private:
   static constexpr std::uint8_t kTerminated = 1, kTruncated = 2;
