@@ -60,6 +60,9 @@ set_target_properties(smarttaxi_core PROPERTIES POSITION_INDEPENDENT_CODE ON EXP
 # PIC without its cost: a global function may still be inlined within the library (-fPIC alone
 # lets GCC assume another shared object can replace it).
 target_compile_options(smarttaxi_core PRIVATE -fno-semantic-interposition)
+# What a plugin compares with the program that loads it (registry_abi(); the deep agents' plugin).
+target_compile_definitions(smarttaxi_core PRIVATE
+  SMARTTAXI_BUILD_ABI="smarttaxi ${PROJECT_VERSION}, ${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER_VERSION}, $<CONFIG>")
 
 add_library(smarttaxi_tool ${SMARTTAXI_TOOL_SOURCES})
 add_library(smarttaxi::tool ALIAS smarttaxi_tool)

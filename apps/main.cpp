@@ -16,9 +16,7 @@
 #include "run_flags.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/run_folder.hpp"
-#ifdef SMARTTAXI_HAVE_DEEP
-#include "smarttaxi/deep.hpp"
-#endif
+#include "smarttaxi/deep_plugin.hpp"
 
 namespace {
 
@@ -72,9 +70,7 @@ std::string unknown_command(const CLI::App& app, const std::string& word) {
 }  // namespace
 
 int main(int argc, char** argv) {
-#ifdef SMARTTAXI_HAVE_DEEP
-  smarttaxi::register_deep_algorithms();  // dqn, double-dqn: before the help texts list the algorithms
-#endif
+  smarttaxi::register_deep_plugin();  // dqn, double-dqn, loaded on use: before the help texts list the algorithms
   CLI::App app{
       "smart-taxi: reinforcement learning on Gymnasium's Taxi (v3 of Gymnasium 1.2.3, v4 of 1.3+),\n"
       "step for step and seed for seed, in C++.\n\n"

@@ -22,6 +22,15 @@ if(SMARTTAXI_HAVE_DEEP)
   # need) and its libraries in TORCH_LIBRARIES; the headers stay PRIVATE to this target.
   target_link_libraries(smarttaxi_deep PUBLIC smarttaxi_core PRIVATE ${TORCH_LIBRARIES} $<BUILD_INTERFACE:smarttaxi_warnings>)
   target_compile_options(smarttaxi_deep PRIVATE $<$<CONFIG:Release>:-O3>)
-  set_target_properties(smarttaxi_deep PROPERTIES EXPORT_NAME deep)
+  set_target_properties(smarttaxi_deep PROPERTIES EXPORT_NAME deep POSITION_INDEPENDENT_CODE ON)
+  # The plugin the CLI loads on first use of a deep algorithm (smarttaxi/deep_plugin.hpp):
+  # build/lib/smarttaxi/smarttaxi-deep.so, the deep library and its own copy of the core with
+  # every symbol but the entry point hidden (--exclude-libs), bound to its own definitions.
+  add_library(smarttaxi_deep_plugin MODULE ${PROJECT_SOURCE_DIR}/src/deep/plugin/plugin.cpp)
+  target_link_libraries(smarttaxi_deep_plugin PRIVATE smarttaxi_deep smarttaxi_core ${TORCH_LIBRARIES}
+    $<BUILD_INTERFACE:smarttaxi_warnings>)
+  target_link_options(smarttaxi_deep_plugin PRIVATE -Wl,--exclude-libs,ALL -Wl,-Bsymbolic -Wl,--no-undefined)
+  set_target_properties(smarttaxi_deep_plugin PROPERTIES OUTPUT_NAME smarttaxi-deep PREFIX ""
+    LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib/smarttaxi)
   message(STATUS "smarttaxi: deep agents on libtorch ${Torch_VERSION}")
 endif()

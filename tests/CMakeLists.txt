@@ -25,16 +25,13 @@ gtest_discover_tests(smarttaxi_tests DISCOVERY_TIMEOUT 60)
 # test binary does not.
 if(SMARTTAXI_HAVE_DEEP)
   file(GLOB SMARTTAXI_DEEP_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/deep/*_test.cpp)
-  if(NOT SMARTTAXI_CLI_DEEP)  # the CLI without the deep agents (apps/CMakeLists.txt)
-    list(FILTER SMARTTAXI_DEEP_TEST_SOURCES EXCLUDE REGEX "_cli_test\\.cpp$")
-  endif()
   add_executable(smarttaxi_deep_tests ${SMARTTAXI_DEEP_TEST_SOURCES})
   target_link_libraries(smarttaxi_deep_tests PRIVATE smarttaxi::deep smarttaxi::tool GTest::gtest GTest::gtest_main
     smarttaxi_warnings)
   target_include_directories(smarttaxi_deep_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(smarttaxi_deep_tests PRIVATE SMARTTAXI_CLI="$<TARGET_FILE:smart-taxi>"
     SMARTTAXI_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
-  add_dependencies(smarttaxi_deep_tests smart-taxi)
+  add_dependencies(smarttaxi_deep_tests smart-taxi smarttaxi_deep_plugin)
   gtest_discover_tests(smarttaxi_deep_tests DISCOVERY_TIMEOUT 60)
 endif()
 

@@ -5,7 +5,7 @@
 /// compare, sweep, eval and play reach them through the one TrainingSession path.
 ///
 /// A program that wants them links smarttaxi::deep and calls `register_deep_algorithms()` before
-/// it trains (the CLI does at start, when built with Torch). No torch header appears here.
+/// it trains (the CLI loads them as a plugin instead: deep_plugin.hpp). No torch header appears here.
 #pragma once
 
 #include <cstdint>
@@ -18,8 +18,25 @@
 
 namespace smarttaxi {
 
-/// Registers "dqn" and "double-dqn" (once: later calls do nothing) and sets libtorch to one
-/// intra-op thread (the agents' runs are deterministic on one thread; docs/deep.md).
+/// The deep algorithms, as the registry lists them before they are loaded (the CLI loads them as
+/// a plugin on first use: smarttaxi/deep_plugin.hpp).
+struct DeepAlgorithm {
+  const char* name;
+  const char* description;
+};
+inline constexpr DeepAlgorithm kDeepAlgorithms[] = {
+    {"dqn", "DQN: a Q network trained from replay with a target network (Mnih et al. 2015)"},
+    {"double-dqn", "Double DQN: DQN whose targets let the online net pick the action (van Hasselt et al. 2016)"},
+};
+
+/// The name of the entry point of the deep agents' plugin (smarttaxi/deep_plugin.hpp, src/deep/plugin/):
+/// `const char* (const char* abi, void (*add)(const AlgorithmInfo&, void*), void* context)`; it
+/// compares `abi` with its own registry_abi(), then calls `add` with each of kDeepAlgorithms'
+/// registry entries, and returns nullptr, or the reason it refused.
+inline constexpr const char* kDeepPluginEntry = "smarttaxi_deep_plugin_register";
+
+/// Registers kDeepAlgorithms (once: later calls do nothing) and sets libtorch to one intra-op
+/// thread (the agents' runs are deterministic on one thread; docs/deep.md).
 void register_deep_algorithms();
 
 /// The libtorch version this library was built with, e.g. "1.13.1".

@@ -269,20 +269,69 @@ std::deque<AlgorithmInfo>& registry_table() {
   return t;
 }
 
-const AlgorithmInfo* find_entry(std::string_view name) {
+// Algorithms registered on first use (register_algorithm_loader).
+struct Loader {
+  std::vector<AlgorithmStub> stubs;
+  std::function<void()> load;
+  enum class State : std::uint8_t { waiting, loaded, failed } state = State::waiting;
+  std::string error;  // why it failed
+};
+std::vector<Loader>& loaders() {
+  static std::vector<Loader> v;
+  return v;
+}
+
+const AlgorithmInfo* registered_entry(std::string_view name) {
   for (const AlgorithmInfo& a : registry_table()) {
     if (a.name == name) return &a;
   }
   return nullptr;
 }
 
+// The registered entry, after running the loader that provides `name` if it has not run.
+const AlgorithmInfo* find_entry(std::string_view name) {
+  if (const AlgorithmInfo* a = registered_entry(name)) return a;
+  for (Loader& l : loaders()) {
+    if (std::none_of(l.stubs.begin(), l.stubs.end(), [&](const AlgorithmStub& st) { return st.name == name; })) continue;
+    if (l.state == Loader::State::waiting) {
+      l.state = Loader::State::failed;  // until load returns: a loader that looks itself up fails
+      l.error = fmt::format("loading '{}' looked it up again before it was registered", name);
+      try {
+        l.load();
+        l.state = Loader::State::loaded;
+      } catch (const Error& e) {
+        l.error = e.what();
+      }
+    }
+    if (l.state == Loader::State::failed) throw Error(l.error);
+    if (const AlgorithmInfo* a = registered_entry(name)) return a;
+    throw Error(fmt::format("the loader of '{}' did not register it", name));
+  }
+  return nullptr;
+}
+
+// The stubs of loaders that have not registered their algorithms yet.
+std::vector<const AlgorithmStub*> pending_stubs() {
+  std::vector<const AlgorithmStub*> v;
+  for (const Loader& l : loaders()) {
+    if (l.state == Loader::State::loaded) continue;
+    for (const AlgorithmStub& st : l.stubs) v.push_back(&st);
+  }
+  return v;
+}
+
 template <class Keep>
 std::string joined_names(Keep keep) {
   std::string s;
-  for (const AlgorithmInfo& a : registry_table()) {
-    if (!keep(a)) continue;
+  const auto add = [&s](const std::string& name) {
     if (!s.empty()) s += ", ";
-    s += a.name;
+    s += name;
+  };
+  for (const AlgorithmInfo& a : registry_table()) {
+    if (keep(a.kind)) add(a.name);
+  }
+  for (const AlgorithmStub* st : pending_stubs()) {
+    if (keep(st->kind)) add(st->name);
   }
   return s;
 }
@@ -300,7 +349,7 @@ const char* algo_kind_name(AlgoKind k) {
 
 void register_algorithm(AlgorithmInfo info) {
   if (info.name.empty()) throw Error("register_algorithm: the algorithm needs a name");
-  if (find_entry(info.name)) throw Error(fmt::format("register_algorithm: '{}' is already registered", info.name));
+  if (registered_entry(info.name)) throw Error(fmt::format("register_algorithm: '{}' is already registered", info.name));
   if (info.kind == AlgoKind::learning && !info.make) {
     throw Error(fmt::format("register_algorithm: learning agent '{}' needs a factory (make)", info.name));
   }
@@ -317,6 +366,30 @@ const AlgorithmInfo& find_algorithm(std::string_view name) {
 
 bool is_registered_algorithm(std::string_view name) { return find_entry(name) != nullptr; }
 
+#ifndef SMARTTAXI_BUILD_ABI
+#error "SMARTTAXI_BUILD_ABI must name the build (CMakeLists.txt)"
+#endif
+
+std::string registry_abi() {
+  return fmt::format("{}, AlgorithmInfo {} B, LearnerArgs {} B, AgentConfig {} B", SMARTTAXI_BUILD_ABI, sizeof(AlgorithmInfo),
+                     sizeof(LearnerArgs), sizeof(AgentConfig));
+}
+
+void register_algorithm_loader(std::vector<AlgorithmStub> stubs, std::function<void()> load) {
+  if (!load) throw Error("register_algorithm_loader: it needs a load function");
+  for (const AlgorithmStub& st : stubs) {
+    bool taken = registered_entry(st.name) != nullptr;
+    for (const AlgorithmStub* other : pending_stubs()) taken = taken || other->name == st.name;
+    if (st.name.empty() || taken) {
+      throw Error(fmt::format("register_algorithm_loader: '{}' is empty or already registered", st.name));
+    }
+  }
+  Loader l;
+  l.stubs = std::move(stubs);
+  l.load = std::move(load);
+  loaders().push_back(std::move(l));
+}
+
 std::vector<const AlgorithmInfo*> algorithms() {
   std::vector<const AlgorithmInfo*> v;
   for (const AlgorithmInfo& a : registry_table()) v.push_back(&a);
@@ -324,23 +397,28 @@ std::vector<const AlgorithmInfo*> algorithms() {
 }
 
 std::string algorithm_names() {
-  return joined_names([](const AlgorithmInfo&) { return true; });
+  return joined_names([](AlgoKind) { return true; });
 }
 
 std::string algorithm_names(AlgoKind kind) {
-  return joined_names([kind](const AlgorithmInfo& a) { return a.kind == kind; });
+  return joined_names([kind](AlgoKind k) { return k == kind; });
 }
 
 std::string algorithm_help(AlgoKind kind) {
+  const std::vector<const AlgorithmStub*> pending = pending_stubs();
   std::size_t w = 0;
   for (const AlgorithmInfo& a : registry_table()) {
     w = std::max(w, a.name.size());  // one column for every kind, so lists of several kinds align
   }
+  for (const AlgorithmStub* st : pending) w = std::max(w, st->name.size());
   std::string s;
   for (const AlgorithmInfo& a : registry_table()) {
     if (a.kind != kind) continue;
     s += fmt::format("  {:<{}}  {}\n", a.name, w, a.description);
     if (!a.reaches.empty()) s += fmt::format("  {:<{}}  tuned: {}\n", "", w, a.reaches);
+  }
+  for (const AlgorithmStub* st : pending) {
+    if (st->kind == kind) s += fmt::format("  {:<{}}  {}\n", st->name, w, st->description);
   }
   return s;
 }

@@ -588,8 +588,9 @@ AlgorithmInfo dqn_entry(const char* name, const char* description, bool double_q
 void register_deep_algorithms() {
   torch::set_num_threads(1);
   if (is_registered_algorithm("dqn")) return;
-  register_algorithm(dqn_entry("dqn", "DQN: a Q network trained from replay with a target network (Mnih et al. 2015)", false));
-  register_algorithm(dqn_entry("double-dqn", "Double DQN: DQN whose targets let the online net pick the action (van Hasselt et al. 2016)", true));
+  for (const DeepAlgorithm& d : kDeepAlgorithms) {
+    register_algorithm(dqn_entry(d.name, d.description, std::string_view(d.name) == "double-dqn"));
+  }
 }
 
 std::string torch_version() { return TORCH_VERSION; }

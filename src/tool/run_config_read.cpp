@@ -155,6 +155,9 @@ void apply_toml(RunConfig& c, std::string_view text, std::string_view source) {
   }
   // Every key of the field table (config_fields.hpp), by table; [agent] also takes the own
   // parameters (ParamInfo::own) of every registered algorithm, [train] the old name of step_cap.
+  // A config of an algorithm a loader provides (the deep agents' plugin) loads it first, so that
+  // its own parameters are known keys.
+  if (const auto algo = doc["agent"]["algo"].value<std::string>()) (void)is_registered_algorithm(*algo);
   std::vector<std::string> own;
   for (const AlgorithmInfo* info : algorithms()) {
     for (const ParamInfo& p : info->params) {

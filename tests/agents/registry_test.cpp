@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -241,7 +242,7 @@ TEST(Registry, HelpTextsListTheRegisteredAlgorithms) {
     ASSERT_EQ(r.status, 0) << cmd << r.err;
     const std::string text = r.out;
     for (const AlgorithmInfo* a : algorithms()) {
-      if (a->name == "always-action") continue;  // this binary's own, not the CLI's
+      if (a->name == "always-action" || a->name == "lazy-toy") continue;  // this binary's own, not the CLI's
       const bool listed = std::string(cmd).rfind("bench", 0) == 0 ||
                           (std::string(cmd).rfind("solve", 0) == 0 ? a->kind == AlgoKind::planner
                                                                     : a->kind == AlgoKind::learning);
@@ -265,6 +266,66 @@ TEST(Registry, AnUnknownAlgoOnTheCommandLineIsOneLine) {
   // --param sets an algorithm's own parameter: none of the built-ins declares one.
   test::expect_one_line_error(cli("train --algo sarsa --param action=1 --no-db -q"), "sarsa has no parameter 'action'");
   test::expect_one_line_error(cli("train --param action --no-db -q"), "--param takes NAME=VALUE");
+}
+
+// A loader (register_algorithm_loader, the deep agents' plugin seam): its algorithms are listed
+// before they are loaded, the first lookup loads them once, and a loader that fails fails every
+// lookup of its names with its own message.
+TEST(Registry, ALoaderRegistersItsAlgorithmsOnFirstUseOnce) {
+  int loads = 0;
+  register_algorithm_loader({{"lazy-toy", "a toy registered on first use", AlgoKind::learning}}, [&loads] {
+    ++loads;
+    register_toy();
+    AlgorithmInfo a = find_algorithm("always-action");
+    a.name = "lazy-toy";
+    register_algorithm(a);
+  });
+  EXPECT_EQ(loads, 0);
+  EXPECT_NE(algorithm_names(AlgoKind::learning).find("lazy-toy"), std::string::npos);
+  EXPECT_NE(algorithm_help(AlgoKind::learning).find("a toy registered on first use"), std::string::npos);
+  EXPECT_EQ(algorithm_names(AlgoKind::planner).find("lazy-toy"), std::string::npos);
+  EXPECT_EQ(loads, 0) << "listing must not load";
+  EXPECT_EQ(find_algorithm("lazy-toy").name, "lazy-toy");
+  EXPECT_TRUE(is_registered_algorithm("lazy-toy"));
+  EXPECT_EQ(loads, 1);
+  // Loaded: listed once, as the registered entry (its own description, not the stub's).
+  const std::string names = algorithm_names();
+  EXPECT_EQ(names.find("lazy-toy"), names.rfind("lazy-toy"));
+  EXPECT_EQ(algorithm_help(AlgoKind::learning).find("a toy registered on first use"), std::string::npos);
+  // A name taken, by a registered algorithm or by another loader's stub.
+  EXPECT_THROW(register_algorithm_loader({{"sarsa", "", AlgoKind::learning}}, [] {}), Error);
+  EXPECT_THROW(register_algorithm_loader({{"lazy-toy", "", AlgoKind::learning}}, [] {}), Error);
+
+  int failed_loads = 0;
+  register_algorithm_loader({{"broken-toy", "a loader that fails", AlgoKind::learning}}, [&failed_loads] {
+    ++failed_loads;
+    throw Error("the broken toy's plugin is missing");
+  });
+  for (int i = 0; i < 2; ++i) {
+    try {
+      (void)find_algorithm("broken-toy");
+      ADD_FAILURE() << "a failed load must throw";
+    } catch (const Error& e) {
+      EXPECT_STREQ(e.what(), "the broken toy's plugin is missing");
+    }
+  }
+  EXPECT_EQ(failed_loads, 1) << "a failed load is not retried";
+  // A loader that does not register what it promised.
+  register_algorithm_loader({{"empty-toy", "registers nothing", AlgoKind::learning}}, [] {});
+  EXPECT_THROW((void)find_algorithm("empty-toy"), Error);
+}
+
+// The CLI without its deep agents' plugin (here: told to look where there is none): `--algo
+// dqn` is one line that says what is missing and how to get it, and the help still lists it.
+TEST(Registry, AMissingDeepPluginIsOneClearLine) {
+  ASSERT_EQ(::setenv("SMARTTAXI_DEEP_PLUGIN", "/nonexistent/smarttaxi-deep.so", 1), 0);
+  test::expect_one_line_error(cli("train --algo dqn --episodes 2 --no-db -q"),
+                              "dqn, double-dqn need the deep agents plugin, which is not at /nonexistent/smarttaxi-deep.so");
+  const test::CliResult help = cli("train --help");
+  EXPECT_EQ(help.status, 0);
+  EXPECT_NE(help.out.find("dqn"), std::string::npos) << help.out;
+  EXPECT_NE(help.out.find("loaded on use"), std::string::npos) << help.out;
+  ::unsetenv("SMARTTAXI_DEEP_PLUGIN");
 }
 
 }  // namespace

@@ -235,8 +235,25 @@ void register_algorithm(AlgorithmInfo info);
 /// The algorithm called `name`. Throws smarttaxi::Error ("unknown algorithm 'x': expected one of
 /// ...", listing every registered name) otherwise; never returns null.
 const AlgorithmInfo& find_algorithm(std::string_view name);
-/// True if `name` is registered.
+/// True if `name` is registered (loading it first if a loader provides it).
 bool is_registered_algorithm(std::string_view name);
+
+/// An algorithm a loader provides, as listed before it is loaded.
+struct AlgorithmStub {
+  std::string name;
+  std::string description;
+  AlgoKind kind = AlgoKind::learning;
+};
+/// Algorithms registered on first use by `load` (a plugin: the CLI loads the deep agents with
+/// dlopen only when one of them is asked for, as libtorch costs every start 0.4 s). Their names
+/// and descriptions are listed with the registered ones (algorithm_names, algorithm_help); the
+/// first find_algorithm or is_registered_algorithm of one of them runs `load`, which must
+/// register them all. If it throws, that lookup and every later one of its names throws the same
+/// smarttaxi::Error. Throws smarttaxi::Error if a name is taken. Not thread-safe: call it at start.
+void register_algorithm_loader(std::vector<AlgorithmStub> stubs, std::function<void()> load);
+/// What a program and a plugin that registers algorithms in it compare first: the project
+/// version, the compiler and build type, and the sizes of the types that cross between them.
+std::string registry_abi();
 /// Every registered algorithm, built-ins first, in registration order (the pointers stay valid).
 std::vector<const AlgorithmInfo*> algorithms();
 /// The names, comma separated: all of them, or those of one kind.
