@@ -98,6 +98,7 @@ void play_main(const PlayOpts& o) {
             EpisodeFrame frame{v.taxi_state, step, v.last_action, reward, ret, v.weather};
             frame.episode = o.episodes > 1 ? static_cast<int>(ep + 1) : -1;
             frame.roads = v.weather.empty() ? nullptr : v.model;  // the weather's map, closures included
+            frame.delivered = delivered;
             frames.push_back(frame);
             if (!o.quiet) {
               std::string text = render_ansi(*v.model, v.taxi_state, v.last_action, color);

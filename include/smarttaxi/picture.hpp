@@ -23,6 +23,10 @@ struct EpisodeFrame {
   double ret = 0;                ///< return so far
   std::string weather;           ///< "" when the env has no weather
   int episode = -1;              ///< episode number shown in the title (1-based); -1 = not shown
+  /// The passenger has been delivered (the episode ended by a drop-off at the destination): it is
+  /// drawn as delivered there, not as waiting (the state's passenger index is then the destination,
+  /// as in Gymnasium).
+  bool delivered = false;
   /// The road map of this frame when it differs from the drawing's model (a weather's closures,
   /// e.g. `WeatherModel::taxi(Weather::snowy)`); null = the drawing's model. Segments that are
   /// walls here but open on the drawing's map are drawn as closed roads. Must outlive the call.

@@ -12,12 +12,16 @@ namespace smarttaxi {
 
 namespace {
 
+// The passenger's dot: waiting at its stand, or delivered at its destination.
+constexpr const char* kWaitingColor = "#1f4fd6";
+constexpr const char* kDeliveredColor = "#2ca02c";
+
 constexpr const char* kLetterColors[] = {"#f4b6b6", "#b6e3b6", "#f4ecb0", "#b6c8f4", "#e0c8f0", "#c8f0f0"};
 
 // The legend under the grid (set in every frame: each frame starts with `unset label`).
 std::string legend(bool weather) {
   std::string g =
-      "set label 1000 'yellow taxi: empty   green taxi: passenger aboard   blue dot: waiting passenger' "
+      "set label 1000 'taxi: yellow empty, green with the passenger   passenger dot: blue waiting, green delivered' "
       "at screen 0.5,0.055 center font 'Sans,9'\n";
   g += fmt::format("set label 1001 'magenta frame: destination{}' at screen 0.5,0.02 center font 'Sans,9'\n",
                    weather ? "   red wall: road closed by the weather" : "");
@@ -71,14 +75,15 @@ std::string frame_commands(const TaxiModel& model, const EpisodeFrame& f) {
                    t.col + 0.5, t.row + 0.51);
   if (!aboard) {
     auto [pr, pc] = map.loc(t.pass);
-    g += fmt::format("set object {} circle at {},{} size 0.13 fc rgb '#1f4fd6' fs solid 1.0 front\n", obj++, pc + 0.78,
-                     pr + 0.8);
+    g += fmt::format("set object {} circle at {},{} size 0.13 fc rgb '{}' fs solid 1.0 front\n", obj++, pc + 0.78, pr + 0.8,
+                     f.delivered ? kDeliveredColor : kWaitingColor);
   }
   std::string title = f.episode >= 0 ? fmt::format("episode {}   step {}", f.episode, f.step) : fmt::format("step {}", f.step);
   if (f.last_action >= 0) {
     title += fmt::format("   {}  reward {:g}", kActionNames[static_cast<std::size_t>(f.last_action)], f.reward);
   }
   title += fmt::format("   return {:g}", f.ret);
+  if (f.delivered) title += "   delivered";
   if (!f.weather.empty()) title += fmt::format("   weather: {}", f.weather);
   g += fmt::format("set title '{}' font 'Sans,11'\n", title);
   g += "plot -10 notitle\n";

@@ -172,5 +172,33 @@ TEST(EpisodeGif, OneFramePerStepAndTheTaxiColourFollowsThePassenger) {
   }
 }
 
+// After the drop-off the state's passenger index is the destination (Gymnasium's encoding), so
+// without the delivered mark the last frame showed a passenger waiting at G.
+TEST(EpisodeGif, TheLastFrameOfADeliveryShowsThePassengerDelivered) {
+  const test::ScratchDir scratch("smarttaxi-plot");
+  const TaxiModel m{TaxiConfig{}};
+  EpisodeFrame before;  // at G with the passenger aboard, destination G
+  before.taxi_state = m.encode({0, 4, 4, 1});
+  EpisodeFrame after = before;  // Dropoff: the passenger is at G, its destination
+  after.taxi_state = m.encode({0, 4, 1, 1});
+  after.step = 1;
+  after.last_action = 5;
+  after.reward = 20;
+  after.ret = 20;
+  after.delivered = true;
+  const fs::path gif = scratch.path() / "d.gif";
+  draw_episode_gif(m, {before, after}, gif, 100);
+  const std::vector<test::Rgb> shown = test::read_gif_frames(gif.string());
+  ASSERT_EQ(shown.size(), 2U);
+  constexpr std::uint32_t kEmpty = 0xffcc00, kGreen = 0x2ca02c, kWaiting = 0x1f4fd6;
+  EXPECT_GT(shown[1].count(kEmpty, 6), 300U) << "the taxi is empty again";
+  EXPECT_LT(shown[1].count(kWaiting, 6), 10U) << "no passenger waiting";
+  EXPECT_GT(shown[1].count(kGreen, 6), 50U) << "the delivered passenger's dot";
+  // The same state not marked delivered is drawn as a passenger waiting at G.
+  after.delivered = false;
+  draw_episode_gif(m, {after}, gif, 100);
+  EXPECT_GT(test::read_gif_frames(gif.string()).at(0).count(kWaiting, 6), 50U);
+}
+
 }  // namespace
 }  // namespace smarttaxi
