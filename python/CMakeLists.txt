@@ -46,6 +46,13 @@ add_custom_target(smarttaxi_python_files ALL
   COMMAND ${CMAKE_COMMAND} -E copy_if_different ${SMARTTAXI_PY_FILES} ${PROJECT_BINARY_DIR}/python/smarttaxi/
   COMMENT "smarttaxi: Python files into build/python/smarttaxi")
 add_dependencies(smarttaxi_python smarttaxi_python_files)
+# The deep agents' plugin beside the module, where its loader looks (smarttaxi/deep_plugin.hpp).
+if(SMARTTAXI_HAVE_DEEP)
+  add_custom_command(TARGET smarttaxi_python POST_BUILD
+    COMMAND ${CMAKE_COMMAND} -E copy_if_different $<TARGET_FILE:smarttaxi_deep_plugin> ${PROJECT_BINARY_DIR}/python/smarttaxi/
+    COMMENT "smarttaxi: the deep agents' plugin into build/python/smarttaxi")
+  add_dependencies(smarttaxi_python smarttaxi_deep_plugin)
+endif()
 
 if(SMARTTAXI_BUILD_TESTS)
   # The pytest suite (python/tests), run by `make test` with the rest.

@@ -14,26 +14,10 @@
 
 #include "smarttaxi/agents/config.hpp"
 #include "smarttaxi/agents/qtable.hpp"
+#include "smarttaxi/deep_plugin.hpp"
 #include "smarttaxi/encoders.hpp"
 
 namespace smarttaxi {
-
-/// The deep algorithms, as the registry lists them before they are loaded (the CLI loads them as
-/// a plugin on first use: smarttaxi/deep_plugin.hpp).
-struct DeepAlgorithm {
-  const char* name;
-  const char* description;
-};
-inline constexpr DeepAlgorithm kDeepAlgorithms[] = {
-    {"dqn", "DQN: a Q network trained from replay with a target network (Mnih et al. 2015)"},
-    {"double-dqn", "Double DQN: DQN whose targets let the online net pick the action (van Hasselt et al. 2016)"},
-};
-
-/// The name of the entry point of the deep agents' plugin (smarttaxi/deep_plugin.hpp, src/deep/plugin/):
-/// `const char* (const char* abi, void (*add)(const AlgorithmInfo&, void*), void* context)`; it
-/// compares `abi` with its own registry_abi(), then calls `add` with each of kDeepAlgorithms'
-/// registry entries, and returns nullptr, or the reason it refused.
-inline constexpr const char* kDeepPluginEntry = "smarttaxi_deep_plugin_register";
 
 /// Registers kDeepAlgorithms (once: later calls do nothing) and sets libtorch to one intra-op
 /// thread (the agents' runs are deterministic on one thread; docs/deep.md).

@@ -15,6 +15,7 @@
 
 #include "common.hpp"
 #include "smarttaxi/binfile.hpp"
+#include "smarttaxi/deep_plugin.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/render.hpp"
@@ -374,6 +375,9 @@ void bind_weather(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "The C++ core of smarttaxi (Gymnasium's Taxi, exact): use the classes in smarttaxi, not these.";
+  // dqn and double-dqn: the deep agents' plugin (smarttaxi-deep.so beside this module), loaded
+  // by the first train(algo="dqn"), never by an import.
+  register_deep_plugin();
   static py::exception<Error> reset_needed_holder(m, "ResetNeeded", PyExc_RuntimeError);
   python::g_reset_needed = reset_needed_holder.ptr();
   py::register_exception_translator([](std::exception_ptr p) {

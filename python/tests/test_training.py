@@ -101,3 +101,27 @@ def test_to_pandas_and_the_plot_example(tmp_path):
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10000
+
+
+PLUGIN = pathlib.Path(smarttaxi.__file__).parent / "smarttaxi-deep.so"
+
+
+@pytest.mark.skipif(CLI is None or not PLUGIN.exists(), reason="needs the CLI and the deep agents' plugin (libtorch)")
+def test_dqn_through_the_plugin_equals_the_cli(tmp_path):
+    # The plugin is loaded by the first train(algo="dqn"): same config and seeds, the CLI's bits.
+    out = tmp_path / "run"
+    subprocess.run([CLI, "train", "--algo", "dqn", "--episodes", "15", "--seed", "3", "--param", "learning_starts=100",
+                    "--no-db", "--no-plots", "--quiet", "--out", str(out)], check=True, capture_output=True)
+    r = smarttaxi.train("dqn", episodes=15, seed=3, learning_starts=100)
+    run = smarttaxi.load_run(out)
+    assert np.array_equal(run.metrics["return"], r.metrics["return"])
+    assert np.array_equal(run.q_table, r.q_table)
+
+
+def test_a_missing_deep_plugin_is_a_clear_error():
+    # In a fresh interpreter (the loader runs once per process), told to look where there is none.
+    code = "import smarttaxi\ntry:\n    smarttaxi.train('dqn', episodes=2)\nexcept ValueError as e:\n    print(e)\n"
+    env = dict(os.environ, SMARTTAXI_DEEP_PLUGIN="/nonexistent/smarttaxi-deep.so")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "need the deep agents plugin, which is not at /nonexistent/smarttaxi-deep.so" in r.stdout

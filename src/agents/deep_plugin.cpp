@@ -11,7 +11,6 @@
 #include <fmt/format.h>
 
 #include "smarttaxi/agents/registry.hpp"
-#include "smarttaxi/deep.hpp"
 #include "smarttaxi/error.hpp"
 
 namespace smarttaxi {
