@@ -21,6 +21,7 @@
 #include "smarttaxi/agents.hpp"
 #include "smarttaxi/agents/factored_rmax.hpp"
 #include "smarttaxi/env.hpp"
+#include "smarttaxi/session.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/taxi.hpp"
 #include "smarttaxi/world_env.hpp"
@@ -32,7 +33,7 @@ namespace {
 
 struct DeepFlags {
   std::string worlds = "taxi5x5/1,taxi10x10/1,taxi10x10/3";
-  std::string agents = "factored-rmax,q-learning,dyna-q";
+  std::string agents = "factored-rmax,dqn,q-learning,dyna-q";
   int seeds = 10;
   std::uint64_t seed_offset = 0;
   std::int64_t budget = 0;  // env steps per run; 0 = the agent's default for the world
@@ -228,6 +229,34 @@ RunResult tabular_on_table(World& w, const std::string& algo, std::uint64_t seed
   return out;
 }
 
+// A learner of the registry (its tuned preset) through the TrainingSession `train` runs, on a
+// world with a table: the greedy policy is checked exactly after every `every` episodes. The way
+// the deep agents run here (the registry loads their plugin on first use).
+RunResult session_on_table(World& w, const std::string& algo, std::uint64_t seed, std::int64_t budget, int every) {
+  RunResult out;
+  const auto t0 = std::chrono::steady_clock::now();
+  RunConfig c;
+  const Preset p = tuned_preset(algo);
+  c.agent = p.agent;
+  c.train = p.train;
+  c.train.episodes = 1'000'000'000;  // the largest allowed: the budget ends the run
+  c.train.env_seed = seed;
+  c.train.agent_seed = seed;
+  c.map = w.spec.map;
+  c.passengers = w.spec.passengers;
+  TrainingSession session(c);
+  session.track_first_optimal(every);
+  while (session.first_optimal_episode() < 0 && session.stats().steps() < budget) {
+    session.run_while(1'000'000'000, [&](const EpisodeMetrics&) {
+      return session.first_optimal_episode() < 0 && session.stats().steps() < budget;
+    });
+  }
+  out.steps = session.stats().steps();
+  if (session.first_optimal_episode() >= 0) out.steps_to_optimal = session.steps_to_optimal();
+  out.seconds = seconds_since(t0);
+  return out;
+}
+
 RunResult not_available(const char* why) {
   RunResult r;
   r.note = why;
@@ -245,6 +274,13 @@ std::vector<AgentEntry> agent_list() {
                  if (!w.table()) return not_available("n/a: no table (51.2M states x 6 doubles = 2.4 GB)");
                  return tabular_on_table<QLearningAgent>(w, "q-learning", seed, budget, 10);
                }});
+  for (const char* deep : {"dqn", "double-dqn"}) {
+    v.push_back({deep, [](const World& w) -> std::int64_t { return w.model->num_states() <= 500 ? 300'000 : 2'000'000; },
+                 [deep](World& w, std::uint64_t seed, std::int64_t budget) {
+                   if (!w.table()) return not_available("n/a: the deep agents run on worlds with a table");
+                   return session_on_table(w, deep, seed, budget, 1);
+                 }});
+  }
   v.push_back({"dyna-q", [](const World& w) -> std::int64_t { return w.model->num_states() <= 500 ? 200'000 : 1'000'000; },
                [](World& w, std::uint64_t seed, std::int64_t budget) {
                  if (!w.table()) return not_available("n/a: no table");
@@ -269,6 +305,15 @@ World make_world(const WorldSpec& spec, int threads) {
     w.solved = solve_world(*w.model, o);
   }
   return w;
+}
+
+// Env steps per second over all seeds, "12.3k" (the checks' time included).
+std::string rate(double steps, const std::vector<double>& secs) {
+  double total = 0;
+  for (double x : secs) total += x;
+  if (!(total > 0)) return "-";
+  const double r = steps / total;
+  return r >= 1e6 ? fmt::format("{:.1f}M", r / 1e6) : r >= 1e3 ? fmt::format("{:.1f}k", r / 1e3) : fmt::format("{:.0f}", r);
 }
 
 double median(std::vector<double> x) {
@@ -298,14 +343,15 @@ void run_deep(const DeepFlags& f) {
                "every start (its exact evaluation equals value iteration's optimum); fraction = exact mean greedy return\n"
                "over the start distribution / the optimum\n",
                f.seeds, f.seed_offset);
-    fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8}\n", "agent", "world", "seeds", "budget",
-               "median steps", "reached", "fraction", "median s");
+    fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8} {:>9}\n", "agent", "world", "seeds", "budget",
+               "median steps", "reached", "fraction", "median s", "steps/s");
   }
   for (const WorldSpec& spec : specs) {
     World w = make_world(spec, f.threads);
     for (const AgentEntry* a : agents) {
       const std::int64_t budget = f.budget > 0 ? f.budget : a->default_budget(w);
       std::vector<double> steps, fractions, secs;
+      double steps_run = 0;  // over all seeds, for steps/s
       int reached = 0;
       std::string note;
       for (int i = 0; i < f.seeds; ++i) {
@@ -314,6 +360,7 @@ void run_deep(const DeepFlags& f) {
         note = r.note;
         if (r.note.rfind("n/a", 0) == 0) break;
         secs.push_back(r.seconds);
+        steps_run += static_cast<double>(r.steps);
         if (r.steps_to_optimal >= 0) ++reached;
         // A run that never got there counts as the budget (+1): the median is then an upper bound.
         steps.push_back(r.steps_to_optimal >= 0 ? static_cast<double>(r.steps_to_optimal) : static_cast<double>(budget + 1));
@@ -336,25 +383,27 @@ void run_deep(const DeepFlags& f) {
       }
       if (f.json) continue;
       if (secs.empty()) {
-        fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8}   {}\n", a->name, w.name(), "-", "-", "-", "-", "-",
-                   "-", note);
+        fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8} {:>9}   {}\n", a->name, w.name(), "-", "-", "-", "-",
+                   "-", "-", "-", note);
       } else if (w.table()) {
         const double m = median(steps);
-        fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8.2f}\n", a->name, w.name(), secs.size(), budget,
+        fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8.2f} {:>9}\n", a->name, w.name(), secs.size(), budget,
                    m > static_cast<double>(budget) ? fmt::format("> {}", budget) : fmt::format("{:.0f}", m),
-                   fmt::format("{}/{}", reached, secs.size()), "-", median(secs));
+                   fmt::format("{}/{}", reached, secs.size()), "-", median(secs), rate(steps_run, secs));
       } else {
-        fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8.2f}   {}\n", a->name, w.name(), secs.size(), budget,
-                   fmt::format("{:.0f} run", median(steps)), "-",
-                   fractions.empty() ? std::string("-") : fmt::format("{:.6f}", median(fractions)), median(secs), note);
+        fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8.2f} {:>9}   {}\n", a->name, w.name(), secs.size(),
+                   budget, fmt::format("{:.0f} run", median(steps)), "-",
+                   fractions.empty() ? std::string("-") : fmt::format("{:.6f}", median(fractions)), median(secs),
+                   rate(steps_run, secs), note);
       }
       std::fflush(stdout);
     }
   }
   if (!f.json) {
     fmt::print("table worlds: median steps = median over seeds of the env steps until exactly optimal (a run that is\n"
-               "not within the budget counts as budget+1; q-learning checks every 10 episodes, dyna-q every episode,\n"
-               "factored-rmax after every plan); big worlds: env steps run until the agent planned on a model with\n"
+               "not within the budget counts as budget+1; q-learning checks every 10 episodes, dyna-q, dqn and\n"
+               "double-dqn every episode, factored-rmax after every plan); steps/s = env steps run over all seeds / their\n"
+               "wall time, the checks included; big worlds: env steps run until the agent planned on a model with\n"
                "nothing unknown reachable, and the fraction of the optimum of its greedy policy\n");
   }
 }
