@@ -6,6 +6,7 @@
 
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace smarttaxi {
@@ -44,6 +45,15 @@ struct KeyLayout {
   std::size_t max_label_chars = 0;
 };
 KeyLayout key_layout(const LinePlot& plot);
+
+/// The left and right y axes of a plot with a right axis: each axis's data range [lo, hi] padded
+/// by 4% of its span, widened to hold 0, then one end of one axis moved outwards until 0 sits at
+/// the same height on both (so "zero dollars" is one line across the plot). Never narrows a range.
+struct YRange {
+  double lo = 0;
+  double hi = 0;
+};
+std::pair<YRange, YRange> zero_aligned_ranges(YRange left, YRange right);
 
 /// Draws `plot` to `png`.
 void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png);

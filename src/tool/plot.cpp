@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -122,9 +123,29 @@ KeyLayout key_layout(const LinePlot& plot) {
   k.columns = std::max(1, std::min(static_cast<int>(entries), usable / entry_px));
   k.rows = static_cast<int>((entries + static_cast<std::size_t>(k.columns) - 1) / static_cast<std::size_t>(k.columns));
   // Below the plot: the tic labels, the x label, then the key's rows (character heights).
-  k.bottom_margin = 4 + k.rows;
+  k.bottom_margin = 5 + k.rows;  // one more line: the key's top row clear of the x label
   k.height = plot.height + std::max(0, k.rows - 1) * 18;
   return k;
+}
+
+std::pair<YRange, YRange> zero_aligned_ranges(YRange left, YRange right) {
+  YRange r[2] = {left, right};
+  double f[2];  // the height of 0 on each axis, as a fraction of it from the bottom
+  for (int i = 0; i < 2; ++i) {
+    const double pad = 0.04 * (r[i].hi - r[i].lo);
+    r[i].lo = std::min(0.0, r[i].lo - pad);
+    r[i].hi = std::max(0.0, r[i].hi + pad);
+    if (r[i].hi == r[i].lo) r[i] = {-1, 1};
+    f[i] = -r[i].lo / (r[i].hi - r[i].lo);
+  }
+  // One height for both: the higher zero if below the top, else the lower if above the bottom.
+  const double hi_f = std::max(f[0], f[1]), lo_f = std::min(f[0], f[1]);
+  const double target = hi_f < 1 ? hi_f : lo_f > 0 ? lo_f : 0.5;
+  for (int i = 0; i < 2; ++i) {
+    if (f[i] < target) r[i].lo = -target * r[i].hi / (1 - target);  // lower the bottom
+    if (f[i] > target) r[i].hi = -r[i].lo * (1 - target) / target;  // raise the top
+  }
+  return {r[0], r[1]};
 }
 
 void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png) {
@@ -162,6 +183,24 @@ void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png) {
     }
   }
   if (cmds.empty()) throw Error("nothing to plot");
+  // With a right axis: both y ranges set, zero level across (zero_aligned_ranges).
+  std::string ranges;
+  if (y2) {
+    YRange side[2] = {{INFINITY, -INFINITY}, {INFINITY, -INFINITY}};
+    for (const PlotSeries& s : plot.series) {
+      YRange& r = side[s.right_axis ? 1 : 0];
+      for (double v : s.y) {
+        if (!std::isfinite(v)) continue;
+        r.lo = std::min(r.lo, v);
+        r.hi = std::max(r.hi, v);
+      }
+    }
+    for (YRange& r : side) {
+      if (!(r.lo <= r.hi)) r = {0, 0};  // an axis without data
+    }
+    const auto [left, right] = zero_aligned_ranges(side[0], side[1]);
+    ranges = fmt::format("set yrange [{}:{}]\nset y2range [{}:{}]\n", left.lo, left.hi, right.lo, right.hi);
+  }
   cmds.resize(cmds.size() - 2);
   const std::string script = fmt::format(
       "set terminal pngcairo size {},{} enhanced font 'Sans,11'\n"
@@ -176,8 +215,9 @@ void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png) {
       "{}"
       "plot {}\n",
       plot.width, key.height, q(plot.title), q(plot.xlabel), q(plot.ylabel), key.columns, key.bottom_margin,
-      plot.y_from_zero ? "set offsets graph 0, graph 0, graph 0.04, graph 0\nset yrange [0:*]\n"
-                       : "set offsets graph 0, graph 0, graph 0.04, graph 0.04\n",
+      !ranges.empty()    ? ranges
+      : plot.y_from_zero ? "set offsets graph 0, graph 0, graph 0.04, graph 0\nset yrange [0:*]\n"
+                         : "set offsets graph 0, graph 0, graph 0.04, graph 0.04\n",
       y2 ? fmt::format("set y2label {} noenhanced\nset y2tics\nset ytics nomirror\n", q(plot.y2label)) : std::string(), cmds);
   run_gnuplot(script, dir.path());
   publish(dir.path() / "out.png", png);

@@ -137,6 +137,35 @@ TEST(Heatmap, EndsOfThePaletteAreTheSmallestAndLargestCells) {
   EXPECT_GT(img2.count(0xfde725, 3), 10000U);
 }
 
+// income.png's two axes: the cumulative income on the left, the moving average on the right,
+// with zero dollars at one height across the plot (it was not: 0 on the left sat below 0 on the
+// right).
+TEST(LinePlot, TheTwoYAxesPutZeroAtOneHeightAndHoldTheirData) {
+  const auto zero_at = [](const YRange& r) { return -r.lo / (r.hi - r.lo); };
+  const auto check = [&](YRange left, YRange right) {
+    const auto [l, r] = zero_aligned_ranges(left, right);
+    EXPECT_NEAR(zero_at(l), zero_at(r), 1e-12) << left.lo << ".." << left.hi << " / " << right.lo << ".." << right.hi;
+    EXPECT_LE(l.lo, std::min(0.0, left.lo));
+    EXPECT_GE(l.hi, std::max(0.0, left.hi));
+    EXPECT_LE(r.lo, std::min(0.0, right.lo));
+    EXPECT_GE(r.hi, std::max(0.0, right.hi));
+    EXPECT_GT(l.hi, l.lo);
+    EXPECT_GT(r.hi, r.lo);
+  };
+  check({-200, 10000}, {-10, 15});  // the picture that showed it: 0 at 2% on the left, 40% on the right
+  check({0, 10000}, {-10, 15});     // all income positive on the left
+  check({-50, 0}, {2, 5});          // all negative on one axis, all positive on the other
+  check({-3, -1}, {-8, -2});        // both below zero
+  check({0, 0}, {1, 3});            // a flat zero line
+  // The example by hand: padded left [-608, 10408] puts 0 at 608/11016 = 5.5%; right [-11, 16]
+  // at 11/27 = 40.7%; the left bottom is lowered to -0.407 * 10408 / 0.593 = -7145.
+  const auto [l, r] = zero_aligned_ranges({-200, 10000}, {-10, 15});
+  EXPECT_NEAR(r.lo, -11, 1e-9);
+  EXPECT_NEAR(r.hi, 16, 1e-9);
+  EXPECT_NEAR(l.hi, 10408, 1e-9);
+  EXPECT_NEAR(l.lo, -11.0 / 27 * 10408 / (16.0 / 27), 1e-6);
+}
+
 TEST(EpisodeGif, OneFramePerStepAndTheTaxiColourFollowsThePassenger) {
   const test::ScratchDir scratch("smarttaxi-plot");
   const TaxiModel m{TaxiConfig{}};
