@@ -234,8 +234,8 @@ Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std
 // TimeLimit (200 steps, as the env runs an episode and as `assess` evaluates it: an improper
 // policy gets a finite value) against the optimum under the same horizon (finite-horizon value
 // iteration; it agrees with the infinite-horizon 4.4349 / 3.9546 to better than 1e-6).
-Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t offset, std::optional<StartOrder> order,
-                const std::string& map) {
+Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::int64_t episodes_override, std::uint64_t offset,
+                std::optional<StartOrder> order, const std::string& map) {
   TaxiConfig c;
   c.version = version;
   c.is_rainy = true;
@@ -256,6 +256,9 @@ Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::uint64_t of
   Preset p = e.preset;
   if (order) p.train.start_order = *order;
   st.start_order = p.train.start_order;
+  // The budgets as in the default table: grown with the world, or --episodes.
+  if (e.preset.name == "tuned" && map != "taxi5x5") p.train.episodes = world_budget(p.train.episodes, mdp.num_states);
+  if (episodes_override > 0) p.train.episodes = episodes_override;
   st.budget_episodes = p.train.episodes;
   st.max_steps = p.train.step_cap;
   const AlgorithmInfo& algo = find_algorithm(p.agent.algo);
@@ -397,7 +400,7 @@ void run_learning(const LearningFlags& f) {
   }
   for (const TaxiVersion v : {TaxiVersion::v3, TaxiVersion::v4}) {
     for (const Entry& e : rainy) {
-      print_row(run_rainy(e, v, f.seeds, f.seed_offset, order, map), f.json);
+      print_row(run_rainy(e, v, f.seeds, f.episodes, f.seed_offset, order, map), f.json);
       std::fflush(stdout);
     }
   }

@@ -724,6 +724,8 @@ TEST_F(RealUseTest, BenchLearningsAlgosAreTheAlgorithmsOfItsRainyPartToo) {
     const nlohmann::json j = nlohmann::json::parse(line);
     EXPECT_NE(j.dump().find("sarsa"), std::string::npos) << line;
     EXPECT_EQ(j.dump().find("dyna-q"), std::string::npos) << line;
+    // --episodes is every table's budget, the rainy ones' too (they kept the preset's 1000 once).
+    EXPECT_EQ(j.at("budget_episodes"), 5) << line;
     ++rows;
   }
   EXPECT_EQ(rows, 3U) << "the deterministic table and the two rainy ones: " << r.out;
