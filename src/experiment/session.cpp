@@ -245,6 +245,7 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
   }
   using Clock = std::chrono::steady_clock;
   Clock::duration excluded{};  // the tracker's checks, and the callbacks as their sample estimates them
+  Clock::duration measured{};  // what of it was measured: the checks and the timed callbacks
   const auto t0 = Clock::now();
   std::visit(
       [&](auto& env) {
@@ -272,7 +273,9 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
               im.steps_to_optimal = im.stats.steps();
             }
             if (im.exact_curve) m.greedy_exact = im.tracker->mean_return();
-            excluded += Clock::now() - c0;
+            const Clock::duration d = Clock::now() - c0;
+            excluded += d;
+            measured += d;
           } else if (im.exact_every > 0 && (rec.episode + 1) % im.exact_every == 0 &&
                      (im.check_every == 0 || im.first_optimal >= 0)) [[unlikely]] {
             const auto c0 = Clock::now();
@@ -284,13 +287,17 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
             } else {
               m.greedy_exact = assess_policy(config_, mdp(), im.agent->greedy(), 0).exact_return;
             }
-            excluded += Clock::now() - c0;
+            const Clock::duration d = Clock::now() - c0;
+            excluded += d;
+            measured += d;
           }
           if (!keep_going) return true;
           if (--im.timing_left > 0) [[likely]] return keep_going(m);
           const auto c0 = Clock::now();
           const bool go = keep_going(m);
-          excluded += (Clock::now() - c0) * im.timing_weight;
+          const Clock::duration took = Clock::now() - c0;
+          excluded += took * im.timing_weight;
+          measured += took;
           // The next stride: 1..63 episodes, uniform (mean 32).
           im.timing_weight = im.timing_left = 1 + static_cast<std::int64_t>(splitmix64(im.timing_rng) % 63);
           return go;
@@ -299,8 +306,10 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
       im.env);
   im.seeded = true;
   // The estimate of the callbacks' time may exceed the wall time by chance (a slow callback
-  // standing for many): never below zero.
-  im.seconds += std::max(0.0, std::chrono::duration<double>(Clock::now() - t0 - excluded).count());
+  // standing for many: a short run's 1000 episodes showed "0 us"); then only what was measured
+  // is left out, the checks and the timed callbacks: an upper bound, never below zero.
+  const Clock::duration wall = Clock::now() - t0;
+  im.seconds += std::max(0.0, std::chrono::duration<double>(excluded <= wall ? wall - excluded : wall - measured).count());
   return episodes_done() - o.first_episode;
 }
 

@@ -4,7 +4,9 @@
 #include <gtest/gtest.h>
 #include <zlib.h>
 
+#include <chrono>
 #include <cmath>
+#include <thread>
 #include <string>
 #include <vector>
 
@@ -286,6 +288,28 @@ TEST(Checkpoint, OfAnOlderFormatIsRefusedSayingSo) {
     EXPECT_EQ(decode_qtable_binary(with_version(q, old), "q.bin", "taxi-v3", 500, 6), s.q().values());
   }
   EXPECT_THROW(decode_qtable_binary(with_version(q, kBinFormatVersion + 1), "q.bin", "taxi-v3", 500, 6), Error);
+}
+
+// train_seconds leaves the callbacks out by timing one in about 32 and letting it stand for the
+// episodes since the last: one slow callback that is sampled makes the estimate exceed the wall
+// time. The time was then clamped to 0 ("0 us" in `runs` for a compare run); now only what was
+// measured is left out. A 20 ms callback on one episode k, for every k that can be the second
+// timed one (the strides are 1..63): the time stays above 0 and within the wall time.
+TEST(TrainingSession, OneSlowCallbackNeverMakesTheTrainingTimeZero) {
+  RunConfig c;
+  const Preset p = tuned_preset("q-learning");
+  c.agent = p.agent;
+  c.train = p.train;
+  for (int k = 1; k <= 64; ++k) {
+    TrainingSession s(c);
+    const auto t0 = std::chrono::steady_clock::now();
+    s.run(100, [k](const EpisodeMetrics& m) {
+      if (m.rec.episode == k) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    });
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    EXPECT_GT(s.train_seconds(), 0.0) << "slow episode " << k;
+    EXPECT_LE(s.train_seconds(), wall) << "slow episode " << k;
+  }
 }
 
 }  // namespace
