@@ -18,16 +18,37 @@ double rollout_return(const TabularMdp& mdp, const Policy& policy, std::uint32_t
   return r.ret;
 }
 
+void LoopAwareRollout::add_loop(PolicyRollout& r, std::size_t from, int max_steps) {
+  const std::size_t cycle = rewards_.size() - from;
+  const auto left = static_cast<std::size_t>(max_steps - r.steps);
+  // Whole numbers well inside 2^53 (|return| <= 10^6 steps x 10^9): every partial sum exact.
+  double sum = 0;
+  bool whole = r.ret == std::floor(r.ret) && std::fabs(r.ret) < 1e15;
+  for (std::size_t k = from; k < rewards_.size(); ++k) {
+    sum += rewards_[k];
+    whole = whole && rewards_[k] == std::floor(rewards_[k]) && std::fabs(rewards_[k]) < 1e9;
+  }
+  if (whole && max_steps <= 1000000) {
+    r.ret += static_cast<double>(left / cycle) * sum;
+    for (std::size_t k = 0; k < left % cycle; ++k) r.ret += rewards_[from + k];
+  } else {
+    for (std::size_t k = 0; k < left; ++k) r.ret += rewards_[from + k % cycle];
+  }
+  r.steps = max_steps;
+}
+
 GreedyEvaluation evaluate_deterministic(const TabularMdp& mdp, const Policy& policy, std::span<const double> v_star,
                                         int max_steps) {
   if (!is_deterministic(mdp)) throw Error("evaluate_deterministic needs a deterministic table");
   SMARTTAXI_CHECK(v_star.size() == mdp.num_states);
+  SMARTTAXI_CHECK(policy.size() == mdp.num_states);
   GreedyEvaluation e;
   double w = 0;
+  LoopAwareRollout rollout;
   for (std::uint32_t s = 0; s < mdp.num_states; ++s) {
     const double p = mdp.initial[s];
     if (!(p > 0)) continue;
-    const double ret = rollout_return(mdp, policy, s, max_steps);
+    const double ret = rollout.run(mdp, policy, s, max_steps, [](std::uint32_t) {}).ret;
     e.returns.push_back(ret);
     ++e.num_starts;
     if (ret == v_star[s]) ++e.num_optimal;

@@ -33,9 +33,6 @@ GreedyOptimalityTracker::GreedyOptimalityTracker(const TabularMdp& mdp, std::vec
   passes_.assign(static_cast<std::size_t>(mdp.num_states) * words_, 0);
   status_.assign(starts_.size(), kDirty);
   ret_.assign(starts_.size(), 0.0);
-  seen_.assign(mdp.num_states, 0);
-  first_step_.assign(mdp.num_states, 0);
-  rewards_.reserve(static_cast<std::size_t>(std::max(0, max_steps)));
   paths_.resize(starts_.size());
   dirty_.reserve(starts_.size());
   touched_mark_.assign(mdp.num_states, 0);
@@ -74,52 +71,12 @@ void GreedyOptimalityTracker::roll_out(std::uint32_t i) {
   std::vector<std::uint32_t>& path = paths_[i];
   for (std::uint32_t s : path) passes_[static_cast<std::size_t>(s) * words_ + word] &= ~bit;
   path.clear();
-  // The rollout of is_exactly_optimal (follow_policy), recording each state it acts in once. A
-  // state met again means the greedy path loops until the time limit: the start is short, and
-  // its return is the rest of the loop's rewards added in turn (with whole-number rewards, every
-  // partial sum is exact, so the loop's sum times its repeats is the same number).
+  // The rollout of is_exactly_optimal (follow_policy), recording each state it acts in once
+  // (a state met again means the greedy path loops until the time limit: the start is short).
   const std::uint32_t s0 = starts_[i];
-  if (++stamp_ == 0) {  // wrapped: no state may look seen by this rollout
-    std::fill(seen_.begin(), seen_.end(), 0);
-    stamp_ = 1;
-  }
-  rewards_.clear();
-  double ret = 0;
-  bool terminated = false;
-  std::uint32_t s = s0;
-  int steps = 0;
-  while (steps < max_steps_) {
-    if (seen_[s] == stamp_) {
-      const std::size_t from = first_step_[s];
-      const std::size_t cycle = rewards_.size() - from;
-      const auto left = static_cast<std::size_t>(max_steps_ - steps);
-      double sum = 0;
-      bool whole = true;
-      for (std::size_t k = from; k < rewards_.size(); ++k) {
-        sum += rewards_[k];
-        whole = whole && rewards_[k] == std::floor(rewards_[k]) && std::fabs(rewards_[k]) < 1e9;
-      }
-      if (whole) {
-        ret += static_cast<double>(left / cycle) * sum;
-        for (std::size_t k = 0; k < left % cycle; ++k) ret += rewards_[from + k];
-      } else {
-        for (std::size_t k = 0; k < left; ++k) ret += rewards_[from + k % cycle];
-      }
-      break;
-    }
-    seen_[s] = stamp_;
-    first_step_[s] = static_cast<std::uint32_t>(rewards_.size());
-    path.push_back(s);
-    const Outcome& o = mdp_->outcomes[mdp_->begin[static_cast<std::size_t>(s) * mdp_->num_actions + pi_[s]]];
-    rewards_.push_back(o.reward);
-    ret += o.reward;
-    ++steps;
-    if (o.terminated) {
-      terminated = true;
-      break;
-    }
-    s = o.next;
-  }
+  const PolicyRollout r = rollout_.run(*mdp_, pi_, s0, max_steps_, [&](std::uint32_t s) { path.push_back(s); });
+  const double ret = r.ret;
+  const bool terminated = r.terminated;
   for (std::uint32_t p : path) passes_[static_cast<std::size_t>(p) * words_ + word] |= bit;
   status_[i] = terminated && ret == v_star_[s0] ? kOptimal : kShort;
   ret_[i] = ret;
@@ -155,19 +112,48 @@ bool GreedyOptimalityTracker::check_impl(const QTable& q, const ActionMasks& exp
   } else if (all_touched_) {
     for (std::uint32_t s = 0; s < S; ++s) update_row(q, exploit, s);
   } else {
+    if (!all && short_ > 0 && status_[witness_] == kShort) {
+      // A clean start known to fall short answers no as long as no state on its path changed
+      // its greedy action: only the touched rows on its path are looked at now; the others
+      // stay touched (their pi_ may be stale, and so the statuses of the starts through them)
+      // until the witness's path changes, when all of them are.
+      const std::size_t word = witness_ / 64;
+      const std::uint64_t bit = std::uint64_t{1} << (witness_ % 64);
+      std::size_t kept = 0;
+      for (std::uint32_t s : touched_) {
+        if ((passes_[static_cast<std::size_t>(s) * words_ + word] & bit) != 0) {
+          touched_mark_[s] = 0;
+          update_row(q, exploit, s);
+        } else {
+          touched_[kept++] = s;
+        }
+      }
+      touched_.resize(kept);
+      if (status_[witness_] == kShort) return false;
+    }
     for (std::uint32_t s : touched_) update_row(q, exploit, s);
   }
   for (std::uint32_t s : touched_) touched_mark_[s] = 0;
   touched_.clear();
   all_touched_ = false;
-  if (short_ > 0 && !all) return false;
+  // Every row is up to date here: any start still short may be the next witness.
+  if (short_ > 0 && !all) return keep_witness();
   while (!dirty_.empty()) {
     const std::uint32_t i = dirty_.back();
     dirty_.pop_back();
     roll_out(i);
-    if (short_ > 0 && !all) return false;
+    if (short_ > 0 && !all) return keep_witness();
   }
+  if (short_ > 0) keep_witness();
   return short_ == 0;
+}
+
+bool GreedyOptimalityTracker::keep_witness() {
+  if (status_[witness_] != kShort) {
+    witness_ = static_cast<std::uint32_t>(std::find(status_.begin(), status_.end(), kShort) - status_.begin());
+    SMARTTAXI_CHECK(witness_ < status_.size());
+  }
+  return false;
 }
 
 }  // namespace smarttaxi

@@ -10,6 +10,7 @@
 ///   values agree with them to about 1e-9 (docs/agents.md).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <span>
@@ -50,6 +51,59 @@ PolicyRollout follow_policy(const TabularMdp& mdp, const Policy& policy, std::ui
   }
   return r;
 }
+
+/// `follow_policy` that sees a loop: a state met again means the policy cycles until the step
+/// limit, so the rest of the return is the cycle's rewards repeated, added up at once. The
+/// result is the one of `follow_policy`, bit for bit: with whole-number rewards and return (as
+/// Taxi's), every partial sum is an exact integer, so the cycle's sum times its repeats is the
+/// same number as adding the steps one by one; otherwise the remaining steps are added one by
+/// one, in order. `visit(s)` is called once for each distinct state it acts in, in order.
+/// Holds its scratch (per-state marks and the rewards so far): one per thread, reused.
+class LoopAwareRollout {
+ public:
+  template <class Visit>
+  PolicyRollout run(const TabularMdp& mdp, const Policy& policy, std::uint32_t start, int max_steps, Visit&& visit) {
+    if (seen_.size() != mdp.num_states) {
+      seen_.assign(mdp.num_states, 0);
+      first_step_.assign(mdp.num_states, 0);
+      stamp_ = 0;
+    }
+    if (++stamp_ == 0) {  // wrapped: no state may look seen by this rollout
+      std::fill(seen_.begin(), seen_.end(), 0);
+      stamp_ = 1;
+    }
+    rewards_.clear();
+    PolicyRollout r;
+    std::uint32_t s = start;
+    while (r.steps < max_steps) {
+      if (seen_[s] == stamp_) {
+        add_loop(r, first_step_[s], max_steps);
+        break;
+      }
+      seen_[s] = stamp_;
+      first_step_[s] = static_cast<std::uint32_t>(rewards_.size());
+      visit(s);
+      const Outcome& o = mdp.outcomes[mdp.begin[s * mdp.num_actions + policy[s]]];
+      rewards_.push_back(o.reward);
+      r.ret += o.reward;
+      ++r.steps;
+      if (o.terminated) {
+        r.terminated = true;
+        break;
+      }
+      s = o.next;
+    }
+    return r;
+  }
+
+ private:
+  // The steps left after the loop from rewards_[from] closed: the cycle repeated.
+  void add_loop(PolicyRollout& r, std::size_t from, int max_steps);
+  std::vector<std::uint32_t> seen_;        // per state: the rollout (stamp_) that last acted in it
+  std::vector<std::uint32_t> first_step_;  // per state: the step at which that rollout did
+  std::vector<double> rewards_;            // the current rollout's rewards, step by step
+  std::uint32_t stamp_ = 0;
+};
 
 /// Undiscounted return of following `policy` from `start` on a deterministic table for at
 /// most `max_steps` steps (or until termination). `steps`, if given, receives the length.

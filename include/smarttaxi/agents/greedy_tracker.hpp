@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "smarttaxi/agents/evaluate.hpp"
 #include "smarttaxi/agents/masks.hpp"
 #include "smarttaxi/agents/qtable.hpp"
 #include "smarttaxi/mdp.hpp"
@@ -55,6 +56,8 @@ class GreedyOptimalityTracker {
   void update_row(const QTable& q, const ActionMasks& exploit, std::uint32_t s);
   void mark_dirty(std::uint32_t i);
   void roll_out(std::uint32_t i);
+  // Makes witness_ a start that is short (short_ > 0); returns false.
+  bool keep_witness();
 
   const TabularMdp* mdp_;
   std::vector<double> v_star_;
@@ -66,13 +69,11 @@ class GreedyOptimalityTracker {
   std::vector<std::uint64_t> passes_;    // bit i of state s's words: start i's path passes s
   std::vector<Status> status_;           // per start
   std::vector<double> ret_;              // per start: the return of its last rollout
-  std::vector<std::uint32_t> seen_;      // per state: the rollout (stamp_) that last acted in it
-  std::vector<std::uint32_t> first_step_;  // per state: the step at which that rollout did
-  std::vector<double> rewards_;          // the current rollout's rewards, step by step
-  std::uint32_t stamp_ = 0;
+  LoopAwareRollout rollout_;             // its scratch
   std::vector<std::vector<std::uint32_t>> paths_;  // per start: the states its path consults
   std::vector<std::uint32_t> dirty_;     // the starts whose status is kDirty
   std::size_t short_ = 0;                // starts known not to be optimal
+  std::uint32_t witness_ = 0;            // a start known to be short (valid while short_ > 0)
   std::vector<std::uint8_t> touched_mark_;
   std::vector<std::uint32_t> touched_;
   bool all_touched_ = false;
