@@ -43,6 +43,7 @@ void GreedyOptimalityTracker::reset() {
   built_ = false;
   for (std::uint32_t s : touched_) touched_mark_[s] = 0;
   touched_.clear();
+  off_path_ = 0;
   all_touched_ = false;
 }
 
@@ -117,10 +118,12 @@ bool GreedyOptimalityTracker::check_impl(const QTable& q, const ActionMasks& exp
       // its greedy action: only the touched rows on its path are looked at now; the others
       // stay touched (their pi_ may be stale, and so the statuses of the starts through them)
       // until the witness's path changes, when all of them are.
+      // The rows before touched_[off_path_] were looked at by an earlier check of this witness.
       const std::size_t word = witness_ / 64;
       const std::uint64_t bit = std::uint64_t{1} << (witness_ % 64);
-      std::size_t kept = 0;
-      for (std::uint32_t s : touched_) {
+      std::size_t kept = off_path_;
+      for (std::size_t k = off_path_; k < touched_.size(); ++k) {
+        const std::uint32_t s = touched_[k];
         if ((passes_[static_cast<std::size_t>(s) * words_ + word] & bit) != 0) {
           touched_mark_[s] = 0;
           update_row(q, exploit, s);
@@ -129,12 +132,14 @@ bool GreedyOptimalityTracker::check_impl(const QTable& q, const ActionMasks& exp
         }
       }
       touched_.resize(kept);
+      off_path_ = kept;
       if (status_[witness_] == kShort) return false;
     }
     for (std::uint32_t s : touched_) update_row(q, exploit, s);
   }
   for (std::uint32_t s : touched_) touched_mark_[s] = 0;
   touched_.clear();
+  off_path_ = 0;
   all_touched_ = false;
   // Every row is up to date here: any start still short may be the next witness.
   if (short_ > 0 && !all) return keep_witness();

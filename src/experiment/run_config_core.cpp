@@ -1,5 +1,10 @@
 #include "smarttaxi/run_config.hpp"
 
+#include <bit>
+#include <cstdint>
+#include <mutex>
+#include <vector>
+
 #include <fmt/format.h>
 
 #include "smarttaxi/agents/presets.hpp"
@@ -71,7 +76,33 @@ std::string RunConfig::world_label() const {
   return passengers == 1 ? map_label(map) : fmt::format("{}, {} passengers", map_label(map), passengers);
 }
 
-TaxiModelPtr make_run_taxi_model(const RunConfig& c) { return make_taxi_model(c.taxi, c.map, c.passengers); }
+TaxiModelPtr make_run_taxi_model(const RunConfig& c) {
+  if (!c.gymnasium_world()) return make_taxi_model(c.taxi, c.map, c.passengers);
+  // Gymnasium's world: the few models a batch's runs share are built once per process (a
+  // model is immutable; building its table took about as long as 300 episodes of training).
+  static std::mutex mu;
+  static std::vector<TaxiModelPtr> cache;  // newest last, at most kKeep
+  constexpr std::size_t kKeep = 8;
+  const TaxiConfig& t = c.taxi;
+  static_assert(sizeof(TaxiConfig) == 32, "a field added to TaxiConfig must be compared here");
+  auto same = [&t](const TaxiConfig& o) {
+    return o.version == t.version && o.is_rainy == t.is_rainy && o.fickle_passenger == t.fickle_passenger &&
+           std::bit_cast<std::uint64_t>(o.rainy_probability) == std::bit_cast<std::uint64_t>(t.rainy_probability) &&
+           std::bit_cast<std::uint64_t>(o.fickle_probability) == std::bit_cast<std::uint64_t>(t.fickle_probability) &&
+           o.max_episode_steps == t.max_episode_steps;
+  };
+  {
+    std::lock_guard lock(mu);
+    for (const TaxiModelPtr& m : cache) {
+      if (same(m->config())) return m;
+    }
+  }
+  TaxiModelPtr m = make_taxi_model(c.taxi, c.map, c.passengers);
+  std::lock_guard lock(mu);
+  if (cache.size() == kKeep) cache.erase(cache.begin());
+  cache.push_back(m);
+  return m;
+}
 
 std::string RunConfig::env_id() const {
   std::string id;

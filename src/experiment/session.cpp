@@ -131,7 +131,7 @@ struct TrainingSession::Impl {
   FareMeter meter;
   EpisodeStats stats;
   EpisodeMetrics last;
-  std::string config_toml;  // the config as checkpoints hold it
+  mutable std::string config_toml;  // the config as checkpoints hold it (made by the first checkpoint)
   bool seeded = false;
   double seconds = 0;
   // First exact optimum (track_first_optimal): checked every `check_every` episodes, 0 = off.
@@ -159,7 +159,6 @@ struct TrainingSession::Impl {
         exploit(masks_for(env, c.agent.exploit)),
         agent(make_agent(c, env, std::visit([](const auto& x) { return x.num_states(); }, env), explore, exploit)),
         meter(geometry(env), c.tariff, FareMeter::History::none),
-        config_toml(to_toml(c)),
         rows_only(find_algorithm(c.agent.algo).updates_visited_rows_only) {}
 };
 
@@ -318,6 +317,7 @@ void TrainingSession::checkpoint_to(std::string& out, const LogPositions& logs) 
   const std::size_t payload_at = begin_binfile(out, {BinKind::checkpoint, config_.env_id(), num_states(), kNumActions});
   ByteWriter w(std::move(out));
   w.put_string(kCheckpointTag);
+  if (im.config_toml.empty()) im.config_toml = to_toml(config_);
   w.put_string(im.config_toml);
   w.put(static_cast<std::uint8_t>(im.seeded));
   w.put(im.seconds);
@@ -349,6 +349,7 @@ TrainingSession TrainingSession::resume(const RunConfig& config, std::string_vie
   ByteReader r(payload, what);
   if (r.get_string() != kCheckpointTag) throw Error(fmt::format("{} is a checkpoint of another format", what));
   Impl& im = *s.impl_;
+  im.config_toml = to_toml(s.config_);
   if (r.get_string() != im.config_toml) throw Error(fmt::format("{} was written by a run with another config (or by an older smart-taxi, whose config text differs): "
                             "train it anew under another --out", what));
   const auto seeded = r.get<std::uint8_t>();

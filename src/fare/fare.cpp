@@ -3,7 +3,6 @@
 
 #include <cmath>
 #include <cstdlib>
-#include <deque>
 #include <limits>
 
 #include <fmt/format.h>
@@ -100,13 +99,14 @@ std::vector<std::uint16_t> road_distances(const TaxiMap& map) {
   const int R = map.rows(), C = map.cols(), N = R * C;
   constexpr std::uint16_t kFar = std::numeric_limits<std::uint16_t>::max();
   std::vector<std::uint16_t> d(static_cast<std::size_t>(N) * static_cast<std::size_t>(N), kFar);
+  std::vector<int> queue(static_cast<std::size_t>(N));  // breadth first: each cell enters once
   for (int from = 0; from < N; ++from) {
     std::uint16_t* row = d.data() + static_cast<std::size_t>(from) * static_cast<std::size_t>(N);
-    std::deque<int> queue{from};
+    std::size_t head = 0, tail = 0;
+    queue[tail++] = from;
     row[from] = 0;
-    while (!queue.empty()) {
-      const int x = queue.front();
-      queue.pop_front();
+    while (head < tail) {
+      const int x = queue[head++];
       const int r = x / C, c = x % C;
       int nb[4];
       int n = 0;
@@ -117,7 +117,7 @@ std::vector<std::uint16_t> road_distances(const TaxiMap& map) {
       for (int i = 0; i < n; ++i) {
         if (row[nb[i]] == kFar) {
           row[nb[i]] = static_cast<std::uint16_t>(row[x] + 1);
-          queue.push_back(nb[i]);
+          queue[tail++] = nb[i];
         }
       }
     }

@@ -88,23 +88,24 @@ std::string closures_string(const Closures& closed) {
 }
 
 void WeatherConfig::validate() const {
-  auto check_prob = [](const std::string& name, double p) {
-    if (!(p >= 0.0 && p <= 1.0)) throw Error(fmt::format("weather {} must be in [0, 1], got {}", name, p));
+  // The name is formatted only for the error (validate runs once per run of a batch).
+  auto check_prob = [](const auto& name, double p) {
+    if (!(p >= 0.0 && p <= 1.0)) throw Error(fmt::format("weather {} must be in [0, 1], got {}", name(), p));
   };
   for (int i = 0; i < kNumWeathers; ++i) {
     const auto ui = static_cast<std::size_t>(i);
     const char* wn = weather_name(weather_from_index(i));
     double sum = 0;
     for (int j = 0; j < kNumWeathers; ++j) {
-      check_prob(fmt::format("transition[{}][{}]", wn, weather_name(weather_from_index(j))),
+      check_prob([&] { return fmt::format("transition[{}][{}]", wn, weather_name(weather_from_index(j))); },
                  transition[ui][static_cast<std::size_t>(j)]);
       sum += transition[ui][static_cast<std::size_t>(j)];
     }
     if (!(std::fabs(sum - 1.0) <= 1e-12)) {
       throw Error(fmt::format("weather transition row '{}' sums to {:.17g}, not 1 (within 1e-12)", wn, sum));
     }
-    check_prob(fmt::format("forward.{}", wn), forward[ui]);
-    check_prob(fmt::format("fickle.{}", wn), fickle[ui]);
+    check_prob([&] { return fmt::format("forward.{}", wn); }, forward[ui]);
+    check_prob([&] { return fmt::format("fickle.{}", wn); }, fickle[ui]);
     if (!(dropoff_bonus[ui] >= 0.0 && std::isfinite(dropoff_bonus[ui]))) {
       throw Error(fmt::format("weather dropoff_bonus.{} must be a finite number >= 0, got {}", wn, dropoff_bonus[ui]));
     }

@@ -76,6 +76,7 @@ class GreedyOptimalityTracker {
   std::uint32_t witness_ = 0;            // a start known to be short (valid while short_ > 0)
   std::vector<std::uint8_t> touched_mark_;
   std::vector<std::uint32_t> touched_;
+  std::size_t off_path_ = 0;  // touched_[0, off_path_): not on the witness's path, left for later
   bool all_touched_ = false;
   std::int64_t rollouts_ = 0;
 };
