@@ -3,10 +3,12 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <condition_variable>
 #include <exception>
 #include <mutex>
 #include <optional>
 #include <thread>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -104,21 +106,119 @@ namespace {
 
 bool stop_asked(const BatchOptions& o) { return o.stop_requested && o.stop_requested(); }
 
-// The result of the run, not done (and the store's run marked "interrupted") if
+// The batch's writes to the store, by one thread of their own in the order they were posted:
+// a commit (and now and then SQLite's checkpoint of its log, with its fsyncs) then never holds
+// up a worker's training. A run is "running" in the store from its begin to its finish (or
+// "interrupted", "failed") as before; a run whose finish was not yet written when the process
+// was killed stays "running", as one killed while training, and the same batch runs it again.
+class StoreWriter {
+ public:
+  StoreWriter(Store& store, std::size_t runs) : store_(store), ids_(runs, 0), thread_([this] { loop(); }) {}
+  ~StoreWriter() { close(); }
+  StoreWriter(const StoreWriter&) = delete;
+  StoreWriter& operator=(const StoreWriter&) = delete;
+
+  void begin(std::size_t run, RunRecord rec) { post(Op{Op::begin, run, std::move(rec), {}, 0, {}, {}}); }
+  void finish(std::size_t run, double seconds, std::string summary, StoreRows rows) {
+    post(Op{Op::finish, run, {}, "finished", seconds, std::move(summary), std::move(rows)});
+  }
+  void set_status(std::size_t run, std::string status) { post(Op{Op::mark, run, {}, std::move(status), 0, {}, {}}); }
+  /// A write failed: the batch should stop (close() throws the error).
+  bool failed() const { return failed_.load(); }
+  /// Writes what is posted, ends the thread; throws the first write's error, if one failed.
+  void close() {
+    if (thread_.joinable()) {
+      {
+        std::lock_guard lock(mu_);
+        closing_ = true;
+      }
+      cv_.notify_one();
+      thread_.join();
+    }
+    if (error_) std::rethrow_exception(std::exchange(error_, nullptr));
+  }
+
+ private:
+  struct Op {
+    enum Kind { begin, finish, mark } kind;
+    std::size_t run;
+    RunRecord rec;
+    std::string status;
+    double seconds;
+    std::string summary;
+    StoreRows rows;
+  };
+  void post(Op op) {
+    {
+      std::lock_guard lock(mu_);
+      ops_.push_back(std::move(op));
+    }
+    cv_.notify_one();
+  }
+  void apply(Op& op) {
+    std::int64_t& id = ids_[op.run];
+    switch (op.kind) {
+      case Op::begin: id = store_.begin_run(op.rec); break;
+      case Op::finish: store_.finish_run(id, op.status, op.seconds, op.summary, op.rows); break;
+      case Op::mark:
+        if (id != 0) store_.set_status(id, op.status);
+        break;
+    }
+  }
+  void loop() {
+    std::vector<Op> batch;
+    for (;;) {
+      {
+        std::unique_lock lock(mu_);
+        cv_.wait(lock, [&] { return !ops_.empty() || closing_; });
+        if (ops_.empty()) return;
+        batch.swap(ops_);
+      }
+      for (Op& op : batch) {
+        if (failed_.load()) {
+          // After a failure only the statuses are still written (a run marked failed).
+          if (op.kind != Op::mark) continue;
+          try {
+            apply(op);
+          } catch (...) {
+          }
+          continue;
+        }
+        try {
+          apply(op);
+        } catch (...) {
+          error_ = std::current_exception();
+          failed_ = true;
+        }
+      }
+      batch.clear();
+    }
+  }
+  Store& store_;
+  std::vector<std::int64_t> ids_;  // per run of the batch: its id in the store (0 = not begun)
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::vector<Op> ops_;
+  bool closing_ = false;
+  std::atomic<bool> failed_{false};
+  std::exception_ptr error_;
+  std::thread thread_;  // last: starts once the rest is ready
+};
+
+// The result of run `index`, not done (and the store's run marked "interrupted") if
 // o.stop_requested stopped it at an episode boundary.
-BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
+BatchResult run_one(const BatchRun& run, std::size_t index, const BatchOptions& o, StoreWriter* store) {
   const RunConfig& c = run.config;
   RunMeta meta;
   meta.name = run.name;
   meta.command_line = o.command_line;
   meta.started_at = utc_now();
-  std::int64_t id = 0;
   if (store) {
     RunRecord rec = new_run_record(c, meta, o.kind);
     rec.group_name = o.group;
     rec.label = run.label;
     rec.folder = o.folder;
-    id = store->begin_run(rec);
+    store->begin(index, std::move(rec));
   }
   try {
     TrainingSession s(c);
@@ -133,17 +233,15 @@ BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
         rows.add(episode_row(m));
         for (const TripRecord& t : s.meter().episode_trips()) rows.add(trip_row(t));
       }
-      return !stop_asked(o);
+      return !stop_asked(o) && !(store && store->failed());
     });
     if (!s.finished()) {  // stopped between two episodes: nothing of it is kept
-      if (store) store->set_status(id, "interrupted");
+      if (store) store->set_status(index, "interrupted");
       return BatchResult();
     }
     const RunSummary summary = summarize(s);
     meta.finished_at = utc_now();
-    if (store) {
-      store->finish_run(id, "finished", summary.train_seconds, summary_json(c, meta, summary), rows);
-    }
+    if (store) store->finish(index, summary.train_seconds, summary_json(c, meta, summary), std::move(rows));
     BatchResult r = from_summary(summary);
     curve.finish();
     r.curve = std::move(curve);
@@ -151,12 +249,7 @@ BatchResult run_one(const BatchRun& run, const BatchOptions& o, Store* store) {
   } catch (...) {
     // An error (a full disk, ...) before the run finished: marked failed if the store can still
     // take it; the same sweep run again replaces it.
-    if (store) {
-      try {
-        store->set_status(id, "failed");
-      } catch (...) {
-      }
-    }
+    if (store) store->set_status(index, "failed");
     throw;
   }
 }
@@ -214,14 +307,16 @@ std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const Batc
   std::atomic<bool> failed{false};
   std::exception_ptr error;
   std::mutex mu;
+  std::optional<StoreWriter> writer;
+  if (store) writer.emplace(*store, runs.size());
   auto worker = [&] {
     for (;;) {
       const std::size_t i = next.fetch_add(1);
-      if (i >= runs.size() || failed.load() || stop_asked(o)) return;
+      if (i >= runs.size() || failed.load() || stop_asked(o) || (writer && writer->failed())) return;
       const bool mine = static_cast<int>(i % static_cast<std::size_t>(std::max(1, o.shard_count))) == o.shard_index;
       if (!results[i].done && mine) {
         try {
-          results[i] = run_one(runs[i], o, store);
+          results[i] = run_one(runs[i], i, o, writer ? &*writer : nullptr);
           if (!results[i].done) return;  // interrupted
         } catch (...) {
           std::lock_guard lock(mu);
@@ -240,6 +335,15 @@ std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const Batc
   for (unsigned t = 1; t < jobs; ++t) pool.emplace_back(worker);
   worker();
   for (auto& t : pool) t.join();
+  if (writer) {
+    // Every write done (the store holds every run finished here) before an error or a stop
+    // is reported; a worker's error comes first, else the store's.
+    try {
+      writer->close();
+    } catch (...) {
+      if (!error) error = std::current_exception();
+    }
+  }
   if (error) std::rethrow_exception(error);
   if (stop_asked(o)) {
     // Stopped before every run of this shard was done: no results, only the count.

@@ -12,6 +12,9 @@
 
 #include "smarttaxi/agents/presets.hpp"
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/run_folder.hpp"
+#include "smarttaxi/session.hpp"
+#include "smarttaxi/store.hpp"
 
 namespace smarttaxi {
 namespace {
@@ -94,6 +97,53 @@ TEST(Batch, AStoredRunOfTheSameNameButAnotherConfigIsRefusedNotReused) {
     const auto again = run_batch(runs, o, &store);  // the same config is still taken
     EXPECT_TRUE(again[0].skipped && again[1].skipped);
     EXPECT_EQ(again[1].exact_return, first[1].exact_return);
+  }
+  std::filesystem::remove_all(dir);
+}
+
+// The store's rows of a batch (written by the batch's own writer thread while the workers go
+// on training) are, field by field, the records of the same run trained alone.
+TEST(Batch, TheStoreHoldsTheRowsOfEachRunTrainedAlone) {
+  const auto dir = fresh_dir("st-batch-rows");
+  {
+    std::filesystem::create_directories(dir);
+    Store store(dir / "s.db");
+    const auto runs = small_batch();
+    (void)run_batch(runs, store_options(2), &store);
+    std::size_t trips = 0;
+    for (const BatchRun& run : runs) {
+      std::vector<EpisodeRow> want_e;
+      std::vector<TripRow> want_t;
+      TrainingSession s(run.config);
+      s.run(run.config.train.episodes, [&](const EpisodeMetrics& m) {
+        want_e.push_back(episode_row(m));
+        for (const TripRecord& t : s.meter().episode_trips()) want_t.push_back(trip_row(t));
+      });
+      const auto rec = store.find_run(run.name);
+      ASSERT_TRUE(rec.has_value()) << run.name;
+      EXPECT_EQ(rec->status, "finished");
+      const std::vector<EpisodeRow> got_e = store.episodes(rec->id);
+      const std::vector<TripRow> got_t = store.trips(rec->id);
+      ASSERT_EQ(got_e.size(), want_e.size()) << run.name;
+      for (std::size_t k = 0; k < got_e.size(); ++k) {
+        const EpisodeRow &g = got_e[k], &w = want_e[k];
+        EXPECT_TRUE(g.episode == w.episode && g.ret == w.ret && g.steps == w.steps && g.penalties == w.penalties &&
+                    g.success == w.success && g.truncated == w.truncated && g.epsilon == w.epsilon &&
+                    g.fare == w.fare && g.income == w.income && g.weather == w.weather)
+            << run.name << " episode " << k;
+      }
+      ASSERT_EQ(got_t.size(), want_t.size()) << run.name;
+      for (std::size_t k = 0; k < got_t.size(); ++k) {
+        const TripRow &g = got_t[k], &w = want_t[k];
+        EXPECT_TRUE(g.episode == w.episode && g.pickup_step == w.pickup_step && g.dropoff_step == w.dropoff_step &&
+                    g.origin == w.origin && g.destination == w.destination &&
+                    g.original_destination == w.original_destination && g.cells == w.cells &&
+                    g.steps_on_board == w.steps_on_board && g.fare == w.fare && g.weather == w.weather)
+            << run.name << " trip " << k;
+      }
+      trips += got_t.size();
+    }
+    EXPECT_GT(trips, 100U);  // the trips were compared, not only empty lists
   }
   std::filesystem::remove_all(dir);
 }
