@@ -139,7 +139,9 @@ std::string_view metrics_csv_header() {
   return "episode,return,steps,penalties,success,truncated,epsilon,alpha,fare,income,weather,start,greedy_exact\n";
 }
 
-void MetricsRowWriter::append(std::string& out, const EpisodeMetrics& m) {
+// Flattened as append_ledger_csv_row: write_int and write_dollars inline (perf showed write_uint
+// and write_dollars as calls of their own beside it).
+[[gnu::flatten]] void MetricsRowWriter::append(std::string& out, const EpisodeMetrics& m) {
   // The row "{},{},{},{},{:d},{:d},{},{},{},{},{},{},{}" of the episode, number_repr(return),
   // steps, penalties, success, truncated, python_float_repr(ε), python_float_repr(α), the fare
   // and the income in dollars, the weather's name (empty without weather) and the start,
