@@ -13,6 +13,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -129,6 +130,10 @@ class Store {
                   const std::vector<EpisodeRow>& episodes, const std::vector<TripRow>& trips);
   /// Sets the status of a run (e.g. "failed" when its process met an error before it finished).
   void set_status(std::int64_t id, const std::string& status);
+  /// Calls `writes` (begin_run, finish_run and set_status of this store, on this thread) inside
+  /// one transaction, so that they cost one commit: all of them are kept, or, if one throws,
+  /// none (the exception propagates).
+  void write_together(const std::function<void()>& writes);
   /// The run named `name`, if any.
   std::optional<RunRecord> find_run(const std::string& name);
   /// All runs, newest first (optionally of one group).
@@ -161,7 +166,12 @@ class Store {
   sqlite3* db_ = nullptr;
   int lock_fd_ = -1;  // <db>.lock, shared while open
   bool checked_on_open_ = false;
-  std::mutex mu_;
+  // Begins, ends, undoes one write's transaction (nothing inside write_together: its own).
+  void begin_write();
+  void commit_write();
+  void rollback_write();
+  std::recursive_mutex mu_;  // recursive: write_together holds it around the writes
+  bool together_ = false;    // inside write_together
 };
 
 /// Current time in ISO 8601 UTC ("2026-12-14T01:02:03Z").

@@ -174,6 +174,21 @@ class StoreWriter {
         if (ops_.empty()) return;
         batch.swap(ops_);
       }
+      // What came in meanwhile in one commit (the more a commit waits, the more it takes); if
+      // one of them fails, none is kept, and they are written one by one, as they would alone.
+      if (batch.size() > 1 && !failed_.load()) {
+        std::vector<std::int64_t> ids_before;
+        for (const Op& op : batch) ids_before.push_back(ids_[op.run]);
+        try {
+          store_.write_together([&] {
+            for (Op& op : batch) apply(op);
+          });
+          batch.clear();
+          continue;
+        } catch (...) {
+          for (std::size_t k = 0; k < batch.size(); ++k) ids_[batch[k].run] = ids_before[k];
+        }
+      }
       for (Op& op : batch) {
         if (failed_.load()) {
           // After a failure only the statuses are still written (a run marked failed).

@@ -476,7 +476,7 @@ void Store::exec(const char* sql) {
 std::int64_t Store::begin_run(const RunRecord& run) {
   std::lock_guard lock(mu_);
   // One transaction: two processes beginning the same name at once do not both delete and insert.
-  exec("BEGIN IMMEDIATE");
+  begin_write();
   try {
     {
       Stmt there(db_, "SELECT status FROM runs WHERE name=?");
@@ -498,10 +498,10 @@ std::int64_t Store::begin_run(const RunRecord& run) {
     st.bind(9, run.started_at.empty() ? utc_now() : run.started_at).bind(10, run.folder).bind(11, run.label);
     st.step();
     const std::int64_t id = sqlite3_last_insert_rowid(db_);
-    exec("COMMIT");
+    commit_write();
     return id;
   } catch (...) {
-    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+    rollback_write();
     throw;
   }
 }
@@ -517,7 +517,7 @@ void Store::finish_run(std::int64_t id, const std::string& status, double wall_s
 void Store::finish_run(std::int64_t id, const std::string& status, double wall_seconds, const std::string& summary_json,
                        const StoreRows& rows) {
   std::lock_guard lock(mu_);
-  exec("BEGIN IMMEDIATE");
+  begin_write();
   try {
     {
       // Another process may have replaced the run (same name) since it began: its rows are not ours.
@@ -555,9 +555,38 @@ void Store::finish_run(std::int64_t id, const std::string& status, double wall_s
     Stmt up(db_, "UPDATE runs SET status=?, finished_at=?, wall_seconds=?, summary_json=? WHERE id=?");
     up.bind(1, status).bind(2, utc_now()).bind(3, wall_seconds).bind(4, summary_json).bind(5, id);
     up.step();
+    commit_write();
+  } catch (...) {
+    rollback_write();
+    throw;
+  }
+}
+
+void Store::begin_write() {
+  if (!together_) exec("BEGIN IMMEDIATE");
+}
+
+void Store::commit_write() {
+  if (!together_) exec("COMMIT");
+}
+
+void Store::rollback_write() {
+  // Inside write_together the whole transaction goes: none of its writes is kept.
+  sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+}
+
+void Store::write_together(const std::function<void()>& writes) {
+  std::lock_guard lock(mu_);
+  SMARTTAXI_CHECK(!together_);
+  exec("BEGIN IMMEDIATE");
+  together_ = true;
+  try {
+    writes();
+    together_ = false;
     exec("COMMIT");
   } catch (...) {
-    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+    together_ = false;
+    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);  // a no-op if a write rolled it back
     throw;
   }
 }
