@@ -1,6 +1,9 @@
 // The weather environment (see weather.hpp and docs/fares-and-weather.md).
 #include "smarttaxi/weather.hpp"
 
+#include <array>
+#include <optional>
+
 #include <charconv>
 #include <cmath>
 #include <limits>
@@ -117,10 +120,16 @@ void WeatherConfig::validate() const {
       weights += x;
     }
     if (!(weights > 0.0)) throw Error(fmt::format("weather passenger_start.{} weights must not all be 0", wn));
-    try {
-      (void)close_segments(TaxiMap::gymnasium(), closed[ui]);
-    } catch (const Error& e) {
-      throw Error(fmt::format("weather closed.{}: {}", wn, e.what()));
+    // The closures last found valid on this thread are not checked again (every run of a batch
+    // validates the same ones, and the check builds the map and its road distances).
+    thread_local std::array<std::optional<Closures>, kNumWeathers> valid;
+    if (valid[ui] != closed[ui]) {
+      try {
+        (void)close_segments(TaxiMap::gymnasium(), closed[ui]);
+      } catch (const Error& e) {
+        throw Error(fmt::format("weather closed.{}: {}", wn, e.what()));
+      }
+      valid[ui] = closed[ui];
     }
   }
   tariff.validate();
