@@ -204,6 +204,14 @@ class StoreWriter {
         } catch (...) {
           error_ = std::current_exception();
           failed_ = true;
+          // A run whose rows could not be written (a full disk) is marked failed if the store
+          // can still take that, as the worker itself did when it wrote them.
+          if (op.kind == Op::finish) {
+            try {
+              store_.set_status(ids_[op.run], "failed");
+            } catch (...) {
+            }
+          }
         }
       }
       batch.clear();
@@ -251,7 +259,8 @@ BatchResult run_one(const BatchRun& run, std::size_t index, const BatchOptions& 
       return !stop_asked(o) && !(store && store->failed());
     });
     if (!s.finished()) {  // stopped between two episodes: nothing of it is kept
-      if (store) store->set_status(index, "interrupted");
+      // Stopped by the user, or because the store failed (the run cannot be kept: failed).
+      if (store) store->set_status(index, stop_asked(o) || !store->failed() ? "interrupted" : "failed");
       return BatchResult();
     }
     const RunSummary summary = summarize(s);
