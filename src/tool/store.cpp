@@ -65,11 +65,16 @@ CREATE TABLE IF NOT EXISTS trip_chunks (
 // ---- the compact rows: a chunk is "STR1", u32 rows, u32 CRC-32 of the rest, then the rows.
 
 void put_varint(std::string& out, std::uint64_t v) {
+  // Seven bits a byte, low first, the high bit set on all but the last: made on the stack and
+  // appended at once (a push_back a byte showed in profiles of the 800-run sweep).
+  char buf[10];
+  std::size_t n = 0;
   while (v >= 0x80) {
-    out.push_back(static_cast<char>((v & 0x7f) | 0x80));
+    buf[n++] = static_cast<char>((v & 0x7f) | 0x80);
     v >>= 7;
   }
-  out.push_back(static_cast<char>(v));
+  buf[n++] = static_cast<char>(v);
+  out.append(buf, n);
 }
 void put_int(std::string& out, std::int64_t v) {
   put_varint(out, (static_cast<std::uint64_t>(v) << 1) ^ static_cast<std::uint64_t>(v >> 63));  // zigzag
@@ -95,10 +100,11 @@ void put_num(std::string& out, double x) {
       return;
     }
   }
-  out.push_back(2);
   std::uint64_t bits = 0;
   std::memcpy(&bits, &x, sizeof x);
-  for (int i = 0; i < 8; ++i) out.push_back(static_cast<char>((bits >> (8 * i)) & 0xff));
+  char buf[9] = {2};
+  for (int i = 0; i < 8; ++i) buf[1 + i] = static_cast<char>((bits >> (8 * i)) & 0xff);
+  out.append(buf, sizeof buf);
 }
 
 class RowReader {
