@@ -65,11 +65,16 @@ CREATE TABLE IF NOT EXISTS trip_chunks (
 // ---- the compact rows: a chunk is "STR1", u32 rows, u32 CRC-32 of the rest, then the rows.
 
 void put_varint(std::string& out, std::uint64_t v) {
+  // Seven bits a byte, low first, the high bit set on all but the last: made on the stack and
+  // appended at once (a push_back a byte showed in profiles of the 800-run sweep).
+  char buf[10];
+  std::size_t n = 0;
   while (v >= 0x80) {
-    out.push_back(static_cast<char>((v & 0x7f) | 0x80));
+    buf[n++] = static_cast<char>((v & 0x7f) | 0x80);
     v >>= 7;
   }
-  out.push_back(static_cast<char>(v));
+  buf[n++] = static_cast<char>(v);
+  out.append(buf, n);
 }
 void put_int(std::string& out, std::int64_t v) {
   put_varint(out, (static_cast<std::uint64_t>(v) << 1) ^ static_cast<std::uint64_t>(v >> 63));  // zigzag
@@ -95,10 +100,11 @@ void put_num(std::string& out, double x) {
       return;
     }
   }
-  out.push_back(2);
   std::uint64_t bits = 0;
   std::memcpy(&bits, &x, sizeof x);
-  for (int i = 0; i < 8; ++i) out.push_back(static_cast<char>((bits >> (8 * i)) & 0xff));
+  char buf[9] = {2};
+  for (int i = 0; i < 8; ++i) buf[1 + i] = static_cast<char>((bits >> (8 * i)) & 0xff);
+  out.append(buf, sizeof buf);
 }
 
 class RowReader {
@@ -476,7 +482,7 @@ void Store::exec(const char* sql) {
 std::int64_t Store::begin_run(const RunRecord& run) {
   std::lock_guard lock(mu_);
   // One transaction: two processes beginning the same name at once do not both delete and insert.
-  exec("BEGIN IMMEDIATE");
+  begin_write();
   try {
     {
       Stmt there(db_, "SELECT status FROM runs WHERE name=?");
@@ -498,10 +504,10 @@ std::int64_t Store::begin_run(const RunRecord& run) {
     st.bind(9, run.started_at.empty() ? utc_now() : run.started_at).bind(10, run.folder).bind(11, run.label);
     st.step();
     const std::int64_t id = sqlite3_last_insert_rowid(db_);
-    exec("COMMIT");
+    commit_write();
     return id;
   } catch (...) {
-    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+    rollback_write();
     throw;
   }
 }
@@ -517,7 +523,7 @@ void Store::finish_run(std::int64_t id, const std::string& status, double wall_s
 void Store::finish_run(std::int64_t id, const std::string& status, double wall_seconds, const std::string& summary_json,
                        const StoreRows& rows) {
   std::lock_guard lock(mu_);
-  exec("BEGIN IMMEDIATE");
+  begin_write();
   try {
     {
       // Another process may have replaced the run (same name) since it began: its rows are not ours.
@@ -555,9 +561,38 @@ void Store::finish_run(std::int64_t id, const std::string& status, double wall_s
     Stmt up(db_, "UPDATE runs SET status=?, finished_at=?, wall_seconds=?, summary_json=? WHERE id=?");
     up.bind(1, status).bind(2, utc_now()).bind(3, wall_seconds).bind(4, summary_json).bind(5, id);
     up.step();
+    commit_write();
+  } catch (...) {
+    rollback_write();
+    throw;
+  }
+}
+
+void Store::begin_write() {
+  if (!together_) exec("BEGIN IMMEDIATE");
+}
+
+void Store::commit_write() {
+  if (!together_) exec("COMMIT");
+}
+
+void Store::rollback_write() {
+  // Inside write_together the whole transaction goes: none of its writes is kept.
+  sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+}
+
+void Store::write_together(const std::function<void()>& writes) {
+  std::lock_guard lock(mu_);
+  SMARTTAXI_CHECK(!together_);
+  exec("BEGIN IMMEDIATE");
+  together_ = true;
+  try {
+    writes();
+    together_ = false;
     exec("COMMIT");
   } catch (...) {
-    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+    together_ = false;
+    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);  // a no-op if a write rolled it back
     throw;
   }
 }
