@@ -1,7 +1,8 @@
-// Training throughput: env steps per second of the episode runner with SARSA, Q-learning and
+// Training throughput: env steps per second of the episode runner with SARSA, Expected SARSA,
+// Q-learning, Double Q-learning and
 // Dyna-Q (50 planning updates per step) on the default Taxi-v3 table, one core, and of a minimal
 // hand-written SARSA loop on the same table as the reference for what this machine can do; and
-// of the whole `train` path for Q-learning (BM_Train_QLearning_Run) and of its session's loop
+// of 16 SARSA learners interleaved on one core (BM_TrainBatch_Sarsa); and of the whole `train` path for Q-learning (BM_Train_QLearning_Run) and of its session's loop
 // alone (BM_Train_QLearning_Session).
 #include <benchmark/benchmark.h>
 #include <stdlib.h>
@@ -50,6 +51,54 @@ void BM_Train_Sarsa(benchmark::State& state) {
 
 // The tuned SARSA preset as `smart-taxi train --algo sarsa` runs it (greedy with Q0 20, α 1,
 // γ 1): no exploration coin, so after the first episodes it runs the greedy policy's episodes.
+// Expected SARSA and Double Q-learning at the settings of BM_Train_Sarsa.
+AgentConfig reference_config(const char* algo) {
+  AgentConfig c = tuned_preset(algo).agent;
+  c.epsilon = Schedule::constant(0.1);
+  c.alpha = Schedule::constant(0.1);
+  c.gamma = 0.99;
+  c.initial_q = 0;
+  return c;
+}
+void BM_Train_ExpectedSarsa(benchmark::State& state) {
+  run_training<ExpectedSarsaAgent>(state, reference_config("expected-sarsa"), 100);
+}
+void BM_Train_DoubleQ(benchmark::State& state) {
+  run_training<DoubleQAgent>(state, reference_config("double-q"), 100);
+}
+
+// state.range(0) independent SARSA learners (BM_Train_Sarsa's settings, env seeds and agent
+// seeds 0..K-1) trained by train_interleaved on one core, 100 episodes each per iteration;
+// items/s is the aggregate env steps/s. The argument is K (16: the case).
+void BM_TrainBatch_Sarsa(benchmark::State& state) {
+  const auto k = static_cast<std::size_t>(state.range(0));
+  const AgentConfig c = reference_config("sarsa");
+  std::vector<TaxiEnv> envs(k);
+  const ActionMasks masks = gym_masks(envs[0].model());
+  std::vector<SarsaAgent> agents;
+  agents.reserve(k);
+  std::vector<TrainJob<TaxiEnv, SarsaAgent>> jobs(k);
+  for (std::size_t i = 0; i < k; ++i) {
+    agents.emplace_back(envs[i].num_states(), envs[i].num_actions(), c, masks, masks, i);
+    jobs[i].env = &envs[i];
+    jobs[i].agent = &agents[i];
+    jobs[i].options.episodes = 100;
+    jobs[i].options.env_seed = Seed(i);
+    jobs[i].options.agent_seed = i;
+  }
+  std::int64_t steps = 0;
+  for (auto _ : state) {
+    train_interleaved(std::span(jobs));
+    for (auto& j : jobs) {
+      steps += j.summary.steps;
+      j.options.env_seed.reset();  // keep the generators running across iterations
+      j.options.agent_seed.reset();
+    }
+  }
+  benchmark::DoNotOptimize(agents[0].q().values().data());
+  state.SetItemsProcessed(steps);
+}
+
 void BM_Train_SarsaTuned(benchmark::State& state) {
   run_training<SarsaAgent>(state, tuned_preset("sarsa").agent, 100);
 }
@@ -172,6 +221,9 @@ BENCHMARK(BM_Train_Sarsa);
 BENCHMARK(BM_Train_SarsaTuned);
 BENCHMARK(BM_Train_MinimalSarsa);
 BENCHMARK(BM_Train_QLearning);
+BENCHMARK(BM_Train_ExpectedSarsa);
+BENCHMARK(BM_Train_DoubleQ);
+BENCHMARK(BM_TrainBatch_Sarsa)->Arg(16)->Arg(4)->Arg(8)->Arg(12)->Arg(24)->Arg(32);
 BENCHMARK(BM_Train_QLearning_Run)->Arg(100)->Arg(0);
 BENCHMARK(BM_Train_QLearning_Session);
 BENCHMARK(BM_Train_DynaQ50);

@@ -62,6 +62,22 @@ class TaxiEnv {
     return {sim_.state, o.reward, o.terminated, sim_.truncated(), o.prob, model_->action_mask(sim_.state)};
   }
 
+  /// The table the runner may step on directly this episode (runner.hpp's DirectEnv): the
+  /// deterministic table while no fickle change is pending, else nullptr.
+  const TabularMdp* direct_table() const {
+    return sim_.mdp->one_outcome_each && !fickle_step_ ? sim_.mdp : nullptr;
+  }
+  /// The TimeLimit (0 = none).
+  int time_limit() const { return sim_.max_steps; }
+  /// After n steps taken on the table directly, ending in s after action a: what the n steps
+  /// would have left (state, last action, elapsed steps, n generator draws skipped).
+  void took_direct_steps(std::uint32_t s, std::uint32_t a, int n) {
+    sim_.state = s;
+    sim_.elapsed += n;
+    rng_.skip(static_cast<std::uint64_t>(n));
+    last_action_ = static_cast<int>(a);
+  }
+
   /// Sets the current state to s (Gymnasium's `env.unwrapped.s = s`); meant right after
   /// `reset()`, to start the episode elsewhere. Only the state changes: the generator, the step
   /// counter and a pending fickle change stay as they are. Throws smarttaxi::Error for a state

@@ -64,6 +64,16 @@ class TabularEnv {
     const Outcome& o = sim_.advance(a, rng_);
     return {sim_.state, o.reward, o.terminated, sim_.truncated(), o.prob, all_mask()};
   }
+  /// The table the runner may step on directly (runner.hpp's DirectEnv), if deterministic.
+  const TabularMdp* direct_table() const { return sim_.mdp->one_outcome_each ? sim_.mdp : nullptr; }
+  /// The time limit (0 = none).
+  int time_limit() const { return sim_.max_steps; }
+  /// After n steps on the table directly, ending in s: the state, elapsed steps and draws.
+  void took_direct_steps(std::uint32_t s, std::uint32_t, int n) {
+    sim_.state = s;
+    sim_.elapsed += n;
+    rng_.skip(static_cast<std::uint64_t>(n));
+  }
   std::uint32_t state() const { return sim_.state; }
   int elapsed_steps() const { return sim_.elapsed; }
   std::uint32_t num_states() const { return sim_.mdp->num_states; }

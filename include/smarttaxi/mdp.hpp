@@ -5,6 +5,7 @@
 /// policy iteration, exact evaluation) and the model-based agents all read this one table.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -22,6 +23,33 @@ struct Outcome {
   bool terminated = false;  ///< the episode ends on this outcome
 };
 
+/// A table's identity for caches built from it (agents/greedy_table.hpp): unique in the process.
+/// A copy is another table (it gets a new id, so a cache never mistakes an edited copy for its
+/// source); a move keeps the id.
+class TableId {
+ public:
+  TableId() : value_(next()) {}
+  TableId(const TableId&) : value_(next()) {}
+  TableId(TableId&& o) noexcept : value_(o.value_) { o.value_ = next(); }
+  TableId& operator=(const TableId&) {
+    value_ = next();
+    return *this;
+  }
+  TableId& operator=(TableId&& o) noexcept {
+    value_ = o.value_;
+    o.value_ = next();
+    return *this;
+  }
+  std::uint64_t value() const { return value_; }
+
+ private:
+  static std::uint64_t next() {
+    static std::atomic<std::uint64_t> counter{0};
+    return ++counter;
+  }
+  std::uint64_t value_;
+};
+
 /// A constant tabular MDP. Outcome lists are stored back to back; `begin` has S*A+1 offsets.
 struct TabularMdp {
   std::uint32_t num_states = 0;
@@ -34,6 +62,8 @@ struct TabularMdp {
   /// Every pair has exactly one outcome (a deterministic table): outcome k is pair k's, so the
   /// simulator skips the `begin` lookup.
   bool one_outcome_each = false;
+  /// This table's identity (for caches keyed on it; a table is constant once built).
+  TableId id;
 
   /// The outcomes of (s, a), in table order.
   std::span<const Outcome> at(std::uint32_t s, std::uint32_t a) const {

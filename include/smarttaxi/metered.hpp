@@ -5,6 +5,7 @@
 /// weather during the step.
 #pragma once
 
+#include <concepts>
 #include <cstdint>
 
 #include "smarttaxi/env.hpp"
@@ -63,6 +64,29 @@ class Metered {
     const StepResult r = env_.step_unchecked(a);
     meter_.observe(before, a, metered_taxi_state(env_), r.terminated, w, metered_elapsed(env_));
     return r;
+  }
+  /// The direct path of the runner (runner.hpp's DirectEnv), for the Taxi env: the inner env's
+  /// table, and each direct step shown to the meter as `step_unchecked` shows it.
+  const TabularMdp* direct_table() const
+    requires std::same_as<Env, TaxiEnv>
+  {
+    return env_.direct_table();
+  }
+  int time_limit() const
+    requires std::same_as<Env, TaxiEnv>
+  {
+    return env_.time_limit();
+  }
+  void took_direct_steps(std::uint32_t s, std::uint32_t a, int n)
+    requires std::same_as<Env, TaxiEnv>
+  {
+    env_.took_direct_steps(s, a, n);
+  }
+  /// A step from s by a to `next` taken directly, `elapsed` steps into the episode.
+  void observe_direct(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, int elapsed)
+    requires std::same_as<Env, TaxiEnv>
+  {
+    meter_.observe(s, a, next, terminated, Weather::sunny, elapsed);
   }
   std::uint32_t num_states() const { return env_.num_states(); }
   std::uint32_t num_actions() const { return env_.num_actions(); }

@@ -103,6 +103,8 @@ class Pcg64 {
   /// read, so the stream is exactly the one of drawing. The env calls this for the draw
   /// Gymnasium makes on a step with a single outcome (every step of the deterministic table).
   void skip() { ++skipped_; }
+  /// Skips n outputs at once (n `skip()` calls).
+  void skip(std::uint64_t n) { skipped_ += n; }
 
   /// Raw state, for checkpoints.
   struct State {

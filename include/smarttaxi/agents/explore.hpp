@@ -63,7 +63,9 @@ struct EpsilonGreedy {
   /// Expected value of Q(s, ·) under this policy (Expected SARSA's target, S&B §6.6):
   /// ε · mean over the explore mask + (1 − ε) · max over the exploit mask. Tied maxima share the
   /// greedy probability, which leaves the expectation equal to (1 − ε) · max either way.
-  double expected_value(const QTable& q, std::uint32_t s) const {
+  double expected_value(const QTable& q, std::uint32_t s) const { return expected_value(q, s, q.argmax(s, exploit[s])); }
+  /// `expected_value` given the greedy action of s over the exploit mask.
+  double expected_value(const QTable& q, std::uint32_t s, std::uint32_t greedy_action) const {
     const double* row = q.row(s);
     const std::uint8_t m = explore[s];
     double sum = 0;
@@ -71,7 +73,7 @@ struct EpsilonGreedy {
       if (((m >> a) & 1U) != 0) sum += row[a];
     }
     const double mean = sum / static_cast<double>(mask_count(m));
-    return epsilon_ * mean + (1.0 - epsilon_) * row[q.argmax(s, exploit[s])];
+    return epsilon_ * mean + (1.0 - epsilon_) * row[greedy_action];
   }
 
  private:

@@ -108,6 +108,18 @@ class Touching {
     tracker_.touch(s);
     return agent_.step(s, a, r, s2, terminated, truncated);
   }
+  /// The direct path (runner.hpp's DirectAgent), where the agent has it.
+  GreedyTable* greedy_table(const TabularMdp& m)
+    requires DirectAgent<Agent>
+  {
+    return agent_.greedy_table(m);
+  }
+  std::uint32_t step_direct(std::uint32_t s, std::uint32_t a, const GreedyEntry& e, bool truncated)
+    requires DirectAgent<Agent>
+  {
+    tracker_.touch(s);
+    return agent_.step_direct(s, a, e, truncated);
+  }
   void end_episode() { agent_.end_episode(); }
   double epsilon() const { return agent_.epsilon(); }
   double alpha() const { return agent_.alpha(); }

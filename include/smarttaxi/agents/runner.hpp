@@ -6,10 +6,14 @@
 
 #include <concepts>
 #include <cstdint>
+#include <deque>
+#include <functional>
 #include <optional>
+#include <span>
 #include <type_traits>
 #include <vector>
 
+#include "smarttaxi/agents/greedy_table.hpp"
 #include "smarttaxi/agents/start_order.hpp"
 #include "smarttaxi/environment.hpp"
 #include "smarttaxi/error.hpp"
@@ -72,75 +76,280 @@ struct TrainSummary {
   bool stopped = false;  ///< the callback asked to stop
 };
 
+/// An agent that can step on its own GreedyTable (greedy_table.hpp), the runner's direct path:
+/// `greedy_table(m)` is its table for m in step with its Q values, or nullptr where the direct
+/// path does not apply (the table does not fit, random ties, traces); `step_direct(s, a, e,
+/// truncated)` is `step(s, a, reward(e), e.next, e.terminated(), truncated)` with the greedy
+/// action of e.next read from e, and keeps the table in step.
+template <class A>
+concept DirectAgent = requires(A& ag, const TabularMdp& m, std::uint32_t s, const GreedyEntry& e, bool b) {
+  { ag.greedy_table(m) } -> std::same_as<GreedyTable*>;
+  { ag.step_direct(s, s, e, b) } -> std::convertible_to<std::uint32_t>;
+};
+
+/// An env whose episodes may be stepped on the table directly: `direct_table()` is its table
+/// when every step of the current episode is that table's single outcome with nothing else drawn
+/// or changed (nullptr otherwise); `time_limit()` its TimeLimit (0 = none); after an episode
+/// stepped directly, `took_direct_steps(s, a, n)` makes the env what n steps would have made it
+/// (state s, last action a, n more elapsed steps, n generator draws skipped). It may have
+/// `observe_direct(s, a, next, terminated, elapsed)`, called on every direct step (the meter).
+template <class E>
+concept DirectEnv = Environment<E> && requires(E& e, const E& ce, std::uint32_t s, int n) {
+  { ce.direct_table() } -> std::same_as<const TabularMdp*>;
+  { ce.time_limit() } -> std::convertible_to<int>;
+  e.took_direct_steps(s, s, n);
+};
+
+namespace detail {
+
+/// The episodes of one `train` call, as a small state machine: `start` an episode, `step` it
+/// until it ends, `finish` it. `train` runs one lane; `train_interleaved` several, one step each
+/// in turn. Each episode takes the direct path (DirectAgent on a DirectEnv whose episode allows
+/// it) or the general one (env.step_unchecked, agent.step); both give the same results.
+template <class Env, class Agent>
+class TrainLane {
+ public:
+  static constexpr bool kDirect = DirectEnv<Env> && DirectAgent<Agent>;
+
+  TrainLane(Env& env, Agent& agent, const TrainOptions& options)
+      : env_(env), agent_(agent), o_(options), num_actions_(env.num_actions()) {
+    if (o_.agent_seed) agent_.seed(*o_.agent_seed);
+    cap_ = o_.max_steps > 0 ? o_.max_steps : 0x7fffffff;
+    shuffled_ = o_.start_order == StartOrder::shuffled;
+    if (shuffled_) {
+      if constexpr (!StartSettable<Env>) {
+        throw Error("start order 'shuffled' needs an environment that can set its start state");
+      }
+      starts_ = env_.mdp().start_states();
+    }
+  }
+
+  /// True while episodes are left (and no callback stopped).
+  bool active() const { return !sum_.stopped && sum_.episodes < o_.episodes; }
+  const TrainSummary& summary() const { return sum_; }
+
+  /// Starts the next episode: schedules, reset, start state, first action.
+  void start() {
+    const std::int64_t i = sum_.episodes;
+    const std::int64_t ep = o_.first_episode + i;
+    agent_.begin_episode(ep);
+    s_ = (i == 0 && o_.env_seed) ? env_.reset(*o_.env_seed).obs : env_.reset().obs;
+    if constexpr (StartSettable<Env>) {
+      if (shuffled_) s_ = env_.set_start(shuffled_start(starts_, o_.start_seed, ep, cycle_, cached_cycle_)).obs;
+    }
+    a_ = agent_.begin(s_);
+    rec_ = EpisodeRecord{};
+    rec_.episode = ep;
+    rec_.start = s_;
+    rec_.epsilon = agent_.epsilon();
+    rec_.alpha = agent_.alpha();
+    ret_ = 0;
+    steps_ = 0;
+    penalties_ = 0;
+    table_ = nullptr;
+    if constexpr (kDirect) {
+      if (const TabularMdp* m = env_.direct_table()) {
+        table_ = agent_.greedy_table(*m);
+        const int limit = env_.time_limit();
+        limit_ = limit > 0 && limit < cap_ ? limit : cap_;
+      }
+    }
+  }
+
+  /// Runs the episode started to its end. Flattened, so the step inlines into one loop.
+  [[gnu::flatten]] void run() {
+    if constexpr (kDirect) {
+      if (table_ != nullptr) {
+        // Locals, so the loop keeps them in registers.
+        std::uint32_t s = s_;
+        std::uint32_t a = a_;
+        double ret = 0;
+        int steps = 0;
+        int penalties = 0;
+        while (!direct_step(s, a, ret, steps, penalties)) {
+        }
+        s_ = s;
+        a_ = a;
+        ret_ = ret;
+        steps_ = steps;
+        penalties_ = penalties;
+        return;
+      }
+    }
+    while (!general_step(s_, a_, ret_, steps_, penalties_)) {
+    }
+  }
+
+  /// One step of the episode started; true when it ended.
+  [[gnu::always_inline]] bool step() {
+    if constexpr (kDirect) {
+      if (table_ != nullptr) return direct_step(s_, a_, ret_, steps_, penalties_);
+    }
+    return general_step(s_, a_, ret_, steps_, penalties_);
+  }
+
+  /// Closes the episode that ended and calls the callback; false if it asks to stop.
+  template <class Callback>
+  bool finish(Callback& callback) {
+    if constexpr (kDirect) {
+      if (table_ != nullptr) env_.took_direct_steps(s_, a_, steps_);
+    }
+    agent_.end_episode();
+    sum_.steps += steps_;
+    ++sum_.episodes;
+    rec_.ret = ret_;
+    rec_.steps = steps_;
+    rec_.penalties = penalties_;
+    rec_.total_steps = sum_.steps;
+    if constexpr (std::is_same_v<std::invoke_result_t<Callback&, const EpisodeRecord&>, bool>) {
+      if (!callback(static_cast<const EpisodeRecord&>(rec_))) {
+        sum_.stopped = true;
+        return false;
+      }
+    } else {
+      callback(static_cast<const EpisodeRecord&>(rec_));
+    }
+    return true;
+  }
+
+ private:
+  /// One step through the env and the agent's `step`. On the last step s and a stay the
+  /// episode's last state and action.
+  bool general_step(std::uint32_t& s, std::uint32_t& a, double& ret, int& steps, int& penalties) {
+    const StepResult x = env_.step_unchecked(a);
+    ret += x.reward;
+    penalties += x.reward == -10.0 ? 1 : 0;
+    ++steps;
+    const bool trunc = x.truncated || steps >= cap_;
+    const std::uint32_t a2 = agent_.step(s, a, x.reward, x.obs, x.terminated, trunc);
+    if (x.terminated || trunc) {
+      rec_.success = x.terminated;
+      rec_.truncated = trunc;
+      return true;
+    }
+    s = x.obs;
+    a = a2;
+    return false;
+  }
+
+  /// One step on the agent's table: the env is not stepped (took_direct_steps catches it up at
+  /// the end). On the last step s becomes the final state (for took_direct_steps), a stays the
+  /// last action.
+  bool direct_step(std::uint32_t& s, std::uint32_t& a, double& ret, int& steps, int& penalties) {
+    if constexpr (kDirect) {
+      const GreedyEntry e = table_->entries()[s * num_actions_ + a];
+      const double r = table_->reward(e);
+      ret += r;
+      penalties += r == -10.0 ? 1 : 0;
+      ++steps;
+      const bool term = e.terminated();
+      const bool trunc = steps >= limit_;
+      if constexpr (requires { env_.observe_direct(s, a, s, term, steps); }) {
+        env_.observe_direct(s, a, e.next, term, steps);
+      }
+      const std::uint32_t a2 = agent_.step_direct(s, a, e, trunc);
+      s = e.next;
+      if (term || trunc) {
+        rec_.success = term;
+        rec_.truncated = trunc;
+        return true;
+      }
+      a = a2;
+      return false;
+    } else {
+      return general_step(s, a, ret, steps, penalties);
+    }
+  }
+
+  Env& env_;
+  Agent& agent_;
+  const TrainOptions& o_;
+  std::uint32_t num_actions_;
+  int cap_ = 0x7fffffff;
+  bool shuffled_ = false;
+  std::vector<std::uint32_t> starts_;
+  std::vector<std::uint32_t> cycle_;
+  std::int64_t cached_cycle_ = -1;
+  TrainSummary sum_;
+  // The episode under way.
+  GreedyTable* table_ = nullptr;  ///< the direct path's table, nullptr = the general path
+  int limit_ = 0;  ///< direct path: the step that truncates (TimeLimit or cap)
+  std::uint32_t s_ = 0;
+  std::uint32_t a_ = 0;
+  double ret_ = 0;
+  int steps_ = 0;
+  int penalties_ = 0;
+  EpisodeRecord rec_;
+};
+
+}  // namespace detail
+
 /// Runs `options.episodes` episodes of `agent` on `env`. After each episode `callback(record)`
 /// is called; if it returns false (a bool-returning callback), training stops.
 /// Truncation (time limit or `max_steps`) is passed to the agent as `truncated`, which
 /// bootstraps from the next state; only termination cuts the return (S&B §3.4, time limits
 /// are not part of the task).
+/// Episodes of a DirectAgent on a DirectEnv whose episode allows it (a deterministic table, no
+/// fickle change pending) run on the agent's GreedyTable (greedy_table.hpp) without stepping the
+/// env; the env is caught up after each such episode. The results are the same either way.
 template <Environment Env, LearningAgent Agent, class Callback>
 TrainSummary train(Env& env, Agent& agent, const TrainOptions& options, Callback&& callback) {
-  TrainSummary sum;
-  if (options.agent_seed) agent.seed(*options.agent_seed);
-  const int cap = options.max_steps > 0 ? options.max_steps : 0x7fffffff;
-  const bool shuffled = options.start_order == StartOrder::shuffled;
-  constexpr bool kCanSetStart = StartSettable<Env>;
-  std::vector<std::uint32_t> starts;
-  std::vector<std::uint32_t> cycle;
-  std::int64_t cached_cycle = -1;
-  if (shuffled) {
-    if constexpr (!kCanSetStart) {
-      throw Error("start order 'shuffled' needs an environment that can set its start state");
-    }
-    starts = env.mdp().start_states();
+  detail::TrainLane<Env, Agent> lane(env, agent, options);
+  while (lane.active()) {
+    lane.start();
+    lane.run();
+    if (!lane.finish(callback)) break;
   }
-  for (std::int64_t i = 0; i < options.episodes; ++i) {
-    const std::int64_t ep = options.first_episode + i;
-    agent.begin_episode(ep);
-    std::uint32_t s = (i == 0 && options.env_seed) ? env.reset(*options.env_seed).obs : env.reset().obs;
-    if constexpr (kCanSetStart) {
-      if (shuffled) s = env.set_start(shuffled_start(starts, options.start_seed, ep, cycle, cached_cycle)).obs;
-    }
-    std::uint32_t a = agent.begin(s);
-    EpisodeRecord rec;
-    rec.episode = ep;
-    rec.start = s;
-    rec.epsilon = agent.epsilon();
-    rec.alpha = agent.alpha();
-    double ret = 0;
-    int steps = 0;
-    int penalties = 0;
-    for (;;) {
-      const StepResult x = env.step_unchecked(a);
-      ret += x.reward;
-      penalties += x.reward == -10.0 ? 1 : 0;
-      ++steps;
-      const bool trunc = x.truncated || steps >= cap;
-      const std::uint32_t a2 = agent.step(s, a, x.reward, x.obs, x.terminated, trunc);
-      if (x.terminated || trunc) {
-        rec.success = x.terminated;
-        rec.truncated = trunc;
-        break;
-      }
-      s = x.obs;
-      a = a2;
-    }
-    agent.end_episode();
-    sum.steps += steps;
-    ++sum.episodes;
-    rec.ret = ret;
-    rec.steps = steps;
-    rec.penalties = penalties;
-    rec.total_steps = sum.steps;
-    if constexpr (std::is_same_v<std::invoke_result_t<Callback&, const EpisodeRecord&>, bool>) {
-      if (!callback(static_cast<const EpisodeRecord&>(rec))) {
-        sum.stopped = true;
-        break;
-      }
-    } else {
-      callback(static_cast<const EpisodeRecord&>(rec));
+  return lane.summary();
+}
+
+/// One learner of `train_interleaved`: its env and agent (not owned, one job each), its
+/// options and its per-episode callback (empty = none; false = stop this job). `summary` is
+/// what `train` would have returned.
+template <class Env, class Agent>
+struct TrainJob {
+  Env* env = nullptr;
+  Agent* agent = nullptr;
+  TrainOptions options;
+  std::function<bool(const EpisodeRecord&)> callback;
+  TrainSummary summary;
+};
+
+/// Trains several independent learners on one thread with their steps interleaved (one step of
+/// each in turn), so the dependent loads of one learner's step overlap with the others'. Every
+/// job ends exactly as `train(*job.env, *job.agent, job.options, job.callback)` run alone would
+/// leave it (Q table, generators, env state, records, its callback's calls in order); only the
+/// order of calls across jobs differs. Jobs must not share an env or an agent. A good count is
+/// a dozen or so per core (bench/train_bench.cpp's BM_TrainBatch_Sarsa measures them).
+template <Environment Env, LearningAgent Agent>
+[[gnu::flatten]] void train_interleaved(std::span<TrainJob<Env, Agent>> jobs) {
+  std::deque<detail::TrainLane<Env, Agent>> lanes;
+  std::vector<std::size_t> live;
+  for (TrainJob<Env, Agent>& j : jobs) {
+    lanes.emplace_back(*j.env, *j.agent, j.options);
+    if (lanes.back().active()) {
+      lanes.back().start();
+      live.push_back(lanes.size() - 1);
     }
   }
-  return sum;
+  while (!live.empty()) {
+    for (std::size_t i = 0; i < live.size();) {
+      detail::TrainLane<Env, Agent>& lane = lanes[live[i]];
+      if (lane.step()) [[unlikely]] {
+        auto& cb = jobs[live[i]].callback;
+        auto each = [&cb](const EpisodeRecord& r) -> bool { return !cb || cb(r); };
+        if (lane.finish(each) && lane.active()) {
+          lane.start();
+        } else {
+          live[i] = live.back();  // done: the others go on
+          live.pop_back();
+          continue;
+        }
+      }
+      ++i;
+    }
+  }
+  for (std::size_t i = 0; i < jobs.size(); ++i) jobs[i].summary = lanes[i].summary();
 }
 
 /// `train` without a callback.

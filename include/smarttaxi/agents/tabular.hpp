@@ -10,6 +10,7 @@
 
 #include "smarttaxi/agents/config.hpp"
 #include "smarttaxi/agents/explore.hpp"
+#include "smarttaxi/agents/greedy_table.hpp"
 #include "smarttaxi/agents/masks.hpp"
 #include "smarttaxi/agents/qtable.hpp"
 #include "smarttaxi/binfile.hpp"
@@ -53,7 +54,11 @@ class TabularAgentBase {
   double gamma() const { return gamma_; }
   /// The table the agent acts greedily on.
   const QTable& q() const { return q_; }
-  QTable& q() { return q_; }
+  /// The table, to change (the direct path's greedy bytes are recomputed before it next runs).
+  QTable& q() {
+    direct_.invalidate();
+    return q_;
+  }
   const EpsilonGreedy& policy() const { return policy_; }
   /// The greedy policy (lowest-index ties, exploit mask).
   Policy greedy() const { return greedy_policy(q_, policy_.exploit); }
@@ -67,6 +72,7 @@ class TabularAgentBase {
   }
   /// Reads what save_state wrote. Throws smarttaxi::Error on a damaged payload.
   void load_state(ByteReader& r) {
+    direct_.invalidate();
     q_.values() = r.get_finite_doubles(q_.values().size());
     FastRng::State st;
     for (auto& x : st) x = r.get<std::uint64_t>();
@@ -80,7 +86,21 @@ class TabularAgentBase {
     return policy_.greedy(q_, s2, rng_);
   }
 
+  /// The runner's direct path (greedy_table.hpp): `table` if it applies to m (no random
+  /// ties), in step with q_, else nullptr.
+  GreedyTable* direct_table(const TabularMdp& m) {
+    if (policy_.random_ties) return nullptr;
+    return direct_.ready(m, policy_.exploit, q_);
+  }
+  /// The ε-greedy next action in s2 of the direct path after the update of Q(s, ·): the
+  /// entry's greedy action, or the row's new one where s2 = s.
+  std::uint32_t next_action_direct(std::uint32_t s, std::uint32_t s2, std::uint32_t greedy) {
+    if (policy_.explores(rng_)) return uniform_action(policy_.explore[s2], rng_);
+    return s2 == s ? direct_.best(s) : greedy;
+  }
+
   QTable q_;
+  GreedyTable direct_;  ///< the direct path's table (agents with step_direct keep it in step)
   EpsilonGreedy policy_;
   Schedule alpha_schedule_;
   Schedule epsilon_schedule_;
@@ -122,6 +142,7 @@ class TdAgent : public TabularAgentBase {
   /// Learns from (s, a, r, s2) and returns the next action.
   std::uint32_t step(std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated,
                      bool truncated) {
+    direct_.invalidate();
     double& qsa = q_(s, a);
     if constexpr (Rule == TdRule::sarsa) {
       if (!plain_) [[unlikely]] return sarsa_general(qsa, s, a, r, s2, terminated);
@@ -157,6 +178,46 @@ class TdAgent : public TabularAgentBase {
       if (policy_.random_ties) return q_.argmax_random(s2, policy_.exploit[s2], rng_);
       if (s2 == s) g = q_.argmax(s2, policy_.exploit[s2]);  // the update may have changed the row
       return g;
+    }
+  }
+
+  /// The direct path's table for m (runner.hpp's DirectAgent), nullptr for SARSA(λ) or random ties.
+  GreedyTable* greedy_table(const TabularMdp& m) {
+    if constexpr (Rule == TdRule::sarsa) {
+      if (!plain_) return nullptr;
+    }
+    return direct_table(m);
+  }
+
+  /// `step` on the direct path: the same update, draws and action, with the greedy action of
+  /// e.next read from the entry.
+  std::uint32_t step_direct(std::uint32_t s, std::uint32_t a, const GreedyEntry& e, bool truncated) {
+    const double r = direct_.reward(e);
+    const std::uint32_t s2 = e.next;
+    double& qsa = q_(s, a);
+    const double old = qsa;
+    if (e.terminated()) {
+      qsa += alpha_ * (r - qsa);
+      direct_.update_pair(s, a, old, q_);
+      return 0;
+    }
+    if constexpr (Rule == TdRule::sarsa) {
+      std::uint32_t a2 = e.greedy;
+      if (policy_.explores(rng_)) a2 = uniform_action(policy_.explore[s2], rng_);
+      qsa += alpha_ * (r + gamma_ * q_(s2, a2) - qsa);
+      direct_.update_pair(s, a, old, q_);
+      return a2;
+    } else {
+      double x = 0;
+      if constexpr (Rule == TdRule::expected_sarsa) {
+        x = policy_.expected_value(q_, s2, e.greedy);
+      } else {
+        x = q_(s2, e.greedy);
+      }
+      qsa += alpha_ * (r + gamma_ * x - qsa);
+      direct_.update_pair(s, a, old, q_);
+      if (truncated) return 0;
+      return next_action_direct(s, s2, e.greedy);
     }
   }
 
@@ -245,20 +306,26 @@ class DoubleQAgent : public TabularAgentBase {
   /// Learns from (s, a, r, s2) and returns the next action (ε-greedy on Q1 + Q2).
   std::uint32_t step(std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated,
                      bool truncated) {
-    const bool heads = (rng_.next_u64() >> 63) != 0;
-    QTable& upd = heads ? q1_ : q2_;
-    const QTable& other = heads ? q2_ : q1_;
-    double target = r;
-    if (!terminated) target += gamma_ * other(s2, upd.argmax(s2, policy_.exploit[s2]));
-    double& x = upd(s, a);
-    x += alpha_ * (target - x);
-    q_(s, a) = q1_(s, a) + q2_(s, a);
+    direct_.invalidate();
+    update(s, a, r, s2, terminated);
     if (terminated || truncated) return 0;
     return next_action(s2);
+  }
+  /// The direct path's table for m (runner.hpp's DirectAgent; it holds the greedy actions of
+  /// Q1 + Q2), nullptr with random ties.
+  GreedyTable* greedy_table(const TabularMdp& m) { return direct_table(m); }
+  /// `step` on the direct path.
+  std::uint32_t step_direct(std::uint32_t s, std::uint32_t a, const GreedyEntry& e, bool truncated) {
+    const double old = q_(s, a);
+    update(s, a, direct_.reward(e), e.next, e.terminated());
+    direct_.update_pair(s, a, old, q_);
+    if (e.terminated() || truncated) return 0;
+    return next_action_direct(s, e.next, e.greedy);
   }
   /// Replaces both tables (for tests and checkpoints); Q1 + Q2 is recomputed.
   void set_tables(const QTable& q1, const QTable& q2) {
     SMARTTAXI_CHECK(q1.values().size() == q_.values().size() && q2.values().size() == q_.values().size());
+    direct_.invalidate();
     q1_ = q1;
     q2_ = q2;
     for (std::size_t i = 0; i < q_.values().size(); ++i) q_.values()[i] = q1_.values()[i] + q2_.values()[i];
@@ -281,6 +348,18 @@ class DoubleQAgent : public TabularAgentBase {
   const QTable& q2() const { return q2_; }
 
  private:
+  /// The coin, then the update of the table it picks and of Q1 + Q2 at (s, a).
+  void update(std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated) {
+    const bool heads = (rng_.next_u64() >> 63) != 0;
+    QTable& upd = heads ? q1_ : q2_;
+    const QTable& other = heads ? q2_ : q1_;
+    double target = r;
+    if (!terminated) target += gamma_ * other(s2, upd.argmax(s2, policy_.exploit[s2]));
+    double& x = upd(s, a);
+    x += alpha_ * (target - x);
+    q_(s, a) = q1_(s, a) + q2_(s, a);
+  }
+
   QTable q1_;
   QTable q2_;
 };

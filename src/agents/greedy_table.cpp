@@ -1,0 +1,65 @@
+#include "smarttaxi/agents/greedy_table.hpp"
+
+#include <algorithm>
+
+namespace smarttaxi {
+
+bool GreedyTable::fits(const TabularMdp& m) {
+  if (!m.one_outcome_each || m.num_states == 0 || m.num_states > 65536 || m.num_actions == 0 || m.num_actions > 8) {
+    return false;
+  }
+  std::vector<double> seen;
+  for (const Outcome& o : m.outcomes) {
+    if (std::find(seen.begin(), seen.end(), o.reward) != seen.end()) continue;
+    if (seen.size() == 128) return false;
+    seen.push_back(o.reward);
+  }
+  return true;
+}
+
+GreedyTable* GreedyTable::ready(const TabularMdp& m, const ActionMasks& exploit, const QTable& q) {
+  if (table_id_ != m.id.value()) {
+    synced_ = false;
+    table_id_ = 0;
+    if (!fits(m) || q.num_states() != m.num_states || q.num_actions() != m.num_actions ||
+        exploit.size() != m.num_states) {
+      return nullptr;
+    }
+    build(m, exploit);
+    table_id_ = m.id.value();
+  }
+  if (!synced_) resync(q);
+  return this;
+}
+
+void GreedyTable::build(const TabularMdp& m, const ActionMasks& exploit) {
+  num_states_ = m.num_states;
+  num_actions_ = m.num_actions;
+  const std::size_t n = static_cast<std::size_t>(num_states_) * num_actions_;
+  entries_.assign(n, GreedyEntry{0, 0, 0});
+  rewards_.clear();
+  pred_begin_.assign(num_states_ + 1, 0);
+  for (std::size_t k = 0; k < n; ++k) {
+    const Outcome& o = m.outcomes[k];
+    auto it = std::find(rewards_.begin(), rewards_.end(), o.reward);
+    if (it == rewards_.end()) it = rewards_.insert(rewards_.end(), o.reward);
+    const auto r = static_cast<std::uint8_t>(it - rewards_.begin());
+    entries_[k] = {static_cast<std::uint16_t>(o.next), 0, static_cast<std::uint8_t>(r | (o.terminated ? 0x80U : 0U))};
+    ++pred_begin_[o.next + 1];
+  }
+  // Predecessors of each state, as a CSR list by next state.
+  for (std::uint32_t s = 0; s < num_states_; ++s) pred_begin_[s + 1] += pred_begin_[s];
+  preds_.assign(n, 0);
+  std::vector<std::uint32_t> fill(pred_begin_.begin(), pred_begin_.end() - 1);
+  for (std::size_t k = 0; k < n; ++k) preds_[fill[m.outcomes[k].next]++] = static_cast<std::uint32_t>(k);
+  exploit_ = exploit;
+  best_.assign(num_states_, 0);
+}
+
+void GreedyTable::resync(const QTable& q) {
+  for (std::uint32_t s = 0; s < num_states_; ++s) best_[s] = static_cast<std::uint8_t>(q.argmax(s, exploit_[s]));
+  for (GreedyEntry& e : entries_) e.greedy = best_[e.next];
+  synced_ = true;
+}
+
+}  // namespace smarttaxi
