@@ -1,9 +1,9 @@
 // Training throughput: env steps per second of the episode runner with SARSA, Expected SARSA,
-// Q-learning, Double Q-learning and
-// Dyna-Q (50 planning updates per step) on the default Taxi-v3 table, one core, and of a minimal
-// hand-written SARSA loop on the same table as the reference for what this machine can do; and
-// of 16 SARSA learners interleaved on one core (BM_TrainBatch_Sarsa); and of the whole `train` path for Q-learning (BM_Train_QLearning_Run) and of its session's loop
-// alone (BM_Train_QLearning_Session).
+// Q-learning, Double Q-learning and Dyna-Q (50 planning updates per step) on the default Taxi-v3
+// table, one core, and of a minimal hand-written SARSA loop on the same table as the reference
+// for what this machine can do; of K SARSA learners interleaved on one core
+// (BM_TrainBatch_Sarsa); and of the whole `train` path for Q-learning (BM_Train_QLearning_Run)
+// and of its session's loop alone (BM_Train_QLearning_Session).
 #include <benchmark/benchmark.h>
 #include <stdlib.h>
 
@@ -38,20 +38,8 @@ void run_training(benchmark::State& state, AgentConfig cfg, std::int64_t episode
   state.SetItemsProcessed(steps);
 }
 
-void BM_Train_Sarsa(benchmark::State& state) {
-  AgentConfig c = tuned_preset("sarsa").agent;
-  // The settings of BM_Train_QLearning and BM_Train_MinimalSarsa (α 0.1, γ 0.99, ε 0.1, Q0 0),
-  // so the three compare: ε stays on so episodes stay varied.
-  c.epsilon = Schedule::constant(0.1);
-  c.alpha = Schedule::constant(0.1);
-  c.gamma = 0.99;
-  c.initial_q = 0;
-  run_training<SarsaAgent>(state, c, 100);
-}
-
-// The tuned SARSA preset as `smart-taxi train --algo sarsa` runs it (greedy with Q0 20, α 1,
-// γ 1): no exploration coin, so after the first episodes it runs the greedy policy's episodes.
-// Expected SARSA and Double Q-learning at the settings of BM_Train_Sarsa.
+// An algorithm's tuned preset at the settings of BM_Train_QLearning and BM_Train_MinimalSarsa
+// (α 0.1, γ 0.99, ε 0.1, Q0 0), so the cases compare: ε stays on so episodes stay varied.
 AgentConfig reference_config(const char* algo) {
   AgentConfig c = tuned_preset(algo).agent;
   c.epsilon = Schedule::constant(0.1);
@@ -60,6 +48,8 @@ AgentConfig reference_config(const char* algo) {
   c.initial_q = 0;
   return c;
 }
+void BM_Train_Sarsa(benchmark::State& state) { run_training<SarsaAgent>(state, reference_config("sarsa"), 100); }
+// Expected SARSA and Double Q-learning at the same settings.
 void BM_Train_ExpectedSarsa(benchmark::State& state) {
   run_training<ExpectedSarsaAgent>(state, reference_config("expected-sarsa"), 100);
 }

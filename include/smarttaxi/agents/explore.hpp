@@ -41,7 +41,11 @@ struct EpsilonGreedy {
     return static_cast<std::uint64_t>(std::ceil(eps * 0x1p53));
   }
   /// One coin draw: true with probability ε (the same outcome as `rng.uniform() < ε`).
-  bool explores(FastRng& rng) const { return (rng.next_u64() >> 11) < threshold_; }
+  bool explores(FastRng& rng) const { return coin(threshold_, rng); }
+  /// The coin against a threshold made by `coin_threshold` (for loops that keep it in a value).
+  static bool coin(std::uint64_t threshold, FastRng& rng) { return (rng.next_u64() >> 11) < threshold; }
+  /// The coin's threshold for the current ε.
+  std::uint64_t threshold() const { return threshold_; }
 
   /// The greedy action in s (over the exploit mask).
   std::uint32_t greedy(const QTable& q, std::uint32_t s, FastRng& rng) const {

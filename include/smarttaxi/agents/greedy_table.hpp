@@ -48,31 +48,48 @@ class GreedyTable {
   /// The greedy action of state s (what every predecessor entry of s holds).
   std::uint32_t best(std::uint32_t s) const { return best_[s]; }
 
-  /// After Q(s, a) changed from `old` (and nothing else): the new argmax of row s, from the old
-  /// one and the changed value (a full argmax only when the argmax's own value fell), written to
-  /// the predecessor entries of s if it moved.
-  void update_pair(std::uint32_t s, std::uint32_t a, double old, const QTable& q) {
-    const double* row = q.row(s);
-    const std::uint32_t b = best_[s];
-    std::uint32_t g = b;
-    if (a == b) {
-      // Risen or equal: still above the actions before it and at least those after it.
-      if (row[a] >= old) [[likely]] return;
-      g = num_actions_ == 6 ? argmax_masked6(row, exploit_[s]).i : argmax_masked(row, num_actions_, exploit_[s]);
-    } else if (((exploit_[s] >> a) & 1U) != 0 && (row[a] > row[b] || (row[a] == row[b] && a < b))) {
-      // Only row[a] moved: every other action is below row[b] (before b) or at most row[b].
-      g = a;
+  /// The table as plain pointers: what a training loop copies into values once per episode, so
+  /// that its stores into Q and into the greedy bytes do not make it reload them.
+  struct View {
+    GreedyEntry* entries;
+    const double* rewards;
+    std::uint8_t* best;
+    const std::uint8_t* exploit;
+    const std::uint32_t* pred_begin;
+    const std::uint32_t* preds;
+    std::uint32_t num_actions;
+
+    double reward(const GreedyEntry& e) const { return rewards[e.info & 0x7FU]; }
+    /// After row[a] of state s changed from `old` (and nothing else): the new argmax of the row,
+    /// from the old one and the changed value (a full argmax only when the argmax's own value
+    /// fell), written to the predecessor entries of s if it moved.
+    void update_pair(std::uint32_t s, std::uint32_t a, double old, const double* row) const {
+      const std::uint32_t b = best[s];
+      std::uint32_t g = b;
+      if (a == b) {
+        // Risen or equal: still above the actions before it and at least those after it.
+        if (row[a] >= old) [[likely]] return;
+        g = num_actions == 6 ? argmax_masked6(row, exploit[s]).i : argmax_masked(row, num_actions, exploit[s]);
+      } else if (((exploit[s] >> a) & 1U) != 0 && (row[a] > row[b] || (row[a] == row[b] && a < b))) {
+        // Only row[a] moved: every other action is below row[b] (before b) or at most row[b].
+        g = a;
+      }
+      if (g != b) [[unlikely]] {
+        best[s] = static_cast<std::uint8_t>(g);
+        for (std::uint32_t i = pred_begin[s]; i < pred_begin[s + 1]; ++i) entries[preds[i]].greedy = static_cast<std::uint8_t>(g);
+      }
     }
-    if (g != b) [[unlikely]] set_best(s, g);
+  };
+  View view() {
+    return {entries_.data(), rewards_.data(), best_.data(), exploit_.data(), pred_begin_.data(), preds_.data(), num_actions_};
   }
+
+  /// `View::update_pair` on row s of q.
+  void update_pair(std::uint32_t s, std::uint32_t a, double old, const QTable& q) { view().update_pair(s, a, old, q.row(s)); }
 
  private:
   void build(const TabularMdp& m, const ActionMasks& exploit);
   void resync(const QTable& q);
-  void set_best(std::uint32_t s, std::uint32_t g) {
-    best_[s] = static_cast<std::uint8_t>(g);
-    for (std::uint32_t i = pred_begin_[s]; i < pred_begin_[s + 1]; ++i) entries_[preds_[i]].greedy = static_cast<std::uint8_t>(g);
-  }
 
   std::uint64_t table_id_ = 0;  ///< TableId of the table built for (0 = none)
   bool synced_ = false;

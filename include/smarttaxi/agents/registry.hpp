@@ -108,17 +108,29 @@ class Touching {
     tracker_.touch(s);
     return agent_.step(s, a, r, s2, terminated, truncated);
   }
-  /// The direct path (runner.hpp's DirectAgent), where the agent has it.
+  /// The direct path (runner.hpp's DirectAgent), where the agent has it: its stepper, telling
+  /// the tracker each row too.
   GreedyTable* greedy_table(const TabularMdp& m)
     requires DirectAgent<Agent>
   {
     return agent_.greedy_table(m);
   }
-  std::uint32_t step_direct(std::uint32_t s, std::uint32_t a, const GreedyEntry& e, bool truncated)
+  template <class Inner>
+  struct Stepper {
+    Inner inner;
+    GreedyOptimalityTracker* tracker;
+    const GreedyEntry* entries() const { return inner.entries(); }
+    double reward(const GreedyEntry& e) const { return inner.reward(e); }
+    std::uint32_t step(std::uint32_t s, std::uint32_t a, const GreedyEntry& e, bool truncated) {
+      tracker->touch(s);
+      return inner.step(s, a, e, truncated);
+    }
+    void finish() { inner.finish(); }
+  };
+  auto direct_stepper()
     requires DirectAgent<Agent>
   {
-    tracker_.touch(s);
-    return agent_.step_direct(s, a, e, truncated);
+    return Stepper<decltype(agent_.direct_stepper())>{agent_.direct_stepper(), &tracker_};
   }
   void end_episode() { agent_.end_episode(); }
   double epsilon() const { return agent_.epsilon(); }

@@ -6,11 +6,11 @@
 
 #include <concepts>
 #include <cstdint>
-#include <deque>
 #include <functional>
 #include <optional>
 #include <span>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "smarttaxi/agents/greedy_table.hpp"
@@ -78,13 +78,18 @@ struct TrainSummary {
 
 /// An agent that can step on its own GreedyTable (greedy_table.hpp), the runner's direct path:
 /// `greedy_table(m)` is its table for m in step with its Q values, or nullptr where the direct
-/// path does not apply (the table does not fit, random ties, traces); `step_direct(s, a, e,
-/// truncated)` is `step(s, a, reward(e), e.next, e.terminated(), truncated)` with the greedy
-/// action of e.next read from e, and keeps the table in step.
+/// path does not apply (the table does not fit, random ties, traces); after it returned the
+/// table, `direct_stepper()` is a small value for one episode whose `step(s, a, e, truncated)` is
+/// the agent's `step(s, a, reward(e), e.next, e.terminated(), truncated)` with the greedy action
+/// of e.next read from e (keeping the table in step), `entries()` the table's entries, and
+/// `finish()` hands its state back to the agent at the end of the episode.
 template <class A>
 concept DirectAgent = requires(A& ag, const TabularMdp& m, std::uint32_t s, const GreedyEntry& e, bool b) {
   { ag.greedy_table(m) } -> std::same_as<GreedyTable*>;
-  { ag.step_direct(s, s, e, b) } -> std::convertible_to<std::uint32_t>;
+  { ag.direct_stepper().step(s, s, e, b) } -> std::convertible_to<std::uint32_t>;
+  { ag.direct_stepper().entries() } -> std::convertible_to<const GreedyEntry*>;
+  { ag.direct_stepper().reward(e) } -> std::convertible_to<double>;
+  ag.direct_stepper().finish();
 };
 
 /// An env whose episodes may be stepped on the table directly: `direct_table()` is its table
@@ -101,6 +106,16 @@ concept DirectEnv = Environment<E> && requires(E& e, const E& ce, std::uint32_t 
 };
 
 namespace detail {
+
+/// The direct stepper type of an agent (int for one without).
+template <class A>
+struct DirectStepperOf {
+  using type = int;
+};
+template <DirectAgent A>
+struct DirectStepperOf<A> {
+  using type = decltype(std::declval<A&>().direct_stepper());
+};
 
 /// The episodes of one `train` call, as a small state machine: `start` an episode, `step` it
 /// until it ends, `finish` it. `train` runs one lane; `train_interleaved` several, one step each
@@ -161,18 +176,11 @@ class TrainLane {
     if constexpr (kDirect) {
       if (table_ != nullptr) {
         // Locals, so the loop keeps them in registers.
-        std::uint32_t s = s_;
-        std::uint32_t a = a_;
-        double ret = 0;
-        int steps = 0;
-        int penalties = 0;
-        while (!direct_step(s, a, ret, steps, penalties)) {
+        if (num_actions_ == 6) {
+          run_direct<6>();  // Taxi: s·6 + a by shifts and adds on the critical path
+        } else {
+          run_direct<0>();
         }
-        s_ = s;
-        a_ = a;
-        ret_ = ret;
-        steps_ = steps;
-        penalties_ = penalties;
         return;
       }
     }
@@ -180,10 +188,33 @@ class TrainLane {
     }
   }
 
+  /// The direct episode with its state in locals (so the loop keeps them in registers); A = the
+  /// number of actions as a constant, or 0 for num_actions_.
+  template <std::uint32_t A>
+  void run_direct() {
+    Stepper st = agent_.direct_stepper();
+    std::uint32_t s = s_;
+    std::uint32_t a = a_;
+    double ret = 0;
+    int steps = 0;
+    int penalties = 0;
+    while (!direct_step<A>(st, s, a, ret, steps, penalties)) {
+    }
+    st.finish();
+    s_ = s;
+    a_ = a;
+    ret_ = ret;
+    steps_ = steps;
+    penalties_ = penalties;
+  }
+
   /// One step of the episode started; true when it ended.
   [[gnu::always_inline]] bool step() {
     if constexpr (kDirect) {
-      if (table_ != nullptr) return direct_step(s_, a_, ret_, steps_, penalties_);
+      if (table_ != nullptr) {
+        if (!stepper_) stepper_.emplace(agent_.direct_stepper());
+        return direct_step<0>(*stepper_, s_, a_, ret_, steps_, penalties_);
+      }
     }
     return general_step(s_, a_, ret_, steps_, penalties_);
   }
@@ -193,6 +224,10 @@ class TrainLane {
   bool finish(Callback& callback) {
     if constexpr (kDirect) {
       if (table_ != nullptr) env_.took_direct_steps(s_, a_, steps_);
+      if (stepper_) {
+        stepper_->finish();
+        stepper_.reset();
+      }
     }
     agent_.end_episode();
     sum_.steps += steps_;
@@ -235,10 +270,11 @@ class TrainLane {
   /// One step on the agent's table: the env is not stepped (took_direct_steps catches it up at
   /// the end). On the last step s becomes the final state (for took_direct_steps), a stays the
   /// last action.
-  bool direct_step(std::uint32_t& s, std::uint32_t& a, double& ret, int& steps, int& penalties) {
+  template <std::uint32_t A, class St>
+  bool direct_step(St& st, std::uint32_t& s, std::uint32_t& a, double& ret, int& steps, int& penalties) {
     if constexpr (kDirect) {
-      const GreedyEntry e = table_->entries()[s * num_actions_ + a];
-      const double r = table_->reward(e);
+      const GreedyEntry e = st.entries()[s * (A != 0 ? A : num_actions_) + a];
+      const double r = st.reward(e);
       ret += r;
       penalties += r == -10.0 ? 1 : 0;
       ++steps;
@@ -247,7 +283,7 @@ class TrainLane {
       if constexpr (requires { env_.observe_direct(s, a, s, term, steps); }) {
         env_.observe_direct(s, a, e.next, term, steps);
       }
-      const std::uint32_t a2 = agent_.step_direct(s, a, e, trunc);
+      const std::uint32_t a2 = st.step(s, a, e, trunc);
       s = e.next;
       if (term || trunc) {
         rec_.success = term;
@@ -271,6 +307,8 @@ class TrainLane {
   std::vector<std::uint32_t> cycle_;
   std::int64_t cached_cycle_ = -1;
   TrainSummary sum_;
+  using Stepper = typename DirectStepperOf<Agent>::type;
+  std::optional<Stepper> stepper_;  ///< `step`'s stepper of the episode under way (direct path)
   // The episode under way.
   GreedyTable* table_ = nullptr;  ///< the direct path's table, nullptr = the general path
   int limit_ = 0;  ///< direct path: the step that truncates (TimeLimit or cap)
@@ -323,7 +361,8 @@ struct TrainJob {
 /// a dozen or so per core (bench/train_bench.cpp's BM_TrainBatch_Sarsa measures them).
 template <Environment Env, LearningAgent Agent>
 [[gnu::flatten]] void train_interleaved(std::span<TrainJob<Env, Agent>> jobs) {
-  std::deque<detail::TrainLane<Env, Agent>> lanes;
+  std::vector<detail::TrainLane<Env, Agent>> lanes;
+  lanes.reserve(jobs.size());  // never reallocated: the loop below holds references
   std::vector<std::size_t> live;
   for (TrainJob<Env, Agent>& j : jobs) {
     lanes.emplace_back(*j.env, *j.agent, j.options);

@@ -109,6 +109,23 @@ class TabularAgentBase {
   FastRng rng_;
 };
 
+/// A direct stepper (runner.hpp's DirectAgent) that calls the agent's own `step_direct`.
+template <class Agent>
+class CallingStepper {
+ public:
+  CallingStepper(Agent& ag, GreedyTable::View t) : ag_(ag), t_(t) {}
+  const GreedyEntry* entries() const { return t_.entries; }
+  double reward(const GreedyEntry& e) const { return t_.reward(e); }
+  std::uint32_t step(std::uint32_t s, std::uint32_t a, const GreedyEntry& e, bool truncated) {
+    return ag_.step_direct(s, a, e, truncated);
+  }
+  void finish() {}
+
+ private:
+  Agent& ag_;
+  GreedyTable::View t_;
+};
+
 /// Which one-step TD target a TdAgent uses.
 enum class TdRule : std::uint8_t { sarsa, expected_sarsa, q_learning };
 
@@ -189,37 +206,70 @@ class TdAgent : public TabularAgentBase {
     return direct_table(m);
   }
 
-  /// `step` on the direct path: the same update, draws and action, with the greedy action of
-  /// e.next read from the entry.
-  std::uint32_t step_direct(std::uint32_t s, std::uint32_t a, const GreedyEntry& e, bool truncated) {
-    const double r = direct_.reward(e);
-    const std::uint32_t s2 = e.next;
-    double& qsa = q_(s, a);
-    const double old = qsa;
-    if (e.terminated()) {
-      qsa += alpha_ * (r - qsa);
-      direct_.update_pair(s, a, old, q_);
-      return 0;
-    }
-    if constexpr (Rule == TdRule::sarsa) {
-      std::uint32_t a2 = e.greedy;
-      if (policy_.explores(rng_)) a2 = uniform_action(policy_.explore[s2], rng_);
-      qsa += alpha_ * (r + gamma_ * q_(s2, a2) - qsa);
-      direct_.update_pair(s, a, old, q_);
-      return a2;
-    } else {
-      double x = 0;
-      if constexpr (Rule == TdRule::expected_sarsa) {
-        x = policy_.expected_value(q_, s2, e.greedy);
-      } else {
-        x = q_(s2, e.greedy);
+  /// The direct path's step (runner.hpp's DirectAgent): `step(s, a, reward(e), e.next,
+  /// e.terminated(), truncated)` with the greedy action of e.next read from e, the same update,
+  /// draws and action. The agent's hot state (α, γ, the coin's threshold, the generator, the
+  /// table's pointers) is copied into values, so the loop keeps them in registers; made per
+  /// episode once `greedy_table` returned the table, `finish` hands the generator back.
+  class DirectStepper {
+   public:
+    explicit DirectStepper(TdAgent& ag)
+        : ag_(ag),
+          t_(ag.direct_.view()),
+          q_(ag.q_.values().data()),
+          explore_(ag.policy_.explore.data()),
+          alpha_(ag.alpha_),
+          gamma_(ag.gamma_),
+          threshold_(ag.policy_.threshold()),
+          rng_(ag.rng_),
+          num_actions_(ag.q_.num_actions()) {}
+    const GreedyEntry* entries() const { return t_.entries; }
+    double reward(const GreedyEntry& e) const { return t_.reward(e); }
+    std::uint32_t step(std::uint32_t s, std::uint32_t a, const GreedyEntry& e, bool truncated) {
+      const double r = t_.reward(e);
+      const std::uint32_t s2 = e.next;
+      double* row = q_ + static_cast<std::size_t>(s) * num_actions_;
+      const double old = row[a];
+      if (e.terminated()) {
+        row[a] = old + alpha_ * (r - old);
+        t_.update_pair(s, a, old, row);
+        return 0;
       }
-      qsa += alpha_ * (r + gamma_ * x - qsa);
-      direct_.update_pair(s, a, old, q_);
-      if (truncated) return 0;
-      return next_action_direct(s, s2, e.greedy);
+      const double* row2 = q_ + static_cast<std::size_t>(s2) * num_actions_;
+      if constexpr (Rule == TdRule::sarsa) {
+        std::uint32_t a2 = e.greedy;
+        if (EpsilonGreedy::coin(threshold_, rng_)) a2 = uniform_action(explore_[s2], rng_);
+        row[a] = old + alpha_ * (r + gamma_ * row2[a2] - old);
+        t_.update_pair(s, a, old, row);
+        return a2;
+      } else {
+        double x = 0;
+        if constexpr (Rule == TdRule::expected_sarsa) {
+          x = ag_.policy_.expected_value(ag_.q_, s2, e.greedy);
+        } else {
+          x = row2[e.greedy];
+        }
+        row[a] = old + alpha_ * (r + gamma_ * x - old);
+        t_.update_pair(s, a, old, row);
+        if (truncated) return 0;
+        if (EpsilonGreedy::coin(threshold_, rng_)) return uniform_action(explore_[s2], rng_);
+        return s2 == s ? t_.best[s] : e.greedy;  // the update may have moved the row's argmax
+      }
     }
-  }
+    void finish() { ag_.rng_ = rng_; }
+
+   private:
+    TdAgent& ag_;
+    GreedyTable::View t_;
+    double* q_;
+    const std::uint8_t* explore_;
+    double alpha_;
+    double gamma_;
+    std::uint64_t threshold_;
+    FastRng rng_;
+    std::uint32_t num_actions_;
+  };
+  DirectStepper direct_stepper() { return DirectStepper(*this); }
 
   /// SARSA with random ties or eligibility traces; `step` inlines the plain case, which gives
   /// the same result as this with lowest-index ties and no traces.
@@ -314,6 +364,8 @@ class DoubleQAgent : public TabularAgentBase {
   /// The direct path's table for m (runner.hpp's DirectAgent; it holds the greedy actions of
   /// Q1 + Q2), nullptr with random ties.
   GreedyTable* greedy_table(const TabularMdp& m) { return direct_table(m); }
+  /// The direct path's step (through `step_direct`).
+  CallingStepper<DoubleQAgent> direct_stepper() { return {*this, direct_.view()}; }
   /// `step` on the direct path.
   std::uint32_t step_direct(std::uint32_t s, std::uint32_t a, const GreedyEntry& e, bool truncated) {
     const double old = q_(s, a);
