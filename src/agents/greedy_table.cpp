@@ -11,13 +11,13 @@ bool GreedyTable::fits(const TabularMdp& m) {
   std::vector<double> seen;
   for (const Outcome& o : m.outcomes) {
     if (std::find(seen.begin(), seen.end(), o.reward) != seen.end()) continue;
-    if (seen.size() == 128) return false;
+    if (seen.size() == 64) return false;
     seen.push_back(o.reward);
   }
   return true;
 }
 
-GreedyTable* GreedyTable::ready(const TabularMdp& m, const ActionMasks& exploit, const QTable& q) {
+GreedyTable* GreedyTable::make_ready(const TabularMdp& m, const ActionMasks& exploit, const QTable& q) {
   if (table_id_ != m.id.value()) {
     synced_ = false;
     table_id_ = 0;
@@ -44,7 +44,8 @@ void GreedyTable::build(const TabularMdp& m, const ActionMasks& exploit) {
     auto it = std::find(rewards_.begin(), rewards_.end(), o.reward);
     if (it == rewards_.end()) it = rewards_.insert(rewards_.end(), o.reward);
     const auto r = static_cast<std::uint8_t>(it - rewards_.begin());
-    entries_[k] = {static_cast<std::uint16_t>(o.next), 0, static_cast<std::uint8_t>(r | (o.terminated ? 0x80U : 0U))};
+    const unsigned flags = (o.terminated ? 0x80U : 0U) | (o.reward == -10.0 ? 0x40U : 0U);
+    entries_[k] = {static_cast<std::uint16_t>(o.next), 0, static_cast<std::uint8_t>(r | flags)};
     ++pred_begin_[o.next + 1];
   }
   // Predecessors of each state, as a CSR list by next state.
@@ -54,10 +55,13 @@ void GreedyTable::build(const TabularMdp& m, const ActionMasks& exploit) {
   for (std::size_t k = 0; k < n; ++k) preds_[fill[m.outcomes[k].next]++] = static_cast<std::uint32_t>(k);
   exploit_ = exploit;
   best_.assign(num_states_, 0);
+  second_.assign(num_states_, 0.0);
+  second_index_.assign(num_states_, 0);
 }
 
 void GreedyTable::resync(const QTable& q) {
-  for (std::uint32_t s = 0; s < num_states_; ++s) best_[s] = static_cast<std::uint8_t>(q.argmax(s, exploit_[s]));
+  const View v = view();
+  for (std::uint32_t s = 0; s < num_states_; ++s) v.rescan(s, q.row(s));
   for (GreedyEntry& e : entries_) e.greedy = best_[e.next];
   synced_ = true;
 }

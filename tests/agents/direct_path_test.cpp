@@ -65,6 +65,7 @@ void expect_greedy_fresh(GreedyTable& t, const TabularMdp& m, const QTable& q, c
     ASSERT_EQ(t.entries()[k].greedy, q.argmax(next, exploit[next])) << "entry " << k;
     ASSERT_EQ(t.reward(t.entries()[k]), m.outcomes[k].reward);
     ASSERT_EQ(t.entries()[k].terminated(), m.outcomes[k].terminated);
+    ASSERT_EQ(t.entries()[k].penalty(), m.outcomes[k].reward == -10.0 ? 1 : 0);
   }
   for (std::uint32_t s = 0; s < m.num_states; ++s) ASSERT_EQ(t.best(s), q.argmax(s, exploit[s]));
 }
@@ -256,13 +257,15 @@ TEST(DirectPath, TableFitsOnlyDeterministicSmallTables) {
   EXPECT_FALSE(GreedyTable::fits(TaxiEnv(rainy).mdp()));
   EXPECT_FALSE(GreedyTable::fits(testing::gamble_mdp()));
   EXPECT_TRUE(GreedyTable::fits(testing::chain_mdp(5)));
-  // 129 distinct rewards do not fit the 7-bit reward index.
-  MdpBuilder b(129, 1);
-  for (std::uint32_t s = 0; s < 129; ++s) {
-    b.next_pair();
-    b.add(1.0, s, static_cast<double>(s), false);
+  // 65 distinct rewards do not fit the 6-bit reward index; 64 do.
+  for (std::uint32_t n : {64U, 65U}) {
+    MdpBuilder b(n, 1);
+    for (std::uint32_t s = 0; s < n; ++s) {
+      b.next_pair();
+      b.add(1.0, s, static_cast<double>(s), false);
+    }
+    EXPECT_EQ(GreedyTable::fits(b.finish(std::vector<double>(n, 1.0 / n))), n == 64);
   }
-  EXPECT_FALSE(GreedyTable::fits(b.finish(std::vector<double>(129, 1.0 / 129))));
 }
 
 TEST(DirectPath, ACopiedTableIsAnotherTable) {

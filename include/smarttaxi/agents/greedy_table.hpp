@@ -20,8 +20,10 @@ namespace smarttaxi {
 struct GreedyEntry {
   std::uint16_t next;   ///< next state
   std::uint8_t greedy;  ///< lowest-index argmax of Q(next, ·) over next's exploit mask
-  std::uint8_t info;    ///< bit 7: terminated; bits 0..6: index into GreedyTable::reward
+  std::uint8_t info;    ///< bit 7: terminated; bit 6: reward −10 (a penalty); bits 0..5: reward index
   bool terminated() const { return (info & 0x80U) != 0; }
+  /// 1 if the reward is −10 (the runner's penalty count), else 0.
+  int penalty() const { return (info >> 6) & 1; }
 };
 
 /// The compact table and its greedy bytes, kept in step with one Q table by its owner (the
@@ -29,13 +31,16 @@ struct GreedyEntry {
 class GreedyTable {
  public:
   /// True if `m` can be held: one outcome per pair, at most 65536 states, at most 8 actions,
-  /// at most 128 distinct rewards.
+  /// at most 64 distinct rewards.
   static bool fits(const TabularMdp& m);
 
   /// The table for `m`, built if it is not (or was built for another table), with its greedy
   /// bytes computed from `q` if they are not in step. `exploit` holds one resolved mask per state.
   /// Returns nullptr if `m` does not fit or its size is not q's.
-  GreedyTable* ready(const TabularMdp& m, const ActionMasks& exploit, const QTable& q);
+  GreedyTable* ready(const TabularMdp& m, const ActionMasks& exploit, const QTable& q) {
+    if (table_id_ == m.id.value() && synced_) [[likely]] return this;
+    return make_ready(m, exploit, q);
+  }
   /// The greedy bytes no longer match Q (it changed outside `update_pair`).
   void invalidate() { synced_ = false; }
   /// The greedy bytes match Q.
@@ -44,7 +49,7 @@ class GreedyTable {
   /// Entry k = s·A + a.
   const GreedyEntry* entries() const { return entries_.data(); }
   /// The reward of an entry.
-  double reward(const GreedyEntry& e) const { return rewards_[e.info & 0x7FU]; }
+  double reward(const GreedyEntry& e) const { return rewards_[e.info & 0x3FU]; }
   /// The greedy action of state s (what every predecessor entry of s holds).
   std::uint32_t best(std::uint32_t s) const { return best_[s]; }
 
@@ -54,40 +59,79 @@ class GreedyTable {
     GreedyEntry* entries;
     const double* rewards;
     std::uint8_t* best;
+    double* second;              ///< the runner-up's value, by state (−∞ if none)
+    std::uint8_t* second_index;  ///< the runner-up, by state
     const std::uint8_t* exploit;
     const std::uint32_t* pred_begin;
     const std::uint32_t* preds;
     std::uint32_t num_actions;
 
-    double reward(const GreedyEntry& e) const { return rewards[e.info & 0x7FU]; }
+    double reward(const GreedyEntry& e) const { return rewards[e.info & 0x3FU]; }
     /// After row[a] of state s changed from `old` (and nothing else): the new argmax of the row,
-    /// from the old one and the changed value (a full argmax only when the argmax's own value
-    /// fell), written to the predecessor entries of s if it moved.
+    /// written to the predecessor entries of s if it moved. Each state keeps its runner-up (the
+    /// lowest-index argmax over the mask without the best), so that a change needs a rescan of
+    /// the row only when the best falls below the runner-up or the runner-up falls: the tests
+    /// here rarely change their outcome (whether the best's value fell alone is a coin flip near
+    /// convergence). Ties go to the lower index, as in argmax_masked.
     void update_pair(std::uint32_t s, std::uint32_t a, double old, const double* row) const {
+      if (((exploit[s] >> a) & 1U) == 0) return;  // never the best nor the runner-up
       const std::uint32_t b = best[s];
-      std::uint32_t g = b;
+      const double x = row[a];
+      const double v2 = second[s];
+      const std::uint32_t i2 = second_index[s];
       if (a == b) {
-        // Risen or equal: still above the actions before it and at least those after it.
-        if (row[a] >= old) [[likely]] return;
-        g = num_actions == 6 ? argmax_masked6(row, exploit[s]).i : argmax_masked(row, num_actions, exploit[s]);
-      } else if (((exploit[s] >> a) & 1U) != 0 && (row[a] > row[b] || (row[a] == row[b] && a < b))) {
-        // Only row[a] moved: every other action is below row[b] (before b) or at most row[b].
-        g = a;
+        // One branch: bitwise, not short-circuit.
+        if ((x >= old) | (x > v2) | ((x == v2) & (b < i2))) [[likely]] return;
+        rescan(s, row);
+        return;
       }
-      if (g != b) [[unlikely]] {
-        best[s] = static_cast<std::uint8_t>(g);
-        for (std::uint32_t i = pred_begin[s]; i < pred_begin[s + 1]; ++i) entries[preds[i]].greedy = static_cast<std::uint8_t>(g);
+      const double vb = row[b];
+      if ((x > vb) | ((x == vb) & (a < b))) {
+        // a overtakes the best, which becomes the runner-up.
+        second[s] = vb;
+        second_index[s] = static_cast<std::uint8_t>(b);
+        set_best(s, a);
+      } else if ((x > v2) | ((x == v2) & (a < i2))) {
+        second[s] = x;
+        second_index[s] = static_cast<std::uint8_t>(a);
+      } else if (a == i2) {
+        // The runner-up fell: the runner-up afresh.
+        const auto rest = static_cast<std::uint8_t>(exploit[s] & ~(1U << b));
+        second_index[s] = static_cast<std::uint8_t>(argmax_masked(row, num_actions, rest));
+        second[s] = row[second_index[s]];
       }
+    }
+    void set_best(std::uint32_t s, std::uint32_t g) const {
+      best[s] = static_cast<std::uint8_t>(g);
+      for (std::uint32_t i = pred_begin[s]; i < pred_begin[s + 1]; ++i) entries[preds[i]].greedy = static_cast<std::uint8_t>(g);
+    }
+    /// Best and runner-up of row s afresh; the best's predecessor entries if it moved.
+    void rescan(std::uint32_t s, const double* row) const {
+      const std::uint8_t m = exploit[s];
+      const std::uint32_t g = argmax_masked(row, num_actions, m);
+      const auto rest = static_cast<std::uint8_t>(m & ~(1U << g));
+      if (rest != 0) {
+        second_index[s] = static_cast<std::uint8_t>(argmax_masked(row, num_actions, rest));
+        second[s] = row[second_index[s]];
+      } else {
+        second_index[s] = 0;
+        second[s] = -__builtin_inf();
+      }
+      if (g != best[s]) set_best(s, g);
     }
   };
   View view() {
-    return {entries_.data(), rewards_.data(), best_.data(), exploit_.data(), pred_begin_.data(), preds_.data(), num_actions_};
+    return {entries_.data(), rewards_.data(), best_.data(),      second_.data(), second_index_.data(),
+            exploit_.data(),  pred_begin_.data(), preds_.data(), num_actions_};
   }
 
   /// `View::update_pair` on row s of q.
-  void update_pair(std::uint32_t s, std::uint32_t a, double old, const QTable& q) { view().update_pair(s, a, old, q.row(s)); }
+  void update_pair(std::uint32_t s, std::uint32_t a, double old, const QTable& q) {
+    view().update_pair(s, a, old, q.row(s));
+  }
 
  private:
+  GreedyTable* make_ready(const TabularMdp& m, const ActionMasks& exploit, const QTable& q);
   void build(const TabularMdp& m, const ActionMasks& exploit);
   void resync(const QTable& q);
 
@@ -98,6 +142,8 @@ class GreedyTable {
   std::vector<GreedyEntry> entries_;
   std::vector<double> rewards_;
   std::vector<std::uint8_t> best_;
+  std::vector<double> second_;
+  std::vector<std::uint8_t> second_index_;
   std::vector<std::uint8_t> exploit_;
   std::vector<std::uint32_t> pred_begin_;  ///< S+1 offsets into preds_
   std::vector<std::uint32_t> preds_;       ///< entries k whose next state is s, by s

@@ -274,9 +274,8 @@ class TrainLane {
   bool direct_step(St& st, std::uint32_t& s, std::uint32_t& a, double& ret, int& steps, int& penalties) {
     if constexpr (kDirect) {
       const GreedyEntry e = st.entries()[s * (A != 0 ? A : num_actions_) + a];
-      const double r = st.reward(e);
-      ret += r;
-      penalties += r == -10.0 ? 1 : 0;
+      ret += st.reward(e);
+      penalties += e.penalty();
       ++steps;
       const bool term = e.terminated();
       const bool trunc = steps >= limit_;

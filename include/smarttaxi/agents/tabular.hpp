@@ -44,8 +44,15 @@ class TabularAgentBase {
     alpha_ = alpha_schedule_.at(episode);
     policy_.set_epsilon(epsilon_schedule_.at(episode));
   }
-  /// The first action of an episode: ε-greedy in s.
-  std::uint32_t begin(std::uint32_t s) { return policy_.select(q_, s, rng_); }
+  /// The first action of an episode: ε-greedy in s (the greedy action from the direct path's
+  /// table where it is in step: the same action).
+  std::uint32_t begin(std::uint32_t s) {
+    if (direct_.synced()) {
+      if (policy_.explores(rng_)) return uniform_action(policy_.explore[s], rng_);
+      return direct_.best(s);
+    }
+    return policy_.select(q_, s, rng_);
+  }
   /// Nothing to do at the end of an episode for these agents.
   void end_episode() {}
 
