@@ -74,7 +74,6 @@ class GreedyTable {
     /// here rarely change their outcome (whether the best's value fell alone is a coin flip near
     /// convergence). Ties go to the lower index, as in argmax_masked.
     void update_pair(std::uint32_t s, std::uint32_t a, double old, const double* row) const {
-      if (((exploit[s] >> a) & 1U) == 0) return;  // never the best nor the runner-up
       const std::uint32_t b = best[s];
       const double x = row[a];
       const double v2 = second[s];
@@ -85,6 +84,7 @@ class GreedyTable {
         rescan(s, row);
         return;
       }
+      if (((exploit[s] >> a) & 1U) == 0) return;  // never the best nor the runner-up
       const double vb = row[b];
       if ((x > vb) | ((x == vb) & (a < b))) {
         // a overtakes the best, which becomes the runner-up.
