@@ -41,7 +41,11 @@ struct EpsilonGreedy {
     return static_cast<std::uint64_t>(std::ceil(eps * 0x1p53));
   }
   /// One coin draw: true with probability ε (the same outcome as `rng.uniform() < ε`).
-  bool explores(FastRng& rng) const { return (rng.next_u64() >> 11) < threshold_; }
+  bool explores(FastRng& rng) const { return coin(threshold_, rng); }
+  /// The coin against a threshold made by `coin_threshold` (for loops that keep it in a value).
+  static bool coin(std::uint64_t threshold, FastRng& rng) { return (rng.next_u64() >> 11) < threshold; }
+  /// The coin's threshold for the current ε.
+  std::uint64_t threshold() const { return threshold_; }
 
   /// The greedy action in s (over the exploit mask).
   std::uint32_t greedy(const QTable& q, std::uint32_t s, FastRng& rng) const {
@@ -63,7 +67,9 @@ struct EpsilonGreedy {
   /// Expected value of Q(s, ·) under this policy (Expected SARSA's target, S&B §6.6):
   /// ε · mean over the explore mask + (1 − ε) · max over the exploit mask. Tied maxima share the
   /// greedy probability, which leaves the expectation equal to (1 − ε) · max either way.
-  double expected_value(const QTable& q, std::uint32_t s) const {
+  double expected_value(const QTable& q, std::uint32_t s) const { return expected_value(q, s, q.argmax(s, exploit[s])); }
+  /// `expected_value` given the greedy action of s over the exploit mask.
+  double expected_value(const QTable& q, std::uint32_t s, std::uint32_t greedy_action) const {
     const double* row = q.row(s);
     const std::uint8_t m = explore[s];
     double sum = 0;
@@ -71,7 +77,7 @@ struct EpsilonGreedy {
       if (((m >> a) & 1U) != 0) sum += row[a];
     }
     const double mean = sum / static_cast<double>(mask_count(m));
-    return epsilon_ * mean + (1.0 - epsilon_) * row[q.argmax(s, exploit[s])];
+    return epsilon_ * mean + (1.0 - epsilon_) * row[greedy_action];
   }
 
  private:

@@ -10,6 +10,7 @@
 
 #include "smarttaxi/agents/config.hpp"
 #include "smarttaxi/agents/explore.hpp"
+#include "smarttaxi/agents/greedy_table.hpp"
 #include "smarttaxi/agents/masks.hpp"
 #include "smarttaxi/agents/qtable.hpp"
 #include "smarttaxi/binfile.hpp"
@@ -43,8 +44,15 @@ class TabularAgentBase {
     alpha_ = alpha_schedule_.at(episode);
     policy_.set_epsilon(epsilon_schedule_.at(episode));
   }
-  /// The first action of an episode: ε-greedy in s.
-  std::uint32_t begin(std::uint32_t s) { return policy_.select(q_, s, rng_); }
+  /// The first action of an episode: ε-greedy in s (the greedy action from the direct path's
+  /// table where it is in step: the same action).
+  std::uint32_t begin(std::uint32_t s) {
+    if (direct_.synced()) {
+      if (policy_.explores(rng_)) return uniform_action(policy_.explore[s], rng_);
+      return direct_.best(s);
+    }
+    return policy_.select(q_, s, rng_);
+  }
   /// Nothing to do at the end of an episode for these agents.
   void end_episode() {}
 
@@ -53,7 +61,11 @@ class TabularAgentBase {
   double gamma() const { return gamma_; }
   /// The table the agent acts greedily on.
   const QTable& q() const { return q_; }
-  QTable& q() { return q_; }
+  /// The table, to change (the direct path's greedy bytes are recomputed before it next runs).
+  QTable& q() {
+    direct_.invalidate();
+    return q_;
+  }
   const EpsilonGreedy& policy() const { return policy_; }
   /// The greedy policy (lowest-index ties, exploit mask).
   Policy greedy() const { return greedy_policy(q_, policy_.exploit); }
@@ -67,6 +79,7 @@ class TabularAgentBase {
   }
   /// Reads what save_state wrote. Throws smarttaxi::Error on a damaged payload.
   void load_state(ByteReader& r) {
+    direct_.invalidate();
     q_.values() = r.get_finite_doubles(q_.values().size());
     FastRng::State st;
     for (auto& x : st) x = r.get<std::uint64_t>();
@@ -80,13 +93,44 @@ class TabularAgentBase {
     return policy_.greedy(q_, s2, rng_);
   }
 
+  /// The runner's direct path (greedy_table.hpp): `table` if it applies to m (no random
+  /// ties), in step with q_, else nullptr.
+  GreedyTable* direct_table(const TabularMdp& m) {
+    if (policy_.random_ties) return nullptr;
+    return direct_.ready(m, policy_.exploit, q_);
+  }
+  /// The ε-greedy next action in s2 of the direct path after the update of Q(s, ·): the
+  /// entry's greedy action, or the row's new one where s2 = s.
+  std::uint32_t next_action_direct(std::uint32_t s, std::uint32_t s2, std::uint32_t greedy) {
+    if (policy_.explores(rng_)) return uniform_action(policy_.explore[s2], rng_);
+    return s2 == s ? direct_.best(s) : greedy;
+  }
+
   QTable q_;
+  GreedyTable direct_;  ///< the direct path's table (agents with step_direct keep it in step)
   EpsilonGreedy policy_;
   Schedule alpha_schedule_;
   Schedule epsilon_schedule_;
   double alpha_ = 0.1;
   double gamma_ = 0.99;
   FastRng rng_;
+};
+
+/// A direct stepper (runner.hpp's DirectAgent) that calls the agent's own `step_direct`.
+template <class Agent>
+class CallingStepper {
+ public:
+  CallingStepper(Agent& ag, GreedyTable::View t) : ag_(ag), t_(t) {}
+  const GreedyEntry* entries() const { return t_.entries; }
+  double reward(const GreedyEntry& e) const { return t_.reward(e); }
+  std::uint32_t step(std::uint32_t s, std::uint32_t a, const GreedyEntry& e, bool truncated) {
+    return ag_.step_direct(s, a, e, truncated);
+  }
+  void finish() {}
+
+ private:
+  Agent& ag_;
+  GreedyTable::View t_;
 };
 
 /// Which one-step TD target a TdAgent uses.
@@ -122,6 +166,7 @@ class TdAgent : public TabularAgentBase {
   /// Learns from (s, a, r, s2) and returns the next action.
   std::uint32_t step(std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated,
                      bool truncated) {
+    direct_.invalidate();
     double& qsa = q_(s, a);
     if constexpr (Rule == TdRule::sarsa) {
       if (!plain_) [[unlikely]] return sarsa_general(qsa, s, a, r, s2, terminated);
@@ -159,6 +204,79 @@ class TdAgent : public TabularAgentBase {
       return g;
     }
   }
+
+  /// The direct path's table for m (runner.hpp's DirectAgent), nullptr for SARSA(λ) or random ties.
+  GreedyTable* greedy_table(const TabularMdp& m) {
+    if constexpr (Rule == TdRule::sarsa) {
+      if (!plain_) return nullptr;
+    }
+    return direct_table(m);
+  }
+
+  /// The direct path's step (runner.hpp's DirectAgent): `step(s, a, reward(e), e.next,
+  /// e.terminated(), truncated)` with the greedy action of e.next read from e, the same update,
+  /// draws and action. The agent's hot state (α, γ, the coin's threshold, the generator, the
+  /// table's pointers) is copied into values, so the loop keeps them in registers; made per
+  /// episode once `greedy_table` returned the table, `finish` hands the generator back.
+  class DirectStepper {
+   public:
+    explicit DirectStepper(TdAgent& ag)
+        : ag_(ag),
+          t_(ag.direct_.view()),
+          q_(ag.q_.values().data()),
+          explore_(ag.policy_.explore.data()),
+          alpha_(ag.alpha_),
+          gamma_(ag.gamma_),
+          threshold_(ag.policy_.threshold()),
+          rng_(ag.rng_),
+          num_actions_(ag.q_.num_actions()) {}
+    const GreedyEntry* entries() const { return t_.entries; }
+    double reward(const GreedyEntry& e) const { return t_.reward(e); }
+    std::uint32_t step(std::uint32_t s, std::uint32_t a, const GreedyEntry& e, bool truncated) {
+      const double r = t_.reward(e);
+      const std::uint32_t s2 = e.next;
+      double* row = q_ + static_cast<std::size_t>(s) * num_actions_;
+      const double old = row[a];
+      if (e.terminated()) {
+        row[a] = old + alpha_ * (r - old);
+        t_.update_pair(s, a, old, row);
+        return 0;
+      }
+      const double* row2 = q_ + static_cast<std::size_t>(s2) * num_actions_;
+      if constexpr (Rule == TdRule::sarsa) {
+        std::uint32_t a2 = e.greedy;
+        if (EpsilonGreedy::coin(threshold_, rng_)) a2 = uniform_action(explore_[s2], rng_);
+        row[a] = old + alpha_ * (r + gamma_ * row2[a2] - old);
+        t_.update_pair(s, a, old, row);
+        return a2;
+      } else {
+        double x = 0;
+        if constexpr (Rule == TdRule::expected_sarsa) {
+          x = ag_.policy_.expected_value(ag_.q_, s2, e.greedy);
+        } else {
+          x = row2[e.greedy];
+        }
+        row[a] = old + alpha_ * (r + gamma_ * x - old);
+        t_.update_pair(s, a, old, row);
+        if (truncated) return 0;
+        if (EpsilonGreedy::coin(threshold_, rng_)) return uniform_action(explore_[s2], rng_);
+        return s2 == s ? t_.best[s] : e.greedy;  // the update may have moved the row's argmax
+      }
+    }
+    void finish() { ag_.rng_ = rng_; }
+
+   private:
+    TdAgent& ag_;
+    GreedyTable::View t_;
+    double* q_;
+    const std::uint8_t* explore_;
+    double alpha_;
+    double gamma_;
+    std::uint64_t threshold_;
+    FastRng rng_;
+    std::uint32_t num_actions_;
+  };
+  DirectStepper direct_stepper() { return DirectStepper(*this); }
 
   /// SARSA with random ties or eligibility traces; `step` inlines the plain case, which gives
   /// the same result as this with lowest-index ties and no traces.
@@ -245,20 +363,28 @@ class DoubleQAgent : public TabularAgentBase {
   /// Learns from (s, a, r, s2) and returns the next action (ε-greedy on Q1 + Q2).
   std::uint32_t step(std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated,
                      bool truncated) {
-    const bool heads = (rng_.next_u64() >> 63) != 0;
-    QTable& upd = heads ? q1_ : q2_;
-    const QTable& other = heads ? q2_ : q1_;
-    double target = r;
-    if (!terminated) target += gamma_ * other(s2, upd.argmax(s2, policy_.exploit[s2]));
-    double& x = upd(s, a);
-    x += alpha_ * (target - x);
-    q_(s, a) = q1_(s, a) + q2_(s, a);
+    direct_.invalidate();
+    update(s, a, r, s2, terminated);
     if (terminated || truncated) return 0;
     return next_action(s2);
+  }
+  /// The direct path's table for m (runner.hpp's DirectAgent; it holds the greedy actions of
+  /// Q1 + Q2), nullptr with random ties.
+  GreedyTable* greedy_table(const TabularMdp& m) { return direct_table(m); }
+  /// The direct path's step (through `step_direct`).
+  CallingStepper<DoubleQAgent> direct_stepper() { return {*this, direct_.view()}; }
+  /// `step` on the direct path.
+  std::uint32_t step_direct(std::uint32_t s, std::uint32_t a, const GreedyEntry& e, bool truncated) {
+    const double old = q_(s, a);
+    update(s, a, direct_.reward(e), e.next, e.terminated());
+    direct_.update_pair(s, a, old, q_);
+    if (e.terminated() || truncated) return 0;
+    return next_action_direct(s, e.next, e.greedy);
   }
   /// Replaces both tables (for tests and checkpoints); Q1 + Q2 is recomputed.
   void set_tables(const QTable& q1, const QTable& q2) {
     SMARTTAXI_CHECK(q1.values().size() == q_.values().size() && q2.values().size() == q_.values().size());
+    direct_.invalidate();
     q1_ = q1;
     q2_ = q2;
     for (std::size_t i = 0; i < q_.values().size(); ++i) q_.values()[i] = q1_.values()[i] + q2_.values()[i];
@@ -281,6 +407,18 @@ class DoubleQAgent : public TabularAgentBase {
   const QTable& q2() const { return q2_; }
 
  private:
+  /// The coin, then the update of the table it picks and of Q1 + Q2 at (s, a).
+  void update(std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated) {
+    const bool heads = (rng_.next_u64() >> 63) != 0;
+    QTable& upd = heads ? q1_ : q2_;
+    const QTable& other = heads ? q2_ : q1_;
+    double target = r;
+    if (!terminated) target += gamma_ * other(s2, upd.argmax(s2, policy_.exploit[s2]));
+    double& x = upd(s, a);
+    x += alpha_ * (target - x);
+    q_(s, a) = q1_(s, a) + q2_(s, a);
+  }
+
   QTable q1_;
   QTable q2_;
 };

@@ -1,0 +1,152 @@
+/// @file greedy_table.hpp
+/// A learner's own compact copy of a deterministic table (TabularMdp::one_outcome_each), with
+/// the current greedy action of each entry's next state stored in the entry. The runner's direct
+/// path (runner.hpp) steps on it: the critical path of a training step is then one load of
+/// entry s·A + a and a conditional move (explore or take the stored greedy action), instead of a
+/// load followed by an argmax over the next state's row. An update that changes a row's argmax
+/// rewrites that byte in the row's predecessor entries (a few, rare after the first episodes).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "smarttaxi/agents/masks.hpp"
+#include "smarttaxi/agents/qtable.hpp"
+#include "smarttaxi/mdp.hpp"
+
+namespace smarttaxi {
+
+/// One compact entry of pair k = s·A + a: 4 bytes.
+struct GreedyEntry {
+  std::uint16_t next;   ///< next state
+  std::uint8_t greedy;  ///< lowest-index argmax of Q(next, ·) over next's exploit mask
+  std::uint8_t info;    ///< bit 7: terminated; bit 6: reward −10 (a penalty); bits 0..5: reward index
+  bool terminated() const { return (info & 0x80U) != 0; }
+  /// 1 if the reward is −10 (the runner's penalty count), else 0.
+  int penalty() const { return (info >> 6) & 1; }
+};
+
+/// The compact table and its greedy bytes, kept in step with one Q table by its owner (the
+/// agent calls `update_pair` after every change of Q(s, a) and `invalidate` after any other).
+class GreedyTable {
+ public:
+  /// True if `m` can be held: one outcome per pair, at most 65536 states, at most 8 actions,
+  /// at most 64 distinct rewards.
+  static bool fits(const TabularMdp& m);
+
+  /// The table for `m`, built if it is not (or was built for another table), with its greedy
+  /// bytes computed from `q` if they are not in step. `exploit` holds one resolved mask per state.
+  /// Returns nullptr if `m` does not fit or its size is not q's.
+  GreedyTable* ready(const TabularMdp& m, const ActionMasks& exploit, const QTable& q) {
+    if (table_id_ == m.id.value() && synced_) [[likely]] return this;
+    return make_ready(m, exploit, q);
+  }
+  /// The greedy bytes no longer match Q (it changed outside `update_pair`).
+  void invalidate() { synced_ = false; }
+  /// The greedy bytes match Q.
+  bool synced() const { return synced_; }
+
+  /// Entry k = s·A + a.
+  const GreedyEntry* entries() const { return entries_.data(); }
+  /// The reward of an entry.
+  double reward(const GreedyEntry& e) const { return rewards_[e.info & 0x3FU]; }
+  /// The greedy action of state s (what every predecessor entry of s holds).
+  std::uint32_t best(std::uint32_t s) const { return best_[s]; }
+
+  /// The table as plain pointers: what a training loop copies into values once per episode, so
+  /// that its stores into Q and into the greedy bytes do not make it reload them.
+  struct View {
+    GreedyEntry* entries;
+    const double* rewards;
+    std::uint8_t* best;
+    double* second;              ///< the runner-up's value, by state (−∞ if none)
+    std::uint8_t* second_index;  ///< the runner-up, by state
+    const std::uint8_t* exploit;
+    const std::uint32_t* pred_begin;
+    const std::uint32_t* preds;
+    std::uint32_t num_actions;
+
+    double reward(const GreedyEntry& e) const { return rewards[e.info & 0x3FU]; }
+    /// After row[a] of state s changed from `old` (and nothing else): the new argmax of the row,
+    /// written to the predecessor entries of s if it moved. Each state keeps its runner-up (the
+    /// lowest-index argmax over the mask without the best), so that a change needs a rescan of
+    /// the row only when the best falls below the runner-up or the runner-up falls: the tests
+    /// here rarely change their outcome (whether the best's value fell alone is a coin flip near
+    /// convergence). Ties go to the lower index, as in argmax_masked.
+    void update_pair(std::uint32_t s, std::uint32_t a, double old, const double* row) const {
+      const std::uint32_t b = best[s];
+      const double x = row[a];
+      const double v2 = second[s];
+      const std::uint32_t i2 = second_index[s];
+      if (a == b) {
+        // One branch: bitwise, not short-circuit.
+        if ((x >= old) | (x > v2) | ((x == v2) & (b < i2))) [[likely]] return;
+        rescan(s, row);
+        return;
+      }
+      if (((exploit[s] >> a) & 1U) == 0) return;  // never the best nor the runner-up
+      const double vb = row[b];
+      if ((x > vb) | ((x == vb) & (a < b))) {
+        // a overtakes the best, which becomes the runner-up.
+        second[s] = vb;
+        second_index[s] = static_cast<std::uint8_t>(b);
+        set_best(s, a);
+      } else if ((x > v2) | ((x == v2) & (a < i2))) {
+        second[s] = x;
+        second_index[s] = static_cast<std::uint8_t>(a);
+      } else if (a == i2) {
+        // The runner-up fell: the runner-up afresh.
+        const auto rest = static_cast<std::uint8_t>(exploit[s] & ~(1U << b));
+        second_index[s] = static_cast<std::uint8_t>(argmax_masked(row, num_actions, rest));
+        second[s] = row[second_index[s]];
+      }
+    }
+    void set_best(std::uint32_t s, std::uint32_t g) const {
+      best[s] = static_cast<std::uint8_t>(g);
+      for (std::uint32_t i = pred_begin[s]; i < pred_begin[s + 1]; ++i) entries[preds[i]].greedy = static_cast<std::uint8_t>(g);
+    }
+    /// Best and runner-up of row s afresh; the best's predecessor entries if it moved.
+    void rescan(std::uint32_t s, const double* row) const {
+      const std::uint8_t m = exploit[s];
+      const std::uint32_t g = argmax_masked(row, num_actions, m);
+      const auto rest = static_cast<std::uint8_t>(m & ~(1U << g));
+      if (rest != 0) {
+        second_index[s] = static_cast<std::uint8_t>(argmax_masked(row, num_actions, rest));
+        second[s] = row[second_index[s]];
+      } else {
+        second_index[s] = 0;
+        second[s] = -__builtin_inf();
+      }
+      if (g != best[s]) set_best(s, g);
+    }
+  };
+  View view() {
+    return {entries_.data(), rewards_.data(), best_.data(),      second_.data(), second_index_.data(),
+            exploit_.data(),  pred_begin_.data(), preds_.data(), num_actions_};
+  }
+
+  /// `View::update_pair` on row s of q.
+  void update_pair(std::uint32_t s, std::uint32_t a, double old, const QTable& q) {
+    view().update_pair(s, a, old, q.row(s));
+  }
+
+ private:
+  GreedyTable* make_ready(const TabularMdp& m, const ActionMasks& exploit, const QTable& q);
+  void build(const TabularMdp& m, const ActionMasks& exploit);
+  void resync(const QTable& q);
+
+  std::uint64_t table_id_ = 0;  ///< TableId of the table built for (0 = none)
+  bool synced_ = false;
+  std::uint32_t num_states_ = 0;
+  std::uint32_t num_actions_ = 0;
+  std::vector<GreedyEntry> entries_;
+  std::vector<double> rewards_;
+  std::vector<std::uint8_t> best_;
+  std::vector<double> second_;
+  std::vector<std::uint8_t> second_index_;
+  std::vector<std::uint8_t> exploit_;
+  std::vector<std::uint32_t> pred_begin_;  ///< S+1 offsets into preds_
+  std::vector<std::uint32_t> preds_;       ///< entries k whose next state is s, by s
+};
+
+}  // namespace smarttaxi
