@@ -118,11 +118,11 @@ class StoreWriter {
   StoreWriter(const StoreWriter&) = delete;
   StoreWriter& operator=(const StoreWriter&) = delete;
 
-  void begin(std::size_t run, RunRecord rec) { post(Op{Op::begin, run, std::move(rec), {}, 0, {}, {}}); }
+  void begin(std::size_t run, RunRecord rec) { post(Op{Op::begin_op, run, std::move(rec), {}, 0, {}, {}}); }
   void finish(std::size_t run, double seconds, std::string summary, StoreRows rows) {
-    post(Op{Op::finish, run, {}, "finished", seconds, std::move(summary), std::move(rows)});
+    post(Op{Op::finish_op, run, {}, "finished", seconds, std::move(summary), std::move(rows)});
   }
-  void set_status(std::size_t run, std::string status) { post(Op{Op::mark, run, {}, std::move(status), 0, {}, {}}); }
+  void set_status(std::size_t run, std::string status) { post(Op{Op::mark_op, run, {}, std::move(status), 0, {}, {}}); }
   /// A write failed: the batch should stop (close() throws the error).
   bool failed() const { return failed_.load(); }
   /// Writes what is posted, ends the thread; throws the first write's error, if one failed.
@@ -140,7 +140,7 @@ class StoreWriter {
 
  private:
   struct Op {
-    enum Kind { begin, finish, mark } kind;
+    enum Kind { begin_op, finish_op, mark_op } kind;
     std::size_t run;
     RunRecord rec;
     std::string status;
@@ -158,9 +158,9 @@ class StoreWriter {
   void apply(Op& op) {
     std::int64_t& id = ids_[op.run];
     switch (op.kind) {
-      case Op::begin: id = store_.begin_run(op.rec); break;
-      case Op::finish: store_.finish_run(id, op.status, op.seconds, op.summary, op.rows); break;
-      case Op::mark:
+      case Op::begin_op: id = store_.begin_run(op.rec); break;
+      case Op::finish_op: store_.finish_run(id, op.status, op.seconds, op.summary, op.rows); break;
+      case Op::mark_op:
         if (id != 0) store_.set_status(id, op.status);
         break;
     }
@@ -192,7 +192,7 @@ class StoreWriter {
       for (Op& op : batch) {
         if (failed_.load()) {
           // After a failure only the statuses are still written (a run marked failed).
-          if (op.kind != Op::mark) continue;
+          if (op.kind != Op::mark_op) continue;
           try {
             apply(op);
           } catch (...) {
@@ -206,7 +206,7 @@ class StoreWriter {
           failed_ = true;
           // A run whose rows could not be written (a full disk) is marked failed if the store
           // can still take that, as the worker itself did when it wrote them.
-          if (op.kind == Op::finish) {
+          if (op.kind == Op::finish_op) {
             try {
               store_.set_status(ids_[op.run], "failed");
             } catch (...) {
