@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <utility>
 #include <vector>
 
 #include "smarttaxi/agents.hpp"
@@ -112,7 +113,7 @@ void expect_direct_equals_general(const Case& c, bool direct_applies) {
     o.first_episode += o.episodes;
   }
   expect_same_records(r1, r2);
-  EXPECT_TRUE(a1.q() == a2.q());
+  EXPECT_TRUE(std::as_const(a1).q() == std::as_const(a2).q());
   EXPECT_EQ(e1.rng().get_state(), e2.rng().get_state());
   EXPECT_EQ(e1.state(), e2.state());
   EXPECT_EQ(e1.elapsed_steps(), e2.elapsed_steps());
@@ -121,7 +122,10 @@ void expect_direct_equals_general(const Case& c, bool direct_applies) {
   EXPECT_EQ(a1.rng().get_state(), a2.rng().get_state());
   if (direct_applies) {
     const ActionMasks exploit = resolve_masks(masks, e1.num_states(), e1.num_actions());
-    expect_greedy_fresh(*a1.greedy_table(e1.mdp()), e1.mdp(), a1.q(), exploit);
+    // The const q(): the non-const one marks the table stale, and the order in which a call's
+    // arguments are evaluated is unspecified (clang went left to right and saw it stale).
+    GreedyTable* t = a1.greedy_table(e1.mdp());
+    expect_greedy_fresh(*t, e1.mdp(), std::as_const(a1).q(), exploit);
   }
 }
 
@@ -208,15 +212,16 @@ TEST(DirectPath, ChangedQIsResyncedBeforeTheNextDirectEpisode) {
   o.agent_seed.reset();
   train(e1, a1, o);
   train(g2, a2, o);
-  EXPECT_TRUE(a1.q() == a2.q());
+  EXPECT_TRUE(std::as_const(a1).q() == std::as_const(a2).q());
   ByteWriter w;
   a2.save_state(w);
   ByteReader r(w.bytes(), "test");
   a1.load_state(r);
   train(e1, a1, o);
   train(g2, a2, o);
-  EXPECT_TRUE(a1.q() == a2.q());
-  expect_greedy_fresh(*a1.greedy_table(e1.mdp()), e1.mdp(), a1.q(), a1.policy().exploit);
+  EXPECT_TRUE(std::as_const(a1).q() == std::as_const(a2).q());
+  GreedyTable* t1 = a1.greedy_table(e1.mdp());  // then the const q(), which keeps it in step
+  expect_greedy_fresh(*t1, e1.mdp(), std::as_const(a1).q(), a1.policy().exploit);
 }
 
 TEST(DirectPath, UpdatePairKeepsTheFreshArgmaxUnderTiesAndSignedZeros) {
@@ -313,7 +318,7 @@ TEST(DirectPath, MeteredTrainingGivesTheMetersOfTheGeneralPath) {
   Touching<SarsaAgent> ta2(a2, t2);
   train(me1, ta1, c.options, [&](const EpisodeRecord&) { m1.end_episode(); });
   train(g2, ta2, c.options, [&](const EpisodeRecord&) { m2.end_episode(); });
-  EXPECT_TRUE(a1.q() == a2.q());
+  EXPECT_TRUE(std::as_const(a1).q() == std::as_const(a2).q());
   EXPECT_EQ(m1.cumulative().steps, m2.cumulative().steps);
   EXPECT_EQ(m1.cumulative().trips, m2.cumulative().trips);
   EXPECT_EQ(m1.cumulative().fare, m2.cumulative().fare);
