@@ -18,21 +18,30 @@ double rollout_return(const TabularMdp& mdp, const Policy& policy, std::uint32_t
   return r.ret;
 }
 
-void LoopAwareRollout::add_loop(PolicyRollout& r, std::size_t from, int max_steps) {
-  const std::size_t cycle = rewards_.size() - from;
+void LoopAwareRollout::add_loop(const TabularMdp& mdp, const Policy& policy, PolicyRollout& r,
+                                std::uint32_t cycle_start, int max_steps) const {
+  // The cycle's rewards, in order from its first state (the steps since that state's first visit).
+  const auto cycle = static_cast<std::size_t>(r.steps) - first_step_[cycle_start];
+  const auto outcome = [&](std::uint32_t x) -> const Outcome& { return mdp.outcomes[mdp.begin[x * mdp.num_actions + policy[x]]]; };
   const auto left = static_cast<std::size_t>(max_steps - r.steps);
   // Whole numbers well inside 2^53 (|return| <= 10^6 steps x 10^9): every partial sum exact.
   double sum = 0;
   bool whole = r.ret == std::floor(r.ret) && std::fabs(r.ret) < 1e15;
-  for (std::size_t k = from; k < rewards_.size(); ++k) {
-    sum += rewards_[k];
-    whole = whole && rewards_[k] == std::floor(rewards_[k]) && std::fabs(rewards_[k]) < 1e9;
+  std::uint32_t s = cycle_start;
+  for (std::size_t k = 0; k < cycle; ++k) {
+    const Outcome& o = outcome(s);
+    sum += o.reward;
+    whole = whole && o.reward == std::floor(o.reward) && std::fabs(o.reward) < 1e9;
+    s = o.next;
   }
-  if (whole && max_steps <= 1000000) {
-    r.ret += static_cast<double>(left / cycle) * sum;
-    for (std::size_t k = 0; k < left % cycle; ++k) r.ret += rewards_[from + k];
-  } else {
-    for (std::size_t k = 0; k < left; ++k) r.ret += rewards_[from + k % cycle];
+  const bool at_once = whole && max_steps <= 1000000;
+  if (at_once) r.ret += static_cast<double>(left / cycle) * sum;
+  const std::size_t one_by_one = at_once ? left % cycle : left;
+  s = cycle_start;
+  for (std::size_t k = 0; k < one_by_one; ++k) {
+    const Outcome& o = outcome(s);
+    r.ret += o.reward;
+    s = o.next;
   }
   r.steps = max_steps;
 }
@@ -66,8 +75,9 @@ GreedyEvaluation evaluate_deterministic(const TabularMdp& mdp, const Policy& pol
 
 bool is_exactly_optimal(const TabularMdp& mdp, const Policy& policy, std::span<const double> v_star,
                         const std::vector<std::uint32_t>& starts, int max_steps) {
+  LoopAwareRollout rollout;  // a looping start fails at its first repeat, not after max_steps
   for (std::uint32_t s0 : starts) {
-    const PolicyRollout r = follow_policy(mdp, policy, s0, max_steps, [](std::uint32_t) {});
+    const PolicyRollout r = rollout.run(mdp, policy, s0, max_steps, [](std::uint32_t) {});
     if (!r.terminated || r.ret != v_star[s0]) return false;
   }
   return true;

@@ -72,7 +72,7 @@ void GreedyOptimalityTracker::roll_out(std::uint32_t i) {
   std::vector<std::uint32_t>& path = paths_[i];
   for (std::uint32_t s : path) passes_[static_cast<std::size_t>(s) * words_ + word] &= ~bit;
   path.clear();
-  // The rollout of is_exactly_optimal (follow_policy), recording each state it acts in once
+  // The rollout of is_exactly_optimal (the same LoopAwareRollout), recording each state it acts in once
   // (a state met again means the greedy path loops until the time limit: the start is short).
   const std::uint32_t s0 = starts_[i];
   const PolicyRollout r = rollout_.run(*mdp_, pi_, s0, max_steps_, [&](std::uint32_t s) { path.push_back(s); });

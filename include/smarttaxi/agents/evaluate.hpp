@@ -14,6 +14,7 @@
 #include <cmath>
 #include <cstdint>
 #include <span>
+#include <type_traits>
 #include <vector>
 
 #include "smarttaxi/agents/qtable.hpp"
@@ -31,7 +32,8 @@ struct PolicyRollout {
 };
 
 /// Follows `policy` from `start` on a deterministic table (each pair's first outcome) for at
-/// most `max_steps` steps or until termination, calling `visit(s)` for each state it acts in.
+/// most `max_steps` steps or until termination, calling `visit(s)` for each state it acts in;
+/// a `visit` that returns bool stops the walk before acting in s when it returns false.
 /// The one rollout of the exact evaluation, the optimality check and its incremental tracker.
 template <class Visit>
 PolicyRollout follow_policy(const TabularMdp& mdp, const Policy& policy, std::uint32_t start, int max_steps,
@@ -39,7 +41,11 @@ PolicyRollout follow_policy(const TabularMdp& mdp, const Policy& policy, std::ui
   PolicyRollout r;
   std::uint32_t s = start;
   while (r.steps < max_steps) {
-    visit(s);
+    if constexpr (std::is_same_v<std::invoke_result_t<Visit&, std::uint32_t>, bool>) {
+      if (!visit(s)) break;
+    } else {
+      visit(s);
+    }
     const Outcome& o = mdp.outcomes[mdp.begin[s * mdp.num_actions + policy[s]]];
     r.ret += o.reward;
     ++r.steps;
@@ -58,7 +64,7 @@ PolicyRollout follow_policy(const TabularMdp& mdp, const Policy& policy, std::ui
 /// Taxi's), every partial sum is an exact integer, so the cycle's sum times its repeats is the
 /// same number as adding the steps one by one; otherwise the remaining steps are added one by
 /// one, in order. `visit(s)` is called once for each distinct state it acts in, in order.
-/// Holds its scratch (per-state marks and the rewards so far): one per thread, reused.
+/// Holds its scratch (per-state marks): one per thread, reused.
 class LoopAwareRollout {
  public:
   template <class Visit>
@@ -72,36 +78,28 @@ class LoopAwareRollout {
       std::fill(seen_.begin(), seen_.end(), 0);
       stamp_ = 1;
     }
-    rewards_.clear();
-    PolicyRollout r;
-    std::uint32_t s = start;
-    while (r.steps < max_steps) {
+    int steps = 0;
+    std::int64_t loop_at = -1;  // the state met again, where the cycle starts
+    PolicyRollout r = follow_policy(mdp, policy, start, max_steps, [&](std::uint32_t s) {
       if (seen_[s] == stamp_) {
-        add_loop(r, first_step_[s], max_steps);
-        break;
+        loop_at = s;
+        return false;
       }
       seen_[s] = stamp_;
-      first_step_[s] = static_cast<std::uint32_t>(rewards_.size());
+      first_step_[s] = static_cast<std::uint32_t>(steps++);
       visit(s);
-      const Outcome& o = mdp.outcomes[mdp.begin[s * mdp.num_actions + policy[s]]];
-      rewards_.push_back(o.reward);
-      r.ret += o.reward;
-      ++r.steps;
-      if (o.terminated) {
-        r.terminated = true;
-        break;
-      }
-      s = o.next;
-    }
+      return true;
+    });
+    if (loop_at >= 0) add_loop(mdp, policy, r, static_cast<std::uint32_t>(loop_at), max_steps);
     return r;
   }
 
  private:
-  // The steps left after the loop from rewards_[from] closed: the cycle repeated.
-  void add_loop(PolicyRollout& r, std::size_t from, int max_steps);
+  // The steps left after the walk came back to `cycle_start`: the cycle repeated.
+  void add_loop(const TabularMdp& mdp, const Policy& policy, PolicyRollout& r, std::uint32_t cycle_start,
+                int max_steps) const;
   std::vector<std::uint32_t> seen_;        // per state: the rollout (stamp_) that last acted in it
   std::vector<std::uint32_t> first_step_;  // per state: the step at which that rollout did
-  std::vector<double> rewards_;            // the current rollout's rewards, step by step
   std::uint32_t stamp_ = 0;
 };
 
