@@ -246,11 +246,9 @@ RunResult session_on_table(World& w, const std::string& algo, std::uint64_t seed
   c.passengers = w.spec.passengers;
   TrainingSession session(c);
   session.track_first_optimal(every);
-  while (session.first_optimal_episode() < 0 && session.stats().steps() < budget) {
-    session.run_while(1'000'000'000, [&](const EpisodeMetrics&) {
-      return session.first_optimal_episode() < 0 && session.stats().steps() < budget;
-    });
-  }
+  session.run_while(1'000'000'000, [&](const EpisodeMetrics&) {
+    return session.first_optimal_episode() < 0 && session.stats().steps() < budget;
+  });
   out.steps = session.stats().steps();
   if (session.first_optimal_episode() >= 0) out.steps_to_optimal = session.steps_to_optimal();
   out.seconds = seconds_since(t0);
