@@ -123,6 +123,36 @@ class FareMeter {
     }
     observe_trip(s, a, next, terminated, w, step);  // a pickup, a drop-off or a wrong-letter drop-off
   }
+  /// `observe` of a step of the runner's direct path (runner.hpp) on an env without weather
+  /// (sunny throughout) where a step changes nothing but what its table says (no fickle
+  /// passenger), so a move that changed the state moved the taxi to another cell: the same counts
+  /// as `observe(s, a, next, terminated, Weather::sunny, step)`, with one lookup a move.
+  void observe_direct(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, int step) {
+    SMARTTAXI_CHECK(in_episode_);
+    if (last_weather_ != Weather::sunny) [[unlikely]] {
+      fold_span();
+      last_weather_ = Weather::sunny;
+    }
+    last_fare_ = 0;
+    ++span_steps_;
+    if (a < 4) [[likely]] {
+      // A move never picks up, drops off or ends the episode: aboard before is aboard after.
+      last_cost_ = tariff_.cost_per_move;
+      span_cost_ += tariff_.cost_per_move;
+      if (model_->on_board(s)) {
+        SMARTTAXI_CHECK(open_);
+        ++trip_.steps_on_board;
+        if (next != s) {
+          ++trip_.cells_driven;
+        } else {
+          ++trip_.idle_steps;
+        }
+      }
+      return;
+    }
+    last_cost_ = 0;
+    if (model_->on_board(s) || model_->on_board(next)) observe_trip(s, a, next, terminated, Weather::sunny, step);
+  }
   /// Ends the current episode: an open trip becomes unpaid; the episode row is stored.
   void end_episode();
 

@@ -86,7 +86,7 @@ class Metered {
   void observe_direct(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, int elapsed)
     requires std::same_as<Env, TaxiEnv>
   {
-    meter_.observe(s, a, next, terminated, Weather::sunny, elapsed);
+    meter_.observe_direct(s, a, next, terminated, elapsed);
   }
   std::uint32_t num_states() const { return env_.num_states(); }
   std::uint32_t num_actions() const { return env_.num_actions(); }

@@ -139,6 +139,7 @@ struct TrainingSession::Impl {
   std::int64_t first_optimal = -1;
   std::int64_t steps_to_optimal = -1;
   std::unique_ptr<GreedyOptimalityTracker> tracker;
+  ShuffledStarts shuffled;  // the shuffled start order across run_while calls
   // The exact learning curve (track_exact_curve): at each check until the first optimum, then
   // every `exact_every` episodes (on stochastic envs always every `exact_every`; 0 = never).
   bool exact_curve = false;
@@ -235,6 +236,7 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
   o.first_episode = episodes_done();
   o.start_order = config_.train.start_order;
   o.start_seed = config_.train.env_seed;
+  o.shuffled_cache = &im.shuffled;
   if (!im.seeded) {
     o.env_seed = Seed(config_.train.env_seed);
     o.agent_seed = config_.train.agent_seed;

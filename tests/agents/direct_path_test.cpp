@@ -323,13 +323,18 @@ TEST(DirectPath, MeteredTrainingGivesTheMetersOfTheGeneralPath) {
   EXPECT_EQ(m1.cumulative().trips, m2.cumulative().trips);
   EXPECT_EQ(m1.cumulative().fare, m2.cumulative().fare);
   EXPECT_EQ(m1.cumulative().cost, m2.cumulative().cost);
+  EXPECT_EQ(m1.cumulative().unpaid_trips, m2.cumulative().unpaid_trips);
   EXPECT_GT(m1.cumulative().trips, 0);
+  EXPECT_GT(m1.cumulative().unpaid_trips, 0);  // some episodes ended with the passenger aboard
+  ASSERT_EQ(m1.episodes().size(), m2.episodes().size());
+  for (std::size_t i = 0; i < m1.episodes().size(); ++i) EXPECT_EQ(m1.episodes()[i].totals, m2.episodes()[i].totals);
   ASSERT_EQ(m1.ledger().size(), m2.ledger().size());
   for (std::size_t i = 0; i < m1.ledger().size(); ++i) {
-    EXPECT_EQ(m1.ledger()[i].fare.total(), m2.ledger()[i].fare.total());
-    EXPECT_EQ(m1.ledger()[i].cells_driven, m2.ledger()[i].cells_driven);
-    EXPECT_EQ(m1.ledger()[i].idle_steps, m2.ledger()[i].idle_steps);
-    EXPECT_EQ(m1.ledger()[i].dropoff_step, m2.ledger()[i].dropoff_step);
+    // The whole row (the direct path counts the trip's steps on its own).
+    std::string r1, r2;
+    append_ledger_csv_row(r1, m1.ledger()[i]);
+    append_ledger_csv_row(r2, m2.ledger()[i]);
+    EXPECT_EQ(r1, r2);
   }
 }
 

@@ -41,6 +41,17 @@ concept LearningAgent = requires(A& ag, std::uint32_t s, double r, bool b, std::
 std::uint32_t shuffled_start(const std::vector<std::uint32_t>& starts, std::uint64_t seed, std::int64_t episode,
                              std::vector<std::uint32_t>& cycle, std::int64_t& cached_cycle);
 
+/// The shuffled order kept from one `train` call to the next (TrainOptions::shuffled_cache):
+/// the env's start states and the shuffle of one cycle, so a caller that trains in many short
+/// calls (a session, 100 episodes at a time) shuffles each cycle of the starts once, not once
+/// a call. Filled by `train` on first use; one per env and start seed.
+struct ShuffledStarts {
+  std::vector<std::uint32_t> starts;  ///< the env's start states, in increasing order
+  std::vector<std::uint32_t> cycle;   ///< the shuffle of cycle `cached` (shuffled_start's cache)
+  std::int64_t cached = -1;
+  std::uint64_t seed = 0;             ///< the start seed `cycle` was drawn with
+};
+
 /// How `train` runs.
 struct TrainOptions {
   std::int64_t episodes = 1000;  ///< episodes to run
@@ -53,6 +64,9 @@ struct TrainOptions {
   std::int64_t first_episode = 0;  ///< schedule index of the first episode (resumed runs)
   StartOrder start_order = StartOrder::env;  ///< where episodes start
   std::uint64_t start_seed = 0;  ///< seed of the shuffled order (StartOrder::shuffled)
+  /// Where the shuffled order is kept across calls (not owned; nullptr: this call's own). The
+  /// order is the same either way: it follows from (start_seed, episode).
+  ShuffledStarts* shuffled_cache = nullptr;
 };
 
 /// What happened in one episode.
@@ -135,7 +149,12 @@ class TrainLane {
       if constexpr (!StartSettable<Env>) {
         throw Error("start order 'shuffled' needs an environment that can set its start state");
       }
-      starts_ = env_.mdp().start_states();
+      ShuffledStarts& order = shuffled_order();
+      if (order.starts.empty()) order.starts = env_.mdp().start_states();
+      if (order.seed != o_.start_seed) {
+        order.seed = o_.start_seed;
+        order.cached = -1;
+      }
     }
   }
 
@@ -150,7 +169,10 @@ class TrainLane {
     agent_.begin_episode(ep);
     s_ = (i == 0 && o_.env_seed) ? env_.reset(*o_.env_seed).obs : env_.reset().obs;
     if constexpr (StartSettable<Env>) {
-      if (shuffled_) s_ = env_.set_start(shuffled_start(starts_, o_.start_seed, ep, cycle_, cached_cycle_)).obs;
+      if (shuffled_) {
+        ShuffledStarts& order = shuffled_order();
+        s_ = env_.set_start(shuffled_start(order.starts, o_.start_seed, ep, order.cycle, order.cached)).obs;
+      }
     }
     a_ = agent_.begin(s_);
     rec_ = EpisodeRecord{};
@@ -302,9 +324,8 @@ class TrainLane {
   std::uint32_t num_actions_;
   int cap_ = 0x7fffffff;
   bool shuffled_ = false;
-  std::vector<std::uint32_t> starts_;
-  std::vector<std::uint32_t> cycle_;
-  std::int64_t cached_cycle_ = -1;
+  ShuffledStarts own_order_;  ///< the shuffled order without a cache of the caller's
+  ShuffledStarts& shuffled_order() { return o_.shuffled_cache != nullptr ? *o_.shuffled_cache : own_order_; }
   TrainSummary sum_;
   using Stepper = typename DirectStepperOf<Agent>::type;
   std::optional<Stepper> stepper_;  ///< `step`'s stepper of the episode under way (direct path)
