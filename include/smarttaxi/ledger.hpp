@@ -19,6 +19,7 @@
 /// * Operating cost: `cost_per_move` for every move action (0..3), with or without a passenger.
 #pragma once
 
+#include <array>
 #include <charconv>
 #include <cstdint>
 #include <cstring>
@@ -214,6 +215,11 @@ class FareMeter {
   void observe_trip(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, Weather w, int step);
 
   const TaxiModel* model_;
+  // Per state of the model's table: the letter of the passenger's stand ('?' aboard) and of the
+  // destination, what a trip row names (one load at a pickup or a drop-off, not two divisions
+  // and the map's text).
+  std::vector<char> stand_letter_;
+  std::vector<char> dest_letter_;
   Tariff tariff_;
   History history_;
   long long episode_index_ = -1;
@@ -250,29 +256,46 @@ inline constexpr char kTwoDigits[] =
     "00010203040506070809101112131415161718192021222324252627282930313233343536373839"
     "40414243444546474849505152535455565758596061626364656667686970717273747576777879"
     "8081828384858687888990919293949596979899";
+
+/// 0..999 in decimal: entry v is its digits, left-aligned, and in the last byte their count.
+struct DecimalDigits3 {
+  std::array<std::array<char, 4>, 1000> unpadded{};  ///< "7", "42", "512" (then the count)
+  std::array<std::array<char, 4>, 1000> padded{};    ///< "007", "042", "512" (count 3)
+};
+inline constexpr DecimalDigits3 kDigits3 = [] {
+  DecimalDigits3 t;
+  for (int v = 0; v < 1000; ++v) {
+    const char d[3] = {static_cast<char>('0' + v / 100), static_cast<char>('0' + v / 10 % 10),
+                       static_cast<char>('0' + v % 10)};
+    const int n = v >= 100 ? 3 : v >= 10 ? 2 : 1;
+    for (int i = 0; i < n; ++i) t.unpadded[static_cast<std::size_t>(v)][static_cast<std::size_t>(i)] = d[3 - n + i];
+    t.unpadded[static_cast<std::size_t>(v)][3] = static_cast<char>(n);
+    for (int i = 0; i < 3; ++i) t.padded[static_cast<std::size_t>(v)][static_cast<std::size_t>(i)] = d[i];
+    t.padded[static_cast<std::size_t>(v)][3] = 3;
+  }
+  return t;
+}();
 }  // namespace detail
 
 /// Writes `v` in decimal as std::to_chars does at `p` (room for 20 characters); returns the
-/// end. Fast for the small numbers of the logs' rows (steps, cells, cents).
+/// end. Fast for the small numbers of the logs' rows (steps, cells, cents, episodes): a number
+/// below 1000 is one table load and one 4-byte store (the byte after the digits is scratch, which
+/// the caller's next write covers), with no branch on its digit count to mispredict; up to
+/// 999,999,999 one more load and store per three digits.
 inline char* write_uint(char* p, std::uint64_t v) {
-  if (v < 100) {
-    if (v < 10) {
-      *p = static_cast<char>('0' + v);
-      return p + 1;
-    }
-    std::memcpy(p, detail::kTwoDigits + 2 * v, 2);
-    return p + 2;
+  const auto put = [](char* q, const std::array<char, 4>& e) {
+    std::memcpy(q, e.data(), 4);
+    return q + e[3];
+  };
+  if (v < 1000) [[likely]] return put(p, detail::kDigits3.unpadded[v]);
+  if (v < 1000000) {
+    p = put(p, detail::kDigits3.unpadded[v / 1000]);
+    return put(p, detail::kDigits3.padded[v % 1000]);
   }
-  if (v < 10000) {
-    const std::uint64_t hi = v / 100, lo = v % 100;
-    if (hi < 10) {
-      *p++ = static_cast<char>('0' + hi);
-    } else {
-      std::memcpy(p, detail::kTwoDigits + 2 * hi, 2);
-      p += 2;
-    }
-    std::memcpy(p, detail::kTwoDigits + 2 * lo, 2);
-    return p + 2;
+  if (v < 1000000000) {
+    p = put(p, detail::kDigits3.unpadded[v / 1000000]);
+    p = put(p, detail::kDigits3.padded[v / 1000 % 1000]);
+    return put(p, detail::kDigits3.padded[v % 1000]);
   }
   return std::to_chars(p, p + 20, v).ptr;
 }

@@ -21,6 +21,16 @@ IncomeTotals& IncomeTotals::operator+=(const IncomeTotals& o) {
 FareMeter::FareMeter(const TaxiModel& model, const Tariff& tariff, History history)
     : model_(&model), tariff_(tariff), history_(history) {
   tariff_.validate();
+  SMARTTAXI_CHECK(model.has_table());  // on_board() needs it
+  const TaxiMap& map = model.map();
+  const auto L = static_cast<std::uint32_t>(map.num_locs());
+  stand_letter_.resize(model.num_states());
+  dest_letter_.resize(model.num_states());
+  for (std::uint32_t s = 0; s < model.num_states(); ++s) {
+    const std::uint32_t pass = s / L % (L + 1);  // decode(s).pass, without the row and column
+    stand_letter_[s] = pass < L ? map.loc_letter(static_cast<int>(pass)) : '?';
+    dest_letter_[s] = map.loc_letter(model.dest(s));
+  }
 }
 
 void FareMeter::begin_episode() {
@@ -53,7 +63,6 @@ void FareMeter::observe_trip(std::uint32_t s, std::uint32_t a, std::uint32_t nex
   IncomeTotals& wt = by_weather_[static_cast<std::size_t>(weather_index(w))];
   const bool was_aboard = m.on_board(s);
   const bool is_aboard = m.on_board(next);
-  const TaxiMap& map = m.map();
   if (!was_aboard) {
     if (is_aboard) {
       // A pickup: a new trip, or the resumption of one paused by a wrong-letter drop-off.
@@ -62,10 +71,8 @@ void FareMeter::observe_trip(std::uint32_t s, std::uint32_t a, std::uint32_t nex
         trip_ = TripRecord{};
         trip_.episode = episode_index_;
         trip_.pickup_step = step;
-        // decode(s).pass, without the divisions for the row and column.
-        const auto L = static_cast<std::uint32_t>(map.num_locs());
-        trip_.origin = map.loc_letter(static_cast<int>(s / L % (L + 1)));
-        trip_.original_destination = map.loc_letter(m.dest(s));
+        trip_.origin = stand_letter_[s];
+        trip_.original_destination = dest_letter_[s];
         trip_.pickup_weather = w;
       }
     }
@@ -76,7 +83,7 @@ void FareMeter::observe_trip(std::uint32_t s, std::uint32_t a, std::uint32_t nex
   ++trip_.steps_on_board;
   if (terminated) {
     trip_.dropoff_step = step;
-    trip_.destination = map.loc_letter(m.dest(next));
+    trip_.destination = dest_letter_[next];
     trip_.dropoff_weather = w;
     trip_.fare = price_trip(tariff_, trip_.cells_driven, trip_.idle_steps, w);
     last_fare_ = trip_.fare.total();

@@ -158,6 +158,17 @@ TEST(Money, FastWritersMatchToCharsAndFormatDollars) {
   for (long long v : {99999LL, 100000LL, 123456789LL, 9223372036854775807LL, -9223372036854775807LL - 1}) {
     values.push_back(v);
   }
+  // Each side of every power of ten (where the writer changes its number of 3-digit groups), and
+  // numbers whose inner groups have leading zeros (1,000,001 -> "1000001", not "11").
+  for (long long p = 10; p <= 1000000000000000000LL; p *= 10) {
+    for (long long v : {p - 1, p, p + 1, p + 10, p + 100}) {
+      values.push_back(v);
+      values.push_back(-v);
+    }
+  }
+  for (long long v : {1000001LL, 1001000LL, 1010101LL, 20000300LL, 100000007LL, 999000999LL, 1000000001LL}) {
+    values.push_back(v);
+  }
   for (long long v : values) {
     char a[32], b[32];
     const std::string_view fast(a, static_cast<std::size_t>(write_int(a, v) - a));
