@@ -81,9 +81,24 @@ struct FareBreakdown {
   Cents total() const { return metered() + surcharge + tip; }
 };
 
+namespace detail {
+/// price_trip's error for negative counts.
+[[noreturn]] void throw_bad_trip(long long cells, long long idle_steps);
+}  // namespace detail
+
 /// Prices a completed trip: `cells` driven aboard, `idle_steps` aboard without moving, dropped off
-/// in weather `w`. Throws smarttaxi::Error for negative counts.
-FareBreakdown price_trip(const Tariff& t, long long cells, long long idle_steps, Weather w);
+/// in weather `w`. Throws smarttaxi::Error for negative counts. Inline: the meter prices a trip
+/// straight into its row.
+inline FareBreakdown price_trip(const Tariff& t, long long cells, long long idle_steps, Weather w) {
+  if (cells < 0 || idle_steps < 0) [[unlikely]] detail::throw_bad_trip(cells, idle_steps);
+  FareBreakdown f;
+  f.flag_drop = t.flag_drop;
+  f.distance = t.per_cell * cells;
+  f.time = t.per_idle_step * idle_steps;
+  f.surcharge = t.weather_surcharge[static_cast<std::size_t>(weather_index(w))];
+  f.tip = t.tip_on(f.metered());
+  return f;
+}
 
 /// How the env's reward is defined.
 enum class RewardMode : std::uint8_t {

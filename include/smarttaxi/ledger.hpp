@@ -23,6 +23,7 @@
 #include <charconv>
 #include <cstdint>
 #include <cstring>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -114,15 +115,72 @@ class FareMeter {
     if (was_aboard && is_aboard && !terminated) [[likely]] {
       // A step of a trip under way (as observe_trip counts it): a cell driven or an idle minute.
       SMARTTAXI_CHECK(open_);
-      ++trip_.steps_on_board;
+      ++trip().steps_on_board;
       if (a < 4 && model_->cell(next) != model_->cell(s)) {
-        ++trip_.cells_driven;
+        ++trip().cells_driven;
       } else {
-        ++trip_.idle_steps;
+        ++trip().idle_steps;
       }
       return;
     }
     observe_trip(s, a, next, terminated, w, step);  // a pickup, a drop-off or a wrong-letter drop-off
+  }
+  /// The moves of a run of direct steps, counted where a loop keeps them in registers (the
+  /// meter's own fields would be loaded and stored every step): begin_direct, observe_direct
+  /// with it on each step, end_direct at the end.
+  struct DirectCounts {
+    std::uint32_t moves = 0;   ///< move actions (0..3) not yet added to the meter
+    std::uint32_t driven = 0;  ///< of those, with the passenger aboard, to another cell
+    std::uint32_t idle = 0;    ///< of those, with the passenger aboard, into a wall
+    bool aboard = false;       ///< the passenger is aboard now
+  };
+  /// Counts for direct steps from state s.
+  DirectCounts begin_direct(std::uint32_t s) const {
+    DirectCounts c;
+    c.aboard = model_->on_board(s);
+    return c;
+  }
+  /// `observe_direct(s, a, next, terminated, step)` below, a move counted in `c` only: the same
+  /// totals once end_direct(c) has added them. A pickup or a drop-off (a >= 4) adds the moves
+  /// before it and is observed at once.
+  void observe_direct(DirectCounts& c, std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated,
+                      int step) {
+    if (a < 4) [[likely]] {
+      // A move never picks up, drops off or ends the episode: aboard before is aboard after.
+      ++c.moves;
+      if (c.aboard) {
+        if (next != s) {
+          ++c.driven;
+        } else {
+          ++c.idle;
+        }
+      }
+      return;
+    }
+    end_direct(c);
+    observe_direct(s, a, next, terminated, step);
+    c.aboard = model_->on_board(next);
+  }
+  /// Adds the moves counted in `c` (and empties it), as observe_direct would have one by one.
+  void end_direct(DirectCounts& c) {
+    if (c.moves == 0) return;
+    SMARTTAXI_CHECK(in_episode_);
+    if (last_weather_ != Weather::sunny) [[unlikely]] {
+      fold_span();
+      last_weather_ = Weather::sunny;
+    }
+    span_steps_ += c.moves;
+    span_cost_ += static_cast<Cents>(c.moves) * tariff_.cost_per_move;
+    last_fare_ = 0;
+    last_cost_ = tariff_.cost_per_move;  // the last step observed was a move
+    if (c.driven + c.idle > 0) {
+      SMARTTAXI_CHECK(open_);
+      TripRecord& t = trip();
+      t.steps_on_board += static_cast<int>(c.driven + c.idle);
+      t.cells_driven += static_cast<int>(c.driven);
+      t.idle_steps += static_cast<int>(c.idle);
+    }
+    c.moves = c.driven = c.idle = 0;
   }
   /// `observe` of a step of the runner's direct path (runner.hpp) on an env without weather
   /// (sunny throughout) where a step changes nothing but what its table says (no fickle
@@ -142,11 +200,11 @@ class FareMeter {
       span_cost_ += tariff_.cost_per_move;
       if (model_->on_board(s)) {
         SMARTTAXI_CHECK(open_);
-        ++trip_.steps_on_board;
+        ++trip().steps_on_board;
         if (next != s) {
-          ++trip_.cells_driven;
+          ++trip().cells_driven;
         } else {
-          ++trip_.idle_steps;
+          ++trip().idle_steps;
         }
       }
       return;
@@ -174,7 +232,9 @@ class FareMeter {
     return b;
   }
   /// Trips completed in the current (or last) episode, in order.
-  const std::vector<TripRecord>& episode_trips() const { return episode_trips_; }
+  std::span<const TripRecord> episode_trips() const {
+    return {episode_trips_.data(), episode_trips_.size() - (open_ ? 1 : 0)};
+  }
   /// Episodes closed so far.
   long long episodes_closed() const { return episode_index_ + (in_episode_ ? 0 : 1); }
   /// Completed trips, in order (History::keep; empty otherwise).
@@ -225,7 +285,8 @@ class FareMeter {
   long long episode_index_ = -1;
   bool in_episode_ = false;
   bool open_ = false;
-  TripRecord trip_;
+  /// The open trip (open_): the last row of episode_trips_, completed there at its drop-off.
+  TripRecord& trip() { return episode_trips_.back(); }
   Weather last_weather_ = Weather::sunny;
   Cents last_fare_ = 0;
   Cents last_cost_ = 0;
@@ -234,7 +295,7 @@ class FareMeter {
   IncomeTotals episode_;
   IncomeTotals cumulative_;
   PerWeather<IncomeTotals> by_weather_{};
-  std::vector<TripRecord> episode_trips_;
+  std::vector<TripRecord> episode_trips_;  ///< the episode's trips, and last the open one
   std::vector<TripRecord> ledger_;
   std::vector<EpisodeIncome> episodes_;
 };
@@ -246,6 +307,12 @@ std::string_view ledger_csv_header();
 /// Appends one ledger_csv row (with its line break) to `out`: the same text, fast (no
 /// allocation once `out` has room), for logs written as trips end.
 void append_ledger_csv_row(std::string& out, const TripRecord& r);
+/// Room `write_ledger_csv_row` needs at its pointer: a row's 19 fields of at most 24 characters
+/// each, and the scratch bytes the number writers may store past a row's end.
+inline constexpr std::size_t kLedgerCsvRowRoom = 512;
+/// Writes append_ledger_csv_row's row at `p` (room for kLedgerCsvRowRoom bytes); returns its end.
+/// For a buffer the rows go straight into.
+char* write_ledger_csv_row(char* p, const TripRecord& r);
 /// Writes `c` as format_dollars writes it ("-1.05", "12.30") at `p` (room for 24 characters);
 /// returns the end.
 char* write_dollars(char* p, Cents c);

@@ -82,11 +82,24 @@ class Metered {
   {
     env_.took_direct_steps(s, a, n);
   }
-  /// A step from s by a to `next` taken directly, `elapsed` steps into the episode.
-  void observe_direct(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, int elapsed)
+  /// The meter's counts for the direct steps of an episode from state s, which the runner keeps
+  /// in its loop's locals: each direct step from s by a to `next`, `elapsed` steps into the
+  /// episode, is shown with observe_direct(counts, ...), and end_direct(counts) adds what is left.
+  FareMeter::DirectCounts begin_direct(std::uint32_t s) const
     requires std::same_as<Env, TaxiEnv>
   {
-    meter_.observe_direct(s, a, next, terminated, elapsed);
+    return meter_.begin_direct(s);
+  }
+  void observe_direct(FareMeter::DirectCounts& c, std::uint32_t s, std::uint32_t a, std::uint32_t next,
+                      bool terminated, int elapsed)
+    requires std::same_as<Env, TaxiEnv>
+  {
+    meter_.observe_direct(c, s, a, next, terminated, elapsed);
+  }
+  void end_direct(FareMeter::DirectCounts& c)
+    requires std::same_as<Env, TaxiEnv>
+  {
+    meter_.end_direct(c);
   }
   std::uint32_t num_states() const { return env_.num_states(); }
   std::uint32_t num_actions() const { return env_.num_actions(); }

@@ -13,11 +13,17 @@
 #pragma once
 
 #include <chrono>
+#include <cstddef>
+#include <cstring>
 #include <filesystem>
 #include <limits>
 #include <functional>
+#include <memory>
 #include <optional>
+#include <span>
 #include <string>
+#include <string_view>
+#include <utility>
 #include <vector>
 
 #include "smarttaxi/assess.hpp"
@@ -88,6 +94,11 @@ std::string_view metrics_csv_header();
 class MetricsRowWriter {
  public:
   void append(std::string& out, const EpisodeMetrics& m);
+  /// Room `write` needs at its pointer: a row's 13 fields of at most 32 characters each, and the
+  /// scratch bytes the number writers may store past a row's end.
+  static constexpr std::size_t kRowRoom = 512;
+  /// Writes append's row at `p` (room for kRowRoom bytes); returns its end.
+  char* write(char* p, const EpisodeMetrics& m);
 
  private:
   double epsilon_ = 0, alpha_ = 0;
@@ -141,7 +152,7 @@ class RunWriter {
   ~RunWriter();
 
   /// Appends an episode's records (its metrics row and its trips).
-  void append(const EpisodeMetrics& m, const std::vector<TripRecord>& trips);
+  void append(const EpisodeMetrics& m, std::span<const TripRecord> trips);
   /// Where the logs stand, rows not yet written out included.
   LogPositions positions() const;
   /// Writes the rows kept in memory out to the logs.
@@ -162,10 +173,44 @@ class RunWriter {
   std::filesystem::path trips_path() const;
 
  private:
+  /// A log's rows not yet written out: bytes the row writers write into in place (through a
+  /// std::string each row would be copied from the stack once more).
+  class RowBuffer {
+   public:
+    RowBuffer() = default;
+    RowBuffer(RowBuffer&& o) noexcept
+        : data_(std::move(o.data_)), size_(std::exchange(o.size_, 0)), capacity_(std::exchange(o.capacity_, 0)) {}
+    RowBuffer& operator=(RowBuffer&& o) noexcept {
+      data_ = std::move(o.data_);
+      size_ = std::exchange(o.size_, 0);
+      capacity_ = std::exchange(o.capacity_, 0);
+      return *this;
+    }
+    /// The end of the rows, with at least n bytes free after it.
+    char* room(std::size_t n) {
+      if (capacity_ - size_ < n) grow(size_ + n);
+      return data_.get() + size_;
+    }
+    /// The rows now end at `end` (written after room()'s pointer, within its room).
+    void commit(const char* end) { size_ = static_cast<std::size_t>(end - data_.get()); }
+    void append(std::string_view text) {
+      std::memcpy(room(text.size()), text.data(), text.size());
+      size_ += text.size();
+    }
+    std::string_view view() const { return {data_.get(), size_}; }
+    std::size_t size() const { return size_; }
+    void clear() { size_ = 0; }
+
+   private:
+    void grow(std::size_t need);
+    std::unique_ptr<char[]> data_;
+    std::size_t size_ = 0;
+    std::size_t capacity_ = 0;
+  };
   struct Log {
     std::filesystem::path part, final;
     int fd = -1;
-    std::string buffer;  // rows not yet written to fd
+    RowBuffer buffer;  // rows not yet written to fd
     LogMark mark;        // buffer included
     std::uint64_t checkpointed = 0;  // bytes the last durable checkpoint counts
     std::size_t in_slot = 0;         // bytes of buffer copied to its tail in checkpoint.bin.part

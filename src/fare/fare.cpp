@@ -74,17 +74,8 @@ Cents Tariff::tip_on(Cents metered) const {
   return static_cast<Cents>(std::floor(tip_share * static_cast<double>(metered) + 0.5));
 }
 
-FareBreakdown price_trip(const Tariff& t, long long cells, long long idle_steps, Weather w) {
-  if (cells < 0 || idle_steps < 0) {
-    throw Error(fmt::format("a trip needs cells >= 0 and steps >= 0, got {} and {}", cells, idle_steps));
-  }
-  FareBreakdown f;
-  f.flag_drop = t.flag_drop;
-  f.distance = t.per_cell * cells;
-  f.time = t.per_idle_step * idle_steps;
-  f.surcharge = t.weather_surcharge[static_cast<std::size_t>(weather_index(w))];
-  f.tip = t.tip_on(f.metered());
-  return f;
+void detail::throw_bad_trip(long long cells, long long idle_steps) {
+  throw Error(fmt::format("a trip needs cells >= 0 and steps >= 0, got {} and {}", cells, idle_steps));
 }
 
 RewardMode parse_reward_mode(std::string_view text) {

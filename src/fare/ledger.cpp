@@ -51,6 +51,7 @@ void FareMeter::end_episode() {
     ++episode_.unpaid_trips;
     ++cumulative_.unpaid_trips;
     ++by_weather_[static_cast<std::size_t>(weather_index(last_weather_))].unpaid_trips;
+    episode_trips_.pop_back();
     open_ = false;
   }
   if (history_ == History::keep) episodes_.push_back({episode_index_, episode_});
@@ -68,44 +69,45 @@ void FareMeter::observe_trip(std::uint32_t s, std::uint32_t a, std::uint32_t nex
       // A pickup: a new trip, or the resumption of one paused by a wrong-letter drop-off.
       if (!open_) {
         open_ = true;
-        trip_ = TripRecord{};
-        trip_.episode = episode_index_;
-        trip_.pickup_step = step;
-        trip_.origin = stand_letter_[s];
-        trip_.original_destination = dest_letter_[s];
-        trip_.pickup_weather = w;
+        TripRecord& t = episode_trips_.emplace_back();
+        t.episode = episode_index_;
+        t.pickup_step = step;
+        t.origin = stand_letter_[s];
+        t.original_destination = dest_letter_[s];
+        t.pickup_weather = w;
       }
     }
     return;
   }
   // The step started with the passenger aboard.
   SMARTTAXI_CHECK(open_);
-  ++trip_.steps_on_board;
+  TripRecord& t = trip();
+  ++t.steps_on_board;
   if (terminated) {
-    trip_.dropoff_step = step;
-    trip_.destination = dest_letter_[next];
-    trip_.dropoff_weather = w;
-    trip_.fare = price_trip(tariff_, trip_.cells_driven, trip_.idle_steps, w);
-    last_fare_ = trip_.fare.total();
+    // Completed in place (copying the row just written would wait for its stores).
+    t.dropoff_step = step;
+    t.destination = dest_letter_[next];
+    t.dropoff_weather = w;
+    t.fare = price_trip(tariff_, t.cells_driven, t.idle_steps, w);
+    last_fare_ = t.fare.total();
     episode_.fare += last_fare_;
     cumulative_.fare += last_fare_;
     wt.fare += last_fare_;
     ++episode_.trips;
     ++cumulative_.trips;
     ++wt.trips;
-    episode_trips_.push_back(trip_);
-    if (history_ == History::keep) ledger_.push_back(trip_);
+    if (history_ == History::keep) ledger_.push_back(t);
     open_ = false;
     return;
   }
   if (!is_aboard) {
-    ++trip_.interruptions;  // left at a wrong letter: the trip pauses until the next pickup
+    ++t.interruptions;  // left at a wrong letter: the trip pauses until the next pickup
     return;
   }
   if (a < 4 && m.cell(next) != m.cell(s)) {
-    ++trip_.cells_driven;
+    ++t.cells_driven;
   } else {
-    ++trip_.idle_steps;
+    ++t.idle_steps;
   }
 }
 
@@ -131,13 +133,16 @@ char* write_dollars(char* p, Cents c) {
   return p + 2;
 }
 
+void append_ledger_csv_row(std::string& out, const TripRecord& r) {
+  char buf[kLedgerCsvRowRoom];
+  out.append(buf, write_ledger_csv_row(buf, r));
+}
+
 // Flattened: write_int and write_dollars (19 fields a trip) inline, not calls (perf showed
 // them as calls of their own beside it).
-[[gnu::flatten]] void append_ledger_csv_row(std::string& out, const TripRecord& r) {
-  // The row "{},{},{},{},{},{},{:d},{},{},{},{},{},{},{},{},{},{},{},{}" of ledger_csv, written
-  // into a buffer on the stack (each field is at most 24 characters).
-  char buf[512];
-  char* p = buf;
+[[gnu::flatten]] char* write_ledger_csv_row(char* p, const TripRecord& r) {
+  // The row "{},{},{},{},{},{},{:d},{},{},{},{},{},{},{},{},{},{},{},{}" of ledger_csv (each
+  // field is at most 24 characters).
   auto num = [&](long long v) {
     p = write_int(p, v);
     *p++ = ',';
@@ -168,7 +173,7 @@ char* write_dollars(char* p, Cents c) {
     *p++ = ',';
   }
   p[-1] = '\n';
-  out.append(buf, p);
+  return p;
 }
 
 std::string ledger_csv(const std::vector<TripRecord>& ledger) {

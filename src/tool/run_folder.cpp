@@ -139,17 +139,20 @@ std::string_view metrics_csv_header() {
   return "episode,return,steps,penalties,success,truncated,epsilon,alpha,fare,income,weather,start,greedy_exact\n";
 }
 
-// Flattened as append_ledger_csv_row: write_int and write_dollars inline (perf showed write_uint
+void MetricsRowWriter::append(std::string& out, const EpisodeMetrics& m) {
+  char buf[kRowRoom];
+  out.append(buf, write(buf, m));
+}
+
+// Flattened as write_ledger_csv_row: write_int and write_dollars inline (perf showed write_uint
 // and write_dollars as calls of their own beside it).
-[[gnu::flatten]] void MetricsRowWriter::append(std::string& out, const EpisodeMetrics& m) {
+[[gnu::flatten]] char* MetricsRowWriter::write(char* p, const EpisodeMetrics& m) {
   // The row "{},{},{},{},{:d},{:d},{},{},{},{},{},{},{}" of the episode, number_repr(return),
   // steps, penalties, success, truncated, python_float_repr(ε), python_float_repr(α), the fare
   // and the income in dollars, the weather's name (empty without weather) and the start,
-  // and the greedy policy's exact mean return (empty if not computed), written into a buffer on
-  // the stack (each field is at most 32 characters).
+  // and the greedy policy's exact mean return (empty if not computed); each field is at most
+  // 32 characters.
   const EpisodeRecord& r = m.rec;
-  char buf[512];
-  char* p = buf;
   auto num = [&](long long v) {
     p = write_int(p, v);
     *p++ = ',';
@@ -192,7 +195,7 @@ std::string_view metrics_csv_header() {
     p = std::copy(g.begin(), g.end(), p);
   }
   *p++ = '\n';
-  out.append(buf, p);
+  return p;
 }
 
 std::string metrics_csv(const std::vector<EpisodeMetrics>& episodes) {
@@ -650,6 +653,15 @@ RunWriter::~RunWriter() {
   }
 }
 
+void RunWriter::RowBuffer::grow(std::size_t need) {
+  // Doubling, so the rows of a run are copied O(1) times each on average.
+  const std::size_t cap = std::max({need, 2 * capacity_, std::size_t{4096}});
+  auto bigger = std::make_unique_for_overwrite<char[]>(cap);
+  if (size_ > 0) std::memcpy(bigger.get(), data_.get(), size_);
+  data_ = std::move(bigger);
+  capacity_ = cap;
+}
+
 void RunWriter::unmap_slot() {
   if (slot_map_ != nullptr) ::munmap(slot_map_, slot_size_);
   slot_map_ = nullptr;
@@ -660,7 +672,8 @@ RunWriter RunWriter::start(const std::filesystem::path& dir) {
   for (Log* log : {&w.metrics_, &w.trips_}) {
     log->fd = ::open(log->part.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
     if (log->fd < 0) file_error(log->part, "write", errno);
-    log->buffer = std::string(log == &w.metrics_ ? metrics_csv_header() : ledger_csv_header());
+    log->buffer.clear();
+    log->buffer.append(log == &w.metrics_ ? metrics_csv_header() : ledger_csv_header());
     log->mark = {log->buffer.size(), 0};
     log->checkpointed = 0;
   }
@@ -702,14 +715,14 @@ RunWriter RunWriter::resume(const std::filesystem::path& dir, const LogPositions
   return w;
 }
 
-void RunWriter::append(const EpisodeMetrics& m, const std::vector<TripRecord>& trips) {
+void RunWriter::append(const EpisodeMetrics& m, std::span<const TripRecord> trips) {
   const std::size_t before = metrics_.buffer.size();
-  rows_.append(metrics_.buffer, m);
+  metrics_.buffer.commit(rows_.write(metrics_.buffer.room(MetricsRowWriter::kRowRoom), m));
   metrics_.mark.bytes += metrics_.buffer.size() - before;
   ++metrics_.mark.rows;
   if (!trips.empty()) {
     const std::size_t tb = trips_.buffer.size();
-    for (const TripRecord& t : trips) append_ledger_csv_row(trips_.buffer, t);
+    for (const TripRecord& t : trips) trips_.buffer.commit(write_ledger_csv_row(trips_.buffer.room(kLedgerCsvRowRoom), t));
     trips_.mark.bytes += trips_.buffer.size() - tb;
     trips_.mark.rows += trips.size();
   }
@@ -721,7 +734,7 @@ void RunWriter::append(const EpisodeMetrics& m, const std::vector<TripRecord>& t
 void RunWriter::write_out(Log& log) {
   SMARTTAXI_CHECK(!log.finished);
   try {
-    write_all(log.fd, log.part, log.buffer);
+    write_all(log.fd, log.part, log.buffer.view());
   } catch (const Error&) {
     cut_back();
     throw;
@@ -861,7 +874,7 @@ void RunWriter::write_slot() {
   }
   std::size_t at = kSlotTailsAt;
   for (Log* log : {&metrics_, &trips_}) {
-    const std::string_view fresh = std::string_view(log->buffer).substr(log->in_slot);
+    const std::string_view fresh = log->buffer.view().substr(log->in_slot);
     std::memcpy(slot_map_ + at + log->in_slot, fresh.data(), fresh.size());
     log->slot_crc = crc32(fresh, log->slot_crc);
     log->in_slot = log->buffer.size();

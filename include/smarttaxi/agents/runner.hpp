@@ -110,8 +110,10 @@ concept DirectAgent = requires(A& ag, const TabularMdp& m, std::uint32_t s, cons
 /// when every step of the current episode is that table's single outcome with nothing else drawn
 /// or changed (nullptr otherwise); `time_limit()` its TimeLimit (0 = none); after an episode
 /// stepped directly, `took_direct_steps(s, a, n)` makes the env what n steps would have made it
-/// (state s, last action a, n more elapsed steps, n generator draws skipped). It may have
-/// `observe_direct(s, a, next, terminated, elapsed)`, called on every direct step (the meter).
+/// (state s, last action a, n more elapsed steps, n generator draws skipped). It may observe the
+/// direct steps (the fare meter): `begin_direct(s)` gives counts for an episode from s, which
+/// the runner keeps in its loop's locals, `observe_direct(counts, s, a, next, terminated,
+/// elapsed)` is called on every direct step and `end_direct(counts)` after the last.
 template <class E>
 concept DirectEnv = Environment<E> && requires(E& e, const E& ce, std::uint32_t s, int n) {
   { ce.direct_table() } -> std::same_as<const TabularMdp*>;
@@ -120,6 +122,19 @@ concept DirectEnv = Environment<E> && requires(E& e, const E& ce, std::uint32_t 
 };
 
 namespace detail {
+
+/// The direct-step counts of an env that observes its direct steps (DirectEnv), or an empty
+/// struct.
+struct NoDirectCounts {};
+template <class E>
+struct DirectCountsOf {
+  using type = NoDirectCounts;
+};
+template <class E>
+  requires requires(const E& e, std::uint32_t s) { e.begin_direct(s); }
+struct DirectCountsOf<E> {
+  using type = decltype(std::declval<const E&>().begin_direct(0U));
+};
 
 /// The direct stepper type of an agent (int for one without).
 template <class A>
@@ -139,6 +154,8 @@ template <class Env, class Agent>
 class TrainLane {
  public:
   static constexpr bool kDirect = DirectEnv<Env> && DirectAgent<Agent>;
+  using Counts = typename DirectCountsOf<Env>::type;
+  static constexpr bool kObserved = !std::is_same_v<Counts, NoDirectCounts>;
 
   TrainLane(Env& env, Agent& agent, const TrainOptions& options)
       : env_(env), agent_(agent), o_(options), num_actions_(env.num_actions()) {
@@ -189,6 +206,9 @@ class TrainLane {
         table_ = agent_.greedy_table(*m);
         const int limit = env_.time_limit();
         limit_ = limit > 0 && limit < cap_ ? limit : cap_;
+        if constexpr (kObserved) {
+          if (table_ != nullptr) counts_ = env_.begin_direct(s_);
+        }
       }
     }
   }
@@ -220,9 +240,11 @@ class TrainLane {
     double ret = 0;
     int steps = 0;
     int penalties = 0;
-    while (!direct_step<A>(st, s, a, ret, steps, penalties)) {
+    Counts counts = counts_;
+    while (!direct_step<A>(st, s, a, ret, steps, penalties, counts)) {
     }
     st.finish();
+    counts_ = counts;
     s_ = s;
     a_ = a;
     ret_ = ret;
@@ -235,7 +257,7 @@ class TrainLane {
     if constexpr (kDirect) {
       if (table_ != nullptr) {
         if (!stepper_) stepper_.emplace(agent_.direct_stepper());
-        return direct_step<0>(*stepper_, s_, a_, ret_, steps_, penalties_);
+        return direct_step<0>(*stepper_, s_, a_, ret_, steps_, penalties_, counts_);
       }
     }
     return general_step(s_, a_, ret_, steps_, penalties_);
@@ -245,7 +267,10 @@ class TrainLane {
   template <class Callback>
   bool finish(Callback& callback) {
     if constexpr (kDirect) {
-      if (table_ != nullptr) env_.took_direct_steps(s_, a_, steps_);
+      if (table_ != nullptr) {
+        env_.took_direct_steps(s_, a_, steps_);
+        if constexpr (kObserved) env_.end_direct(counts_);
+      }
       if (stepper_) {
         stepper_->finish();
         stepper_.reset();
@@ -293,7 +318,8 @@ class TrainLane {
   /// the end). On the last step s becomes the final state (for took_direct_steps), a stays the
   /// last action.
   template <std::uint32_t A, class St>
-  bool direct_step(St& st, std::uint32_t& s, std::uint32_t& a, double& ret, int& steps, int& penalties) {
+  bool direct_step(St& st, std::uint32_t& s, std::uint32_t& a, double& ret, int& steps, int& penalties,
+                   [[maybe_unused]] Counts& counts) {
     if constexpr (kDirect) {
       const GreedyEntry e = st.entries()[s * (A != 0 ? A : num_actions_) + a];
       ret += st.reward(e);
@@ -301,9 +327,7 @@ class TrainLane {
       ++steps;
       const bool term = e.terminated();
       const bool trunc = steps >= limit_;
-      if constexpr (requires { env_.observe_direct(s, a, s, term, steps); }) {
-        env_.observe_direct(s, a, e.next, term, steps);
-      }
+      if constexpr (kObserved) env_.observe_direct(counts, s, a, e.next, term, steps);
       const std::uint32_t a2 = st.step(s, a, e, trunc);
       s = e.next;
       if (term || trunc) {
@@ -332,6 +356,7 @@ class TrainLane {
   // The episode under way.
   GreedyTable* table_ = nullptr;  ///< the direct path's table, nullptr = the general path
   int limit_ = 0;  ///< direct path: the step that truncates (TimeLimit or cap)
+  Counts counts_{};  ///< direct path: the env's counts of the episode's steps (kObserved)
   std::uint32_t s_ = 0;
   std::uint32_t a_ = 0;
   double ret_ = 0;
