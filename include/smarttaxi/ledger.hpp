@@ -313,6 +313,32 @@ inline constexpr std::size_t kLedgerCsvRowRoom = 512;
 /// Writes append_ledger_csv_row's row at `p` (room for kLedgerCsvRowRoom bytes); returns its end.
 /// For a buffer the rows go straight into.
 char* write_ledger_csv_row(char* p, const TripRecord& r);
+
+/// write_ledger_csv_row for a log of many trips, the same text faster: the row's text from
+/// cells_driven on (the counts, the weathers and the fare: 12 of its 19 fields) is kept for
+/// recent trips in a small table and copied when a trip has the same values, as the trips of a
+/// policy that has learnt mostly do.
+class LedgerRowWriter {
+ public:
+  /// Writes r's row at `p` (room for kLedgerCsvRowRoom bytes); returns its end.
+  char* write(char* p, const TripRecord& r);
+
+ private:
+  /// The values the kept text is made of (no padding: compared bytewise).
+  struct Key {
+    std::int32_t cells_driven, steps_on_board, idle_steps, interruptions;
+    std::int32_t pickup_weather, dropoff_weather;
+    Cents flag_drop, distance, time, surcharge, tip;
+    bool operator==(const Key&) const = default;
+  };
+  struct Entry {
+    Key key;
+    std::uint8_t size = 0;  ///< bytes of text, 0 = empty
+    std::array<char, 103> text;
+  };
+  static constexpr std::size_t kEntries = 32;
+  std::array<Entry, kEntries> kept_{};
+};
 /// Writes `c` as format_dollars writes it ("-1.05", "12.30") at `p` (room for 24 characters);
 /// returns the end.
 char* write_dollars(char* p, Cents c);

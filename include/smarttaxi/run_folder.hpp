@@ -226,6 +226,7 @@ class RunWriter {
   std::filesystem::path dir_;
   Log metrics_, trips_;
   MetricsRowWriter rows_;
+  LedgerRowWriter trip_rows_;
   std::chrono::steady_clock::time_point last_durable_;
   bool durable_once_ = false;
   void unmap_slot();

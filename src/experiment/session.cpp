@@ -247,6 +247,9 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
   using Clock = std::chrono::steady_clock;
   Clock::duration excluded{};  // the tracker's checks, and the callbacks as their sample estimates them
   Clock::duration measured{};  // what of it was measured: the checks and the timed callbacks
+  // 1 + the next episode of the exact curve's every-`exact_every` points (a count, not a 64-bit
+  // division an episode).
+  std::int64_t exact_due = im.exact_every > 0 ? (o.first_episode / im.exact_every + 1) * im.exact_every : -1;
   const auto t0 = Clock::now();
   std::visit(
       [&](auto& env) {
@@ -262,6 +265,8 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
           m.weather = metered.start_weather();
           im.stats.add(rec);
           m.greedy_exact = std::numeric_limits<double>::quiet_NaN();
+          const bool exact_point = rec.episode + 1 == exact_due;  // (rec.episode + 1) % exact_every == 0
+          if (exact_point) [[unlikely]] exact_due += im.exact_every;
           if (im.check_every > 0 && im.first_optimal < 0 && (rec.episode + 1) % im.check_every == 0) [[unlikely]] {
             // Until the first optimum: every start whose greedy path changed is rolled out again,
             // which gives the exact mean return too.
@@ -277,8 +282,7 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
             const Clock::duration d = Clock::now() - c0;
             excluded += d;
             measured += d;
-          } else if (im.exact_every > 0 && (rec.episode + 1) % im.exact_every == 0 &&
-                     (im.check_every == 0 || im.first_optimal >= 0)) [[unlikely]] {
+          } else if (exact_point && (im.check_every == 0 || im.first_optimal >= 0)) [[unlikely]] {
             const auto c0 = Clock::now();
             if (im.tracker) {
               // After the first optimum the rows are no longer reported: all may have changed.

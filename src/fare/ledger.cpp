@@ -138,21 +138,19 @@ void append_ledger_csv_row(std::string& out, const TripRecord& r) {
   out.append(buf, write_ledger_csv_row(buf, r));
 }
 
-// Flattened: write_int and write_dollars (19 fields a trip) inline, not calls (perf showed
-// them as calls of their own beside it).
-[[gnu::flatten]] char* write_ledger_csv_row(char* p, const TripRecord& r) {
-  // The row "{},{},{},{},{},{},{:d},{},{},{},{},{},{},{},{},{},{},{},{}" of ledger_csv (each
-  // field is at most 24 characters).
+namespace {
+
+// The row "{},{},{},{},{},{},{:d},{},{},{},{},{},{},{},{},{},{},{},{}" of ledger_csv (each
+// field is at most 24 characters), in two parts: its first seven fields, then the rest from
+// cells_driven on (LedgerRowWriter keeps the rest). Inline, so write_int and write_dollars are
+// inlined into the callers (perf showed them as calls of their own beside it).
+[[gnu::always_inline]] inline char* write_ledger_csv_row_head(char* p, const TripRecord& r) {
   auto num = [&](long long v) {
     p = write_int(p, v);
     *p++ = ',';
   };
   auto chr = [&](char c) {
     *p++ = c;
-    *p++ = ',';
-  };
-  auto str = [&](const char* t) {
-    while (*t != '\0') *p++ = *t++;
     *p++ = ',';
   };
   num(r.episode);
@@ -162,6 +160,18 @@ void append_ledger_csv_row(std::string& out, const TripRecord& r) {
   chr(r.destination);
   chr(r.original_destination);
   chr(r.destination_changed() ? '1' : '0');
+  return p;
+}
+
+[[gnu::always_inline]] inline char* write_ledger_csv_row_tail(char* p, const TripRecord& r) {
+  auto num = [&](long long v) {
+    p = write_int(p, v);
+    *p++ = ',';
+  };
+  auto str = [&](const char* t) {
+    while (*t != '\0') *p++ = *t++;
+    *p++ = ',';
+  };
   num(r.cells_driven);
   num(r.steps_on_board);
   num(r.idle_steps);
@@ -174,6 +184,36 @@ void append_ledger_csv_row(std::string& out, const TripRecord& r) {
   }
   p[-1] = '\n';
   return p;
+}
+
+}  // namespace
+
+[[gnu::flatten]] char* write_ledger_csv_row(char* p, const TripRecord& r) {
+  return write_ledger_csv_row_tail(write_ledger_csv_row_head(p, r), r);
+}
+
+[[gnu::flatten]] char* LedgerRowWriter::write(char* p, const TripRecord& r) {
+  const Key k{r.cells_driven, r.steps_on_board, r.idle_steps, r.interruptions,
+              static_cast<std::int32_t>(r.pickup_weather), static_cast<std::int32_t>(r.dropoff_weather),
+              r.fare.flag_drop, r.fare.distance, r.fare.time, r.fare.surcharge, r.fare.tip};
+  Entry& e = kept_[static_cast<std::uint32_t>(k.cells_driven + 5 * k.idle_steps + 11 * k.interruptions +
+                                              13 * k.dropoff_weather) %
+                   kEntries];
+  if (e.size != 0 && e.key == k) {
+    // The same text as write_ledger_csv_row from cells_driven on: the first seven fields, then it.
+    char* q = write_ledger_csv_row_head(p, r);
+    std::memcpy(q, e.text.data(), e.text.size());
+    return q + e.size;
+  }
+  char* q = write_ledger_csv_row_head(p, r);
+  char* end = write_ledger_csv_row_tail(q, r);
+  const auto n = static_cast<std::size_t>(end - q);
+  if (n <= e.text.size()) {
+    e.key = k;
+    e.size = static_cast<std::uint8_t>(n);
+    std::memcpy(e.text.data(), q, n);
+  }
+  return end;
 }
 
 std::string ledger_csv(const std::vector<TripRecord>& ledger) {

@@ -722,7 +722,7 @@ void RunWriter::append(const EpisodeMetrics& m, std::span<const TripRecord> trip
   ++metrics_.mark.rows;
   if (!trips.empty()) {
     const std::size_t tb = trips_.buffer.size();
-    for (const TripRecord& t : trips) trips_.buffer.commit(write_ledger_csv_row(trips_.buffer.room(kLedgerCsvRowRoom), t));
+    for (const TripRecord& t : trips) trips_.buffer.commit(trip_rows_.write(trips_.buffer.room(kLedgerCsvRowRoom), t));
     trips_.mark.bytes += trips_.buffer.size() - tb;
     trips_.mark.rows += trips.size();
   }

@@ -180,6 +180,47 @@ TEST(Money, FastWritersMatchToCharsAndFormatDollars) {
   }
 }
 
+// LedgerRowWriter keeps the text of recent rows' last twelve fields: its rows are
+// write_ledger_csv_row's, for repeated trips (kept text reused), trips that differ from a kept one
+// in one field only (the whole key compared), and trips whose text is too long to keep.
+TEST(Money, LedgerRowWriterWritesTheRowsOfWriteLedgerCsvRow) {
+  LedgerRowWriter w;
+  FastRng rng(7);
+  std::vector<TripRecord> trips;
+  for (int i = 0; i < 4000; ++i) {
+    TripRecord r;
+    r.episode = i;
+    r.pickup_step = static_cast<int>(rng.below(200));
+    r.dropoff_step = r.pickup_step + static_cast<int>(rng.below(20));
+    r.origin = "RGYB"[rng.below(4)];
+    r.destination = "RGYB"[rng.below(4)];
+    r.original_destination = rng.below(8) == 0 ? 'R' : r.destination;
+    r.cells_driven = static_cast<int>(rng.below(6));
+    r.idle_steps = static_cast<int>(rng.below(2));
+    r.interruptions = static_cast<int>(rng.below(2));
+    r.steps_on_board = r.cells_driven + r.idle_steps + static_cast<int>(rng.below(2));
+    r.pickup_weather = weather_from_index(static_cast<int>(rng.below(3)));
+    r.dropoff_weather = weather_from_index(static_cast<int>(rng.below(3)));
+    r.fare = price_trip(Tariff{}, r.cells_driven, r.idle_steps, r.dropoff_weather);
+    if (rng.below(16) == 0) r.fare.tip = static_cast<Cents>(rng.below(1000));  // a field alone differs
+    if (rng.below(64) == 0) {
+      // Too long to keep: a trip of huge counts and fares.
+      r.cells_driven = 2000000000;
+      r.fare.distance = 9000000000000000000LL;
+      r.fare.flag_drop = -9000000000000000000LL;
+    }
+    trips.push_back(r);
+  }
+  for (int pass = 0; pass < 2; ++pass) {
+    for (const TripRecord& r : trips) {
+      char a[kLedgerCsvRowRoom], b[kLedgerCsvRowRoom];
+      const std::string_view fast(a, static_cast<std::size_t>(w.write(a, r) - a));
+      const std::string_view ref(b, static_cast<std::size_t>(write_ledger_csv_row(b, r) - b));
+      ASSERT_EQ(fast, ref) << r.episode;
+    }
+  }
+}
+
 TEST(FareMeter, TripWithWallBump) {
   // Taxi on R with the passenger, destination G. Pickup, West into the wall (an idle minute),
   // then the 8-cell road: S S E E E E N N, Dropoff.
