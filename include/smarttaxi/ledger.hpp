@@ -91,8 +91,18 @@ class FareMeter {
   /// The meter keeps a pointer to `model` (geometry only), which must outlive it.
   FareMeter(const TaxiModel& model, const Tariff& tariff, History history = History::keep);
 
-  /// Starts an episode (closing the previous one if still open).
-  void begin_episode();
+  /// Starts an episode (closing the previous one if still open). Inline, as end_episode: both
+  /// come once an episode.
+  void begin_episode() {
+    if (in_episode_) end_episode();
+    ++episode_index_;
+    in_episode_ = true;
+    open_ = false;
+    episode_ = {};
+    episode_trips_.clear();
+    last_fare_ = 0;
+    last_cost_ = 0;
+  }
   /// Observes one step: taxi states (0..taxi states-1) before and after, the action, whether it
   /// terminated, and the weather during the step. `step` is the env's step count after the step.
   void observe(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, Weather w, int step) {
@@ -213,7 +223,13 @@ class FareMeter {
     if (model_->on_board(s) || model_->on_board(next)) observe_trip(s, a, next, terminated, Weather::sunny, step);
   }
   /// Ends the current episode: an open trip becomes unpaid; the episode row is stored.
-  void end_episode();
+  void end_episode() {
+    if (!in_episode_) return;
+    fold_span();
+    if (open_) [[unlikely]] close_unpaid_trip();
+    if (history_ == History::keep) episodes_.push_back({episode_index_, episode_});
+    in_episode_ = false;
+  }
 
   /// Fare charged on the last observed step (0 unless it was a successful drop-off).
   Cents last_fare() const { return last_fare_; }
@@ -271,6 +287,8 @@ class FareMeter {
     t.cost += span_cost_;
     return t;
   }
+  /// end_episode's part for a trip still open: it becomes unpaid.
+  void close_unpaid_trip();
   /// The part of observe around a trip (a passenger aboard before or after the step).
   void observe_trip(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, Weather w, int step);
 

@@ -33,29 +33,12 @@ FareMeter::FareMeter(const TaxiModel& model, const Tariff& tariff, History histo
   }
 }
 
-void FareMeter::begin_episode() {
-  if (in_episode_) end_episode();
-  ++episode_index_;
-  in_episode_ = true;
+void FareMeter::close_unpaid_trip() {
+  ++episode_.unpaid_trips;
+  ++cumulative_.unpaid_trips;
+  ++by_weather_[static_cast<std::size_t>(weather_index(last_weather_))].unpaid_trips;
+  episode_trips_.pop_back();
   open_ = false;
-  episode_ = {};
-  episode_trips_.clear();
-  last_fare_ = 0;
-  last_cost_ = 0;
-}
-
-void FareMeter::end_episode() {
-  if (!in_episode_) return;
-  fold_span();
-  if (open_) {
-    ++episode_.unpaid_trips;
-    ++cumulative_.unpaid_trips;
-    ++by_weather_[static_cast<std::size_t>(weather_index(last_weather_))].unpaid_trips;
-    episode_trips_.pop_back();
-    open_ = false;
-  }
-  if (history_ == History::keep) episodes_.push_back({episode_index_, episode_});
-  in_episode_ = false;
 }
 
 void FareMeter::observe_trip(std::uint32_t s, std::uint32_t a, std::uint32_t next, bool terminated, Weather w,

@@ -11,6 +11,7 @@
 
 #include "smarttaxi/agents/presets.hpp"
 #include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/rng.hpp"
 #include "smarttaxi/run_folder.hpp"
 #include "smarttaxi/session.hpp"
 #include "support/scratch.hpp"
@@ -77,6 +78,35 @@ void expect_resumed_run_ends_as(const fs::path& dir, std::int64_t episodes, cons
   const Logs after = finish(resumed->session, resumed->writer);
   EXPECT_EQ(after.metrics, reference.metrics);
   EXPECT_EQ(after.trips, reference.trips);
+}
+
+// MetricsRowWriter keeps the text of the last epsilon and alpha: one writer's rows over many
+// episodes (epsilon and alpha changing back and forth, returns that are not whole numbers,
+// greedy values and none) equal the rows of fresh writers, which keep nothing yet.
+TEST(MetricsRows, AWriterThatKeepsTextWritesWhatAFreshOneWrites) {
+  MetricsRowWriter kept;
+  FastRng rng(11);
+  for (int i = 0; i < 5000; ++i) {
+    EpisodeMetrics m;
+    m.rec.episode = i;
+    m.rec.steps = 5 + static_cast<int>(rng.below(12));
+    m.rec.penalties = static_cast<int>(rng.below(2));
+    m.rec.ret = 20.0 - m.rec.steps - 10.0 * m.rec.penalties + (rng.below(50) == 0 ? 0.25 : 0.0);
+    m.rec.success = rng.below(8) != 0;
+    m.rec.truncated = !m.rec.success && rng.below(2) == 0;
+    m.rec.epsilon = rng.below(4) == 0 ? 0.1 : 0.01;
+    m.rec.alpha = rng.below(32) == 0 ? 0.5 : 0.1;
+    m.rec.start = rng.below(500);
+    m.fare = 300 + 70 * static_cast<Cents>(rng.below(8));
+    m.cost = 5 * m.rec.steps;
+    m.weather = static_cast<int>(rng.below(4)) - 1;
+    if (rng.below(16) == 0) m.greedy_exact = 7.93;
+    char a[MetricsRowWriter::kRowRoom], b[MetricsRowWriter::kRowRoom];
+    MetricsRowWriter fresh;
+    const std::string_view got(a, static_cast<std::size_t>(kept.write(a, m) - a));
+    const std::string_view want(b, static_cast<std::size_t>(fresh.write(b, m) - b));
+    ASSERT_EQ(got, want) << i;
+  }
 }
 
 TEST(RunWriterTails, AResumeFromTheSlotAppendsTheRowsTheLogsHadNotGot) {
