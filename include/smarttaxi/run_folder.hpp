@@ -12,6 +12,7 @@
 /// moment and resumed writes the same files as an uninterrupted one.
 #pragma once
 
+#include <array>
 #include <chrono>
 #include <cstddef>
 #include <cstring>
@@ -101,8 +102,20 @@ class MetricsRowWriter {
   char* write(char* p, const EpisodeMetrics& m);
 
  private:
+  /// A field's text and its comma in a fixed block, so a row copies it with one fixed-size
+  /// copy (a std::string's copy of its few bytes was a call of memmove).
+  struct Field {
+    std::array<char, 32> text{};  ///< the text, then the comma
+    std::uint8_t size = 0;        ///< with the comma
+    void set(std::string_view t);
+  };
   double epsilon_ = 0, alpha_ = 0;
-  std::string epsilon_text_ = "0.0", alpha_text_ = "0.0";
+  Field epsilon_text_ = make_field("0.0"), alpha_text_ = make_field("0.0");
+  static Field make_field(std::string_view t) {
+    Field f;
+    f.set(t);
+    return f;
+  }
 };
 
 /// A row of metrics.csv as read back (money in cents).

@@ -139,6 +139,13 @@ std::string_view metrics_csv_header() {
   return "episode,return,steps,penalties,success,truncated,epsilon,alpha,fare,income,weather,start,greedy_exact\n";
 }
 
+void MetricsRowWriter::Field::set(std::string_view t) {
+  SMARTTAXI_CHECK(t.size() < text.size());  // python_float_repr: at most 24 characters
+  std::memcpy(text.data(), t.data(), t.size());
+  text[t.size()] = ',';
+  size = static_cast<std::uint8_t>(t.size() + 1);
+}
+
 void MetricsRowWriter::append(std::string& out, const EpisodeMetrics& m) {
   char buf[kRowRoom];
   out.append(buf, write(buf, m));
@@ -172,21 +179,29 @@ void MetricsRowWriter::append(std::string& out, const EpisodeMetrics& m) {
   num(r.success ? 1 : 0);
   num(r.truncated ? 1 : 0);
   // The same bits give the same text (+0.0 and -0.0 differ in bits, so are never mixed up).
-  if (std::bit_cast<std::uint64_t>(r.epsilon) != std::bit_cast<std::uint64_t>(epsilon_)) {
+  auto put_field = [&](const Field& f) {
+    std::memcpy(p, f.text.data(), f.text.size());
+    p += f.size;
+  };
+  if (std::bit_cast<std::uint64_t>(r.epsilon) != std::bit_cast<std::uint64_t>(epsilon_)) [[unlikely]] {
     epsilon_ = r.epsilon;
-    epsilon_text_ = python_float_repr(r.epsilon);
+    epsilon_text_.set(python_float_repr(r.epsilon));
   }
-  text(epsilon_text_);
-  if (std::bit_cast<std::uint64_t>(r.alpha) != std::bit_cast<std::uint64_t>(alpha_)) {
+  put_field(epsilon_text_);
+  if (std::bit_cast<std::uint64_t>(r.alpha) != std::bit_cast<std::uint64_t>(alpha_)) [[unlikely]] {
     alpha_ = r.alpha;
-    alpha_text_ = python_float_repr(r.alpha);
+    alpha_text_.set(python_float_repr(r.alpha));
   }
-  text(alpha_text_);
+  put_field(alpha_text_);
   p = write_dollars(p, m.fare);
   *p++ = ',';
   p = write_dollars(p, m.fare - m.cost);
   *p++ = ',';
-  text(m.weather >= 0 ? weather_name(weather_from_index(m.weather)) : "");
+  static const std::array<Field, 4> kWeathers = {make_field(""), make_field(weather_name(Weather::sunny)),
+                                                 make_field(weather_name(Weather::rainy)),
+                                                 make_field(weather_name(Weather::snowy))};
+  SMARTTAXI_CHECK(m.weather >= -1 && m.weather <= 2);
+  put_field(kWeathers[static_cast<std::size_t>(m.weather + 1)]);
   p = write_uint(p, r.start);
   *p++ = ',';
   // The exact learning curve: empty where the session did not compute it.
