@@ -179,8 +179,8 @@ namespace {
   const Key k{r.cells_driven, r.steps_on_board, r.idle_steps, r.interruptions,
               static_cast<std::int32_t>(r.pickup_weather), static_cast<std::int32_t>(r.dropoff_weather),
               r.fare.flag_drop, r.fare.distance, r.fare.time, r.fare.surcharge, r.fare.tip};
-  Entry& e = kept_[static_cast<std::uint32_t>(k.cells_driven + 5 * k.idle_steps + 11 * k.interruptions +
-                                              13 * k.dropoff_weather) %
+  const auto u = [](std::int32_t v) { return static_cast<std::uint32_t>(v); };  // no signed overflow
+  Entry& e = kept_[(u(k.cells_driven) + 5 * u(k.idle_steps) + 11 * u(k.interruptions) + 13 * u(k.dropoff_weather)) %
                    kEntries];
   if (e.size != 0 && e.key == k) {
     // The same text as write_ledger_csv_row from cells_driven on: the first seven fields, then it.

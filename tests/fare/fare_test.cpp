@@ -205,7 +205,7 @@ TEST(Money, LedgerRowWriterWritesTheRowsOfWriteLedgerCsvRow) {
     if (rng.below(16) == 0) r.fare.tip = static_cast<Cents>(rng.below(1000));  // a field alone differs
     if (rng.below(64) == 0) {
       // Too long to keep: a trip of huge counts and fares.
-      r.cells_driven = 2000000000;
+      r.cells_driven = 2147483647;  // the largest int: the writer's table index must not overflow
       r.fare.distance = 9000000000000000000LL;
       r.fare.flag_drop = -9000000000000000000LL;
     }
