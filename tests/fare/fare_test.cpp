@@ -160,7 +160,9 @@ TEST(Money, FastWritersMatchToCharsAndFormatDollars) {
   }
   // Each side of every power of ten (where the writer changes its number of 3-digit groups), and
   // numbers whose inner groups have leading zeros (1,000,001 -> "1000001", not "11").
-  for (long long p = 10; p <= 1000000000000000000LL; p *= 10) {
+  long long p = 1;
+  for (int k = 1; k <= 18; ++k) {  // 10 .. 10^18 (10^19 would overflow)
+    p *= 10;
     for (long long v : {p - 1, p, p + 1, p + 10, p + 100}) {
       values.push_back(v);
       values.push_back(-v);
