@@ -20,6 +20,7 @@
 #include "cli.hpp"
 #include "smarttaxi/agents.hpp"
 #include "smarttaxi/agents/factored_rmax.hpp"
+#include "smarttaxi/agents/world_evaluate.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/session.hpp"
 #include "smarttaxi/error.hpp"
@@ -39,6 +40,9 @@ struct DeepFlags {
   std::int64_t budget = 0;  // env steps per run; 0 = the agent's default for the world
   int threads = 2;          // value iteration of the exact optimum (big worlds)
   bool json = false;
+  std::vector<std::string> params;      // NAME=VALUE for the agents that declare NAME
+  std::uint64_t eval_starts = 10'000;   // big worlds: M sampled starts of the greedy evaluation
+  std::int64_t eval_every = 1'000'000;  // big worlds: env steps between evaluations (0 = at the end only)
 };
 
 // A world as the agents see it: the model (with a table where it fits), the exact optimum.
@@ -59,6 +63,7 @@ struct RunResult {
   std::int64_t steps = 0;              // env steps run
   double seconds = 0;
   std::string note;
+  std::vector<std::pair<std::int64_t, double>> curve;  // big worlds: (env steps, fraction) at each evaluation
 };
 
 using RunFn = std::function<RunResult(World&, std::uint64_t seed, std::int64_t budget)>;
@@ -229,14 +234,38 @@ RunResult tabular_on_table(World& w, const std::string& algo, std::uint64_t seed
   return out;
 }
 
+// The agent's own parameters given with --param (NAME=VALUE), those its registry entry declares.
+void apply_params(const DeepFlags& f, const std::string& algo, AgentConfig& agent) {
+  const AlgorithmInfo& info = find_algorithm(algo);
+  for (const std::string& p : f.params) {
+    const auto eq = p.find('=');
+    if (eq == std::string::npos || eq == 0) throw Error(fmt::format("--param takes NAME=VALUE, got '{}'", p));
+    const std::string name = p.substr(0, eq), text = p.substr(eq + 1);
+    std::size_t used = 0;
+    double v = 0;
+    try {
+      v = std::stod(text, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != text.size()) throw Error(fmt::format("--param {}: '{}' is not a number", name, text));
+    const bool declared = std::any_of(info.params.begin(), info.params.end(),
+                                      [&](const ParamInfo& pi) { return pi.own && pi.name == name; });
+    if (declared) agent.params[name] = v;
+  }
+  agent.validate();
+}
+
 // A learner of the registry (its tuned preset) through the TrainingSession `train` runs, on a
 // world with a table: the greedy policy is checked exactly after every `every` episodes. The way
 // the deep agents run here (the registry loads their plugin on first use).
-RunResult session_on_table(World& w, const std::string& algo, std::uint64_t seed, std::int64_t budget, int every) {
+RunResult session_on_table(World& w, const DeepFlags& f, const std::string& algo, std::uint64_t seed, std::int64_t budget,
+                           int every) {
   RunResult out;
   const auto t0 = std::chrono::steady_clock::now();
   RunConfig c;
-  const Preset p = tuned_preset(algo);
+  Preset p = tuned_preset(algo);
+  apply_params(f, algo, p.agent);
   c.agent = p.agent;
   c.train = p.train;
   c.train.episodes = 1'000'000'000;  // the largest allowed: the budget ends the run
@@ -255,28 +284,91 @@ RunResult session_on_table(World& w, const std::string& algo, std::uint64_t seed
   return out;
 }
 
+// The sampled greedy evaluation of a world without a table (world_evaluate.hpp): M starts drawn
+// with seed 0, the same for every agent and seed, each rolled out exactly through the model.
+WorldEvaluation evaluate_big(const World& w, const DeepFlags& f, const std::function<std::uint32_t(std::uint32_t)>& greedy) {
+  WorldEvalOptions o;
+  o.samples = f.eval_starts;
+  o.seed = 0;
+  return evaluate_world_greedy(*w.model, greedy, [&w](std::uint32_t s) { return w.solved.value(s); }, o);
+}
+
+// A learner of the registry (its tuned preset and --param) on a world without a table: trained
+// on WorldEnv through runner.hpp's loop for `budget` env steps (the episode under way at the
+// budget is finished), its greedy policy evaluated every --eval-every steps and at the end.
+// `mask_tables`: the tabular agents get their masks as per-state tables (their Q table is one
+// anyway); the deep agents compute them per state from the model (no table at all).
+RunResult learner_on_big(World& w, const DeepFlags& f, const std::string& algo, bool mask_tables, std::uint64_t seed,
+                         std::int64_t budget) {
+  RunResult out;
+  const auto t0 = std::chrono::steady_clock::now();
+  Preset p = tuned_preset(algo);
+  apply_params(f, algo, p.agent);
+  ActionMasks explore, exploit;
+  if (mask_tables) {
+    explore.resize(w.model->num_states());
+    exploit.resize(w.model->num_states());
+    for (std::uint32_t s = 0; s < w.model->num_states(); ++s) {
+      explore[s] = world_mask(*w.model, p.agent.explore, s);
+      exploit[s] = world_mask(*w.model, p.agent.exploit, s);
+    }
+  }
+  const TaxiModelPtr model = w.model;
+  auto encoder = [model](Encoding e) { return ObservationEncoder::world(model, e); };
+  std::unique_ptr<Learner> learner =
+      find_algorithm(algo).make(LearnerArgs{w.model->num_states(), kNumActions, p.agent, explore, exploit, seed, w.model.get(), encoder});
+  const auto greedy = [&learner](std::uint32_t s) { return learner->greedy_action(s); };
+  WorldEnv env(w.model);
+  TrainOptions o;
+  o.episodes = 1LL << 40;
+  o.env_seed = Seed(seed);
+  o.agent_seed = seed;
+  std::int64_t next_eval = f.eval_every > 0 ? f.eval_every : budget;
+  learner->train(env, o, [&](const EpisodeRecord& r) -> bool {
+    out.steps += r.steps;
+    if (out.steps >= next_eval && out.steps < budget) {
+      out.curve.emplace_back(out.steps, evaluate_big(w, f, greedy).fraction);
+      next_eval += f.eval_every;
+    }
+    return out.steps < budget;
+  });
+  const WorldEvaluation e = evaluate_big(w, f, greedy);
+  out.curve.emplace_back(out.steps, e.fraction);
+  out.fraction = e.fraction;
+  out.note = fmt::format("greedy over {} sampled starts: mean return {:.4f} +- {:.4f} (V* {:.4f} over the same starts), "
+                         "fraction 95% [{:.4f}, {:.4f}], optimal from {}, cut at the time limit {}",
+                         e.starts, e.mean_return, e.half_width, e.optimal_mean, e.fraction_lo, e.fraction_hi,
+                         e.optimal_starts, e.cut);
+  out.seconds = seconds_since(t0);
+  return out;
+}
+
 RunResult not_available(const char* why) {
   RunResult r;
   r.note = why;
   return r;
 }
 
-std::vector<AgentEntry> agent_list() {
+std::vector<AgentEntry> agent_list(const DeepFlags& f) {
   std::vector<AgentEntry> v;
   v.push_back({"factored-rmax", [](const World& w) -> std::int64_t { return w.table() ? 100'000 : 100'000; },
                [](World& w, std::uint64_t seed, std::int64_t budget) {
                  return w.table() ? factored_on_table(w, seed, budget) : factored_on_big(w, seed, budget);
                }});
   v.push_back({"q-learning", [](const World& w) -> std::int64_t { return w.model->num_states() <= 500 ? 2'000'000 : 5'000'000; },
-               [](World& w, std::uint64_t seed, std::int64_t budget) {
-                 if (!w.table()) return not_available("n/a: no table (51.2M states x 6 doubles = 2.4 GB)");
+               [&f](World& w, std::uint64_t seed, std::int64_t budget) {
+                 // Worlds without a table: its Q table alone (51.2M states x 6 doubles = 2.4 GB).
+                 if (!w.table()) return learner_on_big(w, f, "q-learning", true, seed, budget);
                  return tabular_on_table<QLearningAgent>(w, "q-learning", seed, budget, 10);
                }});
   for (const char* deep : {"dqn", "double-dqn"}) {
-    v.push_back({deep, [](const World& w) -> std::int64_t { return w.model->num_states() <= 500 ? 300'000 : 2'000'000; },
-                 [deep](World& w, std::uint64_t seed, std::int64_t budget) {
-                   if (!w.table()) return not_available("n/a: the deep agents run on worlds with a table");
-                   return session_on_table(w, deep, seed, budget, 1);
+    v.push_back({deep,
+                 [](const World& w) -> std::int64_t {
+                   return w.model->num_states() <= 500 ? 300'000 : w.table() ? 2'000'000 : 5'000'000;
+                 },
+                 [deep, &f](World& w, std::uint64_t seed, std::int64_t budget) {
+                   if (!w.table()) return learner_on_big(w, f, deep, false, seed, budget);
+                   return session_on_table(w, f, deep, seed, budget, 1);
                  }});
   }
   v.push_back({"dyna-q", [](const World& w) -> std::int64_t { return w.model->num_states() <= 500 ? 200'000 : 1'000'000; },
@@ -322,7 +414,7 @@ double median(std::vector<double> x) {
 
 void run_deep(const DeepFlags& f) {
   const std::vector<WorldSpec> specs = parse_world_list(f.worlds);
-  const std::vector<AgentEntry> all = agent_list();
+  const std::vector<AgentEntry> all = agent_list(f);
   std::vector<const AgentEntry*> agents;
   std::stringstream in(f.agents);
   std::string name;
@@ -372,6 +464,7 @@ void run_deep(const DeepFlags& f) {
           j["steps"] = r.steps;
           if (w.table()) j["steps_to_optimal"] = r.steps_to_optimal;
           if (!std::isnan(r.fraction)) j["fraction_of_optimum"] = r.fraction;
+          if (!r.curve.empty()) j["curve"] = r.curve;
           j["seconds"] = r.seconds;
           if (!r.note.empty()) j["note"] = r.note;
           fmt::print("{}\n", j.dump());
@@ -427,6 +520,16 @@ void add_bench_deep(CLI::App& bench) {
       ->capture_default_str()
       ->check(CLI::Range(1, 64));
   cmd->add_flag("--json", f->json, "One JSON object per run per line");
+  cmd->add_option("--param", f->params,
+                  "NAME=VALUE: an agent's own parameter (repeatable), given to each listed agent that declares it")
+      ->take_all();
+  cmd->add_option("--eval-starts", f->eval_starts,
+                  "Worlds without a table: starts of the sampled greedy evaluation (drawn with seed 0)")
+      ->capture_default_str()
+      ->check(CLI::Range(static_cast<std::uint64_t>(1), static_cast<std::uint64_t>(100'000'000)));
+  cmd->add_option("--eval-every", f->eval_every, "Worlds without a table: env steps between evaluations (0 = at the end)")
+      ->capture_default_str()
+      ->check(CLI::Range(static_cast<std::int64_t>(0), static_cast<std::int64_t>(1'000'000'000'000)));
   cmd->callback([f] { run_deep(*f); });
 }
 

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <string>
 #include <string_view>
@@ -46,6 +47,13 @@ class ObservationEncoder {
   /// Weather-env observations: the taxi factors and weather (3: sunny, rainy, snowy); with
   /// `blind`, the weather-blind env's observations (the taxi part only).
   static ObservationEncoder weather(const WeatherModel& model, Encoding encoding, bool blind = false);
+  /// Taxi observations of any world (K passengers), computed on the fly from the state by
+  /// `TaxiModel::decode_world`, with no per-observation table (docs/deep.md): factors row, col
+  /// and, per passenger i, its place (loc_values: a stand, in the taxi, delivered where K >= 2)
+  /// and its destination (N). With one passenger these are `taxi`'s factors and features.
+  /// Factored only (one-hot over a world without a table would be a table of its own: throws
+  /// smarttaxi::Error); `values` is unavailable (use `active_features`).
+  static ObservationEncoder world(std::shared_ptr<const TaxiModel> model, Encoding encoding);
   /// Any tabular env with `num_observations` ids: index or one-hot (a plain table has no factors:
   /// factored throws smarttaxi::Error).
   static ObservationEncoder tabular(std::uint32_t num_observations, Encoding encoding);
@@ -61,6 +69,23 @@ class ObservationEncoder {
   /// observation out of range or an encoder without factors.
   std::span<const std::uint16_t> values(std::uint32_t obs) const;
 
+  /// Features that are 1 in each observation (one-hot: 1, factored: the factors; the index
+  /// encoding has none and throws smarttaxi::Error).
+  std::uint32_t num_active() const;
+  /// The indices of the features that are 1 for `obs` (num_active() of them, in feature order)
+  /// into `out`; every other feature is 0. Unchecked (obs < num_observations()): the deep
+  /// agents' first layer reads these per step.
+  void active_features(std::uint32_t obs, std::int64_t* out) const {
+    if (encoding_ == Encoding::one_hot) {
+      out[0] = obs;
+    } else if (world_) {
+      world_active(obs, out);
+    } else {
+      const std::uint16_t* v = values_.data() + static_cast<std::size_t>(obs) * factors_.size();
+      for (std::size_t f = 0; f < factors_.size(); ++f) out[f] = offsets_[f] + v[f];
+    }
+  }
+
   /// Writes the features of `obs` into `out` (size() floats). Throws smarttaxi::Error for an
   /// observation out of range or a span of another size.
   void encode(std::uint32_t obs, std::span<float> out) const;
@@ -71,6 +96,7 @@ class ObservationEncoder {
   ObservationEncoder(Encoding encoding, std::uint32_t num_obs, std::vector<Factor> factors,
                      std::vector<std::uint16_t> values);
   void encode_unchecked(std::uint32_t obs, float* out) const;
+  void world_active(std::uint32_t obs, std::int64_t* out) const;
 
   Encoding encoding_ = Encoding::one_hot;
   std::uint32_t num_obs_ = 0;
@@ -78,6 +104,7 @@ class ObservationEncoder {
   std::vector<Factor> factors_;
   std::vector<std::uint32_t> offsets_;  ///< first feature of each factor's block
   std::vector<std::uint16_t> values_;   ///< num_obs * factors values, row per observation
+  std::shared_ptr<const TaxiModel> world_;  ///< `world`: the model decoded on the fly (no values_)
 };
 
 }  // namespace smarttaxi

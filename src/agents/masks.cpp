@@ -32,21 +32,27 @@ ActionMasks gym_masks(const TaxiModel& model) {
 }
 
 ActionMasks study_allowed_masks(const TaxiModel& model) {
-  const TaxiMap& map = model.map();
-  const int L = map.num_locs();
   ActionMasks m(model.num_states());
-  for (std::uint32_t s = 0; s < model.num_states(); ++s) {
-    const TaxiState t = model.decode(s);
-    const int here = map.loc_at(t.row, t.col);
-    if (t.pass == L && here == t.dest) {
-      m[s] = 1U << kDropoff;
-    } else if (t.pass < L && here == t.pass) {
-      m[s] = 1U << kPickup;
-    } else {
-      m[s] = 0x0F;  // the four moves
+  for (std::uint32_t s = 0; s < model.num_states(); ++s) m[s] = world_mask(model, MaskKind::study, s);
+  return m;
+}
+
+std::uint8_t world_mask(const TaxiModel& model, MaskKind k, std::uint32_t s) {
+  switch (k) {
+    case MaskKind::all: return full_mask(kNumActions);
+    case MaskKind::gym: return model.compute_mask(s);
+    case MaskKind::study: {
+      if (model.passengers() != 1) throw Error("the study's masks are defined for one passenger");
+      const TaxiMap& map = model.map();
+      const int L = map.num_locs();
+      const TaxiState t = model.decode(s);
+      const int here = map.loc_at(t.row, t.col);
+      if (t.pass == L && here == t.dest) return 1U << kDropoff;  // only Dropoff
+      if (t.pass < L && here == t.pass) return 1U << kPickup;   // only Pickup
+      return 0x0F;                                              // the four moves
     }
   }
-  return m;
+  return full_mask(kNumActions);
 }
 
 }  // namespace smarttaxi

@@ -49,6 +49,7 @@ struct DqnSettings {
   double priority_alpha = 0.6, priority_beta = 0.4;
   double huber_delta = 1.0;
   double grad_clip = 10.0;  // max global gradient norm; 0 = none
+  std::uint32_t epsilon_steps = 0;  // > 0: the epsilon schedule's index is env steps / epsilon_steps
 
   DqnSettings(const AgentConfig& c, bool dq) : double_q(dq) {
     const std::uint32_t e = whole_param(c, "encoding");
@@ -74,6 +75,7 @@ struct DqnSettings {
     priority_beta = own_param(c, "priority_beta");
     huber_delta = own_param(c, "huber_delta");
     grad_clip = own_param(c, "grad_clip");
+    epsilon_steps = whole_param(c, "epsilon_steps");
     if (target_every == 0 && !(tau > 0)) throw Error("target_every = 0 (Polyak updates) needs tau > 0");
   }
 };
@@ -284,26 +286,10 @@ std::string archive_bytes(torch::serialize::OutputArchive& ar) {
   return std::move(out).str();
 }
 
-// The active features of every observation, from the encoder (K per observation, row-major):
-// the network's input is the encoder's feature vector, whose entries are all 0 or 1 (one-hot and
-// factored encodings), so the first layer sums the weight rows of the active ones.
-std::vector<std::int64_t> active_features(const ObservationEncoder& enc, std::uint32_t& K) {
-  std::vector<std::int64_t> active;
-  std::vector<float> x(enc.size());
-  for (std::uint32_t s = 0; s < enc.num_observations(); ++s) {
-    enc.encode(s, x);
-    std::uint32_t k = 0;
-    for (std::uint32_t f = 0; f < enc.size(); ++f) {
-      if (x[f] == 0.0f) continue;
-      if (x[f] != 1.0f) throw InternalError("the DQN's first layer needs 0/1 features");
-      active.push_back(f);
-      ++k;
-    }
-    if (s == 0) K = k;
-    if (k != K || k == 0) throw InternalError("every observation needs the same number of active features");
-  }
-  return active;
-}
+// The network's input is the encoder's feature vector, whose entries are all 0 or 1 (one-hot and
+// factored encodings), so the first layer sums the weight rows of the active ones: the
+// encoder's `active_features`, computed per observation (no table: worlds of 51.2M states).
+constexpr std::uint32_t kMaxActive = 16;
 
 class DqnAgent {
  public:
@@ -314,31 +300,30 @@ class DqnAgent {
         epsilon_schedule_(args.config.epsilon),
         gamma_(args.config.gamma),
         rng_(args.seed),
-        replay_(replay_options(s_, args.config.gamma)),
-        q_(args.num_states, args.num_actions, 0.0) {
+        enc_(make_encoder(args, s_.encoding)),
+        replay_(replay_options(s_, args.config.gamma)) {
     args.config.validate();
     torch::set_num_threads(1);
-    explore_ = resolve_masks(args.explore, S_, A_);
-    exploit_ = resolve_masks(args.exploit, S_, A_);
-    if (!args.encoder) throw Error(fmt::format("{} needs the env's observation encoder (train it through a session)", args.config.algo));
-    {
-      const ObservationEncoder enc = args.encoder(s_.encoding);
-      if (enc.num_observations() != S_) {
-        throw InternalError(fmt::format("encoder of {} observations for {} states", enc.num_observations(), S_));
-      }
-      features_ = enc.size();
-      active_ = active_features(enc, K_);
+    if (args.taxi != nullptr && !args.taxi->has_table()) {
+      // A world without a table: the masks of the config's kinds, per state from the model.
+      world_ = args.taxi;
+      explore_kind_ = args.config.explore;
+      exploit_kind_ = args.config.exploit;
+      if (!args.explore.empty() || !args.exploit.empty()) throw InternalError("a world without a table takes no mask tables");
+    } else {
+      explore_ = resolve_masks(args.explore, S_, A_);
+      exploit_ = resolve_masks(args.exploit, S_, A_);
     }
+    if (enc_.num_observations() != S_) {
+      throw InternalError(fmt::format("encoder of {} observations for {} states", enc_.num_observations(), S_));
+    }
+    features_ = enc_.size();
+    K_ = enc_.num_active();
+    SMARTTAXI_CHECK(K_ >= 1 && K_ <= kMaxActive);
     online_ = QNet(features_, s_.hidden, s_.layers, A_, s_.dueling, rng_);
     target_ = online_.clone();
     adam_ = FlatAdam(online_.flat, s_.lr);
     h_.resize(2 * static_cast<std::size_t>(s_.hidden));
-    // The exploit masks as additive terms of the targets' max: 0 allowed, -1e9 not (finite, so a
-    // terminal's discount 0 times it stays 0).
-    mask_add_.resize(static_cast<std::size_t>(S_) * A_);
-    for (std::uint32_t s = 0; s < S_; ++s) {
-      for (std::uint32_t a = 0; a < A_; ++a) mask_add_[s * A_ + a] = ((exploit_[s] >> a) & 1U) ? 0.0f : -1e9f;
-    }
     const std::int64_t B = s_.batch, K = K_;
     obs_idx_.resize(B * K);
     next_idx_.resize(B * K);
@@ -357,11 +342,16 @@ class DqnAgent {
 
   // LearningAgent (runner.hpp).
   void seed(std::uint64_t s) { rng_.seed_with(s); }
-  void begin_episode(std::int64_t episode) { epsilon_ = epsilon_schedule_.at(episode); }
+  void begin_episode(std::int64_t episode) {
+    epsilon_ = epsilon_schedule_.at(s_.epsilon_steps > 0 ? static_cast<std::int64_t>(env_steps_ / s_.epsilon_steps) : episode);
+  }
   std::uint32_t begin(std::uint32_t s) { return act(s); }
   std::uint32_t step(std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated, bool truncated) {
     replay_.add(0, s, a, r, s2, terminated, truncated);
     ++env_steps_;
+    if (s_.epsilon_steps > 0 && env_steps_ % s_.epsilon_steps == 0) {
+      epsilon_ = epsilon_schedule_.at(static_cast<std::int64_t>(env_steps_ / s_.epsilon_steps));
+    }
     if (env_steps_ >= s_.learning_starts && env_steps_ % s_.train_every == 0) update();
     if (terminated || truncated) return 0;
     return act(s2);
@@ -379,6 +369,16 @@ class DqnAgent {
     return q_;
   }
   Policy greedy() const { return greedy_policy(q(), exploit_); }
+  /// The lowest-index argmax over the exploit mask of the network's Q(s, ·) (no table).
+  std::uint32_t greedy_action(std::uint32_t s) const {
+    float qf[8];
+    std::int64_t act[kMaxActive];
+    enc_.active_features(s, act);
+    online_.forward_one(act, K_, qf, h_.data(), h_.data() + s_.hidden);
+    double row[8];
+    for (std::uint32_t a = 0; a < A_; ++a) row[a] = qf[a];
+    return argmax_masked(row, A_, exploit_mask(s));
+  }
   const ActionMasks& exploit_masks() const { return exploit_; }
 
   std::vector<std::pair<std::string, std::string>> files() const {
@@ -437,24 +437,30 @@ class DqnAgent {
     return t.substr(0, t.find('\n'));
   }
 
+  static ObservationEncoder make_encoder(const LearnerArgs& args, Encoding e) {
+    if (!args.encoder) throw Error(fmt::format("{} needs the env's observation encoder (train it through a session)", args.config.algo));
+    return args.encoder(e);
+  }
+  std::uint8_t explore_mask(std::uint32_t s) const { return world_ ? world_mask(*world_, explore_kind_, s) : explore_[s]; }
+  std::uint8_t exploit_mask(std::uint32_t s) const { return world_ ? world_mask(*world_, exploit_kind_, s) : exploit_[s]; }
+
   std::uint32_t act(std::uint32_t s) {
-    if (rng_.uniform() < epsilon_) return uniform_action(explore_[s], rng_);
+    if (rng_.uniform() < epsilon_) return uniform_action(explore_mask(s), rng_);
     return greedy_action(s);
   }
 
-  // The lowest-index argmax over the exploit mask of the network's Q(s, ·).
-  std::uint32_t greedy_action(std::uint32_t s) {
-    float qf[8];
-    online_.forward_one(active_.data() + static_cast<std::size_t>(s) * K_, K_, qf, h_.data(), h_.data() + s_.hidden);
-    double row[8];
-    for (std::uint32_t a = 0; a < A_; ++a) row[a] = qf[a];
-    return argmax_masked(row, A_, exploit_[s]);
-  }
-
   void refresh_q() const {
+    if (world_) {
+      throw Error(fmt::format("the network's Q table over {} observations is not built (a world without a table): "
+                              "read its greedy actions one state at a time",
+                              S_));
+    }
+    if (q_.num_states() != S_) q_ = QTable(S_, A_, 0.0);
     float qf[8];
+    std::int64_t act[kMaxActive];
     for (std::uint32_t s = 0; s < S_; ++s) {
-      online_.forward_one(active_.data() + static_cast<std::size_t>(s) * K_, K_, qf, h_.data(), h_.data() + s_.hidden);
+      enc_.active_features(s, act);
+      online_.forward_one(act, K_, qf, h_.data(), h_.data() + s_.hidden);
       for (std::uint32_t a = 0; a < A_; ++a) q_(s, a) = qf[a];
     }
   }
@@ -464,12 +470,15 @@ class DqnAgent {
     for (std::uint32_t k = 0; k < s_.batch; ++k) {
       const std::uint32_t row = batch_.rows[k];
       const std::uint32_t o = replay_.obs(row), n = replay_.next(row);
-      std::copy_n(active_.begin() + static_cast<std::ptrdiff_t>(o) * K_, K_, obs_idx_.begin() + k * K_);
-      std::copy_n(active_.begin() + static_cast<std::ptrdiff_t>(n) * K_, K_, next_idx_.begin() + k * K_);
+      enc_.active_features(o, obs_idx_.data() + static_cast<std::size_t>(k) * K_);
+      enc_.active_features(n, next_idx_.data() + static_cast<std::size_t>(k) * K_);
       act_[k] = replay_.action(row);
       ret_[k] = replay_.ret(row);
       disc_[k] = replay_.discount(row);
-      std::copy_n(mask_add_.begin() + static_cast<std::ptrdiff_t>(n) * A_, A_, next_mask_.begin() + k * A_);
+      // The exploit mask as additive terms of the targets' max: 0 allowed, -1e9 not (finite, so
+      // a terminal's discount 0 times it stays 0).
+      const std::uint8_t m = exploit_mask(n);
+      for (std::uint32_t a = 0; a < A_; ++a) next_mask_[k * A_ + a] = ((m >> a) & 1U) ? 0.0f : -1e9f;
     }
     torch::Tensor y;
     {
@@ -521,14 +530,15 @@ class DqnAgent {
   double gamma_;
   double epsilon_ = 0;
   FastRng rng_;
-  ActionMasks explore_, exploit_;
+  ObservationEncoder enc_;
+  ActionMasks explore_, exploit_;       // per state (worlds with a table)
+  const TaxiModel* world_ = nullptr;    // a world without a table: masks per state from the model
+  MaskKind explore_kind_ = MaskKind::all, exploit_kind_ = MaskKind::all;
   NStepReplay replay_;
   std::uint32_t features_ = 0, K_ = 0;
-  std::vector<std::int64_t> active_;  // S x K feature indices
   QNet online_, target_;
   FlatAdam adam_;
   mutable std::vector<float> h_;  // forward_one's hidden units
-  std::vector<float> mask_add_;
   std::uint64_t env_steps_ = 0, updates_ = 0;
   // The batch, in buffers the tensors below view (no allocation per update for the inputs).
   ReplayBatch batch_;
@@ -562,6 +572,7 @@ std::vector<ParamInfo> dqn_params() {
       ParamInfo::own_number("priority_beta", "prioritized replay: importance weight exponent", 0.4, 0, 1),
       ParamInfo::own_number("huber_delta", "Huber loss threshold", 1, 1e-6, 1e6),
       ParamInfo::own_number("grad_clip", "max global gradient norm; 0 = none", 10, 0, 1e6),
+      ParamInfo::own_number("epsilon_steps", "> 0: the epsilon schedule's index is env steps / epsilon_steps, not the episode", 0, 0, 1e9),
   };
 }
 
@@ -598,11 +609,12 @@ std::string torch_version() { return TORCH_VERSION; }
 QTable network_q_table(std::string_view bytes, const AgentConfig& agent, const ObservationEncoder& encoder,
                        std::uint32_t num_actions, const std::string& what) {
   const DqnSettings s(agent, false);
-  std::uint32_t K = 0;
-  std::vector<std::int64_t> active = active_features(encoder, K);
+  const std::uint32_t K = encoder.num_active();
+  const std::uint32_t S = encoder.num_observations();
+  std::vector<std::int64_t> active(static_cast<std::size_t>(S) * K);
+  for (std::uint32_t o = 0; o < S; ++o) encoder.active_features(o, active.data() + static_cast<std::size_t>(o) * K);
   FastRng rng(0);
   QNet net(encoder.size(), s.hidden, s.layers, num_actions, s.dueling, rng);
-  const std::uint32_t S = encoder.num_observations();
   QTable q(S, num_actions, 0.0);
   try {
     torch::serialize::InputArchive ar;

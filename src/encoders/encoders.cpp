@@ -58,7 +58,49 @@ ObservationEncoder::ObservationEncoder(Encoding encoding, std::uint32_t num_obs,
       size_ = width;
       break;
   }
-  SMARTTAXI_CHECK(values_.size() == static_cast<std::size_t>(num_obs_) * factors_.size());
+  SMARTTAXI_CHECK(values_.empty() || values_.size() == static_cast<std::size_t>(num_obs_) * factors_.size());
+}
+
+ObservationEncoder ObservationEncoder::world(std::shared_ptr<const TaxiModel> model, Encoding encoding) {
+  if (!model) throw Error("the world encoder needs a model");
+  if (encoding != Encoding::factored) {
+    throw Error(fmt::format("the {} encoding of a world's {} observations needs a feature per observation: use the "
+                            "factored encoding (encoding = 2)",
+                            encoding_name(encoding), model->num_states()));
+  }
+  const auto rows = static_cast<std::uint32_t>(model->map().rows());
+  const auto cols = static_cast<std::uint32_t>(model->map().cols());
+  const auto N = static_cast<std::uint32_t>(model->map().num_locs());
+  const int K = model->passengers();
+  std::vector<Factor> factors = {{"row", rows}, {"col", cols}};
+  for (int i = 0; i < K; ++i) {
+    const std::string tag = K == 1 ? "" : fmt::format(" {}", i + 1);
+    factors.push_back({"passenger" + tag, static_cast<std::uint32_t>(model->loc_values())});
+    factors.push_back({"destination" + tag, N});
+  }
+  const std::uint32_t n = model->num_states();
+  ObservationEncoder e(encoding, n, std::move(factors), {});
+  e.world_ = std::move(model);
+  return e;
+}
+
+std::uint32_t ObservationEncoder::num_active() const {
+  switch (encoding_) {
+    case Encoding::index: throw Error("the index encoding has no 0/1 features");
+    case Encoding::one_hot: return 1;
+    case Encoding::factored: return static_cast<std::uint32_t>(factors_.size());
+  }
+  return 0;
+}
+
+void ObservationEncoder::world_active(std::uint32_t obs, std::int64_t* out) const {
+  const WorldState w = world_->decode_world(obs);
+  out[0] = w.row;
+  out[1] = offsets_[1] + static_cast<std::uint32_t>(w.col);
+  for (std::size_t i = 0; 2 + 2 * i < factors_.size(); ++i) {
+    out[2 + 2 * i] = offsets_[2 + 2 * i] + static_cast<std::uint32_t>(w.loc[i]);
+    out[3 + 2 * i] = offsets_[3 + 2 * i] + static_cast<std::uint32_t>(w.dest[i]);
+  }
 }
 
 ObservationEncoder ObservationEncoder::taxi(const TaxiModel& model, Encoding encoding) {
@@ -89,6 +131,7 @@ ObservationEncoder ObservationEncoder::tabular(std::uint32_t num_observations, E
 
 std::span<const std::uint16_t> ObservationEncoder::values(std::uint32_t obs) const {
   if (factors_.empty()) throw Error("this encoder's observations have no state factors");
+  if (world_) throw Error("the world encoder computes its features on the fly: it has no table of factor values");
   if (obs >= num_obs_) throw Error(fmt::format("observation {} is out of range: there are {}", obs, num_obs_));
   return {values_.data() + static_cast<std::size_t>(obs) * factors_.size(), factors_.size()};
 }
@@ -102,6 +145,12 @@ void ObservationEncoder::encode_unchecked(std::uint32_t obs, float* out) const {
       return;
     case Encoding::factored: {
       std::fill(out, out + size_, 0.0F);
+      if (world_) {
+        std::int64_t act[2 + 2 * kMaxPassengers];
+        world_active(obs, act);
+        for (std::size_t f = 0; f < factors_.size(); ++f) out[act[f]] = 1.0F;
+        return;
+      }
       const std::uint16_t* v = values_.data() + static_cast<std::size_t>(obs) * factors_.size();
       for (std::size_t f = 0; f < factors_.size(); ++f) out[offsets_[f] + v[f]] = 1.0F;
       return;

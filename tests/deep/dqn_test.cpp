@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -16,6 +17,7 @@
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/session.hpp"
+#include "smarttaxi/world_env.hpp"
 
 namespace smarttaxi {
 namespace {
@@ -176,6 +178,46 @@ TEST(Dqn, GreedyPolicyIsTheNetworksArgmax) {
     differs_from_unmasked += p[st] != q.argmax(st) ? 1 : 0;
   }
   EXPECT_GT(differs_from_unmasked, 0u);  // the mask matters: not the plain argmax
+}
+
+}  // namespace
+}  // namespace smarttaxi
+
+namespace smarttaxi {
+namespace {
+
+// The DQN on a world without a table (features and masks computed per state from the model, no
+// per-state table) learns what it learns through the session on the table: WorldEnv steps as
+// TaxiEnv with one passenger, so the same seeds give the same network, and its greedy actions
+// (read one state at a time) are the session's greedy policy from every state.
+TEST(Dqn, TrainsOnAWorldWithoutATableAsOnTheTable) {
+  RunConfig c = dqn_config("dqn", 30);
+  c.agent.params["encoding"] = 2;
+  TrainingSession session(c);
+  session.run(c.train.episodes);
+  const auto model = std::make_shared<const TaxiModel>(TaxiConfig{}, TaxiMap::gymnasium(), 1, false);
+  const ActionMasks none;
+  auto encoder = [model](Encoding e) { return ObservationEncoder::world(model, e); };
+  std::unique_ptr<Learner> learner = find_algorithm("dqn").make(
+      LearnerArgs{model->num_states(), kNumActions, c.agent, none, none, c.train.agent_seed, model.get(), encoder});
+  WorldEnv env(model);
+  TrainOptions o;
+  o.episodes = c.train.episodes;
+  o.env_seed = Seed(c.train.env_seed);
+  o.agent_seed = c.train.agent_seed;
+  const TrainSummary sum = learner->train(env, o, {});
+  EXPECT_EQ(sum.steps, session.stats().steps());
+  const Policy greedy = session.greedy();
+  std::uint32_t differ = 0;
+  for (std::uint32_t s = 0; s < model->num_states(); ++s) differ += learner->greedy_action(s) != greedy[s] ? 1 : 0;
+  EXPECT_EQ(differ, 0U);
+  // It builds no Q table over the world's observations.
+  EXPECT_THROW(learner->q(), Error);
+  // One-hot features over a world without a table are refused with one line.
+  c.agent.params["encoding"] = 1;
+  EXPECT_THROW(find_algorithm("dqn").make(LearnerArgs{model->num_states(), kNumActions, c.agent, none, none, 1,
+                                                       model.get(), encoder}),
+               Error);
 }
 
 }  // namespace

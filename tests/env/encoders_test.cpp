@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <memory>
 #include <numeric>
 #include <vector>
 
@@ -101,6 +103,79 @@ TEST(Encoders, BadInputIsAnError) {
   EXPECT_EQ(ObservationEncoder::tabular(10, Encoding::one_hot).size(), 10U);
   EXPECT_THROW(parse_encoding("onehot"), Error);
   EXPECT_EQ(parse_encoding("one-hot"), Encoding::one_hot);
+}
+
+}  // namespace
+}  // namespace smarttaxi
+
+namespace smarttaxi {
+namespace {
+
+// The on-the-fly world encoder (no table of factor values) against the table encoder: the same
+// features for every observation of Gymnasium's Taxi and of the 10x10 Taxi with one passenger.
+TEST(Encoders, WorldEncoderEqualsTheTableEncoderOnEveryObservation) {
+  for (const TaxiMap* map : {&TaxiMap::gymnasium(), &TaxiMap::taxi10x10()}) {
+    const auto table_model = std::make_shared<const TaxiModel>(TaxiConfig{}, *map, 1, true);
+    const auto fly_model = std::make_shared<const TaxiModel>(TaxiConfig{}, *map, 1, false);
+    const ObservationEncoder t = ObservationEncoder::taxi(*table_model, Encoding::factored);
+    const ObservationEncoder w = ObservationEncoder::world(fly_model, Encoding::factored);
+    ASSERT_EQ(w.size(), t.size());
+    ASSERT_EQ(w.num_observations(), t.num_observations());
+    ASSERT_EQ(w.num_active(), 4U);
+    for (std::size_t f = 0; f < t.factors().size(); ++f) {
+      EXPECT_EQ(w.factors()[f].name, t.factors()[f].name);
+      EXPECT_EQ(w.factors()[f].size, t.factors()[f].size);
+    }
+    std::vector<float> xt(t.size()), xw(w.size());
+    std::int64_t at[4], aw[4];
+    for (std::uint32_t s = 0; s < t.num_observations(); ++s) {
+      t.encode(s, xt);
+      w.encode(s, xw);
+      ASSERT_EQ(xt, xw) << "observation " << s;
+      t.active_features(s, at);
+      w.active_features(s, aw);
+      for (int k = 0; k < 4; ++k) {
+        ASSERT_EQ(at[k], aw[k]) << "observation " << s;
+        ASSERT_EQ(xt[static_cast<std::size_t>(at[k])], 1.0F);
+      }
+    }
+  }
+}
+
+// With three passengers the features name the state: reading the factors back gives the state
+// (encode_world), for states spread over the 51.2 million; one-hot is refused there.
+TEST(Encoders, WorldEncoderOfThreePassengersNamesTheState) {
+  const auto m = std::make_shared<const TaxiModel>(TaxiConfig{}, TaxiMap::taxi10x10(), 3, false);
+  const ObservationEncoder e = ObservationEncoder::world(m, Encoding::factored);
+  ASSERT_EQ(e.factors().size(), 8U);
+  EXPECT_EQ(e.factors()[2].name, "passenger 1");
+  EXPECT_EQ(e.factors()[7].name, "destination 3");
+  EXPECT_EQ(e.size(), 10U + 10U + 3U * (10U + 8U));  // rows, cols, 3 x (8 stands + taxi + delivered, 8 destinations)
+  std::vector<float> x(e.size());
+  std::int64_t act[8];
+  for (std::uint32_t s = 0; s < m->num_states(); s += 999'983) {
+    e.encode(s, x);
+    e.active_features(s, act);
+    WorldState w;
+    std::uint32_t base = 0;
+    std::vector<int> v;
+    for (std::size_t f = 0; f < 8; ++f) {
+      ASSERT_EQ(std::accumulate(x.begin() + base, x.begin() + base + e.factors()[f].size, 0.0F), 1.0F);
+      const auto one = std::find(x.begin() + base, x.begin() + base + e.factors()[f].size, 1.0F) - x.begin();
+      ASSERT_EQ(act[f], one);
+      v.push_back(static_cast<int>(one - base));
+      base += e.factors()[f].size;
+    }
+    w.row = v[0];
+    w.col = v[1];
+    for (std::size_t i = 0; i < 3; ++i) {
+      w.loc[i] = v[2 + 2 * i];
+      w.dest[i] = v[3 + 2 * i];
+    }
+    EXPECT_EQ(m->encode_world(w), s);
+  }
+  EXPECT_THROW(ObservationEncoder::world(m, Encoding::one_hot), Error);
+  EXPECT_THROW(e.values(0), Error);
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "smarttaxi/agents/config.hpp"
 #include "smarttaxi/rng.hpp"
 
 namespace smarttaxi {
@@ -34,6 +35,12 @@ ActionMasks gym_masks(const TaxiModel& model);
 /// destination; only Pickup when the taxi is on the waiting passenger's cell; otherwise the four
 /// moves.
 ActionMasks study_allowed_masks(const TaxiModel& model);
+
+/// The mask of kind `k` of state s of any world, computed from the state (no table: for worlds
+/// too large for one): all = every action, gym = `TaxiModel::compute_mask`, study = the rule of
+/// `study_allowed_masks` (one passenger only: throws smarttaxi::Error otherwise). Equals the
+/// tables' masks where a world has them.
+std::uint8_t world_mask(const TaxiModel& model, MaskKind k, std::uint32_t s);
 
 /// Per-mask tables for the 256 masks: the number of set bits and the index of the i-th set
 /// bit. Lookups, because a portable x86-64 build has no popcnt instruction (std::popcount

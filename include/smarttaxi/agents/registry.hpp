@@ -31,6 +31,7 @@
 #include "smarttaxi/encoders.hpp"
 #include "smarttaxi/metered.hpp"
 #include "smarttaxi/taxi.hpp"
+#include "smarttaxi/world_env.hpp"
 
 namespace smarttaxi {
 
@@ -82,8 +83,15 @@ class Learner {
                              GreedyOptimalityTracker* touched = nullptr) = 0;
   virtual TrainSummary train(Metered<WeatherBlindEnv>& env, const TrainOptions& options,
                              const EpisodeCallback& callback, GreedyOptimalityTracker* touched = nullptr) = 0;
+  /// A world without a table (WorldEnv, 10x10 with 3 passengers): the same loop, no meter.
+  virtual TrainSummary train(WorldEnv& env, const TrainOptions& options, const EpisodeCallback& callback,
+                             GreedyOptimalityTracker* touched = nullptr) = 0;
   /// The table the agent acts greedily on.
   virtual const QTable& q() const = 0;
+  /// The greedy action at s (lowest-index ties, exploit mask), the way to read the policy where
+  /// the world has no table: an agent that has `greedy_action(s)` computes it (a network's
+  /// forward pass), the others take the argmax of q()'s row.
+  virtual std::uint32_t greedy_action(std::uint32_t s) const = 0;
   /// The greedy policy (lowest-index ties, exploit mask).
   virtual Policy greedy() const = 0;
   /// The masks the greedy choice ranges over (empty = all actions).
@@ -159,7 +167,20 @@ class LearnerOf final : public Learner {
                      GreedyOptimalityTracker* touched) override {
     return run(env, o, cb, touched);
   }
+  TrainSummary train(WorldEnv& env, const TrainOptions& o, const EpisodeCallback& cb,
+                     GreedyOptimalityTracker* touched) override {
+    return run(env, o, cb, touched);
+  }
   const QTable& q() const override { return agent_.q(); }
+  std::uint32_t greedy_action(std::uint32_t s) const override {
+    if constexpr (requires(const Agent& a) { a.greedy_action(s); }) {
+      return agent_.greedy_action(s);
+    } else {
+      const QTable& q = agent_.q();
+      const ActionMasks& m = exploit_masks();
+      return argmax_masked(q.row(s), q.num_actions(), m.empty() ? full_mask(q.num_actions()) : m[s]);
+    }
+  }
   Policy greedy() const override { return agent_.greedy(); }
   const ActionMasks& exploit_masks() const override {
     if constexpr (requires(const Agent& a) { a.policy().exploit; }) {
