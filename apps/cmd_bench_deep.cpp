@@ -444,10 +444,16 @@ void run_deep(const DeepFlags& f) {
       double steps_run = 0;  // over all seeds, for steps/s
       int reached = 0;
       std::string note;
+      std::vector<std::string> seed_notes;  // big worlds, learners: one line per seed under the row
       for (int i = 0; i < f.seeds; ++i) {
         const std::uint64_t seed = f.seed_offset + static_cast<std::uint64_t>(i);
         const RunResult r = a->run(w, seed, budget);
         note = r.note;
+        if (!r.curve.empty()) {
+          std::string c;
+          for (const auto& [at, fraction] : r.curve) c += fmt::format("{}{}: {:.4f}", c.empty() ? "" : ", ", at, fraction);
+          seed_notes.push_back(fmt::format("  seed {}: {}; fraction by env steps: {}", seed, r.note, c));
+        }
         if (r.note.rfind("n/a", 0) == 0) break;
         secs.push_back(r.seconds);
         steps_run += static_cast<double>(r.steps);
@@ -485,7 +491,8 @@ void run_deep(const DeepFlags& f) {
         fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8.2f} {:>9}   {}\n", a->name, w.name(), secs.size(),
                    budget, fmt::format("{:.0f} run", median(steps)), "-",
                    fractions.empty() ? std::string("-") : fmt::format("{:.6f}", median(fractions)), median(secs),
-                   rate(steps_run, secs), note);
+                   rate(steps_run, secs), seed_notes.empty() ? note : std::string());
+        for (const std::string& line : seed_notes) fmt::print("{}\n", line);
       }
       std::fflush(stdout);
     }

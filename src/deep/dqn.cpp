@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <span>
 #include <string>
 #include <utility>
 #include <vector>
@@ -50,6 +51,7 @@ struct DqnSettings {
   double huber_delta = 1.0;
   double grad_clip = 10.0;  // max global gradient norm; 0 = none
   std::uint32_t epsilon_steps = 0;  // > 0: the epsilon schedule's index is env steps / epsilon_steps
+  std::uint32_t envs = 1;           // envs stepped in lockstep (batched collection)
 
   DqnSettings(const AgentConfig& c, bool dq) : double_q(dq) {
     const std::uint32_t e = whole_param(c, "encoding");
@@ -76,6 +78,8 @@ struct DqnSettings {
     huber_delta = own_param(c, "huber_delta");
     grad_clip = own_param(c, "grad_clip");
     epsilon_steps = whole_param(c, "epsilon_steps");
+    envs = whole_param(c, "envs");
+    if (envs == 0) throw Error("envs = 0: at least one env");
     if (target_every == 0 && !(tau > 0)) throw Error("target_every = 0 (Polyak updates) needs tau > 0");
   }
 };
@@ -163,6 +167,12 @@ struct QNet {
     const torch::Tensor v = torch::linear(h, params[p], params[p + 1]);
     const torch::Tensor a = torch::linear(h, params[p + 2], params[p + 3]);
     return v + a - a.mean(1, true);
+  }
+
+  // The same function for n observations (`active` n x K) in one pass, q n x A: each row gets
+  // the bits forward_one gives it (the same arithmetic in the same order).
+  void forward_batch(const std::int64_t* active, std::uint32_t K, std::uint32_t n, float* q, float* h, float* h2) const {
+    for (std::uint32_t r = 0; r < n; ++r) forward_one(active + static_cast<std::size_t>(r) * K, K, q + r * actions, h, h2);
   }
 
   // The same function for one observation in plain C++ over the weights (acting and the greedy
@@ -324,6 +334,10 @@ class DqnAgent {
     target_ = online_.clone();
     adam_ = FlatAdam(online_.flat, s_.lr);
     h_.resize(2 * static_cast<std::size_t>(s_.hidden));
+    eps_.assign(s_.envs, 0.0);
+    batch_active_.resize(static_cast<std::size_t>(s_.envs) * K_);
+    batch_q_.resize(static_cast<std::size_t>(s_.envs) * A_);
+    greedy_rows_.reserve(s_.envs);
     const std::int64_t B = s_.batch, K = K_;
     obs_idx_.resize(B * K);
     next_idx_.resize(B * K);
@@ -347,14 +361,48 @@ class DqnAgent {
   }
   std::uint32_t begin(std::uint32_t s) { return act(s); }
   std::uint32_t step(std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated, bool truncated) {
-    replay_.add(0, s, a, r, s2, terminated, truncated);
+    step_of(0, s, a, r, s2, terminated, truncated);
+    if (terminated || truncated) return 0;
+    return act(s2);
+  }
+
+  // BatchAgent (runner.hpp's train_batched): `envs` envs in lockstep.
+  std::uint32_t num_envs() const { return s_.envs; }
+  void begin_episode_of(std::uint32_t i, std::int64_t episode) {
+    begin_episode(episode);
+    eps_[i] = epsilon_;
+  }
+  double epsilon_of(std::uint32_t i) const { return eps_[i]; }
+  // Env i's step: into its own window of the replay (no transition spans two envs or a reset).
+  void step_of(std::uint32_t i, std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated, bool truncated) {
+    replay_.add(i, s, a, r, s2, terminated, truncated);
     ++env_steps_;
     if (s_.epsilon_steps > 0 && env_steps_ % s_.epsilon_steps == 0) {
       epsilon_ = epsilon_schedule_.at(static_cast<std::int64_t>(env_steps_ / s_.epsilon_steps));
+      std::fill(eps_.begin(), eps_.end(), epsilon_);
     }
     if (env_steps_ >= s_.learning_starts && env_steps_ % s_.train_every == 0) update();
-    if (terminated || truncated) return 0;
-    return act(s2);
+  }
+  // The actions of envs[k] at states[k]: the exploration draws env by env (as act() draws them),
+  // then one forward pass over the observations that act greedily.
+  void act_batch(std::span<const std::uint32_t> envs, std::span<const std::uint32_t> states, std::span<std::uint32_t> actions) {
+    greedy_rows_.clear();
+    for (std::size_t k = 0; k < envs.size(); ++k) {
+      if (rng_.uniform() < eps_[envs[k]]) {
+        actions[k] = uniform_action(explore_mask(states[k]), rng_);
+      } else {
+        enc_.active_features(states[k], batch_active_.data() + greedy_rows_.size() * K_);
+        greedy_rows_.push_back(static_cast<std::uint32_t>(k));
+      }
+    }
+    const auto n = static_cast<std::uint32_t>(greedy_rows_.size());
+    online_.forward_batch(batch_active_.data(), K_, n, batch_q_.data(), h_.data(), h_.data() + s_.hidden);
+    for (std::uint32_t g = 0; g < n; ++g) {
+      const std::uint32_t k = greedy_rows_[g];
+      double row[8];
+      for (std::uint32_t a = 0; a < A_; ++a) row[a] = batch_q_[static_cast<std::size_t>(g) * A_ + a];
+      actions[k] = argmax_masked(row, A_, exploit_mask(states[k]));
+    }
   }
   void end_episode() {}
   double epsilon() const { return epsilon_; }
@@ -426,6 +474,7 @@ class DqnAgent {
     ReplayOptions o;
     o.capacity = s.buffer;
     o.n_step = s.n_step;
+    o.num_envs = s.envs;
     o.gamma = gamma;
     o.prioritized = s.prioritized;
     o.priority_alpha = s.priority_alpha;
@@ -539,6 +588,10 @@ class DqnAgent {
   QNet online_, target_;
   FlatAdam adam_;
   mutable std::vector<float> h_;  // forward_one's hidden units
+  std::vector<double> eps_;       // batched: each env's epsilon
+  std::vector<std::int64_t> batch_active_;  // batched: the greedy rows' active features
+  std::vector<float> batch_q_;
+  std::vector<std::uint32_t> greedy_rows_;
   std::uint64_t env_steps_ = 0, updates_ = 0;
   // The batch, in buffers the tensors below view (no allocation per update for the inputs).
   ReplayBatch batch_;
@@ -572,6 +625,7 @@ std::vector<ParamInfo> dqn_params() {
       ParamInfo::own_number("priority_beta", "prioritized replay: importance weight exponent", 0.4, 0, 1),
       ParamInfo::own_number("huber_delta", "Huber loss threshold", 1, 1e-6, 1e6),
       ParamInfo::own_number("grad_clip", "max global gradient norm; 0 = none", 10, 0, 1e6),
+      ParamInfo::own_number("envs", "envs stepped in lockstep, acted on with one batched pass (batched collection)", 1, 1, 1024),
       ParamInfo::own_number("epsilon_steps", "> 0: the epsilon schedule's index is env steps / epsilon_steps, not the episode", 0, 0, 1e9),
   };
 }

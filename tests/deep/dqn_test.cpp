@@ -220,5 +220,42 @@ TEST(Dqn, TrainsOnAWorldWithoutATableAsOnTheTable) {
                Error);
 }
 
+// Batched collection (3 envs in lockstep on a world without a table, taxi5x5 built without
+// one): the run has its episodes and is the same for the same seeds, and it is not the one-env
+// run (the other envs' episodes go into the replay too). The session refuses it with one line.
+TEST(Dqn, BatchedCollectionIsDeterministic) {
+  RunConfig c = dqn_config("dqn", 30);
+  c.agent.params["encoding"] = 2;
+  const auto model = std::make_shared<const TaxiModel>(TaxiConfig{}, TaxiMap::gymnasium(), 1, false);
+  auto run = [&](double envs) {
+    c.agent.params["envs"] = envs;
+    const ActionMasks none;
+    auto encoder = [model](Encoding e) { return ObservationEncoder::world(model, e); };
+    std::unique_ptr<Learner> learner = find_algorithm("dqn").make(
+        LearnerArgs{model->num_states(), kNumActions, c.agent, none, none, c.train.agent_seed, model.get(), encoder});
+    WorldEnv env(model);
+    TrainOptions o;
+    o.episodes = c.train.episodes;
+    o.env_seed = Seed(c.train.env_seed);
+    o.agent_seed = c.train.agent_seed;
+    const TrainSummary sum = learner->train(env, o, {});
+    EXPECT_EQ(sum.episodes, c.train.episodes);
+    std::vector<std::uint32_t> greedy(model->num_states());
+    for (std::uint32_t s = 0; s < model->num_states(); ++s) greedy[s] = learner->greedy_action(s);
+    return std::make_pair(sum.steps, greedy);
+  };
+  const auto a = run(3), b = run(3), one = run(1);
+  EXPECT_EQ(a, b);
+  EXPECT_NE(a, one);
+  c.agent.params["envs"] = 3;
+  try {
+    TrainingSession s(c);
+    s.run(2);
+    ADD_FAILURE() << "the session ran envs = 3";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("envs > 1"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace smarttaxi

@@ -149,6 +149,21 @@ class Touching {
   GreedyOptimalityTracker& tracker_;
 };
 
+/// True for an env a fare meter wraps (the session's).
+template <class Env>
+inline constexpr bool is_metered = false;
+template <class Env>
+inline constexpr bool is_metered<Metered<Env>> = true;
+
+/// The first reset's seed of env i >= 1 of a batched run: from the run's env seed and i (a
+/// SplitMix64 step of the first word of its SeedSequence state, plus i), or, where the call has
+/// no env seed (a resumed run), from its first episode and i.
+inline Seed batch_env_seed(const std::optional<Seed>& env_seed, std::int64_t first_episode, std::uint32_t i) {
+  std::uint64_t x = env_seed ? seed_sequence_state(*env_seed, 1)[0] : static_cast<std::uint64_t>(first_episode);
+  x += i;
+  return Seed(splitmix64(x));
+}
+
 /// The `Learner` of any LearningAgent type with q(), greedy(), save_state() and load_state().
 template <class Agent>
 class LearnerOf final : public Learner {
@@ -212,6 +227,24 @@ class LearnerOf final : public Learner {
   [[gnu::flatten]] TrainSummary run(Env& env, const TrainOptions& o, const EpisodeCallback& cb,
                                     GreedyOptimalityTracker* touched) {
     auto each = [&cb](const EpisodeRecord& r) -> bool { return !cb || cb(r); };
+    if constexpr (BatchAgent<Agent>) {
+      // Batched collection: the agent's N envs in lockstep (env 0 is the session's).
+      if (agent_.num_envs() > 1) {
+        SMARTTAXI_CHECK(touched == nullptr);
+        if constexpr (is_metered<Env>) {
+          // The session's fare meter follows one episode at a time; N envs interleave theirs.
+          throw Error("envs > 1 (batched collection) runs on the worlds without a table (smart-taxi bench deep) for now: "
+                      "the session's fare meter follows one episode at a time");
+        }
+        using Copy = Env;
+        std::vector<Copy> rest(agent_.num_envs() - 1, env);
+        std::vector<std::optional<Seed>> seeds(agent_.num_envs());
+        seeds[0] = o.env_seed;
+        for (std::uint32_t i = 1; i < agent_.num_envs(); ++i) seeds[i] = batch_env_seed(o.env_seed, o.first_episode, i);
+        return train_batched(EnvBatch<Env, Copy>{&env, std::span<Copy>(rest)}, std::span<const std::optional<Seed>>(seeds),
+                             agent_, o, each);
+      }
+    }
     if (touched) {
       Touching<Agent> t(agent_, *touched);
       return smarttaxi::train(env, t, o, each);

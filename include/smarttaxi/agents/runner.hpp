@@ -436,6 +436,116 @@ template <Environment Env, LearningAgent Agent>
   for (std::size_t i = 0; i < jobs.size(); ++i) jobs[i].summary = lanes[i].summary();
 }
 
+/// An agent that acts on N envs at once (`train_batched`): `begin_episode_of(i, ep)` when env i
+/// starts episode `ep`, `act_batch(envs, states, actions)` the actions of the envs `envs[k]` at
+/// observations `states[k]` in one batched pass, `step_of(i, s, a, r, s2, terminated, truncated)`
+/// env i's step (learning), `epsilon_of(i)` env i's current ε.
+template <class A>
+concept BatchAgent = requires(A& ag, const A& cag, std::uint32_t i, std::int64_t ep, std::span<const std::uint32_t> s,
+                              std::span<std::uint32_t> a, double r, bool b) {
+  ag.seed(std::uint64_t{0});
+  ag.begin_episode_of(i, ep);
+  ag.act_batch(s, s, a);
+  ag.step_of(i, i, i, r, i, b, b);
+  ag.end_episode();
+  { cag.num_envs() } -> std::convertible_to<std::uint32_t>;
+  { cag.epsilon_of(i) } -> std::convertible_to<double>;
+  { cag.alpha() } -> std::convertible_to<double>;
+};
+
+/// The envs of `train_batched`: env 0 and the copies 1..N-1 (another type where env 0 wraps
+/// one, e.g. Metered<TaxiEnv> and TaxiEnv: only env 0 is shown to the fare meter).
+template <class Env, class Copy>
+struct EnvBatch {
+  Env* first = nullptr;
+  std::span<Copy> rest;
+  std::size_t size() const { return 1 + rest.size(); }
+  ResetResult reset(std::size_t i, const std::optional<Seed>& seed) {
+    if (i == 0) return seed ? first->reset(*seed) : first->reset();
+    return seed ? rest[i - 1].reset(*seed) : rest[i - 1].reset();
+  }
+  StepResult step(std::size_t i, std::uint32_t a) {
+    return i == 0 ? first->step_unchecked(a) : rest[i - 1].step_unchecked(a);
+  }
+};
+
+/// Runs `options.episodes` episodes of a BatchAgent over N envs in lockstep (batched
+/// collection): each round, one `act_batch` over the observations of the envs whose episode is
+/// under way, then one step of each of them, in env order; an env whose episode ended starts the
+/// next one at once (its reset: the autoreset), so every episode is one env's and the agent sees
+/// its steps in order (`step_of(i, ...)`). Env i's first reset takes `seeds[i]` (nullopt: an
+/// unseeded reset). Episodes are numbered in the order they start (from options.first_episode);
+/// once `episodes` have started (or the callback returned false) no env starts another, and the
+/// call returns when every started episode has ended. Truncation as in `train`; the start order
+/// is the env's own (`shuffled` is refused).
+template <class Env, class Copy, BatchAgent Agent, class Callback>
+TrainSummary train_batched(EnvBatch<Env, Copy> envs, std::span<const std::optional<Seed>> seeds, Agent& agent,
+                           const TrainOptions& o, Callback&& callback) {
+  if (o.start_order == StartOrder::shuffled) throw Error("start order 'shuffled' is not available with several envs");
+  const std::size_t n = envs.size();
+  SMARTTAXI_CHECK(seeds.size() == n);
+  if (o.agent_seed) agent.seed(*o.agent_seed);
+  const int cap = o.max_steps > 0 ? o.max_steps : 0x7fffffff;
+  struct Lane {
+    bool live = false;
+    EpisodeRecord rec;
+  };
+  std::vector<Lane> lanes(n);
+  std::vector<std::uint32_t> obs(n), live_envs, live_obs, actions(n);
+  TrainSummary sum;
+  std::int64_t started = 0;
+  auto start = [&](std::size_t i, bool first) {
+    Lane& l = lanes[i];
+    l.live = !sum.stopped && started < o.episodes;
+    if (!l.live) return;
+    const std::int64_t ep = o.first_episode + started++;
+    agent.begin_episode_of(static_cast<std::uint32_t>(i), ep);
+    obs[i] = envs.reset(i, first ? seeds[i] : std::nullopt).obs;
+    l.rec = EpisodeRecord{};
+    l.rec.episode = ep;
+    l.rec.start = obs[i];
+    l.rec.epsilon = agent.epsilon_of(static_cast<std::uint32_t>(i));
+    l.rec.alpha = agent.alpha();
+  };
+  for (std::size_t i = 0; i < n; ++i) start(i, true);
+  for (;;) {
+    live_envs.clear();
+    live_obs.clear();
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!lanes[i].live) continue;
+      live_envs.push_back(static_cast<std::uint32_t>(i));
+      live_obs.push_back(obs[i]);
+    }
+    if (live_envs.empty()) break;
+    agent.act_batch(live_envs, live_obs, std::span<std::uint32_t>(actions.data(), live_envs.size()));
+    for (std::size_t k = 0; k < live_envs.size(); ++k) {
+      const std::uint32_t i = live_envs[k], a = actions[k];
+      Lane& l = lanes[i];
+      const StepResult x = envs.step(i, a);
+      l.rec.ret += x.reward;
+      l.rec.penalties += x.reward == -10.0 ? 1 : 0;
+      ++l.rec.steps;
+      const bool trunc = x.truncated || l.rec.steps >= cap;
+      agent.step_of(i, obs[i], a, x.reward, x.obs, x.terminated, trunc);
+      obs[i] = x.obs;
+      if (!x.terminated && !trunc) continue;
+      l.rec.success = x.terminated;
+      l.rec.truncated = trunc;
+      agent.end_episode();
+      sum.steps += l.rec.steps;
+      ++sum.episodes;
+      l.rec.total_steps = sum.steps;
+      if constexpr (std::is_same_v<std::invoke_result_t<Callback&, const EpisodeRecord&>, bool>) {
+        if (!callback(static_cast<const EpisodeRecord&>(l.rec))) sum.stopped = true;
+      } else {
+        callback(static_cast<const EpisodeRecord&>(l.rec));
+      }
+      start(i, false);
+    }
+  }
+  return sum;
+}
+
 /// `train` without a callback.
 template <Environment Env, LearningAgent Agent>
 TrainSummary train(Env& env, Agent& agent, const TrainOptions& options) {
