@@ -428,6 +428,15 @@ void run_deep(const DeepFlags& f) {
     agents.push_back(&*it);
   }
   if (agents.empty()) throw Error("--agents is empty");
+  // Every --param must be one a listed agent declares (a misspelt name is an error, not ignored).
+  for (const std::string& p : f.params) {
+    const std::string pname = p.substr(0, p.find('='));
+    const bool known = std::any_of(agents.begin(), agents.end(), [&](const AgentEntry* e) {
+      const auto& ps = find_algorithm(e->name).params;
+      return std::any_of(ps.begin(), ps.end(), [&](const ParamInfo& pi) { return pi.own && pi.name == pname; });
+    });
+    if (!known) throw Error(fmt::format("--param {}: none of the listed agents ({}) declares it", pname, f.agents));
+  }
   if (!f.json) {
     fmt::print("bench deep: {} seeds from {}; steps to optimal = env steps until the greedy policy is exactly optimal from\n"
                "every start (its exact evaluation equals value iteration's optimum); fraction = exact mean greedy return\n"
@@ -501,8 +510,10 @@ void run_deep(const DeepFlags& f) {
     fmt::print("table worlds: median steps = median over seeds of the env steps until exactly optimal (a run that is\n"
                "not within the budget counts as budget+1; q-learning checks every 10 episodes, dyna-q, dqn and\n"
                "double-dqn every episode, factored-rmax after every plan); steps/s = env steps run over all seeds / their\n"
-               "wall time, the checks included; big worlds: env steps run until the agent planned on a model with\n"
-               "nothing unknown reachable, and the fraction of the optimum of its greedy policy\n");
+               "wall time, the checks included; big worlds: factored-rmax: env steps run until the agent planned on a\n"
+               "model with nothing unknown reachable, and the exact fraction of the optimum of its greedy policy;\n"
+               "dqn, double-dqn, q-learning: env steps run (the budget), and the fraction of the optimum of the greedy\n"
+               "policy over --eval-starts sampled starts (mean return / mean V* over the same starts; per seed below)\n");
   }
 }
 
