@@ -31,6 +31,7 @@
 #include "smarttaxi/encoders.hpp"
 #include "smarttaxi/metered.hpp"
 #include "smarttaxi/taxi.hpp"
+#include "smarttaxi/world_env.hpp"
 
 namespace smarttaxi {
 
@@ -82,8 +83,15 @@ class Learner {
                              GreedyOptimalityTracker* touched = nullptr) = 0;
   virtual TrainSummary train(Metered<WeatherBlindEnv>& env, const TrainOptions& options,
                              const EpisodeCallback& callback, GreedyOptimalityTracker* touched = nullptr) = 0;
+  /// A world without a table (WorldEnv, 10x10 with 3 passengers): the same loop, no meter.
+  virtual TrainSummary train(WorldEnv& env, const TrainOptions& options, const EpisodeCallback& callback,
+                             GreedyOptimalityTracker* touched = nullptr) = 0;
   /// The table the agent acts greedily on.
   virtual const QTable& q() const = 0;
+  /// The greedy action at s (lowest-index ties, exploit mask), the way to read the policy where
+  /// the world has no table: an agent that has `greedy_action(s)` computes it (a network's
+  /// forward pass), the others take the argmax of q()'s row.
+  virtual std::uint32_t greedy_action(std::uint32_t s) const = 0;
   /// The greedy policy (lowest-index ties, exploit mask).
   virtual Policy greedy() const = 0;
   /// The masks the greedy choice ranges over (empty = all actions).
@@ -141,6 +149,21 @@ class Touching {
   GreedyOptimalityTracker& tracker_;
 };
 
+/// True for an env a fare meter wraps (the session's).
+template <class Env>
+inline constexpr bool is_metered = false;
+template <class Env>
+inline constexpr bool is_metered<Metered<Env>> = true;
+
+/// The first reset's seed of env i >= 1 of a batched run: from the run's env seed and i (a
+/// SplitMix64 step of the first word of its SeedSequence state, plus i), or, where the call has
+/// no env seed (a resumed run), from its first episode and i.
+inline Seed batch_env_seed(const std::optional<Seed>& env_seed, std::int64_t first_episode, std::uint32_t i) {
+  std::uint64_t x = env_seed ? seed_sequence_state(*env_seed, 1)[0] : static_cast<std::uint64_t>(first_episode);
+  x += i;
+  return Seed(splitmix64(x));
+}
+
 /// The `Learner` of any LearningAgent type with q(), greedy(), save_state() and load_state().
 template <class Agent>
 class LearnerOf final : public Learner {
@@ -159,7 +182,20 @@ class LearnerOf final : public Learner {
                      GreedyOptimalityTracker* touched) override {
     return run(env, o, cb, touched);
   }
+  TrainSummary train(WorldEnv& env, const TrainOptions& o, const EpisodeCallback& cb,
+                     GreedyOptimalityTracker* touched) override {
+    return run(env, o, cb, touched);
+  }
   const QTable& q() const override { return agent_.q(); }
+  std::uint32_t greedy_action(std::uint32_t s) const override {
+    if constexpr (requires(const Agent& a) { a.greedy_action(s); }) {
+      return agent_.greedy_action(s);
+    } else {
+      const QTable& q = agent_.q();
+      const ActionMasks& m = exploit_masks();
+      return argmax_masked(q.row(s), q.num_actions(), m.empty() ? full_mask(q.num_actions()) : m[s]);
+    }
+  }
   Policy greedy() const override { return agent_.greedy(); }
   const ActionMasks& exploit_masks() const override {
     if constexpr (requires(const Agent& a) { a.policy().exploit; }) {
@@ -191,6 +227,24 @@ class LearnerOf final : public Learner {
   [[gnu::flatten]] TrainSummary run(Env& env, const TrainOptions& o, const EpisodeCallback& cb,
                                     GreedyOptimalityTracker* touched) {
     auto each = [&cb](const EpisodeRecord& r) -> bool { return !cb || cb(r); };
+    if constexpr (BatchAgent<Agent>) {
+      // Batched collection: the agent's N envs in lockstep (env 0 is the session's).
+      if (agent_.num_envs() > 1) {
+        SMARTTAXI_CHECK(touched == nullptr);
+        if constexpr (is_metered<Env>) {
+          // The session's fare meter follows one episode at a time; N envs interleave theirs.
+          throw Error("envs > 1 (batched collection) runs on the worlds without a table (smart-taxi bench deep) for now: "
+                      "the session's fare meter follows one episode at a time");
+        }
+        using Copy = Env;
+        std::vector<Copy> rest(agent_.num_envs() - 1, env);
+        std::vector<std::optional<Seed>> seeds(agent_.num_envs());
+        seeds[0] = o.env_seed;
+        for (std::uint32_t i = 1; i < agent_.num_envs(); ++i) seeds[i] = batch_env_seed(o.env_seed, o.first_episode, i);
+        return train_batched(EnvBatch<Env, Copy>{&env, std::span<Copy>(rest)}, std::span<const std::optional<Seed>>(seeds),
+                             agent_, o, each);
+      }
+    }
     if (touched) {
       Touching<Agent> t(agent_, *touched);
       return smarttaxi::train(env, t, o, each);
