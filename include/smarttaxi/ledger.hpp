@@ -23,6 +23,7 @@
 #include <charconv>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <span>
 #include <string>
 #include <string_view>
@@ -332,31 +333,6 @@ inline constexpr std::size_t kLedgerCsvRowRoom = 512;
 /// For a buffer the rows go straight into.
 char* write_ledger_csv_row(char* p, const TripRecord& r);
 
-/// write_ledger_csv_row for a log of many trips, the same text faster: the row's text from
-/// cells_driven on (the counts, the weathers and the fare: 12 of its 19 fields) is kept for
-/// recent trips in a small table and copied when a trip has the same values, as the trips of a
-/// policy that has learnt mostly do.
-class LedgerRowWriter {
- public:
-  /// Writes r's row at `p` (room for kLedgerCsvRowRoom bytes); returns its end.
-  char* write(char* p, const TripRecord& r);
-
- private:
-  /// The values the kept text is made of (no padding: compared bytewise).
-  struct Key {
-    std::int32_t cells_driven, steps_on_board, idle_steps, interruptions;
-    std::int32_t pickup_weather, dropoff_weather;
-    Cents flag_drop, distance, time, surcharge, tip;
-    bool operator==(const Key&) const = default;
-  };
-  struct Entry {
-    Key key;
-    std::uint8_t size = 0;  ///< bytes of text, 0 = empty
-    std::array<char, 103> text;
-  };
-  static constexpr std::size_t kEntries = 32;
-  std::array<Entry, kEntries> kept_{};
-};
 /// Writes `c` as format_dollars writes it ("-1.05", "12.30") at `p` (room for 24 characters);
 /// returns the end.
 char* write_dollars(char* p, Cents c);
@@ -418,5 +394,72 @@ inline char* write_int(char* p, long long v) {
   }
   return write_uint(p, static_cast<std::uint64_t>(v));
 }
+
+/// The decimal text of a count that mostly goes up by one from one call to the next (the
+/// episode column of the logs): `write(p, v)` writes what write_int(p, v) writes (room for 24
+/// characters at p); when v is the previous value plus one, by adding one to the text kept
+/// from the previous call, digit by digit, instead of dividing.
+class DecimalCounter {
+ public:
+  DecimalCounter() { digits_.fill('0'); }
+  char* write(char* p, long long v) {
+    if (v < 0) [[unlikely]] return write_int(p, v);
+    if (v != next_) [[unlikely]] {
+      set(static_cast<std::uint64_t>(v));
+    } else {
+      // Plus one: trailing 9s become 0s, the digit before them goes up (a '0' before the
+      // number's first digit becomes its new first digit, a '1').
+      std::size_t i = kEnd - 1;
+      while (digits_[i] == '9') digits_[i--] = '0';
+      ++digits_[i];
+      if (i < kEnd - size_) size_ = kEnd - i;
+    }
+    next_ = v < std::numeric_limits<long long>::max() ? v + 1 : -1;
+    std::memcpy(p, digits_.data() + kEnd - size_, 20);  // the digits, then scratch the caller overwrites
+    return p + size_;
+  }
+
+ private:
+  static constexpr std::size_t kEnd = 20;  ///< digits_[kEnd - size_, kEnd) is the text
+  void set(std::uint64_t v) {
+    digits_.fill('0');
+    std::size_t i = kEnd;
+    do {
+      digits_[--i] = static_cast<char>('0' + v % 10);
+      v /= 10;
+    } while (v != 0);
+    size_ = kEnd - i;
+  }
+  std::array<char, kEnd + 20> digits_{};
+  std::size_t size_ = 1;
+  long long next_ = -1;  ///< the value that the kept text plus one stands for (-1: none kept)
+};
+
+/// write_ledger_csv_row for a log of many trips, the same text faster: the row's text from
+/// cells_driven on (the counts, the weathers and the fare: 12 of its 19 fields) is kept for
+/// recent trips in a small table and copied when a trip has the same values, as the trips of a
+/// policy that has learnt mostly do.
+class LedgerRowWriter {
+ public:
+  /// Writes r's row at `p` (room for kLedgerCsvRowRoom bytes); returns its end.
+  char* write(char* p, const TripRecord& r);
+
+ private:
+  /// The values the kept text is made of (no padding: compared bytewise).
+  struct Key {
+    std::int32_t cells_driven, steps_on_board, idle_steps, interruptions;
+    std::int32_t pickup_weather, dropoff_weather;
+    Cents flag_drop, distance, time, surcharge, tip;
+    bool operator==(const Key&) const = default;
+  };
+  struct Entry {
+    Key key;
+    std::uint8_t size = 0;  ///< bytes of text, 0 = empty
+    std::array<char, 103> text;
+  };
+  static constexpr std::size_t kEntries = 32;
+  std::array<Entry, kEntries> kept_{};
+  DecimalCounter episode_;
+};
 
 }  // namespace smarttaxi

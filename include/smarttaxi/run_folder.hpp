@@ -109,6 +109,7 @@ class MetricsRowWriter {
     std::uint8_t size = 0;        ///< with the comma
     void set(std::string_view t);
   };
+  DecimalCounter episode_;
   double epsilon_ = 0, alpha_ = 0;
   Field epsilon_text_ = make_field("0.0"), alpha_text_ = make_field("0.0");
   static Field make_field(std::string_view t) {

@@ -124,9 +124,9 @@ void append_ledger_csv_row(std::string& out, const TripRecord& r) {
 namespace {
 
 // The row "{},{},{},{},{},{},{:d},{},{},{},{},{},{},{},{},{},{},{},{}" of ledger_csv (each
-// field is at most 24 characters), in two parts: its first seven fields, then the rest from
-// cells_driven on (LedgerRowWriter keeps the rest). Inline, so write_int and write_dollars are
-// inlined into the callers (perf showed them as calls of their own beside it).
+// field is at most 24 characters), in three parts: the episode, the next six fields, then the
+// rest from cells_driven on (LedgerRowWriter keeps the rest). Inline, so write_int and
+// write_dollars are inlined into the callers (perf showed them as calls of their own beside it).
 [[gnu::always_inline]] inline char* write_ledger_csv_row_head(char* p, const TripRecord& r) {
   auto num = [&](long long v) {
     p = write_int(p, v);
@@ -136,7 +136,6 @@ namespace {
     *p++ = c;
     *p++ = ',';
   };
-  num(r.episode);
   num(r.pickup_step);
   num(r.dropoff_step);
   chr(r.origin);
@@ -172,6 +171,8 @@ namespace {
 }  // namespace
 
 [[gnu::flatten]] char* write_ledger_csv_row(char* p, const TripRecord& r) {
+  p = write_int(p, r.episode);
+  *p++ = ',';
   return write_ledger_csv_row_tail(write_ledger_csv_row_head(p, r), r);
 }
 
@@ -182,6 +183,8 @@ namespace {
   const auto u = [](std::int32_t v) { return static_cast<std::uint32_t>(v); };  // no signed overflow
   Entry& e = kept_[(u(k.cells_driven) + 5 * u(k.idle_steps) + 11 * u(k.interruptions) + 13 * u(k.dropoff_weather)) %
                    kEntries];
+  p = episode_.write(p, r.episode);
+  *p++ = ',';
   if (e.size != 0 && e.key == k) {
     // The same text as write_ledger_csv_row from cells_driven on: the first seven fields, then it.
     char* q = write_ledger_csv_row_head(p, r);

@@ -168,7 +168,8 @@ void MetricsRowWriter::append(std::string& out, const EpisodeMetrics& m) {
     p = std::copy(t.begin(), t.end(), p);
     *p++ = ',';
   };
-  num(r.episode);
+  p = episode_.write(p, r.episode);
+  *p++ = ',';
   if (std::isfinite(r.ret) && r.ret == std::floor(r.ret) && std::fabs(r.ret) < 1e15) {
     num(static_cast<long long>(r.ret));
   } else {
@@ -906,8 +907,9 @@ std::int64_t RunWriter::train(TrainingSession& session, std::int64_t max_episode
                               const std::function<bool(const EpisodeMetrics&)>& keep_going) {
   const std::int64_t every = session.config().checkpoint_every;
   bool go = true;
+  const FareMeter& meter = session.meter();
   const std::function<bool(const EpisodeMetrics&)> each = [&](const EpisodeMetrics& m) {
-    append(m, session.meter().episode_trips());
+    append(m, meter.episode_trips());
     go = !keep_going || keep_going(m);
     return go;
   };

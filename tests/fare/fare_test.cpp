@@ -182,6 +182,26 @@ TEST(Money, FastWritersMatchToCharsAndFormatDollars) {
   }
 }
 
+// DecimalCounter writes write_int's text, counting up one at a time across every carry (9 ->
+// 10, 999 -> 1000, 1999999 -> 2000000), after jumps forward and back, for negative values and
+// at the largest value.
+TEST(Money, DecimalCounterWritesWriteIntsText) {
+  DecimalCounter c;
+  std::vector<long long> values;
+  for (long long v = 0; v < 1100; ++v) values.push_back(v);
+  for (long long v = 1999990; v < 2000010; ++v) values.push_back(v);
+  for (long long v : {5LL, 4LL, -3LL, -2LL, 99999999LL, 100000000LL, 0LL, 1LL, 9223372036854775806LL,
+                      9223372036854775807LL, 0LL, 1LL}) {
+    values.push_back(v);
+  }
+  for (long long v : values) {
+    char a[32], b[32];
+    const std::string_view got(a, static_cast<std::size_t>(c.write(a, v) - a));
+    const std::string_view want(b, static_cast<std::size_t>(write_int(b, v) - b));
+    ASSERT_EQ(got, want) << v;
+  }
+}
+
 // LedgerRowWriter keeps the text of recent rows' last twelve fields: its rows are
 // write_ledger_csv_row's, for repeated trips (kept text reused), trips that differ from a kept one
 // in one field only (the whole key compared), and trips whose text is too long to keep.

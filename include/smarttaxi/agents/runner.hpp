@@ -266,6 +266,14 @@ class TrainLane {
   /// Closes the episode that ended and calls the callback; false if it asks to stop.
   template <class Callback>
   bool finish(Callback& callback) {
+    // The record first: the callback copies it whole, and a copy's wide loads of fields stored
+    // just before wait for the stores (perf showed the session's copy stalling there).
+    sum_.steps += steps_;
+    ++sum_.episodes;
+    rec_.ret = ret_;
+    rec_.steps = steps_;
+    rec_.penalties = penalties_;
+    rec_.total_steps = sum_.steps;
     if constexpr (kDirect) {
       if (table_ != nullptr) {
         env_.took_direct_steps(s_, a_, steps_);
@@ -277,12 +285,6 @@ class TrainLane {
       }
     }
     agent_.end_episode();
-    sum_.steps += steps_;
-    ++sum_.episodes;
-    rec_.ret = ret_;
-    rec_.steps = steps_;
-    rec_.penalties = penalties_;
-    rec_.total_steps = sum_.steps;
     if constexpr (std::is_same_v<std::invoke_result_t<Callback&, const EpisodeRecord&>, bool>) {
       if (!callback(static_cast<const EpisodeRecord&>(rec_))) {
         sum_.stopped = true;
