@@ -3,6 +3,12 @@ include(GoogleTest)
 file(GLOB_RECURSE SMARTTAXI_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 list(FILTER SMARTTAXI_TEST_SOURCES EXCLUDE REGEX "/tests/deep/")  # their own binary, below
 add_executable(smarttaxi_tests ${SMARTTAXI_TEST_SOURCES})
+# A few test files a unity file (about half the tests' compile time, in each of CI's three builds).
+set_target_properties(smarttaxi_tests PROPERTIES UNITY_BUILD ${SMARTTAXI_UNITY_BUILD} UNITY_BUILD_BATCH_SIZE 8)
+# Files whose file-local helpers share a name with another file's (TempDir, lines_of, train_args, kRuns,
+# plain): compiled on their own.
+set_source_files_properties(cli/full_disk_test.cpp cli/kill_resume_test.cpp cli/results_test.cpp cli/tool_test.cpp
+  cli/sweep_kill_test.cpp cli/worlds_cli_test.cpp weather/weather_test.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 target_link_libraries(smarttaxi_tests PRIVATE smarttaxi::tool GTest::gtest GTest::gtest_main smarttaxi_warnings)
 target_compile_definitions(smarttaxi_tests PRIVATE
   SMARTTAXI_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
