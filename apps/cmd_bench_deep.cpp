@@ -18,6 +18,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli.hpp"
+#include "run_flags.hpp"
 #include "smarttaxi/agents.hpp"
 #include "smarttaxi/agents/factored_rmax.hpp"
 #include "smarttaxi/agents/world_evaluate.hpp"
@@ -238,20 +239,10 @@ RunResult tabular_on_table(World& w, const std::string& algo, std::uint64_t seed
 void apply_params(const DeepFlags& f, const std::string& algo, AgentConfig& agent) {
   const AlgorithmInfo& info = find_algorithm(algo);
   for (const std::string& p : f.params) {
-    const auto eq = p.find('=');
-    if (eq == std::string::npos || eq == 0) throw Error(fmt::format("--param takes NAME=VALUE, got '{}'", p));
-    const std::string name = p.substr(0, eq), text = p.substr(eq + 1);
-    std::size_t used = 0;
-    double v = 0;
-    try {
-      v = std::stod(text, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used == 0 || used != text.size()) throw Error(fmt::format("--param {}: '{}' is not a number", name, text));
+    const std::pair<std::string, double> param = parse_param(p);
     const bool declared = std::any_of(info.params.begin(), info.params.end(),
-                                      [&](const ParamInfo& pi) { return pi.own && pi.name == name; });
-    if (declared) agent.params[name] = v;
+                                      [&](const ParamInfo& pi) { return pi.own && pi.name == param.first; });
+    if (declared) agent.params[param.first] = param.second;
   }
   agent.validate();
 }

@@ -128,23 +128,28 @@ void apply_env_flags(const RunFlags& f, RunConfig& c) {
 void apply_agent_flags(const RunFlags& f, RunConfig& c) {
   apply_given(f, c, {"agent", "train"});
   for (const std::string& p : f.params) {
-    const auto eq = p.find('=');
-    if (eq == std::string::npos || eq == 0) throw Error(fmt::format("--param takes NAME=VALUE, got '{}'", p));
-    const std::string name = p.substr(0, eq);
-    const std::string text = p.substr(eq + 1);
-    std::size_t used = 0;
-    double v = 0;
-    try {
-      v = std::stod(text, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used == 0 || used != text.size()) throw Error(fmt::format("--param {}: '{}' is not a number", name, text));
+    const auto [name, v] = parse_param(p);
     c.agent.params[name] = v;  // validate() refuses a name the algorithm does not declare
   }
 }
 
 }  // namespace
+
+std::pair<std::string, double> parse_param(const std::string& p) {
+  const auto eq = p.find('=');
+  if (eq == std::string::npos || eq == 0) throw Error(fmt::format("--param takes NAME=VALUE, got '{}'", p));
+  std::string name = p.substr(0, eq);
+  const std::string text = p.substr(eq + 1);
+  std::size_t used = 0;
+  double v = 0;
+  try {
+    v = std::stod(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used == 0 || used != text.size()) throw Error(fmt::format("--param {}: '{}' is not a number", name, text));
+  return {std::move(name), v};
+}
 
 RunConfig RunFlags::resolve(const std::optional<std::string>& algo_override) const {
   std::string text;

@@ -9,6 +9,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "smarttaxi/config_fields.hpp"
@@ -48,6 +49,10 @@ struct RunFlags {
   /// The resolved, validated config for algorithm `algo_override` (or --algo / the file's / sarsa).
   RunConfig resolve(const std::optional<std::string>& algo_override = std::nullopt) const;
 };
+
+/// One --param NAME=VALUE: the name and the number. Throws smarttaxi::Error (one line) if it is
+/// not NAME=VALUE or VALUE is not a number.
+std::pair<std::string, double> parse_param(const std::string& p);
 
 /// The whole command line as one string (for the store and summary.json).
 std::string command_line_string(int argc, char** argv);

@@ -186,6 +186,27 @@ TEST(Dqn, GreedyPolicyIsTheNetworksArgmax) {
 namespace smarttaxi {
 namespace {
 
+// The DQN of `c` on a WorldEnv of `model` (features from the world encoder, no masks, no
+// table), trained with c's episodes and seeds.
+struct WorldDqn {
+  std::unique_ptr<Learner> learner;
+  TrainSummary summary;
+};
+WorldDqn train_world_dqn(const RunConfig& c, const std::shared_ptr<const TaxiModel>& model) {
+  const ActionMasks none;
+  auto encoder = [model](Encoding e) { return ObservationEncoder::world(model, e); };
+  WorldDqn out;
+  out.learner = find_algorithm("dqn").make(
+      LearnerArgs{model->num_states(), kNumActions, c.agent, none, none, c.train.agent_seed, model.get(), encoder});
+  WorldEnv env(model);
+  TrainOptions o;
+  o.episodes = c.train.episodes;
+  o.env_seed = Seed(c.train.env_seed);
+  o.agent_seed = c.train.agent_seed;
+  out.summary = out.learner->train(env, o, {});
+  return out;
+}
+
 // The DQN on a world without a table (features and masks computed per state from the model, no
 // per-state table) learns what it learns through the session on the table: WorldEnv steps as
 // TaxiEnv with one passenger, so the same seeds give the same network, and its greedy actions
@@ -196,17 +217,9 @@ TEST(Dqn, TrainsOnAWorldWithoutATableAsOnTheTable) {
   TrainingSession session(c);
   session.run(c.train.episodes);
   const auto model = std::make_shared<const TaxiModel>(TaxiConfig{}, TaxiMap::gymnasium(), 1, false);
-  const ActionMasks none;
-  auto encoder = [model](Encoding e) { return ObservationEncoder::world(model, e); };
-  std::unique_ptr<Learner> learner = find_algorithm("dqn").make(
-      LearnerArgs{model->num_states(), kNumActions, c.agent, none, none, c.train.agent_seed, model.get(), encoder});
-  WorldEnv env(model);
-  TrainOptions o;
-  o.episodes = c.train.episodes;
-  o.env_seed = Seed(c.train.env_seed);
-  o.agent_seed = c.train.agent_seed;
-  const TrainSummary sum = learner->train(env, o, {});
-  EXPECT_EQ(sum.steps, session.stats().steps());
+  const WorldDqn w = train_world_dqn(c, model);
+  const std::unique_ptr<Learner>& learner = w.learner;
+  EXPECT_EQ(w.summary.steps, session.stats().steps());
   const Policy greedy = session.greedy();
   std::uint32_t differ = 0;
   for (std::uint32_t s = 0; s < model->num_states(); ++s) differ += learner->greedy_action(s) != greedy[s] ? 1 : 0;
@@ -215,6 +228,8 @@ TEST(Dqn, TrainsOnAWorldWithoutATableAsOnTheTable) {
   EXPECT_THROW(learner->q(), Error);
   // One-hot features over a world without a table are refused with one line.
   c.agent.params["encoding"] = 1;
+  const ActionMasks none;
+  auto encoder = [model](Encoding e) { return ObservationEncoder::world(model, e); };
   EXPECT_THROW(find_algorithm("dqn").make(LearnerArgs{model->num_states(), kNumActions, c.agent, none, none, 1,
                                                        model.get(), encoder}),
                Error);
@@ -229,20 +244,11 @@ TEST(Dqn, BatchedCollectionIsDeterministic) {
   const auto model = std::make_shared<const TaxiModel>(TaxiConfig{}, TaxiMap::gymnasium(), 1, false);
   auto run = [&](double envs) {
     c.agent.params["envs"] = envs;
-    const ActionMasks none;
-    auto encoder = [model](Encoding e) { return ObservationEncoder::world(model, e); };
-    std::unique_ptr<Learner> learner = find_algorithm("dqn").make(
-        LearnerArgs{model->num_states(), kNumActions, c.agent, none, none, c.train.agent_seed, model.get(), encoder});
-    WorldEnv env(model);
-    TrainOptions o;
-    o.episodes = c.train.episodes;
-    o.env_seed = Seed(c.train.env_seed);
-    o.agent_seed = c.train.agent_seed;
-    const TrainSummary sum = learner->train(env, o, {});
-    EXPECT_EQ(sum.episodes, c.train.episodes);
+    const WorldDqn w = train_world_dqn(c, model);
+    EXPECT_EQ(w.summary.episodes, c.train.episodes);
     std::vector<std::uint32_t> greedy(model->num_states());
-    for (std::uint32_t s = 0; s < model->num_states(); ++s) greedy[s] = learner->greedy_action(s);
-    return std::make_pair(sum.steps, greedy);
+    for (std::uint32_t s = 0; s < model->num_states(); ++s) greedy[s] = w.learner->greedy_action(s);
+    return std::make_pair(w.summary.steps, greedy);
   };
   const auto a = run(3), b = run(3), one = run(1);
   EXPECT_EQ(a, b);
