@@ -419,9 +419,10 @@ void run_deep(const DeepFlags& f) {
     agents.push_back(&*it);
   }
   if (agents.empty()) throw Error("--agents is empty");
-  // Every --param must be one a listed agent declares (a misspelt name is an error, not ignored).
+  // Every --param must be NAME=VALUE with a number, and one a listed agent declares (a misspelt
+  // name is an error, not ignored): checked before anything is printed.
   for (const std::string& p : f.params) {
-    const std::string pname = p.substr(0, p.find('='));
+    const std::string pname = parse_param(p).first;
     const bool known = std::any_of(agents.begin(), agents.end(), [&](const AgentEntry* e) {
       const auto& ps = find_algorithm(e->name).params;
       return std::any_of(ps.begin(), ps.end(), [&](const ParamInfo& pi) { return pi.own && pi.name == pname; });
