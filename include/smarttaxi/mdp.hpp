@@ -50,6 +50,46 @@ class TableId {
   std::uint64_t value_;
 };
 
+/// `sample_cumulative(cum, u)` in O(1): the draws u in [0, 1) fall into 2^bits buckets of equal
+/// width, and the bits are chosen so that a bucket holds at most one point where the answer
+/// changes (the width is at most the smallest gap between distinct running sums, up to 2^12
+/// buckets). A bucket then answers with one comparison, `u < edge ? lo : hi`, a conditional move
+/// rather than a search: on Taxi's 300 starts (512 buckets, 8 KB) a reset costs no branch that
+/// depends on the draw. A bucket with two or more such points (sums closer than 2^-12) scans
+/// forward from its first answer. Bucket edges are exact doubles, so the answer is bit for bit
+/// the binary search's for every u.
+class CumulativeIndex {
+ public:
+  CumulativeIndex() = default;
+  explicit CumulativeIndex(const std::vector<double>& cum);
+
+  /// `sample_cumulative(cum, u)` for `cum`, the sums the index was made from, and u in [0, 1).
+  std::uint32_t sample(const std::vector<double>& cum, double u) const {
+    const Bucket& b = buckets_[static_cast<std::size_t>(u * scale_)];
+    if (b.hi == kScan) [[unlikely]] return scan(cum, b.lo, u);
+    return u < b.edge ? b.lo : b.hi;
+  }
+  /// The buckets are 2^bits().
+  int bits() const { return bits_; }
+  bool operator==(const CumulativeIndex&) const = default;
+
+ private:
+  static constexpr std::uint32_t kScan = 0xFFFFFFFFU;
+  /// Answer lo for u < edge, hi from edge on (edge = +inf where the bucket has no change point);
+  /// hi = kScan: several change points, scan cum from index lo.
+  struct Bucket {
+    double edge = 0;
+    std::uint32_t lo = 0;
+    std::uint32_t hi = 0;
+    bool operator==(const Bucket&) const = default;
+  };
+  static std::uint32_t scan(const std::vector<double>& cum, std::uint32_t i, double u);
+
+  std::vector<Bucket> buckets_{Bucket{}};
+  double scale_ = 1;
+  int bits_ = 0;
+};
+
 /// A constant tabular MDP. Outcome lists are stored back to back; `begin` has S*A+1 offsets.
 struct TabularMdp {
   std::uint32_t num_states = 0;
@@ -58,7 +98,7 @@ struct TabularMdp {
   std::vector<Outcome> outcomes;
   std::vector<double> initial;      ///< initial-state probabilities
   std::vector<double> initial_cum;  ///< their running sums (sequential double additions)
-  std::vector<std::uint32_t> initial_index;  ///< bucket index of initial_cum (cumulative_index)
+  CumulativeIndex initial_index;  ///< O(1) sampling of initial_cum
   /// Every pair has exactly one outcome (a deterministic table): outcome k is pair k's, so the
   /// simulator skips the `begin` lookup.
   bool one_outcome_each = false;
@@ -114,24 +154,9 @@ inline const Outcome* step_outcome(const Outcome* o, std::uint32_t n, Pcg64& rng
 /// The same rule over a plain array of running sums (the initial distribution).
 std::uint32_t sample_cumulative(const std::vector<double>& cum, double u);
 
-/// Bits of u that pick a bucket of `cumulative_index`.
-inline constexpr int kCumulativeIndexBits = 12;
-
-/// A bucket index for `sample_cumulative`: entry b is the answer's lower bound for every u in
-/// [b·2⁻¹², (b+1)·2⁻¹²), i.e. the first i with cum[i] > b·2⁻¹² (cum.size() if none); one more
-/// entry closes the last bucket. Bucket edges are exact doubles, so searching from the entry
-/// gives bit for bit the binary search's answer.
-std::vector<std::uint32_t> cumulative_index(const std::vector<double>& cum);
-
-/// `sample_cumulative(cum, u)` in a few comparisons: start at u's bucket of `index` (made by
-/// `cumulative_index(cum)`) and scan forward. The same result for every u in [0, 1).
-inline std::uint32_t sample_cumulative(const std::vector<double>& cum, const std::vector<std::uint32_t>& index,
-                                       double u) {
-  const auto b = static_cast<std::size_t>(u * static_cast<double>(1U << kCumulativeIndexBits));
-  const std::size_t n = cum.size();
-  std::size_t i = index[b];
-  while (i < n && cum[i] <= u) ++i;
-  return i == n ? 0U : static_cast<std::uint32_t>(i);
+/// `sample_cumulative(cum, u)` through `index` (made from cum): the same result for every u in [0, 1).
+inline std::uint32_t sample_cumulative(const std::vector<double>& cum, const CumulativeIndex& index, double u) {
+  return index.sample(cum, u);
 }
 
 }  // namespace smarttaxi

@@ -73,8 +73,11 @@ class Pcg64 {
 
   /// Next 64-bit output (advance, then XSL-RR).
   std::uint64_t next_u64() {
-    if (skipped_ != 0) [[unlikely]] catch_up();
-    state_ = state_ * kMultiplier + inc_;
+    if (skipped_ != 0) {
+      advance_skipped();  // the owed advances and this one, in one jump
+    } else {
+      state_ = state_ * kMultiplier + inc_;
+    }
     const auto hi = static_cast<std::uint64_t>(state_ >> 64);
     const auto lo = static_cast<std::uint64_t>(state_);
     const unsigned rot = static_cast<unsigned>(state_ >> 122);
@@ -133,8 +136,9 @@ class Pcg64 {
     const detail::PcgJump& j = detail::kPcgJumps[n];
     return j.mult * s + j.sum * inc_;
   }
-  void catch_up() {
-    state_ = jumped(state_, skipped_);
+  /// The owed advances, then one more.
+  void advance_skipped() {
+    state_ = jumped(state_, skipped_ + 1);
     skipped_ = 0;
   }
 

@@ -151,8 +151,8 @@ class WeatherModel {
   /// Running sums of the taxi start distribution (500 states) in weather w: Gymnasium's own
   /// unless `passenger_start` of w is uneven.
   const std::vector<double>& start_cum(Weather w) const { return start_cum_[static_cast<std::size_t>(weather_index(w))]; }
-  /// The bucket index of `start_cum(w)` (cumulative_index).
-  const std::vector<std::uint32_t>& start_index(Weather w) const {
+  /// The O(1) sampling index of `start_cum(w)`.
+  const CumulativeIndex& start_index(Weather w) const {
     return start_index_[static_cast<std::size_t>(weather_index(w))];
   }
   /// Gymnasium's action mask of combined state s on its weather's road map (a closed segment
@@ -168,7 +168,7 @@ class WeatherModel {
   std::uint32_t taxi_states_ = 0;
   PerWeather<double> weather_cum_{};
   PerWeather<std::vector<double>> start_cum_;
-  PerWeather<std::vector<std::uint32_t>> start_index_;
+  PerWeather<CumulativeIndex> start_index_;
   TabularMdp mdp_;
   TabularMdp metered_;
 };

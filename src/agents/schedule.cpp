@@ -9,7 +9,7 @@
 
 namespace smarttaxi {
 
-double Schedule::at(std::int64_t episode) const {
+double Schedule::varying_at(std::int64_t episode) const {
   switch (kind) {
     case Kind::constant: return start;
     case Kind::exponential: return std::max(floor, start * std::pow(decay, static_cast<double>(episode)));

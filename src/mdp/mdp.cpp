@@ -1,6 +1,7 @@
 #include "smarttaxi/mdp.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 #include <fmt/format.h>
 
@@ -22,14 +23,52 @@ std::uint32_t sample_cumulative(const std::vector<double>& cum, double u) {
   return it == cum.end() ? 0U : static_cast<std::uint32_t>(it - cum.begin());
 }
 
-std::vector<std::uint32_t> cumulative_index(const std::vector<double>& cum) {
-  constexpr std::uint32_t kBuckets = 1U << kCumulativeIndexBits;
-  std::vector<std::uint32_t> index(kBuckets + 1);
-  for (std::uint32_t b = 0; b <= kBuckets; ++b) {
-    const double edge = static_cast<double>(b) / static_cast<double>(kBuckets);  // exact
-    index[b] = static_cast<std::uint32_t>(std::upper_bound(cum.begin(), cum.end(), edge) - cum.begin());
+CumulativeIndex::CumulativeIndex(const std::vector<double>& cum) {
+  const auto n = static_cast<std::uint32_t>(cum.size());
+  // The first answer above u (n where none: the caller's fallback 0 is applied below).
+  const auto first_above = [&](double u) {
+    return static_cast<std::uint32_t>(std::upper_bound(cum.begin(), cum.end(), u) - cum.begin());
+  };
+  // Buckets no wider than the smallest gap between the change points (the distinct sums in
+  // (0, 1), and 0 itself): then each holds at most one.
+  double gap = 1;
+  double prev = 0;
+  for (double c : cum) {
+    if (c > prev && c < 1) {
+      gap = std::min(gap, c - prev);
+      prev = c;
+    }
   }
-  return index;
+  bits_ = 0;
+  while (bits_ < 12 && std::ldexp(1.0, -bits_) > gap) ++bits_;
+  const std::uint32_t count = 1U << bits_;
+  scale_ = static_cast<double>(count);
+  buckets_.assign(count, Bucket{});
+  const auto answer = [n](std::uint32_t i) { return i == n ? 0U : i; };
+  for (std::uint32_t k = 0; k < count; ++k) {
+    const double low = std::ldexp(static_cast<double>(k), -bits_);  // exact
+    const double high = std::ldexp(static_cast<double>(k + 1), -bits_);
+    Bucket& b = buckets_[k];
+    const std::uint32_t lo = first_above(low);
+    b.edge = __builtin_inf();
+    b.lo = answer(lo);
+    b.hi = b.lo;
+    if (lo == n || !(cum[lo] < high)) continue;  // no change point in [low, high)
+    const std::uint32_t hi = first_above(cum[lo]);
+    if (hi < n && cum[hi] < high) {
+      b.lo = lo;  // a second change point: scan
+      b.hi = kScan;
+      continue;
+    }
+    b.edge = cum[lo];
+    b.hi = answer(hi);
+  }
+}
+
+std::uint32_t CumulativeIndex::scan(const std::vector<double>& cum, std::uint32_t i, double u) {
+  const std::size_t n = cum.size();
+  while (i < n && cum[i] <= u) ++i;
+  return i == n ? 0U : i;
 }
 
 MdpBuilder::MdpBuilder(std::uint32_t num_states, std::uint32_t num_actions) {
@@ -66,7 +105,7 @@ TabularMdp MdpBuilder::finish(std::vector<double> initial) {
     run += mdp_.initial[s];  // NumPy cumsum: plain sequential additions
     mdp_.initial_cum[s] = run;
   }
-  mdp_.initial_index = cumulative_index(mdp_.initial_cum);
+  mdp_.initial_index = CumulativeIndex(mdp_.initial_cum);
   mdp_.one_outcome_each = mdp_.outcomes.size() == pairs;
   return std::move(mdp_);
 }

@@ -256,7 +256,7 @@ WeatherModel::WeatherModel(const WeatherConfig& config) : config_(config) {
       start_cum_[w][ts] = acc;
     }
   }
-  for (std::size_t w = 0; w < 3; ++w) start_index_[w] = cumulative_index(start_cum_[w]);
+  for (std::size_t w = 0; w < 3; ++w) start_index_[w] = CumulativeIndex(start_cum_[w]);
   std::vector<double> initial(S, 0.0);
   for (std::uint32_t s = 0; s < S; ++s) initial[s] = w0[s / taxi_states_] * start[s / taxi_states_][s % taxi_states_];
   mask_.resize(S);

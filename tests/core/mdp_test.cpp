@@ -41,10 +41,11 @@ TEST(SampleCumulative, FallsBackToIndexZeroWhenUIsAtOrAboveTheLastSum) {
 }
 
 TEST(SampleCumulative, BucketIndexGivesTheBinarySearchAnswerForEveryDraw) {
-  // The indexed search must agree with the binary search for every u: random draws, every
+  // The indexed answer must agree with the binary search for every u: random draws, every
   // bucket edge and its neighbours, the running sums themselves and their neighbours, and the
-  // fallback above the last sum. Taxi's table (zero-probability runs, sum below 1) and a
-  // skewed table with several sums inside one bucket and empty buckets.
+  // fallback above the last sum. Taxi's table (zero-probability runs, sum below 1), a skewed
+  // table with several sums inside one bucket (the scan) and empty buckets, and one whose sums
+  // are far apart (few buckets).
   const TaxiModel m(TaxiConfig{});
   std::vector<double> skewed;
   double run = 0;
@@ -52,11 +53,13 @@ TEST(SampleCumulative, BucketIndexGivesTheBinarySearchAnswerForEveryDraw) {
     run += i < 30 ? 1e-5 : (1.0 - 3e-4) / 10;
     skewed.push_back(run);
   }
-  for (const std::vector<double>* cum : std::vector<const std::vector<double>*>{&m.mdp().initial_cum, &skewed}) {
-    const std::vector<std::uint32_t> index = cumulative_index(*cum);
+  const std::vector<double> halves{0.0, 0.5, 0.5, 1.0};
+  for (const std::vector<double>* cum :
+       std::vector<const std::vector<double>*>{&m.mdp().initial_cum, &skewed, &halves}) {
+    const CumulativeIndex index(*cum);
     std::vector<double> us;
-    for (std::uint32_t b = 0; b < (1U << kCumulativeIndexBits); ++b) {
-      const double edge = b / static_cast<double>(1U << kCumulativeIndexBits);
+    for (std::uint32_t b = 0; b <= (1U << index.bits()); ++b) {
+      const double edge = std::ldexp(static_cast<double>(b), -index.bits());
       us.insert(us.end(), {edge, std::nextafter(edge, 1.0), std::nextafter(edge, 0.0)});
     }
     for (double c : *cum) us.insert(us.end(), {c, std::nextafter(c, 0.0), std::nextafter(c, 1.0)});
@@ -68,7 +71,11 @@ TEST(SampleCumulative, BucketIndexGivesTheBinarySearchAnswerForEveryDraw) {
       ASSERT_EQ(sample_cumulative(*cum, index, u), sample_cumulative(*cum, u)) << u;
     }
   }
-  EXPECT_EQ(m.mdp().initial_index, cumulative_index(m.mdp().initial_cum));
+  // Taxi's 300 equal starts: buckets narrower than 1/300 (one change point each at most).
+  EXPECT_EQ(CumulativeIndex(m.mdp().initial_cum).bits(), 9);
+  EXPECT_EQ(CumulativeIndex(skewed).bits(), 12);  // sums 1e-5 apart: the cap, with scans
+  EXPECT_EQ(CumulativeIndex(halves).bits(), 1);
+  EXPECT_EQ(m.mdp().initial_index, CumulativeIndex(m.mdp().initial_cum));
 }
 
 TEST(SampleOutcome, SameRuleOverOutcomes) {

@@ -22,10 +22,11 @@ struct EpsilonGreedy {
   ActionMasks exploit;   ///< actions the argmax is taken over
   bool random_ties = false;  ///< break argmax ties at random instead of lowest index
 
-  EpsilonGreedy() { set_epsilon(0.1); }
+  EpsilonGreedy() : threshold_(coin_threshold(0.1)) {}
 
   /// Sets the probability of exploring, ε in [0, 1].
   void set_epsilon(double eps) {
+    if (eps == epsilon_) return;  // every episode of a constant schedule
     epsilon_ = eps;
     threshold_ = coin_threshold(eps);
   }

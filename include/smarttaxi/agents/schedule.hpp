@@ -30,13 +30,17 @@ struct Schedule {
     return {Kind::linear, start, end, 1.0, episodes};
   }
 
-  /// The value in episode `episode` (0-based).
-  double at(std::int64_t episode) const;
+  /// The value in episode `episode` (0-based). Inline for a constant (the training loop asks
+  /// every episode).
+  double at(std::int64_t episode) const { return kind == Kind::constant ? start : varying_at(episode); }
 
   /// Throws smarttaxi::Error unless start and floor lie in [lo, hi] (lo itself excluded if
   /// `open_lo`), decay is in (0, 1] and a linear schedule has episodes >= 1. `name` is used in
   /// the message ("alpha", "epsilon").
   void validate(std::string_view name, double lo, double hi, bool open_lo) const;
+
+ private:
+  double varying_at(std::int64_t episode) const;
 };
 
 /// "constant", "exponential", "linear". Throws smarttaxi::Error on anything else.
