@@ -36,7 +36,7 @@ void GreedyTable::build(const TabularMdp& m, const ActionMasks& exploit) {
   num_states_ = m.num_states;
   num_actions_ = m.num_actions;
   const std::size_t n = static_cast<std::size_t>(num_states_) * num_actions_;
-  entries_.assign(n, GreedyEntry{0, 0, 0});
+  entries_.assign(n, GreedyEntry{0, action_byte(0), 0});
   rewards_.clear();
   pred_begin_.assign(num_states_ + 1, 0);
   for (std::size_t k = 0; k < n; ++k) {
@@ -45,7 +45,7 @@ void GreedyTable::build(const TabularMdp& m, const ActionMasks& exploit) {
     if (it == rewards_.end()) it = rewards_.insert(rewards_.end(), o.reward);
     const auto r = static_cast<std::uint8_t>(it - rewards_.begin());
     const unsigned flags = (o.terminated ? 0x80U : 0U) | (o.reward == -10.0 ? 0x40U : 0U);
-    entries_[k] = {static_cast<std::uint16_t>(o.next), 0, static_cast<std::uint8_t>(r | flags)};
+    entries_[k] = {static_cast<std::uint16_t>(o.next), action_byte(0), static_cast<std::uint8_t>(r | flags)};
     ++pred_begin_[o.next + 1];
   }
   // Predecessors of each state, as a CSR list by next state.
@@ -53,16 +53,14 @@ void GreedyTable::build(const TabularMdp& m, const ActionMasks& exploit) {
   preds_.assign(n, 0);
   std::vector<std::uint32_t> fill(pred_begin_.begin(), pred_begin_.end() - 1);
   for (std::size_t k = 0; k < n; ++k) preds_[fill[m.outcomes[k].next]++] = static_cast<std::uint32_t>(k);
-  exploit_ = exploit;
-  best_.assign(num_states_, 0);
-  second_.assign(num_states_, 0.0);
-  second_index_.assign(num_states_, 0);
+  states_.assign(num_states_, GreedyStateInfo{0.0, action_byte(0), action_byte(0), 0});
+  for (std::uint32_t s = 0; s < num_states_; ++s) states_[s].exploit = exploit[s];
 }
 
 void GreedyTable::resync(const QTable& q) {
   const View v = view();
   for (std::uint32_t s = 0; s < num_states_; ++s) v.rescan(s, q.row(s));
-  for (GreedyEntry& e : entries_) e.greedy = best_[e.next];
+  for (GreedyEntry& e : entries_) e.greedy_action = states_[e.next].best;
   synced_ = true;
 }
 

@@ -63,7 +63,7 @@ void expect_greedy_fresh(GreedyTable& t, const TabularMdp& m, const QTable& q, c
   for (std::uint32_t k = 0; k < m.num_states * m.num_actions; ++k) {
     const std::uint32_t next = m.outcomes[k].next;
     ASSERT_EQ(t.entries()[k].next, next);
-    ASSERT_EQ(t.entries()[k].greedy, q.argmax(next, exploit[next])) << "entry " << k;
+    ASSERT_EQ(t.entries()[k].greedy(), q.argmax(next, exploit[next])) << "entry " << k;
     ASSERT_EQ(t.reward(t.entries()[k]), m.outcomes[k].reward);
     ASSERT_EQ(t.entries()[k].terminated(), m.outcomes[k].terminated);
     ASSERT_EQ(t.entries()[k].penalty(), m.outcomes[k].reward == -10.0 ? 1 : 0);

@@ -16,14 +16,31 @@
 
 namespace smarttaxi {
 
+/// An action id in one byte that is not a character type: a store through it aliases nothing but
+/// other ActionBytes, so a training loop that writes greedy bytes keeps its other values (the
+/// table's pointers, its counters) in registers across the store.
+enum class ActionByte : std::uint8_t {};
+inline ActionByte action_byte(std::uint32_t a) { return static_cast<ActionByte>(a); }
+inline std::uint32_t action_of(ActionByte b) { return static_cast<std::uint32_t>(b); }
+
 /// One compact entry of pair k = s·A + a: 4 bytes.
 struct GreedyEntry {
-  std::uint16_t next;   ///< next state
-  std::uint8_t greedy;  ///< lowest-index argmax of Q(next, ·) over next's exploit mask
-  std::uint8_t info;    ///< bit 7: terminated; bit 6: reward −10 (a penalty); bits 0..5: reward index
+  std::uint16_t next;        ///< next state
+  ActionByte greedy_action;  ///< lowest-index argmax of Q(next, ·) over next's exploit mask
+  std::uint8_t info;  ///< bit 7: terminated; bit 6: reward −10 (a penalty); bits 0..5: reward index
+  std::uint32_t greedy() const { return action_of(greedy_action); }
   bool terminated() const { return (info & 0x80U) != 0; }
   /// 1 if the reward is −10 (the runner's penalty count), else 0.
   int penalty() const { return (info >> 6) & 1; }
+};
+
+/// What the greedy bytes' upkeep keeps of a state, in one 16-byte record (one load base for the
+/// loop instead of four arrays).
+struct GreedyStateInfo {
+  double second;            ///< the runner-up's value (−∞ if none)
+  ActionByte best;          ///< the row's lowest-index argmax over the exploit mask
+  ActionByte second_index;  ///< the runner-up
+  std::uint8_t exploit;     ///< the exploit mask
 };
 
 /// The compact table and its greedy bytes, kept in step with one Q table by its owner (the
@@ -51,22 +68,20 @@ class GreedyTable {
   /// The reward of an entry.
   double reward(const GreedyEntry& e) const { return rewards_[e.info & 0x3FU]; }
   /// The greedy action of state s (what every predecessor entry of s holds).
-  std::uint32_t best(std::uint32_t s) const { return best_[s]; }
+  std::uint32_t best(std::uint32_t s) const { return action_of(states_[s].best); }
 
   /// The table as plain pointers: what a training loop copies into values once per episode, so
   /// that its stores into Q and into the greedy bytes do not make it reload them.
   struct View {
     GreedyEntry* entries;
     const double* rewards;
-    std::uint8_t* best;
-    double* second;              ///< the runner-up's value, by state (−∞ if none)
-    std::uint8_t* second_index;  ///< the runner-up, by state
-    const std::uint8_t* exploit;
+    GreedyStateInfo* states;
     const std::uint32_t* pred_begin;
     const std::uint32_t* preds;
     std::uint32_t num_actions;
 
     double reward(const GreedyEntry& e) const { return rewards[e.info & 0x3FU]; }
+    std::uint32_t best(std::uint32_t s) const { return action_of(states[s].best); }
     /// After row[a] of state s changed from `old` (and nothing else): the new argmax of the row,
     /// written to the predecessor entries of s if it moved. Each state keeps its runner-up (the
     /// lowest-index argmax over the mask without the best), so that a change needs a rescan of
@@ -74,56 +89,57 @@ class GreedyTable {
     /// here rarely change their outcome (whether the best's value fell alone is a coin flip near
     /// convergence). Ties go to the lower index, as in argmax_masked.
     void update_pair(std::uint32_t s, std::uint32_t a, double old, const double* row) const {
-      const std::uint32_t b = best[s];
+      GreedyStateInfo& st = states[s];
+      const std::uint32_t b = action_of(st.best);
       const double x = row[a];
-      const double v2 = second[s];
-      const std::uint32_t i2 = second_index[s];
+      const double v2 = st.second;
+      const std::uint32_t i2 = action_of(st.second_index);
       if (a == b) {
         // One branch: bitwise, not short-circuit.
         if ((x >= old) | (x > v2) | ((x == v2) & (b < i2))) [[likely]] return;
         rescan(s, row);
         return;
       }
-      if (((exploit[s] >> a) & 1U) == 0) return;  // never the best nor the runner-up
+      if (((st.exploit >> a) & 1U) == 0) return;  // never the best nor the runner-up
       const double vb = row[b];
       if ((x > vb) | ((x == vb) & (a < b))) {
         // a overtakes the best, which becomes the runner-up.
-        second[s] = vb;
-        second_index[s] = static_cast<std::uint8_t>(b);
+        st.second = vb;
+        st.second_index = action_byte(b);
         set_best(s, a);
       } else if ((x > v2) | ((x == v2) & (a < i2))) {
-        second[s] = x;
-        second_index[s] = static_cast<std::uint8_t>(a);
+        st.second = x;
+        st.second_index = action_byte(a);
       } else if (a == i2) {
         // The runner-up fell: the runner-up afresh.
-        const auto rest = static_cast<std::uint8_t>(exploit[s] & ~(1U << b));
-        second_index[s] = static_cast<std::uint8_t>(argmax_masked(row, num_actions, rest));
-        second[s] = row[second_index[s]];
+        const auto rest = static_cast<std::uint8_t>(st.exploit & ~(1U << b));
+        const std::uint32_t j = argmax_masked(row, num_actions, rest);
+        st.second_index = action_byte(j);
+        st.second = row[j];
       }
     }
     void set_best(std::uint32_t s, std::uint32_t g) const {
-      best[s] = static_cast<std::uint8_t>(g);
-      for (std::uint32_t i = pred_begin[s]; i < pred_begin[s + 1]; ++i) entries[preds[i]].greedy = static_cast<std::uint8_t>(g);
+      states[s].best = action_byte(g);
+      for (std::uint32_t i = pred_begin[s]; i < pred_begin[s + 1]; ++i) entries[preds[i]].greedy_action = action_byte(g);
     }
     /// Best and runner-up of row s afresh; the best's predecessor entries if it moved.
     void rescan(std::uint32_t s, const double* row) const {
-      const std::uint8_t m = exploit[s];
+      GreedyStateInfo& st = states[s];
+      const std::uint8_t m = st.exploit;
       const std::uint32_t g = argmax_masked(row, num_actions, m);
       const auto rest = static_cast<std::uint8_t>(m & ~(1U << g));
       if (rest != 0) {
-        second_index[s] = static_cast<std::uint8_t>(argmax_masked(row, num_actions, rest));
-        second[s] = row[second_index[s]];
+        const std::uint32_t j = argmax_masked(row, num_actions, rest);
+        st.second_index = action_byte(j);
+        st.second = row[j];
       } else {
-        second_index[s] = 0;
-        second[s] = -__builtin_inf();
+        st.second_index = action_byte(0);
+        st.second = -__builtin_inf();
       }
-      if (g != best[s]) set_best(s, g);
+      if (g != action_of(st.best)) set_best(s, g);
     }
   };
-  View view() {
-    return {entries_.data(), rewards_.data(), best_.data(),      second_.data(), second_index_.data(),
-            exploit_.data(),  pred_begin_.data(), preds_.data(), num_actions_};
-  }
+  View view() { return {entries_.data(), rewards_.data(), states_.data(), pred_begin_.data(), preds_.data(), num_actions_}; }
 
   /// `View::update_pair` on row s of q.
   void update_pair(std::uint32_t s, std::uint32_t a, double old, const QTable& q) {
@@ -141,10 +157,7 @@ class GreedyTable {
   std::uint32_t num_actions_ = 0;
   std::vector<GreedyEntry> entries_;
   std::vector<double> rewards_;
-  std::vector<std::uint8_t> best_;
-  std::vector<double> second_;
-  std::vector<std::uint8_t> second_index_;
-  std::vector<std::uint8_t> exploit_;
+  std::vector<GreedyStateInfo> states_;
   std::vector<std::uint32_t> pred_begin_;  ///< S+1 offsets into preds_
   std::vector<std::uint32_t> preds_;       ///< entries k whose next state is s, by s
 };

@@ -129,9 +129,10 @@ class Touching {
     GreedyOptimalityTracker* tracker;
     const GreedyEntry* entries() const { return inner.entries(); }
     double reward(const GreedyEntry& e) const { return inner.reward(e); }
+    template <std::uint32_t A = 0>
     std::uint32_t step(std::uint32_t s, std::uint32_t a, const GreedyEntry& e, bool truncated) {
       tracker->touch(s);
-      return inner.step(s, a, e, truncated);
+      return inner.template step<A>(s, a, e, truncated);
     }
     void finish() { inner.finish(); }
   };

@@ -241,7 +241,8 @@ class TrainLane {
     int steps = 0;
     int penalties = 0;
     Counts counts = counts_;
-    while (!direct_step<A>(st, s, a, ret, steps, penalties, counts)) {
+    const int limit = limit_;
+    while (!direct_step<A>(st, s, a, ret, steps, penalties, counts, limit)) {
     }
     st.finish();
     counts_ = counts;
@@ -257,7 +258,7 @@ class TrainLane {
     if constexpr (kDirect) {
       if (table_ != nullptr) {
         if (!stepper_) stepper_.emplace(agent_.direct_stepper());
-        return direct_step<0>(*stepper_, s_, a_, ret_, steps_, penalties_, counts_);
+        return direct_step<0>(*stepper_, s_, a_, ret_, steps_, penalties_, counts_, limit_);
       }
     }
     return general_step(s_, a_, ret_, steps_, penalties_);
@@ -321,16 +322,16 @@ class TrainLane {
   /// last action.
   template <std::uint32_t A, class St>
   bool direct_step(St& st, std::uint32_t& s, std::uint32_t& a, double& ret, int& steps, int& penalties,
-                   [[maybe_unused]] Counts& counts) {
+                   [[maybe_unused]] Counts& counts, [[maybe_unused]] int limit) {
     if constexpr (kDirect) {
       const GreedyEntry e = st.entries()[s * (A != 0 ? A : num_actions_) + a];
       ret += st.reward(e);
       penalties += e.penalty();
       ++steps;
       const bool term = e.terminated();
-      const bool trunc = steps >= limit_;
+      const bool trunc = steps >= limit;
       if constexpr (kObserved) env_.observe_direct(counts, s, a, e.next, term, steps);
-      const std::uint32_t a2 = st.step(s, a, e, trunc);
+      const std::uint32_t a2 = st.template step<A>(s, a, e, trunc);
       s = e.next;
       if (term || trunc) {
         rec_.success = term;

@@ -123,6 +123,7 @@ class CallingStepper {
   CallingStepper(Agent& ag, GreedyTable::View t) : ag_(ag), t_(t) {}
   const GreedyEntry* entries() const { return t_.entries; }
   double reward(const GreedyEntry& e) const { return t_.reward(e); }
+  template <std::uint32_t A = 0>
   std::uint32_t step(std::uint32_t s, std::uint32_t a, const GreedyEntry& e, bool truncated) {
     return ag_.step_direct(s, a, e, truncated);
   }
@@ -232,19 +233,22 @@ class TdAgent : public TabularAgentBase {
           num_actions_(ag.q_.num_actions()) {}
     const GreedyEntry* entries() const { return t_.entries; }
     double reward(const GreedyEntry& e) const { return t_.reward(e); }
+    /// A: the number of actions as a constant (0: the agent's).
+    template <std::uint32_t A = 0>
     std::uint32_t step(std::uint32_t s, std::uint32_t a, const GreedyEntry& e, bool truncated) {
+      const std::uint32_t na = A != 0 ? A : num_actions_;
       const double r = t_.reward(e);
       const std::uint32_t s2 = e.next;
-      double* row = q_ + static_cast<std::size_t>(s) * num_actions_;
+      double* row = q_ + static_cast<std::size_t>(s) * na;
       const double old = row[a];
       if (e.terminated()) {
         row[a] = old + alpha_ * (r - old);
         t_.update_pair(s, a, old, row);
         return 0;
       }
-      const double* row2 = q_ + static_cast<std::size_t>(s2) * num_actions_;
+      const double* row2 = q_ + static_cast<std::size_t>(s2) * na;
       if constexpr (Rule == TdRule::sarsa) {
-        std::uint32_t a2 = e.greedy;
+        std::uint32_t a2 = e.greedy();
         if (EpsilonGreedy::coin(threshold_, rng_)) a2 = uniform_action(explore_[s2], rng_);
         row[a] = old + alpha_ * (r + gamma_ * row2[a2] - old);
         t_.update_pair(s, a, old, row);
@@ -252,15 +256,15 @@ class TdAgent : public TabularAgentBase {
       } else {
         double x = 0;
         if constexpr (Rule == TdRule::expected_sarsa) {
-          x = ag_.policy_.expected_value(ag_.q_, s2, e.greedy);
+          x = ag_.policy_.expected_value(ag_.q_, s2, e.greedy());
         } else {
-          x = row2[e.greedy];
+          x = row2[e.greedy()];
         }
         row[a] = old + alpha_ * (r + gamma_ * x - old);
         t_.update_pair(s, a, old, row);
         if (truncated) return 0;
         if (EpsilonGreedy::coin(threshold_, rng_)) return uniform_action(explore_[s2], rng_);
-        return s2 == s ? t_.best[s] : e.greedy;  // the update may have moved the row's argmax
+        return s2 == s ? t_.best(s) : e.greedy();  // the update may have moved the row's argmax
       }
     }
     void finish() { ag_.rng_ = rng_; }
@@ -379,7 +383,7 @@ class DoubleQAgent : public TabularAgentBase {
     update(s, a, direct_.reward(e), e.next, e.terminated());
     direct_.update_pair(s, a, old, q_);
     if (e.terminated() || truncated) return 0;
-    return next_action_direct(s, e.next, e.greedy);
+    return next_action_direct(s, e.next, e.greedy());
   }
   /// Replaces both tables (for tests and checkpoints); Q1 + Q2 is recomputed.
   void set_tables(const QTable& q1, const QTable& q2) {
