@@ -46,7 +46,7 @@ class TabularAgentBase {
   }
   /// The first action of an episode: ε-greedy in s (the greedy action from the direct path's
   /// table where it is in step: the same action).
-  std::uint32_t begin(std::uint32_t s) {
+  [[gnu::always_inline]] std::uint32_t begin(std::uint32_t s) {
     if (direct_.synced()) {
       if (policy_.explores(rng_)) return uniform_action(policy_.explore[s], rng_);
       return direct_.best(s);
