@@ -32,5 +32,8 @@ if(SMARTTAXI_HAVE_DEEP)
   target_link_options(smarttaxi_deep_plugin PRIVATE -Wl,--exclude-libs,ALL -Wl,-Bsymbolic -Wl,--no-undefined)
   set_target_properties(smarttaxi_deep_plugin PROPERTIES OUTPUT_NAME smarttaxi-deep PREFIX ""
     LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib/smarttaxi)
+  # Installed where the CLI looks for it (src/agents/deep_plugin.cpp: EXE_DIR/../lib/smarttaxi),
+  # so not under CMAKE_INSTALL_LIBDIR (lib/x86_64-linux-gnu for the prefix /usr).
+  install(TARGETS smarttaxi_deep_plugin LIBRARY DESTINATION lib/smarttaxi)
   message(STATUS "smarttaxi: deep agents on libtorch ${Torch_VERSION}")
 endif()

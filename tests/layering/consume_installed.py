@@ -59,6 +59,23 @@ def main():
     for lib in ("libsmarttaxi_core.a", "libsmarttaxi_tool.a"):
         if lib not in installed:
             errors.append(f"not installed: {lib} (lib dirs: {libdirs})")
+    # The CLI, and the deep agents' plugin where the installed CLI looks for it (if it was built).
+    cli = os.path.join(prefix, "bin", "smart-taxi")
+    if not os.access(cli, os.X_OK):
+        errors.append("not installed: bin/smart-taxi")
+    elif subprocess.run([cli, "--version"], capture_output=True).returncode != 0:
+        errors.append("the installed bin/smart-taxi --version failed")
+    if os.path.isfile(os.path.join(build, "lib", "smarttaxi", "smarttaxi-deep.so")):
+        if not os.path.isfile(os.path.join(prefix, "lib", "smarttaxi", "smarttaxi-deep.so")):
+            errors.append("not installed: lib/smarttaxi/smarttaxi-deep.so (the deep agents' plugin)")
+        elif os.access(cli, os.X_OK):
+            # The installed CLI loads it: one episode of DQN (a missing plugin is one error line).
+            runs = os.path.join(work, "cli-run")
+            os.makedirs(runs)
+            r = subprocess.run([cli, "train", "--algo", "dqn", "--episodes", "1", "--no-plots"], cwd=runs,
+                               capture_output=True, text=True)
+            if r.returncode != 0:
+                errors.append(f"the installed CLI did not run dqn: {r.stderr.strip()[:300]}")
     package = [os.path.join(dp, n) for dp, _, ns in os.walk(prefix) for n in ns if n.startswith("smarttaxi")
                and n.endswith(".cmake")]
     for n in ("smarttaxiConfig.cmake", "smarttaxiConfigVersion.cmake", "smarttaxiCoreTargets.cmake",
