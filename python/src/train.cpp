@@ -16,6 +16,7 @@
 #include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/assess.hpp"
 #include "smarttaxi/config_fields.hpp"
+#include "smarttaxi/deep_plugin.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/run_config.hpp"
 #include "smarttaxi/session.hpp"
@@ -364,12 +365,23 @@ void bind_train(py::module_& m) {
   m.def("solve", &py_solve, py::arg("env"));
   m.def("evaluate", &py_evaluate, py::arg("policy"), py::arg("env"));
   m.def("algorithms", [] {
+    // The deep agents are a plugin loaded on first use: loaded here, so that they are listed
+    // with their parameters; where it cannot be loaded they are listed as unavailable, with why.
+    std::vector<std::pair<const DeepAlgorithm*, std::string>> missing;
+    for (const DeepAlgorithm& deep : kDeepAlgorithms) {
+      try {
+        (void)is_registered_algorithm(deep.name);
+      } catch (const Error& e) {
+        missing.emplace_back(&deep, e.what());
+      }
+    }
     py::list out;
     for (const AlgorithmInfo* a : algorithms()) {
       py::dict d;
       d["name"] = a->name;
       d["description"] = a->description;
       d["kind"] = algo_kind_name(a->kind);
+      d["available"] = true;
       // The registry's parameters (smarttaxi.optuna builds search spaces from them).
       py::list params;
       for (const ParamInfo& p : a->params) {
@@ -384,6 +396,16 @@ void bind_train(py::module_& m) {
         params.append(q);
       }
       d["params"] = params;
+      out.append(d);
+    }
+    for (const auto& [deep, why] : missing) {
+      py::dict d;
+      d["name"] = deep->name;
+      d["description"] = deep->description;
+      d["kind"] = algo_kind_name(AlgoKind::learning);
+      d["available"] = false;
+      d["unavailable_because"] = why;
+      d["params"] = py::list();
       out.append(d);
     }
     return out;

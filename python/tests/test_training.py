@@ -74,7 +74,11 @@ def test_bad_parameters_and_algorithms():
         smarttaxi.train("sarsa", episodes=10, alpha="fast")
     with pytest.raises(ValueError, match="not a learning agent"):
         smarttaxi.train("value-iteration")
-    assert "dyna-q" in [a["name"] for a in smarttaxi.algorithms()]
+    listed = {a["name"]: a for a in smarttaxi.algorithms()}
+    assert "dyna-q" in listed and listed["dyna-q"]["available"]
+    # The deep agents are listed whether or not their plugin is here (loaded by the call).
+    assert listed["dqn"]["available"] == PLUGIN.exists()
+    assert any(p["name"] == "hidden" for p in listed["dqn"]["params"]) == PLUGIN.exists()
 
 
 def test_callback_stops_and_ctrl_c_raises():
@@ -125,3 +129,9 @@ def test_a_missing_deep_plugin_is_a_clear_error():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60)
     assert r.returncode == 0, r.stderr
     assert "need the deep agents plugin, which is not at /nonexistent/smarttaxi-deep.so" in r.stdout
+    # algorithms() still lists them, as unavailable, with the reason.
+    code = ("import smarttaxi\nd = {a['name']: a for a in smarttaxi.algorithms()}\n"
+            "print(d['dqn']['available'], d['double-dqn']['available'], d['dqn']['unavailable_because'])\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("False False ") and "/nonexistent/smarttaxi-deep.so" in r.stdout
