@@ -88,10 +88,9 @@ struct DqnSettings {
 // rows of the active features: the product with the feature vector, without multiplying zeros),
 // `layers` - 1 more hidden layers, ReLU, and a linear or dueling head.
 //
-// All parameters are views into one flat tensor, and the online net's gradients views into one
-// flat gradient: Adam, the target copies and Polyak averaging are then a few whole-vector ops
-// instead of a few per parameter tensor (libtorch's per-op overhead, not arithmetic, bounds the
-// update of a net this small; docs/deep.md).
+// All parameters are views into one flat tensor (torch's, for the archives), and the forward and
+// backward passes of training are plain C++ over it (forward_one, backward_one): libtorch's
+// per-op dispatch, not arithmetic, bounded the update of a net this small (docs/deep.md).
 struct QNet {
   struct Slot {
     std::string name;
@@ -100,8 +99,7 @@ struct QNet {
   };
   std::vector<Slot> slots;
   torch::Tensor flat;                 // every parameter
-  std::vector<torch::Tensor> params;  // views of flat (leaves that require grad in the online net)
-  torch::Tensor grad;                 // online net: the flat gradient the params' grads view
+  std::vector<torch::Tensor> params;  // views of flat, one per parameter tensor
   bool dueling = false;
   std::uint32_t layers = 1, hidden = 0, actions = 0;
 
@@ -139,24 +137,17 @@ struct QNet {
         p[slots[i].offset + k] = static_cast<float>((2 * rng.uniform() - 1) * bound);
       }
     }
-    make_views(true);
+    make_views();
   }
 
-  void make_views(bool trainable) {
+  void make_views() {
     params.clear();
-    if (trainable) grad = torch::zeros_like(flat);
-    for (const Slot& sl : slots) {
-      torch::Tensor v = flat.narrow(0, sl.offset, sl.size).view(sl.shape);
-      if (trainable) {
-        v = v.detach().requires_grad_(true);
-        // Autograd adds into a defined gradient in place: into the flat one.
-        v.mutable_grad() = grad.narrow(0, sl.offset, sl.size).view(sl.shape);
-      }
-      params.push_back(v);
-    }
+    for (const Slot& sl : slots) params.push_back(flat.narrow(0, sl.offset, sl.size).view(sl.shape));
   }
+  std::int64_t size() const { return flat.numel(); }
 
-  // Q values [B, A] of observations given by their active features `idx` [B, K].
+  // Q values [B, A] of observations given by their active features `idx` [B, K], through
+  // libtorch (network_q_table: a network file read back); the agent uses forward_one.
   torch::Tensor forward(const torch::Tensor& idx) const {
     const std::int64_t B = idx.size(0), K = idx.size(1);
     torch::Tensor h = K == 1 ? torch::embedding(params[0], idx.view({B})) : torch::embedding(params[0], idx).sum(1);
@@ -171,14 +162,15 @@ struct QNet {
 
   // The same function for n observations (`active` n x K) in one pass, q n x A: each row gets
   // the bits forward_one gives it (the same arithmetic in the same order).
-  void forward_batch(const std::int64_t* active, std::uint32_t K, std::uint32_t n, float* q, float* h, float* h2) const {
-    for (std::uint32_t r = 0; r < n; ++r) forward_one(active + static_cast<std::size_t>(r) * K, K, q + r * actions, h, h2);
+  void forward_batch(const std::int64_t* active, std::uint32_t K, std::uint32_t n, float* q, float* h) const {
+    for (std::uint32_t r = 0; r < n; ++r) forward_one(active + static_cast<std::size_t>(r) * K, K, q + r * actions, h);
   }
 
-  // The same function for one observation in plain C++ over the weights (acting and the greedy
-  // table: no torch dispatch per env step). Agrees with forward() to rounding (the sums run in
-  // another order); tests/deep/dqn_test.cpp compares them.
-  void forward_one(const std::int64_t* active, std::uint32_t K, float* q, float* h, float* h2) const {
+  // The same function for one observation in plain C++ over the weights (acting, the greedy
+  // table and training: no torch dispatch). Agrees with forward() to rounding (the sums run in
+  // another order); tests/deep/dqn_test.cpp compares them. `h` receives the hidden units, layer
+  // by layer (layers x hidden floats: what backward_one reads).
+  void forward_one(const std::int64_t* active, std::uint32_t K, float* q, float* h) const {
     const float* w = flat.data_ptr<float>();
     const std::uint32_t H = hidden;
     const float* b1 = w + slots[1].offset;
@@ -192,12 +184,13 @@ struct QNet {
     for (std::uint32_t l = 1; l < layers; ++l, p += 2) {
       const float* W = w + slots[p].offset;
       const float* b = w + slots[p + 1].offset;
+      float* out = h + H;
       for (std::uint32_t o = 0; o < H; ++o) {
         float acc = 0;
         for (std::uint32_t j = 0; j < H; ++j) acc += W[o * H + j] * h[j];
-        h2[o] = std::max(acc + b[o], 0.0f);
+        out[o] = std::max(acc + b[o], 0.0f);
       }
-      std::copy_n(h2, H, h);
+      h = out;
     }
     auto linear = [&](std::size_t slot, std::uint32_t outs, float* out) {
       const float* W = w + slots[slot].offset;
@@ -221,12 +214,65 @@ struct QNet {
     for (std::uint32_t a = 0; a < actions; ++a) q[a] = v + q[a] - mean;
   }
 
-  // A copy without gradients (a target net).
+  // Adds to `grad` (laid out as flat) the gradient of g * Q(obs, a), given the hidden units `h`
+  // forward_one computed for obs (its active features `active`); `d` is scratch of 2 x hidden.
+  // Backpropagation by hand: ReLU passes where its output is positive (as torch's), the first
+  // layer's gradient is added to the rows of the active features only.
+  void backward_one(const std::int64_t* active, std::uint32_t K, std::uint32_t a, float g, const float* h, float* grad,
+                    float* d) const {
+    const float* w = flat.data_ptr<float>();
+    const std::uint32_t H = hidden;
+    const float* x = h + static_cast<std::size_t>(layers - 1) * H;  // the last hidden layer
+    std::size_t p = 2 + 2 * static_cast<std::size_t>(layers - 1);     // the head's slot
+    float* dh = d;
+    auto head_row = [&](std::size_t slot, std::uint32_t row, float gr) {
+      const float* W = w + slots[slot].offset + static_cast<std::size_t>(row) * H;
+      float* gW = grad + slots[slot].offset + static_cast<std::size_t>(row) * H;
+      for (std::uint32_t j = 0; j < H; ++j) gW[j] += gr * x[j];
+      grad[slots[slot + 1].offset + row] += gr;
+      for (std::uint32_t j = 0; j < H; ++j) dh[j] += gr * W[j];
+    };
+    std::fill_n(dh, H, 0.0f);
+    if (!dueling) {
+      head_row(p, a, g);
+    } else {
+      // Q_a = V + A_a - mean A: dV = g, dA_i = g ([i = a] - 1/actions).
+      head_row(p, 0, g);
+      const float inv = 1.0f / static_cast<float>(actions);
+      for (std::uint32_t i = 0; i < actions; ++i) head_row(p + 2, i, g * ((i == a ? 1.0f : 0.0f) - inv));
+    }
+    float* dprev = d + H;
+    for (std::uint32_t l = layers - 1; l >= 1; --l) {
+      p -= 2;
+      const float* y = h + static_cast<std::size_t>(l) * H;
+      const float* in = y - H;
+      const float* W = w + slots[p].offset;
+      float* gW = grad + slots[p].offset;
+      float* gb = grad + slots[p + 1].offset;
+      std::fill_n(dprev, H, 0.0f);
+      for (std::uint32_t o = 0; o < H; ++o) {
+        const float dz = y[o] > 0 ? dh[o] : 0.0f;
+        if (dz == 0) continue;
+        gb[o] += dz;
+        for (std::uint32_t j = 0; j < H; ++j) gW[o * H + j] += dz * in[j];
+        for (std::uint32_t j = 0; j < H; ++j) dprev[j] += dz * W[o * H + j];
+      }
+      std::swap(dh, dprev);
+    }
+    for (std::uint32_t j = 0; j < H; ++j) dh[j] = h[j] > 0 ? dh[j] : 0.0f;
+    float* gb1 = grad + slots[1].offset;
+    for (std::uint32_t j = 0; j < H; ++j) gb1[j] += dh[j];
+    for (std::uint32_t k = 0; k < K; ++k) {
+      float* row = grad + slots[0].offset + active[k] * H;
+      for (std::uint32_t j = 0; j < H; ++j) row[j] += dh[j];
+    }
+  }
+
+  // A copy (a target net).
   QNet clone() const {
     QNet n = *this;
     n.flat = flat.detach().clone();
-    n.grad = torch::Tensor();
-    n.make_views(false);
+    n.make_views();
     return n;
   }
   void save(torch::serialize::OutputArchive& ar, const std::string& prefix) const {
@@ -250,7 +296,7 @@ struct QNet {
 };
 
 // Adam (Kingma & Ba 2015) on a flat parameter vector: torch::optim::Adam's update (1.13, no
-// weight decay, no AMSGrad) as whole-vector ops.
+// weight decay, no AMSGrad) as one loop over the floats (the moments stay tensors, for the archive).
 struct FlatAdam {
   double lr = 1e-3, beta1 = 0.9, beta2 = 0.999, eps = 1e-8;
   std::int64_t step = 0;
@@ -258,15 +304,22 @@ struct FlatAdam {
 
   FlatAdam() = default;
   FlatAdam(const torch::Tensor& like, double lr_) : lr(lr_), m(torch::zeros_like(like)), v(torch::zeros_like(like)) {}
-  void update(torch::Tensor& p, const torch::Tensor& g) {
-    torch::NoGradGuard ng;
+  // p -= lr / bc1 * m / (sqrt(v) / sqrt(bc2) + eps), over n floats.
+  void update(float* p, const float* g, std::int64_t n) {
     ++step;
     const double bc1 = 1 - std::pow(beta1, static_cast<double>(step));
     const double bc2 = 1 - std::pow(beta2, static_cast<double>(step));
-    m.mul_(beta1).add_(g, 1 - beta1);
-    v.mul_(beta2).addcmul_(g, g, 1 - beta2);
-    const torch::Tensor denom = (v.sqrt() / std::sqrt(bc2)).add_(eps);
-    p.addcdiv_(m, denom, -lr / bc1);
+    const float b1 = static_cast<float>(beta1), b2 = static_cast<float>(beta2);
+    const float c1 = static_cast<float>(1 - beta1), c2 = static_cast<float>(1 - beta2);
+    const float step_size = static_cast<float>(lr / bc1), inv_sq = static_cast<float>(1 / std::sqrt(bc2));
+    const float e = static_cast<float>(eps);
+    float* mm = m.data_ptr<float>();
+    float* vv = v.data_ptr<float>();
+    for (std::int64_t i = 0; i < n; ++i) {
+      mm[i] = b1 * mm[i] + c1 * g[i];
+      vv[i] = b2 * vv[i] + c2 * g[i] * g[i];
+      p[i] -= step_size * mm[i] / (std::sqrt(vv[i]) * inv_sq + e);
+    }
   }
   void save(torch::serialize::OutputArchive& ar) const {
     ar.write("adam.step", torch::tensor({step}, torch::kInt64));
@@ -333,24 +386,14 @@ class DqnAgent {
     online_ = QNet(features_, s_.hidden, s_.layers, A_, s_.dueling, rng_);
     target_ = online_.clone();
     adam_ = FlatAdam(online_.flat, s_.lr);
-    h_.resize(2 * static_cast<std::size_t>(s_.hidden));
+    h_.resize(static_cast<std::size_t>(s_.layers) * s_.hidden);
+    grad_.assign(static_cast<std::size_t>(online_.size()), 0.0f);
+    d_.resize(2 * static_cast<std::size_t>(s_.hidden));
     eps_.assign(s_.envs, 0.0);
     batch_active_.resize(static_cast<std::size_t>(s_.envs) * K_);
     batch_q_.resize(static_cast<std::size_t>(s_.envs) * A_);
     greedy_rows_.reserve(s_.envs);
-    const std::int64_t B = s_.batch, K = K_;
-    obs_idx_.resize(B * K);
-    next_idx_.resize(B * K);
-    act_.resize(B);
-    ret_.resize(B);
-    disc_.resize(B);
-    next_mask_.resize(B * A_);
-    t_obs_ = torch::from_blob(obs_idx_.data(), {B, K}, torch::kInt64);
-    t_next_ = torch::from_blob(next_idx_.data(), {B, K}, torch::kInt64);
-    t_act_ = torch::from_blob(act_.data(), {B, 1}, torch::kInt64);
-    t_ret_ = torch::from_blob(ret_.data(), {B}, torch::kFloat32);
-    t_disc_ = torch::from_blob(disc_.data(), {B}, torch::kFloat32);
-    t_next_mask_ = torch::from_blob(next_mask_.data(), {B, static_cast<std::int64_t>(A_)}, torch::kFloat32);
+    td_.resize(s_.batch);
     begin_episode(0);
   }
 
@@ -396,7 +439,7 @@ class DqnAgent {
       }
     }
     const auto n = static_cast<std::uint32_t>(greedy_rows_.size());
-    online_.forward_batch(batch_active_.data(), K_, n, batch_q_.data(), h_.data(), h_.data() + s_.hidden);
+    online_.forward_batch(batch_active_.data(), K_, n, batch_q_.data(), h_.data());
     for (std::uint32_t g = 0; g < n; ++g) {
       const std::uint32_t k = greedy_rows_[g];
       double row[8];
@@ -422,7 +465,7 @@ class DqnAgent {
     float qf[8];
     std::int64_t act[kMaxActive];
     enc_.active_features(s, act);
-    online_.forward_one(act, K_, qf, h_.data(), h_.data() + s_.hidden);
+    online_.forward_one(act, K_, qf, h_.data());
     double row[8];
     for (std::uint32_t a = 0; a < A_; ++a) row[a] = qf[a];
     return argmax_masked(row, A_, exploit_mask(s));
@@ -509,66 +552,78 @@ class DqnAgent {
     std::int64_t act[kMaxActive];
     for (std::uint32_t s = 0; s < S_; ++s) {
       enc_.active_features(s, act);
-      online_.forward_one(act, K_, qf, h_.data(), h_.data() + s_.hidden);
+      online_.forward_one(act, K_, qf, h_.data());
       for (std::uint32_t a = 0; a < A_; ++a) q_(s, a) = qf[a];
     }
   }
 
+  // The index of the largest of q over the actions of mask m (the lowest on ties; all actions
+  // where m allows none).
+  std::uint32_t masked_argmax(const float* q, std::uint8_t m) const {
+    if (m == 0) m = static_cast<std::uint8_t>((1U << A_) - 1);
+    std::uint32_t best = A_;
+    for (std::uint32_t a = 0; a < A_; ++a) {
+      if (((m >> a) & 1U) && (best == A_ || q[a] > q[best])) best = a;
+    }
+    return best;
+  }
+
+  // One gradient update of `batch` transitions: targets r + gamma^k max_a' Q_target(s', a') (the
+  // online net picks a' for Double DQN) over the exploit mask of s', Huber loss (mean over the
+  // batch, weighted for prioritized replay), the global gradient norm clipped, Adam. Plain C++
+  // per transition: the target pass, the online pass and its backward (the weights change only at
+  // Adam, after the whole batch).
   void update() {
     replay_.sample(s_.batch, rng_, batch_);
+    std::fill(grad_.begin(), grad_.end(), 0.0f);
+    const float inv_b = 1.0f / static_cast<float>(s_.batch);
+    const auto delta = static_cast<float>(s_.huber_delta);
+    std::int64_t obs[kMaxActive], next[kMaxActive];
+    float q[8], qn[8];
     for (std::uint32_t k = 0; k < s_.batch; ++k) {
       const std::uint32_t row = batch_.rows[k];
-      const std::uint32_t o = replay_.obs(row), n = replay_.next(row);
-      enc_.active_features(o, obs_idx_.data() + static_cast<std::size_t>(k) * K_);
-      enc_.active_features(n, next_idx_.data() + static_cast<std::size_t>(k) * K_);
-      act_[k] = replay_.action(row);
-      ret_[k] = replay_.ret(row);
-      disc_[k] = replay_.discount(row);
-      // The exploit mask as additive terms of the targets' max: 0 allowed, -1e9 not (finite, so
-      // a terminal's discount 0 times it stays 0).
+      const std::uint32_t n = replay_.next(row);
+      enc_.active_features(replay_.obs(row), obs);
+      enc_.active_features(n, next);
       const std::uint8_t m = exploit_mask(n);
-      for (std::uint32_t a = 0; a < A_; ++a) next_mask_[k * A_ + a] = ((m >> a) & 1U) ? 0.0f : -1e9f;
-    }
-    torch::Tensor y;
-    {
-      torch::NoGradGuard ng;
-      const torch::Tensor qt = target_.forward(t_next_);
-      torch::Tensor best;
+      target_.forward_one(next, K_, qn, h_.data());
+      float best = 0;
       if (s_.double_q) {
         // Double DQN: the online net picks the action, the target net values it.
-        const torch::Tensor pick = (online_.forward(t_next_) + t_next_mask_).argmax(1, true);
-        best = qt.gather(1, pick).squeeze(1);
+        online_.forward_one(next, K_, q, h_.data());
+        best = qn[masked_argmax(q, m)];
       } else {
-        best = (qt + t_next_mask_).amax(1);
+        best = qn[masked_argmax(qn, m)];
       }
-      y = torch::addcmul(t_ret_, t_disc_, best);
+      const float y = replay_.ret(row) + replay_.discount(row) * best;
+      const std::uint32_t a = replay_.action(row);
+      online_.forward_one(obs, K_, q, h_.data());
+      const float td = q[a] - y;
+      td_[k] = td;
+      float g = (std::abs(td) <= delta ? td : std::copysign(delta, td)) * inv_b;  // d Huber / d q, mean
+      if (s_.prioritized) g *= batch_.weights[k];
+      online_.backward_one(obs, K_, a, g, h_.data(), grad_.data(), d_.data());
     }
-    const torch::Tensor q = online_.forward(t_obs_).gather(1, t_act_).squeeze(1);
-    torch::Tensor loss;
-    if (s_.prioritized) {
-      const torch::Tensor w = torch::from_blob(batch_.weights.data(), {static_cast<std::int64_t>(s_.batch)}, torch::kFloat32);
-      loss = (torch::huber_loss(q, y, at::Reduction::None, s_.huber_delta) * w).mean();
-    } else {
-      loss = torch::huber_loss(q, y, at::Reduction::Mean, s_.huber_delta);
-    }
-    online_.grad.zero_();
-    loss.backward();
     if (s_.grad_clip > 0) {
       // The global norm clipped to grad_clip (torch::nn::utils::clip_grad_norm_ on one vector).
-      const double norm = online_.grad.norm().item<double>();
-      if (norm > s_.grad_clip) online_.grad.mul_(s_.grad_clip / (norm + 1e-6));
+      double sq = 0;
+      for (float x : grad_) sq += static_cast<double>(x) * x;
+      const double norm = std::sqrt(sq);
+      if (norm > s_.grad_clip) {
+        const auto c = static_cast<float>(s_.grad_clip / (norm + 1e-6));
+        for (float& x : grad_) x *= c;
+      }
     }
-    adam_.update(online_.flat, online_.grad);
-    if (s_.prioritized) {
-      const torch::Tensor td = (q.detach() - y).contiguous();
-      replay_.update_priorities(batch_.rows, std::span<const float>(td.data_ptr<float>(), s_.batch));
-    }
+    adam_.update(online_.flat.data_ptr<float>(), grad_.data(), online_.size());
+    if (s_.prioritized) replay_.update_priorities(batch_.rows, std::span<const float>(td_.data(), s_.batch));
     ++updates_;
-    torch::NoGradGuard ng;
+    float* t = target_.flat.data_ptr<float>();
+    const float* o = online_.flat.data_ptr<float>();
     if (s_.target_every > 0) {
-      if (updates_ % s_.target_every == 0) target_.flat.copy_(online_.flat);
+      if (updates_ % s_.target_every == 0) std::copy_n(o, online_.size(), t);
     } else {
-      target_.flat.lerp_(online_.flat, s_.tau);
+      const auto tau = static_cast<float>(s_.tau);
+      for (std::int64_t i = 0; i < online_.size(); ++i) t[i] += tau * (o[i] - t[i]);
     }
     q_stale_ = true;
   }
@@ -587,17 +642,15 @@ class DqnAgent {
   std::uint32_t features_ = 0, K_ = 0;
   QNet online_, target_;
   FlatAdam adam_;
-  mutable std::vector<float> h_;  // forward_one's hidden units
+  mutable std::vector<float> h_;  // forward_one's hidden units (layers x hidden)
+  std::vector<float> grad_, d_;   // update: the gradient (laid out as the flat parameters), backward scratch
   std::vector<double> eps_;       // batched: each env's epsilon
   std::vector<std::int64_t> batch_active_;  // batched: the greedy rows' active features
   std::vector<float> batch_q_;
   std::vector<std::uint32_t> greedy_rows_;
   std::uint64_t env_steps_ = 0, updates_ = 0;
-  // The batch, in buffers the tensors below view (no allocation per update for the inputs).
   ReplayBatch batch_;
-  std::vector<std::int64_t> obs_idx_, next_idx_, act_;
-  std::vector<float> ret_, disc_, next_mask_;
-  torch::Tensor t_obs_, t_next_, t_act_, t_ret_, t_disc_, t_next_mask_;
+  std::vector<float> td_;  // the batch's TD errors (prioritized replay)
   mutable QTable q_;
   mutable bool q_stale_ = true;
 };

@@ -107,6 +107,38 @@ TEST(Dqn, CheckpointResumesBitIdentical) {
   }
 }
 
+// The update is hand-written (forward and backward passes, Huber, clipping, Adam; src/deep/dqn.cpp):
+// a wrong gradient in any branch of it (linear or dueling head, a second hidden layer, the Double
+// DQN target, the prioritized weights) would keep the greedy policy far from Taxi-v3's optimum.
+// The tuned preset reached it in 10 of 10 seeds within 35,156 env steps (docs/deep.md); the
+// variants get the done-when's budget of 300,000.
+TEST(Dqn, EveryBranchOfTheUpdateLearnsTaxiV3ToTheExactOptimum) {
+  struct Variant {
+    const char* algo;
+    std::vector<std::pair<std::string, double>> params;
+  };
+  const std::vector<Variant> variants = {
+      {"dqn", {}},
+      {"double-dqn", {{"dueling", 1}, {"layers", 2}, {"n_step", 3}, {"prioritized", 1}}},
+  };
+  for (const Variant& v : variants) {
+    SCOPED_TRACE(v.algo);
+    register_deep_algorithms();
+    RunConfig c;
+    const Preset p = tuned_preset(v.algo);
+    c.agent = p.agent;
+    c.train = p.train;
+    c.train.episodes = 100'000;
+    c.train.env_seed = 1;
+    c.train.agent_seed = 1;
+    for (const auto& [name, value] : v.params) c.agent.params[name] = value;
+    TrainingSession s(c);
+    s.track_first_optimal(1);
+    s.run_while(c.train.episodes, [&](const EpisodeMetrics&) { return s.first_optimal_episode() < 0 && s.stats().steps() < 300'000; });
+    EXPECT_GE(s.first_optimal_episode(), 0) << "not exactly optimal within " << s.stats().steps() << " env steps";
+  }
+}
+
 TEST(Dqn, DamagedCheckpointIsOneError) {
   RunConfig c = dqn_config("dqn", 5);
   TrainingSession s(c);
