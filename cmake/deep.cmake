@@ -21,7 +21,9 @@ if(SMARTTAXI_HAVE_DEEP)
   # TorchConfig puts its flags in TORCH_CXX_FLAGS (the old-ABI define Debian's build does not
   # need) and its libraries in TORCH_LIBRARIES; the headers stay PRIVATE to this target.
   target_link_libraries(smarttaxi_deep PUBLIC smarttaxi_core PRIVATE ${TORCH_LIBRARIES} $<BUILD_INTERFACE:smarttaxi_warnings>)
-  target_compile_options(smarttaxi_deep PRIVATE $<$<CONFIG:Release>:-O3>)
+  # -fno-math-errno: std::sqrt without errno, so Adam's loop over the parameters vectorises (the
+  # same values: sqrt is exact either way).
+  target_compile_options(smarttaxi_deep PRIVATE $<$<CONFIG:Release>:-O3> -fno-math-errno)
   set_target_properties(smarttaxi_deep PROPERTIES EXPORT_NAME deep POSITION_INDEPENDENT_CODE ON)
   # The plugin the CLI loads on first use of a deep algorithm (smarttaxi/deep_plugin.hpp):
   # build/lib/smarttaxi/smarttaxi-deep.so, the deep library and its own copy of the core with

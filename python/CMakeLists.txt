@@ -46,12 +46,16 @@ add_custom_target(smarttaxi_python_files ALL
   COMMAND ${CMAKE_COMMAND} -E copy_if_different ${SMARTTAXI_PY_FILES} ${PROJECT_BINARY_DIR}/python/smarttaxi/
   COMMENT "smarttaxi: Python files into build/python/smarttaxi")
 add_dependencies(smarttaxi_python smarttaxi_python_files)
-# The deep agents' plugin beside the module, where its loader looks (smarttaxi/deep_plugin.hpp).
+# The deep agents' plugin beside the module, where its loader looks (smarttaxi/deep_plugin.hpp):
+# copied on every build (a copy after the module's link only left a stale plugin there when the
+# plugin alone was rebuilt).
 if(SMARTTAXI_HAVE_DEEP)
-  add_custom_command(TARGET smarttaxi_python POST_BUILD
+  add_custom_target(smarttaxi_python_plugin ALL
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${PROJECT_BINARY_DIR}/python/smarttaxi
     COMMAND ${CMAKE_COMMAND} -E copy_if_different $<TARGET_FILE:smarttaxi_deep_plugin> ${PROJECT_BINARY_DIR}/python/smarttaxi/
     COMMENT "smarttaxi: the deep agents' plugin into build/python/smarttaxi")
-  add_dependencies(smarttaxi_python smarttaxi_deep_plugin)
+  add_dependencies(smarttaxi_python_plugin smarttaxi_deep_plugin)
+  add_dependencies(smarttaxi_python smarttaxi_python_plugin)
 endif()
 
 if(SMARTTAXI_BUILD_TESTS)
