@@ -240,9 +240,7 @@ void apply_params(const DeepFlags& f, const std::string& algo, AgentConfig& agen
   const AlgorithmInfo& info = find_algorithm(algo);
   for (const std::string& p : f.params) {
     const std::pair<std::string, double> param = parse_param(p);
-    const bool declared = std::any_of(info.params.begin(), info.params.end(),
-                                      [&](const ParamInfo& pi) { return pi.own && pi.name == param.first; });
-    if (declared) agent.params[param.first] = param.second;
+    if (info.find_own(param.first) != nullptr) agent.params[param.first] = param.second;
   }
   agent.validate();
 }
@@ -423,10 +421,8 @@ void run_deep(const DeepFlags& f) {
   // name is an error, not ignored): checked before anything is printed.
   for (const std::string& p : f.params) {
     const std::string pname = parse_param(p).first;
-    const bool known = std::any_of(agents.begin(), agents.end(), [&](const AgentEntry* e) {
-      const auto& ps = find_algorithm(e->name).params;
-      return std::any_of(ps.begin(), ps.end(), [&](const ParamInfo& pi) { return pi.own && pi.name == pname; });
-    });
+    const bool known = std::any_of(agents.begin(), agents.end(),
+                                   [&](const AgentEntry* e) { return find_algorithm(e->name).find_own(pname) != nullptr; });
     if (!known) throw Error(fmt::format("--param {}: none of the listed agents ({}) declares it", pname, f.agents));
   }
   if (!f.json) {

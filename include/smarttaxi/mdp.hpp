@@ -154,9 +154,4 @@ inline const Outcome* step_outcome(const Outcome* o, std::uint32_t n, Pcg64& rng
 /// The same rule over a plain array of running sums (the initial distribution).
 std::uint32_t sample_cumulative(const std::vector<double>& cum, double u);
 
-/// `sample_cumulative(cum, u)` through `index` (made from cum): the same result for every u in [0, 1).
-inline std::uint32_t sample_cumulative(const std::vector<double>& cum, const CumulativeIndex& index, double u) {
-  return index.sample(cum, u);
-}
-
 }  // namespace smarttaxi

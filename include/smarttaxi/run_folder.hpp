@@ -109,9 +109,16 @@ class MetricsRowWriter {
     std::uint8_t size = 0;        ///< with the comma
     void set(std::string_view t);
   };
+  /// A float column (ε, α): its text kept while the value's bits stay the same, since
+  /// python_float_repr is slow and the values change rarely (+0.0 and -0.0 differ in bits, so
+  /// are never mixed up).
+  struct FloatField {
+    double value = 0;
+    Field field = make_field("0.0");
+    const Field& of(double v);
+  };
   DecimalCounter episode_;
-  double epsilon_ = 0, alpha_ = 0;
-  Field epsilon_text_ = make_field("0.0"), alpha_text_ = make_field("0.0");
+  FloatField epsilon_, alpha_;
   static Field make_field(std::string_view t) {
     Field f;
     f.set(t);

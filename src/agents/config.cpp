@@ -61,10 +61,7 @@ void AgentConfig::validate() const {
     throw Error(fmt::format("tolerance must be >= 0, got {}", tolerance));
   }
   for (const auto& [name, value] : params) {
-    const ParamInfo* p = nullptr;
-    for (const ParamInfo& q : info.params) {
-      if (q.own && q.name == name) p = &q;
-    }
+    const ParamInfo* p = info.find_own(name);
     if (!p) throw Error(fmt::format("{} has no parameter '{}'", algo, name));
     if (!(value >= p->min && value <= p->max)) {
       throw Error(fmt::format("{} must be in {}, got {}", name, p->range, value));

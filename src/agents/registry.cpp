@@ -426,14 +426,10 @@ std::string algorithm_help(AlgoKind kind) {
 bool is_learning_algo(std::string_view name) { return find_algorithm(name).kind == AlgoKind::learning; }
 
 double own_param(const AgentConfig& config, std::string_view param) {
-  const AlgorithmInfo& info = find_algorithm(config.algo);
-  for (const ParamInfo& p : info.params) {
-    if (p.own && p.name == param) {
-      const auto it = config.params.find(param);
-      return it != config.params.end() ? it->second : p.default_value;
-    }
-  }
-  throw Error(fmt::format("{} has no parameter '{}'", config.algo, param));
+  const ParamInfo* p = find_algorithm(config.algo).find_own(param);
+  if (p == nullptr) throw Error(fmt::format("{} has no parameter '{}'", config.algo, param));
+  const auto it = config.params.find(param);
+  return it != config.params.end() ? it->second : p->default_value;
 }
 
 }  // namespace smarttaxi

@@ -138,8 +138,8 @@ namespace {
 // The registry's help line of an algorithm's own parameter `name` (ParamInfo::own), with its range.
 std::string own_param_help(std::string_view name) {
   for (const AlgorithmInfo* info : algorithms()) {
-    for (const ParamInfo& p : info->params) {
-      if (p.own && p.name == name) return fmt::format("{}: {}, in {} (default {})", info->name, p.help, p.range, p.default_text);
+    if (const ParamInfo* p = info->find_own(name)) {
+      return fmt::format("{}: {}, in {} (default {})", info->name, p->help, p->range, p->default_text);
     }
   }
   return "the algorithm's own parameter";

@@ -146,6 +146,14 @@ void MetricsRowWriter::Field::set(std::string_view t) {
   size = static_cast<std::uint8_t>(t.size() + 1);
 }
 
+const MetricsRowWriter::Field& MetricsRowWriter::FloatField::of(double v) {
+  if (std::bit_cast<std::uint64_t>(v) != std::bit_cast<std::uint64_t>(value)) [[unlikely]] {
+    value = v;
+    field.set(python_float_repr(v));
+  }
+  return field;
+}
+
 void MetricsRowWriter::append(std::string& out, const EpisodeMetrics& m) {
   char buf[kRowRoom];
   out.append(buf, write(buf, m));
@@ -179,21 +187,12 @@ void MetricsRowWriter::append(std::string& out, const EpisodeMetrics& m) {
   num(r.penalties);
   num(r.success ? 1 : 0);
   num(r.truncated ? 1 : 0);
-  // The same bits give the same text (+0.0 and -0.0 differ in bits, so are never mixed up).
   auto put_field = [&](const Field& f) {
     std::memcpy(p, f.text.data(), f.text.size());
     p += f.size;
   };
-  if (std::bit_cast<std::uint64_t>(r.epsilon) != std::bit_cast<std::uint64_t>(epsilon_)) [[unlikely]] {
-    epsilon_ = r.epsilon;
-    epsilon_text_.set(python_float_repr(r.epsilon));
-  }
-  put_field(epsilon_text_);
-  if (std::bit_cast<std::uint64_t>(r.alpha) != std::bit_cast<std::uint64_t>(alpha_)) [[unlikely]] {
-    alpha_ = r.alpha;
-    alpha_text_.set(python_float_repr(r.alpha));
-  }
-  put_field(alpha_text_);
+  put_field(epsilon_.of(r.epsilon));
+  put_field(alpha_.of(r.alpha));
   p = write_dollars(p, m.fare);
   *p++ = ',';
   p = write_dollars(p, m.fare - m.cost);

@@ -315,8 +315,8 @@ ResetResult WeatherEnv::start_episode() {
     while (w < 3 && !(cum[w] > u)) ++w;
     if (w == 3) w = 0;  // Gymnasium's categorical_sample fallback
   }
-  const std::uint32_t ts = sample_cumulative(model_->start_cum(weather_from_index(static_cast<int>(w))),
-                                               model_->start_index(weather_from_index(static_cast<int>(w))), rng_.random());
+  const Weather weather = weather_from_index(static_cast<int>(w));
+  const std::uint32_t ts = model_->start_index(weather).sample(model_->start_cum(weather), rng_.random());
   sim_.start(w * taxi_states_ + ts);
   last_action_ = -1;
   has_reset_ = true;

@@ -68,7 +68,7 @@ TEST(SampleCumulative, BucketIndexGivesTheBinarySearchAnswerForEveryDraw) {
     us.push_back(std::nextafter(1.0, 0.0));
     for (double u : us) {
       if (!(u >= 0.0 && u < 1.0)) continue;
-      ASSERT_EQ(sample_cumulative(*cum, index, u), sample_cumulative(*cum, u)) << u;
+      ASSERT_EQ(index.sample(*cum, u), sample_cumulative(*cum, u)) << u;
     }
   }
   // Taxi's 300 equal starts: buckets narrower than 1/300 (one change point each at most).

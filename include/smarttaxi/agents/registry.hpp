@@ -305,6 +305,14 @@ struct AlgorithmInfo {
   /// Learning agents: true if an update changes only the Q row of the state it steps from (no
   /// planning), so an incremental check of the greedy policy may look at the visited rows only.
   bool updates_visited_rows_only = false;
+
+  /// Its own parameter `name` (ParamInfo::own), or nullptr if it declares none of that name.
+  const ParamInfo* find_own(std::string_view param) const {
+    for (const ParamInfo& p : params) {
+      if (p.own && p.name == param) return &p;
+    }
+    return nullptr;
+  }
 };
 
 /// Adds an algorithm (a program's own, at run time). Throws smarttaxi::Error if the name is

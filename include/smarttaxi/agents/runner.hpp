@@ -123,6 +123,18 @@ concept DirectEnv = Environment<E> && requires(E& e, const E& ce, std::uint32_t 
 
 namespace detail {
 
+/// Calls a per-episode callback with the record: its answer where it returns bool (false =
+/// stop), true where it returns nothing.
+template <class Callback>
+bool call_episode_callback(Callback& callback, const EpisodeRecord& r) {
+  if constexpr (std::is_same_v<std::invoke_result_t<Callback&, const EpisodeRecord&>, bool>) {
+    return callback(r);
+  } else {
+    callback(r);
+    return true;
+  }
+}
+
 /// The direct-step counts of an env that observes its direct steps (DirectEnv), or an empty
 /// struct.
 struct NoDirectCounts {};
@@ -286,13 +298,9 @@ class TrainLane {
       }
     }
     agent_.end_episode();
-    if constexpr (std::is_same_v<std::invoke_result_t<Callback&, const EpisodeRecord&>, bool>) {
-      if (!callback(static_cast<const EpisodeRecord&>(rec_))) {
-        sum_.stopped = true;
-        return false;
-      }
-    } else {
-      callback(static_cast<const EpisodeRecord&>(rec_));
+    if (!call_episode_callback(callback, rec_)) {
+      sum_.stopped = true;
+      return false;
     }
     return true;
   }
@@ -538,11 +546,7 @@ TrainSummary train_batched(EnvBatch<Env, Copy> envs, std::span<const std::option
       sum.steps += l.rec.steps;
       ++sum.episodes;
       l.rec.total_steps = sum.steps;
-      if constexpr (std::is_same_v<std::invoke_result_t<Callback&, const EpisodeRecord&>, bool>) {
-        if (!callback(static_cast<const EpisodeRecord&>(l.rec))) sum.stopped = true;
-      } else {
-        callback(static_cast<const EpisodeRecord&>(l.rec));
-      }
+      if (!detail::call_episode_callback(callback, l.rec)) sum.stopped = true;
       start(i, false);
     }
   }
