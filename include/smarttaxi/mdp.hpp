@@ -63,11 +63,15 @@ class CumulativeIndex {
   CumulativeIndex() = default;
   explicit CumulativeIndex(const std::vector<double>& cum);
 
-  /// `sample_cumulative(cum, u)` for `cum`, the sums the index was made from, and u in [0, 1).
-  std::uint32_t sample(const std::vector<double>& cum, double u) const {
-    const Bucket& b = buckets_[static_cast<std::size_t>(u * scale_)];
-    if (b.hi == kScan) [[unlikely]] return scan(cum, b.lo, u);
-    return u < b.edge ? b.lo : b.hi;
+  /// `sample_cumulative(cum, u)` for `cum`, the sums the index was made from, and the draw
+  /// u = m·2⁻⁵³, m < 2⁵³ (what `Pcg64::random()` returns for `random53()`'s m). In integers:
+  /// the bucket is m's top bits and the edge an integer bound (u < edge ⟺ m < ⌈edge·2⁵³⌉, the
+  /// scaling by 2⁵³ exact), so a reset's draw goes to its start state with no conversion on
+  /// the way.
+  std::uint32_t sample53(const std::vector<double>& cum, std::uint64_t m) const {
+    const Bucket& b = buckets_[m >> shift_];
+    if (b.hi == kScan) [[unlikely]] return scan(cum, b.lo, static_cast<double>(m) * 0x1p-53);
+    return m < b.edge ? b.lo : b.hi;
   }
   /// The buckets are 2^bits().
   int bits() const { return bits_; }
@@ -75,10 +79,10 @@ class CumulativeIndex {
 
  private:
   static constexpr std::uint32_t kScan = 0xFFFFFFFFU;
-  /// Answer lo for u < edge, hi from edge on (edge = +inf where the bucket has no change point);
-  /// hi = kScan: several change points, scan cum from index lo.
+  /// Answer lo for m < edge, hi from edge on (edge = 2⁶⁴ − 1 where the bucket has no change
+  /// point); hi = kScan: several change points, scan cum from index lo.
   struct Bucket {
-    double edge = 0;
+    std::uint64_t edge = 0;
     std::uint32_t lo = 0;
     std::uint32_t hi = 0;
     bool operator==(const Bucket&) const = default;
@@ -86,7 +90,7 @@ class CumulativeIndex {
   static std::uint32_t scan(const std::vector<double>& cum, std::uint32_t i, double u);
 
   std::vector<Bucket> buckets_{Bucket{}};
-  double scale_ = 1;
+  int shift_ = 53;  ///< 53 − bits
   int bits_ = 0;
 };
 

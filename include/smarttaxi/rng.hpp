@@ -96,7 +96,9 @@ class Pcg64 {
     return static_cast<std::uint32_t>(v);
   }
   /// `Generator.random()`: a double in [0, 1) with 53 random bits.
-  double random() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53; }
+  double random() { return static_cast<double>(random53()) * 0x1.0p-53; }
+  /// The 53 bits of `random()`: random() = random53()·2⁻⁵³, the same draw.
+  std::uint64_t random53() { return next_u64() >> 11; }
   /// `Generator.integers(0, n)` for 1 <= n <= 2^32 through the buffered 32-bit Lemire method,
   /// which is what `Generator.choice(list_of_n)` draws.
   std::uint32_t integers_u32(std::uint32_t n);

@@ -27,7 +27,7 @@ struct TableSim {
   }
   /// Starts an episode in a state drawn from the table's initial distribution: one `random()`.
   std::uint32_t start_from_initial(Pcg64& rng) {
-    start(mdp->initial_index.sample(mdp->initial_cum, rng.random()));
+    start(mdp->initial_index.sample53(mdp->initial_cum, rng.random53()));
     return state;
   }
   /// Takes action a (< num_actions, unchecked): draws the outcome with one `random()` (skipped,

@@ -42,7 +42,7 @@ CumulativeIndex::CumulativeIndex(const std::vector<double>& cum) {
   bits_ = 0;
   while (bits_ < 12 && std::ldexp(1.0, -bits_) > gap) ++bits_;
   const std::uint32_t count = 1U << bits_;
-  scale_ = static_cast<double>(count);
+  shift_ = 53 - bits_;
   buckets_.assign(count, Bucket{});
   const auto answer = [n](std::uint32_t i) { return i == n ? 0U : i; };
   for (std::uint32_t k = 0; k < count; ++k) {
@@ -50,7 +50,7 @@ CumulativeIndex::CumulativeIndex(const std::vector<double>& cum) {
     const double high = std::ldexp(static_cast<double>(k + 1), -bits_);
     Bucket& b = buckets_[k];
     const std::uint32_t lo = first_above(low);
-    b.edge = __builtin_inf();
+    b.edge = ~std::uint64_t{0};
     b.lo = answer(lo);
     b.hi = b.lo;
     if (lo == n || !(cum[lo] < high)) continue;  // no change point in [low, high)
@@ -60,7 +60,8 @@ CumulativeIndex::CumulativeIndex(const std::vector<double>& cum) {
       b.hi = kScan;
       continue;
     }
-    b.edge = cum[lo];
+    // ⌈cum[lo]·2⁵³⌉: cum[lo] < high <= 1, and the scaling is exact.
+    b.edge = static_cast<std::uint64_t>(std::ceil(std::ldexp(cum[lo], 53)));
     b.hi = answer(hi);
   }
 }

@@ -316,7 +316,7 @@ ResetResult WeatherEnv::start_episode() {
     if (w == 3) w = 0;  // Gymnasium's categorical_sample fallback
   }
   const Weather weather = weather_from_index(static_cast<int>(w));
-  const std::uint32_t ts = model_->start_index(weather).sample(model_->start_cum(weather), rng_.random());
+  const std::uint32_t ts = model_->start_index(weather).sample53(model_->start_cum(weather), rng_.random53());
   sim_.start(w * taxi_states_ + ts);
   last_action_ = -1;
   has_reset_ = true;

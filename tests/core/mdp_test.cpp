@@ -41,11 +41,11 @@ TEST(SampleCumulative, FallsBackToIndexZeroWhenUIsAtOrAboveTheLastSum) {
 }
 
 TEST(SampleCumulative, BucketIndexGivesTheBinarySearchAnswerForEveryDraw) {
-  // The indexed answer must agree with the binary search for every u: random draws, every
-  // bucket edge and its neighbours, the running sums themselves and their neighbours, and the
-  // fallback above the last sum. Taxi's table (zero-probability runs, sum below 1), a skewed
-  // table with several sums inside one bucket (the scan) and empty buckets, and one whose sums
-  // are far apart (few buckets).
+  // The indexed answer must agree with the binary search for every draw u = m·2^-53: random
+  // draws, every bucket edge and its neighbours, the running sums themselves and the draws just
+  // below and above them, and the fallback above the last sum. Taxi's table (zero-probability
+  // runs, sum below 1), a skewed table with several sums inside one bucket (the scan) and empty
+  // buckets, and one whose sums are far apart (few buckets).
   const TaxiModel m(TaxiConfig{});
   std::vector<double> skewed;
   double run = 0;
@@ -54,21 +54,27 @@ TEST(SampleCumulative, BucketIndexGivesTheBinarySearchAnswerForEveryDraw) {
     skewed.push_back(run);
   }
   const std::vector<double> halves{0.0, 0.5, 0.5, 1.0};
+  constexpr std::uint64_t kEnd = std::uint64_t{1} << 53;
   for (const std::vector<double>* cum :
        std::vector<const std::vector<double>*>{&m.mdp().initial_cum, &skewed, &halves}) {
     const CumulativeIndex index(*cum);
-    std::vector<double> us;
-    for (std::uint32_t b = 0; b <= (1U << index.bits()); ++b) {
-      const double edge = std::ldexp(static_cast<double>(b), -index.bits());
-      us.insert(us.end(), {edge, std::nextafter(edge, 1.0), std::nextafter(edge, 0.0)});
-    }
-    for (double c : *cum) us.insert(us.end(), {c, std::nextafter(c, 0.0), std::nextafter(c, 1.0)});
+    std::vector<std::uint64_t> ms;
+    const auto around = [&](double u) {
+      // The draws next to u (u·2^53 is exact): floor − 1, floor, floor + 1, ceil.
+      const double x = std::ldexp(u, 53);
+      const auto f = static_cast<std::uint64_t>(std::floor(x));
+      for (std::uint64_t d : {f - 1, f, f + 1, static_cast<std::uint64_t>(std::ceil(x))}) {
+        if (d < kEnd) ms.push_back(d);
+      }
+    };
+    for (std::uint32_t b = 0; b <= (1U << index.bits()); ++b) around(std::ldexp(static_cast<double>(b), -index.bits()));
+    for (double c : *cum) around(c);
     Pcg64 rng(Seed(3));
-    for (int i = 0; i < 100000; ++i) us.push_back(rng.random());
-    us.push_back(std::nextafter(1.0, 0.0));
-    for (double u : us) {
-      if (!(u >= 0.0 && u < 1.0)) continue;
-      ASSERT_EQ(index.sample(*cum, u), sample_cumulative(*cum, u)) << u;
+    for (int i = 0; i < 100000; ++i) ms.push_back(rng.random53());
+    ms.push_back(kEnd - 1);
+    for (std::uint64_t d : ms) {
+      const double u = static_cast<double>(d) * 0x1p-53;
+      ASSERT_EQ(index.sample53(*cum, d), sample_cumulative(*cum, u)) << d;
     }
   }
   // Taxi's 300 equal starts: buckets narrower than 1/300 (one change point each at most).
