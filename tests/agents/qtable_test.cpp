@@ -135,8 +135,9 @@ TEST(Schedule, Validate) {
 
 
 TEST(Argmax, UnrolledSixMatchesTheGenericScan) {
-  // Rows with ties, signed zeros and every mask: the unrolled 6-action argmax and max agree
-  // with a plain lowest-index scan.
+  // Rows with ties, signed zeros and random masks: the unrolled 6-action argmax (whose
+  // entries outside the mask are copies of its lowest action) and max agree with a plain
+  // lowest-index scan.
   FastRng rng(7);
   const double vals[] = {-1.0, 0.0, -0.0, 2.0, 2.0, -10.0};
   for (int trial = 0; trial < 2000; ++trial) {
@@ -148,6 +149,9 @@ TEST(Argmax, UnrolledSixMatchesTheGenericScan) {
       if (((mask >> a) & 1U) != 0 && (want == 99 || q[a] > q[want])) want = a;
     }
     ASSERT_EQ(argmax_masked(q, 6, mask), want);
+    const ArgmaxEntry e = argmax_masked6(q, mask);  // value and index, the tournament's
+    ASSERT_EQ(e.i, want);
+    ASSERT_EQ(std::signbit(e.v), std::signbit(q[want]));
     ASSERT_EQ(std::signbit(max_masked_n<6>(q, mask)), std::signbit(q[want]));
     ASSERT_EQ(max_masked_n<6>(q, mask), q[want]);
   }

@@ -32,10 +32,29 @@ inline ArgmaxEntry argmax_match(ArgmaxEntry l, ArgmaxEntry r) {
 /// is on the critical path of every training step). Actions outside the mask enter as −∞, so
 /// for the finite Q values the agents keep (loaded tables are checked finite) the result is the
 /// lowest-index scan's, signed zeros included. `mask` must be non-empty.
+/// For each mask m and action a: a if a is in m, else the lowest action of m (0 for m = 0).
+struct MaskFill {
+  std::uint8_t index[256][8] = {};
+  constexpr MaskFill() {
+    for (unsigned m = 1; m < 256; ++m) {
+      const auto low = static_cast<std::uint8_t>(std::countr_zero(m));
+      for (unsigned a = 0; a < 8; ++a) index[m][a] = ((m >> a) & 1U) != 0 ? static_cast<std::uint8_t>(a) : low;
+    }
+  }
+};
+inline constexpr MaskFill kMaskFill{};
+
+/// The tournament's entries are the row's values at kMaskFill's indices: an action outside the
+/// mask enters as a copy of the mask's lowest action (value and index), so every entry is an
+/// allowed action, the lowest-position maximum is the lowest-index one (the copies carry the
+/// lowest allowed index), and no entry waits on a branch on a mask bit (which depend on the
+/// state and mispredict where states come at random, as in Dyna-Q's planning). `mask` must be
+/// non-empty (mask 0 gives −∞, as a scan over no action would).
 inline ArgmaxEntry argmax_masked6(const double* q, std::uint8_t mask) {
-  constexpr double kOut = -__builtin_inf();
+  if (mask == 0) [[unlikely]] return {-__builtin_inf(), 0};
+  const std::uint8_t* ix = kMaskFill.index[mask];
   ArgmaxEntry e[6];
-  for (std::uint32_t a = 0; a < 6; ++a) e[a] = {((mask >> a) & 1U) != 0 ? q[a] : kOut, a};
+  for (std::uint32_t a = 0; a < 6; ++a) e[a] = {q[ix[a]], ix[a]};
   return argmax_match(argmax_match(argmax_match(e[0], e[1]), argmax_match(e[2], e[3])), argmax_match(e[4], e[5]));
 }
 
@@ -63,7 +82,12 @@ inline std::uint32_t argmax_masked_n(const double* q, std::uint8_t mask) {
 template <std::uint32_t N>
 inline double max_masked_n(const double* q, std::uint8_t mask) {
   if constexpr (N == 6) {
-    return argmax_masked6(q, mask).v;
+    // The value alone: actions outside the mask enter as −∞ (the loads of the row do not wait
+    // on a table lookup; where only the value is needed this measured faster, Dyna-Q's planning).
+    constexpr double kOut = -__builtin_inf();
+    ArgmaxEntry e[6];
+    for (std::uint32_t a = 0; a < 6; ++a) e[a] = {((mask >> a) & 1U) != 0 ? q[a] : kOut, a};
+    return argmax_match(argmax_match(argmax_match(e[0], e[1]), argmax_match(e[2], e[3])), argmax_match(e[4], e[5])).v;
   } else {
     return q[argmax_masked_n<N>(q, mask)];
   }
