@@ -181,6 +181,11 @@ class FastRng {
   std::uint32_t below(std::uint32_t n) {
     return static_cast<std::uint32_t>(((next_u64() >> 32) * static_cast<std::uint64_t>(n)) >> 32);
   }
+  /// The next n draws into out (the same as n `next_u64()` calls, and the same state after):
+  /// SplitMix64's state after k draws is the state plus k·γ, so the draws are independent
+  /// lanes, computed as vectors (a loop that takes many draws, as Dyna-Q's planning does, reads
+  /// each with one load).
+  void fill(std::uint64_t* out, std::size_t n);
   using State = std::array<std::uint64_t, 1>;
   const State& get_state() const { return s_; }
   void set_state(const State& s) { s_ = s; }

@@ -220,6 +220,25 @@ TEST(Determinism, AgentGeneratorIsTheReferenceSplitMix64) {
   EXPECT_NE(trained_q(taxi_run("q-learning", 200, 7, 8)), trained_q(taxi_run("q-learning", 200, 7, 9)));
 }
 
+TEST(Determinism, FastRngFillIsTheStreamOfNextU64) {
+  // fill(out, n) gives the next n draws and leaves the generator where n next_u64() calls leave
+  // it, for every n around the vector width (8) and in a row of fills and single draws.
+  FastRng filled(99);
+  FastRng alone(99);
+  std::vector<std::uint64_t> out(70);
+  for (std::size_t n = 0; n <= 70; ++n) {
+    filled.fill(out.data(), n);
+    for (std::size_t i = 0; i < n; ++i) ASSERT_EQ(out[i], alone.next_u64()) << n << " " << i;
+    ASSERT_EQ(filled.get_state(), alone.get_state()) << n;
+    ASSERT_EQ(filled.next_u64(), alone.next_u64());
+  }
+  FastRng ref(1234567);  // the published sequence, through fill
+  std::uint64_t first[2];
+  ref.fill(first, 2);
+  EXPECT_EQ(first[0], 0x599ED017FB08FC85ULL);
+  EXPECT_EQ(first[1], 0x2C73F08458540FA5ULL);
+}
+
 TEST(Presets, ParseAndValidate) {
   for (const AlgorithmInfo* a : algorithms()) {
     EXPECT_EQ(&find_algorithm(a->name), a);

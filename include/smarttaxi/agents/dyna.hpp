@@ -234,12 +234,19 @@ class DynaQAgent : public TabularAgentBase {
     const std::uint32_t* pairs = seen.data();
     double* q = q_.values().data();
     const double alpha = alpha_;
-    for (int i = 0; i < n_; ++i) {
-      const std::uint32_t k = pairs[rng_.below(m)];
-      double target = Det ? model_.deterministic_target(k, q_, policy_.exploit, gamma_)
-                          : model_.target(k, q_, policy_.exploit, gamma_);
-      if constexpr (Bonus) target += kappa_ * std::sqrt(static_cast<double>(time_ - last_tried_[k]));
-      q[k] += alpha * (target - q[k]);
+    // The draws of FastRng::below(m), 64 at a time (FastRng::fill).
+    constexpr int kChunk = 64;
+    std::uint64_t draws[kChunk];
+    for (int done = 0; done < n_; done += kChunk) {
+      const int c = n_ - done < kChunk ? n_ - done : kChunk;
+      rng_.fill(draws, static_cast<std::size_t>(c));
+      for (int i = 0; i < c; ++i) {
+        const std::uint32_t k = pairs[((draws[i] >> 32) * m) >> 32];
+        double target = Det ? model_.deterministic_target(k, q_, policy_.exploit, gamma_)
+                            : model_.target(k, q_, policy_.exploit, gamma_);
+        if constexpr (Bonus) target += kappa_ * std::sqrt(static_cast<double>(time_ - last_tried_[k]));
+        q[k] += alpha * (target - q[k]);
+      }
     }
   }
 
