@@ -58,8 +58,9 @@ void BM_Train_DoubleQ(benchmark::State& state) {
 }
 
 // state.range(0) independent SARSA learners (BM_Train_Sarsa's settings, env seeds and agent
-// seeds 0..K-1) trained by train_interleaved on one core, 100 episodes each per iteration;
-// items/s is the aggregate env steps/s. The argument is K (16: the case).
+// seeds 0..K-1) trained by train_interleaved on one core, 100 episodes each per iteration,
+// state.range(1) of them interleaved (0: the default, kInterleavedLanes); items/s is the
+// aggregate env steps/s. /16/0 is the batch case; /16/4 and /16/16 measure the choice.
 void BM_TrainBatch_Sarsa(benchmark::State& state) {
   const auto k = static_cast<std::size_t>(state.range(0));
   const AgentConfig c = reference_config("sarsa");
@@ -78,7 +79,7 @@ void BM_TrainBatch_Sarsa(benchmark::State& state) {
   }
   std::int64_t steps = 0;
   for (auto _ : state) {
-    train_interleaved(std::span(jobs));
+    train_interleaved(std::span(jobs), state.range(1) == 0 ? kInterleavedLanes : static_cast<std::size_t>(state.range(1)));
     for (auto& j : jobs) {
       steps += j.summary.steps;
       j.options.env_seed.reset();  // keep the generators running across iterations
@@ -213,7 +214,7 @@ BENCHMARK(BM_Train_MinimalSarsa);
 BENCHMARK(BM_Train_QLearning);
 BENCHMARK(BM_Train_ExpectedSarsa);
 BENCHMARK(BM_Train_DoubleQ);
-BENCHMARK(BM_TrainBatch_Sarsa)->Arg(16)->Arg(4)->Arg(8)->Arg(12)->Arg(24)->Arg(32);
+BENCHMARK(BM_TrainBatch_Sarsa)->Args({16, 0})->Args({16, 4})->Args({16, 16});
 BENCHMARK(BM_Train_QLearning_Run)->Arg(100)->Arg(0);
 BENCHMARK(BM_Train_QLearning_Session);
 BENCHMARK(BM_Train_DynaQ50);

@@ -338,9 +338,12 @@ TEST(DirectPath, MeteredTrainingGivesTheMetersOfTheGeneralPath) {
   }
 }
 
-TEST(TrainInterleaved, EqualsTrainingOneByOne) {
+class TrainInterleaved : public ::testing::TestWithParam<std::size_t> {};
+
+TEST_P(TrainInterleaved, EqualsTrainingOneByOne) {
   // Five learners with their own seeds, settings and callbacks (one stops early), trained
-  // interleaved and one by one.
+  // interleaved (GetParam() lanes: 1 = one after another, 2 = lanes taken over by the next
+  // job, 5 = all at once) and one by one.
   constexpr int kJobs = 5;
   std::vector<TaxiEnv> envs(kJobs);
   std::vector<TaxiEnv> alone_envs(kJobs);
@@ -369,7 +372,7 @@ TEST(TrainInterleaved, EqualsTrainingOneByOne) {
       return i != 1 || r.episode < 30;
     };
   }
-  train_interleaved(std::span(jobs));
+  train_interleaved(std::span(jobs), GetParam());
   for (int i = 0; i < kJobs; ++i) {
     SCOPED_TRACE(i);
     const TrainSummary s = train(alone_envs[i], alone[i], jobs[i].options, [&](const EpisodeRecord& r) {
@@ -382,11 +385,14 @@ TEST(TrainInterleaved, EqualsTrainingOneByOne) {
     expect_same_records(recs[i], alone_recs[i]);
     EXPECT_TRUE(agents[i].q() == alone[i].q());
     EXPECT_EQ(envs[i].rng().get_state(), alone_envs[i].rng().get_state());
+    EXPECT_EQ(agents[i].rng().get_state(), alone[i].rng().get_state());
     EXPECT_EQ(envs[i].state(), alone_envs[i].state());
   }
   EXPECT_EQ(recs[1].size(), 31U);
   EXPECT_FALSE(agents[0].q() == agents[4].q());
 }
+
+INSTANTIATE_TEST_SUITE_P(Lanes, TrainInterleaved, ::testing::Values(std::size_t{1}, std::size_t{2}, std::size_t{5}));
 
 }  // namespace
 }  // namespace smarttaxi

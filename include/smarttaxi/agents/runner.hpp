@@ -409,42 +409,61 @@ struct TrainJob {
   TrainSummary summary;
 };
 
-/// Trains several independent learners on one thread with their steps interleaved (one step of
-/// each in turn), so the dependent loads of one learner's step overlap with the others'. Every
-/// job ends exactly as `train(*job.env, *job.agent, job.options, job.callback)` run alone would
-/// leave it (Q table, generators, env state, records, its callback's calls in order); only the
-/// order of calls across jobs differs. Jobs must not share an env or an agent. A good count is
-/// a dozen or so per core (bench/train_bench.cpp's BM_TrainBatch_Sarsa measures them).
+/// How many learners `train_interleaved` steps in turn on one thread by default: 1, one after
+/// another. Measured (bench/train_bench.cpp's BM_TrainBatch_Sarsa, docs/agents.md): a step of
+/// the direct path is bound by its instructions and mispredicted branches, not by the latency of
+/// its loads, so interleaving only adds the switching (16 lanes: about half the speed of one).
+inline constexpr std::size_t kInterleavedLanes = 1;
+
+/// Trains several independent learners on one thread, `lanes` of them at a time with their
+/// steps interleaved (one step of each in turn; a finished job's lane takes the next job), so
+/// that the dependent loads of one learner's step could overlap with the others'. Every job ends
+/// exactly as `train(*job.env, *job.agent, job.options, job.callback)` run alone would leave it
+/// (Q table, generators, env state, records, its callback's calls in order); only the order of
+/// calls across jobs differs. Jobs must not share an env or an agent. lanes = 1 runs `train` on
+/// each job in turn.
 template <Environment Env, LearningAgent Agent>
-[[gnu::flatten]] void train_interleaved(std::span<TrainJob<Env, Agent>> jobs) {
-  std::vector<detail::TrainLane<Env, Agent>> lanes;
-  lanes.reserve(jobs.size());  // never reallocated: the loop below holds references
-  std::vector<std::size_t> live;
-  for (TrainJob<Env, Agent>& j : jobs) {
-    lanes.emplace_back(*j.env, *j.agent, j.options);
-    if (lanes.back().active()) {
-      lanes.back().start();
-      live.push_back(lanes.size() - 1);
-    }
+[[gnu::flatten]] void train_interleaved(std::span<TrainJob<Env, Agent>> jobs, std::size_t lanes = kInterleavedLanes) {
+  const auto callback_of = [](TrainJob<Env, Agent>& j) {
+    return [&cb = j.callback](const EpisodeRecord& r) -> bool { return !cb || cb(r); };
+  };
+  if (lanes <= 1) {
+    for (TrainJob<Env, Agent>& j : jobs) j.summary = train(*j.env, *j.agent, j.options, callback_of(j));
+    return;
   }
+  std::vector<detail::TrainLane<Env, Agent>> state;
+  state.reserve(jobs.size());  // never reallocated: the loop below holds references
+  for (TrainJob<Env, Agent>& j : jobs) state.emplace_back(*j.env, *j.agent, j.options);
+  std::vector<std::size_t> live;
+  std::size_t next = 0;  // the next job to admit
+  const auto admit = [&] {
+    while (live.size() < lanes && next < jobs.size()) {
+      const std::size_t j = next++;
+      if (state[j].active()) {
+        state[j].start();
+        live.push_back(j);
+      }
+    }
+  };
+  admit();
   while (!live.empty()) {
     for (std::size_t i = 0; i < live.size();) {
-      detail::TrainLane<Env, Agent>& lane = lanes[live[i]];
+      detail::TrainLane<Env, Agent>& lane = state[live[i]];
       if (lane.step()) [[unlikely]] {
-        auto& cb = jobs[live[i]].callback;
-        auto each = [&cb](const EpisodeRecord& r) -> bool { return !cb || cb(r); };
+        auto each = callback_of(jobs[live[i]]);
         if (lane.finish(each) && lane.active()) {
           lane.start();
         } else {
-          live[i] = live.back();  // done: the others go on
+          live[i] = live.back();  // done: the others go on, and the next job takes the lane
           live.pop_back();
+          admit();
           continue;
         }
       }
       ++i;
     }
   }
-  for (std::size_t i = 0; i < jobs.size(); ++i) jobs[i].summary = lanes[i].summary();
+  for (std::size_t i = 0; i < jobs.size(); ++i) jobs[i].summary = state[i].summary();
 }
 
 /// An agent that acts on N envs at once (`train_batched`): `begin_episode_of(i, ep)` when env i
