@@ -58,9 +58,9 @@ struct DqnSettings {
     if (e == 0) {
       throw Error(
           "encoding 0 (index) would feed the observation id to the network as one scalar, which makes "
-          "neighbouring ids look alike (CleanRL's DQN on Taxi does): use 1 (one-hot) or 2 (factored)");
+          "neighbouring ids look alike (CleanRL's DQN on Taxi does): use 1 (one-hot), 2 (factored) or 3 (relative)");
     }
-    encoding = e == 1 ? Encoding::one_hot : Encoding::factored;
+    encoding = e == 1 ? Encoding::one_hot : e == 2 ? Encoding::factored : Encoding::relative;
     hidden = whole_param(c, "hidden");
     layers = whole_param(c, "layers");
     dueling = own_param(c, "dueling") != 0;
@@ -352,7 +352,7 @@ std::string archive_bytes(torch::serialize::OutputArchive& ar) {
 // The network's input is the encoder's feature vector, whose entries are all 0 or 1 (one-hot and
 // factored encodings), so the first layer sums the weight rows of the active ones: the
 // encoder's `active_features`, computed per observation (no table: worlds of 51.2M states).
-constexpr std::uint32_t kMaxActive = 16;
+constexpr std::uint32_t kMaxActive = ObservationEncoder::kMaxActive;
 
 class DqnAgent {
  public:
@@ -661,7 +661,7 @@ std::vector<ParamInfo> dqn_params() {
       ParamInfo::field("gamma", "discount", "0.99", "[0, 1]"),
       ParamInfo::field("explore", "actions drawn when exploring", "gym (tuned)", "all, gym, study"),
       ParamInfo::field("exploit", "actions the greedy choice and the targets' max range over", "gym (tuned)", "all, gym, study"),
-      ParamInfo::own_number("encoding", "network input: 1 = one-hot, 2 = factored one-hots (0 = index is refused)", 1, 0, 2),
+      ParamInfo::own_number("encoding", "network input: 1 = one-hot, 2 = factored one-hots, 3 = relative (factored and each passenger's target offset; 0 = index is refused)", 1, 0, 3),
       ParamInfo::own_number("hidden", "units per hidden layer", 64, 1, 4096),
       ParamInfo::own_number("layers", "hidden layers", 1, 1, 4),
       ParamInfo::own_number("dueling", "1 = dueling head V + A - mean A", 0, 0, 1),

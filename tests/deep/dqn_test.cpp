@@ -245,19 +245,29 @@ WorldDqn train_world_dqn(const RunConfig& c, const std::shared_ptr<const TaxiMod
 // (read one state at a time) are the session's greedy policy from every state.
 TEST(Dqn, TrainsOnAWorldWithoutATableAsOnTheTable) {
   RunConfig c = dqn_config("dqn", 30);
-  c.agent.params["encoding"] = 2;
-  TrainingSession session(c);
-  session.run(c.train.episodes);
   const auto model = std::make_shared<const TaxiModel>(TaxiConfig{}, TaxiMap::gymnasium(), 1, false);
-  const WorldDqn w = train_world_dqn(c, model);
-  const std::unique_ptr<Learner>& learner = w.learner;
-  EXPECT_EQ(w.summary.steps, session.stats().steps());
-  const Policy greedy = session.greedy();
-  std::uint32_t differ = 0;
-  for (std::uint32_t s = 0; s < model->num_states(); ++s) differ += learner->greedy_action(s) != greedy[s] ? 1 : 0;
-  EXPECT_EQ(differ, 0U);
-  // It builds no Q table over the world's observations.
-  EXPECT_THROW(learner->q(), Error);
+  std::vector<Policy> policies;
+  for (const double encoding : {2.0, 3.0}) {  // factored, relative
+    SCOPED_TRACE(encoding);
+    c.agent.params["encoding"] = encoding;
+    TrainingSession session(c);
+    session.run(c.train.episodes);
+    const WorldDqn w = train_world_dqn(c, model);
+    const std::unique_ptr<Learner>& learner = w.learner;
+    EXPECT_EQ(w.summary.steps, session.stats().steps());
+    const Policy greedy = session.greedy();
+    std::uint32_t differ = 0;
+    for (std::uint32_t s = 0; s < model->num_states(); ++s) differ += learner->greedy_action(s) != greedy[s] ? 1 : 0;
+    EXPECT_EQ(differ, 0U);
+    // It builds no Q table over the world's observations.
+    EXPECT_THROW(learner->q(), Error);
+    policies.push_back(greedy);
+  }
+  EXPECT_NE(policies[0], policies[1]);  // the relative features are another input, so another net
+  // The relative encoding is refused on the weather env with one line.
+  RunConfig weather_run = c;
+  weather_run.env_kind = EnvKind::weather;
+  EXPECT_NE(error_of(weather_run).find("relative encoding"), std::string::npos) << error_of(weather_run);
   // One-hot features over a world without a table are refused with one line.
   c.agent.params["encoding"] = 1;
   const ActionMasks none;

@@ -115,31 +115,113 @@ namespace {
 // features for every observation of Gymnasium's Taxi and of the 10x10 Taxi with one passenger.
 TEST(Encoders, WorldEncoderEqualsTheTableEncoderOnEveryObservation) {
   for (const TaxiMap* map : {&TaxiMap::gymnasium(), &TaxiMap::taxi10x10()}) {
-    const auto table_model = std::make_shared<const TaxiModel>(TaxiConfig{}, *map, 1, true);
-    const auto fly_model = std::make_shared<const TaxiModel>(TaxiConfig{}, *map, 1, false);
-    const ObservationEncoder t = ObservationEncoder::taxi(*table_model, Encoding::factored);
-    const ObservationEncoder w = ObservationEncoder::world(fly_model, Encoding::factored);
-    ASSERT_EQ(w.size(), t.size());
-    ASSERT_EQ(w.num_observations(), t.num_observations());
-    ASSERT_EQ(w.num_active(), 4U);
-    for (std::size_t f = 0; f < t.factors().size(); ++f) {
-      EXPECT_EQ(w.factors()[f].name, t.factors()[f].name);
-      EXPECT_EQ(w.factors()[f].size, t.factors()[f].size);
-    }
-    std::vector<float> xt(t.size()), xw(w.size());
-    std::int64_t at[4], aw[4];
-    for (std::uint32_t s = 0; s < t.num_observations(); ++s) {
-      t.encode(s, xt);
-      w.encode(s, xw);
-      ASSERT_EQ(xt, xw) << "observation " << s;
-      t.active_features(s, at);
-      w.active_features(s, aw);
-      for (int k = 0; k < 4; ++k) {
-        ASSERT_EQ(at[k], aw[k]) << "observation " << s;
-        ASSERT_EQ(xt[static_cast<std::size_t>(at[k])], 1.0F);
+    for (const Encoding enc : {Encoding::factored, Encoding::relative}) {
+      SCOPED_TRACE(encoding_name(enc));
+      const auto table_model = std::make_shared<const TaxiModel>(TaxiConfig{}, *map, 1, true);
+      const auto fly_model = std::make_shared<const TaxiModel>(TaxiConfig{}, *map, 1, false);
+      const ObservationEncoder t = ObservationEncoder::taxi(*table_model, enc);
+      const ObservationEncoder w = ObservationEncoder::world(fly_model, enc);
+      const std::uint32_t K = enc == Encoding::factored ? 4 : 6;
+      ASSERT_EQ(w.size(), t.size());
+      ASSERT_EQ(w.num_observations(), t.num_observations());
+      ASSERT_EQ(w.num_active(), K);
+      ASSERT_EQ(t.num_active(), K);
+      for (std::size_t f = 0; f < t.factors().size(); ++f) {
+        EXPECT_EQ(w.factors()[f].name, t.factors()[f].name);
+        EXPECT_EQ(w.factors()[f].size, t.factors()[f].size);
+      }
+      std::vector<float> xt(t.size()), xw(w.size());
+      std::int64_t at[6], aw[6];
+      for (std::uint32_t s = 0; s < t.num_observations(); ++s) {
+        t.encode(s, xt);
+        w.encode(s, xw);
+        ASSERT_EQ(xt, xw) << "observation " << s;
+        ASSERT_EQ(std::accumulate(xt.begin(), xt.end(), 0.0F), static_cast<float>(K)) << "observation " << s;
+        t.active_features(s, at);
+        w.active_features(s, aw);
+        for (std::uint32_t k = 0; k < K; ++k) {
+          ASSERT_EQ(at[k], aw[k]) << "observation " << s;
+          ASSERT_EQ(xt[static_cast<std::size_t>(at[k])], 1.0F);
+        }
       }
     }
   }
+}
+
+// The stand of letter c on `map` (read from the map's text, not through the encoder).
+int stand_of(const TaxiMap& map, char c) {
+  for (int i = 0; i < map.num_locs(); ++i) {
+    if (map.loc_letter(i) == c) return i;
+  }
+  ADD_FAILURE() << "no stand " << c;
+  return 0;
+}
+
+// The relative blocks on hand-checked observations of Gymnasium's Taxi: the offset of the
+// passenger's stand while it waits, of its destination while it rides.
+TEST(Encoders, RelativeTaxiBlocksAreTheOffsetOfTheTarget) {
+  const TaxiModel m(TaxiConfig{});
+  const ObservationEncoder e = ObservationEncoder::taxi(m, Encoding::relative);
+  ASSERT_EQ(e.factors().size(), 6U);
+  EXPECT_EQ(e.factors()[4].name, "dx");
+  EXPECT_EQ(e.factors()[5].name, "dy");
+  EXPECT_EQ(e.factors()[4].size, 10U);  // dx in -4..4 and "no target"
+  EXPECT_EQ(e.size(), 5U + 5U + 5U + 4U + 10U + 10U);
+  const int Y = stand_of(m.map(), 'Y'), B = stand_of(m.map(), 'B');  // Y at (4, 0), B at (4, 3)
+  // Taxi at (1, 1), waiting at Y, bound for B: Y is 3 rows down, 1 column left.
+  const auto waiting = e.values(m.encode(TaxiState{1, 1, Y, B}));
+  EXPECT_EQ(std::vector<std::uint16_t>(waiting.begin(), waiting.end()),
+            (std::vector<std::uint16_t>{1, 1, static_cast<std::uint16_t>(Y), static_cast<std::uint16_t>(B), 4 - 1, 4 + 3}));
+  // The same taxi cell with the passenger aboard: B is 3 rows down, 2 columns right.
+  const auto riding = e.values(m.encode(TaxiState{1, 1, 4, B}));
+  EXPECT_EQ(riding[4], 4 + 2);
+  EXPECT_EQ(riding[5], 4 + 3);
+  // Taxi at (4, 4), aboard, bound for R at (0, 0): the most negative offsets.
+  const auto far = e.values(m.encode(TaxiState{4, 4, 4, stand_of(m.map(), 'R')}));
+  EXPECT_EQ(far[4], 0);
+  EXPECT_EQ(far[5], 0);
+}
+
+// With three passengers on taxi10x10: one waiting, one riding, one delivered (no target).
+TEST(Encoders, RelativeWorldBlocksPerPassenger) {
+  const auto m = std::make_shared<const TaxiModel>(TaxiConfig{}, TaxiMap::taxi10x10(), 3, false);
+  const ObservationEncoder e = ObservationEncoder::world(m, Encoding::relative);
+  ASSERT_EQ(e.factors().size(), 14U);
+  EXPECT_EQ(e.factors()[8].name, "dx 1");
+  EXPECT_EQ(e.factors()[13].name, "dy 3");
+  EXPECT_EQ(e.num_active(), 14U);
+  const std::uint32_t base = 10U + 10U + 3U * (10U + 8U);
+  EXPECT_EQ(e.size(), base + 3U * (20U + 20U));
+  const TaxiMap& map = m->map();
+  const int R = stand_of(map, 'R'), G = stand_of(map, 'G'), P = stand_of(map, 'P'), Y = stand_of(map, 'Y');
+  // R at (0, 0), G at (0, 5), P at (9, 9), Y at (8, 0) on the map's text.
+  WorldState w;
+  w.row = 2;
+  w.col = 3;
+  w.loc = {R, 8, 9, 0};  // passenger 1 waits at R, 2 rides (N = 8), 3 is delivered (N + 1)
+  w.dest = {G, P, Y, 0};
+  std::int64_t act[ObservationEncoder::kMaxActive];
+  e.active_features(m->encode_world(w), act);
+  const std::vector<std::int64_t> rel(act + 8, act + 14);
+  const auto at = [&](std::uint32_t i, std::uint32_t v) { return static_cast<std::int64_t>(base + 20U * i + v); };
+  EXPECT_EQ(rel, (std::vector<std::int64_t>{at(0, 9 - 3), at(1, 9 - 2),  // R: 3 columns left, 2 rows up
+                                            at(2, 9 + 6), at(3, 9 + 7),  // P: 6 columns right, 7 rows down
+                                            at(4, 19), at(5, 19)}));     // delivered: no target
+  std::vector<float> x(e.size());
+  e.encode(m->encode_world(w), x);
+  EXPECT_EQ(std::accumulate(x.begin(), x.end(), 0.0F), 14.0F);
+  for (std::int64_t a : rel) EXPECT_EQ(x[static_cast<std::size_t>(a)], 1.0F);
+}
+
+// Where the relative encoding is not defined, one smarttaxi::Error: the weather envs, a plain
+// table; the world encoder still refuses one-hot.
+TEST(Encoders, RelativeIsRefusedWhereItIsNotDefined) {
+  EXPECT_EQ(parse_encoding("relative"), Encoding::relative);
+  EXPECT_STREQ(encoding_name(Encoding::relative), "relative");
+  const WeatherModel w(WeatherConfig{});
+  EXPECT_THROW(ObservationEncoder::weather(w, Encoding::relative), Error);
+  EXPECT_THROW(ObservationEncoder::weather(w, Encoding::relative, true), Error);
+  EXPECT_THROW(ObservationEncoder::tabular(10, Encoding::relative), Error);
 }
 
 // With three passengers the features name the state: reading the factors back gives the state
