@@ -44,6 +44,8 @@ struct DeepFlags {
   std::vector<std::string> params;      // NAME=VALUE for the agents that declare NAME
   std::uint64_t eval_starts = 10'000;   // big worlds: M sampled starts of the greedy evaluation
   std::int64_t eval_every = 1'000'000;  // big worlds: env steps between evaluations (0 = at the end only)
+  double gamma = -1;          // >= 0: every agent's discount instead of its preset's
+  double epsilon_floor = -1;  // >= 0: the floor (final value) of every agent's epsilon schedule
 };
 
 // A world as the agents see it: the model (with a table where it fits), the exact optimum.
@@ -205,13 +207,26 @@ RunResult factored_on_big(World& w, std::uint64_t seed, std::int64_t budget) {
   return out;
 }
 
-// A tabular learner of the registry (its tuned preset) through runner.hpp's loop; the greedy
+// --gamma and --epsilon-floor, which reach every listed agent (a constant epsilon, its own floor,
+// becomes the floor).
+void apply_overrides(const DeepFlags& f, AgentConfig& agent) {
+  if (f.gamma >= 0) agent.gamma = f.gamma;
+  if (f.epsilon_floor >= 0) {
+    if (agent.epsilon.kind == Schedule::Kind::constant) agent.epsilon = Schedule::constant(f.epsilon_floor);
+    agent.epsilon.floor = f.epsilon_floor;
+  }
+  agent.validate();
+}
+
+// A tabular learner of the registry (its tuned preset, --gamma and --epsilon-floor) through runner.hpp's loop; the greedy
 // policy is checked every `every` episodes (so steps to optimal are rounded up to a check).
 template <class Agent>
-RunResult tabular_on_table(World& w, const std::string& algo, std::uint64_t seed, std::int64_t budget, int every) {
+RunResult tabular_on_table(World& w, const DeepFlags& f, const std::string& algo, std::uint64_t seed, std::int64_t budget,
+                           int every) {
   RunResult out;
   const auto t0 = std::chrono::steady_clock::now();
-  const Preset p = tuned_preset(algo);
+  Preset p = tuned_preset(algo);
+  apply_overrides(f, p.agent);
   const ActionMasks explore = taxi_masks(*w.model, p.agent.explore);
   const ActionMasks exploit = taxi_masks(*w.model, p.agent.exploit);
   TaxiEnv env(w.model);
@@ -235,14 +250,15 @@ RunResult tabular_on_table(World& w, const std::string& algo, std::uint64_t seed
   return out;
 }
 
-// The agent's own parameters given with --param (NAME=VALUE), those its registry entry declares.
+// The agent's own parameters given with --param (NAME=VALUE), those its registry entry declares,
+// and --gamma, --epsilon-floor.
 void apply_params(const DeepFlags& f, const std::string& algo, AgentConfig& agent) {
   const AlgorithmInfo& info = find_algorithm(algo);
   for (const std::string& p : f.params) {
     const std::pair<std::string, double> param = parse_param(p);
     if (info.find_own(param.first) != nullptr) agent.params[param.first] = param.second;
   }
-  agent.validate();
+  apply_overrides(f, agent);
 }
 
 // A learner of the registry (its tuned preset) through the TrainingSession `train` runs, on a
@@ -348,7 +364,7 @@ std::vector<AgentEntry> agent_list(const DeepFlags& f) {
                [&f](World& w, std::uint64_t seed, std::int64_t budget) {
                  // Worlds without a table: its Q table alone (51.2M states x 6 doubles = 2.4 GB).
                  if (!w.table()) return learner_on_big(w, f, "q-learning", true, seed, budget);
-                 return tabular_on_table<QLearningAgent>(w, "q-learning", seed, budget, 10);
+                 return tabular_on_table<QLearningAgent>(w, f, "q-learning", seed, budget, 10);
                }});
   for (const char* deep : {"dqn", "double-dqn"}) {
     v.push_back({deep,
@@ -361,9 +377,9 @@ std::vector<AgentEntry> agent_list(const DeepFlags& f) {
                  }});
   }
   v.push_back({"dyna-q", [](const World& w) -> std::int64_t { return w.model->num_states() <= 500 ? 200'000 : 1'000'000; },
-               [](World& w, std::uint64_t seed, std::int64_t budget) {
+               [&f](World& w, std::uint64_t seed, std::int64_t budget) {
                  if (!w.table()) return not_available("n/a: no table");
-                 return tabular_on_table<DynaQAgent>(w, "dyna-q", seed, budget, 1);
+                 return tabular_on_table<DynaQAgent>(w, f, "dyna-q", seed, budget, 1);
                }});
   return v;
 }
@@ -529,6 +545,11 @@ void add_bench_deep(CLI::App& bench) {
   cmd->add_option("--param", f->params,
                   "NAME=VALUE: an agent's own parameter (repeatable), given to each listed agent that declares it")
       ->take_all();
+  cmd->add_option("--gamma", f->gamma, "Every listed agent's discount instead of its tuned preset's")
+      ->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--epsilon-floor", f->epsilon_floor,
+                  "The floor (final value) of every listed agent's epsilon schedule instead of its tuned preset's (a constant epsilon becomes it)")
+      ->check(CLI::Range(0.0, 1.0));
   cmd->add_option("--eval-starts", f->eval_starts,
                   "Worlds without a table: starts of the sampled greedy evaluation (drawn with seed 0)")
       ->capture_default_str()

@@ -38,5 +38,36 @@ TEST(DqnCli, IndexEncodingIsOneClearLine) {
   test::expect_one_line_error(r, "one scalar");
 }
 
+// The relative encoding (encoding=3) is defined on Taxi observations only: on the weather env it
+// is one clear line.
+TEST(DqnCli, RelativeEncodingOnTheWeatherEnvIsOneClearLine) {
+  test::ScratchDir d("smarttaxi-dqn-cli");
+  const test::CliResult r = cli(d, "train --algo dqn --weather --episodes 2 --no-plots --param encoding=3 --out '" +
+                                       (d.path() / "run").string() + "' --db '" + (d.path() / "runs.db").string() + "'");
+  test::expect_one_line_error(r, "relative encoding");
+}
+
+// bench deep's --gamma and --epsilon-floor reach the agents: on Taxi-v3 with a budget Q-learning
+// meets within it, a discount of 0.3 (whose greedy policy is not the undiscounted optimum's from
+// every start) or an epsilon that stays at 1 changes the run; a value out of range is one line.
+TEST(DqnCli, BenchDeepGammaAndEpsilonFloorReachTheAgents) {
+  test::ScratchDir d("smarttaxi-dqn-cli");
+  const std::string base = "bench deep --worlds taxi5x5/1 --agents q-learning --seeds 1 --budget 200000 --json";
+  const test::CliResult plain = cli(d, base);
+  ASSERT_EQ(plain.status, 0) << plain.err;
+  EXPECT_NE(plain.out.find("\"steps_to_optimal\""), std::string::npos) << plain.out;
+  const test::CliResult low = cli(d, base + " --gamma 0.3");
+  ASSERT_EQ(low.status, 0) << low.err;
+  const test::CliResult random = cli(d, base + " --epsilon-floor 1");
+  ASSERT_EQ(random.status, 0) << random.err;
+  const auto steps = [](const std::string& out) {
+    const std::size_t at = out.find("\"steps_to_optimal\"");
+    return out.substr(at, out.find_first_of(",}", at) - at);
+  };
+  EXPECT_NE(steps(plain.out), steps(low.out)) << plain.out << low.out;
+  EXPECT_NE(steps(plain.out), steps(random.out)) << plain.out << random.out;
+  test::expect_one_line_error(cli(d, base + " --gamma 1.5"), "gamma");
+}
+
 }  // namespace
 }  // namespace smarttaxi
