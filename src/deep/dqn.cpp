@@ -349,8 +349,8 @@ std::string archive_bytes(torch::serialize::OutputArchive& ar) {
   return std::move(out).str();
 }
 
-// The network's input is the encoder's feature vector, whose entries are all 0 or 1 (one-hot and
-// factored encodings), so the first layer sums the weight rows of the active ones: the
+// The network's input is the encoder's feature vector, whose entries are all 0 or 1 (one-hot, factored
+// and relative encodings), so the first layer sums the weight rows of the active ones: the
 // encoder's `active_features`, computed per observation (no table: worlds of 51.2M states).
 constexpr std::uint32_t kMaxActive = ObservationEncoder::kMaxActive;
 
