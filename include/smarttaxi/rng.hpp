@@ -183,8 +183,8 @@ class FastRng {
   }
   /// The next n draws into out (the same as n `next_u64()` calls, and the same state after):
   /// SplitMix64's state after k draws is the state plus k·γ, so the draws are independent
-  /// lanes, computed as vectors (a loop that takes many draws, as Dyna-Q's planning does, reads
-  /// each with one load).
+  /// lanes, eight at a time where the CPU has AVX-512 (else one by one). A loop that takes many
+  /// draws, as Dyna-Q's planning does, then reads each with one load.
   void fill(std::uint64_t* out, std::size_t n);
   using State = std::array<std::uint64_t, 1>;
   const State& get_state() const { return s_; }

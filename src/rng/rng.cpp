@@ -176,28 +176,37 @@ Pcg64::State load_pcg64(ByteReader& r) {
 
 namespace smarttaxi {
 
-// Lanes of SplitMix64 (rng.hpp): GCC's vector extensions, one clone a CPU kind chosen once at
-// load time (64-bit vector multiplies from x86-64-v4 on); integer arithmetic modulo 2^64, so
-// every clone gives the same bits.
-__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) void FastRng::fill(std::uint64_t* out,
-                                                                                                 std::size_t n) {
-  constexpr std::uint64_t kGamma = 0x9E3779B97F4A7C15ULL;
+namespace {
+
+constexpr std::uint64_t kSplitMixGamma = 0x9E3779B97F4A7C15ULL;
+
+// Eight lanes of SplitMix64 (rng.hpp) at a time with AVX-512's 64-bit vector multiplies (vector
+// extensions, compiled for that target alone and called only where the CPU has it): draws
+// 1..8·n8 after state s. Integer arithmetic modulo 2^64, so the same bits as the scalar loop.
+__attribute__((target("avx512f,avx512dq"))) void splitmix_lanes(std::uint64_t s, std::uint64_t* out, std::size_t n8) {
   using V = std::uint64_t __attribute__((vector_size(64)));
-  const std::uint64_t s = s_[0];
-  std::size_t k = 0;
-  if (n >= 8) {
-    V z0;
-    for (std::uint32_t i = 0; i < 8; ++i) z0[i] = s + (i + 1) * kGamma;
-    for (; k + 8 <= n; k += 8) {
-      V z = z0;
-      z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-      z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-      z ^= z >> 31;
-      __builtin_memcpy(out + k, &z, sizeof z);
-      z0 += 8 * kGamma;
-    }
+  V z0;
+  for (std::uint32_t i = 0; i < 8; ++i) z0[i] = s + (i + 1) * kSplitMixGamma;
+  for (std::size_t k = 0; k < n8; k += 8) {
+    V z = z0;
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    z ^= z >> 31;
+    __builtin_memcpy(out + k, &z, sizeof z);
+    z0 += 8 * kSplitMixGamma;
   }
-  s_[0] = s + k * kGamma;
+}
+
+}  // namespace
+
+void FastRng::fill(std::uint64_t* out, std::size_t n) {
+  static const bool wide = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq");
+  std::size_t k = 0;
+  if (wide) {
+    k = n - n % 8;
+    splitmix_lanes(s_[0], out, k);
+    s_[0] += k * kSplitMixGamma;
+  }
   for (; k < n; ++k) out[k] = next_u64();
 }
 
