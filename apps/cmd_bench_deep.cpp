@@ -545,11 +545,16 @@ void add_bench_deep(CLI::App& bench) {
   cmd->add_option("--param", f->params,
                   "NAME=VALUE: an agent's own parameter (repeatable), given to each listed agent that declares it")
       ->take_all();
+  // Both in [0, 1]: the field table's check of --gamma, so that a bad value reads as in every
+  // other command ("--gamma: must be a number in [0, 1], got 'x'").
+  const CLI::Validator unit = field_check(flag_field("--gamma"));
   cmd->add_option("--gamma", f->gamma, "Every listed agent's discount instead of its tuned preset's")
-      ->check(CLI::Range(0.0, 1.0));
+      ->check(unit)
+      ->type_name("NUM");
   cmd->add_option("--epsilon-floor", f->epsilon_floor,
                   "The floor (final value) of every listed agent's epsilon schedule instead of its tuned preset's (a constant epsilon becomes it)")
-      ->check(CLI::Range(0.0, 1.0));
+      ->check(unit)
+      ->type_name("NUM");
   cmd->add_option("--eval-starts", f->eval_starts,
                   "Worlds without a table: starts of the sampled greedy evaluation (drawn with seed 0)")
       ->capture_default_str()

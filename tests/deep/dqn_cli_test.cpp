@@ -67,6 +67,7 @@ TEST(DqnCli, BenchDeepGammaAndEpsilonFloorReachTheAgents) {
   EXPECT_NE(steps(plain.out), steps(low.out)) << plain.out << low.out;
   EXPECT_NE(steps(plain.out), steps(random.out)) << plain.out << random.out;
   test::expect_one_line_error(cli(d, base + " --gamma 1.5"), "gamma");
+  test::expect_one_line_error(cli(d, base + " --epsilon-floor x"), "--epsilon-floor: must be a number in [0, 1], got 'x'");
 }
 
 }  // namespace
