@@ -158,9 +158,12 @@ void save_pcg64(ByteWriter& w, const Pcg64::State& s);
 /// Reads what save_pcg64 wrote.
 Pcg64::State load_pcg64(ByteReader& r);
 
+/// SplitMix64's increment γ: the state after k draws is the state plus k·γ.
+inline constexpr std::uint64_t kSplitMixGamma = 0x9E3779B97F4A7C15ULL;
+
 /// SplitMix64 step (used to expand one 64-bit seed into generator state).
 inline std::uint64_t splitmix64(std::uint64_t& x) {
-  std::uint64_t z = (x += 0x9E3779B97F4A7C15ULL);
+  std::uint64_t z = (x += kSplitMixGamma);
   z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
   z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
   return z ^ (z >> 31);
@@ -178,8 +181,10 @@ class FastRng {
   /// Uniform double in [0, 1).
   double uniform() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53; }
   /// Uniform integer in [0, n), n >= 1 (Lemire's multiply-shift; bias below 2^-32 for small n).
-  std::uint32_t below(std::uint32_t n) {
-    return static_cast<std::uint32_t>(((next_u64() >> 32) * static_cast<std::uint64_t>(n)) >> 32);
+  std::uint32_t below(std::uint32_t n) { return below_of(next_u64(), n); }
+  /// What `below(n)` gives for the draw x (for a loop that took its draws with `fill`).
+  static std::uint32_t below_of(std::uint64_t x, std::uint32_t n) {
+    return static_cast<std::uint32_t>(((x >> 32) * static_cast<std::uint64_t>(n)) >> 32);
   }
   /// The next n draws into out (the same as n `next_u64()` calls, and the same state after):
   /// SplitMix64's state after k draws is the state plus k·γ, so the draws are independent

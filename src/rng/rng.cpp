@@ -172,13 +172,7 @@ Pcg64::State load_pcg64(ByteReader& r) {
   return s;
 }
 
-}  // namespace smarttaxi
-
-namespace smarttaxi {
-
 namespace {
-
-constexpr std::uint64_t kSplitMixGamma = 0x9E3779B97F4A7C15ULL;
 
 // Eight lanes of SplitMix64 (rng.hpp) at a time with AVX-512's 64-bit vector multiplies (vector
 // extensions, compiled for that target alone and called only where the CPU has it): draws

@@ -241,7 +241,7 @@ class DynaQAgent : public TabularAgentBase {
       const int c = n_ - done < kChunk ? n_ - done : kChunk;
       rng_.fill(draws, static_cast<std::size_t>(c));
       for (int i = 0; i < c; ++i) {
-        const std::uint32_t k = pairs[((draws[i] >> 32) * m) >> 32];
+        const std::uint32_t k = pairs[FastRng::below_of(draws[i], m)];
         double target = Det ? model_.deterministic_target(k, q_, policy_.exploit, gamma_)
                             : model_.target(k, q_, policy_.exploit, gamma_);
         if constexpr (Bonus) target += kappa_ * std::sqrt(static_cast<double>(time_ - last_tried_[k]));

@@ -27,11 +27,6 @@ inline ArgmaxEntry argmax_match(ArgmaxEntry l, ArgmaxEntry r) {
   return {take ? r.v : l.v, take ? r.i : l.i};
 }
 
-/// Lowest-index argmax (index and value) over the actions in `mask` of a row of exactly 6
-/// actions, as a branchless tournament (depth 3 instead of a chain of 5 comparisons: the argmax
-/// is on the critical path of every training step). Actions outside the mask enter as −∞, so
-/// for the finite Q values the agents keep (loaded tables are checked finite) the result is the
-/// lowest-index scan's, signed zeros included. `mask` must be non-empty.
 /// For each mask m and action a: a if a is in m, else the lowest action of m (0 for m = 0).
 struct MaskFill {
   std::uint8_t index[256][8] = {};
@@ -44,12 +39,14 @@ struct MaskFill {
 };
 inline constexpr MaskFill kMaskFill{};
 
-/// The tournament's entries are the row's values at kMaskFill's indices: an action outside the
-/// mask enters as a copy of the mask's lowest action (value and index), so every entry is an
-/// allowed action, the lowest-position maximum is the lowest-index one (the copies carry the
-/// lowest allowed index), and no entry waits on a branch on a mask bit (which depend on the
-/// state and mispredict where states come at random, as in Dyna-Q's planning). `mask` must be
-/// non-empty (mask 0 gives −∞, as a scan over no action would).
+/// Lowest-index argmax (index and value) over the actions in `mask` of a row of exactly 6
+/// actions, as a branchless left-biased tournament (depth 3 instead of a chain of 5 comparisons:
+/// the argmax is on the critical path of every training step). Its entries are the row's
+/// values at kMaskFill's indices, so an action outside the mask enters as a copy of the mask's lowest action (value and index),
+/// every entry is an allowed action, and the lowest-position maximum is the lowest-index one,
+/// signed zeros included. No entry waits on a branch on a mask bit (those depend on the state and
+/// mispredict where states come at random). `mask` must be non-empty (mask 0 gives −∞, as a scan
+/// over no action would).
 inline ArgmaxEntry argmax_masked6(const double* q, std::uint8_t mask) {
   if (mask == 0) [[unlikely]] return {-__builtin_inf(), 0};
   const std::uint8_t* ix = kMaskFill.index[mask];
