@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "smarttaxi/agents.hpp"
+#include "smarttaxi/batch.hpp"
 #include "smarttaxi/run_folder.hpp"
 #include "smarttaxi/session.hpp"
 
@@ -148,6 +149,41 @@ void BM_Train_QLearning_Session(benchmark::State& state) {
   state.SetItemsProcessed(session.stats().steps());
 }
 
+// One run of the README's 800-run sweep at a time, as `sweep` runs it (run_batch on one thread,
+// without a store): the paper preset (SARSA, ε 0.1 ×decay per episode, 1000 episodes cut at 30
+// steps) with the first-optimal check after every episode, iteration i taking grid point i mod 80
+// of α {0.1, 0.3, 0.5, 0.7, 0.9} × γ {0.9, 0.95, 0.99, 1} × ε-decay {0.9, 0.95, 0.99, 0.999}
+// and seed (i / 80) mod 10. Items/s are the runs' env steps per second: what a sweep worker does
+// between store writes.
+void BM_Batch_SweepRun(benchmark::State& state) {
+  const double alphas[] = {0.1, 0.3, 0.5, 0.7, 0.9};
+  const double gammas[] = {0.9, 0.95, 0.99, 1.0};
+  const double decays[] = {0.9, 0.95, 0.99, 0.999};
+  const Preset p = paper_preset("sarsa");
+  BatchOptions o;
+  o.jobs = 1;
+  std::int64_t steps = 0;
+  std::int64_t i = 0;
+  std::vector<BatchRun> runs(1);
+  for (auto _ : state) {
+    RunConfig& c = runs[0].config;
+    c = RunConfig();
+    c.preset = p.name;
+    c.agent = p.agent;
+    c.train = p.train;
+    const std::int64_t point = i % 80;
+    c.agent.alpha = Schedule::constant(alphas[point / 16]);
+    c.agent.gamma = gammas[(point / 4) % 4];
+    c.agent.epsilon = Schedule::exponential(0.1, decays[point % 4], 0.0);
+    c.train.env_seed = static_cast<std::uint64_t>((i / 80) % 10);
+    c.train.agent_seed = c.train.env_seed;
+    runs[0].name = "bench";
+    steps += run_batch(runs, o, nullptr).at(0).total_steps;
+    ++i;
+  }
+  state.SetItemsProcessed(steps);
+}
+
 void BM_Train_DynaQ50(benchmark::State& state) {
   AgentConfig c = tuned_preset("dyna-q").agent;
   c.planning_steps = 50;
@@ -218,5 +254,6 @@ BENCHMARK(BM_TrainBatch_Sarsa)->Args({16, 0})->Args({16, 4})->Args({16, 16});
 BENCHMARK(BM_Train_QLearning_Run)->Arg(100)->Arg(0);
 BENCHMARK(BM_Train_QLearning_Session);
 BENCHMARK(BM_Train_DynaQ50);
+BENCHMARK(BM_Batch_SweepRun);
 
 }  // namespace

@@ -226,7 +226,8 @@ TEST(DirectPath, ChangedQIsResyncedBeforeTheNextDirectEpisode) {
 
 TEST(DirectPath, UpdatePairKeepsTheFreshArgmaxUnderTiesAndSignedZeros) {
   // Random single-entry changes from a few values with many ties (and -0 == 0), under random
-  // exploit masks: after each, every greedy byte is the fresh lowest-index argmax.
+  // exploit masks: after each, every greedy byte is the fresh lowest-index argmax (the best that
+  // fell hands over to its runner-up, which must then be the row's argmax).
   const TabularMdp m = [] {
     MdpBuilder b(20, 6);
     FastRng rng(4);
@@ -249,9 +250,8 @@ TEST(DirectPath, UpdatePairKeepsTheFreshArgmaxUnderTiesAndSignedZeros) {
     const double old = q(s, a);
     q(s, a) = values[rng.below(5)];
     t.update_pair(s, a, old, q);
-    if (i % 50 == 0) expect_greedy_fresh(t, m, q, exploit);
+    expect_greedy_fresh(t, m, q, exploit);  // after every change: a wrong runner-up shows at once
   }
-  expect_greedy_fresh(t, m, q, exploit);
 }
 
 TEST(DirectPath, TableFitsOnlyDeterministicSmallTables) {

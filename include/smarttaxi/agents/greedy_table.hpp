@@ -84,10 +84,12 @@ class GreedyTable {
     std::uint32_t best(std::uint32_t s) const { return action_of(states[s].best); }
     /// After row[a] of state s changed from `old` (and nothing else): the new argmax of the row,
     /// written to the predecessor entries of s if it moved. Each state keeps its runner-up (the
-    /// lowest-index argmax over the mask without the best), so that a change needs a rescan of
-    /// the row only when the best falls below the runner-up or the runner-up falls: the tests
-    /// here rarely change their outcome (whether the best's value fell alone is a coin flip near
-    /// convergence). Ties go to the lower index, as in argmax_masked.
+    /// lowest-index argmax over the mask without the best), so that a change needs a scan of
+    /// the row (one argmax, for the new runner-up) only when the best falls below the runner-up
+    /// or the runner-up falls: the tests here rarely change their outcome near convergence
+    /// (whether the best's value fell alone is a coin flip), and early in training, where every
+    /// step's best falls below the untried actions, the runner-up takes over without a search.
+    /// Ties go to the lower index, as in argmax_masked.
     void update_pair(std::uint32_t s, std::uint32_t a, double old, const double* row) const {
       GreedyStateInfo& st = states[s];
       const std::uint32_t b = action_of(st.best);
@@ -97,7 +99,15 @@ class GreedyTable {
       if (a == b) {
         // One branch: bitwise, not short-circuit.
         if ((x >= old) | (x > v2) | ((x == v2) & (b < i2))) [[likely]] return;
-        rescan(s, row);
+        // The best fell below the runner-up (or to it, at a higher index): the runner-up, the
+        // lowest-index argmax of the rest, is the row's argmax now, and the runner-up is found
+        // afresh among the others, b included. (A mask of one action never comes here: its
+        // runner-up is −∞.)
+        const auto rest = static_cast<std::uint8_t>(st.exploit & ~(1U << i2));
+        const std::uint32_t j = argmax_masked(row, num_actions, rest);
+        st.second_index = action_byte(j);
+        st.second = row[j];
+        set_best(s, i2);
         return;
       }
       if (((st.exploit >> a) & 1U) == 0) return;  // never the best nor the runner-up
@@ -122,7 +132,8 @@ class GreedyTable {
       states[s].best = action_byte(g);
       for (std::uint32_t i = pred_begin[s]; i < pred_begin[s + 1]; ++i) entries[preds[i]].greedy_action = action_byte(g);
     }
-    /// Best and runner-up of row s afresh; the best's predecessor entries if it moved.
+    /// Best and runner-up of row s afresh (after any change of the row); the best's predecessor
+    /// entries if it moved.
     void rescan(std::uint32_t s, const double* row) const {
       GreedyStateInfo& st = states[s];
       const std::uint8_t m = st.exploit;

@@ -7,6 +7,10 @@
 #include <cstdint>
 #include <vector>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "smarttaxi/agents/masks.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/rng.hpp"
@@ -55,6 +59,38 @@ inline ArgmaxEntry argmax_masked6(const double* q, std::uint8_t mask) {
   return argmax_match(argmax_match(argmax_match(e[0], e[1]), argmax_match(e[2], e[3])), argmax_match(e[4], e[5]));
 }
 
+/// Lowest-index argmax (the index alone) over the actions in `mask` of a row of exactly 6 actions,
+/// with no branch at all: the row in three pairs of SSE2 lanes, actions outside the mask set to
+/// −∞, the maximum M of the six, and the lowest set bit of the lanes equal to M. It is the index
+/// argmax_masked6 gives (the lowest index among the values comparing equal to the maximum, so
+/// −0.0 and +0.0 tie as there), for rows whose values compare unpredictably: the rescan of a row
+/// whose best fell, where the tournament's comparisons compile to branches that mispredict.
+/// `mask` must be non-empty and the row's values not NaN.
+inline std::uint32_t argmax_masked6_index(const double* q, std::uint8_t mask) {
+#if defined(__SSE2__)
+  // kPairKeep[bits of a pair]: both lanes' keep masks (all ones: in the mask).
+  alignas(16) static constexpr std::uint64_t kPairKeep[4][2] = {{0, 0}, {~0ULL, 0}, {0, ~0ULL}, {~0ULL, ~0ULL}};
+  const __m128d ninf = _mm_set1_pd(-__builtin_inf());
+  const auto lanes = [&](unsigned pair) {
+    const __m128d keep = _mm_load_pd(reinterpret_cast<const double*>(kPairKeep[(mask >> (2 * pair)) & 3U]));
+    const __m128d v = _mm_loadu_pd(q + 2 * pair);
+    return _mm_or_pd(_mm_and_pd(keep, v), _mm_andnot_pd(keep, ninf));
+  };
+  const __m128d v01 = lanes(0);
+  const __m128d v23 = lanes(1);
+  const __m128d v45 = lanes(2);
+  const __m128d m2 = _mm_max_pd(_mm_max_pd(v01, v23), v45);
+  const __m128d m = _mm_max_pd(m2, _mm_unpackhi_pd(m2, m2));  // lane 0: the maximum
+  const __m128d mm = _mm_unpacklo_pd(m, m);
+  const auto eq = static_cast<unsigned>(_mm_movemask_pd(_mm_cmpeq_pd(v01, mm))) |
+                  (static_cast<unsigned>(_mm_movemask_pd(_mm_cmpeq_pd(v23, mm))) << 2) |
+                  (static_cast<unsigned>(_mm_movemask_pd(_mm_cmpeq_pd(v45, mm))) << 4);
+  return static_cast<std::uint32_t>(std::countr_zero(eq | 0x40U));
+#else
+  return argmax_masked6(q, mask).i;
+#endif
+}
+
 /// Lowest-index argmax over the actions in `mask` for a row of exactly N actions, unrolled and
 /// branchless (the mask bit and the comparison are combined with `&`, every q[a] is loaded).
 /// Starting the scan at action 1 is the same as at the lowest mask bit + 1: bits below it are 0.
@@ -93,7 +129,7 @@ inline double max_masked_n(const double* q, std::uint8_t mask) {
 /// Lowest-index argmax of q[a] over the actions in `mask` (NumPy's `argmax` on the masked row).
 /// `mask` must be non-empty. Taxi's six actions take the unrolled path.
 inline std::uint32_t argmax_masked(const double* q, std::uint32_t num_actions, std::uint8_t mask) {
-  if (num_actions == 6) return argmax_masked_n<6>(q, mask);
+  if (num_actions == 6) return argmax_masked6_index(q, mask);
   std::uint32_t best = static_cast<std::uint32_t>(std::countr_zero(static_cast<unsigned>(mask)));
   double best_v = q[best];
   for (std::uint32_t a = best + 1; a < num_actions; ++a) {
