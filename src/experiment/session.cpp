@@ -245,8 +245,8 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
     o.agent_seed = std::nullopt;
   }
   using Clock = std::chrono::steady_clock;
-  Clock::duration excluded{};  // the tracker's checks, and the callbacks as their sample estimates them
-  Clock::duration measured{};  // what of it was measured: the checks and the timed callbacks
+  Clock::duration excluded{};  // the checks and callbacks as their sample estimates them, the exact curve's evaluations
+  Clock::duration measured{};  // what of it was measured: the timed episodes' checks and callbacks, the evaluations
   // 1 + the next episode of the exact curve's every-`exact_every` points (a count, not a 64-bit
   // division an episode).
   std::int64_t exact_due = im.exact_every > 0 ? (o.first_episode / im.exact_every + 1) * im.exact_every : -1;
@@ -267,10 +267,15 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
           m.greedy_exact = std::numeric_limits<double>::quiet_NaN();
           const bool exact_point = rec.episode + 1 == exact_due;  // (rec.episode + 1) % exact_every == 0
           if (exact_point) [[unlikely]] exact_due += im.exact_every;
+          // This episode's checks and callback are timed, standing for the `timing_weight`
+          // episodes of its stride (two clock reads an episode cost more than a check of a few
+          // rows); the exact curve's rare, long evaluations are timed on their own.
+          const bool timed = --im.timing_left <= 0;
+          const auto t_episode = timed ? Clock::now() : Clock::time_point{};
+          Clock::duration evaluated{};  // the exact curve's evaluation in this episode
           if (im.check_every > 0 && im.first_optimal < 0 && (rec.episode + 1) % im.check_every == 0) [[unlikely]] {
             // Until the first optimum: every start whose greedy path changed is rolled out again,
             // which gives the exact mean return too.
-            const auto c0 = Clock::now();
             if (!im.rows_only) im.tracker->touch_all();
             const bool optimal = im.exact_curve ? im.tracker->check_all(im.agent->q(), im.agent->exploit_masks())
                                                 : im.tracker->check(im.agent->q(), im.agent->exploit_masks());
@@ -279,9 +284,6 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
               im.steps_to_optimal = im.stats.steps();
             }
             if (im.exact_curve) m.greedy_exact = im.tracker->mean_return();
-            const Clock::duration d = Clock::now() - c0;
-            excluded += d;
-            measured += d;
           } else if (exact_point && (im.check_every == 0 || im.first_optimal >= 0)) [[unlikely]] {
             const auto c0 = Clock::now();
             if (im.tracker) {
@@ -292,19 +294,18 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
             } else {
               m.greedy_exact = assess_policy(config_, mdp(), im.agent->greedy(), 0).exact_return;
             }
-            const Clock::duration d = Clock::now() - c0;
-            excluded += d;
-            measured += d;
+            evaluated = Clock::now() - c0;
+            excluded += evaluated;
+            measured += evaluated;
           }
-          if (!keep_going) return true;
-          if (--im.timing_left > 0) [[likely]] return keep_going(m);
-          const auto c0 = Clock::now();
-          const bool go = keep_going(m);
-          const Clock::duration took = Clock::now() - c0;
-          excluded += took * im.timing_weight;
-          measured += took;
-          // The next stride: 1..63 episodes, uniform (mean 32).
-          im.timing_weight = im.timing_left = 1 + static_cast<std::int64_t>(splitmix64(im.timing_rng) % 63);
+          const bool go = !keep_going || keep_going(m);
+          if (timed) [[unlikely]] {
+            const Clock::duration took = Clock::now() - t_episode - evaluated;
+            excluded += took * im.timing_weight;
+            measured += took;
+            // The next stride: 1..63 episodes, uniform (mean 32).
+            im.timing_weight = im.timing_left = 1 + static_cast<std::int64_t>(splitmix64(im.timing_rng) % 63);
+          }
           return go;
         }, tracking && im.rows_only ? im.tracker.get() : nullptr);
       },
