@@ -3,7 +3,8 @@
 // table, one core, and of a minimal hand-written SARSA loop on the same table as the reference
 // for what this machine can do; of K SARSA learners interleaved on one core
 // (BM_TrainBatch_Sarsa); and of the whole `train` path for Q-learning (BM_Train_QLearning_Run)
-// and of its session's loop alone (BM_Train_QLearning_Session).
+// and of its session's loop alone (BM_Train_QLearning_Session); of a fresh Dyna-Q run as compare
+// trains it (BM_Train_DynaQ50_Fresh) and of one run of the README's sweep (BM_Batch_SweepRun).
 #include <benchmark/benchmark.h>
 #include <stdlib.h>
 
@@ -190,6 +191,27 @@ void BM_Train_DynaQ50(benchmark::State& state) {
   run_training<DynaQAgent>(state, c, 10);
 }
 
+// Dyna-Q's tuned preset as a compare run trains it: a fresh agent each iteration, 1000 episodes
+// from Q0 = 20 (BM_Train_DynaQ50 runs one agent on and on, whose long-trained rows and masks
+// come in patterns the branch predictor learns; a fresh run's do not).
+void BM_Train_DynaQ50_Fresh(benchmark::State& state) {
+  const AgentConfig c = tuned_preset("dyna-q").agent;
+  TaxiEnv env;
+  const ActionMasks masks = gym_masks(env.model());
+  std::int64_t steps = 0;
+  std::uint64_t seed = 0;
+  for (auto _ : state) {
+    DynaQAgent agent(env.num_states(), env.num_actions(), c, masks, masks, seed);
+    TrainOptions o;
+    o.episodes = 1000;
+    o.env_seed = Seed(seed);
+    o.agent_seed = seed;
+    ++seed;
+    steps += train(env, agent, o).steps;
+  }
+  state.SetItemsProcessed(steps);
+}
+
 // The reference the issue compares with: a minimal hand-written SARSA loop on the same table
 // (next state, reward and termination in flat arrays, Q0 = 0, α 0.1, γ 0.99, ε 0.1 over all six
 // actions, argmax over all six, a uniform start among the 300 from a SplitMix64 draw, the
@@ -254,6 +276,7 @@ BENCHMARK(BM_TrainBatch_Sarsa)->Args({16, 0})->Args({16, 4})->Args({16, 16});
 BENCHMARK(BM_Train_QLearning_Run)->Arg(100)->Arg(0);
 BENCHMARK(BM_Train_QLearning_Session);
 BENCHMARK(BM_Train_DynaQ50);
+BENCHMARK(BM_Train_DynaQ50_Fresh);
 BENCHMARK(BM_Batch_SweepRun);
 
 }  // namespace

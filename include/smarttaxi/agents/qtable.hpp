@@ -91,6 +91,43 @@ inline std::uint32_t argmax_masked6_index(const double* q, std::uint8_t mask) {
 #endif
 }
 
+/// For each mask of six actions, what max_masked6 adds to its lanes [0, 3], [1, 4], [2, 5]:
+/// −0.0 to an action in the mask (x + −0.0 is x, signed zeros included), −∞ to one outside.
+struct MaskLanes {
+  struct alignas(16) Lanes {
+    double add[3][2];
+  };
+  Lanes of[64] = {};
+  constexpr MaskLanes() {
+    for (unsigned m = 0; m < 64; ++m) {
+      for (unsigned a = 0; a < 6; ++a) of[m].add[a % 3][a / 3] = ((m >> a) & 1U) != 0 ? -0.0 : -__builtin_inf();
+    }
+  }
+};
+inline constexpr MaskLanes kMaskLanes{};
+
+/// max of q[a] over the actions in `mask` of a row of exactly 6 actions, bit for bit the value
+/// at the lowest-index argmax (argmax_masked6's, signed zeros included), with no branch: the
+/// left-biased tournament ((0, 1), 2) and ((3, 4), 5) in the two lanes of SSE2 vectors, then
+/// lane 0 against lane 1. `_mm_max_pd(r, l)` is `r > l ? r : l` (on equal values, −0.0 and +0.0
+/// too, it returns its second operand), so the lower index wins every tie, and every index of
+/// lane 0 is below those of lane 1. (GCC compiled the scalar tournament's selects on the mask
+/// bits to branches, which mispredict where rows come at random: Dyna-Q's planning on a fresh
+/// run.) `mask` must be non-empty (only its six low bits are read); values not NaN.
+inline double max_masked6(const double* q, std::uint8_t mask) {
+#if defined(__SSE2__)
+  const MaskLanes::Lanes& t = kMaskLanes.of[mask & 63U];
+  const auto lanes = [&](unsigned a) {  // [q[a], q[a + 3]] with the mask applied
+    const __m128d v = _mm_loadh_pd(_mm_load_sd(q + a), q + a + 3);
+    return _mm_add_pd(v, _mm_load_pd(t.add[a]));
+  };
+  const __m128d w = _mm_max_pd(lanes(2), _mm_max_pd(lanes(1), lanes(0)));
+  return _mm_cvtsd_f64(_mm_max_sd(_mm_unpackhi_pd(w, w), w));
+#else
+  return argmax_masked6(q, mask).v;
+#endif
+}
+
 /// Lowest-index argmax over the actions in `mask` for a row of exactly N actions, unrolled and
 /// branchless (the mask bit and the comparison are combined with `&`, every q[a] is loaded).
 /// Starting the scan at action 1 is the same as at the lowest mask bit + 1: bits below it are 0.
@@ -115,12 +152,7 @@ inline std::uint32_t argmax_masked_n(const double* q, std::uint8_t mask) {
 template <std::uint32_t N>
 inline double max_masked_n(const double* q, std::uint8_t mask) {
   if constexpr (N == 6) {
-    // The value alone: actions outside the mask enter as −∞ (the loads of the row do not wait
-    // on a table lookup; where only the value is needed this measured faster, Dyna-Q's planning).
-    constexpr double kOut = -__builtin_inf();
-    ArgmaxEntry e[6];
-    for (std::uint32_t a = 0; a < 6; ++a) e[a] = {((mask >> a) & 1U) != 0 ? q[a] : kOut, a};
-    return argmax_match(argmax_match(argmax_match(e[0], e[1]), argmax_match(e[2], e[3])), argmax_match(e[4], e[5])).v;
+    return max_masked6(q, mask);
   } else {
     return q[argmax_masked_n<N>(q, mask)];
   }
