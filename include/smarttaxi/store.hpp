@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -23,6 +24,8 @@
 struct sqlite3;
 
 namespace smarttaxi {
+
+class StmtCache;
 
 /// One row of per-episode metrics.
 struct EpisodeRow {
@@ -170,6 +173,7 @@ class Store {
   void begin_write();
   void commit_write();
   void rollback_write();
+  std::unique_ptr<StmtCache> stmts_;  // prepared statements kept across calls
   std::recursive_mutex mu_;  // recursive: write_together holds it around the writes
   bool together_ = false;    // inside write_together
 };

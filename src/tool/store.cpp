@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstring>
 #include <ctime>
+#include <memory>
 
 #include <fmt/format.h>
 
@@ -198,14 +199,70 @@ std::string store_error(sqlite3* db, const std::string& what) {
   return fmt::format("store '{}': {}", file != nullptr && *file != '\0' ? file : "?", what);
 }
 
+}  // namespace
+
+// The prepared statements of a Store, kept for its life and keyed by their SQL text: the 800-run
+// sweep spent 4% of its time preparing the same few statements for every run. A statement is
+// lent to one Stmt at a time (a second user of the same text meanwhile prepares its own) and
+// comes back reset, its bindings cleared, whether its step succeeded or threw.
+class StmtCache {
+ public:
+  explicit StmtCache(sqlite3* db) : db_(db) {}
+  ~StmtCache() {
+    for (const auto& e : entries_) sqlite3_finalize(e->st);
+  }
+  StmtCache(const StmtCache&) = delete;
+  StmtCache& operator=(const StmtCache&) = delete;
+  struct Entry {
+    std::string sql;
+    sqlite3_stmt* st = nullptr;
+    bool lent = false;
+  };
+  /// The statement of `sql`, prepared on its first use; nullptr if it is lent already.
+  Entry* lend(const char* sql) {
+    for (const auto& e : entries_) {
+      if (e->sql == sql) {
+        if (e->lent) return nullptr;
+        e->lent = true;
+        return e.get();
+      }
+    }
+    auto e = std::make_unique<Entry>();
+    e->sql = sql;
+    if (sqlite3_prepare_v2(db_, sql, -1, &e->st, nullptr) != SQLITE_OK) {
+      sqlite3_finalize(e->st);
+      throw Error(store_error(db_, sqlite3_errmsg(db_)));
+    }
+    e->lent = true;
+    entries_.push_back(std::move(e));
+    return entries_.back().get();
+  }
+
+ private:
+  sqlite3* db_;
+  std::vector<std::unique_ptr<Entry>> entries_;
+};
+
+namespace {
+
 class Stmt {
  public:
-  Stmt(sqlite3* db, const char* sql) : db_(db) {
-    if (sqlite3_prepare_v2(db, sql, -1, &st_, nullptr) != SQLITE_OK) {
-      throw Error(store_error(db, sqlite3_errmsg(db)));
-    }
+  /// A statement of its own, finalized at the end.
+  Stmt(sqlite3* db, const char* sql) : db_(db) { prepare(sql); }
+  /// The cache's statement of `sql` (one of its own if that is in use), given back at the end.
+  Stmt(StmtCache& cache, sqlite3* db, const char* sql) : db_(db), lent_(cache.lend(sql)) {
+    if (lent_ != nullptr) st_ = lent_->st;
+    else prepare(sql);
   }
-  ~Stmt() { sqlite3_finalize(st_); }
+  ~Stmt() {
+    if (lent_ == nullptr) {
+      sqlite3_finalize(st_);
+      return;
+    }
+    sqlite3_reset(st_);
+    sqlite3_clear_bindings(st_);
+    lent_->lent = false;
+  }
   Stmt(const Stmt&) = delete;
   Stmt& operator=(const Stmt&) = delete;
   Stmt& bind(int i, const std::string& v) {
@@ -245,7 +302,13 @@ class Stmt {
   sqlite3_stmt* get() const { return st_; }
 
  private:
+  void prepare(const char* sql) {
+    if (sqlite3_prepare_v2(db_, sql, -1, &st_, nullptr) != SQLITE_OK) {
+      throw Error(store_error(db_, sqlite3_errmsg(db_)));
+    }
+  }
   sqlite3* db_;
+  StmtCache::Entry* lent_ = nullptr;
   sqlite3_stmt* st_ = nullptr;
 };
 
@@ -398,6 +461,7 @@ Store::Store(const std::filesystem::path& path) : path_(path) {
     throw Error(fmt::format("cannot open the store '{}': {}", path.string(), msg));
   }
   sqlite3_busy_timeout(db_, 30000);
+  stmts_ = std::make_unique<StmtCache>(db_);
   // Alone with the store (no other process holds its lock file) and its write-ahead log is
   // there: the last process that had it open did not close it (a crash), so it is checked below.
   // Otherwise no check: a clean close removes the log. A store whose folder takes no lock
@@ -452,6 +516,7 @@ Store::Store(const std::filesystem::path& path) : path_(path) {
     // Others may open it now (they wait for this while it checks).
     if (lock_fd_ >= 0) ::flock(lock_fd_, LOCK_SH);
   } catch (const Error& e) {
+    stmts_.reset();
     sqlite3_close(db_);
     db_ = nullptr;
     if (lock_fd_ >= 0) ::close(lock_fd_);
@@ -466,6 +531,7 @@ Store::Store(const std::filesystem::path& path) : path_(path) {
 }
 
 Store::~Store() {
+  stmts_.reset();  // every statement finalized, or the close would fail
   sqlite3_close(db_);
   if (lock_fd_ >= 0) ::close(lock_fd_);
 }
@@ -485,7 +551,7 @@ std::int64_t Store::begin_run(const RunRecord& run) {
   begin_write();
   try {
     {
-      Stmt there(db_, "SELECT status FROM runs WHERE name=?");
+      Stmt there(*stmts_, db_, "SELECT status FROM runs WHERE name=?");
       there.bind(1, run.name);
       if (there.step() && there.text(0) == "finished") {
         throw Error(fmt::format("store '{}': run '{}' has already finished", path_.string(), run.name));
@@ -493,10 +559,10 @@ std::int64_t Store::begin_run(const RunRecord& run) {
     }
     // A run of that name that never finished (killed) is started again from scratch.
     {
-      Stmt del(db_, "DELETE FROM runs WHERE name=? AND status!='finished'");
+      Stmt del(*stmts_, db_, "DELETE FROM runs WHERE name=? AND status!='finished'");
       del.bind(1, run.name).step();
     }
-    Stmt st(db_,
+    Stmt st(*stmts_, db_,
             "INSERT INTO runs (name, kind, group_name, algo, seed, config_toml, command_line, tool_version, status, "
             "started_at, folder, label) VALUES (?,?,?,?,?,?,?,?,'running',?,?,?)");
     st.bind(1, run.name).bind(2, run.kind).bind(3, run.group_name).bind(4, run.algo).bind(5, run.seed);
@@ -527,7 +593,7 @@ void Store::finish_run(std::int64_t id, const std::string& status, double wall_s
   try {
     {
       // Another process may have replaced the run (same name) since it began: its rows are not ours.
-      Stmt there(db_, "SELECT name FROM runs WHERE id=?");
+      Stmt there(*stmts_, db_, "SELECT name FROM runs WHERE id=?");
       there.bind(1, id);
       if (!there.step()) {
         throw Error(fmt::format("store '{}': the run being finished was removed or replaced by another process",
@@ -535,11 +601,11 @@ void Store::finish_run(std::int64_t id, const std::string& status, double wall_s
       }
     }
     for (const char* table : {"episode_chunks", "trip_chunks"}) {
-      Stmt del(db_, fmt::format("DELETE FROM {} WHERE run_id=?", table).c_str());
+      Stmt del(*stmts_, db_, fmt::format("DELETE FROM {} WHERE run_id=?", table).c_str());
       del.bind(1, id).step();
     }
     auto insert = [&](const char* table, const StoreRows::Chunks& c) {
-      Stmt ins(db_, fmt::format("INSERT INTO {} (run_id, chunk, rows, data) VALUES (?,?,?,?)", table).c_str());
+      Stmt ins(*stmts_, db_, fmt::format("INSERT INTO {} (run_id, chunk, rows, data) VALUES (?,?,?,?)", table).c_str());
       std::int64_t k = 0;
       auto one = [&](const std::string& blob, std::int64_t n) {
         ins.bind(1, id).bind(2, k++).bind(3, n);
@@ -558,7 +624,7 @@ void Store::finish_run(std::int64_t id, const std::string& status, double wall_s
     };
     insert("episode_chunks", rows.episodes_);
     insert("trip_chunks", rows.trips_);
-    Stmt up(db_, "UPDATE runs SET status=?, finished_at=?, wall_seconds=?, summary_json=? WHERE id=?");
+    Stmt up(*stmts_, db_, "UPDATE runs SET status=?, finished_at=?, wall_seconds=?, summary_json=? WHERE id=?");
     up.bind(1, status).bind(2, utc_now()).bind(3, wall_seconds).bind(4, summary_json).bind(5, id);
     up.step();
     commit_write();
@@ -569,11 +635,11 @@ void Store::finish_run(std::int64_t id, const std::string& status, double wall_s
 }
 
 void Store::begin_write() {
-  if (!together_) exec("BEGIN IMMEDIATE");
+  if (!together_) Stmt(*stmts_, db_, "BEGIN IMMEDIATE").step();
 }
 
 void Store::commit_write() {
-  if (!together_) exec("COMMIT");
+  if (!together_) Stmt(*stmts_, db_, "COMMIT").step();
 }
 
 void Store::rollback_write() {
@@ -584,12 +650,12 @@ void Store::rollback_write() {
 void Store::write_together(const std::function<void()>& writes) {
   std::lock_guard lock(mu_);
   SMARTTAXI_CHECK(!together_);
-  exec("BEGIN IMMEDIATE");
+  Stmt(*stmts_, db_, "BEGIN IMMEDIATE").step();
   together_ = true;
   try {
     writes();
     together_ = false;
-    exec("COMMIT");
+    Stmt(*stmts_, db_, "COMMIT").step();
   } catch (...) {
     together_ = false;
     sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);  // a no-op if a write rolled it back
@@ -599,13 +665,13 @@ void Store::write_together(const std::function<void()>& writes) {
 
 void Store::set_status(std::int64_t id, const std::string& status) {
   std::lock_guard lock(mu_);
-  Stmt st(db_, "UPDATE runs SET status=? WHERE id=?");
+  Stmt st(*stmts_, db_, "UPDATE runs SET status=? WHERE id=?");
   st.bind(1, status).bind(2, id).step();
 }
 
 std::optional<RunRecord> Store::find_run(const std::string& name) {
   std::lock_guard lock(mu_);
-  Stmt st(db_, fmt::format("SELECT {} FROM runs WHERE name=?", kRunColumns).c_str());
+  Stmt st(*stmts_, db_, fmt::format("SELECT {} FROM runs WHERE name=?", kRunColumns).c_str());
   st.bind(1, name);
   if (st.step()) return read_run(st);
   return std::nullopt;

@@ -1,7 +1,9 @@
-// Store::write_together: the writes inside it are kept together (one commit) or not at all.
+// Store::write_together: the writes inside it are kept together (one commit) or not at all; the
+// store's prepared statements kept across calls.
 #include "smarttaxi/store.hpp"
 
 #include <gtest/gtest.h>
+#include <sqlite3.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -77,6 +79,52 @@ TEST(StoreWriteTogether, KeepsEveryWriteOrNone) {
     store.finish_run(e, "finished", 0.1, "{}", one_episode(2));
     EXPECT_EQ(store.find_run("e")->status, "finished");
     EXPECT_EQ(store.list_runs("g").size(), 3U);
+  }
+  fs::remove_all(dir);
+}
+
+// The store keeps its prepared statements across calls: one whose call threw comes back reset,
+// so it holds no read transaction (which would hide what another process writes since, and
+// refuse this one's next write) and serves the next call; a schema change made by another
+// connection re-prepares them.
+TEST(StoreStatements, AreReusedAfterAnErrorAndAfterAnotherConnectionChangesTheSchema) {
+  const fs::path dir = fs::temp_directory_path() / fmt::format("st-store-stmts-{}", ::getpid());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  {
+    Store one(dir / "s.db");
+    Store other(dir / "s.db");
+    const std::int64_t a = one.begin_run(record("a"));
+    one.finish_run(a, "finished", 0.5, "{}", one_episode(3));
+    // Refused after its query found the finished row (the statement was left on that row).
+    EXPECT_THROW((void)one.begin_run(record("a")), Error);
+    // Refused after its query found no row: the run was removed by the other connection.
+    const std::int64_t b = one.begin_run(record("b"));
+    ASSERT_TRUE(other.remove_run("b"));
+    EXPECT_THROW(one.finish_run(b, "finished", 0.5, "{}", one_episode(1)), Error);
+    // What the other connection writes now is seen here, and this one still writes.
+    const std::int64_t z = other.begin_run(record("z"));
+    other.finish_run(z, "finished", 0.25, "{\"z\": 1}", one_episode(9));
+    ASSERT_TRUE(one.find_run("z").has_value());
+    EXPECT_EQ(one.find_run("z")->summary_json, "{\"z\": 1}");
+    const std::int64_t c = one.begin_run(record("c"));
+    one.finish_run(c, "finished", 0.5, "{}", one_episode(4));
+    ASSERT_TRUE(other.find_run("c").has_value());
+    EXPECT_EQ(other.find_run("c")->status, "finished");
+    ASSERT_EQ(other.episodes(c).size(), 1U);
+    EXPECT_EQ(other.episodes(c)[0].episode, 4);
+    // Another connection changes the schema (a table added): the kept statements still work.
+    other.vacuum();
+    {
+      sqlite3* db = nullptr;
+      ASSERT_EQ(sqlite3_open((dir / "s.db").c_str(), &db), SQLITE_OK);
+      ASSERT_EQ(sqlite3_exec(db, "CREATE TABLE extra (x INTEGER)", nullptr, nullptr, nullptr), SQLITE_OK);
+      sqlite3_close(db);
+    }
+    const std::int64_t d = one.begin_run(record("d"));
+    one.set_status(d, "failed");
+    EXPECT_EQ(one.find_run("d")->status, "failed");
+    EXPECT_EQ(one.list_runs("g").size(), 4U);  // a, z, c, d
   }
   fs::remove_all(dir);
 }
