@@ -63,6 +63,9 @@ class StoreRows {
   static constexpr std::uint32_t kChunk = 4096;
   void add(const EpisodeRow& e);
   void add(const TripRow& t);
+  /// Ends the open chunks (of episodes and of trips), so that the store writes them as they
+  /// are instead of a sealed copy; rows added afterwards start new chunks.
+  void seal();
   std::int64_t num_episodes() const { return episodes_.rows; }
   std::int64_t num_trips() const { return trips_.rows; }
 
@@ -73,13 +76,16 @@ class StoreRows {
 
  private:
   friend class Store;
+  static constexpr std::size_t kHeader = 12;  // a chunk's magic, row count and CRC-32
   struct Chunks {
-    std::vector<std::string> sealed;  // whole chunks, encoded with their header
-    std::string open;                 // rows of the chunk being filled
+    std::vector<std::string> sealed;      // whole chunks, encoded with their header
+    std::string open = std::string(kHeader, '\0');  // the chunk being filled: room for its header, then its rows
     std::uint32_t open_rows = 0;
     std::int64_t rows = 0;
     std::int64_t last_episode = -1;
     void seal();
+    // Writes the header of `chunk` (its rows after kHeader bytes of room) into that room.
+    static void write_header(std::string& chunk, std::uint32_t rows);
   };
   Chunks episodes_, trips_;
 };

@@ -265,7 +265,10 @@ BatchResult run_one(const BatchRun& run, std::size_t index, const BatchOptions& 
     }
     const RunSummary summary = summarize(s);
     meta.finished_at = utc_now();
-    if (store) store->finish(index, summary.train_seconds, summary_json(c, meta, summary), std::move(rows));
+    if (store) {
+      rows.seal();  // here, so that the writer thread has no chunk to copy
+      store->finish(index, summary.train_seconds, summary_json(c, meta, summary), std::move(rows));
+    }
     BatchResult r = from_summary(summary);
     curve.finish();
     r.curve = std::move(curve);

@@ -65,48 +65,90 @@ CREATE TABLE IF NOT EXISTS trip_chunks (
 
 // ---- the compact rows: a chunk is "STR1", u32 rows, u32 CRC-32 of the rest, then the rows.
 
-void put_varint(std::string& out, std::uint64_t v) {
-  // Seven bits a byte, low first, the high bit set on all but the last: made on the stack and
-  // appended at once (a push_back a byte showed in profiles of the 800-run sweep).
-  char buf[10];
-  std::size_t n = 0;
-  while (v >= 0x80) {
-    buf[n++] = static_cast<char>((v & 0x7f) | 0x80);
-    v >>= 7;
-  }
-  buf[n++] = static_cast<char>(v);
-  out.append(buf, n);
-}
-void put_int(std::string& out, std::int64_t v) {
-  put_varint(out, (static_cast<std::uint64_t>(v) << 1) ^ static_cast<std::uint64_t>(v >> 63));  // zigzag
-}
-void put_text(std::string& out, const std::string& s) {
-  put_varint(out, s.size());
-  out += s;
-}
-// A number: tag 0 and an integer if it is one, tag 1 and cents if it is a dollar amount, else
-// tag 2 and its 8 bytes.
-void put_num(std::string& out, double x) {
-  constexpr double kBig = 9007199254740992.0;  // 2^53
-  if (x == x && std::fabs(x) <= kBig && !std::signbit(x == 0 ? x : 1.0)) {
-    if (x == std::trunc(x)) {
-      out.push_back(0);
-      put_int(out, static_cast<std::int64_t>(x));
-      return;
+// One row, made in a buffer on the stack and appended to its chunk at once (a call and a
+// capacity check per value showed in profiles of the 800-run sweep).
+class RowWriter {
+ public:
+  explicit RowWriter(std::string& out) : out_(out) {}
+  RowWriter(const RowWriter&) = delete;
+  RowWriter& operator=(const RowWriter&) = delete;
+  // Seven bits a byte, low first, the high bit set on all but the last.
+  void varint(std::uint64_t v) {
+    room(10);
+    while (v >= 0x80) {
+      *p_++ = static_cast<char>((v & 0x7f) | 0x80);
+      v >>= 7;
     }
-    const double c = std::round(x * 100);
-    if (std::fabs(c) <= kBig && c / 100.0 == x) {
-      out.push_back(1);
-      put_int(out, static_cast<std::int64_t>(c));
-      return;
+    *p_++ = static_cast<char>(v);
+  }
+  void integer(std::int64_t v) {
+    varint((static_cast<std::uint64_t>(v) << 1) ^ static_cast<std::uint64_t>(v >> 63));  // zigzag
+  }
+  void byte(std::uint8_t b) {
+    room(1);
+    *p_++ = static_cast<char>(b);
+  }
+  void text(const std::string& s) {
+    varint(s.size());
+    if (s.size() <= static_cast<std::size_t>(std::end(buf_) - p_)) {
+      std::memcpy(p_, s.data(), s.size());
+      p_ += s.size();
+    } else {
+      flush();
+      out_ += s;
     }
   }
-  std::uint64_t bits = 0;
-  std::memcpy(&bits, &x, sizeof x);
-  char buf[9] = {2};
-  for (int i = 0; i < 8; ++i) buf[1 + i] = static_cast<char>((bits >> (8 * i)) & 0xff);
-  out.append(buf, sizeof buf);
-}
+  // A number: tag 0 and an integer if it is one, tag 1 and cents if it is a dollar amount, else
+  // tag 2 and its 8 bytes (little-endian).
+  void num(double x) {
+    constexpr double kBig = 9007199254740992.0;  // 2^53
+    if (std::fabs(x) <= kBig && !(x == 0 && std::signbit(x))) {  // not NaN, not -0
+      // Whole: its truncation, exact for |x| <= 2^53 (std::trunc is a libm call without SSE4.1).
+      const auto whole = static_cast<std::int64_t>(x);
+      if (static_cast<double>(whole) == x) {
+        byte(0);
+        integer(whole);
+        return;
+      }
+      const double c = round_half_away(x * 100);
+      if (std::fabs(c) <= kBig && c / 100.0 == x) {
+        byte(1);
+        integer(static_cast<std::int64_t>(c));
+        return;
+      }
+    }
+    std::uint64_t bits = 0;
+    std::memcpy(&bits, &x, sizeof x);
+    room(9);
+    *p_++ = 2;
+    for (int i = 0; i < 8; ++i) *p_++ = static_cast<char>((bits >> (8 * i)) & 0xff);
+  }
+  /// Appends what is made (also done at the end).
+  void flush() {
+    out_.append(buf_, static_cast<std::size_t>(p_ - buf_));
+    p_ = buf_;
+  }
+  ~RowWriter() { flush(); }
+
+  /// std::round (halves away from zero), without its libm call: exact, as y - trunc(y) is.
+  static double round_half_away(double y) {
+    constexpr double k52 = 4503599627370496.0;  // 2^52: from here on every double is whole
+    if (!(std::fabs(y) < k52)) return y;
+    const auto t = static_cast<double>(static_cast<std::int64_t>(y));
+    const double f = y - t;
+    if (f >= 0.5) return t + 1;
+    if (f <= -0.5) return t - 1;
+    return t;
+  }
+
+ private:
+  void room(std::size_t n) {
+    if (static_cast<std::size_t>(std::end(buf_) - p_) < n) flush();
+  }
+  std::string& out_;
+  char buf_[128];
+  char* p_ = buf_;
+};
 
 class RowReader {
  public:
@@ -348,49 +390,63 @@ std::string utc_now() {
   return buf;
 }
 
+void StoreRows::Chunks::write_header(std::string& chunk, std::uint32_t rows) {
+  std::string head(kChunkMagic);
+  put_u32(head, rows);
+  put_u32(head, crc32(std::string_view(chunk).substr(kHeader)));
+  chunk.replace(0, kHeader, head);
+}
+
 void StoreRows::Chunks::seal() {
   if (open_rows == 0) return;
-  std::string blob(kChunkMagic);
-  put_u32(blob, open_rows);
-  put_u32(blob, crc32(open));
-  blob += open;
-  sealed.push_back(std::move(blob));
-  open.clear();
+  // The header goes into the room kept for it: the chunk is not copied.
+  write_header(open, open_rows);
+  sealed.push_back(std::move(open));
+  open.assign(kHeader, '\0');
   open_rows = 0;
   last_episode = -1;
 }
 
+void StoreRows::seal() {
+  episodes_.seal();
+  trips_.seal();
+}
+
 void StoreRows::add(const EpisodeRow& e) {
   Chunks& c = episodes_;
-  std::string& o = c.open;
-  put_int(o, delta(e.episode, c.last_episode));
+  {
+    RowWriter w(c.open);
+    w.integer(delta(e.episode, c.last_episode));
+    w.num(e.ret);
+    w.integer(e.steps);
+    w.integer(e.penalties);
+    w.byte(static_cast<std::uint8_t>((e.success ? 1 : 0) | (e.truncated ? 2 : 0)));
+    w.num(e.epsilon);
+    w.num(e.fare);
+    w.num(e.income);
+    w.text(e.weather);
+  }
   c.last_episode = e.episode;
-  put_num(o, e.ret);
-  put_int(o, e.steps);
-  put_int(o, e.penalties);
-  o.push_back(static_cast<char>((e.success ? 1 : 0) | (e.truncated ? 2 : 0)));
-  put_num(o, e.epsilon);
-  put_num(o, e.fare);
-  put_num(o, e.income);
-  put_text(o, e.weather);
   ++c.rows;
   if (++c.open_rows == kChunk) c.seal();
 }
 
 void StoreRows::add(const TripRow& t) {
   Chunks& c = trips_;
-  std::string& o = c.open;
-  put_int(o, delta(t.episode, c.last_episode));
+  {
+    RowWriter w(c.open);
+    w.integer(delta(t.episode, c.last_episode));
+    w.integer(t.pickup_step);
+    w.integer(t.dropoff_step);
+    w.text(t.origin);
+    w.text(t.destination);
+    w.text(t.original_destination);
+    w.integer(t.cells);
+    w.integer(t.steps_on_board);
+    w.num(t.fare);
+    w.text(t.weather);
+  }
   c.last_episode = t.episode;
-  put_int(o, t.pickup_step);
-  put_int(o, t.dropoff_step);
-  put_text(o, t.origin);
-  put_text(o, t.destination);
-  put_text(o, t.original_destination);
-  put_int(o, t.cells);
-  put_int(o, t.steps_on_board);
-  put_num(o, t.fare);
-  put_text(o, t.weather);
   ++c.rows;
   if (++c.open_rows == kChunk) c.seal();
 }
@@ -583,6 +639,7 @@ void Store::finish_run(std::int64_t id, const std::string& status, double wall_s
   StoreRows rows;
   for (const EpisodeRow& e : episodes) rows.add(e);
   for (const TripRow& t : trips) rows.add(t);
+  rows.seal();
   finish_run(id, status, wall_seconds, summary_json, rows);
 }
 
@@ -613,13 +670,11 @@ void Store::finish_run(std::int64_t id, const std::string& status, double wall_s
         ins.step();
         ins.reset();
       };
-      for (const std::string& blob : c.sealed) one(blob, StoreRows::kChunk);
+      for (const std::string& blob : c.sealed) one(blob, get_u32(std::string_view(blob).substr(4)));
       if (c.open_rows > 0) {
-        StoreRows::Chunks last;  // the open chunk, sealed (a copy of one chunk at most)
-        last.open = c.open;
-        last.open_rows = c.open_rows;
-        last.seal();
-        one(last.sealed.front(), c.open_rows);
+        std::string last = c.open;  // the open chunk, sealed (a copy of one chunk at most)
+        StoreRows::Chunks::write_header(last, c.open_rows);
+        one(last, c.open_rows);
       }
     };
     insert("episode_chunks", rows.episodes_);
@@ -820,6 +875,7 @@ void Store::vacuum() {
       StoreRows rows;
       for (const EpisodeRow& e : eps) rows.add(e);
       for (const TripRow& t : trs) rows.add(t);
+      rows.seal();
       finish_run(id, rec->status, rec->wall_seconds, rec->summary_json, rows);
       std::lock_guard lock(mu_);
       Stmt keep(db_, "UPDATE runs SET finished_at=? WHERE id=?");  // the run's own, not now

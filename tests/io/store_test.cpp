@@ -6,12 +6,14 @@
 #include <sqlite3.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 #include <stdexcept>
 #include <string>
 
 #include <fmt/format.h>
 
+#include "smarttaxi/crc32.hpp"
 #include "smarttaxi/error.hpp"
 
 namespace smarttaxi {
@@ -125,6 +127,92 @@ TEST(StoreStatements, AreReusedAfterAnErrorAndAfterAnotherConnectionChangesTheSc
     one.set_status(d, "failed");
     EXPECT_EQ(one.find_run("d")->status, "failed");
     EXPECT_EQ(one.list_runs("g").size(), 4U);  // a, z, c, d
+  }
+  fs::remove_all(dir);
+}
+
+// The chunk blob of one run's episodes as stored, read with SQLite itself.
+std::string stored_chunk(const fs::path& db_path, std::int64_t run_id) {
+  sqlite3* db = nullptr;
+  EXPECT_EQ(sqlite3_open(db_path.c_str(), &db), SQLITE_OK);
+  sqlite3_stmt* st = nullptr;
+  EXPECT_EQ(sqlite3_prepare_v2(db, "SELECT data FROM episode_chunks WHERE run_id=? AND chunk=0", -1, &st, nullptr),
+            SQLITE_OK);
+  sqlite3_bind_int64(st, 1, run_id);
+  std::string blob;
+  if (sqlite3_step(st) == SQLITE_ROW) {
+    blob.assign(static_cast<const char*>(sqlite3_column_blob(st, 0)), static_cast<std::size_t>(sqlite3_column_bytes(st, 0)));
+  }
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+  return blob;
+}
+
+// The rows' bytes as the chunk format says (store.hpp, store.cpp): "STR1", the row count and the
+// CRC-32 of the rows (little-endian u32s), then per episode the zigzag varints of the episode's
+// difference to the previous one (from -1), the return as a number, steps, penalties, a flags
+// byte, epsilon, fare and income as numbers, the weather's length and bytes; a number is tag 0
+// and a zigzag varint if whole, tag 1 and its cents if a dollar amount, else tag 2 and its 8
+// bytes. Written through a chunk sealed before the finish (StoreRows::seal) and through the
+// open one alike; older stores hold these bytes, so they must not change.
+TEST(StoreRowsFormat, AChunkHoldsTheBytesTheFormatDescribes) {
+  const fs::path dir = fs::temp_directory_path() / fmt::format("st-store-format-{}", ::getpid());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  auto rows_of = [] {
+    StoreRows rows;
+    EpisodeRow e;
+    e.episode = 0;
+    e.ret = -3;
+    e.steps = 4;
+    e.penalties = 1;
+    e.success = true;
+    e.epsilon = 0.1;  // 10 cents for the format
+    e.fare = 7.5;
+    e.income = -2.38;
+    e.weather = "rain";
+    rows.add(e);
+    EpisodeRow f;
+    f.episode = 2;
+    f.ret = -0.0;                     // not whole for the format: its bits keep the sign
+    f.steps = -1;
+    f.truncated = true;
+    f.epsilon = 9007199254740992.0;   // 2^53: still whole
+    f.fare = 0.125;                   // 12.5 cents: not a dollar amount
+    f.income = 0.005;                 // half a cent, rounds to 1 cent: not one either
+    rows.add(f);
+    return rows;
+  };
+  const std::string body =
+      std::string("\x02\x00\x05\x08\x02\x01", 6) + std::string("\x01\x14", 2) +
+      std::string("\x01\xdc\x0b", 3) + std::string("\x01\xdb\x03", 3) + std::string("\x04rain", 5) +
+      std::string("\x04\x02\x00\x00\x00\x00\x00\x00\x00\x80", 10) + std::string("\x01\x00\x02", 3) +
+      std::string("\x00\x80\x80\x80\x80\x80\x80\x80\x20", 9) +
+      std::string("\x02\x00\x00\x00\x00\x00\x00\xc0\x3f", 9) +
+      std::string("\x02\x7b\x14\xae\x47\xe1\x7a\x74\x3f", 9) + std::string("\x00", 1);
+  const std::uint32_t crc = crc32(body);
+  std::string expected = "STR1";
+  expected += std::string("\x02\x00\x00\x00", 4);
+  for (int i = 0; i < 4; ++i) expected.push_back(static_cast<char>((crc >> (8 * i)) & 0xff));
+  expected += body;
+  {
+    Store store(dir / "s.db");
+    const std::int64_t open = store.begin_run(record("open"));
+    store.finish_run(open, "finished", 0.5, "{}", rows_of());
+    StoreRows sealed_rows = rows_of();
+    sealed_rows.seal();
+    const std::int64_t sealed = store.begin_run(record("sealed"));
+    store.finish_run(sealed, "finished", 0.5, "{}", sealed_rows);
+    EXPECT_EQ(stored_chunk(dir / "s.db", open), expected);
+    EXPECT_EQ(stored_chunk(dir / "s.db", sealed), expected);
+    // And they read back as written.
+    const std::vector<EpisodeRow> back = store.episodes(sealed);
+    ASSERT_EQ(back.size(), 2U);
+    EXPECT_EQ(back[0].income, -2.38);
+    EXPECT_TRUE(std::signbit(back[1].ret));
+    EXPECT_EQ(back[1].fare, 0.125);
+    EXPECT_EQ(back[1].income, 0.005);
+    EXPECT_EQ(back[1].epsilon, 9007199254740992.0);
   }
   fs::remove_all(dir);
 }
