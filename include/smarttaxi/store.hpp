@@ -137,9 +137,14 @@ class Store {
                   const StoreRows& rows);
   void finish_run(std::int64_t id, const std::string& status, double wall_seconds, const std::string& summary_json,
                   const std::vector<EpisodeRow>& episodes, const std::vector<TripRow>& trips);
+  /// begin_run and finish_run at once, in one transaction: the run is stored with its status and
+  /// rows by one insert (an update after the begin rewrites the whole row, its config with it).
+  /// Returns its id; throws as begin_run and finish_run do.
+  std::int64_t add_run(const RunRecord& run, const std::string& status, double wall_seconds,
+                       const std::string& summary_json, const StoreRows& rows);
   /// Sets the status of a run (e.g. "failed" when its process met an error before it finished).
   void set_status(std::int64_t id, const std::string& status);
-  /// Calls `writes` (begin_run, finish_run and set_status of this store, on this thread) inside
+  /// Calls `writes` (begin_run, add_run, finish_run and set_status of this store, on this thread) inside
   /// one transaction, so that they cost one commit: all of them are kept, or, if one throws,
   /// none (the exception propagates).
   void write_together(const std::function<void()>& writes);
@@ -170,6 +175,11 @@ class Store {
 
  private:
   void exec(const char* sql);
+  // The writes of begin_run (with the status and finish given) and of a finish's rows, inside
+  // the caller's transaction.
+  std::int64_t insert_run(const RunRecord& run, const std::string& status, const std::string& finished_at,
+                          double wall_seconds, const std::string& summary_json);
+  void insert_rows(std::int64_t id, const StoreRows& rows);
   bool has_legacy_rows_table(const char* table);
   std::filesystem::path path_;
   sqlite3* db_ = nullptr;

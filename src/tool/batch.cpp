@@ -8,6 +8,7 @@
 #include <mutex>
 #include <optional>
 #include <thread>
+#include <unordered_map>
 #include <utility>
 
 #include <nlohmann/json.hpp>
@@ -165,6 +166,34 @@ class StoreWriter {
         break;
     }
   }
+  // The batch's ops inside one commit. A run begun and finished in it is written by one insert
+  // (Store::add_run) where its begin was: an update of its row after the begin rewrites the
+  // whole row, its 4 KB of config with it (6% of the 800-run sweep's time, -j1, one core).
+  void apply_together(std::vector<Op>& batch) {
+    // next[k]: the index of the next op of batch[k]'s run (batch.size() if none).
+    std::vector<std::size_t> next(batch.size(), batch.size());
+    std::unordered_map<std::size_t, std::size_t> later;  // run -> its op seen last from the back
+    for (std::size_t k = batch.size(); k-- > 0;) {
+      auto [it, fresh] = later.try_emplace(batch[k].run, k);
+      if (!fresh) {
+        next[k] = it->second;
+        it->second = k;
+      }
+    }
+    std::vector<bool> taken(batch.size(), false);  // a finish written with its begin
+    for (std::size_t k = 0; k < batch.size(); ++k) {
+      if (taken[k]) continue;
+      Op& op = batch[k];
+      const std::size_t j = next[k];
+      if (op.kind == Op::begin_op && j < batch.size() && batch[j].kind == Op::finish_op) {
+        const Op& fin = batch[j];
+        ids_[op.run] = store_.add_run(op.rec, fin.status, fin.seconds, fin.summary, fin.rows);
+        taken[j] = true;
+        continue;
+      }
+      apply(op);
+    }
+  }
   void loop() {
     std::vector<Op> batch;
     for (;;) {
@@ -180,9 +209,7 @@ class StoreWriter {
         std::vector<std::int64_t> ids_before;
         for (const Op& op : batch) ids_before.push_back(ids_[op.run]);
         try {
-          store_.write_together([&] {
-            for (Op& op : batch) apply(op);
-          });
+          store_.write_together([&] { apply_together(batch); });
           batch.clear();
           continue;
         } catch (...) {

@@ -606,32 +606,78 @@ std::int64_t Store::begin_run(const RunRecord& run) {
   // One transaction: two processes beginning the same name at once do not both delete and insert.
   begin_write();
   try {
-    {
-      Stmt there(*stmts_, db_, "SELECT status FROM runs WHERE name=?");
-      there.bind(1, run.name);
-      if (there.step() && there.text(0) == "finished") {
-        throw Error(fmt::format("store '{}': run '{}' has already finished", path_.string(), run.name));
-      }
-    }
-    // A run of that name that never finished (killed) is started again from scratch.
-    {
-      Stmt del(*stmts_, db_, "DELETE FROM runs WHERE name=? AND status!='finished'");
-      del.bind(1, run.name).step();
-    }
-    Stmt st(*stmts_, db_,
-            "INSERT INTO runs (name, kind, group_name, algo, seed, config_toml, command_line, tool_version, status, "
-            "started_at, folder, label) VALUES (?,?,?,?,?,?,?,?,'running',?,?,?)");
-    st.bind(1, run.name).bind(2, run.kind).bind(3, run.group_name).bind(4, run.algo).bind(5, run.seed);
-    st.bind(6, run.config_toml).bind(7, run.command_line).bind(8, run.tool_version);
-    st.bind(9, run.started_at.empty() ? utc_now() : run.started_at).bind(10, run.folder).bind(11, run.label);
-    st.step();
-    const std::int64_t id = sqlite3_last_insert_rowid(db_);
+    const std::int64_t id = insert_run(run, "running", "", 0, "");
     commit_write();
     return id;
   } catch (...) {
     rollback_write();
     throw;
   }
+}
+
+std::int64_t Store::add_run(const RunRecord& run, const std::string& status, double wall_seconds,
+                            const std::string& summary_json, const StoreRows& rows) {
+  std::lock_guard lock(mu_);
+  begin_write();
+  try {
+    const std::int64_t id = insert_run(run, status, utc_now(), wall_seconds, summary_json);
+    insert_rows(id, rows);
+    commit_write();
+    return id;
+  } catch (...) {
+    rollback_write();
+    throw;
+  }
+}
+
+std::int64_t Store::insert_run(const RunRecord& run, const std::string& status, const std::string& finished_at,
+                               double wall_seconds, const std::string& summary_json) {
+  {
+    Stmt there(*stmts_, db_, "SELECT status FROM runs WHERE name=?");
+    there.bind(1, run.name);
+    if (there.step() && there.text(0) == "finished") {
+      throw Error(fmt::format("store '{}': run '{}' has already finished", path_.string(), run.name));
+    }
+  }
+  // A run of that name that never finished (killed) is started again from scratch.
+  {
+    Stmt del(*stmts_, db_, "DELETE FROM runs WHERE name=? AND status!='finished'");
+    del.bind(1, run.name).step();
+  }
+  Stmt st(*stmts_, db_,
+          "INSERT INTO runs (name, kind, group_name, algo, seed, config_toml, command_line, tool_version, status, "
+          "started_at, folder, label, finished_at, wall_seconds, summary_json) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
+  st.bind(1, run.name).bind(2, run.kind).bind(3, run.group_name).bind(4, run.algo).bind(5, run.seed);
+  st.bind(6, run.config_toml).bind(7, run.command_line).bind(8, run.tool_version).bind(9, status);
+  st.bind(10, run.started_at.empty() ? utc_now() : run.started_at).bind(11, run.folder).bind(12, run.label);
+  st.bind(13, finished_at).bind(14, wall_seconds).bind(15, summary_json);
+  st.step();
+  return sqlite3_last_insert_rowid(db_);
+}
+
+void Store::insert_rows(std::int64_t id, const StoreRows& rows) {
+  for (const char* table : {"episode_chunks", "trip_chunks"}) {
+    Stmt del(*stmts_, db_, fmt::format("DELETE FROM {} WHERE run_id=?", table).c_str());
+    del.bind(1, id).step();
+  }
+  auto insert = [&](const char* table, const StoreRows::Chunks& c) {
+    Stmt ins(*stmts_, db_, fmt::format("INSERT INTO {} (run_id, chunk, rows, data) VALUES (?,?,?,?)", table).c_str());
+    std::int64_t k = 0;
+    auto one = [&](const std::string& blob, std::int64_t n) {
+      ins.bind(1, id).bind(2, k++).bind(3, n);
+      sqlite3_bind_blob(ins.get(), 4, blob.data(), static_cast<int>(blob.size()), SQLITE_STATIC);
+      ins.step();
+      ins.reset();
+    };
+    for (const std::string& blob : c.sealed) one(blob, get_u32(std::string_view(blob).substr(4)));
+    if (c.open_rows > 0) {
+      std::string last = c.open;  // the open chunk, sealed (a copy of one chunk at most)
+      StoreRows::Chunks::write_header(last, c.open_rows);
+      one(last, c.open_rows);
+    }
+  };
+  insert("episode_chunks", rows.episodes_);
+  insert("trip_chunks", rows.trips_);
 }
 
 void Store::finish_run(std::int64_t id, const std::string& status, double wall_seconds, const std::string& summary_json,
@@ -657,28 +703,7 @@ void Store::finish_run(std::int64_t id, const std::string& status, double wall_s
                                 path_.string()));
       }
     }
-    for (const char* table : {"episode_chunks", "trip_chunks"}) {
-      Stmt del(*stmts_, db_, fmt::format("DELETE FROM {} WHERE run_id=?", table).c_str());
-      del.bind(1, id).step();
-    }
-    auto insert = [&](const char* table, const StoreRows::Chunks& c) {
-      Stmt ins(*stmts_, db_, fmt::format("INSERT INTO {} (run_id, chunk, rows, data) VALUES (?,?,?,?)", table).c_str());
-      std::int64_t k = 0;
-      auto one = [&](const std::string& blob, std::int64_t n) {
-        ins.bind(1, id).bind(2, k++).bind(3, n);
-        sqlite3_bind_blob(ins.get(), 4, blob.data(), static_cast<int>(blob.size()), SQLITE_STATIC);
-        ins.step();
-        ins.reset();
-      };
-      for (const std::string& blob : c.sealed) one(blob, get_u32(std::string_view(blob).substr(4)));
-      if (c.open_rows > 0) {
-        std::string last = c.open;  // the open chunk, sealed (a copy of one chunk at most)
-        StoreRows::Chunks::write_header(last, c.open_rows);
-        one(last, c.open_rows);
-      }
-    };
-    insert("episode_chunks", rows.episodes_);
-    insert("trip_chunks", rows.trips_);
+    insert_rows(id, rows);
     Stmt up(*stmts_, db_, "UPDATE runs SET status=?, finished_at=?, wall_seconds=?, summary_json=? WHERE id=?");
     up.bind(1, status).bind(2, utc_now()).bind(3, wall_seconds).bind(4, summary_json).bind(5, id);
     up.step();

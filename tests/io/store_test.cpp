@@ -131,6 +131,58 @@ TEST(StoreStatements, AreReusedAfterAnErrorAndAfterAnotherConnectionChangesTheSc
   fs::remove_all(dir);
 }
 
+// add_run stores what begin_run and finish_run store, in one insert, and refuses and replaces
+// as begin_run does.
+TEST(StoreAddRun, StoresWhatABeginAndAFinishStore) {
+  const fs::path dir = fs::temp_directory_path() / fmt::format("st-store-add-{}", ::getpid());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  {
+    Store store(dir / "s.db");
+    RunRecord rec = record("two-steps");
+    rec.command_line = "smart-taxi sweep";
+    rec.tool_version = "v";
+    rec.folder = "f";
+    rec.label = "alpha=0.5";
+    rec.started_at = "2026-12-24T00:00:00Z";
+    StoreRows rows = one_episode(5);
+    TripRow t;
+    t.episode = 5;
+    t.origin = "R";
+    t.fare = 7.25;
+    rows.add(t);
+    const std::int64_t a = store.begin_run(rec);
+    store.finish_run(a, "finished", 0.75, "{\"x\": 1}", rows);
+    rec.name = "one-insert";
+    // A run of that name left running (killed) is replaced.
+    (void)store.begin_run(rec);
+    const std::int64_t b = store.add_run(rec, "finished", 0.75, "{\"x\": 1}", rows);
+    const RunRecord x = *store.find_run("two-steps");
+    const RunRecord y = *store.find_run("one-insert");
+    EXPECT_EQ(y.id, b);
+    for (auto [u, v] : {std::pair{x.kind, y.kind}, {x.group_name, y.group_name}, {x.label, y.label}, {x.algo, y.algo},
+                        {x.seed, y.seed}, {x.config_toml, y.config_toml}, {x.command_line, y.command_line},
+                        {x.tool_version, y.tool_version}, {x.status, y.status}, {x.started_at, y.started_at},
+                        {x.summary_json, y.summary_json}, {x.folder, y.folder}}) {
+      EXPECT_EQ(u, v);
+    }
+    EXPECT_EQ(y.status, "finished");
+    EXPECT_EQ(y.wall_seconds, 0.75);
+    EXPECT_EQ(y.finished_at.size(), std::string("2026-12-24T00:00:00Z").size());
+    ASSERT_EQ(store.episodes(b).size(), 1U);
+    EXPECT_EQ(store.episodes(b)[0].episode, 5);
+    ASSERT_EQ(store.trips(b).size(), 1U);
+    EXPECT_EQ(store.trips(b)[0].fare, 7.25);
+    EXPECT_EQ(store.list_runs("g").size(), 2U);  // the running one replaced
+    // A finished run of that name is refused, and nothing of the refused one is kept.
+    EXPECT_THROW((void)store.add_run(rec, "finished", 1, "{}", one_episode(9)), Error);
+    EXPECT_EQ(store.find_run("one-insert")->id, b);
+    ASSERT_EQ(store.episodes(b).size(), 1U);
+    EXPECT_EQ(store.episodes(b)[0].episode, 5);
+  }
+  fs::remove_all(dir);
+}
+
 // The chunk blob of one run's episodes as stored, read with SQLite itself.
 std::string stored_chunk(const fs::path& db_path, std::int64_t run_id) {
   sqlite3* db = nullptr;
