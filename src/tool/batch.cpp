@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <condition_variable>
 #include <exception>
@@ -150,11 +151,14 @@ class StoreWriter {
     StoreRows rows;
   };
   void post(Op op) {
+    bool wake = false;
     {
       std::lock_guard lock(mu_);
       ops_.push_back(std::move(op));
+      // The writer is woken by the first op; then it gathers until its commit is due.
+      wake = !gathering_;
     }
-    cv_.notify_one();
+    if (wake) cv_.notify_one();
   }
   void apply(Op& op) {
     std::int64_t& id = ids_[op.run];
@@ -201,6 +205,13 @@ class StoreWriter {
         std::unique_lock lock(mu_);
         cv_.wait(lock, [&] { return !ops_.empty() || closing_; });
         if (ops_.empty()) return;
+        // The ops of the next few milliseconds go into the same commit: on one core the writer
+        // woke at every post and committed a run's begin and its finish apart (8% of the
+        // 800-run sweep -j1). A kill loses at most these milliseconds of finished runs (not
+        // yet committed: the same batch runs them again).
+        gathering_ = true;
+        cv_.wait_for(lock, kGather, [&] { return closing_; });
+        gathering_ = false;
         batch.swap(ops_);
       }
       // What came in meanwhile in one commit (the more a commit waits, the more it takes); if
@@ -250,6 +261,8 @@ class StoreWriter {
   std::condition_variable cv_;
   std::vector<Op> ops_;
   bool closing_ = false;
+  bool gathering_ = false;  // the writer waits for more ops before its commit
+  static constexpr std::chrono::milliseconds kGather{20};
   std::atomic<bool> failed_{false};
   std::exception_ptr error_;
   std::thread thread_;  // last: starts once the rest is ready
