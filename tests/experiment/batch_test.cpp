@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <functional>
 
 #include <fmt/format.h>
 
@@ -144,6 +145,48 @@ TEST(Batch, TheStoreHoldsTheRowsOfEachRunTrainedAlone) {
       trips += got_t.size();
     }
     EXPECT_GT(trips, 100U);  // the trips were compared, not only empty lists
+  }
+  std::filesystem::remove_all(dir);
+}
+
+// The batch's writer gathers a few milliseconds of writes into one commit, not the whole batch:
+// another connection sees a run as running while it trains, and a finished run while the batch
+// goes on. (The worker waits for it between episodes, at most 10 s in all; a writer that held
+// its writes until the end fails the test.)
+TEST(Batch, AnotherConnectionSeesARunWhileItTrainsAndOnceItFinished) {
+  const auto dir = fresh_dir("st-batch-visible");
+  {
+    std::filesystem::create_directories(dir);
+    Store store(dir / "s.db");
+    Store other(dir / "s.db");
+    auto runs = small_batch();
+    runs.resize(2);
+    runs[0].config.train.episodes = 200;
+    BatchOptions o = store_options(1);
+    auto seen = [&](const std::string& name, const char* status) {
+      const auto r = other.find_run(name);
+      return r.has_value() && r->status == status;
+    };
+    auto wait_for = [&](const std::function<bool()>& done, int ms) {
+      for (int k = 0; k < ms && !done(); ++k) ::usleep(1000);
+      return done();
+    };
+    int calls = 0;
+    bool running_seen = false, finished_seen = false;
+    o.stop_requested = [&] {
+      // Called before each run and after each episode (one job: run 0, then run 1).
+      if (++calls >= 2 && !running_seen && calls < 2 + 200) {
+        running_seen = wait_for([&] { return seen(runs[0].name, "running"); }, 50);
+      }
+      return false;
+    };
+    const auto results = run_batch(runs, o, &store, [&](std::size_t i) {
+      if (i == 0) finished_seen = wait_for([&] { return seen(runs[0].name, "finished"); }, 10000);
+    });
+    EXPECT_TRUE(results[0].done && results[1].done);
+    EXPECT_TRUE(running_seen) << "run 0 was never seen running while it trained";
+    EXPECT_TRUE(finished_seen) << "run 0 was not seen finished while run 1 trained";
+    EXPECT_EQ(other.find_run(runs[1].name)->status, "finished");
   }
   std::filesystem::remove_all(dir);
 }
