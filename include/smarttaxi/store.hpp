@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -23,6 +24,8 @@
 struct sqlite3;
 
 namespace smarttaxi {
+
+class StmtCache;
 
 /// One row of per-episode metrics.
 struct EpisodeRow {
@@ -60,6 +63,9 @@ class StoreRows {
   static constexpr std::uint32_t kChunk = 4096;
   void add(const EpisodeRow& e);
   void add(const TripRow& t);
+  /// Ends the open chunks (of episodes and of trips), so that the store writes them as they
+  /// are instead of a sealed copy; rows added afterwards start new chunks.
+  void seal();
   std::int64_t num_episodes() const { return episodes_.rows; }
   std::int64_t num_trips() const { return trips_.rows; }
 
@@ -70,13 +76,16 @@ class StoreRows {
 
  private:
   friend class Store;
+  static constexpr std::size_t kHeader = 12;  // a chunk's magic, row count and CRC-32
   struct Chunks {
-    std::vector<std::string> sealed;  // whole chunks, encoded with their header
-    std::string open;                 // rows of the chunk being filled
+    std::vector<std::string> sealed;      // whole chunks, encoded with their header
+    std::string open = std::string(kHeader, '\0');  // the chunk being filled: room for its header, then its rows
     std::uint32_t open_rows = 0;
     std::int64_t rows = 0;
     std::int64_t last_episode = -1;
     void seal();
+    // Writes the header of `chunk` (its rows after kHeader bytes of room) into that room.
+    static void write_header(std::string& chunk, std::uint32_t rows);
   };
   Chunks episodes_, trips_;
 };
@@ -128,9 +137,14 @@ class Store {
                   const StoreRows& rows);
   void finish_run(std::int64_t id, const std::string& status, double wall_seconds, const std::string& summary_json,
                   const std::vector<EpisodeRow>& episodes, const std::vector<TripRow>& trips);
+  /// begin_run and finish_run at once, in one transaction: the run is stored with its status and
+  /// rows by one insert (an update after the begin rewrites the whole row, its config with it).
+  /// Returns its id; throws as begin_run and finish_run do.
+  std::int64_t add_run(const RunRecord& run, const std::string& status, double wall_seconds,
+                       const std::string& summary_json, const StoreRows& rows);
   /// Sets the status of a run (e.g. "failed" when its process met an error before it finished).
   void set_status(std::int64_t id, const std::string& status);
-  /// Calls `writes` (begin_run, finish_run and set_status of this store, on this thread) inside
+  /// Calls `writes` (begin_run, add_run, finish_run and set_status of this store, on this thread) inside
   /// one transaction, so that they cost one commit: all of them are kept, or, if one throws,
   /// none (the exception propagates).
   void write_together(const std::function<void()>& writes);
@@ -161,6 +175,11 @@ class Store {
 
  private:
   void exec(const char* sql);
+  // The writes of begin_run (with the status and finish given) and of a finish's rows, inside
+  // the caller's transaction.
+  std::int64_t insert_run(const RunRecord& run, const std::string& status, const std::string& finished_at,
+                          double wall_seconds, const std::string& summary_json);
+  void insert_rows(std::int64_t id, const StoreRows& rows);
   bool has_legacy_rows_table(const char* table);
   std::filesystem::path path_;
   sqlite3* db_ = nullptr;
@@ -170,6 +189,7 @@ class Store {
   void begin_write();
   void commit_write();
   void rollback_write();
+  std::unique_ptr<StmtCache> stmts_;  // prepared statements kept across calls
   std::recursive_mutex mu_;  // recursive: write_together holds it around the writes
   bool together_ = false;    // inside write_together
 };

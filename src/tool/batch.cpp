@@ -2,12 +2,14 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <condition_variable>
 #include <exception>
 #include <mutex>
 #include <optional>
 #include <thread>
+#include <unordered_map>
 #include <utility>
 
 #include <nlohmann/json.hpp>
@@ -149,11 +151,14 @@ class StoreWriter {
     StoreRows rows;
   };
   void post(Op op) {
+    bool wake = false;
     {
       std::lock_guard lock(mu_);
       ops_.push_back(std::move(op));
+      // The writer is woken by the first op; then it gathers until its commit is due.
+      wake = !gathering_;
     }
-    cv_.notify_one();
+    if (wake) cv_.notify_one();
   }
   void apply(Op& op) {
     std::int64_t& id = ids_[op.run];
@@ -165,6 +170,34 @@ class StoreWriter {
         break;
     }
   }
+  // The batch's ops inside one commit. A run begun and finished in it is written by one insert
+  // (Store::add_run) where its begin was: an update of its row after the begin rewrites the
+  // whole row, its 4 KB of config with it (6% of the 800-run sweep's time, -j1, one core).
+  void apply_together(std::vector<Op>& batch) {
+    // next[k]: the index of the next op of batch[k]'s run (batch.size() if none).
+    std::vector<std::size_t> next(batch.size(), batch.size());
+    std::unordered_map<std::size_t, std::size_t> later;  // run -> its op seen last from the back
+    for (std::size_t k = batch.size(); k-- > 0;) {
+      auto [it, fresh] = later.try_emplace(batch[k].run, k);
+      if (!fresh) {
+        next[k] = it->second;
+        it->second = k;
+      }
+    }
+    std::vector<bool> taken(batch.size(), false);  // a finish written with its begin
+    for (std::size_t k = 0; k < batch.size(); ++k) {
+      if (taken[k]) continue;
+      Op& op = batch[k];
+      const std::size_t j = next[k];
+      if (op.kind == Op::begin_op && j < batch.size() && batch[j].kind == Op::finish_op) {
+        const Op& fin = batch[j];
+        ids_[op.run] = store_.add_run(op.rec, fin.status, fin.seconds, fin.summary, fin.rows);
+        taken[j] = true;
+        continue;
+      }
+      apply(op);
+    }
+  }
   void loop() {
     std::vector<Op> batch;
     for (;;) {
@@ -172,6 +205,13 @@ class StoreWriter {
         std::unique_lock lock(mu_);
         cv_.wait(lock, [&] { return !ops_.empty() || closing_; });
         if (ops_.empty()) return;
+        // The ops of the next few milliseconds go into the same commit: on one core the writer
+        // woke at every post and committed a run's begin and its finish apart (8% of the
+        // 800-run sweep -j1). A kill loses at most these milliseconds of finished runs (not
+        // yet committed: the same batch runs them again).
+        gathering_ = true;
+        cv_.wait_for(lock, kGather, [&] { return closing_; });
+        gathering_ = false;
         batch.swap(ops_);
       }
       // What came in meanwhile in one commit (the more a commit waits, the more it takes); if
@@ -180,9 +220,7 @@ class StoreWriter {
         std::vector<std::int64_t> ids_before;
         for (const Op& op : batch) ids_before.push_back(ids_[op.run]);
         try {
-          store_.write_together([&] {
-            for (Op& op : batch) apply(op);
-          });
+          store_.write_together([&] { apply_together(batch); });
           batch.clear();
           continue;
         } catch (...) {
@@ -223,6 +261,8 @@ class StoreWriter {
   std::condition_variable cv_;
   std::vector<Op> ops_;
   bool closing_ = false;
+  bool gathering_ = false;  // the writer waits for more ops before its commit
+  static constexpr std::chrono::milliseconds kGather{20};
   std::atomic<bool> failed_{false};
   std::exception_ptr error_;
   std::thread thread_;  // last: starts once the rest is ready
@@ -265,7 +305,10 @@ BatchResult run_one(const BatchRun& run, std::size_t index, const BatchOptions& 
     }
     const RunSummary summary = summarize(s);
     meta.finished_at = utc_now();
-    if (store) store->finish(index, summary.train_seconds, summary_json(c, meta, summary), std::move(rows));
+    if (store) {
+      rows.seal();  // here, so that the writer thread has no chunk to copy
+      store->finish(index, summary.train_seconds, summary_json(c, meta, summary), std::move(rows));
+    }
     BatchResult r = from_summary(summary);
     curve.finish();
     r.curve = std::move(curve);

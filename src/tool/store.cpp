@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstring>
 #include <ctime>
+#include <memory>
 
 #include <fmt/format.h>
 
@@ -64,48 +65,90 @@ CREATE TABLE IF NOT EXISTS trip_chunks (
 
 // ---- the compact rows: a chunk is "STR1", u32 rows, u32 CRC-32 of the rest, then the rows.
 
-void put_varint(std::string& out, std::uint64_t v) {
-  // Seven bits a byte, low first, the high bit set on all but the last: made on the stack and
-  // appended at once (a push_back a byte showed in profiles of the 800-run sweep).
-  char buf[10];
-  std::size_t n = 0;
-  while (v >= 0x80) {
-    buf[n++] = static_cast<char>((v & 0x7f) | 0x80);
-    v >>= 7;
-  }
-  buf[n++] = static_cast<char>(v);
-  out.append(buf, n);
-}
-void put_int(std::string& out, std::int64_t v) {
-  put_varint(out, (static_cast<std::uint64_t>(v) << 1) ^ static_cast<std::uint64_t>(v >> 63));  // zigzag
-}
-void put_text(std::string& out, const std::string& s) {
-  put_varint(out, s.size());
-  out += s;
-}
-// A number: tag 0 and an integer if it is one, tag 1 and cents if it is a dollar amount, else
-// tag 2 and its 8 bytes.
-void put_num(std::string& out, double x) {
-  constexpr double kBig = 9007199254740992.0;  // 2^53
-  if (x == x && std::fabs(x) <= kBig && !std::signbit(x == 0 ? x : 1.0)) {
-    if (x == std::trunc(x)) {
-      out.push_back(0);
-      put_int(out, static_cast<std::int64_t>(x));
-      return;
+// One row, made in a buffer on the stack and appended to its chunk at once (a call and a
+// capacity check per value showed in profiles of the 800-run sweep).
+class RowWriter {
+ public:
+  explicit RowWriter(std::string& out) : out_(out) {}
+  RowWriter(const RowWriter&) = delete;
+  RowWriter& operator=(const RowWriter&) = delete;
+  // Seven bits a byte, low first, the high bit set on all but the last.
+  void varint(std::uint64_t v) {
+    room(10);
+    while (v >= 0x80) {
+      *p_++ = static_cast<char>((v & 0x7f) | 0x80);
+      v >>= 7;
     }
-    const double c = std::round(x * 100);
-    if (std::fabs(c) <= kBig && c / 100.0 == x) {
-      out.push_back(1);
-      put_int(out, static_cast<std::int64_t>(c));
-      return;
+    *p_++ = static_cast<char>(v);
+  }
+  void integer(std::int64_t v) {
+    varint((static_cast<std::uint64_t>(v) << 1) ^ static_cast<std::uint64_t>(v >> 63));  // zigzag
+  }
+  void byte(std::uint8_t b) {
+    room(1);
+    *p_++ = static_cast<char>(b);
+  }
+  void text(const std::string& s) {
+    varint(s.size());
+    if (s.size() <= static_cast<std::size_t>(std::end(buf_) - p_)) {
+      std::memcpy(p_, s.data(), s.size());
+      p_ += s.size();
+    } else {
+      flush();
+      out_ += s;
     }
   }
-  std::uint64_t bits = 0;
-  std::memcpy(&bits, &x, sizeof x);
-  char buf[9] = {2};
-  for (int i = 0; i < 8; ++i) buf[1 + i] = static_cast<char>((bits >> (8 * i)) & 0xff);
-  out.append(buf, sizeof buf);
-}
+  // A number: tag 0 and an integer if it is one, tag 1 and cents if it is a dollar amount, else
+  // tag 2 and its 8 bytes (little-endian).
+  void num(double x) {
+    constexpr double kBig = 9007199254740992.0;  // 2^53
+    if (std::fabs(x) <= kBig && !(x == 0 && std::signbit(x))) {  // not NaN, not -0
+      // Whole: its truncation, exact for |x| <= 2^53 (std::trunc is a libm call without SSE4.1).
+      const auto whole = static_cast<std::int64_t>(x);
+      if (static_cast<double>(whole) == x) {
+        byte(0);
+        integer(whole);
+        return;
+      }
+      const double c = round_half_away(x * 100);
+      if (std::fabs(c) <= kBig && c / 100.0 == x) {
+        byte(1);
+        integer(static_cast<std::int64_t>(c));
+        return;
+      }
+    }
+    std::uint64_t bits = 0;
+    std::memcpy(&bits, &x, sizeof x);
+    room(9);
+    *p_++ = 2;
+    for (int i = 0; i < 8; ++i) *p_++ = static_cast<char>((bits >> (8 * i)) & 0xff);
+  }
+  /// Appends what is made (also done at the end).
+  void flush() {
+    out_.append(buf_, static_cast<std::size_t>(p_ - buf_));
+    p_ = buf_;
+  }
+  ~RowWriter() { flush(); }
+
+  /// std::round (halves away from zero), without its libm call: exact, as y - trunc(y) is.
+  static double round_half_away(double y) {
+    constexpr double k52 = 4503599627370496.0;  // 2^52: from here on every double is whole
+    if (!(std::fabs(y) < k52)) return y;
+    const auto t = static_cast<double>(static_cast<std::int64_t>(y));
+    const double f = y - t;
+    if (f >= 0.5) return t + 1;
+    if (f <= -0.5) return t - 1;
+    return t;
+  }
+
+ private:
+  void room(std::size_t n) {
+    if (static_cast<std::size_t>(std::end(buf_) - p_) < n) flush();
+  }
+  std::string& out_;
+  char buf_[128];
+  char* p_ = buf_;
+};
 
 class RowReader {
  public:
@@ -198,14 +241,70 @@ std::string store_error(sqlite3* db, const std::string& what) {
   return fmt::format("store '{}': {}", file != nullptr && *file != '\0' ? file : "?", what);
 }
 
+}  // namespace
+
+// The prepared statements of a Store, kept for its life and keyed by their SQL text: the 800-run
+// sweep spent 4% of its time preparing the same few statements for every run. A statement is
+// lent to one Stmt at a time (a second user of the same text meanwhile prepares its own) and
+// comes back reset, its bindings cleared, whether its step succeeded or threw.
+class StmtCache {
+ public:
+  explicit StmtCache(sqlite3* db) : db_(db) {}
+  ~StmtCache() {
+    for (const auto& e : entries_) sqlite3_finalize(e->st);
+  }
+  StmtCache(const StmtCache&) = delete;
+  StmtCache& operator=(const StmtCache&) = delete;
+  struct Entry {
+    std::string sql;
+    sqlite3_stmt* st = nullptr;
+    bool lent = false;
+  };
+  /// The statement of `sql`, prepared on its first use; nullptr if it is lent already.
+  Entry* lend(const char* sql) {
+    for (const auto& e : entries_) {
+      if (e->sql == sql) {
+        if (e->lent) return nullptr;
+        e->lent = true;
+        return e.get();
+      }
+    }
+    auto e = std::make_unique<Entry>();
+    e->sql = sql;
+    if (sqlite3_prepare_v2(db_, sql, -1, &e->st, nullptr) != SQLITE_OK) {
+      sqlite3_finalize(e->st);
+      throw Error(store_error(db_, sqlite3_errmsg(db_)));
+    }
+    e->lent = true;
+    entries_.push_back(std::move(e));
+    return entries_.back().get();
+  }
+
+ private:
+  sqlite3* db_;
+  std::vector<std::unique_ptr<Entry>> entries_;
+};
+
+namespace {
+
 class Stmt {
  public:
-  Stmt(sqlite3* db, const char* sql) : db_(db) {
-    if (sqlite3_prepare_v2(db, sql, -1, &st_, nullptr) != SQLITE_OK) {
-      throw Error(store_error(db, sqlite3_errmsg(db)));
-    }
+  /// A statement of its own, finalized at the end.
+  Stmt(sqlite3* db, const char* sql) : db_(db) { prepare(sql); }
+  /// The cache's statement of `sql` (one of its own if that is in use), given back at the end.
+  Stmt(StmtCache& cache, sqlite3* db, const char* sql) : db_(db), lent_(cache.lend(sql)) {
+    if (lent_ != nullptr) st_ = lent_->st;
+    else prepare(sql);
   }
-  ~Stmt() { sqlite3_finalize(st_); }
+  ~Stmt() {
+    if (lent_ == nullptr) {
+      sqlite3_finalize(st_);
+      return;
+    }
+    sqlite3_reset(st_);
+    sqlite3_clear_bindings(st_);
+    lent_->lent = false;
+  }
   Stmt(const Stmt&) = delete;
   Stmt& operator=(const Stmt&) = delete;
   Stmt& bind(int i, const std::string& v) {
@@ -245,7 +344,13 @@ class Stmt {
   sqlite3_stmt* get() const { return st_; }
 
  private:
+  void prepare(const char* sql) {
+    if (sqlite3_prepare_v2(db_, sql, -1, &st_, nullptr) != SQLITE_OK) {
+      throw Error(store_error(db_, sqlite3_errmsg(db_)));
+    }
+  }
   sqlite3* db_;
+  StmtCache::Entry* lent_ = nullptr;
   sqlite3_stmt* st_ = nullptr;
 };
 
@@ -285,49 +390,63 @@ std::string utc_now() {
   return buf;
 }
 
+void StoreRows::Chunks::write_header(std::string& chunk, std::uint32_t rows) {
+  std::string head(kChunkMagic);
+  put_u32(head, rows);
+  put_u32(head, crc32(std::string_view(chunk).substr(kHeader)));
+  chunk.replace(0, kHeader, head);
+}
+
 void StoreRows::Chunks::seal() {
   if (open_rows == 0) return;
-  std::string blob(kChunkMagic);
-  put_u32(blob, open_rows);
-  put_u32(blob, crc32(open));
-  blob += open;
-  sealed.push_back(std::move(blob));
-  open.clear();
+  // The header goes into the room kept for it: the chunk is not copied.
+  write_header(open, open_rows);
+  sealed.push_back(std::move(open));
+  open.assign(kHeader, '\0');
   open_rows = 0;
   last_episode = -1;
 }
 
+void StoreRows::seal() {
+  episodes_.seal();
+  trips_.seal();
+}
+
 void StoreRows::add(const EpisodeRow& e) {
   Chunks& c = episodes_;
-  std::string& o = c.open;
-  put_int(o, delta(e.episode, c.last_episode));
+  {
+    RowWriter w(c.open);
+    w.integer(delta(e.episode, c.last_episode));
+    w.num(e.ret);
+    w.integer(e.steps);
+    w.integer(e.penalties);
+    w.byte(static_cast<std::uint8_t>((e.success ? 1 : 0) | (e.truncated ? 2 : 0)));
+    w.num(e.epsilon);
+    w.num(e.fare);
+    w.num(e.income);
+    w.text(e.weather);
+  }
   c.last_episode = e.episode;
-  put_num(o, e.ret);
-  put_int(o, e.steps);
-  put_int(o, e.penalties);
-  o.push_back(static_cast<char>((e.success ? 1 : 0) | (e.truncated ? 2 : 0)));
-  put_num(o, e.epsilon);
-  put_num(o, e.fare);
-  put_num(o, e.income);
-  put_text(o, e.weather);
   ++c.rows;
   if (++c.open_rows == kChunk) c.seal();
 }
 
 void StoreRows::add(const TripRow& t) {
   Chunks& c = trips_;
-  std::string& o = c.open;
-  put_int(o, delta(t.episode, c.last_episode));
+  {
+    RowWriter w(c.open);
+    w.integer(delta(t.episode, c.last_episode));
+    w.integer(t.pickup_step);
+    w.integer(t.dropoff_step);
+    w.text(t.origin);
+    w.text(t.destination);
+    w.text(t.original_destination);
+    w.integer(t.cells);
+    w.integer(t.steps_on_board);
+    w.num(t.fare);
+    w.text(t.weather);
+  }
   c.last_episode = t.episode;
-  put_int(o, t.pickup_step);
-  put_int(o, t.dropoff_step);
-  put_text(o, t.origin);
-  put_text(o, t.destination);
-  put_text(o, t.original_destination);
-  put_int(o, t.cells);
-  put_int(o, t.steps_on_board);
-  put_num(o, t.fare);
-  put_text(o, t.weather);
   ++c.rows;
   if (++c.open_rows == kChunk) c.seal();
 }
@@ -398,6 +517,7 @@ Store::Store(const std::filesystem::path& path) : path_(path) {
     throw Error(fmt::format("cannot open the store '{}': {}", path.string(), msg));
   }
   sqlite3_busy_timeout(db_, 30000);
+  stmts_ = std::make_unique<StmtCache>(db_);
   // Alone with the store (no other process holds its lock file) and its write-ahead log is
   // there: the last process that had it open did not close it (a crash), so it is checked below.
   // Otherwise no check: a clean close removes the log. A store whose folder takes no lock
@@ -452,6 +572,7 @@ Store::Store(const std::filesystem::path& path) : path_(path) {
     // Others may open it now (they wait for this while it checks).
     if (lock_fd_ >= 0) ::flock(lock_fd_, LOCK_SH);
   } catch (const Error& e) {
+    stmts_.reset();
     sqlite3_close(db_);
     db_ = nullptr;
     if (lock_fd_ >= 0) ::close(lock_fd_);
@@ -466,6 +587,7 @@ Store::Store(const std::filesystem::path& path) : path_(path) {
 }
 
 Store::~Store() {
+  stmts_.reset();  // every statement finalized, or the close would fail
   sqlite3_close(db_);
   if (lock_fd_ >= 0) ::close(lock_fd_);
 }
@@ -484,26 +606,7 @@ std::int64_t Store::begin_run(const RunRecord& run) {
   // One transaction: two processes beginning the same name at once do not both delete and insert.
   begin_write();
   try {
-    {
-      Stmt there(db_, "SELECT status FROM runs WHERE name=?");
-      there.bind(1, run.name);
-      if (there.step() && there.text(0) == "finished") {
-        throw Error(fmt::format("store '{}': run '{}' has already finished", path_.string(), run.name));
-      }
-    }
-    // A run of that name that never finished (killed) is started again from scratch.
-    {
-      Stmt del(db_, "DELETE FROM runs WHERE name=? AND status!='finished'");
-      del.bind(1, run.name).step();
-    }
-    Stmt st(db_,
-            "INSERT INTO runs (name, kind, group_name, algo, seed, config_toml, command_line, tool_version, status, "
-            "started_at, folder, label) VALUES (?,?,?,?,?,?,?,?,'running',?,?,?)");
-    st.bind(1, run.name).bind(2, run.kind).bind(3, run.group_name).bind(4, run.algo).bind(5, run.seed);
-    st.bind(6, run.config_toml).bind(7, run.command_line).bind(8, run.tool_version);
-    st.bind(9, run.started_at.empty() ? utc_now() : run.started_at).bind(10, run.folder).bind(11, run.label);
-    st.step();
-    const std::int64_t id = sqlite3_last_insert_rowid(db_);
+    const std::int64_t id = insert_run(run, "running", "", 0, "");
     commit_write();
     return id;
   } catch (...) {
@@ -512,11 +615,77 @@ std::int64_t Store::begin_run(const RunRecord& run) {
   }
 }
 
+std::int64_t Store::add_run(const RunRecord& run, const std::string& status, double wall_seconds,
+                            const std::string& summary_json, const StoreRows& rows) {
+  std::lock_guard lock(mu_);
+  begin_write();
+  try {
+    const std::int64_t id = insert_run(run, status, utc_now(), wall_seconds, summary_json);
+    insert_rows(id, rows);
+    commit_write();
+    return id;
+  } catch (...) {
+    rollback_write();
+    throw;
+  }
+}
+
+std::int64_t Store::insert_run(const RunRecord& run, const std::string& status, const std::string& finished_at,
+                               double wall_seconds, const std::string& summary_json) {
+  {
+    Stmt there(*stmts_, db_, "SELECT status FROM runs WHERE name=?");
+    there.bind(1, run.name);
+    if (there.step() && there.text(0) == "finished") {
+      throw Error(fmt::format("store '{}': run '{}' has already finished", path_.string(), run.name));
+    }
+  }
+  // A run of that name that never finished (killed) is started again from scratch.
+  {
+    Stmt del(*stmts_, db_, "DELETE FROM runs WHERE name=? AND status!='finished'");
+    del.bind(1, run.name).step();
+  }
+  Stmt st(*stmts_, db_,
+          "INSERT INTO runs (name, kind, group_name, algo, seed, config_toml, command_line, tool_version, status, "
+          "started_at, folder, label, finished_at, wall_seconds, summary_json) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
+  st.bind(1, run.name).bind(2, run.kind).bind(3, run.group_name).bind(4, run.algo).bind(5, run.seed);
+  st.bind(6, run.config_toml).bind(7, run.command_line).bind(8, run.tool_version).bind(9, status);
+  st.bind(10, run.started_at.empty() ? utc_now() : run.started_at).bind(11, run.folder).bind(12, run.label);
+  st.bind(13, finished_at).bind(14, wall_seconds).bind(15, summary_json);
+  st.step();
+  return sqlite3_last_insert_rowid(db_);
+}
+
+void Store::insert_rows(std::int64_t id, const StoreRows& rows) {
+  for (const char* table : {"episode_chunks", "trip_chunks"}) {
+    Stmt del(*stmts_, db_, fmt::format("DELETE FROM {} WHERE run_id=?", table).c_str());
+    del.bind(1, id).step();
+  }
+  auto insert = [&](const char* table, const StoreRows::Chunks& c) {
+    Stmt ins(*stmts_, db_, fmt::format("INSERT INTO {} (run_id, chunk, rows, data) VALUES (?,?,?,?)", table).c_str());
+    std::int64_t k = 0;
+    auto one = [&](const std::string& blob, std::int64_t n) {
+      ins.bind(1, id).bind(2, k++).bind(3, n);
+      sqlite3_bind_blob(ins.get(), 4, blob.data(), static_cast<int>(blob.size()), SQLITE_STATIC);
+      ins.step();
+      ins.reset();
+    };
+    for (const std::string& blob : c.sealed) one(blob, get_u32(std::string_view(blob).substr(4)));
+    if (c.open_rows > 0) {
+      std::string last = c.open;  // the open chunk, sealed (a copy of one chunk at most)
+      StoreRows::Chunks::write_header(last, c.open_rows);
+      one(last, c.open_rows);
+    }
+  };
+  insert("episode_chunks", rows.episodes_);
+  insert("trip_chunks", rows.trips_);
+}
+
 void Store::finish_run(std::int64_t id, const std::string& status, double wall_seconds, const std::string& summary_json,
                        const std::vector<EpisodeRow>& episodes, const std::vector<TripRow>& trips) {
   StoreRows rows;
   for (const EpisodeRow& e : episodes) rows.add(e);
   for (const TripRow& t : trips) rows.add(t);
+  rows.seal();
   finish_run(id, status, wall_seconds, summary_json, rows);
 }
 
@@ -527,38 +696,15 @@ void Store::finish_run(std::int64_t id, const std::string& status, double wall_s
   try {
     {
       // Another process may have replaced the run (same name) since it began: its rows are not ours.
-      Stmt there(db_, "SELECT name FROM runs WHERE id=?");
+      Stmt there(*stmts_, db_, "SELECT name FROM runs WHERE id=?");
       there.bind(1, id);
       if (!there.step()) {
         throw Error(fmt::format("store '{}': the run being finished was removed or replaced by another process",
                                 path_.string()));
       }
     }
-    for (const char* table : {"episode_chunks", "trip_chunks"}) {
-      Stmt del(db_, fmt::format("DELETE FROM {} WHERE run_id=?", table).c_str());
-      del.bind(1, id).step();
-    }
-    auto insert = [&](const char* table, const StoreRows::Chunks& c) {
-      Stmt ins(db_, fmt::format("INSERT INTO {} (run_id, chunk, rows, data) VALUES (?,?,?,?)", table).c_str());
-      std::int64_t k = 0;
-      auto one = [&](const std::string& blob, std::int64_t n) {
-        ins.bind(1, id).bind(2, k++).bind(3, n);
-        sqlite3_bind_blob(ins.get(), 4, blob.data(), static_cast<int>(blob.size()), SQLITE_STATIC);
-        ins.step();
-        ins.reset();
-      };
-      for (const std::string& blob : c.sealed) one(blob, StoreRows::kChunk);
-      if (c.open_rows > 0) {
-        StoreRows::Chunks last;  // the open chunk, sealed (a copy of one chunk at most)
-        last.open = c.open;
-        last.open_rows = c.open_rows;
-        last.seal();
-        one(last.sealed.front(), c.open_rows);
-      }
-    };
-    insert("episode_chunks", rows.episodes_);
-    insert("trip_chunks", rows.trips_);
-    Stmt up(db_, "UPDATE runs SET status=?, finished_at=?, wall_seconds=?, summary_json=? WHERE id=?");
+    insert_rows(id, rows);
+    Stmt up(*stmts_, db_, "UPDATE runs SET status=?, finished_at=?, wall_seconds=?, summary_json=? WHERE id=?");
     up.bind(1, status).bind(2, utc_now()).bind(3, wall_seconds).bind(4, summary_json).bind(5, id);
     up.step();
     commit_write();
@@ -569,11 +715,11 @@ void Store::finish_run(std::int64_t id, const std::string& status, double wall_s
 }
 
 void Store::begin_write() {
-  if (!together_) exec("BEGIN IMMEDIATE");
+  if (!together_) Stmt(*stmts_, db_, "BEGIN IMMEDIATE").step();
 }
 
 void Store::commit_write() {
-  if (!together_) exec("COMMIT");
+  if (!together_) Stmt(*stmts_, db_, "COMMIT").step();
 }
 
 void Store::rollback_write() {
@@ -584,12 +730,12 @@ void Store::rollback_write() {
 void Store::write_together(const std::function<void()>& writes) {
   std::lock_guard lock(mu_);
   SMARTTAXI_CHECK(!together_);
-  exec("BEGIN IMMEDIATE");
+  Stmt(*stmts_, db_, "BEGIN IMMEDIATE").step();
   together_ = true;
   try {
     writes();
     together_ = false;
-    exec("COMMIT");
+    Stmt(*stmts_, db_, "COMMIT").step();
   } catch (...) {
     together_ = false;
     sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);  // a no-op if a write rolled it back
@@ -599,13 +745,13 @@ void Store::write_together(const std::function<void()>& writes) {
 
 void Store::set_status(std::int64_t id, const std::string& status) {
   std::lock_guard lock(mu_);
-  Stmt st(db_, "UPDATE runs SET status=? WHERE id=?");
+  Stmt st(*stmts_, db_, "UPDATE runs SET status=? WHERE id=?");
   st.bind(1, status).bind(2, id).step();
 }
 
 std::optional<RunRecord> Store::find_run(const std::string& name) {
   std::lock_guard lock(mu_);
-  Stmt st(db_, fmt::format("SELECT {} FROM runs WHERE name=?", kRunColumns).c_str());
+  Stmt st(*stmts_, db_, fmt::format("SELECT {} FROM runs WHERE name=?", kRunColumns).c_str());
   st.bind(1, name);
   if (st.step()) return read_run(st);
   return std::nullopt;
@@ -754,6 +900,7 @@ void Store::vacuum() {
       StoreRows rows;
       for (const EpisodeRow& e : eps) rows.add(e);
       for (const TripRow& t : trs) rows.add(t);
+      rows.seal();
       finish_run(id, rec->status, rec->wall_seconds, rec->summary_json, rows);
       std::lock_guard lock(mu_);
       Stmt keep(db_, "UPDATE runs SET finished_at=? WHERE id=?");  // the run's own, not now
