@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <optional>
 
 #include <fmt/format.h>
 
@@ -67,6 +68,9 @@ int compare_main(const CompareOpts& o) {
     }
   }
   if (!o.no_plots) require_gnuplot("compare");
+  // gnuplot's start-up and font set-up while the runs train (the curves are drawn at the end).
+  std::optional<GnuplotWarm> warm_gnuplot;
+  if (!o.no_plots) warm_gnuplot.emplace();
   const BatchOutputDir out_dir(o.out, group);
   const fs::path& dir = out_dir.path();
   // One writer per batch folder, before anything is written (two compares of one --name started
@@ -83,6 +87,16 @@ int compare_main(const CompareOpts& o) {
   bo.command_line = g_command_line;
   bo.folder = fs::absolute(dir).lexically_normal().string();
   if (store) check_stored_runs(runs, *store);
+  // The learning curves are drawn while the store writes its last runs, into a folder of their
+  // own, and moved into place once the store holds them.
+  std::optional<TempDir> curves_drawn;
+  if (!o.no_plots) {
+    bo.while_storing = [&](const std::vector<BatchResult>& res) {
+      curves_drawn.emplace();
+      draw_learning_curves(group_by_label(runs), res, fmt::format("{} seeds on {}", o.seeds, runs.front().config.env_id()),
+                           curves_drawn->path() / "learning_curves.png");
+    };
+  }
   note_short_budgets(configs);
   Progress progress(static_cast<std::int64_t>(runs.size()), "compare", "runs", !o.quiet);
   const auto t0 = std::chrono::steady_clock::now();
@@ -116,10 +130,13 @@ int compare_main(const CompareOpts& o) {
   write_file_atomic(dir / "results.csv", results_csv(runs, results));
   write_file_atomic(dir / "summary.csv", groups_csv(stats));
   std::string written = "results.csv summary.csv";
-  if (!o.no_plots) {
-    draw_learning_curves(groups, results, fmt::format("{} seeds on {}", o.seeds, runs.front().config.env_id()),
-                         dir / "learning_curves.png");
-    written += " learning_curves.png";
+  if (curves_drawn) {
+    const fs::path png = curves_drawn->path() / "learning_curves.png";
+    // draw_learning_curves draws nothing without a curve to draw.
+    if (fs::exists(png)) {
+      write_file_atomic(dir / "learning_curves.png", read_file(png));
+      written += " learning_curves.png";
+    }
   }
   fmt::print("\nwrote {}/: {}\n", dir.string(), written);
   if (store) fmt::print("stored {} runs in {} (group '{}')\n", runs.size(), o.db, group);

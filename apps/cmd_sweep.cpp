@@ -9,6 +9,7 @@
 #include <map>
 #include <memory>
 #include <numeric>
+#include <optional>
 #include <sstream>
 
 #include <fmt/format.h>
@@ -219,6 +220,11 @@ int sweep_main(const SweepOpts& o) {
     submit_sweep(o.cluster, {group, dir, o.db, runs.size(), o.jobs, o.no_plots});
     return 0;
   }
+  // gnuplot's start-up and font set-up while the runs train (the heatmap is drawn at the end;
+  // a shard draws none).
+  const bool heatmap = !o.no_plots && params.size() >= 2 && o.random == 0 && !shard.sharded;
+  std::optional<GnuplotWarm> warm_gnuplot;
+  if (heatmap) warm_gnuplot.emplace();
   // A shard writes its own store (one writer per file, whatever the filesystem); `merge` folds
   // the shard stores into the main store.
   const fs::path shard_db = shard.sharded ? shard_store_path(dir, shard_i, shard_n) : fs::path();
@@ -237,6 +243,22 @@ int sweep_main(const SweepOpts& o) {
   const auto mine = static_cast<std::int64_t>((runs.size() + static_cast<std::size_t>(shard_n - 1 - shard_i)) /
                                               static_cast<std::size_t>(shard_n));
   if (store) check_stored_runs(runs, *store);
+  // Heatmap of two parameters (the first two swept, or --heatmap A,B): the median exact return
+  // per cell, averaged over the other parameters. Drawn while the store writes its last runs,
+  // into a folder of its own, and moved into place once the store holds them.
+  std::optional<TempDir> heatmap_drawn;
+  if (heatmap) {
+    bo.while_storing = [&](const std::vector<BatchResult>& res) {
+      if (std::none_of(res.begin(), res.end(), [](const BatchResult& r) { return r.done; })) return;
+      const auto groups = group_by_label(runs);
+      std::vector<SweepAxis> heat_axes;
+      for (const Param& q : params) heat_axes.push_back({q.name, q.values});
+      heatmap_drawn.emplace();
+      draw_sweep_heatmap(heat_axes, ka, kb, groups, group_stats(groups, res), run_params,
+                         fmt::format("{} on {}", base.agent.algo, base.env_id()), o.seeds,
+                         heatmap_drawn->path() / "heatmap.png");
+    };
+  }
   note_short_budgets({base});
   Progress progress(mine, shard_n > 1 ? fmt::format("sweep {}/{}", shard_i, shard_n) : "sweep", "runs", !o.quiet);
   const auto t0 = std::chrono::steady_clock::now();
@@ -287,13 +309,8 @@ int sweep_main(const SweepOpts& o) {
   write_file_atomic(dir / "points.csv", groups_csv(ranked));
   std::string written = "results.csv points.csv";
 
-  // Heatmap of two parameters (the first two swept, or --heatmap A,B): the median exact return
-  // per cell, averaged over the other parameters.
-  if (!o.no_plots && params.size() >= 2 && o.random == 0 && done > 0) {
-    std::vector<SweepAxis> heat_axes;
-    for (const Param& q : params) heat_axes.push_back({q.name, q.values});
-    draw_sweep_heatmap(heat_axes, ka, kb, groups, stats, run_params, fmt::format("{} on {}", base.agent.algo, base.env_id()),
-                       o.seeds, dir / "heatmap.png");
+  if (heatmap_drawn) {
+    write_file_atomic(dir / "heatmap.png", read_file(heatmap_drawn->path() / "heatmap.png"));
     written += " heatmap.png";
   }
   fmt::print("\nwrote {}/: {}\n", dir.string(), written);

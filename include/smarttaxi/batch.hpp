@@ -95,6 +95,12 @@ struct BatchOptions {
   /// "interrupted" in the store (no results), no further run starts, and run_batch throws
   /// BatchInterrupted. Empty: never stop.
   std::function<bool()> stop_requested;
+  /// Called on the calling thread once every run of this process has finished (not after an
+  /// error or a stop), while the store writes its last runs: work on the results that must not
+  /// publish anything the store does not yet hold (a plot drawn into a temporary folder, moved
+  /// into place once run_batch returned). What it throws, run_batch throws, after the store is
+  /// written.
+  std::function<void(const std::vector<BatchResult>&)> while_storing;
 };
 
 /// What run_batch throws when BatchOptions::stop_requested stopped it before all of its runs

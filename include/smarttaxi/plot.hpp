@@ -5,6 +5,7 @@
 #pragma once
 
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -83,6 +84,25 @@ void require_gnuplot(const std::string& command);
 /// Runs a gnuplot script (the caller writes its data files into `workdir`). Throws
 /// smarttaxi::Error with gnuplot's first error line on failure.
 void run_gnuplot(const std::string& script, const std::filesystem::path& workdir);
+
+/// A gnuplot started ahead of the plot it will draw: its start-up and the pngcairo terminal's
+/// font set-up (about 60 ms on this machine, most of a batch's plot) run while the batch trains.
+/// While it lives, the next run_gnuplot of this process hands its script to it (through a FIFO)
+/// instead of starting gnuplot; errors read as they would there, and if this gnuplot could not
+/// start or has died, run_gnuplot starts its own. One plot each; stopped when destroyed unused.
+class GnuplotWarm {
+ public:
+  GnuplotWarm();
+  ~GnuplotWarm();
+  GnuplotWarm(const GnuplotWarm&) = delete;
+  GnuplotWarm& operator=(const GnuplotWarm&) = delete;
+  /// A run_gnuplot's script ran in it (whether or not gnuplot then failed).
+  bool ran_a_script() const;
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
 
 /// A fresh temporary folder, removed when the object goes out of scope.
 class TempDir {

@@ -127,6 +127,15 @@ class StoreWriter {
   void set_status(std::size_t run, std::string status) { post(Op{Op::mark_op, run, {}, std::move(status), 0, {}, {}}); }
   /// A write failed: the batch should stop (close() throws the error).
   bool failed() const { return failed_.load(); }
+  /// Has the thread write what is posted now and then end, without waiting for it (close waits).
+  void begin_close() {
+    if (!thread_.joinable()) return;
+    {
+      std::lock_guard lock(mu_);
+      closing_ = true;
+    }
+    cv_.notify_one();
+  }
   /// Writes what is posted, ends the thread; throws the first write's error, if one failed.
   void close() {
     if (thread_.joinable()) {
@@ -402,6 +411,14 @@ std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const Batc
   for (unsigned t = 1; t < jobs; ++t) pool.emplace_back(worker);
   worker();
   for (auto& t : pool) t.join();
+  if (!error && !stop_asked(o) && o.while_storing) {
+    if (writer) writer->begin_close();  // the last commit runs beside the callback
+    try {
+      o.while_storing(results);
+    } catch (...) {
+      error = std::current_exception();
+    }
+  }
   if (writer) {
     // Every write done (the store holds every run finished here) before an error or a stop
     // is reported; a worker's error comes first, else the store's.

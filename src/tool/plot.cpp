@@ -1,6 +1,11 @@
 #include "smarttaxi/plot.hpp"
 
+#include <errno.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -8,6 +13,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <mutex>
 
 #include <fmt/format.h>
 
@@ -69,29 +75,186 @@ void require_gnuplot(const std::string& command) {
                           command));
 }
 
-void run_gnuplot(const std::string& script, const std::filesystem::path& workdir) {
+namespace {
+
+// The error of a gnuplot run from its log: its "line N: ..." message, else its first line.
+Error gnuplot_error(const std::string& log) {
+  std::string first;
+  for (std::size_t i = 0; i < log.size() && log[i] != '\n'; ++i) first += log[i];
+  const auto pos = log.find("line ");
+  if (pos != std::string::npos) first = log.substr(pos, log.find('\n', pos) - pos);
+  return Error(fmt::format("gnuplot failed: {}", first.empty() ? "no output" : first));
+}
+
+// Writes a plot's script as workdir/plot.gp (a scratch file: not atomic, not synced).
+void write_script(const std::string& script, const std::filesystem::path& workdir) {
   const auto script_path = workdir / "plot.gp";
-  {
-    std::ofstream out(script_path);
-    out << script;
-    if (!out) throw Error(fmt::format("cannot write '{}'", script_path.string()));
+  std::ofstream out(script_path);
+  out << script;
+  if (!out) throw Error(fmt::format("cannot write '{}'", script_path.string()));
+}
+
+// Waits for child `pid`; its wait status, or -1.
+int wait_child(pid_t pid) {
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0) {
+    if (errno != EINTR) return -1;
   }
+  return status;
+}
+
+}  // namespace
+
+// `gnuplot -e WARM-UP -`: the warm-up draws a small plot with text to /dev/null (the terminal
+// and its fonts set up), then gnuplot reads commands from its standard input, a pipe from this
+// process: `cd` to the plot's folder and `load` its plot.gp, as `gnuplot plot.gp` would run it
+// there (its errors name the same lines). Its output goes to a file already unlinked, and if
+// this process ends first the pipe closes and gnuplot, reading its end, exits: nothing is left.
+struct GnuplotWarm::Impl {
+  pid_t pid = -1;
+  int to_gnuplot = -1;  // the pipe's write end
+  int log = -1;         // gnuplot's standard output and error
+  bool ran = false;
+
+  Impl() {
+    std::string templ = (std::filesystem::temp_directory_path() / "smart-taxi-gnuplot-XXXXXX").string();
+    log = ::mkostemp(templ.data(), O_CLOEXEC);
+    if (log < 0) return;
+    ::unlink(templ.c_str());
+    int fds[2];
+    if (::pipe2(fds, O_CLOEXEC) != 0) return;
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_adddup2(&fa, fds[0], 0);
+    posix_spawn_file_actions_adddup2(&fa, log, 1);
+    posix_spawn_file_actions_adddup2(&fa, log, 2);
+    std::string arg0 = "gnuplot";
+    std::string arg1 = "-e";
+    std::string arg2 =
+        "set terminal pngcairo size 320,200 enhanced font 'Sans,11'; set output '/dev/null'; "
+        "set title 'warm-up'; plot x title 'x'; set output";
+    std::string arg3 = "-";
+    char* argv[] = {arg0.data(), arg1.data(), arg2.data(), arg3.data(), nullptr};
+    pid_t child = -1;
+    const bool started = ::posix_spawnp(&child, "gnuplot", &fa, nullptr, argv, environ) == 0;
+    posix_spawn_file_actions_destroy(&fa);
+    ::close(fds[0]);
+    if (!started) {
+      ::close(fds[1]);
+      return;
+    }
+    pid = child;
+    to_gnuplot = fds[1];
+  }
+  ~Impl() {
+    stop();
+    if (log >= 0) ::close(log);
+  }
+  Impl(const Impl&) = delete;
+  Impl& operator=(const Impl&) = delete;
+
+  // What gnuplot wrote to its log.
+  std::string log_text() const {
+    std::string out;
+    char buf[4096];
+    for (off_t at = 0;;) {
+      const ssize_t n = ::pread(log, buf, sizeof buf, at);
+      if (n <= 0) break;
+      out.append(buf, static_cast<std::size_t>(n));
+      at += n;
+    }
+    return out;
+  }
+
+  // Runs `script` in `workdir` by this gnuplot and waits for it: true once it ran (throws its
+  // error if it failed), false if this gnuplot is gone (the caller runs its own).
+  bool run(const std::string& script, const std::filesystem::path& workdir) {
+    if (pid < 0) return false;
+    write_script(script, workdir);
+    const std::string command = "cd " + q(workdir.string()) + "; load 'plot.gp'\n";
+    // A gnuplot that died (its warm-up failed) makes the write raise SIGPIPE: blocked here, and
+    // taken if it came.
+    sigset_t pipe_set, old_set;
+    sigemptyset(&pipe_set);
+    sigaddset(&pipe_set, SIGPIPE);
+    ::pthread_sigmask(SIG_BLOCK, &pipe_set, &old_set);
+    bool written = true;
+    for (std::size_t off = 0; off < command.size();) {
+      const ssize_t n = ::write(to_gnuplot, command.data() + off, command.size() - off);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        written = false;
+        break;
+      }
+      off += static_cast<std::size_t>(n);
+    }
+    ::close(to_gnuplot);  // its end of input: gnuplot exits after the plot
+    to_gnuplot = -1;
+    const timespec now{0, 0};
+    while (::sigtimedwait(&pipe_set, nullptr, &now) == SIGPIPE) {
+    }
+    ::pthread_sigmask(SIG_SETMASK, &old_set, nullptr);
+    const int status = wait_child(pid);
+    pid = -1;
+    if (!written) return false;
+    ran = true;
+    if (status == -1 || !WIFEXITED(status) || WEXITSTATUS(status) != 0) throw gnuplot_error(log_text());
+    return true;
+  }
+
+  void stop() {
+    if (to_gnuplot >= 0) {
+      ::close(to_gnuplot);
+      to_gnuplot = -1;
+    }
+    if (pid < 0) return;
+    ::kill(pid, SIGTERM);
+    (void)wait_child(pid);
+    pid = -1;
+  }
+};
+
+namespace {
+std::mutex g_warm_mu;
+GnuplotWarm::Impl* g_warm = nullptr;  // the one a run_gnuplot may take
+}  // namespace
+
+GnuplotWarm::GnuplotWarm() : impl_(std::make_unique<Impl>()) {
+  std::lock_guard lock(g_warm_mu);
+  if (g_warm == nullptr) g_warm = impl_.get();
+}
+
+bool GnuplotWarm::ran_a_script() const { return impl_ && impl_->ran; }
+
+GnuplotWarm::~GnuplotWarm() {
+  if (!impl_) return;
+  {
+    std::lock_guard lock(g_warm_mu);
+    if (g_warm == impl_.get()) g_warm = nullptr;
+  }
+  impl_->stop();
+}
+
+void run_gnuplot(const std::string& script, const std::filesystem::path& workdir) {
+  GnuplotWarm::Impl* warm = nullptr;
+  {
+    std::lock_guard lock(g_warm_mu);
+    std::swap(warm, g_warm);  // one plot each
+  }
+  if (warm != nullptr && warm->run(script, workdir)) return;
+  write_script(script, workdir);
   const std::string cmd = fmt::format("cd {} && gnuplot plot.gp > gnuplot.log 2>&1", q(workdir.string()));
   const int rc = std::system(cmd.c_str());
   if (rc == -1 || !WIFEXITED(rc) || WEXITSTATUS(rc) != 0) {
+    if (WIFEXITED(rc) && WEXITSTATUS(rc) == 127) {
+      throw Error("gnuplot is not installed (run scripts/install-deps.sh or apt-get install gnuplot-nox, or add --no-plots)");
+    }
     std::string log;
     try {
       log = read_file(workdir / "gnuplot.log");
     } catch (const Error&) {
     }
-    if (WIFEXITED(rc) && WEXITSTATUS(rc) == 127) {
-      throw Error("gnuplot is not installed (run scripts/install-deps.sh or apt-get install gnuplot-nox, or add --no-plots)");
-    }
-    std::string first;
-    for (std::size_t i = 0; i < log.size() && log[i] != '\n'; ++i) first += log[i];
-    const auto pos = log.find("line ");
-    if (pos != std::string::npos) first = log.substr(pos, log.find('\n', pos) - pos);
-    throw Error(fmt::format("gnuplot failed: {}", first.empty() ? "no output" : first));
+    throw gnuplot_error(log);
   }
 }
 

@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <vector>
 
+#include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/error.hpp"
 #include "smarttaxi/picture.hpp"
 #include "smarttaxi/plot.hpp"
 #include "smarttaxi/taxi.hpp"
@@ -135,6 +137,54 @@ TEST(Heatmap, EndsOfThePaletteAreTheSmallestAndLargestCells) {
   const test::Rgb img2 = test::read_png(png.string());
   EXPECT_GT(img2.count(0x440154, 3), 5U * 10000U) << "five cells at the minimum";
   EXPECT_GT(img2.count(0xfde725, 3), 10000U);
+}
+
+// A gnuplot started ahead (GnuplotWarm) draws the next plot as one started for it would: the same
+// bytes; the plot after it starts its own; a script error reads as without it.
+TEST(GnuplotWarm, DrawsTheNextPlotAsAFreshGnuplotAndReportsItsErrors) {
+  const test::ScratchDir scratch("smarttaxi-plot");
+  Heatmap h;
+  h.title = "known grid";
+  h.xlabel = "alpha";
+  h.ylabel = "gamma";
+  h.zlabel = "value";
+  h.xticks = {"0.1", "0.5", "0.9"};
+  h.yticks = {"0.9", "0.99"};
+  h.values = {{0, 1, 2}, {3, 4, 5}};
+  draw_heatmap(h, scratch.path() / "cold.png");
+  {
+    const GnuplotWarm warm;
+    draw_heatmap(h, scratch.path() / "warm.png");
+    EXPECT_TRUE(warm.ran_a_script());
+    draw_heatmap(h, scratch.path() / "after.png");  // the warm one is used up: a fresh gnuplot
+  }
+  const std::string cold = read_file(scratch.path() / "cold.png");
+  EXPECT_EQ(read_file(scratch.path() / "warm.png"), cold);
+  EXPECT_EQ(read_file(scratch.path() / "after.png"), cold);
+
+  const TempDir dir;
+  std::string cold_error, warm_error;
+  try {
+    run_gnuplot("set output 'x.png'\nplot nosuchfunction(x)\n", dir.path());
+  } catch (const Error& e) {
+    cold_error = e.what();
+  }
+  {
+    const GnuplotWarm warm;
+    try {
+      run_gnuplot("set output 'x.png'\nplot nosuchfunction(x)\n", dir.path());
+    } catch (const Error& e) {
+      warm_error = e.what();
+    }
+    EXPECT_TRUE(warm.ran_a_script());
+  }
+  EXPECT_NE(cold_error.find("gnuplot failed: line 2: undefined function"), std::string::npos) << cold_error;
+  EXPECT_EQ(warm_error, cold_error);
+  // One left unused is stopped with its folder: nothing waits on it.
+  {
+    const GnuplotWarm unused;
+    EXPECT_FALSE(unused.ran_a_script());
+  }
 }
 
 // income.png's two axes: the cumulative income on the left, the moving average on the right,
