@@ -29,18 +29,19 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-// Dyna-Q with many planning steps: each run takes a noticeable time, so the batch is still
-// running when the signal comes.
+// Dyna-Q with many planning steps over many episodes: each run takes a noticeable time (about
+// 0.1 s here since Dyna-Q's planning runs branchless), so the batch is still running when the
+// signal comes.
 constexpr std::size_t kRuns = 6;
 
 std::vector<std::string> sweep_args(const fs::path& out, const fs::path& db) {
-  return {"sweep",   "--algo",  "dyna-q",     "--planning-steps", "100",      "--episodes", "2000",
+  return {"sweep",   "--algo",  "dyna-q",     "--planning-steps", "100",      "--episodes", "20000",
           "--alpha", "0.5,0.9", "--seeds",    "3",                "--jobs",   "2",          "--name",
           "int-sweep", "--out", out.string(), "--db",             db.string(), "--no-plots", "-q"};
 }
 
 std::vector<std::string> compare_args(const fs::path& out, const fs::path& db) {
-  return {"compare", "--algos", "dyna-q,sarsa", "--planning-steps", "100",      "--episodes", "2000",
+  return {"compare", "--algos", "dyna-q,sarsa", "--planning-steps", "100",      "--episodes", "20000",
           "--seeds", "3",       "--jobs",       "2",                "--name",   "int-compare", "--out",
           out.string(), "--db", db.string(),    "--no-plots",       "-q"};
 }
