@@ -148,6 +148,9 @@ class Store {
   /// one transaction, so that they cost one commit: all of them are kept, or, if one throws,
   /// none (the exception propagates).
   void write_together(const std::function<void()>& writes);
+  /// Calls `reads` (find_run and the other reads of this store, on this thread) inside one read
+  /// transaction, so that many lookups take the store's read lock once instead of once each.
+  void read_together(const std::function<void()>& reads);
   /// The run named `name`, if any.
   std::optional<RunRecord> find_run(const std::string& name);
   /// All runs, newest first (optionally of one group).

@@ -358,7 +358,9 @@ std::optional<RunRecord> finished_in_store(Store& store, const BatchRun& run) {
 }  // namespace
 
 void check_stored_runs(const std::vector<BatchRun>& runs, Store& store) {
-  for (const BatchRun& r : runs) (void)finished_in_store(store, r);
+  store.read_together([&] {
+    for (const BatchRun& r : runs) (void)finished_in_store(store, r);
+  });
 }
 
 std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const BatchOptions& o, Store* store,
@@ -370,12 +372,14 @@ std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const Batc
   std::vector<BatchResult> results(runs.size());
   if (store) {
     // A finished run of another config throws here, before any run starts.
-    for (std::size_t i = 0; i < runs.size(); ++i) {
-      if (auto rec = finished_in_store(*store, runs[i])) {
-        results[i] = from_json(rec->summary_json);
-        if (o.keep_returns) results[i].curve = stored_curve(*store, *rec);
+    store->read_together([&] {
+      for (std::size_t i = 0; i < runs.size(); ++i) {
+        if (auto rec = finished_in_store(*store, runs[i])) {
+          results[i] = from_json(rec->summary_json);
+          if (o.keep_returns) results[i].curve = stored_curve(*store, *rec);
+        }
       }
-    }
+    });
   }
   unsigned jobs = o.jobs > 0 ? static_cast<unsigned>(o.jobs) : std::max(1U, std::thread::hardware_concurrency());
   jobs = std::min<unsigned>(jobs, static_cast<unsigned>(std::max<std::size_t>(1, runs.size())));

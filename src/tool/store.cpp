@@ -743,6 +743,19 @@ void Store::write_together(const std::function<void()>& writes) {
   }
 }
 
+void Store::read_together(const std::function<void()>& reads) {
+  std::lock_guard lock(mu_);
+  SMARTTAXI_CHECK(!together_);
+  Stmt(*stmts_, db_, "BEGIN").step();
+  try {
+    reads();
+  } catch (...) {
+    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+    throw;
+  }
+  Stmt(*stmts_, db_, "COMMIT").step();
+}
+
 void Store::set_status(std::int64_t id, const std::string& status) {
   std::lock_guard lock(mu_);
   Stmt st(*stmts_, db_, "UPDATE runs SET status=? WHERE id=?");

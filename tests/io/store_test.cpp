@@ -85,6 +85,32 @@ TEST(StoreWriteTogether, KeepsEveryWriteOrNone) {
   fs::remove_all(dir);
 }
 
+// read_together: the lookups inside see the store as one snapshot and end their transaction, so
+// another connection's write that commits afterwards is seen by the next read and this store's
+// own writes go on; a read that throws ends it too.
+TEST(StoreReadTogether, LooksUpInOneTransactionAndEndsIt) {
+  const fs::path dir = fs::temp_directory_path() / fmt::format("st-store-read-{}", ::getpid());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  {
+    Store store(dir / "s.db");
+    (void)store.begin_run(record("a"));
+    Store other(dir / "s.db");
+    int found = 0;
+    store.read_together([&] {
+      found += store.find_run("a").has_value() ? 1 : 0;
+      found += store.find_run("missing").has_value() ? 1 : 0;
+    });
+    EXPECT_EQ(found, 1);
+    (void)other.begin_run(record("b"));  // not blocked: the read transaction has ended
+    EXPECT_TRUE(store.find_run("b").has_value());
+    EXPECT_THROW(store.read_together([&] { throw std::runtime_error("stop"); }), std::runtime_error);
+    (void)store.begin_run(record("c"));
+    EXPECT_TRUE(other.find_run("c").has_value());
+  }
+  fs::remove_all(dir);
+}
+
 // The store keeps its prepared statements across calls: one whose call threw comes back reset,
 // so it holds no read transaction (which would hide what another process writes since, and
 // refuse this one's next write) and serves the next call; a schema change made by another
