@@ -1,6 +1,8 @@
 #include "smarttaxi/agents/greedy_table.hpp"
 
 #include <algorithm>
+#include <memory>
+#include <mutex>
 
 namespace smarttaxi {
 
@@ -17,16 +19,44 @@ bool GreedyTable::fits(const TabularMdp& m) {
   return true;
 }
 
+namespace {
+
+// The last table built in this process, with the exploit masks it was built for: the runs of a
+// batch share their table (the run config's model cache) and mostly their masks, and a copy of
+// the built table costs less than building it again (2 % of a sweep's time). A table's id is
+// never reused, so an id and masks equal to the template's are the same table.
+struct Built {
+  std::shared_ptr<const GreedyTable> table;
+  ActionMasks exploit;
+};
+std::mutex g_built_mu;
+Built g_built;
+
+}  // namespace
+
 GreedyTable* GreedyTable::make_ready(const TabularMdp& m, const ActionMasks& exploit, const QTable& q) {
   if (table_id_ != m.id.value()) {
     synced_ = false;
     table_id_ = 0;
-    if (!fits(m) || q.num_states() != m.num_states || q.num_actions() != m.num_actions ||
-        exploit.size() != m.num_states) {
+    if (q.num_states() != m.num_states || q.num_actions() != m.num_actions || exploit.size() != m.num_states) {
       return nullptr;
     }
-    build(m, exploit);
-    table_id_ = m.id.value();
+    std::shared_ptr<const GreedyTable> built;
+    {
+      std::lock_guard lock(g_built_mu);
+      if (g_built.table && g_built.table->table_id_ == m.id.value() && g_built.exploit == exploit) built = g_built.table;
+    }
+    if (built) {
+      *this = *built;  // its greedy bytes are resynced below
+    } else {
+      if (!fits(m)) return nullptr;
+      build(m, exploit);
+      table_id_ = m.id.value();
+      auto copy = std::make_shared<GreedyTable>(*this);
+      std::lock_guard lock(g_built_mu);
+      g_built = {std::move(copy), exploit};
+    }
+    synced_ = false;
   }
   if (!synced_) resync(q);
   return this;

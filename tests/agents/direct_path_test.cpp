@@ -254,6 +254,33 @@ TEST(DirectPath, UpdatePairKeepsTheFreshArgmaxUnderTiesAndSignedZeros) {
   }
 }
 
+// The built table is kept as a template for the next table of the same MDP and masks (the runs
+// of a batch): a table of the same MDP under other masks is built for those, and each keeps its
+// greedy bytes fresh through updates.
+TEST(DirectPath, TablesOfOneMdpUnderOtherMasksAreTheirOwn) {
+  const TaxiEnv env;
+  const TabularMdp& m = env.mdp();
+  FastRng rng(12);
+  ActionMasks all(m.num_states, 0x3F);
+  ActionMasks some(m.num_states);
+  for (auto& x : some) x = static_cast<std::uint8_t>(1U + rng.below(63));
+  for (const ActionMasks* masks : {&all, &some, &all, &some}) {
+    QTable q(m.num_states, m.num_actions, 0.0);
+    for (double& v : q.values()) v = -static_cast<double>(rng.below(4));
+    GreedyTable t;
+    ASSERT_NE(t.ready(m, *masks, q), nullptr);
+    expect_greedy_fresh(t, m, q, *masks);
+    for (int i = 0; i < 300; ++i) {
+      const std::uint32_t s = rng.below(m.num_states);
+      const std::uint32_t a = rng.below(6);
+      const double old = q(s, a);
+      q(s, a) = -static_cast<double>(rng.below(4));
+      t.update_pair(s, a, old, q);
+    }
+    expect_greedy_fresh(t, m, q, *masks);
+  }
+}
+
 TEST(DirectPath, TableFitsOnlyDeterministicSmallTables) {
   EXPECT_TRUE(GreedyTable::fits(TaxiEnv().mdp()));
   TaxiConfig rainy;
