@@ -111,8 +111,8 @@ TEST(LinePlot, SizeSeriesColoursAndBand) {
   EXPECT_GT(img2.count(0xf7d3d4, 4), 2000U) << "the band is filled";
 }
 
-TEST(Heatmap, EndsOfThePaletteAreTheSmallestAndLargestCells) {
-  const test::ScratchDir scratch("smarttaxi-plot");
+// A 3x2 heatmap of the values 0..5.
+Heatmap known_grid() {
   Heatmap h;
   h.title = "known grid";
   h.xlabel = "alpha";
@@ -121,6 +121,12 @@ TEST(Heatmap, EndsOfThePaletteAreTheSmallestAndLargestCells) {
   h.xticks = {"0.1", "0.5", "0.9"};
   h.yticks = {"0.9", "0.99"};
   h.values = {{0, 1, 2}, {3, 4, 5}};
+  return h;
+}
+
+TEST(Heatmap, EndsOfThePaletteAreTheSmallestAndLargestCells) {
+  const test::ScratchDir scratch("smarttaxi-plot");
+  Heatmap h = known_grid();
   const fs::path png = scratch.path() / "h.png";
   draw_heatmap(h, png);
   const test::Rgb img = test::read_png(png.string());
@@ -143,14 +149,7 @@ TEST(Heatmap, EndsOfThePaletteAreTheSmallestAndLargestCells) {
 // bytes; the plot after it starts its own; a script error reads as without it.
 TEST(GnuplotWarm, DrawsTheNextPlotAsAFreshGnuplotAndReportsItsErrors) {
   const test::ScratchDir scratch("smarttaxi-plot");
-  Heatmap h;
-  h.title = "known grid";
-  h.xlabel = "alpha";
-  h.ylabel = "gamma";
-  h.zlabel = "value";
-  h.xticks = {"0.1", "0.5", "0.9"};
-  h.yticks = {"0.9", "0.99"};
-  h.values = {{0, 1, 2}, {3, 4, 5}};
+  const Heatmap h = known_grid();
   draw_heatmap(h, scratch.path() / "cold.png");
   {
     const GnuplotWarm warm;
