@@ -89,11 +89,12 @@ int compare_main(const CompareOpts& o) {
   if (store) check_stored_runs(runs, *store);
   // The learning curves are drawn while the store writes its last runs, into a folder of their
   // own, and moved into place once the store holds them.
+  const auto groups = group_by_label(runs);  // the algorithms, for the curves and the table
   std::optional<TempDir> curves_drawn;
   if (!o.no_plots) {
     bo.while_storing = [&](const std::vector<BatchResult>& res) {
       curves_drawn.emplace();
-      draw_learning_curves(group_by_label(runs), res, fmt::format("{} seeds on {}", o.seeds, runs.front().config.env_id()),
+      draw_learning_curves(groups, res, fmt::format("{} seeds on {}", o.seeds, runs.front().config.env_id()),
                            curves_drawn->path() / "learning_curves.png");
     };
   }
@@ -112,7 +113,6 @@ int compare_main(const CompareOpts& o) {
   progress.finish();
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
-  const auto groups = group_by_label(runs);
   const auto stats = group_stats(groups, results);
   const bool deterministic = !runs.front().config.stochastic();
   const auto skipped = std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.skipped; });

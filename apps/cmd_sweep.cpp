@@ -246,11 +246,11 @@ int sweep_main(const SweepOpts& o) {
   // Heatmap of two parameters (the first two swept, or --heatmap A,B): the median exact return
   // per cell, averaged over the other parameters. Drawn while the store writes its last runs,
   // into a folder of its own, and moved into place once the store holds them.
+  const auto groups = group_by_label(runs);  // the points, for the heatmap and the ranking
   std::optional<TempDir> heatmap_drawn;
   if (heatmap) {
     bo.while_storing = [&](const std::vector<BatchResult>& res) {
       if (std::none_of(res.begin(), res.end(), [](const BatchResult& r) { return r.done; })) return;
-      const auto groups = group_by_label(runs);
       std::vector<SweepAxis> heat_axes;
       for (const Param& q : params) heat_axes.push_back({q.name, q.values});
       heatmap_drawn.emplace();
@@ -280,7 +280,6 @@ int sweep_main(const SweepOpts& o) {
       static_cast<std::size_t>(std::count_if(results.begin(), results.end(), [](const BatchResult& r) { return r.skipped; }));
 
   // Rank the points: median exact return (higher first), then median episodes to the optimum.
-  const auto groups = group_by_label(runs);
   auto stats = group_stats(groups, results);
   const std::vector<std::size_t> order = rank_points(stats);
   std::vector<GroupStats> ranked;

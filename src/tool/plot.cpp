@@ -105,18 +105,19 @@ int wait_child(pid_t pid) {
 
 }  // namespace
 
-// `gnuplot -e WARM-UP -`: the warm-up draws a small plot with text to /dev/null (the terminal
-// and its fonts set up), then gnuplot reads commands from its standard input, a pipe from this
-// process: `cd` to the plot's folder and `load` its plot.gp, as `gnuplot plot.gp` would run it
-// there (its errors name the same lines). Its output goes to a file already unlinked, and if
-// this process ends first the pipe closes and gnuplot, reading its end, exits: nothing is left.
+// A gnuplot that reads its commands from a pipe of this process: `gnuplot -e WARM-UP -` for a
+// GnuplotWarm (the warm-up draws a small plot with text to /dev/null: the terminal and its fonts
+// set up), `gnuplot -` for a plot's own. `run` sends `cd` to the plot's folder and `load` its
+// plot.gp, as `gnuplot plot.gp` would run it there (its errors name the same lines). Its output
+// goes to a file already unlinked, and if this process ends first the pipe closes and gnuplot,
+// reading its end, exits: nothing is left.
 struct GnuplotWarm::Impl {
   pid_t pid = -1;
   int to_gnuplot = -1;  // the pipe's write end
   int log = -1;         // gnuplot's standard output and error
   bool ran = false;
 
-  Impl() {
+  explicit Impl(bool warm_up) {
     std::string templ = (std::filesystem::temp_directory_path() / "smart-taxi-gnuplot-XXXXXX").string();
     log = ::mkostemp(templ.data(), O_CLOEXEC);
     if (log < 0) return;
@@ -128,13 +129,15 @@ struct GnuplotWarm::Impl {
     posix_spawn_file_actions_adddup2(&fa, fds[0], 0);
     posix_spawn_file_actions_adddup2(&fa, log, 1);
     posix_spawn_file_actions_adddup2(&fa, log, 2);
-    std::string arg0 = "gnuplot";
-    std::string arg1 = "-e";
-    std::string arg2 =
+    std::string gnuplot = "gnuplot";
+    std::string e = "-e";
+    std::string warm =
         "set terminal pngcairo size 320,200 enhanced font 'Sans,11'; set output '/dev/null'; "
         "set title 'warm-up'; plot x title 'x'; set output";
-    std::string arg3 = "-";
-    char* argv[] = {arg0.data(), arg1.data(), arg2.data(), arg3.data(), nullptr};
+    std::string from_stdin = "-";
+    char* warm_argv[] = {gnuplot.data(), e.data(), warm.data(), from_stdin.data(), nullptr};
+    char* cold_argv[] = {gnuplot.data(), from_stdin.data(), nullptr};
+    char** argv = warm_up ? warm_argv : cold_argv;
     pid_t child = -1;
     const bool started = ::posix_spawnp(&child, "gnuplot", &fa, nullptr, argv, environ) == 0;
     posix_spawn_file_actions_destroy(&fa);
@@ -219,7 +222,7 @@ std::mutex g_warm_mu;
 GnuplotWarm::Impl* g_warm = nullptr;  // the one a run_gnuplot may take
 }  // namespace
 
-GnuplotWarm::GnuplotWarm() : impl_(std::make_unique<Impl>()) {
+GnuplotWarm::GnuplotWarm() : impl_(std::make_unique<Impl>(true)) {
   std::lock_guard lock(g_warm_mu);
   if (g_warm == nullptr) g_warm = impl_.get();
 }
@@ -242,20 +245,11 @@ void run_gnuplot(const std::string& script, const std::filesystem::path& workdir
     std::swap(warm, g_warm);  // one plot each
   }
   if (warm != nullptr && warm->run(script, workdir)) return;
-  write_script(script, workdir);
-  const std::string cmd = fmt::format("cd {} && gnuplot plot.gp > gnuplot.log 2>&1", q(workdir.string()));
-  const int rc = std::system(cmd.c_str());
-  if (rc == -1 || !WIFEXITED(rc) || WEXITSTATUS(rc) != 0) {
-    if (WIFEXITED(rc) && WEXITSTATUS(rc) == 127) {
-      throw Error("gnuplot is not installed (run scripts/install-deps.sh or apt-get install gnuplot-nox, or add --no-plots)");
-    }
-    std::string log;
-    try {
-      log = read_file(workdir / "gnuplot.log");
-    } catch (const Error&) {
-    }
-    throw gnuplot_error(log);
+  GnuplotWarm::Impl own(false);  // no warm one (or it is gone): one for this plot
+  if (own.pid < 0) {
+    throw Error("gnuplot is not installed (run scripts/install-deps.sh or apt-get install gnuplot-nox, or add --no-plots)");
   }
+  if (!own.run(script, workdir)) throw gnuplot_error(own.log_text());  // it died before it read the script
 }
 
 std::vector<double> moving_average(const std::vector<double>& y, std::size_t window) {
