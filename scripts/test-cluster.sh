@@ -15,7 +15,7 @@
 #    the resubmitted task took the runs finished before the cancel from its store;
 # 5. stops every daemon it started (also on failure or Ctrl-C) and removes the folder
 #    (CLUSTER_KEEP=1 keeps it).
-# CLUSTER_SWEEP=ci (default: 128 runs of 2000 episodes) or 800 (the issue's check: 5 x 4 x 4 points
+# CLUSTER_SWEEP=ci (default: 128 runs of 8000 episodes) or 800 (the issue's check: 5 x 4 x 4 points
 # x 10 seeds x 1000 episodes). Needs root (or sudo) for the daemons.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -43,7 +43,7 @@ done
 export PATH="$PATH:/usr/sbin"
 
 case "$size" in
-  ci) sweep=(--algo sarsa --alpha 0.5,0.9 --gamma 0.9,0.99 --epsilon 0,0.1 --seeds 16 --episodes 2000)
+  ci) sweep=(--algo sarsa --alpha 0.5,0.9 --gamma 0.9,0.99 --epsilon 0,0.1 --seeds 16 --episodes 8000)
       runs=128 ;;
   800) sweep=(--algo sarsa --alpha 0.1,0.3,0.5,0.7,0.9 --gamma 0.9,0.95,0.99,1 --epsilon 0,0.01,0.05,0.1 --seeds 10 --episodes 1000)
        runs=800 ;;
