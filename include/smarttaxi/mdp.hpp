@@ -70,8 +70,14 @@ class CumulativeIndex {
   /// the way.
   std::uint32_t sample53(const std::vector<double>& cum, std::uint64_t m) const {
     const Bucket& b = buckets_[m >> shift_];
-    if (b.hi == kScan) [[unlikely]] return scan(cum, b.lo, static_cast<double>(m) * 0x1p-53);
-    return m < b.edge ? b.lo : b.hi;
+    const std::uint32_t lo = b.lo;
+    const std::uint32_t hi = b.hi;
+    if (hi == kScan) [[unlikely]] return scan(cum, lo, static_cast<double>(m) * 0x1p-53);
+    // lo or hi by a mask, not `m < b.edge ? lo : hi`: GCC compiles that to a branch (a
+    // conditional load of lo), which a draw in a bucket with a change point mispredicts (about
+    // one reset in three on Taxi-v3, cachegrind).
+    const std::uint32_t below = 0U - static_cast<std::uint32_t>(m < b.edge);
+    return hi ^ ((lo ^ hi) & below);
   }
   /// The buckets are 2^bits().
   int bits() const { return bits_; }
