@@ -84,11 +84,12 @@ class GreedyTable {
     std::uint32_t best(std::uint32_t s) const { return action_of(states[s].best); }
     /// After row[a] of state s changed from `old` (and nothing else): the new argmax of the row,
     /// written to the predecessor entries of s if it moved. Each state keeps its runner-up (the
-    /// lowest-index argmax over the mask without the best), so that a change needs a scan of
-    /// the row (one argmax, for the new runner-up) only when the best falls below the runner-up
-    /// or the runner-up falls: the tests here rarely change their outcome near convergence
-    /// (whether the best's value fell alone is a coin flip), and early in training, where every
-    /// step's best falls below the untried actions, the runner-up takes over without a search.
+    /// lowest-index argmax over the mask without the best), so that a change of the best's
+    /// value needs a scan of the row (one argmax, for the new runner-up) only when it falls
+    /// below the runner-up: the test rarely changes its outcome near convergence (whether the
+    /// best's value fell alone is a coin flip), and early in training, where every step's best
+    /// falls below the untried actions, the runner-up takes over without a search. A change of
+    /// another action's value takes one branchless scan for the runner-up.
     /// Ties go to the lower index, as in argmax_masked.
     void update_pair(std::uint32_t s, std::uint32_t a, double old, const double* row) const {
       GreedyStateInfo& st = states[s];
@@ -112,21 +113,22 @@ class GreedyTable {
       }
       if (((st.exploit >> a) & 1U) == 0) return;  // never the best nor the runner-up
       const double vb = row[b];
-      if ((x > vb) | ((x == vb) & (a < b))) {
+      if ((x > vb) | ((x == vb) & (a < b))) [[unlikely]] {
         // a overtakes the best, which becomes the runner-up.
         st.second = vb;
         st.second_index = action_byte(b);
         set_best(s, a);
-      } else if ((x > v2) | ((x == v2) & (a < i2))) {
-        st.second = x;
-        st.second_index = action_byte(a);
-      } else if (a == i2) {
-        // The runner-up fell: the runner-up afresh.
-        const auto rest = static_cast<std::uint8_t>(st.exploit & ~(1U << b));
-        const std::uint32_t j = argmax_masked(row, num_actions, rest);
-        st.second_index = action_byte(j);
-        st.second = row[j];
+        return;
       }
+      // The best stays; the runner-up is the argmax of the rest afresh. That is a where it rose
+      // above the runner-up, the old one where a stayed below it, and a search where a was the
+      // runner-up and fell: one branchless argmax instead of those three cases' branches, which
+      // depend on the explored action's value and mispredict (this path is the step after an
+      // exploration).
+      const auto rest = static_cast<std::uint8_t>(st.exploit & ~(1U << b));
+      const std::uint32_t j = argmax_masked(row, num_actions, rest);
+      st.second_index = action_byte(j);
+      st.second = row[j];
     }
     void set_best(std::uint32_t s, std::uint32_t g) const {
       states[s].best = action_byte(g);
