@@ -253,18 +253,29 @@ class TdAgent : public TabularAgentBase {
         row[a] = old + alpha_ * (r + gamma_ * row2[a2] - old);
         t_.update_pair(s, a, old, row);
         return a2;
-      } else {
-        double x = 0;
-        if constexpr (Rule == TdRule::expected_sarsa) {
-          x = ag_.policy_.expected_value(ag_.q_, s2, e.greedy());
-        } else {
-          x = row2[e.greedy()];
-        }
+      } else if constexpr (Rule == TdRule::expected_sarsa) {
+        const double x = ag_.policy_.expected_value(ag_.q_, s2, e.greedy());
         row[a] = old + alpha_ * (r + gamma_ * x - old);
         t_.update_pair(s, a, old, row);
         if (truncated) return 0;
         if (EpsilonGreedy::coin(threshold_, rng_)) return uniform_action(explore_[s2], rng_);
         return s2 == s ? t_.best(s) : e.greedy();  // the update may have moved the row's argmax
+      } else {
+        // The next action before the update (the update draws nothing, so the draws are the
+        // same), so that the step to the next entry does not wait behind the update's stores;
+        // only where s2 = s can the update move the greedy action, and then it is read after.
+        const std::uint32_t g = e.greedy();
+        std::uint32_t a2 = g;
+        bool explored = false;
+        if (!truncated) [[likely]] {
+          explored = EpsilonGreedy::coin(threshold_, rng_);
+          if (explored) a2 = uniform_action(explore_[s2], rng_);
+        }
+        row[a] = old + alpha_ * (r + gamma_ * row2[g] - old);
+        t_.update_pair(s, a, old, row);
+        if (truncated) return 0;
+        if (s2 == s && !explored) [[unlikely]] return t_.best(s);
+        return a2;
       }
     }
     void finish() { ag_.rng_ = rng_; }
