@@ -89,7 +89,7 @@ class GreedyTable {
     /// below the runner-up: the test rarely changes its outcome near convergence (whether the
     /// best's value fell alone is a coin flip), and early in training, where every step's best
     /// falls below the untried actions, the runner-up takes over without a search. A change of
-    /// another action's value takes one branchless scan for the runner-up.
+    /// another action's value needs one only where that action was the runner-up and fell.
     /// Ties go to the lower index, as in argmax_masked.
     void update_pair(std::uint32_t s, std::uint32_t a, double old, const double* row) const {
       GreedyStateInfo& st = states[s];
@@ -120,15 +120,20 @@ class GreedyTable {
         set_best(s, a);
         return;
       }
-      // The best stays; the runner-up is the argmax of the rest afresh. That is a where it rose
-      // above the runner-up, the old one where a stayed below it, and a search where a was the
-      // runner-up and fell: one branchless argmax instead of those three cases' branches, which
-      // depend on the explored action's value and mispredict (this path is the step after an
-      // exploration).
-      const auto rest = static_cast<std::uint8_t>(st.exploit & ~(1U << b));
-      const std::uint32_t j = argmax_masked(row, num_actions, rest);
-      st.second_index = action_byte(j);
-      st.second = row[j];
+      // The best stays. The runner-up is a where a now beats it, and stays where a does not,
+      // picked by conditional moves (these outcomes depend on the explored action's value, and
+      // as branches they mispredicted: this path is mostly the step after an exploration); only
+      // where a was the runner-up and fell is it found afresh, among the others.
+      const bool above = (x > v2) | ((x == v2) & (a < i2));
+      if ((a == i2) & !above) {
+        const auto rest = static_cast<std::uint8_t>(st.exploit & ~(1U << b));
+        const std::uint32_t j = argmax_masked(row, num_actions, rest);
+        st.second_index = action_byte(j);
+        st.second = row[j];
+        return;
+      }
+      st.second = above ? x : v2;
+      st.second_index = action_byte(above ? a : i2);
     }
     void set_best(std::uint32_t s, std::uint32_t g) const {
       states[s].best = action_byte(g);
