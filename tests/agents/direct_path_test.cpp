@@ -146,6 +146,12 @@ void expect_all_cases() {
     expect_direct_equals_general<Agent>(c, true);
   }
   {
+    SCOPED_TRACE("cap 1: every episode's first step is truncated");
+    Case c = base_case();
+    c.options.max_steps = 1;
+    expect_direct_equals_general<Agent>(c, true);
+  }
+  {
     SCOPED_TRACE("greedy (epsilon 0), shuffled starts, Taxi-v4");
     Case c = base_case();
     c.env.version = TaxiVersion::v4;

@@ -233,6 +233,8 @@ class TdAgent : public TabularAgentBase {
           num_actions_(ag.q_.num_actions()) {}
     const GreedyEntry* entries() const { return t_.entries; }
     double reward(const GreedyEntry& e) const { return t_.reward(e); }
+    /// SARSA's step does not branch on `truncated` (runner.hpp's kStepperReadsTruncation).
+    static constexpr bool kReadsTruncation = Rule != TdRule::sarsa;
     /// A: the number of actions as a constant (0: the agent's).
     template <std::uint32_t A = 0>
     std::uint32_t step(std::uint32_t s, std::uint32_t a, const GreedyEntry& e, bool truncated) {
