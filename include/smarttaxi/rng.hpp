@@ -161,13 +161,15 @@ Pcg64::State load_pcg64(ByteReader& r);
 /// SplitMix64's increment γ: the state after k draws is the state plus k·γ.
 inline constexpr std::uint64_t kSplitMixGamma = 0x9E3779B97F4A7C15ULL;
 
-/// SplitMix64 step (used to expand one 64-bit seed into generator state).
-inline std::uint64_t splitmix64(std::uint64_t& x) {
-  std::uint64_t z = (x += kSplitMixGamma);
+/// SplitMix64's output for the state z (after its increment).
+inline std::uint64_t splitmix64_mix(std::uint64_t z) {
   z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
   z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
   return z ^ (z >> 31);
 }
+
+/// SplitMix64 step (used to expand one 64-bit seed into generator state).
+inline std::uint64_t splitmix64(std::uint64_t& x) { return splitmix64_mix(x += kSplitMixGamma); }
 
 /// SplitMix64 (Steele, Lea & Flood 2014; Java's SplittableRandom): the agents' fast generator.
 /// One 64-bit word of state, so a draw is one load, one store and a few multiplies in the
@@ -197,6 +199,30 @@ class FastRng {
 
  private:
   State s_{};
+};
+
+/// A FastRng's stream with each draw computed one draw ahead, for a loop that branches on a
+/// draw (the training loop's exploration coin): the value the branch compares is ready when it
+/// is reached, so a misprediction is found at once instead of after the mixing's multiplies.
+/// The same draws as the FastRng it was made from; `state()` is that generator's state after
+/// them (the draw computed ahead is not taken).
+class FastRngAhead {
+ public:
+  explicit FastRngAhead(const FastRng& rng)
+      : state_(rng.get_state()[0]), ahead_(splitmix64_mix(state_ + kSplitMixGamma)) {}
+  std::uint64_t next_u64() {
+    const std::uint64_t x = ahead_;
+    state_ += kSplitMixGamma;
+    ahead_ = splitmix64_mix(state_ + kSplitMixGamma);
+    return x;
+  }
+  /// FastRng::below.
+  std::uint32_t below(std::uint32_t n) { return FastRng::below_of(next_u64(), n); }
+  FastRng::State state() const { return {state_}; }
+
+ private:
+  std::uint64_t state_;
+  std::uint64_t ahead_;
 };
 
 }  // namespace smarttaxi

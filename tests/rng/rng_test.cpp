@@ -257,5 +257,25 @@ TEST(FastRng, DeterministicPerSeedAndInRange) {
   EXPECT_EQ(s.next_u64(), t.next_u64());
 }
 
+// The stream computed one draw ahead is the generator's own: the same draws (64-bit and below),
+// and its state after them is the generator's after the same draws (not one further).
+TEST(FastRngAhead, SameDrawsAndStateAsTheGenerator) {
+  for (const std::uint64_t seed : {0ULL, 7ULL, 0xFFFFFFFFFFFFFFFFULL}) {
+    FastRng plain(seed);
+    FastRngAhead ahead(plain);
+    for (int i = 0; i < 100; ++i) {
+      if (i % 3 == 0) {
+        EXPECT_EQ(ahead.below(5), plain.below(5));
+      } else {
+        EXPECT_EQ(ahead.next_u64(), plain.next_u64());
+      }
+      EXPECT_EQ(ahead.state(), plain.get_state());
+    }
+    FastRng back(0);
+    back.set_state(ahead.state());
+    EXPECT_EQ(back.next_u64(), plain.next_u64());
+  }
+}
+
 }  // namespace
 }  // namespace smarttaxi

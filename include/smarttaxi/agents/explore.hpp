@@ -44,7 +44,10 @@ struct EpsilonGreedy {
   /// One coin draw: true with probability ε (the same outcome as `rng.uniform() < ε`).
   bool explores(FastRng& rng) const { return coin(threshold_, rng); }
   /// The coin against a threshold made by `coin_threshold` (for loops that keep it in a value).
-  static bool coin(std::uint64_t threshold, FastRng& rng) { return (rng.next_u64() >> 11) < threshold; }
+  template <class Rng = FastRng>
+  static bool coin(std::uint64_t threshold, Rng& rng) {
+    return (rng.next_u64() >> 11) < threshold;
+  }
   /// The coin's threshold for the current ε.
   std::uint64_t threshold() const { return threshold_; }
 

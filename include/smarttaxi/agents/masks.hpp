@@ -67,7 +67,8 @@ inline std::uint32_t mask_count(std::uint8_t mask) { return kMaskTables.count[ma
 inline std::uint32_t nth_set_bit(std::uint8_t mask, std::uint32_t i) { return kMaskTables.nth[mask][i & 7U]; }
 
 /// A uniformly random action among the bits of `mask` (one draw of `rng.below`).
-inline std::uint32_t uniform_action(std::uint8_t mask, FastRng& rng) {
+template <class Rng = FastRng>
+inline std::uint32_t uniform_action(std::uint8_t mask, Rng& rng) {
   return nth_set_bit(mask, rng.below(mask_count(mask)));
 }
 

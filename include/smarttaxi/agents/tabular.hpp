@@ -280,7 +280,7 @@ class TdAgent : public TabularAgentBase {
         return a2;
       }
     }
-    void finish() { ag_.rng_ = rng_; }
+    void finish() { ag_.rng_.set_state(rng_.state()); }
 
    private:
     TdAgent& ag_;
@@ -290,7 +290,7 @@ class TdAgent : public TabularAgentBase {
     double alpha_;
     double gamma_;
     std::uint64_t threshold_;
-    FastRng rng_;
+    FastRngAhead rng_;  ///< the agent's generator, each draw computed one ahead
     std::uint32_t num_actions_;
   };
   DirectStepper direct_stepper() { return DirectStepper(*this); }
