@@ -204,7 +204,7 @@ class FastRng {
 /// A FastRng's stream with each draw computed one draw ahead, for a loop that branches on a
 /// draw (the training loop's exploration coin): the value the branch compares is ready when it
 /// is reached, so a misprediction is found at once instead of after the mixing's multiplies.
-/// The same draws as the FastRng it was made from; `state()` is that generator's state after
+/// The same draws as the FastRng it was made from; `get_state()` is that generator's state after
 /// them (the draw computed ahead is not taken).
 class FastRngAhead {
  public:
@@ -218,7 +218,7 @@ class FastRngAhead {
   }
   /// FastRng::below.
   std::uint32_t below(std::uint32_t n) { return FastRng::below_of(next_u64(), n); }
-  FastRng::State state() const { return {state_}; }
+  FastRng::State get_state() const { return {state_}; }
 
  private:
   std::uint64_t state_;

@@ -188,6 +188,8 @@ class Store {
   sqlite3* db_ = nullptr;
   int lock_fd_ = -1;  // <db>.lock, shared while open
   bool checked_on_open_ = false;
+  // write_together (writes) and read_together: `calls` inside one transaction, held by mu_.
+  void in_one_transaction(bool writes, const std::function<void()>& calls);
   // Begins, ends, undoes one write's transaction (nothing inside write_together: its own).
   void begin_write();
   void commit_write();

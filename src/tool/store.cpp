@@ -727,13 +727,17 @@ void Store::rollback_write() {
   sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
 }
 
-void Store::write_together(const std::function<void()>& writes) {
+void Store::write_together(const std::function<void()>& writes) { in_one_transaction(true, writes); }
+
+void Store::read_together(const std::function<void()>& reads) { in_one_transaction(false, reads); }
+
+void Store::in_one_transaction(bool writes, const std::function<void()>& calls) {
   std::lock_guard lock(mu_);
   SMARTTAXI_CHECK(!together_);
-  Stmt(*stmts_, db_, "BEGIN IMMEDIATE").step();
-  together_ = true;
+  Stmt(*stmts_, db_, writes ? "BEGIN IMMEDIATE" : "BEGIN").step();
+  together_ = writes;
   try {
-    writes();
+    calls();
     together_ = false;
     Stmt(*stmts_, db_, "COMMIT").step();
   } catch (...) {
@@ -741,19 +745,6 @@ void Store::write_together(const std::function<void()>& writes) {
     sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);  // a no-op if a write rolled it back
     throw;
   }
-}
-
-void Store::read_together(const std::function<void()>& reads) {
-  std::lock_guard lock(mu_);
-  SMARTTAXI_CHECK(!together_);
-  Stmt(*stmts_, db_, "BEGIN").step();
-  try {
-    reads();
-  } catch (...) {
-    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
-    throw;
-  }
-  Stmt(*stmts_, db_, "COMMIT").step();
 }
 
 void Store::set_status(std::int64_t id, const std::string& status) {

@@ -269,10 +269,10 @@ TEST(FastRngAhead, SameDrawsAndStateAsTheGenerator) {
       } else {
         EXPECT_EQ(ahead.next_u64(), plain.next_u64());
       }
-      EXPECT_EQ(ahead.state(), plain.get_state());
+      EXPECT_EQ(ahead.get_state(), plain.get_state());
     }
     FastRng back(0);
-    back.set_state(ahead.state());
+    back.set_state(ahead.get_state());
     EXPECT_EQ(back.next_u64(), plain.next_u64());
   }
 }

@@ -270,14 +270,14 @@ class TrainLane {
       // time (no truncation test in it); the limit's own step (if reached) is truncated.
       bool ended = false;
       while (steps < limit - 1) {
-        if (direct_step<A, kNotTruncated>(st, s, a, ret, steps, penalties, counts, limit)) {
+        if (direct_step<A, Trunc::no>(st, s, a, ret, steps, penalties, counts, limit)) {
           ended = true;
           break;
         }
       }
-      if (!ended) direct_step<A, kTruncated>(st, s, a, ret, steps, penalties, counts, limit);
+      if (!ended) direct_step<A, Trunc::yes>(st, s, a, ret, steps, penalties, counts, limit);
     } else {
-      while (!direct_step<A, kTruncatedAtLimit>(st, s, a, ret, steps, penalties, counts, limit)) {
+      while (!direct_step<A, Trunc::at_limit>(st, s, a, ret, steps, penalties, counts, limit)) {
       }
     }
     st.finish();
@@ -294,7 +294,7 @@ class TrainLane {
     if constexpr (kDirect) {
       if (table_ != nullptr) {
         if (!stepper_) stepper_.emplace(agent_.direct_stepper());
-        return direct_step<0, kTruncatedAtLimit>(*stepper_, s_, a_, ret_, steps_, penalties_, counts_, limit_);
+        return direct_step<0, Trunc::at_limit>(*stepper_, s_, a_, ret_, steps_, penalties_, counts_, limit_);
       }
     }
     return general_step(s_, a_, ret_, steps_, penalties_);
@@ -353,10 +353,8 @@ class TrainLane {
   /// the end). On the last step s becomes the final state (for took_direct_steps), a stays the
   /// last action.
   /// Whether direct_step's step is truncated: not, yes, or where it reaches `limit`.
-  static constexpr int kNotTruncated = 0;
-  static constexpr int kTruncated = 1;
-  static constexpr int kTruncatedAtLimit = 2;
-  template <std::uint32_t A, int Trunc, class St>
+  enum class Trunc : std::uint8_t { no, yes, at_limit };
+  template <std::uint32_t A, Trunc T, class St>
   bool direct_step(St& st, std::uint32_t& s, std::uint32_t& a, double& ret, int& steps, int& penalties,
                    [[maybe_unused]] Counts& counts, [[maybe_unused]] int limit) {
     if constexpr (kDirect) {
@@ -365,7 +363,7 @@ class TrainLane {
       penalties += e.penalty();
       ++steps;
       const bool term = e.terminated();
-      const bool trunc = Trunc == kTruncatedAtLimit ? steps >= limit : Trunc == kTruncated;
+      const bool trunc = T == Trunc::at_limit ? steps >= limit : T == Trunc::yes;
       if constexpr (kObserved) env_.observe_direct(counts, s, a, e.next, term, steps);
       const std::uint32_t a2 = st.template step<A>(s, a, e, trunc);
       s = e.next;

@@ -280,7 +280,7 @@ class TdAgent : public TabularAgentBase {
         return a2;
       }
     }
-    void finish() { ag_.rng_.set_state(rng_.state()); }
+    void finish() { ag_.rng_.set_state(rng_.get_state()); }
 
    private:
     TdAgent& ag_;
