@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -16,6 +17,7 @@
 #include "run_common.hpp"
 #include "run_flags.hpp"
 #include "smarttaxi/agents/evaluate.hpp"
+#include "smarttaxi/agents/world_evaluate.hpp"
 #include "smarttaxi/agents/planning.hpp"
 #include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/atomic_file.hpp"
@@ -41,6 +43,7 @@ struct SolveOpts {
   // iteration on the fly.
   int threads = 2;
   std::string precision = "auto";
+  std::uint64_t eval_starts = 10'000;
   bool quiet = false;
 };
 
@@ -78,7 +81,6 @@ void solve_world_main(const SolveOpts& o) {
     throw Error("--map/--passengers: only the taxi env with Gymnasium's rewards for now (no --weather, no income)");
   }
   if (o.algo != "value-iteration") throw Error("--map/--passengers: solve by value-iteration only for now");
-  if (o.gamma != 1.0) throw Error("--map/--passengers: undiscounted only (--gamma 1)");
   if (!o.out.empty() || !o.q_out.empty()) throw Error("--map/--passengers: --out and --q-out are not available yet");
   const std::string map_name = map_label(c.map);
   const TaxiMap map = load_map(c.map);
@@ -86,6 +88,7 @@ void solve_world_main(const SolveOpts& o) {
   const TaxiModel model(c.taxi, map, passengers, /*with_table=*/false);
   WorldSolveOptions wo;
   wo.threads = o.threads;
+  wo.gamma = o.gamma;
   wo.precision = o.precision == "f32"   ? ValuePrecision::f32
                  : o.precision == "f64" ? ValuePrecision::f64
                                         : ValuePrecision::automatic;
@@ -104,6 +107,23 @@ void solve_world_main(const SolveOpts& o) {
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const double model_seconds = std::chrono::duration<double>(t0 - t_model).count();
   progress.finish();
+  // Below gamma 1: what the discount costs. The discounted optimum's greedy policy, rolled out
+  // undiscounted, against the undiscounted optimum over the same starts (world_evaluate.hpp:
+  // every start where --eval-starts covers them, else that many sampled with seed 0, as bench
+  // deep's evaluation). A deterministic world only (the rollouts are exact).
+  std::optional<WorldEvaluation> ceiling;
+  if (o.gamma != 1.0 && !c.taxi.is_rainy) {
+    WorldSolveOptions w1 = wo;
+    w1.gamma = 1.0;
+    w1.on_sweep = nullptr;
+    const WorldSolveResult star = solve_world(model, w1);
+    WorldEvalOptions eo;
+    eo.samples = o.eval_starts;
+    eo.seed = 0;
+    ceiling = evaluate_world_greedy(
+        model, [&](std::uint32_t s) { return world_greedy_action(model, r, s); },
+        [&](std::uint32_t s) { return star.value(s); }, eo);
+  }
   const std::string world = fmt::format("{} ({}x{}, {} stands), {} passenger{}, {}{}{}", map_name, map.rows(), map.cols(),
                                         map.num_locs(), passengers, passengers == 1 ? "" : "s",
                                         version_name(c.taxi.version), c.taxi.is_rainy ? " rainy" : "",
@@ -128,19 +148,45 @@ void solve_world_main(const SolveOpts& o) {
     j["value_bytes"] = r.value_bytes();
     j["threads"] = o.threads;
     j["seconds"] = seconds;
+    j["gamma"] = o.gamma;
+    if (ceiling) {
+      const WorldEvaluation& e = *ceiling;
+      j["greedy_undiscounted"] = {{"starts", e.starts},           {"exact", e.exact},
+                                  {"mean_return", e.mean_return}, {"half_width", e.half_width},
+                                  {"optimal_mean", e.optimal_mean}, {"fraction", e.fraction},
+                                  {"fraction_lo", e.fraction_lo}, {"fraction_hi", e.fraction_hi},
+                                  {"optimal_starts", e.optimal_starts}, {"cut", e.cut}};
+    }
     fmt::print("{}\n", j.dump(2));
     return;
   }
   auto row = [](std::string_view k, const std::string& v) { fmt::print("  {:<30} {}\n", k, v); };
-  fmt::print("value iteration (in place, transitions on the fly) on {}\n", world);
+  fmt::print("value iteration (in place, transitions on the fly) on {}{}\n", world,
+             o.gamma == 1.0 ? "" : fmt::format(", gamma {}", o.gamma));
   row("states", fmt::format("{} ({} start states)", model.num_states(), r.start_states));
-  row("optimum: mean return", fmt::format("{:.6f} over the start states (each equally likely)", r.mean));
+  row(o.gamma == 1.0 ? "optimum: mean return" : "optimum: mean discounted return",
+      fmt::format("{:.6f} over the start states (each equally likely)", r.mean));
   row("optimum: min / max over starts", fmt::format("{} / {}", number_repr(r.min), number_repr(r.max)));
   row("sweeps", fmt::format("{} ({}, last max |dV| {})", r.sweeps, r.converged ? "converged" : "NOT converged",
                             number_repr(r.residual)));
   row("values", fmt::format("{} ({:.1f} MB)", r.float32 ? "float32 (exact: integer values below 2^24)" : "float64",
                             static_cast<double>(r.value_bytes()) / 1e6));
-  row("time", fmt::format("{} ({} threads; model {})", format_seconds(seconds), o.threads, format_seconds(model_seconds)));
+  row("time", fmt::format("{} ({} thread{}; model {})", format_seconds(seconds), o.threads, o.threads == 1 ? "" : "s", format_seconds(model_seconds)));
+  if (ceiling) {
+    const WorldEvaluation& e = *ceiling;
+    const std::string over =
+        e.exact ? fmt::format("every start ({})", e.starts) : fmt::format("{} sampled starts (seed 0)", e.starts);
+    row("its greedy policy, undiscounted",
+        e.exact ? fmt::format("mean return {:.6f} over {}", e.mean_return, over)
+                : fmt::format("mean return {:.4f} +- {:.4f} over {}", e.mean_return, e.half_width, over));
+    row("undiscounted optimum", fmt::format("{:.6f} over the same starts: {:.4f} per episode above the greedy's; "
+                                            "fraction {:.4f}{}", e.optimal_mean, e.optimal_mean - e.mean_return, e.fraction,
+                                            e.exact ? "" : fmt::format(" (95% [{:.4f}, {:.4f}])", e.fraction_lo, e.fraction_hi)));
+    row("greedy exactly optimal from", fmt::format("{} of {} starts ({} cut at the {}-step limit)", e.optimal_starts,
+                                                   e.starts, e.cut, c.taxi.max_episode_steps));
+  } else if (o.gamma != 1.0) {
+    row("its greedy policy, undiscounted", "not evaluated (a rainy world: the rollouts are not exact)");
+  }
 }
 
 void solve_main(const SolveOpts& o) {
@@ -175,6 +221,18 @@ void solve_main(const SolveOpts& o) {
     hi = std::max(hi, p.v[s]);
   }
   const double mean = initial_mean(mdp, p.v);
+  // Below gamma 1: what the discount costs. The greedy policy's undiscounted expected return
+  // within the time limit (exact: that many backups of policy evaluation) against the
+  // undiscounted optimum.
+  double greedy_return = 0, undiscounted_optimum = 0;
+  if (o.gamma != 1.0) {
+    PolicyEvalOptions pe;
+    pe.horizon = c.taxi.max_episode_steps > 0 ? c.taxi.max_episode_steps : 0;
+    greedy_return = expected_return(mdp, p.policy, pe);
+    AgentConfig u = ac;
+    u.gamma = 1.0;
+    undiscounted_optimum = initial_mean(mdp, planner.solve(SolveArgs{mdp, u, &run_geometry(env)}).v);
+  }
 
   if (!o.out.empty()) write_file_atomic(o.out, policy_csv(env, p));
   if (!o.q_out.empty()) {
@@ -199,6 +257,9 @@ void solve_main(const SolveOpts& o) {
     j["residual"] = p.residual;
     j["seconds"] = seconds;
     j["deterministic_env"] = is_deterministic(mdp);
+    if (o.gamma != 1.0) {
+      j["greedy_undiscounted"] = {{"mean_return", greedy_return}, {"optimal_mean", undiscounted_optimum}};
+    }
     if (!o.out.empty()) j["policy_file"] = o.out;
     if (!o.q_out.empty()) j["q_file"] = o.q_out;
     fmt::print("{}\n", j.dump(2));
@@ -218,6 +279,12 @@ void solve_main(const SolveOpts& o) {
       fmt::format("{} ({}, last max |dV| {})", p.iterations, p.converged ? "converged" : "NOT converged",
                   number_repr(p.residual)));
   row("time", format_seconds(seconds));
+  if (o.gamma != 1.0) {
+    row("its greedy policy, undiscounted",
+        fmt::format("expected return {:.4f} within the {}-step limit", greedy_return, c.taxi.max_episode_steps));
+    row("undiscounted optimum", fmt::format("{:.4f} ({:.4f} per episode above the greedy's)", undiscounted_optimum,
+                                            undiscounted_optimum - greedy_return));
+  }
   if (!o.out.empty()) {
     fmt::print("wrote {} ({} rows: s,action,v,row,col,passenger,destination{})\n", o.out, p.policy.size(),
                std::holds_alternative<WeatherEnv>(env) ? ",weather" : "");
@@ -243,6 +310,7 @@ void add_solve(CLI::App& app) {
       "  smart-taxi solve --config runs/rainy/config.toml --gamma 0.99\n"
       "  smart-taxi solve --map taxi10x10                   # 7,200 states: mean -1.636071 (docs/worlds.md)\n"
       "  smart-taxi solve --map taxi10x10 --passengers 3    # 51.2 million states, in place on the fly\n"
+      "  smart-taxi solve --map taxi10x10 --passengers 3 --gamma 0.99   # what the discount costs its greedy policy\n"
       "  smart-taxi solve --map city:32x32:8:1 --passengers 2");
   o->env.add_to(*cmd, /*with_algo=*/false);
   // solve needs only the env part of a run's flags: drop the agent and training ones.
@@ -277,6 +345,11 @@ void add_solve(CLI::App& app) {
                   "are integers and exact, float64 on rainy ones), f32 or f64")
       ->capture_default_str()
       ->check(CLI::IsMember({"auto", "f32", "f64"}));
+  cmd->add_option("--eval-starts", o->eval_starts,
+                  "--map/--passengers with --gamma below 1: starts of the undiscounted rollouts of the discounted "
+                  "optimum's greedy policy (every start where they cover them, else sampled with seed 0)")
+      ->capture_default_str()
+      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{100'000'000}));
   cmd->add_flag("--quiet,-q", o->quiet, "No progress bar");
   cmd->callback([o] { solve_main(*o); });
 }

@@ -25,17 +25,21 @@ enum class ValuePrecision {
 /// Options of `solve_world`.
 struct WorldSolveOptions {
   int threads = 2;  ///< worker threads (>= 1)
+  /// Discount in [0, 1]. 1 (the default) is the undiscounted optimum that train and eval report;
+  /// below 1 the values are float64 under `automatic` and the sweep stops at the tolerance.
+  double gamma = 1.0;
   ValuePrecision precision = ValuePrecision::automatic;
-  /// Stochastic worlds: stop when a sweep's max |dV| <= tolerance. Deterministic worlds stop at
-  /// the exact fixed point (a sweep that changes no value).
+  /// Stochastic worlds and gamma < 1: stop when a sweep's max |dV| <= tolerance. Deterministic
+  /// undiscounted worlds stop at the exact fixed point (a sweep that changes no value).
   double tolerance = 1e-12;
   int max_sweeps = 100000;
   /// Called after every sweep on the calling thread: (sweep, values changed by it, its max |dV|).
   std::function<void(int sweep, std::uint64_t changed, double residual)> on_sweep;
 };
 
-/// Result of `solve_world`: V* of every state (undiscounted; all-delivered states are 0).
+/// Result of `solve_world`: V* of every state (discounted by `gamma`; all-delivered states are 0).
 struct WorldSolveResult {
+  double gamma = 1.0;  ///< the discount solved for
   bool float32 = false;
   std::vector<float> v32;   ///< the values when float32
   std::vector<double> v64;  ///< the values when float64
@@ -51,9 +55,14 @@ struct WorldSolveResult {
   std::uint64_t value_bytes() const { return float32 ? v32.size() * sizeof(float) : v64.size() * sizeof(double); }
 };
 
-/// Undiscounted value iteration on `model`'s world from V = 0, transitions on the fly.
-/// Throws smarttaxi::Error on bad options.
+/// Value iteration on `model`'s world from V = 0 (undiscounted by default), transitions on the
+/// fly. Throws smarttaxi::Error on bad options.
 WorldSolveResult solve_world(const TaxiModel& model, const WorldSolveOptions& options = {});
+
+/// The greedy action of solved values in state s: the lowest-index action whose lookahead
+/// Σ p (r + γ V(s')) (V(s') = 0 after a terminal outcome; γ = `values.gamma`) is within 1e-9 of
+/// the best, over all six actions (the table planners' rule, planning.hpp).
+std::uint32_t world_greedy_action(const TaxiModel& model, const WorldSolveResult& values, std::uint32_t s);
 
 /// Start state number `k` (0 <= k < num_start_states()) in increasing state order: k is decoded
 /// as the taxi's cell, then per passenger (the first most significant) its origin and

@@ -65,8 +65,9 @@ struct SweepStats {
 };
 
 // One cell's block of states, in increasing state order, in place.
+// g: the discount (1 multiplies exactly, so γ = 1 computes what the undiscounted sweep did).
 template <class T, bool Rainy>
-SweepStats update_block(const TaxiModel& m, const WorldDigits& d, T* v, int cell) {
+SweepStats update_block(const TaxiModel& m, const WorldDigits& d, T* v, int cell, T g) {
   SweepStats st;
   const std::uint32_t base = static_cast<std::uint32_t>(cell) * d.B;
   const int here = m.stand_at(cell);
@@ -103,7 +104,7 @@ SweepStats update_block(const TaxiModel& m, const WorldDigits& d, T* v, int cell
     if (K >= 2 && delivered == K) continue;  // every passenger delivered: V = 0
     T best;
     if constexpr (!Rainy) {
-      best = std::max(std::max(v[off[0] + part], v[off[3] + part]), std::max(v[off[6] + part], v[off[9] + part])) +
+      best = g * std::max(std::max(v[off[0] + part], v[off[3] + part]), std::max(v[off[6] + part], v[off[9] + part])) +
              minus1;
     } else {
       best = -std::numeric_limits<T>::infinity();
@@ -111,7 +112,7 @@ SweepStats update_block(const TaxiModel& m, const WorldDigits& d, T* v, int cell
         T q = 0;
         for (std::uint32_t k = 0; k < n[a]; ++k) {
           const std::uint32_t j = a * TaxiModel::kMaxOutcomes + k;
-          q += prob[j] * (minus1 + v[off[j] + part]);
+          q += prob[j] * (minus1 + g * v[off[j] + part]);
         }
         best = std::max(best, q);
       }
@@ -119,9 +120,9 @@ SweepStats update_block(const TaxiModel& m, const WorldDigits& d, T* v, int cell
     // Pickup: the lowest-numbered passenger waiting here, if the taxi is empty.
     const T stay = v[s];
     if (in_taxi < 0 && first_here >= 0) {
-      best = std::max(best, minus1 + v[s + static_cast<std::uint32_t>(N - here) * d.loc_weight[static_cast<std::size_t>(first_here)]]);
+      best = std::max(best, minus1 + g * v[s + static_cast<std::uint32_t>(N - here) * d.loc_weight[static_cast<std::size_t>(first_here)]]);
     } else {
-      best = std::max(best, T(-10) + stay);
+      best = std::max(best, T(-10) + g * stay);
     }
     // Dropoff.
     if (in_taxi >= 0 && here >= 0) {
@@ -130,12 +131,12 @@ SweepStats update_block(const TaxiModel& m, const WorldDigits& d, T* v, int cell
       const std::uint32_t zero = s - static_cast<std::uint32_t>(N) * w;
       if (here == dst[i]) {
         const bool last = K == 1 || delivered + 1 == K;
-        best = std::max(best, last ? T(20) : T(20) + v[zero + static_cast<std::uint32_t>(N + 1) * w]);
+        best = std::max(best, last ? T(20) : T(20) + g * v[zero + static_cast<std::uint32_t>(N + 1) * w]);
       } else {
-        best = std::max(best, minus1 + v[zero + static_cast<std::uint32_t>(here) * w]);
+        best = std::max(best, minus1 + g * v[zero + static_cast<std::uint32_t>(here) * w]);
       }
     } else {
-      best = std::max(best, T(-10) + stay);
+      best = std::max(best, T(-10) + g * stay);
     }
     if (best != stay) {
       ++st.changed;
@@ -155,7 +156,11 @@ void solve_values(const TaxiModel& m, const WorldSolveOptions& o, std::vector<T>
   for (int c = 0; c < cells; ++c) colour[static_cast<std::size_t>((c / C + c % C) % 2)].push_back(c);
   v.assign(m.num_states(), T(0));
   const bool rainy = m.config().is_rainy;
-  const double tol = std::is_same_v<T, float> && rainy ? std::max(o.tolerance, 1e-4) : o.tolerance;
+  // Integer values (deterministic and undiscounted) reach the exact fixed point; others stop at
+  // the tolerance.
+  const bool to_tolerance = rainy || o.gamma != 1.0;
+  const double tol = std::is_same_v<T, float> && to_tolerance ? std::max(o.tolerance, 1e-4) : o.tolerance;
+  const auto g = static_cast<T>(o.gamma);
   const auto threads = static_cast<std::size_t>(o.threads);
   for (int sweep = 1; sweep <= o.max_sweeps; ++sweep) {
     SweepStats total;
@@ -164,8 +169,8 @@ void solve_values(const TaxiModel& m, const WorldSolveOptions& o, std::vector<T>
       std::vector<SweepStats> per(threads);
       auto work = [&](std::size_t t) {
         for (std::size_t i = next.fetch_add(1); i < list.size(); i = next.fetch_add(1)) {
-          const SweepStats st = rainy ? update_block<T, true>(m, d, v.data(), list[i])
-                                      : update_block<T, false>(m, d, v.data(), list[i]);
+          const SweepStats st = rainy ? update_block<T, true>(m, d, v.data(), list[i], g)
+                                      : update_block<T, false>(m, d, v.data(), list[i], g);
           per[t].changed += st.changed;
           per[t].residual = std::max(per[t].residual, st.residual);
         }
@@ -182,7 +187,7 @@ void solve_values(const TaxiModel& m, const WorldSolveOptions& o, std::vector<T>
     r.sweeps = sweep;
     r.residual = total.residual;
     if (o.on_sweep) o.on_sweep(sweep, total.changed, total.residual);
-    if (total.changed == 0 || (rainy && total.residual <= tol)) {
+    if (total.changed == 0 || (to_tolerance && total.residual <= tol)) {
       r.converged = true;
       break;
     }
@@ -219,15 +224,33 @@ WorldSolveResult solve_world(const TaxiModel& model, const WorldSolveOptions& o)
   if (o.threads < 1) throw Error(fmt::format("value iteration needs at least 1 thread, got {}", o.threads));
   if (o.max_sweeps < 1) throw Error("value iteration needs max_sweeps >= 1");
   if (!(o.tolerance >= 0)) throw Error("value iteration tolerance must be >= 0");
+  if (!(o.gamma >= 0 && o.gamma <= 1)) throw Error(fmt::format("value iteration discount must be in [0, 1], got {}", o.gamma));
   WorldSolveResult r;
+  r.gamma = o.gamma;
   r.float32 = o.precision == ValuePrecision::f32 ||
-              (o.precision == ValuePrecision::automatic && !model.config().is_rainy);
+              (o.precision == ValuePrecision::automatic && !model.config().is_rainy && o.gamma == 1.0);
   if (r.float32) {
     solve_values(model, o, r.v32, r);
   } else {
     solve_values(model, o, r.v64, r);
   }
   return r;
+}
+
+std::uint32_t world_greedy_action(const TaxiModel& m, const WorldSolveResult& r, std::uint32_t s) {
+  double q[kNumActions];
+  double best = -std::numeric_limits<double>::infinity();
+  for (std::uint32_t a = 0; a < kNumActions; ++a) {
+    Outcome o[TaxiModel::kMaxOutcomes];
+    const std::uint32_t n = m.outcomes(s, a, o);
+    double x = 0;
+    for (std::uint32_t k = 0; k < n; ++k) x += o[k].prob * (o[k].reward + (o[k].terminated ? 0.0 : r.gamma * r.value(o[k].next)));
+    q[a] = x;
+    best = std::max(best, x);
+  }
+  std::uint32_t a = 0;
+  while (q[a] < best - 1e-9) ++a;
+  return a;
 }
 
 std::uint32_t world_start_state(const TaxiModel& m, std::uint64_t idx) {

@@ -322,6 +322,36 @@ TEST_F(ToolTest, SolveFindsTheKnownOptimumOfTaxiV3) {
   EXPECT_NE(text.out.find("3.0000 / 15.0000"), std::string::npos) << text.out;
 }
 
+// Below gamma 1, solve says what the discount costs: the discounted optimum's greedy policy,
+// rolled out undiscounted, against the undiscounted optimum.
+TEST_F(ToolTest, SolveWithADiscountReportsItsGreedyPolicyUndiscounted) {
+  const CliResult t = run_cli("solve --json --gamma 0.99", scratch());
+  ASSERT_EQ(t.status, 0) << t.err;
+  const nlohmann::json tj = nlohmann::json::parse(t.out);
+  EXPECT_LT(tj.at("mean").get<double>(), 7.0);  // discounted
+  EXPECT_NEAR(tj.at("greedy_undiscounted").at("mean_return").get<double>(), 7.93, 1e-9);  // one passenger: no cost
+  EXPECT_NEAR(tj.at("greedy_undiscounted").at("optimal_mean").get<double>(), 7.93, 1e-9);
+  const CliResult g0 = run_cli("solve --json --gamma 0", scratch());
+  ASSERT_EQ(g0.status, 0) << g0.err;
+  EXPECT_NEAR(nlohmann::json::parse(g0.out).at("greedy_undiscounted").at("mean_return").get<double>(), -200.0, 1e-9);  // loops
+  EXPECT_EQ(nlohmann::json::parse(run_cli("solve --json", scratch()).out).count("greedy_undiscounted"), 0U);
+
+  const CliResult w = run_cli("solve --json -q --map taxi10x10 --passengers 2 --gamma 0.99 --eval-starts 3000", scratch());
+  ASSERT_EQ(w.status, 0) << w.err;
+  const nlohmann::json wj = nlohmann::json::parse(w.out);
+  EXPECT_EQ(wj.at("gamma").get<double>(), 0.99);
+  EXPECT_EQ(wj.at("values").get<std::string>(), "float64");
+  const nlohmann::json& g = wj.at("greedy_undiscounted");
+  EXPECT_EQ(g.at("starts").get<int>(), 3000);
+  EXPECT_FALSE(g.at("exact").get<bool>());
+  EXPECT_LT(g.at("mean_return").get<double>(), g.at("optimal_mean").get<double>());  // the discount costs steps
+  EXPECT_LT(g.at("optimal_starts").get<int>(), 3000);
+  const CliResult text = run_cli("solve -q --map taxi10x10 --gamma 0.99", scratch());
+  ASSERT_EQ(text.status, 0) << text.err;
+  EXPECT_NE(text.out.find("greedy exactly optimal from    5600 of 5600 starts"), std::string::npos) << text.out;
+  expect_one_line_error(run_cli("solve --map taxi10x10 --gamma 0.99 --eval-starts 0", scratch()), "--eval-starts");
+}
+
 TEST_F(ToolTest, SolveUsesTrainsEnvFlags) {
   // The rainy optima of docs/agents.md (infinite horizon, undiscounted).
   const CliResult v4 = run_cli("solve --json --version v4 --rainy", scratch());

@@ -11,6 +11,7 @@
 
 #include "smarttaxi/agents/evaluate.hpp"
 #include "smarttaxi/agents/planning.hpp"
+#include "smarttaxi/agents/world_evaluate.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/taxi.hpp"
 #include "smarttaxi/world_vi.hpp"
@@ -396,6 +397,71 @@ TEST(WorldSolve, AgreesWithTableValueIterationOnEveryVariant) {
       }
     }
   }
+}
+
+// Discounted: the same values as the table planner (γ 0.9) on every variant, and
+// world_greedy_action is the planner's policy (lowest index within 1e-9) in every state.
+TEST(WorldSolve, DiscountedAgreesWithTheTablePlannerAndItsPolicy) {
+  for (int variant = 0; variant < 3; ++variant) {
+    TaxiConfig c;
+    c.is_rainy = variant > 0;
+    c.version = variant == 2 ? TaxiVersion::v4 : TaxiVersion::v3;
+    for (int k = 1; k <= 2; ++k) {
+      const TaxiModel m(c, TaxiMap::gymnasium(), k);
+      WorldSolveOptions o;
+      o.gamma = 0.9;
+      const WorldSolveResult r = solve_world(m, o);
+      ASSERT_TRUE(r.converged);
+      EXPECT_FALSE(r.float32);  // automatic: float64 below gamma 1
+      ValueIterationOptions vo;
+      vo.gamma = 0.9;
+      vo.tolerance = 1e-13;
+      vo.max_iterations = 5000;
+      const PlanningResult t = value_iteration(m.mdp(), vo);
+      ASSERT_TRUE(t.converged);
+      for (std::uint32_t s = 0; s < m.num_states(); ++s) {
+        if (m.all_delivered(s)) continue;  // 0 here, -1/(1-γ) in the table (never reached)
+        ASSERT_NEAR(r.value(s), t.v[s], 1e-9) << "variant " << variant << " k " << k << " state " << s;
+        ASSERT_EQ(world_greedy_action(m, r, s), t.policy[s]) << "variant " << variant << " k " << k << " state " << s;
+      }
+    }
+  }
+  WorldSolveOptions bad;
+  bad.gamma = 1.5;
+  EXPECT_THROW(solve_world(TaxiModel(TaxiConfig{}), bad), Error);
+}
+
+// What the discount costs the greedy policy, undiscounted. One passenger: the delivery ends the
+// episode, so any γ > 0 prefers the shortest tour (exactly optimal from every start); γ = 0 sees
+// only the next reward (every move -1: the lowest-index one, South) and loops. Two passengers:
+// γ 0.99 prefers an early first delivery to the shortest tour from some starts.
+TEST(WorldSolve, TheDiscountedGreedyPolicyAgainstTheUndiscountedOptimum) {
+  const auto ceiling = [](const TaxiModel& m, double gamma, std::uint64_t samples) {
+    WorldSolveOptions o;
+    o.gamma = gamma;
+    const WorldSolveResult r = solve_world(m, o);
+    const WorldSolveResult star = solve_world(m);
+    WorldEvalOptions eo;
+    eo.samples = samples;
+    return evaluate_world_greedy(
+        m, [&](std::uint32_t s) { return world_greedy_action(m, r, s); }, [&](std::uint32_t s) { return star.value(s); },
+        eo);
+  };
+  const TaxiModel one(TaxiConfig{}, TaxiMap::taxi10x10(), 1, false);
+  const WorldEvaluation e99 = ceiling(one, 0.99, 5600);
+  EXPECT_TRUE(e99.exact);
+  EXPECT_EQ(e99.optimal_starts, 5600U);
+  EXPECT_EQ(e99.mean_return, e99.optimal_mean);
+  const WorldEvaluation e0 = ceiling(one, 0.0, 5600);
+  EXPECT_EQ(e0.cut, 5600U);
+  EXPECT_EQ(e0.mean_return, -200.0);
+  const TaxiModel two(TaxiConfig{}, TaxiMap::taxi10x10(), 2, false);
+  const WorldEvaluation e2 = ceiling(two, 0.99, 2000);
+  EXPECT_FALSE(e2.exact);
+  EXPECT_EQ(e2.cut, 0U);
+  EXPECT_LT(e2.optimal_starts, e2.starts);
+  EXPECT_LT(e2.mean_return, e2.optimal_mean);
+  EXPECT_GT(e2.optimal_starts, e2.starts / 2);  // most tours stay the shortest
 }
 
 }  // namespace
