@@ -51,6 +51,10 @@ struct DqnSettings {
   double huber_delta = 1.0;
   double grad_clip = 10.0;  // max global gradient norm; 0 = none
   std::uint32_t epsilon_steps = 0;  // > 0: the epsilon schedule's index is env steps / epsilon_steps
+  // > 0: the discount and Adam's rate move linearly from gamma / lr to gamma_final / lr_final
+  // over that many env steps, then stay.
+  std::uint32_t gamma_steps = 0, lr_steps = 0;
+  double gamma_final = 0.99, lr_final = 1e-4;
   std::uint32_t envs = 1;           // envs stepped in lockstep (batched collection)
 
   DqnSettings(const AgentConfig& c, bool dq) : double_q(dq) {
@@ -78,6 +82,10 @@ struct DqnSettings {
     huber_delta = own_param(c, "huber_delta");
     grad_clip = own_param(c, "grad_clip");
     epsilon_steps = whole_param(c, "epsilon_steps");
+    gamma_steps = whole_param(c, "gamma_steps");
+    gamma_final = own_param(c, "gamma_final");
+    lr_steps = whole_param(c, "lr_steps");
+    lr_final = own_param(c, "lr_final");
     envs = whole_param(c, "envs");
     if (envs == 0) throw Error("envs = 0: at least one env");
     if (target_every == 0 && !(tau > 0)) throw Error("target_every = 0 (Polyak updates) needs tau > 0");
@@ -418,6 +426,7 @@ class DqnAgent {
   double epsilon_of(std::uint32_t i) const { return eps_[i]; }
   // Env i's step: into its own window of the replay (no transition spans two envs or a reset).
   void step_of(std::uint32_t i, std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated, bool truncated) {
+    if (s_.gamma_steps > 0) replay_.set_gamma(along(gamma_, s_.gamma_final, s_.gamma_steps));
     replay_.add(i, s, a, r, s2, terminated, truncated);
     ++env_steps_;
     if (s_.epsilon_steps > 0 && env_steps_ % s_.epsilon_steps == 0) {
@@ -573,7 +582,14 @@ class DqnAgent {
   // batch, weighted for prioritized replay), the global gradient norm clipped, Adam. Plain C++
   // per transition: the target pass, the online pass and its backward (the weights change only at
   // Adam, after the whole batch).
+  // The value `env_steps_` of the way from a to b over `steps` env steps (linear, then b).
+  double along(double a, double b, std::uint32_t steps) const {
+    const double f = std::min(1.0, static_cast<double>(env_steps_) / static_cast<double>(steps));
+    return a + f * (b - a);
+  }
+
   void update() {
+    if (s_.lr_steps > 0) adam_.lr = along(s_.lr, s_.lr_final, s_.lr_steps);
     replay_.sample(s_.batch, rng_, batch_);
     std::fill(grad_.begin(), grad_.end(), 0.0f);
     const float inv_b = 1.0f / static_cast<float>(s_.batch);
@@ -678,6 +694,10 @@ std::vector<ParamInfo> dqn_params() {
       ParamInfo::own_number("priority_beta", "prioritized replay: importance weight exponent", 0.4, 0, 1),
       ParamInfo::own_number("huber_delta", "Huber loss threshold", 1, 1e-6, 1e6),
       ParamInfo::own_number("grad_clip", "max global gradient norm; 0 = none", 10, 0, 1e6),
+      ParamInfo::own_number("gamma_steps", "> 0: the discount moves linearly from gamma to gamma_final over that many env steps", 0, 0, 1e9),
+      ParamInfo::own_number("gamma_final", "the discount after gamma_steps env steps", 0.99, 0, 1),
+      ParamInfo::own_number("lr_steps", "> 0: Adam's rate moves linearly from lr to lr_final over that many env steps", 0, 0, 1e9),
+      ParamInfo::own_number("lr_final", "Adam's rate after lr_steps env steps", 1e-4, 0, 1),
       ParamInfo::own_number("envs", "envs stepped in lockstep, acted on with one batched pass (batched collection)", 1, 1, 1024),
       ParamInfo::own_number("epsilon_steps", "> 0: the epsilon schedule's index is env steps / epsilon_steps, not the episode", 0, 0, 1e9),
   };

@@ -17,9 +17,7 @@ NStepReplay::NStepReplay(const ReplayOptions& options) : o_(options) {
   if (!(o_.priority_alpha >= 0 && o_.priority_alpha <= 1) || !(o_.priority_beta >= 0 && o_.priority_beta <= 1)) {
     throw Error("replay: the priority exponents alpha and beta must lie in [0, 1]");
   }
-  discount_.resize(o_.n_step + 1);
-  discount_[0] = 1.0;
-  for (std::uint32_t k = 1; k <= o_.n_step; ++k) discount_[k] = discount_[k - 1] * o_.gamma;
+  set_gamma(o_.gamma);
   obs_.resize(o_.capacity);
   next_.resize(o_.capacity);
   ret_.resize(o_.capacity);
@@ -156,6 +154,13 @@ void NStepReplay::save_state(ByteWriter& w) const {
     w.put_vector(tree_);
     w.put(max_priority_);
   }
+}
+
+void NStepReplay::set_gamma(double gamma) {
+  o_.gamma = gamma;
+  discount_.resize(o_.n_step + 1);
+  discount_[0] = 1.0;
+  for (std::uint32_t k = 1; k <= o_.n_step; ++k) discount_[k] = discount_[k - 1] * o_.gamma;
 }
 
 void NStepReplay::load_state(ByteReader& r, std::uint32_t num_observations, std::uint32_t num_actions) {

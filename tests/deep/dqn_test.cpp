@@ -88,11 +88,20 @@ TEST(Dqn, DeterministicOnOneThread) {
 // Killed and resumed from a checkpoint (network, target, Adam, replay, generators), a run ends
 // as the uninterrupted one, bit for bit.
 TEST(Dqn, CheckpointResumesBitIdentical) {
-  for (bool polyak : {false, true}) {
-    SCOPED_TRACE(polyak);
+  std::vector<double> without_schedules;
+  for (int variant : {0, 1, 2}) {
+    const bool polyak = variant == 1;
+    SCOPED_TRACE(variant);
     RunConfig c = dqn_config("double-dqn", 30);
     c.agent.params["n_step"] = 2;
     if (polyak) c.agent.params["target_every"] = 0;
+    if (variant == 2) {
+      // The discount and rate schedules: read from the env steps, which the checkpoint holds.
+      c.agent.params["gamma_steps"] = 3000;
+      c.agent.params["gamma_final"] = 0.999;
+      c.agent.params["lr_steps"] = 3000;
+      c.agent.params["lr_final"] = 1e-5;
+    }
     TrainingSession whole(c);
     whole.run(c.train.episodes);
     TrainingSession first(c);
@@ -104,6 +113,10 @@ TEST(Dqn, CheckpointResumesBitIdentical) {
     EXPECT_EQ(whole.stats().steps(), second.stats().steps());
     EXPECT_EQ(whole.q().values(), second.q().values());
     EXPECT_EQ(whole.learner_files(), second.learner_files());
+    if (variant == 0) without_schedules = whole.q().values();
+    if (variant == 2) {
+      EXPECT_NE(whole.q().values(), without_schedules);  // the schedules are read
+    }
   }
 }
 

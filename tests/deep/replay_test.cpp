@@ -54,6 +54,23 @@ TEST(Replay, NStepReturnsStopAtTermination) {
   }
 }
 
+// A discount schedule: the stored rows bootstrap with the new discount, the rows stored after
+// sum their rewards with it.
+TEST(Replay, SetGammaChangesTheBootstrapAndLaterReturns) {
+  NStepReplay m(opts(2, 0.5));
+  episode(m, 0, 0, 3, false);  // truncated: every row bootstraps
+  ASSERT_EQ(m.size(), 3u);
+  EXPECT_FLOAT_EQ(m.discount(0), 0.25f);
+  EXPECT_FLOAT_EQ(m.ret(0), 1 + 0.5f * 2);
+  m.set_gamma(0.25);
+  EXPECT_FLOAT_EQ(m.discount(0), 0.0625f);  // 0.25^2, the row's two steps
+  EXPECT_FLOAT_EQ(m.discount(2), 0.25f);    // one step
+  EXPECT_FLOAT_EQ(m.ret(0), 1 + 0.5f * 2);  // summed with the old discount
+  episode(m, 0, 1, 2, false);
+  ASSERT_EQ(m.size(), 5u);
+  EXPECT_FLOAT_EQ(m.ret(3), 1 + 0.25f * 2);
+}
+
 TEST(Replay, TruncationBootstrapsFromTheLastObservation) {
   NStepReplay m(opts(3, 0.5));
   episode(m, 0, 0, 5, false);

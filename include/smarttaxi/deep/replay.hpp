@@ -51,6 +51,11 @@ class NStepReplay {
   void add(std::uint32_t env, std::uint32_t s, std::uint32_t a, double r, std::uint32_t s2, bool terminated,
            bool truncated);
 
+  /// The discount from now on (a schedule's): the bootstrap factors of every stored transition
+  /// and the returns of those stored after. A stored return keeps the discount it was summed
+  /// with (over n - 1 steps at most: the difference is below (n - 1) * |change| * max |r|).
+  void set_gamma(double gamma);
+
   /// Stored transitions (at most capacity).
   std::uint32_t size() const { return size_; }
   /// Transitions stored so far (also those overwritten since).
