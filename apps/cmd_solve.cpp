@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -65,6 +66,18 @@ std::string policy_csv(const RunEnv& env, const PlanningResult& p) {
   return fmt::to_string(out);
 }
 
+// A sweep callback that fills `bar` with the states the last sweep left unchanged (full at the
+// fixed point).
+std::function<void(int, std::uint64_t, double)> settle_bar(Progress& bar, std::uint32_t states) {
+  return [&bar, states, shown = std::int64_t{0}](int, std::uint64_t changed, double) mutable {
+    const std::int64_t settled = static_cast<std::int64_t>(states - changed);
+    if (settled > shown) {
+      bar.add(settled - shown);
+      shown = settled;
+    }
+  };
+}
+
 // solve --map/--passengers: value iteration in place with the transitions computed from the
 // factored state (solve_world), for worlds of any size up to 2^32 states.
 void solve_world_main(const SolveOpts& o) {
@@ -92,16 +105,8 @@ void solve_world_main(const SolveOpts& o) {
   wo.precision = o.precision == "f32"   ? ValuePrecision::f32
                  : o.precision == "f64" ? ValuePrecision::f64
                                         : ValuePrecision::automatic;
-  // The bar fills with the states the last sweep left unchanged (it ends full at the fixed point).
   Progress progress(model.num_states(), "value iteration", "states settled", !o.quiet && !o.json);
-  std::int64_t shown = 0;
-  wo.on_sweep = [&](int, std::uint64_t changed, double) {
-    const std::int64_t settled = static_cast<std::int64_t>(model.num_states() - changed);
-    if (settled > shown) {
-      progress.add(settled - shown);
-      shown = settled;
-    }
-  };
+  wo.on_sweep = settle_bar(progress, model.num_states());
   const auto t0 = std::chrono::steady_clock::now();
   const WorldSolveResult r = solve_world(model, wo);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -115,8 +120,10 @@ void solve_world_main(const SolveOpts& o) {
   if (o.gamma != 1.0 && !c.taxi.is_rainy) {
     WorldSolveOptions w1 = wo;
     w1.gamma = 1.0;
-    w1.on_sweep = nullptr;
+    Progress bar1(model.num_states(), "undiscounted value iteration", "states settled", !o.quiet && !o.json);
+    w1.on_sweep = settle_bar(bar1, model.num_states());
     const WorldSolveResult star = solve_world(model, w1);
+    bar1.finish();
     WorldEvalOptions eo;
     eo.samples = o.eval_starts;
     eo.seed = 0;

@@ -361,11 +361,17 @@ TEST(WorldSolve, Float32EqualsFloat64AndThreadsDoNotMatter) {
   EXPECT_EQ(a.mean, c.mean);
 }
 
+// Variant 0 deterministic, 1 v3 rainy, 2 v4 rainy.
+TaxiConfig variant_config(int variant) {
+  TaxiConfig c;
+  c.is_rainy = variant > 0;
+  c.version = variant == 2 ? TaxiVersion::v4 : TaxiVersion::v3;
+  return c;
+}
+
 TEST(WorldSolve, AgreesWithTableValueIterationOnEveryVariant) {
   for (int variant = 0; variant < 3; ++variant) {
-    TaxiConfig c;
-    c.is_rainy = variant > 0;
-    c.version = variant == 2 ? TaxiVersion::v4 : TaxiVersion::v3;
+    const TaxiConfig c = variant_config(variant);
     for (int k = 1; k <= 2; ++k) {
       const TaxiModel m(c, TaxiMap::gymnasium(), k);
       WorldSolveOptions o;
@@ -403,11 +409,8 @@ TEST(WorldSolve, AgreesWithTableValueIterationOnEveryVariant) {
 // world_greedy_action is the planner's policy (lowest index within 1e-9) in every state.
 TEST(WorldSolve, DiscountedAgreesWithTheTablePlannerAndItsPolicy) {
   for (int variant = 0; variant < 3; ++variant) {
-    TaxiConfig c;
-    c.is_rainy = variant > 0;
-    c.version = variant == 2 ? TaxiVersion::v4 : TaxiVersion::v3;
     for (int k = 1; k <= 2; ++k) {
-      const TaxiModel m(c, TaxiMap::gymnasium(), k);
+      const TaxiModel m(variant_config(variant), TaxiMap::gymnasium(), k);
       WorldSolveOptions o;
       o.gamma = 0.9;
       const WorldSolveResult r = solve_world(m, o);
