@@ -176,7 +176,11 @@ void solve_world_main(const SolveOpts& o) {
   row("optimum: min / max over starts", fmt::format("{} / {}", number_repr(r.min), number_repr(r.max)));
   row("sweeps", fmt::format("{} ({}, last max |dV| {})", r.sweeps, r.converged ? "converged" : "NOT converged",
                             number_repr(r.residual)));
-  row("values", fmt::format("{} ({:.1f} MB)", r.float32 ? "float32 (exact: integer values below 2^24)" : "float64",
+  const bool integers = !c.taxi.is_rainy && o.gamma == 1.0;  // every value an integer: float32 is exact
+  row("values", fmt::format("{} ({:.1f} MB)",
+                            !r.float32 ? "float64"
+                            : integers ? "float32 (exact: integer values below 2^24)"
+                                       : "float32 (rounded: the values are not integers)",
                             static_cast<double>(r.value_bytes()) / 1e6));
   row("time", fmt::format("{} ({} thread{}; model {})", format_seconds(seconds), o.threads, o.threads == 1 ? "" : "s", format_seconds(model_seconds)));
   if (ceiling) {
@@ -333,7 +337,10 @@ void add_solve(CLI::App& app) {
   cmd->add_option("--algo", o->algo, "Planner:\n" + algorithm_help(AlgoKind::planner))
       ->capture_default_str()
       ->check(CLI::IsMember(planners));
-  cmd->add_option("--gamma", o->gamma, "Discount in [0, 1] (1: the undiscounted optimum that train and eval report)")
+  cmd->add_option("--gamma", o->gamma,
+                  "Discount in [0, 1] (1: the undiscounted optimum that train and eval report). Below 1 solve also "
+                  "prints what the discount costs: the discounted optimum's greedy policy, its undiscounted return "
+                  "against the undiscounted optimum")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
   cmd->add_option("--out", o->out,
@@ -349,7 +356,7 @@ void add_solve(CLI::App& app) {
       ->check(CLI::Range(1, 64));
   cmd->add_option("--precision", o->precision,
                   "Values of --map/--passengers value iteration: auto (float32 on deterministic worlds, where the values "
-                  "are integers and exact, float64 on rainy ones), f32 or f64")
+                  "are integers and exact, float64 on rainy ones and below --gamma 1), f32 or f64")
       ->capture_default_str()
       ->check(CLI::IsMember({"auto", "f32", "f64"}));
   cmd->add_option("--eval-starts", o->eval_starts,
