@@ -127,9 +127,7 @@ void solve_world_main(const SolveOpts& o) {
     WorldEvalOptions eo;
     eo.samples = o.eval_starts;
     eo.seed = 0;
-    ceiling = evaluate_world_greedy(
-        model, [&](std::uint32_t s) { return world_greedy_action(model, r, s); },
-        [&](std::uint32_t s) { return star.value(s); }, eo);
+    ceiling = evaluate_solved_greedy(model, r, star, eo);
   }
   const std::string world = fmt::format("{} ({}x{}, {} stands), {} passenger{}, {}{}{}", map_name, map.rows(), map.cols(),
                                         map.num_locs(), passengers, passengers == 1 ? "" : "s",
@@ -176,10 +174,9 @@ void solve_world_main(const SolveOpts& o) {
   row("optimum: min / max over starts", fmt::format("{} / {}", number_repr(r.min), number_repr(r.max)));
   row("sweeps", fmt::format("{} ({}, last max |dV| {})", r.sweeps, r.converged ? "converged" : "NOT converged",
                             number_repr(r.residual)));
-  const bool integers = !c.taxi.is_rainy && o.gamma == 1.0;  // every value an integer: float32 is exact
   row("values", fmt::format("{} ({:.1f} MB)",
-                            !r.float32 ? "float64"
-                            : integers ? "float32 (exact: integer values below 2^24)"
+                            !r.float32         ? "float64"
+                            : r.integer_values ? "float32 (exact: integer values below 2^24)"
                                        : "float32 (rounded: the values are not integers)",
                             static_cast<double>(r.value_bytes()) / 1e6));
   row("time", fmt::format("{} ({} thread{}; model {})", format_seconds(seconds), o.threads, o.threads == 1 ? "" : "s", format_seconds(model_seconds)));
@@ -238,7 +235,7 @@ void solve_main(const SolveOpts& o) {
   double greedy_return = 0, undiscounted_optimum = 0;
   if (o.gamma != 1.0) {
     PolicyEvalOptions pe;
-    pe.horizon = c.taxi.max_episode_steps > 0 ? c.taxi.max_episode_steps : 0;
+    pe.horizon = c.taxi.max_episode_steps;  // 0: no limit, to convergence
     greedy_return = expected_return(mdp, p.policy, pe);
     AgentConfig u = ac;
     u.gamma = 1.0;
@@ -292,7 +289,9 @@ void solve_main(const SolveOpts& o) {
   row("time", format_seconds(seconds));
   if (o.gamma != 1.0) {
     row("its greedy policy, undiscounted",
-        fmt::format("expected return {:.4f} within the {}-step limit", greedy_return, c.taxi.max_episode_steps));
+        fmt::format("expected return {:.4f} {}", greedy_return,
+                    c.taxi.max_episode_steps > 0 ? fmt::format("within the {}-step limit", c.taxi.max_episode_steps)
+                                                 : std::string("(no time limit)")));
     row("undiscounted optimum", fmt::format("{:.4f} ({:.4f} per episode above the greedy's)", undiscounted_optimum,
                                             undiscounted_optimum - greedy_return));
   }

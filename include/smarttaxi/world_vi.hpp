@@ -40,6 +40,9 @@ struct WorldSolveOptions {
 /// Result of `solve_world`: V* of every state (discounted by `gamma`; all-delivered states are 0).
 struct WorldSolveResult {
   double gamma = 1.0;  ///< the discount solved for
+  /// Every value is an integer (deterministic and undiscounted): the sweep ends at the exact
+  /// fixed point, and float32 holds the values exactly.
+  bool integer_values = false;
   bool float32 = false;
   std::vector<float> v32;   ///< the values when float32
   std::vector<double> v64;  ///< the values when float64

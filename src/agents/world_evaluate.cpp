@@ -70,4 +70,11 @@ WorldEvaluation evaluate_world_greedy(const TaxiModel& model, const std::functio
   return e;
 }
 
+WorldEvaluation evaluate_solved_greedy(const TaxiModel& model, const WorldSolveResult& values,
+                                       const WorldSolveResult& v_star, const WorldEvalOptions& options) {
+  return evaluate_world_greedy(
+      model, [&](std::uint32_t s) { return world_greedy_action(model, values, s); },
+      [&](std::uint32_t s) { return v_star.value(s); }, options);
+}
+
 }  // namespace smarttaxi

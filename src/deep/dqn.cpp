@@ -577,17 +577,17 @@ class DqnAgent {
     return best;
   }
 
-  // One gradient update of `batch` transitions: targets r + gamma^k max_a' Q_target(s', a') (the
-  // online net picks a' for Double DQN) over the exploit mask of s', Huber loss (mean over the
-  // batch, weighted for prioritized replay), the global gradient norm clipped, Adam. Plain C++
-  // per transition: the target pass, the online pass and its backward (the weights change only at
-  // Adam, after the whole batch).
   // The value `env_steps_` of the way from a to b over `steps` env steps (linear, then b).
   double along(double a, double b, std::uint32_t steps) const {
     const double f = std::min(1.0, static_cast<double>(env_steps_) / static_cast<double>(steps));
     return a + f * (b - a);
   }
 
+  // One gradient update of `batch` transitions: targets r + gamma^k max_a' Q_target(s', a') (the
+  // online net picks a' for Double DQN) over the exploit mask of s', Huber loss (mean over the
+  // batch, weighted for prioritized replay), the global gradient norm clipped, Adam. Plain C++
+  // per transition: the target pass, the online pass and its backward (the weights change only at
+  // Adam, after the whole batch).
   void update() {
     if (s_.lr_steps > 0) adam_.lr = along(s_.lr, s_.lr_final, s_.lr_steps);
     replay_.sample(s_.batch, rng_, batch_);

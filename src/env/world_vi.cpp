@@ -156,9 +156,8 @@ void solve_values(const TaxiModel& m, const WorldSolveOptions& o, std::vector<T>
   for (int c = 0; c < cells; ++c) colour[static_cast<std::size_t>((c / C + c % C) % 2)].push_back(c);
   v.assign(m.num_states(), T(0));
   const bool rainy = m.config().is_rainy;
-  // Integer values (deterministic and undiscounted) reach the exact fixed point; others stop at
-  // the tolerance.
-  const bool to_tolerance = rainy || o.gamma != 1.0;
+  // Integer values reach the exact fixed point; others stop at the tolerance.
+  const bool to_tolerance = !r.integer_values;
   const double tol = std::is_same_v<T, float> && to_tolerance ? std::max(o.tolerance, 1e-4) : o.tolerance;
   const auto g = static_cast<T>(o.gamma);
   const auto threads = static_cast<std::size_t>(o.threads);
@@ -227,8 +226,8 @@ WorldSolveResult solve_world(const TaxiModel& model, const WorldSolveOptions& o)
   if (!(o.gamma >= 0 && o.gamma <= 1)) throw Error(fmt::format("value iteration discount must be in [0, 1], got {}", o.gamma));
   WorldSolveResult r;
   r.gamma = o.gamma;
-  r.float32 = o.precision == ValuePrecision::f32 ||
-              (o.precision == ValuePrecision::automatic && !model.config().is_rainy && o.gamma == 1.0);
+  r.integer_values = !model.config().is_rainy && o.gamma == 1.0;
+  r.float32 = o.precision == ValuePrecision::f32 || (o.precision == ValuePrecision::automatic && r.integer_values);
   if (r.float32) {
     solve_values(model, o, r.v32, r);
   } else {

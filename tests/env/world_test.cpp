@@ -442,13 +442,9 @@ TEST(WorldSolve, TheDiscountedGreedyPolicyAgainstTheUndiscountedOptimum) {
   const auto ceiling = [](const TaxiModel& m, double gamma, std::uint64_t samples) {
     WorldSolveOptions o;
     o.gamma = gamma;
-    const WorldSolveResult r = solve_world(m, o);
-    const WorldSolveResult star = solve_world(m);
     WorldEvalOptions eo;
     eo.samples = samples;
-    return evaluate_world_greedy(
-        m, [&](std::uint32_t s) { return world_greedy_action(m, r, s); }, [&](std::uint32_t s) { return star.value(s); },
-        eo);
+    return evaluate_solved_greedy(m, solve_world(m, o), solve_world(m), eo);
   };
   const TaxiModel one(TaxiConfig{}, TaxiMap::taxi10x10(), 1, false);
   const WorldEvaluation e99 = ceiling(one, 0.99, 5600);

@@ -10,6 +10,7 @@
 #include <functional>
 
 #include "smarttaxi/taxi.hpp"
+#include "smarttaxi/world_vi.hpp"
 
 namespace smarttaxi {
 
@@ -41,5 +42,11 @@ struct WorldEvaluation {
 WorldEvaluation evaluate_world_greedy(const TaxiModel& model, const std::function<std::uint32_t(std::uint32_t)>& greedy,
                                       const std::function<double(std::uint32_t)>& v_star,
                                       const WorldEvalOptions& options = {});
+
+/// What a discount costs: the greedy policy of solved values (`world_greedy_action` of
+/// `values`, e.g. solve_world below gamma 1) against `v_star` (solve_world at gamma 1), as
+/// `evaluate_world_greedy` rolls it out.
+WorldEvaluation evaluate_solved_greedy(const TaxiModel& model, const WorldSolveResult& values,
+                                       const WorldSolveResult& v_star, const WorldEvalOptions& options = {});
 
 }  // namespace smarttaxi
