@@ -54,8 +54,9 @@ void GreedyOptimalityTracker::mark_dirty(std::uint32_t i) {
   dirty_.push_back(i);
 }
 
-void GreedyOptimalityTracker::update_row(const QTable& q, const ActionMasks& exploit, std::uint32_t s) {
-  const std::uint32_t a = q.argmax(s, exploit[s]);
+void GreedyOptimalityTracker::update_row(const QTable& q, const ActionMasks& exploit, const GreedyTable* table,
+                                         std::uint32_t s) {
+  const std::uint32_t a = table != nullptr ? table->best(s) : q.argmax(s, exploit[s]);
   if (a == pi_[s]) return;
   pi_[s] = a;
   const std::uint64_t* w = passes_.data() + static_cast<std::size_t>(s) * words_;
@@ -97,12 +98,14 @@ double GreedyOptimalityTracker::mean_return() const {
   return w > 0 ? sum / w : 0.0;
 }
 
-bool GreedyOptimalityTracker::check_impl(const QTable& q, const ActionMasks& exploit, bool all) {
+bool GreedyOptimalityTracker::check_impl(const QTable& q, const ActionMasks& exploit, bool all,
+                                         const GreedyTable* table) {
   const std::uint32_t S = mdp_->num_states;
+  if (table != nullptr && !table->in_step_for(*mdp_)) table = nullptr;
   SMARTTAXI_CHECK(q.num_states() == S && q.num_actions() == mdp_->num_actions && exploit.size() == S);
   if (!built_) {
     // From scratch: every action, every start dirty, no path known.
-    for (std::uint32_t s = 0; s < S; ++s) pi_[s] = q.argmax(s, exploit[s]);
+    for (std::uint32_t s = 0; s < S; ++s) pi_[s] = table != nullptr ? table->best(s) : q.argmax(s, exploit[s]);
     std::fill(passes_.begin(), passes_.end(), 0);
     for (auto& p : paths_) p.clear();
     std::fill(status_.begin(), status_.end(), kDirty);
@@ -111,7 +114,7 @@ bool GreedyOptimalityTracker::check_impl(const QTable& q, const ActionMasks& exp
     short_ = 0;
     built_ = true;
   } else if (all_touched_) {
-    for (std::uint32_t s = 0; s < S; ++s) update_row(q, exploit, s);
+    for (std::uint32_t s = 0; s < S; ++s) update_row(q, exploit, table, s);
   } else {
     if (!all && short_ > 0 && status_[witness_] == kShort) {
       // A clean start known to fall short answers no as long as no state on its path changed
@@ -126,7 +129,7 @@ bool GreedyOptimalityTracker::check_impl(const QTable& q, const ActionMasks& exp
         const std::uint32_t s = touched_[k];
         if ((passes_[static_cast<std::size_t>(s) * words_ + word] & bit) != 0) {
           touched_mark_[s] = 0;
-          update_row(q, exploit, s);
+          update_row(q, exploit, table, s);
         } else {
           touched_[kept++] = s;
         }
@@ -135,7 +138,7 @@ bool GreedyOptimalityTracker::check_impl(const QTable& q, const ActionMasks& exp
       off_path_ = kept;
       if (status_[witness_] == kShort) return false;
     }
-    for (std::uint32_t s : touched_) update_row(q, exploit, s);
+    for (std::uint32_t s : touched_) update_row(q, exploit, table, s);
   }
   for (std::uint32_t s : touched_) touched_mark_[s] = 0;
   touched_.clear();

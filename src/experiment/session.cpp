@@ -277,8 +277,8 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
             // Until the first optimum: every start whose greedy path changed is rolled out again,
             // which gives the exact mean return too.
             if (!im.rows_only) im.tracker->touch_all();
-            const bool optimal = im.exact_curve ? im.tracker->check_all(im.agent->q(), im.agent->exploit_masks())
-                                                : im.tracker->check(im.agent->q(), im.agent->exploit_masks());
+            const bool optimal = im.exact_curve ? im.tracker->check_all(im.agent->q(), im.agent->exploit_masks(), im.agent->greedy_bytes())
+                                                : im.tracker->check(im.agent->q(), im.agent->exploit_masks(), im.agent->greedy_bytes());
             if (optimal) {
               im.first_optimal = rec.episode;
               im.steps_to_optimal = im.stats.steps();
@@ -289,7 +289,7 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
             if (im.tracker) {
               // After the first optimum the rows are no longer reported: all may have changed.
               im.tracker->touch_all();
-              im.tracker->check_all(im.agent->q(), im.agent->exploit_masks());
+              im.tracker->check_all(im.agent->q(), im.agent->exploit_masks(), im.agent->greedy_bytes());
               m.greedy_exact = im.tracker->mean_return();
             } else {
               m.greedy_exact = assess_policy(config_, mdp(), im.agent->greedy(), 0).exact_return;

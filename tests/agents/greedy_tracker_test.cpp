@@ -11,6 +11,8 @@
 #include "smarttaxi/agents/evaluate.hpp"
 #include "smarttaxi/agents/masks.hpp"
 #include "smarttaxi/agents/presets.hpp"
+#include "smarttaxi/agents/runner.hpp"
+#include "smarttaxi/agents/tabular.hpp"
 #include "smarttaxi/assess.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/rng.hpp"
@@ -89,6 +91,57 @@ TEST(GreedyTracker, ResetStartsAfresh) {
   q = QTable(m.num_states, m.num_actions, 0.0);  // changed without a touch, then reset
   tracker.reset();
   EXPECT_FALSE(tracker.check(q, all));
+}
+
+// With the agent's greedy bytes (GreedyTable::best instead of a search of each row) the answers
+// and the exact mean return are the full check's; a table that is no longer in step with Q
+// (Q changed outside the direct path) is not read.
+TEST(GreedyTracker, ReadsTheAgentsGreedyBytesOnlyWhileInStep) {
+  TaxiEnv env;
+  const TabularMdp& m = env.mdp();
+  const std::vector<double> v = optimum_for(RunConfig{}, m).v;
+  const std::vector<std::uint32_t> starts = m.start_states();
+  const ActionMasks masks = gym_masks(env.model());
+  AgentConfig c = tuned_preset("q-learning").agent;
+  QLearningAgent agent(m.num_states, m.num_actions, c, masks, masks, 3);
+  const QLearningAgent& reader = agent;  // (the non-const q() would put the table out of step)
+  const ActionMasks& exploit = agent.policy().exploit;
+  GreedyOptimalityTracker with(m, v, starts, 200), without(m, v, starts, 200);
+  int yes = 0;
+  for (int round = 0; round < 100 && yes < 3; ++round) {
+    TrainOptions o;
+    o.episodes = 100;
+    o.first_episode = round * 100;  // the schedules go on
+    if (round == 0) o.env_seed = Seed(3);
+    o.start_order = StartOrder::shuffled;  // every start met (the tuned preset's order)
+    train(env, agent, o);  // the direct path: the table is in step afterwards
+    const GreedyTable* t = agent.greedy_bytes();
+    ASSERT_NE(t, nullptr);
+    with.touch_all();
+    without.touch_all();
+    const bool want = is_exactly_optimal(m, agent.greedy(), v, starts, 200);
+    ASSERT_EQ(with.check_all(reader.q(), exploit, t), want) << "round " << round;
+    ASSERT_EQ(without.check_all(reader.q(), exploit), want) << "round " << round;
+    ASSERT_EQ(with.mean_return(), without.mean_return()) << "round " << round;
+    yes += want ? 1 : 0;
+  }
+  ASSERT_EQ(yes, 3);  // trained to the optimum: the last rounds answer yes
+  ASSERT_TRUE(with.check(reader.q(), exploit, reader.greedy_bytes()));
+  // Q changed behind the table's back (a suboptimal action made every start's greedy one): the
+  // stale table must be ignored, or the tracker would still answer yes.
+  const GreedyTable* stale = reader.greedy_bytes();
+  ASSERT_NE(stale, nullptr);
+  const QTable star = q_star(m, v);
+  QTable& q = agent.q();
+  for (std::uint32_t s : starts) {
+    for (std::uint32_t a = 0; a < m.num_actions; ++a) {
+      if (((exploit[s] >> a) & 1U) != 0 && star(s, a) < v[s]) q(s, a) = 1e6;
+    }
+  }
+  EXPECT_EQ(agent.greedy_bytes(), nullptr);
+  with.touch_all();
+  EXPECT_FALSE(is_exactly_optimal(m, agent.greedy(), v, starts, 200));
+  EXPECT_FALSE(with.check(reader.q(), exploit, stale));
 }
 
 // The first optimal episode as the full check finds it, checking after every `every`-th episode.

@@ -62,6 +62,9 @@ class GreedyTable {
   void invalidate() { synced_ = false; }
   /// The greedy bytes match Q.
   bool synced() const { return synced_; }
+  /// Built for `m` and in step with Q: best(s) is then the lowest-index argmax of row s over the
+  /// exploit mask, what QTable::argmax would compute.
+  bool in_step_for(const TabularMdp& m) const { return synced_ && table_id_ == m.id.value(); }
 
   /// Entry k = s·A + a.
   const GreedyEntry* entries() const { return entries_.data(); }

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "smarttaxi/agents/evaluate.hpp"
+#include "smarttaxi/agents/greedy_table.hpp"
 #include "smarttaxi/agents/masks.hpp"
 #include "smarttaxi/agents/qtable.hpp"
 #include "smarttaxi/mdp.hpp"
@@ -39,10 +40,16 @@ class GreedyOptimalityTracker {
   /// True iff the greedy policy of `q` (lowest-index argmax within `exploit`, one mask per
   /// state) is exactly optimal from every start. Every row that changed since the previous
   /// check must have been touched.
-  bool check(const QTable& q, const ActionMasks& exploit) { return check_impl(q, exploit, false); }
+  /// `table`, if given and in step with q for this tracker's table (GreedyTable::in_step_for),
+  /// supplies each row's argmax (the same action) instead of a search of the row.
+  bool check(const QTable& q, const ActionMasks& exploit, const GreedyTable* table = nullptr) {
+    return check_impl(q, exploit, false, table);
+  }
   /// As check, but rolls out every start whose path changed (no early answer), so that
   /// mean_return() is then the greedy policy's exact mean return.
-  bool check_all(const QTable& q, const ActionMasks& exploit) { return check_impl(q, exploit, true); }
+  bool check_all(const QTable& q, const ActionMasks& exploit, const GreedyTable* table = nullptr) {
+    return check_impl(q, exploit, true, table);
+  }
   /// The exact mean return over the starts (weighted by the table's start distribution, as
   /// evaluate_deterministic computes it) of the greedy policy as of the last check_all.
   double mean_return() const;
@@ -52,8 +59,8 @@ class GreedyOptimalityTracker {
 
  private:
   enum Status : std::uint8_t { kDirty, kOptimal, kShort };
-  bool check_impl(const QTable& q, const ActionMasks& exploit, bool all);
-  void update_row(const QTable& q, const ActionMasks& exploit, std::uint32_t s);
+  bool check_impl(const QTable& q, const ActionMasks& exploit, bool all, const GreedyTable* table);
+  void update_row(const QTable& q, const ActionMasks& exploit, const GreedyTable* table, std::uint32_t s);
   void mark_dirty(std::uint32_t i);
   void roll_out(std::uint32_t i);
   // Makes witness_ a start that is short (short_ > 0); returns false.

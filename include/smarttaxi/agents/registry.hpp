@@ -96,6 +96,10 @@ class Learner {
   virtual Policy greedy() const = 0;
   /// The masks the greedy choice ranges over (empty = all actions).
   virtual const ActionMasks& exploit_masks() const = 0;
+  /// A table whose best(s) is the greedy action of row s now (GreedyTable: an agent on the
+  /// direct path keeps one), or nullptr: what the optimality tracker reads instead of searching
+  /// the rows.
+  virtual const GreedyTable* greedy_bytes() const { return nullptr; }
   /// Everything that changes while training (for checkpoints).
   virtual void save_state(ByteWriter& w) const = 0;
   /// Reads what save_state wrote. Throws smarttaxi::Error on a damaged payload.
@@ -206,6 +210,13 @@ class LearnerOf final : public Learner {
     } else {
       static const ActionMasks all;
       return all;
+    }
+  }
+  const GreedyTable* greedy_bytes() const override {
+    if constexpr (requires(const Agent& a) { a.greedy_bytes(); }) {
+      return agent_.greedy_bytes();
+    } else {
+      return nullptr;
     }
   }
   void save_state(ByteWriter& w) const override { agent_.save_state(w); }

@@ -67,6 +67,9 @@ class TabularAgentBase {
     return q_;
   }
   const EpsilonGreedy& policy() const { return policy_; }
+  /// The direct path's table where its greedy bytes are in step with Q (its best(s) is then
+  /// each row's greedy action), else nullptr.
+  const GreedyTable* greedy_bytes() const { return direct_.synced() ? &direct_ : nullptr; }
   /// The greedy policy (lowest-index ties, exploit mask).
   Policy greedy() const { return greedy_policy(q_, policy_.exploit); }
   FastRng& rng() { return rng_; }
