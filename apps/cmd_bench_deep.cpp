@@ -10,6 +10,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -18,6 +19,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli.hpp"
+#include "run_common.hpp"
 #include "run_flags.hpp"
 #include "smarttaxi/agents.hpp"
 #include "smarttaxi/agents/factored_rmax.hpp"
@@ -25,6 +27,7 @@
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/session.hpp"
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/progress.hpp"
 #include "smarttaxi/taxi.hpp"
 #include "smarttaxi/world_env.hpp"
 #include "smarttaxi/world_vi.hpp"
@@ -77,6 +80,38 @@ struct AgentEntry {
   RunFn run;  // empty result note "n/a: ..." where the agent does not run on a world
 };
 
+// The progress bar of the row under way: the runs of one agent on one world, seeds x budget env
+// steps, drawn from the first step run (none for a row of "n/a" or under --json). The runs below
+// add each episode's steps as it ends.
+struct RowBar {
+  std::int64_t total = 0;
+  std::string label;
+  bool enabled = false;
+  std::optional<Progress> bar;
+  void add(std::int64_t n) {
+    if (!bar) bar.emplace(total, label, "env steps", enabled);
+    bar->add(n);
+  }
+  // After run i (0-based): its share of the total is done (a run exactly optimal before its
+  // budget ends early).
+  void run_done(int i, std::int64_t budget) {
+    if (!bar) return;
+    const std::int64_t share = static_cast<std::int64_t>(i + 1) * budget;
+    if (bar->done() < share) bar->add(share - bar->done());
+  }
+};
+RowBar* g_row_bar = nullptr;
+void add_steps(std::int64_t n) {
+  if (g_row_bar != nullptr) g_row_bar->add(n);
+}
+// g_row_bar = the row's bar while it lives.
+struct RowScope {
+  explicit RowScope(RowBar& b) { g_row_bar = &b; }
+  ~RowScope() { g_row_bar = nullptr; }
+  RowScope(const RowScope&) = delete;
+  RowScope& operator=(const RowScope&) = delete;
+};
+
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -90,6 +125,7 @@ RunResult factored_on_table(World& w, std::uint64_t seed, std::int64_t budget) {
   FactoredRmaxAgent agent(*w.model, tuned_preset("factored-rmax").agent, seed);
   std::uint64_t plans = 0;
   for (std::int64_t ep = 0; out.steps < budget && out.steps_to_optimal < 0; ++ep) {
+    const std::int64_t before = out.steps;
     std::uint32_t s = ep == 0 ? env.reset(Seed(seed)).obs : env.reset().obs;
     std::uint32_t a = agent.begin(s);
     for (;;) {
@@ -107,6 +143,7 @@ RunResult factored_on_table(World& w, std::uint64_t seed, std::int64_t budget) {
       s = x.obs;
       a = a2;
     }
+    add_steps(out.steps - before);
   }
   out.seconds = seconds_since(t0);
   return out;
@@ -137,6 +174,7 @@ RunResult factored_on_big(World& w, std::uint64_t seed, std::int64_t budget) {
   // Until the agent has a plan at the start of an episode: nothing unknown is reachable from a
   // start any more (mid-episode, what is left may only be unreachable from where it is).
   for (std::int64_t ep = 0; out.steps < budget; ++ep) {
+    const std::int64_t before = out.steps;
     std::uint32_t s = ep == 0 ? env.reset(Seed(seed)).obs : env.reset().obs;
     std::uint32_t a = agent.begin(s);
     if (agent.planned()) break;
@@ -148,6 +186,7 @@ RunResult factored_on_big(World& w, std::uint64_t seed, std::int64_t budget) {
       s = x.obs;
       a = a2;
     }
+    add_steps(out.steps - before);
   }
   const std::string key = agent.model().prediction_key();
   auto it = plan_cache().find(key);
@@ -238,6 +277,7 @@ RunResult tabular_on_table(World& w, const DeepFlags& f, const std::string& algo
   std::int64_t episodes = 0;
   train(env, agent, o, [&](const EpisodeRecord& r) -> bool {
     out.steps += r.steps;
+    add_steps(r.steps);
     ++episodes;
     if (episodes % every == 0 &&
         is_exactly_optimal(w.model->mdp(), greedy_policy(agent.q(), exploit), w.v_star, w.starts)) {
@@ -280,7 +320,8 @@ RunResult session_on_table(World& w, const DeepFlags& f, const std::string& algo
   c.passengers = w.spec.passengers;
   TrainingSession session(c);
   session.track_first_optimal(every);
-  session.run_while(1'000'000'000, [&](const EpisodeMetrics&) {
+  session.run_while(1'000'000'000, [&](const EpisodeMetrics& m) {
+    add_steps(m.rec.steps);
     return session.first_optimal_episode() < 0 && session.stats().steps() < budget;
   });
   out.steps = session.stats().steps();
@@ -331,6 +372,7 @@ RunResult learner_on_big(World& w, const DeepFlags& f, const std::string& algo, 
   std::int64_t next_eval = f.eval_every > 0 ? f.eval_every : budget;
   learner->train(env, o, [&](const EpisodeRecord& r) -> bool {
     out.steps += r.steps;
+    add_steps(r.steps);
     if (out.steps >= next_eval && out.steps < budget) {
       out.curve.emplace_back(out.steps, evaluate_big(w, f, greedy).fraction);
       next_eval += f.eval_every;
@@ -384,7 +426,7 @@ std::vector<AgentEntry> agent_list(const DeepFlags& f) {
   return v;
 }
 
-World make_world(const WorldSpec& spec, int threads) {
+World make_world(const WorldSpec& spec, int threads, bool bars) {
   World w;
   w.spec = spec;
   const TaxiMap map = load_map(spec.map);
@@ -397,6 +439,8 @@ World make_world(const WorldSpec& spec, int threads) {
   } else {
     WorldSolveOptions o;
     o.threads = threads;
+    Progress bar(w.model->num_states(), fmt::format("value iteration of {}", w.name()), "states settled", bars);
+    o.on_sweep = settle_bar(bar, w.model->num_states());
     w.solved = solve_world(*w.model, o);
   }
   return w;
@@ -450,7 +494,7 @@ void run_deep(const DeepFlags& f) {
                "median steps", "reached", "fraction", "median s", "steps/s");
   }
   for (const WorldSpec& spec : specs) {
-    World w = make_world(spec, f.threads);
+    World w = make_world(spec, f.threads, !f.json);
     for (const AgentEntry* a : agents) {
       const std::int64_t budget = f.budget > 0 ? f.budget : a->default_budget(w);
       std::vector<double> steps, fractions, secs;
@@ -458,9 +502,12 @@ void run_deep(const DeepFlags& f) {
       int reached = 0;
       std::string note;
       std::vector<std::string> seed_notes;  // big worlds, learners: one line per seed under the row
+      RowBar bar{static_cast<std::int64_t>(f.seeds) * budget, fmt::format("{} on {}", a->name, w.name()), !f.json, {}};
+      std::optional<RowScope> scope(std::in_place, bar);
       for (int i = 0; i < f.seeds; ++i) {
         const std::uint64_t seed = f.seed_offset + static_cast<std::uint64_t>(i);
         const RunResult r = a->run(w, seed, budget);
+        bar.run_done(i, budget);
         note = r.note;
         if (!r.curve.empty()) {
           std::string c;
@@ -491,6 +538,8 @@ void run_deep(const DeepFlags& f) {
         }
         if (!w.table()) steps.back() = static_cast<double>(r.steps);
       }
+      scope.reset();
+      if (bar.bar) bar.bar->finish();
       if (f.json) continue;
       if (secs.empty()) {
         fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8} {:>9}   {}\n", a->name, w.name(), "-", "-", "-", "-",

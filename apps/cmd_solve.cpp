@@ -66,18 +66,6 @@ std::string policy_csv(const RunEnv& env, const PlanningResult& p) {
   return fmt::to_string(out);
 }
 
-// A sweep callback that fills `bar` with the states the last sweep left unchanged (full at the
-// fixed point).
-std::function<void(int, std::uint64_t, double)> settle_bar(Progress& bar, std::uint32_t states) {
-  return [&bar, states, shown = std::int64_t{0}](int, std::uint64_t changed, double) mutable {
-    const std::int64_t settled = static_cast<std::int64_t>(states - changed);
-    if (settled > shown) {
-      bar.add(settled - shown);
-      shown = settled;
-    }
-  };
-}
-
 // solve --map/--passengers: value iteration in place with the transitions computed from the
 // factored state (solve_world), for worlds of any size up to 2^32 states.
 void solve_world_main(const SolveOpts& o) {

@@ -188,4 +188,14 @@ std::vector<std::string> split_list(const std::string& s) {
   return out;
 }
 
+std::function<void(int, std::uint64_t, double)> settle_bar(Progress& bar, std::uint32_t states) {
+  return [&bar, states, shown = std::int64_t{0}](int, std::uint64_t changed, double) mutable {
+    const std::int64_t settled = static_cast<std::int64_t>(states - changed);
+    if (settled > shown) {
+      bar.add(settled - shown);
+      shown = settled;
+    }
+  };
+}
+
 }  // namespace smarttaxi::cli

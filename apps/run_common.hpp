@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -18,6 +19,7 @@
 #include "smarttaxi/config_fields.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/progress.hpp"
 #include "smarttaxi/run_config_read.hpp"
 #include "smarttaxi/run_folder.hpp"
 #include "smarttaxi/store.hpp"
@@ -139,5 +141,9 @@ std::string format_rate(double per_second);
 
 /// The non-empty items of a comma-separated list ("a,,b" gives a and b).
 std::vector<std::string> split_list(const std::string& s);
+
+/// A value-iteration sweep callback (WorldSolveOptions::on_sweep) that fills `bar` with the
+/// states the last sweep left unchanged (full at the fixed point); `bar` counts `states`.
+std::function<void(int, std::uint64_t, double)> settle_bar(Progress& bar, std::uint32_t states);
 
 }  // namespace smarttaxi::cli

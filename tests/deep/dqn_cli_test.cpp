@@ -70,5 +70,21 @@ TEST(DqnCli, BenchDeepGammaAndEpsilonFloorReachTheAgents) {
   test::expect_one_line_error(cli(d, base + " --epsilon-floor x"), "--epsilon-floor: must be a number in [0, 1], got 'x'");
 }
 
+// bench deep shows its progress on stderr: a bar per row over seeds x budget env steps, full at the
+// end although the run was exactly optimal before its budget (its share is filled); none under
+// --json, whose stdout stays one JSON object a line.
+TEST(DqnCli, BenchDeepShowsARowsProgressOnStderr) {
+  test::ScratchDir d("smarttaxi-dqn-cli");
+  const std::string base = "bench deep --worlds taxi5x5/1 --agents q-learning --seeds 2 --budget 200000";
+  const test::CliResult table = cli(d, base);
+  ASSERT_EQ(table.status, 0) << table.err;
+  EXPECT_NE(table.err.find("q-learning on taxi5x5/1: 400000/400000 env steps (100%)"), std::string::npos) << table.err;
+  EXPECT_NE(table.out.find("2/2"), std::string::npos) << table.out;  // both seeds optimal before the budget
+  EXPECT_EQ(table.out.find("env steps ("), std::string::npos) << table.out;  // the bar is not on stdout
+  const test::CliResult json = cli(d, base + " --json");
+  ASSERT_EQ(json.status, 0) << json.err;
+  EXPECT_EQ(json.err, "");
+}
+
 }  // namespace
 }  // namespace smarttaxi
