@@ -32,6 +32,7 @@ std::vector<WorldSpec> parse_world_list(const std::string& text) {
       throw Error(fmt::format("--worlds entry '{}': expected MAP/K with K 1..4 (e.g. taxi10x10/2)", item));
     }
     out.push_back({item.substr(0, slash), item[slash + 1] - '0'});
+    (void)load_map(out.back().map);  // a bad map is one line before anything is printed
   }
   if (out.empty()) throw Error("--worlds is empty");
   return out;

@@ -84,6 +84,10 @@ TEST(DqnCli, BenchDeepShowsARowsProgressOnStderr) {
   const test::CliResult json = cli(d, base + " --json");
   ASSERT_EQ(json.status, 0) << json.err;
   EXPECT_EQ(json.err, "");
+  // A map that does not exist is one line before anything is printed (not after the header).
+  const test::CliResult bad = cli(d, "bench deep --worlds taxi5x5/1,nosuchmap/2 --agents q-learning --seeds 1");
+  test::expect_one_line_error(bad, "map 'nosuchmap'");
+  EXPECT_EQ(bad.out, "");
 }
 
 }  // namespace
