@@ -40,8 +40,10 @@ class GreedyOptimalityTracker {
   /// True iff the greedy policy of `q` (lowest-index argmax within `exploit`, one mask per
   /// state) is exactly optimal from every start. Every row that changed since the previous
   /// check must have been touched.
-  /// `table`, if given and in step with q for this tracker's table (GreedyTable::in_step_for),
-  /// supplies each row's argmax (the same action) instead of a search of the row.
+  /// `table`, if given: the agent's own GreedyTable, kept over the same `exploit` masks and in
+  /// step with its Q (`q`); where it is in step for this tracker's table
+  /// (GreedyTable::in_step_for) it supplies each row's argmax (the same action) instead of a
+  /// search of the row, else it is not read.
   bool check(const QTable& q, const ActionMasks& exploit, const GreedyTable* table = nullptr) {
     return check_impl(q, exploit, false, table);
   }
