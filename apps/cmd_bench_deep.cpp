@@ -80,37 +80,46 @@ struct AgentEntry {
   RunFn run;  // empty result note "n/a: ..." where the agent does not run on a world
 };
 
-// The progress bar of the row under way: the runs of one agent on one world, seeds x budget env
-// steps, drawn from the first step run (none for a row of "n/a" or under --json). The runs below
-// add each episode's steps as it ends.
-struct RowBar {
-  std::int64_t total = 0;
-  std::string label;
-  bool enabled = false;
-  std::optional<Progress> bar;
+// The progress bar of the row under way (g_row_bar from its construction to its finish): the
+// runs of one agent on one world, seeds x budget env steps, drawn from the first step run (none
+// for a row of "n/a" or under --json). The runs below add each episode's steps as it ends.
+class RowBar;
+RowBar* g_row_bar = nullptr;
+class RowBar {
+ public:
+  RowBar(std::int64_t total, std::string label, bool enabled)
+      : total_(total), label_(std::move(label)), enabled_(enabled) {
+    g_row_bar = this;
+  }
+  ~RowBar() { finish(); }
+  RowBar(const RowBar&) = delete;
+  RowBar& operator=(const RowBar&) = delete;
   void add(std::int64_t n) {
-    if (!bar) bar.emplace(total, label, "env steps", enabled);
-    bar->add(n);
+    if (!bar_) bar_.emplace(total_, label_, "env steps", enabled_);
+    bar_->add(n);
   }
   // After run i (0-based): its share of the total is done (a run exactly optimal before its
   // budget ends early).
   void run_done(int i, std::int64_t budget) {
-    if (!bar) return;
+    if (!bar_) return;
     const std::int64_t share = static_cast<std::int64_t>(i + 1) * budget;
-    if (bar->done() < share) bar->add(share - bar->done());
+    if (bar_->done() < share) bar_->add(share - bar_->done());
   }
+  // Ends the bar's line (before the row is printed) and stops taking steps.
+  void finish() {
+    if (g_row_bar == this) g_row_bar = nullptr;
+    if (bar_) bar_->finish();
+  }
+
+ private:
+  std::int64_t total_;
+  std::string label_;
+  bool enabled_;
+  std::optional<Progress> bar_;
 };
-RowBar* g_row_bar = nullptr;
 void add_steps(std::int64_t n) {
   if (g_row_bar != nullptr) g_row_bar->add(n);
 }
-// g_row_bar = the row's bar while it lives.
-struct RowScope {
-  explicit RowScope(RowBar& b) { g_row_bar = &b; }
-  ~RowScope() { g_row_bar = nullptr; }
-  RowScope(const RowScope&) = delete;
-  RowScope& operator=(const RowScope&) = delete;
-};
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -502,8 +511,7 @@ void run_deep(const DeepFlags& f) {
       int reached = 0;
       std::string note;
       std::vector<std::string> seed_notes;  // big worlds, learners: one line per seed under the row
-      RowBar bar{static_cast<std::int64_t>(f.seeds) * budget, fmt::format("{} on {}", a->name, w.name()), !f.json, {}};
-      std::optional<RowScope> scope(std::in_place, bar);
+      RowBar bar(static_cast<std::int64_t>(f.seeds) * budget, fmt::format("{} on {}", a->name, w.name()), !f.json);
       for (int i = 0; i < f.seeds; ++i) {
         const std::uint64_t seed = f.seed_offset + static_cast<std::uint64_t>(i);
         const RunResult r = a->run(w, seed, budget);
@@ -538,8 +546,7 @@ void run_deep(const DeepFlags& f) {
         }
         if (!w.table()) steps.back() = static_cast<double>(r.steps);
       }
-      scope.reset();
-      if (bar.bar) bar.bar->finish();
+      bar.finish();
       if (f.json) continue;
       if (secs.empty()) {
         fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8} {:>9}   {}\n", a->name, w.name(), "-", "-", "-", "-",

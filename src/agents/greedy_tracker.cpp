@@ -54,9 +54,16 @@ void GreedyOptimalityTracker::mark_dirty(std::uint32_t i) {
   dirty_.push_back(i);
 }
 
+namespace {
+// Row s's greedy action: the agent's greedy byte where its table is given (in step), else the argmax.
+std::uint32_t greedy_of(const QTable& q, const ActionMasks& exploit, const GreedyTable* table, std::uint32_t s) {
+  return table != nullptr ? table->best(s) : q.argmax(s, exploit[s]);
+}
+}  // namespace
+
 void GreedyOptimalityTracker::update_row(const QTable& q, const ActionMasks& exploit, const GreedyTable* table,
                                          std::uint32_t s) {
-  const std::uint32_t a = table != nullptr ? table->best(s) : q.argmax(s, exploit[s]);
+  const std::uint32_t a = greedy_of(q, exploit, table, s);
   if (a == pi_[s]) return;
   pi_[s] = a;
   const std::uint64_t* w = passes_.data() + static_cast<std::size_t>(s) * words_;
@@ -105,7 +112,7 @@ bool GreedyOptimalityTracker::check_impl(const QTable& q, const ActionMasks& exp
   SMARTTAXI_CHECK(q.num_states() == S && q.num_actions() == mdp_->num_actions && exploit.size() == S);
   if (!built_) {
     // From scratch: every action, every start dirty, no path known.
-    for (std::uint32_t s = 0; s < S; ++s) pi_[s] = table != nullptr ? table->best(s) : q.argmax(s, exploit[s]);
+    for (std::uint32_t s = 0; s < S; ++s) pi_[s] = greedy_of(q, exploit, table, s);
     std::fill(passes_.begin(), passes_.end(), 0);
     for (auto& p : paths_) p.clear();
     std::fill(status_.begin(), status_.end(), kDirty);

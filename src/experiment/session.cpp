@@ -250,6 +250,13 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
   // 1 + the next episode of the exact curve's every-`exact_every` points (a count, not a 64-bit
   // division an episode).
   std::int64_t exact_due = im.exact_every > 0 ? (o.first_episode / im.exact_every + 1) * im.exact_every : -1;
+  // The tracker's check of the agent's greedy policy (its greedy bytes where it keeps them in
+  // step); `all`: every changed start rolled out, for the exact mean return.
+  const auto check_tracker = [&im](bool all) {
+    const Learner& ag = *im.agent;
+    return all ? im.tracker->check_all(ag.q(), ag.exploit_masks(), ag.greedy_bytes())
+               : im.tracker->check(ag.q(), ag.exploit_masks(), ag.greedy_bytes());
+  };
   const auto t0 = Clock::now();
   std::visit(
       [&](auto& env) {
@@ -277,8 +284,7 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
             // Until the first optimum: every start whose greedy path changed is rolled out again,
             // which gives the exact mean return too.
             if (!im.rows_only) im.tracker->touch_all();
-            const bool optimal = im.exact_curve ? im.tracker->check_all(im.agent->q(), im.agent->exploit_masks(), im.agent->greedy_bytes())
-                                                : im.tracker->check(im.agent->q(), im.agent->exploit_masks(), im.agent->greedy_bytes());
+            const bool optimal = check_tracker(im.exact_curve);
             if (optimal) {
               im.first_optimal = rec.episode;
               im.steps_to_optimal = im.stats.steps();
@@ -289,7 +295,7 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
             if (im.tracker) {
               // After the first optimum the rows are no longer reported: all may have changed.
               im.tracker->touch_all();
-              im.tracker->check_all(im.agent->q(), im.agent->exploit_masks(), im.agent->greedy_bytes());
+              check_tracker(true);
               m.greedy_exact = im.tracker->mean_return();
             } else {
               m.greedy_exact = assess_policy(config_, mdp(), im.agent->greedy(), 0).exact_return;
