@@ -66,7 +66,11 @@ void BM_Train_DoubleQ(benchmark::State& state) {
 void BM_TrainBatch_Sarsa(benchmark::State& state) {
   const auto k = static_cast<std::size_t>(state.range(0));
   const AgentConfig c = reference_config("sarsa");
-  std::vector<TaxiEnv> envs(k);
+  // One model for all envs, as the tool's batches share it (make_run_taxi_model).
+  const TaxiModelPtr model = make_taxi_model(TaxiConfig{});
+  std::vector<TaxiEnv> envs;
+  envs.reserve(k);
+  for (std::size_t i = 0; i < k; ++i) envs.emplace_back(model);
   const ActionMasks masks = gym_masks(envs[0].model());
   std::vector<SarsaAgent> agents;
   agents.reserve(k);
