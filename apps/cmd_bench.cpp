@@ -325,8 +325,8 @@ void print_row(const Stats& s, bool json) {
     j["final_exact_return_min"] = fin_min;
     if (rainy) {
       j["horizon"] = s.horizon;
-      j["final_fraction_of_optimum_median"] = median(s.final_return) / s.optimum;
-      j["final_fraction_of_optimum_min"] = fin_min / s.optimum;
+      j["final_fraction_of_optimum_median"] = fraction_of_optimum(median(s.final_return), s.optimum);
+      j["final_fraction_of_optimum_min"] = fraction_of_optimum(fin_min, s.optimum);
       j["train_steps_median"] = median(s.train_steps);
     }
     if (!s.train_mean_return.empty()) j["train_mean_return_median"] = median(s.train_mean_return);

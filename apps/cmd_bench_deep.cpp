@@ -65,7 +65,7 @@ struct World {
 // What one run of one agent on one world gave.
 struct RunResult {
   std::int64_t steps_to_optimal = -1;  // table worlds: env steps until exactly optimal (-1: not within budget)
-  double fraction = std::nan("");      // big worlds: mean greedy return / optimum at the end
+  double fraction = std::nan("");      // big worlds: fraction_of_optimum of the mean greedy return at the end
   std::int64_t steps = 0;              // env steps run
   double seconds = 0;
   std::string note;
@@ -249,7 +249,7 @@ RunResult factored_on_big(World& w, std::uint64_t seed, std::int64_t budget) {
                          agent.last_sweeps(), states, differ, wrong, unknown);
     it = plan_cache().emplace(key, p).first;
   }
-  out.fraction = it->second.exact ? it->second.mean / w.solved.mean : std::nan("");
+  out.fraction = it->second.exact ? fraction_of_optimum(it->second.mean, w.solved.mean) : std::nan("");
   out.note = it->second.note + (it->second.exact ? "" : " (not exact: no fraction)");
   out.seconds = seconds_since(t0);
   return out;
@@ -496,8 +496,8 @@ void run_deep(const DeepFlags& f) {
   }
   if (!f.json) {
     fmt::print("bench deep: {} seeds from {}; steps to optimal = env steps until the greedy policy is exactly optimal from\n"
-               "every start (its exact evaluation equals value iteration's optimum); fraction = exact mean greedy return\n"
-               "over the start distribution / the optimum\n",
+               "every start (its exact evaluation equals value iteration's optimum); fraction = 1 - (optimum - mean greedy\n"
+               "return) / |optimum| (mean / optimum where the optimum is positive; 1 = optimal either way)\n",
                f.seeds, f.seed_offset);
     fmt::print("{:<15} {:<14} {:>6} {:>9} {:>14} {:>12} {:>10} {:>8} {:>9}\n", "agent", "world", "seeds", "budget",
                "median steps", "reached", "fraction", "median s", "steps/s");
@@ -573,7 +573,7 @@ void run_deep(const DeepFlags& f) {
                "wall time, the checks included; big worlds: factored-rmax: env steps run until the agent planned on a\n"
                "model with nothing unknown reachable, and the exact fraction of the optimum of its greedy policy;\n"
                "dqn, double-dqn, q-learning: env steps run (the budget), and the fraction of the optimum of the greedy\n"
-               "policy over --eval-starts sampled starts (mean return / mean V* over the same starts; per seed below)\n");
+               "policy over --eval-starts sampled starts (against the mean V* over the same starts; per seed below)\n");
   }
 }
 

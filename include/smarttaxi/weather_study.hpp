@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "smarttaxi/agents/config.hpp"
+#include "smarttaxi/agents/evaluate.hpp"
 #include "smarttaxi/agents/qtable.hpp"
 #include "smarttaxi/fare.hpp"
 #include "smarttaxi/mdp.hpp"
@@ -91,10 +92,6 @@ struct BlindSearch {
 /// A lower bound on the best blind policy, not a proof of optimality.
 BlindSearch search_blind_policy(const WeatherModel& model, Policy start, int horizon, int max_rounds = 100);
 
-/// A return as a fraction of the optimum: 1 − (optimum − r) / |optimum| (r / optimum for a
-/// positive optimum; still "1 = optimal, lower = worse" for a negative one). For optimum 0: 1 if
-/// r is 0, else 1 + r.
-double fraction_of_optimum(double r, double optimum);
 /// The median (mean of the two middle values for an even count). `v` must not be empty.
 double median(std::vector<double> v);
 /// The index of the lower median element of `v` (the ((n − 1) / 2)-th smallest; stable ties).

@@ -107,6 +107,11 @@ std::vector<double> policy_values(const TabularMdp& mdp, const Policy& policy, c
   return v;
 }
 
+double fraction_of_optimum(double r, double optimum) {
+  if (optimum == 0.0) return r == 0.0 ? 1.0 : 1.0 + r;
+  return 1.0 - (optimum - r) / std::fabs(optimum);
+}
+
 double initial_mean(const TabularMdp& mdp, std::span<const double> v) {
   // Normalised by the total weight (Taxi's initial probabilities sum to 0.9999999999999961).
   double x = 0;

@@ -6,6 +6,7 @@
 
 #include <fmt/format.h>
 
+#include "smarttaxi/agents/evaluate.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/rng.hpp"
 #include "smarttaxi/world_vi.hpp"
@@ -53,7 +54,7 @@ WorldEvaluation evaluate_world_greedy(const TaxiModel& model, const std::functio
   const auto m = static_cast<double>(e.starts);
   e.mean_return = sum / m;
   e.optimal_mean = sum_opt / m;
-  e.fraction = e.mean_return / e.optimal_mean;
+  e.fraction = fraction_of_optimum(e.mean_return, e.optimal_mean);
   const double mean_d = sum_d / m;
   double hw_d = 0;
   if (!e.exact && e.starts > 1) {
@@ -63,9 +64,10 @@ WorldEvaluation evaluate_world_greedy(const TaxiModel& model, const std::functio
   if (e.exact) {
     e.fraction_lo = e.fraction_hi = e.fraction;
   } else {
-    const double lo = 1 + (mean_d - hw_d) / e.optimal_mean, hi = 1 + (mean_d + hw_d) / e.optimal_mean;
-    e.fraction_lo = std::min(lo, hi);
-    e.fraction_hi = std::max(lo, hi);
+    // fraction_of_optimum is 1 + (mean − optimum) / scale: the paired differences' interval.
+    const double scale = e.optimal_mean == 0.0 ? 1.0 : std::fabs(e.optimal_mean);
+    e.fraction_lo = 1 + (mean_d - hw_d) / scale;
+    e.fraction_hi = 1 + (mean_d + hw_d) / scale;
   }
   return e;
 }

@@ -196,11 +196,6 @@ BlindSearch search_blind_policy(const WeatherModel& model, Policy start, int hor
 // ---------------------------------------------------------------------------------------------
 // Small statistics
 
-double fraction_of_optimum(double r, double optimum) {
-  if (optimum == 0.0) return r == 0.0 ? 1.0 : 1.0 + r;
-  return 1.0 - (optimum - r) / std::fabs(optimum);
-}
-
 double median(std::vector<double> v) {
   SMARTTAXI_CHECK(!v.empty());
   std::sort(v.begin(), v.end());

@@ -50,8 +50,15 @@ TEST(WorldEvaluate, EveryStartOnceIsTheExactEvaluationOnTheTable) {
       EXPECT_NEAR(e.optimal_mean, exact.optimal_mean, 1e-9 * std::abs(exact.optimal_mean));
       EXPECT_EQ(e.optimal_starts, exact.num_optimal);
       EXPECT_EQ(e.half_width, 0.0);
-      EXPECT_NEAR(e.fraction, exact.mean_return / exact.optimal_mean, 1e-9 * std::abs(e.fraction));
+      EXPECT_NEAR(e.fraction, fraction_of_optimum(exact.mean_return, exact.optimal_mean), 1e-9 * std::abs(e.fraction));
       EXPECT_EQ(e.fraction_lo, e.fraction);
+      // 1 for the optimum and below it for a worse policy, whatever the optimum's sign:
+      // taxi10x10's is negative (−1.64), where mean / optimum would read above 1.
+      if (exact.num_optimal == exact.num_starts) {
+        EXPECT_NEAR(e.fraction, 1.0, 1e-12);
+      } else {
+        EXPECT_LT(e.fraction, 1.0);
+      }
     }
   }
 }

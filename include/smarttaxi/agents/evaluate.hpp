@@ -144,6 +144,11 @@ std::vector<double> policy_values(const TabularMdp& mdp, const Policy& policy, c
 /// The exact expected return of `policy`: Σ_s initial(s) V^π(s).
 double expected_return(const TabularMdp& mdp, const Policy& policy, const PolicyEvalOptions& options = {});
 
+/// A return as a fraction of the optimum: 1 − (optimum − r) / |optimum| (r / optimum for a
+/// positive optimum; still "1 = optimal, lower = worse" for a negative one). For optimum 0: 1 if
+/// r is 0, else 1 + r.
+double fraction_of_optimum(double r, double optimum);
+
 /// Σ_s initial(s) v(s).
 double initial_mean(const TabularMdp& mdp, std::span<const double> v);
 

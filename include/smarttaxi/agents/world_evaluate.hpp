@@ -28,7 +28,7 @@ struct WorldEvaluation {
   double mean_return = 0;            ///< mean undiscounted return of the rollouts
   double half_width = 0;             ///< 95% normal interval of mean_return (0 when exact)
   double optimal_mean = 0;           ///< mean V* over the same starts
-  double fraction = 0;               ///< mean_return / optimal_mean
+  double fraction = 0;               ///< fraction_of_optimum(mean_return, optimal_mean): mean / optimum where it is positive
   double fraction_lo = 0, fraction_hi = 0;  ///< 95% interval of the fraction (paired differences)
   std::uint64_t optimal_starts = 0;  ///< rollouts whose return equals V*(start)
   std::uint64_t cut = 0;             ///< rollouts that reached the step limit (a loop, or too slow)
@@ -36,7 +36,8 @@ struct WorldEvaluation {
 
 /// Rolls the deterministic policy `greedy(s)` out from the starts (see the file comment) and
 /// compares each return with `v_star(start)`. The paired differences G - V* give the
-/// fraction's interval: 1 + (mean diff ± 1.96 sd / sqrt(M)) / optimal_mean. Throws
+/// fraction's interval: 1 + (mean diff ± 1.96 sd / sqrt(M)) / |optimal_mean| (fraction_of_optimum's
+/// scale; 1 for an optimum of 0). Throws
 /// smarttaxi::Error on a stochastic world (rainy), a world without a time limit (a looping
 /// policy would never stop) or M = 0.
 WorldEvaluation evaluate_world_greedy(const TaxiModel& model, const std::function<std::uint32_t(std::uint32_t)>& greedy,
