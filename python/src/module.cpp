@@ -49,7 +49,11 @@ PyObject* g_reset_needed = nullptr;
 Seed seed_from(const py::handle& obj) {
   if (PyBool_Check(obj.ptr()) || !PyLong_Check(obj.ptr())) {
     if (py::hasattr(obj, "__index__") && !PyFloat_Check(obj.ptr()) && !PyBool_Check(obj.ptr())) {
-      return seed_from(py::reinterpret_steal<py::object>(PyNumber_Index(obj.ptr())));
+      // __index__ may still refuse (a NumPy array of shape (1,), of floats, of strings): then
+      // the TypeError below, not a call on a null object.
+      PyObject* index = PyNumber_Index(obj.ptr());
+      if (index != nullptr) return seed_from(py::reinterpret_steal<py::object>(index));
+      PyErr_Clear();
     }
     throw py::type_error("seed must be a non-negative int or None, got " +
                          std::string(py::str(py::type::of(obj).attr("__name__"))));

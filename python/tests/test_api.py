@@ -27,6 +27,12 @@ def test_errors_are_python_exceptions():
         env.reset(seed=-1)
     with pytest.raises(TypeError):
         env.reset(seed=1.5)
+    # NumPy arrays that are not one integer: a TypeError (it was a segfault), for every env.
+    for e in (env, smarttaxi.WeatherTaxiEnv()):
+        for bad in (np.array([42]), np.array([[42]]), np.array(42.0), np.array("x"), np.array([], dtype=np.int64)):
+            with pytest.raises(TypeError, match="seed must be"):
+                e.reset(seed=bad)
+    assert env.reset(seed=np.array(42))[0] == env.reset(seed=42)[0]  # a 0-d integer array is a seed
     with pytest.raises(ValueError):
         smarttaxi.TaxiEnv(version="v5")
     with pytest.raises(ValueError):
@@ -73,6 +79,57 @@ def test_spaces_sample_and_contain():
     assert 5 in env.action_space and 6 not in env.action_space and 499 in env.observation_space
     mask = np.array([0, 0, 1, 0, 0, 1], dtype=np.int8)
     assert {int(env.action_space.sample(mask=mask)) for _ in range(50)} == {2, 5}
+
+
+@pytest.mark.skipif(smarttaxi.HAVE_GYMNASIUM, reason="the stand-in spaces; with Gymnasium they are Gymnasium's")
+def test_stand_in_spaces_draw_as_gymnasiums():
+    # Recorded from Gymnasium 1.2.3's spaces (gymnasium/spaces/discrete.py, multi_discrete.py),
+    # 2026-12-24: Discrete(6) and MultiDiscrete([6] * 5) seeded 0, their first draws.
+    d = smarttaxi.TaxiEnv().action_space
+    assert d.seed(0) == 0
+    assert [int(d.sample()) for _ in range(5)] == [5, 3, 3, 1, 1]
+    m = smarttaxi.VectorTaxiEnv(5).action_space
+    assert m.seed(0) == 0
+    assert m.sample().tolist() == [3, 1, 0, 0, 4]
+    masks = tuple(np.array([0, 1, 1, 0, 0, 1], dtype=np.int8) for _ in range(5))
+    assert set(m.sample(mask=masks).tolist()) <= {1, 2, 5}
+    p = np.array([0, 0, 0, 1.0, 0, 0])
+    assert int(d.sample(probability=p)) == 3
+    assert True in d  # a bool is an int, as in Gymnasium
+    for bad in (np.array([2, 0, 0, 0, 0, 0], dtype=np.int8), np.array([1, 0, 0, 0, 0, 0])):
+        with pytest.raises(ValueError):
+            d.sample(mask=bad)
+    with pytest.raises(TypeError):
+        d.seed(1.5)
+
+
+@pytest.mark.skipif(smarttaxi.HAVE_GYMNASIUM, reason="make without Gymnasium; with it, gymnasium.make")
+def test_make_wraps_as_gymnasium_make():
+    # Gymnasium's make (envs/registration.py): max_episode_steps None = the registered 200, -1 =
+    # no TimeLimit; the wrapper enforces reset before render (OrderEnforcing) and has a spec.
+    env = smarttaxi.make("Taxi-v3")
+    assert env.spec.id == "smarttaxi/Taxi-v3" and env.spec.max_episode_steps == 200 and env.spec.reward_threshold == 8
+    with pytest.raises(smarttaxi.ResetNeeded):
+        env.render()
+    env.reset(seed=0)
+    steps = 0
+    while not any(env.step(0)[2:4]):
+        steps += 1
+    assert steps == 199
+    assert isinstance(smarttaxi.make("Taxi-v3", max_episode_steps=-1), smarttaxi.TaxiEnv)
+    assert smarttaxi.make("Taxi-v4", max_episode_steps=7).spec.max_episode_steps == 7
+    for bad in (0, -2, 2.5):
+        with pytest.raises(ValueError, match="max_episode_steps"):
+            smarttaxi.make("Taxi-v3", max_episode_steps=bad)
+    lenient = smarttaxi.make("Taxi-v3", render_mode="ansi", disable_env_checker=True, disable_render_order_enforcing=True)
+    lenient.reset(seed=0)
+    assert isinstance(lenient.render(), str)
+    with smarttaxi.make("Taxi-v3") as e:
+        assert e.get_wrapper_attr("_max_episode_steps") == 200
+    with smarttaxi.TaxiEnv() as bare:
+        assert bare.spec is None and bare.get_wrapper_attr("version") == "v3"
+    with smarttaxi.VectorTaxiEnv(2) as v:
+        assert v.unwrapped is v and v.render() is None
 
 
 def test_help_explains():
