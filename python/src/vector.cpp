@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -237,21 +238,27 @@ class VectorCoreT {
     std::fill(prob.mutable_data(), prob.mutable_data() + N, 0.0);
     std::fill(mask.mutable_data(), mask.mutable_data() + N * 6, std::int8_t{0});
     std::fill(present.mutable_data(), present.mutable_data() + N, false);
-    if (obs_.empty()) obs_.assign(n, 0);
     std::optional<ExtraArrays> extra;
     if constexpr (Sub::kWeather) extra.emplace(N);
-    for (std::size_t i = 0; i < n; ++i) {
-      if (!which[i]) continue;
-      const ResetResult r = seeds[i] ? envs_[i].reset(*seeds[i]) : envs_[i].reset();
-      obs_[i] = r.obs;
-      done_[i] = 0;
-      prob.mutable_data()[i] = r.prob;
-      write_mask_row(mask.mutable_data() + i * 6, r.action_mask);
-      present.mutable_data()[i] = true;
-      if constexpr (Sub::kWeather) extra->set(i, Extra{envs_[i].weather(), 0.0, 0.0});
-    }
     py::array_t<std::int64_t> obs(N);
-    for (std::size_t i = 0; i < n; ++i) obs.mutable_data()[i] = obs_[i];
+    {
+      // The sub-envs change under the lock, never while another thread steps them (the lock is
+      // taken with the GIL released: a thread waiting for it holds no GIL another one needs).
+      const Lock lock(*this);
+      if (obs_.empty()) obs_.assign(n, 0);
+      for (std::size_t i = 0; i < n; ++i) {
+        if (!which[i]) continue;
+        const ResetResult r = seeds[i] ? envs_[i].reset(*seeds[i]) : envs_[i].reset();
+        obs_[i] = r.obs;
+        done_[i] = 0;
+        prob.mutable_data()[i] = r.prob;
+        write_mask_row(mask.mutable_data() + i * 6, r.action_mask);
+        present.mutable_data()[i] = true;
+        if constexpr (Sub::kWeather) extra->set(i, Extra{envs_[i].weather(), 0.0, 0.0});
+      }
+      // The sub-envs not reset keep their current observation (Gymnasium's SyncVectorEnv).
+      for (std::size_t i = 0; i < n; ++i) obs.mutable_data()[i] = obs_[i];
+    }
     py::dict infos;
     infos["prob"] = prob;
     infos["_prob"] = present;
@@ -287,11 +294,6 @@ class VectorCoreT {
         throw py::value_error("invalid action " + std::to_string(act[i]) + " for sub-env " + std::to_string(i) +
                               ": actions are 0..5");
       }
-      if (mode_ == Autoreset::disabled && done_[i]) {
-        throw py::value_error("sub-env " + std::to_string(i) +
-                              " has ended and autoreset_mode is disabled: reset it first with "
-                              "reset(options={'reset_mask': mask})");
-      }
     }
     py::array_t<std::int64_t> obs(N);
     py::array_t<double> rew(N);
@@ -305,7 +307,7 @@ class VectorCoreT {
     bool* tr = trunc.mutable_data();
     double* p = prob.mutable_data();
     std::int8_t* mk = mask.mutable_data();
-    ended_.clear();
+    std::vector<Ended> ended;
     std::optional<ExtraArrays> extra;
     std::int64_t* ew = nullptr;
     double* ef = nullptr;
@@ -316,9 +318,13 @@ class VectorCoreT {
       ef = extra->fare.mutable_data();
       ei = extra->income.mutable_data();
     }
+    std::size_t ended_before = n;  // disabled mode: the first sub-env stepped after its episode ended
     {
-      py::gil_scoped_release release;
-      for (std::size_t i = 0; i < n; ++i) {
+      const Lock lock(*this);
+      if (mode_ == Autoreset::disabled) {
+        for (std::size_t i = 0; i < n && ended_before == n; ++i) ended_before = done_[i] ? i : n;
+      }
+      for (std::size_t i = 0; i < n && ended_before == n; ++i) {
         Sub& e = envs_[i];
         if (mode_ == Autoreset::next_step && done_[i]) {
           const ResetResult x = e.reset();
@@ -347,7 +353,7 @@ class VectorCoreT {
         tr[i] = x.truncated;
         done_[i] = (x.terminated || x.truncated) ? 1 : 0;
         if (mode_ == Autoreset::same_step && done_[i]) {
-          ended_.push_back({i, x.obs, x.prob, x.action_mask, xe});
+          ended.push_back({i, x.obs, x.prob, x.action_mask, xe});
           const ResetResult y = e.reset();
           o[i] = y.obs;
           p[i] = y.prob;
@@ -369,9 +375,18 @@ class VectorCoreT {
           ei[i] = xe.income;
         }
       }
+      // What a later masked reset returns for the sub-envs it does not reset.
+      if (ended_before == n) {
+        for (std::size_t i = 0; i < n; ++i) obs_[i] = static_cast<std::uint32_t>(o[i]);
+      }
+    }
+    if (ended_before != n) {
+      throw py::value_error("sub-env " + std::to_string(ended_before) +
+                            " has ended and autoreset_mode is disabled: reset it first with "
+                            "reset(options={'reset_mask': mask})");
     }
     py::dict infos;
-    if (!ended_.empty()) {
+    if (!ended.empty()) {
       py::array final_obs(py::dtype("O"), std::vector<py::ssize_t>{N});
       // The object array starts as None everywhere, then holds the ended envs' observations.
       py::object none = py::none();
@@ -387,7 +402,7 @@ class VectorCoreT {
       std::fill(fprob.mutable_data(), fprob.mutable_data() + N, 0.0);
       py::array_t<std::int8_t> fmask({N, static_cast<py::ssize_t>(6)});
       std::fill(fmask.mutable_data(), fmask.mutable_data() + N * 6, std::int8_t{0});
-      for (const Ended& x : ended_) {
+      for (const Ended& x : ended) {
         py::int_ v(x.obs);
         Py_DECREF(slots[x.i]);
         Py_INCREF(v.ptr());
@@ -403,7 +418,7 @@ class VectorCoreT {
       final_info["_action_mask"] = copy_bools(has_final);
       if constexpr (Sub::kWeather) {
         ExtraArrays fextra(N);
-        for (const Ended& x : ended_) fextra.set(x.i, x.extra);
+        for (const Ended& x : ended) fextra.set(x.i, x.extra);
         fextra.add_to(final_info, has_final);
       }
       infos["final_obs"] = final_obs;
@@ -420,18 +435,22 @@ class VectorCoreT {
   }
 
   /// Sub-env i's PCG64 state bytes and episode state, for pickling.
-  py::bytes get_state() const {
+  py::bytes get_state() {
     ByteWriter w;
-    w.put(static_cast<std::uint8_t>(reset_once_));
-    for (std::size_t i = 0; i < envs_.size(); ++i) {
-      envs_[i].save_state(w);
-      w.put(static_cast<std::uint8_t>(done_[i]));
-      w.put(obs_.empty() ? 0U : obs_[i]);
+    {
+      const Lock lock(*this);
+      w.put(static_cast<std::uint8_t>(reset_once_));
+      for (std::size_t i = 0; i < envs_.size(); ++i) {
+        envs_[i].save_state(w);
+        w.put(static_cast<std::uint8_t>(done_[i]));
+        w.put(obs_.empty() ? 0U : obs_[i]);
+      }
     }
     return py::bytes(w.bytes());
   }
   void set_state(const py::bytes& b) {
     const std::string s = b;
+    const Lock lock(*this);
     ByteReader r(s, "a pickled smarttaxi vector env");
     reset_once_ = r.get<std::uint8_t>() != 0;
     obs_.assign(envs_.size(), 0);
@@ -446,6 +465,16 @@ class VectorCoreT {
   void set_reset_needed(const py::object& cls) { reset_needed_ = cls; }
 
  private:
+  /// The sub-envs' lock, taken with the GIL released (so that two Python threads stepping one
+  /// vector env take turns instead of racing), and the GIL taken back after it is released.
+  class Lock {
+   public:
+    explicit Lock(VectorCoreT& v) : lock_(v.mu_) {}
+
+   private:
+    py::gil_scoped_release release_;  // first: released before the lock is taken, taken back after
+    std::unique_lock<std::mutex> lock_;
+  };
   struct Ended {
     std::size_t i;
     std::uint32_t obs;
@@ -462,8 +491,8 @@ class VectorCoreT {
   Autoreset mode_;
   std::vector<Sub> envs_;
   std::vector<char> done_;
-  std::vector<std::uint32_t> obs_;
-  std::vector<Ended> ended_;
+  std::vector<std::uint32_t> obs_;  ///< each sub-env's current observation
+  std::mutex mu_;
   bool reset_once_ = false;
   py::object reset_needed_ = py::module_::import("builtins").attr("RuntimeError");
 };

@@ -17,6 +17,7 @@ class ReferenceSync:
         self.envs = [smarttaxi.make(env_id, **kwargs) for _ in range(n)]
         self.n, self.mode = n, mode
         self.autoreset = np.zeros(n, dtype=bool)
+        self.obs = np.zeros(n, dtype=np.int64)  # SyncVectorEnv's _env_obs: each sub-env's current observation
 
     def _add(self, infos, info, i):
         for k, v in info.items():
@@ -43,7 +44,18 @@ class ReferenceSync:
             obs[i], info = e.reset(seed=seeds[i])
             infos = self._add(infos, info, i)
         self.autoreset[:] = False
+        self.obs = obs.copy()
         return obs, infos
+
+    def reset_masked(self, mask):
+        """reset(options={"reset_mask": mask}): the masked sub-envs reset, the others keep their
+        observation; the infos are the reset ones'."""
+        infos = {}
+        for i in np.flatnonzero(mask):
+            self.obs[i], info = self.envs[i].reset()
+            infos = self._add(infos, info, i)
+        self.autoreset[mask] = False
+        return self.obs.copy(), infos
 
     def step(self, actions):
         obs = np.zeros(self.n, dtype=np.int64)
@@ -62,6 +74,7 @@ class ReferenceSync:
                     obs[i], info = e.reset()
             infos = self._add(infos, info, i)
         self.autoreset = term | trunc
+        self.obs = obs.copy()
         return obs, rew, term, trunc, infos
 
 
@@ -94,9 +107,9 @@ def test_vector_equals_the_reference_step_for_step(mode, kwargs):
             if done.any():
                 ended += int(done.sum())
                 o1, i1 = vec.reset(options={"reset_mask": done})
-                for i in np.flatnonzero(done):
-                    ref.envs[i].reset()
-                ref.autoreset[:] = False
+                o2, i2 = ref.reset_masked(done)
+                assert np.array_equal(o1, o2)  # the sub-envs not reset keep their observation
+                assert_infos_equal(i1, i2)
         r1 = vec.step(actions)
         r2 = ref.step(actions)
         for x, y in zip(r1[:4], r2[:4]):
@@ -149,9 +162,9 @@ def test_weather_vector_equals_the_reference_step_for_step(mode, kwargs):
             done = ref.autoreset.copy()
             if done.any():
                 o1, i1 = vec.reset(options={"reset_mask": done})
-                for i in np.flatnonzero(done):
-                    ref.envs[i].reset()
-                ref.autoreset[:] = False
+                o2, i2 = ref.reset_masked(done)
+                assert np.array_equal(o1, o2)
+                assert_infos_equal(i1, i2)
         if t == 250:
             vec = pickle.loads(pickle.dumps(vec))  # mid-episode: generators and open trips go along
         r1 = vec.step(actions)
@@ -164,3 +177,45 @@ def test_weather_vector_equals_the_reference_step_for_step(mode, kwargs):
             paid += int((r1[4]["final_info"]["fare"] > 0).sum())
     assert paid > 0
     assert vec.single_observation_space.n == (500 if kwargs else 1500)
+
+
+def test_a_masked_reset_keeps_the_others_observation():
+    # Gymnasium's SyncVectorEnv (vector/sync_vector_env.py: _env_obs) returns each sub-env not
+    # reset at the observation its last step gave.
+    for vec in (smarttaxi.VectorTaxiEnv(2, autoreset_mode="disabled"),
+                smarttaxi.VectorWeatherTaxiEnv(2, autoreset_mode="disabled")):
+        first, _ = vec.reset(seed=0)
+        stepped = vec.step(np.array([0, 1]))[0]
+        assert stepped[1] != first[1]  # the step moved sub-env 1, so a stale answer shows
+        obs, infos = vec.reset(options={"reset_mask": np.array([True, False])})
+        assert obs[1] == stepped[1]
+        assert infos["_prob"].tolist() == [True, False]
+
+
+def test_threads_stepping_one_vector_env_take_turns():
+    # The step runs without the GIL; two threads on one env must not race on its sub-envs.
+    import threading
+
+    vec = smarttaxi.VectorTaxiEnv(2000, autoreset_mode="same_step", max_episode_steps=3)
+    vec.reset(seed=0)
+    errors = []
+
+    def work():
+        try:
+            for _ in range(200):
+                vec.step(np.full(2000, 4))
+        except Exception as e:  # noqa: BLE001 - reported below
+            errors.append(e)
+
+    threads = [threading.Thread(target=work) for _ in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    # 600 steps of 3-step episodes: every sub-env is where 600 steps from the seed put it.
+    ref = smarttaxi.VectorTaxiEnv(2000, autoreset_mode="same_step", max_episode_steps=3)
+    ref.reset(seed=0)
+    for _ in range(600):
+        ref.step(np.full(2000, 4))
+    assert np.array_equal(vec.step(np.full(2000, 4))[0], ref.step(np.full(2000, 4))[0])
