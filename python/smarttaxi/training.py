@@ -27,7 +27,13 @@ def _env_spec(env) -> dict[str, Any]:
         raise TypeError(f"env must be a smarttaxi.TaxiEnv or WeatherTaxiEnv (or None for Taxi-v3), got {type(env).__name__}")
     if inner.version == "v4" and (inner.rainy_probability != 0.8 or inner.fickle_probability != 0.3):
         raise ValueError("train/solve/evaluate take v4 envs with the default rainy_probability and fickle_probability")
-    return {"kind": "taxi", "version": inner.version, "is_rainy": inner.is_rainy, "fickle_passenger": inner.fickle_passenger}
+    return {
+        "kind": "taxi",
+        "version": inner.version,
+        "is_rainy": inner.is_rainy,
+        "fickle_passenger": inner.fickle_passenger,
+        "map": getattr(inner, "map", "taxi5x5"),
+    }
 
 
 class TrainResult:

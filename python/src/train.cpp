@@ -31,8 +31,8 @@ using namespace smarttaxi;
 namespace {
 
 /// The run config's env part of a Python env's spec (smarttaxi.training._env_spec): {"kind":
-/// "taxi", "version", "is_rainy", "fickle_passenger"} or {"kind": "weather", the WeatherTaxiEnv's
-/// settings}.
+/// "taxi", "version", "is_rainy", "fickle_passenger", "map" (optional: taxi5x5)} or {"kind":
+/// "weather", the WeatherTaxiEnv's settings}.
 RunConfig env_config(const py::dict& env) {
   RunConfig c;
   const std::string kind = py::str(env["kind"]);
@@ -40,6 +40,7 @@ RunConfig env_config(const py::dict& env) {
     c.taxi.version = parse_version(env["version"].cast<std::string>());
     c.taxi.is_rainy = env["is_rainy"].cast<bool>();
     c.taxi.fickle_passenger = env["fickle_passenger"].cast<bool>();
+    if (env.contains("map")) c.map = env["map"].cast<std::string>();
   } else if (kind == "weather") {
     python::apply_weather_settings(env, c);
   } else {
@@ -333,8 +334,9 @@ py::dict py_solve(const py::dict& env) {
 py::dict py_evaluate(py::array_t<std::int64_t, py::array::c_style | py::array::forcecast> policy, const py::dict& env) {
   const RunConfig c = env_config(env);
   const TabularMdp mdp = env_table(c);
-  // The agent's observations: 500 on Taxi and the weather-blind view, 1,500 with the weather.
-  const std::uint32_t S = c.env_kind == EnvKind::weather ? mdp.num_states : 500;
+  // The agent's observations: the table's states (500 on Taxi-v3, 7,200 on taxi10x10, 1,500 on
+  // the weather env), 500 in the weather-blind view.
+  const std::uint32_t S = c.env_kind == EnvKind::weather_blind ? 500 : mdp.num_states;
   if (policy.ndim() != 1 || static_cast<std::uint32_t>(policy.shape(0)) != S) {
     throw py::value_error("a policy is one action per observation: shape (" + std::to_string(S) + ",)");
   }

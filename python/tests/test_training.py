@@ -49,6 +49,19 @@ def test_solve_and_evaluate_are_exact():
         smarttaxi.evaluate(np.zeros(500))
 
 
+def test_train_solve_and_evaluate_take_the_envs_map():
+    env = smarttaxi.TaxiEnv(map="taxi10x10")  # 7,200 states, 5,600 starts, optimum -1.636071 (docs/worlds.md)
+    s = smarttaxi.solve(env)
+    assert s["v"].shape == (7200,) and round(s["optimum"], 6) == -1.636071
+    e = smarttaxi.evaluate(s["policy"], env)
+    assert e["optimal"] and e["num_starts"] == 5600
+    r = smarttaxi.train("q-learning", env=env, episodes=20, seed=3)
+    assert r.q_table.shape == (7200, 6) and 'map = "taxi10x10"' in r.config
+    assert r.evaluation["num_starts"] == 5600
+    with pytest.raises(ValueError, match=r"shape \(7200,\)"):
+        smarttaxi.evaluate(np.zeros(500, dtype=np.int64), env)
+
+
 def test_parameters_are_the_config_fields_with_their_bounds():
     # step_cap cuts training episodes (the CLI's --step-cap); max_steps is the CLI's time limit, not this.
     r = smarttaxi.train("sarsa", episodes=5, seed=1, step_cap=3)
@@ -86,12 +99,26 @@ def test_callback_stops_and_ctrl_c_raises():
     r = smarttaxi.train("q-learning", episodes=500, seed=1, callback=lambda ep, ret, steps: seen.append(ep) or ep < 19)
     assert r.stopped and len(r.metrics["episode"]) == 20 and seen == list(range(20))
 
+    # A callback's exception (here the KeyboardInterrupt Python raises in the callback) comes out
+    # of train as it was raised.
     def interrupt(ep, ret, steps):
         if ep == 5:
             os.kill(os.getpid(), signal.SIGINT)
 
     with pytest.raises(KeyboardInterrupt):
         smarttaxi.train("q-learning", episodes=100000, seed=1, callback=interrupt)
+
+    # Ctrl-C without a callback: the training loop itself sees the signal (PyErr_CheckSignals)
+    # and stops with its own message.
+    import threading
+
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt, match=r"training stopped after \d+ episodes \(Ctrl-C\)"):
+            smarttaxi.train("q-learning", episodes=2_000_000, seed=1)
+    finally:
+        timer.cancel()
 
 
 def test_to_pandas_and_the_plot_example(tmp_path):
