@@ -16,7 +16,25 @@ if HAVE_GYMNASIUM:  # pragma: no cover - depends on the machine
     _VectorBase = gymnasium.vector.VectorEnv
 else:
     AutoresetMode = None
-    _VectorBase = object
+
+    class _VectorBase:
+        """What ``gymnasium.vector.VectorEnv`` gives (vector/vector_env.py), for machines without
+        Gymnasium: ``unwrapped``, ``render`` (None: these envs have no render mode) and the
+        context manager (``with env:`` closes it)."""
+
+        @property
+        def unwrapped(self):
+            return self
+
+        def render(self):
+            return None
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *args):
+            self.close()
+            return False
 
 _MODES = {"next_step": "next_step", "same_step": "same_step", "disabled": "disabled"}
 

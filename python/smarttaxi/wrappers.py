@@ -2,9 +2,24 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+from typing import Any
+
 from ._spaces import HAVE_GYMNASIUM
 from .env import ResetNeeded, TaxiEnv
 from .weather import WeatherTaxiEnv
+
+
+@dataclass
+class EnvSpec:
+    """What ``gymnasium.envs.registration.EnvSpec`` holds of an env ``make`` made (no Gymnasium
+    installed): its id, entry point, reward threshold, time limit and keyword arguments."""
+
+    id: str
+    entry_point: str
+    reward_threshold: float | None = None
+    max_episode_steps: int | None = None
+    kwargs: dict[str, Any] = field(default_factory=dict)
 
 
 class TimeLimit:
@@ -12,9 +27,11 @@ class TimeLimit:
     taken since the last reset), with ``OrderEnforcing``'s check that ``reset`` comes first.
     Attributes not found here are looked up on the wrapped env; ``unwrapped`` is the env."""
 
+    spec: EnvSpec | None = None
+
     def __init__(self, env, max_episode_steps: int):
-        if int(max_episode_steps) < 1:
-            raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps}")
+        if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps must be an int >= 1, got {max_episode_steps!r}")
         self.env = env
         self._max_episode_steps = int(max_episode_steps)
         self._elapsed_steps = None
@@ -33,10 +50,25 @@ class TimeLimit:
         return obs, reward, terminated, truncated, info
 
     def render(self):
+        if self._elapsed_steps is None:  # OrderEnforcing's render check
+            raise ResetNeeded("Cannot call `env.render()` before calling `env.reset()`")
         return self.env.render()
 
     def close(self):
         return self.env.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *args):
+        self.close()
+        return False
+
+    def get_wrapper_attr(self, name: str):
+        return getattr(self, name)
+
+    def has_wrapper_attr(self, name: str) -> bool:
+        return hasattr(self, name)
 
     @property
     def unwrapped(self):
@@ -51,18 +83,40 @@ class TimeLimit:
         return f"<TimeLimit{self.env!r}>"
 
 
-def make(env_id: str = "Taxi-v3", max_episode_steps: int | None = 200, **kwargs):
+# What make wraps without Gymnasium (the ids as registered with Gymnasium in __init__.py).
+_SPECS = {
+    "Taxi-v3": ("smarttaxi.env:TaxiEnv", 8, {"version": "v3"}),
+    "Taxi-v4": ("smarttaxi.env:TaxiEnv", 8, {"version": "v4"}),
+    "WeatherTaxi-v0": ("smarttaxi.weather:WeatherTaxiEnv", None, {}),
+}
+
+
+def make(env_id: str = "Taxi-v3", max_episode_steps: int | None = None, **kwargs):
     """``gymnasium.make`` for this package's envs: ``"Taxi-v3"`` / ``"Taxi-v4"`` (keyword
     arguments as ``TaxiEnv``'s) and ``"WeatherTaxi-v0"`` (as ``WeatherTaxiEnv``'s), also spelled
-    ``"smarttaxi/Taxi-v3"``, wrapped in the 200-step ``TimeLimit``. With Gymnasium installed this
-    is ``gymnasium.make("smarttaxi/...", ...)`` (its wrappers, env checker included); without,
-    ``TimeLimit(TaxiEnv(...))``."""
+    ``"smarttaxi/Taxi-v3"``, wrapped in the ``TimeLimit`` as Gymnasium's ``make`` wraps them:
+    ``max_episode_steps`` None is the registered 200 steps, -1 no time limit, another value
+    that limit (>= 1). With Gymnasium installed this is ``gymnasium.make("smarttaxi/...", ...)``
+    (its wrappers, env checker included); without, ``TimeLimit(TaxiEnv(...))`` with a ``spec``,
+    whose ``render`` before ``reset`` raises ResetNeeded as Gymnasium's OrderEnforcing does
+    (Gymnasium's own keywords ``disable_env_checker`` and ``disable_render_order_enforcing``
+    are taken; there is no checker to disable)."""
     name = env_id.split("/")[-1]
-    if name not in ("Taxi-v3", "Taxi-v4", "WeatherTaxi-v0"):
+    if name not in _SPECS:
         raise ValueError(f"unknown env id {env_id!r}: expected 'Taxi-v3', 'Taxi-v4' or 'WeatherTaxi-v0'")
     if HAVE_GYMNASIUM:  # pragma: no cover - depends on the machine
         import gymnasium
 
         return gymnasium.make(f"smarttaxi/{name}", max_episode_steps=max_episode_steps, **kwargs)
-    env = WeatherTaxiEnv(**kwargs) if name == "WeatherTaxi-v0" else TaxiEnv(version=name[-2:], **kwargs)
-    return TimeLimit(env, max_episode_steps) if max_episode_steps else env
+    kwargs.pop("disable_env_checker", None)
+    unordered = bool(kwargs.pop("disable_render_order_enforcing", False))
+    entry, threshold, fixed = _SPECS[name]
+    env = WeatherTaxiEnv(**kwargs) if name == "WeatherTaxi-v0" else TaxiEnv(**{**fixed, **kwargs})
+    if max_episode_steps == -1:
+        return env
+    limit = 200 if max_episode_steps is None else max_episode_steps
+    wrapped = TimeLimit(env, limit)
+    if unordered:
+        wrapped.render = env.render
+    wrapped.spec = EnvSpec(f"smarttaxi/{name}", entry, threshold, limit, {**fixed, **kwargs})
+    return wrapped
