@@ -36,6 +36,15 @@ def _env_spec(env) -> dict[str, Any]:
     }
 
 
+def _seed_value(x, name: str) -> int:
+    """A run's seed: an int (or NumPy integer) in [0, 2^63), as a run config holds it."""
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, np.integer)):
+        raise TypeError(f"{name} must be an int in [0, 2^63), got {type(x).__name__} {x!r}")
+    if not 0 <= int(x) < 2**63:
+        raise ValueError(f"{name} must be an int in [0, 2^63), got {int(x)}")
+    return int(x)
+
+
 class TrainResult:
     """What ``smarttaxi.train`` returns.
 
@@ -95,7 +104,9 @@ def train(algo: str = "sarsa", env=None, episodes: int | None = None, seed: int 
     ``--reward income`` and the ``[weather]`` / ``[fare]`` tables of ``--config``), with the
     200-step time limit of the CLI.
     """
-    return TrainResult(_core.train(algo, preset, _env_spec(env), episodes, int(seed), agent_seed, params, callback))
+    seed = _seed_value(seed, "seed")
+    agent_seed = None if agent_seed is None else _seed_value(agent_seed, "agent_seed")
+    return TrainResult(_core.train(algo, preset, _env_spec(env), episodes, seed, agent_seed, params, callback))
 
 
 def solve(env=None) -> dict[str, Any]:

@@ -87,6 +87,14 @@ def test_bad_parameters_and_algorithms():
         smarttaxi.train("sarsa", episodes=10, alpha="fast")
     with pytest.raises(ValueError, match="not a learning agent"):
         smarttaxi.train("value-iteration")
+    # Seeds are ints in [0, 2^63), NumPy integers too; one clear line otherwise.
+    assert len(smarttaxi.train("sarsa", episodes=np.int64(3), seed=np.uint32(2)).metrics["episode"]) == 3
+    for bad, err in ((-1, ValueError), (2**64 - 1, ValueError), (1.5, TypeError), ("3", TypeError), (True, TypeError)):
+        for key in ("seed", "agent_seed"):
+            with pytest.raises(err, match=rf"{key} must be an int in \[0, 2\^63\)"):
+                smarttaxi.train("sarsa", episodes=3, **{key: bad})
+    with pytest.raises(TypeError, match="episodes must be a number"):
+        smarttaxi.train("sarsa", episodes=np.bool_(True))
     listed = {a["name"]: a for a in smarttaxi.algorithms()}
     assert "dyna-q" in listed and listed["dyna-q"]["available"]
     # The deep agents are listed whether or not their plugin is here (loaded by the call).
