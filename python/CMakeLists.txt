@@ -62,6 +62,8 @@ if(SMARTTAXI_BUILD_TESTS)
   # The pytest suite (python/tests), run by `make test` with the rest.
   add_test(NAME python.pytest
     COMMAND ${SMARTTAXI_PYTHON_EXE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tests)
-  set_tests_properties(python.pytest PROPERTIES ENVIRONMENT
+  # test_install.py runs `cmake --build` on this build tree (the target smarttaxi_python) and
+  # Layering.ConsumeInstalled `cmake --install` from it: never both at once.
+  set_tests_properties(python.pytest PROPERTIES RESOURCE_LOCK smarttaxi_build_tree ENVIRONMENT
     "PYTHONPATH=${PROJECT_BINARY_DIR}/python;SMARTTAXI_TEST_DATA=${PROJECT_SOURCE_DIR}/tests/data;SMARTTAXI_CLI=$<TARGET_FILE:smart-taxi>;SMARTTAXI_SOURCE_DIR=${PROJECT_SOURCE_DIR};SMARTTAXI_BUILD_DIR=${PROJECT_BINARY_DIR}")
 endif()

@@ -63,5 +63,5 @@ if(NOT CMAKE_BUILD_TYPE STREQUAL "Sanitize")
   add_test(NAME Layering.ConsumeInstalled
     COMMAND ${SMARTTAXI_PYTHON} ${SMARTTAXI_LAYERING}/consume_installed.py ${CMAKE_COMMAND} ${PROJECT_BINARY_DIR}
       ${PROJECT_SOURCE_DIR}/examples/consumer ${CMAKE_CURRENT_BINARY_DIR}/layering/consume ${CMAKE_CXX_COMPILER})
-  set_tests_properties(Layering.ConsumeInstalled PROPERTIES TIMEOUT 900)
+  set_tests_properties(Layering.ConsumeInstalled PROPERTIES TIMEOUT 900 RESOURCE_LOCK smarttaxi_build_tree)
 endif()

@@ -56,9 +56,30 @@ def quiet():
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
 
 
+def journal_storage(path):
+    """A JournalStorage on the log file `path`. Optuna 3.1's JournalFileStorage (Debian 12's) reads the
+    log without the writers' lock, and a read that catches a line before its newline can cache
+    an offset in front of that newline and fail with a JSONDecodeError later (optuna issue #5138,
+    seen in Optuna's own CI): here reads take the lock too, where that version's lock helper is
+    found."""
+    file = optuna.storages.JournalFileStorage(path)
+    try:
+        from optuna.storages._journal.file import get_lock_file  # Optuna 3.1's private helper
+    except ImportError:
+        return optuna.storages.JournalStorage(file)
+    read = file.read_logs
+
+    def read_locked(log_number_from):
+        with get_lock_file(file._lock):
+            return read(log_number_from)
+
+    file.read_logs = read_locked
+    return optuna.storages.JournalStorage(file)
+
+
 def worker(study_name, journal, rank, args, trials):
     quiet()
-    storage = optuna.storages.JournalStorage(optuna.storages.JournalFileStorage(journal))
+    storage = journal_storage(journal)
     study = optuna.load_study(study_name=study_name, storage=storage,
                               sampler=optuna.samplers.TPESampler(seed=args.seed + rank, n_startup_trials=4),
                               pruner=optuna.pruners.MedianPruner(n_startup_trials=4, n_warmup_steps=100))
@@ -108,7 +129,7 @@ def main():
     journal = str(out / "journal.log")
     name = f"smarttaxi-{args.algo}"
     optuna.create_study(study_name=name, direction="maximize", load_if_exists=True,
-                        storage=optuna.storages.JournalStorage(optuna.storages.JournalFileStorage(journal)))
+                        storage=journal_storage(journal))
     ctx = multiprocessing.get_context("spawn")
     procs = [ctx.Process(target=worker, args=(name, journal, r, args, trials)) for r in range(args.workers)]
     for p in procs:
@@ -118,7 +139,7 @@ def main():
     if any(p.exitcode != 0 for p in procs):
         raise SystemExit(f"a worker failed (exit codes {[p.exitcode for p in procs]})")
     study = optuna.load_study(study_name=name,
-                              storage=optuna.storages.JournalStorage(optuna.storages.JournalFileStorage(journal)))
+                              storage=journal_storage(journal))
     report(f"TPE, journal file, {args.workers} processes", study, target, "maximize")
     print(f"storages in {out}/: study.db, journal.log")
 
