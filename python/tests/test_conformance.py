@@ -13,7 +13,9 @@ VARIANTS = {"default": {}, "rainy": {"is_rainy": True}, "fickle": {"fickle_passe
 
 def test_reset_seeds_give_gymnasiums_observations():
     env = smarttaxi.TaxiEnv()
-    for r in rows(DATA / "reset_seeds.csv"):
+    table = rows(DATA / "reset_seeds.csv")
+    assert len(table) == 1000  # the recorded seeds (tests/data/gymnasium/README.md): none lost
+    for r in table:
         obs, info = env.reset(seed=int(r["seed"]))
         assert type(obs) is int and obs == int(r["obs"]), r
         assert info["prob"] == 1.0 and type(info["prob"]) is float
@@ -60,6 +62,7 @@ def test_transition_table_P(version, name, kwargs):
         want.setdefault((int(r["s"]), int(r["a"])), []).append(
             (float(r["prob"]), int(r["next_s"]), int(r["reward"]), r["terminated"] == "1"))
     assert len(P) == 500 and all(len(P[s]) == 6 for s in P)
+    assert len(want) == 3000  # every (s, a) of the recorded table
     for (s, a), entries in want.items():
         got = P[s][a]
         assert got == entries, (s, a)

@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <set>
+
 namespace smarttaxi {
 namespace {
 
@@ -57,13 +59,17 @@ TEST(DynaQ, PlusBonus) {
   AgentConfig c = config(1);
   c.kappa = 0.5;
   c.alpha = Schedule::constant(1.0);
-  DynaQAgent ag(2, 1, c);
-  ag.step(0, 0, 0.0, 1, true, false);  // time 1: planning on pair 0 with τ = 0
-  EXPECT_DOUBLE_EQ(ag.q()(0, 0), 0.0);
   // Pair 1 seen at time 2; planning draws from {0, 1}: pair 0 gets 0 + 0.5·sqrt(1) if drawn.
-  ag.step(1, 0, 0.0, 0, true, false);
-  const double q0 = ag.q()(0, 0);
-  EXPECT_TRUE(q0 == 0.0 || q0 == 0.5);
+  // Over 32 agent seeds both happen, and nothing else.
+  std::set<double> seen;
+  for (std::uint64_t seed = 0; seed < 32; ++seed) {
+    DynaQAgent ag(2, 1, c, {}, {}, seed);
+    ag.step(0, 0, 0.0, 1, true, false);  // time 1: planning on pair 0 with τ = 0
+    EXPECT_DOUBLE_EQ(ag.q()(0, 0), 0.0);
+    ag.step(1, 0, 0.0, 0, true, false);
+    seen.insert(ag.q()(0, 0));
+  }
+  EXPECT_EQ(seen, (std::set<double>{0.0, 0.5}));
 }
 
 TEST(DynaQ, PlusBonusGrowsWithTheTimeSinceTried) {

@@ -9,6 +9,7 @@
 #include "smarttaxi/agents/schedule.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
+#include "support/csv.hpp"
 
 namespace smarttaxi {
 namespace {
@@ -81,7 +82,18 @@ TEST(Masks, GymAndStudyMasks) {
   const ActionMasks gym = gym_masks(model);
   const ActionMasks study = study_allowed_masks(model);
   ASSERT_EQ(gym.size(), 500U);
-  for (std::uint32_t s = 0; s < 500; ++s) EXPECT_EQ(gym[s], model.action_mask(s));
+  // Gymnasium's info["action_mask"] of every state its recorded default-variant trajectories
+  // visit (tests/data/gymnasium/trajectories.csv: "110000" is action 0 first).
+  const test::CsvFile traj(test::gymnasium_data("trajectories.csv"), test::kTrajectoryHeader);
+  std::size_t checked = 0;
+  for (const test::CsvRow& r : traj) {
+    if (r[0] != "default") continue;
+    std::uint8_t want = 0;
+    for (std::size_t a = 0; a < 6; ++a) want |= static_cast<std::uint8_t>((r[11][a] == '1' ? 1U : 0U) << a);
+    EXPECT_EQ(gym[static_cast<std::uint32_t>(r.integer(6))], want) << r.line;
+    ++checked;
+  }
+  EXPECT_GT(checked, 1000U);
   // Taxi on R with the passenger waiting at R, destination G: only Pickup.
   EXPECT_EQ(study[model.encode({0, 0, 0, 1})], 1U << kPickup);
   // Passenger aboard on its destination G (0,4): only Dropoff.

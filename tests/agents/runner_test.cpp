@@ -279,11 +279,13 @@ TEST(Presets, EveryAlgorithmTrainsByName) {
       RunConfig c;
       c.agent = p.agent;
       c.train = p.train;
-      c.train.episodes = std::min<std::int64_t>(p.train.episodes, 20);
+      // At most 20: an algorithm another test registered in this process may have fewer.
+      const std::int64_t episodes = std::min<std::int64_t>(p.train.episodes, 20);
+      c.train.episodes = episodes;
       TrainingSession s(c);
-      EXPECT_EQ(s.run(100), 20) << a->name;
+      EXPECT_EQ(s.run(100), episodes) << a->name;
       EXPECT_EQ(s.greedy().size(), 500U) << a->name;
-      EXPECT_EQ(s.episodes_done(), 20);
+      EXPECT_EQ(s.episodes_done(), episodes);
     } else {
       const PlanningResult r = a->solve(SolveArgs{env.mdp(), p.agent, &env.model()});
       EXPECT_EQ(r.policy.size(), 500U) << a->name;

@@ -83,7 +83,17 @@ TEST(WorldEvaluate, SampledIsReproducibleAndItsIntervalHoldsTheExactFigure) {
   EXPECT_EQ(a.mean_return, b.mean_return);
   EXPECT_GT(a.half_width, 0.0);
   EXPECT_NEAR(a.mean_return, exact.mean_return, a.half_width * 1.5);
-  EXPECT_NEAR(a.optimal_mean, exact.optimal_mean, 1.0);
+  // The sampled mean of V* within four standard errors of the mean over every start.
+  double sum = 0, sq = 0, n = 0;
+  for (std::uint32_t s = 0; s < table.num_states(); ++s) {
+    if (table.mdp().initial[s] > 0) {
+      sum += vi.v[s];
+      sq += vi.v[s] * vi.v[s];
+      ++n;
+    }
+  }
+  const double sd = std::sqrt(sq / n - (sum / n) * (sum / n));
+  EXPECT_NEAR(a.optimal_mean, exact.optimal_mean, 4 * sd / std::sqrt(2000.0));
   EXPECT_LE(a.fraction_lo, a.fraction);
   EXPECT_GE(a.fraction_hi, a.fraction);
   EXPECT_GT(a.fraction_hi - a.fraction_lo, 0.0);

@@ -30,18 +30,20 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
 // Dyna-Q with many planning steps over many episodes: each run takes a noticeable time (about
-// 0.1 s here since Dyna-Q's planning runs branchless), so the batch is still running when the
-// signal comes.
+// half a second here: `train --algo dyna-q --planning-steps 100 --episodes 80000` took 0.58 s,
+// 2026-12-24), so the batch is still running when the signal comes. (At 20,000
+// episodes a run took 0.1 s, which left the signal a window of about 0.2 s: a faster machine or
+// the next speed-up would have let the batch finish first.)
 constexpr std::size_t kRuns = 6;
 
 std::vector<std::string> sweep_args(const fs::path& out, const fs::path& db) {
-  return {"sweep",   "--algo",  "dyna-q",     "--planning-steps", "100",      "--episodes", "20000",
+  return {"sweep",   "--algo",  "dyna-q",     "--planning-steps", "100",      "--episodes", "80000",
           "--alpha", "0.5,0.9", "--seeds",    "3",                "--jobs",   "2",          "--name",
           "int-sweep", "--out", out.string(), "--db",             db.string(), "--no-plots", "-q"};
 }
 
 std::vector<std::string> compare_args(const fs::path& out, const fs::path& db) {
-  return {"compare", "--algos", "dyna-q,sarsa", "--planning-steps", "100",      "--episodes", "20000",
+  return {"compare", "--algos", "dyna-q,sarsa", "--planning-steps", "100",      "--episodes", "80000",
           "--seeds", "3",       "--jobs",       "2",                "--name",   "int-compare", "--out",
           out.string(), "--db", db.string(),    "--no-plots",       "-q"};
 }

@@ -173,9 +173,13 @@ TEST_F(RealUseTest, ASecondCompareOfOneNameIsRefusedInOneLineNotWithAForeignKeyE
   const std::string logs = read_file(root_ / "a.log") + read_file(root_ / "b.log");
   EXPECT_EQ(logs.find("FOREIGN KEY"), std::string::npos) << logs;
   EXPECT_EQ(logs.find("internal error"), std::string::npos) << logs;
+  // Both ended by exiting (a crash has WEXITSTATUS 0 too), at least one of them cleanly.
+  ASSERT_TRUE(WIFEXITED(sa) && WIFEXITED(sb)) << logs;
   EXPECT_TRUE(WEXITSTATUS(sa) == 0 || WEXITSTATUS(sb) == 0) << logs;
   Store s(root_ / "s.db");
-  for (const RunRecord& r : s.list_runs("dup2")) EXPECT_EQ(r.status, "finished") << r.name;
+  const std::vector<RunRecord> runs = s.list_runs("dup2");
+  ASSERT_FALSE(runs.empty()) << logs;
+  for (const RunRecord& r : runs) EXPECT_EQ(r.status, "finished") << r.name;
 }
 
 // ---- run states that are true

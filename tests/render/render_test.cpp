@@ -71,8 +71,12 @@ TEST(Render, ColourOffIsColourWithEscapesStrippedForEveryStateAndAction) {
 }
 
 TEST(Render, NoStateChangeOrRandomness) {
-  // render is a pure function of (state, last action): calling twice gives the same text.
-  EXPECT_EQ(render_ansi(model(), 328, 1, true), render_ansi(model(), 328, 1, true));
+  // render is a pure function of (state, last action): other renders between two calls leave
+  // the text the same (nothing is kept from one call to the next).
+  const std::string first = render_ansi(model(), 328, 1, true);
+  EXPECT_NE(render_ansi(model(), 0, 5, true), first);
+  EXPECT_NE(render_ansi(model(), 499, -1, false), first);
+  EXPECT_EQ(render_ansi(model(), 328, 1, true), first);
 }
 
 TEST(Render, BadStateOrActionIsAnError) {
