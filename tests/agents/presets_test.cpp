@@ -34,10 +34,35 @@ TEST(Presets, SarsaAndQLearningShuffleTheirStartsOnTheDeterministicTableOnly) {
   for (const char* a : {"expected-sarsa", "double-q", "dyna-q", "prioritized-sweeping"}) {
     EXPECT_EQ(tuned_preset(a, false).train.start_order, StartOrder::env) << a;
   }
+}
+
+// What the registry's help says SARSA's tuned preset reaches ("29/30 seeds exactly optimal
+// within its 1000 episodes, with shuffled starts (Gymnasium's reset: 8/30)"), trained here as
+// `bench learning --seeds 30 --algos sarsa` trains it (env seed i, agent seed 1000 + i, the
+// greedy policy checked after every episode).
+TEST(Presets, SarsaReachesWhatItsHelpSays) {
   const std::string help = algorithm_help(AlgoKind::learning);
-  EXPECT_NE(help.find("tuned: Taxi-v3: 29/30 seeds exactly optimal within its 1000 episodes, with shuffled starts"),
+  ASSERT_NE(help.find("Taxi-v3: 29/30 seeds exactly optimal within its 1000 episodes, with shuffled starts "
+                      "(Gymnasium's reset: 8/30)"),
             std::string::npos)
       << help;
+  for (const StartOrder order : {StartOrder::shuffled, StartOrder::env}) {
+    int optimal = 0;
+    for (std::uint64_t seed = 0; seed < 30; ++seed) {
+      const Preset p = tuned_preset("sarsa");
+      RunConfig c;
+      c.agent = p.agent;
+      c.train = p.train;
+      c.train.start_order = order;
+      c.train.env_seed = seed;
+      c.train.agent_seed = seed + 1000;
+      TrainingSession s(c);
+      s.track_first_optimal(1);
+      s.run(c.train.episodes);
+      optimal += s.first_optimal_episode() >= 0 ? 1 : 0;
+    }
+    EXPECT_EQ(optimal, order == StartOrder::shuffled ? 29 : 8) << (order == StartOrder::shuffled ? "shuffled" : "env");
+  }
 }
 
 }  // namespace
