@@ -34,7 +34,10 @@ if(SMARTTAXI_HAVE_DEEP)
   add_executable(smarttaxi_deep_tests ${SMARTTAXI_DEEP_TEST_SOURCES})
   target_link_libraries(smarttaxi_deep_tests PRIVATE smarttaxi::deep smarttaxi::tool GTest::gtest GTest::gtest_main
     smarttaxi_warnings)
-  target_include_directories(smarttaxi_deep_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  # qnet_test.cpp checks the deep library's private network header (src/deep/qnet.hpp) against
+  # libtorch's autograd and optimizer: it sees src/deep and torch.
+  target_include_directories(smarttaxi_deep_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/src/deep)
+  target_link_libraries(smarttaxi_deep_tests PRIVATE ${TORCH_LIBRARIES})
   target_compile_definitions(smarttaxi_deep_tests PRIVATE SMARTTAXI_CLI="$<TARGET_FILE:smart-taxi>"
     SMARTTAXI_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
   add_dependencies(smarttaxi_deep_tests smart-taxi smarttaxi_deep_plugin)
