@@ -84,7 +84,6 @@ nlohmann::json exact_json(const std::string& name, const PolicyFigures& e, doubl
 
 void run_weather_bench(const WeatherBenchFlags& f) {
   if (f.seeds < 1) throw Error(fmt::format("--seeds must be >= 1, got {}", f.seeds));
-  if (f.horizon < 1) throw Error(fmt::format("--max-steps must be >= 1 here (the exact evaluation's horizon), got {}", f.horizon));
   if (f.threads < 0) throw Error(fmt::format("--threads must be >= 0 (0 = all cores), got {}", f.threads));
   if (f.sample_episodes < 0) throw Error(fmt::format("--sample-episodes must be >= 0, got {}", f.sample_episodes));
   WeatherStudyConfig sc;

@@ -92,9 +92,10 @@ std::vector<ConfigField> make_fields() {
                [](const RunConfig& c) -> FieldValue { return c.taxi.fickle_probability; },
                [](RunConfig& c, const FieldValue& v) { c.taxi.fickle_probability = as_num(v); }});
   f.push_back({"env", "max_episode_steps", "--max-steps",
-               "The env's time limit (Gymnasium's TimeLimit, max_episode_steps) in steps per episode, in [0, 10^6]; "
-               "0 = none (default 200). The exact evaluation uses it as its horizon",
-               T::integer, ints(0, kMaxEpisodeSteps, "[0, 10^6]"), "", "",
+               "The env's time limit (Gymnasium's TimeLimit, max_episode_steps) in steps per episode, in [1, 10^6] "
+               "(default 200). The exact evaluation, eval and play use it as their horizon: a run has one, since a "
+               "greedy policy that loops would never end an episode",
+               T::integer, ints(1, kMaxEpisodeSteps, "[1, 10^6]"), "", "",
                [](const RunConfig& c) -> FieldValue { return std::int64_t{c.taxi.max_episode_steps}; },
                [](RunConfig& c, const FieldValue& v) {
                  c.taxi.max_episode_steps = as_i32(v);

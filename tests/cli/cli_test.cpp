@@ -170,7 +170,7 @@ TEST(CliErrors, AFailedWriteToStandardOutputIsAnError) {
 
 TEST(CliErrors, CountsAndSeedsAreCheckedAsTheFlagTheUserTyped) {
   const std::string where = " --no-db --out /nonexistent-smart-taxi/r";
-  expect_one_line_error(run_cli("train --max-steps -1" + where), "--max-steps: must be a whole number in [0, 10^6]");
+  expect_one_line_error(run_cli("train --max-steps -1" + where), "--max-steps: must be a whole number in [1, 10^6]");
   expect_one_line_error(run_cli("train --step-cap -2" + where), "--step-cap: must be a whole number in [0, 10^6]");
   expect_one_line_error(run_cli("train --episodes 0" + where), "--episodes: must be a whole number in [1, 10^9]");
   expect_one_line_error(run_cli("train --seed -1" + where), "--seed: must be a whole number in [0, 2^63)");

@@ -110,7 +110,7 @@ TEST_F(FieldsCliTest, CountsBeyond64BitsAndJunkAreRefusedNotSaturated) {
   expect_refused(run("train --initial-q 1e308" + out), "--initial-q: must be a number in [-10^6, 10^6], got '1e308'");
   expect_refused(run("train --seed 9223372036854775808" + out), "--seed: must be a whole number in [0, 2^63)");
   expect_refused(run("train --planning-steps 100001" + out), "--planning-steps: must be a whole number in [0, 10^5]");
-  expect_refused(run("train --max-steps 1000001" + out), "--max-steps: must be a whole number in [0, 10^6]");
+  expect_refused(run("train --max-steps 1000001" + out), "--max-steps: must be a whole number in [1, 10^6]");
   expect_refused(run("train --version v5" + out), "--version: must be v3 or v4, got 'v5'");
   expect_nothing_written();
 }
@@ -130,8 +130,13 @@ TEST_F(FieldsCliTest, BatchCountsAreBounded) {
   expect_refused(run("sweep --alpha 0.1,0" + w), "--alpha: must be a number in (0, 1], got '0'");
   expect_refused(run("bench learning --seeds 0"), "--seeds: must be a whole number in [1, 10^4]");
   expect_refused(run("bench weather --episodes 99999999999999999999"), "--episodes: must be a whole number in [1, 10^9]");
-  expect_refused(run("bench weather --max-steps 1000001"), "--max-steps: must be a whole number in [0, 10^6]");
-  expect_refused(run("bench weather --max-steps 0"), "--max-steps must be >= 1 here");
+  expect_refused(run("bench weather --max-steps 1000001"), "--max-steps: must be a whole number in [1, 10^6]");
+  expect_refused(run("bench weather --max-steps 0"), "--max-steps: must be a whole number in [1, 10^6], got '0'");
+  // A run has a time limit (without one, a looping greedy policy never ended eval, play or the
+  // sampled evaluation of train).
+  for (const char* cmd : {"train --max-steps 0", "compare --max-steps 0", "sweep --max-steps 0"}) {
+    expect_refused(run(std::string(cmd) + w), "--max-steps: must be a whole number in [1, 10^6], got '0'");
+  }
   expect_nothing_written();
 }
 
@@ -159,7 +164,7 @@ TEST_F(FieldsCliTest, SweepNotesAnEpsilonDecayWithoutEffectOnlyWithoutEpsilonVal
 
 TEST_F(FieldsCliTest, UsageErrorsExitWithStatusOne) {
   expect_refused(run("train --no-such-flag"), "--no-such-flag");
-  expect_refused(run("rollout --max-steps x"), "--max-steps: must be a whole number in [0, 10^6]");
+  expect_refused(run("rollout --max-steps x"), "--max-steps: must be a whole number in [1, 10^6]");
   expect_refused(run("frobnicate"), "");
 }
 
