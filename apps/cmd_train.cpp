@@ -133,6 +133,18 @@ int train_main(const TrainOpts& o) {
         throw Error(fmt::format("'{}' already holds a run: continue it with --resume {} or choose another --out",
                                 dir.string(), dir.string()));
       }
+      // A folder of other files is not overwritten: a run's files (metrics.csv, summary.json,
+      // ...) would replace the user's of the same names. Empty, or holding only a lock file a
+      // refused attempt left, it is taken.
+      if (fs::is_directory(dir, ec)) {
+        for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
+          if (e.path().filename() != FolderLock::kFileName) {
+            throw Error(fmt::format("'{}' holds other files and no run (no config.toml): give --out a new or empty "
+                                    "folder",
+                                    dir.string()));
+          }
+        }
+      }
     }
     session = std::make_unique<TrainingSession>(config);
   }

@@ -168,6 +168,24 @@ TEST(CliErrors, AFailedWriteToStandardOutputIsAnError) {
   EXPECT_EQ(run_cli("fare --cells 3").status, 0);
 }
 
+TEST(CliErrors, TrainDoesNotWriteIntoAFolderOfOtherFiles) {
+  // A user's folder with a metrics.csv of their own: train refuses it and leaves the file as it
+  // was; an empty folder is taken.
+  const TempDir dir;
+  const std::filesystem::path mine = dir.file("mine");
+  std::filesystem::create_directories(mine);
+  { std::ofstream(mine / "metrics.csv") << "my,own,data\n"; }
+  expect_one_line_error(run_cli("train --episodes 5 --no-db --no-plots -q --out '" + mine.string() + "'"),
+                        "holds other files and no run (no config.toml)");
+  EXPECT_EQ(read_file_bytes(mine / "metrics.csv"), "my,own,data\n");
+  EXPECT_FALSE(std::filesystem::exists(mine / "config.toml"));
+  const std::filesystem::path empty = dir.file("empty");
+  std::filesystem::create_directories(empty);
+  const CliResult r = run_cli("train --episodes 5 --no-db --no-plots -q --out '" + empty.string() + "'");
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(std::filesystem::exists(empty / "config.toml"));
+}
+
 TEST(CliErrors, CountsAndSeedsAreCheckedAsTheFlagTheUserTyped) {
   const std::string where = " --no-db --out /nonexistent-smart-taxi/r";
   expect_one_line_error(run_cli("train --max-steps -1" + where), "--max-steps: must be a whole number in [1, 10^6]");
