@@ -2,6 +2,7 @@
 
 #include <atomic>
 #include <cmath>
+#include <ctime>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -21,18 +22,37 @@ namespace {
 // Set by SIGINT/SIGTERM, read by the training loops (of any thread): a lock-free atomic is safe
 // in a signal handler and between threads.
 std::atomic<bool> g_stop{false};
-static_assert(std::atomic<bool>::is_always_lock_free);
+std::atomic<std::int64_t> g_first_signal_ns{0};
+static_assert(std::atomic<bool>::is_always_lock_free && std::atomic<std::int64_t>::is_always_lock_free);
 
-extern "C" void on_stop_signal(int) { g_stop.store(true, std::memory_order_relaxed); }
+// The first SIGINT/SIGTERM asks the loops to stop (the run is closed and marked interrupted). A
+// second one a second or more later is the user insisting: the default action, at once. A second
+// one within the second is the first's echo (GNU timeout and a terminal's Ctrl-C signal the
+// process and also its process group) and is ignored; with SA_RESETHAND it killed the process
+// before its clean stop (exit 143, the run left 'stale'). clock_gettime, signal and raise are
+// async-signal-safe.
+extern "C" void on_stop_signal(int sig) {
+  timespec t{};
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  const std::int64_t now = static_cast<std::int64_t>(t.tv_sec) * 1'000'000'000 + t.tv_nsec;
+  if (!g_stop.exchange(true, std::memory_order_relaxed)) {
+    g_first_signal_ns.store(now, std::memory_order_relaxed);
+    return;
+  }
+  if (now - g_first_signal_ns.load(std::memory_order_relaxed) < 1'000'000'000) return;
+  signal(sig, SIG_DFL);
+  raise(sig);
+}
 
 }  // namespace
 
 StopSignals::StopSignals() {
   g_stop.store(false);
+  g_first_signal_ns.store(0);
   struct sigaction sa {};
   sa.sa_handler = on_stop_signal;
   sigemptyset(&sa.sa_mask);
-  sa.sa_flags = SA_RESETHAND;
+  sa.sa_flags = 0;
   sigaction(SIGINT, &sa, &old_int_);
   sigaction(SIGTERM, &sa, &old_term_);
 }

@@ -116,5 +116,23 @@ TEST(Interrupt, SigintAndSigtermCheckpointMarkTheRunInterruptedAndResumeBitIdent
   }
 }
 
+TEST(Interrupt, ASecondSignalAtOnceIsTheFirstsEcho) {
+  // GNU timeout and a terminal's Ctrl-C signal the process and its process group: the same
+  // signal twice at once. The run still stops cleanly (130, one line, interrupted); it was killed
+  // by the second (143, 'stale') in 3 of 14 tries while the handler reset itself.
+  const test::ScratchDir scratch("smarttaxi-interrupt-echo");
+  const fs::path& tmp = scratch.path();
+  const fs::path log = tmp / "log.txt";
+  const fs::path err = tmp / "err.txt";
+  const fs::path db = tmp / "store.db";
+  const fs::path dir = tmp / "run";
+  const pid_t pid = test::spawn_cli(train_args(dir, db), log, err);
+  ASSERT_TRUE(wait_while_running(pid, [&] { return fs::exists(dir / "checkpoint.bin"); })) << read_file(log);
+  kill(pid, SIGTERM);
+  ASSERT_EQ(signal_and_wait(pid, SIGTERM), 130) << read_file(err);
+  EXPECT_EQ(test::count_lines(read_file(err)), 1U) << read_file(err);
+  EXPECT_EQ(status_in_store(db, dir), "interrupted");
+}
+
 }  // namespace
 }  // namespace smarttaxi
