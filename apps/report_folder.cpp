@@ -12,29 +12,27 @@
 
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/run_folder.hpp"
 
 namespace smarttaxi::cli {
 
 namespace fs = std::filesystem;
 
-std::vector<double> read_returns(const fs::path& metrics) {
-  const std::string text = read_file(metrics);
+std::vector<double> read_returns(const fs::path& metrics, std::int64_t episodes) {
+  // Every row as the tool writes it (the reader --resume checks a log with), episodes 0, 1, ...
+  // in order, as many as the summary counts: a truncated or garbled file is one clear error, not
+  // a shorter curve.
   std::vector<double> out;
-  std::istringstream in(text);
-  std::string line;
-  std::getline(in, line);
-  if (line.rfind("episode,return,", 0) != 0) throw Error(fmt::format("{} is not a metrics file (header)", metrics.string()));
-  long n = 1;
-  while (std::getline(in, line)) {
-    ++n;
-    const auto a = line.find(',');
-    const auto b = a == std::string::npos ? a : line.find(',', a + 1);
-    if (b == std::string::npos) throw Error(fmt::format("{}: line {} is malformed", metrics.string(), n));
-    char* end = nullptr;
-    const std::string field = line.substr(a + 1, b - a - 1);
-    const double v = std::strtod(field.c_str(), &end);
-    if (field.empty() || *end != '\0') throw Error(fmt::format("{}: line {}: return '{}' is not a number", metrics.string(), n, field));
-    out.push_back(v);
+  for_each_metrics_row(metrics, [&](const MetricsRow& m) {
+    if (m.episode != static_cast<std::int64_t>(out.size())) {
+      throw Error(fmt::format("{}: row {} is episode {} (expected {})", metrics.string(), out.size() + 1, m.episode,
+                              out.size()));
+    }
+    out.push_back(m.ret);
+  });
+  if (static_cast<std::int64_t>(out.size()) != episodes) {
+    throw Error(fmt::format("{} holds {} episodes, its summary.json {}: the file is cut short or the folder is mixed",
+                            metrics.string(), out.size(), episodes));
   }
   return out;
 }
@@ -86,7 +84,7 @@ ReportRow read_report_row(const fs::path& dir) {
   row.gap = summary_value<double>(s, file, {"exact_evaluation", "gap"});
   row.optimal = summary_value<bool>(s, file, {"exact_evaluation", "optimal"});
   row.net = summary_value<double>(s, file, {"income", "net"});
-  row.returns = read_returns(dir / "metrics.csv");
+  row.returns = read_returns(dir / "metrics.csv", row.episodes);
   return row;
 }
 

@@ -2,6 +2,7 @@
 // metrics.csv (also the fuzz target report_run's entry point).
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -17,8 +18,9 @@ struct ReportRow {
   std::vector<double> returns;
 };
 
-/// The return column of a run folder's metrics.csv; a bad file is one clear Error.
-std::vector<double> read_returns(const std::filesystem::path& metrics);
+/// The return column of a run folder's metrics.csv, which must hold `episodes` rows (episodes
+/// 0, 1, ... as the tool writes them); a bad, cut or mixed file is one clear Error.
+std::vector<double> read_returns(const std::filesystem::path& metrics, std::int64_t episodes);
 
 /// The row of the run folder `dir` (its summary.json and metrics.csv): a damaged file, a missing
 /// key or a value of the wrong type is one clear Error naming the file (and the key).

@@ -216,6 +216,29 @@ TEST_F(ResultsCliTest, ReportOnASummaryLackingAKeyIsOneLineNamingFileAndKey) {
   }
 }
 
+TEST_F(ResultsCliTest, ReportOnACutOrGarbledMetricsFileIsOneLine) {
+  // A metrics.csv cut short (a copy that stopped) or with bytes overwritten is an error, not a
+  // learning curve that ends early beside a table that counts every episode.
+  const CliResult t = run("train --algo sarsa --episodes 150 --out " + in_dir("run") + " --no-db -q --no-plots");
+  ASSERT_EQ(t.status, 0) << t.err;
+  const fs::path metrics = dir_ / "run" / "metrics.csv";
+  const std::string whole = test::read_file_bytes(metrics.string());
+  const std::string report = "report " + in_dir("run") + " --no-plots --out " + in_dir("rep");
+  const std::size_t cut = whole.find('\n', whole.size() / 2) + 1;  // whole rows: 75-odd episodes left
+  std::ofstream(metrics, std::ios::binary | std::ios::trunc) << whole.substr(0, cut);
+  CliResult r = run(report);
+  expect_one_line_error(r, "episodes, its summary.json 150: the file is cut short");
+  EXPECT_TRUE(r.out.empty()) << r.out;
+  std::string garbled = whole;
+  garbled.replace(whole.size() / 2, 2, "x,");
+  std::ofstream(metrics, std::ios::binary | std::ios::trunc) << garbled;
+  r = run(report);
+  expect_one_line_error(r, "not a");
+  EXPECT_TRUE(r.out.empty()) << r.out;
+  std::ofstream(metrics, std::ios::binary | std::ios::trunc) << whole;
+  EXPECT_EQ(run(report).status, 0);
+}
+
 constexpr std::uint32_t kWhite = 0xffffff;
 constexpr std::uint32_t kBlue = 0x1f77b4;  // first series (src/io/plot.cpp)
 constexpr std::uint32_t kRed = 0xd62728;   // second series
