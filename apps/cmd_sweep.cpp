@@ -331,8 +331,9 @@ void add_sweep(CLI::App& app) {
       "into its own store runs/<name>/shards/shard-I-of-N.db, which `merge` folds into --db;\n"
       "--submit slurm --shards N submits the whole sweep as a job array with a merge job after it\n"
       "(docs/cluster.md).\n\n"
-      "Example (800 runs):\n"
-      "  smart-taxi sweep --algo sarsa --alpha 0.1,0.3,0.5,0.7,0.9 --gamma 0.9,0.95,0.99,1 \\\n"
+      "Example (800 runs: the study's SARSA, whose paper preset explores from epsilon 0.1, so each\n"
+      "epsilon-decay is another run; the tuned preset starts at epsilon 0):\n"
+      "  smart-taxi sweep --algo sarsa --preset paper --alpha 0.1,0.3,0.5,0.7,0.9 --gamma 0.9,0.95,0.99,1 \\\n"
       "      --epsilon-decay 0.9,0.95,0.99,0.999 --seeds 10 --episodes 1000\n"
       "  (the same with --name big --submit slurm --shards 4 --max-concurrent 2: on a Slurm cluster)");
   o->run.add_to(*cmd, /*with_algo=*/true, /*with_hyper=*/false);
