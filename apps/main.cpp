@@ -4,6 +4,7 @@
 #include <cstring>
 #include <exception>
 #include <iostream>
+#include <new>
 #include <string>
 #include <system_error>
 #include <algorithm>
@@ -134,6 +135,12 @@ int main(int argc, char** argv) {
     const std::string out = stdout_failure();
     fmt::print(stderr, "smart-taxi: {}: {}\n", out.empty() ? "internal error" : "error", out.empty() ? e.what() : out);
     return out.empty() ? 3 : 1;
+  } catch (const std::bad_alloc&) {
+    // Not a bug but a limit: the work asked for more memory than the machine (or ulimit -v) gives.
+    std::fflush(stdout);
+    fmt::print(stderr, "smart-taxi: error: out of memory: the work needs more than this process may have (a smaller "
+                       "world or batch, or a higher 'ulimit -v')\n");
+    return 1;
   } catch (const std::exception& e) {
     std::fflush(stdout);
     fmt::print(stderr, "smart-taxi: internal error: {}\n", e.what());

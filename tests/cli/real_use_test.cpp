@@ -505,6 +505,19 @@ TEST_F(RealUseTest, EvalAndTrainMemoryDoesNotGrowWithTheEpisodes) {
       << read_file(root_ / "train.log");
 }
 
+TEST_F(RealUseTest, AWorldBeyondTheMemoryLimitIsOneLineNotAnInternalError) {
+#ifdef SMARTTAXI_SANITIZED
+  GTEST_SKIP() << "an address-space limit cannot hold a sanitizer's shadow memory";
+#endif
+  // 4.1 billion states: their values need 16 GB, under a 1 GB limit.
+  const fs::path log = root_ / "solve.log";
+  EXPECT_EQ(run_limited({"solve", "--map", "taxi10x10", "--passengers", "4", "--threads", "1", "-q"}, 1024 * 1024, log), 1)
+      << read_file(log);
+  const std::string err = read_file(log);
+  EXPECT_NE(err.find("smart-taxi: error: out of memory"), std::string::npos) << err;
+  EXPECT_EQ(err.find("internal error"), std::string::npos) << err;
+}
+
 // ---- rollout, driven by a program one action at a time
 
 TEST(RealUseRollout, ARolloutAnswersEachLineBeforeTheNextIsWritten) {
