@@ -165,7 +165,7 @@ void add_compare(CLI::App& app) {
   cmd->add_option("--jobs,-j", o->jobs, "Worker threads, in [0, 1024] (0 = all cores)")
       ->capture_default_str()
       ->check(count_check(0, kMaxJobs, "[0, 1024]"));
-  cmd->add_option("--name", o->name, "Name of this comparison in the store (default: compare-<time>)");
+  cmd->add_option("--name", o->name, "Name of this comparison in the store (default: compare-<time>)")->check(group_name_check());
   cmd->add_option("--out", o->out, "Folder for results.csv, summary.csv and the plot (default runs/<name>)");
   cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str();
   cmd->add_flag("--no-db", o->no_db, "Do not record the runs in the store");

@@ -373,7 +373,7 @@ void add_sweep(CLI::App& app) {
   cmd->add_option("--shard", o->shard,
                   "Run only shard I of N (I/N, 0-based) into its own store; default: Slurm's array task, else all");
   o->cluster.add_to(*cmd);
-  cmd->add_option("--name", o->name, "Name of this sweep in the store (default: sweep-<time>)");
+  cmd->add_option("--name", o->name, "Name of this sweep in the store (default: sweep-<time>)")->check(group_name_check());
   cmd->add_option("--heatmap", o->heatmap, "Two swept parameters for the heatmap, e.g. alpha,gamma (default: the first two)");
   cmd->add_option("--top", o->top, "How many points the table shows, in [1, 10^6]")
       ->capture_default_str()

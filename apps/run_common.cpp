@@ -46,6 +46,18 @@ extern "C" void on_stop_signal(int sig) {
 
 }  // namespace
 
+CLI::Validator group_name_check() {
+  return CLI::Validator(
+      [](std::string& name) -> std::string {
+        if (name.empty() || name == "." || name == ".." || name.find('/') != std::string::npos ||
+            name.find('\0') != std::string::npos) {
+          return fmt::format("'{}' is not a name: one word without '/' (it names the folder runs/<name>)", name);
+        }
+        return "";
+      },
+      "NAME");
+}
+
 StopSignals::StopSignals() {
   g_stop.store(false);
   g_first_signal_ns.store(0);

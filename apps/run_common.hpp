@@ -146,4 +146,9 @@ std::vector<std::string> split_list(const std::string& s);
 /// states the last sweep left unchanged (full at the fixed point); `bar` counts `states`.
 std::function<void(int, std::uint64_t, double)> settle_bar(Progress& bar, std::uint32_t states);
 
+/// CLI11's check of a batch's --name (compare, sweep, merge): the group's name in the store and
+/// its folder runs/<name>, so one path component: no '/', not empty, '.' or '..' (a name
+/// '../../etc/x' wrote outside runs/).
+CLI::Validator group_name_check();
+
 }  // namespace smarttaxi::cli

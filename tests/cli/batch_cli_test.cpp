@@ -60,6 +60,17 @@ TEST_F(BatchCliTest, CompareRefusesAnAlgorithmListedTwice) {
   expect_nothing_written();
 }
 
+TEST_F(BatchCliTest, ABatchNameIsOneFolderNameUnderRuns) {
+  // --name names runs/<name>: '../../x' wrote outside runs/.
+  const std::string flags = " --seeds 1 --episodes 10 -q" + where();
+  for (const char* bad : {"../../escaped", "a/b", "..", "."}) {
+    expect_one_line_error(run(std::string("compare --name ") + bad + flags), "is not a name: one word without '/'");
+    expect_one_line_error(run(std::string("sweep --alpha 0.1,0.5 --name ") + bad + flags), "is not a name");
+  }
+  expect_one_line_error(run("merge --name a/b"), "is not a name");
+  expect_nothing_written();
+}
+
 TEST_F(BatchCliTest, SweepRefusesAValueListedTwiceComparingTheNumbers) {
   const std::string flags = " --seeds 2 --episodes 10 -q" + where();
   expect_one_line_error(run("sweep --alpha 0.1,0.1" + flags), "--alpha lists 0.1 twice");
