@@ -36,7 +36,8 @@ struct EpisodeFrame {
 /// Writes an animated GIF of the frames (`delay_ms` per frame) to `gif`, whole or not at all.
 void draw_episode_gif(const TaxiModel& model, const std::vector<EpisodeFrame>& frames,
                       const std::filesystem::path& gif, int delay_ms = 500);
-/// Writes one PNG per frame into `dir` (frame_000.png, ...).
+/// Writes one PNG per frame into `dir` (frame_000.png, ...), and removes the frame files an
+/// earlier, longer episode left there past the last.
 void draw_episode_pngs(const TaxiModel& model, const std::vector<EpisodeFrame>& frames,
                        const std::filesystem::path& dir);
 

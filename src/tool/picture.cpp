@@ -137,6 +137,12 @@ void draw_episode_pngs(const TaxiModel& model, const std::vector<EpisodeFrame>& 
     const std::string name = fmt::format("frame_{:03d}.png", i);
     write_file_atomic(dir / name, read_file(tmp.path() / name));
   }
+  // Frames of an earlier, longer episode in the same folder would read as this one's: the
+  // folder's frame_NNN.png past the last written go (only names this function writes).
+  for (std::size_t i = frames.size();; ++i) {
+    std::error_code ec;
+    if (!std::filesystem::remove(dir / fmt::format("frame_{:03d}.png", i), ec)) break;
+  }
 }
 
 }  // namespace smarttaxi

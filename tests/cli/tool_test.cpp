@@ -483,6 +483,12 @@ TEST_F(ToolTest, PlayWritesAGifAndOnePngPerFrame) {
   ASSERT_LE(frames, 19U);
   const fs::path gif = scratch() / "episode.gif";
   const fs::path png = scratch() / "frames";
+  // The frames of an earlier, longer episode in the folder: those past this one's last go.
+  fs::create_directories(png);
+  for (int i = 0; i < 40; ++i) {
+    std::string name = "frame_" + std::to_string(1000 + i).substr(1) + ".png";  // frame_000.png ...
+    std::ofstream(png / name) << "old";
+  }
   const CliResult r = run_cli("play " + q(solved) + " --quiet --seed " + std::to_string(seed) + " --gif " + q(gif) +
                                   " --png " + q(png),
                               scratch());
