@@ -20,9 +20,10 @@ namespace smarttaxi {
 
 /// Applies the `[fare]` and `[weather]` tables of a TOML document to `tariff` and `weather`
 /// (`weather.tariff` is not touched; the caller decides which tariff the env uses).
-/// `source` names the document in messages. With `allow_other_tables` false, any other top-level
-/// key is an error (a file that is only a fare/weather config); with true, other tables are left
-/// to the caller (the run config of the tool). Validates both structs at the end.
+/// `source` names the document in messages. With `allow_other_tables` false, another top-level
+/// key than a run config's (preset, [env], [agent], [train]: a run's config.toml is read for its fare
+/// and weather) is an error; with true, other tables are left to the caller (the run config of
+/// the tool). Validates both structs at the end.
 void apply_fare_weather_toml(std::string_view text, std::string_view source, Tariff& tariff, WeatherConfig& weather,
                              bool allow_other_tables = false);
 

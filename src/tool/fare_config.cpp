@@ -211,8 +211,12 @@ void apply_fare_weather_toml(std::string_view text_in, std::string_view source, 
       } else {
         apply_weather(c, *t, w);
       }
-    } else if (!allow_other_tables) {
-      throw Error(fmt::format("{}: unknown top-level key '{}' (expected the tables [fare] and [weather])", source, key));
+    } else if (!allow_other_tables && key != "env" && key != "agent" && key != "train" && key != "preset") {
+      // A run's config.toml is a fare/weather config too: its preset, [env], [agent] and [train] are
+      // another command's (fare, rollout and table read its [fare] and [weather]).
+      throw Error(fmt::format("{}: unknown top-level key '{}' (expected the tables [fare] and [weather], or a run's "
+                              "config.toml)",
+                              source, key));
     }
   }
   tariff = f;

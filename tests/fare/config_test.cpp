@@ -96,6 +96,13 @@ TEST(FareConfig, RefusesBadInputWithOneClearLine) {
   EXPECT_THROW(load_fare_weather_toml("/nonexistent/smart-taxi.toml", t, w), Error);
   // Other tables are allowed when the caller owns them.
   EXPECT_NO_THROW(apply_fare_weather_toml("[train]\nepisodes = 5\n", "x", t, w, true));
+  // A run's config.toml is read for its [fare] and [weather] (fare, rollout, table --config): its
+  // preset, [env], [agent] and [train] are passed over, anything else is still refused.
+  apply_fare_weather_toml("preset = \"tuned\"\n[env]\nversion = \"v3\"\n[agent]\nalgo = \"sarsa\"\n[train]\n"
+                          "episodes = 5\n[fare]\nflag_drop = 4.25\n",
+                          "config.toml", t, w);
+  EXPECT_EQ(t.flag_drop, 425);
+  EXPECT_TRUE(has(message_of("[fare]\nflag_drop = 3.0\n[extra]\nx = 1\n"), "unknown top-level key 'extra'"));
   // A refused file changes nothing.
   const Tariff before = t;
   EXPECT_THROW(apply_fare_weather_toml("[fare]\nflag_drop = 9\nper_cell = -1\n", "x", t, w), Error);
