@@ -356,6 +356,7 @@ void run_learning(const LearningFlags& f) {
   const std::uint64_t starts = TaxiModel(TaxiConfig{}, load_map(map), 1, /*with_table=*/false).num_start_states();
   std::vector<Entry> entries;
   for (const std::string& n : split_list(f.algos)) entries.push_back(parse_entry(n, false));
+  if (entries.empty()) throw Error("--algos names no algorithm");
   std::vector<Entry> rainy;
   if (!f.no_rainy) {
     // --algos alone names the algorithms of both parts (the learning ones in the rainy part).

@@ -93,8 +93,8 @@ double table_steps_per_second(const TaxiModelPtr& model, std::int64_t steps) {
 void run_worlds(const WorldsFlags& f) {
   const std::vector<WorldSpec> worlds = parse_world_list(f.worlds);
   if (!f.json) {
-    fmt::print("bench worlds: value iteration in place (red-black Gauss-Seidel, {} threads, transitions on the fly)\n",
-               f.threads);
+    fmt::print("bench worlds: value iteration in place (red-black Gauss-Seidel, {}, transitions on the fly)\n",
+               f.threads == 1 ? std::string("1 thread") : fmt::format("{} threads", f.threads));
     fmt::print("{:<22} {:>3} {:>11} {:>7} {:>7} {:>9} {:>9} {:>10} {:>12} {:>12}\n", "map", "K", "states", "sweeps",
                "VI s", "values MB", "peak MB", "optimum", "fly steps/s", "table st/s");
   }

@@ -67,6 +67,10 @@ void play_main(const PlayOpts& o) {
     if (!folder.empty() && !std::filesystem::is_directory(folder, ec)) {
       throw Error(fmt::format("--gif {}: the folder {} does not exist", o.gif, folder.string()));
     }
+    if (std::filesystem::is_directory(o.gif, ec)) {
+      throw Error(fmt::format("--gif {}: is a folder (give the GIF's file name, e.g. {}/episode.gif)", o.gif,
+                              std::filesystem::path(o.gif).lexically_normal().string()));
+    }
   }
   const LoadedRun run = load_run(o.run);
   const RunConfig& c = run.config;

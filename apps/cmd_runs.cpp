@@ -282,8 +282,9 @@ void add_runs(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand(
       "runs",
       "List the runs recorded in the experiment store, newest first: name, kind (train, compare,\n"
-      "sweep), algorithm, env, seed, status (running, finished, failed, interrupted), episodes, the\n"
-      "greedy policy's exact return beside the optimum, the training time (the learning itself, as\n"
+      "sweep), algorithm, env, seed, status (running, finished, failed, interrupted, or stale:\n"
+      "running in the store but its process is gone), episodes, the greedy policy's exact return\n"
+      "beside the optimum, the training time (the learning itself, as\n"
       "in summary.json's train_seconds: without writing files or checkpoints, so less than from\n"
       "started to finished) and the start time (UTC). --csv gives the same with full precision (the\n"
       "training time as wall_seconds) and the group, label, finish time and folder, for pandas\n"

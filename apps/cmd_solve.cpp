@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <functional>
 #include <limits>
+#include <cmath>
 #include <memory>
 #include <optional>
 #include <string>
@@ -32,6 +33,11 @@
 namespace smarttaxi::cli {
 
 namespace {
+
+// x, or 0 where it would print as -0.0... with `digits` decimals (a difference of two equal
+// figures that rounding left a hair below zero).
+double shown_zero(double x, int digits) { return std::fabs(x) < 0.5 * std::pow(10.0, -digits) ? 0.0 : x; }
+
 
 struct SolveOpts {
   RunFlags env;  // only the env flags are registered (see add_solve)
@@ -176,7 +182,7 @@ void solve_world_main(const SolveOpts& o) {
         e.exact ? fmt::format("mean return {:.6f} over {}", e.mean_return, over)
                 : fmt::format("mean return {:.4f} +- {:.4f} over {}", e.mean_return, e.half_width, over));
     row("undiscounted optimum", fmt::format("{:.6f} over the same starts: {:.4f} per episode above the greedy's; "
-                                            "fraction {:.4f}{}", e.optimal_mean, e.optimal_mean - e.mean_return, e.fraction,
+                                            "fraction {:.4f}{}", e.optimal_mean, shown_zero(e.optimal_mean - e.mean_return, 4), e.fraction,
                                             e.exact ? "" : fmt::format(" (95% [{:.4f}, {:.4f}])", e.fraction_lo, e.fraction_hi)));
     row("greedy exactly optimal from", fmt::format("{} of {} starts ({} cut at the {}-step limit)", e.optimal_starts,
                                                    e.starts, e.cut, c.taxi.max_episode_steps));
@@ -281,7 +287,7 @@ void solve_main(const SolveOpts& o) {
                     c.taxi.max_episode_steps > 0 ? fmt::format("within the {}-step limit", c.taxi.max_episode_steps)
                                                  : std::string("(no time limit)")));
     row("undiscounted optimum", fmt::format("{:.4f} ({:.4f} per episode above the greedy's)", undiscounted_optimum,
-                                            undiscounted_optimum - greedy_return));
+                                            shown_zero(undiscounted_optimum - greedy_return, 4)));
   }
   if (!o.out.empty()) {
     fmt::print("wrote {} ({} rows: s,action,v,row,col,passenger,destination{})\n", o.out, p.policy.size(),

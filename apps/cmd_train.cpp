@@ -265,7 +265,9 @@ void add_train(CLI::App& app) {
   cmd->add_option("--out", o->out, "Run folder (default: a new folder under runs/)");
   cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str();
   cmd->add_flag("--no-db", o->no_db, "Do not record the run in the store");
-  cmd->add_option("--resume", o->resume, "Continue the run in this folder (or runs/NAME) from its checkpoint");
+  cmd->add_option("--resume", o->resume, "Continue the run in this folder (or runs/NAME) from its checkpoint")
+      ->check(CLI::Validator([](std::string& v) { return v.empty() ? std::string("names no run (an empty value)") : std::string(); },
+                             "RUN"));
   cmd->add_flag("--quiet,-q", o->quiet, "No progress display");
   cmd->add_flag("--no-plots", o->no_plots, "Do not draw the PNG plots");
   cmd->callback([o] { exit_with(train_main(*o)); });

@@ -89,7 +89,13 @@ std::filesystem::path find_run_folder(const std::string& run) {
     std::error_code ec;
     if (fs::is_directory(p, ec) && fs::exists(p / "config.toml", ec)) return p;
   }
-  throw Error(fmt::format("no run '{}': expected a run folder (with config.toml), as a path or a name under runs/", run));
+  // A name `runs` lists as GROUP/NAME is a compare or sweep run: those keep their results in the
+  // store, not in a folder of their own.
+  throw Error(fmt::format("no run '{}': expected a run folder (with config.toml), as a path or a name under runs/{}",
+                          run,
+                          run.find('/') != std::string::npos && !fs::exists(fs::path(run).parent_path())
+                              ? " (a compare or sweep run is in the store only: 'smart-taxi report --group GROUP')"
+                              : ""));
 }
 
 std::filesystem::path fresh_folder(const std::filesystem::path& parent, const std::string& base) {

@@ -195,6 +195,11 @@ TEST(CliErrors, CountsAndSeedsAreCheckedAsTheFlagTheUserTyped) {
   // --time-limit was the time limit's second name: --max-steps is the time limit everywhere now.
   expect_one_line_error(run_cli("train --time-limit 50" + where), "--time-limit");
   expect_one_line_error(run_cli("eval /nonexistent-smart-taxi/r --seed -1"), "--seed: must be a whole number in [0, 2^63)");
+  // Empty values that named nothing were taken: a fresh run, an empty table.
+  expect_one_line_error(run_cli("train --resume ''"), "--resume: names no run");
+  expect_one_line_error(run_cli("bench learning --algos ''"), "--algos names no algorithm");
+  // A compare or sweep run's name as `runs` lists it (GROUP/NAME) has no folder: say where it is.
+  expect_one_line_error(run_cli("eval nosuchgroup-smart-taxi/sarsa-seed0"), "a compare or sweep run is in the store only");
 }
 
 TEST(CliErrors, EpsilonMinNeedsADecayingEpsilon) {
