@@ -19,6 +19,7 @@
 #include "smarttaxi/agents.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/progress.hpp"
 #include "smarttaxi/session.hpp"
 
 namespace smarttaxi::cli {
@@ -178,8 +179,9 @@ Trained solve_on_taxi(const AlgorithmInfo& algo, const Preset& p, const TaxiEnv&
 
 // Default table: train each seed, checking after every episode whether the greedy policy is
 // exactly optimal from all starts.
+// `progress`: a bar of the entry's seeds on stderr (not under --json).
 Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std::uint64_t offset,
-                  std::optional<StartOrder> order, const std::string& map) {
+                  std::optional<StartOrder> order, const std::string& map, bool progress) {
   const TaxiEnv env(make_taxi_model(TaxiConfig{}, map, 1));
   const TabularMdp& mdp = env.mdp();
   const PlanningResult vi = value_iteration(mdp);
@@ -199,6 +201,7 @@ Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std
   const AlgorithmInfo& algo = find_algorithm(p.agent.algo);
   const bool learning = algo.kind == AlgoKind::learning;
   const int runs = learning ? seeds : 1;
+  Progress bar(runs, fmt::format("{} on {}", st.label, st.env), "seeds", progress);
   for (int i = 0; i < runs; ++i) {
     const std::uint64_t seed = offset + static_cast<std::uint64_t>(i);
     p.train.env_seed = seed;
@@ -226,7 +229,9 @@ Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std
     st.train_steps.push_back(r.steps);
     st.total_steps += r.steps;
     st.total_seconds += r.seconds;
+    bar.add();
   }
+  bar.finish();
   return st;
 }
 
@@ -235,7 +240,7 @@ Stats run_default(const Entry& e, int seeds, std::int64_t episodes_override, std
 // policy gets a finite value) against the optimum under the same horizon (finite-horizon value
 // iteration; it agrees with the infinite-horizon 4.4349 / 3.9546 to better than 1e-6).
 Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::int64_t episodes_override, std::uint64_t offset,
-                std::optional<StartOrder> order, const std::string& map) {
+                std::optional<StartOrder> order, const std::string& map, bool progress) {
   TaxiConfig c;
   c.version = version;
   c.is_rainy = true;
@@ -262,6 +267,7 @@ Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::int64_t epi
   st.budget_episodes = p.train.episodes;
   st.max_steps = p.train.step_cap;
   const AlgorithmInfo& algo = find_algorithm(p.agent.algo);
+  Progress bar(seeds, fmt::format("{} on {}", st.label, st.env), "seeds", progress);
   for (int i = 0; i < seeds; ++i) {
     const std::uint64_t seed = offset + static_cast<std::uint64_t>(i);
     p.train.env_seed = seed;
@@ -275,7 +281,9 @@ Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::int64_t epi
     st.train_steps.push_back(r.steps);
     st.total_steps += r.steps;
     st.total_seconds += r.seconds;
+    bar.add();
   }
+  bar.finish();
   return st;
 }
 
@@ -386,9 +394,10 @@ void run_learning(const LearningFlags& f) {
                                      starts));
     fmt::print("{:<24} {:>9} {:>26} {:>20} {:>9} {:>9} {:>8} {:>11}\n", "algo", "optimal", "steps to opt: med [range]",
                "episodes: med [rng]", "final", "train", "budget", "steps/s");
+    std::fflush(stdout);  // before the rows' bars on stderr
   }
   for (const Entry& e : entries) {
-    print_row(run_default(e, f.seeds, f.episodes, f.seed_offset, order, map), f.json);
+    print_row(run_default(e, f.seeds, f.episodes, f.seed_offset, order, map, !f.json), f.json);
     std::fflush(stdout);
   }
   if (rainy.empty()) return;
@@ -398,10 +407,11 @@ void run_learning(const LearningFlags& f) {
                "'worst %' = the median / lowest seed as % of the optimum; 'env steps' = training steps per seed (median).\n\n");
     fmt::print("{:<24} {:<9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>9} {:>11} {:>11}\n", "algo", "env", ">=99%", "median",
                "optimum", "med %", "worst %", "budget", "env steps", "steps/s");
+    std::fflush(stdout);
   }
   for (const TaxiVersion v : {TaxiVersion::v3, TaxiVersion::v4}) {
     for (const Entry& e : rainy) {
-      print_row(run_rainy(e, v, f.seeds, f.episodes, f.seed_offset, order, map), f.json);
+      print_row(run_rainy(e, v, f.seeds, f.episodes, f.seed_offset, order, map, !f.json), f.json);
       std::fflush(stdout);
     }
   }

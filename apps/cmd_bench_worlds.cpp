@@ -14,6 +14,7 @@
 
 #include "cli.hpp"
 #include "run_common.hpp"
+#include "smarttaxi/progress.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/rng.hpp"
@@ -103,8 +104,13 @@ void run_worlds(const WorldsFlags& f) {
     const TaxiModel model(TaxiConfig{}, map, w.passengers, /*with_table=*/false);
     WorldSolveOptions o;
     o.threads = f.threads;
+    // solve's bar (stderr; not under --json): a big world's value iteration takes a while.
+    std::fflush(stdout);
+    Progress bar(model.num_states(), fmt::format("value iteration of {}/{}", w.map, w.passengers), "states settled", !f.json);
+    o.on_sweep = settle_bar(bar, model.num_states());
     const auto t0 = std::chrono::steady_clock::now();
     const WorldSolveResult r = solve_world(model, o);
+    bar.finish();
     const double vi_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const double peak = peak_rss_mb();
     const double fly = world_steps_per_second(model, f.steps);
