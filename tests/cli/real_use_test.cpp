@@ -746,6 +746,16 @@ TEST_F(RealUseTest, BenchLearningsAlgosAreTheAlgorithmsOfItsRainyPartToo) {
     ++rows;
   }
   EXPECT_EQ(rows, 3U) << "the deterministic table and the two rainy ones: " << r.out;
+  EXPECT_EQ(r.err, "") << "no bar under --json";
+}
+
+TEST_F(RealUseTest, BenchLearningShowsEachRowsSeedsOnStderr) {
+  const CliResult r = run("bench learning --algos sarsa,dyna-q --seeds 2 --episodes 5 --no-rainy");
+  ASSERT_EQ(r.status, 0) << r.err;
+  // Not a terminal: one final line per row's bar, on stderr only.
+  EXPECT_NE(r.err.find("sarsa on v3: 2/2 seeds (100%)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("dyna-q on v3: 2/2 seeds (100%)"), std::string::npos) << r.err;
+  EXPECT_EQ(r.out.find("seeds (100%)"), std::string::npos) << r.out;
 }
 
 }  // namespace
