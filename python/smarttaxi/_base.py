@@ -7,37 +7,43 @@ import numpy as np
 
 from ._spaces import HAVE_GYMNASIUM
 
+class GymnasiumEnvStandIn:
+    """What ``gymnasium.Env`` gives every env (core.py), for machines without Gymnasium (the envs'
+    base there, and the TimeLimit wrapper's): ``spec`` (None; ``make`` sets it on its wrapper),
+    the context manager (``with env:`` closes it), and ``get_wrapper_attr`` /
+    ``has_wrapper_attr`` / ``set_wrapper_attr``."""
+
+    spec = None
+
+    def close(self):
+        """Nothing to release."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *args):
+        self.close()
+        return False
+
+    def get_wrapper_attr(self, name: str):
+        return getattr(self, name)
+
+    def has_wrapper_attr(self, name: str) -> bool:
+        return hasattr(self, name)
+
+    def set_wrapper_attr(self, name: str, value, *, force: bool = True) -> bool:
+        if not force and not hasattr(self, name):
+            return False
+        setattr(self, name, value)
+        return True
+
+
 if HAVE_GYMNASIUM:  # pragma: no cover - depends on the machine
     import gymnasium
 
     _EnvBase = gymnasium.Env
 else:
-
-    class _EnvBase:
-        """What ``gymnasium.Env`` gives every env (core.py), for machines without Gymnasium:
-        ``spec`` (None; ``make`` sets it on its wrapper), the context manager (``with env:``
-        closes it), and ``get_wrapper_attr`` / ``has_wrapper_attr`` / ``set_wrapper_attr``."""
-
-        spec = None
-
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *args):
-            self.close()
-            return False
-
-        def get_wrapper_attr(self, name: str):
-            return getattr(self, name)
-
-        def has_wrapper_attr(self, name: str) -> bool:
-            return hasattr(self, name)
-
-        def set_wrapper_attr(self, name: str, value, *, force: bool = True) -> bool:
-            if not force and not hasattr(self, name):
-                return False
-            setattr(self, name, value)
-            return True
+    _EnvBase = GymnasiumEnvStandIn
 
 
 class CoreEnv(_EnvBase):

@@ -42,7 +42,25 @@ def _check_probability(p, n: int) -> np.ndarray:
     return p
 
 
-class _Discrete:
+class _SeededSpace:
+    """What Gymnasium's Space gives the stand-ins (spaces/space.py): its own generator, made on
+    first use, and ``seed`` returning the seed used (a random one for None)."""
+
+    _np_random = None
+
+    @property
+    def np_random(self) -> np.random.Generator:
+        if self._np_random is None:
+            self.seed()
+        return self._np_random
+
+    def seed(self, seed: int | None = None) -> int:
+        """Seeds the space's own generator; returns the seed used (a random one for None)."""
+        self._np_random, used = _seeded(seed)
+        return used
+
+
+class _Discrete(_SeededSpace):
     """A stand-in for ``gymnasium.spaces.Discrete(n)`` (no Gymnasium installed).
 
     ``n``, ``start``, ``dtype`` (int64), ``sample(mask=None, probability=None)``,
@@ -62,17 +80,6 @@ class _Discrete:
         self._np_random = None
         if seed is not None:
             self.seed(seed)
-
-    @property
-    def np_random(self) -> np.random.Generator:
-        if self._np_random is None:
-            self.seed()
-        return self._np_random
-
-    def seed(self, seed: int | None = None) -> int:
-        """Seeds the space's own generator; returns the seed used (a random one for None)."""
-        self._np_random, used = _seeded(seed)
-        return used
 
     def sample(self, mask: np.ndarray | None = None, probability: np.ndarray | None = None) -> np.int64:
         """A uniform element, a uniform one among ``mask == 1`` (``start`` if none is allowed), or
@@ -122,7 +129,7 @@ def MultiDiscrete(nvec, seed: int | None = None):  # noqa: N802
     return _MultiDiscrete(nvec, seed=seed)
 
 
-class _MultiDiscrete:
+class _MultiDiscrete(_SeededSpace):
     """A stand-in for ``gymnasium.spaces.MultiDiscrete`` of a one-dimensional ``nvec`` (the vector
     env's batched spaces): ``nvec``, ``start`` (zeros), ``dtype`` (int64), ``seed``, ``np_random``,
     ``contains`` and ``sample(mask=None)`` as Gymnasium 1.2's (spaces/multi_discrete.py): the
@@ -139,17 +146,6 @@ class _MultiDiscrete:
         self._np_random = None
         if seed is not None:
             self.seed(seed)
-
-    @property
-    def np_random(self) -> np.random.Generator:
-        if self._np_random is None:
-            self.seed()
-        return self._np_random
-
-    def seed(self, seed: int | None = None) -> int:
-        """Seeds the space's own generator; returns the seed used (a random one for None)."""
-        self._np_random, used = _seeded(seed)
-        return used
 
     def sample(self, mask: tuple | None = None) -> np.ndarray:
         if mask is None:

@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
+from ._base import GymnasiumEnvStandIn
 from ._spaces import HAVE_GYMNASIUM, Discrete, MultiDiscrete
 
 if HAVE_GYMNASIUM:  # pragma: no cover - depends on the machine
@@ -17,10 +18,10 @@ if HAVE_GYMNASIUM:  # pragma: no cover - depends on the machine
 else:
     AutoresetMode = None
 
-    class _VectorBase:
+    class _VectorBase(GymnasiumEnvStandIn):
         """What ``gymnasium.vector.VectorEnv`` gives (vector/vector_env.py), for machines without
-        Gymnasium: ``unwrapped``, ``render`` (None: these envs have no render mode) and the
-        context manager (``with env:`` closes it)."""
+        Gymnasium: the stand-in env's context manager and wrapper attributes, ``unwrapped`` and
+        ``render`` (None: these envs have no render mode)."""
 
         @property
         def unwrapped(self):
@@ -28,13 +29,6 @@ else:
 
         def render(self):
             return None
-
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *args):
-            self.close()
-            return False
 
 _MODES = {"next_step": "next_step", "same_step": "same_step", "disabled": "disabled"}
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from ._base import GymnasiumEnvStandIn
 from ._spaces import HAVE_GYMNASIUM
 from .env import ResetNeeded, TaxiEnv
 from .weather import WeatherTaxiEnv
@@ -22,7 +23,7 @@ class EnvSpec:
     kwargs: dict[str, Any] = field(default_factory=dict)
 
 
-class TimeLimit:
+class TimeLimit(GymnasiumEnvStandIn):
     """Gymnasium's ``TimeLimit`` wrapper (``truncated`` once ``max_episode_steps`` steps have been
     taken since the last reset), with ``OrderEnforcing``'s check that ``reset`` comes first.
     Attributes not found here are looked up on the wrapped env; ``unwrapped`` is the env."""
@@ -57,18 +58,6 @@ class TimeLimit:
     def close(self):
         return self.env.close()
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *args):
-        self.close()
-        return False
-
-    def get_wrapper_attr(self, name: str):
-        return getattr(self, name)
-
-    def has_wrapper_attr(self, name: str) -> bool:
-        return hasattr(self, name)
 
     @property
     def unwrapped(self):
