@@ -39,6 +39,9 @@ void report_folders(const ReportOpts& o) {
     if (!fs::exists(dir / "summary.json")) throw Error(fmt::format("run '{}' has not finished (no summary.json): resume it first", r));
     rows.push_back(read_report_row(dir));
   }
+  // The output folder checked before the table is printed (not an error after it).
+  const fs::path dir = o.out.empty() ? fs::path("runs") / "report" : fs::path(o.out);
+  ensure_writable_dir(dir);
   std::size_t w = 4;
   for (const auto& r : rows) w = std::max(w, r.name.size());
   fmt::print("{:<{}}  {:<22} {:<14} {:>8} {:>12} {:>12} {:>12} {:>10} {:>12}\n", "run", w, "algo", "env", "episodes",
@@ -51,8 +54,6 @@ void report_folders(const ReportOpts& o) {
                        python_float_repr(r.last100), python_float_repr(r.greedy), python_float_repr(r.optimum),
                        python_float_repr(r.gap), r.optimal, python_float_repr(r.net));
   }
-  const fs::path dir = o.out.empty() ? fs::path("runs") / "report" : fs::path(o.out);
-  ensure_writable_dir(dir);
   write_file_atomic(dir / "report.csv", csv);
   std::string written = "report.csv";
   if (!o.no_plots) {

@@ -237,6 +237,10 @@ TEST_F(ResultsCliTest, ReportOnACutOrGarbledMetricsFileIsOneLine) {
   EXPECT_TRUE(r.out.empty()) << r.out;
   std::ofstream(metrics, std::ios::binary | std::ios::trunc) << whole;
   EXPECT_EQ(run(report).status, 0);
+  // An --out that cannot be a folder is refused before the table is printed.
+  r = run("report " + in_dir("run") + " --no-plots --out " + in_dir("run") + "/config.toml");
+  expect_one_line_error(r, "config.toml");
+  EXPECT_TRUE(r.out.empty()) << r.out;
 }
 
 constexpr std::uint32_t kWhite = 0xffffff;
