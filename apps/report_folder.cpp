@@ -3,7 +3,6 @@
 
 #include <cstdlib>
 #include <initializer_list>
-#include <sstream>
 #include <type_traits>
 
 #include <nlohmann/json.hpp>

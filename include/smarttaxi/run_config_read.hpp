@@ -13,6 +13,10 @@ namespace smarttaxi {
 /// Applies a TOML document on top of `config` (keys not written keep their value) and validates.
 /// `source` names the document in messages.
 void apply_toml(RunConfig& config, std::string_view text, std::string_view source);
+
+/// True for the top-level keys of a run's config.toml: preset, [env], [agent], [train], [fare]
+/// and [weather] (apply_toml refuses any other; a fare/weather config passes the rest over).
+bool is_run_config_key(std::string_view key);
 /// Reads and applies a config file. Throws smarttaxi::Error if it is missing, a directory or bad.
 void load_toml(RunConfig& config, const std::string& path);
 /// As load_toml, for a config that must be complete (a run folder's config.toml, which to_toml

@@ -26,16 +26,9 @@ __version__ = "0.1.0"
 if HAVE_GYMNASIUM:  # pragma: no cover - depends on the machine
     import gymnasium as _gymnasium
 
-    for _version in ("v3", "v4"):
-        _id = f"smarttaxi/Taxi-{_version}"
-        if _id not in _gymnasium.registry:
-            _gymnasium.register(
-                id=_id,
-                entry_point="smarttaxi.env:TaxiEnv",
-                max_episode_steps=200,
-                reward_threshold=8,
-                kwargs={"version": _version},
-            )
-    if "smarttaxi/WeatherTaxi-v0" not in _gymnasium.registry:
-        _gymnasium.register(id="smarttaxi/WeatherTaxi-v0", entry_point="smarttaxi.weather:WeatherTaxiEnv",
-                            max_episode_steps=200)
+    from .wrappers import SPECS as _SPECS, TIME_LIMIT as _TIME_LIMIT
+
+    for _name, (_entry, _threshold, _kwargs) in _SPECS.items():
+        if f"smarttaxi/{_name}" not in _gymnasium.registry:
+            _gymnasium.register(id=f"smarttaxi/{_name}", entry_point=_entry, max_episode_steps=_TIME_LIMIT,
+                                reward_threshold=_threshold, kwargs=dict(_kwargs))

@@ -72,8 +72,10 @@ class TimeLimit(GymnasiumEnvStandIn):
         return f"<TimeLimit{self.env!r}>"
 
 
-# What make wraps without Gymnasium (the ids as registered with Gymnasium in __init__.py).
-_SPECS = {
+# The envs of make, as __init__.py registers them with Gymnasium (id smarttaxi/NAME): entry point,
+# reward threshold, keyword arguments; every one with Taxi's 200-step TimeLimit.
+TIME_LIMIT = 200
+SPECS = {
     "Taxi-v3": ("smarttaxi.env:TaxiEnv", 8, {"version": "v3"}),
     "Taxi-v4": ("smarttaxi.env:TaxiEnv", 8, {"version": "v4"}),
     "WeatherTaxi-v0": ("smarttaxi.weather:WeatherTaxiEnv", None, {}),
@@ -91,7 +93,7 @@ def make(env_id: str = "Taxi-v3", max_episode_steps: int | None = None, **kwargs
     (Gymnasium's own keywords ``disable_env_checker`` and ``disable_render_order_enforcing``
     are taken; there is no checker to disable)."""
     name = env_id.split("/")[-1]
-    if name not in _SPECS:
+    if name not in SPECS:
         raise ValueError(f"unknown env id {env_id!r}: expected 'Taxi-v3', 'Taxi-v4' or 'WeatherTaxi-v0'")
     if HAVE_GYMNASIUM:  # pragma: no cover - depends on the machine
         import gymnasium
@@ -99,11 +101,11 @@ def make(env_id: str = "Taxi-v3", max_episode_steps: int | None = None, **kwargs
         return gymnasium.make(f"smarttaxi/{name}", max_episode_steps=max_episode_steps, **kwargs)
     kwargs.pop("disable_env_checker", None)
     unordered = bool(kwargs.pop("disable_render_order_enforcing", False))
-    entry, threshold, fixed = _SPECS[name]
+    entry, threshold, fixed = SPECS[name]
     env = WeatherTaxiEnv(**kwargs) if name == "WeatherTaxi-v0" else TaxiEnv(**{**fixed, **kwargs})
     if max_episode_steps == -1:
         return env
-    limit = 200 if max_episode_steps is None else max_episode_steps
+    limit = TIME_LIMIT if max_episode_steps is None else max_episode_steps
     wrapped = TimeLimit(env, limit)
     if unordered:
         wrapped.render = env.render

@@ -72,8 +72,11 @@ Assessment assess_policy(const RunConfig& config, const TabularMdp& mdp, const P
     for (std::uint32_t s = 0; s < mdp.num_states; ++s) full[s] = policy[s % policy.size()];
   }
   const int horizon = config.env_kind == EnvKind::taxi ? config.taxi.max_episode_steps : config.weather.max_episode_steps;
+  // A run's time limit is at least 1 (config_fields.cpp): the evaluation's horizon and what
+  // ends a sampled episode of a policy that loops.
+  SMARTTAXI_CHECK(horizon > 0);
   if (opt.deterministic) {
-    const GreedyEvaluation g = evaluate_deterministic(mdp, full, opt.v, horizon > 0 ? horizon : 100000);
+    const GreedyEvaluation g = evaluate_deterministic(mdp, full, opt.v, horizon);
     a.exact_return = g.mean_return;
     a.num_starts = g.num_starts;
     a.num_optimal = g.num_optimal;

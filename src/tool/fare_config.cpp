@@ -16,6 +16,7 @@
 #include <toml++/toml.h>
 
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/run_config_read.hpp"
 #include "smarttaxi/toml_text.hpp"
 
 namespace smarttaxi {
@@ -211,7 +212,7 @@ void apply_fare_weather_toml(std::string_view text_in, std::string_view source, 
       } else {
         apply_weather(c, *t, w);
       }
-    } else if (!allow_other_tables && key != "env" && key != "agent" && key != "train" && key != "preset") {
+    } else if (!allow_other_tables && !is_run_config_key(key)) {
       // A run's config.toml is a fare/weather config too: its preset, [env], [agent] and [train] are
       // another command's (fare, rollout and table read its [fare] and [weather]).
       throw Error(fmt::format("{}: unknown top-level key '{}' (expected the tables [fare] and [weather], or a run's "

@@ -138,6 +138,10 @@ const toml::table& sub_table(const toml::table& doc, std::string_view name, std:
 
 }  // namespace
 
+bool is_run_config_key(std::string_view key) {
+  return key == "preset" || key == "env" || key == "agent" || key == "train" || key == "fare" || key == "weather";
+}
+
 void apply_toml(RunConfig& c, std::string_view text, std::string_view source) {
   toml::table doc;
   try {
@@ -147,7 +151,7 @@ void apply_toml(RunConfig& c, std::string_view text, std::string_view source) {
   }
   for (const auto& [k, v] : doc) {
     const auto key = k.str();
-    if (key != "preset" && key != "env" && key != "agent" && key != "train" && key != "fare" && key != "weather") {
+    if (!is_run_config_key(key)) {
       throw Error(fmt::format("{}: '{}' is not a known key or table (expected preset, [env], [agent], [train], [fare], "
                               "[weather])",
                               source, key));
