@@ -134,11 +134,13 @@ int train_main(const TrainOpts& o) {
                                 dir.string(), dir.string()));
       }
       // A folder of other files is not overwritten: a run's files (metrics.csv, summary.json,
-      // ...) would replace the user's of the same names. Empty, or holding only a lock file a
-      // refused attempt left, it is taken.
+      // ...) would replace the user's of the same names. Empty, or holding only hidden files, it
+      // is taken: the lock file and the temporary file of config.toml that a run killed before
+      // config.toml was in place leaves (.lock, .config.toml.tmp-PID-N), and a user's hidden
+      // files, which no run file replaces.
       if (fs::is_directory(dir, ec)) {
         for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
-          if (e.path().filename() != FolderLock::kFileName) {
+          if (e.path().filename().string().rfind('.', 0) != 0) {
             throw Error(fmt::format("'{}' holds other files and no run (no config.toml): give --out a new or empty "
                                     "folder",
                                     dir.string()));

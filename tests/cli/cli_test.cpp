@@ -179,8 +179,12 @@ TEST(CliErrors, TrainDoesNotWriteIntoAFolderOfOtherFiles) {
                         "holds other files and no run (no config.toml)");
   EXPECT_EQ(read_file_bytes(mine / "metrics.csv"), "my,own,data\n");
   EXPECT_FALSE(std::filesystem::exists(mine / "config.toml"));
+  // What a train killed before its config.toml was in place leaves: its lock and the config's
+  // temporary file. The same command again takes the folder.
   const std::filesystem::path empty = dir.file("empty");
   std::filesystem::create_directories(empty);
+  { std::ofstream(empty / ".lock") << ""; }
+  { std::ofstream(empty / ".config.toml.tmp-123-0000abcd") << "[env]\n"; }
   const CliResult r = run_cli("train --episodes 5 --no-db --no-plots -q --out '" + empty.string() + "'");
   EXPECT_EQ(r.status, 0) << r.err;
   EXPECT_TRUE(std::filesystem::exists(empty / "config.toml"));
