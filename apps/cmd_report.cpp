@@ -76,7 +76,8 @@ void report_folders(const ReportOpts& o) {
 
 void report_group(const ReportOpts& o) {
   if (!fs::exists(o.db)) throw Error(fmt::format("no store at '{}' (train, compare or sweep create it; or give --db)", o.db));
-  Store store(o.db);
+  const std::unique_ptr<Store> store_ptr = open_store_to_read(o.db);
+  Store& store = *store_ptr;
   std::vector<RunRecord> recs = store.list_runs(o.group);
   if (recs.empty()) throw Error(fmt::format("the store '{}' has no runs in group '{}' (see 'smart-taxi runs')", o.db, o.group));
   std::reverse(recs.begin(), recs.end());  // oldest first: the order they were planned in

@@ -45,12 +45,13 @@ std::string shown_status(const RunRecord& r) {
   return r.status;
 }
 
-Store open_existing(const std::string& db) {
+std::unique_ptr<Store> open_existing(const std::string& db, Store::Access access) {
   std::error_code ec;
   if (!std::filesystem::exists(db, ec)) {
     throw Error(fmt::format("no store at {} (train a run first, or choose one with --db)", db));
   }
-  return Store(db);
+  if (access == Store::Access::read) return open_store_to_read(db);
+  return std::make_unique<Store>(db);
 }
 
 // What a row shows, taken from the record, its config and its summary.
@@ -195,14 +196,14 @@ void print_table(const std::vector<RunRow>& rows, const std::string& db) {
 
 void runs_main(const RunsOpts& o) {
   if (o.limit < 0) throw Error(fmt::format("--limit must be >= 0 (0 = all), got {}", o.limit));
-  Store store = open_existing(o.db);
+  const std::unique_ptr<Store> store = open_existing(o.db, Store::Access::read);
   RunFilter f;
   f.group_name = o.group;
   f.kind = o.kind;
   // "stale" is "running" in the store with its lock free: selected after reading.
   f.status = o.status == "stale" ? "running" : o.status;
   f.limit = o.status == "stale" || o.status == "running" ? 0 : o.limit;
-  const std::vector<RunRecord> runs = store.list_runs(f);
+  const std::vector<RunRecord> runs = store->list_runs(f);
   std::vector<RunRow> rows;
   rows.reserve(runs.size());
   for (const RunRecord& r : runs) {
@@ -219,16 +220,16 @@ void runs_main(const RunsOpts& o) {
 }
 
 void runs_rm_main(const RunsOpts& o) {
-  Store store = open_existing(o.db);
+  const std::unique_ptr<Store> store = open_existing(o.db, Store::Access::write);
   // All checked first: one unknown or busy name removes nothing.
   for (const std::string& name : o.remove) {
-    const std::optional<RunRecord> r = store.find_run(name);
+    const std::optional<RunRecord> r = store->find_run(name);
     if (!r) throw Error(fmt::format("no run '{}' in {} (see 'smart-taxi runs')", name, o.db));
     if (r->status == "running" && shown_status(*r) == "running") {
       throw Error(fmt::format("run '{}' is running (its folder {} is in use): stop it first", name, r->folder));
     }
   }
-  for (const std::string& name : o.remove) store.remove_run(name);
+  for (const std::string& name : o.remove) store->remove_run(name);
   fmt::print("removed {} from {}\n", count_of(static_cast<long long>(o.remove.size()), "run"), o.db);
 }
 
@@ -236,10 +237,10 @@ void runs_rm_main(const RunsOpts& o) {
 bool cmd_rm_given(const std::shared_ptr<RunsOpts>& o) { return !o->remove.empty(); }
 
 void store_check_main(const std::string& db) {
-  Store store = open_existing(db);
-  const std::vector<std::string> problems = store.check();
+  const std::unique_ptr<Store> store = open_existing(db, Store::Access::read);
+  const std::vector<std::string> problems = store->check();
   if (problems.empty()) {
-    fmt::print("{}: ok ({})\n", db, count_of(static_cast<long long>(store.list_runs().size()), "run"));
+    fmt::print("{}: ok ({})\n", db, count_of(static_cast<long long>(store->list_runs().size()), "run"));
     return;
   }
   throw Error(fmt::format("the store '{}' is damaged: {}{}", db, problems.front(),
@@ -247,10 +248,10 @@ void store_check_main(const std::string& db) {
 }
 
 void store_vacuum_main(const std::string& db) {
-  Store store = open_existing(db);
+  const std::unique_ptr<Store> store = open_existing(db, Store::Access::write);
   std::error_code ec;
   const auto before = std::filesystem::file_size(db, ec);
-  store.vacuum();
+  store->vacuum();
   const auto after = std::filesystem::file_size(db, ec);
   fmt::print("{}: {:.1f} MB -> {:.1f} MB\n", db, static_cast<double>(before) / 1e6, static_cast<double>(after) / 1e6);
 }

@@ -236,4 +236,14 @@ std::function<void(int, std::uint64_t, double)> settle_bar(Progress& bar, std::u
   };
 }
 
+std::unique_ptr<Store> open_store_to_read(const std::filesystem::path& db) {
+  auto store = std::make_unique<Store>(db, Store::Access::read);
+  if (store->unlocked()) {
+    fmt::print(stderr, "note: this user may not write the store '{}': it is read without locks, so a run being written "
+                       "now may be missing\n",
+               db.string());
+  }
+  return store;
+}
+
 }  // namespace smarttaxi::cli

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -150,5 +151,9 @@ std::function<void(int, std::uint64_t, double)> settle_bar(Progress& bar, std::u
 /// its folder runs/<name>, so one path component: no '/', not empty, '.' or '..' (a name
 /// '../../etc/x' wrote outside runs/).
 CLI::Validator group_name_check();
+
+/// A store opened to read (Store::Access::read), with one line on stderr where it was opened
+/// without locks (this user may not write it): what it shows may miss a run being written.
+std::unique_ptr<Store> open_store_to_read(const std::filesystem::path& db);
 
 }  // namespace smarttaxi::cli

@@ -121,9 +121,18 @@ struct RunRecord {
 /// The SQLite experiment store.
 class Store {
  public:
-  /// Opens (creating if needed) the database at `path`. Throws smarttaxi::Error if it cannot be
-  /// opened or is not a Smart Taxi store (e.g. a corrupt file or another database).
-  explicit Store(const std::filesystem::path& path);
+  /// How a store is opened: to write (created if needed, its schema brought up to date), or only
+  /// to read (an existing store: a missing one is an error, not created).
+  enum class Access : std::uint8_t { write, read };
+  /// Opens the database at `path` (creating it if needed, where `access` is write). Throws
+  /// smarttaxi::Error if it cannot be opened or is not a Smart Taxi store (e.g. a corrupt file or
+  /// another database). To read, a store this user may write is opened as to write; one it may
+  /// not write (a shared store in another user's folder) is opened read-only, and where SQLite
+  /// cannot read it so (a store's write-ahead log needs a writable `-shm` file even to read),
+  /// without locks (SQLite's `immutable`): `unlocked()` then says so, and a run another process
+  /// is writing at that moment may be missing from what it reads. Nothing is written to a store
+  /// opened read-only.
+  explicit Store(const std::filesystem::path& path, Access access = Access::write);
   ~Store();
   Store(const Store&) = delete;
   Store& operator=(const Store&) = delete;
@@ -167,6 +176,8 @@ class Store {
   std::vector<std::string> check();
   /// The integrity check ran when the store was opened (a process had crashed with it open).
   bool checked_on_open() const { return checked_on_open_; }
+  /// Opened to read without locks (Access::read on a store this process may not write).
+  bool unlocked() const { return unlocked_; }
   /// Per-episode metrics of a run, in episode order.
   std::vector<EpisodeRow> episodes(std::int64_t run_id);
   /// Trips of a run.
@@ -188,6 +199,10 @@ class Store {
   sqlite3* db_ = nullptr;
   int lock_fd_ = -1;  // <db>.lock, shared while open
   bool checked_on_open_ = false;
+  bool unlocked_ = false;
+  // Access::read on a store this user may not write: opens it read-only, without locks where it
+  // cannot be read with them, and checks its schema version.
+  void open_to_read();
   // write_together (writes) and read_together: `calls` inside one transaction, held by mu_.
   void in_one_transaction(bool writes, const std::function<void()>& calls);
   // Begins, ends, undoes one write's transaction (nothing inside write_together: its own).

@@ -6,10 +6,12 @@
 #include <sys/file.h>
 #include <unistd.h>
 
+#include <cctype>
 #include <cmath>
 #include <cstring>
 #include <ctime>
 #include <memory>
+#include <type_traits>
 
 #include <fmt/format.h>
 
@@ -503,7 +505,94 @@ std::vector<TripRow> StoreRows::decode_trips(std::string_view blob, const std::s
   return out;
 }
 
-Store::Store(const std::filesystem::path& path) : path_(path) {
+namespace {
+
+// `path` as a file: URI (RFC 3986: every byte but the unreserved ones and '/' percent-encoded).
+std::string file_uri(const std::filesystem::path& path) {
+  std::error_code ec;
+  std::filesystem::path abs = std::filesystem::absolute(path, ec);
+  if (ec) abs = path;
+  std::string uri = "file:";
+  for (const unsigned char c : abs.string()) {
+    if (std::isalnum(c) != 0 || c == '/' || c == '-' || c == '.' || c == '_' || c == '~') {
+      uri += static_cast<char>(c);
+    } else {
+      uri += fmt::format("%{:02X}", c);
+    }
+  }
+  return uri;
+}
+
+}  // namespace
+
+void Store::open_to_read() {
+  // The schema version and the number of tables, in one read transaction (a store being
+  // created commits its tables and version together). False, with the connection closed, where
+  // SQLite refuses to read the store read-only (a WAL store without a writable -shm file:
+  // SQLITE_READONLY or SQLITE_CANTOPEN).
+  int version = 0;
+  std::int64_t tables = 0;
+  const auto read_one = [&](const char* sql, auto& out) {
+    sqlite3_stmt* st = nullptr;
+    int rc = sqlite3_prepare_v2(db_, sql, -1, &st, nullptr);
+    if (rc == SQLITE_OK) {
+      rc = sqlite3_step(st);
+      if (rc == SQLITE_ROW) {
+        out = static_cast<std::remove_reference_t<decltype(out)>>(sqlite3_column_int64(st, 0));
+        rc = SQLITE_OK;
+      }
+    }
+    sqlite3_finalize(st);
+    return rc;
+  };
+  const auto open = [&](const std::string& name, int flags) {
+    int rc = sqlite3_open_v2(name.c_str(), &db_, flags | SQLITE_OPEN_READONLY | SQLITE_OPEN_FULLMUTEX, nullptr);
+    if (rc == SQLITE_OK) {
+      sqlite3_busy_timeout(db_, 30000);
+      rc = sqlite3_exec(db_, "BEGIN", nullptr, nullptr, nullptr);
+    }
+    if (rc == SQLITE_OK) rc = read_one("PRAGMA user_version", version);
+    if (rc == SQLITE_OK) rc = read_one("SELECT count(*) FROM sqlite_master WHERE type='table'", tables);
+    if (rc == SQLITE_OK) rc = sqlite3_exec(db_, "COMMIT", nullptr, nullptr, nullptr);
+    if (rc == SQLITE_OK) return true;
+    const std::string msg = db_ != nullptr ? sqlite3_errmsg(db_) : "out of memory";
+    sqlite3_close(db_);
+    db_ = nullptr;
+    if ((rc & 0xff) == SQLITE_READONLY || (rc & 0xff) == SQLITE_CANTOPEN) return false;
+    throw Error(fmt::format("cannot use the store '{}': {}", path_.string(), msg));
+  };
+  if (!open(path_.string(), 0)) {
+    if (!open(file_uri(path_) + "?immutable=1", SQLITE_OPEN_URI)) {
+      throw Error(fmt::format("cannot read the store '{}': this user may not read it", path_.string()));
+    }
+    unlocked_ = true;
+  }
+  const auto fail = [&](const std::string& why) {
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw Error(fmt::format("cannot use the store '{}': {}", path_.string(), why));
+  };
+  if (tables == 0) fail("it has no tables (not a Smart Taxi store, or an empty file)");
+  if (version == 1) fail("it was written by an older smart-taxi, and this user may not write it to bring it up to date");
+  if (version != kSchemaVersion) {
+    fail(fmt::format("it is not a Smart Taxi store (schema version {}, expected {})", version, kSchemaVersion));
+  }
+  stmts_ = std::make_unique<StmtCache>(db_);
+}
+
+Store::Store(const std::filesystem::path& path, Access access) : path_(path) {
+  if (access == Access::read) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) throw Error(fmt::format("no store at '{}'", path.string()));
+    // A store this user may write is opened as a writer opens it (so that its close tidies the
+    // write-ahead log away, and a store of schema 1 is brought up to date, as before); only
+    // one it may not write is opened read-only.
+    const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
+    if (::access(path.c_str(), W_OK) != 0 || ::access(dir.c_str(), W_OK) != 0) {
+      open_to_read();
+      return;
+    }
+  }
   if (path.has_parent_path()) {
     std::error_code ec;
     std::filesystem::create_directories(path.parent_path(), ec);

@@ -66,7 +66,7 @@ MergeCounts merge_stores(const std::vector<fs::path>& shards, Store& main, const
     }
     Source s;
     s.path = p;
-    s.store = std::make_unique<Store>(p);
+    s.store = std::make_unique<Store>(p, Store::Access::read);
     std::vector<RunRecord> all = s.store->list_runs();
     std::reverse(all.begin(), all.end());  // list_runs is newest first
     for (RunRecord& r : all) {

@@ -12,6 +12,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -329,6 +330,87 @@ TEST(RealUseStore, TheIntegrityCheckRunsOnOpeningOnlyAfterACrash) {
   EXPECT_TRUE(s.checked_on_open());
   EXPECT_EQ(s.list_runs().size(), 2U);
   EXPECT_TRUE(s.check().empty());
+}
+
+// A store shared read-only (a teacher's results, another user's folder): SQLite needs a WAL
+// store's -shm file writable even to read, so `runs`, `store check` and `report --group` opened
+// it read-only and failed ("attempt to write a readonly database"). They read it without locks
+// now, and say so; a write (`runs rm`) is still one clear error. As root the CLI runs as user
+// nobody (root may write anything); otherwise the folder and file are made read-only.
+TEST(RealUseStore, AStoreThisUserMayNotWriteIsListedCheckedAndNotChanged) {
+  const ScratchDir scratch("smarttaxi-store-readonly-test");
+  const fs::path dir = scratch.path() / "shared";
+  fs::create_directories(dir);
+  const fs::path path = dir / "s.db";
+  {
+    Store s(path);
+    RunRecord r;
+    r.name = "lesson-run";
+    r.kind = "train";
+    r.algo = "sarsa";
+    r.seed = "0";
+    r.config_toml = "x";
+    s.set_status(s.begin_run(r), "finished");
+  }
+  {
+    // Access::read opens only what is there: a missing store is an error, and nothing is made.
+    EXPECT_THROW(Store(dir / "missing.db", Store::Access::read), Error);
+    EXPECT_FALSE(fs::exists(dir / "missing.db"));
+    Store s(path, Store::Access::read);
+    EXPECT_EQ(s.list_runs().size(), 1U);
+  }
+  const bool root = ::geteuid() == 0;
+  std::string as_user;
+  if (root) {
+    as_user = "setpriv --reuid=65534 --regid=65534 --clear-groups ";
+    fs::permissions(scratch.path(), fs::perms::owner_all | fs::perms::group_read | fs::perms::group_exec |
+                                        fs::perms::others_read | fs::perms::others_exec);
+    fs::permissions(dir, fs::perms::owner_all | fs::perms::group_read | fs::perms::group_exec |
+                             fs::perms::others_read | fs::perms::others_exec);
+    const std::string probe = as_user + "'" + std::string(SMARTTAXI_CLI) + "' --version > /dev/null 2>&1";
+    if (std::system(probe.c_str()) != 0) GTEST_SKIP() << "user nobody cannot run " << SMARTTAXI_CLI << " here";
+  } else {
+    fs::permissions(path, fs::perms::owner_read | fs::perms::group_read | fs::perms::others_read);
+    fs::permissions(dir, fs::perms::owner_read | fs::perms::owner_exec | fs::perms::group_read |
+                             fs::perms::group_exec | fs::perms::others_read | fs::perms::others_exec);
+  }
+  const auto listing = [&] {
+    std::vector<std::string> names;
+    for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
+    std::sort(names.begin(), names.end());
+    return names;
+  };
+  const std::vector<std::string> before = listing();
+  const std::string bytes = read_file_bytes((path).string());
+  const auto cli = [&](const std::string& args) {
+    const fs::path out = scratch.path() / "out";
+    const fs::path err = scratch.path() / "err";
+    const std::string cmd =
+        as_user + "'" + std::string(SMARTTAXI_CLI) + "' " + args + " > '" + out.string() + "' 2> '" + err.string() + "'";
+    const int raw = std::system(cmd.c_str());
+    CliResult r;
+    r.status = raw != -1 && WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+    r.out = read_file_bytes(out.string());
+    r.err = read_file_bytes(err.string());
+    return r;
+  };
+  const CliResult runs = cli("runs --csv --db '" + path.string() + "'");
+  EXPECT_EQ(runs.status, 0) << runs.err;
+  EXPECT_NE(runs.out.find("lesson-run"), std::string::npos) << runs.out;
+  EXPECT_NE(runs.err.find("read without locks"), std::string::npos) << runs.err;
+  EXPECT_EQ(count_lines(runs.err), 1U) << runs.err;
+  const CliResult check = cli("store check --db '" + path.string() + "'");
+  EXPECT_EQ(check.status, 0) << check.err;
+  EXPECT_NE(check.out.find(": ok (1 run)"), std::string::npos) << check.out;
+  const CliResult rm = cli("runs rm lesson-run --db '" + path.string() + "'");
+  EXPECT_NE(rm.status, 0);
+  EXPECT_NE(rm.status, -1);
+  EXPECT_NE(rm.err.find("readonly"), std::string::npos) << rm.err;
+  // Nothing was written: the same files, the store's bytes unchanged.
+  EXPECT_EQ(listing(), before);
+  EXPECT_EQ(read_file_bytes(path.string()), bytes);
+  fs::permissions(dir, fs::perms::owner_all);
+  fs::permissions(path, fs::perms::owner_read | fs::perms::owner_write);
 }
 
 TEST(RealUseStore, EpisodesAndTripsAreKeptCompactAndReadBackAsWritten) {
