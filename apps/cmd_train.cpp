@@ -240,7 +240,7 @@ int train_main(const TrainOpts& o) {
   print_summary(stdout, config, summary);
   std::string extra;  // the agent's own files (a deep agent's network.pt)
   for (const auto& f : session->learner_files()) extra += " " + f.first;
-  fmt::print("\nwrote {}/: config.toml metrics.csv summary.json q_table.csv q_table.bin policy.csv trips.csv checkpoint.bin{}{}\n",
+  fmt::print("\nwrote {}/: config.toml metrics.csv summary.json q_table.csv q_table.npy q_table.bin policy.csv trips.csv checkpoint.bin{}{}\n",
              dir.string(), extra, o.no_plots ? "" : " learning_curve.png steps.png income.png");
   if (store) fmt::print("stored as run '{}' in {}\n", meta.name, o.db);
   return 0;

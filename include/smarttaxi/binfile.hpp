@@ -57,6 +57,11 @@ std::string encode_qtable_binary(const std::string& env_id, std::uint32_t S, std
 std::vector<double> decode_qtable_binary(std::string_view bytes, const std::string& what, const std::string& env_id,
                                          std::uint32_t S, std::uint32_t A);
 
+/// A rows × cols table of doubles as a NumPy .npy file (format 1.0, `<f8`, C order), which
+/// `numpy.load` reads bit for bit (a CSV read by pandas' default parser can be one unit in the
+/// last place off, and a tie then moves `np.argmax`). Any values, -inf and NaN included.
+std::string encode_npy_f64(std::uint32_t rows, std::uint32_t cols, const std::vector<double>& values);
+
 /// Q-table as CSV: header `s,q0,...,q{A-1}`, one row per state, values in full precision.
 std::string encode_qtable_csv(std::uint32_t S, std::uint32_t A, const std::vector<double>& q);
 /// Parses a CSV Q-table with S rows and A columns. Throws smarttaxi::Error naming the line.

@@ -86,6 +86,9 @@ std::string metrics_csv(const std::vector<EpisodeMetrics>& episodes);
 /// q_table.csv's text: the session's exploit_view (actions outside the exploit mask are -inf),
 /// so that the lowest-index argmax of each row is the session's greedy policy.
 std::string q_table_csv(const TrainingSession& session);
+/// q_table.npy's bytes: the same view as a NumPy (S, A) float64 array, which np.load reads bit
+/// for bit (pandas' default CSV parser can be one unit in the last place off).
+std::string q_table_npy(const TrainingSession& session);
 /// policy.csv's text: header `s,action`, one row per observation, the greedy action.
 std::string policy_csv(const Policy& policy);
 /// metrics.csv's header line (with its line break).

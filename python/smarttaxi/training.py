@@ -150,8 +150,11 @@ class Run:
             self.config = tomllib.load(f)
         self.summary = json.loads((path / "summary.json").read_text()) if (path / "summary.json").exists() else None
         self.metrics = _read_columns(path / "metrics.csv")
-        q = _read_columns(path / "q_table.csv")
-        self.q_table = np.stack([q[f"q{a}"] for a in range(6)], axis=1)
+        if (path / "q_table.npy").exists():  # written since 2026-12-25: the same table, bit for bit
+            self.q_table = np.load(path / "q_table.npy", allow_pickle=False)
+        else:
+            q = _read_columns(path / "q_table.csv")
+            self.q_table = np.stack([q[f"q{a}"] for a in range(6)], axis=1)
         self.policy = _read_columns(path / "policy.csv")["action"].astype(np.int64) if (path / "policy.csv").exists() else None
         self.trips = _read_columns(path / "trips.csv") if (path / "trips.csv").exists() else None
 
@@ -182,7 +185,7 @@ def _read_columns(path: pathlib.Path) -> dict[str, np.ndarray]:
 def load_run(path) -> Run:
     """Reads a run folder ``smart-taxi train`` wrote: ``config`` (dict from config.toml),
     ``summary`` (summary.json), ``metrics`` (columns of metrics.csv as arrays), ``q_table``
-    (500 x 6, -inf where masked, as q_table.csv), ``policy`` and ``trips`` (the ledger)."""
+    (500 x 6, -inf where masked: q_table.npy, or q_table.csv in older runs), ``policy`` and ``trips`` (the ledger)."""
     p = pathlib.Path(path)
     if not (p / "config.toml").exists():
         raise FileNotFoundError(f"{p} is not a run folder (no config.toml)")

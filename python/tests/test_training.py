@@ -32,6 +32,10 @@ def test_train_equals_the_cli(tmp_path, algo, episodes, extra):
     assert np.array_equal(run.metrics["steps"], r.metrics["steps"])
     assert run.summary["exact_evaluation"]["greedy_mean_return"] == pytest.approx(r.evaluation["exact_return"], abs=1e-12)
     assert np.array_equal(np.argmax(r.q_table, axis=1), r.policy)
+    npy = np.load(out / "q_table.npy")  # the same table bit for bit, as NumPy reads it
+    assert npy.dtype == np.float64 and npy.shape == run.q_table.shape
+    assert np.array_equal(npy.view(np.uint64), run.q_table.view(np.uint64))
+    assert np.array_equal(np.argmax(npy, axis=1), run.policy)
 
 
 def test_solve_and_evaluate_are_exact():

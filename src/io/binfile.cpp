@@ -1,7 +1,9 @@
 #include "smarttaxi/binfile.hpp"
 
+#include <bit>
 #include <charconv>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include <fmt/format.h>
@@ -162,6 +164,27 @@ std::vector<double> decode_qtable_binary(std::string_view bytes, const std::stri
     }
   }
   return q;
+}
+
+std::string encode_npy_f64(std::uint32_t rows, std::uint32_t cols, const std::vector<double>& values) {
+  static_assert(std::endian::native == std::endian::little, "the .npy data are written as little-endian '<f8'");
+  SMARTTAXI_CHECK(values.size() == static_cast<std::size_t>(rows) * cols);
+  // NumPy's format 1.0: magic, version, a 2-byte little-endian header length, the header (a
+  // Python dict literal) padded with spaces to end in '\n' at a multiple of 64 bytes, the data.
+  std::string header = fmt::format("{{'descr': '<f8', 'fortran_order': False, 'shape': ({}, {}), }}", rows, cols);
+  const std::size_t prefix = 10;
+  header.append(63 - (prefix + header.size()) % 64, ' ');
+  header += '\n';
+  std::string out = "\x93NUMPY";
+  out += '\x01';
+  out += '\x00';
+  out += static_cast<char>(header.size() & 0xFFU);
+  out += static_cast<char>(header.size() >> 8);
+  out += header;
+  const std::size_t at = out.size();
+  out.resize(at + values.size() * sizeof(double));
+  if (!values.empty()) std::memcpy(out.data() + at, values.data(), values.size() * sizeof(double));
+  return out;
 }
 
 std::string encode_qtable_csv(std::uint32_t S, std::uint32_t A, const std::vector<double>& q) {

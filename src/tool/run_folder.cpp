@@ -419,6 +419,11 @@ std::string q_table_csv(const TrainingSession& session) {
   return encode_qtable_csv(view.num_states(), view.num_actions(), view.values());
 }
 
+std::string q_table_npy(const TrainingSession& session) {
+  const QTable view = exploit_view(session.q(), session.exploit_masks());
+  return encode_npy_f64(view.num_states(), view.num_actions(), view.values());
+}
+
 std::string policy_csv(const Policy& policy) {
   fmt::memory_buffer out;
   fmt::format_to(std::back_inserter(out), "s,action\n");
@@ -1005,9 +1010,11 @@ void write_run_outputs(const std::filesystem::path& dir, const TrainingSession& 
   const QTable& q = session.q();
   write_file_atomic(dir / "config.toml", to_toml(c));
   writer.finish();  // metrics.csv and trips.csv
-  // q_table.csv is the argmax-safe view (what users read with np.argmax); q_table.bin keeps the
-  // real values (eval and play read it, with the run's exploit mask).
+  // q_table.csv and q_table.npy are the argmax-safe view (what users read with np.argmax; the
+  // .npy bit for bit, as np.load reads it); q_table.bin keeps the real values (eval and play
+  // read it, with the run's exploit mask).
   write_file_atomic(dir / "q_table.csv", q_table_csv(session));
+  write_file_atomic(dir / "q_table.npy", q_table_npy(session));
   write_file_atomic(dir / "q_table.bin", encode_qtable_binary(c.env_id(), q.num_states(), q.num_actions(), q.values()));
   write_file_atomic(dir / "policy.csv", policy_csv(session.greedy()));
   for (const auto& [name, bytes] : session.learner_files()) write_file_atomic(dir / name, bytes);

@@ -5,14 +5,17 @@
 // `smart-taxi eval` reports, and policy.csv holds it row for row.
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <limits>
 #include <ostream>
 #include <string>
 #include <vector>
 
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include "smarttaxi/agents/masks.hpp"
@@ -152,6 +155,26 @@ TEST_P(PresetQTableFiles, PlainArgmaxOfQTableCsvIsEvalsPolicyAndPolicyCsv) {
 
   // policy.csv is that policy, row for row.
   EXPECT_EQ(read_policy_csv(dir / "policy.csv"), q.argmax);
+
+  // q_table.npy is the same table bit for bit, as NumPy's format 1.0 (python/tests checks that
+  // np.load reads it): magic, version 1.0, a header padded to 64 bytes naming '<f8', C order
+  // and the shape, then the S × 6 doubles.
+  const std::string npy = read_file_bytes((dir / "q_table.npy").string());
+  ASSERT_GT(npy.size(), 10U);
+  EXPECT_EQ(npy.substr(0, 8), std::string("\x93NUMPY\x01\x00", 8));
+  const std::size_t header = static_cast<unsigned char>(npy[8]) | (static_cast<std::size_t>(static_cast<unsigned char>(npy[9])) << 8);
+  EXPECT_EQ((10 + header) % 64, 0U);
+  const std::string dict = npy.substr(10, header);
+  EXPECT_EQ(dict.rfind(fmt::format("{{'descr': '<f8', 'fortran_order': False, 'shape': ({}, 6), }}", S), 0), 0U) << dict;
+  EXPECT_EQ(dict.back(), '\n');
+  ASSERT_EQ(npy.size(), 10 + header + static_cast<std::size_t>(S) * 6 * sizeof(double));
+  for (std::uint32_t s = 0; s < S; ++s) {
+    for (std::uint32_t a = 0; a < 6; ++a) {
+      double x = 0;
+      std::memcpy(&x, npy.data() + 10 + header + (static_cast<std::size_t>(s) * 6 + a) * sizeof(double), sizeof x);
+      ASSERT_EQ(std::bit_cast<std::uint64_t>(x), std::bit_cast<std::uint64_t>(q.rows[s][a])) << "state " << s << " action " << a;
+    }
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(EveryPreset, PresetQTableFiles, ::testing::ValuesIn(preset_cases()),
