@@ -119,13 +119,14 @@ int train_main(const TrainOpts& o) {
                               config.agent.algo, config.agent.algo));
     }
     if (o.out.empty()) {
-      dir = fresh_folder("runs", fmt::format("{}-{}-seed{}-{}", config.agent.algo, config.env_id(),
-                                             config.train.env_seed, utc_now().substr(0, 19)));
-      std::string name = dir.filename().string();
+      // The folder is claimed below, once the store is open (a name of its own, not taken by
+      // another train started in the same second).
+      std::string name = fmt::format("{}-{}-seed{}-{}", config.agent.algo, config.env_id(), config.train.env_seed,
+                                     utc_now().substr(0, 19));
       for (char& ch : name) {
         if (ch == ':') ch = '-';
       }
-      dir = fresh_folder("runs", name);
+      dir = fs::path("runs") / name;
     } else {
       dir = without_trailing_slash(o.out);
       std::error_code ec;
@@ -150,12 +151,48 @@ int train_main(const TrainOpts& o) {
     }
     session = std::make_unique<TrainingSession>(config);
   }
-  meta.name = store_name(dir);
-
   // The session and the store come first, the new run folder after: a bad config or --db leaves
   // no half-made folder that a retry with the same --out would find taken.
   std::unique_ptr<Store> store;
   if (!o.no_db) store = std::make_unique<Store>(o.db);
+  if (o.resume.empty() && o.out.empty()) {
+    // A generated name: the first of NAME, NAME-2, ... that is neither a folder nor a run in the
+    // store, claimed by creating the folder (which fails where another process made it first).
+    ensure_writable_dir(dir.parent_path());
+    const fs::path base = dir;
+    for (int i = 2;; ++i) {
+      std::error_code ec;
+      if (!(store && store->find_run(store_name(dir))) && fs::create_directory(dir, ec)) break;
+      if (ec) throw Error(fmt::format("cannot create folder '{}': {}", dir.string(), ec.message()));
+      dir = fs::path(fmt::format("{}-{}", base.string(), i));
+    }
+  }
+  meta.name = store_name(dir);
+  if (store) {
+    // The store's run of this name must be this folder's: a fresh train does not take over a
+    // finished run of the same name (another folder runs/NAME of a store shared by several
+    // projects, or one whose folder was removed) or one that another folder may still resume;
+    // --resume does not take over another folder's run.
+    if (const std::optional<RunRecord> r = store->find_run(meta.name)) {
+      std::error_code ec;
+      const std::string here = fs::absolute(dir).lexically_normal().string();
+      const bool same_folder =
+          r->folder.empty() || fs::path(r->folder).lexically_normal().string() == here ||
+          (fs::exists(r->folder, ec) && fs::exists(dir, ec) && fs::equivalent(r->folder, dir, ec));
+      const bool other_alive = !same_folder && fs::exists(fs::path(r->folder) / "config.toml", ec);
+      const std::string db_flag = o.db != kDefaultDb ? " --db " + o.db : "";
+      if (o.resume.empty() && r->status == "finished") {
+        throw Error(fmt::format("the store {} already has a finished run '{}' (folder {}): remove it with "
+                                "'smart-taxi runs rm {}{}', or give --out another folder",
+                                o.db, meta.name, r->folder.empty() ? "-" : r->folder, meta.name, db_flag));
+      }
+      if (other_alive) {
+        throw Error(fmt::format("the store {} has run '{}' of another folder, {}: continue that one with "
+                                "'smart-taxi train --resume {}{}', or give --out another folder",
+                                o.db, meta.name, r->folder, r->folder, db_flag));
+      }
+    }
+  }
   if (o.resume.empty()) {
     ensure_writable_dir(dir);
     // One writer per folder, from before its first file: a second train with the same --out
@@ -173,7 +210,9 @@ int train_main(const TrainOpts& o) {
   std::int64_t run_id = 0;
   bool stored_finished = false;  // the store has it finished (the run folder was not complete)
   if (store) {
-    if (auto r = store->find_run(meta.name)) {
+    std::optional<RunRecord> r;
+    if (!o.resume.empty()) r = store->find_run(meta.name);  // a fresh run replaces an unfinished one (begin_run)
+    if (r) {
       run_id = r->id;
       meta.started_at = r->started_at;
       stored_finished = r->status == "finished";

@@ -413,6 +413,84 @@ TEST(RealUseStore, AStoreThisUserMayNotWriteIsListedCheckedAndNotChanged) {
   fs::permissions(path, fs::perms::owner_read | fs::perms::owner_write);
 }
 
+// A fresh train took over the store's record of the same name (the run folder's name under
+// runs/): a finished one kept its config and the new run was never stored (while "stored as
+// run" was printed); a killed one got the new run's rows under the old config; a second project
+// sharing the store (--db) lost its run. And trains started in the same second with generated
+// names all picked the same folder, so all but one failed (helper 33).
+TEST_F(RealUseTest, AFreshTrainNeverTakesOverAnotherRunsRecord) {
+  const fs::path projA = root_ / "a";
+  const fs::path projB = root_ / "b";
+  fs::create_directories(projA);
+  fs::create_directories(projB);
+  const std::string shared = q(root_ / "shared.db");
+  const auto in = [&](const fs::path& cwd, const std::string& args) {
+    const std::string cmd = "cd " + q(cwd) + " && '" + std::string(SMARTTAXI_CLI) + "' " + args + " > " +
+                            q(root_ / "stdout") + " 2> " + q(root_ / "stderr");
+    const int raw = std::system(cmd.c_str());
+    CliResult r;
+    r.status = raw != -1 && WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+    r.out = read_file_bytes((root_ / "stdout").string());
+    r.err = read_file_bytes((root_ / "stderr").string());
+    return r;
+  };
+  // Two projects, one store: the second's runs/exp is refused before it trains, the first's kept.
+  const CliResult a = in(projA, "train --algo sarsa --episodes 30 -q --no-plots --out runs/exp --db " + shared);
+  ASSERT_EQ(a.status, 0) << a.err;
+  const CliResult b = in(projB, "train --algo q-learning --episodes 30 -q --no-plots --out runs/exp --db " + shared);
+  expect_one_line_error(b, "already has a finished run 'exp'");
+  EXPECT_FALSE(fs::exists(projB / "runs" / "exp")) << "refused before its folder was made";
+  {
+    Store st(root_ / "shared.db");
+    const std::optional<RunRecord> r = st.find_run("exp");
+    ASSERT_TRUE(r.has_value());
+    EXPECT_EQ(r->algo, "sarsa");
+    EXPECT_EQ(r->folder, (projA / "runs" / "exp").string());
+  }
+  // A killed run's record whose folder is gone is replaced whole: config and rows of the new run.
+  {
+    Store st(projA / "runs" / "smart-taxi.db");
+    RunRecord old;
+    old.name = "r3";
+    old.kind = "train";
+    old.algo = "random";
+    old.seed = "3";
+    old.config_toml = "old";
+    old.folder = (projA / "runs" / "r3").string();
+    st.begin_run(old);
+  }
+  const CliResult r3 = in(projA, "train --algo sarsa --episodes 40 --seed 9 -q --no-plots --out runs/r3");
+  ASSERT_EQ(r3.status, 0) << r3.err;
+  {
+    Store st(projA / "runs" / "smart-taxi.db");
+    const std::optional<RunRecord> r = st.find_run("r3");
+    ASSERT_TRUE(r.has_value());
+    EXPECT_EQ(r->status, "finished");
+    EXPECT_EQ(r->algo, "sarsa");
+    EXPECT_EQ(r->config_toml, read_file_bytes((projA / "runs" / "r3" / "config.toml").string()));
+    EXPECT_EQ(st.episodes(r->id).size(), 40U);
+  }
+  // Three trains with generated names started at once: three runs, three folders, three records.
+  const fs::path projC = root_ / "c";
+  fs::create_directories(projC);
+  std::string cmd = "cd " + q(projC) + " && { ";
+  for (int i = 0; i < 3; ++i) {
+    cmd += fmt::format("( '{}' train --alpha 0.{} --episodes 2000 -q --no-plots > /dev/null 2> err{}; echo $? > status{} ) & ",
+                       SMARTTAXI_CLI, 2 * i + 1, i, i);
+  }
+  cmd += "wait; }";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(read_file_bytes((projC / fmt::format("status{}", i)).string()), "0\n")
+        << read_file_bytes((projC / fmt::format("err{}", i)).string());
+  }
+  int folders = 0;
+  for (const auto& e : fs::directory_iterator(projC / "runs")) folders += e.is_directory() && fs::exists(e.path() / "summary.json");
+  EXPECT_EQ(folders, 3);
+  Store st(projC / "runs" / "smart-taxi.db");
+  EXPECT_EQ(st.list_runs().size(), 3U);
+}
+
 TEST(RealUseStore, EpisodesAndTripsAreKeptCompactAndReadBackAsWritten) {
   const ScratchDir scratch("smarttaxi-store-compact-test");
   const fs::path path = scratch.path() / "s.db";
