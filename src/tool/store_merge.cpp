@@ -121,8 +121,12 @@ MergeCounts merge_stores(const std::vector<fs::path>& shards, Store& main, const
     } else {
       const RunRecord& r = *order[k].run;
       Store& from = *order[k].source->store;
-      const std::int64_t id = main.begin_run(r);  // replaces an unfinished run of that name
-      main.finish_run(id, "finished", r.wall_seconds, r.summary_json, from.episodes(r.id), from.trips(r.id));
+      // One transaction (replacing an unfinished run of that name): a merge killed midway leaves
+      // each run whole or absent, never "running" with no process or folder behind it.
+      StoreRows rows;
+      for (const EpisodeRow& e : from.episodes(r.id)) rows.add(e);
+      for (const TripRow& t : from.trips(r.id)) rows.add(t);
+      main.add_run(r, "finished", r.wall_seconds, r.summary_json, rows);
       ++counts.merged;
     }
     if (on_run) on_run();
