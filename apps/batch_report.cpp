@@ -25,15 +25,16 @@ BatchRun seeded_run(const RunConfig& config, std::uint64_t base_seed, int index)
 }
 
 std::string default_batch_name(const std::string& prefix) {
-  std::string name = prefix + "-" + utc_now();
-  std::replace(name.begin(), name.end(), ':', '-');
+  std::string base = prefix + "-" + utc_now();
+  std::replace(base.begin(), base.end(), ':', '-');
+  std::string name = base;
+  std::error_code ec;
+  for (int i = 2; std::filesystem::exists(std::filesystem::path("runs") / name, ec); ++i) name = fmt::format("{}-{}", base, i);
   return name;
 }
 
 BatchOutputDir::BatchOutputDir(const std::string& out, const std::string& default_name) {
-  std::string dir = (out.empty() ? std::filesystem::path("runs") / default_name : std::filesystem::path(out)).string();
-  std::replace(dir.begin(), dir.end(), ':', '-');
-  path_ = dir;
+  path_ = out.empty() ? std::filesystem::path("runs") / default_name : std::filesystem::path(out);
   std::error_code ec;
   made_ = !std::filesystem::exists(path_, ec) && !ec;
   ensure_writable_dir(path_);

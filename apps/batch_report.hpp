@@ -16,12 +16,13 @@ namespace smarttaxi::cli {
 BatchRun seeded_run(const RunConfig& config, std::uint64_t base_seed, int index);
 
 /// The default name of a batch: "<prefix>-<UTC time>" with the time's ':' written '-', so the
-/// name in the store is also the name of its folder under runs/ (report --group takes either).
+/// name in the store is also the name of its folder under runs/ (report --group takes either);
+/// "<prefix>-<UTC time>-2", -3, ... where runs/<name> exists (a batch started in the same second
+/// as the last one wrote its tables over the other's, in one group).
 std::string default_batch_name(const std::string& prefix);
 
-/// The folder a batch writes its tables and plots to: `out` if given, else runs/<default_name>,
-/// with every ':' (the UTC time of a default name has them) turned into '-'. Made at once if
-/// missing, so that a batch does not train for an hour to fail on its folder (throws
+/// The folder a batch writes its tables and plots to: `out` if given, else runs/<default_name>.
+/// Made at once if missing, so that a batch does not train for an hour to fail on its folder (throws
 /// smarttaxi::Error if it is not a writable folder); removed again when this goes out of scope if
 /// it was made here and nothing was written to it (an interrupted or failed batch leaves no empty
 /// folder behind).

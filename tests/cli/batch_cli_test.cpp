@@ -1,14 +1,17 @@
 // compare and sweep as a user drives them: bad input refused with one line before any run
 // trains (nothing written), the default group name usable by report --group, and the table.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include "smarttaxi/store.hpp"
 #include "support/cli.hpp"
 #include "support/csv.hpp"
 #include "support/scratch.hpp"
@@ -131,6 +134,43 @@ TEST_F(BatchCliTest, DefaultGroupNameIsTheFolderNameAndReportFindsIt) {
                             (dir_ / "rep").string() + "'");
   ASSERT_EQ(rep.status, 0) << rep.err;
   EXPECT_NE(rep.out.find("group '" + group + "'"), std::string::npos) << rep.out;
+}
+
+// Batches with generated names started in the same second took one name: the second compare
+// joined the first's group and wrote its results.csv over the first's (helper 33). Each gets
+// its own now (NAME, NAME-2, ...). And a --name with ':' is the folder's name as given: sweep
+// wrote runs/q-z while merge and report looked in runs/q:z.
+TEST_F(BatchCliTest, BatchesStartedInOneSecondGetTheirOwnNamesAndANameIsItsFolder) {
+  const fs::path cwd = fs::current_path();
+  fs::current_path(dir_);
+  std::vector<std::string> groups;
+  for (const char* algo : {"sarsa", "q-learning", "expected-sarsa"}) {
+    const CliResult r = run(std::string("compare --algos ") + algo + " --seeds 1 --episodes 5 --no-plots -q -j 1 --db store.db");
+    ASSERT_EQ(r.status, 0) << r.err;
+    const std::string prefix = "compare '";
+    ASSERT_EQ(r.out.rfind(prefix, 0), 0U) << r.out;
+    groups.push_back(r.out.substr(prefix.size(), r.out.find('\'', prefix.size()) - prefix.size()));
+  }
+  std::vector<CliResult> shards;
+  for (int i = 0; i < 2; ++i) {
+    shards.push_back(run(fmt::format("sweep --algo sarsa --alpha 0.1,0.5 --seeds 1 --episodes 5 --name q:z --shard {}/2 -q "
+                                     "--no-plots --db store.db",
+                                     i)));
+  }
+  const CliResult merged = run("merge --name q:z --db store.db");
+  fs::current_path(cwd);
+  for (const CliResult& r : shards) EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(merged.status, 0) << merged.err;
+  EXPECT_TRUE(fs::is_directory(dir_ / "runs" / "q:z" / "shards"));
+  ASSERT_EQ(groups.size(), 3U);
+  std::sort(groups.begin(), groups.end());
+  EXPECT_EQ(std::unique(groups.begin(), groups.end()), groups.end()) << "one name for two batches";
+  Store store(db());
+  for (const std::string& g : groups) {
+    EXPECT_EQ(store.list_runs(g).size(), 1U) << g;
+    EXPECT_TRUE(fs::exists(dir_ / "runs" / g / "results.csv")) << g;
+  }
+  EXPECT_EQ(store.list_runs("q:z").size(), 2U);
 }
 
 TEST_F(BatchCliTest, TableWithoutTripsFewSeedsAndWideCells) {
