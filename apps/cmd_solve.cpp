@@ -76,14 +76,15 @@ std::string policy_csv(const RunEnv& env, const PlanningResult& p) {
 // factored state (solve_world), for worlds of any size up to 2^32 states.
 void solve_world_main(const SolveOpts& o) {
   // The world needs no table here: --passengers is set after the config is resolved (a run
-  // config refuses a world too large for a table).
+  // config refuses several passengers), and the config is one for solving (a run's refuses a
+  // world too large for a table).
   RunFlags flags = o.env;
   int passengers = 1;
   if (const auto it = flags.given.find("--passengers"); it != flags.given.end()) {
     passengers = static_cast<int>(std::get<std::int64_t>(parse_field_text(flag_field("--passengers"), FieldType::integer, it->second)));
     flags.given.erase(it);
   }
-  const RunConfig c = flags.resolve(o.algo);
+  const RunConfig c = flags.resolve(o.algo, RunConfig::Use::solve_world);
   if (c.env_kind != EnvKind::taxi || c.reward != RewardMode::gym) {
     throw Error("--map/--passengers: only the taxi env with Gymnasium's rewards for now (no --weather, no income)");
   }

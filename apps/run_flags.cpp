@@ -151,7 +151,7 @@ std::pair<std::string, double> parse_param(const std::string& p) {
   return {std::move(name), v};
 }
 
-RunConfig RunFlags::resolve(const std::optional<std::string>& algo_override) const {
+RunConfig RunFlags::resolve(const std::optional<std::string>& algo_override, RunConfig::Use use) const {
   std::string text;
   std::string file_algo, file_preset;
   if (!config_file.empty()) {
@@ -191,7 +191,7 @@ RunConfig RunFlags::resolve(const std::optional<std::string>& algo_override) con
   }
   c.agent.algo = a;
   apply_agent_flags(*this, c);
-  c.validate();
+  c.validate(use);
   return c;
 }
 

@@ -46,8 +46,10 @@ struct RunFlags {
   bool any_given() const { return !given.empty() || !config_file.empty() || !params.empty(); }
   /// --seed, or `otherwise`.
   std::uint64_t seed_or(std::uint64_t otherwise) const;
-  /// The resolved, validated config for algorithm `algo_override` (or --algo / the file's / sarsa).
-  RunConfig resolve(const std::optional<std::string>& algo_override = std::nullopt) const;
+  /// The resolved, validated config for algorithm `algo_override` (or --algo / the file's / sarsa),
+  /// validated for `use` (RunConfig::validate).
+  RunConfig resolve(const std::optional<std::string>& algo_override = std::nullopt,
+                    RunConfig::Use use = RunConfig::Use::run) const;
 };
 
 /// One --param NAME=VALUE: the name and the number. Throws smarttaxi::Error (one line) if it is

@@ -45,8 +45,11 @@ struct RunConfig {
   /// `smart-taxi train` writes a checkpoint every this many episodes (0 = never).
   std::int64_t checkpoint_every = 100;
 
-  /// Throws smarttaxi::Error on any bad value.
-  void validate() const;
+  /// What a config is for: a run (train, eval, play, compare, sweep: its world must fit a
+  /// transition table) or `solve` of a world (computed on the fly, any size).
+  enum class Use : std::uint8_t { run, solve_world };
+  /// Throws smarttaxi::Error on any bad value (for `use`).
+  void validate(Use use = Use::run) const;
   /// An identity of the environment, stored in Q-table and checkpoint files
   /// ("taxi-v3", "taxi-v4-rainy-fickle", "weather-1500", "weather-blind-500", "weather-1500-fixed-snowy",
   /// "+income").

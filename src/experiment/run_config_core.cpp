@@ -32,7 +32,7 @@ const char* env_kind_name(EnvKind k) {
   return "?";
 }
 
-void RunConfig::validate() const {
+void RunConfig::validate(Use use) const {
   check_fields(*this);  // the bounds and names of config_fields.hpp, one line naming the key
   taxi.validate();
   tariff.validate();
@@ -59,7 +59,7 @@ void RunConfig::validate() const {
     }
     // The world must exist (the map checked as load_map checks it) and fit a table.
     const std::uint32_t states = world_states();
-    if (states > kMaxTableStates) {
+    if (use == Use::run && states > kMaxTableStates) {
       throw Error(fmt::format("{} has {} states: training and evaluation need its transition table, which holds at most "
                               "{} ('smart-taxi solve' computes such a world's optimum on the fly)",
                               world_label(), states, kMaxTableStates));

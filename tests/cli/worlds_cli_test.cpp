@@ -142,6 +142,13 @@ TEST_F(WorldsCliTest, ImpossibleWorldsAndWhatDoesNotApplyAreOneLineEach) {
   refused("train --passengers 2", "passengers = 2: runs (train, eval, play, compare, sweep) take worlds with one passenger");
   refused("train --weather --map taxi10x10", "the weather env is built on taxi5x5 with one passenger");
   refused("train --map city:64x64:26:1", "has 2875392 states");  // 4096 cells x 27 x 26: past the 2^20 a table holds
+  // ... which solve computes on the fly: the run config's table bound is not solve's (it refused
+  // every world of one passenger past 2^20 states, pointing to solve itself; helper 32).
+  {
+    const CliResult s = run("solve --map city:40x40:26:1 -q --threads 1 --json");
+    ASSERT_EQ(s.status, 0) << s.err;
+    EXPECT_NE(s.out.find("\"states\": 1123200"), std::string::npos) << s.out;  // 1600 cells x 27 x 26
+  }
   refused("compare --algos sarsa --seeds 1 --episodes 5 --map " + path("nosuch.txt"), "no such file");
   refused("sweep --alpha 0.5,1 --seeds 1 --episodes 5 --map " + path("one.txt"), "map has 1 stand(s)");
   // A config file's map is checked as the flag's, naming the file and the key.
