@@ -20,6 +20,7 @@
 #include "smarttaxi/format.hpp"
 #include "smarttaxi/metered.hpp"
 #include "smarttaxi/picture.hpp"
+#include "smarttaxi/plot.hpp"
 #include "smarttaxi/render.hpp"
 
 namespace smarttaxi::cli {
@@ -60,6 +61,8 @@ std::size_t count_lines(const std::string& s) {
 
 void play_main(const PlayOpts& o) {
   if (o.seed > static_cast<std::uint64_t>(INT64_MAX)) throw Error("--seed must be below 2^63");
+  // The pictures are drawn with gnuplot: checked before playing, not after the episodes were shown.
+  if (!o.gif.empty() || !o.png.empty()) require_gnuplot("play --gif/--png", "play without --gif and --png");
   if (!o.gif.empty()) {
     // Checked before playing, not after the episodes have been shown.
     const std::filesystem::path folder = std::filesystem::path(o.gif).parent_path();

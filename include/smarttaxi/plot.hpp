@@ -77,9 +77,9 @@ void draw_heatmap(const Heatmap& map, const std::filesystem::path& png);
 
 /// gnuplot is on PATH (an executable file named gnuplot in one of its folders).
 bool gnuplot_available();
-/// Throws smarttaxi::Error naming `command` and --no-plots unless gnuplot is on PATH: the
-/// commands that draw call it before they train, not after.
-void require_gnuplot(const std::string& command);
+/// Throws smarttaxi::Error naming `command` and what to do `without` it (--no-plots) unless
+/// gnuplot is on PATH: the commands that draw call it before they train, not after.
+void require_gnuplot(const std::string& command, const std::string& without = "add --no-plots");
 
 /// Runs a gnuplot script (the caller writes its data files into `workdir`). Throws
 /// smarttaxi::Error with gnuplot's first error line on failure.

@@ -68,11 +68,11 @@ bool gnuplot_available() {
   return false;
 }
 
-void require_gnuplot(const std::string& command) {
+void require_gnuplot(const std::string& command, const std::string& without) {
   if (gnuplot_available()) return;
   throw Error(fmt::format("gnuplot is not installed, and {} draws its plots with it: install it (scripts/install-deps.sh "
-                          "or apt-get install gnuplot-nox) or add --no-plots",
-                          command));
+                          "or apt-get install gnuplot-nox) or {}",
+                          command, without));
 }
 
 namespace {

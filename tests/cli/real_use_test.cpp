@@ -219,6 +219,16 @@ TEST_F(RealUseTest, AMissingGnuplotIsFoundBeforeTrainingAndTheErrorNamesNoPlots)
   EXPECT_NE(r.err.find("gnuplot"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir / "config.toml"));
   EXPECT_FALSE(fs::exists(root_ / "s.db")) << "refused before the store is touched";
+  // play draws its pictures with gnuplot too: refused before it plays (it played the episodes,
+  // then failed, naming --no-plots, which play has not; and left the --png folder behind).
+  ASSERT_EQ(run("train --episodes 10 -q --no-plots --db " + db() + " --out " + q(dir)).status, 0);
+  ::setenv("PATH", root_.c_str(), 1);
+  const CliResult p = run_cli_redirected("play " + q(dir) + " --episodes 1 --delay 0 --png " + q(root_ / "frames"),
+                                         "/dev/null", (root_ / "stdout").string(), (root_ / "stderr").string());
+  ::setenv("PATH", path.c_str(), 1);
+  expect_one_line_error(p, "play without --gif and --png");
+  EXPECT_TRUE(p.out.empty()) << p.out;
+  EXPECT_FALSE(fs::exists(root_ / "frames"));
 }
 
 TEST_F(RealUseTest, AStoreRecordIsFinishedOnlyWithItsSummaryAndAResumeCompletesIt) {
