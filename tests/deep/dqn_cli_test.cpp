@@ -38,6 +38,18 @@ TEST(DqnCli, IndexEncodingIsOneClearLine) {
   test::expect_one_line_error(r, "one scalar");
 }
 
+// Batched collection (envs > 1) is refused by the session before anything is written: it was
+// refused at the first episode, after the progress bar, leaving a folder with .lock, config.toml
+// and empty logs, and a 'failed' run in the store (helper 32).
+TEST(DqnCli, BatchedCollectionThroughTheSessionIsRefusedBeforeTheRunStarts) {
+  test::ScratchDir d("smarttaxi-dqn-cli");
+  const test::CliResult r = cli(d, "train --algo dqn --episodes 2 --no-plots --param envs=3 --out '" +
+                                       (d.path() / "run").string() + "' --db '" + (d.path() / "runs.db").string() + "'");
+  test::expect_one_line_error(r, "envs > 1 (batched collection)");
+  EXPECT_FALSE(std::filesystem::exists(d.path() / "run"));
+  EXPECT_FALSE(std::filesystem::exists(d.path() / "runs.db"));
+}
+
 // The relative encoding (encoding=3) is defined on Taxi observations only: on the weather env it
 // is one clear line.
 TEST(DqnCli, RelativeEncodingOnTheWeatherEnvIsOneClearLine) {

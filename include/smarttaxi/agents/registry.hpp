@@ -100,6 +100,8 @@ class Learner {
   /// direct path keeps one), or nullptr: what the optimality tracker reads instead of searching
   /// the rows.
   virtual const GreedyTable* greedy_bytes() const { return nullptr; }
+  /// The envs it steps in lockstep (batched collection, `train_batched`): 1 for most agents.
+  virtual std::uint32_t num_envs() const { return 1; }
   /// Everything that changes while training (for checkpoints).
   virtual void save_state(ByteWriter& w) const = 0;
   /// Reads what save_state wrote. Throws smarttaxi::Error on a damaged payload.
@@ -217,6 +219,13 @@ class LearnerOf final : public Learner {
       return agent_.greedy_bytes();
     } else {
       return nullptr;
+    }
+  }
+  std::uint32_t num_envs() const override {
+    if constexpr (BatchAgent<Agent>) {
+      return agent_.num_envs();
+    } else {
+      return 1;
     }
   }
   void save_state(ByteWriter& w) const override { agent_.save_state(w); }
