@@ -7,6 +7,8 @@
 #include <functional>
 #include <memory>
 #include <optional>
+#include <sstream>
+#include <string>
 
 #include <nlohmann/json.hpp>
 
@@ -35,6 +37,7 @@ struct TrainOpts {
   RunFlags run;
   std::string out;
   std::string db = kDefaultDb;
+  bool db_given = false;  // --db was on the command line
   bool no_db = false;
   std::string resume;
   bool quiet = false;
@@ -56,13 +59,39 @@ std::string store_name(const fs::path& dir) {
   return abs.string();
 }
 
+// Where a run is stored: its folder's .store (the store's absolute path and the run's name in
+// it), written when the run starts, so that --resume from another working directory or without
+// the run's --db finds the same record instead of making a new store or a second record.
+struct StoredAs {
+  std::string db;
+  std::string name;
+};
+constexpr const char* kStoredAsFile = ".store";
+
+std::optional<StoredAs> read_stored_as(const fs::path& dir) {
+  std::error_code ec;
+  if (!fs::is_regular_file(dir / kStoredAsFile, ec)) return std::nullopt;
+  StoredAs r;
+  std::istringstream in(read_file(dir / kStoredAsFile));
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("db=", 0) == 0) r.db = line.substr(3);
+    if (line.rfind("name=", 0) == 0) r.name = line.substr(5);
+  }
+  if (r.db.empty() || r.name.empty()) {
+    throw Error(fmt::format("'{}' is damaged: it names no store and run (db=PATH, name=NAME lines)",
+                            (dir / kStoredAsFile).string()));
+  }
+  return r;
+}
+
 // A run folder with its summary.json whose store record is not finished (killed in between):
 // the store gets its rows and summary from the folder. False if the store has no such record.
-bool complete_stored_run(const fs::path& dir, const std::string& db) {
+bool complete_stored_run(const fs::path& dir, const std::string& db, const std::string& name) {
   std::error_code ec;
   if (!fs::exists(db, ec)) return false;
   Store store(db);
-  const std::optional<RunRecord> r = store.find_run(store_name(dir));
+  const std::optional<RunRecord> r = store.find_run(name);
   if (!r || r->status == "finished") return false;
   const std::string summary = read_file(dir / "summary.json");
   double train_seconds = 0;
@@ -78,7 +107,7 @@ bool complete_stored_run(const fs::path& dir, const std::string& db) {
 
 // Returns 0, or kInterruptedStatus if a signal stopped it (the run checkpointed, the store's run
 // marked interrupted).
-int train_main(const TrainOpts& o) {
+int train_main(TrainOpts o) {
   // Plots are drawn at the end: a missing gnuplot is found before any training.
   if (!o.no_plots) require_gnuplot("train");
   const StopSignals stop_signals;
@@ -96,11 +125,17 @@ int train_main(const TrainOpts& o) {
     if (!o.out.empty()) throw Error("--resume continues a run in its own folder: give no --out");
     dir = without_trailing_slash(find_run_folder(o.resume).string());
     load_complete_toml(config, (dir / "config.toml").string());
+    // The store and name the run started with, unless --db names another store.
+    if (const std::optional<StoredAs> at = read_stored_as(dir)) {
+      if (!o.db_given) o.db = at->db;
+      if (!o.db_given || fs::absolute(o.db).lexically_normal() == fs::path(at->db).lexically_normal()) meta.name = at->name;
+    }
+    if (meta.name.empty()) meta.name = store_name(dir);
     lock = std::make_unique<FolderLock>(dir, g_command_line);
     std::error_code ec;
     if (fs::exists(dir / "summary.json", ec)) {
       // Killed after its last file and before the store had it finished: the store catches up.
-      if (!o.no_db && complete_stored_run(dir, o.db)) return 0;
+      if (!o.no_db && complete_stored_run(dir, o.db, meta.name)) return 0;
       // Nothing left to do, as a batch run again skips its finished runs: said, not an error.
       fmt::print("run '{}' has already finished: nothing to resume (see {}/summary.json)\n", o.resume, dir.string());
       return 0;
@@ -154,7 +189,15 @@ int train_main(const TrainOpts& o) {
   // The session and the store come first, the new run folder after: a bad config or --db leaves
   // no half-made folder that a retry with the same --out would find taken.
   std::unique_ptr<Store> store;
-  if (!o.no_db) store = std::make_unique<Store>(o.db);
+  if (!o.no_db) {
+    std::error_code ec;
+    if (!o.resume.empty() && !fs::exists(o.db, ec)) {
+      fmt::print(stderr, "smart-taxi: note: no store at {}: the resumed run is recorded in a new one (give --db if it "
+                         "was stored elsewhere)\n",
+                 o.db);
+    }
+    store = std::make_unique<Store>(o.db);
+  }
   if (o.resume.empty() && o.out.empty()) {
     // A generated name: the first of NAME, NAME-2, ... that is neither a folder nor a run in the
     // store, claimed by creating the folder (which fails where another process made it first).
@@ -167,7 +210,7 @@ int train_main(const TrainOpts& o) {
       dir = fs::path(fmt::format("{}-{}", base.string(), i));
     }
   }
-  meta.name = store_name(dir);
+  if (o.resume.empty()) meta.name = store_name(dir);
   if (store) {
     // The store's run of this name must be this folder's: a fresh train does not take over a
     // finished run of the same name (another folder runs/NAME of a store shared by several
@@ -204,6 +247,10 @@ int train_main(const TrainOpts& o) {
                               dir.string(), dir.string()));
     }
     write_file_atomic(dir / "config.toml", to_toml(config));
+    if (store) {
+      write_file_atomic(dir / kStoredAsFile, fmt::format("db={}\nname={}\n", fs::absolute(o.db).lexically_normal().string(),
+                                                         meta.name));
+    }
   }
   if (!writer) writer = std::make_unique<RunWriter>(RunWriter::start(dir));
 
@@ -311,7 +358,10 @@ void add_train(CLI::App& app) {
                              "RUN"));
   cmd->add_flag("--quiet,-q", o->quiet, "No progress display");
   cmd->add_flag("--no-plots", o->no_plots, "Do not draw the PNG plots");
-  cmd->callback([o] { exit_with(train_main(*o)); });
+  cmd->callback([o, cmd] {
+    o->db_given = cmd->count("--db") > 0;
+    exit_with(train_main(*o));
+  });
 }
 
 }  // namespace smarttaxi::cli

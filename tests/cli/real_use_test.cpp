@@ -254,6 +254,27 @@ TEST_F(RealUseTest, AStoreRecordIsFinishedOnlyWithItsSummaryAndAResumeCompletesI
   EXPECT_EQ(read_file(dir / "summary.json"), before);
 }
 
+// --resume finds the store and the record the run started with (its folder's .store), from
+// another working directory and without the run's --db: it made a new store there, and the run's
+// record stayed stale in its own (helper 33).
+TEST_F(RealUseTest, AResumeFindsTheStoreAndRecordTheRunStartedWith) {
+  const fs::path dir = root_ / "run";
+  ASSERT_EQ(run("train --episodes 30 --no-plots -q --db " + db() + " --out " + q(dir)).status, 0);
+  Store s(root_ / "s.db");
+  const std::vector<RunRecord> all = s.list_runs();
+  ASSERT_EQ(all.size(), 1U);
+  s.set_status(all[0].id, "running");  // as if killed after the folder's last file, before the store
+  const fs::path elsewhere = root_ / "elsewhere";
+  fs::create_directories(elsewhere);
+  const std::string cmd = "cd " + q(elsewhere) + " && '" + std::string(SMARTTAXI_CLI) + "' train --resume ../run -q --no-plots > " +
+                          q(root_ / "stdout") + " 2> " + q(root_ / "stderr");
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << read_file_bytes((root_ / "stderr").string());
+  const std::string out = read_file_bytes((root_ / "stdout").string());
+  EXPECT_NE(out.find("its record in " + (root_ / "s.db").string()), std::string::npos) << out;
+  EXPECT_EQ(s.find_run(all[0].name)->status, "finished");
+  EXPECT_FALSE(fs::exists(elsewhere / "runs")) << "no new store where it was resumed";
+}
+
 // ---- the store
 
 TEST_F(RealUseTest, RunsFiltersRemovesAndTheStoreIsCheckedAndVacuumed) {
