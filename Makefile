@@ -82,8 +82,8 @@ fuzz-ci: fuzz-build
 # Mutation check: each planted bug of tests/mutants/ (a small patch; mutants.tsv says what it
 # plants) applied in turn to a scratch copy outside the checkout (/tmp/smarttaxi-mutate-<uid>/,
 # one incremental build), the suite run, a table printed (mutant, the first failing test or NOT
-# CAUGHT, time); fails if a mutant that is not equivalent survives. Not part of .ci/run: it
-# took 40 min on the 2-core VM with other builds running (see README). MUTATE_ARGS=NAME runs a few.
+# CAUGHT, time); fails if a mutant that is not equivalent survives. Not part of .ci/run: the
+# README says how long it took. MUTATE_ARGS=NAME runs a few.
 mutate: deps
 	@$(PYTHON) scripts/mutate.py --jobs $(JOBS) $(MUTATE_ARGS)
 

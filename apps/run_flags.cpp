@@ -75,7 +75,8 @@ void RunFlags::add_to(CLI::App& cmd, bool with_algo, bool with_hyper) {
     }
     std::string help = f.help;
     if (flag == "--algo") {
-      help += "; the planners and shortest-path are in 'smart-taxi solve':\n" + algorithm_help(AlgoKind::learning);
+      help += "; the planners are in 'smart-taxi solve', shortest-path in 'smart-taxi bench learning':\n" +
+              algorithm_help(AlgoKind::learning);
     }
     cmd.add_option_function<std::string>(flag, [this, flag](const std::string& v) { given[flag] = v; }, help)
         ->check(field_check(f))

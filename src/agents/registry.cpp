@@ -187,7 +187,7 @@ std::deque<AlgorithmInfo> builtin_algorithms() {
 
   a = {};
   a.name = "prioritized-sweeping";
-  a.reaches = "Taxi-v3: 30/30 seeds exactly optimal within its 500 episodes (median 31); rainy: 94-95% of the optimum";
+  a.reaches = "Taxi-v3: 30/30 seeds exactly optimal within its 500 episodes (median 31); rainy: 95.1% (v3) and 93.8% (v4) of the optimum";
   a.description = "prioritized sweeping: planning updates ordered by priority (S&B 8.4)";
   a.params = params_with(model_param_list(),
                   {ParamInfo::field("priority_threshold", "minimum priority for a pair to enter the queue", "1e-9", "[0, 10^6]")});

@@ -211,8 +211,9 @@ std::vector<ConfigField> make_fields() {
                  c.train.agent_seed = static_cast<std::uint64_t>(as_int(v));
                }});
   f.push_back({"train", "start_order", "--start-order",
-               "Where training episodes start: env (Gymnasium's random reset; default) or shuffled (after each reset "
-               "the episode moves to the next of a shuffled cycle through the 300 start states, each once per cycle)",
+               "Where training episodes start: env (Gymnasium's random reset) or shuffled (after each reset the episode "
+               "moves to the next of a shuffled cycle through the 300 start states, each once per cycle); default: "
+               "the preset's (shuffled for tuned sarsa and q-learning on the deterministic table, else env)",
                T::choice, kNone, "env|shuffled", "",
                [](const RunConfig& c) -> FieldValue { return std::string(start_order_name(c.train.start_order)); },
                [](RunConfig& c, const FieldValue& v) { c.train.start_order = parse_start_order(as_text(v)); }});
