@@ -190,16 +190,18 @@ std::string results_csv(const std::vector<BatchRun>& runs, const std::vector<Bat
   return out;
 }
 
-std::string groups_csv(const std::vector<GroupStats>& stats) {
+std::string groups_csv(const std::vector<GroupStats>& stats, bool deterministic) {
   std::string out =
       "label,seeds,optimal,exact_return_median,exact_return_lo,exact_return_hi,episodes_to_optimal_median,"
       "episodes_to_optimal_lo,episodes_to_optimal_hi,steps_to_optimal_median,last100_median,net_per_trip_median,"
       "train_seconds\n";
   auto n = [](double x) { return std::isnan(x) ? std::string() : python_float_repr(x); };
+  // Not applicable (no first optimum on a stochastic env): empty, not the inf of "beyond the budget".
+  auto first = [&](double x) { return deterministic ? n(x) : std::string(); };
   for (const auto& s : stats) {
     out += fmt::format("\"{}\",{},{},{},{},{},{},{},{},{},{},{},{}\n", s.label, s.seeds, s.optimal, n(s.exact_return.median),
-                       n(s.exact_return.lo), n(s.exact_return.hi), n(s.episodes_to_optimal.median),
-                       n(s.episodes_to_optimal.lo), n(s.episodes_to_optimal.hi), n(s.steps_to_optimal.median),
+                       n(s.exact_return.lo), n(s.exact_return.hi), first(s.episodes_to_optimal.median),
+                       first(s.episodes_to_optimal.lo), first(s.episodes_to_optimal.hi), first(s.steps_to_optimal.median),
                        n(s.last100.median), n(s.net_per_trip.median), python_float_repr(s.seconds));
   }
   return out;

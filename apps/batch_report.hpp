@@ -102,8 +102,12 @@ void print_group_table(std::FILE* out, const std::vector<GroupStats>& stats, boo
 /// results.csv: one row per run.
 std::string results_csv(const std::vector<BatchRun>& runs, const std::vector<BatchResult>& results,
                         const std::vector<std::string>& param_names = {}, const std::vector<std::vector<double>>& params = {});
-/// summary.csv: one row per group.
-std::string groups_csv(const std::vector<GroupStats>& stats);
+/// summary.csv: one row per group. The medians over its seeds; `_lo`/`_hi` the range below 6
+/// seeds, else a 95% interval of the median (median_ci); episodes and steps to the exact optimum
+/// `inf` for a seed that never got there (beyond the budget), and empty where the env is not
+/// `deterministic` (no first optimum is tracked there); net_per_trip_median over the seeds that
+/// made trips; train_seconds the sum over the seeds.
+std::string groups_csv(const std::vector<GroupStats>& stats, bool deterministic);
 /// Learning curves: per group the median over seeds of the moving-average return, with the
 /// interquartile band.
 void draw_learning_curves(const std::vector<BatchGroup>& groups, const std::vector<BatchResult>& results,

@@ -128,7 +128,7 @@ int compare_main(const CompareOpts& o) {
              store ? fmt::format(" ({} skipped: already in the store)", count_of(skipped, "run")) : "");
   print_group_table(stdout, stats, deterministic);
   write_file_atomic(dir / "results.csv", results_csv(runs, results));
-  write_file_atomic(dir / "summary.csv", groups_csv(stats));
+  write_file_atomic(dir / "summary.csv", groups_csv(stats, deterministic));
   std::string written = "results.csv summary.csv";
   if (curves_drawn) {
     const fs::path png = curves_drawn->path() / "learning_curves.png";

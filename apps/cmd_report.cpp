@@ -133,10 +133,10 @@ void report_group(const ReportOpts& o) {
   std::vector<std::string> names;
   for (const SweepAxis& a : axes) names.push_back(a.name);
   write_file_atomic(dir / "results.csv", results_csv(runs, results, names, run_params));
-  write_file_atomic(dir / "summary.csv", groups_csv(stats));
+  write_file_atomic(dir / "summary.csv", groups_csv(stats, deterministic));
   std::string written = "results.csv summary.csv";
   if (sweep) {
-    write_file_atomic(dir / "points.csv", groups_csv(ranked));  // as sweep writes it: the best first
+    write_file_atomic(dir / "points.csv", groups_csv(ranked, deterministic));  // as sweep writes it: the best first
     written += " points.csv";
   }
   if (!o.no_plots) {

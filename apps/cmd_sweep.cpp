@@ -305,7 +305,7 @@ int sweep_main(const SweepOpts& o) {
   std::vector<std::string> names;
   for (const Param& q : params) names.push_back(q.name);
   write_file_atomic(dir / "results.csv", results_csv(runs, results, names, run_params));
-  write_file_atomic(dir / "points.csv", groups_csv(ranked));
+  write_file_atomic(dir / "points.csv", groups_csv(ranked, deterministic));
   std::string written = "results.csv points.csv";
 
   if (heatmap_drawn) {
