@@ -42,6 +42,17 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
+// A store record of a train run as tests make them by hand.
+RunRecord train_record(const std::string& name, const std::string& algo = "sarsa", const std::string& config = "x") {
+  RunRecord r;
+  r.name = name;
+  r.kind = "train";
+  r.algo = algo;
+  r.seed = "0";
+  r.config_toml = config;
+  return r;
+}
+
 class RealUseTest : public ::testing::Test {
  protected:
   CliResult run(const std::string& args) {
@@ -323,12 +334,7 @@ TEST(RealUseStore, TheIntegrityCheckRunsOnOpeningOnlyAfterACrash) {
   {
     Store s(path);
     EXPECT_FALSE(s.checked_on_open()) << "a new store";
-    RunRecord r;
-    r.name = "a";
-    r.kind = "train";
-    r.algo = "sarsa";
-    r.seed = "0";
-    r.config_toml = "x";
+    RunRecord r = train_record("a");
     s.begin_run(r);
   }
   {
@@ -342,12 +348,7 @@ TEST(RealUseStore, TheIntegrityCheckRunsOnOpeningOnlyAfterACrash) {
   if (pid == 0) {
     try {
       auto* s = new Store(path);  // never closed
-      RunRecord r;
-      r.name = "b";
-      r.kind = "train";
-      r.algo = "sarsa";
-      r.seed = "0";
-      r.config_toml = "x";
+      RunRecord r = train_record("b");
       s->begin_run(r);
     } catch (...) {
       _exit(1);
@@ -375,12 +376,7 @@ TEST(RealUseStore, AStoreThisUserMayNotWriteIsListedCheckedAndNotChanged) {
   const fs::path path = dir / "s.db";
   {
     Store s(path);
-    RunRecord r;
-    r.name = "lesson-run";
-    r.kind = "train";
-    r.algo = "sarsa";
-    r.seed = "0";
-    r.config_toml = "x";
+    RunRecord r = train_record("lesson-run");
     s.set_status(s.begin_run(r), "finished");
   }
   {
@@ -481,12 +477,8 @@ TEST_F(RealUseTest, AFreshTrainNeverTakesOverAnotherRunsRecord) {
   // A killed run's record whose folder is gone is replaced whole: config and rows of the new run.
   {
     Store st(projA / "runs" / "smart-taxi.db");
-    RunRecord old;
-    old.name = "r3";
-    old.kind = "train";
-    old.algo = "random";
+    RunRecord old = train_record("r3", "random", "old");
     old.seed = "3";
-    old.config_toml = "old";
     old.folder = (projA / "runs" / "r3").string();
     st.begin_run(old);
   }
@@ -555,12 +547,7 @@ TEST(RealUseStore, EpisodesAndTripsAreKeptCompactAndReadBackAsWritten) {
   }
   {
     Store s(path);
-    RunRecord r;
-    r.name = "big";
-    r.kind = "train";
-    r.algo = "sarsa";
-    r.seed = "0";
-    r.config_toml = "x";
+    RunRecord r = train_record("big");
     const std::int64_t id = s.begin_run(r);
     s.finish_run(id, "finished", 1.0, "{}", eps, trips);
     s.vacuum();
