@@ -78,6 +78,8 @@ int compare_main(const CompareOpts& o) {
   const FolderLock lock(dir, g_command_line);
   std::unique_ptr<Store> store;
   if (!o.no_db) store = std::make_unique<Store>(o.db);
+  std::optional<GroupLock> group_lock;
+  if (store) group_lock.emplace(o.db, group, g_command_line);
 
   BatchOptions bo;
   bo.jobs = o.jobs;

@@ -8,6 +8,7 @@
 
 #include "cli.hpp"
 #include "run_common.hpp"
+#include "run_flags.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/store_merge.hpp"
 
@@ -72,6 +73,7 @@ void merge_main(const MergeOpts& o) {
     if (!fs::is_regular_file(p, ec)) throw Error(fmt::format("no shard store '{}'", p.string()));
   }
   Store main(o.db);
+  const GroupLock group_lock(o.db, o.name, g_command_line);
   const MergeCounts c = merge_stores(stores, main);
   fmt::print("merged {} into {}: {} new, {} already there (skipped){}\n", count_of(static_cast<long long>(stores.size()), "shard store"),
              o.db, count_of(static_cast<long long>(c.merged), "run"), c.skipped,

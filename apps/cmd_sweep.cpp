@@ -231,6 +231,8 @@ int sweep_main(const SweepOpts& o) {
   std::unique_ptr<Store> store;
   if (shard.sharded && o.no_db) throw Error("a shard needs its store (the shards' results merge from there): drop --no-db");
   if (!o.no_db) store = std::make_unique<Store>(shard.sharded ? shard_db : fs::path(o.db));
+  std::optional<GroupLock> group_lock;
+  if (store) group_lock.emplace(store->path(), group, g_command_line);
 
   BatchOptions bo;
   bo.jobs = o.jobs;

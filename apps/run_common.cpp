@@ -1,6 +1,7 @@
 #include "run_common.hpp"
 
 #include <atomic>
+#include <cctype>
 #include <cmath>
 #include <ctime>
 #include <sstream>
@@ -234,6 +235,30 @@ std::function<void(int, std::uint64_t, double)> settle_bar(Progress& bar, std::u
       shown = settled;
     }
   };
+}
+
+GroupLock::GroupLock(const std::filesystem::path& db, const std::string& group, const std::string& command_line) {
+  const std::filesystem::path dir = db.string() + ".groups";
+  std::string file;  // the name as a file name: every byte but letters, digits, '-', '_' and '.' as %XX
+  for (const unsigned char c : group) {
+    if (std::isalnum(c) != 0 || c == '-' || c == '_' || c == '.') {
+      file += static_cast<char>(c);
+    } else {
+      file += fmt::format("%{:02X}", c);
+    }
+  }
+  ensure_writable_dir(dir);
+  try {
+    lock_ = std::make_unique<FolderLock>(dir, command_line, file + ".lock");
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    const std::string by = "in use by another smart-taxi: ";
+    const auto at = msg.find(by);
+    if (at == std::string::npos) throw;
+    throw Error(fmt::format("the group '{}' of the store {} is being written by another smart-taxi: {}; wait for it to "
+                            "end, or give another --name",
+                            group, db.string(), msg.substr(at + by.size())));
+  }
 }
 
 std::unique_ptr<Store> open_store_to_read(const std::filesystem::path& db) {

@@ -23,6 +23,7 @@
 #include "smarttaxi/progress.hpp"
 #include "smarttaxi/run_config_read.hpp"
 #include "smarttaxi/run_folder.hpp"
+#include "smarttaxi/run_lock.hpp"
 #include "smarttaxi/store.hpp"
 #include "smarttaxi/weather.hpp"
 
@@ -151,6 +152,18 @@ std::function<void(int, std::uint64_t, double)> settle_bar(Progress& bar, std::u
 /// its folder runs/<name>, so one path component: no '/', not empty, '.' or '..' (a name
 /// '../../etc/x' wrote outside runs/).
 CLI::Validator group_name_check();
+
+/// One batch at a time writes a group of a store (compare, sweep, merge): an advisory lock
+/// (FolderLock's) on `<db>.groups/<name>.lock`, taken before the batch reads what the store has of
+/// the group. Two batches of one --name in two --out folders ran side by side and mixed their
+/// runs in the group; the second is now refused in one line naming the first.
+class GroupLock {
+ public:
+  GroupLock(const std::filesystem::path& db, const std::string& group, const std::string& command_line);
+
+ private:
+  std::unique_ptr<FolderLock> lock_;
+};
 
 /// A store opened to read (Store::Access::read), with one line on stderr where it was opened
 /// without locks (this user may not write it): what it shows may miss a run being written.

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "smarttaxi/run_lock.hpp"
 #include "smarttaxi/store.hpp"
 #include "support/cli.hpp"
 #include "support/csv.hpp"
@@ -171,6 +172,25 @@ TEST_F(BatchCliTest, BatchesStartedInOneSecondGetTheirOwnNamesAndANameIsItsFolde
     EXPECT_TRUE(fs::exists(dir_ / "runs" / g / "results.csv")) << g;
   }
   EXPECT_EQ(store.list_runs("q:z").size(), 2U);
+}
+
+// One batch at a time writes a group of a store: two sweeps of one --name in two --out folders
+// ran side by side and mixed their runs in the group (a 200,000-episode run among 300,000-episode
+// ones; helper 33). The test holds the group's lock as a running batch would.
+TEST_F(BatchCliTest, ABatchIsRefusedWhileAnotherWritesItsGroup) {
+  fs::create_directories(dir_ / "store.db.groups");
+  const FolderLock held(dir_ / "store.db.groups", "smart-taxi sweep --name s4 (the test)", "s4.lock");
+  for (const std::string& cmd : {std::string("sweep --alpha 0.1,0.5 --seeds 1 --episodes 5 --name s4 -q --no-plots"),
+                                 std::string("compare --algos sarsa --seeds 1 --episodes 5 --name s4 -q --no-plots")}) {
+    SCOPED_TRACE(cmd);
+    const CliResult r = run(cmd + where());
+    expect_one_line_error(r, "the group 's4' of the store");
+    EXPECT_NE(r.err.find("(the test)"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir_ / "out")) << "its folder is not left behind";
+  }
+  // Another name is not held.
+  const CliResult other = run("compare --algos sarsa --seeds 1 --episodes 5 --name s5 -q --no-plots" + where());
+  EXPECT_EQ(other.status, 0) << other.err;
 }
 
 TEST_F(BatchCliTest, TableWithoutTripsFewSeedsAndWideCells) {
