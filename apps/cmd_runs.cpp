@@ -33,6 +33,8 @@ struct RunsOpts {
   std::int64_t limit = 0;
   bool csv = false;
   std::vector<std::string> remove;  // runs rm NAME...
+  std::string export_name;           // runs export NAME
+  bool trips = false;                // runs export --trips
 };
 
 // What a run's status is now: "running" in the store but the lock of its folder is free means
@@ -233,8 +235,34 @@ void runs_rm_main(const RunsOpts& o) {
   fmt::print("removed {} from {}\n", count_of(static_cast<long long>(o.remove.size()), "run"), o.db);
 }
 
-// `runs rm` runs its own callback: the listing is skipped then.
-bool cmd_rm_given(const std::shared_ptr<RunsOpts>& o) { return !o->remove.empty(); }
+// `runs export NAME`: the run's episodes (or trips) as the store keeps them, as CSV on stdout:
+// a batch run's per-episode rows are in the store only (compare and sweep write no metrics.csv).
+void runs_export_main(const RunsOpts& o) {
+  const std::unique_ptr<Store> store = open_existing(o.db, Store::Access::read);
+  const std::optional<RunRecord> r = store->find_run(o.export_name);
+  if (!r) throw Error(fmt::format("no run '{}' in {} (see 'smart-taxi runs')", o.export_name, o.db));
+  fmt::memory_buffer out;
+  auto it = std::back_inserter(out);
+  if (o.trips) {
+    fmt::format_to(it, "episode,pickup_step,dropoff_step,origin,destination,original_destination,cells_driven,"
+                       "steps_on_board,fare,dropoff_weather\n");
+    for (const TripRow& t : store->trips(r->id)) {
+      fmt::format_to(it, "{},{},{},{},{},{},{},{},{:.2f},{}\n", t.episode, t.pickup_step, t.dropoff_step, t.origin,
+                     t.destination, t.original_destination, t.cells, t.steps_on_board, t.fare, t.weather);
+    }
+  } else {
+    fmt::format_to(it, "episode,return,steps,penalties,success,truncated,epsilon,fare,income,weather\n");
+    for (const EpisodeRow& e : store->episodes(r->id)) {
+      // As metrics.csv writes them: the return as number_repr, dollars with their cents.
+      fmt::format_to(it, "{},{},{},{},{:d},{:d},{},{:.2f},{:.2f},{}\n", e.episode, number_repr(e.ret), e.steps, e.penalties,
+                     e.success, e.truncated, python_float_repr(e.epsilon), e.fare, e.income, e.weather);
+    }
+  }
+  std::fwrite(out.data(), 1, out.size(), stdout);
+}
+
+// `runs rm` and `runs export` run their own callbacks: the listing is skipped then.
+bool cmd_rm_given(const std::shared_ptr<RunsOpts>& o) { return !o->remove.empty() || !o->export_name.empty(); }
 
 void store_check_main(const std::string& db) {
   const std::unique_ptr<Store> store = open_existing(db, Store::Access::read);
@@ -315,6 +343,20 @@ void add_runs(CLI::App& app) {
   rm->fallthrough();  // runs rm NAME --db FILE
   rm->add_option("RUN", o->remove, "Run names, as `smart-taxi runs` lists them")->required();
   rm->callback([o] { runs_rm_main(*o); });
+  CLI::App* ex = cmd->add_subcommand(
+      "export",
+      "Print a run's per-episode rows as the store keeps them, as CSV (a compare or sweep run's\n"
+      "episodes are in the store only): episode,return,steps,penalties,success,truncated,epsilon,\n"
+      "fare,income,weather (metrics.csv's columns of the same names; docs/files.md), or with\n"
+      "--trips its trips: episode,pickup_step,dropoff_step,origin,destination,original_destination,\n"
+      "cells_driven,steps_on_board,fare,dropoff_weather.\n\n"
+      "Examples:\n"
+      "  smart-taxi runs export sweep1/p0003-seed7 > episodes.csv\n"
+      "  smart-taxi runs export my-run --trips --db /scratch/smart-taxi.db");
+  ex->fallthrough();  // runs export NAME --db FILE
+  ex->add_option("RUN", o->export_name, "The run's name, as `smart-taxi runs` lists it")->required();
+  ex->add_flag("--trips", o->trips, "Its trips instead of its episodes");
+  ex->callback([o] { runs_export_main(*o); });
 }
 
 }  // namespace smarttaxi::cli

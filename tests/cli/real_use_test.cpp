@@ -18,6 +18,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <regex>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -284,6 +285,59 @@ TEST_F(RealUseTest, AResumeFindsTheStoreAndRecordTheRunStartedWith) {
   EXPECT_NE(out.find("its record in " + (root_ / "s.db").string()), std::string::npos) << out;
   EXPECT_EQ(s.find_run(all[0].name)->status, "finished");
   EXPECT_FALSE(fs::exists(elsewhere / "runs")) << "no new store where it was resumed";
+}
+
+// A batch run's episodes are in the store only: `runs export` prints them as CSV, the store's
+// columns under metrics.csv's and trips.csv's names. For a train run they equal its folder's
+// files column for column (helper 31: batch runs had no reader).
+TEST_F(RealUseTest, RunsExportPrintsAStoredRunsEpisodesAndTripsAsItsFolderHasThem) {
+  const fs::path dir = root_ / "run";
+  ASSERT_EQ(run("train --episodes 300 --seed 4 --no-plots -q --db " + db() + " --out " + q(dir)).status, 0);
+  const auto columns = [](const std::string& csv_text, const std::vector<std::string>& names) {
+    std::istringstream in(csv_text);
+    std::string line;
+    std::getline(in, line);
+    std::vector<std::string> header;
+    {
+      std::istringstream h(line);
+      std::string cell;
+      while (std::getline(h, cell, ',')) header.push_back(cell);
+    }
+    std::vector<std::size_t> at;
+    for (const std::string& n : names) {
+      const auto it = std::find(header.begin(), header.end(), n);
+      EXPECT_NE(it, header.end()) << n;
+      at.push_back(static_cast<std::size_t>(it - header.begin()));
+    }
+    std::vector<std::vector<std::string>> rows;
+    while (std::getline(in, line)) {
+      std::vector<std::string> cells;
+      std::istringstream l(line);
+      std::string cell;
+      while (std::getline(l, cell, ',')) cells.push_back(cell);
+      if (!line.empty() && line.back() == ',') cells.emplace_back();
+      std::vector<std::string> picked;
+      for (std::size_t k : at) picked.push_back(k < cells.size() ? cells[k] : std::string("?"));
+      rows.push_back(std::move(picked));
+    }
+    return rows;
+  };
+  const std::vector<std::string> ep = {"episode", "return", "steps", "penalties", "success", "truncated", "epsilon",
+                                       "fare", "income", "weather"};
+  const CliResult e = run("runs export " + q(dir) + " --db " + db());  // named by its path: not under ./runs
+  ASSERT_EQ(e.status, 0) << e.err;
+  EXPECT_EQ(e.out.substr(0, e.out.find('\n')), "episode,return,steps,penalties,success,truncated,epsilon,fare,income,weather");
+  const auto exported = columns(e.out, ep);
+  EXPECT_EQ(exported.size(), 300U);
+  EXPECT_EQ(exported, columns(read_file((dir / "metrics.csv")), ep));
+  const std::vector<std::string> tr = {"episode", "pickup_step", "dropoff_step", "origin", "destination",
+                                       "original_destination", "cells_driven", "steps_on_board", "dropoff_weather"};
+  const CliResult t = run("runs export " + q(dir) + " --trips --db " + db());
+  ASSERT_EQ(t.status, 0) << t.err;
+  const auto trips = columns(t.out, tr);
+  EXPECT_GT(trips.size(), 100U);
+  EXPECT_EQ(trips, columns(read_file((dir / "trips.csv")), tr));
+  expect_one_line_error(run("runs export nosuch --db " + db()), "no run 'nosuch'");
 }
 
 // ---- the store
