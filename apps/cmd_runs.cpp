@@ -243,12 +243,19 @@ void runs_export_main(const RunsOpts& o) {
   if (!r) throw Error(fmt::format("no run '{}' in {} (see 'smart-taxi runs')", o.export_name, o.db));
   fmt::memory_buffer out;
   auto it = std::back_inserter(out);
+  // Written out in pieces of about 64 KB: the text of a long run is not held whole.
+  const auto flush_if_full = [&] {
+    if (out.size() < 65536) return;
+    std::fwrite(out.data(), 1, out.size(), stdout);
+    out.clear();
+  };
   if (o.trips) {
     fmt::format_to(it, "episode,pickup_step,dropoff_step,origin,destination,original_destination,cells_driven,"
                        "steps_on_board,fare,dropoff_weather\n");
     for (const TripRow& t : store->trips(r->id)) {
       fmt::format_to(it, "{},{},{},{},{},{},{},{},{:.2f},{}\n", t.episode, t.pickup_step, t.dropoff_step, t.origin,
                      t.destination, t.original_destination, t.cells, t.steps_on_board, t.fare, t.weather);
+      flush_if_full();
     }
   } else {
     fmt::format_to(it, "episode,return,steps,penalties,success,truncated,epsilon,fare,income,weather\n");
@@ -256,6 +263,7 @@ void runs_export_main(const RunsOpts& o) {
       // As metrics.csv writes them: the return as number_repr, dollars with their cents.
       fmt::format_to(it, "{},{},{},{},{:d},{:d},{},{:.2f},{:.2f},{}\n", e.episode, number_repr(e.ret), e.steps, e.penalties,
                      e.success, e.truncated, python_float_repr(e.epsilon), e.fare, e.income, e.weather);
+      flush_if_full();
     }
   }
   std::fwrite(out.data(), 1, out.size(), stdout);
