@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 
 #include "smarttaxi/agents/presets.hpp"
+#include "run_common.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/format.hpp"
 #include "smarttaxi/plot.hpp"
@@ -25,12 +26,9 @@ BatchRun seeded_run(const RunConfig& config, std::uint64_t base_seed, int index)
 }
 
 std::string default_batch_name(const std::string& prefix) {
-  std::string base = prefix + "-" + utc_now();
-  std::replace(base.begin(), base.end(), ':', '-');
-  std::string name = base;
-  std::error_code ec;
-  for (int i = 2; std::filesystem::exists(std::filesystem::path("runs") / name, ec); ++i) name = fmt::format("{}-{}", base, i);
-  return name;
+  std::string name = prefix + "-" + utc_now();
+  std::replace(name.begin(), name.end(), ':', '-');
+  return fresh_folder("runs", name).filename().string();
 }
 
 BatchOutputDir::BatchOutputDir(const std::string& out, const std::string& default_name) {

@@ -241,32 +241,35 @@ void runs_export_main(const RunsOpts& o) {
   const std::unique_ptr<Store> store = open_existing(o.db, Store::Access::read);
   const std::optional<RunRecord> r = store->find_run(o.export_name);
   if (!r) throw Error(fmt::format("no run '{}' in {} (see 'smart-taxi runs')", o.export_name, o.db));
-  fmt::memory_buffer out;
-  auto it = std::back_inserter(out);
-  // Written out in pieces of about 64 KB: the text of a long run is not held whole.
-  const auto flush_if_full = [&] {
-    if (out.size() < 65536) return;
+  // The header, then each row, written out in pieces of about 64 KB (a long run's text is not
+  // held whole).
+  const auto print = [](const char* header, const auto& rows, const auto& row) {
+    fmt::memory_buffer out;
+    fmt::format_to(std::back_inserter(out), "{}\n", header);
+    for (const auto& x : rows) {
+      row(std::back_inserter(out), x);
+      if (out.size() >= 65536) {
+        std::fwrite(out.data(), 1, out.size(), stdout);
+        out.clear();
+      }
+    }
     std::fwrite(out.data(), 1, out.size(), stdout);
-    out.clear();
   };
   if (o.trips) {
-    fmt::format_to(it, "episode,pickup_step,dropoff_step,origin,destination,original_destination,cells_driven,"
-                       "steps_on_board,fare,dropoff_weather\n");
-    for (const TripRow& t : store->trips(r->id)) {
-      fmt::format_to(it, "{},{},{},{},{},{},{},{},{:.2f},{}\n", t.episode, t.pickup_step, t.dropoff_step, t.origin,
-                     t.destination, t.original_destination, t.cells, t.steps_on_board, t.fare, t.weather);
-      flush_if_full();
-    }
+    print("episode,pickup_step,dropoff_step,origin,destination,original_destination,cells_driven,steps_on_board,fare,"
+          "dropoff_weather",
+          store->trips(r->id), [](auto it, const TripRow& t) {
+            fmt::format_to(it, "{},{},{},{},{},{},{},{},{:.2f},{}\n", t.episode, t.pickup_step, t.dropoff_step, t.origin,
+                           t.destination, t.original_destination, t.cells, t.steps_on_board, t.fare, t.weather);
+          });
   } else {
-    fmt::format_to(it, "episode,return,steps,penalties,success,truncated,epsilon,fare,income,weather\n");
-    for (const EpisodeRow& e : store->episodes(r->id)) {
-      // As metrics.csv writes them: the return as number_repr, dollars with their cents.
-      fmt::format_to(it, "{},{},{},{},{:d},{:d},{},{:.2f},{:.2f},{}\n", e.episode, number_repr(e.ret), e.steps, e.penalties,
-                     e.success, e.truncated, python_float_repr(e.epsilon), e.fare, e.income, e.weather);
-      flush_if_full();
-    }
+    // As metrics.csv writes them: the return as number_repr, dollars with their cents.
+    print("episode,return,steps,penalties,success,truncated,epsilon,fare,income,weather", store->episodes(r->id),
+          [](auto it, const EpisodeRow& e) {
+            fmt::format_to(it, "{},{},{},{},{:d},{:d},{},{:.2f},{:.2f},{}\n", e.episode, number_repr(e.ret), e.steps,
+                           e.penalties, e.success, e.truncated, python_float_repr(e.epsilon), e.fare, e.income, e.weather);
+          });
   }
-  std::fwrite(out.data(), 1, out.size(), stdout);
 }
 
 // `runs rm` and `runs export` run their own callbacks: the listing is skipped then.

@@ -201,14 +201,8 @@ int train_main(TrainOpts o) {
   if (o.resume.empty() && o.out.empty()) {
     // A generated name: the first of NAME, NAME-2, ... that is neither a folder nor a run in the
     // store, claimed by creating the folder (which fails where another process made it first).
-    ensure_writable_dir(dir.parent_path());
-    const fs::path base = dir;
-    for (int i = 2;; ++i) {
-      std::error_code ec;
-      if (!(store && store->find_run(store_name(dir))) && fs::create_directory(dir, ec)) break;
-      if (ec) throw Error(fmt::format("cannot create folder '{}': {}", dir.string(), ec.message()));
-      dir = fs::path(fmt::format("{}-{}", base.string(), i));
-    }
+    dir = fresh_folder(dir.parent_path(), dir.filename().string(), /*claim=*/true,
+                       [&](const fs::path& p) { return store && store->find_run(store_name(p)).has_value(); });
   }
   if (o.resume.empty()) meta.name = store_name(dir);
   if (store) {

@@ -1,7 +1,6 @@
 #include "run_common.hpp"
 
 #include <atomic>
-#include <cctype>
 #include <cmath>
 #include <ctime>
 #include <sstream>
@@ -14,6 +13,7 @@
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/binfile.hpp"
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/format.hpp"
 #include "smarttaxi/weather_masks.hpp"
 
 namespace smarttaxi::cli {
@@ -99,11 +99,18 @@ std::filesystem::path find_run_folder(const std::string& run) {
                               : ""));
 }
 
-std::filesystem::path fresh_folder(const std::filesystem::path& parent, const std::string& base) {
+std::filesystem::path fresh_folder(const std::filesystem::path& parent, const std::string& base, bool claim,
+                                   const std::function<bool(const std::filesystem::path&)>& taken) {
   namespace fs = std::filesystem;
-  fs::path p = parent / base;
-  for (int i = 2; fs::exists(p); ++i) p = parent / fmt::format("{}-{}", base, i);
-  return p;
+  if (claim) ensure_writable_dir(parent);
+  for (int i = 1;; ++i) {
+    const fs::path p = parent / (i == 1 ? base : fmt::format("{}-{}", base, i));
+    std::error_code ec;
+    if (fs::exists(p, ec) || (taken && taken(p))) continue;
+    if (!claim) return p;
+    if (fs::create_directory(p, ec)) return p;
+    if (ec) throw Error(fmt::format("cannot create folder '{}': {}", p.string(), ec.message()));
+  }
 }
 
 std::string format_seconds(double s) {
@@ -239,25 +246,13 @@ std::function<void(int, std::uint64_t, double)> settle_bar(Progress& bar, std::u
 
 GroupLock::GroupLock(const std::filesystem::path& db, const std::string& group, const std::string& command_line) {
   const std::filesystem::path dir = db.string() + ".groups";
-  std::string file;  // the name as a file name: every byte but letters, digits, '-', '_' and '.' as %XX
-  for (const unsigned char c : group) {
-    if (std::isalnum(c) != 0 || c == '-' || c == '_' || c == '.') {
-      file += static_cast<char>(c);
-    } else {
-      file += fmt::format("%{:02X}", c);
-    }
-  }
   ensure_writable_dir(dir);
   try {
-    lock_ = std::make_unique<FolderLock>(dir, command_line, file + ".lock");
-  } catch (const Error& e) {
-    const std::string msg = e.what();
-    const std::string by = "in use by another smart-taxi: ";
-    const auto at = msg.find(by);
-    if (at == std::string::npos) throw;
+    lock_ = std::make_unique<FolderLock>(dir, command_line, percent_encoded(group, "-._") + ".lock");
+  } catch (const FolderInUse& e) {
     throw Error(fmt::format("the group '{}' of the store {} is being written by another smart-taxi: {}; wait for it to "
                             "end, or give another --name",
-                            group, db.string(), msg.substr(at + by.size())));
+                            group, db.string(), e.holder()));
   }
 }
 

@@ -81,8 +81,12 @@ inline constexpr const char* kDefaultDb = "runs/smart-taxi.db";
 /// Throws smarttaxi::Error if there is no such run folder.
 std::filesystem::path find_run_folder(const std::string& run);
 
-/// A new, unused folder name under `parent` from `base` (base, base-2, base-3, ...).
-std::filesystem::path fresh_folder(const std::filesystem::path& parent, const std::string& base);
+/// A new folder name under `parent` from `base`: the first of base, base-2, base-3, ... that
+/// does not exist and that `taken` (if given) does not claim. With `claim`, the folder is made
+/// here, and a name another process made first is passed over (two processes started in the
+/// same second get two folders); throws smarttaxi::Error if it cannot be made.
+std::filesystem::path fresh_folder(const std::filesystem::path& parent, const std::string& base, bool claim = false,
+                                   const std::function<bool(const std::filesystem::path&)>& taken = {});
 
 /// Prints the summary table of a run (what `train` and `eval` end with). `heading` replaces the
 /// first line ("sarsa (tuned preset) on taxi-v3, 1000 episodes") when given.

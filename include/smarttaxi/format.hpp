@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <string>
+#include <string_view>
 
 namespace smarttaxi {
 
@@ -14,6 +15,10 @@ std::string python_float_repr(double x);
 /// A number as the CSV files write it: integral values as integers (`-1`, `20`), others in
 /// Python's shortest round-trip form.
 std::string number_repr(double x);
+
+/// `text` with every byte but ASCII letters, digits and those in `keep` written as %XX (RFC 3986's
+/// percent-encoding): a file: URI of a path (keep "/-._~"), a file name of any text (keep "-._").
+std::string percent_encoded(std::string_view text, std::string_view keep);
 
 /// Six 0/1 characters, action 0 first (as `info["action_mask"]` in the conformance files).
 std::string mask_string(std::uint8_t mask, int num_actions = 6);

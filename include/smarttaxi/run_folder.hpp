@@ -83,12 +83,11 @@ std::string exact_evaluation_json(const Assessment& a);
 std::string income_json(const RunConfig& config, const RunSummary& s);
 /// metrics.csv's text: episode,return,steps,penalties,success,truncated,epsilon,alpha,fare,income,weather,start
 std::string metrics_csv(const std::vector<EpisodeMetrics>& episodes);
-/// q_table.csv's text: the session's exploit_view (actions outside the exploit mask are -inf),
-/// so that the lowest-index argmax of each row is the session's greedy policy.
-std::string q_table_csv(const TrainingSession& session);
-/// q_table.npy's bytes: the same view as a NumPy (S, A) float64 array, which np.load reads bit
-/// for bit (pandas' default CSV parser can be one unit in the last place off).
-std::string q_table_npy(const TrainingSession& session);
+/// What q_table.csv and q_table.npy hold: the session's exploit_view (actions outside the exploit
+/// mask are -inf), so that the lowest-index argmax of each row is the session's greedy policy.
+/// The .npy (encode_npy_f64) is read by np.load bit for bit; pandas' default CSV parser can read
+/// a value one unit in the last place off.
+QTable argmax_safe_q(const TrainingSession& session);
 /// policy.csv's text: header `s,action`, one row per observation, the greedy action.
 std::string policy_csv(const Policy& policy);
 /// metrics.csv's header line (with its line break).

@@ -8,8 +8,22 @@
 
 #include <filesystem>
 #include <string>
+#include <utility>
+
+#include "smarttaxi/error.hpp"
 
 namespace smarttaxi {
+
+/// FolderLock's error where another process holds the lock: `holder()` is who (pid, command,
+/// since), for a caller that names what the lock stands for in its own words.
+class FolderInUse : public Error {
+ public:
+  FolderInUse(const std::string& what, std::string holder) : Error(what), holder_(std::move(holder)) {}
+  const std::string& holder() const { return holder_; }
+
+ private:
+  std::string holder_;
+};
 
 /// The lock of a folder, held while the object lives.
 class FolderLock {
@@ -17,9 +31,9 @@ class FolderLock {
   /// The name of the lock file in a folder.
   static constexpr const char* kFileName = ".lock";
 
-  /// Takes the lock of `dir` (which must exist) for `command_line`. Throws smarttaxi::Error
+  /// Takes the lock of `dir` (which must exist) for `command_line`. Throws FolderInUse
   /// ("'DIR' is in use by another smart-taxi: pid P (COMMAND), since T") if another process
-  /// holds it, or if the lock file cannot be made.
+  /// holds it, smarttaxi::Error if the lock file cannot be made.
   /// `file` names another lock file in `dir` (a shard of a sweep locks its own).
   FolderLock(const std::filesystem::path& dir, const std::string& command_line, const std::string& file = kFileName);
   ~FolderLock();

@@ -68,10 +68,7 @@ std::unique_ptr<Learner> make_agent(const RunConfig& c, const EnvVariant& env, s
   if (!agent) throw Error(fmt::format("the factory of {} made no agent", info.name));
   // Refused here, before a run folder or the store is touched (the loop would refuse it at its
   // first episode): the session's fare meter follows one episode at a time, N envs interleave.
-  if (agent->num_envs() > 1) {
-    throw Error("envs > 1 (batched collection) runs on the worlds without a table (smart-taxi bench deep) for now: "
-                "the session's fare meter follows one episode at a time");
-  }
+  if (agent->num_envs() > 1) throw Error(kBatchedNeedsAWorldEnv);
   return agent;
 }
 

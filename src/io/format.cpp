@@ -62,6 +62,22 @@ std::string number_repr(double x) {
   return python_float_repr(x);
 }
 
+std::string percent_encoded(std::string_view text, std::string_view keep) {
+  std::string out;
+  out.reserve(text.size());
+  for (const char ch : text) {
+    const auto c = static_cast<unsigned char>(ch);
+    const bool plain = (c >= '0' && c <= '9') || (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') ||
+                       keep.find(ch) != std::string_view::npos;
+    if (plain) {
+      out += ch;
+    } else {
+      out += fmt::format("%{:02X}", c);
+    }
+  }
+  return out;
+}
+
 std::string mask_string(std::uint8_t mask, int num_actions) {
   std::string s(static_cast<std::size_t>(num_actions), '0');
   for (int a = 0; a < num_actions; ++a) {

@@ -414,15 +414,7 @@ std::vector<TripRow> trip_rows(const std::filesystem::path& trips) {
   return rows;
 }
 
-std::string q_table_csv(const TrainingSession& session) {
-  const QTable view = exploit_view(session.q(), session.exploit_masks());
-  return encode_qtable_csv(view.num_states(), view.num_actions(), view.values());
-}
-
-std::string q_table_npy(const TrainingSession& session) {
-  const QTable view = exploit_view(session.q(), session.exploit_masks());
-  return encode_npy_f64(view.num_states(), view.num_actions(), view.values());
-}
+QTable argmax_safe_q(const TrainingSession& session) { return exploit_view(session.q(), session.exploit_masks()); }
 
 std::string policy_csv(const Policy& policy) {
   fmt::memory_buffer out;
@@ -1013,8 +1005,9 @@ void write_run_outputs(const std::filesystem::path& dir, const TrainingSession& 
   // q_table.csv and q_table.npy are the argmax-safe view (what users read with np.argmax; the
   // .npy bit for bit, as np.load reads it); q_table.bin keeps the real values (eval and play
   // read it, with the run's exploit mask).
-  write_file_atomic(dir / "q_table.csv", q_table_csv(session));
-  write_file_atomic(dir / "q_table.npy", q_table_npy(session));
+  const QTable view = argmax_safe_q(session);
+  write_file_atomic(dir / "q_table.csv", encode_qtable_csv(view.num_states(), view.num_actions(), view.values()));
+  write_file_atomic(dir / "q_table.npy", encode_npy_f64(view.num_states(), view.num_actions(), view.values()));
   write_file_atomic(dir / "q_table.bin", encode_qtable_binary(c.env_id(), q.num_states(), q.num_actions(), q.values()));
   write_file_atomic(dir / "policy.csv", policy_csv(session.greedy()));
   for (const auto& [name, bytes] : session.learner_files()) write_file_atomic(dir / name, bytes);

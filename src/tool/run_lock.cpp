@@ -50,8 +50,8 @@ FolderLock::FolderLock(const std::filesystem::path& dir, const std::string& comm
     ::close(fd_);
     fd_ = -1;
     if (err == EWOULDBLOCK) {
-      throw Error(fmt::format("'{}' is in use by another smart-taxi: {}", dir.string(),
-                              who.empty() ? std::string("a process that has just started") : who));
+      const std::string holder = who.empty() ? std::string("a process that has just started") : who;
+      throw FolderInUse(fmt::format("'{}' is in use by another smart-taxi: {}", dir.string(), holder), holder);
     }
     throw Error(fmt::format("cannot lock '{}': {}", path.string(), std::strerror(err)));
   }

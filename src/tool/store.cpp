@@ -6,7 +6,6 @@
 #include <sys/file.h>
 #include <unistd.h>
 
-#include <cctype>
 #include <cmath>
 #include <cstring>
 #include <ctime>
@@ -17,6 +16,7 @@
 
 #include "smarttaxi/crc32.hpp"
 #include "smarttaxi/error.hpp"
+#include "smarttaxi/format.hpp"
 
 namespace smarttaxi {
 
@@ -512,24 +512,12 @@ std::string file_uri(const std::filesystem::path& path) {
   std::error_code ec;
   std::filesystem::path abs = std::filesystem::absolute(path, ec);
   if (ec) abs = path;
-  std::string uri = "file:";
-  for (const unsigned char c : abs.string()) {
-    if (std::isalnum(c) != 0 || c == '/' || c == '-' || c == '.' || c == '_' || c == '~') {
-      uri += static_cast<char>(c);
-    } else {
-      uri += fmt::format("%{:02X}", c);
-    }
-  }
-  return uri;
+  return "file:" + percent_encoded(abs.string(), "/-._~");
 }
 
 }  // namespace
 
 void Store::open_to_read() {
-  // The schema version and the number of tables, in one read transaction (a store being
-  // created commits its tables and version together). False, with the connection closed, where
-  // SQLite refuses to read the store read-only (a WAL store without a writable -shm file:
-  // SQLITE_READONLY or SQLITE_CANTOPEN).
   int version = 0;
   std::int64_t tables = 0;
   const auto read_one = [&](const char* sql, auto& out) {
@@ -545,6 +533,10 @@ void Store::open_to_read() {
     sqlite3_finalize(st);
     return rc;
   };
+  // Opens `name` read-only and reads the schema version and the number of tables, in one read
+  // transaction (a store being created commits its tables and version together). False, with
+  // the connection closed, where SQLite refuses to read the store read-only (a WAL store without
+  // a writable -shm file: SQLITE_READONLY or SQLITE_CANTOPEN).
   const auto open = [&](const std::string& name, int flags) {
     int rc = sqlite3_open_v2(name.c_str(), &db_, flags | SQLITE_OPEN_READONLY | SQLITE_OPEN_FULLMUTEX, nullptr);
     if (rc == SQLITE_OK) {

@@ -59,6 +59,30 @@ class RealUseTest : public ::testing::Test {
   CliResult run(const std::string& args) {
     return run_cli_redirected(args, "/dev/null", (root_ / "stdout").string(), (root_ / "stderr").string());
   }
+  /// `run` with the working directory `cwd`.
+  CliResult run_in(const fs::path& cwd, const std::string& args) {
+    const std::string cmd = "cd " + q(cwd) + " && '" + std::string(SMARTTAXI_CLI) + "' " + args + " > " +
+                            q(root_ / "stdout") + " 2> " + q(root_ / "stderr");
+    const int raw = std::system(cmd.c_str());
+    CliResult r;
+    r.status = raw != -1 && WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+    r.out = read_file_bytes((root_ / "stdout").string());
+    r.err = read_file_bytes((root_ / "stderr").string());
+    return r;
+  }
+  /// A 30-episode train into `dir` whose store record is then set back to "running", as if
+  /// killed after the folder's last file and before the store had it finished.
+  RunRecord a_run_killed_before_its_record(const fs::path& dir) {
+    EXPECT_EQ(run("train --episodes 30 --no-plots -q --db " + db() + " --out " + q(dir)).status, 0);
+    Store s(root_ / "s.db");
+    const std::vector<RunRecord> all = s.list_runs();
+    EXPECT_EQ(all.size(), 1U);
+    if (all.empty()) return {};
+    EXPECT_EQ(all[0].status, "finished");
+    EXPECT_EQ(all[0].summary_json, read_file(dir / "summary.json"));
+    s.set_status(all[0].id, "running");
+    return all[0];
+  }
   static std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
   std::string db() const { return q(root_ / "s.db"); }
   ScratchDir scratch_{"smarttaxi-real-use-test"};
@@ -245,18 +269,14 @@ TEST_F(RealUseTest, AMissingGnuplotIsFoundBeforeTrainingAndTheErrorNamesNoPlots)
 
 TEST_F(RealUseTest, AStoreRecordIsFinishedOnlyWithItsSummaryAndAResumeCompletesIt) {
   const fs::path dir = root_ / "run";
-  ASSERT_EQ(run("train --episodes 30 --no-plots -q --db " + db() + " --out " + q(dir)).status, 0);
-  Store s(root_ / "s.db");
-  const std::vector<RunRecord> all = s.list_runs();
-  ASSERT_EQ(all.size(), 1U);
-  EXPECT_EQ(all[0].status, "finished");
-  EXPECT_EQ(all[0].summary_json, read_file(dir / "summary.json"));
-  s.set_status(all[0].id, "running");  // as if killed after the folder's last file, before the store
+  const RunRecord killed = a_run_killed_before_its_record(dir);
+  ASSERT_FALSE(killed.name.empty());
   const CliResult again = run("train --resume " + q(dir) + " --db " + db() + " -q --no-plots");
   EXPECT_EQ(again.status, 0) << again.err;
   EXPECT_NE(again.out.find("its record in"), std::string::npos) << again.out;
-  EXPECT_EQ(s.find_run(all[0].name)->status, "finished");
-  EXPECT_EQ(s.episodes(all[0].id).size(), 30U);
+  Store s(root_ / "s.db");
+  EXPECT_EQ(s.find_run(killed.name)->status, "finished");
+  EXPECT_EQ(s.episodes(killed.id).size(), 30U);
   // Once complete, --resume says it has finished, and succeeds (the README's `train --resume
   // runs/dyna`, run in order after the run that made runs/dyna): nothing is written.
   const std::string before = read_file(dir / "summary.json");
@@ -271,19 +291,15 @@ TEST_F(RealUseTest, AStoreRecordIsFinishedOnlyWithItsSummaryAndAResumeCompletesI
 // record stayed stale in its own (helper 33).
 TEST_F(RealUseTest, AResumeFindsTheStoreAndRecordTheRunStartedWith) {
   const fs::path dir = root_ / "run";
-  ASSERT_EQ(run("train --episodes 30 --no-plots -q --db " + db() + " --out " + q(dir)).status, 0);
-  Store s(root_ / "s.db");
-  const std::vector<RunRecord> all = s.list_runs();
-  ASSERT_EQ(all.size(), 1U);
-  s.set_status(all[0].id, "running");  // as if killed after the folder's last file, before the store
+  const RunRecord killed = a_run_killed_before_its_record(dir);
+  ASSERT_FALSE(killed.name.empty());
   const fs::path elsewhere = root_ / "elsewhere";
   fs::create_directories(elsewhere);
-  const std::string cmd = "cd " + q(elsewhere) + " && '" + std::string(SMARTTAXI_CLI) + "' train --resume ../run -q --no-plots > " +
-                          q(root_ / "stdout") + " 2> " + q(root_ / "stderr");
-  ASSERT_EQ(std::system(cmd.c_str()), 0) << read_file_bytes((root_ / "stderr").string());
-  const std::string out = read_file_bytes((root_ / "stdout").string());
-  EXPECT_NE(out.find("its record in " + (root_ / "s.db").string()), std::string::npos) << out;
-  EXPECT_EQ(s.find_run(all[0].name)->status, "finished");
+  const CliResult resumed = run_in(elsewhere, "train --resume ../run -q --no-plots");
+  ASSERT_EQ(resumed.status, 0) << resumed.err;
+  EXPECT_NE(resumed.out.find("its record in " + (root_ / "s.db").string()), std::string::npos) << resumed.out;
+  Store s(root_ / "s.db");
+  EXPECT_EQ(s.find_run(killed.name)->status, "finished");
   EXPECT_FALSE(fs::exists(elsewhere / "runs")) << "no new store where it was resumed";
 }
 
@@ -505,20 +521,10 @@ TEST_F(RealUseTest, AFreshTrainNeverTakesOverAnotherRunsRecord) {
   fs::create_directories(projA);
   fs::create_directories(projB);
   const std::string shared = q(root_ / "shared.db");
-  const auto in = [&](const fs::path& cwd, const std::string& args) {
-    const std::string cmd = "cd " + q(cwd) + " && '" + std::string(SMARTTAXI_CLI) + "' " + args + " > " +
-                            q(root_ / "stdout") + " 2> " + q(root_ / "stderr");
-    const int raw = std::system(cmd.c_str());
-    CliResult r;
-    r.status = raw != -1 && WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-    r.out = read_file_bytes((root_ / "stdout").string());
-    r.err = read_file_bytes((root_ / "stderr").string());
-    return r;
-  };
   // Two projects, one store: the second's runs/exp is refused before it trains, the first's kept.
-  const CliResult a = in(projA, "train --algo sarsa --episodes 30 -q --no-plots --out runs/exp --db " + shared);
+  const CliResult a = run_in(projA, "train --algo sarsa --episodes 30 -q --no-plots --out runs/exp --db " + shared);
   ASSERT_EQ(a.status, 0) << a.err;
-  const CliResult b = in(projB, "train --algo q-learning --episodes 30 -q --no-plots --out runs/exp --db " + shared);
+  const CliResult b = run_in(projB, "train --algo q-learning --episodes 30 -q --no-plots --out runs/exp --db " + shared);
   expect_one_line_error(b, "already has a finished run 'exp'");
   EXPECT_FALSE(fs::exists(projB / "runs" / "exp")) << "refused before its folder was made";
   {
@@ -536,7 +542,7 @@ TEST_F(RealUseTest, AFreshTrainNeverTakesOverAnotherRunsRecord) {
     old.folder = (projA / "runs" / "r3").string();
     st.begin_run(old);
   }
-  const CliResult r3 = in(projA, "train --algo sarsa --episodes 40 --seed 9 -q --no-plots --out runs/r3");
+  const CliResult r3 = run_in(projA, "train --algo sarsa --episodes 40 --seed 9 -q --no-plots --out runs/r3");
   ASSERT_EQ(r3.status, 0) << r3.err;
   {
     Store st(projA / "runs" / "smart-taxi.db");

@@ -70,6 +70,12 @@ struct ParamInfo {
 /// Called by a learner after each episode; return false to stop after it.
 using EpisodeCallback = std::function<bool(const EpisodeRecord&)>;
 
+/// Why an agent that steps several envs in lockstep (num_envs() > 1) does not train on a metered
+/// env: the session refuses it when it makes the agent, a learner's loop if called so anyway.
+inline constexpr const char* kBatchedNeedsAWorldEnv =
+    "envs > 1 (batched collection) runs on the worlds without a table (smart-taxi bench deep) for now: "
+    "the session's fare meter follows one episode at a time";
+
 /// A learning agent as a session holds it: one virtual call trains a batch of episodes on one
 /// of the session's envs (each shown to the fare meter).
 class Learner {
@@ -254,8 +260,7 @@ class LearnerOf final : public Learner {
         SMARTTAXI_CHECK(touched == nullptr);
         if constexpr (is_metered<Env>) {
           // The session's fare meter follows one episode at a time; N envs interleave theirs.
-          throw Error("envs > 1 (batched collection) runs on the worlds without a table (smart-taxi bench deep) for now: "
-                      "the session's fare meter follows one episode at a time");
+          throw Error(kBatchedNeedsAWorldEnv);
         }
         using Copy = Env;
         std::vector<Copy> rest(agent_.num_envs() - 1, env);
