@@ -46,6 +46,20 @@ void LoopAwareRollout::add_loop(const TabularMdp& mdp, const Policy& policy, Pol
   r.steps = max_steps;
 }
 
+bool equal_start_probabilities(const TabularMdp& mdp) {
+  double first = 0;
+  for (std::uint32_t s = 0; s < mdp.num_states; ++s) {
+    const double p = mdp.initial[s];
+    if (!(p > 0)) continue;
+    if (first == 0) {
+      first = p;
+    } else if (p != first) {
+      return false;
+    }
+  }
+  return true;
+}
+
 GreedyEvaluation evaluate_deterministic(const TabularMdp& mdp, const Policy& policy, std::span<const double> v_star,
                                         int max_steps) {
   if (!is_deterministic(mdp)) throw Error("evaluate_deterministic needs a deterministic table");
@@ -53,6 +67,7 @@ GreedyEvaluation evaluate_deterministic(const TabularMdp& mdp, const Policy& pol
   SMARTTAXI_CHECK(policy.size() == mdp.num_states);
   GreedyEvaluation e;
   double w = 0;
+  const bool uniform = equal_start_probabilities(mdp);
   LoopAwareRollout rollout;
   for (std::uint32_t s = 0; s < mdp.num_states; ++s) {
     const double p = mdp.initial[s];
@@ -61,9 +76,10 @@ GreedyEvaluation evaluate_deterministic(const TabularMdp& mdp, const Policy& pol
     e.returns.push_back(ret);
     ++e.num_starts;
     if (ret == v_star[s]) ++e.num_optimal;
-    e.mean_return += p * ret;
-    e.optimal_mean += p * v_star[s];
-    w += p;
+    const double weight = uniform ? 1.0 : p;
+    e.mean_return += weight * ret;
+    e.optimal_mean += weight * v_star[s];
+    w += weight;
   }
   if (w > 0) {
     e.mean_return /= w;
@@ -114,12 +130,14 @@ double fraction_of_optimum(double r, double optimum) {
 
 double initial_mean(const TabularMdp& mdp, std::span<const double> v) {
   // Normalised by the total weight (Taxi's initial probabilities sum to 0.9999999999999961).
+  const bool uniform = equal_start_probabilities(mdp);
   double x = 0;
   double w = 0;
   for (std::uint32_t s = 0; s < mdp.num_states; ++s) {
     if (mdp.initial[s] > 0) {
-      x += mdp.initial[s] * v[s];
-      w += mdp.initial[s];
+      const double weight = uniform ? 1.0 : mdp.initial[s];
+      x += weight * v[s];
+      w += weight;
     }
   }
   return w > 0 ? x / w : 0.0;

@@ -25,6 +25,7 @@ GreedyOptimalityTracker::GreedyOptimalityTracker(const TabularMdp& mdp, std::vec
     : mdp_(&mdp),
       v_star_(std::move(v_star)),
       starts_(std::move(starts)),
+      equal_starts_(equal_start_probabilities(mdp)),
       max_steps_(max_steps),
       words_((starts_.size() + 63) / 64) {
   SMARTTAXI_CHECK(v_star_.size() == mdp.num_states);
@@ -95,10 +96,11 @@ void GreedyOptimalityTracker::roll_out(std::uint32_t i) {
 
 double GreedyOptimalityTracker::mean_return() const {
   SMARTTAXI_CHECK(built_ && dirty_.empty());
-  // evaluate_deterministic's sum: the starts in state order, each weighted by its probability.
+  // evaluate_deterministic's sum: the starts in state order, each weighted by its probability
+  // (by 1 where all are equal: the plain mean).
   double sum = 0, w = 0;
   for (std::size_t i = 0; i < starts_.size(); ++i) {
-    const double p = mdp_->initial[starts_[i]];
+    const double p = equal_starts_ ? 1.0 : mdp_->initial[starts_[i]];
     sum += p * ret_[i];
     w += p;
   }

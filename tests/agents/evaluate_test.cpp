@@ -103,13 +103,42 @@ TEST(EvaluateDeterministic, GivesTheStepByStepReturnsOfEveryStart) {
       ASSERT_LT(k, e.returns.size());
       EXPECT_EQ(e.returns[k++], ret) << "start " << s;
       optimal += ret == v[s] ? 1 : 0;
-      mean += m.initial[s] * ret;
-      w += m.initial[s];
+      mean += ret;  // Taxi's starts are equally likely: the plain mean
+      w += 1;
     }
     EXPECT_EQ(k, e.returns.size());
     EXPECT_EQ(e.num_optimal, optimal);
     EXPECT_EQ(e.mean_return, mean / w);
   }
+}
+
+// Taxi's 300 starts are equally likely (each 1/300 as one rounded double): the means over them
+// are the sum over the count, so whole-number returns give the double nearest their exact mean.
+// (Weighted by the rounded 1/300, Taxi-v3's optimum was 7.93000000000003 and a looping policy's
+// mean -200.00000000000009.)
+TEST(EvaluateDeterministic, EqualStartsGiveThePlainMeanAndOthersTheWeightedOne) {
+  const TaxiEnv env;
+  const TabularMdp& m = env.mdp();
+  ASSERT_TRUE(equal_start_probabilities(m));
+  const std::vector<double>& v = optimum_for(RunConfig{}, m).v;
+  EXPECT_EQ(initial_mean(m, v), 7.93);
+  const Policy stay(m.num_states, 0);  // south from every start: loops at the wall until the limit
+  const GreedyEvaluation looping = evaluate_deterministic(m, stay, v, 200);
+  EXPECT_EQ(looping.mean_return, -200.0);
+  EXPECT_EQ(looping.optimal_mean, 7.93);
+
+  // Unequal weights: the weighted mean, normalised by the total weight.
+  TabularMdp w = m;
+  const std::vector<std::uint32_t> starts = w.start_states();
+  w.initial[starts[0]] *= 4;
+  ASSERT_FALSE(equal_start_probabilities(w));
+  double sum = 0, total = 0;
+  for (std::uint32_t s : starts) {
+    sum += w.initial[s] * v[s];
+    total += w.initial[s];
+  }
+  EXPECT_EQ(initial_mean(w, v), sum / total);
+  EXPECT_NE(initial_mean(w, v), initial_mean(m, v));
 }
 
 }  // namespace

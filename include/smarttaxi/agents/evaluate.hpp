@@ -110,7 +110,7 @@ double rollout_return(const TabularMdp& mdp, const Policy& policy, std::uint32_t
 
 /// Greedy policy against the optimum on a deterministic table, start by start.
 struct GreedyEvaluation {
-  double mean_return = 0;     ///< exact mean return over the start states (weighted by `initial`)
+  double mean_return = 0;     ///< exact mean return over the start states (weighted by `initial`; equal weights: the plain mean, as initial_mean)
   double optimal_mean = 0;    ///< mean of V* over the same starts
   double gap = 0;             ///< optimal_mean − mean_return (>= 0 up to rounding)
   std::uint32_t num_starts = 0;
@@ -149,7 +149,16 @@ double expected_return(const TabularMdp& mdp, const Policy& policy, const Policy
 /// r is 0, else 1 + r.
 double fraction_of_optimum(double r, double optimum);
 
-/// Σ_s initial(s) v(s).
+/// True where every start has the same probability (Taxi's 300 starts: each 1/300, one rounded
+/// double). A mean over the starts (initial_mean, evaluate_deterministic, the greedy tracker's
+/// exact curve) is then their plain mean, the sum divided by the count: one rounding where the
+/// values are whole numbers (2379 / 300, printed 7.93), where the sum of the 300 rounded
+/// products p·v gave 7.93000000000003 (and a looping policy's -200.00000000000009).
+bool equal_start_probabilities(const TabularMdp& mdp);
+
+/// Σ_s initial(s) v(s) / Σ_s initial(s). Where every start has the same probability (Taxi's) it
+/// is the plain mean over the starts, Σ v / n: for whole-number values one rounding, so Taxi-v3's
+/// optimum is the double nearest 7.93 (2379 / 300), not a sum of 300 rounded products.
 double initial_mean(const TabularMdp& mdp, std::span<const double> v);
 
 /// Mean and 95% confidence interval of sampled episode returns.

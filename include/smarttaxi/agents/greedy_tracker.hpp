@@ -71,6 +71,7 @@ class GreedyOptimalityTracker {
   const TabularMdp* mdp_;
   std::vector<double> v_star_;
   std::vector<std::uint32_t> starts_;
+  bool equal_starts_ = false;  ///< equal_start_probabilities: mean_return is the plain mean
   int max_steps_;
   std::size_t words_;                    // 64-bit words per state in passes_
   bool built_ = false;
