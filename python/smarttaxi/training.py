@@ -91,9 +91,13 @@ def train(algo: str = "sarsa", env=None, episodes: int | None = None, seed: int 
     """Trains ``algo`` (a registered name: ``smarttaxi.algorithms()``) as ``smart-taxi train`` does.
 
     The preset (``"tuned"`` or ``"paper"``) gives every setting; ``episodes`` and keyword
-    parameters (``alpha``, ``epsilon``, ``gamma``, ``initial_q``, ``planning_steps``, ``lambda_``,
-    ``kappa``, ``explore``, ``exploit``, ``model``, ``step_cap``, ``start_order``, or the
-    algorithm's own) override it. ``seed`` seeds the env's first reset and, unless
+    parameters (``alpha``, ``epsilon``, ``epsilon_decay``, ``epsilon_min``, ``gamma``,
+    ``initial_q``, ``planning_steps``, ``lambda_``, ``kappa``, ``explore``, ``exploit``,
+    ``model``, ``step_cap``, ``start_order``, or the algorithm's own) override it, as the CLI's
+    flags do and in their order: a number for ``alpha`` or ``epsilon`` keeps the preset's
+    schedule and sets its start (``epsilon=0.5`` on the paper preset still decays, as
+    ``--epsilon 0.5``); a dict is a whole schedule with config.toml's keys, e.g.
+    ``epsilon={"kind": "linear", "start": 1.0, "floor": 0.05, "episodes": 200}``. ``seed`` seeds the env's first reset and, unless
     ``agent_seed`` is given, the agent. The same config and seeds give the CLI's results bit for
     bit. ``callback(episode, ret, steps)`` is called after each episode; returning False stops.
     Ctrl-C stops at the episode boundary and raises KeyboardInterrupt. The GIL is released while

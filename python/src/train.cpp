@@ -5,6 +5,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <string>
@@ -76,56 +77,128 @@ std::int64_t whole(const py::handle& v, const std::string& name, const ConfigFie
   return static_cast<std::int64_t>(x);
 }
 
-/// Sets a parameter by the name its [agent] / [train] key has in a run config: the field table's
-/// type, bounds and setter (config_fields.hpp), or an algorithm's own parameter.
-void set_param(RunConfig& c, const std::string& name, const py::handle& v) {
-  AgentConfig& a = c.agent;
-  if (name == "max_steps") {
-    // The CLI's --max-steps is the env's time limit; the training cut this name meant is step_cap.
-    throw py::value_error("max_steps is now step_cap (each training episode cut after this many steps, below the "
-                          "env's 200-step time limit)");
+/// A schedule from a Python dict with config.toml's keys ({"kind": "exponential", "start": 1.0,
+/// "decay": 0.99, "floor": 0.01} or {"kind": "linear", ..., "episodes": 200}), on top of `s`
+/// (the preset's), as the TOML reader reads a schedule table.
+Schedule schedule_of(const py::dict& d, const std::string& name, Schedule s) {
+  for (const auto& [k, v] : d) {
+    const std::string key = py::str(k);
+    if (key == "kind") {
+      if (!py::isinstance<py::str>(v)) throw py::type_error(name + "['kind'] must be a string");
+      s.kind = parse_schedule_kind(v.cast<std::string>());
+    } else if (key == "start") {
+      s.start = number(v, name + "['start']");
+    } else if (key == "floor") {
+      s.floor = number(v, name + "['floor']");
+    } else if (key == "decay") {
+      s.decay = number(v, name + "['decay']");
+    } else if (key == "episodes") {
+      const double x = number(v, name + "['episodes']");
+      if (!(x >= 1 && x <= 1e15) || x != std::floor(x)) {
+        throw py::value_error(name + "['episodes'] must be a whole number >= 1, got " + std::string(py::repr(v)));
+      }
+      s.episodes = static_cast<std::int64_t>(x);
+    } else {
+      throw py::value_error(name + ": unknown schedule key '" + key + "' (expected kind, start, floor, decay, episodes)");
+    }
   }
+  if (s.kind == Schedule::Kind::constant) s.floor = s.start;
+  return s;
+}
+
+/// The field a keyword parameter names: its [agent] key (lambda_ for lambda), step_cap or
+/// start_order of [train], or a flag of its own (epsilon_decay = --epsilon-decay, epsilon_min);
+/// nullptr for an algorithm's own parameter or an unknown name.
+const ConfigField* param_field(const std::string& name) {
+  if (name == "algo") return nullptr;
   const std::string key = name == "lambda_" ? "lambda" : name;
-  const ConfigField* f = key == "algo" ? nullptr : find_field("agent", key);
-  if (!f && (key == "step_cap" || key == "start_order")) f = find_field("train", key);
-  if (f) {
-    FieldValue value;
-    switch (f->type) {
-      case FieldType::flag:
-      case FieldType::boolean:
-        if (!PyBool_Check(v.ptr())) throw py::type_error(name + " must be True or False");
-        value = v.cast<bool>();
-        break;
-      case FieldType::integer: value = whole(v, name, *f); break;
-      case FieldType::number: value = number(v, name); break;
-      case FieldType::schedule: value = Schedule::constant(number(v, name)); break;
-      case FieldType::choice:
-        if (!py::isinstance<py::str>(v)) throw py::type_error(name + " must be a string");
-        value = v.cast<std::string>();
-        break;
+  if (const ConfigField* f = find_field("agent", key)) return f;
+  if (key == "step_cap" || key == "start_order") return find_field("train", key);
+  if (key == "epsilon_decay") return find_flag("--epsilon-decay");
+  if (key == "epsilon_min") return find_flag("--epsilon-min");
+  return nullptr;
+}
+
+/// Sets field `f` from a keyword parameter as its command-line flag does (a number for a
+/// schedule keeps its kind and sets its start: epsilon=0.5 on the paper preset still decays, as
+/// --epsilon 0.5 does), or a schedule from a dict, as config.toml's table.
+void set_field(RunConfig& c, const ConfigField& f, const std::string& name, const py::handle& v) {
+  FieldValue value;
+  const FieldType type = f.type == FieldType::schedule && !py::isinstance<py::dict>(v) ? f.flag_type() : f.type;
+  switch (type) {
+    case FieldType::flag:
+    case FieldType::boolean:
+      if (!PyBool_Check(v.ptr())) throw py::type_error(name + " must be True or False");
+      value = v.cast<bool>();
+      break;
+    case FieldType::integer: value = whole(v, name, f); break;
+    case FieldType::number: value = number(v, name); break;
+    case FieldType::schedule: value = schedule_of(v.cast<py::dict>(), name, std::get<Schedule>(f.get(c))); break;
+    case FieldType::choice:
+      if (!py::isinstance<py::str>(v)) throw py::type_error(name + " must be a string");
+      value = v.cast<std::string>();
+      break;
+  }
+  if (type == FieldType::schedule) {
+    check_field_value(f, value, name);  // smarttaxi::Error: ValueError, naming the bound
+    f.set(c, value);
+  } else {
+    // A flag's value is checked as the CLI checks it (the schedule's start for a number).
+    check_field_value(f, type == f.type ? value : FieldValue(Schedule::constant(std::get<double>(value))), name);
+    try {
+      f.apply_flag(c, value);
+    } catch (const Error& e) {
+      // The flags' own refusals name the flags: name the keywords instead.
+      std::string m = e.what();
+      for (const auto& [flag, kw] : {std::pair{"--epsilon-decay", "epsilon_decay"}, std::pair{"--epsilon-min", "epsilon_min"}}) {
+        for (std::size_t at = m.find(flag); at != std::string::npos; at = m.find(flag, at)) m.replace(at, std::strlen(flag), kw);
+      }
+      throw py::value_error(m);
     }
-    check_field_value(*f, value, name);  // smarttaxi::Error: ValueError, naming the bound
-    f->set(c, value);
-    return;
   }
-  const AlgorithmInfo& info = find_algorithm(a.algo);
-  for (const ParamInfo& p : info.params) {
-    if (p.own && p.name == name) {
-      a.params[name] = number(v, name);
-      return;
+}
+
+/// Sets the keyword parameters in the order of the field table, as the CLI applies its flags
+/// (epsilon, then epsilon_decay, then epsilon_min, whatever order the keywords came in), then
+/// the algorithm's own.
+void set_params(RunConfig& c, const py::dict& params) {
+  std::vector<std::pair<std::string, py::handle>> own;
+  std::vector<std::pair<const ConfigField*, std::pair<std::string, py::handle>>> fields;
+  const AlgorithmInfo& info = find_algorithm(c.agent.algo);
+  for (const auto& [k, v] : params) {
+    const std::string name = k.cast<std::string>();
+    if (name == "max_steps") {
+      // The CLI's --max-steps is the env's time limit; the training cut this name meant is step_cap.
+      throw py::value_error("max_steps is now step_cap (each training episode cut after this many steps, below the "
+                            "env's 200-step time limit)");
     }
-  }
-  std::string known;
-  for (const ConfigField& field : config_fields()) {
-    if (field.table == std::string("agent") && field.get && field.key != std::string("algo")) {
-      known += (known.empty() ? "" : ", ") + std::string(field.key == std::string("lambda") ? "lambda_" : field.key);
+    if (const ConfigField* f = param_field(name)) {
+      fields.push_back({f, {name, v}});
+      continue;
     }
+    bool found = false;
+    for (const ParamInfo& p : info.params) found = found || (p.own && p.name == name);
+    if (found) {
+      own.emplace_back(name, v);
+      continue;
+    }
+    std::string known;
+    for (const ConfigField& field : config_fields()) {
+      if (field.table == std::string("agent") && field.get && field.key != std::string("algo")) {
+        known += (known.empty() ? "" : ", ") + std::string(field.key == std::string("lambda") ? "lambda_" : field.key);
+      }
+    }
+    known += ", epsilon_decay, epsilon_min, step_cap, start_order";
+    for (const ParamInfo& p : info.params) {
+      if (p.own) known += ", " + p.name;
+    }
+    throw py::value_error("unknown parameter '" + name + "' for " + c.agent.algo + ": expected one of " + known);
   }
-  known += ", step_cap, start_order";
-  for (const ParamInfo& p : info.params) {
-    if (p.own) known += ", " + p.name;
-  }
-  throw py::value_error("unknown parameter '" + name + "' for " + a.algo + ": expected one of " + known);
+  const std::vector<ConfigField>& all = config_fields();
+  const auto index = [&](const ConfigField* f) { return f - all.data(); };
+  std::stable_sort(fields.begin(), fields.end(), [&](const auto& x, const auto& y) { return index(x.first) < index(y.first); });
+  for (const auto& [f, nv] : fields) set_field(c, *f, nv.first, nv.second);
+  for (const auto& [name, v] : own) c.agent.params[name] = number(v, name);
 }
 
 template <class T>
@@ -250,7 +323,7 @@ py::dict py_train(const std::string& algo, const std::string& preset, const py::
   c.train.env_seed = seed;
   c.train.agent_seed = agent_seed.is_none() ? seed : agent_seed.cast<std::uint64_t>();
   if (!episodes.is_none()) c.train.episodes = whole(episodes, "episodes", *find_field("train", "episodes"));
-  for (const auto& [k, v] : params) set_param(c, k.cast<std::string>(), v);
+  set_params(c, params);
   if (!params.empty()) c.preset = "custom";
   c.validate();
   TrainingSession s(c);

@@ -38,15 +38,41 @@ def test_train_equals_the_cli(tmp_path, algo, episodes, extra):
     assert np.array_equal(np.argmax(npy, axis=1), run.policy)
 
 
+@pytest.mark.skipif(CLI is None, reason="run by ctest, which names the CLI (SMARTTAXI_CLI)")
+def test_schedule_keywords_act_as_the_clis_flags(tmp_path):
+    # A number for epsilon keeps the preset's decay and sets its start (--epsilon), whatever
+    # order the keywords come in; epsilon_decay and epsilon_min are --epsilon-decay/--epsilon-min.
+    out = tmp_path / "run"
+    subprocess.run([CLI, "train", "--algo", "sarsa", "--preset", "paper", "--epsilon", "0.5", "--epsilon-decay", "0.9",
+                    "--epsilon-min", "0.3", "--alpha", "0.2", "--episodes", "40", "--seed", "3", "--no-db", "--no-plots",
+                    "--quiet", "--out", str(out)], check=True, capture_output=True)
+    run = smarttaxi.load_run(out)
+    r = smarttaxi.train("sarsa", preset="paper", episodes=40, seed=3, epsilon_min=0.3, alpha=0.2, epsilon=0.5,
+                        epsilon_decay=0.9)
+    assert np.array_equal(run.metrics["epsilon"], r.metrics["epsilon"])
+    assert r.metrics["epsilon"][1] == 0.45 and r.metrics["epsilon"][-1] == 0.3
+    assert np.array_equal(run.q_table, r.q_table)
+    paper = smarttaxi.train("sarsa", preset="paper", episodes=3, epsilon=0.5)
+    assert list(paper.metrics["epsilon"]) == [0.5, 0.5 * 0.99, 0.5 * 0.99 * 0.99]  # the paper's decay kept
+    linear = smarttaxi.train("sarsa", episodes=3, epsilon={"kind": "linear", "start": 1.0, "floor": 0.0, "episodes": 2})
+    assert list(linear.metrics["epsilon"]) == [1.0, 0.5, 0.0]
+    with pytest.raises(ValueError, match="epsilon_min is the floor of a decaying epsilon.*epsilon_decay"):
+        smarttaxi.train("sarsa", episodes=2, epsilon_min=0.1)  # the tuned SARSA's epsilon is constant
+    with pytest.raises(ValueError, match="unknown schedule key 'foo'"):
+        smarttaxi.train("sarsa", episodes=2, epsilon={"foo": 1})
+    with pytest.raises(ValueError, match=r"epsilon_decay must be in \(0, 1\]"):
+        smarttaxi.train("sarsa", episodes=2, epsilon_decay=1.5)
+
+
 def test_solve_and_evaluate_are_exact():
     s = smarttaxi.solve()
-    assert s["v"].shape == (500,) and round(s["optimum"], 4) == 7.93
+    assert s["v"].shape == (500,) and s["optimum"] == 7.93  # 2379 / 300: the plain mean, one rounding
     e = smarttaxi.evaluate(s["policy"])
     assert e["optimal"] and e["num_optimal"] == 300
     worse = s["policy"].copy()
     worse[:] = 0  # always South: never delivers
     e2 = smarttaxi.evaluate(worse)
-    assert e2["num_optimal"] == 0 and e2["exact_return"] == pytest.approx(-200.0, abs=1e-9)  # a mean of 300 terms
+    assert e2["num_optimal"] == 0 and e2["exact_return"] == -200.0
     with pytest.raises(ValueError):
         smarttaxi.evaluate(np.zeros(10, dtype=np.int64))
     with pytest.raises(TypeError):
