@@ -22,7 +22,11 @@ the pruner in both directions) and stops as soon as the study's pruner says so
 The search space comes from the registry (``smarttaxi.algorithms()[i]["params"]``): intervals
 such as ``(0, 1]`` become float ranges, lists such as ``all, gym, study`` categorical choices;
 ``search_space`` shows it and ``space=`` overrides or extends it, e.g.
-``{"alpha": ("float", 0.05, 1.0, True), "planning_steps": ("int", 0, 50)}``.
+``{"alpha": ("float", 0.05, 1.0, True), "planning_steps": ("int", 0, 50)}``. An algorithm's own
+parameters (``"own"`` in the registry: DQN's ``hidden``, ``lr``, ``buffer``, ...) are searched
+only when named in ``params=`` or given in ``space=``: their registry ranges are what is valid
+(a replay of up to 10^8 transitions), not what is worth a trial. Named, a whole-number one
+(``"whole"``: ``hidden``, ``n_step``, the 0/1 switch ``dueling``) is an integer dimension.
 """
 
 from __future__ import annotations
@@ -58,6 +62,11 @@ def _from_range(p: dict[str, Any]) -> tuple | None:
     name, text = p["name"], p["range"].strip()
     if name in _DEFAULT_RANGES:
         return _DEFAULT_RANGES[name]
+    if p.get("own") and math.isfinite(p.get("min", -math.inf)) and math.isfinite(p.get("max", math.inf)):
+        # An own parameter's bounds are numbers (its range text may read "[0, 10^6]").
+        if p.get("whole"):
+            return ("int", int(p["min"]), int(p["max"]))
+        return ("float", float(p["min"]), float(p["max"]), False)
     if text[:1] in "[(" and text[-1:] in "])" and "," in text:
         lo_text, hi_text = (x.strip() for x in text[1:-1].split(",", 1))
         try:
@@ -72,21 +81,21 @@ def _from_range(p: dict[str, Any]) -> tuple | None:
         if sorted(choices) == ["false", "true"]:
             return ("categorical", [False, True])
         return ("categorical", choices)
-    if p.get("own") and math.isfinite(p.get("min", -math.inf)) and math.isfinite(p.get("max", math.inf)):
-        return ("float", float(p["min"]), float(p["max"]), False)
     return None
 
 
 def search_space(algo: str, params: Iterable[str] | None = None, space: dict[str, tuple] | None = None) -> dict[str, tuple]:
     """The dimensions searched for ``algo``: name -> ("float", lo, hi, log) | ("int", lo, hi) |
     ("categorical", choices). By default the registry's numeric parameters with a bounded range
-    (alpha, epsilon, gamma, and e.g. lambda, kappa, planning_steps where the algorithm has them);
+    (alpha, epsilon, gamma, and e.g. lambda, kappa, planning_steps where the algorithm has them),
+    not the algorithm's own (named in ``params`` they are searched over their whole range);
     ``params`` names the parameters instead, ``space`` overrides or adds dimensions."""
     info = _algorithm(algo)
     if info["kind"] != "learning agent":
         raise ValueError(f"{algo} is a {info['kind']}, not a learning algorithm: nothing to tune")
     known = {p["name"]: p for p in info["params"]}
-    wanted = list(params) if params is not None else [n for n in known if n not in _NOT_BY_DEFAULT]
+    wanted = list(params) if params is not None else [n for n, p in known.items()
+                                                      if n not in _NOT_BY_DEFAULT and not p.get("own")]
     out: dict[str, tuple] = {}
     for name in wanted:
         if name not in known and not (space and name in space):

@@ -138,7 +138,7 @@ def evaluate(q_or_policy, env=None) -> dict[str, Any]:
 def algorithms() -> list[dict[str, Any]]:
     """The registered algorithms: name, description, kind (learning agent, planner, heuristic),
     available, and params (the registry's parameters: name, help, default, range as help texts
-    show it, own, and min/max for the algorithm's own parameters). The deep agents (dqn,
+    show it, own, and min/max and whole (a whole number) for the algorithm's own parameters). The deep agents (dqn,
     double-dqn) are a plugin: this call loads it (libtorch: about 0.4 s, once per process); where
     it cannot be loaded they are listed with ``available`` False, ``unavailable_because`` saying
     why, and no params."""

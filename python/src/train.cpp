@@ -471,6 +471,7 @@ void bind_train(py::module_& m) {
         q["default"] = p.default_text;
         q["range"] = p.range;
         q["own"] = p.own;
+        q["whole"] = p.whole;
         q["min"] = p.min;
         q["max"] = p.max;
         params.append(q);

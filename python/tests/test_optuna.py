@@ -45,6 +45,27 @@ def test_search_space_comes_from_the_registry():
         so.Objective("sarsa", score="fast")
 
 
+def test_own_parameters_are_searched_only_when_named():
+    # Their registry ranges are what is valid, not what is worth a trial; named, a whole number
+    # is an integer dimension (the first trial of a dqn study drew encoding = 1.8 and failed).
+    assert so.search_space("factored-rmax").keys() == {"tolerance"} - so._NOT_BY_DEFAULT
+    assert so.search_space("factored-rmax", params=["known", "optimism"]) == {
+        "known": ("int", 1, 1000000), "optimism": ("float", 0.0, 1e6, False)}
+    with pytest.raises(ValueError, match="known must be a whole number"):
+        smarttaxi.train("factored-rmax", episodes=1, known=1.5)
+    dqn = next(a for a in smarttaxi.algorithms() if a["name"] == "dqn")
+    if not dqn["available"]:
+        pytest.skip(dqn["unavailable_because"])
+    assert so.search_space("dqn").keys() == {"epsilon", "gamma"}
+    space = so.search_space("dqn", params=["hidden", "dueling", "lr"])
+    assert space["hidden"] == ("int", 1, 4096) and space["dueling"] == ("int", 0, 1) and space["lr"][0] == "float"
+    obj = so.Objective("dqn", episodes=2, params=["dueling", "n_step"], space={"n_step": ("int", 1, 3)}, prune=False)
+    study = optuna.create_study(direction=obj.direction, sampler=optuna.samplers.RandomSampler(seed=0))
+    study.optimize(obj, n_trials=2)
+    assert all(t.state == optuna.trial.TrialState.COMPLETE for t in study.trials)
+    assert all(isinstance(t.params["dueling"], int) for t in study.trials)
+
+
 def test_objective_is_the_exact_evaluation_of_train():
     obj = so.Objective("q-learning", episodes=300, seeds=(0, 1), params=["alpha", "gamma"], prune=False)
     study = optuna.create_study(direction=obj.direction, sampler=optuna.samplers.RandomSampler(seed=3))

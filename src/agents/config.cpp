@@ -66,6 +66,9 @@ void AgentConfig::validate() const {
     if (!(value >= p->min && value <= p->max)) {
       throw Error(fmt::format("{} must be in {}, got {}", name, p->range, value));
     }
+    if (p->whole && value != std::floor(value)) {
+      throw Error(fmt::format("{} must be a whole number in {}, got {}", name, p->range, value));
+    }
   }
 }
 

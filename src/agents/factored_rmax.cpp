@@ -408,7 +408,7 @@ AlgorithmInfo factored_rmax_algorithm() {
   a.name = "factored-rmax";
   a.description = "factored R-max: a Taxi model learnt per factor, value iteration on it, optimism where unknown";
   a.params = {
-      ParamInfo::own_number("known", "tries of a move (cell, action) before its outcome counts are trusted", 1, 1, 1e6,
+      ParamInfo::own_whole("known", "tries of a move (cell, action) before its outcome counts are trusted", 1, 1, 1e6,
                             "[1, 10^6]"),
       ParamInfo::own_number("optimism", "value of a pair the model does not know yet, per passenger (R-max's bound)",
                             20, 0, 1e6, "[0, 10^6]"),

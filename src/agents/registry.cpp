@@ -37,6 +37,13 @@ ParamInfo ParamInfo::own_number(std::string name, std::string help, double def, 
   return p;
 }
 
+ParamInfo ParamInfo::own_whole(std::string name, std::string help, double def, double lo, double hi,
+                               std::string range_text) {
+  ParamInfo p = own_number(std::move(name), std::move(help), def, lo, hi, std::move(range_text));
+  p.whole = true;
+  return p;
+}
+
 namespace {
 
 // The parameters every tabular learner reads.

@@ -58,6 +58,9 @@ struct ParamInfo {
   double default_value = 0;
   double min = -std::numeric_limits<double>::infinity();
   double max = std::numeric_limits<double>::infinity();
+  /// An own parameter that takes whole numbers only (a count, a size, a 0/1 switch): validate
+  /// refuses 64.5; a search (smarttaxi.optuna) draws integers.
+  bool whole = false;
 
   /// A parameter that is an AgentConfig field.
   static ParamInfo field(std::string name, std::string help, std::string default_text, std::string range);
@@ -65,6 +68,9 @@ struct ParamInfo {
   /// `{}` formats it and the range as "[lo, hi]" unless `range_text` is given.
   static ParamInfo own_number(std::string name, std::string help, double def, double lo, double hi,
                               std::string range_text = {});
+  /// As own_number, for a whole number (`whole`).
+  static ParamInfo own_whole(std::string name, std::string help, double def, double lo, double hi,
+                             std::string range_text = {});
 };
 
 /// Called by a learner after each episode; return false to stop after it.
