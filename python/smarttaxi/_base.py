@@ -85,15 +85,49 @@ class CoreEnv(_EnvBase):
 
     @property
     def np_random(self) -> np.random.Generator:
-        """A NumPy ``Generator`` in the env generator's current state (a copy: drawing from it does
-        not move the env's generator)."""
-        bg = np.random.PCG64()
-        bg.state = self._core.rng_state()
-        return np.random.Generator(bg)
+        """The env's generator, as Gymnasium's: a NumPy ``Generator`` on ``PCG64`` that is the
+        env's own stream (draws from it move the env's generator, and the env's steps move it),
+        so wrappers that draw from ``env.np_random`` (Gymnasium's ``StickyAction``) see fresh
+        numbers. A seeded reset makes a new one, as Gymnasium's does."""
+        gen = self.__dict__.get("_np_random_gen")
+        if gen is None or not self._core.linked_to(gen.bit_generator):
+            bg = np.random.PCG64()
+            bg.state = self._core.rng_state()
+            gen = np.random.Generator(bg)
+            if not self._core.link_generator(bg):  # pragma: no cover - a NumPy of another layout
+                return gen  # a copy in the env's state
+            self.__dict__["_np_random_gen"] = gen
+        return gen
+
+    @np_random.setter
+    def np_random(self, value: np.random.Generator) -> None:
+        """Makes ``value`` (a Generator on PCG64) the env's generator, as Gymnasium's setter;
+        ``np_random_seed`` becomes -1."""
+        if not isinstance(value, np.random.Generator) or not isinstance(value.bit_generator, np.random.PCG64):
+            raise TypeError(f"np_random must be a numpy.random.Generator on PCG64 (Taxi draws with PCG64), got {value!r}")
+        if not self._core.link_generator(value.bit_generator):  # pragma: no cover - a NumPy of another layout
+            raise ValueError("this NumPy's PCG64 cannot be shared with the env")
+        self.__dict__["_np_random_gen"] = value
+        self.__dict__["_np_random_seed_value"] = -1
 
     @property
     def _np_random(self):  # what Gymnasium's env checker inspects
         return self.np_random
+
+    @_np_random.setter
+    def _np_random(self, value) -> None:
+        self.np_random = value
+
+    @property
+    def np_random_seed(self) -> int:
+        """The seed of the last seeded ``reset``, as Gymnasium's; -1 where the generator was
+        assigned or the env seeded itself from OS entropy (the seed is then unknown)."""
+        return self.__dict__.get("_np_random_seed_value", -1)
+
+    def _seeded(self, seed) -> None:
+        """Records a seeded reset's seed (np_random_seed)."""
+        if seed is not None:
+            self.__dict__["_np_random_seed_value"] = int(seed)
 
     @property
     def unwrapped(self):

@@ -103,7 +103,9 @@ class TaxiEnv(CoreEnv):
         is made, as Gymnasium does; without, the generator continues (seeded from OS entropy the
         first time, as Gymnasium). ``options`` is accepted and ignored, as Gymnasium's Taxi does.
         """
-        return self._core.reset(seed)
+        r = self._core.reset(seed)
+        self._seeded(seed)
+        return r
 
     def step(self, action):
         """Takes ``action`` (0 South, 1 North, 2 East, 3 West, 4 Pickup, 5 Dropoff):

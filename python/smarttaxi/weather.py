@@ -159,7 +159,9 @@ class WeatherTaxiEnv(CoreEnv):
         """Starts an episode: the weather (one ``random()`` unless fixed), then the taxi state (one
         more), as the C++ env. ``(obs, {"prob": 1.0, "action_mask", "weather", "fare": 0.0,
         "income": 0.0})``. ``seed`` as ``TaxiEnv.reset``; ``options`` is accepted and ignored."""
-        return self._core.reset(seed)
+        r = self._core.reset(seed)
+        self._seeded(seed)
+        return r
 
     def step(self, action):
         """Takes ``action`` (0 South, 1 North, 2 East, 3 West, 4 Pickup, 5 Dropoff):

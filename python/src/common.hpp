@@ -89,6 +89,41 @@ py::object reward_object(double r);
 /// The generator's state as NumPy's PCG64 bit_generator.state dict.
 py::dict pcg64_state_dict(const Pcg64::State& st);
 
+/// The env's generator shared with a NumPy PCG64 bit generator (the env's `np_random`, as
+/// Gymnasium's Taxi draws from its own): while linked, a call that draws first takes the NumPy
+/// generator's state (what the user or a wrapper drew from `np_random` since) and afterwards
+/// leaves its own there, so the two are one stream. Through NumPy's `ctypes.state_address`
+/// (its pcg64_state: a pointer to the 128-bit state and increment, then the buffered 32 bits),
+/// checked against the bit generator's `state` dict when linked: where the layout is not that,
+/// `link` returns false and nothing is shared.
+class NumpyPcg64Link {
+ public:
+  /// Makes `bit_generator` (a numpy.random.PCG64) the env's generator: `rng` takes its state
+  /// now. False (and unlinked) if its memory is not the layout above.
+  bool link(const py::object& bit_generator, Pcg64& rng);
+  void unlink() {
+    owner_ = py::object();
+    state_ = nullptr;
+  }
+  /// True if linked to `bit_generator`.
+  bool linked_to(const py::handle& bit_generator) const { return state_ != nullptr && owner_.is(bit_generator); }
+  /// Before a call that draws: the NumPy generator's state into `rng`.
+  void load(Pcg64& rng) const {
+    if (state_ != nullptr) [[unlikely]] load_now(rng);
+  }
+  /// After it: `rng`'s state into the NumPy generator.
+  void store(const Pcg64& rng) const {
+    if (state_ != nullptr) [[unlikely]] store_now(rng);
+  }
+
+ private:
+  struct NumpyState;  // numpy/random/src/pcg64/pcg64.h's pcg64_state
+  void load_now(Pcg64& rng) const;
+  void store_now(const Pcg64& rng) const;
+  py::object owner_;
+  NumpyState* state_ = nullptr;
+};
+
 /// A builtin function `step(action)` calling `fn(core, action)` directly (no pybind11 dispatch):
 /// `owner` is the Python object of `core`, kept alive by the function. `fn` returns a new
 /// reference, or nullptr with a Python error set (it may also throw: translated here).

@@ -106,6 +106,62 @@ const py::array_t<std::int8_t>& shared_mask_array(std::uint8_t m) {
   return (*arrays)[m];
 }
 
+// NumPy's pcg64_state (numpy/random/src/pcg64/pcg64.h, built with a native 128-bit integer):
+// a pointer to { state, inc }, then has_uint32 and uinteger. `link` checks it against the dict.
+struct NumpyPcg64Link::NumpyState {
+  struct Pair {
+    detail::pcg_u128 state;
+    detail::pcg_u128 inc;
+  };
+  Pair* pcg_state;
+  int has_uint32;
+  std::uint32_t uinteger;
+};
+
+namespace {
+detail::pcg_u128 u128_of(const py::handle& x) {
+  const py::int_ v = py::reinterpret_borrow<py::int_>(x);
+  const auto lo = static_cast<std::uint64_t>(PyLong_AsUnsignedLongLongMask(v.ptr()));
+  const py::object hi_obj = py::reinterpret_steal<py::object>(PyNumber_Rshift(v.ptr(), py::int_(64).ptr()));
+  const auto hi = static_cast<std::uint64_t>(PyLong_AsUnsignedLongLongMask(hi_obj.ptr()));
+  return (static_cast<detail::pcg_u128>(hi) << 64) | lo;
+}
+}  // namespace
+
+bool NumpyPcg64Link::link(const py::object& bit_generator, Pcg64& rng) {
+  unlink();
+  const py::dict d = bit_generator.attr("state");
+  if (py::str(d["bit_generator"]).cast<std::string>() != "PCG64") return false;
+  const py::dict inner = d["state"];
+  Pcg64::State want;
+  want.state = u128_of(inner["state"]);
+  want.inc = u128_of(inner["inc"]);
+  want.has_u32 = d["has_uint32"].cast<int>() != 0;
+  want.buffered_u32 = d["uinteger"].cast<std::uint32_t>();
+  const auto address = bit_generator.attr("ctypes").attr("state_address").cast<std::uintptr_t>();
+  auto* p = reinterpret_cast<NumpyState*>(address);
+  if (p == nullptr || p->pcg_state == nullptr || p->pcg_state->state != want.state || p->pcg_state->inc != want.inc ||
+      (p->has_uint32 != 0) != want.has_u32 || p->uinteger != want.buffered_u32) {
+    return false;
+  }
+  owner_ = bit_generator;
+  state_ = p;
+  rng.set_state(want);
+  return true;
+}
+
+void NumpyPcg64Link::load_now(Pcg64& rng) const {
+  rng.set_state({state_->pcg_state->state, state_->pcg_state->inc, state_->has_uint32 != 0, state_->uinteger});
+}
+
+void NumpyPcg64Link::store_now(const Pcg64& rng) const {
+  const Pcg64::State st = rng.get_state();
+  state_->pcg_state->state = st.state;
+  state_->pcg_state->inc = st.inc;
+  state_->has_uint32 = st.has_u32 ? 1 : 0;
+  state_->uinteger = st.buffered_u32;
+}
+
 /// Python int of an integral reward, a float otherwise (income rewards).
 py::object reward_object(double r) {
   if (std::floor(r) == r && std::fabs(r) < 1e15) return py::int_(static_cast<long long>(r));
@@ -165,9 +221,16 @@ class TaxiCore {
   }
 
   py::tuple reset(const py::object& seed) {
+    // A seeded reset makes a new generator, as Gymnasium's (the old np_random is no longer the env's).
+    if (!seed.is_none()) link_.unlink();
+    link_.load(env_.rng());
     const ResetResult r = seed.is_none() ? env_.reset() : env_.reset(seed_from(seed));
+    link_.store(env_.rng());
     return py::make_tuple(py::int_(r.obs), info(r.prob, r.action_mask));
   }
+  /// Shares the env's generator with a NumPy PCG64 bit generator (NumpyPcg64Link).
+  bool link_generator(const py::object& bit_generator) { return link_.link(bit_generator, env_.rng()); }
+  bool linked_to(const py::handle& bit_generator) const { return link_.linked_to(bit_generator); }
 
   /// The step as a raw CPython result (a new reference), for fast_step below.
   PyObject* step_raw(PyObject* action) {
@@ -176,7 +239,9 @@ class TaxiCore {
       PyErr_SetString(g_reset_needed, "Cannot call env.step() before calling env.reset()");
       return nullptr;
     }
+    link_.load(env_.rng());
     const StepResult x = env_.step_unchecked(a);
+    link_.store(env_.rng());
     PyObject* d = PyDict_New();
     if (d == nullptr) return nullptr;
     static const Keys keys;
@@ -264,9 +329,13 @@ class TaxiCore {
     return out;
   }
   /// The generator's PCG64 state as NumPy's bit_generator.state dict.
-  py::dict rng_state() const { return pcg64_state_dict(env_.rng().get_state()); }
+  py::dict rng_state() {
+    link_.load(env_.rng());  // what was drawn from np_random since the last call
+    return pcg64_state_dict(env_.rng().get_state());
+  }
   /// Everything that changes (generator, state, counters), for pickling.
-  py::bytes get_state() const {
+  py::bytes get_state() {
+    link_.load(env_.rng());  // what was drawn from np_random since the last call
     ByteWriter w;
     env_.save_state(w);
     return py::bytes(w.bytes());
@@ -279,6 +348,7 @@ class TaxiCore {
   }
 
  private:
+  NumpyPcg64Link link_;  ///< np_random, where it is NumPy's generator
   void need_reset(const char* what) const {
     if (!env_.has_reset()) {
       PyErr_SetString(g_reset_needed, (std::string("Cannot use ") + what + " before calling env.reset()").c_str());
@@ -421,6 +491,8 @@ PYBIND11_MODULE(_core, m) {
       .def("render_ansi", &TaxiCore::render_ansi)
       .def("render_rgb", &TaxiCore::render_rgb)
       .def("rng_state", &TaxiCore::rng_state)
+      .def("link_generator", &TaxiCore::link_generator, py::arg("bit_generator"))
+      .def("linked_to", &TaxiCore::linked_to, py::arg("bit_generator"))
       .def("get_state", &TaxiCore::get_state)
       .def("set_state", &TaxiCore::set_state_bytes);
   m.def("cpp_env_steps_per_second", &cpp_env_steps_per_second, py::arg("steps"),

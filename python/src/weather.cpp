@@ -173,7 +173,11 @@ class WeatherCore {
   }
 
   py::tuple reset(const py::object& seed) {
+    // A seeded reset makes a new generator, as Gymnasium's (the old np_random is no longer the env's).
+    if (!seed.is_none()) link_.unlink();
+    link_.load(env_.rng());
     const ResetResult r = seed.is_none() ? env_.reset() : env_.reset(seed_from(seed));
+    link_.store(env_.rng());
     rebase();
     return py::make_tuple(py::int_(observation(r.obs)), info(r.prob, r.action_mask, 0, 0));
   }
@@ -185,7 +189,9 @@ class WeatherCore {
       PyErr_SetString(g_reset_needed, "Cannot call env.step() before calling env.reset()");
       return nullptr;
     }
+    link_.load(env_.rng());
     const StepResult x = advance(a);
+    link_.store(env_.rng());
     actions_.push_back(static_cast<std::uint8_t>(a));
     PyObject* reward = integral_ ? reward_object(x.reward).release().ptr() : PyFloat_FromDouble(x.reward);
     return step_tuple(PyLong_FromUnsignedLong(observation(x.obs)), reward, x.terminated, x.truncated,
@@ -306,11 +312,15 @@ class WeatherCore {
     std::memcpy(out.mutable_data(), img.pixels.data(), img.pixels.size());
     return out;
   }
-  py::dict rng_state() const { return pcg64_state_dict(env_.rng().get_state()); }
+  py::dict rng_state() {
+    link_.load(env_.rng());  // what was drawn from np_random since the last call
+    return pcg64_state_dict(env_.rng().get_state());
+  }
 
   /// Everything that changes, for pickling: the env, and (after a reset) the env at the
   /// episode's start with the actions since, which replayed give the meter's open trip again.
-  py::bytes get_state() const {
+  py::bytes get_state() {
+    link_.load(env_.rng());  // what was drawn from np_random since the last call
     ByteWriter w;
     env_.save_state(w);
     w.put(static_cast<std::uint8_t>(env_.has_reset()));
@@ -349,7 +359,12 @@ class WeatherCore {
     env_.load_state(nr);
   }
 
+  /// Shares the env's generator with a NumPy PCG64 bit generator (NumpyPcg64Link).
+  bool link_generator(const py::object& bit_generator) { return link_.link(bit_generator, env_.rng()); }
+  bool linked_to(const py::handle& bit_generator) const { return link_.linked_to(bit_generator); }
+
  private:
+  NumpyPcg64Link link_;  ///< np_random, where it is NumPy's generator
   std::uint32_t observation(std::uint32_t s) const { return blind_ ? s % taxi_states_ : s; }
 
   /// One step of the env with the meter watching (the weather of the step: before it).
@@ -441,6 +456,8 @@ void bind_weather(py::module_& m) {
       .def("render_ansi", &WeatherCore::render_ansi)
       .def("render_rgb", &WeatherCore::render_rgb)
       .def("rng_state", &WeatherCore::rng_state)
+      .def("link_generator", &WeatherCore::link_generator, py::arg("bit_generator"))
+      .def("linked_to", &WeatherCore::linked_to, py::arg("bit_generator"))
       .def("get_state", &WeatherCore::get_state)
       .def("set_state", &WeatherCore::set_state_bytes);
 }

@@ -1,6 +1,8 @@
 """The recorded Gymnasium data (tests/data/gymnasium) replayed through the Python API, types
 included: reset seeds, step-by-step trajectories in every variant (v3 and v4), P, ANSI renders."""
 
+import pickle
+
 import numpy as np
 import pytest
 
@@ -114,13 +116,36 @@ def test_big_seeds_follow_numpys_seedsequence():
         assert obs == int(np.argmax(cum > u)), seed
 
 
-def test_np_random_mirrors_the_env_generator():
-    env = smarttaxi.TaxiEnv()
+@pytest.mark.parametrize("make", [lambda: smarttaxi.TaxiEnv(is_rainy=True), lambda: smarttaxi.WeatherTaxiEnv()])
+def test_np_random_is_the_env_generator(make):
+    # As Gymnasium's: one stream. Gymnasium's reset draws one random() (the start; the weather
+    # env: the weather, then the start), a rainy step one more.
+    env = make()
+    draws_per_reset = 2 if isinstance(env, smarttaxi.WeatherTaxiEnv) else 1
     env.reset(seed=42)
+    ref = np.random.Generator(np.random.PCG64(np.random.SeedSequence(42)))
+    ref.random(draws_per_reset)
     g = env.np_random
-    u = g.random()
-    # the env's next step draws the same random() (one per step)
-    env2 = smarttaxi.TaxiEnv()
-    env2.reset(seed=42)
-    assert isinstance(u, float) and 0.0 <= u < 1.0
-    assert env2.np_random.random() == u
+    assert env.np_random is g and env.np_random_seed == 42
+    a, b = g.random(), env.np_random.random()
+    assert a != b and [a, b] == list(ref.random(2))  # draws move the env's generator: no repeats
+    env.step(0)  # rainy: one draw, after the two above
+    ref.random()
+    assert g.random() == ref.random()  # the step moved np_random
+    # Whatever is drawn from np_random, the env's steps continue the same stream: a twin env that
+    # draws nothing but steps as many times sees the same states where the draws line up.
+    env.reset(seed=1)
+    assert env.np_random is not g and env.np_random_seed == 1  # a seeded reset: a new generator
+    # Assigned, as Gymnasium's setter: the env draws from it; the seed is unknown (-1).
+    twin = make()
+    twin.reset(seed=9)
+    env.np_random = np.random.Generator(np.random.PCG64(np.random.SeedSequence(9)))
+    assert env.np_random_seed == -1
+    assert env.reset()[0] == twin.s
+    with pytest.raises(TypeError, match="PCG64"):
+        env.np_random = np.random.Generator(np.random.MT19937(1))
+    # Pickled or copied, an env has its generator's state and a generator of its own.
+    env.reset(seed=5)
+    env.np_random.random()
+    clone = pickle.loads(pickle.dumps(env))
+    assert clone.np_random.random() == env.np_random.random()
