@@ -62,7 +62,7 @@ void note_short_budgets(const std::vector<RunConfig>& configs) {
   std::size_t n = 0;
   for (const RunConfig& c : configs) {
     if (c.preset == "custom") continue;
-    const std::int64_t budget = make_preset(c.preset, c.agent.algo, c.stochastic()).train.episodes;
+    const std::int64_t budget = c.preset_episodes(c.preset, c.agent.algo);  // grown with the world
     if (c.train.episodes >= budget) continue;
     which += fmt::format("{}{} ({})", which.empty() ? "" : ", ", c.agent.algo, budget);
     preset = c.preset;

@@ -182,7 +182,7 @@ RunConfig RunFlags::resolve(const std::optional<std::string>& algo_override, Run
     c.agent = p.agent;
     c.train = p.train;
     // The tuned budgets are for Gymnasium's world: a bigger world gets more episodes.
-    if (preset_name == "tuned" && !c.gymnasium_world()) c.train.episodes = world_budget(c.train.episodes, c.world_states());
+    c.train.episodes = c.preset_episodes(preset_name, a);
   }
   c.preset = preset_name;
   // Then the file's own values on top of the preset, then the flags.
@@ -191,6 +191,13 @@ RunConfig RunFlags::resolve(const std::optional<std::string>& algo_override, Run
     apply_env_flags(*this, c);
   }
   c.agent.algo = a;
+  if (algo_override && !file_algo.empty() && find_algorithm(file_algo).name != a) {
+    // A run's config read for another algorithm (solve --config runs/NAME/config.toml: value
+    // iteration on a factored R-max or DQN run's env): the run's own parameters are its
+    // algorithm's, not this one's.
+    const AlgorithmInfo& info = find_algorithm(a);
+    std::erase_if(c.agent.params, [&](const auto& kv) { return info.find_own(kv.first) == nullptr; });
+  }
   apply_agent_flags(*this, c);
   c.validate(use);
   return c;

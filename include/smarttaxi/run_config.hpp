@@ -65,6 +65,9 @@ struct RunConfig {
   /// The weather env's config: `weather` with the run's `tariff` and `reward` (what every env,
   /// table and session of a weather run is built from).
   WeatherConfig weather_env_config() const;
+  /// The episodes of preset `preset_name` for `algo` on this run's env: make_preset's, grown with the
+  /// world for the tuned preset off Gymnasium's world (world_budget), as `train --map` has it.
+  std::int64_t preset_episodes(const std::string& preset_name, const std::string& algo) const;
 };
 
 /// The Taxi model of a run's world (env_kind taxi): `config.taxi` on its map with its passengers,

@@ -67,6 +67,11 @@ void RunConfig::validate(Use use) const {
   }
 }
 
+std::int64_t RunConfig::preset_episodes(const std::string& preset_name, const std::string& algo) const {
+  const std::int64_t episodes = make_preset(preset_name, algo, stochastic()).train.episodes;
+  return preset_name == "tuned" && !gymnasium_world() ? world_budget(episodes, world_states()) : episodes;
+}
+
 std::uint32_t RunConfig::world_states() const {
   if (gymnasium_world()) return kTunedWorldStates;
   return TaxiModel(taxi, load_map(map), passengers, /*with_table=*/false).num_states();

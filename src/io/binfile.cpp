@@ -127,8 +127,9 @@ std::string decode_binfile(std::string_view bytes, const std::string& what, BinH
   std::memcpy(&stored, bytes.data() + body.size(), 4);
   const std::size_t header_len = sizeof kMagic + 8 + 8 + id_len + 4 + 4 + 8;
   if (payload_len > bytes.size() || header_len + payload_len + 4 > bytes.size()) {
-    throw Error(fmt::format("{} is truncated ({} bytes, the header promises {})", what, bytes.size(),
-                            header_len + std::min<std::uint64_t>(payload_len, bytes.size()) + 4));
+    // (A damaged length near 2^64 is shown as it is, not added to: the sum would wrap.)
+    const std::uint64_t promised = payload_len <= (std::uint64_t{1} << 62) ? header_len + payload_len + 4 : payload_len;
+    throw Error(fmt::format("{} is truncated ({} bytes, the header promises {})", what, bytes.size(), promised));
   }
   if (header_len + payload_len + 4 < bytes.size()) {
     throw Error(fmt::format("{} has {} unexpected bytes at the end", what, bytes.size() - header_len - payload_len - 4));

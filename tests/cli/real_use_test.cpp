@@ -850,6 +850,23 @@ TEST_F(RealUseTest, AnEpisodesBelowAPresetsBudgetPrintsOneNoteLine) {
   ASSERT_EQ(sw.status, 0) << sw.err;
   ASSERT_EQ(lines_of(sw.err).size(), 1U) << sw.err;
   EXPECT_NE(sw.err.find("below the budget of the tuned preset of dyna-q (500): its results"), std::string::npos) << sw.err;
+  // On a bigger world the tuned budgets grow (world_budget: q-learning 10000 x 15 on taxi10x10),
+  // and the note says that budget, not Gymnasium's world's: 20000 episodes were not noted.
+  const CliResult big = run("compare --map taxi10x10 --algos q-learning --seeds 1 --episodes 3 --no-db --no-plots -q --out " +
+                            q(root_ / "c3"));
+  ASSERT_EQ(big.status, 0) << big.err;
+  EXPECT_NE(big.err.find("below the budget of the tuned preset of q-learning (150000)"), std::string::npos) << big.err;
+}
+
+// solve --config of a run whose algorithm has parameters of its own (factored R-max's known):
+// the planner solves the run's env; it refused with "value-iteration has no parameter 'known'".
+TEST_F(RealUseTest, SolveTakesTheConfigOfARunWithParametersOfItsOwn) {
+  const CliResult t = run("train --algo factored-rmax --episodes 3 --no-db --no-plots -q --out " + q(root_ / "fr"));
+  ASSERT_EQ(t.status, 0) << t.err;
+  ASSERT_NE(read_file(root_ / "fr" / "config.toml").find("known = "), std::string::npos);
+  const CliResult s = run("solve --config " + q(root_ / "fr" / "config.toml"));
+  ASSERT_EQ(s.status, 0) << s.err;
+  EXPECT_NE(s.out.find("7.9300"), std::string::npos) << s.out;
 }
 
 // report --group of a sweep writes what the sweep wrote (results.csv with a column per swept

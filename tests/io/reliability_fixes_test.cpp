@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include "smarttaxi/agents/presets.hpp"
@@ -92,6 +93,15 @@ TEST(ReliabilityFixes, AFileCutInsideTheMagicIsTruncatedNotForeign) {
   EXPECT_EQ(error_of([&] { (void)decode_binfile("", "q.bin", h); }), "q.bin is truncated (0 bytes)");
   EXPECT_EQ(error_of([&] { (void)decode_binfile(file.substr(0, 5), "q.bin", h); }), "q.bin is truncated (5 bytes)");
   EXPECT_NE(error_of([&] { (void)decode_binfile("SMTAXY", "q.bin", h); }).find("not a Smart Taxi"), std::string::npos);
+}
+
+// A file cut inside its payload names its size and the whole size its header promises (it
+// printed the size plus the header's length: "1000 bytes, the header promises 1056").
+TEST(ReliabilityFixes, ATruncatedFileNamesTheSizeItsHeaderPromises) {
+  const std::string file = encode_qtable_binary("taxi-v3", 500, 6, std::vector<double>(3000, 0.0));
+  BinHeader h;
+  EXPECT_EQ(error_of([&] { (void)decode_binfile(file.substr(0, 1000), "q.bin", h); }),
+            fmt::format("q.bin is truncated (1000 bytes, the header promises {})", file.size()));
 }
 
 
