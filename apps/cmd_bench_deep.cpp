@@ -442,8 +442,18 @@ World make_world(const WorldSpec& spec, int threads, bool bars) {
   const TaxiModel probe(TaxiConfig{}, map, spec.passengers, /*with_table=*/false);
   const bool table = probe.num_states() <= kMaxTableStates;
   w.model = std::make_shared<const TaxiModel>(TaxiConfig{}, map, spec.passengers, table);
-  if (table) {
+  if (table && spec.passengers == 1) {
     w.v_star = value_iteration(w.model->mdp()).v;
+    w.starts = w.model->mdp().start_states();
+  } else if (table) {
+    // Several passengers: the table's states where every passenger is delivered are never
+    // reached and have no way out, so the table's value iteration never settles there (10^6
+    // sweeps: hours on taxi10x10/2); the world's own (solve --passengers) handles them.
+    WorldSolveOptions o;
+    o.threads = threads;
+    const WorldSolveResult r = solve_world(*w.model, o);
+    w.v_star.resize(w.model->num_states());
+    for (std::uint32_t s = 0; s < w.model->num_states(); ++s) w.v_star[s] = r.value(s);
     w.starts = w.model->mdp().start_states();
   } else {
     WorldSolveOptions o;

@@ -82,6 +82,18 @@ TEST(DqnCli, BenchDeepGammaAndEpsilonFloorReachTheAgents) {
   test::expect_one_line_error(cli(d, base + " --epsilon-floor x"), "--epsilon-floor: must be a number in [0, 1], got 'x'");
 }
 
+// A table world with two passengers: its optimum comes from the world's value iteration (the
+// table's never settled on the unreachable all-delivered states: no output within 175 s before),
+// and factored R-max reaches it exactly.
+TEST(DqnCli, BenchDeepOnATableWorldWithTwoPassengersReachesItsOptimum) {
+  test::ScratchDir d("smarttaxi-dqn-cli");
+  const test::CliResult r = cli(d, "bench deep --worlds taxi5x5/2 --agents factored-rmax --seeds 1 --budget 20000 --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("\"world\":\"taxi5x5/2\""), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("\"steps_to_optimal\":null"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("\"steps_to_optimal\":"), std::string::npos) << r.out;
+}
+
 // bench deep shows its progress on stderr: a bar per row over seeds x budget env steps, full at the
 // end although the run was exactly optimal before its budget (its share is filled); none under
 // --json, whose stdout stays one JSON object a line.
