@@ -2,7 +2,7 @@
 //
 // What it keeps, as of the last check: the greedy action of every state (pi_), and per start
 // its status (optimal, short of optimal, or dirty = to be rolled out again) with the states its
-// greedy path consults, also as a bitset per state over the starts (passes_). A clean start's
+// greedy path consults, also indexed by state (passes_: the starts whose path passes it). A clean start's
 // status stays true as long as no state on its path changes its greedy action, because the
 // path and its return depend on those actions only. A check therefore recomputes the greedy
 // action of the touched rows, marks dirty the starts whose path passes a state whose action
@@ -20,18 +20,75 @@
 
 namespace smarttaxi {
 
+void PathIndex::init(std::uint32_t states, std::uint32_t starts, Layout layout) {
+  words_ = (static_cast<std::size_t>(starts) + 63) / 64;
+  lists_ = layout == Layout::lists ||
+           (layout == Layout::automatic && static_cast<double>(states) * static_cast<double>(words_) * 8.0 >
+                                               static_cast<double>(kMaxBitmapBytes));
+  bits_.clear();
+  entries_.clear();
+  generation_.clear();
+  if (lists_) {
+    entries_.resize(states);
+    generation_.assign(starts, 0);
+  } else {
+    bits_.assign(static_cast<std::size_t>(states) * words_, 0);
+  }
+  total_ = live_ = 0;
+}
+
+void PathIndex::clear() {
+  if (!lists_) {
+    std::fill(bits_.begin(), bits_.end(), 0);
+    return;
+  }
+  for (auto& list : entries_) std::vector<std::uint64_t>().swap(list);
+  std::fill(generation_.begin(), generation_.end(), 0);
+  total_ = live_ = 0;
+}
+
+void PathIndex::remove(std::uint32_t i, const std::vector<std::uint32_t>& path) {
+  if (!lists_) {
+    const std::size_t word = i / 64;
+    const std::uint64_t bit = std::uint64_t{1} << (i % 64);
+    for (std::uint32_t s : path) bits_[static_cast<std::size_t>(s) * words_ + word] &= ~bit;
+    return;
+  }
+  ++generation_[i];  // the old path's entries are stale now
+  live_ -= path.size();
+}
+
+void PathIndex::add(std::uint32_t i, const std::vector<std::uint32_t>& path) {
+  if (!lists_) {
+    const std::size_t word = i / 64;
+    const std::uint64_t bit = std::uint64_t{1} << (i % 64);
+    for (std::uint32_t s : path) bits_[static_cast<std::size_t>(s) * words_ + word] |= bit;
+    return;
+  }
+  const std::uint64_t e = i | static_cast<std::uint64_t>(generation_[i]) << 32;
+  for (std::uint32_t s : path) entries_[s].push_back(e);
+  total_ += path.size();
+  live_ += path.size();
+  if (total_ > 2 * live_ + entries_.size()) compact_all();
+}
+
+void PathIndex::compact_all() {
+  for (std::uint32_t s = 0; s < entries_.size(); ++s) for_each(s, [](std::uint32_t) {});
+}
+
 GreedyOptimalityTracker::GreedyOptimalityTracker(const TabularMdp& mdp, std::vector<double> v_star,
-                                                 std::vector<std::uint32_t> starts, int max_steps)
+                                                 std::vector<std::uint32_t> starts, int max_steps,
+                                                 PathIndex::Layout layout)
     : mdp_(&mdp),
       v_star_(std::move(v_star)),
       starts_(std::move(starts)),
       equal_starts_(equal_start_probabilities(mdp)),
-      max_steps_(max_steps),
-      words_((starts_.size() + 63) / 64) {
+      max_steps_(max_steps) {
   SMARTTAXI_CHECK(v_star_.size() == mdp.num_states);
   for (std::uint32_t s : starts_) SMARTTAXI_CHECK(s < mdp.num_states);
   pi_.assign(mdp.num_states, 0);
-  passes_.assign(static_cast<std::size_t>(mdp.num_states) * words_, 0);
+  passes_.init(mdp.num_states, static_cast<std::uint32_t>(starts_.size()), layout);
+  on_path_.assign(mdp.num_states, 0);
   status_.assign(starts_.size(), kDirty);
   ret_.assign(starts_.size(), 0.0);
   paths_.resize(starts_.size());
@@ -67,19 +124,12 @@ void GreedyOptimalityTracker::update_row(const QTable& q, const ActionMasks& exp
   const std::uint32_t a = greedy_of(q, exploit, table, s);
   if (a == pi_[s]) return;
   pi_[s] = a;
-  const std::uint64_t* w = passes_.data() + static_cast<std::size_t>(s) * words_;
-  for (std::size_t k = 0; k < words_; ++k) {
-    for (std::uint64_t bits = w[k]; bits != 0; bits &= bits - 1) {
-      mark_dirty(static_cast<std::uint32_t>(k * 64 + static_cast<std::size_t>(std::countr_zero(bits))));
-    }
-  }
+  passes_.for_each(s, [&](std::uint32_t i) { mark_dirty(i); });
 }
 
 void GreedyOptimalityTracker::roll_out(std::uint32_t i) {
-  const std::size_t word = i / 64;
-  const std::uint64_t bit = std::uint64_t{1} << (i % 64);
   std::vector<std::uint32_t>& path = paths_[i];
-  for (std::uint32_t s : path) passes_[static_cast<std::size_t>(s) * words_ + word] &= ~bit;
+  passes_.remove(i, path);
   path.clear();
   // The rollout of is_exactly_optimal (the same LoopAwareRollout), recording each state it acts in once
   // (a state met again means the greedy path loops until the time limit: the start is short).
@@ -87,7 +137,7 @@ void GreedyOptimalityTracker::roll_out(std::uint32_t i) {
   const PolicyRollout r = rollout_.run(*mdp_, pi_, s0, max_steps_, [&](std::uint32_t s) { path.push_back(s); });
   const double ret = r.ret;
   const bool terminated = r.terminated;
-  for (std::uint32_t p : path) passes_[static_cast<std::size_t>(p) * words_ + word] |= bit;
+  passes_.add(i, path);
   status_[i] = terminated && ret == v_star_[s0] ? kOptimal : kShort;
   ret_[i] = ret;
   if (status_[i] == kShort) ++short_;
@@ -115,7 +165,7 @@ bool GreedyOptimalityTracker::check_impl(const QTable& q, const ActionMasks& exp
   if (!built_) {
     // From scratch: every action, every start dirty, no path known.
     for (std::uint32_t s = 0; s < S; ++s) pi_[s] = greedy_of(q, exploit, table, s);
-    std::fill(passes_.begin(), passes_.end(), 0);
+    passes_.clear();
     for (auto& p : paths_) p.clear();
     std::fill(status_.begin(), status_.end(), kDirty);
     dirty_.clear();
@@ -131,12 +181,15 @@ bool GreedyOptimalityTracker::check_impl(const QTable& q, const ActionMasks& exp
       // stay touched (their pi_ may be stale, and so the statuses of the starts through them)
       // until the witness's path changes, when all of them are.
       // The rows before touched_[off_path_] were looked at by an earlier check of this witness.
-      const std::size_t word = witness_ / 64;
-      const std::uint64_t bit = std::uint64_t{1} << (witness_ % 64);
+      if (++path_stamp_ == 0) {  // wrapped: no state may look on this path
+        std::fill(on_path_.begin(), on_path_.end(), 0);
+        path_stamp_ = 1;
+      }
+      for (std::uint32_t s : paths_[witness_]) on_path_[s] = path_stamp_;
       std::size_t kept = off_path_;
       for (std::size_t k = off_path_; k < touched_.size(); ++k) {
         const std::uint32_t s = touched_[k];
-        if ((passes_[static_cast<std::size_t>(s) * words_ + word] & bit) != 0) {
+        if (on_path_[s] == path_stamp_) {
           touched_mark_[s] = 0;
           update_row(q, exploit, table, s);
         } else {

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -33,7 +34,8 @@ QTable q_star(const TabularMdp& m, const std::vector<double>& v) {
   return q;
 }
 
-void random_tables_agree(const ActionMasks& exploit_in, std::uint64_t seed) {
+void random_tables_agree(const ActionMasks& exploit_in, std::uint64_t seed,
+                         PathIndex::Layout layout = PathIndex::Layout::automatic) {
   const TaxiEnv env;
   const TabularMdp& m = env.mdp();
   RunConfig config;
@@ -42,7 +44,7 @@ void random_tables_agree(const ActionMasks& exploit_in, std::uint64_t seed) {
   const ActionMasks exploit = resolve_masks(exploit_in, m.num_states, m.num_actions);
   const QTable star = q_star(m, v);
   QTable q = star;
-  GreedyOptimalityTracker tracker(m, v, starts, 200);
+  GreedyOptimalityTracker tracker(m, v, starts, 200, layout);
   FastRng rng(seed);
   int yes = 0, no = 0;
   for (int round = 0; round < 4000; ++round) {
@@ -78,6 +80,44 @@ void random_tables_agree(const ActionMasks& exploit_in, std::uint64_t seed) {
 TEST(GreedyTracker, AgreesWithTheFullCheckOnRandomTables) {
   random_tables_agree({}, 1);
   random_tables_agree(gym_masks(TaxiEnv().model()), 2);
+}
+
+// The per-state lists (PathIndex's layout for big worlds, where the bitmap of states x starts
+// bits grows with their product: 8.5 GB on 278,528 states) give the same answers.
+TEST(GreedyTracker, AgreesWithTheFullCheckWithThePathIndexAsLists) {
+  random_tables_agree({}, 3, PathIndex::Layout::lists);
+  random_tables_agree(gym_masks(TaxiEnv().model()), 4, PathIndex::Layout::lists);
+}
+
+TEST(GreedyTracker, ThePathIndexIsABitmapOnlyWhileThatIsSmall) {
+  PathIndex index;
+  index.init(500, 300, PathIndex::Layout::automatic);  // Taxi-v3: 20 KB
+  EXPECT_FALSE(index.lists());
+  index.init(7200, 5600, PathIndex::Layout::automatic);  // taxi10x10: 5 MB
+  EXPECT_FALSE(index.lists());
+  index.init(278528, 245760, PathIndex::Layout::automatic);  // a 32x32 city with 16 stands: 8.6 GB as bits
+  EXPECT_TRUE(index.lists());
+  // Lists: a start's paths replace each other; only the current path's states name it.
+  index.init(10, 3, PathIndex::Layout::lists);
+  index.add(1, {2, 3, 4});
+  index.add(2, {4, 5});
+  index.remove(1, {2, 3, 4});
+  index.add(1, {4, 7});
+  const auto at = [&](std::uint32_t s) {
+    std::vector<std::uint32_t> v;
+    index.for_each(s, [&](std::uint32_t i) { v.push_back(i); });
+    std::sort(v.begin(), v.end());
+    return v;
+  };
+  EXPECT_EQ(at(3), std::vector<std::uint32_t>{});
+  EXPECT_EQ(at(4), (std::vector<std::uint32_t>{1, 2}));
+  EXPECT_EQ(at(7), std::vector<std::uint32_t>{1});
+  for (int k = 0; k < 1000; ++k) {  // many rollouts of one start: the stale entries are dropped
+    index.remove(1, {4, 7});
+    index.add(1, {4, 7});
+  }
+  EXPECT_EQ(at(4), (std::vector<std::uint32_t>{1, 2}));
+  EXPECT_EQ(at(9), std::vector<std::uint32_t>{});
 }
 
 TEST(GreedyTracker, ResetStartsAfresh) {

@@ -6,6 +6,8 @@
 /// `is_exactly_optimal(mdp, greedy_policy(q, exploit), v_star, starts, max_steps)`.
 #pragma once
 
+#include <bit>
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
@@ -17,13 +19,73 @@
 
 namespace smarttaxi {
 
+/// Which starts' greedy paths pass each state. A bitmap, states × starts bits, where that is
+/// small (Taxi-v3: 20 KB; taxi10x10: 5 MB); else, as it grows with states × starts (8.5 GB on a
+/// world of 278,528 states and 245,760 starts), a list per state of (start, the generation of
+/// its path), which grows with the paths' total length: a rollout bumps its start's generation
+/// (the old path's entries go stale) and appends the new path's, and a state's list drops its
+/// stale entries when it is read; all lists are compacted when the stale ones outnumber the rest.
+class PathIndex {
+ public:
+  enum class Layout : std::uint8_t { automatic, bitmap, lists };
+  /// Bitmaps above this size are lists (Layout::automatic).
+  static constexpr std::size_t kMaxBitmapBytes = std::size_t{16} << 20;
+
+  void init(std::uint32_t states, std::uint32_t starts, Layout layout);
+  bool lists() const { return lists_; }
+  /// No paths.
+  void clear();
+  /// Start i's path `path` is no longer its path.
+  void remove(std::uint32_t i, const std::vector<std::uint32_t>& path);
+  /// Start i's path is `path`.
+  void add(std::uint32_t i, const std::vector<std::uint32_t>& path);
+  /// Calls f(i) for every start i whose path passes state s (lists: possibly a start whose path
+  /// passed s before its generation counter wrapped, 2^32 rollouts of it: never a start missed).
+  template <class F>
+  void for_each(std::uint32_t s, F&& f);
+
+ private:
+  void compact_all();
+  bool lists_ = false;
+  std::size_t words_ = 0;                // bitmap: 64-bit words per state
+  std::vector<std::uint64_t> bits_;      // bitmap: bit i of state s's words: start i's path passes s
+  std::vector<std::vector<std::uint64_t>> entries_;  // lists: per state, start | generation << 32
+  std::vector<std::uint32_t> generation_;            // lists: per start
+  std::size_t total_ = 0;  // lists: entries held
+  std::size_t live_ = 0;   // lists: entries of current paths
+};
+
+template <class F>
+void PathIndex::for_each(std::uint32_t s, F&& f) {
+  if (!lists_) {
+    const std::uint64_t* w = bits_.data() + static_cast<std::size_t>(s) * words_;
+    for (std::size_t k = 0; k < words_; ++k) {
+      for (std::uint64_t bits = w[k]; bits != 0; bits &= bits - 1) {
+        f(static_cast<std::uint32_t>(k * 64 + static_cast<std::size_t>(std::countr_zero(bits))));
+      }
+    }
+    return;
+  }
+  // The live entries, the stale ones dropped (f may not change the index).
+  std::vector<std::uint64_t>& list = entries_[s];
+  std::size_t kept = 0;
+  for (const std::uint64_t e : list) {
+    const auto i = static_cast<std::uint32_t>(e);
+    if (static_cast<std::uint32_t>(e >> 32) != generation_[i]) continue;
+    list[kept++] = e;
+    f(i);
+  }
+  total_ -= list.size() - kept;
+  list.resize(kept);
+}
+
 class GreedyOptimalityTracker {
  public:
   /// `mdp` must outlive the tracker (a deterministic table: each pair's first outcome is the one
   /// followed, as in is_exactly_optimal); `v_star` one value per state, `starts` the start
-  /// states, `max_steps` the time limit.
+  /// states, `max_steps` the time limit; `layout` its PathIndex's (automatic: by size).
   GreedyOptimalityTracker(const TabularMdp& mdp, std::vector<double> v_star, std::vector<std::uint32_t> starts,
-                          int max_steps);
+                          int max_steps, PathIndex::Layout layout = PathIndex::Layout::automatic);
 
   /// Row `s` of the table may have changed since the last check. No allocation.
   void touch(std::uint32_t s) {
@@ -73,10 +135,9 @@ class GreedyOptimalityTracker {
   std::vector<std::uint32_t> starts_;
   bool equal_starts_ = false;  ///< equal_start_probabilities: mean_return is the plain mean
   int max_steps_;
-  std::size_t words_;                    // 64-bit words per state in passes_
   bool built_ = false;
   std::vector<std::uint32_t> pi_;        // greedy action of every state, as of the last check
-  std::vector<std::uint64_t> passes_;    // bit i of state s's words: start i's path passes s
+  PathIndex passes_;                     // the starts whose path passes each state
   std::vector<Status> status_;           // per start
   std::vector<double> ret_;              // per start: the return of its last rollout
   LoopAwareRollout rollout_;             // its scratch
@@ -84,6 +145,8 @@ class GreedyOptimalityTracker {
   std::vector<std::uint32_t> dirty_;     // the starts whose status is kDirty
   std::size_t short_ = 0;                // starts known not to be optimal
   std::uint32_t witness_ = 0;            // a start known to be short (valid while short_ > 0)
+  std::vector<std::uint32_t> on_path_;   // per state: == path_stamp_ if on the witness's path
+  std::uint32_t path_stamp_ = 0;
   std::vector<std::uint8_t> touched_mark_;
   std::vector<std::uint32_t> touched_;
   std::size_t off_path_ = 0;  // touched_[0, off_path_): not on the witness's path, left for later
