@@ -26,7 +26,10 @@ class EnvSpec:
 class TimeLimit(GymnasiumEnvStandIn):
     """Gymnasium's ``TimeLimit`` wrapper (``truncated`` once ``max_episode_steps`` steps have been
     taken since the last reset), with ``OrderEnforcing``'s check that ``reset`` comes first.
-    Attributes not found here are looked up on the wrapped env; ``unwrapped`` is the env."""
+    As Gymnasium's wrappers, it passes on the spaces, ``metadata``, ``render_mode``,
+    ``np_random`` and ``np_random_seed`` only; the env's own attributes (``P``, ``s``,
+    ``decode``) are ``env.unwrapped``'s or ``env.get_wrapper_attr(name)``, so code written
+    against it runs the same with Gymnasium installed."""
 
     spec: EnvSpec | None = None
 
@@ -63,10 +66,36 @@ class TimeLimit(GymnasiumEnvStandIn):
     def unwrapped(self):
         return self.env.unwrapped
 
+    _PASSED_ON = frozenset({"action_space", "observation_space", "metadata", "render_mode", "np_random",
+                            "np_random_seed"})
+
     def __getattr__(self, name):
-        if name.startswith("__"):
-            raise AttributeError(name)
-        return getattr(self.env, name)
+        if name in TimeLimit._PASSED_ON:
+            return getattr(self.env, name)
+        raise AttributeError(f"'TimeLimit' object has no attribute {name!r} (the env's: env.unwrapped.{name} or "
+                             f"env.get_wrapper_attr({name!r}), as with Gymnasium's wrappers)")
+
+    # Gymnasium's Wrapper methods: this wrapper's attribute, else the env's.
+    def has_wrapper_attr(self, name: str) -> bool:
+        return hasattr(self, name) or self.env.has_wrapper_attr(name)
+
+    def get_wrapper_attr(self, name: str):
+        if hasattr(self, name):
+            return getattr(self, name)
+        try:
+            return self.env.get_wrapper_attr(name)
+        except AttributeError as e:
+            raise AttributeError(f"wrapper TimeLimit has no attribute {name!r}") from e
+
+    def set_wrapper_attr(self, name: str, value, *, force: bool = True) -> bool:
+        if hasattr(self, name):
+            setattr(self, name, value)
+            return True
+        if self.env.set_wrapper_attr(name, value, force=False):
+            return True
+        if force:
+            setattr(self, name, value)
+        return force
 
     def __repr__(self) -> str:
         return f"<TimeLimit{self.env!r}>"

@@ -173,3 +173,22 @@ def test_other_maps_one_passenger():
         smarttaxi.TaxiEnv(map="/nonexistent/map.txt")
     clone = pickle.loads(pickle.dumps(env))
     assert clone.observation_space.n == 7200 and clone.s == env.s
+
+
+def test_make_passes_on_what_gymnasiums_wrappers_pass_on():
+    # The same with Gymnasium (its wrappers) and without (the stand-in TimeLimit): the env's own
+    # attributes are the unwrapped env's, or get/set_wrapper_attr's. (The stand-in passed every
+    # attribute on, so code that ran without Gymnasium broke with it.)
+    m = smarttaxi.make("Taxi-v3")
+    m.reset(seed=0)
+    assert m.action_space.n == 6 and m.observation_space.n == 500 and m.np_random_seed == 0
+    with pytest.raises(AttributeError):
+        m.P
+    with pytest.raises(AttributeError):
+        m.decode(5)
+    assert tuple(m.unwrapped.decode(5)) == (0, 0, 1, 1)
+    assert m.has_wrapper_attr("P") and not m.has_wrapper_attr("nope")
+    assert m.get_wrapper_attr("s") == m.unwrapped.s
+    assert m.set_wrapper_attr("s", 5) and m.unwrapped.s == 5  # set on the env that has it
+    with pytest.raises(AttributeError):
+        m.get_wrapper_attr("nope")
