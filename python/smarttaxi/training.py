@@ -21,8 +21,17 @@ def _env_spec(env) -> dict[str, Any]:
     inner = getattr(env, "unwrapped", env)
     from .weather import WeatherTaxiEnv
 
+    # A TimeLimit among the wrappers (make's, Gymnasium's or the stand-in) is the run's time limit
+    # (the CLI's --max-steps); without one, the CLI's 200 steps.
+    limit = {}
+    w = env
+    while w is not inner and hasattr(w, "env"):
+        if w.__dict__.get("_max_episode_steps") is not None:
+            limit = {"max_episode_steps": int(w.__dict__["_max_episode_steps"])}
+            break
+        w = w.env
     if isinstance(inner, WeatherTaxiEnv):
-        return {"kind": "weather", **inner._settings}
+        return {"kind": "weather", **inner._settings, **limit}
     if not hasattr(inner, "version") or not hasattr(inner, "fickle_passenger"):
         raise TypeError(f"env must be a smarttaxi.TaxiEnv or WeatherTaxiEnv (or None for Taxi-v3), got {type(env).__name__}")
     if inner.version == "v4" and (inner.rainy_probability != 0.8 or inner.fickle_probability != 0.3):
@@ -33,6 +42,7 @@ def _env_spec(env) -> dict[str, Any]:
         "is_rainy": inner.is_rainy,
         "fickle_passenger": inner.fickle_passenger,
         "map": getattr(inner, "map", "taxi5x5"),
+        **limit,
     }
 
 
@@ -105,8 +115,9 @@ def train(algo: str = "sarsa", env=None, episodes: int | None = None, seed: int 
 
     ``env``: None (Taxi-v3), a ``TaxiEnv`` or a ``WeatherTaxiEnv`` (wrapped or not): its settings
     are the run's env (``smart-taxi train --weather`` / ``--weather-blind``, ``--weather-fixed``,
-    ``--reward income`` and the ``[weather]`` / ``[fare]`` tables of ``--config``), with the
-    200-step time limit of the CLI.
+    ``--reward income`` and the ``[weather]`` / ``[fare]`` tables of ``--config``), with the time
+    limit of its ``TimeLimit`` wrapper (``make(..., max_episode_steps=50)``: ``--max-steps 50``),
+    else the CLI's 200 steps.
     """
     seed = _seed_value(seed, "seed")
     agent_seed = None if agent_seed is None else _seed_value(agent_seed, "agent_seed")
@@ -129,9 +140,14 @@ def evaluate(q_or_policy, env=None) -> dict[str, Any]:
     the exact expected metered income per episode and the other figures of ``TrainResult.evaluation``."""
     a = np.asarray(q_or_policy)
     if a.ndim == 2:
+        if a.shape[1] != 6:
+            raise ValueError(f"a Q-table has one column per action: shape (S, 6), got {a.shape}")
         a = np.argmax(a, axis=1)
     if not np.issubdtype(a.dtype, np.integer):
         raise TypeError("a policy holds integer actions; pass a Q-table of shape (S, 6) or a policy of shape (S,)")
+    if a.ndim == 1 and a.size and (a.min() < 0 or a.max() > 5):
+        bad = int(np.flatnonzero((a < 0) | (a > 5))[0])
+        raise ValueError(f"policy[{bad}] = {a[bad]}: an action is 0..5")
     return _core.evaluate(a.astype(np.int64), _env_spec(env))
 
 

@@ -47,6 +47,13 @@ RunConfig env_config(const py::dict& env) {
   } else {
     throw InternalError("unknown env kind '" + kind + "'");
   }
+  if (env.contains("max_episode_steps")) {
+    // The env's TimeLimit, as --max-steps (its bounds checked there).
+    const ConfigField& f = flag_field("--max-steps");
+    const FieldValue v = std::int64_t{env["max_episode_steps"].cast<std::int64_t>()};
+    check_field_value(f, v, "max_episode_steps");
+    f.apply_flag(c, v);
+  }
   return c;
 }
 
@@ -348,6 +355,13 @@ py::dict py_train(const std::string& algo, const std::string& preset, const py::
         if (!callback.is_none()) {
           try {
             py::object r = callback(py::int_(m.rec.episode), m.rec.ret, m.rec.steps);
+            // None or True goes on, False stops (NumPy's bools too); anything else is a mistake
+            // (0 and "" stopped or failed in pybind11's cast before).
+            const bool is_bool = PyBool_Check(r.ptr()) || py::str(py::type::of(r).attr("__name__")).cast<std::string>() == "bool_";
+            if (!r.is_none() && !is_bool) {
+              throw py::type_error("the callback returns None, True or False (False stops), got " +
+                                   std::string(py::str(py::type::of(r).attr("__name__"))));
+            }
             if (!r.is_none() && !r.cast<bool>()) {
               stopped_by_callback = true;
               return false;

@@ -46,13 +46,8 @@ py::array_t<bool> all_true(py::ssize_t n) {
   return a;
 }
 
-Seed seed_of(const py::handle& obj) {
-  if (PyFloat_Check(obj.ptr()) || PyBool_Check(obj.ptr()) || !PyIndex_Check(obj.ptr())) {
-    throw py::type_error("seed must be a non-negative int, a list of them, or None");
-  }
-  py::object i = py::reinterpret_steal<py::object>(PyNumber_Index(obj.ptr()));
-  return Seed::parse(std::string(py::str(i)));
-}
+/// A sub-env's seed: the scalar envs' seed_from (an int of any size or a NumPy integer).
+Seed seed_of(const py::handle& obj) { return python::seed_from(obj); }
 
 /// A Taxi sub-env.
 struct TaxiSub {
@@ -197,7 +192,9 @@ class VectorCoreT {
     const std::size_t n = envs_.size();
     std::vector<std::optional<Seed>> seeds(n);
     if (!seed.is_none()) {
-      if (py::isinstance<py::list>(seed) || py::isinstance<py::tuple>(seed)) {
+      // A list, a tuple or a 1-d array of seeds (Gymnasium takes any sequence of num_envs).
+      const bool array = py::isinstance<py::array>(seed) && seed.cast<py::array>().ndim() == 1;
+      if (py::isinstance<py::list>(seed) || py::isinstance<py::tuple>(seed) || array) {
         py::sequence seq = seed;
         if (seq.size() != n) {
           throw py::value_error("If seeds are passed as a list the length must match num_envs=" + std::to_string(n) +
@@ -207,8 +204,9 @@ class VectorCoreT {
           if (!seq[i].is_none()) seeds[i] = seed_of(seq[i]);
         }
       } else {
-        seed_of(seed);  // the type check
+        seed_of(seed);  // the type check: after it, __index__ gives the int
         py::object base = py::reinterpret_steal<py::object>(PyNumber_Index(seed.ptr()));
+        if (!base) throw py::error_already_set();
         for (std::size_t i = 0; i < n; ++i) {
           py::object si = py::reinterpret_steal<py::object>(PyNumber_Add(base.ptr(), py::int_(i).ptr()));
           seeds[i] = Seed::parse(std::string(py::str(si)));

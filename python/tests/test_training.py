@@ -200,3 +200,19 @@ def test_a_missing_deep_plugin_is_a_clear_error():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("False False ") and "/nonexistent/smarttaxi-deep.so" in r.stdout
+
+
+def test_bad_tables_callbacks_and_the_wrappers_time_limit():
+    # A Q-table has six columns; a policy's actions are 0..5 (a 5-column table was evaluated).
+    with pytest.raises(ValueError, match=r"shape \(S, 6\)"):
+        smarttaxi.evaluate(np.zeros((500, 5)))
+    with pytest.raises(ValueError, match=r"policy\[0\] = 7"):
+        smarttaxi.evaluate(np.full(500, 7, dtype=np.int64))
+    # The callback returns None, True or False: 0 stopped and "" failed in a C++ cast before.
+    assert len(smarttaxi.train("sarsa", episodes=4, callback=lambda e, r, s: np.bool_(e < 1)).metrics["return"]) == 2
+    with pytest.raises(TypeError, match="returns None, True or False.*got int"):
+        smarttaxi.train("sarsa", episodes=4, callback=lambda e, r, s: 0)
+    # make's TimeLimit is the run's time limit (--max-steps), not silently 200.
+    r = smarttaxi.train("q-learning", env=smarttaxi.make("Taxi-v3", max_episode_steps=50), episodes=30, seed=2)
+    assert r.metrics["steps"].max() == 50 and "max_episode_steps = 50" in r.config
+    assert "max_episode_steps = 200" in smarttaxi.train("q-learning", env=smarttaxi.make("Taxi-v3"), episodes=1).config

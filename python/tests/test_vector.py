@@ -219,3 +219,12 @@ def test_threads_stepping_one_vector_env_take_turns():
     for _ in range(600):
         ref.step(np.full(2000, 4))
     assert np.array_equal(vec.step(np.full(2000, 4))[0], ref.step(np.full(2000, 4))[0])
+
+
+def test_seeds_as_an_array_and_bad_seeds_say_what_they_are():
+    v = smarttaxi.VectorTaxiEnv(2)
+    assert np.array_equal(v.reset(seed=np.array([1, 2]))[0], v.reset(seed=[1, 2])[0])  # any sequence, as Gymnasium
+    with pytest.raises(TypeError, match="got ndarray"):  # was "seed '<NULL>' is not a ... integer"
+        v.reset(seed=[np.array([1, 2]), 3])
+    with pytest.raises(TypeError, match="got float"):
+        v.reset(seed=1.5)
