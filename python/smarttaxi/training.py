@@ -66,7 +66,9 @@ class TrainResult:
         q_values: the same table with the raw values of masked actions.
         policy: the greedy action per state (int64, lowest-index ties).
         metrics: per-episode NumPy arrays (episode, return, steps, penalties, success, truncated,
-            epsilon, alpha, fare, cost, weather, start); ``to_pandas()`` makes a DataFrame.
+            epsilon, alpha, fare, cost, income (fare - cost, as metrics.csv), weather (-1 off the
+            weather env, else 0 sunny, 1 rainy, 2 snowy), start), in the dtypes ``load_run``
+            gives a CLI run's; ``to_pandas()`` makes a DataFrame.
         evaluation: the exact evaluation of the greedy policy (optimum, exact_return, gap,
             num_starts, num_optimal, optimal; on stochastic envs also the sampled mean return of
             1,000 episodes); on the weather env also its exact expected metered net income
@@ -169,13 +171,20 @@ class Run:
         with open(path / "config.toml", "rb") as f:
             self.config = tomllib.load(f)
         self.summary = json.loads((path / "summary.json").read_text()) if (path / "summary.json").exists() else None
-        self.metrics = _read_columns(path / "metrics.csv")
+        self.metrics = _metrics_typed(_read_columns(path / "metrics.csv"))
         if (path / "q_table.npy").exists():  # written since 2026-12-25: the same table, bit for bit
-            self.q_table = np.load(path / "q_table.npy", allow_pickle=False)
+            try:
+                self.q_table = np.load(path / "q_table.npy", allow_pickle=False)
+            except ValueError as e:  # NumPy's words for a damaged file name pickles
+                raise ValueError(f"{path / 'q_table.npy'} is not a NumPy array file the CLI wrote (damaged?): {e}") from None
         else:
             q = _read_columns(path / "q_table.csv")
             self.q_table = np.stack([q[f"q{a}"] for a in range(6)], axis=1)
         self.policy = _read_columns(path / "policy.csv")["action"].astype(np.int64) if (path / "policy.csv").exists() else None
+        # One row per state in both (a table cut short was read as a smaller one).
+        states = len(self.policy) if self.policy is not None else None
+        if self.q_table.ndim != 2 or self.q_table.shape[1] != 6 or (states is not None and self.q_table.shape[0] != states):
+            raise ValueError(f"{path}: the Q table has shape {self.q_table.shape}, expected ({states or 'S'}, 6): damaged")
         self.trips = _read_columns(path / "trips.csv") if (path / "trips.csv").exists() else None
 
     def __repr__(self) -> str:
@@ -185,7 +194,12 @@ class Run:
 def _read_columns(path: pathlib.Path) -> dict[str, np.ndarray]:
     with open(path, newline="") as f:
         rows = list(csv.reader(f))
+    if not rows:
+        raise ValueError(f"{path} is empty: not a file the CLI wrote whole (no header)")
     header, body = rows[0], rows[1:]
+    for n, r in enumerate(body, start=2):
+        if len(r) != len(header):
+            raise ValueError(f"{path}: line {n} has {len(r)} fields, the header {len(header)}: damaged")
     out = {}
     for i, name in enumerate(header):
         col = [r[i] for r in body]
@@ -200,6 +214,23 @@ def _read_columns(path: pathlib.Path) -> dict[str, np.ndarray]:
             except ValueError:
                 out[name] = np.array(col, dtype=object)
     return out
+
+
+# The columns metrics.csv shares with TrainResult.metrics, in TrainResult's dtypes, so that a run
+# read back compares with one trained here (np.array_equal, dtype included).
+_METRIC_DTYPES = {"return": np.float64, "steps": np.int32, "penalties": np.int32, "success": np.bool_,
+                  "truncated": np.bool_, "start": np.uint32}
+_WEATHER_IDS = {"": -1, "sunny": 0, "rainy": 1, "snowy": 2}
+
+
+def _metrics_typed(cols: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    for name, dtype in _METRIC_DTYPES.items():
+        if name in cols:
+            cols[name] = cols[name].astype(dtype)
+    if "weather" in cols:  # the CSV's names (empty off the weather env) as TrainResult's ids
+        w = cols["weather"]
+        cols["weather"] = np.array([_WEATHER_IDS[str(x)] if w.dtype == object else -1 for x in w], dtype=np.int32)
+    return cols
 
 
 def load_run(path) -> Run:

@@ -282,7 +282,7 @@ struct Records {
   std::vector<double> ret;
   std::vector<std::int32_t> steps, penalties, weather;
   std::vector<std::uint8_t> success, truncated;
-  std::vector<double> epsilon, alpha, fare, cost;
+  std::vector<double> epsilon, alpha, fare, cost, income;
   void add(const EpisodeMetrics& m) {
     episode.push_back(m.rec.episode);
     start.push_back(m.rec.start);
@@ -295,6 +295,7 @@ struct Records {
     alpha.push_back(m.rec.alpha);
     fare.push_back(static_cast<double>(m.fare) / 100.0);
     cost.push_back(static_cast<double>(m.cost) / 100.0);
+    income.push_back(static_cast<double>(m.fare - m.cost) / 100.0);  // metrics.csv's income, exactly
     weather.push_back(m.weather);
   }
   py::dict arrays() const {
@@ -309,6 +310,7 @@ struct Records {
     d["alpha"] = to_array(alpha);
     d["fare"] = to_array(fare);
     d["cost"] = to_array(cost);
+    d["income"] = to_array(income);
     d["weather"] = to_array(weather);
     d["start"] = to_array(start);
     return d;

@@ -28,8 +28,12 @@ def test_train_equals_the_cli(tmp_path, algo, episodes, extra):
     run = smarttaxi.load_run(out)
     assert np.array_equal(run.q_table, r.q_table)  # -inf where masked, same bits elsewhere
     assert np.array_equal(run.policy, r.policy)
-    assert np.array_equal(run.metrics["return"], r.metrics["return"])
-    assert np.array_equal(run.metrics["steps"], r.metrics["steps"])
+    # Every column both have, in the same dtype (load_run's were int64 and text where train's were
+    # float, bool and weather ids), and train's income is metrics.csv's.
+    shared = [k for k in r.metrics if k in run.metrics]
+    assert {"return", "steps", "success", "fare", "income", "weather", "start"} <= set(shared)
+    for k in shared:
+        assert np.array_equal(run.metrics[k], r.metrics[k]) and run.metrics[k].dtype == r.metrics[k].dtype, k
     assert run.summary["exact_evaluation"]["greedy_mean_return"] == pytest.approx(r.evaluation["exact_return"], abs=1e-12)
     assert np.array_equal(np.argmax(r.q_table, axis=1), r.policy)
     npy = np.load(out / "q_table.npy")  # the same table bit for bit, as NumPy reads it
@@ -216,3 +220,28 @@ def test_bad_tables_callbacks_and_the_wrappers_time_limit():
     r = smarttaxi.train("q-learning", env=smarttaxi.make("Taxi-v3", max_episode_steps=50), episodes=30, seed=2)
     assert r.metrics["steps"].max() == 50 and "max_episode_steps = 50" in r.config
     assert "max_episode_steps = 200" in smarttaxi.train("q-learning", env=smarttaxi.make("Taxi-v3"), episodes=1).config
+
+
+@pytest.mark.skipif(CLI is None, reason="run by ctest, which names the CLI (SMARTTAXI_CLI)")
+def test_load_run_of_a_damaged_folder_is_one_clear_error(tmp_path):
+    import shutil
+    good = tmp_path / "good"
+    subprocess.run([CLI, "train", "--algo", "q-learning", "--episodes", "5", "--no-db", "--no-plots", "--quiet", "--out",
+                    str(good)], check=True, capture_output=True)
+    def damaged(name, change):
+        d = tmp_path / name
+        shutil.copytree(good, d)
+        change(d)
+        with pytest.raises(ValueError) as e:
+            smarttaxi.load_run(d)
+        return str(e.value)
+    # A Q table cut short was read as a smaller table; an empty metrics.csv was an IndexError; a
+    # damaged .npy was NumPy's words about pickles.
+    def cut_table(d):
+        (d / "q_table.npy").unlink()
+        (d / "q_table.csv").write_text("".join((d / "q_table.csv").read_text().splitlines(True)[:5]))
+    assert "shape (4, 6), expected (500, 6)" in damaged("cut", cut_table)
+    assert "metrics.csv is empty" in damaged("empty", lambda d: (d / "metrics.csv").write_text(""))
+    assert "line 3 has 2 fields" in damaged("short", lambda d: (d / "metrics.csv").write_text(
+        (d / "metrics.csv").read_text().splitlines()[0] + "\n" + (d / "metrics.csv").read_text().splitlines()[1] + "\n1,2\n"))
+    assert "q_table.npy is not a NumPy array file" in damaged("npy", lambda d: (d / "q_table.npy").write_bytes(b"garbage"))
