@@ -166,7 +166,11 @@ void solve_world_main(const SolveOpts& o) {
   row("states", fmt::format("{} ({} start states)", model.num_states(), r.start_states));
   row(o.gamma == 1.0 ? "optimum: mean return" : "optimum: mean discounted return",
       fmt::format("{:.6f} over the start states (each equally likely)", r.mean));
-  row("optimum: min / max over starts", fmt::format("{} / {}", number_repr(r.min), number_repr(r.max)));
+  // Whole numbers as they are, others at the mean's precision (a rainy world's 65.9999999999998).
+  const auto at_mean_precision = [&](double x) {
+    return r.integer_values ? number_repr(x) : fmt::format("{:.6f}", x);
+  };
+  row("optimum: min / max over starts", fmt::format("{} / {}", at_mean_precision(r.min), at_mean_precision(r.max)));
   row("sweeps", fmt::format("{} ({}, last max |dV| {})", r.sweeps, r.converged ? "converged" : "NOT converged",
                             number_repr(r.residual)));
   row("values", fmt::format("{} ({:.1f} MB)",

@@ -65,6 +65,7 @@ std::string store_name(const fs::path& dir) {
 struct StoredAs {
   std::string db;
   std::string name;
+  bool none = false;  ///< trained with --no-db ("db=none"): its --resume records nothing either
 };
 constexpr const char* kStoredAsFile = ".store";
 
@@ -77,6 +78,10 @@ std::optional<StoredAs> read_stored_as(const fs::path& dir) {
   while (std::getline(in, line)) {
     if (line.rfind("db=", 0) == 0) r.db = line.substr(3);
     if (line.rfind("name=", 0) == 0) r.name = line.substr(5);
+  }
+  if (r.db == "none" && r.name.empty()) {
+    r.none = true;
+    return r;
   }
   if (r.db.empty() || r.name.empty()) {
     throw Error(fmt::format("'{}' is damaged: it names no store and run (db=PATH, name=NAME lines)",
@@ -126,7 +131,9 @@ int train_main(TrainOpts o) {
     dir = without_trailing_slash(find_run_folder(o.resume).string());
     load_complete_toml(config, (dir / "config.toml").string());
     // The store and name the run started with, unless --db names another store.
-    if (const std::optional<StoredAs> at = read_stored_as(dir)) {
+    if (const std::optional<StoredAs> at = read_stored_as(dir); at && at->none) {
+      if (!o.db_given) o.no_db = true;  // trained with --no-db: resumed without a store too, unless --db names one
+    } else if (at) {
       if (!o.db_given) o.db = at->db;
       if (!o.db_given || fs::absolute(o.db).lexically_normal() == fs::path(at->db).lexically_normal()) meta.name = at->name;
     }
@@ -244,6 +251,8 @@ int train_main(TrainOpts o) {
     if (store) {
       write_file_atomic(dir / kStoredAsFile, fmt::format("db={}\nname={}\n", fs::absolute(o.db).lexically_normal().string(),
                                                          meta.name));
+    } else {
+      write_file_atomic(dir / kStoredAsFile, "db=none\n");  // --no-db, for --resume
     }
   }
   if (!writer) writer = std::make_unique<RunWriter>(RunWriter::start(dir));

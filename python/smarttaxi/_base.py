@@ -72,6 +72,8 @@ class CoreEnv(_EnvBase):
 
     @s.setter
     def s(self, value: int) -> None:
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+            raise TypeError(f"s is a state id, an int: got {type(value).__name__} {value!r}")  # 3.7 was cut to 3
         self._core.s = int(value)
 
     @property

@@ -84,6 +84,16 @@ class _CoreVectorEnv(_VectorBase):
         self._core.set_state(state["core"])
 
 
+MAX_ENVS = 1 << 24  # 16.8M sub-envs; above, a mistake (10**12 reached pybind11's argument dump)
+
+
+def _check_num_envs(num_envs) -> None:
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+        raise TypeError(f"num_envs must be an int, got {type(num_envs).__name__}")
+    if not 1 <= int(num_envs) <= MAX_ENVS:
+        raise ValueError(f"num_envs must be in [1, 2^24], got {int(num_envs)}")
+
+
 class VectorTaxiEnv(_CoreVectorEnv):
     """``num_envs`` Taxi envs stepped together in C++ (the GIL released), equal step for step to
     ``gymnasium.vector.SyncVectorEnv([lambda: gymnasium.make("Taxi-v3", ...)] * num_envs,
@@ -113,8 +123,7 @@ class VectorTaxiEnv(_CoreVectorEnv):
         rainy_probability: float = 0.8,
         fickle_probability: float = 0.3,
     ):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
-            raise TypeError(f"num_envs must be an int, got {type(num_envs).__name__}")
+        _check_num_envs(num_envs)
         mode = _mode_name(autoreset_mode)
         self._args = dict(
             num_envs=int(num_envs),
@@ -151,8 +160,7 @@ class VectorWeatherTaxiEnv(_CoreVectorEnv):
     """
 
     def __init__(self, num_envs: int, autoreset_mode="next_step", max_episode_steps: int = 200, **kwargs):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
-            raise TypeError(f"num_envs must be an int, got {type(num_envs).__name__}")
+        _check_num_envs(num_envs)
         from .weather import WeatherTaxiEnv
 
         kwargs.pop("render_mode", None)

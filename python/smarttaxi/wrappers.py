@@ -121,6 +121,8 @@ def make(env_id: str = "Taxi-v3", max_episode_steps: int | None = None, **kwargs
     whose ``render`` before ``reset`` raises ResetNeeded as Gymnasium's OrderEnforcing does
     (Gymnasium's own keywords ``disable_env_checker`` and ``disable_render_order_enforcing``
     are taken; there is no checker to disable)."""
+    if not isinstance(env_id, str):
+        raise TypeError(f"env_id must be a string such as 'Taxi-v3', got {type(env_id).__name__} {env_id!r}")
     name = env_id.split("/")[-1]
     if name not in SPECS:
         raise ValueError(f"unknown env id {env_id!r}: expected 'Taxi-v3', 'Taxi-v4' or 'WeatherTaxi-v0'")

@@ -192,3 +192,16 @@ def test_make_passes_on_what_gymnasiums_wrappers_pass_on():
     assert m.set_wrapper_attr("s", 5) and m.unwrapped.s == 5  # set on the env that has it
     with pytest.raises(AttributeError):
         m.get_wrapper_attr("nope")
+
+
+def test_small_mistakes_are_one_clear_error():
+    env = smarttaxi.TaxiEnv()
+    env.reset(seed=0)
+    with pytest.raises(TypeError, match="state id"):
+        env.s = 3.7  # was cut to 3
+    env.s = np.int64(7)
+    assert env.s == 7
+    with pytest.raises(TypeError, match="env_id must be a string"):
+        smarttaxi.make(5)
+    with pytest.raises(ValueError, match=r"num_envs must be in \[1, 2\^24\]"):
+        smarttaxi.VectorTaxiEnv(10**12)

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 
@@ -270,6 +271,10 @@ bool is_named_map(std::string_view spec) {
 
 // The text of a map file (at most 1 MiB), or one clear line.
 std::string read_map_file(std::string_view spec) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(std::string(spec), ec)) {
+    throw Error(fmt::format("map '{}' is a folder: give a map file (Gymnasium's text grammar) in it", spec));
+  }
   std::ifstream in{std::string(spec), std::ios::binary};
   if (!in) {
     throw Error(fmt::format("map '{}': not a built-in map (taxi5x5, taxi10x10, city:ROWSxCOLS:STANDS:SEED) and no such "

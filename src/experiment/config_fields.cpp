@@ -212,7 +212,7 @@ std::vector<ConfigField> make_fields() {
                }});
   f.push_back({"train", "start_order", "--start-order",
                "Where training episodes start: env (Gymnasium's random reset) or shuffled (after each reset the episode "
-               "moves to the next of a shuffled cycle through the 300 start states, each once per cycle); default: "
+               "moves to the next of a shuffled cycle through the world's start states, each once per cycle: Taxi-v3's 300); default: "
                "the preset's (shuffled for tuned sarsa and q-learning on the deterministic table, else env)",
                T::choice, kNone, "env|shuffled", "",
                [](const RunConfig& c) -> FieldValue { return std::string(start_order_name(c.train.start_order)); },

@@ -303,6 +303,21 @@ TEST_F(RealUseTest, AResumeFindsTheStoreAndRecordTheRunStartedWith) {
   EXPECT_FALSE(fs::exists(elsewhere / "runs")) << "no new store where it was resumed";
 }
 
+// A run trained with --no-db is resumed without a store too (its .store says db=none): its
+// --resume made runs/smart-taxi.db where it was run and recorded the run there.
+TEST_F(RealUseTest, AResumeOfARunTrainedWithoutAStoreRecordsNothing) {
+  const fs::path dir = root_ / "run";
+  ASSERT_EQ(run("train --episodes 30 --no-plots -q --no-db --out " + q(dir)).status, 0);
+  EXPECT_EQ(read_file(dir / ".store"), "db=none\n");
+  fs::remove(dir / "summary.json");  // as if killed before its last file
+  const fs::path elsewhere = root_ / "elsewhere";
+  fs::create_directories(elsewhere);
+  const CliResult resumed = run_in(elsewhere, "train --resume ../run -q --no-plots");
+  ASSERT_EQ(resumed.status, 0) << resumed.err;
+  EXPECT_TRUE(fs::exists(dir / "summary.json"));
+  EXPECT_FALSE(fs::exists(elsewhere / "runs")) << "no store made where it was resumed";
+}
+
 // A batch run's episodes are in the store only: `runs export` prints them as CSV, the store's
 // columns under metrics.csv's and trips.csv's names. For a train run they equal its folder's
 // files column for column (helper 31: batch runs had no reader).
