@@ -152,7 +152,9 @@ void print_summary(std::FILE* out, const RunConfig& c, const RunSummary& s, std:
   const Assessment& e = s.exact;
   if (e.deterministic) {
     row("greedy policy, exact", fmt::format("{:.4f} mean return over {} starts", e.exact_return, e.num_starts));
-    row("optimum (value iteration)", fmt::format("{:.4f}", e.optimum));
+    row("optimum (value iteration)",
+        e.within_limit > 0 ? fmt::format("{:.4f} within the {}-step limit (some optimal tours are longer)", e.optimum, e.within_limit)
+                           : fmt::format("{:.4f}", e.optimum));
     row("gap to the optimum", fmt::format("{:.4f} ({} of {} starts optimal{})", e.gap, e.num_optimal, e.num_starts,
                                           e.optimal() ? ": exactly optimal" : ""));
   } else {

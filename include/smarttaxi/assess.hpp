@@ -20,10 +20,17 @@ namespace smarttaxi {
 /// backups), the horizon every policy is evaluated with; on Taxi's rainy tables it agrees with
 /// the infinite-horizon optimum (4.4349 v3, 3.9546 v4) to about 1e-6.
 struct Optimum {
-  std::vector<double> v;     ///< V* per state
-  Policy policy;             ///< optimal policy (lowest-index ties)
+  /// V* per state: the optimum within the time limit (the horizon the policies are evaluated
+  /// with) on stochastic envs, and on deterministic ones where the limit binds (within_limit);
+  /// else the infinite-horizon optimum, which is then the same from every start.
+  std::vector<double> v;
+  Policy policy;             ///< optimal policy (lowest-index ties) of the infinite horizon
   double mean = 0;           ///< Σ initial(s) V*(s)
   bool deterministic = false;
+  /// Deterministic, and some start's optimal tour is longer than the time limit: `v` is the
+  /// optimum within it (from such a start, any path that is cut at the limit with the most
+  /// return is optimal).
+  bool within_limit = false;
 };
 /// The optimum of `config`'s env (thread-safe cache keyed by config.env_id() and its settings).
 const Optimum& optimum_for(const RunConfig& config, const TabularMdp& mdp);
@@ -32,6 +39,9 @@ const Optimum& optimum_for(const RunConfig& config, const TabularMdp& mdp);
 struct Assessment {
   bool deterministic = false;
   double optimum = 0;        ///< mean optimal return over the start distribution
+  /// Deterministic, and the optimum is the one within the time limit (Optimum::within_limit):
+  /// `limit` steps.
+  int within_limit = 0;
   double exact_return = 0;   ///< the policy's exact mean return
   double gap = 0;            ///< optimum − exact_return
   std::uint32_t num_starts = 0;

@@ -94,7 +94,10 @@ bool is_exactly_optimal(const TabularMdp& mdp, const Policy& policy, std::span<c
   LoopAwareRollout rollout;  // a looping start fails at its first repeat, not after max_steps
   for (std::uint32_t s0 : starts) {
     const PolicyRollout r = rollout.run(mdp, policy, s0, max_steps, [](std::uint32_t) {});
-    if (!r.terminated || r.ret != v_star[s0]) return false;
+    // The return is what counts, cut at the limit or not: where the limit binds (optimum_for's
+    // within_limit) a start's optimum within it may be a path that is cut; where it does not,
+    // a cut path returns less than V* (optimum_within).
+    if (r.ret != v_star[s0]) return false;
   }
   return true;
 }

@@ -136,9 +136,8 @@ void GreedyOptimalityTracker::roll_out(std::uint32_t i) {
   const std::uint32_t s0 = starts_[i];
   const PolicyRollout r = rollout_.run(*mdp_, pi_, s0, max_steps_, [&](std::uint32_t s) { path.push_back(s); });
   const double ret = r.ret;
-  const bool terminated = r.terminated;
   passes_.add(i, path);
-  status_[i] = terminated && ret == v_star_[s0] ? kOptimal : kShort;
+  status_[i] = ret == v_star_[s0] ? kOptimal : kShort;  // as is_exactly_optimal: the return counts
   ret_[i] = ret;
   if (status_[i] == kShort) ++short_;
   ++rollouts_;

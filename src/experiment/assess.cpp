@@ -1,8 +1,11 @@
 #include "smarttaxi/assess.hpp"
 
+#include <algorithm>
+#include <limits>
 #include <map>
 #include <mutex>
 
+#include "smarttaxi/agents/evaluate.hpp"
 #include "smarttaxi/agents/planning.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/weather.hpp"
@@ -14,12 +17,34 @@ bool Assessment::optimal() const {
   return gap <= 1e-9;
 }
 
+namespace {
+
+// True if V* is also the optimum within `horizon` steps from every start of a deterministic
+// table: the optimal policy's path from each start ends within the limit with V*, and no path
+// cut at the limit can return more (every non-terminal reward r <= r_max, horizon·r_max <= V*).
+bool optimum_within(const TabularMdp& mdp, const std::vector<double>& v, const Policy& policy, int horizon) {
+  double r_max = -std::numeric_limits<double>::infinity();
+  for (const Outcome& out : mdp.outcomes) {
+    if (!out.terminated) r_max = std::max(r_max, out.reward);
+  }
+  LoopAwareRollout rollout;
+  for (std::uint32_t s : mdp.start_states()) {
+    const PolicyRollout r = rollout.run(mdp, policy, s, horizon, [](std::uint32_t) {});
+    if (!r.terminated || r.ret != v[s]) return false;
+    if (r_max > -std::numeric_limits<double>::infinity() && static_cast<double>(horizon) * r_max > v[s]) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
 const Optimum& optimum_for(const RunConfig& config, const TabularMdp& mdp) {
   static std::mutex mu;
   static std::map<std::string, Optimum> cache;
   // The key is everything that shapes the table: the env part of the config file.
   std::string key = config.env_id() + "|" + std::to_string(config.taxi.rainy_probability) + "|" +
-                    std::to_string(mdp.num_states) + "|" + std::to_string(mdp.outcomes.size());
+                    std::to_string(mdp.num_states) + "|" + std::to_string(mdp.outcomes.size()) + "|" +
+                    std::to_string(config.taxi.max_episode_steps) + "|" + std::to_string(config.weather.max_episode_steps);
   if (config.env_kind != EnvKind::taxi || config.reward != RewardMode::gym) {
     RunConfig env_only;
     env_only.env_kind = config.env_kind;
@@ -44,18 +69,23 @@ const Optimum& optimum_for(const RunConfig& config, const TabularMdp& mdp) {
   }
   // Stochastic envs: the optimum under the time limit (exactly `horizon` backups), the same
   // horizon the policies are evaluated with (an improper policy has no infinite-horizon value).
+  // Deterministic ones too where the limit binds: some start's optimal tour is longer than it
+  // (a big map; --max-steps below a tour), where V* is out of reach within the limit and no
+  // policy would ever count as optimal from that start.
   const int horizon = config.env_kind == EnvKind::taxi ? config.taxi.max_episode_steps : config.weather.max_episode_steps;
-  if (!is_deterministic(mdp) && horizon > 0) {
+  const bool deterministic = is_deterministic(mdp);
+  if (horizon > 0 && (!deterministic || !optimum_within(mdp, p.v, p.policy, horizon))) {
     ValueIterationOptions fo;
     fo.gamma = 1.0;
     fo.horizon = horizon;
     PlanningResult f = value_iteration(mdp, fo);
     p.v = std::move(f.v);
+    o.within_limit = deterministic;
   }
   o.v = std::move(p.v);
   o.policy = std::move(p.policy);
   o.mean = initial_mean(mdp, o.v);
-  o.deterministic = is_deterministic(mdp);
+  o.deterministic = deterministic;
   return cache.emplace(key, std::move(o)).first->second;
 }
 
@@ -75,6 +105,7 @@ Assessment assess_policy(const RunConfig& config, const TabularMdp& mdp, const P
   // A run's time limit is at least 1 (config_fields.cpp): the evaluation's horizon and what
   // ends a sampled episode of a policy that loops.
   SMARTTAXI_CHECK(horizon > 0);
+  if (opt.within_limit) a.within_limit = horizon;
   if (opt.deterministic) {
     const GreedyEvaluation g = evaluate_deterministic(mdp, full, opt.v, horizon);
     a.exact_return = g.mean_return;

@@ -141,5 +141,33 @@ TEST(EvaluateDeterministic, EqualStartsGiveThePlainMeanAndOthersTheWeightedOne) 
   EXPECT_NE(initial_mean(w, v), initial_mean(m, v));
 }
 
+// Where the time limit binds on a deterministic table (a start's optimal tour is longer), the
+// optimum is the one within the limit, the horizon the policies are evaluated with. On Taxi a
+// start's optimum within H steps is V* where its optimal tour has at most H steps, else -H (no
+// tour fits; H moves cost -1 each and none is a penalty): an oracle apart from value iteration.
+TEST(OptimumFor, IsTheOptimumWithinTheTimeLimitWhereTheLimitBinds) {
+  const TaxiEnv env;
+  const TabularMdp& m = env.mdp();
+  const Optimum& full = optimum_for(RunConfig{}, m);  // 200 steps: every tour fits
+  EXPECT_FALSE(full.within_limit);
+  EXPECT_EQ(full.mean, 7.93);
+  RunConfig c;
+  c.taxi.max_episode_steps = 12;
+  const Optimum& cut = optimum_for(c, m);
+  EXPECT_TRUE(cut.within_limit);
+  int longer = 0;
+  for (std::uint32_t s : m.start_states()) {
+    const PolicyRollout r = follow_policy(m, full.policy, s, 200, [](std::uint32_t) {});
+    ASSERT_TRUE(r.terminated);
+    const double want = r.steps <= 12 ? full.v[s] : -12.0;
+    longer += r.steps > 12 ? 1 : 0;
+    EXPECT_EQ(cut.v[s], want) << "start " << s;
+  }
+  EXPECT_GT(longer, 0);
+  // The infinite horizon's optimal policy is optimal within the limit too: every start counts.
+  EXPECT_TRUE(is_exactly_optimal(m, full.policy, cut.v, m.start_states(), 12));
+  EXPECT_FALSE(is_exactly_optimal(m, full.policy, full.v, m.start_states(), 12));
+}
+
 }  // namespace
 }  // namespace smarttaxi

@@ -57,7 +57,11 @@ TEST_F(WorldsCliTest, Taxi10x10TrainsEvaluatesPlaysAndItsConfigReproducesTheRun)
   const CliResult e = run("eval '" + run_dir + "'");
   ASSERT_EQ(e.status, 0) << e.err;
   EXPECT_NE(e.out.find("over 5600 starts"), std::string::npos) << e.out;
-  EXPECT_NE(e.out.find("-1.6361"), std::string::npos) << "the 10x10 optimum (docs/worlds.md): " << e.out;
+  // The optimum within the run's 20-step limit, which the 10x10's longer tours exceed (the
+  // infinite-horizon optimum, docs/worlds.md's -1.6361, is out of reach there; it was the figure
+  // before, and no policy could be optimal from those starts).
+  EXPECT_NE(e.out.find("within the 20-step limit"), std::string::npos) << e.out;
+  EXPECT_EQ(e.out.find("-1.6361"), std::string::npos) << e.out;
 
   // Pictures sized to the map: bigger than the 5x5 world's 560 x 520.
   const CliResult p = run("play '" + run_dir + "' --quiet --png '" + path("frames") + "'");
