@@ -156,9 +156,13 @@ double GreedyOptimalityTracker::mean_return() const {
   return w > 0 ? sum / w : 0.0;
 }
 
-bool GreedyOptimalityTracker::check_impl(const QTable& q, const ActionMasks& exploit, bool all,
+bool GreedyOptimalityTracker::check_impl(const QTable& q, const ActionMasks& exploit_in, bool all,
                                          const GreedyTable* table) {
   const std::uint32_t S = mdp_->num_states;
+  // Empty masks are every action (Learner::exploit_masks of an agent that keeps none: an agent
+  // written as docs/adding-an-algorithm.md shows failed this check's size test).
+  if (exploit_in.empty() && all_actions_.size() != S) all_actions_ = resolve_masks({}, S, mdp_->num_actions);
+  const ActionMasks& exploit = exploit_in.empty() ? all_actions_ : exploit_in;
   if (table != nullptr && !table->in_step_for(*mdp_)) table = nullptr;
   SMARTTAXI_CHECK(q.num_states() == S && q.num_actions() == mdp_->num_actions && exploit.size() == S);
   if (!built_) {

@@ -473,14 +473,17 @@ MedianCi median_ci(std::vector<double> v) {
     return m;
   }
   // Largest k with P(Binomial(n, 1/2) < k) <= 2.5%: the interval [x_(k), x_(n-k+1)] (1-based)
-  // covers the median with probability >= 95%.
+  // covers the median with probability >= 95%. The probabilities in logs: 0.5^n underflows to 0
+  // from n = 1075 on, and the interval came out as [max, min].
+  const double log_half_n = static_cast<double>(n) * std::log(0.5);
   double cdf = 0;
-  double pmf = std::pow(0.5, static_cast<double>(n));  // P(X = 0)
+  double log_binom = 0;  // log C(n, j)
   std::size_t k = 0;
   for (std::size_t j = 0; j < n; ++j) {
+    const double pmf = std::exp(log_binom + log_half_n);  // P(X = j)
     if (cdf + pmf > 0.025) break;
     cdf += pmf;
-    pmf *= static_cast<double>(n - j) / static_cast<double>(j + 1);
+    log_binom += std::log(static_cast<double>(n - j) / static_cast<double>(j + 1));
     k = j + 1;
   }
   k = std::max<std::size_t>(k, 1);

@@ -64,16 +64,7 @@ void register_toy() {
     a.name = "always-action";
     a.description = "a toy: always the same action (the registry test's example)";
     a.kind = AlgoKind::learning;
-    ParamInfo action;
-    action.name = "action";
-    action.help = "the action taken in every state (0 = South)";
-    action.default_text = "0";
-    action.range = "[0, 5]";
-    action.own = true;
-    action.default_value = 0;
-    action.min = 0;
-    action.max = 5;
-    a.params = {action};
+    a.params = {ParamInfo::own_whole("action", "the action taken in every state (0 = South)", 0, 0, 5)};
     a.tune = [](Preset& p, bool) {
       p.agent.explore = MaskKind::all;
       p.agent.exploit = MaskKind::all;
@@ -123,6 +114,17 @@ TEST(Registry, AToyAlgorithmTrainsThroughTheSession) {
   EXPECT_EQ(s.greedy(), Policy(500, 1));
 }
 
+// The toy keeps no exploit masks (docs/adding-an-algorithm.md's interface has none): the session's
+// first-optimal tracking, on by default in `train` and `compare`, takes its empty masks as every
+// action; it failed an internal check (exit 3) on the default Taxi-v3.
+TEST(Registry, AToyWithoutMasksIsTrackedForTheFirstOptimum) {
+  TrainingSession s(toy_run(1));
+  s.track_first_optimal(1);
+  s.track_exact_curve();
+  EXPECT_EQ(s.run(100), 5);
+  EXPECT_EQ(s.first_optimal_episode(), -1);  // always North: never optimal
+}
+
 TEST(Registry, AToyRunResumesFromItsCheckpointBitIdentically) {
   const RunConfig c = toy_run(0);
   std::vector<EpisodeMetrics> all, pieces;
@@ -161,6 +163,8 @@ TEST(Registry, AToyParameterRoundTripsThroughTomlAndIsValidated) {
 
   RunConfig bad = c;
   bad.agent.params["action"] = 9;
+  EXPECT_THROW(bad.validate(), Error);
+  bad.agent.params["action"] = 2.5;  // a whole number (own_whole)
   EXPECT_THROW(bad.validate(), Error);
   RunConfig other = c;
   other.agent.algo = "q-learning";  // q-learning has no parameter 'action'

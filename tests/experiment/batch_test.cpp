@@ -241,6 +241,15 @@ TEST(Batch, MedianIntervalUsesOrderStatistics) {
   EXPECT_DOUBLE_EQ(small.lo, 1);
   EXPECT_DOUBLE_EQ(small.hi, 3);
   EXPECT_DOUBLE_EQ(quantile({0, 10}, 0.25), 2.5);
+  // Many seeds: 0.5^n underflowed from n = 1075 on and the interval came out as [max, min]. The
+  // order statistics k of scipy.stats.binom (the largest k with cdf(k - 1) <= 2.5%):
+  for (const auto& [n, k] : {std::pair<int, int>{1074, 505}, {1075, 505}, {2000, 956}, {10000, 4902}}) {
+    std::vector<double> w;
+    for (int i = 1; i <= n; ++i) w.push_back(i);
+    const MedianCi big = median_ci(w);
+    EXPECT_DOUBLE_EQ(big.lo, k) << n;
+    EXPECT_DOUBLE_EQ(big.hi, n - k + 1) << n;
+  }
 }
 
 TEST(Batch, MedianCountsRunsBeyondTheBudget) {

@@ -100,7 +100,7 @@ class GreedyOptimalityTracker {
   void reset();
 
   /// True iff the greedy policy of `q` (lowest-index argmax within `exploit`, one mask per
-  /// state) is exactly optimal from every start. Every row that changed since the previous
+  /// state, or empty: every action) is exactly optimal from every start. Every row that changed since the previous
   /// check must have been touched.
   /// `table`, if given: the agent's own GreedyTable, kept over the same `exploit` masks and in
   /// step with its Q (`q`); where it is in step for this tracker's table
@@ -145,6 +145,7 @@ class GreedyOptimalityTracker {
   std::vector<std::uint32_t> dirty_;     // the starts whose status is kDirty
   std::size_t short_ = 0;                // starts known not to be optimal
   std::uint32_t witness_ = 0;            // a start known to be short (valid while short_ > 0)
+  ActionMasks all_actions_;              // every action of every state, for empty masks
   std::vector<std::uint32_t> on_path_;   // per state: == path_stamp_ if on the witness's path
   std::uint32_t path_stamp_ = 0;
   std::vector<std::uint8_t> touched_mark_;
