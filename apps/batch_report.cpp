@@ -176,7 +176,7 @@ std::string results_csv(const std::vector<BatchRun>& runs, const std::vector<Bat
     const BatchRun& b = runs[i];
     const BatchResult& r = results[i];
     if (!r.done) continue;
-    out += fmt::format("{},\"{}\",{},{},{},{}", b.name, b.label, b.config.agent.algo, b.config.env_id(),
+    out += fmt::format("{},{},{},{},{},{}", csv_field(b.name), csv_field(b.label), b.config.agent.algo, b.config.env_id(),
                        b.config.train.env_seed, b.config.train.agent_seed);
     for (std::size_t k = 0; k < param_names.size(); ++k) out += "," + python_float_repr(params[i][k]);
     out += fmt::format(",{},{},{:d},{},{},{},{},{},{},{},{}\n", python_float_repr(r.exact_return), python_float_repr(r.optimum),
@@ -197,7 +197,7 @@ std::string groups_csv(const std::vector<GroupStats>& stats, bool deterministic)
   // Not applicable (no first optimum on a stochastic env): empty, not the inf of "beyond the budget".
   auto first = [&](double x) { return deterministic ? n(x) : std::string(); };
   for (const auto& s : stats) {
-    out += fmt::format("\"{}\",{},{},{},{},{},{},{},{},{},{},{},{}\n", s.label, s.seeds, s.optimal, n(s.exact_return.median),
+    out += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{}\n", csv_field(s.label), s.seeds, s.optimal, n(s.exact_return.median),
                        n(s.exact_return.lo), n(s.exact_return.hi), first(s.episodes_to_optimal.median),
                        first(s.episodes_to_optimal.lo), first(s.episodes_to_optimal.hi), first(s.steps_to_optimal.median),
                        n(s.last100.median), n(s.net_per_trip.median), python_float_repr(s.seconds));

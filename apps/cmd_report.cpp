@@ -50,7 +50,7 @@ void report_folders(const ReportOpts& o) {
   for (const auto& r : rows) {
     fmt::print("{:<{}}  {:<22} {:<14} {:>8} {:>12.3f} {:>12.3f} {:>12.4f} {:>10.4f} {:>12.2f}\n", r.name, w, r.algo, r.env,
                r.episodes, r.mean, r.last100, r.greedy, r.gap, r.net);
-    csv += fmt::format("{},{},{},{},{},{},{},{},{},{:d},{}\n", r.name, r.algo, r.env, r.episodes, python_float_repr(r.mean),
+    csv += fmt::format("{},{},{},{},{},{},{},{},{},{:d},{}\n", csv_field(r.name), r.algo, r.env, r.episodes, python_float_repr(r.mean),
                        python_float_repr(r.last100), python_float_repr(r.greedy), python_float_repr(r.optimum),
                        python_float_repr(r.gap), r.optimal, python_float_repr(r.net));
   }

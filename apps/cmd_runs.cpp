@@ -120,17 +120,6 @@ RunRow describe(const RunRecord& r) {
   return row;
 }
 
-// One CSV field, quoted when it holds a comma, a quote or a line break (RFC 4180).
-std::string csv_field(const std::string& s) {
-  if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
-  std::string q = "\"";
-  for (char ch : s) {
-    if (ch == '"') q += '"';
-    q += ch;
-  }
-  return q + '"';
-}
-
 std::string opt_number(const std::optional<double>& x) { return x ? python_float_repr(*x) : ""; }
 
 void print_csv(const std::vector<RunRow>& rows) {

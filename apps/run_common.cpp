@@ -1,5 +1,6 @@
 #include "run_common.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <ctime>
@@ -50,9 +51,14 @@ extern "C" void on_stop_signal(int sig) {
 CLI::Validator group_name_check() {
   return CLI::Validator(
       [](std::string& name) -> std::string {
-        if (name.empty() || name == "." || name == ".." || name.find('/') != std::string::npos ||
-            name.find('\0') != std::string::npos) {
-          return fmt::format("'{}' is not a name: one word without '/' (it names the folder runs/<name>)", name);
+        const bool control = std::any_of(name.begin(), name.end(), [](char ch) {
+          return static_cast<unsigned char>(ch) < 0x20 || ch == 0x7f;
+        });
+        if (name.empty() || name == "." || name == ".." || name.find('/') != std::string::npos || control) {
+          // (A line break in a name split the rows of results.csv and of the runs table.)
+          return fmt::format("{:?} is not a name: no '/' and no control characters such as a line break (it names "
+                             "the folder runs/<name>)",
+                             name);  // {:?}: quoted and escaped, so the message stays one line
         }
         return "";
       },

@@ -20,6 +20,10 @@ std::string number_repr(double x);
 /// percent-encoding): a file: URI of a path (keep "/-._~"), a file name of any text (keep "-._").
 std::string percent_encoded(std::string_view text, std::string_view keep);
 
+/// One CSV field, quoted when it holds a comma, a quote or a line break (RFC 4180: a quote
+/// doubled), as pandas reads it back.
+std::string csv_field(std::string_view s);
+
 /// Six 0/1 characters, action 0 first (as `info["action_mask"]` in the conformance files).
 std::string mask_string(std::uint8_t mask, int num_actions = 6);
 

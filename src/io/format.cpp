@@ -62,6 +62,16 @@ std::string number_repr(double x) {
   return python_float_repr(x);
 }
 
+std::string csv_field(std::string_view s) {
+  if (s.find_first_of(",\"\r\n") == std::string_view::npos) return std::string(s);
+  std::string q = "\"";
+  for (char ch : s) {
+    if (ch == '"') q += '"';
+    q += ch;
+  }
+  return q + '"';
+}
+
 std::string percent_encoded(std::string_view text, std::string_view keep) {
   std::string out;
   out.reserve(text.size());

@@ -68,11 +68,22 @@ TEST_F(BatchCliTest, ABatchNameIsOneFolderNameUnderRuns) {
   // --name names runs/<name>: '../../x' wrote outside runs/.
   const std::string flags = " --seeds 1 --episodes 10 -q" + where();
   for (const char* bad : {"../../escaped", "a/b", "..", "."}) {
-    expect_one_line_error(run(std::string("compare --name ") + bad + flags), "is not a name: one word without '/'");
+    expect_one_line_error(run(std::string("compare --name ") + bad + flags), "is not a name: no '/'");
     expect_one_line_error(run(std::string("sweep --alpha 0.1,0.5 --name ") + bad + flags), "is not a name");
   }
+  // A line break split results.csv's rows and the runs table: refused, named on one line.
+  expect_one_line_error(run("compare --name \"$(printf 'nl\\nx')\"" + flags), "\"nl\\nx\" is not a name");
   expect_one_line_error(run("merge --name a/b"), "is not a name");
   expect_nothing_written();
+}
+
+// A name with a comma is a name (a folder may have one) and is quoted in the CSV files, as
+// pandas reads them back (results.csv wrote it bare: pandas split the name column in two).
+TEST_F(BatchCliTest, ANameWithACommaIsQuotedInResultsCsv) {
+  const CliResult r = run("sweep --algo sarsa --epsilon 0.1,0.2 --seeds 1 --episodes 10 -q --no-plots --name 'a,b'" + where());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const std::string csv = read_file_bytes((dir_ / "out" / "results.csv").string());
+  EXPECT_NE(csv.find("\n\"a,b/p0000-seed0\",epsilon=0.1,sarsa,"), std::string::npos) << csv;
 }
 
 TEST_F(BatchCliTest, SweepRefusesAValueListedTwiceComparingTheNumbers) {
