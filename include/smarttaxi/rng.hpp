@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <vector>
 
 namespace smarttaxi {
@@ -23,6 +24,12 @@ class Seed {
  public:
   Seed() : words_{0} {}
   Seed(std::uint64_t value);  // NOLINT(google-explicit-constructor): a seed is a number
+  /// A signed number: throws smarttaxi::Error if it is negative (as NumPy's SeedSequence does;
+  /// converted to unsigned, env.reset(-1) seeded with 2^64 - 1).
+  template <class T>
+    requires std::is_integral_v<T> && std::is_signed_v<T>
+  Seed(T value)  // NOLINT(google-explicit-constructor)
+      : Seed(checked_unsigned(static_cast<long long>(value))) {}
   /// Parses a decimal seed of any size. Throws smarttaxi::Error for a negative or malformed seed.
   static Seed parse(std::string_view text);
   const std::vector<std::uint32_t>& words() const { return words_; }
@@ -31,6 +38,7 @@ class Seed {
   bool operator==(const Seed&) const = default;
 
  private:
+  static std::uint64_t checked_unsigned(long long value);
   std::vector<std::uint32_t> words_;
 };
 

@@ -1,7 +1,7 @@
 /// @file taxi.hpp
 /// The constant Taxi model: the map, state encoding, rewards and the transition table of
 /// Gymnasium's Taxi (`gymnasium/envs/toy_text/taxi.py`; Taxi-v3 = Gymnasium 1.2.3,
-/// Taxi-v4 = Gymnasium 1.3+). See docs and ../shared/TAXI_SEMANTICS.md for the exact rules.
+/// Taxi-v4 = Gymnasium 1.3+). The exact rules: docs/TAXI_SEMANTICS.md.
 #pragma once
 
 #include <array>

@@ -11,6 +11,11 @@
 
 namespace smarttaxi {
 
+std::uint64_t Seed::checked_unsigned(long long value) {
+  if (value < 0) throw Error(fmt::format("seed {} is negative: seeds are integers >= 0", value));
+  return static_cast<std::uint64_t>(value);
+}
+
 Seed::Seed(std::uint64_t value) {
   words_.push_back(static_cast<std::uint32_t>(value));
   if (value >> 32) words_.push_back(static_cast<std::uint32_t>(value >> 32));

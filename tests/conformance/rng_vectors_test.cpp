@@ -6,6 +6,8 @@
 #include <map>
 #include <string>
 
+#include "smarttaxi/env.hpp"
+#include "smarttaxi/error.hpp"
 #include "smarttaxi/format.hpp"
 #include "smarttaxi/rng.hpp"
 #include "support/csv.hpp"
@@ -60,4 +62,16 @@ TEST(RngVectors, RandomAndChoiceCallSequence) {
 }
 
 }  // namespace
+// A negative seed is refused in C++ as NumPy's SeedSequence refuses it (and Seed::parse): an int
+// -1 converted to 2^64 - 1 and seeded with it silently.
+TEST(RngVectors, ANegativeSeedIsAnError) {
+  EXPECT_THROW(Seed(-1), Error);
+  EXPECT_THROW(Seed(static_cast<short>(-3)), Error);
+  EXPECT_EQ(Seed(5), Seed(std::uint64_t{5}));
+  EXPECT_EQ(Seed(0).to_string(), "0");
+  EXPECT_EQ(Seed(~std::uint64_t{0}).to_string(), "18446744073709551615");  // unsigned: as it is
+  TaxiEnv env;
+  EXPECT_THROW(env.reset(-1), Error);
+}
+
 }  // namespace smarttaxi::test
