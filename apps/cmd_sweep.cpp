@@ -4,6 +4,7 @@
 #include <cerrno>
 #include <climits>
 #include <cmath>
+#include <set>
 #include <cstdlib>
 #include <filesystem>
 #include <map>
@@ -114,16 +115,34 @@ int sweep_main(const SweepOpts& o) {
   // The points: the full grid, or --random N points uniform in each parameter's [min, max].
   std::vector<std::vector<double>> points;
   if (o.random > 0) {
+    for (const Param& q : params) {
+      if (q.values.size() < 2) {
+        throw Error(fmt::format("--random draws each parameter from its [min, max]: {} gives one value; give two "
+                                "(min,max) or leave it out",
+                                q.field->flag));
+      }
+    }
+    // N distinct points: a point drawn again would be the same runs counted as more seeds. An
+    // integer parameter is uniform over the integers of its range (rounding gave the ends half
+    // the weight of the others).
     FastRng rng(o.sweep_seed);
-    for (int i = 0; i < o.random; ++i) {
+    std::set<std::vector<double>> seen;
+    for (std::int64_t tries = 0; static_cast<int>(points.size()) < o.random && tries < 100LL * o.random; ++tries) {
       std::vector<double> p;
       for (const Param& q : params) {
         const auto [lo, hi] = std::minmax_element(q.values.begin(), q.values.end());
         double v = *lo + (*hi - *lo) * rng.uniform();
-        if (q.field->flag_type() == FieldType::integer) v = std::round(v);
+        if (q.field->flag_type() == FieldType::integer) {
+          v = std::min(*hi, std::floor(std::ceil(*lo) + (std::floor(*hi) - std::ceil(*lo) + 1) * rng.uniform()));
+        }
         p.push_back(v);
       }
-      points.push_back(std::move(p));
+      if (seen.insert(p).second) points.push_back(std::move(p));
+    }
+    if (static_cast<int>(points.size()) < o.random) {
+      throw Error(fmt::format("--random {}: the parameters' ranges hold only {} distinct points; ask for at most that "
+                              "many, or use the grid",
+                              o.random, points.size()));
     }
   } else {
     points.emplace_back();

@@ -86,6 +86,20 @@ TEST_F(BatchCliTest, ANameWithACommaIsQuotedInResultsCsv) {
   EXPECT_NE(csv.find("\n\"a,b/p0000-seed0\",epsilon=0.1,sarsa,"), std::string::npos) << csv;
 }
 
+// --random draws distinct points: a point drawn twice was the same runs counted as two seeds
+// ("seeds 2" with --seeds 1), and a one-value list made N copies of one point.
+TEST_F(BatchCliTest, RandomPointsAreDistinct) {
+  const std::string flags = " --algo dyna-q --seeds 1 --episodes 3 -q --no-plots" + where();
+  const CliResult r = run("sweep --random 4 --planning-steps 0,3" + flags);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const std::string points = read_file_bytes((dir_ / "out" / "points.csv").string());
+  for (const char* p : {"planning-steps=0,1,", "planning-steps=1,1,", "planning-steps=2,1,", "planning-steps=3,1,"}) {
+    EXPECT_NE(points.find(std::string("\n") + p), std::string::npos) << p << "\n" << points;  // each once, 1 seed
+  }
+  expect_one_line_error(run("sweep --random 5 --planning-steps 0,3" + flags), "hold only 4 distinct points");
+  expect_one_line_error(run("sweep --random 5 --alpha 0.1" + flags), "--alpha gives one value");
+}
+
 TEST_F(BatchCliTest, SweepRefusesAValueListedTwiceComparingTheNumbers) {
   const std::string flags = " --seeds 2 --episodes 10 -q" + where();
   expect_one_line_error(run("sweep --alpha 0.1,0.1" + flags), "--alpha lists 0.1 twice");

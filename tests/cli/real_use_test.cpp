@@ -903,7 +903,7 @@ TEST_F(RealUseTest, AReportOfASweepGroupDrawsAndWritesWhatTheSweepDid) {
   const std::string results = read_file(rep / "results.csv");
   EXPECT_EQ(results, read_file(sweep / "results.csv"));
   EXPECT_EQ(results.rfind("name,label,algo,env,env_seed,agent_seed,alpha,gamma,exact_return", 0), 0U) << results;
-  EXPECT_NE(results.find(",\"alpha=0.75 gamma=0.95\",sarsa,taxi-v3,1,1,0.75,0.95,"), std::string::npos) << results;
+  EXPECT_NE(results.find(",alpha=0.75 gamma=0.95,sarsa,taxi-v3,1,1,0.75,0.95,"), std::string::npos) << results;
   EXPECT_EQ(read_file(rep / "points.csv"), read_file(sweep / "points.csv"));
 }
 
