@@ -87,8 +87,15 @@ void merge_main(const MergeOpts& o) {
     fmt::print("group '{}' now has {} finished in the store: smart-taxi report --group {}{}\n", o.name,
                count_of(static_cast<long long>(finished), "run"), o.name,
                o.db == kDefaultDb ? "" : fmt::format(" --db {}", o.db));
-    if (o.expect_runs >= 0 && finished != static_cast<std::size_t>(o.expect_runs)) {
+    if (o.expect_runs >= 0 && finished < static_cast<std::size_t>(o.expect_runs)) {
       throw Error(fmt::format("group '{}' has {} finished runs in '{}', expected {}: a shard did not finish (run the sweep again)",
+                              o.name, finished, o.db, o.expect_runs));
+    }
+    if (o.expect_runs >= 0 && finished > static_cast<std::size_t>(o.expect_runs)) {
+      // More than this sweep's runs: the group also holds runs of another sweep under its name.
+      throw Error(fmt::format("group '{}' has {} finished runs in '{}', more than the {} expected: it holds runs of "
+                              "another sweep of the same name (give this one another --name, or remove them with "
+                              "'smart-taxi runs rm')",
                               o.name, finished, o.db, o.expect_runs));
     }
   } else if (o.expect_runs >= 0) {

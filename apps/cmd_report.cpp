@@ -79,7 +79,16 @@ void report_group(const ReportOpts& o) {
   const std::unique_ptr<Store> store_ptr = open_store_to_read(o.db);
   Store& store = *store_ptr;
   std::vector<RunRecord> recs = store.list_runs(o.group);
-  if (recs.empty()) throw Error(fmt::format("the store '{}' has no runs in group '{}' (see 'smart-taxi runs')", o.db, o.group));
+  if (recs.empty()) {
+    // A sharded sweep's runs are in its shard stores until `merge` folds them in.
+    std::error_code ec;
+    if (fs::is_directory(fs::path("runs") / o.group / "shards", ec)) {
+      throw Error(fmt::format("the store '{}' has no runs in group '{}' yet: its shards in runs/{}/shards/ are not merged "
+                              "(smart-taxi merge --name {}{})",
+                              o.db, o.group, o.group, o.group, o.db == kDefaultDb ? "" : " --db " + o.db));
+    }
+    throw Error(fmt::format("the store '{}' has no runs in group '{}' (see 'smart-taxi runs')", o.db, o.group));
+  }
   std::reverse(recs.begin(), recs.end());  // oldest first: the order they were planned in
   std::vector<BatchRun> runs;
   std::vector<BatchResult> results;

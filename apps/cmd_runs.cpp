@@ -15,6 +15,7 @@
 
 #include "cli.hpp"
 #include "run_common.hpp"
+#include "run_flags.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/format.hpp"
 #include "smarttaxi/run_config.hpp"
@@ -212,12 +213,18 @@ void runs_main(const RunsOpts& o) {
 
 void runs_rm_main(const RunsOpts& o) {
   const std::unique_ptr<Store> store = open_existing(o.db, Store::Access::write);
-  // All checked first: one unknown or busy name removes nothing.
+  // All checked first: one unknown or busy name removes nothing. A run of a group that a
+  // compare or sweep is writing is busy too (its finished runs were removed under it, and its
+  // results.csv then disagreed with the store): the group's lock is held while removing.
+  std::map<std::string, std::unique_ptr<GroupLock>> groups;
   for (const std::string& name : o.remove) {
     const std::optional<RunRecord> r = store->find_run(name);
     if (!r) throw Error(fmt::format("no run '{}' in {} (see 'smart-taxi runs')", name, o.db));
     if (r->status == "running" && shown_status(*r) == "running") {
       throw Error(fmt::format("run '{}' is running (its folder {} is in use): stop it first", name, r->folder));
+    }
+    if (!r->group_name.empty() && groups.count(r->group_name) == 0) {
+      groups[r->group_name] = std::make_unique<GroupLock>(o.db, r->group_name, g_command_line, "wait for it to end");
     }
   }
   for (const std::string& name : o.remove) store->remove_run(name);

@@ -252,15 +252,15 @@ std::function<void(int, std::uint64_t, double)> settle_bar(Progress& bar, std::u
   };
 }
 
-GroupLock::GroupLock(const std::filesystem::path& db, const std::string& group, const std::string& command_line) {
+GroupLock::GroupLock(const std::filesystem::path& db, const std::string& group, const std::string& command_line,
+                     const char* advice) {
   const std::filesystem::path dir = db.string() + ".groups";
   ensure_writable_dir(dir);
   try {
     lock_ = std::make_unique<FolderLock>(dir, command_line, percent_encoded(group, "-._") + ".lock");
   } catch (const FolderInUse& e) {
-    throw Error(fmt::format("the group '{}' of the store {} is being written by another smart-taxi: {}; wait for it to "
-                            "end, or give another --name",
-                            group, db.string(), e.holder()));
+    throw Error(fmt::format("the group '{}' of the store {} is being written by another smart-taxi: {}; {}", group,
+                            db.string(), e.holder(), advice));
   }
 }
 

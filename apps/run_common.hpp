@@ -163,7 +163,9 @@ CLI::Validator group_name_check();
 /// runs in the group; the second is now refused in one line naming the first.
 class GroupLock {
  public:
-  GroupLock(const std::filesystem::path& db, const std::string& group, const std::string& command_line);
+  /// `advice`: what the refusal tells the user to do.
+  GroupLock(const std::filesystem::path& db, const std::string& group, const std::string& command_line,
+            const char* advice = "wait for it to end, or give another --name");
 
  private:
   std::unique_ptr<FolderLock> lock_;

@@ -435,13 +435,17 @@ std::vector<BatchResult> run_batch(const std::vector<BatchRun>& runs, const Batc
   if (error) std::rethrow_exception(error);
   if (stop_asked(o)) {
     // Stopped before every run of this shard was done: no results, only the count.
+    // Counted over this shard's runs (a shard said "5 of 12" for its 6).
     bool all_mine_done = true;
     std::size_t finished = 0;
+    std::size_t mine = 0;
     for (std::size_t i = 0; i < runs.size(); ++i) {
+      if (static_cast<int>(i % static_cast<std::size_t>(o.shard_count)) != o.shard_index) continue;
+      ++mine;
       if (results[i].done) ++finished;
-      else if (static_cast<int>(i % static_cast<std::size_t>(o.shard_count)) == o.shard_index) all_mine_done = false;
+      else all_mine_done = false;
     }
-    if (!all_mine_done) throw BatchInterrupted(finished, runs.size());
+    if (!all_mine_done) throw BatchInterrupted(finished, mine);
   }
   return results;
 }

@@ -92,9 +92,9 @@ class RealUseTest : public ::testing::Test {
 // The lock of a folder, held by the test as another smart-taxi would hold it.
 class HeldLock {
  public:
-  explicit HeldLock(const fs::path& dir) {
+  explicit HeldLock(const fs::path& dir, const std::string& file = ".lock") {
     fs::create_directories(dir);
-    fd_ = ::open((dir / ".lock").c_str(), O_RDWR | O_CREAT, 0644);
+    fd_ = ::open((dir / file).c_str(), O_RDWR | O_CREAT, 0644);
     EXPECT_GE(fd_, 0);
     EXPECT_EQ(::flock(fd_, LOCK_EX | LOCK_NB), 0);
     const std::string who = fmt::format("pid {} (smart-taxi train --out {}), since 2026-12-18T00:00:00Z\n", ::getpid(), dir.string());
@@ -123,6 +123,22 @@ TEST_F(RealUseTest, ASecondTrainInAHeldFolderIsRefusedSayingWhoHoldsIt) {
   held.release();  // as when the holder dies: the OS releases it
   const CliResult ok = run("train --episodes 10 --no-plots -q --db " + db() + " --out " + q(dir));
   EXPECT_EQ(ok.status, 0) << ok.err;
+}
+
+// runs rm of a finished run of a group that a compare or sweep is writing is refused (it was
+// removed under the sweep, whose results.csv then disagreed with the store, helper 36).
+TEST_F(RealUseTest, RunsRmOfARunOfAGroupBeingWrittenIsRefused) {
+  ASSERT_EQ(run("sweep --algo sarsa --alpha 0.1,0.5 --seeds 1 --episodes 5 --no-plots -q --name g --db " + db() + " --out " +
+                q(root_ / "g")).status,
+            0);
+  HeldLock held(root_ / "s.db.groups", "g.lock");  // as a sweep of group g holds it
+  const CliResult r = run("runs rm g/p0000-seed0 --db " + db());
+  expect_one_line_error(r, "the group 'g' of the store " + (root_ / "s.db").string() + " is being written by another smart-taxi");
+  EXPECT_NE(r.err.find("wait for it to end"), std::string::npos) << r.err;
+  EXPECT_EQ(Store(root_ / "s.db").list_runs("g").size(), 2U) << "nothing removed";
+  held.release();
+  EXPECT_EQ(run("runs rm g/p0000-seed0 --db " + db()).status, 0);
+  EXPECT_EQ(Store(root_ / "s.db").list_runs("g").size(), 1U);
 }
 
 TEST_F(RealUseTest, AResumeOfAHeldRunIsRefusedAndAKilledRunsLockNeverBlocksItsResume) {
