@@ -88,7 +88,7 @@ int compare_main(const CompareOpts& o) {
   bo.keep_returns = !o.no_plots;
   bo.command_line = g_command_line;
   bo.folder = fs::absolute(dir).lexically_normal().string();
-  if (store) check_stored_runs(runs, *store);
+  if (store) check_stored_runs(runs, *store, bo.group, bo.kind);
   // The learning curves are drawn while the store writes its last runs, into a folder of their
   // own, and moved into place once the store holds them.
   const auto groups = group_by_label(runs);  // the algorithms, for the curves and the table

@@ -234,7 +234,7 @@ int sweep_main(const SweepOpts& o) {
     // A finished run of another config under these names: refused now, not by the merge at the end.
     if (fs::exists(o.db)) {
       Store main(o.db);
-      check_stored_runs(runs, main);
+      check_stored_runs(runs, main, group, "sweep");
     }
     submit_sweep(o.cluster, {group, dir, o.db, runs.size(), o.jobs, o.no_plots});
     return 0;
@@ -263,7 +263,7 @@ int sweep_main(const SweepOpts& o) {
   if (shard_n == 1) bo.folder = fs::absolute(dir).lexically_normal().string();
   const auto mine = static_cast<std::int64_t>((runs.size() + static_cast<std::size_t>(shard_n - 1 - shard_i)) /
                                               static_cast<std::size_t>(shard_n));
-  if (store) check_stored_runs(runs, *store);
+  if (store) check_stored_runs(runs, *store, bo.group, bo.kind);
   // Heatmap of two parameters (the first two swept, or --heatmap A,B): the median exact return
   // per cell, averaged over the other parameters. Drawn while the store writes its last runs,
   // into a folder of its own, and moved into place once the store holds them.

@@ -120,7 +120,12 @@ class BatchInterrupted : public Error {
 /// Throws smarttaxi::Error (one line naming the run) if a run of `runs` is finished in `store`
 /// with another config than the one asked for (run_batch refuses such a batch the same way, before
 /// starting any run). For a refusal before anything else is shown, such as a progress line.
-void check_stored_runs(const std::vector<BatchRun>& runs, Store& store);
+/// With a `group`: also if the group holds runs of another `kind` (a compare's and a sweep's
+/// under one --name mixed in its report), or runs of one of these labels whose config differs in
+/// more than the seeds (a sweep at 100 episodes and one at 300 under one name were pooled as
+/// one point).
+void check_stored_runs(const std::vector<BatchRun>& runs, Store& store, const std::string& group = "",
+                       const std::string& kind = "");
 
 /// Runs `runs` (skipping those finished in `store` already, if a store is given). `on_done` is
 /// called (from a worker, serialized) after each run with its index. Throws smarttaxi::Error if

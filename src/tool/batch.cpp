@@ -6,6 +6,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <exception>
+#include <map>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -357,9 +358,45 @@ std::optional<RunRecord> finished_in_store(Store& store, const BatchRun& run) {
 
 }  // namespace
 
-void check_stored_runs(const std::vector<BatchRun>& runs, Store& store) {
+namespace {
+
+// The config with its seeds set aside: what the runs of one label of a group share.
+std::string without_seeds(RunConfig c) {
+  c.train.env_seed = 0;
+  c.train.agent_seed = 0;
+  return to_toml(c);
+}
+
+}  // namespace
+
+void check_stored_runs(const std::vector<BatchRun>& runs, Store& store, const std::string& group,
+                       const std::string& kind) {
   store.read_together([&] {
     for (const BatchRun& r : runs) (void)finished_in_store(store, r);
+    if (group.empty()) return;
+    std::map<std::string, std::string> by_label;  // label -> config without seeds
+    for (const BatchRun& r : runs) by_label.emplace(r.label, without_seeds(r.config));
+    for (const RunRecord& rec : store.list_runs(group)) {
+      if (!kind.empty() && rec.kind != kind) {
+        throw Error(fmt::format("the group '{}' of the store holds the runs of a {} (run '{}'): this {} needs another "
+                                "--name",
+                                group, rec.kind, rec.name, kind));
+      }
+      const auto it = by_label.find(rec.label);
+      if (it == by_label.end()) continue;
+      RunConfig stored;
+      bool readable = true;
+      try {
+        apply_toml(stored, rec.config_toml, "the store");
+      } catch (const Error&) {
+        readable = false;
+      }
+      if (!readable || without_seeds(stored) != it->second) {
+        throw Error(fmt::format("the group '{}' holds runs of '{}' with other settings than this {}'s (run '{}'): the "
+                                "runs of one label differ only in their seeds, so give these settings another --name",
+                                group, rec.label, kind.empty() ? "batch" : kind, rec.name));
+      }
+    }
   });
 }
 

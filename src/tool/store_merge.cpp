@@ -26,6 +26,23 @@ bool same_stored_config(const std::string& a, const std::string& b) {
   return to_toml(x) == to_toml(y);
 }
 
+namespace {
+
+// A stored config with its seeds set aside ("" if unreadable): what a group's runs of one label share.
+std::string stored_without_seeds(const std::string& toml) {
+  RunConfig c;
+  try {
+    apply_toml(c, toml, "the store");
+  } catch (const Error&) {
+    return "";
+  }
+  c.train.env_seed = 0;
+  c.train.agent_seed = 0;
+  return to_toml(c);
+}
+
+}  // namespace
+
 fs::path shard_store_path(const fs::path& sweep_dir, int index, int count) {
   return sweep_dir / "shards" / fmt::format("shard-{}-of-{}.db", index, count);
 }
@@ -94,6 +111,26 @@ MergeCounts merge_stores(const std::vector<fs::path>& shards, Store& main, const
     if (!any) break;
   }
   std::vector<bool> copy(order.size(), false);
+  // Per group and label, the settings its runs share (all but the seeds) and a run that has them:
+  // shards of two sweeps of one name (100 and 200 episodes) merged into one point before.
+  std::map<std::string, std::pair<std::string, std::string>> label_settings;
+  std::map<std::string, bool> group_loaded;
+  const auto check_label = [&](const RunRecord& r, const std::string& where) {
+    if (r.group_name.empty()) return;
+    if (!group_loaded[r.group_name]) {
+      group_loaded[r.group_name] = true;
+      for (const RunRecord& m : main.list_runs(r.group_name)) {
+        label_settings.emplace(m.group_name + '\n' + m.label, std::make_pair(stored_without_seeds(m.config_toml), m.name));
+      }
+    }
+    const std::string mine = stored_without_seeds(r.config_toml);
+    const auto [it, fresh] = label_settings.emplace(r.group_name + '\n' + r.label, std::make_pair(mine, r.name));
+    if (!fresh && it->second.first != mine) {
+      throw Error(fmt::format("runs '{}' and '{}' (of '{}') of group '{}' stand for '{}' with different settings, more than "
+                              "their seeds: these are not shards of one sweep (give one of them another --name)",
+                              it->second.second, r.name, where, r.group_name, r.label));
+    }
+  };
   for (std::size_t k = 0; k < order.size(); ++k) {
     const Planned& p = order[k];
     const RunRecord& r = *p.run;
@@ -113,6 +150,7 @@ MergeCounts merge_stores(const std::vector<fs::path>& shards, Store& main, const
       }
       continue;
     }
+    check_label(r, p.source->path.string());  // after the same-name checks, whose messages say more
     copy[k] = true;
   }
   for (std::size_t k = 0; k < order.size(); ++k) {

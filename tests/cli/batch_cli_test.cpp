@@ -100,6 +100,19 @@ TEST_F(BatchCliTest, RandomPointsAreDistinct) {
   expect_one_line_error(run("sweep --random 5 --alpha 0.1" + flags), "--alpha gives one value");
 }
 
+// One --name is one study: a sweep of the same points with another budget, or a sweep under a
+// compare's name, was added to the group and pooled with its runs in the report.
+TEST_F(BatchCliTest, AGroupsRunsOfOneLabelDifferOnlyInTheirSeeds) {
+  const std::string at = where();
+  ASSERT_EQ(run("sweep --algo sarsa --alpha 0.1,0.5 --seeds 2 --episodes 10 -q --no-plots --name s" + at).status, 0);
+  EXPECT_EQ(run("sweep --algo sarsa --alpha 0.1,0.5 --seeds 3 --episodes 10 -q --no-plots --name s" + at).status, 0);  // more seeds: fine
+  expect_one_line_error(run("sweep --algo sarsa --alpha 0.1,0.5 --seeds 2 --seed 7 --episodes 20 -q --no-plots --name s" + at),
+                        "with other settings than this sweep's");
+  ASSERT_EQ(run("compare --algos sarsa --seeds 1 --episodes 10 -q --no-plots --name c" + at).status, 0);
+  expect_one_line_error(run("sweep --algo sarsa --alpha 0.1,0.5 --seeds 1 --episodes 10 -q --no-plots --name c" + at),
+                        "holds the runs of a compare");
+}
+
 TEST_F(BatchCliTest, SweepRefusesAValueListedTwiceComparingTheNumbers) {
   const std::string flags = " --seeds 2 --episodes 10 -q" + where();
   expect_one_line_error(run("sweep --alpha 0.1,0.1" + flags), "--alpha lists 0.1 twice");

@@ -154,6 +154,15 @@ TEST_F(ClusterCliTest, MergeCountsWhatIsMissingAndRefusesAConflictWritingNothing
                             " --db " + q(at("y.db"))),
                         "two different configs");
 
+  // Shards of two sweeps of one name (another episodes budget) under other run names: one label's
+  // runs would differ in more than their seeds, and were pooled as one point. Refused, nothing written.
+  ASSERT_EQ(run(other + " --name k --db " + q(at("x.db")) + " --out " + q(at("k")) + " --shard 0/2").status, 0);
+  ASSERT_EQ(run("sweep --algo sarsa --alpha 0.5,0.9 --gamma 0.9,0.99 --seeds 3 --episodes 62 --no-plots -q -j 2 --name k --db " +
+                q(at("x.db")) + " --out " + q(at("k")) + " --shard 1/2").status,
+            0);
+  expect_one_line_error(run("merge --name k --out " + q(at("k")) + " --db " + q(at("z.db"))), "with different settings, more than their seeds");
+  EXPECT_TRUE(finished_runs(at("z.db"), "k").empty());
+
   expect_one_line_error(run("merge --name nothing --db " + q(at("main.db"))), "no shard stores");
   expect_one_line_error(run("merge " + q(at("absent.db")) + " --db " + q(at("main.db"))), "no shard store");
   expect_one_line_error(run("merge --db " + q(at("main.db"))), "nothing to merge");
