@@ -11,8 +11,21 @@
 
 namespace smarttaxi {
 
+void check_policy(const TabularMdp& mdp, const Policy& policy) {
+  if (policy.size() != mdp.num_states) {
+    throw Error(fmt::format("a policy of {} states for a table of {}", policy.size(), mdp.num_states));
+  }
+  for (std::uint32_t s = 0; s < policy.size(); ++s) {
+    if (policy[s] >= mdp.num_actions) {
+      throw Error(fmt::format("the policy's action in state {} is {}: the table has actions 0..{}", s, policy[s],
+                              mdp.num_actions - 1));
+    }
+  }
+}
+
 double rollout_return(const TabularMdp& mdp, const Policy& policy, std::uint32_t start, int max_steps, int* steps) {
-  SMARTTAXI_CHECK(policy.size() == mdp.num_states);
+  check_policy(mdp, policy);
+  if (start >= mdp.num_states) throw Error(fmt::format("start state {} is not one of the table's {}", start, mdp.num_states));
   const PolicyRollout r = follow_policy(mdp, policy, start, max_steps, [](std::uint32_t) {});
   if (steps != nullptr) *steps = r.steps;
   return r.ret;
@@ -64,7 +77,7 @@ GreedyEvaluation evaluate_deterministic(const TabularMdp& mdp, const Policy& pol
                                         int max_steps) {
   if (!is_deterministic(mdp)) throw Error("evaluate_deterministic needs a deterministic table");
   SMARTTAXI_CHECK(v_star.size() == mdp.num_states);
-  SMARTTAXI_CHECK(policy.size() == mdp.num_states);
+  check_policy(mdp, policy);
   GreedyEvaluation e;
   double w = 0;
   const bool uniform = equal_start_probabilities(mdp);
@@ -91,6 +104,7 @@ GreedyEvaluation evaluate_deterministic(const TabularMdp& mdp, const Policy& pol
 
 bool is_exactly_optimal(const TabularMdp& mdp, const Policy& policy, std::span<const double> v_star,
                         const std::vector<std::uint32_t>& starts, int max_steps) {
+  check_policy(mdp, policy);
   LoopAwareRollout rollout;  // a looping start fails at its first repeat, not after max_steps
   for (std::uint32_t s0 : starts) {
     const PolicyRollout r = rollout.run(mdp, policy, s0, max_steps, [](std::uint32_t) {});
@@ -103,7 +117,7 @@ bool is_exactly_optimal(const TabularMdp& mdp, const Policy& policy, std::span<c
 }
 
 std::vector<double> policy_values(const TabularMdp& mdp, const Policy& policy, const PolicyEvalOptions& o) {
-  SMARTTAXI_CHECK(policy.size() == mdp.num_states);
+  check_policy(mdp, policy);
   const std::uint32_t S = mdp.num_states;
   std::vector<double> v(S, 0.0);
   std::vector<double> next(S);

@@ -5,7 +5,10 @@
 #include <map>
 #include <mutex>
 
+#include <fmt/format.h>
+
 #include "smarttaxi/agents/evaluate.hpp"
+#include "smarttaxi/error.hpp"
 #include "smarttaxi/agents/planning.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/weather.hpp"
@@ -95,7 +98,13 @@ Assessment assess_policy(const RunConfig& config, const TabularMdp& mdp, const P
   Assessment a;
   a.deterministic = opt.deterministic;
   a.optimum = opt.mean;
-  // A weather-blind policy acts on the taxi part of the state.
+  // A weather-blind policy acts on the taxi part of the state (one action per taxi state: a third
+  // of the weather table's states); any other size is a mistake (an empty one divided by zero).
+  const bool blind = config.env_kind == EnvKind::weather_blind && policy.size() > 0 &&
+                     policy.size() * 3 == mdp.num_states;
+  if (policy.size() != mdp.num_states && !blind) {
+    throw Error(fmt::format("a policy of {} states for an env of {}", policy.size(), mdp.num_states));
+  }
   Policy full = policy;
   if (policy.size() != mdp.num_states) {
     full.resize(mdp.num_states);

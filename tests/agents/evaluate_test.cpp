@@ -141,6 +141,24 @@ TEST(EvaluateDeterministic, EqualStartsGiveThePlainMeanAndOthersTheWeightedOne) 
   EXPECT_NE(initial_mean(w, v), initial_mean(m, v));
 }
 
+// A policy of the wrong size or with an action out of range, or a start out of range, is one
+// smarttaxi::Error from every evaluation function (they read past the table: a segfault, a
+// division by zero in assess_policy, or -200 from other states' entries).
+TEST(EvaluateDeterministic, APolicyThatDoesNotFitIsAnError) {
+  TaxiEnv env;
+  const TabularMdp& m = env.mdp();
+  const std::vector<double>& v = optimum_for(RunConfig{}, m).v;
+  EXPECT_THROW(evaluate_deterministic(m, Policy(10, 0), v, 200), Error);
+  EXPECT_THROW(evaluate_deterministic(m, Policy(500, 9), v, 200), Error);
+  EXPECT_THROW(is_exactly_optimal(m, Policy(500, 6), v, m.start_states(), 200), Error);
+  EXPECT_THROW(rollout_return(m, Policy(500, 0), 999), Error);
+  EXPECT_THROW(expected_return(m, Policy(499, 0)), Error);
+  EXPECT_THROW(sample_return(env, Policy(10, 0), 5, Seed(0)), Error);
+  EXPECT_THROW(assess_policy(RunConfig{}, m, Policy{}, 0), Error);
+  EXPECT_THROW(assess_policy(RunConfig{}, m, Policy(10, 0), 0), Error);
+  EXPECT_NO_THROW(evaluate_deterministic(m, Policy(500, 5), v, 200));
+}
+
 // Where the time limit binds on a deterministic table (a start's optimal tour is longer), the
 // optimum is the one within the limit, the horizon the policies are evaluated with. On Taxi a
 // start's optimum within H steps is V* where its optimal tour has at most H steps, else -H (no

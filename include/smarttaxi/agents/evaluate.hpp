@@ -17,8 +17,11 @@
 #include <type_traits>
 #include <vector>
 
+#include <fmt/format.h>
+
 #include "smarttaxi/agents/qtable.hpp"
 #include "smarttaxi/env.hpp"
+#include "smarttaxi/error.hpp"
 #include "smarttaxi/mdp.hpp"
 #include "smarttaxi/rng.hpp"
 
@@ -103,6 +106,11 @@ class LoopAwareRollout {
   std::uint32_t stamp_ = 0;
 };
 
+/// Throws smarttaxi::Error (one line) unless `policy` has one action per state of `mdp`, each
+/// below its number of actions: the check of every evaluation function here (a wrong-sized
+/// policy read past its end, an action of 9 read other states' entries).
+void check_policy(const TabularMdp& mdp, const Policy& policy);
+
 /// Undiscounted return of following `policy` from `start` on a deterministic table for at
 /// most `max_steps` steps (or until termination). `steps`, if given, receives the length.
 double rollout_return(const TabularMdp& mdp, const Policy& policy, std::uint32_t start, int max_steps = 200,
@@ -172,6 +180,12 @@ struct SampledEstimate {
 /// unseeded resets) and returns the mean undiscounted return with a 95% normal CI.
 template <class Env>
 SampledEstimate sample_return(Env& env, const Policy& policy, std::int64_t episodes, const Seed& seed) {
+  if (policy.size() != env.num_states()) {
+    throw Error(fmt::format("a policy of {} states for an env of {}", policy.size(), env.num_states()));
+  }
+  for (std::uint32_t a : policy) {
+    if (a >= env.num_actions()) throw Error(fmt::format("a policy's action {} is not one of the env's {}", a, env.num_actions()));
+  }
   double sum = 0;
   double sq = 0;
   for (std::int64_t i = 0; i < episodes; ++i) {
