@@ -103,6 +103,9 @@ class TrainingSession {
   std::int64_t run(std::int64_t max_episodes, const std::function<void(const EpisodeMetrics&)>& on_episode = {});
   /// As `run`, but stops after the first episode for which `keep_going` returns false (an
   /// episode boundary: a checkpoint then resumes to the same result). Returns the number run.
+  /// A callback (here or `run`'s) that throws stops it the same way, after that episode, and its
+  /// exception is rethrown: the session is whole, its checkpoint and a further `run` go on from
+  /// there.
   std::int64_t run_while(std::int64_t max_episodes, const std::function<bool(const EpisodeMetrics&)>& keep_going);
   /// On a deterministic env, checks after every `every`-th episode (episode index + 1 a
   /// multiple of `every`) whether the greedy policy is exactly optimal from every start, until it

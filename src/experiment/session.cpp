@@ -1,6 +1,7 @@
 #include "smarttaxi/session.hpp"
 
 #include <chrono>
+#include <exception>
 #include <cmath>
 #include <type_traits>
 #include <variant>
@@ -260,6 +261,7 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
     return all ? im.tracker->check_all(ag.q(), ag.exploit_masks(), ag.greedy_bytes())
                : im.tracker->check(ag.q(), ag.exploit_masks(), ag.greedy_bytes());
   };
+  std::exception_ptr callback_error;
   const auto t0 = Clock::now();
   std::visit(
       [&](auto& env) {
@@ -307,7 +309,16 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
             excluded += evaluated;
             measured += evaluated;
           }
-          const bool go = !keep_going || keep_going(m);
+          // A callback that throws stops the training after this episode, as one that returns
+          // false, and its exception is rethrown once the session is whole again (it escaped
+          // through the agent's loop before, leaving the session unseeded and its checkpoint
+          // at odds with the fare meter).
+          bool go = false;
+          try {
+            go = !keep_going || keep_going(m);
+          } catch (...) {
+            callback_error = std::current_exception();
+          }
           if (timed) [[unlikely]] {
             const Clock::duration took = Clock::now() - t_episode - evaluated;
             excluded += took * im.timing_weight;
@@ -325,6 +336,7 @@ std::int64_t TrainingSession::run_while(std::int64_t max_episodes,
   // is left out, the checks and the timed callbacks: an upper bound, never below zero.
   const Clock::duration wall = Clock::now() - t0;
   im.seconds += std::max(0.0, std::chrono::duration<double>(excluded <= wall ? wall - excluded : wall - measured).count());
+  if (callback_error) std::rethrow_exception(callback_error);
   return episodes_done() - o.first_episode;
 }
 

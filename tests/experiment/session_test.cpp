@@ -2,6 +2,8 @@
 #include "smarttaxi/session.hpp"
 
 #include <gtest/gtest.h>
+
+#include <stdexcept>
 #include <zlib.h>
 
 #include <chrono>
@@ -92,6 +94,35 @@ TEST(Session, ResumeIsBitIdenticalForEveryLearningAgent) {
     RunConfig c = config_for(a);
     if (a == "dyna-q" || a == "prioritized-sweeping") c.agent.planning_steps = 5;
     expect_resume_identical(c);
+  }
+}
+
+// A callback that throws stops the run after its episode and the session stays whole: a further
+// run, or a resume from its checkpoint, continues as an uninterrupted run (it escaped the
+// agent's loop: the session was left unseeded, a further run diverged at once and its
+// checkpoint was refused as "the episodes do not match the fare meter").
+TEST(Session, AThrowingCallbackStopsAtItsEpisodeAndLeavesTheSessionWhole) {
+  for (const std::string a : {"q-learning", "dyna-q"}) {
+    RunConfig c = config_for(a);
+    if (a == "dyna-q") c.agent.planning_steps = 5;
+    TrainingSession whole(c);
+    std::vector<double> all;
+    whole.run(200, [&](const EpisodeMetrics& m) { all.push_back(m.rec.ret); });
+    TrainingSession s(c);
+    std::vector<double> got;
+    EXPECT_THROW(s.run(200, [&](const EpisodeMetrics& m) {
+      got.push_back(m.rec.ret);
+      if (m.rec.episode == 50) throw std::runtime_error("stop here");
+    }), std::runtime_error);
+    EXPECT_EQ(s.episodes_done(), 51) << a;
+    TrainingSession resumed = TrainingSession::resume(c, s.checkpoint(), "checkpoint");
+    std::vector<double> rest = got;
+    s.run(200, [&](const EpisodeMetrics& m) { got.push_back(m.rec.ret); });
+    resumed.run(200, [&](const EpisodeMetrics& m) { rest.push_back(m.rec.ret); });
+    EXPECT_EQ(got, all) << a;
+    EXPECT_EQ(rest, all) << a;
+    EXPECT_EQ(s.q(), whole.q()) << a;
+    EXPECT_EQ(resumed.q(), whole.q()) << a;
   }
 }
 
