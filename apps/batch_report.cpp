@@ -10,6 +10,7 @@
 
 #include "smarttaxi/agents/presets.hpp"
 #include "run_common.hpp"
+#include "run_flags.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/format.hpp"
 #include "smarttaxi/plot.hpp"
@@ -270,6 +271,7 @@ void draw_sweep_heatmap(const std::vector<SweepAxis>& axes, std::size_t ka, std:
                         const std::vector<std::vector<double>>& run_params, const std::string& what, int seeds,
                         const std::filesystem::path& png) {
   Heatmap h;
+  h.footnote = g_command_line;
   // A cell pools the points that differ only in the parameters off the axes: say so.
   std::string others;
   for (std::size_t k = 0; k < axes.size(); ++k) {
@@ -304,6 +306,7 @@ void draw_sweep_heatmap(const std::vector<SweepAxis>& axes, std::size_t ka, std:
 void draw_learning_curves(const std::vector<BatchGroup>& groups, const std::vector<BatchResult>& results,
                           const std::string& title, const std::filesystem::path& png) {
   LinePlot p;
+  p.footnote = g_command_line;
   p.title = title;
   p.xlabel = "episode";
   bool binned = false;

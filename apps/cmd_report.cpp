@@ -10,6 +10,7 @@
 #include "cli.hpp"
 #include "report_folder.hpp"
 #include "run_common.hpp"
+#include "run_flags.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/format.hpp"
@@ -58,6 +59,7 @@ void report_folders(const ReportOpts& o) {
   std::string written = "report.csv";
   if (!o.no_plots) {
     LinePlot p;
+    p.footnote = g_command_line;
     p.title = "learning curves";
     p.xlabel = "episode";
     p.ylabel = "return (moving average of 20 episodes)";

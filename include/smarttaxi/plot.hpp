@@ -26,6 +26,9 @@ struct PlotSeries {
 /// A line plot with axes, labels (with units) and a legend.
 struct LinePlot {
   std::string title;
+  /// The command that made it (smart-taxi train ...), in small grey type at the bottom left (a
+  /// picture with its command can be made again); empty: none.
+  std::string footnote;
   std::string xlabel;
   std::string ylabel;
   std::string y2label;  ///< label of the right-hand y axis, drawn when a series uses it
@@ -62,6 +65,7 @@ void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png);
 /// A heatmap: values[row][col], one row per y label, one column per x label.
 struct Heatmap {
   std::string title;
+  std::string footnote;  ///< as LinePlot's, in the picture's bottom left corner
   std::string xlabel;
   std::string ylabel;
   std::string zlabel;

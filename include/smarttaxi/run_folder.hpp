@@ -278,8 +278,9 @@ void write_run_outputs(const std::filesystem::path& dir, const TrainingSession& 
 /// Writes the learning curve, steps and income plots of the metrics file `metrics` into `dir`.
 /// The learning curve draws the greedy policy's exact mean return (the greedy_exact column, where
 /// present) beside the sampled returns, and `optimum` (the optimal mean return; NaN = none) as a line.
+/// `command`: the command line that made them, shown on each (LinePlot::footnote).
 void write_run_plots(const std::filesystem::path& dir, const std::string& title, const std::filesystem::path& metrics,
-                     double optimum = std::numeric_limits<double>::quiet_NaN());
+                     double optimum = std::numeric_limits<double>::quiet_NaN(), const std::string& command = "");
 
 /// The store rows of a run from its logs, in the store's compact form (read as a stream: no
 /// row object per episode is kept).

@@ -263,6 +263,23 @@ std::vector<double> moving_average(const std::vector<double>& y, std::size_t win
   return out;
 }
 
+namespace {
+
+// The footnote's gnuplot label: small grey type in the top left corner, above the title (the
+// top margin grown by a line for it; the bottom holds the x label and the key), cut with "..."
+// to about the characters that fit the width (Sans 8: about 5 pixels a character).
+std::string footnote_label(const std::string& text, int width, int height) {
+  if (text.empty()) return "";
+  const auto fit = static_cast<std::size_t>(std::max(20, width / 5 - 4));
+  const std::string shown = text.size() <= fit ? text : text.substr(0, fit - 3) + "...";
+  const double y = 1.0 - 12.0 / static_cast<double>(std::max(height, 100));
+  return fmt::format("set tmargin 4\nset label 99 {} at screen 0.008, screen {} left font 'Sans,8' tc rgb '#707070' "
+                     "noenhanced\n",
+                     q(shown), y);
+}
+
+}  // namespace
+
 KeyLayout key_layout(const LinePlot& plot) {
   KeyLayout k;
   std::size_t entries = 0, longest = 0;
@@ -282,6 +299,7 @@ KeyLayout key_layout(const LinePlot& plot) {
   // Below the plot: the tic labels, the x label, then the key's rows (character heights).
   k.bottom_margin = 5 + k.rows;  // one more line: the key's top row clear of the x label
   k.height = plot.height + std::max(0, k.rows - 1) * 18;
+  if (!plot.footnote.empty()) k.height += 16;  // a line above the title for the command
   return k;
 }
 
@@ -370,12 +388,14 @@ void draw_line_plot(const LinePlot& plot, const std::filesystem::path& png) {
       "{}"
       "set border lw 1\n"
       "{}"
+      "{}"
       "plot {}\n",
       plot.width, key.height, q(plot.title), q(plot.xlabel), q(plot.ylabel), key.columns, key.bottom_margin,
       !ranges.empty()    ? ranges
       : plot.y_from_zero ? "set offsets graph 0, graph 0, graph 0.04, graph 0\nset yrange [0:*]\n"
                          : "set offsets graph 0, graph 0, graph 0.04, graph 0.04\n",
-      y2 ? fmt::format("set y2label {} noenhanced\nset y2tics\nset ytics nomirror\n", q(plot.y2label)) : std::string(), cmds);
+      y2 ? fmt::format("set y2label {} noenhanced\nset y2tics\nset ytics nomirror\n", q(plot.y2label)) : std::string(),
+      footnote_label(plot.footnote, plot.width, key.height), cmds);
   run_gnuplot(script, dir.path());
   publish(dir.path() / "out.png", png);
 }
@@ -401,10 +421,12 @@ void draw_heatmap(const Heatmap& map, const std::filesystem::path& png) {
       "set xtics ({})\nset ytics ({})\n"
       "set xrange [-0.5:{}]\nset yrange [-0.5:{}]\n"
       "set palette defined (0 '#440154', 1 '#31688e', 2 '#35b779', 3 '#fde725')\n"
+      "{}"
       "plot 'grid.dat' using 1:2:3 with image notitle, "
       "'grid.dat' using 1:2:(sprintf('%.3g',$3)) with labels tc rgb 'white' font 'Sans,10' notitle\n",
       map.width, map.height, q(map.title), q(map.xlabel), q(map.ylabel), q(map.zlabel), xt, yt,
-      static_cast<double>(map.xticks.size()) - 0.5, static_cast<double>(map.yticks.size()) - 0.5);
+      static_cast<double>(map.xticks.size()) - 0.5, static_cast<double>(map.yticks.size()) - 0.5,
+      footnote_label(map.footnote, map.width, map.height));
   run_gnuplot(script, dir.path());
   publish(dir.path() / "out.png", png);
 }

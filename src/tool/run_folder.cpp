@@ -424,7 +424,7 @@ std::string policy_csv(const Policy& policy) {
 }
 
 void write_run_plots(const std::filesystem::path& dir, const std::string& title, const std::filesystem::path& metrics,
-                     double optimum) {
+                     double optimum, const std::string& command) {
   // Two passes over the log, memory bounded: the count, then the points. A run of more than
   // kMaxPoints episodes is drawn at every k-th episode (the moving averages over all of them).
   constexpr std::size_t kMaxPoints = 20000;
@@ -471,6 +471,7 @@ void write_run_plots(const std::filesystem::path& dir, const std::string& title,
   });
   {
     LinePlot p;
+    p.footnote = command;
     p.title = title + ": return per episode (the study's Figure 3)";
     p.xlabel = "episode";
     p.ylabel = "return (sum of rewards)";
@@ -487,6 +488,7 @@ void write_run_plots(const std::filesystem::path& dir, const std::string& title,
   }
   {
     LinePlot p;
+    p.footnote = command;
     p.title = title + ": steps per episode";
     p.xlabel = "episode";
     p.ylabel = "steps (env steps in the episode)";
@@ -497,6 +499,7 @@ void write_run_plots(const std::filesystem::path& dir, const std::string& title,
   }
   {
     LinePlot p;
+    p.footnote = command;
     p.title = title + ": income over training";
     p.xlabel = "episode";
     p.ylabel = "cumulative net income (US dollars)";
@@ -1011,7 +1014,10 @@ void write_run_outputs(const std::filesystem::path& dir, const TrainingSession& 
   write_file_atomic(dir / "q_table.bin", encode_qtable_binary(c.env_id(), q.num_states(), q.num_actions(), q.values()));
   write_file_atomic(dir / "policy.csv", policy_csv(session.greedy()));
   for (const auto& [name, bytes] : session.learner_files()) write_file_atomic(dir / name, bytes);
-  if (plots) write_run_plots(dir, fmt::format("{} on {}", c.agent.algo, c.env_id()), writer.metrics_path(), summary.exact.optimum);
+  if (plots) {
+    write_run_plots(dir, fmt::format("{} on {}", c.agent.algo, c.env_id()), writer.metrics_path(), summary.exact.optimum,
+                    meta.command_line);
+  }
   // Last: its presence marks a complete run folder.
   write_file_atomic(dir / "summary.json", summary_json(c, meta, summary));
 }

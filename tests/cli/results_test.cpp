@@ -259,18 +259,28 @@ void expect_plot(const fs::path& png, int w, int h, int series) {
   if (series >= 2) {
     EXPECT_GT(img.count(kRed, 8), 100U) << "second series";
   }
+  // The command that made it, in grey type in the top 16 pixels (the picture 16 px taller for it).
+  std::size_t grey = 0;
+  for (int y = 0; y < 16; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const std::uint32_t c = img.at(x, y);
+      grey += c != kWhite && ((c >> 16) & 0xff) == ((c >> 8) & 0xff) && ((c >> 8) & 0xff) == (c & 0xff) ? 1 : 0;
+    }
+  }
+  EXPECT_GT(grey, 100U) << "the command at the top";
 }
 
 TEST_F(ResultsCliTest, TrainReportAndPlayDrawTheirPictures) {
   const CliResult t = run("train --algo q-learning --episodes 3000 --seed 1 --out " + in_dir("run") + " --no-db -q");
   ASSERT_EQ(t.status, 0) << t.err;
-  for (const char* f : {"steps.png", "income.png"}) expect_plot(dir_ / "run" / f, 1000, 600, 2);
+  // 600 px, and 16 more for the command at the top.
+  for (const char* f : {"steps.png", "income.png"}) expect_plot(dir_ / "run" / f, 1000, 616, 2);
   // The learning curve's key has four entries (returns, their moving average, the exact curve, the
   // optimum) in two rows: the picture is one row (18 px) taller.
-  expect_plot(dir_ / "run" / "learning_curve.png", 1000, 618, 2);
+  expect_plot(dir_ / "run" / "learning_curve.png", 1000, 634, 2);
   const CliResult rep = run("report " + in_dir("run") + " --out " + in_dir("rep"));
   ASSERT_EQ(rep.status, 0) << rep.err;
-  expect_plot(dir_ / "rep" / "learning_curves.png", 1000, 600, 1);
+  expect_plot(dir_ / "rep" / "learning_curves.png", 1000, 616, 1);
 
   // play --gif: one frame per state shown, the reset included (steps + 1 per episode).
   const CliResult p = run("play " + in_dir("run") + " --episodes 2 --quiet --gif " + in_dir("e.gif"));
