@@ -7,6 +7,7 @@
 #include <condition_variable>
 #include <exception>
 #include <map>
+#include <set>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -376,6 +377,9 @@ void check_stored_runs(const std::vector<BatchRun>& runs, Store& store, const st
     if (group.empty()) return;
     std::map<std::string, std::string> by_label;  // label -> config without seeds
     for (const BatchRun& r : runs) by_label.emplace(r.label, without_seeds(r.config));
+    // One stored run per label is compared (every batch that added to the group passed this
+    // check, so its runs of a label agree): a re-run of an 800-run sweep parses 80 configs.
+    std::set<std::string> checked;
     for (const RunRecord& rec : store.list_runs(group)) {
       if (!kind.empty() && rec.kind != kind) {
         throw Error(fmt::format("the group '{}' of the store holds the runs of a {} (run '{}'): this {} needs another "
@@ -383,7 +387,7 @@ void check_stored_runs(const std::vector<BatchRun>& runs, Store& store, const st
                                 group, rec.kind, rec.name, kind));
       }
       const auto it = by_label.find(rec.label);
-      if (it == by_label.end()) continue;
+      if (it == by_label.end() || !checked.insert(rec.label).second) continue;
       RunConfig stored;
       bool readable = true;
       try {
