@@ -76,5 +76,8 @@ TaxiModelPtr make_run_taxi_model(const RunConfig& config);
 
 /// The config as TOML (every key written).
 std::string to_toml(const RunConfig& config);
+/// to_toml of `config` with its seeds set aside (env and agent seed 0): what the runs of one
+/// label of a compare or sweep share, they differ in their seeds only.
+std::string toml_without_seeds(RunConfig config);
 
 }  // namespace smarttaxi

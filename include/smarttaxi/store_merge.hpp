@@ -38,6 +38,9 @@ MergeCounts merge_stores(const std::vector<std::filesystem::path>& shards, Store
 /// written again by this smart-taxi, so keys with defaults compare equal; texts that do not read
 /// compare as text).
 bool same_stored_config(const std::string& a, const std::string& b);
+/// A stored config's text with its seeds set aside (toml_without_seeds), "" if it cannot be
+/// read: what a group's runs of one label share (merge and compare/sweep check it).
+std::string stored_toml_without_seeds(const std::string& stored_toml);
 
 /// The shard store of shard `index` of `count` of a sweep whose folder is `sweep_dir`:
 /// `sweep_dir/shards/shard-<index>-of-<count>.db`.

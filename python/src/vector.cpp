@@ -46,8 +46,6 @@ py::array_t<bool> all_true(py::ssize_t n) {
   return a;
 }
 
-/// A sub-env's seed: the scalar envs' seed_from (an int of any size or a NumPy integer).
-Seed seed_of(const py::handle& obj) { return python::seed_from(obj); }
 
 /// A Taxi sub-env.
 struct TaxiSub {
@@ -201,10 +199,10 @@ class VectorCoreT {
                                 " but got length=" + std::to_string(seq.size()) + ".");
         }
         for (std::size_t i = 0; i < n; ++i) {
-          if (!seq[i].is_none()) seeds[i] = seed_of(seq[i]);
+          if (!seq[i].is_none()) seeds[i] = python::seed_from(seq[i]);
         }
       } else {
-        seed_of(seed);  // the type check: after it, __index__ gives the int
+        python::seed_from(seed);  // the type check: after it, __index__ gives the int
         py::object base = py::reinterpret_steal<py::object>(PyNumber_Index(seed.ptr()));
         if (!base) throw py::error_already_set();
         for (std::size_t i = 0; i < n; ++i) {

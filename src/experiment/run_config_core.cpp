@@ -152,6 +152,12 @@ std::string own_param_help(std::string_view name) {
 
 }  // namespace
 
+std::string toml_without_seeds(RunConfig config) {
+  config.train.env_seed = 0;
+  config.train.agent_seed = 0;
+  return to_toml(config);
+}
+
 std::string to_toml(const RunConfig& c) {
   // Every field of the table (config_fields.hpp), each with its help line as a comment; the
   // algorithm's own parameters (the registry's) after the [agent] fields.

@@ -24,6 +24,7 @@
 #include "smarttaxi/run_config_read.hpp"
 #include "smarttaxi/run_folder.hpp"
 #include "smarttaxi/session.hpp"
+#include "smarttaxi/store_merge.hpp"
 
 namespace smarttaxi {
 
@@ -359,24 +360,13 @@ std::optional<RunRecord> finished_in_store(Store& store, const BatchRun& run) {
 
 }  // namespace
 
-namespace {
-
-// The config with its seeds set aside: what the runs of one label of a group share.
-std::string without_seeds(RunConfig c) {
-  c.train.env_seed = 0;
-  c.train.agent_seed = 0;
-  return to_toml(c);
-}
-
-}  // namespace
-
 void check_stored_runs(const std::vector<BatchRun>& runs, Store& store, const std::string& group,
                        const std::string& kind) {
   store.read_together([&] {
     for (const BatchRun& r : runs) (void)finished_in_store(store, r);
     if (group.empty()) return;
     std::map<std::string, std::string> by_label;  // label -> config without seeds
-    for (const BatchRun& r : runs) by_label.emplace(r.label, without_seeds(r.config));
+    for (const BatchRun& r : runs) by_label.emplace(r.label, toml_without_seeds(r.config));
     // One stored run per label is compared (every batch that added to the group passed this
     // check, so its runs of a label agree): a re-run of an 800-run sweep parses 80 configs.
     std::set<std::string> checked;
@@ -388,14 +378,7 @@ void check_stored_runs(const std::vector<BatchRun>& runs, Store& store, const st
       }
       const auto it = by_label.find(rec.label);
       if (it == by_label.end() || !checked.insert(rec.label).second) continue;
-      RunConfig stored;
-      bool readable = true;
-      try {
-        apply_toml(stored, rec.config_toml, "the store");
-      } catch (const Error&) {
-        readable = false;
-      }
-      if (!readable || without_seeds(stored) != it->second) {
+      if (stored_toml_without_seeds(rec.config_toml) != it->second) {  // "" if unreadable: differs too
         throw Error(fmt::format("the group '{}' holds runs of '{}' with other settings than this {}'s (run '{}'): the "
                                 "runs of one label differ only in their seeds, so give these settings another --name",
                                 group, rec.label, kind.empty() ? "batch" : kind, rec.name));

@@ -26,22 +26,15 @@ bool same_stored_config(const std::string& a, const std::string& b) {
   return to_toml(x) == to_toml(y);
 }
 
-namespace {
-
-// A stored config with its seeds set aside ("" if unreadable): what a group's runs of one label share.
-std::string stored_without_seeds(const std::string& toml) {
+std::string stored_toml_without_seeds(const std::string& toml) {
   RunConfig c;
   try {
     apply_toml(c, toml, "the store");
   } catch (const Error&) {
     return "";
   }
-  c.train.env_seed = 0;
-  c.train.agent_seed = 0;
-  return to_toml(c);
+  return toml_without_seeds(c);
 }
-
-}  // namespace
 
 fs::path shard_store_path(const fs::path& sweep_dir, int index, int count) {
   return sweep_dir / "shards" / fmt::format("shard-{}-of-{}.db", index, count);
@@ -120,10 +113,10 @@ MergeCounts merge_stores(const std::vector<fs::path>& shards, Store& main, const
     if (!group_loaded[r.group_name]) {
       group_loaded[r.group_name] = true;
       for (const RunRecord& m : main.list_runs(r.group_name)) {
-        label_settings.emplace(m.group_name + '\n' + m.label, std::make_pair(stored_without_seeds(m.config_toml), m.name));
+        label_settings.emplace(m.group_name + '\n' + m.label, std::make_pair(stored_toml_without_seeds(m.config_toml), m.name));
       }
     }
-    const std::string mine = stored_without_seeds(r.config_toml);
+    const std::string mine = stored_toml_without_seeds(r.config_toml);
     const auto [it, fresh] = label_settings.emplace(r.group_name + '\n' + r.label, std::make_pair(mine, r.name));
     if (!fresh && it->second.first != mine) {
       throw Error(fmt::format("runs '{}' and '{}' (of '{}') of group '{}' stand for '{}' with different settings, more than "
