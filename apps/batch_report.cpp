@@ -12,6 +12,7 @@
 #include "run_common.hpp"
 #include "run_flags.hpp"
 #include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/config_fields.hpp"
 #include "smarttaxi/format.hpp"
 #include "smarttaxi/plot.hpp"
 #include "smarttaxi/store.hpp"
@@ -170,7 +171,16 @@ void print_group_table(std::FILE* out, const std::vector<GroupStats>& stats, boo
 std::string results_csv(const std::vector<BatchRun>& runs, const std::vector<BatchResult>& results,
                         const std::vector<std::string>& param_names, const std::vector<std::vector<double>>& params) {
   std::string out = "name,label,algo,env,env_seed,agent_seed";
-  for (const auto& p : param_names) out += "," + p;
+  // A whole-number axis (planning-steps) as integers, so pandas reads it as int64: 20, not 20.0.
+  std::vector<bool> whole;
+  for (const auto& p : param_names) {
+    out += "," + p;
+    const std::string flag = "--" + p;
+    const auto& fields = config_fields();
+    whole.push_back(std::any_of(fields.begin(), fields.end(), [&](const ConfigField& f) {
+      return f.flag == flag && f.flag_type() == FieldType::integer;
+    }));
+  }
   out += ",exact_return,optimum,optimal,first_optimal_episode,steps_to_optimal,mean_return,last100_mean_return,"
          "total_steps,net_income,net_per_trip,train_seconds\n";
   for (std::size_t i = 0; i < runs.size(); ++i) {
@@ -179,7 +189,9 @@ std::string results_csv(const std::vector<BatchRun>& runs, const std::vector<Bat
     if (!r.done) continue;
     out += fmt::format("{},{},{},{},{},{}", csv_field(b.name), csv_field(b.label), b.config.agent.algo, b.config.env_id(),
                        b.config.train.env_seed, b.config.train.agent_seed);
-    for (std::size_t k = 0; k < param_names.size(); ++k) out += "," + python_float_repr(params[i][k]);
+    for (std::size_t k = 0; k < param_names.size(); ++k) {
+      out += "," + (whole[k] ? fmt::format("{:.0f}", params[i][k]) : python_float_repr(params[i][k]));
+    }
     out += fmt::format(",{},{},{:d},{},{},{},{},{},{},{},{}\n", python_float_repr(r.exact_return), python_float_repr(r.optimum),
                        r.optimal, r.first_optimal_episode, r.steps_to_optimal, python_float_repr(r.mean_return),
                        python_float_repr(r.last100_mean_return), r.total_steps, python_float_repr(r.net_income),

@@ -96,6 +96,12 @@ TEST_F(BatchCliTest, RandomPointsAreDistinct) {
   for (const char* p : {"planning-steps=0,1,", "planning-steps=1,1,", "planning-steps=2,1,", "planning-steps=3,1,"}) {
     EXPECT_NE(points.find(std::string("\n") + p), std::string::npos) << p << "\n" << points;  // each once, 1 seed
   }
+  // A whole-number axis is written as integers in results.csv (pandas: int64), not 3.0.
+  const std::string results = read_file_bytes((dir_ / "out" / "results.csv").string());
+  EXPECT_NE(results.find(",agent_seed,planning-steps,exact_return,"), std::string::npos) << results;
+  for (const char* p : {"planning-steps=0,dyna-q,taxi-v3,0,0,0,", "planning-steps=3,dyna-q,taxi-v3,0,0,3,"}) {
+    EXPECT_NE(results.find(p), std::string::npos) << p << "\n" << results;
+  }
   expect_one_line_error(run("sweep --random 5 --planning-steps 0,3" + flags), "hold only 4 distinct points");
   expect_one_line_error(run("sweep --random 5 --alpha 0.1" + flags), "--alpha gives one value");
 }
