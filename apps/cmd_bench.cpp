@@ -15,6 +15,7 @@
 
 #include "cli.hpp"
 #include "run_common.hpp"
+#include "value_list.hpp"
 #include "run_flags.hpp"
 #include "smarttaxi/agents.hpp"
 #include "smarttaxi/env.hpp"
@@ -363,13 +364,12 @@ void run_learning(const LearningFlags& f) {
   const std::string map = resolve_map_spec(f.map);
   const std::uint64_t starts = TaxiModel(TaxiConfig{}, load_map(map), 1, /*with_table=*/false).num_start_states();
   std::vector<Entry> entries;
-  for (const std::string& n : split_list(f.algos)) entries.push_back(parse_entry(n, false));
-  if (entries.empty()) throw Error("--algos names no algorithm");
+  for (const std::string& n : split_list(f.algos, "--algos")) entries.push_back(parse_entry(n, false));
   std::vector<Entry> rainy;
   if (!f.no_rainy) {
     // --algos alone names the algorithms of both parts (the learning ones in the rainy part).
     const std::string& names = f.algos_given && !f.rainy_algos_given ? f.algos : f.rainy_algos;
-    for (const std::string& n : split_list(names)) {
+    for (const std::string& n : split_list(names, f.algos_given && !f.rainy_algos_given ? "--algos" : "--rainy-algos")) {
       Entry e = parse_entry(n, true);
       if (!is_learning_algo(e.preset.agent.algo)) continue;
       rainy.push_back(std::move(e));

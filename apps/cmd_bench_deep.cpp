@@ -20,6 +20,7 @@
 
 #include "cli.hpp"
 #include "run_common.hpp"
+#include "value_list.hpp"
 #include "run_flags.hpp"
 #include "smarttaxi/agents.hpp"
 #include "smarttaxi/agents/factored_rmax.hpp"
@@ -484,9 +485,7 @@ void run_deep(const DeepFlags& f) {
   const std::vector<WorldSpec> specs = parse_world_list(f.worlds);
   const std::vector<AgentEntry> all = agent_list(f);
   std::vector<const AgentEntry*> agents;
-  std::stringstream in(f.agents);
-  std::string name;
-  while (std::getline(in, name, ',')) {
+  for (const std::string& name : split_list(f.agents, "--agents")) {
     const auto it = std::find_if(all.begin(), all.end(), [&](const AgentEntry& e) { return e.name == name; });
     if (it == all.end()) {
       std::string known;
@@ -495,7 +494,6 @@ void run_deep(const DeepFlags& f) {
     }
     agents.push_back(&*it);
   }
-  if (agents.empty()) throw Error("--agents is empty");
   // Every --param must be NAME=VALUE with a number, and one a listed agent declares (a misspelt
   // name is an error, not ignored): checked before anything is printed.
   for (const std::string& p : f.params) {

@@ -14,6 +14,7 @@
 
 #include "cli.hpp"
 #include "run_common.hpp"
+#include "value_list.hpp"
 #include "smarttaxi/progress.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
@@ -25,9 +26,7 @@ namespace smarttaxi::cli {
 
 std::vector<WorldSpec> parse_world_list(const std::string& text) {
   std::vector<WorldSpec> out;
-  std::stringstream in(text);
-  std::string item;
-  while (std::getline(in, item, ',')) {
+  for (const std::string& item : split_list(text, "--worlds")) {
     const auto slash = item.rfind('/');
     if (slash == std::string::npos || slash + 2 != item.size() || item[slash + 1] < '1' || item[slash + 1] > '4') {
       throw Error(fmt::format("--worlds entry '{}': expected MAP/K with K 1..4 (e.g. taxi10x10/2)", item));
@@ -35,7 +34,6 @@ std::vector<WorldSpec> parse_world_list(const std::string& text) {
     out.push_back({item.substr(0, slash), item[slash + 1] - '0'});
     (void)load_map(out.back().map);  // a bad map is one line before anything is printed
   }
-  if (out.empty()) throw Error("--worlds is empty");
   return out;
 }
 

@@ -11,6 +11,7 @@
 #include "batch_report.hpp"
 #include "cli.hpp"
 #include "run_common.hpp"
+#include "value_list.hpp"
 #include "run_flags.hpp"
 #include "smarttaxi/agents/registry.hpp"
 #include "smarttaxi/atomic_file.hpp"
@@ -43,8 +44,7 @@ struct CompareOpts {
 int compare_main(const CompareOpts& o) {
   if (o.seeds < 1) throw Error(fmt::format("--seeds must be >= 1, got {}", o.seeds));
   if (o.jobs < 0) throw Error(fmt::format("--jobs must be >= 0 (0 = all cores), got {}", o.jobs));
-  const std::vector<std::string> algos = split_list(o.algos);
-  if (algos.empty()) throw Error("--algos is empty");
+  const std::vector<std::string> algos = split_list(o.algos, "--algos");
   // Each algorithm once: a second entry would train the same runs again under the same names.
   std::vector<std::string> seen;
   for (const std::string& entry : algos) {

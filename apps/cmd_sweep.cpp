@@ -363,14 +363,10 @@ void add_sweep(CLI::App& app) {
     const std::string name = std::string(f->flag).substr(2);
     auto check = CLI::Validator(
         [f](std::string& text) -> std::string {
-          std::stringstream ss(text);
-          std::string item;
-          while (std::getline(ss, item, ',')) {
-            try {
-              (void)axis_value(*f, item);
-            } catch (const Error& e) {
-              return e.what();
-            }
+          try {
+            for (const std::string& item : split_list(text, "")) (void)axis_value(*f, item);
+          } catch (const Error& e) {
+            return e.what();
           }
           return {};
         },

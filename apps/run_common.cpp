@@ -232,16 +232,6 @@ LoadedRun load_run(const std::string& run) {
   return r;
 }
 
-std::vector<std::string> split_list(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
-
 std::function<void(int, std::uint64_t, double)> settle_bar(Progress& bar, std::uint32_t states) {
   return [&bar, states, shown = std::int64_t{0}](int, std::uint64_t changed, double) mutable {
     const std::int64_t settled = static_cast<std::int64_t>(states - changed);

@@ -145,9 +145,6 @@ std::string format_seconds(double s);
 /// A rate for people: "38.9k", "72.4M", "950".
 std::string format_rate(double per_second);
 
-/// The non-empty items of a comma-separated list ("a,,b" gives a and b).
-std::vector<std::string> split_list(const std::string& s);
-
 /// A value-iteration sweep callback (WorldSolveOptions::on_sweep) that fills `bar` with the
 /// states the last sweep left unchanged (full at the fixed point); `bar` counts `states`.
 std::function<void(int, std::uint64_t, double)> settle_bar(Progress& bar, std::uint32_t states);

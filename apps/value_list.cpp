@@ -12,6 +12,24 @@
 
 namespace smarttaxi::cli {
 
+std::vector<std::string> split_list(const std::string& text, const std::string& flag) {
+  std::vector<std::string> out;
+  std::size_t at = 0;
+  while (true) {
+    const std::size_t comma = text.find(',', at);
+    const std::string raw = text.substr(at, comma == std::string::npos ? std::string::npos : comma - at);
+    const std::size_t b = raw.find_first_not_of(" \t");
+    const std::string item = b == std::string::npos ? std::string() : raw.substr(b, raw.find_last_not_of(" \t") - b + 1);
+    if (item.empty()) {
+      if (comma == std::string::npos && out.empty()) throw Error(flag.empty() ? "the list is empty" : flag + " is empty");
+      throw Error(fmt::format("{}an empty item in {:?} (a comma-separated list, e.g. a,b)", flag.empty() ? "" : flag + ": ", text));
+    }
+    out.push_back(item);
+    if (comma == std::string::npos) return out;
+    at = comma + 1;
+  }
+}
+
 double axis_value(const ConfigField& field, const std::string& item) {
   const FieldValue v = parse_field_text(field, field.flag_type(), item);
   return field.flag_type() == FieldType::integer ? static_cast<double>(std::get<std::int64_t>(v)) : std::get<double>(v);
@@ -19,9 +37,7 @@ double axis_value(const ConfigField& field, const std::string& item) {
 
 std::vector<double> parse_value_list(const ConfigField& field, const std::string& flag, const std::string& text) {
   std::vector<double> out;
-  std::stringstream ss(text);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
+  for (const std::string& item : split_list(text, "--" + flag)) {
     double v = 0;
     try {
       v = axis_value(field, item);
@@ -32,7 +48,6 @@ std::vector<double> parse_value_list(const ConfigField& field, const std::string
     if (std::find(out.begin(), out.end(), v) != out.end()) throw Error(fmt::format("--{} lists {} twice", flag, number_repr(v)));
     out.push_back(v);
   }
-  if (out.empty()) throw Error(fmt::format("--{} is empty", flag));
   return out;
 }
 

@@ -9,6 +9,11 @@
 
 namespace smarttaxi::cli {
 
+/// The items of the comma-separated list `text` of flag `flag` ("--algos"), each with the
+/// spaces around it trimmed: an empty list or an empty item ("a,,b", "a,") is one clear Error
+/// (naming the flag, unless it is "": a CLI11 validator's message, which CLI11 prefixes with it).
+std::vector<std::string> split_list(const std::string& text, const std::string& flag);
+
 /// A value of sweep axis `field` as a number (integers exactly: the bounds keep them below 2^53).
 double axis_value(const ConfigField& field, const std::string& item);
 

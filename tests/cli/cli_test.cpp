@@ -201,7 +201,13 @@ TEST(CliErrors, CountsAndSeedsAreCheckedAsTheFlagTheUserTyped) {
   expect_one_line_error(run_cli("eval /nonexistent-smart-taxi/r --seed -1"), "--seed: must be a whole number in [0, 2^63)");
   // Empty values that named nothing were taken: a fresh run, an empty table.
   expect_one_line_error(run_cli("train --resume ''"), "--resume: names no run");
-  expect_one_line_error(run_cli("bench learning --algos ''"), "--algos names no algorithm");
+  expect_one_line_error(run_cli("bench learning --algos ''"), "--algos is empty");
+  // An empty item of a list was dropped: "a,,b" ran a and b, as if the user meant two.
+  expect_one_line_error(run_cli("bench learning --algos sarsa,,q-learning"), "--algos: an empty item in \"sarsa,,q-learning\"");
+  expect_one_line_error(run_cli("compare --algos sarsa, --no-db"), "--algos: an empty item in \"sarsa,\"");
+  expect_one_line_error(run_cli("sweep --alpha 0.1,,0.5 --no-db"), "--alpha: an empty item in \"0.1,,0.5\"");
+  expect_one_line_error(run_cli("bench deep --agents ,dqn"), "--agents: an empty item");
+  expect_one_line_error(run_cli("bench worlds --worlds taxi5x5/1,"), "--worlds: an empty item");
   // A compare or sweep run's name as `runs` lists it (GROUP/NAME) has no folder: say where it is.
   expect_one_line_error(run_cli("eval nosuchgroup-smart-taxi/sarsa-seed0"), "a compare or sweep run is in the store only");
 }
