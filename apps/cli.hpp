@@ -62,7 +62,11 @@ struct BusinessFlags {
   /// True if any of these options was given (the base commands' output is then extended).
   bool active() const {
     return weather || !weather_fixed.empty() || !weather_change.empty() || reward_set || !config_file.empty() ||
-           flag_drop || per_cell || per_idle_step || tip_share || cost_per_move || illegal_fine || surcharge_rainy ||
+           tariff_flag_given();
+  }
+  /// True if a tariff flag (--flag-drop, ...) was given.
+  bool tariff_flag_given() const {
+    return flag_drop || per_cell || per_idle_step || tip_share || cost_per_move || illegal_fine || surcharge_rainy ||
            surcharge_snowy;
   }
   /// The tariff: defaults, then the config file, then the flags. Validated.

@@ -193,7 +193,14 @@ void run_business_table(const EnvFlags& flags, const BusinessFlags& biz) {
     return;
   }
   const TaxiModelPtr model = flags.model();
-  print_transition_table(money_table(model->mdp(), *model, biz.tariff()));
+  const Tariff tariff = biz.tariff();  // validated (a bad --config is an error here too)
+  if (biz.reward_mode() == RewardMode::income) {
+    print_transition_table(money_table(model->mdp(), *model, tariff));
+    return;
+  }
+  // Gymnasium's rewards: the tariff prices nothing in this table (rollout's fare column uses it).
+  if (biz.tariff_flag_given()) throw Error("the tariff flags change the table only with --reward income (or --weather)");
+  print_transition_table(model->mdp());
 }
 
 }  // namespace smarttaxi::cli

@@ -341,6 +341,22 @@ TEST(CliTable, EqualsEveryPFile) {
   }
 }
 
+// --reward gym (the default) is Gymnasium's table whatever --config holds; income prices it. A
+// tariff flag or --config made the table the income one, --reward gym included.
+TEST(CliTable, RewardModeChoosesTheTable) {
+  const std::string gym = read_file_bytes(gymnasium_data("P_default.csv"));
+  for (const char* args : {"table --reward gym", "table --config /dev/null", "table --reward gym --config /dev/null"}) {
+    const CliResult r = run_cli(args);
+    EXPECT_EQ(r.status, 0) << args << ": " << r.err;
+    EXPECT_TRUE(r.out == gym) << args << " is not Gymnasium's table";
+  }
+  const CliResult income = run_cli("table --reward income --flag-drop 2.50");
+  ASSERT_EQ(income.status, 0) << income.err;
+  EXPECT_NE(income.out.find("\n0,0,1.0,100,-0.05,0\n"), std::string::npos);  // a move costs $0.05
+  expect_one_line_error(run_cli("table --flag-drop 2.50"), "only with --reward income");
+  expect_one_line_error(run_cli("table --reward gym --tip-share 0"), "only with --reward income");
+}
+
 TEST(CliTable, RainyProbabilityRules) {
   expect_one_line_error(run_cli("table --rainy-probability 0.7"), "v4");  // v3 has no such argument
   expect_one_line_error(run_cli("table --rainy --rainy-probability 0.7"), "v4");
