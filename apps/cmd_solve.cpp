@@ -22,6 +22,7 @@
 #include "smarttaxi/agents/world_evaluate.hpp"
 #include "smarttaxi/agents/planning.hpp"
 #include "smarttaxi/agents/registry.hpp"
+#include "smarttaxi/assess.hpp"
 #include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/binfile.hpp"
 #include "smarttaxi/error.hpp"
@@ -241,6 +242,11 @@ void solve_main(const SolveOpts& o) {
     undiscounted_optimum = initial_mean(mdp, planner.solve(SolveArgs{mdp, u, &run_geometry(env)}).v);
   }
 
+  // The fickle env: Gymnasium's P (planned on above) has no change of mind; its exact effect is
+  // the assessment's (assess.hpp: the settled and pending states).
+  std::optional<Assessment> fickle;
+  if (c.env_kind == EnvKind::taxi && c.taxi.fickle_passenger) fickle = assess_policy(c, mdp, p.policy, 0);
+
   if (!o.out.empty()) write_file_atomic(o.out, policy_csv(env, p));
   if (!o.q_out.empty()) {
     // The argmax-safe view: actions tied within the planner's tolerance share the row's best
@@ -263,7 +269,8 @@ void solve_main(const SolveOpts& o) {
     j["converged"] = p.converged;
     j["residual"] = p.residual;
     j["seconds"] = seconds;
-    j["deterministic_env"] = is_deterministic(mdp);
+    j["deterministic_env"] = is_deterministic(mdp) && !fickle;
+    if (fickle) j["fickle"] = {{"policy_exact_return", fickle->exact_return}, {"optimum", fickle->optimum}};
     if (o.gamma != 1.0) {
       j["greedy_undiscounted"] = {{"mean_return", greedy_return}, {"optimal_mean", undiscounted_optimum}};
     }
@@ -276,7 +283,8 @@ void solve_main(const SolveOpts& o) {
   std::string label = planner.name;
   std::replace(label.begin(), label.end(), '-', ' ');
   fmt::print("{} on {} (gamma {}, {} states, {})\n", label,
-             c.env_id(), o.gamma, mdp.num_states, is_deterministic(mdp) ? "deterministic" : "stochastic");
+             c.env_id(), o.gamma, mdp.num_states,
+             fickle ? "Gymnasium's table, which has no change of mind" : is_deterministic(mdp) ? "deterministic" : "stochastic");
   row(o.gamma == 1.0 ? "optimum: mean return" : "optimum: mean discounted return",
       fmt::format("{:.4f} over the start distribution ({} start states)", mean, starts.size()));
   row("optimum: min / max over starts", fmt::format("{:.4f} / {:.4f}", lo, hi));  // the mean's precision
@@ -286,6 +294,11 @@ void solve_main(const SolveOpts& o) {
       fmt::format("{} ({}, last max |dV| {})", p.iterations, p.converged ? "converged" : "NOT converged",
                   number_repr(p.residual)));
   row("time", format_seconds(seconds));
+  if (fickle) {
+    row("on the fickle env", fmt::format("its policy's exact expected return {:.4f}, the optimum {:.4f} (the passenger's "
+                                         "change of mind included, within the {}-step limit)",
+                                         fickle->exact_return, fickle->optimum, c.taxi.max_episode_steps));
+  }
   if (o.gamma != 1.0) {
     row("its greedy policy, undiscounted",
         fmt::format("expected return {:.4f} {}", greedy_return,

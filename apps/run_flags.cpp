@@ -118,11 +118,9 @@ bool has(const RunFlags& f, std::string_view flag) { return f.given.count(flag) 
 void apply_env_flags(const RunFlags& f, RunConfig& c) {
   if (has(f, "--weather") && has(f, "--weather-blind")) throw Error("--weather and --weather-blind exclude each other");
   apply_given(f, c, {"env"});
-  if ((has(f, "--rainy-probability") || has(f, "--fickle-probability")) && c.taxi.version != TaxiVersion::v4) {
+  if ((has(f, "--rainy-probability") || has(f, "--fickle-probability")) && c.taxi.version != TaxiVersion::v4 &&
+      c.env_kind == EnvKind::taxi) {  // (the weather env refuses them all: RunConfig::validate)
     throw Error("--rainy-probability and --fickle-probability exist only in Taxi-v4 (add --version v4)");
-  }
-  if (c.env_kind != EnvKind::taxi && (c.taxi.is_rainy || c.taxi.fickle_passenger)) {
-    throw Error("--rainy and --fickle are Taxi options; the weather env has its own road and demand model");
   }
 }
 

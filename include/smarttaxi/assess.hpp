@@ -32,8 +32,17 @@ struct Optimum {
   /// return is optimal).
   bool within_limit = false;
 };
-/// The optimum of `config`'s env (thread-safe cache keyed by config.env_id() and its settings).
-const Optimum& optimum_for(const RunConfig& config, const TabularMdp& mdp);
+/// The optimum of `config`'s env, whose table is `env_table` (thread-safe cache keyed by
+/// config.env_id() and its settings). On the fickle env it is the optimum of
+/// `assessed_table`'s 2·S states (v and policy hold both halves: settled s, pending s + S): the
+/// best return of a policy that sees whether the change of mind is still to come, an upper
+/// bound for a policy of the observation, which reaches it on Taxi-v3 (docs/agents.md).
+const Optimum& optimum_for(const RunConfig& config, const TabularMdp& env_table);
+
+/// The table the assessment evaluates on: `env_table` itself, except on the fickle env
+/// (Gymnasium's P has no fickle outcomes), where it is a table of 2·S states, s with the
+/// passenger's change of mind settled and s + S with it pending (cached per env).
+const TabularMdp& assessed_table(const RunConfig& config, const TabularMdp& env_table);
 
 /// The assessment of one policy.
 struct Assessment {
@@ -52,9 +61,9 @@ struct Assessment {
 };
 
 /// Assesses `policy` (over the agent's observations: 500 or 1,500) on `config`'s env, whose
-/// table is `mdp`. `sample_episodes` episodes (seeded with `sample_seed`) give the sampled
+/// table is `env_table` (evaluated on assessed_table: exact on the fickle env too). `sample_episodes` episodes (seeded with `sample_seed`) give the sampled
 /// estimate on stochastic envs (0 = none).
-Assessment assess_policy(const RunConfig& config, const TabularMdp& mdp, const Policy& policy,
+Assessment assess_policy(const RunConfig& config, const TabularMdp& env_table, const Policy& policy,
                          std::int64_t sample_episodes = 1000, std::uint64_t sample_seed = 20261214);
 
 }  // namespace smarttaxi

@@ -130,7 +130,10 @@ def solve(env=None) -> dict[str, Any]:
     """Value iteration on the env's table (undiscounted; on rainy, fickle and weather envs within
     the 200-step time limit): ``{"v": V*, "policy": optimal actions, "optimum": mean over the
     starts}``. On a weather-blind ``WeatherTaxiEnv`` this is the optimum with the weather seen
-    (1,500 states), the bound a blind policy is measured against."""
+    (1,500 states), the bound a blind policy is measured against. On a fickle env ``v`` and
+    ``policy`` have 1,000 entries: the 500 observations with the passenger's change of mind
+    settled, then the same with it pending (Gymnasium's ``P`` has no change of mind; the optimum
+    is that of the table of both, docs/agents.md); ``policy[:500]`` is a policy of the env."""
     return _core.solve(_env_spec(env))
 
 

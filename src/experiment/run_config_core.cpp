@@ -34,6 +34,16 @@ const char* env_kind_name(EnvKind k) {
 
 void RunConfig::validate(Use use) const {
   check_fields(*this);  // the bounds and names of config_fields.hpp, one line naming the key
+  if (env_kind != EnvKind::taxi) {
+    // The weather env builds its own roads (Taxi-v4's corrected slips, forward per weather) and
+    // passengers: a Taxi option was kept in the config and changed nothing.
+    const TaxiConfig plain;
+    if (taxi.version != plain.version || taxi.is_rainy || taxi.fickle_passenger ||
+        taxi.rainy_probability != plain.rainy_probability || taxi.fickle_probability != plain.fickle_probability) {
+      throw Error("--version, --rainy, --fickle and their probabilities are Taxi options: the weather env has its own "
+                  "road and demand model (set [weather] forward and fickle in --config)");
+    }
+  }
   taxi.validate();
   tariff.validate();
   weather.validate();

@@ -168,6 +168,45 @@ TEST(AssessPolicy, GapIsTheOptimumMinusThePolicysReturn) {
   }
 }
 
+// The fickle env: Gymnasium's P has no fickle outcomes, so an evaluation on it gave the
+// non-fickle 7.93 as "exact" and the env "deterministic", while the env returns more (a redrawn
+// destination is nearer on average). The exact return on the assessed table (settled and pending
+// states) must agree with episodes sampled on the real env (TaxiEnv, whose fickle steps the
+// conformance trajectories check against Gymnasium's), for v3 and for v4 with a change of mind
+// every episode (fickle_probability 1) on the rainy roads.
+TEST(AssessPolicy, FickleEnvIsEvaluatedWithItsChangeOfMind) {
+  for (const bool v4 : {false, true}) {
+    SCOPED_TRACE(v4 ? "v4 rainy, fickle_probability 1" : "v3");
+    RunConfig c;
+    c.taxi.fickle_passenger = true;
+    if (v4) {
+      c.taxi.version = TaxiVersion::v4;
+      c.taxi.is_rainy = true;
+      c.taxi.fickle_probability = 1.0;
+    }
+    const TaxiEnv env(c.taxi);
+    EXPECT_EQ(assessed_table(c, env.mdp()).num_states, 1000U);
+    // The plain env's optimal policy, and one that drives North first wherever it can (longer tours).
+    const Policy opt = value_iteration(env.mdp()).policy;
+    Policy detour = opt;
+    for (std::uint32_t s = 0; s < 500; s += 7) detour[s] = kNorth;
+    for (const Policy* p : {&opt, static_cast<const Policy*>(&detour)}) {
+      const Assessment a = assess_policy(c, env.mdp(), *p, 40000, 11);
+      EXPECT_FALSE(a.deterministic);
+      EXPECT_EQ(a.num_starts, 300U);
+      EXPECT_NEAR(a.sampled.mean, a.exact_return, 4 * a.sampled.half_width / 1.96) << "exact " << a.exact_return;
+      EXPECT_GE(a.optimum, a.exact_return - 1e-9);
+    }
+    if (!v4) {
+      // The redraw helps on average: above the plain optimum, and the plain optimal policy
+      // reaches the fickle optimum (docs/agents.md).
+      const Assessment a = assess_policy(c, env.mdp(), opt, 0);
+      EXPECT_GT(a.exact_return, 7.93 + 0.1);
+      EXPECT_TRUE(a.optimal()) << a.exact_return << " against " << a.optimum;
+    }
+  }
+}
+
 TEST(Evaluate, StochasticPolicyExactAndSampled) {
   const TabularMdp m = testing::gamble_mdp();
   // Always action 1: V = 3 exactly (see HandMadeGamble); always action 0: 1.
