@@ -202,6 +202,11 @@ TEST(CliErrors, CountsAndSeedsAreCheckedAsTheFlagTheUserTyped) {
   // Empty values that named nothing were taken: a fresh run, an empty table.
   expect_one_line_error(run_cli("train --resume ''"), "--resume: names no run");
   expect_one_line_error(run_cli("bench learning --algos ''"), "--algos is empty");
+  // Taxi options with the weather env were kept in config.toml and changed nothing.
+  for (const char* flags : {"--version v4", "--version v4 --rainy-probability 0.5", "--rainy-probability 0.5"}) {
+    expect_one_line_error(run_cli(std::string("train --weather ") + flags + where), "are Taxi options");
+    expect_one_line_error(run_cli(std::string("solve --weather ") + flags), "are Taxi options");
+  }
   // An empty item of a list was dropped: "a,,b" ran a and b, as if the user meant two.
   expect_one_line_error(run_cli("bench learning --algos sarsa,,q-learning"), "--algos: an empty item in \"sarsa,,q-learning\"");
   expect_one_line_error(run_cli("compare --algos sarsa, --no-db"), "--algos: an empty item in \"sarsa,\"");
