@@ -60,7 +60,11 @@ Tariff BusinessFlags::tariff() const {
   WeatherConfig w;
   if (!config_file.empty()) load_fare_weather_toml(config_file, t, w);
   auto money = [](const std::optional<double>& v, const char* flag, Cents& out) {
-    if (v) out = dollars_to_cents(*v, flag);
+    if (!v) return;
+    out = dollars_to_cents(*v, flag);
+    if (out < 0 || out > kMaxTariffCents) {
+      throw Error(fmt::format("{}: must be in [0, {}] dollars, got {}", flag, format_dollars(kMaxTariffCents), *v));
+    }
   };
   money(flag_drop, "--flag-drop", t.flag_drop);
   money(per_cell, "--per-cell", t.per_cell);
@@ -69,7 +73,10 @@ Tariff BusinessFlags::tariff() const {
   money(surcharge_snowy, "--surcharge-snowy", t.weather_surcharge[2]);
   money(cost_per_move, "--cost-per-move", t.cost_per_move);
   money(illegal_fine, "--illegal-fine", t.illegal_fine);
-  if (tip_share) t.tip_share = *tip_share;
+  if (tip_share) {
+    if (!(*tip_share >= 0.0 && *tip_share <= 1.0)) throw Error(fmt::format("--tip-share: must be in [0, 1], got {}", *tip_share));
+    t.tip_share = *tip_share;
+  }
   t.validate();
   return t;
 }

@@ -18,6 +18,9 @@ namespace smarttaxi {
 
 /// Money in integer US cents: sums of fares reconcile exactly (no rounding drift).
 using Cents = std::int64_t;
+/// The largest amount of any one tariff entry: $10,000. A trip of 10^6 cells and 10^7 steps
+/// then costs at most about 10^13 cents, and a run's totals stay far inside 64 bits.
+inline constexpr Cents kMaxTariffCents = 1'000'000;
 
 /// Weather, in the order of the weather state (state = weather * 500 + taxi state).
 enum class Weather : std::uint8_t { sunny = 0, rainy = 1, snowy = 2 };

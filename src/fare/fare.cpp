@@ -50,16 +50,23 @@ Cents dollars_to_cents(double dollars, std::string_view what) {
 }
 
 void Tariff::validate() const {
+  // Bounded above too: a rate times a trip's cells or steps, and a run's totals over its trips,
+  // stay inside the cents' 64 bits (a rate of 10^11 dollars overflowed `fare` into negative fares).
   auto nonneg = [](const char* name, Cents v) {
     if (v < 0) throw Error(fmt::format("fare {} must be >= 0, got {}", name, format_dollars(v)));
+    if (v > kMaxTariffCents) {
+      throw Error(fmt::format("fare {} must be at most {} dollars, got {}", name, format_dollars(kMaxTariffCents),
+                              format_dollars(v)));
+    }
   };
   nonneg("flag_drop", flag_drop);
   nonneg("per_cell", per_cell);
   nonneg("per_idle_step", per_idle_step);
   for (int w = 0; w < kNumWeathers; ++w) {
-    if (weather_surcharge[static_cast<std::size_t>(w)] < 0) {
-      throw Error(fmt::format("fare weather_surcharge.{} must be >= 0, got {}", weather_name(weather_from_index(w)),
-                              format_dollars(weather_surcharge[static_cast<std::size_t>(w)])));
+    const Cents v = weather_surcharge[static_cast<std::size_t>(w)];
+    if (v < 0 || v > kMaxTariffCents) {
+      throw Error(fmt::format("fare weather_surcharge.{} must be in [0, {}] dollars, got {}",
+                              weather_name(weather_from_index(w)), format_dollars(kMaxTariffCents), format_dollars(v)));
     }
   }
   if (!(tip_share >= 0.0 && tip_share <= 1.0)) {

@@ -150,8 +150,25 @@ TEST(FareCli, SurchargeFlagsApplyOnlyInTheirWeather) {
 TEST(FareCli, BadTariffFlagIsRefused) {
   const CliRun r = run_cli("fare --cells 2 --tip-share 1.5");
   EXPECT_EQ(r.status, 1);
-  EXPECT_NE(r.err.find("tip_share"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--tip-share"), std::string::npos) << r.err;
   EXPECT_TRUE(r.out.empty());
+}
+
+// A rate times 10^6 cells overflowed the cents' 64 bits: `fare` printed negative fares, exit 0.
+// Every tariff entry is at most $10,000 (kMaxTariffCents), so the largest trip stays exact.
+TEST(FareCli, TariffAmountsAreBoundedSoNoFareOverflows) {
+  for (const char* flags : {"--per-cell 99999999999.99", "--per-idle-step 90000000000", "--flag-drop 10000.01",
+                            "--surcharge-snowy 20000", "--cost-per-move -0.05"}) {
+    const CliRun r = run_cli(std::string("fare --cells 1000000 --steps 10000000 --weather snowy ") + flags);
+    EXPECT_EQ(r.status, 1) << flags;
+    EXPECT_NE(r.err.find("must be in [0, 10000.00] dollars"), std::string::npos) << flags << ": " << r.err;
+    EXPECT_TRUE(r.out.empty()) << flags;
+  }
+  // The largest trip at the largest rates: (10^6 + 9·10^6) · $10,000 metered, doubled by the tip.
+  const CliRun r = run_cli("fare --cells 1000000 --steps 10000000 --per-cell 10000 --per-idle-step 10000 "
+                           "--flag-drop 10000 --tip-share 1");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("  fare        200000000000.00\n"), std::string::npos) << r.out;
 }
 
 TEST(FareCli, BenchWeatherJsonIsOneObjectPerLine) {
