@@ -5,6 +5,10 @@
 
 #include <set>
 
+#include "smarttaxi/agents/runner.hpp"
+#include "smarttaxi/binfile.hpp"
+#include "smarttaxi/env.hpp"
+
 namespace smarttaxi {
 namespace {
 
@@ -120,6 +124,41 @@ TEST(PrioritizedSweeping, HigherPriorityFirst) {
   EXPECT_EQ(ag.last_updates(), (std::vector<std::uint32_t>{1}));
   // Q(0, 1) = 5 changed V(0): its predecessor (1, 0) is queued with priority 4.
   EXPECT_EQ(ag.queue_size(), 1U);
+}
+
+// On a noisy table every raised priority left a stale entry in the queue: after ~1,400 rainy
+// episodes the checkpoint held more entries than its reader allowed, so a run that SIGTERM told
+// to --resume could not be. The queue keeps at most twice the pairs (stale ones dropped), the
+// checkpoint its live entries, and a run continued from it is the uninterrupted run.
+TEST(PrioritizedSweeping, QueueStaysBoundedAndACheckpointContinuesTheRun) {
+  TaxiConfig tc;
+  tc.is_rainy = true;
+  TaxiEnv e1(tc), e2(tc);
+  AgentConfig c;
+  c.alpha = Schedule::constant(0.5);
+  c.gamma = 0.99;
+  c.epsilon = Schedule::constant(0.1);
+  c.planning_steps = 20;
+  c.model = ModelKind::counts;
+  const ActionMasks masks = gym_masks(e1.model());
+  PrioritizedSweepingAgent a1(500, 6, c, masks, masks, 3), a2(500, 6, c, masks, masks, 3);
+  TrainOptions o;
+  o.episodes = 1500;
+  o.env_seed = Seed(5);
+  train(e1, a1, o);
+  train(e2, a2, o);
+  EXPECT_LE(a1.queue_size(), 2U * 3000U + 16U);
+  ByteWriter w;
+  a1.save_state(w);
+  PrioritizedSweepingAgent back(500, 6, c, masks, masks, 0);
+  ByteReader r(w.bytes(), "test");
+  back.load_state(r);  // threw "checkpoint holds a damaged queue"
+  EXPECT_TRUE(r.at_end());
+  o.episodes = 300;
+  o.env_seed.reset();
+  train(e1, back, o);
+  train(e2, a2, o);
+  EXPECT_TRUE(std::as_const(back).q() == std::as_const(a2).q());
 }
 
 }  // namespace

@@ -294,36 +294,39 @@ class PrioritizedSweepingAgent : public TabularAgentBase {
   /// Pairs currently queued.
   std::size_t queue_size() const { return queue_.size(); }
 
-  /// Checkpoint: the base state, the model, predecessors, priorities and the queue's entries.
+  /// Checkpoint: the base state, the model, predecessors, priorities and the queue's live
+  /// entries (live_entries: at most one per pair).
   void save_state(ByteWriter& w) const {
     TabularAgentBase::save_state(w);
     model_.save_state(w);
     for (const auto& p : predecessors_) w.put_vector(p);
     w.put_vector(priority_);
-    Queue copy = queue_;
-    w.put(static_cast<std::uint64_t>(copy.size()));
-    while (!copy.empty()) {
-      w.put(copy.top().priority);
-      w.put(copy.top().k);
-      copy.pop();
+    const std::vector<Item> live = live_entries(std::vector<Item>(queue_contents(queue_)));
+    w.put(static_cast<std::uint64_t>(live.size()));
+    for (const Item& it : live) {
+      w.put(it.priority);
+      w.put(it.k);
     }
   }
-  /// Reads what save_state wrote. The queue pops in the same order afterwards: its order is a
-  /// strict total order on (priority, pair).
+  /// Reads what save_state wrote (and a checkpoint of before 2026-12-25, which kept the stale
+  /// entries too: they are dropped). The queue pops the same pairs in the same order afterwards:
+  /// its order is a strict total order on (priority, pair), and `sweep` skips a stale entry.
   void load_state(ByteReader& r) {
     TabularAgentBase::load_state(r);
     model_.load_state(r);
     for (auto& p : predecessors_) p = r.get_vector<std::uint32_t>(priority_.size(), /*exact=*/false);
     priority_ = r.get_vector<double>(priority_.size());
-    queue_ = Queue();
     const auto n = r.get<std::uint64_t>();
-    if (n > 4 * priority_.size() + 16) throw Error("checkpoint holds a damaged queue");
+    r.need_items(n, sizeof(double) + sizeof(std::uint32_t));
+    std::vector<Item> items;
+    items.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(n, priority_.size())));
     for (std::uint64_t i = 0; i < n; ++i) {
       const auto p = r.get<double>();
       const auto k = r.get<std::uint32_t>();
       if (k >= priority_.size()) throw Error("checkpoint holds a damaged queue");
-      queue_.push({p, k});
+      if (p == priority_[k]) items.push_back({p, k});
     }
+    queue_ = Queue(Less{}, live_entries(std::move(items)));
   }
   /// The pairs the last `step` updated, in order (for tests; cleared at each step).
   const std::vector<std::uint32_t>& last_updates() const { return last_updates_; }
@@ -352,7 +355,33 @@ class PrioritizedSweepingAgent : public TabularAgentBase {
     if (p > theta_ && p > priority_[k]) {
       priority_[k] = p;
       queue_.push({p, k});
+      // A raised priority leaves its old entry behind (skipped when popped): on a noisy table
+      // they outgrew every bound (a checkpoint of 600 KB its reader refused). Dropped when the
+      // queue holds twice the pairs; the pops are the same.
+      if (queue_.size() > 2 * priority_.size() + 16) [[unlikely]] {
+        queue_ = Queue(Less{}, live_entries(std::vector<Item>(queue_contents(queue_))));
+      }
     }
+  }
+  /// The underlying container of a priority_queue (its protected member `c`).
+  static const std::vector<Item>& queue_contents(const Queue& q) {
+    struct Access : Queue {
+      static const std::vector<Item>& of(const Queue& x) { return x.*(&Access::c); }
+    };
+    return Access::of(q);
+  }
+  /// The entries whose priority is their pair's (the others are stale), one per pair: two
+  /// equal entries pop one after the other, and the second is then stale.
+  std::vector<Item> live_entries(std::vector<Item> items) const {
+    std::vector<Item> out;
+    out.reserve(items.size());
+    std::vector<bool> seen(priority_.size(), false);
+    for (const Item& it : items) {
+      if (it.priority != priority_[it.k] || seen[it.k]) continue;
+      seen[it.k] = true;
+      out.push_back(it);
+    }
+    return out;
   }
   void sweep() {
     last_updates_.clear();
