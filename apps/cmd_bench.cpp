@@ -81,7 +81,11 @@ Entry parse_entry(const std::string& name, bool stochastic) {
   if (pos != std::string::npos && pos + 2 < name.size() &&
       name.find_first_not_of("0123456789", pos + 2) == std::string::npos) {
     base = name.substr(0, pos);
-    n = std::stoi(name.substr(pos + 2));
+    const std::string digits = name.substr(pos + 2);
+    if (digits.size() > 6 || std::stol(digits) > kMaxPlanningSteps) {
+      throw Error(fmt::format("'{}': the planning steps after -n must be in [0, 10^5]", name));
+    }
+    n = static_cast<int>(std::stol(digits));
   }
   Entry e{name, tuned_preset(base, stochastic)};
   if (n >= 0) {
@@ -358,6 +362,7 @@ void print_row(const Stats& s, bool json) {
 
 void run_learning(const LearningFlags& f) {
   if (f.seeds < 1) throw Error(fmt::format("--seeds must be >= 1, got {}", f.seeds));
+  check_seed_range("--seed-offset", f.seed_offset, f.seeds, 1000);
   // --start-order forces one order on every entry; without it each preset trains with its own.
   std::optional<StartOrder> order;
   if (!f.start_order.empty()) order = parse_start_order(f.start_order);

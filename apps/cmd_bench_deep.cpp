@@ -482,6 +482,7 @@ double median(std::vector<double> x) {
 }
 
 void run_deep(const DeepFlags& f) {
+  check_seed_range("--seed-offset", f.seed_offset, f.seeds);
   const std::vector<WorldSpec> specs = parse_world_list(f.worlds);
   const std::vector<AgentEntry> all = agent_list(f);
   std::vector<const AgentEntry*> agents;
@@ -598,7 +599,7 @@ void add_bench_deep(CLI::App& bench) {
   cmd->add_option("--worlds", f->worlds, "Comma-separated MAP/K entries (MAP as solve --map)")->capture_default_str();
   cmd->add_option("--agents", f->agents, "Comma-separated agents")->capture_default_str();
   cmd->add_option("--seeds", f->seeds, "Seeds per agent and world")->capture_default_str()->check(CLI::Range(1, 10000));
-  cmd->add_option("--seed-offset", f->seed_offset, "First seed")->capture_default_str();
+  cmd->add_option("--seed-offset", f->seed_offset, "First seed, in [0, 2^63)")->capture_default_str()->check(seed_check());
   cmd->add_option("--budget", f->budget, "Env steps per run (0 = each agent's default for the world)")
       ->capture_default_str()
       ->check(CLI::Range(static_cast<std::int64_t>(0), static_cast<std::int64_t>(1'000'000'000'000)));

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -28,7 +29,7 @@ struct WeatherBenchFlags {
   int seeds = 5;
   std::string algo = "dyna-q";
   std::int64_t episodes = 20000;
-  double alpha = 0;
+  std::optional<double> alpha;
   int planning_steps = 2;
   bool planning_steps_set = false;
   double epsilon_start = 1.0;
@@ -56,7 +57,7 @@ Preset bench_preset(const WeatherBenchFlags& f) {
   } else if (f.planning_steps_set) {
     throw Error(fmt::format("--planning-steps applies to dyna-q and prioritized-sweeping, not {}", f.algo));
   }
-  if (f.alpha > 0) p.agent.alpha = Schedule::constant(f.alpha);
+  if (f.alpha) p.agent.alpha = Schedule::constant(*f.alpha);
   p.agent.validate();
   return p;
 }
@@ -295,7 +296,7 @@ void add_bench_weather(CLI::App& bench) {
   cmd->add_option("--epsilon-start", f->epsilon_start, "Exploration rate in the first episode")->capture_default_str();
   cmd->add_option("--epsilon-end", f->epsilon_end, "Exploration rate in the last episode (linear in between)")
       ->capture_default_str();
-  cmd->add_option("--alpha", f->alpha, "Constant step size instead of the preset's (0 = preset's)");
+  cmd->add_option("--alpha", f->alpha, "Constant step size in (0, 1] instead of the preset's")->check(step_size_check());
   cmd->add_option("--planning-steps", f->planning_steps, "Planning updates per real step (dyna-q, prioritized-sweeping), in [0, 10^5]")
       ->capture_default_str()
       ->check(count_check(0, kMaxPlanningSteps, "[0, 10^5]"))

@@ -54,6 +54,7 @@ int compare_main(const CompareOpts& o) {
   }
   const std::string group = o.name.empty() ? default_batch_name("compare") : o.name;
   const std::uint64_t base_seed = o.run.seed_or(0);
+  check_seed_range("--seed", base_seed, o.seeds);
   std::vector<BatchRun> runs;
   std::vector<RunConfig> configs;
   for (const std::string& a : algos) configs.push_back(o.run.resolve(a));
@@ -168,8 +169,8 @@ void add_compare(CLI::App& app) {
       ->capture_default_str()
       ->check(count_check(0, kMaxJobs, "[0, 1024]"));
   cmd->add_option("--name", o->name, "Name of this comparison in the store (default: compare-<time>)")->check(group_name_check());
-  cmd->add_option("--out", o->out, "Folder for results.csv, summary.csv and the plot (default runs/<name>)");
-  cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str();
+  cmd->add_option("--out", o->out, "Folder for results.csv, summary.csv and the plot (default runs/<name>)")->check(non_empty_check());
+  cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str()->check(non_empty_check());
   cmd->add_flag("--no-db", o->no_db, "Do not record the runs in the store");
   cmd->add_flag("--no-plots", o->no_plots, "Do not draw the learning curves");
   cmd->add_flag("--quiet,-q", o->quiet, "No progress display");

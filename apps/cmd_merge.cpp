@@ -119,8 +119,8 @@ void add_merge(CLI::App& app) {
       "  smart-taxi merge runs/my-sweep/shards/shard-0-of-2.db runs/my-sweep/shards/shard-1-of-2.db");
   cmd->add_option("stores", o->stores, "Shard store files (besides those of --name)");
   cmd->add_option("--name", o->name, "The sweep: merge every runs/<name>/shards/shard-*-of-*.db")->check(group_name_check());
-  cmd->add_option("--out", o->out, "The sweep's folder, if not runs/<name> (the sweep's --out)");
-  cmd->add_option("--db", o->db, "The store to merge into (SQLite)")->capture_default_str();
+  cmd->add_option("--out", o->out, "The sweep's folder, if not runs/<name> (the sweep's --out)")->check(non_empty_check());
+  cmd->add_option("--db", o->db, "The store to merge into (SQLite)")->capture_default_str()->check(non_empty_check());
   cmd->add_option("--expect-runs", o->expect_runs, "Fail unless group --name then has this many finished runs, in [0, 10^6]")
       ->check(count_check(0, kMaxBatchRuns, "[0, 10^6]"));
   cmd->callback([o] { merge_main(*o); });

@@ -200,8 +200,10 @@ void add_play(CLI::App& app) {
   cmd->add_option("--color", o->color, "Colour codes in the render: auto (when stdout is a terminal), always or never")
       ->capture_default_str()
       ->check(CLI::IsMember({"auto", "always", "never"}));
-  cmd->add_option("--gif", o->gif, "Write an animated GIF of the episodes to this file");
-  cmd->add_option("--png", o->png, "Write one PNG per step into this folder (frame_000.png, ...)");
+  cmd->add_option("--gif", o->gif, "Write an animated GIF of the episodes to this file")
+      ->check(non_empty_check());
+  cmd->add_option("--png", o->png, "Write one PNG per step into this folder (frame_000.png, ...)")
+      ->check(non_empty_check());
   cmd->add_flag("--quiet,-q", o->quiet, "Do not show the frames, only each episode's result");
   cmd->callback([o] { play_main(*o); });
 }

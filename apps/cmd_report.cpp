@@ -183,8 +183,8 @@ void add_report(CLI::App& app) {
       "  smart-taxi report --group my-sweep");
   cmd->add_option("runs", o->runs, "Run folders (or names under runs/)");
   cmd->add_option("--group", o->group, "A compare or sweep group in the store");
-  cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str();
-  cmd->add_option("--out", o->out, "Folder for the report's files (default runs/report or runs/report-<group>)");
+  cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str()->check(non_empty_check());
+  cmd->add_option("--out", o->out, "Folder for the report's files (default runs/report or runs/report-<group>)")->check(non_empty_check());
   cmd->add_flag("--no-plots", o->no_plots, "Do not draw plots");
   cmd->callback([o] {
     if (o->runs.empty() == o->group.empty()) throw Error("give run folders or --group NAME (one of the two)");

@@ -306,10 +306,10 @@ void add_store(CLI::App& app) {
       "  smart-taxi store vacuum --db /scratch/smart-taxi.db");
   cmd->require_subcommand(1);
   CLI::App* check = cmd->add_subcommand("check", "Check the store's integrity (exit 1 and one line if damaged)");
-  check->add_option("--db", *db, "The experiment store (SQLite)")->capture_default_str();
+  check->add_option("--db", *db, "The experiment store (SQLite)")->capture_default_str()->check(non_empty_check());
   check->callback([db] { store_check_main(*db); });
   CLI::App* vacuum = cmd->add_subcommand("vacuum", "Give the space of removed runs back to the file system");
-  vacuum->add_option("--db", *db, "The experiment store (SQLite)")->capture_default_str();
+  vacuum->add_option("--db", *db, "The experiment store (SQLite)")->capture_default_str()->check(non_empty_check());
   vacuum->callback([db] { store_vacuum_main(*db); });
 }
 
@@ -329,7 +329,7 @@ void add_runs(CLI::App& app) {
       "  smart-taxi runs\n"
       "  smart-taxi runs --group sweep-alpha --db /scratch/smart-taxi.db\n"
       "  smart-taxi runs --csv > runs.csv");
-  cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str();
+  cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str()->check(non_empty_check());
   cmd->add_option("--group", o->group, "Only the runs of this compare or sweep group");
   cmd->add_option("--kind", o->kind, "Only the runs of this kind")->check(CLI::IsMember({"train", "compare", "sweep"}));
   cmd->add_option("--status", o->status, "Only the runs with this status (stale: running in the store, its process gone)")

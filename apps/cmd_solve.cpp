@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
+#include <filesystem>
 #include <functional>
 #include <limits>
 #include <cmath>
@@ -198,6 +199,10 @@ void solve_world_main(const SolveOpts& o) {
 }
 
 void solve_main(const SolveOpts& o) {
+  if (!o.out.empty() && !o.q_out.empty() &&
+      std::filesystem::weakly_canonical(o.out) == std::filesystem::weakly_canonical(o.q_out)) {
+    throw Error(fmt::format("--out and --q-out name the same file '{}': the Q table would replace the policy", o.out));
+  }
   if (o.env.given.count("--map") > 0 || o.env.given.count("--passengers") > 0) {
     solve_world_main(o);
     return;
@@ -356,11 +361,11 @@ void add_solve(CLI::App& app) {
       ->check(CLI::Range(0.0, 1.0));
   cmd->add_option("--out", o->out,
                   "Write the optimal policy here as CSV: s,action,v,row,col,passenger,destination[,weather] "
-                  "(passenger 4 = in the taxi), written whole or not at all");
+                  "(passenger 4 = in the taxi), written whole or not at all")->check(non_empty_check());
   cmd->add_option("--q-out", o->q_out,
                   "Write Q* here in the q_table.csv format (s,q0,...,q5); actions within the tie tolerance (1e-9) "
                   "of a row's best are written as the best, so the lowest-index argmax of each row is the --out "
-                  "policy");
+                  "policy")->check(non_empty_check());
   cmd->add_flag("--json", o->json, "Print one JSON object instead of the table");
   cmd->add_option("--threads", o->threads, "Worker threads of --map/--passengers value iteration (the result does not depend on them)")
       ->capture_default_str()

@@ -204,6 +204,7 @@ int sweep_main(const SweepOpts& o) {
   }
   const std::string group = o.name.empty() ? default_batch_name("sweep") : o.name;
   const std::uint64_t base_seed = o.run.seed_or(0);
+  check_seed_range("--seed", base_seed, o.seeds);
   std::vector<BatchRun> runs;
   std::vector<std::vector<double>> run_params;
   for (std::size_t p = 0; p < points.size(); ++p) {
@@ -395,8 +396,8 @@ void add_sweep(CLI::App& app) {
   cmd->add_option("--top", o->top, "How many points the table shows, in [1, 10^6]")
       ->capture_default_str()
       ->check(count_check(1, kMaxBatchRuns, "[1, 10^6]"));
-  cmd->add_option("--out", o->out, "Folder for results.csv, points.csv and heatmap.png (default runs/<name>)");
-  cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str();
+  cmd->add_option("--out", o->out, "Folder for results.csv, points.csv and heatmap.png (default runs/<name>)")->check(non_empty_check());
+  cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str()->check(non_empty_check());
   cmd->add_flag("--no-db", o->no_db, "Do not record the runs in the store");
   cmd->add_flag("--no-plots", o->no_plots, "Do not draw the heatmap");
   cmd->add_flag("--quiet,-q", o->quiet, "No progress display");

@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include "cli.hpp"
+#include "run_common.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/fare_config.hpp"
@@ -32,7 +33,8 @@ void BusinessFlags::add_env_options(CLI::App& cmd) {
       ->each([this](const std::string&) { reward_set = true; });
   if (!config_added_) {
     // No CLI::ExistingFile check: a missing file is reported by the reader (one line, exit 1).
-    cmd.add_option("--config", config_file, "TOML file with [fare] and [weather] tables (flags override it)");
+    cmd.add_option("--config", config_file, "TOML file with [fare] and [weather] tables (flags override it)")
+        ->check(non_empty_check());
     config_added_ = true;
   }
 }
@@ -40,7 +42,8 @@ void BusinessFlags::add_env_options(CLI::App& cmd) {
 void BusinessFlags::add_tariff_options(CLI::App& cmd) {
   if (!config_added_) {
     // No CLI::ExistingFile check: a missing file is reported by the reader (one line, exit 1).
-    cmd.add_option("--config", config_file, "TOML file with [fare] and [weather] tables (flags override it)");
+    cmd.add_option("--config", config_file, "TOML file with [fare] and [weather] tables (flags override it)")
+        ->check(non_empty_check());
     config_added_ = true;
   }
   cmd.add_option("--flag-drop", flag_drop, "Initial charge in dollars (default 3.00)");

@@ -4,9 +4,11 @@
 #include <signal.h>
 
 #include <CLI/CLI.hpp>
+#include <fmt/format.h>
 
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <functional>
 #include <memory>
@@ -106,6 +108,33 @@ inline CLI::Validator count_check(std::int64_t lo, std::int64_t hi, std::string 
         return {};
       },
       "");
+}
+/// A path or name that must not be empty: '' named nothing (an SQLite temporary store that
+/// vanished with the process, a folder ''), so it is refused as typed.
+inline CLI::Validator non_empty_check() {
+  return CLI::Validator([](std::string& s) -> std::string { return s.empty() ? "names nothing (an empty value)" : ""; }, "");
+}
+/// A number in (0, 1] (a step size), NaN refused.
+inline CLI::Validator step_size_check() {
+  return CLI::Validator(
+      [](std::string& s) -> std::string {
+        char* end = nullptr;
+        const double v = std::strtod(s.c_str(), &end);
+        if (s.empty() || end != s.c_str() + s.size() || !(v > 0 && v <= 1)) return "must be a number in (0, 1], got '" + s + "'";
+        return {};
+      },
+      "");
+}
+/// Throws unless the seeds first + extra .. first + extra + count − 1 (a batch's, `extra` the
+/// agent seeds' offset) are all below 2^63: `flag` and its value named, before anything runs
+/// (a seed that wrapped was a refused config in the middle of the batch, or no error at all).
+inline void check_seed_range(const char* flag, std::uint64_t first, std::int64_t count, std::uint64_t extra = 0) {
+  constexpr std::uint64_t kLimit = std::uint64_t{1} << 63;
+  const auto n = static_cast<std::uint64_t>(count);
+  if (first >= kLimit || extra >= kLimit - first || n > kLimit - first - extra) {
+    throw Error(fmt::format("{} {}: its {} seeds{} go past 2^63 - 1", flag, first, count,
+                            extra > 0 ? fmt::format(" (and the agent seeds, {} above)", extra) : std::string()));
+  }
 }
 /// A seed: a whole number in [0, 2^63).
 inline CLI::Validator seed_check() { return count_check(0, INT64_MAX, "[0, 2^63)"); }

@@ -88,7 +88,7 @@ void RunFlags::add_to(CLI::App& cmd, bool with_algo, bool with_hyper) {
       ->take_all();
   cmd.add_option("--config", config_file,
                  "A run config (TOML: [env], [agent], [train], [fare], [weather]); a run folder's config.toml "
-                 "reproduces that run bit for bit. Flags override it.");
+                 "reproduces that run bit for bit. Flags override it.")->check(non_empty_check());
 }
 
 std::uint64_t RunFlags::seed_or(std::uint64_t otherwise) const {

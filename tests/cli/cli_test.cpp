@@ -202,6 +202,22 @@ TEST(CliErrors, CountsAndSeedsAreCheckedAsTheFlagTheUserTyped) {
   // Empty values that named nothing were taken: a fresh run, an empty table.
   expect_one_line_error(run_cli("train --resume ''"), "--resume: names no run");
   expect_one_line_error(run_cli("bench learning --algos ''"), "--algos is empty");
+  // '' named nothing: --db '' was SQLite's temporary store (runs reported stored, then gone) or
+  // an internal error; --out '' the current folder.
+  for (const char* cmd : {"train --db ''", "compare --db ''", "sweep --db ''", "runs --db ''", "train --out ''",
+                          "compare --out ''", "solve --out ''", "solve --q-out ''", "train --config ''"}) {
+    expect_one_line_error(run_cli(cmd), "names nothing (an empty value)");
+  }
+  expect_one_line_error(run_cli("solve --out /nonexistent-smart-taxi/p.csv --q-out /nonexistent-smart-taxi/./p.csv"), "--out and --q-out name the same file");
+  // Seeds that wrapped past 2^63: a refused config in mid-batch, or silently wrapped.
+  expect_one_line_error(run_cli("compare --seeds 2 --seed 9223372036854775807" + where), "go past 2^63 - 1");
+  expect_one_line_error(run_cli("bench learning --seed-offset 9223372036854775000"), "go past 2^63 - 1");
+  expect_one_line_error(run_cli("bench deep --seed-offset 9223372036854775807"), "go past 2^63 - 1");
+  // An internal error (std::stoi), and an --alpha of -1 or NaN taken as the preset's.
+  expect_one_line_error(run_cli("bench learning --algos dyna-q-n99999999999999999999"), "must be in [0, 10^5]");
+  for (const char* a : {"-1", "nan", "0", "1.5"}) {
+    expect_one_line_error(run_cli(std::string("bench weather --alpha ") + a), "--alpha: must be a number in (0, 1]");
+  }
   // Taxi options with the weather env were kept in config.toml and changed nothing.
   for (const char* flags : {"--version v4", "--version v4 --rainy-probability 0.5", "--rainy-probability 0.5"}) {
     expect_one_line_error(run_cli(std::string("train --weather ") + flags + where), "are Taxi options");
