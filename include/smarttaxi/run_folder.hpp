@@ -238,6 +238,7 @@ class RunWriter {
     std::uint64_t checkpointed = 0;  // bytes the last durable checkpoint counts
     std::size_t in_slot = 0;         // bytes of buffer copied to its tail in checkpoint.bin.part
     std::uint32_t slot_crc = 0;      // their CRC-32
+    std::uint32_t written_crc = 0;   // CRC-32 of the bytes written to fd
     bool finished = false;
   };
   explicit RunWriter(const std::filesystem::path& dir);

@@ -75,6 +75,10 @@ class EpisodeStats {
 struct LogMark {
   std::uint64_t bytes = 0;
   std::uint64_t rows = 0;
+  /// CRC-32 of those `bytes` bytes (a resume checks the log against it); `has_crc` false for a
+  /// checkpoint written before 2026-12-25, which kept none.
+  std::uint32_t crc = 0;
+  bool has_crc = false;
   bool operator==(const LogMark&) const = default;
 };
 /// Where a run's logs (metrics.csv: one row per episode, trips.csv: one per trip) stood when a

@@ -369,6 +369,11 @@ void TrainingSession::checkpoint_to(std::string& out, const LogPositions& logs) 
   w.put(logs.metrics.rows);
   w.put(logs.trips.bytes);
   w.put(logs.trips.rows);
+  if (logs.kept) {
+    SMARTTAXI_CHECK(logs.metrics.has_crc && logs.trips.has_crc);
+    w.put(logs.metrics.crc);
+    w.put(logs.trips.crc);
+  }
   out = w.release();
   end_binfile(out, payload_at);
 }
@@ -427,6 +432,11 @@ TrainingSession TrainingSession::resume(const RunConfig& config, std::string_vie
                                   at.metrics.bytes <= (std::uint64_t{1} << 62) && at.trips.bytes <= (std::uint64_t{1} << 62)
                             : at == LogPositions{});
   if (!logs_ok) throw Error(fmt::format("{} is corrupt (log positions)", what));
+  if (at.kept && !r.at_end()) {  // (a checkpoint of before 2026-12-25 ends here)
+    at.metrics.crc = r.get<std::uint32_t>();
+    at.trips.crc = r.get<std::uint32_t>();
+    at.metrics.has_crc = at.trips.has_crc = true;
+  }
   if (!r.at_end()) throw Error(fmt::format("{} has unexpected trailing data", what));
   if (logs != nullptr) *logs = at;
   return s;

@@ -721,6 +721,15 @@ RunWriter RunWriter::resume(const std::filesystem::path& dir, const LogPositions
       throw Error(fmt::format("'{}' does not hold the {} rows the checkpoint counted: the run folder is damaged",
                               log->part.string(), mark.rows));
     }
+    // A row changed since (a flipped byte, an edit) was carried into the finished run: the
+    // checkpoint's CRC-32 of the rows it counts says whether they are the ones it wrote.
+    const std::uint32_t crc = crc32(kept);
+    if (mark.has_crc && crc != mark.crc) {
+      throw Error(fmt::format("'{}' changed after the checkpoint (its {} rows do not have the checkpoint's CRC-32): the "
+                              "run folder is damaged",
+                              log->part.string(), mark.rows));
+    }
+    log->written_crc = crc;
     // Rows written after the checkpoint are cut off: the resumed run writes them again.
     if (::ftruncate(log->fd, static_cast<off_t>(mark.bytes)) != 0) file_error(log->part, "write", errno);
     if (::lseek(log->fd, 0, SEEK_END) < 0) file_error(log->part, "write", errno);
@@ -754,6 +763,7 @@ void RunWriter::write_out(Log& log) {
     cut_back();
     throw;
   }
+  log.written_crc = crc32(log.buffer.view(), log.written_crc);
   log.buffer.clear();
   log.in_slot = 0;
   log.slot_crc = 0;
@@ -780,6 +790,9 @@ LogPositions RunWriter::positions() const {
   p.kept = true;
   p.metrics = metrics_.mark;
   p.trips = trips_.mark;
+  p.metrics.crc = crc32(metrics_.buffer.view(), metrics_.written_crc);
+  p.trips.crc = crc32(trips_.buffer.view(), trips_.written_crc);
+  p.metrics.has_crc = p.trips.has_crc = true;
   return p;
 }
 

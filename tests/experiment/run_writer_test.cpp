@@ -11,6 +11,7 @@
 
 #include "smarttaxi/agents/presets.hpp"
 #include "smarttaxi/atomic_file.hpp"
+#include "smarttaxi/error.hpp"
 #include "smarttaxi/rng.hpp"
 #include "smarttaxi/run_folder.hpp"
 #include "smarttaxi/session.hpp"
@@ -132,6 +133,33 @@ TEST(RunWriterTails, ADamagedTailMakesTheResumeTakeTheDurableCheckpoint) {
   slot[128] = static_cast<char>(slot[128] ^ 0x20);
   write_file_atomic(killed / "checkpoint.bin.part", slot);
   expect_resumed_run_ends_as(killed, 100, reference);
+}
+
+// A value changed inside the rows a checkpoint counts (a flipped digit, an edit) was carried into
+// the finished run: the header and the row count still held. The checkpoint's CRC-32 of the
+// rows refuses it with one line; the same folder unchanged resumes.
+TEST(RunWriterTails, ALogChangedAfterItsCheckpointIsRefused) {
+  const ScratchDir scratch("smarttaxi-tails");
+  const Logs reference = train_and_copy_at_300(scratch.path());
+  const fs::path killed = scratch.path() / "killed";
+  const std::string log = read_file(killed / "metrics.csv.part");
+  for (const char* name : {"metrics.csv.part", "trips.csv.part"}) {
+    SCOPED_TRACE(name);
+    const fs::path copy = scratch.path() / (std::string("flipped-") + name);
+    copy_folder(killed, copy);
+    std::string text = read_file(copy / name);
+    const std::size_t at = text.find('\n') + 3;  // a digit of the first row
+    ASSERT_LT(at, text.size());
+    text[at] = text[at] == '7' ? '8' : '7';
+    write_file_atomic(copy / name, text);
+    try {
+      (void)resume_run(copy, config());
+      ADD_FAILURE() << "resumed a changed log";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("changed after the checkpoint"), std::string::npos) << e.what();
+    }
+  }
+  expect_resumed_run_ends_as(killed, 300, reference);
 }
 
 }  // namespace

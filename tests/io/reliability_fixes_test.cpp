@@ -125,16 +125,16 @@ struct CheckpointPayload {
     trips = s.meter().cumulative().trips;
     LogPositions logs;
     logs.kept = true;
-    logs.metrics = {1000, static_cast<std::uint64_t>(episodes)};
-    logs.trips = {500, static_cast<std::uint64_t>(trips)};
+    logs.metrics = {1000, static_cast<std::uint64_t>(episodes), 0x1234, true};
+    logs.trips = {500, static_cast<std::uint64_t>(trips), 0x5678, true};
     payload = decode_binfile(s.checkpoint(logs), "checkpoint.bin", header);
   }
   // The payload ends with the log positions (a kept flag, then bytes and rows of metrics.csv
-  // and of trips.csv, 8 bytes each); before them the first optimal episode and its steps (8
+  // and of trips.csv, 8 bytes each, then their CRC-32s, 4 bytes each); before them the first optimal episode and its steps (8
   // bytes each); before those the episode sums (episodes, return sum, steps, successes,
   // penalties, then 100 returns: 840 bytes); before those the fare meter (episode index 8,
   // weather 1, the last episode's totals, the cumulative totals, 3 weathers' totals: 40 each).
-  std::size_t logs() const { return payload.size() - 33; }
+  std::size_t logs() const { return payload.size() - 41; }
   std::size_t first_optimal() const { return logs() - 16; }
   std::size_t stats() const { return first_optimal() - 840; }
   std::size_t meter() const { return stats() - 209; }
