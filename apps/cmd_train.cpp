@@ -110,6 +110,22 @@ bool complete_stored_run(const fs::path& dir, const std::string& db, const std::
   return true;
 }
 
+// What is wrong with a finished run folder (summary.json there): a final file missing, or a
+// summary.json that is not a run summary; "" if nothing.
+std::string finished_run_damage(const fs::path& dir) {
+  std::error_code ec;
+  for (const char* f : {"metrics.csv", "trips.csv", "q_table.csv", "q_table.npy", "q_table.bin", "policy.csv"}) {
+    if (!fs::exists(dir / f, ec)) return fmt::format("its {} is missing", f);
+  }
+  try {
+    const nlohmann::json j = nlohmann::json::parse(read_file(dir / "summary.json"));
+    if (!j.is_object() || !j.contains("train_seconds")) return "its summary.json is not a run summary";
+  } catch (const nlohmann::json::exception&) {
+    return "its summary.json is damaged";
+  }
+  return {};
+}
+
 // Returns 0, or kInterruptedStatus if a signal stopped it (the run checkpointed, the store's run
 // marked interrupted).
 int train_main(TrainOpts o) {
@@ -140,6 +156,25 @@ int train_main(TrainOpts o) {
     if (meta.name.empty()) meta.name = store_name(dir);
     lock = std::make_unique<FolderLock>(dir, g_command_line);
     std::error_code ec;
+    // A write killed between its temporary file and the rename (write_file_atomic's
+    // .NAME.tmp-PID-N, up to a checkpoint's size) left it behind; the lock says none is under way.
+    for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
+      const std::string f = e.path().filename().string();
+      if (f.size() > 1 && f[0] == '.' && f.find(".tmp-") != std::string::npos) fs::remove(e.path(), ec);
+    }
+    if (fs::exists(dir / "summary.json", ec)) {
+      // A final file lost or damaged since (summary.json, written last, says the others were
+      // whole): written again from the final checkpoint, as a run killed before summary.json.
+      if (const std::string damage = finished_run_damage(dir); !damage.empty()) {
+        if (!fs::exists(dir / "checkpoint.bin", ec)) {
+          throw Error(fmt::format("run '{}' has finished but {}, and its checkpoint.bin is gone: train it anew",
+                                  dir.string(), damage));
+        }
+        fmt::print(stderr, "smart-taxi: note: run '{}' has finished but {}: its files are written again from its "
+                           "checkpoint\n", dir.string(), damage);
+        fs::remove(dir / "summary.json");
+      }
+    }
     if (fs::exists(dir / "summary.json", ec)) {
       // Killed after its last file and before the store had it finished: the store catches up.
       if (!o.no_db && complete_stored_run(dir, o.db, meta.name)) return 0;

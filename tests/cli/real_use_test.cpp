@@ -302,6 +302,33 @@ TEST_F(RealUseTest, AStoreRecordIsFinishedOnlyWithItsSummaryAndAResumeCompletesI
   EXPECT_EQ(read_file(dir / "summary.json"), before);
 }
 
+// A finished folder that lost a final file (or whose summary.json is damaged) was "already
+// finished" to --resume while eval sent the user back to --resume: the files are written again
+// from the final checkpoint, the same bytes. A temporary file a killed write left is removed.
+TEST_F(RealUseTest, AResumeOfAFinishedRunRewritesAFinalFileItLost) {
+  const fs::path dir = root_ / "run";
+  ASSERT_EQ(run("train --episodes 40 -q --no-plots --no-db --out " + q(dir)).status, 0);
+  const std::string qbin = read_file(dir / "q_table.bin");
+  const std::string policy = read_file(dir / "policy.csv");
+  fs::remove(dir / "q_table.bin");
+  write_file_atomic(dir / ".checkpoint.bin.tmp-99999-0badf00d", "left by a kill");
+  const CliResult r = run("train --resume " + q(dir) + " -q --no-plots");
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("its q_table.bin is missing: its files are written again"), std::string::npos) << r.err;
+  EXPECT_EQ(read_file(dir / "q_table.bin"), qbin);
+  EXPECT_FALSE(fs::exists(dir / ".checkpoint.bin.tmp-99999-0badf00d"));
+  write_file_atomic(dir / "summary.json", "not json");
+  const CliResult s = run("train --resume " + q(dir) + " -q --no-plots");
+  EXPECT_EQ(s.status, 0) << s.err;
+  EXPECT_NE(s.err.find("its summary.json is damaged"), std::string::npos) << s.err;
+  EXPECT_EQ(run("eval " + q(dir)).status, 0);
+  EXPECT_EQ(read_file(dir / "policy.csv"), policy);
+  // Without its checkpoint nothing can be rebuilt: one line.
+  fs::remove(dir / "q_table.bin");
+  fs::remove(dir / "checkpoint.bin");
+  expect_one_line_error(run("train --resume " + q(dir) + " -q --no-plots"), "its checkpoint.bin is gone");
+}
+
 // --resume finds the store and the record the run started with (its folder's .store), from
 // another working directory and without the run's --db: it made a new store there, and the run's
 // record stayed stale in its own (helper 33).
