@@ -52,6 +52,7 @@ int compare_main(const CompareOpts& o) {
     if (std::find(seen.begin(), seen.end(), a) != seen.end()) throw Error(fmt::format("--algos lists {} twice", a));
     seen.push_back(a);
   }
+  o.run.check_read_by(seen);
   const std::string group = o.name.empty() ? default_batch_name("compare") : o.name;
   const std::uint64_t base_seed = o.run.seed_or(0);
   check_seed_range("--seed", base_seed, o.seeds);

@@ -190,6 +190,7 @@ int train_main(TrainOpts o) {
     }
   } else {
     config = o.run.resolve();
+    o.run.check_read_by({config.agent.algo});
     if (!is_learning_algo(config.agent.algo)) {
       throw Error(fmt::format("{} does not learn from episodes: use 'smart-taxi solve' (value/policy iteration) or "
                               "'smart-taxi bench learning --algos {}'",

@@ -42,6 +42,10 @@ struct RunFlags {
   /// is false (sweep takes lists of them), and --algo only if `with_algo` (compare takes --algos);
   /// then --param and --config.
   void add_to(CLI::App& cmd, bool with_algo = true, bool with_hyper = true);
+  /// Throws unless each agent flag given that sets a parameter (--alpha, --planning-steps, ...:
+  /// the field table's sweep parameters) is read by at least one of `algos`: a flag of another
+  /// algorithm was kept in config.toml and changed nothing (sweep refused it already).
+  void check_read_by(const std::vector<std::string>& algos) const;
   /// True if any flag that changes the run was given (refused together with --resume).
   bool any_given() const { return !given.empty() || !config_file.empty() || !params.empty(); }
   /// --seed, or `otherwise`.

@@ -218,6 +218,11 @@ TEST(CliErrors, CountsAndSeedsAreCheckedAsTheFlagTheUserTyped) {
   for (const char* a : {"-1", "nan", "0", "1.5"}) {
     expect_one_line_error(run_cli(std::string("bench weather --alpha ") + a), "--alpha: must be a number in (0, 1]");
   }
+  // A parameter of another algorithm was kept in config.toml and changed nothing (sweep refused it).
+  expect_one_line_error(run_cli("train --planning-steps 5" + where), "--planning-steps: sarsa does not read planning_steps");
+  expect_one_line_error(run_cli("train --algo random --alpha 0.5" + where), "--alpha: random does not read alpha");
+  expect_one_line_error(run_cli("compare --algos sarsa,q-learning --planning-steps 5" + where),
+                        "--planning-steps: none of sarsa, q-learning reads planning_steps");
   // Taxi options with the weather env were kept in config.toml and changed nothing.
   for (const char* flags : {"--version v4", "--version v4 --rainy-probability 0.5", "--rainy-probability 0.5"}) {
     expect_one_line_error(run_cli(std::string("train --weather ") + flags + where), "are Taxi options");
