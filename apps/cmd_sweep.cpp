@@ -372,9 +372,8 @@ void add_sweep(CLI::App& app) {
           return {};
         },
         "");
-    cmd->add_option(f->flag, o->lists[name], fmt::format("Values to sweep, comma-separated: {}", f->help))
-        ->take_last()
-        ->check(check);
+    // Given twice, refused as every flag is (the first list was dropped): one list per axis.
+    cmd->add_option(f->flag, o->lists[name], fmt::format("Values to sweep, comma-separated: {}", f->help))->check(check);
   }
   cmd->add_option("--random", o->random, "Random search: N points instead of the grid, in [0, 10^6] (0 = grid)")
       ->capture_default_str()

@@ -46,16 +46,16 @@ void BusinessFlags::add_tariff_options(CLI::App& cmd) {
         ->check(non_empty_check());
     config_added_ = true;
   }
-  cmd.add_option("--flag-drop", flag_drop, "Initial charge in dollars (default 3.00)");
-  cmd.add_option("--per-cell", per_cell, "Distance rate in dollars per cell (1/5 mile) aboard (default 0.70)");
+  cmd.add_option("--flag-drop", flag_drop, "Initial charge in dollars (default 3.00)")->check(decimal_check());
+  cmd.add_option("--per-cell", per_cell, "Distance rate in dollars per cell (1/5 mile) aboard (default 0.70)")->check(decimal_check());
   cmd.add_option("--per-idle-step", per_idle_step,
-                 "Time rate in dollars per step (minute) aboard without moving (default 0.70)");
-  cmd.add_option("--surcharge-rainy", surcharge_rainy, "Weather surcharge per trip in rain, dollars (default 1.00)");
-  cmd.add_option("--surcharge-snowy", surcharge_snowy, "Weather surcharge per trip in snow, dollars (default 2.50)");
-  cmd.add_option("--tip-share", tip_share, "Tip as a share of the metered fare, in [0, 1] (default 0)");
-  cmd.add_option("--cost-per-move", cost_per_move, "Operating cost in dollars per move action (default 0.05)");
+                 "Time rate in dollars per step (minute) aboard without moving (default 0.70)")->check(decimal_check());
+  cmd.add_option("--surcharge-rainy", surcharge_rainy, "Weather surcharge per trip in rain, dollars (default 1.00)")->check(decimal_check());
+  cmd.add_option("--surcharge-snowy", surcharge_snowy, "Weather surcharge per trip in snow, dollars (default 2.50)")->check(decimal_check());
+  cmd.add_option("--tip-share", tip_share, "Tip as a share of the metered fare, in [0, 1] (default 0)")->check(decimal_check());
+  cmd.add_option("--cost-per-move", cost_per_move, "Operating cost in dollars per move action (default 0.05)")->check(decimal_check());
   cmd.add_option("--illegal-fine", illegal_fine,
-                 "Income reward: fine in dollars for an illegal pickup or drop-off (default 10.00)");
+                 "Income reward: fine in dollars for an illegal pickup or drop-off (default 10.00)")->check(decimal_check());
 }
 
 Tariff BusinessFlags::tariff() const {

@@ -68,6 +68,23 @@ std::string unknown_command(const CLI::App& app, const std::string& word) {
              : fmt::format("unknown command '{}' (see 'smart-taxi --help' for the commands)", word);
 }
 
+// CLI11's wording of two usage errors, in the tool's: "--episodes: At Most 1 required but
+// received 2" and "Could not convert: --flag-drop = abc".
+std::string usage_message(std::string what) {
+  const std::string at_most = ": At Most 1 required but received ";
+  if (const std::size_t at = what.find(at_most); at != std::string::npos) {
+    return fmt::format("{}: given {} times (once at most)", what.substr(0, at), what.substr(at + at_most.size()));
+  }
+  const std::string convert = "Could not convert: ";
+  if (what.rfind(convert, 0) == 0) {
+    const std::string rest = what.substr(convert.size());
+    if (const std::size_t eq = rest.find(" = "); eq != std::string::npos) {
+      return fmt::format("{}: cannot read '{}' as its value", rest.substr(0, eq), rest.substr(eq + 3));
+    }
+  }
+  return what;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -87,7 +104,7 @@ int main(int argc, char** argv) {
     for (auto subs = a->get_subcommands(); !subs.empty(); subs = subs.front()->get_subcommands()) {
       cmd += " " + subs.front()->get_name();
     }
-    return fmt::format("smart-taxi: error: {} (see '{} --help')\n", e.what(), cmd);
+    return fmt::format("smart-taxi: error: {} (see '{} --help')\n", usage_message(e.what()), cmd);
   });
   smarttaxi::cli::add_rollout(app);
   smarttaxi::cli::add_render(app);

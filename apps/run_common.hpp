@@ -114,6 +114,19 @@ inline CLI::Validator count_check(std::int64_t lo, std::int64_t hi, std::string 
 inline CLI::Validator non_empty_check() {
   return CLI::Validator([](std::string& s) -> std::string { return s.empty() ? "names nothing (an empty value)" : ""; }, "");
 }
+/// A decimal number as typed ("2.50", "1e3"): '' (taken as the default before), hexadecimal
+/// ("0x10", which strtod reads as 16) and words refused.
+inline CLI::Validator decimal_check() {
+  return CLI::Validator(
+      [](std::string& s) -> std::string {
+        char* end = nullptr;
+        (void)std::strtod(s.c_str(), &end);
+        const bool plain = !s.empty() && s.find_first_not_of("0123456789.eE+-") == std::string::npos;
+        if (!plain || end != s.c_str() + s.size()) return "must be a decimal number, got '" + s + "'";
+        return {};
+      },
+      "");
+}
 /// A number in (0, 1] (a step size), NaN refused.
 inline CLI::Validator step_size_check() {
   return CLI::Validator(

@@ -218,6 +218,10 @@ TEST(CliErrors, CountsAndSeedsAreCheckedAsTheFlagTheUserTyped) {
   for (const char* a : {"-1", "nan", "0", "1.5"}) {
     expect_one_line_error(run_cli(std::string("bench weather --alpha ") + a), "--alpha: must be a number in (0, 1]");
   }
+  // A sweep list given twice dropped the first (every other flag refuses a second value), in the
+  // tool's words rather than CLI11's ("At Most 1 required but received 2").
+  expect_one_line_error(run_cli("sweep --alpha 0.1 --alpha 0.2" + where), "--alpha: given 2 times (once at most)");
+  expect_one_line_error(run_cli("train --episodes 3 --episodes 4" + where), "--episodes: given 2 times (once at most)");
   // A parameter of another algorithm was kept in config.toml and changed nothing (sweep refused it).
   expect_one_line_error(run_cli("train --planning-steps 5" + where), "--planning-steps: sarsa does not read planning_steps");
   expect_one_line_error(run_cli("train --algo random --alpha 0.5" + where), "--alpha: random does not read alpha");

@@ -164,6 +164,12 @@ TEST(FareCli, TariffAmountsAreBoundedSoNoFareOverflows) {
     EXPECT_NE(r.err.find("must be in [0, 10000.00] dollars"), std::string::npos) << flags << ": " << r.err;
     EXPECT_TRUE(r.out.empty()) << flags;
   }
+  // '' was the default, 0x10 was 16 dollars: a tariff value is a decimal number as typed.
+  for (const char* v : {"''", "0x10", "abc", "inf"}) {
+    const CliRun bad = run_cli(std::string("fare --cells 3 --flag-drop ") + v);
+    EXPECT_EQ(bad.status, 1) << v;
+    EXPECT_NE(bad.err.find("--flag-drop: must be a decimal number"), std::string::npos) << v << ": " << bad.err;
+  }
   // The largest trip at the largest rates: (10^6 + 9·10^6) · $10,000 metered, doubled by the tip.
   const CliRun r = run_cli("fare --cells 1000000 --steps 10000000 --per-cell 10000 --per-idle-step 10000 "
                            "--flag-drop 10000 --tip-share 1");
