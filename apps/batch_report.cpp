@@ -33,11 +33,34 @@ std::string default_batch_name(const std::string& prefix) {
   return fresh_folder("runs", name).filename().string();
 }
 
+void check_batch_outputs_are_ours(const std::filesystem::path& dir) {
+  // The start of each file as this tool writes it: a CSV's header, a PNG's signature.
+  static const std::pair<const char*, std::string_view> kOurs[] = {
+      {"results.csv", "name,label,algo,env,"}, {"summary.csv", "label,seeds,optimal,"},
+      {"points.csv", "label,seeds,optimal,"},  {"report.csv", "run,algo,env,"},
+      {"learning_curves.png", "\x89PNG"},      {"heatmap.png", "\x89PNG"}};
+  std::error_code ec;
+  for (const auto& [name, start] : kOurs) {
+    const std::filesystem::path f = dir / name;
+    if (!std::filesystem::exists(f, ec)) continue;
+    std::string head(start.size(), '\0');
+    std::FILE* in = std::fopen(f.c_str(), "rb");
+    const std::size_t got = in != nullptr ? std::fread(head.data(), 1, head.size(), in) : 0;
+    if (in != nullptr) std::fclose(in);
+    if (got != head.size() || head != start) {
+      throw Error(fmt::format("'{}' holds a {} this tool did not write: give --out a new folder, or one of this "
+                              "tool's own",
+                              dir.string(), name));
+    }
+  }
+}
+
 BatchOutputDir::BatchOutputDir(const std::string& out, const std::string& default_name) {
   path_ = out.empty() ? std::filesystem::path("runs") / default_name : std::filesystem::path(out);
   std::error_code ec;
   made_ = !std::filesystem::exists(path_, ec) && !ec;
   ensure_writable_dir(path_);
+  check_batch_outputs_are_ours(path_);
 }
 
 BatchOutputDir::~BatchOutputDir() {

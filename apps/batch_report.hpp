@@ -26,6 +26,11 @@ std::string default_batch_name(const std::string& prefix);
 /// smarttaxi::Error if it is not a writable folder); removed again when this goes out of scope if
 /// it was made here and nothing was written to it (an interrupted or failed batch leaves no empty
 /// folder behind).
+/// Throws unless each file of `dir` that a batch or report writes (results.csv, summary.csv,
+/// points.csv, report.csv, the plots) is one this tool wrote (its header or signature): a user's
+/// file of the same name was replaced.
+void check_batch_outputs_are_ours(const std::filesystem::path& dir);
+
 class BatchOutputDir {
  public:
   BatchOutputDir(const std::string& out, const std::string& default_name);

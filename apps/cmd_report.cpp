@@ -43,6 +43,7 @@ void report_folders(const ReportOpts& o) {
   // The output folder checked before the table is printed (not an error after it).
   const fs::path dir = o.out.empty() ? fs::path("runs") / "report" : fs::path(o.out);
   ensure_writable_dir(dir);
+  check_batch_outputs_are_ours(dir);
   std::size_t w = 4;
   for (const auto& r : rows) w = std::max(w, r.name.size());
   fmt::print("{:<{}}  {:<22} {:<14} {:>8} {:>12} {:>12} {:>12} {:>10} {:>12}\n", "run", w, "algo", "env", "episodes",

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/run_lock.hpp"
 #include "smarttaxi/store.hpp"
 #include "support/cli.hpp"
@@ -117,6 +118,21 @@ TEST_F(BatchCliTest, AGroupsRunsOfOneLabelDifferOnlyInTheirSeeds) {
   ASSERT_EQ(run("compare --algos sarsa --seeds 1 --episodes 10 -q --no-plots --name c" + at).status, 0);
   expect_one_line_error(run("sweep --algo sarsa --alpha 0.1,0.5 --seeds 1 --episodes 10 -q --no-plots --name c" + at),
                         "holds the runs of a compare");
+}
+
+// compare, sweep and report replaced a user's results.csv (points.csv, report.csv) in an
+// existing --out; train refused such a folder already. Their own files from an earlier run are
+// written again.
+TEST_F(BatchCliTest, ABatchDoesNotReplaceAUsersFileOfTheSameName) {
+  fs::create_directories(dir_ / "out");
+  write_file_atomic(dir_ / "out" / "results.csv", "important\n");
+  const std::string flags = " --seeds 1 --episodes 3 -q --no-plots" + where();
+  expect_one_line_error(run("compare --algos sarsa" + flags), "holds a results.csv this tool did not write");
+  expect_one_line_error(run("sweep --alpha 0.1,0.5" + flags), "holds a results.csv this tool did not write");
+  EXPECT_EQ(read_file_bytes((dir_ / "out" / "results.csv").string()), "important\n");
+  fs::remove(dir_ / "out" / "results.csv");
+  ASSERT_EQ(run("compare --algos sarsa" + flags).status, 0);
+  EXPECT_EQ(run("compare --algos sarsa" + flags).status, 0);  // its own files: written again
 }
 
 TEST_F(BatchCliTest, SweepRefusesAValueListedTwiceComparingTheNumbers) {
