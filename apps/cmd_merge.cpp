@@ -42,6 +42,14 @@ std::vector<fs::path> find_shard_stores(const fs::path& dir, std::vector<std::st
     }
   }
   if (by_count.empty()) throw Error(fmt::format("no shard stores (shard-I-of-N.db) in '{}'", shards.string()));
+  if (by_count.size() > 1) {
+    // Two shardings of one sweep split its runs two ways: their stores overlap and miss runs.
+    std::string counts;
+    for (const auto& kv : by_count) counts += fmt::format("{}{}", counts.empty() ? "" : " and ", kv.first);
+    throw Error(fmt::format("'{}' holds shard stores of {} shards: one sweep's shards are of one --shards N (remove "
+                            "the others' stores, or merge them by file)",
+                            shards.string(), counts));
+  }
   std::vector<fs::path> out;
   for (const auto& [n, stores] : by_count) {
     std::string missing;
@@ -60,6 +68,8 @@ std::vector<fs::path> find_shard_stores(const fs::path& dir, std::vector<std::st
 }
 
 void merge_main(const MergeOpts& o) {
+  // Before anything is merged (the check came after the stores were written).
+  if (o.expect_runs >= 0 && o.name.empty()) throw Error("--expect-runs needs --name (the group to count)");
   std::vector<fs::path> stores;
   std::vector<std::string> notes;
   if (!o.name.empty() || !o.out.empty()) {
@@ -98,8 +108,6 @@ void merge_main(const MergeOpts& o) {
                               "'smart-taxi runs rm')",
                               o.name, finished, o.db, o.expect_runs));
     }
-  } else if (o.expect_runs >= 0) {
-    throw Error("--expect-runs needs --name (the group to count)");
   }
 }
 

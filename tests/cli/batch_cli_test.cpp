@@ -135,6 +135,21 @@ TEST_F(BatchCliTest, ABatchDoesNotReplaceAUsersFileOfTheSameName) {
   EXPECT_EQ(run("compare --algos sarsa" + flags).status, 0);  // its own files: written again
 }
 
+// merge checked --expect-runs' --name after merging into the store, and merged the shards of two
+// shardings (0/2, 1/2 and 0/3) as one sweep.
+TEST_F(BatchCliTest, MergeRefusesBeforeWritingAndOneShardingAtATime) {
+  expect_one_line_error(run("merge --expect-runs 2 --db '" + db().string() + "' '" + (dir_ / "x.db").string() + "'"),
+                        "--expect-runs needs --name");
+  EXPECT_FALSE(fs::exists(db()));
+  fs::create_directories(dir_ / "sw" / "shards");
+  for (const char* f : {"shard-0-of-2.db", "shard-1-of-2.db", "shard-0-of-3.db"}) {
+    write_file_atomic(dir_ / "sw" / "shards" / f, "");
+  }
+  expect_one_line_error(run("merge --name sw --out '" + (dir_ / "sw").string() + "' --db '" + db().string() + "'"),
+                        "holds shard stores of 2 and 3 shards");
+  EXPECT_FALSE(fs::exists(db()));
+}
+
 TEST_F(BatchCliTest, SweepRefusesAValueListedTwiceComparingTheNumbers) {
   const std::string flags = " --seeds 2 --episodes 10 -q" + where();
   expect_one_line_error(run("sweep --alpha 0.1,0.1" + flags), "--alpha lists 0.1 twice");
