@@ -24,6 +24,11 @@ std::string percent_encoded(std::string_view text, std::string_view keep);
 /// doubled), as pandas reads it back.
 std::string csv_field(std::string_view s);
 
+/// Input quoted in an error message: escaped (a control character or a line break shown as
+/// \n, so the message stays one line) and cut after `max` bytes with its size said, so a 10 MB
+/// line is not echoed whole.
+std::string quoted_input(std::string_view text, std::size_t max = 40);
+
 /// Six 0/1 characters, action 0 first (as `info["action_mask"]` in the conformance files).
 std::string mask_string(std::uint8_t mask, int num_actions = 6);
 

@@ -10,6 +10,8 @@
 
 #include <fmt/format.h>
 
+#include "smarttaxi/format.hpp"
+
 #include "smarttaxi/crc32.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/rng.hpp"
@@ -43,7 +45,7 @@ int parse_action(std::string_view text) {
   const auto* end = text.data() + text.size();
   auto [ptr, ec] = std::from_chars(text.data(), end, a);
   if (ec != std::errc() || ptr != end || a < 0 || a >= static_cast<int>(kNumActions)) {
-    throw Error(fmt::format("invalid action '{}': expected an integer 0..5", text));
+    throw Error(fmt::format("invalid action {}: expected an integer 0..5", quoted_input(text)));
   }
   return a;
 }

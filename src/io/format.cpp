@@ -96,4 +96,9 @@ std::string mask_string(std::uint8_t mask, int num_actions) {
   return s;
 }
 
+std::string quoted_input(std::string_view text, std::size_t max) {
+  if (text.size() <= max) return fmt::format("{:?}", text);
+  return fmt::format("{:?}... ({} bytes)", text.substr(0, max), text.size());
+}
+
 }  // namespace smarttaxi

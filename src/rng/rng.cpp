@@ -22,14 +22,16 @@ Seed::Seed(std::uint64_t value) {
 }
 
 Seed Seed::parse(std::string_view text) {
+  // The text as an error shows it: at most 40 bytes of it (a line of a megabyte was echoed whole).
+  const std::string shown = text.size() <= 40 ? std::string(text) : fmt::format("{}... ({} bytes)", text.substr(0, 40), text.size());
   if (text.empty()) throw Error("seed is empty: expected a non-negative integer");
-  if (text.front() == '-') throw Error(fmt::format("seed '{}' is negative: seeds are integers >= 0", text));
-  if (text.size() > 4096) throw Error("seed is too long (more than 4096 digits)");
+  if (text.size() > 4096) throw Error(fmt::format("seed '{}' is too long (more than 4096 digits)", shown));
+  if (text.front() == '-') throw Error(fmt::format("seed '{}' is negative: seeds are integers >= 0", shown));
   Seed seed;
   seed.words_.assign(1, 0);
   for (char ch : text) {
     if (ch < '0' || ch > '9') {
-      throw Error(fmt::format("seed '{}' is not a non-negative decimal integer", text));
+      throw Error(fmt::format("seed {:?} is not a non-negative decimal integer", shown));
     }
     // words = words * 10 + digit, little-endian base 2^32.
     std::uint64_t carry = static_cast<std::uint64_t>(ch - '0');

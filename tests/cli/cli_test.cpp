@@ -138,6 +138,12 @@ TEST(CliRollout, MalformedLineStopsWithItsLineNumberAndKeepsEarlierRows) {
     const CsvFile parsed(r.out, "stdout", kRolloutHeader);
     EXPECT_EQ(parsed.size(), 3U);
   }
+  // A line of a megabyte was echoed whole into the one-line error; a control character split it.
+  for (const std::string& bad : {std::string(1'000'000, 'x'), "reset " + std::string(1'000'000, '7'), std::string("1\x01")}) {
+    const CliResult r = run_cli("rollout", prefix + bad + "\n");
+    expect_one_line_error(r, "line 5");
+    EXPECT_LT(r.err.size(), 200U) << r.err.substr(0, 300);
+  }
 }
 
 TEST(CliErrors, StartOrderIsCheckedBeforeAnythingIsWritten) {
