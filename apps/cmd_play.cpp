@@ -1,5 +1,6 @@
 // smart-taxi play RUN: drive episodes with a trained run's greedy policy, shown with Gymnasium's
 // ANSI render, and optionally drawn as an animated GIF or one PNG per step.
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -59,6 +60,16 @@ std::size_t count_lines(const std::string& s) {
 }
 
 
+// Whether a file can be made in `folder`: tried (permission bits say yes to root in /proc).
+bool can_create_in(const std::filesystem::path& folder) {
+  const std::filesystem::path probe = folder / fmt::format(".smart-taxi-probe-{}", ::getpid());
+  const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
+  if (fd < 0) return false;
+  ::close(fd);
+  ::unlink(probe.c_str());
+  return true;
+}
+
 void play_main(const PlayOpts& o) {
   if (o.seed > static_cast<std::uint64_t>(INT64_MAX)) throw Error("--seed must be below 2^63");
   // The pictures are drawn with gnuplot: checked before playing, not after the episodes were shown.
@@ -74,6 +85,18 @@ void play_main(const PlayOpts& o) {
       throw Error(fmt::format("--gif {}: is a folder (give the GIF's file name, e.g. {}/episode.gif)", o.gif,
                               std::filesystem::path(o.gif).lexically_normal().string()));
     }
+    const std::string where = folder.empty() ? "." : folder.string();
+    if (!can_create_in(where)) throw Error(fmt::format("--gif {}: cannot write in {}", o.gif, where));
+  }
+  if (!o.png.empty()) {
+    // The frames' folder (made if missing) must be one this process can write in.
+    std::error_code ec;
+    std::filesystem::path p = std::filesystem::absolute(o.png, ec).lexically_normal();
+    while (!p.empty() && !std::filesystem::exists(p, ec) && p.has_parent_path() && p != p.parent_path()) p = p.parent_path();
+    if (std::filesystem::exists(p, ec) && !std::filesystem::is_directory(p, ec)) {
+      throw Error(fmt::format("--png {}: {} is a file, not a folder", o.png, p.string()));
+    }
+    if (!can_create_in(p)) throw Error(fmt::format("--png {}: cannot write in {}", o.png, p.string()));
   }
   const LoadedRun run = load_run(o.run);
   const RunConfig& c = run.config;

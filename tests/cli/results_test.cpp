@@ -282,6 +282,13 @@ TEST_F(ResultsCliTest, TrainReportAndPlayDrawTheirPictures) {
   ASSERT_EQ(rep.status, 0) << rep.err;
   expect_plot(dir_ / "rep" / "learning_curves.png", 1000, 616, 1);
 
+  // A --gif or --png where nothing can be made (/proc, even for root) is refused before playing:
+  // the episodes were shown, then the write failed.
+  for (const char* bad : {" --gif /proc/smart-taxi.gif", " --png /proc/smart-taxi-frames"}) {
+    const CliResult b = run("play " + in_dir("run") + " --episodes 1 --quiet" + bad);
+    expect_one_line_error(b, "cannot write in /proc");
+    EXPECT_TRUE(b.out.empty()) << b.out;
+  }
   // play --gif: one frame per state shown, the reset included (steps + 1 per episode).
   const CliResult p = run("play " + in_dir("run") + " --episodes 2 --quiet --gif " + in_dir("e.gif"));
   ASSERT_EQ(p.status, 0) << p.err;
