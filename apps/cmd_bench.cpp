@@ -457,8 +457,7 @@ CLI::App* add_bench(CLI::App& app) {
       ->capture_default_str()
       ->check(seed_check());
   learning->add_flag("--no-rainy", f->no_rainy, "Skip the rainy runs");
-  CLI::Option* order_opt = add_field_option(*learning, "--start-order", f->start_order);
-  order_opt->description(order_opt->get_description() + " (default: each preset's own)");
+  add_field_option(*learning, "--start-order", f->start_order);  // its help says the default: the preset's
   add_field_option(*learning, "--map", f->map)->capture_default_str();
   learning->add_flag("--json", f->json, "One JSON object per algorithm per line instead of the table");
   learning->callback([f, algos_opt, rainy_opt] {

@@ -50,8 +50,11 @@ void add_rollout(CLI::App& app) {
       "continues), or an action 0..5 (0 South, 1 North, 2 East, 3 West, 4 Pickup, 5 Dropoff).\n"
       "Blank lines are skipped. Output header: t,action,obs,reward,terminated,truncated,prob,action_mask\n"
       "(reset rows have t 0 and action -1; action_mask is six 0/1 characters, action 0 first: read it\n"
-      "as text, e.g. pandas' dtype={\"action_mask\": str}). A malformed line stops the run with its\n"
-      "line number on stderr and exit status 1; rows already written stay valid.\n\n"
+      "as text, e.g. pandas' dtype={\"action_mask\": str}). With --weather the columns go on with\n"
+      "weather (the weather of obs, after the step), and with any weather, reward or tariff flag or\n"
+      "--config with fare,income (dollars: this step's fare and fare minus operating cost). A\n"
+      "malformed line stops the run with its line number on stderr and exit status 1; rows already\n"
+      "written stay valid.\n\n"
       "Example:\n  printf 'reset 0\\n3\\n1\\n' | smart-taxi rollout --version v4 --rainy");
   flags->add_to(*cmd);
   auto biz = std::make_shared<BusinessFlags>();

@@ -155,7 +155,7 @@ void print_csv(const std::vector<RunRow>& rows) {
   }
 }
 
-void print_table(const std::vector<RunRow>& rows, const std::string& db) {
+void print_table(const std::vector<RunRow>& rows, const std::string& db, std::int64_t limit) {
   std::vector<std::array<std::string, 10>> cells;
   cells.push_back({"name", "kind", "algo", "env", "seed", "status", "episodes", "exact / optimum", "train time", "started"});
   for (const RunRow& w : rows) {
@@ -183,7 +183,10 @@ void print_table(const std::vector<RunRow>& rows, const std::string& db) {
     while (!line.empty() && line.back() == ' ') line.pop_back();
     fmt::print("{}\n", line);
   }
-  fmt::print("{} run{} in {}\n", rows.size(), rows.size() == 1 ? "" : "s", db);
+  // A --limit that cut the list says so: "3 runs in DB" read as all the store held.
+  const bool cut = limit > 0 && static_cast<std::int64_t>(rows.size()) == limit;
+  fmt::print("{} run{} in {}{}\n", rows.size(), rows.size() == 1 ? "" : "s", db,
+             cut ? fmt::format(" (--limit {}: the newest; there may be more)", limit) : std::string());
 }
 
 void runs_main(const RunsOpts& o) {
@@ -207,7 +210,7 @@ void runs_main(const RunsOpts& o) {
   if (o.csv) {
     print_csv(rows);
   } else {
-    print_table(rows, o.db);
+    print_table(rows, o.db, o.limit);
   }
 }
 

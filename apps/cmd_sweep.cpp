@@ -384,7 +384,9 @@ void add_sweep(CLI::App& app) {
   cmd->add_option("--seeds", o->seeds, "Seeds per point, in [1, 10^4]")
       ->capture_default_str()
       ->check(count_check(1, kMaxSeeds, "[1, 10^4]"));
-  cmd->add_option("--jobs,-j", o->jobs, "Worker threads, in [0, 1024] (0 = all cores)")
+  cmd->add_option("--jobs,-j", o->jobs,
+                  "Worker threads, in [0, 1024] (0 = all cores); with --submit, the CPUs of each array task "
+                  "(default 1 there)")
       ->capture_default_str()
       ->check(count_check(0, kMaxJobs, "[0, 1024]"));
   cmd->add_option("--shard", o->shard,
