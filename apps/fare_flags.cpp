@@ -4,14 +4,19 @@
 #include <string>
 
 #include <fmt/format.h>
+#include <toml++/toml.h>
 
 #include "cli.hpp"
 #include "run_common.hpp"
+#include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/fare_config.hpp"
 #include "smarttaxi/format.hpp"
 #include "smarttaxi/ledger.hpp"
+#include "smarttaxi/run_config.hpp"
+#include "smarttaxi/run_config_read.hpp"
+#include "smarttaxi/toml_text.hpp"
 
 namespace smarttaxi::cli {
 
@@ -176,9 +181,44 @@ void rollout_loop(Env& env, const TaxiModel& geometry, const Tariff& tariff, boo
   flush();
 }
 
+// A run's config.toml given to rollout or table: they read its [fare] and [weather] only, so an
+// env it names that the flags do not (the weather env, income rewards, Taxi-v4, rain) was
+// silently another env. Refused, naming the flags that make the run's env.
+void check_run_config_env(const EnvFlags& flags, const BusinessFlags& biz) {
+  if (biz.config_file.empty()) return;
+  const std::string text = read_file(biz.config_file);
+  toml::table doc;
+  try {
+    doc = toml::parse(text, biz.config_file);
+  } catch (const toml::parse_error&) {
+    return;  // the fare/weather reader says what is wrong with it
+  }
+  if (!doc.contains("env")) return;
+  RunConfig run;
+  apply_toml(run, text, biz.config_file);
+  std::string need;
+  auto want = [&need](bool differs, const std::string& flag) {
+    if (differs) need += (need.empty() ? "" : " ") + flag;
+  };
+  const bool weather = run.env_kind != EnvKind::taxi;
+  want(weather != weather_on(biz), weather ? "--weather" : "(no --weather)");
+  want(run.reward != biz.reward_mode(), fmt::format("--reward {}", reward_mode_name(run.reward)));
+  if (!weather) {
+    want(run.taxi.version != parse_version(flags.version), fmt::format("--version {}", version_name(run.taxi.version)));
+    want(run.taxi.is_rainy != flags.rainy, run.taxi.is_rainy ? "--rainy" : "(no --rainy)");
+    want(run.taxi.fickle_passenger != flags.fickle, run.taxi.fickle_passenger ? "--fickle" : "(no --fickle)");
+  }
+  if (!need.empty()) {
+    throw Error(fmt::format("{} is a run's config.toml of {}: this command reads its [fare] and [weather] only; give "
+                            "{} for its env",
+                            biz.config_file, run.env_id(), need));
+  }
+}
+
 }  // namespace
 
 void run_business_rollout(const EnvFlags& flags, const BusinessFlags& biz) {
+  check_run_config_env(flags, biz);
   if (weather_on(biz)) {
     check_weather_combination(flags);
     WeatherEnv env(biz.weather_config(flags.max_steps));
@@ -196,6 +236,7 @@ void run_business_rollout(const EnvFlags& flags, const BusinessFlags& biz) {
 }
 
 void run_business_table(const EnvFlags& flags, const BusinessFlags& biz) {
+  check_run_config_env(flags, biz);
   if (weather_on(biz)) {
     check_weather_combination(flags);
     const WeatherModel model(biz.weather_config(200));

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "support/cli.hpp"
+#include "support/scratch.hpp"
 #include "support/csv.hpp"
 
 namespace smarttaxi::test {
@@ -391,6 +392,19 @@ TEST(CliTable, RewardModeChoosesTheTable) {
   EXPECT_NE(income.out.find("\n0,0,1.0,100,-0.05,0\n"), std::string::npos);  // a move costs $0.05
   expect_one_line_error(run_cli("table --flag-drop 2.50"), "only with --reward income");
   expect_one_line_error(run_cli("table --reward gym --tip-share 0"), "only with --reward income");
+}
+
+// A run's config.toml given to rollout or table: they read its [fare] and [weather] only, so the
+// run's env (weather, income) was silently plain Taxi with Gymnasium's rewards. Refused, naming
+// the flags; with them it runs.
+TEST(CliTable, ARunsConfigNamingAnotherEnvIsRefused) {
+  const ScratchDir scratch("smarttaxi-cli-runconfig");
+  const std::string run = (scratch.path() / "r").string();
+  ASSERT_EQ(run_cli("train --weather --reward income --episodes 2 --no-db --no-plots -q --out " + run).status, 0);
+  const std::string config = " --config " + run + "/config.toml";
+  expect_one_line_error(run_cli("table" + config), "give --weather --reward income for its env");
+  expect_one_line_error(run_cli("rollout --weather" + config, "reset 1\n1\n"), "give --reward income for its env");
+  EXPECT_EQ(run_cli("rollout --weather --reward income" + config, "reset 1\n1\n").status, 0);
 }
 
 TEST(CliTable, RainyProbabilityRules) {
