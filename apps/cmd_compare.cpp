@@ -171,8 +171,9 @@ void add_compare(CLI::App& app) {
       ->check(count_check(0, kMaxJobs, "[0, 1024]"));
   cmd->add_option("--name", o->name, "Name of this comparison in the store (default: compare-<time>)")->check(group_name_check());
   cmd->add_option("--out", o->out, "Folder for results.csv, summary.csv and the plot (default runs/<name>)")->check(non_empty_check());
-  cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str()->check(non_empty_check());
-  cmd->add_flag("--no-db", o->no_db, "Do not record the runs in the store");
+  CLI::Option* db_opt =
+      cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str()->check(non_empty_check());
+  cmd->add_flag("--no-db", o->no_db, "Do not record the runs in the store")->excludes(db_opt);
   cmd->add_flag("--no-plots", o->no_plots, "Do not draw the learning curves");
   cmd->add_flag("--quiet,-q", o->quiet, "No progress display");
   cmd->callback([o] { exit_with(compare_main(*o)); });

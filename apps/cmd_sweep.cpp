@@ -375,12 +375,14 @@ void add_sweep(CLI::App& app) {
     // Given twice, refused as every flag is (the first list was dropped): one list per axis.
     cmd->add_option(f->flag, o->lists[name], fmt::format("Values to sweep, comma-separated: {}", f->help))->check(check);
   }
-  cmd->add_option("--random", o->random, "Random search: N points instead of the grid, in [0, 10^6] (0 = grid)")
+  CLI::Option* random_opt =
+      cmd->add_option("--random", o->random, "Random search: N points instead of the grid, in [0, 10^6] (0 = grid)")
       ->capture_default_str()
       ->check(count_check(0, kMaxBatchRuns, "[0, 10^6]"));
   cmd->add_option("--sweep-seed", o->sweep_seed, "Seed of the random search's points, in [0, 2^63)")
       ->capture_default_str()
-      ->check(seed_check());
+      ->check(seed_check())
+      ->needs(random_opt);
   cmd->add_option("--seeds", o->seeds, "Seeds per point, in [1, 10^4]")
       ->capture_default_str()
       ->check(count_check(1, kMaxSeeds, "[1, 10^4]"));
@@ -398,8 +400,9 @@ void add_sweep(CLI::App& app) {
       ->capture_default_str()
       ->check(count_check(1, kMaxBatchRuns, "[1, 10^6]"));
   cmd->add_option("--out", o->out, "Folder for results.csv, points.csv and heatmap.png (default runs/<name>)")->check(non_empty_check());
-  cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str()->check(non_empty_check());
-  cmd->add_flag("--no-db", o->no_db, "Do not record the runs in the store");
+  CLI::Option* db_opt =
+      cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str()->check(non_empty_check());
+  cmd->add_flag("--no-db", o->no_db, "Do not record the runs in the store")->excludes(db_opt);
   cmd->add_flag("--no-plots", o->no_plots, "Do not draw the heatmap");
   cmd->add_flag("--quiet,-q", o->quiet, "No progress display");
   cmd->callback([o] { exit_with(sweep_main(*o)); });

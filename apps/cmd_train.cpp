@@ -390,8 +390,9 @@ void add_train(CLI::App& app) {
       "  smart-taxi train --resume runs/rainy              # after a crash or Ctrl-C");
   o->run.add_to(*cmd);
   cmd->add_option("--out", o->out, "Run folder (default: a new folder under runs/)")->check(non_empty_check());
-  cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str()->check(non_empty_check());
-  cmd->add_flag("--no-db", o->no_db, "Do not record the run in the store");
+  CLI::Option* db_opt =
+      cmd->add_option("--db", o->db, "The experiment store (SQLite)")->capture_default_str()->check(non_empty_check());
+  cmd->add_flag("--no-db", o->no_db, "Do not record the run in the store")->excludes(db_opt);
   cmd->add_option("--resume", o->resume, "Continue the run in this folder (or runs/NAME) from its checkpoint")
       ->check(CLI::Validator([](std::string& v) { return v.empty() ? std::string("names no run (an empty value)") : std::string(); },
                              "RUN"));

@@ -1,5 +1,6 @@
 // Fare, weather and reward flags, and the rollout/table variants they select.
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <string>
 
@@ -185,7 +186,8 @@ void rollout_loop(Env& env, const TaxiModel& geometry, const Tariff& tariff, boo
 // env it names that the flags do not (the weather env, income rewards, Taxi-v4, rain) was
 // silently another env. Refused, naming the flags that make the run's env.
 void check_run_config_env(const EnvFlags& flags, const BusinessFlags& biz) {
-  if (biz.config_file.empty()) return;
+  std::error_code ec;
+  if (biz.config_file.empty() || !std::filesystem::is_regular_file(biz.config_file, ec)) return;  // (the reader says why)
   const std::string text = read_file(biz.config_file);
   toml::table doc;
   try {

@@ -229,6 +229,9 @@ TEST(CliErrors, CountsAndSeedsAreCheckedAsTheFlagTheUserTyped) {
   // tool's words rather than CLI11's ("At Most 1 required but received 2").
   expect_one_line_error(run_cli("sweep --alpha 0.1 --alpha 0.2" + where), "--alpha: given 2 times (once at most)");
   expect_one_line_error(run_cli("train --episodes 3 --episodes 4" + where), "--episodes: given 2 times (once at most)");
+  // Flags that cancel each other or need another were taken silently.
+  expect_one_line_error(run_cli("train --db x --no-db --out /nonexistent-smart-taxi/r"), "--db excludes --no-db");
+  expect_one_line_error(run_cli("sweep --sweep-seed 5" + where), "--sweep-seed requires --random");
   // A parameter of another algorithm was kept in config.toml and changed nothing (sweep refused it).
   expect_one_line_error(run_cli("train --planning-steps 5" + where), "--planning-steps: sarsa does not read planning_steps");
   expect_one_line_error(run_cli("train --algo random --alpha 0.5" + where), "--alpha: random does not read alpha");

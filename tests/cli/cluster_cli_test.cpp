@@ -207,7 +207,9 @@ TEST_F(ClusterCliTest, SlurmArrayTaskIdIsTheShardAndSparseOrOffsetArraysAreRefus
   }
   expect_one_line_error(run(flags + " --shards 2"), "SLURM_ARRAY_TASK_ID is not set");
   expect_one_line_error(run(flags + " --shard 1/2 --shards 3"), "disagree");
-  expect_one_line_error(run(flags + " --shard 1/2 --no-db"), "drop --no-db");
+  // (--no-db without --db: the two together are refused by the flags themselves.)
+  expect_one_line_error(run(kSweep + " --name g --out " + q(at("g")) + " --shard 1/2 --no-db"), "drop --no-db");
+  expect_one_line_error(run(flags + " --shard 1/2 --no-db"), "--db excludes --no-db");
   EXPECT_FALSE(fs::exists(at("main.db")));
 }
 
@@ -218,7 +220,8 @@ TEST_F(ClusterCliTest, SubmitFlagsAreCheckedBeforeAnything) {
   expect_one_line_error(run(flags + " --submit slurm"), "needs --shards N");
   expect_one_line_error(run(flags + " --submit pbs --shards 2"), "--submit");
   expect_one_line_error(run(flags + " --submit slurm --shards 2 --shard 0/2"), "drop --shard");
-  expect_one_line_error(run(flags + " --submit slurm --shards 2 --no-db"), "drop --no-db");
+  expect_one_line_error(run(kSweep + " --name g --out " + q(at("g")) + " --submit slurm --shards 2 --no-db"),
+                        "drop --no-db");
   expect_one_line_error(run(flags + " --submit slurm --shards 2 --time 'one hour'"), "not a Slurm time");
   expect_one_line_error(run(flags + " --submit slurm --shards 2 --partition 'a b'"), "not a partition name");
   EXPECT_FALSE(fs::exists(at("main.db")));
