@@ -425,7 +425,9 @@ void run_learning(const LearningFlags& f) {
 }  // namespace
 
 CLI::App* add_bench(CLI::App& app) {
-  CLI::App* bench = app.add_subcommand("bench", "Benchmarks (see the sub-subcommands)");
+  CLI::App* bench = app.add_subcommand("bench",
+                                       "Benchmarks of learning and speed (see the sub-subcommands; `make bench` runs them "
+                                       "with the Google Benchmark cases).\n\nExample:\n  smart-taxi bench learning --seeds 30");
   bench->require_subcommand(1);
   auto f = std::make_shared<LearningFlags>();
   CLI::App* learning = bench->add_subcommand(

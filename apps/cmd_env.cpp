@@ -82,7 +82,9 @@ void add_render(CLI::App& app) {
       "Print Gymnasium's ANSI render of a state (byte-exact with render() in 'ansi' mode with\n"
       "--color always; the same text without escape codes with --color never).\n\n"
       "Example:\n  smart-taxi render --state 328 --last-action 1 --color always");
-  cmd->add_option("--state", o->state, "State id (0..499 on taxi5x5)")->required();
+  cmd->add_option("--state", o->state, "State id (0..499 on taxi5x5)")
+      ->required()
+      ->check(count_check(0, INT64_MAX, "[0, the map's states)"));  // as typed: a 20-digit id was shown clamped
   cmd->add_option("--last-action", o->last_action, "Last action 0..5 (-1 or absent: none, as after reset)")
       ->capture_default_str();
   cmd->add_option("--color", o->color, "Colour codes: auto (when stdout is a terminal), always, never")

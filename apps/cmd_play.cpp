@@ -218,8 +218,8 @@ void add_play(CLI::App& app) {
       ->check(seed_check());
   cmd->add_option("--delay", o->delay,
                   "Milliseconds to wait after each frame (default 300 on a terminal, 0 otherwise); also the GIF's "
-                  "frame time when given (else 500)")
-      ->check(CLI::Range(0, 60000));
+                  "frame time when given (else 500), in [0, 60000]")
+      ->check(count_check(0, 60000, "[0, 60000]"));
   cmd->add_option("--color", o->color, "Colour codes in the render: auto (when stdout is a terminal), always or never")
       ->capture_default_str()
       ->check(CLI::IsMember({"auto", "always", "never"}));

@@ -308,10 +308,12 @@ void add_store(CLI::App& app) {
       "  smart-taxi store check\n"
       "  smart-taxi store vacuum --db /scratch/smart-taxi.db");
   cmd->require_subcommand(1);
-  CLI::App* check = cmd->add_subcommand("check", "Check the store's integrity (exit 1 and one line if damaged)");
+  CLI::App* check = cmd->add_subcommand("check", "Check the store's integrity (exit 1 and one line if damaged).\n\n"
+                                                 "Example:\n  smart-taxi store check --db runs/smart-taxi.db");
   check->add_option("--db", *db, "The experiment store (SQLite)")->capture_default_str()->check(non_empty_check());
   check->callback([db] { store_check_main(*db); });
-  CLI::App* vacuum = cmd->add_subcommand("vacuum", "Give the space of removed runs back to the file system");
+  CLI::App* vacuum = cmd->add_subcommand("vacuum", "Give the space of removed runs back to the file system.\n\n"
+                                                  "Example:\n  smart-taxi runs rm OLD-GROUP/NAME && smart-taxi store vacuum");
   vacuum->add_option("--db", *db, "The experiment store (SQLite)")->capture_default_str()->check(non_empty_check());
   vacuum->callback([db] { store_vacuum_main(*db); });
 }

@@ -11,6 +11,9 @@ std::string guard_toml_text(std::string_view text, std::string_view source) {
   // rest, so a quote the parser reads otherwise (`0."""01` is one bad number to it) cannot let
   // a non-ASCII byte through.
   enum class In { code, comment, basic, literal, ml_basic, ml_literal };
+  // A UTF-8 byte order mark that an editor put first (TOML allows none; it was refused as a
+  // non-ASCII character) is dropped.
+  if (text.starts_with("\xEF\xBB\xBF")) text.remove_prefix(3);
   std::string out(text);
   In in = In::code;
   long line = 1;

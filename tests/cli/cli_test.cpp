@@ -359,7 +359,8 @@ TEST(CliRender, ColorNeverAndAutoOffATerminalAreThePlainText) {
 TEST(CliRender, BadStateOrActionFailsWithOneLine) {
   expect_one_line_error(run_cli("render --state 500"), "500");
   expect_one_line_error(run_cli("render --state -1"), "-1");
-  expect_one_line_error(run_cli("render --state 99999999999999999999999"));
+  // As typed, not clamped to 2^63 - 1 in the message.
+  expect_one_line_error(run_cli("render --state 99999999999999999999999"), "got '99999999999999999999999'");
   expect_one_line_error(run_cli("render --state abc"));
   expect_one_line_error(run_cli("render --state 1 --last-action 6"));
   expect_one_line_error(run_cli("render --state 1 --color sometimes"));

@@ -58,6 +58,15 @@ dropoff_bonus = { snowy = 7 }
   EXPECT_EQ(w.dropoff_bonus[2], 7.0);
 }
 
+// A UTF-8 byte order mark first (what some editors save) was refused as a non-ASCII character.
+TEST(FareConfig, AByteOrderMarkFirstIsDropped) {
+  Tariff t;
+  WeatherConfig w;
+  apply_fare_weather_toml("\xEF\xBB\xBF[fare]\nflag_drop = 2.5\n", "bom.toml", t, w);
+  EXPECT_EQ(t.flag_drop, 250);
+  EXPECT_FALSE(message_of("[fare]\n\xEF\xBB\xBF\nflag_drop = 2.5\n").empty());  // elsewhere it is still refused
+}
+
 TEST(FareConfig, RoundTrips) {
   Tariff t;
   t.tip_share = 0.125;
