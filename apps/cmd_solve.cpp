@@ -304,7 +304,7 @@ void solve_main(const SolveOpts& o) {
                                          "change of mind included, within the {}-step limit)",
                                          fickle->exact_return, fickle->optimum, c.taxi.max_episode_steps));
   }
-  if (o.gamma != 1.0) {
+  if (o.gamma != 1.0 && !fickle) {  // (on the fickle env the row above says it, with the change of mind)
     row("its greedy policy, undiscounted",
         fmt::format("expected return {:.4f} {}", greedy_return,
                     c.taxi.max_episode_steps > 0 ? fmt::format("within the {}-step limit", c.taxi.max_episode_steps)

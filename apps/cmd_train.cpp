@@ -114,7 +114,15 @@ bool complete_stored_run(const fs::path& dir, const std::string& db, const std::
 // summary.json that is not a run summary; "" if nothing.
 std::string finished_run_damage(const fs::path& dir) {
   std::error_code ec;
-  for (const char* f : {"metrics.csv", "trips.csv", "q_table.csv", "q_table.npy", "q_table.bin", "policy.csv"}) {
+  // The logs are the run's record, not written from the checkpoint: without one, nothing is rebuilt.
+  for (const char* f : {"metrics.csv", "trips.csv"}) {
+    if (!fs::exists(dir / f, ec)) {
+      throw Error(fmt::format("run '{}' has finished but its {} is missing, which its checkpoint cannot write again: "
+                              "train it anew",
+                              dir.string(), f));
+    }
+  }
+  for (const char* f : {"q_table.csv", "q_table.npy", "q_table.bin", "policy.csv"}) {
     if (!fs::exists(dir / f, ec)) return fmt::format("its {} is missing", f);
   }
   try {
@@ -156,11 +164,24 @@ int train_main(TrainOpts o) {
     if (meta.name.empty()) meta.name = store_name(dir);
     lock = std::make_unique<FolderLock>(dir, g_command_line);
     std::error_code ec;
+    bool repair = false;
     // A write killed between its temporary file and the rename (write_file_atomic's
-    // .NAME.tmp-PID-N, up to a checkpoint's size) left it behind; the lock says none is under way.
+    // .NAME.tmp-PID-XXXXXXXX, up to a checkpoint's size) left it behind; the lock says none of
+    // the run's is under way. Only the run's own files' names: a user's file is left alone.
     for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
       const std::string f = e.path().filename().string();
-      if (f.size() > 1 && f[0] == '.' && f.find(".tmp-") != std::string::npos) fs::remove(e.path(), ec);
+      for (const char* own : {"config.toml", "summary.json", "checkpoint.bin", "q_table.csv", "q_table.npy",
+                              "q_table.bin", "policy.csv", "learning_curve.png", "steps.png", "income.png",
+                              "network.pt", ".store"}) {
+        const std::string prefix = "." + std::string(own) + ".tmp-";
+        if (f.rfind(prefix, 0) != 0) continue;
+        const std::string rest = f.substr(prefix.size());  // PID-XXXXXXXX
+        const std::size_t dash = rest.find('-');
+        const bool shaped = dash != std::string::npos && dash > 0 && rest.size() == dash + 9 &&
+                            rest.find_first_not_of("0123456789") == dash &&
+                            rest.find_first_not_of("0123456789abcdef", dash + 1) == std::string::npos;
+        if (shaped) fs::remove(e.path(), ec);
+      }
     }
     if (fs::exists(dir / "summary.json", ec)) {
       // A final file lost or damaged since (summary.json, written last, says the others were
@@ -172,10 +193,10 @@ int train_main(TrainOpts o) {
         }
         fmt::print(stderr, "smart-taxi: note: run '{}' has finished but {}: its files are written again from its "
                            "checkpoint\n", dir.string(), damage);
-        fs::remove(dir / "summary.json");
+        repair = true;  // summary.json stays until the run's files are written again (its last)
       }
     }
-    if (fs::exists(dir / "summary.json", ec)) {
+    if (!repair && fs::exists(dir / "summary.json", ec)) {
       // Killed after its last file and before the store had it finished: the store catches up.
       if (!o.no_db && complete_stored_run(dir, o.db, meta.name)) return 0;
       // Nothing left to do, as a batch run again skips its finished runs: said, not an error.

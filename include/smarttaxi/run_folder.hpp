@@ -238,11 +238,16 @@ class RunWriter {
     std::uint64_t checkpointed = 0;  // bytes the last durable checkpoint counts
     std::size_t in_slot = 0;         // bytes of buffer copied to its tail in checkpoint.bin.part
     std::uint32_t slot_crc = 0;      // their CRC-32
-    std::uint32_t written_crc = 0;   // CRC-32 of the bytes written to fd
+    // CRC-32 of the log's bytes up to crc_in_buffer bytes of buffer (the ones written to fd
+    // before them), carried forward as rows come (advance_crc): a checkpoint's is then the new
+    // rows' alone, not its whole buffer's again.
+    mutable std::uint32_t crc = 0;
+    mutable std::size_t crc_in_buffer = 0;
     bool finished = false;
   };
   explicit RunWriter(const std::filesystem::path& dir);
   void write_out(Log& log);
+  static void advance_crc(const Log& log);
   void write_checkpoint(const TrainingSession& session, bool durable);
   void write_slot();
   void cut_back();

@@ -117,7 +117,8 @@ const Optimum& optimum_for(const RunConfig& config, const TabularMdp& env_table)
   static std::mutex mu;
   static std::map<std::string, Optimum> cache;
   const TabularMdp& mdp = assessed_table(config, env_table);
-  const std::string key = env_key(config, env_table) + (fickle(config) ? "|fickle" : "");
+  const std::string key =
+      env_key(config, env_table) + (fickle(config) ? "|fickle|" + std::to_string(config.taxi.fickle_probability) : "");
   {
     std::lock_guard lock(mu);
     auto it = cache.find(key);

@@ -729,7 +729,8 @@ RunWriter RunWriter::resume(const std::filesystem::path& dir, const LogPositions
                               "run folder is damaged",
                               log->part.string(), mark.rows));
     }
-    log->written_crc = crc;
+    log->crc = crc;
+    log->crc_in_buffer = 0;
     // Rows written after the checkpoint are cut off: the resumed run writes them again.
     if (::ftruncate(log->fd, static_cast<off_t>(mark.bytes)) != 0) file_error(log->part, "write", errno);
     if (::lseek(log->fd, 0, SEEK_END) < 0) file_error(log->part, "write", errno);
@@ -755,6 +756,11 @@ void RunWriter::append(const EpisodeMetrics& m, std::span<const TripRecord> trip
   if (trips_.buffer.size() >= kMaxBufferBytes) write_out(trips_);
 }
 
+void RunWriter::advance_crc(const Log& log) {
+  log.crc = crc32(log.buffer.view().substr(log.crc_in_buffer), log.crc);
+  log.crc_in_buffer = log.buffer.size();
+}
+
 void RunWriter::write_out(Log& log) {
   SMARTTAXI_CHECK(!log.finished);
   try {
@@ -763,8 +769,9 @@ void RunWriter::write_out(Log& log) {
     cut_back();
     throw;
   }
-  log.written_crc = crc32(log.buffer.view(), log.written_crc);
+  advance_crc(log);
   log.buffer.clear();
+  log.crc_in_buffer = 0;
   log.in_slot = 0;
   log.slot_crc = 0;
 }
@@ -790,8 +797,10 @@ LogPositions RunWriter::positions() const {
   p.kept = true;
   p.metrics = metrics_.mark;
   p.trips = trips_.mark;
-  p.metrics.crc = crc32(metrics_.buffer.view(), metrics_.written_crc);
-  p.trips.crc = crc32(trips_.buffer.view(), trips_.written_crc);
+  advance_crc(metrics_);
+  advance_crc(trips_);
+  p.metrics.crc = metrics_.crc;
+  p.trips.crc = trips_.crc;
   p.metrics.has_crc = p.trips.has_crc = true;
   return p;
 }

@@ -312,21 +312,31 @@ TEST_F(RealUseTest, AResumeOfAFinishedRunRewritesAFinalFileItLost) {
   const std::string policy = read_file(dir / "policy.csv");
   fs::remove(dir / "q_table.bin");
   write_file_atomic(dir / ".checkpoint.bin.tmp-99999-0badf00d", "left by a kill");
+  write_file_atomic(dir / ".notes.tmp-mine", "a user's");  // not the run's: kept
   const CliResult r = run("train --resume " + q(dir) + " -q --no-plots");
   EXPECT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.err.find("its q_table.bin is missing: its files are written again"), std::string::npos) << r.err;
   EXPECT_EQ(read_file(dir / "q_table.bin"), qbin);
   EXPECT_FALSE(fs::exists(dir / ".checkpoint.bin.tmp-99999-0badf00d"));
+  EXPECT_TRUE(fs::exists(dir / ".notes.tmp-mine"));
   write_file_atomic(dir / "summary.json", "not json");
   const CliResult s = run("train --resume " + q(dir) + " -q --no-plots");
   EXPECT_EQ(s.status, 0) << s.err;
   EXPECT_NE(s.err.find("its summary.json is damaged"), std::string::npos) << s.err;
   EXPECT_EQ(run("eval " + q(dir)).status, 0);
   EXPECT_EQ(read_file(dir / "policy.csv"), policy);
+  // A lost log is not rebuilt from the checkpoint, and a failed repair keeps summary.json.
+  const fs::path logs = root_ / "logs";
+  fs::copy(dir, logs);
+  fs::remove(logs / "trips.csv");
+  expect_one_line_error(run("train --resume " + q(logs) + " -q --no-plots"), "its trips.csv is missing");
+  EXPECT_TRUE(fs::exists(logs / "summary.json"));
+  EXPECT_TRUE(fs::exists(logs / "metrics.csv"));
   // Without its checkpoint nothing can be rebuilt: one line.
   fs::remove(dir / "q_table.bin");
   fs::remove(dir / "checkpoint.bin");
   expect_one_line_error(run("train --resume " + q(dir) + " -q --no-plots"), "its checkpoint.bin is gone");
+  EXPECT_TRUE(fs::exists(dir / "summary.json"));
 }
 
 // --resume finds the store and the record the run started with (its folder's .store), from

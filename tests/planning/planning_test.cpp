@@ -197,6 +197,17 @@ TEST(AssessPolicy, FickleEnvIsEvaluatedWithItsChangeOfMind) {
       EXPECT_NEAR(a.sampled.mean, a.exact_return, 4 * a.sampled.half_width / 1.96) << "exact " << a.exact_return;
       EXPECT_GE(a.optimum, a.exact_return - 1e-9);
     }
+    if (v4) {
+      // The optimum is cached per change-of-mind probability (its key had none: a second
+      // probability got the first's optimum).
+      RunConfig c2 = c;
+      c2.taxi.fickle_probability = 0.0;
+      const TaxiEnv env2(c2.taxi);
+      EXPECT_NE(optimum_for(c2, env2.mdp()).mean, optimum_for(c, env.mdp()).mean);
+      RunConfig plain = c2;
+      plain.taxi.fickle_passenger = false;
+      EXPECT_NEAR(optimum_for(c2, env2.mdp()).mean, optimum_for(plain, env2.mdp()).mean, 1e-9);  // never fickle
+    }
     if (!v4) {
       // The redraw helps on average: above the plain optimum, and the plain optimal policy
       // reaches the fickle optimum (docs/agents.md).
