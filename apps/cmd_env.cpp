@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 
 #include "cli.hpp"
+#include "run_common.hpp"
 #include "run_flags.hpp"
 #include "smarttaxi/env.hpp"
 #include "smarttaxi/error.hpp"
