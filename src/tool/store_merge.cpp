@@ -143,8 +143,13 @@ MergeCounts merge_stores(const std::vector<fs::path>& shards, Store& main, const
       }
       continue;
     }
-    check_label(r, p.source->path.string());  // after the same-name checks, whose messages say more
     copy[k] = true;
+  }
+  // The label checks after every run's same-name checks, whose messages say more: which comes
+  // first must not depend on the order a shard's workers started its runs (with --jobs 2 two
+  // runs start at once, and their ids are in either order).
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    if (copy[k]) check_label(*order[k].run, order[k].source->path.string());
   }
   for (std::size_t k = 0; k < order.size(); ++k) {
     if (!copy[k]) {
