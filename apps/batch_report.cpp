@@ -34,11 +34,13 @@ std::string default_batch_name(const std::string& prefix) {
 }
 
 void check_batch_outputs_are_ours(const std::filesystem::path& dir) {
-  // The start of each file as this tool writes it: a CSV's header, a PNG's signature.
+  // The start of each file as this tool writes it: a CSV's header up to its first varying column
+  // (the writers' own, on no rows), a PNG's signature.
+  static const std::string kResults = results_csv({}, {}).substr(0, std::string_view("name,label,algo,env,").size());
+  static const std::string kGroups = groups_csv({}, true).substr(0, std::string_view("label,seeds,optimal,").size());
   static const std::pair<const char*, std::string_view> kOurs[] = {
-      {"results.csv", "name,label,algo,env,"}, {"summary.csv", "label,seeds,optimal,"},
-      {"points.csv", "label,seeds,optimal,"},  {"report.csv", "run,algo,env,"},
-      {"learning_curves.png", "\x89PNG"},      {"heatmap.png", "\x89PNG"}};
+      {"results.csv", kResults}, {"summary.csv", kGroups}, {"points.csv", kGroups}, {"report.csv", "run,algo,env,"},
+      {"learning_curves.png", "\x89PNG"}, {"heatmap.png", "\x89PNG"}};
   std::error_code ec;
   for (const auto& [name, start] : kOurs) {
     const std::filesystem::path f = dir / name;

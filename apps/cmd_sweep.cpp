@@ -183,19 +183,7 @@ int sweep_main(const SweepOpts& o) {
   const RunConfig base = o.run.resolve();
   if (!is_learning_algo(base.agent.algo)) throw Error("sweep takes a learning algorithm (--algo)");
   // Each axis must be a parameter the algorithm reads (its registry entry's parameters).
-  const AlgorithmInfo& algo = find_algorithm(base.agent.algo);
-  for (const Param& q : params) {
-    const std::string field = q.field->sweep_param;
-    std::string reads;
-    bool found = false;
-    for (const ParamInfo& p : algo.params) {
-      found = found || p.name == field;
-      reads += (reads.empty() ? "" : ", ") + p.name;
-    }
-    if (!found) {
-      throw Error(fmt::format("--{}: {} does not read {} (its parameters: {})", q.name, algo.name, field, reads));
-    }
-  }
+  for (const Param& q : params) check_field_read_by(*q.field, {base.agent.algo});
   for (const Param& q : params) {
     if (q.name == "epsilon-decay" && base.agent.epsilon.start == 0 && (!o.lists.count("epsilon") || o.lists.at("epsilon").empty())) {
       fmt::print(stderr, "smart-taxi: note: the {} preset of {} starts with epsilon 0, so --epsilon-decay has no effect; "

@@ -7,6 +7,7 @@
 #include <functional>
 #include <memory>
 #include <optional>
+#include <set>
 #include <sstream>
 #include <string>
 
@@ -168,20 +169,11 @@ int train_main(TrainOpts o) {
     // A write killed between its temporary file and the rename (write_file_atomic's
     // .NAME.tmp-PID-XXXXXXXX, up to a checkpoint's size) left it behind; the lock says none of
     // the run's is under way. Only the run's own files' names: a user's file is left alone.
+    static const std::set<std::string, std::less<>> kOwn = {
+        "config.toml", "summary.json", "checkpoint.bin", "q_table.csv", "q_table.npy", "q_table.bin",
+        "policy.csv", "learning_curve.png", "steps.png", "income.png", "network.pt", ".store"};
     for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
-      const std::string f = e.path().filename().string();
-      for (const char* own : {"config.toml", "summary.json", "checkpoint.bin", "q_table.csv", "q_table.npy",
-                              "q_table.bin", "policy.csv", "learning_curve.png", "steps.png", "income.png",
-                              "network.pt", ".store"}) {
-        const std::string prefix = "." + std::string(own) + ".tmp-";
-        if (f.rfind(prefix, 0) != 0) continue;
-        const std::string rest = f.substr(prefix.size());  // PID-XXXXXXXX
-        const std::size_t dash = rest.find('-');
-        const bool shaped = dash != std::string::npos && dash > 0 && rest.size() == dash + 9 &&
-                            rest.find_first_not_of("0123456789") == dash &&
-                            rest.find_first_not_of("0123456789abcdef", dash + 1) == std::string::npos;
-        if (shaped) fs::remove(e.path(), ec);
-      }
+      if (kOwn.count(atomic_temp_target(e.path().filename().string())) > 0) fs::remove(e.path(), ec);
     }
     if (fs::exists(dir / "summary.json", ec)) {
       // A final file lost or damaged since (summary.json, written last, says the others were

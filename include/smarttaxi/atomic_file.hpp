@@ -5,6 +5,7 @@
 #pragma once
 
 #include <filesystem>
+#include <string>
 #include <string_view>
 
 namespace smarttaxi {
@@ -13,6 +14,10 @@ namespace smarttaxi {
 /// reason (e.g. "No space left on device", "Permission denied") if anything fails; the temporary
 /// file is removed and an existing file at `path` is left unchanged.
 void write_file_atomic(const std::filesystem::path& path, std::string_view content);
+
+/// The file a temporary name of write_file_atomic's stands for (".NAME.tmp-PID-XXXXXXXX" gives
+/// "NAME"), or "" if `filename` is not one: what a write killed before its rename leaves.
+std::string atomic_temp_target(std::string_view filename);
 
 /// Reads a whole file. Throws smarttaxi::Error if it cannot be opened or read.
 std::string read_file(const std::filesystem::path& path);

@@ -36,6 +36,8 @@ struct TaxiConfig {
   double rainy_probability = 0.8;   ///< v4 only: probability the move goes forward
   double fickle_probability = 0.3;  ///< v4 only (v3 uses 0.3): chance a passenger is fickle
   int max_episode_steps = 200;      ///< TimeLimit; 0 = no limit
+  /// The chance an episode's passenger is fickle: v4's fickle_probability, v3's fixed 0.3.
+  double fickle_threshold() const { return version == TaxiVersion::v4 ? fickle_probability : 0.3; }
   /// Throws smarttaxi::Error if a value is out of range or not available in the chosen version.
   void validate() const;
 };

@@ -16,7 +16,7 @@ TaxiEnv::TaxiEnv(TaxiModelPtr model) : model_(std::move(model)) {
   const TaxiConfig& c = model_->config();
   sim_.max_steps = c.max_episode_steps;
   fickle_ = c.fickle_passenger;
-  fickle_threshold_ = c.version == TaxiVersion::v4 ? c.fickle_probability : 0.3;
+  fickle_threshold_ = c.fickle_threshold();
 }
 
 ResetResult TaxiEnv::reset(const Seed& seed) {

@@ -109,8 +109,7 @@ const TabularMdp& assessed_table(const RunConfig& config, const TabularMdp& mdp)
   auto it = cache.find(key);
   if (it != cache.end()) return it->second;
   const TaxiModelPtr model = make_run_taxi_model(config);
-  const double threshold = config.taxi.version == TaxiVersion::v4 ? config.taxi.fickle_probability : 0.3;
-  return cache.emplace(key, fickle_table(*model, mdp, threshold)).first->second;
+  return cache.emplace(key, fickle_table(*model, mdp, config.taxi.fickle_threshold())).first->second;
 }
 
 const Optimum& optimum_for(const RunConfig& config, const TabularMdp& env_table) {

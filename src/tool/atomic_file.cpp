@@ -23,6 +23,20 @@ namespace {
 
 }  // namespace
 
+std::string atomic_temp_target(std::string_view f) {
+  // The name write_file_atomic makes below: "." + NAME + ".tmp-" + decimal pid + "-" + 8 hex digits.
+  const std::size_t tag = f.rfind(".tmp-");
+  if (f.size() < 2 || f[0] != '.' || tag == std::string_view::npos || tag < 2) return {};
+  const std::string_view rest = f.substr(tag + 5);
+  const std::size_t dash = rest.find('-');
+  if (dash == std::string_view::npos || dash == 0 || rest.size() != dash + 9 ||
+      rest.substr(0, dash).find_first_not_of("0123456789") != std::string_view::npos ||
+      rest.substr(dash + 1).find_first_not_of("0123456789abcdef") != std::string_view::npos) {
+    return {};
+  }
+  return std::string(f.substr(1, tag - 1));
+}
+
 void write_file_atomic(const std::filesystem::path& path, std::string_view content) {
   const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
   std::random_device rd;
