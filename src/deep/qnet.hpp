@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <string>
 #include <utility>
 #include <vector>
@@ -122,10 +123,26 @@ struct QNet {
       const float* W = w + slots[p].offset;
       const float* b = w + slots[p + 1].offset;
       float* out = h + H;
+      // Eight partial sums a row, in two 4-float vectors: one chain of dependent scalar adds
+      // made a 128 x 128 layer several times slower (docs/deep.md).
+      using F4 = float __attribute__((vector_size(16)));
       for (std::uint32_t o = 0; o < H; ++o) {
-        float acc = 0;
-        for (std::uint32_t j = 0; j < H; ++j) acc += W[o * H + j] * h[j];
-        out[o] = std::max(acc + b[o], 0.0f);
+        const float* Wo = W + static_cast<std::size_t>(o) * H;
+        F4 a0 = {0, 0, 0, 0}, a1 = {0, 0, 0, 0};
+        std::uint32_t j = 0;
+        for (; j + 8 <= H; j += 8) {
+          F4 w0, w1, x0, x1;
+          std::memcpy(&w0, Wo + j, sizeof w0);
+          std::memcpy(&w1, Wo + j + 4, sizeof w1);
+          std::memcpy(&x0, h + j, sizeof x0);
+          std::memcpy(&x1, h + j + 4, sizeof x1);
+          a0 += w0 * x0;
+          a1 += w1 * x1;
+        }
+        float tail = 0;
+        for (; j < H; ++j) tail += Wo[j] * h[j];
+        const float sum = ((a0[0] + a1[0]) + (a0[1] + a1[1])) + ((a0[2] + a1[2]) + (a0[3] + a1[3]));
+        out[o] = std::max(sum + tail + b[o], 0.0f);
       }
       h = out;
     }
@@ -191,8 +208,12 @@ struct QNet {
         const float dz = y[o] > 0 ? dh[o] : 0.0f;
         if (dz == 0) continue;
         gb[o] += dz;
-        for (std::uint32_t j = 0; j < H; ++j) gW[o * H + j] += dz * in[j];
-        for (std::uint32_t j = 0; j < H; ++j) dprev[j] += dz * W[o * H + j];
+        // Row pointers, not o * H + j: that index in 32 bits may wrap, which kept the compiler
+        // from vectorising these loops (a scalar add a float).
+        float* __restrict gWo = gW + static_cast<std::size_t>(o) * H;
+        const float* __restrict Wo = W + static_cast<std::size_t>(o) * H;
+        for (std::uint32_t j = 0; j < H; ++j) gWo[j] += dz * in[j];
+        for (std::uint32_t j = 0; j < H; ++j) dprev[j] += dz * Wo[j];
       }
       std::swap(dh, dprev);
     }
