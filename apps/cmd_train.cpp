@@ -62,11 +62,13 @@ std::string store_name(const fs::path& dir) {
 
 // Where a run is stored: its folder's .store (the store's absolute path and the run's name in
 // it), written when the run starts, so that --resume from another working directory or without
-// the run's --db finds the same record instead of making a new store or a second record.
+// the run's --db finds the same record instead of making a new store or a second record. A
+// "plots=no" line says it was started with --no-plots, which its --resume keeps.
 struct StoredAs {
   std::string db;
   std::string name;
-  bool none = false;  ///< trained with --no-db ("db=none"): its --resume records nothing either
+  bool none = false;      ///< trained with --no-db ("db=none"): its --resume records nothing either
+  bool no_plots = false;  ///< trained with --no-plots ("plots=no"): its --resume draws none either
 };
 constexpr const char* kStoredAsFile = ".store";
 
@@ -79,6 +81,7 @@ std::optional<StoredAs> read_stored_as(const fs::path& dir) {
   while (std::getline(in, line)) {
     if (line.rfind("db=", 0) == 0) r.db = line.substr(3);
     if (line.rfind("name=", 0) == 0) r.name = line.substr(5);
+    if (line == "plots=no") r.no_plots = true;
   }
   if (r.db == "none" && r.name.empty()) {
     r.none = true;
@@ -138,8 +141,6 @@ std::string finished_run_damage(const fs::path& dir) {
 // Returns 0, or kInterruptedStatus if a signal stopped it (the run checkpointed, the store's run
 // marked interrupted).
 int train_main(TrainOpts o) {
-  // Plots are drawn at the end: a missing gnuplot is found before any training.
-  if (!o.no_plots) require_gnuplot("train");
   const StopSignals stop_signals;
   std::unique_ptr<FolderLock> lock;  // the run folder's, held until the end
   RunConfig config;
@@ -149,6 +150,9 @@ int train_main(TrainOpts o) {
   RunMeta meta;
   meta.command_line = g_command_line;
   meta.started_at = utc_now();
+  // Plots are drawn at the end: a missing gnuplot is found before any training or file (a
+  // resumed run's once its folder says whether it draws them, below).
+  if (o.resume.empty() && !o.no_plots) require_gnuplot("train");
 
   if (!o.resume.empty()) {
     if (o.run.any_given()) throw Error("--resume continues a run exactly as it was: give no other run settings");
@@ -156,13 +160,16 @@ int train_main(TrainOpts o) {
     dir = without_trailing_slash(find_run_folder(o.resume).string());
     load_complete_toml(config, (dir / "config.toml").string());
     // The store and name the run started with, unless --db names another store.
-    if (const std::optional<StoredAs> at = read_stored_as(dir); at && at->none) {
+    const std::optional<StoredAs> at = read_stored_as(dir);
+    if (at && at->no_plots) o.no_plots = true;  // started with --no-plots: it draws none at its end either
+    if (at && at->none) {
       if (!o.db_given) o.no_db = true;  // trained with --no-db: resumed without a store too, unless --db names one
     } else if (at) {
       if (!o.db_given) o.db = at->db;
       if (!o.db_given || fs::absolute(o.db).lexically_normal() == fs::path(at->db).lexically_normal()) meta.name = at->name;
     }
     if (meta.name.empty()) meta.name = store_name(dir);
+    if (!o.no_plots) require_gnuplot("train");
     lock = std::make_unique<FolderLock>(dir, g_command_line);
     std::error_code ec;
     bool repair = false;
@@ -297,11 +304,12 @@ int train_main(TrainOpts o) {
                               dir.string(), dir.string()));
     }
     write_file_atomic(dir / "config.toml", to_toml(config));
+    const char* plots = o.no_plots ? "plots=no\n" : "";  // --no-plots, for --resume
     if (store) {
-      write_file_atomic(dir / kStoredAsFile, fmt::format("db={}\nname={}\n", fs::absolute(o.db).lexically_normal().string(),
-                                                         meta.name));
+      write_file_atomic(dir / kStoredAsFile, fmt::format("db={}\nname={}\n{}", fs::absolute(o.db).lexically_normal().string(),
+                                                         meta.name, plots));
     } else {
-      write_file_atomic(dir / kStoredAsFile, "db=none\n");  // --no-db, for --resume
+      write_file_atomic(dir / kStoredAsFile, fmt::format("db=none\n{}", plots));  // --no-db, for --resume
     }
   }
   if (!writer) writer = std::make_unique<RunWriter>(RunWriter::start(dir));
@@ -410,7 +418,7 @@ void add_train(CLI::App& app) {
       ->check(CLI::Validator([](std::string& v) { return v.empty() ? std::string("names no run (an empty value)") : std::string(); },
                              "RUN"));
   cmd->add_flag("--quiet,-q", o->quiet, "No progress display");
-  cmd->add_flag("--no-plots", o->no_plots, "Do not draw the PNG plots");
+  cmd->add_flag("--no-plots", o->no_plots, "Do not draw the PNG plots (kept by its --resume)");
   cmd->callback([o, cmd] {
     o->db_given = cmd->count("--db") > 0;
     exit_with(train_main(*o));

@@ -283,6 +283,31 @@ TEST_F(RealUseTest, AMissingGnuplotIsFoundBeforeTrainingAndTheErrorNamesNoPlots)
   EXPECT_FALSE(fs::exists(root_ / "frames"));
 }
 
+// A run started with --no-plots was resumed with plots: on a machine without gnuplot its
+// --resume was refused ("add --no-plots"), and elsewhere it drew the plots it was told not to.
+TEST_F(RealUseTest, AResumeOfANoPlotsRunDrawsNoneAndNeedsNoGnuplot) {
+  const fs::path dir = root_ / "run";
+  ASSERT_EQ(run("train --episodes 40 -q --no-plots --no-db --out " + q(dir)).status, 0);
+  fs::remove(dir / "summary.json");  // as if killed before its last file: the resume finishes it
+  const std::string path = std::getenv("PATH") != nullptr ? std::getenv("PATH") : "";
+  ::setenv("PATH", root_.c_str(), 1);  // no gnuplot there
+  const CliResult r = run_cli_redirected("train --resume " + q(dir) + " -q", "/dev/null", (root_ / "stdout").string(),
+                                         (root_ / "stderr").string());
+  ::setenv("PATH", path.c_str(), 1);
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir / "summary.json"));
+  EXPECT_FALSE(fs::exists(dir / "learning_curve.png"));
+  // A run with plots still needs gnuplot to resume.
+  const fs::path with = root_ / "with";
+  ASSERT_EQ(run("train --episodes 40 -q --no-db --out " + q(with)).status, 0);
+  fs::remove(with / "summary.json");
+  ::setenv("PATH", root_.c_str(), 1);
+  const CliResult w = run_cli_redirected("train --resume " + q(with) + " -q", "/dev/null", (root_ / "stdout").string(),
+                                         (root_ / "stderr").string());
+  ::setenv("PATH", path.c_str(), 1);
+  expect_one_line_error(w, "--no-plots");
+}
+
 TEST_F(RealUseTest, AStoreRecordIsFinishedOnlyWithItsSummaryAndAResumeCompletesIt) {
   const fs::path dir = root_ / "run";
   const RunRecord killed = a_run_killed_before_its_record(dir);
@@ -361,7 +386,7 @@ TEST_F(RealUseTest, AResumeFindsTheStoreAndRecordTheRunStartedWith) {
 TEST_F(RealUseTest, AResumeOfARunTrainedWithoutAStoreRecordsNothing) {
   const fs::path dir = root_ / "run";
   ASSERT_EQ(run("train --episodes 30 --no-plots -q --no-db --out " + q(dir)).status, 0);
-  EXPECT_EQ(read_file(dir / ".store"), "db=none\n");
+  EXPECT_EQ(read_file(dir / ".store"), "db=none\nplots=no\n");
   fs::remove(dir / "summary.json");  // as if killed before its last file
   const fs::path elsewhere = root_ / "elsewhere";
   fs::create_directories(elsewhere);
