@@ -5,7 +5,6 @@
 #include <climits>
 #include <cmath>
 #include <set>
-#include <cstdlib>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -162,6 +161,8 @@ int sweep_main(const SweepOpts& o) {
   // The heatmap's axes (the first two swept, or --heatmap A,B), checked before any run trains.
   std::size_t ka = 0, kb = 1;
   if (!o.heatmap.empty()) {
+    // Said, not ignored: the heatmap is of the grid, drawn where the whole sweep finishes.
+    if (o.random > 0) throw Error("--heatmap draws the grid's cells: a random search (--random) has none: drop --heatmap");
     const auto comma = o.heatmap.find(',');
     auto find = [&](const std::string& n) {
       for (std::size_t k = 0; k < params.size(); ++k) {
@@ -178,6 +179,9 @@ int sweep_main(const SweepOpts& o) {
   // clang 14 (the ASan+UBSan and fuzz builds) does not allow for bindings.
   o.cluster.check(o.shard);
   const ShardChoice shard = o.cluster.submit.empty() ? choose_shard(o.shard, o.cluster.shards) : ShardChoice{};
+  if (!o.heatmap.empty() && (shard.sharded || !o.cluster.submit.empty())) {
+    throw Error("--heatmap: a sharded sweep draws no heatmap (merge folds its shards, report --group reads them): drop --heatmap");
+  }
   const int shard_i = shard.index;
   const int shard_n = shard.count;
   const RunConfig base = o.run.resolve();
@@ -383,7 +387,7 @@ void add_sweep(CLI::App& app) {
                   "Run only shard I of N (I/N, 0-based) into its own store; default: Slurm's array task, else all");
   o->cluster.add_to(*cmd);
   cmd->add_option("--name", o->name, "Name of this sweep in the store (default: sweep-<time>)")->check(group_name_check());
-  cmd->add_option("--heatmap", o->heatmap, "Two swept parameters for the heatmap, e.g. alpha,gamma (default: the first two)");
+  cmd->add_option("--heatmap", o->heatmap, "Two swept parameters for the heatmap, e.g. alpha,gamma (default: the first two; a grid on one machine only: not with --random or shards)");
   cmd->add_option("--top", o->top, "How many points the table shows, in [1, 10^6]")
       ->capture_default_str()
       ->check(count_check(1, kMaxBatchRuns, "[1, 10^6]"));
