@@ -183,9 +183,11 @@ void rollout_loop(Env& env, const TaxiModel& geometry, const Tariff& tariff, boo
 }
 
 // A run's config.toml given to rollout or table: they read its [fare] and [weather] only, so an
-// env it names that the flags do not (the weather env, income rewards, Taxi-v4, rain) was
-// silently another env. Refused, naming the flags that make the run's env.
-void check_run_config_env(const EnvFlags& flags, const BusinessFlags& biz) {
+// env it names that the flags do not (the weather env, income rewards, Taxi-v4 and its
+// probabilities, rain, the map, rollout's fickle passenger and time limit) was silently another
+// env. Refused, naming the flags that make the run's env. `rollout`: the command has --fickle and
+// --max-steps (table has neither: its P is the same with a fickle passenger and has no time limit).
+void check_run_config_env(const EnvFlags& flags, const BusinessFlags& biz, bool rollout) {
   std::error_code ec;
   if (biz.config_file.empty() || !std::filesystem::is_regular_file(biz.config_file, ec)) return;  // (the reader says why)
   const std::string text = read_file(biz.config_file);
@@ -206,9 +208,19 @@ void check_run_config_env(const EnvFlags& flags, const BusinessFlags& biz) {
   want(weather != weather_on(biz), weather ? "--weather" : "(no --weather)");
   want(run.reward != biz.reward_mode(), fmt::format("--reward {}", reward_mode_name(run.reward)));
   if (!weather) {
-    want(run.taxi.version != parse_version(flags.version), fmt::format("--version {}", version_name(run.taxi.version)));
-    want(run.taxi.is_rainy != flags.rainy, run.taxi.is_rainy ? "--rainy" : "(no --rainy)");
-    want(run.taxi.fickle_passenger != flags.fickle, run.taxi.fickle_passenger ? "--fickle" : "(no --fickle)");
+    const TaxiConfig& t = run.taxi;
+    const bool v4 = t.version == TaxiVersion::v4;
+    want(t.version != parse_version(flags.version), fmt::format("--version {}", version_name(t.version)));
+    want(t.is_rainy != flags.rainy, t.is_rainy ? "--rainy" : "(no --rainy)");
+    want(v4 && t.is_rainy && t.rainy_probability != flags.rainy_probability,
+         fmt::format("--rainy-probability {}", t.rainy_probability));
+    want(run.map != resolve_map_spec(flags.map), fmt::format("--map {}", map_label(run.map)));
+    if (rollout) {
+      want(t.fickle_passenger != flags.fickle, t.fickle_passenger ? "--fickle" : "(no --fickle)");
+      want(v4 && t.fickle_passenger && t.fickle_probability != flags.fickle_probability,
+           fmt::format("--fickle-probability {}", t.fickle_probability));
+      want(t.max_episode_steps != flags.max_steps, fmt::format("--max-steps {}", t.max_episode_steps));
+    }
   }
   if (!need.empty()) {
     throw Error(fmt::format("{} is a run's config.toml of {}: this command reads its [fare] and [weather] only; give "
@@ -220,7 +232,7 @@ void check_run_config_env(const EnvFlags& flags, const BusinessFlags& biz) {
 }  // namespace
 
 void run_business_rollout(const EnvFlags& flags, const BusinessFlags& biz) {
-  check_run_config_env(flags, biz);
+  check_run_config_env(flags, biz, /*rollout=*/true);
   if (weather_on(biz)) {
     check_weather_combination(flags);
     WeatherEnv env(biz.weather_config(flags.max_steps));
@@ -238,7 +250,7 @@ void run_business_rollout(const EnvFlags& flags, const BusinessFlags& biz) {
 }
 
 void run_business_table(const EnvFlags& flags, const BusinessFlags& biz) {
-  check_run_config_env(flags, biz);
+  check_run_config_env(flags, biz, /*rollout=*/false);
   if (weather_on(biz)) {
     check_weather_combination(flags);
     const WeatherModel model(biz.weather_config(200));

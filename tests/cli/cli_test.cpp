@@ -411,6 +411,34 @@ TEST(CliTable, ARunsConfigNamingAnotherEnvIsRefused) {
   EXPECT_EQ(run_cli("rollout --weather --reward income" + config, "reset 1\n1\n").status, 0);
 }
 
+// The same for the map, v4's probabilities and rollout's time limit and fickle passenger; table
+// (no --fickle, no time limit: its P is the same) took no fickle run's config.toml at all, asking
+// for a --fickle it does not have.
+TEST(CliTable, ARunsConfigOfAnotherMapProbabilityOrTimeLimitIsRefused) {
+  const ScratchDir scratch("smarttaxi-cli-runconfig2");
+  const std::string map = (scratch.path() / "map").string(), v4 = (scratch.path() / "v4").string();
+  const std::string fickle = (scratch.path() / "fickle").string();
+  const std::string quiet = " --episodes 2 --no-db --no-plots -q --out ";
+  ASSERT_EQ(run_cli("train --map taxi10x10" + quiet + map).status, 0);
+  ASSERT_EQ(run_cli("train --version v4 --rainy --rainy-probability 0.9 --fickle --fickle-probability 0.5 --max-steps 100" +
+                    quiet + v4).status, 0);
+  ASSERT_EQ(run_cli("train --fickle" + quiet + fickle).status, 0);
+  const std::string m = " --config " + map + "/config.toml", f = " --config " + fickle + "/config.toml";
+  const std::string p = " --config " + v4 + "/config.toml --version v4 --rainy";
+  expect_one_line_error(run_cli("table" + m), "give --map taxi10x10 for its env");
+  expect_one_line_error(run_cli("rollout" + m, "reset 1\n"), "give --map taxi10x10 for its env");
+  EXPECT_EQ(run_cli("rollout --map taxi10x10" + m, "reset 1\n1\n").status, 0);
+  expect_one_line_error(run_cli("table" + p), "give --rainy-probability 0.9 for its env");
+  EXPECT_EQ(run_cli("table --rainy-probability 0.9" + p).status, 0);
+  expect_one_line_error(run_cli("rollout --rainy-probability 0.9" + p, "reset 1\n"),
+                        "give --fickle --fickle-probability 0.5 --max-steps 100 for its env");
+  EXPECT_EQ(run_cli("rollout --rainy-probability 0.9 --fickle --fickle-probability 0.5 --max-steps 100" + p, "reset 1\n1\n")
+                .status,
+            0);
+  EXPECT_EQ(run_cli("table" + f).status, 0);
+  expect_one_line_error(run_cli("rollout" + f, "reset 1\n"), "give --fickle for its env");
+}
+
 TEST(CliTable, RainyProbabilityRules) {
   expect_one_line_error(run_cli("table --rainy-probability 0.7"), "v4");  // v3 has no such argument
   expect_one_line_error(run_cli("table --rainy --rainy-probability 0.7"), "v4");
