@@ -203,6 +203,7 @@ int train_main(TrainOpts o) {
       return 0;
     }
     if (std::optional<ResumedRun> r = resume_run(dir, config)) {
+      if (!r->note.empty()) fmt::print(stderr, "smart-taxi: note: {}\n", r->note);
       session = std::make_unique<TrainingSession>(std::move(r->session));
       writer = std::make_unique<RunWriter>(std::move(r->writer));
     } else {

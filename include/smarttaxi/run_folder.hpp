@@ -269,6 +269,9 @@ class RunWriter {
 struct ResumedRun {
   TrainingSession session;
   RunWriter writer;
+  /// Empty, or a line for the user when one of the two checkpoints did not resume and the run
+  /// continues from the other: which, why, and from which episode.
+  std::string note;
 };
 /// Resumes the run of `config` in `dir` from the newer whole checkpoint of checkpoint.bin and
 /// checkpoint.bin.part; nullopt if it has none (killed before its first checkpoint). Throws

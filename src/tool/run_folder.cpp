@@ -978,7 +978,7 @@ std::optional<ResumedRun> resume_run(const std::filesystem::path& dir, const Run
   bool best_is_slot = false;
   std::array<std::string, 2> best_tails;  // the chosen checkpoint.bin.part's log tails (metrics, trips)
   std::array<std::uint64_t, 2> best_from{};
-  std::string first_error;
+  std::string first_error, failed;  // failed: "NAME (why)" of a checkpoint that did not resume
   bool any = false;
   for (const char* name : {"checkpoint.bin", "checkpoint.bin.part"}) {
     const std::filesystem::path path = dir / name;
@@ -1006,16 +1006,22 @@ std::optional<ResumedRun> resume_run(const std::filesystem::path& dir, const Run
       }
     } catch (const Error& e) {
       if (first_error.empty()) first_error = e.what();
+      failed = fmt::format("{} did not resume ({})", name, e.what());
     }
   }
   if (!any) return std::nullopt;
   if (!best) throw Error(first_error);
+  std::string note;
+  if (!failed.empty()) {
+    note = fmt::format("{}: the run continues from {} at episode {}", failed,
+                       best_is_slot ? "checkpoint.bin.part" : "checkpoint.bin", best->episodes_done());
+  }
   if (best_is_slot && best_logs.kept) {
     restore_tail(dir / "metrics.csv.part", best_logs.metrics, {best_from[0], best_tails[0], true});
     restore_tail(dir / "trips.csv.part", best_logs.trips, {best_from[1], best_tails[1], true});
   }
   RunWriter w = RunWriter::resume(dir, best_logs);
-  return ResumedRun{std::move(*best), std::move(w)};
+  return ResumedRun{std::move(*best), std::move(w), std::move(note)};
 }
 
 std::filesystem::path RunWriter::metrics_path() const { return metrics_.finished ? metrics_.final : metrics_.part; }

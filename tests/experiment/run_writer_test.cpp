@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "smarttaxi/agents/presets.hpp"
 #include "smarttaxi/atomic_file.hpp"
@@ -71,11 +72,17 @@ Logs train_and_copy_at_300(const fs::path& dir) {
 }
 
 // Resumes the run in `dir`, expecting it to continue after `episodes`, and trains it to its end:
-// its logs are `reference`.
-void expect_resumed_run_ends_as(const fs::path& dir, std::int64_t episodes, const Logs& reference) {
+// its logs are `reference`. The resume's note for the user is empty, or holds each of `note`.
+void expect_resumed_run_ends_as(const fs::path& dir, std::int64_t episodes, const Logs& reference,
+                                const std::vector<std::string>& note = {}) {
   std::optional<ResumedRun> resumed = resume_run(dir, config());
   ASSERT_TRUE(resumed.has_value());
   EXPECT_EQ(resumed->session.episodes_done(), episodes);
+  if (note.empty()) {
+    EXPECT_EQ(resumed->note, "");
+  } else {
+    for (const std::string& n : note) EXPECT_NE(resumed->note.find(n), std::string::npos) << resumed->note;
+  }
   const Logs after = finish(resumed->session, resumed->writer);
   EXPECT_EQ(after.metrics, reference.metrics);
   EXPECT_EQ(after.trips, reference.trips);
@@ -132,7 +139,9 @@ TEST(RunWriterTails, ADamagedTailMakesTheResumeTakeTheDurableCheckpoint) {
   ASSERT_GT(slot.size(), 200U);
   slot[128] = static_cast<char>(slot[128] ^ 0x20);
   write_file_atomic(killed / "checkpoint.bin.part", slot);
-  expect_resumed_run_ends_as(killed, 100, reference);
+  // Said, not silent: the user learns that 200 episodes are trained again.
+  expect_resumed_run_ends_as(killed, 100, reference,
+                             {"checkpoint.bin.part did not resume", "the run continues from checkpoint.bin at episode 100"});
 }
 
 // A value changed inside the rows a checkpoint counts (a flipped digit, an edit) was carried into
