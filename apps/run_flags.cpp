@@ -203,9 +203,7 @@ RunConfig RunFlags::resolve(const std::optional<std::string>& algo_override, Run
 
 void check_field_read_by(const ConfigField& f, const std::vector<std::string>& algos) {
   bool read = false;
-  for (const std::string& a : algos) {
-    for (const ParamInfo& p : find_algorithm(a).params) read = read || p.name == f.sweep_param;
-  }
+  for (const std::string& a : algos) read = read || find_algorithm(a).reads(f.sweep_param);
   if (read) return;
   std::string names;
   for (const std::string& a : algos) names += (names.empty() ? "" : ", ") + a;

@@ -109,7 +109,9 @@ def train(algo: str = "sarsa", env=None, episodes: int | None = None, seed: int 
     flags do and in their order: a number for ``alpha`` or ``epsilon`` keeps the preset's
     schedule and sets its start (``epsilon=0.5`` on the paper preset still decays, as
     ``--epsilon 0.5``); a dict is a whole schedule with config.toml's keys, e.g.
-    ``epsilon={"kind": "linear", "start": 1.0, "floor": 0.05, "episodes": 200}``. ``seed`` seeds the env's first reset and, unless
+    ``epsilon={"kind": "linear", "start": 1.0, "floor": 0.05, "episodes": 200}``. A setting the
+    algorithm does not read is a ValueError, as on the CLI (``planning_steps`` for q-learning;
+    ``smarttaxi.algorithms()`` lists what each reads). ``seed`` seeds the env's first reset and, unless
     ``agent_seed`` is given, the agent. The same config and seeds give the CLI's results bit for
     bit. ``callback(episode, ret, steps)`` is called after each episode; returning False stops.
     Ctrl-C stops at the episode boundary and raises KeyboardInterrupt. The GIL is released while

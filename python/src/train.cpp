@@ -180,6 +180,14 @@ void set_params(RunConfig& c, const py::dict& params) {
                             "env's 200-step time limit)");
     }
     if (const ConfigField* f = param_field(name)) {
+      // As the CLI refuses --planning-steps for q-learning: a setting the algorithm does not
+      // read was silently dropped.
+      if (*f->sweep_param != '\0' && !info.reads(f->sweep_param)) {
+        std::string reads;
+        for (const ParamInfo& p : info.params) reads += (reads.empty() ? "" : ", ") + p.name;
+        throw py::value_error(name + ": " + info.name + " does not read " + f->sweep_param + " (its parameters: " +
+                              (reads.empty() ? std::string("none") : reads) + ")");
+      }
       fields.push_back({f, {name, v}});
       continue;
     }

@@ -121,6 +121,11 @@ def test_bad_parameters_and_algorithms():
         smarttaxi.train("sarsa", episodes=10, alpha="fast")
     with pytest.raises(ValueError, match="not a learning agent"):
         smarttaxi.train("value-iteration")
+    # A setting the algorithm does not read is refused, as the CLI's --planning-steps for
+    # q-learning is (it was dropped without a word); one it reads is taken.
+    with pytest.raises(ValueError, match="planning_steps: q-learning does not read planning_steps"):
+        smarttaxi.train("q-learning", episodes=3, planning_steps=5)
+    assert len(smarttaxi.train("dyna-q", episodes=3, planning_steps=5).metrics["episode"]) == 3
     # Seeds are ints in [0, 2^63), NumPy integers too; one clear line otherwise.
     assert len(smarttaxi.train("sarsa", episodes=np.int64(3), seed=np.uint32(2)).metrics["episode"]) == 3
     for bad, err in ((-1, ValueError), (2**64 - 1, ValueError), (1.5, TypeError), ("3", TypeError), (True, TypeError)):

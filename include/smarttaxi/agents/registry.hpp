@@ -337,6 +337,13 @@ struct AlgorithmInfo {
   /// planning), so an incremental check of the greedy policy may look at the visited rows only.
   bool updates_visited_rows_only = false;
 
+  /// True if it reads parameter `param` (one of `params`, a shared field's or its own).
+  bool reads(std::string_view param) const {
+    for (const ParamInfo& p : params) {
+      if (p.name == param) return true;
+    }
+    return false;
+  }
   /// Its own parameter `name` (ParamInfo::own), or nullptr if it declares none of that name.
   const ParamInfo* find_own(std::string_view param) const {
     for (const ParamInfo& p : params) {
