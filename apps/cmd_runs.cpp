@@ -294,6 +294,14 @@ void store_vacuum_main(const std::string& db) {
   fmt::print("{}: {:.1f} MB -> {:.1f} MB\n", db, static_cast<double>(before) / 1e6, static_cast<double>(after) / 1e6);
 }
 
+void store_backup_main(const std::string& db, const std::string& to) {
+  const std::unique_ptr<Store> store = open_existing(db, Store::Access::read);
+  store->backup(to);
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(to, ec);
+  fmt::print("{} -> {} ({:.1f} MB)\n", db, to, static_cast<double>(size) / 1e6);
+}
+
 }  // namespace
 
 void add_store(CLI::App& app) {
@@ -303,10 +311,11 @@ void add_store(CLI::App& app) {
       "Look after the experiment store: `check` runs the full integrity check (SQLite's, and every\n"
       "stored chunk of episodes and trips; opening the store checks it only after a crash),\n"
       "`vacuum` gives the space of removed runs back (and moves the rows of a store written by an\n"
-      "older smart-taxi into the compact form).\n\n"
+      "older smart-taxi into the compact form), `backup` copies it safely while runs write to it.\n\n"
       "Examples:\n"
       "  smart-taxi store check\n"
-      "  smart-taxi store vacuum --db /scratch/smart-taxi.db");
+      "  smart-taxi store vacuum --db /scratch/smart-taxi.db\n"
+      "  smart-taxi store backup --to ~/smart-taxi-2026-12-25.db");
   cmd->require_subcommand(1);
   CLI::App* check = cmd->add_subcommand("check", "Check the store's integrity (exit 1 and one line if damaged).\n\n"
                                                  "Example:\n  smart-taxi store check --db runs/smart-taxi.db");
@@ -316,6 +325,16 @@ void add_store(CLI::App& app) {
                                                   "Example:\n  smart-taxi runs rm OLD-GROUP/NAME && smart-taxi store vacuum");
   vacuum->add_option("--db", *db, "The experiment store (SQLite)")->capture_default_str()->check(non_empty_check());
   vacuum->callback([db] { store_vacuum_main(*db); });
+  auto to = std::make_shared<std::string>();
+  CLI::App* backup = cmd->add_subcommand(
+      "backup",
+      "Copy the whole store to a new file, consistent while other runs write to it (SQLite's VACUUM\n"
+      "INTO: one read transaction, compacted), written whole or not at all; a plain cp of a store\n"
+      "being written can copy half a transaction. The copy is a store: --db reads it.\n\n"
+      "Example:\n  smart-taxi store backup --to /backup/smart-taxi.db");
+  backup->add_option("--db", *db, "The experiment store (SQLite)")->capture_default_str()->check(non_empty_check());
+  backup->add_option("--to", *to, "The new file (refused if it exists)")->required()->check(non_empty_check());
+  backup->callback([db, to] { store_backup_main(*db, *to); });
 }
 
 void add_runs(CLI::App& app) {

@@ -171,6 +171,11 @@ class Store {
   /// Reclaims the space of removed runs (VACUUM), after moving the rows of a store written by an
   /// older smart-taxi (one SQLite row per episode) into the compact form.
   void vacuum();
+  /// A consistent copy of the whole store at `to` (SQLite's VACUUM INTO: compacted, read in one
+  /// transaction, so writes of other processes meanwhile are in it whole or not at all), written
+  /// whole or not at all. Throws smarttaxi::Error if `to` exists (nothing is overwritten) or the
+  /// copy fails (then no file is left at `to`).
+  void backup(const std::filesystem::path& to);
   /// The full integrity check (SQLite's integrity_check, then every chunk's CRC and rows): the
   /// problems found, empty if none.
   std::vector<std::string> check();

@@ -14,6 +14,7 @@
 
 #include <fmt/format.h>
 
+#include "smarttaxi/atomic_file.hpp"
 #include "smarttaxi/crc32.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/format.hpp"
@@ -998,6 +999,19 @@ void Store::vacuum() {
   }
   std::lock_guard lock(mu_);
   exec("VACUUM");
+}
+
+void Store::backup(const std::filesystem::path& to) {
+  std::error_code ec;
+  if (std::filesystem::exists(to, ec) || std::filesystem::is_symlink(to, ec)) {
+    throw Error(fmt::format("'{}' already exists: a backup goes to a new file (nothing is overwritten)", to.string()));
+  }
+  write_file_atomic_with(to, [&](const std::filesystem::path& tmp) {
+    std::lock_guard lock(mu_);
+    Stmt st(db_, "VACUUM INTO ?");
+    st.bind(1, tmp.string());
+    st.step();
+  });
 }
 
 std::vector<std::string> Store::check() {

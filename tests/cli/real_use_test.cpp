@@ -491,6 +491,42 @@ TEST_F(RealUseTest, RunsFiltersRemovesAndTheStoreIsCheckedAndVacuumed) {
   EXPECT_NE(vac.out.find("MB ->"), std::string::npos) << vac.out;
 }
 
+// store backup: a copy of what is committed, taken while another connection is inside a write
+// (a plain cp can copy half of it), written whole or not at all; an existing file is never
+// overwritten, and a folder it cannot write leaves nothing behind.
+TEST(RealUseStore, ABackupCopiesWhatIsCommittedAndOverwritesNothing) {
+  const ScratchDir scratch("smarttaxi-store-backup-test");
+  const fs::path path = scratch.path() / "s.db", copy = scratch.path() / "copy.db";
+  Store w(path);
+  w.add_run(train_record("done"), "finished", 1.5, "{}", StoreRows{});
+  Store r(path, Store::Access::read);  // another connection
+  w.write_together([&] {
+    w.begin_run(train_record("uncommitted"));
+    r.backup(copy);  // meanwhile
+  });
+  ASSERT_TRUE(w.find_run("uncommitted").has_value());
+  {
+    Store c(copy, Store::Access::read);
+    const std::vector<RunRecord> runs = c.list_runs();
+    ASSERT_EQ(runs.size(), 1U);
+    EXPECT_EQ(runs[0].name, "done");
+    EXPECT_EQ(runs[0].status, "finished");
+    EXPECT_TRUE(c.check().empty());
+  }
+  const std::string before = read_file(copy);
+  EXPECT_THROW(w.backup(copy), Error);
+  EXPECT_EQ(read_file(copy), before) << "an existing file is left as it was";
+  // The CLI: one line and status 1 for a target that exists or a folder it cannot write.
+  expect_one_line_error(run_cli("store backup --db " + path.string() + " --to " + copy.string()), "already exists");
+  expect_one_line_error(run_cli("store backup --db " + path.string() + " --to /nonexistent-smart-taxi/b.db"),
+                        "cannot write '/nonexistent-smart-taxi/b.db'");
+  const CliResult ok = run_cli("store backup --db " + path.string() + " --to " + (scratch.path() / "b2.db").string());
+  EXPECT_EQ(ok.status, 0) << ok.err;
+  for (const fs::directory_entry& e : fs::directory_iterator(scratch.path())) {
+    EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << e.path();
+  }
+}
+
 TEST(RealUseStore, TheIntegrityCheckRunsOnOpeningOnlyAfterACrash) {
   const ScratchDir scratch("smarttaxi-store-crash-test");
   const fs::path path = scratch.path() / "s.db";
