@@ -517,6 +517,11 @@ TEST(RealUseStore, ABackupCopiesWhatIsCommittedAndOverwritesNothing) {
   EXPECT_THROW(w.backup(copy), Error);
   EXPECT_EQ(read_file(copy), before) << "an existing file is left as it was";
   // The CLI: one line and status 1 for a target that exists or a folder it cannot write.
+  const fs::path out_dir = scratch.path() / "out";
+  fs::create_directories(out_dir);
+  auto run_cli = [&](const std::string& args) {
+    return run_cli_redirected(args, "/dev/null", (out_dir / "stdout").string(), (out_dir / "stderr").string());
+  };
   expect_one_line_error(run_cli("store backup --db " + path.string() + " --to " + copy.string()), "already exists");
   expect_one_line_error(run_cli("store backup --db " + path.string() + " --to /nonexistent-smart-taxi/b.db"),
                         "cannot write '/nonexistent-smart-taxi/b.db'");
