@@ -103,6 +103,14 @@ class TaxiEnv {
   /// The env's generator (for checkpoints and tests).
   Pcg64& rng() { return rng_; }
   const Pcg64& rng() const { return rng_; }
+  /// Gymnasium's np_random before any reset: an env without a generator yet seeds it from OS
+  /// entropy on first use (it was Pcg64's default, the same numbers in every process).
+  void ensure_generator() {
+    if (!has_rng_) seed_from_entropy();
+  }
+  /// The generator was set from outside (Python's np_random = ...): reset() without a seed
+  /// continues it instead of seeding from entropy.
+  void adopt_generator() { has_rng_ = true; }
 
   /// Everything that changes, for checkpoints.
   struct Snapshot {

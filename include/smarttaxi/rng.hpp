@@ -32,6 +32,9 @@ class Seed {
       : Seed(checked_unsigned(static_cast<long long>(value))) {}
   /// Parses a decimal seed of any size. Throws smarttaxi::Error for a negative or malformed seed.
   static Seed parse(std::string_view text);
+  /// 128 bits from the OS's entropy, as NumPy's SeedSequence(None) takes (Gymnasium's generator
+  /// when an env's reset() or np_random comes before any seed).
+  static Seed from_entropy();
   const std::vector<std::uint32_t>& words() const { return words_; }
   /// Decimal form.
   std::string to_string() const;

@@ -224,6 +224,12 @@ class WeatherEnv {
   std::uint32_t num_actions() const { return kNumActions; }
   Pcg64& rng() { return rng_; }
   const Pcg64& rng() const { return rng_; }
+  /// As TaxiEnv's: seeds the generator from OS entropy if it has none yet (np_random before any
+  /// reset), and marks one set from outside as the env's.
+  void ensure_generator() {
+    if (!has_rng_) seed_from_entropy();
+  }
+  void adopt_generator() { has_rng_ = true; }
 
   /// Appends the episode state and generator to a checkpoint payload.
   void save_state(ByteWriter& w) const;
@@ -243,6 +249,7 @@ class WeatherEnv {
   int last_action_ = -1;
   bool has_reset_ = false;
   bool has_rng_ = false;
+  void seed_from_entropy();
 };
 
 /// The weather-blind view of a WeatherEnv: the same dynamics, seeds and draws, but observations

@@ -146,12 +146,14 @@ class TaxiEnv(CoreEnv):
     # -- pickling (Gymnasium's AsyncVectorEnv sends envs to other processes) --------------------
 
     def __getstate__(self):
-        return {"args": self._args, "core": self._core.get_state() if self._core.has_reset else None}
+        return {"args": self._args, "core": self._core.get_state() if self._core.has_reset else None,
+                "np_random_seed": self.np_random_seed}
 
     def __setstate__(self, state):
         self.__init__(**state["args"])
         if state["core"] is not None:
             self._core.set_state(state["core"])
+        self.__dict__["_np_random_seed_value"] = state.get("np_random_seed", -1)  # (older pickles: -1)
 
     def __repr__(self) -> str:
         where = "" if self.map == "taxi5x5" else f" on {self.map if chr(10) not in self.map else 'a map'}"

@@ -34,13 +34,15 @@ def _env_spec(env) -> dict[str, Any]:
         return {"kind": "weather", **inner._settings, **limit}
     if not hasattr(inner, "version") or not hasattr(inner, "fickle_passenger"):
         raise TypeError(f"env must be a smarttaxi.TaxiEnv or WeatherTaxiEnv (or None for Taxi-v3), got {type(env).__name__}")
-    if inner.version == "v4" and (inner.rainy_probability != 0.8 or inner.fickle_probability != 0.3):
-        raise ValueError("train/solve/evaluate take v4 envs with the default rainy_probability and fickle_probability")
+    # v4's probabilities, as the CLI's --rainy-probability and --fickle-probability take them.
+    probabilities = ({"rainy_probability": float(inner.rainy_probability),
+                      "fickle_probability": float(inner.fickle_probability)} if inner.version == "v4" else {})
     return {
         "kind": "taxi",
         "version": inner.version,
         "is_rainy": inner.is_rainy,
         "fickle_passenger": inner.fickle_passenger,
+        **probabilities,
         "map": getattr(inner, "map", "taxi5x5"),
         **limit,
     }

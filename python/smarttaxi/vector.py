@@ -30,15 +30,19 @@ else:
         def render(self):
             return None
 
-_MODES = {"next_step": "next_step", "same_step": "same_step", "disabled": "disabled"}
+# Gymnasium's AutoresetMode values (what SyncVectorEnv takes as strings) and this package's names.
+_MODES = {"NextStep": "next_step", "SameStep": "same_step", "Disabled": "disabled",
+          "next_step": "next_step", "same_step": "same_step", "disabled": "disabled"}
+_GYM_VALUES = {"next_step": "NextStep", "same_step": "SameStep", "disabled": "Disabled"}
 
 
 def _mode_name(mode) -> str:
     if AutoresetMode is not None and isinstance(mode, AutoresetMode):
-        return {"NextStep": "next_step", "SameStep": "same_step", "Disabled": "disabled"}[mode.value]
+        return _MODES[mode.value]
     if isinstance(mode, str) and mode in _MODES:
-        return mode
-    raise ValueError(f"autoreset_mode must be 'next_step', 'same_step' or 'disabled', got {mode!r}")
+        return _MODES[mode]
+    raise ValueError(f"autoreset_mode must be an AutoresetMode, 'NextStep', 'SameStep' or 'Disabled' (or 'next_step', "
+                     f"'same_step', 'disabled'), got {mode!r}")
 
 
 class _CoreVectorEnv(_VectorBase):
@@ -47,18 +51,13 @@ class _CoreVectorEnv(_VectorBase):
 
     def _set_spaces(self, num_envs: int, mode: str, n_obs: int) -> None:
         self.num_envs = num_envs
-        self.autoreset_mode = mode
+        # As SyncVectorEnv's: the AutoresetMode where Gymnasium is installed (without it, the name).
+        self.autoreset_mode = AutoresetMode(_GYM_VALUES[mode]) if AutoresetMode is not None else mode
         self.single_observation_space = Discrete(n_obs)
         self.single_action_space = Discrete(6)
         self.observation_space = MultiDiscrete(np.full(num_envs, n_obs))
         self.action_space = MultiDiscrete(np.full(num_envs, 6))
-        self.metadata = {
-            "autoreset_mode": AutoresetMode(
-                {"next_step": "NextStep", "same_step": "SameStep", "disabled": "Disabled"}[mode]
-            )
-            if AutoresetMode is not None
-            else mode
-        }
+        self.metadata = {"autoreset_mode": self.autoreset_mode}
         self.render_mode = None
         self.closed = False
 
@@ -109,7 +108,9 @@ class VectorTaxiEnv(_CoreVectorEnv):
     Autoreset modes (Gymnasium 1.x): ``next_step`` (default) resets a finished sub-env on the
     following ``step`` (its action ignored, reward 0); ``same_step`` resets it in the step that
     ended it and returns the reset observation; ``disabled`` leaves it to you:
-    ``reset(options={"reset_mask": mask})``.
+    ``reset(options={"reset_mask": mask})``. ``autoreset_mode`` takes Gymnasium's
+    ``AutoresetMode`` or its values (``"NextStep"``, ...) as well; the attribute is the
+    ``AutoresetMode`` where Gymnasium is installed, else the name.
     """
 
     def __init__(
@@ -143,7 +144,7 @@ class VectorTaxiEnv(_CoreVectorEnv):
 
 
     def __repr__(self) -> str:
-        return f"<smarttaxi.VectorTaxiEnv num_envs={self.num_envs} {self._args['version']} {self.autoreset_mode}>"
+        return f"<smarttaxi.VectorTaxiEnv num_envs={self.num_envs} {self._args['version']} {self._args['autoreset_mode']}>"
 
 
 class VectorWeatherTaxiEnv(_CoreVectorEnv):
@@ -163,7 +164,8 @@ class VectorWeatherTaxiEnv(_CoreVectorEnv):
         _check_num_envs(num_envs)
         from .weather import WeatherTaxiEnv
 
-        kwargs.pop("render_mode", None)
+        if kwargs.pop("render_mode", None) is not None:  # (None: as gymnasium.make_vec passes it)
+            raise ValueError("VectorWeatherTaxiEnv does not render: render_mode must be None (render a WeatherTaxiEnv)")
         settings = WeatherTaxiEnv(**kwargs)._settings  # the same checks and messages
         mode = _mode_name(autoreset_mode)
         self._args = dict(num_envs=int(num_envs), autoreset_mode=mode, max_episode_steps=int(max_episode_steps), **settings)
@@ -172,4 +174,4 @@ class VectorWeatherTaxiEnv(_CoreVectorEnv):
 
 
     def __repr__(self) -> str:
-        return f"<smarttaxi.VectorWeatherTaxiEnv num_envs={self.num_envs} {self._args['weather']} {self.autoreset_mode}>"
+        return f"<smarttaxi.VectorWeatherTaxiEnv num_envs={self.num_envs} {self._args['weather']} {self._args['autoreset_mode']}>"

@@ -221,11 +221,12 @@ class WeatherTaxiEnv(CoreEnv):
         return dict(render_mode=self.render_mode, **self._settings)  # the settings are the constructor's names
 
     def __getstate__(self):
-        return {"args": self._ctor_args(), "core": self._core.get_state()}
+        return {"args": self._ctor_args(), "core": self._core.get_state(), "np_random_seed": self.np_random_seed}
 
     def __setstate__(self, state):
         self.__init__(**state["args"])
         self._core.set_state(state["core"])
+        self.__dict__["_np_random_seed_value"] = state.get("np_random_seed", -1)  # (older pickles: -1)
 
     def __repr__(self) -> str:
         view = " blind" if self.weather_blind else ""

@@ -66,8 +66,17 @@ class TimeLimit(GymnasiumEnvStandIn):
     def unwrapped(self):
         return self.env.unwrapped
 
-    _PASSED_ON = frozenset({"action_space", "observation_space", "metadata", "render_mode", "np_random",
-                            "np_random_seed"})
+    @property
+    def np_random(self):
+        return self.env.np_random
+
+    @np_random.setter
+    def np_random(self, value) -> None:
+        # As Gymnasium's Wrapper: the env's generator is set (it landed on the wrapper, and the
+        # env's resets went on with their own).
+        self.env.np_random = value
+
+    _PASSED_ON = frozenset({"action_space", "observation_space", "metadata", "render_mode", "np_random_seed"})
 
     def __getattr__(self, name):
         if name in TimeLimit._PASSED_ON:
@@ -123,9 +132,10 @@ def make(env_id: str = "Taxi-v3", max_episode_steps: int | None = None, **kwargs
     are taken; there is no checker to disable)."""
     if not isinstance(env_id, str):
         raise TypeError(f"env_id must be a string such as 'Taxi-v3', got {type(env_id).__name__} {env_id!r}")
-    name = env_id.split("/")[-1]
-    if name not in SPECS:
-        raise ValueError(f"unknown env id {env_id!r}: expected 'Taxi-v3', 'Taxi-v4' or 'WeatherTaxi-v0'")
+    namespace, _, name = env_id.rpartition("/")
+    if name not in SPECS or namespace not in ("", "smarttaxi"):
+        raise ValueError(f"unknown env id {env_id!r}: expected 'Taxi-v3', 'Taxi-v4' or 'WeatherTaxi-v0' (or "
+                         "'smarttaxi/Taxi-v3' and so on; Gymnasium's own 'Taxi-v3' is gymnasium.make's)")
     if HAVE_GYMNASIUM:  # pragma: no cover - depends on the machine
         import gymnasium
 

@@ -98,8 +98,11 @@ const py::array_t<std::int8_t>& shared_mask_array(std::uint8_t m) {
   static std::array<py::array_t<std::int8_t>, 64>* arrays = [] {
     auto* a = new std::array<py::array_t<std::int8_t>, 64>();  // never freed: outlives the interpreter's teardown order
     for (unsigned i = 0; i < 64; ++i) {
-      (*a)[i] = mask_array(static_cast<std::uint8_t>(i));
-      py::detail::array_proxy((*a)[i].ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
+      // A read-only view of a read-only array: NumPy lets setflags(write=True) undo the flag of
+      // an array that owns its data, which then changed the mask every env hands out.
+      py::array_t<std::int8_t> owner = mask_array(static_cast<std::uint8_t>(i));
+      py::detail::array_proxy(owner.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
+      (*a)[i] = owner.attr("view")().cast<py::array_t<std::int8_t>>();
     }
     return a;
   }();
@@ -228,8 +231,13 @@ class TaxiCore {
     link_.store(env_.rng());
     return py::make_tuple(py::int_(r.obs), info(r.prob, r.action_mask));
   }
-  /// Shares the env's generator with a NumPy PCG64 bit generator (NumpyPcg64Link).
-  bool link_generator(const py::object& bit_generator) { return link_.link(bit_generator, env_.rng()); }
+  /// Shares the env's generator with a NumPy PCG64 bit generator (NumpyPcg64Link), which is the
+  /// env's from now on: reset() without a seed continues it.
+  bool link_generator(const py::object& bit_generator) {
+    if (!link_.link(bit_generator, env_.rng())) return false;
+    env_.adopt_generator();
+    return true;
+  }
   bool linked_to(const py::handle& bit_generator) const { return link_.linked_to(bit_generator); }
 
   /// The step as a raw CPython result (a new reference), for fast_step below.
@@ -330,7 +338,8 @@ class TaxiCore {
   }
   /// The generator's PCG64 state as NumPy's bit_generator.state dict.
   py::dict rng_state() {
-    link_.load(env_.rng());  // what was drawn from np_random since the last call
+    env_.ensure_generator();  // np_random before any reset: seeded from entropy, as Gymnasium's
+    link_.load(env_.rng());   // what was drawn from np_random since the last call
     return pcg64_state_dict(env_.rng().get_state());
   }
   /// Everything that changes (generator, state, counters), for pickling.

@@ -41,6 +41,8 @@ RunConfig env_config(const py::dict& env) {
     c.taxi.version = parse_version(env["version"].cast<std::string>());
     c.taxi.is_rainy = env["is_rainy"].cast<bool>();
     c.taxi.fickle_passenger = env["fickle_passenger"].cast<bool>();
+    if (env.contains("rainy_probability")) c.taxi.rainy_probability = env["rainy_probability"].cast<double>();
+    if (env.contains("fickle_probability")) c.taxi.fickle_probability = env["fickle_probability"].cast<double>();
     if (env.contains("map")) c.map = env["map"].cast<std::string>();
   } else if (kind == "weather") {
     python::apply_weather_settings(env, c);
@@ -197,13 +199,18 @@ void set_params(RunConfig& c, const py::dict& params) {
       own.emplace_back(name, v);
       continue;
     }
+    // The names this algorithm takes: a shared setting it reads (or one every run has), and its own.
     std::string known;
+    auto add = [&](const std::string& keyword) {
+      const ConfigField* f = param_field(keyword);
+      if (f != nullptr && (*f->sweep_param == '\0' || info.reads(f->sweep_param))) known += (known.empty() ? "" : ", ") + keyword;
+    };
     for (const ConfigField& field : config_fields()) {
       if (field.table == std::string("agent") && field.get && field.key != std::string("algo")) {
-        known += (known.empty() ? "" : ", ") + std::string(field.key == std::string("lambda") ? "lambda_" : field.key);
+        add(field.key == std::string("lambda") ? "lambda_" : field.key);
       }
     }
-    known += ", epsilon_decay, epsilon_min, step_cap, start_order";
+    for (const char* extra : {"epsilon_decay", "epsilon_min", "step_cap", "start_order"}) add(extra);
     for (const ParamInfo& p : info.params) {
       if (p.own) known += ", " + p.name;
     }
@@ -331,7 +338,9 @@ py::dict py_train(const std::string& algo, const std::string& preset, const py::
   RunConfig c = env_config(env);
   const AlgorithmInfo& info = find_algorithm(algo);
   if (info.kind != AlgoKind::learning) {
-    throw py::value_error(info.name + " is a " + algo_kind_name(info.kind) + ", not a learning agent: use smarttaxi.solve");
+    throw py::value_error(info.name + " is a " + algo_kind_name(info.kind) +
+                          ", not a learning agent: smarttaxi.solve gives the exact optimum (value iteration), and `smart-taxi "
+                          "solve --algo` runs policy iteration");
   }
   const Preset p = make_preset(preset, info.name, c.stochastic());
   c.preset = preset;

@@ -313,7 +313,8 @@ class WeatherCore {
     return out;
   }
   py::dict rng_state() {
-    link_.load(env_.rng());  // what was drawn from np_random since the last call
+    env_.ensure_generator();  // np_random before any reset: seeded from entropy, as Gymnasium's
+    link_.load(env_.rng());   // what was drawn from np_random since the last call
     return pcg64_state_dict(env_.rng().get_state());
   }
 
@@ -360,7 +361,11 @@ class WeatherCore {
   }
 
   /// Shares the env's generator with a NumPy PCG64 bit generator (NumpyPcg64Link).
-  bool link_generator(const py::object& bit_generator) { return link_.link(bit_generator, env_.rng()); }
+  bool link_generator(const py::object& bit_generator) {  // as TaxiCore's
+    if (!link_.link(bit_generator, env_.rng())) return false;
+    env_.adopt_generator();
+    return true;
+  }
   bool linked_to(const py::handle& bit_generator) const { return link_.linked_to(bit_generator); }
 
  private:

@@ -205,3 +205,39 @@ def test_small_mistakes_are_one_clear_error():
         smarttaxi.make(5)
     with pytest.raises(ValueError, match=r"num_envs must be in \[1, 2\^24\]"):
         smarttaxi.VectorTaxiEnv(10**12)
+
+
+def test_np_random_before_the_first_reset_is_gymnasiums():
+    # A fresh env's np_random was a fixed stream (the same numbers in every process), and a
+    # generator assigned before the first reset was replaced by one from OS entropy there.
+    draws = {int(smarttaxi.TaxiEnv().np_random.integers(2**62)) for _ in range(3)}
+    assert len(draws) == 3, "seeded from OS entropy, as Gymnasium's"
+    for make_env in (smarttaxi.TaxiEnv, smarttaxi.WeatherTaxiEnv, lambda: smarttaxi.make("Taxi-v3")):
+        a, b = make_env(), make_env()
+        a.np_random = np.random.default_rng(5)
+        b.np_random = np.random.default_rng(5)
+        assert a.unwrapped.np_random is a.np_random  # through make's TimeLimit too
+        assert [a.reset()[0] for _ in range(3)] == [b.reset()[0] for _ in range(3)]
+    # Gymnasium 1.2.3: the three resets of an env given default_rng(5) before any reset.
+    e = smarttaxi.make("Taxi-v3")
+    e.np_random = np.random.default_rng(5)
+    assert [e.reset()[0] for _ in range(3)] == [402, 403, 253]
+
+
+def test_shared_action_mask_cannot_be_made_writeable():
+    # The mask arrays are shared by every env (no copy per step): a user's setflags(write=True)
+    # and a write changed every env's masks.
+    m = smarttaxi.TaxiEnv().reset(seed=0)[1]["action_mask"]
+    with pytest.raises(ValueError):
+        m.setflags(write=True)
+    assert smarttaxi.TaxiEnv().reset(seed=0)[1]["action_mask"].tolist() == [1, 1, 0, 0, 0, 0]
+
+
+def test_pickle_keeps_np_random_seed_and_make_checks_the_namespace():
+    for env in (smarttaxi.TaxiEnv(), smarttaxi.WeatherTaxiEnv()):
+        env.reset(seed=11)
+        assert pickle.loads(pickle.dumps(env)).np_random_seed == 11
+        assert copy.deepcopy(env).np_random_seed == 11
+    with pytest.raises(ValueError, match="unknown env id 'gymnasium/Taxi-v3'"):
+        smarttaxi.make("gymnasium/Taxi-v3")
+    assert smarttaxi.make("smarttaxi/Taxi-v3").spec.max_episode_steps == 200

@@ -1,6 +1,7 @@
 """smarttaxi.train / solve / evaluate / load_run: the core's training path from Python, equal to
 the CLI's for the same config and seeds; Ctrl-C and callbacks; the pandas example."""
 
+import json
 import os
 import pathlib
 import signal
@@ -81,6 +82,20 @@ def test_solve_and_evaluate_are_exact():
         smarttaxi.evaluate(np.zeros(10, dtype=np.int64))
     with pytest.raises(TypeError):
         smarttaxi.evaluate(np.zeros(500))
+
+
+@pytest.mark.skipif(CLI is None, reason="run by ctest, which names the CLI (SMARTTAXI_CLI)")
+def test_v4_probabilities_are_the_clis():
+    # train/solve/evaluate refused a v4 env with another rainy_probability, which the CLI takes.
+    env = smarttaxi.TaxiEnv(version="v4", is_rainy=True, rainy_probability=0.9)
+    out = subprocess.run([CLI, "solve", "--version", "v4", "--rainy", "--rainy-probability", "0.9", "--json"],
+                         check=True, capture_output=True, text=True).stdout
+    # The CLI's is without a time limit, Python's within the 200 steps: equal to ~1e-14 here.
+    cli = json.loads(out)["mean"]
+    assert smarttaxi.solve(env)["optimum"] == pytest.approx(cli, rel=1e-9)
+    assert smarttaxi.solve(smarttaxi.TaxiEnv(version="v4", is_rainy=True))["optimum"] < cli - 1  # 3.95 at 0.8
+    r = smarttaxi.train("q-learning", env=env, episodes=5, seed=3)
+    assert "rainy_probability = 0.9" in r.config
 
 
 def test_train_solve_and_evaluate_take_the_envs_map():

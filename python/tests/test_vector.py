@@ -132,6 +132,12 @@ def test_vector_errors_and_pickle():
         vec.step(np.array([0, 6, 1]))
     with pytest.raises(ValueError):
         smarttaxi.VectorTaxiEnv(2, autoreset_mode="sometimes")
+    # Gymnasium's names of the modes (SyncVectorEnv's strings) are taken too, and the same mode.
+    for gym_name, name in (("NextStep", "next_step"), ("SameStep", "same_step"), ("Disabled", "disabled")):
+        assert smarttaxi.VectorTaxiEnv(2, autoreset_mode=gym_name)._args["autoreset_mode"] == name
+    # It has no render: asking for one is an error, not dropped.
+    with pytest.raises(ValueError, match="does not render"):
+        smarttaxi.VectorWeatherTaxiEnv(2, render_mode="ansi")
     vec.step(np.array([1, 2, 3]))
     clone = pickle.loads(pickle.dumps(vec))
     for _ in range(50):

@@ -1,6 +1,5 @@
 #include "smarttaxi/env.hpp"
 
-#include <random>
 
 #include <fmt/format.h>
 
@@ -26,10 +25,8 @@ ResetResult TaxiEnv::reset(const Seed& seed) {
 }
 
 void TaxiEnv::seed_from_entropy() {
-  // Gymnasium seeds from OS entropy when reset() comes first without a seed.
-  std::random_device rd;
-  const std::uint64_t entropy = (static_cast<std::uint64_t>(rd()) << 32) | rd();
-  rng_ = Pcg64(Seed(entropy));
+  // Gymnasium seeds from OS entropy when reset() or np_random comes first without a seed.
+  rng_ = Pcg64(Seed::from_entropy());
   has_rng_ = true;
 }
 

@@ -3,6 +3,7 @@
 #include "smarttaxi/rng.hpp"
 
 #include <algorithm>
+#include <random>
 
 #include <fmt/format.h>
 
@@ -19,6 +20,13 @@ std::uint64_t Seed::checked_unsigned(long long value) {
 Seed::Seed(std::uint64_t value) {
   words_.push_back(static_cast<std::uint32_t>(value));
   if (value >> 32) words_.push_back(static_cast<std::uint32_t>(value >> 32));
+}
+
+Seed Seed::from_entropy() {
+  std::random_device rd;
+  Seed s;
+  s.words_ = {rd(), rd(), rd(), rd()};
+  return s;
 }
 
 Seed Seed::parse(std::string_view text) {

@@ -7,7 +7,6 @@
 #include <charconv>
 #include <cmath>
 #include <limits>
-#include <random>
 
 #include <fmt/format.h>
 
@@ -294,13 +293,14 @@ ResetResult WeatherEnv::reset(const Seed& seed) {
 }
 
 ResetResult WeatherEnv::reset() {
-  if (!has_rng_) {
-    std::random_device rd;
-    const std::uint64_t entropy = (static_cast<std::uint64_t>(rd()) << 32) | rd();
-    rng_ = Pcg64(Seed(entropy));
-    has_rng_ = true;
-  }
+  ensure_generator();
   return start_episode();
+}
+
+void WeatherEnv::seed_from_entropy() {
+  // Gymnasium seeds from OS entropy when reset() or np_random comes first without a seed.
+  rng_ = Pcg64(Seed::from_entropy());
+  has_rng_ = true;
 }
 
 ResetResult WeatherEnv::start_episode() {
