@@ -161,6 +161,14 @@ class Objective:
             raise ValueError(f"score must be one of {', '.join(SCORES)}, got {score!r}")
         if episodes < 1 or report_every < 1 or window < 1 or not seeds:
             raise ValueError("episodes, report_every and window must be >= 1, and seeds not empty")
+        if score == "episodes_to_optimal":
+            from .training import _env_spec
+
+            spec = _env_spec(env)  # stochastic as RunConfig::stochastic: a weather env, rain or a fickle passenger
+            if spec["kind"] != "taxi" or spec["is_rainy"] or spec["fickle_passenger"]:
+                raise ValueError("score 'episodes_to_optimal' needs a deterministic env (on a stochastic one no run "
+                                 "records the episode it became optimal, so every trial would score 2 x episodes): "
+                                 "use score='exact_return'")
         self.algo, self.env, self.episodes, self.seeds = algo, env, int(episodes), tuple(int(s) for s in seeds)
         self.score, self.preset, self.prune = score, preset, prune
         self.report_every, self.window = int(report_every), int(window)

@@ -80,6 +80,10 @@ def test_objective_is_the_exact_evaluation_of_train():
     r = smarttaxi.train("q-learning", episodes=3000, seed=0, alpha=0.9)
     assert steps.run({"alpha": 0.9}) == [so.score_of(r, "episodes_to_optimal", 3000)]
     assert so.score_of(r, "episodes_to_optimal", 3000) == (r.first_optimal_episode + 1 if r.first_optimal_episode >= 0 else 6000)
+    # On a stochastic env no run records that episode: every trial scored 2 x episodes. Refused.
+    for env in (smarttaxi.TaxiEnv(is_rainy=True), smarttaxi.TaxiEnv(fickle_passenger=True), smarttaxi.WeatherTaxiEnv()):
+        with pytest.raises(ValueError, match="needs a deterministic env"):
+            so.Objective("q-learning", env=env, score="episodes_to_optimal")
 
 
 def test_pruning_stops_a_trial_at_a_report():
