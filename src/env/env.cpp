@@ -10,7 +10,7 @@ namespace smarttaxi {
 TaxiEnv::TaxiEnv(const TaxiConfig& config) : TaxiEnv(make_taxi_model(config)) {}
 
 TaxiEnv::TaxiEnv(TaxiModelPtr model) : model_(std::move(model)) {
-  SMARTTAXI_CHECK(model_ != nullptr);
+  if (model_ == nullptr) throw Error("TaxiEnv needs a model (make_taxi_model), not a null pointer");
   sim_.mdp = &model_->mdp();
   const TaxiConfig& c = model_->config();
   sim_.max_steps = c.max_episode_steps;

@@ -279,7 +279,7 @@ WeatherModelPtr make_weather_model(const WeatherConfig& config) { return std::ma
 WeatherEnv::WeatherEnv(const WeatherConfig& config) : WeatherEnv(make_weather_model(config)) {}
 
 WeatherEnv::WeatherEnv(WeatherModelPtr model) : model_(std::move(model)) {
-  SMARTTAXI_CHECK(model_ != nullptr);
+  if (model_ == nullptr) throw Error("WeatherEnv needs a model, not a null pointer");
   sim_.mdp = &model_->mdp();
   geometry_ = &model_->geometry();
   taxi_states_ = model_->taxi_states();

@@ -102,6 +102,24 @@ TEST(TaxiEnv, UnseededFirstResetWorks) {
   EXPECT_NO_THROW(env.step(kSouth));
 }
 
+// Before any reset or seed, the generator is seeded from OS entropy on first use (Gymnasium's
+// np_random): two envs draw different numbers (it was Pcg64's default, the same in every env),
+// and one given a generator from outside continues it in reset() (Python's np_random = ...).
+TEST(TaxiEnv, AGeneratorBeforeAnyResetIsFromEntropyOrTheOneGiven) {
+  TaxiEnv a, b;
+  a.ensure_generator();
+  b.ensure_generator();
+  EXPECT_NE(a.rng().next_u64(), b.rng().next_u64());
+  TaxiEnv c, d;
+  c.rng() = Pcg64(Seed(5));
+  c.adopt_generator();
+  d.rng() = Pcg64(Seed(5));
+  d.adopt_generator();
+  EXPECT_EQ(c.reset().obs, d.reset().obs);
+  EXPECT_EQ(c.reset().obs, d.reset().obs);
+  EXPECT_THROW(TaxiEnv(TaxiModelPtr{}), Error);  // one clear error, not an internal one
+}
+
 TEST(TaxiEnv, TruncatedExactlyOnStep200AndCounterContinues) {
   TaxiEnv env;
   env.reset(Seed(11));
