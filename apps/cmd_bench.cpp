@@ -281,7 +281,9 @@ Stats run_rainy(const Entry& e, TaxiVersion version, int seeds, std::int64_t epi
         algo.kind == AlgoKind::learning ? train_on_taxi(p, c, map, /*track_optimal=*/false) : solve_on_taxi(algo, p, env);
     const double ret = expected_return(mdp, r.policy, po);
     ++st.seeds;
-    if (ret >= 0.99 * st.optimum) ++st.seeds_optimal;
+    // 99% of the optimum as fraction_of_optimum counts it (ret >= 0.99 * optimum counted no seed
+    // on a world whose optimum is negative, the optimum itself included).
+    if (fraction_of_optimum(ret, st.optimum) >= 0.99) ++st.seeds_optimal;
     st.final_return.push_back(ret);
     st.train_steps.push_back(r.steps);
     st.total_steps += r.steps;
@@ -349,8 +351,9 @@ void print_row(const Stats& s, bool json) {
   }
   if (rainy) {
     fmt::print("{:<24} {:<9} {:>5}/{:<3} {:>10.4f} {:>10.4f} {:>8.2f}% {:>8.2f}% {:>9} {:>11.0f} {:>10.2f}M\n", s.label, s.env,
-               s.seeds_optimal, s.seeds, median(s.final_return), s.optimum, 100.0 * median(s.final_return) / s.optimum,
-               100.0 * fin_min / s.optimum, s.budget_episodes, median(s.train_steps), sps / 1e6);
+               s.seeds_optimal, s.seeds, median(s.final_return), s.optimum,
+               100.0 * fraction_of_optimum(median(s.final_return), s.optimum), 100.0 * fraction_of_optimum(fin_min, s.optimum),
+               s.budget_episodes, median(s.train_steps), sps / 1e6);
     return;
   }
   const std::string beyond = fmt::format(">{}", s.budget_episodes);
@@ -409,7 +412,8 @@ void run_learning(const LearningFlags& f) {
   if (!f.json) {
     fmt::print("\nRainy: exact expected return (undiscounted, within the 200-step TimeLimit) of the learned greedy\n"
                "policy against the optimum under the same limit; '>=99%' = seeds reaching 99% of the optimum; 'med %' /\n"
-               "'worst %' = the median / lowest seed as % of the optimum; 'env steps' = training steps per seed (median).\n\n");
+               "'worst %' = the median / lowest seed as % of the optimum (its fraction 1 - (optimum - return) / |optimum|,\n"
+               "return / optimum where the optimum is positive); 'env steps' = training steps per seed (median).\n\n");
     fmt::print("{:<24} {:<9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>9} {:>11} {:>11}\n", "algo", "env", ">=99%", "median",
                "optimum", "med %", "worst %", "budget", "env steps", "steps/s");
     std::fflush(stdout);

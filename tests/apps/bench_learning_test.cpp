@@ -119,5 +119,31 @@ TEST(BenchLearning, RainyReturnsAreWithinTheTimeLimit) {
   EXPECT_NEAR(j[2]["optimum"].get<double>(), 3.9546, 5e-5);
 }
 
+// On a world whose optimum is negative (a 1 x 20 corridor: the stands at its two ends), a seed
+// at the optimum counted as below 99% of it (return >= 0.99 * optimum), and the table's % was
+// return / optimum (2560% for a policy that loops). The counts follow fraction_of_optimum.
+TEST(BenchLearning, SeedsAtTheOptimumOfANegativeWorldCountAsThere) {
+  const std::filesystem::path map =
+      std::filesystem::temp_directory_path() / ("smarttaxi-bench-corridor-" + std::to_string(::getpid()) + ".txt");
+  {
+    const std::string wall = "+" + std::string(39, '-') + "+\n";
+    std::string row = "|A";
+    for (int i = 0; i < 18; ++i) row += ": ";
+    row += ":B|\n";
+    std::ofstream(map) << wall << row << wall;
+  }
+  const auto j = bench_json("--map '" + map.string() + "' --seeds 2 --algos sarsa --rainy-algos dyna-q");
+  std::filesystem::remove(map);
+  ASSERT_EQ(j.size(), 3U);
+  for (std::size_t i = 1; i < 3; ++i) {
+    EXPECT_LT(j[i]["optimum"].get<double>(), 0) << j[i].dump();
+    if (j[i]["final_fraction_of_optimum_min"].get<double>() >= 0.99) {
+      EXPECT_EQ(j[i]["seeds_optimal"], j[i]["seeds"]) << j[i].dump();
+    } else {
+      EXPECT_LT(j[i]["seeds_optimal"].get<int>(), j[i]["seeds"].get<int>()) << j[i].dump();
+    }
+  }
+}
+
 }  // namespace
 }  // namespace smarttaxi
