@@ -21,6 +21,7 @@
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/run_config.hpp"
 #include "smarttaxi/session.hpp"
+#include "smarttaxi/taxi.hpp"
 #include "smarttaxi/weather.hpp"
 #include "smarttaxi/weather_study.hpp"
 
@@ -43,7 +44,8 @@ RunConfig env_config(const py::dict& env) {
     c.taxi.fickle_passenger = env["fickle_passenger"].cast<bool>();
     if (env.contains("rainy_probability")) c.taxi.rainy_probability = env["rainy_probability"].cast<double>();
     if (env.contains("fickle_probability")) c.taxi.fickle_probability = env["fickle_probability"].cast<double>();
-    if (env.contains("map")) c.map = env["map"].cast<std::string>();
+    // A file's map as its text (what the env built itself from; config.toml keeps the text too).
+    if (env.contains("map")) c.map = resolve_map_spec(env["map"].cast<std::string>());
   } else if (kind == "weather") {
     python::apply_weather_settings(env, c);
   } else {

@@ -98,6 +98,19 @@ def test_v4_probabilities_are_the_clis():
     assert "rainy_probability = 0.9" in r.config
 
 
+def test_a_map_file_is_read_as_the_env_read_it(tmp_path):
+    # TaxiEnv(map=path) built its env from the file, but train/solve/evaluate took the path for a
+    # map's text ("map has 1 line(s)").
+    path = tmp_path / "m3.txt"
+    path.write_text("+-----+\n|A: :B|\n| : : |\n|C: : |\n+-----+\n")
+    env = smarttaxi.TaxiEnv(map=str(path))
+    s = smarttaxi.solve(env)
+    assert s["v"].shape == (108,) and s["optimum"] == smarttaxi.solve(smarttaxi.TaxiEnv(map=path.read_text()))["optimum"]
+    assert smarttaxi.evaluate(s["policy"], env)["optimal"]
+    r = smarttaxi.train("q-learning", env=env, episodes=5, seed=1)
+    assert "|A: :B|" in r.config  # config.toml keeps the map's text, as the CLI's
+
+
 def test_train_solve_and_evaluate_take_the_envs_map():
     env = smarttaxi.TaxiEnv(map="taxi10x10")  # 7,200 states, 5,600 starts, optimum -1.636071 (docs/worlds.md)
     s = smarttaxi.solve(env)
