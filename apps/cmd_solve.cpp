@@ -77,16 +77,10 @@ std::string policy_csv(const RunEnv& env, const PlanningResult& p) {
 // solve --map/--passengers: value iteration in place with the transitions computed from the
 // factored state (solve_world), for worlds of any size up to 2^32 states.
 void solve_world_main(const SolveOpts& o) {
-  // The world needs no table here: --passengers is set after the config is resolved (a run
-  // config refuses several passengers), and the config is one for solving (a run's refuses a
-  // world too large for a table).
-  RunFlags flags = o.env;
-  int passengers = 1;
-  if (const auto it = flags.given.find("--passengers"); it != flags.given.end()) {
-    passengers = static_cast<int>(std::get<std::int64_t>(parse_field_text(flag_field("--passengers"), FieldType::integer, it->second)));
-    flags.given.erase(it);
-  }
-  const RunConfig c = flags.resolve(o.algo, RunConfig::Use::solve_world);
+  // The world needs no table here: the config is one for solving (a run's refuses several
+  // passengers and a world too large for a table).
+  const RunConfig c = o.env.resolve(o.algo, RunConfig::Use::solve_world);
+  const int passengers = c.passengers;  // --passengers, else the --config file's [env] passengers
   if (c.env_kind != EnvKind::taxi || c.reward != RewardMode::gym) {
     throw Error("--map/--passengers: only the taxi env with Gymnasium's rewards for now (no --weather, no income)");
   }
@@ -203,7 +197,10 @@ void solve_main(const SolveOpts& o) {
       std::filesystem::weakly_canonical(o.out) == std::filesystem::weakly_canonical(o.q_out)) {
     throw Error(fmt::format("--out and --q-out name the same file '{}': the Q table would replace the policy", o.out));
   }
-  if (o.env.given.count("--map") > 0 || o.env.given.count("--passengers") > 0) {
+  // A world: --map/--passengers, or a --config whose [env] has several passengers (the table
+  // path below takes one passenger's worlds from a config, with --out, --q-out and policy iteration).
+  if (o.env.given.count("--map") > 0 || o.env.given.count("--passengers") > 0 ||
+      o.env.resolve(o.algo, RunConfig::Use::solve_world).passengers > 1) {
     solve_world_main(o);
     return;
   }

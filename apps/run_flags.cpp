@@ -165,7 +165,7 @@ RunConfig RunFlags::resolve(const std::optional<std::string>& algo_override, Run
   }
   // The env first (the tuned preset depends on whether it is stochastic).
   RunConfig c;
-  if (!text.empty()) apply_toml(c, text, config_file);
+  if (!text.empty()) apply_toml(c, text, config_file, use);
   apply_env_flags(*this, c);
   const auto algo = given.find("--algo");
   const auto preset = given.find("--preset");
@@ -185,7 +185,7 @@ RunConfig RunFlags::resolve(const std::optional<std::string>& algo_override, Run
   c.preset = preset_name;
   // Then the file's own values on top of the preset, then the flags.
   if (!text.empty()) {
-    apply_toml(c, text, config_file);
+    apply_toml(c, text, config_file, use);
     apply_env_flags(*this, c);
   }
   c.agent.algo = a;

@@ -10,9 +10,10 @@
 
 namespace smarttaxi {
 
-/// Applies a TOML document on top of `config` (keys not written keep their value) and validates.
-/// `source` names the document in messages.
-void apply_toml(RunConfig& config, std::string_view text, std::string_view source);
+/// Applies a TOML document on top of `config` (keys not written keep their value) and validates
+/// it for `use` (a run's, or solve's of a world). `source` names the document in messages.
+void apply_toml(RunConfig& config, std::string_view text, std::string_view source,
+                RunConfig::Use use = RunConfig::Use::run);
 
 /// True for the top-level keys of a run's config.toml: preset, [env], [agent], [train], [fare]
 /// and [weather] (apply_toml refuses any other; a fare/weather config passes the rest over).

@@ -61,7 +61,7 @@ void RunConfig::validate(Use use) const {
                               "are that map's), not on {}: drop --map/--passengers or the weather",
                               world_label()));
     }
-    if (passengers != 1) {
+    if (passengers != 1 && use == Use::run) {
       throw Error(fmt::format("passengers = {}: runs (train, eval, play, compare, sweep) take worlds with one passenger "
                               "for now (the fare meter, the trip log and the pictures count one); 'smart-taxi solve "
                               "--passengers {}' solves the world",

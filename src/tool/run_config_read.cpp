@@ -142,7 +142,7 @@ bool is_run_config_key(std::string_view key) {
   return key == "preset" || key == "env" || key == "agent" || key == "train" || key == "fare" || key == "weather";
 }
 
-void apply_toml(RunConfig& c, std::string_view text, std::string_view source) {
+void apply_toml(RunConfig& c, std::string_view text, std::string_view source, RunConfig::Use use) {
   toml::table doc;
   try {
     doc = toml::parse(guard_toml_text(text, source), source);
@@ -202,7 +202,7 @@ void apply_toml(RunConfig& c, std::string_view text, std::string_view source) {
     apply_fare_weather_toml(text, source, c.tariff, c.weather, /*allow_other_tables=*/true);
   }
   try {
-    c.validate();
+    c.validate(use);
   } catch (const Error& e) {
     throw Error(fmt::format("{}: {}", source, e.what()));
   }

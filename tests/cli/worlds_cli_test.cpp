@@ -158,6 +158,19 @@ TEST_F(WorldsCliTest, ImpossibleWorldsAndWhatDoesNotApplyAreOneLineEach) {
   // A config file's map is checked as the flag's, naming the file and the key.
   const std::string cfg = write("bad.toml", "[env]\nmap = \"" + path("one.txt") + "\"\n");
   refused("train --config " + cfg, "bad.toml: env.map");
+  // A config file of several passengers is a world solve takes (as --passengers; it was refused
+  // with the runs' message pointing back to solve), and a run still refuses (helper 44).
+  const std::string two = write("two.toml", "[env]\nmap = \"city:4x4:3:1\"\npassengers = 2\n");
+  {
+    const CliResult by_file = run("solve --config " + two + " -q --threads 1 --json");
+    const CliResult by_flags = run("solve --map city:4x4:3:1 --passengers 2 -q --threads 1 --json");
+    ASSERT_EQ(by_file.status, 0) << by_file.err;
+    ASSERT_EQ(by_flags.status, 0) << by_flags.err;
+    auto mean = [](const std::string& json) { return json.substr(json.find("\"mean\""), 30); };
+    EXPECT_EQ(mean(by_file.out), mean(by_flags.out));
+    EXPECT_NE(by_file.out.find("\"passengers\": 2"), std::string::npos) << by_file.out;
+  }
+  refused("train --config " + two, "two.toml: passengers = 2: runs (train, eval, play, compare, sweep) take worlds");
   EXPECT_FALSE(fs::exists(path("out")));
   EXPECT_FALSE(fs::exists(path("store.db")));
 }
