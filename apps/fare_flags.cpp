@@ -214,14 +214,18 @@ void check_run_config_env(const EnvFlags& flags, const BusinessFlags& biz, bool 
     want(t.is_rainy != flags.rainy, t.is_rainy ? "--rainy" : "(no --rainy)");
     want(v4 && t.is_rainy && t.rainy_probability != flags.rainy_probability,
          fmt::format("--rainy-probability {}", t.rainy_probability));
-    want(run.map != resolve_map_spec(flags.map), fmt::format("--map {}", map_label(run.map)));
+    // A map given as a file is kept as its text: named by the file it came from, which is not known here.
+    want(run.map != resolve_map_spec(flags.map),
+         run.map.find('\n') == std::string::npos ? fmt::format("--map {}", run.map)
+                                                 : fmt::format("--map FILE (the {} map its config.toml holds as text)", map_label(run.map)));
     if (rollout) {
       want(t.fickle_passenger != flags.fickle, t.fickle_passenger ? "--fickle" : "(no --fickle)");
       want(v4 && t.fickle_passenger && t.fickle_probability != flags.fickle_probability,
            fmt::format("--fickle-probability {}", t.fickle_probability));
-      want(t.max_episode_steps != flags.max_steps, fmt::format("--max-steps {}", t.max_episode_steps));
     }
   }
+  // The time limit of either env (the weather env's too: rollout builds it with --max-steps).
+  want(rollout && run.taxi.max_episode_steps != flags.max_steps, fmt::format("--max-steps {}", run.taxi.max_episode_steps));
   if (!need.empty()) {
     throw Error(fmt::format("{} is a run's config.toml of {}: this command reads its [fare] and [weather] only; give "
                             "{} for its env",

@@ -19,9 +19,11 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view conte
 /// The same for a file another writer makes (e.g. SQLite's VACUUM INTO): `write(tmp)` creates
 /// and fills the file `tmp` (a temporary name in `path`'s folder, which does not exist yet), which
 /// is then flushed, renamed over `path` and the folder synced. If `write` or any step throws, the
-/// temporary file is removed and `path` is unchanged (the exception propagates).
+/// temporary file is removed and `path` is unchanged (the exception propagates). `replace`
+/// false: an existing `path` is never replaced, even one made while `write` ran (the rename is
+/// refused with EEXIST: "cannot write 'PATH': File exists").
 void write_file_atomic_with(const std::filesystem::path& path,
-                            const std::function<void(const std::filesystem::path& tmp)>& write);
+                            const std::function<void(const std::filesystem::path& tmp)>& write, bool replace = true);
 /// The file a temporary name of write_file_atomic's stands for (".NAME.tmp-PID-XXXXXXXX" gives
 /// "NAME"), or "" if `filename` is not one: what a write killed before its rename leaves.
 std::string atomic_temp_target(std::string_view filename);

@@ -67,6 +67,13 @@ struct ConfigField {
   /// What the flag does with its value (of `flag_type()`); nullptr = `set`.
   void (*apply)(RunConfig&, const FieldValue&) = nullptr;
 
+  /// The registry parameter an algorithm reads when it reads this field: the sweep axis's, else an
+  /// [agent] key's own name (lambda, kappa, model, ...); "" for a setting of every run ([env],
+  /// [train], the algorithm's name).
+  std::string_view algorithm_param() const {
+    if (*sweep_param != '\0') return sweep_param;
+    return std::string_view(table) == "agent" && std::string_view(key) != "algo" ? std::string_view(key) : std::string_view();
+  }
   /// The type the flag's value has: a schedule field's flag takes a number.
   FieldType flag_type() const { return type == FieldType::schedule ? FieldType::number : type; }
   /// "train.episodes" (the TOML name), or the flag for a flag only.

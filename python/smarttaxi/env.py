@@ -146,8 +146,8 @@ class TaxiEnv(CoreEnv):
     # -- pickling (Gymnasium's AsyncVectorEnv sends envs to other processes) --------------------
 
     def __getstate__(self):
-        return {"args": self._args, "core": self._core.get_state() if self._core.has_reset else None,
-                "np_random_seed": self.np_random_seed}
+        # The core's state before the first reset too: a generator assigned then is the env's.
+        return {"args": self._args, "core": self._core.get_state(), "np_random_seed": self.np_random_seed}
 
     def __setstate__(self, state):
         self.__init__(**state["args"])

@@ -98,11 +98,12 @@ const py::array_t<std::int8_t>& shared_mask_array(std::uint8_t m) {
   static std::array<py::array_t<std::int8_t>, 64>* arrays = [] {
     auto* a = new std::array<py::array_t<std::int8_t>, 64>();  // never freed: outlives the interpreter's teardown order
     for (unsigned i = 0; i < 64; ++i) {
-      // A read-only view of a read-only array: NumPy lets setflags(write=True) undo the flag of
-      // an array that owns its data, which then changed the mask every env hands out.
-      py::array_t<std::int8_t> owner = mask_array(static_cast<std::uint8_t>(i));
-      py::detail::array_proxy(owner.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
-      (*a)[i] = owner.attr("view")().cast<py::array_t<std::int8_t>>();
+      // An array over an immutable bytes object: NumPy lets setflags(write=True) undo the flag of
+      // an array that owns its data (or of its base array), which then changed the mask every
+      // env hands out; over bytes it refuses.
+      const py::array_t<std::int8_t> values = mask_array(static_cast<std::uint8_t>(i));
+      const py::bytes data(reinterpret_cast<const char*>(values.data()), static_cast<std::size_t>(values.size()));
+      (*a)[i] = py::module_::import("numpy").attr("frombuffer")(data, "int8").cast<py::array_t<std::int8_t>>();
     }
     return a;
   }();

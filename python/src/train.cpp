@@ -186,10 +186,10 @@ void set_params(RunConfig& c, const py::dict& params) {
     if (const ConfigField* f = param_field(name)) {
       // As the CLI refuses --planning-steps for q-learning: a setting the algorithm does not
       // read was silently dropped.
-      if (*f->sweep_param != '\0' && !info.reads(f->sweep_param)) {
+      if (const std::string_view param = f->algorithm_param(); !param.empty() && !info.reads(param)) {
         std::string reads;
         for (const ParamInfo& p : info.params) reads += (reads.empty() ? "" : ", ") + p.name;
-        throw py::value_error(name + ": " + info.name + " does not read " + f->sweep_param + " (its parameters: " +
+        throw py::value_error(name + ": " + info.name + " does not read " + std::string(param) + " (its parameters: " +
                               (reads.empty() ? std::string("none") : reads) + ")");
       }
       fields.push_back({f, {name, v}});
@@ -205,7 +205,9 @@ void set_params(RunConfig& c, const py::dict& params) {
     std::string known;
     auto add = [&](const std::string& keyword) {
       const ConfigField* f = param_field(keyword);
-      if (f != nullptr && (*f->sweep_param == '\0' || info.reads(f->sweep_param))) known += (known.empty() ? "" : ", ") + keyword;
+      if (f != nullptr && (f->algorithm_param().empty() || info.reads(f->algorithm_param()))) {
+        known += (known.empty() ? "" : ", ") + keyword;
+      }
     };
     for (const ConfigField& field : config_fields()) {
       if (field.table == std::string("agent") && field.get && field.key != std::string("algo")) {

@@ -230,7 +230,15 @@ def test_shared_action_mask_cannot_be_made_writeable():
     m = smarttaxi.TaxiEnv().reset(seed=0)[1]["action_mask"]
     with pytest.raises(ValueError):
         m.setflags(write=True)
+    assert isinstance(m.base, bytes)  # not an array: its owner cannot be made writeable either
     assert smarttaxi.TaxiEnv().reset(seed=0)[1]["action_mask"].tolist() == [1, 1, 0, 0, 0, 0]
+
+
+def test_a_copy_before_the_first_reset_keeps_the_generator_given():
+    a = smarttaxi.TaxiEnv()
+    a.np_random = np.random.default_rng(5)
+    b, c = copy.deepcopy(a), pickle.loads(pickle.dumps(a))
+    assert a.reset()[0] == b.reset()[0] == c.reset()[0] == 402
 
 
 def test_pickle_keeps_np_random_seed_and_make_checks_the_namespace():

@@ -154,6 +154,12 @@ def test_bad_parameters_and_algorithms():
     with pytest.raises(ValueError, match="planning_steps: q-learning does not read planning_steps"):
         smarttaxi.train("q-learning", episodes=3, planning_steps=5)
     assert len(smarttaxi.train("dyna-q", episodes=3, planning_steps=5).metrics["episode"]) == 3
+    # ... and the [agent] settings without a sweep axis (lambda_, kappa, model), by their own name.
+    with pytest.raises(ValueError, match="lambda_: q-learning does not read lambda"):
+        smarttaxi.train("q-learning", episodes=3, lambda_=0.5)
+    with pytest.raises(ValueError, match="kappa: sarsa does not read kappa"):
+        smarttaxi.train("sarsa", episodes=3, kappa=1.0)
+    assert len(smarttaxi.train("sarsa", episodes=3, lambda_=0.5).metrics["episode"]) == 3
     # Seeds are ints in [0, 2^63), NumPy integers too; one clear line otherwise.
     assert len(smarttaxi.train("sarsa", episodes=np.int64(3), seed=np.uint32(2)).metrics["episode"]) == 3
     for bad, err in ((-1, ValueError), (2**64 - 1, ValueError), (1.5, TypeError), ("3", TypeError), (True, TypeError)):

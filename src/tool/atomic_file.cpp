@@ -1,6 +1,7 @@
 #include "smarttaxi/atomic_file.hpp"
 
 #include <fcntl.h>
+#include <stdio.h>  // renameat2, RENAME_NOREPLACE (glibc 2.28+)
 #include <unistd.h>
 
 #include <cerrno>
@@ -59,7 +60,7 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view conte
 }
 
 void write_file_atomic_with(const std::filesystem::path& path,
-                            const std::function<void(const std::filesystem::path& tmp)>& write) {
+                            const std::function<void(const std::filesystem::path& tmp)>& write, bool replace) {
   const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
   std::random_device rd;
   const std::filesystem::path tmp =
@@ -78,7 +79,9 @@ void write_file_atomic_with(const std::filesystem::path& path,
     ::unlink(tmp.c_str());
     fail(path, "write", err);
   }
-  if (::rename(tmp.c_str(), path.c_str()) != 0) {
+  const int renamed = replace ? ::rename(tmp.c_str(), path.c_str())
+                              : ::renameat2(AT_FDCWD, tmp.c_str(), AT_FDCWD, path.c_str(), RENAME_NOREPLACE);
+  if (renamed != 0) {
     const int err = errno;
     ::unlink(tmp.c_str());
     fail(path, "write", err);

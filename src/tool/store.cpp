@@ -1002,16 +1002,33 @@ void Store::vacuum() {
 }
 
 void Store::backup(const std::filesystem::path& to) {
+  // Opened without locks (immutable: this user cannot write its folder), SQLite reads the main
+  // file only, not the commits still in its write-ahead log: the copy would miss them.
+  if (unlocked_) {
+    throw Error(fmt::format("the store '{}' is open without locks (its folder is not writable here), which reads "
+                            "past the commits in its write-ahead log: back it up as a user who can write there",
+                            path_.string()));
+  }
   std::error_code ec;
   if (std::filesystem::exists(to, ec) || std::filesystem::is_symlink(to, ec)) {
     throw Error(fmt::format("'{}' already exists: a backup goes to a new file (nothing is overwritten)", to.string()));
   }
-  write_file_atomic_with(to, [&](const std::filesystem::path& tmp) {
-    std::lock_guard lock(mu_);
-    Stmt st(db_, "VACUUM INTO ?");
-    st.bind(1, tmp.string());
-    st.step();
-  });
+  write_file_atomic_with(
+      to,
+      [&](const std::filesystem::path& tmp) {
+        std::lock_guard lock(mu_);
+        try {
+          Stmt st(db_, "VACUUM INTO ?");
+          st.bind(1, tmp.string());
+          st.step();
+        } catch (const Error& e) {
+          // Said of the backup (the store's own message names the temporary file), and the
+          // journal SQLite keeps beside the new file removed with it.
+          std::filesystem::remove(tmp.string() + "-journal", ec);
+          throw Error(fmt::format("cannot write the backup '{}': {}", to.string(), e.what()));
+        }
+      },
+      /*replace=*/false);  // one made meanwhile (a second backup to the same file) is not replaced either
 }
 
 std::vector<std::string> Store::check() {

@@ -437,6 +437,12 @@ TEST(CliTable, ARunsConfigOfAnotherMapProbabilityOrTimeLimitIsRefused) {
             0);
   EXPECT_EQ(run_cli("table" + f).status, 0);
   expect_one_line_error(run_cli("rollout" + f, "reset 1\n"), "give --fickle for its env");
+  // The weather env's time limit too (rollout builds it with --max-steps; it ran to 200).
+  const std::string weather = (scratch.path() / "weather").string();
+  ASSERT_EQ(run_cli("train --weather --max-steps 50" + quiet + weather).status, 0);
+  const std::string w = " --weather --config " + weather + "/config.toml";
+  expect_one_line_error(run_cli("rollout" + w, "reset 1\n"), "give --max-steps 50 for its env");
+  EXPECT_EQ(run_cli("rollout --max-steps 50" + w, "reset 1\n1\n").status, 0);
 }
 
 TEST(CliTable, RainyProbabilityRules) {
