@@ -82,10 +82,12 @@ void solve_world_main(const SolveOpts& o) {
   const RunConfig c = o.env.resolve(o.algo, RunConfig::Use::solve_world);
   const int passengers = c.passengers;  // --passengers, else the --config file's [env] passengers
   if (c.env_kind != EnvKind::taxi || c.reward != RewardMode::gym) {
-    throw Error("--map/--passengers: only the taxi env with Gymnasium's rewards for now (no --weather, no income)");
+    throw Error("a world solved on the fly (--map, --passengers or its config): only the taxi env with Gymnasium's rewards for now (no --weather, no income)");
   }
-  if (o.algo != "value-iteration") throw Error("--map/--passengers: solve by value-iteration only for now");
-  if (!o.out.empty() || !o.q_out.empty()) throw Error("--map/--passengers: --out and --q-out are not available yet");
+  if (o.algo != "value-iteration") throw Error("a world solved on the fly (--map, --passengers or its config): value-iteration only for now");
+  if (!o.out.empty() || !o.q_out.empty()) {
+    throw Error("a world solved on the fly (--map, --passengers or its config): --out and --q-out are not available yet");
+  }
   const std::string map_name = map_label(c.map);
   const TaxiMap map = load_map(c.map);
   const auto t_model = std::chrono::steady_clock::now();
@@ -197,10 +199,14 @@ void solve_main(const SolveOpts& o) {
       std::filesystem::weakly_canonical(o.out) == std::filesystem::weakly_canonical(o.q_out)) {
     throw Error(fmt::format("--out and --q-out name the same file '{}': the Q table would replace the policy", o.out));
   }
-  // A world: --map/--passengers, or a --config whose [env] has several passengers (the table
-  // path below takes one passenger's worlds from a config, with --out, --q-out and policy iteration).
-  if (o.env.given.count("--map") > 0 || o.env.given.count("--passengers") > 0 ||
-      o.env.resolve(o.algo, RunConfig::Use::solve_world).passengers > 1) {
+  // A world: --map/--passengers, or a --config whose [env] has several passengers or more states
+  // than a table holds (the table path below takes the other worlds of a config, with --out,
+  // --q-out and policy iteration).
+  const auto world = [&] {
+    const RunConfig w = o.env.resolve(o.algo, RunConfig::Use::solve_world);
+    return w.passengers > 1 || (w.env_kind == EnvKind::taxi && w.world_states() > kMaxTableStates);
+  };
+  if (o.env.given.count("--map") > 0 || o.env.given.count("--passengers") > 0 || world()) {
     solve_world_main(o);
     return;
   }

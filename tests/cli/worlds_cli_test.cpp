@@ -152,6 +152,11 @@ TEST_F(WorldsCliTest, ImpossibleWorldsAndWhatDoesNotApplyAreOneLineEach) {
     const CliResult s = run("solve --map city:40x40:26:1 -q --threads 1 --json");
     ASSERT_EQ(s.status, 0) << s.err;
     EXPECT_NE(s.out.find("\"states\": 1123200"), std::string::npos) << s.out;  // 1600 cells x 27 x 26
+    // The same world from a config file: solved on the fly too (it took the table path and was
+    // refused, pointing to solve; helper 45).
+    const CliResult f = run("solve -q --threads 1 --json --config " + write("big.toml", "[env]\nmap = \"city:40x40:26:1\"\n"));
+    ASSERT_EQ(f.status, 0) << f.err;
+    EXPECT_EQ(f.out.substr(f.out.find("\"mean\""), 30), s.out.substr(s.out.find("\"mean\""), 30));
   }
   refused("compare --algos sarsa --seeds 1 --episodes 5 --map " + path("nosuch.txt"), "no such file");
   refused("sweep --alpha 0.5,1 --seeds 1 --episodes 5 --map " + path("one.txt"), "map has 1 stand(s)");
