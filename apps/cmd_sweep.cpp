@@ -163,6 +163,7 @@ int sweep_main(const SweepOpts& o) {
   if (!o.heatmap.empty()) {
     // Said, not ignored: the heatmap is of the grid, drawn where the whole sweep finishes.
     if (o.random > 0) throw Error("--heatmap draws the grid's cells: a random search (--random) has none: drop --heatmap");
+    if (o.no_plots) throw Error("--heatmap names the heatmap's axes and --no-plots draws none: give one of them");
     const auto comma = o.heatmap.find(',');
     auto find = [&](const std::string& n) {
       for (std::size_t k = 0; k < params.size(); ++k) {

@@ -166,6 +166,7 @@ TEST_F(BatchCliTest, SweepChecksHeatmapAndTopBeforeTraining) {
   // Where no heatmap is drawn, --heatmap is refused rather than ignored.
   expect_one_line_error(run("sweep" + flags + " --heatmap alpha,gamma --random 3"), "a random search (--random) has none");
   expect_one_line_error(run("sweep" + flags + " --heatmap alpha,gamma --shard 0/2"), "a sharded sweep draws no heatmap");
+  expect_one_line_error(run("sweep" + flags + " --heatmap alpha,gamma --no-plots"), "--no-plots draws none");
   expect_one_line_error(run("sweep" + flags + " --top 0"), "--top: must be a whole number in [1, 10^6], got '0'");
   expect_one_line_error(run("sweep" + flags + " --top -1"), "--top: must be a whole number in [1, 10^6]");
   expect_nothing_written();

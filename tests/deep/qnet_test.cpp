@@ -21,14 +21,16 @@ using deep_detail::QNet;
 struct NetCase {
   std::uint32_t layers;
   bool dueling;
-  std::uint32_t active;  // active features per observation
+  std::uint32_t active;       // active features per observation
+  std::uint32_t hidden = 16;  // units per layer: the H x H product runs 8 at a time, then a tail
 };
 
 class QNetGradient : public ::testing::TestWithParam<NetCase> {};
 
 TEST_P(QNetGradient, BackwardOneIsAutogradsGradient) {
   const NetCase c = GetParam();
-  constexpr std::uint32_t kFeatures = 40, kHidden = 16, kActions = 6;
+  constexpr std::uint32_t kFeatures = 40, kActions = 6;
+  const std::uint32_t kHidden = c.hidden;
   FastRng rng(11);
   QNet net(kFeatures, kHidden, c.layers, kActions, c.dueling, rng);
   // Biases away from zero, so that some units are off and some on (ReLU's two sides).
@@ -71,7 +73,9 @@ TEST_P(QNetGradient, BackwardOneIsAutogradsGradient) {
 
 INSTANTIATE_TEST_SUITE_P(Nets, QNetGradient,
                          ::testing::Values(NetCase{1, false, 1}, NetCase{1, true, 1}, NetCase{2, false, 4},
-                                           NetCase{2, true, 4}, NetCase{3, true, 3}));
+                                           NetCase{2, true, 4}, NetCase{3, true, 3},
+                                           // widths with a tail past the 8-wide sums, and below 8
+                                           NetCase{2, false, 4, 21}, NetCase{3, true, 3, 5}));
 
 TEST(FlatAdam, StepsAsTorchOptimAdam) {
   constexpr std::int64_t kN = 257;
