@@ -76,18 +76,14 @@ std::string policy_csv(const RunEnv& env, const PlanningResult& p) {
 
 // solve --map/--passengers: value iteration in place with the transitions computed from the
 // factored state (solve_world), for worlds of any size up to 2^32 states.
-void solve_world_main(const SolveOpts& o) {
-  // The world needs no table here: the config is one for solving (a run's refuses several
-  // passengers and a world too large for a table).
-  const RunConfig c = o.env.resolve(o.algo, RunConfig::Use::solve_world);
+void solve_world_main(const SolveOpts& o, const RunConfig& c) {
   const int passengers = c.passengers;  // --passengers, else the --config file's [env] passengers
+  constexpr const char* kWhat = "a world solved on the fly (--map, --passengers or its config)";
   if (c.env_kind != EnvKind::taxi || c.reward != RewardMode::gym) {
-    throw Error("a world solved on the fly (--map, --passengers or its config): only the taxi env with Gymnasium's rewards for now (no --weather, no income)");
+    throw Error(fmt::format("{}: only the taxi env with Gymnasium's rewards for now (no --weather, no income)", kWhat));
   }
-  if (o.algo != "value-iteration") throw Error("a world solved on the fly (--map, --passengers or its config): value-iteration only for now");
-  if (!o.out.empty() || !o.q_out.empty()) {
-    throw Error("a world solved on the fly (--map, --passengers or its config): --out and --q-out are not available yet");
-  }
+  if (o.algo != "value-iteration") throw Error(fmt::format("{}: value-iteration only for now", kWhat));
+  if (!o.out.empty() || !o.q_out.empty()) throw Error(fmt::format("{}: --out and --q-out are not available yet", kWhat));
   const std::string map_name = map_label(c.map);
   const TaxiMap map = load_map(c.map);
   const auto t_model = std::chrono::steady_clock::now();
@@ -199,18 +195,16 @@ void solve_main(const SolveOpts& o) {
       std::filesystem::weakly_canonical(o.out) == std::filesystem::weakly_canonical(o.q_out)) {
     throw Error(fmt::format("--out and --q-out name the same file '{}': the Q table would replace the policy", o.out));
   }
-  // A world: --map/--passengers, or a --config whose [env] has several passengers or more states
-  // than a table holds (the table path below takes the other worlds of a config, with --out,
-  // --q-out and policy iteration).
-  const auto world = [&] {
-    const RunConfig w = o.env.resolve(o.algo, RunConfig::Use::solve_world);
-    return w.passengers > 1 || (w.env_kind == EnvKind::taxi && w.world_states() > kMaxTableStates);
-  };
-  if (o.env.given.count("--map") > 0 || o.env.given.count("--passengers") > 0 || world()) {
-    solve_world_main(o);
+  // The config once, checked for solving (a run's check refuses several passengers and worlds
+  // past a table's size). A world is solved on the fly: --map/--passengers, or a --config of
+  // several passengers or more states than a table holds; the table path below takes the other
+  // configs, with --out, --q-out and policy iteration.
+  const RunConfig c = o.env.resolve(o.algo, RunConfig::Use::solve_world);
+  if (o.env.given.count("--map") > 0 || o.env.given.count("--passengers") > 0 || c.passengers > 1 ||
+      (c.env_kind == EnvKind::taxi && c.world_states() > kMaxTableStates)) {
+    solve_world_main(o, c);
     return;
   }
-  const RunConfig c = o.env.resolve(o.algo);
   if (c.env_kind == EnvKind::weather_blind) {
     throw Error("the weather-blind env has no table over its observations: solve the weather env (--weather)");
   }

@@ -201,21 +201,6 @@ RunConfig RunFlags::resolve(const std::optional<std::string>& algo_override, Run
   return c;
 }
 
-void check_field_read_by(const ConfigField& f, const std::vector<std::string>& algos) {
-  bool read = false;
-  const std::string_view param = f.algorithm_param();
-  for (const std::string& a : algos) read = read || find_algorithm(a).reads(param);
-  if (read) return;
-  std::string names;
-  for (const std::string& a : algos) names += (names.empty() ? "" : ", ") + a;
-  std::string reads;
-  for (const ParamInfo& p : find_algorithm(algos.front()).params) reads += (reads.empty() ? "" : ", ") + p.name;
-  throw Error(algos.size() == 1
-                  ? fmt::format("{}: {} does not read {} (its parameters: {})", f.flag, names, param,
-                                reads.empty() ? "none" : reads)
-                  : fmt::format("{}: none of {} reads {}", f.flag, names, param));
-}
-
 void RunFlags::check_read_by(const std::vector<std::string>& algos) const {
   for (const ConfigField& f : config_fields()) {
     if (!f.algorithm_param().empty() && *f.flag != '\0' && given.count(std::string_view(f.flag)) > 0) check_field_read_by(f, algos);

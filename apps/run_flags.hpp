@@ -30,10 +30,6 @@ CLI::Option* add_field_option(CLI::App& cmd, std::string_view flag, T& out) {
   return cmd.add_option(std::string(flag), out, f.help)->check(field_check(f))->type_name(field_type_name(f));
 }
 
-/// Throws unless field `f` (a sweep parameter: alpha, planning_steps, ...) is read by at least one
-/// of `algos`, naming its flag and what the algorithm reads (RunFlags::check_read_by, sweep's axes).
-void check_field_read_by(const ConfigField& f, const std::vector<std::string>& algos);
-
 struct RunFlags {
   /// The flags of the field table (config_fields.hpp) given, by flag ("--episodes"), as typed
   /// (checked against the table's bounds while parsing; a flag without a value is "true").

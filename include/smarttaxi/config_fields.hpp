@@ -84,6 +84,11 @@ struct ConfigField {
 
 /// Every field, in the order to_toml writes them (top level, [env], [agent], [train]).
 const std::vector<ConfigField>& config_fields();
+/// Throws smarttaxi::Error unless field `f`'s algorithm_param() is read by at least one of
+/// `algos`: "AS: q-learning does not read planning_steps (its parameters: ...)", AS being the
+/// name the user gave it (`as`; empty = its flag). The CLI's flags and sweep axes, Python's
+/// train() keywords.
+void check_field_read_by(const ConfigField& f, const std::vector<std::string>& algos, std::string_view as = {});
 /// The field of TOML table `table` and key `key`, or nullptr.
 const ConfigField* find_field(std::string_view table, std::string_view key);
 /// The field of flag `flag` ("--episodes"), or nullptr.

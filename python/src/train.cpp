@@ -185,13 +185,8 @@ void set_params(RunConfig& c, const py::dict& params) {
     }
     if (const ConfigField* f = param_field(name)) {
       // As the CLI refuses --planning-steps for q-learning: a setting the algorithm does not
-      // read was silently dropped.
-      if (const std::string_view param = f->algorithm_param(); !param.empty() && !info.reads(param)) {
-        std::string reads;
-        for (const ParamInfo& p : info.params) reads += (reads.empty() ? "" : ", ") + p.name;
-        throw py::value_error(name + ": " + info.name + " does not read " + std::string(param) + " (its parameters: " +
-                              (reads.empty() ? std::string("none") : reads) + ")");
-      }
+      // read was silently dropped (smarttaxi::Error: a ValueError).
+      if (!f->algorithm_param().empty()) check_field_read_by(*f, {info.name}, name);
       fields.push_back({f, {name, v}});
       continue;
     }

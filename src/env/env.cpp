@@ -1,6 +1,5 @@
 #include "smarttaxi/env.hpp"
 
-
 #include <fmt/format.h>
 
 #include "smarttaxi/error.hpp"

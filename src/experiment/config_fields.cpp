@@ -393,4 +393,20 @@ std::string field_toml(const FieldValue& v) {
   return std::visit(Visit{}, v);
 }
 
+void check_field_read_by(const ConfigField& f, const std::vector<std::string>& algos, std::string_view as) {
+  if (as.empty()) as = f.flag;
+  bool read = false;
+  const std::string_view param = f.algorithm_param();
+  for (const std::string& a : algos) read = read || find_algorithm(a).reads(param);
+  if (read) return;
+  std::string names;
+  for (const std::string& a : algos) names += (names.empty() ? "" : ", ") + a;
+  std::string reads;
+  for (const ParamInfo& p : find_algorithm(algos.front()).params) reads += (reads.empty() ? "" : ", ") + p.name;
+  throw Error(algos.size() == 1
+                  ? fmt::format("{}: {} does not read {} (its parameters: {})", as, names, param,
+                                reads.empty() ? "none" : reads)
+                  : fmt::format("{}: none of {} reads {}", as, names, param));
+}
+
 }  // namespace smarttaxi
