@@ -61,6 +61,7 @@ BatchOutputDir::BatchOutputDir(const std::string& out, const std::string& defaul
   path_ = out.empty() ? std::filesystem::path("runs") / default_name : std::filesystem::path(out);
   std::error_code ec;
   made_ = !std::filesystem::exists(path_, ec) && !ec;
+  refuse_output_in_run_folder("--out", path_.string(), path_);
   ensure_writable_dir(path_);
   check_batch_outputs_are_ours(path_);
 }

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdint>
 #include <cstdio>
+#include <string_view>
 #include <filesystem>
 #include <memory>
 #include <optional>
@@ -87,6 +88,18 @@ void play_main(const PlayOpts& o) {
     }
     const std::string where = folder.empty() ? "." : folder.string();
     if (!can_create_in(where)) throw Error(fmt::format("--gif {}: cannot write in {}", o.gif, where));
+    refuse_output_in_run_folder("--gif", o.gif, folder);
+    // An earlier GIF is replaced, any other file is not (a typo must not cost the user a file).
+    if (std::filesystem::exists(o.gif, ec)) {
+      char head[4] = {};
+      std::FILE* in = std::fopen(o.gif.c_str(), "rb");
+      const std::size_t got = in != nullptr ? std::fread(head, 1, sizeof head, in) : 0;
+      if (in != nullptr) std::fclose(in);
+      if (got != sizeof head || std::string_view(head, sizeof head) != "GIF8") {
+        throw Error(fmt::format("--gif {}: the file exists and is not a GIF: it is not replaced (give a new file name)",
+                                o.gif));
+      }
+    }
   }
   if (!o.png.empty()) {
     // The frames' folder (made if missing) must be one this process can write in.
@@ -97,6 +110,7 @@ void play_main(const PlayOpts& o) {
       throw Error(fmt::format("--png {}: {} is a file, not a folder", o.png, p.string()));
     }
     if (!can_create_in(p)) throw Error(fmt::format("--png {}: cannot write in {}", o.png, p.string()));
+    refuse_output_in_run_folder("--png", o.png, o.png);
   }
   const LoadedRun run = load_run(o.run);
   const RunConfig& c = run.config;

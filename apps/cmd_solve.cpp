@@ -106,6 +106,7 @@ void solve_world_main(const SolveOpts& o, const RunConfig& c) {
   // every start where --eval-starts covers them, else that many sampled with seed 0, as bench
   // deep's evaluation). A deterministic world only (the rollouts are exact).
   std::optional<WorldEvaluation> ceiling;
+  int rollout_limit = 0;
   if (o.gamma != 1.0 && !c.taxi.is_rainy) {
     WorldSolveOptions w1 = wo;
     w1.gamma = 1.0;
@@ -116,6 +117,13 @@ void solve_world_main(const SolveOpts& o, const RunConfig& c) {
     WorldEvalOptions eo;
     eo.samples = o.eval_starts;
     eo.seed = 0;
+    // The rollouts are compared with the optimum without a time limit, so they are not cut
+    // before the optimum's own tours end: at twice the longest (Gymnasium's rewards: a tour of
+    // T steps that delivers P passengers returns 21 P - T), or the world's limit if longer. On
+    // a map whose tours exceed the limit a cut rollout had read above the optimum.
+    const double longest = 21.0 * passengers - star.min;
+    rollout_limit = std::max(c.taxi.max_episode_steps, static_cast<int>(std::min(2 * std::ceil(longest), 1e9)));
+    eo.max_steps = rollout_limit;
     ceiling = evaluate_solved_greedy(model, r, star, eo);
   }
   const std::string world = fmt::format("{} ({}x{}, {} stands), {} passenger{}, {}{}{}", map_name, map.rows(), map.cols(),
@@ -149,7 +157,8 @@ void solve_world_main(const SolveOpts& o, const RunConfig& c) {
                                   {"mean_return", e.mean_return}, {"half_width", e.half_width},
                                   {"optimal_mean", e.optimal_mean}, {"fraction", e.fraction},
                                   {"fraction_lo", e.fraction_lo}, {"fraction_hi", e.fraction_hi},
-                                  {"optimal_starts", e.optimal_starts}, {"cut", e.cut}};
+                                  {"optimal_starts", e.optimal_starts}, {"cut", e.cut},
+                                  {"rollout_limit", rollout_limit}};
     }
     fmt::print("{}\n", j.dump(2));
     return;
@@ -183,8 +192,12 @@ void solve_world_main(const SolveOpts& o, const RunConfig& c) {
     row("undiscounted optimum", fmt::format("{:.6f} over the same starts: {:.4f} per episode above the greedy's; "
                                             "fraction {:.4f}{}", e.optimal_mean, shown_zero(e.optimal_mean - e.mean_return, 4), e.fraction,
                                             e.exact ? "" : fmt::format(" (95% [{:.4f}, {:.4f}])", e.fraction_lo, e.fraction_hi)));
-    row("greedy exactly optimal from", fmt::format("{} of {} starts ({} cut at the {}-step limit)", e.optimal_starts,
-                                                   e.starts, e.cut, c.taxi.max_episode_steps));
+    row("greedy exactly optimal from",
+        fmt::format("{} of {} starts ({} cut at the rollouts' {}-step limit{})", e.optimal_starts, e.starts, e.cut,
+                    rollout_limit,
+                    rollout_limit > c.taxi.max_episode_steps
+                        ? fmt::format(": twice the longest optimal tour, past the world's {}", c.taxi.max_episode_steps)
+                        : ""));
   } else if (o.gamma != 1.0) {
     row("its greedy policy, undiscounted", "not evaluated (a rainy world: the rollouts are not exact)");
   }
@@ -195,6 +208,8 @@ void solve_main(const SolveOpts& o) {
       std::filesystem::weakly_canonical(o.out) == std::filesystem::weakly_canonical(o.q_out)) {
     throw Error(fmt::format("--out and --q-out name the same file '{}': the Q table would replace the policy", o.out));
   }
+  if (!o.out.empty()) refuse_output_in_run_folder("--out", o.out, std::filesystem::path(o.out).parent_path());
+  if (!o.q_out.empty()) refuse_output_in_run_folder("--q-out", o.q_out, std::filesystem::path(o.q_out).parent_path());
   // The config once, checked for solving (a run's check refuses several passengers and worlds
   // past a table's size). A world is solved on the fly: --map/--passengers, or a --config of
   // several passengers or more states than a table holds; the table path below takes the other

@@ -105,6 +105,16 @@ std::filesystem::path find_run_folder(const std::string& run) {
                               : ""));
 }
 
+void refuse_output_in_run_folder(std::string_view flag, const std::string& value, const std::filesystem::path& folder) {
+  std::error_code ec;
+  const std::filesystem::path dir = folder.empty() ? std::filesystem::path(".") : folder;
+  if (std::filesystem::exists(dir / "config.toml", ec)) {
+    throw Error(fmt::format("{} {}: {} holds a run (config.toml), whose files this would replace or mix with: write it "
+                            "to another folder",
+                            flag, value, dir.lexically_normal().string()));
+  }
+}
+
 std::filesystem::path fresh_folder(const std::filesystem::path& parent, const std::string& base, bool claim,
                                    const std::function<bool(const std::filesystem::path&)>& taken) {
   namespace fs = std::filesystem;

@@ -83,6 +83,10 @@ inline constexpr const char* kDefaultDb = "runs/smart-taxi.db";
 /// Throws smarttaxi::Error if there is no such run folder.
 std::filesystem::path find_run_folder(const std::string& run);
 
+/// Refuses an output (`flag` `value`) that would write into `folder` where it holds a run
+/// (config.toml): a run's files are replaced only by the run itself. Throws smarttaxi::Error.
+void refuse_output_in_run_folder(std::string_view flag, const std::string& value, const std::filesystem::path& folder);
+
 /// A new folder name under `parent` from `base`: the first of base, base-2, base-3, ... that
 /// does not exist and that `taken` (if given) does not claim. With `claim`, the folder is made
 /// here, and a name another process made first is passed over (two processes started in the

@@ -352,6 +352,32 @@ TEST_F(ToolTest, SolveWithADiscountReportsItsGreedyPolicyUndiscounted) {
   expect_one_line_error(run_cli("solve --map taxi10x10 --gamma 0.99 --eval-starts 0", scratch()), "--eval-starts");
 }
 
+// On a map whose optimal tours are longer than the 200-step time limit (2 x 64, stands at the
+// ends), the rollouts compared with the optimum (which has no time limit) run to twice the
+// longest optimal tour: cut at 200, the greedy policy had read above the optimum (fraction 1.0076).
+TEST_F(ToolTest, SolveWithADiscountDoesNotCutToursTheOptimumTakes) {
+  const fs::path map = scratch() / "corridor.txt";
+  {
+    std::ofstream out(map);
+    out << '+' << std::string(127, '-') << "+\n";
+    for (const char* ends : {"AB", "CD"}) {
+      out << '|' << ends[0];
+      for (int c = 1; c < 63; ++c) out << ": ";
+      out << ':' << ends[1] << "|\n";
+    }
+    out << '+' << std::string(127, '-') << "+\n";
+  }
+  const CliResult r = run_cli("solve --json -q --map " + q(map) + " --passengers 2 --gamma 0.99 --eval-starts 2000", scratch());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  const nlohmann::json& g = j.at("greedy_undiscounted");
+  EXPECT_GT(g.at("rollout_limit").get<int>(), 200);
+  EXPECT_EQ(g.at("cut").get<int>(), 0);
+  EXPECT_LE(g.at("mean_return").get<double>(), g.at("optimal_mean").get<double>());
+  EXPECT_LE(g.at("fraction").get<double>(), 1.0);
+  fs::remove(map);
+}
+
 TEST_F(ToolTest, SolveUsesTrainsEnvFlags) {
   // The rainy optima of docs/agents.md (infinite horizon, undiscounted).
   const CliResult v4 = run_cli("solve --json --version v4 --rainy", scratch());
@@ -517,6 +543,32 @@ TEST_F(ToolTest, PlayRefusesBadFlags) {
   const CliResult folder = run_cli("play " + q(run_dir()) + " --quiet --gif " + q(scratch()), scratch());
   expect_one_line_error(folder, "is a folder (give the GIF's file name");
   EXPECT_EQ(folder.out, "") << "nothing played";
+}
+
+// A picture, a solved policy or a batch's files into a run folder would replace or mix with the
+// run's own (play --gif RUN/q_table.bin wrote a GIF over the Q table and exited 0): refused, the
+// run's files left as they were. An existing file that is not a GIF is not replaced by --gif.
+TEST_F(ToolTest, OutputsIntoARunFolderAreRefusedAndTheRunKept) {
+  const std::string q_before = read_file(run_dir() / "q_table.bin");
+  const std::string config_before = read_file(run_dir() / "config.toml");
+  const CliResult gif = run_cli("play " + q(run_dir()) + " --quiet --gif " + q(run_dir() / "q_table.bin"), scratch());
+  expect_one_line_error(gif, "holds a run (config.toml)");
+  EXPECT_EQ(gif.out, "") << "nothing played";
+  expect_one_line_error(run_cli("play " + q(run_dir()) + " --quiet --png " + q(run_dir()), scratch()),
+                        "holds a run (config.toml)");
+  expect_one_line_error(run_cli("solve -q --out " + q(run_dir() / "config.toml"), scratch()), "--out");
+  expect_one_line_error(run_cli("solve -q --q-out " + q(run_dir() / "q_table.csv"), scratch()), "holds a run");
+  expect_one_line_error(run_cli("compare --algos sarsa --seeds 1 --episodes 2 --no-db --no-plots -q --out " + q(run_dir()),
+                                scratch()),
+                        "holds a run (config.toml)");
+  EXPECT_FALSE(fs::exists(run_dir() / "results.csv"));
+  EXPECT_EQ(read_file(run_dir() / "q_table.bin"), q_before);
+  EXPECT_EQ(read_file(run_dir() / "config.toml"), config_before);
+  const fs::path notes = scratch() / "notes.txt";
+  std::ofstream(notes) << "my notes\n";
+  expect_one_line_error(run_cli("play " + q(run_dir()) + " --quiet --gif " + q(notes), scratch()), "is not a GIF");
+  EXPECT_EQ(read_file(notes), "my notes\n");
+  fs::remove(notes);
 }
 
 // ---- runs ----------------------------------------------------------------------------------
