@@ -7,6 +7,16 @@ import numpy as np
 
 from ._spaces import HAVE_GYMNASIUM
 
+def check_flag(name: str, value) -> bool:
+    """An on/off setting (``is_rainy``, ``fickle_passenger``): a bool, NumPy's bool_ or 0/1.
+    Anything else is a TypeError, not its truth value: ``is_rainy="False"`` would be rainy."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)) and value in (0, 1):
+        return bool(value)
+    raise TypeError(f"{name} must be True or False, got {type(value).__name__} {value!r}")
+
+
 class GymnasiumEnvStandIn:
     """What ``gymnasium.Env`` gives every env (core.py), for machines without Gymnasium (the envs'
     base there, and the TimeLimit wrapper's): ``spec`` (None; ``make`` sets it on its wrapper),

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
-from ._base import CoreEnv
+from ._base import CoreEnv, check_flag
 from ._spaces import Discrete
 
 
@@ -63,23 +63,25 @@ class TaxiEnv(CoreEnv):
             raise ValueError(f"render_mode must be None, 'ansi' or 'rgb_array', got {render_mode!r}")
         if version not in ("v3", "v4"):
             raise ValueError(f"version must be 'v3' or 'v4', got {version!r}")
+        is_rainy = check_flag("is_rainy", is_rainy)
+        fickle_passenger = check_flag("fickle_passenger", fickle_passenger)
         self._args = dict(
             render_mode=render_mode,
-            is_rainy=bool(is_rainy),
-            fickle_passenger=bool(fickle_passenger),
+            is_rainy=is_rainy,
+            fickle_passenger=fickle_passenger,
             version=version,
             rainy_probability=float(rainy_probability),
             fickle_probability=float(fickle_probability),
             map=str(map),
         )
         self._core = _core.TaxiCore(
-            version, bool(is_rainy), bool(fickle_passenger), float(rainy_probability), float(fickle_probability), 0, str(map)
+            version, is_rainy, fickle_passenger, float(rainy_probability), float(fickle_probability), 0, str(map)
         )
         self.map = str(map)
         self.version = version
         self.render_mode = render_mode
-        self.is_rainy = bool(is_rainy)
-        self.fickle_passenger = bool(fickle_passenger)
+        self.is_rainy = is_rainy
+        self.fickle_passenger = fickle_passenger
         self.rainy_probability = float(rainy_probability)
         self.fickle_probability = float(fickle_probability)
         self.observation_space = Discrete(self._core.num_states)

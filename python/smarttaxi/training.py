@@ -151,6 +151,10 @@ def evaluate(q_or_policy, env=None) -> dict[str, Any]:
     if a.ndim == 2:
         if a.shape[1] != 6:
             raise ValueError(f"a Q-table has one column per action: shape (S, 6), got {a.shape}")
+        if np.issubdtype(a.dtype, np.floating) and np.isnan(a).any():
+            # np.argmax takes a NaN for the maximum: the "greedy" policy would be NaN's position.
+            row, col = (int(i) for i in np.argwhere(np.isnan(a))[0])
+            raise ValueError(f"q[{row}, {col}] is NaN: a Q-table's values are numbers (-inf marks an action never taken)")
         a = np.argmax(a, axis=1)
     if not np.issubdtype(a.dtype, np.integer):
         raise TypeError("a policy holds integer actions; pass a Q-table of shape (S, 6) or a policy of shape (S,)")

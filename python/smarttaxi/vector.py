@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
-from ._base import GymnasiumEnvStandIn
+from ._base import GymnasiumEnvStandIn, check_flag
 from ._spaces import HAVE_GYMNASIUM, Discrete, MultiDiscrete
 
 if HAVE_GYMNASIUM:  # pragma: no cover - depends on the machine
@@ -126,18 +126,20 @@ class VectorTaxiEnv(_CoreVectorEnv):
     ):
         _check_num_envs(num_envs)
         mode = _mode_name(autoreset_mode)
+        is_rainy = check_flag("is_rainy", is_rainy)
+        fickle_passenger = check_flag("fickle_passenger", fickle_passenger)
         self._args = dict(
             num_envs=int(num_envs),
             version=version,
-            is_rainy=bool(is_rainy),
-            fickle_passenger=bool(fickle_passenger),
+            is_rainy=is_rainy,
+            fickle_passenger=fickle_passenger,
             autoreset_mode=mode,
             max_episode_steps=int(max_episode_steps),
             rainy_probability=float(rainy_probability),
             fickle_probability=float(fickle_probability),
         )
         self._core = _core.VectorCore(
-            int(num_envs), version, bool(is_rainy), bool(fickle_passenger), float(rainy_probability),
+            int(num_envs), version, is_rainy, fickle_passenger, float(rainy_probability),
             float(fickle_probability), mode, int(max_episode_steps),
         )
         self._set_spaces(int(num_envs), mode, 500)

@@ -69,6 +69,13 @@ inline py::tuple step_result(PyObject* t) {
 }
 
 /// Gymnasium's `lastaction`: None before the first step (-1 here), else the action.
+/// Whether `v` is a NumPy floating-point scalar (np.float32, np.float16, ...: np.float64 is also
+/// a Python float), which a number setting accepts as a float.
+inline bool is_numpy_float(const py::handle& v) {
+  static PyObject* floating = py::object(py::module_::import("numpy").attr("floating")).release().ptr();
+  return PyObject_IsInstance(v.ptr(), floating) == 1;
+}
+
 inline py::object last_action_object(int a) { return a < 0 ? py::object(py::none()) : py::object(py::int_(a)); }
 
 /// smarttaxi._core.ResetNeeded (a RuntimeError), set when the module loads.

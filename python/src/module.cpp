@@ -69,9 +69,12 @@ std::uint32_t action_from(const py::handle& obj) {
     v = PyLong_AsLong(p);
     if (v == -1 && PyErr_Occurred()) {
       PyErr_Clear();
-      throw py::value_error("invalid action: actions are 0..5 (South, North, East, West, Pickup, Dropoff)");
+      throw py::value_error("invalid action " + std::string(py::repr(obj)) +
+                            ": actions are 0..5 (South, North, East, West, Pickup, Dropoff)");
     }
-  } else if (!PyFloat_Check(p) && PyIndex_Check(p)) {
+  } else if (!PyFloat_Check(p) && PyIndex_Check(p) &&
+             (!py::isinstance<py::array>(obj) || py::reinterpret_borrow<py::array>(obj).ndim() == 0)) {
+    // A NumPy integer, or a 0-d integer array (as a seed is); an array of one action is not an action.
     py::object i = py::reinterpret_steal<py::object>(PyNumber_Index(p));
     if (!i) throw py::error_already_set();
     return action_from(i);

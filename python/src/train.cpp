@@ -69,13 +69,14 @@ TabularMdp env_table(const RunConfig& c) {
 
 double number(const py::handle& v, const std::string& name) {
   PyObject* p = v.ptr();
-  const bool integer = PyLong_Check(p) || (PyIndex_Check(p) && !PyFloat_Check(p));  // NumPy integers too
+  const bool integer = PyLong_Check(p) || (PyIndex_Check(p) && !PyFloat_Check(p) && !py::isinstance<py::array>(v));  // NumPy integers too
   // A bool (Python's or NumPy's bool_, which has __index__) is not a number of episodes.
-  if (PyBool_Check(p) || !(PyFloat_Check(p) || integer) ||
+  if (PyBool_Check(p) || !(PyFloat_Check(p) || integer || python::is_numpy_float(v)) ||
       py::str(py::type::of(v).attr("__name__")).cast<std::string>() == "bool_") {
     throw py::type_error(name + " must be a number, got " + std::string(py::str(py::type::of(v).attr("__name__"))));
   }
   if (integer && !PyLong_Check(p)) return py::reinterpret_steal<py::object>(PyNumber_Index(p)).cast<double>();
+  if (!PyFloat_Check(p)) return py::float_(py::reinterpret_borrow<py::object>(v)).cast<double>();  // np.float32
   return v.cast<double>();
 }
 

@@ -35,11 +35,11 @@ std::string text_setting(const py::dict& d, const char* key) {
 double number_setting(const py::dict& d, const char* key) {
   if (!d.contains(key)) throw InternalError(std::string("weather settings lack '") + key + "'");
   const py::handle v = d[key];
-  if (PyBool_Check(v.ptr()) || !(PyFloat_Check(v.ptr()) || PyLong_Check(v.ptr()))) {
+  if (PyBool_Check(v.ptr()) || !(PyFloat_Check(v.ptr()) || PyLong_Check(v.ptr()) || is_numpy_float(v))) {
     throw py::type_error(std::string(key) + " must be a number, got " +
                          std::string(py::str(py::type::of(v).attr("__name__"))));
   }
-  return v.cast<double>();
+  return py::float_(py::reinterpret_borrow<py::object>(v)).cast<double>();
 }
 
 /// A tariff amount in dollars: finite, >= 0, whole cents.

@@ -23,6 +23,11 @@ def test_errors_are_python_exceptions():
         with pytest.raises(TypeError):
             env.step(bad)
     env.step(np.int64(2))  # NumPy integers are actions
+    env.step(np.array(2))  # and 0-d integer arrays
+    with pytest.raises(TypeError, match=r"action must be an int in 0..5, got ndarray array\(\[1\]\)"):
+        env.step(np.array([1]))  # was NumPy's "only integer scalar arrays can be converted to a scalar index"
+    with pytest.raises(ValueError, match="invalid action 18446744073709551615"):
+        env.step(np.uint64(2**64 - 1))  # the message names the action
     with pytest.raises(ValueError):
         env.reset(seed=-1)
     with pytest.raises(TypeError):
@@ -35,6 +40,16 @@ def test_errors_are_python_exceptions():
     assert env.reset(seed=np.array(42))[0] == env.reset(seed=42)[0]  # a 0-d integer array is a seed
     with pytest.raises(ValueError):
         smarttaxi.TaxiEnv(version="v5")
+    # On/off settings are bools (or 0/1), not truth values: "False" was a rainy env.
+    for kw in ({"is_rainy": "False"}, {"fickle_passenger": "no"}, {"is_rainy": 2}, {"is_rainy": None}):
+        with pytest.raises(TypeError, match="must be True or False"):
+            smarttaxi.TaxiEnv(**kw)
+        with pytest.raises(TypeError, match="must be True or False"):
+            smarttaxi.make("Taxi-v3", **kw)
+    with pytest.raises(TypeError, match="is_rainy must be True or False"):
+        smarttaxi.VectorTaxiEnv(2, is_rainy="yes")
+    assert smarttaxi.TaxiEnv(is_rainy=np.bool_(True)).is_rainy is True
+    assert smarttaxi.TaxiEnv(fickle_passenger=1).fickle_passenger is True
     with pytest.raises(ValueError):
         smarttaxi.TaxiEnv(rainy_probability=0.5)  # v4 only
     with pytest.raises(ValueError):

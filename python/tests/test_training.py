@@ -82,6 +82,24 @@ def test_solve_and_evaluate_are_exact():
         smarttaxi.evaluate(np.zeros(10, dtype=np.int64))
     with pytest.raises(TypeError):
         smarttaxi.evaluate(np.zeros(500))
+    # A NaN in a Q-table: np.argmax takes it for the maximum, so its "greedy" policy was evaluated.
+    q = np.zeros((500, 6))
+    q[7, 2] = np.nan
+    with pytest.raises(ValueError, match=r"q\[7, 2\] is NaN"):
+        smarttaxi.evaluate(q)
+    q[7, 2] = -np.inf  # an action never taken is a number
+    assert smarttaxi.evaluate(q)["num_starts"] == 300
+
+
+def test_settings_take_numpy_numbers():
+    # np.float32 was refused as "alpha must be a number, got float32".
+    a = smarttaxi.train("sarsa", episodes=3, seed=1, alpha=np.float32(0.5), gamma=np.float64(0.9), epsilon=np.float16(0.25))
+    b = smarttaxi.train("sarsa", episodes=3, seed=1, alpha=0.5, gamma=0.9, epsilon=0.25)
+    assert np.array_equal(a.q_table, b.q_table)
+    with pytest.raises(TypeError, match="alpha must be a number, got ndarray"):
+        smarttaxi.train("sarsa", episodes=3, alpha=np.array([0.5]))
+    with pytest.raises(TypeError, match="alpha must be a number, got bool_"):
+        smarttaxi.train("sarsa", episodes=3, alpha=np.bool_(True))
 
 
 @pytest.mark.skipif(CLI is None, reason="run by ctest, which names the CLI (SMARTTAXI_CLI)")
