@@ -51,21 +51,49 @@ std::size_t edit_distance(const std::string& a, const std::string& b) {
 }
 
 // The line for a first word that is no command ("smart-taxi trian"), or "" if it is one (or a flag).
-std::string unknown_command(const CLI::App& app, const std::string& word) {
-  if (word.empty() || word[0] == '-') return {};
-  std::string best;
-  std::size_t best_d = static_cast<std::size_t>(-1);
-  for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; })) {
-    if (sub->get_name() == word) return {};
-    const std::size_t d = edit_distance(word, sub->get_name());
-    if (d < best_d) {
-      best_d = d;
-      best = sub->get_name();
+// The words that pick the command, checked before CLI11 parses: in a command that needs a
+// subcommand (smart-taxi, smart-taxi store, ...), a word that is not one of them is named, with
+// the nearest if it looks like a typo, or an option the command does not have ("--bogus" was
+// "A subcommand is required", which named neither). Empty where CLI11's own message is right.
+std::string unknown_command(const CLI::App& app, int argc, char** argv) {
+  const CLI::App* cur = &app;
+  std::string path = "smart-taxi";
+  for (int i = 1; i < argc; ++i) {
+    const std::string word = argv[i];
+    if (cur->get_require_subcommand_min() == 0) return {};
+    if (word == "--help" || word == "-h" || word == "--help-all" || word == "--version") return {};
+    const CLI::App* next = nullptr;
+    std::string best;
+    std::size_t best_d = static_cast<std::size_t>(-1);
+    for (const CLI::App* sub : cur->get_subcommands([](const CLI::App*) { return true; })) {
+      if (sub->get_name() == word) next = sub;
+      const std::size_t d = edit_distance(word, sub->get_name());
+      if (d < best_d) {
+        best_d = d;
+        best = sub->get_name();
+      }
     }
+    if (next != nullptr) {
+      cur = next;
+      path += " " + word;
+      continue;
+    }
+    if (!word.empty() && word[0] == '-') {
+      if (cur->get_option_no_throw(word) != nullptr) return {};
+      return fmt::format("unknown option '{}': '{}' takes a command first (see '{} --help')", word, path, path);
+    }
+    const std::string what =
+        path == "smart-taxi" ? fmt::format("unknown command '{}'", word) : fmt::format("'{}' has no command '{}'", path, word);
+    return best_d <= std::max<std::size_t>(2, word.size() / 3)
+               ? fmt::format("{}: did you mean '{}'? (see '{} --help')", what, best, path)
+               : fmt::format("{} (see '{} --help' for the commands)", what, path);
   }
-  return best_d <= std::max<std::size_t>(2, word.size() / 3)
-             ? fmt::format("unknown command '{}': did you mean '{}'? (see 'smart-taxi --help')", word, best)
-             : fmt::format("unknown command '{}' (see 'smart-taxi --help' for the commands)", word);
+  if (cur->get_require_subcommand_min() == 0 || cur == &app) return {};  // (bare smart-taxi: CLI11's line and the help hint)
+  std::string names;
+  for (const CLI::App* sub : cur->get_subcommands([](const CLI::App*) { return true; })) {
+    names += (names.empty() ? "" : ", ") + sub->get_name();
+  }
+  return fmt::format("'{}' needs a command: {} (see '{} --help')", path, names, path);
 }
 
 // CLI11's wording of two usage errors, in the tool's: "--episodes: At Most 1 required but
@@ -128,11 +156,9 @@ int main(int argc, char** argv) {
   smarttaxi::cli::add_store(app);
   app.set_version_flag("--version", smarttaxi::tool_version(), "Print the version and exit");
   smarttaxi::cli::g_command_line = smarttaxi::cli::command_line_string(argc, argv);
-  if (argc >= 2) {
-    if (const std::string line = unknown_command(app, argv[1]); !line.empty()) {
-      fmt::print(stderr, "smart-taxi: error: {}\n", line);
-      return smarttaxi::cli::kUsageStatus;
-    }
+  if (const std::string line = unknown_command(app, argc, argv); !line.empty()) {
+    fmt::print(stderr, "smart-taxi: error: {}\n", line);
+    return smarttaxi::cli::kUsageStatus;
   }
   try {
     app.parse(argc, argv);

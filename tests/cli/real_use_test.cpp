@@ -1058,6 +1058,14 @@ TEST_F(RealUseTest, AnUnknownCommandIsNamedWithTheClosestAndUsageErrorsExitWith1
   const CliResult r = run("trian");
   expect_one_line_error(r, "unknown command 'trian': did you mean 'train'?");
   EXPECT_EQ(r.status, 1);
+  // The words of a command with commands of its own, and an option before any command, are named
+  // too (each was "A subcommand is required").
+  expect_one_line_error(run("store bakup"), "'smart-taxi store' has no command 'bakup': did you mean 'backup'?");
+  expect_one_line_error(run("bench bogus"), "'smart-taxi bench' has no command 'bogus'");
+  expect_one_line_error(run("--bogus"), "unknown option '--bogus'");
+  expect_one_line_error(run("store"), "'smart-taxi store' needs a command: check, vacuum, backup");
+  EXPECT_EQ(run("store --help").status, 0);
+  EXPECT_EQ(run("--version").status, 0);
   EXPECT_EQ(run("train --no-such-flag").status, 1);
   EXPECT_EQ(run("train --episodes 0 --no-db").status, 1);
   // An error in what the flags name (no such run): 1 too, as the README says.
