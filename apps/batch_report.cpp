@@ -315,7 +315,7 @@ void draw_sweep_heatmap(const std::vector<SweepAxis>& axes, std::size_t ka, std:
   for (std::size_t k = 0; k < axes.size(); ++k) {
     if (k != ka && k != kb) others += (others.empty() ? "" : ", ") + axes[k].name;
   }
-  h.title = fmt::format("{}: median exact return of the greedy policy ({} seeds){}", what, seeds,
+  h.title = fmt::format("{}: median exact return of the greedy policy ({}){}", what, count_of(seeds, "seed"),
                         others.empty() ? "" : ", mean over " + others);
   h.xlabel = axes[ka].name;
   h.ylabel = axes[kb].name;

@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -410,6 +411,18 @@ void draw_heatmap(const Heatmap& map, const std::filesystem::path& png) {
     data += "\n";
   }
   write_file_atomic(dir.path() / "grid.dat", data);
+  // Every cell the same value: gnuplot warns of an empty colour range; a range around it instead.
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (const auto& row : map.values) {
+    for (const double v : row) {
+      if (std::isfinite(v)) {
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+      }
+    }
+  }
+  const std::string one_value_range =
+      lo == hi ? fmt::format("set cbrange [{}:{}]\n", lo - 0.5 - std::fabs(lo) * 0.01, hi + 0.5 + std::fabs(hi) * 0.01) : "";
   std::string xt, yt;
   for (std::size_t c = 0; c < map.xticks.size(); ++c) xt += fmt::format("{}{} {}", c ? ", " : "", q(map.xticks[c]), c);
   for (std::size_t r = 0; r < map.yticks.size(); ++r) yt += fmt::format("{}{} {}", r ? ", " : "", q(map.yticks[r]), r);
@@ -421,11 +434,13 @@ void draw_heatmap(const Heatmap& map, const std::filesystem::path& png) {
       "set xtics ({})\nset ytics ({})\n"
       "set xrange [-0.5:{}]\nset yrange [-0.5:{}]\n"
       "set palette defined (0 '#440154', 1 '#31688e', 2 '#35b779', 3 '#fde725')\n"
-      "{}"
-      "plot 'grid.dat' using 1:2:3 with image notitle, "
+      "{}{}"
+      // Each cell a box of its own ("with image" infers a cell's size from its neighbours, and
+      // drew nothing for a grid of one row or one column).
+      "plot 'grid.dat' using 1:2:(0.5):(0.5):3 with boxxy fs solid 1.0 noborder fc palette notitle, "
       "'grid.dat' using 1:2:(sprintf('%.3g',$3)) with labels tc rgb 'white' font 'Sans,10' notitle\n",
       map.width, map.height, q(map.title), q(map.xlabel), q(map.ylabel), q(map.zlabel), xt, yt,
-      static_cast<double>(map.xticks.size()) - 0.5, static_cast<double>(map.yticks.size()) - 0.5,
+      static_cast<double>(map.xticks.size()) - 0.5, static_cast<double>(map.yticks.size()) - 0.5, one_value_range,
       footnote_label(map.footnote, map.width, map.height));
   run_gnuplot(script, dir.path());
   publish(dir.path() / "out.png", png);

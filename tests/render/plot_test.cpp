@@ -145,6 +145,26 @@ TEST(Heatmap, EndsOfThePaletteAreTheSmallestAndLargestCells) {
   EXPECT_GT(img2.count(0xfde725, 3), 10000U);
 }
 
+// A grid of one row (a sweep whose second parameter has one value) and one cell: each cell is
+// drawn ("with image" drew none: axes, ticks and a colour bar around nothing).
+TEST(Heatmap, OneRowAndOneCellAreDrawn) {
+  const test::ScratchDir scratch("smarttaxi-plot");
+  Heatmap h = known_grid();
+  h.yticks = {"0.9"};
+  h.values = {{0, 1, 2}};
+  const fs::path png = scratch.path() / "row.png";
+  draw_heatmap(h, png);
+  const test::Rgb img = test::read_png(png.string());
+  EXPECT_GT(img.count(0x440154, 3), 30000U) << "the smallest value's cell, a third of the plot";
+  EXPECT_GT(img.count(0xfde725, 3), 30000U) << "the largest value's cell";
+  EXPECT_EQ(test::columns_of_cells(img, 100), 3);
+  h.xticks = {"0.1"};
+  h.values = {{-505}};
+  draw_heatmap(h, png);
+  const test::Rgb one = test::read_png(png.string());
+  EXPECT_EQ(test::columns_of_cells(one, 300), 1) << "one cell across the plot";
+}
+
 // A gnuplot started ahead (GnuplotWarm) draws the next plot as one started for it would: the same
 // bytes; the plot after it starts its own; a script error reads as without it.
 TEST(GnuplotWarm, DrawsTheNextPlotAsAFreshGnuplotAndReportsItsErrors) {
