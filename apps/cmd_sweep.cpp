@@ -328,7 +328,15 @@ int sweep_main(const SweepOpts& o) {
     written += " heatmap.png";
   }
   fmt::print("\nwrote {}/: {}\n", dir.string(), written);
-  if (store) fmt::print("stored in {} (group '{}')\n", o.db, group);
+  if (store) {
+    // As compare says it: an earlier sweep of the same --name may have put other points there.
+    const std::size_t held = store->list_runs(group).size();
+    fmt::print("stored in {} (group '{}'{})\n", o.db, group,
+               held > runs.size() ? fmt::format("; it holds {} runs: {}/ has this command's {}, 'smart-taxi report "
+                                                "--group {}' all {}",
+                                                held, dir.string(), runs.size(), group, held)
+                                  : "");
+  }
   return 0;
 }
 

@@ -216,6 +216,23 @@ TEST_F(BatchCliTest, DefaultGroupNameIsTheFolderNameAndReportFindsIt) {
   EXPECT_NE(rep.out.find("group '" + group + "'"), std::string::npos) << rep.out;
 }
 
+// A second compare of the same --name with fewer runs rewrites the folder's files with its own
+// runs while the store's group keeps the first's too: the last line says so, and how many of
+// the runs are new (it said "stored 2 runs" of runs that were all there already; helper 46).
+TEST_F(BatchCliTest, ACompareOfAnEarlierNameSaysWhatTheGroupAndItsFilesHold) {
+  const std::string at = " --episodes 5 --no-plots -q -j 1 --name again --db '" + db().string() + "' --out '" +
+                         (dir_ / "again").string() + "'";
+  const CliResult first = run("compare --algos sarsa,q-learning --seeds 1" + at);
+  ASSERT_EQ(first.status, 0) << first.err;
+  EXPECT_EQ(lines_of(first.out).back(), "stored 2 new runs in " + db().string() + " (group 'again')");
+  const CliResult second = run("compare --algos sarsa --seeds 1" + at);
+  ASSERT_EQ(second.status, 0) << second.err;
+  EXPECT_EQ(lines_of(second.out).back(),
+            "stored 0 new runs in " + db().string() + " (group 'again'; 1 run there already); it holds 2 runs: " +
+                (dir_ / "again").string() + "/ has this command's 1, 'smart-taxi report --group again' all 2");
+  EXPECT_EQ(lines_of(read_file(dir_ / "again" / "results.csv")).size(), 2U) << "the header and this command's run";
+}
+
 // Batches with generated names started in the same second took one name: the second compare
 // joined the first's group and wrote its results.csv over the first's (helper 33). Each gets
 // its own now (NAME, NAME-2, ...). And a --name with ':' is the folder's name as given: sweep
