@@ -179,9 +179,8 @@ class Run:
 
     def __init__(self, path: pathlib.Path):
         self.path = path
-        with open(path / "config.toml", "rb") as f:
-            self.config = tomllib.load(f)
-        self.summary = json.loads((path / "summary.json").read_text()) if (path / "summary.json").exists() else None
+        self.config = _read_config(path / "config.toml")
+        self.summary = _read_json(path / "summary.json") if (path / "summary.json").exists() else None
         self.metrics = _metrics_typed(_read_columns(path / "metrics.csv"))
         if (path / "q_table.npy").exists():  # written since 2026-12-25: the same table, bit for bit
             try:
@@ -200,6 +199,33 @@ class Run:
 
     def __repr__(self) -> str:
         return f"<smarttaxi.Run {self.path}>"
+
+
+# The tables of a run folder's config.toml (the CLI writes every one: run_config.cpp's to_toml).
+_CONFIG_TABLES = ("env", "agent", "train", "fare", "weather")
+
+
+def _read_config(path: pathlib.Path) -> dict[str, Any]:
+    """config.toml as a dict; a ValueError naming the file where it is not one the CLI wrote
+    whole (binary, malformed, cut short: the CLI refuses each)."""
+    try:
+        with open(path, "rb") as f:
+            doc = tomllib.load(f)
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
+        raise ValueError(f"{path} is not a config.toml the CLI wrote (damaged?): {e}") from None
+    for table in _CONFIG_TABLES:
+        if not isinstance(doc.get(table), dict):
+            raise ValueError(f"{path}: no [{table}] table: a run folder's config.toml holds every table "
+                             "(this one is cut short or edited)")
+    return doc
+
+
+def _read_json(path: pathlib.Path) -> Any:
+    """A JSON file of the run; a ValueError naming it where it is damaged."""
+    try:
+        return json.loads(path.read_bytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"{path} is not a JSON file the CLI wrote whole (damaged?): {e}") from None
 
 
 def _read_columns(path: pathlib.Path) -> dict[str, np.ndarray]:

@@ -302,3 +302,14 @@ def test_load_run_of_a_damaged_folder_is_one_clear_error(tmp_path):
     assert "line 3 has 2 fields" in damaged("short", lambda d: (d / "metrics.csv").write_text(
         (d / "metrics.csv").read_text().splitlines()[0] + "\n" + (d / "metrics.csv").read_text().splitlines()[1] + "\n1,2\n"))
     assert "q_table.npy is not a NumPy array file" in damaged("npy", lambda d: (d / "q_table.npy").write_bytes(b"garbage"))
+    # A binary or malformed config.toml or summary.json was the parser's bare exception, naming no
+    # file; an empty or cut-short config.toml was read as a partial dict (the CLI refuses both).
+    assert "config.toml is not a config.toml the CLI wrote" in damaged(
+        "binary", lambda d: (d / "config.toml").write_bytes(b"\xa8\x01\x02garbage"))
+    assert "no [env] table" in damaged("empty-config", lambda d: (d / "config.toml").write_text(""))
+    def cut_config(d):
+        text = (d / "config.toml").read_text()
+        (d / "config.toml").write_text(text[: text.index("[train]")])
+    assert "no [train] table" in damaged("cut-config", cut_config)
+    assert "summary.json is not a JSON file the CLI wrote whole" in damaged(
+        "json", lambda d: (d / "summary.json").write_text((d / "summary.json").read_text()[:40]))
