@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <map>
 #include <numeric>
+#include <span>
 
 #include <fmt/format.h>
 
@@ -33,16 +34,35 @@ std::string default_batch_name(const std::string& prefix) {
   return fresh_folder("runs", name).filename().string();
 }
 
-void check_batch_outputs_are_ours(const std::filesystem::path& dir) {
-  // The start of each file as this tool writes it: a CSV's header up to its first varying column
-  // (the writers' own, on no rows), a PNG's signature.
+namespace {
+
+// The files a batch or report writes, with the start of each as this tool writes it: a CSV's
+// header up to its first varying column (the writers' own, on no rows), a PNG's signature.
+std::span<const std::pair<const char*, std::string_view>> batch_outputs() {
   static const std::string kResults = results_csv({}, {}).substr(0, std::string_view("name,label,algo,env,").size());
   static const std::string kGroups = groups_csv({}, true).substr(0, std::string_view("label,seeds,optimal,").size());
   static const std::pair<const char*, std::string_view> kOurs[] = {
       {"results.csv", kResults}, {"summary.csv", kGroups}, {"points.csv", kGroups}, {"report.csv", "run,algo,env,"},
       {"learning_curves.png", "\x89PNG"}, {"heatmap.png", "\x89PNG"}};
+  return kOurs;
+}
+
+}  // namespace
+
+std::string remove_stale_batch_outputs(const std::filesystem::path& dir, const std::string& written) {
+  std::string removed;
   std::error_code ec;
-  for (const auto& [name, start] : kOurs) {
+  for (const auto& [name, start] : batch_outputs()) {
+    const std::string n = name;
+    if (fmt::format(" {} ", written).find(" " + n + " ") != std::string::npos) continue;
+    if (std::filesystem::remove(dir / n, ec)) removed += (removed.empty() ? "" : " ") + n;
+  }
+  return removed.empty() ? "" : fmt::format(" (removed {} of an earlier command)", removed);
+}
+
+void check_batch_outputs_are_ours(const std::filesystem::path& dir) {
+  std::error_code ec;
+  for (const auto& [name, start] : batch_outputs()) {
     const std::filesystem::path f = dir / name;
     if (!std::filesystem::exists(f, ec)) continue;
     std::string head(start.size(), '\0');

@@ -31,6 +31,12 @@ std::string default_batch_name(const std::string& prefix);
 /// file of the same name was replaced.
 void check_batch_outputs_are_ours(const std::filesystem::path& dir);
 
+/// Removes the files of `dir` that a batch or report writes (those check_batch_outputs_are_ours
+/// knows, and found to be this tool's) other than `written` (space-separated names): an earlier
+/// command's heatmap.png or learning curves beside this one's tables read as this one's. Returns
+/// " (removed NAME ... of an earlier command)" for the "wrote" line, or "".
+std::string remove_stale_batch_outputs(const std::filesystem::path& dir, const std::string& written);
+
 class BatchOutputDir {
  public:
   BatchOutputDir(const std::string& out, const std::string& default_name);

@@ -142,7 +142,7 @@ int compare_main(const CompareOpts& o) {
       written += " learning_curves.png";
     }
   }
-  fmt::print("\nwrote {}/: {}\n", dir.string(), written);
+  fmt::print("\nwrote {}/: {}{}\n", dir.string(), written, remove_stale_batch_outputs(dir, written));
   if (store) {
     // What the store holds for the group: this command's runs (new, or there already) and any
     // an earlier command of the same --name put there, which the files above do not show.

@@ -74,7 +74,7 @@ void report_folders(const ReportOpts& o) {
     draw_line_plot(p, dir / "learning_curves.png");
     written += " learning_curves.png";
   }
-  fmt::print("\nwrote {}/: {}\n", dir.string(), written);
+  fmt::print("\nwrote {}/: {}{}\n", dir.string(), written, remove_stale_batch_outputs(dir, written));
 }
 
 void report_group(const ReportOpts& o) {
@@ -164,7 +164,7 @@ void report_group(const ReportOpts& o) {
                          dir / "learning_curves.png");
     written += " learning_curves.png";
   }
-  fmt::print("\nwrote {}/: {}\n", dir.string(), written);
+  fmt::print("\nwrote {}/: {}{}\n", dir.string(), written, remove_stale_batch_outputs(dir, written));
 }
 
 }  // namespace

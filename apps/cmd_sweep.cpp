@@ -327,7 +327,7 @@ int sweep_main(const SweepOpts& o) {
     write_file_atomic(dir / "heatmap.png", read_file(heatmap_drawn->path() / "heatmap.png"));
     written += " heatmap.png";
   }
-  fmt::print("\nwrote {}/: {}\n", dir.string(), written);
+  fmt::print("\nwrote {}/: {}{}\n", dir.string(), written, remove_stale_batch_outputs(dir, written));
   if (store) {
     // As compare says it: an earlier sweep of the same --name may have put other points there.
     const std::size_t held = store->list_runs(group).size();

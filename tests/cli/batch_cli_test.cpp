@@ -233,6 +233,23 @@ TEST_F(BatchCliTest, ACompareOfAnEarlierNameSaysWhatTheGroupAndItsFilesHold) {
   EXPECT_EQ(lines_of(read_file(dir_ / "again" / "results.csv")).size(), 2U) << "the header and this command's run";
 }
 
+// A folder that held another command's tables and plots: the files this command does not write
+// are removed, not left beside its own (report --out mix of a compare group kept a sweep's
+// heatmap.png and points.csv; helper 46).
+TEST_F(BatchCliTest, AnEarlierCommandsFilesAreNotLeftBesideThisOnes) {
+  const std::string out = " --no-db -q -j 1 --out '" + (dir_ / "mix").string() + "'";
+  ASSERT_EQ(run("compare --algos sarsa --seeds 1 --episodes 5 --no-plots --name mix" + out).status, 0);
+  ASSERT_TRUE(fs::exists(dir_ / "mix" / "summary.csv"));
+  const CliResult sweep =
+      run("sweep --algo sarsa --alpha 0.1,0.5 --seeds 1 --episodes 5 --no-plots --name mix2" + out);
+  ASSERT_EQ(sweep.status, 0) << sweep.err;
+  EXPECT_NE(sweep.out.find("(removed summary.csv of an earlier command)"), std::string::npos) << sweep.out;
+  EXPECT_FALSE(fs::exists(dir_ / "mix" / "summary.csv"));
+  EXPECT_TRUE(fs::exists(dir_ / "mix" / "points.csv"));
+  const CliResult again = run("compare --algos sarsa --seeds 1 --episodes 5 --no-plots --name mix" + out);
+  EXPECT_NE(again.out.find("(removed points.csv of an earlier command)"), std::string::npos) << again.out;
+}
+
 // Batches with generated names started in the same second took one name: the second compare
 // joined the first's group and wrote its results.csv over the first's (helper 33). Each gets
 // its own now (NAME, NAME-2, ...). And a --name with ':' is the folder's name as given: sweep
