@@ -80,7 +80,10 @@ void play_main(const PlayOpts& o) {
     const std::filesystem::path folder = std::filesystem::path(o.gif).parent_path();
     std::error_code ec;
     if (!folder.empty() && !std::filesystem::is_directory(folder, ec)) {
-      throw Error(fmt::format("--gif {}: the folder {} does not exist", o.gif, folder.string()));
+      throw Error(fmt::format("--gif {}: {}", o.gif,
+                              std::filesystem::exists(folder, ec)
+                                  ? fmt::format("{} is a file, not a folder", folder.string())
+                                  : fmt::format("the folder {} does not exist", folder.string())));
     }
     if (std::filesystem::is_directory(o.gif, ec)) {
       throw Error(fmt::format("--gif {}: is a folder (give the GIF's file name, e.g. {}/episode.gif)", o.gif,

@@ -53,6 +53,11 @@ std::unique_ptr<Store> open_existing(const std::string& db, Store::Access access
   if (!std::filesystem::exists(db, ec)) {
     throw Error(fmt::format("no store at {} (train a run first, or choose one with --db)", db));
   }
+  // SQLite takes an empty file for an empty database and the store would make its tables there:
+  // a command that lists or removes runs does not turn the user's file into a store.
+  if (std::filesystem::is_regular_file(db, ec) && std::filesystem::file_size(db, ec) == 0 && !ec) {
+    throw Error(fmt::format("{} is an empty file, not a store (train a run first, or choose one with --db)", db));
+  }
   if (access == Store::Access::read) return open_store_to_read(db);
   return std::make_unique<Store>(db);
 }
@@ -214,15 +219,28 @@ void runs_main(const RunsOpts& o) {
   }
 }
 
+// A stored run by its name, or by the folder it was trained in as the user typed it (a train
+// run's name is its folder's absolute path: `runs export r_sarsa` after `train --out r_sarsa`).
+std::optional<RunRecord> find_named_run(Store& store, const std::string& name) {
+  if (std::optional<RunRecord> r = store.find_run(name)) return r;
+  std::error_code ec;
+  if (!std::filesystem::is_directory(name, ec)) return std::nullopt;
+  std::string path = std::filesystem::absolute(name, ec).lexically_normal().string();
+  while (path.size() > 1 && path.back() == '/') path.pop_back();
+  return ec ? std::nullopt : store.find_run(path);
+}
+
 void runs_rm_main(const RunsOpts& o) {
   const std::unique_ptr<Store> store = open_existing(o.db, Store::Access::write);
   // All checked first: one unknown or busy name removes nothing. A run of a group that a
   // compare or sweep is writing is busy too (its finished runs were removed under it, and its
   // results.csv then disagreed with the store): the group's lock is held while removing.
   std::map<std::string, std::unique_ptr<GroupLock>> groups;
+  std::vector<std::string> names;  // as the store names them
   for (const std::string& name : o.remove) {
-    const std::optional<RunRecord> r = store->find_run(name);
+    const std::optional<RunRecord> r = find_named_run(*store, name);
     if (!r) throw Error(fmt::format("no run '{}' in {} (see 'smart-taxi runs')", name, o.db));
+    names.push_back(r->name);
     if (r->status == "running" && shown_status(*r) == "running") {
       throw Error(fmt::format("run '{}' is running (its folder {} is in use): stop it first", name, r->folder));
     }
@@ -230,7 +248,7 @@ void runs_rm_main(const RunsOpts& o) {
       groups[r->group_name] = std::make_unique<GroupLock>(o.db, r->group_name, g_command_line, "wait for it to end");
     }
   }
-  for (const std::string& name : o.remove) store->remove_run(name);
+  for (const std::string& name : names) store->remove_run(name);
   fmt::print("removed {} from {}\n", count_of(static_cast<long long>(o.remove.size()), "run"), o.db);
 }
 
@@ -238,7 +256,7 @@ void runs_rm_main(const RunsOpts& o) {
 // a batch run's per-episode rows are in the store only (compare and sweep write no metrics.csv).
 void runs_export_main(const RunsOpts& o) {
   const std::unique_ptr<Store> store = open_existing(o.db, Store::Access::read);
-  const std::optional<RunRecord> r = store->find_run(o.export_name);
+  const std::optional<RunRecord> r = find_named_run(*store, o.export_name);
   if (!r) throw Error(fmt::format("no run '{}' in {} (see 'smart-taxi runs')", o.export_name, o.db));
   // The header, then each row, written out in pieces of about 64 KB (a long run's text is not
   // held whole).

@@ -447,6 +447,17 @@ TEST_F(RealUseTest, RunsExportPrintsAStoredRunsEpisodesAndTripsAsItsFolderHasThe
   EXPECT_GT(trips.size(), 100U);
   EXPECT_EQ(trips, columns(read_file((dir / "trips.csv")), tr));
   expect_one_line_error(run("runs export nosuch --db " + db()), "no run 'nosuch'");
+  // By the folder as the user typed it to train (the store names it by its absolute path): it
+  // was "no run 'run'" (helper 47).
+  const CliResult rel = run_in(root_, "runs export run/ --db " + db());
+  ASSERT_EQ(rel.status, 0) << rel.err;
+  EXPECT_EQ(rel.out, e.out);
+  // An empty file is not a store, and is left as it was (SQLite would have made it one).
+  const fs::path empty = root_ / "empty.db";
+  std::ofstream(empty).close();
+  expect_one_line_error(run("runs --db " + q(empty)), "is an empty file, not a store");
+  expect_one_line_error(run("runs rm x --db " + q(empty)), "is an empty file, not a store");
+  EXPECT_EQ(fs::file_size(empty), 0U);
 }
 
 // ---- the store

@@ -539,6 +539,9 @@ TEST_F(ToolTest, PlayRefusesBadFlags) {
   const CliResult gif = run_cli("play " + q(run_dir()) + " --quiet --gif /nonexistent-smart-taxi/x.gif", scratch());
   expect_one_line_error(gif, "/nonexistent-smart-taxi does not exist");
   EXPECT_EQ(gif.out, "") << "nothing played";
+  // Under a file: said as such (it read "the folder ... does not exist").
+  expect_one_line_error(run_cli("play " + q(run_dir()) + " --quiet --gif " + q(run_dir() / "config.toml" / "x.gif"), scratch()),
+                        "config.toml is a file, not a folder");
   // A folder as the GIF's name, too (it played, then failed to write).
   const CliResult folder = run_cli("play " + q(run_dir()) + " --quiet --gif " + q(scratch()), scratch());
   expect_one_line_error(folder, "is a folder (give the GIF's file name");
