@@ -44,14 +44,19 @@ void report_folders(const ReportOpts& o) {
   const fs::path dir = o.out.empty() ? fs::path("runs") / "report" : fs::path(o.out);
   ensure_writable_dir(dir);
   check_batch_outputs_are_ours(dir);
-  std::size_t w = 4;
-  for (const auto& r : rows) w = std::max(w, r.name.size());
-  fmt::print("{:<{}}  {:<22} {:<14} {:>8} {:>12} {:>12} {:>12} {:>10} {:>12}\n", "run", w, "algo", "env", "episodes",
+  std::size_t w = 4, we = 14;
+  bool dollars = false, rewards = false;  // returns in US dollars (--reward income) and in Gymnasium's rewards
+  for (const auto& r : rows) {
+    w = std::max(w, r.name.size());
+    we = std::max(we, r.env.size());
+    (r.env.ends_with("+income") ? dollars : rewards) = true;
+  }
+  fmt::print("{:<{}}  {:<22} {:<{}} {:>8} {:>12} {:>12} {:>12} {:>10} {:>12}\n", "run", w, "algo", "env", we, "episodes",
              "mean return", "last-100", "exact greedy", "gap", "net income");
   std::string csv = "run,algo,env,episodes,mean_return,last100_mean_return,exact_return,optimum,gap,optimal,net_income\n";
   for (const auto& r : rows) {
-    fmt::print("{:<{}}  {:<22} {:<14} {:>8} {:>12.3f} {:>12.3f} {:>12.4f} {:>10.4f} {:>12.2f}\n", r.name, w, r.algo, r.env,
-               r.episodes, r.mean, r.last100, r.greedy, r.gap, r.net);
+    fmt::print("{:<{}}  {:<22} {:<{}} {:>8} {:>12.3f} {:>12.3f} {:>12.4f} {:>10.4f} {:>12.2f}\n", r.name, w, r.algo, r.env,
+               we, r.episodes, r.mean, r.last100, r.greedy, r.gap, r.net);
     csv += fmt::format("{},{},{},{},{},{},{},{},{},{:d},{}\n", csv_field(r.name), r.algo, r.env, r.episodes, python_float_repr(r.mean),
                        python_float_repr(r.last100), python_float_repr(r.greedy), python_float_repr(r.optimum),
                        python_float_repr(r.gap), r.optimal, python_float_repr(r.net));
@@ -63,10 +68,13 @@ void report_folders(const ReportOpts& o) {
     p.footnote = g_command_line;
     p.title = "learning curves";
     p.xlabel = "episode";
-    p.ylabel = "return (moving average of 20 episodes)";
+    // An income run's returns are dollars: where the runs mix the two, the legend says whose.
+    p.ylabel = dollars && rewards ? "return (mean of 20 episodes; US $ where marked $)"
+               : dollars          ? "return in US dollars (mean of 20 episodes)"
+                                  : "return (moving average of 20 episodes)";
     for (const auto& r : rows) {
       PlotSeries s;
-      s.label = fmt::format("{} ({})", r.name, r.algo);
+      s.label = fmt::format("{} ({}, {}{})", r.name, r.algo, r.env, dollars && rewards && r.env.ends_with("+income") ? ", $" : "");
       for (std::size_t i = 0; i < r.returns.size(); ++i) s.x.push_back(static_cast<double>(i + 1));
       s.y = moving_average(r.returns, 20);
       p.series.push_back(std::move(s));

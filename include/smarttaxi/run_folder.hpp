@@ -287,9 +287,11 @@ void write_run_outputs(const std::filesystem::path& dir, const TrainingSession& 
 /// Writes the learning curve, steps and income plots of the metrics file `metrics` into `dir`.
 /// The learning curve draws the greedy policy's exact mean return (the greedy_exact column, where
 /// present) beside the sampled returns, and `optimum` (the optimal mean return; NaN = none) as a line.
-/// `command`: the command line that made them, shown on each (LinePlot::footnote).
+/// `command`: the command line that made them, shown on each (LinePlot::footnote). `income_returns`:
+/// the returns are the metered income (`--reward income`), said on the learning curve's axis.
 void write_run_plots(const std::filesystem::path& dir, const std::string& title, const std::filesystem::path& metrics,
-                     double optimum = std::numeric_limits<double>::quiet_NaN(), const std::string& command = "");
+                     double optimum = std::numeric_limits<double>::quiet_NaN(), const std::string& command = "",
+                     bool income_returns = false);
 
 /// The store rows of a run from its logs, in the store's compact form (read as a stream: no
 /// row object per episode is kept).

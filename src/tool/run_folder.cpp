@@ -424,7 +424,7 @@ std::string policy_csv(const Policy& policy) {
 }
 
 void write_run_plots(const std::filesystem::path& dir, const std::string& title, const std::filesystem::path& metrics,
-                     double optimum, const std::string& command) {
+                     double optimum, const std::string& command, bool income_returns) {
   // Two passes over the log, memory bounded: the count, then the points. A run of more than
   // kMaxPoints episodes is drawn at every k-th episode (the moving averages over all of them).
   constexpr std::size_t kMaxPoints = 20000;
@@ -472,9 +472,10 @@ void write_run_plots(const std::filesystem::path& dir, const std::string& title,
   {
     LinePlot p;
     p.footnote = command;
-    p.title = title + ": return per episode (the study's Figure 3)";
+    // The study's Figure 3 is this plot in Gymnasium's rewards; an income run's returns are dollars.
+    p.title = title + (income_returns ? ": return per episode (metered income)" : ": return per episode (the study's Figure 3)");
     p.xlabel = "episode";
-    p.ylabel = "return (sum of rewards)";
+    p.ylabel = income_returns ? "return (US dollars: fares minus costs)" : "return (sum of rewards)";
     p.series.push_back({"return of each episode", x, ret, {}, {}, true});
     p.series.push_back({fmt::format("moving average ({} episodes)", window), x, ma_ret, {}, {}, false});
     if (!exact.empty()) {
@@ -1044,7 +1045,7 @@ void write_run_outputs(const std::filesystem::path& dir, const TrainingSession& 
   for (const auto& [name, bytes] : session.learner_files()) write_file_atomic(dir / name, bytes);
   if (plots) {
     write_run_plots(dir, fmt::format("{} on {}", c.agent.algo, c.env_id()), writer.metrics_path(), summary.exact.optimum,
-                    meta.command_line);
+                    meta.command_line, c.reward == RewardMode::income);
   }
   // Last: its presence marks a complete run folder.
   write_file_atomic(dir / "summary.json", summary_json(c, meta, summary));
