@@ -67,7 +67,11 @@ FolderLock::FolderLock(const std::filesystem::path& dir, const std::string& comm
 }
 
 FolderLock::~FolderLock() {
-  if (fd_ >= 0) ::close(fd_);  // releases the lock
+  if (fd_ < 0) return;
+  // Emptied while still held, so a look at the file after the command ended does not read a
+  // holder long gone (a killed one's line stays: nothing runs to empty it).
+  [[maybe_unused]] const int rc = ::ftruncate(fd_, 0);
+  ::close(fd_);  // releases the lock
 }
 
 bool FolderLock::held(const std::filesystem::path& dir) {

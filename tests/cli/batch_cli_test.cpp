@@ -304,6 +304,10 @@ TEST_F(BatchCliTest, ABatchIsRefusedWhileAnotherWritesItsGroup) {
   // Another name is not held.
   const CliResult other = run("compare --algos sarsa --seeds 1 --episodes 5 --name s5 -q --no-plots" + where());
   EXPECT_EQ(other.status, 0) << other.err;
+  // A lock released is emptied: its file no longer names a holder long gone (helper 46).
+  EXPECT_EQ(read_file(dir_ / "store.db.groups" / "s5.lock"), "");
+  EXPECT_EQ(read_file(dir_ / "out" / ".lock"), "");
+  EXPECT_NE(read_file(dir_ / "store.db.groups" / "s4.lock").find("(the test)"), std::string::npos) << "still held";
 }
 
 TEST_F(BatchCliTest, TableWithoutTripsFewSeedsAndWideCells) {
