@@ -15,6 +15,7 @@
 #include "smarttaxi/binfile.hpp"
 #include "smarttaxi/error.hpp"
 #include "smarttaxi/format.hpp"
+#include "smarttaxi/run_lock.hpp"
 #include "smarttaxi/weather_masks.hpp"
 
 namespace smarttaxi::cli {
@@ -229,6 +230,12 @@ LoadedRun load_run(const std::string& run) {
   const fs::path qpath = r.dir / "q_table.bin";
   std::error_code ec;
   if (!fs::exists(qpath, ec)) {
+    // Still training: --resume would be refused (the folder is in use), so it is not advised.
+    if (FolderLock::held(r.dir)) {
+      throw Error(fmt::format("run '{}' is still training (its folder {} is in use): its q_table.bin is written when it "
+                              "ends",
+                              run, r.dir.string()));
+    }
     throw Error(fmt::format("run '{}' has no q_table.bin (not finished yet? continue it with 'smart-taxi train --resume {}')",
                             run, r.dir.string()));
   }

@@ -94,6 +94,9 @@ void write_file_atomic_with(const std::filesystem::path& path,
 }
 
 std::string read_file(const std::filesystem::path& path) {
+  // A folder opens as a stream that reads nothing: it was "truncated (0 bytes)" to the reader.
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) fail(path, "read", EISDIR);
   std::ifstream in(path, std::ios::binary);
   if (!in) fail(path, "open", errno ? errno : ENOENT);
   std::ostringstream ss;

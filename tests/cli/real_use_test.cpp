@@ -162,10 +162,17 @@ TEST_F(RealUseTest, AResumeOfAHeldRunIsRefusedAndAKilledRunsLockNeverBlocksItsRe
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   EXPECT_TRUE(FolderLock::held(root_ / "killed"));
+  // eval of a run still training says so (it advised --resume, which the lock refuses).
+  expect_one_line_error(run("eval " + q(root_ / "killed")), "is still training");
   kill(pid, SIGKILL);
   int st = 0;
   waitpid(pid, &st, 0);
   EXPECT_FALSE(FolderLock::held(root_ / "killed"));
+  expect_one_line_error(run("eval " + q(root_ / "killed")), "continue it with 'smart-taxi train --resume");
+  // A folder where q_table.bin should be: named as one (it read "truncated (0 bytes)").
+  fs::create_directory(root_ / "killed" / "q_table.bin");
+  expect_one_line_error(run("eval " + q(root_ / "killed")), "q_table.bin': Is a directory");
+  fs::remove(root_ / "killed" / "q_table.bin");
   // The store's run is "running" with its lock free: stale.
   const CliResult runs = run("runs --csv --db " + q(root_ / "k.db"));
   ASSERT_EQ(runs.status, 0) << runs.err;
