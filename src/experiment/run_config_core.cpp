@@ -49,6 +49,14 @@ void RunConfig::validate(Use use) const {
   weather.validate();
   agent.validate();
   train.validate();
+  // Said, not ignored: the cap is the training's cut below the env's own. A preset's own cap
+  // (the paper preset's 30) under a shorter --max-steps is allowed: the user did not give it.
+  if (train.step_cap > 0 && taxi.max_episode_steps > 0 && train.step_cap >= taxi.max_episode_steps &&
+      !(preset != "custom" && train.step_cap == make_preset(preset, agent.algo, stochastic()).train.step_cap)) {
+    throw Error(fmt::format("--step-cap {} (train.step_cap) is not below the time limit of {} steps (--max-steps): it "
+                            "would cut no episode; give a smaller cap, or none",
+                            train.step_cap, taxi.max_episode_steps));
+  }
   if (env_kind != EnvKind::taxi && train.start_order == StartOrder::shuffled) {
     throw Error("start order 'shuffled' works only on the taxi env (the weather env's start draws the weather too)");
   }

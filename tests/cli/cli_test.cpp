@@ -216,6 +216,17 @@ TEST(CliErrors, CountsAndSeedsAreCheckedAsTheFlagTheUserTyped) {
     expect_one_line_error(run_cli(cmd), "names nothing (an empty value)");
   }
   expect_one_line_error(run_cli("solve --out /nonexistent-smart-taxi/p.csv --q-out /nonexistent-smart-taxi/./p.csv"), "--out and --q-out name the same file");
+  // A training cut at or past the time limit cuts nothing: said (it was accepted, helper 47); the
+  // paper preset's own cap under a shorter --max-steps is not the user's, and is taken.
+  expect_one_line_error(run_cli("train --step-cap 300 --no-db --out /nonexistent-smart-taxi/r"),
+                        "--step-cap 300 (train.step_cap) is not below the time limit of 200 steps");
+  expect_one_line_error(run_cli("compare --step-cap 50 --max-steps 50 --algos sarsa" + where), "is not below the time limit");
+  {
+    const ScratchDir scratch("smarttaxi-cli-stepcap");
+    const CliResult paper = run_cli("train --preset paper --max-steps 20 --episodes 2 --no-db --no-plots -q --out " +
+                                    (scratch.path() / "r").string());
+    EXPECT_EQ(paper.status, 0) << paper.err;
+  }
   // Seeds that wrapped past 2^63: a refused config in mid-batch, or silently wrapped.
   expect_one_line_error(run_cli("compare --seeds 2 --seed 9223372036854775807" + where), "go past 2^63 - 1");
   expect_one_line_error(run_cli("bench learning --seed-offset 9223372036854775000"), "go past 2^63 - 1");
