@@ -93,6 +93,7 @@ std::int64_t whole(const py::handle& v, const std::string& name, const ConfigFie
 /// "decay": 0.99, "floor": 0.01} or {"kind": "linear", ..., "episodes": 200}), on top of `s`
 /// (the preset's), as the TOML reader reads a schedule table.
 Schedule schedule_of(const py::dict& d, const std::string& name, Schedule s) {
+  const Schedule::Kind before = s.kind;
   for (const auto& [k, v] : d) {
     const std::string key = py::str(k);
     if (key == "kind") {
@@ -113,6 +114,11 @@ Schedule schedule_of(const py::dict& d, const std::string& name, Schedule s) {
     } else {
       throw py::value_error(name + ": unknown schedule key '" + key + "' (expected kind, start, floor, decay, episodes)");
     }
+  }
+  if (const char* need = s.missing_after_kind_change(before, d.contains("floor"), d.contains("decay"), d.contains("episodes"))) {
+    throw py::value_error(name + " is " + (s.kind == Schedule::Kind::exponential ? "exponential" : "linear") +
+                          " here and the preset's is not: give its " + need +
+                          " too (a kind of its own takes none of the preset's settings)");
   }
   if (s.kind == Schedule::Kind::constant) s.floor = s.start;
   return s;

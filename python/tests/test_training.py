@@ -65,6 +65,12 @@ def test_schedule_keywords_act_as_the_clis_flags(tmp_path):
         smarttaxi.train("sarsa", episodes=2, epsilon_min=0.1)  # the tuned SARSA's epsilon is constant
     with pytest.raises(ValueError, match="unknown schedule key 'foo'"):
         smarttaxi.train("sarsa", episodes=2, epsilon={"foo": 1})
+    # A kind other than the preset's takes none of its settings: an exponential over the tuned
+    # SARSA's constant kept its decay 1 (never decayed) and its floor (its value).
+    with pytest.raises(ValueError, match="epsilon is exponential here and the preset's is not: give its decay"):
+        smarttaxi.train("sarsa", episodes=2, epsilon={"kind": "exponential", "start": 0.5})
+    exp = smarttaxi.train("sarsa", episodes=3, epsilon={"kind": "exponential", "start": 0.5, "decay": 0.5})
+    assert list(exp.metrics["epsilon"]) == [0.5, 0.25, 0.125]  # floor 0, not the constant's value
     with pytest.raises(ValueError, match=r"epsilon_decay must be in \(0, 1\]"):
         smarttaxi.train("sarsa", episodes=2, epsilon_decay=1.5)
 

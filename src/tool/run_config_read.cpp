@@ -85,11 +85,19 @@ class TableReader {
     if (!n->is_table()) fail(key, "must be a number or a table { kind, start, floor, decay, episodes }");
     TableReader sub(*n->as_table(), prefix_ + std::string(key) + ".", source_);
     sub.known({"kind", "start", "floor", "decay", "episodes"});
+    const Schedule::Kind before = s.kind;
     sub.get_str("kind", [&](std::string_view v) { s.kind = parse_schedule_kind(v); });
     sub.get("start", s.start);
     sub.get("floor", s.floor);
     sub.get("decay", s.decay);
     sub.get("episodes", s.episodes);
+    const auto* t = n->as_table();
+    if (const char* need = s.missing_after_kind_change(before, t->get("floor") != nullptr, t->get("decay") != nullptr,
+                                                       t->get("episodes") != nullptr)) {
+      fail(key, fmt::format("is {} here and the preset's is not: give its {} too (a kind of its own takes none of the "
+                            "preset's settings)",
+                            s.kind == Schedule::Kind::exponential ? "exponential" : "linear", need));
+    }
     if (s.kind == Schedule::Kind::constant) s.floor = s.start;
   }
   // Reads field `f` from key `key` (default: its own) if present: its type, then its bounds.

@@ -70,6 +70,15 @@ TEST(RunConfig, BadFilesAreRefusedWithTheKey) {
   expect_error("[agent]\nepsilon = { kind = \"cosine\" }\n", "cosine");
   expect_error("[train]\nstart_order = \"sorted\"\n", "sorted");
   expect_error("[env]\nkind = \"weather\"\n[train]\nstart_order = \"shuffled\"\n", "taxi env");
+  // A kind other than the one below it takes none of its settings: over the constant default an
+  // exponential kept decay 1 (it never decayed), a linear one episode.
+  expect_error("[agent]\nepsilon = { kind = \"exponential\", start = 0.5 }\n", "agent.epsilon is exponential here and the preset's is not: give its decay");
+  expect_error("[agent]\nalpha = { kind = \"linear\", start = 0.5 }\n", "agent.alpha is linear here and the preset's is not: give its episodes");
+  RunConfig c;
+  ASSERT_EQ(c.agent.epsilon.kind, Schedule::Kind::constant);
+  apply_toml(c, "[agent]\nepsilon = { kind = \"exponential\", start = 0.5, decay = 0.9 }\n", "ok.toml");
+  EXPECT_EQ(c.agent.epsilon.floor, 0.0) << "the new kind's floor, not the constant's value";
+  EXPECT_EQ(c.agent.epsilon.decay, 0.9);
 }
 
 TEST(RunConfig, MissingFileIsOneLine) {

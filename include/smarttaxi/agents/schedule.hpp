@@ -21,6 +21,19 @@ struct Schedule {
 
   /// A constant value.
   static Schedule constant(double v) { return {Kind::constant, v, v, 1.0, 1}; }
+
+  /// After a config table (or Python dict) over a preset's schedule gave `kind` another value
+  /// than the preset's (`before`): the floor the table did not give is the new kind's default (0;
+  /// a constant preset's floor is its value), and the key the new kind needs that the table did
+  /// not give ("decay" for exponential, "episodes" for linear: the preset's decay 1 never decayed)
+  /// is returned for the caller's error, else nullptr.
+  const char* missing_after_kind_change(Kind before, bool has_floor, bool has_decay, bool has_episodes) {
+    if (kind == before) return nullptr;
+    if (!has_floor && kind != Kind::constant) floor = 0.0;
+    if (kind == Kind::exponential && !has_decay) return "decay";
+    if (kind == Kind::linear && !has_episodes) return "episodes";
+    return nullptr;
+  }
   /// start · decay^episode, never below `floor` (the study: start 0.1, decay 0.99, floor 0).
   static Schedule exponential(double start, double decay, double floor = 0.0) {
     return {Kind::exponential, start, floor, decay, 1};
