@@ -205,6 +205,7 @@ int sweep_main(const SweepOpts& o) {
     for (std::size_t k = 0; k < params.size(); ++k) apply_axis(c, *params[k].field, points[p][k]);
     try {
       c.validate();
+      c.check_new_run();
     } catch (const Error& e) {
       throw Error(fmt::format("point {} ({}): {}", p, point_label(params, points[p]), e.what()));
     }

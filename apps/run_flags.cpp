@@ -198,6 +198,7 @@ RunConfig RunFlags::resolve(const std::optional<std::string>& algo_override, Run
   }
   apply_agent_flags(*this, c);
   c.validate(use);
+  if (use == RunConfig::Use::run) c.check_new_run();
   return c;
 }
 

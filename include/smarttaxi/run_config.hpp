@@ -50,6 +50,9 @@ struct RunConfig {
   enum class Use : std::uint8_t { run, solve_world };
   /// Throws smarttaxi::Error on any bad value (for `use`).
   void validate(Use use = Use::run) const;
+  /// What a new run also checks (train, compare, sweep, Python's train; not a run read back):
+  /// settings that would be moot, e.g. a step cap at or past the time limit. Throws smarttaxi::Error.
+  void check_new_run() const;
   /// An identity of the environment, stored in Q-table and checkpoint files
   /// ("taxi-v3", "taxi-v4-rainy-fickle", "weather-1500", "weather-blind-500", "weather-1500-fixed-snowy",
   /// "+income").

@@ -358,6 +358,7 @@ py::dict py_train(const std::string& algo, const std::string& preset, const py::
   set_params(c, params);
   if (!params.empty()) c.preset = "custom";
   c.validate();
+  c.check_new_run();
   TrainingSession s(c);
   s.track_first_optimal(1);
   Records rec;

@@ -69,6 +69,8 @@ def test_schedule_keywords_act_as_the_clis_flags(tmp_path):
     # SARSA's constant kept its decay 1 (never decayed) and its floor (its value).
     with pytest.raises(ValueError, match="epsilon is exponential here and the preset's is not: give its decay"):
         smarttaxi.train("sarsa", episodes=2, epsilon={"kind": "exponential", "start": 0.5})
+    with pytest.raises(ValueError, match=r"the step cap 300 \(--step-cap, step_cap\) is not below the time limit"):
+        smarttaxi.train("sarsa", episodes=2, step_cap=300)
     exp = smarttaxi.train("sarsa", episodes=3, epsilon={"kind": "exponential", "start": 0.5, "decay": 0.5})
     assert list(exp.metrics["epsilon"]) == [0.5, 0.25, 0.125]  # floor 0, not the constant's value
     with pytest.raises(ValueError, match=r"epsilon_decay must be in \(0, 1\]"):

@@ -49,14 +49,6 @@ void RunConfig::validate(Use use) const {
   weather.validate();
   agent.validate();
   train.validate();
-  // Said, not ignored: the cap is the training's cut below the env's own. A preset's own cap
-  // (the paper preset's 30) under a shorter --max-steps is allowed: the user did not give it.
-  if (train.step_cap > 0 && taxi.max_episode_steps > 0 && train.step_cap >= taxi.max_episode_steps &&
-      !(preset != "custom" && train.step_cap == make_preset(preset, agent.algo, stochastic()).train.step_cap)) {
-    throw Error(fmt::format("--step-cap {} (train.step_cap) is not below the time limit of {} steps (--max-steps): it "
-                            "would cut no episode; give a smaller cap, or none",
-                            train.step_cap, taxi.max_episode_steps));
-  }
   if (env_kind != EnvKind::taxi && train.start_order == StartOrder::shuffled) {
     throw Error("start order 'shuffled' works only on the taxi env (the weather env's start draws the weather too)");
   }
@@ -82,6 +74,18 @@ void RunConfig::validate(Use use) const {
                               "{} ('smart-taxi solve' computes such a world's optimum on the fly)",
                               world_label(), states, kMaxTableStates));
     }
+  }
+}
+
+void RunConfig::check_new_run() const {
+  // Said, not ignored: the cap is the training's cut below the env's own. A preset's own cap
+  // (the paper preset's 30) under a shorter time limit is allowed: the user did not give it.
+  // Not part of validate: a run trained before this check keeps being read.
+  if (train.step_cap > 0 && taxi.max_episode_steps > 0 && train.step_cap >= taxi.max_episode_steps &&
+      !(preset != "custom" && train.step_cap == make_preset(preset, agent.algo, stochastic()).train.step_cap)) {
+    throw Error(fmt::format("the step cap {} (--step-cap, step_cap) is not below the time limit of {} steps "
+                            "(--max-steps, max_episode_steps): it would cut no episode; give a smaller cap, or none",
+                            train.step_cap, taxi.max_episode_steps));
   }
 }
 

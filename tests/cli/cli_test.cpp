@@ -219,13 +219,24 @@ TEST(CliErrors, CountsAndSeedsAreCheckedAsTheFlagTheUserTyped) {
   // A training cut at or past the time limit cuts nothing: said (it was accepted, helper 47); the
   // paper preset's own cap under a shorter --max-steps is not the user's, and is taken.
   expect_one_line_error(run_cli("train --step-cap 300 --no-db --out /nonexistent-smart-taxi/r"),
-                        "--step-cap 300 (train.step_cap) is not below the time limit of 200 steps");
+                        "the step cap 300 (--step-cap, step_cap) is not below the time limit of 200 steps");
   expect_one_line_error(run_cli("compare --step-cap 50 --max-steps 50 --algos sarsa" + where), "is not below the time limit");
   {
     const ScratchDir scratch("smarttaxi-cli-stepcap");
     const CliResult paper = run_cli("train --preset paper --max-steps 20 --episodes 2 --no-db --no-plots -q --out " +
                                     (scratch.path() / "r").string());
     EXPECT_EQ(paper.status, 0) << paper.err;
+    // A run trained before the check, with a cap at the limit, is still read (eval) (helper 48).
+    const std::filesystem::path r2 = scratch.path() / "r2";
+    ASSERT_EQ(run_cli("train --episodes 2 --no-db --no-plots -q --out " + r2.string()).status, 0);
+    std::ifstream in(r2 / "config.toml");
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::size_t at = text.find("\nstep_cap = 0 ");
+    ASSERT_NE(at, std::string::npos) << text;
+    text.replace(at, std::string("\nstep_cap = 0 ").size(), "\nstep_cap = 200 ");
+    std::ofstream(r2 / "config.toml") << text;
+    const CliResult old = run_cli("eval " + r2.string());
+    EXPECT_EQ(old.status, 0) << old.err;
   }
   // Seeds that wrapped past 2^63: a refused config in mid-batch, or silently wrapped.
   expect_one_line_error(run_cli("compare --seeds 2 --seed 9223372036854775807" + where), "go past 2^63 - 1");
