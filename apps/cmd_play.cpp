@@ -91,9 +91,9 @@ void play_main(const PlayOpts& o) {
     }
     const std::string where = folder.empty() ? "." : folder.string();
     if (!can_create_in(where)) throw Error(fmt::format("--gif {}: cannot write in {}", o.gif, where));
-    refuse_output_in_run_folder("--gif", o.gif, folder);
-    // An earlier GIF is replaced, any other file is not (a typo must not cost the user a file).
-    if (std::filesystem::exists(o.gif, ec)) {
+    // An earlier GIF is replaced, and an empty file (mktemp's), but no other file (a typo must
+    // not cost the user a file: --gif RUN/q_table.bin wrote over the run's Q table).
+    if (std::filesystem::exists(o.gif, ec) && std::filesystem::file_size(o.gif, ec) > 0 && !ec) {
       char head[4] = {};
       std::FILE* in = std::fopen(o.gif.c_str(), "rb");
       const std::size_t got = in != nullptr ? std::fread(head, 1, sizeof head, in) : 0;

@@ -223,11 +223,17 @@ void runs_main(const RunsOpts& o) {
 // run's name is its folder's absolute path: `runs export r_sarsa` after `train --out r_sarsa`).
 std::optional<RunRecord> find_named_run(Store& store, const std::string& name) {
   if (std::optional<RunRecord> r = store.find_run(name)) return r;
+  // The folder need not exist any more (a run's folder deleted, then its row removed).
   std::error_code ec;
-  if (!std::filesystem::is_directory(name, ec)) return std::nullopt;
-  std::string path = std::filesystem::absolute(name, ec).lexically_normal().string();
-  while (path.size() > 1 && path.back() == '/') path.pop_back();
-  return ec ? std::nullopt : store.find_run(path);
+  const std::filesystem::path abs = std::filesystem::absolute(name, ec);
+  if (ec) return std::nullopt;
+  for (const std::filesystem::path& p : {abs.lexically_normal(), std::filesystem::weakly_canonical(abs, ec)}) {
+    std::string path = p.string();
+    while (path.size() > 1 && path.back() == '/') path.pop_back();
+    if (path.empty()) continue;
+    if (std::optional<RunRecord> r = store.find_run(path)) return r;
+  }
+  return std::nullopt;
 }
 
 void runs_rm_main(const RunsOpts& o) {
@@ -240,6 +246,7 @@ void runs_rm_main(const RunsOpts& o) {
   for (const std::string& name : o.remove) {
     const std::optional<RunRecord> r = find_named_run(*store, name);
     if (!r) throw Error(fmt::format("no run '{}' in {} (see 'smart-taxi runs')", name, o.db));
+    if (std::find(names.begin(), names.end(), r->name) != names.end()) continue;  // named twice (r1 and r1/)
     names.push_back(r->name);
     if (r->status == "running" && shown_status(*r) == "running") {
       throw Error(fmt::format("run '{}' is running (its folder {} is in use): stop it first", name, r->folder));
@@ -249,7 +256,7 @@ void runs_rm_main(const RunsOpts& o) {
     }
   }
   for (const std::string& name : names) store->remove_run(name);
-  fmt::print("removed {} from {}\n", count_of(static_cast<long long>(o.remove.size()), "run"), o.db);
+  fmt::print("removed {} from {}\n", count_of(static_cast<long long>(names.size()), "run"), o.db);
 }
 
 // `runs export NAME`: the run's episodes (or trips) as the store keeps them, as CSV on stdout:

@@ -208,8 +208,14 @@ void solve_main(const SolveOpts& o) {
       std::filesystem::weakly_canonical(o.out) == std::filesystem::weakly_canonical(o.q_out)) {
     throw Error(fmt::format("--out and --q-out name the same file '{}': the Q table would replace the policy", o.out));
   }
-  if (!o.out.empty()) refuse_output_in_run_folder("--out", o.out, std::filesystem::path(o.out).parent_path());
-  if (!o.q_out.empty()) refuse_output_in_run_folder("--q-out", o.q_out, std::filesystem::path(o.q_out).parent_path());
+  // A new file in a run's folder is the user's to add; one of its files is not replaced (solve
+  // --out RUN/config.toml left the run unreadable).
+  for (const auto& [flag, file] : {std::pair<const char*, const std::string&>{"--out", o.out}, {"--q-out", o.q_out}}) {
+    std::error_code ec;
+    if (!file.empty() && std::filesystem::exists(file, ec)) {
+      refuse_output_in_run_folder(flag, file, std::filesystem::path(file).parent_path());
+    }
+  }
   // The config once, checked for solving (a run's check refuses several passengers and worlds
   // past a table's size). A world is solved on the fly: --map/--passengers, or a --config of
   // several passengers or more states than a table holds; the table path below takes the other

@@ -106,12 +106,22 @@ std::filesystem::path find_run_folder(const std::string& run) {
                               : ""));
 }
 
-void refuse_output_in_run_folder(std::string_view flag, const std::string& value, const std::filesystem::path& folder) {
+bool is_run_folder(const std::filesystem::path& folder) {
   std::error_code ec;
   const std::filesystem::path dir = folder.empty() ? std::filesystem::path(".") : folder;
-  if (std::filesystem::exists(dir / "config.toml", ec)) {
-    throw Error(fmt::format("{} {}: {} holds a run (config.toml), whose files this would replace or mix with: write it "
-                            "to another folder",
+  if (!std::filesystem::exists(dir / "config.toml", ec)) return false;
+  // A config.toml alone may be the user's own (a --config file): a run has one of these too.
+  for (const char* f : {"summary.json", "metrics.csv", "metrics.csv.part", "checkpoint.bin", ".store"}) {
+    if (std::filesystem::exists(dir / f, ec)) return true;
+  }
+  return false;
+}
+
+void refuse_output_in_run_folder(std::string_view flag, const std::string& value, const std::filesystem::path& folder) {
+  if (is_run_folder(folder)) {
+    const std::filesystem::path dir = folder.empty() ? std::filesystem::path(".") : folder;
+    throw Error(fmt::format("{} {}: {} holds a run, whose files this would replace or mix with: write it to another "
+                            "folder",
                             flag, value, dir.lexically_normal().string()));
   }
 }

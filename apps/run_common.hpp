@@ -83,8 +83,13 @@ inline constexpr const char* kDefaultDb = "runs/smart-taxi.db";
 /// Throws smarttaxi::Error if there is no such run folder.
 std::filesystem::path find_run_folder(const std::string& run);
 
-/// Refuses an output (`flag` `value`) that would write into `folder` where it holds a run
-/// (config.toml): a run's files are replaced only by the run itself. Throws smarttaxi::Error.
+/// Whether `folder` holds a run: its config.toml and one of the files a run writes beside it
+/// (summary.json, metrics.csv or its .part, checkpoint.bin, .store); a config.toml alone may be
+/// the user's own.
+bool is_run_folder(const std::filesystem::path& folder);
+
+/// Refuses an output (`flag` `value`) that would write into `folder` where it holds a run: a
+/// run's files are replaced only by the run itself. Throws smarttaxi::Error.
 void refuse_output_in_run_folder(std::string_view flag, const std::string& value, const std::filesystem::path& folder);
 
 /// A new folder name under `parent` from `base`: the first of base, base-2, base-3, ... that

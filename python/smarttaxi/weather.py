@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
-from ._base import CoreEnv
+from ._base import CoreEnv, check_flag
 from ._spaces import Discrete
 
 
@@ -125,7 +125,7 @@ class WeatherTaxiEnv(CoreEnv):
             "weather": _choice("weather", weather, ("changing",) + WEATHERS),
             "weather_change": _choice("weather_change", weather_change, ("step", "episode")),
             "reward": _choice("reward", reward, ("gym", "income")),
-            "weather_blind": bool(weather_blind),
+            "weather_blind": check_flag("weather_blind", weather_blind),
         }
         tariff = dict(flag_drop=flag_drop, per_cell=per_cell, per_idle_step=per_idle_step,
                       surcharge_rainy=surcharge_rainy, surcharge_snowy=surcharge_snowy, cost_per_move=cost_per_move,

@@ -68,6 +68,10 @@ TabularMdp env_table(const RunConfig& c) {
 }
 
 double number(const py::handle& v, const std::string& name) {
+  // A 0-d array (np.array(5)) is the number it holds, as an action or a seed is; a longer one is not.
+  if (py::isinstance<py::array>(v) && py::reinterpret_borrow<py::array>(v).ndim() == 0) {
+    return number(v.attr("item")(), name);
+  }
   PyObject* p = v.ptr();
   const bool integer = PyLong_Check(p) || (PyIndex_Check(p) && !PyFloat_Check(p) && !py::isinstance<py::array>(v));  // NumPy integers too
   // A bool (Python's or NumPy's bool_, which has __index__) is not a number of episodes.

@@ -50,6 +50,8 @@ def test_errors_are_python_exceptions():
         smarttaxi.VectorTaxiEnv(2, is_rainy="yes")
     assert smarttaxi.TaxiEnv(is_rainy=np.bool_(True)).is_rainy is True
     assert smarttaxi.TaxiEnv(fickle_passenger=1).fickle_passenger is True
+    with pytest.raises(TypeError, match="weather_blind must be True or False"):
+        smarttaxi.WeatherTaxiEnv(weather_blind="False")
     with pytest.raises(ValueError):
         smarttaxi.TaxiEnv(rainy_probability=0.5)  # v4 only
     with pytest.raises(ValueError):

@@ -106,6 +106,8 @@ def test_settings_take_numpy_numbers():
     assert np.array_equal(a.q_table, b.q_table)
     with pytest.raises(TypeError, match="alpha must be a number, got ndarray"):
         smarttaxi.train("sarsa", episodes=3, alpha=np.array([0.5]))
+    c = smarttaxi.train("sarsa", episodes=np.array(3), seed=1, alpha=np.array(0.5), gamma=0.9, epsilon=0.25)  # 0-d arrays
+    assert np.array_equal(c.q_table, b.q_table)
     with pytest.raises(TypeError, match="alpha must be a number, got bool_"):
         smarttaxi.train("sarsa", episodes=3, alpha=np.bool_(True))
 

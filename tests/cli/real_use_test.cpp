@@ -465,6 +465,11 @@ TEST_F(RealUseTest, RunsExportPrintsAStoredRunsEpisodesAndTripsAsItsFolderHasThe
   expect_one_line_error(run("runs --db " + q(empty)), "is an empty file, not a store");
   expect_one_line_error(run("runs rm x --db " + q(empty)), "is an empty file, not a store");
   EXPECT_EQ(fs::file_size(empty), 0U);
+  // rm by the path once the folder is gone (the usual reason to rm), named twice: one run.
+  fs::remove_all(dir);
+  const CliResult rm = run_in(root_, "runs rm run run/ --db " + db());
+  ASSERT_EQ(rm.status, 0) << rm.err;
+  EXPECT_EQ(rm.out.substr(0, rm.out.find(" from ")), "removed 1 run");
 }
 
 // ---- the store

@@ -548,22 +548,23 @@ TEST_F(ToolTest, PlayRefusesBadFlags) {
   EXPECT_EQ(folder.out, "") << "nothing played";
 }
 
-// A picture, a solved policy or a batch's files into a run folder would replace or mix with the
-// run's own (play --gif RUN/q_table.bin wrote a GIF over the Q table and exited 0): refused, the
-// run's files left as they were. An existing file that is not a GIF is not replaced by --gif.
+// A picture, a solved policy or a batch's files over a run's files, or mixed into its folder
+// (play --gif RUN/q_table.bin wrote a GIF over the Q table and exited 0): refused, the run's
+// files left as they were. --gif replaces only an earlier GIF or an empty file. A new file in a
+// run's folder, and a folder whose config.toml is the user's own (no run beside it), are fine
+// (helper 48).
 TEST_F(ToolTest, OutputsIntoARunFolderAreRefusedAndTheRunKept) {
   const std::string q_before = read_file(run_dir() / "q_table.bin");
   const std::string config_before = read_file(run_dir() / "config.toml");
   const CliResult gif = run_cli("play " + q(run_dir()) + " --quiet --gif " + q(run_dir() / "q_table.bin"), scratch());
-  expect_one_line_error(gif, "holds a run (config.toml)");
+  expect_one_line_error(gif, "the file exists and is not a GIF");
   EXPECT_EQ(gif.out, "") << "nothing played";
-  expect_one_line_error(run_cli("play " + q(run_dir()) + " --quiet --png " + q(run_dir()), scratch()),
-                        "holds a run (config.toml)");
+  expect_one_line_error(run_cli("play " + q(run_dir()) + " --quiet --png " + q(run_dir()), scratch()), "holds a run");
   expect_one_line_error(run_cli("solve -q --out " + q(run_dir() / "config.toml"), scratch()), "--out");
   expect_one_line_error(run_cli("solve -q --q-out " + q(run_dir() / "q_table.csv"), scratch()), "holds a run");
   expect_one_line_error(run_cli("compare --algos sarsa --seeds 1 --episodes 2 --no-db --no-plots -q --out " + q(run_dir()),
                                 scratch()),
-                        "holds a run (config.toml)");
+                        "holds a run");
   EXPECT_FALSE(fs::exists(run_dir() / "results.csv"));
   EXPECT_EQ(read_file(run_dir() / "q_table.bin"), q_before);
   EXPECT_EQ(read_file(run_dir() / "config.toml"), config_before);
@@ -572,6 +573,23 @@ TEST_F(ToolTest, OutputsIntoARunFolderAreRefusedAndTheRunKept) {
   expect_one_line_error(run_cli("play " + q(run_dir()) + " --quiet --gif " + q(notes), scratch()), "is not a GIF");
   EXPECT_EQ(read_file(notes), "my notes\n");
   fs::remove(notes);
+  // A new file beside the run, and a folder of the user's own config.toml: written.
+  const CliResult beside = run_cli("solve -q --out " + q(run_dir() / "optimal.csv"), scratch());
+  EXPECT_EQ(beside.status, 0) << beside.err;
+  fs::remove(run_dir() / "optimal.csv");
+  const fs::path proj = scratch() / "proj";
+  fs::create_directories(proj);
+  std::ofstream(proj / "config.toml") << "[agent]\nalgo = \"q-learning\"\n";
+  std::ofstream(proj / "policy.csv") << "old\n";
+  const CliResult own = run_cli("solve -q --out " + q(proj / "policy.csv"), scratch());
+  EXPECT_EQ(own.status, 0) << own.err;
+  const fs::path empty = scratch() / "empty.gif";
+  std::ofstream(empty).close();
+  const CliResult placeholder = run_cli("play " + q(run_dir()) + " --quiet --gif " + q(empty), scratch());
+  EXPECT_EQ(placeholder.status, 0) << placeholder.err;
+  EXPECT_EQ(read_file(empty).substr(0, 4), "GIF8");
+  fs::remove_all(proj);
+  fs::remove(empty);
 }
 
 // ---- runs ----------------------------------------------------------------------------------
