@@ -316,7 +316,9 @@ void store_vacuum_main(const std::string& db) {
   const auto before = std::filesystem::file_size(db, ec);
   store->vacuum();
   const auto after = std::filesystem::file_size(db, ec);
-  fmt::print("{}: {:.1f} MB -> {:.1f} MB\n", db, static_cast<double>(before) / 1e6, static_cast<double>(after) / 1e6);
+  // In bytes too: a small store's change was "0.9 MB -> 0.9 MB" (905,216 -> 876,544 bytes).
+  fmt::print("{}: {:.2f} MB -> {:.2f} MB ({} -> {} bytes)\n", db, static_cast<double>(before) / 1e6,
+             static_cast<double>(after) / 1e6, before, after);
 }
 
 void store_backup_main(const std::string& db, const std::string& to) {

@@ -95,6 +95,11 @@ WeatherConfig BusinessFlags::weather_config(int max_steps) const {
   WeatherConfig w;
   if (!config_file.empty()) load_fare_weather_toml(config_file, t, w);
   w.tariff = tariff();
+  if (!weather_fixed.empty() && !weather_change.empty()) {
+    // Said, not ignored: a fixed weather never changes, at steps or at resets.
+    throw Error(fmt::format("--weather-change {} has nothing to change with --weather-fixed {}: give one of them",
+                            weather_change, weather_fixed));
+  }
   if (!weather_fixed.empty()) w.fixed = parse_weather(weather_fixed);
   if (!weather_change.empty()) w.change = parse_weather_change(weather_change);
   w.reward = reward_mode();

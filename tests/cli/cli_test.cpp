@@ -216,6 +216,9 @@ TEST(CliErrors, CountsAndSeedsAreCheckedAsTheFlagTheUserTyped) {
     expect_one_line_error(run_cli(cmd), "names nothing (an empty value)");
   }
   expect_one_line_error(run_cli("solve --out /nonexistent-smart-taxi/p.csv --q-out /nonexistent-smart-taxi/./p.csv"), "--out and --q-out name the same file");
+  // A fixed weather never changes: --weather-change beside it was accepted and ignored (helper 47).
+  expect_one_line_error(run_cli("rollout --weather-fixed sunny --weather-change step"),
+                        "--weather-change step has nothing to change with --weather-fixed sunny");
   // A training cut at or past the time limit cuts nothing: said (it was accepted, helper 47); the
   // paper preset's own cap under a shorter --max-steps is not the user's, and is taken.
   expect_one_line_error(run_cli("train --step-cap 300 --no-db --out /nonexistent-smart-taxi/r"),

@@ -512,6 +512,9 @@ TEST_F(RealUseTest, RunsFiltersRemovesAndTheStoreIsCheckedAndVacuumed) {
   const CliResult vac = run("store vacuum --db " + db());
   EXPECT_EQ(vac.status, 0) << vac.err;
   EXPECT_NE(vac.out.find("MB ->"), std::string::npos) << vac.out;
+  // The sizes in bytes too (one decimal of MB read "0.9 MB -> 0.9 MB" for a change of 28 KB).
+  const std::string bytes = " -> " + std::to_string(fs::file_size(root_ / "s.db")) + " bytes)";
+  EXPECT_NE(vac.out.find(bytes), std::string::npos) << vac.out << " / " << bytes;
 }
 
 // store backup: a copy of what is committed, taken while another connection is inside a write
