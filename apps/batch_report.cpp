@@ -60,16 +60,19 @@ std::string remove_stale_batch_outputs(const std::filesystem::path& dir, const s
   return removed.empty() ? "" : fmt::format(" (removed {} of an earlier command)", removed);
 }
 
+std::string group_holds_more(Store& store, const std::string& group, const std::filesystem::path& dir, std::size_t runs) {
+  const std::size_t held = store.list_runs(group).size();
+  if (held <= runs) return "";
+  return fmt::format("; it holds {} runs: {}/ has this command's {}, 'smart-taxi report --group {}' all {}", held,
+                     dir.string(), runs, group, held);
+}
+
 void check_batch_outputs_are_ours(const std::filesystem::path& dir) {
   std::error_code ec;
   for (const auto& [name, start] : batch_outputs()) {
     const std::filesystem::path f = dir / name;
     if (!std::filesystem::exists(f, ec)) continue;
-    std::string head(start.size(), '\0');
-    std::FILE* in = std::fopen(f.c_str(), "rb");
-    const std::size_t got = in != nullptr ? std::fread(head.data(), 1, head.size(), in) : 0;
-    if (in != nullptr) std::fclose(in);
-    if (got != head.size() || head != start) {
+    if (!file_starts_with(f, start)) {
       throw Error(fmt::format("'{}' holds a {} this tool did not write: give --out a new folder, or one of this "
                               "tool's own",
                               dir.string(), name));

@@ -37,6 +37,11 @@ void check_batch_outputs_are_ours(const std::filesystem::path& dir);
 /// " (removed NAME ... of an earlier command)" for the "wrote" line, or "".
 std::string remove_stale_batch_outputs(const std::filesystem::path& dir, const std::string& written);
 
+/// The end of a batch's "stored" line where the store's group holds more runs than this
+/// command's `runs` (an earlier command of the same --name): "; it holds N runs: DIR/ has this
+/// command's M, 'smart-taxi report --group G' all N", else "".
+std::string group_holds_more(Store& store, const std::string& group, const std::filesystem::path& dir, std::size_t runs);
+
 class BatchOutputDir {
  public:
   BatchOutputDir(const std::string& out, const std::string& default_name);

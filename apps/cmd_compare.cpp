@@ -147,13 +147,9 @@ int compare_main(const CompareOpts& o) {
     // What the store holds for the group: this command's runs (new, or there already) and any
     // an earlier command of the same --name put there, which the files above do not show.
     const auto fresh = static_cast<long long>(runs.size()) - skipped;
-    const std::size_t held = store->list_runs(group).size();
     fmt::print("stored {} in {} (group '{}'{}){}\n", count_of(fresh, "new run"), o.db, group,
                skipped > 0 ? fmt::format("; {} there already", count_of(skipped, "run")) : "",
-               held > runs.size() ? fmt::format("; it holds {} runs: {}/ has this command's {}, 'smart-taxi report "
-                                                "--group {}' all {}",
-                                                held, dir.string(), runs.size(), group, held)
-                                  : "");
+               group_holds_more(*store, group, dir, runs.size()));
   }
   return 0;
 }

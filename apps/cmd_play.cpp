@@ -93,15 +93,10 @@ void play_main(const PlayOpts& o) {
     if (!can_create_in(where)) throw Error(fmt::format("--gif {}: cannot write in {}", o.gif, where));
     // An earlier GIF is replaced, and an empty file (mktemp's), but no other file (a typo must
     // not cost the user a file: --gif RUN/q_table.bin wrote over the run's Q table).
-    if (std::filesystem::exists(o.gif, ec) && std::filesystem::file_size(o.gif, ec) > 0 && !ec) {
-      char head[4] = {};
-      std::FILE* in = std::fopen(o.gif.c_str(), "rb");
-      const std::size_t got = in != nullptr ? std::fread(head, 1, sizeof head, in) : 0;
-      if (in != nullptr) std::fclose(in);
-      if (got != sizeof head || std::string_view(head, sizeof head) != "GIF8") {
-        throw Error(fmt::format("--gif {}: the file exists and is not a GIF: it is not replaced (give a new file name)",
-                                o.gif));
-      }
+    if (std::filesystem::exists(o.gif, ec) && std::filesystem::file_size(o.gif, ec) > 0 && !ec &&
+        !file_starts_with(o.gif, "GIF8")) {
+      throw Error(fmt::format("--gif {}: the file exists and is not a GIF: it is not replaced (give a new file name)",
+                              o.gif));
     }
   }
   if (!o.png.empty()) {

@@ -331,12 +331,7 @@ int sweep_main(const SweepOpts& o) {
   fmt::print("\nwrote {}/: {}{}\n", dir.string(), written, remove_stale_batch_outputs(dir, written));
   if (store) {
     // As compare says it: an earlier sweep of the same --name may have put other points there.
-    const std::size_t held = store->list_runs(group).size();
-    fmt::print("stored in {} (group '{}'{})\n", o.db, group,
-               held > runs.size() ? fmt::format("; it holds {} runs: {}/ has this command's {}, 'smart-taxi report "
-                                                "--group {}' all {}",
-                                                held, dir.string(), runs.size(), group, held)
-                                  : "");
+    fmt::print("stored in {} (group '{}'{})\n", o.db, group, group_holds_more(*store, group, dir, runs.size()));
   }
   return 0;
 }

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <ctime>
 #include <sstream>
 #include <string>
@@ -104,6 +105,14 @@ std::filesystem::path find_run_folder(const std::string& run) {
                           run.find('/') != std::string::npos && !fs::exists(fs::path(run).parent_path())
                               ? " (a compare or sweep run is in the store only: 'smart-taxi report --group GROUP')"
                               : ""));
+}
+
+bool file_starts_with(const std::filesystem::path& path, std::string_view start) {
+  std::string head(start.size(), '\0');
+  std::FILE* in = std::fopen(path.c_str(), "rb");
+  const std::size_t got = in != nullptr ? std::fread(head.data(), 1, head.size(), in) : 0;
+  if (in != nullptr) std::fclose(in);
+  return got == head.size() && head == start;
 }
 
 bool is_run_folder(const std::filesystem::path& folder) {

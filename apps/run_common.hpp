@@ -83,6 +83,11 @@ inline constexpr const char* kDefaultDb = "runs/smart-taxi.db";
 /// Throws smarttaxi::Error if there is no such run folder.
 std::filesystem::path find_run_folder(const std::string& run);
 
+/// Whether the file at `path` begins with `start` (false if it cannot be read or is shorter): how
+/// an output checks that the file it would replace is one this tool wrote (a CSV's header, a
+/// PNG's or GIF's signature).
+bool file_starts_with(const std::filesystem::path& path, std::string_view start);
+
 /// Whether `folder` holds a run: its config.toml and one of the files a run writes beside it
 /// (summary.json, metrics.csv or its .part, checkpoint.bin, .store); a config.toml alone may be
 /// the user's own.
